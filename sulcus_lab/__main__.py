@@ -1,0 +1,3 @@
+from sulcus_lab.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,61 @@
+"""Provenance attached to every result: versions, parameters, input hashes."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import platform
+import sys
+from collections.abc import Iterable, Mapping
+from datetime import UTC, datetime
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from sulcus_lab import __version__
+
+_PACKAGES = ("numpy", "scipy", "scikit-fem", "opencv-python-headless", "pandas", "h5py")
+
+
+def file_sha256(path: str | os.PathLike[str], chunk: int = 1 << 20) -> str:
+    """SHA-256 hex digest of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        while block := fh.read(chunk):
+            h.update(block)
+    return h.hexdigest()
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python, sulcus-lab and the numerical dependencies."""
+    out = {"python": sys.version.split()[0], "sulcus-lab": __version__}
+    for name in _PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def machine() -> dict[str, str]:
+    """The machine a result or a benchmark was produced on."""
+    return {
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpu_count": str(os.cpu_count()),
+    }
+
+
+def provenance(
+    parameters: Mapping[str, Any] | None = None,
+    inputs: Iterable[str | os.PathLike[str]] = (),
+) -> dict[str, Any]:
+    """A JSON-serialisable record: when, on what, with which versions, parameters and
+    inputs (by SHA-256)."""
+    return {
+        "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+        "versions": versions(),
+        "machine": machine(),
+        "parameters": dict(parameters or {}),
+        "inputs": {str(Path(p)): file_sha256(p) for p in inputs},
+    }
