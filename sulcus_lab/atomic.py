@@ -56,8 +56,8 @@ def atomic_file(final: str | os.PathLike[str], mode: str = "w") -> Iterator:
 
 @contextlib.contextmanager
 def atomic_path(final: str | os.PathLike[str]) -> Iterator[Path]:
-    """Yield a temporary path beside ``final`` for a writer that wants a file name (h5py,
-    matplotlib); rename it onto ``final`` on success."""
+    """Yield a temporary path beside ``final`` for a writer that wants a file name
+    (h5py, matplotlib); rename it onto ``final`` on success."""
     final = Path(final)
     final.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(

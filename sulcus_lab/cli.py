@@ -17,7 +17,11 @@ from sulcus_lab import __version__
 
 # (subcommand, module in sulcus_lab.commands, one-line help)
 COMMANDS: tuple[tuple[str, str, str], ...] = (
-    ("demo", "demo", "run the whole pipeline on the bundled default and write a report"),
+    (
+        "demo",
+        "demo",
+        "run the whole pipeline on the bundled sample, write a report",
+    ),
     ("validate", "validate", "check an experiment folder and report every problem"),
     ("process", "process", "analyse an experiment folder into DIR/processed/"),
     ("solve", "solve", "solve a mechanics scene (biot, halfspace, strip)"),

@@ -32,7 +32,9 @@ def _write_group(group: h5py.Group, tree: Mapping[str, Any]) -> None:
     for key, val in tree.items():
         if key == "attrs":
             for ak, av in val.items():
-                group.attrs[ak] = av if not isinstance(av, (dict, list)) else json.dumps(av)
+                group.attrs[ak] = (
+                    av if not isinstance(av, (dict, list)) else json.dumps(av)
+                )
             continue
         if isinstance(val, Mapping):
             _write_group(group.create_group(key), val)
@@ -74,8 +76,12 @@ def read_h5(path: str | os.PathLike[str]) -> dict[str, Any]:
                 data = item[()]
                 if isinstance(data, bytes):
                     data = data.decode()
-                elif getattr(data, "dtype", None) is not None and data.dtype.kind == "O":
-                    data = np.array([d.decode() if isinstance(d, bytes) else d for d in data])
+                elif (
+                    getattr(data, "dtype", None) is not None and data.dtype.kind == "O"
+                ):
+                    data = np.array(
+                        [d.decode() if isinstance(d, bytes) else d for d in data]
+                    )
                 out[key] = data
         return out
 
