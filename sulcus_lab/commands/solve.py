@@ -1,0 +1,107 @@
+"""``sulcus-lab solve SCENE``: solve a mechanics scene and write its results.
+
+Scenes: ``biot`` (linearized spectrum of a compressed block: the critical stretch),
+``halfspace`` (zero-energy crease strain of the scale-free auxiliary problem) and
+``strip`` (the bent strip's bifurcation diagrams for one or more skin stiffnesses B).
+Writes ``OUT/summary.json`` (headline numbers) and ``OUT/states.h5`` (biot, halfspace)
+or ``OUT/branches.h5`` (strip), each atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+from sulcus_lab.atomic import atomic_file
+from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.h5io import Quantity, write_h5
+from sulcus_lab.progress import progress_bar
+from sulcus_lab.provenance import provenance
+
+SCENES = ("biot", "halfspace", "strip")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scene", choices=SCENES, help="which scene to solve")
+    parser.add_argument("--out", required=True, type=Path, help="output folder")
+    parser.add_argument(
+        "--refine",
+        type=int,
+        action="append",
+        help="refinement level(s) of the mesh (biot, halfspace); repeat for a ladder",
+    )
+    parser.add_argument(
+        "--B",
+        dest="B",
+        type=float,
+        action="append",
+        help="skin stiffness B (strip); repeat for a family, e.g. --B 1e-8 --B 1e-9",
+    )
+    parser.add_argument(
+        "--element",
+        default=None,
+        help="mixed element pair (default: the solver's default)",
+    )
+    parser.add_argument("--quick", action="store_true", help="a coarse, fast version")
+    parser.add_argument(
+        "--no-progress", action="store_true", help="do not draw progress bars"
+    )
+
+
+def _to_tree(arrays: Any) -> Any:
+    """Scene ``arrays()`` output (nested dicts of (value, units) tuples) → h5io tree."""
+    if isinstance(arrays, dict):
+        return {k: _to_tree(v) for k, v in arrays.items()}
+    if isinstance(arrays, tuple) and len(arrays) == 2 and isinstance(arrays[1], str):
+        return Quantity(arrays[0], arrays[1])
+    return arrays
+
+
+def _params(args: argparse.Namespace) -> dict[str, Any]:
+    params: dict[str, Any] = {}
+    if args.refine:
+        if any(r < 0 for r in args.refine):
+            raise PipelineInputError(
+                f"--refine {args.refine}: refinement levels must be >= 0"
+            )
+        params["refine"] = args.refine if len(args.refine) > 1 else args.refine[0]
+    if args.B:
+        if args.scene != "strip":
+            raise PipelineInputError(f"--B is for the strip scene, not {args.scene!r}")
+        if any(b <= 0 for b in args.B):
+            raise PipelineInputError(f"--B {args.B}: B must be positive, e.g. 1e-9")
+        params["B"] = args.B
+    if args.element:
+        params["element"] = args.element
+    if args.quick:
+        params["quick"] = True
+    return params
+
+
+def run(args: argparse.Namespace) -> int:
+    params = _params(args)
+    module = importlib.import_module(f"solver.scenes.{args.scene}")
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    with progress_bar(f"solve {args.scene}", enabled=not args.no_progress) as bar:
+        result = module.solve(**params, progress=bar)
+    wall = time.perf_counter() - t0
+    summary = dict(result.summary())
+    summary.setdefault("wall_time_s", wall)
+    summary["scene"] = args.scene
+    prov = provenance(parameters={"scene": args.scene, **params})
+    if args.scene == "strip" and hasattr(result, "branches"):
+        from sulcus_lab.branch_io import write_branches
+
+        write_branches(out / "branches.h5", result.branches, provenance=prov)
+    else:
+        write_h5(out / "states.h5", _to_tree(result.arrays()), provenance=prov)
+    with atomic_file(out / "summary.json") as fh:
+        json.dump({"summary": summary, "provenance": prov}, fh, indent=1, default=float)
+    print(json.dumps(summary, indent=1, default=float))
+    return 0
