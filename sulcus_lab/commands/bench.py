@@ -1,0 +1,88 @@
+"""``sulcus-lab bench``: run the speed-vs-accuracy benchmarks and collect their charts.
+
+Each ``benchmarks/<name>.py`` writes ``benchmarks/results/<name>.json`` and
+``<name>.png`` (error of its headline quantity against wall time, one point per
+resolution, with machine and versions). This command runs the chosen ones (``--quick``
+passes ``--quick`` to each) one after another in subprocesses and writes
+``benchmarks/results/report.md`` linking every chart.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from sulcus_lab.atomic import atomic_file
+from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.provenance import machine, versions
+
+BENCHMARKS = ("solver_core", "halfspace", "continuation", "optics", "video")
+
+
+def benchmarks_dir() -> Path:
+    """The repository's ``benchmarks/`` folder (present in a source checkout)."""
+    here = Path(__file__).resolve().parents[2] / "benchmarks"
+    if not here.is_dir():
+        raise PipelineInputError(
+            f"benchmarks folder not found at {here}: `bench` runs from a source "
+            "checkout installed with `pip install -e .`"
+        )
+    return here
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "names",
+        nargs="*",
+        metavar="NAME",
+        help=f"benchmarks to run (default: all of {', '.join(BENCHMARKS)})",
+    )
+    parser.add_argument("--quick", action="store_true", help="small ladders only")
+
+
+def run(args: argparse.Namespace) -> int:
+    root = benchmarks_dir()
+    names = args.names or [n for n in BENCHMARKS if (root / f"{n}.py").exists()]
+    unknown = [n for n in names if not (root / f"{n}.py").exists()]
+    if unknown:
+        have = sorted(p.stem for p in root.glob("*.py"))
+        raise PipelineInputError(
+            f"unknown benchmark(s) {unknown}: expected one of {have}"
+        )
+    results = root / "results"
+    results.mkdir(exist_ok=True)
+    lines = [
+        "# Speed against accuracy",
+        "",
+        f"Machine: `{json.dumps(machine())}`",
+        "",
+        f"Versions: `{json.dumps(versions())}`",
+        "",
+    ]
+    failed = []
+    for i, name in enumerate(names, 1):
+        cmd = [sys.executable, str(root / f"{name}.py")] + (
+            ["--quick"] if args.quick else []
+        )
+        print(f"[{i}/{len(names)}] {' '.join(cmd)}", file=sys.stderr, flush=True)
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, cwd=root.parent)
+        wall = time.perf_counter() - t0
+        status = "ok" if proc.returncode == 0 else f"failed (exit {proc.returncode})"
+        if proc.returncode:
+            failed.append(name)
+        lines += [f"## {name}", "", f"{status}, {wall:.1f} s", ""]
+        png = results / f"{name}.png"
+        if png.exists():
+            lines += [f"![{name}]({png.name})", ""]
+        js = results / f"{name}.json"
+        if js.exists():
+            lines += [f"Numbers: [{js.name}]({js.name})", ""]
+    with atomic_file(results / "report.md") as fh:
+        fh.write("\n".join(lines))
+    print(f"wrote {results / 'report.md'}")
+    return 1 if failed else 0
