@@ -1,0 +1,309 @@
+"""Sulcification events: abrupt drops of compressive force inside dwells.
+
+Each dwell ``[move_end_s + guard, dwell_end_s - guard]`` (known from the gap record,
+see :mod:`analysis.steps`) is tested for one change point on the raw force. The
+model of a dwell is a smooth viscoelastic relaxation plus one step::
+
+    f(t) = a + b t' + sum_i c_i exp(-t' / tau_i) + d H(t - t_k) + noise,
+    t' = t - move_end_s,  tau_i in {0.3, 1, 3, 10, 30} s,
+
+linear in (a, b, c_i, d) for a given split ``t_k``. With ``Q`` an orthonormal basis of
+the smooth part and ``y_r = y - Q Q^T y``, the residual sum of squares falls by
+``T_k = S_k^2 / (m_k - |q_k|^2)`` when the step is added, with ``S_k = sum_{i>=k} y_r``,
+``q_k = sum_{i>=k} Q_i`` and ``m_k`` the number of samples after the split: all
+splits are scanned in O(n p) with reverse cumulative sums, and the best split with
+``S_k < 0`` (a drop: the sulcus branch is less compressive) is kept.
+
+Significance is self-calibrated against the in-dwell noise at the scale of the
+reported jump: ``D(t)`` = mean over ``window_s`` after ``t`` minus mean over
+``window_s`` before ``t`` of the force with the fitted relaxation removed;
+``sigma_D = 1.4826 MAD(D)`` over the dwell (robust to the one jump; it includes any
+coloured noise or drift at that scale). The change point is an event when
+``D(t_k) < -z* sigma_D`` with ``z* = Phi^{-1}(1 - alpha / (2 N))``: a Bonferroni
+bound over the ``N`` candidate splits of the whole record for a false-alarm
+probability ``alpha`` per record (default 0.01; ``z*`` is about 5.9 for 3.7e5
+samples).
+
+The event time is where the lightly smoothed force crosses half-way between the
+levels before and after the drop; ``force_jump_N`` is the mean over ``window_s`` after
+the drop minus the mean over ``window_s`` before it, the drop's own duration (found
+from its 10 % and 90 % crossings) excluded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+from scipy.stats import norm
+
+EVENT_COLUMNS = (
+    "cycle",
+    "step",
+    "branch",
+    "time_s",
+    "time_err_s",
+    "gap_mm",
+    "force_jump_N",
+    "force_jump_err_N",
+    "force_before_N",
+    "force_after_N",
+    "duration_s",
+    "significance",
+)
+
+RELAXATION_TAUS_S = (0.3, 1.0, 3.0, 10.0, 30.0)
+
+
+@dataclass(frozen=True)
+class EventSearch:
+    """Result of :func:`find_events`: accepted events and the per-dwell scan."""
+
+    events: pd.DataFrame  # EVENT_COLUMNS, one row per accepted event
+    scans: pd.DataFrame  # one row per tested dwell: best candidate, z, accepted
+    threshold_sigma: float
+    false_alarm_rate: float
+    message: str
+    parameters: dict = field(default_factory=dict)
+
+
+def _windowed_diff(t: np.ndarray, y: np.ndarray, w: float, at: np.ndarray):
+    """Mean of y over [at, at + w) minus over [at - w, at); NaN without a full
+    window on both sides."""
+    c = np.r_[0.0, np.cumsum(y)]
+    i0 = np.searchsorted(t, at - w, side="left")
+    i1 = np.searchsorted(t, at, side="left")
+    i2 = np.searchsorted(t, at + w, side="left")
+    n_b, n_a = i1 - i0, i2 - i1
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d = (c[i2] - c[i1]) / n_a - (c[i1] - c[i0]) / n_b
+    full = (at - w >= t[0]) & (at + w <= t[-1]) & (n_a > 0) & (n_b > 0)
+    return np.where(full, d, np.nan)
+
+
+def _smooth(y: np.ndarray, n: int) -> np.ndarray:
+    if n <= 1:
+        return y.copy()
+    return pd.Series(y).rolling(n, center=True, min_periods=1).mean().to_numpy(float)
+
+
+@dataclass(frozen=True)
+class _Scan:
+    k: int
+    z: float
+    d: float
+    sigma_d: float
+    trend: np.ndarray  # fitted smooth part (without the step)
+
+
+def _scan_dwell(
+    t: np.ndarray, y: np.ndarray, t_move_end: float, w: float, taus
+) -> _Scan | None:
+    n = t.size
+    tp = t - t_move_end
+    cols = [np.ones(n), (tp - tp.mean()) / max(np.ptp(tp), 1e-12)]
+    for tau in taus:
+        if tau < 0.5 * np.ptp(tp):  # longer ones are indistinguishable from linear
+            cols.append(np.exp(-tp / tau))
+    X = np.column_stack(cols)
+    Q, R = np.linalg.qr(X)
+    keep = np.abs(np.diag(R)) > 1e-8 * np.abs(R[0, 0])
+    Q = Q[:, keep]
+    yr = y - Q @ (Q.T @ y)
+    S = np.cumsum(yr[::-1])[::-1]
+    qk = np.cumsum(Q[::-1], axis=0)[::-1]
+    m = np.arange(n, 0, -1, dtype=float)
+    ss = m - np.einsum("ij,ij->i", qk, qk)
+    # Candidate splits need a full window on each side.
+    lo = int(np.searchsorted(t, t[0] + w, side="left"))
+    hi = int(np.searchsorted(t, t[-1] - w, side="right"))
+    if hi - lo < 1:
+        return None
+    k_all = np.arange(lo, hi)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        T = np.where((S[k_all] < 0) & (ss[k_all] > 1e-9), S[k_all] ** 2 / ss[k_all], 0)
+    if not np.any(T > 0):
+        return None
+    k = int(k_all[np.argmax(T)])
+    H = (np.arange(n) >= k).astype(float)
+    coef, *_ = np.linalg.lstsq(np.column_stack([Q, H]), y, rcond=None)
+    trend = Q @ coef[:-1]
+    det = y - trend
+    at = 0.5 * (t[k - 1] + t[k])
+    dk = float(_windowed_diff(t, det, w, np.array([at]))[0])
+    d_all = _windowed_diff(t, det, w, t)
+    d_all = d_all[np.isfinite(d_all)]
+    if d_all.size < 10:
+        return None
+    sigma_d = 1.4826 * float(np.median(np.abs(d_all - np.median(d_all))))
+    if sigma_d <= 0:
+        sigma_d = float(np.std(d_all)) or np.finfo(float).tiny
+    return _Scan(k=k, z=-dk / sigma_d, d=dk, sigma_d=sigma_d, trend=trend)
+
+
+def _locate(t, y, k, w, dt):
+    """Half-way time, levels before/after and duration of the drop at split k."""
+    ns = max(1, int(round(0.03 / dt)) | 1)
+    ys = _smooth(y, ns)
+    dy = np.diff(y)
+    sigma = 1.4826 * float(np.median(np.abs(dy - np.median(dy)))) / np.sqrt(2.0)
+    noise = sigma / np.sqrt(ns)
+    t_k = 0.5 * (t[k - 1] + t[k])
+    pad = 0.0
+    for _ in range(3):
+        before = (t >= t_k - pad - w) & (t < t_k - pad)
+        after = (t > t_k + pad) & (t <= t_k + pad + w)
+        if before.sum() < 2 or after.sum() < 2:
+            break
+        fb, fa = float(y[before].mean()), float(y[after].mean())
+        jump = fa - fb
+        near = (t >= t_k - w) & (t <= t_k + w)
+        tn, yn = t[near], ys[near]
+        half = fb + 0.5 * jump
+        if abs(0.1 * jump) <= 2 * noise:
+            break
+        # 10 % and 90 % crossings bracket the drop (jump < 0).
+        above10 = yn > fb + 0.1 * jump
+        below90 = yn < fb + 0.9 * jump
+        pre = np.flatnonzero(above10 & (tn <= t_k))
+        post = np.flatnonzero(below90 & (tn >= t_k))
+        t10 = tn[pre[-1]] if pre.size else t_k
+        t90 = tn[post[0]] if post.size else t_k
+        new_pad = max(t_k - t10, t90 - t_k, 0.0)
+        if abs(new_pad - pad) < dt:
+            pad = new_pad
+            break
+        pad = min(new_pad, w)
+    before = (t >= t_k - pad - w) & (t < t_k - pad)
+    after = (t > t_k + pad) & (t <= t_k + pad + w)
+    fb, fa = float(y[before].mean()), float(y[after].mean())
+    half = 0.5 * (fb + fa)
+    lo, hi = t_k - pad - 2 * dt, t_k + pad + 2 * dt
+    sel = np.flatnonzero((t >= lo) & (t <= hi))
+    s = ys[sel] - half
+    cross = np.flatnonzero(np.sign(s[:-1]) * np.sign(s[1:]) < 0)
+    if cross.size:
+        i = sel[cross]
+        tc = t[i] + (t[i + 1] - t[i]) * (ys[i] - half) / (ys[i] - ys[i + 1])
+        t_half = 0.5 * (float(tc[0]) + float(tc[-1]))
+    else:
+        t_half = t_k
+    # Timing error: smoothed-force noise over the drop's mean slope.
+    time_err = max(0.5 * dt, noise * (2 * pad + dt) / max(abs(fa - fb), 1e-300))
+    return {
+        "time_s": t_half,
+        "time_err_s": time_err,
+        "force_before_N": fb,
+        "force_after_N": fa,
+        "force_jump_N": fa - fb,
+        "duration_s": 2 * pad,
+    }
+
+
+def find_events(
+    time_s: np.ndarray,
+    force_N: np.ndarray,
+    steps: pd.DataFrame,
+    *,
+    window_s: float = 1.0,
+    guard_s: float = 0.2,
+    false_alarm_rate: float = 0.01,
+    relaxation_taus_s: tuple[float, ...] = RELAXATION_TAUS_S,
+) -> EventSearch:
+    """Find sulcification events (negative force jumps) in the dwells of ``steps``.
+
+    Parameters
+    ----------
+    time_s, force_N
+        the force log (s, N).
+    steps
+        the steps table of :func:`analysis.steps.find_steps`.
+    window_s
+        averaging window of the jump (s).
+    guard_s
+        time excluded after each move's end and before the next move's start (s).
+    false_alarm_rate
+        probability of one or more false events in the whole record (Bonferroni).
+
+    Returns
+    -------
+    EventSearch
+    """
+    t_all = np.asarray(time_s, dtype=float)
+    f_all = np.asarray(force_N, dtype=float)
+    if not 0 < false_alarm_rate < 1:
+        raise ValueError(f"false_alarm_rate = {false_alarm_rate!r}: expected (0, 1)")
+    dt = float(np.median(np.diff(t_all)))
+    segs = []
+    for row in steps.itertuples(index=False):
+        a = row.move_end_s + guard_s
+        b = row.dwell_end_s - guard_s
+        i0, i1 = np.searchsorted(t_all, [a, b], side="left")
+        segs.append((row, int(i0), int(i1)))
+    n_total = max(sum(max(i1 - i0, 1) for _, i0, i1 in segs), 1)
+    z_star = float(norm.isf(false_alarm_rate / (2 * n_total)))
+
+    events, scans = [], []
+    for row, i0, i1 in segs:
+        t, y = t_all[i0:i1], f_all[i0:i1]
+        scan = None
+        if t.size >= 10 and t[-1] - t[0] > 2 * window_s:
+            scan = _scan_dwell(t, y, row.move_end_s, window_s, relaxation_taus_s)
+        accepted = scan is not None and scan.z > z_star
+        scans.append(
+            {
+                "step": int(row.step),
+                "cycle": int(row.cycle),
+                "n_samples": int(t.size),
+                "best_time_s": float(t[scan.k]) if scan else np.nan,
+                "best_jump_N": scan.d if scan else np.nan,
+                "noise_N": scan.sigma_d if scan else np.nan,
+                "significance": scan.z if scan else np.nan,
+                "accepted": bool(accepted),
+            }
+        )
+        if not accepted:
+            continue
+        loc = _locate(t, y, scan.k, window_s, dt)
+        events.append(
+            {
+                "cycle": int(row.cycle),
+                "step": int(row.step),
+                "branch": row.branch,
+                "gap_mm": float(row.gap_mm),
+                "force_jump_err_N": scan.sigma_d,
+                "significance": scan.z,
+                **loc,
+            }
+        )
+    ev = pd.DataFrame(events, columns=list(EVENT_COLUMNS))
+    sc = pd.DataFrame(scans)
+    return EventSearch(
+        events=ev,
+        scans=sc,
+        threshold_sigma=z_star,
+        false_alarm_rate=false_alarm_rate,
+        message=(
+            f"{len(ev)} event(s) in {len(sc)} dwells "
+            f"(threshold {z_star:.2f} sigma, false-alarm rate {false_alarm_rate:g})"
+        ),
+        parameters={
+            "window_s": window_s,
+            "guard_s": guard_s,
+            "false_alarm_rate": false_alarm_rate,
+            "relaxation_taus_s": list(relaxation_taus_s),
+        },
+    )
+
+
+def cycle_events(events: pd.DataFrame) -> dict[int, dict]:
+    """The sulcification event of each cycle: its first event on the loading branch
+    (else its first event)."""
+    out: dict[int, dict] = {}
+    for c, g in events.groupby("cycle"):
+        g = g.sort_values("time_s")
+        load = g[g["branch"] == "loading"]
+        row = (load if len(load) else g).iloc[0]
+        out[int(c)] = {k: row[k] for k in g.columns}
+    return out
