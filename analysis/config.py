@@ -450,12 +450,13 @@ def check_raster_line(camera: Camera, width: int, height: int) -> None:
     ]
     bad = [
         f"[camera] {name} = [{u:g}, {v:g}] lies outside the {width}x{height} "
-        f"frame: expected 0 <= u <= {width - 1} and 0 <= v <= {height - 1}"
+        f"frame of {camera.file}: expected 0 <= u <= {width - 1} and "
+        f"0 <= v <= {height - 1}"
         for name, (u, v) in checks
         if not (0 <= u <= width - 1 and 0 <= v <= height - 1)
     ]
     if bad:
-        raise ExperimentError(f"{camera.file}: " + "; ".join(bad))
+        raise ExperimentError(f"{TOML_NAME}: " + "; ".join(bad))
 
 
 def with_overrides(exp: Experiment, **sections: Any) -> Experiment:

@@ -1,0 +1,270 @@
+"""An experiment folder as a whole: which files are present, and every problem in it.
+
+:func:`inventory` says which of the format's inputs exist (by the names that
+``experiment.toml`` gives, or the default names). :func:`validate_folder` checks
+everything that can be checked without decoding a whole video and collects every
+problem at once: the TOML, the force log (and that its gap record has dwells),
+the laser profile, the caustic frame times, and the first frame of each record or
+image (its size against the raster line). Problems are *errors* (the folder cannot
+be processed as it is) or *notes* (an analysis will be skipped, rows were dropped).
+Nothing in the folder is modified.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis.config import (
+    TOML_NAME,
+    Experiment,
+    check_raster_line,
+    parse_experiment,
+)
+from analysis.errors import ExperimentError
+from analysis.forcelog import read_force_log
+from analysis.steps import find_steps
+
+
+@dataclass(frozen=True)
+class Inventory:
+    """Input files present in a folder (``None`` when absent)."""
+
+    root: Path
+    toml: Path | None
+    force: Path | None
+    caustic: Path | None
+    frames: Path | None
+    laser_profile: Path | None
+    highspeed: Path | None
+    beads: Path | None
+
+    def present(self) -> dict[str, str]:
+        return {
+            k: str(v) for k, v in self.__dict__.items() if k != "root" and v is not None
+        }
+
+
+@dataclass(frozen=True)
+class Problem:
+    severity: str  # "error" or "note"
+    message: str
+
+    def __str__(self) -> str:
+        return f"{self.severity}: {self.message}"
+
+
+@dataclass
+class ValidationReport:
+    root: Path
+    experiment: Experiment | None
+    inventory: Inventory
+    problems: list[Problem] = field(default_factory=list)
+
+    @property
+    def errors(self) -> list[Problem]:
+        return [p for p in self.problems if p.severity == "error"]
+
+    @property
+    def ok(self) -> bool:
+        return not self.errors
+
+
+def _first(root: Path, names: tuple[str, ...]) -> Path | None:
+    for n in names:
+        if (root / n).exists():
+            return root / n
+    return None
+
+
+def inventory(folder: str | Path, exp: Experiment | None = None) -> Inventory:
+    """Which inputs are present; file names from ``exp`` when given."""
+    root = Path(folder)
+
+    def named(section, key: str, defaults: tuple[str, ...]) -> Path | None:
+        if section is not None and getattr(section, key, None):
+            p = root / getattr(section, key)
+            return p if p.exists() else None
+        return _first(root, defaults)
+
+    e = exp
+    return Inventory(
+        root=root,
+        toml=_first(root, (TOML_NAME,)),
+        force=named(e and e.force, "file", ("force.csv", "force.csv.gz")),
+        caustic=named(
+            e and e.camera, "file", ("caustic.avi", "caustic.mp4", "caustic")
+        ),
+        frames=named(e and e.camera, "frames_file", ("caustic_frames.csv",)),
+        laser_profile=named(e and e.laser, "profile_file", ("laser_profile.csv",)),
+        highspeed=named(e and e.highspeed, "file", ("highspeed.avi", "highspeed.mp4")),
+        beads=named(e and e.beads, "file", ("beads.png",)),
+    )
+
+
+def check_laser_profile(path: Path) -> None:
+    """Raise unless ``path`` is an ``x_mm,intensity`` CSV with at least 3 rows,
+    distinct x and non-negative intensities that are not all zero."""
+    try:
+        df = pd.read_csv(path)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, OSError) as exc:
+        raise ExperimentError(f"{path}: not a readable CSV file: {exc}") from None
+    missing = [c for c in ("x_mm", "intensity") if c not in df.columns]
+    if missing:
+        raise ExperimentError(
+            f"{path}: missing column(s) {', '.join(missing)}; found "
+            f"{', '.join(map(str, df.columns))}; expected x_mm,intensity"
+        )
+    x = pd.to_numeric(df["x_mm"], errors="coerce").to_numpy(float)
+    v = pd.to_numeric(df["intensity"], errors="coerce").to_numpy(float)
+    bad = np.flatnonzero(~(np.isfinite(x) & np.isfinite(v)))
+    if bad.size:
+        raise ExperimentError(
+            f"{path}: line {bad[0] + 2}: non-numeric or missing value "
+            f"({bad.size} such row(s)); expected numbers x_mm,intensity"
+        )
+    if x.size < 3:
+        raise ExperimentError(f"{path}: {x.size} row(s); expected at least 3")
+    if np.unique(x).size != x.size:
+        raise ExperimentError(f"{path}: repeated x_mm values; expected distinct x")
+    neg = np.flatnonzero(v < 0)
+    if neg.size:
+        raise ExperimentError(
+            f"{path}: line {neg[0] + 2}: intensity = {v[neg[0]]!r}; expected >= 0"
+        )
+    if not np.any(v > 0):
+        raise ExperimentError(f"{path}: every intensity is 0; expected a profile")
+
+
+def check_frames_file(path: Path) -> int:
+    """Raise unless ``path`` is a ``frame,time_s`` CSV with frames 0, 1, 2, ... and
+    increasing times; return the number of frames listed."""
+    try:
+        df = pd.read_csv(path)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, OSError) as exc:
+        raise ExperimentError(f"{path}: not a readable CSV file: {exc}") from None
+    missing = [c for c in ("frame", "time_s") if c not in df.columns]
+    if missing:
+        raise ExperimentError(
+            f"{path}: missing column(s) {', '.join(missing)}; found "
+            f"{', '.join(map(str, df.columns))}; expected frame,time_s"
+        )
+    fr = pd.to_numeric(df["frame"], errors="coerce").to_numpy(float)
+    ts = pd.to_numeric(df["time_s"], errors="coerce").to_numpy(float)
+    bad = np.flatnonzero(~(np.isfinite(fr) & np.isfinite(ts)))
+    if bad.size:
+        raise ExperimentError(
+            f"{path}: line {bad[0] + 2}: non-numeric or missing value; expected "
+            "an integer frame and a time in s"
+        )
+    if fr.size == 0:
+        raise ExperimentError(f"{path}: no frames listed")
+    expect = np.arange(fr.size)
+    wrong = np.flatnonzero(fr != expect)
+    if wrong.size:
+        i = wrong[0]
+        raise ExperimentError(
+            f"{path}: line {i + 2}: frame = {fr[i]:g}; expected {i} (0-based "
+            "frame indices in order)"
+        )
+    nonincr = np.flatnonzero(np.diff(ts) <= 0)
+    if nonincr.size:
+        i = nonincr[0] + 1
+        raise ExperimentError(
+            f"{path}: line {i + 2}: time_s = {ts[i]!r} does not increase; expected "
+            "increasing frame times"
+        )
+    return int(fr.size)
+
+
+def first_frame_size(path: Path) -> tuple[int, int]:
+    """(width, height) of the first frame of a video, a PNG folder or an image."""
+    import cv2  # OpenCV only where a record is actually opened
+
+    if path.is_dir():
+        pngs = sorted(path.glob("*.png"))
+        if not pngs:
+            raise ExperimentError(f"{path}: folder without PNG frames")
+        path = pngs[0]
+    if path.suffix.lower() == ".png":
+        im = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if im is None:
+            raise ExperimentError(f"{path}: cannot be decoded as an image")
+        return int(im.shape[1]), int(im.shape[0])
+    cap = cv2.VideoCapture(str(path))
+    try:
+        ok, frame = cap.read() if cap.isOpened() else (False, None)
+    finally:
+        cap.release()
+    if not ok or frame is None:
+        raise ExperimentError(f"{path}: cannot be decoded: 0 frames read")
+    return int(frame.shape[1]), int(frame.shape[0])
+
+
+def validate_folder(folder: str | Path) -> ValidationReport:
+    """Check a whole experiment folder, collecting every problem (never raising for
+    bad input)."""
+    root = Path(folder)
+    exp, toml_problems = parse_experiment(root)
+    inv = inventory(root, exp)
+    report = ValidationReport(root=root, experiment=exp, inventory=inv)
+    add = report.problems.append
+    for p in toml_problems:
+        add(Problem("error", str(p)))
+
+    def attempt(fn, *args):
+        try:
+            return fn(*args)
+        except ExperimentError as exc:
+            add(Problem("error", str(exc)))
+            return None
+
+    if exp is not None:
+        for sec_name, key in (
+            ("force", "file"),
+            ("laser", "profile_file"),
+            ("camera", "file"),
+            ("camera", "frames_file"),
+            ("highspeed", "file"),
+            ("beads", "file"),
+        ):
+            sec = getattr(exp, sec_name)
+            name = getattr(sec, key, None) if sec is not None else None
+            if name and not (root / name).exists():
+                add(
+                    Problem(
+                        "note",
+                        f'{root / TOML_NAME}: [{sec_name}] {key} = "{name}" is not '
+                        "in the folder; its analysis will be skipped",
+                    )
+                )
+    if inv.force is not None:
+        log = attempt(read_force_log, inv.force)
+        if log is not None:
+            if log.dropped.count:
+                add(Problem("note", log.dropped.message(inv.force)))
+            if exp is not None:
+                try:
+                    find_steps(log.time_s, log.gap_mm, exp.protocol.step_mm)
+                except ExperimentError as exc:
+                    add(Problem("error", f"{inv.force}: {exc}"))
+    if inv.laser_profile is not None:
+        attempt(check_laser_profile, inv.laser_profile)
+    if inv.frames is not None:
+        attempt(check_frames_file, inv.frames)
+    if inv.caustic is not None:
+        size = attempt(first_frame_size, inv.caustic)
+        if size is not None and exp is not None and exp.camera is not None:
+            try:
+                check_raster_line(exp.camera, *size)
+            except ExperimentError as exc:
+                msg = str(exc).removeprefix(f"{TOML_NAME}: ")
+                add(Problem("error", f"{root / TOML_NAME}: {msg}"))
+    if inv.highspeed is not None:
+        attempt(first_frame_size, inv.highspeed)
+    if inv.beads is not None:
+        attempt(first_frame_size, inv.beads)
+    return report
