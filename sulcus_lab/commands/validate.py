@@ -1,0 +1,32 @@
+"""``sulcus-lab validate DIR``: report every problem of an experiment folder at once.
+
+Exit status 0 when the folder can be processed (notes allowed), 2 otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("dir", type=Path, help="experiment folder (experiment.toml)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from analysis.folder import validate_folder
+
+    report = validate_folder(args.dir)
+    for p in report.problems:
+        print(
+            f"{p.severity}: {p.message}",
+            file=sys.stderr if p.severity == "error" else sys.stdout,
+        )
+    present = ", ".join(sorted(report.inventory.present()))
+    if report.ok:
+        print(f"{args.dir}: ok ({present or 'no input files'})")
+        return 0
+    n = len(report.errors)
+    print(f"{args.dir}: {n} problem(s) found", file=sys.stderr)
+    return 2

@@ -1,0 +1,466 @@
+"""``sulcus-lab process DIR``: an experiment folder into ``DIR/processed/``.
+
+The work is a sequence of *stages*. A stage is a :class:`Stage` (a name and a
+function ``(ctx) -> StageOutput``); it reads what it needs from the
+:class:`Context` (the Experiment, the folder's inventory, the force log, the steps
+table, the events and the outputs of earlier stages) and returns an HDF5 subtree,
+per-cycle summary fields, top-level summary fields and the figure files it wrote
+into ``ctx.out_dir`` — or one line ``"skipped: <why>"``. Later stages (the caustic
+raster history, the high-speed record, the beads image) plug in by name, through
+``extra_stages`` or a module ``sulcus_lab.stages_video`` that defines ``STAGES``; a
+stage with the name of a built-in one replaces it.
+
+Everything is written into a temporary folder and renamed into place
+(:func:`sulcus_lab.atomic.atomic_dir`): an interrupted run leaves the last good
+output or none. The experiment folder itself is never modified.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import json
+import math
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from analysis.config import TOML_NAME, Experiment, load_experiment
+from analysis.curves import force_gap_curve
+from analysis.errors import ExperimentError
+from analysis.events import EventSearch, cycle_events, find_events
+from analysis.folder import Inventory, inventory
+from analysis.forcelog import ForceLog, read_force_log
+from analysis.steps import StepDetection, cycle_min_gaps, find_steps
+from analysis.windows import window_stats
+from sulcus_lab.atomic import atomic_dir, atomic_file
+from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.h5io import Quantity, write_h5
+from sulcus_lab.provenance import provenance
+
+SUMMARY_FORMAT = "sulcus-lab-summary/1"
+PLUGIN_MODULES = ("sulcus_lab.stages_video",)
+#: Seconds of raw force kept around each event (for its figure), each side.
+EVENT_TRACE_HALF_S = 30.0
+
+
+@dataclass
+class StageOutput:
+    """What one stage contributes (every field optional)."""
+
+    h5: dict[str, Any] = field(default_factory=dict)
+    cycles: dict[int, dict[str, Any]] = field(default_factory=dict)
+    summary: dict[str, Any] = field(default_factory=dict)
+    figures: list[Path] = field(default_factory=list)
+    inputs: list[Path] = field(default_factory=list)
+    parameters: dict[str, Any] = field(default_factory=dict)
+    messages: list[str] = field(default_factory=list)
+    skipped: str | None = None  # "<why>": the stage did nothing
+
+    @classmethod
+    def skip(cls, why: str) -> StageOutput:
+        return cls(skipped=why)
+
+
+@dataclass
+class Context:
+    """What every stage can read."""
+
+    root: Path
+    experiment: Experiment
+    inventory: Inventory
+    out_dir: Path
+    log: ForceLog | None = None
+    step_detection: StepDetection | None = None
+    event_search: EventSearch | None = None
+    curve: pd.DataFrame | None = None  # equilibrated force per dwell
+    progress: bool = True
+    outputs: dict[str, StageOutput] = field(default_factory=dict)
+
+    @property
+    def steps(self) -> pd.DataFrame | None:
+        return None if self.step_detection is None else self.step_detection.table
+
+    @property
+    def events(self) -> pd.DataFrame | None:
+        return None if self.event_search is None else self.event_search.events
+
+
+@dataclass(frozen=True)
+class Stage:
+    name: str
+    run: Callable[[Context], StageOutput]
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class ProcessResult:
+    out_dir: Path
+    summary: dict[str, Any]
+    messages: list[str]
+    stages: dict[str, StageOutput]
+    elapsed_s: float
+
+
+# ------------------------------------------------------------------ table helpers
+def table_tree(df: pd.DataFrame, units: Mapping[str, str]) -> dict[str, Any]:
+    """A DataFrame as an HDF5 group: one dataset per column, with its unit."""
+    out: dict[str, Any] = {}
+    for c in df.columns:
+        col = df[c]
+        if pd.api.types.is_numeric_dtype(col.dtype) or col.dtype == bool:
+            arr = col.to_numpy()
+        else:
+            arr = np.asarray(col.astype(str).to_numpy(), dtype=str)
+        out[str(c)] = Quantity(arr, units.get(str(c), "1"))
+    return out
+
+
+def _unit_of(col: str) -> str:
+    for suffix, unit in (("_s", "s"), ("_N", "N"), ("_mm", "mm"), ("_mm_s", "mm/s")):
+        if col.endswith(suffix):
+            return unit
+    return "1"
+
+
+def _auto_units(df: pd.DataFrame) -> dict[str, str]:
+    return {c: _unit_of(str(c)) for c in df.columns}
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, Mapping):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (np.floating, float)):
+        v = float(x)
+        return v if math.isfinite(v) else None
+    if isinstance(x, np.bool_):
+        return bool(x)
+    if isinstance(x, Path):
+        return str(x)
+    return x
+
+
+# ------------------------------------------------------------------ built-in stages
+def force_stage(ctx: Context) -> StageOutput:
+    """Windows, steps, events and force–gap curves of the force log."""
+    if ctx.log is None or ctx.step_detection is None or ctx.event_search is None:
+        return StageOutput.skip(_force_missing_reason(ctx))
+    exp, log = ctx.experiment, ctx.log
+    assert exp.force is not None  # a force log is read only with its section
+    w = exp.force.window_s
+    steps, search = ctx.step_detection.table, ctx.event_search
+    events = search.events
+    windows = window_stats(log.time_s, log.force_N, w)
+    gap_w = window_stats(log.time_s, log.gap_mm, w)
+    windows["gap_mm"] = gap_w["mean"].to_numpy()
+    windows = windows.rename(
+        columns={"mean": "force_N", "std": "force_std_N", "count": "count"}
+    )
+    curve = ctx.curve
+    assert curve is not None  # made with the steps and events in prepare()
+    min_gaps = cycle_min_gaps(steps)
+    per_cycle = cycle_events(events)
+    cycles: dict[int, dict[str, Any]] = {}
+    for c, gmin in min_gaps.items():
+        ev = per_cycle.get(c)
+        cycles[c] = {
+            "index": c,
+            "min_gap_mm": gmin,
+            "sulcus_event": None
+            if ev is None
+            else {
+                "time_s": ev["time_s"],
+                "gap_mm": ev["gap_mm"],
+                "force_jump_N": ev["force_jump_N"],
+                "time_err_s": ev["time_err_s"],
+                "force_jump_err_N": ev["force_jump_err_N"],
+                "step": ev["step"],
+                "significance": ev["significance"],
+            },
+        }
+    traces: dict[str, Any] = {}
+    for i, e in enumerate(events.itertuples(index=False)):
+        i0, i1 = np.searchsorted(
+            log.time_s,
+            [e.time_s - EVENT_TRACE_HALF_S, e.time_s + EVENT_TRACE_HALF_S],
+        )
+        traces[f"event_{i}"] = {
+            "time_s": Quantity(log.time_s[i0:i1], "s"),
+            "force_N": Quantity(log.force_N[i0:i1], "N"),
+            "gap_mm": Quantity(log.gap_mm[i0:i1], "mm"),
+            "attrs": {"cycle": int(e.cycle), "step": int(e.step)},
+        }
+    h5 = {
+        "attrs": {
+            "source": str(log.path.name),
+            "dropped_rows": log.dropped.count,
+            "first_dropped_line": log.dropped.first_line or 0,
+            "event_threshold_sigma": search.threshold_sigma,
+            "false_alarm_rate": search.false_alarm_rate,
+            "gap_noise_mm": ctx.step_detection.gap_noise_mm,
+        },
+        "windows": table_tree(windows, {**_auto_units(windows), "t_mid_s": "s"}),
+        "steps": table_tree(steps, _auto_units(steps)),
+        "events": table_tree(events, _auto_units(events)),
+        "dwell_scans": table_tree(search.scans, _auto_units(search.scans)),
+        "force_gap": table_tree(curve, _auto_units(curve)),
+        "event_traces": traces,
+    }
+    messages = [
+        f"force: {len(log)} samples, {ctx.step_detection.message}, {search.message}"
+    ]
+    if log.dropped.count:
+        messages.append("force: " + log.dropped.message(log.path))
+    return StageOutput(
+        h5=h5,
+        cycles=cycles,
+        summary={
+            "force": {
+                "file": log.path.name,
+                "n_samples": len(log),
+                "dropped_rows": log.dropped.count,
+                "first_dropped_line": log.dropped.first_line,
+                "window_s": w,
+                "n_steps": int(len(steps)),
+                "event_threshold_sigma": search.threshold_sigma,
+            }
+        },
+        inputs=[log.path],
+        parameters={"force": {"window_s": w, **search.parameters}},
+        messages=messages,
+    )
+
+
+def force_figures_stage(ctx: Context) -> StageOutput:
+    """Force–gap loops and the force around each event (the paper's SI figures)."""
+    out = ctx.outputs.get("force")
+    if out is None or out.skipped is not None or ctx.log is None:
+        return StageOutput.skip("no force analysis to draw")
+    from sulcus_lab import figures_force  # matplotlib only here
+
+    curve = ctx.curve
+    assert ctx.steps is not None and ctx.events is not None and curve is not None
+    files = [figures_force.force_gap_loops(curve, ctx.out_dir / "force_gap.png")]
+    if len(ctx.events):
+        assert ctx.experiment.force is not None
+        files.append(
+            figures_force.event_traces(
+                ctx.log,
+                ctx.steps,
+                ctx.events,
+                ctx.out_dir / "force_events.png",
+                window_s=ctx.experiment.force.window_s,
+            )
+        )
+    return StageOutput(figures=files)
+
+
+def _force_missing_reason(ctx: Context) -> str:
+    if ctx.inventory.force is None:
+        name = ctx.experiment.force.file if ctx.experiment.force else "force.csv"
+        return f"no force log ({name}) in {ctx.root}"
+    return "the force log could not be analysed"
+
+
+def _placeholder(name: str, what: str, attr: str) -> Stage:
+    def run(ctx: Context) -> StageOutput:
+        if getattr(ctx.inventory, attr) is None:
+            return StageOutput.skip(f"no {what} in {ctx.root}")
+        return StageOutput.skip(f"the {what} analysis is not available in this version")
+
+    return Stage(name, run, f"{what} analysis (placeholder)")
+
+
+BUILTIN_STAGES: tuple[Stage, ...] = (
+    Stage("force", force_stage, "force log: windows, steps, events, curves"),
+    Stage("force_figures", force_figures_stage, "force figures"),
+    _placeholder("caustic", "caustic record", "caustic"),
+    _placeholder("highspeed", "high-speed record", "highspeed"),
+    _placeholder("beads", "beads image", "beads"),
+)
+
+
+def _plugin_stages() -> list[Stage]:
+    found: list[Stage] = []
+    for mod in PLUGIN_MODULES:
+        if importlib.util.find_spec(mod) is not None:
+            found.extend(importlib.import_module(mod).STAGES)
+    return found
+
+
+def _stage_list(extra: Sequence[Stage]) -> list[Stage]:
+    stages = {s.name: s for s in BUILTIN_STAGES}
+    for s in [*_plugin_stages(), *extra]:
+        stages[s.name] = s  # same name replaces, new names append in order
+    return list(stages.values())
+
+
+# ------------------------------------------------------------------ orchestration
+def _read_log(path: Path, progress: bool) -> ForceLog:
+    if not progress:
+        return read_force_log(path)
+    from tqdm import tqdm
+
+    with tqdm(
+        total=path.stat().st_size,
+        unit="B",
+        unit_scale=True,
+        desc=f"reading {path.name}",
+        leave=False,
+        file=sys.stderr,
+    ) as bar:
+
+        def update(done: int, total: int) -> None:
+            bar.update(done - bar.n)
+
+        return read_force_log(path, progress=update)
+
+
+def prepare(
+    root: Path, exp: Experiment, inv: Inventory, out_dir: Path, progress: bool
+) -> Context:
+    """Read the force log and find steps and events (when there is a log)."""
+    ctx = Context(
+        root=root, experiment=exp, inventory=inv, out_dir=out_dir, progress=progress
+    )
+    if inv.force is not None and exp.force is not None:
+        ctx.log = _read_log(inv.force, progress)
+        try:
+            ctx.step_detection = find_steps(
+                ctx.log.time_s, ctx.log.gap_mm, exp.protocol.step_mm
+            )
+        except ExperimentError as exc:
+            raise ExperimentError(f"{inv.force}: {exc}") from None
+        ctx.event_search = find_events(
+            ctx.log.time_s,
+            ctx.log.force_N,
+            ctx.step_detection.table,
+            window_s=exp.force.window_s,
+        )
+        ctx.curve = force_gap_curve(
+            ctx.log.time_s,
+            ctx.log.force_N,
+            ctx.step_detection.table,
+            window_s=exp.force.window_s,
+            events=ctx.event_search.events,
+        )
+    return ctx
+
+
+def process_folder(
+    folder: str | Path,
+    *,
+    progress: bool = True,
+    extra_stages: Sequence[Stage] = (),
+    out: str | Path | None = None,
+    say: Callable[[str], None] | None = None,
+) -> ProcessResult:
+    """Process an experiment folder into ``folder/processed`` (or ``out``).
+
+    Raises
+    ------
+    ExperimentError
+        bad input in the folder.
+    PipelineInputError
+        the output folder cannot be written.
+    """
+    t_start = time.perf_counter()
+    root = Path(folder)
+    if say is None:
+
+        def say(msg: str) -> None:
+            print(msg, file=sys.stderr if not progress else sys.stdout)
+
+    exp = load_experiment(root)
+    inv = inventory(root, exp)
+    final = Path(out) if out is not None else root / "processed"
+    try:
+        final.parent.mkdir(parents=True, exist_ok=True)
+        probe = final.parent / f".{final.name}.probe"
+        probe.touch()
+        probe.unlink()
+    except OSError as exc:
+        raise PipelineInputError(
+            f"{final}: cannot write the output folder ({exc.strerror}); copy the "
+            "experiment folder somewhere writable or pass --out"
+        ) from None
+
+    messages: list[str] = []
+
+    def note(msg: str) -> None:
+        messages.append(msg)
+        say(msg)
+
+    stages = _stage_list(extra_stages)
+    with atomic_dir(final) as tmp:
+        ctx = prepare(root, exp, inv, tmp, progress)
+        for stage in stages:
+            result = stage.run(ctx)
+            ctx.outputs[stage.name] = result
+            if result.skipped is not None:
+                note(f"{stage.name}: skipped: {result.skipped}")
+            for m in result.messages:
+                note(m)
+        summary = _summary(exp, ctx)
+        tree: dict[str, Any] = {
+            name: o.h5 for name, o in ctx.outputs.items() if o.skipped is None and o.h5
+        }
+        inputs = [root / TOML_NAME]
+        params: dict[str, Any] = {"protocol_step_mm": exp.protocol.step_mm}
+        for o in ctx.outputs.values():
+            inputs.extend(p for p in o.inputs if p not in inputs)
+            params.update(o.parameters)
+        prov = provenance(params, inputs)
+        write_h5(tmp / "results.h5", tree, prov)
+        summary["provenance"] = {
+            "inputs": prov["inputs"],
+            "versions": prov["versions"],
+        }
+        with atomic_file(tmp / "summary.json") as fh:
+            json.dump(_jsonable(summary), fh, indent=1)
+            fh.write("\n")
+    elapsed = time.perf_counter() - t_start
+    return ProcessResult(
+        out_dir=final,
+        summary=_jsonable(summary),
+        messages=messages,
+        stages=ctx.outputs,
+        elapsed_s=elapsed,
+    )
+
+
+def _summary(exp: Experiment, ctx: Context) -> dict[str, Any]:
+    cycles: dict[int, dict[str, Any]] = {}
+    for o in ctx.outputs.values():
+        for c, fields in o.cycles.items():
+            entry = cycles.setdefault(
+                int(c),
+                {"index": int(c), "min_gap_mm": None, "sulcus_event": None},
+            )
+            entry.update(fields)
+    for entry in cycles.values():
+        entry.setdefault("caustic", None)  # until a caustic stage fills it
+    summary: dict[str, Any] = {
+        "format": SUMMARY_FORMAT,
+        "experiment": exp.name,
+        "cycles": [cycles[c] for c in sorted(cycles)],
+        "skipped": {
+            name: o.skipped for name, o in ctx.outputs.items() if o.skipped is not None
+        },
+        "figures": sorted(
+            p.name for o in ctx.outputs.values() for p in o.figures if p is not None
+        ),
+    }
+    for o in ctx.outputs.values():
+        summary.update(o.summary)
+    return summary
