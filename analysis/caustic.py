@@ -1,12 +1,12 @@
-"""Caustic raster features: the sulcus shadow, its flanking peaks, formation and vanishing.
+"""Caustic raster features: the sulcus shadow, its flanking peaks, formation, vanishing.
 
 When a sulcus forms, the screen shows a dark shadow on the axis flanked by two bright
 caustic peaks. For a profile I(x) (linear intensity against screen x in mm) the features
 are read from the pair of adjacent significant maxima with the deepest minimum between
 them:
 
-- peaks ``x_L < x_R``: sub-pixel vertices of a parabola through the three samples at each
-  maximum; heights ``P_L, P_R``;
+- peaks ``x_L < x_R``: sub-pixel vertices of a parabola through the three samples at
+  each maximum; heights ``P_L, P_R``;
 - floor ``F``: the minimum between the peaks of the profile smoothed with a Gaussian of
   ``smooth_px`` samples (robust to pixel noise);
 - depth ``D = min(P_L, P_R) - F``; width ``w = x_2 - x_1``, where I crosses the half
@@ -17,10 +17,10 @@ them:
 - contrast ``C = D / (min(P_L, P_R) - B)`` with ``B`` the profile's 5th percentile
   (the dark background); significance ``S = D / sigma``.
 
-A frame "shows the shadow" when ``C >= min_contrast`` and ``S >= min_significance``; both
-are ratios of the frame's own intensities, so the decision does not depend on exposure,
-bit depth or gain. Saturated samples (NaN) are bright by definition and are replaced by
-the profile's largest finite value before the analysis.
+A frame "shows the shadow" when ``C >= min_contrast`` and ``S >= min_significance``;
+both are ratios of the frame's own intensities, so the decision does not depend on
+exposure, bit depth or gain. Saturated samples (NaN) are bright by definition and are
+replaced by the profile's largest finite value before the analysis.
 """
 
 from __future__ import annotations
@@ -90,7 +90,7 @@ def _parabolic_vertex(y: np.ndarray, k: int) -> tuple[float, float]:
 
 
 def _crossing(y: np.ndarray, start: int, stop: int, level: float) -> float:
-    """Fractional index where y first reaches ``level`` walking from start toward stop."""
+    """Fractional index where y first reaches ``level``, walking from start to stop."""
     step = 1 if stop > start else -1
     for k in range(start, stop + step, step):
         if y[k] >= level:
@@ -366,12 +366,18 @@ def caustic_events(shows_shadow: np.ndarray, frames: pd.DataFrame) -> pd.DataFra
         on = np.flatnonzero(flags)
         if on.size:
             f = group.iloc[on[0]]
-            row.update(formation_gap_mm=float(f["gap_mm"]),
-                       formation_step=int(f["step"]), formation_frame=int(f["frame"]))  # fmt: skip
+            row.update(
+                formation_gap_mm=float(f["gap_mm"]),
+                formation_step=int(f["step"]),
+                formation_frame=int(f["frame"]),
+            )
             off = np.flatnonzero(~flags[on[0] :])
             if off.size:
                 v = group.iloc[on[0] + off[0]]
-                row.update(vanishing_gap_mm=float(v["gap_mm"]),
-                           vanishing_step=int(v["step"]), vanishing_frame=int(v["frame"]))  # fmt: skip
+                row.update(
+                    vanishing_gap_mm=float(v["gap_mm"]),
+                    vanishing_step=int(v["step"]),
+                    vanishing_frame=int(v["frame"]),
+                )
         rows.append(row)
     return pd.DataFrame(rows, columns=list(EVENT_COLUMNS))

@@ -4,7 +4,8 @@ The line runs from end point ``p0 = [u0, v0]`` to ``p1`` (0-based pixel centres,
 column, v = row). With unit tangent ``t = (p1 - p0) / |p1 - p0|`` and normal
 ``n = (-t_v, t_u)``, sample k of parallel line j sits at
 
-    q_jk = p0 + s_k t + o_j n,   s_k = k * step_px,   o_j = (j - (n_lines - 1) / 2) * spacing_px,
+    q_jk = p0 + s_k t + o_j n,
+    s_k = k * step_px,   o_j = (j - (n_lines - 1) / 2) * spacing_px,
 
 and its screen coordinate is the signed distance from the line point nearest the axis,
 
@@ -12,11 +13,13 @@ and its screen coordinate is the signed distance from the line point nearest the
 
 positive toward ``p1`` (EXPERIMENT_FORMAT.md). Intensity at q is the bilinear
 interpolation of the four surrounding pixel centres (of the linear intensity), and the
-profile is the mean over the parallel lines. A profile sample is NaN when any pixel with a
-non-zero interpolation weight is saturated, since the mean would then be biased low.
+profile is the mean over the parallel lines. A profile sample is NaN when any pixel
+with a non-zero interpolation weight is saturated, since the mean would then be biased
+low.
 
-The interpolation indices and weights are computed once per record; per frame only the
-few pixels needed are gathered and linearized, so sampling costs little next to decoding.
+The interpolation indices and weights are computed once per record; per frame only
+the few pixels needed are gathered and linearized, so sampling costs little next to
+decoding.
 """
 
 from __future__ import annotations
@@ -67,7 +70,7 @@ def raster_line(
     spacing_px: float = 1.0,
     step_px: float = 1.0,
 ) -> RasterLine:
-    """Sampling geometry of the raster line (see the module docstring for the equations).
+    """Sampling geometry of the raster line (equations in the module docstring).
 
     Parameters
     ----------
@@ -174,7 +177,8 @@ def sample_frame(
     """
     if raw.shape[:2] != line.frame_shape:
         raise ExperimentError(
-            f"frame of {raw.shape[1]}x{raw.shape[0]} px does not match the raster line's"
+            f"frame of {raw.shape[1]}x{raw.shape[0]} px does not match the raster"
+            " line's"
             f" {line.frame_shape[1]}x{line.frame_shape[0]} px"
         )
     flat = raw.reshape(line.frame_shape[0] * line.frame_shape[1], -1)

@@ -1,13 +1,15 @@
 """Reading camera records: AVI/MP4 video or a folder of PNG files, 8 or 16 bit.
 
-Every frame is decoded (a container's frame count is never trusted). 16-bit depth is kept:
-OpenCV reduces frames to 8-bit BGR unless ``CAP_PROP_CONVERT_RGB`` is off, so a record is
-first opened with conversion off; if that yields 8-bit frames (for YUV codecs OpenCV then
-returns only the luma plane), it is reopened with conversion on to get the colour planes.
+Every frame is decoded (a container's frame count is never trusted). 16-bit depth is
+kept: OpenCV reduces frames to 8-bit BGR unless ``CAP_PROP_CONVERT_RGB`` is off, so a
+record is first opened with conversion off; if that yields 8-bit frames (for YUV codecs
+OpenCV then returns only the luma plane), it is reopened with conversion on to get the
+colour planes.
 
 Intensities are linearized with the camera's gamma,
 
-    recorded / level_max = (linear) ** (1 / gamma)   =>   linear = (recorded / level_max) ** gamma,
+    recorded / level_max = linear ** (1 / gamma),
+    linear = (recorded / level_max) ** gamma,
 
 with ``level_max`` the largest value of the image's type (255 or 65535), so linear
 intensity is dimensionless in [0, 1]. ``channel = "luminance"`` combines the linearized
@@ -47,7 +49,7 @@ class Frame:
     intensity : numpy.ndarray
         (height, width) float32 linear intensity in [0, 1] of the selected channel.
     saturated : numpy.ndarray
-        (height, width) bool, True where the recorded value reached the saturation level.
+        (height, width) bool, True where the recorded value reached saturation.
     """
 
     index: int
@@ -115,7 +117,7 @@ def make_linearizer(
     gamma : float
         Camera gamma, recorded = linear ** (1 / gamma); positive.
     saturation_level : float, optional
-        Recorded value at which a pixel counts as saturated; default the dtype's maximum.
+        Recorded value at which a pixel saturates; default the dtype's maximum.
     grey : bool, optional
         Whether a 3-plane record carries grey content (identical planes); detected from
         ``first`` when not given.
@@ -132,14 +134,16 @@ def make_linearizer(
         )
     if first.dtype not in (np.uint8, np.uint16):
         raise ExperimentError(
-            f"{source}: pixel type {first.dtype} is not supported (expected 8 or 16 bit)"
+            f"{source}: pixel type {first.dtype} is not supported (expected 8 or 16"
+            " bit)"
         )
     level_max = float(np.iinfo(first.dtype).max)
     if saturation_level is None:
         saturation_level = level_max
     if not (0 < saturation_level <= level_max):
         raise ExperimentError(
-            f"{source}: saturation_level {saturation_level!r} is outside (0, {level_max:g}]"
+            f"{source}: saturation_level {saturation_level!r} is outside"
+            f" (0, {level_max:g}]"
             f" for this {8 * first.dtype.itemsize}-bit record"
         )
     lut = ((np.arange(int(level_max) + 1) / level_max) ** gamma).astype(np.float32)
@@ -256,7 +260,8 @@ def iter_raw_frames(path: str | Path) -> Iterator[np.ndarray]:
         elif img.shape != shape or img.dtype != dtype:
             raise ExperimentError(
                 f"{path}: frame {k} is {_describe(img.shape, img.dtype)} but frame 0 is"
-                f" {_describe(shape, dtype)}; all frames must have the same size and type"
+                f" {_describe(shape, dtype)}; all frames must have the same size and"
+                " type"
             )
         yield img
 

@@ -105,8 +105,13 @@ def write_pngs(folder: Path, frames: Sequence[np.ndarray]) -> Path:
     return folder
 
 
-def steps_table(gaps_mm: Sequence[float], cycles: Sequence[int], *, dwell_s: float = 50.0,
-                move_s: float = 1.0) -> pd.DataFrame:  # fmt: skip
+def steps_table(
+    gaps_mm: Sequence[float],
+    cycles: Sequence[int],
+    *,
+    dwell_s: float = 50.0,
+    move_s: float = 1.0,
+) -> pd.DataFrame:
     """Steps table with one move + dwell per gap; move k spans [k T, k T + move_s]."""
     gaps = np.asarray(gaps_mm, float)
     period = dwell_s + move_s
