@@ -1,0 +1,294 @@
+"""High-speed record of a nucleating sulcus: shadow area, length and growth.
+
+Each frame's linear intensity ``I`` is compared with the unloaded background ``I_0``
+(frame 0 unless given). A global threshold on the whole frame merges the dark shadow
+with the dark background, so the shadow is looked for only inside the bright caustic:
+
+1. the ring: ``I_s > t``, with ``I_s`` the frame smoothed by a Gaussian of ``smooth_px``
+   and ``t`` Otsu's threshold of ``I_s`` (bright caustic against dark background);
+2. the hole: pixels inside the outer boundary of the ring's largest contour that are not
+   ring pixels (if the shadow has opened the ring, the convex hull of the contour);
+3. the shadow: hole pixels that lost at least ``loss`` of their unloaded light and
+   whose loss is significant, ``I_0 - I >= max(loss * I_0, k * sigma)`` (``sigma`` the
+   robust noise of ``I - I_0``), largest connected component of at least
+   ``min_area_px`` pixels.
+
+Per frame: area ``A = n_px * mm_per_px**2`` (mm^2), length along z (the image's v axis,
+the record has the caustic camera's orientation) ``L = (v_max - v_min + 1) * mm_per_px``
+(mm), centroid (mm from ``axis_px``, x along u, z along v). Nucleation is the first
+frame with a shadow that is still there in the next frame; the growth speed is the
+slope of a least-squares line ``L(t)`` from nucleation until L first reaches 90 % of its
+maximum.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+
+from analysis.errors import ExperimentError
+from analysis.video import read_frames
+
+COLUMNS = (
+    "frame",
+    "time_s",
+    "has_shadow",
+    "area_mm2",
+    "length_mm",
+    "centroid_x_mm",
+    "centroid_z_mm",
+)
+
+
+@dataclass(frozen=True)
+class ShadowSegmentation:
+    """Shadow of one frame.
+
+    Attributes
+    ----------
+    mask : numpy.ndarray
+        (h, w) bool shadow pixels.
+    region : numpy.ndarray
+        (h, w) bool search region (the hole of the caustic ring).
+    ring_threshold : float
+        Otsu threshold of the ring (linear intensity).
+    noise : float
+        Robust noise of ``I - I_0``.
+    """
+
+    mask: np.ndarray
+    region: np.ndarray
+    ring_threshold: float
+    noise: float
+
+
+def _otsu(values: np.ndarray) -> float:
+    """Otsu threshold of float values (256-bin histogram over their range)."""
+    lo, hi = float(values.min()), float(values.max())
+    if hi <= lo:
+        return hi
+    hist, edges = np.histogram(values, bins=256, range=(lo, hi))
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    w0 = np.cumsum(hist)
+    w1 = w0[-1] - w0
+    m0 = np.cumsum(hist * centres)
+    mu0 = m0 / np.maximum(w0, 1)
+    mu1 = (m0[-1] - m0) / np.maximum(w1, 1)
+    between = w0 * w1 * (mu0 - mu1) ** 2
+    return float(centres[int(np.argmax(between))])
+
+
+def robust_sigma(values: np.ndarray) -> float:
+    """``1.4826 * median|v - median v|`` (a normal distribution's sigma)."""
+    v = values[np.isfinite(values)]
+    return float(1.4826 * np.median(np.abs(v - np.median(v))))
+
+
+def segment_shadow(
+    intensity: np.ndarray,
+    background: np.ndarray,
+    *,
+    smooth_px: float = 1.5,
+    loss: float = 0.5,
+    k_sigma: float = 4.0,
+    min_area_px: int = 5,
+) -> ShadowSegmentation:
+    """Segment the dark shadow inside the bright caustic ring (module docstring).
+
+    Parameters
+    ----------
+    intensity, background : numpy.ndarray
+        (h, w) linear intensity of the frame and of the unloaded background.
+    smooth_px : float
+        Gaussian smoothing (px) before thresholding.
+    loss : float
+        Minimum fraction of the background light a shadow pixel has lost.
+    k_sigma : float
+        Minimum loss in units of the difference image's noise.
+    min_area_px : int
+        Smallest shadow (px) reported.
+    """
+    if intensity.shape != background.shape:
+        raise ExperimentError(
+            f"frame {intensity.shape} and background {background.shape} differ in size"
+        )
+    img = intensity.astype(np.float32)
+    bg = background.astype(np.float32)
+    smooth = cv2.GaussianBlur(img, (0, 0), smooth_px) if smooth_px > 0 else img
+    bg_smooth = cv2.GaussianBlur(bg, (0, 0), smooth_px) if smooth_px > 0 else bg
+    diff = smooth - bg_smooth
+    noise = robust_sigma(diff)
+    t = _otsu(smooth)
+    ring = (smooth > t).astype(np.uint8)
+    empty = np.zeros(img.shape, bool)
+    contours, _ = cv2.findContours(ring, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not contours:
+        return ShadowSegmentation(empty, empty, t, noise)
+    largest = max(contours, key=cv2.contourArea)
+    filled = np.zeros_like(ring)
+    cv2.drawContours(filled, [largest], -1, 1, thickness=cv2.FILLED)
+    region = filled.astype(bool) & ~ring.astype(bool)
+    if region.sum() < min_area_px:
+        # The shadow may have cut the ring open: its hole is then not closed.
+        hull = np.zeros_like(ring)
+        cv2.drawContours(hull, [cv2.convexHull(largest)], -1, 1, thickness=cv2.FILLED)
+        region = hull.astype(bool) & ~ring.astype(bool)
+    dark = region & (-diff >= np.maximum(loss * bg_smooth, k_sigma * noise))
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(dark.astype(np.uint8), 8)
+    if n <= 1:
+        return ShadowSegmentation(empty, region, t, noise)
+    areas = stats[1:, cv2.CC_STAT_AREA]
+    best = 1 + int(np.argmax(areas))
+    if areas[best - 1] < min_area_px:
+        return ShadowSegmentation(empty, region, t, noise)
+    return ShadowSegmentation(labels == best, region, t, noise)
+
+
+@dataclass(frozen=True)
+class GrowthResult:
+    """Shadow growth in a high-speed record.
+
+    Attributes
+    ----------
+    status : int
+        0 nucleation found; 1 no shadow in any frame; 2 shadow in frame 0 only.
+    message : str
+        What was found.
+    table : pandas.DataFrame
+        One row per frame, :data:`COLUMNS` (area mm^2, length mm, centroid mm).
+    nucleation_frame : int
+        First frame with a lasting shadow (-1 if none).
+    nucleation_time_s : float
+        Its time (s, experiment clock); NaN if none.
+    growth_speed_mm_per_s : float
+        Slope of length against time during growth (mm/s); NaN if undetermined.
+    outlines_mm : dict
+        frame -> (n, 2) outline of the shadow, columns x_mm, z_mm.
+    """
+
+    status: int
+    message: str
+    table: pd.DataFrame
+    nucleation_frame: int
+    nucleation_time_s: float
+    growth_speed_mm_per_s: float
+    outlines_mm: dict[int, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def success(self) -> bool:
+        return self.status == 0
+
+
+def analyse_frames(
+    frames: list[np.ndarray] | np.ndarray,
+    *,
+    mm_per_px: float,
+    fps: float,
+    start_time_s: float = 0.0,
+    axis_px: tuple[float, float] | None = None,
+    background: np.ndarray | None = None,
+    **segment_kw: float,
+) -> GrowthResult:
+    """Shadow area, length, centroid, nucleation and growth speed of linear frames.
+
+    Parameters
+    ----------
+    frames : sequence of numpy.ndarray
+        (h, w) linear intensities in time order.
+    mm_per_px : float
+        Scale (mm per pixel).
+    fps : float
+        Frame rate (1/s); frame k is at ``start_time_s + k / fps``.
+    start_time_s : float
+        Time of frame 0 (s, experiment clock).
+    axis_px : (u, v), optional
+        Origin of the centroid coordinates (default the image centre).
+    background : numpy.ndarray, optional
+        Unloaded background; default frame 0.
+    **segment_kw
+        Passed to :func:`segment_shadow`.
+    """
+    if not (np.isfinite(mm_per_px) and mm_per_px > 0):
+        raise ExperimentError(
+            f"highspeed mm_per_px must be positive, got {mm_per_px!r}"
+        )
+    if not (np.isfinite(fps) and fps > 0):
+        raise ExperimentError(f"highspeed fps must be positive, got {fps!r}")
+    if len(frames) == 0:
+        raise ExperimentError("high-speed record has no frames")
+    bg = frames[0] if background is None else background
+    h, w = bg.shape
+    au, av = ((w - 1) / 2, (h - 1) / 2) if axis_px is None else axis_px
+    rows, outlines = [], {}
+    for k, img in enumerate(frames):
+        seg = segment_shadow(img, bg, **segment_kw)
+        row = dict(frame=k, time_s=start_time_s + k / fps, has_shadow=False,
+                   area_mm2=0.0, length_mm=0.0, centroid_x_mm=np.nan,
+                   centroid_z_mm=np.nan)  # fmt: skip
+        if seg.mask.any():
+            vv, uu = np.nonzero(seg.mask)
+            row.update(
+                has_shadow=True,
+                area_mm2=vv.size * mm_per_px**2,
+                length_mm=(vv.max() - vv.min() + 1) * mm_per_px,
+                centroid_x_mm=(uu.mean() - au) * mm_per_px,
+                centroid_z_mm=(vv.mean() - av) * mm_per_px,
+            )
+            cs, _ = cv2.findContours(
+                seg.mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE
+            )
+            c = max(cs, key=cv2.contourArea)[:, 0, :].astype(float)
+            outlines[k] = np.column_stack([(c[:, 0] - au), (c[:, 1] - av)]) * mm_per_px
+        rows.append(row)
+    table = pd.DataFrame(rows, columns=list(COLUMNS))
+    has = table["has_shadow"].to_numpy()
+    lasting = np.flatnonzero(has & np.r_[has[1:], True])
+    if background is None:
+        lasting = lasting[lasting > 0]
+    if lasting.size == 0:
+        status = 1 if not has.any() else 2
+        msg = "no lasting shadow in any frame" if status == 1 else "shadow never lasts"
+        return GrowthResult(
+            status, msg, table, -1, float("nan"), float("nan"), outlines
+        )
+    k0 = int(lasting[0])
+    t = table["time_s"].to_numpy()
+    length = table["length_mm"].to_numpy()
+    reach = k0 + int(np.argmax(length[k0:] >= 0.9 * length[k0:].max()))
+    speed = float("nan")
+    if reach > k0:
+        speed = float(np.polyfit(t[k0 : reach + 1], length[k0 : reach + 1], 1)[0])
+    msg = (
+        f"nucleation at frame {k0} (t = {t[k0]:.4f} s); length grows at"
+        f" {speed:.3g} mm/s until frame {reach}"
+    )
+    return GrowthResult(0, msg, table, k0, float(t[k0]), speed, outlines)
+
+
+def analyse_highspeed(
+    path: str | Path,
+    *,
+    mm_per_px: float,
+    fps: float,
+    start_time_s: float = 0.0,
+    channel: str = "luminance",
+    gamma: float = 1.0,
+    saturation_level: float | None = None,
+    axis_px: tuple[float, float] | None = None,
+    background: np.ndarray | None = None,
+    **segment_kw: float,
+) -> GrowthResult:
+    """Decode a high-speed record and analyse its shadow (see :func:`analyse_frames`).
+
+    ``channel``, ``gamma`` and ``saturation_level`` are those of
+    :func:`analysis.video.read_frames`.
+    """
+    frames = [f.intensity for f in read_frames(path, channel, gamma, saturation_level)]
+    return analyse_frames(
+        frames, mm_per_px=mm_per_px, fps=fps, start_time_s=start_time_s,
+        axis_px=axis_px, background=background, **segment_kw,
+    )  # fmt: skip
