@@ -1,0 +1,248 @@
+"""Closed polygons: validation, orientation, corner detection and smoothed normals.
+
+A boundary is a closed polyline ``P_0 ... P_{m-1}`` (first point not repeated), segment
+``j`` running from ``P_j`` to ``P_{j+1 mod m}``. Counter-clockwise orientation puts the
+body on the left of every segment, so the outward unit normal of segment ``j`` with unit
+tangent ``u_j`` is ``(u_y, -u_x)``.
+
+Smoothed normals (Phong interpolation): at a smooth vertex the tangent is the
+second-order estimate of the parabola through the vertex and its two neighbours,
+
+    t_i ∝ h_{i+1} u_i + h_i u_{i+1},    h_i = |P_i - P_{i-1}|,
+
+(exact for a circle at any spacing), and along segment ``j`` the normal at parameter
+``s ∈ [0, 1]`` is ``normalize((1 - s) n_j^start + s n_j^end)``. At a corner (turning
+angle above ``corner_deg``) each side keeps its own facet normal, so true corners stay
+sharp while facets of a sampled curve do not print stair steps in a caustic. Lengths are
+in the caller's unit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from optics.errors import OpticsInputError
+
+
+def signed_area(points: np.ndarray) -> float:
+    """Shoelace area ``½ Σ (x_i y_{i+1} - x_{i+1} y_i)``; positive if counter-clockwise."""
+    x, y = points[:, 0], points[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def as_polygon(points: object, name: str = "polygon") -> np.ndarray:
+    """Validate a closed polygon given as an (m, 2) array; return it as float64.
+
+    A repeated closing point is dropped. Raises :class:`OpticsInputError` (naming
+    ``name``) for a wrong shape, fewer than 3 points, non-finite values, repeated
+    consecutive points or zero area.
+    """
+    try:
+        p = np.array(points, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise OpticsInputError(f"{name}: not a numeric (m, 2) array ({exc})") from exc
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise OpticsInputError(
+            f"{name}: expected an (m, 2) array of x, y points, got shape {p.shape}"
+        )
+    if not np.all(np.isfinite(p)):
+        bad = int(np.argwhere(~np.isfinite(p))[0, 0])
+        raise OpticsInputError(f"{name}: point {bad} is not finite: {p[bad].tolist()}")
+    if len(p) >= 2 and np.array_equal(p[0], p[-1]):
+        p = p[:-1]
+    if len(p) < 3:
+        raise OpticsInputError(
+            f"{name}: a closed boundary needs at least 3 distinct points, got {len(p)}"
+        )
+    seg = np.roll(p, -1, axis=0) - p
+    length = np.hypot(seg[:, 0], seg[:, 1])
+    scale = float(np.max(np.abs(p - p.mean(axis=0))))
+    if np.any(length <= 1e-12 * scale):
+        j = int(np.argmin(length))
+        raise OpticsInputError(
+            f"{name}: points {j} and {(j + 1) % len(p)} coincide "
+            f"({p[j].tolist()}); remove repeated points"
+        )
+    if abs(signed_area(p)) <= 1e-12 * scale**2:
+        raise OpticsInputError(f"{name}: the polygon has zero area (collinear points)")
+    return p
+
+
+def _segments_cross(
+    a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray
+) -> np.ndarray:
+    """Proper or touching intersection of segment pairs (a0 a1) and (b0 b1), each (k, 2)."""
+
+    def orient(p, q, r):
+        return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (
+            r[:, 0] - p[:, 0]
+        )
+
+    d1 = orient(b0, b1, a0)
+    d2 = orient(b0, b1, a1)
+    d3 = orient(a0, a1, b0)
+    d4 = orient(a0, a1, b1)
+    return (d1 * d2 <= 0) & (d3 * d4 <= 0)
+
+
+def find_crossings(
+    a: np.ndarray, b: np.ndarray | None = None, chunk: int = 16
+) -> np.ndarray:
+    """Pairs of crossing segments: within closed polygon ``a`` (neighbours excluded),
+    or between closed polygons ``a`` and ``b``. Returns an (k, 2) array of segment
+    indices.
+
+    Segments are grouped in runs of ``chunk`` consecutive segments; only runs whose
+    bounding boxes overlap are tested segment by segment, so the cost stays near
+    linear for the smooth outlines of this project.
+    """
+    same = b is None
+    b = a if b is None else b
+    ma, mb = len(a), len(b)
+
+    def runs(p):
+        q = np.vstack([p, p[:1]])
+        starts = np.arange(0, len(p), chunk)
+        boxes = []
+        for s in starts:
+            pts = q[s : min(s + chunk, len(p)) + 1]
+            boxes.append([*pts.min(axis=0), *pts.max(axis=0)])
+        return starts, np.array(boxes)
+
+    sa, ba = runs(a)
+    sb, bb = runs(b)
+    ov = (
+        (ba[:, None, 0] <= bb[None, :, 2])
+        & (bb[None, :, 0] <= ba[:, None, 2])
+        & (ba[:, None, 1] <= bb[None, :, 3])
+        & (bb[None, :, 1] <= ba[:, None, 3])
+    )
+    ia, ib = np.nonzero(ov)
+    if same:
+        keep = ia <= ib
+        ia, ib = ia[keep], ib[keep]
+    out = []
+    for ra, rb in zip(ia, ib, strict=True):
+        ja = np.arange(sa[ra], min(sa[ra] + chunk, ma))
+        jb = np.arange(sb[rb], min(sb[rb] + chunk, mb))
+        JA, JB = np.meshgrid(ja, jb, indexing="ij")
+        JA, JB = JA.ravel(), JB.ravel()
+        if same:
+            keep = (JA < JB) & ((JB - JA) % ma != 1) & ((JA - JB) % ma != 1)
+            JA, JB = JA[keep], JB[keep]
+        if len(JA) == 0:
+            continue
+        hit = _segments_cross(a[JA], a[(JA + 1) % ma], b[JB], b[(JB + 1) % mb])
+        if np.any(hit):
+            out.append(np.column_stack([JA[hit], JB[hit]]))
+    if not out:
+        return np.zeros((0, 2), dtype=int)
+    return np.unique(np.vstack(out), axis=0)
+
+
+def validate_simple(points: np.ndarray, name: str = "polygon") -> None:
+    """Raise :class:`OpticsInputError` if the closed polygon crosses itself."""
+    bad = find_crossings(points)
+    if len(bad):
+        i, j = bad[0]
+        raise OpticsInputError(
+            f"{name}: the boundary intersects itself: segment {i} "
+            f"({points[i].tolist()} to {points[(i + 1) % len(points)].tolist()}) "
+            f"crosses segment {j} ({points[j].tolist()} to "
+            f"{points[(j + 1) % len(points)].tolist()}); {len(bad)} crossing pair(s) "
+            "in all. Self-contact must be declared as a bonded fold (see "
+            "optics.horseshoe.full_section), not drawn as crossing edges"
+        )
+
+
+def point_in_polygon(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Even-odd test of (k, 2) points against a closed polygon (boolean (k,))."""
+    x, y = points[:, 0:1], points[:, 1:2]
+    x0, y0 = poly[:, 0][None, :], poly[:, 1][None, :]
+    x1 = np.roll(poly[:, 0], -1)[None, :]
+    y1 = np.roll(poly[:, 1], -1)[None, :]
+    straddle = (y0 > y) != (y1 > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xc = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+    return (np.sum(straddle & (x < xc), axis=1) % 2) == 1
+
+
+def turning_angles(points: np.ndarray) -> np.ndarray:
+    """Signed turning angle at every vertex of a closed polygon (radians; positive
+    turns left, i.e. convex vertices of a counter-clockwise polygon)."""
+    u_in = points - np.roll(points, 1, axis=0)
+    u_out = np.roll(points, -1, axis=0) - points
+    cross = u_in[:, 0] * u_out[:, 1] - u_in[:, 1] * u_out[:, 0]
+    dot = np.sum(u_in * u_out, axis=1)
+    return np.arctan2(cross, dot)
+
+
+@dataclass(frozen=True)
+class SmoothBoundary:
+    """A closed counter-clockwise polygon with per-segment end normals.
+
+    Attributes
+    ----------
+    points : (m, 2) vertices.
+    normal_start, normal_end : (m, 2) outward unit normals at the two ends of each
+        segment (equal to the facet normal at a corner).
+    piece : (m,) index of the smooth piece (run of segments between corners) each
+        segment belongs to.
+    corner : (m,) True where vertex ``i`` is a corner.
+    """
+
+    points: np.ndarray
+    normal_start: np.ndarray
+    normal_end: np.ndarray
+    piece: np.ndarray
+    corner: np.ndarray
+
+
+def smooth_boundary(
+    points: np.ndarray, corner_deg: float = 30.0, smooth: bool = True
+) -> SmoothBoundary:
+    """Per-segment end normals of a closed counter-clockwise polygon (see module
+    docstring). ``smooth=False`` gives plain facet normals (every vertex a corner)."""
+    p = np.asarray(points, dtype=float)
+    m = len(p)
+    seg = np.roll(p, -1, axis=0) - p
+    h = np.hypot(seg[:, 0], seg[:, 1])
+    u = seg / h[:, None]
+    facet = np.column_stack([u[:, 1], -u[:, 0]])
+    turn = turning_angles(p)
+    corner = np.abs(turn) > np.deg2rad(corner_deg) if smooth else np.ones(m, bool)
+    # vertex i joins segment i-1 (length h[i-1], tangent u[i-1]) and segment i
+    t = h[:, None] * np.roll(u, 1, axis=0) + np.roll(h, 1)[:, None] * u
+    t /= np.hypot(t[:, 0], t[:, 1])[:, None]
+    vnormal = np.column_stack([t[:, 1], -t[:, 0]])
+    n_start = np.where(corner[:, None], facet, vnormal)
+    corner_end = np.roll(corner, -1)
+    n_end = np.where(corner_end[:, None], facet, np.roll(vnormal, -1, axis=0))
+    # pieces: a new piece starts at every corner vertex
+    if np.any(corner):
+        first = int(np.argmax(corner))
+        order = (np.arange(m) + first) % m
+        ids = np.cumsum(corner[order]) - 1
+        piece = np.empty(m, dtype=np.int64)
+        piece[order] = ids
+    else:
+        piece = np.zeros(m, dtype=np.int64)
+    return SmoothBoundary(p, n_start, n_end, piece, corner)
+
+
+def oriented_ccw(points: np.ndarray) -> np.ndarray:
+    """The polygon, reversed if needed so that it runs counter-clockwise."""
+    return points if signed_area(points) > 0 else points[::-1].copy()
+
+
+def circle_polygon(
+    radius: float, n_vertices: int, center: tuple[float, float] = (0.0, 0.0)
+) -> np.ndarray:
+    """Regular ``n_vertices``-gon inscribed in a circle, counter-clockwise, vertex 0 at
+    angle ``π / n_vertices`` (so no vertex lies on the vertical axis)."""
+    a = (np.arange(n_vertices) + 0.5) * 2 * np.pi / n_vertices
+    return np.column_stack(
+        [center[0] + radius * np.cos(a), center[1] + radius * np.sin(a)]
+    )

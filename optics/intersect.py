@@ -1,0 +1,170 @@
+"""Nearest intersection of many rays with the segments and circles of a compiled scene.
+
+Ray ``p + t d`` (|d| = 1) meets segment ``A + s E`` where
+
+    t = (w × E) / (d × E),   s = (w × d) / (d × E),   w = A - p,
+
+with ``a × b = a_x b_y - a_y b_x``; a hit needs ``t > t_min`` and ``0 ≤ s ≤ 1``. A
+circle |x - c| = R is met at ``t = -b ± sqrt(b² - (|p - c|² - R²))``, ``b = (p - c)·d``.
+The segment (or circle) a ray last interacted with is excluded: a straight segment cannot
+be met twice in a row, and a chord from a point on a circle has the exact length
+``-2 b``.
+
+Acceleration: segments are grouped in chunks of consecutive edges with bounding boxes;
+a slab test of every ray against every box selects the few chunks a ray can meet, and
+only their segments are tested (numpy only, no compiled code).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from optics.scene import CompiledScene
+
+NO_HIT = -1
+
+
+@dataclass(frozen=True)
+class Hits:
+    """Nearest hits of a batch of rays: ``t`` (inf if none), ``seg`` (segment index,
+    or ``M + q`` for circle ``q``, or -1), ``s`` (segment parameter, 0 for circles),
+    ``tests`` (ray-segment pairs evaluated)."""
+
+    t: np.ndarray
+    seg: np.ndarray
+    s: np.ndarray
+    tests: int
+
+
+def _segment_t(p, d, A, E, tmin):
+    """t and s of ray rows p, d (k, 2) against segments A, E (k, 2) (element-wise)."""
+    wx = A[:, 0] - p[:, 0]
+    wy = A[:, 1] - p[:, 1]
+    denom = d[:, 0] * E[:, 1] - d[:, 1] * E[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (wx * E[:, 1] - wy * E[:, 0]) / denom
+        s = (wx * d[:, 1] - wy * d[:, 0]) / denom
+    ok = (t > tmin) & (s >= -1e-12) & (s <= 1.0 + 1e-12)
+    return np.where(ok, t, np.inf), s
+
+
+def intersect_brute(
+    cs: CompiledScene, p: np.ndarray, d: np.ndarray, exclude: np.ndarray, tmin: float
+) -> Hits:
+    """Reference: every ray against every segment (O(n M) memory per block)."""
+    n, M = len(p), cs.n_segments
+    t_best = np.full(n, np.inf)
+    j_best = np.full(n, NO_HIT, dtype=np.int64)
+    s_best = np.zeros(n)
+    block = max(1, 2_000_000 // max(M, 1))
+    for a in range(0, n, block):
+        b = min(n, a + block)
+        k = b - a
+        if M == 0:
+            break
+        P = np.repeat(p[a:b], M, axis=0)
+        D = np.repeat(d[a:b], M, axis=0)
+        AA = np.tile(cs.A, (k, 1))
+        EE = np.tile(cs.E, (k, 1))
+        t, s = _segment_t(P, D, AA, EE, tmin)
+        t = t.reshape(k, M)
+        s = s.reshape(k, M)
+        ex = exclude[a:b]
+        m = (ex >= 0) & (ex < M)
+        t[np.nonzero(m)[0], ex[m]] = np.inf
+        j = np.argmin(t, axis=1)
+        tb = t[np.arange(k), j]
+        hit = np.isfinite(tb)
+        t_best[a:b] = tb
+        j_best[a:b] = np.where(hit, j, NO_HIT)
+        s_best[a:b] = s[np.arange(k), j]
+    _circles(cs, p, d, exclude, tmin, t_best, j_best, s_best)
+    return Hits(t_best, j_best, s_best, n * (M + len(cs.circ_radius)))
+
+
+def intersect(
+    cs: CompiledScene, p: np.ndarray, d: np.ndarray, exclude: np.ndarray, tmin: float
+) -> Hits:
+    """Nearest hit of each ray (chunk-accelerated; same answer as
+    :func:`intersect_brute`)."""
+    n = len(p)
+    M = cs.n_segments
+    t_best = np.full(n, np.inf)
+    j_best = np.full(n, NO_HIT, dtype=np.int64)
+    s_best = np.zeros(n)
+    tests = 0
+    if M and n:
+        box = cs.chunk_box
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / d
+        # slab test (k rays x K boxes); a zero direction component gives +-inf / nan
+        tx1 = (box[None, :, 0] - p[:, 0:1]) * inv[:, 0:1]
+        tx2 = (box[None, :, 2] - p[:, 0:1]) * inv[:, 0:1]
+        ty1 = (box[None, :, 1] - p[:, 1:2]) * inv[:, 1:2]
+        ty2 = (box[None, :, 3] - p[:, 1:2]) * inv[:, 1:2]
+        # a ray parallel to an axis and inside the slab gives nan: widen to +-inf
+        inx = (p[:, 0:1] >= box[None, :, 0]) & (p[:, 0:1] <= box[None, :, 2])
+        iny = (p[:, 1:2] >= box[None, :, 1]) & (p[:, 1:2] <= box[None, :, 3])
+        zx = d[:, 0:1] == 0
+        zy = d[:, 1:2] == 0
+        lox = np.where(zx, np.where(inx, -np.inf, np.inf), np.minimum(tx1, tx2))
+        hix = np.where(zx, np.where(inx, np.inf, -np.inf), np.maximum(tx1, tx2))
+        loy = np.where(zy, np.where(iny, -np.inf, np.inf), np.minimum(ty1, ty2))
+        hiy = np.where(zy, np.where(iny, np.inf, -np.inf), np.maximum(ty1, ty2))
+        tnear = np.maximum(lox, loy)
+        tfar = np.minimum(hix, hiy)
+        pad = 1e-9 * cs.scale
+        cand = tfar >= np.maximum(tnear, 0.0) - pad
+        tests += n * len(box)
+        r, c = np.nonzero(cand)
+        if len(r):
+            C = cs.chunk_table.shape[1]
+            rr = np.repeat(r, C)
+            jj = cs.chunk_table[c].ravel()
+            valid = (jj < M) & (jj != exclude[rr])
+            rr, jj = rr[valid], jj[valid]
+            tests += len(rr)
+            t, s = _segment_t(p[rr], d[rr], cs.A[jj], cs.E[jj], tmin)
+            # rr is sorted: reduce per ray
+            starts = np.flatnonzero(np.r_[True, rr[1:] != rr[:-1]])
+            tmin_r = np.minimum.reduceat(t, starts)
+            counts = np.diff(np.r_[starts, len(rr)])
+            is_min = (t == np.repeat(tmin_r, counts)) & np.isfinite(t)
+            idx = np.flatnonzero(is_min)
+            if len(idx):
+                first = idx[np.r_[True, rr[idx][1:] != rr[idx][:-1]]]
+                ray_f = rr[first]
+                t_best[ray_f] = t[first]
+                j_best[ray_f] = jj[first]
+                s_best[ray_f] = s[first]
+    _circles(cs, p, d, exclude, tmin, t_best, j_best, s_best)
+    tests += n * len(cs.circ_radius)
+    return Hits(t_best, j_best, s_best, tests)
+
+
+def _circles(cs, p, d, exclude, tmin, t_best, j_best, s_best) -> None:
+    M = cs.n_segments
+    for q in range(len(cs.circ_radius)):
+        w = p - cs.circ_center[q]
+        b = np.sum(w * d, axis=1)
+        cc = np.sum(w * w, axis=1) - cs.circ_radius[q] ** 2
+        disc = b * b - cc
+        ok = disc >= 0
+        sq = np.sqrt(np.where(ok, disc, 0.0))
+        # stable roots: q1 = -b - sign(b) sqrt(disc), q2 = cc / q1
+        q1 = -b - np.copysign(sq, b)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            q2 = np.where(q1 != 0, cc / q1, 0.0)
+        lo = np.minimum(q1, q2)
+        hi = np.maximum(q1, q2)
+        t = np.where(lo > tmin, lo, np.where(hi > tmin, hi, np.inf))
+        on = exclude == M + q
+        # leaving a point of this circle: the other root is the chord -2 b
+        t = np.where(on, np.where(-2 * b > tmin, -2 * b, np.inf), t)
+        t = np.where(ok, t, np.inf)
+        better = t < t_best
+        t_best[better] = t[better]
+        j_best[better] = M + q
+        s_best[better] = 0.0

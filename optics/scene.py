@@ -1,0 +1,395 @@
+"""Scenes: refracting bodies (polygons with smoothed normals, or exact circles), thin
+air slits inside a body, opaque bodies, an ambient index and a screen line y = y_screen.
+
+A scene is compiled once into flat arrays (structure of arrays) that the tracer reads:
+every polygon edge is one segment ``A_j + s E_j, s ∈ [0, 1]`` with its end normals, the
+body it bounds, its kind (refracting boundary, slit, opaque), its smooth-piece code (for
+path keys) and label bits (for path families). Lengths are in the caller's unit (mm in
+the pipeline); indices are dimensionless and must be positive.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from optics.errors import OpticsInputError
+from optics.geometry import (
+    as_polygon,
+    find_crossings,
+    oriented_ccw,
+    point_in_polygon,
+    smooth_boundary,
+    validate_simple,
+)
+
+# segment kinds
+REFRACT = 0
+SLIT = 1
+OPAQUE = 2
+
+# label bits accumulated along a ray's path (families are derived from them)
+LABEL_BODY = 1
+LABEL_INNER = 2
+LABEL_SULCUS = 4
+LABEL_LEG_END = 8
+LABEL_OUTER = 16
+LABEL_SLIT = 32
+LABEL_OPAQUE = 64
+
+LABEL_NAMES = {
+    "body": LABEL_BODY,
+    "inner": LABEL_INNER,
+    "sulcus": LABEL_SULCUS,
+    "leg_end": LABEL_LEG_END,
+    "outer": LABEL_OUTER,
+    "slit": LABEL_SLIT,
+    "opaque": LABEL_OPAQUE,
+}
+
+
+@dataclass(frozen=True)
+class PolygonBody:
+    """A refracting body bounded by a closed polygon.
+
+    ``labels`` (optional, one int per segment) are extra label bits, e.g. which segments
+    form the inner surface of a horseshoe; ``corner_deg`` separates true corners from
+    sampled curvature; ``smooth=False`` keeps plain facet normals.
+    """
+
+    points: np.ndarray
+    n: float
+    name: str = "body"
+    labels: np.ndarray | None = None
+    corner_deg: float = 30.0
+    smooth: bool = True
+
+
+@dataclass(frozen=True)
+class CircleBody:
+    """A refracting disc (exact circle, exact normals): the analytic test case."""
+
+    center: tuple[float, float]
+    radius: float
+    n: float
+    name: str = "circle"
+    labels: int = 0
+
+
+@dataclass(frozen=True)
+class Slit:
+    """A thin air slit inside body ``body`` along an open polyline (k, 2): light is
+    totally reflected past the critical angle of the body index against the ambient
+    index and otherwise passes straight through (weight (1-R)/(1+R) with Fresnel)."""
+
+    points: np.ndarray
+    body: int = 0
+    name: str = "slit"
+
+
+@dataclass(frozen=True)
+class OpaqueBody:
+    """An opaque closed polygon (e.g. a plate): rays that reach it are absorbed."""
+
+    points: np.ndarray
+    name: str = "opaque"
+
+
+@dataclass
+class Scene:
+    """Bodies, slits, opaque parts, the ambient index and the screen.
+
+    ``screen_y`` is the height of the screen line (rays travelling down reach it);
+    ``screen_x`` optionally bounds it. Validated and compiled by :func:`compile_scene`.
+    """
+
+    bodies: list[PolygonBody | CircleBody] = field(default_factory=list)
+    slits: list[Slit] = field(default_factory=list)
+    opaque: list[OpaqueBody] = field(default_factory=list)
+    n_ambient: float = 1.0
+    screen_y: float | None = None
+    screen_x: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True)
+class CompiledScene:
+    """Flat arrays of a validated scene (see module docstring)."""
+
+    A: np.ndarray  # (M, 2) segment starts
+    E: np.ndarray  # (M, 2) segment vectors
+    N0: np.ndarray  # (M, 2) outward normal at s = 0
+    N1: np.ndarray  # (M, 2) outward normal at s = 1
+    F: np.ndarray  # (M, 2) facet normal (outward)
+    kind: np.ndarray  # (M,)
+    body: np.ndarray  # (M,) body index (-1 for opaque)
+    piece: np.ndarray  # (M,) scene-wide smooth-piece code
+    label: np.ndarray  # (M,) label bits
+    chunk_table: np.ndarray  # (K, C) segment indices per chunk (M = dummy)
+    chunk_box: np.ndarray  # (K, 4) xmin, ymin, xmax, ymax
+    circ_center: np.ndarray  # (Q, 2)
+    circ_radius: np.ndarray  # (Q,)
+    circ_body: np.ndarray  # (Q,)
+    circ_piece: np.ndarray  # (Q,)
+    circ_label: np.ndarray  # (Q,)
+    n_body: np.ndarray  # (B,) index of each body
+    n_ambient: float
+    screen_y: float | None
+    screen_x: tuple[float, float] | None
+    body_polygons: tuple  # polygon (or None for circles) of each body
+    bounds: tuple[float, float, float, float]  # xmin, ymin, xmax, ymax of all parts
+    scale: float
+
+    @property
+    def n_segments(self) -> int:
+        return len(self.kind)
+
+
+def _check_index(value: float, what: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise OpticsInputError(f"{what}: refractive index {value!r} is not a number") from exc
+    if not np.isfinite(v) or v <= 0:
+        raise OpticsInputError(
+            f"{what}: refractive index must be a positive finite number, got {value!r}"
+        )
+    return v
+
+
+def compile_scene(scene: Scene, chunk: int = 16, validate: bool = True) -> CompiledScene:
+    """Validate a scene and flatten it for the tracer.
+
+    Raises :class:`OpticsInputError` for non-positive indices, open or self-intersecting
+    polygons, bodies that overlap one another, slits outside their body and a screen
+    that is not below every part of the scene.
+    """
+    n_amb = _check_index(scene.n_ambient, "scene.n_ambient")
+    A, E, N0, N1, F, kind, body, piece, label = ([] for _ in range(9))
+    polys: list[np.ndarray | None] = []
+    n_body = []
+    circ = {"c": [], "r": [], "b": [], "p": [], "l": []}
+    next_piece = 0
+    all_pts = []
+    for ib, b in enumerate(scene.bodies):
+        what = f"body {ib} ({b.name})"
+        n_body.append(_check_index(b.n, what))
+        if isinstance(b, CircleBody):
+            r = float(b.radius)
+            c = np.asarray(b.center, dtype=float)
+            if not (np.isfinite(r) and r > 0) or c.shape != (2,):
+                raise OpticsInputError(
+                    f"{what}: radius must be positive and center an (x, y) pair, got "
+                    f"radius={b.radius!r}, center={b.center!r}"
+                )
+            circ["c"].append(c)
+            circ["r"].append(r)
+            circ["b"].append(ib)
+            circ["p"].append(next_piece)
+            circ["l"].append(int(b.labels) | LABEL_BODY)
+            next_piece += 1
+            polys.append(None)
+            all_pts.append(np.array([c - r, c + r]))
+            continue
+        p = as_polygon(b.points, what)
+        flip = not np.array_equal(oriented_ccw(p), p)
+        p = oriented_ccw(p)
+        if validate:
+            validate_simple(p, what)
+        sb = smooth_boundary(p, b.corner_deg, b.smooth)
+        m = len(p)
+        seg_e = np.roll(p, -1, axis=0) - p
+        lab = np.zeros(m, dtype=np.int64)
+        if b.labels is not None:
+            lab = np.asarray(b.labels, dtype=np.int64)
+            if lab.shape != (m,):
+                raise OpticsInputError(
+                    f"{what}: labels must have one entry per segment ({m}), got "
+                    f"shape {lab.shape}"
+                )
+            if flip:  # segment j of the reversed polygon is old segment m-2-j
+                lab = np.roll(lab[::-1], -1)
+        A.append(p)
+        E.append(seg_e)
+        N0.append(sb.normal_start)
+        N1.append(sb.normal_end)
+        h = np.hypot(seg_e[:, 0], seg_e[:, 1])
+        F.append(np.column_stack([seg_e[:, 1] / h, -seg_e[:, 0] / h]))
+        kind.append(np.full(m, REFRACT))
+        body.append(np.full(m, ib))
+        piece.append(sb.piece + next_piece)
+        next_piece += int(sb.piece.max()) + 1
+        label.append(lab | LABEL_BODY)
+        polys.append(p)
+        all_pts.append(p)
+    for k, s in enumerate(scene.slits):
+        what = f"slit {k} ({s.name})"
+        q = np.asarray(s.points, dtype=float)
+        if q.ndim != 2 or q.shape[1] != 2 or len(q) < 2 or not np.all(np.isfinite(q)):
+            raise OpticsInputError(f"{what}: expected a finite (k >= 2, 2) polyline")
+        if not (0 <= s.body < len(scene.bodies)) or polys[s.body] is None:
+            raise OpticsInputError(
+                f"{what}: body index {s.body} is not a polygon body of the scene"
+            )
+        e = np.diff(q, axis=0)
+        h = np.hypot(e[:, 0], e[:, 1])
+        if np.any(h == 0):
+            raise OpticsInputError(f"{what}: repeated points")
+        f = np.column_stack([e[:, 1] / h, -e[:, 0] / h])
+        A.append(q[:-1])
+        E.append(e)
+        N0.append(f)
+        N1.append(f)
+        F.append(f)
+        kind.append(np.full(len(e), SLIT))
+        body.append(np.full(len(e), s.body))
+        piece.append(np.full(len(e), next_piece))
+        next_piece += 1
+        label.append(np.full(len(e), LABEL_SLIT | LABEL_SULCUS))
+        all_pts.append(q)
+    for k, o in enumerate(scene.opaque):
+        what = f"opaque {k} ({o.name})"
+        p = oriented_ccw(as_polygon(o.points, what))
+        e = np.roll(p, -1, axis=0) - p
+        h = np.hypot(e[:, 0], e[:, 1])
+        f = np.column_stack([e[:, 1] / h, -e[:, 0] / h])
+        A.append(p)
+        E.append(e)
+        N0.append(f)
+        N1.append(f)
+        F.append(f)
+        kind.append(np.full(len(p), OPAQUE))
+        body.append(np.full(len(p), -1))
+        piece.append(np.full(len(p), next_piece))
+        next_piece += 1
+        label.append(np.full(len(p), LABEL_OPAQUE))
+        polys.append(None)
+        all_pts.append(p)
+    if not all_pts:
+        raise OpticsInputError("scene: no bodies, slits or opaque parts")
+    cat = np.vstack(all_pts)
+    xmin, ymin = cat.min(axis=0)
+    xmax, ymax = cat.max(axis=0)
+    scale = float(max(xmax - xmin, ymax - ymin))
+
+    def stack(lst, shape_tail=(2,), dtype=float):
+        if not lst:
+            return np.zeros((0, *shape_tail), dtype=dtype)
+        return np.concatenate(lst).astype(dtype)
+
+    A_, E_ = stack(A), stack(E)
+    N0_, N1_, F_ = stack(N0), stack(N1), stack(F)
+    kind_ = stack(kind, (), np.int64)
+    body_ = stack(body, (), np.int64)
+    piece_ = stack(piece, (), np.int64)
+    label_ = stack(label, (), np.int64)
+
+    if validate:
+        _validate_overlaps(scene, polys, A_, E_, kind_, body_)
+    if scene.screen_y is not None:
+        ys = float(scene.screen_y)
+        if not np.isfinite(ys) or ys >= ymin:
+            raise OpticsInputError(
+                f"scene.screen_y = {scene.screen_y!r} must lie below every part of the "
+                f"scene (lowest point y = {ymin:.6g}); rays travel toward -y"
+            )
+    # chunks of consecutive segments with bounding boxes (plus a never-hit dummy)
+    M = len(kind_)
+    K = max(1, -(-M // chunk))
+    table = np.full((K, chunk), M, dtype=np.int64)
+    idx = np.arange(M)
+    table.ravel()[:M] = idx
+    A_pad = np.vstack([A_, np.zeros((1, 2))])
+    B_pad = np.vstack([A_ + E_, np.zeros((1, 2))])
+    if M:
+        ends = np.concatenate([A_pad[table], B_pad[table]], axis=1)  # (K, 2C, 2)
+        valid = np.concatenate([table < M, table < M], axis=1)
+        big = np.where(valid[..., None], ends, np.nan)
+        box = np.column_stack(
+            [
+                np.nanmin(big[..., 0], axis=1),
+                np.nanmin(big[..., 1], axis=1),
+                np.nanmax(big[..., 0], axis=1),
+                np.nanmax(big[..., 1], axis=1),
+            ]
+        )
+    else:
+        box = np.zeros((0, 4))
+        table = np.zeros((0, chunk), dtype=np.int64)
+    return CompiledScene(
+        A=A_,
+        E=E_,
+        N0=N0_,
+        N1=N1_,
+        F=F_,
+        kind=kind_,
+        body=body_,
+        piece=piece_,
+        label=label_,
+        chunk_table=table,
+        chunk_box=box,
+        circ_center=np.array(circ["c"], dtype=float).reshape(-1, 2),
+        circ_radius=np.array(circ["r"], dtype=float),
+        circ_body=np.array(circ["b"], dtype=np.int64),
+        circ_piece=np.array(circ["p"], dtype=np.int64),
+        circ_label=np.array(circ["l"], dtype=np.int64),
+        n_body=np.array(n_body, dtype=float),
+        n_ambient=n_amb,
+        screen_y=None if scene.screen_y is None else float(scene.screen_y),
+        screen_x=scene.screen_x,
+        body_polygons=tuple(polys),
+        bounds=(float(xmin), float(ymin), float(xmax), float(ymax)),
+        scale=scale,
+    )
+
+
+def _validate_overlaps(scene, polys, A, E, kind, body) -> None:
+    """Bodies and opaque parts must not overlap; slits must lie inside their body."""
+    closed = [(f"body {i} ({b.name})", p) for i, (b, p) in enumerate(
+        zip(scene.bodies, polys[: len(scene.bodies)], strict=True)) if p is not None]
+    closed += [
+        (f"opaque {k} ({o.name})", oriented_ccw(as_polygon(o.points)))
+        for k, o in enumerate(scene.opaque)
+    ]
+    for i in range(len(closed)):
+        for j in range(i + 1, len(closed)):
+            (na, pa), (nb, pb) = closed[i], closed[j]
+            if len(find_crossings(pa, pb)) or point_in_polygon(pa[:1], pb)[0] or (
+                point_in_polygon(pb[:1], pa)[0]
+            ):
+                raise OpticsInputError(f"{na} and {nb} overlap; bodies must be disjoint")
+    for k, s in enumerate(scene.slits):
+        q = np.asarray(s.points, dtype=float)
+        mid = 0.5 * (q[1:] + q[:-1])
+        inside = point_in_polygon(mid, polys[s.body])
+        if not np.all(inside):
+            bad = int(np.argmin(inside))
+            raise OpticsInputError(
+                f"slit {k} ({s.name}): segment {bad} (midpoint {mid[bad].tolist()}) is "
+                f"not inside body {s.body}"
+            )
+
+
+def medium_at(cs: CompiledScene, points: np.ndarray) -> np.ndarray:
+    """Index of the body containing each point (-1 = ambient, -2 = inside an opaque
+    part)."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    out = np.full(len(pts), -1, dtype=np.int64)
+    for ib, poly in enumerate(cs.body_polygons[: len(cs.n_body)]):
+        if poly is None:
+            q = np.nonzero(cs.circ_body == ib)[0][0]
+            inside = (
+                np.sum((pts - cs.circ_center[q]) ** 2, axis=1) < cs.circ_radius[q] ** 2
+            )
+        else:
+            inside = point_in_polygon(pts, poly)
+        out[inside] = ib
+    op = cs.kind == OPAQUE
+    if np.any(op):
+        # opaque polygons are stored consecutively; rebuild them from the segments
+        starts = np.nonzero(op)[0]
+        pieces = np.unique(cs.piece[starts])
+        for pc in pieces:
+            poly = cs.A[(cs.piece == pc) & op]
+            out[point_in_polygon(pts, poly)] = -2
+    return out
