@@ -84,7 +84,18 @@ def _segments_cross(
     d2 = orient(b0, b1, a1)
     d3 = orient(a0, a1, b0)
     d4 = orient(a0, a1, b1)
-    return (d1 * d2 <= 0) & (d3 * d4 <= 0)
+    ea = a1 - a0
+    la2 = np.sum(ea * ea, axis=1)
+    lb2 = np.sum((b1 - b0) ** 2, axis=1)
+    tol = 1e-12 * np.maximum(la2, lb2)
+    collinear = (np.abs(d1) <= tol) & (np.abs(d2) <= tol)
+    generic = ~collinear & (d1 * d2 <= 0) & (d3 * d4 <= 0)
+    tb0 = np.sum((b0 - a0) * ea, axis=1)
+    tb1 = np.sum((b1 - a0) * ea, axis=1)
+    overlap = np.maximum(np.minimum(tb0, tb1), 0) <= np.minimum(
+        np.maximum(tb0, tb1), la2
+    )
+    return generic | (collinear & overlap)
 
 
 def find_crossings(

@@ -1,0 +1,227 @@
+"""The full horseshoe cross-section from the solver's half-section, and the labels of
+its surfaces (inner, sulcus, leg ends, outer) that define the path families.
+
+The solver's half-section is a closed polyline in x ≥ 0 whose vertices on the symmetry
+axis x = 0 form one contiguous run: from the mouth of the sulcus (the highest axis point
+of the upper surface) down through the fold tip (the upper-surface corner X = (0, W),
+the outline's first point) to the bottom of the outer surface. Mirroring the rest of the
+outline about x = 0 and joining the halves on that run gives the full section: the
+self-contact fold (mouth to tip) becomes bonded PDMS (no interface), or, on request, a
+thin air slit from the tip to the mouth. Without a fold, mouth and tip coincide.
+
+Labels: from the axis point of the inner surface, each side runs up to the first corner
+(inner surface), then to the next corner (leg end), and the rest is outer surface. The
+sulcus is the part of the inner surface next to the axis that bulges convexly into the
+air (it curls into the fold), ending where the surface turns concave like the cylinder
+(the inflection) — see :func:`label_section`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from optics.errors import OpticsInputError
+from optics.geometry import as_polygon, oriented_ccw, turning_angles, validate_simple
+from optics.scene import LABEL_INNER, LABEL_LEG_END, LABEL_OUTER, LABEL_SULCUS
+
+
+@dataclass(frozen=True)
+class Section:
+    """A full cross-section ready for a scene.
+
+    ``polygon`` (m, 2) counter-clockwise; ``labels`` (m,) label bits per segment (or
+    None); ``slit`` (k, 2) open polyline of an air slit (or None);
+    ``sulcus_halfwidth`` the half-width of the labelled sulcus (0 if none); ``fold``
+    the fold length on the axis (0 if none).
+    """
+
+    polygon: np.ndarray
+    labels: np.ndarray | None
+    slit: np.ndarray | None
+    sulcus_halfwidth: float
+    fold: float
+
+
+def full_section(
+    half: object,
+    fold: str = "bonded",
+    axis_tol: float = 1e-7,
+    corner_deg: float = 30.0,
+    name: str = "half-section",
+) -> Section:
+    """Mirror a half-section about x = 0 (see module docstring).
+
+    Parameters
+    ----------
+    half : (m, 2) closed half outline in x >= 0, first point the upper-surface point on
+        the axis (fold tip), either orientation.
+    fold : "bonded" (no interface in the closed fold, default) or "slit" (air slit).
+    axis_tol : vertices with |x| <= axis_tol * size count as on the axis (snapped).
+    """
+    if fold not in ("bonded", "slit"):
+        raise OpticsInputError(f"fold must be 'bonded' or 'slit', got {fold!r}")
+    h = as_polygon(half, name)
+    size = float(np.max(np.ptp(h, axis=0)))
+    tol = axis_tol * size
+    if np.any(h[:, 0] < -tol):
+        i = int(np.argmin(h[:, 0]))
+        raise OpticsInputError(
+            f"{name}: the half-section must lie in x >= 0, point {i} has x = {h[i, 0]}"
+        )
+    on = np.abs(h[:, 0]) <= tol
+    if not on[0]:
+        raise OpticsInputError(
+            f"{name}: the first point {h[0].tolist()} must lie on the symmetry axis "
+            "x = 0 (the upper-surface point of the solver's outline)"
+        )
+    h = h.copy()
+    h[on, 0] = 0.0
+    m = len(h)
+    # orient counter-clockwise, keeping track of the tip (input point 0)
+    if np.sum(h[:, 0] * np.roll(h[:, 1], -1) - np.roll(h[:, 0], -1) * h[:, 1]) < 0:
+        h = np.roll(h[::-1], 1, axis=0)
+        on = np.roll(on[::-1], 1)
+    # the axis run containing the tip, found cyclically from index 0
+    if on.all():
+        raise OpticsInputError(f"{name}: every point lies on the axis x = 0")
+    lo = 0
+    while on[(lo - 1) % m]:
+        lo -= 1
+    hi = 0
+    while on[(hi + 1) % m]:
+        hi += 1
+    run = [(k % m) for k in range(lo, hi + 1)]
+    others = np.flatnonzero(on)
+    if len(others) != len(run):
+        raise OpticsInputError(
+            f"{name}: the outline meets the axis x = 0 in more than one run of points "
+            f"({len(others)} axis points, {len(run)} of them next to the tip); the "
+            "half-section must touch the axis only along its fold and symmetry edge"
+        )
+    # counter-clockwise in x >= 0 the axis run goes downward: mouth first, bottom last
+    mouth, bottom = h[run[0]], h[run[-1]]
+    if len(run) < 2 or mouth[1] <= bottom[1]:
+        raise OpticsInputError(
+            f"{name}: expected the axis run to go down from the upper surface to the "
+            f"outer surface, found it from y = {mouth[1]} to y = {bottom[1]}"
+        )
+    # free arc from bottom (run end) around to mouth (run start)
+    arc = np.array([h[(run[-1] + k) % m] for k in range(m - len(run) + 2)])
+    mirrored = arc[-2:0:-1] * np.array([-1.0, 1.0])
+    poly = np.vstack([arc, mirrored])
+    validate_simple(poly, f"{name} (mirrored full section)")
+    tip = h[0]
+    fold_len = float(mouth[1] - tip[1])
+    slit = None
+    if fold == "slit" and fold_len > 0:
+        slit = np.array([h[k % m] for k in range(lo, 1)])
+    labels, sw = label_section(poly, axis_x=0.0, corner_deg=corner_deg)
+    return Section(poly, labels, slit, sw, max(fold_len, 0.0))
+
+
+def _axis_crossings(poly: np.ndarray, x0: float) -> list[tuple[float, int, float]]:
+    """(y, segment, s) where the closed polygon meets the vertical line x = x0."""
+    a = poly
+    b = np.roll(poly, -1, axis=0)
+    out = []
+    for j in range(len(a)):
+        xa, xb = a[j, 0] - x0, b[j, 0] - x0
+        if xa == 0 and xb == 0:
+            continue
+        if (xa <= 0 < xb) or (xb <= 0 < xa) or (xa < 0 <= xb) or (xb < 0 <= xa):
+            s = xa / (xa - xb)
+            if 0 <= s < 1:
+                out.append((float(a[j, 1] + s * (b[j, 1] - a[j, 1])), j, float(s)))
+    return out
+
+
+def lowest_point_on_axis(poly: np.ndarray, x0: float) -> float | None:
+    """Lowest y where the polygon boundary meets x = x0 (None if it does not)."""
+    c = _axis_crossings(np.asarray(poly, float), x0)
+    return min(y for y, _, _ in c) if c else None
+
+
+def label_section(
+    polygon: np.ndarray,
+    axis_x: float = 0.0,
+    corner_deg: float = 30.0,
+    turn_tol: float = 1e-6,
+) -> tuple[np.ndarray | None, float]:
+    """Label bits per segment of a horseshoe-like full section (see module docstring).
+
+    Returns (labels, sulcus half-width); labels is None if the shape is not a horseshoe
+    (the axis must cross the boundary exactly twice, with two corners on each side of
+    the inner crossing).
+    """
+    p = oriented_ccw(np.asarray(polygon, dtype=float))
+    m = len(p)
+    cross = _axis_crossings(p, axis_x)
+    if len(cross) != 2:
+        return None, 0.0
+    top = max(cross)
+    j0, s0 = top[1], top[2]
+    # start vertex of the inner surface on the axis (or the segment straddling it)
+    turn = turning_angles(p)
+    corner = np.abs(turn) > np.deg2rad(corner_deg)
+    labels = np.full(m, LABEL_OUTER, dtype=np.int64)
+    halfwidths = []
+    # walk forward (segments j0, j0+1, ...) and backward (j0-1, j0-2, ...)
+    for direction in (+1, -1):
+        if direction > 0:
+            j = j0
+            v = (j0 + 1) % m
+        else:
+            j = (j0 - 1) % m if s0 == 0 else j0
+            v = j % m
+        # inner surface: segments until a corner vertex is reached
+        inner, ends = [], []
+        guard = 0
+        while guard < m:
+            guard += 1
+            inner.append(j)
+            if corner[v]:
+                break
+            j = (j + direction) % m
+            v = (v + direction) % m
+        else:
+            return None, 0.0
+        j = (j + direction) % m
+        v = (v + direction) % m
+        while guard < 2 * m:
+            guard += 1
+            ends.append(j)
+            if corner[v]:
+                break
+            j = (j + direction) % m
+            v = (v + direction) % m
+        labels[np.array(inner)] = LABEL_INNER
+        labels[np.array(ends)] = LABEL_LEG_END
+        # sulcus: skip the axis vertex, then straight vertices, then a convex run
+        verts = [(k + 1) % m if direction > 0 else k for k in inner]
+        state = "start"
+        last_convex = None
+        for vv in verts:
+            if np.isclose(p[vv, 0], axis_x):
+                continue
+            tv = turn[vv]
+            if state == "start":
+                if tv > turn_tol:
+                    state = "convex"
+                    last_convex = vv
+                elif tv < -turn_tol:
+                    break
+            elif state == "convex":
+                if tv > turn_tol:
+                    last_convex = vv
+                elif tv < -turn_tol:
+                    break
+        if last_convex is not None:
+            xs = abs(p[last_convex, 0] - axis_x)
+            halfwidths.append(xs)
+            for k in inner:
+                mid = 0.5 * (p[k, 0] + p[(k + 1) % m, 0])
+                if abs(mid - axis_x) <= xs:
+                    labels[k] = LABEL_INNER | LABEL_SULCUS
+    return labels, float(max(halfwidths)) if halfwidths else 0.0
