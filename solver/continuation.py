@@ -1,0 +1,808 @@
+"""Rough continuation: pseudo-arclength fused with the active-set method (SI sec. C).
+
+The curve f(z, lam; A) = 0 (protocol in :mod:`solver.protocol`) is followed in the
+arclength s of w = (z, lam), with |w|^2 = inner(z, z) + lam^2. One step:
+
+predictor   w_pred = w_k + ds t_k,
+corrector   Newton on  f(z, lam; A) = 0,  <n, w - w_k> = sigma,
+            with n = t_k and sigma = ds (the hyperplane through w_pred orthogonal to
+            t_k). The bordered system is solved by two solves of the plain tangent:
+            Df a = -f, Df b = df/dlam, then
+            dlam = (sigma - <n, w - w_k> - <n_z, a>) / (n_lam - <n_z, b>),
+            dz = a - dlam b.
+active set  after every Newton update: add constraints with gap < 0, drop active ones
+            whose multiplier < 0 (all at once, primal-dual active set).
+nudge       if the active set cycles while the iterates stay bounded (a discretization
+            corner sharper than 90 degrees: neither piece meets the hyperplane on its
+            feasible side) the hyperplane normal n is replaced by a guess of the chord
+            of the underlying smooth curve, n = normalize(sum of the feasibly oriented
+            tangents of the cycling active sets), and w is nudged by a small multiple of
+            n at each further cycle (sigma grows with it), so that the corrector leaves
+            the corner on the forward side.
+tangent     t = (-b, 1)/|(-b, 1)|, oriented by t_k . t > 0, or by the chord
+            w_{k+1} - w_k across a corner (each activation flips det Df).
+step        accepted: ds <- ds * clip(sqrt(kappa_target / kappa), 1/2, 2) with kappa
+            the corrector contraction |dw_2|/|dw_1| (not above 1 after a corner),
+            bounded by [ds_min, ds_max]; rejected (no convergence, non-finite values,
+            StepFailure, divergence): ds <- ds/2 and retry; below ds_min the run stops
+            with status "failed", keeping every point computed.
+folds       sign change of dlam/ds between two points with the same active set,
+            located by the Illinois (secant/bisection) method on the arclength.
+corners     active-set change between two points; lam of the corner estimated by
+            linear interpolation of the switching gaps/multipliers.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from solver.errors import SolverInputError
+from solver.protocol import ContinuationProblem, StepFailure, has_constraints
+
+__all__ = [
+    "ContinuationPoint",
+    "ContinuationResult",
+    "CorrectorResult",
+    "Event",
+    "correct",
+    "natural_parameter",
+    "pseudo_arclength",
+    "tangent",
+]
+
+
+@dataclass
+class ContinuationPoint:
+    """A converged point of the curve (state, parameter, unit tangent, active set)."""
+
+    z: np.ndarray
+    lam: float
+    tz: np.ndarray
+    tlam: float
+    active: np.ndarray | None
+    label: str = "regular"  # "start", "regular", "fold", "corner", "end"
+    s: float = 0.0  # accumulated arclength (chords)
+    iterations: int = 0
+    residual_norm: float = 0.0
+    step: float = 0.0
+    nudged: bool = False
+
+
+@dataclass(frozen=True)
+class Event:
+    """A fold (dlam/ds changes sign) or a corner (active-set change)."""
+
+    kind: str
+    lam: float
+    point_index: int
+    detail: str = ""
+    reverses: bool = False  # a corner where dlam/ds also changes sign
+
+
+@dataclass
+class ContinuationResult:
+    """Outcome of a continuation run; every converged point is kept, even on failure.
+
+    ``status`` is "complete" (the parameter range was reached), "stopped" (max_steps
+    or the callback asked to stop) or "failed" (``message`` says where and why).
+    ``steps`` records every attempted step as (ds, accepted, reason).
+    """
+
+    points: list[ContinuationPoint] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
+    status: str = "complete"
+    message: str = ""
+    steps: list[tuple[float, bool, str]] = field(default_factory=list)
+    wall_time_s: float = 0.0
+
+    @property
+    def success(self) -> bool:
+        return self.status != "failed"
+
+    @property
+    def folds(self) -> list[Event]:
+        return [e for e in self.events if e.kind == "fold"]
+
+    @property
+    def corners(self) -> list[Event]:
+        return [e for e in self.events if e.kind == "corner"]
+
+    @property
+    def n_rejected(self) -> int:
+        return sum(1 for _, ok, _ in self.steps if not ok)
+
+    def lam(self) -> np.ndarray:
+        return np.array([p.lam for p in self.points])
+
+
+@dataclass
+class CorrectorResult:
+    """Outcome of one corrector solve."""
+
+    converged: bool
+    z: np.ndarray
+    lam: float
+    active: np.ndarray | None
+    iterations: int
+    residual_history: list[float]
+    contraction: float
+    nudged: bool
+    message: str
+    active_changes: int = 0
+
+
+# ---------------------------------------------------------------- small helpers
+
+
+def _key(active: np.ndarray | None) -> bytes:
+    return (
+        b""
+        if active is None
+        else np.packbits(active).tobytes() + bytes([len(active) % 256])
+    )
+
+
+def _norm(problem: ContinuationProblem, z: np.ndarray, lam: float) -> float:
+    return math.sqrt(max(problem.inner(z, z), 0.0) + lam * lam)
+
+
+def _solve2(problem, z, lam, active, f, flam):
+    """Two solves of the plain tangent with one call: Df [a, b] = [-f, df/dlam]."""
+    sol = problem.jacobian_solve(z, lam, active, np.column_stack([-f, flam]))
+    sol = np.asarray(sol, dtype=float)
+    if sol.shape != (z.size, 2):
+        raise SolverInputError(
+            "The return value of `jacobian_solve` has wrong shape: expected "
+            f"{(z.size, 2)}, actual {sol.shape}."
+        )
+    if not np.all(np.isfinite(sol)):
+        raise StepFailure("jacobian_solve returned non-finite values")
+    return sol[:, 0], sol[:, 1]
+
+
+def tangent(
+    problem: ContinuationProblem,
+    z: np.ndarray,
+    lam: float,
+    active: np.ndarray | None,
+    orient: tuple[np.ndarray, float] | None = None,
+) -> tuple[np.ndarray, float]:
+    """Unit tangent (t_z, t_lam) of the curve at (z, lam) for active set ``active``.
+
+    Df b = df/dlam, t = (-b, 1)/|(-b, 1)|; oriented so that <t, orient> > 0 when
+    ``orient`` is given, else so that t_lam >= 0.
+    """
+    flam = np.asarray(problem.dres_dparam(z, lam, active), dtype=float)
+    b = np.asarray(problem.jacobian_solve(z, lam, active, flam[:, None]), float)
+    b = b.reshape(-1)
+    if not np.all(np.isfinite(b)):
+        raise StepFailure("jacobian_solve returned non-finite values (tangent)")
+    tz, tl = -b, 1.0
+    nrm = _norm(problem, tz, tl)
+    tz, tl = tz / nrm, tl / nrm
+    if orient is None:
+        sign = 1.0
+    else:
+        sign = problem.inner(tz, orient[0]) + tl * orient[1]
+    if sign < 0:
+        tz, tl = -tz, -tl
+    return tz, tl
+
+
+def _update_active(problem, z, lam, active, ctol):
+    if active is None:
+        return None
+    gap, mult = problem.constraint_values(z, lam)
+    new = active.copy()
+    new[~active & (np.asarray(gap) < -ctol)] = True
+    new[active & (np.asarray(mult) < -ctol)] = False
+    return new
+
+
+def _feasible_orientation(problem, z, lam, tz, tl, active, ref_active):
+    """Orient the tangent of ``active`` so that the constraints it switched relative
+    to ``ref_active`` become more feasible along it: newly active ones gain multiplier,
+    newly released ones gain gap. (The constraint values are affine in (z, lam).)"""
+    g0, m0 = (np.asarray(a, float) for a in problem.constraint_values(z, lam))
+    g1, m1 = (np.asarray(a, float) for a in problem.constraint_values(z + tz, lam + tl))
+    on = active & ~ref_active
+    off = ref_active & ~active
+    score = float(np.sum((m1 - m0)[on]) + np.sum((g1 - g0)[off]))
+    return ((tz, tl) if score >= 0 else (-tz, -tl)), score
+
+
+# ---------------------------------------------------------------- corrector
+
+
+def correct(
+    problem: ContinuationProblem,
+    z_init: np.ndarray,
+    lam_init: float,
+    active: np.ndarray | None,
+    *,
+    anchor: tuple[np.ndarray, float],
+    normal: tuple[np.ndarray, float],
+    sigma: float,
+    tol: float = 1e-10,
+    max_iter: int = 12,
+    ctol: float = 1e-12,
+    bound: float = math.inf,
+    nudge: bool = True,
+    nudge_fraction: float = 0.1,
+    max_nudges: int = 20,
+    ref_active: np.ndarray | None = None,
+    ref_tangent: tuple[np.ndarray, float] | None = None,
+    cycle_repeats: int = 2,
+) -> CorrectorResult:
+    """Newton/active-set corrector on f = 0 and <normal, w - anchor> = sigma.
+
+    A fixed-parameter Newton solve is ``normal = (0, 1)``, ``sigma = 0``.
+    ``bound`` is the largest allowed |w - anchor| (divergence guard). ``ref_active`` and
+    ``ref_tangent`` (the previous point's active set and tangent) orient the tangents
+    used for the chord guess of the nudge. Never raises for a failed solve: returns
+    ``converged=False`` with the reason.
+    """
+    z = np.array(z_init, dtype=float)
+    lam = float(lam_init)
+    act = None if active is None else np.array(active, dtype=bool)
+    za, la = anchor
+    nz, nl = normal
+    hist: list[float] = []
+    steps: list[float] = []
+    seen: dict[bytes, int] = {}
+    cycle_sets: dict[bytes, np.ndarray] = {}
+    nudging = False
+    n_nudges = 0
+    n_changes = 0
+    nudge_step = nudge_fraction * max(abs(sigma), 1e-12)
+    if act is not None:
+        seen[_key(act)] = 1
+
+    def fail(msg: str, it: int) -> CorrectorResult:
+        return CorrectorResult(
+            False, z, lam, act, it, hist, math.nan, nudging, msg, n_changes
+        )
+
+    for it in range(max_iter + 1):
+        try:
+            if act is not None:
+                new = _update_active(problem, z, lam, act, ctol)
+                if not np.array_equal(new, act):
+                    n_changes += 1
+                    steps.clear()
+                    k = _key(new)
+                    seen[k] = seen.get(k, 0) + 1
+                    cycle_sets[k] = new
+                    cycle_sets.setdefault(_key(act), act)
+                    if seen[k] > cycle_repeats:
+                        if not nudge:
+                            act = new
+                            return fail(
+                                "active set cycles (no nudge allowed) after "
+                                f"{n_changes} changes at lam={lam:.10g}",
+                                it,
+                            )
+                        if n_nudges >= max_nudges:
+                            act = new
+                            return fail(
+                                f"active set still cycles after {n_nudges} nudges "
+                                f"at lam={lam:.10g}",
+                                it,
+                            )
+                        if not nudging:
+                            nz, nl = _chord_guess(
+                                problem,
+                                z,
+                                lam,
+                                list(cycle_sets.values()),
+                                ref_active,
+                                ref_tangent,
+                            )
+                            nudging = True
+                            seen = {k: 1}
+                        # nudge: move the iterate and the hyperplane forward
+                        z = z + nudge_step * nz
+                        lam = lam + nudge_step * nl
+                        sigma = sigma + nudge_step
+                        n_nudges += 1
+                    act = new
+            f = np.asarray(problem.residual(z, lam, act), dtype=float)
+            if f.shape != z.shape:
+                raise SolverInputError(
+                    "The return value of `residual` has wrong shape: expected "
+                    f"{z.shape}, actual {f.shape}."
+                )
+            g = problem.inner(nz, z - za) + nl * (lam - la) - sigma
+            rn = math.sqrt(max(problem.inner(f, f), 0.0) + g * g)
+            if not math.isfinite(rn):
+                return fail(f"non-finite residual at lam={lam:.10g}", it)
+            hist.append(rn)
+            if rn <= tol:
+                kappa = 0.0
+                if len(steps) >= 2 and steps[0] > 0:
+                    kappa = steps[1] / steps[0]
+                return CorrectorResult(
+                    True, z, lam, act, it, hist, kappa, nudging, "converged", n_changes
+                )
+            if it == max_iter:
+                break
+            flam = np.asarray(problem.dres_dparam(z, lam, act), dtype=float)
+            a, b = _solve2(problem, z, lam, act, f, flam)
+            den = nl - problem.inner(nz, b)
+            if den == 0.0 or not math.isfinite(den):
+                return fail("singular bordered system", it)
+            dl = (-g - problem.inner(nz, a)) / den
+            dz = a - dl * b
+        except StepFailure as exc:
+            return fail(f"problem could not solve: {exc}", it)
+        except (np.linalg.LinAlgError, FloatingPointError, ArithmeticError) as exc:
+            return fail(f"linear algebra failure: {exc}", it)
+        steps.append(_norm(problem, dz, dl))
+        z = z + dz
+        lam = lam + dl
+        if _norm(problem, z - za, lam - la) > bound:
+            return fail(
+                f"corrector diverged (|w - w_k| > {bound:.3g}) at lam={lam:.10g}", it
+            )
+    return fail(
+        f"no convergence in {max_iter} iterations (residual {hist[-1]:.3e}) "
+        f"at lam={lam:.10g}",
+        max_iter,
+    )
+
+
+def _chord_guess(problem, z, lam, sets, ref_active, ref_tangent):
+    """Guess the forward direction of the underlying smooth curve at a corner: the sum
+    of the tangents of the cycling active sets, each oriented feasibly (the previous
+    point's set by the previous tangent)."""
+    tz_sum = np.zeros_like(z)
+    tl_sum = 0.0
+    for s in sets:
+        tz, tl = tangent(problem, z, lam, s, None)
+        if ref_active is not None and np.array_equal(s, ref_active):
+            if ref_tangent is not None:
+                if problem.inner(tz, ref_tangent[0]) + tl * ref_tangent[1] < 0:
+                    tz, tl = -tz, -tl
+        elif ref_active is not None:
+            (tz, tl), _ = _feasible_orientation(problem, z, lam, tz, tl, s, ref_active)
+        tz_sum = tz_sum + tz
+        tl_sum += tl
+    nrm = _norm(problem, tz_sum, tl_sum)
+    if nrm < 1e-12:
+        raise StepFailure("chord guess vanishes (opposite tangents)")
+    return tz_sum / nrm, tl_sum / nrm
+
+
+# ---------------------------------------------------------------- drivers
+
+
+def _corner_lam(problem, p0: ContinuationPoint, z1, lam1, act1) -> tuple[float, str]:
+    """Estimate lam at an active-set change after p0: follow p0's tangent until the
+    first switching constraint reaches its boundary (gap 0 for one turning on,
+    multiplier 0 for one turning off). Constraint values are affine in (z, lam), so
+    this is exact when the piece before the corner is straight."""
+    g0, m0 = (np.asarray(a, float) for a in problem.constraint_values(p0.z, p0.lam))
+    g1, m1 = (
+        np.asarray(a, float)
+        for a in problem.constraint_values(p0.z + p0.tz, p0.lam + p0.tlam)
+    )
+    on = np.flatnonzero(act1 & ~p0.active)
+    off = np.flatnonzero(p0.active & ~act1)
+    s_hit = []
+    for i in on:
+        if g1[i] < g0[i]:
+            s_hit.append(g0[i] / (g0[i] - g1[i]))
+    for i in off:
+        if m1[i] < m0[i]:
+            s_hit.append(m0[i] / (m0[i] - m1[i]))
+    if s_hit:
+        lam_c = p0.lam + max(min(s_hit), 0.0) * p0.tlam
+    else:
+        lam_c = 0.5 * (p0.lam + lam1)
+    detail = f"+{on.size} on {on.tolist()[:8]}, -{off.size} off {off.tolist()[:8]}"
+    return float(lam_c), detail
+
+
+def _check_start(problem, z0):
+    for name in ("residual", "jacobian_solve", "dres_dparam", "inner"):
+        if not callable(getattr(problem, name, None)):
+            raise SolverInputError(
+                f"problem lacks the protocol method `{name}` (see solver.protocol)"
+            )
+    z0 = np.asarray(z0, dtype=float)
+    if z0.ndim != 1:
+        raise SolverInputError(f"z0 must be a 1-D state vector, got shape {z0.shape}")
+    return z0
+
+
+def _initial_active(problem, z0, lam0, active0):
+    if not has_constraints(problem):
+        return None
+    gap, mult = problem.constraint_values(z0, lam0)
+    m = np.asarray(gap).size
+    if active0 is None:
+        return np.zeros(m, dtype=bool)
+    a = np.asarray(active0, dtype=bool)
+    if a.shape != (m,):
+        raise SolverInputError(
+            f"active0 must have shape ({m},) (one flag per constraint), got {a.shape}"
+        )
+    return a.copy()
+
+
+def pseudo_arclength(
+    problem: ContinuationProblem,
+    z0: np.ndarray,
+    lam0: float,
+    *,
+    active0: np.ndarray | None = None,
+    direction: float | tuple[np.ndarray, float] = -1.0,
+    ds: float = 1e-2,
+    ds_min: float = 1e-7,
+    ds_max: float = 1e-1,
+    lam_min: float = -math.inf,
+    lam_max: float = math.inf,
+    max_steps: int = 500,
+    tol: float = 1e-10,
+    max_iter: int = 12,
+    kappa_target: float = 0.05,
+    nudge: bool = True,
+    nudge_fraction: float = 0.1,
+    ctol: float = 1e-12,
+    locate_folds: bool = True,
+    fold_tol: float = 1e-9,
+    divergence_factor: float = 10.0,
+    callback: Callable[[ContinuationPoint], str | None] | None = None,
+    progress: Callable[[int, int | None, str], None] | None = None,
+    correct_start: bool = True,
+) -> ContinuationResult:
+    """Follow the curve f(z, lam; A) = 0 from (z0, lam0) by rough continuation.
+
+    Parameters
+    ----------
+    problem : the protocol of :mod:`solver.protocol`.
+    z0, lam0 : start (corrected at fixed lam0 first unless ``correct_start=False``).
+    active0 : initial active set (default: none active).
+    direction : sign of dlam/ds at the start, or a tangent (t_z, t_lam) to orient by
+        (to resume from a stored point).
+    ds, ds_min, ds_max : initial arclength step and its bounds.
+    lam_min, lam_max : the run ends ("complete") on the first point outside, which is
+        replaced by the solution exactly at the bound.
+    tol : corrector tolerance on sqrt(|f|^2 + g^2) (problem norm).
+    callback : called with every accepted point; a returned string stops the run with
+        that message (status "stopped").
+    progress : ``(done, total, message)`` after every step.
+
+    Returns
+    -------
+    ContinuationResult; never raises for numerical failure (status "failed").
+    """
+    t_start = time.perf_counter()
+    z0 = _check_start(problem, z0)
+    for name, val in (("ds", ds), ("ds_min", ds_min), ("ds_max", ds_max)):
+        if not (val > 0 and math.isfinite(val)):
+            raise SolverInputError(f"{name} must be a positive number, got {val!r}")
+    if not ds_min <= ds <= ds_max:
+        raise SolverInputError(
+            f"need ds_min <= ds <= ds_max, got {ds_min!r}, {ds!r}, {ds_max!r}"
+        )
+    res = ContinuationResult()
+    act0 = _initial_active(problem, z0, lam0, active0)
+    lam0 = float(lam0)
+    if correct_start:
+        c = correct(
+            problem,
+            z0,
+            lam0,
+            act0,
+            anchor=(z0, lam0),
+            normal=(np.zeros_like(z0), 1.0),
+            sigma=0.0,
+            tol=tol,
+            max_iter=max_iter,
+            ctol=ctol,
+            nudge=False,
+        )
+        if not c.converged:
+            res.status, res.message = "failed", f"start point: {c.message}"
+            res.wall_time_s = time.perf_counter() - t_start
+            return res
+        z0, lam0, act0, its, rn = c.z, c.lam, c.active, c.iterations, c.residual_history
+    else:
+        its, rn = 0, [0.0]
+    try:
+        if isinstance(direction, tuple):
+            tz, tl = tangent(problem, z0, lam0, act0, direction)
+        else:
+            tz, tl = tangent(problem, z0, lam0, act0, None)
+            if direction < 0:
+                tz, tl = -tz, -tl
+    except (StepFailure, np.linalg.LinAlgError) as exc:
+        res.status, res.message = "failed", f"start tangent: {exc}"
+        return res
+    p = ContinuationPoint(z0, lam0, tz, tl, act0, "start", 0.0, its, rn[-1], ds)
+    res.points.append(p)
+
+    def accept(pt: ContinuationPoint) -> str | None:
+        res.points.append(pt)
+        return callback(pt) if callback is not None else None
+
+    if callback is not None and (msg := callback(p)):
+        res.status, res.message = "stopped", msg
+        return res
+
+    n_steps = 0
+    while True:
+        if n_steps >= max_steps:
+            res.status = "stopped"
+            res.message = f"max_steps={max_steps} reached at lam={p.lam:.10g}"
+            break
+        n_steps += 1
+        c = correct(
+            problem,
+            p.z + ds * p.tz,
+            p.lam + ds * p.tlam,
+            p.active,
+            anchor=(p.z, p.lam),
+            normal=(p.tz, p.tlam),
+            sigma=ds,
+            tol=tol,
+            max_iter=max_iter,
+            ctol=ctol,
+            bound=divergence_factor * ds,
+            nudge=nudge,
+            nudge_fraction=nudge_fraction,
+            ref_active=p.active,
+            ref_tangent=(p.tz, p.tlam),
+        )
+        tang = None
+        if c.converged:
+            corner = p.active is not None and not np.array_equal(c.active, p.active)
+            try:
+                if corner or c.nudged:
+                    # each activation flips det Df: orient so that the switched
+                    # constraints become more feasible forward, else by the chord
+                    chord = (c.z - p.z, c.lam - p.lam)
+                    tang = tangent(problem, c.z, c.lam, c.active, chord)
+                    if corner:
+                        tang, score = _feasible_orientation(
+                            problem, c.z, c.lam, *tang, c.active, p.active
+                        )
+                        if score == 0.0:
+                            tang = tangent(problem, c.z, c.lam, c.active, chord)
+                else:
+                    tang = tangent(problem, c.z, c.lam, c.active, (p.tz, p.tlam))
+            except (StepFailure, np.linalg.LinAlgError) as exc:
+                c.converged, c.message = False, f"tangent failed: {exc}"
+        if not c.converged:
+            res.steps.append((ds, False, c.message))
+            ds *= 0.5
+            if ds < ds_min:
+                res.status = "failed"
+                res.message = (
+                    f"step failed below ds_min={ds_min:g} at lam={p.lam:.10g} "
+                    f"(point {len(res.points) - 1}): {c.message}"
+                )
+                break
+            continue
+        res.steps.append((ds, True, "nudged" if c.nudged else c.message))
+        tz, tl = tang
+        lam_out = (c.lam < lam_min) or (c.lam > lam_max)
+        if lam_out:
+            bnd = lam_min if c.lam < lam_min else lam_max
+            e = correct(
+                problem,
+                c.z,
+                bnd,
+                c.active,
+                anchor=(c.z, bnd),
+                normal=(np.zeros_like(c.z), 1.0),
+                sigma=0.0,
+                tol=tol,
+                max_iter=max_iter,
+                ctol=ctol,
+                nudge=False,
+            )
+            if e.converged:
+                try:
+                    tz, tl = tangent(problem, e.z, e.lam, e.active, (tz, tl))
+                    c = e
+                except (StepFailure, np.linalg.LinAlgError):
+                    pass
+        seg = _norm(problem, c.z - p.z, c.lam - p.lam)
+        corner = p.active is not None and not np.array_equal(c.active, p.active)
+        reverses = (tl * p.tlam) < 0
+        label = "end" if lam_out else ("corner" if corner else "regular")
+        new = ContinuationPoint(
+            c.z,
+            c.lam,
+            tz,
+            tl,
+            c.active,
+            label,
+            p.s + seg,
+            c.iterations,
+            c.residual_history[-1],
+            ds,
+            c.nudged,
+        )
+        stop_msg = None
+        if reverses and not corner and not c.nudged:
+            fold = _locate_fold(problem, p, new, ds, tol, max_iter, ctol, fold_tol)
+            if fold is not None:
+                stop_msg = accept(fold)
+                res.events.append(
+                    Event(
+                        "fold",
+                        fold.lam,
+                        len(res.points) - 1,
+                        "located" if fold.label == "fold" else "",
+                    )
+                )
+            else:
+                res.events.append(
+                    Event(
+                        "fold",
+                        0.5 * (p.lam + new.lam),
+                        len(res.points),
+                        "not located",
+                        True,
+                    )
+                )
+        if corner:
+            lam_c, detail = _corner_lam(problem, p, c.z, c.lam, c.active)
+            if c.nudged:
+                detail += ", nudged"
+            res.events.append(
+                Event("corner", lam_c, len(res.points), detail, bool(reverses))
+            )
+        msg = accept(new)
+        stop_msg = stop_msg or msg
+        p = new
+        if progress is not None:
+            progress(n_steps, max_steps, f"lam={p.lam:.6g} ds={ds:.2e}")
+        if lam_out:
+            res.status = "complete"
+            res.message = f"reached lam={p.lam:.10g}"
+            break
+        if stop_msg:
+            res.status, res.message = "stopped", stop_msg
+            break
+        kappa = c.contraction
+        factor = 2.0 if kappa <= 0 else math.sqrt(kappa_target / kappa)
+        factor = min(max(factor, 0.5), 2.0)
+        if corner or c.nudged:
+            factor = min(factor, 1.0)
+        ds = min(max(ds * factor, ds_min), ds_max)
+    res.wall_time_s = time.perf_counter() - t_start
+    return res
+
+
+def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol):
+    """Illinois iteration on phi(s) = t_lam at the corrected point at arclength s
+    along p's tangent (phi(0) = p.tlam, phi(ds) ~ q.tlam, opposite signs)."""
+    a, fa = 0.0, p.tlam
+    b, fb = ds, q.tlam
+    side = 0
+    best = None
+    for _ in range(40):
+        s = b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
+        if not (min(a, b) < s < max(a, b)):
+            s = 0.5 * (a + b)
+        c = correct(
+            problem,
+            p.z + s * p.tz,
+            p.lam + s * p.tlam,
+            p.active,
+            anchor=(p.z, p.lam),
+            normal=(p.tz, p.tlam),
+            sigma=s,
+            tol=tol,
+            max_iter=max_iter,
+            ctol=ctol,
+            nudge=False,
+        )
+        if not c.converged or not np.array_equal(c.active, p.active):
+            return best
+        try:
+            tz, tl = tangent(problem, c.z, c.lam, c.active, (p.tz, p.tlam))
+        except (StepFailure, np.linalg.LinAlgError):
+            return best
+        seg = _norm(problem, c.z - p.z, c.lam - p.lam)
+        best = ContinuationPoint(
+            c.z,
+            c.lam,
+            tz,
+            tl,
+            c.active,
+            "fold",
+            p.s + seg,
+            c.iterations,
+            c.residual_history[-1],
+            s,
+        )
+        if abs(tl) <= fold_tol or abs(b - a) <= 1e-12 * ds:
+            return best
+        if (tl > 0) == (fa > 0):
+            a, fa = s, tl
+            if side == -1:
+                fb *= 0.5
+            side = -1
+        else:
+            b, fb = s, tl
+            if side == 1:
+                fa *= 0.5
+            side = 1
+    return best
+
+
+def natural_parameter(
+    problem: ContinuationProblem,
+    z0: np.ndarray,
+    lam_values: Sequence[float],
+    *,
+    active0: np.ndarray | None = None,
+    tol: float = 1e-10,
+    max_iter: int = 25,
+    max_jump: float = math.inf,
+    ctol: float = 1e-12,
+) -> ContinuationResult:
+    """Natural-parameter continuation: Newton at each fixed lam from the previous
+    solution. Fails (status "failed") at the first lam where Newton does not converge
+    or where the solution jumps by more than ``max_jump`` (another branch) — which is
+    what happens at a fold. Kept for comparison; use :func:`pseudo_arclength`."""
+    t0 = time.perf_counter()
+    z = _check_start(problem, z0)
+    lam_values = [float(v) for v in lam_values]
+    if not lam_values:
+        raise SolverInputError("lam_values is empty; give at least one parameter value")
+    act = _initial_active(problem, z, lam_values[0], active0)
+    res = ContinuationResult()
+    zero = np.zeros_like(z)
+    for lam in lam_values:
+        c = correct(
+            problem,
+            z,
+            lam,
+            act,
+            anchor=(z, lam),
+            normal=(zero, 1.0),
+            sigma=0.0,
+            tol=tol,
+            max_iter=max_iter,
+            ctol=ctol,
+            nudge=False,
+        )
+        if not c.converged:
+            res.status = "failed"
+            res.message = f"Newton failed at lam={lam:.10g}: {c.message}"
+            break
+        jump = math.sqrt(max(problem.inner(c.z - z, c.z - z), 0.0))
+        if res.points and jump > max_jump:
+            res.status = "failed"
+            res.message = (
+                f"solution jumped by {jump:.3g} > max_jump={max_jump:g} at "
+                f"lam={lam:.10g} (another branch: a fold was passed)"
+            )
+            break
+        z, act = c.z, c.active
+        res.points.append(
+            ContinuationPoint(
+                z,
+                lam,
+                zero,
+                0.0,
+                act,
+                "regular",
+                0.0,
+                c.iterations,
+                c.residual_history[-1],
+            )
+        )
+    res.wall_time_s = time.perf_counter() - t0
+    return res

@@ -1,0 +1,70 @@
+"""The small problem protocol the continuation sees (pacopy-like; no matrices).
+
+A continuation problem is a residual f(z, lam; A) = 0 in the state z (size n) and the
+parameter lam, for a given active set A of linear inequality constraints
+g_i(z, lam) >= 0 with multipliers pi_i >= 0 (complementarity g_i pi_i = 0).
+
+The state has a FIXED size whatever the active set: the multipliers of all inequality
+constraints are part of z, and the problem writes, for constraint i,
+
+    g_i(z, lam) = 0   if i is active,      pi_i = 0   if i is inactive,
+
+so the pseudo-arclength tangent is defined on both sides of an active-set change (the
+"corner" of SI sec. C), and each activation changes the sign of det Df (which is why
+the continuation orients tangents across corners by the chord, not by the determinant).
+
+Methods
+-------
+residual(z, lam, active) -> (n,)
+    f(z, lam; A).  ``active`` is a boolean array of length m (or None if m = 0).
+jacobian_solve(z, lam, active, rhs) -> (n,) or (n, k)
+    Solve Df(z, lam; A) x = rhs for one or several right-hand sides. Raise
+    :class:`StepFailure` (or return non-finite values) when it cannot.
+dres_dparam(z, lam, active) -> (n,)
+    df/dlam at fixed z.
+inner(a, b) -> float
+    Inner product on the state space used for arclength and norms.
+constraint_values(z, lam) -> (gap (m,), multiplier (m,))   [optional]
+    The inequality gaps g_i and multipliers pi_i, both to be >= 0. Both are affine in
+    (z, lam) (linear inequality constraints, SI sec. C). Omit for problems without
+    inequalities.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+
+class StepFailure(RuntimeError):
+    """A problem cannot evaluate or solve at the requested (z, lam): the continuation
+    shrinks the step and retries (pacopy's convention)."""
+
+
+@runtime_checkable
+class ContinuationProblem(Protocol):
+    """See the module docstring for the meaning of each method."""
+
+    def residual(
+        self, z: np.ndarray, lam: float, active: np.ndarray | None
+    ) -> np.ndarray: ...
+
+    def jacobian_solve(
+        self,
+        z: np.ndarray,
+        lam: float,
+        active: np.ndarray | None,
+        rhs: np.ndarray,
+    ) -> np.ndarray: ...
+
+    def dres_dparam(
+        self, z: np.ndarray, lam: float, active: np.ndarray | None
+    ) -> np.ndarray: ...
+
+    def inner(self, a: np.ndarray, b: np.ndarray) -> float: ...
+
+
+def has_constraints(problem: object) -> bool:
+    """Whether ``problem`` declares inequality constraints (``constraint_values``)."""
+    return callable(getattr(problem, "constraint_values", None))

@@ -1,0 +1,330 @@
+"""Rough continuation on small problems with exact answers.
+
+* scalar S-curve f = z^3 - z + lam: folds at z = +-1/sqrt(3), lam = +-2/(3 sqrt 3);
+* a coupled two-dof potential V = x^4/4 - x^2/2 + k/2 (y - a x)^2 + lam (x + y):
+  equilibria x^3 - x + (1 + a) lam = 0, folds at lam = +-2/(3 sqrt 3)/(1 + a);
+* contact corners: state (x, pi), constraint 1 - x >= 0 with multiplier pi, free piece
+  x = lam, contact piece x = 1, lam = 1 + c pi. For c < 0 the curve turns back at the
+  corner (sharper than 90 degrees) and the plain active set cycles; for c > 0 it does
+  not;
+* a problem that cannot be solved beyond lam = 1/2 (StepFailure): retried, reported.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from solver.continuation import natural_parameter, pseudo_arclength, tangent
+from solver.errors import SolverInputError
+from solver.protocol import ContinuationProblem, StepFailure
+
+LAM_FOLD = 2.0 / (3.0 * math.sqrt(3.0))
+
+
+class SCurve:
+    """f(z, lam) = z^3 - z + lam (gradient of z^4/4 - z^2/2 + lam z)."""
+
+    def residual(self, z, lam, active):
+        return z**3 - z + lam
+
+    def jacobian_solve(self, z, lam, active, rhs):
+        return rhs / (3 * z[0] ** 2 - 1)
+
+    def dres_dparam(self, z, lam, active):
+        return np.ones(1)
+
+    def inner(self, a, b):
+        return float(np.dot(a, b))
+
+
+class TwoDof:
+    """Gradient of V = x^4/4 - x^2/2 + k/2 (y - a x)^2 + lam (x + y)."""
+
+    def __init__(self, k=2.0, a=0.5):
+        self.k, self.a = k, a
+
+    def residual(self, z, lam, active):
+        x, y = z
+        k, a = self.k, self.a
+        return np.array([x**3 - x - k * a * (y - a * x) + lam, k * (y - a * x) + lam])
+
+    def jac(self, z):
+        x = z[0]
+        k, a = self.k, self.a
+        return np.array([[3 * x**2 - 1 + k * a * a, -k * a], [-k * a, k]])
+
+    def jacobian_solve(self, z, lam, active, rhs):
+        return np.linalg.solve(self.jac(z), rhs)
+
+    def dres_dparam(self, z, lam, active):
+        return np.ones(2)
+
+    def inner(self, a, b):
+        return float(np.dot(a, b))
+
+
+class Corner:
+    """State (x, pi); constraint gap 1 - x >= 0, multiplier pi >= 0.
+
+    Row 0: x - lam + c pi = 0; row 1: 1 - x = 0 if active, pi = 0 if not. Free
+    piece x = lam (pi = 0); contact piece x = 1, lam = 1 + c pi.
+    """
+
+    def __init__(self, c):
+        self.c = c  # contact piece: lam = 1 + c * pi
+
+    def residual(self, z, lam, active):
+        x, p = z
+        r1 = (1.0 - x) if active[0] else p
+        return np.array([x - lam + self.c * p, r1])
+
+    def jac(self, active):
+        return np.array([[1.0, self.c], [-1.0, 0.0] if active[0] else [0.0, 1.0]])
+
+    def jacobian_solve(self, z, lam, active, rhs):
+        return np.linalg.solve(self.jac(active), rhs)
+
+    def dres_dparam(self, z, lam, active):
+        return np.array([-1.0, 0.0])
+
+    def inner(self, a, b):
+        return float(np.dot(a, b))
+
+    def constraint_values(self, z, lam):
+        return np.array([1.0 - z[0]]), np.array([z[1]])
+
+
+class Breaks:
+    """f = z - lam, but the problem cannot be evaluated beyond lam = 1/2."""
+
+    def residual(self, z, lam, active):
+        return z - lam
+
+    def jacobian_solve(self, z, lam, active, rhs):
+        if lam > 0.5:
+            raise StepFailure(f"material model undefined at lam={lam}")
+        return rhs
+
+    def dres_dparam(self, z, lam, active):
+        return -np.ones(1)
+
+    def inner(self, a, b):
+        return float(np.dot(a, b))
+
+
+def test_protocol_is_satisfied_by_the_toys():
+    for prob in (SCurve(), TwoDof(), Corner(1.0), Breaks()):
+        assert isinstance(prob, ContinuationProblem)
+
+
+@pytest.mark.parametrize(
+    "prob,z",
+    [(SCurve(), np.array([0.3])), (TwoDof(), np.array([0.4, -0.7]))],
+    ids=["s-curve", "two-dof"],
+)
+def test_toy_jacobians_match_finite_differences(prob, z):
+    lam, eps = 0.1, 1e-6
+    n = z.size
+    jac_fd = np.column_stack(
+        [
+            (
+                prob.residual(z + eps * e, lam, None)
+                - prob.residual(z - eps * e, lam, None)
+            )
+            / (2 * eps)
+            for e in np.eye(n)
+        ]
+    )
+    inv = prob.jacobian_solve(z, lam, None, np.eye(n))
+    np.testing.assert_allclose(jac_fd @ inv, np.eye(n), atol=1e-8)
+    dl = (prob.residual(z, lam + eps, None) - prob.residual(z, lam - eps, None)) / (
+        2 * eps
+    )
+    np.testing.assert_allclose(dl, prob.dres_dparam(z, lam, None), atol=1e-8)
+
+
+def _upper_root(lam):
+    roots = np.roots([1.0, 0.0, -1.0, lam])
+    return float(np.max(roots[np.abs(roots.imag) < 1e-12].real))
+
+
+def test_natural_parameter_fails_at_the_s_curve_fold():
+    lams = np.linspace(-1.0, 1.0, 81)
+    res = natural_parameter(SCurve(), np.array([_upper_root(-1.0)]), lams, max_jump=0.5)
+    assert res.status == "failed"
+    assert "jumped" in res.message or "Newton failed" in res.message
+    lam_fail = lams[len(res.points)]
+    # it fails on the first parameter value past the fold, and never reaches the
+    # unstable middle branch (3 z^2 - 1 < 0)
+    assert LAM_FOLD < lam_fail <= LAM_FOLD + (lams[1] - lams[0])
+    z = np.array([p.z[0] for p in res.points])
+    assert np.all(3 * z**2 - 1 > 0)
+
+
+def test_arclength_passes_both_folds_of_the_s_curve():
+    res = pseudo_arclength(
+        SCurve(),
+        np.array([_upper_root(-1.0)]),
+        -1.0,
+        direction=+1.0,
+        ds=0.05,
+        ds_max=0.1,
+        lam_min=-1.0 - 1e-9,
+        lam_max=1.0,
+        tol=1e-12,
+    )
+    assert res.status == "complete", res.message
+    folds = res.folds
+    assert len(folds) == 2
+    np.testing.assert_allclose([f.lam for f in folds], [LAM_FOLD, -LAM_FOLD], atol=1e-9)
+    zf = [res.points[f.point_index].z[0] for f in folds]
+    np.testing.assert_allclose(zf, [1 / math.sqrt(3), -1 / math.sqrt(3)], atol=1e-4)
+    z = np.array([p.z[0] for p in res.points])
+    assert np.any(3 * z**2 - 1 < -0.5), "the unstable middle branch was traced"
+    np.testing.assert_allclose(res.points[-1].lam, 1.0, atol=1e-12)
+    np.testing.assert_allclose(
+        res.points[-1].z[0], -_upper_root(-1.0), atol=1e-9
+    )  # lower branch: by symmetry z(-lam) = -z(lam)
+    for p in res.points:
+        np.testing.assert_allclose(p.z**3 - p.z + p.lam, 0.0, atol=1e-10)
+
+
+def test_arclength_locates_the_folds_of_a_coupled_two_dof_problem():
+    prob = TwoDof(k=2.0, a=0.5)
+    lam_fold = LAM_FOLD / (1 + prob.a)
+    x0 = _upper_root(-1.0 * (1 + prob.a))  # x^3 - x + (1 + a) lam = 0 at lam = -1
+    z0 = np.array([x0, prob.a * x0 + 1.0 / prob.k])  # y - a x = -lam/k
+    res = pseudo_arclength(
+        prob, z0, -1.0, direction=+1.0, ds=0.05, ds_max=0.1, lam_max=1.0, tol=1e-12
+    )
+    assert res.status == "complete", res.message
+    np.testing.assert_allclose(
+        [f.lam for f in res.folds], [lam_fold, -lam_fold], atol=1e-9
+    )
+    # the Hessian's index along the branch: 0, then 1 between the folds, then 0
+    idx = [int(np.sum(np.linalg.eigvalsh(prob.jac(p.z)) < 0)) for p in res.points]
+    fold_i = [f.point_index for f in res.folds]
+    assert set(idx[: fold_i[0]]) == {0}
+    assert set(idx[fold_i[0] + 1 : fold_i[1]]) == {1}
+    assert set(idx[fold_i[1] + 1 :]) == {0}
+
+
+def test_resuming_from_a_stored_point_continues_the_branch():
+    prob = SCurve()
+    res = pseudo_arclength(
+        prob,
+        np.array([_upper_root(-1.0)]),
+        -1.0,
+        direction=+1.0,
+        ds=0.05,
+        ds_max=0.1,
+        lam_max=1.0,
+        max_steps=12,
+    )
+    assert res.status == "stopped"
+    p = res.points[-1]
+    res2 = pseudo_arclength(
+        prob, p.z, p.lam, direction=(p.tz, p.tlam), ds=0.05, ds_max=0.1, lam_max=1.0
+    )
+    assert res2.status == "complete"
+    assert len(res2.folds) == 2
+
+
+@pytest.mark.parametrize("nudge", [False, True], ids=["plain-active-set", "nudge"])
+def test_reversing_contact_corner_needs_the_nudge(nudge):
+    prob = Corner(c=-1.0)  # contact piece lam = 1 - pi: the curve turns back
+    res = pseudo_arclength(
+        prob,
+        np.array([0.0, 0.0]),
+        0.0,
+        direction=+1.0,
+        ds=0.4,
+        ds_min=0.1,
+        ds_max=0.4,
+        lam_min=-0.5,
+        max_steps=40,
+        nudge=nudge,
+    )
+    if not nudge:
+        assert res.status == "failed"
+        assert "cycles" in res.message
+        assert all(p.active is not None and not p.active[0] for p in res.points)
+        return
+    assert res.status == "complete", res.message
+    assert len(res.corners) == 1
+    corner = res.corners[0]
+    assert corner.reverses
+    np.testing.assert_allclose(corner.lam, 1.0, atol=1e-12)
+    after = res.points[corner.point_index]
+    assert after.nudged and after.active[0]
+    # beyond the corner: x = 1, lam = 1 - pi, pi >= 0, and lam decreases to lam_min
+    for p in res.points[corner.point_index :]:
+        np.testing.assert_allclose(p.z[0], 1.0, atol=1e-12)
+        np.testing.assert_allclose(p.lam, 1.0 - p.z[1], atol=1e-12)
+        assert p.z[1] >= 0
+    np.testing.assert_allclose(res.points[-1].lam, -0.5, atol=1e-12)
+
+
+def test_non_reversing_corner_passes_without_nudge():
+    prob = Corner(c=1.0)  # contact piece lam = 1 + pi: a 60-degree corner
+    res = pseudo_arclength(
+        prob,
+        np.array([0.0, 0.0]),
+        0.0,
+        direction=+1.0,
+        ds=0.3,
+        ds_max=0.3,
+        lam_max=2.0,
+        nudge=False,
+    )
+    assert res.status == "complete", res.message
+    assert len(res.corners) == 1
+    assert not res.corners[0].reverses
+    np.testing.assert_allclose(res.corners[0].lam, 1.0, atol=1e-12)
+    end = res.points[-1]
+    np.testing.assert_allclose([end.z[0], end.z[1], end.lam], [1.0, 1.0, 2.0])
+
+
+def test_failing_step_is_retried_smaller_then_reported():
+    ds_min = 1e-4
+    res = pseudo_arclength(
+        Breaks(),
+        np.zeros(1),
+        0.0,
+        direction=+1.0,
+        ds=0.1,
+        ds_min=ds_min,
+        ds_max=0.2,
+        lam_max=1.0,
+        max_steps=2000,
+    )
+    assert res.status == "failed"
+    assert "ds_min" in res.message and "material model undefined" in res.message
+    assert res.n_rejected >= 3
+    lam = res.lam()
+    assert np.all(lam <= 0.5)
+    assert 0.5 - lam[-1] < 2 * ds_min  # got as close as the floor allows
+    # the failed attempts right before the report halve down below the floor
+    tail = [ds for ds, ok, _ in res.steps[-3:]]
+    np.testing.assert_allclose(tail[1] / tail[0], 0.5)
+    np.testing.assert_allclose(tail[2] / tail[1], 0.5)
+    for p in res.points:  # every kept point is a solution
+        np.testing.assert_allclose(p.z[0], p.lam, atol=1e-12)
+
+
+def test_tangent_is_unit_and_oriented():
+    prob = SCurve()
+    z = np.array([_upper_root(-1.0)])
+    tz, tl = tangent(prob, z, -1.0, None)
+    np.testing.assert_allclose(tz**2 + tl**2, 1.0)
+    assert tl > 0
+    tz2, tl2 = tangent(prob, z, -1.0, None, orient=(-tz, -tl))
+    np.testing.assert_allclose([tz2[0], tl2], [-tz[0], -tl])
+
+
+def test_bad_step_bounds_are_rejected_with_the_values():
+    with pytest.raises(SolverInputError, match="ds_min <= ds <= ds_max"):
+        pseudo_arclength(SCurve(), np.ones(1), 0.0, ds=1.0, ds_max=0.1)
