@@ -1,0 +1,126 @@
+"""Branch <-> HDF5 round trip: every field, units, provenance, restart data."""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+import pytest
+
+from solver.branch import Branch, StatePoint
+from sulcus_lab.branch_io import (
+    SCALARS,
+    read_branches,
+    read_provenance,
+    write_branches,
+)
+from sulcus_lab.errors import PipelineInputError
+
+
+def _point(rng: np.random.Generator, k: int, m: int, label: str) -> StatePoint:
+    return StatePoint(
+        delta=float(rng.uniform(0.1, 0.4)),
+        h=float(rng.uniform()),
+        energy=float(rng.uniform()),
+        energy_bulk=float(rng.uniform()),
+        energy_skin=float(rng.uniform()),
+        plate_force=float(rng.uniform()),
+        index=int(rng.integers(0, 3)),
+        n_active_self=int(rng.integers(0, 9)),
+        n_active_plate=int(rng.integers(0, 9)),
+        strain_x0=float(rng.uniform()),
+        max_strain_free=float(rng.uniform()),
+        label=label,
+        surface_X1=np.sort(rng.uniform(size=k)),
+        surface_strain=rng.uniform(size=k),
+        outline=rng.uniform(size=(m, 2)),
+    )
+
+
+def _branches() -> list[Branch]:
+    rng = np.random.default_rng(7)
+    labels = ["start", "regular", "fold", "corner", "end"]
+    pts = [_point(rng, 5 + i, 10 + 3 * i, labels[i]) for i in range(5)]
+    b1 = Branch(
+        B=1e-9,
+        aspect_ratio=9.0,
+        points=pts,
+        status="complete",
+        message="reached Delta=0.3",
+        wall_time_s=12.5,
+        n_unknowns=5031,
+    )
+    b1.restart = {  # type: ignore[attr-defined]
+        "z": rng.normal(size=(5, 7)),
+        "lam": rng.uniform(size=5),
+        "active": rng.uniform(size=(5, 4)) > 0.5,
+        "mesh": {"h_min": 1e-4, "alpha": 0.25},
+        "scene": "strip",
+    }
+    b2 = Branch(
+        B=1e-7,
+        aspect_ratio=9.0,
+        points=[],
+        status="failed",
+        message="step failed below ds_min at Delta=0.31",
+    )
+    return [b1, b2]
+
+
+def test_round_trip_keeps_every_field(tmp_path):
+    path = tmp_path / "branches.h5"
+    branches = _branches()
+    write_branches(path, branches, provenance={"parameters": {"B": [1e-9, 1e-7]}})
+    back = read_branches(path)
+    assert len(back) == 2
+    for a, b in zip(branches, back, strict=True):
+        for f in (
+            "B",
+            "aspect_ratio",
+            "status",
+            "message",
+            "wall_time_s",
+            "n_unknowns",
+        ):
+            assert getattr(a, f) == getattr(b, f), f
+        assert len(a.points) == len(b.points)
+        for p, q in zip(a.points, b.points, strict=True):
+            for name in SCALARS:
+                assert getattr(p, name) == getattr(q, name), name
+            assert p.label == q.label
+            np.testing.assert_array_equal(p.surface_X1, q.surface_X1)
+            np.testing.assert_array_equal(p.surface_strain, q.surface_strain)
+            np.testing.assert_array_equal(p.outline, q.outline)
+    r = back[0].restart
+    np.testing.assert_array_equal(r["z"], branches[0].restart["z"])
+    np.testing.assert_array_equal(r["active"], branches[0].restart["active"])
+    assert r["scene"] == "strip" and r["mesh"]["h_min"] == 1e-4
+    assert not hasattr(back[1], "restart")
+    assert read_provenance(path)["parameters"] == {"B": [1e-9, 1e-7]}
+
+
+def test_every_dataset_has_units(tmp_path):
+    path = tmp_path / "branches.h5"
+    write_branches(path, _branches())
+    missing = []
+    with h5py.File(path) as fh:
+        fh.visititems(
+            lambda name, obj: (
+                missing.append(name)
+                if isinstance(obj, h5py.Dataset) and "units" not in obj.attrs
+                else None
+            )
+        )
+        assert fh["branch_000/delta"].attrs["units"] == "L_s"
+        assert fh["branch_000/energy"].attrs["units"] == "mu0 L_s^2"
+        assert fh["branch_000/outline/xy"].attrs["units"] == "L_s"
+    assert missing == []
+
+
+def test_reading_a_foreign_file_names_the_problem(tmp_path):
+    path = tmp_path / "other.h5"
+    with h5py.File(path, "w") as fh:
+        fh["x"] = 1
+    with pytest.raises(PipelineInputError, match="format"):
+        read_branches(path)
+    with pytest.raises(PipelineInputError, match="does not exist"):
+        read_branches(tmp_path / "missing.h5")
