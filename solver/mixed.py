@@ -1,0 +1,440 @@
+"""Mixed displacement-pressure finite elements for plane-strain incompressible
+neo-Hookean solids (total Lagrangian, dimensionless: mu0 = 1, lengths in L_s).
+
+The discrete Lagrangian of the bulk is
+
+    L(u, p) = int_Omega [ 1/2 (|F|^2 - 2) - p (J - 1) + (kappa/2) (J - 1)^2 ] dA,
+
+F = I + grad u, J = det F, with the pressure p the multiplier of J = 1 and the
+consistent augmentation kappa >= 0 (only for the "-aug" pairs; it vanishes, with its
+first variation, on incompressible fields, so it does not change solutions, only the
+discrete stability of the constrained Hessian). Energies are per unit depth in
+mu0 L_s^2.
+
+State layout: ``z = [u_dofs, p_dofs]``; the displacement dofs are interleaved by
+component, ``u[2 j + c]`` = component c (0 = x1, 1 = x2) of scalar dof j of the
+displacement element. The Hessian has the u-u block, the u-p coupling and a zero p-p
+block (no perturbed Lagrangian is used): it is the KKT matrix of the incompressibility
+constraint. Assembly is vectorized numpy over elements and quadrature points on a
+sparsity pattern computed once (scikit-fem provides bases, dofs and quadrature).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import skfem
+
+from . import neohookean as nh
+from .elements import get_pair
+from .errors import SolverInputError
+
+
+class _Pattern:
+    """A fixed CSR pattern and the map from element-local entries to its slots, so
+    assembly is one ``np.bincount``."""
+
+    def __init__(self, rows: np.ndarray, cols: np.ndarray, n: int):
+        key = rows.astype(np.int64) * n + cols.astype(np.int64)
+        ukey, self.inverse = np.unique(key, return_inverse=True)
+        r = ukey // n
+        self.indices = (ukey % n).astype(np.int32)
+        self.indptr = np.searchsorted(r, np.arange(n + 1)).astype(np.int32)
+        self.nnz = ukey.size
+        self.n = n
+
+    def csr(self, values: np.ndarray) -> sp.csr_matrix:
+        data = np.bincount(self.inverse, weights=values, minlength=self.nnz)
+        return sp.csr_matrix(
+            (data, self.indices.copy(), self.indptr.copy()), shape=(self.n, self.n)
+        )
+
+
+class MixedProblem:
+    """Discrete mixed neo-Hookean problem on a scikit-fem triangle mesh.
+
+    Parameters
+    ----------
+    mesh : skfem.MeshTri
+        Reference configuration with named boundaries (``mesh.boundaries``).
+    element : str
+        Element pair name, see :mod:`solver.elements` ("p2p1", "p2p1-aug",
+        "p2b-p1dg", "p2b-p1dg-aug", "p1p0").
+    kappa : float
+        Augmentation (units mu0); used only by the "-aug" pairs (the plain pairs use 0).
+    intorder : int, optional
+        Quadrature order (default from the element table).
+
+    Notes
+    -----
+    ``energy``/``gradient``/``hessian`` are those of L(u, p) above; the stored energy
+    1/2 int (|F|^2 - 2) alone is ``stored_energy``.
+    """
+
+    def __init__(
+        self,
+        mesh: skfem.MeshTri,
+        element: str = "p2p1-aug",
+        kappa: float = 10.0,
+        intorder: int | None = None,
+    ):
+        if not isinstance(mesh, skfem.MeshTri):
+            raise SolverInputError(
+                f"mesh: expected a skfem.MeshTri, got {type(mesh).__name__}"
+            )
+        pair = get_pair(element)
+        if not np.isfinite(kappa) or kappa < 0:
+            raise SolverInputError(f"kappa: expected a finite value >= 0, got {kappa}")
+        self._check_orientation(mesh)
+        self.mesh = mesh
+        self.pair = pair
+        self.element = element
+        self.kappa = float(kappa) if pair.augmented else 0.0
+        order = pair.intorder if intorder is None else int(intorder)
+        self.ubasis = skfem.CellBasis(mesh, pair.displacement(), intorder=order)
+        self.pbasis = skfem.CellBasis(
+            mesh, pair.pressure(), quadrature=self.ubasis.quadrature
+        )
+        ub, pb = self.ubasis, self.pbasis
+        self.n_scalar = ub.N
+        self.n_u = 2 * ub.N
+        self.n_p = pb.N
+        self.n = self.n_u + self.n_p
+        nloc = ub.element_dofs.shape[0]
+        # (nel, nq, nloc, 2): gradients of the scalar displacement shape functions
+        self._dphi = np.stack([ub.basis[a][0].grad for a in range(nloc)], axis=0)
+        self._dphi = np.transpose(self._dphi, (2, 3, 0, 1))
+        self._phi = np.stack([np.asarray(ub.basis[a][0]) for a in range(nloc)], axis=-1)
+        npl = pb.element_dofs.shape[0]
+        self._psi = np.stack([np.asarray(pb.basis[b][0]) for b in range(npl)], axis=-1)
+        self._w = ub.dx  # (nel, nq)
+        ed = ub.element_dofs.T  # (nel, nloc)
+        self._edu = (2 * ed[:, :, None] + np.arange(2)[None, None, :]).reshape(
+            ed.shape[0], -1
+        )  # (nel, 2 nloc), local index 2 a + c
+        self._edp = pb.element_dofs.T + self.n_u  # (nel, npl)
+        self._nloc, self._npl = nloc, npl
+        eu, ep = self._edu, self._edp
+        nu_l = eu.shape[1]
+        r_uu = np.broadcast_to(eu[:, :, None], (eu.shape[0], nu_l, nu_l))
+        c_uu = np.broadcast_to(eu[:, None, :], (eu.shape[0], nu_l, nu_l))
+        r_up = np.broadcast_to(eu[:, :, None], (eu.shape[0], nu_l, npl))
+        c_up = np.broadcast_to(ep[:, None, :], (eu.shape[0], nu_l, npl))
+        rows = np.concatenate([r_uu.ravel(), r_up.ravel(), c_up.ravel()])
+        cols = np.concatenate([c_uu.ravel(), c_up.ravel(), r_up.ravel()])
+        self._pattern = _Pattern(rows, cols, self.n)
+        self._pattern_uu = None
+        # reference positions of the scalar displacement dofs (nan for bubbles)
+        self._X = ub.doflocs.T.copy()
+        self._nodal = ~np.isnan(self._X[:, 0])
+
+    # ------------------------------------------------------------------ checks
+    @staticmethod
+    def _check_orientation(mesh: skfem.MeshTri) -> None:
+        """Reject degenerate triangles and folded (inverted) ones: across every
+        interior facet the two opposite vertices must lie on opposite sides."""
+        p, t = mesh.p, mesh.t
+        a = p[:, t[1]] - p[:, t[0]]
+        b = p[:, t[2]] - p[:, t[0]]
+        area2 = a[0] * b[1] - a[1] * b[0]
+        scale = np.max(np.ptp(p, axis=1)) ** 2
+        bad = np.flatnonzero(np.abs(area2) <= 1e-14 * scale)
+        if bad.size:
+            raise SolverInputError(
+                f"mesh: {bad.size} degenerate elements (zero area), first index "
+                f"{bad[0]}; expected triangles of positive area"
+            )
+        f2t = mesh.f2t
+        inner = np.flatnonzero(f2t[1] >= 0)
+        fa, fb = mesh.facets[:, inner]
+        d = p[:, fb] - p[:, fa]
+
+        def side(tri: np.ndarray) -> np.ndarray:
+            # the vertex of ``tri`` not on the facet
+            tt = t[:, tri]
+            opp = np.where(
+                (tt[0] != fa) & (tt[0] != fb),
+                tt[0],
+                np.where((tt[1] != fa) & (tt[1] != fb), tt[1], tt[2]),
+            )
+            q = p[:, opp] - p[:, fa]
+            return d[0] * q[1] - d[1] * q[0]
+
+        folded = np.flatnonzero(side(f2t[0, inner]) * side(f2t[1, inner]) >= 0)
+        if folded.size:
+            el = f2t[0, inner[folded[0]]]
+            raise SolverInputError(
+                f"mesh: {folded.size} interior facets with both neighbours on the same "
+                f"side (inverted elements), e.g. at element {el}; expected a valid "
+                "non-overlapping triangulation"
+            )
+
+    def check_state(self, z: np.ndarray) -> None:
+        """Raise SolverInputError if the deformation of ``z`` inverts an element
+        (J <= 0 at a quadrature point)."""
+        J = self.jacobian_det(z)
+        bad = np.flatnonzero(np.min(J, axis=1) <= 0)
+        if bad.size:
+            raise SolverInputError(
+                f"z: the deformation inverts {bad.size} elements (det F <= 0), first "
+                f"element {bad[0]} with min J = {J[bad[0]].min():.3g}; expected J > 0"
+            )
+
+    def _check_z(self, z: np.ndarray) -> np.ndarray:
+        z = np.asarray(z, dtype=float)
+        if z.shape != (self.n,):
+            raise SolverInputError(
+                f"z: expected a state of shape ({self.n},), got {z.shape}"
+            )
+        return z
+
+    # ------------------------------------------------------------ kinematics
+    def split(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(u, p): the (n_scalar, 2) nodal displacements and the pressure dofs."""
+        z = self._check_z(z)
+        return z[: self.n_u].reshape(-1, 2), z[self.n_u :]
+
+    def _fields(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        z = self._check_z(z)
+        ue = z[self._edu].reshape(-1, self._nloc, 2)
+        F = np.einsum("eai,eqaj->eqij", ue, self._dphi)
+        F[..., 0, 0] += 1.0
+        F[..., 1, 1] += 1.0
+        p = np.einsum("eb,eqb->eq", z[self._edp], self._psi)
+        return F, p
+
+    def jacobian_det(self, z: np.ndarray) -> np.ndarray:
+        """J = det F at every quadrature point, shape (n_elements, n_quadrature)."""
+        F, _ = self._fields(z)
+        return nh.det(F)
+
+    # --------------------------------------------------------------- energies
+    def energy(self, z: np.ndarray) -> float:
+        """Bulk Lagrangian L(u, p) (mu0 L_s^2)."""
+        F, p = self._fields(z)
+        return float(np.sum(self._w * nh.density(F, p, self.kappa)))
+
+    def stored_energy(self, z: np.ndarray) -> float:
+        """Stored neo-Hookean energy 1/2 int (|F|^2 - 2) dA (mu0 L_s^2)."""
+        F, _ = self._fields(z)
+        return float(np.sum(self._w * nh.stored_density(F)))
+
+    def constraint_violation(self, z: np.ndarray) -> float:
+        """L2 norm of J - 1 over the domain (sqrt(int (J-1)^2 dA))."""
+        F, _ = self._fields(z)
+        return float(np.sqrt(np.sum(self._w * (nh.det(F) - 1.0) ** 2)))
+
+    def gradient(self, z: np.ndarray) -> np.ndarray:
+        """dL/dz, shape (n,): [int P : grad v, -int q (J - 1)]."""
+        F, p = self._fields(z)
+        P, dp = nh.first_derivatives(F, p, self.kappa)
+        ru = np.einsum("eq,eqij,eqaj->eai", self._w, P, self._dphi).reshape(
+            F.shape[0], -1
+        )
+        rp = np.einsum("eq,eq,eqb->eb", self._w, dp, self._psi)
+        g = np.zeros(self.n)
+        np.add.at(g, self._edu.ravel(), ru.ravel())
+        np.add.at(g, self._edp.ravel(), rp.ravel())
+        return g
+
+    def _local_hessian(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        F, p = self._fields(z)
+        A, C = nh.second_derivatives(F, p, self.kappa)
+        ne, nq = F.shape[:2]
+        A = A.reshape(ne, nq, 2, 2, 2, 2) * self._w[:, :, None, None, None, None]
+        # K[(a,i),(b,k)] = sum_q w A[i l k m] dphi_a,l dphi_b,m
+        T = np.einsum("eqilkm,eqbm->eqilbk", A, self._dphi, optimize=True)
+        Kuu = np.einsum("eqal,eqilbk->eaibk", self._dphi, T, optimize=True)
+        Kuu = Kuu.reshape(ne, 2 * self._nloc, 2 * self._nloc)
+        Cw = C.reshape(ne, nq, 2, 2) * self._w[:, :, None, None]
+        Kup = np.einsum("eqil,eqal,eqb->eaib", Cw, self._dphi, self._psi, optimize=True)
+        Kup = Kup.reshape(ne, 2 * self._nloc, self._npl)
+        return Kuu, Kup
+
+    def hessian(self, z: np.ndarray) -> sp.csr_matrix:
+        """d2L/dz2, symmetric csr (n, n): [[K_uu, K_up], [K_up^T, 0]]."""
+        Kuu, Kup = self._local_hessian(z)
+        vals = np.concatenate([Kuu.ravel(), Kup.ravel(), Kup.ravel()])
+        return self._pattern.csr(vals)
+
+    def mass_u(self) -> sp.csr_matrix:
+        """Displacement mass matrix int v . w dA, csr (n_u, n_u) (for eigenproblems)."""
+        ne = self._w.shape[0]
+        m = np.einsum("eq,eqa,eqb->eab", self._w, self._phi, self._phi)
+        ml = np.zeros((ne, self._nloc, 2, self._nloc, 2))
+        ml[:, :, 0, :, 0] = m
+        ml[:, :, 1, :, 1] = m
+        ml = ml.reshape(ne, 2 * self._nloc, 2 * self._nloc)
+        eu = self._edu
+        r = np.broadcast_to(eu[:, :, None], ml.shape).ravel()
+        c = np.broadcast_to(eu[:, None, :], ml.shape).ravel()
+        return sp.csr_matrix((ml.ravel(), (r, c)), shape=(self.n_u, self.n_u))
+
+    def mass_p(self) -> sp.csr_matrix:
+        """Pressure mass matrix int q r dA, csr (n_p, n_p)."""
+        m = np.einsum("eq,eqa,eqb->eab", self._w, self._psi, self._psi)
+        ep = self._edp - self.n_u
+        r = np.broadcast_to(ep[:, :, None], m.shape).ravel()
+        c = np.broadcast_to(ep[:, None, :], m.shape).ravel()
+        return sp.csr_matrix((m.ravel(), (r, c)), shape=(self.n_p, self.n_p))
+
+    def quadrature_fields(self, z: np.ndarray) -> dict[str, np.ndarray]:
+        """Fields at the quadrature points: ``X`` (2, nel, nq) reference points, ``u``
+        (2, nel, nq), ``F`` (nel, nq, 2, 2), ``p`` (nel, nq) and the weights ``dx``
+        (nel, nq) (reference area element), e.g. for error norms."""
+        F, p = self._fields(z)
+        ue = self._check_z(z)[self._edu].reshape(-1, self._nloc, 2)
+        u = np.einsum("eai,eqa->ieq", ue, self._phi)
+        return {
+            "X": np.asarray(self.ubasis.global_coordinates()),
+            "u": u,
+            "F": F,
+            "p": p,
+            "dx": self._w,
+        }
+
+    def load_vector(self, body_force) -> np.ndarray:
+        """int b . v dA as a state-sized vector (zero pressure part), for a body force
+        ``body_force(X) -> (2, ...)`` evaluated at the quadrature points (units mu0 /
+        L_s); subtract it from :meth:`gradient` to get the loaded residual."""
+        X = np.asarray(self.ubasis.global_coordinates())
+        b = np.asarray(body_force(X), dtype=float)
+        if b.shape != X.shape:
+            raise SolverInputError(
+                f"body_force: expected values of shape {X.shape}, got {b.shape}"
+            )
+        r = np.einsum("ieq,eq,eqa->eai", b, self._w, self._phi).reshape(b.shape[1], -1)
+        f = np.zeros(self.n)
+        np.add.at(f, self._edu.ravel(), r.ravel())
+        return f
+
+    # ------------------------------------------------------------ boundaries
+    def _boundary_scalar_dofs(self, name: str) -> np.ndarray:
+        bnd = self.mesh.boundaries or {}
+        if name not in bnd:
+            raise SolverInputError(
+                f"boundary: unknown boundary name {name!r}; the mesh has {sorted(bnd)}"
+            )
+        d = self.ubasis.get_dofs(bnd[name]).all()
+        d = d[self._nodal[d]]
+        X = self._X[d]
+        axis = int(np.ptp(X[:, 0]) < np.ptp(X[:, 1]))
+        return d[np.argsort(X[:, axis], kind="stable")]
+
+    def boundary_dofs(self, name: str, component: int) -> np.ndarray:
+        """u dof indices of component ``component`` (0 = x1, 1 = x2) of the nodes on
+        boundary ``name`` (P2 midside nodes included), ordered by X1 for a boundary
+        that runs along X1 and by X2 otherwise."""
+        if component not in (0, 1):
+            raise SolverInputError(f"component: expected 0 or 1, got {component!r}")
+        return 2 * self._boundary_scalar_dofs(name) + component
+
+    def node_X(self, dofs: np.ndarray) -> np.ndarray:
+        """Reference positions (k, 2) of the nodes of u dof indices ``dofs``."""
+        dofs = np.asarray(dofs)
+        if dofs.size and (dofs.min() < 0 or dofs.max() >= self.n_u):
+            raise SolverInputError(f"dofs: expected u dof indices in [0, {self.n_u})")
+        return self._X[dofs // 2]
+
+    def positions(self, z: np.ndarray, name: str) -> np.ndarray:
+        """Deformed positions x = X + u (k, 2) of boundary ``name``'s nodes, ordered
+        along it as in :meth:`boundary_dofs`."""
+        u, _ = self.split(z)
+        d = self._boundary_scalar_dofs(name)
+        return self._X[d] + u[d]
+
+    def surface_stretch(
+        self, z: np.ndarray, name: str
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(X_along, lambda_t): the tangential stretch |dx/dS| along boundary ``name``
+        at its nodes, S the reference arclength; second-order differences on the P2
+        nodes (``np.gradient`` on the non-uniform S)."""
+        d = self._boundary_scalar_dofs(name)
+        X = self._X[d]
+        x = self.positions(z, name)
+        S = np.concatenate(
+            [[0.0], np.cumsum(np.linalg.norm(np.diff(X, axis=0), axis=1))]
+        )
+        dx = np.gradient(x, S, axis=0)
+        axis = int(np.ptp(X[:, 0]) < np.ptp(X[:, 1]))
+        return X[:, axis], np.linalg.norm(dx, axis=1)
+
+    def _boundary_loop(self) -> np.ndarray:
+        """Scalar dofs around the outer boundary, counter-clockwise, starting at the
+        boundary vertex nearest (min X1, max X2), midside nodes included."""
+        mesh = self.mesh
+        bf = mesh.boundary_facets()
+        adj: dict[int, list[tuple[int, int]]] = {}
+        for f in bf:
+            a, b = (int(v) for v in mesh.facets[:, f])
+            adj.setdefault(a, []).append((b, int(f)))
+            adj.setdefault(b, []).append((a, int(f)))
+        if any(len(v) != 2 for v in adj.values()):
+            raise SolverInputError("mesh: the boundary is not a single closed curve")
+        P = mesh.p
+        corner = np.array([P[0].min(), P[1].max()])
+        verts = np.array(sorted(adj))
+        start = int(verts[np.argmin(np.sum((P[:, verts].T - corner) ** 2, axis=1))])
+        order, facets = [start], []
+        prev, cur = -1, start
+        while True:
+            (b0, f0), (b1, f1) = adj[cur]
+            b, f = (b1, f1) if b0 == prev else (b0, f0)
+            facets.append(f)
+            if b == start:
+                break
+            order.append(b)
+            prev, cur = cur, b
+        if len(order) != len(adj):
+            raise SolverInputError("mesh: the boundary is not a single closed curve")
+        xy = P[:, order].T
+        area2 = np.sum(
+            xy[:, 0] * np.roll(xy[:, 1], -1) - np.roll(xy[:, 0], -1) * xy[:, 1]
+        )
+        nd, fd = self.ubasis.nodal_dofs, self.ubasis.facet_dofs
+        loop = []
+        for v, f in zip(order, facets, strict=True):
+            loop.append(nd[0, v])
+            if fd.shape[0]:
+                loop.append(fd[0, f])
+        loop = np.array(loop)
+        if area2 < 0:  # walked clockwise: reverse, keeping the start
+            loop = np.concatenate([loop[:1], loop[1:][::-1]])
+        return loop
+
+    def outline(self, z: np.ndarray) -> np.ndarray:
+        """Closed deformed boundary (m, 2), counter-clockwise, starting at the node
+        nearest the reference corner (min X1, max X2) (X = (0, W) for the strip);
+        the first point is not repeated."""
+        u, _ = self.split(z)
+        loop = self._boundary_loop()
+        return self._X[loop] + u[loop]
+
+    # ------------------------------------------------------------- states
+    def interpolate_u(self, fun) -> np.ndarray:
+        """u dofs (n_u,) of the nodal interpolant of ``fun(X) -> (2, k)`` (X of shape
+        (2, k)); bubble coefficients are set to zero (exact for quadratic fields since
+        the bubbles are hierarchical)."""
+        u = np.zeros((self.n_scalar, 2))
+        X = self._X[self._nodal].T
+        u[self._nodal] = np.asarray(fun(X), dtype=float).T
+        return u.ravel()
+
+    def interpolate_p(self, fun) -> np.ndarray:
+        """Pressure dofs (n_p,) of the nodal interpolant of ``fun(X) -> (k,)``."""
+        return np.asarray(fun(self.pbasis.doflocs), dtype=float).reshape(self.n_p)
+
+    def state(self, u_fun, p_fun) -> np.ndarray:
+        """z from a displacement field u_fun(X) -> (2, k) and a pressure p_fun(X)."""
+        return np.concatenate([self.interpolate_u(u_fun), self.interpolate_p(p_fun)])
+
+    def homogeneous(self, lam: float) -> np.ndarray:
+        """Homogeneous plane-strain compression x1 = lam X1, x2 = X2 / lam with the
+        pressure p = 1/lam^2 that makes the upper surface (normal X2) traction-free:
+        P e2 = (F - p cof F) e2 = (0, 1/lam - p lam) = 0. Exact in every pair."""
+        if not np.isfinite(lam) or lam <= 0:
+            raise SolverInputError(f"lam: expected a stretch > 0, got {lam}")
+        return self.state(
+            lambda X: np.array([(lam - 1.0) * X[0], (1.0 / lam - 1.0) * X[1]]),
+            lambda X: np.full(X.shape[1:], 1.0 / lam**2),
+        )
