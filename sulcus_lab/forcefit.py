@@ -9,8 +9,8 @@ simulated plate force ``f`` per unit depth in units of mu0 L_s, the physical for
 ``mu0 * L_s * width * f`` (mu0 in Pa, lengths in m), so the fitted ``scale`` of a
 dimensionless curve estimates ``mu0 L_s width`` in N.
 
-The model is linear in (scale, offset_N), so weighted linear least squares is exact: with
-the design matrix ``A = [F_model(gap_i), 1]``, weights ``w_i = 1 / std_i**2`` and
+The model is linear in (scale, offset_N), so weighted linear least squares is exact:
+with the design matrix ``A = [F_model(gap_i), 1]``, weights ``w_i = 1 / std_i**2`` and
 ``W = diag(w)``, the estimate is ``p = (A^T W A)^-1 A^T W y``. Its covariance is
 ``C = (A^T W A)^-1`` when the given std are the true standard errors of the points
 (``errors="absolute"``) and ``C * chi2_red`` when they are only relative weights
@@ -100,7 +100,8 @@ def _as_1d(name: str, value: object) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.ndim != 1:
         raise PipelineInputError(
-            f"`{name}` must be one-dimensional: expected shape (n,), actual {arr.shape}."
+            f"`{name}` must be one-dimensional: expected shape (n,), "
+            f"actual {arr.shape}."
         )
     if not np.all(np.isfinite(arr)):
         i = int(np.flatnonzero(~np.isfinite(arr))[0])
@@ -298,7 +299,8 @@ def read_model_curve_csv(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.n
         if vals.isna().any():
             i = int(np.flatnonzero(vals.isna().to_numpy())[0])
             raise PipelineInputError(
-                f"{path}: line {i + 2}, column {c!r}: {df[c].iloc[i]!r} is not a number."
+                f"{path}: line {i + 2}, column {c!r}: {df[c].iloc[i]!r} is not "
+                "a number."
             )
         df[c] = vals
     return validate_model_curve(
@@ -385,7 +387,8 @@ def _read_force_log(exp_dir: Path) -> tuple[dict, np.ndarray, np.ndarray, np.nda
     need = ["time_s", "force_N", "gap_mm"]
     if [c.strip() for c in df.columns][:3] != need:
         raise PipelineInputError(
-            f"{path}: header {','.join(df.columns)!r}; expected 'time_s,force_N,gap_mm'."
+            f"{path}: header {','.join(df.columns)!r}; expected "
+            "'time_s,force_N,gap_mm'."
         )
     df.columns = [c.strip() for c in df.columns]
     num = df[need].apply(pd.to_numeric, errors="coerce").dropna()
@@ -464,7 +467,7 @@ def find_dwells(
 def measured_loading_curve(
     exp_dir: str | os.PathLike[str],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Measured compression branch of an experiment folder: ``(gap_mm, force_N, std_N)``.
+    """Measured compression branch of a folder: ``(gap_mm, force_N, std_N)``.
 
     TEMPORARY, MINIMAL: to be replaced by ``analysis.curves`` (the force-log engineer's
     module) when it lands; :func:`find_dwells` documents the rules. Returns the
