@@ -16,7 +16,7 @@ splits are scanned in O(n p) with reverse cumulative sums, and the best split wi
 
 Significance is self-calibrated against the in-dwell noise at the scale of the
 reported jump: ``D(t)`` = mean over ``window_s`` after ``t`` minus mean over
-``window_s`` before ``t`` of the force with the fitted relaxation removed;
+``window_s`` before ``t`` of the force with the smooth model (no step) removed;
 ``sigma_D = 1.4826 MAD(D)`` over the dwell (robust to the one jump; it includes any
 coloured noise or drift at that scale). The change point is an event when
 ``D(t_k) < -z* sigma_D`` with ``z* = Phi^{-1}(1 - alpha / (2 N))``: a Bonferroni
@@ -94,7 +94,6 @@ class _Scan:
     z: float
     d: float
     sigma_d: float
-    trend: np.ndarray  # fitted smooth part (without the step)
 
 
 def _scan_dwell(
@@ -126,20 +125,19 @@ def _scan_dwell(
     if not np.any(T > 0):
         return None
     k = int(k_all[np.argmax(T)])
-    H = (np.arange(n) >= k).astype(float)
-    coef, *_ = np.linalg.lstsq(np.column_stack([Q, H]), y, rcond=None)
-    trend = Q @ coef[:-1]
-    det = y - trend
+    # Significance on the residual of the smooth model alone: a step fitted jointly
+    # with steep decays near the dwell's start would have an inflated variance
+    # that the in-dwell calibration below cannot see.
     at = 0.5 * (t[k - 1] + t[k])
-    dk = float(_windowed_diff(t, det, w, np.array([at]))[0])
-    d_all = _windowed_diff(t, det, w, t)
+    dk = float(_windowed_diff(t, yr, w, np.array([at]))[0])
+    d_all = _windowed_diff(t, yr, w, t)
     d_all = d_all[np.isfinite(d_all)]
     if d_all.size < 10:
         return None
     sigma_d = 1.4826 * float(np.median(np.abs(d_all - np.median(d_all))))
     if sigma_d <= 0:
         sigma_d = float(np.std(d_all)) or np.finfo(float).tiny
-    return _Scan(k=k, z=-dk / sigma_d, d=dk, sigma_d=sigma_d, trend=trend)
+    return _Scan(k=k, z=-dk / sigma_d, d=dk, sigma_d=sigma_d)
 
 
 def _locate(t, y, k, w, dt):
