@@ -16,9 +16,10 @@ splits are scanned in O(n p) with reverse cumulative sums, and the best split wi
 
 Significance is self-calibrated against the in-dwell noise at the scale of the
 reported jump: ``D(t)`` = mean over ``window_s`` after ``t`` minus mean over
-``window_s`` before ``t`` of the force with the smooth model (no step) removed;
-``sigma_D = 1.4826 MAD(D)`` over the dwell (robust to the one jump; it includes any
-coloured noise or drift at that scale). The change point is an event when
+``window_s`` before ``t``. The drop is ``D(t_k)`` of the force with the smooth model
+(no step) removed; its noise is ``sigma_D = 1.4826 MAD(D)`` over the dwell of the
+residual of the full model (smooth part and step), which includes any coloured
+noise or drift at that scale. The change point is an event when
 ``D(t_k) < -z* sigma_D`` with ``z* = Phi^{-1}(1 - alpha / (2 N))``: a Bonferroni
 bound over the ``N`` candidate splits of the whole record for a false-alarm
 probability ``alpha`` per record (default 0.01; ``z*`` is about 5.9 for 3.7e5
@@ -125,12 +126,16 @@ def _scan_dwell(
     if not np.any(T > 0):
         return None
     k = int(k_all[np.argmax(T)])
-    # Significance on the residual of the smooth model alone: a step fitted jointly
-    # with steep decays near the dwell's start would have an inflated variance
-    # that the in-dwell calibration below cannot see.
+    # Numerator: the drop in the residual of the smooth model alone (a step fitted
+    # jointly with steep decays near the dwell's start has an inflated variance).
+    # Denominator: the spread of the same statistic over the dwell, on the residual
+    # of the full model (the jump removed, so it cannot inflate the noise).
     at = 0.5 * (t[k - 1] + t[k])
     dk = float(_windowed_diff(t, yr, w, np.array([at]))[0])
-    d_all = _windowed_diff(t, yr, w, t)
+    H = (np.arange(n) >= k).astype(float)
+    A = np.column_stack([Q, H])
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    d_all = _windowed_diff(t, y - A @ coef, w, t)
     d_all = d_all[np.isfinite(d_all)]
     if d_all.size < 10:
         return None
