@@ -34,7 +34,10 @@ Method
    differ by less than ``step_mm / 4`` are one plateau (a pause or a wobble is not a
    move). The nominal ``step_mm`` is used only as this scale.
 4. Each move's edges: the last sample within the noise band of the old plateau's
-   local level, and the first within the band of the new one.
+   local level, and the first within the band of the new one. When the reading is
+   noisy (the band is wider than the quantisation), a line through the first and
+   last quarter of the ramp, extrapolated to the levels, moves the edges outward
+   (a dwell is then shortened rather than contaminated by the move).
 """
 
 from __future__ import annotations
@@ -79,6 +82,30 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     starts = np.flatnonzero(d == 1)
     ends = np.flatnonzero(d == -1) - 1
     return list(zip(starts.tolist(), ends.tolist(), strict=True))
+
+
+def _extrapolate(
+    t: np.ndarray,
+    gs: np.ndarray,
+    idx: np.ndarray,
+    lev_a: float,
+    lev_b: float,
+    at_start: bool,
+) -> float:
+    """Time where a line through the first (or last) quarter of a move's ramp meets
+    the old (or new) level; +-inf when the ramp is too short to fit."""
+    frac = (gs[idx] - lev_a) / (lev_b - lev_a)
+    sel = (frac > 0.02) & (frac < 0.25) if at_start else (frac > 0.75) & (frac < 0.98)
+    if at_start:
+        sel &= np.cumsum(frac > 0.5) == 0  # before the ramp's middle
+    else:
+        sel &= np.cumsum((frac < 0.5)[::-1])[::-1] == 0  # after it
+    if sel.sum() < 3:
+        return np.inf if at_start else -np.inf
+    slope, icpt = np.polyfit(t[idx[sel]], frac[sel], 1)
+    if slope <= 0:
+        return np.inf if at_start else -np.inf
+    return float(((0.0 if at_start else 1.0) - icpt) / slope)
 
 
 def find_steps(
@@ -166,8 +193,15 @@ def find_steps(
         away_b = np.flatnonzero(np.abs(gs[seg] - lev_b) > band)
         i_start = idx[away_a[0] - 1] if away_a.size and away_a[0] > 0 else b_prev
         i_end = idx[away_b[-1] + 1] if away_b.size and away_b[-1] + 1 < idx.size else a
-        move_start.append(t[i_start])
-        move_end.append(t[max(i_end, i_start)])
+        t_start, t_end = float(t[i_start]), float(t[max(i_end, i_start)])
+        if sigma > 0:
+            # A noisy reading leaves its band late: extrapolate the first and last
+            # quarter of the ramp back to the levels (earlier start, later end).
+            t_start = min(t_start, _extrapolate(t, gs, idx, lev_a, lev_b, True))
+            t_end = max(t_end, _extrapolate(t, gs, idx, lev_a, lev_b, False))
+            t_start, t_end = max(t_start, float(t[b_prev])), min(t_end, float(t[a]))
+        move_start.append(t_start)
+        move_end.append(t_end)
     # The last dwell ends at the record's end, or where a final move leaves it.
     a_last, b_last = merged[-1]
     lev_last = local_level(a_last, b_last, at_end=True)
