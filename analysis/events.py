@@ -19,7 +19,10 @@ reported jump: ``D(t)`` = mean over ``window_s`` after ``t`` minus mean over
 ``window_s`` before ``t``. The drop is ``D(t_k)`` of the force with the smooth model
 (no step) removed; its noise is ``sigma_D = 1.4826 MAD(D)`` over the dwell of the
 residual of the full model (smooth part and step), which includes any coloured
-noise or drift at that scale. The change point is an event when
+noise or drift at that scale, floored by the white-noise value
+``sigma sqrt(2 / n_w)`` (``sigma`` from the sample-to-sample differences, ``n_w``
+samples per window): a dwell holds too few independent values of ``D`` for
+``sigma_D`` alone to be precise. The change point is an event when
 ``D(t_k) < -z* sigma_D`` with ``z* = Phi^{-1}(1 - alpha / (2 N))``: a Bonferroni
 bound over the ``N`` candidate splits of the whole record for a false-alarm
 probability ``alpha`` per record (default 0.01; ``z*`` is about 5.9 for 3.7e5
@@ -139,7 +142,24 @@ def _scan_dwell(
     d_all = d_all[np.isfinite(d_all)]
     if d_all.size < 10:
         return None
-    sigma_d = 1.4826 * float(np.median(np.abs(d_all - np.median(d_all))))
+    sigma_emp = 1.4826 * float(np.median(np.abs(d_all - np.median(d_all))))
+    # The dwell holds only ~duration/window independent values of D, so sigma_emp
+    # alone scatters by tens of per cent; the white-noise prediction from the
+    # sample-to-sample noise (thousands of differences) is a floor that keeps the
+    # threshold's false-alarm rate when the noise is white.
+    dy = np.diff(y)
+    sigma_white = 1.4826 * float(np.median(np.abs(dy - np.median(dy)))) / np.sqrt(2)
+    n_w = max(
+        float(
+            np.median(
+                np.diff(
+                    np.searchsorted(t, t[0] + w * np.arange(int(np.ptp(t) // w) + 1))
+                )
+            )
+        ),
+        1.0,
+    )
+    sigma_d = max(sigma_emp, sigma_white * np.sqrt(2.0 / n_w))
     if sigma_d <= 0:
         sigma_d = float(np.std(d_all)) or np.finfo(float).tiny
     return _Scan(k=k, z=-dk / sigma_d, d=dk, sigma_d=sigma_d)
