@@ -19,10 +19,12 @@ reported jump: ``D(t)`` = mean over ``window_s`` after ``t`` minus mean over
 ``window_s`` before ``t``. The drop is ``D(t_k)`` of the force with the smooth model
 (no step) removed; its noise is ``sigma_D = 1.4826 MAD(D)`` over the dwell of the
 residual of the full model (smooth part and step), which includes any coloured
-noise or drift at that scale, floored by the white-noise value
-``sigma sqrt(2 / n_w)`` (``sigma`` from the sample-to-sample differences, ``n_w``
-samples per window): a dwell holds too few independent values of ``D`` for
-``sigma_D`` alone to be precise. The change point is an event when
+noise or drift at that scale. A dwell holds only about duration / window_s
+independent values of ``D``, too few for a precise spread, so ``sigma_D`` is the
+largest of the dwell's own value, the median over all dwells of the record (the
+noise is the sensor's), and the white-noise value ``sigma sqrt(2 / n_w)``
+(``sigma`` from the sample-to-sample differences, ``n_w`` samples per window).
+The change point is an event when
 ``D(t_k) < -z* sigma_D`` with ``z* = Phi^{-1}(1 - alpha / (2 N))``: a Bonferroni
 bound over the ``N`` candidate splits of the whole record for a false-alarm
 probability ``alpha`` per record (default 0.01; ``z*`` is about 5.9 for 3.7e5
@@ -95,9 +97,9 @@ def _smooth(y: np.ndarray, n: int) -> np.ndarray:
 @dataclass(frozen=True)
 class _Scan:
     k: int
-    z: float
-    d: float
-    sigma_d: float
+    d: float  # D(t_k), N
+    sigma_emp: float  # in-dwell spread of D, N
+    sigma_white: float  # white-noise prediction of the spread of D, N
 
 
 def _scan_dwell(
@@ -143,67 +145,60 @@ def _scan_dwell(
     if d_all.size < 10:
         return None
     sigma_emp = 1.4826 * float(np.median(np.abs(d_all - np.median(d_all))))
-    # The dwell holds only ~duration/window independent values of D, so sigma_emp
-    # alone scatters by tens of per cent; the white-noise prediction from the
-    # sample-to-sample noise (thousands of differences) is a floor that keeps the
-    # threshold's false-alarm rate when the noise is white.
     dy = np.diff(y)
-    sigma_white = 1.4826 * float(np.median(np.abs(dy - np.median(dy)))) / np.sqrt(2)
-    n_w = max(
-        float(
-            np.median(
-                np.diff(
-                    np.searchsorted(t, t[0] + w * np.arange(int(np.ptp(t) // w) + 1))
-                )
-            )
-        ),
-        1.0,
-    )
-    sigma_d = max(sigma_emp, sigma_white * np.sqrt(2.0 / n_w))
-    if sigma_d <= 0:
-        sigma_d = float(np.std(d_all)) or np.finfo(float).tiny
-    return _Scan(k=k, z=-dk / sigma_d, d=dk, sigma_d=sigma_d)
+    sigma = 1.4826 * float(np.median(np.abs(dy - np.median(dy)))) / np.sqrt(2)
+    edges = np.searchsorted(t, t[0] + w * np.arange(int(np.ptp(t) // w) + 1))
+    n_w = max(float(np.median(np.diff(edges))) if edges.size > 1 else 1.0, 1.0)
+    return _Scan(k=k, d=dk, sigma_emp=sigma_emp, sigma_white=sigma * np.sqrt(2.0 / n_w))
+
+
+def _levels(t, y, t_k, pad, w):
+    before = (t >= t_k - pad - w) & (t < t_k - pad)
+    after = (t > t_k + pad) & (t <= t_k + pad + w)
+    if before.sum() < 2 or after.sum() < 2:
+        return None
+    return float(y[before].mean()), float(y[after].mean())
 
 
 def _locate(t, y, k, w, dt):
-    """Half-way time, levels before/after and duration of the drop at split k."""
-    ns = max(1, int(round(0.03 / dt)) | 1)
-    ys = _smooth(y, ns)
+    """Half-way time, levels before/after and duration of the drop at split k.
+
+    The force is smoothed over ``n_s`` samples, enough for its noise to be 5 % of
+    the jump; the drop spans its 10 % and 90 % crossings; the half-way time is the
+    crossing of ``(f_before + f_after) / 2`` (the mean of the first and last
+    crossing inside the drop), with error ``sigma_s / slope``.
+    """
     dy = np.diff(y)
     sigma = 1.4826 * float(np.median(np.abs(dy - np.median(dy)))) / np.sqrt(2.0)
-    noise = sigma / np.sqrt(ns)
     t_k = 0.5 * (t[k - 1] + t[k])
-    pad = 0.0
-    for _ in range(3):
-        before = (t >= t_k - pad - w) & (t < t_k - pad)
-        after = (t > t_k + pad) & (t <= t_k + pad + w)
-        if before.sum() < 2 or after.sum() < 2:
+    fb, fa = _levels(t, y, t_k, 0.0, w)
+    jump0 = abs(fa - fb)
+    ns_max = max(3, int(0.5 * w / dt) | 1)
+    ns = int(np.clip((sigma / max(0.05 * jump0, 1e-300)) ** 2, 3, ns_max)) | 1
+    ys = _smooth(y, ns)
+    noise = sigma / np.sqrt(ns)
+    pad = 0.5 * ns * dt
+    for _ in range(4):
+        lev = _levels(t, y, t_k, pad, w)
+        if lev is None:
             break
-        fb, fa = float(y[before].mean()), float(y[after].mean())
+        fb, fa = lev
         jump = fa - fb
         near = (t >= t_k - w) & (t <= t_k + w)
         tn, yn = t[near], ys[near]
-        half = fb + 0.5 * jump
-        if abs(0.1 * jump) <= 2 * noise:
-            break
         # 10 % and 90 % crossings bracket the drop (jump < 0).
-        above10 = yn > fb + 0.1 * jump
-        below90 = yn < fb + 0.9 * jump
-        pre = np.flatnonzero(above10 & (tn <= t_k))
-        post = np.flatnonzero(below90 & (tn >= t_k))
+        pre = np.flatnonzero((yn > fb + 0.1 * jump) & (tn <= t_k))
+        post = np.flatnonzero((yn < fb + 0.9 * jump) & (tn >= t_k))
         t10 = tn[pre[-1]] if pre.size else t_k
         t90 = tn[post[0]] if post.size else t_k
-        new_pad = max(t_k - t10, t90 - t_k, 0.0)
-        if abs(new_pad - pad) < dt:
-            pad = new_pad
+        new_pad = min(max(t_k - t10, t90 - t_k, 0.5 * ns * dt), w)
+        converged = abs(new_pad - pad) < dt
+        pad = new_pad
+        if converged:
             break
-        pad = min(new_pad, w)
-    before = (t >= t_k - pad - w) & (t < t_k - pad)
-    after = (t > t_k + pad) & (t <= t_k + pad + w)
-    fb, fa = float(y[before].mean()), float(y[after].mean())
+    fb, fa = _levels(t, y, t_k, pad, w) or (fb, fa)
     half = 0.5 * (fb + fa)
-    lo, hi = t_k - pad - 2 * dt, t_k + pad + 2 * dt
-    sel = np.flatnonzero((t >= lo) & (t <= hi))
+    sel = np.flatnonzero((t >= t_k - pad - 2 * dt) & (t <= t_k + pad + 2 * dt))
     s = ys[sel] - half
     cross = np.flatnonzero(np.sign(s[:-1]) * np.sign(s[1:]) < 0)
     if cross.size:
@@ -212,8 +207,10 @@ def _locate(t, y, k, w, dt):
         t_half = 0.5 * (float(tc[0]) + float(tc[-1]))
     else:
         t_half = t_k
-    # Timing error: smoothed-force noise over the drop's mean slope.
-    time_err = max(0.5 * dt, noise * (2 * pad + dt) / max(abs(fa - fb), 1e-300))
+    # Timing error: smoothed-force noise over the slope at half-way, the slope
+    # taken as 80 % of the jump over the 10-90 % span.
+    slope = 0.8 * abs(fa - fb) / max(2 * pad, dt)
+    time_err = max(0.5 * dt, noise / max(slope, 1e-300))
     return {
         "time_s": t_half,
         "time_err_s": time_err,
@@ -267,13 +264,28 @@ def find_events(
     n_total = max(sum(max(i1 - i0, 1) for _, i0, i1 in segs), 1)
     z_star = float(norm.isf(false_alarm_rate / (2 * n_total)))
 
-    events, scans = [], []
+    scanned = []
     for row, i0, i1 in segs:
         t, y = t_all[i0:i1], f_all[i0:i1]
         scan = None
         if t.size >= 10 and t[-1] - t[0] > 2 * window_s:
             scan = _scan_dwell(t, y, row.move_end_s, window_s, relaxation_taus_s)
-        accepted = scan is not None and scan.z > z_star
+        scanned.append((row, i0, i1, scan))
+    # A dwell holds only ~duration/window independent values of D, so its own
+    # spread scatters by tens of per cent; the noise is a property of the sensor,
+    # so the median over the record's dwells is pooled in (and the white-noise
+    # prediction is a floor): sigma_D = max(own, pooled, white).
+    emp = [s.sigma_emp for *_, s in scanned if s is not None]
+    pooled = float(np.median(emp)) if emp else 0.0
+    events, scans = [], []
+    for row, i0, i1, scan in scanned:
+        t, y = t_all[i0:i1], f_all[i0:i1]
+        sigma_d = z = np.nan
+        if scan is not None:
+            sigma_d = max(scan.sigma_emp, pooled, scan.sigma_white)
+            sigma_d = sigma_d if sigma_d > 0 else np.finfo(float).tiny
+            z = -scan.d / sigma_d
+        accepted = scan is not None and z > z_star
         scans.append(
             {
                 "step": int(row.step),
@@ -281,8 +293,10 @@ def find_events(
                 "n_samples": int(t.size),
                 "best_time_s": float(t[scan.k]) if scan else np.nan,
                 "best_jump_N": scan.d if scan else np.nan,
-                "noise_N": scan.sigma_d if scan else np.nan,
-                "significance": scan.z if scan else np.nan,
+                "noise_N": sigma_d,
+                "noise_dwell_N": scan.sigma_emp if scan else np.nan,
+                "noise_white_N": scan.sigma_white if scan else np.nan,
+                "significance": z,
                 "accepted": bool(accepted),
             }
         )
@@ -295,8 +309,8 @@ def find_events(
                 "step": int(row.step),
                 "branch": row.branch,
                 "gap_mm": float(row.gap_mm),
-                "force_jump_err_N": scan.sigma_d,
-                "significance": scan.z,
+                "force_jump_err_N": sigma_d,
+                "significance": z,
                 **loc,
             }
         )

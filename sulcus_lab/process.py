@@ -379,7 +379,7 @@ def process_folder(
     if say is None:
 
         def say(msg: str) -> None:
-            print(msg, file=sys.stderr if not progress else sys.stdout)
+            print(msg, flush=True)
 
     exp = load_experiment(root)
     inv = inventory(root, exp)
