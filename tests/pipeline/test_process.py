@@ -1,0 +1,254 @@
+"""``process DIR`` end to end: the bundled sample against its truth file, synthetic
+folders, the stage protocol, atomic outputs, and the CLI's answer to bad input."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from sulcus_lab.cli import main
+from sulcus_lab.process import Stage, StageOutput, process_folder
+from sulcus_lab.provenance import file_sha256
+
+ROOT = Path(__file__).resolve().parents[2]
+SAMPLE = ROOT / "sulcus_lab" / "data" / "sample-a"
+TRUTH = ROOT.parent / "shared" / "experiments" / "sample-a.truth.json"
+
+sys.path.insert(0, str(ROOT / "tests" / "analysis"))
+from synthetic_force import Spec, make_log, write_csv  # noqa: E402
+
+TOML = """\
+name = "synthetic"
+clock = "s"
+
+[sample]
+length_mm = 36.0
+width_mm = 26.0
+thickness_mm = 4.0
+refractive_index = 1.41
+
+[protocol]
+step_mm = 0.2
+dwell_s = 16.0
+
+[force]
+file = "force.csv"
+"""
+SPEC = Spec(
+    seed=7,
+    n_down=4,
+    dwell_s=16.0,
+    rest_s=8.0,
+    critical_gap_mm=(15.2, None),
+    vanish_gap_mm=15.6,
+)
+
+
+def digest(folder: Path) -> dict[str, str]:
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file() and "processed" not in p.parts
+    }
+
+
+def synthetic_folder(tmp_path: Path, spec: Spec = SPEC, toml: str = TOML):
+    folder = tmp_path / "exp"
+    folder.mkdir()
+    (folder / "experiment.toml").write_text(toml)
+    syn = make_log(spec)
+    write_csv(folder / "force.csv", syn)
+    return folder, syn
+
+
+@pytest.fixture(scope="module")
+def sample_run(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("sample") / "sample-a"
+    shutil.copytree(SAMPLE, folder)
+    before = digest(folder)
+    said: list[str] = []
+    result = process_folder(folder, progress=False, say=said.append)
+    return folder, before, result, said
+
+
+def test_sample_a_events_match_the_truth_file(sample_run):
+    if not TRUTH.is_file():
+        pytest.skip(f"truth file {TRUTH} not available outside the lab workspace")
+    _, _, result, _ = sample_run
+    truth = json.loads(TRUTH.read_text())["summary"]["cycles"]
+    got = result.summary["cycles"]
+    assert [c["index"] for c in got] == [c["index"] for c in truth]
+    for g, t in zip(got, truth, strict=True):
+        assert g["min_gap_mm"] == pytest.approx(t["min_gap_mm"], abs=0.01)
+        ge, te = g["sulcus_event"], t["sulcus_event"]
+        assert abs(ge["time_s"] - te["time_s"]) < 1.0
+        assert abs(ge["gap_mm"] - te["gap_mm"]) <= 0.2 + 1e-9
+        assert ge["force_jump_N"] == pytest.approx(te["force_jump_N"], rel=0.1)
+        assert g["caustic"] is None  # no caustic stage yet
+
+
+def test_sample_a_outputs(sample_run):
+    folder, before, result, said = sample_run
+    out = folder / "processed"
+    assert result.out_dir == out
+    assert digest(folder) == before  # the folder itself is untouched
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["format"] == "sulcus-lab-summary/1"
+    assert summary["cycles"] == result.summary["cycles"]
+    for name in ("force_gap.png", "force_events.png"):
+        assert (out / name).stat().st_size > 0
+    with h5py.File(out / "results.h5") as fh:
+        missing = []
+        fh.visititems(
+            lambda n, o: (
+                missing.append(n)
+                if isinstance(o, h5py.Dataset) and "units" not in o.attrs
+                else None
+            )
+        )
+        assert not missing
+        assert fh["force/events/time_s"].attrs["units"] == "s"
+        assert fh["force/force_gap/force_N"].attrs["units"] == "N"
+        prov = json.loads(fh.attrs["provenance"])
+    for p in ("experiment.toml", "force.csv.gz"):
+        assert prov["inputs"][str(folder / p)] == file_sha256(folder / p)
+    assert prov["parameters"]["force"]["window_s"] == 1.0
+    # One line per skipped analysis, saying which and why.
+    skipped = [m for m in said if ": skipped: " in m]
+    assert sorted(m.split(":")[0] for m in skipped) == ["beads", "caustic", "highspeed"]
+
+
+def test_synthetic_folder_with_a_cycle_without_event(tmp_path):
+    folder, syn = synthetic_folder(tmp_path)
+    res = process_folder(folder, progress=False, say=lambda m: None)
+    c0, c1 = res.summary["cycles"]
+    assert c1["sulcus_event"] is None and c1["caustic"] is None
+    assert c0["sulcus_event"]["step"] == syn.events[0]["step"]
+    assert abs(c0["sulcus_event"]["time_s"] - syn.events[0]["time_s"]) < 0.5
+    assert c0["min_gap_mm"] == pytest.approx(SPEC.gap0_mm - 4 * 0.2)
+
+
+def test_skipped_force_analysis_without_a_log(tmp_path):
+    folder, _ = synthetic_folder(tmp_path)
+    (folder / "force.csv").unlink()
+    said: list[str] = []
+    res = process_folder(folder, progress=False, say=said.append)
+    assert res.summary["cycles"] == []
+    assert any(m.startswith("force: skipped: no force log (force.csv)") for m in said)
+
+
+def test_extra_stage_plugs_in_and_replaces_a_builtin(tmp_path):
+    folder, _ = synthetic_folder(tmp_path)
+
+    def caustic(ctx):
+        assert ctx.steps is not None and ctx.events is not None and ctx.log
+        return StageOutput(
+            h5={"n_steps": np.array(len(ctx.steps))},
+            cycles={0: {"caustic": {"formation_gap_mm": 15.2}}},
+        )
+
+    res = process_folder(
+        folder,
+        progress=False,
+        say=lambda m: None,
+        extra_stages=[Stage("caustic", caustic)],
+    )
+    assert res.summary["cycles"][0]["caustic"] == {"formation_gap_mm": 15.2}
+    assert "caustic" not in res.summary["skipped"]
+    with h5py.File(folder / "processed" / "results.h5") as fh:
+        assert int(fh["caustic/n_steps"][()]) == len(
+            res.stages and fh["force/steps/step"]
+        )
+
+
+def test_interrupted_run_keeps_the_last_good_output(tmp_path):
+    folder, _ = synthetic_folder(tmp_path)
+    process_folder(folder, progress=False, say=lambda m: None)
+    good = (folder / "processed" / "summary.json").read_bytes()
+
+    def boom(ctx):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        process_folder(
+            folder, progress=False, say=lambda m: None, extra_stages=[Stage("x", boom)]
+        )
+    assert (folder / "processed" / "summary.json").read_bytes() == good
+    assert sorted(p.name for p in folder.iterdir()) == [
+        "experiment.toml",
+        "force.csv",
+        "processed",
+    ]
+
+
+@pytest.mark.parametrize(
+    ("breakage", "expected"),
+    [
+        ("no-toml", "missing: every experiment folder needs an experiment.toml"),
+        ("typo", "unknown key [protocol] step_um = 0.2"),
+        ("time", "does not increase"),
+        ("columns", "missing column(s) gap_mm"),
+    ],
+    ids=["no-toml", "typo", "time", "columns"],
+)
+def test_cli_bad_input_exits_2_with_one_message(tmp_path, capsys, breakage, expected):
+    folder, syn = synthetic_folder(tmp_path, replace(SPEC, n_cycles=1))
+    if breakage == "no-toml":
+        (folder / "experiment.toml").unlink()
+    elif breakage == "typo":
+        (folder / "experiment.toml").write_text(TOML.replace("step_mm", "step_um"))
+    elif breakage == "time":
+        write_csv(folder / "force.csv", syn, bad_lines={10: "0.05,1.0,15.8"})
+    else:
+        (folder / "force.csv").write_text("time_s,force_N,gap\n0,1,2\n")
+    assert main(["process", str(folder), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert expected in err and "Traceback" not in err
+    assert err.startswith("sulcus-lab process: error: ")
+    assert not (folder / "processed").exists()
+
+
+def test_cli_time_error_names_the_line(tmp_path, capsys):
+    folder, syn = synthetic_folder(tmp_path, replace(SPEC, n_cycles=1))
+    write_csv(folder / "force.csv", syn, bad_lines={10: "0.05,1.0,15.8"})
+    assert main(["process", str(folder), "--no-progress"]) == 2
+    assert "line 12: time_s = 0.05 does not increase" in capsys.readouterr().err
+
+
+def test_cli_validate_reports_every_problem(tmp_path, capsys):
+    folder, syn = synthetic_folder(tmp_path, replace(SPEC, n_cycles=1))
+    (folder / "experiment.toml").write_text(
+        TOML.replace("step_mm", "step_um").replace("width_mm = 26.0", "width_mm = 0")
+    )
+    write_csv(folder / "force.csv", syn, bad_lines={3: "x,y,z", 10: "0.05,1,15.8"})
+    (folder / "laser_profile.csv").write_text("x_mm,intensity\n0,1\n")
+    assert main(["validate", str(folder)]) == 2
+    err = capsys.readouterr().err
+    for text in (
+        "unknown key [protocol] step_um",
+        "missing required key [protocol] step_mm",
+        "[sample] width_mm = 0: expected a positive number",
+        "line 12: time_s = 0.05 does not increase",
+        "missing section [laser]: required because laser_profile.csv is in the folder",
+        "laser_profile.csv: 1 row(s); expected at least 3",
+    ):
+        assert text in err, (text, err)
+    assert "6 problem(s) found" in err
+
+
+def test_cli_validate_and_process_a_good_folder(tmp_path, capsys):
+    folder, _ = synthetic_folder(tmp_path, replace(SPEC, n_cycles=1))
+    assert main(["validate", str(folder)]) == 0
+    assert ": ok (force, toml)" in capsys.readouterr().out
+    assert main(["process", str(folder), "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "cycle 0: min gap 15 mm; sulcus at t = " in out
+    assert (folder / "processed" / "summary.json").is_file()
