@@ -110,7 +110,9 @@ def make_log(spec: Spec) -> Synthetic:
         gap[after] = levels_a[j] + d * _ramp((time[after] - a) / spec.move_s)
         relax_j = np.where(
             time >= b,
-            spec.relax_N * (-d / spec.step_mm) * np.exp(-np.clip(time - b, 0, None) / spec.relax_tau_s),
+            spec.relax_N
+            * (-d / spec.step_mm)
+            * np.exp(-np.clip(time - b, 0, None) / spec.relax_tau_s),
             0.0,
         )
         nxt = move_start[j + 1] if j + 1 < n_moves else np.inf
