@@ -253,8 +253,10 @@ def scar_width_profile(
     grid = lo_across + np.arange(n_across)  # across-scar pixel centres
     length = hi_along - lo_along + 1
     # Whole-image density across the scar locates it and gives the outside density.
-    counts = np.bincount(np.clip(np.round(across - lo_across).astype(int), 0,
-                                 n_across - 1), minlength=n_across)  # fmt: skip
+    counts = np.bincount(
+        np.clip(np.round(across - lo_across).astype(int), 0, n_across - 1),
+        minlength=n_across,
+    )
     prof = gaussian_filter1d(counts / length, 3 * kernel_px, mode="nearest")
     margin = max(int(0.05 * n_across), 1)
     inner = prof[margin:-margin] if n_across > 2 * margin + 2 else prof
@@ -288,8 +290,9 @@ def scar_width_profile(
     cos = 1.0 / np.hypot(1.0, slope)
     straight = (across - offset - slope * along) * cos
     along_s = along * cos
-    table = _window_bands(straight, along_s, zc_px, h_px * cos, lo_along * cos,
-                          hi_along * cos, *settings)  # fmt: skip
+    table = _window_bands(
+        straight, along_s, zc_px, h_px * cos, lo_along * cos, hi_along * cos, *settings
+    )
     score = table["score"].to_numpy()
     ok = score >= min_score
     line = offset + slope * zc_px

@@ -2,8 +2,7 @@
 
 When a sulcus forms, the screen shows a dark shadow on the axis flanked by two bright
 caustic peaks. For a profile I(x) (linear intensity against screen x in mm) the features
-are read from the pair of adjacent significant maxima with the deepest minimum between
-them:
+are read from the pair of significant maxima with the deepest minimum between them:
 
 - peaks ``x_L < x_R``: sub-pixel vertices of a parabola through the three samples at
   each maximum; heights ``P_L, P_R``;
@@ -141,17 +140,20 @@ def shadow_features(
     # Peaks must stand out of the noise; noise of the smoothed profile is lower, so the
     # raw noise is a conservative prominence floor.
     peaks, _ = find_peaks(ys, prominence=max(3.0 * noise, 1e-12))
+    # Any pair of significant peaks, not only neighbours: a noise bump on the floor of a
+    # wide shadow must not split it.
     best = None
-    for i0, i1 in zip(peaks[:-1], peaks[1:], strict=True):
-        k = i0 + int(np.argmin(ys[i0 : i1 + 1]))
-        if (
-            crit.search_halfwidth_mm is not None
-            and abs(x[k]) > crit.search_halfwidth_mm
-        ):
-            continue
-        depth = min(ys[i0], ys[i1]) - ys[k]
-        if best is None or depth > best[0]:
-            best = (depth, i0, k, i1)
+    for a, i0 in enumerate(peaks[:-1]):
+        for i1 in peaks[a + 1 :]:
+            k = i0 + int(np.argmin(ys[i0 : i1 + 1]))
+            if (
+                crit.search_halfwidth_mm is not None
+                and abs(x[k]) > crit.search_halfwidth_mm
+            ):
+                continue
+            depth = min(ys[i0], ys[i1]) - ys[k]
+            if best is None or depth > best[0]:
+                best = (depth, i0, k, i1)
     if best is None:
         return out
     _, i0, k, i1 = best
@@ -314,8 +316,9 @@ def raster_history(
             # nanmean would warn on an all-saturated column; keep NaN there instead.
             with np.errstate(invalid="ignore"):
                 n = np.isfinite(block).sum(axis=0)
-                image[r] = np.where(n > 0, np.nansum(block, axis=0) / np.maximum(n, 1),
-                                    np.nan)  # fmt: skip
+                image[r] = np.where(
+                    n > 0, np.nansum(block, axis=0) / np.maximum(n, 1), np.nan
+                )
     table = order[["step", "cycle", "branch", "gap_mm"]].copy()
     table["n_frames"] = counts
     return RasterHistory(image, np.asarray(x_mm, float), table)
@@ -360,8 +363,13 @@ def caustic_events(shows_shadow: np.ndarray, frames: pd.DataFrame) -> pd.DataFra
     rows = []
     for cycle, group in table.groupby("cycle", sort=True):
         row = dict.fromkeys(EVENT_COLUMNS, np.nan)
-        row.update(cycle=int(cycle), formation_step=-1, formation_frame=-1,
-                   vanishing_step=-1, vanishing_frame=-1)  # fmt: skip
+        row.update(
+            cycle=int(cycle),
+            formation_step=-1,
+            formation_frame=-1,
+            vanishing_step=-1,
+            vanishing_frame=-1,
+        )
         flags = group["shows"].to_numpy()
         on = np.flatnonzero(flags)
         if on.size:

@@ -226,9 +226,15 @@ def analyse_frames(
     rows, outlines = [], {}
     for k, img in enumerate(frames):
         seg = segment_shadow(img, bg, **segment_kw)
-        row = dict(frame=k, time_s=start_time_s + k / fps, has_shadow=False,
-                   area_mm2=0.0, length_mm=0.0, centroid_x_mm=np.nan,
-                   centroid_z_mm=np.nan)  # fmt: skip
+        row = dict(
+            frame=k,
+            time_s=start_time_s + k / fps,
+            has_shadow=False,
+            area_mm2=0.0,
+            length_mm=0.0,
+            centroid_x_mm=np.nan,
+            centroid_z_mm=np.nan,
+        )
         if seg.mask.any():
             vv, uu = np.nonzero(seg.mask)
             row.update(
@@ -289,6 +295,11 @@ def analyse_highspeed(
     """
     frames = [f.intensity for f in read_frames(path, channel, gamma, saturation_level)]
     return analyse_frames(
-        frames, mm_per_px=mm_per_px, fps=fps, start_time_s=start_time_s,
-        axis_px=axis_px, background=background, **segment_kw,
-    )  # fmt: skip
+        frames,
+        mm_per_px=mm_per_px,
+        fps=fps,
+        start_time_s=start_time_s,
+        axis_px=axis_px,
+        background=background,
+        **segment_kw,
+    )

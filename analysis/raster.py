@@ -237,9 +237,14 @@ def sample_frames(
     for raw in frames:
         if line is None:
             line = raster_line(
-                line_px, axis_px, mm_per_px, raw.shape,
-                n_lines=n_lines, spacing_px=spacing_px, step_px=step_px,
-            )  # fmt: skip
+                line_px,
+                axis_px,
+                mm_per_px,
+                raw.shape,
+                n_lines=n_lines,
+                spacing_px=spacing_px,
+                step_px=step_px,
+            )
             lin = make_linearizer(raw, channel, gamma, saturation_level, source=source)
         profile, sat = sample_frame(raw, line, lin)
         profiles.append(profile)
@@ -283,7 +288,15 @@ def extract_raster(
         Profiles (linear intensity) against screen x (mm) and saturated fractions.
     """
     return sample_frames(
-        iter_raw_frames(path), line_px, axis_px, mm_per_px,
-        channel=channel, gamma=gamma, saturation_level=saturation_level,
-        n_lines=n_lines, spacing_px=spacing_px, step_px=step_px, source=str(path),
-    )  # fmt: skip
+        iter_raw_frames(path),
+        line_px,
+        axis_px,
+        mm_per_px,
+        channel=channel,
+        gamma=gamma,
+        saturation_level=saturation_level,
+        n_lines=n_lines,
+        spacing_px=spacing_px,
+        step_px=step_px,
+        source=str(path),
+    )

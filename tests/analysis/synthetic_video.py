@@ -147,8 +147,14 @@ def steps_from_gap_log(time_s: np.ndarray, gap_mm: np.ndarray) -> pd.DataFrame:
     last = np.r_[changing[split], changing[-1]] + 1
     rows = [dict(move_start_s=t[0], move_end_s=t[0], gap_mm=g[0], direction=-1)]
     for a, b in zip(first, last, strict=True):
-        rows.append(dict(move_start_s=t[a], move_end_s=t[b], gap_mm=g[b],
-                         direction=int(np.sign(g[b] - g[a]))))  # fmt: skip
+        rows.append(
+            dict(
+                move_start_s=t[a],
+                move_end_s=t[b],
+                gap_mm=g[b],
+                direction=int(np.sign(g[b] - g[a])),
+            )
+        )
     table = pd.DataFrame(rows)
     table["dwell_end_s"] = np.r_[table["move_start_s"].to_numpy()[1:], t[-1]]
     d = table["direction"].to_numpy()
@@ -156,5 +162,14 @@ def steps_from_gap_log(time_s: np.ndarray, gap_mm: np.ndarray) -> pd.DataFrame:
     table["branch"] = np.where(d < 0, "loading", "unloading")
     table["step"] = np.arange(len(table))
     table["gap_mm"] = table["gap_mm"].round(6)
-    return table[["step", "cycle", "branch", "move_start_s", "move_end_s",
-                  "dwell_end_s", "gap_mm"]]  # fmt: skip
+    return table[
+        [
+            "step",
+            "cycle",
+            "branch",
+            "move_start_s",
+            "move_end_s",
+            "dwell_end_s",
+            "gap_mm",
+        ]
+    ]

@@ -1,0 +1,192 @@
+"""Caustic features: shadow width, peaks, scale-free decision, formation, vanishing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from synthetic_video import (
+    caustic_profile,
+    frame_from_profile,
+    shadow_width_mm,
+    steps_table,
+    write_video,
+)
+
+from analysis.caustic import (
+    assign_frames,
+    caustic_events,
+    raster_history,
+    shadow_features,
+    shadow_table,
+)
+from analysis.raster import extract_raster
+
+
+@pytest.mark.parametrize(
+    ("peak_mm", "sigma_mm"),
+    [(1.5, 0.3), (0.8, 0.15), (2.5, 0.4)],
+    ids=["w2.3mm", "w1.25mm", "w4.06mm"],
+)
+def test_width_and_peaks_converge_with_sampling(peak_mm, sigma_mm):
+    """Noise-free profiles: width and peak errors fall at least as dx**1.5."""
+    steps = np.array([0.08, 0.04, 0.02, 0.01]) * sigma_mm / 0.3
+    width_err, peak_err = [], []
+    for dx in steps:
+        # Grid offset from the peaks so that no sample sits on a peak.
+        x = np.arange(-6.0, 6.0, dx) + 0.37 * dx
+        f = shadow_features(
+            caustic_profile(x, shadow=True, peak_mm=peak_mm, peak_sigma_mm=sigma_mm), x
+        )
+        assert f["shows_shadow"]
+        width_err.append(abs(f["width_mm"] - shadow_width_mm(peak_mm, sigma_mm)))
+        peak_err.append(
+            max(abs(f["left_peak_mm"] + peak_mm), abs(f["right_peak_mm"] - peak_mm))
+        )
+    for name, err in (("width", width_err), ("peaks", peak_err)):
+        rate = np.polyfit(np.log(steps), np.log(err), 1)[0]
+        assert rate >= 1.5, f"{name} error {err} converges at rate {rate:.2f} < 1.5"
+        assert err[-1] < 1e-3 * sigma_mm, f"{name} error {err[-1]:.2e} mm"
+
+
+def test_decision_and_features_are_scale_free():
+    rng = np.random.default_rng(11)
+    x = np.arange(-8.0, 8.0, 0.05)
+    base = caustic_profile(x, shadow=True, height=0.5, background=0.04)
+    noisy = base + rng.normal(0, 0.01, x.size)
+    ref = shadow_features(noisy, x)
+    for gain in (0.02, 0.3, 7.0):
+        f = shadow_features(gain * noisy, x)
+        for key in (
+            "width_mm",
+            "left_peak_mm",
+            "right_peak_mm",
+            "contrast",
+            "significance",
+        ):
+            np.testing.assert_allclose(f[key], ref[key], rtol=1e-9, err_msg=key)
+        assert f["shows_shadow"] == ref["shows_shadow"] is True
+
+
+def test_no_false_shadow_on_noisy_single_band():
+    rng = np.random.default_rng(12)
+    x = np.arange(-10.0, 10.0, 0.15)
+    false = []
+    for k in range(200):
+        gain = rng.uniform(0.05, 1.0)
+        snr = rng.uniform(5.0, 100.0)  # band height over noise
+        p = caustic_profile(x, shadow=False, band_sigma_mm=rng.uniform(0.8, 3.0))
+        p = gain * (p + rng.normal(0, 0.6 / snr, x.size))
+        if shadow_features(p, x)["shows_shadow"]:
+            false.append(k)
+    assert false == []
+
+
+def test_shadow_detected_down_to_low_snr():
+    rng = np.random.default_rng(13)
+    x = np.arange(-10.0, 10.0, 0.15)
+    missed = []
+    for k in range(200):
+        snr = rng.uniform(20.0, 100.0)
+        p = caustic_profile(
+            x, shadow=True, peak_mm=rng.uniform(0.5, 2.0), peak_sigma_mm=0.2
+        )
+        p = p + rng.normal(0, 0.6 / snr, x.size)
+        if not shadow_features(p, x)["shows_shadow"]:
+            missed.append(k)
+    assert missed == []
+
+
+def _experiment(tmp_path, rng):
+    """Two cycles of steps 15.0 -> 13.0 -> 15.0 mm; shadow from 13.8 on loading until
+    14.6 on unloading (first frame without it). One frame per dwell, plus frames
+    during moves that show a shadow and must be ignored."""
+    down = np.round(np.arange(15.0, 12.99, -0.2), 6)
+    up = down[::-1][1:]
+    gaps = np.r_[down, up, down[1:], up]
+    cycles = np.r_[np.zeros(down.size + up.size), np.ones(down.size - 1 + up.size)]
+    steps = steps_table(gaps, cycles.astype(int))
+    shows, times, widths = [], [], []
+    for _, s in steps.iterrows():
+        loading = s["branch"] == "loading"
+        on = s["gap_mm"] <= 13.8 + 1e-9 if loading else s["gap_mm"] < 14.6 - 1e-9
+        shows.append(bool(on))
+        times.append(s["move_end_s"] + 30.0)
+        widths.append(0.3 + 0.8 * (15.0 - s["gap_mm"]) / 2.0)
+    # Frames taken while the plates move: a shadow that must not count.
+    move_frames = steps["move_start_s"].to_numpy()[[3, 30]] + 0.5
+    axis, mm_per_px, shape = (80.0, 60.0), 0.05, (60, 160)
+    frames, frame_times, truth = [], [], []
+    for t, on, w in sorted(
+        [
+            *zip(times, shows, widths, strict=True),
+            *[(t, True, 1.0) for t in move_frames],
+        ]
+    ):
+        sigma = 0.12
+        peak = w / 2 + sigma * np.sqrt(2 * np.log(2))
+        gain = rng.uniform(0.3, 1.0)  # exposure changes between frames
+
+        def prof(x, on=on, peak=peak, gain=gain, sigma=sigma):
+            return gain * caustic_profile(
+                x, shadow=on, peak_mm=peak, peak_sigma_mm=sigma, band_sigma_mm=1.2
+            )
+
+        frames.append(
+            frame_from_profile(prof, shape, axis, mm_per_px, rng=rng, noise=0.01)
+        )
+        frame_times.append(t)
+        truth.append((on, w))
+    path = write_video(tmp_path / "caustic.avi", frames, "MJPG")
+    return path, steps, np.array(frame_times), truth, axis, mm_per_px, move_frames
+
+
+def test_formation_and_vanishing_steps_from_a_video(tmp_path):
+    rng = np.random.default_rng(14)
+    path, steps, times, truth, axis, mm_per_px, move_t = _experiment(tmp_path, rng)
+    r = extract_raster(path, [[2, 30], [157, 30]], axis, mm_per_px)
+    table = shadow_table(r.profiles, r.x_mm)
+    np.testing.assert_array_equal(table["shows_shadow"], [t[0] for t in truth])
+    on = table["shows_shadow"].to_numpy()
+    want_w = np.array([t[1] for t in truth])[on]
+    # MJPG and noise: width within a pixel, peaks symmetric within a pixel.
+    np.testing.assert_allclose(table["width_mm"][on], want_w, atol=mm_per_px)
+    np.testing.assert_allclose(table["center_mm"][on], 0.0, atol=mm_per_px)
+    frames = assign_frames(times, steps)
+    in_move = np.isin(times, move_t)
+    assert (frames["step"][in_move] == -1).all()
+    assert frames["gap_mm"][in_move].isna().all()
+    events = caustic_events(table["shows_shadow"], frames)
+    np.testing.assert_array_equal(events["cycle"], [0, 1])
+    np.testing.assert_allclose(events["formation_gap_mm"], [13.8, 13.8])
+    np.testing.assert_allclose(events["vanishing_gap_mm"], [14.6, 14.6])
+    assert (events["formation_step"] < events["vanishing_step"]).all()
+
+    hist = raster_history(r.profiles, r.x_mm, frames, steps)
+    assert hist.image.shape == (len(steps), r.x_mm.size)
+    pd.testing.assert_series_equal(
+        hist.steps["gap_mm"], steps["gap_mm"], check_names=False
+    )
+    assert (hist.steps["n_frames"] == 1).all()
+
+
+def test_events_without_shadow_or_vanishing():
+    steps = steps_table([15.0, 14.8, 14.6, 14.8], [0, 0, 0, 0])
+    frames = assign_frames(steps["move_end_s"].to_numpy() + 10.0, steps)
+    ev = caustic_events(np.array([False, False, False, False]), frames)
+    assert np.isnan(ev["formation_gap_mm"][0]) and ev["formation_step"][0] == -1
+    ev = caustic_events(np.array([False, True, True, True]), frames)
+    np.testing.assert_allclose(ev["formation_gap_mm"], [14.8])
+    assert np.isnan(ev["vanishing_gap_mm"][0])
+
+
+def test_history_rows_in_cycle_order_with_empty_steps():
+    steps = steps_table([15.0, 14.8, 14.6, 14.8, 15.0], [0, 0, 0, 0, 0])
+    steps = steps.iloc[[3, 0, 4, 1, 2]]  # any input order
+    times = np.array([10.0, 61.0 + 10.0, 4 * 51.0 + 10.0])  # steps 0, 1 and 4
+    profiles = np.arange(3)[:, None] * np.ones((3, 5))
+    frames = assign_frames(times, steps)
+    hist = raster_history(profiles, np.linspace(-1, 1, 5), frames, steps)
+    np.testing.assert_array_equal(hist.steps["step"], [0, 1, 2, 3, 4])
+    np.testing.assert_allclose(hist.image[[0, 1, 4], 0], [0, 1, 2])
+    assert np.isnan(hist.image[[2, 3]]).all()
