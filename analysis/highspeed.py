@@ -7,7 +7,8 @@ with the dark background, so the shadow is looked for only inside the bright cau
 1. the ring: ``I_s > t``, with ``I_s`` the frame smoothed by a Gaussian of ``smooth_px``
    and ``t`` Otsu's threshold of ``I_s`` (bright caustic against dark background);
 2. the hole: pixels inside the outer boundary of the ring's largest contour that are not
-   ring pixels (if the shadow has opened the ring, the convex hull of the contour);
+   ring pixels (if the shadow has opened the ring, the convex hull of the contour),
+   grown by ``margin_px`` (the ring's edge is blurred) but kept inside that boundary;
 3. the shadow: hole pixels that lost at least ``loss`` of their unloaded light and
    whose loss is significant, ``I_0 - I >= max(loss * I_0, k * sigma)`` (``sigma`` the
    robust noise of ``I - I_0``), largest connected component of at least
@@ -92,10 +93,11 @@ def segment_shadow(
     intensity: np.ndarray,
     background: np.ndarray,
     *,
-    smooth_px: float = 1.5,
+    smooth_px: float = 0.8,
     loss: float = 0.5,
     k_sigma: float = 4.0,
     min_area_px: int = 5,
+    margin_px: float = 2.0,
 ) -> ShadowSegmentation:
     """Segment the dark shadow inside the bright caustic ring (module docstring).
 
@@ -105,6 +107,8 @@ def segment_shadow(
         (h, w) linear intensity of the frame and of the unloaded background.
     smooth_px : float
         Gaussian smoothing (px) before thresholding.
+    margin_px : float
+        Growth of the hole (px) before the shadow threshold.
     loss : float
         Minimum fraction of the background light a shadow pixel has lost.
     k_sigma : float
@@ -131,12 +135,18 @@ def segment_shadow(
     largest = max(contours, key=cv2.contourArea)
     filled = np.zeros_like(ring)
     cv2.drawContours(filled, [largest], -1, 1, thickness=cv2.FILLED)
-    region = filled.astype(bool) & ~ring.astype(bool)
-    if region.sum() < min_area_px:
+    hole = filled.astype(bool) & ~ring.astype(bool)
+    if hole.sum() < min_area_px:
         # The shadow may have cut the ring open: its hole is then not closed.
         hull = np.zeros_like(ring)
         cv2.drawContours(hull, [cv2.convexHull(largest)], -1, 1, thickness=cv2.FILLED)
-        region = hull.astype(bool) & ~ring.astype(bool)
+        filled = hull
+        hole = hull.astype(bool) & ~ring.astype(bool)
+    # The ring's edge is blurred by the smoothing and by the bright rim of the shadow:
+    # grow the hole by a margin so that the shadow's own boundary lies inside it.
+    grow = 2 * int(np.ceil(margin_px)) + 1
+    region = cv2.dilate(hole.astype(np.uint8), np.ones((grow, grow), np.uint8))
+    region = region.astype(bool) & filled.astype(bool)
     dark = region & (-diff >= np.maximum(loss * bg_smooth, k_sigma * noise))
     n, labels, stats, _ = cv2.connectedComponentsWithStats(dark.astype(np.uint8), 8)
     if n <= 1:

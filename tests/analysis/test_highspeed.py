@@ -1,0 +1,157 @@
+"""High-speed shadow: segmentation inside the caustic ring, nucleation, growth speed."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from synthetic_video import write_video
+
+from analysis.errors import ExperimentError
+from analysis.highspeed import analyse_frames, analyse_highspeed, segment_shadow
+
+SHAPE = (110, 90)
+U0, V0 = 45.0, 55.0
+
+
+def _scene(
+    half_length_px: float, half_width_px: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Linear intensity of the caustic with an elliptic shadow, and the shadow mask.
+
+    The band is a Gaussian across u, flat along v with soft ends; the unrefracted laser
+    shows above and below it. The light missing in the shadow is folded onto a bright
+    rim just outside it (the caustic ring).
+    """
+    h, w = SHAPE
+    v, u = np.mgrid[0:h, 0:w].astype(float)
+    along = 1.0 / (1.0 + np.exp((np.abs(v - V0) - 40.0) / 1.5))
+    band = 0.55 * np.exp(-0.5 * ((u - U0) / 9.0) ** 2) * along
+    laser = ((np.abs(u - U0) <= 1.5) & (np.abs(v - V0) > 42)) * 0.95
+    img = 0.06 + band + laser
+    mask = np.zeros(SHAPE, bool)
+    if half_length_px > 0:
+        r = np.hypot((u - U0) / half_width_px, (v - V0 - 6.0) / half_length_px)
+        mask = r <= 1.0
+        rim = (r > 1.0) & (r <= 1.0 + 2.5 / half_width_px)
+        img = np.where(mask, 0.06, img)
+        img = img + rim * 0.3
+    return img, mask
+
+
+def _record(rng, n=40, k0=12, rate_px=2.0, cap_px=30.0, noise=0.01):
+    frames, masks = [], []
+    for k in range(n):
+        b = 0.0 if k < k0 else min(5.0 + rate_px * (k - k0), cap_px)
+        img, mask = _scene(b, max(b / 6.0, 2.0) if b else 0.0)
+        frames.append(np.clip(img + rng.normal(0, noise, img.shape), 0, 1))
+        masks.append(mask)
+    return frames, masks
+
+
+def test_segmentation_finds_the_drawn_shadow_not_the_background():
+    rng = np.random.default_rng(21)
+    bg, _ = _scene(0, 0)
+    img, mask = _scene(20.0, 4.0)
+    noisy = np.clip(img + rng.normal(0, 0.01, img.shape), 0, 1)
+    seg = segment_shadow(noisy, bg)
+    near = cv2.dilate(mask.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    assert seg.mask.any()
+    assert not (seg.mask & ~near).any(), "shadow leaks out of the caustic"
+    np.testing.assert_allclose(seg.mask.sum(), mask.sum(), rtol=0.1)
+    # A global Otsu threshold of the frame puts the shadow in the background class.
+    t = _otsu_global(noisy)
+    dark = noisy < t
+    assert dark.sum() > 10 * mask.sum()
+
+
+def _otsu_global(img: np.ndarray) -> float:
+    t, _ = cv2.threshold(
+        np.round(img * 255).astype(np.uint8),
+        0,
+        255,
+        cv2.THRESH_BINARY + cv2.THRESH_OTSU,
+    )
+    return t / 255.0
+
+
+def test_nucleation_area_length_and_growth_speed():
+    rng = np.random.default_rng(22)
+    fps, mm_per_px, k0, rate = 50.0, 0.2, 12, 2.0
+    frames, masks = _record(rng, k0=k0, rate_px=rate)
+    res = analyse_frames(frames, mm_per_px=mm_per_px, fps=fps, start_time_s=100.0)
+    assert res.success, res.message
+    assert res.nucleation_frame == k0
+    np.testing.assert_allclose(res.nucleation_time_s, 100.0 + k0 / fps)
+    tab = res.table
+    assert not tab["has_shadow"][:k0].any()
+    assert tab["has_shadow"][k0:].all()
+    drawn_area = np.array([m.sum() for m in masks]) * mm_per_px**2
+    drawn_len = (
+        np.array([np.ptp(np.nonzero(m)[0]) + 1 if m.any() else 0 for m in masks])
+        * mm_per_px
+    )
+    # Once the shadow is >= 6 px wide (frame k0 + 7); a narrower one loses a relatively
+    # larger part of its edge to the blur and the bright rim.
+    late = slice(k0 + 7, None)
+    np.testing.assert_allclose(tab["area_mm2"][late], drawn_area[late], rtol=0.12)
+    np.testing.assert_allclose(
+        tab["length_mm"][late], drawn_len[late], atol=2 * mm_per_px
+    )
+    np.testing.assert_allclose(tab["centroid_x_mm"][late], 0.0, atol=0.5 * mm_per_px)
+    # Shadow centre 6 px below V0; the default origin is the image centre.
+    want_z = (V0 + 6.0 - (SHAPE[0] - 1) / 2) * mm_per_px
+    np.testing.assert_allclose(tab["centroid_z_mm"][late], want_z, atol=0.5 * mm_per_px)
+    # Length grows by 2 * rate px per frame.
+    np.testing.assert_allclose(
+        res.growth_speed_mm_per_s, 2 * rate * mm_per_px * fps, rtol=0.1
+    )
+    assert set(res.outlines_mm) == set(range(k0, len(frames)))
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="a shadow narrower than ~6 px loses its slender tips to the blur and the"
+    " bright rim: the half-loss length is up to 4 px short while it is that thin",
+)
+def test_length_of_a_slender_young_shadow():
+    rng = np.random.default_rng(22)
+    frames, masks = _record(rng, k0=12, rate_px=2.0)
+    res = analyse_frames(frames, mm_per_px=1.0, fps=50.0)
+    drawn = [np.ptp(np.nonzero(m)[0]) + 1 for m in masks[12:19]]
+    np.testing.assert_allclose(res.table["length_mm"][12:19], drawn, atol=2.0)
+
+
+def test_record_without_shadow():
+    rng = np.random.default_rng(23)
+    frames, _ = _record(rng, n=15, k0=100)
+    res = analyse_frames(frames, mm_per_px=0.2, fps=50.0)
+    assert res.status == 1 and not res.success
+    assert res.nucleation_frame == -1 and np.isnan(res.nucleation_time_s)
+    assert not res.table["has_shadow"].any()
+
+
+def test_highspeed_video_end_to_end(tmp_path):
+    rng = np.random.default_rng(24)
+    frames, _ = _record(rng, n=30, k0=9)
+    path = write_video(
+        tmp_path / "highspeed.avi",
+        [np.round(f * 255).astype(np.uint8) for f in frames],
+        "MJPG",
+    )
+    res = analyse_highspeed(path, mm_per_px=0.2, fps=100.0, start_time_s=5.0)
+    assert res.nucleation_frame == 9
+    np.testing.assert_allclose(res.nucleation_time_s, 5.09)
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"mm_per_px": 0.0, "fps": 50.0}, "mm_per_px must be positive"),
+        ({"mm_per_px": 0.2, "fps": -1.0}, "fps must be positive"),
+    ],
+    ids=["scale", "fps"],
+)
+def test_bad_parameters(kw, match):
+    with pytest.raises(ExperimentError, match=match):
+        analyse_frames([np.zeros(SHAPE)], **kw)
