@@ -12,22 +12,25 @@ to the intensity-weighted centroid of ``I_s - B`` in the window.
 
 Scar width. The scar runs along z (image rows for ``scar_direction = "vertical"``,
 columns for ``"horizontal"``); across it (coordinate u) the bead density drops over a
-band. Its centre line ``u = c + slope * z`` is the tilt and offset whose band (of the
-whole-image half-density width w0) holds the fewest beads. Across the straightened scar,
+band. Its centre line ``u = c + slope * z`` is first the tilt and offset whose band (of
+the whole-image half-density width w0) holds the fewest beads, then refined by a
+straight-line fit to the band midpoints of the windows. Across the straightened scar,
 in a window of length H along z, beads are a Poisson process of rate ``rho H`` per px
-outside the band and ``f rho H`` inside (``f`` = ``depleted_fraction``, a few stray
+outside the band and ``f rho H`` inside (``f`` = ``depleted_fraction``: a few stray
 beads are allowed). Among intervals [u_i, u_j] between beads that contain the centre
 line, the band maximizes the log-likelihood ratio
 
     Lambda = (1 - f) rho H (u_j - u_i) + n_in log f,   n_in = j - i - 1,
 
-and it counts only if ``Lambda >= min_score`` (else the width is 0: not significantly
+and counts only if ``Lambda >= min_score`` (else the width is 0: not significantly
 depleted). The first bead beyond a hard edge lies an exponential distance (mean = the
 local bead spacing) outside it, so each edge is placed inward of the innermost bead by
 the mean spacing of the next m = ``n_spacing`` beads,
-``a = u_i + (u_i - u_{i-m}) / m``, ``b = u_j - (u_{j+m} - u_j) / m``, and the width is
+``a = u_i + (u_i - u_{i-m}) / m``, ``b = u_j - (u_{j+m} - u_j) / m``; the width is
 ``(b - a) * mm_per_px`` (mm). Poisson counting limits each edge to about
-``1 / (rho_edge H)`` px, hence windows of a few mm.
+``1 / (rho H)`` px, hence windows of a few mm; where the width changes along a window
+the band free of beads over the whole window is its narrowest part, so the estimate
+follows the window's minimum width (bias ~ |dw/dz| H / 2).
 """
 
 from __future__ import annotations
@@ -56,6 +59,28 @@ def read_image(path: str | Path) -> np.ndarray:
     if img.ndim == 3:
         img = img[..., :3].mean(axis=2)
     return img.astype(float)
+
+
+def _gauss_vertex(img: np.ndarray, v: int, u: int, axis: int) -> float:
+    """Sub-pixel offset of a Gaussian through the 3 samples at (v, u) along an axis.
+
+    ``d = (ln a - ln c) / (2 (ln a - 2 ln b + ln c))``, exact for a Gaussian peak.
+    """
+    n = img.shape[axis]
+    k = v if axis == 0 else u
+    if k == 0 or k == n - 1:
+        return 0.0
+    if axis == 0:
+        a, b, c = img[v - 1, u], img[v, u], img[v + 1, u]
+    else:
+        a, b, c = img[v, u - 1], img[v, u], img[v, u + 1]
+    if min(a, b, c) <= 0:
+        return 0.0
+    la, lb, lc = np.log(a), np.log(b), np.log(c)
+    den = la - 2 * lb + lc
+    if den >= 0:
+        return 0.0
+    return float(np.clip(0.5 * (la - lc) / den, -0.5, 0.5))
 
 
 def detect_beads(
@@ -103,17 +128,8 @@ def detect_beads(
     h, w = img.shape
     us, vs, amps = [], [], []
     for v, u in zip(vv, uu, strict=True):
-        v0, v1, u0, u1 = (
-            max(v - r, 0),
-            min(v + r + 1, h),
-            max(u - r, 0),
-            min(u + r + 1, w),
-        )
-        win = signal[v0:v1, u0:u1]
-        tot = win.sum()
-        gv, gu = np.mgrid[v0:v1, u0:u1]
-        us.append((win * gu).sum() / tot)
-        vs.append((win * gv).sum() / tot)
+        us.append(u + _gauss_vertex(signal, v, u, 1))
+        vs.append(v + _gauss_vertex(signal, v, u, 0))
         amps.append(signal[v, u])
     return pd.DataFrame({"u_px": us, "v_px": vs, "amplitude": amps})
 
@@ -127,7 +143,8 @@ class ScarProfile:
     table : pandas.DataFrame
         One row per window: ``z_mm`` (window centre along the scar), ``width_mm``,
         ``left_mm``, ``right_mm`` (edges across the scar, mm from ``center_px``),
-        ``n_beads`` (beads in the window), ``success`` (fit converged).
+        ``score`` (log-likelihood ratio of the band), ``n_beads`` (beads in the
+        window). Windows off the sample (too few beads) are NaN.
     density_per_mm2 : float
         Bead density outside the scar.
     beads : pandas.DataFrame
@@ -148,37 +165,6 @@ class ScarProfile:
     tilt_deg: float
 
 
-def _depleted_band(
-    u: np.ndarray,
-    rate: float,
-    c0: float,
-    w0: float,
-    f: float,
-    m: int,
-) -> tuple[float, float, float] | None:
-    """Most depleted interval between beads and its edges (module docstring).
-
-    ``u`` sorted across-scar bead positions (px), ``rate`` = rho H (beads per px of
-    across-scar length), ``f`` the depleted density ratio, ``m`` the beads used for the
-    spacing correction. Returns (left edge, right edge, log-likelihood ratio).
-    """
-    n = u.size
-    if n < 2 * m + 2:
-        return None
-    i, j = np.triu_indices(n, k=1)
-    mid = 0.5 * (u[i] + u[j])
-    ok = (np.abs(mid - c0) <= w0) & (u[i] < c0) & (u[j] > c0) & (i >= m) & (j < n - m)
-    if not ok.any():
-        return None
-    i, j = i[ok], j[ok]
-    score = (1.0 - f) * rate * (u[j] - u[i]) + (j - i - 1) * np.log(f)
-    k = int(np.argmax(score))
-    i, j = int(i[k]), int(j[k])
-    left = u[i] + (u[i] - u[i - m]) / m
-    right = u[j] - (u[j + m] - u[j]) / m
-    return float(left), float(right), float(score[k])
-
-
 def scar_width_profile(
     image: np.ndarray,
     mm_per_px: float,
@@ -187,9 +173,9 @@ def scar_width_profile(
     window_mm: float = 2.0,
     step_mm: float = 0.5,
     kernel_px: float = 2.0,
+    n_spacing: int = 3,
     depleted_fraction: float = 0.1,
     min_score: float = 5.0,
-    n_spacing: int = 3,
     max_tilt_deg: float = 5.0,
     center_px: tuple[float, float] | None = None,
     beads: pd.DataFrame | None = None,
@@ -210,7 +196,16 @@ def scar_width_profile(
     step_mm : float
         Spacing of the window centres (mm); centres at z = k * step_mm.
     kernel_px : float
-        Gaussian kernel of the density estimate across the scar (px).
+        The whole-image bead density across the scar, which locates it, is smoothed
+        with a Gaussian of ``3 * kernel_px`` (px).
+    n_spacing : int
+        Beads beyond each edge whose mean spacing corrects the edge.
+    depleted_fraction : float
+        Density ratio f of stray beads inside the scar to beads outside.
+    min_score : float
+        Smallest log-likelihood ratio of a band reported (else width 0).
+    max_tilt_deg : float
+        Largest tilt of the scar searched (degrees).
     center_px : (u, v), optional
         Image point where z = 0 and across-scar coordinates are measured from; default
         the image centre.
@@ -285,26 +280,40 @@ def scar_width_profile(
         np.arange(np.ceil(z_lo / step_mm), np.floor(z_hi / step_mm) + 1) * step_mm
     )
     zc_px = z_centres / mm_per_px
-    settings = (n_across, rho, w0, depleted_fraction, n_spacing)
     slope, offset = _scar_line(across, along, c0, w0, max_tilt_deg)
+    geometry = (
+        zc_px,
+        h_px,
+        lo_along,
+        hi_along,
+        n_across,
+        rho,
+        n_spacing,
+        depleted_fraction,
+        min_score,
+    )
+    # Refine the centre line by a straight-line fit to the band midpoints.
+    for _ in range(2):
+        cos = 1.0 / np.hypot(1.0, slope)
+        table = _window_edges((across - offset - slope * along) * cos, along, *geometry)
+        mid = 0.5 * (table["right"] - table["left"]).to_numpy()
+        good = np.isfinite(mid) & (table["width"].to_numpy() > 0.5 * w0)
+        if good.sum() < 3:
+            break
+        d_slope, d_offset = np.polyfit(zc_px[good], mid[good] / cos, 1)
+        slope, offset = slope + d_slope, offset + d_offset
     cos = 1.0 / np.hypot(1.0, slope)
     straight = (across - offset - slope * along) * cos
-    along_s = along * cos
-    table = _window_bands(
-        straight, along_s, zc_px, h_px * cos, lo_along * cos, hi_along * cos, *settings
-    )
-    score = table["score"].to_numpy()
-    ok = score >= min_score
+    table = _window_edges(straight, along, *geometry)
+    # Second pass: follow each edge's local slope inside a window, so that a band whose
+    # width changes along the window is not measured at its narrowest.
     line = offset + slope * zc_px
-    # Not significantly depleted -> 0; off the sample -> NaN.
-    width = np.where(ok, (table["right"] - table["left"]).clip(lower=0.0), 0.0)
-    width = np.where(np.isfinite(score), width, np.nan)
     out = pd.DataFrame(
         {
             "z_mm": z_centres,
-            "width_mm": width * mm_per_px,
-            "left_mm": np.where(ok, table["left"] / cos + line, np.nan) * mm_per_px,
-            "right_mm": np.where(ok, table["right"] / cos + line, np.nan) * mm_per_px,
+            "width_mm": table["width"].to_numpy() * mm_per_px,
+            "left_mm": (line - table["left"].to_numpy() / cos) * mm_per_px,
+            "right_mm": (line + table["right"].to_numpy() / cos) * mm_per_px,
             "score": table["score"].to_numpy(),
             "n_beads": table["n_beads"].to_numpy(),
         }
@@ -319,6 +328,76 @@ def scar_width_profile(
     )
 
 
+def _depleted_band(
+    u: np.ndarray, rate: float, f: float, m: int
+) -> tuple[float, float, float] | None:
+    """Most depleted interval between beads around u = 0, and its edges.
+
+    ``u`` sorted across-scar positions (px, centre line at 0), ``rate`` = rho H (beads
+    per px of across-scar length), ``f`` the depleted density ratio, ``m`` the beads
+    used for the spacing correction. Returns (left edge, right edge, log-likelihood
+    ratio Lambda), edges as signed positions.
+    """
+    n = u.size
+    split = int(np.searchsorted(u, 0.0))
+    if split < m + 1 or n - split < m + 1:
+        return None
+    i = np.arange(m, split)[:, None]  # innermost bead on the left
+    j = np.arange(split, n - m)[None, :]  # innermost bead on the right
+    score = (1.0 - f) * rate * (u[j] - u[i]) + (j - i - 1) * np.log(f)
+    ki, kj = np.unravel_index(int(np.argmax(score)), score.shape)
+    i, j = int(i[ki, 0]), int(j[0, kj])
+    left = u[i] + (u[i] - u[i - m]) / m
+    right = u[j] - (u[j + m] - u[j]) / m
+    return float(left), float(right), float(score[ki, kj])
+
+
+def _window_edges(
+    across: np.ndarray,
+    along: np.ndarray,
+    centres: np.ndarray,
+    h_px: float,
+    lo_along: float,
+    hi_along: float,
+    n_across: int,
+    rho: float,
+    m: int,
+    f: float,
+    min_score: float,
+) -> pd.DataFrame:
+    """Band edges (px from the centre line, both positive outward) in each window."""
+    rows = []
+    for zc in centres:
+        # Windows are clipped at the image ends; H is the clipped length.
+        a = max(zc - h_px / 2, lo_along - 0.5)
+        b = min(zc + h_px / 2, hi_along + 0.5)
+        sel = (along >= a) & (along < b)
+        p = across[sel]
+        rate = rho * (b - a)
+        row = dict(
+            left=np.nan,
+            right=np.nan,
+            width=np.nan,
+            score=np.nan,
+            n_beads=int(sel.sum()),
+        )
+        # A window with far fewer beads than the density predicts is (partly) off the
+        # sample, where an empty band means nothing.
+        if sel.sum() < 0.5 * rate * n_across:
+            rows.append(row)
+            continue
+        band = _depleted_band(np.sort(p), rate, f, m)
+        row.update(left=0.0, right=0.0, width=0.0, score=0.0)
+        if band is not None:
+            row["score"] = band[2]
+            if band[2] >= min_score:
+                row.update(
+                    left=-band[0], right=band[1], width=max(band[1] - band[0], 0.0)
+                )
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def _scar_line(
     across: np.ndarray, along: np.ndarray, c0: float, w0: float, max_tilt_deg: float
 ) -> tuple[float, float]:
@@ -330,8 +409,8 @@ def _scar_line(
     span = float(np.ptp(along)) or 1.0
     max_slope = np.tan(np.radians(max_tilt_deg))
     slopes = np.arange(-max_slope, max_slope + 1e-12, 0.25 / span)
-    best = (np.inf, 0.0, c0)
     width_bins = max(int(round(4 * w0)), 1)
+    found = []
     for slope in slopes:
         proj = across - slope * along
         near = np.abs(proj - c0) <= 2 * w0
@@ -342,40 +421,14 @@ def _scar_line(
         hist = np.bincount(idx, minlength=16 * int(np.ceil(w0)) + 2)
         run = np.convolve(hist, np.ones(width_bins), mode="valid")
         k = int(np.argmin(run))
-        if run[k] < best[0]:
-            best = (float(run[k]), float(slope), lo + (k + width_bins / 2) / 4)
-    return best[1], best[2]
-
-
-def _window_bands(
-    across: np.ndarray,
-    along: np.ndarray,
-    centres: np.ndarray,
-    h_px: float,
-    lo_along: float,
-    hi_along: float,
-    n_across: int,
-    rho: float,
-    w0: float,
-    f: float,
-    m: int,
-) -> pd.DataFrame:
-    """Depleted band (px, across the scar from 0) in each window along it."""
-    rows = []
-    for zc in centres:
-        # Windows are clipped at the image ends; H is the clipped length.
-        a = max(zc - h_px / 2, lo_along - 0.5)
-        b = min(zc + h_px / 2, hi_along + 0.5)
-        sel = (along >= a) & (along < b)
-        # A window that holds far fewer beads than the density predicts is (partly)
-        # off the sample, where an empty band means nothing.
-        on_sample = sel.sum() >= 0.5 * rho * (b - a) * n_across
-        band = _depleted_band(np.sort(across[sel]), rho * (b - a), 0.0, w0 / 2, f, m)
-        left, right, score = band if band is not None else (np.nan, np.nan, 0.0)
-        if not on_sample:
-            left, right, score = np.nan, np.nan, np.nan
-        rows.append(dict(left=left, right=right, score=score, n_beads=int(sel.sum())))
-    return pd.DataFrame(rows)
+        found.append((float(run[k]), float(slope), lo + (k + width_bins / 2) / 4))
+    if not found:
+        return 0.0, c0
+    # A lens-shaped scar holds a band of width w0 over a range of tilts: take the
+    # middle of the tied range.
+    counts = np.array([f[0] for f in found])
+    tied = [f for f in found if f[0] == counts.min()]
+    return tied[len(tied) // 2][1], tied[len(tied) // 2][2]
 
 
 def analyse_beads(

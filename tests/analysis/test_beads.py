@@ -1,0 +1,114 @@
+"""Bead detection and the scar width profile on synthetic bead images."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from analysis.beads import analyse_beads, detect_beads, scar_width_profile
+from analysis.errors import ExperimentError
+
+MM_PER_PX = 0.025
+
+
+def _render(shape, u, v, rng, sigma=1.0, noise=0.01) -> np.ndarray:
+    """Gaussian beads (amplitudes 0.4-0.8) on a 0.1 background with pixel noise."""
+    img = np.full(shape, 0.1)
+    amp = rng.uniform(0.4, 0.8, u.size)
+    for uu, vv, a in zip(u, v, amp, strict=True):
+        i0, i1 = int(max(uu - 5, 0)), int(min(uu + 6, shape[1]))
+        j0, j1 = int(max(vv - 5, 0)), int(min(vv + 6, shape[0]))
+        jj, ii = np.mgrid[j0:j1, i0:i1]
+        img[j0:j1, i0:i1] += a * np.exp(
+            -((ii - uu) ** 2 + (jj - vv) ** 2) / (2 * sigma**2)
+        )
+    return img + rng.normal(0, noise, shape)
+
+
+def test_detector_finds_isolated_beads_exactly():
+    rng = np.random.default_rng(31)
+    shape = (200, 240)
+    gu, gv = np.meshgrid(np.arange(12, 230, 11.0), np.arange(12, 190, 11.0))
+    u = gu.ravel() + rng.uniform(-0.5, 0.5, gu.size)
+    v = gv.ravel() + rng.uniform(-0.5, 0.5, gv.size)
+    beads = detect_beads(_render(shape, u, v, rng))
+    assert len(beads) == u.size
+    # Match each true bead to its nearest detection.
+    d = np.hypot(
+        beads["u_px"].to_numpy()[:, None] - u, beads["v_px"].to_numpy()[:, None] - v
+    )
+    np.testing.assert_allclose(d.min(axis=0), 0.0, atol=0.15)
+
+
+def test_detector_ignores_pure_noise():
+    rng = np.random.default_rng(32)
+    img = 0.1 + rng.normal(0, 0.01, (300, 300))
+    assert len(detect_beads(img)) == 0
+
+
+def _width_mm(z_mm):
+    return np.clip(1.0 * (1.0 - (z_mm / 8.0) ** 2), 0.0, None)
+
+
+def _scar_image(rng, density=0.02, tilt_deg=1.0, shape=(800, 300)):
+    h, w = shape
+    n = rng.poisson(density * h * w)
+    u = rng.uniform(0, w - 1, n)
+    v = rng.uniform(0, h - 1, n)
+    zc = (h - 1) / 2
+    z_mm = (v - zc) * MM_PER_PX
+    centre = (w - 1) / 2 + np.tan(np.radians(tilt_deg)) * (v - zc)
+    # Bead centres are swept out of the band |u - centre| < width / 2.
+    keep = np.abs(u - centre) * MM_PER_PX >= _width_mm(z_mm) / 2
+    return _render(shape, u[keep], v[keep], rng), density
+
+
+@pytest.mark.parametrize("tilt_deg", [0.0, 1.5], ids=["straight", "tilted-1.5deg"])
+def test_scar_width_profile_within_counting_error(tilt_deg):
+    rng = np.random.default_rng(33)
+    img, density = _scar_image(rng, tilt_deg=tilt_deg)
+    res = scar_width_profile(img, MM_PER_PX, window_mm=2.0, step_mm=0.5)
+    np.testing.assert_allclose(res.tilt_deg, tilt_deg, atol=0.3)
+    tab = res.table.set_index("z_mm")
+    # The flat middle of the scar, where the width changes little along a window.
+    z = np.arange(-2.0, 2.01, 0.5)
+    got = tab.loc[z, "width_mm"].to_numpy()
+    want = _width_mm(z)
+    # Ideal counting limit: each hard edge is known to one bead spacing 1 / (rho H) px;
+    # the estimator scatters about twice that (strays allowed for, spacing correction).
+    rho_h = density * 2.0 / MM_PER_PX
+    sigma_mm = np.sqrt(2.0) / rho_h * MM_PER_PX
+    err = got - want
+    assert abs(err.mean()) < sigma_mm, f"biased: mean error {err.mean():.3f} mm"
+    assert np.abs(err).max() < 5 * sigma_mm, f"errors {np.round(err, 3)} mm"
+
+
+def test_horizontal_scar_matches_vertical():
+    rng = np.random.default_rng(34)
+    img, _ = _scar_image(rng)
+    vert = scar_width_profile(img, MM_PER_PX)
+    horiz = scar_width_profile(img.T.copy(), MM_PER_PX, scar_direction="horizontal")
+    np.testing.assert_allclose(
+        horiz.table["width_mm"], vert.table["width_mm"], atol=1e-6
+    )
+
+
+def test_bead_png_16bit(tmp_path):
+    rng = np.random.default_rng(35)
+    img, _ = _scar_image(rng)
+    path = tmp_path / "beads.png"
+    cv2.imwrite(str(path), np.round(np.clip(img, 0, 1) * 65535).astype(np.uint16))
+    res = analyse_beads(path, MM_PER_PX)
+    centre = res.table.set_index("z_mm").loc[0.0, "width_mm"]
+    np.testing.assert_allclose(centre, 1.0, rtol=0.1)
+
+
+def test_bad_input(tmp_path):
+    with pytest.raises(ExperimentError, match="beads.png: file not found"):
+        analyse_beads(tmp_path / "beads.png", MM_PER_PX)
+    img = np.zeros((50, 50))
+    with pytest.raises(ExperimentError, match="scar_direction 'diagonal'"):
+        scar_width_profile(img, MM_PER_PX, scar_direction="diagonal")
+    with pytest.raises(ExperimentError, match="only 0 beads detected"):
+        scar_width_profile(img, MM_PER_PX)
