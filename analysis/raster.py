@@ -181,14 +181,27 @@ def sample_frame(
             " line's"
             f" {line.frame_shape[1]}x{line.frame_shape[0]} px"
         )
-    flat = raw.reshape(line.frame_shape[0] * line.frame_shape[1], -1)
-    if flat.shape[1] == 1:
-        flat = flat[:, 0]
-    values, sat = linearizer(flat[line.index])
+    n_lines = line.weight.shape[1]
+    weight = line.weight.reshape(-1, line.weight.shape[-1])  # (4 n_lines, n_samples)
+    planes = 1 if raw.ndim == 2 else raw.shape[2]
+    if linearizer.weights is None:
+        # One plane (grey, a colour channel, or grey content in three planes): a 1-D
+        # take of only the pixels needed is the fast path.
+        plane = linearizer.plane or 0
+        flat_index = line.index.reshape(weight.shape) * planes + plane
+        gathered = np.ravel(raw).take(flat_index)
+        values = linearizer.lut.take(gathered)
+        sat_px = gathered >= linearizer.saturation_level
+    else:
+        flat = raw.reshape(-1, planes)
+        values, sat_px = linearizer(flat[line.index.reshape(weight.shape)])
+    profile = np.einsum("ij,ij->j", values, weight, dtype=np.float64) / n_lines
     # A zero-weight neighbour (sample on a pixel centre) must not flag saturation.
-    sat = (sat & (line.weight > 0)).any(axis=0).any(axis=0)
-    profile = (values * line.weight).sum(axis=0).mean(axis=0, dtype=np.float64)
-    profile[sat] = np.nan
+    if sat_px.any():
+        sat = (sat_px & (weight > 0)).any(axis=0)
+        profile[sat] = np.nan
+    else:
+        sat = np.zeros(profile.shape, dtype=bool)
     return profile, sat
 
 

@@ -4,7 +4,8 @@ Every frame is decoded (a container's frame count is never trusted). 16-bit dept
 kept: OpenCV reduces frames to 8-bit BGR unless ``CAP_PROP_CONVERT_RGB`` is off, so a
 record is first opened with conversion off; if that yields 8-bit frames (for YUV codecs
 OpenCV then returns only the luma plane), it is reopened with conversion on to get the
-colour planes.
+colour planes. Codecs that only carry 8-bit YUV (MJPG, XVID, mp4v, ...) are opened with
+conversion on directly.
 
 Intensities are linearized with the camera's gamma,
 
@@ -36,6 +37,8 @@ CHANNELS = ("luminance", "red", "green", "blue")
 _PLANE = {"blue": 0, "green": 1, "red": 2}
 _LUMA_BGR = np.array([0.0722, 0.7152, 0.2126])
 VIDEO_SUFFIXES = (".avi", ".mp4")
+# 8-bit YUV codecs: decoded straight to B, G, R (conversion off would give only luma).
+_YUV8_CODECS = ("MJPG", "XVID", "MP4V", "DIVX", "FMP4", "H264", "AVC1")
 
 
 @dataclass(frozen=True)
@@ -201,11 +204,15 @@ def _iter_video(path: Path) -> Iterator[np.ndarray]:
             f"{path}: cannot open this video (expected AVI with MJPG, FFV1 or XVID, or"
             " MP4 with mp4v); read 0 frames"
         )
-    cap.set(cv2.CAP_PROP_CONVERT_RGB, 0)
+    fourcc = int(cap.get(cv2.CAP_PROP_FOURCC)).to_bytes(4, "little")
+    yuv8 = fourcc.decode("latin-1").upper() in _YUV8_CODECS
+    if not yuv8:
+        # A codec that may hold 16-bit frames: conversion off keeps their depth.
+        cap.set(cv2.CAP_PROP_CONVERT_RGB, 0)
     ok, first = cap.read()
-    if ok and first is not None and first.dtype != np.uint16:
-        # 8-bit: conversion off gives only the luma plane of YUV codecs; reopen with
-        # conversion on to get B, G, R.
+    if not yuv8 and ok and first is not None and first.dtype != np.uint16:
+        # 8-bit after all: conversion off may have given only a luma plane; reopen
+        # with conversion on to get B, G, R.
         cap.release()
         cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
         ok, first = cap.read()
