@@ -14,6 +14,7 @@ from synthetic_video import (
 )
 
 from analysis.caustic import (
+    ShadowCriteria,
     assign_frames,
     caustic_events,
     raster_history,
@@ -190,3 +191,29 @@ def test_history_rows_in_cycle_order_with_empty_steps():
     np.testing.assert_array_equal(hist.steps["step"], [0, 1, 2, 3, 4])
     np.testing.assert_allclose(hist.image[[0, 1, 4], 0], [0, 1, 2])
     assert np.isnan(hist.image[[2, 3]]).all()
+
+
+def test_saturated_peaks_still_show_the_shadow():
+    x = np.arange(-6.0, 6.0, 0.05)
+    p = caustic_profile(x, shadow=True, peak_mm=1.5, peak_sigma_mm=0.3)
+    clipped = np.where(p > 0.5, np.nan, p)  # peak tops saturated -> NaN
+    f = shadow_features(clipped, x)
+    assert f["shows_shadow"]
+    np.testing.assert_allclose(f["center_mm"], 0.0, atol=0.05)
+    # The half level now lies between the floor and the saturation level, so the
+    # shadow is narrower than the unsaturated one but still brackets the floor.
+    assert 0.0 < f["width_mm"] < shadow_width_mm(1.5, 0.3)
+
+
+def test_search_window_picks_the_dip_near_the_axis():
+    x = np.arange(-10.0, 10.0, 0.05)
+    near = caustic_profile(x, shadow=True, peak_mm=0.8, peak_sigma_mm=0.15)
+    far = caustic_profile(x - 6.0, shadow=True, peak_mm=1.2, peak_sigma_mm=0.15)
+    p = np.maximum(near, 1.5 * far - 0.03)  # the far dip is deeper
+    wide = shadow_features(p, x)
+    narrow = shadow_features(p, x, ShadowCriteria(search_halfwidth_mm=2.0))
+    np.testing.assert_allclose(wide["center_mm"], 6.0, atol=0.05)
+    np.testing.assert_allclose(narrow["center_mm"], 0.0, atol=0.05)
+    np.testing.assert_allclose(
+        narrow["width_mm"], shadow_width_mm(0.8, 0.15), atol=0.01
+    )

@@ -77,16 +77,19 @@ def test_png_order_is_lexicographic(tmp_path):
         np.testing.assert_array_equal(g, want)
 
 
-@pytest.mark.parametrize("container", ["png", "ffv1"], ids=["png", "ffv1-avi"])
+@pytest.mark.parametrize(
+    "container", ["png", "png16", "ffv1"], ids=["png", "png-16bit", "ffv1-avi"]
+)
 @pytest.mark.parametrize("channel", ["red", "green", "blue", "luminance"])
 def test_colour_channels(tmp_path, container, channel):
-    frames = _ramp_frames(2, colour=True)
-    if container == "png":
+    dtype = np.uint16 if container == "png16" else np.uint8
+    frames = _ramp_frames(2, colour=True, dtype=dtype)
+    if container.startswith("png"):
         path = write_pngs(tmp_path / "seq", frames)
     else:
         path = write_video(tmp_path / "rec.avi", frames, "FFV1")
     got = next(read_frames(path, channel=channel)).intensity
-    bgr = frames[0] / 255.0
+    bgr = frames[0] / float(np.iinfo(dtype).max)
     want = {
         "blue": bgr[..., 0],
         "green": bgr[..., 1],
