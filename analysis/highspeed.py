@@ -14,9 +14,11 @@ with the dark background, so the shadow is looked for only inside the bright cau
    robust noise of ``I - I_0``), largest connected component of at least
    ``min_area_px`` pixels.
 
-Per frame: area ``A = n_px * mm_per_px**2`` (mm^2), length along z (the image's v axis,
-the record has the caustic camera's orientation) ``L = (v_max - v_min + 1) * mm_per_px``
-(mm), centroid (mm from ``axis_px``, x along u, z along v). Nucleation is the first
+Per frame: area ``A = n_px * mm_per_px**2`` (mm^2); with unit vectors ``e_x`` along the
+caustic record's raster line (the record has the caustic camera's orientation; default
+the image's u axis) and ``e_z = (-e_x,v, e_x,u)`` perpendicular to it, the length along
+z ``L = (max q.e_z - min q.e_z + 1) * mm_per_px`` over the shadow pixels q (mm) and the
+centroid (mm from ``axis_px``, components along e_x and e_z). Nucleation is the first
 frame with a shadow that is still there in the next frame; the growth speed is the
 slope of a least-squares line ``L(t)`` from nucleation until L first reaches 90 % of its
 maximum.
@@ -200,6 +202,7 @@ def analyse_frames(
     fps: float,
     start_time_s: float = 0.0,
     axis_px: tuple[float, float] | None = None,
+    line_px: tuple[tuple[float, float], tuple[float, float]] | None = None,
     background: np.ndarray | None = None,
     **segment_kw: float,
 ) -> GrowthResult:
@@ -217,6 +220,9 @@ def analyse_frames(
         Time of frame 0 (s, experiment clock).
     axis_px : (u, v), optional
         Origin of the centroid coordinates (default the image centre).
+    line_px : [[u0, v0], [u1, v1]], optional
+        Two points on a line along screen x (e.g. the caustic record's raster line),
+        which sets e_x and e_z; default the image's u axis.
     background : numpy.ndarray, optional
         Unloaded background; default frame 0.
     **segment_kw
@@ -233,6 +239,13 @@ def analyse_frames(
     bg = frames[0] if background is None else background
     h, w = bg.shape
     au, av = ((w - 1) / 2, (h - 1) / 2) if axis_px is None else axis_px
+    ex = np.array([1.0, 0.0])
+    if line_px is not None:
+        d = np.subtract(line_px[1], line_px[0]).astype(float)
+        if not np.hypot(*d) > 0:
+            raise ExperimentError(f"line_px end points coincide: {line_px!r}")
+        ex = d / np.hypot(*d)
+    ez = np.array([-ex[1], ex[0]])
     rows, outlines = [], {}
     for k, img in enumerate(frames):
         seg = segment_shadow(img, bg, **segment_kw)
@@ -247,18 +260,20 @@ def analyse_frames(
         )
         if seg.mask.any():
             vv, uu = np.nonzero(seg.mask)
+            qx = (uu - au) * ex[0] + (vv - av) * ex[1]
+            qz = (uu - au) * ez[0] + (vv - av) * ez[1]
             row.update(
                 has_shadow=True,
                 area_mm2=vv.size * mm_per_px**2,
-                length_mm=(vv.max() - vv.min() + 1) * mm_per_px,
-                centroid_x_mm=(uu.mean() - au) * mm_per_px,
-                centroid_z_mm=(vv.mean() - av) * mm_per_px,
+                length_mm=(qz.max() - qz.min() + 1) * mm_per_px,
+                centroid_x_mm=qx.mean() * mm_per_px,
+                centroid_z_mm=qz.mean() * mm_per_px,
             )
             cs, _ = cv2.findContours(
                 seg.mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE
             )
-            c = max(cs, key=cv2.contourArea)[:, 0, :].astype(float)
-            outlines[k] = np.column_stack([(c[:, 0] - au), (c[:, 1] - av)]) * mm_per_px
+            c = max(cs, key=cv2.contourArea)[:, 0, :].astype(float) - (au, av)
+            outlines[k] = np.column_stack([c @ ex, c @ ez]) * mm_per_px
         rows.append(row)
     table = pd.DataFrame(rows, columns=list(COLUMNS))
     has = table["has_shadow"].to_numpy()
@@ -295,6 +310,7 @@ def analyse_highspeed(
     gamma: float = 1.0,
     saturation_level: float | None = None,
     axis_px: tuple[float, float] | None = None,
+    line_px: tuple[tuple[float, float], tuple[float, float]] | None = None,
     background: np.ndarray | None = None,
     **segment_kw: float,
 ) -> GrowthResult:
@@ -310,6 +326,7 @@ def analyse_highspeed(
         fps=fps,
         start_time_s=start_time_s,
         axis_px=axis_px,
+        line_px=line_px,
         background=background,
         **segment_kw,
     )

@@ -155,3 +155,37 @@ def test_highspeed_video_end_to_end(tmp_path):
 def test_bad_parameters(kw, match):
     with pytest.raises(ExperimentError, match=match):
         analyse_frames([np.zeros(SHAPE)], **kw)
+
+
+def test_tilted_camera_length_along_z():
+    """A record rotated by 20 deg: with the raster line's direction, length and
+    centroid are those of the upright record."""
+    rng = np.random.default_rng(25)
+    frames, masks = _record(rng, n=30, k0=5, noise=0.005)
+    angle = 20.0
+    centre = ((SHAPE[1] - 1) / 2, (SHAPE[0] - 1) / 2)
+    rot = cv2.getRotationMatrix2D(centre, angle, 1.0)  # counter-clockwise on screen
+    pad = [
+        cv2.warpAffine(
+            f.astype(np.float32),
+            rot,
+            SHAPE[::-1],
+            flags=cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_REPLICATE,
+        )
+        for f in frames
+    ]
+    a = np.radians(angle)
+    line = [[0.0, 0.0], [np.cos(a), -np.sin(a)]]  # image x axis after the rotation
+    upright = analyse_frames(frames, mm_per_px=1.0, fps=50.0)
+    tilted = analyse_frames(pad, mm_per_px=1.0, fps=50.0, line_px=line)
+    assert tilted.nucleation_frame == upright.nucleation_frame == 5
+    late = slice(20, None)
+    for key, tol in (
+        ("length_mm", 2.0),
+        ("centroid_x_mm", 0.5),
+        ("centroid_z_mm", 0.5),
+    ):
+        np.testing.assert_allclose(
+            tilted.table[key][late], upright.table[key][late], atol=tol, err_msg=key
+        )
