@@ -155,6 +155,8 @@ class ScarProfile:
         Scar centre line across the scar at z = 0 (mm from ``center_px``).
     tilt_deg : float
         Angle of the scar's centre line from the image axis it runs along (degrees).
+    message : str
+        What was found (beads, density, windows with a significant band).
     """
 
     table: pd.DataFrame
@@ -163,6 +165,7 @@ class ScarProfile:
     scar_direction: str
     center_mm: float
     tilt_deg: float
+    message: str = ""
 
 
 def scar_width_profile(
@@ -318,13 +321,21 @@ def scar_width_profile(
             "n_beads": table["n_beads"].to_numpy(),
         }
     )
+    tilt = float(np.degrees(np.arctan(slope)))
+    found = int((out["width_mm"] > 0).sum())
+    message = (
+        f"{len(beads)} beads, {rho / mm_per_px**2:.2f} per mm^2 outside the scar;"
+        f" scar tilted {tilt:.2f} deg; a significant band in {found} of"
+        f" {int(out['width_mm'].notna().sum())} windows on the sample"
+    )
     return ScarProfile(
         out,
         rho / mm_per_px**2,
         beads,
         scar_direction,
         offset * mm_per_px,
-        float(np.degrees(np.arctan(slope))),
+        tilt,
+        message,
     )
 
 
