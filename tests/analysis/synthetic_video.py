@@ -62,15 +62,19 @@ def frame_from_profile(
     rng: np.random.Generator | None = None,
     noise: float = 0.0,
     dtype: type = np.uint8,
+    tilt_deg: float = 0.0,
 ) -> np.ndarray:
-    """Grey frame whose columns carry ``profile_fn(x_mm)`` (horizontal raster line).
+    """Grey frame carrying ``profile_fn(x_mm)`` along a direction tilted by tilt_deg.
 
-    x = (u - axis_u) * mm_per_px; rows are identical (plus noise). Returns recorded
-    values ``round(I * max)`` clipped to the type's range.
+    x = ((u - a_u) cos(t) + (v - a_v) sin(t)) * mm_per_px, constant across that
+    direction (plus noise). Returns recorded values ``round(I * max)`` clipped to the
+    type's range.
     """
     h, w = shape
-    x = (np.arange(w) - axis_px[0]) * mm_per_px
-    img = np.broadcast_to(profile_fn(x), (h, w)).astype(float)
+    v, u = np.mgrid[0:h, 0:w].astype(float)
+    t = np.radians(tilt_deg)
+    x = ((u - axis_px[0]) * np.cos(t) + (v - axis_px[1]) * np.sin(t)) * mm_per_px
+    img = profile_fn(x)
     if rng is not None and noise > 0:
         img = img + rng.normal(0.0, noise, img.shape)
     top = np.iinfo(dtype).max

@@ -217,3 +217,51 @@ def test_search_window_picks_the_dip_near_the_axis():
     np.testing.assert_allclose(
         narrow["width_mm"], shadow_width_mm(0.8, 0.15), atol=0.01
     )
+
+
+@pytest.mark.parametrize(
+    "tilt_deg", [0.0, 17.0, -35.0], ids=["0deg", "17deg", "-35deg"]
+)
+def test_tilted_raster_line_gives_the_drawn_width(tmp_path, tilt_deg):
+    rng = np.random.default_rng(15)
+    shape, axis, mm_per_px = (160, 200), (100.0, 80.0), 0.05
+    peak, sigma = 1.0, 0.12
+
+    def prof(x):
+        return caustic_profile(x, shadow=True, peak_mm=peak, peak_sigma_mm=sigma)
+
+    frames = [
+        frame_from_profile(
+            prof,
+            shape,
+            axis,
+            mm_per_px,
+            rng=rng,
+            noise=0.01,
+            dtype=np.uint16,
+            tilt_deg=tilt_deg,
+        )
+        for _ in range(3)
+    ]
+    path = write_video(tmp_path / "tilted.avi", frames, "FFV1")
+    t = np.radians(tilt_deg)
+    d = 80.0 * np.array([np.cos(t), np.sin(t)])
+    line = [list(np.array(axis) - d), list(np.array(axis) + d)]
+    r = extract_raster(path, line, axis, mm_per_px)
+    table = shadow_table(r.profiles, r.x_mm)
+    assert table["shows_shadow"].all()
+    np.testing.assert_allclose(
+        table["width_mm"], shadow_width_mm(peak, sigma), atol=0.2 * mm_per_px
+    )
+    np.testing.assert_allclose(table["left_peak_mm"], -peak, atol=0.2 * mm_per_px)
+    np.testing.assert_allclose(table["right_peak_mm"], peak, atol=0.2 * mm_per_px)
+
+
+def test_settle_time_excludes_early_frames():
+    steps = steps_table([15.0, 14.8], [0, 0])
+    end = steps["move_end_s"].to_numpy()
+    times = np.array([end[0] + 1.0, end[0] + 20.0, end[1] + 2.0])
+    frames = assign_frames(times, steps, settle_s=5.0)
+    np.testing.assert_array_equal(frames["step"], [-1, 0, -1])
+    frames = assign_frames(times, steps)
+    np.testing.assert_array_equal(frames["step"], [0, 0, 1])
