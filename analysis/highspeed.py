@@ -7,15 +7,18 @@ with the dark background, so the shadow is looked for only inside the bright cau
 1. the ring: ``I_s > t``, with ``I_s`` the frame smoothed by a Gaussian of ``smooth_px``
    and ``t`` Otsu's threshold of ``I_s`` (bright caustic against dark background);
 2. the hole: pixels inside the outer boundary of the ring's largest contour that are not
-   ring pixels (if the shadow has opened the ring, the convex hull of the contour);
+   ring pixels (if the shadow has opened the ring, the convex hull of the contour),
+   grown by ``margin_px`` (the ring's edge is blurred) but kept inside that boundary;
 3. the shadow: hole pixels that lost at least ``loss`` of their unloaded light and
    whose loss is significant, ``I_0 - I >= max(loss * I_0, k * sigma)`` (``sigma`` the
    robust noise of ``I - I_0``), largest connected component of at least
    ``min_area_px`` pixels.
 
-Per frame: area ``A = n_px * mm_per_px**2`` (mm^2), length along z (the image's v axis,
-the record has the caustic camera's orientation) ``L = (v_max - v_min + 1) * mm_per_px``
-(mm), centroid (mm from ``axis_px``, x along u, z along v). Nucleation is the first
+Per frame: area ``A = n_px * mm_per_px**2`` (mm^2); with unit vectors ``e_x`` along the
+caustic record's raster line (the record has the caustic camera's orientation; default
+the image's u axis) and ``e_z = (-e_x,v, e_x,u)`` perpendicular to it, the length along
+z ``L = (max q.e_z - min q.e_z + 1) * mm_per_px`` over the shadow pixels q (mm) and the
+centroid (mm from ``axis_px``, components along e_x and e_z). Nucleation is the first
 frame with a shadow that is still there in the next frame; the growth speed is the
 slope of a least-squares line ``L(t)`` from nucleation until L first reaches 90 % of its
 maximum.
@@ -92,10 +95,11 @@ def segment_shadow(
     intensity: np.ndarray,
     background: np.ndarray,
     *,
-    smooth_px: float = 1.5,
+    smooth_px: float = 0.8,
     loss: float = 0.5,
     k_sigma: float = 4.0,
     min_area_px: int = 5,
+    margin_px: float = 2.0,
 ) -> ShadowSegmentation:
     """Segment the dark shadow inside the bright caustic ring (module docstring).
 
@@ -105,6 +109,8 @@ def segment_shadow(
         (h, w) linear intensity of the frame and of the unloaded background.
     smooth_px : float
         Gaussian smoothing (px) before thresholding.
+    margin_px : float
+        Growth of the hole (px) before the shadow threshold.
     loss : float
         Minimum fraction of the background light a shadow pixel has lost.
     k_sigma : float
@@ -131,12 +137,18 @@ def segment_shadow(
     largest = max(contours, key=cv2.contourArea)
     filled = np.zeros_like(ring)
     cv2.drawContours(filled, [largest], -1, 1, thickness=cv2.FILLED)
-    region = filled.astype(bool) & ~ring.astype(bool)
-    if region.sum() < min_area_px:
+    hole = filled.astype(bool) & ~ring.astype(bool)
+    if hole.sum() < min_area_px:
         # The shadow may have cut the ring open: its hole is then not closed.
         hull = np.zeros_like(ring)
         cv2.drawContours(hull, [cv2.convexHull(largest)], -1, 1, thickness=cv2.FILLED)
-        region = hull.astype(bool) & ~ring.astype(bool)
+        filled = hull
+        hole = hull.astype(bool) & ~ring.astype(bool)
+    # The ring's edge is blurred by the smoothing and by the bright rim of the shadow:
+    # grow the hole by a margin so that the shadow's own boundary lies inside it.
+    grow = 2 * int(np.ceil(margin_px)) + 1
+    region = cv2.dilate(hole.astype(np.uint8), np.ones((grow, grow), np.uint8))
+    region = region.astype(bool) & filled.astype(bool)
     dark = region & (-diff >= np.maximum(loss * bg_smooth, k_sigma * noise))
     n, labels, stats, _ = cv2.connectedComponentsWithStats(dark.astype(np.uint8), 8)
     if n <= 1:
@@ -190,6 +202,7 @@ def analyse_frames(
     fps: float,
     start_time_s: float = 0.0,
     axis_px: tuple[float, float] | None = None,
+    line_px: tuple[tuple[float, float], tuple[float, float]] | None = None,
     background: np.ndarray | None = None,
     **segment_kw: float,
 ) -> GrowthResult:
@@ -207,6 +220,9 @@ def analyse_frames(
         Time of frame 0 (s, experiment clock).
     axis_px : (u, v), optional
         Origin of the centroid coordinates (default the image centre).
+    line_px : [[u0, v0], [u1, v1]], optional
+        Two points on a line along screen x (e.g. the caustic record's raster line),
+        which sets e_x and e_z; default the image's u axis.
     background : numpy.ndarray, optional
         Unloaded background; default frame 0.
     **segment_kw
@@ -223,26 +239,41 @@ def analyse_frames(
     bg = frames[0] if background is None else background
     h, w = bg.shape
     au, av = ((w - 1) / 2, (h - 1) / 2) if axis_px is None else axis_px
+    ex = np.array([1.0, 0.0])
+    if line_px is not None:
+        d = np.subtract(line_px[1], line_px[0]).astype(float)
+        if not np.hypot(*d) > 0:
+            raise ExperimentError(f"line_px end points coincide: {line_px!r}")
+        ex = d / np.hypot(*d)
+    ez = np.array([-ex[1], ex[0]])
     rows, outlines = [], {}
     for k, img in enumerate(frames):
         seg = segment_shadow(img, bg, **segment_kw)
-        row = dict(frame=k, time_s=start_time_s + k / fps, has_shadow=False,
-                   area_mm2=0.0, length_mm=0.0, centroid_x_mm=np.nan,
-                   centroid_z_mm=np.nan)  # fmt: skip
+        row = dict(
+            frame=k,
+            time_s=start_time_s + k / fps,
+            has_shadow=False,
+            area_mm2=0.0,
+            length_mm=0.0,
+            centroid_x_mm=np.nan,
+            centroid_z_mm=np.nan,
+        )
         if seg.mask.any():
             vv, uu = np.nonzero(seg.mask)
+            qx = (uu - au) * ex[0] + (vv - av) * ex[1]
+            qz = (uu - au) * ez[0] + (vv - av) * ez[1]
             row.update(
                 has_shadow=True,
                 area_mm2=vv.size * mm_per_px**2,
-                length_mm=(vv.max() - vv.min() + 1) * mm_per_px,
-                centroid_x_mm=(uu.mean() - au) * mm_per_px,
-                centroid_z_mm=(vv.mean() - av) * mm_per_px,
+                length_mm=(qz.max() - qz.min() + 1) * mm_per_px,
+                centroid_x_mm=qx.mean() * mm_per_px,
+                centroid_z_mm=qz.mean() * mm_per_px,
             )
             cs, _ = cv2.findContours(
                 seg.mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE
             )
-            c = max(cs, key=cv2.contourArea)[:, 0, :].astype(float)
-            outlines[k] = np.column_stack([(c[:, 0] - au), (c[:, 1] - av)]) * mm_per_px
+            c = max(cs, key=cv2.contourArea)[:, 0, :].astype(float) - (au, av)
+            outlines[k] = np.column_stack([c @ ex, c @ ez]) * mm_per_px
         rows.append(row)
     table = pd.DataFrame(rows, columns=list(COLUMNS))
     has = table["has_shadow"].to_numpy()
@@ -279,6 +310,7 @@ def analyse_highspeed(
     gamma: float = 1.0,
     saturation_level: float | None = None,
     axis_px: tuple[float, float] | None = None,
+    line_px: tuple[tuple[float, float], tuple[float, float]] | None = None,
     background: np.ndarray | None = None,
     **segment_kw: float,
 ) -> GrowthResult:
@@ -289,6 +321,12 @@ def analyse_highspeed(
     """
     frames = [f.intensity for f in read_frames(path, channel, gamma, saturation_level)]
     return analyse_frames(
-        frames, mm_per_px=mm_per_px, fps=fps, start_time_s=start_time_s,
-        axis_px=axis_px, background=background, **segment_kw,
-    )  # fmt: skip
+        frames,
+        mm_per_px=mm_per_px,
+        fps=fps,
+        start_time_s=start_time_s,
+        axis_px=axis_px,
+        line_px=line_px,
+        background=background,
+        **segment_kw,
+    )

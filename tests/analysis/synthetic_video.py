@@ -62,15 +62,19 @@ def frame_from_profile(
     rng: np.random.Generator | None = None,
     noise: float = 0.0,
     dtype: type = np.uint8,
+    tilt_deg: float = 0.0,
 ) -> np.ndarray:
-    """Grey frame whose columns carry ``profile_fn(x_mm)`` (horizontal raster line).
+    """Grey frame carrying ``profile_fn(x_mm)`` along a direction tilted by tilt_deg.
 
-    x = (u - axis_u) * mm_per_px; rows are identical (plus noise). Returns recorded
-    values ``round(I * max)`` clipped to the type's range.
+    x = ((u - a_u) cos(t) + (v - a_v) sin(t)) * mm_per_px, constant across that
+    direction (plus noise). Returns recorded values ``round(I * max)`` clipped to the
+    type's range.
     """
     h, w = shape
-    x = (np.arange(w) - axis_px[0]) * mm_per_px
-    img = np.broadcast_to(profile_fn(x), (h, w)).astype(float)
+    v, u = np.mgrid[0:h, 0:w].astype(float)
+    t = np.radians(tilt_deg)
+    x = ((u - axis_px[0]) * np.cos(t) + (v - axis_px[1]) * np.sin(t)) * mm_per_px
+    img = profile_fn(x)
     if rng is not None and noise > 0:
         img = img + rng.normal(0.0, noise, img.shape)
     top = np.iinfo(dtype).max
@@ -147,8 +151,14 @@ def steps_from_gap_log(time_s: np.ndarray, gap_mm: np.ndarray) -> pd.DataFrame:
     last = np.r_[changing[split], changing[-1]] + 1
     rows = [dict(move_start_s=t[0], move_end_s=t[0], gap_mm=g[0], direction=-1)]
     for a, b in zip(first, last, strict=True):
-        rows.append(dict(move_start_s=t[a], move_end_s=t[b], gap_mm=g[b],
-                         direction=int(np.sign(g[b] - g[a]))))  # fmt: skip
+        rows.append(
+            dict(
+                move_start_s=t[a],
+                move_end_s=t[b],
+                gap_mm=g[b],
+                direction=int(np.sign(g[b] - g[a])),
+            )
+        )
     table = pd.DataFrame(rows)
     table["dwell_end_s"] = np.r_[table["move_start_s"].to_numpy()[1:], t[-1]]
     d = table["direction"].to_numpy()
@@ -156,5 +166,14 @@ def steps_from_gap_log(time_s: np.ndarray, gap_mm: np.ndarray) -> pd.DataFrame:
     table["branch"] = np.where(d < 0, "loading", "unloading")
     table["step"] = np.arange(len(table))
     table["gap_mm"] = table["gap_mm"].round(6)
-    return table[["step", "cycle", "branch", "move_start_s", "move_end_s",
-                  "dwell_end_s", "gap_mm"]]  # fmt: skip
+    return table[
+        [
+            "step",
+            "cycle",
+            "branch",
+            "move_start_s",
+            "move_end_s",
+            "dwell_end_s",
+            "gap_mm",
+        ]
+    ]
