@@ -88,7 +88,52 @@ def intersect(
     cs: CompiledScene, p: np.ndarray, d: np.ndarray, exclude: np.ndarray, tmin: float
 ) -> Hits:
     """Nearest hit of each ray (chunk-accelerated; same answer as
-    :func:`intersect_brute`)."""
+    :func:`intersect_brute`). Rays outside the scene's bounding box and moving away
+    from it are skipped."""
+    x0, y0, x1, y1 = cs.bounds
+    away = (
+        ((p[:, 0] < x0) & (d[:, 0] <= 0))
+        | ((p[:, 0] > x1) & (d[:, 0] >= 0))
+        | ((p[:, 1] < y0) & (d[:, 1] <= 0))
+        | ((p[:, 1] > y1) & (d[:, 1] >= 0))
+    )
+    if not np.any(away):
+        return _intersect(cs, p, d, exclude, tmin)
+    n = len(p)
+    t = np.full(n, np.inf)
+    seg = np.full(n, NO_HIT, dtype=np.int64)
+    s = np.zeros(n)
+    live = np.flatnonzero(~away)
+    if len(live) == 0:
+        return Hits(t, seg, s, 0)
+    h = _intersect(cs, p[live], d[live], exclude[live], tmin)
+    t[live], seg[live], s[live] = h.t, h.seg, h.s
+    return Hits(t, seg, s, h.tests)
+
+
+def _intersect(
+    cs: CompiledScene, p: np.ndarray, d: np.ndarray, exclude: np.ndarray, tmin: float
+) -> Hits:
+    # blocks of rays keep the (rays x boxes) temporaries in cache
+    n = len(p)
+    block = max(64, 32768 // max(len(cs.chunk_box), 1))
+    if n <= block:
+        return _intersect_block(cs, p, d, exclude, tmin)
+    t = np.empty(n)
+    seg = np.empty(n, dtype=np.int64)
+    s = np.empty(n)
+    tests = 0
+    for a in range(0, n, block):
+        b = min(n, a + block)
+        h = _intersect_block(cs, p[a:b], d[a:b], exclude[a:b], tmin)
+        t[a:b], seg[a:b], s[a:b] = h.t, h.seg, h.s
+        tests += h.tests
+    return Hits(t, seg, s, tests)
+
+
+def _intersect_block(
+    cs: CompiledScene, p: np.ndarray, d: np.ndarray, exclude: np.ndarray, tmin: float
+) -> Hits:
     n = len(p)
     M = cs.n_segments
     t_best = np.full(n, np.inf)
@@ -97,24 +142,21 @@ def intersect(
     tests = 0
     if M and n:
         box = cs.chunk_box
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv = 1.0 / d
-        # slab test (k rays x K boxes); a zero direction component gives +-inf / nan
-        tx1 = (box[None, :, 0] - p[:, 0:1]) * inv[:, 0:1]
-        tx2 = (box[None, :, 2] - p[:, 0:1]) * inv[:, 0:1]
-        ty1 = (box[None, :, 1] - p[:, 1:2]) * inv[:, 1:2]
-        ty2 = (box[None, :, 3] - p[:, 1:2]) * inv[:, 1:2]
-        # a ray parallel to an axis and inside the slab gives nan: widen to +-inf
-        inx = (p[:, 0:1] >= box[None, :, 0]) & (p[:, 0:1] <= box[None, :, 2])
-        iny = (p[:, 1:2] >= box[None, :, 1]) & (p[:, 1:2] <= box[None, :, 3])
-        zx = d[:, 0:1] == 0
-        zy = d[:, 1:2] == 0
-        lox = np.where(zx, np.where(inx, -np.inf, np.inf), np.minimum(tx1, tx2))
-        hix = np.where(zx, np.where(inx, np.inf, -np.inf), np.maximum(tx1, tx2))
-        loy = np.where(zy, np.where(iny, -np.inf, np.inf), np.minimum(ty1, ty2))
-        hiy = np.where(zy, np.where(iny, np.inf, -np.inf), np.maximum(ty1, ty2))
-        tnear = np.maximum(lox, loy)
-        tfar = np.minimum(hix, hiy)
+        # a zero direction component becomes tiny: finite products, no nan, and a
+        # ray parallel to a slab is inside it iff its coordinate is
+        tiny = 1e-200
+        dx = np.where(np.abs(d[:, 0]) < tiny, tiny, d[:, 0])
+        dy = np.where(np.abs(d[:, 1]) < tiny, tiny, d[:, 1])
+        ix = (1.0 / dx)[:, None]
+        iy = (1.0 / dy)[:, None]
+        px = p[:, 0:1]
+        py = p[:, 1:2]
+        tx1 = (box[None, :, 0] - px) * ix
+        tx2 = (box[None, :, 2] - px) * ix
+        ty1 = (box[None, :, 1] - py) * iy
+        ty2 = (box[None, :, 3] - py) * iy
+        tnear = np.maximum(np.minimum(tx1, tx2), np.minimum(ty1, ty2))
+        tfar = np.minimum(np.maximum(tx1, tx2), np.maximum(ty1, ty2))
         pad = 1e-9 * cs.scale
         cand = tfar >= np.maximum(tnear, 0.0) - pad
         tests += n * len(box)

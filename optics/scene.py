@@ -157,7 +157,7 @@ def _check_index(value: float, what: str) -> float:
     return v
 
 
-def compile_scene(scene: Scene, chunk: int = 16, validate: bool = True) -> CompiledScene:
+def compile_scene(scene: Scene, chunk: int = 8, validate: bool = True) -> CompiledScene:
     """Validate a scene and flatten it for the tracer.
 
     Raises :class:`OpticsInputError` for non-positive indices, open or self-intersecting
