@@ -65,7 +65,9 @@ def as_polygon(points: object, name: str = "polygon") -> np.ndarray:
             f"{name}: points {j} and {(j + 1) % len(p)} coincide "
             f"({p[j].tolist()}); remove repeated points"
         )
-    if abs(signed_area(p)) <= 1e-12 * scale**2:
+    q = p - p[0]
+    far = q[int(np.argmax(np.hypot(q[:, 0], q[:, 1])))]
+    if np.max(np.abs(q[:, 0] * far[1] - q[:, 1] * far[0])) <= 1e-12 * scale**2:
         raise OpticsInputError(f"{name}: the polygon has zero area (collinear points)")
     return p
 
