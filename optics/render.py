@@ -326,3 +326,33 @@ def render_history(
         results=results,
         wall_time_s=time.perf_counter() - t0,
     )
+
+
+def ray_paths(
+    geometry: object,
+    profile_x_mm: object,
+    profile_I: object,
+    *,
+    n: float,
+    screen_distance_mm: float,
+    n_rays: int = 80,
+    fresnel: str | None = None,
+    center_mm: float = 0.0,
+    half_section: bool = False,
+    fold: str = "bonded",
+    max_interactions: int = 64,
+    min_weight: float = 1e-3,
+) -> tuple[Section, Scene, TraceResult]:
+    """A small fan traced with its polylines kept (``result.paths``, one per leaf,
+    ordered like the leaves) for figures of rays coloured by family."""
+    section = build_section(geometry, half_section=half_section, fold=fold)
+    profile = make_profile(profile_x_mm, profile_I, "laser profile")
+    scene = make_scene(section, n, screen_distance_mm=screen_distance_mm,
+                       center_mm=center_mm)
+    cs = compile_scene(scene)
+    y0 = cs.bounds[3] + 0.05 * (cs.bounds[3] - cs.bounds[1])
+    fan = ray_fan(profile, n_rays, y0, center_mm)
+    res = trace(cs, fan.origins, fan.directions, fresnel=fresnel,
+                max_interactions=max_interactions, min_weight=min_weight,
+                record_paths=True, check_media=False)
+    return section, scene, res
