@@ -24,6 +24,9 @@ import numpy as np
 from optics.scene import CompiledScene
 
 NO_HIT = -1
+# a ray through a vertex must meet one of its two segments despite rounding: accept
+# hits slightly beyond the ends (the tracer clips s to [0, 1] for the normal)
+S_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -46,7 +49,31 @@ def _segment_t(p, d, A, E, tmin):
     with np.errstate(divide="ignore", invalid="ignore"):
         t = (wx * E[:, 1] - wy * E[:, 0]) / denom
         s = (wx * d[:, 1] - wy * d[:, 0]) / denom
-    ok = (t > tmin) & (s >= -1e-12) & (s <= 1.0 + 1e-12)
+    par = np.abs(denom) <= 1e-12 * (np.abs(E[:, 0]) + np.abs(E[:, 1]))
+    ok = (t > tmin) & (s >= -S_TOL) & (s <= 1.0 + S_TOL) & ~par
+    return np.where(ok, t, np.inf), s
+
+
+def _segment_t_cols(p, d, rr, cols, jj, tmin):
+    """As :func:`_segment_t` for ray rows ``rr`` against segments ``jj``, gathering
+    contiguous columns (faster than gathering (k, 2) rows)."""
+    ax, ay, ex_, ey_ = cols
+    px = np.ascontiguousarray(p[:, 0])[rr]
+    py = np.ascontiguousarray(p[:, 1])[rr]
+    dx = np.ascontiguousarray(d[:, 0])[rr]
+    dy = np.ascontiguousarray(d[:, 1])[rr]
+    wx = ax[jj] - px
+    wy = ay[jj] - py
+    ex = ex_[jj]
+    ey = ey_[jj]
+    den = dx * ey - dy * ex
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / den
+        t = (wx * ey - wy * ex) * inv
+        s = (wx * dy - wy * dx) * inv
+    # a ray along a segment's own line grazes it: no interaction
+    par = np.abs(den) <= 1e-12 * (np.abs(ex) + np.abs(ey))
+    ok = (t > tmin) & (s >= -S_TOL) & (s <= 1.0 + S_TOL) & ~par
     return np.where(ok, t, np.inf), s
 
 
@@ -142,23 +169,26 @@ def _intersect_block(
     tests = 0
     if M and n:
         box = cs.chunk_box
-        # a zero direction component becomes tiny: finite products, no nan, and a
-        # ray parallel to a slab is inside it iff its coordinate is
-        tiny = 1e-200
-        dx = np.where(np.abs(d[:, 0]) < tiny, tiny, d[:, 0])
-        dy = np.where(np.abs(d[:, 1]) < tiny, tiny, d[:, 1])
-        ix = (1.0 / dx)[:, None]
-        iy = (1.0 / dy)[:, None]
-        px = p[:, 0:1]
-        py = p[:, 1:2]
-        tx1 = (box[None, :, 0] - px) * ix
-        tx2 = (box[None, :, 2] - px) * ix
-        ty1 = (box[None, :, 1] - py) * iy
-        ty2 = (box[None, :, 3] - py) * iy
-        tnear = np.maximum(np.minimum(tx1, tx2), np.minimum(ty1, ty2))
-        tfar = np.minimum(np.maximum(tx1, tx2), np.maximum(ty1, ty2))
-        pad = 1e-9 * cs.scale
-        cand = tfar >= np.maximum(tnear, 0.0) - pad
+        # separating-axis test of the ray's line against every chunk box (centre c,
+        # half extents h): |n·(c - p)| <= |n_x| h_x + |n_y| h_y with n ⊥ d, and the
+        # box not wholly behind the start. Conservative in float32 (a wider pad
+        # only adds candidates; the segment test below is exact).
+        c = np.empty((2, len(box)), dtype=np.float32)
+        c[0] = 0.5 * (box[:, 0] + box[:, 2])
+        c[1] = 0.5 * (box[:, 1] + box[:, 3])
+        hb = np.empty((2, len(box)), dtype=np.float32)
+        hb[0] = 0.5 * (box[:, 2] - box[:, 0]) + 1e-4 * cs.scale
+        hb[1] = 0.5 * (box[:, 3] - box[:, 1]) + 1e-4 * cs.scale
+        nrm = np.column_stack([-d[:, 1], d[:, 0]]).astype(np.float32)
+        d32 = d.astype(np.float32)
+        p32 = p.astype(np.float32)
+        off = nrm @ c
+        off -= np.sum(nrm * p32, axis=1)[:, None]
+        ext = np.abs(nrm) @ hb
+        ahead = d32 @ c
+        ahead -= np.sum(d32 * p32, axis=1)[:, None]
+        ahead += np.abs(d32) @ hb
+        cand = (np.abs(off) <= ext) & (ahead >= 0)
         tests += n * len(box)
         r, c = np.nonzero(cand)
         if len(r):
@@ -168,7 +198,7 @@ def _intersect_block(
             valid = (jj < M) & (jj != exclude[rr])
             rr, jj = rr[valid], jj[valid]
             tests += len(rr)
-            t, s = _segment_t(p[rr], d[rr], cs.A[jj], cs.E[jj], tmin)
+            t, s = _segment_t_cols(p, d, rr, cs.cols, jj, tmin)
             # rr is sorted: reduce per ray
             starts = np.flatnonzero(np.r_[True, rr[1:] != rr[:-1]])
             tmin_r = np.minimum.reduceat(t, starts)

@@ -28,7 +28,7 @@ from optics.horseshoe import Section, full_section, label_section, lowest_point_
 from optics.ledger import FluxLedger, ledger
 from optics.scene import OpaqueBody, PolygonBody, Scene, Slit, compile_scene
 from optics.screen import deposit_pairs, deposit_points, gaussian_blur, pixel_edges
-from optics.source import RayFan, make_profile, ray_fan
+from optics.source import RayFan, fan_at, make_profile, ray_fan
 from optics.trace import FAMILY_NAMES, SCREEN, TraceResult, trace
 from optics.geometry import as_polygon, oriented_ccw
 
@@ -148,16 +148,7 @@ def raster_from_trace(
                 fam_pow[name] = deposit_points(res.x_screen[m], p[m], edges)
         return sum(fam_pow.values()), fam_pow
     # leaves sorted by (key, launch): partners are neighbours with launch differing by 1
-    idx = np.flatnonzero(scr)
-    order = idx[np.lexsort((res.launch[idx], res.key[idx]))]
-    la, ke = res.launch[order], res.key[order]
-    pair = (ke[1:] == ke[:-1]) & (la[1:] == la[:-1] + 1)
-    a, b = order[:-1][pair], order[1:][pair]
-    n_rays = len(fan.x)
-    has_right = np.zeros(len(res.launch), bool)
-    has_left = np.zeros(len(res.launch), bool)
-    has_right[a] = True
-    has_left[b] = True
+    idx, a, b, has_left, has_right = _partners(res)
     k = res.launch[a]
     ppair = pi[k] * 0.5 * (res.weight[a] + res.weight[b])
     pi_left = np.r_[0.0, pi]  # Π_{i-1} for ray i
@@ -167,7 +158,6 @@ def raster_from_trace(
         np.where(has_left[idx], 0.0, pi_left[li])
         + np.where(has_right[idx], 0.0, pi_right[li])
     )
-    del n_rays
     for f, name in enumerate(FAMILY_NAMES):
         mp = fam[a] == f
         md = (fam[idx] == f) & (pdelta > 0)
@@ -177,6 +167,62 @@ def raster_from_trace(
             res.x_screen[a[mp]], res.x_screen[b[mp]], ppair[mp], edges
         ) + deposit_points(res.x_screen[idx[md]], pdelta[md], edges)
     return sum(fam_pow.values()), fam_pow
+
+
+def _partners(res: TraceResult):
+    """Screen leaves, and which of them have a same-path partner on the next (right)
+    and previous (left) ray."""
+    idx = np.flatnonzero(res.outcome == SCREEN)
+    order = idx[np.lexsort((res.launch[idx], res.key[idx]))]
+    la, ke = res.launch[order], res.key[order]
+    pair = (ke[1:] == ke[:-1]) & (la[1:] == la[:-1] + 1)
+    a, b = order[:-1][pair], order[1:][pair]
+    has_right = np.zeros(len(res.launch), bool)
+    has_left = np.zeros(len(res.launch), bool)
+    has_right[a] = True
+    has_left[b] = True
+    return idx, a, b, has_left, has_right
+
+
+def broken_intervals(res: TraceResult, fan: RayFan, tol: float) -> np.ndarray:
+    """Intervals whose two rays followed different paths (a corner, a path family
+    boundary, the onset of TIR) and whose unmatched power exceeds ``tol`` times the
+    launched power."""
+    idx, _, _, has_left, has_right = _partners(res)
+    pi = fan.interval_power
+    n_int = len(pi)
+    li = res.launch[idx]
+    w = res.weight[idx]
+    thr = tol * max(fan.power, 1e-300)
+    right = idx[(~has_right[idx]) & (li < n_int)]
+    right = right[0.5 * pi[res.launch[right]] * res.weight[right] > thr]
+    left = idx[(~has_left[idx]) & (li > 0)]
+    left = left[0.5 * pi[res.launch[left] - 1] * res.weight[left] > thr]
+    del w
+    return np.unique(np.r_[res.launch[right], res.launch[left] - 1])
+
+
+def merge_traces(
+    a: TraceResult, xa: np.ndarray, b: TraceResult, xb: np.ndarray
+) -> tuple[TraceResult, np.ndarray]:
+    """Leaves of two traces of one scene as a single fan ordered by abscissa."""
+    x = np.r_[xa, xb]
+    order = np.argsort(x, kind="stable")
+    rank = np.empty(len(x), dtype=np.int64)
+    rank[order] = np.arange(len(x))
+    launch = np.r_[rank[a.launch], rank[len(xa) + b.launch]]
+    cat = {f: np.concatenate([getattr(a, f), getattr(b, f)]) for f in (
+        "key", "weight", "outcome", "x_screen", "end_point", "end_dir", "labels",
+        "family", "n_interactions")}
+    status = a.status if a.status != "ok" else b.status
+    msg = a.message or b.message
+    res = TraceResult(launch=launch, **cat, n_launched=a.n_launched + b.n_launched,
+                      n_events=a.n_events + b.n_events, n_tests=a.n_tests + b.n_tests,
+                      n_passes=a.n_passes + b.n_passes,
+                      wall_time_s=a.wall_time_s + b.wall_time_s,
+                      n_grazing=a.n_grazing + b.n_grazing, status=status,
+                      message=msg)
+    return res, x[order]
 
 
 def render_raster(
@@ -199,6 +245,8 @@ def render_raster(
     min_weight: float = 1e-6,
     opaque: Sequence[np.ndarray] = (),
     n_ambient: float = 1.0,
+    refine_levels: int = 6,
+    refine_tol: float = 1e-8,
     keep_trace: bool = False,
 ) -> RasterResult:
     """Ray-trace one cross-section into a screen raster.
@@ -217,6 +265,10 @@ def render_raster(
     fold : "bonded" or "slit" for a closed self-contact fold (half sections).
     method : "pairs" (pair deposition) or "histogram".
     opaque : opaque polygons (mm), e.g. the plates.
+    refine_levels, refine_tol : bisect intervals whose two rays took different paths
+        (corners, family boundaries, TIR onset) up to ``refine_levels`` times while
+        their unmatched power exceeds ``refine_tol`` x launched power; this shrinks
+        the point-deposited power at path boundaries by 2^-levels.
     """
     t0 = time.perf_counter()
     section = build_section(geometry, half_section=half_section, fold=fold)
@@ -234,15 +286,30 @@ def render_raster(
     y0 = cs.bounds[3] + 0.05 * max(span, 1e-9)
     fan = ray_fan(profile, n_rays, y0, center_mm)
     t1 = time.perf_counter()
-    res = trace(
-        cs,
-        fan.origins,
-        fan.directions,
-        fresnel=fresnel,
-        max_interactions=max_interactions,
-        min_weight=min_weight,
-        check_media=False,  # the launch line lies above every part of the scene
-    )
+
+    def run(f):
+        return trace(
+            cs,
+            f.origins,
+            f.directions,
+            fresnel=fresnel,
+            max_interactions=max_interactions,
+            min_weight=min_weight,
+            check_media=False,  # the launch line lies above every part of the scene
+        )
+
+    res = run(fan)
+    x_rel = fan.x - float(center_mm)
+    for _ in range(int(refine_levels)):
+        broken = broken_intervals(res, fan, refine_tol)
+        if len(broken) == 0:
+            break
+        x_new = 0.5 * (x_rel[broken] + x_rel[broken + 1])
+        sub = fan_at(profile, x_new, y0, center_mm) if len(x_new) > 1 else None
+        if sub is None:  # a single new ray: fan_at needs two abscissae
+            sub = RayFan(x_new + float(center_mm), y0, np.zeros(0), np.zeros(1))
+        res, x_rel = merge_traces(res, x_rel, run(sub), x_new)
+        fan = fan_at(profile, x_rel, y0, center_mm)
     t2 = time.perf_counter()
     if x_edges_mm is None and x_range is None:
         xs = res.x_screen[res.outcome == SCREEN]
@@ -265,7 +332,7 @@ def render_raster(
         family_irradiance=fam_irr,
         ledger=ledger(res, fan.ray_power),
         raster_power=float(np.sum(irr * width)),
-        n_rays=int(n_rays),
+        n_rays=int(len(fan.x)),
         n_leaves=len(res.launch),
         n_events=res.n_events,
         n_tests=res.n_tests,

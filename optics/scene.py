@@ -139,6 +139,7 @@ class CompiledScene:
     body_polygons: tuple  # polygon (or None for circles) of each body
     bounds: tuple[float, float, float, float]  # xmin, ymin, xmax, ymax of all parts
     scale: float
+    cols: tuple = ()  # contiguous (Ax, Ay, Ex, Ey) for fast gathers
 
     @property
     def n_segments(self) -> int:
@@ -340,6 +341,8 @@ def compile_scene(scene: Scene, chunk: int = 8, validate: bool = True) -> Compil
         body_polygons=tuple(polys),
         bounds=(float(xmin), float(ymin), float(xmax), float(ymax)),
         scale=scale,
+        cols=tuple(np.ascontiguousarray(v) for v in (A_[:, 0], A_[:, 1], E_[:, 0],
+                                                      E_[:, 1])),
     )
 
 

@@ -154,9 +154,20 @@ def ray_fan(
     if n_rays < 2:
         raise OpticsInputError(f"n_rays must be >= 2, got {n_rays}")
     xr = np.linspace(profile.x_mm[0], profile.x_mm[-1], n_rays)
+    return fan_at(profile, xr, y0, center_mm)
+
+
+def fan_at(
+    profile: LaserProfile, x_rel_mm: np.ndarray, y0: float, center_mm: float = 0.0
+) -> RayFan:
+    """A fan at given increasing abscissae (relative to the sheet centre), with the
+    exact interval powers of the interpolated profile."""
+    xr = np.asarray(x_rel_mm, dtype=float)
+    if xr.ndim != 1 or len(xr) < 2 or np.any(np.diff(xr) <= 0):
+        raise OpticsInputError("fan abscissae must be >= 2 strictly increasing values")
     anti = profile.interpolant().antiderivative()
-    cum = anti(xr)
-    pi = np.diff(cum)
-    pi = np.clip(pi, 0.0, None)  # rounding only: the interpolant is non-negative
+    lo, hi = profile.x_mm[0], profile.x_mm[-1]
+    cum = np.nan_to_num(anti(np.clip(xr, lo, hi)), nan=0.0)
+    pi = np.clip(np.diff(cum), 0.0, None)  # rounding only: the interpolant is >= 0
     ray_p = 0.5 * (np.r_[0.0, pi] + np.r_[pi, 0.0])
     return RayFan(xr + float(center_mm), float(y0), pi, ray_p)

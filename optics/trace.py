@@ -85,6 +85,7 @@ class TraceResult:
     n_tests: int
     n_passes: int
     wall_time_s: float
+    n_grazing: int = 0
     status: str = "ok"
     message: str = ""
     interactions: dict = field(default_factory=dict)
@@ -200,6 +201,7 @@ def trace(
     )
     PATH = np.arange(n) if record_paths else None
     n_events = 0
+    n_grazing = 0
     n_tests = 0
     n_passes = 0
 
@@ -255,7 +257,7 @@ def trace(
             a[keep] for a in (P, D, W, MED, LAUNCH, KEY, LAB, NINT)
         )
         j = j[keep]
-        s = hits.s[keep]
+        s = np.clip(hits.s[keep], 0.0, 1.0)
         X = P + hits.t[keep][:, None] * D
         if PATH is not None:
             PATH = PATH[keep]
@@ -302,8 +304,10 @@ def trace(
         entering = refr & (_dot(D, Fac) < 0)
         nb = cs.n_body[np.clip(body, 0, None)]
         expected = np.where(entering | slit, np.where(slit, body, -1), body)
+        # met from the wrong side: a tangential touch at a vertex (a ray running
+        # along a boundary); it passes on undeviated
         bad = ~absorbed & (MED != expected)
-        emit(bad, LEAKED)
+        n_grazing += int(bad.sum())
         go = ~absorbed & ~bad
         n1 = np.where(entering, n_amb, nb)
         n2 = np.where(refr & ~entering, n_amb, nb)
@@ -373,6 +377,7 @@ def trace(
         parts = [
             (t_mask, d_t, W * (1.0 - R), new_med_t, key_t),
             (r_mask, d_r, W * R, MED, key_r),
+            (bad, D, W, MED, KEY),
         ]
         if PATH is not None:
             # a reflected Fresnel child gets a copy of its parent's path
@@ -380,7 +385,7 @@ def trace(
             for mask, *_ in parts:
                 idx = []
                 for i in np.flatnonzero(mask):
-                    if mask is parts[1][0] and t_mask[i]:
+                    if mask is r_mask and t_mask[i]:
                         paths_pts.append(list(paths_pts[PATH[i]]))
                         idx.append(len(paths_pts) - 1)
                     else:
@@ -431,6 +436,7 @@ def trace(
         n_tests=n_tests,
         n_passes=n_passes,
         wall_time_s=time.perf_counter() - t0,
+        n_grazing=n_grazing,
     )
     n_leak = int(np.sum(res.outcome == LEAKED))
     if n_leak:

@@ -1,0 +1,170 @@
+"""Speed against accuracy of the 2D ray tracer.
+
+For a refracting cylinder and a horseshoe with a sulcus (V notch), the relative L1
+raster error ``Σ|I - I_ref| / Σ|I_ref|`` against a converged reference (pair
+deposition with many more rays) versus the number of rays and the wall time of one
+raster (setup + trace + deposition), for pair deposition and for the hit histogram;
+plus rays per second, ray-boundary interactions per second, the smallest fan that
+reaches 1e-4 and the time of a 60-state raster history at that fan.
+
+    python benchmarks/optics.py [--quick]
+
+writes benchmarks/results/optics.json and benchmarks/results/optics.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import time
+from pathlib import Path
+
+import sys
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+# this script is named like the package it measures: put the worktree, not this
+# folder, first on sys.path
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
+sys.path.insert(0, str(HERE.parent))
+
+from optics.geometry import circle_polygon  # noqa: E402
+from optics.render import render_history, render_raster  # noqa: E402
+from optics.shapes import horseshoe_half  # noqa: E402
+from optics.source import read_profile  # noqa: E402
+from sulcus_lab.provenance import machine, versions  # noqa: E402
+PROFILE = HERE.parent / "sulcus_lab" / "data" / "sample-a" / "laser_profile.csv"
+
+
+def scenes():
+    prof = read_profile(PROFILE)
+    xg = np.linspace(-2.5, 2.5, 201)
+    return {
+        "cylinder": dict(
+            geometry=circle_polygon(5.0, 720),
+            profile=(xg, np.exp(-0.5 * (xg / 1.0) ** 2)),
+            kw=dict(n=1.41, screen_distance_mm=50.0, x_range=(-12.0, 12.0, 400)),
+        ),
+        "horseshoe_sulcus": dict(
+            geometry=horseshoe_half(notch_halfwidth=0.8, notch_depth=0.5),
+            profile=(prof.x_mm, prof.intensity),
+            kw=dict(n=1.41, screen_distance_mm=150.0, x_range=(-30.0, 30.0, 400),
+                    half_section=True),
+        ),
+    }
+
+
+def timed(fn, repeats):
+    walls, out = [], None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        out = fn()
+        walls.append(time.perf_counter() - t)
+    return statistics.median(walls), out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer resolutions")
+    args = ap.parse_args()
+    ns = [2**k for k in range(8, 14 if args.quick else 16)]
+    n_ref = 2**16 if args.quick else 2**18
+    repeats = 3
+    record = {"machine": machine(), "versions": versions(), "quick": args.quick,
+              "load_average_start": os.getloadavg(), "n_ref": n_ref, "scenes": {}}
+    for name, sc in scenes().items():
+        x, i = sc["profile"]
+        ref = render_raster(sc["geometry"], x, i, n_rays=n_ref, **sc["kw"])
+        rows = []
+        for method in ("pairs", "histogram"):
+            for n in ns:
+                wall, r = timed(
+                    lambda n=n, method=method: render_raster(
+                        sc["geometry"], x, i, n_rays=n, method=method, **sc["kw"]
+                    ),
+                    repeats,
+                )
+                err = float(np.sum(np.abs(r.irradiance - ref.irradiance))
+                            / np.sum(np.abs(ref.irradiance)))
+                rows.append({
+                    "method": method, "n_rays": n, "rel_l1_error": err,
+                    "wall_s": wall, "trace_s": r.timings["trace"],
+                    "rays_per_s": n / wall,
+                    "interactions_per_s_trace": r.n_events / r.timings["trace"],
+                    "segment_tests_per_s_trace": r.n_tests / r.timings["trace"],
+                    "events": r.n_events,
+                })
+                print(f"{name:17s} {method:9s} N={n:6d} err={err:.3e} "
+                      f"wall={wall * 1e3:7.1f} ms  "
+                      f"{rows[-1]['interactions_per_s_trace']:.3g} interactions/s")
+        pairs = [r for r in rows if r["method"] == "pairs"]
+        e = np.array([r["rel_l1_error"] for r in pairs])
+        nn = np.array([r["n_rays"] for r in pairs])
+        rate = float(-np.polyfit(np.log(nn), np.log(e), 1)[0])
+        hist = [r for r in rows if r["method"] == "histogram"]
+        rate_h = float(-np.polyfit(np.log(nn), np.log([r["rel_l1_error"] for r in hist]),
+                                   1)[0])
+        ok = [r for r in pairs if r["rel_l1_error"] < 1e-4]
+        record["scenes"][name] = {
+            "rows": rows, "pair_rate": rate, "histogram_rate": rate_h,
+            "first_below_1e-4": ok[0] if ok else None,
+            "reference_timings": ref.timings,
+        }
+    # 60-state history on horseshoe variants at the fan that reached 1e-4
+    hs = record["scenes"]["horseshoe_sulcus"]
+    n_hist = hs["first_below_1e-4"]["n_rays"] if hs["first_below_1e-4"] else ns[-1]
+    depths = np.linspace(0.05, 0.6, 60)
+    states = [horseshoe_half(notch_halfwidth=0.8, notch_depth=d) for d in depths]
+    sc = scenes()["horseshoe_sulcus"]
+    x, i = sc["profile"]
+    wall, hist = timed(lambda: render_history(states, x, i, n_rays=n_hist, **sc["kw"]),
+                       1)
+    record["history"] = {"n_states": 60, "n_rays": n_hist, "wall_s": wall,
+                         "shape": list(np.asarray(hist).shape)}
+    record["load_average_end"] = os.getloadavg()
+    print(f"history: 60 states x {n_hist} rays in {wall:.2f} s")
+    out = HERE / "results"
+    out.mkdir(exist_ok=True)
+    (out / "optics.json").write_text(json.dumps(record, indent=2))
+    plot(record, out / "optics.png")
+
+
+def plot(record, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    style = {"pairs": "o-", "histogram": "s--"}
+    colour = {"cylinder": "tab:blue", "horseshoe_sulcus": "tab:green"}
+    for name, sc in record["scenes"].items():
+        for method in ("pairs", "histogram"):
+            rows = [r for r in sc["rows"] if r["method"] == method]
+            w = [r["wall_s"] for r in rows]
+            e = [r["rel_l1_error"] for r in rows]
+            nn = [r["n_rays"] for r in rows]
+            rate = sc["pair_rate"] if method == "pairs" else sc["histogram_rate"]
+            lab = f"{name}, {method} (N^-{rate:.2f})"
+            axes[0].loglog(w, e, style[method], color=colour[name], label=lab)
+            axes[1].loglog(nn, e, style[method], color=colour[name], label=lab)
+    for ax in axes:
+        ax.axhline(1e-4, color="0.5", lw=0.8, ls=":")
+        ax.set_ylabel("relative L1 raster error")
+        ax.grid(True, which="both", lw=0.3)
+    axes[0].axvline(0.2, color="0.5", lw=0.8, ls=":")
+    axes[0].set_xlabel("wall time per raster (s, median of 3)")
+    axes[1].set_xlabel("rays launched")
+    axes[0].legend(fontsize=7)
+    m = record["machine"]
+    fig.suptitle(f"optics: raster error vs cost ({m['cpu_count']} cpus, load "
+                 f"{record['load_average_start'][0]:.1f})", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+if __name__ == "__main__":
+    main()
