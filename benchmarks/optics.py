@@ -18,10 +18,9 @@ import argparse
 import json
 import os
 import statistics
+import sys
 import time
 from pathlib import Path
-
-import sys
 
 import numpy as np
 
@@ -36,6 +35,7 @@ from optics.render import render_history, render_raster  # noqa: E402
 from optics.shapes import horseshoe_half  # noqa: E402
 from optics.source import read_profile  # noqa: E402
 from sulcus_lab.provenance import machine, versions  # noqa: E402
+
 PROFILE = HERE.parent / "sulcus_lab" / "data" / "sample-a" / "laser_profile.csv"
 
 
@@ -51,8 +51,12 @@ def scenes():
         "horseshoe_sulcus": dict(
             geometry=horseshoe_half(notch_halfwidth=0.8, notch_depth=0.5),
             profile=(prof.x_mm, prof.intensity),
-            kw=dict(n=1.41, screen_distance_mm=150.0, x_range=(-30.0, 30.0, 400),
-                    half_section=True),
+            kw=dict(
+                n=1.41,
+                screen_distance_mm=150.0,
+                x_range=(-30.0, 30.0, 400),
+                half_section=True,
+            ),
         ),
     }
 
@@ -73,8 +77,14 @@ def main() -> None:
     ns = [2**k for k in range(8, 14 if args.quick else 16)]
     n_ref = 2**16 if args.quick else 2**18
     repeats = 3
-    record = {"machine": machine(), "versions": versions(), "quick": args.quick,
-              "load_average_start": os.getloadavg(), "n_ref": n_ref, "scenes": {}}
+    record = {
+        "machine": machine(),
+        "versions": versions(),
+        "quick": args.quick,
+        "load_average_start": os.getloadavg(),
+        "n_ref": n_ref,
+        "scenes": {},
+    }
     for name, sc in scenes().items():
         x, i = sc["profile"]
         ref = render_raster(sc["geometry"], x, i, n_rays=n_ref, **sc["kw"])
@@ -82,34 +92,46 @@ def main() -> None:
         for method in ("pairs", "histogram"):
             for n in ns:
                 wall, r = timed(
-                    lambda n=n, method=method: render_raster(
+                    lambda n=n, method=method, sc=sc, x=x, i=i: render_raster(
                         sc["geometry"], x, i, n_rays=n, method=method, **sc["kw"]
                     ),
                     repeats,
                 )
-                err = float(np.sum(np.abs(r.irradiance - ref.irradiance))
-                            / np.sum(np.abs(ref.irradiance)))
-                rows.append({
-                    "method": method, "n_rays": n, "rel_l1_error": err,
-                    "wall_s": wall, "trace_s": r.timings["trace"],
-                    "rays_per_s": n / wall,
-                    "interactions_per_s_trace": r.n_events / r.timings["trace"],
-                    "segment_tests_per_s_trace": r.n_tests / r.timings["trace"],
-                    "events": r.n_events,
-                })
-                print(f"{name:17s} {method:9s} N={n:6d} err={err:.3e} "
-                      f"wall={wall * 1e3:7.1f} ms  "
-                      f"{rows[-1]['interactions_per_s_trace']:.3g} interactions/s")
+                err = float(
+                    np.sum(np.abs(r.irradiance - ref.irradiance))
+                    / np.sum(np.abs(ref.irradiance))
+                )
+                rows.append(
+                    {
+                        "method": method,
+                        "n_rays": n,
+                        "rel_l1_error": err,
+                        "wall_s": wall,
+                        "trace_s": r.timings["trace"],
+                        "rays_per_s": n / wall,
+                        "interactions_per_s_trace": r.n_events / r.timings["trace"],
+                        "segment_tests_per_s_trace": r.n_tests / r.timings["trace"],
+                        "events": r.n_events,
+                    }
+                )
+                print(
+                    f"{name:17s} {method:9s} N={n:6d} err={err:.3e} "
+                    f"wall={wall * 1e3:7.1f} ms  "
+                    f"{rows[-1]['interactions_per_s_trace']:.3g} interactions/s"
+                )
         pairs = [r for r in rows if r["method"] == "pairs"]
         e = np.array([r["rel_l1_error"] for r in pairs])
         nn = np.array([r["n_rays"] for r in pairs])
         rate = float(-np.polyfit(np.log(nn), np.log(e), 1)[0])
         hist = [r for r in rows if r["method"] == "histogram"]
-        rate_h = float(-np.polyfit(np.log(nn), np.log([r["rel_l1_error"] for r in hist]),
-                                   1)[0])
+        rate_h = float(
+            -np.polyfit(np.log(nn), np.log([r["rel_l1_error"] for r in hist]), 1)[0]
+        )
         ok = [r for r in pairs if r["rel_l1_error"] < 1e-4]
         record["scenes"][name] = {
-            "rows": rows, "pair_rate": rate, "histogram_rate": rate_h,
+            "rows": rows,
+            "pair_rate": rate,
+            "histogram_rate": rate_h,
             "first_below_1e-4": ok[0] if ok else None,
             "reference_timings": ref.timings,
         }
@@ -120,10 +142,15 @@ def main() -> None:
     states = [horseshoe_half(notch_halfwidth=0.8, notch_depth=d) for d in depths]
     sc = scenes()["horseshoe_sulcus"]
     x, i = sc["profile"]
-    wall, hist = timed(lambda: render_history(states, x, i, n_rays=n_hist, **sc["kw"]),
-                       1)
-    record["history"] = {"n_states": 60, "n_rays": n_hist, "wall_s": wall,
-                         "shape": list(np.asarray(hist).shape)}
+    wall, hist = timed(
+        lambda: render_history(states, x, i, n_rays=n_hist, **sc["kw"]), 1
+    )
+    record["history"] = {
+        "n_states": 60,
+        "n_rays": n_hist,
+        "wall_s": wall,
+        "shape": list(np.asarray(hist).shape),
+    }
     record["load_average_end"] = os.getloadavg()
     print(f"history: 60 states x {n_hist} rays in {wall:.2f} s")
     out = HERE / "results"
@@ -160,8 +187,11 @@ def plot(record, path):
     axes[1].set_xlabel("rays launched")
     axes[0].legend(fontsize=7)
     m = record["machine"]
-    fig.suptitle(f"optics: raster error vs cost ({m['cpu_count']} cpus, load "
-                 f"{record['load_average_start'][0]:.1f})", fontsize=10)
+    fig.suptitle(
+        f"optics: raster error vs cost ({m['cpu_count']} cpus, load "
+        f"{record['load_average_start'][0]:.1f})",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=120)
 

@@ -27,7 +27,7 @@ from optics.errors import OpticsInputError
 
 
 def signed_area(points: np.ndarray) -> float:
-    """Shoelace area ``½ Σ (x_i y_{i+1} - x_{i+1} y_i)``; positive if counter-clockwise."""
+    """Shoelace area ``½ Σ (x_i y_{i+1} - x_{i+1} y_i)``; > 0 if counter-clockwise."""
     x, y = points[:, 0], points[:, 1]
     return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
 
@@ -75,7 +75,7 @@ def as_polygon(points: object, name: str = "polygon") -> np.ndarray:
 def _segments_cross(
     a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray
 ) -> np.ndarray:
-    """Proper or touching intersection of segment pairs (a0 a1) and (b0 b1), each (k, 2)."""
+    """Proper or touching intersection of segment pairs (a0 a1) and (b0 b1)."""
 
     def orient(p, q, r):
         return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (

@@ -6,8 +6,8 @@ Ray ``p + t d`` (|d| = 1) meets segment ``A + s E`` where
 
 with ``a × b = a_x b_y - a_y b_x``; a hit needs ``t > t_min`` and ``0 ≤ s ≤ 1``. A
 circle |x - c| = R is met at ``t = -b ± sqrt(b² - (|p - c|² - R²))``, ``b = (p - c)·d``.
-The segment (or circle) a ray last interacted with is excluded: a straight segment cannot
-be met twice in a row, and a chord from a point on a circle has the exact length
+The segment (or circle) a ray last interacted with is excluded: a straight segment
+cannot be met twice in a row, and a chord from a point on a circle has the exact length
 ``-2 b``.
 
 Acceleration: segments are grouped in chunks of consecutive edges with bounding boxes;

@@ -24,13 +24,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from optics.errors import OpticsInputError
+from optics.geometry import as_polygon, oriented_ccw
 from optics.horseshoe import Section, full_section, label_section, lowest_point_on_axis
 from optics.ledger import FluxLedger, ledger
 from optics.scene import OpaqueBody, PolygonBody, Scene, Slit, compile_scene
 from optics.screen import deposit_pairs, deposit_points, gaussian_blur, pixel_edges
 from optics.source import RayFan, fan_at, make_profile, ray_fan
 from optics.trace import FAMILY_NAMES, SCREEN, TraceResult, trace
-from optics.geometry import as_polygon, oriented_ccw
 
 METHODS = ("pairs", "histogram")
 
@@ -110,11 +110,14 @@ def make_scene(
     low = lowest_point_on_axis(section.polygon, float(center_mm))
     if low is None:
         low = float(section.polygon[:, 1].min())
-    all_y = [section.polygon[:, 1].min()] + [np.min(np.asarray(o)[:, 1]) for o in opaque]
+    all_y = [section.polygon[:, 1].min()] + [
+        np.min(np.asarray(o)[:, 1]) for o in opaque
+    ]
     screen_y = low - d
     if screen_y >= min(all_y):
         raise OpticsInputError(
-            f"screen_distance_mm = {d} puts the screen at y = {screen_y:.6g}, above the "
+            f"screen_distance_mm = {d} puts the screen at y = {screen_y:.6g}, above "
+            "the "
             f"lowest part of the scene (y = {min(all_y):.6g}); increase it"
         )
     return Scene(
@@ -154,9 +157,13 @@ def raster_from_trace(
     pi_left = np.r_[0.0, pi]  # Π_{i-1} for ray i
     pi_right = np.r_[pi, 0.0]  # Π_i for ray i
     li = res.launch[idx]
-    pdelta = 0.5 * res.weight[idx] * (
-        np.where(has_left[idx], 0.0, pi_left[li])
-        + np.where(has_right[idx], 0.0, pi_right[li])
+    pdelta = (
+        0.5
+        * res.weight[idx]
+        * (
+            np.where(has_left[idx], 0.0, pi_left[li])
+            + np.where(has_right[idx], 0.0, pi_right[li])
+        )
     )
     for f, name in enumerate(FAMILY_NAMES):
         mp = fam[a] == f
@@ -211,17 +218,34 @@ def merge_traces(
     rank = np.empty(len(x), dtype=np.int64)
     rank[order] = np.arange(len(x))
     launch = np.r_[rank[a.launch], rank[len(xa) + b.launch]]
-    cat = {f: np.concatenate([getattr(a, f), getattr(b, f)]) for f in (
-        "key", "weight", "outcome", "x_screen", "end_point", "end_dir", "labels",
-        "family", "n_interactions")}
+    cat = {
+        f: np.concatenate([getattr(a, f), getattr(b, f)])
+        for f in (
+            "key",
+            "weight",
+            "outcome",
+            "x_screen",
+            "end_point",
+            "end_dir",
+            "labels",
+            "family",
+            "n_interactions",
+        )
+    }
     status = a.status if a.status != "ok" else b.status
     msg = a.message or b.message
-    res = TraceResult(launch=launch, **cat, n_launched=a.n_launched + b.n_launched,
-                      n_events=a.n_events + b.n_events, n_tests=a.n_tests + b.n_tests,
-                      n_passes=a.n_passes + b.n_passes,
-                      wall_time_s=a.wall_time_s + b.wall_time_s,
-                      n_grazing=a.n_grazing + b.n_grazing, status=status,
-                      message=msg)
+    res = TraceResult(
+        launch=launch,
+        **cat,
+        n_launched=a.n_launched + b.n_launched,
+        n_events=a.n_events + b.n_events,
+        n_tests=a.n_tests + b.n_tests,
+        n_passes=a.n_passes + b.n_passes,
+        wall_time_s=a.wall_time_s + b.wall_time_s,
+        n_grazing=a.n_grazing + b.n_grazing,
+        status=status,
+        message=msg,
+    )
     return res, x[order]
 
 
@@ -336,8 +360,12 @@ def render_raster(
         n_leaves=len(res.launch),
         n_events=res.n_events,
         n_tests=res.n_tests,
-        timings={"setup": t1 - t0, "trace": t2 - t1, "deposit": t3 - t2,
-                 "total": t3 - t0},
+        timings={
+            "setup": t1 - t0,
+            "trace": t2 - t1,
+            "deposit": t3 - t2,
+            "total": t3 - t0,
+        },
         method=method,
         screen_y_mm=float(cs.screen_y),
         source_y_mm=float(y0),
@@ -380,7 +408,11 @@ def render_history(
     results = []
     for i, g in enumerate(geometries):
         r = render_raster(g, profile_x_mm, profile_I, **kwargs)
-        if i == 0 and kwargs.get("x_edges_mm") is None and kwargs.get("x_range") is None:
+        if (
+            i == 0
+            and kwargs.get("x_edges_mm") is None
+            and kwargs.get("x_range") is None
+        ):
             kwargs = {**kwargs, "x_edges_mm": r.x_edges_mm}
         results.append(r)
         if progress is not None:
@@ -414,12 +446,20 @@ def ray_paths(
     ordered like the leaves) for figures of rays coloured by family."""
     section = build_section(geometry, half_section=half_section, fold=fold)
     profile = make_profile(profile_x_mm, profile_I, "laser profile")
-    scene = make_scene(section, n, screen_distance_mm=screen_distance_mm,
-                       center_mm=center_mm)
+    scene = make_scene(
+        section, n, screen_distance_mm=screen_distance_mm, center_mm=center_mm
+    )
     cs = compile_scene(scene)
     y0 = cs.bounds[3] + 0.05 * (cs.bounds[3] - cs.bounds[1])
     fan = ray_fan(profile, n_rays, y0, center_mm)
-    res = trace(cs, fan.origins, fan.directions, fresnel=fresnel,
-                max_interactions=max_interactions, min_weight=min_weight,
-                record_paths=True, check_media=False)
+    res = trace(
+        cs,
+        fan.origins,
+        fan.directions,
+        fresnel=fresnel,
+        max_interactions=max_interactions,
+        min_weight=min_weight,
+        record_paths=True,
+        check_media=False,
+    )
     return section, scene, res

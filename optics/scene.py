@@ -150,7 +150,9 @@ def _check_index(value: float, what: str) -> float:
     try:
         v = float(value)
     except (TypeError, ValueError) as exc:
-        raise OpticsInputError(f"{what}: refractive index {value!r} is not a number") from exc
+        raise OpticsInputError(
+            f"{what}: refractive index {value!r} is not a number"
+        ) from exc
     if not np.isfinite(v) or v <= 0:
         raise OpticsInputError(
             f"{what}: refractive index must be a positive finite number, got {value!r}"
@@ -341,15 +343,21 @@ def compile_scene(scene: Scene, chunk: int = 8, validate: bool = True) -> Compil
         body_polygons=tuple(polys),
         bounds=(float(xmin), float(ymin), float(xmax), float(ymax)),
         scale=scale,
-        cols=tuple(np.ascontiguousarray(v) for v in (A_[:, 0], A_[:, 1], E_[:, 0],
-                                                      E_[:, 1])),
+        cols=tuple(
+            np.ascontiguousarray(v) for v in (A_[:, 0], A_[:, 1], E_[:, 0], E_[:, 1])
+        ),
     )
 
 
 def _validate_overlaps(scene, polys, A, E, kind, body) -> None:
     """Bodies and opaque parts must not overlap; slits must lie inside their body."""
-    closed = [(f"body {i} ({b.name})", p) for i, (b, p) in enumerate(
-        zip(scene.bodies, polys[: len(scene.bodies)], strict=True)) if p is not None]
+    closed = [
+        (f"body {i} ({b.name})", p)
+        for i, (b, p) in enumerate(
+            zip(scene.bodies, polys[: len(scene.bodies)], strict=True)
+        )
+        if p is not None
+    ]
     closed += [
         (f"opaque {k} ({o.name})", oriented_ccw(as_polygon(o.points)))
         for k, o in enumerate(scene.opaque)
@@ -357,10 +365,14 @@ def _validate_overlaps(scene, polys, A, E, kind, body) -> None:
     for i in range(len(closed)):
         for j in range(i + 1, len(closed)):
             (na, pa), (nb, pb) = closed[i], closed[j]
-            if len(find_crossings(pa, pb)) or point_in_polygon(pa[:1], pb)[0] or (
-                point_in_polygon(pb[:1], pa)[0]
+            if (
+                len(find_crossings(pa, pb))
+                or point_in_polygon(pa[:1], pb)[0]
+                or (point_in_polygon(pb[:1], pa)[0])
             ):
-                raise OpticsInputError(f"{na} and {nb} overlap; bodies must be disjoint")
+                raise OpticsInputError(
+                    f"{na} and {nb} overlap; bodies must be disjoint"
+                )
     for k, s in enumerate(scene.slits):
         q = np.asarray(s.points, dtype=float)
         mid = 0.5 * (q[1:] + q[:-1])

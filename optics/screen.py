@@ -3,7 +3,8 @@
 Pair deposition: two adjacent rays that followed the same path land at ``x_a`` and
 ``x_b``; the power ``P`` launched between them is spread uniformly over the screen
 interval, density ``P / |x_b - x_a|``. The power falling in camera pixel
-``[e_j, e_{j+1}]`` is the exact overlap ``P |[x_a, x_b] ∩ [e_j, e_{j+1}]| / |x_b - x_a|``
+``[e_j, e_{j+1}]`` is the exact overlap
+``P |[x_a, x_b] ∩ [e_j, e_{j+1}]| / |x_b - x_a|``
 (partial end pixels directly, interior pixels through a cumulative sum), so the only
 error is the linearisation of the ray map between the two rays: O(N⁻²) for N rays on a
 smooth map. A histogram puts each ray's whole power in the pixel it hits: O(N⁻¹).
@@ -95,7 +96,9 @@ def deposit_points(x: np.ndarray, power: np.ndarray, edges: np.ndarray) -> np.nd
     return np.bincount(i[m], weights=power[m], minlength=npx).astype(float)
 
 
-def gaussian_blur(irradiance: np.ndarray, edges: np.ndarray, blur_mm: float) -> np.ndarray:
+def gaussian_blur(
+    irradiance: np.ndarray, edges: np.ndarray, blur_mm: float
+) -> np.ndarray:
     """Blur a raster on uniform pixels by a Gaussian of standard deviation
     ``blur_mm``: kernel weights ``Φ((m + ½)Δ/σ) - Φ((m - ½)Δ/σ)``, normalised, zero
     outside the raster (light blurred beyond the ends is lost)."""

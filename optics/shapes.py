@@ -77,7 +77,5 @@ def horseshoe_half(
     else:
         inner = inner_arc[:-1]
         tip = np.array([[0.0, y_bottom_in]])
-    axis = np.column_stack(
-        [np.zeros(4), np.linspace(tip[0, 1], -ro, 6)[1:-1]]
-    )
+    axis = np.column_stack([np.zeros(4), np.linspace(tip[0, 1], -ro, 6)[1:-1]])
     return np.vstack([tip, axis, outer_arc, outer_leg, end, inner_leg, inner])

@@ -48,7 +48,9 @@ class LaserProfile:
         return float(f.integrate(self.x_mm[0], self.x_mm[-1]))
 
 
-def make_profile(x_mm: object, intensity: object, source: str = "profile") -> LaserProfile:
+def make_profile(
+    x_mm: object, intensity: object, source: str = "profile"
+) -> LaserProfile:
     """Validate a profile given as arrays (any order; duplicates of x are an error).
 
     Raises :class:`OpticsInputError` naming ``source`` for empty, non-finite or
@@ -58,7 +60,9 @@ def make_profile(x_mm: object, intensity: object, source: str = "profile") -> La
         x = np.asarray(x_mm, dtype=float).reshape(-1)
         y = np.asarray(intensity, dtype=float).reshape(-1)
     except (TypeError, ValueError) as exc:
-        raise OpticsInputError(f"{source}: profile values are not numbers ({exc})") from exc
+        raise OpticsInputError(
+            f"{source}: profile values are not numbers ({exc})"
+        ) from exc
     if x.shape != y.shape:
         raise OpticsInputError(
             f"{source}: x_mm has {x.size} values but intensity has {y.size}"
@@ -87,7 +91,9 @@ def make_profile(x_mm: object, intensity: object, source: str = "profile") -> La
         )
     prof = LaserProfile(x, y, source)
     if not prof.power > 0:
-        raise OpticsInputError(f"{source}: the profile has no power (all intensities 0)")
+        raise OpticsInputError(
+            f"{source}: the profile has no power (all intensities 0)"
+        )
     return prof
 
 
@@ -98,7 +104,9 @@ def read_profile(path: str | os.PathLike[str]) -> LaserProfile:
         with open(path, newline="") as fh:
             rows = list(csv.reader(fh))
     except OSError as exc:
-        raise OpticsInputError(f"{name}: cannot read the laser profile ({exc})") from exc
+        raise OpticsInputError(
+            f"{name}: cannot read the laser profile ({exc})"
+        ) from exc
     rows = [r for r in rows if r and any(c.strip() for c in r)]
     if not rows:
         raise OpticsInputError(f"{name}: the laser profile file is empty")
@@ -110,7 +118,9 @@ def read_profile(path: str | os.PathLike[str]) -> LaserProfile:
     xs, ys = [], []
     for k, r in enumerate(rows[1:], start=2):
         if len(r) < 2:
-            raise OpticsInputError(f"{name}: line {k} has {len(r)} field(s), expected 2")
+            raise OpticsInputError(
+                f"{name}: line {k} has {len(r)} field(s), expected 2"
+            )
         try:
             xs.append(float(r[0]))
             ys.append(float(r[1]))

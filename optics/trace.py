@@ -5,7 +5,7 @@ At an interface with unit normal N pointing back into the incident medium (N·d 
 cos θi = -N·d, η = n1/n2, sin² θt = η² (1 - cos² θi) and
 
     refracted  d_t = η d + (η cos θi - cos θt) N      (if sin² θt < 1)
-    reflected  d_r = d + 2 cos θi N                   (always with Fresnel; alone if TIR)
+    reflected  d_r = d + 2 cos θi N               (always with Fresnel; alone if TIR)
 
 so that the tangential invariant ``n (d × N)`` is conserved (Snell's law). N is the
 Phong-interpolated normal of the polygon (see :mod:`optics.geometry`); where that would
@@ -191,11 +191,24 @@ def trace(
     M = cs.n_segments
     tmin = 1e-9 * cs.scale
     n_amb = cs.n_ambient
-    leaves: dict[str, list] = {k: [] for k in (
-        "launch", "key", "weight", "outcome", "x", "pt", "dir", "lab", "nint",
-        "path")}
-    log: dict[str, list] = {k: [] for k in ("n1", "n2", "d_in", "normal", "d_out",
-                                            "event", "kind", "point")}
+    leaves: dict[str, list] = {
+        k: []
+        for k in (
+            "launch",
+            "key",
+            "weight",
+            "outcome",
+            "x",
+            "pt",
+            "dir",
+            "lab",
+            "nint",
+            "path",
+        )
+    }
+    log: dict[str, list] = {
+        k: [] for k in ("n1", "n2", "d_in", "normal", "d_out", "event", "kind", "point")
+    }
     paths_pts: list[list[np.ndarray]] | None = (
         [[P[i].copy()] for i in range(n)] if record_paths else None
     )
@@ -268,12 +281,15 @@ def trace(
         qc = np.where(is_circ, j - M, 0)
         if M:
             kind = np.where(is_circ, 0, cs.kind[jseg])
-            body = np.where(is_circ, cs.circ_body[qc] if len(cs.circ_body) else 0,
-                            cs.body[jseg])
-            lab = np.where(is_circ, cs.circ_label[qc] if len(cs.circ_label) else 0,
-                           cs.label[jseg])
-            code = np.where(is_circ, cs.circ_piece[qc] if len(cs.circ_piece) else 0,
-                            cs.piece[jseg])
+            body = np.where(
+                is_circ, cs.circ_body[qc] if len(cs.circ_body) else 0, cs.body[jseg]
+            )
+            lab = np.where(
+                is_circ, cs.circ_label[qc] if len(cs.circ_label) else 0, cs.label[jseg]
+            )
+            code = np.where(
+                is_circ, cs.circ_piece[qc] if len(cs.circ_piece) else 0, cs.piece[jseg]
+            )
             Nint = (1 - s)[:, None] * cs.N0[jseg] + s[:, None] * cs.N1[jseg]
             Fac = cs.F[jseg].copy()
         else:

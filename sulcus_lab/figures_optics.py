@@ -24,8 +24,9 @@ FAMILY_COLOURS = {
 }
 
 
-def plot_rays(section, scene, result, path: str | os.PathLike[str],
-              raster=None, title: str = "") -> None:
+def plot_rays(
+    section, scene, result, path: str | os.PathLike[str], raster=None, title: str = ""
+) -> None:
     """Rays through the section, coloured by family; with ``raster`` (a
     RasterResult) a second panel shows the screen irradiance by family."""
     ncols = 2 if raster is not None else 1
@@ -41,8 +42,14 @@ def plot_rays(section, scene, result, path: str | os.PathLike[str],
         fam = FAMILY_NAMES[int(result.family[leaf])]
         lab = fam if fam not in seen else None
         seen.add(fam)
-        ax.plot(pts[:, 0], pts[:, 1], color=FAMILY_COLOURS[fam], lw=0.5,
-                alpha=max(0.15, float(min(1.0, result.weight[leaf]))), label=lab)
+        ax.plot(
+            pts[:, 0],
+            pts[:, 1],
+            color=FAMILY_COLOURS[fam],
+            lw=0.5,
+            alpha=max(0.15, float(min(1.0, result.weight[leaf]))),
+            label=lab,
+        )
     xmin, ymin = section.polygon.min(axis=0)
     xmax, ymax = section.polygon.max(axis=0)
     span = max(xmax - xmin, ymax - ymin)
@@ -57,8 +64,13 @@ def plot_rays(section, scene, result, path: str | os.PathLike[str],
         ax2 = axes[0, 1]
         for fam, irr in raster.family_irradiance.items():
             if np.any(irr > 0):
-                ax2.plot(raster.x_centers_mm, irr, color=FAMILY_COLOURS[fam], lw=0.8,
-                         label=fam)
+                ax2.plot(
+                    raster.x_centers_mm,
+                    irr,
+                    color=FAMILY_COLOURS[fam],
+                    lw=0.8,
+                    label=fam,
+                )
         ax2.plot(raster.x_centers_mm, raster.irradiance, "k-", lw=1.0, label="total")
         ax2.set_xlabel("screen x (mm)")
         ax2.set_ylabel("irradiance (profile intensity units)")
@@ -70,15 +82,26 @@ def plot_rays(section, scene, result, path: str | os.PathLike[str],
     plt.close(fig)
 
 
-def plot_history(x_edges_mm: np.ndarray, irradiance: np.ndarray,
-                 path: str | os.PathLike[str], title: str = "") -> None:
+def plot_history(
+    x_edges_mm: np.ndarray,
+    irradiance: np.ndarray,
+    path: str | os.PathLike[str],
+    title: str = "",
+) -> None:
     """Raster history image: screen x horizontally, state (loading step) vertically."""
     irr = np.asarray(irradiance, dtype=float)
     fig, ax = plt.subplots(figsize=(6, 4.5))
     vmax = np.quantile(irr, 0.995) if irr.size else 1.0
-    im = ax.imshow(irr, aspect="auto", origin="upper", cmap="inferno",
-                   extent=(x_edges_mm[0], x_edges_mm[-1], len(irr) - 0.5, -0.5),
-                   vmin=0, vmax=vmax if vmax > 0 else None, interpolation="nearest")
+    im = ax.imshow(
+        irr,
+        aspect="auto",
+        origin="upper",
+        cmap="inferno",
+        extent=(x_edges_mm[0], x_edges_mm[-1], len(irr) - 0.5, -0.5),
+        vmin=0,
+        vmax=vmax if vmax > 0 else None,
+        interpolation="nearest",
+    )
     ax.set_xlabel("screen x (mm)")
     ax.set_ylabel("state (loading step)")
     ax.set_title(title or "ray-traced caustic history")

@@ -25,41 +25,95 @@ DEFAULT_RAYS = 4096
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--geometry", required=True, type=Path,
-                        help="x_mm,y_mm CSV of one closed boundary, or branches.h5")
-    parser.add_argument("--profile", required=True, type=Path,
-                        help="laser_profile.csv (x_mm,intensity; x from the sheet "
-                        "centre)")
-    parser.add_argument("--screen-distance-mm", required=True, type=float,
-                        help="screen distance below the lowest point of the geometry "
-                        "on the sheet axis")
-    parser.add_argument("--n", type=float, default=1.41,
-                        help="refractive index of the sample (default 1.41)")
+    parser.add_argument(
+        "--geometry",
+        required=True,
+        type=Path,
+        help="x_mm,y_mm CSV of one closed boundary, or branches.h5",
+    )
+    parser.add_argument(
+        "--profile",
+        required=True,
+        type=Path,
+        help="laser_profile.csv (x_mm,intensity; x from the sheet centre)",
+    )
+    parser.add_argument(
+        "--screen-distance-mm",
+        required=True,
+        type=float,
+        help="screen distance below the lowest point of the geometry on the sheet axis",
+    )
+    parser.add_argument(
+        "--n",
+        type=float,
+        default=1.41,
+        help="refractive index of the sample (default 1.41)",
+    )
     parser.add_argument("--out", required=True, type=Path, help="output folder")
-    parser.add_argument("--fresnel", choices=["s", "p", "unpolarized"], default=None,
-                        help="Fresnel weighting (default: off)")
-    parser.add_argument("--n-rays", type=int, default=DEFAULT_RAYS,
-                        help=f"rays in the fan (default {DEFAULT_RAYS})")
-    parser.add_argument("--x-range", type=float, nargs=2, metavar=("XMIN", "XMAX"),
-                        default=None, help="screen range in mm (default: every hit "
-                        "of the first state)")
-    parser.add_argument("--pixels", type=int, default=512,
-                        help="camera pixels across the range (default 512)")
-    parser.add_argument("--blur-mm", type=float, default=0.0,
-                        help="Gaussian blur of the raster, standard deviation (mm)")
-    parser.add_argument("--center-mm", type=float, default=0.0,
-                        help="sheet centre x (mm, default 0)")
-    parser.add_argument("--half-section", action="store_true",
-                        help="the CSV is a half outline in x >= 0 to mirror about x=0")
-    parser.add_argument("--fold", choices=["bonded", "slit"], default="bonded",
-                        help="closed self-contact fold: bonded (default) or air slit")
-    parser.add_argument("--length-mm", type=float, default=None,
-                        help="L_s in mm: scale of branches.h5 outlines (required "
-                        "for .h5 input)")
-    parser.add_argument("--method", choices=["pairs", "histogram"], default="pairs",
-                        help="irradiance estimate (default pairs)")
-    parser.add_argument("--max-interactions", type=int, default=64,
-                        help="bounce cap per ray (default 64)")
+    parser.add_argument(
+        "--fresnel",
+        choices=["s", "p", "unpolarized"],
+        default=None,
+        help="Fresnel weighting (default: off)",
+    )
+    parser.add_argument(
+        "--n-rays",
+        type=int,
+        default=DEFAULT_RAYS,
+        help=f"rays in the fan (default {DEFAULT_RAYS})",
+    )
+    parser.add_argument(
+        "--x-range",
+        type=float,
+        nargs=2,
+        metavar=("XMIN", "XMAX"),
+        default=None,
+        help="screen range in mm (default: every hit of the first state)",
+    )
+    parser.add_argument(
+        "--pixels",
+        type=int,
+        default=512,
+        help="camera pixels across the range (default 512)",
+    )
+    parser.add_argument(
+        "--blur-mm",
+        type=float,
+        default=0.0,
+        help="Gaussian blur of the raster, standard deviation (mm)",
+    )
+    parser.add_argument(
+        "--center-mm", type=float, default=0.0, help="sheet centre x (mm, default 0)"
+    )
+    parser.add_argument(
+        "--half-section",
+        action="store_true",
+        help="the CSV is a half outline in x >= 0 to mirror about x=0",
+    )
+    parser.add_argument(
+        "--fold",
+        choices=["bonded", "slit"],
+        default="bonded",
+        help="closed self-contact fold: bonded (default) or air slit",
+    )
+    parser.add_argument(
+        "--length-mm",
+        type=float,
+        default=None,
+        help="L_s in mm: scale of branches.h5 outlines (required for .h5 input)",
+    )
+    parser.add_argument(
+        "--method",
+        choices=["pairs", "histogram"],
+        default="pairs",
+        help="irradiance estimate (default pairs)",
+    )
+    parser.add_argument(
+        "--max-interactions",
+        type=int,
+        default=64,
+        help="bounce cap per ray (default 64)",
+    )
     parser.add_argument("--no-figures", action="store_true", help="skip the figures")
 
 
@@ -82,9 +136,7 @@ def read_geometry_csv(path: Path) -> np.ndarray:
         try:
             pts.append((float(r[0]), float(r[1])))
         except (ValueError, IndexError) as exc:
-            raise OpticsInputError(
-                f"{path}: line {k} is not two numbers: {r}"
-            ) from exc
+            raise OpticsInputError(f"{path}: line {k} is not two numbers: {r}") from exc
     if len(pts) < 3:
         raise OpticsInputError(
             f"{path}: a closed boundary needs at least 3 points, found {len(pts)}"
@@ -111,10 +163,16 @@ def read_branch_outlines(path: Path) -> list[np.ndarray]:
     found: list[tuple[str, np.ndarray]] = []
     try:
         with h5py.File(path, "r") as fh:
+
             def visit(name, obj):
-                if (isinstance(obj, h5py.Dataset) and name.split("/")[-1] == "outline"
-                        and obj.ndim == 2 and obj.shape[1] == 2):
+                if (
+                    isinstance(obj, h5py.Dataset)
+                    and name.split("/")[-1] == "outline"
+                    and obj.ndim == 2
+                    and obj.shape[1] == 2
+                ):
                     found.append((name, obj[()]))
+
             fh.visititems(visit)
     except OSError as exc:
         raise OpticsInputError(f"{path}: cannot read HDF5 ({exc})") from exc
@@ -125,8 +183,9 @@ def read_branch_outlines(path: Path) -> list[np.ndarray]:
         )
 
     def natural(name: str):
-        return [int(t) if t.isdigit() else t for t in
-                __import__("re").split(r"(\d+)", name)]
+        return [
+            int(t) if t.isdigit() else t for t in __import__("re").split(r"(\d+)", name)
+        ]
 
     found.sort(key=lambda kv: natural(kv[0]))
     return [v for _, v in found]
@@ -174,38 +233,52 @@ def run(args: argparse.Namespace) -> int:
                 r = render_raster(g, profile.x_mm, profile.intensity, **kw)
                 lo, hi = r.x_edges_mm[0], r.x_edges_mm[-1]
                 x_range = (lo, hi, args.pixels)
-                r = render_raster(g, profile.x_mm, profile.intensity, x_range=x_range,
-                                  **kw)
+                r = render_raster(
+                    g, profile.x_mm, profile.intensity, x_range=x_range, **kw
+                )
             else:
-                r = render_raster(g, profile.x_mm, profile.intensity, x_range=x_range,
-                                  **kw)
+                r = render_raster(
+                    g, profile.x_mm, profile.intensity, x_range=x_range, **kw
+                )
             edges = r.x_edges_mm
         else:
-            r = render_raster(g, profile.x_mm, profile.intensity, x_edges_mm=edges,
-                              **kw)
+            r = render_raster(
+                g, profile.x_mm, profile.intensity, x_edges_mm=edges, **kw
+            )
         results.append(r)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    params = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()
-              if not k.startswith("_")}
+    params = {
+        k: (str(v) if isinstance(v, Path) else v)
+        for k, v in vars(args).items()
+        if not k.startswith("_")
+    }
     prov = provenance(params, [args.profile, args.geometry])
     ledger_keys = list(results[0].ledger.as_dict())
     tree = {
-        "attrs": {"n_states": len(results), "method": args.method,
-                  "description": "ray-traced caustic rasters, one row per state"},
+        "attrs": {
+            "n_states": len(results),
+            "method": args.method,
+            "description": "ray-traced caustic rasters, one row per state",
+        },
         "x_edges_mm": Quantity(edges, "mm"),
         "x_centers_mm": Quantity(results[0].x_centers_mm, "mm"),
-        "irradiance": Quantity(np.vstack([r.irradiance for r in results]),
-                               "profile intensity"),
+        "irradiance": Quantity(
+            np.vstack([r.irradiance for r in results]), "profile intensity"
+        ),
         "screen_y_mm": Quantity(np.array([r.screen_y_mm for r in results]), "mm"),
         "ledger": {
-            k: Quantity(np.array([r.ledger.as_dict()[k] for r in results]),
-                        "profile intensity * mm")
+            k: Quantity(
+                np.array([r.ledger.as_dict()[k] for r in results]),
+                "profile intensity * mm",
+            )
             for k in ledger_keys
         },
         "families": {
-            fam: Quantity(np.vstack([r.family_irradiance[fam] for r in results]),
-                          "profile intensity")
+            fam: Quantity(
+                np.vstack([r.family_irradiance[fam] for r in results]),
+                "profile intensity",
+            )
             for fam in results[0].family_irradiance
         },
     }
@@ -236,18 +309,36 @@ def run(args: argparse.Namespace) -> int:
 
         pick = len(geometries) - 1
         sec, scene, paths = ray_paths(
-            geometries[pick], profile.x_mm, profile.intensity, n=args.n,
-            screen_distance_mm=args.screen_distance_mm, n_rays=80,
-            fresnel=args.fresnel, center_mm=args.center_mm, half_section=half,
-            fold=args.fold)
-        plot_rays(sec, scene, paths, out / "rays.png", raster=results[pick],
-                  title=f"state {pick}" if len(geometries) > 1 else "")
+            geometries[pick],
+            profile.x_mm,
+            profile.intensity,
+            n=args.n,
+            screen_distance_mm=args.screen_distance_mm,
+            n_rays=80,
+            fresnel=args.fresnel,
+            center_mm=args.center_mm,
+            half_section=half,
+            fold=args.fold,
+        )
+        plot_rays(
+            sec,
+            scene,
+            paths,
+            out / "rays.png",
+            raster=results[pick],
+            title=f"state {pick}" if len(geometries) > 1 else "",
+        )
         if len(results) > 1:
-            plot_history(edges, np.vstack([r.irradiance for r in results]),
-                         out / "raster_history.png")
+            plot_history(
+                edges,
+                np.vstack([r.irradiance for r in results]),
+                out / "raster_history.png",
+            )
     bad = [i for i, r in enumerate(results) if r.status != "ok"]
     for i in bad:
         print(f"sulcus-lab trace: warning: state {i}: {results[i].message}")
-    print(f"traced {len(results)} state(s), {args.n_rays} rays each, in {wall:.2f} s "
-          f"-> {out}")
+    print(
+        f"traced {len(results)} state(s), {args.n_rays} rays each, in {wall:.2f} s "
+        f"-> {out}"
+    )
     return 0

@@ -65,8 +65,9 @@ def test_marginal_ray_crossings_are_exact(n):
     res = trace(circle_scene(n), o, d)
     # (at n = 1.9 the outermost rays are deviated past 90° and leave upward)
     assert np.all(np.isin(res.outcome, [SCREEN, REFLECTED]))
-    np.testing.assert_allclose(axis_crossing(res), exact_crossing(np.r_[h, h], n),
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        axis_crossing(res), exact_crossing(np.r_[h, h], n), rtol=1e-12
+    )
 
 
 def test_polygon_with_smoothed_normals_converges_at_second_order():
@@ -109,33 +110,41 @@ def test_caustic_envelope_of_the_exit_rays(h_mid):
     for dh in steps:
         o, d = down_rays([h_mid - dh / 2, h_mid + dh / 2])
         res = trace(circle_scene(), o, d)
-        x = line_intersection(res.end_point[0], res.end_dir[0], res.end_point[1],
-                              res.end_dir[1])
+        x = line_intersection(
+            res.end_point[0], res.end_dir[0], res.end_point[1], res.end_dir[1]
+        )
         err.append(np.linalg.norm(x - envelope(h_mid)))
     rate = np.polyfit(np.log(steps), np.log(err), 1)[0]
     assert 1.8 < rate < 2.3, f"envelope error rate {rate:.2f}, expected 2 ({err})"
     assert err[-1] < 1e-4
 
 
-@pytest.mark.parametrize("fresnel", [None, "s", "p", "unpolarized"],
-                         ids=lambda f: f"fresnel={f}")
+@pytest.mark.parametrize(
+    "fresnel", [None, "s", "p", "unpolarized"], ids=lambda f: f"fresnel={f}"
+)
 def test_snell_invariant_at_every_interface(fresnel):
     o, d = down_rays(np.linspace(-0.95, 0.95, 41))
     res = trace(circle_scene(polygon=200), o, d, fresnel=fresnel, record=True)
     log = res.interactions
-    cross_in = log["d_in"][:, 0] * log["normal"][:, 1] - log["d_in"][:, 1] * log[
-        "normal"][:, 0]
-    cross_out = log["d_out"][:, 0] * log["normal"][:, 1] - log["d_out"][:, 1] * log[
-        "normal"][:, 0]
-    np.testing.assert_allclose(log["n1"] * cross_in, log["n2"] * cross_out,
-                               rtol=0, atol=1e-14)
+    cross_in = (
+        log["d_in"][:, 0] * log["normal"][:, 1]
+        - log["d_in"][:, 1] * log["normal"][:, 0]
+    )
+    cross_out = (
+        log["d_out"][:, 0] * log["normal"][:, 1]
+        - log["d_out"][:, 1] * log["normal"][:, 0]
+    )
+    np.testing.assert_allclose(
+        log["n1"] * cross_in, log["n2"] * cross_out, rtol=0, atol=1e-14
+    )
     assert len(log["n1"]) >= 82
 
 
 def test_no_total_internal_reflection_entering_a_circle_from_outside():
     o, d = down_rays(np.linspace(-0.999, 0.999, 301))
-    res = trace(circle_scene(), o, d, fresnel="unpolarized", record=True,
-                min_weight=1e-9)
+    res = trace(
+        circle_scene(), o, d, fresnel="unpolarized", record=True, min_weight=1e-9
+    )
     assert len(res.interactions["event"]) > 600
     assert not np.any(res.interactions["event"] == 2)
 
@@ -145,8 +154,15 @@ def test_ray_launched_inside_past_R_over_n_is_trapped_by_the_bounce_cap(b_over_R
     assert b_over_R > 1 / N_PDMS
     o = np.array([[0.0, -b_over_R * R]])
     d = np.array([[1.0, 0.0]])  # impact parameter b
-    res = trace(circle_scene(), o, d, media=[0], max_interactions=40, record=True,
-                fresnel="unpolarized")
+    res = trace(
+        circle_scene(),
+        o,
+        d,
+        media=[0],
+        max_interactions=40,
+        record=True,
+        fresnel="unpolarized",
+    )
     assert res.outcome.tolist() == [TRAPPED]
     assert res.n_interactions.tolist() == [40]
     assert np.all(res.interactions["event"] == 2)

@@ -11,7 +11,8 @@ from optics.screen import deposit_pairs, deposit_points, gaussian_blur, pixel_ed
 
 
 @pytest.mark.parametrize(
-    ("n1", "n2"), [(1.0, 1.41), (1.41, 1.0), (1.0, 1.9), (1.33, 1.41)],
+    ("n1", "n2"),
+    [(1.0, 1.41), (1.41, 1.0), (1.0, 1.9), (1.33, 1.41)],
     ids=["air-pdms", "pdms-air", "air-glass", "water-pdms"],
 )
 def test_energy_conservation_Rs_Ts_and_Rp_Tp(n1, n2):
@@ -20,8 +21,12 @@ def test_energy_conservation_Rs_Ts_and_Rp_Tp(n1, n2):
         theta = theta[np.sin(theta) < n2 / n1 * (1 - 1e-9)]
     c = np.cos(theta)
     Ts, Tp = transmittance_pair(n1, n2, c)
-    np.testing.assert_allclose(reflectance(n1, n2, c, "s") + Ts, 1.0, rtol=0, atol=1e-14)
-    np.testing.assert_allclose(reflectance(n1, n2, c, "p") + Tp, 1.0, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(
+        reflectance(n1, n2, c, "s") + Ts, 1.0, rtol=0, atol=1e-14
+    )
+    np.testing.assert_allclose(
+        reflectance(n1, n2, c, "p") + Tp, 1.0, rtol=0, atol=1e-14
+    )
 
 
 def test_normal_incidence_brewster_and_critical_angle():
@@ -72,8 +77,9 @@ def test_pair_deposition_is_the_exact_overlap(uniform):
     xb = xa + width * rng.choice([-1, 1], 500)
     power = rng.uniform(0, 2, 500)
     got = deposit_pairs(xa, xb, power, edges)
-    np.testing.assert_allclose(got, brute_overlap(xa, xb, power, edges),
-                               rtol=1e-11, atol=1e-12)
+    np.testing.assert_allclose(
+        got, brute_overlap(xa, xb, power, edges), rtol=1e-11, atol=1e-12
+    )
 
 
 def test_point_deposits_and_power_inside_the_raster():
@@ -97,8 +103,13 @@ def test_blur_keeps_interior_power_and_matches_the_gaussian():
 
 @pytest.mark.parametrize(
     ("edges", "xr"),
-    [([0, 1, 1], None), ([2.0], None), (None, (1, 0, 10)), (None, (0, 1, 0)),
-     (None, None)],
+    [
+        ([0, 1, 1], None),
+        ([2.0], None),
+        (None, (1, 0, 10)),
+        (None, (0, 1, 0)),
+        (None, None),
+    ],
     ids=["repeated", "single", "reversed", "no-pixels", "missing"],
 )
 def test_bad_pixels_are_rejected(edges, xr):

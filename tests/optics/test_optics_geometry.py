@@ -67,7 +67,9 @@ def test_chunked_intersection_equals_brute_force():
 )
 def test_bad_polygons_are_named(points, match):
     with pytest.raises(OpticsInputError, match=match) as exc:
-        compile_scene(Scene(bodies=[PolygonBody(np.array(points, float), 1.41, "slab")]))
+        compile_scene(
+            Scene(bodies=[PolygonBody(np.array(points, float), 1.41, "slab")])
+        )
     assert "slab" in str(exc.value)
 
 
@@ -78,7 +80,9 @@ def test_non_positive_index_is_an_error(n):
 
 
 def test_overlapping_bodies_are_an_error():
-    sc = Scene(bodies=[PolygonBody(SQUARE, 1.4, "a"), PolygonBody(SQUARE + 0.5, 1.4, "b")])
+    sc = Scene(
+        bodies=[PolygonBody(SQUARE, 1.4, "a"), PolygonBody(SQUARE + 0.5, 1.4, "b")]
+    )
     with pytest.raises(OpticsInputError, match="overlap"):
         compile_scene(sc)
 
@@ -101,9 +105,13 @@ def test_rays_that_start_inside_a_body_are_named():
 
 @pytest.mark.parametrize(
     ("x", "i", "match"),
-    [([], [], "at least 2"), ([0, 1, 2], [1, -0.5, 1], ">= 0"),
-     ([0, 1], [0, 0], "no power"), ([0, 0, 1], [1, 1, 1], "twice"),
-     ([0, 1, 2], [1, np.inf, 0], "not finite")],
+    [
+        ([], [], "at least 2"),
+        ([0, 1, 2], [1, -0.5, 1], ">= 0"),
+        ([0, 1], [0, 0], "no power"),
+        ([0, 0, 1], [1, 1, 1], "twice"),
+        ([0, 1, 2], [1, np.inf, 0], "not finite"),
+    ],
     ids=["empty", "negative", "dark", "duplicate-x", "inf"],
 )
 def test_bad_laser_profiles_are_named(x, i, match):
@@ -133,8 +141,15 @@ def test_render_rejects_a_half_section_across_the_axis():
     h = horseshoe_half()
     h[5, 0] = -0.3
     with pytest.raises(OpticsInputError, match="x >= 0"):
-        render_raster(h, [0, 1], [1, 1], n=1.41, screen_distance_mm=10.0,
-                      x_range=(-5, 5, 10), half_section=True)
+        render_raster(
+            h,
+            [0, 1],
+            [1, 1],
+            n=1.41,
+            screen_distance_mm=10.0,
+            x_range=(-5, 5, 10),
+            half_section=True,
+        )
 
 
 def test_circle_polygon_is_counter_clockwise():

@@ -98,8 +98,11 @@ def test_bad_half_sections_are_explained(mutate, match):
 )
 def test_air_slit_passes_steep_rays_and_totally_reflects_grazing_ones(angle_deg, event):
     sec = full_section(horseshoe_half(fold_depth=1.0), fold="slit")
-    sc = Scene(bodies=[PolygonBody(sec.polygon, 1.41, labels=sec.labels)],
-               slits=[Slit(sec.slit)], screen_y=-30)
+    sc = Scene(
+        bodies=[PolygonBody(sec.polygon, 1.41, labels=sec.labels)],
+        slits=[Slit(sec.slit)],
+        screen_y=-30,
+    )
     y = 0.5 * (sec.slit[0, 1] + sec.slit[-1, 1])
     a = np.deg2rad(angle_deg)  # from the slit normal (the x axis)
     o = np.array([[0.05, y]])
@@ -110,8 +113,9 @@ def test_air_slit_passes_steep_rays_and_totally_reflects_grazing_ones(angle_deg,
     ev = res.interactions["event"][first]
     if event == 2:
         assert set(ev.tolist()) == {2}
-        np.testing.assert_allclose(res.interactions["d_out"][first[0]],
-                                   [np.cos(a), -np.sin(a)], atol=1e-14)
+        np.testing.assert_allclose(
+            res.interactions["d_out"][first[0]], [np.cos(a), -np.sin(a)], atol=1e-14
+        )
     else:
         k = first[ev == 0][0]
         np.testing.assert_allclose(res.interactions["d_out"][k], d[0], atol=1e-15)
@@ -120,10 +124,12 @@ def test_air_slit_passes_steep_rays_and_totally_reflects_grazing_ones(angle_deg,
 def test_families_sulcus_lens_and_leg_ends():
     x, i = gauss_profile(sigma=0.8)
     kw = dict(n=1.41, screen_distance_mm=100.0, x_range=(-80, 80, 320), n_rays=800)
-    notch = render_raster(horseshoe_half(**SHAPES["notch"]), x, i, half_section=True,
-                          **kw)
-    narrow = render_raster(horseshoe_half(**SHAPES["narrow"]), x, i,
-                           half_section=True, **kw)
+    notch = render_raster(
+        horseshoe_half(**SHAPES["notch"]), x, i, half_section=True, **kw
+    )
+    narrow = render_raster(
+        horseshoe_half(**SHAPES["narrow"]), x, i, half_section=True, **kw
+    )
     smooth = render_raster(horseshoe_half(), x, i, half_section=True, **kw)
 
     def power(r, fam):
@@ -132,19 +138,30 @@ def test_families_sulcus_lens_and_leg_ends():
     assert power(notch, "sulcus") > 0 and power(notch, "lens") > 0
     assert power(narrow, "ends") > 0 and power(narrow, "sulcus") == 0
     assert power(smooth, "sulcus") == 0 and power(smooth, "ends") == 0
-    np.testing.assert_allclose(power(smooth, "lens"), smooth.ledger.transmitted,
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        power(smooth, "lens"), smooth.ledger.transmitted, rtol=1e-12
+    )
 
 
 @pytest.mark.parametrize("fresnel", [None, "unpolarized"], ids=["plain", "fresnel"])
 @pytest.mark.parametrize("shape", ["notch", "fold", "narrow"])
-def test_flux_ledger_balances_and_the_raster_holds_the_transmitted_power(shape,
-                                                                         fresnel):
+def test_flux_ledger_balances_and_the_raster_holds_the_transmitted_power(
+    shape, fresnel
+):
     x, i = gauss_profile()
     # no pixels given: the raster spans every screen hit
-    r = render_raster(horseshoe_half(**SHAPES[shape]), x, i, n=1.41,
-                      screen_distance_mm=50.0, n_rays=300, half_section=True, fresnel=fresnel,
-                      max_interactions=30, min_weight=1e-5)
+    r = render_raster(
+        horseshoe_half(**SHAPES[shape]),
+        x,
+        i,
+        n=1.41,
+        screen_distance_mm=50.0,
+        n_rays=300,
+        half_section=True,
+        fresnel=fresnel,
+        max_interactions=30,
+        min_weight=1e-5,
+    )
     led = r.ledger
     np.testing.assert_allclose(led.launched, np.trapezoid(i, x), rtol=1e-3)
     np.testing.assert_allclose(led.accounted, led.launched, rtol=1e-13)
@@ -156,27 +173,50 @@ def test_flux_ledger_balances_and_the_raster_holds_the_transmitted_power(shape,
 
 def test_raster_of_a_symmetric_scene_is_symmetric():
     x, i = gauss_profile()
-    r = render_raster(horseshoe_half(**SHAPES["fold"]), x, i, n=1.41,
-                      screen_distance_mm=150.0, x_range=(-60, 60, 240), n_rays=801,
-                      half_section=True)
-    np.testing.assert_allclose(r.irradiance, r.irradiance[::-1], rtol=0,
-                               atol=1e-9 * r.irradiance.max())
+    r = render_raster(
+        horseshoe_half(**SHAPES["fold"]),
+        x,
+        i,
+        n=1.41,
+        screen_distance_mm=150.0,
+        x_range=(-60, 60, 240),
+        n_rays=801,
+        half_section=True,
+    )
+    np.testing.assert_allclose(
+        r.irradiance, r.irradiance[::-1], rtol=0, atol=1e-9 * r.irradiance.max()
+    )
 
 
 def raster_error(shape, n_rays, method, ref):
     x, i = gauss_profile(sigma=0.5)
-    r = render_raster(horseshoe_half(**SHAPES[shape]), x, i, n=1.41,
-                      screen_distance_mm=150.0, x_range=(-30, 30, 200),
-                      n_rays=n_rays, half_section=True, method=method)
+    r = render_raster(
+        horseshoe_half(**SHAPES[shape]),
+        x,
+        i,
+        n=1.41,
+        screen_distance_mm=150.0,
+        x_range=(-30, 30, 200),
+        n_rays=n_rays,
+        half_section=True,
+        method=method,
+    )
     return np.sum(np.abs(r.irradiance - ref)) / np.sum(np.abs(ref))
 
 
 @pytest.mark.parametrize("shape", ["smooth", "notch"])
 def test_pair_deposition_converges_at_second_order_histogram_at_first(shape):
     x, i = gauss_profile(sigma=0.5)
-    ref = render_raster(horseshoe_half(**SHAPES[shape]), x, i, n=1.41,
-                        screen_distance_mm=150.0, x_range=(-30, 30, 200),
-                        n_rays=64000, half_section=True).irradiance
+    ref = render_raster(
+        horseshoe_half(**SHAPES[shape]),
+        x,
+        i,
+        n=1.41,
+        screen_distance_mm=150.0,
+        x_range=(-30, 30, 200),
+        n_rays=64000,
+        half_section=True,
+    ).irradiance
     ns = np.array([500, 1000, 2000, 4000])
     e_pair = [raster_error(shape, n, "pairs", ref) for n in ns]
     e_hist = [raster_error(shape, n, "histogram", ref) for n in ns]
@@ -189,15 +229,23 @@ def test_pair_deposition_converges_at_second_order_histogram_at_first(shape):
 
 def test_history_stacks_one_raster_per_state():
     x, i = gauss_profile()
-    states = [horseshoe_half(notch_halfwidth=0.8, notch_depth=dd) for dd in
-              (0.1, 0.3, 0.5)]
-    kw = dict(n=1.41, screen_distance_mm=150.0, x_range=(-40, 40, 100), n_rays=400,
-              half_section=True)
+    states = [
+        horseshoe_half(notch_halfwidth=0.8, notch_depth=dd) for dd in (0.1, 0.3, 0.5)
+    ]
+    kw = dict(
+        n=1.41,
+        screen_distance_mm=150.0,
+        x_range=(-40, 40, 100),
+        n_rays=400,
+        half_section=True,
+    )
     calls = []
     hist = render_history(states, x, i, progress=lambda k, n: calls.append(k), **kw)
     arr = np.asarray(hist)
     assert arr.shape == (3, 100)
     assert calls == [1, 2, 3]
-    np.testing.assert_array_equal(arr[1], render_raster(states[1], x, i, **kw).irradiance)
+    np.testing.assert_array_equal(
+        arr[1], render_raster(states[1], x, i, **kw).irradiance
+    )
     with pytest.raises(OpticsInputError, match="no geometries"):
         render_history([], x, i, **kw)
