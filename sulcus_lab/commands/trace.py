@@ -289,7 +289,7 @@ def run(args: argparse.Namespace) -> int:
         with atomic_file(out / "raster.csv") as fh:
             fh.write("x_mm,irradiance\n")
             for x, v in zip(r.x_centers_mm, r.irradiance, strict=True):
-                fh.write(f"{x:.9g},{v:.12g}\n")
+                fh.write(f"{x:.12g},{v:.15g}\n")
         summary = {
             **{k: r.ledger.as_dict()[k] for k in ledger_keys},
             "raster_power": r.raster_power,
