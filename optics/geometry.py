@@ -5,16 +5,19 @@ A boundary is a closed polyline ``P_0 ... P_{m-1}`` (first point not repeated), 
 body on the left of every segment, so the outward unit normal of segment ``j`` with unit
 tangent ``u_j`` is ``(u_y, -u_x)``.
 
-Smoothed normals (Phong interpolation): at a smooth vertex the tangent is the
-second-order estimate of the parabola through the vertex and its two neighbours,
+Smoothed normals: at a smooth vertex the tangent is the second-order estimate of the
+parabola through the vertex and its two neighbours, and the curvature is the Menger
+curvature of the three points,
 
-    t_i ∝ h_{i+1} u_i + h_i u_{i+1},    h_i = |P_i - P_{i-1}|,
+    t_i ∝ h_{i+1} u_i + h_i u_{i+1},    κ_i = 2 (P_i - P_{i-1}) × (P_{i+1} - P_i)
+                                              / (h_i h_{i+1} |P_{i+1} - P_{i-1}|),
 
-(exact for a circle at any spacing), and along segment ``j`` the normal at parameter
-``s ∈ [0, 1]`` is ``normalize((1 - s) n_j^start + s n_j^end)``. At a corner (turning
-angle above ``corner_deg``) each side keeps its own facet normal, so true corners stay
-sharp while facets of a sampled curve do not print stair steps in a caustic. Lengths are
-in the caller's unit.
+(both exact for a circle at any spacing; h_i = |P_i - P_{i-1}|). Along segment ``j``
+the normal angle θ(s), s ∈ [0, 1], is the cubic Hermite interpolant of the end angles
+and of the end slopes dθ/ds = κ h_j, so the normal AND the curvature are continuous
+along a sampled curve: facets print neither stair steps nor jumps in the caustic. At a
+corner (turning angle above ``corner_deg``) each side keeps its own facet normal with
+the chord slope, so true corners stay sharp. Lengths in the caller's unit.
 """
 
 from __future__ import annotations
@@ -201,6 +204,8 @@ class SmoothBoundary:
     points : (m, 2) vertices.
     normal_start, normal_end : (m, 2) outward unit normals at the two ends of each
         segment (equal to the facet normal at a corner).
+    slope_start, slope_end : (m,) dθ/ds of the normal angle at the two ends in units
+        of the segment parameter (κ h at a smooth vertex, the chord turn at a corner).
     piece : (m,) index of the smooth piece (run of segments between corners) each
         segment belongs to.
     corner : (m,) True where vertex ``i`` is a corner.
@@ -211,6 +216,8 @@ class SmoothBoundary:
     normal_end: np.ndarray
     piece: np.ndarray
     corner: np.ndarray
+    slope_start: np.ndarray
+    slope_end: np.ndarray
 
 
 def smooth_boundary(
@@ -242,7 +249,18 @@ def smooth_boundary(
         piece[order] = ids
     else:
         piece = np.zeros(m, dtype=np.int64)
-    return SmoothBoundary(p, n_start, n_end, piece, corner)
+    # Menger curvature at every vertex (signed, positive turning left)
+    u_in = p - np.roll(p, 1, axis=0)
+    u_out = np.roll(p, -1, axis=0) - p
+    cr = u_in[:, 0] * u_out[:, 1] - u_in[:, 1] * u_out[:, 0]
+    chord = np.roll(p, -1, axis=0) - np.roll(p, 1, axis=0)
+    kappa = 2 * cr / (np.roll(h, 1) * h * np.hypot(chord[:, 0], chord[:, 1]))
+    th0 = np.arctan2(n_start[:, 1], n_start[:, 0])
+    th1 = np.arctan2(n_end[:, 1], n_end[:, 0])
+    dth = (th1 - th0 + np.pi) % (2 * np.pi) - np.pi
+    g0 = np.where(corner, dth, kappa * h)
+    g1 = np.where(corner_end, dth, np.roll(kappa, -1) * h)
+    return SmoothBoundary(p, n_start, n_end, piece, corner, g0, g1)
 
 
 def oriented_ccw(points: np.ndarray) -> np.ndarray:

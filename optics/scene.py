@@ -120,6 +120,10 @@ class CompiledScene:
     E: np.ndarray  # (M, 2) segment vectors
     N0: np.ndarray  # (M, 2) outward normal at s = 0
     N1: np.ndarray  # (M, 2) outward normal at s = 1
+    TH0: np.ndarray  # (M,) normal angle at s = 0
+    DTH: np.ndarray  # (M,) normal angle change along the segment (unwrapped)
+    G0: np.ndarray  # (M,) dθ/ds at s = 0 (segment parameter units)
+    G1: np.ndarray  # (M,) dθ/ds at s = 1
     F: np.ndarray  # (M, 2) facet normal (outward)
     kind: np.ndarray  # (M,)
     body: np.ndarray  # (M,) body index (-1 for opaque)
@@ -169,6 +173,8 @@ def compile_scene(scene: Scene, chunk: int = 8, validate: bool = True) -> Compil
     """
     n_amb = _check_index(scene.n_ambient, "scene.n_ambient")
     A, E, N0, N1, F, kind, body, piece, label = ([] for _ in range(9))
+    G0: list[np.ndarray] = []
+    G1: list[np.ndarray] = []
     polys: list[np.ndarray | None] = []
     n_body = []
     circ = {"c": [], "r": [], "b": [], "p": [], "l": []}
@@ -216,6 +222,8 @@ def compile_scene(scene: Scene, chunk: int = 8, validate: bool = True) -> Compil
         E.append(seg_e)
         N0.append(sb.normal_start)
         N1.append(sb.normal_end)
+        G0.append(sb.slope_start)
+        G1.append(sb.slope_end)
         h = np.hypot(seg_e[:, 0], seg_e[:, 1])
         F.append(np.column_stack([seg_e[:, 1] / h, -seg_e[:, 0] / h]))
         kind.append(np.full(m, REFRACT))
@@ -243,6 +251,8 @@ def compile_scene(scene: Scene, chunk: int = 8, validate: bool = True) -> Compil
         E.append(e)
         N0.append(f)
         N1.append(f)
+        G0.append(np.zeros(len(f)))
+        G1.append(np.zeros(len(f)))
         F.append(f)
         kind.append(np.full(len(e), SLIT))
         body.append(np.full(len(e), s.body))
@@ -260,6 +270,8 @@ def compile_scene(scene: Scene, chunk: int = 8, validate: bool = True) -> Compil
         E.append(e)
         N0.append(f)
         N1.append(f)
+        G0.append(np.zeros(len(f)))
+        G1.append(np.zeros(len(f)))
         F.append(f)
         kind.append(np.full(len(p), OPAQUE))
         body.append(np.full(len(p), -1))
@@ -282,6 +294,9 @@ def compile_scene(scene: Scene, chunk: int = 8, validate: bool = True) -> Compil
 
     A_, E_ = stack(A), stack(E)
     N0_, N1_, F_ = stack(N0), stack(N1), stack(F)
+    G0_, G1_ = stack(G0, (), float), stack(G1, (), float)
+    TH0_ = np.arctan2(N0_[:, 1], N0_[:, 0])
+    DTH_ = (np.arctan2(N1_[:, 1], N1_[:, 0]) - TH0_ + np.pi) % (2 * np.pi) - np.pi
     kind_ = stack(kind, (), np.int64)
     body_ = stack(body, (), np.int64)
     piece_ = stack(piece, (), np.int64)
@@ -324,6 +339,10 @@ def compile_scene(scene: Scene, chunk: int = 8, validate: bool = True) -> Compil
         E=E_,
         N0=N0_,
         N1=N1_,
+        TH0=TH0_,
+        DTH=DTH_,
+        G0=G0_,
+        G1=G1_,
         F=F_,
         kind=kind_,
         body=body_,

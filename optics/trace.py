@@ -8,10 +8,10 @@ cos θi = -N·d, η = n1/n2, sin² θt = η² (1 - cos² θi) and
     reflected  d_r = d + 2 cos θi N               (always with Fresnel; alone if TIR)
 
 so that the tangential invariant ``n (d × N)`` is conserved (Snell's law). N is the
-Phong-interpolated normal of the polygon (see :mod:`optics.geometry`); where that would
-send a ray to the wrong side of the actual facet (grazing incidence), the facet normal
-is used instead. A thin slit inside a body totally reflects past the critical angle of
-``n_body`` against ``n_ambient`` and otherwise lets light through undeviated.
+Hermite-interpolated normal of the polygon (see :mod:`optics.geometry`); where that
+would send a ray to the wrong side of the actual facet (grazing incidence), the facet
+normal is used instead. A thin slit inside a body totally reflects past the critical
+angle of ``n_body`` against ``n_ambient`` and otherwise lets light through undeviated.
 
 Every ray carries a weight (fraction of its launched power), the medium it is in, its
 label bits and a 64-bit path key (a hash of the sequence of smooth pieces met and of
@@ -290,7 +290,16 @@ def trace(
             code = np.where(
                 is_circ, cs.circ_piece[qc] if len(cs.circ_piece) else 0, cs.piece[jseg]
             )
-            Nint = (1 - s)[:, None] * cs.N0[jseg] + s[:, None] * cs.N1[jseg]
+            # cubic Hermite normal angle: continuous normal and curvature
+            s2 = s * s
+            s3 = s2 * s
+            th = (
+                cs.TH0[jseg]
+                + (-2 * s3 + 3 * s2) * cs.DTH[jseg]
+                + (s3 - 2 * s2 + s) * cs.G0[jseg]
+                + (s3 - s2) * cs.G1[jseg]
+            )
+            Nint = np.column_stack([np.cos(th), np.sin(th)])
             Fac = cs.F[jseg].copy()
         else:
             kind = np.zeros(len(j), dtype=np.int64)
@@ -344,7 +353,8 @@ def trace(
         c_r = np.where(slit, cos_i, cos_t)
         d_t = e_r[:, None] * D + (e_r * cos_i - c_r)[:, None] * Nn
         d_r = D + 2 * cos_i[:, None] * Nn
-        # Phong normal sent a ray to the wrong side of the facet: use the facet normal
+        # the smoothed normal sent a ray to the wrong side of the facet: use the
+        # facet normal there
         wrong = go & ~slit & ~tir & (_dot(d_t, Fn) > 0)
         wrong |= go & (_dot(d_r, Fn) < 0)
         if np.any(wrong):
