@@ -61,6 +61,48 @@ def scenes():
     }
 
 
+def loading_cycle(n_states):
+    """Half sections of a synthetic loading cycle: the inner radius shrinks, a
+    closed fold appears at mid-cycle and deepens, then everything reverses."""
+    half = n_states // 2
+    up = np.linspace(0.0, 1.0, half)
+    load = np.r_[up, up[::-1]][:n_states]
+    out = []
+    for s in load:
+        r_in = 4.0 - 1.5 * s
+        fold = max(0.0, (s - 0.45) / 0.55) * 1.2
+        if fold > 0:
+            out.append(horseshoe_half(r_inner=r_in, fold_depth=fold))
+        else:
+            out.append(horseshoe_half(r_inner=r_in))
+    return out
+
+
+def figures(states, sc, hist, out):
+    """The SI-style ray figure of the deepest state and the raster history."""
+    from optics.render import ray_paths
+    from sulcus_lab.figures_optics import plot_history, plot_rays
+
+    x, i = sc["profile"]
+    k = len(states) // 2 - 1
+    kw = {k2: v for k2, v in sc["kw"].items() if k2 != "x_range"}
+    sec, scene, res = ray_paths(states[k], x, i, n_rays=90, **kw)
+    plot_rays(
+        sec,
+        scene,
+        res,
+        out / "optics_rays.png",
+        raster=hist.results[k],
+        title=f"loading-cycle state {k}: rays by path family",
+    )
+    plot_history(
+        hist.x_edges_mm,
+        np.asarray(hist),
+        out / "optics_history.png",
+        title="ray-traced caustic history of a synthetic loading cycle",
+    )
+
+
 def timed(fn, repeats):
     walls, out = [], None
     for _ in range(repeats):
@@ -135,22 +177,23 @@ def main() -> None:
             "first_below_1e-4": ok[0] if ok else None,
             "reference_timings": ref.timings,
         }
-    # 60-state history on horseshoe variants at the fan that reached 1e-4
+    # 60-state history at the fan that reached 1e-4: a synthetic loading cycle
+    # (bending tightens, a fold opens and deepens, then the cycle runs back)
     hs = record["scenes"]["horseshoe_sulcus"]
     n_hist = hs["first_below_1e-4"]["n_rays"] if hs["first_below_1e-4"] else ns[-1]
-    depths = np.linspace(0.05, 0.6, 60)
-    states = [horseshoe_half(notch_halfwidth=0.8, notch_depth=d) for d in depths]
+    states = loading_cycle(60)
     sc = scenes()["horseshoe_sulcus"]
     x, i = sc["profile"]
     wall, hist = timed(
         lambda: render_history(states, x, i, n_rays=n_hist, **sc["kw"]), 1
     )
     record["history"] = {
-        "n_states": 60,
+        "n_states": len(states),
         "n_rays": n_hist,
         "wall_s": wall,
         "shape": list(np.asarray(hist).shape),
     }
+    figures(states, sc, hist, HERE / "results")
     record["load_average_end"] = os.getloadavg()
     print(f"history: 60 states x {n_hist} rays in {wall:.2f} s")
     out = HERE / "results"

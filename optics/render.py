@@ -271,6 +271,7 @@ def render_raster(
     n_ambient: float = 1.0,
     refine_levels: int = 6,
     refine_tol: float = 1e-8,
+    sampling: str = "uniform",
     keep_trace: bool = False,
 ) -> RasterResult:
     """Ray-trace one cross-section into a screen raster.
@@ -293,6 +294,7 @@ def render_raster(
         (corners, family boundaries, TIR onset) up to ``refine_levels`` times while
         their unmatched power exceeds ``refine_tol`` x launched power; this shrinks
         the point-deposited power at path boundaries by 2^-levels.
+    sampling : "uniform" rays, or "power" (denser where the laser is bright).
     """
     t0 = time.perf_counter()
     section = build_section(geometry, half_section=half_section, fold=fold)
@@ -308,7 +310,7 @@ def render_raster(
     cs = compile_scene(scene)
     span = cs.bounds[3] - cs.bounds[1]
     y0 = cs.bounds[3] + 0.05 * max(span, 1e-9)
-    fan = ray_fan(profile, n_rays, y0, center_mm)
+    fan = ray_fan(profile, n_rays, y0, center_mm, sampling)
     t1 = time.perf_counter()
 
     def run(f):

@@ -156,14 +156,36 @@ class RayFan:
 
 
 def ray_fan(
-    profile: LaserProfile, n_rays: int, y0: float, center_mm: float = 0.0
+    profile: LaserProfile,
+    n_rays: int,
+    y0: float,
+    center_mm: float = 0.0,
+    sampling: str = "uniform",
 ) -> RayFan:
-    """``n_rays`` equally spaced rays across the profile's support, shifted by
-    ``center_mm``, starting at height ``y0`` and travelling toward -y."""
+    """``n_rays`` rays across the profile's support, shifted by ``center_mm``, starting
+    at height ``y0`` and travelling toward -y: equally spaced (``"uniform"``) or
+    denser where the profile is bright (``"power"``, equal steps of half the
+    normalised abscissa plus half the normalised cumulative power)."""
     n_rays = int(n_rays)
     if n_rays < 2:
         raise OpticsInputError(f"n_rays must be >= 2, got {n_rays}")
-    xr = np.linspace(profile.x_mm[0], profile.x_mm[-1], n_rays)
+    if sampling not in ("uniform", "power"):
+        raise OpticsInputError(
+            f"sampling must be 'uniform' or 'power', got {sampling!r}"
+        )
+    x0, x1 = profile.x_mm[0], profile.x_mm[-1]
+    if sampling == "uniform":
+        xr = np.linspace(x0, x1, n_rays)
+    else:
+        # equal steps of G(x) = ½ (x - x0)/(x1 - x0) + ½ ∫I0/∫I0: half the rays
+        # follow the power, half stay uniform so the dim tails keep their rays
+        grid = np.linspace(x0, x1, 16 * n_rays + 1)
+        cum = profile.interpolant().antiderivative()(grid)
+        cum = np.nan_to_num(cum - cum[0], nan=0.0)
+        g = 0.5 * (grid - x0) / (x1 - x0) + 0.5 * cum / cum[-1]
+        g = np.maximum.accumulate(g)
+        xr = np.interp(np.linspace(0.0, 1.0, n_rays), g, grid)
+        xr[0], xr[-1] = x0, x1
     return fan_at(profile, xr, y0, center_mm)
 
 

@@ -266,12 +266,16 @@ def trace(
         keep = ~nohit
         if not np.any(keep):
             break
-        P, D, W, MED, LAUNCH, KEY, LAB, NINT = (
-            a[keep] for a in (P, D, W, MED, LAUNCH, KEY, LAB, NINT)
-        )
-        j = j[keep]
-        s = np.clip(hits.s[keep], 0.0, 1.0)
-        X = P + hits.t[keep][:, None] * D
+        if not np.all(keep):
+            P, D, W, MED, LAUNCH, KEY, LAB, NINT = (
+                a[keep] for a in (P, D, W, MED, LAUNCH, KEY, LAB, NINT)
+            )
+            j = j[keep]
+            s = np.clip(hits.s[keep], 0.0, 1.0)
+            X = P + hits.t[keep][:, None] * D
+        else:
+            s = np.clip(hits.s, 0.0, 1.0)
+            X = P + hits.t[:, None] * D
         if PATH is not None:
             PATH = PATH[keep]
             for i in range(len(X)):
@@ -418,23 +422,32 @@ def trace(
                         idx.append(PATH[i])
                 new_path.append(np.array(idx, dtype=np.int64))
             PATH = np.concatenate(new_path)
-        P = np.concatenate([X[m] for m, *_ in parts])
-        D = np.concatenate([dd[m] for m, dd, *_ in parts])
-        W = np.concatenate([w[m] for m, _, w, *_ in parts])
-        MED = np.concatenate([md[m] for m, _, _, md, _ in parts])
-        KEY = np.concatenate([k[m] for m, *_, k in parts])
-        LAUNCH = np.concatenate([LAUNCH[m] for m, *_ in parts])
-        LAB = np.concatenate([LAB[m] for m, *_ in parts])
-        NINT = np.concatenate([NINT[m] for m, *_ in parts])
-        LAST = np.concatenate([LAST[m] for m, *_ in parts])
+        # (plain tracing: usually one non-empty part covering every ray)
+        live_parts = [pt for pt in parts if np.any(pt[0])]
+        if len(live_parts) == 1 and np.all(live_parts[0][0]):
+            _, D, W, MED, KEY = live_parts[0]
+            P = X
+        else:
+            P = np.concatenate([X[m] for m, *_ in live_parts])
+            D = np.concatenate([dd[m] for m, dd, *_ in live_parts])
+            W = np.concatenate([w[m] for m, _, w, *_ in live_parts])
+            MED = np.concatenate([md[m] for m, _, _, md, _ in live_parts])
+            KEY = np.concatenate([k[m] for m, *_, k in live_parts])
+            LAUNCH = np.concatenate([LAUNCH[m] for m, *_ in live_parts])
+            LAB = np.concatenate([LAB[m] for m, *_ in live_parts])
+            NINT = np.concatenate([NINT[m] for m, *_ in live_parts])
+            LAST = np.concatenate([LAST[m] for m, *_ in live_parts])
         pruned = W < min_weight
         capped = ~pruned & (NINT >= max_interactions)
         emit(pruned, PRUNED)
         emit(capped, TRAPPED)
         alive = ~pruned & ~capped
-        P, D, W, MED, LAUNCH, KEY, LAB, NINT, LAST = (
-            a[alive] for a in (P, D, W, MED, LAUNCH, KEY, LAB, NINT, LAST)
-        )
+        if not np.all(alive):
+            P, D, W, MED, LAUNCH, KEY, LAB, NINT, LAST = (
+                a[alive] for a in (P, D, W, MED, LAUNCH, KEY, LAB, NINT, LAST)
+            )
+        else:
+            alive = slice(None)
         if PATH is not None:
             PATH = PATH[alive]
 
