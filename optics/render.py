@@ -266,7 +266,7 @@ def render_raster(
     fold: str = "bonded",
     method: str = "pairs",
     max_interactions: int = 64,
-    min_weight: float = 1e-6,
+    min_weight: float = 1e-4,
     opaque: Sequence[np.ndarray] = (),
     n_ambient: float = 1.0,
     refine_levels: int = 6,
@@ -289,6 +289,8 @@ def render_raster(
     blur_mm : Gaussian blur (standard deviation) applied to the pixel raster.
     fold : "bonded" or "slit" for a closed self-contact fold (half sections).
     method : "pairs" (pair deposition) or "histogram".
+    max_interactions, min_weight : bounce cap and pruning weight (Fresnel children
+        below ``min_weight`` of their launched power end as "pruned" in the ledger).
     opaque : opaque polygons (mm), e.g. the plates.
     refine_levels, refine_tol : bisect intervals whose two rays took different paths
         (corners, family boundaries, TIR onset) up to ``refine_levels`` times while

@@ -249,3 +249,41 @@ def test_history_stacks_one_raster_per_state():
     )
     with pytest.raises(OpticsInputError, match="no geometries"):
         render_history([], x, i, **kw)
+
+
+def test_plates_absorb_the_light_that_misses_the_legs():
+    # uniform sheet wider than the horseshoe (outer half-width 8); plates beside it
+    x = np.linspace(-8.8, 8.8, 89)
+    i = np.ones_like(x)
+    plate = np.array([[8.001, -2.0], [9.0, -2.0], [9.0, 8.0], [8.001, 8.0]])
+    n_rays = 1761  # spacing 0.01: rays at |x| = 8.00 and 8.01 straddle each gap
+    r = render_raster(
+        horseshoe_half(),
+        x,
+        i,
+        n=1.41,
+        screen_distance_mm=100.0,
+        n_rays=n_rays,
+        half_section=True,
+        opaque=[plate, plate * [-1, 1]],
+        refine_levels=0,
+    )
+    led = r.ledger
+    h = 17.6 / (n_rays - 1)
+    # rays with |x| >= 8.01 land on a plate top: 2 (0.79 + h/2) of power
+    np.testing.assert_allclose(led.absorbed, 2 * (0.79 + h / 2), rtol=1e-9)
+    np.testing.assert_allclose(led.accounted, led.launched, rtol=1e-13)
+
+
+def test_power_sampling_keeps_the_exact_launched_power():
+    from optics.source import make_profile, ray_fan
+
+    x, i = gauss_profile()
+    prof = make_profile(x, i)
+    for n in (50, 401):
+        uni = ray_fan(prof, n, 1.0)
+        pw = ray_fan(prof, n, 1.0, sampling="power")
+        np.testing.assert_allclose(pw.power, uni.power, rtol=1e-13)
+        assert np.all(np.diff(pw.x) > 0)
+        # denser in the bright core than the uniform fan
+        assert np.sum(np.abs(pw.x) < 0.5) > np.sum(np.abs(uni.x) < 0.5)
