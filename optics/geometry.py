@@ -139,23 +139,26 @@ def find_crossings(
     if same:
         keep = ia <= ib
         ia, ib = ia[keep], ib[keep]
-    out = []
-    for ra, rb in zip(ia, ib, strict=True):
-        ja = np.arange(sa[ra], min(sa[ra] + chunk, ma))
-        jb = np.arange(sb[rb], min(sb[rb] + chunk, mb))
-        JA, JB = np.meshgrid(ja, jb, indexing="ij")
-        JA, JB = JA.ravel(), JB.ravel()
-        if same:
-            keep = (JA < JB) & ((JB - JA) % ma != 1) & ((JA - JB) % ma != 1)
-            JA, JB = JA[keep], JB[keep]
-        if len(JA) == 0:
-            continue
-        hit = _segments_cross(a[JA], a[(JA + 1) % ma], b[JB], b[(JB + 1) % mb])
-        if np.any(hit):
-            out.append(np.column_stack([JA[hit], JB[hit]]))
-    if not out:
+    if len(ia) == 0:
         return np.zeros((0, 2), dtype=int)
-    return np.unique(np.vstack(out), axis=0)
+    # every segment pair of every overlapping run pair at once
+    k = np.arange(chunk)
+    JA = np.broadcast_to(
+        sa[ia][:, None, None] + k[None, :, None], (len(ia), chunk, chunk)
+    ).ravel()
+    JB = np.broadcast_to(
+        sb[ib][:, None, None] + k[None, None, :], (len(ia), chunk, chunk)
+    ).ravel()
+    keep = (JA < ma) & (JB < mb)
+    if same:
+        keep &= (JA < JB) & ((JB - JA) % ma != 1) & ((JA - JB) % ma != 1)
+    JA, JB = JA[keep], JB[keep]
+    if len(JA) == 0:
+        return np.zeros((0, 2), dtype=int)
+    hit = _segments_cross(a[JA], a[(JA + 1) % ma], b[JB], b[(JB + 1) % mb])
+    if not np.any(hit):
+        return np.zeros((0, 2), dtype=int)
+    return np.unique(np.column_stack([JA[hit], JB[hit]]), axis=0)
 
 
 def validate_simple(points: np.ndarray, name: str = "polygon") -> None:
@@ -221,7 +224,7 @@ class SmoothBoundary:
 
 
 def smooth_boundary(
-    points: np.ndarray, corner_deg: float = 30.0, smooth: bool = True
+    points: np.ndarray, corner_deg: float = 20.0, smooth: bool = True
 ) -> SmoothBoundary:
     """Per-segment end normals of a closed counter-clockwise polygon (see module
     docstring). ``smooth=False`` gives plain facet normals (every vertex a corner)."""

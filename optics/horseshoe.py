@@ -48,8 +48,9 @@ def full_section(
     half: object,
     fold: str = "bonded",
     axis_tol: float = 1e-7,
-    corner_deg: float = 30.0,
+    corner_deg: float = 60.0,
     name: str = "half-section",
+    validate: bool = True,
 ) -> Section:
     """Mirror a half-section about x = 0 (see module docstring).
 
@@ -59,6 +60,10 @@ def full_section(
         the axis (fold tip), either orientation.
     fold : "bonded" (no interface in the closed fold, default) or "slit" (air slit).
     axis_tol : vertices with |x| <= axis_tol * size count as on the axis (snapped).
+    corner_deg : turning angle of the leg-end corners (for the labels only; the
+        optics keeps its own, smaller, corner threshold).
+    validate : check that the mirrored section does not cross itself (skip only when
+        the caller validates it anyway, as :func:`optics.scene.compile_scene` does).
     """
     if fold not in ("bonded", "slit"):
         raise OpticsInputError(f"fold must be 'bonded' or 'slit', got {fold!r}")
@@ -111,7 +116,8 @@ def full_section(
     arc = np.array([h[(run[-1] + k) % m] for k in range(m - len(run) + 2)])
     mirrored = arc[-2:0:-1] * np.array([-1.0, 1.0])
     poly = np.vstack([arc, mirrored])
-    validate_simple(poly, f"{name} (mirrored full section)")
+    if validate:
+        validate_simple(poly, f"{name} (mirrored full section)")
     tip = h[0]
     fold_len = float(mouth[1] - tip[1])
     slit = None
@@ -146,7 +152,7 @@ def lowest_point_on_axis(poly: np.ndarray, x0: float) -> float | None:
 def label_section(
     polygon: np.ndarray,
     axis_x: float = 0.0,
-    corner_deg: float = 30.0,
+    corner_deg: float = 60.0,
     turn_tol: float = 1e-6,
 ) -> tuple[np.ndarray | None, float]:
     """Label bits per segment of a horseshoe-like full section (see module docstring).

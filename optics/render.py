@@ -27,7 +27,7 @@ from optics.errors import OpticsInputError
 from optics.geometry import as_polygon, oriented_ccw
 from optics.horseshoe import Section, full_section, label_section, lowest_point_on_axis
 from optics.ledger import FluxLedger, ledger
-from optics.scene import OpaqueBody, PolygonBody, Scene, Slit, compile_scene
+from optics.scene import SLIT, OpaqueBody, PolygonBody, Scene, Slit, compile_scene
 from optics.screen import deposit_pairs, deposit_points, gaussian_blur, pixel_edges
 from optics.source import RayFan, fan_at, make_profile, ray_fan
 from optics.trace import FAMILY_NAMES, SCREEN, TraceResult, trace
@@ -85,7 +85,8 @@ def build_section(
     if isinstance(geometry, Section):
         return geometry
     if half_section:
-        return full_section(geometry, fold=fold, name=name)
+        # compile_scene validates the mirrored polygon: do not do it twice
+        return full_section(geometry, fold=fold, name=name, validate=False)
     poly = oriented_ccw(as_polygon(geometry, name))
     labels, sw = label_section(poly)
     return Section(poly, labels, None, sw, 0.0)
@@ -249,6 +250,21 @@ def merge_traces(
     return res, x[order]
 
 
+def _with_corner_rays(fan, profile, cs, y0, center_mm):
+    """The fan plus two rays straddling the abscissa of every corner vertex (the
+    first vertex of every smooth piece)."""
+    x_rel = fan.x - float(center_mm)
+    prv = np.r_[-1, cs.piece[:-1]]
+    first = (cs.piece != prv) & (cs.kind != SLIT)
+    xs = np.unique(cs.A[first, 0]) - float(center_mm)
+    eps = 1e-7 * cs.scale
+    add = np.r_[xs - eps, xs + eps]
+    add = add[(add > x_rel[0]) & (add < x_rel[-1])]
+    if len(add) == 0:
+        return fan
+    return fan_at(profile, np.unique(np.r_[x_rel, add]), y0, center_mm)
+
+
 def render_raster(
     geometry: object,
     profile_x_mm: object,
@@ -269,9 +285,10 @@ def render_raster(
     min_weight: float = 1e-4,
     opaque: Sequence[np.ndarray] = (),
     n_ambient: float = 1.0,
-    refine_levels: int = 6,
+    refine_levels: int = 4,
     refine_tol: float = 1e-8,
     sampling: str = "uniform",
+    corner_rays: bool = True,
     keep_trace: bool = False,
 ) -> RasterResult:
     """Ray-trace one cross-section into a screen raster.
@@ -297,6 +314,9 @@ def render_raster(
         their unmatched power exceeds ``refine_tol`` x launched power; this shrinks
         the point-deposited power at path boundaries by 2^-levels.
     sampling : "uniform" rays, or "power" (denser where the laser is bright).
+    corner_rays : add a ray just left and just right of every corner vertex under the
+        sheet, so the path boundaries of directly lit corners fall between two rays
+        a hair apart (the bisection refinement handles the hidden ones).
     """
     t0 = time.perf_counter()
     section = build_section(geometry, half_section=half_section, fold=fold)
@@ -313,6 +333,8 @@ def render_raster(
     span = cs.bounds[3] - cs.bounds[1]
     y0 = cs.bounds[3] + 0.05 * max(span, 1e-9)
     fan = ray_fan(profile, n_rays, y0, center_mm, sampling)
+    if corner_rays:
+        fan = _with_corner_rays(fan, profile, cs, y0, center_mm)
     t1 = time.perf_counter()
 
     def run(f):

@@ -62,7 +62,7 @@ class PolygonBody:
     n: float
     name: str = "body"
     labels: np.ndarray | None = None
-    corner_deg: float = 30.0
+    corner_deg: float = 20.0
     smooth: bool = True
 
 

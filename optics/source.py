@@ -18,6 +18,7 @@ from __future__ import annotations
 import csv
 import os
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
@@ -35,7 +36,16 @@ class LaserProfile:
     source: str = "profile"
 
     def interpolant(self) -> PchipInterpolator:
+        return self._pchip
+
+    @cached_property
+    def _pchip(self) -> PchipInterpolator:
         return PchipInterpolator(self.x_mm, self.intensity, extrapolate=False)
+
+    @cached_property
+    def antiderivative(self):
+        """∫_{x_0}^x I0 of the interpolant (a PPoly, nan outside the samples)."""
+        return self._pchip.antiderivative()
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         v = self.interpolant()(np.asarray(x, dtype=float))
@@ -180,7 +190,7 @@ def ray_fan(
         # equal steps of G(x) = ½ (x - x0)/(x1 - x0) + ½ ∫I0/∫I0: half the rays
         # follow the power, half stay uniform so the dim tails keep their rays
         grid = np.linspace(x0, x1, 16 * n_rays + 1)
-        cum = profile.interpolant().antiderivative()(grid)
+        cum = profile.antiderivative(grid)
         cum = np.nan_to_num(cum - cum[0], nan=0.0)
         g = 0.5 * (grid - x0) / (x1 - x0) + 0.5 * cum / cum[-1]
         g = np.maximum.accumulate(g)
@@ -197,7 +207,7 @@ def fan_at(
     xr = np.asarray(x_rel_mm, dtype=float)
     if xr.ndim != 1 or len(xr) < 2 or np.any(np.diff(xr) <= 0):
         raise OpticsInputError("fan abscissae must be >= 2 strictly increasing values")
-    anti = profile.interpolant().antiderivative()
+    anti = profile.antiderivative
     lo, hi = profile.x_mm[0], profile.x_mm[-1]
     cum = np.nan_to_num(anti(np.clip(xr, lo, hi)), nan=0.0)
     pi = np.clip(np.diff(cum), 0.0, None)  # rounding only: the interpolant is >= 0

@@ -267,6 +267,7 @@ def test_plates_absorb_the_light_that_misses_the_legs():
         half_section=True,
         opaque=[plate, plate * [-1, 1]],
         refine_levels=0,
+        corner_rays=False,
     )
     led = r.ledger
     h = 17.6 / (n_rays - 1)
