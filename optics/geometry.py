@@ -5,16 +5,19 @@ A boundary is a closed polyline ``P_0 ... P_{m-1}`` (first point not repeated), 
 body on the left of every segment, so the outward unit normal of segment ``j`` with unit
 tangent ``u_j`` is ``(u_y, -u_x)``.
 
-Smoothed normals (Phong interpolation): at a smooth vertex the tangent is the
-second-order estimate of the parabola through the vertex and its two neighbours,
+Smoothed normals: at a smooth vertex the tangent is the second-order estimate of the
+parabola through the vertex and its two neighbours, and the curvature is the Menger
+curvature of the three points,
 
-    t_i ∝ h_{i+1} u_i + h_i u_{i+1},    h_i = |P_i - P_{i-1}|,
+    t_i ∝ h_{i+1} u_i + h_i u_{i+1},    κ_i = 2 (P_i - P_{i-1}) × (P_{i+1} - P_i)
+                                              / (h_i h_{i+1} |P_{i+1} - P_{i-1}|),
 
-(exact for a circle at any spacing), and along segment ``j`` the normal at parameter
-``s ∈ [0, 1]`` is ``normalize((1 - s) n_j^start + s n_j^end)``. At a corner (turning
-angle above ``corner_deg``) each side keeps its own facet normal, so true corners stay
-sharp while facets of a sampled curve do not print stair steps in a caustic. Lengths are
-in the caller's unit.
+(both exact for a circle at any spacing; h_i = |P_i - P_{i-1}|). Along segment ``j``
+the normal angle θ(s), s ∈ [0, 1], is the cubic Hermite interpolant of the end angles
+and of the end slopes dθ/ds = κ h_j, so the normal AND the curvature are continuous
+along a sampled curve: facets print neither stair steps nor jumps in the caustic. At a
+corner (turning angle above ``corner_deg``) each side keeps its own facet normal with
+the chord slope, so true corners stay sharp. Lengths in the caller's unit.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from optics.errors import OpticsInputError
 
 
 def signed_area(points: np.ndarray) -> float:
-    """Shoelace area ``½ Σ (x_i y_{i+1} - x_{i+1} y_i)``; positive if counter-clockwise."""
+    """Shoelace area ``½ Σ (x_i y_{i+1} - x_{i+1} y_i)``; > 0 if counter-clockwise."""
     x, y = points[:, 0], points[:, 1]
     return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
 
@@ -65,7 +68,9 @@ def as_polygon(points: object, name: str = "polygon") -> np.ndarray:
             f"{name}: points {j} and {(j + 1) % len(p)} coincide "
             f"({p[j].tolist()}); remove repeated points"
         )
-    if abs(signed_area(p)) <= 1e-12 * scale**2:
+    q = p - p[0]
+    far = q[int(np.argmax(np.hypot(q[:, 0], q[:, 1])))]
+    if np.max(np.abs(q[:, 0] * far[1] - q[:, 1] * far[0])) <= 1e-12 * scale**2:
         raise OpticsInputError(f"{name}: the polygon has zero area (collinear points)")
     return p
 
@@ -73,7 +78,7 @@ def as_polygon(points: object, name: str = "polygon") -> np.ndarray:
 def _segments_cross(
     a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray
 ) -> np.ndarray:
-    """Proper or touching intersection of segment pairs (a0 a1) and (b0 b1), each (k, 2)."""
+    """Proper or touching intersection of segment pairs (a0 a1) and (b0 b1)."""
 
     def orient(p, q, r):
         return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (
@@ -134,23 +139,26 @@ def find_crossings(
     if same:
         keep = ia <= ib
         ia, ib = ia[keep], ib[keep]
-    out = []
-    for ra, rb in zip(ia, ib, strict=True):
-        ja = np.arange(sa[ra], min(sa[ra] + chunk, ma))
-        jb = np.arange(sb[rb], min(sb[rb] + chunk, mb))
-        JA, JB = np.meshgrid(ja, jb, indexing="ij")
-        JA, JB = JA.ravel(), JB.ravel()
-        if same:
-            keep = (JA < JB) & ((JB - JA) % ma != 1) & ((JA - JB) % ma != 1)
-            JA, JB = JA[keep], JB[keep]
-        if len(JA) == 0:
-            continue
-        hit = _segments_cross(a[JA], a[(JA + 1) % ma], b[JB], b[(JB + 1) % mb])
-        if np.any(hit):
-            out.append(np.column_stack([JA[hit], JB[hit]]))
-    if not out:
+    if len(ia) == 0:
         return np.zeros((0, 2), dtype=int)
-    return np.unique(np.vstack(out), axis=0)
+    # every segment pair of every overlapping run pair at once
+    k = np.arange(chunk)
+    JA = np.broadcast_to(
+        sa[ia][:, None, None] + k[None, :, None], (len(ia), chunk, chunk)
+    ).ravel()
+    JB = np.broadcast_to(
+        sb[ib][:, None, None] + k[None, None, :], (len(ia), chunk, chunk)
+    ).ravel()
+    keep = (JA < ma) & (JB < mb)
+    if same:
+        keep &= (JA < JB) & ((JB - JA) % ma != 1) & ((JA - JB) % ma != 1)
+    JA, JB = JA[keep], JB[keep]
+    if len(JA) == 0:
+        return np.zeros((0, 2), dtype=int)
+    hit = _segments_cross(a[JA], a[(JA + 1) % ma], b[JB], b[(JB + 1) % mb])
+    if not np.any(hit):
+        return np.zeros((0, 2), dtype=int)
+    return np.unique(np.column_stack([JA[hit], JB[hit]]), axis=0)
 
 
 def validate_simple(points: np.ndarray, name: str = "polygon") -> None:
@@ -199,6 +207,8 @@ class SmoothBoundary:
     points : (m, 2) vertices.
     normal_start, normal_end : (m, 2) outward unit normals at the two ends of each
         segment (equal to the facet normal at a corner).
+    slope_start, slope_end : (m,) dθ/ds of the normal angle at the two ends in units
+        of the segment parameter (κ h at a smooth vertex, the chord turn at a corner).
     piece : (m,) index of the smooth piece (run of segments between corners) each
         segment belongs to.
     corner : (m,) True where vertex ``i`` is a corner.
@@ -209,10 +219,12 @@ class SmoothBoundary:
     normal_end: np.ndarray
     piece: np.ndarray
     corner: np.ndarray
+    slope_start: np.ndarray
+    slope_end: np.ndarray
 
 
 def smooth_boundary(
-    points: np.ndarray, corner_deg: float = 30.0, smooth: bool = True
+    points: np.ndarray, corner_deg: float = 20.0, smooth: bool = True
 ) -> SmoothBoundary:
     """Per-segment end normals of a closed counter-clockwise polygon (see module
     docstring). ``smooth=False`` gives plain facet normals (every vertex a corner)."""
@@ -240,7 +252,18 @@ def smooth_boundary(
         piece[order] = ids
     else:
         piece = np.zeros(m, dtype=np.int64)
-    return SmoothBoundary(p, n_start, n_end, piece, corner)
+    # Menger curvature at every vertex (signed, positive turning left)
+    u_in = p - np.roll(p, 1, axis=0)
+    u_out = np.roll(p, -1, axis=0) - p
+    cr = u_in[:, 0] * u_out[:, 1] - u_in[:, 1] * u_out[:, 0]
+    chord = np.roll(p, -1, axis=0) - np.roll(p, 1, axis=0)
+    kappa = 2 * cr / (np.roll(h, 1) * h * np.hypot(chord[:, 0], chord[:, 1]))
+    th0 = np.arctan2(n_start[:, 1], n_start[:, 0])
+    th1 = np.arctan2(n_end[:, 1], n_end[:, 0])
+    dth = (th1 - th0 + np.pi) % (2 * np.pi) - np.pi
+    g0 = np.where(corner, dth, kappa * h)
+    g1 = np.where(corner_end, dth, np.roll(kappa, -1) * h)
+    return SmoothBoundary(p, n_start, n_end, piece, corner, g0, g1)
 
 
 def oriented_ccw(points: np.ndarray) -> np.ndarray:

@@ -6,8 +6,8 @@ Ray ``p + t d`` (|d| = 1) meets segment ``A + s E`` where
 
 with ``a × b = a_x b_y - a_y b_x``; a hit needs ``t > t_min`` and ``0 ≤ s ≤ 1``. A
 circle |x - c| = R is met at ``t = -b ± sqrt(b² - (|p - c|² - R²))``, ``b = (p - c)·d``.
-The segment (or circle) a ray last interacted with is excluded: a straight segment cannot
-be met twice in a row, and a chord from a point on a circle has the exact length
+The segment (or circle) a ray last interacted with is excluded: a straight segment
+cannot be met twice in a row, and a chord from a point on a circle has the exact length
 ``-2 b``.
 
 Acceleration: segments are grouped in chunks of consecutive edges with bounding boxes;
@@ -24,6 +24,9 @@ import numpy as np
 from optics.scene import CompiledScene
 
 NO_HIT = -1
+# a ray through a vertex must meet one of its two segments despite rounding: accept
+# hits slightly beyond the ends (the tracer clips s to [0, 1] for the normal)
+S_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -46,7 +49,31 @@ def _segment_t(p, d, A, E, tmin):
     with np.errstate(divide="ignore", invalid="ignore"):
         t = (wx * E[:, 1] - wy * E[:, 0]) / denom
         s = (wx * d[:, 1] - wy * d[:, 0]) / denom
-    ok = (t > tmin) & (s >= -1e-12) & (s <= 1.0 + 1e-12)
+    par = np.abs(denom) <= 1e-12 * (np.abs(E[:, 0]) + np.abs(E[:, 1]))
+    ok = (t > tmin) & (s >= -S_TOL) & (s <= 1.0 + S_TOL) & ~par
+    return np.where(ok, t, np.inf), s
+
+
+def _segment_t_cols(p, d, rr, cols, jj, tmin):
+    """As :func:`_segment_t` for ray rows ``rr`` against segments ``jj``, gathering
+    contiguous columns (faster than gathering (k, 2) rows)."""
+    ax, ay, ex_, ey_ = cols
+    px = np.ascontiguousarray(p[:, 0])[rr]
+    py = np.ascontiguousarray(p[:, 1])[rr]
+    dx = np.ascontiguousarray(d[:, 0])[rr]
+    dy = np.ascontiguousarray(d[:, 1])[rr]
+    wx = ax[jj] - px
+    wy = ay[jj] - py
+    ex = ex_[jj]
+    ey = ey_[jj]
+    den = dx * ey - dy * ex
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / den
+        t = (wx * ey - wy * ex) * inv
+        s = (wx * dy - wy * dx) * inv
+    # a ray along a segment's own line grazes it: no interaction
+    par = np.abs(den) <= 1e-12 * (np.abs(ex) + np.abs(ey))
+    ok = (t > tmin) & (s >= -S_TOL) & (s <= 1.0 + S_TOL) & ~par
     return np.where(ok, t, np.inf), s
 
 
@@ -88,7 +115,52 @@ def intersect(
     cs: CompiledScene, p: np.ndarray, d: np.ndarray, exclude: np.ndarray, tmin: float
 ) -> Hits:
     """Nearest hit of each ray (chunk-accelerated; same answer as
-    :func:`intersect_brute`)."""
+    :func:`intersect_brute`). Rays outside the scene's bounding box and moving away
+    from it are skipped."""
+    x0, y0, x1, y1 = cs.bounds
+    away = (
+        ((p[:, 0] < x0) & (d[:, 0] <= 0))
+        | ((p[:, 0] > x1) & (d[:, 0] >= 0))
+        | ((p[:, 1] < y0) & (d[:, 1] <= 0))
+        | ((p[:, 1] > y1) & (d[:, 1] >= 0))
+    )
+    if not np.any(away):
+        return _intersect(cs, p, d, exclude, tmin)
+    n = len(p)
+    t = np.full(n, np.inf)
+    seg = np.full(n, NO_HIT, dtype=np.int64)
+    s = np.zeros(n)
+    live = np.flatnonzero(~away)
+    if len(live) == 0:
+        return Hits(t, seg, s, 0)
+    h = _intersect(cs, p[live], d[live], exclude[live], tmin)
+    t[live], seg[live], s[live] = h.t, h.seg, h.s
+    return Hits(t, seg, s, h.tests)
+
+
+def _intersect(
+    cs: CompiledScene, p: np.ndarray, d: np.ndarray, exclude: np.ndarray, tmin: float
+) -> Hits:
+    # blocks of rays keep the (rays x boxes) temporaries in cache
+    n = len(p)
+    block = max(64, 32768 // max(len(cs.chunk_box), 1))
+    if n <= block:
+        return _intersect_block(cs, p, d, exclude, tmin)
+    t = np.empty(n)
+    seg = np.empty(n, dtype=np.int64)
+    s = np.empty(n)
+    tests = 0
+    for a in range(0, n, block):
+        b = min(n, a + block)
+        h = _intersect_block(cs, p[a:b], d[a:b], exclude[a:b], tmin)
+        t[a:b], seg[a:b], s[a:b] = h.t, h.seg, h.s
+        tests += h.tests
+    return Hits(t, seg, s, tests)
+
+
+def _intersect_block(
+    cs: CompiledScene, p: np.ndarray, d: np.ndarray, exclude: np.ndarray, tmin: float
+) -> Hits:
     n = len(p)
     M = cs.n_segments
     t_best = np.full(n, np.inf)
@@ -97,26 +169,26 @@ def intersect(
     tests = 0
     if M and n:
         box = cs.chunk_box
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv = 1.0 / d
-        # slab test (k rays x K boxes); a zero direction component gives +-inf / nan
-        tx1 = (box[None, :, 0] - p[:, 0:1]) * inv[:, 0:1]
-        tx2 = (box[None, :, 2] - p[:, 0:1]) * inv[:, 0:1]
-        ty1 = (box[None, :, 1] - p[:, 1:2]) * inv[:, 1:2]
-        ty2 = (box[None, :, 3] - p[:, 1:2]) * inv[:, 1:2]
-        # a ray parallel to an axis and inside the slab gives nan: widen to +-inf
-        inx = (p[:, 0:1] >= box[None, :, 0]) & (p[:, 0:1] <= box[None, :, 2])
-        iny = (p[:, 1:2] >= box[None, :, 1]) & (p[:, 1:2] <= box[None, :, 3])
-        zx = d[:, 0:1] == 0
-        zy = d[:, 1:2] == 0
-        lox = np.where(zx, np.where(inx, -np.inf, np.inf), np.minimum(tx1, tx2))
-        hix = np.where(zx, np.where(inx, np.inf, -np.inf), np.maximum(tx1, tx2))
-        loy = np.where(zy, np.where(iny, -np.inf, np.inf), np.minimum(ty1, ty2))
-        hiy = np.where(zy, np.where(iny, np.inf, -np.inf), np.maximum(ty1, ty2))
-        tnear = np.maximum(lox, loy)
-        tfar = np.minimum(hix, hiy)
-        pad = 1e-9 * cs.scale
-        cand = tfar >= np.maximum(tnear, 0.0) - pad
+        # separating-axis test of the ray's line against every chunk box (centre c,
+        # half extents h): |n·(c - p)| <= |n_x| h_x + |n_y| h_y with n ⊥ d, and the
+        # box not wholly behind the start. Conservative in float32 (a wider pad
+        # only adds candidates; the segment test below is exact).
+        c = np.empty((2, len(box)), dtype=np.float32)
+        c[0] = 0.5 * (box[:, 0] + box[:, 2])
+        c[1] = 0.5 * (box[:, 1] + box[:, 3])
+        hb = np.empty((2, len(box)), dtype=np.float32)
+        hb[0] = 0.5 * (box[:, 2] - box[:, 0]) + 1e-4 * cs.scale
+        hb[1] = 0.5 * (box[:, 3] - box[:, 1]) + 1e-4 * cs.scale
+        nrm = np.column_stack([-d[:, 1], d[:, 0]]).astype(np.float32)
+        d32 = d.astype(np.float32)
+        p32 = p.astype(np.float32)
+        off = nrm @ c
+        off -= np.sum(nrm * p32, axis=1)[:, None]
+        ext = np.abs(nrm) @ hb
+        ahead = d32 @ c
+        ahead -= np.sum(d32 * p32, axis=1)[:, None]
+        ahead += np.abs(d32) @ hb
+        cand = (np.abs(off) <= ext) & (ahead >= 0)
         tests += n * len(box)
         r, c = np.nonzero(cand)
         if len(r):
@@ -126,7 +198,7 @@ def intersect(
             valid = (jj < M) & (jj != exclude[rr])
             rr, jj = rr[valid], jj[valid]
             tests += len(rr)
-            t, s = _segment_t(p[rr], d[rr], cs.A[jj], cs.E[jj], tmin)
+            t, s = _segment_t_cols(p, d, rr, cs.cols, jj, tmin)
             # rr is sorted: reduce per ray
             starts = np.flatnonzero(np.r_[True, rr[1:] != rr[:-1]])
             tmin_r = np.minimum.reduceat(t, starts)

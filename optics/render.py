@@ -24,13 +24,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from optics.errors import OpticsInputError
+from optics.geometry import as_polygon, oriented_ccw
 from optics.horseshoe import Section, full_section, label_section, lowest_point_on_axis
 from optics.ledger import FluxLedger, ledger
-from optics.scene import OpaqueBody, PolygonBody, Scene, Slit, compile_scene
+from optics.scene import SLIT, OpaqueBody, PolygonBody, Scene, Slit, compile_scene
 from optics.screen import deposit_pairs, deposit_points, gaussian_blur, pixel_edges
-from optics.source import RayFan, make_profile, ray_fan
+from optics.source import RayFan, fan_at, make_profile, ray_fan
 from optics.trace import FAMILY_NAMES, SCREEN, TraceResult, trace
-from optics.geometry import as_polygon, oriented_ccw
 
 METHODS = ("pairs", "histogram")
 
@@ -85,7 +85,8 @@ def build_section(
     if isinstance(geometry, Section):
         return geometry
     if half_section:
-        return full_section(geometry, fold=fold, name=name)
+        # compile_scene validates the mirrored polygon: do not do it twice
+        return full_section(geometry, fold=fold, name=name, validate=False)
     poly = oriented_ccw(as_polygon(geometry, name))
     labels, sw = label_section(poly)
     return Section(poly, labels, None, sw, 0.0)
@@ -110,11 +111,14 @@ def make_scene(
     low = lowest_point_on_axis(section.polygon, float(center_mm))
     if low is None:
         low = float(section.polygon[:, 1].min())
-    all_y = [section.polygon[:, 1].min()] + [np.min(np.asarray(o)[:, 1]) for o in opaque]
+    all_y = [section.polygon[:, 1].min()] + [
+        np.min(np.asarray(o)[:, 1]) for o in opaque
+    ]
     screen_y = low - d
     if screen_y >= min(all_y):
         raise OpticsInputError(
-            f"screen_distance_mm = {d} puts the screen at y = {screen_y:.6g}, above the "
+            f"screen_distance_mm = {d} puts the screen at y = {screen_y:.6g}, above "
+            "the "
             f"lowest part of the scene (y = {min(all_y):.6g}); increase it"
         )
     return Scene(
@@ -148,26 +152,20 @@ def raster_from_trace(
                 fam_pow[name] = deposit_points(res.x_screen[m], p[m], edges)
         return sum(fam_pow.values()), fam_pow
     # leaves sorted by (key, launch): partners are neighbours with launch differing by 1
-    idx = np.flatnonzero(scr)
-    order = idx[np.lexsort((res.launch[idx], res.key[idx]))]
-    la, ke = res.launch[order], res.key[order]
-    pair = (ke[1:] == ke[:-1]) & (la[1:] == la[:-1] + 1)
-    a, b = order[:-1][pair], order[1:][pair]
-    n_rays = len(fan.x)
-    has_right = np.zeros(len(res.launch), bool)
-    has_left = np.zeros(len(res.launch), bool)
-    has_right[a] = True
-    has_left[b] = True
+    idx, a, b, has_left, has_right = _partners(res)
     k = res.launch[a]
     ppair = pi[k] * 0.5 * (res.weight[a] + res.weight[b])
     pi_left = np.r_[0.0, pi]  # Π_{i-1} for ray i
     pi_right = np.r_[pi, 0.0]  # Π_i for ray i
     li = res.launch[idx]
-    pdelta = 0.5 * res.weight[idx] * (
-        np.where(has_left[idx], 0.0, pi_left[li])
-        + np.where(has_right[idx], 0.0, pi_right[li])
+    pdelta = (
+        0.5
+        * res.weight[idx]
+        * (
+            np.where(has_left[idx], 0.0, pi_left[li])
+            + np.where(has_right[idx], 0.0, pi_right[li])
+        )
     )
-    del n_rays
     for f, name in enumerate(FAMILY_NAMES):
         mp = fam[a] == f
         md = (fam[idx] == f) & (pdelta > 0)
@@ -177,6 +175,94 @@ def raster_from_trace(
             res.x_screen[a[mp]], res.x_screen[b[mp]], ppair[mp], edges
         ) + deposit_points(res.x_screen[idx[md]], pdelta[md], edges)
     return sum(fam_pow.values()), fam_pow
+
+
+def _partners(res: TraceResult):
+    """Screen leaves, and which of them have a same-path partner on the next (right)
+    and previous (left) ray."""
+    idx = np.flatnonzero(res.outcome == SCREEN)
+    order = idx[np.lexsort((res.launch[idx], res.key[idx]))]
+    la, ke = res.launch[order], res.key[order]
+    pair = (ke[1:] == ke[:-1]) & (la[1:] == la[:-1] + 1)
+    a, b = order[:-1][pair], order[1:][pair]
+    has_right = np.zeros(len(res.launch), bool)
+    has_left = np.zeros(len(res.launch), bool)
+    has_right[a] = True
+    has_left[b] = True
+    return idx, a, b, has_left, has_right
+
+
+def broken_intervals(res: TraceResult, fan: RayFan, tol: float) -> np.ndarray:
+    """Intervals whose two rays followed different paths (a corner, a path family
+    boundary, the onset of TIR) and whose unmatched power exceeds ``tol`` times the
+    launched power."""
+    idx, _, _, has_left, has_right = _partners(res)
+    pi = fan.interval_power
+    n_int = len(pi)
+    li = res.launch[idx]
+    w = res.weight[idx]
+    thr = tol * max(fan.power, 1e-300)
+    right = idx[(~has_right[idx]) & (li < n_int)]
+    right = right[0.5 * pi[res.launch[right]] * res.weight[right] > thr]
+    left = idx[(~has_left[idx]) & (li > 0)]
+    left = left[0.5 * pi[res.launch[left] - 1] * res.weight[left] > thr]
+    del w
+    return np.unique(np.r_[res.launch[right], res.launch[left] - 1])
+
+
+def merge_traces(
+    a: TraceResult, xa: np.ndarray, b: TraceResult, xb: np.ndarray
+) -> tuple[TraceResult, np.ndarray]:
+    """Leaves of two traces of one scene as a single fan ordered by abscissa."""
+    x = np.r_[xa, xb]
+    order = np.argsort(x, kind="stable")
+    rank = np.empty(len(x), dtype=np.int64)
+    rank[order] = np.arange(len(x))
+    launch = np.r_[rank[a.launch], rank[len(xa) + b.launch]]
+    cat = {
+        f: np.concatenate([getattr(a, f), getattr(b, f)])
+        for f in (
+            "key",
+            "weight",
+            "outcome",
+            "x_screen",
+            "end_point",
+            "end_dir",
+            "labels",
+            "family",
+            "n_interactions",
+        )
+    }
+    status = a.status if a.status != "ok" else b.status
+    msg = a.message or b.message
+    res = TraceResult(
+        launch=launch,
+        **cat,
+        n_launched=a.n_launched + b.n_launched,
+        n_events=a.n_events + b.n_events,
+        n_tests=a.n_tests + b.n_tests,
+        n_passes=a.n_passes + b.n_passes,
+        wall_time_s=a.wall_time_s + b.wall_time_s,
+        n_grazing=a.n_grazing + b.n_grazing,
+        status=status,
+        message=msg,
+    )
+    return res, x[order]
+
+
+def _with_corner_rays(fan, profile, cs, y0, center_mm):
+    """The fan plus two rays straddling the abscissa of every corner vertex (the
+    first vertex of every smooth piece)."""
+    x_rel = fan.x - float(center_mm)
+    prv = np.r_[-1, cs.piece[:-1]]
+    first = (cs.piece != prv) & (cs.kind != SLIT)
+    xs = np.unique(cs.A[first, 0]) - float(center_mm)
+    eps = 1e-7 * cs.scale
+    add = np.r_[xs - eps, xs + eps]
+    add = add[(add > x_rel[0]) & (add < x_rel[-1])]
+    if len(add) == 0:
+        return fan
+    return fan_at(profile, np.unique(np.r_[x_rel, add]), y0, center_mm)
 
 
 def render_raster(
@@ -196,9 +282,13 @@ def render_raster(
     fold: str = "bonded",
     method: str = "pairs",
     max_interactions: int = 64,
-    min_weight: float = 1e-6,
+    min_weight: float = 1e-4,
     opaque: Sequence[np.ndarray] = (),
     n_ambient: float = 1.0,
+    refine_levels: int = 4,
+    refine_tol: float = 1e-8,
+    sampling: str = "uniform",
+    corner_rays: bool = True,
     keep_trace: bool = False,
 ) -> RasterResult:
     """Ray-trace one cross-section into a screen raster.
@@ -216,7 +306,17 @@ def render_raster(
     blur_mm : Gaussian blur (standard deviation) applied to the pixel raster.
     fold : "bonded" or "slit" for a closed self-contact fold (half sections).
     method : "pairs" (pair deposition) or "histogram".
+    max_interactions, min_weight : bounce cap and pruning weight (Fresnel children
+        below ``min_weight`` of their launched power end as "pruned" in the ledger).
     opaque : opaque polygons (mm), e.g. the plates.
+    refine_levels, refine_tol : bisect intervals whose two rays took different paths
+        (corners, family boundaries, TIR onset) up to ``refine_levels`` times while
+        their unmatched power exceeds ``refine_tol`` x launched power; this shrinks
+        the point-deposited power at path boundaries by 2^-levels.
+    sampling : "uniform" rays, or "power" (denser where the laser is bright).
+    corner_rays : add a ray just left and just right of every corner vertex under the
+        sheet, so the path boundaries of directly lit corners fall between two rays
+        a hair apart (the bisection refinement handles the hidden ones).
     """
     t0 = time.perf_counter()
     section = build_section(geometry, half_section=half_section, fold=fold)
@@ -232,17 +332,34 @@ def render_raster(
     cs = compile_scene(scene)
     span = cs.bounds[3] - cs.bounds[1]
     y0 = cs.bounds[3] + 0.05 * max(span, 1e-9)
-    fan = ray_fan(profile, n_rays, y0, center_mm)
+    fan = ray_fan(profile, n_rays, y0, center_mm, sampling)
+    if corner_rays:
+        fan = _with_corner_rays(fan, profile, cs, y0, center_mm)
     t1 = time.perf_counter()
-    res = trace(
-        cs,
-        fan.origins,
-        fan.directions,
-        fresnel=fresnel,
-        max_interactions=max_interactions,
-        min_weight=min_weight,
-        check_media=False,  # the launch line lies above every part of the scene
-    )
+
+    def run(f):
+        return trace(
+            cs,
+            f.origins,
+            f.directions,
+            fresnel=fresnel,
+            max_interactions=max_interactions,
+            min_weight=min_weight,
+            check_media=False,  # the launch line lies above every part of the scene
+        )
+
+    res = run(fan)
+    x_rel = fan.x - float(center_mm)
+    for _ in range(int(refine_levels)):
+        broken = broken_intervals(res, fan, refine_tol)
+        if len(broken) == 0:
+            break
+        x_new = 0.5 * (x_rel[broken] + x_rel[broken + 1])
+        sub = fan_at(profile, x_new, y0, center_mm) if len(x_new) > 1 else None
+        if sub is None:  # a single new ray: fan_at needs two abscissae
+            sub = RayFan(x_new + float(center_mm), y0, np.zeros(0), np.zeros(1))
+        res, x_rel = merge_traces(res, x_rel, run(sub), x_new)
+        fan = fan_at(profile, x_rel, y0, center_mm)
     t2 = time.perf_counter()
     if x_edges_mm is None and x_range is None:
         xs = res.x_screen[res.outcome == SCREEN]
@@ -265,12 +382,16 @@ def render_raster(
         family_irradiance=fam_irr,
         ledger=ledger(res, fan.ray_power),
         raster_power=float(np.sum(irr * width)),
-        n_rays=int(n_rays),
+        n_rays=int(len(fan.x)),
         n_leaves=len(res.launch),
         n_events=res.n_events,
         n_tests=res.n_tests,
-        timings={"setup": t1 - t0, "trace": t2 - t1, "deposit": t3 - t2,
-                 "total": t3 - t0},
+        timings={
+            "setup": t1 - t0,
+            "trace": t2 - t1,
+            "deposit": t3 - t2,
+            "total": t3 - t0,
+        },
         method=method,
         screen_y_mm=float(cs.screen_y),
         source_y_mm=float(y0),
@@ -313,7 +434,11 @@ def render_history(
     results = []
     for i, g in enumerate(geometries):
         r = render_raster(g, profile_x_mm, profile_I, **kwargs)
-        if i == 0 and kwargs.get("x_edges_mm") is None and kwargs.get("x_range") is None:
+        if (
+            i == 0
+            and kwargs.get("x_edges_mm") is None
+            and kwargs.get("x_range") is None
+        ):
             kwargs = {**kwargs, "x_edges_mm": r.x_edges_mm}
         results.append(r)
         if progress is not None:
@@ -326,3 +451,41 @@ def render_history(
         results=results,
         wall_time_s=time.perf_counter() - t0,
     )
+
+
+def ray_paths(
+    geometry: object,
+    profile_x_mm: object,
+    profile_I: object,
+    *,
+    n: float,
+    screen_distance_mm: float,
+    n_rays: int = 80,
+    fresnel: str | None = None,
+    center_mm: float = 0.0,
+    half_section: bool = False,
+    fold: str = "bonded",
+    max_interactions: int = 64,
+    min_weight: float = 1e-3,
+) -> tuple[Section, Scene, TraceResult]:
+    """A small fan traced with its polylines kept (``result.paths``, one per leaf,
+    ordered like the leaves) for figures of rays coloured by family."""
+    section = build_section(geometry, half_section=half_section, fold=fold)
+    profile = make_profile(profile_x_mm, profile_I, "laser profile")
+    scene = make_scene(
+        section, n, screen_distance_mm=screen_distance_mm, center_mm=center_mm
+    )
+    cs = compile_scene(scene)
+    y0 = cs.bounds[3] + 0.05 * (cs.bounds[3] - cs.bounds[1])
+    fan = ray_fan(profile, n_rays, y0, center_mm)
+    res = trace(
+        cs,
+        fan.origins,
+        fan.directions,
+        fresnel=fresnel,
+        max_interactions=max_interactions,
+        min_weight=min_weight,
+        record_paths=True,
+        check_media=False,
+    )
+    return section, scene, res

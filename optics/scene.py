@@ -62,7 +62,7 @@ class PolygonBody:
     n: float
     name: str = "body"
     labels: np.ndarray | None = None
-    corner_deg: float = 30.0
+    corner_deg: float = 20.0
     smooth: bool = True
 
 
@@ -120,6 +120,10 @@ class CompiledScene:
     E: np.ndarray  # (M, 2) segment vectors
     N0: np.ndarray  # (M, 2) outward normal at s = 0
     N1: np.ndarray  # (M, 2) outward normal at s = 1
+    TH0: np.ndarray  # (M,) normal angle at s = 0
+    DTH: np.ndarray  # (M,) normal angle change along the segment (unwrapped)
+    G0: np.ndarray  # (M,) dθ/ds at s = 0 (segment parameter units)
+    G1: np.ndarray  # (M,) dθ/ds at s = 1
     F: np.ndarray  # (M, 2) facet normal (outward)
     kind: np.ndarray  # (M,)
     body: np.ndarray  # (M,) body index (-1 for opaque)
@@ -139,6 +143,7 @@ class CompiledScene:
     body_polygons: tuple  # polygon (or None for circles) of each body
     bounds: tuple[float, float, float, float]  # xmin, ymin, xmax, ymax of all parts
     scale: float
+    cols: tuple = ()  # contiguous (Ax, Ay, Ex, Ey) for fast gathers
 
     @property
     def n_segments(self) -> int:
@@ -149,7 +154,9 @@ def _check_index(value: float, what: str) -> float:
     try:
         v = float(value)
     except (TypeError, ValueError) as exc:
-        raise OpticsInputError(f"{what}: refractive index {value!r} is not a number") from exc
+        raise OpticsInputError(
+            f"{what}: refractive index {value!r} is not a number"
+        ) from exc
     if not np.isfinite(v) or v <= 0:
         raise OpticsInputError(
             f"{what}: refractive index must be a positive finite number, got {value!r}"
@@ -157,7 +164,7 @@ def _check_index(value: float, what: str) -> float:
     return v
 
 
-def compile_scene(scene: Scene, chunk: int = 16, validate: bool = True) -> CompiledScene:
+def compile_scene(scene: Scene, chunk: int = 8, validate: bool = True) -> CompiledScene:
     """Validate a scene and flatten it for the tracer.
 
     Raises :class:`OpticsInputError` for non-positive indices, open or self-intersecting
@@ -166,6 +173,8 @@ def compile_scene(scene: Scene, chunk: int = 16, validate: bool = True) -> Compi
     """
     n_amb = _check_index(scene.n_ambient, "scene.n_ambient")
     A, E, N0, N1, F, kind, body, piece, label = ([] for _ in range(9))
+    G0: list[np.ndarray] = []
+    G1: list[np.ndarray] = []
     polys: list[np.ndarray | None] = []
     n_body = []
     circ = {"c": [], "r": [], "b": [], "p": [], "l": []}
@@ -213,6 +222,8 @@ def compile_scene(scene: Scene, chunk: int = 16, validate: bool = True) -> Compi
         E.append(seg_e)
         N0.append(sb.normal_start)
         N1.append(sb.normal_end)
+        G0.append(sb.slope_start)
+        G1.append(sb.slope_end)
         h = np.hypot(seg_e[:, 0], seg_e[:, 1])
         F.append(np.column_stack([seg_e[:, 1] / h, -seg_e[:, 0] / h]))
         kind.append(np.full(m, REFRACT))
@@ -240,6 +251,8 @@ def compile_scene(scene: Scene, chunk: int = 16, validate: bool = True) -> Compi
         E.append(e)
         N0.append(f)
         N1.append(f)
+        G0.append(np.zeros(len(f)))
+        G1.append(np.zeros(len(f)))
         F.append(f)
         kind.append(np.full(len(e), SLIT))
         body.append(np.full(len(e), s.body))
@@ -257,6 +270,8 @@ def compile_scene(scene: Scene, chunk: int = 16, validate: bool = True) -> Compi
         E.append(e)
         N0.append(f)
         N1.append(f)
+        G0.append(np.zeros(len(f)))
+        G1.append(np.zeros(len(f)))
         F.append(f)
         kind.append(np.full(len(p), OPAQUE))
         body.append(np.full(len(p), -1))
@@ -279,6 +294,9 @@ def compile_scene(scene: Scene, chunk: int = 16, validate: bool = True) -> Compi
 
     A_, E_ = stack(A), stack(E)
     N0_, N1_, F_ = stack(N0), stack(N1), stack(F)
+    G0_, G1_ = stack(G0, (), float), stack(G1, (), float)
+    TH0_ = np.arctan2(N0_[:, 1], N0_[:, 0])
+    DTH_ = (np.arctan2(N1_[:, 1], N1_[:, 0]) - TH0_ + np.pi) % (2 * np.pi) - np.pi
     kind_ = stack(kind, (), np.int64)
     body_ = stack(body, (), np.int64)
     piece_ = stack(piece, (), np.int64)
@@ -321,6 +339,10 @@ def compile_scene(scene: Scene, chunk: int = 16, validate: bool = True) -> Compi
         E=E_,
         N0=N0_,
         N1=N1_,
+        TH0=TH0_,
+        DTH=DTH_,
+        G0=G0_,
+        G1=G1_,
         F=F_,
         kind=kind_,
         body=body_,
@@ -340,13 +362,21 @@ def compile_scene(scene: Scene, chunk: int = 16, validate: bool = True) -> Compi
         body_polygons=tuple(polys),
         bounds=(float(xmin), float(ymin), float(xmax), float(ymax)),
         scale=scale,
+        cols=tuple(
+            np.ascontiguousarray(v) for v in (A_[:, 0], A_[:, 1], E_[:, 0], E_[:, 1])
+        ),
     )
 
 
 def _validate_overlaps(scene, polys, A, E, kind, body) -> None:
     """Bodies and opaque parts must not overlap; slits must lie inside their body."""
-    closed = [(f"body {i} ({b.name})", p) for i, (b, p) in enumerate(
-        zip(scene.bodies, polys[: len(scene.bodies)], strict=True)) if p is not None]
+    closed = [
+        (f"body {i} ({b.name})", p)
+        for i, (b, p) in enumerate(
+            zip(scene.bodies, polys[: len(scene.bodies)], strict=True)
+        )
+        if p is not None
+    ]
     closed += [
         (f"opaque {k} ({o.name})", oriented_ccw(as_polygon(o.points)))
         for k, o in enumerate(scene.opaque)
@@ -354,10 +384,14 @@ def _validate_overlaps(scene, polys, A, E, kind, body) -> None:
     for i in range(len(closed)):
         for j in range(i + 1, len(closed)):
             (na, pa), (nb, pb) = closed[i], closed[j]
-            if len(find_crossings(pa, pb)) or point_in_polygon(pa[:1], pb)[0] or (
-                point_in_polygon(pb[:1], pa)[0]
+            if (
+                len(find_crossings(pa, pb))
+                or point_in_polygon(pa[:1], pb)[0]
+                or (point_in_polygon(pb[:1], pa)[0])
             ):
-                raise OpticsInputError(f"{na} and {nb} overlap; bodies must be disjoint")
+                raise OpticsInputError(
+                    f"{na} and {nb} overlap; bodies must be disjoint"
+                )
     for k, s in enumerate(scene.slits):
         q = np.asarray(s.points, dtype=float)
         mid = 0.5 * (q[1:] + q[:-1])

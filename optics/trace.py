@@ -5,13 +5,13 @@ At an interface with unit normal N pointing back into the incident medium (N·d 
 cos θi = -N·d, η = n1/n2, sin² θt = η² (1 - cos² θi) and
 
     refracted  d_t = η d + (η cos θi - cos θt) N      (if sin² θt < 1)
-    reflected  d_r = d + 2 cos θi N                   (always with Fresnel; alone if TIR)
+    reflected  d_r = d + 2 cos θi N               (always with Fresnel; alone if TIR)
 
 so that the tangential invariant ``n (d × N)`` is conserved (Snell's law). N is the
-Phong-interpolated normal of the polygon (see :mod:`optics.geometry`); where that would
-send a ray to the wrong side of the actual facet (grazing incidence), the facet normal
-is used instead. A thin slit inside a body totally reflects past the critical angle of
-``n_body`` against ``n_ambient`` and otherwise lets light through undeviated.
+Hermite-interpolated normal of the polygon (see :mod:`optics.geometry`); where that
+would send a ray to the wrong side of the actual facet (grazing incidence), the facet
+normal is used instead. A thin slit inside a body totally reflects past the critical
+angle of ``n_body`` against ``n_ambient`` and otherwise lets light through undeviated.
 
 Every ray carries a weight (fraction of its launched power), the medium it is in, its
 label bits and a 64-bit path key (a hash of the sequence of smooth pieces met and of
@@ -85,6 +85,7 @@ class TraceResult:
     n_tests: int
     n_passes: int
     wall_time_s: float
+    n_grazing: int = 0
     status: str = "ok"
     message: str = ""
     interactions: dict = field(default_factory=dict)
@@ -190,16 +191,30 @@ def trace(
     M = cs.n_segments
     tmin = 1e-9 * cs.scale
     n_amb = cs.n_ambient
-    leaves: dict[str, list] = {k: [] for k in (
-        "launch", "key", "weight", "outcome", "x", "pt", "dir", "lab", "nint",
-        "path")}
-    log: dict[str, list] = {k: [] for k in ("n1", "n2", "d_in", "normal", "d_out",
-                                            "event", "kind", "point")}
+    leaves: dict[str, list] = {
+        k: []
+        for k in (
+            "launch",
+            "key",
+            "weight",
+            "outcome",
+            "x",
+            "pt",
+            "dir",
+            "lab",
+            "nint",
+            "path",
+        )
+    }
+    log: dict[str, list] = {
+        k: [] for k in ("n1", "n2", "d_in", "normal", "d_out", "event", "kind", "point")
+    }
     paths_pts: list[list[np.ndarray]] | None = (
         [[P[i].copy()] for i in range(n)] if record_paths else None
     )
     PATH = np.arange(n) if record_paths else None
     n_events = 0
+    n_grazing = 0
     n_tests = 0
     n_passes = 0
 
@@ -251,12 +266,16 @@ def trace(
         keep = ~nohit
         if not np.any(keep):
             break
-        P, D, W, MED, LAUNCH, KEY, LAB, NINT = (
-            a[keep] for a in (P, D, W, MED, LAUNCH, KEY, LAB, NINT)
-        )
-        j = j[keep]
-        s = hits.s[keep]
-        X = P + hits.t[keep][:, None] * D
+        if not np.all(keep):
+            P, D, W, MED, LAUNCH, KEY, LAB, NINT = (
+                a[keep] for a in (P, D, W, MED, LAUNCH, KEY, LAB, NINT)
+            )
+            j = j[keep]
+            s = np.clip(hits.s[keep], 0.0, 1.0)
+            X = P + hits.t[keep][:, None] * D
+        else:
+            s = np.clip(hits.s, 0.0, 1.0)
+            X = P + hits.t[:, None] * D
         if PATH is not None:
             PATH = PATH[keep]
             for i in range(len(X)):
@@ -266,13 +285,25 @@ def trace(
         qc = np.where(is_circ, j - M, 0)
         if M:
             kind = np.where(is_circ, 0, cs.kind[jseg])
-            body = np.where(is_circ, cs.circ_body[qc] if len(cs.circ_body) else 0,
-                            cs.body[jseg])
-            lab = np.where(is_circ, cs.circ_label[qc] if len(cs.circ_label) else 0,
-                           cs.label[jseg])
-            code = np.where(is_circ, cs.circ_piece[qc] if len(cs.circ_piece) else 0,
-                            cs.piece[jseg])
-            Nint = (1 - s)[:, None] * cs.N0[jseg] + s[:, None] * cs.N1[jseg]
+            body = np.where(
+                is_circ, cs.circ_body[qc] if len(cs.circ_body) else 0, cs.body[jseg]
+            )
+            lab = np.where(
+                is_circ, cs.circ_label[qc] if len(cs.circ_label) else 0, cs.label[jseg]
+            )
+            code = np.where(
+                is_circ, cs.circ_piece[qc] if len(cs.circ_piece) else 0, cs.piece[jseg]
+            )
+            # cubic Hermite normal angle: continuous normal and curvature
+            s2 = s * s
+            s3 = s2 * s
+            th = (
+                cs.TH0[jseg]
+                + (-2 * s3 + 3 * s2) * cs.DTH[jseg]
+                + (s3 - 2 * s2 + s) * cs.G0[jseg]
+                + (s3 - s2) * cs.G1[jseg]
+            )
+            Nint = np.column_stack([np.cos(th), np.sin(th)])
             Fac = cs.F[jseg].copy()
         else:
             kind = np.zeros(len(j), dtype=np.int64)
@@ -302,8 +333,10 @@ def trace(
         entering = refr & (_dot(D, Fac) < 0)
         nb = cs.n_body[np.clip(body, 0, None)]
         expected = np.where(entering | slit, np.where(slit, body, -1), body)
+        # met from the wrong side: a tangential touch at a vertex (a ray running
+        # along a boundary); it passes on undeviated
         bad = ~absorbed & (MED != expected)
-        emit(bad, LEAKED)
+        n_grazing += int(bad.sum())
         go = ~absorbed & ~bad
         n1 = np.where(entering, n_amb, nb)
         n2 = np.where(refr & ~entering, n_amb, nb)
@@ -324,7 +357,8 @@ def trace(
         c_r = np.where(slit, cos_i, cos_t)
         d_t = e_r[:, None] * D + (e_r * cos_i - c_r)[:, None] * Nn
         d_r = D + 2 * cos_i[:, None] * Nn
-        # Phong normal sent a ray to the wrong side of the facet: use the facet normal
+        # the smoothed normal sent a ray to the wrong side of the facet: use the
+        # facet normal there
         wrong = go & ~slit & ~tir & (_dot(d_t, Fn) > 0)
         wrong |= go & (_dot(d_r, Fn) < 0)
         if np.any(wrong):
@@ -373,6 +407,7 @@ def trace(
         parts = [
             (t_mask, d_t, W * (1.0 - R), new_med_t, key_t),
             (r_mask, d_r, W * R, MED, key_r),
+            (bad, D, W, MED, KEY),
         ]
         if PATH is not None:
             # a reflected Fresnel child gets a copy of its parent's path
@@ -380,30 +415,39 @@ def trace(
             for mask, *_ in parts:
                 idx = []
                 for i in np.flatnonzero(mask):
-                    if mask is parts[1][0] and t_mask[i]:
+                    if mask is r_mask and t_mask[i]:
                         paths_pts.append(list(paths_pts[PATH[i]]))
                         idx.append(len(paths_pts) - 1)
                     else:
                         idx.append(PATH[i])
                 new_path.append(np.array(idx, dtype=np.int64))
             PATH = np.concatenate(new_path)
-        P = np.concatenate([X[m] for m, *_ in parts])
-        D = np.concatenate([dd[m] for m, dd, *_ in parts])
-        W = np.concatenate([w[m] for m, _, w, *_ in parts])
-        MED = np.concatenate([md[m] for m, _, _, md, _ in parts])
-        KEY = np.concatenate([k[m] for m, *_, k in parts])
-        LAUNCH = np.concatenate([LAUNCH[m] for m, *_ in parts])
-        LAB = np.concatenate([LAB[m] for m, *_ in parts])
-        NINT = np.concatenate([NINT[m] for m, *_ in parts])
-        LAST = np.concatenate([LAST[m] for m, *_ in parts])
+        # (plain tracing: usually one non-empty part covering every ray)
+        live_parts = [pt for pt in parts if np.any(pt[0])]
+        if len(live_parts) == 1 and np.all(live_parts[0][0]):
+            _, D, W, MED, KEY = live_parts[0]
+            P = X
+        else:
+            P = np.concatenate([X[m] for m, *_ in live_parts])
+            D = np.concatenate([dd[m] for m, dd, *_ in live_parts])
+            W = np.concatenate([w[m] for m, _, w, *_ in live_parts])
+            MED = np.concatenate([md[m] for m, _, _, md, _ in live_parts])
+            KEY = np.concatenate([k[m] for m, *_, k in live_parts])
+            LAUNCH = np.concatenate([LAUNCH[m] for m, *_ in live_parts])
+            LAB = np.concatenate([LAB[m] for m, *_ in live_parts])
+            NINT = np.concatenate([NINT[m] for m, *_ in live_parts])
+            LAST = np.concatenate([LAST[m] for m, *_ in live_parts])
         pruned = W < min_weight
         capped = ~pruned & (NINT >= max_interactions)
         emit(pruned, PRUNED)
         emit(capped, TRAPPED)
         alive = ~pruned & ~capped
-        P, D, W, MED, LAUNCH, KEY, LAB, NINT, LAST = (
-            a[alive] for a in (P, D, W, MED, LAUNCH, KEY, LAB, NINT, LAST)
-        )
+        if not np.all(alive):
+            P, D, W, MED, LAUNCH, KEY, LAB, NINT, LAST = (
+                a[alive] for a in (P, D, W, MED, LAUNCH, KEY, LAB, NINT, LAST)
+            )
+        else:
+            alive = slice(None)
         if PATH is not None:
             PATH = PATH[alive]
 
@@ -431,6 +475,7 @@ def trace(
         n_tests=n_tests,
         n_passes=n_passes,
         wall_time_s=time.perf_counter() - t0,
+        n_grazing=n_grazing,
     )
     n_leak = int(np.sum(res.outcome == LEAKED))
     if n_leak:
