@@ -126,6 +126,7 @@ def solve_kkt(
     mu_tol: float | None = None,
     alpha_min: float = 2.0**-30,
     max_step: float | None = None,
+    step_dofs: np.ndarray | slice | None = None,
     callback: Callable[[int, float, float], None] | None = None,
 ) -> NewtonResult:
     """Solve the constrained stationarity problem by damped active-set Newton.
@@ -153,6 +154,8 @@ def solve_kkt(
         before the line search (a trust-region-like cap: far from the solution the
         residual norm alone can be a poor guide, and in FE problems a large step
         inverts elements).
+    step_dofs : the entries of δz that ``max_step`` measures (e.g. the displacement
+        dofs ``slice(0, n_u)``: a pressure step is not a length); default all.
     callback : called as ``callback(iteration, residual, alpha)`` after each step.
 
     Returns
@@ -259,7 +262,8 @@ def solve_kkt(
             dz, dnu = sol[:n], sol[n:] - nu
             alpha = 1.0
             if max_step is not None:
-                big = float(np.abs(dz).max())
+                sel = dz if step_dofs is None else dz[step_dofs]
+                big = float(np.abs(sel).max()) if sel.size else 0.0
                 if big > max_step:
                     alpha = max_step / big
             while True:

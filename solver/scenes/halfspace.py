@@ -1,0 +1,483 @@
+"""Half-space scene: the zero-energy crease strain of the scale-free auxiliary problem.
+
+A block X1 ∈ [0, N L], X2 ∈ [0, N L] (the right half, mirror symmetric about X1 = 0)
+of incompressible neo-Hookean material (mu0 = 1) is compressed homogeneously to the
+stretch λ along its free upper surface: u1 = (λ − 1) N L on the side X1 = N L (roller,
+x2 free), u2 = 0 on the bottom (roller), u1 = 0 on the symmetry line X1 = 0. A crease
+of imposed reference length L is a Dirichlet fold: the upper-surface nodes with
+X1 ≤ L are put on the mirror plane, x1 = 0 (frictionless: x2 free), and the rest of
+the upper surface carries the self-contact inequality x1 ≥ 0 (active set). The
+crease tip is the material point X = (0, N L), where the 90° corner of the half
+block is flattened to 180° (its pressure is log-singular, hence the mesh grading).
+
+The energy difference at equal imposed strain,
+
+    ΔE(λ, L) = E_creased − E_flat,    E_flat = N² L² · ½(λ² + λ⁻² − 2),
+
+scales as L² c(λ) for L ≪ block (scale-free problem), and c changes sign at the
+zero-energy crease stretch λ_c (strain ε_c = 1 − λ_c; Hong, Zhao & Suo 2009:
+ε_c = 0.354). The finite block shifts the root by O(L/block); we compute λ_c for
+a ladder of block sizes N and meshes and extrapolate N → ∞. Energies are discrete
+Lagrangian values (stationary, so their error is of second order in the state's).
+
+Lengths in units of L (the problem has no other scale), energies in mu0 L² per unit
+depth, stretches dimensionless.
+
+Procedure per (N, mesh): start at λ₀ (strain above the expected critical one, where
+the crease is the stable side), build the fold by ramping the fold nodes' x1 from the
+homogeneous value to 0 (active-set Newton at each ramp step), then march λ upward,
+bracket the sign change of ΔE and refine it by the Illinois (regula falsi) method,
+always restarting from the last converged creased state on the stable side.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import skfem
+
+from solver.contact import LinearEqualities, LinearInequalities, self_contact
+from solver.errors import SolverInputError
+from solver.mixed import MixedProblem
+from solver.newton import NewtonResult, solve_kkt
+
+__all__ = [
+    "CreasedBlock",
+    "CreaseRoot",
+    "HalfspaceResult",
+    "crease_root",
+    "extrapolate_block",
+    "graded_block",
+    "solve",
+]
+
+Progress = Callable[[int, "int | None", str], None]
+
+
+def graded_block(
+    width: float,
+    height: float,
+    foci: np.ndarray,
+    *,
+    h_min: float,
+    alpha: float,
+    h_max: float,
+) -> skfem.MeshTri:
+    """Conforming triangle mesh of [0, width] × [0, height] graded toward points.
+
+    Element diameters are refined until h_e ≤ clip(alpha · r_e, h_min, h_max), r_e
+    the distance of the element's centroid to the nearest focus (skfem's conforming
+    ``refined(marked)``). Boundaries: "symmetry" (X1 = 0), "upper" (X2 = height),
+    "bottom" (X2 = 0), "side" (X1 = width), tagged after the last refinement.
+    """
+    if not (width > 0 and height > 0):
+        raise SolverInputError(
+            f"graded_block: width and height must be > 0, got {width}, {height}."
+        )
+    if not (0 < h_min <= h_max) or not (alpha > 0):
+        raise SolverInputError(
+            f"graded_block: need 0 < h_min <= h_max and alpha > 0, got h_min={h_min}, "
+            f"h_max={h_max}, alpha={alpha}."
+        )
+    if h_min > min(width, height):
+        raise SolverInputError(
+            f"graded_block: h_min = {h_min} is larger than the block "
+            f"({width} x {height})."
+        )
+    foci = np.atleast_2d(np.asarray(foci, dtype=float))
+    nx = max(1, int(np.ceil(width / h_max)))
+    ny = max(1, int(np.ceil(height / h_max)))
+    mesh = skfem.MeshTri.init_tensor(
+        np.linspace(0.0, width, nx + 1), np.linspace(0.0, height, ny + 1)
+    )
+    for _ in range(60):
+        p, t = mesh.p, mesh.t
+        c = p[:, t].mean(axis=1)
+        r = np.min(np.linalg.norm(c.T[:, None, :] - foci[None, :, :], axis=2), axis=1)
+        e = np.stack(
+            [
+                np.linalg.norm(p[:, t[i]] - p[:, t[(i + 1) % 3]], axis=0)
+                for i in range(3)
+            ]
+        )
+        diam = e.max(axis=0)
+        target = np.clip(alpha * r, h_min, h_max)
+        marked = np.flatnonzero(diam > 1.0001 * target)
+        if marked.size == 0:
+            break
+        mesh = mesh.refined(marked)
+    else:
+        raise SolverInputError("graded_block: grading did not terminate in 60 passes.")
+    tol = 1e-9 * max(width, height)
+    return mesh.with_boundaries(
+        {
+            "symmetry": lambda x: np.abs(x[0]) < tol,
+            "upper": lambda x: np.abs(x[1] - height) < tol,
+            "bottom": lambda x: np.abs(x[1]) < tol,
+            "side": lambda x: np.abs(x[0] - width) < tol,
+        }
+    )
+
+
+class CreasedBlock:
+    """The discrete creased-block problem for one block size and mesh.
+
+    Parameters
+    ----------
+    block : block size N in units of the crease length L (block = N × N).
+    h_tip : smallest element size at the crease tip and mouth (units of L).
+    alpha : grading rate, h ≈ alpha · distance to the tip or the mouth.
+    element, kappa : CORE's mixed element pair and augmentation.
+    h_max : largest element size (default block / 4).
+    """
+
+    def __init__(
+        self,
+        block: float,
+        h_tip: float,
+        alpha: float,
+        *,
+        element: str = "p2p1-aug",
+        kappa: float = 10.0,
+        h_max: float | None = None,
+    ) -> None:
+        if not (np.isfinite(block) and block >= 2):
+            raise SolverInputError(
+                f"block: the block must be at least twice the crease length, got "
+                f"block/L = {block}."
+            )
+        self.block = float(block)
+        self.h_tip, self.alpha = float(h_tip), float(alpha)
+        h_max = self.block / 4 if h_max is None else float(h_max)
+        foci = np.array([[0.0, self.block], [1.0, self.block]])
+        self.mesh = graded_block(
+            self.block, self.block, foci, h_min=self.h_tip, alpha=alpha, h_max=h_max
+        )
+        self.problem = MixedProblem(self.mesh, element=element, kappa=kappa)
+        P = self.problem
+        n = P.n
+        up0 = P.boundary_dofs("upper", 0)
+        upX = P.node_X(up0)[:, 0]
+        fold = upX <= 1.0 + 1e-12
+        self.fold_dofs, self.fold_X1 = up0[fold], upX[fold]
+        sym = P.boundary_dofs("symmetry", 0)
+        sym = np.setdiff1d(sym, self.fold_dofs)
+        side = P.boundary_dofs("side", 0)
+        bottom = P.boundary_dofs("bottom", 1)
+        self.sym_dofs, self.side_dofs, self.bottom_dofs = sym, side, bottom
+        self.ineq: LinearInequalities = self_contact(up0[~fold], upX[~fold], n)
+        self.upper_dofs = up0
+        self.n = n
+
+    @property
+    def n_unknowns(self) -> int:
+        return self.n
+
+    @property
+    def n_elements(self) -> int:
+        return self.mesh.t.shape[1]
+
+    def equalities(self, fold: float = 1.0) -> LinearEqualities:
+        """Dirichlet rows with the side value linear in the parameter λ.
+
+        fold ∈ [0, 1] ramps the fold nodes from the homogeneous x1 = λ X1 (0) to the
+        mirror plane x1 = 0 (1): u1 = (λ − 1) X1 (1 − fold) − X1 fold.
+        """
+        d = np.r_[self.sym_dofs, self.side_dofs, self.bottom_dofs, self.fold_dofs]
+        k = d.size
+        rows = _unit_rows(d, self.n)
+        X1s = np.full(self.side_dofs.size, self.block)
+        Xf = self.fold_X1
+        rhs = np.r_[
+            np.zeros(self.sym_dofs.size),
+            -X1s,
+            np.zeros(self.bottom_dofs.size),
+            -Xf * (1 - fold) - Xf * fold,
+        ]
+        drhs = np.r_[
+            np.zeros(self.sym_dofs.size),
+            X1s,
+            np.zeros(self.bottom_dofs.size),
+            Xf * (1 - fold),
+        ]
+        assert rhs.size == k
+        return LinearEqualities(rows, rhs, drhs)
+
+    def flat_energy(self, lam: float) -> float:
+        """Exact energy of the homogeneous state, N² · ½(λ² + λ⁻² − 2) (mu0 L²)."""
+        return self.block**2 * 0.5 * (lam**2 + lam**-2 - 2.0)
+
+    def solve_state(
+        self, lam: float, z0: np.ndarray, fold: float = 1.0, **kw
+    ) -> NewtonResult:
+        """Creased (fold = 1) equilibrium at stretch λ from the guess z0."""
+        kw.setdefault("tol", 1e-9)
+        kw.setdefault("maxit", 60)
+        # A displacement step cap (L units) keeps far-from-solution steps from
+        # inverting the tip elements; pressure steps are not capped.
+        kw.setdefault("max_step", 0.25)
+        kw.setdefault("step_dofs", slice(0, self.problem.n_u))
+        return solve_kkt(
+            self.problem,
+            z0,
+            eq=self.equalities(fold),
+            ineq=self.ineq,
+            param=lam,
+            **kw,
+        )
+
+    def build_fold(self, lam: float, steps: int = 4) -> tuple[np.ndarray, int]:
+        """Ramp the fold closed at stretch λ; returns (state, Newton iterations)."""
+        z = self.problem.homogeneous(lam)
+        its = 0
+        for s in np.linspace(0.0, 1.0, steps + 1)[1:]:
+            res = self.solve_state(lam, z, fold=float(s))
+            its += res.iterations
+            if not res.success:
+                raise RuntimeError(
+                    f"building the fold failed at ramp {s:.3f} (block {self.block}, "
+                    f"h_tip {self.h_tip}): {res.message}"
+                )
+            z = res.z
+        return z, its
+
+    def delta_energy(self, lam: float, z: np.ndarray) -> float:
+        """ΔE = L(z) − E_flat(λ) (mu0 L²)."""
+        return self.problem.energy(z) - self.flat_energy(lam)
+
+
+def _unit_rows(d: np.ndarray, n: int):
+    import scipy.sparse as sp
+
+    return sp.csr_matrix((np.ones(d.size), (np.arange(d.size), d)), shape=(d.size, n))
+
+
+@dataclass
+class CreaseRoot:
+    """Zero-energy crease stretch for one (block, mesh)."""
+
+    block: float
+    h_tip: float
+    alpha: float
+    n_unknowns: int
+    n_elements: int
+    lam_c: float
+    samples: list[tuple[float, float]]  # (λ, ΔE) evaluated
+    newton_iterations: int
+    wall_s: float
+    status: str
+    message: str
+    min_fold_multiplier: float = float("nan")
+
+    @property
+    def strain_c(self) -> float:
+        return 1.0 - self.lam_c
+
+
+def crease_root(
+    block: float,
+    h_tip: float,
+    alpha: float,
+    *,
+    lam_build: float = 0.80,
+    dlam: float = 0.04,
+    lam_min: float = 0.55,
+    xtol: float = 1e-6,
+    element: str = "p2p1-aug",
+    kappa: float = 10.0,
+) -> CreaseRoot:
+    """λ_c with ΔE(λ_c) = 0 for one block size and mesh.
+
+    The fold is closed at the mild stretch ``lam_build`` (squeezing it closed at a
+    strain near the critical one trips a mesh-scale wrinkle just beyond the crease
+    mouth, where the closing fold compresses the surface past Biot's strain), then λ
+    is lowered in steps of ``dlam`` (halved on a failed Newton solve) until ΔE < 0,
+    and the bracket is refined by the Illinois method, every solve restarted from
+    the converged creased state nearest in λ.
+    """
+    t0 = time.perf_counter()
+    cb = CreasedBlock(block, h_tip, alpha, element=element, kappa=kappa)
+    its = 0
+
+    def fail(status: str, message: str) -> CreaseRoot:
+        return CreaseRoot(
+            block, h_tip, alpha, cb.n, cb.n_elements, float("nan"), samples, its,
+            time.perf_counter() - t0, status, message,
+        )
+
+    samples: list[tuple[float, float]] = []
+    try:
+        z, its = cb.build_fold(lam_build)
+    except RuntimeError as exc:
+        return fail("failed", str(exc))
+    states = {lam_build: z}
+    f = cb.delta_energy(lam_build, z)
+    samples.append((lam_build, f))
+    if f <= 0:
+        return fail(
+            "no_bracket",
+            f"ΔE(λ = {lam_build}) = {f:.3e} <= 0: build the fold at a milder strain.",
+        )
+    b, fb = lam_build, f
+    a = fa = None
+    step = dlam
+    while a is None:
+        lam = b - step
+        if lam < lam_min:
+            return fail("no_bracket", f"ΔE > 0 down to λ = {b} (lam_min {lam_min}).")
+        res = cb.solve_state(lam, states[b])
+        its += res.iterations
+        if not res.success:
+            step *= 0.5
+            if step < dlam / 16:
+                return fail("failed", f"Newton failed at λ = {lam}: {res.message}")
+            continue
+        f = cb.delta_energy(lam, res.z)
+        samples.append((lam, f))
+        states[lam] = res.z
+        if f < 0:
+            a, fa = lam, f
+        else:
+            b, fb = lam, f
+    # Illinois regula falsi on [a, b] (ΔE(a) < 0 < ΔE(b)).
+    side = 0
+    for _ in range(40):
+        c = b - fb * (b - a) / (fb - fa)
+        start = min(states, key=lambda q: abs(q - c))
+        res = cb.solve_state(c, states[start])
+        its += res.iterations
+        if not res.success:
+            return fail("failed", f"Newton failed at λ = {c}: {res.message}")
+        fc = cb.delta_energy(c, res.z)
+        samples.append((c, fc))
+        states[c] = res.z
+        if fc < 0:
+            a, fa = c, fc
+            if side == -1:
+                fb *= 0.5
+            side = -1
+        else:
+            b, fb = c, fc
+            if side == 1:
+                fa *= 0.5
+            side = 1
+        if abs(b - a) < xtol or fc == 0:
+            break
+    lam_c = c
+    final = res
+    mu_fold = float(np.min(-final.eq_multipliers[-cb.fold_dofs.size :]))
+    return CreaseRoot(
+        block, h_tip, alpha, cb.n, cb.n_elements, float(lam_c), samples, its,
+        time.perf_counter() - t0, "converged",
+        f"ΔE(λ_c) = {fc:.2e} after {len(samples)} evaluations, bracket width "
+        f"{abs(b - a):.1e}",
+        mu_fold,
+    )
+
+
+def extrapolate_block(blocks: np.ndarray, values: np.ndarray) -> tuple[float, float]:
+    """Extrapolate v(N) = v∞ + a/N (+ b/N²) to N → ∞; returns (v∞, error bar).
+
+    The error bar is the difference between the linear-in-1/N fit on the two largest
+    blocks and the quadratic fit on the three largest (or, with two points, the
+    change between them), at least the fit's own residual scale.
+    """
+    blocks = np.asarray(blocks, float)
+    values = np.asarray(values, float)
+    o = np.argsort(blocks)
+    x, y = 1.0 / blocks[o], values[o]
+    if x.size < 2:
+        raise SolverInputError("extrapolate_block: need at least two block sizes.")
+    lin = np.polyfit(x[-2:], y[-2:], 1)  # the two largest blocks (smallest 1/N)
+    lin = np.polyfit(x[:2] if False else x[-2:], y[-2:], 1)
+    # x is ascending in N: the largest blocks are at the end after argsort by N.
+    v_lin = float(np.polyval(lin, 0.0))
+    if x.size >= 3:
+        quad = np.polyfit(x[-3:], y[-3:], 2)
+        v_quad = float(np.polyval(quad, 0.0))
+        return v_quad, abs(v_quad - v_lin)
+    return v_lin, abs(v_lin - y[-1])
+
+
+@dataclass
+class HalfspaceResult:
+    """The crease-strain ladder and its extrapolation."""
+
+    roots: list[CreaseRoot]
+    crease_strain: float
+    crease_strain_error: float
+    wall_s: float
+    literature: float = 0.354
+    notes: list[str] = field(default_factory=list)
+
+    def summary(self) -> dict:
+        return {
+            "scene": "halfspace",
+            "crease_strain": self.crease_strain,
+            "crease_strain_error": self.crease_strain_error,
+            "crease_stretch": 1.0 - self.crease_strain,
+            "literature_crease_strain": self.literature,
+            "ladder": [
+                {
+                    "block_over_L": r.block,
+                    "h_tip_over_L": r.h_tip,
+                    "alpha": r.alpha,
+                    "unknowns": r.n_unknowns,
+                    "elements": r.n_elements,
+                    "crease_strain": r.strain_c,
+                    "status": r.status,
+                    "newton_iterations": r.newton_iterations,
+                    "wall_s": r.wall_s,
+                    "min_fold_multiplier": r.min_fold_multiplier,
+                }
+                for r in self.roots
+            ],
+            "unknowns": max(r.n_unknowns for r in self.roots),
+            "wall_s": self.wall_s,
+            "notes": self.notes,
+        }
+
+    def arrays(self) -> dict:
+        return {
+            "block_over_L": (np.array([r.block for r in self.roots]), "1"),
+            "h_tip_over_L": (np.array([r.h_tip for r in self.roots]), "1"),
+            "crease_strain": (np.array([r.strain_c for r in self.roots]), "1"),
+            "unknowns": (np.array([r.n_unknowns for r in self.roots]), "1"),
+            "wall_s": (np.array([r.wall_s for r in self.roots]), "s"),
+            "extrapolated_crease_strain": (np.array(self.crease_strain), "1"),
+            "extrapolated_crease_strain_error": (
+                np.array(self.crease_strain_error),
+                "1",
+            ),
+        }
+
+
+def solve(
+    blocks: tuple[float, ...] = (8.0, 16.0, 32.0),
+    h_tip: float = 0.02,
+    alpha: float = 0.25,
+    element: str = "p2p1-aug",
+    kappa: float = 10.0,
+    progress: Progress | None = None,
+) -> HalfspaceResult:
+    """Crease strain for a ladder of block sizes at one mesh, extrapolated N → ∞."""
+    t0 = time.perf_counter()
+    roots = []
+    for i, N in enumerate(blocks):
+        if progress is not None:
+            progress(i, len(blocks), f"block/L = {N}")
+        roots.append(crease_root(N, h_tip, alpha, element=element, kappa=kappa))
+    if progress is not None:
+        progress(len(blocks), len(blocks), "done")
+    good = [r for r in roots if r.status == "converged"]
+    notes = [f"{r.block}: {r.status}: {r.message}" for r in roots]
+    if len(good) >= 2:
+        v, e = extrapolate_block(
+            np.array([r.block for r in good]), np.array([r.strain_c for r in good])
+        )
+    else:
+        v, e = float("nan"), float("nan")
+    return HalfspaceResult(roots, v, e, time.perf_counter() - t0, notes=notes)
