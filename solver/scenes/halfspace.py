@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import skfem
+from scipy.optimize import brentq
 
 from solver.contact import LinearEqualities, LinearInequalities, self_contact
 from solver.errors import SolverInputError
@@ -304,8 +305,17 @@ def crease_root(
 
     def fail(status: str, message: str) -> CreaseRoot:
         return CreaseRoot(
-            block, h_tip, alpha, cb.n, cb.n_elements, float("nan"), samples, its,
-            time.perf_counter() - t0, status, message,
+            block,
+            h_tip,
+            alpha,
+            cb.n,
+            cb.n_elements,
+            float("nan"),
+            samples,
+            its,
+            time.perf_counter() - t0,
+            status,
+            message,
         )
 
     samples: list[tuple[float, float]] = []
@@ -370,114 +380,241 @@ def crease_root(
     final = res
     mu_fold = float(np.min(-final.eq_multipliers[-cb.fold_dofs.size :]))
     return CreaseRoot(
-        block, h_tip, alpha, cb.n, cb.n_elements, float(lam_c), samples, its,
-        time.perf_counter() - t0, "converged",
+        block,
+        h_tip,
+        alpha,
+        cb.n,
+        cb.n_elements,
+        float(lam_c),
+        samples,
+        its,
+        time.perf_counter() - t0,
+        "converged",
         f"ΔE(λ_c) = {fc:.2e} after {len(samples)} evaluations, bracket width "
         f"{abs(b - a):.1e}",
         mu_fold,
     )
 
 
-def extrapolate_block(blocks: np.ndarray, values: np.ndarray) -> tuple[float, float]:
-    """Extrapolate v(N) = v∞ + a/N (+ b/N²) to N → ∞; returns (v∞, error bar).
+def _three_point(N: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+    """v∞ and order q of v = v∞ + a N^(−q) through three points (N ascending)."""
+    d1, d2 = v[0] - v[1], v[1] - v[2]
+    if d1 == 0 or d2 == 0 or np.sign(d1) != np.sign(d2):
+        raise ValueError("non-monotone")
 
-    The error bar is the difference between the linear-in-1/N fit on the two largest
-    blocks and the quadratic fit on the three largest (or, with two points, the
-    change between them), at least the fit's own residual scale.
+    def ratio(q: float) -> float:
+        t = N ** (-q)
+        return (t[0] - t[1]) / (t[1] - t[2]) - d1 / d2
+
+    q = brentq(ratio, 0.05, 8.0)
+    t = N ** (-q)
+    a = d2 / (t[1] - t[2])
+    return float(v[2] - a * t[2]), float(q)
+
+
+def extrapolate_block(
+    blocks: np.ndarray, values: np.ndarray
+) -> tuple[float, float, float]:
+    """Extrapolate v(N) = v∞ + a N^(−q) to N → ∞ with the observed order q.
+
+    Parameters
+    ----------
+    blocks : block sizes N (units of L), at least three distinct.
+    values : the quantity at each N (e.g. the crease strain).
+
+    Returns
+    -------
+    (v∞, error bar, q). v∞ and q come from the three largest blocks (q from the
+    ratio of successive differences, Aitken's Δ² for geometric N). The error bar is
+    the change of v∞ when the triple is shifted to smaller blocks (with four or more
+    blocks), and at least a quarter of the last extrapolation step |v(N_max) − v∞|
+    (the model's next term is unknown); this is a plausible bar, not a bound.
     """
-    blocks = np.asarray(blocks, float)
-    values = np.asarray(values, float)
-    o = np.argsort(blocks)
-    x, y = 1.0 / blocks[o], values[o]
-    if x.size < 2:
-        raise SolverInputError("extrapolate_block: need at least two block sizes.")
-    lin = np.polyfit(x[-2:], y[-2:], 1)  # the two largest blocks (smallest 1/N)
-    lin = np.polyfit(x[:2] if False else x[-2:], y[-2:], 1)
-    # x is ascending in N: the largest blocks are at the end after argsort by N.
-    v_lin = float(np.polyval(lin, 0.0))
-    if x.size >= 3:
-        quad = np.polyfit(x[-3:], y[-3:], 2)
-        v_quad = float(np.polyval(quad, 0.0))
-        return v_quad, abs(v_quad - v_lin)
-    return v_lin, abs(v_lin - y[-1])
+    N = np.asarray(blocks, dtype=float)
+    v = np.asarray(values, dtype=float)
+    o = np.argsort(N)
+    N, v = N[o], v[o]
+    if N.size < 3 or np.unique(N).size != N.size:
+        raise SolverInputError(
+            f"extrapolate_block: need at least three distinct block sizes, got {N}."
+        )
+    try:
+        v_inf, q = _three_point(N[-3:], v[-3:])
+    except ValueError:
+        # Non-monotone: no asymptotic range; report the spread honestly.
+        return float(v[-1]), float(np.ptp(v[-3:])), float("nan")
+    err = 0.25 * abs(v[-1] - v_inf)
+    if N.size >= 4:
+        try:
+            v_prev, _ = _three_point(N[-4:-1], v[-4:-1])
+            err = max(err, abs(v_inf - v_prev))
+        except ValueError:
+            err = max(err, float(np.ptp(v[-4:])))
+    return v_inf, float(err), q
+
+
+def _root_dict(r: CreaseRoot) -> dict:
+    return {
+        "block_over_L": float(r.block),
+        "h_tip_over_L": float(r.h_tip),
+        "alpha": float(r.alpha),
+        "unknowns": int(r.n_unknowns),
+        "elements": int(r.n_elements),
+        "crease_strain": float(r.strain_c),
+        "crease_stretch": float(r.lam_c),
+        "status": r.status,
+        "message": r.message,
+        "newton_iterations": int(r.newton_iterations),
+        "wall_s": float(r.wall_s),
+        "min_fold_multiplier": float(r.min_fold_multiplier),
+    }
 
 
 @dataclass
 class HalfspaceResult:
-    """The crease-strain ladder and its extrapolation."""
+    """The crease-strain ladder in block size and mesh, and its extrapolation.
 
-    roots: list[CreaseRoot]
+    ``crease_strain`` = block-extrapolated strain at the ladder's mesh plus the mesh
+    correction measured at ``mesh_block`` (finest mesh minus ladder mesh);
+    ``crease_strain_error`` = block-extrapolation error bar + |mesh correction|.
+    """
+
+    block_roots: list[CreaseRoot]
+    mesh_roots: list[CreaseRoot]
     crease_strain: float
     crease_strain_error: float
+    block_extrapolated: float
+    block_error: float
+    block_order: float
+    mesh_correction: float
     wall_s: float
     literature: float = 0.354
     notes: list[str] = field(default_factory=list)
 
     def summary(self) -> dict:
+        """JSON-serialisable headline numbers (strains dimensionless, times in s)."""
+        allr = self.block_roots + self.mesh_roots
         return {
             "scene": "halfspace",
             "crease_strain": self.crease_strain,
             "crease_strain_error": self.crease_strain_error,
             "crease_stretch": 1.0 - self.crease_strain,
+            "block_extrapolated_strain": self.block_extrapolated,
+            "block_extrapolation_error": self.block_error,
+            "block_extrapolation_order": self.block_order,
+            "mesh_correction": self.mesh_correction,
             "literature_crease_strain": self.literature,
-            "ladder": [
-                {
-                    "block_over_L": r.block,
-                    "h_tip_over_L": r.h_tip,
-                    "alpha": r.alpha,
-                    "unknowns": r.n_unknowns,
-                    "elements": r.n_elements,
-                    "crease_strain": r.strain_c,
-                    "status": r.status,
-                    "newton_iterations": r.newton_iterations,
-                    "wall_s": r.wall_s,
-                    "min_fold_multiplier": r.min_fold_multiplier,
-                }
-                for r in self.roots
-            ],
-            "unknowns": max(r.n_unknowns for r in self.roots),
-            "wall_s": self.wall_s,
-            "notes": self.notes,
+            "block_ladder": [_root_dict(r) for r in self.block_roots],
+            "mesh_ladder": [_root_dict(r) for r in self.mesh_roots],
+            "unknowns": int(max(r.n_unknowns for r in allr)),
+            "wall_s": float(self.wall_s),
+            "notes": list(self.notes),
         }
 
     def arrays(self) -> dict:
+        """Nested dict of (value, units) for HDF5."""
+
+        def table(rs: list[CreaseRoot]) -> dict:
+            return {
+                "block_over_L": (np.array([r.block for r in rs]), "1"),
+                "h_tip_over_L": (np.array([r.h_tip for r in rs]), "1"),
+                "alpha": (np.array([r.alpha for r in rs]), "1"),
+                "crease_strain": (np.array([r.strain_c for r in rs]), "1"),
+                "unknowns": (np.array([r.n_unknowns for r in rs]), "1"),
+                "newton_iterations": (
+                    np.array([r.newton_iterations for r in rs]),
+                    "1",
+                ),
+                "wall_s": (np.array([r.wall_s for r in rs]), "s"),
+            }
+
         return {
-            "block_over_L": (np.array([r.block for r in self.roots]), "1"),
-            "h_tip_over_L": (np.array([r.h_tip for r in self.roots]), "1"),
-            "crease_strain": (np.array([r.strain_c for r in self.roots]), "1"),
-            "unknowns": (np.array([r.n_unknowns for r in self.roots]), "1"),
-            "wall_s": (np.array([r.wall_s for r in self.roots]), "s"),
-            "extrapolated_crease_strain": (np.array(self.crease_strain), "1"),
-            "extrapolated_crease_strain_error": (
-                np.array(self.crease_strain_error),
-                "1",
-            ),
+            "block_ladder": table(self.block_roots),
+            "mesh_ladder": table(self.mesh_roots),
+            "crease_strain": (np.array(self.crease_strain), "1"),
+            "crease_strain_error": (np.array(self.crease_strain_error), "1"),
         }
 
 
 def solve(
-    blocks: tuple[float, ...] = (8.0, 16.0, 32.0),
-    h_tip: float = 0.02,
-    alpha: float = 0.25,
+    blocks: tuple[float, ...] = (8.0, 16.0, 32.0, 64.0),
+    h_tip: float = 0.05,
+    alpha: float = 0.3,
+    mesh_block: float = 16.0,
+    mesh_factors: tuple[float, ...] = (2.0, 0.5),
     element: str = "p2p1-aug",
     kappa: float = 10.0,
     progress: Progress | None = None,
 ) -> HalfspaceResult:
-    """Crease strain for a ladder of block sizes at one mesh, extrapolated N → ∞."""
+    """Crease strain: block ladder at (h_tip, alpha), mesh ladder at ``mesh_block``.
+
+    Parameters
+    ----------
+    blocks : block sizes N (units of the crease length L), at least three.
+    h_tip, alpha : the ladder's mesh (tip size in units of L, grading rate).
+    mesh_block : block of the mesh study; mesh_factors scale h_tip and alpha of the
+        extra meshes there (0.5 = every element size halved, about 4× unknowns).
+    progress : optional callback (done, total, message).
+    """
+    blocks = tuple(float(b) for b in blocks)
+    if len(blocks) < 3:
+        raise SolverInputError(
+            f"blocks: need at least three block sizes to extrapolate, got {blocks}."
+        )
     t0 = time.perf_counter()
-    roots = []
-    for i, N in enumerate(blocks):
+    total = len(blocks) + len(mesh_factors)
+    done = 0
+
+    def tick(msg: str) -> None:
         if progress is not None:
-            progress(i, len(blocks), f"block/L = {N}")
-        roots.append(crease_root(N, h_tip, alpha, element=element, kappa=kappa))
-    if progress is not None:
-        progress(len(blocks), len(blocks), "done")
-    good = [r for r in roots if r.status == "converged"]
-    notes = [f"{r.block}: {r.status}: {r.message}" for r in roots]
-    if len(good) >= 2:
-        v, e = extrapolate_block(
+            progress(done, total, msg)
+
+    block_roots = []
+    for N in blocks:
+        tick(f"block/L = {N:g}, h_tip = {h_tip:g}")
+        block_roots.append(crease_root(N, h_tip, alpha, element=element, kappa=kappa))
+        done += 1
+    mesh_roots = []
+    for f in mesh_factors:
+        tick(f"block/L = {mesh_block:g}, h_tip = {h_tip * f:g}")
+        mesh_roots.append(
+            crease_root(mesh_block, h_tip * f, alpha * f, element=element, kappa=kappa)
+        )
+        done += 1
+    tick("done")
+    notes = [
+        f"N={r.block:g} h={r.h_tip:g}: {r.status}: {r.message}"
+        for r in block_roots + mesh_roots
+    ]
+    good = [r for r in block_roots if r.status == "converged"]
+    v_inf = err = q = float("nan")
+    if len(good) >= 3:
+        v_inf, err, q = extrapolate_block(
             np.array([r.block for r in good]), np.array([r.strain_c for r in good])
         )
     else:
-        v, e = float("nan"), float("nan")
-    return HalfspaceResult(roots, v, e, time.perf_counter() - t0, notes=notes)
+        notes.append("fewer than three converged block sizes: no extrapolation")
+    ref = [r for r in block_roots if r.block == mesh_block and r.status == "converged"]
+    fine = [r for r in mesh_roots if r.status == "converged"]
+    corr = float("nan")
+    if ref and fine:
+        finest = min(fine, key=lambda r: r.h_tip)
+        if finest.h_tip < ref[0].h_tip:
+            corr = finest.strain_c - ref[0].strain_c
+    if np.isfinite(corr):
+        strain, strain_err = v_inf + corr, err + abs(corr)
+    else:
+        strain, strain_err = v_inf, float("nan")
+        notes.append("no finer converged mesh at mesh_block: mesh error unknown")
+    return HalfspaceResult(
+        block_roots,
+        mesh_roots,
+        float(strain),
+        float(strain_err),
+        float(v_inf),
+        float(err),
+        float(q),
+        corr,
+        time.perf_counter() - t0,
+        notes=notes,
+    )

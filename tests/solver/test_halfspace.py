@@ -1,0 +1,162 @@
+"""Half-space crease scene on coarse meshes: exact flat state, energy sensitivity,
+the crease root's contact geometry, the block extrapolation and the mesh."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from solver.errors import SolverInputError
+from solver.newton import solve_kkt
+from solver.scenes import halfspace
+from solver.scenes.halfspace import (
+    CreasedBlock,
+    crease_root,
+    extrapolate_block,
+    graded_block,
+    solve,
+)
+
+COARSE = {"block": 4.0, "h_tip": 0.2, "alpha": 0.6}
+
+
+@pytest.fixture(scope="module")
+def coarse() -> CreasedBlock:
+    return CreasedBlock(COARSE["block"], COARSE["h_tip"], COARSE["alpha"])
+
+
+def test_flat_state_is_an_exact_discrete_equilibrium(coarse: CreasedBlock) -> None:
+    lam = 0.7
+    z = coarse.problem.homogeneous(lam)
+    res = solve_kkt(
+        coarse.problem, z, eq=coarse.equalities(fold=0.0), ineq=coarse.ineq, param=lam
+    )
+    assert res.success and res.iterations == 0, res.message
+    np.testing.assert_allclose(coarse.delta_energy(lam, z), 0.0, atol=1e-12)
+    # Side reaction = -dE_flat/dλ: Σ μ_side · N = -N²(λ - λ⁻³) · ... by the envelope
+    # theorem dE/dλ = -ν · drhs/dλ with ν the equality multipliers.
+    eq = coarse.equalities(fold=0.0)
+    dE = -res.eq_multipliers @ eq.drhs_dparam
+    np.testing.assert_allclose(dE, coarse.block**2 * (lam - lam**-3), rtol=1e-10)
+
+
+def test_creased_energy_sensitivity_matches_multipliers(coarse: CreasedBlock) -> None:
+    lam = 0.66
+    z, _ = coarse.build_fold(0.8)
+    for q in (0.74, 0.70, lam):
+        r = coarse.solve_state(q, z)
+        assert r.success, r.message
+        z = r.z
+    eps = 1e-5
+    ep = coarse.problem.energy(coarse.solve_state(lam + eps, z).z)
+    em = coarse.problem.energy(coarse.solve_state(lam - eps, z).z)
+    dE = -r.eq_multipliers @ coarse.equalities().drhs_dparam
+    np.testing.assert_allclose((ep - em) / (2 * eps), dE, rtol=1e-6)
+
+
+@pytest.fixture(scope="module")
+def root():
+    return crease_root(COARSE["block"], COARSE["h_tip"], COARSE["alpha"])
+
+
+def test_crease_root_brackets_and_zeroes_the_energy(root) -> None:
+    assert root.status == "converged", root.message
+    lams, dEs = np.array(root.samples).T
+    assert dEs.max() > 0 > dEs.min(), "the samples must bracket the sign change"
+    # |ΔE| at the root is tiny against the energies sampled.
+    last = root.samples[-1]
+    np.testing.assert_allclose(last[0], root.lam_c)
+    assert abs(last[1]) < 1e-7 * np.abs(dEs).max()
+    # A physical window, not a tuned value: the crease precedes Biot's wrinkling
+    # (strain 0.456) and this small, coarse block shifts it upward from ~0.35.
+    assert 0.30 < root.strain_c < 0.456, root.strain_c
+
+
+def test_fold_geometry_and_contact(coarse: CreasedBlock) -> None:
+    z, _ = coarse.build_fold(0.8)
+    r = coarse.solve_state(0.65, z)
+    assert r.success, r.message
+    P = coarse.problem
+    x = P.positions(r.z, "upper")
+    X = P.node_X(P.boundary_dofs("upper", 0))
+    fold = X[:, 0] <= 1.0 + 1e-12
+    np.testing.assert_allclose(x[fold, 0], 0.0, atol=1e-12)
+    assert x[~fold, 0].min() > -1e-9, "self-contact x1 >= 0 violated"
+    # The tip (X = (0, N)) lies below the far surface (x2 = N/λ): the fold has a
+    # depth of order L; the fold nodes rise monotonically from tip to mouth.
+    depth = x[-1, 1] - x[0, 1]
+    assert 0.5 < depth < 3.0, depth
+    assert np.all(np.diff(x[fold, 1]) > 0), "fold nodes must rise from tip to mouth"
+    print(f"fold depth {depth:.3f} L, mouth at {x[fold][-1]}, far {x[-1]}")
+
+
+@pytest.mark.parametrize("q", [1.0, 2.0, 3.0], ids=["1/N", "1/N^2", "1/N^3"])
+def test_block_extrapolation_recovers_power_laws(q: float) -> None:
+    N = np.array([4.0, 8.0, 16.0, 32.0])
+    v = 0.3525 + 0.4 * N**-q
+    v_inf, err, q_obs = extrapolate_block(N, v)
+    np.testing.assert_allclose(v_inf, 0.3525, atol=1e-12)
+    np.testing.assert_allclose(q_obs, q, rtol=1e-8)
+    # with a next-order term the bar must cover the truth
+    v2 = v + 0.3 * N ** (-q - 1)
+    v_inf2, err2, _ = extrapolate_block(N, v2)
+    assert abs(v_inf2 - 0.3525) <= err2, (v_inf2, err2)
+
+
+def test_block_extrapolation_input() -> None:
+    with pytest.raises(SolverInputError, match="three distinct"):
+        extrapolate_block([8.0, 16.0], [0.36, 0.355])
+
+
+def test_graded_block_sizes_and_boundaries() -> None:
+    foci = np.array([[0.0, 4.0], [1.0, 4.0]])
+    m = graded_block(4.0, 4.0, foci, h_min=0.1, alpha=0.4, h_max=1.0)
+    assert set(m.boundaries) == {"symmetry", "upper", "bottom", "side"}
+    p, t = m.p, m.t
+    c = p[:, t].mean(axis=1)
+    r = np.min(np.linalg.norm(c.T[:, None, :] - foci[None], axis=2), axis=1)
+    diam = np.max(
+        [np.linalg.norm(p[:, t[i]] - p[:, t[(i + 1) % 3]], axis=0) for i in range(3)],
+        axis=0,
+    )
+    assert np.all(diam <= 1.0001 * np.clip(0.4 * r, 0.1, 1.0))
+    # conforming: every boundary facet lies on one of the four named sides
+    nb = sum(v.size for v in m.boundaries.values())
+    assert nb == m.boundary_facets().size
+    with pytest.raises(SolverInputError, match="larger than the block"):
+        graded_block(1.0, 1.0, foci, h_min=2.0, alpha=0.4, h_max=3.0)
+
+
+def test_solve_combines_block_and_mesh_ladders(tmp_path, monkeypatch) -> None:
+    """The aggregation on synthetic roots with a known limit: strain(N, h) = 0.35 +
+    0.5/N² + 0.1 h, so the ladder at h = 0.05 extrapolates to 0.355 and the mesh
+    correction at N = 16 (h = 0.05 → 0.025) is −0.0025: the result is 0.3525."""
+
+    def fake_root(block, h_tip, alpha, **kw):
+        strain = 0.35 + 0.5 / block**2 + 0.1 * h_tip
+        return halfspace.CreaseRoot(
+            block, h_tip, alpha, 100, 40, 1.0 - strain, [], 7, 0.1, "converged", "ok"
+        )
+
+    monkeypatch.setattr(halfspace, "crease_root", fake_root)
+    res = solve(blocks=(8.0, 16.0, 32.0, 64.0), h_tip=0.05, mesh_factors=(0.5,))
+    np.testing.assert_allclose(res.block_extrapolated, 0.355, atol=1e-12)
+    np.testing.assert_allclose(res.block_order, 2.0, rtol=1e-8)
+    np.testing.assert_allclose(res.mesh_correction, -0.0025, atol=1e-12)
+    np.testing.assert_allclose(res.crease_strain, 0.3525, atol=1e-12)
+    assert res.crease_strain_error >= 0.0025
+    s = res.summary()
+    (tmp_path / "summary.json").write_text(json.dumps(s))
+    assert s["scene"] == "halfspace" and len(s["block_ladder"]) == 4
+    assert res.arrays()["block_ladder"]["crease_strain"][1] == "1"
+    with pytest.raises(SolverInputError, match="three block sizes"):
+        solve(blocks=(4.0, 8.0))
+
+
+def test_summary_of_a_real_coarse_root_is_json(root) -> None:
+    res = halfspace.HalfspaceResult(
+        [root], [], root.strain_c, np.nan, np.nan, np.nan, np.nan, np.nan, 1.0
+    )
+    json.dumps(res.summary())
