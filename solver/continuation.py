@@ -134,6 +134,7 @@ class CorrectorResult:
     nudged: bool
     message: str
     active_changes: int = 0
+    cycle_sets: list[np.ndarray] = field(default_factory=list)
 
 
 # ---------------------------------------------------------------- small helpers
@@ -149,6 +150,13 @@ def _key(active: np.ndarray | None) -> bytes:
 
 def _norm(problem: ContinuationProblem, z: np.ndarray, lam: float) -> float:
     return math.sqrt(max(problem.inner(z, z), 0.0) + lam * lam)
+
+
+def _norm2_r(problem, f: np.ndarray) -> float:
+    """Squared residual norm: the problem's ``norm2_r`` if it has one (pacopy), else
+    ``inner(f, f)``."""
+    fn = getattr(problem, "norm2_r", None)
+    return float(fn(f)) if callable(fn) else float(problem.inner(f, f))
 
 
 def _solve2(problem, z, lam, active, f, flam):
@@ -238,14 +246,16 @@ def correct(
     ref_active: np.ndarray | None = None,
     ref_tangent: tuple[np.ndarray, float] | None = None,
     cycle_repeats: int = 2,
+    update_active: bool = True,
 ) -> CorrectorResult:
     """Newton/active-set corrector on f = 0 and <normal, w - anchor> = sigma.
 
     A fixed-parameter Newton solve is ``normal = (0, 1)``, ``sigma = 0``.
     ``bound`` is the largest allowed |w - anchor| (divergence guard). ``ref_active`` and
     ``ref_tangent`` (the previous point's active set and tangent) orient the tangents
-    used for the chord guess of the nudge. Never raises for a failed solve: returns
-    ``converged=False`` with the reason.
+    used for the chord guess of the nudge. ``update_active=False`` keeps the active
+    set fixed (the smooth piece through a corner). Never raises for a failed solve:
+    returns ``converged=False`` with the reason.
     """
     z = np.array(z_init, dtype=float)
     lam = float(lam_init)
@@ -265,12 +275,22 @@ def correct(
 
     def fail(msg: str, it: int) -> CorrectorResult:
         return CorrectorResult(
-            False, z, lam, act, it, hist, math.nan, nudging, msg, n_changes
+            False,
+            z,
+            lam,
+            act,
+            it,
+            hist,
+            math.nan,
+            nudging,
+            msg,
+            n_changes,
+            list(cycle_sets.values()),
         )
 
     for it in range(max_iter + 1):
         try:
-            if act is not None:
+            if act is not None and update_active:
                 new = _update_active(problem, z, lam, act, ctol)
                 if not np.array_equal(new, act):
                     n_changes += 1
@@ -318,7 +338,7 @@ def correct(
                     f"{z.shape}, actual {f.shape}."
                 )
             g = problem.inner(nz, z - za) + nl * (lam - la) - sigma
-            rn = math.sqrt(max(problem.inner(f, f), 0.0) + g * g)
+            rn = math.sqrt(max(_norm2_r(problem, f), 0.0) + g * g)
             if not math.isfinite(rn):
                 return fail(f"non-finite residual at lam={lam:.10g}", it)
             hist.append(rn)
@@ -537,6 +557,7 @@ def pseudo_arclength(
         return res
 
     n_steps = 0
+    opts = {"tol": tol, "max_iter": max_iter, "ctol": ctol}
     while True:
         if n_steps >= max_steps:
             res.status = "stopped"
@@ -551,32 +572,56 @@ def pseudo_arclength(
             anchor=(p.z, p.lam),
             normal=(p.tz, p.tlam),
             sigma=ds,
-            tol=tol,
-            max_iter=max_iter,
-            ctol=ctol,
             bound=divergence_factor * ds,
-            nudge=nudge,
-            nudge_fraction=nudge_fraction,
-            ref_active=p.active,
-            ref_tangent=(p.tz, p.tlam),
+            nudge=False,
+            **opts,
         )
+        base = p  # the point the accepted step starts from
+        crossed = None
+        if not c.converged and c.cycle_sets and nudge:
+            # the active set cycles at a corner: step over it along the new piece
+            crossed = _cross_corner(
+                problem, p, ds, c.cycle_sets, divergence_factor, opts
+            )
+            if crossed is not None:
+                corner_pt, c = crossed
+                base = corner_pt
+            else:
+                # SI sec. C as written: nudge inside the corrector along a chord guess
+                c = correct(
+                    problem,
+                    p.z + ds * p.tz,
+                    p.lam + ds * p.tlam,
+                    p.active,
+                    anchor=(p.z, p.lam),
+                    normal=(p.tz, p.tlam),
+                    sigma=ds,
+                    bound=divergence_factor * ds,
+                    nudge=True,
+                    nudge_fraction=nudge_fraction,
+                    ref_active=p.active,
+                    ref_tangent=(p.tz, p.tlam),
+                    **opts,
+                )
         tang = None
         if c.converged:
-            corner = p.active is not None and not np.array_equal(c.active, p.active)
+            corner = base.active is not None and not np.array_equal(
+                c.active, base.active
+            )
             try:
+                ref_t = (base.tz, base.tlam)
+                tang = tangent(problem, c.z, c.lam, c.active, ref_t)
                 if corner or c.nudged:
                     # each activation flips det Df: orient so that the switched
                     # constraints become more feasible forward, else by the chord
-                    chord = (c.z - p.z, c.lam - p.lam)
+                    chord = (c.z - base.z, c.lam - base.lam)
                     tang = tangent(problem, c.z, c.lam, c.active, chord)
                     if corner:
                         tang, score = _feasible_orientation(
-                            problem, c.z, c.lam, *tang, c.active, p.active
+                            problem, c.z, c.lam, *tang, c.active, base.active
                         )
                         if score == 0.0:
                             tang = tangent(problem, c.z, c.lam, c.active, chord)
-                else:
-                    tang = tangent(problem, c.z, c.lam, c.active, (p.tz, p.tlam))
             except (StepFailure, np.linalg.LinAlgError) as exc:
                 c.converged, c.message = False, f"tangent failed: {exc}"
         if not c.converged:
@@ -590,6 +635,22 @@ def pseudo_arclength(
                 )
                 break
             continue
+        stop_msg = None
+        if crossed is not None:
+            corner_pt = crossed[0]
+            i_sw = np.flatnonzero(corner_pt.active != p.active)
+            rev = corner_pt.tlam * p.tlam < 0
+            res.events.append(
+                Event(
+                    "corner",
+                    corner_pt.lam,
+                    len(res.points),
+                    f"switch {i_sw.tolist()}, crossed (nudge along the new piece)",
+                    bool(rev),
+                )
+            )
+            stop_msg = accept(corner_pt)
+            p = corner_pt
         res.steps.append((ds, True, "nudged" if c.nudged else c.message))
         tz, tl = tang
         lam_out = (c.lam < lam_min) or (c.lam > lam_max)
@@ -603,10 +664,8 @@ def pseudo_arclength(
                 anchor=(c.z, bnd),
                 normal=(np.zeros_like(c.z), 1.0),
                 sigma=0.0,
-                tol=tol,
-                max_iter=max_iter,
-                ctol=ctol,
                 nudge=False,
+                **opts,
             )
             if e.converged:
                 try:
@@ -629,13 +688,12 @@ def pseudo_arclength(
             c.iterations,
             c.residual_history[-1],
             ds,
-            c.nudged,
+            c.nudged or crossed is not None,
         )
-        stop_msg = None
         if reverses and not corner and not c.nudged:
-            fold = _locate_fold(problem, p, new, ds, tol, max_iter, ctol, fold_tol)
+            fold = _locate_fold(problem, p, new, seg, tol, max_iter, ctol, fold_tol)
             if fold is not None:
-                stop_msg = accept(fold)
+                stop_msg = accept(fold) or stop_msg
                 res.events.append(
                     Event(
                         "fold",
@@ -676,11 +734,124 @@ def pseudo_arclength(
         kappa = c.contraction
         factor = 2.0 if kappa <= 0 else math.sqrt(kappa_target / kappa)
         factor = min(max(factor, 0.5), 2.0)
-        if corner or c.nudged:
+        if corner or c.nudged or crossed is not None:
             factor = min(factor, 1.0)
         ds = min(max(ds * factor, ds_min), ds_max)
     res.wall_time_s = time.perf_counter() - t_start
     return res
+
+
+def _cross_corner(problem, p, ds, cycle_sets, divergence_factor, opts):
+    """Step over a corner where the active set cycles (the nudge of SI sec. C, made
+    explicit): follow p's smooth piece (active set fixed) to the first switching
+    constraint's boundary (gap or multiplier 0, Illinois on the arclength), take the
+    tangent of the new piece there, oriented so that the switched constraint becomes
+    feasible (its multiplier or gap grows), and correct from the corner along it.
+
+    Returns (corner point, corrector result from it) or None.
+    """
+    A = p.active
+    cA = correct(
+        problem,
+        p.z + ds * p.tz,
+        p.lam + ds * p.tlam,
+        A,
+        anchor=(p.z, p.lam),
+        normal=(p.tz, p.tlam),
+        sigma=ds,
+        update_active=False,
+        nudge=False,
+        **opts,
+    )
+    if not cA.converged:
+        return None
+    switched = np.zeros_like(A)
+    for S in cycle_sets:
+        switched |= S != A
+    idx = np.flatnonzero(switched)
+    if idx.size == 0:
+        return None
+
+    def phi(z, lam):
+        g, m = (np.asarray(v, float) for v in problem.constraint_values(z, lam))
+        return np.where(A[idx], m[idx], g[idx])
+
+    f0, f1 = phi(p.z, p.lam), phi(cA.z, cA.lam)
+    crossing = f1 < 0
+    if not np.any(crossing):
+        return None
+    frac = np.where(crossing, f0 / np.where(crossing, f0 - f1, 1.0), np.inf)
+    j = int(np.argmin(frac))
+    i = int(idx[j])
+    a, fa, b, fb = 0.0, float(f0[j]), ds, float(f1[j])
+    scale = max(abs(fa), abs(fb), 1e-300)
+    q = cA
+    side = 0
+    for _ in range(40):
+        s = b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
+        q = correct(
+            problem,
+            p.z + s * p.tz,
+            p.lam + s * p.tlam,
+            A,
+            anchor=(p.z, p.lam),
+            normal=(p.tz, p.tlam),
+            sigma=s,
+            update_active=False,
+            nudge=False,
+            **opts,
+        )
+        if not q.converged:
+            return None
+        fs = float(phi(q.z, q.lam)[j])
+        if abs(fs) <= 1e-12 * scale or abs(b - a) <= 1e-13 * ds:
+            break
+        if (fs > 0) == (fa > 0):
+            a, fa = s, fs
+            if side == -1:
+                fb *= 0.5
+            side = -1
+        else:
+            b, fb = s, fs
+            if side == 1:
+                fa *= 0.5
+            side = 1
+    Bset = A.copy()
+    Bset[i] = ~Bset[i]
+    try:
+        tB = tangent(problem, q.z, q.lam, Bset, (p.tz, p.tlam))
+        tB, score = _feasible_orientation(problem, q.z, q.lam, *tB, Bset, A)
+    except (StepFailure, np.linalg.LinAlgError):
+        return None
+    seg = _norm(problem, q.z - p.z, q.lam - p.lam)
+    corner_pt = ContinuationPoint(
+        q.z,
+        q.lam,
+        tB[0],
+        tB[1],
+        Bset,
+        "corner",
+        p.s + seg,
+        q.iterations,
+        q.residual_history[-1],
+        ds,
+        True,
+    )
+    c = correct(
+        problem,
+        q.z + ds * tB[0],
+        q.lam + ds * tB[1],
+        Bset,
+        anchor=(q.z, q.lam),
+        normal=tB,
+        sigma=ds,
+        bound=divergence_factor * ds,
+        nudge=False,
+        **opts,
+    )
+    if not c.converged:
+        return None
+    return corner_pt, c
 
 
 def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol):

@@ -24,6 +24,9 @@ dres_dparam(z, lam, active) -> (n,)
     df/dlam at fixed z.
 inner(a, b) -> float
     Inner product on the state space used for arclength and norms.
+norm2_r(f) -> float   [optional]
+    Squared norm of a residual for the convergence test (default inner(f, f)); give
+    it when ``inner`` weighs only part of the state.
 constraint_values(z, lam) -> (gap (m,), multiplier (m,))   [optional]
     The inequality gaps g_i and multipliers pi_i, both to be >= 0. Both are affine in
     (z, lam) (linear inequality constraints, SI sec. C). Omit for problems without
