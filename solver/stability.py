@@ -213,7 +213,7 @@ def kkt_inertia(
     *,
     n_pressure: int | None = None,
     method: str = "auto",
-    dense_max: int = 2000,
+    dense_max: int = 400,
     rho: float = 10.0,
     zero_tol: float = 1e-11,
 ) -> StabilityResult:
@@ -293,7 +293,7 @@ def constrained_index(
     *,
     n_pressure: int | None = None,
     method: str = "auto",
-    dense_max: int = 2000,
+    dense_max: int = 400,
 ) -> StabilityResult:
     """Index of the Hessian H on the null space of the constraints (pressure rows of
     H and the rows C_eq), from the KKT inertia (see :func:`kkt_inertia`).
@@ -345,7 +345,7 @@ def lowest_eigs(
     if sigma is None:
         dK = A.diagonal()[: kkt.n_prim]
         dM = Mp.diagonal()
-        sigma = -0.05 * float(np.median(dK / dM))
+        sigma = -1e-3 * float(np.median(dK / dM))
     msg = ""
     kk = min(k, kkt.n_prim - 1)
     for _attempt in range(12):
