@@ -3,7 +3,8 @@
 Layout of ``branches.h5`` (written atomically through :mod:`sulcus_lab.h5io`)::
 
     /attrs: provenance (JSON), format = "sulcus-lab branches 1", n_branches
-    /branch_000/attrs: B, aspect_ratio, status, message, wall_time_s, n_unknowns
+    /branch_000/attrs: B, aspect_ratio, status, message, wall_time_s, n_unknowns,
+        events (JSON list of {kind, Delta, point_index, ...} if the branch has them)
     /branch_000/delta, h, energy, ... (n_points,)  one dataset per StatePoint scalar
     /branch_000/label (n_points,) strings
     /branch_000/surface/offsets (n_points + 1,), X1, strain (concatenated samples)
@@ -103,6 +104,9 @@ def branch_tree(branch: Branch) -> dict[str, Any]:
     }
     off, xy = _ragged([np.asarray(p.outline, float).reshape(-1, 2) for p in pts], 2)
     tree["outline"] = {"offsets": off, "xy": Quantity(xy.reshape(-1, 2), "L_s")}
+    events = getattr(branch, "events", None)
+    if events:
+        tree["attrs"]["events"] = json.dumps(list(events), default=float)
     restart = getattr(branch, "restart", None)
     if restart:
         tree["restart"] = _restart_tree(restart)
@@ -180,6 +184,8 @@ def read_branches(path: str | os.PathLike[str]) -> list[Branch]:
             wall_time_s=float(a["wall_time_s"]),
             n_unknowns=int(a["n_unknowns"]),
         )
+        if "events" in a:
+            br.events = json.loads(a["events"])  # type: ignore[attr-defined]
         if "restart" in g:
             br.restart = _untree_restart(g["restart"])  # type: ignore[attr-defined]
         out.append(br)

@@ -56,6 +56,7 @@ def _branches() -> list[Branch]:
         "mesh": {"h_min": 1e-4, "alpha": 0.25},
         "scene": "strip",
     }
+    b1.events = [{"kind": "fold", "Delta": 0.34, "point_index": 2}]  # type: ignore
     b2 = Branch(
         B=1e-7,
         aspect_ratio=9.0,
@@ -95,6 +96,7 @@ def test_round_trip_keeps_every_field(tmp_path):
     np.testing.assert_array_equal(r["active"], branches[0].restart["active"])
     assert r["scene"] == "strip" and r["mesh"]["h_min"] == 1e-4
     assert not hasattr(back[1], "restart")
+    assert back[0].events == [{"kind": "fold", "Delta": 0.34, "point_index": 2}]
     assert read_provenance(path)["parameters"] == {"B": [1e-9, 1e-7]}
 
 

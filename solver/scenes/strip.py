@@ -1,0 +1,802 @@
+"""The bent strip between frictionless plates: Fig. 2 of the paper.
+
+Right half of the slab, X1 in [0, 1/2], X2 in [0, W], W = 1/9 (lengths in L_s,
+energies in mu0 L_s^2, forces in mu0 L_s, per unit depth). Energy of the half
+
+    E = 1/2 int (|F|^2 - 2) dA + (B/2) int_Gamma |d^2x/dS^2|^2 dS   under J = 1
+
+(S the REFERENCE arclength of the upper surface Gamma, so the skin is a constant
+quadratic form in the nodal positions, :mod:`solver.skin`), with the pressure p the
+multiplier of J - 1 (:class:`solver.mixed.MixedProblem`).
+
+Constraints: symmetry u1 = 0 on X1 = 0 and u2 = 0 at X = (0, 0) (removes the vertical
+rigid motion only: one dof), both eliminated; self-contact x1 >= 0 on Gamma (X1 > 0)
+and plate contact x1 <= Delta/2 on the outer surface (X1 > 0), each with a multiplier
+pi >= 0 and complementarity (:mod:`solver.contact`).
+
+Continuation state w = [z_free, pi] (pi for EVERY inequality row, see
+:mod:`solver.protocol`); residual
+
+    r_z  = dL/dz + C^T pi (+ spring force),
+    r_i  = rhs_i(Delta) - C_i z  (active),   pi_i  (inactive),
+
+Jacobian [[H, C^T], [-C_A; I_I]] factorized by SuperLU.
+
+Loading path into the horseshoe (documented, SI of this project):
+1. Rivlin's exact pure bending of the strip to a half angle theta_end (neo-Hookean:
+   the traction-free surfaces need lambda_i lambda_o = 1), centred so that X = (0, 0)
+   stays at x = (0, 0); plates at Delta_0/2 = the largest x1 of the outer surface
+   (touching the leg tips).
+2. The end face X1 = 1/2 is tied to its bent position by springs of stiffness k
+   (energy k/2 sum |x - x_Rivlin|^2 over its nodes), released geometrically to k = 0
+   by Newton with the active set at each k (a dead-load end couple would over-bend).
+3. Rough continuation in Delta (decreasing first) through the loading fold, the
+   pendant branch and the unloading corner to the self-contacting branch.
+
+Energies and plate force reported for the WHOLE (mirror-symmetric) slab, E = 2 E_half,
+so that plate_force = sum of plate multipliers = -dE/dDelta.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from solver.branch import Branch, StatePoint
+from solver.contact import plate_contact, self_contact
+from solver.continuation import (
+    ContinuationPoint,
+    ContinuationResult,
+    correct,
+    pseudo_arclength,
+)
+from solver.errors import SolverInputError
+from solver.mesh import graded_rect
+from solver.mixed import MixedProblem
+from solver.protocol import StepFailure
+from solver.skin import SkinEnergy
+
+W_DEFAULT = 1.0 / 9.0
+BIOT_STRAIN = 1.0 - 0.5436890127  # 0.456311
+T_POINT_STRAIN = 0.354
+
+
+# ---------------------------------------------------------------- Rivlin bending
+
+
+def rivlin_radii(alpha: float, W: float) -> tuple[float, float]:
+    """Outer and inner radii of Rivlin's pure bending of a neo-Hookean strip of
+    thickness W to curvature angle alpha per unit reference length.
+
+    Incompressibility: r^2 = r_o^2 - 2 X2/alpha; traction-free curved surfaces:
+    lambda_o lambda_i = 1 with lambda = alpha r (hoop stretch).
+    """
+    a = W / alpha + math.sqrt((W / alpha) ** 2 + 1.0 / alpha**4)
+    r_o = math.sqrt(a)
+    r_i = math.sqrt(a - 2.0 * W / alpha)
+    return r_o, r_i
+
+
+def rivlin_fields(alpha: float, W: float):
+    """(u_fun, p_fun) of Rivlin's state: x1 = r sin(alpha X1), x2 = r_o - r cos(alpha
+    X1), r(X2) = sqrt(r_o^2 - 2 X2/alpha); p from the radial equilibrium
+    d sigma_rr/dr = (sigma_tt - sigma_rr)/r, sigma = F F^T - p I, sigma_rr(r_o) = 0."""
+    r_o, _ = rivlin_radii(alpha, W)
+
+    def radius(X2):
+        return np.sqrt(r_o**2 - 2.0 * X2 / alpha)
+
+    def u_fun(X):
+        r = radius(X[1])
+        th = alpha * X[0]
+        return np.array([r * np.sin(th) - X[0], r_o - r * np.cos(th) - X[1]])
+
+    def p_fun(X):
+        lam = alpha * radius(X[1])
+        lam_o = alpha * r_o
+        srr = 0.5 * (lam**2 + lam**-2) - 0.5 * (lam_o**2 + lam_o**-2)
+        return lam**-2 - srr
+
+    return u_fun, p_fun
+
+
+# ---------------------------------------------------------------- the FE problem
+
+
+class StripProblem:
+    """The strip as a continuation problem in Delta (see the module docstring).
+
+    Parameters
+    ----------
+    mesh : strip mesh with boundaries "symmetry", "upper", "outer", "end".
+    B : skin stiffness (mu0 L_s^3).
+    element, kappa : mixed pair and augmentation (:class:`MixedProblem`).
+    """
+
+    def __init__(self, mesh, B: float, element: str = "p2p1-aug", kappa: float = 10.0):
+        self.mp = mp = MixedProblem(mesh, element=element, kappa=kappa)
+        self.B = float(B)
+        n = mp.n
+        d1u = mp.boundary_dofs("upper", 0)
+        d2u = mp.boundary_dofs("upper", 1)
+        Xu = mp.node_X(d1u)
+        self.upper_X1 = Xu[:, 0]
+        self.skin = SkinEnergy(Xu[:, 0], B, symmetric_at_zero=True).on_state(
+            d1u, d2u, Xu, n
+        )
+        self._H_skin = self.skin.hessian()
+        sym = mp.boundary_dofs("symmetry", 0)
+        d2s = mp.boundary_dofs("symmetry", 1)
+        anchor = d2s[np.argmin(mp.node_X(d2s)[:, 1])]
+        fixed = np.union1d(sym, [anchor])
+        self.free = np.setdiff1d(np.arange(n), fixed)
+        self.n_free = self.free.size
+        keep_u = Xu[:, 0] > 1e-14
+        sc = self_contact(d1u[keep_u], Xu[keep_u, 0], n)
+        d1o = mp.boundary_dofs("outer", 0)
+        Xo = mp.node_X(d1o)
+        keep_o = Xo[:, 0] > 1e-14
+        pc = plate_contact(d1o[keep_o], Xo[keep_o, 0], n)
+        self.ineq = sc.stack(pc)
+        self.C = sp.csr_matrix(self.ineq.rows[:, self.free])
+        self.m = self.ineq.m
+        self.is_plate = np.asarray(self.ineq.kinds) == "plate"
+        self.is_self = ~self.is_plate
+        self.self_X1 = Xu[keep_u, 0]
+        # end-face springs (loading path)
+        self.end_dofs = np.concatenate(
+            [mp.boundary_dofs("end", 0), mp.boundary_dofs("end", 1)]
+        )
+        self.spring_k = 0.0
+        self.spring_target = np.zeros(self.end_dofs.size)  # target u values
+        self._lu_key: Any = None
+        self._lu = None
+        self.n_factorizations = 0
+
+    # --------------------------------------------------------------- state maps
+    @property
+    def size(self) -> int:
+        return self.n_free + self.m
+
+    def full_z(self, w: np.ndarray) -> np.ndarray:
+        z = np.zeros(self.mp.n)
+        z[self.free] = w[: self.n_free]
+        return z
+
+    def state_from_z(self, z: np.ndarray, pi: np.ndarray | None = None) -> np.ndarray:
+        pi = np.zeros(self.m) if pi is None else pi
+        return np.concatenate([z[self.free], pi])
+
+    # --------------------------------------------------------------- protocol
+    def _grad_full(self, z: np.ndarray) -> np.ndarray:
+        g = self.mp.gradient(z) + self.skin.gradient(z)
+        if self.spring_k:
+            g[self.end_dofs] += self.spring_k * (z[self.end_dofs] - self.spring_target)
+        return g
+
+    def constraint_values(self, w, lam):
+        zf, pi = w[: self.n_free], w[self.n_free :]
+        gap = self.ineq.rhs_at(lam) - self.C @ zf
+        return gap, pi
+
+    def residual(self, w, lam, active):
+        z = self.full_z(w)
+        pi = w[self.n_free :]
+        ru = self._grad_full(z)[self.free] + self.C.T @ pi
+        gap = self.ineq.rhs_at(lam) - self.C @ w[: self.n_free]
+        rc = np.where(active, gap, pi)
+        return np.concatenate([ru, rc])
+
+    def dres_dparam(self, w, lam, active):
+        out = np.zeros(self.size)
+        out[self.n_free :] = np.where(active, self.ineq.drhs_dparam, 0.0)
+        return out
+
+    def hessian_free(self, z: np.ndarray) -> sp.csr_matrix:
+        H = self.mp.hessian(z) + self._H_skin
+        if self.spring_k:
+            d = np.zeros(self.mp.n)
+            d[self.end_dofs] = self.spring_k
+            H = H + sp.diags(d)
+        H = sp.csr_matrix(H)
+        return H[self.free][:, self.free]
+
+    def jacobian(self, w, lam, active) -> sp.csc_matrix:
+        z = self.full_z(w)
+        Hf = self.hessian_free(z)
+        act = np.asarray(active, dtype=bool)
+        Ca = sp.diags(np.where(act, -1.0, 0.0)) @ self.C
+        Ii = sp.diags(np.where(act, 0.0, 1.0))
+        return sp.bmat([[Hf, self.C.T], [Ca, Ii]], format="csc")
+
+    def jacobian_solve(self, w, lam, active, rhs):
+        key = (w.tobytes(), float(lam), np.asarray(active).tobytes(), self.spring_k)
+        if key != self._lu_key:
+            try:
+                self._lu = spla.splu(self.jacobian(w, lam, active))
+            except RuntimeError as exc:  # exactly singular
+                raise StepFailure(f"singular Jacobian: {exc}") from exc
+            self._lu_key = key
+            self.n_factorizations += 1
+        return self._lu.solve(np.asarray(rhs, dtype=float))
+
+    def inner(self, a, b):
+        # arclength on the displacements only (Euclidean on the free u dofs): the
+        # step control acts on the state, so the near-vertical h-Delta curve at the
+        # Biot point is resolved; pressures and multipliers carry no length.
+        nu = self.n_free_u
+        return float(np.dot(a[:nu], b[:nu]))
+
+    def norm2_r(self, f):
+        with np.errstate(over="ignore", invalid="ignore"):
+            return float(np.dot(f, f))  # inf for a diverged iterate: rejected
+
+    @property
+    def n_free_u(self) -> int:
+        return int(np.count_nonzero(self.free < self.mp.n_u))
+
+    # --------------------------------------------------------------- outputs
+    def measures(self, w, lam, active) -> dict[str, Any]:
+        """Per-point observables (whole-slab energies; see the module docstring)."""
+        z = self.full_z(w)
+        pi = w[self.n_free :]
+        mp = self.mp
+        xu = mp.positions(z, "upper")
+        X1, lx = mp.surface_stretch(z, "upper")
+        strain = 1.0 - lx
+        act = np.asarray(active, dtype=bool)
+        self_act = act & self.is_self
+        in_contact = np.zeros(X1.size, dtype=bool)
+        if np.any(self_act):
+            x1_contact = self.self_X1[self_act[self.is_self]]
+            in_contact = X1 <= x1_contact.max() + 1e-14
+        free_strain = strain[~in_contact] if np.any(~in_contact) else strain
+        e_bulk = 2.0 * mp.stored_energy(z)
+        e_skin = 2.0 * self.skin.energy(z)
+        return {
+            "delta": float(lam),
+            "h": float(np.min(xu[:, 1])),
+            "energy": e_bulk + e_skin,
+            "energy_bulk": e_bulk,
+            "energy_skin": e_skin,
+            "plate_force": float(np.sum(pi[self.is_plate])),
+            "n_active_self": int(np.count_nonzero(self_act)),
+            "n_active_plate": int(np.count_nonzero(act & self.is_plate)),
+            "strain_x0": float(strain[0]),
+            "max_strain_free": float(np.max(free_strain)),
+            "surface_X1": X1,
+            "surface_strain": strain,
+            "outline": mp.outline(z),
+        }
+
+    def stability_index(self, w, lam, active, rho: float = 1e6) -> int:
+        """Negative directions of the Hessian of the Lagrangian in u on the null space
+        of the linearized incompressibility and the active contact rows.
+
+        Method (penalty + Sylvester): index = number of negative eigenvalues of
+        H_uu + rho (B^T D^-1 B + C_A^T C_A), B the u-p coupling block, D the lumped
+        pressure mass (any SPD weight gives the same null space), for rho large
+        relative to H; counted from the signs of the pivots of a symmetric-mode
+        SuperLU factorization (diagonal pivoting, P A P^T = L D L^T). Pivots
+        smaller than 1e-10 * max|pivot| are reported as an error (-1).
+        """
+        z = self.full_z(w)
+        nu = self.mp.n_u
+        H = sp.csr_matrix(self.mp.hessian(z) + self._H_skin)
+        fu = self.free[self.free < nu]
+        Huu = H[fu][:, fu]
+        Bc = H[nu:, :][:, fu]  # (n_p, n_free_u)
+        Mp = self.mp.mass_p()
+        dl = np.asarray(Mp.sum(axis=1)).ravel()
+        act = np.asarray(active, dtype=bool)
+        Ca = self.C[act][:, : fu.size]
+        scale = abs(Huu.diagonal()).max()
+        A = Huu + (rho * scale) * (
+            Bc.T @ sp.diags(1.0 / dl) @ Bc * dl.mean() + Ca.T @ Ca
+        )
+        A = sp.csc_matrix(A)
+        try:
+            lu = spla.splu(
+                A,
+                permc_spec="MMD_AT_PLUS_A",
+                diag_pivot_thresh=0.0,
+                options={"SymmetricMode": True},
+            )
+        except RuntimeError:
+            return -1
+        d = lu.U.diagonal()
+        if np.min(np.abs(d)) < 1e-13 * np.max(np.abs(d)):
+            return -1
+        return int(np.count_nonzero(d < 0))
+
+
+# ---------------------------------------------------------------- loading path
+
+
+@dataclass
+class StripBranch(Branch):
+    """A strip branch plus what is needed to resume it: ``restart`` holds the
+    continuation states w, Delta, tangents and active sets of every point and the
+    scene parameters (written by :mod:`sulcus_lab.branch_io`)."""
+
+    restart: dict[str, Any] | None = None
+    events: list[dict[str, Any]] = field(default_factory=list)
+
+
+def strip_mesh(
+    B: float,
+    *,
+    W: float = W_DEFAULT,
+    h_min_factor: float = 10.0,
+    alpha: float = 0.3,
+    h_max: float | None = None,
+):
+    """Mesh of the right half-slab graded toward X = (0, W) with h_min = l_r /
+    h_min_factor, l_r = B^(1/3)."""
+    l_r = B ** (1.0 / 3.0)
+    h_max = W / 3.0 if h_max is None else h_max
+    return graded_rect(
+        0.5, W, focus=(0.0, W), h_min=l_r / h_min_factor, alpha=alpha, h_max=h_max
+    )
+
+
+def bend_into_horseshoe(
+    prob: StripProblem,
+    *,
+    theta_end: float = 0.45 * math.pi,
+    k0: float = 100.0,
+    decades: float = 10.0,
+    tol: float = 1e-9,
+) -> tuple[np.ndarray, float, np.ndarray, list[dict[str, Any]]]:
+    """Steps 1-2 of the loading path (module docstring): Rivlin's bent state with
+    half angle ``theta_end``, plates touching the outer surface's largest x1, end
+    springs released from k0 over ``decades`` decades (two steps per decade) to 0.
+
+    Returns (w, Delta_0, active, log) with log one dict per spring step.
+    """
+    W = float(np.ptp(prob.mp.mesh.p[1]))
+    alpha = 2.0 * theta_end
+    u_fun, p_fun = rivlin_fields(alpha, W)
+    z = prob.mp.state(u_fun, p_fun)
+    delta0 = 2.0 * float(prob.mp.positions(z, "outer")[:, 0].max())
+    prob.spring_target = z[prob.end_dofs].copy()
+    w = prob.state_from_z(z)
+    act = np.zeros(prob.m, dtype=bool)
+    zero = np.zeros(prob.size)
+    ks = [k0 * 10.0 ** (-j / 2.0) for j in range(int(2 * decades) + 1)] + [0.0]
+    log = []
+    for k in ks:
+        prob.spring_k = k
+        c = correct(
+            prob,
+            w,
+            delta0,
+            act,
+            anchor=(w, delta0),
+            normal=(zero, 1.0),
+            sigma=0.0,
+            tol=tol,
+            max_iter=30,
+            nudge=False,
+        )
+        log.append(
+            {
+                "k": k,
+                "converged": c.converged,
+                "iterations": c.iterations,
+                "message": c.message,
+            }
+        )
+        if not c.converged:
+            prob.spring_k = 0.0
+            raise StepFailure(f"spring release failed at k={k:g}: {c.message}")
+        w, act = c.z, c.active
+    prob.spring_k = 0.0
+    return w, delta0, act, log
+
+
+# ---------------------------------------------------------------- diagram analysis
+
+
+def _interp(x: np.ndarray, y: np.ndarray, xq: np.ndarray) -> np.ndarray:
+    o = np.argsort(x)
+    return np.interp(xq, x[o], y[o], left=np.nan, right=np.nan)
+
+
+def analyse_branch(branch: Branch, n_barrier: int = 5) -> dict[str, Any]:
+    """Fold/corner bookkeeping of one S-curve (see :class:`StripResult`).
+
+    The loading fold is the first fold met while Delta decreases from the start; the
+    unloading event is the next point where dDelta/ds turns from + to - (a reversing
+    corner where self-contact sets in, or a fold). Top branch: points before the
+    loading fold; middle: between it and the unloading event.
+    """
+    ev = getattr(branch, "events", [])
+    pts = branch.points
+    d = branch.column("delta")
+    out: dict[str, Any] = {
+        "B": branch.B,
+        "loading_fold": None,
+        "unloading": None,
+        "energy_barrier": None,
+    }
+    folds = [e for e in ev if e["kind"] == "fold"]
+    if not folds:
+        return out
+    iL = folds[0]["point_index"]
+    pL = pts[iL]
+    out["loading_fold"] = {"Delta": pL.delta, "h": pL.h, "strain_X0": pL.strain_x0}
+    later = [
+        e
+        for e in ev
+        if e["point_index"] > iL and (e["kind"] == "fold" or e.get("reverses"))
+    ]
+    if not later:
+        return out
+    iU = later[0]["point_index"]
+    pU = pts[iU]
+    top = slice(0, iL + 1)
+    mid = slice(iL, iU + 1)
+    dt, et = d[top], branch.column("energy")[top]
+    s_top = _interp(dt, branch.column("strain_x0")[top], np.array([pU.delta]))[0]
+    out["unloading"] = {
+        "kind": later[0]["kind"],
+        "Delta": pU.delta,
+        "h": pU.h,
+        "strain_X0": pU.strain_x0,
+        "strain_X0_smooth": float(s_top),
+        "max_strain_free": pU.max_strain_free,
+    }
+    fr = np.linspace(0.0, 1.0, n_barrier)
+    dq = pL.delta + fr * (pU.delta - pL.delta)
+    e_top = _interp(dt, et, dq)
+    e_mid = _interp(d[mid], branch.column("energy")[mid], dq)
+    out["energy_barrier"] = {
+        "fractions": fr.tolist(),
+        "Delta": dq.tolist(),
+        "dE": (e_mid - e_top).tolist(),
+    }
+    return out
+
+
+def extrapolate_B(B: Sequence[float], values: Sequence[float]) -> dict[str, Any]:
+    """Limit B -> 0 of a strain by least squares s(B) = s0 + c l_r, l_r = B^(1/3)
+    (the regularization length). Standard error of s0 from the residual variance
+    (needs >= 3 values; with 2 the line is exact and the error is not known)."""
+    x = np.asarray(B, float) ** (1.0 / 3.0)
+    y = np.asarray(values, float)
+    ok = np.isfinite(y)
+    x, y = x[ok], y[ok]
+    if x.size < 2:
+        return {
+            "limit": None,
+            "stderr": None,
+            "n": int(x.size),
+            "fit": "s0 + c B^(1/3)",
+            "note": "needs at least two B values",
+        }
+    A = np.column_stack([np.ones_like(x), x])
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    err = None
+    if x.size >= 3:
+        r = y - A @ coef
+        s2 = float(r @ r) / (x.size - 2)
+        cov = s2 * np.linalg.inv(A.T @ A)
+        err = float(math.sqrt(cov[0, 0]))
+    return {
+        "limit": float(coef[0]),
+        "slope": float(coef[1]),
+        "stderr": err,
+        "n": int(x.size),
+        "fit": "s0 + c B^(1/3)",
+    }
+
+
+@dataclass
+class StripResult:
+    """Branches for each B and their analysis.
+
+    ``summary()``: per B the folds and corners (Delta, h, strain at X = 0), the
+    loading fold and unloading corner strains, the energy barrier at Delta evenly
+    between them; over B the extrapolated limits of the loading-fold strain
+    (``biot_limit``, target 0.456) and of the largest free-surface strain at the
+    unloading corner (``t_point_limit``, target 0.354).
+    """
+
+    branches: list[StripBranch]
+    parameters: dict[str, Any]
+    wall_time_s: float = 0.0
+
+    def analyses(self) -> list[dict[str, Any]]:
+        return [analyse_branch(b) for b in self.branches]
+
+    def summary(self) -> dict[str, Any]:
+        an = self.analyses()
+        folds, corners, barrier = [], [], []
+        for b, a in zip(self.branches, an, strict=True):
+            for e in b.events:
+                p = b.points[e["point_index"]]
+                rec = {
+                    "B": b.B,
+                    "kind": e["kind"],
+                    "Delta": p.delta,
+                    "h": p.h,
+                    "strain_X0": p.strain_x0,
+                    "index": p.index,
+                }
+                if e["kind"] == "fold":
+                    folds.append(rec)
+                else:
+                    rec.update(
+                        reverses=bool(e.get("reverses")),
+                        max_strain_free=p.max_strain_free,
+                        detail=e.get("detail", ""),
+                    )
+                    corners.append(rec)
+            if a["energy_barrier"] is not None:
+                barrier.append({"B": b.B, **a["energy_barrier"]})
+        Bs = [a["B"] for a in an]
+        lf = [
+            a["loading_fold"]["strain_X0"] if a["loading_fold"] else math.nan
+            for a in an
+        ]
+        uf = [
+            a["unloading"]["max_strain_free"] if a["unloading"] else math.nan
+            for a in an
+        ]
+        us = [
+            a["unloading"]["strain_X0_smooth"] if a["unloading"] else math.nan
+            for a in an
+        ]
+        biot = extrapolate_B(Bs, lf)
+        tpt = extrapolate_B(Bs, uf)
+        for rec, target in ((biot, BIOT_STRAIN), (tpt, T_POINT_STRAIN)):
+            rec["target"] = target
+            rec["error"] = None if rec["limit"] is None else rec["limit"] - target
+        return {
+            "B": Bs,
+            "folds": folds,
+            "corners": [c for c in corners if c["reverses"]],
+            "n_corners": len(corners),
+            "energy_barrier": barrier,
+            "loading_fold_strain": lf,
+            "unloading_max_strain_free": uf,
+            "unloading_strain_X0_smooth": us,
+            "biot_limit": biot,
+            "t_point_limit": tpt,
+            "status": [b.status for b in self.branches],
+            "messages": [b.message for b in self.branches],
+            "wall_time_s": self.wall_time_s,
+            "wall_time_per_B_s": [b.wall_time_s for b in self.branches],
+            "unknowns": [b.n_unknowns for b in self.branches],
+            "parameters": self.parameters,
+        }
+
+    def arrays(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for i, b in enumerate(self.branches):
+            out[f"B_{i}"] = {
+                "B": (np.float64(b.B), "mu0 L_s^3"),
+                "delta": (b.column("delta"), "L_s"),
+                "h": (b.column("h"), "L_s"),
+                "energy": (b.column("energy"), "mu0 L_s^2"),
+                "plate_force": (b.column("plate_force"), "mu0 L_s"),
+                "index": (b.column("index"), "1"),
+                "strain_x0": (b.column("strain_x0"), "1"),
+                "max_strain_free": (b.column("max_strain_free"), "1"),
+            }
+        return out
+
+
+# ---------------------------------------------------------------- driver
+
+
+def _label(p: ContinuationPoint) -> str:
+    return p.label if p.label in ("fold", "corner") else "regular"
+
+
+def trace_strip(
+    B: float,
+    *,
+    W: float = W_DEFAULT,
+    element: str = "p2p1-aug",
+    kappa: float = 10.0,
+    h_min_factor: float = 10.0,
+    alpha: float = 0.3,
+    theta_end: float = 0.45 * math.pi,
+    ds: float = 0.05,
+    ds_max: float = 1.0,
+    max_steps: int = 600,
+    max_wall_s: float = 600.0,
+    overshoot: float = 0.5,
+    keep_restart: bool = True,
+    progress: Callable[[int, int | None, str], None] | None = None,
+) -> StripBranch:
+    """One S-curve for skin stiffness B (loading path of the module docstring).
+
+    The run stops (status "complete") once, after the unloading (reversing) event,
+    Delta has decreased below the loading fold's Delta by ``overshoot`` times the
+    width of the hysteresis interval; "stopped" on ``max_steps``/``max_wall_s``;
+    "failed" with the reason otherwise. Every computed point is kept.
+    """
+    if not (np.isfinite(B) and 0 < B < 1e-2):
+        raise SolverInputError(f"B: expected a skin stiffness in (0, 1e-2), got {B!r}")
+    t0 = time.perf_counter()
+    prob = StripProblem(
+        strip_mesh(B, W=W, h_min_factor=h_min_factor, alpha=alpha),
+        B,
+        element=element,
+        kappa=kappa,
+    )
+    branch = StripBranch(B=B, aspect_ratio=1.0 / W, n_unknowns=prob.size)
+    states: list[tuple] = []
+    try:
+        w, delta0, act, _ = bend_into_horseshoe(prob, theta_end=theta_end)
+    except StepFailure as exc:
+        branch.status, branch.message = "failed", str(exc)
+        branch.wall_time_s = time.perf_counter() - t0
+        return branch
+    seen = {"fold": None, "unload": None, "prev_tl": None}
+
+    def on_point(p: ContinuationPoint) -> str | None:
+        m = prob.measures(p.z, p.lam, p.active)
+        idx = prob.stability_index(p.z, p.lam, p.active)
+        branch.points.append(StatePoint(index=idx, label=_label(p), **m))
+        states.append((p.z, p.lam, p.tz, p.tlam, p.active))
+        if progress is not None:
+            progress(
+                len(branch.points),
+                None,
+                f"B={B:.0e} Delta={p.lam:.5f} strain0={m['strain_x0']:.3f}",
+            )
+        if time.perf_counter() - t0 > max_wall_s:
+            return f"max_wall_s={max_wall_s:g} reached at Delta={p.lam:.6g}"
+        if seen["fold"] is None and p.label == "fold":
+            seen["fold"] = p.lam
+        if (
+            seen["fold"] is not None
+            and seen["unload"] is None
+            and seen["prev_tl"] is not None
+            and seen["prev_tl"] > 0 > p.tlam
+        ):
+            seen["unload"] = p.lam
+        seen["prev_tl"] = p.tlam
+        if seen["unload"] is not None:
+            width = seen["unload"] - seen["fold"]
+            if p.lam < seen["fold"] - overshoot * abs(width):
+                return "done"
+        return None
+
+    res = pseudo_arclength(
+        prob,
+        w,
+        delta0,
+        active0=act,
+        direction=-1.0,
+        ds=ds,
+        ds_min=1e-7,
+        ds_max=ds_max,
+        lam_min=0.02,
+        max_steps=max_steps,
+        tol=1e-9,
+        max_iter=15,
+        callback=on_point,
+    )
+    _finish(
+        branch,
+        res,
+        states,
+        prob,
+        B,
+        W,
+        element,
+        kappa,
+        h_min_factor,
+        alpha,
+        theta_end,
+        keep_restart,
+    )
+    branch.wall_time_s = time.perf_counter() - t0
+    return branch
+
+
+def _finish(
+    branch,
+    res: ContinuationResult,
+    states,
+    prob,
+    B,
+    W,
+    element,
+    kappa,
+    h_min_factor,
+    alpha,
+    theta_end,
+    keep_restart,
+) -> None:
+    if res.status == "stopped" and res.message == "done":
+        branch.status, branch.message = (
+            "complete",
+            (
+                "traversed the S-curve: loading fold, unloading event, back below the "
+                "loading fold"
+            ),
+        )
+    else:
+        branch.status = "failed" if res.status == "failed" else "stopped"
+        branch.message = res.message
+    branch.events = [
+        {
+            "kind": e.kind,
+            "Delta": e.lam,
+            "point_index": e.point_index,
+            "detail": e.detail,
+            "reverses": e.reverses,
+        }
+        for e in res.events
+    ]
+    if keep_restart and states:
+        branch.restart = {
+            "w": np.array([s[0] for s in states]),
+            "delta": np.array([s[1] for s in states]),
+            "tangent_w": np.array([s[2] for s in states], dtype=np.float32),
+            "tangent_delta": np.array([s[3] for s in states]),
+            "active": np.array([s[4] for s in states]),
+            "scene": "strip",
+            "B": B,
+            "W": W,
+            "element": element,
+            "kappa": kappa,
+            "h_min_factor": h_min_factor,
+            "alpha": alpha,
+            "theta_end": theta_end,
+            "n_unknowns": prob.size,
+        }
+
+
+def solve(
+    B: float | Sequence[float] = 1e-7,
+    *,
+    quick: bool = False,
+    element: str = "p2p1-aug",
+    progress: Callable[[int, int | None, str], None] | None = None,
+    **options: Any,
+) -> StripResult:
+    """Bifurcation diagrams of the bent strip for each skin stiffness B.
+
+    Parameters
+    ----------
+    B : one value or a sequence (mu0 L_s^3), each in (0, 1e-2).
+    quick : coarser mesh (h_min = l_r/3 instead of l_r/10) for a fast look.
+    element : mixed pair (:mod:`solver.elements`).
+    options : passed to :func:`trace_strip` (h_min_factor, alpha, theta_end, ...).
+    progress : ``(done, total, message)`` callback.
+    """
+    Bs = [float(B)] if np.isscalar(B) else [float(b) for b in B]
+    if not Bs:
+        raise SolverInputError("B: give at least one skin stiffness, e.g. 1e-7")
+    for b in Bs:
+        if not (np.isfinite(b) and 0 < b < 1e-2):
+            raise SolverInputError(f"B: expected values in (0, 1e-2), got {b!r}")
+    opts = dict(options)
+    if quick:
+        opts.setdefault("h_min_factor", 3.0)
+    t0 = time.perf_counter()
+    branches = [
+        trace_strip(b, element=element, progress=progress, **opts)
+        for b in sorted(Bs, reverse=True)
+    ]
+    params = {
+        "B": Bs,
+        "element": element,
+        "quick": quick,
+        **{k: v for k, v in opts.items() if np.isscalar(v)},
+    }
+    return StripResult(branches, params, time.perf_counter() - t0)
