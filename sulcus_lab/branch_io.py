@@ -4,7 +4,8 @@ Layout of ``branches.h5`` (written atomically through :mod:`sulcus_lab.h5io`)::
 
     /attrs: provenance (JSON), format = "sulcus-lab branches 1", n_branches
     /branch_000/attrs: B, aspect_ratio, status, message, wall_time_s, n_unknowns,
-        events (JSON list of {kind, Delta, point_index, ...} if the branch has them)
+        events (JSON list of {kind, Delta, point_index, ...} if the branch has them),
+        samples (JSON: the solver's fixed-Delta samples of the branches, if any)
     /branch_000/delta, h, energy, ... (n_points,)  one dataset per StatePoint scalar
     /branch_000/label (n_points,) strings
     /branch_000/surface/offsets (n_points + 1,), X1, strain (concatenated samples)
@@ -107,6 +108,9 @@ def branch_tree(branch: Branch) -> dict[str, Any]:
     events = getattr(branch, "events", None)
     if events:
         tree["attrs"]["events"] = json.dumps(list(events), default=float)
+    samples = getattr(branch, "samples", None)
+    if samples:
+        tree["attrs"]["samples"] = json.dumps(samples, default=float)
     restart = getattr(branch, "restart", None)
     if restart:
         tree["restart"] = _restart_tree(restart)
@@ -186,6 +190,8 @@ def read_branches(path: str | os.PathLike[str]) -> list[Branch]:
         )
         if "events" in a:
             br.events = json.loads(a["events"])  # type: ignore[attr-defined]
+        if "samples" in a:
+            br.samples = json.loads(a["samples"])  # type: ignore[attr-defined]
         if "restart" in g:
             br.restart = _untree_restart(g["restart"])  # type: ignore[attr-defined]
         out.append(br)

@@ -62,6 +62,7 @@ from solver.mesh import graded_rect
 from solver.mixed import MixedProblem
 from solver.protocol import StepFailure
 from solver.skin import SkinEnergy
+from solver.stability import constrained_index
 
 W_DEFAULT = 1.0 / 9.0
 BIOT_STRAIN = 1.0 - 0.5436890127  # 0.456311
@@ -276,45 +277,65 @@ class StripProblem:
             "outline": mp.outline(z),
         }
 
-    def stability_index(self, w, lam, active, rho: float = 1e6) -> int:
-        """Negative directions of the Hessian of the Lagrangian in u on the null space
-        of the linearized incompressibility and the active contact rows.
+    def stability_index(self, w, lam, active, rho: float = 1e4) -> int:
+        """Negative directions of the Hessian of the Lagrangian (bulk + skin) in u on
+        the null space of the linearized incompressibility, the eliminated
+        symmetry/anchor dofs and the active contact rows; -1 if undecided.
 
-        Method (penalty + Sylvester): index = number of negative eigenvalues of
-        H_uu + rho (B^T D^-1 B + C_A^T C_A), B the u-p coupling block, D the lumped
-        pressure mass (any SPD weight gives the same null space), for rho large
-        relative to H; counted from the signs of the pivots of a symmetric-mode
-        SuperLU factorization (diagonal pivoting, P A P^T = L D L^T). Pivots
-        smaller than 1e-10 * max|pivot| are reported as an error (-1).
+        Method (penalty + Sylvester, fast enough for every point): the count of
+        negative pivots of a diagonal-pivoting (symmetric-mode SuperLU, so
+        P A P^T = L D L^T) factorization of A = K + rho s (B^T D^-1 B + C_A^T C_A),
+        K the u-u block, B the u-p coupling, D the lumped pressure mass scaled to
+        unit mean (any SPD weight has the same null space), s = max|diag K|. For rho
+        large the negative eigenvalues of A are those of K on the null space. A
+        factorization that pivoted off the diagonal or has a pivot below 1e-13 of the
+        largest is reported as -1. :func:`solver.stability.constrained_index` (exact
+        KKT inertia) is the reference; see the tests.
         """
         z = self.full_z(w)
         nu = self.mp.n_u
         H = sp.csr_matrix(self.mp.hessian(z) + self._H_skin)
         fu = self.free[self.free < nu]
-        Huu = H[fu][:, fu]
-        Bc = H[nu:, :][:, fu]  # (n_p, n_free_u)
-        Mp = self.mp.mass_p()
-        dl = np.asarray(Mp.sum(axis=1)).ravel()
+        K = H[fu][:, fu]
+        Bc = H[nu:, :][:, fu]
+        dl = np.asarray(self.mp.mass_p().sum(axis=1)).ravel()
         act = np.asarray(active, dtype=bool)
-        Ca = self.C[act][:, : fu.size]
-        scale = abs(Huu.diagonal()).max()
-        A = Huu + (rho * scale) * (
-            Bc.T @ sp.diags(1.0 / dl) @ Bc * dl.mean() + Ca.T @ Ca
-        )
-        A = sp.csc_matrix(A)
+        Ca = self.C[np.flatnonzero(act)][:, : fu.size]
+        s = abs(K.diagonal()).max()
+        A = K + (rho * s) * (Bc.T @ sp.diags(dl.mean() / dl) @ Bc + Ca.T @ Ca)
         try:
             lu = spla.splu(
-                A,
+                sp.csc_matrix(A),
                 permc_spec="MMD_AT_PLUS_A",
                 diag_pivot_thresh=0.0,
                 options={"SymmetricMode": True},
             )
         except RuntimeError:
             return -1
+        if not np.array_equal(lu.perm_r, lu.perm_c):
+            return -1
         d = lu.U.diagonal()
         if np.min(np.abs(d)) < 1e-13 * np.max(np.abs(d)):
             return -1
         return int(np.count_nonzero(d < 0))
+
+    def stability_index_kkt(self, w, lam, active):
+        """The same index from CORE's exact KKT inertia
+        (:func:`solver.stability.constrained_index`), a StabilityResult."""
+        z = self.full_z(w)
+        H = sp.csr_matrix(self.mp.hessian(z) + self._H_skin)
+        n = self.mp.n
+        fixed = np.setdiff1d(np.arange(self.mp.n_u), self.free)
+        rows = [
+            sp.csr_matrix(
+                (np.ones(fixed.size), (np.arange(fixed.size), fixed)),
+                shape=(fixed.size, n),
+            )
+        ]
+        act = np.asarray(active, dtype=bool)
+        if np.any(act):
+            rows.append(sp.csr_matrix(self.ineq.rows[np.flatnonzero(act)]))
+        return constrained_index(H, sp.vstack(rows).tocsr(), n_pressure=self.mp.n_p)
 
 
 # ---------------------------------------------------------------- loading path
@@ -328,6 +349,7 @@ class StripBranch(Branch):
 
     restart: dict[str, Any] | None = None
     events: list[dict[str, Any]] = field(default_factory=list)
+    samples: dict[str, Any] | None = None
 
 
 def strip_mesh(
@@ -445,7 +467,11 @@ def analyse_branch(branch: Branch, n_barrier: int = 5) -> dict[str, Any]:
     top = slice(0, iL + 1)
     mid = slice(iL, iU + 1)
     dt, et = d[top], branch.column("energy")[top]
-    s_top = _interp(dt, branch.column("strain_x0")[top], np.array([pU.delta]))[0]
+    samples = getattr(branch, "samples", None) or {}
+    if samples.get("strain_X0_top_at_unloading") is not None:
+        s_top = samples["strain_X0_top_at_unloading"]
+    else:
+        s_top = _interp(dt, branch.column("strain_x0")[top], np.array([pU.delta]))[0]
     out["unloading"] = {
         "kind": later[0]["kind"],
         "Delta": pU.delta,
@@ -454,6 +480,14 @@ def analyse_branch(branch: Branch, n_barrier: int = 5) -> dict[str, Any]:
         "strain_X0_smooth": float(s_top),
         "max_strain_free": pU.max_strain_free,
     }
+    if samples.get("dE") is not None:
+        out["energy_barrier"] = {
+            "fractions": list(samples["fractions"]),
+            "Delta": list(samples["Delta"]),
+            "dE": list(samples["dE"]),
+            "method": "fixed-Delta Newton on both branches",
+        }
+        return out
     fr = np.linspace(0.0, 1.0, n_barrier)
     dq = pL.delta + fr * (pU.delta - pL.delta)
     e_top = _interp(dt, et, dq)
@@ -462,8 +496,83 @@ def analyse_branch(branch: Branch, n_barrier: int = 5) -> dict[str, Any]:
         "fractions": fr.tolist(),
         "Delta": dq.tolist(),
         "dE": (e_mid - e_top).tolist(),
+        "method": "linear interpolation along the branches",
     }
     return out
+
+
+def sample_branches(
+    prob: StripProblem, branch: Branch, states: list[tuple], n_barrier: int = 5
+) -> dict[str, Any] | None:
+    """Energies of the top (smooth, stable) and middle (pendant) branches at Delta
+    evenly between the loading fold and the unloading event, each by Newton at fixed
+    Delta from the branch's nearest stored state (so no interpolation error), and
+    the strain at X = 0 on the top branch at the unloading Delta. The barrier is
+    E_mid - E_top (0 at the fold by definition)."""
+    an = analyse_branch(branch)
+    if an["unloading"] is None:
+        return None
+    ev = branch.events
+    iL = [e for e in ev if e["kind"] == "fold"][0]["point_index"]
+    iU = [
+        e
+        for e in ev
+        if e["point_index"] > iL and (e["kind"] == "fold" or e.get("reverses"))
+    ][0]["point_index"]
+    d = branch.column("delta")
+    dL, dU = d[iL], d[iU]
+    fr = np.linspace(0.0, 1.0, n_barrier)
+    dq = dL + fr * (dU - dL)
+    zero = np.zeros(prob.size)
+
+    def at(delta: float, lo: int, hi: int):
+        j = lo + int(np.argmin(np.abs(d[lo : hi + 1] - delta)))
+        w, _, _, _, act = states[j]
+        c = correct(
+            prob,
+            w,
+            delta,
+            act,
+            anchor=(w, delta),
+            normal=(zero, 1.0),
+            sigma=0.0,
+            tol=1e-9,
+            max_iter=25,
+            nudge=False,
+        )
+        if not c.converged:
+            return None
+        return prob.measures(c.z, c.lam, c.active)
+
+    e_top, e_mid, dE = [], [], []
+    s_top_U = None
+    for f, dv in zip(fr, dq, strict=True):
+        if f == 0.0:
+            e = branch.points[iL].energy
+            e_top.append(e)
+            e_mid.append(e)
+            dE.append(0.0)
+            continue
+        mt = at(dv, 0, iL - 1)
+        mm = branch.points[iU] if f == 1.0 else None
+        em = mm.energy if mm is not None else None
+        if mm is None:
+            r = at(dv, iL + 1, iU)
+            em = None if r is None else r["energy"]
+        et = None if mt is None else mt["energy"]
+        e_top.append(et)
+        e_mid.append(em)
+        dE.append(None if et is None or em is None else em - et)
+        if f == 1.0 and mt is not None:
+            s_top_U = mt["strain_x0"]
+    return {
+        "fractions": fr.tolist(),
+        "Delta": dq.tolist(),
+        "E_top": e_top,
+        "E_mid": e_mid,
+        "dE": dE,
+        "strain_X0_top_at_unloading": s_top_U,
+    }
 
 
 def extrapolate_B(B: Sequence[float], values: Sequence[float]) -> dict[str, Any]:
@@ -689,6 +798,7 @@ def trace_strip(
         max_iter=15,
         callback=on_point,
     )
+    branch.samples = None
     _finish(
         branch,
         res,
@@ -703,6 +813,10 @@ def trace_strip(
         theta_end,
         keep_restart,
     )
+    try:
+        branch.samples = sample_branches(prob, branch, states)
+    except (StepFailure, IndexError, ValueError) as exc:
+        branch.message += f"; barrier sampling failed: {exc}"
     branch.wall_time_s = time.perf_counter() - t0
     return branch
 

@@ -1,0 +1,144 @@
+"""Benchmark: one full loading-unloading S-curve of the bent strip per B, and the
+family; errors of the two critical strains against Biot (0.456311) and the T point
+(0.354), against wall time.
+
+    python benchmarks/continuation.py [--quick] [--B 1e-7 --B 1e-8 ...] [--out DIR]
+
+``--quick``: h_min = l_r/3 and B in {1e-7, 1e-8}; default h_min = l_r/10 and
+B in {1e-7, ..., 1e-12}. Writes benchmarks/results/continuation.json and .png (one
+point per B: a single run each, the runs being minutes long); with ``--out`` also
+DIR/branches.h5 and DIR/summary.json as ``sulcus-lab solve strip`` does, so that
+``sulcus-lab figures DIR`` draws Fig. 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import matplotlib  # noqa: E402
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from solver.scenes import strip  # noqa: E402
+from sulcus_lab.atomic import atomic_file, atomic_path  # noqa: E402
+from sulcus_lab.branch_io import write_branches  # noqa: E402
+from sulcus_lab.provenance import machine, provenance, versions  # noqa: E402
+
+FAMILY = (1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--B", type=float, action="append")
+    ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--max-wall", type=float, default=600.0, help="s per B")
+    args = ap.parse_args(argv)
+    Bs = args.B or ([1e-7, 1e-8] if args.quick else list(FAMILY))
+    h_min_factor = 3.0 if args.quick else 10.0
+    rows = []
+    branches = []
+    t_all = time.perf_counter()
+    for B in Bs:
+        t0 = time.perf_counter()
+
+        def progress(done, total, msg, B=B):
+            print(f"  [{B:.0e}] {done:4d} {msg}", file=sys.stderr, flush=True)
+
+        res = strip.solve(
+            B=B,
+            h_min_factor=h_min_factor,
+            max_wall_s=args.max_wall,
+            progress=progress,
+        )
+        wall = time.perf_counter() - t0
+        br = res.branches[0]
+        branches.append(br)
+        s = res.summary()
+        lf = s["loading_fold_strain"][0]
+        uf = s["unloading_max_strain_free"][0]
+        us = s["unloading_strain_X0_smooth"][0]
+        rows.append(
+            {
+                "B": B,
+                "h_min": B ** (1 / 3) / h_min_factor,
+                "unknowns": br.n_unknowns,
+                "points": len(br.points),
+                "status": br.status,
+                "message": br.message,
+                "wall_time_s": wall,
+                "loading_fold_strain": lf,
+                "loading_fold_error": None if lf != lf else lf - strip.BIOT_STRAIN,
+                "unloading_max_strain_free": uf,
+                "unloading_error": None if uf != uf else uf - strip.T_POINT_STRAIN,
+                "unloading_strain_X0_smooth": us,
+                "energy_barrier": s["energy_barrier"],
+            }
+        )
+        print(json.dumps(rows[-1], default=float), flush=True)
+    family = strip.StripResult(branches, {"B": Bs, "h_min_factor": h_min_factor})
+    family.wall_time_s = time.perf_counter() - t_all
+    summ = family.summary()
+    out = {
+        "benchmark": "continuation",
+        "quick": args.quick,
+        "h_min_factor": h_min_factor,
+        "rows": rows,
+        "family_wall_time_s": family.wall_time_s,
+        "biot_limit": summ["biot_limit"],
+        "t_point_limit": summ["t_point_limit"],
+        "machine": machine(),
+        "versions": versions(),
+    }
+    res_dir = ROOT / "benchmarks" / "results"
+    with atomic_file(res_dir / "continuation.json") as fh:
+        json.dump(out, fh, indent=1, default=float)
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for key, mk, lab in (
+        ("loading_fold_error", "o", "|loading-fold strain − 0.456|"),
+        ("unloading_error", "s", "|unloading max free strain − 0.354|"),
+    ):
+        t = [r["wall_time_s"] for r in rows if r[key] is not None]
+        e = [abs(r[key]) for r in rows if r[key] is not None]
+        ax.loglog(t, e, mk + "-", label=lab)
+        for r in rows:
+            if r[key] is not None:
+                ax.annotate(
+                    f"{r['B']:.0e}", (r["wall_time_s"], abs(r[key])), fontsize=6
+                )
+    ax.set_xlabel("wall time of one S-curve (s)")
+    ax.set_ylabel("strain error")
+    ax.set_title(f"strip continuation, h_min = l_r/{h_min_factor:g}")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    with atomic_path(res_dir / "continuation.png") as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        prov = provenance(
+            parameters={"scene": "strip", "B": Bs, "h_min_factor": h_min_factor}
+        )
+        write_branches(args.out / "branches.h5", branches, provenance=prov)
+        with atomic_file(args.out / "summary.json") as fh:
+            json.dump(
+                {"summary": summ, "provenance": prov}, fh, indent=1, default=float
+            )
+    print(
+        json.dumps(
+            {k: out[k] for k in ("biot_limit", "t_point_limit", "family_wall_time_s")},
+            default=float,
+        )
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
