@@ -1,0 +1,170 @@
+"""The strip scene: derivatives, the exact Rivlin state, the plate-force identity,
+the stability index against the exact KKT inertia, input validation.
+
+(The full S-curve takes about a minute even on a coarse mesh: it is exercised by
+``benchmarks/continuation.py``, not here.)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from solver.continuation import correct
+from solver.errors import SolverInputError
+from solver.mesh import graded_rect
+from solver.scenes import strip
+from solver.scenes.strip import (
+    StripProblem,
+    bend_into_horseshoe,
+    extrapolate_B,
+    rivlin_fields,
+    rivlin_radii,
+)
+
+W = strip.W_DEFAULT
+
+
+def _coarse(B: float = 1e-4, h: float = W / 2) -> StripProblem:
+    mesh = graded_rect(0.5, W, focus=(0.0, W), h_min=h, alpha=1.0, h_max=h)
+    return StripProblem(mesh, B)
+
+
+def _fixed_delta(prob, w, delta, act, tol=1e-10):
+    zero = np.zeros(prob.size)
+    return correct(
+        prob,
+        w,
+        delta,
+        act,
+        anchor=(w, delta),
+        normal=(zero, 1.0),
+        sigma=0.0,
+        tol=tol,
+        max_iter=30,
+        nudge=False,
+    )
+
+
+def test_rivlin_radii_satisfy_incompressibility_and_free_surfaces():
+    alpha = 0.9 * math.pi
+    r_o, r_i = rivlin_radii(alpha, W)
+    np.testing.assert_allclose(alpha * r_o * alpha * r_i, 1.0, rtol=1e-12)
+    np.testing.assert_allclose(alpha * (r_o**2 - r_i**2) / 2, W, rtol=1e-12)
+
+
+def test_residual_jacobian_and_dparam_match_finite_differences():
+    prob = _coarse()
+    rng = np.random.default_rng(3)
+    u_fun, p_fun = rivlin_fields(0.8 * math.pi, W)
+    z = prob.mp.state(u_fun, p_fun)
+    w = prob.state_from_z(z, rng.uniform(0, 1e-3, prob.m))
+    w[: prob.n_free] += 1e-3 * rng.standard_normal(prob.n_free)
+    act = rng.uniform(size=prob.m) < 0.3
+    prob.spring_k = 2.0
+    prob.spring_target = z[prob.end_dofs] + 0.01
+    delta = 0.7
+    J = prob.jacobian(w, delta, act)
+    v = rng.standard_normal(prob.size)
+    eps = 1e-6
+    fd = prob.residual(w + eps * v, delta, act) - prob.residual(w - eps * v, delta, act)
+    fd /= 2 * eps
+    np.testing.assert_allclose(J @ v, fd, rtol=1e-6, atol=1e-8 * np.abs(fd).max())
+    fl = prob.residual(w, delta + eps, act) - prob.residual(w, delta - eps, act)
+    fl /= 2 * eps
+    np.testing.assert_allclose(prob.dres_dparam(w, delta, act), fl, atol=1e-9)
+    sol = prob.jacobian_solve(w, delta, act, np.column_stack([v, 2 * v]))
+    np.testing.assert_allclose(J @ sol[:, 0], v, atol=1e-8)
+
+
+def _rivlin_error(h: float) -> float:
+    """Solve the bent strip with the end faces tied (stiff springs) to Rivlin's
+    positions and return the L2 displacement error against Rivlin's field."""
+    prob = _coarse(B=0.0, h=h)
+    alpha = 0.8 * math.pi
+    u_fun, p_fun = rivlin_fields(alpha, W)
+    z = prob.mp.state(u_fun, p_fun)
+    prob.spring_k = 1e6  # tie error ~ end traction / k ~ 1e-8, below the FE error
+    prob.spring_target = z[prob.end_dofs].copy()
+    w = prob.state_from_z(z)
+    act = np.zeros(prob.m, dtype=bool)
+    c = _fixed_delta(prob, w, 10.0, act, tol=1e-9)  # plates far away
+    assert c.converged, c.message
+    q = prob.mp.quadrature_fields(prob.full_z(c.z))
+    u_ex = u_fun(q["X"])
+    return float(np.sqrt(np.sum(q["dx"] * np.sum((q["u"] - u_ex) ** 2, axis=0))))
+
+
+def test_discrete_bending_converges_to_rivlin_at_third_order():
+    hs = np.array([W / 1, W / 2, W / 4])
+    errs = np.array([_rivlin_error(h) for h in hs])
+    rate = np.polyfit(np.log(hs), np.log(errs), 1)[0]
+    assert rate > 2.5, f"observed L2 rate {rate:.2f} (errors {errs}), expected ~3"
+
+
+@pytest.fixture(scope="module")
+def released():
+    prob = _coarse(B=1e-4, h=W / 2)
+    w, delta0, act, log = bend_into_horseshoe(prob, theta_end=0.45 * math.pi)
+    return prob, w, delta0, act, log
+
+
+def test_spring_release_ends_free_with_the_plates_carrying_the_load(released):
+    prob, w, delta0, act, log = released
+    assert prob.spring_k == 0.0 and log[-1]["k"] == 0.0
+    assert all(r["converged"] for r in log)
+    assert np.any(act & prob.is_plate), "the plates hold the horseshoe"
+    np.testing.assert_allclose(
+        np.linalg.norm(prob.residual(w, delta0, act)), 0.0, atol=1e-9
+    )
+    gap, pi = prob.constraint_values(w, delta0)
+    assert np.all(gap >= -1e-12) and np.all(pi >= -1e-12)
+
+
+def test_plate_force_equals_minus_dE_dDelta(released):
+    prob, w, delta, act, _ = released
+    force = prob.measures(w, delta, act)["plate_force"]
+    assert force > 0
+
+    def lagrangian(d):
+        r = _fixed_delta(prob, w, d, act)
+        assert r.converged and np.array_equal(r.active, act)
+        z = prob.full_z(r.z)
+        return 2.0 * (prob.mp.energy(z) + prob.skin.energy(z))
+
+    eps = 1e-5
+    dE = (lagrangian(delta + eps) - lagrangian(delta - eps)) / (2 * eps)
+    np.testing.assert_allclose(force, -dE, rtol=1e-5)
+
+
+def test_penalty_index_agrees_with_exact_kkt_inertia(released):
+    prob, w, delta0, act, _ = released
+    ref = prob.stability_index_kkt(w, delta0, act)
+    assert ref.status == "ok", ref.message
+    assert prob.stability_index(w, delta0, act) == ref.index == 0
+    # an unstable state: homogeneous compression far past Biot's stretch 0.544
+    z = prob.mp.homogeneous(0.35)
+    w2 = prob.state_from_z(z)
+    none = np.zeros(prob.m, dtype=bool)
+    ref2 = prob.stability_index_kkt(w2, 10.0, none)
+    assert ref2.status == "ok", ref2.message
+    assert ref2.index > 0
+    assert prob.stability_index(w2, 10.0, none) == ref2.index
+
+
+def test_extrapolation_recovers_a_known_limit():
+    B = np.array([1e-7, 1e-8, 1e-9, 1e-10])
+    y = 0.456 + 3.0 * B ** (1 / 3)
+    fit = extrapolate_B(B, y)
+    np.testing.assert_allclose(fit["limit"], 0.456, atol=1e-12)
+    np.testing.assert_allclose(fit["slope"], 3.0, rtol=1e-9)
+    assert fit["stderr"] < 1e-10
+    assert extrapolate_B([1e-7], [0.5])["limit"] is None
+
+
+@pytest.mark.parametrize("bad", [0.0, -1e-9, float("nan"), 1.0], ids=str)
+def test_solve_rejects_bad_B(bad):
+    with pytest.raises(SolverInputError, match="B"):
+        strip.solve(B=bad)
