@@ -52,6 +52,9 @@ def solve_dirichlet(
     fixed : indices of prescribed dofs; ``values`` their values (default: z0[fixed]).
     load : external load vector f (n,) (e.g. ``MixedProblem.load_vector``).
     tol : absolute tolerance on the max-norm of the free residual.
+
+    A converged state with det F <= 0 somewhere (if ``problem`` has
+    ``jacobian_det``) is reported as failed.
     """
     z = np.array(z0, dtype=float)
     n = z.size
@@ -66,11 +69,24 @@ def solve_dirichlet(
     def res(zz: np.ndarray) -> np.ndarray:
         return (problem.gradient(zz) - f)[free]
 
+    def done(zz: np.ndarray, its: int) -> DirichletResult:
+        # a polynomial Lagrangian also has stationary points with inverted elements
+        if hasattr(problem, "jacobian_det"):
+            jmin = float(np.min(problem.jacobian_det(zz)))
+            if jmin <= 0:
+                return DirichletResult(
+                    zz, "failed",
+                    f"converged to a state with inverted elements (min det F = "
+                    f"{jmin:.3g}): not a physical solution; use smaller load steps",
+                    its, hist,
+                )  # fmt: skip
+        return DirichletResult(zz, "converged", "residual below tol", its, hist)
+
     r = res(z)
     hist = [float(np.max(np.abs(r)))]
     for it in range(1, maxit + 1):
         if hist[-1] <= tol:
-            return DirichletResult(z, "converged", "residual below tol", it - 1, hist)
+            return done(z, it - 1)
         H = problem.hessian(z)[free][:, free].tocsc()
         try:
             with warnings.catch_warnings():
@@ -97,7 +113,7 @@ def solve_dirichlet(
         if not np.isfinite(nt):
             return DirichletResult(z, "failed", "residual is not finite", it, hist)
     if hist[-1] <= tol:
-        return DirichletResult(z, "converged", "residual below tol", maxit, hist)
+        return done(z, maxit)
     return DirichletResult(
         z,
         "failed",

@@ -9,7 +9,7 @@ index of the Hessian of the Lagrangian on {Dirichlet rows, discrete J = 1}
 (:func:`solver.stability.constrained_index`). For a half-space the index stays 0 until
 Biot's critical stretch, the real root of
 
-    lam^3 + lam^2 + 3 lam - 1 = 0,   lam_B = 0.5436890127,   1/lam_B = tribonacci
+    lam^3 + lam^2 + lam - 1 = 0,   lam_B = 0.5436890127,   1/lam_B = tribonacci
     constant (real root of m^3 = m^2 + m + 1),
 
 where every surface wavelength becomes critical at once (no length scale). The sliding

@@ -1,0 +1,177 @@
+"""Speed against accuracy of the solver core (CORE engineer's benchmark).
+
+1. Biot block, element comparison: for each element pair and refinement nx, the first
+   zero of the constrained Hessian (critical stretch), its error against
+   lam_B = 0.5436890127, the mode number of the critical mode (1 = Biot mode, large
+   = mesh-scale spurious mode), unknowns and wall time of the whole scene solve.
+2. Newton iteration cost on the strip's graded mesh (grading toward X = (0, W) with
+   h_min = l_r / 10, l_r = B^(1/3)): assembly (gradient + Hessian) and sparse LU of the
+   Dirichlet-reduced KKT matrix, separately, medians of repeats.
+
+Writes benchmarks/results/solver_core.json and solver_core.png (log-log Biot error vs
+wall time, one point per refinement; and time per Newton iteration vs unknowns).
+
+Run: python benchmarks/solver_core.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse.linalg as sla
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from solver.mesh import graded_rect  # noqa: E402
+from solver.mixed import MixedProblem  # noqa: E402
+from solver.scenes import biot  # noqa: E402
+from sulcus_lab.provenance import machine, versions  # noqa: E402
+
+OUT = ROOT / "benchmarks" / "results"
+
+
+def biot_ladder(quick: bool) -> list[dict]:
+    configs = [
+        ("p2p1", 10.0),
+        ("p2p1-aug", 1.0),
+        ("p2p1-aug", 10.0),
+        ("p2p1-aug", 100.0),
+        ("p2b-p1dg", 10.0),
+        ("p2b-p1dg-aug", 10.0),
+    ]
+    nxs = [2, 4, 8] if quick else [2, 4, 8, 16]
+    rows = []
+    for element, kappa in configs:
+        for nx in nxs:
+            if nx == 16 and element.startswith("p2b") and quick:
+                continue
+            r = biot.solve(element=element, kappa=kappa, nx=nx)
+            row = r.summary()
+            rows.append(row)
+            print(
+                f"{element:13s} kappa={row['kappa']:6.1f} nx={nx:3d} "
+                f"n={row['unknowns']:6d} lam_c={row['critical_stretch']:.7f} "
+                f"err={row['error']:+.2e} m={row['mode_number']:3d} "
+                f"t={row['wall_time_s']:.1f}s",
+                flush=True,
+            )
+    return rows
+
+
+def newton_cost(quick: bool, repeats: int = 5) -> list[dict]:
+    """Assembly and factorization per Newton iteration on strip meshes."""
+    W = 1.0 / 9.0
+    B = 1e-12
+    l_r = B ** (1.0 / 3.0)
+    alphas = [0.6, 0.3, 0.15] if quick else [0.6, 0.3, 0.15, 0.08]
+    rows = []
+    for alpha in alphas:
+        mesh = graded_rect(
+            0.5, W, focus=(0.0, W), h_min=l_r / 10, alpha=alpha, h_max=W / 3
+        )
+        P = MixedProblem(mesh, "p2p1-aug", kappa=10.0)
+        z = P.homogeneous(0.8)
+        fixed = np.unique(
+            np.concatenate(
+                [P.boundary_dofs("symmetry", 0), P.boundary_dofs("outer", 1)[:1]]
+            )
+        )
+        free = np.setdiff1d(np.arange(P.n), fixed)
+        t_asm, t_lu = [], []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            g = P.gradient(z)
+            H = P.hessian(z)
+            t1 = time.perf_counter()
+            Hf = H[free][:, free].tocsc()
+            lu = sla.splu(Hf)
+            lu.solve(-g[free])
+            t2 = time.perf_counter()
+            t_asm.append(t1 - t0)
+            t_lu.append(t2 - t1)
+        row = {
+            "alpha": alpha,
+            "h_min": l_r / 10,
+            "n_elements": int(mesh.t.shape[1]),
+            "unknowns": int(P.n),
+            "assembly_s": float(np.median(t_asm)),
+            "factorization_s": float(np.median(t_lu)),
+        }
+        rows.append(row)
+        print(
+            f"strip mesh alpha={alpha}: n={P.n} elements={mesh.t.shape[1]} "
+            f"assembly={row['assembly_s'] * 1e3:.1f} ms "
+            f"factor+solve={row['factorization_s'] * 1e3:.1f} ms",
+            flush=True,
+        )
+    return rows
+
+
+def chart(biot_rows: list[dict], newton_rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.5))
+    keys = sorted({(r["element"], r["kappa"]) for r in biot_rows})
+    for element, kappa in keys:
+        rs = [r for r in biot_rows if r["element"] == element and r["kappa"] == kappa]
+        t = np.array([r["wall_time_s"] for r in rs])
+        e = np.abs(np.array([r["error"] for r in rs]))
+        spur = np.array([r["spurious"] for r in rs])
+        label = element + (f" k={kappa:g}" if element.endswith("aug") else "")
+        (ln,) = ax1.loglog(t, e, "o-", label=label)
+        ax1.loglog(t[spur], e[spur], "x", color=ln.get_color(), ms=10)
+    ax1.axhline(1e-3, color="gray", lw=0.8, ls="--")
+    ax1.axhline(1e-4, color="gray", lw=0.8, ls=":")
+    ax1.set_xlabel("wall time of the Biot solve (s)")
+    ax1.set_ylabel("|lam_c - lam_B| (first zero; x = spurious mode)")
+    ax1.set_title("Biot critical stretch: error vs time")
+    ax1.legend(fontsize=7)
+    n = np.array([r["unknowns"] for r in newton_rows])
+    ax2.loglog(n, [r["assembly_s"] for r in newton_rows], "o-", label="assembly")
+    ax2.loglog(n, [r["factorization_s"] for r in newton_rows], "s-", label="LU+solve")
+    ax2.axhline(0.1, color="gray", lw=0.8, ls="--")
+    ax2.set_xlabel("unknowns (strip mesh, B = 1e-12 grading)")
+    ax2.set_ylabel("time per Newton iteration (s, median)")
+    ax2.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="smaller ladders")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    newton_rows = newton_cost(args.quick)
+    biot_rows = biot_ladder(args.quick)
+    OUT.mkdir(parents=True, exist_ok=True)
+    result = {
+        "benchmark": "solver_core",
+        "quick": args.quick,
+        "exact_biot_stretch": biot.LAMBDA_BIOT,
+        "biot": biot_rows,
+        "newton_iteration": newton_rows,
+        "total_wall_time_s": time.perf_counter() - t0,
+        "machine": machine(),
+        "versions": versions(),
+    }
+    tmp = OUT / "solver_core.json.tmp"
+    tmp.write_text(json.dumps(result, indent=1))
+    tmp.replace(OUT / "solver_core.json")
+    chart(biot_rows, newton_rows, OUT / "solver_core.png")
+    wall = result["total_wall_time_s"]
+    print(f"wrote {OUT / 'solver_core.json'} and .png in {wall:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
