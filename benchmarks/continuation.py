@@ -35,13 +35,77 @@ from sulcus_lab.provenance import machine, provenance, versions  # noqa: E402
 FAMILY = (1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12)
 
 
+def natural_vs_arclength(B: float = 1e-7) -> dict:
+    """On a coarse strip mesh: natural-parameter Newton in Delta (steps of 2e-3 from
+    the released horseshoe) against the arclength fold. Natural continuation must
+    stop at the loading fold (no convergence, or a jump to another branch)."""
+    import numpy as np
+
+    from solver.continuation import natural_parameter, pseudo_arclength
+
+    mesh = strip.strip_mesh(B, h_min_factor=1.5, alpha=0.6, h_max=strip.W_DEFAULT / 2)
+    prob = strip.StripProblem(mesh, B)
+    w, d0, act, _ = strip.bend_into_horseshoe(prob)
+    t0 = time.perf_counter()
+    seen = {}
+
+    def stop(p):
+        if p.label == "fold":
+            seen["fold"] = p.lam
+            return "fold"
+        return None
+
+    arc = pseudo_arclength(
+        prob,
+        w,
+        d0,
+        active0=act,
+        direction=-1.0,
+        ds=0.05,
+        ds_max=0.5,
+        lam_min=0.1,
+        tol=1e-9,
+        callback=stop,
+    )
+    t_arc = time.perf_counter() - t0
+    fold = seen.get("fold")
+    # start natural stepping close to the fold from the arclength branch
+    pts = [p for p in arc.points if p.lam > (fold or 0) + 0.01]
+    start = pts[-1]
+    lams = np.arange(start.lam, (fold or 0.3) - 0.01, -2e-3)
+    t0 = time.perf_counter()
+    nat = natural_parameter(
+        prob, start.z, lams, active0=start.active, max_jump=0.05, tol=1e-9
+    )
+    return {
+        "B": B,
+        "unknowns": prob.size,
+        "arclength_fold_Delta": fold,
+        "arclength_status": arc.status,
+        "arclength_wall_s": t_arc,
+        "natural_status": nat.status,
+        "natural_message": nat.message,
+        "natural_last_Delta": nat.points[-1].lam if nat.points else None,
+        "natural_wall_s": time.perf_counter() - t0,
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--B", type=float, action="append")
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--max-wall", type=float, default=600.0, help="s per B")
+    ap.add_argument(
+        "--natural-only",
+        action="store_true",
+        help="only the natural-parameter vs arclength comparison",
+    )
     args = ap.parse_args(argv)
+    nat = natural_vs_arclength()
+    print(json.dumps(nat, default=float), flush=True)
+    if args.natural_only:
+        return 0
     Bs = args.B or ([1e-7, 1e-8] if args.quick else list(FAMILY))
     h_min_factor = 3.0 if args.quick else 10.0
     rows = []
@@ -95,6 +159,7 @@ def main(argv: list[str] | None = None) -> int:
         "family_wall_time_s": family.wall_time_s,
         "biot_limit": summ["biot_limit"],
         "t_point_limit": summ["t_point_limit"],
+        "natural_vs_arclength": nat,
         "machine": machine(),
         "versions": versions(),
     }

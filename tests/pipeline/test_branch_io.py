@@ -126,3 +126,36 @@ def test_reading_a_foreign_file_names_the_problem(tmp_path):
         read_branches(path)
     with pytest.raises(PipelineInputError, match="does not exist"):
         read_branches(tmp_path / "missing.h5")
+
+
+def test_figures_are_drawn_from_a_solve_folder(tmp_path):
+    import json
+
+    from sulcus_lab.figures_strip import figures
+
+    branches = _branches()
+    write_branches(tmp_path / "branches.h5", branches)
+    summary = {
+        "B": [1e-9, 1e-7],
+        "loading_fold_strain": [0.47, 0.51],
+        "unloading_strain_X0_smooth": [0.37, 0.40],
+        "unloading_max_strain_free": [0.36, 0.61],
+        "biot_limit": {"limit": 0.456},
+        "t_point_limit": {"limit": None},
+        "energy_barrier": [
+            {"B": 1e-9, "fractions": [0.0, 1.0], "dE": [0.0, 1e-6]},
+            {"B": 1e-7, "fractions": [0.0, 1.0], "dE": [0.0, 5e-6]},
+        ],
+    }
+    (tmp_path / "summary.json").write_text(json.dumps({"summary": summary}))
+    out = figures(tmp_path)
+    assert [p.name for p in out] == [
+        "fig2a_h_delta.png",
+        "fig2b_strains.png",
+        "fig2c_barrier.png",
+        "strip_force.png",
+    ]
+    for p in out:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(PipelineInputError, match="solve strip"):
+        figures(tmp_path / "nothing")
