@@ -110,6 +110,17 @@ def _multiplier_estimate(g: np.ndarray, C: sp.csr_matrix) -> np.ndarray:
     return sol[n:]
 
 
+def _violated(
+    ineq: LinearInequalities, z: np.ndarray, param: float, W: list, feas_tol: float
+) -> np.ndarray:
+    """Inactive rows violated by more than feas_tol."""
+    if ineq.m == 0:
+        return np.zeros(0, dtype=np.int64)
+    v = ineq.residual(z, param)
+    v[W] = -np.inf
+    return np.flatnonzero(v > feas_tol)
+
+
 def solve_kkt(
     problem: KKTProblem,
     z0: np.ndarray,
@@ -125,6 +136,7 @@ def solve_kkt(
     feas_tol: float | None = None,
     mu_tol: float | None = None,
     alpha_min: float = 2.0**-30,
+    alpha_stall: float = 1e-2,
     max_step: float | None = None,
     step_dofs: np.ndarray | slice | None = None,
     callback: Callable[[int, float, float], None] | None = None,
@@ -150,6 +162,10 @@ def solve_kkt(
         at least 1e-12).
     mu_tol : a multiplier below −mu_tol is dropped (default 100·tol).
     alpha_min : smallest step length tried before reporting "line_search_failed".
+    alpha_stall : an accepted step shorter than this, while inactive rows are
+        violated, triggers an active-set update before the working-set problem has
+        converged (also done when the line search fails); the KKT point is still
+        only accepted once the working-set problem converges with nothing to change.
     max_step : if given, Newton steps with ‖δz‖_∞ > max_step are scaled down to it
         before the line search (a trust-region-like cap: far from the solution the
         residual norm alone can be a poor guide, and in FE problems a large step
@@ -261,6 +277,7 @@ def solve_kkt(
                 return finish("singular", f"non-finite Newton step at step {it}.", nu)
             dz, dnu = sol[:n], sol[n:] - nu
             alpha = 1.0
+            stalled = False
             if max_step is not None:
                 sel = dz if step_dofs is None else dz[step_dofs]
                 big = float(np.abs(sel).max()) if sel.size else 0.0
@@ -278,6 +295,9 @@ def solve_kkt(
                 if ok or not line_search:
                     break
                 alpha *= 0.5
+                if alpha < alpha_min and _violated(ineq, z, param, W, feas_tol).size:
+                    stalled = True
+                    break
                 if alpha < alpha_min:
                     return finish(
                         "line_search_failed",
@@ -287,6 +307,8 @@ def solve_kkt(
                         f"that is not a solution, or an inconsistent Hessian).",
                         nu,
                     )
+            if stalled:
+                break
             it += 1
             z, nu, g, r, phi = z_t, nu_t, g_t, r_t, phi_t
             res_inf = float(np.abs(r).max()) if r.size else 0.0
@@ -304,9 +326,20 @@ def solve_kkt(
                     + ".",
                     nu,
                 )
-        # Working-set problem solved: update the active set.
+            # Tiny accepted steps while inactive rows are violated: the working
+            # set is wrong (e.g. a contact zone that should zip further), so
+            # update it now instead of grinding the line search down.
+            if alpha < alpha_stall and _violated(ineq, z, param, W, feas_tol).size:
+                break
+        # Working-set problem solved (or stalled on a wrong working set): update
+        # the active set.
         mu_W = nu[m_eq:]
-        drop = [(mu_W[j], W[j]) for j in range(len(W)) if mu_W[j] < -mu_tol]
+        # Multipliers of an unconverged (stalled) iterate are not trusted: add only.
+        drop = [
+            (mu_W[j], W[j])
+            for j in range(len(W))
+            if mu_W[j] < -mu_tol and res_inf <= tol
+        ]
         viol = ineq.residual(z, param)
         inactive = np.setdiff1d(np.arange(ineq.m), W)
         add = [(-viol[i], int(i)) for i in inactive if viol[i] > feas_tol]
@@ -315,6 +348,13 @@ def solve_kkt(
         changes = [("drop", i) for _, i in drop] + [("add", i) for _, i in add]
         if max_changes is not None:
             changes = changes[:max_changes]
+        if not changes and res_inf > tol:
+            return finish(
+                "line_search_failed",
+                f"Newton stalled at step {it} (KKT residual {res_inf:.3e}) and the "
+                f"active set has nothing to change.",
+                nu,
+            )
         if not changes:
             return finish(
                 "converged",

@@ -133,6 +133,14 @@ class CreasedBlock:
     alpha : grading rate, h ≈ alpha · distance to the tip or the mouth.
     element, kappa : CORE's mixed element pair and augmentation.
     h_max : largest element size (default block / 4).
+    contact_beyond_fold : add the self-contact inequality x1 ≥ 0 on the upper
+        surface beyond the fold (active set). Off by default: above the critical
+        strain the crease wants to grow, the contact zone beyond the mouth then
+        zips on toward the block size and Newton stalls on large blocks; without
+        it the surface beyond the mouth may penetrate the mirror plane slightly
+        on the ΔE < 0 side of the bracket, which leaves the root unchanged as long
+        as the state AT the root does not penetrate (``CreaseRoot.min_gap``
+        reports it: the root is exact for the contact problem when min_gap ≥ 0).
     """
 
     def __init__(
@@ -144,6 +152,7 @@ class CreasedBlock:
         element: str = "p2p1-aug",
         kappa: float = 10.0,
         h_max: float | None = None,
+        contact_beyond_fold: bool = False,
     ) -> None:
         if not (np.isfinite(block) and block >= 2):
             raise SolverInputError(
@@ -169,7 +178,13 @@ class CreasedBlock:
         side = P.boundary_dofs("side", 0)
         bottom = P.boundary_dofs("bottom", 1)
         self.sym_dofs, self.side_dofs, self.bottom_dofs = sym, side, bottom
-        self.ineq: LinearInequalities = self_contact(up0[~fold], upX[~fold], n)
+        self.contact_beyond_fold = bool(contact_beyond_fold)
+        self.free_dofs, self.free_X1 = up0[~fold], upX[~fold]
+        self.ineq: LinearInequalities = (
+            self_contact(up0[~fold], upX[~fold], n)
+            if self.contact_beyond_fold
+            else LinearInequalities.empty(n)
+        )
         self.upper_dofs = up0
         self.n = n
 
@@ -230,6 +245,12 @@ class CreasedBlock:
             **kw,
         )
 
+    def predict(self, z: np.ndarray, lam_from: float, lam_to: float) -> np.ndarray:
+        """Guess at λ_to from a state at λ_from: add the homogeneous increment (the
+        far field is homogeneous, so this carries most of the change)."""
+        P = self.problem
+        return z + P.homogeneous(lam_to) - P.homogeneous(lam_from)
+
     def build_fold(self, lam: float, steps: int = 4) -> tuple[np.ndarray, int]:
         """Ramp the fold closed at stretch λ; returns (state, Newton iterations)."""
         z = self.problem.homogeneous(lam)
@@ -244,6 +265,10 @@ class CreasedBlock:
                 )
             z = res.z
         return z, its
+
+    def min_gap(self, z: np.ndarray) -> float:
+        """min x1 on the upper surface beyond the fold (< 0: penetration), L."""
+        return float(np.min(self.free_X1 + z[self.free_dofs]))
 
     def delta_energy(self, lam: float, z: np.ndarray) -> float:
         """ΔE = L(z) − E_flat(λ) (mu0 L²)."""
@@ -272,10 +297,31 @@ class CreaseRoot:
     status: str
     message: str
     min_fold_multiplier: float = float("nan")
+    min_gap: float = float("nan")
 
     @property
     def strain_c(self) -> float:
         return 1.0 - self.lam_c
+
+
+def _reach(
+    cb: CreasedBlock, states: dict, lam: float, max_halvings: int = 3
+) -> tuple[NewtonResult, int]:
+    """Creased state at λ from the converged state nearest in λ; on failure march
+    there in 2, 4, 8 substeps (each from the previous substep's state)."""
+    start = min(states, key=lambda q: abs(q - lam))
+    its = 0
+    for k in range(max_halvings + 1):
+        z, q, res = states[start], start, None
+        for t in np.linspace(start, lam, 2**k + 1)[1:]:
+            res = cb.solve_state(float(t), cb.predict(z, q, float(t)))
+            its += res.iterations
+            if not res.success:
+                break
+            z, q = res.z, float(t)
+        if res is not None and res.success:
+            return res, its
+    return res, its
 
 
 def crease_root(
@@ -286,22 +332,38 @@ def crease_root(
     lam_build: float = 0.80,
     dlam: float = 0.04,
     lam_min: float = 0.55,
-    xtol: float = 1e-6,
+    xtol: float = 1e-7,
     element: str = "p2p1-aug",
     kappa: float = 10.0,
+    contact_beyond_fold: bool = False,
 ) -> CreaseRoot:
     """λ_c with ΔE(λ_c) = 0 for one block size and mesh.
 
     The fold is closed at the mild stretch ``lam_build`` (squeezing it closed at a
     strain near the critical one trips a mesh-scale wrinkle just beyond the crease
-    mouth, where the closing fold compresses the surface past Biot's strain), then λ
-    is lowered in steps of ``dlam`` (halved on a failed Newton solve) until ΔE < 0,
-    and the bracket is refined by the Illinois method, every solve restarted from
-    the converged creased state nearest in λ.
+    mouth, where the closing fold compresses the surface past Biot's strain). The
+    root is then approached from the side ΔE > 0 (strain below critical, where the
+    imposed fold is held open by the Dirichlet rows and Newton is safe) by Newton's
+    method on ΔE(λ) (damped to 0.7 of the step), with the exact slope
+    dΔE/dλ = −νᵀ ∂rhs/∂λ − dE_flat/dλ from the equality multipliers ν (envelope
+    theorem), steps capped at ``dlam``. Beyond
+    the critical strain the creased branch of large blocks ends at a turning point
+    a little past the root (the crease wants to grow), so ΔE < 0 states are only
+    visited by the small Newton overshoot; a bracket found that way is refined by
+    the Illinois method. Every solve restarts from the converged state nearest in
+    λ (a failure is retried in 2, 4, 8 substeps).
     """
     t0 = time.perf_counter()
-    cb = CreasedBlock(block, h_tip, alpha, element=element, kappa=kappa)
+    cb = CreasedBlock(
+        block,
+        h_tip,
+        alpha,
+        element=element,
+        kappa=kappa,
+        contact_beyond_fold=contact_beyond_fold,
+    )
     its = 0
+    samples: list[tuple[float, float]] = []
 
     def fail(status: str, message: str) -> CreaseRoot:
         return CreaseRoot(
@@ -318,67 +380,93 @@ def crease_root(
             message,
         )
 
-    samples: list[tuple[float, float]] = []
+    def slope(lam: float, res: NewtonResult) -> float:
+        dE = -res.eq_multipliers @ cb.equalities().drhs_dparam
+        return float(dE - cb.block**2 * (lam - lam**-3))
+
     try:
         z, its = cb.build_fold(lam_build)
     except RuntimeError as exc:
         return fail("failed", str(exc))
-    states = {lam_build: z}
-    f = cb.delta_energy(lam_build, z)
+    res = cb.solve_state(lam_build, z)
+    its += res.iterations
+    if not res.success:
+        return fail("failed", f"creased state at λ = {lam_build}: {res.message}")
+    states = {lam_build: res.z}
+    f = cb.delta_energy(lam_build, res.z)
     samples.append((lam_build, f))
     if f <= 0:
         return fail(
             "no_bracket",
             f"ΔE(λ = {lam_build}) = {f:.3e} <= 0: build the fold at a milder strain.",
         )
-    b, fb = lam_build, f
+    b, fb, res_b = lam_build, f, res
     a = fa = None
-    step = dlam
-    while a is None:
-        lam = b - step
-        if lam < lam_min:
-            return fail("no_bracket", f"ΔE > 0 down to λ = {b} (lam_min {lam_min}).")
-        res = cb.solve_state(lam, states[b])
-        its += res.iterations
-        if not res.success:
-            step *= 0.5
-            if step < dlam / 16:
-                return fail("failed", f"Newton failed at λ = {lam}: {res.message}")
-            continue
-        f = cb.delta_energy(lam, res.z)
-        samples.append((lam, f))
-        states[lam] = res.z
-        if f < 0:
-            a, fa = lam, f
-        else:
-            b, fb = lam, f
-    # Illinois regula falsi on [a, b] (ΔE(a) < 0 < ΔE(b)).
-    side = 0
-    for _ in range(40):
-        c = b - fb * (b - a) / (fb - fa)
-        start = min(states, key=lambda q: abs(q - c))
-        res = cb.solve_state(c, states[start])
-        its += res.iterations
-        if not res.success:
-            return fail("failed", f"Newton failed at λ = {c}: {res.message}")
-        fc = cb.delta_energy(c, res.z)
-        samples.append((c, fc))
-        states[c] = res.z
-        if fc < 0:
-            a, fa = c, fc
-            if side == -1:
-                fb *= 0.5
-            side = -1
-        else:
-            b, fb = c, fc
-            if side == 1:
-                fa *= 0.5
-            side = 1
-        if abs(b - a) < xtol or fc == 0:
+    cap = dlam
+    final = res_b
+    # One-sided Newton on ΔE(λ) from ΔE > 0.
+    for _ in range(60):
+        d = slope(b, res_b)
+        if d <= 0:
+            return fail("failed", f"dΔE/dλ = {d:.3e} <= 0 at λ = {b}: no root ahead.")
+        step = fb / d
+        if step < xtol:
+            final = res_b
             break
-    lam_c = c
-    final = res
-    mu_fold = float(np.min(-final.eq_multipliers[-cb.fold_dofs.size :]))
+        # Damped (0.7): ΔE is concave here and its slope grows toward the turning
+        # point, so the full tangent step overshoots past the root.
+        target = b - min(0.7 * step, cap)
+        if target < lam_min:
+            return fail("no_bracket", f"ΔE > 0 down to λ = {b} (lam_min {lam_min}).")
+        res = cb.solve_state(target, cb.predict(res_b.z, b, target))
+        its += res.iterations
+        if not res.success:
+            cap = 0.5 * min(step, cap)
+            if cap < xtol:
+                return fail("failed", f"Newton failed at λ = {target}: {res.message}")
+            continue
+        f = cb.delta_energy(target, res.z)
+        samples.append((target, f))
+        states[target] = res.z
+        if f > 0:
+            b, fb, res_b = target, f, res
+        else:
+            a, fa, final = target, f, res
+            break
+    else:
+        return fail("failed", "no convergence of the Newton iteration on ΔE(λ).")
+    if a is not None:
+        # Illinois regula falsi on [a, b] (ΔE(a) <= 0 < ΔE(b)).
+        side, c, fc = 0, a, fa
+        for _ in range(40):
+            if abs(b - a) < xtol or fc == 0:
+                break
+            c = b - fb * (b - a) / (fb - fa)
+            res, n_it = _reach(cb, states, c)
+            its += n_it
+            if not res.success:
+                return fail("failed", f"Newton failed at λ = {c}: {res.message}")
+            fc = cb.delta_energy(c, res.z)
+            samples.append((c, fc))
+            states[c] = res.z
+            final = res
+            if fc < 0:
+                a, fa = c, fc
+                if side == -1:
+                    fb *= 0.5
+                side = -1
+            else:
+                b, fb = c, fc
+                if side == 1:
+                    fa *= 0.5
+                side = 1
+        lam_c = c
+    else:
+        lam_c = b - fb / slope(b, res_b)
+    # Contact force on the fold nodes = −(equality multiplier); the tip node also
+    # carries the symmetry line's reaction, so it is left out.
+    mu = -final.eq_multipliers[-cb.fold_dofs.size :]
+    mu_fold = float(np.min(mu[cb.fold_X1 > 0]))
     return CreaseRoot(
         block,
         h_tip,
@@ -390,9 +478,10 @@ def crease_root(
         its,
         time.perf_counter() - t0,
         "converged",
-        f"ΔE(λ_c) = {fc:.2e} after {len(samples)} evaluations, bracket width "
-        f"{abs(b - a):.1e}",
+        f"{len(samples)} evaluations of ΔE, last {samples[-1][1]:.2e}"
+        + ("" if a is None else f", bracket width {abs(b - a):.1e}"),
         mu_fold,
+        cb.min_gap(final.z),
     )
 
 
@@ -467,6 +556,7 @@ def _root_dict(r: CreaseRoot) -> dict:
         "newton_iterations": int(r.newton_iterations),
         "wall_s": float(r.wall_s),
         "min_fold_multiplier": float(r.min_fold_multiplier),
+        "min_gap": float(r.min_gap),
     }
 
 

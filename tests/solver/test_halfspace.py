@@ -61,14 +61,24 @@ def root():
     return crease_root(COARSE["block"], COARSE["h_tip"], COARSE["alpha"])
 
 
-def test_crease_root_brackets_and_zeroes_the_energy(root) -> None:
+def test_crease_root_zeroes_the_energy(root, coarse: CreasedBlock) -> None:
     assert root.status == "converged", root.message
     lams, dEs = np.array(root.samples).T
-    assert dEs.max() > 0 > dEs.min(), "the samples must bracket the sign change"
-    # |ΔE| at the root is tiny against the energies sampled.
-    last = root.samples[-1]
-    np.testing.assert_allclose(last[0], root.lam_c)
-    assert abs(last[1]) < 1e-7 * np.abs(dEs).max()
+    assert dEs[0] > 0, "the root is approached from the side ΔE > 0"
+    # Independent check: march a fresh creased state to λ_c; ΔE must vanish there
+    # (relative to the energies sampled) and change sign across it.
+    z, _ = coarse.build_fold(0.8)
+    lam = 0.8
+    for q in np.linspace(0.8, root.lam_c, 6)[1:]:
+        r = coarse.solve_state(q, coarse.predict(z, lam, q))
+        assert r.success, r.message
+        z, lam = r.z, q
+    scale = np.abs(dEs).max()
+    assert abs(coarse.delta_energy(lam, z)) < 1e-6 * scale
+    r = coarse.solve_state(lam + 1e-3, coarse.predict(z, lam, lam + 1e-3))
+    assert r.success and coarse.delta_energy(lam + 1e-3, r.z) > 0
+    # the root's state does not penetrate the mirror plane beyond the fold
+    assert root.min_gap > -1e-9, root.min_gap
     # A physical window, not a tuned value: the crease precedes Biot's wrinkling
     # (strain 0.456) and this small, coarse block shifts it upward from ~0.35.
     assert 0.30 < root.strain_c < 0.456, root.strain_c

@@ -1,0 +1,146 @@
+"""Benchmark: the zero-energy crease strain of the half-space scene, converged in
+block size (block/L) and mesh, with its wall time.
+
+Runs ``solver.scenes.halfspace.solve`` on a block ladder at one graded mesh and a
+mesh ladder at one block, extrapolates the block ladder with its observed order, and
+writes ``benchmarks/results/halfspace.json`` (every root with unknowns, Newton
+iterations, wall time and time per Newton iteration; machine and versions) and
+``benchmarks/results/halfspace.png`` (log–log error of the crease strain against
+wall time, one point per resolution: block-ladder errors against the extrapolated
+limit, mesh-ladder errors against the finest mesh).
+
+Usage: ``python benchmarks/halfspace.py [--quick]`` from the repository root.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # run against this checkout, not an installed copy
+
+import numpy as np  # noqa: E402
+
+from solver.scenes.halfspace import solve  # noqa: E402
+from sulcus_lab.atomic import atomic_file, atomic_path  # noqa: E402
+from sulcus_lab.provenance import machine, versions  # noqa: E402
+
+FULL = {
+    "blocks": (8.0, 16.0, 32.0, 64.0),
+    "h_tip": 0.05,
+    "alpha": 0.3,
+    "mesh_block": 16.0,
+    "mesh_factors": (2.0, 0.6),
+}
+QUICK = {
+    "blocks": (4.0, 8.0, 16.0),
+    "h_tip": 0.1,
+    "alpha": 0.45,
+    "mesh_block": 8.0,
+    "mesh_factors": (2.0, 0.7),
+}
+
+
+def _progress(done: int, total: int | None, message: str) -> None:
+    print(f"[{done}/{total}] {message}", flush=True)
+
+
+def _chart(summary: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    v_inf = summary["block_extrapolated_strain"]
+    rows = [r for r in summary["block_ladder"] if r["status"] == "converged"]
+    t = [r["wall_s"] for r in rows]
+    e = [abs(r["crease_strain"] - v_inf) for r in rows]
+    ax.loglog(t, e, "o-", label="block ladder: |ε(N) − ε∞|")
+    for r, ti, ei in zip(rows, t, e, strict=True):
+        ax.annotate(f"N={r['block_over_L']:g}", (ti, ei), fontsize=8)
+    mesh = summary["mesh_ladder"] + [
+        r for r in summary["block_ladder"] if r["block_over_L"] == summary["mesh_block"]
+    ]
+    mesh = [r for r in mesh if r["status"] == "converged"]
+    if len(mesh) >= 2:
+        finest = min(mesh, key=lambda r: r["h_tip_over_L"])
+        others = sorted(
+            (r for r in mesh if r is not finest), key=lambda r: r["h_tip_over_L"]
+        )
+        tm = [r["wall_s"] for r in others]
+        em = [abs(r["crease_strain"] - finest["crease_strain"]) for r in others]
+        ax.loglog(tm, em, "s--", label=f"mesh ladder at N={summary['mesh_block']:g}")
+        for r, ti, ei in zip(others, tm, em, strict=True):
+            ax.annotate(f"h={r['h_tip_over_L']:g}", (ti, ei), fontsize=8)
+    ax.axhline(0.002, color="0.6", lw=0.8, ls=":", label="goal ±0.002")
+    ax.set_xlabel("wall time per crease root (s)")
+    ax.set_ylabel("error of the crease strain")
+    ax.set_title(
+        f"zero-energy crease strain {summary['crease_strain']:.4f} ± "
+        f"{summary['crease_strain_error']:.4f}"
+    )
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="small ladder (~1 minute)")
+    ap.add_argument(
+        "--out", type=Path, default=ROOT / "benchmarks" / "results", help="folder"
+    )
+    args = ap.parse_args(argv)
+    cfg = QUICK if args.quick else FULL
+    t0 = time.perf_counter()
+    res = solve(**cfg, progress=_progress)
+    summary = res.summary()
+    summary["mesh_block"] = cfg["mesh_block"]
+    for r in summary["block_ladder"] + summary["mesh_ladder"]:
+        r["s_per_newton_iteration"] = r["wall_s"] / max(r["newton_iterations"], 1)
+    record = {
+        "benchmark": "halfspace",
+        "mode": "quick" if args.quick else "full",
+        "config": {k: list(v) if isinstance(v, tuple) else v for k, v in cfg.items()},
+        "summary": summary,
+        "total_wall_s": time.perf_counter() - t0,
+        "repeats": 1,
+        "note": (
+            "one run per resolution (a crease root is tens of Newton solves; its "
+            "wall time is itself a sum of many iterations); times on a shared "
+            "2-core machine"
+        ),
+        "machine": machine(),
+        "versions": versions(),
+    }
+    name = "halfspace_quick" if args.quick else "halfspace"
+    args.out.mkdir(parents=True, exist_ok=True)
+    with atomic_file(args.out / f"{name}.json") as fh:
+        json.dump(record, fh, indent=2, default=float)
+    _chart(summary, args.out / f"{name}.png")
+    print(
+        f"crease strain {summary['crease_strain']:.5f} ± "
+        f"{summary['crease_strain_error']:.5f} (block-extrapolated "
+        f"{summary['block_extrapolated_strain']:.5f}, order "
+        f"{summary['block_extrapolation_order']:.2f}, mesh correction "
+        f"{summary['mesh_correction']:+.2e}); wall {record['total_wall_s']:.0f} s"
+    )
+    for r in summary["block_ladder"] + summary["mesh_ladder"]:
+        print(
+            f"  N={r['block_over_L']:>4g} h_tip={r['h_tip_over_L']:<6g} "
+            f"alpha={r['alpha']:<5g} n={r['unknowns']:>6d} "
+            f"strain={r['crease_strain']:.6f} its={r['newton_iterations']:>4d} "
+            f"t={r['wall_s']:.1f}s {r['status']}"
+        )
+    return 0 if np.isfinite(summary["crease_strain"]) else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
