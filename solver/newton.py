@@ -318,6 +318,11 @@ def solve_kkt(
                 callback(it, res_inf, alpha)
             z_big = float(np.abs(z).max()) > 1e10 * max(1.0, z_scale)
             if not np.isfinite(res_inf) or res_inf > 1e12 * max(r0, 1.0) or z_big:
+                if (
+                    np.all(np.isfinite(z))
+                    and _violated(ineq, z, param, W, feas_tol).size
+                ):
+                    break  # running off through inactive constraints: add them
                 return finish(
                     "diverged",
                     f"Newton diverged at step {it}: KKT residual {res_inf:.3e} from "

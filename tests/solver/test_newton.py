@@ -292,6 +292,30 @@ def test_failures_are_never_labelled_converged() -> None:
     assert r.status == "singular" and not r.success, r.message
 
 
+class Runaway:
+    """E = sqrt(1 + z²) − 2z has no stationary point: Newton runs off to z → ∞."""
+
+    def gradient(self, z):
+        return z / np.sqrt(1 + z**2) - 2.0
+
+    def hessian(self, z):
+        return sp.diags((1 + z**2) ** -1.5).tocsr()
+
+
+def test_inactive_constraint_is_added_when_the_working_set_problem_runs_off() -> None:
+    """The working-set problem without z ≤ 1 has no solution; the method must add
+    the violated row mid-way rather than report divergence: z* = 1 with
+    μ = −E'(1) = 2 − 1/√2."""
+    ineq = LinearInequalities(sp.csr_matrix(np.array([[1.0]])), np.array([1.0]))
+    res = solve_kkt(Runaway(), np.array([0.0]), ineq=ineq)
+    assert res.success, res.message
+    np.testing.assert_allclose(res.z, [1.0], atol=1e-12)
+    np.testing.assert_allclose(res.multipliers, [2 - 2**-0.5], rtol=1e-12)
+    unconstrained = solve_kkt(Runaway(), np.array([0.0]))
+    assert not unconstrained.success
+    assert unconstrained.status in ("diverged", "line_search_failed")
+
+
 class QPNoRoot:
     def gradient(self, z):
         return z**2 + 1.0
