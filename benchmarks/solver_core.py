@@ -37,6 +37,8 @@ OUT = ROOT / "benchmarks" / "results"
 
 
 def biot_ladder(quick: bool) -> list[dict]:
+    """(element, kappa, nx, top_refinement) ladder; top_refinement = 1 gives square
+    top elements (a robustness check: spurious modes depend on the aspect ratio)."""
     configs = [
         ("p2p1", 10.0),
         ("p2p1-aug", 1.0),
@@ -45,22 +47,22 @@ def biot_ladder(quick: bool) -> list[dict]:
         ("p2b-p1dg", 10.0),
         ("p2b-p1dg-aug", 10.0),
     ]
-    nxs = [2, 4, 8] if quick else [2, 4, 8, 16]
+    runs = [(e, k, nx, 4) for e, k in configs for nx in (2, 4, 8)]
+    if not quick:
+        runs += [(e, 10.0, 16, 4) for e in ("p2p1-aug", "p2b-p1dg")]
+        runs += [(e, 10.0, 8, 1) for e in ("p2p1-aug", "p2b-p1dg", "p2b-p1dg-aug")]
     rows = []
-    for element, kappa in configs:
-        for nx in nxs:
-            if nx == 16 and element.startswith("p2b") and quick:
-                continue
-            r = biot.solve(element=element, kappa=kappa, nx=nx)
-            row = r.summary()
-            rows.append(row)
-            print(
-                f"{element:13s} kappa={row['kappa']:6.1f} nx={nx:3d} "
-                f"n={row['unknowns']:6d} lam_c={row['critical_stretch']:.7f} "
-                f"err={row['error']:+.2e} m={row['mode_number']:3d} "
-                f"t={row['wall_time_s']:.1f}s",
-                flush=True,
-            )
+    for element, kappa, nx, top in runs:
+        r = biot.solve(element=element, kappa=kappa, nx=nx, top_refinement=top)
+        row = r.summary() | {"top_refinement": top}
+        rows.append(row)
+        print(
+            f"{element:13s} kappa={row['kappa']:6.1f} nx={nx:3d} top={top} "
+            f"n={row['unknowns']:6d} lam_c={row['critical_stretch']:.7f} "
+            f"err={row['error']:+.2e} m={row['mode_number']:3d} "
+            f"t={row['wall_time_s']:.1f}s",
+            flush=True,
+        )
     return rows
 
 
@@ -120,9 +122,10 @@ def chart(biot_rows: list[dict], newton_rows: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.5))
-    keys = sorted({(r["element"], r["kappa"]) for r in biot_rows})
+    ladder = [r for r in biot_rows if r["top_refinement"] == 4]
+    keys = sorted({(r["element"], r["kappa"]) for r in ladder})
     for element, kappa in keys:
-        rs = [r for r in biot_rows if r["element"] == element and r["kappa"] == kappa]
+        rs = [r for r in ladder if r["element"] == element and r["kappa"] == kappa]
         t = np.array([r["wall_time_s"] for r in rs])
         e = np.abs(np.array([r["error"] for r in rs]))
         spur = np.array([r["spurious"] for r in rs])

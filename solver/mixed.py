@@ -96,9 +96,9 @@ class MixedProblem:
             mesh, pair.pressure(), quadrature=self.ubasis.quadrature
         )
         ub, pb = self.ubasis, self.pbasis
-        self.n_scalar = ub.N
-        self.n_u = 2 * ub.N
-        self.n_p = pb.N
+        self.n_scalar = int(ub.N)
+        self.n_u = int(2 * ub.N)
+        self.n_p = int(pb.N)
         self.n = self.n_u + self.n_p
         nloc = ub.element_dofs.shape[0]
         # (nel, nq, nloc, 2): gradients of the scalar displacement shape functions

@@ -215,7 +215,7 @@ def kkt_inertia(
     method: str = "auto",
     dense_max: int = 400,
     rho: float = 10.0,
-    zero_tol: float = 1e-11,
+    zero_tol: float = 1e-14,
 ) -> StabilityResult:
     """Inertia of the KKT matrix and the constrained index (see the module docstring).
 
@@ -326,7 +326,7 @@ def lowest_eigs(
     M : (n_u, n_u) or (n, n) mass matrix of the primal dofs (e.g.
         ``MixedProblem.mass_u()``), positive definite on them.
     k : number of eigenvalues wanted.
-    sigma : shift (default: a value below the spectrum estimated from the diagonal);
+    sigma : shift (default: slightly below 0, -1e-6 median(diag K / diag M));
         eigenvalues nearest sigma are computed, then the inertia of
         A - s Mhat, s just above the largest one found, confirms that none below it
         is missing; k is doubled (up to k_max) until it does.
@@ -345,19 +345,24 @@ def lowest_eigs(
     if sigma is None:
         dK = A.diagonal()[: kkt.n_prim]
         dM = Mp.diagonal()
-        sigma = -1e-3 * float(np.median(dK / dM))
+        # just below zero, where stability is decided; lowered if eigenvalues are missed
+        sigma = -1e-6 * float(np.median(dK / dM))
     msg = ""
     kk = min(k, kkt.n_prim - 1)
     for _attempt in range(12):
         lu = sla.splu((A - sigma * Mh).tocsc())
         op = sla.LinearOperator(A.shape, matvec=lu.solve, dtype=float)
+        # a generous Krylov space: with the default 2k+1 ARPACK needs hundreds of
+        # restarts on these pencils (measured)
+        ncv = min(N - 1, max(4 * kk, 24))
         vals, vecs = sla.eigsh(
-            A, k=kk, M=Mh, sigma=sigma, OPinv=op, which="LM", mode="normal"
+            A, k=kk, M=Mh, sigma=sigma, OPinv=op, which="LM", mode="normal", ncv=ncv
         )
         order = np.argsort(vals)
         vals, vecs = vals[order], vecs[:, order]
         top = vals[-1]
-        s = top + 1e-6 * max(abs(top), abs(sigma), 1e-12)
+        # a check point clear of the top eigenvalue (at it, the pencil is singular)
+        s = top + 1e-2 * max(abs(top), abs(top - vals[0]), 1e-12)
         check = kkt_inertia(A - s * Mh, None, n_pressure=N - kkt.n_prim)
         below = check.index if check.status == "ok" else -1
         complete = below == vals.size

@@ -100,13 +100,13 @@ class BiotResult:
             "mode_number": int(self.mode_number),
             "spurious": bool(self.spurious),
             "element": self.element,
-            "kappa": self.kappa,
-            "nx": self.nx,
+            "kappa": float(self.kappa),
+            "nx": int(self.nx),
             "depth": self.depth,
             "h_top": self.h_top,
-            "n_elements": self.n_elements,
-            "unknowns": self.n_unknowns,
-            "iterations": self.iterations,
+            "n_elements": int(self.n_elements),
+            "unknowns": int(self.n_unknowns),
+            "iterations": int(self.iterations),
             "wall_time_s": self.wall_time_s,
         }
 
