@@ -71,7 +71,7 @@ def newton_cost(quick: bool, repeats: int = 5) -> list[dict]:
     W = 1.0 / 9.0
     B = 1e-12
     l_r = B ** (1.0 / 3.0)
-    alphas = [0.6, 0.3, 0.15] if quick else [0.6, 0.3, 0.15, 0.08]
+    alphas = [0.6, 0.3] if quick else [1.2, 0.6, 0.3, 0.15]
     rows = []
     for alpha in alphas:
         mesh = graded_rect(
@@ -115,6 +115,61 @@ def newton_cost(quick: bool, repeats: int = 5) -> list[dict]:
     return rows
 
 
+def skfem_comparison(repeats: int = 3) -> dict:
+    """The u-u Hessian block assembled by a scikit-fem BilinearForm (same pointwise
+    tangent) against MixedProblem.hessian (full KKT Hessian), on the alpha = 0.6 strip
+    mesh; both medians of ``repeats``."""
+    import skfem
+    from skfem.helpers import grad
+
+    from solver import neohookean as nh
+
+    W = 1.0 / 9.0
+    mesh = graded_rect(0.5, W, focus=(0.0, W), h_min=1e-5, alpha=0.6, h_max=W / 3)
+    P = MixedProblem(mesh, "p2p1-aug", kappa=10.0)
+    lam = 0.8
+    vb = skfem.Basis(mesh, skfem.ElementVector(skfem.ElementTriP2()), intorder=4)
+    pb = skfem.Basis(mesh, skfem.ElementTriP1(), intorder=4)
+    uh = vb.interpolate(
+        vb.project(lambda x: np.array([(lam - 1) * x[0], (1 / lam - 1) * x[1]]))
+    )
+    ph = pb.interpolate(np.full(pb.N, 1 / lam**2))
+
+    @skfem.BilinearForm
+    def hess(du, v, w):
+        F = np.eye(2)[:, :, None, None] + grad(w["u"])
+        Fq = np.moveaxis(F, (0, 1), (-2, -1))
+        A, _ = nh.second_derivatives(Fq, w["p"], 10.0)
+        A = A.reshape(Fq.shape[:-2] + (2, 2, 2, 2))
+        return np.einsum("...ijkl,ij...,kl...->...", A, grad(v), grad(du))
+
+    t_sk, t_own = [], []
+    z = P.homogeneous(lam)
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        K = hess.assemble(vb, u=uh, p=ph)
+        t1 = time.perf_counter()
+        H = P.hessian(z)
+        t2 = time.perf_counter()
+        t_sk.append(t1 - t0)
+        t_own.append(t2 - t1)
+    Kuu = H[: P.n_u][:, : P.n_u]
+    row = {
+        "unknowns": int(P.n),
+        "skfem_uu_block_s": float(np.median(t_sk)),
+        "own_full_hessian_s": float(np.median(t_own)),
+        "abs_sum_relative_difference": float(
+            abs(abs(K).sum() - abs(Kuu).sum()) / abs(Kuu).sum()
+        ),
+    }
+    print(
+        f"skfem BilinearForm u-u block {row['skfem_uu_block_s']:.3f} s, own full "
+        f"Hessian {row['own_full_hessian_s']:.3f} s",
+        flush=True,
+    )
+    return row
+
+
 def chart(biot_rows: list[dict], newton_rows: list[dict], path: Path) -> None:
     import matplotlib
 
@@ -155,6 +210,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     newton_rows = newton_cost(args.quick)
+    skfem_row = skfem_comparison()
     biot_rows = biot_ladder(args.quick)
     OUT.mkdir(parents=True, exist_ok=True)
     result = {
@@ -163,6 +219,7 @@ def main(argv: list[str] | None = None) -> int:
         "exact_biot_stretch": biot.LAMBDA_BIOT,
         "biot": biot_rows,
         "newton_iteration": newton_rows,
+        "assembly_vs_skfem_forms": skfem_row,
         "total_wall_time_s": time.perf_counter() - t0,
         "machine": machine(),
         "versions": versions(),

@@ -123,7 +123,6 @@ class MixedProblem:
         rows = np.concatenate([r_uu.ravel(), r_up.ravel(), c_up.ravel()])
         cols = np.concatenate([c_uu.ravel(), c_up.ravel(), r_up.ravel()])
         self._pattern = _Pattern(rows, cols, self.n)
-        self._pattern_uu = None
         # reference positions of the scalar displacement dofs (nan for bubbles)
         self._X = ub.doflocs.T.copy()
         self._nodal = ~np.isnan(self._X[:, 0])
