@@ -158,6 +158,7 @@ class StripProblem:
         self.spring_k = 0.0
         self.spring_target = np.zeros(self.end_dofs.size)  # target u values
         self._lu_key: Any = None
+        self.reuse_tol = 1e-7
         self._lu = None
         self.n_factorizations = 0
 
@@ -218,13 +219,26 @@ class StripProblem:
         return sp.bmat([[Hf, self.C.T], [Ca, Ii]], format="csc")
 
     def jacobian_solve(self, w, lam, active, rhs):
-        key = (w.tobytes(), float(lam), np.asarray(active).tobytes(), self.spring_k)
-        if key != self._lu_key:
+        """Solve with the Jacobian at (w, lam, active) by SuperLU. The factorization
+        is reused when the same active set and parameter come back with a state
+        within ``reuse_tol`` (max-norm, relative) of the factored one: the tangent
+        at a converged point then uses the last corrector factorization, whose state
+        differs by the last (quadratically small) Newton update."""
+        act = np.asarray(active).tobytes()
+        key = (act, self.spring_k)
+        tol = self.reuse_tol
+        reuse = (
+            self._lu_key is not None
+            and self._lu_key[0] == key
+            and abs(lam - self._lu_key[2]) <= tol * (1.0 + abs(lam))
+            and np.max(np.abs(w - self._lu_key[1])) <= tol * (1.0 + np.max(np.abs(w)))
+        )
+        if not reuse:
             try:
                 self._lu = spla.splu(self.jacobian(w, lam, active))
             except RuntimeError as exc:  # exactly singular
                 raise StepFailure(f"singular Jacobian: {exc}") from exc
-            self._lu_key = key
+            self._lu_key = (key, np.array(w, copy=True), float(lam))
             self.n_factorizations += 1
         return self._lu.solve(np.asarray(rhs, dtype=float))
 
