@@ -164,8 +164,90 @@ def main(argv: list[str] | None = None) -> int:
         "versions": versions(),
     }
     res_dir = ROOT / "benchmarks" / "results"
+    name = "continuation" + (f"_{args.tag}" if args.tag else "")
+    with atomic_file(res_dir / f"{name}.json") as fh:
+        json.dump(out, fh, indent=1, default=float)
+    chart(rows, h_min_factor, res_dir / f"{name}.png")
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        prov = provenance(
+            parameters={"scene": "strip", "B": Bs, "h_min_factor": h_min_factor}
+        )
+        write_branches(args.out / "branches.h5", branches, provenance=prov)
+        with atomic_file(args.out / "summary.json") as fh:
+            json.dump(
+                {"summary": summ, "provenance": prov}, fh, indent=1, default=float
+            )
+    print(
+        json.dumps(
+            {k: out[k] for k in ("biot_limit", "t_point_limit", "family_wall_time_s")},
+            default=float,
+        )
+    )
+    return 0
+
+
+def merge(args) -> int:
+    """Combine the --out folders and results of several tagged runs."""
+    from sulcus_lab.branch_io import read_branches
+
+    res_dir = ROOT / "benchmarks" / "results"
+    branches, rows, nat, hmf = [], [], None, None
+    for folder in args.merge:
+        branches += read_branches(folder / "branches.h5")
+        tag = folder.name
+        rec = json.loads((res_dir / f"continuation_{tag}.json").read_text())
+        rows += rec["rows"]
+        nat = nat or rec.get("natural_vs_arclength")
+        hmf = rec["h_min_factor"]
+    order = sorted(range(len(branches)), key=lambda i: -branches[i].B)
+    branches = [branches[i] for i in order]
+    rows = sorted(rows, key=lambda r: -r["B"])
+    family = strip.StripResult(
+        branches, {"B": [b.B for b in branches], "h_min_factor": hmf}
+    )
+    family.wall_time_s = sum(r["wall_time_s"] for r in rows)
+    summ = family.summary()
+    out = {
+        "benchmark": "continuation",
+        "quick": False,
+        "h_min_factor": hmf,
+        "rows": rows,
+        "family_wall_time_s": family.wall_time_s,
+        "family_wall_time_note": "sum of the per-B runs (run in parallel processes)",
+        "biot_limit": summ["biot_limit"],
+        "t_point_limit": summ["t_point_limit"],
+        "natural_vs_arclength": nat,
+        "machine": machine(),
+        "versions": versions(),
+    }
     with atomic_file(res_dir / "continuation.json") as fh:
         json.dump(out, fh, indent=1, default=float)
+    chart(rows, hmf, res_dir / "continuation.png")
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        prov = provenance(
+            parameters={
+                "scene": "strip",
+                "B": [b.B for b in branches],
+                "h_min_factor": hmf,
+            }
+        )
+        write_branches(args.out / "branches.h5", branches, provenance=prov)
+        with atomic_file(args.out / "summary.json") as fh:
+            json.dump(
+                {"summary": summ, "provenance": prov}, fh, indent=1, default=float
+            )
+    print(
+        json.dumps(
+            {k: out[k] for k in ("biot_limit", "t_point_limit", "family_wall_time_s")},
+            default=float,
+        )
+    )
+    return 0
+
+
+def chart(rows, h_min_factor, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(6, 4.5))
     for key, mk, lab in (
         ("loading_fold_error", "o", "|loading-fold strain − 0.456|"),
@@ -184,25 +266,9 @@ def main(argv: list[str] | None = None) -> int:
     ax.set_title(f"strip continuation, h_min = l_r/{h_min_factor:g}")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    with atomic_path(res_dir / "continuation.png") as tmp:
+    with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=120, format="png")
-    if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        prov = provenance(
-            parameters={"scene": "strip", "B": Bs, "h_min_factor": h_min_factor}
-        )
-        write_branches(args.out / "branches.h5", branches, provenance=prov)
-        with atomic_file(args.out / "summary.json") as fh:
-            json.dump(
-                {"summary": summ, "provenance": prov}, fh, indent=1, default=float
-            )
-    print(
-        json.dumps(
-            {k: out[k] for k in ("biot_limit", "t_point_limit", "family_wall_time_s")},
-            default=float,
-        )
-    )
-    return 0
+    plt.close(fig)
 
 
 if __name__ == "__main__":
