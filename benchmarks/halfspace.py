@@ -67,14 +67,20 @@ def _chart(summary: dict, path: Path) -> None:
         r for r in summary["block_ladder"] if r["block_over_L"] == summary["mesh_block"]
     ]
     mesh = [r for r in mesh if r["status"] == "converged"]
+    limit = summary.get("mesh_limit_at_mesh_block", float("nan"))
     if len(mesh) >= 2:
         finest = min(mesh, key=lambda r: r["h_tip_over_L"])
+        ref = limit if np.isfinite(limit) else finest["crease_strain"]
         others = sorted(
-            (r for r in mesh if r is not finest), key=lambda r: r["h_tip_over_L"]
+            (r for r in mesh if np.isfinite(limit) or r is not finest),
+            key=lambda r: r["h_tip_over_L"],
         )
         tm = [r["wall_s"] for r in others]
-        em = [abs(r["crease_strain"] - finest["crease_strain"]) for r in others]
-        ax.loglog(tm, em, "s--", label=f"mesh ladder at N={summary['mesh_block']:g}")
+        em = [abs(r["crease_strain"] - ref) for r in others]
+        what = "mesh limit" if np.isfinite(limit) else "finest mesh"
+        ax.loglog(
+            tm, em, "s--", label=f"mesh ladder at N={summary['mesh_block']:g} vs {what}"
+        )
         for r, ti, ei in zip(others, tm, em, strict=True):
             ax.annotate(f"h={r['h_tip_over_L']:g}", (ti, ei), fontsize=8)
     ax.axhline(0.002, color="0.6", lw=0.8, ls=":", label="goal ±0.002")
@@ -128,16 +134,19 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"crease strain {summary['crease_strain']:.5f} ± "
         f"{summary['crease_strain_error']:.5f} (block-extrapolated "
-        f"{summary['block_extrapolated_strain']:.5f}, order "
-        f"{summary['block_extrapolation_order']:.2f}, mesh correction "
-        f"{summary['mesh_correction']:+.2e}); wall {record['total_wall_s']:.0f} s"
+        f"{summary['block_extrapolated_strain']:.5f} ± "
+        f"{summary['block_extrapolation_error']:.5f}, order "
+        f"{summary['block_extrapolation_order']:.2f}; mesh correction "
+        f"{summary['mesh_correction']:+.2e}, mesh error {summary['mesh_error']:.1e}, "
+        f"order {summary['mesh_order']:.2f}); wall {record['total_wall_s']:.0f} s"
     )
     for r in summary["block_ladder"] + summary["mesh_ladder"]:
         print(
             f"  N={r['block_over_L']:>4g} h_tip={r['h_tip_over_L']:<6g} "
             f"alpha={r['alpha']:<5g} n={r['unknowns']:>6d} "
             f"strain={r['crease_strain']:.6f} its={r['newton_iterations']:>4d} "
-            f"t={r['wall_s']:.1f}s {r['status']}"
+            f"t={r['wall_s']:.1f}s gap={r['min_gap']:.1e} "
+            f"mu_fold={r['min_fold_multiplier']:.1e} {r['status']}"
         )
     return 0 if np.isfinite(summary["crease_strain"]) else 1
 

@@ -565,8 +565,11 @@ class HalfspaceResult:
     """The crease-strain ladder in block size and mesh, and its extrapolation.
 
     ``crease_strain`` = block-extrapolated strain at the ladder's mesh plus the mesh
-    correction measured at ``mesh_block`` (finest mesh minus ladder mesh);
-    ``crease_strain_error`` = block-extrapolation error bar + |mesh correction|.
+    correction measured at ``mesh_block`` (mesh limit minus the ladder mesh's value;
+    the mesh limit is the observed-order extrapolation of the three finest meshes,
+    or the finest mesh itself with fewer levels); ``crease_strain_error`` =
+    block-extrapolation error bar + mesh error (|finest − mesh limit|, or
+    |finest − ladder mesh| without an extrapolation).
     """
 
     block_roots: list[CreaseRoot]
@@ -578,6 +581,9 @@ class HalfspaceResult:
     block_order: float
     mesh_correction: float
     wall_s: float
+    mesh_limit: float = float("nan")
+    mesh_order: float = float("nan")
+    mesh_error: float = float("nan")
     literature: float = 0.354
     notes: list[str] = field(default_factory=list)
 
@@ -593,6 +599,9 @@ class HalfspaceResult:
             "block_extrapolation_error": self.block_error,
             "block_extrapolation_order": self.block_order,
             "mesh_correction": self.mesh_correction,
+            "mesh_limit_at_mesh_block": self.mesh_limit,
+            "mesh_order": self.mesh_order,
+            "mesh_error": self.mesh_error,
             "literature_crease_strain": self.literature,
             "block_ladder": [_root_dict(r) for r in self.block_roots],
             "mesh_ladder": [_root_dict(r) for r in self.mesh_roots],
@@ -686,13 +695,27 @@ def solve(
         notes.append("fewer than three converged block sizes: no extrapolation")
     ref = [r for r in block_roots if r.block == mesh_block and r.status == "converged"]
     fine = [r for r in mesh_roots if r.status == "converged"]
-    corr = float("nan")
-    if ref and fine:
-        finest = min(fine, key=lambda r: r.h_tip)
-        if finest.h_tip < ref[0].h_tip:
-            corr = finest.strain_c - ref[0].strain_c
+    corr = err_mesh = mesh_limit = mesh_order = float("nan")
+    if ref:
+        levels = sorted(ref[:1] + fine, key=lambda r: -r.h_tip)  # coarse → fine
+        finest = levels[-1]
+        if len(levels) >= 3:
+            # v(h) = v0 + a h^p through the three finest meshes (N = 1/h_tip).
+            try:
+                mesh_limit, mesh_order = _three_point(
+                    np.array([1.0 / r.h_tip for r in levels[-3:]]),
+                    np.array([r.strain_c for r in levels[-3:]]),
+                )
+                err_mesh = abs(finest.strain_c - mesh_limit)
+            except ValueError:
+                notes.append("mesh ladder not monotone: no mesh extrapolation")
+        if not np.isfinite(mesh_limit) and finest is not ref[0]:
+            mesh_limit = finest.strain_c
+            err_mesh = abs(finest.strain_c - ref[0].strain_c)
+        if np.isfinite(mesh_limit):
+            corr = mesh_limit - ref[0].strain_c
     if np.isfinite(corr):
-        strain, strain_err = v_inf + corr, err + abs(corr)
+        strain, strain_err = v_inf + corr, err + err_mesh
     else:
         strain, strain_err = v_inf, float("nan")
         notes.append("no finer converged mesh at mesh_block: mesh error unknown")
@@ -706,5 +729,8 @@ def solve(
         float(q),
         corr,
         time.perf_counter() - t0,
+        mesh_limit=float(mesh_limit),
+        mesh_order=float(mesh_order),
+        mesh_error=float(err_mesh),
         notes=notes,
     )

@@ -141,26 +141,32 @@ def test_graded_block_sizes_and_boundaries() -> None:
 
 def test_solve_combines_block_and_mesh_ladders(tmp_path, monkeypatch) -> None:
     """The aggregation on synthetic roots with a known limit: strain(N, h) = 0.35 +
-    0.5/N² + 0.1 h, so the ladder at h = 0.05 extrapolates to 0.355 and the mesh
-    correction at N = 16 (h = 0.05 → 0.025) is −0.0025: the result is 0.3525."""
+    0.5/N² + 0.4 h², so the ladder at h = 0.05 extrapolates to 0.351 and the mesh
+    ladder at N = 16 (h = 0.1, 0.05, 0.025) extrapolates to 0.35 + 0.5/256: the
+    corrected result is 0.35 exactly."""
 
     def fake_root(block, h_tip, alpha, **kw):
-        strain = 0.35 + 0.5 / block**2 + 0.1 * h_tip
+        strain = 0.35 + 0.5 / block**2 + 0.4 * h_tip**2
         return halfspace.CreaseRoot(
             block, h_tip, alpha, 100, 40, 1.0 - strain, [], 7, 0.1, "converged", "ok"
         )
 
     monkeypatch.setattr(halfspace, "crease_root", fake_root)
-    res = solve(blocks=(8.0, 16.0, 32.0, 64.0), h_tip=0.05, mesh_factors=(0.5,))
-    np.testing.assert_allclose(res.block_extrapolated, 0.355, atol=1e-12)
+    res = solve(blocks=(8.0, 16.0, 32.0, 64.0), h_tip=0.05, mesh_factors=(2.0, 0.5))
+    np.testing.assert_allclose(res.block_extrapolated, 0.351, atol=1e-12)
     np.testing.assert_allclose(res.block_order, 2.0, rtol=1e-8)
-    np.testing.assert_allclose(res.mesh_correction, -0.0025, atol=1e-12)
-    np.testing.assert_allclose(res.crease_strain, 0.3525, atol=1e-12)
-    assert res.crease_strain_error >= 0.0025
+    np.testing.assert_allclose(res.mesh_order, 2.0, rtol=1e-8)
+    np.testing.assert_allclose(res.mesh_correction, -0.001, atol=1e-12)
+    np.testing.assert_allclose(res.crease_strain, 0.35, atol=1e-12)
+    np.testing.assert_allclose(res.mesh_error, 0.4 * 0.025**2, rtol=1e-8)
+    assert res.crease_strain_error >= res.mesh_error
     s = res.summary()
     (tmp_path / "summary.json").write_text(json.dumps(s))
     assert s["scene"] == "halfspace" and len(s["block_ladder"]) == 4
     assert res.arrays()["block_ladder"]["crease_strain"][1] == "1"
+    # with one finer mesh only, the correction is the finest mesh's change
+    one = solve(blocks=(8.0, 16.0, 32.0), h_tip=0.05, mesh_factors=(0.5,))
+    np.testing.assert_allclose(one.mesh_correction, 0.4 * (0.025**2 - 0.05**2))
     with pytest.raises(SolverInputError, match="three block sizes"):
         solve(blocks=(4.0, 8.0))
 
