@@ -377,7 +377,7 @@ def strip_mesh(
     """Mesh of the right half-slab graded toward X = (0, W) with h_min = l_r /
     h_min_factor, l_r = B^(1/3)."""
     l_r = B ** (1.0 / 3.0)
-    h_max = W / 3.0 if h_max is None else h_max
+    h_max = max(W / 3.0, l_r / h_min_factor) if h_max is None else h_max
     return graded_rect(
         0.5, W, focus=(0.0, W), h_min=l_r / h_min_factor, alpha=alpha, h_max=h_max
     )
@@ -741,8 +741,12 @@ def trace_strip(
     overshoot: float = 0.5,
     keep_restart: bool = True,
     progress: Callable[[int, int | None, str], None] | None = None,
+    start: tuple[np.ndarray, float, np.ndarray, tuple[np.ndarray, float]] | None = None,
 ) -> StripBranch:
     """One S-curve for skin stiffness B (loading path of the module docstring).
+
+    ``start = (w, Delta, active, (t_w, t_Delta))`` resumes from a stored point
+    instead of bending the flat strip (see :func:`resume_strip`).
 
     The run stops (status "complete") once, after the unloading (reversing) event,
     Delta has decreased below the loading fold's Delta by ``overshoot`` times the
@@ -760,12 +764,24 @@ def trace_strip(
     )
     branch = StripBranch(B=B, aspect_ratio=1.0 / W, n_unknowns=prob.size)
     states: list[tuple] = []
-    try:
-        w, delta0, act, _ = bend_into_horseshoe(prob, theta_end=theta_end)
-    except StepFailure as exc:
-        branch.status, branch.message = "failed", str(exc)
-        branch.wall_time_s = time.perf_counter() - t0
-        return branch
+    direction: float | tuple[np.ndarray, float] = -1.0
+    if start is not None:
+        w, delta0, act, direction = start
+        w = np.asarray(w, dtype=float)
+        if w.shape != (prob.size,):
+            raise SolverInputError(
+                f"start: state of shape {w.shape} does not fit this mesh "
+                f"({prob.size} unknowns); resume with the stored scene parameters"
+            )
+        act = np.asarray(act, dtype=bool)
+        direction = (np.asarray(direction[0], float), float(direction[1]))
+    else:
+        try:
+            w, delta0, act, _ = bend_into_horseshoe(prob, theta_end=theta_end)
+        except StepFailure as exc:
+            branch.status, branch.message = "failed", str(exc)
+            branch.wall_time_s = time.perf_counter() - t0
+            return branch
     seen = {"fold": None, "unload": None, "prev_tl": None}
 
     def on_point(p: ContinuationPoint) -> str | None:
@@ -802,7 +818,7 @@ def trace_strip(
         w,
         delta0,
         active0=act,
-        direction=-1.0,
+        direction=direction,
         ds=ds,
         ds_min=1e-7,
         ds_max=ds_max,
@@ -887,6 +903,36 @@ def _finish(
             "theta_end": theta_end,
             "n_unknowns": prob.size,
         }
+
+
+def resume_strip(
+    restart: dict[str, Any], index: int, *, reverse: bool = False, **options: Any
+) -> StripBranch:
+    """Continue a stored branch from its point ``index`` (``branch.restart`` as
+    written by :mod:`sulcus_lab.branch_io`), along the stored tangent (or against
+    it with ``reverse``), with the stored scene parameters."""
+    n = len(restart["delta"])
+    if not -n <= index < n:
+        raise SolverInputError(
+            f"index: expected a point index in [0, {n}), got {index}"
+        )
+    sign = -1.0 if reverse else 1.0
+    start = (
+        restart["w"][index],
+        float(restart["delta"][index]),
+        restart["active"][index],
+        (
+            sign * np.asarray(restart["tangent_w"][index], float),
+            sign * float(restart["tangent_delta"][index]),
+        ),
+    )
+    params = {
+        k: restart[k]
+        for k in ("W", "element", "kappa", "h_min_factor", "alpha", "theta_end")
+        if k in restart
+    }
+    params.update(options)
+    return trace_strip(float(restart["B"]), start=start, **params)
 
 
 def solve(

@@ -168,3 +168,19 @@ def test_extrapolation_recovers_a_known_limit():
 def test_solve_rejects_bad_B(bad):
     with pytest.raises(SolverInputError, match="B"):
         strip.solve(B=bad)
+
+
+def test_a_stored_point_resumes_the_branch_where_it_was():
+    first = strip.trace_strip(1e-4, h_min_factor=0.5, max_steps=3)
+    assert first.status == "stopped" and "max_steps" in first.message
+    r = first.restart
+    assert r["w"].shape == (len(first.points), first.n_unknowns)
+    again = strip.resume_strip(r, 2, max_steps=2)
+    np.testing.assert_allclose(again.points[0].delta, first.points[2].delta)
+    np.testing.assert_allclose(
+        again.points[0].energy, first.points[2].energy, rtol=1e-9
+    )
+    # same direction as the stored tangent: Delta keeps decreasing
+    assert again.points[1].delta < again.points[0].delta
+    with pytest.raises(SolverInputError, match="index"):
+        strip.resume_strip(r, 99)
