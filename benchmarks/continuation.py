@@ -101,8 +101,19 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="only the natural-parameter vs arclength comparison",
     )
+    ap.add_argument("--no-natural", action="store_true")
+    ap.add_argument("--tag", default="", help="suffix of the results files")
+    ap.add_argument(
+        "--merge",
+        type=Path,
+        nargs="+",
+        default=None,
+        help="merge the --out folders of earlier --tag runs (folder name = tag)",
+    )
     args = ap.parse_args(argv)
-    nat = natural_vs_arclength()
+    if args.merge:
+        return merge(args)
+    nat = None if args.no_natural else natural_vs_arclength()
     print(json.dumps(nat, default=float), flush=True)
     if args.natural_only:
         return 0
