@@ -14,11 +14,16 @@ active set  after every Newton update: add constraints with gap < 0, drop active
             whose multiplier < 0 (all at once, primal-dual active set).
 nudge       if the active set cycles while the iterates stay bounded (a discretization
             corner sharper than 90 degrees: neither piece meets the hyperplane on its
-            feasible side) the hyperplane normal n is replaced by a guess of the chord
-            of the underlying smooth curve, n = normalize(sum of the feasibly oriented
-            tangents of the cycling active sets), and w is nudged by a small multiple of
-            n at each further cycle (sigma grows with it), so that the corrector leaves
-            the corner on the forward side.
+            feasible side) the corrector is pushed off the corner along the guessed
+            forward direction of the underlying curve. First (``_cross_corner``):
+            the old piece is followed with its active set frozen to where the first
+            switching constraint reaches its bound (gap or multiplier 0, Illinois on
+            the arclength) - the corner, reported with its lam - and the corrector
+            restarts there along the new piece's tangent, oriented so that the
+            switched constraint becomes feasible. If that fails, the SI's in-corrector
+            nudge: the hyperplane normal becomes a chord guess (sum of the feasibly
+            oriented tangents of the cycling sets) and w is moved by a small multiple
+            of it at each further cycle.
 tangent     t = (-b, 1)/|(-b, 1)|, oriented by t_k . t > 0, or by the chord
             w_{k+1} - w_k across a corner (each activation flips det Df).
 step        accepted: ds <- ds * clip(sqrt(kappa_target / kappa), 1/2, 2) with kappa
