@@ -39,7 +39,8 @@ T_POINT = 0.354
 def colour(B: float) -> tuple[float, float, float, float]:
     """Yellow for B = 1e-7 to magenta for B = 1e-12 (the paper's palette)."""
     f = (math.log10(B) + 12.0) / 5.0
-    return plt.cm.spring(float(np.clip(f, 0.0, 1.0)))
+    # stop short of pure yellow, which is invisible on white
+    return plt.cm.spring(0.85 * float(np.clip(f, 0.0, 1.0)))
 
 
 def _runs(mask: np.ndarray) -> list[slice]:
