@@ -27,6 +27,7 @@ seeded synthetic data sets.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import tomllib
 from dataclasses import dataclass, field
@@ -357,6 +358,7 @@ class Dwell:
     force_N: float
     std_N: float
     sulcified: bool
+    n_last: int = 0
 
 
 def _read_force_log(exp_dir: Path) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
@@ -411,9 +413,15 @@ def find_dwells(
     std of the last ``window_s`` before the next move. A dwell is *loading* when the
     move into it decreased the gap (the first rest counts as loading: it is where the
     compression starts); cycle k starts at its run of decreasing gap. A dwell is
-    *sulcified* when two successive ``window_s`` means inside it drop by more than
-    ``jump_factor`` times the median window std (a sulcification is a sudden drop;
-    relaxation after a step is slow and the step itself lies outside the dwell).
+    *sulcified* (at most one per cycle) when its equilibrated force falls below the
+    linear extrapolation in gap from the cycle's two previous loading dwells by more
+    than a quarter of the last increment plus 6 standard errors of the means (on the
+    sulcus branch the compressive force is smaller than on the smooth branch at the
+    same gap; the smooth curve's curvature over one step is far smaller). For the
+    first two loading dwells of a cycle, where no extrapolation exists, it is
+    sulcified when two successive ``window_s`` means inside it drop by more than
+    ``jump_factor`` times the median window std (a sudden drop; relaxation after a
+    step is slow and the step itself lies outside the dwell).
     """
     exp_dir = Path(exp_dir)
     meta, t, f, g = _read_force_log(exp_dir)
@@ -458,10 +466,36 @@ def find_dwells(
                 force_N=float(ff[last].mean()),
                 std_N=float(ff[last].std(ddof=1)),
                 sulcified=jump,
+                n_last=int(last.sum()),
             )
         )
         prev_gap, prev_loading = gap, loading
-    return dwells
+    return _tag_sulcification(dwells)
+
+
+def _tag_sulcification(dwells: list[Dwell]) -> list[Dwell]:
+    """Apply the extrapolation rule of :func:`find_dwells` (one event per cycle)."""
+    out: list[Dwell] = []
+    history: dict[int, list[Dwell]] = {}
+    found: set[int] = set()
+    for d in dwells:
+        if not d.loading or d.cycle in found:
+            out.append(dataclasses.replace(d, sulcified=False))
+            continue
+        prev = history.setdefault(d.cycle, [])
+        flag = d.sulcified
+        if len(prev) >= 2:
+            d1, d2 = prev[-1], prev[-2]
+            pred = d1.force_N + (d1.force_N - d2.force_N) * (d.gap_mm - d1.gap_mm) / (
+                d1.gap_mm - d2.gap_mm
+            )
+            se = sum(x.std_N / np.sqrt(max(x.n_last, 1)) for x in (d, d1, d2))
+            flag = d.force_N - pred < -(0.25 * abs(d1.force_N - d2.force_N) + 6 * se)
+        if flag:
+            found.add(d.cycle)
+        prev.append(d)
+        out.append(dataclasses.replace(d, sulcified=bool(flag)))
+    return out
 
 
 def measured_loading_curve(

@@ -167,11 +167,14 @@ class SynthParams:
     write_beads: bool = True
 
     @classmethod
-    def random(cls, rng: np.random.Generator, quick: bool = False) -> SynthParams:
+    def random(
+        cls, rng: np.random.Generator, quick: bool = False, drift: bool = False
+    ) -> SynthParams:
         """Draw a different but physically sensible lab: cameras (size, scale, tilt,
-        noise, blur, gamma, codec, bit depth), sensor (rate, noise, drift, jitter,
-        dropped and garbled rows), sample and protocol. ``quick`` keeps dwells short
-        and the force rate low (for tests)."""
+        noise, blur, gamma, codec, bit depth), sensor (rate, noise, jitter, dropped
+        and garbled rows, and with ``drift`` a sensor drift of up to 2e-6 N/s, which
+        a scale-and-offset fit cannot absorb), sample and protocol. ``quick`` keeps
+        dwells short, the force rate low and at most 2 cycles (for tests)."""
         w_px = int(rng.integers(240, 400))
         h_px = int(rng.integers(160, 300))
         tilt = float(rng.uniform(-8, 8))
@@ -224,14 +227,14 @@ class SynthParams:
             shear_modulus_kPa=float(rng.uniform(150.0, 600.0)),
             offset_N=float(rng.uniform(-0.2, 0.2)),
             step_mm=step,
-            n_cycles=int(rng.integers(1, 4)),
+            n_cycles=int(rng.integers(1, 3 if quick else 4)),
             dwell_s=10.0 if quick else float(rng.uniform(30.0, 90.0)),
             move_s=float(rng.uniform(0.5, 2.0)),
             first_rest_s=8.0 if quick else float(rng.uniform(10.0, 40.0)),
             fold_shift_per_cycle_mm=float(rng.uniform(0.0, 0.2)),
             rate_hz=20.0 if quick else float(rng.choice([50.0, 100.0, 200.0])),
             noise_N=float(rng.uniform(0.002, 0.015)),
-            drift_N_per_s=float(rng.uniform(-2e-6, 2e-6)),
+            drift_N_per_s=float(rng.uniform(-2e-6, 2e-6)) if drift else 0.0,
             tau_s=1.0 if quick else float(rng.uniform(1.0, 5.0)),
             relax_fraction=float(rng.uniform(0.0, 0.4)),
             jitter_fraction=float(rng.uniform(0.0, 0.3)),
@@ -362,9 +365,7 @@ def _raster_image(
     if sim.rasters is None:
         w = cm.shadow_half_width(gap, sim.fold_gap_mm, sim.vanishing_gap_mm)
         wz = w * taper if sulcus else 0.0
-        img = cm.irradiance(x, wz)
-        peak = cm.irradiance(np.linspace(-5, 5, 2001), 0.0).max()
-        return sheet * img / peak
+        return sheet * cm.irradiance(x, wz) / cm.peak_smooth()
     r = sim.rasters
     xr = np.asarray(r["x_mm"], float)
     labels = np.asarray(r["branch"]).astype(str)

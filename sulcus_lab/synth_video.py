@@ -123,7 +123,8 @@ def write_record(
     if camera.bit_depth == 16:
         path.mkdir(parents=True, exist_ok=False)
         for k, fr in enumerate(frames):
-            if not cv2.imwrite(str(path / f"frame_{k:05d}.png"), fr):
+            name = str(path / f"frame_{k:05d}.png")
+            if not cv2.imwrite(name, fr, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
                 raise OSError(f"could not write {path / f'frame_{k:05d}.png'}")
         return path.name
     if camera.bit_depth != 8:

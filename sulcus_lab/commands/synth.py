@@ -1,0 +1,165 @@
+"""``sulcus-lab synth [--sim branches.h5|truth.json] --out DIR [--seed N] [...]``.
+
+Writes a digital-twin experiment folder DIR and ``DIR.truth.json`` beside it (see
+:mod:`sulcus_lab.synth`). Without ``--sim`` the twin uses its analytic stand-in for a
+strip simulation (:func:`sulcus_lab.synth.default_sim`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+from sulcus_lab.errors import PipelineInputError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", type=Path, required=True, help="folder to write")
+    parser.add_argument(
+        "--sim",
+        type=Path,
+        default=None,
+        help="simulation: a branches .h5 (smooth and sulcus branches) or a JSON with "
+        "force_model {gap_mm, f, f_sulcus[, fold_gap_mm, vanishing_gap_mm]}, e.g. a "
+        "truth file",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument(
+        "--randomize",
+        action="store_true",
+        help="draw the lab itself (cameras, noise, tilt, rates, codec, bit depth, "
+        "protocol) from the seed",
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help="short dwells and a 20 Hz force log"
+    )
+    parser.add_argument("--fold-gap-mm", type=float, default=None)
+    parser.add_argument("--vanishing-gap-mm", type=float, default=None)
+    parser.add_argument("--length-mm", type=float, default=36.0)
+    parser.add_argument("--cycles", type=int, default=None, help="number of cycles")
+    parser.add_argument("--codec", choices=("MJPG", "FFV1"), default=None)
+    parser.add_argument("--bit-depth", type=int, choices=(8, 16), default=None)
+    parser.add_argument("--tilt-deg", type=float, default=None)
+    parser.add_argument("--rate-hz", type=float, default=None)
+    parser.add_argument("--drop-fraction", type=float, default=None)
+    parser.add_argument("--garble-fraction", type=float, default=None)
+
+
+def _sim_from_json(path: Path, fold: float | None, vanish: float | None):
+    from sulcus_lab.synth import SimCurves
+
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise PipelineInputError(
+            f"--sim {str(path)!r}: cannot read JSON ({exc})."
+        ) from exc
+    fm = doc.get("force_model", doc)
+    for key in ("gap_mm", "f", "f_sulcus"):
+        if key not in fm:
+            raise PipelineInputError(
+                f"--sim {str(path)!r}: force_model has no {key!r}; expected gap_mm, f, "
+                "f_sulcus."
+            )
+    g = np.asarray(fm["gap_mm"], float)
+    f = np.asarray(fm["f"], float)
+    fs = np.asarray(fm["f_sulcus"], float)
+    if vanish is None:
+        vanish = fm.get("vanishing_gap_mm")
+    if vanish is None:
+        # the sulcus branch ends where it rejoins the smooth curve
+        differs = np.flatnonzero(np.abs(f - fs) > 1e-12 * np.abs(f).max())
+        if differs.size == 0:
+            raise PipelineInputError(f"--sim {path}: f_sulcus equals f everywhere.")
+        vanish = float(g[min(differs.max() + 1, g.size - 1)])
+    if fold is None:
+        fold = fm.get("fold_gap_mm")
+    if fold is None:
+        raise PipelineInputError(
+            f"--sim {str(path)!r}: no fold_gap_mm in force_model; give --fold-gap-mm."
+        )
+    return SimCurves(g, f, fs, float(fold), float(vanish))
+
+
+def _sim_from_h5(path: Path, length_mm: float):
+    from sulcus_lab.commands.fit_force import model_from_h5
+    from sulcus_lab.synth import SimCurves
+
+    g, f, gs, fs = model_from_h5(path, length_mm)
+    if gs is None:
+        raise PipelineInputError(
+            f"--sim {str(path)!r}: needs labelled 'smooth' and 'sulcus' branches."
+        )
+    # the slab jumps below the smooth branch's lowest stable gap and the sulcus
+    # vanishes above the sulcus branch's highest stable gap
+    fold, vanish = float(g.min()), float(gs.max())
+    grid = np.linspace(min(g.min(), gs.min()), g.max(), 400)
+    f_s = np.interp(grid, gs, fs)
+    f_g = np.interp(grid, g, f)
+    # below the fold only the sulcus branch exists: extend the smooth curve there by
+    # the sulcus one plus the fold's force gap (never visited on the smooth state)
+    below = grid < g.min()
+    f_g[below] = f_s[below] + (np.interp(g.min(), g, f) - np.interp(g.min(), gs, fs))
+    return SimCurves(grid, f_g, f_s, fold, vanish)
+
+
+def run(args: argparse.Namespace) -> int:
+    from sulcus_lab.synth import SynthParams, make_twin
+
+    sim = None
+    if args.sim is not None:
+        if not args.sim.is_file():
+            raise PipelineInputError(f"--sim {str(args.sim)!r}: no such file.")
+        if args.sim.suffix.lower() in (".h5", ".hdf5"):
+            sim = _sim_from_h5(args.sim, args.length_mm)
+        else:
+            sim = _sim_from_json(args.sim, args.fold_gap_mm, args.vanishing_gap_mm)
+    rng = np.random.default_rng(args.seed)
+    if args.randomize:
+        params = SynthParams.random(rng, quick=args.quick)
+    else:
+        params = SynthParams()
+        if args.quick:
+            params = dataclasses.replace(
+                params, dwell_s=10.0, first_rest_s=8.0, rate_hz=20.0, tau_s=1.0
+            )
+    cam = params.camera
+    if args.codec is not None:
+        cam = dataclasses.replace(cam, codec=args.codec)
+    if args.bit_depth is not None:
+        cam = dataclasses.replace(
+            cam,
+            bit_depth=args.bit_depth,
+            saturation_level=255 if args.bit_depth == 8 else 65535,
+        )
+    if args.tilt_deg is not None:
+        cam = dataclasses.replace(cam, tilt_deg=args.tilt_deg)
+    changes: dict = {"camera": cam}
+    for opt, name in (
+        ("cycles", "n_cycles"),
+        ("rate_hz", "rate_hz"),
+        ("drop_fraction", "drop_fraction"),
+        ("garble_fraction", "garble_fraction"),
+    ):
+        if getattr(args, opt) is not None:
+            changes[name] = getattr(args, opt)
+    params = dataclasses.replace(params, **changes)
+    truth = make_twin(
+        args.out,
+        sim=sim,
+        params=params,
+        seed=args.seed,
+        randomize=args.randomize,
+        progress=True,
+    )
+    n_ev = sum(c["sulcus_event"] is not None for c in truth["summary"]["cycles"])
+    print(
+        f"wrote {args.out} ({len(truth['caustic_frames'])} caustic frames, "
+        f"{truth['force_log']['n_rows']} force rows, {n_ev} sulcification(s)) and "
+        f"{args.out.with_name(args.out.name + '.truth.json')}"
+    )
+    return 0
