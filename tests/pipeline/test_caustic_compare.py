@@ -1,0 +1,188 @@
+"""Caustic comparison: NCC, resampling, shadow events, and the Fig. 4 figure."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from sulcus_lab.caustic_compare import (
+    caustic_events,
+    compare_caustics,
+    has_shadow,
+    ncc_per_step,
+    resample,
+)
+from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.synth_caustic import CausticModel
+
+MODEL = CausticModel()
+X = np.linspace(-4.0, 4.0, 161)
+
+
+def _history(ws, x=X, noise=0.0, seed=0):
+    rng = np.random.default_rng(seed)
+    rows = [MODEL.irradiance(x, w) for w in ws]
+    h = np.array(rows) / MODEL.peak_smooth()
+    return h + noise * rng.standard_normal(h.shape) + 0.07
+
+
+def _protocol():
+    gaps = np.r_[np.arange(15.8, 12.19, -0.2), np.arange(12.4, 15.81, 0.2)]
+    gaps = np.round(gaps, 6)
+    n_down = 19
+    state = np.zeros(gaps.size, bool)
+    state[15:33] = True  # formation at step 15 (12.8 mm), vanishing at 33 (15.2 mm)
+    ws = np.where(
+        state,
+        [MODEL.shadow_half_width(g, 12.9, 15.1) for g in gaps],
+        0.0,
+    )
+    return gaps, ws, n_down
+
+
+def test_ncc_of_affine_copies_and_of_constants():
+    rng = np.random.default_rng(1)
+    a = rng.random((4, 50))
+    np.testing.assert_allclose(ncc_per_step(a, 3.0 * a + 2.0), 1.0, rtol=1e-12)
+    np.testing.assert_allclose(ncc_per_step(a, -a), -1.0, rtol=1e-12)
+    b = a.copy()
+    b[2] = 5.0
+    assert np.isnan(ncc_per_step(a, b)[2])
+
+
+def test_resampling_error_converges_at_second_order():
+    f = np.sin
+    x_dst = np.linspace(-1.0, 1.0, 37)
+    hs, errs = [], []
+    for n in (11, 21, 41, 81, 161):
+        x_src = np.linspace(-1.2, 1.2, n)
+        out = resample(x_src, f(x_src)[None, :], x_dst)[0]
+        hs.append(x_src[1] - x_src[0])
+        errs.append(np.abs(out - f(x_dst)).max())
+    rate = np.polyfit(np.log(hs), np.log(errs), 1)[0]
+    assert 1.8 < rate < 2.2, f"observed rate {rate:.2f}, expected 2"
+    out = resample(np.linspace(0, 1, 5), np.ones((1, 5)), np.array([-0.1, 0.5, 1.1]))
+    assert np.isnan(out[0, 0]) and np.isnan(out[0, 2]) and out[0, 1] == 1.0
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.02], ids=["clean", "noisy"])
+def test_shadow_detector_on_the_analytic_caustic(noise):
+    h = _history([0.0, 0.6, 1.2, 2.0], noise=noise, seed=3)
+    flags = [has_shadow(X, row) for row in h]
+    assert flags == [False, True, True, True]
+
+
+def test_events_per_cycle_are_the_known_steps():
+    gaps, ws, _ = _protocol()
+    h = _history(ws, noise=0.01)
+    two = np.vstack([h, h])
+    cycles = np.r_[np.zeros(gaps.size, int), np.ones(gaps.size, int)]
+    flags, events = caustic_events(X, two, np.r_[gaps, gaps], cycles)
+    np.testing.assert_array_equal(flags, np.r_[ws > 0, ws > 0])
+    for ci, ev in enumerate(events):
+        assert ev.cycle == ci
+        assert ev.formation_step == 15 + ci * gaps.size
+        assert ev.vanishing_step == 33 + ci * gaps.size
+        assert ev.formation_gap_mm == pytest.approx(12.8)
+        assert ev.vanishing_gap_mm == pytest.approx(15.2)
+
+
+def test_compare_measured_with_a_shifted_simulation_on_another_grid():
+    gaps, ws, _ = _protocol()
+    measured = _history(ws, noise=0.01, seed=5)
+    # simulation: finer grid, other scale, and its sulcus forms one step later and
+    # vanishes one step earlier
+    x_sim = np.linspace(-5.0, 5.0, 801)
+    ws_sim = ws.copy()
+    ws_sim[15] = 0.0
+    ws_sim[32] = 0.0
+    simulated = 40.0 * _history(ws_sim, x=x_sim)
+    res = compare_caustics(measured, X, simulated, x_sim, gaps)
+    assert res.status == 0, res.message
+    # measured minus simulated: 12.8 - 12.6 mm
+    np.testing.assert_allclose(res.formation_gap_diff_mm, [0.2], atol=1e-9)
+    # measured minus simulated: 15.2 - 15.0 mm
+    np.testing.assert_allclose(res.vanishing_gap_diff_mm, [0.2], atol=1e-9)
+    same = np.ones(gaps.size, bool)
+    same[[15, 32]] = False
+    assert np.all(res.ncc[same] > 0.97), res.ncc[same].min()
+    assert np.all(res.ncc[~same] < res.ncc[same].min())
+    d = res.as_dict()
+    assert d["measured_events"][0]["formation_step"] == 15
+    assert d["simulated_events"][0]["formation_step"] == 16
+
+
+def test_compare_reports_missing_events_and_refuses_bad_shapes():
+    gaps, ws, _ = _protocol()
+    m = _history(ws)
+    s = _history(np.zeros_like(ws))
+    res = compare_caustics(m, X, s, X, gaps)
+    assert res.status == 1 and "no simulated formation" in res.message
+    assert res.formation_gap_diff_mm == [None]
+    with pytest.raises(PipelineInputError, match="steps"):
+        compare_caustics(m, X, s[:-1], X, gaps)
+    with pytest.raises(PipelineInputError, match="overlap"):
+        compare_caustics(m, X, s, X + 100.0, gaps)
+
+
+def test_events_read_from_a_twin_video_match_its_truth(tmp_path):
+    """End to end: sample the twin's caustic record along its raster line."""
+    import cv2
+
+    from sulcus_lab.synth import SynthParams, make_twin
+    from sulcus_lab.synth_video import Camera
+
+    cam = Camera(
+        width_px=160,
+        height_px=100,
+        mm_per_px=0.1,
+        axis_px=(80.0, 50.0),
+        line_half_length_px=70.0,
+    )
+    p = dataclasses.replace(
+        SynthParams(dwell_s=10.0, first_rest_s=8.0, rate_hz=10.0, tau_s=1.0),
+        camera=cam,
+        n_cycles=1,
+        write_beads=False,
+        write_highspeed=False,
+    )
+    truth = make_twin(tmp_path / "exp", params=p, seed=2)
+    cap = cv2.VideoCapture(str(tmp_path / "exp" / "caustic.avi"))
+    rows = []
+    while True:
+        ok, fr = cap.read()
+        if not ok:
+            break
+        rows.append(fr[48:53, 10:151, 1].astype(float).mean(axis=0))
+    x = (np.arange(10, 151) - 80) * 0.1
+    gaps = [f["gap_mm"] for f in truth["caustic_frames"]]
+    flags, events = caustic_events(x, np.array(rows), gaps)
+    np.testing.assert_array_equal(flags, [f["shadow"] for f in truth["caustic_frames"]])
+    c = truth["summary"]["cycles"][0]["caustic"]
+    assert events[0].formation_gap_mm == c["formation_gap_mm"]
+    assert events[0].vanishing_gap_mm == c["vanishing_gap_mm"]
+
+
+def test_comparison_figure_is_written(tmp_path):
+    from sulcus_lab.figures_compare import plot_caustic_comparison
+
+    gaps, ws, _ = _protocol()
+    h = _history(ws)
+    res = compare_caustics(h, X, h, X, gaps)
+    ev = res.measured_events[0]
+    paths = plot_caustic_comparison(
+        tmp_path / "fig4",
+        h,
+        X,
+        res.simulated_resampled,
+        res.x_mm,
+        gaps,
+        measured_events=(ev.formation_step, ev.vanishing_step),
+        simulated_events=(ev.formation_step, ev.vanishing_step),
+        ncc=res.ncc,
+        pdf=True,
+    )
+    assert [q.suffix for q in paths] == [".png", ".pdf"]
+    assert all(q.stat().st_size > 1000 for q in paths)
