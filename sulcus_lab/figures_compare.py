@@ -171,5 +171,5 @@ def plot_caustic_comparison(
     if ncc is not None:
         axes[2].plot(ncc, steps, "k.-", ms=3, lw=0.8)
         axes[2].set_xlabel("NCC")
-        axes[2].set_xlim(-1, 1)
+        axes[2].set_xlim(-1.05, 1.05)
     return _save(fig, Path(path), pdf)

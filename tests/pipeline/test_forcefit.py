@@ -223,3 +223,50 @@ def test_fit_force_command_writes_json_beside_other_outputs(tmp_path):
     assert (exp / "processed" / "force_fit.png").stat().st_size > 0
     assert (exp / "processed" / "other.txt").read_text() == "keep me"
     assert main(["fit-force", str(exp), "--model", str(tmp_path / "nope.csv")]) == 2
+
+
+def _branches_h5(path, length_mm=36.0):
+    """A labelled two-branch file: the smooth branch is the test model curve."""
+    from sulcus_lab.h5io import write_h5
+
+    d_s = MODEL_GAP / length_mm
+    d_q = MODEL_GAP[MODEL_GAP < 15.1] / length_mm
+    write_h5(
+        path,
+        {
+            "smooth": {
+                "delta": d_s,
+                "plate_force": np.interp(MODEL_GAP, MODEL_GAP, MODEL_F),
+                "index": (MODEL_GAP < 12.9).astype(int),  # unstable past the fold
+                "h": 0.1 * d_s,
+            },
+            "sulcus": {
+                "delta": d_q,
+                "plate_force": np.interp(d_q * length_mm, MODEL_GAP, MODEL_F) - 2e-4,
+                "index": np.zeros(d_q.size, int),
+                "h": 0.05 * d_q,
+            },
+        },
+    )
+
+
+def test_fit_force_command_reads_a_branches_file(tmp_path):
+    from sulcus_lab.cli import main
+
+    exp = tmp_path / "sample-a"
+    shutil.copytree(BUNDLED, exp)
+    _branches_h5(tmp_path / "branches.h5")
+    assert main(["fit-force", str(exp), "--model", str(tmp_path / "branches.h5")]) == 0
+    doc = json.loads((exp / "processed" / "force_fit.json").read_text())
+    # the stable smooth branch starts at 12.9 mm, the measured points at 13.0 mm
+    assert doc["force_fit"]["n_points"] == 28
+
+
+def test_model_from_h5_keeps_stable_smooth_and_sulcus_branches(tmp_path):
+    from sulcus_lab.commands.fit_force import model_from_h5
+
+    _branches_h5(tmp_path / "b.h5")
+    g, f, gs, fs = model_from_h5(tmp_path / "b.h5", 36.0)
+    np.testing.assert_allclose(g, MODEL_GAP[MODEL_GAP >= 12.9 - 1e-9], rtol=1e-12)
+    np.testing.assert_allclose(f, MODEL_F[MODEL_GAP >= 12.9 - 1e-9], rtol=1e-12)
+    assert gs.max() < 15.1 and np.all(fs < np.interp(gs, g, f, left=np.inf))

@@ -375,3 +375,88 @@ def test_bead_scar_width_matches_the_truth(twin):
     # bead edges are blurred spots: a few pixels per block, ~2 px typically
     assert np.median(errors) <= 2.5, f"median error {np.median(errors):.2f} px"
     assert errors.max() <= 2 * r_px + 3, f"errors (px): {np.round(errors, 1)}"
+
+
+def test_synth_command_from_a_branches_file(tmp_path):
+    from sulcus_lab.cli import main
+    from sulcus_lab.h5io import write_h5
+
+    g = np.round(np.arange(11.0, 17.0 + 1e-9, 0.05), 6)
+    f = 0.0129781 - 0.00192187 * (g - 14) + 0.00015317 * (g - 14) ** 2
+    gq = g[g < 15.1]
+    write_h5(
+        tmp_path / "branches.h5",
+        {
+            "smooth": {
+                "delta": g / 36.0,
+                "plate_force": f,
+                "index": (g < 12.9).astype(int),
+            },
+            "sulcus": {
+                "delta": gq / 36.0,
+                "plate_force": np.interp(gq, g, f) - 1.7e-4 * (15.1 - gq),
+                "index": np.zeros(gq.size, int),
+            },
+        },
+    )
+    out = tmp_path / "twin"
+    argv = ["synth", "--sim", str(tmp_path / "branches.h5"), "--out", str(out)]
+    assert main([*argv, "--quick", "--seed", "2", "--cycles", "1"]) == 0
+    validate_folder(out)
+    truth = json.loads((tmp_path / "twin.truth.json").read_text())
+    fm = truth["force_model"]
+    np.testing.assert_allclose(fm["fold_gap_mm"], 12.9, rtol=1e-12)
+    np.testing.assert_allclose(fm["vanishing_gap_mm"], 15.05, rtol=1e-12)
+    ev = truth["summary"]["cycles"][0]
+    assert ev["sulcus_event"]["gap_mm"] == pytest.approx(12.8)
+    assert ev["caustic"]["vanishing_gap_mm"] == pytest.approx(15.2)
+    assert main(["synth", "--sim", str(tmp_path / "nope.h5"), "--out", str(out)]) == 2
+
+
+def test_traced_rasters_are_rendered_when_given(tmp_path):
+    from sulcus_lab.caustic_compare import caustic_events
+    from sulcus_lab.synth import SimCurves
+
+    base = default_sim()
+    x = np.linspace(-6, 6, 241)
+    smooth = np.exp(-0.5 * (x / 1.0) ** 2)
+    # a traced sulcus raster: a box shadow of half-width 1 mm with edge peaks
+    sulcus = np.where(np.abs(x) < 1.0, 0.02, smooth) + 1.5 * np.exp(
+        -0.5 * ((np.abs(x) - 1.2) / 0.15) ** 2
+    )
+    rasters = {
+        "x_mm": x,
+        "gap_mm": np.array([14.0, 14.0]),
+        "branch": np.array(["smooth", "sulcus"]),
+        "irradiance": np.vstack([smooth, sulcus]),
+    }
+    sim = SimCurves(
+        base.gap_mm,
+        base.f,
+        base.f_sulcus,
+        base.fold_gap_mm,
+        base.vanishing_gap_mm,
+        rasters=rasters,
+    )
+    cam = Camera(
+        width_px=160,
+        height_px=100,
+        mm_per_px=0.1,
+        axis_px=(80.0, 50.0),
+        line_half_length_px=70.0,
+    )
+    p = tiny_params(camera=cam, n_cycles=1, write_beads=False, write_highspeed=False)
+    truth = make_twin(tmp_path / "exp", sim=sim, params=p, seed=5)
+    rows = [
+        fr[48:53, 10:151, 1].astype(float).mean(axis=0)
+        for fr in _read_frames(tmp_path / "exp" / "caustic.avi")
+    ]
+    xs = (np.arange(10, 151) - 80) * 0.1
+    gaps = [f["gap_mm"] for f in truth["caustic_frames"]]
+    flags, _ = caustic_events(xs, np.array(rows), gaps)
+    np.testing.assert_array_equal(flags, [f["shadow"] for f in truth["caustic_frames"]])
+    # the smooth frames are the traced Gaussian: its width, not the analytic model's
+    k = 0
+    prof = rows[k] - np.percentile(rows[k], 5)
+    width = np.sum(prof > 0.5 * prof.max()) * 0.1
+    np.testing.assert_allclose(width, 2.355 * 1.0, atol=0.25)
