@@ -266,3 +266,56 @@ def map_steps(gap_mm: object, branches: BranchData, length_mm: float) -> StateMa
         status=status,
         message=message,
     )
+
+
+@dataclass(frozen=True)
+class SceneParameters:
+    """Dimensionless strip scene of an experiment.
+
+    Attributes
+    ----------
+    length_mm : L_s, the length unit of the simulation (mm).
+    aspect_ratio : L_s / W_s (``sample.length_mm / sample.thickness_mm``).
+    B : skin stiffness ``B0 / (mu0 L_s^3) = (l_r / L_s)**3``.
+    regularization_length_mm : ``l_r = (B0 / mu0)**(1/3) = B**(1/3) L_s`` (mm).
+    """
+
+    length_mm: float
+    aspect_ratio: float
+    B: float
+    regularization_length_mm: float
+
+
+def scene_parameters(
+    length_mm: float,
+    thickness_mm: float,
+    B: float | None = None,
+    regularization_length_mm: float | None = None,
+) -> SceneParameters:
+    """Map a sample to the strip scene: ``aspect_ratio = L_s / W_s`` and
+    ``B = (l_r / L_s)**3``; give exactly one of ``B`` or ``regularization_length_mm``.
+
+    The paper used B = 1e-11 and quotes l_r ~ 18 um; by the definition
+    ``l_r = B**(1/3) L_s`` that holds for L_s ~ 84 mm, while L_s = 36 mm gives
+    7.8 um. This function applies the definition.
+    """
+    _check_positive("length_mm", length_mm)
+    _check_positive("thickness_mm", thickness_mm)
+    if (B is None) == (regularization_length_mm is None):
+        raise PipelineInputError(
+            "give exactly one of `B` and `regularization_length_mm`, got "
+            f"B={B!r}, regularization_length_mm={regularization_length_mm!r}."
+        )
+    if B is not None:
+        _check_positive("B", B)
+        lr = B ** (1 / 3) * length_mm
+    else:
+        _check_positive("regularization_length_mm", regularization_length_mm)
+        lr = float(regularization_length_mm)
+        B = (lr / length_mm) ** 3
+    return SceneParameters(
+        length_mm=float(length_mm),
+        aspect_ratio=float(length_mm / thickness_mm),
+        B=float(B),
+        regularization_length_mm=float(lr),
+    )

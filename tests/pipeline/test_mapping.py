@@ -118,3 +118,17 @@ def test_refuses_a_diagram_without_a_stable_sulcus_branch():
         )
     with pytest.raises(PipelineInputError, match="shape"):
         BranchData.from_arrays([0.4, 0.3], [0, 1], [0.1], [0.01, 0.02], ["a", "b"])
+
+
+def test_scene_parameters_apply_the_definition_of_B():
+    from sulcus_lab.mapping import scene_parameters
+
+    sc = scene_parameters(36.0, 4.0, B=1e-11)
+    np.testing.assert_allclose(sc.aspect_ratio, 9.0)
+    np.testing.assert_allclose(sc.regularization_length_mm, 36.0 * 1e-11 ** (1 / 3))
+    back = scene_parameters(
+        36.0, 4.0, regularization_length_mm=sc.regularization_length_mm
+    )
+    np.testing.assert_allclose(back.B, 1e-11, rtol=1e-12)
+    with pytest.raises(PipelineInputError, match="exactly one"):
+        scene_parameters(36.0, 4.0)
