@@ -145,6 +145,7 @@ class SynthParams:
     window_s: float = 1.0
     rise_s: float = 0.21
     frame_lead_s: tuple[float, float] = (2.0, 4.0)
+    moving_frames: int = 0
     screen_distance_mm: float = 150.0
     camera: Camera = field(default_factory=Camera)
     caustic: CausticModel = field(default_factory=CausticModel)
@@ -241,6 +242,7 @@ class SynthParams:
             drop_fraction=float(rng.uniform(0.0, 0.01)),
             garble_fraction=float(rng.uniform(0.0, 0.001)),
             gzip_force=bool(rng.random() < 0.5),
+            moving_frames=int(rng.integers(0, 6)),
             camera=camera,
             caustic=caustic,
             highspeed_fps=float(rng.choice([25.0, 50.0, 100.0])),
@@ -452,9 +454,27 @@ def make_twin(
         p.garble_fraction,
         rng,
     )
-    # caustic frames: one per dwell, shortly before its end
+    # caustic frames: one per dwell, shortly before its end, plus optional frames
+    # taken during plate moves (they belong to no step's equilibrated raster)
     lead = rng.uniform(*p.frame_lead_s, protocol.gaps.size)
-    frame_t = np.round(protocol.t_end - lead, 3)
+    times = list(np.round(protocol.t_end - lead, 3))
+    gaps = [float(g) for g in protocol.gaps]
+    cycles = [int(c) for c in protocol.cycle]
+    moving = [False] * len(times)
+    if p.moving_frames > 0:
+        moves = rng.choice(
+            np.arange(1, protocol.gaps.size),
+            size=min(p.moving_frames, protocol.gaps.size - 1),
+            replace=False,
+        )
+        for i in moves:
+            a, b = protocol.t_end[i - 1], protocol.t_start[i]
+            tm = round(float(rng.uniform(a + 0.2 * (b - a), b - 0.2 * (b - a))), 3)
+            times.append(tm)
+            gaps.append(round(float(protocol.gap_at(np.array([tm]))[0]), 3))
+            cycles.append(int(protocol.cycle[i]))
+            moving.append(True)
+    order = np.argsort(times, kind="stable")
     cam = p.camera
     x_pix, z_pix = cam.screen_coordinates()
     out_dir = Path(out_dir)
@@ -463,22 +483,21 @@ def make_twin(
     with atomic_dir(out_dir) as tmp:
         os.chmod(tmp, 0o755)  # mkdtemp makes it private; a lab folder is shared
         frames = []
-        it = range(protocol.gaps.size)
-        for k in tqdm(it, desc="caustic frames", disable=not progress):
-            ev = _shadow_at(frame_t[k], events)
-            img = _raster_image(
-                p, sim, x_pix, z_pix, float(protocol.gaps[k]), ev is not None
-            )
+        for k, j in enumerate(tqdm(order, desc="caustic frames", disable=not progress)):
+            ev = _shadow_at(times[j], events)
+            img = _raster_image(p, sim, x_pix, z_pix, gaps[j], ev is not None)
             frames.append(cam.record(img, rng))
-            frames_truth.append(
-                {
-                    "frame": k,
-                    "time_s": float(frame_t[k]),
-                    "gap_mm": float(protocol.gaps[k]),
-                    "cycle": int(protocol.cycle[k]),
-                    "shadow": ev is not None,
-                }
-            )
+            entry = {
+                "frame": k,
+                "time_s": float(times[j]),
+                "gap_mm": gaps[j],
+                "cycle": cycles[j],
+                "shadow": ev is not None,
+            }
+            if p.moving_frames > 0:
+                entry["moving"] = moving[j]
+            frames_truth.append(entry)
+        frame_t = [f["time_s"] for f in frames_truth]
         cam_name = "caustic" if cam.bit_depth == 16 else "caustic.avi"
         write_record(frames, tmp / cam_name, cam, fps=1.0)
         with open(tmp / "caustic_frames.csv", "w") as fh:
@@ -624,7 +643,11 @@ def _truth(p, sim, scale, protocol, events, log, frames_truth) -> dict:
                     6,
                 ),
             }
-            fr = [f for f in frames_truth if f["cycle"] == c]
+            fr = [
+                f
+                for f in frames_truth
+                if f["cycle"] == c and not f.get("moving", False)
+            ]
             first = next((i for i, f in enumerate(fr) if f["shadow"]), None)
             if first is not None:
                 van = next((f for f in fr[first:] if not f["shadow"]), None)

@@ -460,3 +460,25 @@ def test_traced_rasters_are_rendered_when_given(tmp_path):
     prof = rows[k] - np.percentile(rows[k], 5)
     width = np.sum(prof > 0.5 * prof.max()) * 0.1
     np.testing.assert_allclose(width, 2.355 * 1.0, atol=0.25)
+
+
+def test_frames_during_moves_are_flagged_and_leave_the_summary_alone(tmp_path):
+    p = tiny_params(n_cycles=1, write_beads=False, write_highspeed=False)
+    plain = make_twin(tmp_path / "plain", params=p, seed=9)
+    extra = make_twin(
+        tmp_path / "extra", params=dataclasses.replace(p, moving_frames=6), seed=9
+    )
+    validate_folder(tmp_path / "extra")
+    frames = extra["caustic_frames"]
+    assert len(frames) == len(plain["caustic_frames"]) + 6
+    times = [f["time_s"] for f in frames]
+    assert times == sorted(times)
+    dwell_gaps = {d["gap_mm"] for d in extra["dwells"]}
+    for f in frames:
+        inside = [
+            d for d in extra["dwells"] if d["t_start_s"] <= f["time_s"] <= d["t_end_s"]
+        ]
+        assert bool(inside) != f["moving"]
+        if f["moving"]:
+            assert f["gap_mm"] not in dwell_gaps
+    assert extra["summary"] == plain["summary"]
