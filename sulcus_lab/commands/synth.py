@@ -47,6 +47,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rate-hz", type=float, default=None)
     parser.add_argument("--drop-fraction", type=float, default=None)
     parser.add_argument("--garble-fraction", type=float, default=None)
+    parser.add_argument(
+        "--moving-frames", type=int, default=None, help="caustic frames during moves"
+    )
+    parser.add_argument(
+        "--count",
+        type=int,
+        default=1,
+        help="write COUNT twins OUT/twin_000 ... with seeds SEED, SEED+1, ... "
+        "(each written atomically; a failed one loses only itself)",
+    )
+    parser.add_argument(
+        "--jobs", type=int, default=1, help="parallel processes for --count"
+    )
 
 
 def _sim_from_json(path: Path, fold: float | None, vanish: float | None):
@@ -107,20 +120,11 @@ def _sim_from_h5(path: Path, length_mm: float):
     return SimCurves(grid, f_g, f_s, fold, vanish)
 
 
-def run(args: argparse.Namespace) -> int:
-    from sulcus_lab.synth import SynthParams, make_twin
+def _params(args: argparse.Namespace, seed: int):
+    from sulcus_lab.synth import SynthParams
 
-    sim = None
-    if args.sim is not None:
-        if not args.sim.is_file():
-            raise PipelineInputError(f"--sim {str(args.sim)!r}: no such file.")
-        if args.sim.suffix.lower() in (".h5", ".hdf5"):
-            sim = _sim_from_h5(args.sim, args.length_mm)
-        else:
-            sim = _sim_from_json(args.sim, args.fold_gap_mm, args.vanishing_gap_mm)
-    rng = np.random.default_rng(args.seed)
     if args.randomize:
-        params = SynthParams.random(rng, quick=args.quick)
+        params = SynthParams.random(np.random.default_rng(seed), quick=args.quick)
     else:
         params = SynthParams()
         if args.quick:
@@ -144,22 +148,63 @@ def run(args: argparse.Namespace) -> int:
         ("rate_hz", "rate_hz"),
         ("drop_fraction", "drop_fraction"),
         ("garble_fraction", "garble_fraction"),
+        ("moving_frames", "moving_frames"),
     ):
         if getattr(args, opt) is not None:
             changes[name] = getattr(args, opt)
-    params = dataclasses.replace(params, **changes)
+    return dataclasses.replace(params, **changes)
+
+
+def _one(args: argparse.Namespace, sim, seed: int, out: Path, progress: bool) -> str:
+    from sulcus_lab.synth import make_twin
+
     truth = make_twin(
-        args.out,
+        out,
         sim=sim,
-        params=params,
-        seed=args.seed,
+        params=_params(args, seed),
+        seed=seed,
         randomize=args.randomize,
-        progress=True,
+        progress=progress,
     )
     n_ev = sum(c["sulcus_event"] is not None for c in truth["summary"]["cycles"])
-    print(
-        f"wrote {args.out} ({len(truth['caustic_frames'])} caustic frames, "
+    return (
+        f"wrote {out} ({len(truth['caustic_frames'])} caustic frames, "
         f"{truth['force_log']['n_rows']} force rows, {n_ev} sulcification(s)) and "
-        f"{args.out.with_name(args.out.name + '.truth.json')}"
+        f"{out.with_name(out.name + '.truth.json')}"
     )
-    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    sim = None
+    if args.sim is not None:
+        if not args.sim.is_file():
+            raise PipelineInputError(f"--sim {str(args.sim)!r}: no such file.")
+        if args.sim.suffix.lower() in (".h5", ".hdf5"):
+            sim = _sim_from_h5(args.sim, args.length_mm)
+        else:
+            sim = _sim_from_json(args.sim, args.fold_gap_mm, args.vanishing_gap_mm)
+    if args.count < 1 or args.jobs < 1:
+        raise PipelineInputError(
+            f"--count and --jobs must be >= 1, got {args.count} and {args.jobs}."
+        )
+    if args.count == 1:
+        print(_one(args, sim, args.seed, args.out, progress=True))
+        return 0
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from tqdm import tqdm
+
+    jobs = [(args.seed + i, args.out / f"twin_{i:03d}") for i in range(args.count)]
+    failed = []
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        futures = {
+            pool.submit(_one, args, sim, seed, out, False): out for seed, out in jobs
+        }
+        for fut in tqdm(as_completed(futures), total=len(futures), desc="twins"):
+            try:
+                print(fut.result())
+            except Exception as exc:  # one failed twin must not stop the others
+                failed.append(f"{futures[fut]}: {exc}")
+    for line in failed:
+        print(f"failed: {line}")
+    return 1 if failed else 0

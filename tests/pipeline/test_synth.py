@@ -482,3 +482,19 @@ def test_frames_during_moves_are_flagged_and_leave_the_summary_alone(tmp_path):
         if f["moving"]:
             assert f["gap_mm"] not in dwell_gaps
     assert extra["summary"] == plain["summary"]
+
+
+def test_synth_command_writes_many_twins_in_parallel(tmp_path):
+    from sulcus_lab.cli import main
+
+    argv = ["synth", "--out", str(tmp_path / "many"), "--quick", "--cycles", "1"]
+    assert main([*argv, "--count", "2", "--jobs", "2", "--seed", "40"]) == 0
+    seeds = []
+    for i in range(2):
+        validate_folder(tmp_path / "many" / f"twin_{i:03d}")
+        seeds.append(
+            json.loads((tmp_path / "many" / f"twin_{i:03d}.truth.json").read_text())[
+                "seed"
+            ]
+        )
+    assert seeds == [40, 41]
