@@ -42,6 +42,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="where to write force_fit.json and the figure (default DIR/processed)",
     )
     parser.add_argument(
+        "--unloading-model",
+        type=Path,
+        default=None,
+        help="a curve.csv of the simulated unloading (sulcus) branch, drawn in the "
+        "figure with the fitted scale and offset (a branches .h5 model supplies it)",
+    )
+    parser.add_argument(
         "--pdf", action="store_true", help="also write the figure as PDF"
     )
 
@@ -165,6 +172,8 @@ def run(args: argparse.Namespace) -> int:
             "file."
         )
 
+    if args.unloading_model is not None:
+        unload_g, unload_f = read_model_curve_csv(args.unloading_model)
     gap, force, std = measured_loading_curve(exp_dir)
     res = fit_force(gap, force, std, mg, mf, errors=args.errors)
 
