@@ -12,10 +12,10 @@ Per-step agreement, the normalized cross-correlation (Pearson coefficient)::
 in [-1, 1], nan for a constant raster (no information).
 
 Shadow detection (per step): after subtracting the raster's 5th percentile (camera dark
-level) and a 3-point smoothing, take the two largest local maxima that are at least
-``min_separation_mm`` apart; the raster shows the sulcus shadow when the smallest value
-between them is below ``dip_ratio`` times the smaller of the two peaks, and both peaks
-exceed ``peak_fraction`` of the raster's maximum. Formation: the first step of a cycle
+level) and a 3-point smoothing, the raster shows the sulcus shadow when, between its
+highest local maximum and another local maximum at least ``min_separation_mm`` away and
+above ``peak_fraction`` of the highest, the smallest value is below ``dip_ratio`` times
+the smaller of the two peaks. Formation: the first step of a cycle
 with a shadow; vanishing: the first later step of that cycle without one.
 """
 
@@ -98,15 +98,15 @@ def has_shadow(
     peaks = peaks[r[peaks] >= peak_fraction * top]
     if peaks.size < 2:
         return False
-    order = peaks[np.argsort(r[peaks])[::-1]]
-    p1 = order[0]
-    far = order[np.abs(x_mm[order] - x_mm[p1]) >= min_separation_mm]
-    if far.size == 0:
-        return False
-    p2 = far[0]
-    lo, hi = sorted((p1, p2))
-    dip = r[lo : hi + 1].min()
-    return bool(dip < dip_ratio * min(r[p1], r[p2]))
+    p1 = peaks[np.argmax(r[peaks])]
+    # any significant peak far enough from the highest one, with a deep enough valley
+    # between them (a saturated flank has several maxima on its plateau: testing
+    # only the second highest would pick a neighbour on the same plateau)
+    for p2 in peaks[np.abs(x_mm[peaks] - x_mm[p1]) >= min_separation_mm]:
+        lo, hi = sorted((p1, p2))
+        if r[lo : hi + 1].min() < dip_ratio * min(r[p1], r[p2]):
+            return True
+    return False
 
 
 @dataclass(frozen=True)

@@ -104,10 +104,12 @@ class SimCurves:
 
 
 def default_sim() -> SimCurves:
-    """An analytic stand-in for a strip simulation at L_s/W_s = 9 (fitted by eye to the
-    bundled sample's scale): ``f(g) = 0.0129781 - 0.00192187 (g - 14)
-    + 0.00015317 (g - 14)**2`` and ``f - f_sulcus = 1.73e-4 (15.1 - g)**1.2`` below
-    the vanishing gap 15.1 mm; loading fold at 12.9 mm."""
+    """An analytic stand-in for a strip simulation at L_s/W_s = 9, shaped like the
+    bundled sample's model curves: ``f(g) = 0.0129781 - 0.00192187 (g - 14)
+    + 0.00015317 (g - 14)**2`` (a least-squares quadratic through sample-a's
+    ``force_model.f``, within 7.5e-5 of it on 11.6-16.4 mm) and
+    ``f - f_sulcus = 1.73e-4 (15.1 - g)**1.2`` below the vanishing gap 15.1 mm (matched
+    to sample-a at 12.8 and 14.0 mm); loading fold at 12.9 mm."""
     g = np.round(np.arange(11.0, 17.0 + 1e-9, 0.05), 6)
     f = 0.0129781 - 0.00192187 * (g - 14) + 0.00015317 * (g - 14) ** 2
     d = 1.73e-4 * np.clip(15.1 - g, 0, None) ** 1.2
@@ -209,6 +211,8 @@ class SynthParams:
             magnification=float(rng.uniform(1.6, 3.0)),
             center_mm=float(rng.uniform(-0.5, 0.5)),
             w_formation_mm=float(rng.uniform(0.8, 1.8)),
+            # resolvable to the end: a few pixels plus the blur
+            w_min_mm=max(0.45, (2.0 + camera.blur_px) * camera.mm_per_px),
         )
         step = float(rng.choice([0.1, 0.2, 0.25]))
         width = float(rng.uniform(18.0, 30.0))

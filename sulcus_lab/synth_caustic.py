@@ -24,9 +24,12 @@ with G a unit-area Gaussian of standard deviation ``q = peak_fraction * w + q0``
 total power equals that of B for every w, and I = B at w = 0 (a sulcus that vanishes
 continuously leaves no trace).
 
-Shadow size against gap: ``w(g) = w_formation * sqrt((g_v - g) / (g_v - g_f))`` for
-``g < g_v`` (g_v the vanishing gap, g_f the loading fold gap), else 0. Along the sheet
-(z, across the sample's width W) the sulcus tapers to an almond:
+Shadow size against gap: ``w(g) = max(w_min, w_formation * sqrt((g_v - g) / (g_v -
+g_f)))`` for ``g <= g_v`` (g_v the vanishing gap, g_f the loading fold gap), else 0. The
+floor w_min keeps the shadow of a vanishing sulcus resolvable by the camera up to the
+vanishing gap: a shadow below the camera's resolution would make the truth's shadow
+flags unknowable from the record (the real one shrinks continuously to nothing).
+Along the sheet (z, across the sample's width W) the sulcus tapers to an almond:
 ``w(g, z) = w(g) * sqrt(max(0, 1 - (2 z / W_s)**2))`` with ``W_s`` = ``almond_fraction``
 * W.
 """
@@ -48,6 +51,7 @@ class CausticModel:
     magnification: float = 2.2  # M
     center_mm: float = 0.0  # c
     w_formation_mm: float = 1.2
+    w_min_mm: float = 0.45
     peak_fraction: float = 0.25
     peak_min_mm: float = 0.08
     almond_fraction: float = 0.9
@@ -60,11 +64,16 @@ class CausticModel:
     def shadow_half_width(
         self, gap_mm: float, fold_gap_mm: float, vanishing_gap_mm: float
     ) -> float:
-        """w(g) of a sulcus present at gap ``gap_mm`` (0 at and above g_v)."""
-        if gap_mm >= vanishing_gap_mm:
+        """w(g) of a sulcus present at gap ``gap_mm`` (0 above g_v: the sulcus exists
+        up to and including g_v, as in :func:`sulcus_lab.mapping.map_steps`)."""
+        if gap_mm > vanishing_gap_mm:
             return 0.0
-        return self.w_formation_mm * float(
-            np.sqrt((vanishing_gap_mm - gap_mm) / (vanishing_gap_mm - fold_gap_mm))
+        return max(
+            self.w_min_mm,
+            self.w_formation_mm
+            * float(
+                np.sqrt((vanishing_gap_mm - gap_mm) / (vanishing_gap_mm - fold_gap_mm))
+            ),
         )
 
     def almond(self, z_mm: np.ndarray, width_mm: float) -> np.ndarray:

@@ -186,3 +186,60 @@ def test_comparison_figure_is_written(tmp_path):
     )
     assert [q.suffix for q in paths] == [".png", ".pdf"]
     assert all(q.stat().st_size > 1000 for q in paths)
+
+
+def _sample_line(frames, meta, channel=1, half_width=2):
+    """Raster along the (possibly tilted) line, averaged over 2 * half_width + 1
+    parallel lines, 0.5 px steps; x from the point nearest axis_px."""
+    import cv2
+
+    (u0, v0), (u1, v1) = meta["raster_line_px"]
+    au, av = meta["axis_px"]
+    length = np.hypot(u1 - u0, v1 - v0)
+    e = np.array([u1 - u0, v1 - v0]) / length
+    n = np.array([-e[1], e[0]])
+    s = np.arange(0, length + 1e-9, 0.5)
+    rows = []
+    for img in frames:
+        g = img[:, :, channel].astype(np.float32)
+        acc = np.zeros(s.size)
+        for off in range(-half_width, half_width + 1):
+            uu = (u0 + s * e[0] + off * n[0]).astype(np.float32)[None, :]
+            vv = (v0 + s * e[1] + off * n[1]).astype(np.float32)[None, :]
+            acc += cv2.remap(g, uu, vv, cv2.INTER_LINEAR)[0]
+        rows.append(acc / (2 * half_width + 1))
+    x = (s - np.dot([au - u0, av - v0], e)) * meta["mm_per_px"]
+    return x, np.array(rows)
+
+
+@pytest.mark.parametrize("seed", [0, 3], ids=["lab0", "lab3"])
+def test_shadow_flags_of_randomized_labs_match_their_truth(tmp_path, seed):
+    import tomllib
+
+    import cv2
+
+    from sulcus_lab.synth import SynthParams, make_twin
+
+    p = SynthParams.random(np.random.default_rng(seed), quick=True)
+    p = dataclasses.replace(p, n_cycles=1, write_beads=False, write_highspeed=False)
+    truth = make_twin(tmp_path / "exp", params=p, seed=seed)
+    meta = tomllib.loads((tmp_path / "exp" / "experiment.toml").read_text())["camera"]
+    path = tmp_path / "exp" / meta["file"]
+    if path.is_dir():
+        frames = [
+            cv2.imread(str(q), cv2.IMREAD_UNCHANGED) for q in sorted(path.iterdir())
+        ]
+    else:
+        cap = cv2.VideoCapture(str(path))
+        frames = []
+        while (fr := cap.read())[0]:
+            frames.append(fr[1])
+    x, rows = _sample_line(frames, meta)
+    gaps = [f["gap_mm"] for f in truth["caustic_frames"]]
+    flags, events = caustic_events(x, rows, gaps)
+    np.testing.assert_array_equal(flags, [f["shadow"] for f in truth["caustic_frames"]])
+    c = truth["summary"]["cycles"][0]["caustic"]
+    assert (events[0].formation_gap_mm, events[0].vanishing_gap_mm) == (
+        c["formation_gap_mm"],
+        c["vanishing_gap_mm"],
+    )
