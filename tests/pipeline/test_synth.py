@@ -498,3 +498,16 @@ def test_synth_command_writes_many_twins_in_parallel(tmp_path):
             ]
         )
     assert seeds == [40, 41]
+
+
+def test_a_protocol_that_stops_before_the_fold_has_no_event(tmp_path):
+    p = tiny_params(min_gap_mm=13.4, n_cycles=2, write_beads=False)
+    truth = make_twin(tmp_path / "exp", params=p, seed=8)
+    meta = validate_folder(tmp_path / "exp")
+    assert "highspeed" not in meta and truth["highspeed"] is None
+    assert [c["sulcus_event"] for c in truth["summary"]["cycles"]] == [None, None]
+    assert [c["caustic"] for c in truth["summary"]["cycles"]] == [None, None]
+    assert not any(f["shadow"] for f in truth["caustic_frames"])
+    gap, _, _ = measured_loading_curve(tmp_path / "exp")
+    loading = [d["gap_mm"] for d in truth["dwells"] if d["loading"]]
+    np.testing.assert_allclose(gap, loading)
