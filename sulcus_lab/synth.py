@@ -431,6 +431,12 @@ def make_twin(
             "the "
             f"simulated range [{sim.gap_mm[0]:g}, {sim.gap_mm[-1]:g}] mm."
         )
+    if p.start_gap_mm <= sim.vanishing_gap_mm:
+        raise PipelineInputError(
+            f"synth: start_gap_mm = {p.start_gap_mm} must exceed the vanishing gap "
+            f"{sim.vanishing_gap_mm:g} mm, or a sulcus would never vanish and the "
+            "next cycle could not form one."
+        )
     protocol = make_protocol(
         p.start_gap_mm,
         p.min_gap_mm,

@@ -511,3 +511,11 @@ def test_a_protocol_that_stops_before_the_fold_has_no_event(tmp_path):
     gap, _, _ = measured_loading_curve(tmp_path / "exp")
     loading = [d["gap_mm"] for d in truth["dwells"] if d["loading"]]
     np.testing.assert_allclose(gap, loading)
+
+
+def test_refuses_a_protocol_that_never_unloads_past_the_vanishing_gap(tmp_path):
+    from sulcus_lab.errors import PipelineInputError
+
+    with pytest.raises(PipelineInputError, match="start_gap_mm"):
+        make_twin(tmp_path / "exp", params=tiny_params(start_gap_mm=15.0), seed=0)
+    assert not (tmp_path / "exp").exists()
