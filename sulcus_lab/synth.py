@@ -104,10 +104,12 @@ class SimCurves:
 
 
 def default_sim() -> SimCurves:
-    """An analytic stand-in for a strip simulation at L_s/W_s = 9 (fitted by eye to the
-    bundled sample's scale): ``f(g) = 0.0129781 - 0.00192187 (g - 14)
-    + 0.00015317 (g - 14)**2`` and ``f - f_sulcus = 1.73e-4 (15.1 - g)**1.2`` below
-    the vanishing gap 15.1 mm; loading fold at 12.9 mm."""
+    """An analytic stand-in for a strip simulation at L_s/W_s = 9, shaped like the
+    bundled sample's model curves: ``f(g) = 0.0129781 - 0.00192187 (g - 14)
+    + 0.00015317 (g - 14)**2`` (a least-squares quadratic through sample-a's
+    ``force_model.f``, within 7.5e-5 of it on 11.6-16.4 mm) and
+    ``f - f_sulcus = 1.73e-4 (15.1 - g)**1.2`` below the vanishing gap 15.1 mm (matched
+    to sample-a at 12.8 and 14.0 mm); loading fold at 12.9 mm."""
     g = np.round(np.arange(11.0, 17.0 + 1e-9, 0.05), 6)
     f = 0.0129781 - 0.00192187 * (g - 14) + 0.00015317 * (g - 14) ** 2
     d = 1.73e-4 * np.clip(15.1 - g, 0, None) ** 1.2
@@ -145,6 +147,7 @@ class SynthParams:
     window_s: float = 1.0
     rise_s: float = 0.21
     frame_lead_s: tuple[float, float] = (2.0, 4.0)
+    moving_frames: int = 0
     screen_distance_mm: float = 150.0
     camera: Camera = field(default_factory=Camera)
     caustic: CausticModel = field(default_factory=CausticModel)
@@ -167,11 +170,14 @@ class SynthParams:
     write_beads: bool = True
 
     @classmethod
-    def random(cls, rng: np.random.Generator, quick: bool = False) -> SynthParams:
+    def random(
+        cls, rng: np.random.Generator, quick: bool = False, drift: bool = False
+    ) -> SynthParams:
         """Draw a different but physically sensible lab: cameras (size, scale, tilt,
-        noise, blur, gamma, codec, bit depth), sensor (rate, noise, drift, jitter,
-        dropped and garbled rows), sample and protocol. ``quick`` keeps dwells short
-        and the force rate low (for tests)."""
+        noise, blur, gamma, codec, bit depth), sensor (rate, noise, jitter, dropped
+        and garbled rows, and with ``drift`` a sensor drift of up to 2e-6 N/s, which
+        a scale-and-offset fit cannot absorb), sample and protocol. ``quick`` keeps
+        dwells short, the force rate low and at most 2 cycles (for tests)."""
         w_px = int(rng.integers(240, 400))
         h_px = int(rng.integers(160, 300))
         tilt = float(rng.uniform(-8, 8))
@@ -205,6 +211,8 @@ class SynthParams:
             magnification=float(rng.uniform(1.6, 3.0)),
             center_mm=float(rng.uniform(-0.5, 0.5)),
             w_formation_mm=float(rng.uniform(0.8, 1.8)),
+            # resolvable to the end: a few pixels plus the blur
+            w_min_mm=max(0.45, (2.0 + camera.blur_px) * camera.mm_per_px),
         )
         step = float(rng.choice([0.1, 0.2, 0.25]))
         width = float(rng.uniform(18.0, 30.0))
@@ -224,20 +232,21 @@ class SynthParams:
             shear_modulus_kPa=float(rng.uniform(150.0, 600.0)),
             offset_N=float(rng.uniform(-0.2, 0.2)),
             step_mm=step,
-            n_cycles=int(rng.integers(1, 4)),
+            n_cycles=int(rng.integers(1, 3 if quick else 4)),
             dwell_s=10.0 if quick else float(rng.uniform(30.0, 90.0)),
             move_s=float(rng.uniform(0.5, 2.0)),
             first_rest_s=8.0 if quick else float(rng.uniform(10.0, 40.0)),
             fold_shift_per_cycle_mm=float(rng.uniform(0.0, 0.2)),
             rate_hz=20.0 if quick else float(rng.choice([50.0, 100.0, 200.0])),
             noise_N=float(rng.uniform(0.002, 0.015)),
-            drift_N_per_s=float(rng.uniform(-2e-6, 2e-6)),
+            drift_N_per_s=float(rng.uniform(-2e-6, 2e-6)) if drift else 0.0,
             tau_s=1.0 if quick else float(rng.uniform(1.0, 5.0)),
             relax_fraction=float(rng.uniform(0.0, 0.4)),
             jitter_fraction=float(rng.uniform(0.0, 0.3)),
             drop_fraction=float(rng.uniform(0.0, 0.01)),
             garble_fraction=float(rng.uniform(0.0, 0.001)),
             gzip_force=bool(rng.random() < 0.5),
+            moving_frames=int(rng.integers(0, 6)),
             camera=camera,
             caustic=caustic,
             highspeed_fps=float(rng.choice([25.0, 50.0, 100.0])),
@@ -362,9 +371,7 @@ def _raster_image(
     if sim.rasters is None:
         w = cm.shadow_half_width(gap, sim.fold_gap_mm, sim.vanishing_gap_mm)
         wz = w * taper if sulcus else 0.0
-        img = cm.irradiance(x, wz)
-        peak = cm.irradiance(np.linspace(-5, 5, 2001), 0.0).max()
-        return sheet * img / peak
+        return sheet * cm.irradiance(x, wz) / cm.peak_smooth()
     r = sim.rasters
     xr = np.asarray(r["x_mm"], float)
     labels = np.asarray(r["branch"]).astype(str)
@@ -424,6 +431,12 @@ def make_twin(
             "the "
             f"simulated range [{sim.gap_mm[0]:g}, {sim.gap_mm[-1]:g}] mm."
         )
+    if p.start_gap_mm <= sim.vanishing_gap_mm:
+        raise PipelineInputError(
+            f"synth: start_gap_mm = {p.start_gap_mm} must exceed the vanishing gap "
+            f"{sim.vanishing_gap_mm:g} mm, or a sulcus would never vanish and the "
+            "next cycle could not form one."
+        )
     protocol = make_protocol(
         p.start_gap_mm,
         p.min_gap_mm,
@@ -451,9 +464,27 @@ def make_twin(
         p.garble_fraction,
         rng,
     )
-    # caustic frames: one per dwell, shortly before its end
+    # caustic frames: one per dwell, shortly before its end, plus optional frames
+    # taken during plate moves (they belong to no step's equilibrated raster)
     lead = rng.uniform(*p.frame_lead_s, protocol.gaps.size)
-    frame_t = np.round(protocol.t_end - lead, 3)
+    times = list(np.round(protocol.t_end - lead, 3))
+    gaps = [float(g) for g in protocol.gaps]
+    cycles = [int(c) for c in protocol.cycle]
+    moving = [False] * len(times)
+    if p.moving_frames > 0:
+        moves = rng.choice(
+            np.arange(1, protocol.gaps.size),
+            size=min(p.moving_frames, protocol.gaps.size - 1),
+            replace=False,
+        )
+        for i in moves:
+            a, b = protocol.t_end[i - 1], protocol.t_start[i]
+            tm = round(float(rng.uniform(a + 0.2 * (b - a), b - 0.2 * (b - a))), 3)
+            times.append(tm)
+            gaps.append(round(float(protocol.gap_at(np.array([tm]))[0]), 3))
+            cycles.append(int(protocol.cycle[i]))
+            moving.append(True)
+    order = np.argsort(times, kind="stable")
     cam = p.camera
     x_pix, z_pix = cam.screen_coordinates()
     out_dir = Path(out_dir)
@@ -462,22 +493,21 @@ def make_twin(
     with atomic_dir(out_dir) as tmp:
         os.chmod(tmp, 0o755)  # mkdtemp makes it private; a lab folder is shared
         frames = []
-        it = range(protocol.gaps.size)
-        for k in tqdm(it, desc="caustic frames", disable=not progress):
-            ev = _shadow_at(frame_t[k], events)
-            img = _raster_image(
-                p, sim, x_pix, z_pix, float(protocol.gaps[k]), ev is not None
-            )
+        for k, j in enumerate(tqdm(order, desc="caustic frames", disable=not progress)):
+            ev = _shadow_at(times[j], events)
+            img = _raster_image(p, sim, x_pix, z_pix, gaps[j], ev is not None)
             frames.append(cam.record(img, rng))
-            frames_truth.append(
-                {
-                    "frame": k,
-                    "time_s": float(frame_t[k]),
-                    "gap_mm": float(protocol.gaps[k]),
-                    "cycle": int(protocol.cycle[k]),
-                    "shadow": ev is not None,
-                }
-            )
+            entry = {
+                "frame": k,
+                "time_s": float(times[j]),
+                "gap_mm": gaps[j],
+                "cycle": cycles[j],
+                "shadow": ev is not None,
+            }
+            if p.moving_frames > 0:
+                entry["moving"] = moving[j]
+            frames_truth.append(entry)
+        frame_t = [f["time_s"] for f in frames_truth]
         cam_name = "caustic" if cam.bit_depth == 16 else "caustic.avi"
         write_record(frames, tmp / cam_name, cam, fps=1.0)
         with open(tmp / "caustic_frames.csv", "w") as fh:
@@ -623,7 +653,11 @@ def _truth(p, sim, scale, protocol, events, log, frames_truth) -> dict:
                     6,
                 ),
             }
-            fr = [f for f in frames_truth if f["cycle"] == c]
+            fr = [
+                f
+                for f in frames_truth
+                if f["cycle"] == c and not f.get("moving", False)
+            ]
             first = next((i for i, f in enumerate(fr) if f["shadow"]), None)
             if first is not None:
                 van = next((f for f in fr[first:] if not f["shadow"]), None)

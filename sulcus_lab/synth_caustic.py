@@ -24,15 +24,19 @@ with G a unit-area Gaussian of standard deviation ``q = peak_fraction * w + q0``
 total power equals that of B for every w, and I = B at w = 0 (a sulcus that vanishes
 continuously leaves no trace).
 
-Shadow size against gap: ``w(g) = w_formation * sqrt((g_v - g) / (g_v - g_f))`` for
-``g < g_v`` (g_v the vanishing gap, g_f the loading fold gap), else 0. Along the sheet
-(z, across the sample's width W) the sulcus tapers to an almond:
+Shadow size against gap: ``w(g) = max(w_min, w_formation * sqrt((g_v - g) / (g_v -
+g_f)))`` for ``g <= g_v`` (g_v the vanishing gap, g_f the loading fold gap), else 0. The
+floor w_min keeps the shadow of a vanishing sulcus resolvable by the camera up to the
+vanishing gap: a shadow below the camera's resolution would make the truth's shadow
+flags unknowable from the record (the real one shrinks continuously to nothing).
+Along the sheet (z, across the sample's width W) the sulcus tapers to an almond:
 ``w(g, z) = w(g) * sqrt(max(0, 1 - (2 z / W_s)**2))`` with ``W_s`` = ``almond_fraction``
 * W.
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,6 +51,7 @@ class CausticModel:
     magnification: float = 2.2  # M
     center_mm: float = 0.0  # c
     w_formation_mm: float = 1.2
+    w_min_mm: float = 0.45
     peak_fraction: float = 0.25
     peak_min_mm: float = 0.08
     almond_fraction: float = 0.9
@@ -59,11 +64,16 @@ class CausticModel:
     def shadow_half_width(
         self, gap_mm: float, fold_gap_mm: float, vanishing_gap_mm: float
     ) -> float:
-        """w(g) of a sulcus present at gap ``gap_mm`` (0 at and above g_v)."""
-        if gap_mm >= vanishing_gap_mm:
+        """w(g) of a sulcus present at gap ``gap_mm`` (0 above g_v: the sulcus exists
+        up to and including g_v, as in :func:`sulcus_lab.mapping.map_steps`)."""
+        if gap_mm > vanishing_gap_mm:
             return 0.0
-        return self.w_formation_mm * float(
-            np.sqrt((vanishing_gap_mm - gap_mm) / (vanishing_gap_mm - fold_gap_mm))
+        return max(
+            self.w_min_mm,
+            self.w_formation_mm
+            * float(
+                np.sqrt((vanishing_gap_mm - gap_mm) / (vanishing_gap_mm - fold_gap_mm))
+            ),
         )
 
     def almond(self, z_mm: np.ndarray, width_mm: float) -> np.ndarray:
@@ -93,13 +103,32 @@ class CausticModel:
         return out
 
     def _removed_power(self, w: np.ndarray) -> np.ndarray:
-        """P_r(w) by quadrature on a fine grid (cached per distinct w)."""
-        uniq, inv = np.unique(w, return_inverse=True)
-        xs = np.linspace(-6.0, 6.0, 4001)[:, None] * uniq[None, :]
-        m = self.magnification
-        vals = self.laser(xs / m) / m * np.exp(-((xs / uniq) ** 4))
-        pr = np.trapezoid(vals, xs, axis=0)
-        return pr[inv].reshape(w.shape)
+        """P_r(w), interpolated in a table over [0, 10 w_formation] (see _power_table;
+        P_r is smooth in w, the table's relative error is below 1e-5)."""
+        wmax = max(10.0 * self.w_formation_mm, float(w.max()))
+        table_w, table = _power_table(self, wmax)
+        return np.interp(w, table_w, table)
+
+    def peak_smooth(self) -> float:
+        """Largest irradiance of the smooth state (used to normalize exposures)."""
+        return _peak_smooth(self)
+
+
+@functools.cache
+def _power_table(model: CausticModel, wmax: float) -> tuple[np.ndarray, np.ndarray]:
+    """Quadrature of B(x) S(x) on a fine x grid at 513 values of w in (0, wmax]."""
+    table_w = np.linspace(0.0, wmax, 513)[1:]
+    xs = np.linspace(-6.0, 6.0, 2001)[:, None] * table_w[None, :]
+    m = model.magnification
+    vals = model.laser(xs / m) / m * np.exp(-((xs / table_w) ** 4))
+    table = np.trapezoid(vals, xs, axis=0)
+    return np.r_[0.0, table_w], np.r_[0.0, table]
+
+
+@functools.cache
+def _peak_smooth(model: CausticModel) -> float:
+    x = model.center_mm + np.linspace(-5, 5, 4001) * model.sheet_half_width_mm
+    return float(model.irradiance(x, 0.0).max())
 
 
 def laser_profile_samples(
