@@ -26,9 +26,10 @@ Inertia is computed without guessing from one eigenvalue near a shift:
 * ``sparse``: the congruence A -> T A T^T with T = [[I, (rho/2) B^T W], [0, I]] turns
   K into K + rho B^T W B (W diagonal, positive), which does not change the inertia and
   makes the displacement block positive definite on stable states (Finsler), so a
-  sparse LU with the displacement dofs first (reverse Cuthill-McKee order), the
-  multipliers last and *diagonal* pivoting only is an LDL^T factorization; its
-  pivots U_ii give the inertia. If SuperLU had to pivot off the diagonal (the factor
+  sparse LU with the displacement dofs in reverse Cuthill-McKee order, each
+  multiplier placed right after the last displacement dof it couples to, and
+  *diagonal* pivoting only is an LDL^T factorization; its pivots U_ii give the
+  inertia. If SuperLU had to pivot off the diagonal (the factor
   would not be symmetric) the method falls back to ``dense`` or reports failure.
 
 ``lowest_eigs`` solves the constrained generalized eigenproblem K v = mu M v on the
@@ -186,13 +187,22 @@ def _inertia_sparse(kkt: _KKT, rho: float) -> np.ndarray | None:
     scale = np.median(dK[dK > 0]) if np.any(dK > 0) else 1.0
     w = np.where(Bn2 > 0, scale / np.where(Bn2 > 0, Bn2, 1.0), 0.0)
     Kr = K + rho * (Bt @ sp.diags(w) @ Bt.T)
+    # displacement dofs in reverse Cuthill-McKee order; each multiplier right after
+    # the last displacement dof it couples to, so that its pivot is a (local) Schur
+    # complement, never a structural zero (measured: 25 ms instead of 80-700 ms with
+    # all multipliers last on 2-3k-row Biot systems)
     order_u = reverse_cuthill_mckee(sp.csr_matrix(abs(Kr) + abs(Kr.T)), True)
-    Bo = Bt[order_u]
-    order_m = reverse_cuthill_mckee(sp.csr_matrix(abs(Bo.T) @ abs(Bo)), True)
-    Ar = sp.bmat(
-        [[Kr[order_u][:, order_u], Bo[:, order_m]], [Bo[:, order_m].T, None]],
-        format="csc",
-    )
+    rank = np.empty(npr)
+    rank[order_u] = np.arange(npr)
+    Bc = sp.csc_matrix(Bt)
+    nm = Bc.shape[1]
+    last = np.full(nm, float(npr))
+    nonempty = np.diff(Bc.indptr) > 0
+    if Bc.nnz:
+        red = np.maximum.reduceat(rank[Bc.indices], Bc.indptr[:-1][nonempty])
+        last[nonempty] = red
+    perm = np.argsort(np.concatenate([rank, last + 0.5]), kind="stable")
+    Ar = sp.bmat([[Kr, Bt], [Bt.T, None]], format="csr")[perm][:, perm].tocsc()
     try:
         lu = sla.splu(
             Ar,
@@ -348,31 +358,45 @@ def lowest_eigs(
         # just below zero, where stability is decided; lowered if eigenvalues are missed
         sigma = -1e-6 * float(np.median(dK / dM))
     msg = ""
-    kk = min(k, kkt.n_prim - 1)
+    kk = min(k, kkt.n_prim - 2)
     for _attempt in range(12):
         lu = sla.splu((A - sigma * Mh).tocsc())
         op = sla.LinearOperator(A.shape, matvec=lu.solve, dtype=float)
         # a generous Krylov space: with the default 2k+1 ARPACK needs hundreds of
         # restarts on these pencils (measured)
-        ncv = min(N - 1, max(4 * kk, 24))
+        ncv = min(N, max(4 * kk, 24))
         vals, vecs = sla.eigsh(
             A, k=kk, M=Mh, sigma=sigma, OPinv=op, which="LM", mode="normal", ncv=ncv
         )
         order = np.argsort(vals)
         vals, vecs = vals[order], vecs[:, order]
         top = vals[-1]
-        # a check point clear of the top eigenvalue (at it, the pencil is singular)
-        s = top + 1e-2 * max(abs(top), abs(top - vals[0]), 1e-12)
-        check = kkt_inertia(A - s * Mh, None, n_pressure=N - kkt.n_prim)
+        # a check point just above the top eigenvalue (at it the pencil is singular:
+        # move further if the inertia reports a zero pivot)
+        delta = 1e-5 * max(abs(top), 1e-3 * abs(top - vals[0]), 1e-12)
+        for _ in range(4):
+            s = top + delta
+            check = kkt_inertia(A - s * Mh, None, n_pressure=N - kkt.n_prim)
+            if check.status != "singular":
+                break
+            delta *= 100.0
         below = check.index if check.status == "ok" else -1
         complete = below == vals.size
         if complete:
             msg = f"{vals.size} eigenvalues, none missing below {s:.4g} (inertia)"
             break
-        # eigenvalues were missed (far below the shift): move the shift down
-        span = max(abs(sigma), abs(top - vals[0]), 1.0)
-        sigma = min(sigma, float(vals[0])) - 4.0 * span
-        kk = min(2 * kk, k_max, kkt.n_prim - 1)
+        # eigenvalues were missed (far below the shift): find, by inertia, a shift
+        # below the whole constrained spectrum, so the nearest are the lowest
+        step = max(abs(sigma), abs(top - vals[0]), 1.0)
+        s_low = min(sigma, float(vals[0])) - step
+        for _ in range(60):
+            c = kkt_inertia(A - s_low * Mh, None, n_pressure=N - kkt.n_prim)
+            if c.status == "ok" and c.index == 0:
+                break
+            step *= 4.0
+            s_low = min(sigma, float(vals[0])) - step
+        sigma = s_low
+        kk = min(max(kk, k), k_max, kkt.n_prim - 2)
         msg = (
             f"inertia finds {below} eigenvalues below {s:.4g} but only "
             f"{vals.size} were computed"

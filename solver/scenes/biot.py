@@ -224,15 +224,20 @@ def solve(
     idx = []
     lo = hi = None
 
-    def index_at(lam: float) -> int:
+    def index_at(lam: float):
         r = constrained_index(P.hessian(P.homogeneous(lam)), C)
-        if r.status != "ok":
+        if r.status == "singular":
             # exactly singular at a scan point: nudge (a zero eigenvalue there)
             r = constrained_index(P.hessian(P.homogeneous(lam * (1 + 1e-7))), C)
-        return r.index
+        return r
 
+    failure = ""
     for i, lam in enumerate(lams):
-        k = index_at(float(lam))
+        r = index_at(float(lam))
+        if r.status != "ok":
+            failure = f"stability at lam = {lam:.4f} not decided: {r.message}"
+            break
+        k = r.index
         idx.append(k)
         if progress is not None:
             progress(i + 1, total, f"biot scan lam={lam:.3f} index={k}")
@@ -250,8 +255,8 @@ def solve(
         "scan_stretch": lams[: len(idx)],
         "scan_index": np.array(idx),
     }
-    if lo is None or hi is None:
-        msg = (
+    if failure or lo is None or hi is None:
+        msg = failure or (
             f"index stayed 0 from {lam_max} down to {lam_min}: no instability found"
             if lo is None
             else f"already unstable at lam_max = {lam_max} (index {idx[0]})"
