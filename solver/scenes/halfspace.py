@@ -5,10 +5,12 @@ of incompressible neo-Hookean material (mu0 = 1) is compressed homogeneously to 
 stretch λ along its free upper surface: u1 = (λ − 1) N L on the side X1 = N L (roller,
 x2 free), u2 = 0 on the bottom (roller), u1 = 0 on the symmetry line X1 = 0. A crease
 of imposed reference length L is a Dirichlet fold: the upper-surface nodes with
-X1 ≤ L are put on the mirror plane, x1 = 0 (frictionless: x2 free), and the rest of
-the upper surface carries the self-contact inequality x1 ≥ 0 (active set). The
-crease tip is the material point X = (0, N L), where the 90° corner of the half
-block is flattened to 180° (its pressure is log-singular, hence the mesh grading).
+X1 ≤ L are put on the mirror plane, x1 = 0 (frictionless: x2 free); the rest of the
+upper surface is free (optionally with the self-contact inequality x1 ≥ 0, see
+``CreasedBlock``; the reported roots check that it is not violated). The crease tip
+is the material point X = (0, N L), where the 90° corner of the half block is
+flattened to 180° (its pressure is log-singular, hence the mesh grading toward the
+tip and the mouth X = (L, N L)).
 
 The energy difference at equal imposed strain,
 
@@ -16,18 +18,19 @@ The energy difference at equal imposed strain,
 
 scales as L² c(λ) for L ≪ block (scale-free problem), and c changes sign at the
 zero-energy crease stretch λ_c (strain ε_c = 1 − λ_c; Hong, Zhao & Suo 2009:
-ε_c = 0.354). The finite block shifts the root by O(L/block); we compute λ_c for
-a ladder of block sizes N and meshes and extrapolate N → ∞. Energies are discrete
-Lagrangian values (stationary, so their error is of second order in the state's).
+ε_c = 0.354). The finite block shifts the root by O((L/block)^q) (observed q ≈ 1.7–1.8);
+we compute λ_c for a ladder of block sizes N and meshes and extrapolate. Energies
+are discrete Lagrangian values (stationary, so their error is of second order in the
+state's).
 
 Lengths in units of L (the problem has no other scale), energies in mu0 L² per unit
 depth, stretches dimensionless.
 
-Procedure per (N, mesh): start at λ₀ (strain above the expected critical one, where
-the crease is the stable side), build the fold by ramping the fold nodes' x1 from the
-homogeneous value to 0 (active-set Newton at each ramp step), then march λ upward,
-bracket the sign change of ΔE and refine it by the Illinois (regula falsi) method,
-always restarting from the last converged creased state on the stable side.
+Procedure per (N, mesh), see ``crease_root``: close the fold at a mild strain by
+ramping the fold nodes' x1 from the homogeneous value to 0, then lower λ toward the
+root from the side ΔE > 0 by a damped Newton iteration on ΔE(λ) with the exact
+slope from the multipliers (envelope theorem), each state restarted from the last
+converged one plus the homogeneous increment.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 import skfem
 from scipy.optimize import brentq
 
@@ -275,9 +279,7 @@ class CreasedBlock:
         return self.problem.energy(z) - self.flat_energy(lam)
 
 
-def _unit_rows(d: np.ndarray, n: int):
-    import scipy.sparse as sp
-
+def _unit_rows(d: np.ndarray, n: int) -> sp.csr_matrix:
     return sp.csr_matrix((np.ones(d.size), (np.arange(d.size), d)), shape=(d.size, n))
 
 
