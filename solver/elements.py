@@ -15,6 +15,19 @@ p1p0           P1                            P0                 2      no
 =============  ============================  =================  =====  ========
 
 ``p1p0`` is kept to demonstrate volumetric locking (it is not inf-sup stable).
+
+Choice of the default, ``p2p1-aug`` with kappa = 10 (benchmarks/solver_core.py, Biot
+block, first zero of the constrained Hessian, lam_B = 0.5436890):
+
+* plain ``p2p1`` has a spurious mesh-scale zero at lam = 0.73, 0.83, 0.86 (nx = 2, 4,
+  8: earlier on finer meshes); ``p2p1-aug`` with kappa = 1 still at 0.59-0.70;
+* ``p2p1-aug`` kappa = 10: the first zero is the Biot mode, errors -1.2e-2, -1.4e-3,
+  -1.6e-4, -2.9e-5 (nx = 2, 4, 8, 16); kappa = 100 is spurious-free but 4x less
+  accurate;
+* ``p2b-p1dg`` is as accurate per refinement on the thin top rows of the Biot mesh,
+  but has a spurious zero at lam = 0.656 on square elements (nx = 8), and costs
+  more per unknown (many discontinuous pressure dofs); ``p2b-p1dg-aug`` is
+  spurious-free and slightly less accurate than ``p2p1-aug`` per second.
 """
 
 from __future__ import annotations

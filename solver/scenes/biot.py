@@ -183,7 +183,7 @@ def mode_number(problem: MixedProblem, v: np.ndarray) -> int:
 def solve(
     element: str = "p2p1-aug",
     kappa: float = 10.0,
-    nx: int = 8,
+    nx: int = 16,
     depth: float = 8.0,
     growth: float = 1.2,
     top_refinement: int = 4,
@@ -191,6 +191,7 @@ def solve(
     lam_min: float = 0.3,
     dlam: float = 0.02,
     xtol: float = 1e-9,
+    refine: int | None = None,
     progress: Progress | None = None,
 ) -> BiotResult:
     """Critical stretch of the Biot block for one element pair and mesh.
@@ -205,9 +206,17 @@ def solve(
     top_refinement : top rows are 1/(top_refinement nx) thick.
     lam_max, lam_min, dlam : inertia scan from lam_max down to lam_min in steps dlam.
     xtol : tolerance of Brent's method on the stretch.
+    refine : if given, overrides nx with nx = 2^(refine + 1) (refine = 3 is the
+        default nx = 16: error -2.9e-5 in about 15 s; refine = 2: -1.6e-4 in 3 s).
     progress : optional callback (done, total, message).
     """
     t0 = time.perf_counter()
+    if refine is not None:
+        if int(refine) != refine or not 0 <= refine <= 6:
+            raise SolverInputError(
+                f"refine: expected an integer in [0, 6], got {refine!r}"
+            )
+        nx = 2 ** (int(refine) + 1)
     for name, val in (("lam_max", lam_max), ("lam_min", lam_min), ("dlam", dlam)):
         if not (np.isfinite(val) and val > 0):
             raise SolverInputError(f"{name}: expected a positive number, got {val}")
