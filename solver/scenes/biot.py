@@ -183,7 +183,7 @@ def mode_number(problem: MixedProblem, v: np.ndarray) -> int:
 def solve(
     element: str = "p2p1-aug",
     kappa: float = 10.0,
-    nx: int = 8,
+    nx: int = 16,
     depth: float = 8.0,
     growth: float = 1.2,
     top_refinement: int = 4,
@@ -191,6 +191,7 @@ def solve(
     lam_min: float = 0.3,
     dlam: float = 0.02,
     xtol: float = 1e-9,
+    refine: int | None = None,
     progress: Progress | None = None,
 ) -> BiotResult:
     """Critical stretch of the Biot block for one element pair and mesh.
@@ -205,9 +206,17 @@ def solve(
     top_refinement : top rows are 1/(top_refinement nx) thick.
     lam_max, lam_min, dlam : inertia scan from lam_max down to lam_min in steps dlam.
     xtol : tolerance of Brent's method on the stretch.
+    refine : if given, overrides nx with nx = 2^(refine + 1) (refine = 3 is the
+        default nx = 16: error -2.9e-5 in about 15 s; refine = 2: -1.6e-4 in 3 s).
     progress : optional callback (done, total, message).
     """
     t0 = time.perf_counter()
+    if refine is not None:
+        if int(refine) != refine or not 0 <= refine <= 6:
+            raise SolverInputError(
+                f"refine: expected an integer in [0, 6], got {refine!r}"
+            )
+        nx = 2 ** (int(refine) + 1)
     for name, val in (("lam_max", lam_max), ("lam_min", lam_min), ("dlam", dlam)):
         if not (np.isfinite(val) and val > 0):
             raise SolverInputError(f"{name}: expected a positive number, got {val}")
@@ -224,15 +233,20 @@ def solve(
     idx = []
     lo = hi = None
 
-    def index_at(lam: float) -> int:
+    def index_at(lam: float):
         r = constrained_index(P.hessian(P.homogeneous(lam)), C)
-        if r.status != "ok":
+        if r.status == "singular":
             # exactly singular at a scan point: nudge (a zero eigenvalue there)
             r = constrained_index(P.hessian(P.homogeneous(lam * (1 + 1e-7))), C)
-        return r.index
+        return r
 
+    failure = ""
     for i, lam in enumerate(lams):
-        k = index_at(float(lam))
+        r = index_at(float(lam))
+        if r.status != "ok":
+            failure = f"stability at lam = {lam:.4f} not decided: {r.message}"
+            break
+        k = r.index
         idx.append(k)
         if progress is not None:
             progress(i + 1, total, f"biot scan lam={lam:.3f} index={k}")
@@ -250,8 +264,8 @@ def solve(
         "scan_stretch": lams[: len(idx)],
         "scan_index": np.array(idx),
     }
-    if lo is None or hi is None:
-        msg = (
+    if failure or lo is None or hi is None:
+        msg = failure or (
             f"index stayed 0 from {lam_max} down to {lam_min}: no instability found"
             if lo is None
             else f"already unstable at lam_max = {lam_max} (index {idx[0]})"
