@@ -61,6 +61,47 @@ def scenes():
     }
 
 
+def throughput(n_rays=2**16, repeats=3):
+    """Raw tracing speed on one large fan (no refinement): rays and ray-boundary
+    interactions per second of wall and of CPU time."""
+    from optics.render import build_section, make_scene
+    from optics.scene import compile_scene
+    from optics.trace import trace
+
+    out = {}
+    for name, sc in scenes().items():
+        sec = build_section(
+            sc["geometry"], half_section=sc["kw"].get("half_section", False)
+        )
+        cs = compile_scene(make_scene(sec, 1.41, screen_distance_mm=100.0))
+        x = np.linspace(-2.4, 2.4, n_rays)
+        o = np.column_stack([x, np.full(n_rays, cs.bounds[3] + 1.0)])
+        d = np.tile([0.0, -1.0], (n_rays, 1))
+        walls, cpus = [], []
+        for _ in range(repeats):
+            w0, c0 = time.perf_counter(), time.process_time()
+            r = trace(cs, o, d, check_media=False)
+            walls.append(time.perf_counter() - w0)
+            cpus.append(time.process_time() - c0)
+        w, c = statistics.median(walls), statistics.median(cpus)
+        out[name] = {
+            "n_rays": n_rays,
+            "segments": cs.n_segments,
+            "interactions": r.n_events,
+            "wall_s": w,
+            "cpu_s": c,
+            "rays_per_s_wall": n_rays / w,
+            "interactions_per_s_wall": r.n_events / w,
+            "interactions_per_s_cpu": r.n_events / c,
+            "segment_tests_per_s_wall": r.n_tests / w,
+        }
+        print(
+            f"throughput {name}: {n_rays / w:.3g} rays/s, "
+            f"{r.n_events / w:.3g} interactions/s wall ({r.n_events / c:.3g} cpu)"
+        )
+    return out
+
+
 def loading_cycle(n_states):
     """Half sections of a synthetic loading cycle: the inner radius shrinks, a
     closed fold appears at mid-cycle and deepens, then everything reverses."""
@@ -194,6 +235,7 @@ def main() -> None:
         "shape": list(np.asarray(hist).shape),
     }
     figures(states, sc, hist, HERE / "results")
+    record["throughput"] = throughput()
     record["load_average_end"] = os.getloadavg()
     print(f"history: 60 states x {n_hist} rays in {wall:.2f} s")
     out = HERE / "results"

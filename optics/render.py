@@ -100,8 +100,11 @@ def make_scene(
     center_mm: float = 0.0,
     opaque: Sequence[np.ndarray] = (),
     n_ambient: float = 1.0,
+    screen_y_mm: float | None = None,
 ) -> Scene:
-    """The scene of one section: body, optional slit, plates, screen below it."""
+    """The scene of one section: body, optional slit, plates, screen below it
+    (``screen_distance_mm`` below the section's lowest point on the sheet axis, or
+    at the absolute height ``screen_y_mm`` when given)."""
     d = float(screen_distance_mm)
     if not np.isfinite(d) or d <= 0:
         raise OpticsInputError(
@@ -114,12 +117,12 @@ def make_scene(
     all_y = [section.polygon[:, 1].min()] + [
         np.min(np.asarray(o)[:, 1]) for o in opaque
     ]
-    screen_y = low - d
-    if screen_y >= min(all_y):
+    screen_y = low - d if screen_y_mm is None else float(screen_y_mm)
+    if not screen_y < min(all_y):
         raise OpticsInputError(
-            f"screen_distance_mm = {d} puts the screen at y = {screen_y:.6g}, above "
-            "the "
-            f"lowest part of the scene (y = {min(all_y):.6g}); increase it"
+            f"the screen at y = {screen_y:.6g} (screen_distance_mm = {d}, screen_y_mm "
+            f"= {screen_y_mm}) is not below the lowest part of the scene (y = "
+            f"{min(all_y):.6g}); increase the distance"
         )
     return Scene(
         bodies=[PolygonBody(section.polygon, n, "section", labels=section.labels)],
@@ -289,6 +292,7 @@ def render_raster(
     refine_tol: float = 1e-8,
     sampling: str = "uniform",
     corner_rays: bool = True,
+    screen_y_mm: float | None = None,
     keep_trace: bool = False,
 ) -> RasterResult:
     """Ray-trace one cross-section into a screen raster.
@@ -300,6 +304,8 @@ def render_raster(
     profile_x_mm, profile_I : the laser profile (x relative to the sheet centre).
     n : refractive index of the section; ``n_ambient`` of the surroundings.
     screen_distance_mm : screen distance below the section's lowest point on the axis.
+    screen_y_mm : absolute screen height instead (a history keeps the first state's
+        screen: the experiment measures the distance once, at the start).
     x_edges_mm or x_range : camera pixels (edges, or (x_min, x_max, n_pixels)); when
         both are None the raster spans every screen hit with 512 pixels.
     n_rays : rays in the fan; fresnel : None, "s", "p", "unpolarized".
@@ -328,6 +334,7 @@ def render_raster(
         center_mm=center_mm,
         opaque=opaque,
         n_ambient=n_ambient,
+        screen_y_mm=screen_y_mm,
     )
     cs = compile_scene(scene)
     span = cs.bounds[3] - cs.bounds[1]
@@ -427,19 +434,20 @@ def render_history(
 ) -> RasterHistory:
     """One raster per state (same pixels for all; see :func:`render_raster` for the
     keyword arguments). Without explicit pixels the first state's automatic range is
-    used for every state. ``progress(i, n)`` is called after each state."""
+    used for every state; the screen stays where the first state puts it (as in the
+    experiment, where its distance is measured once). ``progress(i, n)`` is called
+    after each state."""
     t0 = time.perf_counter()
     if len(geometries) == 0:
         raise OpticsInputError("render_history: no geometries given")
     results = []
     for i, g in enumerate(geometries):
         r = render_raster(g, profile_x_mm, profile_I, **kwargs)
-        if (
-            i == 0
-            and kwargs.get("x_edges_mm") is None
-            and kwargs.get("x_range") is None
-        ):
-            kwargs = {**kwargs, "x_edges_mm": r.x_edges_mm}
+        if i == 0:
+            if kwargs.get("x_edges_mm") is None and kwargs.get("x_range") is None:
+                kwargs = {**kwargs, "x_edges_mm": r.x_edges_mm}
+            if kwargs.get("screen_y_mm") is None:
+                kwargs = {**kwargs, "screen_y_mm": r.screen_y_mm}
         results.append(r)
         if progress is not None:
             progress(i + 1, len(geometries))

@@ -105,7 +105,7 @@ def plot_history(
     ax.set_xlabel("screen x (mm)")
     ax.set_ylabel("state (loading step)")
     ax.set_title(title or "ray-traced caustic history")
-    fig.colorbar(im, ax=ax, label="irradiance")
+    fig.colorbar(im, ax=ax, label="irradiance (profile intensity units, gamma 0.4)")
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=130, format="png")

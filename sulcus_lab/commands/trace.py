@@ -229,18 +229,15 @@ def run(args: argparse.Namespace) -> int:
     edges = None
     for g in tqdm(geometries, desc="trace", unit="state", disable=len(geometries) < 2):
         if edges is None:
-            if x_range is None:
-                r = render_raster(g, profile.x_mm, profile.intensity, **kw)
-                lo, hi = r.x_edges_mm[0], r.x_edges_mm[-1]
-                x_range = (lo, hi, args.pixels)
-                r = render_raster(
-                    g, profile.x_mm, profile.intensity, x_range=x_range, **kw
-                )
-            else:
+            r = render_raster(g, profile.x_mm, profile.intensity, x_range=x_range, **kw)
+            if x_range is None:  # automatic range: redo it with the requested pixels
+                x_range = (r.x_edges_mm[0], r.x_edges_mm[-1], args.pixels)
                 r = render_raster(
                     g, profile.x_mm, profile.intensity, x_range=x_range, **kw
                 )
             edges = r.x_edges_mm
+            # the screen stays where the first state puts it (measured once)
+            kw["screen_y_mm"] = r.screen_y_mm
         else:
             r = render_raster(
                 g, profile.x_mm, profile.intensity, x_edges_mm=edges, **kw

@@ -288,3 +288,20 @@ def test_power_sampling_keeps_the_exact_launched_power():
         assert np.all(np.diff(pw.x) > 0)
         # denser in the bright core than the uniform fan
         assert np.sum(np.abs(pw.x) < 0.5) > np.sum(np.abs(uni.x) < 0.5)
+
+
+def test_history_keeps_the_first_states_screen():
+    x, i = gauss_profile()
+    states = [horseshoe_half(r_inner=r) for r in (4.0, 3.0)]  # outer bottom moves up
+    kw = dict(
+        n=1.41,
+        screen_distance_mm=100.0,
+        x_range=(-40, 40, 50),
+        n_rays=200,
+        half_section=True,
+    )
+    hist = render_history(states, x, i, **kw)
+    ys = [r.screen_y_mm for r in hist.results]
+    np.testing.assert_allclose(ys, [-108.0, -108.0], rtol=1e-12)
+    alone = render_raster(states[1], x, i, **kw)
+    np.testing.assert_allclose(alone.screen_y_mm, -107.0, rtol=1e-12)
