@@ -203,13 +203,11 @@ def broken_intervals(res: TraceResult, fan: RayFan, tol: float) -> np.ndarray:
     pi = fan.interval_power
     n_int = len(pi)
     li = res.launch[idx]
-    w = res.weight[idx]
     thr = tol * max(fan.power, 1e-300)
     right = idx[(~has_right[idx]) & (li < n_int)]
     right = right[0.5 * pi[res.launch[right]] * res.weight[right] > thr]
     left = idx[(~has_left[idx]) & (li > 0)]
     left = left[0.5 * pi[res.launch[left] - 1] * res.weight[left] > thr]
-    del w
     return np.unique(np.r_[res.launch[right], res.launch[left] - 1])
 
 
@@ -325,6 +323,13 @@ def render_raster(
         a hair apart (the bisection refinement handles the hidden ones).
     """
     t0 = time.perf_counter()
+    # validate the cheap options before any tracing
+    if method not in METHODS:
+        raise OpticsInputError(f"method must be one of {METHODS}, got {method!r}")
+    if not (np.isfinite(float(blur_mm)) and float(blur_mm) >= 0):
+        raise OpticsInputError(f"blur_mm must be >= 0, got {blur_mm!r}")
+    if x_edges_mm is not None or x_range is not None:
+        pixel_edges(x_edges_mm, x_range)
     section = build_section(geometry, half_section=half_section, fold=fold)
     profile = make_profile(profile_x_mm, profile_I, "laser profile")
     scene = make_scene(
