@@ -231,3 +231,24 @@ def label_section(
                 if abs(mid - axis_x) <= xs:
                     labels[k] = LABEL_INNER | LABEL_SULCUS
     return labels, float(max(halfwidths)) if halfwidths else 0.0
+
+
+def plate_polygons(
+    delta: float,
+    y_min: float,
+    y_max: float,
+    thickness: float = 5.0,
+    clearance: float = 1e-6,
+) -> list[np.ndarray]:
+    """The two rigid plates as opaque rectangles facing each other at x = ±delta/2
+    (inner faces ``clearance`` outside, so a slab in contact does not overlap them),
+    spanning ``y_min`` to ``y_max``; units of ``delta``."""
+    if not (np.isfinite(delta) and delta > 0):
+        raise OpticsInputError(f"plate separation delta must be > 0, got {delta!r}")
+    if not y_max > y_min:
+        raise OpticsInputError(f"plates need y_max > y_min, got {y_min}, {y_max}")
+    x0 = 0.5 * float(delta) + float(clearance)
+    right = np.array(
+        [[x0, y_min], [x0 + thickness, y_min], [x0 + thickness, y_max], [x0, y_max]]
+    )
+    return [right, right[::-1] * np.array([-1.0, 1.0])]

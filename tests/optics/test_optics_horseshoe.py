@@ -305,3 +305,27 @@ def test_history_keeps_the_first_states_screen():
     np.testing.assert_allclose(ys, [-108.0, -108.0], rtol=1e-12)
     alone = render_raster(states[1], x, i, **kw)
     np.testing.assert_allclose(alone.screen_y_mm, -107.0, rtol=1e-12)
+
+
+def test_plate_helper_gives_disjoint_plates_in_contact_with_the_legs():
+    from optics.horseshoe import plate_polygons
+
+    half = horseshoe_half()  # outer half-width 8 = delta / 2
+    plates = plate_polygons(16.0, -2.0, 8.0)
+    np.testing.assert_allclose(plates[0][:, 0].min(), 8.0 + 1e-6)
+    np.testing.assert_allclose(plates[1], plates[0][::-1] * [-1, 1])
+    x, i = gauss_profile()
+    r = render_raster(
+        half,
+        x,
+        i,
+        n=1.41,
+        screen_distance_mm=50.0,
+        n_rays=100,
+        x_range=(-30, 30, 10),
+        half_section=True,
+        opaque=plates,
+    )
+    assert r.ledger.absorbed == 0.0  # the narrow sheet misses the plates
+    with pytest.raises(OpticsInputError, match="delta"):
+        plate_polygons(0.0, 0.0, 1.0)
