@@ -47,32 +47,10 @@ def _segment_t(p, d, A, E, tmin):
     wy = A[:, 1] - p[:, 1]
     denom = d[:, 0] * E[:, 1] - d[:, 1] * E[:, 0]
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = (wx * E[:, 1] - wy * E[:, 0]) / denom
-        s = (wx * d[:, 1] - wy * d[:, 0]) / denom
+        inv = 1.0 / denom
+        t = (wx * E[:, 1] - wy * E[:, 0]) * inv
+        s = (wx * d[:, 1] - wy * d[:, 0]) * inv
     par = np.abs(denom) <= 1e-12 * (np.abs(E[:, 0]) + np.abs(E[:, 1]))
-    ok = (t > tmin) & (s >= -S_TOL) & (s <= 1.0 + S_TOL) & ~par
-    return np.where(ok, t, np.inf), s
-
-
-def _segment_t_cols(p, d, rr, cols, jj, tmin):
-    """As :func:`_segment_t` for ray rows ``rr`` against segments ``jj``, gathering
-    contiguous columns (faster than gathering (k, 2) rows)."""
-    ax, ay, ex_, ey_ = cols
-    px = np.ascontiguousarray(p[:, 0])[rr]
-    py = np.ascontiguousarray(p[:, 1])[rr]
-    dx = np.ascontiguousarray(d[:, 0])[rr]
-    dy = np.ascontiguousarray(d[:, 1])[rr]
-    wx = ax[jj] - px
-    wy = ay[jj] - py
-    ex = ex_[jj]
-    ey = ey_[jj]
-    den = dx * ey - dy * ex
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / den
-        t = (wx * ey - wy * ex) * inv
-        s = (wx * dy - wy * dx) * inv
-    # a ray along a segment's own line grazes it: no interaction
-    par = np.abs(den) <= 1e-12 * (np.abs(ex) + np.abs(ey))
     ok = (t > tmin) & (s >= -S_TOL) & (s <= 1.0 + S_TOL) & ~par
     return np.where(ok, t, np.inf), s
 
@@ -190,27 +168,43 @@ def _intersect_block(
         ahead += np.abs(d32) @ hb
         cand = (np.abs(off) <= ext) & (ahead >= 0)
         tests += n * len(box)
-        r, c = np.nonzero(cand)
-        if len(r):
-            C = cs.chunk_table.shape[1]
-            rr = np.repeat(r, C)
-            jj = cs.chunk_table[c].ravel()
-            valid = (jj < M) & (jj != exclude[rr])
-            rr, jj = rr[valid], jj[valid]
-            tests += len(rr)
-            t, s = _segment_t_cols(p, d, rr, cs.cols, jj, tmin)
-            # rr is sorted: reduce per ray
+        rr, c = np.nonzero(cand)
+        if len(rr):
+            # all slots of each candidate chunk at once: (pairs, C) arrays gathered
+            # by chunk rows, the ray's own values broadcast
+            tax, tay, tex, tey = (v[c] for v in cs.chunk_cols)
+            tab = cs.chunk_table[c]
+            tests += tab.size
+            px = p[rr, 0][:, None]
+            py = p[rr, 1][:, None]
+            dx = d[rr, 0][:, None]
+            dy = d[rr, 1][:, None]
+            wx = tax - px
+            wy = tay - py
+            den = dx * tey - dy * tex
+            with np.errstate(divide="ignore", invalid="ignore"):
+                inv = 1.0 / den
+                t = (wx * tey - wy * tex) * inv
+                s = (wx * dy - wy * dx) * inv
+            ok = (t > tmin) & (s >= -S_TOL) & (s <= 1.0 + S_TOL)
+            ok &= np.abs(den) > 1e-12 * (np.abs(tex) + np.abs(tey))  # not parallel
+            ok &= tab != exclude[rr][:, None]
+            t = np.where(ok, t, np.inf)
+            k = np.argmin(t, axis=1)
+            row = np.arange(len(rr))
+            tp, sp, jp = t[row, k], s[row, k], tab[row, k]
+            # rr is sorted: reduce the pairs of each ray
             starts = np.flatnonzero(np.r_[True, rr[1:] != rr[:-1]])
-            tmin_r = np.minimum.reduceat(t, starts)
+            tmin_r = np.minimum.reduceat(tp, starts)
             counts = np.diff(np.r_[starts, len(rr)])
-            is_min = (t == np.repeat(tmin_r, counts)) & np.isfinite(t)
+            is_min = (tp == np.repeat(tmin_r, counts)) & np.isfinite(tp)
             idx = np.flatnonzero(is_min)
             if len(idx):
                 first = idx[np.r_[True, rr[idx][1:] != rr[idx][:-1]]]
                 ray_f = rr[first]
-                t_best[ray_f] = t[first]
-                j_best[ray_f] = jj[first]
-                s_best[ray_f] = s[first]
+                t_best[ray_f] = tp[first]
+                j_best[ray_f] = jp[first]
+                s_best[ray_f] = sp[first]
     _circles(cs, p, d, exclude, tmin, t_best, j_best, s_best)
     tests += n * len(cs.circ_radius)
     return Hits(t_best, j_best, s_best, tests)

@@ -144,6 +144,7 @@ class CompiledScene:
     bounds: tuple[float, float, float, float]  # xmin, ymin, xmax, ymax of all parts
     scale: float
     cols: tuple = ()  # contiguous (Ax, Ay, Ex, Ey) for fast gathers
+    chunk_cols: tuple = ()  # (Ax, Ay, Ex, Ey) per chunk slot, (K, C) each, dummy 0
 
     @property
     def n_segments(self) -> int:
@@ -362,6 +363,10 @@ def compile_scene(scene: Scene, chunk: int = 8, validate: bool = True) -> Compil
         body_polygons=tuple(polys),
         bounds=(float(xmin), float(ymin), float(xmax), float(ymax)),
         scale=scale,
+        chunk_cols=tuple(
+            np.ascontiguousarray(np.r_[v, 0.0][table])
+            for v in (A_[:, 0], A_[:, 1], E_[:, 0], E_[:, 1])
+        ),
         cols=tuple(
             np.ascontiguousarray(v) for v in (A_[:, 0], A_[:, 1], E_[:, 0], E_[:, 1])
         ),
