@@ -143,7 +143,6 @@ class CompiledScene:
     body_polygons: tuple  # polygon (or None for circles) of each body
     bounds: tuple[float, float, float, float]  # xmin, ymin, xmax, ymax of all parts
     scale: float
-    cols: tuple = ()  # contiguous (Ax, Ay, Ex, Ey) for fast gathers
     chunk_cols: tuple = ()  # (Ax, Ay, Ex, Ey) per chunk slot, (K, C) each, dummy 0
 
     @property
@@ -366,9 +365,6 @@ def compile_scene(scene: Scene, chunk: int = 8, validate: bool = True) -> Compil
         chunk_cols=tuple(
             np.ascontiguousarray(np.r_[v, 0.0][table])
             for v in (A_[:, 0], A_[:, 1], E_[:, 0], E_[:, 1])
-        ),
-        cols=tuple(
-            np.ascontiguousarray(v) for v in (A_[:, 0], A_[:, 1], E_[:, 0], E_[:, 1])
         ),
     )
 
