@@ -1,0 +1,407 @@
+"""Simulated against measured: the caustic raster history (Fig. 4) and the force fit.
+
+The experiment folder must have been processed (``DIR/processed/results.h5``). The
+simulation is a branches file of the strip scene (:mod:`sulcus_lab.branch_io`); one
+branch (one B) is used. Steps:
+
+1. Map each measured step's plate gap to a computed state following the one-way
+   hysteresis (:func:`sulcus_lab.mapping.map_steps`): the smooth branch until the
+   loading fold, the self-contacting (sulcus) branch back to where it ends.
+2. Ray-trace each mapped state's deformed cross-section (outline ×
+   ``sample.length_mm``) with the folder's measured laser profile, refractive index,
+   screen distance and camera pixels (:func:`optics.render.render_history`).
+3. Compare the two histories step by step (normalized cross-correlation, formation and
+   vanishing gaps, :func:`sulcus_lab.caustic_compare.compare_caustics`).
+4. Fit ``force_N = scale · F_model(gap) + offset_N`` to the measured compression branch,
+   with ``F_model`` the simulated plate force of the stable smooth branch
+   (:func:`sulcus_lab.forcefit.fit_force`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from solver.branch import Branch
+from sulcus_lab.atomic import atomic_file
+from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.h5io import Quantity, read_h5, write_h5
+from sulcus_lab.mapping import SMOOTH, SULCUS, BranchData, map_steps
+from sulcus_lab.provenance import provenance
+
+
+@dataclass
+class Comparison:
+    """What :func:`compare_folder` computed (see ``comparison.json``)."""
+
+    summary: dict[str, Any]
+    measured: np.ndarray
+    measured_x_mm: np.ndarray
+    simulated: np.ndarray
+    simulated_x_mm: np.ndarray
+    step_gap_mm: np.ndarray
+    step_cycle: np.ndarray
+    state_branch: np.ndarray
+    state_point: np.ndarray
+    figures: list[Path]
+    elapsed_s: float
+
+
+def branch_labels(branch: Branch) -> np.ndarray:
+    """ "sulcus" for points with an active self-contact set, else "smooth" (the pendant
+    middle branch is unstable and never visited by the mapping)."""
+    return np.array(
+        [SULCUS if p.n_active_self > 0 else SMOOTH for p in branch.points], dtype=str
+    )
+
+
+def branch_data(branch: Branch) -> BranchData:
+    """The plain arrays :mod:`sulcus_lab.mapping` works on."""
+    return BranchData.from_arrays(
+        branch.column("delta"),
+        branch.column("index"),
+        branch.column("h"),
+        branch.column("plate_force"),
+        branch_labels(branch),
+    )
+
+
+def pick_branch(branches: list[Branch], B: float | None, source: str) -> Branch:
+    """The branch with skin stiffness ``B`` (default: the smallest B in the file)."""
+    if not branches:
+        raise PipelineInputError(f"{source}: holds no branch")
+    if B is None:
+        return min(branches, key=lambda b: b.B)
+    for b in branches:
+        if np.isclose(b.B, B, rtol=1e-6, atol=0):
+            return b
+    raise PipelineInputError(
+        f"{source}: no branch with B = {B:g}; it holds B = "
+        f"{', '.join(f'{b.B:g}' for b in branches)}"
+    )
+
+
+def close_tip_cavity(outline: np.ndarray) -> tuple[np.ndarray, float]:
+    """Close the cavity between a self-contact fold and its tip (optically bonded).
+
+    The solver's half outline starts at the fold tip X = (0, W) and ends on the upper
+    surface coming back to it. On the self-contacting branch the surface touches the
+    axis x1 = 0 along the contact set, and between the contact set and the tip the
+    fold may stay open by a cavity of size ~ l_r (the paper's "cavity of fixed size
+    l_r"). Its width is far below the laser wavelength (sub-micrometre at the
+    experiment's scale), where frustrated total internal reflection makes it
+    transparent; the optics models a closed fold as bonded, so the cavity's wall is
+    put on the axis. Returns the outline and the widest gap closed (same units).
+    """
+    o = np.array(outline, dtype=float)
+    size = float(np.max(np.ptp(o, axis=0)))
+    on = np.abs(o[:, 0]) <= 1e-7 * size
+    k = 0  # end of the axis run that starts at the tip (the symmetry edge)
+    while k + 1 < len(o) and on[k + 1]:
+        k += 1
+    later = np.flatnonzero(on[k + 1 :]) + k + 1
+    if len(later) == 0:
+        return o, 0.0
+    first = int(later[0])
+    gap = float(np.max(np.abs(o[first:, 0])))
+    o[first:, 0] = 0.0
+    return o, gap
+
+
+def measured_history(results_h5: Path) -> dict[str, np.ndarray]:
+    """The measured raster history of a processed folder (rows = steps)."""
+    if not results_h5.exists():
+        raise PipelineInputError(
+            f"{results_h5} does not exist: run `sulcus-lab process "
+            f"{results_h5.parent.parent}` first"
+        )
+    data = read_h5(results_h5)
+    try:
+        h = data["caustic"]["history"]
+        out = {k: np.asarray(h[k]) for k in ("image", "x_mm", "gap_mm", "cycle")}
+    except KeyError as exc:
+        raise PipelineInputError(
+            f"{results_h5}: no caustic raster history (caustic/history/{exc.args[0]}); "
+            "the folder needs a caustic record and a force log, see the skipped "
+            "stages in processed/summary.json"
+        ) from exc
+    return out
+
+
+def compare_folder(
+    exp_dir: str | os.PathLike[str],
+    sim: str | os.PathLike[str],
+    *,
+    B: float | None = None,
+    n_rays: int = 2048,
+    blur_mm: float | None = None,
+    out_dir: str | os.PathLike[str] | None = None,
+    pdf: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> Comparison:
+    """Compare an experiment folder with a simulation and write the comparison.
+
+    Writes ``comparison.h5``, ``comparison.json`` and the figures into ``out_dir``
+    (default ``exp_dir/processed``), each file atomically. ``blur_mm`` defaults to one
+    camera pixel (the measured raster's own resolution).
+    """
+    from analysis.config import load_experiment
+    from optics.render import render_history
+    from optics.source import read_profile
+    from sulcus_lab.branch_io import read_branches
+    from sulcus_lab.caustic_compare import compare_caustics
+    from sulcus_lab.figures_compare import plot_caustic_comparison, plot_force_fit
+    from sulcus_lab.forcefit import fit_force, model_curve_from_branch_arrays
+
+    t0 = time.perf_counter()
+    exp_dir = Path(exp_dir)
+    exp = load_experiment(exp_dir)
+    out = Path(out_dir) if out_dir is not None else exp_dir / "processed"
+    sim = Path(sim)
+    branch = pick_branch(read_branches(sim), B, str(sim))
+    bd = branch_data(branch)
+    L = exp.sample.length_mm
+
+    results_h5 = exp_dir / "processed" / "results.h5"
+    hist = measured_history(results_h5)
+    gap = hist["gap_mm"].astype(float)
+    cycle = hist["cycle"].astype(int)
+    smap = map_steps(gap, bd, L)
+
+    if exp.laser is None or exp.camera is None:
+        raise PipelineInputError(
+            f"{exp_dir / 'experiment.toml'}: [laser] and [camera] are needed to "
+            "ray-trace the simulated caustics"
+        )
+    profile = read_profile(exp_dir / exp.laser.profile_file)
+    x_m = hist["x_mm"].astype(float)
+    dx = float(np.median(np.diff(x_m)))
+    edges = np.r_[x_m - 0.5 * dx, x_m[-1] + 0.5 * dx]
+    unique_ids, inverse = np.unique(smap.point, return_inverse=True)
+    closed = [close_tip_cavity(branch.points[i].outline * L) for i in unique_ids]
+    geoms = [g for g, _ in closed]
+    widest_closed_mm = max(w for _, w in closed)
+    # the screen stays where the first (least compressed) state puts it, as measured
+    first = int(np.argmax([branch.points[i].delta for i in unique_ids]))
+    order = [first, *[k for k in range(len(geoms)) if k != first]]
+    rh = render_history(
+        [geoms[k] for k in order],
+        profile.x_mm,
+        profile.intensity,
+        n=exp.sample.refractive_index,
+        screen_distance_mm=exp.camera.screen_distance_mm,
+        x_edges_mm=edges,
+        n_rays=n_rays,
+        blur_mm=dx if blur_mm is None else blur_mm,
+        center_mm=exp.laser.center_mm,
+        half_section=True,
+        progress=progress,
+    )
+    rasters = np.empty_like(rh.irradiance)
+    rasters[order] = rh.irradiance
+    simulated = rasters[inverse]
+
+    match = compare_caustics(hist["image"], x_m, simulated, x_m, gap, cycle)
+
+    # force: the stable smooth branch as the compression model
+    sm = bd.branch == SMOOTH
+    model_gap, model_f = model_curve_from_branch_arrays(
+        bd.delta[sm], bd.plate_force[sm], L, index=bd.index[sm]
+    )
+    su = bd.branch == SULCUS
+    unl_gap, unl_f = model_curve_from_branch_arrays(
+        bd.delta[su], bd.plate_force[su], L, index=bd.index[su]
+    )
+    loops, comp = measured_force_curves(read_h5(exp_dir / "processed" / "results.h5"))
+    g_meas, f_meas, s_meas = comp["gap_mm"], comp["force_N"], comp["std_N"]
+    inside = (g_meas >= model_gap.min()) & (g_meas <= model_gap.max())
+    fit = fit_force(g_meas[inside], f_meas[inside], s_meas[inside], model_gap, model_f)
+
+    out.mkdir(parents=True, exist_ok=True)
+    figures: list[Path] = []
+    ev_m = match.measured_events[0] if match.measured_events else None
+    ev_s = match.simulated_events[0] if match.simulated_events else None
+    figures += plot_caustic_comparison(
+        out / "caustic_comparison.png",
+        hist["image"],
+        x_m,
+        simulated,
+        x_m,
+        gap,
+        measured_events=(ev_m.formation_step, ev_m.vanishing_step)
+        if ev_m
+        else (None,) * 2,
+        simulated_events=(ev_s.formation_step, ev_s.vanishing_step)
+        if ev_s
+        else (None, None),
+        ncc=match.ncc,
+        pdf=pdf,
+    )
+    figures += plot_force_fit(
+        out / "force_fit_simulation.png",
+        loops,
+        fit.scale,
+        fit.offset_N,
+        model_gap,
+        model_f,
+        fitted_gap_mm=g_meas[inside],
+        unloading_gap_mm=unl_gap,
+        unloading_f=unl_f,
+        title=f"{exp.name}: fit of the simulated compression branch (B = {branch.B:g})",
+        pdf=pdf,
+    )
+
+    summary = {
+        "format": "sulcus-lab-comparison/1",
+        "experiment": exp.name,
+        "simulation": {"file": str(sim), "B": branch.B, "n_points": len(branch.points)},
+        "force_fit": {
+            k: v
+            for k, v in fit.as_dict().items()
+            if k
+            in (
+                "scale",
+                "scale_err",
+                "offset_N",
+                "offset_err_N",
+                "chi2_red",
+                "n_points",
+                "status",
+                "message",
+            )
+        },
+        "caustic_match": match.as_dict(),
+        "mapping": {
+            "formation_steps": smap.formation_steps,
+            "vanishing_steps": smap.vanishing_steps,
+            "status": smap.status,
+            "message": smap.message,
+        },
+        "raytrace": {
+            "n_rays": n_rays,
+            "n_states": len(geoms),
+            "wall_time_s": rh.wall_time_s,
+            "widest_tip_cavity_closed_mm": widest_closed_mm,
+        },
+        "figures": [p.name for p in figures],
+    }
+    prov = provenance(
+        parameters={"B": branch.B, "n_rays": n_rays, "blur_mm": blur_mm},
+        inputs=[sim, exp_dir / "processed" / "results.h5"],
+    )
+    write_h5(
+        out / "comparison.h5",
+        {
+            "measured": {
+                "image": Quantity(hist["image"], "profile intensity"),
+                "x_mm": Quantity(x_m, "mm"),
+            },
+            "simulated": {
+                "image": Quantity(simulated, "laser intensity"),
+                "x_mm": Quantity(x_m, "mm"),
+                "state_point": Quantity(smap.point, "1"),
+                "state_branch": smap.branch,
+            },
+            "steps": {
+                "gap_mm": Quantity(gap, "mm"),
+                "cycle": Quantity(cycle, "1"),
+                "ncc": Quantity(match.ncc, "1"),
+            },
+            "force_fit": {
+                "residuals_N": Quantity(np.asarray(fit.residuals_N), "N"),
+                "gap_mm": Quantity(g_meas[inside], "mm"),
+                "model_gap_mm": Quantity(model_gap, "mm"),
+                "model_f": Quantity(model_f, "mu0 L_s"),
+            },
+        },
+        provenance=prov,
+    )
+    with atomic_file(out / "comparison.json") as fh:
+        json.dump({**summary, "provenance": prov}, fh, indent=1, default=_jsonable)
+    return Comparison(
+        summary=summary,
+        measured=hist["image"],
+        measured_x_mm=x_m,
+        simulated=simulated,
+        simulated_x_mm=x_m,
+        step_gap_mm=gap,
+        step_cycle=cycle,
+        state_branch=smap.branch,
+        state_point=smap.point,
+        figures=figures,
+        elapsed_s=time.perf_counter() - t0,
+    )
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    return str(x)
+
+
+def measured_force_curves(results: dict[str, Any]) -> tuple[list[dict], dict]:
+    """Measured force–gap points of a processed folder: the loops per cycle and
+    branch (for the figure) and the compression branch to fit: loading dwells of each
+    cycle before its sulcification event (the paper fits that section only)."""
+    try:
+        curve = results["force"]["force_gap"]
+    except KeyError as exc:
+        raise PipelineInputError(
+            "processed/results.h5 has no force/force_gap table: the folder needs a "
+            "force log"
+        ) from exc
+    cyc = np.asarray(curve["cycle"]).astype(int)
+    step = np.asarray(curve["step"]).astype(int)
+    br = np.asarray(curve["branch"]).astype(str)
+    gap = np.asarray(curve["gap_mm"], dtype=float)
+    f = np.asarray(curve["force_N"], dtype=float)
+    std = np.asarray(curve["force_std_N"], dtype=float)
+    ok = np.isfinite(f) & np.isfinite(std)
+    ev = results["force"].get("events", {})
+    first_event = {}
+    for c, s in zip(
+        np.asarray(ev.get("cycle", []), dtype=int),
+        np.asarray(ev.get("step", []), dtype=int),
+        strict=True,
+    ):
+        first_event[int(c)] = min(int(s), first_event.get(int(c), int(s)))
+    loops = []
+    for c in np.unique(cyc):
+        m = ok & (cyc == c)
+        if m.any():
+            loops.append(
+                {
+                    "gap_mm": gap[m],
+                    "force_N": f[m],
+                    "std_N": std[m],
+                    "loading": br[m] == "loading",
+                }
+            )
+    before = np.array(
+        [
+            s < first_event.get(int(c), np.iinfo(int).max)
+            for c, s in zip(cyc, step, strict=True)
+        ],
+        dtype=bool,
+    )
+    fit_mask = ok & (br == "loading") & before
+    return loops, {
+        "gap_mm": gap[fit_mask],
+        "force_N": f[fit_mask],
+        "std_N": std[fit_mask],
+    }
+
+
+def load_summary(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Read a ``comparison.json``."""
+    with open(path) as fh:
+        return json.load(fh)
