@@ -4,7 +4,8 @@
    zero of the constrained Hessian (critical stretch), its error against
    lam_B = 0.5436890127, the mode number of the critical mode (1 = Biot mode, large
    = mesh-scale spurious mode), unknowns and wall time of the whole scene solve.
-2. Newton iteration cost on the strip's graded mesh (grading toward X = (0, W) with
+2. Rivlin pure bending: moment, shape and pressure errors and observed orders.
+3. Newton iteration cost on the strip's graded mesh (grading toward X = (0, W) with
    h_min = l_r / 10, l_r = B^(1/3)): assembly (gradient + Hessian) and sparse LU of the
    Dirichlet-reduced KKT matrix, separately, medians of repeats.
 
@@ -28,6 +29,7 @@ import scipy.sparse.linalg as sla
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from solver import rivlin  # noqa: E402
 from solver.mesh import graded_rect  # noqa: E402
 from solver.mixed import MixedProblem  # noqa: E402
 from solver.scenes import biot  # noqa: E402
@@ -115,6 +117,47 @@ def newton_cost(quick: bool, repeats: int = 5) -> list[dict]:
     return rows
 
 
+def rivlin_ladder(quick: bool) -> list[dict]:
+    """Pure bending (alpha = 0.6, a = 1, half length 1): moment and shape errors."""
+    ns = [2, 4, 8] if quick else [2, 4, 8, 16]
+    rows = []
+    for element in ("p2p1-aug", "p2b-p1dg-aug"):
+        for n in ns:
+            t0 = time.perf_counter()
+            r = rivlin.solve(n=n, element=element)
+            wall = time.perf_counter() - t0
+            row = {
+                "element": element,
+                "n": n,
+                "h": r.h,
+                "unknowns": int(r.n_unknowns),
+                "status": r.status,
+                "moment": r.moment,
+                "moment_exact": r.moment_exact,
+                "moment_error": r.moment_error,
+                "shape_error_max": r.shape_error,
+                "shape_error_l2": r.shape_error_l2,
+                "pressure_error_l2": r.pressure_error_l2,
+                "newton_iterations": r.iterations,
+                "wall_time_s": wall,
+            }
+            rows.append(row)
+            print(
+                f"rivlin {element:13s} n={n:3d} unknowns={row['unknowns']:6d} "
+                f"dM={r.moment_error:+.2e} shape={r.shape_error:.2e} "
+                f"L2={r.shape_error_l2:.2e} p={r.pressure_error_l2:.2e} "
+                f"t={wall:.2f}s {r.status}",
+                flush=True,
+            )
+    for element in ("p2p1-aug", "p2b-p1dg-aug"):
+        rs = [r for r in rows if r["element"] == element]
+        h = np.log([r["h"] for r in rs])
+        for key in ("moment_error", "shape_error_l2", "pressure_error_l2"):
+            rate = np.polyfit(h, np.log(np.abs([r[key] for r in rs])), 1)[0]
+            print(f"rivlin {element} observed order of {key}: {rate:.2f}")
+    return rows
+
+
 def skfem_comparison(repeats: int = 3) -> dict:
     """The u-u Hessian block assembled by a scikit-fem BilinearForm (same pointwise
     tangent) against MixedProblem.hessian (full KKT Hessian), on the alpha = 0.6 strip
@@ -170,13 +213,15 @@ def skfem_comparison(repeats: int = 3) -> dict:
     return row
 
 
-def chart(biot_rows: list[dict], newton_rows: list[dict], path: Path) -> None:
+def chart(
+    biot_rows: list[dict], newton_rows: list[dict], rivlin_rows: list[dict], path: Path
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.5))
+    fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(16, 4.5))
     ladder = [r for r in biot_rows if r["top_refinement"] == 4]
     keys = sorted({(r["element"], r["kappa"]) for r in ladder})
     for element, kappa in keys:
@@ -200,6 +245,15 @@ def chart(biot_rows: list[dict], newton_rows: list[dict], path: Path) -> None:
     ax2.set_xlabel("unknowns (strip mesh, B = 1e-12 grading)")
     ax2.set_ylabel("time per Newton iteration (s, median)")
     ax2.legend()
+    for element in sorted({r["element"] for r in rivlin_rows}):
+        rs = [r for r in rivlin_rows if r["element"] == element]
+        t = [r["wall_time_s"] for r in rs]
+        ax3.loglog(t, [abs(r["moment_error"]) for r in rs], "o-", label=f"{element} M")
+        ax3.loglog(t, [r["shape_error_l2"] for r in rs], "s--", label=f"{element} x L2")
+    ax3.set_xlabel("wall time of the bending solve (s)")
+    ax3.set_ylabel("error")
+    ax3.set_title("Rivlin pure bending (alpha = 0.6)")
+    ax3.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
 
@@ -211,6 +265,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     newton_rows = newton_cost(args.quick)
     skfem_row = skfem_comparison()
+    rivlin_rows = rivlin_ladder(args.quick)
     biot_rows = biot_ladder(args.quick)
     OUT.mkdir(parents=True, exist_ok=True)
     result = {
@@ -220,6 +275,7 @@ def main(argv: list[str] | None = None) -> int:
         "biot": biot_rows,
         "newton_iteration": newton_rows,
         "assembly_vs_skfem_forms": skfem_row,
+        "rivlin": rivlin_rows,
         "total_wall_time_s": time.perf_counter() - t0,
         "machine": machine(),
         "versions": versions(),
@@ -227,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     tmp = OUT / "solver_core.json.tmp"
     tmp.write_text(json.dumps(result, indent=1))
     tmp.replace(OUT / "solver_core.json")
-    chart(biot_rows, newton_rows, OUT / "solver_core.png")
+    chart(biot_rows, newton_rows, rivlin_rows, OUT / "solver_core.png")
     wall = result["total_wall_time_s"]
     print(f"wrote {OUT / 'solver_core.json'} and .png in {wall:.0f} s")
     return 0
