@@ -61,46 +61,69 @@ def _to_tree(arrays: Any) -> Any:
     return arrays
 
 
-def _params(args: argparse.Namespace) -> dict[str, Any]:
-    params: dict[str, Any] = {}
-    if args.refine:
-        if any(r < 0 for r in args.refine):
-            raise PipelineInputError(
-                f"--refine {args.refine}: refinement levels must be >= 0"
-            )
-        params["refine"] = args.refine if len(args.refine) > 1 else args.refine[0]
-    if args.B:
-        if args.scene != "strip":
-            raise PipelineInputError(f"--B is for the strip scene, not {args.scene!r}")
-        if any(b <= 0 for b in args.B):
-            raise PipelineInputError(f"--B {args.B}: B must be positive, e.g. 1e-9")
-        params["B"] = args.B
+def _params(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """Keyword arguments of the scene's ``solve`` (one dict per run of a ladder)."""
+    if args.refine and any(r < 0 for r in args.refine):
+        raise PipelineInputError(f"--refine {args.refine}: levels must be >= 0")
+    if args.B and args.scene != "strip":
+        raise PipelineInputError(f"--B is for the strip scene, not {args.scene!r}")
+    if args.B and any(not b > 0 for b in args.B):
+        raise PipelineInputError(f"--B {args.B}: B must be positive, e.g. 1e-9")
+    common: dict[str, Any] = {}
     if args.element:
-        params["element"] = args.element
-    if args.quick:
-        params["quick"] = True
-    return params
+        common["element"] = args.element
+    if args.scene == "biot":
+        levels = args.refine or [1 if args.quick else 3]
+        return [{**common, "refine": r} for r in levels]
+    if args.scene == "halfspace":
+        if args.refine:
+            raise PipelineInputError(
+                "--refine is not used by the halfspace scene: it runs its own "
+                "ladder of block sizes and meshes (use --quick for a coarse one)"
+            )
+        if args.quick:
+            common.update(QUICK_HALFSPACE)
+        return [common]
+    if args.refine:
+        raise PipelineInputError(
+            "--refine is not used by the strip scene: its mesh follows "
+            "h_min = l_r/10 (use --quick for l_r/3)"
+        )
+    return [{**common, "B": args.B or [1e-7], "quick": bool(args.quick)}]
+
+
+#: A coarse half-space ladder (seconds, not minutes): three small blocks, coarse mesh.
+QUICK_HALFSPACE: dict[str, Any] = {"blocks": (4.0, 8.0, 16.0), "mesh_block": 8.0}
 
 
 def run(args: argparse.Namespace) -> int:
-    params = _params(args)
+    runs = _params(args)
     module = importlib.import_module(f"solver.scenes.{args.scene}")
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    with progress_bar(f"solve {args.scene}", enabled=not args.no_progress) as bar:
-        result = module.solve(**params, progress=bar)
+    results = []
+    for k, params in enumerate(runs):
+        label = f"solve {args.scene}" + (
+            f" ({k + 1}/{len(runs)})" if len(runs) > 1 else ""
+        )
+        with progress_bar(label, enabled=not args.no_progress) as bar:
+            results.append(module.solve(**params, progress=bar))
     wall = time.perf_counter() - t0
-    summary = dict(result.summary())
+    summaries = [dict(r.summary()) for r in results]
+    summary = dict(summaries[-1])
+    if len(summaries) > 1:
+        summary["ladder"] = summaries
     summary.setdefault("wall_time_s", wall)
     summary["scene"] = args.scene
-    prov = provenance(parameters={"scene": args.scene, **params})
-    if args.scene == "strip" and hasattr(result, "branches"):
+    prov = provenance(parameters={"scene": args.scene, "runs": runs})
+    if args.scene == "strip":
         from sulcus_lab.branch_io import write_branches
 
-        write_branches(out / "branches.h5", result.branches, provenance=prov)
+        write_branches(out / "branches.h5", results[-1].branches, provenance=prov)
     else:
-        write_h5(out / "states.h5", _to_tree(result.arrays()), provenance=prov)
+        tree = {f"run_{k}": _to_tree(r.arrays()) for k, r in enumerate(results)}
+        write_h5(out / "states.h5", tree if len(results) > 1 else tree["run_0"], prov)
     with atomic_file(out / "summary.json") as fh:
         json.dump({"summary": summary, "provenance": prov}, fh, indent=1, default=float)
     print(json.dumps(summary, indent=1, default=float))
