@@ -28,10 +28,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
 from solver.branch import Branch
 from sulcus_lab.atomic import atomic_file
 from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.forcefit import MeasuredForce
 from sulcus_lab.h5io import Quantity, read_h5, write_h5
 from sulcus_lab.mapping import SMOOTH, SULCUS, BranchData, map_steps
 from sulcus_lab.provenance import provenance
@@ -219,8 +221,9 @@ def compare_folder(
     unl_gap, unl_f = model_curve_from_branch_arrays(
         bd.delta[su], bd.plate_force[su], L, index=bd.index[su]
     )
-    loops, comp = measured_force_curves(read_h5(exp_dir / "processed" / "results.h5"))
-    g_meas, f_meas, s_meas = comp["gap_mm"], comp["force_N"], comp["std_N"]
+    measured = measured_force_from_results(read_h5(results_h5))
+    loops = measured.loops()
+    g_meas, f_meas, s_meas = measured.compression_branch()
     inside = (g_meas >= model_gap.min()) & (g_meas <= model_gap.max())
     fit = fit_force(g_meas[inside], f_meas[inside], s_meas[inside], model_gap, model_f)
 
@@ -348,57 +351,23 @@ def _jsonable(x: Any) -> Any:
     return str(x)
 
 
-def measured_force_curves(results: dict[str, Any]) -> tuple[list[dict], dict]:
-    """Measured force–gap points of a processed folder: the loops per cycle and
-    branch (for the figure) and the compression branch to fit: loading dwells of each
-    cycle before its sulcification event (the paper fits that section only)."""
+def measured_force_from_results(results: dict[str, Any]) -> MeasuredForce:
+    """The force-gap table and events that ``process`` stored in ``results.h5``."""
     try:
-        curve = results["force"]["force_gap"]
+        force = results["force"]
+        tables = [
+            pd.DataFrame({k: v for k, v in force[name].items() if k != "attrs"})
+            for name in ("force_gap", "events")
+        ]
     except KeyError as exc:
         raise PipelineInputError(
-            "processed/results.h5 has no force/force_gap table: the folder needs a "
-            "force log"
+            f"processed/results.h5 has no force/{exc.args[0]} table: the folder "
+            "needs a force log"
         ) from exc
-    cyc = np.asarray(curve["cycle"]).astype(int)
-    step = np.asarray(curve["step"]).astype(int)
-    br = np.asarray(curve["branch"]).astype(str)
-    gap = np.asarray(curve["gap_mm"], dtype=float)
-    f = np.asarray(curve["force_N"], dtype=float)
-    std = np.asarray(curve["force_std_N"], dtype=float)
-    ok = np.isfinite(f) & np.isfinite(std)
-    ev = results["force"].get("events", {})
-    first_event = {}
-    for c, s in zip(
-        np.asarray(ev.get("cycle", []), dtype=int),
-        np.asarray(ev.get("step", []), dtype=int),
-        strict=True,
-    ):
-        first_event[int(c)] = min(int(s), first_event.get(int(c), int(s)))
-    loops = []
-    for c in np.unique(cyc):
-        m = ok & (cyc == c)
-        if m.any():
-            loops.append(
-                {
-                    "gap_mm": gap[m],
-                    "force_N": f[m],
-                    "std_N": std[m],
-                    "loading": br[m] == "loading",
-                }
-            )
-    before = np.array(
-        [
-            s < first_event.get(int(c), np.iinfo(int).max)
-            for c, s in zip(cyc, step, strict=True)
-        ],
-        dtype=bool,
-    )
-    fit_mask = ok & (br == "loading") & before
-    return loops, {
-        "gap_mm": gap[fit_mask],
-        "force_N": f[fit_mask],
-        "std_N": std[fit_mask],
-    }
+    for t in tables:
+        if "branch" in t:
+            t["branch"] = t["branch"].astype(str)
+    return MeasuredForce(*tables)
 
 
 def load_summary(path: str | os.PathLike[str]) -> dict[str, Any]:

@@ -27,13 +27,12 @@ seeded synthetic data sets.
 
 from __future__ import annotations
 
-import dataclasses
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from sulcus_lab.errors import PipelineInputError
 
@@ -342,190 +341,93 @@ def model_curve_from_branch_arrays(
 
 
 # --------------------------------------------------------------------------------------
-# Measured loading branch (temporary, minimal; to be replaced by analysis.curves).
+# Measured force–gap points (from the force-log analysis, analysis.curves / .events).
 # --------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
-class Dwell:
-    """One plate dwell: constant gap between two plate moves (times in s)."""
+class MeasuredForce:
+    """Equilibrated force of every dwell and the sulcification events of a folder.
 
-    gap_mm: float
-    t_start_s: float
-    t_end_s: float
-    cycle: int
-    loading: bool
-    force_N: float
-    std_N: float
-    sulcified: bool
-    n_last: int = 0
-
-
-def _read_force_log(exp_dir: Path) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
-    import pandas as pd
-
-    toml_path = exp_dir / "experiment.toml"
-    if not toml_path.is_file():
-        raise PipelineInputError(
-            f"{exp_dir}: no experiment.toml; expected an experiment folder."
-        )
-    with open(toml_path, "rb") as fh:
-        try:
-            meta = tomllib.load(fh)
-        except tomllib.TOMLDecodeError as exc:
-            raise PipelineInputError(f"{toml_path}: invalid TOML ({exc}).") from exc
-    force_sec = meta.get("force")
-    if not isinstance(force_sec, dict) or "file" not in force_sec:
-        raise PipelineInputError(
-            f"{toml_path}: [force] file is required to fit a force curve."
-        )
-    path = exp_dir / str(force_sec["file"])
-    if not path.is_file():
-        raise PipelineInputError(
-            f"{toml_path}: [force] file = {force_sec['file']!r} does not exist in "
-            f"{exp_dir}."
-        )
-    df = pd.read_csv(path, skip_blank_lines=True)
-    need = ["time_s", "force_N", "gap_mm"]
-    if [c.strip() for c in df.columns][:3] != need:
-        raise PipelineInputError(
-            f"{path}: header {','.join(df.columns)!r}; expected "
-            "'time_s,force_N,gap_mm'."
-        )
-    df.columns = [c.strip() for c in df.columns]
-    num = df[need].apply(pd.to_numeric, errors="coerce").dropna()
-    t = num["time_s"].to_numpy(float)
-    if np.any(np.diff(t) <= 0):
-        i = int(np.flatnonzero(np.diff(t) <= 0)[0])
-        raise PipelineInputError(
-            f"{path}: time_s does not increase at data row {i + 2} ({t[i + 1]!r})."
-        )
-    return meta, t, num["force_N"].to_numpy(float), num["gap_mm"].to_numpy(float)
-
-
-def find_dwells(
-    exp_dir: str | os.PathLike[str], jump_factor: float = 8.0
-) -> list[Dwell]:
-    """Split a force log into dwells and tag loading steps and sulcification.
-
-    Minimal stand-in for ``analysis.curves`` (to be replaced by it): a dwell is a run
-    of constant ``gap_mm`` lasting at least two ``window_s``; its force is the mean ±
-    std of the last ``window_s`` before the next move. A dwell is *loading* when the
-    move into it decreased the gap (the first rest counts as loading: it is where the
-    compression starts); cycle k starts at its run of decreasing gap. A dwell is
-    *sulcified* (at most one per cycle) when its equilibrated force falls below the
-    linear extrapolation in gap from the cycle's two previous loading dwells by more
-    than a quarter of the last increment plus 6 standard errors of the means (on the
-    sulcus branch the compressive force is smaller than on the smooth branch at the
-    same gap; the smooth curve's curvature over one step is far smaller). For the
-    first two loading dwells of a cycle, where no extrapolation exists, it is
-    sulcified when two successive ``window_s`` means inside it drop by more than
-    ``jump_factor`` times the median window std (a sudden drop; relaxation after a
-    step is slow and the step itself lies outside the dwell).
+    ``curve`` has the columns of :data:`analysis.curves.CURVE_COLUMNS` (``cycle``,
+    ``step``, ``branch``, ``gap_mm``, ``force_N``, ``force_std_N``, ...); ``events``
+    those of :mod:`analysis.events` (``cycle``, ``step``, ``time_s``, ``gap_mm``, ...).
     """
-    exp_dir = Path(exp_dir)
-    meta, t, f, g = _read_force_log(exp_dir)
-    window = float(meta.get("force", {}).get("window_s", 1.0))
-    brk = np.flatnonzero(np.abs(np.diff(g)) > 1e-9) + 1
-    starts = np.r_[0, brk]
-    ends = np.r_[brk, g.size]
-    dwells: list[Dwell] = []
-    cycle = 0
-    prev_gap = None
-    prev_loading = None
-    for a, b in zip(starts, ends, strict=True):
-        if t[b - 1] - t[a] < 2 * window:
-            continue  # a plate move, sampled while the motor runs
-        gap = float(g[a])
-        loading = prev_gap is None or gap < prev_gap - 1e-9
-        if loading and prev_loading is False:
-            cycle += 1
-        tt, ff = t[a:b], f[a:b]
-        last = tt >= tt[-1] - window
-        nwin = int((tt[-1] - tt[0]) // window)
-        edges = tt[0] + window * np.arange(nwin + 1)
-        which = np.searchsorted(edges, tt, side="right") - 1
-        means, stds = [], []
-        for k in range(nwin):
-            m = which == k
-            if m.sum() >= 2:
-                means.append(ff[m].mean())
-                stds.append(ff[m].std(ddof=1))
-        means_a = np.asarray(means)
-        jump = False
-        if means_a.size >= 2 and stds:
-            drop = means_a[:-1] - means_a[1:]
-            jump = bool(drop.max() > jump_factor * float(np.median(stds)))
-        dwells.append(
-            Dwell(
-                gap_mm=gap,
-                t_start_s=float(tt[0]),
-                t_end_s=float(tt[-1]),
-                cycle=cycle,
-                loading=bool(loading),
-                force_N=float(ff[last].mean()),
-                std_N=float(ff[last].std(ddof=1)),
-                sulcified=jump,
-                n_last=int(last.sum()),
-            )
+
+    curve: pd.DataFrame
+    events: pd.DataFrame
+
+    def compression_branch(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(gap_mm, force_N, std_N)`` of each cycle's loading dwells before its first
+        sulcification event: the smooth (compression) branch that the model's loading
+        curve describes (the paper fits that section only)."""
+        c = self.curve
+        first = (
+            self.events.groupby("cycle")["step"].min().to_dict()
+            if len(self.events)
+            else {}
         )
-        prev_gap, prev_loading = gap, loading
-    return _tag_sulcification(dwells)
+        before = np.array(
+            [
+                int(s) < first.get(int(cy), np.iinfo(np.int64).max)
+                for cy, s in zip(c["cycle"], c["step"], strict=True)
+            ],
+            dtype=bool,
+        )
+        ok = np.isfinite(c["force_N"].to_numpy()) & np.isfinite(
+            c["force_std_N"].to_numpy()
+        )
+        m = ok & before & (c["branch"].astype(str).to_numpy() == "loading")
+        return (
+            c["gap_mm"].to_numpy(float)[m],
+            c["force_N"].to_numpy(float)[m],
+            c["force_std_N"].to_numpy(float)[m],
+        )
 
-
-def _tag_sulcification(dwells: list[Dwell]) -> list[Dwell]:
-    """Apply the extrapolation rule of :func:`find_dwells` (one event per cycle)."""
-    out: list[Dwell] = []
-    history: dict[int, list[Dwell]] = {}
-    found: set[int] = set()
-    for d in dwells:
-        if not d.loading or d.cycle in found:
-            out.append(dataclasses.replace(d, sulcified=False))
-            continue
-        prev = history.setdefault(d.cycle, [])
-        flag = d.sulcified
-        if len(prev) >= 2:
-            d1, d2 = prev[-1], prev[-2]
-            pred = d1.force_N + (d1.force_N - d2.force_N) * (d.gap_mm - d1.gap_mm) / (
-                d1.gap_mm - d2.gap_mm
+    def loops(self) -> list[dict]:
+        """One dict per cycle (arrays ``gap_mm``, ``force_N``, ``std_N``, boolean
+        ``loading``) for :func:`sulcus_lab.figures_compare.plot_force_fit`."""
+        c = self.curve[np.isfinite(self.curve["force_N"].to_numpy(float))]
+        out = []
+        for _, g in c.groupby("cycle", sort=True):
+            out.append(
+                {
+                    "gap_mm": g["gap_mm"].to_numpy(float),
+                    "force_N": g["force_N"].to_numpy(float),
+                    "std_N": g["force_std_N"].to_numpy(float),
+                    "loading": g["branch"].astype(str).to_numpy() == "loading",
+                }
             )
-            se = sum(x.std_N / np.sqrt(max(x.n_last, 1)) for x in (d, d1, d2))
-            flag = d.force_N - pred < -(0.25 * abs(d1.force_N - d2.force_N) + 6 * se)
-        if flag:
-            found.add(d.cycle)
-        prev.append(d)
-        out.append(dataclasses.replace(d, sulcified=bool(flag)))
-    return out
+        return out
+
+
+def measured_force(exp_dir: str | os.PathLike[str]) -> MeasuredForce:
+    """Run the force-log analysis of ``exp_dir`` in memory (nothing is written):
+    plate steps, sulcification events and the equilibrated force of every dwell."""
+    from analysis.config import load_experiment
+    from analysis.folder import inventory
+    from sulcus_lab.process import prepare
+
+    root = Path(exp_dir)
+    exp = load_experiment(root)
+    inv = inventory(root, exp)
+    ctx = prepare(root, exp, inv, root / "processed", progress=False)
+    if ctx.curve is None or ctx.events is None:
+        raise PipelineInputError(
+            f"{root}: no force log to fit (expected force.csv or force.csv.gz)"
+        )
+    return MeasuredForce(ctx.curve, ctx.events)
 
 
 def measured_loading_curve(
     exp_dir: str | os.PathLike[str],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Measured compression branch of a folder: ``(gap_mm, force_N, std_N)``.
-
-    TEMPORARY, MINIMAL: to be replaced by ``analysis.curves`` (the force-log engineer's
-    module) when it lands; :func:`find_dwells` documents the rules. Returns the
-    equilibrated force (mean ± std over the last ``window_s`` of each dwell) of every
-    loading step of every cycle *before* that cycle's sulcification, i.e. the smooth
-    (compression) branch the model's loading curve describes; steps on the sulcus
-    branch are left out.
-    """
-    keep = []
-    done_cycles: set[int] = set()
-    for d in find_dwells(exp_dir):
-        if not d.loading or d.cycle in done_cycles:
-            continue
-        if d.sulcified:
-            done_cycles.add(d.cycle)
-            continue
-        keep.append(d)
-    if not keep:
+    """Measured compression branch of a folder: ``(gap_mm, force_N, std_N)`` (see
+    :meth:`MeasuredForce.compression_branch`)."""
+    gap, force, std = measured_force(exp_dir).compression_branch()
+    if gap.size == 0:
         raise PipelineInputError(
             f"{exp_dir}: the force log has no equilibrated loading step before a "
             "sulcification."
         )
-    return (
-        np.array([d.gap_mm for d in keep]),
-        np.array([d.force_N for d in keep]),
-        np.array([d.std_N for d in keep]),
-    )
+    return gap, force, std

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -53,117 +52,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _branch_groups(tree: dict, prefix: str = "") -> list[tuple[str, dict]]:
-    out = []
-    if "delta" in tree and "plate_force" in tree:
-        out.append((prefix or "/", tree))
-    for key, val in tree.items():
-        if isinstance(val, dict) and key != "attrs":
-            out.extend(_branch_groups(val, f"{prefix}/{key}"))
-    return out
-
-
 def model_from_h5(
-    path: Path, length_mm: float
+    path: Path, length_mm: float, B: float | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
-    """Smooth (and, when labelled, sulcus) stable branches of a branches .h5 file.
+    """Stable smooth and sulcus branches of a branches file of ``sulcus-lab solve
+    strip`` (the branch of skin stiffness ``B``, default the smallest), as
+    ``(gap_mm, f, sulcus_gap_mm, sulcus_f)``; ``f`` in units of mu0 L_s."""
+    from sulcus_lab.branch_io import read_branches
+    from sulcus_lab.compare import branch_data, pick_branch
+    from sulcus_lab.mapping import delta_to_gap_mm
 
-    Looks for groups holding ``delta`` and ``plate_force`` datasets (with ``index`` and
-    ``branch`` labels when present; a group whose name contains "smooth" or "sulcus"
-    labels all its points). Returns ``(gap_mm, f, sulcus_gap_mm, sulcus_f)``.
-    """
-    from sulcus_lab.forcefit import model_curve_from_branch_arrays
-    from sulcus_lab.h5io import read_h5
-    from sulcus_lab.mapping import BranchData, delta_to_gap_mm
-
-    try:
-        tree = read_h5(path)
-    except OSError as exc:
-        raise PipelineInputError(f"{path}: cannot be read as HDF5 ({exc}).") from exc
-    groups = _branch_groups(tree)
-    if not groups:
-        raise PipelineInputError(
-            f"{path}: no group with 'delta' and 'plate_force' datasets; expected a "
-            "branches file of `sulcus-lab solve` (or give a curve.csv)."
-        )
-    cols: dict[str, list] = {"delta": [], "index": [], "h": [], "f": [], "branch": []}
-    for name, grp in groups:
-        n = np.asarray(grp["delta"]).size
-        cols["delta"].append(np.asarray(grp["delta"], float))
-        cols["f"].append(np.asarray(grp["plate_force"], float))
-        cols["index"].append(np.asarray(grp.get("index", np.zeros(n, int))))
-        cols["h"].append(np.asarray(grp.get("h", np.zeros(n)), float))
-        if "branch" in grp:
-            cols["branch"].append(np.asarray(grp["branch"]).astype(str))
-        else:
-            low = name.lower()
-            lab = "smooth" if "smooth" in low else "sulcus" if "sulcus" in low else ""
-            cols["branch"].append(np.full(n, lab))
-    labels = np.concatenate(cols["branch"])
-    if np.any(labels == "smooth") and np.any(labels == "sulcus"):
-        br = BranchData.from_arrays(
-            np.concatenate(cols["delta"]),
-            np.concatenate(cols["index"]),
-            np.concatenate(cols["h"]),
-            np.concatenate(cols["f"]),
-            labels,
-        )
-        d, _, f, _ = br.curve("smooth")
-        ds, _, fs, _ = br.curve("sulcus")
-        return (
-            delta_to_gap_mm(d, length_mm),
-            f,
-            delta_to_gap_mm(ds, length_mm),
-            fs,
-        )
-    if len(groups) > 1:
-        raise PipelineInputError(
-            f"{path}: {len(groups)} branch groups ({', '.join(n for n, _ in groups)}) "
-            "without 'smooth'/'sulcus' labels: cannot tell which is the compression "
-            "branch; export it as a curve.csv (gap_mm,force)."
-        )
-    g, f = model_curve_from_branch_arrays(
-        cols["delta"][0], cols["f"][0], length_mm, index=cols["index"][0]
-    )
-    return g, f, None, None
-
-
-def _force_files(exp_dir: Path, meta: dict) -> list[Path]:
-    files = [exp_dir / "experiment.toml"]
-    name = meta.get("force", {}).get("file")
-    if isinstance(name, str) and (exp_dir / name).is_file():
-        files.append(exp_dir / name)
-    return files
+    br = branch_data(pick_branch(read_branches(path), B, str(path)))
+    d, _, f, _ = br.curve("smooth")
+    ds, _, fs, _ = br.curve("sulcus")
+    return delta_to_gap_mm(d, length_mm), f, delta_to_gap_mm(ds, length_mm), fs
 
 
 def run(args: argparse.Namespace) -> int:
-    from sulcus_lab.forcefit import (
-        find_dwells,
-        fit_force,
-        measured_loading_curve,
-        read_model_curve_csv,
-    )
+    from analysis.config import load_experiment
+    from sulcus_lab.forcefit import fit_force, measured_force, read_model_curve_csv
 
     exp_dir: Path = args.dir
-    toml_path = exp_dir / "experiment.toml"
-    if not toml_path.is_file():
-        raise PipelineInputError(
-            f"{exp_dir}: no experiment.toml; expected an experiment folder."
-        )
-    with open(toml_path, "rb") as fh:
-        meta = tomllib.load(fh)
+    exp = load_experiment(exp_dir)  # names the file and key of any problem
     model: Path = args.model
     if not model.is_file():
         raise PipelineInputError(f"--model {str(model)!r}: no such file.")
     unload_g = unload_f = None
     if model.suffix.lower() in (".h5", ".hdf5"):
-        length = meta.get("sample", {}).get("length_mm")
-        if not isinstance(length, (int, float)) or length <= 0:
-            raise PipelineInputError(
-                f"{toml_path}: [sample] length_mm = {length!r}; a positive length is "
-                "needed to map the simulated delta to mm."
-            )
-        mg, mf, unload_g, unload_f = model_from_h5(model, float(length))
+        mg, mf, unload_g, unload_f = model_from_h5(model, exp.sample.length_mm)
     elif model.suffix.lower() == ".csv":
         mg, mf = read_model_curve_csv(model)
     else:
@@ -174,8 +90,17 @@ def run(args: argparse.Namespace) -> int:
 
     if args.unloading_model is not None:
         unload_g, unload_f = read_model_curve_csv(args.unloading_model)
-    gap, force, std = measured_loading_curve(exp_dir)
+    measured = measured_force(exp_dir)
+    gap, force, std = measured.compression_branch()
+    if gap.size == 0:
+        raise PipelineInputError(
+            f"{exp_dir}: the force log has no equilibrated loading step before a "
+            "sulcification."
+        )
     res = fit_force(gap, force, std, mg, mf, errors=args.errors)
+    force_files = [exp_dir / "experiment.toml"]
+    if exp.force is not None and (exp_dir / exp.force.file).is_file():
+        force_files.append(exp_dir / exp.force.file)
 
     out_dir: Path = args.out_dir or exp_dir / "processed"
     from sulcus_lab.provenance import provenance
@@ -189,11 +114,12 @@ def run(args: argparse.Namespace) -> int:
             "gap_mm": gap.tolist(),
             "force_N": force.tolist(),
             "std_N": std.tolist(),
-            "source": "sulcus_lab.forcefit.measured_loading_curve (temporary)",
+            "source": "analysis.curves (equilibrated loading dwells before the "
+            "first sulcification event of each cycle)",
         },
         "provenance": provenance(
             {"errors": args.errors},
-            [model, *_force_files(exp_dir, meta)],
+            [model, *force_files],
         ),
     }
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -202,18 +128,7 @@ def run(args: argparse.Namespace) -> int:
 
     from sulcus_lab.figures_compare import plot_force_fit
 
-    dwells = find_dwells(exp_dir)
-    loops = []
-    for c in sorted({d.cycle for d in dwells}):
-        ds = [d for d in dwells if d.cycle == c]
-        loops.append(
-            {
-                "gap_mm": np.array([d.gap_mm for d in ds]),
-                "force_N": np.array([d.force_N for d in ds]),
-                "std_N": np.array([d.std_N for d in ds]),
-                "loading": np.array([d.loading for d in ds]),
-            }
-        )
+    loops = measured.loops()
     plot_force_fit(
         out_dir / "force_fit.png",
         loops,

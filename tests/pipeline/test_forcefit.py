@@ -227,26 +227,17 @@ def test_fit_force_command_writes_json_beside_other_outputs(tmp_path):
 
 def _branches_h5(path, length_mm=36.0):
     """A labelled two-branch file: the smooth branch is the test model curve."""
-    from sulcus_lab.h5io import write_h5
+    from toy_branches import write_toy_branches
 
-    d_s = MODEL_GAP / length_mm
-    d_q = MODEL_GAP[MODEL_GAP < 15.1] / length_mm
-    write_h5(
+    gq = MODEL_GAP[MODEL_GAP < 15.1]
+    write_toy_branches(
         path,
-        {
-            "smooth": {
-                "delta": d_s,
-                "plate_force": np.interp(MODEL_GAP, MODEL_GAP, MODEL_F),
-                "index": (MODEL_GAP < 12.9).astype(int),  # unstable past the fold
-                "h": 0.1 * d_s,
-            },
-            "sulcus": {
-                "delta": d_q,
-                "plate_force": np.interp(d_q * length_mm, MODEL_GAP, MODEL_F) - 2e-4,
-                "index": np.zeros(d_q.size, int),
-                "h": 0.05 * d_q,
-            },
-        },
+        MODEL_GAP,
+        MODEL_F,
+        (MODEL_GAP < 12.9).astype(int),  # unstable past the fold
+        gq,
+        np.interp(gq, MODEL_GAP, MODEL_F) - 2e-4,
+        length_mm=length_mm,
     )
 
 

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sulcus_lab.forcefit import find_dwells, fit_force, measured_loading_curve
+from sulcus_lab.forcefit import fit_force, measured_force, measured_loading_curve
 from sulcus_lab.synth import SynthParams, default_sim, make_twin
 from sulcus_lab.synth_video import Camera
 
@@ -300,10 +300,11 @@ def test_measured_loading_curve_is_the_pre_sulcus_loading_steps(twin):
                     break
                 expected.append(d["gap_mm"])
     np.testing.assert_allclose(gap, expected)
-    sulcified = [d.gap_mm for d in find_dwells(exp) if d.sulcified]
-    assert sulcified == [
-        c["sulcus_event"]["gap_mm"] for c in truth["summary"]["cycles"]
-    ]
+    events = measured_force(exp).events
+    np.testing.assert_allclose(
+        events["gap_mm"].to_numpy(),
+        [c["sulcus_event"]["gap_mm"] for c in truth["summary"]["cycles"]],
+    )
 
 
 def test_force_fit_recovers_scale_and_offset_over_seeds(tmp_path):
@@ -378,26 +379,20 @@ def test_bead_scar_width_matches_the_truth(twin):
 
 
 def test_synth_command_from_a_branches_file(tmp_path):
+    from toy_branches import write_toy_branches
+
     from sulcus_lab.cli import main
-    from sulcus_lab.h5io import write_h5
 
     g = np.round(np.arange(11.0, 17.0 + 1e-9, 0.05), 6)
     f = 0.0129781 - 0.00192187 * (g - 14) + 0.00015317 * (g - 14) ** 2
     gq = g[g < 15.1]
-    write_h5(
+    write_toy_branches(
         tmp_path / "branches.h5",
-        {
-            "smooth": {
-                "delta": g / 36.0,
-                "plate_force": f,
-                "index": (g < 12.9).astype(int),
-            },
-            "sulcus": {
-                "delta": gq / 36.0,
-                "plate_force": np.interp(gq, g, f) - 1.7e-4 * (15.1 - gq),
-                "index": np.zeros(gq.size, int),
-            },
-        },
+        g,
+        f,
+        (g < 12.9).astype(int),
+        gq,
+        np.interp(gq, g, f) - 1.7e-4 * (15.1 - gq),
     )
     out = tmp_path / "twin"
     argv = ["synth", "--sim", str(tmp_path / "branches.h5"), "--out", str(out)]
