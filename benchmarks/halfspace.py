@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))  # run against this checkout, not an installed cop
 
 import numpy as np  # noqa: E402
 
-from solver.scenes.halfspace import solve  # noqa: E402
+from solver.scenes.halfspace import _three_point, crease_root, solve  # noqa: E402
 from sulcus_lab.atomic import atomic_file, atomic_path  # noqa: E402
 from sulcus_lab.provenance import machine, versions  # noqa: E402
 
@@ -33,14 +33,14 @@ FULL = {
     "blocks": (8.0, 16.0, 32.0, 64.0),
     "h_tip": 0.05,
     "alpha": 0.3,
-    "mesh_block": 16.0,
+    "mesh_block": 64.0,
     "mesh_factors": (2.0, 0.6),
 }
 QUICK = {
     "blocks": (4.0, 8.0, 16.0),
     "h_tip": 0.1,
     "alpha": 0.45,
-    "mesh_block": 8.0,
+    "mesh_block": 16.0,
     "mesh_factors": (2.0, 0.7),
 }
 
@@ -97,11 +97,52 @@ def _chart(summary: dict, path: Path) -> None:
     plt.close(fig)
 
 
+def _crosscheck(block: float, cfg: dict, summary: dict) -> dict:
+    """Mesh ladder at a second block: how much the mesh correction depends on N."""
+    levels = [crease_root(block, cfg["h_tip"], cfg["alpha"])]
+    for f in cfg["mesh_factors"]:
+        print(f"[crosscheck] block/L = {block:g}, h_tip = {cfg['h_tip'] * f:g}")
+        levels.append(crease_root(block, cfg["h_tip"] * f, cfg["alpha"] * f))
+    levels.sort(key=lambda r: -r.h_tip)
+    v = np.array([r.strain_c for r in levels])
+    lim, q = _three_point(np.array([1.0 / r.h_tip for r in levels[-3:]]), v[-3:])
+    ref = next(r for r in levels if r.h_tip == cfg["h_tip"])
+    corr = lim - ref.strain_c
+    dcorr = abs(corr - summary["mesh_correction"])
+    return {
+        "block_over_L": block,
+        "levels": [
+            {
+                "h_tip_over_L": r.h_tip,
+                "alpha": r.alpha,
+                "unknowns": int(r.n_unknowns),
+                "crease_strain": r.strain_c,
+                "newton_iterations": int(r.newton_iterations),
+                "wall_s": r.wall_s,
+                "status": r.status,
+            }
+            for r in levels
+        ],
+        "mesh_limit": lim,
+        "mesh_order": q,
+        "mesh_correction": corr,
+        "change_of_mesh_correction": dcorr,
+        "crease_strain_error_with_crosscheck": summary["crease_strain_error"] + dcorr,
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small ladder (~1 minute)")
     ap.add_argument(
         "--out", type=Path, default=ROOT / "benchmarks" / "results", help="folder"
+    )
+    ap.add_argument(
+        "--crosscheck-block",
+        type=float,
+        default=None,
+        help="also run the mesh ladder at this block: the change of the mesh "
+        "correction between blocks is added to the error bar",
     )
     args = ap.parse_args(argv)
     cfg = QUICK if args.quick else FULL
@@ -109,6 +150,8 @@ def main(argv: list[str] | None = None) -> int:
     res = solve(**cfg, progress=_progress)
     summary = res.summary()
     summary["mesh_block"] = cfg["mesh_block"]
+    if args.crosscheck_block is not None:
+        summary["crosscheck"] = _crosscheck(args.crosscheck_block, cfg, summary)
     for r in summary["block_ladder"] + summary["mesh_ladder"]:
         r["s_per_newton_iteration"] = r["wall_s"] / max(r["newton_iterations"], 1)
     record = {
@@ -142,6 +185,14 @@ def main(argv: list[str] | None = None) -> int:
         f"{summary['mesh_correction']:+.2e}, mesh error {summary['mesh_error']:.1e}, "
         f"order {summary['mesh_order']:.2f}); wall {record['total_wall_s']:.0f} s"
     )
+    if "crosscheck" in summary:
+        cc = summary["crosscheck"]
+        print(
+            f"crosscheck at N={cc['block_over_L']:g}: mesh correction "
+            f"{cc['mesh_correction']:+.2e} (order {cc['mesh_order']:.2f}); change "
+            f"{cc['change_of_mesh_correction']:.1e} -> error bar with crosscheck "
+            f"{cc['crease_strain_error_with_crosscheck']:.5f}"
+        )
     for r in summary["block_ladder"] + summary["mesh_ladder"]:
         print(
             f"  N={r['block_over_L']:>4g} h_tip={r['h_tip_over_L']:<6g} "

@@ -641,8 +641,8 @@ def solve(
     blocks: tuple[float, ...] = (8.0, 16.0, 32.0, 64.0),
     h_tip: float = 0.05,
     alpha: float = 0.3,
-    mesh_block: float = 16.0,
-    mesh_factors: tuple[float, ...] = (2.0, 0.5),
+    mesh_block: float | None = None,
+    mesh_factors: tuple[float, ...] = (2.0, 0.6),
     element: str = "p2p1-aug",
     kappa: float = 10.0,
     progress: Progress | None = None,
@@ -653,7 +653,8 @@ def solve(
     ----------
     blocks : block sizes N (units of the crease length L), at least three.
     h_tip, alpha : the ladder's mesh (tip size in units of L, grading rate).
-    mesh_block : block of the mesh study; mesh_factors scale h_tip and alpha of the
+    mesh_block : block of the mesh study (default: the largest block, where the
+        correction matters for the limit); mesh_factors scale h_tip and alpha of the
         extra meshes there (0.5 = every element size halved, about 4× unknowns).
     progress : optional callback (done, total, message).
     """
@@ -662,6 +663,7 @@ def solve(
         raise SolverInputError(
             f"blocks: need at least three block sizes to extrapolate, got {blocks}."
         )
+    mesh_block = max(blocks) if mesh_block is None else float(mesh_block)
     t0 = time.perf_counter()
     total = len(blocks) + len(mesh_factors)
     done = 0
