@@ -742,11 +742,13 @@ def trace_strip(
     keep_restart: bool = True,
     progress: Callable[[int, int | None, str], None] | None = None,
     start: tuple[np.ndarray, float, np.ndarray, tuple[np.ndarray, float]] | None = None,
+    seen_before: dict[str, float | None] | None = None,
 ) -> StripBranch:
     """One S-curve for skin stiffness B (loading path of the module docstring).
 
     ``start = (w, Delta, active, (t_w, t_Delta))`` resumes from a stored point
-    instead of bending the flat strip (see :func:`resume_strip`).
+    instead of bending the flat strip (see :func:`resume_strip`); ``seen_before``
+    the loading fold / unloading Delta already passed (for the stop rule).
 
     The run stops (status "complete") once, after the unloading (reversing) event,
     Delta has decreased below the loading fold's Delta by ``overshoot`` times the
@@ -783,6 +785,8 @@ def trace_strip(
             branch.wall_time_s = time.perf_counter() - t0
             return branch
     seen = {"fold": None, "unload": None, "prev_tl": None}
+    if seen_before:
+        seen.update(seen_before)
 
     def on_point(p: ContinuationPoint) -> str | None:
         m = prob.measures(p.z, p.lam, p.active)
@@ -905,12 +909,36 @@ def _finish(
         }
 
 
+def _seen(branch: Branch) -> dict[str, float | None]:
+    """Loading fold / unloading Delta already passed on ``branch`` (stop rule)."""
+    an = analyse_branch(branch)
+    out: dict[str, float | None] = {"fold": None, "unload": None, "prev_tl": None}
+    if an["loading_fold"]:
+        out["fold"] = an["loading_fold"]["Delta"]
+    if an["unloading"]:
+        out["unload"] = an["unloading"]["Delta"]
+    r = getattr(branch, "restart", None)
+    if r is not None and len(r["tangent_delta"]):
+        out["prev_tl"] = float(r["tangent_delta"][-1])
+    return out
+
+
 def resume_strip(
-    restart: dict[str, Any], index: int, *, reverse: bool = False, **options: Any
+    restart: dict[str, Any],
+    index: int,
+    *,
+    reverse: bool = False,
+    prior: Branch | None = None,
+    **options: Any,
 ) -> StripBranch:
     """Continue a stored branch from its point ``index`` (``branch.restart`` as
     written by :mod:`sulcus_lab.branch_io`), along the stored tangent (or against
-    it with ``reverse``), with the stored scene parameters."""
+    it with ``reverse``), with the stored scene parameters.
+
+    With ``prior`` (the stored branch itself, resumed from its last point) the
+    result is the whole branch: prior points, then the new ones (events, restart
+    arrays and wall time joined), and the stop rule knows the folds already passed.
+    """
     n = len(restart["delta"])
     if not -n <= index < n:
         raise SolverInputError(
@@ -932,7 +960,67 @@ def resume_strip(
         if k in restart
     }
     params.update(options)
-    return trace_strip(float(restart["B"]), start=start, **params)
+    if prior is not None:
+        params.setdefault("seen_before", _seen(prior))
+    more = trace_strip(float(restart["B"]), start=start, **params)
+    if prior is None:
+        return more
+    return join_branches(prior, more, index)
+
+
+def join_branches(first: Branch, more: StripBranch, index: int) -> StripBranch:
+    """``first`` up to its point ``index`` followed by ``more`` (which starts at that
+    point, so its first point is dropped)."""
+    k = (index % len(first.points)) + 1
+    out = StripBranch(
+        B=first.B,
+        aspect_ratio=first.aspect_ratio,
+        points=list(first.points[:k]) + list(more.points[1:]),
+        status=more.status,
+        message=more.message + " (resumed)",
+        wall_time_s=first.wall_time_s + more.wall_time_s,
+        n_unknowns=more.n_unknowns,
+    )
+    ev = [e for e in getattr(first, "events", []) if e["point_index"] < k]
+    for e in more.events:
+        if e["point_index"] >= 1:
+            ev.append({**e, "point_index": e["point_index"] - 1 + k})
+    out.events = ev
+    r1, r2 = getattr(first, "restart", None), more.restart
+    if r1 is not None and r2 is not None:
+        out.restart = dict(r2)
+        for key in ("w", "delta", "tangent_w", "tangent_delta", "active"):
+            out.restart[key] = np.concatenate(
+                [np.asarray(r1[key])[:k], np.asarray(r2[key])[1:]]
+            )
+    out.samples = more.samples
+    if out.samples is None and r1 is not None and out.restart is not None:
+        prob = StripProblem(
+            strip_mesh(
+                out.B,
+                W=float(out.restart.get("W", W_DEFAULT)),
+                h_min_factor=float(out.restart["h_min_factor"]),
+                alpha=float(out.restart["alpha"]),
+            ),
+            out.B,
+            element=str(out.restart["element"]),
+            kappa=float(out.restart["kappa"]),
+        )
+        states = list(
+            zip(
+                out.restart["w"],
+                out.restart["delta"],
+                out.restart["tangent_w"],
+                out.restart["tangent_delta"],
+                out.restart["active"],
+                strict=True,
+            )
+        )
+        try:
+            out.samples = sample_branches(prob, out, states)
+        except (StepFailure, IndexError, ValueError):
+            out.samples = None
+    return out
 
 
 def solve(

@@ -184,3 +184,14 @@ def test_a_stored_point_resumes_the_branch_where_it_was():
     assert again.points[1].delta < again.points[0].delta
     with pytest.raises(SolverInputError, match="index"):
         strip.resume_strip(r, 99)
+
+
+def test_resuming_with_the_prior_branch_joins_points_events_and_states():
+    first = strip.trace_strip(1e-4, h_min_factor=0.5, max_steps=3)
+    whole = strip.resume_strip(first.restart, -1, prior=first, max_steps=2)
+    n1 = len(first.points)
+    assert len(whole.points) > n1
+    np.testing.assert_allclose(whole.points[n1 - 1].delta, first.points[-1].delta)
+    assert whole.restart["w"].shape[0] == len(whole.points)
+    d = whole.column("delta")
+    assert np.all(np.diff(d) < 0)  # one continuous branch, no duplicated start
