@@ -110,6 +110,11 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="merge the --out folders of earlier --tag runs (folder name = tag)",
     )
+    ap.add_argument(
+        "--resume",
+        action="store_true",
+        help="with --merge: first resume the branches that did not complete",
+    )
     args = ap.parse_args(argv)
     if args.merge:
         return merge(args)
@@ -198,22 +203,69 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def row_of(br) -> dict:
+    """The benchmark row of one branch (from its own analysis)."""
+    s = strip.StripResult([br], {}).summary()
+    lf = s["loading_fold_strain"][0]
+    uf = s["unloading_max_strain_free"][0]
+    hmf = (getattr(br, "restart", None) or {}).get("h_min_factor", float("nan"))
+    return {
+        "B": br.B,
+        "h_min": br.B ** (1 / 3) / float(hmf),
+        "unknowns": br.n_unknowns,
+        "points": len(br.points),
+        "status": br.status,
+        "message": br.message,
+        "wall_time_s": br.wall_time_s,
+        "loading_fold_strain": lf,
+        "loading_fold_error": None if lf != lf else lf - strip.BIOT_STRAIN,
+        "unloading_max_strain_free": uf,
+        "unloading_error": None if uf != uf else uf - strip.T_POINT_STRAIN,
+        "unloading_strain_X0_smooth": s["unloading_strain_X0_smooth"][0],
+        "energy_barrier": s["energy_barrier"],
+    }
+
+
+def resume(folder: Path, max_wall: float) -> None:
+    """Resume every branch of folder/branches.h5 that did not complete, from its
+    last stored point, and rewrite the folder."""
+    from sulcus_lab.branch_io import read_branches
+
+    branches = read_branches(folder / "branches.h5")
+    out = []
+    for br in branches:
+        if br.status != "complete" and getattr(br, "restart", None) is not None:
+            print(
+                f"resuming B={br.B:g} from Delta={br.points[-1].delta:.5f}",
+                file=sys.stderr,
+                flush=True,
+            )
+            br = strip.resume_strip(br.restart, -1, prior=br, max_wall_s=max_wall)
+        out.append(br)
+    prov = provenance(
+        parameters={"scene": "strip", "B": [b.B for b in out], "resumed": True}
+    )
+    write_branches(folder / "branches.h5", out, provenance=prov)
+
+
 def merge(args) -> int:
-    """Combine the --out folders and results of several tagged runs."""
+    """Combine the --out folders of several tagged runs (rows recomputed from the
+    stored branches, so resumed branches count whole)."""
     from sulcus_lab.branch_io import read_branches
 
     res_dir = ROOT / "benchmarks" / "results"
-    branches, rows, nat, hmf = [], [], None, None
+    branches, nat, hmf = [], None, None
     for folder in args.merge:
+        if args.resume:
+            resume(folder, args.max_wall)
         branches += read_branches(folder / "branches.h5")
-        tag = folder.name
-        rec = json.loads((res_dir / f"continuation_{tag}.json").read_text())
-        rows += rec["rows"]
-        nat = nat or rec.get("natural_vs_arclength")
-        hmf = rec["h_min_factor"]
-    order = sorted(range(len(branches)), key=lambda i: -branches[i].B)
-    branches = [branches[i] for i in order]
-    rows = sorted(rows, key=lambda r: -r["B"])
+        rec_path = res_dir / f"continuation_{folder.name}.json"
+        if rec_path.exists():
+            rec = json.loads(rec_path.read_text())
+            nat = nat or rec.get("natural_vs_arclength")
+            hmf = rec["h_min_factor"]
+    branches.sort(key=lambda b: -b.B)
+    rows = [row_of(b) for b in branches]
     family = strip.StripResult(
         branches, {"B": [b.B for b in branches], "h_min_factor": hmf}
     )
@@ -225,9 +277,12 @@ def merge(args) -> int:
         "h_min_factor": hmf,
         "rows": rows,
         "family_wall_time_s": family.wall_time_s,
-        "family_wall_time_note": "sum of the per-B runs (run in parallel processes)",
+        "family_wall_time_note": "sum of the per-B runs (two parallel processes)",
         "biot_limit": summ["biot_limit"],
         "t_point_limit": summ["t_point_limit"],
+        "unloading_strain_X0_smooth_limit": strip.extrapolate_B(
+            summ["B"], summ["unloading_strain_X0_smooth"]
+        ),
         "natural_vs_arclength": nat,
         "machine": machine(),
         "versions": versions(),
@@ -251,7 +306,15 @@ def merge(args) -> int:
             )
     print(
         json.dumps(
-            {k: out[k] for k in ("biot_limit", "t_point_limit", "family_wall_time_s")},
+            {
+                k: out[k]
+                for k in (
+                    "biot_limit",
+                    "t_point_limit",
+                    "unloading_strain_X0_smooth_limit",
+                    "family_wall_time_s",
+                )
+            },
             default=float,
         )
     )
