@@ -218,13 +218,34 @@ def main() -> None:
             "first_below_1e-4": ok[0] if ok else None,
             "reference_timings": ref.timings,
         }
-    # 60-state history at the fan that reached 1e-4: a synthetic loading cycle
-    # (bending tightens, a fold opens and deepens, then the cycle runs back)
-    hs = record["scenes"]["horseshoe_sulcus"]
-    n_hist = hs["first_below_1e-4"]["n_rays"] if hs["first_below_1e-4"] else ns[-1]
+    # 60-state history of a synthetic loading cycle (bending tightens, a fold opens
+    # and deepens, then the cycle runs back): the smallest fan whose rows reach 1e-4
+    # on every 10th state against a 2^18-ray reference, then all 60 states timed
     states = loading_cycle(60)
     sc = scenes()["horseshoe_sulcus"]
     x, i = sc["profile"]
+    pick = list(range(0, len(states), 10))
+    first = render_raster(states[0], x, i, n_rays=1024, **sc["kw"])
+    kw_fix = {**sc["kw"], "screen_y_mm": first.screen_y_mm}
+    refs = [
+        render_raster(states[k], x, i, n_rays=n_ref, **kw_fix).irradiance for k in pick
+    ]
+    trials = []
+    n_hist = None
+    for n in (1024, 2048, 4096, 8192, 16384, 32768):
+        rows = [
+            render_raster(states[k], x, i, n_rays=n, **kw_fix).irradiance for k in pick
+        ]
+        errs = [
+            float(np.sum(np.abs(r - f)) / np.sum(np.abs(f)))
+            for r, f in zip(rows, refs, strict=True)
+        ]
+        trials.append({"n_rays": n, "row_errors": errs})
+        print(f"history fan N={n}: max row error {max(errs):.2e}")
+        if max(errs) < 1e-4:
+            n_hist = n
+            break
+    n_hist = n_hist or trials[-1]["n_rays"]
     wall, hist = timed(
         lambda: render_history(states, x, i, n_rays=n_hist, **sc["kw"]), 1
     )
@@ -233,11 +254,13 @@ def main() -> None:
         "n_rays": n_hist,
         "wall_s": wall,
         "shape": list(np.asarray(hist).shape),
+        "checked_states": pick,
+        "fan_trials": trials,
     }
+    print(f"history: {len(states)} states x {n_hist} rays in {wall:.2f} s")
     figures(states, sc, hist, HERE / "results")
     record["throughput"] = throughput()
     record["load_average_end"] = os.getloadavg()
-    print(f"history: 60 states x {n_hist} rays in {wall:.2f} s")
     out = HERE / "results"
     out.mkdir(exist_ok=True)
     (out / "optics.json").write_text(json.dumps(record, indent=2))
