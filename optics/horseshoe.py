@@ -13,7 +13,8 @@ Labels: from the axis point of the inner surface, each side runs up to the first
 (inner surface), then to the next corner (leg end), and the rest is outer surface. The
 sulcus is the part of the inner surface next to the axis that bulges convexly into the
 air (it curls into the fold), ending where the surface turns concave like the cylinder
-(the inflection) — see :func:`label_section`.
+(the maximum of the cumulative turning, robust to noisy outlines) — see
+:func:`label_section`.
 """
 
 from __future__ import annotations
@@ -153,7 +154,7 @@ def label_section(
     polygon: np.ndarray,
     axis_x: float = 0.0,
     corner_deg: float = 60.0,
-    turn_tol: float = 1e-6,
+    min_turn_deg: float = 5.0,
 ) -> tuple[np.ndarray | None, float]:
     """Label bits per segment of a horseshoe-like full section (see module docstring).
 
@@ -204,25 +205,19 @@ def label_section(
             v = (v + direction) % m
         labels[np.array(inner)] = LABEL_INNER
         labels[np.array(ends)] = LABEL_LEG_END
-        # sulcus: skip the axis vertex, then straight vertices, then a convex run
+        # sulcus: walking outward from the axis, the cumulative turning (the tangent
+        # angle relative to the axis point; position noise does not accumulate in
+        # it) rises over the convex shoulder and falls along the concave cylinder:
+        # the shoulder ends at its maximum, if that exceeds min_turn_deg
         verts = [(k + 1) % m if direction > 0 else k for k in inner]
-        state = "start"
+        # (neither the axis vertex nor the leg-end corner that closes the walk)
+        verts = [vv for vv in verts[:-1] if not np.isclose(p[vv, 0], axis_x)]
         last_convex = None
-        for vv in verts:
-            if np.isclose(p[vv, 0], axis_x):
-                continue
-            tv = turn[vv]
-            if state == "start":
-                if tv > turn_tol:
-                    state = "convex"
-                    last_convex = vv
-                elif tv < -turn_tol:
-                    break
-            elif state == "convex":
-                if tv > turn_tol:
-                    last_convex = vv
-                elif tv < -turn_tol:
-                    break
+        if verts:
+            cum = np.cumsum(turn[np.array(verts)])
+            k_max = int(np.argmax(cum))
+            if cum[k_max] > np.deg2rad(min_turn_deg):
+                last_convex = verts[k_max]
         if last_convex is not None:
             xs = abs(p[last_convex, 0] - axis_x)
             halfwidths.append(xs)

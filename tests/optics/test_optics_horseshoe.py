@@ -329,3 +329,21 @@ def test_plate_helper_gives_disjoint_plates_in_contact_with_the_legs():
     assert r.ledger.absorbed == 0.0  # the narrow sheet misses the plates
     with pytest.raises(OpticsInputError, match="delta"):
         plate_polygons(0.0, 0.0, 1.0)
+
+
+@pytest.mark.parametrize("sigma", [0.0, 2e-4], ids=["clean", "noisy"])
+def test_sulcus_label_survives_a_fine_noisy_outline(sigma):
+    # 2000-point half outline with seeded position noise of 2% of the spacing
+    h = horseshoe_half(
+        n_arc=800, n_leg=200, fold_depth=0.8, shoulder=0.6, n_shoulder=100, n_fold=40
+    )
+    rng = np.random.default_rng(5)
+    off = np.abs(h[:, 0]) > 1e-12
+    h[off] += rng.normal(0.0, sigma, (off.sum(), 2))
+    sec = full_section(h)
+    assert 0.55 <= sec.sulcus_halfwidth <= 0.61
+    smooth = horseshoe_half(n_arc=800, n_leg=200)
+    smooth[np.abs(smooth[:, 0]) > 1e-12] += rng.normal(
+        0.0, sigma, (int(np.sum(np.abs(smooth[:, 0]) > 1e-12)), 2)
+    )
+    assert full_section(smooth).sulcus_halfwidth == 0.0
