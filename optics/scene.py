@@ -164,8 +164,14 @@ def _check_index(value: float, what: str) -> float:
     return v
 
 
-def compile_scene(scene: Scene, chunk: int = 8, validate: bool = True) -> CompiledScene:
+def compile_scene(
+    scene: Scene, chunk: int | None = None, validate: bool = True
+) -> CompiledScene:
     """Validate a scene and flatten it for the tracer.
+
+    ``chunk`` segments share one bounding box in the intersection search; by default
+    ``2^round(log2(sqrt(M) / 2))`` within [8, 64] for M segments (measured fastest
+    from 500 to 4000 segments).
 
     Raises :class:`OpticsInputError` for non-positive indices, open or self-intersecting
     polygons, bodies that overlap one another, slits outside their body and a screen
@@ -313,6 +319,11 @@ def compile_scene(scene: Scene, chunk: int = 8, validate: bool = True) -> Compil
             )
     # chunks of consecutive segments with bounding boxes (plus a never-hit dummy)
     M = len(kind_)
+    if chunk is None:
+        chunk = int(np.clip(2 ** round(np.log2(max(np.sqrt(M), 1.0) / 2)), 8, 64))
+    chunk = int(chunk)
+    if chunk < 1:
+        raise OpticsInputError(f"chunk must be >= 1, got {chunk}")
     K = max(1, -(-M // chunk))
     table = np.full((K, chunk), M, dtype=np.int64)
     idx = np.arange(M)
