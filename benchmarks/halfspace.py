@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))  # run against this checkout, not an installed cop
 
 import numpy as np  # noqa: E402
 
-from solver.scenes.halfspace import _three_point, crease_root, solve  # noqa: E402
+from solver.scenes.halfspace import QUICK, _three_point, crease_root, solve  # noqa: E402
 from sulcus_lab.atomic import atomic_file, atomic_path  # noqa: E402
 from sulcus_lab.provenance import machine, versions  # noqa: E402
 
@@ -35,13 +35,6 @@ FULL = {
     "alpha": 0.3,
     "mesh_block": 64.0,
     "mesh_factors": (2.0, 0.6),
-}
-QUICK = {
-    "blocks": (4.0, 8.0, 16.0),
-    "h_tip": 0.1,
-    "alpha": 0.45,
-    "mesh_block": 16.0,
-    "mesh_factors": (2.0, 0.7),
 }
 
 

@@ -45,6 +45,35 @@ class Section:
     fold: float
 
 
+def close_tip_cavity(outline: np.ndarray) -> tuple[np.ndarray, float]:
+    """Close the cavity between a self-contact fold and its tip (optically bonded).
+
+    The solver's half outline starts at the fold tip X = (0, W) and ends on the upper
+    surface coming back to it. On the self-contacting branch the surface touches the
+    axis x1 = 0 along the contact set, and between the contact set and the tip the
+    fold may stay open by a cavity of size ~ l_r (the paper's "cavity of fixed size
+    l_r"). Its width is far below the laser wavelength (sub-micrometre at the
+    experiment's scale), where frustrated total internal reflection makes it
+    transparent; a bonded fold (:func:`full_section`) needs it closed, so the cavity's
+    wall is put on the axis. Call it on a solver half outline before
+    :func:`full_section` when the fold is to be bonded. Returns the outline and
+    the widest gap closed (same units).
+    """
+    o = np.array(outline, dtype=float)
+    size = float(np.max(np.ptp(o, axis=0)))
+    on = np.abs(o[:, 0]) <= 1e-7 * size
+    k = 0  # end of the axis run that starts at the tip (the symmetry edge)
+    while k + 1 < len(o) and on[k + 1]:
+        k += 1
+    later = np.flatnonzero(on[k + 1 :]) + k + 1
+    if len(later) == 0:
+        return o, 0.0
+    first = int(later[0])
+    gap = float(np.max(np.abs(o[first:, 0])))
+    o[first:, 0] = 0.0
+    return o, gap
+
+
 def full_section(
     half: object,
     fold: str = "bonded",

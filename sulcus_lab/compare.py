@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from optics.horseshoe import close_tip_cavity
 from solver.branch import Branch
 from sulcus_lab.atomic import atomic_file
 from sulcus_lab.errors import PipelineInputError
@@ -88,33 +89,6 @@ def pick_branch(branches: list[Branch], B: float | None, source: str) -> Branch:
         f"{source}: no branch with B = {B:g}; it holds B = "
         f"{', '.join(f'{b.B:g}' for b in branches)}"
     )
-
-
-def close_tip_cavity(outline: np.ndarray) -> tuple[np.ndarray, float]:
-    """Close the cavity between a self-contact fold and its tip (optically bonded).
-
-    The solver's half outline starts at the fold tip X = (0, W) and ends on the upper
-    surface coming back to it. On the self-contacting branch the surface touches the
-    axis x1 = 0 along the contact set, and between the contact set and the tip the
-    fold may stay open by a cavity of size ~ l_r (the paper's "cavity of fixed size
-    l_r"). Its width is far below the laser wavelength (sub-micrometre at the
-    experiment's scale), where frustrated total internal reflection makes it
-    transparent; the optics models a closed fold as bonded, so the cavity's wall is
-    put on the axis. Returns the outline and the widest gap closed (same units).
-    """
-    o = np.array(outline, dtype=float)
-    size = float(np.max(np.ptp(o, axis=0)))
-    on = np.abs(o[:, 0]) <= 1e-7 * size
-    k = 0  # end of the axis run that starts at the tip (the symmetry edge)
-    while k + 1 < len(o) and on[k + 1]:
-        k += 1
-    later = np.flatnonzero(on[k + 1 :]) + k + 1
-    if len(later) == 0:
-        return o, 0.0
-    first = int(later[0])
-    gap = float(np.max(np.abs(o[first:, 0])))
-    o[first:, 0] = 0.0
-    return o, gap
 
 
 def measured_history(results_h5: Path) -> dict[str, np.ndarray]:

@@ -239,10 +239,10 @@ def run_demo(
 
 def _rays_figure(exp_dir: Path, branches_h5: Path, path: Path) -> Path | None:
     from analysis.config import load_experiment
+    from optics.horseshoe import close_tip_cavity
     from optics.render import ray_paths, render_raster
     from optics.source import read_profile
     from sulcus_lab.branch_io import read_branches
-    from sulcus_lab.compare import close_tip_cavity
     from sulcus_lab.figures_optics import plot_rays
 
     exp = load_experiment(exp_dir)
@@ -286,9 +286,7 @@ def _solver_checks(quick: bool) -> dict[str, Any]:
         else b["critical_strain"] - 0.45631098730
     )
     if not quick:
-        from sulcus_lab.commands.solve import QUICK_HALFSPACE
-
-        h = halfspace.solve(**QUICK_HALFSPACE).summary()
+        h = halfspace.solve(**halfspace.QUICK).summary()
         out["half-space crease strain (coarse)"] = h.get("crease_strain")
-        out["half-space crease strain error bar"] = h.get("crease_strain_err")
+        out["half-space crease strain error bar"] = h.get("crease_strain_error")
     return out

@@ -637,6 +637,16 @@ class HalfspaceResult:
         }
 
 
+#: A coarse ladder for a fast look (about 15 s): three small blocks, coarse mesh.
+QUICK: dict[str, object] = {
+    "blocks": (4.0, 8.0, 16.0),
+    "h_tip": 0.1,
+    "alpha": 0.45,
+    "mesh_block": 16.0,
+    "mesh_factors": (2.0, 0.7),
+}
+
+
 def solve(
     blocks: tuple[float, ...] = (8.0, 16.0, 32.0, 64.0),
     h_tip: float = 0.05,

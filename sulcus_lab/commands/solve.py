@@ -82,7 +82,9 @@ def _params(args: argparse.Namespace) -> list[dict[str, Any]]:
                 "ladder of block sizes and meshes (use --quick for a coarse one)"
             )
         if args.quick:
-            common.update(QUICK_HALFSPACE)
+            from solver.scenes.halfspace import QUICK
+
+            common.update(QUICK)
         return [common]
     if args.refine:
         raise PipelineInputError(
@@ -90,10 +92,6 @@ def _params(args: argparse.Namespace) -> list[dict[str, Any]]:
             "h_min = l_r/10 (use --quick for l_r/3)"
         )
     return [{**common, "B": args.B or [1e-7], "quick": bool(args.quick)}]
-
-
-#: A coarse half-space ladder (seconds, not minutes): three small blocks, coarse mesh.
-QUICK_HALFSPACE: dict[str, Any] = {"blocks": (4.0, 8.0, 16.0), "mesh_block": 8.0}
 
 
 def run(args: argparse.Namespace) -> int:

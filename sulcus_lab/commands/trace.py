@@ -151,44 +151,24 @@ def outlines_to_mm(outlines_ls: list[np.ndarray], length_mm: float) -> list[np.n
             f"--length-mm must be a positive length (L_s in mm) to scale solver "
             f"outlines, got {length_mm!r}"
         )
-    return [np.asarray(o, dtype=float) * float(length_mm) for o in outlines_ls]
+    from optics.horseshoe import close_tip_cavity
+
+    # a self-contact fold is bonded: close the sub-wavelength cavity at its tip
+    return [
+        close_tip_cavity(np.asarray(o, dtype=float) * float(length_mm))[0]
+        for o in outlines_ls
+    ]
 
 
 def read_branch_outlines(path: Path) -> list[np.ndarray]:
-    """Deformed outlines stored in a branches.h5 file, in file order: every (m, 2)
-    dataset named ``outline`` (the layout is the lead's to fix; this reader only
-    relies on that name)."""
-    import h5py
+    """Deformed half-section outlines (units of L_s) of every state of every branch
+    in a branches file of ``sulcus-lab solve strip``, in file order."""
+    from sulcus_lab.branch_io import read_branches
 
-    found: list[tuple[str, np.ndarray]] = []
-    try:
-        with h5py.File(path, "r") as fh:
-
-            def visit(name, obj):
-                if (
-                    isinstance(obj, h5py.Dataset)
-                    and name.split("/")[-1] == "outline"
-                    and obj.ndim == 2
-                    and obj.shape[1] == 2
-                ):
-                    found.append((name, obj[()]))
-
-            fh.visititems(visit)
-    except OSError as exc:
-        raise OpticsInputError(f"{path}: cannot read HDF5 ({exc})") from exc
-    if not found:
-        raise OpticsInputError(
-            f"{path}: no (m, 2) datasets named 'outline' found (expected one deformed "
-            "half-section per state)"
-        )
-
-    def natural(name: str):
-        return [
-            int(t) if t.isdigit() else t for t in __import__("re").split(r"(\d+)", name)
-        ]
-
-    found.sort(key=lambda kv: natural(kv[0]))
-    return [v for _, v in found]
+    outlines = [p.outline for b in read_branches(path) for p in b.points]
+    if not outlines:
+        raise OpticsInputError(f"{path}: the branches file holds no state")
+    return outlines
 
 
 def run(args: argparse.Namespace) -> int:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 
-import h5py
 import numpy as np
 import pytest
 
@@ -87,13 +86,44 @@ def test_single_geometry_writes_raster_summary_h5_and_figure(inputs):
     assert (out / "rays.png").stat().st_size > 1000
 
 
+def _branches_file(path, outlines):
+    """A branches file (the solver's format) whose states have these outlines."""
+    from solver.branch import Branch, StatePoint
+    from sulcus_lab.branch_io import write_branches
+
+    pts = [
+        StatePoint(
+            delta=0.4 - 0.01 * k,
+            h=0.1,
+            energy=0.0,
+            energy_bulk=0.0,
+            energy_skin=0.0,
+            plate_force=0.01,
+            index=0,
+            n_active_self=0,
+            n_active_plate=1,
+            strain_x0=0.4,
+            max_strain_free=0.4,
+            label="regular",
+            surface_X1=np.zeros(2),
+            surface_strain=np.zeros(2),
+            outline=o,
+        )
+        for k, o in enumerate(outlines)
+    ]
+    write_branches(path, [Branch(B=1e-7, aspect_ratio=9.0, points=pts)])
+
+
 def test_branches_h5_gives_a_history(inputs):
     tmp, prof, _ = inputs
     f = tmp / "branches.h5"
-    with h5py.File(f, "w") as fh:
-        for k, d in enumerate([0.1, 0.3, 0.5]):
-            h = horseshoe_half(notch_halfwidth=0.8, notch_depth=d) / 36.0
-            fh[f"points/{k}/outline"] = h
+    _branches_file(
+        f,
+        [
+            horseshoe_half(notch_halfwidth=0.8, notch_depth=d) / 36.0
+            for d in (0.1, 0.3, 0.5)
+        ],
+    )
     out = tmp / "hist"
     rc = main(
         [
@@ -154,8 +184,7 @@ def test_bad_input_exits_2_with_a_message(inputs, capsys, args, match):
         base["--profile"] = str(bad)
     elif args[0] == "--h5-no-length":
         f = tmp / "b.h5"
-        with h5py.File(f, "w") as fh:
-            fh["points/0/outline"] = horseshoe_half() / 36.0
+        _branches_file(f, [horseshoe_half() / 36.0])
         base["--geometry"] = str(f)
     else:
         base[args[0]] = args[1]

@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 from test_synth import tiny_params
 
+from optics.horseshoe import close_tip_cavity
 from sulcus_lab.cli import main
 from sulcus_lab.commands.synth import _sim_from_h5
-from sulcus_lab.compare import close_tip_cavity, compare_folder
+from sulcus_lab.compare import compare_folder
 from sulcus_lab.h5io import read_h5
 from sulcus_lab.process import process_folder
 from sulcus_lab.synth import make_twin

@@ -92,7 +92,8 @@ def test_sample_a_events_match_the_truth_file(sample_run):
         assert abs(ge["time_s"] - te["time_s"]) < 1.0
         assert abs(ge["gap_mm"] - te["gap_mm"]) <= 0.2 + 1e-9
         assert ge["force_jump_N"] == pytest.approx(te["force_jump_N"], rel=0.1)
-        assert g["caustic"] is None  # no caustic stage yet
+        for key in ("formation_gap_mm", "vanishing_gap_mm"):
+            assert abs(g["caustic"][key] - t["caustic"][key]) <= 0.2 + 1e-9, key
 
 
 def test_sample_a_outputs(sample_run):
@@ -123,7 +124,7 @@ def test_sample_a_outputs(sample_run):
     assert prov["parameters"]["force"]["window_s"] == 1.0
     # One line per skipped analysis, saying which and why.
     skipped = [m for m in said if ": skipped: " in m]
-    assert sorted(m.split(":")[0] for m in skipped) == ["beads", "caustic", "highspeed"]
+    assert skipped == []  # sample-a has every record
 
 
 def test_synthetic_folder_with_a_cycle_without_event(tmp_path):
