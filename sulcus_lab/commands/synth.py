@@ -190,21 +190,19 @@ def run(args: argparse.Namespace) -> int:
     if args.count == 1:
         print(_one(args, sim, args.seed, args.out, progress=True))
         return 0
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from functools import partial
 
-    from tqdm import tqdm
+    from sulcus_lab.jobs import run_jobs
 
     jobs = [(args.seed + i, args.out / f"twin_{i:03d}") for i in range(args.count)]
-    failed = []
-    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        futures = {
-            pool.submit(_one, args, sim, seed, out, False): out for seed, out in jobs
-        }
-        for fut in tqdm(as_completed(futures), total=len(futures), desc="twins"):
-            try:
-                print(fut.result())
-            except Exception as exc:  # one failed twin must not stop the others
-                failed.append(f"{futures[fut]}: {exc}")
-    for line in failed:
-        print(f"failed: {line}")
-    return 1 if failed else 0
+    outcomes = run_jobs(
+        partial(_one_job, args, sim), jobs, jobs=args.jobs, desc="twins"
+    )
+    for o in outcomes:
+        print(o.result if o.ok else f"failed: {o.item[1]}: {o.error}")
+    return 0 if all(o.ok for o in outcomes) else 1
+
+
+def _one_job(args: argparse.Namespace, sim, job: tuple[int, Path]) -> str:
+    seed, out = job
+    return _one(args, sim, seed, out, False)
