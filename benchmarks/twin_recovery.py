@@ -1,0 +1,397 @@
+"""Benchmark: how well ``process`` + ``fit-force`` recover a digital twin's truth.
+
+N randomized twins (``sulcus_lab.synth.make_twin(randomize=True, quick=True)``: other
+labs' cameras, codecs, bit depths, noise, tilts, force rates, dropped rows) are
+written and processed (``sulcus_lab.process.process_folder``). For every twin the
+benchmark records the error of every recovered quantity against ``truth.json``:
+
+- per cycle: the sulcus event time (s) and gap (in steps), missed and false events;
+- per cycle: the caustic formation and vanishing gaps (in steps);
+- the high-speed nucleation frame (frames);
+- the bead scar width at the centre, ``w_measured / w_true - 1``;
+- the force fit ``force_N = scale * f(gap) + offset_N`` of the processed compression
+  branch (``sulcus_lab.compare.measured_force_curves``) against the truth's model
+  curve: ``(scale - scale_true) / scale_err`` and the same for the offset;
+- the processing wall time (s).
+
+A stage that raises is recorded as a failure of that stage (its message is kept) and
+the others still run, so one broken analysis does not hide the rest. Recovery rates
+are the fractions within the tolerances of issue 7 (``TOLERANCES``). Results go to
+``benchmarks/results/twin_recovery.json`` with machine and versions, and the chart
+``benchmarks/results/twin_recovery.png`` (error distributions, and each twin's worst
+normalised error against its processing time on log-log axes).
+
+Usage: ``python benchmarks/twin_recovery.py [--quick] [--count N] [--jobs 2]
+[--seed S]`` (default 30 twins, ``--quick`` 6).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import tempfile
+import time
+import traceback
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from analysis.errors import ExperimentError  # noqa: E402
+from sulcus_lab.compare import measured_force_curves  # noqa: E402
+from sulcus_lab.errors import PipelineInputError  # noqa: E402
+from sulcus_lab.forcefit import fit_force  # noqa: E402
+from sulcus_lab.h5io import read_h5  # noqa: E402
+from sulcus_lab.process import Stage, StageOutput, _stage_list, process_folder  # noqa: E402
+from sulcus_lab.provenance import machine, versions  # noqa: E402
+from sulcus_lab.synth import make_twin  # noqa: E402
+
+RESULTS = ROOT / "benchmarks" / "results"
+NAME = "twin_recovery"
+
+#: Tolerances of issue 7 and brief H, in the units of each error.
+TOLERANCES: dict[str, float] = {
+    "event_time_s": 1.0,  # |t_found - t_true| (s)
+    "event_gap_steps": 1.0,  # |gap_found - gap_true| / step_mm
+    "formation_steps": 1.0,
+    "vanishing_steps": 1.0,
+    "nucleation_frames": 2.0,
+    "scar_width_rel": 0.10,
+    "scale_z": 2.0,  # |scale - scale_true| / scale_err
+    "offset_z": 2.0,
+}
+
+
+def guarded(stage: Stage) -> Stage:
+    """``stage`` with its input errors turned into a skip that names the failure
+    (``"FAILED: <error>"``), so the later stages still run."""
+
+    def run(ctx: Any) -> StageOutput:
+        try:
+            return stage.run(ctx)
+        except (ExperimentError, PipelineInputError, OSError, ValueError) as exc:
+            return StageOutput.skip(f"FAILED: {type(exc).__name__}: {exc}")
+
+    return Stage(stage.name, run, stage.description)
+
+
+def _centre_width(beads_truth: dict) -> float:
+    z = np.asarray(beads_truth["z_mm"], float)
+    w = np.asarray(beads_truth["width_mm"], float)
+    return float(w[np.argmin(np.abs(z))])
+
+
+def recovery_errors(truth: dict, summary: dict, results: dict | None) -> dict:
+    """Signed errors of every recovered quantity of one processed twin.
+
+    Parameters
+    ----------
+    truth : the twin's ``truth.json``.
+    summary : ``processed/summary.json`` of its folder.
+    results : ``processed/results.h5`` read with :func:`sulcus_lab.h5io.read_h5`
+        (None when processing failed before writing it).
+
+    Returns
+    -------
+    dict with lists ``event_time_s`` (s), ``event_gap_steps``, ``formation_steps``,
+    ``vanishing_steps`` (gap errors divided by ``step_mm``), scalars
+    ``nucleation_frames``, ``scar_width_rel`` (``w / w_true - 1``), ``scale_z``,
+    ``offset_z`` (fit error over its standard error; None when not measurable),
+    counts ``missed_events``, ``false_events``, ``missed_caustic``,
+    ``false_caustic``, and ``failures`` {stage: message}.
+    """
+    step = float(truth["params"]["step_mm"])
+    out: dict[str, Any] = {
+        "event_time_s": [],
+        "event_gap_steps": [],
+        "formation_steps": [],
+        "vanishing_steps": [],
+        "missed_events": 0,
+        "false_events": 0,
+        "missed_caustic": 0,
+        "false_caustic": 0,
+        "nucleation_frames": None,
+        "scar_width_rel": None,
+        "scale_z": None,
+        "offset_z": None,
+        "failures": {
+            k: v
+            for k, v in summary.get("skipped", {}).items()
+            if str(v).startswith("FAILED")
+        },
+    }
+    got = {int(c["index"]): c for c in summary.get("cycles", [])}
+    # a run that failed as a whole measured nothing: no missed events either
+    ran = results is not None or bool(got)
+    for want in truth["summary"]["cycles"] if ran else []:
+        g = got.get(int(want["index"]), {})
+        ev_w, ev_g = want["sulcus_event"], g.get("sulcus_event")
+        if ev_w is not None and ev_g is None:
+            out["missed_events"] += 1
+        elif ev_w is None and ev_g is not None:
+            out["false_events"] += 1
+        elif ev_w is not None:
+            out["event_time_s"].append(ev_g["time_s"] - ev_w["time_s"])
+            out["event_gap_steps"].append((ev_g["gap_mm"] - ev_w["gap_mm"]) / step)
+        ca_w, ca_g = want["caustic"], g.get("caustic")
+        if "caustic" in out["failures"]:
+            continue
+        if ca_w is not None and ca_g is None:
+            out["missed_caustic"] += 1
+        elif ca_w is None and ca_g is not None:
+            out["false_caustic"] += 1
+        elif ca_w is not None:
+            for key, name in (
+                ("formation_gap_mm", "formation_steps"),
+                ("vanishing_gap_mm", "vanishing_steps"),
+            ):
+                if ca_w[key] is None or ca_g.get(key) is None:
+                    if (ca_w[key] is None) != (ca_g.get(key) is None):
+                        out[name].append(math.inf)
+                    continue
+                out[name].append((ca_g[key] - ca_w[key]) / step)
+    hs_w, hs_g = truth.get("highspeed"), summary.get("highspeed")
+    if hs_w is not None and hs_g is not None:
+        k = hs_g.get("nucleation_frame")
+        out["nucleation_frames"] = (
+            math.inf if k is None else float(k - hs_w["nucleation_frame"])
+        )
+    b_w, b_g = truth.get("beads"), summary.get("beads")
+    if b_w is not None and b_g is not None:
+        w = b_g.get("center_width_mm")
+        out["scar_width_rel"] = (
+            math.inf if w is None else float(w / _centre_width(b_w) - 1)
+        )
+    if results is not None and "force" in results:
+        fm = truth["force_model"]
+        _, pts = measured_force_curves(results)
+        try:
+            r = fit_force(
+                pts["gap_mm"], pts["force_N"], pts["std_N"], fm["gap_mm"], fm["f"]
+            )
+        except PipelineInputError as exc:
+            out["failures"]["fit_force"] = f"FAILED: {exc}"
+        else:
+            out["scale_z"] = float((r.scale - fm["scale_N"]) / r.scale_err)
+            out["offset_z"] = float((r.offset_N - fm["offset_N"]) / r.offset_err_N)
+            out["fit_n_points"] = int(r.n_points)
+            out["fit_chi2_red"] = float(r.chi2_red)
+    return out
+
+
+def lab_id(truth: dict) -> str:
+    """Readable id of a twin's lab: seed, codec or PNG bit depth, tilt, force rate."""
+    p = truth["params"]
+    cam = p["camera"]
+    rec = f"png{cam['bit_depth']}" if cam["bit_depth"] == 16 else cam["codec"].lower()
+    return (
+        f"seed{truth['seed']}-{rec}-{cam['channel']}-tilt{cam['tilt_deg']:+.0f}"
+        f"-{p['rate_hz']:g}Hz"
+    )
+
+
+def run_twin(seed: int, workdir: str) -> dict:
+    """Write, process and score one randomized twin (one job of the pool)."""
+    folder = Path(workdir) / f"twin_{seed:05d}"
+    t0 = time.perf_counter()
+    truth = make_twin(folder, seed=seed, randomize=True, quick=True)
+    t1 = time.perf_counter()
+    record: dict[str, Any] = {"seed": seed, "lab": lab_id(truth), "synth_s": t1 - t0}
+    p = truth["params"]
+    record["lab_params"] = {
+        "codec": p["camera"]["codec"],
+        "bit_depth": p["camera"]["bit_depth"],
+        "channel": p["camera"]["channel"],
+        "gamma": p["camera"]["gamma"],
+        "tilt_deg": p["camera"]["tilt_deg"],
+        "rate_hz": p["rate_hz"],
+        "noise_N": p["noise_N"],
+        "step_mm": p["step_mm"],
+        "n_cycles": p["n_cycles"],
+        "drop_fraction": p["drop_fraction"],
+        "gzip_force": p["gzip_force"],
+    }
+    stages = [guarded(s) for s in _stage_list(())]
+    try:
+        res = process_folder(
+            folder, progress=False, say=lambda m: None, extra_stages=stages
+        )
+    except Exception as exc:  # the whole run failed: record why, keep going
+        record["process_s"] = time.perf_counter() - t1
+        record["errors"] = recovery_errors(truth, {"cycles": []}, None)
+        record["errors"]["failures"]["process"] = (
+            f"FAILED: {type(exc).__name__}: {exc} "
+            f"[{traceback.extract_tb(exc.__traceback__)[-1].filename.split('/')[-1]}:"
+            f"{traceback.extract_tb(exc.__traceback__)[-1].lineno}]"
+        )
+        return record
+    record["process_s"] = res.elapsed_s
+    results = read_h5(res.out_dir / "results.h5")
+    record["errors"] = recovery_errors(truth, res.summary, results)
+    return record
+
+
+def _within(errors: list[dict], key: str) -> tuple[int, int]:
+    """(number within tolerance, number measured) of one quantity over the twins."""
+    tol = TOLERANCES[key]
+    vals = []
+    for e in errors:
+        v = e[key]
+        if v is None:
+            continue
+        vals.extend(v if isinstance(v, list) else [v])
+    return sum(abs(v) <= tol + 1e-9 for v in vals), len(vals)
+
+
+def rates(records: list[dict]) -> dict:
+    """Recovery rates: per quantity the fraction of measured values within tolerance,
+    plus missed/false detections and failed runs."""
+    errs = [r["errors"] for r in records]
+    out: dict[str, Any] = {}
+    for key in TOLERANCES:
+        k, n = _within(errs, key)
+        out[key] = {"within": k, "n": n, "rate": (k / n) if n else None}
+    for key in ("missed_events", "false_events", "missed_caustic", "false_caustic"):
+        out[key] = int(sum(e[key] for e in errs))
+    failures: dict[str, int] = {}
+    for e in errs:
+        for stage in e["failures"]:
+            failures[stage] = failures.get(stage, 0) + 1
+    out["failed_stages"] = failures
+    return out
+
+
+def chart(records: list[dict], path: Path) -> None:
+    """Error distributions (normalised by their tolerance) and, log-log, each twin's
+    worst normalised error against its processing time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    errs = [r["errors"] for r in records]
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(12, 4.8))
+    keys = list(TOLERANCES)
+    data = []
+    for key in keys:
+        vals = []
+        for e in errs:
+            v = e[key]
+            if v is None:
+                continue
+            vals.extend(v if isinstance(v, list) else [v])
+        vals = np.abs(np.asarray(vals, float)) / TOLERANCES[key]
+        data.append(np.clip(vals[np.isfinite(vals)], 1e-3, None))
+    ax0.boxplot(
+        [d if d.size else np.array([np.nan]) for d in data],
+        whis=(0, 100),
+        showfliers=False,
+    )
+    for i, d in enumerate(data):
+        jitter = np.random.default_rng(i).uniform(-0.15, 0.15, d.size)
+        ax0.plot(i + 1 + jitter, d, ".", ms=4, alpha=0.6)
+    ax0.set_xticks(range(1, len(keys) + 1), keys, rotation=35, ha="right")
+    ax0.set_yscale("log")
+    ax0.axhline(1.0, color="r", lw=1, ls="--", label="tolerance")
+    ax0.set_ylabel("|error| / tolerance")
+    ax0.set_title(f"recovery errors over {len(records)} randomized twins")
+    ax0.legend()
+    worst, times = [], []
+    for r in records:
+        e = r["errors"]
+        norm = []
+        for key in keys:
+            v = e[key]
+            if v is None:
+                continue
+            norm.extend(
+                abs(x) / TOLERANCES[key] for x in (v if isinstance(v, list) else [v])
+            )
+        if norm and np.isfinite(max(norm)):
+            worst.append(max(max(norm), 1e-3))
+            times.append(r["process_s"])
+    ax1.loglog(times, worst, "o")
+    ax1.axhline(1.0, color="r", lw=1, ls="--")
+    ax1.set_xlabel("process wall time (s)")
+    ax1.set_ylabel("worst |error| / tolerance of the twin")
+    ax1.set_title("per twin: worst error vs processing time")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _finite_json(x: Any) -> Any:
+    """JSON-safe copy: non-finite floats (an undetected quantity) as strings."""
+    if isinstance(x, dict):
+        return {str(k): _finite_json(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite_json(v) for v in x]
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(x) else str(float(x))
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="6 twins")
+    ap.add_argument("--count", type=int, default=None, help="number of twins (30)")
+    ap.add_argument("--jobs", type=int, default=2, help="parallel processes (2)")
+    ap.add_argument("--seed", type=int, default=1000, help="first seed (1000)")
+    ap.add_argument("--out", type=Path, default=RESULTS, help="results folder")
+    args = ap.parse_args(argv)
+    n = args.count if args.count is not None else (6 if args.quick else 30)
+    seeds = list(range(args.seed, args.seed + n))
+    t0 = time.perf_counter()
+    from tqdm import tqdm
+
+    with tempfile.TemporaryDirectory(prefix="twin_recovery_") as work:
+        if args.jobs > 1:
+            with ProcessPoolExecutor(args.jobs) as pool:
+                futs = [pool.submit(run_twin, s, work) for s in seeds]
+                records = [f.result() for f in tqdm(futs, desc="twins")]
+        else:
+            records = [run_twin(s, work) for s in tqdm(seeds, desc="twins")]
+    wall = time.perf_counter() - t0
+    summary = rates(records)
+    proc = np.array([r["process_s"] for r in records])
+    doc = {
+        "benchmark": NAME,
+        "command": "python benchmarks/twin_recovery.py "
+        + " ".join(sys.argv[1:] if argv is None else argv),
+        "n_twins": n,
+        "seeds": seeds,
+        "jobs": args.jobs,
+        "tolerances": TOLERANCES,
+        "recovery": summary,
+        "process_s": {
+            "median": float(np.median(proc)),
+            "min": float(proc.min()),
+            "max": float(proc.max()),
+        },
+        "wall_s": wall,
+        "twins": records,
+        "machine": machine(),
+        "versions": versions(),
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / f"{NAME}.json").write_text(
+        json.dumps(_finite_json(doc), indent=1, default=str) + "\n"
+    )
+    chart(records, args.out / f"{NAME}.png")
+    for key, v in summary.items():
+        print(f"{key}: {v}")
+    print(f"{n} twins in {wall:.0f} s; process median {np.median(proc):.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
