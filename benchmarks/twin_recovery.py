@@ -45,11 +45,17 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from analysis.errors import ExperimentError  # noqa: E402
+from sulcus_lab import stages_video  # noqa: E402
 from sulcus_lab.compare import measured_force_curves  # noqa: E402
 from sulcus_lab.errors import PipelineInputError  # noqa: E402
 from sulcus_lab.forcefit import fit_force  # noqa: E402
 from sulcus_lab.h5io import read_h5  # noqa: E402
-from sulcus_lab.process import Stage, StageOutput, _stage_list, process_folder  # noqa: E402
+from sulcus_lab.process import (  # noqa: E402
+    BUILTIN_STAGES,
+    Stage,
+    StageOutput,
+    process_folder,
+)
 from sulcus_lab.provenance import machine, versions  # noqa: E402
 from sulcus_lab.synth import make_twin  # noqa: E402
 
@@ -218,7 +224,8 @@ def run_twin(seed: int, workdir: str) -> dict:
         "drop_fraction": p["drop_fraction"],
         "gzip_force": p["gzip_force"],
     }
-    stages = [guarded(s) for s in _stage_list(())]
+    # same names replace the stages: process runs exactly its own stages, guarded
+    stages = [guarded(s) for s in (*BUILTIN_STAGES, *stages_video.STAGES)]
     try:
         res = process_folder(
             folder, progress=False, say=lambda m: None, extra_stages=stages
@@ -297,10 +304,21 @@ def chart(records: list[dict], path: Path) -> None:
     for i, d in enumerate(data):
         jitter = np.random.default_rng(i).uniform(-0.15, 0.15, d.size)
         ax0.plot(i + 1 + jitter, d, ".", ms=4, alpha=0.6)
+    summary = rates(records)
+    for i, key in enumerate(keys):
+        k, n = summary[key]["within"], summary[key]["n"]
+        ax0.annotate(
+            f"{k}/{n}",
+            (i + 1, 1.0),
+            xytext=(0, 4),
+            textcoords="offset points",
+            ha="center",
+            fontsize=8,
+        )
     ax0.set_xticks(range(1, len(keys) + 1), keys, rotation=35, ha="right")
     ax0.set_yscale("log")
     ax0.axhline(1.0, color="r", lw=1, ls="--", label="tolerance")
-    ax0.set_ylabel("|error| / tolerance")
+    ax0.set_ylabel("|error| / tolerance (0 drawn at 1e-3; undetected left out)")
     ax0.set_title(f"recovery errors over {len(records)} randomized twins")
     ax0.legend()
     worst, times = [], []
@@ -340,6 +358,19 @@ def _finite_json(x: Any) -> Any:
     return x
 
 
+def _nonfinite_back(d: dict) -> dict:
+    """Inverse of :func:`_finite_json` for the error values ("inf" -> inf)."""
+
+    def back(v: Any) -> Any:
+        if isinstance(v, str) and v in ("inf", "-inf", "nan"):
+            return float(v)
+        if isinstance(v, list):
+            return [back(x) for x in v]
+        return v
+
+    return {k: back(v) for k, v in d.items()}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="6 twins")
@@ -347,7 +378,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2, help="parallel processes (2)")
     ap.add_argument("--seed", type=int, default=1000, help="first seed (1000)")
     ap.add_argument("--out", type=Path, default=RESULTS, help="results folder")
+    ap.add_argument(
+        "--replot", action="store_true", help="redraw the chart from the results json"
+    )
     args = ap.parse_args(argv)
+    if args.replot:
+        doc = json.loads(
+            (args.out / f"{NAME}.json").read_text(),
+            object_hook=_nonfinite_back,
+        )
+        chart(doc["twins"], args.out / f"{NAME}.png")
+        return 0
     n = args.count if args.count is not None else (6 if args.quick else 30)
     seeds = list(range(args.seed, args.seed + n))
     t0 = time.perf_counter()
@@ -362,6 +403,12 @@ def main(argv: list[str] | None = None) -> int:
             records = [run_twin(s, work) for s in tqdm(seeds, desc="twins")]
     wall = time.perf_counter() - t0
     summary = rates(records)
+    by_record: dict[str, list[dict]] = {}
+    for r in records:
+        lp = r["lab_params"]
+        key = "png16" if lp["bit_depth"] == 16 else str(lp["codec"])
+        by_record.setdefault(key, []).append(r)
+    per_record = {k: rates(v) for k, v in sorted(by_record.items())}
     proc = np.array([r["process_s"] for r in records])
     doc = {
         "benchmark": NAME,
@@ -372,6 +419,7 @@ def main(argv: list[str] | None = None) -> int:
         "jobs": args.jobs,
         "tolerances": TOLERANCES,
         "recovery": summary,
+        "recovery_by_record": per_record,
         "process_s": {
             "median": float(np.median(proc)),
             "min": float(proc.min()),
@@ -389,6 +437,8 @@ def main(argv: list[str] | None = None) -> int:
     chart(records, args.out / f"{NAME}.png")
     for key, v in summary.items():
         print(f"{key}: {v}")
+    for rec, rs in per_record.items():
+        print(rec, {k: v for k, v in rs.items() if k.endswith("_steps")})
     print(f"{n} twins in {wall:.0f} s; process median {np.median(proc):.1f} s")
     return 0
 
