@@ -51,9 +51,9 @@ from sulcus_lab.synth_beads import BeadImage, render_beads
 from sulcus_lab.synth_video import Camera
 
 #: Seeds of the randomized twins, fixed before any was run; together they cover FFV1
-#: and MJPG, luminance and green channels, gamma 1.0 and 1.8, steps of 0.2 and
-#: 0.25 mm, 1 and 2 cycles, high-speed records at 25, 50 and 100 fps.
-SEEDS = (3, 5, 2)
+#: and MJPG, luminance and green channels, gamma 1.0 and 1.8, steps of 0.1 and
+#: 0.2 mm, high-speed records at 25, 50 and 100 fps.
+SEEDS = (3, 5, 2, 6)
 
 _DETECT_BUG = (
     "analysis/beads.py:116-118 detect_beads: the background is the global median "
@@ -68,18 +68,22 @@ KNOWN: dict[tuple[str, int], str] = {
     ("stages", 5): "beads stage raises: " + _DETECT_BUG + ", the scar is lost",
     ("scar", 3): _DETECT_BUG + " (no bead-depleted stripe found)",
     ("scar", 5): _DETECT_BUG + " (no bead-depleted stripe found)",
-    ("scar", 2): _DETECT_BUG + ": with 821 beads found the centre width is +12.6 %",
+    ("scar", 2): _DETECT_BUG + ": 821 of 5671 beads found, centre width +12.6 %",
+    ("scar", 6): _DETECT_BUG + ": 674 of 3888 beads found, centre width 0 (the band "
+    "is not significantly depleted), largest width 4.4 mm for a true 0.95 mm",
     ("caustic", 2): (
-        "analysis/caustic.py:142-176 shadow_features: on an MJPG record with "
-        "gamma 1.0 the dark background is quantized and de-noised by the codec, "
-        "robust_noise (line 73) gives ~7e-4 (sub-grey-level), so 1-grey-level "
-        "bumps of the background count as caustic peaks; the 'shadow' between such "
-        "a bump and the laser peak has contrast ~1 (contrast is relative to the "
-        "smaller peak) and every frame shows a shadow: formation at the first "
-        "frame, no vanishing"
+        "analysis/caustic.py:71-76,142,175 shadow_features on MJPG records "
+        "(gamma 1.0 or 1.8): the codec flattens the dark background, "
+        "robust_noise (median |diff|) gives ~1e-3 of full scale, below one grey "
+        "level, so a 1-2 grey-level bump of the background 6-10 mm off the axis "
+        "passes as a caustic peak (prominence 3 noise) and the dip between it and "
+        "the laser peak (depth ~0.006, significance > 8, contrast ~1 because it "
+        "is taken relative to the smaller peak) shows a 'shadow' in smooth frames: "
+        "here in every frame, so formation is the first frame and nothing vanishes"
     ),
+    ("nucleation", 6): "same lag as seed 5 (100 fps): +4 frames",
     ("nucleation", 5): (
-        "analysis/highspeed.py:279-284: nucleation is the first frame with a "
+        "analysis/highspeed.py:280-289: nucleation is the first frame with a "
         "lasting detectable shadow, which lags the true onset (almond length 0) by "
         "the time the almond needs to pass min_area_px: +2 frames at 25-50 fps, +4 "
         "at 100 fps (extrapolating the fitted L(t) back to 0 would remove the lag)"
