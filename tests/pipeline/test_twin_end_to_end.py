@@ -25,6 +25,7 @@ that name the bug, its file and line (see ``KNOWN``).
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -134,7 +135,13 @@ def twin(request, tmp_path_factory):
     folder = tmp_path_factory.mktemp(f"twin{seed}") / "exp"
     truth = make_twin(folder, seed=seed, randomize=True, quick=True)
     res, results = process(folder)
-    return {"seed": seed, "truth": truth, "summary": res.summary, "results": results}
+    return {
+        "seed": seed,
+        "folder": folder,
+        "truth": truth,
+        "summary": res.summary,
+        "results": results,
+    }
 
 
 def _cycles(run: dict) -> list[tuple[dict, dict]]:
@@ -217,6 +224,30 @@ def _fit_z(results: dict, truth: dict) -> tuple[float, float, object]:
 def test_force_fit_recovers_scale_and_offset_within_two_standard_errors(twin):
     z_scale, z_offset, r = _fit_z(twin["results"], twin["truth"])
     assert r.success, r.message
+    assert abs(z_scale) <= 2, f"scale off by {z_scale:+.2f} standard errors"
+    assert abs(z_offset) <= 2, f"offset off by {z_offset:+.2f} standard errors"
+
+
+def test_fit_force_command_with_the_truths_model_curve(twin, tmp_path):
+    # `sulcus-lab fit-force DIR --model curve.csv` (its own, temporary loading-branch
+    # reader, sulcus_lab.forcefit.measured_loading_curve): the same compression
+    # steps as the processed folder, and the truth within two standard errors
+    from sulcus_lab.cli import main
+
+    fm = twin["truth"]["force_model"]
+    curve = tmp_path / "curve.csv"
+    curve.write_text(
+        "gap_mm,force\n"
+        + "".join(f"{g!r},{f!r}\n" for g, f in zip(fm["gap_mm"], fm["f"], strict=True))
+    )
+    out = tmp_path / "fit"
+    argv = ["fit-force", str(twin["folder"]), "--model", str(curve)]
+    assert main([*argv, "--out-dir", str(out)]) == 0
+    fit = json.loads((out / "force_fit.json").read_text())["force_fit"]
+    _, pts = measured_force_curves(twin["results"])
+    np.testing.assert_allclose(fit["gap_mm"], pts["gap_mm"], atol=1e-9)
+    z_scale = (fit["scale"] - fm["scale_N"]) / fit["scale_err"]
+    z_offset = (fit["offset_N"] - fm["offset_N"]) / fit["offset_err_N"]
     assert abs(z_scale) <= 2, f"scale off by {z_scale:+.2f} standard errors"
     assert abs(z_offset) <= 2, f"offset off by {z_offset:+.2f} standard errors"
 
