@@ -10,7 +10,7 @@ benchmark records the error of every recovered quantity against ``truth.json``:
 - the high-speed nucleation frame (frames);
 - the bead scar width at the centre, ``w_measured / w_true - 1``;
 - the force fit ``force_N = scale * f(gap) + offset_N`` of the processed compression
-  branch (``sulcus_lab.compare.measured_force_curves``) against the truth's model
+  branch (``sulcus_lab.compare.measured_force_from_results``) against the truth's model
   curve: ``(scale - scale_true) / scale_err`` and the same for the offset;
 - the processing wall time (s).
 
@@ -46,7 +46,7 @@ if str(ROOT) not in sys.path:
 
 from analysis.errors import ExperimentError  # noqa: E402
 from sulcus_lab import stages_video  # noqa: E402
-from sulcus_lab.compare import measured_force_curves  # noqa: E402
+from sulcus_lab.compare import measured_force_from_results  # noqa: E402
 from sulcus_lab.errors import PipelineInputError  # noqa: E402
 from sulcus_lab.forcefit import fit_force  # noqa: E402
 from sulcus_lab.h5io import read_h5  # noqa: E402
@@ -73,6 +73,12 @@ TOLERANCES: dict[str, float] = {
     "scale_z": 2.0,  # |scale - scale_true| / scale_err
     "offset_z": 2.0,
 }
+
+
+def _compression(results: dict) -> dict:
+    """The processed compression branch (loading dwells before each cycle's event)."""
+    gap, force, std = measured_force_from_results(results).compression_branch()
+    return {"gap_mm": gap, "force_N": force, "std_N": std}
 
 
 def guarded(stage: Stage) -> Stage:
@@ -177,7 +183,7 @@ def recovery_errors(truth: dict, summary: dict, results: dict | None) -> dict:
         )
     if results is not None and "force" in results:
         fm = truth["force_model"]
-        _, pts = measured_force_curves(results)
+        pts = _compression(results)
         try:
             r = fit_force(
                 pts["gap_mm"], pts["force_N"], pts["std_N"], fm["gap_mm"], fm["f"]

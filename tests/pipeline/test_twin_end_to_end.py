@@ -36,7 +36,7 @@ from analysis.config import load_experiment
 from analysis.errors import ExperimentError
 from analysis.folder import inventory
 from sulcus_lab import stages_video
-from sulcus_lab.compare import measured_force_curves
+from sulcus_lab.compare import measured_force_from_results
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.forcefit import fit_force
 from sulcus_lab.h5io import read_h5
@@ -210,9 +210,15 @@ def test_bead_scar_width_at_the_centre_within_10_percent(twin, request):
     assert abs(err) <= 0.10, f"scar width at z = 0 off by {100 * err:+.1f} %"
 
 
+def _compression(results: dict) -> dict:
+    """The processed compression branch (loading dwells before each cycle's event)."""
+    gap, force, std = measured_force_from_results(results).compression_branch()
+    return {"gap_mm": gap, "force_N": force, "std_N": std}
+
+
 def _fit_z(results: dict, truth: dict) -> tuple[float, float, object]:
     fm = truth["force_model"]
-    _, pts = measured_force_curves(results)
+    pts = _compression(results)
     r = fit_force(pts["gap_mm"], pts["force_N"], pts["std_N"], fm["gap_mm"], fm["f"])
     return (
         (r.scale - fm["scale_N"]) / r.scale_err,
@@ -244,7 +250,7 @@ def test_fit_force_command_with_the_truths_model_curve(twin, tmp_path):
     argv = ["fit-force", str(twin["folder"]), "--model", str(curve)]
     assert main([*argv, "--out-dir", str(out)]) == 0
     fit = json.loads((out / "force_fit.json").read_text())["force_fit"]
-    _, pts = measured_force_curves(twin["results"])
+    pts = _compression(twin["results"])
     np.testing.assert_allclose(fit["gap_mm"], pts["gap_mm"], atol=1e-9)
     z_scale = (fit["scale"] - fm["scale_N"]) / fit["scale_err"]
     z_offset = (fit["offset_N"] - fm["offset_N"]) / fit["offset_err_N"]
@@ -305,17 +311,6 @@ def test_force_fit_coverage_over_force_only_twins(tmp_path):
     assert np.all(hits >= 16), f"2-sigma hits of 20 (scale, offset): {hits}; z: {zs}"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=IsADirectoryError,
-    reason=(
-        "a 16-bit twin's caustic record is a folder of PNGs (EXPERIMENT_FORMAT: "
-        "file = 'caustic'); sulcus_lab/stages_video.py:304 lists that folder as a "
-        "provenance input and sulcus_lab/provenance.py:23 file_sha256 open()s it: "
-        "process_folder raises IsADirectoryError (process.py:423) for every 16-bit "
-        "folder"
-    ),
-)
 def test_a_16_bit_png_folder_is_processed(tmp_path):
     p = SynthParams(
         dwell_s=10.0,
