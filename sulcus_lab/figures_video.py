@@ -109,7 +109,7 @@ def raster_history_figure(
     ax.set_xlabel("screen x (mm)")
     ax.set_ylabel("plate gap (mm), steps in cycle order")
     ax.set_title("caustic raster history")
-    if len(events):
+    if ax.get_legend_handles_labels()[0]:  # a cycle without events draws no marker
         ax.legend(loc="lower right", fontsize=7)
     return _save(fig, path, formats)
 
