@@ -329,27 +329,37 @@ def parse_experiment(
     (experiment, problems)
         ``experiment`` is ``None`` when any problem was found.
     """
+    exp, problems, _ = parse_sections(folder)
+    return exp, problems
+
+
+def parse_sections(
+    folder: str | Path,
+) -> tuple[Experiment | None, list[ExperimentError], dict[str, Any]]:
+    """As :func:`parse_experiment`, plus every section that parsed cleanly (by
+    name; ``None`` when absent or bad), so that ``validate`` can go on checking,
+    e.g. the raster line against the video, while other keys have problems."""
     root = Path(folder)
     file = root / TOML_NAME
     col = _Collector(file)
     if not root.is_dir():
         col.add("no such experiment folder")
-        return None, col.problems
+        return None, col.problems, {}
     if not file.is_file():
         col.add(
             "missing: every experiment folder needs an experiment.toml "
             "(see docs/experiment-format.md)"
         )
-        return None, col.problems
+        return None, col.problems, {}
     try:
         with open(file, "rb") as fh:
             data = tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         col.add(f"not valid TOML: {exc}")
-        return None, col.problems
+        return None, col.problems, {}
     except UnicodeDecodeError as exc:
         col.add(f"not UTF-8 text: {exc}")
-        return None, col.problems
+        return None, col.problems, {}
 
     scalars = {k: v for k, v in data.items() if not isinstance(v, dict)}
     tables = {k: v for k, v in data.items() if isinstance(v, dict)}
@@ -405,14 +415,14 @@ def parse_experiment(
     if hs and hs["channel"] is None:
         hs["channel"] = cam["channel"] if cam else "luminance"
 
-    if col.problems or top is None:
-        return None, col.problems
     built = {
         name: (_CLASSES[name](**vals) if vals else None)
         for name, vals in sections.items()
     }
+    if col.problems or top is None:
+        return None, col.problems, built
     exp = Experiment(name=top["name"], clock=top["clock"], root=root.resolve(), **built)
-    return exp, []
+    return exp, [], built
 
 
 def load_experiment(folder: str | Path) -> Experiment:

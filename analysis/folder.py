@@ -22,7 +22,7 @@ from analysis.config import (
     TOML_NAME,
     Experiment,
     check_raster_line,
-    parse_experiment,
+    parse_sections,
 )
 from analysis.errors import ExperimentError
 from analysis.forcelog import read_force_log
@@ -208,7 +208,7 @@ def validate_folder(folder: str | Path) -> ValidationReport:
     """Check a whole experiment folder, collecting every problem (never raising for
     bad input)."""
     root = Path(folder)
-    exp, toml_problems = parse_experiment(root)
+    exp, toml_problems, sections = parse_sections(root)
     inv = inventory(root, exp)
     report = ValidationReport(root=root, experiment=exp, inventory=inv)
     add = report.problems.append
@@ -257,9 +257,10 @@ def validate_folder(folder: str | Path) -> ValidationReport:
         attempt(check_frames_file, inv.frames)
     if inv.caustic is not None:
         size = attempt(first_frame_size, inv.caustic)
-        if size is not None and exp is not None and exp.camera is not None:
+        camera = sections.get("camera")
+        if size is not None and camera is not None:
             try:
-                check_raster_line(exp.camera, *size)
+                check_raster_line(camera, *size)
             except ExperimentError as exc:
                 msg = str(exc).removeprefix(f"{TOML_NAME}: ")
                 add(Problem("error", f"{root / TOML_NAME}: {msg}"))

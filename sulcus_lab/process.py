@@ -357,6 +357,29 @@ def prepare(
     return ctx
 
 
+def _check_writable(final: Path) -> None:
+    """Refuse a parent folder that is read-only, by its mode bits too: a privileged
+    user could write there, but a folder marked read-only (an archive, a shared
+    copy) is not ours to change."""
+    parent = final.parent
+    why = None
+    if parent.exists() and not (parent.stat().st_mode & 0o222):
+        why = "the folder is marked read-only"
+    else:
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+            probe = parent / f".{final.name}.probe"
+            probe.touch()
+            probe.unlink()
+        except OSError as exc:
+            why = exc.strerror or str(exc)
+    if why is not None:
+        raise PipelineInputError(
+            f"{final}: cannot write the output folder ({why}); copy the experiment "
+            "folder somewhere writable or pass --out"
+        )
+
+
 def process_folder(
     folder: str | Path,
     *,
@@ -384,16 +407,7 @@ def process_folder(
     exp = load_experiment(root)
     inv = inventory(root, exp)
     final = Path(out) if out is not None else root / "processed"
-    try:
-        final.parent.mkdir(parents=True, exist_ok=True)
-        probe = final.parent / f".{final.name}.probe"
-        probe.touch()
-        probe.unlink()
-    except OSError as exc:
-        raise PipelineInputError(
-            f"{final}: cannot write the output folder ({exc.strerror}); copy the "
-            "experiment folder somewhere writable or pass --out"
-        ) from None
+    _check_writable(final)
 
     messages: list[str] = []
 

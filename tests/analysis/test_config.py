@@ -231,3 +231,19 @@ def test_raster_line_outside_the_frame(line, bad):
     msg = str(exc.value)
     assert bad in msg and "outside the 320x240 frame of caustic.avi" in msg
     assert "expected 0 <= u <= 319 and 0 <= v <= 239" in msg
+
+
+def test_validate_checks_the_raster_line_while_other_keys_are_bad(tmp_path):
+    from analysis.folder import validate_folder
+
+    dst = tmp_path / "a"
+    shutil.copytree(SAMPLE, dst)
+    toml = (dst / "experiment.toml").read_text()
+    toml = toml.replace("step_mm", "step_um").replace("[300, 120]", "[330, 120]")
+    (dst / "experiment.toml").write_text(toml)
+    report = validate_folder(dst)
+    msgs = [p.message for p in report.errors]
+    assert len(msgs) == 3, msgs
+    assert any(
+        "raster_line_px[1] = [330, 120] lies outside the 320x240" in m for m in msgs
+    )

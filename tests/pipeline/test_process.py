@@ -252,3 +252,29 @@ def test_cli_validate_and_process_a_good_folder(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "cycle 0: min gap 15 mm; sulcus at t = " in out
     assert (folder / "processed" / "summary.json").is_file()
+
+
+def test_read_only_folder_is_refused_with_a_hint(tmp_path, capsys):
+    folder, _ = synthetic_folder(tmp_path, replace(SPEC, n_cycles=1))
+    folder.chmod(0o555)
+    try:
+        assert main(["process", str(folder), "--no-progress"]) == 2
+        err = capsys.readouterr().err
+        assert "cannot write the output folder (the folder is marked read-only)" in err
+        assert "pass --out" in err
+        assert (
+            main(
+                [
+                    "process",
+                    str(folder),
+                    "--no-progress",
+                    "--out",
+                    str(tmp_path / "out"),
+                ]
+            )
+            == 0
+        )
+        assert (tmp_path / "out" / "summary.json").is_file()
+        assert not (folder / "processed").exists()
+    finally:
+        folder.chmod(0o755)
