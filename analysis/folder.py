@@ -204,6 +204,28 @@ def first_frame_size(path: Path) -> tuple[int, int]:
     return int(frame.shape[1]), int(frame.shape[0])
 
 
+def _protocol_notes(steps: pd.DataFrame, exp: Experiment) -> list[str]:
+    """Where the gap record disagrees with [protocol] by more than half."""
+    notes = []
+    moves = steps.dropna(subset=["move_start_s"])
+    if len(moves):
+        size = float(np.median(np.abs(moves["gap_mm"] - moves["gap_before_mm"])))
+        nominal = exp.protocol.step_mm
+        if abs(size - nominal) > 0.5 * nominal:
+            notes.append(
+                f"the median plate step is {size:.3g} mm, [protocol] step_mm = "
+                f"{nominal:g}"
+            )
+    dwells = (steps["dwell_end_s"] - steps["move_end_s"]).to_numpy()[1:-1]
+    if dwells.size:
+        dwell, nominal = float(np.median(dwells)), exp.protocol.dwell_s
+        if abs(dwell - nominal) > 0.5 * nominal:
+            notes.append(
+                f"the median dwell is {dwell:.3g} s, [protocol] dwell_s = {nominal:g}"
+            )
+    return notes
+
+
 def validate_folder(folder: str | Path) -> ValidationReport:
     """Check a whole experiment folder, collecting every problem (never raising for
     bad input)."""
@@ -248,9 +270,12 @@ def validate_folder(folder: str | Path) -> ValidationReport:
                 add(Problem("note", log.dropped.message(inv.force)))
             if exp is not None:
                 try:
-                    find_steps(log.time_s, log.gap_mm, exp.protocol.step_mm)
+                    det = find_steps(log.time_s, log.gap_mm, exp.protocol.step_mm)
                 except ExperimentError as exc:
                     add(Problem("error", f"{inv.force}: {exc}"))
+                else:
+                    for msg in _protocol_notes(det.table, exp):
+                        add(Problem("note", f"{inv.force}: {msg}"))
     if inv.laser_profile is not None:
         attempt(check_laser_profile, inv.laser_profile)
     if inv.frames is not None:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from analysis.errors import ExperimentError
 from analysis.windows import window_stats
@@ -45,3 +47,20 @@ def test_single_sample_window_has_nan_std_and_bad_width_raises():
     assert list(w["count"]) == [1, 1] and w["std"].isna().all()
     with pytest.raises(ExperimentError, match="window_s = 0"):
         window_stats(np.array([0.0]), np.array([1.0]), 0)
+
+
+@given(
+    st.lists(st.floats(0.001, 3.0), min_size=1, max_size=200),
+    st.floats(0.05, 5.0),
+)
+@settings(max_examples=60, deadline=None)
+def test_windows_partition_the_samples(steps, width):
+    t = 100.0 + np.cumsum(steps)
+    v = np.sin(t)
+    w = window_stats(t, v, width)
+    assert w["count"].sum() == t.size and (w["count"] > 0).all()
+    assert np.all(np.diff(w["window"]) > 0)
+    # Window sums add up to the total.
+    np.testing.assert_allclose((w["mean"] * w["count"]).sum(), v.sum(), atol=1e-9)
+    k = np.floor((t - t[0]) / width).astype(int)
+    np.testing.assert_array_equal(np.unique(k), w["window"])

@@ -278,3 +278,16 @@ def test_read_only_folder_is_refused_with_a_hint(tmp_path, capsys):
         assert not (folder / "processed").exists()
     finally:
         folder.chmod(0o755)
+
+
+def test_validate_notes_a_protocol_that_disagrees_with_the_record(tmp_path, capsys):
+    folder, _ = synthetic_folder(tmp_path, replace(SPEC, n_cycles=1))
+    (folder / "experiment.toml").write_text(
+        TOML.replace("step_mm = 0.2", "step_mm = 0.5").replace(
+            "dwell_s = 16.0", "dwell_s = 60.0"
+        )
+    )
+    assert main(["validate", str(folder)]) == 0  # notes do not fail a folder
+    out = capsys.readouterr().out
+    assert "note: " in out and "the median plate step is 0.2 mm, [protocol] " in out
+    assert "step_mm = 0.5" in out and "[protocol] dwell_s = 60" in out
