@@ -27,7 +27,7 @@ noise is the sensor's), and the white-noise value ``sigma sqrt(2 / n_w)``
 The change point is an event when
 ``D(t_k) < -z* sigma_D`` with ``z* = Phi^{-1}(1 - alpha / (2 N))``: a Bonferroni
 bound over the ``N`` candidate splits of the whole record for a false-alarm
-probability ``alpha`` per record (default 0.01; ``z*`` is about 5.9 for 3.7e5
+probability ``alpha`` per record (default 0.01; ``z*`` is about 5.55 for 3.6e5
 samples).
 
 The event time is where the lightly smoothed force crosses half-way between the
