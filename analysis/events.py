@@ -23,8 +23,9 @@ noise or drift at that scale. A dwell holds only about duration / window_s
 independent values of ``D``, too few for a precise spread, so ``sigma_D`` is the
 largest of the dwell's own value, the median over all dwells of the record (the
 noise is the sensor's), and the white-noise value ``sigma sqrt(2 / n_w)``
-(``sigma`` from the sample-to-sample differences, ``n_w`` samples per window).
-The change point is an event when
+(``sigma`` from the sample-to-sample differences, ``n_w`` samples per window),
+times ``sqrt((1/n_b + 1/n_a) / (2/n_w))`` when a gap in the sampling leaves fewer
+samples in the split's windows. The change point is an event when
 ``D(t_k) < -z* sigma_D`` with ``z* = Phi^{-1}(1 - alpha / (2 N))``: a Bonferroni
 bound over the ``N`` candidate splits of the whole record for a false-alarm
 probability ``alpha`` per record (default 0.01; ``z*`` is about 5.55 for 3.6e5
@@ -74,13 +75,18 @@ class EventSearch:
     parameters: dict = field(default_factory=dict)
 
 
+def _window_counts(t: np.ndarray, w: float, at: np.ndarray):
+    i0 = np.searchsorted(t, at - w, side="left")
+    i1 = np.searchsorted(t, at, side="left")
+    i2 = np.searchsorted(t, at + w, side="left")
+    return i0, i1, i2
+
+
 def _windowed_diff(t: np.ndarray, y: np.ndarray, w: float, at: np.ndarray):
     """Mean of y over [at, at + w) minus over [at - w, at); NaN without a full
     window on both sides."""
     c = np.r_[0.0, np.cumsum(y)]
-    i0 = np.searchsorted(t, at - w, side="left")
-    i1 = np.searchsorted(t, at, side="left")
-    i2 = np.searchsorted(t, at + w, side="left")
+    i0, i1, i2 = _window_counts(t, w, at)
     n_b, n_a = i1 - i0, i2 - i1
     with np.errstate(invalid="ignore", divide="ignore"):
         d = (c[i2] - c[i1]) / n_a - (c[i1] - c[i0]) / n_b
@@ -100,6 +106,7 @@ class _Scan:
     d: float  # D(t_k), N
     sigma_emp: float  # in-dwell spread of D, N
     sigma_white: float  # white-noise prediction of the spread of D, N
+    count_factor: float  # >= 1: fewer samples than usual in the split's windows
 
 
 def _scan_dwell(
@@ -149,7 +156,18 @@ def _scan_dwell(
     sigma = 1.4826 * float(np.median(np.abs(dy - np.median(dy)))) / np.sqrt(2)
     edges = np.searchsorted(t, t[0] + w * np.arange(int(np.ptp(t) // w) + 1))
     n_w = max(float(np.median(np.diff(edges))) if edges.size > 1 else 1.0, 1.0)
-    return _Scan(k=k, d=dk, sigma_emp=sigma_emp, sigma_white=sigma * np.sqrt(2.0 / n_w))
+    # A gap in the sampling next to the split leaves fewer samples in its windows:
+    # the white part of D's noise grows as sqrt(1/n_before + 1/n_after).
+    i0, i1, i2 = _window_counts(t, w, np.array([at]))
+    n_b, n_a = max(int(i1[0] - i0[0]), 1), max(int(i2[0] - i1[0]), 1)
+    factor = max(1.0, float(np.sqrt((1.0 / n_b + 1.0 / n_a) / (2.0 / n_w))))
+    return _Scan(
+        k=k,
+        d=dk,
+        sigma_emp=sigma_emp,
+        sigma_white=sigma * np.sqrt(2.0 / n_w),
+        count_factor=factor,
+    )
 
 
 def _levels(t, y, t_k, pad, w):
@@ -171,7 +189,13 @@ def _locate(t, y, k, w, dt):
     dy = np.diff(y)
     sigma = 1.4826 * float(np.median(np.abs(dy - np.median(dy)))) / np.sqrt(2.0)
     t_k = 0.5 * (t[k - 1] + t[k])
-    fb, fa = _levels(t, y, t_k, 0.0, w)
+    lev = _levels(t, y, t_k, 0.0, w)
+    if lev is None:
+        # A gap in the sampling next to the drop: widen the windows.
+        lev = _levels(t, y, t_k, 0.0, 3 * w)
+    if lev is None:
+        return None
+    fb, fa = lev
     jump0 = abs(fa - fb)
     ns_max = max(3, int(0.5 * w / dt) | 1)
     ns = int(np.clip((sigma / max(0.05 * jump0, 1e-300)) ** 2, 3, ns_max)) | 1
@@ -283,6 +307,7 @@ def find_events(
         sigma_d = z = np.nan
         if scan is not None:
             sigma_d = max(scan.sigma_emp, pooled, scan.sigma_white)
+            sigma_d *= scan.count_factor
             sigma_d = sigma_d if sigma_d > 0 else np.finfo(float).tiny
             z = -scan.d / sigma_d
         accepted = scan is not None and z > z_star
@@ -303,6 +328,16 @@ def find_events(
         if not accepted:
             continue
         loc = _locate(t, y, scan.k, window_s, dt)
+        if loc is None:  # no samples to measure the levels: report the split
+            t_k = 0.5 * (t[scan.k - 1] + t[scan.k])
+            loc = {
+                "time_s": t_k,
+                "time_err_s": float(t[scan.k] - t[scan.k - 1]),
+                "force_before_N": np.nan,
+                "force_after_N": np.nan,
+                "force_jump_N": scan.d,
+                "duration_s": np.nan,
+            }
         events.append(
             {
                 "cycle": int(row.cycle),

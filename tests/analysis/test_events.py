@@ -97,8 +97,9 @@ def test_event_timing_error_is_honest():
             drift_N_per_sqrt_s=0.002,
         ),
         replace(SHORT, critical_gap_mm=(None, None), rate_hz=500.0, noise_N=0.02),
+        replace(SHORT, critical_gap_mm=(None, None), jitter=0.9, missing=6),
     ],
-    ids=["plain", "relaxation-and-drift", "500Hz-noisy"],
+    ids=["plain", "relaxation-and-drift", "500Hz-noisy", "jitter-and-gaps"],
 )
 def test_no_false_events_without_a_jump(spec):
     for seed in range(8):
