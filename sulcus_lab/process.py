@@ -123,7 +123,7 @@ def table_tree(df: pd.DataFrame, units: Mapping[str, str]) -> dict[str, Any]:
 
 
 def _unit_of(col: str) -> str:
-    for suffix, unit in (("_s", "s"), ("_N", "N"), ("_mm", "mm"), ("_mm_s", "mm/s")):
+    for suffix, unit in (("_mm_s", "mm/s"), ("_s", "s"), ("_N", "N"), ("_mm", "mm")):
         if col.endswith(suffix):
             return unit
     return "1"

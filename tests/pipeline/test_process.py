@@ -291,3 +291,13 @@ def test_validate_notes_a_protocol_that_disagrees_with_the_record(tmp_path, caps
     out = capsys.readouterr().out
     assert "note: " in out and "the median plate step is 0.2 mm, [protocol] " in out
     assert "step_mm = 0.5" in out and "[protocol] dwell_s = 60" in out
+
+
+def test_folder_without_any_event(tmp_path):
+    folder, _ = synthetic_folder(tmp_path, replace(SPEC, critical_gap_mm=(None, None)))
+    res = process_folder(folder, progress=False, say=lambda m: None)
+    assert [c["sulcus_event"] for c in res.summary["cycles"]] == [None, None]
+    assert res.summary["figures"] == ["force_gap.png"]  # no event figure to draw
+    with h5py.File(folder / "processed" / "results.h5") as fh:
+        assert fh["force/events/time_s"].shape == (0,)
+        assert fh["force/events/time_s"].attrs["units"] == "s"
