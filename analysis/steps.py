@@ -253,3 +253,14 @@ def step_at(steps: pd.DataFrame, time_s: float) -> int | None:
     inside = (steps["move_end_s"] <= time_s) & (time_s <= steps["dwell_end_s"])
     hits = np.flatnonzero(inside.to_numpy())
     return int(steps["step"].iloc[hits[0]]) if hits.size else None
+
+
+def dwell_index(steps: pd.DataFrame, time_s: np.ndarray) -> np.ndarray:
+    """Vectorised :func:`step_at`: the step whose dwell holds each time, -1 during
+    a move or outside the record (e.g. to map video frames to equilibrated steps)."""
+    t = np.atleast_1d(np.asarray(time_s, dtype=float))
+    start = steps["move_end_s"].to_numpy(float)
+    end = steps["dwell_end_s"].to_numpy(float)
+    j = np.searchsorted(start, t, side="right") - 1
+    ok = (j >= 0) & (t <= end[np.clip(j, 0, None)])
+    return np.where(ok, steps["step"].to_numpy()[np.clip(j, 0, None)], -1)

@@ -10,7 +10,13 @@ import pytest
 from synthetic_force import Spec, make_log
 
 from analysis.errors import ExperimentError
-from analysis.steps import STEP_COLUMNS, cycle_min_gaps, find_steps, step_at
+from analysis.steps import (
+    STEP_COLUMNS,
+    cycle_min_gaps,
+    dwell_index,
+    find_steps,
+    step_at,
+)
 
 SHORT = Spec(n_down=4, dwell_s=12.0, rest_s=6.0, n_cycles=3)
 
@@ -128,3 +134,14 @@ def test_no_dwell_is_an_error():
         find_steps(t, 15.0 - 0.1 * t, 0.2)
     with pytest.raises(ExperimentError, match="step_mm = -1"):
         find_steps(t, np.full(t.size, 15.0), -1)
+
+
+def test_dwell_index_maps_times_to_dwells_and_moves_to_minus_one():
+    syn = make_log(replace(SHORT, seed=6, n_cycles=1))
+    st = find_steps(syn.time_s, syn.gap_mm, 0.2).table
+    mid_dwell = 0.5 * (st["move_end_s"] + st["dwell_end_s"]).to_numpy()
+    mid_move = 0.5 * (st["move_start_s"] + st["move_end_s"]).to_numpy()[1:]
+    np.testing.assert_array_equal(dwell_index(st, mid_dwell), st["step"])
+    np.testing.assert_array_equal(dwell_index(st, mid_move), -1)
+    assert dwell_index(st, [-1.0, syn.time_s[-1] + 1.0]).tolist() == [-1, -1]
+    assert [step_at(st, t) for t in mid_dwell] == st["step"].tolist()
