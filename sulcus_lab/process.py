@@ -10,6 +10,24 @@ raster history, the high-speed record, the beads image) plug in by name, through
 ``extra_stages`` or a module ``sulcus_lab.stages_video`` that defines ``STAGES``; a
 stage with the name of a built-in one replaces it.
 
+A stage, for example (in ``sulcus_lab/stages_video.py``)::
+
+    def caustic(ctx: Context) -> StageOutput:
+        if ctx.inventory.caustic is None:
+            return StageOutput.skip(f"no caustic record in {ctx.root}")
+        frames_step = dwell_index(ctx.steps, frame_times)   # -1 during moves
+        ...
+        return StageOutput(
+            h5={"raster": Quantity(raster, "1"), "frame_time_s": Quantity(ft, "s")},
+            cycles={0: {"caustic": {"formation_gap_mm": 12.8,
+                                    "vanishing_gap_mm": 15.2}}},
+            figures=[fig_path],            # written into ctx.out_dir
+            inputs=[ctx.inventory.caustic],  # hashed into the provenance
+            parameters={"caustic": {...}},
+        )
+
+    STAGES = [Stage("caustic", caustic, "caustic raster history")]
+
 Everything is written into a temporary folder and renamed into place
 (:func:`sulcus_lab.atomic.atomic_dir`): an interrupted run leaves the last good
 output or none. The experiment folder itself is never modified.
