@@ -95,3 +95,47 @@ def force_gap_curve(
                 )
         rows.append(out)
     return pd.DataFrame(rows, columns=list(CURVE_COLUMNS))
+
+
+def loading_drops(curve: pd.DataFrame, *, n_sigma: float = 10.0) -> pd.DataFrame:
+    """Steps of a loading branch where the equilibrated force falls against the
+    trend: a sulcification that no dwell shows (during a plate move, or too close
+    to one for the change-point test).
+
+    On a loading branch the compressive force rises step by step. For each
+    loading step j with increment ``d_j = F_j - F_{j-1}`` the expected increment
+    is the median of the (up to four) neighbouring increments; the step is listed
+    when ``median - d_j`` exceeds both ``n_sigma`` standard errors of the
+    difference and half the expected increment.
+
+    Returns
+    -------
+    DataFrame with columns ``cycle``, ``step``, ``gap_mm``, ``drop_N`` (expected
+    minus measured increment, N).
+    """
+    rows = []
+    for c, cyc in curve.groupby("cycle"):
+        ld = cyc[cyc["branch"] == "loading"].sort_values("step")
+        f = ld["force_N"].to_numpy(float)
+        sem = np.nan_to_num(ld["force_sem_N"].to_numpy(float))
+        if f.size < 4:
+            continue
+        d = np.diff(f)
+        for j in range(d.size):
+            nb = np.r_[d[max(0, j - 2) : j], d[j + 1 : j + 3]]
+            nb = nb[np.isfinite(nb)]
+            if nb.size < 2 or not np.isfinite(d[j]):
+                continue
+            expected = float(np.median(nb))
+            drop = expected - float(d[j])
+            err = float(np.hypot(sem[j], sem[j + 1]))
+            if expected > 0 and drop > max(n_sigma * err, 0.5 * expected):
+                rows.append(
+                    {
+                        "cycle": int(c),
+                        "step": int(ld["step"].iloc[j + 1]),
+                        "gap_mm": float(ld["gap_mm"].iloc[j + 1]),
+                        "drop_N": drop,
+                    }
+                )
+    return pd.DataFrame(rows, columns=["cycle", "step", "gap_mm", "drop_N"])

@@ -50,7 +50,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.config import TOML_NAME, Experiment, load_experiment
-from analysis.curves import force_gap_curve
+from analysis.curves import force_gap_curve, loading_drops
 from analysis.errors import ExperimentError
 from analysis.events import EventSearch, cycle_events, find_events
 from analysis.folder import Inventory, inventory
@@ -188,12 +188,32 @@ def force_stage(ctx: Context) -> StageOutput:
     assert curve is not None  # made with the steps and events in prepare()
     min_gaps = cycle_min_gaps(steps)
     per_cycle = cycle_events(events)
+    drops = loading_drops(curve)
+    messages = [
+        f"force: {len(log)} samples, {ctx.step_detection.message}, {search.message}"
+    ]
     cycles: dict[int, dict[str, Any]] = {}
     for c, gmin in min_gaps.items():
         ev = per_cycle.get(c)
+        drop = drops[drops["cycle"] == c]
+        if ev is None and len(drop):
+            d = drop.iloc[0]
+            messages.append(
+                f"force: cycle {c}: no drop inside a dwell, but the equilibrated "
+                f"force falls {d.drop_N:.3g} N below its trend at step {int(d.step)} "
+                f"(gap {d.gap_mm:g} mm): the sulcus may have formed during or right "
+                "after that plate move"
+            )
         cycles[c] = {
             "index": c,
             "min_gap_mm": gmin,
+            "loading_curve_drop": None
+            if not len(drop)
+            else {
+                "step": int(drop.iloc[0].step),
+                "gap_mm": float(drop.iloc[0].gap_mm),
+                "drop_N": float(drop.iloc[0].drop_N),
+            },
             "sulcus_event": None
             if ev is None
             else {
@@ -232,11 +252,9 @@ def force_stage(ctx: Context) -> StageOutput:
         "events": table_tree(events, _auto_units(events)),
         "dwell_scans": table_tree(search.scans, _auto_units(search.scans)),
         "force_gap": table_tree(curve, _auto_units(curve)),
+        "loading_drops": table_tree(drops, _auto_units(drops)),
         "event_traces": traces,
     }
-    messages = [
-        f"force: {len(log)} samples, {ctx.step_detection.message}, {search.message}"
-    ]
     if log.dropped.count:
         messages.append("force: " + log.dropped.message(log.path))
     return StageOutput(

@@ -53,6 +53,9 @@ class Spec:
     jump_N: float = -0.12
     event_s: float = 0.2
     event_margin_s: float = 3.0  # events at least this far from the dwell's ends
+    # When set, events at this time after the move's end instead (negative: during
+    # the move).
+    event_offset_s: float | None = None
 
 
 @dataclass
@@ -159,6 +162,8 @@ def make_log(spec: Spec) -> Synthetic:
         lo = s.move_end_s + spec.event_margin_s
         hi = s.dwell_end_s - spec.event_margin_s
         te = float(rng.uniform(lo, hi))
+        if spec.event_offset_s is not None:
+            te = float(s.move_end_s + spec.event_offset_s)
         # The sulcus vanishes during the unloading move reaching vanish_gap_mm.
         unl = steps[
             (steps["cycle"] == c)
