@@ -11,7 +11,8 @@ linear in (a, b, c_i, d) for a given split ``t_k``. With ``Q`` an orthonormal ba
 the smooth part and ``y_r = y - Q Q^T y``, the residual sum of squares falls by
 ``T_k = S_k^2 / (m_k - |q_k|^2)`` when the step is added, with ``S_k = sum_{i>=k} y_r``,
 ``q_k = sum_{i>=k} Q_i`` and ``m_k`` the number of samples after the split: all
-splits are scanned in O(n p) with reverse cumulative sums, and the best split with
+splits with at least half a window on each side are scanned in O(n p) with
+reverse cumulative sums, and the best split with
 ``S_k < 0`` (a drop: the sulcus branch is less compressive) is kept.
 
 Significance is self-calibrated against the in-dwell noise at the scale of the
@@ -61,6 +62,8 @@ EVENT_COLUMNS = (
 )
 
 RELAXATION_TAUS_S = (0.3, 1.0, 3.0, 10.0, 30.0)
+#: A candidate split needs this fraction of a window on each side in its dwell.
+MIN_SIDE = 0.5
 
 
 @dataclass(frozen=True)
@@ -82,15 +85,19 @@ def _window_counts(t: np.ndarray, w: float, at: np.ndarray):
     return i0, i1, i2
 
 
-def _windowed_diff(t: np.ndarray, y: np.ndarray, w: float, at: np.ndarray):
+def _windowed_diff(
+    t: np.ndarray, y: np.ndarray, w: float, at: np.ndarray, partial: bool = False
+):
     """Mean of y over [at, at + w) minus over [at - w, at); NaN without a full
-    window on both sides."""
+    window on both sides (unless ``partial``: windows cut by the segment's ends)."""
     c = np.r_[0.0, np.cumsum(y)]
     i0, i1, i2 = _window_counts(t, w, at)
     n_b, n_a = i1 - i0, i2 - i1
     with np.errstate(invalid="ignore", divide="ignore"):
         d = (c[i2] - c[i1]) / n_a - (c[i1] - c[i0]) / n_b
-    full = (at - w >= t[0]) & (at + w <= t[-1]) & (n_a > 0) & (n_b > 0)
+    full = (n_a > 0) & (n_b > 0)
+    if not partial:
+        full &= (at - w >= t[0]) & (at + w <= t[-1])
     return np.where(full, d, np.nan)
 
 
@@ -128,8 +135,8 @@ def _scan_dwell(
     m = np.arange(n, 0, -1, dtype=float)
     ss = m - np.einsum("ij,ij->i", qk, qk)
     # Candidate splits need a full window on each side.
-    lo = int(np.searchsorted(t, t[0] + w, side="left"))
-    hi = int(np.searchsorted(t, t[-1] - w, side="right"))
+    lo = int(np.searchsorted(t, t[0] + MIN_SIDE * w, side="left"))
+    hi = int(np.searchsorted(t, t[-1] - MIN_SIDE * w, side="right"))
     if hi - lo < 1:
         return None
     k_all = np.arange(lo, hi)
@@ -143,7 +150,7 @@ def _scan_dwell(
     # Denominator: the spread of the same statistic over the dwell, on the residual
     # of the full model (the jump removed, so it cannot inflate the noise).
     at = 0.5 * (t[k - 1] + t[k])
-    dk = float(_windowed_diff(t, yr, w, np.array([at]))[0])
+    dk = float(_windowed_diff(t, yr, w, np.array([at]), partial=True)[0])
     H = (np.arange(n) >= k).astype(float)
     A = np.column_stack([Q, H])
     coef, *_ = np.linalg.lstsq(A, y, rcond=None)

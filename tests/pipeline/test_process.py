@@ -301,3 +301,27 @@ def test_folder_without_any_event(tmp_path):
     with h5py.File(folder / "processed" / "results.h5") as fh:
         assert fh["force/events/time_s"].shape == (0,)
         assert fh["force/events/time_s"].attrs["units"] == "s"
+
+
+@pytest.mark.parametrize(
+    ("offset_s", "found"),
+    [(-0.45, False), (0.8, True), (3.0, True)],
+    ids=["during-move", "0.8s-after", "3s-after"],
+)
+def test_event_near_or_during_a_move(tmp_path, offset_s, found):
+    """A jump 0.8 s after a move is still found; one during the move cannot be,
+    and is pointed at by the loading curve's drop instead."""
+    spec = replace(SPEC, event_offset_s=offset_s)
+    folder, syn = synthetic_folder(tmp_path, spec)
+    said: list[str] = []
+    res = process_folder(folder, progress=False, say=said.append)
+    c0 = res.summary["cycles"][0]
+    truth = syn.events[0]
+    assert c0["loading_curve_drop"]["step"] == truth["step"]
+    assert c0["loading_curve_drop"]["drop_N"] == pytest.approx(-SPEC.jump_N, rel=0.1)
+    if found:
+        assert abs(c0["sulcus_event"]["time_s"] - truth["time_s"]) < 0.5
+    else:
+        assert c0["sulcus_event"] is None
+        note = [m for m in said if "cycle 0: no drop inside a dwell" in m]
+        assert len(note) == 1 and f"at step {truth['step']} (gap 15.2 mm)" in note[0]
