@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.config import (
+    SECTION_FILES,
     TOML_NAME,
     Experiment,
     check_raster_line,
@@ -256,11 +257,17 @@ def validate_folder(folder: str | Path) -> ValidationReport:
             sec = getattr(exp, sec_name)
             name = getattr(sec, key, None) if sec is not None else None
             if name and not (root / name).exists():
+                other = [
+                    n
+                    for n in SECTION_FILES.get(sec_name, ())
+                    if key != "frames_file" and (root / n).exists()
+                ]
+                hint = f" (the folder has {other[0]})" if other else ""
                 add(
                     Problem(
                         "note",
                         f'{root / TOML_NAME}: [{sec_name}] {key} = "{name}" is not '
-                        "in the folder; its analysis will be skipped",
+                        f"in the folder{hint}; its analysis will be skipped",
                     )
                 )
     if inv.force is not None:

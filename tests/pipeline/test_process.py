@@ -325,3 +325,13 @@ def test_event_near_or_during_a_move(tmp_path, offset_s, found):
         assert c0["sulcus_event"] is None
         note = [m for m in said if "cycle 0: no drop inside a dwell" in m]
         assert len(note) == 1 and f"at step {truth['step']} (gap 15.2 mm)" in note[0]
+
+
+def test_section_naming_a_missing_file_is_a_note_with_a_hint(tmp_path, capsys):
+    folder, syn = synthetic_folder(tmp_path, replace(SPEC, n_cycles=1))
+    (folder / "force.csv").unlink()
+    write_csv(folder / "force.csv.gz", syn)  # the TOML still says force.csv
+    assert main(["validate", str(folder)]) == 0
+    out = capsys.readouterr().out
+    assert '[force] file = "force.csv" is not in the folder (the folder has ' in out
+    assert "force.csv.gz); its analysis will be skipped" in out
