@@ -11,7 +11,8 @@ linear in (a, b, c_i, d) for a given split ``t_k``. With ``Q`` an orthonormal ba
 the smooth part and ``y_r = y - Q Q^T y``, the residual sum of squares falls by
 ``T_k = S_k^2 / (m_k - |q_k|^2)`` when the step is added, with ``S_k = sum_{i>=k} y_r``,
 ``q_k = sum_{i>=k} Q_i`` and ``m_k`` the number of samples after the split: all
-splits are scanned in O(n p) with reverse cumulative sums, and the best split with
+splits with at least half a window on each side are scanned in O(n p) with
+reverse cumulative sums, and the best split with
 ``S_k < 0`` (a drop: the sulcus branch is less compressive) is kept.
 
 Significance is self-calibrated against the in-dwell noise at the scale of the
@@ -23,11 +24,12 @@ noise or drift at that scale. A dwell holds only about duration / window_s
 independent values of ``D``, too few for a precise spread, so ``sigma_D`` is the
 largest of the dwell's own value, the median over all dwells of the record (the
 noise is the sensor's), and the white-noise value ``sigma sqrt(2 / n_w)``
-(``sigma`` from the sample-to-sample differences, ``n_w`` samples per window).
-The change point is an event when
+(``sigma`` from the sample-to-sample differences, ``n_w`` samples per window),
+times ``sqrt((1/n_b + 1/n_a) / (2/n_w))`` when a gap in the sampling leaves fewer
+samples in the split's windows. The change point is an event when
 ``D(t_k) < -z* sigma_D`` with ``z* = Phi^{-1}(1 - alpha / (2 N))``: a Bonferroni
 bound over the ``N`` candidate splits of the whole record for a false-alarm
-probability ``alpha`` per record (default 0.01; ``z*`` is about 5.9 for 3.7e5
+probability ``alpha`` per record (default 0.01; ``z*`` is about 5.55 for 3.6e5
 samples).
 
 The event time is where the lightly smoothed force crosses half-way between the
@@ -60,6 +62,8 @@ EVENT_COLUMNS = (
 )
 
 RELAXATION_TAUS_S = (0.3, 1.0, 3.0, 10.0, 30.0)
+#: A candidate split needs this fraction of a window on each side in its dwell.
+MIN_SIDE = 0.5
 
 
 @dataclass(frozen=True)
@@ -74,17 +78,26 @@ class EventSearch:
     parameters: dict = field(default_factory=dict)
 
 
-def _windowed_diff(t: np.ndarray, y: np.ndarray, w: float, at: np.ndarray):
-    """Mean of y over [at, at + w) minus over [at - w, at); NaN without a full
-    window on both sides."""
-    c = np.r_[0.0, np.cumsum(y)]
+def _window_counts(t: np.ndarray, w: float, at: np.ndarray):
     i0 = np.searchsorted(t, at - w, side="left")
     i1 = np.searchsorted(t, at, side="left")
     i2 = np.searchsorted(t, at + w, side="left")
+    return i0, i1, i2
+
+
+def _windowed_diff(
+    t: np.ndarray, y: np.ndarray, w: float, at: np.ndarray, partial: bool = False
+):
+    """Mean of y over [at, at + w) minus over [at - w, at); NaN without a full
+    window on both sides (unless ``partial``: windows cut by the segment's ends)."""
+    c = np.r_[0.0, np.cumsum(y)]
+    i0, i1, i2 = _window_counts(t, w, at)
     n_b, n_a = i1 - i0, i2 - i1
     with np.errstate(invalid="ignore", divide="ignore"):
         d = (c[i2] - c[i1]) / n_a - (c[i1] - c[i0]) / n_b
-    full = (at - w >= t[0]) & (at + w <= t[-1]) & (n_a > 0) & (n_b > 0)
+    full = (n_a > 0) & (n_b > 0)
+    if not partial:
+        full &= (at - w >= t[0]) & (at + w <= t[-1])
     return np.where(full, d, np.nan)
 
 
@@ -100,6 +113,7 @@ class _Scan:
     d: float  # D(t_k), N
     sigma_emp: float  # in-dwell spread of D, N
     sigma_white: float  # white-noise prediction of the spread of D, N
+    count_factor: float  # >= 1: fewer samples than usual in the split's windows
 
 
 def _scan_dwell(
@@ -121,8 +135,8 @@ def _scan_dwell(
     m = np.arange(n, 0, -1, dtype=float)
     ss = m - np.einsum("ij,ij->i", qk, qk)
     # Candidate splits need a full window on each side.
-    lo = int(np.searchsorted(t, t[0] + w, side="left"))
-    hi = int(np.searchsorted(t, t[-1] - w, side="right"))
+    lo = int(np.searchsorted(t, t[0] + MIN_SIDE * w, side="left"))
+    hi = int(np.searchsorted(t, t[-1] - MIN_SIDE * w, side="right"))
     if hi - lo < 1:
         return None
     k_all = np.arange(lo, hi)
@@ -136,7 +150,7 @@ def _scan_dwell(
     # Denominator: the spread of the same statistic over the dwell, on the residual
     # of the full model (the jump removed, so it cannot inflate the noise).
     at = 0.5 * (t[k - 1] + t[k])
-    dk = float(_windowed_diff(t, yr, w, np.array([at]))[0])
+    dk = float(_windowed_diff(t, yr, w, np.array([at]), partial=True)[0])
     H = (np.arange(n) >= k).astype(float)
     A = np.column_stack([Q, H])
     coef, *_ = np.linalg.lstsq(A, y, rcond=None)
@@ -149,7 +163,18 @@ def _scan_dwell(
     sigma = 1.4826 * float(np.median(np.abs(dy - np.median(dy)))) / np.sqrt(2)
     edges = np.searchsorted(t, t[0] + w * np.arange(int(np.ptp(t) // w) + 1))
     n_w = max(float(np.median(np.diff(edges))) if edges.size > 1 else 1.0, 1.0)
-    return _Scan(k=k, d=dk, sigma_emp=sigma_emp, sigma_white=sigma * np.sqrt(2.0 / n_w))
+    # A gap in the sampling next to the split leaves fewer samples in its windows:
+    # the white part of D's noise grows as sqrt(1/n_before + 1/n_after).
+    i0, i1, i2 = _window_counts(t, w, np.array([at]))
+    n_b, n_a = max(int(i1[0] - i0[0]), 1), max(int(i2[0] - i1[0]), 1)
+    factor = max(1.0, float(np.sqrt((1.0 / n_b + 1.0 / n_a) / (2.0 / n_w))))
+    return _Scan(
+        k=k,
+        d=dk,
+        sigma_emp=sigma_emp,
+        sigma_white=sigma * np.sqrt(2.0 / n_w),
+        count_factor=factor,
+    )
 
 
 def _levels(t, y, t_k, pad, w):
@@ -171,7 +196,13 @@ def _locate(t, y, k, w, dt):
     dy = np.diff(y)
     sigma = 1.4826 * float(np.median(np.abs(dy - np.median(dy)))) / np.sqrt(2.0)
     t_k = 0.5 * (t[k - 1] + t[k])
-    fb, fa = _levels(t, y, t_k, 0.0, w)
+    lev = _levels(t, y, t_k, 0.0, w)
+    if lev is None:
+        # A gap in the sampling next to the drop: widen the windows.
+        lev = _levels(t, y, t_k, 0.0, 3 * w)
+    if lev is None:
+        return None
+    fb, fa = lev
     jump0 = abs(fa - fb)
     ns_max = max(3, int(0.5 * w / dt) | 1)
     ns = int(np.clip((sigma / max(0.05 * jump0, 1e-300)) ** 2, 3, ns_max)) | 1
@@ -283,6 +314,7 @@ def find_events(
         sigma_d = z = np.nan
         if scan is not None:
             sigma_d = max(scan.sigma_emp, pooled, scan.sigma_white)
+            sigma_d *= scan.count_factor
             sigma_d = sigma_d if sigma_d > 0 else np.finfo(float).tiny
             z = -scan.d / sigma_d
         accepted = scan is not None and z > z_star
@@ -303,6 +335,16 @@ def find_events(
         if not accepted:
             continue
         loc = _locate(t, y, scan.k, window_s, dt)
+        if loc is None:  # no samples to measure the levels: report the split
+            t_k = 0.5 * (t[scan.k - 1] + t[scan.k])
+            loc = {
+                "time_s": t_k,
+                "time_err_s": float(t[scan.k] - t[scan.k - 1]),
+                "force_before_N": np.nan,
+                "force_after_N": np.nan,
+                "force_jump_N": scan.d,
+                "duration_s": np.nan,
+            }
         events.append(
             {
                 "cycle": int(row.cycle),

@@ -19,10 +19,11 @@ import numpy as np
 import pandas as pd
 
 from analysis.config import (
+    SECTION_FILES,
     TOML_NAME,
     Experiment,
     check_raster_line,
-    parse_experiment,
+    parse_sections,
 )
 from analysis.errors import ExperimentError
 from analysis.forcelog import read_force_log
@@ -204,11 +205,33 @@ def first_frame_size(path: Path) -> tuple[int, int]:
     return int(frame.shape[1]), int(frame.shape[0])
 
 
+def _protocol_notes(steps: pd.DataFrame, exp: Experiment) -> list[str]:
+    """Where the gap record disagrees with [protocol] by more than half."""
+    notes = []
+    moves = steps.dropna(subset=["move_start_s"])
+    if len(moves):
+        size = float(np.median(np.abs(moves["gap_mm"] - moves["gap_before_mm"])))
+        nominal = exp.protocol.step_mm
+        if abs(size - nominal) > 0.5 * nominal:
+            notes.append(
+                f"the median plate step is {size:.3g} mm, [protocol] step_mm = "
+                f"{nominal:g}"
+            )
+    dwells = (steps["dwell_end_s"] - steps["move_end_s"]).to_numpy()[1:-1]
+    if dwells.size:
+        dwell, nominal = float(np.median(dwells)), exp.protocol.dwell_s
+        if abs(dwell - nominal) > 0.5 * nominal:
+            notes.append(
+                f"the median dwell is {dwell:.3g} s, [protocol] dwell_s = {nominal:g}"
+            )
+    return notes
+
+
 def validate_folder(folder: str | Path) -> ValidationReport:
     """Check a whole experiment folder, collecting every problem (never raising for
     bad input)."""
     root = Path(folder)
-    exp, toml_problems = parse_experiment(root)
+    exp, toml_problems, sections = parse_sections(root)
     inv = inventory(root, exp)
     report = ValidationReport(root=root, experiment=exp, inventory=inv)
     add = report.problems.append
@@ -234,11 +257,17 @@ def validate_folder(folder: str | Path) -> ValidationReport:
             sec = getattr(exp, sec_name)
             name = getattr(sec, key, None) if sec is not None else None
             if name and not (root / name).exists():
+                other = [
+                    n
+                    for n in SECTION_FILES.get(sec_name, ())
+                    if key != "frames_file" and (root / n).exists()
+                ]
+                hint = f" (the folder has {other[0]})" if other else ""
                 add(
                     Problem(
                         "note",
                         f'{root / TOML_NAME}: [{sec_name}] {key} = "{name}" is not '
-                        "in the folder; its analysis will be skipped",
+                        f"in the folder{hint}; its analysis will be skipped",
                     )
                 )
     if inv.force is not None:
@@ -248,18 +277,22 @@ def validate_folder(folder: str | Path) -> ValidationReport:
                 add(Problem("note", log.dropped.message(inv.force)))
             if exp is not None:
                 try:
-                    find_steps(log.time_s, log.gap_mm, exp.protocol.step_mm)
+                    det = find_steps(log.time_s, log.gap_mm, exp.protocol.step_mm)
                 except ExperimentError as exc:
                     add(Problem("error", f"{inv.force}: {exc}"))
+                else:
+                    for msg in _protocol_notes(det.table, exp):
+                        add(Problem("note", f"{inv.force}: {msg}"))
     if inv.laser_profile is not None:
         attempt(check_laser_profile, inv.laser_profile)
     if inv.frames is not None:
         attempt(check_frames_file, inv.frames)
     if inv.caustic is not None:
         size = attempt(first_frame_size, inv.caustic)
-        if size is not None and exp is not None and exp.camera is not None:
+        camera = sections.get("camera")
+        if size is not None and camera is not None:
             try:
-                check_raster_line(exp.camera, *size)
+                check_raster_line(camera, *size)
             except ExperimentError as exc:
                 msg = str(exc).removeprefix(f"{TOML_NAME}: ")
                 add(Problem("error", f"{root / TOML_NAME}: {msg}"))

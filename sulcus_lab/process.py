@@ -10,6 +10,24 @@ raster history, the high-speed record, the beads image) plug in by name, through
 ``extra_stages`` or a module ``sulcus_lab.stages_video`` that defines ``STAGES``; a
 stage with the name of a built-in one replaces it.
 
+A stage, for example (in ``sulcus_lab/stages_video.py``)::
+
+    def caustic(ctx: Context) -> StageOutput:
+        if ctx.inventory.caustic is None:
+            return StageOutput.skip(f"no caustic record in {ctx.root}")
+        frames_step = dwell_index(ctx.steps, frame_times)   # -1 during moves
+        ...
+        return StageOutput(
+            h5={"raster": Quantity(raster, "1"), "frame_time_s": Quantity(ft, "s")},
+            cycles={0: {"caustic": {"formation_gap_mm": 12.8,
+                                    "vanishing_gap_mm": 15.2}}},
+            figures=[fig_path],            # written into ctx.out_dir
+            inputs=[ctx.inventory.caustic],  # hashed into the provenance
+            parameters={"caustic": {...}},
+        )
+
+    STAGES = [Stage("caustic", caustic, "caustic raster history")]
+
 Everything is written into a temporary folder and renamed into place
 (:func:`sulcus_lab.atomic.atomic_dir`): an interrupted run leaves the last good
 output or none. The experiment folder itself is never modified.
@@ -32,7 +50,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.config import TOML_NAME, Experiment, load_experiment
-from analysis.curves import force_gap_curve
+from analysis.curves import force_gap_curve, loading_drops
 from analysis.errors import ExperimentError
 from analysis.events import EventSearch, cycle_events, find_events
 from analysis.folder import Inventory, inventory
@@ -123,7 +141,7 @@ def table_tree(df: pd.DataFrame, units: Mapping[str, str]) -> dict[str, Any]:
 
 
 def _unit_of(col: str) -> str:
-    for suffix, unit in (("_s", "s"), ("_N", "N"), ("_mm", "mm"), ("_mm_s", "mm/s")):
+    for suffix, unit in (("_mm_s", "mm/s"), ("_s", "s"), ("_N", "N"), ("_mm", "mm")):
         if col.endswith(suffix):
             return unit
     return "1"
@@ -170,12 +188,32 @@ def force_stage(ctx: Context) -> StageOutput:
     assert curve is not None  # made with the steps and events in prepare()
     min_gaps = cycle_min_gaps(steps)
     per_cycle = cycle_events(events)
+    drops = loading_drops(curve)
+    messages = [
+        f"force: {len(log)} samples, {ctx.step_detection.message}, {search.message}"
+    ]
     cycles: dict[int, dict[str, Any]] = {}
     for c, gmin in min_gaps.items():
         ev = per_cycle.get(c)
+        drop = drops[drops["cycle"] == c]
+        if ev is None and len(drop):
+            d = drop.iloc[0]
+            messages.append(
+                f"force: cycle {c}: no drop inside a dwell, but the equilibrated "
+                f"force falls {d.drop_N:.3g} N below its trend at step {int(d.step)} "
+                f"(gap {d.gap_mm:g} mm): the sulcus may have formed during or right "
+                "after that plate move"
+            )
         cycles[c] = {
             "index": c,
             "min_gap_mm": gmin,
+            "loading_curve_drop": None
+            if not len(drop)
+            else {
+                "step": int(drop.iloc[0].step),
+                "gap_mm": float(drop.iloc[0].gap_mm),
+                "drop_N": float(drop.iloc[0].drop_N),
+            },
             "sulcus_event": None
             if ev is None
             else {
@@ -214,11 +252,9 @@ def force_stage(ctx: Context) -> StageOutput:
         "events": table_tree(events, _auto_units(events)),
         "dwell_scans": table_tree(search.scans, _auto_units(search.scans)),
         "force_gap": table_tree(curve, _auto_units(curve)),
+        "loading_drops": table_tree(drops, _auto_units(drops)),
         "event_traces": traces,
     }
-    messages = [
-        f"force: {len(log)} samples, {ctx.step_detection.message}, {search.message}"
-    ]
     if log.dropped.count:
         messages.append("force: " + log.dropped.message(log.path))
     return StageOutput(
@@ -357,6 +393,29 @@ def prepare(
     return ctx
 
 
+def _check_writable(final: Path) -> None:
+    """Refuse a parent folder that is read-only, by its mode bits too: a privileged
+    user could write there, but a folder marked read-only (an archive, a shared
+    copy) is not ours to change."""
+    parent = final.parent
+    why = None
+    if parent.exists() and not (parent.stat().st_mode & 0o222):
+        why = "the folder is marked read-only"
+    else:
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+            probe = parent / f".{final.name}.probe"
+            probe.touch()
+            probe.unlink()
+        except OSError as exc:
+            why = exc.strerror or str(exc)
+    if why is not None:
+        raise PipelineInputError(
+            f"{final}: cannot write the output folder ({why}); copy the experiment "
+            "folder somewhere writable or pass --out"
+        )
+
+
 def process_folder(
     folder: str | Path,
     *,
@@ -384,16 +443,7 @@ def process_folder(
     exp = load_experiment(root)
     inv = inventory(root, exp)
     final = Path(out) if out is not None else root / "processed"
-    try:
-        final.parent.mkdir(parents=True, exist_ok=True)
-        probe = final.parent / f".{final.name}.probe"
-        probe.touch()
-        probe.unlink()
-    except OSError as exc:
-        raise PipelineInputError(
-            f"{final}: cannot write the output folder ({exc.strerror}); copy the "
-            "experiment folder somewhere writable or pass --out"
-        ) from None
+    _check_writable(final)
 
     messages: list[str] = []
 

@@ -253,3 +253,86 @@ def test_cli_validate_and_process_a_good_folder(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "cycle 0: min gap 15 mm; sulcus at t = " in out
     assert (folder / "processed" / "summary.json").is_file()
+
+
+def test_read_only_folder_is_refused_with_a_hint(tmp_path, capsys):
+    folder, _ = synthetic_folder(tmp_path, replace(SPEC, n_cycles=1))
+    folder.chmod(0o555)
+    try:
+        assert main(["process", str(folder), "--no-progress"]) == 2
+        err = capsys.readouterr().err
+        assert "cannot write the output folder (the folder is marked read-only)" in err
+        assert "pass --out" in err
+        assert (
+            main(
+                [
+                    "process",
+                    str(folder),
+                    "--no-progress",
+                    "--out",
+                    str(tmp_path / "out"),
+                ]
+            )
+            == 0
+        )
+        assert (tmp_path / "out" / "summary.json").is_file()
+        assert not (folder / "processed").exists()
+    finally:
+        folder.chmod(0o755)
+
+
+def test_validate_notes_a_protocol_that_disagrees_with_the_record(tmp_path, capsys):
+    folder, _ = synthetic_folder(tmp_path, replace(SPEC, n_cycles=1))
+    (folder / "experiment.toml").write_text(
+        TOML.replace("step_mm = 0.2", "step_mm = 0.5").replace(
+            "dwell_s = 16.0", "dwell_s = 60.0"
+        )
+    )
+    assert main(["validate", str(folder)]) == 0  # notes do not fail a folder
+    out = capsys.readouterr().out
+    assert "note: " in out and "the median plate step is 0.2 mm, [protocol] " in out
+    assert "step_mm = 0.5" in out and "[protocol] dwell_s = 60" in out
+
+
+def test_folder_without_any_event(tmp_path):
+    folder, _ = synthetic_folder(tmp_path, replace(SPEC, critical_gap_mm=(None, None)))
+    res = process_folder(folder, progress=False, say=lambda m: None)
+    assert [c["sulcus_event"] for c in res.summary["cycles"]] == [None, None]
+    assert res.summary["figures"] == ["force_gap.png"]  # no event figure to draw
+    with h5py.File(folder / "processed" / "results.h5") as fh:
+        assert fh["force/events/time_s"].shape == (0,)
+        assert fh["force/events/time_s"].attrs["units"] == "s"
+
+
+@pytest.mark.parametrize(
+    ("offset_s", "found"),
+    [(-0.45, False), (0.8, True), (3.0, True)],
+    ids=["during-move", "0.8s-after", "3s-after"],
+)
+def test_event_near_or_during_a_move(tmp_path, offset_s, found):
+    """A jump 0.8 s after a move is still found; one during the move cannot be,
+    and is pointed at by the loading curve's drop instead."""
+    spec = replace(SPEC, event_offset_s=offset_s)
+    folder, syn = synthetic_folder(tmp_path, spec)
+    said: list[str] = []
+    res = process_folder(folder, progress=False, say=said.append)
+    c0 = res.summary["cycles"][0]
+    truth = syn.events[0]
+    assert c0["loading_curve_drop"]["step"] == truth["step"]
+    assert c0["loading_curve_drop"]["drop_N"] == pytest.approx(-SPEC.jump_N, rel=0.1)
+    if found:
+        assert abs(c0["sulcus_event"]["time_s"] - truth["time_s"]) < 0.5
+    else:
+        assert c0["sulcus_event"] is None
+        note = [m for m in said if "cycle 0: no drop inside a dwell" in m]
+        assert len(note) == 1 and f"at step {truth['step']} (gap 15.2 mm)" in note[0]
+
+
+def test_section_naming_a_missing_file_is_a_note_with_a_hint(tmp_path, capsys):
+    folder, syn = synthetic_folder(tmp_path, replace(SPEC, n_cycles=1))
+    (folder / "force.csv").unlink()
+    write_csv(folder / "force.csv.gz", syn)  # the TOML still says force.csv
+    assert main(["validate", str(folder)]) == 0
+    out = capsys.readouterr().out
+    assert '[force] file = "force.csv" is not in the folder (the folder has ' in out
+    assert "force.csv.gz); its analysis will be skipped" in out
