@@ -1,26 +1,33 @@
-"""``sulcus-lab process DIR``: analyse an experiment folder into ``DIR/processed/``."""
+"""``sulcus-lab process DIR [DIR ...]``: analyse experiment folders into
+``DIR/processed/`` (several folders: independent jobs, ``--jobs N`` processes, each
+folder's output written atomically so a failure loses only that folder)."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
+from sulcus_lab.errors import PipelineInputError
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("dir", type=Path, help="experiment folder (experiment.toml)")
+    parser.add_argument(
+        "dirs", nargs="+", type=Path, metavar="DIR", help="experiment folder(s)"
+    )
     parser.add_argument(
         "--out",
         type=Path,
         default=None,
-        help="output folder (default: DIR/processed); replaced whole",
+        help="output folder (default: DIR/processed; one DIR only); replaced whole",
+    )
+    parser.add_argument(
+        "--jobs", type=int, default=1, help="folders processed in parallel (default 1)"
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
-def run(args: argparse.Namespace) -> int:
-    from sulcus_lab.process import process_folder
-
-    res = process_folder(args.dir, progress=not args.no_progress, out=args.out)
+def _report(res) -> list[str]:
+    lines = []
     for c in res.summary["cycles"]:
         ev = c.get("sulcus_event")
         gap = c.get("min_gap_mm")
@@ -30,12 +37,48 @@ def run(args: argparse.Namespace) -> int:
             else (f"cycle {c['index']}: ")
         )
         if ev is None:
-            print(head + "no sulcification event")
+            lines.append(head + "no sulcification event")
         else:
-            print(
+            lines.append(
                 head + f"sulcus at t = {ev['time_s']:.3f} ± {ev['time_err_s']:.3f} s, "
                 f"gap {ev['gap_mm']:g} mm, force jump {ev['force_jump_N']:+.4f} ± "
                 f"{ev['force_jump_err_N']:.4f} N"
             )
-    print(f"wrote {res.out_dir} in {res.elapsed_s:.1f} s")
-    return 0
+    lines.append(f"wrote {res.out_dir} in {res.elapsed_s:.1f} s")
+    return lines
+
+
+def _process_quietly(folder: Path) -> list[str]:
+    from sulcus_lab.process import process_folder
+
+    return _report(process_folder(folder, progress=False, say=lambda m: None))
+
+
+def run(args: argparse.Namespace) -> int:
+    from sulcus_lab.process import process_folder
+
+    if len(args.dirs) == 1:
+        res = process_folder(args.dirs[0], progress=not args.no_progress, out=args.out)
+        print("\n".join(_report(res)))
+        return 0
+    if args.out is not None:
+        raise PipelineInputError(
+            f"--out {args.out}: one output folder cannot hold {len(args.dirs)} "
+            "experiments; leave --out out (each goes to DIR/processed)"
+        )
+    from sulcus_lab.jobs import run_jobs
+
+    outcomes = run_jobs(
+        _process_quietly,
+        list(args.dirs),
+        jobs=args.jobs,
+        desc="folders",
+        progress=not args.no_progress,
+    )
+    for o in outcomes:
+        print(f"== {o.item}")
+        print("\n".join(o.result) if o.ok else f"failed: {o.error}")
+    failed = [o for o in outcomes if not o.ok]
+    if failed:
+        print(f"{len(failed)} of {len(outcomes)} folders failed")
+    return 2 if failed else 0

@@ -336,3 +336,19 @@ def test_section_naming_a_missing_file_is_a_note_with_a_hint(tmp_path, capsys):
     out = capsys.readouterr().out
     assert '[force] file = "force.csv" is not in the folder (the folder has ' in out
     assert "force.csv.gz); its analysis will be skipped" in out
+
+
+def test_many_folders_in_parallel_and_one_bad_one(tmp_path, capsys):
+    from sulcus_lab.cli import main
+
+    (tmp_path / "a").mkdir()
+    good, _ = synthetic_folder(tmp_path / "a")
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "experiment.toml").write_text('name = "x"\nclock = "minutes"\n')
+    assert main(["process", str(good), str(bad), "--jobs", "2", "--no-progress"]) == 2
+    out = capsys.readouterr().out
+    assert f"wrote {good / 'processed'}" in out
+    assert "1 of 2 folders failed" in out and "clock" in out
+    assert (good / "processed" / "summary.json").exists()
+    assert not (bad / "processed").exists()
