@@ -115,6 +115,11 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="with --merge: first resume the branches that did not complete",
     )
+    ap.add_argument(
+        "--resample",
+        action="store_true",
+        help="with --merge: recompute the barrier samples from the stored states",
+    )
     args = ap.parse_args(argv)
     if args.merge:
         return merge(args)
@@ -248,6 +253,33 @@ def resume(folder: Path, max_wall: float) -> None:
     write_branches(folder / "branches.h5", out, provenance=prov)
 
 
+def resample(br) -> None:
+    """Recompute the fixed-Delta barrier samples of a stored branch."""
+    r = br.restart
+    prob = strip.StripProblem(
+        strip.strip_mesh(
+            br.B,
+            W=float(r.get("W", strip.W_DEFAULT)),
+            h_min_factor=float(r["h_min_factor"]),
+            alpha=float(r["alpha"]),
+        ),
+        br.B,
+        element=str(r["element"]),
+        kappa=float(r["kappa"]),
+    )
+    states = list(
+        zip(
+            r["w"],
+            r["delta"],
+            r["tangent_w"],
+            r["tangent_delta"],
+            r["active"],
+            strict=True,
+        )
+    )
+    br.samples = strip.sample_branches(prob, br, states)
+
+
 def merge(args) -> int:
     """Combine the --out folders of several tagged runs (rows recomputed from the
     stored branches, so resumed branches count whole)."""
@@ -265,6 +297,10 @@ def merge(args) -> int:
             nat = nat or rec.get("natural_vs_arclength")
             hmf = rec["h_min_factor"]
     branches.sort(key=lambda b: -b.B)
+    if args.resample:
+        for b in branches:
+            print(f"resampling B={b.B:g}", file=sys.stderr, flush=True)
+            resample(b)
     rows = [row_of(b) for b in branches]
     family = strip.StripResult(
         branches, {"B": [b.B for b in branches], "h_min_factor": hmf}

@@ -539,7 +539,10 @@ def sample_branches(
     dq = dL + fr * (dU - dL)
     zero = np.zeros(prob.size)
 
-    def at(delta: float, lo: int, hi: int):
+    def at(delta: float, lo: int, hi: int, stable: bool):
+        """Newton at fixed Delta from the nearest state of points lo..hi; None if it
+        fails or lands on the other branch (index 0 wanted on the top branch, > 0
+        on the middle one: for small B the two are close and Newton can slide)."""
         j = lo + int(np.argmin(np.abs(d[lo : hi + 1] - delta)))
         w, _, _, _, act = states[j]
         c = correct(
@@ -556,9 +559,14 @@ def sample_branches(
         )
         if not c.converged:
             return None
+        idx = prob.stability_index(c.z, c.lam, c.active)
+        if (idx == 0) != stable:
+            return None
         return prob.measures(c.z, c.lam, c.active)
 
-    e_top, e_mid, dE = [], [], []
+    e_mid_branch = branch.column("energy")[iL : iU + 1]
+    d_mid_branch = d[iL : iU + 1]
+    e_top, e_mid, dE, how = [], [], [], []
     s_top_U = None
     for f, dv in zip(fr, dq, strict=True):
         if f == 0.0:
@@ -566,17 +574,22 @@ def sample_branches(
             e_top.append(e)
             e_mid.append(e)
             dE.append(0.0)
+            how.append("fold")
             continue
-        mt = at(dv, 0, iL - 1)
-        mm = branch.points[iU] if f == 1.0 else None
-        em = mm.energy if mm is not None else None
-        if mm is None:
-            r = at(dv, iL + 1, iU)
-            em = None if r is None else r["energy"]
+        mt = at(dv, 0, iL - 1, stable=True)
+        if f == 1.0:
+            em, h = branch.points[iU].energy, "corner point"
+        else:
+            r = at(dv, iL + 1, iU, stable=False)
+            em, h = (None, "") if r is None else (r["energy"], "newton")
+            if em is None:  # the middle branch is densely sampled: interpolate
+                em = float(_interp(d_mid_branch, e_mid_branch, np.array([dv]))[0])
+                h = "interpolated"
         et = None if mt is None else mt["energy"]
         e_top.append(et)
         e_mid.append(em)
-        dE.append(None if et is None or em is None else em - et)
+        dE.append(None if et is None or em is None or em != em else em - et)
+        how.append(h)
         if f == 1.0 and mt is not None:
             s_top_U = mt["strain_x0"]
     return {
@@ -585,6 +598,7 @@ def sample_branches(
         "E_top": e_top,
         "E_mid": e_mid,
         "dE": dE,
+        "E_mid_method": how,
         "strain_X0_top_at_unloading": s_top_U,
     }
 
