@@ -122,11 +122,21 @@ def draw_barrier(ax, summary: dict[str, Any]) -> None:
     else:
         fr = rows[0]["fractions"]
         B = np.array([r["B"] for r in rows])
-        dE = np.array([r["dE"] for r in rows])
+        dE = np.array([[np.nan if v is None else v for v in r["dE"]] for r in rows])
         o = np.argsort(B)
         for j, f in enumerate(fr):
-            ax.plot(B[o], dE[o, j], "o-", ms=3, label=f"{f:.2f} of the way")
+            y = np.asarray(dE[o, j], dtype=float)
+            if not np.any(y > 0):  # the fold itself: zero by definition
+                continue
+            ax.plot(
+                B[o],
+                np.where(y > 0, y, np.nan),
+                "o-",
+                ms=3,
+                label=f"{f:.2f} of the way",
+            )
         ax.set_xscale("log")
+        ax.set_yscale("log")
         ax.invert_xaxis()
         ax.legend(fontsize=6)
     ax.set_xlabel("skin stiffness B (mu0 L_s^3)")
