@@ -317,7 +317,7 @@ def merge(args) -> int:
         "biot_limit": summ["biot_limit"],
         "t_point_limit": summ["t_point_limit"],
         "unloading_strain_X0_smooth_limit": strip.extrapolate_B(
-            summ["B"], summ["unloading_strain_X0_smooth"]
+            summ["B"], summ["unloading_strain_X0_smooth"], B_max=strip.FIT_B_MAX
         ),
         "natural_vs_arclength": nat,
         "machine": machine(),

@@ -67,6 +67,7 @@ from solver.stability import constrained_index
 W_DEFAULT = 1.0 / 9.0
 BIOT_STRAIN = 1.0 - 0.5436890127  # 0.456311
 T_POINT_STRAIN = 0.354
+FIT_B_MAX = 1e-9  # the B <= FIT_B_MAX values enter the B -> 0 extrapolations
 
 
 # ---------------------------------------------------------------- Rivlin bending
@@ -603,13 +604,19 @@ def sample_branches(
     }
 
 
-def extrapolate_B(B: Sequence[float], values: Sequence[float]) -> dict[str, Any]:
+def extrapolate_B(
+    B: Sequence[float], values: Sequence[float], B_max: float = math.inf
+) -> dict[str, Any]:
     """Limit B -> 0 of a strain by least squares s(B) = s0 + c l_r, l_r = B^(1/3)
-    (the regularization length). Standard error of s0 from the residual variance
-    (needs >= 3 values; with 2 the line is exact and the error is not known)."""
+    (the regularization length), over the values with B <= ``B_max`` (the
+    asymptotic range; all of them if fewer than two qualify). Standard error of s0
+    from the residual variance (needs >= 3 values; with 2 the line is exact and the
+    error is not known). ``plateau`` is the value at the smallest B."""
     x = np.asarray(B, float) ** (1.0 / 3.0)
     y = np.asarray(values, float)
     ok = np.isfinite(y)
+    if np.count_nonzero(ok & (np.asarray(B, float) <= B_max)) >= 2:
+        ok &= np.asarray(B, float) <= B_max
     x, y = x[ok], y[ok]
     if x.size < 2:
         return {
@@ -633,6 +640,8 @@ def extrapolate_B(B: Sequence[float], values: Sequence[float]) -> dict[str, Any]
         "stderr": err,
         "n": int(x.size),
         "fit": "s0 + c B^(1/3)",
+        "B_used": (x**3).tolist(),
+        "plateau": float(y[np.argmin(x)]),
     }
 
 
@@ -692,8 +701,10 @@ class StripResult:
             a["unloading"]["strain_X0_smooth"] if a["unloading"] else math.nan
             for a in an
         ]
-        biot = extrapolate_B(Bs, lf)
-        tpt = extrapolate_B(Bs, uf)
+        # fit the asymptotic range only: for B >= 1e-8 the unloading corner starts
+        # on several nodes at once and the strains are far from the trend
+        biot = extrapolate_B(Bs, lf, B_max=FIT_B_MAX)
+        tpt = extrapolate_B(Bs, uf, B_max=FIT_B_MAX)
         for rec, target in ((biot, BIOT_STRAIN), (tpt, T_POINT_STRAIN)):
             rec["target"] = target
             rec["error"] = None if rec["limit"] is None else rec["limit"] - target

@@ -162,6 +162,12 @@ def test_extrapolation_recovers_a_known_limit():
     np.testing.assert_allclose(fit["slope"], 3.0, rtol=1e-9)
     assert fit["stderr"] < 1e-10
     assert extrapolate_B([1e-7], [0.5])["limit"] is None
+    # only the asymptotic range enters when B_max is given
+    y_off = y.copy()
+    y_off[0] = 0.9
+    fit = extrapolate_B(B, y_off, B_max=1e-8)
+    assert fit["n"] == 3
+    np.testing.assert_allclose(fit["limit"], 0.456, atol=1e-12)
 
 
 @pytest.mark.parametrize("bad", [0.0, -1e-9, float("nan"), 1.0], ids=str)
