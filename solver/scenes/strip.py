@@ -762,7 +762,7 @@ def trace_strip(
     ds: float = 0.05,
     ds_max: float = 1.0,
     max_steps: int = 600,
-    max_wall_s: float = 600.0,
+    max_wall_s: float = 1800.0,
     overshoot: float = 0.5,
     keep_restart: bool = True,
     progress: Callable[[int, int | None, str], None] | None = None,
