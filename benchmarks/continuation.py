@@ -297,6 +297,11 @@ def merge(args) -> int:
             nat = nat or rec.get("natural_vs_arclength")
             hmf = rec["h_min_factor"]
     branches.sort(key=lambda b: -b.B)
+    if hmf is None and getattr(branches[0], "restart", None) is not None:
+        hmf = float(branches[0].restart["h_min_factor"])
+    old = res_dir / "continuation.json"
+    if nat is None and old.exists():  # keep the comparison of an earlier record
+        nat = json.loads(old.read_text()).get("natural_vs_arclength")
     if args.resample:
         for b in branches:
             print(f"resampling B={b.B:g}", file=sys.stderr, flush=True)
