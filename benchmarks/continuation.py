@@ -90,6 +90,51 @@ def natural_vs_arclength(B: float = 1e-7) -> dict:
     }
 
 
+def mesh_ladder(B: float = 1e-10, factors=(5.0, 10.0, 20.0)) -> dict:
+    """Loading-fold strain at X = 0 for h_min = l_r/f, f in ``factors`` (continuation
+    stopped at the fold): is the gap to Biot's 0.456 a mesh effect?"""
+    from solver.continuation import pseudo_arclength
+
+    rows = []
+    for f in factors:
+        t0 = time.perf_counter()
+        prob = strip.StripProblem(strip.strip_mesh(B, h_min_factor=f), B)
+        w, d0, act, _ = strip.bend_into_horseshoe(prob)
+        hit: dict = {}
+
+        def cb(p, prob=prob, hit=hit):
+            if p.label == "fold":
+                m = prob.measures(p.z, p.lam, p.active)
+                hit.update(Delta=p.lam, strain_X0=m["strain_x0"], h=m["h"])
+                return "fold"
+            return None
+
+        pseudo_arclength(
+            prob,
+            w,
+            d0,
+            active0=act,
+            direction=-1.0,
+            ds=0.05,
+            ds_max=1.0,
+            lam_min=0.2,
+            tol=1e-9,
+            max_iter=15,
+            callback=cb,
+        )
+        rows.append(
+            {
+                "h_min_factor": f,
+                "h_min": B ** (1 / 3) / f,
+                "unknowns": prob.size,
+                "wall_time_s": time.perf_counter() - t0,
+                **hit,
+            }
+        )
+        print(json.dumps(rows[-1], default=float), flush=True)
+    return {"B": B, "rows": rows, "machine": machine(), "versions": versions()}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
@@ -120,7 +165,19 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="with --merge: recompute the barrier samples from the stored states",
     )
+    ap.add_argument(
+        "--mesh-ladder",
+        action="store_true",
+        help="only the loading-fold strain at B=1e-10 for h_min = l_r/5, /10, /20",
+    )
     args = ap.parse_args(argv)
+    if args.mesh_ladder:
+        rec = mesh_ladder()
+        with atomic_file(
+            ROOT / "benchmarks" / "results" / "continuation_mesh.json"
+        ) as fh:
+            json.dump(rec, fh, indent=1, default=float)
+        return 0
     if args.merge:
         return merge(args)
     nat = None if args.no_natural else natural_vs_arclength()
