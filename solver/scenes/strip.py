@@ -160,6 +160,7 @@ class StripProblem:
         self.spring_target = np.zeros(self.end_dofs.size)  # target u values
         self._lu_key: Any = None
         self.reuse_tol = 1e-7
+        self.last_stability = None
         self._lu = None
         self.n_factorizations = 0
 
@@ -292,7 +293,18 @@ class StripProblem:
             "outline": mp.outline(z),
         }
 
-    def stability_index(self, w, lam, active, rho: float = 1e4) -> int:
+    def stability_index(self, w, lam, active) -> int:
+        """Constrained index of the state: CORE's exact KKT inertia
+        (:meth:`stability_index_kkt`) when it decides, else the penalty count
+        (:meth:`stability_index_penalty`); -1 if neither decides (e.g. exactly at a
+        fold, where an eigenvalue vanishes)."""
+        res = self.stability_index_kkt(w, lam, active)
+        self.last_stability = res
+        if res.status == "ok":
+            return int(res.index)
+        return self.stability_index_penalty(w, lam, active)
+
+    def stability_index_penalty(self, w, lam, active, rho: float = 1e4) -> int:
         """Negative directions of the Hessian of the Lagrangian (bulk + skin) in u on
         the null space of the linearized incompressibility, the eliminated
         symmetry/anchor dofs and the active contact rows; -1 if undecided.

@@ -143,7 +143,8 @@ def test_penalty_index_agrees_with_exact_kkt_inertia(released):
     prob, w, delta0, act, _ = released
     ref = prob.stability_index_kkt(w, delta0, act)
     assert ref.status == "ok", ref.message
-    assert prob.stability_index(w, delta0, act) == ref.index == 0
+    assert prob.stability_index_penalty(w, delta0, act) == ref.index == 0
+    assert prob.stability_index(w, delta0, act) == 0
     # an unstable state: homogeneous compression far past Biot's stretch 0.544
     z = prob.mp.homogeneous(0.35)
     w2 = prob.state_from_z(z)
@@ -151,6 +152,7 @@ def test_penalty_index_agrees_with_exact_kkt_inertia(released):
     ref2 = prob.stability_index_kkt(w2, 10.0, none)
     assert ref2.status == "ok", ref2.message
     assert ref2.index > 0
+    assert prob.stability_index_penalty(w2, 10.0, none) == ref2.index
     assert prob.stability_index(w2, 10.0, none) == ref2.index
 
 
