@@ -67,6 +67,7 @@ from solver.stability import constrained_index
 W_DEFAULT = 1.0 / 9.0
 BIOT_STRAIN = 1.0 - 0.5436890127  # 0.456311
 T_POINT_STRAIN = 0.354
+FIT_B_MAX = 1e-9  # the B <= FIT_B_MAX values enter the B -> 0 extrapolations
 
 
 # ---------------------------------------------------------------- Rivlin bending
@@ -159,6 +160,7 @@ class StripProblem:
         self.spring_target = np.zeros(self.end_dofs.size)  # target u values
         self._lu_key: Any = None
         self.reuse_tol = 1e-7
+        self.last_stability = None
         self._lu = None
         self.n_factorizations = 0
 
@@ -291,7 +293,18 @@ class StripProblem:
             "outline": mp.outline(z),
         }
 
-    def stability_index(self, w, lam, active, rho: float = 1e4) -> int:
+    def stability_index(self, w, lam, active) -> int:
+        """Constrained index of the state: CORE's exact KKT inertia
+        (:meth:`stability_index_kkt`) when it decides, else the penalty count
+        (:meth:`stability_index_penalty`); -1 if neither decides (e.g. exactly at a
+        fold, where an eigenvalue vanishes)."""
+        res = self.stability_index_kkt(w, lam, active)
+        self.last_stability = res
+        if res.status == "ok":
+            return int(res.index)
+        return self.stability_index_penalty(w, lam, active)
+
+    def stability_index_penalty(self, w, lam, active, rho: float = 1e4) -> int:
         """Negative directions of the Hessian of the Lagrangian (bulk + skin) in u on
         the null space of the linearized incompressibility, the eliminated
         symmetry/anchor dofs and the active contact rows; -1 if undecided.
@@ -539,7 +552,10 @@ def sample_branches(
     dq = dL + fr * (dU - dL)
     zero = np.zeros(prob.size)
 
-    def at(delta: float, lo: int, hi: int):
+    def at(delta: float, lo: int, hi: int, stable: bool):
+        """Newton at fixed Delta from the nearest state of points lo..hi; None if it
+        fails or lands on the other branch (index 0 wanted on the top branch, > 0
+        on the middle one: for small B the two are close and Newton can slide)."""
         j = lo + int(np.argmin(np.abs(d[lo : hi + 1] - delta)))
         w, _, _, _, act = states[j]
         c = correct(
@@ -556,9 +572,14 @@ def sample_branches(
         )
         if not c.converged:
             return None
+        idx = prob.stability_index(c.z, c.lam, c.active)
+        if (idx == 0) != stable:
+            return None
         return prob.measures(c.z, c.lam, c.active)
 
-    e_top, e_mid, dE = [], [], []
+    e_mid_branch = branch.column("energy")[iL : iU + 1]
+    d_mid_branch = d[iL : iU + 1]
+    e_top, e_mid, dE, how = [], [], [], []
     s_top_U = None
     for f, dv in zip(fr, dq, strict=True):
         if f == 0.0:
@@ -566,17 +587,22 @@ def sample_branches(
             e_top.append(e)
             e_mid.append(e)
             dE.append(0.0)
+            how.append("fold")
             continue
-        mt = at(dv, 0, iL - 1)
-        mm = branch.points[iU] if f == 1.0 else None
-        em = mm.energy if mm is not None else None
-        if mm is None:
-            r = at(dv, iL + 1, iU)
-            em = None if r is None else r["energy"]
+        mt = at(dv, 0, iL - 1, stable=True)
+        if f == 1.0:
+            em, h = branch.points[iU].energy, "corner point"
+        else:
+            r = at(dv, iL + 1, iU, stable=False)
+            em, h = (None, "") if r is None else (r["energy"], "newton")
+            if em is None:  # the middle branch is densely sampled: interpolate
+                em = float(_interp(d_mid_branch, e_mid_branch, np.array([dv]))[0])
+                h = "interpolated"
         et = None if mt is None else mt["energy"]
         e_top.append(et)
         e_mid.append(em)
-        dE.append(None if et is None or em is None else em - et)
+        dE.append(None if et is None or em is None or em != em else em - et)
+        how.append(h)
         if f == 1.0 and mt is not None:
             s_top_U = mt["strain_x0"]
     return {
@@ -585,17 +611,24 @@ def sample_branches(
         "E_top": e_top,
         "E_mid": e_mid,
         "dE": dE,
+        "E_mid_method": how,
         "strain_X0_top_at_unloading": s_top_U,
     }
 
 
-def extrapolate_B(B: Sequence[float], values: Sequence[float]) -> dict[str, Any]:
+def extrapolate_B(
+    B: Sequence[float], values: Sequence[float], B_max: float = math.inf
+) -> dict[str, Any]:
     """Limit B -> 0 of a strain by least squares s(B) = s0 + c l_r, l_r = B^(1/3)
-    (the regularization length). Standard error of s0 from the residual variance
-    (needs >= 3 values; with 2 the line is exact and the error is not known)."""
+    (the regularization length), over the values with B <= ``B_max`` (the
+    asymptotic range; all of them if fewer than two qualify). Standard error of s0
+    from the residual variance (needs >= 3 values; with 2 the line is exact and the
+    error is not known). ``plateau`` is the value at the smallest B."""
     x = np.asarray(B, float) ** (1.0 / 3.0)
     y = np.asarray(values, float)
     ok = np.isfinite(y)
+    if np.count_nonzero(ok & (np.asarray(B, float) <= B_max)) >= 2:
+        ok &= np.asarray(B, float) <= B_max
     x, y = x[ok], y[ok]
     if x.size < 2:
         return {
@@ -619,6 +652,8 @@ def extrapolate_B(B: Sequence[float], values: Sequence[float]) -> dict[str, Any]
         "stderr": err,
         "n": int(x.size),
         "fit": "s0 + c B^(1/3)",
+        "B_used": (x**3).tolist(),
+        "plateau": float(y[np.argmin(x)]),
     }
 
 
@@ -678,8 +713,10 @@ class StripResult:
             a["unloading"]["strain_X0_smooth"] if a["unloading"] else math.nan
             for a in an
         ]
-        biot = extrapolate_B(Bs, lf)
-        tpt = extrapolate_B(Bs, uf)
+        # fit the asymptotic range only: for B >= 1e-8 the unloading corner starts
+        # on several nodes at once and the strains are far from the trend
+        biot = extrapolate_B(Bs, lf, B_max=FIT_B_MAX)
+        tpt = extrapolate_B(Bs, uf, B_max=FIT_B_MAX)
         for rec, target in ((biot, BIOT_STRAIN), (tpt, T_POINT_STRAIN)):
             rec["target"] = target
             rec["error"] = None if rec["limit"] is None else rec["limit"] - target
@@ -737,7 +774,7 @@ def trace_strip(
     ds: float = 0.05,
     ds_max: float = 1.0,
     max_steps: int = 600,
-    max_wall_s: float = 600.0,
+    max_wall_s: float = 1800.0,
     overshoot: float = 0.5,
     keep_restart: bool = True,
     progress: Callable[[int, int | None, str], None] | None = None,

@@ -143,7 +143,8 @@ def test_penalty_index_agrees_with_exact_kkt_inertia(released):
     prob, w, delta0, act, _ = released
     ref = prob.stability_index_kkt(w, delta0, act)
     assert ref.status == "ok", ref.message
-    assert prob.stability_index(w, delta0, act) == ref.index == 0
+    assert prob.stability_index_penalty(w, delta0, act) == ref.index == 0
+    assert prob.stability_index(w, delta0, act) == 0
     # an unstable state: homogeneous compression far past Biot's stretch 0.544
     z = prob.mp.homogeneous(0.35)
     w2 = prob.state_from_z(z)
@@ -151,6 +152,7 @@ def test_penalty_index_agrees_with_exact_kkt_inertia(released):
     ref2 = prob.stability_index_kkt(w2, 10.0, none)
     assert ref2.status == "ok", ref2.message
     assert ref2.index > 0
+    assert prob.stability_index_penalty(w2, 10.0, none) == ref2.index
     assert prob.stability_index(w2, 10.0, none) == ref2.index
 
 
@@ -162,6 +164,12 @@ def test_extrapolation_recovers_a_known_limit():
     np.testing.assert_allclose(fit["slope"], 3.0, rtol=1e-9)
     assert fit["stderr"] < 1e-10
     assert extrapolate_B([1e-7], [0.5])["limit"] is None
+    # only the asymptotic range enters when B_max is given
+    y_off = y.copy()
+    y_off[0] = 0.9
+    fit = extrapolate_B(B, y_off, B_max=1e-8)
+    assert fit["n"] == 3
+    np.testing.assert_allclose(fit["limit"], 0.456, atol=1e-12)
 
 
 @pytest.mark.parametrize("bad", [0.0, -1e-9, float("nan"), 1.0], ids=str)
