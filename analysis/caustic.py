@@ -12,9 +12,16 @@ are read from the pair of significant maxima with the deepest minimum between th
   levels ``(P_L + F) / 2`` on the left and ``(P_R + F) / 2`` on the right (linear
   interpolation between samples);
 - noise ``sigma``: robust standard deviation of sample-to-sample differences,
-  ``1.4826 median|I_{k+1} - I_k| / sqrt(2)``;
-- contrast ``C = D / (min(P_L, P_R) - B)`` with ``B`` the profile's 5th percentile
-  (the dark background); significance ``S = D / sigma``.
+  ``1.4826 median|I_{k+1} - I_k| / sqrt(2)``, floored at one quantization level
+  ``q(F)`` of the record at the floor (:func:`quantization_step`, when the criteria
+  give the record's ``level_max`` and ``gamma``): a codec that flattens the dark
+  background (MJPG) drives the median difference below one level, which no record
+  resolves;
+- contrast ``C = D / (P_max - B)`` with ``P_max`` the brightest light of the profile
+  (``max(P_L, P_R)`` or brighter: the main caustic peaks) and ``B`` the profile's 5th
+  percentile (the dark background); significance ``S = D / sigma``. A true shadow's
+  flanks are the main caustic peaks, so ``C`` is ~1 for it; a dip between a grey-level
+  bump of the background and the laser peak is a tiny fraction of the caustic.
 
 A frame "shows the shadow" when ``C >= min_contrast`` and ``S >= min_significance``;
 both are ratios of the frame's own intensities, so the decision does not depend on
@@ -40,9 +47,9 @@ FEATURE_COLUMNS = (
     "right_peak_mm",  # x of the right caustic peak (mm)
     "center_mm",  # midpoint of the half-depth points (mm)
     "depth",  # min(P_L, P_R) - floor (linear intensity)
-    "contrast",  # depth / (min(P_L, P_R) - background), dimensionless
+    "contrast",  # depth / (brightest light - background), dimensionless
     "significance",  # depth / noise, dimensionless
-    "noise",  # robust pixel noise of the profile (linear intensity)
+    "noise",  # robust pixel noise, floored at one level (linear intensity)
 )
 
 
@@ -60,12 +67,20 @@ class ShadowCriteria:
         Gaussian smoothing (samples) used to find peaks and the floor.
     search_halfwidth_mm : float or None
         Only dips whose floor lies within this distance of x = 0 are considered.
+    level_max : float or None
+        Largest recorded value of the record (255 for 8 bit, 65535 for 16 bit); with
+        ``gamma`` it sets the noise floor of one quantization level (see
+        :func:`quantization_step`). None: no floor (the profile's own noise only).
+    gamma : float
+        Camera gamma of the record, ``recorded / level_max = linear ** (1 / gamma)``.
     """
 
     min_contrast: float = 0.5
     min_significance: float = 8.0
     smooth_px: float = 1.0
     search_halfwidth_mm: float | None = None
+    level_max: float | None = None
+    gamma: float = 1.0
 
 
 def robust_noise(profile: np.ndarray) -> float:
@@ -74,6 +89,25 @@ def robust_noise(profile: np.ndarray) -> float:
     if d.size == 0:
         return float("nan")
     return float(1.4826 * np.median(np.abs(d)) / np.sqrt(2.0))
+
+
+def quantization_step(intensity: float, level_max: float, gamma: float = 1.0) -> float:
+    """Linear-intensity step of one recorded level at ``intensity``.
+
+    With ``linear = (n / L) ** gamma`` (n the recorded value, L = ``level_max``), the
+    step at ``I`` is ``((n + 1) / L) ** gamma - (n / L) ** gamma`` with
+    ``n = floor(L I ** (1 / gamma))`` (dimensionless, intensity units of [0, 1]). A
+    codec that flattens a dark background (MJPG) can make the median sample-to-sample
+    difference, and so :func:`robust_noise`, smaller than this step, although no
+    intensity difference below one level is resolved: the step is the noise floor.
+    """
+    if not (np.isfinite(level_max) and level_max > 0):
+        raise ExperimentError(f"level_max must be positive, got {level_max!r}")
+    if not (np.isfinite(gamma) and gamma > 0):
+        raise ExperimentError(f"gamma must be positive, got {gamma!r}")
+    i = min(max(float(intensity), 0.0), 1.0)
+    n = min(np.floor(level_max * i ** (1.0 / gamma) + 1e-9), level_max - 1.0)
+    return float(((n + 1.0) / level_max) ** gamma - (n / level_max) ** gamma)
 
 
 def _parabolic_vertex(y: np.ndarray, k: int) -> tuple[float, float]:
@@ -171,8 +205,16 @@ def shadow_features(
     right = _crossing(y, k, jr, 0.5 * (pr + floor))
     x1 = x[0] + left * dx
     x2 = x[0] + right * dx
-    height = min(pl, pr) - background
+    # Against the brightest caustic light of the profile, not the smaller of the two
+    # flanking maxima: a dip between a grey-level bump of the dark background and the
+    # laser peak is then a tiny fraction of the caustic, while a true shadow, whose
+    # flanks are the caustic peaks themselves, keeps its contrast.
+    height = max(float(np.max(ys)), pl, pr) - background
     contrast = depth / height if height > 0 else 0.0
+    # Depth is a difference of levels around the dark floor: below one quantization
+    # level there it is not resolved, whatever the codec did to the pixel noise.
+    if crit.level_max is not None:
+        noise = max(noise, quantization_step(floor, crit.level_max, crit.gamma))
     significance = depth / noise if noise > 0 else float("inf")
     out.update(
         width_mm=x2 - x1,
@@ -182,6 +224,7 @@ def shadow_features(
         depth=depth,
         contrast=contrast,
         significance=significance,
+        noise=noise,
     )
     out["shows_shadow"] = bool(
         contrast >= crit.min_contrast and significance >= crit.min_significance

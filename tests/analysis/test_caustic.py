@@ -17,6 +17,7 @@ from analysis.caustic import (
     ShadowCriteria,
     assign_frames,
     caustic_events,
+    quantization_step,
     raster_history,
     shadow_features,
     shadow_table,
@@ -265,3 +266,77 @@ def test_settle_time_excludes_early_frames():
     np.testing.assert_array_equal(frames["step"], [-1, 0, -1])
     frames = assign_frames(times, steps)
     np.testing.assert_array_equal(frames["step"], [0, 0, 1])
+
+
+@pytest.mark.parametrize(
+    ("level_max", "gamma", "n"),
+    [(255.0, 1.0, 6), (255.0, 1.8, 6), (4095.0, 1.0, 100), (65535.0, 2.2, 3000)],
+    ids=["8bit-g1", "8bit-g1.8", "12bit-g1", "16bit-g2.2"],
+)
+def test_quantization_step_is_one_recorded_level(level_max, gamma, n):
+    # exactly the linear difference between recorded values n and n + 1, anywhere in
+    # the level's interval
+    want = ((n + 1) / level_max) ** gamma - (n / level_max) ** gamma
+    for frac in (0.0, 0.3, 0.99):
+        inside = ((n + frac) / level_max) ** gamma
+        np.testing.assert_allclose(
+            quantization_step(inside, level_max, gamma), want, rtol=1e-9
+        )
+
+
+def _mjpg_like(p: np.ndarray, gamma: float, rng: np.random.Generator) -> np.ndarray:
+    """8-bit record of a linear profile whose dark part the codec flattened.
+
+    Recorded values ``round(255 p ** (1 / gamma))``; below a quarter of full scale
+    (the background) every sample takes the background's level, except a bump of
+    2 levels over 0.6 mm at x = -8 mm (the codec's blocks); the bright band keeps a
+    +-1 level dither. Returned linearized, ``(n / 255) ** gamma``.
+    """
+    n = np.round(255.0 * p ** (1.0 / gamma))
+    dark = n < 0.25 * 255
+    bright = ~dark
+    n[bright] += rng.integers(-1, 2, int(bright.sum()))
+    n[dark] = np.median(n[dark])
+    return (np.clip(n, 0, 255) / 255.0) ** gamma
+
+
+@pytest.mark.parametrize("gamma", [1.0, 1.8], ids=["gamma1", "gamma1.8"])
+def test_codec_flattened_background_bump_is_no_shadow(gamma):
+    # The twins' MJPG bug: a flat (noise-free) dark background makes the median
+    # |diff| noise ~0, a 2-level bump 8 mm off axis becomes a "caustic peak" and its
+    # dip against the laser band passed as a shadow (contrast ~1 against the bump).
+    rng = np.random.default_rng(21)
+    x = np.arange(-14.0, 14.0, 0.09)
+    band = caustic_profile(x, shadow=False, band_sigma_mm=1.5, background=0.025)
+    rec = _mjpg_like(band, gamma, rng)
+    n_bg = np.round(255.0 * 0.025 ** (1.0 / gamma))
+    bump = np.abs(x + 8.0) <= 0.3
+    rec[bump] = ((n_bg + 2.0) / 255.0) ** gamma
+    crit = ShadowCriteria(level_max=255.0, gamma=gamma)
+    f = shadow_features(rec, x, crit)
+    assert not f["shows_shadow"], f
+    # without the quantization floor the contrast test alone rejects it: the dip is
+    # a few levels against the whole caustic band
+    g = shadow_features(rec, x)
+    assert not g["shows_shadow"], g
+    assert g["contrast"] < 0.1, g
+    # the same record with a true shadow (two caustic peaks at +-1.2 mm) shows it,
+    # with the exact width of the drawn profile within a sample
+    sh = caustic_profile(x, shadow=True, background=0.025)
+    f = shadow_features(_mjpg_like(sh, gamma, rng), x, crit)
+    assert f["shows_shadow"], f
+    np.testing.assert_allclose(f["width_mm"], shadow_width_mm(1.2, 0.3), atol=0.09)
+
+
+def test_contrast_is_against_the_brightest_caustic_light():
+    # two noise bumps flanking a dip far off the axis, beside a bright laser band:
+    # depth / (smaller flank - background) would be ~1; against the band it is the
+    # exact ratio of the drawn heights
+    x = np.arange(-14.0, 14.0, 0.05)
+    p = caustic_profile(x, shadow=False, band_sigma_mm=1.0, background=0.02)
+    g = lambda c: 0.01 * np.exp(-0.5 * ((x - c) / 0.2) ** 2)  # noqa: E731
+    p = p + g(-9.0) + g(-7.0)
+    f = shadow_features(p, x)
+    assert not f["shows_shadow"]
+    # depth ~ 0.01 (the bumps over the flat floor), height = 0.6 (the band)
+    np.testing.assert_allclose(f["contrast"], 0.01 / 0.6, rtol=0.02)
