@@ -4,11 +4,20 @@ Detection (small bright beads on a dark background). The image I is smoothed wit
 Gaussian of ``sigma_px`` (matched to the bead size); a bead is a local maximum of the
 smoothed image ``I_s`` over a (2 r + 1)^2 window, r = ``min_separation_px``, with
 
-    I_s - B >= k_sigma * sigma_n,
+    I_s - B(u, v) >= k_sigma * sigma_n(u, v),
 
-B the median of I_s and ``sigma_n`` the robust spread of the pixels darker than B (beads
-only add light, so the dark half of the histogram is background). Positions are refined
-to the intensity-weighted centroid of ``I_s - B`` in the window.
+B the local background and ``sigma_n`` the local noise (:func:`local_background`): in
+tiles of ``background_px`` (many beads wide, small against the variation of the
+illumination) B is the mode of I_s (the background pixels form its sharpest peak,
+however many beads cover the rest, where the median moves into the beads' light) and
+``sigma_n`` the robust spread of the pixels darker than B (beads only add light, so
+those are background), interpolated between tile centres. A global B and sigma_n would
+take an illumination gradient for noise. Positions are refined by a Gaussian vertex
+through the three samples at the maximum in each axis.
+
+The scar is free of beads, so its edges lie one bead radius R inside the band free of
+bead centres; R is the equivalent-disc radius ``sqrt(2) s`` of the beads' spots
+(:func:`bead_radius`).
 
 Scar width. The scar runs along z (image rows for ``scar_direction = "vertical"``,
 columns for ``"horizontal"``); across it (coordinate u) the bead density drops over a
@@ -27,10 +36,10 @@ depleted). The first bead beyond a hard edge lies an exponential distance (mean 
 local bead spacing) outside it, so each edge is placed inward of the innermost bead by
 the mean spacing of the next m = ``n_spacing`` beads,
 ``a = u_i + (u_i - u_{i-m}) / m``, ``b = u_j - (u_{j+m} - u_j) / m``; the width is
-``(b - a) * mm_per_px`` (mm). Poisson counting limits each edge to about
-``1 / (rho H)`` px, hence windows of a few mm; where the width changes along a window
-the band free of beads over the whole window is its narrowest part, so the estimate
-follows the window's minimum width (bias ~ |dw/dz| H / 2).
+``(b - a - 2 R) * mm_per_px`` (mm), 0 if negative. Poisson counting limits each edge
+to about ``1 / (rho H)`` px, hence windows of a few mm; where the width changes along a
+window the band free of beads over the whole window is its narrowest part, so the
+estimate follows the window's minimum width (bias ~ |dw/dz| H / 2).
 """
 
 from __future__ import annotations
@@ -83,12 +92,94 @@ def _gauss_vertex(img: np.ndarray, v: int, u: int, axis: int) -> float:
     return float(np.clip(0.5 * (la - lc) / den, -0.5, 0.5))
 
 
+def half_sample_mode(values: np.ndarray) -> float:
+    """Mode of a sample: the half-sample mode (Bickel and Fruehwirth 2006).
+
+    The sorted sample is repeatedly cut to the half (``ceil(n / 2)`` values) of
+    smallest range until at most 3 values remain; their mean (or the middle one of 3
+    closest pair) is the mode. Robust to any fraction of outliers below one half that
+    do not pile up into a sharper peak, unlike the median.
+    """
+    v = np.sort(np.asarray(values, dtype=float).ravel())
+    while v.size > 3:
+        m = (v.size + 1) // 2
+        k = int(np.argmin(v[m - 1 :] - v[: v.size - m + 1]))
+        v = v[k : k + m]
+    if v.size == 3:
+        v = (
+            v[:2]
+            if v[1] - v[0] < v[2] - v[1]
+            else v[1:]
+            if v[1] - v[0] > v[2] - v[1]
+            else v
+        )
+    return float(v.mean())
+
+
+def background_stats(values: np.ndarray) -> tuple[float, float]:
+    """Background level B and noise sigma of pixels of dark background and bright beads.
+
+    ``B`` is the mode (:func:`half_sample_mode`): the background pixels, however many
+    beads cover the rest, form the histogram's sharpest peak, while the median moves
+    into the beads' light when they cover much of the area. Beads only add light, so
+    the pixels darker than B are background:
+    ``sigma = 1.4826 median(B - v | v < B)``.
+    """
+    v = np.asarray(values, dtype=float).ravel()
+    b = half_sample_mode(v)
+    dark = v[v < b]
+    sigma = float(1.4826 * np.median(b - dark)) if dark.size else 0.0
+    return b, sigma
+
+
+def _tile_axis(n: int, tile: int) -> tuple[np.ndarray, np.ndarray]:
+    """Tile edges along one axis (tiles of ~``tile`` px) and their centres (px)."""
+    k = max(int(round(n / tile)), 1)
+    edges = np.linspace(0, n, k + 1).round().astype(int)
+    return edges, 0.5 * (edges[1:] + edges[:-1]) - 0.5
+
+
+def local_background(
+    image: np.ndarray, tile_px: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Background ``B(u, v)`` and noise ``sigma(u, v)`` of an image of bright spots.
+
+    In tiles of about ``tile_px`` px (much larger than a bead), B and sigma are the
+    mode of the tile's pixels and the spread of those darker than it
+    (:func:`background_stats`); both are interpolated bilinearly between tile
+    centres (constant beyond the outer centres). An illumination that varies slowly
+    over a tile is followed, so the noise is the pixel noise, not the spread of the
+    lighting.
+
+    Returns
+    -------
+    background, noise : numpy.ndarray
+        (h, w) each, in the image's units.
+    """
+    h, w = image.shape
+    ev, cv = _tile_axis(h, int(tile_px))
+    eu, cu = _tile_axis(w, int(tile_px))
+    bg = np.empty((cv.size, cu.size))
+    sg = np.empty_like(bg)
+    for i in range(cv.size):
+        for j in range(cu.size):
+            block = image[ev[i] : ev[i + 1], eu[j] : eu[j + 1]]
+            bg[i, j], sg[i, j] = background_stats(block)
+
+    def expand(grid: np.ndarray) -> np.ndarray:
+        rows = np.array([np.interp(np.arange(w), cu, g) for g in grid])
+        return np.array([np.interp(np.arange(h), cv, c) for c in rows.T]).T
+
+    return expand(bg), expand(sg)
+
+
 def detect_beads(
     image: np.ndarray,
     *,
     sigma_px: float = 1.0,
     min_separation_px: int = 2,
     k_sigma: float = 8.0,
+    background_px: float = 32.0,
 ) -> pd.DataFrame:
     """Detect small bright beads (equations in the module docstring).
 
@@ -102,6 +193,9 @@ def detect_beads(
         Half-size r of the local-maximum window (px).
     k_sigma : float
         Detection threshold in background noise units.
+    background_px : float
+        Tile size (px) of the local background and noise (:func:`local_background`);
+        many beads wide, small against the illumination's variation.
 
     Returns
     -------
@@ -112,26 +206,68 @@ def detect_beads(
     img = np.asarray(image, dtype=np.float32)
     if img.ndim != 2:
         raise ExperimentError(f"bead image must be 2-D, got shape {img.shape}")
+    if not background_px > 4 * max(sigma_px, 1.0):
+        raise ExperimentError(
+            f"background_px = {background_px!r} must be much larger than a bead"
+            f" (> 4 sigma_px = {4 * max(sigma_px, 1.0):g} px)"
+        )
     smooth = cv2.GaussianBlur(img, (0, 0), sigma_px) if sigma_px > 0 else img
-    b = float(np.median(smooth))
-    dark = smooth[smooth < b]
-    noise = float(1.4826 * np.median(b - dark)) if dark.size else 0.0
-    if noise <= 0:
-        # A noise-free image: any maximum above the background is a bead.
-        noise = max(float(np.ptp(smooth)) * 1e-6, 1e-12)
+    b, noise = local_background(smooth.astype(float), background_px)
+    # A noise-free image: any maximum above the background is a bead.
+    floor = max(float(np.ptp(smooth)) * 1e-6, 1e-12)
+    noise = np.maximum(noise, floor)
     r = int(min_separation_px)
+    signal = smooth - b
     peaks = (smooth == maximum_filter(smooth, size=2 * r + 1)) & (
-        smooth - b >= k_sigma * noise
+        signal >= k_sigma * noise
     )
     vv, uu = np.nonzero(peaks)
-    signal = np.clip(smooth - b, 0, None)
-    h, w = img.shape
+    signal = np.clip(signal, 0, None)
     us, vs, amps = [], [], []
     for v, u in zip(vv, uu, strict=True):
         us.append(u + _gauss_vertex(signal, v, u, 1))
         vs.append(v + _gauss_vertex(signal, v, u, 0))
         amps.append(signal[v, u])
     return pd.DataFrame({"u_px": us, "v_px": vs, "amplitude": amps})
+
+
+def bead_radius(image: np.ndarray, beads: pd.DataFrame) -> float:
+    """Equivalent-disc radius of the beads (px), ``R = sqrt(2) s``.
+
+    Beads near the optical resolution image as spots of nearly Gaussian profile
+    ``A exp(-r^2 / (2 s^2))``; a disc of the same peak A and the same light
+    ``Phi = 2 pi s^2 A`` has radius ``R = sqrt(Phi / (pi A)) = sqrt(2) s``. The spot
+    width s comes from the curvature of ``ln(I - B)`` at each bead's brightest pixel
+    (B the local background, :func:`local_background`), ``1 / s^2 = -(ln a - 2 ln b +
+    ln c)`` for the three samples a, b, c across it, in both image axes: three pixels,
+    so that the overlapping neighbours of a dense field barely enter. R is the median
+    over beads and axes. Returns NaN without a usable bead.
+    """
+    img = np.asarray(image, dtype=float)
+    h, w = img.shape
+    if len(beads) == 0:
+        return float("nan")
+    b, _ = local_background(img, 32)
+    signal = img - b
+    iu = np.round(beads["u_px"].to_numpy()).astype(int)
+    iv = np.round(beads["v_px"].to_numpy()).astype(int)
+    ok = (iu >= 1) & (iu < w - 1) & (iv >= 1) & (iv < h - 1)
+    iu, iv = iu[ok], iv[ok]
+    curv = []
+    for du, dv in ((1, 0), (0, 1)):
+        a_ = signal[iv - dv, iu - du]
+        b_ = signal[iv, iu]
+        c_ = signal[iv + dv, iu + du]
+        good = (a_ > 0) & (b_ > 0) & (c_ > 0)
+        with np.errstate(divide="ignore"):
+            k = -(np.log(a_[good]) - 2 * np.log(b_[good]) + np.log(c_[good]))
+        curv.append(k)
+    k = np.concatenate(curv)
+    k = k[np.isfinite(k)]
+    if k.size == 0:
+        return float("nan")
+    kmed = float(np.median(k))
+    return float(np.sqrt(2.0 / kmed)) if kmed > 0 else float("nan")
 
 
 @dataclass(frozen=True)
@@ -182,6 +318,7 @@ def scar_width_profile(
     max_tilt_deg: float = 5.0,
     center_px: tuple[float, float] | None = None,
     beads: pd.DataFrame | None = None,
+    bead_radius_px: float | None = None,
     **detect_kw: float,
 ) -> ScarProfile:
     """Detect beads and measure the scar width against position along it.
@@ -214,6 +351,9 @@ def scar_width_profile(
         the image centre.
     beads : pandas.DataFrame, optional
         Already detected beads (skip detection).
+    bead_radius_px : float, optional
+        Bead radius R (px) taken off each edge of the band of bead centres; default
+        measured from the image (:func:`bead_radius`); 0 gives the centre-free band.
     **detect_kw
         Passed to :func:`detect_beads`.
 
@@ -311,12 +451,26 @@ def scar_width_profile(
     # Second pass: follow each edge's local slope inside a window, so that a band whose
     # width changes along the window is not measured at its narrowest.
     line = offset + slope * zc_px
+    # The band is free of bead centres; the scar (free of beads) ends one bead radius
+    # inside each of its edges.
+    radius = bead_radius(img, beads) if bead_radius_px is None else bead_radius_px
+    if not (np.isfinite(radius) and radius >= 0):
+        raise ExperimentError(
+            f"bead radius {radius!r} px: cannot be measured from the image (no bead"
+            " with a resolved peak); pass bead_radius_px"
+        )
+    left_px = table["left"].to_numpy() - radius
+    right_px = table["right"].to_numpy() - radius
+    width_px = np.where(
+        table["width"].to_numpy() > 0, np.maximum(left_px + right_px, 0.0), 0.0
+    )
+    width_px = np.where(np.isfinite(table["width"].to_numpy()), width_px, np.nan)
     out = pd.DataFrame(
         {
             "z_mm": z_centres,
-            "width_mm": table["width"].to_numpy() * mm_per_px,
-            "left_mm": (line - table["left"].to_numpy() / cos) * mm_per_px,
-            "right_mm": (line + table["right"].to_numpy() / cos) * mm_per_px,
+            "width_mm": width_px * mm_per_px,
+            "left_mm": (line - left_px / cos) * mm_per_px,
+            "right_mm": (line + right_px / cos) * mm_per_px,
             "score": table["score"].to_numpy(),
             "n_beads": table["n_beads"].to_numpy(),
         }
@@ -324,7 +478,8 @@ def scar_width_profile(
     tilt = float(np.degrees(np.arctan(slope)))
     found = int((out["width_mm"] > 0).sum())
     message = (
-        f"{len(beads)} beads, {rho / mm_per_px**2:.2f} per mm^2 outside the scar;"
+        f"{len(beads)} beads of radius {radius:.2f} px,"
+        f" {rho / mm_per_px**2:.2f} per mm^2 outside the scar;"
         f" scar tilted {tilt:.2f} deg; a significant band in {found} of"
         f" {int(out['width_mm'].notna().sum())} windows on the sample"
     )
