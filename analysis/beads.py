@@ -96,8 +96,8 @@ def half_sample_mode(values: np.ndarray) -> float:
     """Mode of a sample: the half-sample mode (Bickel and Fruehwirth 2006).
 
     The sorted sample is repeatedly cut to the half (``ceil(n / 2)`` values) of
-    smallest range until at most 3 values remain; their mean (or the middle one of 3
-    closest pair) is the mode. Robust to any fraction of outliers below one half that
+    smallest range until at most 3 values remain; the mode is their mean (of 3, the
+    mean of the closer pair). Robust to any fraction of outliers below one half that
     do not pile up into a sharper peak, unlike the median.
     """
     v = np.sort(np.asarray(values, dtype=float).ravel())

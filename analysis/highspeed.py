@@ -18,10 +18,26 @@ Per frame: area ``A = n_px * mm_per_px**2`` (mm^2); with unit vectors ``e_x`` al
 caustic record's raster line (the record has the caustic camera's orientation; default
 the image's u axis) and ``e_z = (-e_x,v, e_x,u)`` perpendicular to it, the length along
 z ``L = (max q.e_z - min q.e_z + 1) * mm_per_px`` over the shadow pixels q (mm) and the
-centroid (mm from ``axis_px``, components along e_x and e_z). Nucleation is the first
-frame with a shadow that is still there in the next frame; the growth speed is the
-slope of a least-squares line ``L(t)`` from nucleation until L first reaches 90 % of its
-maximum.
+centroid (mm from ``axis_px``, components along e_x and e_z).
+
+Detection is the first frame with a shadow that is still there in the next frame. It
+lags the nucleation: a young shadow is too narrow to be seen. The shadow grows
+self-similarly, length ``L = v tau`` and width ``W = w' tau`` (``tau = t - t_0``,
+``t_0`` the onset), and only the part of it whose local width exceeds the resolution
+limit d (blur, pixel size, loss threshold) is segmented. For a lens-shaped shadow
+(pointed tips, local width ``W (1 - (2 z / L)^2)``) the segmented length is
+
+    L_d(t) = L sqrt(1 - d / W) = v sqrt(tau (tau - c)),   c = d / w',
+
+zero until ``t_0 + c`` (the detection lag) and tending to ``v tau`` later. ``v, t_0, c``
+are fitted by least squares to L(t) from detection until L first reaches 90 % of its
+maximum (the growth window); the onset is ``t_0`` (never after the detection time),
+and the nucleation frame the first frame at or after it. With fewer than 4 frames in
+the window the onset is the zero of a straight-line fit (``c = 0``), and with fewer
+than 2 the detection frame. A round-tipped shadow (local width ``W sqrt(1 - (2 z /
+L)^2)``) would give ``v sqrt(tau^2 - c^2)``: this model then places the onset up to
+``c / 2`` early. The growth speed is ``v`` (mm/s), the straight-line slope when the
+model is not fitted.
 """
 
 from __future__ import annotations
@@ -32,6 +48,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pandas as pd
+from scipy.optimize import least_squares
 
 from analysis.errors import ExperimentError
 from analysis.video import read_frames
@@ -173,13 +190,21 @@ class GrowthResult:
     table : pandas.DataFrame
         One row per frame, :data:`COLUMNS` (area mm^2, length mm, centroid mm).
     nucleation_frame : int
-        First frame with a lasting shadow (-1 if none).
+        First frame at or after the onset time (-1 if no shadow).
     nucleation_time_s : float
-        Its time (s, experiment clock); NaN if none.
+        Onset time ``t_0`` fitted to the growth (s, experiment clock; module
+        docstring); NaN if none.
     growth_speed_mm_per_s : float
-        Slope of length against time during growth (mm/s); NaN if undetermined.
+        Growth speed v of the length (mm/s); NaN if undetermined.
     outlines_mm : dict
         frame -> (n, 2) outline of the shadow, columns x_mm, z_mm.
+    detection_frame : int
+        First frame with a lasting shadow (-1 if none).
+    detection_lag_s : float
+        Fitted lag c between onset and a detectable shadow (s); 0 for the straight-line
+        fallback, NaN if none.
+    onset_method : str
+        "lens fit", "line fit" or "detection" (how the onset was found).
     """
 
     status: int
@@ -189,6 +214,9 @@ class GrowthResult:
     nucleation_time_s: float
     growth_speed_mm_per_s: float
     outlines_mm: dict[int, np.ndarray] = field(default_factory=dict)
+    detection_frame: int = -1
+    detection_lag_s: float = float("nan")
+    onset_method: str = ""
 
     @property
     def success(self) -> bool:
@@ -290,14 +318,74 @@ def analyse_frames(
     t = table["time_s"].to_numpy()
     length = table["length_mm"].to_numpy()
     reach = k0 + int(np.argmax(length[k0:] >= 0.9 * length[k0:].max()))
-    speed = float("nan")
-    if reach > k0:
-        speed = float(np.polyfit(t[k0 : reach + 1], length[k0 : reach + 1], 1)[0])
+    onset, speed, lag, method = growth_onset(t[k0 : reach + 1], length[k0 : reach + 1])
+    first = 0 if background is not None else 1
+    # the first frame at or after the onset (1e-9 s: a frame time equal to it)
+    k_nuc = int(np.searchsorted(t, onset - 1e-9))
+    k_nuc = min(max(k_nuc, first), k0)
     msg = (
-        f"nucleation at frame {k0} (t = {t[k0]:.4f} s); length grows at"
+        f"nucleation at frame {k_nuc} (onset t = {onset:.4f} s, {method}); shadow"
+        f" detected from frame {k0} (t = {t[k0]:.4f} s); length grows at"
         f" {speed:.3g} mm/s until frame {reach}"
     )
-    return GrowthResult(0, msg, table, k0, float(t[k0]), speed, outlines)
+    return GrowthResult(
+        0, msg, table, k_nuc, float(onset), speed, outlines, k0, lag, method
+    )
+
+
+def growth_onset(t: np.ndarray, length: np.ndarray) -> tuple[float, float, float, str]:
+    """Onset of a growing shadow from its segmented length (module docstring).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        (n,) frame times of the growth window (s), from the detection frame on.
+    length : numpy.ndarray
+        (n,) segmented length L_d (mm), positive.
+
+    Returns
+    -------
+    onset_s, speed_mm_per_s, lag_s, method : float, float, float, str
+        ``t_0`` (s, never after ``t[0]``), ``v`` (mm/s), ``c`` (s) of
+        ``L_d = v sqrt((t - t_0) (t - t_0 - c))`` and how they were found: "lens
+        fit" (n >= 4), "line fit" (``c = 0``, 2 <= n < 4, or the lens fit failed) or
+        "detection" (``t_0 = t[0]``, speed NaN).
+    """
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(length, dtype=float)
+    if t.size < 2 or not np.ptp(t) > 0:
+        return float(t[0]), float("nan"), float("nan"), "detection"
+    slope, icpt = np.polyfit(t, y, 1)
+    if not slope > 0:
+        return float(t[0]), float("nan"), float("nan"), "detection"
+    line_onset = min(-icpt / slope, float(t[0]))
+    if t.size < 4:
+        return line_onset, float(slope), 0.0, "line fit"
+    # Fit in units of the window (frames, mm of the largest length) for conditioning.
+    dt = float(np.median(np.diff(t)))
+    scale = float(y.max())
+    tt = (t - t[0]) / dt
+    yy = y / scale
+
+    def residual(p: np.ndarray) -> np.ndarray:
+        v, t0, c = p
+        tau = tt - t0
+        return v * np.sqrt(np.clip(tau, 0, None) * np.clip(tau - c, 0, None)) - yy
+
+    guess = [slope * dt / scale, (line_onset - t[0]) / dt - 1.0, 1.0]
+    fit = least_squares(
+        residual,
+        guess,
+        bounds=([0.0, -np.inf, 0.0], [np.inf, 0.0, np.inf]),
+        xtol=1e-12,
+        ftol=1e-12,
+        gtol=1e-12,
+        x_scale="jac",
+    )
+    v, t0, c = fit.x
+    if not (fit.success and v > 0 and np.isfinite(t0)):
+        return line_onset, float(slope), 0.0, "line fit"
+    return float(t[0] + t0 * dt), float(v * scale / dt), float(c * dt), "lens fit"
 
 
 def analyse_highspeed(

@@ -8,7 +8,12 @@ import pytest
 from synthetic_video import write_video
 
 from analysis.errors import ExperimentError
-from analysis.highspeed import analyse_frames, analyse_highspeed, segment_shadow
+from analysis.highspeed import (
+    analyse_frames,
+    analyse_highspeed,
+    growth_onset,
+    segment_shadow,
+)
 
 SHAPE = (110, 90)
 U0, V0 = 45.0, 55.0
@@ -81,8 +86,12 @@ def test_nucleation_area_length_and_growth_speed():
     frames, masks = _record(rng, k0=k0, rate_px=rate)
     res = analyse_frames(frames, mm_per_px=mm_per_px, fps=fps, start_time_s=100.0)
     assert res.success, res.message
-    assert res.nucleation_frame == k0
-    np.testing.assert_allclose(res.nucleation_time_s, 100.0 + k0 / fps)
+    assert res.detection_frame == k0
+    # The drawn length 2 (5 + rate (k - k0)) px extrapolates to 0 at k0 - 2.5 frames;
+    # the segmented young shadow is up to 4 px (one frame of growth) short.
+    assert k0 - 3 <= res.nucleation_frame <= k0 - 1, res.message
+    onset_frames = (res.nucleation_time_s - 100.0) * fps
+    assert k0 - 3.5 <= onset_frames <= k0 - 1.5, res.message
     tab = res.table
     assert not tab["has_shadow"][:k0].any()
     assert tab["has_shadow"][k0:].all()
@@ -140,8 +149,10 @@ def test_highspeed_video_end_to_end(tmp_path):
         "MJPG",
     )
     res = analyse_highspeed(path, mm_per_px=0.2, fps=100.0, start_time_s=5.0)
-    assert res.nucleation_frame == 9
-    np.testing.assert_allclose(res.nucleation_time_s, 5.09)
+    assert res.detection_frame == 9
+    np.testing.assert_allclose(res.table["time_s"][9], 5.09)
+    # onset extrapolated to length 0: 2.5 frames before the drawn shadow appears
+    assert 6 <= res.nucleation_frame <= 8, res.message
 
 
 @pytest.mark.parametrize(
@@ -179,7 +190,8 @@ def test_tilted_camera_length_along_z():
     line = [[0.0, 0.0], [np.cos(a), -np.sin(a)]]  # image x axis after the rotation
     upright = analyse_frames(frames, mm_per_px=1.0, fps=50.0)
     tilted = analyse_frames(pad, mm_per_px=1.0, fps=50.0, line_px=line)
-    assert tilted.nucleation_frame == upright.nucleation_frame == 5
+    assert tilted.detection_frame == upright.detection_frame == 5
+    assert abs(tilted.nucleation_frame - upright.nucleation_frame) <= 1
     late = slice(20, None)
     for key, tol in (
         ("length_mm", 2.0),
@@ -189,3 +201,70 @@ def test_tilted_camera_length_along_z():
         np.testing.assert_allclose(
             tilted.table[key][late], upright.table[key][late], atol=tol, err_msg=key
         )
+
+
+@pytest.mark.parametrize(
+    ("t0", "c", "n"),
+    [(0.013, 0.05, 12), (-0.031, 0.0, 8), (0.0, 0.12, 20)],
+    ids=["lag2.5frames", "no-lag", "lag6frames"],
+)
+def test_growth_onset_recovers_the_lens_model_exactly(t0, c, n):
+    # L_d = v sqrt((t - t0)(t - t0 - c)) sampled at 50 fps from the first frame
+    # after t0 + c: onset, speed and lag exactly. At c = 0 (a bound) the model is
+    # v (tau - c / 2) to first order, so t0 and c are told apart only by the
+    # curvature: there the solver stops within ~1e-4 s (0.005 frames).
+    v, fps = 120.0, 50.0
+    t = np.ceil((t0 + c) * fps + 1e-6) / fps + np.arange(n) / fps
+    length = v * np.sqrt((t - t0) * (t - t0 - c))
+    onset, speed, lag, method = growth_onset(t, length)
+    assert method == "lens fit"
+    atol = 1e-4 if c == 0 else 1e-7
+    np.testing.assert_allclose([onset, lag], [t0, c], atol=atol)
+    np.testing.assert_allclose(speed, v, rtol=1e-6 if c else 1e-4)
+
+
+def test_growth_onset_falls_back_to_a_line_then_to_detection():
+    t = np.array([0.1, 0.12, 0.14])
+    onset, speed, lag, method = growth_onset(t, 50.0 * (t - 0.07))
+    assert method == "line fit" and lag == 0.0
+    np.testing.assert_allclose([onset, speed], [0.07, 50.0])
+    onset, speed, _, method = growth_onset(t[:1], np.array([3.0]))
+    assert method == "detection" and onset == 0.1 and np.isnan(speed)
+
+
+def _lens_record(rng, t0_frames, fps, n=40, v_px=3.0, w_px=0.4, blur=1.0):
+    """Frames of a lens-shaped shadow growing from nothing at frame t0_frames:
+    length v_px (k - t0) px, width w_px (k - t0) px (half-width (W/2)(1 - (2z/L)^2)),
+    inside the caustic of :func:`_scene`, blurred by ``blur`` px, noise 0.01."""
+    h, w = SHAPE
+    v, u = np.mgrid[0:h, 0:w].astype(float)
+    bg, _ = _scene(0, 0)
+    frames = []
+    for k in range(n):
+        tau = max(k - t0_frames, 0.0)
+        length, width = min(v_px * tau, 60.0), min(w_px * tau, 8.0)
+        img = bg.copy()
+        if length > 0:
+            z = v - V0
+            half = 0.5 * width * (1 - (2 * z / length) ** 2)
+            dark = (np.abs(z) < 0.5 * length) & (np.abs(u - U0) < half)
+            img = np.where(dark, 0.06, img)
+        img = cv2.GaussianBlur(img.astype(np.float32), (0, 0), blur)
+        frames.append(np.clip(img + rng.normal(0, 0.01, img.shape), 0, 1))
+    return frames
+
+
+@pytest.mark.parametrize("t0_frames", [8.3, 10.0, 11.7], ids=["t8.3", "t10", "t11.7"])
+def test_nucleation_frame_is_the_onset_not_the_detection(t0_frames):
+    # A self-similar lens-shaped shadow becomes detectable only once it is ~2 px
+    # wide, several frames after its onset; the fitted onset is within one frame
+    # of the drawn one and the nucleation frame within one of the first frame after
+    # it (the detection frame lags by more)
+    rng = np.random.default_rng(26)
+    fps = 100.0
+    res = analyse_frames(_lens_record(rng, t0_frames, fps), mm_per_px=0.2, fps=fps)
+    assert res.success, res.message
+    want = int(np.floor(t0_frames)) + 1
+    assert res.detection_frame - want >= 3, res.message
+    np.testing.assert_allclose(res.nucleation_time_s * fps, t0_frames, atol=1.0)
+    assert abs(res.nucleation_frame - want) <= 1, res.message
