@@ -56,40 +56,10 @@ from sulcus_lab.synth_video import Camera
 #: 0.2 mm, high-speed records at 25, 50 and 100 fps.
 SEEDS = (3, 5, 2, 6)
 
-_DETECT_BUG = (
-    "analysis/beads.py:116-118 detect_beads: the background is the global median "
-    "of the smoothed image and the noise the spread of the pixels below it; the "
-    "twin's uneven illumination (40 + 15 u/w + 10 cos(pi v/h) grey levels) makes "
-    "that 'noise' ~15 instead of 6, the 8-sigma threshold then keeps ~16 % of the "
-    "beads"
-)
-#: (quantity, seed) -> why it fails: analysis bugs found by these twins.
-KNOWN: dict[tuple[str, int], str] = {
-    ("stages", 3): "beads stage raises: " + _DETECT_BUG + ", the scar is lost",
-    ("stages", 5): "beads stage raises: " + _DETECT_BUG + ", the scar is lost",
-    ("scar", 3): _DETECT_BUG + " (no bead-depleted stripe found)",
-    ("scar", 5): _DETECT_BUG + " (no bead-depleted stripe found)",
-    ("scar", 2): _DETECT_BUG + ": 821 of 5671 beads found, centre width +12.6 %",
-    ("scar", 6): _DETECT_BUG + ": 674 of 3888 beads found, centre width 0 (the band "
-    "is not significantly depleted), largest width 4.4 mm for a true 0.95 mm",
-    ("caustic", 2): (
-        "analysis/caustic.py:71-76,142,175 shadow_features on MJPG records "
-        "(gamma 1.0 or 1.8): the codec flattens the dark background, "
-        "robust_noise (median |diff|) gives ~1e-3 of full scale, below one grey "
-        "level, so a 1-2 grey-level bump of the background 6-10 mm off the axis "
-        "passes as a caustic peak (prominence 3 noise) and the dip between it and "
-        "the laser peak (depth ~0.006, significance > 8, contrast ~1 because it "
-        "is taken relative to the smaller peak) shows a 'shadow' in smooth frames: "
-        "here in every frame, so formation is the first frame and nothing vanishes"
-    ),
-    ("nucleation", 6): "same lag as seed 5 (100 fps): +4 frames",
-    ("nucleation", 5): (
-        "analysis/highspeed.py:280-289: nucleation is the first frame with a "
-        "lasting detectable shadow, which lags the true onset (almond length 0) by "
-        "the time the almond needs to pass min_area_px: +2 frames at 25-50 fps, +4 "
-        "at 100 fps (extrapolating the fitted L(t) back to 0 would remove the lag)"
-    ),
-}
+#: (quantity, seed) -> why it fails: analysis bugs found by these twins (all fixed in
+#: brief I: caustic contrast and noise floor, local bead background and bead radius,
+#: high-speed onset fit; see analysis/caustic.py, beads.py, highspeed.py).
+KNOWN: dict[tuple[str, int], str] = {}
 
 
 def lab_id(seed: int) -> str:
@@ -340,12 +310,11 @@ def test_a_16_bit_png_folder_is_processed(tmp_path):
         assert abs(got["caustic"][key] - want["caustic"][key]) <= p.step_mm + 1e-9
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=_DETECT_BUG)
 def test_bead_detection_finds_most_of_the_twins_beads():
     # The twin's default bead image (the bundled sample's scale: 0.025 mm/px, beads of
     # 2 px radius, 0.012 per px^2). Beads overlap at that density, so not all can be
-    # told apart; half of them is a low bar (with the illumination flattened,
-    # detect_beads finds 69 %).
+    # told apart; half of them is a low bar (with its local background detect_beads
+    # finds 69 %).
     img, truth = render_beads(BeadImage(), 26.0, np.random.default_rng(0))
     found = len(detect_beads(img.astype(float)))
     assert found >= 0.5 * truth["n_beads"], f"{found} of {truth['n_beads']} beads"
