@@ -22,7 +22,7 @@ bead centres; R is the equivalent-disc radius ``sqrt(2) s`` of the beads' spots
 Scar width. The scar runs along z (image rows for ``scar_direction = "vertical"``,
 columns for ``"horizontal"``); across it (coordinate u) the bead density drops over a
 band. Its centre line ``u = c + slope * z`` is first the tilt and offset whose band (of
-the whole-image half-density width w0) holds the fewest beads, then refined by a
+the whole-image half-depth width w0) holds the fewest beads, then refined by a
 straight-line fit to the band midpoints of the windows. Across the straightened scar,
 in a window of length H along z, beads are a Poisson process of rate ``rho H`` per px
 outside the band and ``f rho H`` inside (``f`` = ``depleted_fraction``: a few stray
@@ -55,6 +55,11 @@ from scipy.ndimage import gaussian_filter1d, maximum_filter
 from analysis.errors import ExperimentError
 
 DIRECTIONS = ("vertical", "horizontal")
+#: Smallest significance (Poisson sigmas) of the whole-image density dip of a scar: a
+#: field without a scar has ~n / (2.5 s) independent smoothed columns (n columns,
+#: smoothing s = 6 px), whose deepest dip passes 4 sigma with probability
+#: ~n / (2.5 s) * 3e-5, ~1e-3 for the images of a few hundred columns.
+MIN_DIP_SIGMA = 4.0
 
 
 def read_image(path: str | Path) -> np.ndarray:
@@ -400,18 +405,26 @@ def scar_width_profile(
     inner = prof[margin:-margin] if n_across > 2 * margin + 2 else prof
     k_c = margin + int(np.argmin(inner)) if inner is not prof else int(np.argmin(prof))
     rho_all = float(np.median(prof))
-    below = np.flatnonzero(prof < 0.5 * rho_all)
-    # The scar's whole-image band: contiguous run of half-density around its minimum.
+    # The scar's whole-image band: the contiguous run around the minimum below half
+    # depth, (min + median) / 2. A lens-shaped scar is narrow over much of its length,
+    # so the whole-image density need not fall to half of its median. The dip must
+    # stand out of the Poisson noise of the smoothed column counts,
+    # sigma = sqrt(rho L / (2 sqrt(pi) s)) / L (L the image length along the scar,
+    # s the smoothing).
+    depth = rho_all - float(prof[k_c])
+    noise = np.sqrt(rho_all * length / (2 * np.sqrt(np.pi) * 3 * kernel_px)) / length
+    half = rho_all - 0.5 * depth
     left = k_c
-    while left - 1 >= 0 and prof[left - 1] < 0.5 * rho_all:
+    while left - 1 >= 0 and prof[left - 1] < half:
         left -= 1
     right = k_c
-    while right + 1 < n_across and prof[right + 1] < 0.5 * rho_all:
+    while right + 1 < n_across and prof[right + 1] < half:
         right += 1
-    if below.size == 0 or right - left < 1:
+    if not depth >= MIN_DIP_SIGMA * noise or right - left < 1:
         raise ExperimentError(
-            "no bead-depleted stripe found: the bead density never drops below half of"
-            " its median across the image"
+            "no bead-depleted stripe found: the deepest dip of the bead density across"
+            f" the image is {depth / max(noise, 1e-300):.1f} sigma of its counting"
+            f" noise (at least {MIN_DIP_SIGMA:g} expected)"
         )
     w0 = right - left + 1
     c0 = grid[k_c]

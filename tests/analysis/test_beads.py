@@ -5,6 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from scipy.ndimage import gaussian_filter1d
 
 from analysis.beads import (
     analyse_beads,
@@ -17,6 +18,8 @@ from analysis.beads import (
 from analysis.errors import ExperimentError
 
 MM_PER_PX = 0.025
+#: Equivalent-disc radius (px) of _render's Gaussian beads of sigma 1 px: sqrt(2) sigma.
+BEAD_R_PX = np.sqrt(2.0)
 
 
 def _render(shape, u, v, rng, sigma=1.0, noise=0.01) -> np.ndarray:
@@ -209,3 +212,39 @@ def test_scar_width_is_the_bead_free_band():
         centres["width_mm"].to_numpy()[pos] - 2 * r * MM_PER_PX,
         rtol=1e-12,
     )
+
+
+def test_a_field_without_scar_has_no_stripe():
+    rng = np.random.default_rng(39)
+    h, w = 600, 300
+    n = rng.poisson(0.01 * h * w)
+    img = _render((h, w), rng.uniform(0, w - 1, n), rng.uniform(0, h - 1, n), rng)
+    with pytest.raises(ExperimentError, match="no bead-depleted stripe found"):
+        scar_width_profile(img, MM_PER_PX)
+
+
+def test_a_narrow_lens_shaped_scar_is_found():
+    # A scar 0.4 mm wide at its middle tapering to its tips (the twin's lens,
+    # w(z) = w_max (1 - (z / z_e)^2)^0.75 over 93 % of the length), tilted by
+    # 2.5 deg: averaged over the image (smoothed as scar_width_profile does) the
+    # density across it never falls to half its median (the old locating rule), but
+    # its dip is many counting sigmas deep: the scar is located (tilt, centre line)
+    # and a significant band found along its middle
+    rng = np.random.default_rng(40)
+    h, w = 900, 300
+    n = rng.poisson(0.01 * h * w)
+    u, v = rng.uniform(0, w - 1, n), rng.uniform(0, h - 1, n)
+    z_e = 0.93 * (h * MM_PER_PX) / 2
+    z = (v - (h - 1) / 2) * MM_PER_PX
+    width = 0.4 * np.clip(1 - (z / z_e) ** 2, 0, None) ** 0.75
+    centre = (w - 1) / 2 + np.tan(np.radians(2.5)) * (v - (h - 1) / 2)
+    keep = np.abs(u - centre) * MM_PER_PX >= width / 2 + BEAD_R_PX * MM_PER_PX
+    img = _render((h, w), u[keep], v[keep], rng)
+    cols = np.bincount(np.round(u[keep]).astype(int), minlength=w)
+    prof = gaussian_filter1d(cols / h, 6.0, mode="nearest")
+    assert prof.min() > 0.5 * np.median(prof)
+    res = scar_width_profile(img, MM_PER_PX)
+    np.testing.assert_allclose(res.tilt_deg, 2.5, atol=0.3)
+    np.testing.assert_allclose(res.center_mm, 0.0, atol=2 * MM_PER_PX)
+    middle = res.table[np.abs(res.table["z_mm"]) <= 5.0]
+    assert (middle["width_mm"] > 0).all(), middle
