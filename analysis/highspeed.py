@@ -34,10 +34,13 @@ are fitted by least squares to L(t) from detection until L first reaches 90 % of
 maximum (the growth window); the onset is ``t_0`` (never after the detection time),
 and the nucleation frame the first frame at or after it. With fewer than 4 frames in
 the window the onset is the zero of a straight-line fit (``c = 0``), and with fewer
-than 2 the detection frame. A round-tipped shadow (local width ``W sqrt(1 - (2 z /
-L)^2)``) would give ``v sqrt(tau^2 - c^2)``: this model then places the onset up to
-``c / 2`` early. The growth speed is ``v`` (mm/s), the straight-line slope when the
-model is not fitted.
+than 2 the detection frame. A growth that slows from its first frame on (a shadow
+that appears at a finite length, like the bundled sample's) makes the fit take the
+model's square-root branch, ``c`` longer than the window: its onset is the detection.
+A round-tipped shadow (local width ``W sqrt(1 - (2 z / L)^2)``) would give
+``v sqrt(tau^2 - c^2)``: this model then places the onset up to ``c / 2`` early.
+The growth speed is the slope of a least-squares line ``L(t)`` from detection until L
+first reaches 90 % of its maximum.
 """
 
 from __future__ import annotations
@@ -195,7 +198,7 @@ class GrowthResult:
         Onset time ``t_0`` fitted to the growth (s, experiment clock; module
         docstring); NaN if none.
     growth_speed_mm_per_s : float
-        Growth speed v of the length (mm/s); NaN if undetermined.
+        Slope of length against time during growth (mm/s); NaN if undetermined.
     outlines_mm : dict
         frame -> (n, 2) outline of the shadow, columns x_mm, z_mm.
     detection_frame : int
@@ -317,8 +320,12 @@ def analyse_frames(
     k0 = int(lasting[0])
     t = table["time_s"].to_numpy()
     length = table["length_mm"].to_numpy()
-    reach = k0 + int(np.argmax(length[k0:] >= 0.9 * length[k0:].max()))
-    onset, speed, lag, method = growth_onset(t[k0 : reach + 1], length[k0 : reach + 1])
+    top = length[k0:].max()
+    reach = k0 + int(np.argmax(length[k0:] >= 0.9 * top))
+    speed = float("nan")
+    if reach > k0:
+        speed = float(np.polyfit(t[k0 : reach + 1], length[k0 : reach + 1], 1)[0])
+    onset, _, lag, method = growth_onset(t[k0 : reach + 1], length[k0 : reach + 1])
     first = 0 if background is not None else 1
     # the first frame at or after the onset (1e-9 s: a frame time equal to it)
     k_nuc = int(np.searchsorted(t, onset - 1e-9))
@@ -349,7 +356,8 @@ def growth_onset(t: np.ndarray, length: np.ndarray) -> tuple[float, float, float
         ``t_0`` (s, never after ``t[0]``), ``v`` (mm/s), ``c`` (s) of
         ``L_d = v sqrt((t - t_0) (t - t_0 - c))`` and how they were found: "lens
         fit" (n >= 4), "line fit" (``c = 0``, 2 <= n < 4, or the lens fit failed) or
-        "detection" (``t_0 = t[0]``, speed NaN).
+        "detection" (``t_0 = t[0]``: too few frames or no growth, speed NaN; or a
+        growth slowing from the first frame, fitted lag longer than the window).
     """
     t = np.asarray(t, dtype=float)
     y = np.asarray(length, dtype=float)
@@ -385,6 +393,12 @@ def growth_onset(t: np.ndarray, length: np.ndarray) -> tuple[float, float, float
     v, t0, c = fit.x
     if not (fit.success and v > 0 and np.isfinite(t0)):
         return line_onset, float(slope), 0.0, "line fit"
+    if c > tt[-1]:
+        # A lag longer than the window: the fit took the model's square-root branch
+        # (t_0 + c at the detection, t_0 far before) to follow a growth that slows
+        # from its first frame. Such a shadow was not hidden by the resolution: it
+        # appeared at a finite length when first seen, so the onset is the detection.
+        return float(t[0]), float(slope), 0.0, "detection"
     return float(t[0] + t0 * dt), float(v * scale / dt), float(c * dt), "lens fit"
 
 

@@ -268,3 +268,13 @@ def test_nucleation_frame_is_the_onset_not_the_detection(t0_frames):
     assert res.detection_frame - want >= 3, res.message
     np.testing.assert_allclose(res.nucleation_time_s * fps, t0_frames, atol=1.0)
     assert abs(res.nucleation_frame - want) <= 1, res.message
+
+
+def test_a_shadow_slowing_from_its_first_frame_nucleates_when_seen():
+    # first seen 5 mm long and slowing at once (the bundled sample's growth):
+    # nothing was hidden below the resolution, the onset is the detection
+    t = 12 / 50 + np.arange(8) / 50
+    length = 5.0 + 16.0 * (1 - np.exp(-np.arange(8) / 3.0))
+    onset, speed, lag, method = growth_onset(t, length)
+    assert method == "detection" and lag == 0.0
+    assert onset == t[0] and speed > 0
