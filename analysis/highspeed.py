@@ -30,8 +30,9 @@ limit d (blur, pixel size, loss threshold) is segmented. For a lens-shaped shado
     L_d(t) = L sqrt(1 - d / W) = v sqrt(tau (tau - c)),   c = d / w',
 
 zero until ``t_0 + c`` (the detection lag) and tending to ``v tau`` later. ``v, t_0, c``
-are fitted by least squares to L(t) from detection until L first reaches 90 % of its
-maximum (the growth window); the onset is ``t_0`` (never after the detection time),
+are fitted by least squares to L(t) from detection up to the frame before L first
+reaches 90 % of its maximum (the growth window; that frame may have caught the shadow
+stopping at its full length); the onset is ``t_0`` (never after the detection time),
 and the nucleation frame the first frame at or after it. With fewer than 4 frames in
 the window the onset is the zero of a straight-line fit (``c = 0``), and with fewer
 than 2 the detection frame. A growth that slows from its first frame on (a shadow
@@ -325,7 +326,10 @@ def analyse_frames(
     speed = float("nan")
     if reach > k0:
         speed = float(np.polyfit(t[k0 : reach + 1], length[k0 : reach + 1], 1)[0])
-    onset, _, lag, method = growth_onset(t[k0 : reach + 1], length[k0 : reach + 1])
+    # The onset from the growth before the first frame at 90 %: that frame may have
+    # caught the shadow already stopping at its full length.
+    grow = max(reach, k0 + 1)
+    onset, _, lag, method = growth_onset(t[k0:grow], length[k0:grow])
     first = 0 if background is not None else 1
     # the first frame at or after the onset (1e-9 s: a frame time equal to it)
     k_nuc = int(np.searchsorted(t, onset - 1e-9))
@@ -391,14 +395,15 @@ def growth_onset(t: np.ndarray, length: np.ndarray) -> tuple[float, float, float
         x_scale="jac",
     )
     v, t0, c = fit.x
+    if c > tt[-1]:
+        # A lag longer than the window: the fit took (or runs off along) the model's
+        # square-root branch (t_0 + c at the detection, t_0 far before) to follow a
+        # growth that slows from its first frame. Such a shadow was not hidden by the
+        # resolution: it appeared at a finite length when first seen, so the onset is
+        # the detection.
+        return float(t[0]), float(slope), 0.0, "detection"
     if not (fit.success and v > 0 and np.isfinite(t0)):
         return line_onset, float(slope), 0.0, "line fit"
-    if c > tt[-1]:
-        # A lag longer than the window: the fit took the model's square-root branch
-        # (t_0 + c at the detection, t_0 far before) to follow a growth that slows
-        # from its first frame. Such a shadow was not hidden by the resolution: it
-        # appeared at a finite length when first seen, so the onset is the detection.
-        return float(t[0]), float(slope), 0.0, "detection"
     return float(t[0] + t0 * dt), float(v * scale / dt), float(c * dt), "lens fit"
 
 
