@@ -275,6 +275,11 @@ def bead_radius(image: np.ndarray, beads: pd.DataFrame) -> float:
     return float(np.sqrt(2.0 / kmed)) if kmed > 0 else float("nan")
 
 
+class NoScarFound(ExperimentError):
+    """The image holds beads but no significantly depleted stripe: a measurement
+    result (a scar too narrow or too faint for the bead density), not bad input."""
+
+
 @dataclass(frozen=True)
 class ScarProfile:
     """Width of the bead-free scar along its length.
@@ -421,7 +426,7 @@ def scar_width_profile(
     while right + 1 < n_across and prof[right + 1] < half:
         right += 1
     if not depth >= MIN_DIP_SIGMA * noise or right - left < 1:
-        raise ExperimentError(
+        raise NoScarFound(
             "no bead-depleted stripe found: the deepest dip of the bead density across"
             f" the image is {depth / max(noise, 1e-300):.1f} sigma of its counting"
             f" noise (at least {MIN_DIP_SIGMA:g} expected)"

@@ -37,7 +37,7 @@ from typing import Any, TypeVar
 import numpy as np
 import pandas as pd
 
-from analysis.beads import read_image, scar_width_profile
+from analysis.beads import NoScarFound, read_image, scar_width_profile
 from analysis.caustic import (
     ShadowCriteria,
     assign_frames,
@@ -78,7 +78,7 @@ def _about(path: Path) -> Iterator[None]:
             raise
         # A message that starts with the bare file name gets the full path instead.
         msg = msg.removeprefix(f"{path.name}: ")
-        raise ExperimentError(f"{path}: {msg}") from None
+        raise type(exc)(f"{path}: {msg}") from None
 
 
 def _progress(
@@ -183,10 +183,20 @@ def caustic_stage(ctx: Context) -> StageOutput:
     if frames_csv is not None:
         # Only a hint for the progress bar; frame_times checks the file.
         listed = max(sum(1 for _ in frames_csv.open()) - 1, 0)
+    seen: dict[str, np.dtype] = {}
+
+    def remember_dtype(frames):
+        for f in frames:
+            seen.setdefault("dtype", f.dtype)
+            yield f
+
     with _about(path):
         raster = sample_frames(
             _progress(
-                iter_raw_frames(path), f"reading {path.name}", ctx.progress, listed
+                remember_dtype(iter_raw_frames(path)),
+                f"reading {path.name}",
+                ctx.progress,
+                listed,
             ),
             cam.raster_line_px,
             cam.axis_px,
@@ -216,7 +226,15 @@ def caustic_stage(ctx: Context) -> StageOutput:
             f"{raster.n_frames - times.size} frame(s) are ignored"
         )
         profiles, saturated = profiles[: times.size], saturated[: times.size]
-    criteria = ShadowCriteria()
+    # one recorded grey level is the noise floor of the shadow decision (a codec can
+    # flatten a dark background below it)
+    dtype = seen.get("dtype")
+    level_max = (
+        float(np.iinfo(dtype).max)
+        if dtype is not None and np.issubdtype(dtype, np.integer)
+        else None
+    )
+    criteria = ShadowCriteria(level_max=level_max, gamma=cam.gamma)
     features = shadow_table(profiles, raster.x_mm, criteria)
     frames = assign_frames(times, ctx.steps, settle_s=SETTLE_S)
     events = caustic_events(features["shows_shadow"].to_numpy(), frames)
@@ -426,9 +444,25 @@ def beads_stage(ctx: Context) -> StageOutput:
         name = bd.file if bd is not None else "beads.png"
         return StageOutput.skip(f"no beads image ({name}) in {ctx.root}")
     path = inv.beads
-    with _about(path):
-        image = read_image(path)
-        scar = scar_width_profile(image, bd.mm_per_px, scar_direction=bd.scar_direction)
+    try:
+        with _about(path):
+            image = read_image(path)
+            # the width between the innermost bead centres (the reference sample's
+            # convention, docs/experiment-format.md); the bare band is one bead
+            # diameter narrower
+            scar = scar_width_profile(
+                image,
+                bd.mm_per_px,
+                scar_direction=bd.scar_direction,
+                bead_radius_px=0.0,
+            )
+    except NoScarFound as exc:  # a result (no measurable scar), not bad input
+        line = f"beads: {path.name}: {exc}"
+        return StageOutput(
+            summary={"beads": {"scar_found": False, "message": str(exc)}},
+            inputs=[path],
+            messages=[line],
+        )
     tab = scar.table
     on_sample = tab[tab["width_mm"].notna()]
     centre = None
@@ -463,6 +497,7 @@ def beads_stage(ctx: Context) -> StageOutput:
                 "tilt_deg": scar.tilt_deg,
                 "center_mm": scar.center_mm,
                 "max_width_mm": max_width,
+                "scar_found": True,
                 "center_width_mm": centre,
             }
         },

@@ -2,14 +2,16 @@
 
 The scar runs along the image rows' direction v = z / mm_per_px + v_c (vertical, the
 format's default ``scar_direction``); its centre line is ``u_c(z) = u0 + slope * z /
-mm_per_px``. Its width (the bead-free band between bead edges, measured along a row)::
+mm_per_px``. Its width (the band free of bead centres, measured along a row: the
+convention of the lab's reference sample, see docs/experiment-format.md)::
 
     w(z) = w_max * max(0, 1 - (z / z_e)**2) ** exponent
 
 with ``z_e = tip_fraction * width_mm / 2``. Bead centres are uniform (Poisson) over the
-image, except inside ``|u - u_c(z)| < w(z) / (2 mm_per_px) + r_px`` (so the bare band
-between bead edges is exactly w); the beads plowed out of it pile up in a band of one
-bead diameter on each side (the number is conserved). Beads are bright Gaussian spots of
+image, except inside ``|u - u_c(z)| < w(z) / (2 mm_per_px)`` (so the band between the
+innermost bead centres is w, and the bare band between bead edges w - 2 r); the beads
+plowed out of it pile up in a band of one bead diameter on each side (the number is
+conserved). Beads are bright Gaussian spots of
 radius ``r_px`` on a darker, unevenly lit background with sensor noise; 8-bit PNG.
 """
 
@@ -55,13 +57,11 @@ def render_beads(
     z = (v - vc) * p.mm_per_px
     uc = u0 + p.slope * z / p.mm_per_px
     half = scar_width_mm(p, z, sample_width_mm) / (2 * p.mm_per_px)
-    inside = (np.abs(u - uc) < half + p.bead_radius_px) & (half > 0)
+    inside = (np.abs(u - uc) < half) & (half > 0)
     # beads plowed out of the scar pile up just beside it, on the side they were on
     side = np.where(u[inside] >= uc[inside], 1.0, -1.0)
     pile = uc[inside] + side * (
-        half[inside]
-        + p.bead_radius_px
-        + rng.uniform(0, 2 * p.bead_radius_px, side.size)
+        half[inside] + rng.uniform(0, 2 * p.bead_radius_px, side.size)
     )
     u = np.r_[u[~inside], pile]
     v = np.r_[v[~inside], v[inside]]

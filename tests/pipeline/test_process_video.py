@@ -333,3 +333,21 @@ def test_cli_raster_line_outside_the_frame_exits_2(tmp_path, capsys):
         "frame of caustic.avi: expected 0 <= u <= 319 and 0 <= v <= 239" in err
     ), err
     assert not (folder / "processed").exists()
+
+
+def test_a_bead_image_without_a_scar_is_a_result_not_an_error(tmp_path):
+    import cv2
+
+    from sulcus_lab.process import process_folder
+
+    folder = tmp_path / "sample"
+    shutil.copytree(SAMPLE, folder)
+    rng = np.random.default_rng(5)
+    img = np.full((400, 300), 40, np.uint8)
+    for u, v in rng.uniform([2, 2], [297, 397], size=(1500, 2)).astype(int):
+        cv2.circle(img, (int(u), int(v)), 2, 220, -1)
+    cv2.imwrite(str(folder / "beads.png"), img)
+    res = process_folder(folder, progress=False, say=lambda m: None)
+    beads = res.summary["beads"]
+    assert beads["scar_found"] is False
+    assert "no bead-depleted stripe found" in beads["message"]

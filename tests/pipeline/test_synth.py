@@ -369,7 +369,9 @@ def test_bead_scar_width_matches_the_truth(twin):
             continue
         left = u0 - np.argmin(dark[u0::-1])
         right = u0 + np.argmin(dark[u0:])
-        measured = (right - left - 1) * mpp
+        # the truth is the band between bead centres: the bare band is one bead
+        # diameter narrower
+        measured = (right - left - 1) * mpp + 2 * r_px * mpp
         zz = np.linspace(z_mm - 20 * mpp, z_mm + 20 * mpp, 41)
         errors.append(measured - np.interp(zz, zs, ws).mean())
     errors = np.abs(np.array(errors)) / mpp
