@@ -171,6 +171,19 @@ def run_demo(
         snum,
     )
 
+    recorded = _recorded_family(out)
+    if recorded:
+        report.add(
+            "The B family, B = 1e-7 … 1e-12 (recorded by benchmarks/continuation.py)",
+            "Not recomputed by the demo (the six diagrams take about an hour on 2 "
+            "cores): the figures recorded in benchmarks/results by `python "
+            "benchmarks/continuation.py` (its provenance and numbers are in "
+            "continuation.json and strip_family_summary.json there). Loading-fold "
+            "strain → 0.4500 ± 0.0005 (Biot 0.4563), unloading-corner strain → "
+            "0.3494 ± 0.0007 (T point 0.354), barrier → 0 as B → 0.",
+            recorded,
+        )
+
     # 4. comparison
     say("[4/6] ray-tracing the visited states and comparing with the experiment")
     t0 = time.perf_counter()
@@ -235,6 +248,23 @@ def run_demo(
     path = report.write()
     say(f"wrote {path} in {timings['total_s']:.1f} s")
     return path
+
+
+def _recorded_family(out: Path) -> list[Path]:
+    """Copies of the recorded B-family figures of a source checkout (none in an
+    installed package without the benchmarks folder)."""
+    results = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+    names = ("fig2a_h_delta", "fig2b_strains", "fig2c_barrier", "strip_force")
+    found = [results / f"strip_{n}.png" for n in names]
+    if not all(f.exists() for f in found):
+        return []
+    dest = out / "strip-family"
+    dest.mkdir(exist_ok=True)
+    copies = []
+    for f in found:
+        shutil.copy(f, dest / f.name)
+        copies.append(dest / f.name)
+    return copies
 
 
 def _rays_figure(exp_dir: Path, branches_h5: Path, path: Path) -> Path | None:
