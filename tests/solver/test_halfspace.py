@@ -175,4 +175,5 @@ def test_summary_of_a_real_coarse_root_is_json(root) -> None:
     res = halfspace.HalfspaceResult(
         [root], [], root.strain_c, np.nan, np.nan, np.nan, np.nan, np.nan, 1.0
     )
-    json.dumps(res.summary())
+    doc = json.loads(json.dumps(res.summary()))
+    assert doc["crease_strain"] == pytest.approx(root.strain_c, rel=1e-15)
