@@ -106,27 +106,35 @@ def inventory(folder: str | Path, exp: Experiment | None = None) -> Inventory:
     )
 
 
-def check_laser_profile(path: Path) -> None:
-    """Raise unless ``path`` is an ``x_mm,intensity`` CSV with at least 3 rows,
-    distinct x and non-negative intensities that are not all zero."""
+def _numeric_columns(
+    path: Path, columns: tuple[str, ...], expected: str
+) -> list[np.ndarray]:
+    """The named columns of a CSV with a header as float arrays; an error names the
+    file, the missing column or the first bad line (1-based, header = line 1)."""
     try:
         df = pd.read_csv(path)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, OSError) as exc:
         raise ExperimentError(f"{path}: not a readable CSV file: {exc}") from None
-    missing = [c for c in ("x_mm", "intensity") if c not in df.columns]
+    missing = [c for c in columns if c not in df.columns]
     if missing:
         raise ExperimentError(
             f"{path}: missing column(s) {', '.join(missing)}; found "
-            f"{', '.join(map(str, df.columns))}; expected x_mm,intensity"
+            f"{', '.join(map(str, df.columns))}; expected {','.join(columns)}"
         )
-    x = pd.to_numeric(df["x_mm"], errors="coerce").to_numpy(float)
-    v = pd.to_numeric(df["intensity"], errors="coerce").to_numpy(float)
-    bad = np.flatnonzero(~(np.isfinite(x) & np.isfinite(v)))
+    arrays = [pd.to_numeric(df[c], errors="coerce").to_numpy(float) for c in columns]
+    bad = np.flatnonzero(~np.logical_and.reduce([np.isfinite(a) for a in arrays]))
     if bad.size:
         raise ExperimentError(
             f"{path}: line {bad[0] + 2}: non-numeric or missing value "
-            f"({bad.size} such row(s)); expected numbers x_mm,intensity"
+            f"({bad.size} such row(s)); expected {expected}"
         )
+    return arrays
+
+
+def check_laser_profile(path: Path) -> None:
+    """Raise unless ``path`` is an ``x_mm,intensity`` CSV with at least 3 rows,
+    distinct x and non-negative intensities that are not all zero."""
+    x, v = _numeric_columns(path, ("x_mm", "intensity"), "numbers x_mm,intensity")
     if x.size < 3:
         raise ExperimentError(f"{path}: {x.size} row(s); expected at least 3")
     if np.unique(x).size != x.size:
@@ -143,24 +151,9 @@ def check_laser_profile(path: Path) -> None:
 def check_frames_file(path: Path) -> int:
     """Raise unless ``path`` is a ``frame,time_s`` CSV with frames 0, 1, 2, ... and
     increasing times; return the number of frames listed."""
-    try:
-        df = pd.read_csv(path)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, OSError) as exc:
-        raise ExperimentError(f"{path}: not a readable CSV file: {exc}") from None
-    missing = [c for c in ("frame", "time_s") if c not in df.columns]
-    if missing:
-        raise ExperimentError(
-            f"{path}: missing column(s) {', '.join(missing)}; found "
-            f"{', '.join(map(str, df.columns))}; expected frame,time_s"
-        )
-    fr = pd.to_numeric(df["frame"], errors="coerce").to_numpy(float)
-    ts = pd.to_numeric(df["time_s"], errors="coerce").to_numpy(float)
-    bad = np.flatnonzero(~(np.isfinite(fr) & np.isfinite(ts)))
-    if bad.size:
-        raise ExperimentError(
-            f"{path}: line {bad[0] + 2}: non-numeric or missing value; expected "
-            "an integer frame and a time in s"
-        )
+    fr, ts = _numeric_columns(
+        path, ("frame", "time_s"), "an integer frame and a time in s"
+    )
     if fr.size == 0:
         raise ExperimentError(f"{path}: no frames listed")
     expect = np.arange(fr.size)
