@@ -2,9 +2,10 @@
 
 Each ``benchmarks/<name>.py`` writes ``benchmarks/results/<name>.json`` and
 ``<name>.png`` (error of its headline quantity against wall time, one point per
-resolution, with machine and versions). This command runs the chosen ones (``--quick``
-passes ``--quick`` to each) one after another in subprocesses and writes
-``benchmarks/results/report.md`` linking every chart.
+resolution, with machine and versions). This command runs the chosen ones one after
+another in subprocesses and writes ``report.md`` linking every chart. ``--quick``
+passes ``--quick`` to each and keeps the recorded full results: the quick outputs go to
+``benchmarks/results/quick/`` and the files they replaced are put back.
 """
 
 from __future__ import annotations
@@ -20,7 +21,14 @@ from sulcus_lab.atomic import atomic_file
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.provenance import machine, versions
 
-BENCHMARKS = ("solver_core", "halfspace", "continuation", "optics", "video")
+BENCHMARKS = (
+    "solver_core",
+    "halfspace",
+    "continuation",
+    "optics",
+    "video",
+    "twin_recovery",
+)
 
 
 def benchmarks_dir() -> Path:
@@ -55,6 +63,9 @@ def run(args: argparse.Namespace) -> int:
         )
     results = root / "results"
     results.mkdir(exist_ok=True)
+    snapshot = {p: p.read_bytes() for p in results.glob("*") if p.is_file()}
+    report_dir = results / "quick" if args.quick else results
+    report_dir.mkdir(exist_ok=True)
     lines = [
         "# Speed against accuracy",
         "",
@@ -75,14 +86,26 @@ def run(args: argparse.Namespace) -> int:
         status = "ok" if proc.returncode == 0 else f"failed (exit {proc.returncode})"
         if proc.returncode:
             failed.append(name)
+        if args.quick:
+            _keep_recorded(results, snapshot, report_dir)
         lines += [f"## {name}", "", f"{status}, {wall:.1f} s", ""]
-        png = results / f"{name}.png"
-        if png.exists():
-            lines += [f"![{name}]({png.name})", ""]
-        js = results / f"{name}.json"
-        if js.exists():
+        for png in sorted(report_dir.glob(f"{name}*.png")):
+            lines += [f"![{png.stem}]({png.name})", ""]
+        for js in sorted(report_dir.glob(f"{name}*.json")):
             lines += [f"Numbers: [{js.name}]({js.name})", ""]
-    with atomic_file(results / "report.md") as fh:
+    with atomic_file(report_dir / "report.md") as fh:
         fh.write("\n".join(lines))
-    print(f"wrote {results / 'report.md'}")
+    print(f"wrote {report_dir / 'report.md'}")
     return 1 if failed else 0
+
+
+def _keep_recorded(results: Path, snapshot: dict[Path, bytes], quick: Path) -> None:
+    """Move what a quick run wrote into ``quick`` and restore the recorded files."""
+    for p in results.glob("*"):
+        if not p.is_file() or p.name == "report.md":
+            continue
+        old = snapshot.get(p)
+        if old is None or p.read_bytes() != old:
+            p.replace(quick / p.name)
+            if old is not None:
+                p.write_bytes(old)
