@@ -30,6 +30,10 @@ from sulcus_lab.report import Report
 SAMPLE = "sample-a"
 BUNDLED_BRANCHES = "strip-demo/branches.h5"
 DEMO_B = 1e-7
+#: Largest arclength step: dense enough along the smooth branch for the force model
+#: (the fit interpolates the computed points; the default steps are coarse far from
+#: the fold).
+DEMO_DS_MAX = 0.1
 
 
 def data_path(name: str) -> Path:
@@ -123,7 +127,10 @@ def run_demo(
         summ = src.with_name("summary.json")
         if summ.exists():
             shutil.copy(summ, sim_dir / "summary.json")
-        origin = "bundled (computed by `sulcus-lab solve strip --B 1e-7 --quick`)"
+        origin = (
+            "bundled (computed by `sulcus-lab solve strip --B 1e-7 --quick "
+            "--ds-max 0.1`)"
+        )
     else:
         say(f"[2/6] solving the strip diagram for B = {DEMO_B:g} (coarse mesh)")
         from solver.scenes import strip
@@ -131,9 +138,16 @@ def run_demo(
         from sulcus_lab.provenance import provenance
 
         with progress_bar("solve strip", enabled=progress) as bar:
-            res = strip.solve(B=[DEMO_B], quick=True, progress=bar)
+            res = strip.solve(B=[DEMO_B], quick=True, ds_max=DEMO_DS_MAX, progress=bar)
         sim_dir.mkdir(exist_ok=True)
-        prov = provenance(parameters={"scene": "strip", "B": [DEMO_B], "quick": True})
+        prov = provenance(
+            parameters={
+                "scene": "strip",
+                "B": [DEMO_B],
+                "quick": True,
+                "ds_max": DEMO_DS_MAX,
+            }
+        )
         write_branches(sim_dir / "branches.h5", res.branches, provenance=prov)
         with open(sim_dir / "summary.json", "w") as fh:
             json.dump({"summary": res.summary(), "provenance": prov}, fh, default=float)

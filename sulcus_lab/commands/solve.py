@@ -48,6 +48,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--quick", action="store_true", help="a coarse, fast version")
     parser.add_argument(
+        "--ds-max",
+        type=float,
+        default=None,
+        help="strip: largest continuation step (e.g. 0.1 for branches dense enough "
+        "to serve as force models for compare/fit-force)",
+    )
+    parser.add_argument(
         "--no-progress", action="store_true", help="do not draw progress bars"
     )
 
@@ -67,6 +74,8 @@ def _params(args: argparse.Namespace) -> list[dict[str, Any]]:
         raise PipelineInputError(f"--refine {args.refine}: levels must be >= 0")
     if args.B and args.scene != "strip":
         raise PipelineInputError(f"--B is for the strip scene, not {args.scene!r}")
+    if args.ds_max is not None and args.scene != "strip":
+        raise PipelineInputError(f"--ds-max is for the strip scene, not {args.scene!r}")
     if args.B and any(not b > 0 for b in args.B):
         raise PipelineInputError(f"--B {args.B}: B must be positive, e.g. 1e-9")
     common: dict[str, Any] = {}
@@ -91,6 +100,10 @@ def _params(args: argparse.Namespace) -> list[dict[str, Any]]:
             "--refine is not used by the strip scene: its mesh follows "
             "h_min = l_r/10 (use --quick for l_r/3)"
         )
+    if args.ds_max is not None:
+        if not args.ds_max > 0:
+            raise PipelineInputError(f"--ds-max {args.ds_max}: expected a step > 0")
+        common["ds_max"] = args.ds_max
     return [{**common, "B": args.B or [1e-7], "quick": bool(args.quick)}]
 
 
