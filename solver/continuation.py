@@ -43,6 +43,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -57,6 +58,7 @@ __all__ = [
     "correct",
     "natural_parameter",
     "pseudo_arclength",
+    "solve_at",
     "tangent",
 ]
 
@@ -381,6 +383,29 @@ def correct(
     )
 
 
+def solve_at(
+    problem: ContinuationProblem,
+    z_init: np.ndarray,
+    lam: float,
+    active: np.ndarray | None,
+    **opts: Any,
+) -> CorrectorResult:
+    """Newton/active-set solve at the fixed parameter ``lam`` from ``z_init``: the
+    corrector with ``normal = (0, 1)``, ``sigma = 0`` and no nudge (keywords of
+    :func:`correct` pass through)."""
+    return correct(
+        problem,
+        z_init,
+        lam,
+        active,
+        anchor=(z_init, lam),
+        normal=(np.zeros_like(z_init), 1.0),
+        sigma=0.0,
+        nudge=False,
+        **opts,
+    )
+
+
 def _chord_guess(problem, z, lam, sets, ref_active, ref_tangent):
     """Guess the forward direction of the underlying smooth curve at a corner: the sum
     of the tangents of the cycling active sets, each oriented feasibly (the previous
@@ -520,19 +545,7 @@ def pseudo_arclength(
     act0 = _initial_active(problem, z0, lam0, active0)
     lam0 = float(lam0)
     if correct_start:
-        c = correct(
-            problem,
-            z0,
-            lam0,
-            act0,
-            anchor=(z0, lam0),
-            normal=(np.zeros_like(z0), 1.0),
-            sigma=0.0,
-            tol=tol,
-            max_iter=max_iter,
-            ctol=ctol,
-            nudge=False,
-        )
+        c = solve_at(problem, z0, lam0, act0, tol=tol, max_iter=max_iter, ctol=ctol)
         if not c.converged:
             res.status, res.message = "failed", f"start point: {c.message}"
             res.wall_time_s = time.perf_counter() - t_start
@@ -661,17 +674,7 @@ def pseudo_arclength(
         lam_out = (c.lam < lam_min) or (c.lam > lam_max)
         if lam_out:
             bnd = lam_min if c.lam < lam_min else lam_max
-            e = correct(
-                problem,
-                c.z,
-                bnd,
-                c.active,
-                anchor=(c.z, bnd),
-                normal=(np.zeros_like(c.z), 1.0),
-                sigma=0.0,
-                nudge=False,
-                **opts,
-            )
+            e = solve_at(problem, c.z, bnd, c.active, **opts)
             if e.converged:
                 try:
                     tz, tl = tangent(problem, e.z, e.lam, e.active, (tz, tl))
@@ -939,21 +942,9 @@ def natural_parameter(
         raise SolverInputError("lam_values is empty; give at least one parameter value")
     act = _initial_active(problem, z, lam_values[0], active0)
     res = ContinuationResult()
-    zero = np.zeros_like(z)
+    zero = np.zeros_like(z)  # the parameter direction, for the stored tangent
     for lam in lam_values:
-        c = correct(
-            problem,
-            z,
-            lam,
-            act,
-            anchor=(z, lam),
-            normal=(zero, 1.0),
-            sigma=0.0,
-            tol=tol,
-            max_iter=max_iter,
-            ctol=ctol,
-            nudge=False,
-        )
+        c = solve_at(problem, z, lam, act, tol=tol, max_iter=max_iter, ctol=ctol)
         if not c.converged:
             res.status = "failed"
             res.message = f"Newton failed at lam={lam:.10g}: {c.message}"

@@ -54,8 +54,8 @@ from solver.contact import plate_contact, self_contact
 from solver.continuation import (
     ContinuationPoint,
     ContinuationResult,
-    correct,
     pseudo_arclength,
+    solve_at,
 )
 from solver.errors import SolverInputError
 from solver.mesh import graded_rect
@@ -418,23 +418,11 @@ def bend_into_horseshoe(
     prob.spring_target = z[prob.end_dofs].copy()
     w = prob.state_from_z(z)
     act = np.zeros(prob.m, dtype=bool)
-    zero = np.zeros(prob.size)
     ks = [k0 * 10.0 ** (-j / 2.0) for j in range(int(2 * decades) + 1)] + [0.0]
     log = []
     for k in ks:
         prob.spring_k = k
-        c = correct(
-            prob,
-            w,
-            delta0,
-            act,
-            anchor=(w, delta0),
-            normal=(zero, 1.0),
-            sigma=0.0,
-            tol=tol,
-            max_iter=30,
-            nudge=False,
-        )
+        c = solve_at(prob, w, delta0, act, tol=tol, max_iter=30)
         log.append(
             {
                 "k": k,
@@ -550,7 +538,6 @@ def sample_branches(
     dL, dU = d[iL], d[iU]
     fr = np.linspace(0.0, 1.0, n_barrier)
     dq = dL + fr * (dU - dL)
-    zero = np.zeros(prob.size)
 
     def at(delta: float, lo: int, hi: int, stable: bool):
         """Newton at fixed Delta from the nearest state of points lo..hi; None if it
@@ -558,18 +545,7 @@ def sample_branches(
         on the middle one: for small B the two are close and Newton can slide)."""
         j = lo + int(np.argmin(np.abs(d[lo : hi + 1] - delta)))
         w, _, _, _, act = states[j]
-        c = correct(
-            prob,
-            w,
-            delta,
-            act,
-            anchor=(w, delta),
-            normal=(zero, 1.0),
-            sigma=0.0,
-            tol=1e-9,
-            max_iter=25,
-            nudge=False,
-        )
+        c = solve_at(prob, w, delta, act, tol=1e-9, max_iter=25)
         if not c.converged:
             return None
         idx = prob.stability_index(c.z, c.lam, c.active)

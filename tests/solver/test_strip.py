@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from solver.continuation import correct
+from solver.continuation import solve_at
 from solver.errors import SolverInputError
 from solver.mesh import graded_rect
 from solver.scenes import strip
@@ -33,19 +33,7 @@ def _coarse(B: float = 1e-4, h: float = W / 2) -> StripProblem:
 
 
 def _fixed_delta(prob, w, delta, act, tol=1e-10):
-    zero = np.zeros(prob.size)
-    return correct(
-        prob,
-        w,
-        delta,
-        act,
-        anchor=(w, delta),
-        normal=(zero, 1.0),
-        sigma=0.0,
-        tol=tol,
-        max_iter=30,
-        nudge=False,
-    )
+    return solve_at(prob, w, delta, act, tol=tol, max_iter=30)
 
 
 def test_rivlin_radii_satisfy_incompressibility_and_free_surfaces():
