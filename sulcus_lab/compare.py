@@ -36,6 +36,7 @@ from sulcus_lab.atomic import atomic_file
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.forcefit import MeasuredForce
 from sulcus_lab.h5io import Quantity, read_h5, write_h5
+from sulcus_lab.jsonable import jsonable
 from sulcus_lab.mapping import SMOOTH, SULCUS, BranchData, map_steps
 from sulcus_lab.provenance import provenance
 
@@ -301,7 +302,7 @@ def compare_folder(
         provenance=prov,
     )
     with atomic_file(out / "comparison.json") as fh:
-        json.dump({**summary, "provenance": prov}, fh, indent=1, default=_jsonable)
+        json.dump(jsonable({**summary, "provenance": prov}), fh, indent=1)
     return Comparison(
         summary=summary,
         measured=hist["image"],
@@ -315,14 +316,6 @@ def compare_folder(
         figures=figures,
         elapsed_s=time.perf_counter() - t0,
     )
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    return str(x)
 
 
 def measured_force_from_results(results: dict[str, Any]) -> MeasuredForce:

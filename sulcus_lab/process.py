@@ -38,7 +38,6 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import json
-import math
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -60,6 +59,7 @@ from analysis.windows import window_stats
 from sulcus_lab.atomic import atomic_dir, atomic_file
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.h5io import Quantity, write_h5
+from sulcus_lab.jsonable import jsonable
 from sulcus_lab.provenance import provenance
 
 SUMMARY_FORMAT = "sulcus-lab-summary/1"
@@ -149,23 +149,6 @@ def _unit_of(col: str) -> str:
 
 def _auto_units(df: pd.DataFrame) -> dict[str, str]:
     return {c: _unit_of(str(c)) for c in df.columns}
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, Mapping):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (np.floating, float)):
-        v = float(x)
-        return v if math.isfinite(v) else None
-    if isinstance(x, np.bool_):
-        return bool(x)
-    if isinstance(x, Path):
-        return str(x)
-    return x
 
 
 # ------------------------------------------------------------------ built-in stages
@@ -477,12 +460,12 @@ def process_folder(
             "versions": prov["versions"],
         }
         with atomic_file(tmp / "summary.json") as fh:
-            json.dump(_jsonable(summary), fh, indent=1)
+            json.dump(jsonable(summary), fh, indent=1)
             fh.write("\n")
     elapsed = time.perf_counter() - t_start
     return ProcessResult(
         out_dir=final,
-        summary=_jsonable(summary),
+        summary=jsonable(summary),
         messages=messages,
         stages=ctx.outputs,
         elapsed_s=elapsed,
