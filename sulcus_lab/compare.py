@@ -77,6 +77,23 @@ def branch_data(branch: Branch) -> BranchData:
     )
 
 
+def model_curves(
+    bd: BranchData, length_mm: float, source: str = "branch"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Force models ``(gap_mm, f, sulcus_gap_mm, sulcus_f)`` from the stable smooth
+    (compression) and sulcus (unloading) branches, sorted by gap; ``f`` in mu0 L_s."""
+    from sulcus_lab.forcefit import validate_model_curve
+    from sulcus_lab.mapping import delta_to_gap_mm
+
+    out = []
+    for label in (SMOOTH, SULCUS):
+        d, _, f, _ = bd.curve(label)
+        out += validate_model_curve(
+            delta_to_gap_mm(d, length_mm), f, source=f"{source}, {label} branch"
+        )
+    return tuple(out)
+
+
 def pick_branch(branches: list[Branch], B: float | None, source: str) -> Branch:
     """The branch with skin stiffness ``B`` (default: the smallest B in the file)."""
     if not branches:
@@ -135,7 +152,7 @@ def compare_folder(
     from sulcus_lab.branch_io import read_branches
     from sulcus_lab.caustic_compare import compare_caustics
     from sulcus_lab.figures_compare import plot_caustic_comparison, plot_force_fit
-    from sulcus_lab.forcefit import fit_force, model_curve_from_branch_arrays
+    from sulcus_lab.forcefit import fit_force
 
     t0 = time.perf_counter()
     exp_dir = Path(exp_dir)
@@ -188,14 +205,7 @@ def compare_folder(
     match = compare_caustics(hist["image"], x_m, simulated, x_m, gap, cycle)
 
     # force: the stable smooth branch as the compression model
-    sm = bd.branch == SMOOTH
-    model_gap, model_f = model_curve_from_branch_arrays(
-        bd.delta[sm], bd.plate_force[sm], L, index=bd.index[sm]
-    )
-    su = bd.branch == SULCUS
-    unl_gap, unl_f = model_curve_from_branch_arrays(
-        bd.delta[su], bd.plate_force[su], L, index=bd.index[su]
-    )
+    model_gap, model_f, unl_gap, unl_f = model_curves(bd, L, str(sim))
     measured = measured_force_from_results(read_h5(results_h5))
     loops = measured.loops()
     g_meas, f_meas, s_meas = measured.compression_branch()

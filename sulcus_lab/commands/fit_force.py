@@ -59,13 +59,10 @@ def model_from_h5(
     strip`` (the branch of skin stiffness ``B``, default the smallest), as
     ``(gap_mm, f, sulcus_gap_mm, sulcus_f)``; ``f`` in units of mu0 L_s."""
     from sulcus_lab.branch_io import read_branches
-    from sulcus_lab.compare import branch_data, pick_branch
-    from sulcus_lab.mapping import delta_to_gap_mm
+    from sulcus_lab.compare import branch_data, model_curves, pick_branch
 
-    br = branch_data(pick_branch(read_branches(path), B, str(path)))
-    d, _, f, _ = br.curve("smooth")
-    ds, _, fs, _ = br.curve("sulcus")
-    return delta_to_gap_mm(d, length_mm), f, delta_to_gap_mm(ds, length_mm), fs
+    bd = branch_data(pick_branch(read_branches(path), B, str(path)))
+    return model_curves(bd, length_mm, str(path))
 
 
 def run(args: argparse.Namespace) -> int:
