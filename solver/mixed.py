@@ -123,6 +123,13 @@ class MixedProblem:
         rows = np.concatenate([r_uu.ravel(), r_up.ravel(), c_up.ravel()])
         cols = np.concatenate([c_uu.ravel(), c_up.ravel(), r_up.ravel()])
         self._pattern = _Pattern(rows, cols, self.n)
+        self._gdofs = np.concatenate([eu.ravel(), ep.ravel()])
+        # G[e, q, 2 i + l, 2 a + i] = dphi_a,l (see _local_hessian)
+        G = np.zeros(self._dphi.shape[:2] + (4, nu_l))
+        for i in range(2):
+            for ll in range(2):
+                G[:, :, 2 * i + ll, i::2] = self._dphi[:, :, :, ll]
+        self._G = G
         # reference positions of the scalar displacement dofs (nan for bubbles)
         self._X = ub.doflocs.T.copy()
         self._nodal = ~np.isnan(self._X[:, 0])
@@ -231,30 +238,51 @@ class MixedProblem:
             F.shape[0], -1
         )
         rp = np.einsum("eq,eq,eqb->eb", self._w, dp, self._psi)
-        g = np.zeros(self.n)
-        np.add.at(g, self._edu.ravel(), ru.ravel())
-        np.add.at(g, self._edp.ravel(), rp.ravel())
-        return g
+        return np.bincount(
+            self._gdofs, weights=np.concatenate([ru.ravel(), rp.ravel()]),
+            minlength=self.n,
+        )  # fmt: skip
 
     def _local_hessian(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Element matrices K_uu (nel, 2 nloc, 2 nloc) and K_up (nel, 2 nloc, npl).
+
+        With G the (4, 2 nloc) map from local u dofs to grad u entries (i, l) at a
+        quadrature point, G[(i, l), (a, k)] = delta_ik dphi_a,l, the element matrices
+        are K_uu = sum_q w G^T A G and K_up = sum_q w (G^T c) psi^T (A = d2w/dF2,
+        c = d2w/dF dp): one batched matrix product each, contracting over (q, i, l).
+        """
         F, p = self._fields(z)
         A, C = nh.second_derivatives(F, p, self.kappa)
         ne, nq = F.shape[:2]
-        A = A.reshape(ne, nq, 2, 2, 2, 2) * self._w[:, :, None, None, None, None]
-        # K[(a,i),(b,k)] = sum_q w A[i l k m] dphi_a,l dphi_b,m
-        T = np.einsum("eqilkm,eqbm->eqilbk", A, self._dphi, optimize=True)
-        Kuu = np.einsum("eqal,eqilbk->eaibk", self._dphi, T, optimize=True)
-        Kuu = Kuu.reshape(ne, 2 * self._nloc, 2 * self._nloc)
-        Cw = C.reshape(ne, nq, 2, 2) * self._w[:, :, None, None]
-        Kup = np.einsum("eqil,eqal,eqb->eaib", Cw, self._dphi, self._psi, optimize=True)
-        Kup = Kup.reshape(ne, 2 * self._nloc, self._npl)
+        G = self._G  # (ne, nq, 4, 2 nloc)
+        AG = np.matmul(A * self._w[:, :, None, None], G)  # (ne, nq, 4, 2 nloc)
+        nl2 = 2 * self._nloc
+        Kuu = np.matmul(
+            G.reshape(ne, nq * 4, nl2).transpose(0, 2, 1), AG.reshape(ne, nq * 4, nl2)
+        )
+        Gc = np.einsum("eqxa,eqx->eaq", G, C * self._w[:, :, None])  # (ne, 2nloc, nq)
+        Kup = np.matmul(Gc, self._psi)  # (ne, 2 nloc, npl)
         return Kuu, Kup
+
+    @property
+    def hessian_pattern(self) -> tuple[np.ndarray, np.ndarray]:
+        """(indptr, indices) of the fixed CSR pattern of :meth:`hessian`."""
+        return self._pattern.indptr, self._pattern.indices
+
+    def hessian_data(self, z: np.ndarray) -> np.ndarray:
+        """Values of d2L/dz2 on :attr:`hessian_pattern` (one ``np.bincount``)."""
+        Kuu, Kup = self._local_hessian(z)
+        vals = np.concatenate([Kuu.ravel(), Kup.ravel(), Kup.ravel()])
+        return np.bincount(
+            self._pattern.inverse, weights=vals, minlength=self._pattern.nnz
+        )
 
     def hessian(self, z: np.ndarray) -> sp.csr_matrix:
         """d2L/dz2, symmetric csr (n, n): [[K_uu, K_up], [K_up^T, 0]]."""
-        Kuu, Kup = self._local_hessian(z)
-        vals = np.concatenate([Kuu.ravel(), Kup.ravel(), Kup.ravel()])
-        return self._pattern.csr(vals)
+        indptr, indices = self.hessian_pattern
+        return sp.csr_matrix(
+            (self.hessian_data(z), indices.copy(), indptr.copy()), shape=(self.n, self.n)
+        )
 
     def mass_u(self) -> sp.csr_matrix:
         """Displacement mass matrix int v . w dA, csr (n_u, n_u) (for eigenproblems)."""

@@ -62,6 +62,8 @@ from solver.mesh import graded_rect
 from solver.mixed import MixedProblem
 from solver.protocol import StepFailure
 from solver.skin import SkinEnergy
+from solver.kkt import FactorizationError, FixedKKT
+from solver.linsolve import Inertia
 from solver.stability import constrained_index
 
 W_DEFAULT = 1.0 / 9.0
@@ -122,7 +124,14 @@ class StripProblem:
     element, kappa : mixed pair and augmentation (:class:`MixedProblem`).
     """
 
-    def __init__(self, mesh, B: float, element: str = "p2p1-aug", kappa: float = 10.0):
+    def __init__(
+        self,
+        mesh,
+        B: float,
+        element: str = "p2p1-aug",
+        kappa: float = 10.0,
+        linear_solver: str | None = None,
+    ):
         self.mp = mp = MixedProblem(mesh, element=element, kappa=kappa)
         self.B = float(B)
         n = mp.n
@@ -158,11 +167,17 @@ class StripProblem:
         )
         self.spring_k = 0.0
         self.spring_target = np.zeros(self.end_dofs.size)  # target u values
-        self._lu_key: Any = None
-        self.reuse_tol = 1e-7
-        self.last_stability = None
-        self._lu = None
-        self.n_factorizations = 0
+        self.kkt = FixedKKT(
+            *mp.hessian_pattern,
+            self.free,
+            sp.csr_matrix(self.ineq.rows),
+            const=self._H_skin,
+            diag_dofs=self.end_dofs,
+            n_pressure=mp.n_p,
+            solver=linear_solver,
+        )
+        self.last_stability: dict[str, Any] | None = None
+        self.index_counts = {"inertia": 0, "penalty": 0, "undecided": 0}
 
     # --------------------------------------------------------------- state maps
     @property
@@ -212,7 +227,21 @@ class StripProblem:
         H = sp.csr_matrix(H)
         return H[self.free][:, self.free]
 
+    @property
+    def n_factorizations(self) -> int:
+        return self.kkt.fact.n_factorizations
+
+    @property
+    def linear_solver(self) -> str:
+        return self.kkt.solver
+
+    def _kkt_values(self, w, active) -> np.ndarray:
+        z = self.full_z(w)
+        return self.kkt.data(self.mp.hessian_data(z), active, self.spring_k)
+
     def jacobian(self, w, lam, active) -> sp.csc_matrix:
+        """The continuation Jacobian [[H_f, C^T], [-C_A; I_I]] (assembled for tests
+        and diagnostics; the solver factorizes its symmetric form, :mod:`solver.kkt`)."""
         z = self.full_z(w)
         Hf = self.hessian_free(z)
         act = np.asarray(active, dtype=bool)
@@ -220,29 +249,26 @@ class StripProblem:
         Ii = sp.diags(np.where(act, 0.0, 1.0))
         return sp.bmat([[Hf, self.C.T], [Ca, Ii]], format="csc")
 
+    def factorize_at(self, w, lam, active) -> None:
+        """Factorize the symmetric KKT matrix at (w, lam, active) unless the stored
+        factorization is of the same active set and spring, with a state within
+        ``kkt.reuse_tol`` (max-norm, relative): the tangent at a converged point then
+        reuses the factorization made there for the stability index, and vice versa."""
+        act = np.asarray(active, dtype=bool)
+        key = (act.tobytes(), self.spring_k, w, float(lam))
+        if self.kkt.is_current(key):
+            return
+        try:
+            self.kkt.factor(self._kkt_values(w, act))
+        except FactorizationError as exc:  # exactly singular
+            raise StepFailure(f"singular Jacobian: {exc}") from exc
+        self.kkt.remember(key)
+
     def jacobian_solve(self, w, lam, active, rhs):
-        """Solve with the Jacobian at (w, lam, active) by SuperLU. The factorization
-        is reused when the same active set and parameter come back with a state
-        within ``reuse_tol`` (max-norm, relative) of the factored one: the tangent
-        at a converged point then uses the last corrector factorization, whose state
-        differs by the last (quadratically small) Newton update."""
-        act = np.asarray(active).tobytes()
-        key = (act, self.spring_k)
-        tol = self.reuse_tol
-        reuse = (
-            self._lu_key is not None
-            and self._lu_key[0] == key
-            and abs(lam - self._lu_key[2]) <= tol * (1.0 + abs(lam))
-            and np.max(np.abs(w - self._lu_key[1])) <= tol * (1.0 + np.max(np.abs(w)))
-        )
-        if not reuse:
-            try:
-                self._lu = spla.splu(self.jacobian(w, lam, active))
-            except RuntimeError as exc:  # exactly singular
-                raise StepFailure(f"singular Jacobian: {exc}") from exc
-            self._lu_key = (key, np.array(w, copy=True), float(lam))
-            self.n_factorizations += 1
-        return self._lu.solve(np.asarray(rhs, dtype=float))
+        """Solve with the Jacobian at (w, lam, active) through the symmetric KKT
+        factorization (:class:`solver.kkt.FixedKKT`)."""
+        self.factorize_at(w, lam, active)
+        return self.kkt.solve(np.asarray(active, dtype=bool), rhs)
 
     def inner(self, a, b):
         # arclength on the displacements only (Euclidean on the free u dofs): the
@@ -294,15 +320,26 @@ class StripProblem:
         }
 
     def stability_index(self, w, lam, active) -> int:
-        """Constrained index of the state: CORE's exact KKT inertia
-        (:meth:`stability_index_kkt`) when it decides, else the penalty count
+        """Constrained index of the state from the inertia of the same symmetric KKT
+        factorization that solves the Newton and tangent systems (Sylvester:
+        n_negative - n_p - |A|, :mod:`solver.kkt`); when that inertia is undecided
+        (a perturbed or off-diagonal pivot) the penalty count
         (:meth:`stability_index_penalty`); -1 if neither decides (e.g. exactly at a
-        fold, where an eigenvalue vanishes)."""
-        res = self.stability_index_kkt(w, lam, active)
-        self.last_stability = res
-        if res.status == "ok":
-            return int(res.index)
-        return self.stability_index_penalty(w, lam, active)
+        fold, where an eigenvalue vanishes). ``last_stability`` records which."""
+        try:
+            self.factorize_at(w, lam, active)
+        except StepFailure as exc:
+            idx, inn = -1, Inertia(0, 0, 0, False, str(exc))
+        else:
+            idx, inn = self.kkt.index(np.asarray(active, dtype=bool))
+        if idx >= 0:
+            self.index_counts["inertia"] += 1
+            self.last_stability = {"method": "inertia", "index": idx, "inertia": inn}
+            return idx
+        pen = self.stability_index_penalty(w, lam, active)
+        self.index_counts["penalty" if pen >= 0 else "undecided"] += 1
+        self.last_stability = {"method": "penalty", "index": pen, "inertia": inn}
+        return pen
 
     def stability_index_penalty(self, w, lam, active, rho: float = 1e4) -> int:
         """Negative directions of the Hessian of the Lagrangian (bulk + skin) in u on
@@ -377,6 +414,7 @@ class StripBranch(Branch):
     restart: dict[str, Any] | None = None
     events: list[dict[str, Any]] = field(default_factory=list)
     samples: dict[str, Any] | None = None
+    stats: dict[str, Any] = field(default_factory=dict)
 
 
 def strip_mesh(
@@ -756,6 +794,7 @@ def trace_strip(
     progress: Callable[[int, int | None, str], None] | None = None,
     start: tuple[np.ndarray, float, np.ndarray, tuple[np.ndarray, float]] | None = None,
     seen_before: dict[str, float | None] | None = None,
+    linear_solver: str | None = None,
 ) -> StripBranch:
     """One S-curve for skin stiffness B (loading path of the module docstring).
 
@@ -776,6 +815,7 @@ def trace_strip(
         B,
         element=element,
         kappa=kappa,
+        linear_solver=linear_solver,
     )
     branch = StripBranch(B=B, aspect_ratio=1.0 / W, n_unknowns=prob.size)
     states: list[tuple] = []
@@ -865,6 +905,15 @@ def trace_strip(
     except (StepFailure, IndexError, ValueError) as exc:
         branch.message += f"; barrier sampling failed: {exc}"
     branch.wall_time_s = time.perf_counter() - t0
+    branch.stats = {
+        "linear_solver": prob.linear_solver,
+        "n_factorizations": prob.n_factorizations,
+        "n_analyses": prob.kkt.fact.n_analyses,
+        "n_points": len(branch.points),
+        "n_steps": len(res.steps),
+        "n_rejected": res.n_rejected,
+        "index_from": dict(prob.index_counts),
+    }
     return branch
 
 

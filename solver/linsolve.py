@@ -1,0 +1,364 @@
+"""Sparse symmetric (indefinite) factorizations with inertia, behind one interface.
+
+The Newton, tangent and stability systems of the mixed FE problems are symmetric
+saddle-point (KKT) matrices
+
+    S = [[H, Cᵀ], [C, 0]]   (H: Hessian in u and p, C: active constraint rows),
+
+factorized as P S Pᵀ = L D Lᵀ (D block diagonal, 1×1 and 2×2 pivots). By Sylvester's
+law of inertia the numbers of positive, negative and zero eigenvalues of S are those
+of D, so the stability index of a constrained state is read from the same
+factorization that solves the Newton system (:mod:`solver.stability`):
+
+    index = n_negative(S) − (number of multiplier rows).
+
+Backends (chosen by ``make_factorization(name)``; see the benchmark
+``benchmarks/solver_speed.py`` for the chart that picked the default):
+
+* ``"pardiso"`` — Intel oneMKL PARDISO (through the library that the ``pypardiso``
+  package loads), real symmetric indefinite (mtype −2), METIS ordering, symmetric
+  weighted matching and scaling, Bunch–Kaufman pivoting; symbolic analysis once per
+  sparsity pattern, numeric refactorization per call. Inertia from iparm(22)/(23); it
+  is *undecided* when PARDISO had to perturb a pivot (iparm(14) > 0), because a
+  perturbed pivot's sign is not the matrix's.
+* ``"superlu"`` — SciPy's SuperLU in symmetric mode (MMD on Sᵀ+S, diagonal pivots
+  preferred). Always installable. Its pivots give the inertia only when no
+  off-diagonal pivot was taken (``perm_r == perm_c``, then U = D Lᵀ) and no pivot is
+  tiny; otherwise the inertia is undecided and callers fall back to another count.
+* ``"superlu-colamd"`` — SuperLU with SciPy's defaults (COLAMD, partial pivoting):
+  the solver this project used before, kept as the benchmark baseline; no inertia.
+
+Matrices are passed as full symmetric CSR (both triangles, diagonal stored even where
+it is zero) with a ``pattern_key`` that identifies the sparsity pattern: the symbolic
+analysis is redone only when the key changes.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from solver.errors import SolverInputError
+
+__all__ = [
+    "BACKENDS",
+    "Inertia",
+    "SymmetricFactorization",
+    "available_backends",
+    "default_backend",
+    "make_factorization",
+]
+
+
+class FactorizationError(RuntimeError):
+    """The matrix could not be factorized (exactly singular or a backend error)."""
+
+
+@dataclass(frozen=True)
+class Inertia:
+    """Eigenvalue sign counts of a symmetric matrix from its LDLᵀ pivots.
+
+    ``decided`` is False when the backend cannot vouch for the signs (a perturbed
+    or off-diagonal pivot, or a pivot below ``zero_tol`` of the largest); ``reason``
+    says why.
+    """
+
+    n_positive: int
+    n_negative: int
+    n_zero: int
+    decided: bool
+    reason: str = ""
+
+
+class SymmetricFactorization(Protocol):
+    """What the FE problems need of a factorization."""
+
+    name: str
+    n_factorizations: int
+    n_analyses: int
+
+    def factor(self, A: sp.csr_matrix, pattern_key: object = None) -> None: ...
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray: ...
+
+    def inertia(self) -> Inertia: ...
+
+
+# ---------------------------------------------------------------- SuperLU
+
+
+class SuperLUSymmetric:
+    """SuperLU in symmetric mode (see the module docstring)."""
+
+    name = "superlu"
+
+    def __init__(self, zero_tol: float = 1e-13):
+        self.zero_tol = zero_tol
+        self._lu = None
+        self.n_factorizations = 0
+        self.n_analyses = 0
+        self._key: object = object()
+
+    def factor(self, A: sp.csr_matrix, pattern_key: object = None) -> None:
+        if pattern_key is None or pattern_key != self._key:
+            self.n_analyses += 1  # SuperLU redoes its ordering on every call
+            self._key = pattern_key
+        # S is symmetric, so its CSR arrays are also its CSC arrays
+        Ac = sp.csc_matrix((A.data, A.indices, A.indptr), shape=A.shape)
+        try:
+            self._lu = spla.splu(
+                Ac,
+                permc_spec="MMD_AT_PLUS_A",
+                diag_pivot_thresh=0.0,
+                options={"SymmetricMode": True},
+            )
+        except RuntimeError as exc:
+            raise FactorizationError(str(exc)) from exc
+        self.n_factorizations += 1
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        return self._lu.solve(np.asarray(rhs, dtype=float))
+
+    def inertia(self) -> Inertia:
+        lu = self._lu
+        d = lu.U.diagonal()
+        n = d.size
+        if not np.array_equal(lu.perm_r, lu.perm_c):
+            k = int(np.count_nonzero(lu.perm_r != lu.perm_c))
+            return Inertia(0, 0, 0, False, f"{k} off-diagonal pivots (not LDLᵀ)")
+        amax = float(np.max(np.abs(d))) if n else 1.0
+        small = np.abs(d) <= self.zero_tol * amax
+        if np.any(small):
+            return Inertia(
+                0, 0, int(small.sum()), False,
+                f"{int(small.sum())} pivots below {self.zero_tol:g} of the largest",
+            )  # fmt: skip
+        neg = int(np.count_nonzero(d < 0))
+        return Inertia(n - neg, neg, 0, True)
+
+
+class SuperLUColamd(SuperLUSymmetric):
+    """SuperLU with SciPy's default settings (COLAMD, threshold partial pivoting):
+    the project's former solver, the benchmark baseline. Gives no inertia."""
+
+    name = "superlu-colamd"
+
+    def factor(self, A: sp.csr_matrix, pattern_key: object = None) -> None:
+        self.n_analyses += 1
+        try:
+            self._lu = spla.splu(sp.csc_matrix(A))
+        except RuntimeError as exc:
+            raise FactorizationError(str(exc)) from exc
+        self.n_factorizations += 1
+
+    def inertia(self) -> Inertia:
+        return Inertia(0, 0, 0, False, "superlu-colamd pivots are not an LDLᵀ")
+
+
+# ---------------------------------------------------------------- PARDISO
+
+
+def _mkl_pardiso():
+    """The ``pardiso`` entry point of oneMKL's runtime library, or None."""
+    try:
+        from pypardiso.pardiso_wrapper import PyPardisoSolver
+    except ImportError:
+        return None
+    try:
+        lib = PyPardisoSolver().libmkl
+    except Exception:  # no usable mkl_rt: the backend is unavailable
+        return None
+    fn = lib.pardiso
+    ip = ctypes.POINTER(ctypes.c_int32)
+    fn.argtypes = [
+        ctypes.POINTER(ctypes.c_int64), ip, ip, ip, ip, ip,
+        ctypes.c_void_p, ip, ip, ip, ip, ip, ip,
+        ctypes.c_void_p, ctypes.c_void_p, ip,
+    ]  # fmt: skip
+    fn.restype = None
+    return fn
+
+
+_PARDISO = None
+_PARDISO_LOADED = False
+
+
+def _pardiso_fn():
+    global _PARDISO, _PARDISO_LOADED
+    if not _PARDISO_LOADED:
+        _PARDISO = _mkl_pardiso()
+        _PARDISO_LOADED = True
+    return _PARDISO
+
+
+class PardisoLDLT:
+    """oneMKL PARDISO, real symmetric indefinite (see the module docstring)."""
+
+    name = "pardiso"
+    MTYPE = -2
+
+    def __init__(self):
+        fn = _pardiso_fn()
+        if fn is None:
+            raise SolverInputError(
+                "linear solver 'pardiso': oneMKL PARDISO is not available (pip "
+                "install pypardiso, x86-64 only); use 'superlu'"
+            )
+        self._fn = fn
+        self.pt = np.zeros(64, dtype=np.int64)
+        self.iparm = np.zeros(64, dtype=np.int32)
+        ip = self.iparm
+        ip[0] = 1  # non-default values follow
+        ip[1] = 2  # METIS nested dissection
+        ip[7] = 2  # at most 2 iterative refinement steps
+        ip[9] = 13  # pivot perturbation 1e-13 (counted in iparm(14): inertia undecided)
+        ip[10] = 1  # symmetric scaling
+        ip[12] = 1  # symmetric weighted matching (saddle-point matrices)
+        ip[20] = 1  # Bunch-Kaufman 1x1 and 2x2 pivoting
+        ip[26] = 0  # no matrix checker
+        ip[34] = 1  # zero-based indexing
+        self._key: object = object()
+        self._A: tuple | None = None
+        self._n = 0
+        self.n_factorizations = 0
+        self.n_analyses = 0
+        self.msglvl = 0
+
+    def _call(self, phase: int, a, ia, ja, b=None, x=None, nrhs: int = 1) -> None:
+        err = ctypes.c_int32(0)
+        c = ctypes.c_int32
+        dummy = np.zeros(1)
+        b = dummy if b is None else b
+        x = dummy if x is None else x
+        self._fn(
+            self.pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
+            ctypes.byref(c(1)), ctypes.byref(c(1)), ctypes.byref(c(self.MTYPE)),
+            ctypes.byref(c(phase)), ctypes.byref(c(self._n)),
+            a.ctypes.data, ia.ctypes.data_as(ctypes.POINTER(c)),
+            ja.ctypes.data_as(ctypes.POINTER(c)),
+            np.zeros(1, dtype=np.int32).ctypes.data_as(ctypes.POINTER(c)),
+            ctypes.byref(c(nrhs)), self.iparm.ctypes.data_as(ctypes.POINTER(c)),
+            ctypes.byref(c(self.msglvl)), b.ctypes.data, x.ctypes.data,
+            ctypes.byref(err),
+        )  # fmt: skip
+        if err.value != 0:
+            raise FactorizationError(f"PARDISO phase {phase} error {err.value}")
+
+    @staticmethod
+    def _upper(A: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Upper triangle of A as CSR with every diagonal entry stored (PARDISO
+        needs them, zeros included)."""
+        U = sp.triu(A, format="coo")
+        n = A.shape[0]
+        d = np.arange(n)
+        M = sp.csr_matrix(
+            (np.r_[U.data, np.zeros(n)], (np.r_[U.row, d], np.r_[U.col, d])),
+            shape=A.shape,
+        )
+        M.sum_duplicates()
+        M.sort_indices()
+        return (
+            np.ascontiguousarray(M.data, dtype=np.float64),
+            np.ascontiguousarray(M.indptr, dtype=np.int32),
+            np.ascontiguousarray(M.indices, dtype=np.int32),
+        )
+
+    def factor_upper(
+        self, data: np.ndarray, indptr: np.ndarray, indices: np.ndarray,
+        pattern_key: object = None,
+    ) -> None:  # fmt: skip
+        """Factor from the upper triangle (CSR, diagonal stored, int32 indices)."""
+        n = indptr.size - 1
+        new_pattern = pattern_key is None or pattern_key != self._key or n != self._n
+        if new_pattern:
+            if self._n:
+                self.release()
+            self._n = n
+            self._call(11, data, indptr, indices)
+            self.n_analyses += 1
+            self._key = pattern_key
+        self._call(22, data, indptr, indices)
+        self._A = (data, indptr, indices)
+        self.n_factorizations += 1
+
+    def factor(self, A: sp.csr_matrix, pattern_key: object = None) -> None:
+        self.factor_upper(*self._upper(sp.csr_matrix(A)), pattern_key=pattern_key)
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        if self._A is None:
+            raise FactorizationError("PARDISO: solve before factor")
+        b = np.asarray(rhs, dtype=np.float64)
+        one = b.ndim == 1
+        B = b.reshape(self._n, -1)
+        nrhs = B.shape[1]
+        Bf = np.asfortranarray(B)
+        X = np.zeros_like(Bf, order="F")
+        self._call(33, *self._A, b=Bf, x=X, nrhs=nrhs)
+        return X.ravel() if one else np.ascontiguousarray(X)
+
+    def inertia(self) -> Inertia:
+        pos, neg = int(self.iparm[21]), int(self.iparm[22])
+        perturbed = int(self.iparm[13])
+        zero = self._n - pos - neg
+        if perturbed:
+            return Inertia(pos, neg, zero, False, f"{perturbed} perturbed pivots")
+        if zero:
+            return Inertia(pos, neg, zero, False, f"{zero} zero pivots")
+        return Inertia(pos, neg, 0, True)
+
+    def release(self) -> None:
+        if self._n:
+            a = np.zeros(1)
+            i = np.zeros(self._n + 1, dtype=np.int32)
+            try:
+                self._call(-1, a, i, i)
+            except FactorizationError:
+                pass
+            self._A = None
+
+    def __del__(self):  # free PARDISO's internal memory
+        try:
+            self.release()
+        except Exception:
+            pass
+
+
+BACKENDS = {
+    "pardiso": PardisoLDLT,
+    "superlu": SuperLUSymmetric,
+    "superlu-colamd": SuperLUColamd,
+}
+
+
+def available_backends() -> list[str]:
+    """Backends that can be used on this machine."""
+    out = []
+    for name in BACKENDS:
+        if name == "pardiso" and _pardiso_fn() is None:
+            continue
+        out.append(name)
+    return out
+
+
+def default_backend() -> str:
+    """``$SULCUS_LINEAR_SOLVER`` if set, else PARDISO where installed, else SuperLU."""
+    env = os.environ.get("SULCUS_LINEAR_SOLVER")
+    if env:
+        return env
+    return "pardiso" if _pardiso_fn() is not None else "superlu"
+
+
+def make_factorization(name: str | None = None) -> SymmetricFactorization:
+    """A new factorization object of backend ``name`` (default: :func:`default_backend`)."""
+    name = default_backend() if name is None else name
+    if name not in BACKENDS:
+        raise SolverInputError(
+            f"linear solver: expected one of {sorted(BACKENDS)}, got {name!r}"
+        )
+    return BACKENDS[name]()
