@@ -17,8 +17,9 @@ nudge       if the active set cycles while the iterates stay bounded (a discreti
             feasible side) the corrector is pushed off the corner along the guessed
             forward direction of the underlying curve. First (``_cross_corner``):
             the old piece is followed with its active set frozen to where the first
-            switching constraint reaches its bound (gap or multiplier 0, Illinois on
-            the arclength) - the corner, reported with its lam - and the corrector
+            switching constraint reaches its bound (gap or multiplier 0: an affine
+            equation that replaces the arclength one in a single extended Newton
+            solve) - the corner, reported with its lam - and the corrector
             restarts there along the new piece's tangent, oriented so that the
             switched constraint becomes feasible. If that fails, the SI's in-corrector
             nudge: the hyperplane normal becomes a chord guess (sum of the feasibly
@@ -254,8 +255,20 @@ def correct(
     ref_tangent: tuple[np.ndarray, float] | None = None,
     cycle_repeats: int = 2,
     update_active: bool = True,
+    equation: Callable[[np.ndarray, float], float] | None = None,
+    stall_factor: float | None = 0.5,
 ) -> CorrectorResult:
     """Newton/active-set corrector on f = 0 and <normal, w - anchor> = sigma.
+
+    ``equation`` replaces the hyperplane by another AFFINE scalar equation
+    e(z, lam) = 0 (e.g. a switching constraint's gap or multiplier at a corner, which
+    are affine in the state): the bordered step uses its exact directional values,
+    e(z + v, lam) - e(z, lam) and e(z, lam + 1) - e(z, lam); no nudge with it.
+    ``stall_factor``: the corrector gives up (a rejected step, to be halved) when
+    after its third iteration, with no active-set change in between, the residual
+    fails to fall below ``stall_factor`` times the previous one: Newton near a
+    solution contracts quadratically, so linear contraction this slow means the step
+    is too long (measured: such correctors otherwise run all ``max_iter``).
 
     A fixed-parameter Newton solve is ``normal = (0, 1)``, ``sigma = 0``.
     ``bound`` is the largest allowed |w - anchor| (divergence guard). ``ref_active`` and
@@ -279,6 +292,20 @@ def correct(
     nudge_step = nudge_fraction * max(abs(sigma), 1e-12)
     if act is not None:
         seen[_key(act)] = 1
+    if equation is not None:
+        nudge = False
+    last_change = -1
+
+    def eq_value(zz, ll):
+        if equation is not None:
+            return float(equation(zz, ll))
+        return problem.inner(nz, zz - za) + nl * (ll - la) - sigma
+
+    def eq_lin(vz, vl):
+        """Change of the (affine) equation along (vz, vl)."""
+        if equation is not None:
+            return float(equation(z + vz, lam + vl)) - float(equation(z, lam))
+        return problem.inner(nz, vz) + nl * vl
 
     def fail(msg: str, it: int) -> CorrectorResult:
         return CorrectorResult(
@@ -301,6 +328,7 @@ def correct(
                 new = _update_active(problem, z, lam, act, ctol)
                 if not np.array_equal(new, act):
                     n_changes += 1
+                    last_change = it
                     steps.clear()
                     k = _key(new)
                     seen[k] = seen.get(k, 0) + 1
@@ -344,11 +372,23 @@ def correct(
                     "The return value of `residual` has wrong shape: expected "
                     f"{z.shape}, actual {f.shape}."
                 )
-            g = problem.inner(nz, z - za) + nl * (lam - la) - sigma
+            g = eq_value(z, lam)
             rn = math.sqrt(max(_norm2_r(problem, f), 0.0) + g * g)
             if not math.isfinite(rn):
                 return fail(f"non-finite residual at lam={lam:.10g}", it)
             hist.append(rn)
+            if (
+                stall_factor is not None
+                and it >= 3
+                and last_change < it - 1
+                and rn > tol
+                and rn > stall_factor * hist[-2]
+            ):
+                return fail(
+                    f"corrector stalled at iteration {it} (residual {rn:.3e} after "
+                    f"{hist[-2]:.3e}) at lam={lam:.10g}",
+                    it,
+                )
             if rn <= tol:
                 kappa = 0.0
                 if len(steps) >= 2 and steps[0] > 0:
@@ -360,10 +400,10 @@ def correct(
                 break
             flam = np.asarray(problem.dres_dparam(z, lam, act), dtype=float)
             a, b = _solve2(problem, z, lam, act, f, flam)
-            den = nl - problem.inner(nz, b)
+            den = eq_lin(np.zeros_like(z), 1.0) - eq_lin(b, 0.0)
             if den == 0.0 or not math.isfinite(den):
                 return fail("singular bordered system", it)
-            dl = (-g - problem.inner(nz, a)) / den
+            dl = (-g - eq_lin(a, 0.0)) / den
             dz = a - dl * b
         except StepFailure as exc:
             return fail(f"problem could not solve: {exc}", it)
@@ -393,6 +433,7 @@ def solve_at(
     """Newton/active-set solve at the fixed parameter ``lam`` from ``z_init``: the
     corrector with ``normal = (0, 1)``, ``sigma = 0`` and no nudge (keywords of
     :func:`correct` pass through)."""
+    opts.setdefault("stall_factor", None)  # a fixed-parameter solve may start far
     return correct(
         problem,
         z_init,
@@ -510,6 +551,7 @@ def pseudo_arclength(
     callback: Callable[[ContinuationPoint], str | None] | None = None,
     progress: Callable[[int, int | None, str], None] | None = None,
     correct_start: bool = True,
+    cycle_repeats: int = 2,
 ) -> ContinuationResult:
     """Follow the curve f(z, lam; A) = 0 from (z0, lam0) by rough continuation.
 
@@ -592,6 +634,7 @@ def pseudo_arclength(
             sigma=ds,
             bound=divergence_factor * ds,
             nudge=False,
+            cycle_repeats=cycle_repeats,
             **opts,
         )
         base = p  # the point the accepted step starts from
@@ -604,8 +647,10 @@ def pseudo_arclength(
             if crossed is not None:
                 corner_pt, c = crossed
                 base = corner_pt
-            else:
+            elif c.message.startswith("active set cycles"):
                 # SI sec. C as written: nudge inside the corrector along a chord guess
+                # (only after a detected cycle: without one the nudging corrector
+                # repeats the failed one exactly)
                 c = correct(
                     problem,
                     p.z + ds * p.tz,
@@ -752,7 +797,7 @@ def pseudo_arclength(
 def _cross_corner(problem, p, ds, cycle_sets, divergence_factor, opts):
     """Step over a corner where the active set cycles (the nudge of SI sec. C, made
     explicit): follow p's smooth piece (active set fixed) to the first switching
-    constraint's boundary (gap or multiplier 0, Illinois on the arclength), take the
+    constraint's boundary (gap or multiplier 0, one extended Newton solve), take the
     tangent of the new piece there, oriented so that the switched constraint becomes
     feasible (its multiplier or gap grows), and correct from the corner along it.
 
@@ -791,39 +836,30 @@ def _cross_corner(problem, p, ds, cycle_sets, divergence_factor, opts):
     frac = np.where(crossing, f0 / np.where(crossing, f0 - f1, 1.0), np.inf)
     j = int(np.argmin(frac))
     i = int(idx[j])
-    a, fa, b, fb = 0.0, float(f0[j]), ds, float(f1[j])
-    scale = max(abs(fa), abs(fb), 1e-300)
-    q = cA
-    side = 0
-    for _ in range(40):
-        s = b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
-        q = correct(
-            problem,
-            p.z + s * p.tz,
-            p.lam + s * p.tlam,
-            A,
-            anchor=(p.z, p.lam),
-            normal=(p.tz, p.tlam),
-            sigma=s,
-            update_active=False,
-            nudge=False,
-            **opts,
-        )
-        if not q.converged:
-            return None
-        fs = float(phi(q.z, q.lam)[j])
-        if abs(fs) <= 1e-12 * scale or abs(b - a) <= 1e-13 * ds:
-            break
-        if (fs > 0) == (fa > 0):
-            a, fa = s, fs
-            if side == -1:
-                fb *= 0.5
-            side = -1
-        else:
-            b, fb = s, fs
-            if side == 1:
-                fa *= 0.5
-            side = 1
+    # The corner: where the switching constraint's gap (turning on) or multiplier
+    # (turning off) reaches 0 on the frozen piece, an affine equation in (z, lam),
+    # solved with the piece's equations as one extended Newton system, started from
+    # the chord's linear estimate.
+    t = float(frac[j])
+
+    def switching(z, lam, j=j):
+        return float(phi(z, lam)[j])
+
+    q = correct(
+        problem,
+        p.z + t * (cA.z - p.z),
+        p.lam + t * (cA.lam - p.lam),
+        A,
+        anchor=(p.z, p.lam),
+        normal=(p.tz, p.tlam),
+        sigma=0.0,
+        update_active=False,
+        nudge=False,
+        equation=switching,
+        **opts,
+    )
+    if not q.converged:
+        return None
     Bset = A.copy()
     Bset[i] = ~Bset[i]
     try:

@@ -216,7 +216,7 @@ class PardisoLDLT:
         ip = self.iparm
         ip[0] = 1  # non-default values follow
         ip[1] = 2  # METIS nested dissection
-        ip[7] = 2  # at most 2 iterative refinement steps
+        ip[7] = 0  # refinement only after perturbed pivots (then 2 steps, MKL's rule)
         ip[9] = 13  # pivot perturbation 1e-13 (counted in iparm(14): inertia undecided)
         ip[10] = 1  # symmetric scaling
         ip[12] = 1  # symmetric weighted matching (saddle-point matrices)

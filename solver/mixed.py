@@ -130,6 +130,7 @@ class MixedProblem:
             for ll in range(2):
                 G[:, :, 2 * i + ll, i::2] = self._dphi[:, :, :, ll]
         self._G = G
+        self._GT = np.ascontiguousarray(G.transpose(0, 1, 3, 2))
         # reference positions of the scalar displacement dofs (nan for bubbles)
         self._X = ub.doflocs.T.copy()
         self._nodal = ~np.isnan(self._X[:, 0])
@@ -203,7 +204,7 @@ class MixedProblem:
     def _fields(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         z = self._check_z(z)
         ue = z[self._edu].reshape(-1, self._nloc, 2)
-        F = np.einsum("eai,eqaj->eqij", ue, self._dphi)
+        F = np.matmul(ue.transpose(0, 2, 1)[:, None], self._dphi)  # (nel, nq, 2, 2)
         F[..., 0, 0] += 1.0
         F[..., 1, 1] += 1.0
         p = np.einsum("eb,eqb->eq", z[self._edp], self._psi)
@@ -234,10 +235,10 @@ class MixedProblem:
         """dL/dz, shape (n,): [int P : grad v, -int q (J - 1)]."""
         F, p = self._fields(z)
         P, dp = nh.first_derivatives(F, p, self.kappa)
-        ru = np.einsum("eq,eqij,eqaj->eai", self._w, P, self._dphi).reshape(
-            F.shape[0], -1
-        )
-        rp = np.einsum("eq,eq,eqb->eb", self._w, dp, self._psi)
+        wP = P * self._w[:, :, None, None]
+        # ru[e, a, i] = sum_q dphi[a, j] P[i, j] w
+        ru = np.matmul(self._dphi, wP.transpose(0, 1, 3, 2)).sum(axis=1)
+        rp = np.matmul((self._w * dp)[:, None, :], self._psi)[:, 0]
         return np.bincount(
             self._gdofs, weights=np.concatenate([ru.ravel(), rp.ravel()]),
             minlength=self.n,
@@ -260,8 +261,8 @@ class MixedProblem:
         Kuu = np.matmul(
             G.reshape(ne, nq * 4, nl2).transpose(0, 2, 1), AG.reshape(ne, nq * 4, nl2)
         )
-        Gc = np.einsum("eqxa,eqx->eaq", G, C * self._w[:, :, None])  # (ne, 2nloc, nq)
-        Kup = np.matmul(Gc, self._psi)  # (ne, 2 nloc, npl)
+        Gc = np.matmul(self._GT, (C * self._w[:, :, None])[..., None])  # (ne,nq,2nloc,1)
+        Kup = np.matmul(Gc[..., 0].transpose(0, 2, 1), self._psi)  # (ne, 2nloc, npl)
         return Kuu, Kup
 
     @property
