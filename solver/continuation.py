@@ -265,10 +265,10 @@ def correct(
     are affine in the state): the bordered step uses its exact directional values,
     e(z + v, lam) - e(z, lam) and e(z, lam + 1) - e(z, lam); no nudge with it.
     ``stall_factor``: the corrector gives up (a rejected step, to be halved) when
-    after its third iteration, with no active-set change in between, the residual
-    fails to fall below ``stall_factor`` times the previous one: Newton near a
-    solution contracts quadratically, so linear contraction this slow means the step
-    is too long (measured: such correctors otherwise run all ``max_iter``).
+    from its fifth iteration on, with no active-set change in the last three, two
+    Newton steps have not reduced the residual below ``stall_factor`` times its
+    value before them: Newton contracts quadratically near a solution, so this is a
+    corrector that will not converge (it would run all ``max_iter``).
 
     A fixed-parameter Newton solve is ``normal = (0, 1)``, ``sigma = 0``.
     ``bound`` is the largest allowed |w - anchor| (divergence guard). ``ref_active`` and
@@ -379,14 +379,14 @@ def correct(
             hist.append(rn)
             if (
                 stall_factor is not None
-                and it >= 3
-                and last_change < it - 1
+                and it >= 5
+                and last_change < it - 2
                 and rn > tol
-                and rn > stall_factor * hist[-2]
+                and rn > stall_factor * hist[-3]
             ):
                 return fail(
                     f"corrector stalled at iteration {it} (residual {rn:.3e} after "
-                    f"{hist[-2]:.3e}) at lam={lam:.10g}",
+                    f"{hist[-3]:.3e}) at lam={lam:.10g}",
                     it,
                 )
             if rn <= tol:

@@ -13,7 +13,8 @@ working set A, each Newton step solves the symmetric indefinite KKT system
     [ H   Cᵀ ] [ δz   ]   [ −∇E(z)  ]
     [ C   0  ] [ ν⁺   ] = [ d − C z ],      C = [Cₑ; C_A],
 
-by sparse LU, with ν⁺ the new multipliers. Merit function: φ = ½‖r‖² of the KKT
+by a sparse symmetric-indefinite factorization (:mod:`solver.linsolve`), with ν⁺
+the new multipliers. Merit function: φ = ½‖r‖² of the KKT
 residual r(z, ν) = [∇E + Cᵀν; C z − d]. The Newton direction of (z, ν) satisfies
 dφ/dα = −2φ < 0 at α = 0 whatever the inertia of H, so unlike the energy it is a
 valid merit function for the saddle-point (pressure) problem. The step is backtracked
@@ -43,6 +44,7 @@ import scipy.sparse.linalg as spla
 
 from solver.contact import LinearEqualities, LinearInequalities
 from solver.errors import SolverInputError
+from solver.linsolve import FactorizationError, make_factorization
 
 __all__ = ["KKTProblem", "NewtonResult", "solve_kkt"]
 
@@ -110,6 +112,24 @@ def _multiplier_estimate(g: np.ndarray, C: sp.csr_matrix) -> np.ndarray:
     return sol[n:]
 
 
+def _kkt_solve(fact, K: sp.csc_matrix, rhs: np.ndarray, key: tuple) -> np.ndarray:
+    """K x = rhs by ``fact`` (analysis reused per ``key``). A symmetric-indefinite
+    factorization that had to perturb pivots (a singular or nearly singular KKT
+    matrix, e.g. dependent constraints) or whose solution fails the residual check
+    is replaced by SuperLU with partial pivoting, which reports exact singularity."""
+    Kr = K.tocsr()
+    fact.factor(Kr, pattern_key=key)
+    inn = fact.inertia()
+    if not inn.decided and "perturbed" in inn.reason:
+        return spla.splu(K).solve(rhs)  # raises for an exactly singular matrix
+    x = fact.solve(rhs)
+    res = np.abs(Kr @ x - rhs).max()
+    scale = abs(Kr).max() * np.abs(x).max() + np.abs(rhs).max()
+    if np.isfinite(res) and res <= 1e-10 * scale:
+        return x
+    return spla.splu(K).solve(rhs)
+
+
 def _violated(
     ineq: LinearInequalities, z: np.ndarray, param: float, W: list, feas_tol: float
 ) -> np.ndarray:
@@ -140,6 +160,7 @@ def solve_kkt(
     max_step: float | None = None,
     step_dofs: np.ndarray | slice | None = None,
     callback: Callable[[int, float, float], None] | None = None,
+    linear_solver: str | None = None,
 ) -> NewtonResult:
     """Solve the constrained stationarity problem by damped active-set Newton.
 
@@ -173,6 +194,9 @@ def solve_kkt(
     step_dofs : the entries of δz that ``max_step`` measures (e.g. the displacement
         dofs ``slice(0, n_u)``: a pressure step is not a length); default all.
     callback : called as ``callback(iteration, residual, alpha)`` after each step.
+    linear_solver : backend of :mod:`solver.linsolve` for the symmetric KKT systems
+        (default :func:`solver.linsolve.default_backend`); the analysis is reused
+        while the working set is unchanged.
 
     Returns
     -------
@@ -181,6 +205,7 @@ def solve_kkt(
     """
     z = np.array(z0, dtype=float).reshape(-1)
     n = z.size
+    fact = make_factorization(linear_solver)
     if not np.all(np.isfinite(z)):
         raise SolverInputError("solve_kkt: z0 contains non-finite values.")
     eq = LinearEqualities.empty(n) if eq is None else eq
@@ -264,8 +289,8 @@ def solve_kkt(
                 )
             K = _kkt_matrix(sp.csr_matrix(H), C)
             try:
-                sol = spla.splu(K).solve(np.r_[-g, d - C @ z])
-            except RuntimeError as exc:
+                sol = _kkt_solve(fact, K, np.r_[-g, d - C @ z], tuple(W))
+            except (RuntimeError, FactorizationError) as exc:
                 return finish(
                     "singular",
                     f"KKT matrix singular at Newton step {it} ({exc}); the "

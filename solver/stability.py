@@ -49,6 +49,7 @@ import scipy.sparse.linalg as sla
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from .errors import SolverInputError
+from .linsolve import FactorizationError, available_backends, make_factorization
 
 
 @dataclass(frozen=True)
@@ -217,6 +218,28 @@ def _inertia_sparse(kkt: _KKT, rho: float) -> np.ndarray | None:
     return lu.U.diagonal()
 
 
+def _inertia_ldlt(kkt: _KKT) -> StabilityResult | None:
+    """Inertia from PARDISO's symmetric-indefinite LDL^T (weighted matching and
+    scaling: the pivots are decided on graded meshes where the unscaled relative
+    pivot test of the ``sparse`` method is not); None if undecided."""
+    fact = make_factorization("pardiso")
+    try:
+        fact.factor(kkt.A.tocsr())
+    except FactorizationError:
+        return None
+    inn = fact.inertia()
+    if not inn.decided:
+        return None
+    index = inn.n_negative - kkt.n_mult
+    if index < 0:
+        return None
+    return StabilityResult(
+        index, inn.n_negative, 0, inn.n_positive, kkt.n_mult, kkt.n_fixed, "ok",
+        f"index {index} from the LDL^T inertia of a {kkt.A.shape[0]}-row KKT matrix",
+        "ldlt", 1.0,
+    )  # fmt: skip
+
+
 def kkt_inertia(
     H,
     C_eq=None,
@@ -236,18 +259,28 @@ def kkt_inertia(
         None. Single-entry rows fix a dof and are eliminated.
     n_pressure : number of trailing rows of H that are multipliers (pressure); default
         None detects the zero-diagonal zero block.
-    method : "auto" (dense up to ``dense_max`` KKT rows, else sparse with dense
-        fallback), "dense" or "sparse".
+    method : "auto" (dense up to ``dense_max`` KKT rows, else the LDL^T of
+        :mod:`solver.linsolve` where PARDISO is installed, else sparse, with dense
+        fallback), "ldlt", "dense" or "sparse".
     rho : congruence augmentation weight for the sparse method (any rho > 0 gives the
         same inertia in exact arithmetic; larger is more stable, worse conditioned).
     zero_tol : relative pivot size counted as zero.
     """
-    if method not in ("auto", "dense", "sparse"):
+    if method not in ("auto", "ldlt", "dense", "sparse"):
         raise SolverInputError(
-            f"method: expected 'auto', 'dense' or 'sparse', got {method!r}"
+            f"method: expected 'auto', 'ldlt', 'dense' or 'sparse', got {method!r}"
         )
     kkt = _build_kkt(H, C_eq, n_pressure)
     N = kkt.A.shape[0]
+    if method == "ldlt" or (
+        method == "auto" and N > dense_max and "pardiso" in available_backends()
+    ):
+        res = _inertia_ldlt(kkt)
+        if res is not None or method == "ldlt":
+            return res or StabilityResult(
+                -1, 0, 0, 0, kkt.n_mult, kkt.n_fixed, "failed",
+                "the LDL^T inertia is undecided (perturbed pivots)", "ldlt", 0.0,
+            )  # fmt: skip
     piv, used = None, method
     if method == "sparse" or (method == "auto" and N > dense_max):
         piv = _inertia_sparse(kkt, rho)

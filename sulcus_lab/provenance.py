@@ -14,7 +14,16 @@ from typing import Any
 
 from sulcus_lab import __version__
 
-_PACKAGES = ("numpy", "scipy", "scikit-fem", "opencv-python-headless", "pandas", "h5py")
+_PACKAGES = (
+    "numpy",
+    "scipy",
+    "scikit-fem",
+    "opencv-python-headless",
+    "pandas",
+    "h5py",
+    "pypardiso",
+    "mkl",
+)
 
 
 def file_sha256(path: str | os.PathLike[str], chunk: int = 1 << 20) -> str:

@@ -417,6 +417,21 @@ class StripBranch(Branch):
     stats: dict[str, Any] = field(default_factory=dict)
 
 
+QUICK_MESH = {"h_min_factor": 2.0, "alpha": 0.6, "h_max_W": 0.5}
+
+
+def quick_mesh(W: float = W_DEFAULT) -> dict[str, float]:
+    """The documented coarse mesh of ``--quick``: h_min = l_r/2, element size
+    0.6 r away from the corner (r the distance to X = (0, W)), at most W/2 — about
+    2.7k unknowns at B = 1e-7 and 4.2k at B = 1e-11 (full: 7.3k, 11.9k). Its error
+    against the full mesh is charted by ``benchmarks/solver_speed.py``."""
+    return {
+        "h_min_factor": QUICK_MESH["h_min_factor"],
+        "alpha": QUICK_MESH["alpha"],
+        "h_max": QUICK_MESH["h_max_W"] * W,
+    }
+
+
 def strip_mesh(
     B: float,
     *,
@@ -784,6 +799,7 @@ def trace_strip(
     kappa: float = 10.0,
     h_min_factor: float = 10.0,
     alpha: float = 0.3,
+    h_max: float | None = None,
     theta_end: float = 0.45 * math.pi,
     ds: float = 0.05,
     ds_max: float = 1.0,
@@ -811,7 +827,7 @@ def trace_strip(
         raise SolverInputError(f"B: expected a skin stiffness in (0, 1e-2), got {B!r}")
     t0 = time.perf_counter()
     prob = StripProblem(
-        strip_mesh(B, W=W, h_min_factor=h_min_factor, alpha=alpha),
+        strip_mesh(B, W=W, h_min_factor=h_min_factor, alpha=alpha, h_max=h_max),
         B,
         element=element,
         kappa=kappa,
@@ -897,6 +913,7 @@ def trace_strip(
         kappa,
         h_min_factor,
         alpha,
+        h_max,
         theta_end,
         keep_restart,
     )
@@ -928,6 +945,7 @@ def _finish(
     kappa,
     h_min_factor,
     alpha,
+    h_max,
     theta_end,
     keep_restart,
 ) -> None:
@@ -966,9 +984,16 @@ def _finish(
             "kappa": kappa,
             "h_min_factor": h_min_factor,
             "alpha": alpha,
+            "h_max": math.nan if h_max is None else float(h_max),
             "theta_end": theta_end,
             "n_unknowns": prob.size,
         }
+
+
+def _stored_h_max(restart: dict[str, Any]) -> float | None:
+    """The restart record's h_max (NaN or absent: the default rule)."""
+    h = float(restart.get("h_max", math.nan))
+    return h if math.isfinite(h) else None
 
 
 def _seen(branch: Branch) -> dict[str, float | None]:
@@ -1021,6 +1046,8 @@ def resume_strip(
         for k in ("W", "element", "kappa", "h_min_factor", "alpha", "theta_end")
         if k in restart
     }
+    if _stored_h_max(restart) is not None:
+        params["h_max"] = _stored_h_max(restart)
     params.update(options)
     if prior is not None:
         params.setdefault("seen_before", _seen(prior))
@@ -1063,6 +1090,7 @@ def join_branches(first: Branch, more: StripBranch, index: int) -> StripBranch:
                 W=float(out.restart.get("W", W_DEFAULT)),
                 h_min_factor=float(out.restart["h_min_factor"]),
                 alpha=float(out.restart["alpha"]),
+                h_max=_stored_h_max(out.restart),
             ),
             out.B,
             element=str(out.restart["element"]),
@@ -1098,7 +1126,7 @@ def solve(
     Parameters
     ----------
     B : one value or a sequence (mu0 L_s^3), each in (0, 1e-2).
-    quick : coarser mesh (h_min = l_r/3 instead of l_r/10) for a fast look.
+    quick : the coarse mesh of :func:`quick_mesh` (h_min = l_r/2) for a fast look.
     element : mixed pair (:mod:`solver.elements`).
     options : passed to :func:`trace_strip` (h_min_factor, alpha, theta_end, ...).
     progress : ``(done, total, message)`` callback.
@@ -1111,7 +1139,8 @@ def solve(
             raise SolverInputError(f"B: expected values in (0, 1e-2), got {b!r}")
     opts = dict(options)
     if quick:
-        opts.setdefault("h_min_factor", 3.0)
+        for k, v in quick_mesh().items():
+            opts.setdefault(k, v)
     t0 = time.perf_counter()
     branches = [
         trace_strip(b, element=element, progress=progress, **opts)
