@@ -20,7 +20,7 @@ from sulcus_lab.provenance import file_sha256
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / "sulcus_lab" / "data" / "sample-a"
-TRUTH = ROOT.parent / "shared" / "experiments" / "sample-a.truth.json"
+TRUTH = ROOT / "tests" / "data" / "sample-a.truth.json"  # copy of the lab's truth
 
 sys.path.insert(0, str(ROOT / "tests" / "analysis"))
 from synthetic_force import Spec, make_log, write_csv  # noqa: E402
@@ -80,8 +80,6 @@ def sample_run(tmp_path_factory):
 
 
 def test_sample_a_events_match_the_truth_file(sample_run):
-    if not TRUTH.is_file():
-        pytest.skip(f"truth file {TRUTH} not available outside the lab workspace")
     _, _, result, _ = sample_run
     truth = json.loads(TRUTH.read_text())["summary"]["cycles"]
     got = result.summary["cycles"]

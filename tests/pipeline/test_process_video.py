@@ -1,6 +1,6 @@
 """``process DIR`` with the camera stages of ``sulcus_lab.stages_video``: the bundled
-sample against its truth file (or its own invariants), the stored results against
-each other, a folder without the optional records, a cycle whose record shows no
+sample against its truth file (``tests/data/``) and its own invariants, the stored
+results against each other, a folder without the optional records, a cycle whose record shows no
 shadow, and the CLI's answer to a truncated record and a raster line off the frame."""
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from sulcus_lab.provenance import file_sha256
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / "sulcus_lab" / "data" / "sample-a"
-TRUTH = ROOT.parent / "shared" / "experiments" / "sample-a.truth.json"
+TRUTH = ROOT / "tests" / "data" / "sample-a.truth.json"  # copy of the lab's truth
 STEP_MM = 0.2  # protocol.step_mm of sample-a
 # sample-a's [camera]: raster line [[20, 120], [300, 120]], axis [160, 120], 0.15 mm/px
 X_MM = (np.arange(281) - 140) * 0.15
@@ -34,8 +34,9 @@ sys.path.insert(0, str(ROOT / "tests" / "analysis"))
 from synthetic_video import write_pngs, write_video  # noqa: E402
 
 
-def truth() -> dict | None:
-    return json.loads(TRUTH.read_text()) if TRUTH.is_file() else None
+def truth() -> dict:
+    """The truth file of sample-a (shipped with the tests)."""
+    return json.loads(TRUTH.read_text())
 
 
 def copy_sample(dest: Path) -> Path:
@@ -78,32 +79,32 @@ def sample_run(tmp_path_factory):
 def test_sample_a_caustic_gaps_within_one_step(sample_run):
     _, result, _, _ = sample_run
     cycles = result.summary["cycles"]
-    t = truth()
-    if t is not None:
-        want = t["summary"]["cycles"]
-        assert [c["index"] for c in cycles] == [c["index"] for c in want]
-        for got, exp in zip(cycles, want, strict=True):
-            g, e = got["caustic"], exp["caustic"]
-            for key in ("formation_gap_mm", "vanishing_gap_mm"):
-                assert abs(g[key] - e[key]) <= STEP_MM + 1e-9, (got["index"], key, g)
-    else:
-        # The sample's own invariants: the shadow forms within one step of the force
-        # log's sulcification jump (an independent record), and vanishes later, on
-        # unloading, at a larger gap.
-        assert len(cycles) == 2
-        for c in cycles:
-            g = c["caustic"]
-            assert abs(g["formation_gap_mm"] - c["sulcus_event"]["gap_mm"]) <= (
-                STEP_MM + 1e-9
-            ), c
-            assert g["vanishing_gap_mm"] > g["formation_gap_mm"], c
-            assert g["vanishing_step"] > g["formation_step"], c
+    want = truth()["summary"]["cycles"]
+    assert [c["index"] for c in cycles] == [c["index"] for c in want]
+    for got, exp in zip(cycles, want, strict=True):
+        g, e = got["caustic"], exp["caustic"]
+        for key in ("formation_gap_mm", "vanishing_gap_mm"):
+            assert abs(g[key] - e[key]) <= STEP_MM + 1e-9, (got["index"], key, g)
+
+
+def test_sample_a_caustic_agrees_with_the_force_log(sample_run):
+    """The sample's own invariants: the shadow forms within one step of the force
+    log's sulcification jump (an independent record), and vanishes later, on
+    unloading, at a larger gap."""
+    _, result, _, _ = sample_run
+    cycles = result.summary["cycles"]
+    assert len(cycles) == 2
+    for c in cycles:
+        g = c["caustic"]
+        assert abs(g["formation_gap_mm"] - c["sulcus_event"]["gap_mm"]) <= (
+            STEP_MM + 1e-9
+        ), c
+        assert g["vanishing_gap_mm"] > g["formation_gap_mm"], c
+        assert g["vanishing_step"] > g["formation_step"], c
 
 
 def test_sample_a_per_frame_shadow_matches_the_truth_flags(sample_run):
     t = truth()
-    if t is None:
-        pytest.skip(f"truth file {TRUTH} not available outside the lab workspace")
     folder, _, _, _ = sample_run
     with h5py.File(folder / "processed" / "results.h5") as fh:
         shows = fh["caustic/frames/shows_shadow"][()]
@@ -118,14 +119,11 @@ def test_sample_a_nucleation_and_scar_width(sample_run):
     _, result, _, _ = sample_run
     hs, beads = result.summary["highspeed"], result.summary["beads"]
     assert hs["status"] == 0 and hs["growth_speed_mm_s"] > 0
+    # the sulcus nucleates in the high-speed record within a second of the force
+    # log's first jump (the same event, two instruments)
+    first = result.summary["cycles"][0]["sulcus_event"]["time_s"]
+    assert abs(hs["nucleation_time_s"] - first) < 1.0, hs
     t = truth()
-    if t is None:
-        # Without the truth: the sulcus nucleates in the high-speed record within a
-        # second of the force log's first jump (the same event, two instruments).
-        first = result.summary["cycles"][0]["sulcus_event"]["time_s"]
-        assert abs(hs["nucleation_time_s"] - first) < 1.0, hs
-        assert beads["center_width_mm"] > 0
-        return
     assert abs(hs["nucleation_frame"] - t["highspeed"]["nucleation_frame"]) <= 2, hs
     z, w = np.asarray(t["beads"]["z_mm"]), np.asarray(t["beads"]["width_mm"])
     centre = float(w[np.argmin(np.abs(z))])
