@@ -212,8 +212,17 @@ def _camera(line):
     )
 
 
-def test_raster_line_inside_the_frame_passes():
-    check_raster_line(_camera(((0.0, 0.0), (319.0, 239.0))), 320, 240)
+@pytest.mark.parametrize(
+    "line",
+    [((0.0, 0.0), (319.0, 239.0)), ((319.0, 0.0), (0.0, 239.0))],
+    ids=["corners-tl-br", "corners-tr-bl"],
+)
+def test_raster_line_on_the_frame_corners_passes(line):
+    """The outermost pixel centres are inside: no problem, and one pixel further
+    out is reported (the boundary is exactly ``width - 1``)."""
+    assert check_raster_line(_camera(line), 320, 240) is None
+    with pytest.raises(ExperimentError, match="raster_line_px"):
+        check_raster_line(_camera(line), 319, 239)
 
 
 @pytest.mark.parametrize(

@@ -128,7 +128,7 @@ def test_reading_a_foreign_file_names_the_problem(tmp_path):
         read_branches(tmp_path / "missing.h5")
 
 
-def test_figures_are_drawn_from_a_solve_folder(tmp_path):
+def test_figures_are_drawn_from_a_solve_folder(tmp_path, saved_figures, png_size):
     import json
 
     from sulcus_lab.figures_strip import figures
@@ -155,7 +155,36 @@ def test_figures_are_drawn_from_a_solve_folder(tmp_path):
         "fig2c_barrier.png",
         "strip_force.png",
     ]
+    # one 6 x 4.5 in figure at 150 dpi per file, each with its axes labelled
+    assert [p.name for _, p in saved_figures] == [p.name for p in out]
     for p in out:
-        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert png_size(p) == (900, 675), p.name
+    labels = {
+        p.name: (fig.axes[0].get_xlabel(), fig.axes[0].get_ylabel())
+        for fig, p in saved_figures
+    }
+    assert labels["fig2a_h_delta.png"][1] == "minimum height h (L_s)"
+    assert labels["fig2b_strains.png"] == (
+        "skin stiffness B (mu0 L_s^3)",
+        "compressive strain 1 − λx",
+    )
+    assert labels["fig2c_barrier.png"][0] == "skin stiffness B (mu0 L_s^3)"
+    assert labels["strip_force.png"] == (
+        "plate separation Δ (L_s)",
+        "plate force (mu0 L_s)",
+    )
+    # Fig. 2a draws every branch's points: its lines hold all the deltas
+    ax = saved_figures[0][0].axes[0]
+    drawn = np.concatenate([ln.get_xdata() for ln in ax.get_lines()])
+    for b in branches:
+        assert np.isin([p.delta for p in b.points], drawn).all()
+    # Fig. 2b: the recorded fold strains at their B
+    ax = saved_figures[1][0].axes[0]
+    points = {
+        (float(x), float(y))
+        for ln in ax.get_lines()
+        for x, y in zip(ln.get_xdata(), ln.get_ydata(), strict=True)
+    }
+    assert {(1e-9, 0.47), (1e-7, 0.51)} <= points
     with pytest.raises(PipelineInputError, match="solve strip"):
         figures(tmp_path / "nothing")

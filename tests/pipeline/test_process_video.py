@@ -1,7 +1,8 @@
 """``process DIR`` with the camera stages of ``sulcus_lab.stages_video``: the bundled
 sample against its truth file (``tests/data/``) and its own invariants, the stored
-results against each other, a folder without the optional records, a cycle whose record shows no
-shadow, and the CLI's answer to a truncated record and a raster line off the frame."""
+results against each other, a folder without the optional records, a cycle whose
+record shows no shadow, and the CLI's answer to a truncated record and a raster line
+off the frame."""
 
 from __future__ import annotations
 

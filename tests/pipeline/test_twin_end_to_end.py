@@ -18,8 +18,10 @@ and compared against their ``truth.json``:
 
 Every stage runs under :func:`guarded`: a stage that raises is recorded (and checked
 by :func:`test_every_stage_completes`) and the others still run, so one failing
-analysis does not hide the rest. Known analysis bugs found this way are strict xfails
-that name the bug, its file and line (see ``KNOWN``).
+analysis does not hide the rest. An analysis bug found this way becomes a strict,
+named ``xfail`` that says the bug, its file and line (the ones found so far are fixed:
+caustic contrast and noise floor, local bead background and bead radius, high-speed
+onset fit in ``analysis/caustic.py``, ``beads.py``, ``highspeed.py``).
 """
 
 from __future__ import annotations
@@ -56,12 +58,6 @@ from sulcus_lab.synth_video import Camera
 #: 0.2 mm, high-speed records at 25, 50 and 100 fps.
 SEEDS = (3, 5, 2, 6)
 
-#: (quantity, seed) -> why it fails: analysis bugs found by these twins (all fixed in
-#: brief I: caustic contrast and noise floor, local bead background and bead radius,
-#: high-speed onset fit; see analysis/caustic.py, beads.py, highspeed.py).
-KNOWN: dict[tuple[str, int], str] = {}
-
-
 def lab_id(seed: int) -> str:
     """Readable id of the lab ``make_twin(seed=seed, randomize=True, quick=True)``
     draws (it draws SynthParams.random first from default_rng(seed))."""
@@ -69,14 +65,6 @@ def lab_id(seed: int) -> str:
     cam = p.camera
     rec = "png16" if cam.bit_depth == 16 else cam.codec.lower()
     return f"seed{seed}-{rec}-{cam.channel}-gamma{cam.gamma:g}-tilt{cam.tilt_deg:+.0f}"
-
-
-def known(request: pytest.FixtureRequest, quantity: str, seed: int) -> None:
-    reason = KNOWN.get((quantity, seed))
-    if reason is not None:
-        request.applymarker(
-            pytest.mark.xfail(strict=True, raises=AssertionError, reason=reason)
-        )
 
 
 def guarded(stage: Stage) -> Stage:
@@ -122,8 +110,7 @@ def _cycles(run: dict) -> list[tuple[dict, dict]]:
 
 
 # ---------------------------------------------------------------- per twin
-def test_every_stage_completes(twin, request):
-    known(request, "stages", twin["seed"])
+def test_every_stage_completes(twin):
     failed = {
         k: v for k, v in twin["summary"]["skipped"].items() if v.startswith("FAILED")
     }
@@ -147,8 +134,7 @@ def test_sulcus_events_time_and_gap(twin):
         assert np.sign(g["force_jump_N"]) == np.sign(w["force_jump_N"])
 
 
-def test_caustic_formation_and_vanishing_within_one_step(twin, request):
-    known(request, "caustic", twin["seed"])
+def test_caustic_formation_and_vanishing_within_one_step(twin):
     step = twin["truth"]["params"]["step_mm"]
     for want, got in _cycles(twin):
         w, g = want["caustic"], got["caustic"]
@@ -161,16 +147,14 @@ def test_caustic_formation_and_vanishing_within_one_step(twin, request):
                 assert abs(g[key] - w[key]) <= step + 1e-9, (key, w, g)
 
 
-def test_highspeed_nucleation_within_two_frames(twin, request):
-    known(request, "nucleation", twin["seed"])
+def test_highspeed_nucleation_within_two_frames(twin):
     want = twin["truth"]["highspeed"]["nucleation_frame"]
     got = twin["summary"]["highspeed"]["nucleation_frame"]
     assert got is not None
     assert abs(got - want) <= 2, f"nucleation frame {got}, truth {want}"
 
 
-def test_bead_scar_width_at_the_centre_within_10_percent(twin, request):
-    known(request, "scar", twin["seed"])
+def test_bead_scar_width_at_the_centre_within_10_percent(twin):
     beads = twin["truth"]["beads"]
     z, w = np.asarray(beads["z_mm"]), np.asarray(beads["width_mm"])
     want = float(w[np.argmin(np.abs(z))])
