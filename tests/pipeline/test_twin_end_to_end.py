@@ -58,6 +58,7 @@ from sulcus_lab.synth_video import Camera
 #: 0.2 mm, high-speed records at 25, 50 and 100 fps.
 SEEDS = (3, 5, 2, 6)
 
+
 def lab_id(seed: int) -> str:
     """Readable id of the lab ``make_twin(seed=seed, randomize=True, quick=True)``
     draws (it draws SynthParams.random first from default_rng(seed))."""
