@@ -1,12 +1,16 @@
-"""Provenance attached to every result: versions, parameters, input hashes."""
+"""Provenance attached to every result: versions, parameters, input hashes, the
+command line and the source commit (when the package runs from a git checkout)."""
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import platform
+import shlex
+import subprocess
 import sys
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
@@ -15,6 +19,45 @@ from typing import Any
 from sulcus_lab import __version__
 
 _PACKAGES = ("numpy", "scipy", "scikit-fem", "opencv-python-headless", "pandas", "h5py")
+_COMMAND_LINE: list[str] = []
+
+
+def set_command_line(argv: Sequence[str]) -> None:
+    """Record the ``sulcus-lab`` arguments of this process (the CLI calls this)."""
+    _COMMAND_LINE[:] = ["sulcus-lab", *argv]
+
+
+def command_line() -> str:
+    """The command line that produced a result: the recorded ``sulcus-lab ...``
+    arguments, else this process's ``sys.argv`` (shell-quoted)."""
+    return shlex.join(_COMMAND_LINE or sys.argv)
+
+
+@functools.cache
+def git_commit() -> str | None:
+    """The commit of the source checkout the package runs from (``+dirty`` when it
+    has uncommitted changes), or None (no git, an installed package): never fails."""
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return f"{head}+dirty" if dirty else head or None
 
 
 def file_sha256(path: str | os.PathLike[str], chunk: int = 1 << 20) -> str:
@@ -58,10 +101,12 @@ def provenance(
     parameters: Mapping[str, Any] | None = None,
     inputs: Iterable[str | os.PathLike[str]] = (),
 ) -> dict[str, Any]:
-    """A JSON-serialisable record: when, on what, with which versions, parameters and
-    inputs (by SHA-256)."""
+    """A JSON-serialisable record: when, on what, by which command and commit, with
+    which versions, parameters and inputs (by SHA-256)."""
     return {
         "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+        "command_line": command_line(),
+        "git_commit": git_commit(),
         "versions": versions(),
         "machine": machine(),
         "parameters": dict(parameters or {}),
