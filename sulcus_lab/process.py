@@ -30,7 +30,15 @@ A stage, for example (in ``sulcus_lab/stages_video.py``)::
 
 Everything is written into a temporary folder and renamed into place
 (:func:`sulcus_lab.atomic.atomic_dir`): an interrupted run leaves the last good
-output or none. The experiment folder itself is never modified.
+output or none. The experiment folder itself is never modified, and neither is
+``processed/compare/`` (the outputs of ``compare`` and ``fit-force``): a re-run
+carries it over into the new ``processed/``.
+
+Every line a stage reports (skipped analyses included) goes through the
+``sulcus_lab.process`` logger and, with timestamps and stage timings, into
+``processed/log.txt``. ``results.h5`` is laid out NeXus-style
+(:mod:`sulcus_lab.nexus`); :func:`sulcus_lab.results.open_results` reads it back as
+pandas objects.
 """
 
 from __future__ import annotations
@@ -38,7 +46,7 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import json
-import sys
+import shutil
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -60,9 +68,14 @@ from sulcus_lab.atomic import atomic_dir, atomic_file
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.h5io import Quantity, write_h5
 from sulcus_lab.jsonable import jsonable
+from sulcus_lab.log import RunLog
+from sulcus_lab.nexus import results_tree
 from sulcus_lab.provenance import provenance
 
 SUMMARY_FORMAT = "sulcus-lab-summary/1"
+#: Sub-folder of ``processed/`` owned by ``compare`` and ``fit-force``.
+COMPARE_DIR = "compare"
+LOG_NAME = "log.txt"
 PLUGIN_MODULES = ("sulcus_lab.stages_video",)
 #: Seconds of raw force kept around each event (for its figure), each side.
 EVENT_TRACE_HALF_S = 30.0
@@ -326,17 +339,16 @@ def _stage_list(extra: Sequence[Stage]) -> list[Stage]:
 
 # ------------------------------------------------------------------ orchestration
 def _read_log(path: Path, progress: bool) -> ForceLog:
-    if not progress:
-        return read_force_log(path)
-    from tqdm import tqdm
+    from sulcus_lab.progress import bars_wanted, new_bar
 
-    with tqdm(
+    if not bars_wanted(progress):
+        return read_force_log(path)
+    with new_bar(
+        f"reading {path.name}",
         total=path.stat().st_size,
         unit="B",
         unit_scale=True,
-        desc=f"reading {path.name}",
         leave=False,
-        file=sys.stderr,
     ) as bar:
 
         def update(done: int, total: int) -> None:
@@ -409,6 +421,10 @@ def process_folder(
 ) -> ProcessResult:
     """Process an experiment folder into ``folder/processed`` (or ``out``).
 
+    Each stage's lines go to the ``sulcus_lab.process`` logger (or to ``say``, when
+    given) and, timestamped, into ``log.txt`` of the output folder; ``compare/`` of
+    an earlier output folder is kept.
+
     Raises
     ------
     ExperimentError
@@ -418,43 +434,44 @@ def process_folder(
     """
     t_start = time.perf_counter()
     root = Path(folder)
-    if say is None:
-
-        def say(msg: str) -> None:
-            print(msg, flush=True)
-
     exp = load_experiment(root)
     inv = inventory(root, exp)
     final = Path(out) if out is not None else root / "processed"
     _check_writable(final)
 
     messages: list[str] = []
+    runlog = RunLog("process", say=say)
 
     def note(msg: str) -> None:
         messages.append(msg)
-        say(msg)
+        runlog.info(msg)
 
+    runlog.debug(f"processing {root} into {final}")
     stages = _stage_list(extra_stages)
     with atomic_dir(final) as tmp:
         ctx = prepare(root, exp, inv, tmp, progress)
+        runlog.debug(f"prepare: {time.perf_counter() - t_start:.2f} s")
         for stage in stages:
+            t_stage = time.perf_counter()
             result = stage.run(ctx)
             ctx.outputs[stage.name] = result
             if result.skipped is not None:
                 note(f"{stage.name}: skipped: {result.skipped}")
             for m in result.messages:
                 note(m)
+            runlog.debug(f"{stage.name}: {time.perf_counter() - t_stage:.2f} s")
         summary = _summary(exp, ctx)
-        tree: dict[str, Any] = {
-            name: o.h5 for name, o in ctx.outputs.items() if o.skipped is None and o.h5
-        }
         inputs = [root / TOML_NAME]
         params: dict[str, Any] = {"protocol_step_mm": exp.protocol.step_mm}
         for o in ctx.outputs.values():
             inputs.extend(p for p in o.inputs if p not in inputs)
             params.update(o.parameters)
         prov = provenance(params, inputs)
-        write_h5(tmp / "results.h5", tree, prov)
+        stage_trees = {
+            name: o.h5 for name, o in ctx.outputs.items() if o.skipped is None and o.h5
+        }
+        toml_text = (root / TOML_NAME).read_text(encoding="utf-8")
+        write_h5(tmp / "results.h5", results_tree(stage_trees, prov, toml_text), prov)
         summary["provenance"] = {
             "inputs": prov["inputs"],
             "versions": prov["versions"],
@@ -462,6 +479,9 @@ def process_folder(
         with atomic_file(tmp / "summary.json") as fh:
             json.dump(jsonable(summary), fh, indent=1)
             fh.write("\n")
+        _carry_over_compare(final, tmp)
+        runlog.debug(f"total: {time.perf_counter() - t_start:.2f} s")
+        runlog.write(tmp / LOG_NAME)
     elapsed = time.perf_counter() - t_start
     return ProcessResult(
         out_dir=final,
@@ -470,6 +490,14 @@ def process_folder(
         stages=ctx.outputs,
         elapsed_s=elapsed,
     )
+
+
+def _carry_over_compare(final: Path, tmp: Path) -> None:
+    """Copy ``final/compare/`` (outputs of ``compare`` and ``fit-force``) into the new
+    output folder ``tmp``, so that replacing ``final`` keeps it."""
+    old = final / COMPARE_DIR
+    if old.is_dir():
+        shutil.copytree(old, tmp / COMPARE_DIR, symlinks=True)
 
 
 def _summary(exp: Experiment, ctx: Context) -> dict[str, Any]:

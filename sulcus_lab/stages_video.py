@@ -27,7 +27,6 @@ imported only when a stage has something to draw).
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import asdict
@@ -84,13 +83,9 @@ def _about(path: Path) -> Iterator[None]:
 def _progress(
     items: Iterable[_T], desc: str, enabled: bool, total: int | None = None
 ) -> Iterable[_T]:
-    if not enabled:
-        return items
-    from tqdm import tqdm
+    from sulcus_lab.progress import iter_bar
 
-    return tqdm(
-        items, desc=desc, total=total, unit="frame", leave=False, file=sys.stderr
-    )
+    return iter_bar(items, desc, enabled, total=total, unit="frame", leave=False)
 
 
 def _none_if_nan(x: float) -> float | None:

@@ -172,11 +172,10 @@ def read_branch_outlines(path: Path) -> list[np.ndarray]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
     from optics.render import ray_paths, render_raster
     from optics.source import read_profile
     from sulcus_lab.h5io import Quantity, write_h5
+    from sulcus_lab.progress import iter_bar
     from sulcus_lab.provenance import provenance
 
     t0 = time.perf_counter()
@@ -207,7 +206,7 @@ def run(args: argparse.Namespace) -> int:
     )
     results = []
     edges = None
-    for g in tqdm(geometries, desc="trace", unit="state", disable=len(geometries) < 2):
+    for g in iter_bar(geometries, "trace", len(geometries) > 1, unit="state"):
         if edges is None:
             r = render_raster(g, profile.x_mm, profile.intensity, x_range=x_range, **kw)
             if x_range is None:  # automatic range: redo it with the requested pixels
