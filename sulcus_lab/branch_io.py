@@ -147,12 +147,16 @@ def _untree_restart(node: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+#: What a reader of a branches file expects (said when a file is something else).
+EXPECTED = "a branches .h5 file of `sulcus-lab solve strip`"
+
+
 def read_branches(path: str | os.PathLike[str]) -> list[Branch]:
     """Read a file written by :func:`write_branches` back into ``Branch`` objects
     (a stored restart mapping comes back as the ``restart`` attribute)."""
     if not os.path.exists(path):
         raise PipelineInputError(f"branches file {os.fspath(path)!r} does not exist")
-    data = read_h5(path)
+    data = read_h5(path, expected=EXPECTED)
     fmt = data["attrs"].get("format")
     if fmt != FORMAT:
         raise PipelineInputError(
@@ -200,5 +204,5 @@ def read_branches(path: str | os.PathLike[str]) -> list[Branch]:
 
 def read_provenance(path: str | os.PathLike[str]) -> dict[str, Any]:
     """The provenance record stored with a branches file."""
-    prov = read_h5(path)["attrs"].get("provenance")
+    prov = read_h5(path, expected=EXPECTED)["attrs"].get("provenance")
     return json.loads(prov) if prov else {}

@@ -109,6 +109,14 @@ def pick_branch(branches: list[Branch], B: float | None, source: str) -> Branch:
     )
 
 
+def default_out(exp_dir: str | os.PathLike[str]) -> Path:
+    """Where ``compare`` and ``fit-force`` write: ``DIR/processed/compare`` (a re-run
+    of ``process`` keeps it)."""
+    from sulcus_lab.process import COMPARE_DIR
+
+    return Path(exp_dir) / "processed" / COMPARE_DIR
+
+
 def measured_history(results_h5: Path) -> dict[str, np.ndarray]:
     """The measured raster history of a processed folder (rows = steps)."""
     if not results_h5.exists():
@@ -143,7 +151,8 @@ def compare_folder(
     """Compare an experiment folder with a simulation and write the comparison.
 
     Writes ``comparison.h5``, ``comparison.json`` and the figures into ``out_dir``
-    (default ``exp_dir/processed``), each file atomically. ``blur_mm`` defaults to one
+    (default ``exp_dir/processed/compare``, see :func:`default_out`), each file
+    atomically. ``blur_mm`` defaults to one
     camera pixel (the measured raster's own resolution).
     """
     from analysis.config import load_experiment
@@ -157,7 +166,7 @@ def compare_folder(
     t0 = time.perf_counter()
     exp_dir = Path(exp_dir)
     exp = load_experiment(exp_dir)
-    out = Path(out_dir) if out_dir is not None else exp_dir / "processed"
+    out = Path(out_dir) if out_dir is not None else default_out(exp_dir)
     sim = Path(sim)
     branch = pick_branch(read_branches(sim), B, str(sim))
     bd = branch_data(branch)

@@ -286,8 +286,11 @@ def read_model_curve_csv(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.n
         raise PipelineInputError(f"model curve file {str(path)!r} does not exist.")
     try:
         df = pd.read_csv(path, skip_blank_lines=True)
-    except (ValueError, pd.errors.ParserError) as exc:
-        raise PipelineInputError(f"{path}: cannot be read as CSV ({exc}).") from exc
+    except (OSError, ValueError, pd.errors.ParserError) as exc:
+        raise PipelineInputError(
+            f"{path}: cannot be read as CSV ({exc}); expected a model curve with the "
+            "header 'gap_mm,force'."
+        ) from exc
     cols = [c.strip() for c in df.columns]
     if cols != ["gap_mm", "force"]:
         raise PipelineInputError(

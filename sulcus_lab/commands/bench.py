@@ -49,7 +49,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="NAME",
         help=f"benchmarks to run (default: all of {', '.join(BENCHMARKS)})",
     )
-    parser.add_argument("--quick", action="store_true", help="small ladders only")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="small ladders only; outputs go to benchmarks/results/quick/ and the "
+        "recorded results are kept",
+    )
 
 
 def run(args: argparse.Namespace) -> int:

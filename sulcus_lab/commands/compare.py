@@ -1,5 +1,6 @@
 """``sulcus-lab compare DIR --sim branches.h5``: simulated against measured caustics
-and forces (see :mod:`sulcus_lab.compare`)."""
+and forces (see :mod:`sulcus_lab.compare`), written into ``DIR/processed/compare/``
+(which ``process`` leaves alone)."""
 
 from __future__ import annotations
 
@@ -7,11 +8,14 @@ import argparse
 import json
 from pathlib import Path
 
+from sulcus_lab.commands._options import add_out_option
 from sulcus_lab.progress import progress_bar
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("dir", type=Path, help="a processed experiment folder")
+    parser.add_argument(
+        "dir", type=Path, help="an experiment folder processed by `sulcus-lab process`"
+    )
     parser.add_argument(
         "--sim",
         type=Path,
@@ -23,17 +27,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--n-rays", type=int, default=2048, help="rays per state")
     parser.add_argument(
-        "--blur-mm", type=float, default=None, help="camera blur (default: one pixel)"
+        "--blur-mm",
+        type=float,
+        default=None,
+        help="camera blur, standard deviation in mm (default: one camera pixel)",
     )
-    parser.add_argument(
-        "--out-dir", type=Path, default=None, help="default: DIR/processed"
+    add_out_option(
+        parser,
+        "folder for comparison.h5, comparison.json and the figures "
+        "(default: DIR/processed/compare)",
     )
     parser.add_argument("--pdf", action="store_true", help="also write PDF figures")
-    parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
-    from sulcus_lab.compare import compare_folder
+    from sulcus_lab.compare import compare_folder, default_out
     from sulcus_lab.errors import PipelineInputError
 
     if args.n_rays < 16:
@@ -45,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
             B=args.B,
             n_rays=args.n_rays,
             blur_mm=args.blur_mm,
-            out_dir=args.out_dir,
+            out_dir=args.out,
             pdf=args.pdf,
             progress=lambda i, n: bar(i, n, ""),
         )
@@ -67,6 +76,6 @@ def run(args: argparse.Namespace) -> int:
             default=float,
         )
     )
-    out = args.out_dir or args.dir / "processed"
+    out = args.out or default_out(args.dir)
     print(f"wrote {out / 'comparison.json'} in {result.elapsed_s:.1f} s")
     return 0

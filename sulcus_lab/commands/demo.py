@@ -9,7 +9,7 @@ from pathlib import Path
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--out", type=Path, default=Path("demo-out"), help="output folder (demo-out)"
+        "--out", type=Path, default=Path("demo-out"), help="output folder"
     )
     parser.add_argument(
         "--quick",
@@ -17,7 +17,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="load the bundled strip diagram instead of solving it; skip the "
         "half-space check (for CI)",
     )
-    parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
 def run(args: argparse.Namespace) -> int:

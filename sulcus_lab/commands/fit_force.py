@@ -2,8 +2,9 @@
 
 Fits ``force_N = scale * F_model(gap) + offset_N`` to the measured compression branch of
 the experiment folder DIR (see :mod:`sulcus_lab.forcefit`) and writes
-``DIR/processed/force_fit.json`` and ``DIR/processed/force_fit.png`` (other files in
-``processed/`` are left alone; each file is written atomically).
+``force_fit.json`` and ``force_fit.png`` into ``DIR/processed/compare/`` (which
+``process`` leaves alone; other files there are kept; each file is written
+atomically).
 """
 
 from __future__ import annotations
@@ -15,11 +16,12 @@ from pathlib import Path
 import numpy as np
 
 from sulcus_lab.atomic import atomic_file
+from sulcus_lab.commands._options import add_out_option
 from sulcus_lab.errors import PipelineInputError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("dir", type=Path, help="experiment folder")
+    parser.add_argument("dir", type=Path, help="experiment folder (with a force log)")
     parser.add_argument(
         "--model",
         type=Path,
@@ -31,14 +33,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--errors",
         choices=("scaled", "absolute"),
         default="scaled",
-        help="standard errors from the covariance times chi2_red (default) or taking "
-        "the window std as the true errors",
+        help="standard errors from the covariance times chi2_red (scaled) or taking "
+        "the window std as the true errors (absolute)",
     )
-    parser.add_argument(
-        "--out-dir",
-        type=Path,
-        default=None,
-        help="where to write force_fit.json and the figure (default DIR/processed)",
+    add_out_option(
+        parser,
+        "folder for force_fit.json and the figure (default: DIR/processed/compare)",
     )
     parser.add_argument(
         "--unloading-model",
@@ -99,7 +99,9 @@ def run(args: argparse.Namespace) -> int:
     if exp.force is not None and (exp_dir / exp.force.file).is_file():
         force_files.append(exp_dir / exp.force.file)
 
-    out_dir: Path = args.out_dir or exp_dir / "processed"
+    from sulcus_lab.compare import default_out
+
+    out_dir: Path = args.out or default_out(exp_dir)
     from sulcus_lab.provenance import provenance
 
     doc = {

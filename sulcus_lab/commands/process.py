@@ -18,10 +18,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--out",
         type=Path,
         default=None,
-        help="output folder (default: DIR/processed; one DIR only); replaced whole",
+        help="output folder (default: DIR/processed; one DIR only); replaced whole "
+        "except its compare/ (the outputs of compare and fit-force)",
     )
     parser.add_argument(
-        "--jobs", type=int, default=1, help="folders processed in parallel (default 1)"
+        "-j",
+        "--jobs",
+        type=int,
+        default=1,
+        help="folders processed in parallel (default 1)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
@@ -49,9 +54,13 @@ def _report(res) -> list[str]:
 
 
 def _process_quietly(folder: Path) -> list[str]:
+    from sulcus_lab.log import logger
     from sulcus_lab.process import process_folder
 
-    return _report(process_folder(folder, progress=False, say=lambda m: None))
+    def say(msg: str) -> None:  # batch mode: every line names its folder
+        logger("process").info("%s: %s", folder, msg)
+
+    return _report(process_folder(folder, progress=False, say=say))
 
 
 def run(args: argparse.Namespace) -> int:

@@ -37,16 +37,65 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--quick", action="store_true", help="short dwells and a 20 Hz force log"
     )
-    parser.add_argument("--fold-gap-mm", type=float, default=None)
-    parser.add_argument("--vanishing-gap-mm", type=float, default=None)
-    parser.add_argument("--length-mm", type=float, default=36.0)
+    parser.add_argument(
+        "--fold-gap-mm",
+        type=float,
+        default=None,
+        help="plate gap (mm) of the loading fold, where the sulcus forms (default: "
+        "the JSON's force_model.fold_gap_mm; required for a JSON without it)",
+    )
+    parser.add_argument(
+        "--vanishing-gap-mm",
+        type=float,
+        default=None,
+        help="plate gap (mm) where the sulcus vanishes on unloading (default: the "
+        "JSON's value, else where f_sulcus rejoins f)",
+    )
+    parser.add_argument(
+        "--length-mm",
+        type=float,
+        default=36.0,
+        help="slab length L_s in mm, the scale of a branches .h5 simulation",
+    )
     parser.add_argument("--cycles", type=int, default=None, help="number of cycles")
-    parser.add_argument("--codec", choices=("MJPG", "FFV1"), default=None)
-    parser.add_argument("--bit-depth", type=int, choices=(8, 16), default=None)
-    parser.add_argument("--tilt-deg", type=float, default=None)
-    parser.add_argument("--rate-hz", type=float, default=None)
-    parser.add_argument("--drop-fraction", type=float, default=None)
-    parser.add_argument("--garble-fraction", type=float, default=None)
+    parser.add_argument(
+        "--codec",
+        choices=("MJPG", "FFV1"),
+        default=None,
+        help="video codec of the caustic record (default: the lab's)",
+    )
+    parser.add_argument(
+        "--bit-depth",
+        type=int,
+        choices=(8, 16),
+        default=None,
+        help="camera bit depth; 16 writes a PNG sequence (default: the lab's)",
+    )
+    parser.add_argument(
+        "--tilt-deg",
+        type=float,
+        default=None,
+        help="camera tilt in degrees (default: the lab's)",
+    )
+    parser.add_argument(
+        "--rate-hz",
+        type=float,
+        default=None,
+        help="force log sampling rate in Hz (default: the lab's)",
+    )
+    parser.add_argument(
+        "--drop-fraction",
+        type=float,
+        default=None,
+        help="fraction of force-log rows dropped, as a flaky logger does (default: "
+        "the lab's)",
+    )
+    parser.add_argument(
+        "--garble-fraction",
+        type=float,
+        default=None,
+        help="fraction of force-log rows garbled (unparseable) (default: the lab's)",
+    )
     parser.add_argument(
         "--moving-frames", type=int, default=None, help="caustic frames during moves"
     )
@@ -58,7 +107,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "(each written atomically; a failed one loses only itself)",
     )
     parser.add_argument(
-        "--jobs", type=int, default=1, help="parallel processes for --count"
+        "-j", "--jobs", type=int, default=1, help="parallel processes for --count"
     )
 
 
@@ -188,7 +237,9 @@ def run(args: argparse.Namespace) -> int:
             f"--count and --jobs must be >= 1, got {args.count} and {args.jobs}."
         )
     if args.count == 1:
-        print(_one(args, sim, args.seed, args.out, progress=True))
+        from sulcus_lab.progress import bars_wanted
+
+        print(_one(args, sim, args.seed, args.out, progress=bars_wanted()))
         return 0
     from functools import partial
 

@@ -46,7 +46,7 @@ def test_force_scale_and_offset_recovered(compared):
 
 def test_mapped_formation_and_vanishing_are_the_twins(compared):
     exp, truth, result = compared
-    steps = read_h5(exp / "processed" / "comparison.h5")["steps"]
+    steps = read_h5(exp / "processed" / "compare" / "comparison.h5")["steps"]
     gap = np.asarray(steps["gap_mm"])
     mapping = result.summary["mapping"]
     step_mm = truth["params"]["step_mm"]
@@ -60,13 +60,13 @@ def test_mapped_formation_and_vanishing_are_the_twins(compared):
 
 def test_outputs_written_with_units(compared):
     exp, _, result = compared
-    doc = json.loads((exp / "processed" / "comparison.json").read_text())
+    doc = json.loads((exp / "processed" / "compare" / "comparison.json").read_text())
     for key in ("scale", "scale_err", "offset_N", "offset_err_N", "chi2_red"):
         assert np.isfinite(doc["force_fit"][key])
     assert doc["caustic_match"]["ncc"] and len(doc["caustic_match"]["ncc"]) == len(
         result.step_gap_mm
     )
-    tree = read_h5(exp / "processed" / "comparison.h5")
+    tree = read_h5(exp / "processed" / "compare" / "comparison.h5")
     assert tree["simulated"]["image"].shape == tree["measured"]["image"].shape
     assert all(p.exists() for p in result.figures)
 

@@ -216,11 +216,11 @@ def test_fit_force_command_writes_json_beside_other_outputs(tmp_path):
     rows = [f"{g},{f}\n" for g, f in zip(MODEL_GAP, MODEL_F, strict=True)]
     curve.write_text("gap_mm,force\n" + "".join(rows))
     assert main(["fit-force", str(exp), "--model", str(curve)]) == 0
-    doc = json.loads((exp / "processed" / "force_fit.json").read_text())
+    doc = json.loads((exp / "processed" / "compare" / "force_fit.json").read_text())
     fields = {"scale", "scale_err", "offset_N", "offset_err_N", "chi2_red", "n_points"}
     assert fields <= set(doc["force_fit"])
     assert doc["force_fit"]["n_points"] == 28
-    assert (exp / "processed" / "force_fit.png").stat().st_size > 0
+    assert (exp / "processed" / "compare" / "force_fit.png").stat().st_size > 0
     assert (exp / "processed" / "other.txt").read_text() == "keep me"
     assert main(["fit-force", str(exp), "--model", str(tmp_path / "nope.csv")]) == 2
 
@@ -248,7 +248,7 @@ def test_fit_force_command_reads_a_branches_file(tmp_path):
     shutil.copytree(BUNDLED, exp)
     _branches_h5(tmp_path / "branches.h5")
     assert main(["fit-force", str(exp), "--model", str(tmp_path / "branches.h5")]) == 0
-    doc = json.loads((exp / "processed" / "force_fit.json").read_text())
+    doc = json.loads((exp / "processed" / "compare" / "force_fit.json").read_text())
     # the stable smooth branch starts at 12.9 mm, the measured points at 13.0 mm
     assert doc["force_fit"]["n_points"] == 28
 

@@ -203,7 +203,7 @@ def test_fit_force_command_with_the_truths_model_curve(twin, tmp_path):
     )
     out = tmp_path / "fit"
     argv = ["fit-force", str(twin["folder"]), "--model", str(curve)]
-    assert main([*argv, "--out-dir", str(out)]) == 0
+    assert main([*argv, "--out", str(out)]) == 0
     fit = json.loads((out / "force_fit.json").read_text())["force_fit"]
     pts = _compression(twin["results"])
     np.testing.assert_allclose(fit["gap_mm"], pts["gap_mm"], atol=1e-9)
