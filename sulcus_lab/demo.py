@@ -46,13 +46,18 @@ def run_demo(
     *,
     quick: bool = False,
     progress: bool = True,
-    say: Callable[[str], None] = print,
+    say: Callable[[str], None] | None = None,
 ) -> Path:
-    """Run the demo into ``out`` and return the report's path."""
+    """Run the demo into ``out`` and return the report's path; the step lines go to
+    ``say`` (default: the ``sulcus_lab.demo`` logger)."""
     from sulcus_lab.compare import compare_folder
     from sulcus_lab.process import process_folder
     from sulcus_lab.progress import progress_bar
 
+    if say is None:
+        from sulcus_lab.log import logger
+
+        say = logger("demo").info
     t_start = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -192,9 +197,8 @@ def run_demo(
             "Not recomputed by the demo (the six diagrams take about an hour on 2 "
             "cores): the figures recorded in benchmarks/results by `python "
             "benchmarks/continuation.py` (its provenance and numbers are in "
-            "continuation.json and strip_family_summary.json there). Loading-fold "
-            "strain → 0.4500 ± 0.0005 (Biot 0.4563), unloading-corner strain → "
-            "0.3494 ± 0.0007 (T point 0.354), barrier → 0 as B → 0.",
+            "continuation.json and strip_family_summary.json there)."
+            + _family_limits_sentence(),
             recorded,
         )
 
@@ -264,10 +268,37 @@ def run_demo(
     return path
 
 
+def _benchmark_results() -> Path:
+    """``benchmarks/results`` of a source checkout (absent in an installed package)."""
+    return Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+
+
+def _family_limits_sentence() -> str:
+    """The B → 0 limits as recorded in ``continuation.json`` (the limit ± its
+    standard error and the target), or nothing when the record is absent."""
+    path = _benchmark_results() / "continuation.json"
+    if not path.is_file():
+        return ""
+    rec = json.loads(path.read_text())
+    parts = []
+    for key, what, target in (
+        ("biot_limit", "Loading-fold strain", "Biot"),
+        ("t_point_limit", "unloading-corner strain", "T point"),
+    ):
+        lim = rec.get(key) or {}
+        if lim.get("limit") is None:
+            continue
+        parts.append(
+            f"{what} → {lim['limit']:.4f} ± {lim['stderr']:.4f} "
+            f"({target} {lim['target']:.4g})"
+        )
+    return (" Recorded limits as B → 0: " + ", ".join(parts) + ".") if parts else ""
+
+
 def _recorded_family(out: Path) -> list[Path]:
     """Copies of the recorded B-family figures of a source checkout (none in an
     installed package without the benchmarks folder)."""
-    results = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+    results = _benchmark_results()
     names = ("fig2a_h_delta", "fig2b_strains", "fig2c_barrier", "strip_force")
     found = [results / f"strip_{n}.png" for n in names]
     if not all(f.exists() for f in found):

@@ -143,13 +143,22 @@ def open_h5(path: str | os.PathLike[str], expected: str = "an HDF5 file") -> h5p
     name = os.fspath(path)
     if not os.path.exists(name):
         raise PipelineInputError(f"{name}: no such file; expected {expected}")
+    if os.path.isdir(name):
+        raise PipelineInputError(f"{name}: is a folder; expected {expected}")
     try:
         return h5py.File(name, "r")
     except OSError as exc:
-        why = str(exc).split("(", 1)[-1].rstrip(")") if "(" in str(exc) else str(exc)
         raise PipelineInputError(
-            f"{name}: cannot be read as HDF5 ({why}); expected {expected}"
+            f"{name}: cannot be read as HDF5 ({_h5_reason(exc)}); expected {expected}"
         ) from None
+
+
+def _h5_reason(exc: OSError) -> str:
+    """The short reason in an h5py open error ("file signature not found")."""
+    text = str(exc).splitlines()[0]
+    if "(" in text:
+        text = text.split("(", 1)[1].rstrip(")")
+    return text.split(": time =")[0].split(", ")[0]
 
 
 def _decode(data: Any) -> Any:

@@ -1,21 +1,80 @@
-"""The README's main command, in its reduced form: `sulcus-lab demo --quick`."""
+"""The README's main command, in its reduced form: `sulcus-lab demo --quick`: its
+report links figures that exist and quotes the numbers the pipeline computed."""
 
 from __future__ import annotations
 
+import json
 import re
+from pathlib import Path
+
+import pytest
 
 from sulcus_lab.cli import main
 
+ROOT = Path(__file__).resolve().parents[2]
+CONTINUATION = ROOT / "benchmarks" / "results" / "continuation.json"
 
-def test_demo_quick_writes_a_report_whose_figures_exist(tmp_path):
-    out = tmp_path / "demo"
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo") / "demo"
     assert main(["demo", "--quick", "--out", str(out), "--no-progress"]) == 0
-    report = (out / "report.md").read_text()
+    return out, (out / "report.md").read_text()
+
+
+def rows(report: str) -> dict[str, str]:
+    """The report's number tables as ``{quantity: value}``."""
+    return dict(re.findall(r"^\| (.+?) \| (.+?) \|$", report, flags=re.M))
+
+
+def test_every_linked_figure_exists_and_is_a_png(demo, png_size):
+    out, report = demo
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
     assert len(links) >= 10, links
-    missing = [p for p in links if not (out / p).exists()]
-    assert not missing, missing
+    for link in links:
+        width, height = png_size(out / link)
+        assert width > 100 and height > 100, link
     for heading in ("Fig. 2", "Fig. 4", "ray-tracing", "Biot"):
         assert heading in report
-    # the bundled sample's events are in the report (one line per cycle)
-    assert report.count("sulcus event time") == 2
+
+
+def test_the_report_quotes_the_processed_events(demo):
+    out, report = demo
+    summary = json.loads((out / "sample-a" / "processed" / "summary.json").read_text())
+    table = rows(report)
+    assert len(summary["cycles"]) == 2
+    for c in summary["cycles"]:
+        ev = c["sulcus_event"]
+        quoted = table[f"cycle {c['index']}: sulcus event time (s), gap (mm), jump (N)"]
+        assert quoted == (
+            f"{ev['time_s']:.3f}, {ev['gap_mm']}, {ev['force_jump_N']:.4f}"
+        )
+        ca = c["caustic"]
+        assert table[f"cycle {c['index']}: caustic formation / vanishing gap (mm)"] == (
+            f"{ca['formation_gap_mm']} / {ca['vanishing_gap_mm']}"
+        )
+
+
+def test_the_report_quotes_the_comparison_it_wrote(demo):
+    out, report = demo
+    compare = out / "sample-a" / "processed" / "compare"
+    doc = json.loads((compare / "comparison.json").read_text())
+    ff, table = doc["force_fit"], rows(report)
+    assert table["force scale (N per unit of mu0 L_s)"] == (
+        f"{ff['scale']:.2f} ± {ff['scale_err']:.2f}"
+    )
+    assert table["chi2_red, points"] == f"{ff['chi2_red']:.2f}, {ff['n_points']}"
+    assert float(table["mean NCC"]) == pytest.approx(doc["caustic_match"]["ncc_mean"])
+    for name in doc["figures"]:
+        assert (compare / name).is_file()
+
+
+def test_the_family_limits_come_from_the_recorded_benchmark(demo):
+    _, report = demo
+    rec = json.loads(CONTINUATION.read_text())
+    biot, tpoint = rec["biot_limit"], rec["t_point_limit"]
+    assert f"Loading-fold strain → {biot['limit']:.4f} ± {biot['stderr']:.4f}" in report
+    assert (
+        f"unloading-corner strain → {tpoint['limit']:.4f} ± "
+        f"{tpoint['stderr']:.4f}" in report
+    )
