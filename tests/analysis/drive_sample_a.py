@@ -41,13 +41,14 @@ from sulcus_lab.figures_video import (  # noqa: E402
     shadow_outlines_figure,
 )
 
-SAMPLE = Path("/work/shared/experiments/sample-a")
+SAMPLE = HERE.parents[1] / "sulcus_lab" / "data" / "sample-a"
+TRUTH = HERE.parent / "data" / "sample-a.truth.json"
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("folder", nargs="?", type=Path, default=SAMPLE)
-    ap.add_argument("--truth", type=Path, default=SAMPLE.with_suffix(".truth.json"))
+    ap.add_argument("--truth", type=Path, default=TRUTH)
     ap.add_argument("--out", type=Path, default=Path("/tmp/sulcus-video-driver"))
     args = ap.parse_args(argv)
     d = args.folder
