@@ -33,28 +33,29 @@ def command_line() -> str:
     return shlex.join(_COMMAND_LINE or sys.argv)
 
 
+def _git(*args: str) -> str:
+    """Output of ``git ARGS`` in the package's folder (raises if git fails)."""
+    return subprocess.run(
+        ["git", *args],
+        cwd=Path(__file__).resolve().parent,
+        capture_output=True,
+        text=True,
+        timeout=5,
+        check=True,
+    ).stdout.strip()
+
+
 @functools.cache
 def git_commit() -> str | None:
     """The commit of the source checkout the package runs from (``+dirty`` when it
     has uncommitted changes), or None (no git, an installed package): never fails."""
-    here = Path(__file__).resolve().parent
+    package = Path(__file__).resolve().parent
     try:
-        head = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            cwd=here,
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=True,
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
-            cwd=here,
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=True,
-        ).stdout.strip()
+        top = Path(_git("rev-parse", "--show-toplevel")).resolve()
+        if top / package.name != package:  # an installed copy inside another repo
+            return None
+        head = _git("rev-parse", "HEAD")
+        dirty = _git("status", "--porcelain", "--untracked-files=no")
     except (OSError, subprocess.SubprocessError):
         return None
     return f"{head}+dirty" if dirty else head or None
