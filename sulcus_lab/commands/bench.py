@@ -19,6 +19,7 @@ from pathlib import Path
 
 from sulcus_lab.atomic import atomic_file
 from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.log import logger
 from sulcus_lab.provenance import machine, versions
 
 BENCHMARKS = (
@@ -84,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
         cmd = [sys.executable, str(root / f"{name}.py")] + (
             ["--quick"] if args.quick else []
         )
-        print(f"[{i}/{len(names)}] {' '.join(cmd)}", file=sys.stderr, flush=True)
+        logger("bench").info("[%d/%d] %s", i, len(names), " ".join(cmd))
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, cwd=root.parent)
         wall = time.perf_counter() - t0

@@ -311,8 +311,10 @@ def run(args: argparse.Namespace) -> int:
                 out / "raster_history.png",
             )
     bad = [i for i, r in enumerate(results) if r.status != "ok"]
+    from sulcus_lab.log import logger
+
     for i in bad:
-        print(f"sulcus-lab trace: warning: state {i}: {results[i].message}")
+        logger("trace").warning("warning: state %d: %s", i, results[i].message)
     print(
         f"traced {len(results)} state(s), {args.n_rays} rays each, in {wall:.2f} s "
         f"-> {out}"
