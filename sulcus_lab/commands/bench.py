@@ -19,6 +19,7 @@ from pathlib import Path
 
 from sulcus_lab.atomic import atomic_file
 from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.log import logger
 from sulcus_lab.provenance import machine, versions
 
 BENCHMARKS = (
@@ -49,7 +50,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="NAME",
         help=f"benchmarks to run (default: all of {', '.join(BENCHMARKS)})",
     )
-    parser.add_argument("--quick", action="store_true", help="small ladders only")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="small ladders only; outputs go to benchmarks/results/quick/ and the "
+        "recorded results are kept",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -79,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
         cmd = [sys.executable, str(root / f"{name}.py")] + (
             ["--quick"] if args.quick else []
         )
-        print(f"[{i}/{len(names)}] {' '.join(cmd)}", file=sys.stderr, flush=True)
+        logger("bench").info("[%d/%d] %s", i, len(names), " ".join(cmd))
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, cwd=root.parent)
         wall = time.perf_counter() - t0
