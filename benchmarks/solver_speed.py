@@ -103,9 +103,7 @@ def diagram_difference(a: dict, b: dict) -> dict:
         "same_event_kinds": same_kinds,
         "n_events": [len(ea), len(eb)],
         "max_event_Delta_difference": d_ev,
-        "unloading_Delta": (
-            None if not (ua and ub) else ub["Delta"] - ua["Delta"]
-        ),
+        "unloading_Delta": (None if not (ua and ub) else ub["Delta"] - ua["Delta"]),
     }
 
 

@@ -33,7 +33,7 @@ step        accepted: ds <- ds * clip(sqrt(kappa_target / kappa), 1/2, 2) with k
             StepFailure, divergence): ds <- ds/2 and retry; below ds_min the run stops
             with status "failed", keeping every point computed.
 folds       sign change of dlam/ds between two points with the same active set,
-            located by the Illinois (secant/bisection) method on the arclength.
+            located by Brent's method on the arclength (to 1e-8 of the step).
 corners     active-set change between two points; lam of the corner estimated by
             linear interpolation of the switching gaps/multipliers.
 """
@@ -898,21 +898,39 @@ def _cross_corner(problem, p, ds, cycle_sets, divergence_factor, opts):
     return corner_pt, c
 
 
-def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol):
-    """Illinois iteration on phi(s) = t_lam at the corrected point at arclength s
-    along p's tangent (phi(0) = p.tlam, phi(ds) ~ q.tlam, opposite signs)."""
-    a, fa = 0.0, p.tlam
-    b, fb = ds, q.tlam
-    side = 0
-    best = None
-    for _ in range(40):
-        s = b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
-        if not (min(a, b) < s < max(a, b)):
-            s = 0.5 * (a + b)
+class _Stop(Exception):
+    """Ends a root search from inside its function (found, or cannot continue)."""
+
+
+def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol, s_tol=1e-8):
+    """The fold between p and q: the root of phi(s) = t_lam of the corrected point at
+    arclength s along p's tangent (phi(0) = p.tlam, phi(ds) ~ q.tlam, opposite
+    signs), by Brent's method (``scipy.optimize.brentq``) to ``s_tol * ds`` in s or
+    |t_lam| <= ``fold_tol``. Near the fold Delta(s) is quadratic, so the s error
+    enters Delta squared. Each evaluation warm-starts its corrector from the last
+    corrected point moved along its own tangent onto the new hyperplane.
+
+    Returns the last corrected point (labelled "fold"), or None if the first
+    evaluation fails (the corrector or the tangent fails, or the active set changes).
+    """
+    from scipy.optimize import brentq
+
+    found: dict[str, Any] = {"best": None}
+    last = {"z": p.z, "lam": p.lam, "tz": p.tz, "tl": p.tlam, "s": 0.0}
+
+    def phi(s: float) -> float:
+        if s == 0.0:
+            return p.tlam
+        if s == ds:
+            return q.tlam
+        # predictor: from the last corrected point along its tangent to the plane
+        # <p.t, w - p.w> = s
+        along = problem.inner(p.tz, last["tz"]) + p.tlam * last["tl"]
+        step = (s - last["s"]) / along if abs(along) > 1e-3 else (s - last["s"])
         c = correct(
             problem,
-            p.z + s * p.tz,
-            p.lam + s * p.tlam,
+            last["z"] + step * last["tz"],
+            last["lam"] + step * last["tl"],
             p.active,
             anchor=(p.z, p.lam),
             normal=(p.tz, p.tlam),
@@ -923,37 +941,26 @@ def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol):
             nudge=False,
         )
         if not c.converged or not np.array_equal(c.active, p.active):
-            return best
+            raise _Stop
         try:
             tz, tl = tangent(problem, c.z, c.lam, c.active, (p.tz, p.tlam))
-        except (StepFailure, np.linalg.LinAlgError):
-            return best
+        except (StepFailure, np.linalg.LinAlgError) as exc:
+            raise _Stop from exc
         seg = _norm(problem, c.z - p.z, c.lam - p.lam)
-        best = ContinuationPoint(
-            c.z,
-            c.lam,
-            tz,
-            tl,
-            c.active,
-            "fold",
-            p.s + seg,
-            c.iterations,
-            c.residual_history[-1],
-            s,
-        )
-        if abs(tl) <= fold_tol or abs(b - a) <= 1e-12 * ds:
-            return best
-        if (tl > 0) == (fa > 0):
-            a, fa = s, tl
-            if side == -1:
-                fb *= 0.5
-            side = -1
-        else:
-            b, fb = s, tl
-            if side == 1:
-                fa *= 0.5
-            side = 1
-    return best
+        found["best"] = ContinuationPoint(
+            c.z, c.lam, tz, tl, c.active, "fold", p.s + seg, c.iterations,
+            c.residual_history[-1], s,
+        )  # fmt: skip
+        last.update(z=c.z, lam=c.lam, tz=tz, tl=tl, s=s)
+        if abs(tl) <= fold_tol:
+            raise _Stop
+        return tl
+
+    try:
+        brentq(phi, 0.0, ds, xtol=s_tol * ds, maxiter=40)
+    except (_Stop, RuntimeError, ValueError):
+        pass
+    return found["best"]
 
 
 def natural_parameter(

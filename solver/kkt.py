@@ -144,7 +144,9 @@ class FixedKKT:
             self._h_slot, weights=h_data[self._h_keep], minlength=self.nnz
         )
         if np.any(diag_values):
-            dv = np.broadcast_to(np.asarray(diag_values, float), (self._diag_keep.size,))
+            dv = np.broadcast_to(
+                np.asarray(diag_values, float), (self._diag_keep.size,)
+            )
             v += np.bincount(self._diag_slot, weights=dv, minlength=self.nnz)
         cw = np.where(act[self._c_row], self._c_val, 0.0)
         v += np.bincount(self._c_slot, weights=cw, minlength=self.nnz)
@@ -190,9 +192,7 @@ class FixedKKT:
         nf = self.n_free
         rz, rc = R[:nf], R[nf:]
         inact = (~act).astype(float)[:, None]
-        b = np.vstack(
-            [rz - self.C.T @ (rc * inact), np.where(act[:, None], -rc, rc)]
-        )
+        b = np.vstack([rz - self.C.T @ (rc * inact), np.where(act[:, None], -rc, rc)])
         x = np.asarray(self.fact.solve(b), dtype=float).reshape(self.N, -1)
         return x.ravel() if one else x
 
@@ -203,7 +203,11 @@ class FixedKKT:
         """Constrained index from the current factorization's inertia, or -1 when
         the inertia is undecided (see :class:`solver.linsolve.Inertia`)."""
         inn = self.fact.inertia()
-        if not inn.decided and isinstance(self.fact, PardisoLDLT) and self.fact.iparm[13]:
+        if (
+            not inn.decided
+            and isinstance(self.fact, PardisoLDLT)
+            and self.fact.iparm[13]
+        ):
             # PARDISO computes its weighted matching and scaling in the analysis,
             # from the values of that time; after active-set changes they can be poor
             # and a pivot gets perturbed, which is harmless for the Newton solve

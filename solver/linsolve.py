@@ -355,7 +355,7 @@ def default_backend() -> str:
 
 
 def make_factorization(name: str | None = None) -> SymmetricFactorization:
-    """A new factorization object of backend ``name`` (default: :func:`default_backend`)."""
+    """A new factorization of backend ``name`` (default :func:`default_backend`)."""
     name = default_backend() if name is None else name
     if name not in BACKENDS:
         raise SolverInputError(

@@ -261,7 +261,9 @@ class MixedProblem:
         Kuu = np.matmul(
             G.reshape(ne, nq * 4, nl2).transpose(0, 2, 1), AG.reshape(ne, nq * 4, nl2)
         )
-        Gc = np.matmul(self._GT, (C * self._w[:, :, None])[..., None])  # (ne,nq,2nloc,1)
+        Gc = np.matmul(
+            self._GT, (C * self._w[:, :, None])[..., None]
+        )  # (ne,nq,2nloc,1)
         Kup = np.matmul(Gc[..., 0].transpose(0, 2, 1), self._psi)  # (ne, 2nloc, npl)
         return Kuu, Kup
 
@@ -282,7 +284,8 @@ class MixedProblem:
         """d2L/dz2, symmetric csr (n, n): [[K_uu, K_up], [K_up^T, 0]]."""
         indptr, indices = self.hessian_pattern
         return sp.csr_matrix(
-            (self.hessian_data(z), indices.copy(), indptr.copy()), shape=(self.n, self.n)
+            (self.hessian_data(z), indices.copy(), indptr.copy()),
+            shape=(self.n, self.n),
         )
 
     def mass_u(self) -> sp.csr_matrix:

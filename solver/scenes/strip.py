@@ -58,12 +58,12 @@ from solver.continuation import (
     solve_at,
 )
 from solver.errors import SolverInputError
+from solver.kkt import FactorizationError, FixedKKT
+from solver.linsolve import Inertia
 from solver.mesh import graded_rect
 from solver.mixed import MixedProblem
 from solver.protocol import StepFailure
 from solver.skin import SkinEnergy
-from solver.kkt import FactorizationError, FixedKKT
-from solver.linsolve import Inertia
 from solver.stability import constrained_index
 
 W_DEFAULT = 1.0 / 9.0
@@ -241,7 +241,8 @@ class StripProblem:
 
     def jacobian(self, w, lam, active) -> sp.csc_matrix:
         """The continuation Jacobian [[H_f, C^T], [-C_A; I_I]] (assembled for tests
-        and diagnostics; the solver factorizes its symmetric form, :mod:`solver.kkt`)."""
+        and diagnostics; the solver factorizes its symmetric form,
+        :mod:`solver.kkt`)."""
         z = self.full_z(w)
         Hf = self.hessian_free(z)
         act = np.asarray(active, dtype=bool)
@@ -417,14 +418,15 @@ class StripBranch(Branch):
     stats: dict[str, Any] = field(default_factory=dict)
 
 
-QUICK_MESH = {"h_min_factor": 2.0, "alpha": 0.6, "h_max_W": 0.5}
+QUICK_MESH = {"h_min_factor": 1.5, "alpha": 0.3, "h_max_W": 0.5}
 
 
 def quick_mesh(W: float = W_DEFAULT) -> dict[str, float]:
-    """The documented coarse mesh of ``--quick``: h_min = l_r/2, element size
-    0.6 r away from the corner (r the distance to X = (0, W)), at most W/2 — about
-    2.7k unknowns at B = 1e-7 and 4.2k at B = 1e-11 (full: 7.3k, 11.9k). Its error
-    against the full mesh is charted by ``benchmarks/solver_speed.py``."""
+    """The documented coarse mesh of ``--quick``: h_min = l_r/1.5, element size
+    0.3 r away from the corner (r the distance to X = (0, W)) as on the full mesh,
+    but at most W/2 — 4.3k unknowns at B = 1e-7 (full mesh, h_min = l_r/10: 7.3k).
+    A coarser far field (0.4 r) loses the loading fold at B = 1e-7 (measured). Its
+    error against the full mesh is charted by ``benchmarks/solver_speed.py``."""
     return {
         "h_min_factor": QUICK_MESH["h_min_factor"],
         "alpha": QUICK_MESH["alpha"],
@@ -1126,7 +1128,7 @@ def solve(
     Parameters
     ----------
     B : one value or a sequence (mu0 L_s^3), each in (0, 1e-2).
-    quick : the coarse mesh of :func:`quick_mesh` (h_min = l_r/2) for a fast look.
+    quick : the coarse mesh of :func:`quick_mesh` (h_min = l_r/1.5) for a fast look.
     element : mixed pair (:mod:`solver.elements`).
     options : passed to :func:`trace_strip` (h_min_factor, alpha, theta_end, ...).
     progress : ``(done, total, message)`` callback.
