@@ -43,12 +43,6 @@ class _Pattern:
         self.nnz = ukey.size
         self.n = n
 
-    def csr(self, values: np.ndarray) -> sp.csr_matrix:
-        data = np.bincount(self.inverse, weights=values, minlength=self.nnz)
-        return sp.csr_matrix(
-            (data, self.indices.copy(), self.indptr.copy()), shape=(self.n, self.n)
-        )
-
 
 class MixedProblem:
     """Discrete mixed neo-Hookean problem on a scikit-fem triangle mesh.
