@@ -44,7 +44,11 @@ import scipy.sparse.linalg as spla
 
 from solver.contact import LinearEqualities, LinearInequalities
 from solver.errors import SolverInputError
-from solver.linsolve import FactorizationError, make_factorization
+from solver.linsolve import (
+    FactorizationError,
+    SymmetricFactorization,
+    make_factorization,
+)
 
 __all__ = ["KKTProblem", "NewtonResult", "solve_kkt"]
 
@@ -118,10 +122,15 @@ def _kkt_solve(fact, K: sp.csc_matrix, rhs: np.ndarray, key: tuple) -> np.ndarra
     matrix, e.g. dependent constraints) or whose solution fails the residual check
     is replaced by SuperLU with partial pivoting, which reports exact singularity."""
     Kr = K.tocsr()
+    Kr.sort_indices()
+    key = (key, Kr.shape, hash(Kr.indptr.tobytes()), hash(Kr.indices.tobytes()))
     fact.factor(Kr, pattern_key=key)
-    inn = fact.inertia()
-    if not inn.decided and "perturbed" in inn.reason:
-        return spla.splu(K).solve(rhs)  # raises for an exactly singular matrix
+    if not fact.inertia().decided and "perturbed" in fact.inertia().reason:
+        # a stale analysis (matching from other values) or a singular matrix: a
+        # fresh analysis decides which
+        fact.factor(Kr, pattern_key=None)
+        if not fact.inertia().decided and "perturbed" in fact.inertia().reason:
+            return spla.splu(K).solve(rhs)  # raises for an exactly singular matrix
     x = fact.solve(rhs)
     res = np.abs(Kr @ x - rhs).max()
     scale = abs(Kr).max() * np.abs(x).max() + np.abs(rhs).max()
@@ -160,7 +169,7 @@ def solve_kkt(
     max_step: float | None = None,
     step_dofs: np.ndarray | slice | None = None,
     callback: Callable[[int, float, float], None] | None = None,
-    linear_solver: str | None = None,
+    linear_solver: str | SymmetricFactorization | None = None,
 ) -> NewtonResult:
     """Solve the constrained stationarity problem by damped active-set Newton.
 
@@ -194,9 +203,10 @@ def solve_kkt(
     step_dofs : the entries of δz that ``max_step`` measures (e.g. the displacement
         dofs ``slice(0, n_u)``: a pressure step is not a length); default all.
     callback : called as ``callback(iteration, residual, alpha)`` after each step.
-    linear_solver : backend of :mod:`solver.linsolve` for the symmetric KKT systems
-        (default :func:`solver.linsolve.default_backend`); the analysis is reused
-        while the working set is unchanged.
+    linear_solver : backend name of :mod:`solver.linsolve` for the symmetric KKT
+        systems (default :func:`solver.linsolve.default_backend`), or a
+        factorization object to keep across calls on the same problem; the symbolic
+        analysis is reused while the working set is unchanged.
 
     Returns
     -------
@@ -205,7 +215,11 @@ def solve_kkt(
     """
     z = np.array(z0, dtype=float).reshape(-1)
     n = z.size
-    fact = make_factorization(linear_solver)
+    fact = (
+        make_factorization(linear_solver)
+        if linear_solver is None or isinstance(linear_solver, str)
+        else linear_solver
+    )
     if not np.all(np.isfinite(z)):
         raise SolverInputError("solve_kkt: z0 contains non-finite values.")
     eq = LinearEqualities.empty(n) if eq is None else eq

@@ -49,7 +49,7 @@ import scipy.sparse.linalg as sla
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from .errors import SolverInputError
-from .linsolve import FactorizationError, available_backends, make_factorization
+from .linsolve import FactorizationError, default_backend, make_factorization
 
 
 @dataclass(frozen=True)
@@ -273,7 +273,7 @@ def kkt_inertia(
     kkt = _build_kkt(H, C_eq, n_pressure)
     N = kkt.A.shape[0]
     if method == "ldlt" or (
-        method == "auto" and N > dense_max and "pardiso" in available_backends()
+        method == "auto" and N > dense_max and default_backend() == "pardiso"
     ):
         res = _inertia_ldlt(kkt)
         if res is not None or method == "ldlt":

@@ -46,6 +46,7 @@ from scipy.optimize import brentq
 
 from solver.contact import LinearEqualities, LinearInequalities, self_contact
 from solver.errors import SolverInputError
+from solver.linsolve import make_factorization
 from solver.mixed import MixedProblem
 from solver.newton import NewtonResult, solve_kkt
 
@@ -171,6 +172,7 @@ class CreasedBlock:
             self.block, self.block, foci, h_min=self.h_tip, alpha=alpha, h_max=h_max
         )
         self.problem = MixedProblem(self.mesh, element=element, kappa=kappa)
+        self._fact = None  # the KKT factorization kept across solves
         P = self.problem
         n = P.n
         up0 = P.boundary_dofs("upper", 0)
@@ -240,6 +242,11 @@ class CreasedBlock:
         # inverting the tip elements; pressure steps are not capped.
         kw.setdefault("max_step", 0.25)
         kw.setdefault("step_dofs", slice(0, self.problem.n_u))
+        # one factorization object per block: its symbolic analysis is kept across
+        # the many solves of a root search (same pattern per working set)
+        if self._fact is None:
+            self._fact = make_factorization()
+        kw.setdefault("linear_solver", self._fact)
         return solve_kkt(
             self.problem,
             z0,
