@@ -813,6 +813,7 @@ def trace_strip(
     start: tuple[np.ndarray, float, np.ndarray, tuple[np.ndarray, float]] | None = None,
     seen_before: dict[str, float | None] | None = None,
     linear_solver: str | None = None,
+    stop_at_fold: bool = False,
 ) -> StripBranch:
     """One S-curve for skin stiffness B (loading path of the module docstring).
 
@@ -824,6 +825,8 @@ def trace_strip(
     Delta has decreased below the loading fold's Delta by ``overshoot`` times the
     width of the hysteresis interval; "stopped" on ``max_steps``/``max_wall_s``;
     "failed" with the reason otherwise. Every computed point is kept.
+    ``stop_at_fold``: stop at the located loading fold (status "stopped", message
+    "loading fold reached"; for convergence studies of the fold alone).
     """
     if not (np.isfinite(B) and 0 < B < 1e-2):
         raise SolverInputError(f"B: expected a skin stiffness in (0, 1e-2), got {B!r}")
@@ -874,6 +877,8 @@ def trace_strip(
             return f"max_wall_s={max_wall_s:g} reached at Delta={p.lam:.6g}"
         if seen["fold"] is None and p.label == "fold":
             seen["fold"] = p.lam
+            if stop_at_fold:
+                return "loading fold reached"
         if (
             seen["fold"] is not None
             and seen["unload"] is None

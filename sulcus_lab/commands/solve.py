@@ -98,7 +98,7 @@ def _params(args: argparse.Namespace) -> list[dict[str, Any]]:
     if args.refine:
         raise PipelineInputError(
             "--refine is not used by the strip scene: its mesh follows "
-            "h_min = l_r/10 (use --quick for l_r/3)"
+            "h_min = l_r/10 (use --quick for the coarse mesh, h_min = l_r/1.5)"
         )
     if args.ds_max is not None:
         if not args.ds_max > 0:

@@ -1,0 +1,228 @@
+"""Benchmark: convergence of the loading-fold strain of the bent strip — a ladder in
+the far-field grading alpha, in the augmentation kappa and in the element pair, at
+several B; each cell a continuation to the loading fold only.
+
+    python benchmarks/critical_strains.py [--quick] [--B 1e-10 --B 1e-12]
+        [--cells alpha|kappa|element ...] [--out DIR]
+
+The mesh is graded toward X = (0, W): element size max(h_min, alpha r), h_min =
+l_r/10 (l_r = B^(1/3)). The fold mode lives at 3-14 l_r (an independent review), where
+the size is alpha r, so alpha — not h_min — sets its resolution. Cells:
+
+* alpha ladder 0.3, 0.15, 0.075 (p2p1-aug, kappa = 10): observed order
+  p = log2(|s(0.3) - s(0.15)| / |s(0.15) - s(0.075)|) and the Richardson limit
+  s(0.075) + (s(0.075) - s(0.15)) / (2^p - 1), with the last difference as its error;
+* kappa ladder 10, 30, 100 (alpha = 0.3): the augmentation is consistent only in the
+  limit (J = 1 holds weakly on P2/P1), so its effect is part of the budget;
+* element p2b-p1dg (P2 + bubble / discontinuous P1, no augmentation) at alpha = 0.3.
+
+Every cell is recorded as soon as it ends (a re-run skips recorded cells: the study is
+hours long on 2 cores), with its wall time, unknowns and the command. ``--quick``:
+B = 1e-8, alpha 0.3 and 0.15 only (a few minutes), to ``critical_strains_quick.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BIOT = 1.0 - 0.5436890127
+
+
+def cells_for(B: float, kinds: list[str], quick: bool) -> list[dict]:
+    out = []
+    alphas = (0.3, 0.15) if quick else (0.3, 0.15, 0.075)
+    if "alpha" in kinds:
+        out += [{"B": B, "alpha": a, "kappa": 10.0, "element": "p2p1-aug"}
+                for a in alphas]  # fmt: skip
+    if "kappa" in kinds and not quick:
+        out += [{"B": B, "alpha": 0.3, "kappa": k, "element": "p2p1-aug"}
+                for k in (10.0, 30.0, 100.0)]  # fmt: skip
+    if "element" in kinds and not quick:
+        out.append({"B": B, "alpha": 0.3, "kappa": 0.0, "element": "p2b-p1dg"})
+    return out
+
+
+def key(c: dict) -> str:
+    return f"B={c['B']:g} alpha={c['alpha']:g} kappa={c['kappa']:g} {c['element']}"
+
+
+def run_cell(c: dict) -> dict:
+    """One continuation to the loading fold, in this process."""
+    from solver.scenes import strip
+
+    t0 = time.perf_counter()
+    br = strip.trace_strip(
+        c["B"], alpha=c["alpha"], kappa=c["kappa"], element=c["element"],
+        stop_at_fold=True, keep_restart=False, max_wall_s=4 * 3600.0,
+    )  # fmt: skip
+    fold = strip.analyse_branch(br)["loading_fold"]
+    return {
+        **c,
+        "unknowns": br.n_unknowns,
+        "status": br.status,
+        "message": br.message,
+        "wall_s": time.perf_counter() - t0,
+        "points": len(br.points),
+        "fold_Delta": None if fold is None else fold["Delta"],
+        "fold_strain": None if fold is None else fold["strain_X0"],
+    }
+
+
+def ladder_analysis(cells: list[dict], B: float) -> dict:
+    """Observed order, Richardson limit and error budget of the alpha ladder; the
+    kappa and element spreads at alpha = 0.3."""
+
+    def get(alpha, kappa=10.0, element="p2p1-aug"):
+        for c in cells:
+            if (
+                c["B"] == B
+                and c["alpha"] == alpha
+                and c["kappa"] == kappa
+                and c["element"] == element
+                and c.get("fold_strain") is not None
+            ):
+                return c["fold_strain"]  # fmt: skip
+        return None
+
+    s = [get(a) for a in (0.3, 0.15, 0.075)]
+    out: dict = {"B": B, "alpha_ladder": s}
+    if all(v is not None for v in s):
+        d1, d2 = s[0] - s[1], s[1] - s[2]
+        if d2 != 0 and d1 / d2 > 0:
+            p = math.log2(abs(d1 / d2))
+            lim = s[2] + (s[2] - s[1]) / (2**p - 1)
+            out.update(order=p, limit=lim, mesh_error=abs(lim - s[2]))
+        else:
+            out.update(
+                order=None,
+                limit=s[2],
+                mesh_error=abs(d2) + abs(d1),
+                note="non-monotone alpha ladder: error = sum of changes",
+            )
+    ks = [get(0.3, k) for k in (10.0, 30.0, 100.0)]
+    out["kappa_ladder"] = ks
+    if all(v is not None for v in ks):
+        out["kappa_spread"] = max(ks) - min(ks)
+    e = get(0.3, 0.0, "p2b-p1dg")
+    out["p2b_p1dg"] = e
+    if e is not None and s[0] is not None:
+        out["element_difference"] = e - s[0]
+    if "limit" in out:
+        budget = [out["mesh_error"], out.get("kappa_spread", 0.0),
+                  abs(out.get("element_difference", 0.0))]  # fmt: skip
+        out["error_budget"] = math.sqrt(sum(b * b for b in budget))
+        out["difference_from_biot"] = out["limit"] - BIOT
+    return out
+
+
+def _chart(record: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    for an in record["analysis"]:
+        B = an["B"]
+        rows = [c for c in record["cells"] if c["B"] == B and c["kappa"] == 10.0
+                and c["element"] == "p2p1-aug" and c.get("fold_strain")]  # fmt: skip
+        rows.sort(key=lambda c: -c["alpha"])
+        a1.plot([c["alpha"] for c in rows], [c["fold_strain"] for c in rows], "o-",
+                label=f"B = {B:g}")  # fmt: skip
+        if an.get("limit") is not None:
+            a1.errorbar([0.0], [an["limit"]], yerr=[an.get("error_budget", 0)],
+                        fmt="s", capsize=3)  # fmt: skip
+        a2.loglog([c["wall_s"] for c in rows],
+                  [max(abs(c["fold_strain"] - rows[-1]["fold_strain"]), 1e-8)
+                   for c in rows], "o-", label=f"B = {B:g}")  # fmt: skip
+    a1.axhline(BIOT, color="grey", ls="--", label="Biot 0.4563")
+    a1.set_xlabel("far-field grading alpha (element size / r)")
+    a1.set_ylabel("strain at X = 0 at the loading fold")
+    a1.legend(fontsize=8)
+    a2.set_xlabel("wall time to the fold (s)")
+    a2.set_ylabel("|change from the finest alpha| (floored 1e-8)")
+    a2.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--B", type=float, action="append")
+    ap.add_argument("--cells", action="append", choices=("alpha", "kappa", "element"))
+    ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
+    ap.add_argument("--cell", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.cell:
+        print(json.dumps(run_cell(json.loads(args.cell)), default=float))
+        return 0
+    from sulcus_lab.atomic import atomic_file
+    from sulcus_lab.provenance import machine, versions
+
+    Bs = args.B or ([1e-8] if args.quick else [1e-10, 1e-12])
+    kinds = args.cells or ["alpha", "kappa", "element"]
+    name = "critical_strains_quick" if args.quick else "critical_strains"
+    path = args.out / f"{name}.json"
+    old = json.loads(path.read_text()) if path.exists() else {}
+    done = {key(c): c for c in old.get("cells", []) if c.get("fold_strain")}
+    commands = old.get("commands", [])
+    commands.append(" ".join([Path(sys.executable).name, *sys.argv]))
+    args.out.mkdir(parents=True, exist_ok=True)
+
+    def write():
+        cells = list(done.values())
+        record = {
+            "benchmark": "critical_strains",
+            "commands": commands,
+            "cells": cells,
+            "analysis": [
+                ladder_analysis(cells, B)
+                for B in sorted({c["B"] for c in cells}, reverse=True)
+            ],  # fmt: skip
+            "biot_strain": BIOT,
+            "machine": machine(),
+            "versions": versions(),
+        }
+        with atomic_file(path) as fh:
+            json.dump(record, fh, indent=2, default=float)
+        path.chmod(0o644)
+        _chart(record, args.out / f"{name}.png")
+        return record
+
+    for B in Bs:
+        for c in cells_for(B, kinds, args.quick):
+            if key(c) in done:
+                print("  recorded:", key(c), flush=True)
+                continue
+            print("  running:", key(c), flush=True)
+            p = subprocess.run([sys.executable, __file__, "--cell", json.dumps(c)],
+                               capture_output=True, text=True)  # fmt: skip
+            if p.returncode == 0:
+                r = json.loads(p.stdout.strip().splitlines()[-1])
+            else:
+                r = {**c, "status": "error", "message": p.stderr[-1500:]}
+            r["command"] = commands[-1]
+            r["load_average"] = list(os.getloadavg())
+            done[key(c)] = r
+            print(f"    {r.get('status')}: strain {r.get('fold_strain')} "
+                  f"Delta {r.get('fold_Delta')} ({r.get('wall_s', 0):.0f} s, "
+                  f"{r.get('unknowns')} unknowns)", flush=True)  # fmt: skip
+            write()
+    rec = write()
+    for an in rec["analysis"]:
+        print(json.dumps(an, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
