@@ -22,7 +22,11 @@ class StatePoint:
     h : minimum height x2 of the upper (inner) surface (L_s).
     energy, energy_bulk, energy_skin : total, bulk neo-Hookean and skin energies.
     plate_force : sum of the plate-contact multipliers (= -dE/dDelta), mu0 L_s.
-    index : number of negative directions of the constrained Hessian (0 = stable).
+    index : number of negative directions of the constrained Hessian (0 = stable),
+        every active contact row counted as an equality (a lower bound).
+    index_upper : the index with the weakly active rows (multiplier ~ 0) released,
+        an upper bound (= index when no row is weak; -1 undecided or not computed).
+    n_weak : number of weakly active contact rows (small complementarity margin).
     n_active_self, n_active_plate : sizes of the two active contact sets.
     strain_x0 : compressive surface strain 1 - lambda_x at X = 0.
     max_strain_free : largest 1 - lambda_x on the upper surface outside self-contact.
@@ -48,6 +52,8 @@ class StatePoint:
     surface_X1: np.ndarray
     surface_strain: np.ndarray
     outline: np.ndarray
+    index_upper: int = -1
+    n_weak: int = 0
 
 
 @dataclass

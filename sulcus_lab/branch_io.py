@@ -46,8 +46,12 @@ SCALARS: dict[str, str] = {
     "n_active_plate": "1",
     "strain_x0": "1",
     "max_strain_free": "1",
+    "index_upper": "1",
+    "n_weak": "1",
 }
-_INTS = {"index", "n_active_self", "n_active_plate"}
+_INTS = {"index", "n_active_self", "n_active_plate", "index_upper", "n_weak"}
+#: fields added later: absent in older files, read as their defaults
+_OPTIONAL = {"index_upper": -1, "n_weak": 0}
 
 
 def _ragged(arrays: Sequence[np.ndarray], width: int | None) -> tuple[np.ndarray, ...]:
@@ -175,6 +179,9 @@ def read_branches(path: str | os.PathLike[str]) -> list[Branch]:
         for i in range(n):
             kw: dict[str, Any] = {}
             for name in SCALARS:
+                if name not in g and name in _OPTIONAL:
+                    kw[name] = _OPTIONAL[name]
+                    continue
                 v = g[name][i]
                 kw[name] = int(v) if name in _INTS else float(v)
             lab = g["label"][i]

@@ -342,6 +342,34 @@ class StripProblem:
         self.last_stability = {"method": "penalty", "index": pen, "inertia": inn}
         return pen
 
+    def index_upper_bound(
+        self, w, lam, active, index: int, mu_tol: float = 1e-8
+    ) -> tuple[int, int]:
+        """(upper bound of the index, number of weakly active rows).
+
+        The index counts every active contact row as an equality; that is exact
+        only under strict complementarity. Rows whose multiplier is below
+        ``mu_tol`` times the largest (at least ``mu_tol``) are weakly active (a
+        corner, the sulcus mouth): releasing them enlarges the constraint null
+        space, so the index with them released (one more factorization, only at
+        such points) is an upper bound and ``index`` the lower one. Returns
+        (index, 0) when no row is weak, (-1, n_weak) when the bound is undecided.
+        """
+        act = np.asarray(active, dtype=bool)
+        pi = np.asarray(w[self.n_free :])
+        scale = max(float(np.max(np.abs(pi[act]), initial=0.0)), 1.0)
+        weak = act & (pi <= mu_tol * scale)
+        n_weak = int(np.count_nonzero(weak))
+        if n_weak == 0 or index < 0:
+            return index, n_weak
+        released = act & ~weak
+        try:
+            self.factorize_at(w, lam, released)
+        except StepFailure:
+            return -1, n_weak
+        upper, _ = self.kkt.index(released)
+        return upper, n_weak
+
     def stability_index_penalty(self, w, lam, active, rho: float = 1e4) -> int:
         """Negative directions of the Hessian of the Lagrangian (bulk + skin) in u on
         the null space of the linearized incompressibility, the eliminated
@@ -865,7 +893,12 @@ def trace_strip(
     def on_point(p: ContinuationPoint) -> str | None:
         m = prob.measures(p.z, p.lam, p.active)
         idx = prob.stability_index(p.z, p.lam, p.active)
-        branch.points.append(StatePoint(index=idx, label=_label(p), **m))
+        upper, n_weak = prob.index_upper_bound(p.z, p.lam, p.active, idx)
+        branch.points.append(
+            StatePoint(
+                index=idx, index_upper=upper, n_weak=n_weak, label=_label(p), **m
+            )
+        )
         states.append((p.z, p.lam, p.tz, p.tlam, p.active))
         if progress is not None:
             progress(

@@ -151,3 +151,16 @@ def test_every_backend_solves_the_jacobian_system(solver):
     assert res < 1e-9, res
     ref = spla.splu(J).solve(rhs)
     np.testing.assert_allclose(x, ref, rtol=0, atol=1e-7 * np.abs(ref).max())
+
+
+def test_index_bounds_bracket_the_weakly_active_rows(scurve):
+    """The index with weakly active rows released bounds it from above; exactly at
+    a located corner the switching row is weakly active (its multiplier starts at
+    0), so the bounds are reported there."""
+    lo = scurve.column("index")
+    hi = scurve.column("index_upper")
+    weak = scurve.column("n_weak")
+    ok = (lo >= 0) & (hi >= 0)
+    assert np.all(hi[ok] >= lo[ok]), np.c_[lo, hi][ok]
+    assert np.all(hi[weak == 0] == lo[weak == 0])
+    assert np.any(weak > 0), "no weakly active row at any corner"
