@@ -2,16 +2,19 @@
 
 :func:`inventory` says which of the format's inputs exist (by the names that
 ``experiment.toml`` gives, or the default names). :func:`validate_folder` checks
-everything that can be checked without decoding a whole video and collects every
-problem at once: the TOML, the force log (and that its gap record has dwells),
-the laser profile, the caustic frame times, and the first frame of each record or
-image (its size against the raster line). Problems are *errors* (the folder cannot
-be processed as it is) or *notes* (an analysis will be skipped, rows were dropped).
-Nothing in the folder is modified.
+everything and collects every problem at once: the TOML, the force log (and that its
+gap record has dwells), the laser profile, the caustic frame times, every frame of
+each record (decoded and counted; the first frame only with ``quick``) and the first
+frame's size against the raster line. A file that ``experiment.toml`` names but the
+folder lacks is an error naming the key and any near match (``force.csv.gz`` for
+``force.csv``). Problems are *errors* (the folder cannot be processed as it is) or
+*notes* (rows were dropped, the protocol disagrees with the record). Nothing in the
+folder is modified.
 """
 
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,7 +22,6 @@ import numpy as np
 import pandas as pd
 
 from analysis.config import (
-    SECTION_FILES,
     TOML_NAME,
     Experiment,
     check_raster_line,
@@ -28,6 +30,17 @@ from analysis.config import (
 from analysis.errors import ExperimentError
 from analysis.forcelog import read_force_log
 from analysis.steps import find_steps
+from analysis.video import count_frames, numbered_pngs
+
+#: The (section, key) pairs of experiment.toml that name a file of the folder.
+NAMED_FILES: tuple[tuple[str, str], ...] = (
+    ("force", "file"),
+    ("laser", "profile_file"),
+    ("camera", "file"),
+    ("camera", "frames_file"),
+    ("highspeed", "file"),
+    ("beads", "file"),
+)
 
 
 @dataclass(frozen=True)
@@ -106,6 +119,73 @@ def inventory(folder: str | Path, exp: Experiment | None = None) -> Inventory:
     )
 
 
+def near_matches(root: Path, name: str, limit: int = 3) -> list[str]:
+    """Entries of ``root`` a user may have meant by ``name``: the same name with
+    another case or a compression suffix (``force.csv.gz`` for ``force.csv``, or the
+    reverse), then the closest names by :func:`difflib.get_close_matches`."""
+    if not root.is_dir():
+        return []
+    entries = sorted(p.name for p in root.iterdir() if p.name != TOML_NAME)
+    low = name.lower()
+    close = [
+        e
+        for e in entries
+        if e.lower() == low
+        or e.lower().startswith(low + ".")
+        or low.startswith(e.lower() + ".")
+    ]
+    close += [
+        e
+        for e in difflib.get_close_matches(name, entries, n=limit, cutoff=0.6)
+        if e not in close
+    ]
+    return close[:limit]
+
+
+def missing_named_files(root: Path, exp: Experiment) -> list[str]:
+    """One line per file that ``experiment.toml`` names but the folder lacks: the
+    key, the file and its near matches in the folder (empty when all are there)."""
+    out = []
+    for sec_name, key in NAMED_FILES:
+        sec = getattr(exp, sec_name)
+        name = getattr(sec, key, None) if sec is not None else None
+        if not name or (root / name).exists():
+            continue
+        near = near_matches(root, name)
+        hint = (
+            f"; the folder has {', '.join(near)}: rename the file or set {key} ="
+            f' "{near[0]}"'
+            if near
+            else ""
+        )
+        out.append(
+            f'{root / TOML_NAME}: [{sec_name}] {key} = "{name}": no such file in'
+            f" {root}{hint} (expected the file named, or the key left out)"
+        )
+    return out
+
+
+def check_named_files(root: Path, exp: Experiment) -> None:
+    """Raise :class:`ExperimentError` when a file named in ``experiment.toml`` is
+    absent (:func:`missing_named_files`): a skipped analysis is a wrong answer."""
+    missing = missing_named_files(root, exp)
+    if missing:
+        raise ExperimentError("; ".join(missing))
+
+
+def count_record(path: Path, frames_file: Path | None = None) -> int:
+    """Decode every frame of a record and return how many; an error (the one
+    ``process`` gives) when fewer decode than ``frames_file`` lists."""
+    n = count_frames(path)
+    listed = check_frames_file(frames_file) if frames_file is not None else None
+    if listed is not None and n < listed:
+        raise ExperimentError(
+            f"{path}: decoded only {n} frames but {frames_file.name} lists {listed};"
+            " the record is truncated or corrupt"
+        )
+    return n
+
+
 def _numeric_columns(
     path: Path, columns: tuple[str, ...], expected: str
 ) -> list[np.ndarray]:
@@ -179,10 +259,7 @@ def first_frame_size(path: Path) -> tuple[int, int]:
     import cv2  # OpenCV only where a record is actually opened
 
     if path.is_dir():
-        pngs = sorted(path.glob("*.png"))
-        if not pngs:
-            raise ExperimentError(f"{path}: folder without PNG frames")
-        path = pngs[0]
+        path = numbered_pngs(path)[0]
     if path.suffix.lower() == ".png":
         im = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
         if im is None:
@@ -220,9 +297,14 @@ def _protocol_notes(steps: pd.DataFrame, exp: Experiment) -> list[str]:
     return notes
 
 
-def validate_folder(folder: str | Path) -> ValidationReport:
+def validate_folder(folder: str | Path, *, quick: bool = False) -> ValidationReport:
     """Check a whole experiment folder, collecting every problem (never raising for
-    bad input)."""
+    bad input).
+
+    Every frame of the caustic and high-speed records is decoded and counted (the
+    caustic record against its frames file), so that a record ``process`` would
+    reject is reported here; ``quick`` decodes only the first frame of each.
+    """
     root = Path(folder)
     exp, toml_problems, sections = parse_sections(root)
     inv = inventory(root, exp)
@@ -230,58 +312,17 @@ def validate_folder(folder: str | Path) -> ValidationReport:
     add = report.problems.append
     for p in toml_problems:
         add(Problem("error", str(p)))
-
-    def attempt(fn, *args):
-        try:
-            return fn(*args)
-        except ExperimentError as exc:
-            add(Problem("error", str(exc)))
-            return None
-
     if exp is not None:
-        for sec_name, key in (
-            ("force", "file"),
-            ("laser", "profile_file"),
-            ("camera", "file"),
-            ("camera", "frames_file"),
-            ("highspeed", "file"),
-            ("beads", "file"),
-        ):
-            sec = getattr(exp, sec_name)
-            name = getattr(sec, key, None) if sec is not None else None
-            if name and not (root / name).exists():
-                other = [
-                    n
-                    for n in SECTION_FILES.get(sec_name, ())
-                    if key != "frames_file" and (root / n).exists()
-                ]
-                hint = f" (the folder has {other[0]})" if other else ""
-                add(
-                    Problem(
-                        "note",
-                        f'{root / TOML_NAME}: [{sec_name}] {key} = "{name}" is not '
-                        f"in the folder{hint}; its analysis will be skipped",
-                    )
-                )
+        for msg in missing_named_files(root, exp):
+            add(Problem("error", msg))
     if inv.force is not None:
-        log = attempt(read_force_log, inv.force)
-        if log is not None:
-            if log.dropped.count:
-                add(Problem("note", log.dropped.message(inv.force)))
-            if exp is not None:
-                try:
-                    det = find_steps(log.time_s, log.gap_mm, exp.protocol.step_mm)
-                except ExperimentError as exc:
-                    add(Problem("error", f"{inv.force}: {exc}"))
-                else:
-                    for msg in _protocol_notes(det.table, exp):
-                        add(Problem("note", f"{inv.force}: {msg}"))
+        _check_force(report, inv.force, exp)
     if inv.laser_profile is not None:
-        attempt(check_laser_profile, inv.laser_profile)
+        _attempt(report, check_laser_profile, inv.laser_profile)
     if inv.frames is not None:
-        attempt(check_frames_file, inv.frames)
+        _attempt(report, check_frames_file, inv.frames)
     if inv.caustic is not None:
-        size = attempt(first_frame_size, inv.caustic)
+        size = _attempt(report, first_frame_size, inv.caustic)
         camera = sections.get("camera")
         if size is not None and camera is not None:
             try:
@@ -289,8 +330,39 @@ def validate_folder(folder: str | Path) -> ValidationReport:
             except ExperimentError as exc:
                 msg = str(exc).removeprefix(f"{TOML_NAME}: ")
                 add(Problem("error", f"{root / TOML_NAME}: {msg}"))
+        if size is not None and not quick:
+            _attempt(report, count_record, inv.caustic, inv.frames)
     if inv.highspeed is not None:
-        attempt(first_frame_size, inv.highspeed)
+        check = first_frame_size if quick else count_record
+        _attempt(report, check, inv.highspeed)
     if inv.beads is not None:
-        attempt(first_frame_size, inv.beads)
+        _attempt(report, first_frame_size, inv.beads)
     return report
+
+
+def _attempt(report: ValidationReport, fn, *args):
+    """``fn(*args)``, or None with its input error added to ``report``."""
+    try:
+        return fn(*args)
+    except ExperimentError as exc:
+        report.problems.append(Problem("error", str(exc)))
+        return None
+
+
+def _check_force(report: ValidationReport, path: Path, exp: Experiment | None) -> None:
+    """The force log reads, and its gap record has dwells (notes: dropped rows, a
+    protocol that disagrees with the record)."""
+    log = _attempt(report, read_force_log, path)
+    if log is None:
+        return
+    if log.dropped.count:
+        report.problems.append(Problem("note", log.dropped.message(path)))
+    if exp is None:
+        return
+    try:
+        det = find_steps(log.time_s, log.gap_mm, exp.protocol.step_mm)
+    except ExperimentError as exc:
+        report.problems.append(Problem("error", f"{path}: {exc}"))
+    else:
+        for msg in _protocol_notes(det.table, exp):
+            report.problems.append(Problem("note", f"{path}: {msg}"))

@@ -22,6 +22,7 @@ saturated when its recorded value (in any plane that enters the channel) reaches
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -175,14 +176,64 @@ def make_linearizer(
     return Linearizer(lut, _PLANE[channel], None, float(saturation_level))
 
 
-def _png_files(folder: Path) -> list[Path]:
-    files = sorted(
-        (p for p in folder.iterdir() if p.suffix.lower() == ".png"),
-        key=lambda p: p.name,
-    )
+_FRAME_NUMBER = re.compile(r"^(.*?)(\d+)(\D*)$")
+
+
+def numbered_pngs(folder: str | Path) -> list[Path]:
+    """The ``.png`` frames of a folder in the order of the number in their names.
+
+    Every stem must read ``<prefix><number><suffix>`` with one prefix and suffix for
+    all (the number is the last run of digits), and the numbers must be consecutive
+    (any start): ``frame_0 ... frame_72`` come out 0, 1, ..., 72, whether padded or
+    not. Frame k of the record is then the k-th file, as ``caustic_frames.csv``
+    counts them.
+
+    Raises
+    ------
+    ExperimentError
+        No frames, a name without a number, several name patterns, a number used
+        twice (``frame_1`` and ``frame_01``) or a missing number: the order (or the
+        frame index of a file) would be a guess.
+    """
+    folder = Path(folder)
+    files = [p for p in folder.iterdir() if p.suffix.lower() == ".png"]
     if not files:
         raise ExperimentError(f"{folder}: folder holds no .png frames")
-    return files
+    parsed = {}
+    for p in files:
+        m = _FRAME_NUMBER.match(p.stem)
+        if m is None:
+            raise ExperimentError(
+                f"{folder}: frame {p.name} has no number in its name; expected names"
+                " like frame_0.png, frame_1.png, ... (ordered by that number)"
+            )
+        parsed[p] = (m.group(1), int(m.group(2)), m.group(3))
+    patterns = sorted({(a, c) for a, _, c in parsed.values()})
+    if len(patterns) > 1:
+        shown = ", ".join(f"{a}<n>{c}.png" for a, c in patterns[:3])
+        raise ExperimentError(
+            f"{folder}: frame names follow {len(patterns)} patterns ({shown}); "
+            "expected one, e.g. frame_<n>.png, so that the order is unambiguous"
+        )
+    by_number: dict[int, Path] = {}
+    for p, (_, n, _) in parsed.items():
+        if n in by_number:
+            a, b = sorted((by_number[n].name, p.name))
+            raise ExperimentError(
+                f"{folder}: frames {a} and {b} have the same number {n}; expected"
+                " one file per frame number"
+            )
+        by_number[n] = p
+    numbers = sorted(by_number)
+    gaps = np.flatnonzero(np.diff(numbers) != 1)
+    if gaps.size:
+        k = numbers[gaps[0]] + 1
+        raise ExperimentError(
+            f"{folder}: frame number {k} is missing (frames {numbers[0]} to"
+            f" {numbers[-1]}); expected consecutive numbers, or the frames after it"
+            " would get the wrong frame times"
+        )
+    return [by_number[n] for n in numbers]
 
 
 def _drop_alpha(img: np.ndarray) -> np.ndarray:
@@ -190,7 +241,7 @@ def _drop_alpha(img: np.ndarray) -> np.ndarray:
 
 
 def _iter_png(folder: Path) -> Iterator[np.ndarray]:
-    for file in _png_files(folder):
+    for file in numbered_pngs(folder):
         img = cv2.imread(str(file), cv2.IMREAD_UNCHANGED)
         if img is None:
             raise ExperimentError(f"{file}: cannot decode this PNG frame")
@@ -236,7 +287,8 @@ def iter_raw_frames(path: str | Path) -> Iterator[np.ndarray]:
     Parameters
     ----------
     path : str or Path
-        An .avi or .mp4 file, or a folder of .png files (sorted by name).
+        An .avi or .mp4 file, or a folder of .png files (ordered by the number in
+        their names, :func:`numbered_pngs`).
 
     Yields
     ------

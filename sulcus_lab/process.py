@@ -52,7 +52,7 @@ from analysis.config import TOML_NAME, Experiment, load_experiment
 from analysis.curves import force_gap_curve, loading_drops
 from analysis.errors import ExperimentError
 from analysis.events import EventSearch, cycle_events, find_events
-from analysis.folder import Inventory, inventory
+from analysis.folder import Inventory, check_named_files, inventory
 from analysis.forcelog import ForceLog, read_force_log
 from analysis.steps import StepDetection, cycle_min_gaps, find_steps
 from analysis.windows import window_stats
@@ -412,7 +412,8 @@ def process_folder(
     Raises
     ------
     ExperimentError
-        bad input in the folder.
+        bad input in the folder, a file that ``experiment.toml`` names and the
+        folder lacks included.
     PipelineInputError
         the output folder cannot be written.
     """
@@ -424,6 +425,7 @@ def process_folder(
             print(msg, flush=True)
 
     exp = load_experiment(root)
+    check_named_files(root, exp)  # a named but absent file is an error, not a skip
     inv = inventory(root, exp)
     final = Path(out) if out is not None else root / "processed"
     _check_writable(final)

@@ -120,37 +120,23 @@ def _units_of(df: pd.DataFrame, extra: dict[str, str] | None = None) -> dict[str
     return units
 
 
-def _frames_csv(ctx: Context) -> tuple[Path | None, str | None, str | None]:
-    """(frame-times file, or None for fps + start_time_s; a note; a reason to skip).
+def _frames_csv(ctx: Context) -> Path | None:
+    """The frame-times file, or None for ``fps`` + ``start_time_s``.
 
-    A ``frames_file`` that is named but absent falls back to ``fps`` when given
-    (with a note), else the stage is skipped, as ``validate`` announces.
+    A ``frames_file`` that is named but absent is an error (``process`` checks the
+    folder first; a stage called alone must not fall back silently either).
     """
     cam = ctx.experiment.camera
     assert cam is not None  # checked by the caller
     if cam.frames_file is None:
-        return None, None, None
+        return None
     path = ctx.root / cam.frames_file
-    if path.is_file():
-        return path, None, None
-    if cam.fps is not None and cam.start_time_s is not None:
-        return (
-            None,
-            (
-                f"caustic: [camera] frames_file = {cam.frames_file!r} is not in "
-                f"{ctx.root}; frame times from fps = {cam.fps:g} and start_time_s = "
-                f"{cam.start_time_s:g}"
-            ),
-            None,
+    if not path.is_file():
+        raise ExperimentError(
+            f"{ctx.root / TOML_NAME}: [camera] frames_file = {cam.frames_file!r}: no"
+            f" such file in {ctx.root} (expected the file named, or the key left out)"
         )
-    return (
-        None,
-        None,
-        (
-            f"no frame times: [camera] frames_file = {cam.frames_file!r} is not in "
-            f"{ctx.root} and [camera] gives no fps with start_time_s"
-        ),
-    )
+    return path
 
 
 # ------------------------------------------------------------------------- caustic
@@ -167,10 +153,8 @@ def caustic_stage(ctx: Context) -> StageOutput:
             f"the caustic record needs the plate steps of the force log, and there "
             f"is no force log ({name}) in {ctx.root}"
         )
-    frames_csv, note, skip = _frames_csv(ctx)
-    if skip is not None:
-        return StageOutput.skip(skip)
-    messages = [note] if note else []
+    frames_csv = _frames_csv(ctx)
+    messages: list[str] = []
     path = inv.caustic
     with _about(path):
         width, height = first_frame_size(path)

@@ -1,6 +1,10 @@
 """``sulcus-lab process DIR [DIR ...]``: analyse experiment folders into
 ``DIR/processed/`` (several folders: independent jobs, ``--jobs N`` processes, each
-folder's output written atomically so a failure loses only that folder)."""
+folder's output written atomically so a failure loses only that folder).
+
+Batch mode prints, per folder, its results and one line per skipped analysis. Exit
+status: 2 when a folder failed (bad input), else 1 when an analysis was skipped in
+some folder (its input is absent), else 0."""
 
 from __future__ import annotations
 
@@ -48,10 +52,18 @@ def _report(res) -> list[str]:
     return lines
 
 
-def _process_quietly(folder: Path) -> list[str]:
+def _skipped(res) -> list[str]:
+    """One line per analysis the run skipped, with why."""
+    return [f"{name}: skipped: {why}" for name, why in res.summary["skipped"].items()]
+
+
+def _process_quietly(folder: Path) -> tuple[list[str], list[str]]:
+    """(report lines, skipped-analysis lines) of one folder of a batch."""
     from sulcus_lab.process import process_folder
 
-    return _report(process_folder(folder, progress=False, say=lambda m: None))
+    res = process_folder(folder, progress=False, say=lambda m: None)
+    skipped = _skipped(res)
+    return skipped + _report(res), skipped
 
 
 def run(args: argparse.Namespace) -> int:
@@ -77,8 +89,14 @@ def run(args: argparse.Namespace) -> int:
     )
     for o in outcomes:
         print(f"== {o.item}")
-        print("\n".join(o.result) if o.ok else f"failed: {o.error}")
+        print("\n".join(o.result[0]) if o.ok else f"failed: {o.error}")
     failed = [o for o in outcomes if not o.ok]
+    partial = [o for o in outcomes if o.ok and o.result[1]]
     if failed:
         print(f"{len(failed)} of {len(outcomes)} folders failed")
-    return 2 if failed else 0
+    if partial:
+        print(
+            f"{len(partial)} of {len(outcomes)} folders had skipped analyses: "
+            + ", ".join(str(o.item) for o in partial)
+        )
+    return 2 if failed else (1 if partial else 0)

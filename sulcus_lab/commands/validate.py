@@ -1,6 +1,7 @@
 """``sulcus-lab validate DIR``: report every problem of an experiment folder at once.
 
-Exit status 0 when the folder can be processed (notes allowed), 2 otherwise.
+Every frame of each record is decoded and counted (``--quick``: the first frame
+only). Exit status 0 when the folder can be processed (notes allowed), 2 otherwise.
 """
 
 from __future__ import annotations
@@ -12,12 +13,18 @@ from pathlib import Path
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("dir", type=Path, help="experiment folder (experiment.toml)")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="decode only the first frame of each record (default: decode and count "
+        "every frame, as process does)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     from analysis.folder import validate_folder
 
-    report = validate_folder(args.dir)
+    report = validate_folder(args.dir, quick=args.quick)
     for p in report.problems:
         print(
             f"{p.severity}: {p.message}",

@@ -138,7 +138,9 @@ def test_synthetic_folder_with_a_cycle_without_event(tmp_path):
 
 
 def test_skipped_force_analysis_without_a_log(tmp_path):
-    folder, _ = synthetic_folder(tmp_path)
+    # no log and no [force] section: the analysis is skipped (a named but absent
+    # log is an error, see test_named_but_absent_force_log_*)
+    folder, _ = synthetic_folder(tmp_path, toml=TOML.split("[force]")[0])
     (folder / "force.csv").unlink()
     said: list[str] = []
     res = process_folder(folder, progress=False, say=said.append)
@@ -328,14 +330,51 @@ def test_event_near_or_during_a_move(tmp_path, offset_s, found):
         assert len(note) == 1 and f"at step {truth['step']} (gap 15.2 mm)" in note[0]
 
 
-def test_section_naming_a_missing_file_is_a_note_with_a_hint(tmp_path, capsys):
+def _gz_beside_a_named_csv(tmp_path):
     folder, syn = synthetic_folder(tmp_path, replace(SPEC, n_cycles=1))
     (folder / "force.csv").unlink()
     write_csv(folder / "force.csv.gz", syn)  # the TOML still says force.csv
-    assert main(["validate", str(folder)]) == 0
+    return folder
+
+
+def test_named_but_absent_force_log_fails_validate_with_the_gz(tmp_path, capsys):
+    folder = _gz_beside_a_named_csv(tmp_path)
+    assert main(["validate", str(folder)]) == 2
+    err = capsys.readouterr().err
+    want = (
+        f'{folder / "experiment.toml"}: [force] file = "force.csv": no such file in'
+        f' {folder}; the folder has force.csv.gz: rename the file or set file = '
+        '"force.csv.gz"'
+    )
+    assert want in err, err
+    assert f"{folder}: 1 problem(s) found" in err
+
+
+def test_named_but_absent_force_log_fails_process_not_skips(tmp_path, capsys):
+    folder = _gz_beside_a_named_csv(tmp_path)
+    assert main(["process", str(folder), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert '[force] file = "force.csv": no such file' in err, err
+    assert "the folder has force.csv.gz" in err and "Traceback" not in err
+    assert not (folder / "processed").exists()
+
+
+def test_batch_prints_skipped_analyses_and_exits_nonzero(tmp_path, capsys):
+    """A folder whose caustic, high-speed and beads analyses are skipped (no such
+    inputs) beside a complete one: each skip is printed under its folder."""
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    a, _ = synthetic_folder(tmp_path / "a")
+    b, _ = synthetic_folder(tmp_path / "b")
+    assert main(["process", str(a), str(b), "--no-progress"]) == 1
     out = capsys.readouterr().out
-    assert '[force] file = "force.csv" is not in the folder (the folder has ' in out
-    assert "force.csv.gz); its analysis will be skipped" in out
+    blocks = out.split("== ")
+    for folder in (a, b):
+        block = next(k for k in blocks if k.startswith(str(folder)))
+        assert "caustic: skipped: no caustic record" in block, block
+        assert "beads: skipped: no beads image" in block
+        assert f"wrote {folder / 'processed'}" in block
+    assert f"2 of 2 folders had skipped analyses: {a}, {b}" in out
 
 
 def test_many_folders_in_parallel_and_one_bad_one(tmp_path, capsys):

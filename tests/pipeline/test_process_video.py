@@ -283,16 +283,19 @@ def test_bead_image_without_beads_names_the_file(sample_run, tmp_path):
 # ------------------------------------------------------------- whole folders, CLI
 def test_folder_without_highspeed_and_beads(tmp_path):
     folder = copy_sample(tmp_path)
-    (folder / "highspeed.avi").unlink()  # [highspeed] stays: its file is missing
+    (folder / "highspeed.avi").unlink()
     (folder / "beads.png").unlink()
     toml = (folder / "experiment.toml").read_text()
-    # No [beads] section at all (it is the last one in sample-a's file).
-    (folder / "experiment.toml").write_text(toml.split("[beads]")[0])
+    # No [highspeed] or [beads] section (a named but absent file is an error);
+    # they are the last two sections of sample-a's file.
+    assert toml.index("[highspeed]") < toml.index("[beads]")
+    (folder / "experiment.toml").write_text(toml.split("[highspeed]")[0])
     said: list[str] = []
     res = process_folder(folder, progress=False, say=said.append)
     skipped = [m for m in said if ": skipped: " in m]
     assert skipped == [
-        f"highspeed: skipped: no high-speed record (highspeed.avi) in {folder}",
+        "highspeed: skipped: no high-speed record (highspeed.avi or highspeed.mp4)"
+        f" in {folder}",
         f"beads: skipped: no beads image (beads.png) in {folder}",
     ]
     assert set(res.summary["skipped"]) == {"highspeed", "beads"}
