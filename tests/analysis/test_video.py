@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 from synthetic_video import write_pngs, write_video
 
 from analysis.errors import ExperimentError
-from analysis.video import count_frames, frame_times, iter_raw_frames, read_frames
+from analysis.video import (
+    count_frames,
+    frame_times,
+    iter_raw_frames,
+    numbered_pngs,
+    read_frames,
+)
 
 RNG_SEED = 20100304
 
@@ -75,6 +82,43 @@ def test_png_order_is_lexicographic(tmp_path):
     got = list(iter_raw_frames(folder))
     for want, g in zip(frames, got, strict=True):
         np.testing.assert_array_equal(g, want)
+
+
+def _write_named(folder, names, frames):
+    folder.mkdir()
+    for name, f in zip(names, frames, strict=True):
+        assert cv2.imwrite(str(folder / name), f)
+    return folder
+
+
+def test_unpadded_png_names_are_ordered_by_their_number(tmp_path):
+    # frame_0 ... frame_72: as text, frame_10 would come after frame_1
+    frames = [np.full((8, 10), 3 * k, np.uint8) for k in range(73)]  # distinct
+    names = [f"frame_{k}.png" for k in range(73)]
+    folder = _write_named(tmp_path / "seq", names, frames)
+    assert [p.name for p in numbered_pngs(folder)] == names
+    got = list(iter_raw_frames(folder))
+    assert len(got) == 73
+    for k, (want, g) in enumerate(zip(frames, got, strict=True)):
+        np.testing.assert_array_equal(g, want, err_msg=f"frame {k}")
+
+
+@pytest.mark.parametrize(
+    ("names", "match"),
+    [
+        (["frame_0.png", "frame_1.png", "frame_01.png"], "same number 1"),
+        (["frame_0.png", "frame_1.png", "cover.png"], "cover.png has no number"),
+        (["frame_0.png", "frame_1.png", "frame_3.png"], "frame number 2 is missing"),
+        (["a_0.png", "a_1.png", "b_2.png"], "2 patterns"),
+    ],
+    ids=["duplicate", "no-number", "gap", "two-patterns"],
+)
+def test_ambiguous_png_numbering_is_refused(tmp_path, names, match):
+    folder = _write_named(tmp_path / "seq", names, _ramp_frames(len(names)))
+    with pytest.raises(ExperimentError, match=match):
+        list(iter_raw_frames(folder))
+    with pytest.raises(ExperimentError, match=str(folder)):
+        numbered_pngs(folder)
 
 
 @pytest.mark.parametrize(

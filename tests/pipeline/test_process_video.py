@@ -322,6 +322,27 @@ def test_cli_truncated_caustic_record_exits_2(tmp_path, capsys):
     assert not (folder / "processed").exists()
 
 
+def test_validate_decodes_every_frame_of_a_cut_record(tmp_path, capsys):
+    """The file cut at 40 % of its bytes (a copy that stopped): the first frame still
+    decodes, so only a full decode sees what process would reject."""
+    folder = copy_sample(tmp_path)
+    avi = folder / "caustic.avi"
+    data = avi.read_bytes()
+    avi.write_bytes(data[: int(0.4 * len(data))])
+    n = len(decode(avi))
+    assert 0 < n < 73
+    assert main(["validate", str(folder)]) == 2
+    err = capsys.readouterr().err
+    assert (
+        f"{avi}: decoded only {n} frames but caustic_frames.csv lists 73; the record"
+        " is truncated or corrupt" in err
+    ), err
+    assert main(["validate", "--quick", str(folder)]) == 0
+    assert f"{folder}: ok" in capsys.readouterr().out
+    assert main(["process", str(folder), "--no-progress"]) == 2
+    assert f"decoded only {n} frames" in capsys.readouterr().err
+
+
 def test_cli_raster_line_outside_the_frame_exits_2(tmp_path, capsys):
     folder = copy_sample(tmp_path)
     toml = folder / "experiment.toml"
