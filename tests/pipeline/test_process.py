@@ -343,7 +343,7 @@ def test_named_but_absent_force_log_fails_validate_with_the_gz(tmp_path, capsys)
     err = capsys.readouterr().err
     want = (
         f'{folder / "experiment.toml"}: [force] file = "force.csv": no such file in'
-        f' {folder}; the folder has force.csv.gz: rename the file or set file = '
+        f" {folder}; the folder has force.csv.gz: rename the file or set file = "
         '"force.csv.gz"'
     )
     assert want in err, err
