@@ -49,7 +49,9 @@ import pandas as pd
 
 from analysis.errors import ExperimentError
 
-STEP_COLUMNS = (
+#: The columns that place each dwell in time and gap (what a caller mapping frames
+#: or samples to steps needs), then the rest of the steps table.
+DWELL_COLUMNS = (
     "step",
     "cycle",
     "branch",
@@ -57,8 +59,8 @@ STEP_COLUMNS = (
     "move_end_s",
     "dwell_end_s",
     "gap_mm",
-    "gap_before_mm",
 )
+STEP_COLUMNS = (*DWELL_COLUMNS, "gap_before_mm")
 
 
 @dataclass(frozen=True)

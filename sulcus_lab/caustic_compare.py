@@ -11,12 +11,11 @@ Per-step agreement, the normalized cross-correlation (Pearson coefficient)::
 
 in [-1, 1], nan for a constant raster (no information).
 
-Shadow detection (per step): after subtracting the raster's 5th percentile (camera dark
-level) and a 3-point smoothing, the raster shows the sulcus shadow when, between its
-highest local maximum and another local maximum at least ``min_separation_mm`` away and
-above ``peak_fraction`` of the highest, the smallest value is below ``dip_ratio`` times
-the smaller of the two peaks. Formation: the first step of a cycle
-with a shadow; vanishing: the first later step of that cycle without one.
+Shadow detection (per step) is the measurement's own detector,
+:func:`analysis.caustic.history_events`: a dark band against the first step's raster
+(the unshadowed sheet) bounded by one bright caustic flank or two. Formation: the
+first step of a cycle with a shadow; vanishing: the first later step of that cycle
+without one.
 """
 
 from __future__ import annotations
@@ -25,6 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from analysis.caustic import history_events
+from analysis.shadow import ShadowCriteria
 from sulcus_lab.errors import PipelineInputError
 
 
@@ -78,37 +79,6 @@ def ncc_per_step(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def has_shadow(
-    x_mm: np.ndarray,
-    raster: np.ndarray,
-    min_separation_mm: float = 0.2,
-    dip_ratio: float = 0.5,
-    peak_fraction: float = 0.25,
-) -> bool:
-    """True when the raster shows a dark shadow flanked by two bright peaks (see the
-    module docstring)."""
-    r = np.asarray(raster, dtype=float)
-    r = r - np.nanpercentile(r, 5)
-    r = np.convolve(np.nan_to_num(r), np.ones(3) / 3, mode="same")
-    top = r.max()
-    if not top > 0:
-        return False
-    inner = r[1:-1]
-    peaks = np.flatnonzero((inner >= r[:-2]) & (inner > r[2:])) + 1
-    peaks = peaks[r[peaks] >= peak_fraction * top]
-    if peaks.size < 2:
-        return False
-    p1 = peaks[np.argmax(r[peaks])]
-    # any significant peak far enough from the highest one, with a deep enough valley
-    # between them (a saturated flank has several maxima on its plateau: testing
-    # only the second highest would pick a neighbour on the same plateau)
-    for p2 in peaks[np.abs(x_mm[peaks] - x_mm[p1]) >= min_separation_mm]:
-        lo, hi = sorted((p1, p2))
-        if r[lo : hi + 1].min() < dip_ratio * min(r[p1], r[p2]):
-            return True
-    return False
-
-
 @dataclass(frozen=True)
 class CausticEvents:
     """Formation and vanishing of the shadow in one cycle (steps are 0-based indices
@@ -121,17 +91,26 @@ class CausticEvents:
     vanishing_gap_mm: float | None
 
 
-def caustic_events(
+def _step_or_none(k: float) -> int | None:
+    return None if k < 0 else int(k)
+
+
+def _gap_or_none(g: float) -> float | None:
+    return None if not np.isfinite(g) else float(g)
+
+
+def shadow_events(
     x_mm: object,
     history: object,
     gap_mm: object,
     cycle: object | None = None,
-    **detector,
+    criteria: ShadowCriteria | None = None,
 ) -> tuple[np.ndarray, list[CausticEvents]]:
     """Shadow flag per step and the formation / vanishing events of each cycle.
 
-    ``cycle`` (per step) defaults to one cycle. ``detector`` keywords go to
-    :func:`has_shadow`.
+    The detector is :func:`analysis.caustic.history_events` (the first step's
+    raster is the unshadowed reference; one bright flank or two). ``cycle`` (per
+    step) defaults to one cycle.
     """
     h = _history("history", history)
     x = _grid("x_mm", x_mm, h.shape[1])
@@ -140,27 +119,18 @@ def caustic_events(
         raise PipelineInputError(
             f"`gap_mm` must have one gap per step ({h.shape[0]}), got shape {g.shape}."
         )
-    c = np.zeros(h.shape[0], int) if cycle is None else np.asarray(cycle, int)
-    flags = np.array([has_shadow(x, row, **detector) for row in h])
-    events = []
-    for ci in np.unique(c):
-        steps = np.flatnonzero(c == ci)
-        on = steps[flags[steps]]
-        form = int(on[0]) if on.size else None
-        van = None
-        if form is not None:
-            later = steps[(steps > form) & ~flags[steps]]
-            van = int(later[0]) if later.size else None
-        events.append(
-            CausticEvents(
-                cycle=int(ci),
-                formation_step=form,
-                vanishing_step=van,
-                formation_gap_mm=None if form is None else float(g[form]),
-                vanishing_gap_mm=None if van is None else float(g[van]),
-            )
+    features, table = history_events(x, h, g, cycle, criteria)
+    events = [
+        CausticEvents(
+            cycle=int(e.cycle),
+            formation_step=_step_or_none(e.formation_step),
+            vanishing_step=_step_or_none(e.vanishing_step),
+            formation_gap_mm=_gap_or_none(e.formation_gap_mm),
+            vanishing_gap_mm=_gap_or_none(e.vanishing_gap_mm),
         )
-    return flags, events
+        for e in table.itertuples(index=False)
+    ]
+    return features["shows_shadow"].to_numpy(bool), events
 
 
 @dataclass(frozen=True)
@@ -226,7 +196,7 @@ def compare_caustics(
     simulated_x_mm: object,
     gap_mm: object,
     cycle: object | None = None,
-    **detector,
+    criteria: ShadowCriteria | None = None,
 ) -> CausticMatch:
     """Compare a measured raster history with the simulated one of the same steps.
 
@@ -236,7 +206,8 @@ def compare_caustics(
     simulated : (steps, n_s) simulated irradiance on ``simulated_x_mm`` (one state per
         measured step, e.g. from :func:`sulcus_lab.mapping.map_steps`).
     gap_mm : plate gap of each step (mm); ``cycle``: cycle index of each step.
-    detector : keywords of :func:`has_shadow`.
+    criteria : thresholds of the shadow decision
+        (:class:`analysis.shadow.ShadowCriteria`).
     """
     m = _history("measured", measured)
     s = _history("simulated", simulated)
@@ -257,8 +228,8 @@ def compare_caustics(
     m_in = m[:, inside]
     s_in = resample(xs, s, x)
     ncc = ncc_per_step(m_in, s_in)
-    m_flags, m_ev = caustic_events(x, m_in, gap_mm, cycle, **detector)
-    s_flags, s_ev = caustic_events(x, s_in, gap_mm, cycle, **detector)
+    m_flags, m_ev = shadow_events(x, m_in, gap_mm, cycle, criteria)
+    s_flags, s_ev = shadow_events(x, s_in, gap_mm, cycle, criteria)
     fdiff, vdiff = [], []
     missing = []
     for a, b in zip(m_ev, s_ev, strict=True):

@@ -9,10 +9,12 @@ figures, the input files for their hashes), or one line saying why it was skippe
 - ``caustic``: the caustic record sampled along ``camera.raster_line_px``
   (:func:`analysis.raster.sample_frames`), each frame timed (``caustic_frames.csv``
   or ``fps`` + ``start_time_s``) and mapped to the force log's plate steps
-  (:func:`analysis.caustic.assign_frames`), the shadow decided per frame
-  (:func:`analysis.caustic.shadow_table`), the raster history (rows = steps in cycle
-  order, columns = screen x in mm) and, per cycle, the gap of the first frame with the
-  shadow (``formation_gap_mm``) and of the first later frame without it
+  (:func:`analysis.caustic.assign_frames`), the shadow decided per frame against
+  the unshadowed sheet profile of the first dwell's frames
+  (:func:`analysis.caustic.reference_profile`, :func:`analysis.shadow.shadow_table`:
+  one bright flank or two, anywhere in the field), the raster history (rows = steps
+  in cycle order, columns = screen x in mm) and, per cycle, the gap of the first
+  frame with the shadow (``formation_gap_mm``) and of the first later frame without it
   (``vanishing_gap_mm``). Needs the force log: without plate steps a frame has no gap.
 - ``highspeed``: shadow area (mm^2), length along z (mm) and centroid (mm) of every
   frame, the nucleation frame and the growth speed (mm/s)
@@ -43,6 +45,7 @@ from analysis.caustic import (
     assign_frames,
     caustic_events,
     raster_history,
+    reference_profile,
     shadow_table,
 )
 from analysis.config import TOML_NAME, check_raster_line
@@ -219,8 +222,11 @@ def caustic_stage(ctx: Context) -> StageOutput:
         else None
     )
     criteria = ShadowCriteria(level_max=level_max, gamma=cam.gamma)
-    features = shadow_table(profiles, raster.x_mm, criteria)
     frames = assign_frames(times, ctx.steps, settle_s=SETTLE_S)
+    # the unshadowed sheet: the frames of the first dwell, before the sulcus
+    with _about(path):
+        reference, ref_frames = reference_profile(profiles, frames)
+    features = shadow_table(profiles, raster.x_mm, criteria, reference)
     events = caustic_events(features["shows_shadow"].to_numpy(), frames)
     history = raster_history(profiles, raster.x_mm, frames, ctx.steps)
 
@@ -268,6 +274,9 @@ def caustic_stage(ctx: Context) -> StageOutput:
             # linear intensity in [0, 1]; NaN where a pixel was saturated
             "profiles": Quantity(profiles, "1"),
             "saturated_fraction": Quantity(saturated, "1"),
+            # the unshadowed sheet profile each frame is compared with
+            "reference": Quantity(reference, "1"),
+            "reference_frames": Quantity(ref_frames.astype(np.int64), "1"),
         },
         "frames": table_tree(per_frame, _units_of(per_frame)),
         "history": {

@@ -8,11 +8,10 @@ import numpy as np
 import pytest
 
 from sulcus_lab.caustic_compare import (
-    caustic_events,
     compare_caustics,
-    has_shadow,
     ncc_per_step,
     resample,
+    shadow_events,
 )
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.synth_caustic import CausticModel
@@ -70,8 +69,8 @@ def test_resampling_error_converges_at_second_order():
 @pytest.mark.parametrize("noise", [0.0, 0.02], ids=["clean", "noisy"])
 def test_shadow_detector_on_the_analytic_caustic(noise):
     h = _history([0.0, 0.6, 1.2, 2.0], noise=noise, seed=3)
-    flags = [has_shadow(X, row) for row in h]
-    assert flags == [False, True, True, True]
+    flags, _ = shadow_events(X, h, np.arange(4.0))
+    assert flags.tolist() == [False, True, True, True]
 
 
 def test_events_per_cycle_are_the_known_steps():
@@ -79,7 +78,7 @@ def test_events_per_cycle_are_the_known_steps():
     h = _history(ws, noise=0.01)
     two = np.vstack([h, h])
     cycles = np.r_[np.zeros(gaps.size, int), np.ones(gaps.size, int)]
-    flags, events = caustic_events(X, two, np.r_[gaps, gaps], cycles)
+    flags, events = shadow_events(X, two, np.r_[gaps, gaps], cycles)
     np.testing.assert_array_equal(flags, np.r_[ws > 0, ws > 0])
     for ci, ev in enumerate(events):
         assert ev.cycle == ci
@@ -158,7 +157,7 @@ def test_events_read_from_a_twin_video_match_its_truth(tmp_path):
         rows.append(fr[48:53, 10:151, 1].astype(float).mean(axis=0))
     x = (np.arange(10, 151) - 80) * 0.1
     gaps = [f["gap_mm"] for f in truth["caustic_frames"]]
-    flags, events = caustic_events(x, np.array(rows), gaps)
+    flags, events = shadow_events(x, np.array(rows), gaps)
     np.testing.assert_array_equal(flags, [f["shadow"] for f in truth["caustic_frames"]])
     c = truth["summary"]["cycles"][0]["caustic"]
     assert events[0].formation_gap_mm == c["formation_gap_mm"]
@@ -236,7 +235,7 @@ def test_shadow_flags_of_randomized_labs_match_their_truth(tmp_path, seed):
             frames.append(fr[1])
     x, rows = _sample_line(frames, meta)
     gaps = [f["gap_mm"] for f in truth["caustic_frames"]]
-    flags, events = caustic_events(x, rows, gaps)
+    flags, events = shadow_events(x, rows, gaps)
     np.testing.assert_array_equal(flags, [f["shadow"] for f in truth["caustic_frames"]])
     c = truth["summary"]["cycles"][0]["caustic"]
     assert (events[0].formation_gap_mm, events[0].vanishing_gap_mm) == (

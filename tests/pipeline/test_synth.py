@@ -411,7 +411,7 @@ def test_synth_command_from_a_branches_file(tmp_path):
 
 
 def test_traced_rasters_are_rendered_when_given(tmp_path):
-    from sulcus_lab.caustic_compare import caustic_events
+    from sulcus_lab.caustic_compare import shadow_events
     from sulcus_lab.synth import SimCurves
 
     base = default_sim()
@@ -450,7 +450,7 @@ def test_traced_rasters_are_rendered_when_given(tmp_path):
     ]
     xs = (np.arange(10, 151) - 80) * 0.1
     gaps = [f["gap_mm"] for f in truth["caustic_frames"]]
-    flags, _ = caustic_events(xs, np.array(rows), gaps)
+    flags, _ = shadow_events(xs, np.array(rows), gaps)
     np.testing.assert_array_equal(flags, [f["shadow"] for f in truth["caustic_frames"]])
     # the smooth frames are the traced Gaussian: its width, not the analytic model's
     k = 0
