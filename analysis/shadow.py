@@ -30,7 +30,9 @@ screen x (mm) and at the same exposure. Both are smoothed with a Gaussian of
   maximum ``E_max >= min_flank_significance sigma`` (real light, at ``x_L`` or
   ``x_R``) and its power ``sum(E+) >= min_flank_power M``: the fold deflects the
   light it takes from the band, it does not absorb it, so a real flank carries a
-  part of ``M``.
+  part of ``M``. A flank window where the frame saturates counts too: where the
+  sheet itself saturates the camera no excess can be measured, and light at the
+  saturation level beside a dark band is the caustic.
 
 The frame shows the shadow when at least one flank counts, ``C >= min_contrast_ref``
 and ``S >= min_significance``. Every threshold is a ratio of the frame's and the
@@ -255,45 +257,55 @@ def _edge(t: np.ndarray, inside: np.ndarray, k: int, step: int, level: float) ->
 
 
 def _flank(
-    excess: np.ndarray, edge: int, step: int, reach: int
-) -> tuple[int, float, float] | None:
-    """(index and value of the largest excess, excess power ``sum(E+)``) within
-    ``reach`` samples beyond ``edge`` in direction ``step``; None at the field's end."""
+    excess: np.ndarray, saturated: np.ndarray, edge: int, step: int, reach: int
+) -> tuple[int, float, float, bool] | None:
+    """(index and value of the largest excess, excess power ``sum(E+)``, whether the
+    frame saturates there) within ``reach`` samples beyond ``edge`` in direction
+    ``step``; None at the field's end."""
     lo, hi = (edge + 1, edge + reach) if step > 0 else (edge - reach, edge - 1)
     lo, hi = max(lo, 0), min(hi, excess.size - 1)
     if lo > hi:
         return None
     window = excess[lo : hi + 1]
     j = int(np.argmax(window))
-    return lo + j, float(window[j]), float(np.clip(window, 0, None).sum())
+    power = float(np.clip(window, 0, None).sum())
+    return lo + j, float(window[j]), power, bool(saturated[lo : hi + 1].any())
 
 
 def _flanks(
     excess: np.ndarray,
+    saturated: np.ndarray,
     band: tuple[int, int],
     missing: float,
     noise: float,
     crit: ShadowCriteria,
-) -> list[tuple[int, float, float] | None]:
+) -> list[tuple[int, float, float, bool] | None]:
     """The left and right flanks of ``band`` that count (None where none does)."""
     a, b = band
     reach = 2 * (b - a + 1) + 3
     out = []
     for edge, step in ((a, -1), (b, +1)):
-        f = _flank(excess, edge, step, reach)
-        ok = (
-            f is not None
-            and f[1] >= crit.min_flank_significance * noise
-            and f[2] >= crit.min_flank_power * missing
+        f = _flank(excess, saturated, edge, step, reach)
+        ok = f is not None and (
+            f[3]
+            or (
+                f[1] >= crit.min_flank_significance * noise
+                and f[2] >= crit.min_flank_power * missing
+            )
         )
         out.append(f if ok else None)
     return out
 
 
 def _reference_features(
-    y: np.ndarray, r: np.ndarray, x: np.ndarray, crit: ShadowCriteria
+    y: np.ndarray,
+    r: np.ndarray,
+    x: np.ndarray,
+    saturated: np.ndarray,
+    crit: ShadowCriteria,
 ) -> dict[str, float | bool]:
-    """Shadow features of profile ``y`` against the unshadowed reference ``r``."""
+    """Shadow features of profile ``y`` (``saturated`` samples set bright) against
+    the unshadowed reference ``r``."""
     ys, rs = _smooth(y, crit.smooth_px), _smooth(r, crit.smooth_px)
     dark = float(np.percentile(rs, 5))
     img, ref = ys - dark, rs - dark
@@ -311,7 +323,7 @@ def _reference_features(
     floor = float(ys[a : b + 1].min())
     noise = float(np.hypot(_noise_floor(noise_i, floor, crit), noise_r))
     missing = float(np.clip(deficit[a : b + 1], 0, None).sum())
-    flanks = _flanks(img - ref, band, missing, noise, crit)
+    flanks = _flanks(img - ref, saturated, band, missing, noise, crit)
     dx = float(x[1] - x[0])
     x1 = x[0] + _edge(t, inside, a, -1, crit.max_transmission) * dx
     x2 = x[0] + _edge(t, inside, b, +1, crit.max_transmission) * dx
@@ -447,8 +459,9 @@ def shadow_features(
     r, _ = _checked(reference, x_mm, "reference")
     # A saturated sample is brighter than every unsaturated one of the record.
     level = max(float(np.nanmax(y)), float(np.nanmax(r)))
+    saturated = ~np.isfinite(y)
     y, r = _saturated_as_bright(y, level), _saturated_as_bright(r, level)
-    return _reference_features(y, r, x, crit)
+    return _reference_features(y, r, x, saturated, crit)
 
 
 def shadow_table(

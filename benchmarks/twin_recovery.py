@@ -2,7 +2,11 @@
 
 N randomized twins (``sulcus_lab.synth.make_twin(randomize=True, quick=True)``: other
 labs' cameras, codecs, bit depths, noise, tilts, force rates, dropped rows) are
-written and processed (``sulcus_lab.process.process_folder``). For every twin the
+written and processed (``sulcus_lab.process.process_folder``). With ``--misalign
+both`` (the default) every seed is also run as a misaligned lab
+(``misalign=True``: the laser sheet up to 1 mm off the slab's axis, so one caustic
+flank is bright and one dim, and the raster line up to 5 degrees off the screen's
+axis); the rates are reported for all twins and per alignment. For every twin the
 benchmark records the error of every recovered quantity against ``truth.json``:
 
 - per cycle: the sulcus event time (s) and gap (in steps), missed and false events;
@@ -22,7 +26,7 @@ are the fractions within the tolerances of issue 7 (``TOLERANCES``). Results go 
 normalised error against its processing time on log-log axes).
 
 Usage: ``python benchmarks/twin_recovery.py [--quick] [--count N] [--jobs 2]
-[--seed S]`` (default 30 twins, ``--quick`` 6).
+[--seed S] [--misalign both|no|only]`` (default 30 seeds, ``--quick`` 6).
 """
 
 from __future__ import annotations
@@ -199,23 +203,36 @@ def recovery_errors(truth: dict, summary: dict, results: dict | None) -> dict:
 
 
 def lab_id(truth: dict) -> str:
-    """Readable id of a twin's lab: seed, codec or PNG bit depth, tilt, force rate."""
+    """Readable id of a twin's lab: seed, codec or PNG bit depth, tilt, force rate,
+    and for a misaligned lab its laser offset and raster-line tilt."""
     p = truth["params"]
     cam = p["camera"]
     rec = f"png{cam['bit_depth']}" if cam["bit_depth"] == 16 else cam["codec"].lower()
-    return (
+    out = (
         f"seed{truth['seed']}-{rec}-{cam['channel']}-tilt{cam['tilt_deg']:+.0f}"
         f"-{p['rate_hz']:g}Hz"
     )
+    offset = p["caustic"].get("laser_offset_mm", 0.0)
+    line = cam.get("line_tilt_deg", 0.0)
+    if offset or line:
+        out += f"-laser{offset:+.2f}mm-line{line:+.1f}deg"
+    return out
 
 
-def run_twin(seed: int, workdir: str) -> dict:
-    """Write, process and score one randomized twin (one job of the pool)."""
-    folder = Path(workdir) / f"twin_{seed:05d}"
+def run_twin(job: tuple[int, bool], workdir: str) -> dict:
+    """Write, process and score one randomized twin, ``job = (seed, misaligned)``
+    (one job of the pool)."""
+    seed, misalign = job
+    folder = Path(workdir) / f"twin_{seed:05d}{'_misaligned' if misalign else ''}"
     t0 = time.perf_counter()
-    truth = make_twin(folder, seed=seed, randomize=True, quick=True)
+    truth = make_twin(folder, seed=seed, randomize=True, quick=True, misalign=misalign)
     t1 = time.perf_counter()
-    record: dict[str, Any] = {"seed": seed, "lab": lab_id(truth), "synth_s": t1 - t0}
+    record: dict[str, Any] = {
+        "seed": seed,
+        "misaligned": misalign,
+        "lab": lab_id(truth),
+        "synth_s": t1 - t0,
+    }
     p = truth["params"]
     record["lab_params"] = {
         "codec": p["camera"]["codec"],
@@ -229,6 +246,10 @@ def run_twin(seed: int, workdir: str) -> dict:
         "n_cycles": p["n_cycles"],
         "drop_fraction": p["drop_fraction"],
         "gzip_force": p["gzip_force"],
+        "laser_offset_mm": p["caustic"].get("laser_offset_mm", 0.0),
+        "line_tilt_deg": p["camera"].get("line_tilt_deg", 0.0),
+        "sheet_half_width_screen_mm": p["caustic"]["sheet_half_width_mm"]
+        * p["caustic"]["magnification"],
     }
     # same names replace the stages: process runs exactly its own stages, guarded
     stages = [guarded(s) for s in (*BUILTIN_STAGES, *stages_video.STAGES)]
@@ -385,6 +406,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=1000, help="first seed (1000)")
     ap.add_argument("--out", type=Path, default=RESULTS, help="results folder")
     ap.add_argument(
+        "--misalign",
+        choices=("both", "no", "only"),
+        default="both",
+        help="run each seed aligned, misaligned (laser offset, tilted raster line) or"
+        " both (default both)",
+    )
+    ap.add_argument(
         "--replot", action="store_true", help="redraw the chart from the results json"
     )
     args = ap.parse_args(argv)
@@ -397,16 +425,18 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     n = args.count if args.count is not None else (6 if args.quick else 30)
     seeds = list(range(args.seed, args.seed + n))
+    variants = {"both": (False, True), "no": (False,), "only": (True,)}[args.misalign]
+    jobs = [(s, m) for m in variants for s in seeds]
     t0 = time.perf_counter()
     from tqdm import tqdm
 
     with tempfile.TemporaryDirectory(prefix="twin_recovery_") as work:
         if args.jobs > 1:
             with ProcessPoolExecutor(args.jobs) as pool:
-                futs = [pool.submit(run_twin, s, work) for s in seeds]
+                futs = [pool.submit(run_twin, j, work) for j in jobs]
                 records = [f.result() for f in tqdm(futs, desc="twins")]
         else:
-            records = [run_twin(s, work) for s in tqdm(seeds, desc="twins")]
+            records = [run_twin(j, work) for j in tqdm(jobs, desc="twins")]
     wall = time.perf_counter() - t0
     summary = rates(records)
     by_record: dict[str, list[dict]] = {}
@@ -415,17 +445,24 @@ def main(argv: list[str] | None = None) -> int:
         key = "png16" if lp["bit_depth"] == 16 else str(lp["codec"])
         by_record.setdefault(key, []).append(r)
     per_record = {k: rates(v) for k, v in sorted(by_record.items())}
+    by_alignment: dict[str, list[dict]] = {}
+    for r in records:
+        key = "misaligned" if r["misaligned"] else "aligned"
+        by_alignment.setdefault(key, []).append(r)
+    per_alignment = {k: rates(v) for k, v in sorted(by_alignment.items())}
     proc = np.array([r["process_s"] for r in records])
     doc = {
         "benchmark": NAME,
         "command": "python benchmarks/twin_recovery.py "
         + " ".join(sys.argv[1:] if argv is None else argv),
-        "n_twins": n,
+        "n_twins": len(records),
         "seeds": seeds,
+        "misalign": args.misalign,
         "jobs": args.jobs,
         "tolerances": TOLERANCES,
         "recovery": summary,
         "recovery_by_record": per_record,
+        "recovery_by_alignment": per_alignment,
         "process_s": {
             "median": float(np.median(proc)),
             "min": float(proc.min()),
@@ -443,9 +480,14 @@ def main(argv: list[str] | None = None) -> int:
     chart(records, args.out / f"{NAME}.png")
     for key, v in summary.items():
         print(f"{key}: {v}")
-    for rec, rs in per_record.items():
-        print(rec, {k: v for k, v in rs.items() if k.endswith("_steps")})
-    print(f"{n} twins in {wall:.0f} s; process median {np.median(proc):.1f} s")
+    for rec, rs in (*per_record.items(), *per_alignment.items()):
+        caustic = ("missed_caustic", "false_caustic")
+        print(
+            rec, {k: v for k, v in rs.items() if k.endswith("_steps") or k in caustic}
+        )
+    print(
+        f"{len(records)} twins in {wall:.0f} s; process median {np.median(proc):.1f} s"
+    )
     return 0
 
 

@@ -171,13 +171,22 @@ class SynthParams:
 
     @classmethod
     def random(
-        cls, rng: np.random.Generator, quick: bool = False, drift: bool = False
+        cls,
+        rng: np.random.Generator,
+        quick: bool = False,
+        drift: bool = False,
+        misalign: bool = False,
     ) -> SynthParams:
         """Draw a different but physically sensible lab: cameras (size, scale, tilt,
         noise, blur, gamma, codec, bit depth), sensor (rate, noise, jitter, dropped
         and garbled rows, and with ``drift`` a sensor drift of up to 2e-6 N/s, which
         a scale-and-offset fit cannot absorb), sample and protocol. ``quick`` keeps
-        dwells short, the force rate low and at most 2 cycles (for tests)."""
+        dwells short, the force rate low and at most 2 cycles (for tests).
+
+        ``misalign`` adds an ordinary lab's misalignments (:func:`misaligned`): the
+        laser sheet off the slab's axis (one caustic flank bright, one dim) and the
+        raster line off the screen's axis. They are drawn after everything else, so
+        the same seed gives the same lab otherwise."""
         w_px = int(rng.integers(240, 400))
         h_px = int(rng.integers(160, 300))
         tilt = float(rng.uniform(-8, 8))
@@ -226,7 +235,7 @@ class SynthParams:
             max_width_mm=float(rng.uniform(0.5, 1.4)),
             slope=float(rng.uniform(-0.03, 0.03)),
         )
-        return cls(
+        lab = cls(
             name=f"synthetic twin (random lab {int(rng.integers(1 << 30))})",
             width_mm=width,
             shear_modulus_kPa=float(rng.uniform(150.0, 600.0)),
@@ -252,6 +261,7 @@ class SynthParams:
             highspeed_fps=float(rng.choice([25.0, 50.0, 100.0])),
             beads=beads,
         )
+        return misaligned(lab, rng) if misalign else lab
 
     def validate(self) -> None:
         for name in ("length_mm", "width_mm", "thickness_mm", "dwell_s", "rate_hz"):
@@ -273,6 +283,32 @@ class SynthParams:
                 f"synth: dwell_s = {self.dwell_s} is too short for the frame lead "
                 f"{self.frame_lead_s[1]} s and two force windows of {self.window_s} s."
             )
+
+
+#: Largest laser offset (screen mm) and raster-line tilt (degrees) of a misaligned lab.
+MAX_LASER_OFFSET_MM = 1.0
+MAX_LINE_TILT_DEG = 5.0
+
+
+def misaligned(p: SynthParams, rng: np.random.Generator) -> SynthParams:
+    """``p`` with the laser sheet off the slab's axis and the raster line tilted.
+
+    The offset ``d`` (screen mm, :class:`~sulcus_lab.synth_caustic.CausticModel`) is
+    uniform in ``+-min(1 mm, 1.5 a M)``, ``a M`` the sheet's half-width on the screen:
+    at the bound the fold still gets 8 % (sheet_power 4) to 32 % (sheet_power 2) of
+    the sheet's peak light (a sheet that misses the fold shows no shadow at all,
+    whatever the truth says). The raster line is drawn up to ``+-5`` degrees off the
+    screen's x axis (:class:`~sulcus_lab.synth_video.Camera` ``line_tilt_deg``).
+    """
+    cm = p.caustic
+    reach = min(MAX_LASER_OFFSET_MM, 1.5 * cm.sheet_half_width_mm * cm.magnification)
+    offset = float(rng.uniform(-reach, reach))
+    tilt = float(rng.uniform(-MAX_LINE_TILT_DEG, MAX_LINE_TILT_DEG))
+    return dataclasses.replace(
+        p,
+        caustic=dataclasses.replace(cm, laser_offset_mm=offset),
+        camera=dataclasses.replace(p.camera, line_tilt_deg=tilt),
+    )
 
 
 # --------------------------------------------------------------------------------------
@@ -404,19 +440,26 @@ def make_twin(
     randomize: bool = False,
     quick: bool = False,
     progress: bool = False,
+    misalign: bool = False,
 ) -> dict:
     """Write the experiment folder ``out_dir`` and ``<out_dir>.truth.json`` beside it.
 
     Returns the truth dictionary. The folder is written atomically (a crash leaves no
     half folder); an existing folder is replaced. Reproducible: the same (sim, params,
-    seed, randomize, quick) give byte-identical force logs, frame tables and truth.
+    seed, randomize, quick, misalign) give byte-identical force logs, frame tables and
+    truth. ``misalign`` (with ``randomize``) draws a laser offset and a raster-line
+    tilt (:func:`misaligned`).
     """
     from tqdm import tqdm
 
     sim = sim or default_sim()
     rng = np.random.default_rng(seed)
     if params is None:
-        params = SynthParams.random(rng, quick=quick) if randomize else SynthParams()
+        params = (
+            SynthParams.random(rng, quick=quick, misalign=misalign)
+            if randomize
+            else SynthParams()
+        )
         if quick and not randomize:
             params = dataclasses.replace(
                 params, dwell_s=10.0, first_rest_s=8.0, rate_hz=20.0, tau_s=1.0
@@ -544,7 +587,9 @@ def make_twin(
             "laser": {
                 "profile_file": "laser_profile.csv",
                 "wavelength_nm": 532.0,
-                "center_mm": p.caustic.center_mm,
+                # the sheet's centre (the shadow stays at the fold, center_mm of the
+                # caustic model)
+                "center_mm": p.caustic.center_mm + p.caustic.laser_offset_mm,
             },
             "camera": {
                 "file": cam_name,

@@ -24,6 +24,16 @@ with G a unit-area Gaussian of standard deviation ``q = peak_fraction * w + q0``
 total power equals that of B for every w, and I = B at w = 0 (a sulcus that vanishes
 continuously leaves no trace).
 
+Laser off the slab's axis by ``d = laser_offset_mm`` (on the screen): the sheet is
+centred at ``c + d`` while the fold, and so the shadow, stays at ``c``. The light the
+fold takes from each side of its axis goes to that side's flank::
+
+    B(x)  = I0((x - c - d) / M) / M
+    P_l   = integral over x < c of B S dx,    P_r = integral over x > c of B S dx
+    I(x)  = B (1 - S) + P_l G(x; c - w - q, q) + P_r G(x; c + w + q, q)
+
+so one flank is bright and the other dim (d = 0 gives the symmetric form above).
+
 Shadow size against gap: ``w(g) = max(w_min, w_formation * sqrt((g_v - g) / (g_v -
 g_f)))`` for ``g <= g_v`` (g_v the vanishing gap, g_f the loading fold gap), else 0. The
 floor w_min keeps the shadow of a vanishing sulcus resolvable by the camera up to the
@@ -50,6 +60,7 @@ class CausticModel:
     sheet_power: float = 2.5  # p
     magnification: float = 2.2  # M
     center_mm: float = 0.0  # c
+    laser_offset_mm: float = 0.0  # d: sheet centre minus shadow centre (screen mm)
     w_formation_mm: float = 1.2
     w_min_mm: float = 0.45
     peak_fraction: float = 0.25
@@ -87,20 +98,30 @@ class CausticModel:
         w = np.broadcast_to(np.asarray(w_mm, dtype=float), x.shape)
         m = self.magnification
         xc = x - self.center_mm
-        base = self.laser(xc / m) / m
+        base = self.laser((xc - self.laser_offset_mm) / m) / m
         out = base.copy()
         on = w > 0
         if np.any(on):
             wo = w[on]
             s = np.exp(-((xc[on] / wo) ** 4))
-            removed = self._removed_power(wo)
+            left, right = self._removed_sides(wo)
             q = self.peak_fraction * wo + self.peak_min_mm
+            norm = q * np.sqrt(2 * np.pi)
             peaks = (
-                np.exp(-0.5 * ((xc[on] + wo + q) / q) ** 2)
-                + np.exp(-0.5 * ((xc[on] - wo - q) / q) ** 2)
-            ) / (q * np.sqrt(2 * np.pi))
-            out[on] = base[on] * (1 - s) + 0.5 * removed * peaks
+                left * np.exp(-0.5 * ((xc[on] + wo + q) / q) ** 2)
+                + right * np.exp(-0.5 * ((xc[on] - wo - q) / q) ** 2)
+            ) / norm
+            out[on] = base[on] * (1 - s) + peaks
         return out
+
+    def _removed_sides(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(P_l, P_r): the power the fold takes from each side of its axis."""
+        if self.laser_offset_mm == 0.0:
+            half = 0.5 * self._removed_power(w)
+            return half, half
+        wmax = max(10.0 * self.w_formation_mm, float(w.max()))
+        table_w, left, right = _side_tables(self, wmax)
+        return np.interp(w, table_w, left), np.interp(w, table_w, right)
 
     def _removed_power(self, w: np.ndarray) -> np.ndarray:
         """P_r(w), interpolated in a table over [0, 10 w_formation] (see _power_table;
@@ -126,8 +147,24 @@ def _power_table(model: CausticModel, wmax: float) -> tuple[np.ndarray, np.ndarr
 
 
 @functools.cache
+def _side_tables(
+    model: CausticModel, wmax: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """P_l(w), P_r(w) by quadrature of B(x) S(x) over each half line, x relative to
+    the shadow centre, at 513 values of w in (0, wmax]."""
+    table_w = np.linspace(0.0, wmax, 513)[1:]
+    u = np.linspace(0.0, 6.0, 1001)[:, None] * table_w[None, :]
+    m, d = model.magnification, model.laser_offset_mm
+    mask = np.exp(-((u / table_w) ** 4))
+    right = np.trapezoid(model.laser((u - d) / m) / m * mask, u, axis=0)
+    left = np.trapezoid(model.laser((-u - d) / m) / m * mask, u, axis=0)
+    return np.r_[0.0, table_w], np.r_[0.0, left], np.r_[0.0, right]
+
+
+@functools.cache
 def _peak_smooth(model: CausticModel) -> float:
-    x = model.center_mm + np.linspace(-5, 5, 4001) * model.sheet_half_width_mm
+    centre = model.center_mm + model.laser_offset_mm
+    x = centre + np.linspace(-5, 5, 4001) * model.sheet_half_width_mm
     return float(model.irradiance(x, 0.0).max())
 
 

@@ -41,6 +41,7 @@ class Camera:
     mm_per_px: float = 0.15
     axis_px: tuple[float, float] = (160.0, 120.0)
     tilt_deg: float = 0.0
+    line_tilt_deg: float = 0.0  # raster line drawn this far off the screen's x axis
     line_half_length_px: float = 140.0
     exposure: float = 0.8
     dark: float = 0.07
@@ -54,9 +55,9 @@ class Camera:
     channel: str = "luminance"
 
     def raster_line_px(self) -> list[list[int]]:
-        """Integer end points of the raster line through ``axis_px`` at ``tilt_deg``,
-        inside the image."""
-        e = self.direction()
+        """Integer end points of the raster line through ``axis_px`` at ``tilt_deg +
+        line_tilt_deg``, inside the image."""
+        e = self.direction(self.tilt_deg + self.line_tilt_deg)
         au, av = self.axis_px
         ends = []
         for sign in (-1, 1):
@@ -72,16 +73,24 @@ class Camera:
                 )
         return ends
 
-    def direction(self) -> np.ndarray:
-        th = np.deg2rad(self.tilt_deg)
+    def direction(self, deg: float | None = None) -> np.ndarray:
+        """Unit vector (u, v) at ``deg`` (default ``tilt_deg``) from the image rows."""
+        th = np.deg2rad(self.tilt_deg if deg is None else deg)
         return np.array([np.cos(th), np.sin(th)])
 
     def screen_coordinates(self) -> tuple[np.ndarray, np.ndarray]:
-        """(x_mm, z_mm) of every pixel, shape (height, width)."""
-        # Use the rounded end points, so x is measured along the line the toml states.
-        (u0, v0), (u1, v1) = self.raster_line_px()
-        e = np.array([u1 - u0, v1 - v0], dtype=float)
-        e /= np.linalg.norm(e)
+        """(x_mm, z_mm) of every pixel, shape (height, width).
+
+        Without ``line_tilt_deg`` x runs along the rounded end points of the raster
+        line (the line the toml states); with it, along ``tilt_deg`` (the screen's
+        axis), so the line the toml states crosses the screen at ``line_tilt_deg``.
+        """
+        if self.line_tilt_deg == 0.0:
+            (u0, v0), (u1, v1) = self.raster_line_px()
+            e = np.array([u1 - u0, v1 - v0], dtype=float)
+            e /= np.linalg.norm(e)
+        else:
+            e = self.direction()
         n = np.array([-e[1], e[0]])
         vv, uu = np.mgrid[0 : self.height_px, 0 : self.width_px].astype(float)
         du = uu - self.axis_px[0]
