@@ -10,6 +10,7 @@ from synthetic_video import (
     frame_from_profile,
     shadow_width_mm,
     steps_table,
+    write_pngs,
     write_video,
 )
 
@@ -19,9 +20,11 @@ from analysis.caustic import (
     caustic_events,
     quantization_step,
     raster_history,
+    reference_profile,
     shadow_features,
     shadow_table,
 )
+from analysis.errors import ExperimentError
 from analysis.raster import extract_raster
 
 
@@ -340,3 +343,151 @@ def test_contrast_is_against_the_brightest_caustic_light():
     assert not f["shows_shadow"]
     # depth ~ 0.01 (the bumps over the flat floor), height = 0.6 (the band)
     np.testing.assert_allclose(f["contrast"], 0.01 / 0.6, rtol=0.02)
+
+
+# ------------------------------------------------ against the unshadowed reference
+QUARTIC_HALF = np.log(2.0) ** 0.25  # 1 - exp(-(u / w)**4) = 1/2 at u = 0.9124 w
+
+
+def _sheet(x, centre=1.0, sigma=1.2, height=0.6, background=0.03):
+    """Unshadowed laser sheet on the screen, centred off the fold's axis."""
+    return background + height * np.exp(-0.5 * ((x - centre) / sigma) ** 2)
+
+
+def _shadowed(x, sheet, x0, w, flanks=("right",), q=0.1, gap=0.3, background=0.03):
+    """``sheet(x)`` with a quartic band of half-width ``w`` at ``x0`` whose missing
+    light lands in Gaussian flank(s) of width ``q`` ``gap`` beyond the band: the band's
+    transmission crosses 1/2 at ``x0 +- QUARTIC_HALF w`` (flanks far enough not to
+    move it)."""
+
+    def band(u):
+        return np.exp(-(((u - x0) / w) ** 4))
+
+    fine = np.linspace(x0 - 4 * w, x0 + 4 * w, 4001)
+    missing = np.trapezoid((sheet(fine) - background) * band(fine), fine)
+    out = background + (sheet(x) - background) * (1 - band(x))
+    for side in flanks:
+        c = x0 + (w + gap if side == "right" else -w - gap)
+        g = np.exp(-0.5 * ((x - c) / q) ** 2) / (q * np.sqrt(2 * np.pi))
+        out = out + missing / len(flanks) * g
+    return out
+
+
+def test_one_flank_shadow_is_found_against_the_reference():
+    """The sheet 1.4 mm beside the fold: all the deflected light lands on one side.
+    Known band edges (transmission 1/2) and flank position; without the reference the
+    dim side looks like the sheet's own edge and the shadow is missed."""
+    rng = np.random.default_rng(31)
+    x = np.arange(-8.0, 8.0, 0.02)
+    ref = _sheet(x)
+    x0, w = -0.4, 0.5
+    frame = _shadowed(x, _sheet, x0, w) + rng.normal(0, 0.002, x.size)
+    ref_noisy = ref + rng.normal(0, 0.002, x.size)
+    f = shadow_features(frame, x, reference=ref_noisy)
+    assert f["shows_shadow"], f
+    assert f["n_flanks"] == 1 and np.isnan(f["left_peak_mm"]), f
+    np.testing.assert_allclose(f["right_peak_mm"], x0 + w + 0.3, atol=0.03)
+    np.testing.assert_allclose(f["center_mm"], x0, atol=0.01)
+    np.testing.assert_allclose(f["width_mm"], 2 * QUARTIC_HALF * w, atol=0.02)
+    assert not shadow_features(frame, x)["shows_shadow"]
+
+
+@pytest.mark.parametrize("case", ["unshadowed", "dimmer", "absorbing-speck"], ids=str)
+def test_no_shadow_without_deflected_light(case):
+    """No band, a uniformly dimmer frame, or a dark band with no light beside it (a
+    speck on the screen): none is a sulcus shadow."""
+    rng = np.random.default_rng(32)
+    x = np.arange(-8.0, 8.0, 0.02)
+
+    def sheet(u):
+        return _sheet(u, centre=0.3)
+
+    ref = sheet(x)
+    frame = {
+        "unshadowed": ref,
+        "dimmer": 0.03 + 0.4 * (ref - 0.03),
+        "absorbing-speck": _shadowed(x, sheet, 0.0, 0.6, flanks=()),
+    }[case] + rng.normal(0, 0.002, x.size)
+    f = shadow_features(frame, x, reference=ref + rng.normal(0, 0.002, x.size))
+    assert not f["shows_shadow"], f
+    if case == "absorbing-speck":
+        assert f["n_flanks"] == 0
+        np.testing.assert_allclose(f["width_mm"], 2 * QUARTIC_HALF * 0.6, atol=0.02)
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16], ids=["8bit", "16bit"])
+def test_tilted_raster_line_and_off_axis_laser(tmp_path, dtype):
+    """The screen's sheet along the image rows, the raster line drawn 4 degrees off
+    them, the laser 1.2 mm beside the fold (one flank bright): along the line every
+    length is the screen's over cos(4 deg). Frames 0 and 1 are unshadowed (the
+    reference), 2..5 shadowed with known half-widths."""
+    rng = np.random.default_rng(33)
+    shape, axis, mm_per_px = (120, 240), (120.0, 60.0), 0.05
+    tilt = np.radians(4.0)
+    x0, widths = -0.3, [0.0, 0.0, 0.45, 0.7, 0.95, 0.6]
+
+    def sheet(u):
+        return _sheet(u, centre=x0 + 1.2, sigma=1.0)
+
+    def prof(w):
+        return sheet if w == 0 else (lambda u: _shadowed(u, sheet, x0, w))
+
+    frames = [
+        frame_from_profile(
+            prof(w), shape, axis, mm_per_px, rng=rng, noise=0.004, dtype=dtype
+        )
+        for w in widths
+    ]
+    path = write_pngs(tmp_path / "rec", frames)
+    d = 100.0 * np.array([np.cos(tilt), np.sin(tilt)])
+    line = [list(np.array(axis) - d), list(np.array(axis) + d)]
+    r = extract_raster(path, line, axis, mm_per_px)
+    level = float(np.iinfo(dtype).max)
+    crit = ShadowCriteria(level_max=level)
+    table = shadow_table(r.profiles, r.x_mm, crit, reference=r.profiles[0])
+    np.testing.assert_array_equal(table["shows_shadow"], [w > 0 for w in widths])
+    on = table["shows_shadow"].to_numpy()
+    want = 2 * QUARTIC_HALF * np.array(widths)[on] / np.cos(tilt)
+    np.testing.assert_allclose(table["width_mm"][on], want, atol=mm_per_px)
+    np.testing.assert_allclose(table["center_mm"][on], x0 / np.cos(tilt), atol=0.02)
+    assert (table["n_flanks"][on] >= 1).all()
+
+
+def test_unpadded_frame_names_give_the_formation_and_vanishing_steps(tmp_path):
+    """frame_0 ... frame_N (not zero-padded) read in number order: the frames of
+    _experiment keep their steps, so formation and vanishing are the known gaps (read
+    as text, frame_10 would come before frame_2)."""
+    rng = np.random.default_rng(14)
+    path, steps, times, truth, axis, mm_per_px, _ = _experiment(tmp_path, rng)
+    import cv2
+
+    cap = cv2.VideoCapture(str(path))
+    folder = tmp_path / "unpadded"
+    folder.mkdir()
+    k = 0
+    while (got := cap.read())[0]:
+        assert cv2.imwrite(str(folder / f"frame_{k}.png"), got[1])
+        k += 1
+    assert k == len(truth) > 11  # frame_10 sorts before frame_2 as text
+    r = extract_raster(folder, [[2, 30], [157, 30]], axis, mm_per_px)
+    frames = assign_frames(times, steps)
+    # the frames' exposures differ (see _experiment): the two-flank decision alone
+    table = shadow_table(r.profiles, r.x_mm)
+    events = caustic_events(table["shows_shadow"], frames)
+    np.testing.assert_allclose(events["formation_gap_mm"], [13.8, 13.8])
+    np.testing.assert_allclose(events["vanishing_gap_mm"], [14.6, 14.6])
+
+
+def test_reference_is_the_median_of_the_first_dwell():
+    steps = steps_table([15.0, 14.8, 14.6], [0, 0, 0])
+    end = steps["move_end_s"].to_numpy()
+    # a frame during the first move, three in dwell 0 (out of time order), one later
+    times = np.array([end[0] + 30.0, end[0] + 10.0, end[0] + 20.0, end[1] + 5.0])
+    times = np.r_[times, end[1] - 0.5]  # during the move into step 1
+    profiles = np.array([[3.0, 1.0], [1.0, np.nan], [2.0, 5.0], [9.0, 9.0], [7, 7]])
+    frames = assign_frames(times, steps)
+    ref, used = reference_profile(profiles, frames)
+    np.testing.assert_array_equal(sorted(used), [0, 1, 2])
+    np.testing.assert_allclose(ref, [2.0, 3.0])  # NaN (saturated) left out
+    with pytest.raises(ExperimentError, match="none of the 1 frames lies in a dwell"):
+        reference_profile(profiles[:1], assign_frames(np.array([-5.0]), steps))
