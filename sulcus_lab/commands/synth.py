@@ -43,6 +43,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cycles", type=int, default=None, help="number of cycles")
     parser.add_argument("--codec", choices=("MJPG", "FFV1"), default=None)
     parser.add_argument("--bit-depth", type=int, choices=(8, 16), default=None)
+    parser.add_argument(
+        "--laser-offset-mm",
+        type=float,
+        default=None,
+        help="laser sheet centre minus the fold's shadow centre on the screen (mm; "
+        "one caustic flank bright, one dim); default 0, or drawn with --misalign",
+    )
+    parser.add_argument(
+        "--line-tilt-deg",
+        type=float,
+        default=None,
+        help="raster line drawn this far off the screen's x axis (degrees); default "
+        "0, or drawn with --misalign",
+    )
+    parser.add_argument(
+        "--misalign",
+        action="store_true",
+        help="with --randomize: also draw a laser offset (up to 1 mm) and a "
+        "raster-line tilt (up to 5 degrees)",
+    )
     parser.add_argument("--tilt-deg", type=float, default=None)
     parser.add_argument("--rate-hz", type=float, default=None)
     parser.add_argument("--drop-fraction", type=float, default=None)
@@ -124,7 +144,9 @@ def _params(args: argparse.Namespace, seed: int):
     from sulcus_lab.synth import SynthParams
 
     if args.randomize:
-        params = SynthParams.random(np.random.default_rng(seed), quick=args.quick)
+        params = SynthParams.random(
+            np.random.default_rng(seed), quick=args.quick, misalign=args.misalign
+        )
     else:
         params = SynthParams()
         if args.quick:
@@ -142,7 +164,13 @@ def _params(args: argparse.Namespace, seed: int):
         )
     if args.tilt_deg is not None:
         cam = dataclasses.replace(cam, tilt_deg=args.tilt_deg)
+    if args.line_tilt_deg is not None:
+        cam = dataclasses.replace(cam, line_tilt_deg=args.line_tilt_deg)
     changes: dict = {"camera": cam}
+    if args.laser_offset_mm is not None:
+        changes["caustic"] = dataclasses.replace(
+            params.caustic, laser_offset_mm=args.laser_offset_mm
+        )
     for opt, name in (
         ("cycles", "n_cycles"),
         ("rate_hz", "rate_hz"),
