@@ -170,6 +170,13 @@ class SynthParams:
     write_beads: bool = True
 
     @classmethod
+    def quick(cls, **changes: object) -> SynthParams:
+        """The default lab with short dwells and a 20 Hz force log (for tests and
+        ``--quick``), with ``changes`` applied."""
+        quick = {"dwell_s": 10.0, "first_rest_s": 8.0, "rate_hz": 20.0, "tau_s": 1.0}
+        return cls(**{**quick, **changes})
+
+    @classmethod
     def random(
         cls,
         rng: np.random.Generator,
@@ -461,9 +468,7 @@ def make_twin(
             else SynthParams()
         )
         if quick and not randomize:
-            params = dataclasses.replace(
-                params, dwell_s=10.0, first_rest_s=8.0, rate_hz=20.0, tau_s=1.0
-            )
+            params = SynthParams.quick()
     p = params
     p.validate()
     scale = force_scale_N(p.shear_modulus_kPa, p.length_mm, p.width_mm)

@@ -148,11 +148,7 @@ def _params(args: argparse.Namespace, seed: int):
             np.random.default_rng(seed), quick=args.quick, misalign=args.misalign
         )
     else:
-        params = SynthParams()
-        if args.quick:
-            params = dataclasses.replace(
-                params, dwell_s=10.0, first_rest_s=8.0, rate_hz=20.0, tau_s=1.0
-            )
+        params = SynthParams.quick() if args.quick else SynthParams()
     cam = params.camera
     if args.codec is not None:
         cam = dataclasses.replace(cam, codec=args.codec)

@@ -14,17 +14,23 @@ from sulcus_lab.synth_caustic import CausticModel
 from sulcus_lab.synth_video import Camera
 
 
+def _camera(bit_depth: int = 8, **changes: float) -> Camera:
+    """A 240 x 120 px camera at 0.15 mm/px whose raster line spans 200 px."""
+    return Camera(
+        width_px=240,
+        height_px=120,
+        axis_px=(120.0, 60.0),
+        line_half_length_px=100.0,
+        bit_depth=bit_depth,
+        saturation_level=255 if bit_depth == 8 else 65535,
+        **changes,
+    )
+
+
 def _lab(camera: Camera, caustic: CausticModel) -> SynthParams:
     """Two quick cycles, no high-speed record or beads."""
-    return SynthParams(
-        dwell_s=10.0,
-        first_rest_s=8.0,
-        rate_hz=20.0,
-        tau_s=1.0,
-        camera=camera,
-        caustic=caustic,
-        write_beads=False,
-        write_highspeed=False,
+    return SynthParams.quick(
+        camera=camera, caustic=caustic, write_beads=False, write_highspeed=False
     )
 
 
@@ -40,15 +46,8 @@ def _processed(folder) -> dict:
 
 
 def test_unpadded_16bit_png_names_give_the_true_gaps(tmp_path):
-    cam = Camera(
-        bit_depth=16,
-        saturation_level=65535,
-        width_px=240,
-        height_px=120,
-        axis_px=(120.0, 60.0),
-        line_half_length_px=100.0,
-    )
-    truth = make_twin(tmp_path / "exp", params=_lab(cam, CausticModel()), seed=4)
+    lab = _lab(_camera(bit_depth=16), CausticModel())
+    truth = make_twin(tmp_path / "exp", params=lab, seed=4)
     folder = tmp_path / "exp" / "caustic"
     names = sorted(p.name for p in folder.iterdir())
     assert names[0] == "frame_00000.png" and len(names) > 11
@@ -74,15 +73,7 @@ def test_off_axis_laser_on_a_tilted_line_gives_the_true_gaps(
     """The sheet (half-width 0.45 x 2.2 mm on the screen) up to 1 mm beside the fold:
     the far flank gets a fraction of the deflected light; the raster line is drawn
     a few degrees off the screen's axis."""
-    cam = Camera(
-        width_px=240,
-        height_px=120,
-        axis_px=(120.0, 60.0),
-        line_half_length_px=100.0,
-        line_tilt_deg=line_tilt_deg,
-        bit_depth=bit_depth,
-        saturation_level=255 if bit_depth == 8 else 65535,
-    )
+    cam = _camera(bit_depth, line_tilt_deg=line_tilt_deg)
     model = CausticModel(laser_offset_mm=offset_mm)
     x = np.linspace(-6, 6, 2401)
     w = model.w_min_mm
