@@ -28,11 +28,15 @@ screen x (mm) and at the same exposure. Both are smoothed with a Gaussian of
 - a *flank* on each side: within two band widths (plus 3 samples) beyond the edge,
   the excess ``E = I^ - R^`` (the caustic borders the shadow); it counts when its
   maximum ``E_max >= min_flank_significance sigma`` (real light, at ``x_L`` or
-  ``x_R``) and its power ``sum(E+) >= min_flank_power M``: the fold deflects the
+  ``x_R``), its power ``sum(E+) >= min_flank_power M`` (the fold deflects the
   light it takes from the band, it does not absorb it, so a real flank carries a
-  part of ``M``. A flank window where the frame saturates counts too: where the
-  sheet itself saturates the camera no excess can be measured, and light at the
-  saturation level beside a dark band is the caustic.
+  part of ``M``), and its brightest light exceeds the brightest of the band by
+  ``min_flank_significance sigma``: the band is a dip of the frame itself, not
+  the top of a sheet that broadened since the reference (its wings then gain what
+  its centre lost, but nothing beside the centre is brighter). A flank window
+  where the frame saturates counts too: where the sheet itself saturates the
+  camera no excess can be measured, and light at the saturation level beside a
+  dark band is the caustic.
 
 The frame shows the shadow when at least one flank counts, ``C >= min_contrast_ref``
 and ``S >= min_significance``. Every threshold is a ratio of the frame's and the
@@ -257,40 +261,54 @@ def _edge(t: np.ndarray, inside: np.ndarray, k: int, step: int, level: float) ->
 
 
 def _flank(
-    excess: np.ndarray, saturated: np.ndarray, edge: int, step: int, reach: int
-) -> tuple[int, float, float, bool] | None:
-    """(index and value of the largest excess, excess power ``sum(E+)``, whether the
-    frame saturates there) within ``reach`` samples beyond ``edge`` in direction
-    ``step``; None at the field's end."""
+    img: np.ndarray,
+    ref: np.ndarray,
+    saturated: np.ndarray,
+    edge: int,
+    step: int,
+    reach: int,
+) -> dict[str, float | int | bool] | None:
+    """The light within ``reach`` samples beyond ``edge`` (direction ``step``): the
+    largest excess ``E = img - ref`` and where, the excess power ``sum(E+)``, the
+    brightest light ``max img`` and whether the frame saturates there; None at the
+    field's end."""
     lo, hi = (edge + 1, edge + reach) if step > 0 else (edge - reach, edge - 1)
-    lo, hi = max(lo, 0), min(hi, excess.size - 1)
+    lo, hi = max(lo, 0), min(hi, img.size - 1)
     if lo > hi:
         return None
-    window = excess[lo : hi + 1]
+    window = img[lo : hi + 1] - ref[lo : hi + 1]
     j = int(np.argmax(window))
-    power = float(np.clip(window, 0, None).sum())
-    return lo + j, float(window[j]), power, bool(saturated[lo : hi + 1].any())
+    return {
+        "index": lo + j,
+        "excess": float(window[j]),
+        "power": float(np.clip(window, 0, None).sum()),
+        "brightest": float(img[lo : hi + 1].max()),
+        "saturated": bool(saturated[lo : hi + 1].any()),
+    }
 
 
 def _flanks(
-    excess: np.ndarray,
+    img: np.ndarray,
+    ref: np.ndarray,
     saturated: np.ndarray,
     band: tuple[int, int],
-    missing: float,
     noise: float,
     crit: ShadowCriteria,
-) -> list[tuple[int, float, float, bool] | None]:
+) -> list[dict[str, float | int | bool] | None]:
     """The left and right flanks of ``band`` that count (None where none does)."""
     a, b = band
     reach = 2 * (b - a + 1) + 3
+    missing = float(np.clip(ref[a : b + 1] - img[a : b + 1], 0, None).sum())
+    inside_band = float(img[a : b + 1].max())
     out = []
     for edge, step in ((a, -1), (b, +1)):
-        f = _flank(excess, saturated, edge, step, reach)
+        f = _flank(img, ref, saturated, edge, step, reach)
         ok = f is not None and (
-            f[3]
+            f["saturated"]
             or (
-                f[1] >= crit.min_flank_significance * noise
-                and f[2] >= crit.min_flank_power * missing
+                f["excess"] >= crit.min_flank_significance * noise
+                and f["power"] >= crit.min_flank_power * missing
+                and f["brightest"] >= inside_band + crit.min_flank_significance * noise
             )
         )
         out.append(f if ok else None)
@@ -322,8 +340,7 @@ def _reference_features(
     a, b = band
     floor = float(ys[a : b + 1].min())
     noise = float(np.hypot(_noise_floor(noise_i, floor, crit), noise_r))
-    missing = float(np.clip(deficit[a : b + 1], 0, None).sum())
-    flanks = _flanks(img - ref, saturated, band, missing, noise, crit)
+    flanks = _flanks(img, ref, saturated, band, noise, crit)
     dx = float(x[1] - x[0])
     x1 = x[0] + _edge(t, inside, a, -1, crit.max_transmission) * dx
     x2 = x[0] + _edge(t, inside, b, +1, crit.max_transmission) * dx
@@ -334,8 +351,8 @@ def _reference_features(
     out = _empty(noise)
     out.update(
         width_mm=x2 - x1,
-        left_peak_mm=float("nan") if flanks[0] is None else float(x[flanks[0][0]]),
-        right_peak_mm=float("nan") if flanks[1] is None else float(x[flanks[1][0]]),
+        left_peak_mm=np.nan if flanks[0] is None else float(x[flanks[0]["index"]]),
+        right_peak_mm=np.nan if flanks[1] is None else float(x[flanks[1]["index"]]),
         center_mm=0.5 * (x1 + x2),
         depth=depth,
         contrast=contrast,

@@ -392,10 +392,14 @@ def test_one_flank_shadow_is_found_against_the_reference():
     assert not shadow_features(frame, x)["shows_shadow"]
 
 
-@pytest.mark.parametrize("case", ["unshadowed", "dimmer", "absorbing-speck"], ids=str)
+@pytest.mark.parametrize(
+    "case", ["unshadowed", "dimmer", "absorbing-speck", "broadened"], ids=str
+)
 def test_no_shadow_without_deflected_light(case):
-    """No band, a uniformly dimmer frame, or a dark band with no light beside it (a
-    speck on the screen): none is a sulcus shadow."""
+    """No band, a uniformly dimmer frame, a dark band with no light beside it (a
+    speck on the screen), or the same sheet 2.4 times wider (the smooth lens changed
+    with the gap: its centre below half the reference, its wings brighter, but no
+    dip): none is a sulcus shadow."""
     rng = np.random.default_rng(32)
     x = np.arange(-8.0, 8.0, 0.02)
 
@@ -407,9 +411,12 @@ def test_no_shadow_without_deflected_light(case):
         "unshadowed": ref,
         "dimmer": 0.03 + 0.4 * (ref - 0.03),
         "absorbing-speck": _shadowed(x, sheet, 0.0, 0.6, flanks=()),
+        "broadened": _sheet(x, centre=0.3, sigma=2.4 * 1.2, height=0.6 / 2.4),
     }[case] + rng.normal(0, 0.002, x.size)
     f = shadow_features(frame, x, reference=ref + rng.normal(0, 0.002, x.size))
     assert not f["shows_shadow"], f
+    if case == "broadened":  # a band by transmission alone, with no flank
+        assert f["n_flanks"] == 0 and f["contrast"] > 0.5, f
     if case == "absorbing-speck":
         assert f["n_flanks"] == 0
         np.testing.assert_allclose(f["width_mm"], 2 * QUARTIC_HALF * 0.6, atol=0.02)
