@@ -9,10 +9,12 @@ figures, the input files for their hashes), or one line saying why it was skippe
 - ``caustic``: the caustic record sampled along ``camera.raster_line_px``
   (:func:`analysis.raster.sample_frames`), each frame timed (``caustic_frames.csv``
   or ``fps`` + ``start_time_s``) and mapped to the force log's plate steps
-  (:func:`analysis.caustic.assign_frames`), the shadow decided per frame
-  (:func:`analysis.caustic.shadow_table`), the raster history (rows = steps in cycle
-  order, columns = screen x in mm) and, per cycle, the gap of the first frame with the
-  shadow (``formation_gap_mm``) and of the first later frame without it
+  (:func:`analysis.caustic.assign_frames`), the shadow decided per frame against
+  the unshadowed sheet profile of the first dwell's frames
+  (:func:`analysis.caustic.reference_profile`, :func:`analysis.shadow.shadow_table`:
+  one bright flank or two, anywhere in the field), the raster history (rows = steps
+  in cycle order, columns = screen x in mm) and, per cycle, the gap of the first
+  frame with the shadow (``formation_gap_mm``) and of the first later frame without it
   (``vanishing_gap_mm``). Needs the force log: without plate steps a frame has no gap.
 - ``highspeed``: shadow area (mm^2), length along z (mm) and centroid (mm) of every
   frame, the nucleation frame and the growth speed (mm/s)
@@ -42,6 +44,7 @@ from analysis.caustic import (
     assign_frames,
     caustic_events,
     raster_history,
+    reference_profile,
     shadow_table,
 )
 from analysis.config import TOML_NAME, check_raster_line
@@ -115,37 +118,23 @@ def _units_of(df: pd.DataFrame, extra: dict[str, str] | None = None) -> dict[str
     return units
 
 
-def _frames_csv(ctx: Context) -> tuple[Path | None, str | None, str | None]:
-    """(frame-times file, or None for fps + start_time_s; a note; a reason to skip).
+def _frames_csv(ctx: Context) -> Path | None:
+    """The frame-times file, or None for ``fps`` + ``start_time_s``.
 
-    A ``frames_file`` that is named but absent falls back to ``fps`` when given
-    (with a note), else the stage is skipped, as ``validate`` announces.
+    A ``frames_file`` that is named but absent is an error (``process`` checks the
+    folder first; a stage called alone must not fall back silently either).
     """
     cam = ctx.experiment.camera
     assert cam is not None  # checked by the caller
     if cam.frames_file is None:
-        return None, None, None
+        return None
     path = ctx.root / cam.frames_file
-    if path.is_file():
-        return path, None, None
-    if cam.fps is not None and cam.start_time_s is not None:
-        return (
-            None,
-            (
-                f"caustic: [camera] frames_file = {cam.frames_file!r} is not in "
-                f"{ctx.root}; frame times from fps = {cam.fps:g} and start_time_s = "
-                f"{cam.start_time_s:g}"
-            ),
-            None,
+    if not path.is_file():
+        raise ExperimentError(
+            f"{ctx.root / TOML_NAME}: [camera] frames_file = {cam.frames_file!r}: no"
+            f" such file in {ctx.root} (expected the file named, or the key left out)"
         )
-    return (
-        None,
-        None,
-        (
-            f"no frame times: [camera] frames_file = {cam.frames_file!r} is not in "
-            f"{ctx.root} and [camera] gives no fps with start_time_s"
-        ),
-    )
+    return path
 
 
 # ------------------------------------------------------------------------- caustic
@@ -162,10 +151,8 @@ def caustic_stage(ctx: Context) -> StageOutput:
             f"the caustic record needs the plate steps of the force log, and there "
             f"is no force log ({name}) in {ctx.root}"
         )
-    frames_csv, note, skip = _frames_csv(ctx)
-    if skip is not None:
-        return StageOutput.skip(skip)
-    messages = [note] if note else []
+    frames_csv = _frames_csv(ctx)
+    messages: list[str] = []
     path = inv.caustic
     with _about(path):
         width, height = first_frame_size(path)
@@ -230,8 +217,11 @@ def caustic_stage(ctx: Context) -> StageOutput:
         else None
     )
     criteria = ShadowCriteria(level_max=level_max, gamma=cam.gamma)
-    features = shadow_table(profiles, raster.x_mm, criteria)
     frames = assign_frames(times, ctx.steps, settle_s=SETTLE_S)
+    # the unshadowed sheet: the frames of the first dwell, before the sulcus
+    with _about(path):
+        reference, ref_frames = reference_profile(profiles, frames)
+    features = shadow_table(profiles, raster.x_mm, criteria, reference)
     events = caustic_events(features["shows_shadow"].to_numpy(), frames)
     history = raster_history(profiles, raster.x_mm, frames, ctx.steps)
 
@@ -279,6 +269,9 @@ def caustic_stage(ctx: Context) -> StageOutput:
             # linear intensity in [0, 1]; NaN where a pixel was saturated
             "profiles": Quantity(profiles, "1"),
             "saturated_fraction": Quantity(saturated, "1"),
+            # the unshadowed sheet profile each frame is compared with
+            "reference": Quantity(reference, "1"),
+            "reference_frames": Quantity(ref_frames.astype(np.int64), "1"),
         },
         "frames": table_tree(per_frame, _units_of(per_frame)),
         "history": {

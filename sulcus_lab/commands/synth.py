@@ -72,6 +72,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="camera bit depth; 16 writes a PNG sequence (default: the lab's)",
     )
     parser.add_argument(
+        "--laser-offset-mm",
+        type=float,
+        default=None,
+        help="laser sheet centre minus the fold's shadow centre on the screen (mm; "
+        "one caustic flank bright, one dim); default 0, or drawn with --misalign",
+    )
+    parser.add_argument(
+        "--line-tilt-deg",
+        type=float,
+        default=None,
+        help="raster line drawn this far off the screen's x axis (degrees); default "
+        "0, or drawn with --misalign",
+    )
+    parser.add_argument(
+        "--misalign",
+        action="store_true",
+        help="with --randomize: also draw a laser offset (up to 1 mm) and a "
+        "raster-line tilt (up to 5 degrees)",
+    )
+    parser.add_argument(
         "--tilt-deg",
         type=float,
         default=None,
@@ -173,13 +193,11 @@ def _params(args: argparse.Namespace, seed: int):
     from sulcus_lab.synth import SynthParams
 
     if args.randomize:
-        params = SynthParams.random(np.random.default_rng(seed), quick=args.quick)
+        params = SynthParams.random(
+            np.random.default_rng(seed), quick=args.quick, misalign=args.misalign
+        )
     else:
-        params = SynthParams()
-        if args.quick:
-            params = dataclasses.replace(
-                params, dwell_s=10.0, first_rest_s=8.0, rate_hz=20.0, tau_s=1.0
-            )
+        params = SynthParams.quick() if args.quick else SynthParams()
     cam = params.camera
     if args.codec is not None:
         cam = dataclasses.replace(cam, codec=args.codec)
@@ -191,7 +209,13 @@ def _params(args: argparse.Namespace, seed: int):
         )
     if args.tilt_deg is not None:
         cam = dataclasses.replace(cam, tilt_deg=args.tilt_deg)
+    if args.line_tilt_deg is not None:
+        cam = dataclasses.replace(cam, line_tilt_deg=args.line_tilt_deg)
     changes: dict = {"camera": cam}
+    if args.laser_offset_mm is not None:
+        changes["caustic"] = dataclasses.replace(
+            params.caustic, laser_offset_mm=args.laser_offset_mm
+        )
     for opt, name in (
         ("cycles", "n_cycles"),
         ("rate_hz", "rate_hz"),

@@ -282,16 +282,19 @@ def test_bead_image_without_beads_names_the_file(sample_run, tmp_path):
 # ------------------------------------------------------------- whole folders, CLI
 def test_folder_without_highspeed_and_beads(tmp_path):
     folder = copy_sample(tmp_path)
-    (folder / "highspeed.avi").unlink()  # [highspeed] stays: its file is missing
+    (folder / "highspeed.avi").unlink()
     (folder / "beads.png").unlink()
     toml = (folder / "experiment.toml").read_text()
-    # No [beads] section at all (it is the last one in sample-a's file).
-    (folder / "experiment.toml").write_text(toml.split("[beads]")[0])
+    # No [highspeed] or [beads] section (a named but absent file is an error);
+    # they are the last two sections of sample-a's file.
+    assert toml.index("[highspeed]") < toml.index("[beads]")
+    (folder / "experiment.toml").write_text(toml.split("[highspeed]")[0])
     said: list[str] = []
     res = process_folder(folder, progress=False, say=said.append)
     skipped = [m for m in said if ": skipped: " in m]
     assert skipped == [
-        f"highspeed: skipped: no high-speed record (highspeed.avi) in {folder}",
+        "highspeed: skipped: no high-speed record (highspeed.avi or highspeed.mp4)"
+        f" in {folder}",
         f"beads: skipped: no beads image (beads.png) in {folder}",
     ]
     assert set(res.summary["skipped"]) == {"highspeed", "beads"}
@@ -316,6 +319,27 @@ def test_cli_truncated_caustic_record_exits_2(tmp_path, capsys):
         "lists 73; the record is truncated or corrupt" in err
     ), err
     assert not (folder / "processed").exists()
+
+
+def test_validate_decodes_every_frame_of_a_cut_record(tmp_path, capsys):
+    """The file cut at 40 % of its bytes (a copy that stopped): the first frame still
+    decodes, so only a full decode sees what process would reject."""
+    folder = copy_sample(tmp_path)
+    avi = folder / "caustic.avi"
+    data = avi.read_bytes()
+    avi.write_bytes(data[: int(0.4 * len(data))])
+    n = len(decode(avi))
+    assert 0 < n < 73
+    assert main(["validate", str(folder)]) == 2
+    err = capsys.readouterr().err
+    assert (
+        f"{avi}: decoded only {n} frames but caustic_frames.csv lists 73; the record"
+        " is truncated or corrupt" in err
+    ), err
+    assert main(["validate", "--quick", str(folder)]) == 0
+    assert f"{folder}: ok" in capsys.readouterr().out
+    assert main(["process", str(folder), "--no-progress"]) == 2
+    assert f"decoded only {n} frames" in capsys.readouterr().err
 
 
 def test_cli_raster_line_outside_the_frame_exits_2(tmp_path, capsys):
