@@ -27,6 +27,9 @@ class StatePoint:
     index_upper : the index with the weakly active rows (multiplier ~ 0) released,
         an upper bound (= index when no row is weak; -1 undecided or not computed).
     n_weak : number of weakly active contact rows (small complementarity margin).
+    plate_force_slope : dF/dDelta along the branch at the point, from the exact
+        tangent (mu0 L_s per L_s); with ``plate_force`` it gives a cubic Hermite
+        force model between computed points. NaN where not computed.
     n_active_self, n_active_plate : sizes of the two active contact sets.
     strain_x0 : compressive surface strain 1 - lambda_x at X = 0.
     max_strain_free : largest 1 - lambda_x on the upper surface outside self-contact.
@@ -54,6 +57,7 @@ class StatePoint:
     outline: np.ndarray
     index_upper: int = -1
     n_weak: int = 0
+    plate_force_slope: float = float("nan")
 
 
 @dataclass

@@ -48,10 +48,11 @@ SCALARS: dict[str, str] = {
     "max_strain_free": "1",
     "index_upper": "1",
     "n_weak": "1",
+    "plate_force_slope": "mu0",
 }
 _INTS = {"index", "n_active_self", "n_active_plate", "index_upper", "n_weak"}
 #: fields added later: absent in older files, read as their defaults
-_OPTIONAL = {"index_upper": -1, "n_weak": 0}
+_OPTIONAL = {"index_upper": -1, "n_weak": 0, "plate_force_slope": float("nan")}
 
 
 def _ragged(arrays: Sequence[np.ndarray], width: int | None) -> tuple[np.ndarray, ...]:

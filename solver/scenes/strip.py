@@ -342,6 +342,16 @@ class StripProblem:
         self.last_stability = {"method": "penalty", "index": pen, "inertia": inn}
         return pen
 
+    def plate_force_slope(self, tz: np.ndarray, tlam: float) -> float:
+        """dF/dDelta of the plate force F = sum of the plate multipliers along the
+        branch, from the unit tangent (t_w, t_Delta): sum of t_pi over the plate rows
+        / t_Delta (mu0 L_s per L_s); inf at a fold (t_Delta = 0)."""
+        t_pi = np.asarray(tz[self.n_free :])
+        num = float(np.sum(t_pi[self.is_plate]))
+        if tlam == 0.0:
+            return math.copysign(math.inf, num) if num else math.nan
+        return num / float(tlam)
+
     def index_upper_bound(
         self, w, lam, active, index: int, mu_tol: float = 1e-8
     ) -> tuple[int, int]:
@@ -896,7 +906,12 @@ def trace_strip(
         upper, n_weak = prob.index_upper_bound(p.z, p.lam, p.active, idx)
         branch.points.append(
             StatePoint(
-                index=idx, index_upper=upper, n_weak=n_weak, label=_label(p), **m
+                index=idx,
+                index_upper=upper,
+                n_weak=n_weak,
+                plate_force_slope=prob.plate_force_slope(p.tz, p.tlam),
+                label=_label(p),
+                **m,
             )
         )
         states.append((p.z, p.lam, p.tz, p.tlam, p.active))

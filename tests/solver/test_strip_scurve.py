@@ -164,3 +164,26 @@ def test_index_bounds_bracket_the_weakly_active_rows(scurve):
     assert np.all(hi[ok] >= lo[ok]), np.c_[lo, hi][ok]
     assert np.all(hi[weak == 0] == lo[weak == 0])
     assert np.any(weak > 0), "no weakly active row at any corner"
+
+
+def test_plate_force_slope_from_the_tangent_matches_the_branch(scurve):
+    """dF/dDelta from the exact tangent against the central difference of F over
+    neighbouring regular points (second order in the spacing)."""
+    d = scurve.column("delta")
+    F = scurve.column("plate_force")
+    S = scurve.column("plate_force_slope")
+    regular = np.array([p.label == "regular" for p in scurve.points])
+    n = 0
+    for j in range(1, len(d) - 1):
+        if not regular[j - 1 : j + 2].all():
+            continue
+        h1, h2 = d[j] - d[j - 1], d[j + 1] - d[j]
+        # three-point derivative on an uneven grid (exact for quadratics)
+        fd = (F[j + 1] * h1**2 - F[j - 1] * h2**2 + F[j] * (h2**2 - h1**2)) / (
+            h1 * h2 * (h1 + h2)
+        )
+        # measured: agreement to 2e-4 where the steps are short, 2e-2 at the
+        # first (long) steps
+        np.testing.assert_allclose(S[j], fd, rtol=0.05)
+        n += 1
+    assert n >= 10
