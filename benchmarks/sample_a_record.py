@@ -105,8 +105,16 @@ def run(work: Path) -> dict:
     fits = {}
     for errors in ("scaled", "absolute"):
         out = work / f"fit-{errors}"
-        sulcus_lab("fit-force", str(exp), "--model", str(work / "curve.csv"),
-                   "--errors", errors, "--out", str(out))  # fmt: skip
+        sulcus_lab(
+            "fit-force",
+            str(exp),
+            "--model",
+            str(work / "curve.csv"),
+            "--errors",
+            errors,
+            "--out",
+            str(out),
+        )
         fit = json.loads((out / "force_fit.json").read_text())["force_fit"]
         fits[errors] = {k: v for k, v in fit.items() if not isinstance(v, list)}
     compare_s = sulcus_lab("compare", str(exp), "--sim", str(DIAGRAM))
@@ -132,8 +140,9 @@ def run(work: Path) -> dict:
             **ncc_split(cm),
             "formation_gap_diff_mm": cm["formation_gap_diff_mm"],
             "vanishing_gap_diff_mm": cm["vanishing_gap_diff_mm"],
-            "diagram": diagram_events(DIAGRAM.with_name("summary.json"),
-                                      sample["length_mm"]),  # fmt: skip
+            "diagram": diagram_events(
+                DIAGRAM.with_name("summary.json"), sample["length_mm"]
+            ),
         },
     }
 
