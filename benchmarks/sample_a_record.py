@@ -85,6 +85,7 @@ def diagram_events(summary_path: Path, length_mm: float) -> dict:
     s = json.loads(summary_path.read_text())["summary"]
     fold, corner = s["folds"][0]["Delta"], s["corners"][0]["Delta"]
     return {
+        "parameters": s["parameters"],
         "B": s["B"][0],
         "fold_Delta": fold,
         "corner_Delta": corner,
