@@ -59,7 +59,7 @@ FOR_LINE = re.compile(r"^\{\{for (\w+) in (.+)\}\}\s*$")
 END_LINE = re.compile(r"^\{\{end\}\}\s*$")
 REQUIRES_LINE = re.compile(r"^\{\{requires (.+)\}\}\s*$")
 HEADING = re.compile(r"^(#+) ")
-NUMBER = re.compile(r"[−+-]?\d[\d ]*(?:\.\d+)?(?:e[+-]?\d+)?%?")
+NUMBER = re.compile(r"[−+-]?\d+(?: \d{3})*(?:\.\d+)?(?:e[+-]?\d+)?%?")
 
 Records = dict[str, Any]
 Scope = dict[str, Any]
@@ -370,15 +370,25 @@ def sections(lines: list[str]) -> Iterator[tuple[int, int, list[tuple[str, str]]
 
 def apply_requirements(lines: list[str], records: Records) -> list[tuple[int, str]]:
     """Numbered template lines with requires lines removed and each section whose
-    records are absent replaced by its "not recorded yet" line."""
-    keep = [(n + 1, line) for n, line in enumerate(lines)]
-    for start, end, reqs in sorted(sections(lines), reverse=True):
+    records are absent replaced by its "not recorded yet" line (a section inside a
+    replaced one goes with it)."""
+    drop: set[int] = set()
+    insert: dict[int, list[str]] = {}
+    for start, end, reqs in sections(lines):
+        if start in drop:
+            continue
         missing = [(n, cmd) for n, cmd in reqs if n not in records]
         if missing:
-            keep[start + 1 : end] = [(0, ""), (0, not_recorded(missing)), (0, "")]
+            drop.update(range(start + 1, end))
+            insert[start + 1] = ["", not_recorded(missing), ""]
         else:
-            del keep[start + 1]
-    return keep
+            drop.add(start + 1)
+    out: list[tuple[int, str]] = []
+    for n, line in enumerate(lines):
+        out += [(0, text) for text in insert.get(n, [])]
+        if n not in drop:
+            out.append((n + 1, line))
+    return out
 
 
 def is_prose(line: str) -> bool:
@@ -445,6 +455,23 @@ def mismatches(doc: str, expected: str) -> list[str]:
     return out
 
 
+def without_command(records: Records) -> list[str]:
+    """Records that do not say which command line wrote them (no ``command``,
+    ``commands`` or ``provenance.command_line``)."""
+    return [
+        name
+        for name, rec in records.items()
+        if not (
+            isinstance(rec, dict)
+            and (
+                rec.get("command")
+                or rec.get("commands")
+                or (rec.get("provenance") or {}).get("command_line")
+            )
+        )
+    ]
+
+
 def check(doc_path: Path, template_path: Path, results: Path) -> list[str]:
     """Mismatches between ``doc_path`` and the doc the records give (empty: in sync);
     raises TemplateError if the records cannot fill the template."""
@@ -467,6 +494,8 @@ def main(argv: list[str] | None = None) -> int:
             for p in problems:
                 print(p)
             print(f"{args.out}: {len(problems)} mismatch(es) with the records")
+            if unnamed := without_command(load_records(args.results)):
+                print("note: no command line recorded in " + ", ".join(unnamed))
             return 1 if problems else 0
         text = render(args.template.read_text(), load_records(args.results))
     except TemplateError as exc:

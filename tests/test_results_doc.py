@@ -83,6 +83,7 @@ difference {{=sub(fake.json:rows[0].value, fake.json:rows[1].value):+.2f}}; slop
 This {{other.json:x}} is never rendered.
 
 ### Absent too
+{{requires fake.json=python fake.py}}
 
 {{other.json:y}}
 
@@ -141,6 +142,13 @@ def test_every_unfillable_placeholder_is_reported(tmp_path):
     assert any("summary.strain" in p and "no field 'strain'" in p for p in problems)
     assert any("summary.ok" in p for p in problems)
     assert all(p.startswith("template line ") for p in problems)
+
+
+def test_records_without_a_command_line_are_named():
+    records = {"a.json": {"command": "python a.py"}, "b.json": {"commands": ["x"]},
+               "c.json": {"provenance": {"command_line": "sulcus-lab solve"}},
+               "d.json": {"machine": {}}}  # fmt: skip
+    assert gen.without_command(records) == ["d.json"]
 
 
 def test_ambiguous_selector_is_an_error(tmp_path):
