@@ -23,7 +23,8 @@ placeholder filled from a record, so no number in the doc is typed by hand:
   level) becomes one "not recorded yet: run `COMMAND`" line instead of failing.
 
 Formatting: exponents are compact (``2.0e-3``), a leading minus is U+2212, ``,``
-grouping becomes a space, integral ``d`` formats accept floats, booleans read yes/no.
+grouping becomes a space, integral ``d`` formats accept floats, booleans read yes/no;
+prose paragraphs are re-wrapped to 88 columns after filling (tables are left as is).
 """
 
 from __future__ import annotations
