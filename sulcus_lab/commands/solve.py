@@ -5,6 +5,11 @@ Scenes: ``biot`` (linearized spectrum of a compressed block: the critical stretc
 ``strip`` (the bent strip's bifurcation diagrams for one or more skin stiffnesses B).
 Writes ``OUT/summary.json`` (headline numbers) and ``OUT/states.h5`` (biot, halfspace)
 or ``OUT/branches.h5`` (strip), each atomically.
+
+The strip family is a sweep (:mod:`sulcus_lab.strip_sweep`): one job per B, each
+writing ``OUT/B=.../branches.h5``, run in this process, a local pool (``--jobs N``) or
+on Dask (``--scheduler``, ``--cluster slurm``); a re-run of the same command skips
+complete diagrams and continues stopped ones (``--force``: all again).
 """
 
 from __future__ import annotations
@@ -12,12 +17,14 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import sys
 import time
 from pathlib import Path
 from typing import Any
 
 from sulcus_lab.atomic import atomic_file
 from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.executor import add_executor_arguments, spec_from_args
 from sulcus_lab.h5io import Quantity, write_h5
 from sulcus_lab.progress import progress_bar
 from sulcus_lab.provenance import provenance
@@ -55,8 +62,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "to serve as force models for compare/fit-force)",
     )
     parser.add_argument(
+        "--max-wall-s",
+        type=float,
+        default=None,
+        help="strip: stop each diagram after this many seconds (a re-run continues it)",
+    )
+    parser.add_argument(
+        "--max-steps",
+        type=int,
+        default=None,
+        help="strip: stop each diagram after this many continuation steps (a re-run "
+        "continues it)",
+    )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="strip: compute every diagram again, even complete ones",
+    )
+    parser.add_argument(
         "--no-progress", action="store_true", help="do not draw progress bars"
     )
+    add_executor_arguments(parser, what="strip diagrams (one per B)")
 
 
 def _to_tree(arrays: Any) -> Any:
@@ -107,8 +133,86 @@ def _params(args: argparse.Namespace) -> list[dict[str, Any]]:
     return [{**common, "B": args.B or [1e-7], "quick": bool(args.quick)}]
 
 
+def _strip_only(args: argparse.Namespace) -> None:
+    """The sweep options are for the strip scene only."""
+    given = [
+        opt
+        for opt, val in (
+            ("--max-wall-s", args.max_wall_s),
+            ("--max-steps", args.max_steps),
+            ("--force", args.force or None),
+            ("--jobs", args.jobs),
+            ("--scheduler", args.scheduler),
+            ("--cluster", args.cluster),
+        )
+        if val is not None
+    ]
+    if given and args.scene != "strip":
+        raise PipelineInputError(
+            f"{given[0]} is for the strip scene (a sweep over B), not {args.scene!r}"
+        )
+
+
+def _controls(args: argparse.Namespace) -> dict[str, Any]:
+    """The caps of this run (``trace_strip``'s max_wall_s, max_steps)."""
+    out: dict[str, Any] = {}
+    if args.max_wall_s is not None:
+        if not args.max_wall_s > 0:
+            raise PipelineInputError(
+                f"--max-wall-s {args.max_wall_s}: expected seconds > 0"
+            )
+        out["max_wall_s"] = args.max_wall_s
+    if args.max_steps is not None:
+        if args.max_steps < 1:
+            raise PipelineInputError(f"--max-steps {args.max_steps}: expected >= 1")
+        out["max_steps"] = args.max_steps
+    return out
+
+
+def _run_strip(args: argparse.Namespace, params: dict[str, Any]) -> int:
+    """The strip family as a sweep of one job per B (see the module docstring)."""
+    from sulcus_lab import strip_sweep
+
+    Bs = [float(b) for b in params["B"]]
+    twice = sorted({b for b in Bs if Bs.count(b) > 1})
+    if twice:
+        raise PipelineInputError(f"--B {twice[0]!r} is given twice; give each B once")
+    options = {
+        "quick": params["quick"],
+        "element": params.get("element"),
+        "ds_max": params.get("ds_max"),
+    }
+    spec = spec_from_args(args)
+    planned = strip_sweep.plan_sweep(
+        Bs, args.out, options, _controls(args), force=args.force
+    )
+    report = strip_sweep.run_sweep(planned, spec, progress=not args.no_progress)
+    summary = strip_sweep.write_index(args.out, report, params)
+    for e in report.entries:
+        print(
+            f"{e['dir']}: {e['action']} ({e['reason']})"
+            + (f"; {e['status']}: {e['message']}" if "status" in e else "")
+        )
+    if summary is not None:
+        print(json.dumps(summary, indent=1, default=float))
+    lines = strip_sweep.failure_lines(report)
+    for line in lines:
+        print(line, file=sys.stderr)
+    if lines:
+        print(
+            f"{len(lines)} of {len(report.entries)} diagrams failed; re-run the same "
+            "command to retry them",
+            file=sys.stderr,
+        )
+    return 1 if lines else 0
+
+
 def run(args: argparse.Namespace) -> int:
+    _strip_only(args)
     runs = _params(args)
+    args.out.mkdir(parents=True, exist_ok=True)
+    if args.scene == "strip":
+        return _run_strip(args, runs[0])
     module = importlib.import_module(f"solver.scenes.{args.scene}")
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -128,13 +232,8 @@ def run(args: argparse.Namespace) -> int:
     summary.setdefault("wall_time_s", wall)
     summary["scene"] = args.scene
     prov = provenance(parameters={"scene": args.scene, "runs": runs})
-    if args.scene == "strip":
-        from sulcus_lab.branch_io import write_branches
-
-        write_branches(out / "branches.h5", results[-1].branches, provenance=prov)
-    else:
-        tree = {f"run_{k}": _to_tree(r.arrays()) for k, r in enumerate(results)}
-        write_h5(out / "states.h5", tree if len(results) > 1 else tree["run_0"], prov)
+    tree = {f"run_{k}": _to_tree(r.arrays()) for k, r in enumerate(results)}
+    write_h5(out / "states.h5", tree if len(results) > 1 else tree["run_0"], prov)
     with atomic_file(out / "summary.json") as fh:
         json.dump({"summary": summary, "provenance": prov}, fh, indent=1, default=float)
     print(json.dumps(summary, indent=1, default=float))
