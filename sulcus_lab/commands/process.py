@@ -1,6 +1,8 @@
 """``sulcus-lab process DIR [DIR ...]``: analyse experiment folders into
-``DIR/processed/`` (several folders: independent jobs, ``--jobs N`` processes, each
-folder's output written atomically so a failure loses only that folder)."""
+``DIR/processed/`` (several folders: independent jobs through
+:mod:`sulcus_lab.executor`, in this process, ``--jobs N`` processes or on Dask; each
+folder's output written atomically so a failure loses only that folder, and its
+messages written to ``DIR/processed.log``)."""
 
 from __future__ import annotations
 
@@ -8,6 +10,10 @@ import argparse
 from pathlib import Path
 
 from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.executor import add_executor_arguments, spec_from_args
+
+#: a batch job's messages, beside its ``processed/`` folder
+LOG = "processed.log"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -20,10 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="output folder (default: DIR/processed; one DIR only); replaced whole",
     )
-    parser.add_argument(
-        "--jobs", type=int, default=1, help="folders processed in parallel (default 1)"
-    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_executor_arguments(parser, what="folders")
 
 
 def _report(res) -> list[str]:
@@ -48,16 +52,27 @@ def _report(res) -> list[str]:
     return lines
 
 
-def _process_quietly(folder: Path) -> list[str]:
+def process_job(folder: Path) -> list[str]:
+    """One folder of a batch (runs on a worker): its messages go to
+    ``DIR/processed.log``; returns the report lines."""
     from sulcus_lab.process import process_folder
 
-    return _report(process_folder(folder, progress=False, say=lambda m: None))
+    with open(Path(folder) / LOG, "w") as log:
+
+        def say(message: str) -> None:
+            log.write(message + "\n")
+            log.flush()
+
+        lines = _report(process_folder(folder, progress=False, say=say))
+        log.write("\n".join(lines) + "\n")
+    return lines
 
 
 def run(args: argparse.Namespace) -> int:
     from sulcus_lab.process import process_folder
 
-    if len(args.dirs) == 1:
+    spec = spec_from_args(args)
+    if len(args.dirs) == 1 and not spec.uses_dask:
         res = process_folder(args.dirs[0], progress=not args.no_progress, out=args.out)
         print("\n".join(_report(res)))
         return 0
@@ -66,18 +81,21 @@ def run(args: argparse.Namespace) -> int:
             f"--out {args.out}: one output folder cannot hold {len(args.dirs)} "
             "experiments; leave --out out (each goes to DIR/processed)"
         )
-    from sulcus_lab.jobs import run_jobs
+    from sulcus_lab.executor import run_jobs
 
-    outcomes = run_jobs(
-        _process_quietly,
-        list(args.dirs),
-        jobs=args.jobs,
-        desc="folders",
-        progress=not args.no_progress,
+    outcomes = sorted(
+        run_jobs(
+            process_job,
+            list(args.dirs),
+            spec,
+            desc="folders",
+            progress=not args.no_progress,
+        ),
+        key=lambda o: o.index,
     )
     for o in outcomes:
         print(f"== {o.item}")
-        print("\n".join(o.result) if o.ok else f"failed: {o.error}")
+        print("\n".join(o.result) if o.ok else f"failed: {o.params}: {o.error}")
     failed = [o for o in outcomes if not o.ok]
     if failed:
         print(f"{len(failed)} of {len(outcomes)} folders failed")

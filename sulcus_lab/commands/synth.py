@@ -8,6 +8,7 @@ strip simulation (:func:`sulcus_lab.synth.default_sim`).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 from pathlib import Path
@@ -15,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.executor import add_executor_arguments, spec_from_args
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -57,9 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="write COUNT twins OUT/twin_000 ... with seeds SEED, SEED+1, ... "
         "(each written atomically; a failed one loses only itself)",
     )
-    parser.add_argument(
-        "--jobs", type=int, default=1, help="parallel processes for --count"
-    )
+    add_executor_arguments(parser, what="twins of --count")
 
 
 def _sim_from_json(path: Path, fold: float | None, vanish: float | None):
@@ -183,26 +183,37 @@ def run(args: argparse.Namespace) -> int:
             sim = _sim_from_h5(args.sim, args.length_mm)
         else:
             sim = _sim_from_json(args.sim, args.fold_gap_mm, args.vanishing_gap_mm)
-    if args.count < 1 or args.jobs < 1:
-        raise PipelineInputError(
-            f"--count and --jobs must be >= 1, got {args.count} and {args.jobs}."
-        )
+    if args.count < 1:
+        raise PipelineInputError(f"--count {args.count}: expected >= 1")
+    spec = spec_from_args(args)
     if args.count == 1:
         print(_one(args, sim, args.seed, args.out, progress=True))
         return 0
     from functools import partial
 
-    from sulcus_lab.jobs import run_jobs
+    from sulcus_lab.executor import run_jobs
 
     jobs = [(args.seed + i, args.out / f"twin_{i:03d}") for i in range(args.count)]
-    outcomes = run_jobs(
-        partial(_one_job, args, sim), jobs, jobs=args.jobs, desc="twins"
+    outcomes = sorted(
+        run_jobs(partial(_one_job, args, sim), jobs, spec, desc="twins"),
+        key=lambda o: o.index,
     )
     for o in outcomes:
-        print(o.result if o.ok else f"failed: {o.item[1]}: {o.error}")
+        print(
+            o.result
+            if o.ok
+            else f"failed: seed {o.params[0]}, {o.params[1]}: {o.error}"
+        )
     return 0 if all(o.ok for o in outcomes) else 1
 
 
 def _one_job(args: argparse.Namespace, sim, job: tuple[int, Path]) -> str:
+    """One twin of ``--count`` (runs on a worker); its progress goes to
+    ``OUT/twin_NNN.log`` beside it."""
     seed, out = job
-    return _one(args, sim, seed, out, False)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with open(out.with_name(out.name + ".log"), "w") as log:
+        with contextlib.redirect_stdout(log):
+            line = _one(args, sim, seed, out, False)
+        log.write(line + "\n")
+    return line
