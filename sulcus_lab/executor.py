@@ -291,7 +291,8 @@ def _dask_backend(client: Any, name: str) -> Backend:
 def _scheduler_backend(address: str) -> Iterator[Backend]:
     distributed = _import_distributed("--scheduler")
     try:
-        client = distributed.Client(address, timeout="10s")
+        # waits distributed.comm.timeouts.connect (dask config, 30 s by default)
+        client = distributed.Client(address)
     except (OSError, TimeoutError, ValueError) as exc:
         raise PipelineInputError(
             f"--scheduler {address}: cannot connect ({exc}); expected the address of "

@@ -19,7 +19,7 @@ from sulcus_lab.provenance import file_sha256
 
 pytestmark = pytest.mark.slow
 
-BS = ("1e-6", "1e-7")
+BS = ("1e-5", "1e-6")
 
 
 def _argv(out: Path, *more: str) -> list[str]:
@@ -50,7 +50,7 @@ def test_a_capped_sweep_stops_and_its_rerun_finishes_only_what_is_missing(tmp_pa
     argv = _argv(out, "--jobs", "2", "--max-wall-s", "1")
     assert main(argv) == 0
     cat = _catalog(out)
-    assert set(cat) == {"B=1e-06", "B=1e-07"}
+    assert set(cat) == {"B=1e-05", "B=1e-06"}
     for e in cat.values():
         assert (e["action"], e["status"]) == ("run", "stopped"), e
         assert "max_wall_s=1" in e["message"]
@@ -59,39 +59,41 @@ def test_a_capped_sweep_stops_and_its_rerun_finishes_only_what_is_missing(tmp_pa
         assert "point 1:" in (out / d / "log.txt").read_text()
     first = {d: read_branches(out / d / "branches.h5")[0] for d in cat}
 
-    _mark_complete(out / "B=1e-06")
-    done_hash = file_sha256(out / "B=1e-06" / "branches.h5")
+    _mark_complete(out / "B=1e-05")
+    done_hash = file_sha256(out / "B=1e-05" / "branches.h5")
     assert main(argv) == 0
     cat = _catalog(out)
-    assert cat["B=1e-06"]["action"] == "skipped"
-    assert file_sha256(out / "B=1e-06" / "branches.h5") == done_hash
-    assert cat["B=1e-07"]["action"] == "resumed", cat["B=1e-07"]
-    resumed = read_branches(out / "B=1e-07" / "branches.h5")[0]
-    before = first["B=1e-07"]
+    assert cat["B=1e-05"]["action"] == "skipped"
+    assert file_sha256(out / "B=1e-05" / "branches.h5") == done_hash
+    assert cat["B=1e-06"]["action"] == "resumed", cat["B=1e-06"]
+    resumed = read_branches(out / "B=1e-06" / "branches.h5")[0]
+    before = first["B=1e-06"]
     assert len(resumed.points) > len(before.points)
     np.testing.assert_array_equal(
         [p.delta for p in resumed.points[: len(before.points)]],
         [p.delta for p in before.points],
     )
-    assert (out / "B=1e-07" / "log.txt").read_text().count("== resume") == 1
+    assert (out / "B=1e-06" / "log.txt").read_text().count("== resume") == 1
 
     # the driver's index: every diagram, descending B, as figures/compare read it
     index = read_branches(out / "branches.h5")
-    assert [b.B for b in index] == [1e-6, 1e-7]
-    assert [len(b.points) for b in index] == [len(first["B=1e-06"].points)] + [
+    assert [b.B for b in index] == [1e-5, 1e-6]
+    assert [len(b.points) for b in index] == [len(first["B=1e-05"].points)] + [
         len(resumed.points)
     ]
     summary = json.loads((out / "summary.json").read_text())["summary"]
-    assert summary["B"] == [1e-6, 1e-7] and summary["status"] == [
+    assert summary["B"] == [1e-5, 1e-6] and summary["status"] == [
         "complete",
         "stopped",
     ]
 
     # a missing diagram is run, the others untouched; --force runs all
-    shutil.rmtree(out / "B=1e-07")
+    shutil.rmtree(out / "B=1e-06")
     assert main(argv) == 0
     cat = _catalog(out)
-    assert (cat["B=1e-06"]["action"], cat["B=1e-07"]["action"]) == ("skipped", "run")
+    assert (cat["B=1e-05"]["action"], cat["B=1e-06"]["action"]) == ("skipped", "run")
+    assert main([*argv, "--force"]) == 0
+    assert [e["action"] for e in _catalog(out).values()] == ["run", "run"]
 
 
 def test_a_failed_diagram_loses_only_itself_and_is_retried(
@@ -101,27 +103,27 @@ def test_a_failed_diagram_loses_only_itself_and_is_retried(
 
     real = strip_sweep._fresh
 
-    def fail_for_1e7(job, progress):
-        if job.B == 1e-7:
+    def fail_for_1e6(job, progress):
+        if job.B == 1e-6:
             raise RuntimeError("solver exploded")
         return real(job, progress)
 
     out = tmp_path / "strip"
     argv = _argv(out, "--max-steps", "1")
-    monkeypatch.setattr(strip_sweep, "_fresh", fail_for_1e7)
+    monkeypatch.setattr(strip_sweep, "_fresh", fail_for_1e6)
     assert main(argv) == 1
     err = capsys.readouterr().err
-    assert "failed: B=1e-07 (parameters {'scene': 'strip', 'B': 1e-07" in err
+    assert "failed: B=1e-06 (parameters {'scene': 'strip', 'B': 1e-06" in err
     assert "RuntimeError: solver exploded" in err
     cat = _catalog(out)
-    assert (cat["B=1e-06"]["action"], cat["B=1e-07"]["action"]) == ("run", "failed")
-    assert [b.B for b in read_branches(out / "branches.h5")] == [1e-6]
+    assert (cat["B=1e-05"]["action"], cat["B=1e-06"]["action"]) == ("run", "failed")
+    assert [b.B for b in read_branches(out / "branches.h5")] == [1e-5]
 
     monkeypatch.setattr(strip_sweep, "_fresh", real)
     assert main(argv) == 0
     cat = _catalog(out)
-    assert (cat["B=1e-06"]["action"], cat["B=1e-07"]["action"]) == ("resumed", "run")
-    assert [b.B for b in read_branches(out / "branches.h5")] == [1e-6, 1e-7]
+    assert (cat["B=1e-05"]["action"], cat["B=1e-06"]["action"]) == ("resumed", "run")
+    assert [b.B for b in read_branches(out / "branches.h5")] == [1e-5, 1e-6]
 
 
 @pytest.mark.parametrize(

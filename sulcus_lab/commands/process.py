@@ -94,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
         key=lambda o: o.index,
     )
     for o in outcomes:
-        print(f"== {o.item}")
+        print(f"== {o.params}")
         print("\n".join(o.result) if o.ok else f"failed: {o.params}: {o.error}")
     failed = [o for o in outcomes if not o.ok]
     if failed:
