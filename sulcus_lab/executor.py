@@ -228,6 +228,7 @@ class RestartingProcessPool(Executor):
         return outer
 
     def _launch(self, outer: Future, fn, args, kwargs, attempt: int) -> None:
+        """Run the call on the current pool; settle ``outer`` when it ends."""
         with self._lock:
             pool = self._pool
         try:
@@ -238,6 +239,8 @@ class RestartingProcessPool(Executor):
             return
 
         def settle(done: Future) -> None:
+            if outer.cancelled():
+                return
             exc = done.exception()
             if isinstance(exc, BrokenProcessPool) and attempt < self._max_attempts:
                 self._replace(pool)
@@ -250,6 +253,7 @@ class RestartingProcessPool(Executor):
         inner.add_done_callback(settle)
 
     def _replace(self, broken: ProcessPoolExecutor) -> None:
+        """A fresh pool instead of ``broken`` (once, whichever call notices first)."""
         with self._lock:
             if self._pool is broken:
                 broken.shutdown(wait=False, cancel_futures=False)
@@ -271,6 +275,7 @@ class Backend:
 
 
 def _import_distributed(option: str):
+    """``distributed``, or the one-line error saying how to install it."""
     try:
         import distributed
     except ImportError as exc:
@@ -281,6 +286,8 @@ def _import_distributed(option: str):
 
 
 def _dask_backend(client: Any, name: str) -> Backend:
+    """A Dask client's executor; its slots are the cluster's worker threads now."""
+
     def slots() -> int:
         return max(1, sum(client.nthreads().values()))
 
@@ -289,6 +296,7 @@ def _dask_backend(client: Any, name: str) -> Backend:
 
 @contextlib.contextmanager
 def _scheduler_backend(address: str) -> Iterator[Backend]:
+    """A client of the running scheduler at ``address``."""
     distributed = _import_distributed("--scheduler")
     try:
         # waits distributed.comm.timeouts.connect (dask config, 30 s by default)
@@ -306,6 +314,7 @@ def _scheduler_backend(address: str) -> Iterator[Backend]:
 
 @contextlib.contextmanager
 def _slurm_backend(spec: ExecutorSpec) -> Iterator[Backend]:
+    """A SLURMCluster scaled as configured, and a client of it; both closed after."""
     distributed = _import_distributed("--cluster slurm")
     try:
         from dask_jobqueue import SLURMCluster
@@ -358,12 +367,13 @@ def open_backend(spec: ExecutorSpec) -> Iterator[Backend]:
 
 
 def _error_text(exc: BaseException) -> str:
+    """``Type: message`` of a job's exception."""
     return f"{type(exc).__name__}: {exc}"
 
 
 def _bar(total: int, desc: str, progress: bool) -> tqdm:
     """One bar over jobs, to stderr, drawn only on a terminal."""
-    shown = progress and total > 1 and sys.stderr.isatty()
+    shown = progress and total > 0 and sys.stderr.isatty()
     return tqdm(total=total, desc=desc, disable=not shown, file=sys.stderr)
 
 
@@ -389,6 +399,7 @@ def run_jobs(
 def _drain(
     backend: Backend, fn: Callable[[Any], Any], items: list[Any], bar: tqdm
 ) -> Iterator[JobOutcome]:
+    """Submit while slots are free, yield outcomes as futures finish."""
     waiting = list(range(len(items)))[::-1]
     running: dict[Future, int] = {}
     n_done = n_failed = 0

@@ -68,6 +68,8 @@ class StripJob:
 
 
 def _log_progress(log: TextIO) -> Callable[[int, int | None, str], None]:
+    """A solver ``progress`` callback writing one time-stamped line per point."""
+
     def progress(done: int, total: int | None, message: str = "") -> None:
         stamp = datetime.now(UTC).strftime("%H:%M:%S")
         log.write(f"{stamp} point {done}: {message}\n")
@@ -77,6 +79,7 @@ def _log_progress(log: TextIO) -> Callable[[int, int | None, str], None]:
 
 
 def _fresh(job: StripJob, progress) -> tuple[Any, dict[str, Any]]:
+    """A new diagram (the solver's own ``solve`` for one B); with its parameters."""
     from solver.scenes import strip
 
     opts = {k: v for k, v in job.options.items() if v is not None}
@@ -85,6 +88,7 @@ def _fresh(job: StripJob, progress) -> tuple[Any, dict[str, Any]]:
 
 
 def _resume(job: StripJob, progress) -> tuple[Any, dict[str, Any]]:
+    """The stored diagram continued from its last point, joined to it."""
     from solver.scenes.strip import resume_strip
 
     prior = read_branches(Path(job.job_dir) / BRANCHES)[0]
@@ -165,7 +169,10 @@ def plan_sweep(
     return planned
 
 
-def _entry(job: StripJob, reason: str, record: dict | None, error: str | None):
+def _entry(
+    job: StripJob, reason: str, record: dict | None, error: str | None
+) -> dict[str, Any]:
+    """The catalog entry of one B."""
     action = {"run": "run", "resume": "resumed", "skip": "skipped"}[job.action]
     entry: dict[str, Any] = {
         "B": job.B,

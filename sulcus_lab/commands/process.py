@@ -77,9 +77,13 @@ def run(args: argparse.Namespace) -> int:
         print("\n".join(_report(res)))
         return 0
     if args.out is not None:
+        what = (
+            f"one output folder cannot hold {len(args.dirs)} experiments"
+            if len(args.dirs) > 1
+            else "is for a folder processed in this process, not on Dask"
+        )
         raise PipelineInputError(
-            f"--out {args.out}: one output folder cannot hold {len(args.dirs)} "
-            "experiments; leave --out out (each goes to DIR/processed)"
+            f"--out {args.out}: {what}; leave --out out (each goes to DIR/processed)"
         )
     from sulcus_lab.executor import run_jobs
 
