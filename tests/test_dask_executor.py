@@ -7,16 +7,16 @@ Skipped when the ``cluster`` extra (dask, distributed) is not installed."""
 from __future__ import annotations
 
 import json
-import os
 import shutil
-import signal
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 distributed = pytest.importorskip("distributed")
+
+import dying_jobs  # noqa: E402
+from dying_jobs import always_kill_own_worker, kill_own_worker_once  # noqa: E402
 
 from sulcus_lab.branch_io import SCALARS, read_branches  # noqa: E402
 from sulcus_lab.cli import main  # noqa: E402
@@ -34,8 +34,8 @@ def scheduler():
     import cloudpickle
     import dask
 
-    # the workers cannot import this test module: send its functions by value
-    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    # the workers cannot import the tests' modules: send their functions by value
+    cloudpickle.register_pickle_by_value(dying_jobs)
     with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
         cluster = distributed.LocalCluster(
             n_workers=2,
@@ -48,7 +48,7 @@ def scheduler():
         yield cluster.scheduler_address
     finally:
         cluster.close()
-        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+        cloudpickle.unregister_pickle_by_value(dying_jobs)
 
 
 def _no_wall_times(tree):
@@ -104,24 +104,6 @@ def test_a_process_batch_on_dask_equals_the_local_pool(tmp_path, scheduler):
             assert "wrote" in (Path(d) / "processed.log").read_text()
     assert runs["local"] == runs["dask"]
     assert runs["dask"][0]["cycles"], "no cycles found: the comparison is empty"
-
-
-def kill_own_worker_once(job: tuple[str, int]) -> int:
-    """Job ``(marker_dir, x)``: the first call with x == 2 kills its own worker
-    process (leaving a marker file); every other call returns x squared."""
-    marker_dir, x = job
-    marker = Path(marker_dir) / f"killed-{x}"
-    if x == 2 and not marker.exists():
-        marker.write_text(str(os.getpid()))
-        os.kill(os.getpid(), signal.SIGKILL)
-    return x * x
-
-
-def always_kill_own_worker(x: int) -> int:
-    """Job x: x == 2 kills its worker every time."""
-    if x == 2:
-        os.kill(os.getpid(), signal.SIGKILL)
-    return x * x
 
 
 def test_a_killed_worker_s_job_is_retried_and_the_others_kept(tmp_path, scheduler):

@@ -3,12 +3,11 @@ Dask flags without dask, and the SLURM configuration file."""
 
 from __future__ import annotations
 
-import os
-import signal
 import sys
 from pathlib import Path
 
 import pytest
+from dying_jobs import always_kill_own_worker, kill_own_worker_once
 
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.executor import (
@@ -23,23 +22,6 @@ from sulcus_lab.executor import (
 def _square_or_fail(x: int) -> int:
     if x == 3:
         raise ValueError("three is bad")
-    return x * x
-
-
-def kill_own_worker_once(job: tuple[str, int]) -> int:
-    """Job ``(marker, x)``: the first call with x == 2 kills its own process (leaving
-    the marker file behind); every other call returns x squared."""
-    marker, x = job
-    if x == 2 and not os.path.exists(marker):
-        Path(marker).write_text(str(os.getpid()))
-        os.kill(os.getpid(), signal.SIGKILL)
-    return x * x
-
-
-def always_kill_own_worker(x: int) -> int:
-    """Job x: x == 2 kills its process every time."""
-    if x == 2:
-        os.kill(os.getpid(), signal.SIGKILL)
     return x * x
 
 
@@ -61,10 +43,9 @@ def test_in_process_executor_is_a_concurrent_futures_executor():
 
 
 def test_a_killed_local_worker_is_replaced_and_its_job_retried(tmp_path):
-    marker = str(tmp_path / "killed-once")
-    jobs = [(marker, x) for x in (1, 2, 3, 4)]
+    jobs = [(str(tmp_path), x) for x in (1, 2, 3, 4)]
     out = list(run_jobs(kill_own_worker_once, jobs, ExecutorSpec(jobs=2)))
-    assert Path(marker).exists(), "the job never killed its worker: test is void"
+    assert (tmp_path / "killed-2").exists(), "the job never killed its worker"
     assert all(o.ok for o in out), [o.error for o in out]
     assert sorted(o.result for o in out) == [1, 4, 9, 16]
 
