@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import sys
 import threading
 import tomllib
@@ -323,6 +324,12 @@ def _slurm_backend(spec: ExecutorSpec) -> Iterator[Backend]:
             f"--cluster slurm needs dask-jobqueue, which is not installed: {_INSTALL}"
         ) from exc
     kwargs, scale = slurm_options(spec.cluster_config)
+    if shutil.which("sbatch") is None:
+        # dask-jobqueue would log the failed submissions and wait for workers forever
+        raise PipelineInputError(
+            "--cluster slurm: sbatch is not on PATH; run on a SLURM login node, or "
+            "start Dask workers yourself and give --scheduler ADDRESS"
+        )
     if spec.jobs is not None:
         scale = {"n": spec.jobs}
     try:

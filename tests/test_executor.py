@@ -145,6 +145,17 @@ def test_bad_slurm_config_names_the_file_and_the_problem(tmp_path, text, match):
     assert str(cfg) in str(info.value)
 
 
+def test_slurm_without_sbatch_is_one_line_not_a_hang(tmp_path, monkeypatch, capsys):
+    pytest.importorskip("dask_jobqueue")
+    from sulcus_lab.cli import main
+
+    monkeypatch.setenv("PATH", str(tmp_path))  # no sbatch here
+    argv = ["process", str(tmp_path / "a"), str(tmp_path / "b"), "--cluster", "slurm"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--cluster slurm: sbatch is not on PATH" in err[0]
+
+
 def test_the_slurm_options_make_a_job_script(tmp_path):
     pytest.importorskip("dask_jobqueue")
     from dask_jobqueue.slurm import SLURMJob
