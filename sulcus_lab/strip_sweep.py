@@ -92,6 +92,9 @@ def _resume(job: StripJob, progress) -> tuple[Any, dict[str, Any]]:
     from solver.scenes.strip import resume_strip
 
     prior = read_branches(Path(job.job_dir) / BRANCHES)[0]
+    if getattr(prior, "restart", None) is None:
+        progress(0, None, "no restart data stored: computing the diagram again")
+        return _fresh(job, progress)
     opts = {"ds_max": job.options["ds_max"]} if job.options.get("ds_max") else {}
     branch = resume_strip(
         prior.restart,  # type: ignore[attr-defined]
