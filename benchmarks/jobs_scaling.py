@@ -61,12 +61,13 @@ def _numbers(out: Path) -> dict[str, Any]:
 
 def timed_run(cmd: list[str], out: Path) -> dict[str, Any]:
     """Run ``cmd`` once; its wall time and the numbers it wrote."""
+    load = os.getloadavg()[0]
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed:\n{proc.stderr[-2000:]}")
-    return {"wall_time_s": wall, "numbers": _numbers(out)}
+    return {"wall_time_s": wall, "load_1min_before": load, "numbers": _numbers(out)}
 
 
 def main(argv: list[str] | None = None) -> int:
