@@ -200,7 +200,11 @@ def run_sweep(
 ) -> SweepReport:
     """Run the jobs that are not skipped; a failed job is an entry, not an error."""
     t0 = time.perf_counter()
-    todo = [job for job, _ in planned if job.action != "skip"]
+    # smallest B first: its finer mesh makes it the longest job, and starting the
+    # longest first keeps every worker busy to the end
+    todo = sorted(
+        (job for job, _ in planned if job.action != "skip"), key=lambda j: j.B
+    )
     results: dict[str, tuple[dict | None, str | None]] = {}
     for o in run_jobs(solve_strip_job, todo, spec, desc="diagrams", progress=progress):
         results[o.params.job_dir] = (o.result, o.error)
