@@ -4,9 +4,11 @@ The same family (quick mesh, a few B, every diagram capped at the same number of
 continuation steps so both runs do identical work) is solved by the command line a
 user types, ``sulcus-lab solve strip --quick --B ... --max-steps K --jobs N --out
 DIR``, in a fresh folder each time, alternating N = 1, 2 for ``--repeats`` rounds.
-Recorded: every wall time, the ratio t(jobs 1) / t(jobs 2) of each round and their
-median (2 = perfect use of two cores), whether both runs gave the same numbers, the
-load average before and after (the machine is shared), machine, versions and this
+Recorded: every wall time and CPU time (and so how many cores' worth of CPU each
+run got: on a shared machine that, not the code, can cap the speed-up), the ratio
+t(jobs 1) / t(jobs 2) of each round and their median (2 = perfect use of two cores),
+whether both runs gave the same numbers, the load average before and after (the
+machine is shared), machine, versions and this
 script's exact command line, into ``benchmarks/results/jobs_scaling.json``.
 
 Usage: ``python benchmarks/jobs_scaling.py [--B 1e-4 --B 1e-5 ...] [--max-steps 12]
@@ -18,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -59,15 +62,30 @@ def _numbers(out: Path) -> dict[str, Any]:
     }
 
 
+def _children_cpu_s() -> float:
+    """User + system CPU seconds of this process's finished children so far."""
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
 def timed_run(cmd: list[str], out: Path) -> dict[str, Any]:
     """Run ``cmd`` once; its wall time and the numbers it wrote."""
     load = os.getloadavg()[0]
+    cpu0 = _children_cpu_s()
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True)
     wall = time.perf_counter() - t0
+    cpu = _children_cpu_s() - cpu0
     if proc.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed:\n{proc.stderr[-2000:]}")
-    return {"wall_time_s": wall, "load_1min_before": load, "numbers": _numbers(out)}
+    return {
+        "wall_time_s": wall,
+        "cpu_time_s": cpu,
+        # cores' worth of CPU the run got: 2 would be both cores for --jobs 2
+        "cores_used": cpu / wall,
+        "load_1min_before": load,
+        "numbers": _numbers(out),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
