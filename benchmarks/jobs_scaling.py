@@ -8,8 +8,8 @@ Recorded: every wall time and CPU time (and so how many cores' worth of CPU each
 run got: on a shared machine that, not the code, can cap the speed-up), the ratio
 t(jobs 1) / t(jobs 2) of each round and their median (2 = perfect use of two cores),
 whether both runs gave the same numbers, the load average before and after (the
-machine is shared), machine, versions and this
-script's exact command line, into ``benchmarks/results/jobs_scaling.json``.
+machine is shared), machine, versions and this script's exact command line, into
+``benchmarks/results/jobs_scaling.json``.
 
 Usage: ``python benchmarks/jobs_scaling.py [--B 1e-4 --B 1e-5 ...] [--max-steps 12]
 [--repeats 2] [--out benchmarks/results/jobs_scaling.json]``.
