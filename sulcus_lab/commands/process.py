@@ -1,6 +1,8 @@
 """``sulcus-lab process DIR [DIR ...]``: analyse experiment folders into
-``DIR/processed/`` (several folders: independent jobs, ``--jobs N`` processes, each
-folder's output written atomically so a failure loses only that folder).
+``DIR/processed/`` (several folders: independent jobs through
+:mod:`sulcus_lab.executor`, in this process, ``--jobs N`` processes or on Dask; each
+folder's output written atomically so a failure loses only that folder, and its
+messages written to ``DIR/processed.log``).
 
 Batch mode prints, per folder, its results and one line per skipped analysis. Exit
 status: 2 when a folder failed (bad input), else 1 when an analysis was skipped in
@@ -12,6 +14,10 @@ import argparse
 from pathlib import Path
 
 from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.executor import add_executor_arguments, spec_from_args
+
+#: a batch job's messages, beside its ``processed/`` folder
+LOG = "processed.log"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -25,14 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="output folder (default: DIR/processed; one DIR only); replaced whole "
         "except its compare/ (the outputs of compare and fit-force)",
     )
-    parser.add_argument(
-        "-j",
-        "--jobs",
-        type=int,
-        default=1,
-        help="folders processed in parallel (default 1)",
-    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_executor_arguments(parser, what="folders")
 
 
 def _report(res) -> list[str]:
@@ -62,43 +62,58 @@ def _skipped(res) -> list[str]:
     return [f"{name}: skipped: {why}" for name, why in res.summary["skipped"].items()]
 
 
-def _process_quietly(folder: Path) -> tuple[list[str], list[str]]:
-    """(report lines, skipped-analysis lines) of one folder of a batch."""
+def process_job(folder: Path) -> tuple[list[str], list[str]]:
+    """One folder of a batch (runs on a worker): its messages go to
+    ``DIR/processed.log`` and the log; returns (report lines, skipped lines)."""
     from sulcus_lab.log import logger
     from sulcus_lab.process import process_folder
 
-    def say(msg: str) -> None:  # batch mode: every line names its folder
-        logger("process").info("%s: %s", folder, msg)
+    with open(Path(folder) / LOG, "w") as log:
 
-    res = process_folder(folder, progress=False, say=say)
-    skipped = _skipped(res)
-    return skipped + _report(res), skipped
+        def say(message: str) -> None:
+            log.write(message + "\n")
+            log.flush()
+            logger("process").info("%s: %s", folder, message)
+
+        res = process_folder(folder, progress=False, say=say)
+        skipped = _skipped(res)
+        lines = skipped + _report(res)
+        log.write("\n".join(lines) + "\n")
+    return lines, skipped
 
 
 def run(args: argparse.Namespace) -> int:
     from sulcus_lab.process import process_folder
 
-    if len(args.dirs) == 1:
+    spec = spec_from_args(args)
+    if len(args.dirs) == 1 and not spec.uses_dask:
         res = process_folder(args.dirs[0], progress=not args.no_progress, out=args.out)
         print("\n".join(_report(res)))
         return 0
     if args.out is not None:
-        raise PipelineInputError(
-            f"--out {args.out}: one output folder cannot hold {len(args.dirs)} "
-            "experiments; leave --out out (each goes to DIR/processed)"
+        what = (
+            f"one output folder cannot hold {len(args.dirs)} experiments"
+            if len(args.dirs) > 1
+            else "is for a folder processed in this process, not on Dask"
         )
-    from sulcus_lab.jobs import run_jobs
+        raise PipelineInputError(
+            f"--out {args.out}: {what}; leave --out out (each goes to DIR/processed)"
+        )
+    from sulcus_lab.executor import run_jobs
 
-    outcomes = run_jobs(
-        _process_quietly,
-        list(args.dirs),
-        jobs=args.jobs,
-        desc="folders",
-        progress=not args.no_progress,
+    outcomes = sorted(
+        run_jobs(
+            process_job,
+            list(args.dirs),
+            spec,
+            desc="folders",
+            progress=not args.no_progress,
+        ),
+        key=lambda o: o.index,
     )
     for o in outcomes:
-        print(f"== {o.item}")
-        print("\n".join(o.result[0]) if o.ok else f"failed: {o.error}")
+        print(f"== {o.params}")
+        print("\n".join(o.result[0]) if o.ok else f"failed: {o.params}: {o.error}")
     failed = [o for o in outcomes if not o.ok]
     partial = [o for o in outcomes if o.ok and o.result[1]]
     if failed:
@@ -106,6 +121,6 @@ def run(args: argparse.Namespace) -> int:
     if partial:
         print(
             f"{len(partial)} of {len(outcomes)} folders had skipped analyses: "
-            + ", ".join(str(o.item) for o in partial)
+            + ", ".join(str(o.params) for o in partial)
         )
     return 2 if failed else (1 if partial else 0)
