@@ -48,6 +48,10 @@ class Sample:
     refractive_index: float
     material: str | None = None
     shear_modulus_kPa: float | None = None
+    #: the model's skin stiffness B = (l_r / L_s)^3, or its regularization length
+    #: l_r; at most one (``solve strip --experiment`` defaults to B = 1e-11)
+    skin_B: float | None = None
+    regularization_length_mm: float | None = None
 
 
 @dataclass(frozen=True)
@@ -137,6 +141,8 @@ _SCHEMA: dict[str, dict[str, _Key]] = {
         "material": _Key("str", required=False),
         "refractive_index": _Key("index"),
         "shear_modulus_kPa": _Key("pos", required=False),
+        "skin_B": _Key("pos", required=False),
+        "regularization_length_mm": _Key("pos", required=False),
     },
     "protocol": {"step_mm": _Key("pos"), "dwell_s": _Key("pos")},
     "force": {

@@ -1194,7 +1194,7 @@ def solve(
             raise SolverInputError(f"B: expected values in (0, 1e-2), got {b!r}")
     opts = dict(options)
     if quick:
-        for k, v in quick_mesh().items():
+        for k, v in quick_mesh(float(opts.get("W", W_DEFAULT))).items():
             opts.setdefault(k, v)
     t0 = time.perf_counter()
     branches = [

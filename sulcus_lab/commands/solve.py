@@ -80,6 +80,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="strip: compute every diagram again, even complete ones",
     )
     parser.add_argument(
+        "--experiment",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="strip: the lab's slab is the scene: L_s/W_s from DIR/experiment.toml "
+        "[sample] length_mm/thickness_mm, B from --B, else [sample] skin_B or "
+        "regularization_length_mm, else the paper's B = 1e-11",
+    )
+    parser.add_argument(
+        "--no-restart",
+        action="store_true",
+        help="strip: do not store the continuation states (a small file, e.g. to "
+        "bundle; such a diagram cannot be resumed)",
+    )
+    parser.add_argument(
         "--no-progress", action="store_true", help="do not draw progress bars"
     )
     add_executor_arguments(parser, what="strip diagrams (one per B)")
@@ -130,7 +145,55 @@ def _params(args: argparse.Namespace) -> list[dict[str, Any]]:
         if not args.ds_max > 0:
             raise PipelineInputError(f"--ds-max {args.ds_max}: expected a step > 0")
         common["ds_max"] = args.ds_max
-    return [{**common, "B": args.B or [1e-7], "quick": bool(args.quick)}]
+    if args.no_restart:
+        common["keep_restart"] = False
+    Bs = args.B or [1e-7]
+    if args.experiment is not None:
+        Bs, common["W"] = _slab_of(args.experiment, args.B)
+    return [{**common, "B": Bs, "quick": bool(args.quick)}]
+
+
+#: aspect ratios L_s/W_s the strip scene is made for (mesh rules scale with W)
+ASPECT_RANGE = (4.0, 20.0)
+PAPER_B = 1e-11
+
+
+def _slab_of(folder: Path, Bs: list[float] | None) -> tuple[list[float], float]:
+    """(B values, W = W_s/L_s) of the lab's sample in ``folder/experiment.toml``."""
+    from analysis.config import parse_experiment
+    from sulcus_lab.mapping import scene_parameters
+
+    exp, problems = parse_experiment(folder)
+    if exp is None:
+        raise PipelineInputError(
+            f"--experiment {folder}: " + "; ".join(str(p) for p in problems[:3])
+        )
+    s = exp.sample
+    if s.skin_B is not None and s.regularization_length_mm is not None:
+        raise PipelineInputError(
+            f"{folder}/experiment.toml: [sample] gives both skin_B and "
+            "regularization_length_mm; give one"
+        )
+    if Bs:
+        B_list = [float(b) for b in Bs]
+    elif s.regularization_length_mm is not None:
+        B_list = [
+            scene_parameters(
+                s.length_mm, s.thickness_mm,
+                regularization_length_mm=s.regularization_length_mm,
+            ).B
+        ]  # fmt: skip
+    else:
+        B_list = [s.skin_B if s.skin_B is not None else PAPER_B]
+    aspect = scene_parameters(s.length_mm, s.thickness_mm, B=B_list[0]).aspect_ratio
+    lo, hi = ASPECT_RANGE
+    if not lo <= aspect <= hi:
+        raise PipelineInputError(
+            f"{folder}/experiment.toml: [sample] length_mm/thickness_mm = "
+            f"{s.length_mm:g}/{s.thickness_mm:g} = {aspect:.3g}; the strip scene "
+            f"takes aspect ratios {lo:g} … {hi:g}"
+        )
+    return B_list, 1.0 / aspect
 
 
 def _strip_only(args: argparse.Namespace) -> None:
@@ -141,6 +204,8 @@ def _strip_only(args: argparse.Namespace) -> None:
             ("--max-wall-s", args.max_wall_s),
             ("--max-steps", args.max_steps),
             ("--force", args.force or None),
+            ("--experiment", args.experiment),
+            ("--no-restart", args.no_restart or None),
             ("--jobs", args.jobs),
             ("--scheduler", args.scheduler),
             ("--cluster", args.cluster),
@@ -182,6 +247,9 @@ def _run_strip(args: argparse.Namespace, params: dict[str, Any]) -> int:
         "element": params.get("element"),
         "ds_max": params.get("ds_max"),
     }
+    for opt in ("W", "keep_restart"):  # absent: the solver's defaults (W = 1/9)
+        if opt in params:
+            options[opt] = params[opt]
     spec = spec_from_args(args)
     planned = strip_sweep.plan_sweep(
         Bs, args.out, options, _controls(args), force=args.force
