@@ -132,6 +132,12 @@ def test_skipped_analyses_are_logged(tmp_path, capsys):
     folder = tmp_path / "sample-a"
     shutil.copytree(SAMPLE, folder)
     (folder / "beads.png").unlink()
+    # a file named in experiment.toml but absent is an error: drop the section too
+    toml = folder / "experiment.toml"
+    text = toml.read_text()
+    start = text.index("[beads]")
+    end = text.find("\n[", start + 1)
+    toml.write_text(text[:start] + (text[end + 1 :] if end >= 0 else ""))
     assert main(["process", str(folder)]) == 0
     line = f"beads: skipped: no beads image (beads.png) in {folder}"
     assert line in capsys.readouterr().err.splitlines()
