@@ -29,6 +29,10 @@ from sulcus_lab.report import Report
 
 SAMPLE = "sample-a"
 BUNDLED_BRANCHES = "strip-demo/branches.h5"
+#: The paper's comparison (Fig. 4) uses B = 1e-11: a full-mesh diagram of the
+#: 36 x 4 mm sample is bundled (its command and commit are in its provenance).
+COMPARISON_BRANCHES = "strip-1e-11/branches.h5"
+COMPARISON_COMMAND = "sulcus-lab solve strip --B 1e-11 --no-restart --out DIR"
 DEMO_B = 1e-7
 #: Largest arclength step: dense enough along the smooth branch for the force model
 #: (the fit interpolates the computed points; the default steps are coarse far from
@@ -208,7 +212,7 @@ def run_demo(
     with progress_bar("ray-tracing states", enabled=progress) as bar:
         comp = compare_folder(
             exp_dir,
-            sim_dir / "branches.h5",
+            data_path(COMPARISON_BRANCHES),
             progress=lambda i, n: bar(i, n, ""),
         )
     timings["compare_s"] = time.perf_counter() - t0
@@ -216,6 +220,12 @@ def run_demo(
     cm = comp.summary["caustic_match"]
     report.add(
         "Simulated against measured (Fig. 4 and the SI force figure)",
+        "The simulation is the bundled full-mesh diagram for B = 1e-11 (the paper's "
+        f"value) of this 36 × 4 mm sample, made by `{COMPARISON_COMMAND}`; for "
+        "another slab make its own with `sulcus-lab solve strip --experiment "
+        "EXPERIMENT_DIR --out DIR` and compare with `sulcus-lab compare "
+        "EXPERIMENT_DIR --sim DIR/branches.h5`. No parameter is fitted to the "
+        "caustics. "
         "Left: the measured raster history; middle: the ray-traced one for the states "
         "the loading steps visit (one-way hysteresis), with the folder's laser "
         "profile, screen distance, refractive index and camera pixels; right: the "
