@@ -174,6 +174,15 @@ def _mkl_pardiso():
         lib = PyPardisoSolver().libmkl
     except Exception:  # no usable mkl_rt: the backend is unavailable
         return None
+    if not os.environ.get("MKL_NUM_THREADS"):
+        # one thread unless asked: on the strip's systems (10^4 unknowns) a second
+        # OpenMP thread costs more than it gains on a 2-core machine that also runs
+        # other work (measured: B = 1e-11 diagram 117 s with 1 thread, 143 s with 2,
+        # under load ~3), and parallel jobs (--jobs 2) each want one core
+        try:
+            lib.MKL_Set_Num_Threads(1)
+        except AttributeError:
+            pass
     fn = lib.pardiso
     ip = ctypes.POINTER(ctypes.c_int32)
     fn.argtypes = [

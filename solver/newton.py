@@ -282,7 +282,7 @@ def solve_kkt(
             return np.r_[gg + C.T @ nn, C @ zz - d]
 
         r = resid(z, nu, g)
-        phi = 0.5 * float(r @ r)
+        phi = 0.5 * float(np.einsum("i,i->", r, r))  # not BLAS: see strip.inner
         res_inf = float(np.abs(r).max()) if r.size else 0.0
         r0 = res_inf
         history.append(res_inf)
@@ -327,7 +327,7 @@ def solve_kkt(
                 nu_t = nu + alpha * dnu
                 g_t = np.asarray(problem.gradient(z_t), dtype=float)
                 r_t = resid(z_t, nu_t, g_t)
-                phi_t = 0.5 * float(r_t @ r_t)
+                phi_t = 0.5 * float(np.einsum("i,i->", r_t, r_t))
                 ok = np.isfinite(phi_t) and phi_t <= (1 - 2e-4 * alpha) * phi
                 if not line_search and not np.isfinite(phi_t):
                     ok = False

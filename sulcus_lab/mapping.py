@@ -319,3 +319,24 @@ def scene_parameters(
         B=float(B),
         regularization_length_mm=float(lr),
     )
+
+
+#: relative difference of aspect ratios L_s/W_s accepted between a diagram and a slab
+ASPECT_RTOL = 0.01
+
+
+def check_aspect_ratio(
+    diagram_aspect: float, length_mm: float, thickness_mm: float, source: str
+) -> None:
+    """Refuse a diagram computed for another slab shape: its ``aspect_ratio``
+    (L_s/W_s, recorded in branches.h5) must match the folder's sample
+    ``length_mm / thickness_mm`` to ``ASPECT_RTOL``."""
+    sample = float(length_mm) / float(thickness_mm)
+    a = float(diagram_aspect)
+    if not abs(a - sample) <= ASPECT_RTOL * sample:
+        raise PipelineInputError(
+            f"{source}: the diagram is for a slab of aspect ratio L_s/W_s = {a:.4g}, "
+            f"the folder's sample is {length_mm:g} × {thickness_mm:g} mm "
+            f"(L_s/W_s = {sample:.4g}); make a diagram for this slab with "
+            "`sulcus-lab solve strip --experiment DIR --out SIM`"
+        )

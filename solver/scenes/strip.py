@@ -176,6 +176,7 @@ class StripProblem:
             n_pressure=mp.n_p,
             solver=linear_solver,
         )
+        self._n_free_u = int(np.count_nonzero(self.free < mp.n_u))
         self.last_stability: dict[str, Any] | None = None
         self.index_counts = {"inertia": 0, "penalty": 0, "undecided": 0}
 
@@ -275,16 +276,19 @@ class StripProblem:
         # arclength on the displacements only (Euclidean on the free u dofs): the
         # step control acts on the state, so the near-vertical h-Delta curve at the
         # Biot point is resolved; pressures and multipliers carry no length.
-        nu = self.n_free_u
-        return float(np.dot(a[:nu], b[:nu]))
+        nu = self._n_free_u
+        # einsum, not np.dot: a BLAS ddot of 10^4 entries may start threads, which
+        # took 8 ms a call instead of 7 us on the shared 2-core machine (measured;
+        # 26 % of a diagram's time)
+        return float(np.einsum("i,i->", a[:nu], b[:nu]))
 
     def norm2_r(self, f):
         with np.errstate(over="ignore", invalid="ignore"):
-            return float(np.dot(f, f))  # inf for a diverged iterate: rejected
+            return float(np.einsum("i,i->", f, f))  # inf if diverged: rejected
 
     @property
     def n_free_u(self) -> int:
-        return int(np.count_nonzero(self.free < self.mp.n_u))
+        return self._n_free_u
 
     # --------------------------------------------------------------- outputs
     def measures(self, w, lam, active) -> dict[str, Any]:
