@@ -24,8 +24,11 @@ from sulcus_lab.provenance import machine, versions
 
 BENCHMARKS = (
     "solver_core",
+    "solver_speed",
+    "solver_speed_scenes",
     "halfspace",
     "continuation",
+    "critical_strains",
     "optics",
     "video",
     "twin_recovery",
