@@ -34,6 +34,7 @@ from optics.horseshoe import close_tip_cavity
 from solver.branch import Branch
 from sulcus_lab.atomic import atomic_file
 from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.force_model import ForceModel
 from sulcus_lab.forcefit import MeasuredForce
 from sulcus_lab.h5io import Quantity, read_h5, write_h5
 from sulcus_lab.jsonable import jsonable
@@ -74,6 +75,8 @@ def branch_data(branch: Branch) -> BranchData:
         branch.column("h"),
         branch.column("plate_force"),
         branch_labels(branch),
+        plate_force_slope=branch.column("plate_force_slope"),
+        point_label=np.array([p.label for p in branch.points], dtype=str),
     )
 
 
@@ -92,6 +95,21 @@ def model_curves(
             delta_to_gap_mm(d, length_mm), f, source=f"{source}, {label} branch"
         )
     return tuple(out)
+
+
+def smooth_force_model(
+    bd: BranchData, length_mm: float, source: str = "branch"
+) -> ForceModel:
+    """The compression model of ``compare`` and ``fit-force``: the stable smooth
+    branch's force as a function of the gap (mm), cubic Hermite with the branch's
+    dF/dDelta where stored (:mod:`sulcus_lab.force_model`); a note is logged when it
+    falls back to linear interpolation."""
+    from sulcus_lab.log import logger
+
+    model = bd.force_model(SMOOTH, length_mm, source)
+    if model.method != "hermite":
+        logger("compare").info("force model: %s", model.note)
+    return model
 
 
 def pick_branch(branches: list[Branch], B: float | None, source: str) -> Branch:
@@ -214,12 +232,22 @@ def compare_folder(
     match = compare_caustics(hist["image"], x_m, simulated, x_m, gap, cycle)
 
     # force: the stable smooth branch as the compression model
-    model_gap, model_f, unl_gap, unl_f = model_curves(bd, L, str(sim))
+    _, _, unl_gap, unl_f = model_curves(bd, L, str(sim))
+    fmodel = smooth_force_model(bd, L, str(sim))
+    model_gap, model_f = fmodel.gap_mm, fmodel.f
     measured = measured_force_from_results(read_h5(results_h5))
     loops = measured.loops()
     g_meas, f_meas, s_meas = measured.compression_branch()
     inside = (g_meas >= model_gap.min()) & (g_meas <= model_gap.max())
-    fit = fit_force(g_meas[inside], f_meas[inside], s_meas[inside], model_gap, model_f)
+    fit = fit_force(
+        g_meas[inside],
+        f_meas[inside],
+        s_meas[inside],
+        model_gap,
+        model_f,
+        model_slope_per_mm=fmodel.slope_given,
+    )
+    dense_gap, dense_f = fmodel.dense()
 
     out.mkdir(parents=True, exist_ok=True)
     figures: list[Path] = []
@@ -246,8 +274,8 @@ def compare_folder(
         loops,
         fit.scale,
         fit.offset_N,
-        model_gap,
-        model_f,
+        dense_gap,
+        dense_f,
         fitted_gap_mm=g_meas[inside],
         unloading_gap_mm=unl_gap,
         unloading_f=unl_f,
@@ -272,6 +300,8 @@ def compare_folder(
                 "n_points",
                 "status",
                 "message",
+                "model_method",
+                "model_note",
             )
         },
         "caustic_match": match.as_dict(),

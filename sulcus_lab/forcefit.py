@@ -4,7 +4,9 @@ Model (the paper's SI force figure: "we fitted the vertical scale and offset")::
 
     force_N(gap) = scale * F_model(gap) + offset_N
 
-``F_model`` is any model curve sampled on a gap grid (mm), linearly interpolated. With a
+``F_model`` is any model curve sampled on a gap grid (mm), interpolated by cubic Hermite
+where its slopes dF/dgap are given, linearly where not (:mod:`sulcus_lab.force_model`;
+a simulated branch carries its slopes, a ``curve.csv`` does not). With a
 simulated plate force ``f`` per unit depth in units of mu0 L_s, the physical force is
 ``mu0 * L_s * width * f`` (mu0 in Pa, lengths in m), so the fitted ``scale`` of a
 dimensionless curve estimates ``mu0 L_s width`` in N.
@@ -55,6 +57,8 @@ class ForceFitResult:
     status : 0 on success, 1 when the fit is exact (n = 2: no residual degrees of
         freedom, chi2_red is nan and the errors are the unscaled ones).
     message : one sentence on what was done.
+    model_method, model_note : how the model curve was interpolated ("hermite",
+        "mixed" or "linear", see :class:`sulcus_lab.force_model.ForceModel`).
     errors : "scaled" (covariance times chi2_red) or "absolute".
     correlation : correlation coefficient of the scale and offset estimates.
     """
@@ -71,6 +75,8 @@ class ForceFitResult:
     errors: str = "scaled"
     correlation: float = float("nan")
     gap_mm: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    model_method: str = "linear"
+    model_note: str = ""
 
     @property
     def success(self) -> bool:
@@ -93,6 +99,8 @@ class ForceFitResult:
             "gap_mm": [float(g) for g in self.gap_mm],
             "status": int(self.status),
             "message": self.message,
+            "model_method": self.model_method,
+            "model_note": self.model_note,
         }
 
 
@@ -167,6 +175,7 @@ def fit_force(
     model_gap_mm: object,
     model_f: object,
     errors: str = "scaled",
+    model_slope_per_mm: object | None = None,
 ) -> ForceFitResult:
     """Weighted linear least-squares fit ``force_N = scale * F_model(gap) + offset_N``.
 
@@ -174,8 +183,11 @@ def fit_force(
     ----------
     gap_mm, force_N, force_std_N : measured points (mm, N, N), one per equilibrated
         loading step; ``force_std_N`` > 0 gives the weights ``1 / std**2``.
-    model_gap_mm, model_f : the model curve (mm, any force unit), interpolated
-        linearly in gap; measured gaps outside its range are refused.
+    model_gap_mm, model_f : the model curve (mm, any force unit); measured gaps
+        outside its range are refused.
+    model_slope_per_mm : its slopes dF/dgap, per node ``(n,)`` or per interval end
+        ``(n - 1, 2)`` (see :func:`sulcus_lab.force_model.force_model`): cubic
+        Hermite interpolation where known, linear where NaN or not given.
     errors : "scaled" (default) multiplies the covariance ``(A^T W A)^-1`` by
         ``chi2_red``; "absolute" takes the std as the true standard errors.
 
@@ -215,8 +227,10 @@ def fit_force(
             "must be > 0 to weight the fit (a constant force window usually means a "
             "clipped or quantized sensor)."
         )
-    mg, mf = validate_model_curve(model_gap_mm, model_f)
-    fm = interpolate_model(g, mg, mf)
+    from sulcus_lab.force_model import force_model
+
+    model = force_model(model_gap_mm, model_f, model_slope_per_mm)
+    fm = model(g)
 
     n = g.size
     sw = 1.0 / s  # sqrt of the weights
@@ -270,6 +284,8 @@ def fit_force(
         errors=errors if dof > 0 else "absolute",
         correlation=corr,
         gap_mm=g,
+        model_method=model.method,
+        model_note=model.note,
     )
 
 

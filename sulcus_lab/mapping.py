@@ -22,10 +22,14 @@ it the sulcus has vanished and the slab is on the smooth branch again.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from sulcus_lab.errors import PipelineInputError
+
+if TYPE_CHECKING:
+    from sulcus_lab.force_model import ForceModel
 
 SMOOTH = "smooth"
 SULCUS = "sulcus"
@@ -86,6 +90,9 @@ class BranchData:
     plate_force : plate force per unit depth (mu0 L_s).
     branch : branch-type label per point, "smooth" or "sulcus" (other labels, e.g. of
         a connecting unstable branch, are kept but never visited).
+    plate_force_slope : dF/dDelta per point (mu0; NaN where not computed), for the
+        Hermite force model (:mod:`sulcus_lab.force_model`).
+    point_label : the solver's point label ("regular", "corner", "fold").
     """
 
     delta: np.ndarray
@@ -93,6 +100,8 @@ class BranchData:
     h: np.ndarray
     plate_force: np.ndarray
     branch: np.ndarray
+    plate_force_slope: np.ndarray | None = None
+    point_label: np.ndarray | None = None
 
     @classmethod
     def from_arrays(
@@ -102,18 +111,33 @@ class BranchData:
         h: object,
         plate_force: object,
         branch: object,
+        plate_force_slope: object | None = None,
+        point_label: object | None = None,
     ) -> BranchData:
-        """Validate and build; every array must have the same length."""
+        """Validate and build; every array must have the same length (the slopes
+        default to NaN, the point labels to "regular")."""
         d = np.asarray(delta, dtype=float)
         idx = np.asarray(index)
         hh = np.asarray(h, dtype=float)
         f = np.asarray(plate_force, dtype=float)
         lab = np.asarray(branch).astype(str)
+        slope = (
+            np.full(d.shape, np.nan)
+            if plate_force_slope is None
+            else np.asarray(plate_force_slope, dtype=float)
+        )
+        plab = (
+            np.full(d.shape, "regular")
+            if point_label is None
+            else np.asarray(point_label).astype(str)
+        )
         for name, arr in (
             ("index", idx),
             ("h", hh),
             ("plate_force", f),
             ("branch", lab),
+            ("plate_force_slope", slope),
+            ("point_label", plab),
         ):
             if arr.shape != d.shape:
                 raise PipelineInputError(
@@ -136,7 +160,15 @@ class BranchData:
                     "directions)."
                 )
             idx = idx.astype(int)
-        br = cls(delta=d, index=idx, h=hh, plate_force=f, branch=lab)
+        br = cls(
+            delta=d,
+            index=idx,
+            h=hh,
+            plate_force=f,
+            branch=lab,
+            plate_force_slope=slope,
+            point_label=plab,
+        )
         for label in (SMOOTH, SULCUS):
             if not np.any(br.stable(label)):
                 raise PipelineInputError(
@@ -173,6 +205,24 @@ class BranchData:
         _, first = np.unique(self.delta[ids], return_index=True)
         ids = ids[np.sort(first)]
         return self.delta[ids], self.h[ids], self.plate_force[ids], ids
+
+    def force_model(
+        self, label: str, length_mm: float, source: str = "branch"
+    ) -> ForceModel:
+        """The stable part of branch ``label`` as a Hermite
+        :class:`sulcus_lab.force_model.ForceModel` of the gap (mm)."""
+        from sulcus_lab.force_model import branch_force_model
+
+        d, _, f, ids = self.curve(label)
+        return branch_force_model(
+            d,
+            f,
+            self.plate_force_slope[ids],
+            self.point_label[ids],
+            ids,
+            length_mm,
+            source=f"{source}, {label} branch",
+        )
 
 
 @dataclass(frozen=True)

@@ -65,6 +65,16 @@ def model_from_h5(
     return model_curves(bd, length_mm, str(path))
 
 
+def slopes_from_h5(path: Path, length_mm: float, B: float | None = None) -> np.ndarray:
+    """End slopes dF/dgap (per mm, NaN where unknown) of each interval of the stable
+    smooth branch of :func:`model_from_h5`, for the Hermite force model."""
+    from sulcus_lab.branch_io import read_branches
+    from sulcus_lab.compare import branch_data, pick_branch, smooth_force_model
+
+    bd = branch_data(pick_branch(read_branches(path), B, str(path)))
+    return smooth_force_model(bd, length_mm, str(path)).slope_given
+
+
 def run(args: argparse.Namespace) -> int:
     from analysis.config import load_experiment
     from sulcus_lab.forcefit import fit_force, measured_force, read_model_curve_csv
@@ -74,9 +84,10 @@ def run(args: argparse.Namespace) -> int:
     model: Path = args.model
     if not model.is_file():
         raise PipelineInputError(f"--model {str(model)!r}: no such file.")
-    unload_g = unload_f = None
+    unload_g = unload_f = slopes = None
     if model.suffix.lower() in (".h5", ".hdf5"):
         mg, mf, unload_g, unload_f = model_from_h5(model, exp.sample.length_mm)
+        slopes = slopes_from_h5(model, exp.sample.length_mm)
     elif model.suffix.lower() == ".csv":
         mg, mf = read_model_curve_csv(model)
     else:
@@ -94,7 +105,9 @@ def run(args: argparse.Namespace) -> int:
             f"{exp_dir}: the force log has no equilibrated loading step before a "
             "sulcification."
         )
-    res = fit_force(gap, force, std, mg, mf, errors=args.errors)
+    res = fit_force(
+        gap, force, std, mg, mf, errors=args.errors, model_slope_per_mm=slopes
+    )
     force_files = [exp_dir / "experiment.toml"]
     if exp.force is not None and (exp_dir / exp.force.file).is_file():
         force_files.append(exp_dir / exp.force.file)
@@ -126,15 +139,17 @@ def run(args: argparse.Namespace) -> int:
         json.dump(doc, fh, indent=1, default=str)
 
     from sulcus_lab.figures_compare import plot_force_fit
+    from sulcus_lab.force_model import force_model
 
     loops = measured.loops()
+    dense_g, dense_f = force_model(mg, mf, slopes).dense()
     plot_force_fit(
         out_dir / "force_fit.png",
         loops,
         res.scale,
         res.offset_N,
-        mg,
-        mf,
+        dense_g,
+        dense_f,
         fitted_gap_mm=gap,
         unloading_gap_mm=unload_g,
         unloading_f=unload_f,
