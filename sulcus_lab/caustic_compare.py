@@ -99,14 +99,54 @@ def _gap_or_none(g: float) -> float | None:
     return None if not np.isfinite(g) else float(g)
 
 
-def shadow_events(
+@dataclass(frozen=True)
+class ShadowHistory:
+    """The shadow of each step of one raster history (:func:`shadow_history`).
+
+    Attributes
+    ----------
+    shows : shadow flag per step.
+    width_mm, left_mm, right_mm : band width and edges (``centre -/+ width / 2``) per
+        step (mm; NaN without a shadow): where the unshadowed sheet went dark, so
+        never wider than the sheet itself.
+    left_peak_mm, right_peak_mm : the bright caustic flanks bounding the shadow (mm;
+        NaN where a flank does not count).
+    n_flanks : bright caustic flanks that count (0, 1 or 2) per step.
+    events : formation and vanishing per cycle.
+    """
+
+    shows: np.ndarray
+    width_mm: np.ndarray
+    left_mm: np.ndarray
+    right_mm: np.ndarray
+    left_peak_mm: np.ndarray
+    right_peak_mm: np.ndarray
+    n_flanks: np.ndarray
+    events: list[CausticEvents]
+
+    @property
+    def flank_separation_mm(self) -> np.ndarray:
+        """``right_peak_mm - left_peak_mm``: the shadow's full extent between its two
+        caustic flanks (mm; NaN unless both count)."""
+        return np.where(self.shows, self.right_peak_mm - self.left_peak_mm, np.nan)
+
+    def beyond(self, lo_mm: float, hi_mm: float) -> np.ndarray:
+        """Per step: the shadow (its band or a bounding flank) reaches past
+        ``[lo_mm, hi_mm]`` (e.g. the camera field; False without a shadow)."""
+        lo = np.fmin(self.left_mm, self.left_peak_mm)
+        hi = np.fmax(self.right_mm, self.right_peak_mm)
+        with np.errstate(invalid="ignore"):
+            return self.shows & ((lo < lo_mm) | (hi > hi_mm))
+
+
+def shadow_history(
     x_mm: object,
     history: object,
     gap_mm: object,
     cycle: object | None = None,
     criteria: ShadowCriteria | None = None,
-) -> tuple[np.ndarray, list[CausticEvents]]:
-    """Shadow flag per step and the formation / vanishing events of each cycle.
+) -> ShadowHistory:
+    """Shadow features per step and the formation / vanishing events of each cycle.
 
     The detector is :func:`analysis.caustic.history_events` (the first step's
     raster is the unshadowed reference; one bright flank or two). ``cycle`` (per
@@ -130,7 +170,34 @@ def shadow_events(
         )
         for e in table.itertuples(index=False)
     ]
-    return features["shows_shadow"].to_numpy(bool), events
+    shows = features["shows_shadow"].to_numpy(bool)
+    width = np.where(shows, features["width_mm"].to_numpy(float), np.nan)
+    centre = features["center_mm"].to_numpy(float)
+    return ShadowHistory(
+        shows=shows,
+        width_mm=width,
+        left_mm=centre - 0.5 * width,
+        right_mm=centre + 0.5 * width,
+        left_peak_mm=np.where(shows, features["left_peak_mm"].to_numpy(float), np.nan),
+        right_peak_mm=np.where(
+            shows, features["right_peak_mm"].to_numpy(float), np.nan
+        ),
+        n_flanks=features["n_flanks"].fillna(0).to_numpy(int),
+        events=events,
+    )
+
+
+def shadow_events(
+    x_mm: object,
+    history: object,
+    gap_mm: object,
+    cycle: object | None = None,
+    criteria: ShadowCriteria | None = None,
+) -> tuple[np.ndarray, list[CausticEvents]]:
+    """Shadow flag per step and the events of each cycle (see
+    :func:`shadow_history`)."""
+    sh = shadow_history(x_mm, history, gap_mm, cycle, criteria)
+    return sh.shows, sh.events
 
 
 @dataclass(frozen=True)
@@ -265,3 +332,231 @@ def compare_caustics(
         status=1 if missing else 0,
         message=message,
     )
+
+
+# ---------------------------------------------------------------- the paper's Fig. 4
+#: What the per-step NCC means (stated in the figure and in ``comparison.json``).
+NCC_MEANING = (
+    "NCC: Pearson correlation of the measured and simulated rasters of one step "
+    "over the camera field; 1 = the same shape, 0 = unrelated, -1 = inverted; "
+    "blind to brightness and contrast"
+)
+#: The common intensity scale of the histories.
+INTENSITY_SCALE = (
+    "each history divided by the peak of its first step (the unshadowed laser "
+    "sheet before the sulcus) in the camera field: 1 = the sheet's peak"
+)
+
+
+def sheet_normalized(history: np.ndarray) -> tuple[np.ndarray, float]:
+    """``history / P`` with ``P`` the peak of its first step with a finite sample (the
+    unshadowed sheet): measured and simulated histories on one scale."""
+    h = np.asarray(history, dtype=float)
+    finite = np.flatnonzero(np.isfinite(h).any(axis=1))
+    if finite.size == 0:
+        raise PipelineInputError("the raster history has no finite sample")
+    peak = float(np.nanmax(h[finite[0]]))
+    if not peak > 0:
+        raise PipelineInputError(
+            f"the first step's raster has peak {peak!r}; expected a lit sheet (> 0)"
+        )
+    return h / peak, peak
+
+
+def mapped_events(
+    formation_steps: list[int],
+    vanishing_steps: list[int],
+    gap_mm: np.ndarray,
+    cycle: np.ndarray,
+) -> list[CausticEvents]:
+    """Simulated formation and vanishing per cycle from the state mapping
+    (:func:`sulcus_lab.mapping.map_steps`): the jump to the sulcus branch at the
+    loading fold, and the first step past the end of the sulcus branch."""
+    out = []
+    for c in np.unique(cycle):
+        steps = np.flatnonzero(cycle == c)
+        lo, hi = steps[0], steps[-1]
+        f = next((k for k in formation_steps if lo <= k <= hi), None)
+        v = next((k for k in vanishing_steps if f is not None and f < k <= hi), None)
+        out.append(
+            CausticEvents(
+                cycle=int(c),
+                formation_step=f,
+                vanishing_step=v,
+                formation_gap_mm=None if f is None else float(gap_mm[f]),
+                vanishing_gap_mm=None if v is None else float(gap_mm[v]),
+            )
+        )
+    return out
+
+
+def step_phases(events: list[CausticEvents], cycle: np.ndarray) -> np.ndarray:
+    """ "before", "during" or "after" the sulcus for each step, from the events of
+    its cycle (formation <= step < vanishing is "during")."""
+    phase = np.full(cycle.size, "before", dtype=object)
+    k = np.arange(cycle.size)
+    for e in events:
+        mine = cycle == e.cycle
+        if e.formation_step is None:
+            continue
+        end = e.vanishing_step if e.vanishing_step is not None else k.max() + 1
+        phase[mine & (k >= e.formation_step) & (k < end)] = "during"
+        phase[mine & (k >= end)] = "after"
+    return phase.astype(str)
+
+
+def ncc_by_phase(ncc: np.ndarray, phase: np.ndarray) -> dict[str, float | None]:
+    """Mean finite NCC over the steps before, during and after the (measured)
+    sulcus, and over all steps without one (before + after)."""
+
+    def mean(mask: np.ndarray) -> float | None:
+        v = ncc[mask & np.isfinite(ncc)]
+        return float(v.mean()) if v.size else None
+
+    return {
+        "before_sulcus": mean(phase == "before"),
+        "during_sulcus": mean(phase == "during"),
+        "after_sulcus": mean(phase == "after"),
+        "without_sulcus": mean(phase != "during"),
+    }
+
+
+@dataclass(frozen=True)
+class Fig4Data:
+    """Everything the paper's Fig. 4 shows (:func:`sulcus_lab.figures_compare.
+    plot_fig4`): histories on one intensity scale (:data:`INTENSITY_SCALE`), rows =
+    steps.
+
+    Attributes
+    ----------
+    measured, simulated : (steps, n_x) on the camera's ``x_mm``.
+    full, full_x_mm : the simulated history on the whole screen (None if not
+        traced) and its grid (mm).
+    gap_mm, cycle : per step.
+    ncc : per step (nan where undefined).
+    measured_events : per cycle, from the measured detector.
+    mapped_events : per cycle, from the mapping (the jump at the loading fold, the
+        end of the sulcus branch).
+    full_events : per cycle, the detector on the full-screen trace (or empty).
+    beyond_field : per step, the simulated shadow on the full screen reaches past
+        the camera field (or None).
+    fold_gap_mm, sulcus_end_gap_mm : the mapping's thresholds (mm).
+    title : figure title.
+    """
+
+    measured: np.ndarray
+    simulated: np.ndarray
+    x_mm: np.ndarray
+    gap_mm: np.ndarray
+    cycle: np.ndarray
+    ncc: np.ndarray | None = None
+    full: np.ndarray | None = None
+    full_x_mm: np.ndarray | None = None
+    measured_events: list[CausticEvents] = field(default_factory=list)
+    mapped_events: list[CausticEvents] = field(default_factory=list)
+    full_events: list[CausticEvents] = field(default_factory=list)
+    beyond_field: np.ndarray | None = None
+    fold_gap_mm: float | None = None
+    sulcus_end_gap_mm: float | None = None
+    title: str = ""
+
+
+def _event_dict(e: CausticEvents | None) -> dict | None:
+    if e is None:
+        return None
+    return {
+        "formation_step": e.formation_step,
+        "vanishing_step": e.vanishing_step,
+        "formation_gap_mm": e.formation_gap_mm,
+        "vanishing_gap_mm": e.vanishing_gap_mm,
+    }
+
+
+def _diff(a: float | None, b: float | None) -> float | None:
+    return None if a is None or b is None else round(a - b, 9)
+
+
+def _nan_to_none(v: np.ndarray) -> list[float | None]:
+    return [None if not np.isfinite(x) else float(x) for x in v]
+
+
+def fig4_record(
+    fig: Fig4Data, measured_shadow: ShadowHistory, full_shadow: ShadowHistory | None
+) -> dict:
+    """The quantitative version of Fig. 4 (the ``caustic_history`` of
+    ``comparison.json``): NCC by phase, formation and vanishing gaps per cycle
+    (measured, simulated from the mapping and from the full-screen trace), and the
+    shadow's width against the gap (measured in the camera field, simulated on the
+    full screen)."""
+    phase = step_phases(fig.measured_events, fig.cycle)
+    cycles = []
+    by_cycle = {e.cycle: e for e in fig.mapped_events}
+    full_by_cycle = {e.cycle: e for e in fig.full_events}
+    for m in fig.measured_events:
+        s = by_cycle.get(m.cycle)
+        fs = full_by_cycle.get(m.cycle)
+        cycles.append(
+            {
+                "cycle": m.cycle,
+                "measured": _event_dict(m),
+                "simulated_mapping": _event_dict(s),
+                "simulated_full_screen": _event_dict(fs),
+                "formation_gap_diff_mm": _diff(
+                    m.formation_gap_mm, s and s.formation_gap_mm
+                ),
+                "vanishing_gap_diff_mm": _diff(
+                    m.vanishing_gap_mm, s and s.vanishing_gap_mm
+                ),
+            }
+        )
+    nan = np.full(fig.gap_mm.size, np.nan)
+    w_m = measured_shadow.flank_separation_mm
+    w_s = full_shadow.flank_separation_mm if full_shadow is not None else nan
+    b_m = measured_shadow.width_mm
+    b_s = full_shadow.width_mm if full_shadow is not None else nan
+    both = np.isfinite(w_m) & np.isfinite(w_s)
+    field_mm = [float(fig.x_mm[0]), float(fig.x_mm[-1])]
+    rec = {
+        "intensity_scale": INTENSITY_SCALE,
+        "ncc_meaning": NCC_MEANING,
+        "ncc_mean_by_phase": ncc_by_phase(
+            fig.ncc if fig.ncc is not None else np.full(phase.size, np.nan), phase
+        ),
+        "phase_definition": "per cycle, from the measured events: before = steps "
+        "before the measured formation, during = formation <= step < vanishing, "
+        "after = from the vanishing step on",
+        "camera_field_mm": field_mm,
+        "full_screen_mm": None
+        if fig.full_x_mm is None
+        else [float(fig.full_x_mm[0]), float(fig.full_x_mm[-1])],
+        "fold_jump_gap_mm": fig.fold_gap_mm,
+        "sulcus_end_gap_mm": fig.sulcus_end_gap_mm,
+        "cycles": cycles,
+        "shadow_width": {
+            "step": list(range(w_m.size)),
+            "gap_mm": [float(g) for g in fig.gap_mm],
+            "cycle": [int(c) for c in fig.cycle],
+            "phase": phase.tolist(),
+            "measured_mm": _nan_to_none(w_m),
+            "simulated_full_screen_mm": _nan_to_none(w_s),
+            "measured_band_mm": _nan_to_none(b_m),
+            "simulated_full_screen_band_mm": _nan_to_none(b_s),
+            "simulated_beyond_camera_field": None
+            if fig.beyond_field is None
+            else [bool(b) for b in fig.beyond_field],
+            "n_steps_both": int(both.sum()),
+            "median_ratio_simulated_over_measured": float(
+                np.median(w_s[both] / w_m[both])
+            )
+            if both.any()
+            else None,
+            "n_steps_simulated_beyond_field": None
+            if fig.beyond_field is None
+            else int(np.sum(fig.beyond_field)),
+            "note": "*_mm: the shadow's extent between its two bright caustic flanks "
+            "(analysis.shadow flank peaks; null unless both flanks count, e.g. a "
+            "flank outside the camera field); *_band_mm: the width of the part of "
+            "the unshadowed sheet that went dark (never wider than the sheet)",
+        },
+    }
+    return rec

@@ -23,7 +23,7 @@ import json
 import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -33,12 +33,20 @@ import pandas as pd
 from optics.horseshoe import close_tip_cavity
 from solver.branch import Branch
 from sulcus_lab.atomic import atomic_file
+from sulcus_lab.caustic_compare import (
+    CausticMatch,
+    Fig4Data,
+    fig4_record,
+    mapped_events,
+    shadow_history,
+    sheet_normalized,
+)
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.force_model import ForceModel
 from sulcus_lab.forcefit import MeasuredForce
 from sulcus_lab.h5io import Quantity, read_h5, write_h5
 from sulcus_lab.jsonable import jsonable
-from sulcus_lab.mapping import SMOOTH, SULCUS, BranchData, map_steps
+from sulcus_lab.mapping import SMOOTH, SULCUS, BranchData, StateMap, map_steps
 from sulcus_lab.provenance import provenance
 
 
@@ -112,6 +120,67 @@ def smooth_force_model(
     return model
 
 
+#: half-width of the full-screen trace in camera half-widths
+FULL_SCREEN_FACTOR = 4.0
+
+
+def full_screen_edges(
+    camera_edges_mm: np.ndarray, center_mm: float, factor: float
+) -> np.ndarray:
+    """Pixel edges of the whole screen: ``center_mm ± factor * h`` with ``h`` the
+    camera field's largest distance from ``center_mm`` (mm), pixels twice the
+    camera's pitch."""
+    pitch = 2.0 * float(np.median(np.diff(camera_edges_mm)))
+    half = factor * float(np.max(np.abs(camera_edges_mm - center_mm)))
+    n = max(int(np.ceil(2 * half / pitch)), 3)
+    return np.linspace(center_mm - half, center_mm + half, n + 1)
+
+
+def fig4_data(
+    measured: np.ndarray,
+    simulated: np.ndarray,
+    x_mm: np.ndarray,
+    full: np.ndarray | None,
+    full_x_mm: np.ndarray | None,
+    gap_mm: np.ndarray,
+    cycle: np.ndarray,
+    match: CausticMatch,
+    smap: StateMap,
+    bd: BranchData,
+    length_mm: float,
+) -> tuple[Fig4Data, dict]:
+    """The figure's data (histories on one scale, events measured / mapped /
+    full-screen, out-of-field steps) and its record for ``comparison.json``."""
+    m_norm, _ = sheet_normalized(measured)
+    s_norm, s_peak = sheet_normalized(simulated)
+    m_shadow = shadow_history(x_mm, measured, gap_mm, cycle)
+    full_shadow = beyond = None
+    full_events: list = []
+    if full is not None and full_x_mm is not None:
+        full_shadow = shadow_history(full_x_mm, full, gap_mm, cycle)
+        full_events = full_shadow.events
+        beyond = full_shadow.beyond(float(x_mm[0]), float(x_mm[-1]))
+    fig = Fig4Data(
+        measured=m_norm,
+        simulated=s_norm,
+        x_mm=x_mm,
+        gap_mm=gap_mm,
+        cycle=cycle,
+        ncc=match.ncc,
+        full=None if full is None else full / s_peak,
+        full_x_mm=full_x_mm,
+        measured_events=match.measured_events,
+        mapped_events=mapped_events(
+            smap.formation_steps, smap.vanishing_steps, gap_mm, cycle
+        ),
+        full_events=full_events,
+        beyond_field=beyond,
+        fold_gap_mm=bd.loading_fold_delta * length_mm,
+        sulcus_end_gap_mm=bd.vanishing_delta * length_mm,
+    )
+    return fig, fig4_record(fig, m_shadow, full_shadow)
+
+
 def pick_branch(branches: list[Branch], B: float | None, source: str) -> Branch:
     """The branch with skin stiffness ``B`` (default: the smallest B in the file)."""
     if not branches:
@@ -165,20 +234,29 @@ def compare_folder(
     out_dir: str | os.PathLike[str] | None = None,
     pdf: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    full_screen_factor: float = FULL_SCREEN_FACTOR,
 ) -> Comparison:
     """Compare an experiment folder with a simulation and write the comparison.
 
     Writes ``comparison.h5``, ``comparison.json`` and the figures into ``out_dir``
     (default ``exp_dir/processed/compare``, see :func:`default_out`), each file
     atomically. ``blur_mm`` defaults to one
-    camera pixel (the measured raster's own resolution).
+    camera pixel (the measured raster's own resolution). The simulated history is
+    also traced on the whole screen, ``full_screen_factor`` times the camera field's
+    half-width about the sheet centre (pixels twice the camera's), so that the
+    shadow's true extent and the simulated events are read where both of its flanks
+    lie (``full_screen_factor = 0``: not traced).
     """
     from analysis.config import load_experiment
     from optics.render import render_history
     from optics.source import read_profile
     from sulcus_lab.branch_io import read_branches
     from sulcus_lab.caustic_compare import compare_caustics
-    from sulcus_lab.figures_compare import plot_caustic_comparison, plot_force_fit
+    from sulcus_lab.figures_compare import (
+        plot_fig4,
+        plot_force_fit,
+        plot_shadow_width,
+    )
     from sulcus_lab.forcefit import fit_force
 
     t0 = time.perf_counter()
@@ -229,7 +307,31 @@ def compare_folder(
     rasters[order] = rh.irradiance
     simulated = rasters[inverse]
 
+    full = full_x = None
+    if full_screen_factor > 0:
+        full_edges = full_screen_edges(edges, exp.laser.center_mm, full_screen_factor)
+        rf = render_history(
+            [geoms[k] for k in order],
+            profile.x_mm,
+            profile.intensity,
+            n=exp.sample.refractive_index,
+            screen_distance_mm=exp.camera.screen_distance_mm,
+            x_edges_mm=full_edges,
+            n_rays=n_rays,
+            blur_mm=dx if blur_mm is None else blur_mm,
+            center_mm=exp.laser.center_mm,
+            half_section=True,
+        )
+        full_rasters = np.empty_like(rf.irradiance)
+        full_rasters[order] = rf.irradiance
+        full = full_rasters[inverse]
+        full_x = rf.x_centers_mm
+
     match = compare_caustics(hist["image"], x_m, simulated, x_m, gap, cycle)
+    fig4, fig4_rec = fig4_data(
+        hist["image"], simulated, x_m, full, full_x, gap, cycle, match, smap, bd, L
+    )
+    fig4 = replace(fig4, title=f"{exp.name} against B = {branch.B:g} ({sim.name})")
 
     # force: the stable smooth branch as the compression model
     _, _, unl_gap, unl_f = model_curves(bd, L, str(sim))
@@ -251,24 +353,8 @@ def compare_folder(
 
     out.mkdir(parents=True, exist_ok=True)
     figures: list[Path] = []
-    ev_m = match.measured_events[0] if match.measured_events else None
-    ev_s = match.simulated_events[0] if match.simulated_events else None
-    figures += plot_caustic_comparison(
-        out / "caustic_comparison.png",
-        hist["image"],
-        x_m,
-        simulated,
-        x_m,
-        gap,
-        measured_events=(ev_m.formation_step, ev_m.vanishing_step)
-        if ev_m
-        else (None,) * 2,
-        simulated_events=(ev_s.formation_step, ev_s.vanishing_step)
-        if ev_s
-        else (None, None),
-        ncc=match.ncc,
-        pdf=pdf,
-    )
+    figures += plot_fig4(out / "caustic_comparison.png", fig4, pdf=pdf)
+    figures += plot_shadow_width(out / "shadow_width.png", fig4_rec, pdf=pdf)
     figures += plot_force_fit(
         out / "force_fit_simulation.png",
         loops,
@@ -305,6 +391,7 @@ def compare_folder(
             )
         },
         "caustic_match": match.as_dict(),
+        "caustic_history": fig4_rec,
         "mapping": {
             "formation_steps": smap.formation_steps,
             "vanishing_steps": smap.vanishing_steps,
@@ -335,6 +422,12 @@ def compare_folder(
                 "x_mm": Quantity(x_m, "mm"),
                 "state_point": Quantity(smap.point, "1"),
                 "state_branch": smap.branch,
+            },
+            "simulated_full_screen": {
+                "image": Quantity(
+                    full if full is not None else np.zeros((0, 0)), "laser intensity"
+                ),
+                "x_mm": Quantity(full_x if full_x is not None else np.zeros(0), "mm"),
             },
             "steps": {
                 "gap_mm": Quantity(gap, "mm"),
