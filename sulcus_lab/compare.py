@@ -110,12 +110,12 @@ def smooth_force_model(
 ) -> ForceModel:
     """The compression model of ``compare`` and ``fit-force``: the stable smooth
     branch's force as a function of the gap (mm), cubic Hermite with the branch's
-    dF/dDelta where stored (:mod:`sulcus_lab.force_model`); a note is logged when it
-    falls back to linear interpolation."""
+    dF/dDelta where stored (:mod:`sulcus_lab.force_model`); a note is logged when
+    some interval falls back to linear interpolation (no slope at either end)."""
     from sulcus_lab.log import logger
 
     model = bd.force_model(SMOOTH, length_mm, source)
-    if model.method != "hermite":
+    if np.any(model.interval_method == "linear"):
         logger("compare").info("force model: %s", model.note)
     return model
 

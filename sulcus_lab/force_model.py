@@ -20,6 +20,11 @@ at one end only; it then takes the quadratic through both values with that slope
 slope (files written before ``plate_force_slope`` existed hold NaN) is interpolated
 linearly, and :attr:`ForceModel.note` says so.
 
+Near a fold ``F - F_fold ~ c sqrt(Delta - Delta_fold)``: the slope diverges like
+``(Delta - Delta_fold)^(-1/2)`` and no cubic in Delta follows it. A point closer to
+the fold than to its neighbour on the far side lies in that square-root zone; its
+slope is not used (the intervals there fall back to quadratic or linear).
+
 Units: gaps in mm, forces in the model's unit (mu0 L_s for a simulated branch),
 slopes in that unit per mm (``dF/dgap = (dF/dDelta) / L_s[mm]``).
 """
@@ -192,6 +197,7 @@ def branch_force_model(
     point_id: object,
     length_mm: float,
     source: str = "branch",
+    fold_delta: float | None = None,
 ) -> ForceModel:
     """The Hermite force model of one stable branch piece given per computed point.
 
@@ -200,7 +206,10 @@ def branch_force_model(
     ``gap = delta * length_mm``, ``dF/dgap = slope / length_mm``. A regular point's
     slope serves both its intervals; a corner's only the interval that follows it in
     continuation order (the solver stores the outgoing piece's slope there); a fold's
-    none (dF/dDelta is infinite there).
+    none (dF/dDelta is infinite there), nor a point in a fold's square-root zone
+    (closer to the fold than to its neighbour away from it). The folds are the
+    points labelled "fold" and ``fold_delta`` (e.g. the loading fold at the end of
+    the stable smooth branch).
     """
     d = np.asarray(delta, dtype=float)
     order = np.argsort(d, kind="stable")
@@ -209,6 +218,7 @@ def branch_force_model(
     s = np.asarray(slope, dtype=float)[order] / length_mm
     lab = np.asarray(label).astype(str)[order]
     pid = np.asarray(point_id, dtype=int)[order]
+    s = np.where(_in_fold_zone(d, lab, fold_delta), np.nan, s)
     ends = np.full((max(d.size - 1, 0), 2), np.nan)
     for k in range(d.size - 1):
         first = 0 if pid[k] < pid[k + 1] else 1  # which end comes first in continuation
@@ -221,3 +231,21 @@ def branch_force_model(
             if ok:
                 ends[k, side] = s[j]
     return force_model(d * length_mm, ff, ends, source=source)
+
+
+def _in_fold_zone(
+    d: np.ndarray, label: np.ndarray, fold_delta: float | None
+) -> np.ndarray:
+    """Per point (sorted by ``d``): closer to a fold than to its neighbour on the
+    side away from that fold (the square-root zone of the module docstring)."""
+    folds = list(d[label == "fold"]) + ([] if fold_delta is None else [fold_delta])
+    out = np.zeros(d.size, dtype=bool)
+    for df in folds:
+        for j in range(d.size):
+            dist = abs(d[j] - df)
+            if dist == 0.0 or label[j] != "regular":
+                continue
+            far = j + 1 if d[j] > df else j - 1
+            if 0 <= far < d.size and dist < abs(d[far] - d[j]):
+                out[j] = True
+    return out

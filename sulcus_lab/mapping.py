@@ -210,7 +210,8 @@ class BranchData:
         self, label: str, length_mm: float, source: str = "branch"
     ) -> ForceModel:
         """The stable part of branch ``label`` as a Hermite
-        :class:`sulcus_lab.force_model.ForceModel` of the gap (mm)."""
+        :class:`sulcus_lab.force_model.ForceModel` of the gap (mm); the smooth
+        branch ends at the loading fold (its square-root zone takes no slope)."""
         from sulcus_lab.force_model import branch_force_model
 
         d, _, f, ids = self.curve(label)
@@ -222,6 +223,7 @@ class BranchData:
             ids,
             length_mm,
             source=f"{source}, {label} branch",
+            fold_delta=self.loading_fold_delta if label == SMOOTH else None,
         )
 
 

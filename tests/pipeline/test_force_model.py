@@ -183,3 +183,25 @@ def test_fit_force_command_uses_the_hermite_model(tmp_path):
     assert main(["fit-force", str(exp), "--model", str(tmp_path / "branches.h5")]) == 0
     doc = json.loads((exp / "processed" / "compare" / "force_fit.json").read_text())
     assert doc["force_fit"]["model_method"] == "hermite"
+
+
+def test_fold_square_root_zone_takes_no_slope():
+    """Near a fold F - F_f = c sqrt(Delta - Delta_f): points closer to the fold than
+    to their far neighbour give no slope, and the model then beats linear
+    interpolation instead of overshooting."""
+    fold = 12.0
+
+    def f(g):
+        return 0.5 - 0.1 * np.sqrt(g - fold) + 0.01 * g
+
+    def fp(g):
+        return -0.05 / np.sqrt(g - fold) + 0.01
+
+    g = np.array([12.0005, 12.05, 12.3, 12.8, 13.5, 14.4])
+    label = np.array(["regular"] * g.size)
+    pid = np.arange(g.size)[::-1]  # continuation towards the fold
+    m = branch_force_model(g, f(g), fp(g), label, pid, 1.0, fold_delta=fold)
+    assert m.interval_method[0] != "hermite" and m.interval_method[-1] == "hermite"
+    x = np.linspace(g[0], g[2], 200)
+    lin = np.interp(x, g, f(g))
+    assert np.max(np.abs(m(x) - f(x))) <= np.max(np.abs(lin - f(x)))
