@@ -242,3 +242,76 @@ def test_shadow_flags_of_randomized_labs_match_their_truth(tmp_path, seed):
         c["formation_gap_mm"],
         c["vanishing_gap_mm"],
     )
+
+
+# ------------------------------------------------------------------ Fig. 4 record
+def test_mapped_events_follow_the_mapping_per_cycle():
+    from sulcus_lab.caustic_compare import mapped_events
+
+    gap = np.r_[np.linspace(15, 12, 7), np.linspace(12.5, 15, 6)]
+    gap = np.r_[gap, gap]
+    cycle = np.repeat([0, 1], gap.size // 2)
+    ev = mapped_events([5, 18], [10, 23], gap, cycle)
+    assert [(e.cycle, e.formation_step, e.vanishing_step) for e in ev] == [
+        (0, 5, 10),
+        (1, 18, 23),
+    ]
+    assert ev[1].formation_gap_mm == gap[18] and ev[1].vanishing_gap_mm == gap[23]
+    # a cycle whose sulcus never vanishes, and one that never forms
+    ev = mapped_events([5], [], gap, cycle)
+    assert ev[0].vanishing_step is None and ev[1].formation_step is None
+
+
+def test_ncc_by_phase_splits_at_the_measured_events():
+    from sulcus_lab.caustic_compare import CausticEvents, ncc_by_phase, step_phases
+
+    cycle = np.repeat([0, 1], 6)
+    events = [
+        CausticEvents(0, 2, 4, 12.8, 15.2),
+        CausticEvents(1, 8, None, 12.8, None),
+    ]
+    phase = step_phases(events, cycle)
+    assert (
+        list(phase)
+        == ["before"] * 2
+        + ["during"] * 2
+        + ["after"] * 2
+        + ["before"] * 2
+        + ["during"] * 4
+    )
+    ncc = np.array([1.0, 0.8, 0.0, np.nan, 0.6, 0.4, 0.9, 0.9, 0.1, 0.1, 0.1, 0.3])
+    m = ncc_by_phase(ncc, phase)
+    assert m["before_sulcus"] == pytest.approx(0.9)
+    assert m["during_sulcus"] == pytest.approx(0.12)
+    assert m["after_sulcus"] == pytest.approx(0.5)
+
+
+def test_shadow_extent_and_out_of_field_on_a_wide_screen():
+    """The analytic caustic on a wide screen: the flank separation grows with the
+    shadow; cropped to a narrow field, the same steps are flagged beyond it."""
+    from sulcus_lab.caustic_compare import shadow_history
+
+    x = np.linspace(-12.0, 12.0, 481)
+    gaps, ws, _ = _protocol()
+    sh = shadow_history(x, _history(ws, x), gaps)
+    sep = sh.flank_separation_mm
+    assert np.all(np.isfinite(sep[sh.shows]))
+    assert np.isnan(sep[~sh.shows]).all()
+    wide = sh.shows & (sep > 2.0)
+    assert wide.any()
+    flagged = sh.beyond(-1.0, 1.0)
+    np.testing.assert_array_equal(flagged[wide], True)
+    assert not sh.beyond(-12.0, 12.0).any()
+
+
+def test_sheet_normalized_puts_both_histories_on_one_scale():
+    from sulcus_lab.caustic_compare import sheet_normalized
+
+    gaps, ws, _ = _protocol()
+    h = _history(ws)
+    a, pa = sheet_normalized(h)
+    b, pb = sheet_normalized(40.0 * h)
+    np.testing.assert_allclose(a, b, rtol=1e-12)
+    assert pb == pytest.approx(40.0 * pa) and np.nanmax(a[0]) == 1.0
+    with pytest.raises(PipelineInputError, match="first step"):
+        sheet_normalized(np.zeros((3, 5)))

@@ -71,6 +71,35 @@ def test_outputs_written_with_units(compared):
     assert all(p.exists() for p in result.figures)
 
 
+def test_fig4_record_and_figures(compared):
+    """comparison.json's caustic_history: NCC means per phase, events per cycle
+    (simulated from the mapping, i.e. the fold jump and the end of the sulcus
+    branch), the shadow width against gap with the full-screen trace wider than
+    the camera field; the figure and the shadow-width figure are written."""
+    exp, _, result = compared
+    doc = json.loads((exp / "processed" / "compare" / "comparison.json").read_text())
+    rec = doc["caustic_history"]
+    assert "Pearson" in rec["ncc_meaning"] and "unshadowed" in rec["intensity_scale"]
+    assert set(rec["ncc_mean_by_phase"]) >= {"before_sulcus", "during_sulcus"}
+    lo, hi = rec["camera_field_mm"]
+    flo, fhi = rec["full_screen_mm"]
+    assert flo < lo and fhi > hi and (fhi - flo) > 3 * (hi - lo)
+    mapping = result.summary["mapping"]
+    sim = [c["simulated_mapping"] for c in rec["cycles"]]
+    assert [s["formation_step"] for s in sim] == mapping["formation_steps"]
+    assert [s["vanishing_step"] for s in sim] == mapping["vanishing_steps"]
+    assert rec["fold_jump_gap_mm"] < rec["sulcus_end_gap_mm"]
+    w = rec["shadow_width"]
+    n = len(result.step_gap_mm)
+    for key in ("gap_mm", "measured_mm", "simulated_full_screen_mm", "phase"):
+        assert len(w[key]) == n, key
+    assert any(v is not None for v in w["simulated_full_screen_mm"])
+    names = {p.name for p in result.figures}
+    assert {"caustic_comparison.png", "shadow_width.png"} <= names
+    tree = read_h5(exp / "processed" / "compare" / "comparison.h5")
+    assert tree["simulated_full_screen"]["image"].shape[0] == n
+
+
 def test_tip_cavity_closed_only_between_contact_and_tip():
     # tip on the axis, symmetry edge down, outer and upper surface, contact run on the
     # axis, then a sub-micrometre cavity wall back to the tip
