@@ -20,6 +20,7 @@ without one.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -214,6 +215,8 @@ class CausticMatch:
     measured_events, simulated_events : per cycle.
     formation_gap_diff_mm, vanishing_gap_diff_mm : measured minus simulated gap, per
         cycle (None when either side lacks the event).
+    extras : e.g. ``simulated_events_source`` and the in-field detector's events
+        after :func:`with_simulated_events`.
     status : 0 when every cycle has both events on both sides, 1 otherwise.
     message : what was compared and what is missing.
     """
@@ -251,9 +254,69 @@ class CausticMatch:
             "simulated_events": [ev(e) for e in self.simulated_events],
             "formation_gap_diff_mm": self.formation_gap_diff_mm,
             "vanishing_gap_diff_mm": self.vanishing_gap_diff_mm,
+            "simulated_events_source": self.extras.get(
+                "simulated_events_source", "the shadow detector in the camera field"
+            ),
+            "simulated_events_in_field_detector": [
+                ev(e)
+                for e in self.extras.get(
+                    "simulated_events_in_field_detector", self.simulated_events
+                )
+            ],
             "status": self.status,
             "message": self.message,
         }
+
+
+def _event_diffs(
+    m_ev: list[CausticEvents], s_ev: list[CausticEvents]
+) -> tuple[list[float | None], list[float | None], list[str]]:
+    """Measured minus simulated formation and vanishing gaps per cycle (None where
+    either lacks the event) and what is missing."""
+    fdiff, vdiff, missing = [], [], []
+    for a, b in zip(m_ev, s_ev, strict=True):
+        for name, ga, gb, out in (
+            ("formation", a.formation_gap_mm, b.formation_gap_mm, fdiff),
+            ("vanishing", a.vanishing_gap_mm, b.vanishing_gap_mm, vdiff),
+        ):
+            if ga is None or gb is None:
+                out.append(None)
+                side = "measured" if ga is None else "simulated"
+                missing.append(f"cycle {a.cycle}: no {side} {name}")
+            else:
+                out.append(round(ga - gb, 9))
+    return fdiff, vdiff, missing
+
+
+def with_simulated_events(
+    match: CausticMatch, events: list[CausticEvents], source: str
+) -> CausticMatch:
+    """``match`` with its simulated events replaced (e.g. by the mapping's, which
+    need no flank inside the camera field) and the gap differences, status and
+    message recomputed; the replaced events are kept in ``extras``."""
+    if [e.cycle for e in events] != [e.cycle for e in match.measured_events]:
+        raise PipelineInputError(
+            f"simulated events of cycles {[e.cycle for e in events]} do not match the "
+            f"measured cycles {[e.cycle for e in match.measured_events]}."
+        )
+    fdiff, vdiff, missing = _event_diffs(match.measured_events, events)
+    message = match.message.split(" Missing events:")[0]
+    message += f" Simulated events from {source}."
+    if missing:
+        message += " Missing events: " + "; ".join(missing) + "."
+    return dataclasses.replace(
+        match,
+        simulated_events=events,
+        formation_gap_diff_mm=fdiff,
+        vanishing_gap_diff_mm=vdiff,
+        status=1 if missing else 0,
+        message=message,
+        extras={
+            **match.extras,
+            "simulated_events_source": source,
+            "simulated_events_in_field_detector": match.simulated_events,
+        },
+    )
 
 
 def compare_caustics(
@@ -297,19 +360,7 @@ def compare_caustics(
     ncc = ncc_per_step(m_in, s_in)
     m_flags, m_ev = shadow_events(x, m_in, gap_mm, cycle, criteria)
     s_flags, s_ev = shadow_events(x, s_in, gap_mm, cycle, criteria)
-    fdiff, vdiff = [], []
-    missing = []
-    for a, b in zip(m_ev, s_ev, strict=True):
-        for name, ga, gb, out in (
-            ("formation", a.formation_gap_mm, b.formation_gap_mm, fdiff),
-            ("vanishing", a.vanishing_gap_mm, b.vanishing_gap_mm, vdiff),
-        ):
-            if ga is None or gb is None:
-                out.append(None)
-                side = "measured" if ga is None else "simulated"
-                missing.append(f"cycle {a.cycle}: no {side} {name}")
-            else:
-                out.append(round(ga - gb, 9))
+    fdiff, vdiff, missing = _event_diffs(m_ev, s_ev)
     finite = ncc[np.isfinite(ncc)]
     ncc_mean = float(finite.mean()) if finite.size else float("nan")
     message = (

@@ -10,8 +10,13 @@ branch (one B) is used. Steps:
 2. Ray-trace each mapped state's deformed cross-section (outline ×
    ``sample.length_mm``) with the folder's measured laser profile, refractive index,
    screen distance and camera pixels (:func:`optics.render.render_history`).
-3. Compare the two histories step by step (normalized cross-correlation, formation and
-   vanishing gaps, :func:`sulcus_lab.caustic_compare.compare_caustics`).
+3. Compare the two histories step by step (normalized cross-correlation,
+   :func:`sulcus_lab.caustic_compare.compare_caustics`); the simulated formation and
+   vanishing are the mapping's (the jump at the loading fold, the end of the sulcus
+   branch), never a detector that needs both flanks inside the camera field. The
+   simulated history is traced on the whole screen too (the shadow's true extent,
+   its width against the gap): the paper's Fig. 4 (``caustic_comparison.png``) and
+   its numbers (``comparison.json``'s ``caustic_history``).
 4. Fit ``force_N = scale · F_model(gap) + offset_N`` to the measured compression branch,
    with ``F_model`` the simulated plate force of the stable smooth branch
    (:func:`sulcus_lab.forcefit.fit_force`).
@@ -40,13 +45,14 @@ from sulcus_lab.caustic_compare import (
     mapped_events,
     shadow_history,
     sheet_normalized,
+    with_simulated_events,
 )
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.force_model import ForceModel
 from sulcus_lab.forcefit import MeasuredForce
 from sulcus_lab.h5io import Quantity, read_h5, write_h5
 from sulcus_lab.jsonable import jsonable
-from sulcus_lab.mapping import SMOOTH, SULCUS, BranchData, StateMap, map_steps
+from sulcus_lab.mapping import SMOOTH, SULCUS, BranchData, map_steps
 from sulcus_lab.provenance import provenance
 
 
@@ -145,11 +151,11 @@ def fig4_data(
     gap_mm: np.ndarray,
     cycle: np.ndarray,
     match: CausticMatch,
-    smap: StateMap,
     bd: BranchData,
     length_mm: float,
 ) -> tuple[Fig4Data, dict]:
-    """The figure's data (histories on one scale, events measured / mapped /
+    """The figure's data (histories on one scale, events measured / simulated (the
+    mapping's, see :func:`sulcus_lab.caustic_compare.with_simulated_events`) /
     full-screen, out-of-field steps) and its record for ``comparison.json``."""
     m_norm, _ = sheet_normalized(measured)
     s_norm, s_peak = sheet_normalized(simulated)
@@ -170,9 +176,7 @@ def fig4_data(
         full=None if full is None else full / s_peak,
         full_x_mm=full_x_mm,
         measured_events=match.measured_events,
-        mapped_events=mapped_events(
-            smap.formation_steps, smap.vanishing_steps, gap_mm, cycle
-        ),
+        mapped_events=match.simulated_events,
         full_events=full_events,
         beyond_field=beyond,
         fold_gap_mm=bd.loading_fold_delta * length_mm,
@@ -328,8 +332,16 @@ def compare_folder(
         full_x = rf.x_centers_mm
 
     match = compare_caustics(hist["image"], x_m, simulated, x_m, gap, cycle)
+    # the simulated events are the mapping's (the branch jump at the loading fold and
+    # the end of the sulcus branch): a detector in the camera field misses a shadow
+    # whose flanks lie outside it
+    match = with_simulated_events(
+        match,
+        mapped_events(smap.formation_steps, smap.vanishing_steps, gap, cycle),
+        "the mapping (jump at the loading fold, end of the sulcus branch)",
+    )
     fig4, fig4_rec = fig4_data(
-        hist["image"], simulated, x_m, full, full_x, gap, cycle, match, smap, bd, L
+        hist["image"], simulated, x_m, full, full_x, gap, cycle, match, bd, L
     )
     fig4 = replace(fig4, title=f"{exp.name} against B = {branch.B:g} ({sim.name})")
 

@@ -71,6 +71,18 @@ def run(args: argparse.Namespace) -> int:
                         "vanishing_gap_diff_mm",
                     )
                 },
+                "ncc_mean_by_phase": s["caustic_history"]["ncc_mean_by_phase"],
+                "events_gap_mm": [
+                    {
+                        "cycle": c["cycle"],
+                        **{
+                            f"{side}_{ev}": (c[side] or {}).get(f"{ev}_gap_mm")
+                            for side in ("measured", "simulated_mapping")
+                            for ev in ("formation", "vanishing")
+                        },
+                    }
+                    for c in s["caustic_history"]["cycles"]
+                ],
             },
             indent=1,
             default=float,

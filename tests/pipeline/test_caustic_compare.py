@@ -315,3 +315,25 @@ def test_sheet_normalized_puts_both_histories_on_one_scale():
     assert pb == pytest.approx(40.0 * pa) and np.nanmax(a[0]) == 1.0
     with pytest.raises(PipelineInputError, match="first step"):
         sheet_normalized(np.zeros((3, 5)))
+
+
+def test_simulated_events_replaced_by_the_mapping():
+    """A simulated shadow wider than the field: the in-field detector misses it, the
+    mapping's events replace it and the gap differences follow."""
+    from sulcus_lab.caustic_compare import CausticEvents, with_simulated_events
+
+    gaps, ws, _ = _protocol()
+    m = _history(ws)
+    s = _history(np.zeros_like(ws))  # no shadow in the simulated field
+    res = compare_caustics(m, X, s, X, gaps)
+    assert res.status == 1 and res.simulated_events[0].formation_step is None
+    mapped = [CausticEvents(0, 16, 33, float(gaps[16]), float(gaps[33]))]
+    out = with_simulated_events(res, mapped, "the mapping")
+    assert out.status == 0 and "the mapping" in out.message
+    assert out.formation_gap_diff_mm == [pytest.approx(gaps[15] - gaps[16])]
+    assert out.vanishing_gap_diff_mm == [0.0]
+    d = out.as_dict()
+    assert d["simulated_events_source"] == "the mapping"
+    assert d["simulated_events_in_field_detector"][0]["formation_step"] is None
+    with pytest.raises(PipelineInputError, match="do not match the measured cycles"):
+        with_simulated_events(res, [*mapped, mapped[0]], "x")

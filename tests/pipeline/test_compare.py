@@ -89,6 +89,7 @@ def test_fig4_record_and_figures(compared):
     assert [s["formation_step"] for s in sim] == mapping["formation_steps"]
     assert [s["vanishing_step"] for s in sim] == mapping["vanishing_steps"]
     assert rec["fold_jump_gap_mm"] < rec["sulcus_end_gap_mm"]
+    assert "mapping" in doc["caustic_match"]["simulated_events_source"]
     w = rec["shadow_width"]
     n = len(result.step_gap_mm)
     for key in ("gap_mm", "measured_mm", "simulated_full_screen_mm", "phase"):
