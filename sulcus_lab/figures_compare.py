@@ -220,22 +220,25 @@ def _gap_panel(ax, fig4):
     """Plate gap per step (the protocol), with the mapping's thresholds."""
     steps = np.arange(fig4.gap_mm.size)
     ax.plot(fig4.gap_mm, steps, "k.-", ms=2.5, lw=0.8)
-    for g, colour, name in (
-        (fig4.fold_gap_mm, _FORM, "loading fold"),
-        (fig4.sulcus_end_gap_mm, _VAN, "sulcus branch ends"),
-    ):
-        if g is not None:
-            ax.axvline(g, color=colour, lw=0.9, ls="--")
-            ax.text(
-                g,
-                fig4.gap_mm.size - 1.5,
-                f" {name} {g:.2f} mm",
-                color=colour,
-                fontsize=6,
-                rotation=90,
-                ha="right",
-                va="bottom",
-            )
+    lines = [
+        (g, colour, name)
+        for g, colour, name in (
+            (fig4.fold_gap_mm, _FORM, "loading fold"),
+            (fig4.sulcus_end_gap_mm, _VAN, "sulcus branch ends"),
+        )
+        if g is not None
+    ]
+    for i, (g, colour, name) in enumerate(lines):
+        ax.axvline(g, color=colour, lw=0.9, ls="--")
+        ax.text(
+            0.0,
+            1.01 + 0.045 * (len(lines) - 1 - i),
+            f"{name} {g:.2f} mm",
+            color=colour,
+            fontsize=6.5,
+            transform=ax.transAxes,
+            va="bottom",
+        )
     ax.set_xlabel("plate gap (mm)")
     ax.set_ylabel("step (loading cycle, top to bottom)")
     ax.invert_xaxis()
