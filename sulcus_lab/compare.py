@@ -142,6 +142,39 @@ def full_screen_edges(
     return np.linspace(center_mm - half, center_mm + half, n + 1)
 
 
+def render_states(
+    geoms: list[np.ndarray],
+    order: list[int],
+    inverse: np.ndarray,
+    edges_mm: np.ndarray,
+    trace: dict[str, Any],
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[np.ndarray, np.ndarray, Any]:
+    """Ray-trace the distinct states in ``order`` (the first fixes the screen) onto
+    the pixels ``edges_mm`` and return one raster per step (``inverse`` maps steps
+    to states), the pixel centres (mm) and the :class:`optics.render.RasterHistory`.
+    ``trace`` holds the folder's ``profile``, ``n``, ``screen_distance_mm``,
+    ``n_rays``, ``blur_mm`` and ``center_mm``."""
+    from optics.render import render_history
+
+    rh = render_history(
+        [geoms[k] for k in order],
+        trace["profile"].x_mm,
+        trace["profile"].intensity,
+        n=trace["n"],
+        screen_distance_mm=trace["screen_distance_mm"],
+        x_edges_mm=edges_mm,
+        n_rays=trace["n_rays"],
+        blur_mm=trace["blur_mm"],
+        center_mm=trace["center_mm"],
+        half_section=True,
+        progress=progress,
+    )
+    rasters = np.empty_like(rh.irradiance)
+    rasters[order] = rh.irradiance
+    return rasters[inverse], rh.x_centers_mm, rh
+
+
 def fig4_data(
     measured: np.ndarray,
     simulated: np.ndarray,
@@ -252,7 +285,6 @@ def compare_folder(
     lie (``full_screen_factor = 0``: not traced).
     """
     from analysis.config import load_experiment
-    from optics.render import render_history
     from optics.source import read_profile
     from sulcus_lab.branch_io import read_branches
     from sulcus_lab.caustic_compare import compare_caustics
@@ -294,42 +326,19 @@ def compare_folder(
     # the screen stays where the first (least compressed) state puts it, as measured
     first = int(np.argmax([branch.points[i].delta for i in unique_ids]))
     order = [first, *[k for k in range(len(geoms)) if k != first]]
-    rh = render_history(
-        [geoms[k] for k in order],
-        profile.x_mm,
-        profile.intensity,
-        n=exp.sample.refractive_index,
-        screen_distance_mm=exp.camera.screen_distance_mm,
-        x_edges_mm=edges,
-        n_rays=n_rays,
-        blur_mm=dx if blur_mm is None else blur_mm,
-        center_mm=exp.laser.center_mm,
-        half_section=True,
-        progress=progress,
-    )
-    rasters = np.empty_like(rh.irradiance)
-    rasters[order] = rh.irradiance
-    simulated = rasters[inverse]
-
+    trace = {
+        "profile": profile,
+        "n": exp.sample.refractive_index,
+        "screen_distance_mm": exp.camera.screen_distance_mm,
+        "n_rays": n_rays,
+        "blur_mm": dx if blur_mm is None else blur_mm,
+        "center_mm": exp.laser.center_mm,
+    }
+    simulated, _, rh = render_states(geoms, order, inverse, edges, trace, progress)
     full = full_x = None
     if full_screen_factor > 0:
         full_edges = full_screen_edges(edges, exp.laser.center_mm, full_screen_factor)
-        rf = render_history(
-            [geoms[k] for k in order],
-            profile.x_mm,
-            profile.intensity,
-            n=exp.sample.refractive_index,
-            screen_distance_mm=exp.camera.screen_distance_mm,
-            x_edges_mm=full_edges,
-            n_rays=n_rays,
-            blur_mm=dx if blur_mm is None else blur_mm,
-            center_mm=exp.laser.center_mm,
-            half_section=True,
-        )
-        full_rasters = np.empty_like(rf.irradiance)
-        full_rasters[order] = rf.irradiance
-        full = full_rasters[inverse]
-        full_x = rf.x_centers_mm
+        full, full_x, _ = render_states(geoms, order, inverse, full_edges, trace)
 
     match = compare_caustics(hist["image"], x_m, simulated, x_m, gap, cycle)
     # the simulated events are the mapping's (the branch jump at the loading fold and

@@ -106,7 +106,7 @@ class ForceModel:
         if np.any(bad):
             out = g[bad]
             raise PipelineInputError(
-                f"{out.size} gap(s) lie outside the model curve's range "
+                f"{out.size} measured gap(s) lie outside the model curve's range "
                 f"[{lo:g}, {hi:g}] mm (first: {out.flat[0]:g} mm); the model is never "
                 "extrapolated: supply a model curve that covers the measured gaps."
             )

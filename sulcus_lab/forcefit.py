@@ -39,7 +39,6 @@ import pandas as pd
 from sulcus_lab.errors import PipelineInputError
 
 N_PARAMETERS = 2
-_GAP_TOL_MM = 1e-9
 
 
 @dataclass(frozen=True)
@@ -156,16 +155,9 @@ def interpolate_model(
 
     ``model_gap_mm`` must be sorted increasing (see :func:`validate_model_curve`).
     """
-    lo, hi = model_gap_mm[0], model_gap_mm[-1]
-    bad = (gap_mm < lo - _GAP_TOL_MM) | (gap_mm > hi + _GAP_TOL_MM)
-    if np.any(bad):
-        out = gap_mm[bad]
-        raise PipelineInputError(
-            f"{out.size} measured gap(s) lie outside the model curve's range "
-            f"[{lo:g}, {hi:g}] mm (first: {out[0]:g} mm); the model is never "
-            "extrapolated: supply a model curve that covers the measured gaps."
-        )
-    return np.interp(np.clip(gap_mm, lo, hi), model_gap_mm, model_f)
+    from sulcus_lab.force_model import force_model
+
+    return force_model(model_gap_mm, model_f)(gap_mm)
 
 
 def fit_force(

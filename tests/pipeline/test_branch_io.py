@@ -86,7 +86,8 @@ def test_round_trip_keeps_every_field(tmp_path):
         assert len(a.points) == len(b.points)
         for p, q in zip(a.points, b.points, strict=True):
             for name in SCALARS:
-                assert getattr(p, name) == getattr(q, name), name
+                # assert_equal: a NaN (plate_force_slope not computed) equals NaN
+                np.testing.assert_equal(getattr(p, name), getattr(q, name), name)
             assert p.label == q.label
             np.testing.assert_array_equal(p.surface_X1, q.surface_X1)
             np.testing.assert_array_equal(p.surface_strain, q.surface_strain)

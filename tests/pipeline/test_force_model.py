@@ -10,8 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from toy_branches import _point
 
-from solver.branch import Branch, StatePoint
+from solver.branch import Branch
 from sulcus_lab.branch_io import write_branches
 from sulcus_lab.compare import branch_data, smooth_force_model
 from sulcus_lab.force_model import branch_force_model, force_model
@@ -103,38 +104,16 @@ def test_fold_slope_is_never_used():
     assert abs(m(np.array([13.25]))[0] - smooth_f(13.25)) < 1e-6
 
 
-def _point(delta: float, f: float, slope: float, n_self: int, label: str):
-    square = np.array([[0.0, 0.1], [0.0, 0.0], [0.2, 0.0], [0.2, 0.1]])
-    return StatePoint(
-        delta=delta,
-        h=0.1 * delta,
-        energy=0.0,
-        energy_bulk=0.0,
-        energy_skin=0.0,
-        plate_force=f,
-        index=0,
-        n_active_self=n_self,
-        n_active_plate=1,
-        strain_x0=0.4,
-        max_strain_free=0.4,
-        label=label,
-        surface_X1=np.linspace(0.0, 0.5, 3),
-        surface_strain=np.zeros(3),
-        outline=square,
-        plate_force_slope=slope,
-    )
-
-
 def diagram_with_slopes(path: Path, length_mm: float = 36.0, n: int = 9) -> None:
     """A stable smooth branch sampled coarsely (with dF/dDelta = L dF/dgap) and a
     stable sulcus branch below the fold, written as a real branches file."""
     g = np.linspace(17.5, 12.9, n)
     pts = [
-        _point(gk / length_mm, smooth_f(gk), smooth_slope(gk) * length_mm, 0, "regular")
+        _point(gk / length_mm, smooth_f(gk), 0, 0, smooth_slope(gk) * length_mm)
         for gk in g
     ]
     pts += [
-        _point(gk / length_mm, 0.6 * smooth_f(gk), np.nan, 3, "regular")
+        _point(gk / length_mm, 0.6 * smooth_f(gk), 0, 3)
         for gk in np.linspace(12.5, 15.0, 6)
     ]
     write_branches(path, [Branch(B=1e-11, aspect_ratio=9.0, points=pts)])

@@ -10,7 +10,14 @@ from solver.branch import Branch, StatePoint
 from sulcus_lab.branch_io import write_branches
 
 
-def _point(delta: float, force: float, index: int, n_self: int) -> StatePoint:
+def _point(
+    delta: float,
+    force: float,
+    index: int,
+    n_self: int,
+    slope: float = float("nan"),
+    label: str = "regular",
+) -> StatePoint:
     square = np.array([[0.0, 0.1], [0.0, 0.0], [0.2, 0.0], [0.2, 0.1]])
     return StatePoint(
         delta=float(delta),
@@ -24,10 +31,11 @@ def _point(delta: float, force: float, index: int, n_self: int) -> StatePoint:
         n_active_plate=1,
         strain_x0=0.4,
         max_strain_free=0.4,
-        label="regular",
+        label=label,
         surface_X1=np.linspace(0.0, 0.5, 3),
         surface_strain=np.zeros(3),
         outline=square,
+        plate_force_slope=float(slope),
     )
 
 
