@@ -10,8 +10,13 @@ branch (one B) is used. Steps:
 2. Ray-trace each mapped state's deformed cross-section (outline ×
    ``sample.length_mm``) with the folder's measured laser profile, refractive index,
    screen distance and camera pixels (:func:`optics.render.render_history`).
-3. Compare the two histories step by step (normalized cross-correlation, formation and
-   vanishing gaps, :func:`sulcus_lab.caustic_compare.compare_caustics`).
+3. Compare the two histories step by step (normalized cross-correlation,
+   :func:`sulcus_lab.caustic_compare.compare_caustics`); the simulated formation and
+   vanishing are the mapping's (the jump at the loading fold, the end of the sulcus
+   branch), never a detector that needs both flanks inside the camera field. The
+   simulated history is traced on the whole screen too (the shadow's true extent,
+   its width against the gap): the paper's Fig. 4 (``caustic_comparison.png``) and
+   its numbers (``comparison.json``'s ``caustic_history``).
 4. Fit ``force_N = scale · F_model(gap) + offset_N`` to the measured compression branch,
    with ``F_model`` the simulated plate force of the stable smooth branch
    (:func:`sulcus_lab.forcefit.fit_force`).
@@ -23,7 +28,7 @@ import json
 import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +38,17 @@ import pandas as pd
 from optics.horseshoe import close_tip_cavity
 from solver.branch import Branch
 from sulcus_lab.atomic import atomic_file
+from sulcus_lab.caustic_compare import (
+    CausticMatch,
+    Fig4Data,
+    fig4_record,
+    mapped_events,
+    shadow_history,
+    sheet_normalized,
+    with_simulated_events,
+)
 from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.force_model import ForceModel
 from sulcus_lab.forcefit import MeasuredForce
 from sulcus_lab.h5io import Quantity, read_h5, write_h5
 from sulcus_lab.jsonable import jsonable
@@ -74,6 +89,8 @@ def branch_data(branch: Branch) -> BranchData:
         branch.column("h"),
         branch.column("plate_force"),
         branch_labels(branch),
+        plate_force_slope=branch.column("plate_force_slope"),
+        point_label=np.array([p.label for p in branch.points], dtype=str),
     )
 
 
@@ -92,6 +109,113 @@ def model_curves(
             delta_to_gap_mm(d, length_mm), f, source=f"{source}, {label} branch"
         )
     return tuple(out)
+
+
+def smooth_force_model(
+    bd: BranchData, length_mm: float, source: str = "branch"
+) -> ForceModel:
+    """The compression model of ``compare`` and ``fit-force``: the stable smooth
+    branch's force as a function of the gap (mm), cubic Hermite with the branch's
+    dF/dDelta where stored (:mod:`sulcus_lab.force_model`); a note is logged when
+    some interval falls back to linear interpolation (no slope at either end)."""
+    from sulcus_lab.log import logger
+
+    model = bd.force_model(SMOOTH, length_mm, source)
+    if np.any(model.interval_method == "linear"):
+        logger("compare").info("force model: %s", model.note)
+    return model
+
+
+#: half-width of the full-screen trace in camera half-widths
+FULL_SCREEN_FACTOR = 4.0
+
+
+def full_screen_edges(
+    camera_edges_mm: np.ndarray, center_mm: float, factor: float
+) -> np.ndarray:
+    """Pixel edges of the whole screen: ``center_mm ± factor * h`` with ``h`` the
+    camera field's largest distance from ``center_mm`` (mm), pixels twice the
+    camera's pitch."""
+    pitch = 2.0 * float(np.median(np.diff(camera_edges_mm)))
+    half = factor * float(np.max(np.abs(camera_edges_mm - center_mm)))
+    n = max(int(np.ceil(2 * half / pitch)), 3)
+    return np.linspace(center_mm - half, center_mm + half, n + 1)
+
+
+def render_states(
+    geoms: list[np.ndarray],
+    order: list[int],
+    inverse: np.ndarray,
+    edges_mm: np.ndarray,
+    trace: dict[str, Any],
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[np.ndarray, np.ndarray, Any]:
+    """Ray-trace the distinct states in ``order`` (the first fixes the screen) onto
+    the pixels ``edges_mm`` and return one raster per step (``inverse`` maps steps
+    to states), the pixel centres (mm) and the :class:`optics.render.RasterHistory`.
+    ``trace`` holds the folder's ``profile``, ``n``, ``screen_distance_mm``,
+    ``n_rays``, ``blur_mm`` and ``center_mm``."""
+    from optics.render import render_history
+
+    rh = render_history(
+        [geoms[k] for k in order],
+        trace["profile"].x_mm,
+        trace["profile"].intensity,
+        n=trace["n"],
+        screen_distance_mm=trace["screen_distance_mm"],
+        x_edges_mm=edges_mm,
+        n_rays=trace["n_rays"],
+        blur_mm=trace["blur_mm"],
+        center_mm=trace["center_mm"],
+        half_section=True,
+        progress=progress,
+    )
+    rasters = np.empty_like(rh.irradiance)
+    rasters[order] = rh.irradiance
+    return rasters[inverse], rh.x_centers_mm, rh
+
+
+def fig4_data(
+    measured: np.ndarray,
+    simulated: np.ndarray,
+    x_mm: np.ndarray,
+    full: np.ndarray | None,
+    full_x_mm: np.ndarray | None,
+    gap_mm: np.ndarray,
+    cycle: np.ndarray,
+    match: CausticMatch,
+    bd: BranchData,
+    length_mm: float,
+) -> tuple[Fig4Data, dict]:
+    """The figure's data (histories on one scale, events measured / simulated (the
+    mapping's, see :func:`sulcus_lab.caustic_compare.with_simulated_events`) /
+    full-screen, out-of-field steps) and its record for ``comparison.json``."""
+    m_norm, _ = sheet_normalized(measured)
+    s_norm, s_peak = sheet_normalized(simulated)
+    m_shadow = shadow_history(x_mm, measured, gap_mm, cycle)
+    full_shadow = beyond = None
+    full_events: list = []
+    if full is not None and full_x_mm is not None:
+        full_shadow = shadow_history(full_x_mm, full, gap_mm, cycle)
+        full_events = full_shadow.events
+        beyond = full_shadow.beyond(float(x_mm[0]), float(x_mm[-1]))
+    fig = Fig4Data(
+        measured=m_norm,
+        simulated=s_norm,
+        x_mm=x_mm,
+        gap_mm=gap_mm,
+        cycle=cycle,
+        ncc=match.ncc,
+        full=None if full is None else full / s_peak,
+        full_x_mm=full_x_mm,
+        measured_events=match.measured_events,
+        mapped_events=match.simulated_events,
+        full_events=full_events,
+        beyond_field=beyond,
+        fold_gap_mm=bd.loading_fold_delta * length_mm,
+        sulcus_end_gap_mm=bd.vanishing_delta * length_mm,
+    )
+    return fig, fig4_record(fig, m_shadow, full_shadow)
 
 
 def pick_branch(branches: list[Branch], B: float | None, source: str) -> Branch:
@@ -147,20 +271,28 @@ def compare_folder(
     out_dir: str | os.PathLike[str] | None = None,
     pdf: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    full_screen_factor: float = FULL_SCREEN_FACTOR,
 ) -> Comparison:
     """Compare an experiment folder with a simulation and write the comparison.
 
     Writes ``comparison.h5``, ``comparison.json`` and the figures into ``out_dir``
     (default ``exp_dir/processed/compare``, see :func:`default_out`), each file
     atomically. ``blur_mm`` defaults to one
-    camera pixel (the measured raster's own resolution).
+    camera pixel (the measured raster's own resolution). The simulated history is
+    also traced on the whole screen, ``full_screen_factor`` times the camera field's
+    half-width about the sheet centre (pixels twice the camera's), so that the
+    shadow's true extent and the simulated events are read where both of its flanks
+    lie (``full_screen_factor = 0``: not traced).
     """
     from analysis.config import load_experiment
-    from optics.render import render_history
     from optics.source import read_profile
     from sulcus_lab.branch_io import read_branches
     from sulcus_lab.caustic_compare import compare_caustics
-    from sulcus_lab.figures_compare import plot_caustic_comparison, plot_force_fit
+    from sulcus_lab.figures_compare import (
+        plot_fig4,
+        plot_force_fit,
+        plot_shadow_width,
+    )
     from sulcus_lab.forcefit import fit_force
 
     t0 = time.perf_counter()
@@ -194,60 +326,63 @@ def compare_folder(
     # the screen stays where the first (least compressed) state puts it, as measured
     first = int(np.argmax([branch.points[i].delta for i in unique_ids]))
     order = [first, *[k for k in range(len(geoms)) if k != first]]
-    rh = render_history(
-        [geoms[k] for k in order],
-        profile.x_mm,
-        profile.intensity,
-        n=exp.sample.refractive_index,
-        screen_distance_mm=exp.camera.screen_distance_mm,
-        x_edges_mm=edges,
-        n_rays=n_rays,
-        blur_mm=dx if blur_mm is None else blur_mm,
-        center_mm=exp.laser.center_mm,
-        half_section=True,
-        progress=progress,
-    )
-    rasters = np.empty_like(rh.irradiance)
-    rasters[order] = rh.irradiance
-    simulated = rasters[inverse]
+    trace = {
+        "profile": profile,
+        "n": exp.sample.refractive_index,
+        "screen_distance_mm": exp.camera.screen_distance_mm,
+        "n_rays": n_rays,
+        "blur_mm": dx if blur_mm is None else blur_mm,
+        "center_mm": exp.laser.center_mm,
+    }
+    simulated, _, rh = render_states(geoms, order, inverse, edges, trace, progress)
+    full = full_x = None
+    if full_screen_factor > 0:
+        full_edges = full_screen_edges(edges, exp.laser.center_mm, full_screen_factor)
+        full, full_x, _ = render_states(geoms, order, inverse, full_edges, trace)
 
     match = compare_caustics(hist["image"], x_m, simulated, x_m, gap, cycle)
+    # the simulated events are the mapping's (the branch jump at the loading fold and
+    # the end of the sulcus branch): a detector in the camera field misses a shadow
+    # whose flanks lie outside it
+    match = with_simulated_events(
+        match,
+        mapped_events(smap.formation_steps, smap.vanishing_steps, gap, cycle),
+        "the mapping (jump at the loading fold, end of the sulcus branch)",
+    )
+    fig4, fig4_rec = fig4_data(
+        hist["image"], simulated, x_m, full, full_x, gap, cycle, match, bd, L
+    )
+    fig4 = replace(fig4, title=f"{exp.name} against B = {branch.B:g} ({sim.name})")
 
     # force: the stable smooth branch as the compression model
-    model_gap, model_f, unl_gap, unl_f = model_curves(bd, L, str(sim))
+    _, _, unl_gap, unl_f = model_curves(bd, L, str(sim))
+    fmodel = smooth_force_model(bd, L, str(sim))
+    model_gap, model_f = fmodel.gap_mm, fmodel.f
     measured = measured_force_from_results(read_h5(results_h5))
     loops = measured.loops()
     g_meas, f_meas, s_meas = measured.compression_branch()
     inside = (g_meas >= model_gap.min()) & (g_meas <= model_gap.max())
-    fit = fit_force(g_meas[inside], f_meas[inside], s_meas[inside], model_gap, model_f)
+    fit = fit_force(
+        g_meas[inside],
+        f_meas[inside],
+        s_meas[inside],
+        model_gap,
+        model_f,
+        model_slope_per_mm=fmodel.slope_given,
+    )
+    dense_gap, dense_f = fmodel.dense()
 
     out.mkdir(parents=True, exist_ok=True)
     figures: list[Path] = []
-    ev_m = match.measured_events[0] if match.measured_events else None
-    ev_s = match.simulated_events[0] if match.simulated_events else None
-    figures += plot_caustic_comparison(
-        out / "caustic_comparison.png",
-        hist["image"],
-        x_m,
-        simulated,
-        x_m,
-        gap,
-        measured_events=(ev_m.formation_step, ev_m.vanishing_step)
-        if ev_m
-        else (None,) * 2,
-        simulated_events=(ev_s.formation_step, ev_s.vanishing_step)
-        if ev_s
-        else (None, None),
-        ncc=match.ncc,
-        pdf=pdf,
-    )
+    figures += plot_fig4(out / "caustic_comparison.png", fig4, pdf=pdf)
+    figures += plot_shadow_width(out / "shadow_width.png", fig4_rec, pdf=pdf)
     figures += plot_force_fit(
         out / "force_fit_simulation.png",
         loops,
         fit.scale,
         fit.offset_N,
-        model_gap,
-        model_f,
+        dense_gap,
+        dense_f,
         fitted_gap_mm=g_meas[inside],
         unloading_gap_mm=unl_gap,
         unloading_f=unl_f,
@@ -272,9 +407,12 @@ def compare_folder(
                 "n_points",
                 "status",
                 "message",
+                "model_method",
+                "model_note",
             )
         },
         "caustic_match": match.as_dict(),
+        "caustic_history": fig4_rec,
         "mapping": {
             "formation_steps": smap.formation_steps,
             "vanishing_steps": smap.vanishing_steps,
@@ -305,6 +443,12 @@ def compare_folder(
                 "x_mm": Quantity(x_m, "mm"),
                 "state_point": Quantity(smap.point, "1"),
                 "state_branch": smap.branch,
+            },
+            "simulated_full_screen": {
+                "image": Quantity(
+                    full if full is not None else np.zeros((0, 0)), "laser intensity"
+                ),
+                "x_mm": Quantity(full_x if full_x is not None else np.zeros(0), "mm"),
             },
             "steps": {
                 "gap_mm": Quantity(gap, "mm"),
