@@ -52,7 +52,13 @@ from sulcus_lab.force_model import ForceModel
 from sulcus_lab.forcefit import MeasuredForce
 from sulcus_lab.h5io import Quantity, read_h5, write_h5
 from sulcus_lab.jsonable import jsonable
-from sulcus_lab.mapping import SMOOTH, SULCUS, BranchData, map_steps
+from sulcus_lab.mapping import (
+    SMOOTH,
+    SULCUS,
+    BranchData,
+    check_aspect_ratio,
+    map_steps,
+)
 from sulcus_lab.provenance import provenance
 
 
@@ -301,6 +307,9 @@ def compare_folder(
     out = Path(out_dir) if out_dir is not None else default_out(exp_dir)
     sim = Path(sim)
     branch = pick_branch(read_branches(sim), B, str(sim))
+    check_aspect_ratio(
+        branch.aspect_ratio, exp.sample.length_mm, exp.sample.thickness_mm, str(sim)
+    )
     bd = branch_data(branch)
     L = exp.sample.length_mm
 

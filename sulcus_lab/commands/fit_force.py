@@ -65,6 +65,18 @@ def model_from_h5(
     return model_curves(bd, length_mm, str(path))
 
 
+def _check_slab(path: Path, sample, B: float | None = None) -> None:
+    """Refuse a diagram made for another slab shape (exit 2, both values named)."""
+    from sulcus_lab.branch_io import read_branches
+    from sulcus_lab.compare import pick_branch
+    from sulcus_lab.mapping import check_aspect_ratio
+
+    branch = pick_branch(read_branches(path), B, str(path))
+    check_aspect_ratio(
+        branch.aspect_ratio, sample.length_mm, sample.thickness_mm, str(path)
+    )
+
+
 def slopes_from_h5(path: Path, length_mm: float, B: float | None = None) -> np.ndarray:
     """End slopes dF/dgap (per mm, NaN where unknown) of each interval of the stable
     smooth branch of :func:`model_from_h5`, for the Hermite force model."""
@@ -86,6 +98,7 @@ def run(args: argparse.Namespace) -> int:
         raise PipelineInputError(f"--model {str(model)!r}: no such file.")
     unload_g = unload_f = slopes = None
     if model.suffix.lower() in (".h5", ".hdf5"):
+        _check_slab(model, exp.sample)
         mg, mf, unload_g, unload_f = model_from_h5(model, exp.sample.length_mm)
         slopes = slopes_from_h5(model, exp.sample.length_mm)
     elif model.suffix.lower() == ".csv":

@@ -189,6 +189,26 @@ def _sim_from_h5(path: Path, length_mm: float):
     return SimCurves(grid, f_g, f_s, fold, vanish)
 
 
+def _protocol_around(sim, step_mm: float, margin_steps: int = 3) -> dict:
+    """Start and lowest gaps of a twin's protocol bracketing a diagram's hysteresis:
+    ``margin_steps`` plate steps above the vanishing gap and below the loading fold,
+    inside the diagram's gap range (another slab's diagram has other gaps)."""
+    lo, hi = float(sim.gap_mm.min()), float(sim.gap_mm.max())
+    top = min(hi, sim.vanishing_gap_mm + margin_steps * step_mm)
+    bottom = max(lo, sim.fold_gap_mm - margin_steps * step_mm)
+    n = int(np.floor((top - bottom) / step_mm + 1e-9))
+    return {"start_gap_mm": round(bottom + n * step_mm, 6),
+            "min_gap_mm": round(bottom, 6)}  # fmt: skip
+
+
+def _aspect_of(path: Path) -> float:
+    """L_s/W_s of the diagram in a branches file (its smallest B)."""
+    from sulcus_lab.branch_io import read_branches
+    from sulcus_lab.compare import pick_branch
+
+    return float(pick_branch(read_branches(path), None, str(path)).aspect_ratio)
+
+
 def _params(args: argparse.Namespace, seed: int):
     from sulcus_lab.synth import SynthParams
 
@@ -216,6 +236,10 @@ def _params(args: argparse.Namespace, seed: int):
         changes["caustic"] = dataclasses.replace(
             params.caustic, laser_offset_mm=args.laser_offset_mm
         )
+    aspect = getattr(args, "sim_aspect_ratio", None)
+    if aspect:  # a twin of the diagram's slab: L_s from --length-mm, W_s = L_s/aspect
+        changes.update(length_mm=args.length_mm, thickness_mm=args.length_mm / aspect)
+        changes.update(_protocol_around(args.sim_curves, params.step_mm))
     for opt, name in (
         ("cycles", "n_cycles"),
         ("rate_hz", "rate_hz"),
@@ -254,6 +278,8 @@ def run(args: argparse.Namespace) -> int:
             raise PipelineInputError(f"--sim {str(args.sim)!r}: no such file.")
         if args.sim.suffix.lower() in (".h5", ".hdf5"):
             sim = _sim_from_h5(args.sim, args.length_mm)
+            args.sim_aspect_ratio = _aspect_of(args.sim)
+            args.sim_curves = sim
         else:
             sim = _sim_from_json(args.sim, args.fold_gap_mm, args.vanishing_gap_mm)
     if args.count < 1:

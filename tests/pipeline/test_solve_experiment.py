@@ -66,3 +66,47 @@ def test_bad_slabs_exit_2_naming_the_keys(tmp_path, capsys, length, thickness,
                str(tmp_path / "o")])  # fmt: skip
     assert rc == 2
     assert match in capsys.readouterr().err
+
+
+def test_compare_and_fit_force_refuse_a_diagram_of_another_slab(tmp_path, capsys):
+    """The bundled diagram is for 36 x 4 mm (L_s/W_s = 9): a 40 x 5 mm folder
+    (8) is refused with exit 2 naming both."""
+    folder = tmp_path / "exp"
+    shutil.copytree(data_path("sample-a"), folder)
+    toml = folder / "experiment.toml"
+    text = toml.read_text().replace("length_mm = 36.0", "length_mm = 40.0")
+    toml.write_text(text.replace("thickness_mm = 4.0", "thickness_mm = 5.0"))
+    sim = data_path("strip-1e-11") / "branches.h5"
+    assert main(["process", str(folder), "--no-progress"]) == 0
+    capsys.readouterr()
+    for cmd in (["compare", str(folder), "--sim", str(sim)],
+                ["fit-force", str(folder), "--model", str(sim)]):  # fmt: skip
+        assert main(cmd) == 2
+        err = capsys.readouterr().err
+        assert "L_s/W_s = 9" in err and "40 × 5 mm" in err and "L_s/W_s = 8" in err
+
+
+def test_a_40_by_5_mm_slab_runs_end_to_end_with_its_own_diagram(tmp_path, capsys):
+    """solve strip --experiment (the slab's own diagram, quick mesh), a synth twin of
+    that diagram, process and compare: every step exits 0, the twin has the slab's
+    shape, and the mapped formation and vanishing lie within a step of the twin's
+    truth."""
+    import json
+
+    exp = _slab(tmp_path, 40.0, 5.0, "\nskin_B = 1e-7")
+    sim = tmp_path / "sim"
+    assert main(["solve", "strip", "--experiment", str(exp), "--quick", "--out",
+                 str(sim), "--no-progress"]) == 0  # fmt: skip
+    twin = tmp_path / "twin"
+    assert main(["synth", "--sim", str(sim / "branches.h5"), "--length-mm", "40",
+                 "--quick", "--out", str(twin), "--seed", "3"]) == 0  # fmt: skip
+    assert "thickness_mm = 5.0" in (twin / "experiment.toml").read_text()
+    assert main(["process", str(twin), "--no-progress"]) == 0
+    assert main(["compare", str(twin), "--sim", str(sim / "branches.h5")]) == 0
+    capsys.readouterr()
+    comp = json.loads((twin / "processed" / "compare" / "comparison.json").read_text())
+    step = 0.2  # the twin protocol's plate step (SynthParams.step_mm)
+    cm = comp["caustic_match"]
+    for key in ("formation_gap_diff_mm", "vanishing_gap_diff_mm"):
+        diffs = [d for d in cm[key] if d is not None]
+        assert diffs and all(abs(d) <= step + 1e-9 for d in diffs), (key, cm[key])
