@@ -98,9 +98,16 @@ def draw_strains(ax, summary: dict[str, Any]) -> None:
     ax.axhline(BIOT, ls="--", color="k", lw=0.8, label="Biot 0.456")
     ax.axhline(T_POINT, ls="--", color="grey", lw=0.8, label="T point 0.354")
     for key, col in (("biot_limit", "k"), ("t_point_limit", "grey")):
-        lim = summary.get(key, {}).get("limit")
+        rec = summary.get(key, {}) or {}
+        lim = rec.get("limit")
         if lim is not None:
-            ax.axhline(lim, ls=":", color=col, lw=0.8)
+            how = rec.get("method", "fit")
+            if how == "power law" and rec.get("exponent_in_l_r") is not None:
+                how += f", q = {rec['exponent_in_l_r']:.2f} in l_r"
+            err = rec.get("stderr")
+            pm = "" if err is None else f" ± {err:.1g}"
+            ax.axhline(lim, ls=":", color=col, lw=0.8,
+                       label=f"B → 0: {lim:.4f}{pm} ({how})")  # fmt: skip
     ax.set_xscale("log")
     ax.invert_xaxis()
     ax.set_xlabel("skin stiffness B (mu0 L_s^3)")

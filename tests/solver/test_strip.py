@@ -144,20 +144,36 @@ def test_penalty_index_agrees_with_exact_kkt_inertia(released):
     assert prob.stability_index(w2, 10.0, none) == ref2.index
 
 
-def test_extrapolation_recovers_a_known_limit():
-    B = np.array([1e-7, 1e-8, 1e-9, 1e-10])
-    y = 0.456 + 3.0 * B ** (1 / 3)
-    fit = extrapolate_B(B, y)
-    np.testing.assert_allclose(fit["limit"], 0.456, atol=1e-12)
-    np.testing.assert_allclose(fit["slope"], 3.0, rtol=1e-9)
-    assert fit["stderr"] < 1e-10
+def test_extrapolation_recovers_a_known_limit_and_its_order():
+    """Data s0 + c l^q (l = B^(1/3)) with q = 1 and q = 2: the limit and the order
+    are recovered without assuming q."""
+    B = np.array([1e-7, 1e-8, 1e-9, 1e-10, 1e-11])
+    for q in (1.0, 2.0):
+        y = 0.456 + 3.0 * (B ** (1 / 3)) ** q
+        fit = extrapolate_B(B, y)
+        assert fit["method"] == "power law", fit
+        np.testing.assert_allclose(fit["limit"], 0.456, atol=1e-9)
+        np.testing.assert_allclose(fit["exponent_in_l_r"], q, rtol=1e-6)
+        assert fit["stderr"] < 1e-8
     assert extrapolate_B([1e-7], [0.5])["limit"] is None
     # only the asymptotic range enters when B_max is given
+    y = 0.456 + 3.0 * B ** (1 / 3)
     y_off = y.copy()
     y_off[0] = 0.9
     fit = extrapolate_B(B, y_off, B_max=1e-8)
-    assert fit["n"] == 3
-    np.testing.assert_allclose(fit["limit"], 0.456, atol=1e-12)
+    assert fit["n"] == 4
+    np.testing.assert_allclose(fit["limit"], 0.456, atol=1e-9)
+
+
+def test_extrapolation_falls_back_to_a_plateau_when_the_data_show_no_order():
+    """A sequence that levels off and turns up (as the recorded loading-fold
+    strains do) is reported as a plateau with the last change as its error."""
+    B = np.array([1e-9, 1e-10, 1e-11, 1e-12, 1e-13])
+    y = np.array([0.457565, 0.452758, 0.451390, 0.451209, 0.451315])
+    fit = extrapolate_B(B, y)
+    assert fit["method"] == "plateau", fit
+    assert fit["limit"] == y[-1] and fit["stderr"] == pytest.approx(1.06e-4)
+    assert len(fit["residuals"]) == 5  # of the rejected power law, for the chart
 
 
 @pytest.mark.parametrize("bad", [0.0, -1e-9, float("nan"), 1.0], ids=str)
