@@ -189,11 +189,20 @@ def _sim_from_h5(path: Path, length_mm: float):
     return SimCurves(grid, f_g, f_s, fold, vanish)
 
 
-def _protocol_around(sim, step_mm: float, margin_steps: int = 3) -> dict:
-    """Start and lowest gaps of a twin's protocol bracketing a diagram's hysteresis:
-    ``margin_steps`` plate steps above the vanishing gap and below the loading fold,
-    inside the diagram's gap range (another slab's diagram has other gaps)."""
+def _protocol_around(sim, params, margin_steps: int = 3) -> dict:
+    """Start and lowest gaps of a twin's protocol bracketing a diagram's hysteresis.
+
+    The lab's protocol (``params``) is kept when it lies inside the diagram's gap
+    range and brackets its loading fold and vanishing gap; otherwise (another slab's
+    diagram has other gaps) it runs from ``margin_steps`` plate steps below the fold
+    to as many above the vanishing gap, inside the range."""
     lo, hi = float(sim.gap_mm.min()), float(sim.gap_mm.max())
+    step_mm = params.step_mm
+    if (
+        lo <= params.min_gap_mm < sim.fold_gap_mm
+        and sim.vanishing_gap_mm < params.start_gap_mm <= hi
+    ):
+        return {}
     top = min(hi, sim.vanishing_gap_mm + margin_steps * step_mm)
     bottom = max(lo, sim.fold_gap_mm - margin_steps * step_mm)
     n = int(np.floor((top - bottom) / step_mm + 1e-9))
@@ -239,7 +248,7 @@ def _params(args: argparse.Namespace, seed: int):
     aspect = getattr(args, "sim_aspect_ratio", None)
     if aspect:  # a twin of the diagram's slab: L_s from --length-mm, W_s = L_s/aspect
         changes.update(length_mm=args.length_mm, thickness_mm=args.length_mm / aspect)
-        changes.update(_protocol_around(args.sim_curves, params.step_mm))
+        changes.update(_protocol_around(args.sim_curves, params))
     for opt, name in (
         ("cycles", "n_cycles"),
         ("rate_hz", "rate_hz"),
