@@ -14,7 +14,10 @@ the size is alpha r, so alpha — not h_min — sets its resolution. Cells:
   s(0.075) + (s(0.075) - s(0.15)) / (2^p - 1), with the last difference as its error;
 * kappa ladder 10, 30, 100 (alpha = 0.3): the augmentation is consistent only in the
   limit (J = 1 holds weakly on P2/P1), so its effect is part of the budget;
-* element p2b-p1dg (P2 + bubble / discontinuous P1, no augmentation) at alpha = 0.3.
+* element p2b-p1dg (P2 + bubble / discontinuous P1, no augmentation) at alpha = 0.3:
+  it enters the budget only if it folds near the others (a fold more than 10 times
+  the other budget terms away is a spurious discrete instability of that pair; it is
+  reported as ``element_spurious``).
 
 Every cell is recorded as soon as it ends (a re-run skips recorded cells: the study is
 hours long on 2 cores), with its wall time, unknowns and the command. ``--quick``:
@@ -116,10 +119,21 @@ def ladder_analysis(cells: list[dict], B: float) -> dict:
     if e is not None and s[0] is not None:
         out["element_difference"] = e - s[0]
     if "limit" in out:
-        budget = [out["mesh_error"], out.get("kappa_spread", 0.0),
-                  abs(out.get("element_difference", 0.0))]  # fmt: skip
+        # the budget: far-field (alpha) discretization and the augmentation's
+        # effect; the unaugmented element enters only if its fold is the same
+        # branch point (a fold far away is a spurious discrete instability of the
+        # pair, not an error bar: reported, excluded)
+        budget = [out["mesh_error"], out.get("kappa_spread", 0.0)]
+        ed = out.get("element_difference")
+        spurious = ed is not None and abs(ed) > 10 * max(budget)
+        out["element_spurious"] = bool(spurious)
+        if ed is not None and not spurious:
+            budget.append(abs(ed))
         out["error_budget"] = math.sqrt(sum(b * b for b in budget))
         out["difference_from_biot"] = out["limit"] - BIOT
+        out["biot_within_budget"] = (
+            abs(out["difference_from_biot"]) <= 2 * out["error_budget"]
+        )
     return out
 
 
