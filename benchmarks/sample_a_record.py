@@ -8,9 +8,10 @@ Runs, on a temporary copy of ``sulcus_lab/data/sample-a`` and through the CLI:
   and bead scar width of ``processed/summary.json``);
 * ``sulcus-lab fit-force`` with the truth's model curve (``tests/data/
   sample-a.truth.json``: ``force_model.gap_mm``, ``f``), scaled and absolute errors;
-* ``sulcus-lab compare`` with the bundled coarse diagram
-  (``sulcus_lab/data/strip-demo/branches.h5``): force fit, mean NCC (overall, on the
-  steps without and with a measured shadow), formation/vanishing differences.
+* ``sulcus-lab compare`` with the bundled full-mesh B = 1e-11 diagram (the paper's
+  comparison, ``sulcus_lab/data/strip-1e-11/branches.h5``): force fit, NCC (overall,
+  by phase, on the steps without and with a measured shadow), measured and simulated
+  formation/vanishing gaps, shadow width against gap (measured vs whole screen).
 
 The truth's values and the sample's dimensions are copied beside them, so the doc's
 comparisons are computed from this one record. Writes ``sample_a.json`` with the exact
@@ -34,7 +35,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "sulcus_lab" / "data" / "sample-a"
-DIAGRAM = ROOT / "sulcus_lab" / "data" / "strip-demo" / "branches.h5"
+DIAGRAM = ROOT / "sulcus_lab" / "data" / "strip-1e-11" / "branches.h5"
 TRUTH = ROOT / "tests" / "data" / "sample-a.truth.json"
 
 
@@ -94,6 +95,22 @@ def diagram_events(summary_path: Path, length_mm: float) -> dict:
     }
 
 
+def _history_summary(hist: dict) -> dict:
+    """The Fig. 4 numbers of ``comparison.json`` without the per-step arrays:
+    NCC by phase, the events per cycle, and the shadow-width ranges and ratio."""
+    sw = hist.get("shadow_width", {}) or {}
+    out = {k: hist.get(k) for k in ("ncc_mean_by_phase", "camera_field_mm",
+                                     "full_screen_mm", "fold_jump_gap_mm",
+                                     "sulcus_end_gap_mm", "cycles")}  # fmt: skip
+    for key in ("measured_mm", "simulated_full_screen_mm"):
+        vals = [v for v in sw.get(key) or [] if v is not None and np.isfinite(v)]
+        if vals:
+            out[f"shadow_{key}_range"] = [float(min(vals)), float(max(vals))]
+    out["shadow_width_median_ratio"] = sw.get("median_ratio_simulated_over_measured")
+    out["n_steps_beyond_camera_field"] = sw.get("n_steps_simulated_beyond_field")
+    return out
+
+
 def run(work: Path) -> dict:
     """Process, fit and compare in ``work``; the record without provenance."""
     exp = work / "sample-a"
@@ -141,6 +158,7 @@ def run(work: Path) -> dict:
             **ncc_split(cm),
             "formation_gap_diff_mm": cm["formation_gap_diff_mm"],
             "vanishing_gap_diff_mm": cm["vanishing_gap_diff_mm"],
+            "caustic_history": _history_summary(comp.get("caustic_history", {})),
             "diagram": diagram_events(
                 DIAGRAM.with_name("summary.json"), sample["length_mm"]
             ),

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -210,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
             "one run per case on a shared 2-core machine; ratios are measured in "
             "this run (the baseline and the new solver on the same meshes)"
         ),
-        "load_average_at_end": list(__import__("os").getloadavg()),
+        "load_average_at_end": list(os.getloadavg()),
         "machine": machine(),
         "versions": versions(),
     }
