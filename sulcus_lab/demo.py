@@ -226,11 +226,15 @@ def run_demo(
         "EXPERIMENT_DIR --out DIR` and compare with `sulcus-lab compare "
         "EXPERIMENT_DIR --sim DIR/branches.h5`. No parameter is fitted to the "
         "caustics. "
-        "Left: the measured raster history; middle: the ray-traced one for the states "
-        "the loading steps visit (one-way hysteresis), with the folder's laser "
-        "profile, screen distance, refractive index and camera pixels; right: the "
-        "normalized cross-correlation per step. Force: the simulated compression "
-        "branch fitted to the measured one by weighted linear least squares "
+        "Fig. 4 panels, steps top to bottom: the plate gap (loading fold and end of "
+        "the sulcus branch marked); the measured raster history; the ray-traced one "
+        "in the camera field for the states the loading steps visit (one-way "
+        "hysteresis), with the folder's laser profile, screen distance, refractive "
+        "index and camera pixels; the same on the whole screen (the shadow's true "
+        "extent); the normalized cross-correlation per step with its mean before, "
+        "during and after the sulcus. All histories share one intensity scale. "
+        "Force: the simulated compression branch (cubic Hermite between computed "
+        "points) fitted to the measured one by weighted linear least squares "
         "(scale and offset).",
         comp.figures,
         {
@@ -240,6 +244,7 @@ def run_demo(
             "force offset (N)": f"{ff['offset_N']:.4f} ± {ff['offset_err_N']:.4f}",
             "chi2_red, points": f"{ff['chi2_red']:.2f}, {ff['n_points']}",
             "mean NCC": cm["ncc_mean"],
+            "NCC before / during / after the sulcus": _ncc_by_phase(comp.summary),
             "formation gap, measured − simulated (mm)": cm["formation_gap_diff_mm"],
             "vanishing gap, measured − simulated (mm)": cm["vanishing_gap_diff_mm"],
         },
@@ -276,6 +281,13 @@ def run_demo(
     path = report.write()
     say(f"wrote {path} in {timings['total_s']:.1f} s")
     return path
+
+
+def _ncc_by_phase(summary: dict[str, Any]) -> str:
+    """'before / during / after' mean NCC of ``comparison.json``, or a dash."""
+    ph = (summary.get("caustic_history") or {}).get("ncc_mean_by_phase") or {}
+    vals = [ph.get(k) for k in ("before_sulcus", "during_sulcus", "after_sulcus")]
+    return " / ".join("—" if v is None else f"{v:.2f}" for v in vals)
 
 
 def _benchmark_results() -> Path:
