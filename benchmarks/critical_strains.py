@@ -209,7 +209,6 @@ def main(argv: list[str] | None = None) -> int:
         }
         with atomic_file(path) as fh:
             json.dump(record, fh, indent=2, default=float)
-        path.chmod(0o644)
         _chart(record, args.out / f"{name}.png")
         return record
 

@@ -167,8 +167,6 @@ def main(argv: list[str] | None = None) -> int:
     with atomic_file(args.out / f"{name}.json") as fh:
         json.dump(record, fh, indent=2, default=float)
     _chart(summary, args.out / f"{name}.png")
-    for suffix in (".json", ".png"):  # mkstemp creates 0600 files
-        (args.out / f"{name}{suffix}").chmod(0o644)
     print(
         f"crease strain {summary['crease_strain']:.5f} ± "
         f"{summary['crease_strain_error']:.5f} (block-extrapolated "

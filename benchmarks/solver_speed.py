@@ -220,8 +220,6 @@ def main(argv: list[str] | None = None) -> int:
     with atomic_file(args.out / f"{name}.json") as fh:
         json.dump(record, fh, indent=2, default=float)
     _chart(record, args.out / f"{name}.png")
-    for suffix in (".json", ".png"):
-        (args.out / f"{name}{suffix}").chmod(0o644)
     for c in comparison:
         d = c["difference_from_baseline"]
         print(

@@ -98,7 +98,6 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     with atomic_file(args.out / f"{name}.json") as fh:
         json.dump(record, fh, indent=2, default=float)
-    (args.out / f"{name}.json").chmod(0o644)
     return 0
 
 

@@ -70,7 +70,6 @@ def main(argv: list[str] | None = None) -> int:
             if src.exists():
                 dst = args.out / f"strip_{name.removesuffix('.png')}{suffix}.png"
                 shutil.copyfile(src, dst)
-                dst.chmod(0o644)
     s = summary.get("summary", summary)
     record = {
         "benchmark": "strip_family",
@@ -97,8 +96,6 @@ def main(argv: list[str] | None = None) -> int:
         json.dump({"summary": s, "provenance": summary.get("provenance"),
                    "command": record["solve_command"]}, fh, indent=2,
                   default=float)  # fmt: skip
-    for name in (f"strip_family{suffix}.json", f"strip_family_summary{suffix}.json"):
-        (args.out / name).chmod(0o644)
     print(f"family of {len(Bs)} B with --jobs {args.jobs}: {wall:.0f} s "
           f"(sum of diagrams {record['sum_of_per_B_wall_s']:.0f} s)")  # fmt: skip
     return 0

@@ -37,7 +37,7 @@ from solver.linsolve import (
     make_factorization,
 )
 
-__all__ = ["FixedKKT"]
+__all__ = ["FactorizationError", "FixedKKT"]
 
 
 def _unique_slots(rows: np.ndarray, cols: np.ndarray, N: int):
@@ -213,14 +213,10 @@ class FixedKKT:
             # and a pivot gets perturbed, which is harmless for the Newton solve
             # (iterative refinement) but leaves the inertia undecided: redo the
             # analysis with the current values (measured: this decides them).
-            data, indptr, indices = self.fact._A
-            self.fact.factor_upper(data, indptr, indices, pattern_key=None)
+            self.fact.reanalyse()
             self.n_reanalyses += 1
             inn = self.fact.inertia()
         if not inn.decided:
             return -1, inn
         idx = inn.n_negative - self.n_pressure - int(np.count_nonzero(active))
         return (idx if idx >= 0 else -1), inn
-
-
-__all__ += ["FactorizationError"]

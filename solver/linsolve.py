@@ -299,6 +299,13 @@ class PardisoLDLT:
     def factor(self, A: sp.csr_matrix, pattern_key: object = None) -> None:
         self.factor_upper(*self._upper(sp.csr_matrix(A)), pattern_key=pattern_key)
 
+    def reanalyse(self) -> None:
+        """Redo the symbolic analysis (ordering, weighted matching and scaling) with
+        the values of the last factorization, and refactorize."""
+        if self._A is None:
+            raise FactorizationError("PARDISO: reanalyse before factor")
+        self.factor_upper(*self._A, pattern_key=None)
+
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         if self._A is None:
             raise FactorizationError("PARDISO: solve before factor")

@@ -116,6 +116,12 @@ def _multiplier_estimate(g: np.ndarray, C: sp.csr_matrix) -> np.ndarray:
     return sol[n:]
 
 
+def _perturbed(fact) -> bool:
+    """Whether the last factorization had to perturb a pivot."""
+    inn = fact.inertia()
+    return not inn.decided and "perturbed" in inn.reason
+
+
 def _kkt_solve(fact, K: sp.csc_matrix, rhs: np.ndarray, key: tuple) -> np.ndarray:
     """K x = rhs by ``fact`` (analysis reused per ``key``). A symmetric-indefinite
     factorization that had to perturb pivots (a singular or nearly singular KKT
@@ -125,11 +131,11 @@ def _kkt_solve(fact, K: sp.csc_matrix, rhs: np.ndarray, key: tuple) -> np.ndarra
     Kr.sort_indices()
     key = (key, Kr.shape, hash(Kr.indptr.tobytes()), hash(Kr.indices.tobytes()))
     fact.factor(Kr, pattern_key=key)
-    if not fact.inertia().decided and "perturbed" in fact.inertia().reason:
+    if _perturbed(fact):
         # a stale analysis (matching from other values) or a singular matrix: a
         # fresh analysis decides which
         fact.factor(Kr, pattern_key=None)
-        if not fact.inertia().decided and "perturbed" in fact.inertia().reason:
+        if _perturbed(fact):
             return spla.splu(K).solve(rhs)  # raises for an exactly singular matrix
     x = fact.solve(rhs)
     res = np.abs(Kr @ x - rhs).max()
