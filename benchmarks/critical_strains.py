@@ -19,6 +19,16 @@ the size is alpha r, so alpha — not h_min — sets its resolution. Cells:
   the other budget terms away is a spurious discrete instability of that pair; it is
   reported as ``element_spurious``).
 
+The T point (``--cells tpoint``, at B = 1e-8 ... 1e-12): the S-curve traced through
+the loading fold and up the self-contacting branch with every corner located one
+contact node at a time, until Delta has fallen 0.01 below the largest Delta after the
+turn; Delta_T is that largest Delta (the end of the bottom branch traced upward) and
+eps_s(Delta_T) the smooth (top) branch's strain at X = 0 there (fixed-Delta Newton).
+Ladders: ds_max 1, 0.3, 0.1, 0.03 at h_min = l_r/10 (the located corners make Delta_T
+a property of the branch, not of the step), and contact-node density h_min = l_r/10,
+/20, /40 at ds_max 0.3 (observed order and Richardson limit in h_min as for alpha);
+the B -> 0 limits of the finest cells by ``strip.extrapolate_B`` (exponent estimated).
+
 Every cell is recorded as soon as it ends (a re-run skips recorded cells: the study is
 hours long on 2 cores), with its wall time, unknowns and the command. ``--quick``:
 B = 1e-8, alpha 0.3 and 0.15 only (a few minutes), to ``critical_strains_quick.json``.
@@ -37,9 +47,26 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BIOT = 1.0 - 0.5436890127
+HALF_SPACE_EPS_C = 0.35247  # the project's half-space value (+- 0.0002)
+
+
+TPOINT_B = (1e-8, 1e-9, 1e-10, 1e-11, 1e-12)
+TPOINT_DS = (1.0, 0.3, 0.1, 0.03)
+TPOINT_H = (10.0, 20.0, 40.0)
+TPOINT_MARGIN = 0.01
+
+
+def tpoint_cells(B: float) -> list[dict]:
+    base = {"B": B, "kind": "tpoint", "alpha": 0.3, "kappa": 10.0,
+            "element": "p2p1-aug"}  # fmt: skip
+    out = [{**base, "ds_max": d, "h_min_factor": 10.0} for d in TPOINT_DS]
+    out += [{**base, "ds_max": 0.3, "h_min_factor": f} for f in TPOINT_H[1:]]
+    return out
 
 
 def cells_for(B: float, kinds: list[str], quick: bool) -> list[dict]:
+    if kinds == ["tpoint"]:
+        return tpoint_cells(B)
     out = []
     alphas = (0.3, 0.15) if quick else (0.3, 0.15, 0.075)
     if "alpha" in kinds:
@@ -54,7 +81,105 @@ def cells_for(B: float, kinds: list[str], quick: bool) -> list[dict]:
 
 
 def key(c: dict) -> str:
-    return f"B={c['B']:g} alpha={c['alpha']:g} kappa={c['kappa']:g} {c['element']}"
+    k = f"B={c['B']:g} alpha={c['alpha']:g} kappa={c['kappa']:g} {c['element']}"
+    if c.get("kind") == "tpoint":
+        k += f" tpoint ds_max={c['ds_max']:g} h_min=l_r/{c['h_min_factor']:g}"
+    return k
+
+
+def run_tpoint_cell(c: dict) -> dict:
+    """One continuation through the loading fold to just past the T point."""
+    from solver.scenes import strip
+
+    t0 = time.perf_counter()
+    br = strip.trace_strip(
+        c["B"], alpha=c["alpha"], kappa=c["kappa"], element=c["element"],
+        ds_max=c["ds_max"], h_min_factor=c["h_min_factor"],
+        stop_past_unloading=TPOINT_MARGIN, keep_restart=False,
+        max_wall_s=4 * 3600.0, max_steps=5000,
+    )  # fmt: skip
+    an = strip.analyse_branch(br)
+    u = an["unloading"] or {}
+    corners = [e for e in br.events if e["kind"] == "corner"]
+    return {
+        **c,
+        "unknowns": br.n_unknowns,
+        "status": br.status,
+        "message": br.message,
+        "wall_s": time.perf_counter() - t0,
+        "points": len(br.points),
+        "corners": len(corners),
+        "fold_Delta": (an["loading_fold"] or {}).get("Delta"),
+        "fold_strain": (an["loading_fold"] or {}).get("strain_X0"),
+        "Delta_T": u.get("Delta"),
+        "T_kind": u.get("kind"),
+        "first_reversal_Delta": u.get("first_reversal_Delta"),
+        "n_reversals": u.get("n_reversals"),
+        "strain_smooth_at_T": u.get("strain_X0_smooth"),
+    }
+
+
+def _richardson(v: list) -> dict:
+    """Observed order, limit and error of a ladder v(h), v(h/2), v(h/4)."""
+    if any(x is None for x in v):
+        return {}
+    d1, d2 = v[0] - v[1], v[1] - v[2]
+    if d2 != 0 and d1 / d2 > 1.0:
+        p = math.log2(d1 / d2)
+        lim = v[2] + (v[2] - v[1]) / (2**p - 1)
+        return {"order": p, "limit": lim, "error": abs(lim - v[2])}
+    return {"order": None, "limit": v[2], "error": abs(d1) + abs(d2),
+            "note": "not converging monotonically: error = sum of changes"}  # fmt: skip
+
+
+def tpoint_analysis(cells: list[dict]) -> dict:
+    """Per B: the step-size spread of Delta_T and of eps_s(Delta_T), the h_min
+    ladder's order and limit; over B: the limits B -> 0 (exponent estimated)."""
+    from solver.scenes import strip
+
+    def get(B, ds, f, what):
+        for c in cells:
+            if (
+                c.get("kind") == "tpoint"
+                and c["B"] == B
+                and c["ds_max"] == ds
+                and c["h_min_factor"] == f
+                and c.get(what) is not None
+            ):
+                return c[what]  # fmt: skip
+        return None
+
+    per_B = []
+    for B in sorted({c["B"] for c in cells if c.get("kind") == "tpoint"}, reverse=True):
+        row: dict = {"B": B}
+        for what in ("Delta_T", "strain_smooth_at_T"):
+            ds_vals = [get(B, d, 10.0, what) for d in TPOINT_DS]
+            known = [v for v in ds_vals if v is not None]
+            h_vals = [get(B, 0.3, f, what) for f in TPOINT_H]
+            row[what] = {
+                "ds_ladder": ds_vals,
+                "ds_spread": (max(known) - min(known)) if len(known) > 1 else None,
+                "h_min_ladder": h_vals,
+                **{f"h_min_{k}": v for k, v in _richardson(h_vals).items()},
+            }
+            budget = [row[what]["ds_spread"] or 0.0, row[what].get("h_min_error", 0.0)]
+            row[what]["error_budget"] = math.sqrt(sum(b * b for b in budget))
+            finest = next((v for v in h_vals[::-1] if v is not None), None)
+            row[what]["best"] = row[what].get("h_min_limit", finest)
+        per_B.append(row)
+    out: dict = {"per_B": per_B}
+    for what in ("Delta_T", "strain_smooth_at_T"):
+        Bs = [r["B"] for r in per_B if r[what]["best"] is not None]
+        vals = [r[what]["best"] for r in per_B if r[what]["best"] is not None]
+        if len(Bs) >= 2:
+            ex = strip.extrapolate_B(Bs, vals)
+            worst = max(r[what]["error_budget"] for r in per_B)
+            ex["discretization_budget"] = worst
+            ex["total_error"] = math.hypot(ex.get("stderr") or 0.0, worst)
+            out[f"{what}_limit"] = ex
+    out["half_space_strain"] = HALF_SPACE_EPS_C
+    out["literature_strain"] = 0.354
+    return out
 
 
 def run_cell(c: dict) -> dict:
@@ -86,7 +211,8 @@ def ladder_analysis(cells: list[dict], B: float) -> dict:
     def get(alpha, kappa=10.0, element="p2p1-aug"):
         for c in cells:
             if (
-                c["B"] == B
+                c.get("kind") != "tpoint"
+                and c["B"] == B
                 and c["alpha"] == alpha
                 and c["kappa"] == kappa
                 and c["element"] == element
@@ -173,22 +299,33 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--B", type=float, action="append")
-    ap.add_argument("--cells", action="append", choices=("alpha", "kappa", "element"))
+    ap.add_argument(
+        "--cells", action="append", choices=("alpha", "kappa", "element", "tpoint")
+    )
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     ap.add_argument("--cell", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.cell:
-        print(json.dumps(run_cell(json.loads(args.cell)), default=float))
+        c = json.loads(args.cell)
+        run = run_tpoint_cell if c.get("kind") == "tpoint" else run_cell
+        print(json.dumps(run(c), default=float))
         return 0
     from sulcus_lab.atomic import atomic_file
     from sulcus_lab.provenance import machine, versions
 
-    Bs = args.B or ([1e-8] if args.quick else [1e-10, 1e-12])
     kinds = args.cells or ["alpha", "kappa", "element"]
+    if "tpoint" in kinds and len(kinds) > 1:
+        ap.error("--cells tpoint runs alone (its B default differs)")
+    default_B = TPOINT_B if kinds == ["tpoint"] else [1e-10, 1e-12]
+    Bs = args.B or ([1e-8] if args.quick else list(default_B))
     name = "critical_strains_quick" if args.quick else "critical_strains"
     path = args.out / f"{name}.json"
     old = json.loads(path.read_text()) if path.exists() else {}
-    done = {key(c): c for c in old.get("cells", []) if c.get("fold_strain")}
+    done = {
+        key(c): c
+        for c in old.get("cells", [])
+        if c.get("Delta_T" if c.get("kind") == "tpoint" else "fold_strain")
+    }
     commands = old.get("commands", [])
     commands.append(" ".join([Path(sys.executable).name, *sys.argv]))
     args.out.mkdir(parents=True, exist_ok=True)
@@ -201,8 +338,11 @@ def main(argv: list[str] | None = None) -> int:
             "cells": cells,
             "analysis": [
                 ladder_analysis(cells, B)
-                for B in sorted({c["B"] for c in cells}, reverse=True)
+                for B in sorted(
+                    {c["B"] for c in cells if c.get("kind") != "tpoint"}, reverse=True
+                )
             ],  # fmt: skip
+            "tpoint": tpoint_analysis(cells),
             "biot_strain": BIOT,
             "machine": machine(),
             "versions": versions(),
@@ -227,9 +367,10 @@ def main(argv: list[str] | None = None) -> int:
             r["command"] = commands[-1]
             r["load_average"] = list(os.getloadavg())
             done[key(c)] = r
-            print(f"    {r.get('status')}: strain {r.get('fold_strain')} "
-                  f"Delta {r.get('fold_Delta')} ({r.get('wall_s', 0):.0f} s, "
-                  f"{r.get('unknowns')} unknowns)", flush=True)  # fmt: skip
+            print(f"    {r.get('status')}: fold strain {r.get('fold_strain')} "
+                  f"Delta {r.get('fold_Delta')} Delta_T {r.get('Delta_T')} "
+                  f"({r.get('wall_s', 0):.0f} s, {r.get('unknowns')} unknowns)",
+                  flush=True)  # fmt: skip
             write()
     rec = write()
     for an in rec["analysis"]:

@@ -143,6 +143,7 @@ class CorrectorResult:
     message: str
     active_changes: int = 0
     cycle_sets: list[np.ndarray] = field(default_factory=list)
+    tangent: tuple[np.ndarray, float] | None = None  # set when a step is accepted
 
 
 # ---------------------------------------------------------------- small helpers
@@ -526,6 +527,28 @@ def _initial_active(problem, z0, lam0, active0):
     return a.copy()
 
 
+@dataclass(frozen=True)
+class _Settings:
+    """The knobs of one :func:`pseudo_arclength` run that its steps share."""
+
+    tol: float
+    max_iter: int
+    ctol: float
+    divergence_factor: float
+    cycle_repeats: int
+    nudge: bool
+    nudge_fraction: float
+    locate_folds: bool
+    fold_tol: float
+    corners: str
+    group_tol: float
+    kappa_target: float
+
+    @property
+    def newton(self) -> dict[str, Any]:
+        return {"tol": self.tol, "max_iter": self.max_iter, "ctol": self.ctol}
+
+
 def pseudo_arclength(
     problem: ContinuationProblem,
     z0: np.ndarray,
@@ -552,6 +575,8 @@ def pseudo_arclength(
     progress: Callable[[int, int | None, str], None] | None = None,
     correct_start: bool = True,
     cycle_repeats: int = 2,
+    corners: str = "locate",
+    group_tol: float = 1e-6,
 ) -> ContinuationResult:
     """Follow the curve f(z, lam; A) = 0 from (z0, lam0) by rough continuation.
 
@@ -566,6 +591,12 @@ def pseudo_arclength(
     lam_min, lam_max : the run ends ("complete") on the first point outside, which is
         replaced by the solution exactly at the bound.
     tol : corrector tolerance on sqrt(|f|^2 + g^2) (problem norm).
+    corners : "locate" (default): every active-set change is crossed at its located
+        corner, one switching constraint at a time (constraints that switch within
+        ``group_tol`` of the step's arclength of the first switch together), so the
+        corner list is a property of the branch, not of the step sizes; "estimate":
+        the step that changes the active set is accepted as it is and the corner's
+        lam is estimated from the switching constraints (the former behaviour).
     callback : called with every accepted point; a returned string stops the run with
         that message (status "stopped").
     progress : ``(done, total, message)`` after every step.
@@ -576,6 +607,74 @@ def pseudo_arclength(
     """
     t_start = time.perf_counter()
     z0 = _check_start(problem, z0)
+    _check_steps(ds, ds_min, ds_max)
+    if corners not in ("locate", "estimate"):
+        raise SolverInputError(
+            f"corners must be 'locate' or 'estimate', got {corners!r}"
+        )
+    st = _Settings(
+        tol, max_iter, ctol, divergence_factor, cycle_repeats, nudge, nudge_fraction,
+        locate_folds, fold_tol, corners, group_tol, kappa_target,
+    )  # fmt: skip
+    res = ContinuationResult()
+    try:
+        p = _start_point(problem, z0, lam0, active0, direction, correct_start, st)
+    except _StartFailure as exc:
+        res.status, res.message = "failed", str(exc)
+        res.wall_time_s = time.perf_counter() - t_start
+        return res
+    res.points.append(p)
+    if callback is not None and (msg := callback(p)):
+        res.status, res.message = "stopped", msg
+        return res
+    run = _Run(problem, res, st, callback)
+    n_steps = 0
+    while True:
+        if n_steps >= max_steps:
+            res.status = "stopped"
+            res.message = f"max_steps={max_steps} reached at lam={p.lam:.10g}"
+            break
+        n_steps += 1
+        step = run.step(p, ds)
+        if step is None:  # rejected: halve
+            ds *= 0.5
+            if ds < ds_min:
+                res.status = "failed"
+                res.message = (
+                    f"step failed below ds_min={ds_min:g} at lam={p.lam:.10g} "
+                    f"(point {len(res.points) - 1}): {res.steps[-1][2]}"
+                )
+                break
+            continue
+        p, c, kinked, crossed = step
+        if c is None:  # a located corner, the step after it taken next
+            n_steps -= 1  # a corner is not a step (each is a distinct active set)
+            if progress is not None:
+                progress(n_steps, max_steps, f"lam={p.lam:.6g} ds={ds:.2e} (corner)")
+            if run.stop_msg:
+                res.status, res.message = "stopped", run.stop_msg
+                break
+            continue
+        p, lam_out = run.finish(p, c, ds, crossed, lam_min, lam_max)
+        if progress is not None:
+            progress(n_steps, max_steps, f"lam={p.lam:.6g} ds={ds:.2e}")
+        if lam_out:
+            res.status = "complete"
+            res.message = f"reached lam={p.lam:.10g}"
+            break
+        if run.stop_msg:
+            res.status, res.message = "stopped", run.stop_msg
+            break
+        ds = _next_step(ds, c.contraction, kinked, st.kappa_target, ds_min, ds_max)
+    res.wall_time_s = time.perf_counter() - t_start
+    return res
+
+
+class _StartFailure(Exception):
+    """The start point or its tangent could not be computed."""
+
+
+def _check_steps(ds: float, ds_min: float, ds_max: float) -> None:
     for name, val in (("ds", ds), ("ds_min", ds_min), ("ds_max", ds_max)):
         if not (val > 0 and math.isfinite(val)):
             raise SolverInputError(f"{name} must be a positive number, got {val!r}")
@@ -583,18 +682,18 @@ def pseudo_arclength(
         raise SolverInputError(
             f"need ds_min <= ds <= ds_max, got {ds_min!r}, {ds!r}, {ds_max!r}"
         )
-    res = ContinuationResult()
+
+
+def _start_point(problem, z0, lam0, active0, direction, correct_start, st):
+    """The corrected start point with its oriented tangent."""
     act0 = _initial_active(problem, z0, lam0, active0)
     lam0 = float(lam0)
+    its, rn = 0, [0.0]
     if correct_start:
-        c = solve_at(problem, z0, lam0, act0, tol=tol, max_iter=max_iter, ctol=ctol)
+        c = solve_at(problem, z0, lam0, act0, **st.newton)
         if not c.converged:
-            res.status, res.message = "failed", f"start point: {c.message}"
-            res.wall_time_s = time.perf_counter() - t_start
-            return res
+            raise _StartFailure(f"start point: {c.message}")
         z0, lam0, act0, its, rn = c.z, c.lam, c.active, c.iterations, c.residual_history
-    else:
-        its, rn = 0, [0.0]
     try:
         if isinstance(direction, tuple):
             tz, tl = tangent(problem, z0, lam0, act0, direction)
@@ -603,123 +702,140 @@ def pseudo_arclength(
             if direction < 0:
                 tz, tl = -tz, -tl
     except (StepFailure, np.linalg.LinAlgError) as exc:
-        res.status, res.message = "failed", f"start tangent: {exc}"
-        return res
-    p = ContinuationPoint(z0, lam0, tz, tl, act0, "start", 0.0, its, rn[-1], ds)
-    res.points.append(p)
+        raise _StartFailure(f"start tangent: {exc}") from exc
+    return ContinuationPoint(z0, lam0, tz, tl, act0, "start", 0.0, its, rn[-1], 0.0)
 
-    def accept(pt: ContinuationPoint) -> str | None:
-        res.points.append(pt)
-        return callback(pt) if callback is not None else None
 
-    if callback is not None and (msg := callback(p)):
-        res.status, res.message = "stopped", msg
-        return res
+def _next_step(ds, kappa, kinked, kappa_target, ds_min, ds_max) -> float:
+    """ds * clip(sqrt(kappa_target / kappa), 1/2, 2), not above 1 after a corner."""
+    factor = 2.0 if kappa <= 0 else math.sqrt(kappa_target / kappa)
+    factor = min(max(factor, 0.5), 2.0)
+    if kinked:
+        factor = min(factor, 1.0)
+    return min(max(ds * factor, ds_min), ds_max)
 
-    n_steps = 0
-    opts = {"tol": tol, "max_iter": max_iter, "ctol": ctol}
-    while True:
-        if n_steps >= max_steps:
-            res.status = "stopped"
-            res.message = f"max_steps={max_steps} reached at lam={p.lam:.10g}"
-            break
-        n_steps += 1
-        c = correct(
-            problem,
-            p.z + ds * p.tz,
-            p.lam + ds * p.tlam,
-            p.active,
-            anchor=(p.z, p.lam),
-            normal=(p.tz, p.tlam),
-            sigma=ds,
-            bound=divergence_factor * ds,
-            nudge=False,
-            cycle_repeats=cycle_repeats,
-            **opts,
-        )
-        base = p  # the point the accepted step starts from
-        crossed = None
-        if not c.converged and c.cycle_sets and nudge:
-            # the active set cycles at a corner: step over it along the new piece
-            crossed = _cross_corner(
-                problem, p, ds, c.cycle_sets, divergence_factor, opts
-            )
-            if crossed is not None:
-                corner_pt, c = crossed
-                base = corner_pt
-            elif c.message.startswith("active set cycles"):
-                # SI sec. C as written: nudge inside the corrector along a chord guess
-                # (only after a detected cycle: without one the nudging corrector
-                # repeats the failed one exactly)
-                c = correct(
-                    problem,
-                    p.z + ds * p.tz,
-                    p.lam + ds * p.tlam,
-                    p.active,
-                    anchor=(p.z, p.lam),
-                    normal=(p.tz, p.tlam),
-                    sigma=ds,
-                    bound=divergence_factor * ds,
-                    nudge=True,
-                    nudge_fraction=nudge_fraction,
-                    ref_active=p.active,
-                    ref_tangent=(p.tz, p.tlam),
-                    **opts,
-                )
-        tang = None
+
+class _Run:
+    """The steps of one continuation run: predict and correct, cross or locate the
+    corners, orient the tangents, detect and locate the folds, record the events."""
+
+    def __init__(self, problem, res: ContinuationResult, st: _Settings, callback):
+        self.problem, self.res, self.st, self.callback = problem, res, st, callback
+        self.stop_msg: str | None = None
+        # active sets met in the current run of located corners (no regular point
+        # between them): a corner that would return to one is not taken (a cycle)
+        self.run_sets: set[bytes] = set()
+
+    def accept(self, pt: ContinuationPoint) -> None:
+        self.res.points.append(pt)
+        if self.callback is not None:
+            self.stop_msg = self.callback(pt) or self.stop_msg
+
+    def event(self, kind, lam, index, detail="", reverses=False) -> None:
+        self.res.events.append(Event(kind, float(lam), index, detail, bool(reverses)))
+
+    # ------------------------------------------------------------ one step
+    def step(self, p: ContinuationPoint, ds: float):
+        """One predictor-corrector step from p. Returns None (rejected: the reason is
+        in ``res.steps``), or (p', c, kinked, crossed): p' the point the accepted
+        step starts from (p, or a corner point accepted on the way), c the corrector
+        result with its tangent in ``c.tangent`` (None when the step ended at a
+        located corner p'), kinked whether the step met a corner or a nudge (the
+        next step is not longer) and crossed whether p' is a corner stepped over
+        where the active set cycled."""
+        c, base, crossed = self._predict_correct(p, ds)
         if c.converged:
-            corner = base.active is not None and not np.array_equal(
-                c.active, base.active
-            )
-            try:
-                ref_t = (base.tz, base.tlam)
-                tang = tangent(problem, c.z, c.lam, c.active, ref_t)
-                if corner or c.nudged:
-                    # each activation flips det Df: orient so that the switched
-                    # constraints become more feasible forward, else by the chord
-                    chord = (c.z - base.z, c.lam - base.lam)
-                    tang = tangent(problem, c.z, c.lam, c.active, chord)
-                    if corner:
-                        tang, score = _feasible_orientation(
-                            problem, c.z, c.lam, *tang, c.active, base.active
-                        )
-                        if score == 0.0:
-                            tang = tangent(problem, c.z, c.lam, c.active, chord)
-            except (StepFailure, np.linalg.LinAlgError) as exc:
-                c.converged, c.message = False, f"tangent failed: {exc}"
+            self._tangent_into(c, base)
         if not c.converged:
-            res.steps.append((ds, False, c.message))
-            ds *= 0.5
-            if ds < ds_min:
-                res.status = "failed"
-                res.message = (
-                    f"step failed below ds_min={ds_min:g} at lam={p.lam:.10g} "
-                    f"(point {len(res.points) - 1}): {c.message}"
-                )
-                break
-            continue
-        stop_msg = None
+            self.res.steps.append((ds, False, c.message))
+            return None
         if crossed is not None:
-            corner_pt = crossed[0]
-            i_sw = np.flatnonzero(corner_pt.active != p.active)
-            rev = corner_pt.tlam * p.tlam < 0
-            res.events.append(
-                Event(
-                    "corner",
-                    corner_pt.lam,
-                    len(res.points),
-                    f"switch {i_sw.tolist()}, crossed (nudge along the new piece)",
-                    bool(rev),
-                )
-            )
-            stop_msg = accept(corner_pt)
-            p = corner_pt
-        res.steps.append((ds, True, "nudged" if c.nudged else c.message))
-        tz, tl = tang
+            self._accept_corner(p, crossed, "crossed (nudge along the new piece)")
+            p = crossed
+        elif self._locating(p, c):
+            q = _locate_corner(self.problem, p, c, ds, self.st)
+            if q is not None and _key(q.active) not in self.run_sets:
+                self._accept_corner(p, q, "located")
+                self.run_sets.add(_key(q.active))
+                self.res.steps.append((ds, True, "to the corner"))
+                if _continues(self.problem, q, c):
+                    return q, c, True, False  # the step's end is on the new piece
+                return q, None, True, False
+        self.res.steps.append((ds, True, "nudged" if c.nudged else c.message))
+        kinked = crossed is not None or c.nudged or _changed(p, c)
+        return p, c, bool(kinked), crossed is not None
+
+    def _locating(self, p, c) -> bool:
+        if not self.run_sets and p.active is not None:
+            self.run_sets.add(_key(p.active))
+        return self.st.corners == "locate" and _changed(p, c) and not c.nudged
+
+    def _predict_correct(self, p, ds):
+        """The corrector from the predictor p + ds t on the hyperplane through it;
+        where the active set cycles, the corner is stepped over (``_cross_corner``)
+        or, failing that, the SI's nudge inside the corrector."""
+        st, problem = self.st, self.problem
+        kw = dict(
+            anchor=(p.z, p.lam), normal=(p.tz, p.tlam), sigma=ds,
+            bound=st.divergence_factor * ds, **st.newton,
+        )  # fmt: skip
+        pred = (p.z + ds * p.tz, p.lam + ds * p.tlam)
+        c = correct(problem, *pred, p.active, nudge=False,
+                    cycle_repeats=st.cycle_repeats, **kw)  # fmt: skip
+        if c.converged or not c.cycle_sets or not st.nudge:
+            return c, p, None
+        crossed = _cross_corner(problem, p, ds, c.cycle_sets, st)
+        if crossed is not None:
+            corner_pt, c = crossed
+            return c, corner_pt, corner_pt
+        if c.message.startswith("active set cycles"):
+            # SI sec. C as written: nudge inside the corrector along a chord guess
+            # (only after a detected cycle: without one the nudging corrector
+            # repeats the failed one exactly)
+            c = correct(problem, *pred, p.active, nudge=True,
+                        nudge_fraction=st.nudge_fraction, ref_active=p.active,
+                        ref_tangent=(p.tz, p.tlam), **kw)  # fmt: skip
+        return c, p, None
+
+    def _tangent_into(self, c, base) -> None:
+        """The tangent at c, oriented along the branch: by base's tangent on a smooth
+        piece; across a corner or a nudge (each activation flips det Df) so that the
+        switched constraints become more feasible forward, else by the chord."""
+        problem = self.problem
+        try:
+            tang = tangent(problem, c.z, c.lam, c.active, (base.tz, base.tlam))
+            corner = _changed(base, c)
+            if corner or c.nudged:
+                chord = (c.z - base.z, c.lam - base.lam)
+                tang = tangent(problem, c.z, c.lam, c.active, chord)
+                if corner:
+                    tang, score = _feasible_orientation(
+                        problem, c.z, c.lam, *tang, c.active, base.active
+                    )
+                    if score == 0.0:
+                        tang = tangent(problem, c.z, c.lam, c.active, chord)
+        except (StepFailure, np.linalg.LinAlgError) as exc:
+            c.converged, c.message = False, f"tangent failed: {exc}"
+            return
+        c.tangent = tang
+
+    def _accept_corner(self, p, q, how: str) -> None:
+        i_sw = np.flatnonzero(q.active != p.active)
+        self.event("corner", q.lam, len(self.res.points),
+                   f"switch {i_sw.tolist()}, {how}", q.tlam * p.tlam < 0)  # fmt: skip
+        self.accept(q)
+
+    # ------------------------------------------------------------ the new point
+    def finish(self, p, c, ds, crossed, lam_min, lam_max):
+        """Accept c as the point after p: clipped to a lam bound, the fold between p
+        and it located when dlam/ds changes sign, an estimated corner recorded when
+        the active set changed within the step. Returns (new point, at a bound)."""
+        problem, st = self.problem, self.st
+        tz, tl = c.tangent
         lam_out = (c.lam < lam_min) or (c.lam > lam_max)
         if lam_out:
             bnd = lam_min if c.lam < lam_min else lam_max
-            e = solve_at(problem, c.z, bnd, c.active, **opts)
+            e = solve_at(problem, c.z, bnd, c.active, **st.newton)
             if e.converged:
                 try:
                     tz, tl = tangent(problem, e.z, e.lam, e.active, (tz, tl))
@@ -727,172 +843,212 @@ def pseudo_arclength(
                 except (StepFailure, np.linalg.LinAlgError):
                     pass
         seg = _norm(problem, c.z - p.z, c.lam - p.lam)
-        corner = p.active is not None and not np.array_equal(c.active, p.active)
+        corner = _changed(p, c)
         reverses = (tl * p.tlam) < 0
         label = "end" if lam_out else ("corner" if corner else "regular")
         new = ContinuationPoint(
-            c.z,
-            c.lam,
-            tz,
-            tl,
-            c.active,
-            label,
-            p.s + seg,
-            c.iterations,
-            c.residual_history[-1],
-            ds,
-            c.nudged or crossed is not None,
-        )
+            c.z, c.lam, tz, tl, c.active, label, p.s + seg, c.iterations,
+            c.residual_history[-1], ds, c.nudged or crossed,
+        )  # fmt: skip
         if reverses and not corner and not c.nudged:
-            fold = _locate_fold(problem, p, new, seg, tol, max_iter, ctol, fold_tol)
-            if fold is not None:
-                stop_msg = accept(fold) or stop_msg
-                res.events.append(
-                    Event(
-                        "fold",
-                        fold.lam,
-                        len(res.points) - 1,
-                        "located" if fold.label == "fold" else "",
-                    )
-                )
+            if st.locate_folds:
+                self._fold(p, new, seg)
             else:
-                res.events.append(
-                    Event(
-                        "fold",
-                        0.5 * (p.lam + new.lam),
-                        len(res.points),
-                        "not located",
-                        True,
-                    )
-                )
+                self.event("fold", 0.5 * (p.lam + new.lam), len(self.res.points),
+                           "not located", True)  # fmt: skip
+        self.run_sets.clear()
         if corner:
             lam_c, detail = _corner_lam(problem, p, c.z, c.lam, c.active)
             if c.nudged:
                 detail += ", nudged"
-            res.events.append(
-                Event("corner", lam_c, len(res.points), detail, bool(reverses))
-            )
-        msg = accept(new)
-        stop_msg = stop_msg or msg
-        p = new
-        if progress is not None:
-            progress(n_steps, max_steps, f"lam={p.lam:.6g} ds={ds:.2e}")
-        if lam_out:
-            res.status = "complete"
-            res.message = f"reached lam={p.lam:.10g}"
-            break
-        if stop_msg:
-            res.status, res.message = "stopped", stop_msg
-            break
-        kappa = c.contraction
-        factor = 2.0 if kappa <= 0 else math.sqrt(kappa_target / kappa)
-        factor = min(max(factor, 0.5), 2.0)
-        if corner or c.nudged or crossed is not None:
-            factor = min(factor, 1.0)
-        ds = min(max(ds * factor, ds_min), ds_max)
-    res.wall_time_s = time.perf_counter() - t_start
-    return res
+            self.event("corner", lam_c, len(self.res.points), detail, reverses)
+        self.accept(new)
+        return new, lam_out
+
+    def _fold(self, p, new, seg) -> None:
+        st = self.st
+        fold = _locate_fold(self.problem, p, new, seg, st.tol, st.max_iter, st.ctol,
+                            st.fold_tol)  # fmt: skip
+        if fold is not None:
+            self.accept(fold)
+            self.event("fold", fold.lam, len(self.res.points) - 1,
+                       "located" if fold.label == "fold" else "")  # fmt: skip
+        else:
+            self.event("fold", 0.5 * (p.lam + new.lam), len(self.res.points),
+                       "not located", True)  # fmt: skip
 
 
-def _cross_corner(problem, p, ds, cycle_sets, divergence_factor, opts):
+def _changed(p, c) -> bool:
+    return p.active is not None and not np.array_equal(c.active, p.active)
+
+
+def _continues(problem, q: ContinuationPoint, c) -> bool:
+    """Whether the corrected point c lies ahead of the corner q on q's new piece:
+    the same active set, a tangent along q's and a chord forward."""
+    if not np.array_equal(c.active, q.active):
+        return False
+    tz, tl = c.tangent
+    along = problem.inner(tz, q.tz) + tl * q.tlam
+    ahead = problem.inner(c.z - q.z, q.tz) + (c.lam - q.lam) * q.tlam
+    return along > 0 and ahead > 0
+
+
+def _switch_values(problem, active, z, lam) -> np.ndarray:
+    """phi_i = multiplier (active i) or gap (inactive i): each constraint is feasible
+    while phi_i >= 0 and switches where phi_i = 0 (affine in (z, lam))."""
+    g, m = (np.asarray(v, float) for v in problem.constraint_values(z, lam))
+    return np.where(active, m, g)
+
+
+def _frozen_corner(problem, p, ds, st: _Settings, only=None):
+    """The first corner after p found by following p's piece (active set frozen) one
+    whole step ds: the candidate is the constraint (among ``only``, default all)
+    whose value turns negative first, linearly between p and the corrected point,
+    then :func:`_corner_on_piece`. Returns (corner, switching indices) or None."""
+    A = p.active
+    cA = correct(problem, p.z + ds * p.tz, p.lam + ds * p.tlam, A,
+                 anchor=(p.z, p.lam), normal=(p.tz, p.tlam), sigma=ds,
+                 update_active=False, nudge=False, **st.newton)  # fmt: skip
+    if not cA.converged:
+        return None
+    idx = np.arange(A.size) if only is None else np.asarray(only)
+    f0 = _switch_values(problem, A, p.z, p.lam)
+    f1 = _switch_values(problem, A, cA.z, cA.lam)[idx]
+    frac = np.where(f1 < -st.ctol, _crossing_fraction(f0[idx], f1), np.inf)
+    j = int(np.argmin(frac))
+    if not np.isfinite(frac[j]):
+        return None
+    t = float(frac[j])
+    guess = (p.z + t * (cA.z - p.z), p.lam + t * (cA.lam - p.lam))
+    return _corner_on_piece(problem, p, int(idx[j]), guess, f0, ds, st)
+
+
+def _crossing_fraction(f0: np.ndarray, f1: np.ndarray) -> np.ndarray:
+    """Where phi, linear between f0 (>= 0, feasible) and f1, reaches 0, as a fraction
+    of the way (<= 1 where f1 <= 0; inf where phi does not decrease)."""
+    a = np.maximum(f0, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(f1 < a, a / (a - f1), np.inf)
+
+
+def _corner_on_piece(problem, p, i, guess, f0, ds, st: _Settings, tries: int = 4):
+    """The corner on p's piece where constraint i switches (:func:`_solve_switch`
+    from ``guess``), accepted when no other constraint has switched before it: every
+    phi_k(q) >= -ctol, or its crossing (linear in the way from p to q) within
+    ``st.group_tol`` of q — those switch with i. Otherwise the earliest violated
+    constraint is located next, up to ``tries`` solves. Returns (q, switching
+    indices, i first) or None (not found, or farther than 3 ds from p)."""
+    A = p.active
+    for _ in range(tries):
+        q = _solve_switch(problem, p, A, i, *guess, st)
+        if q is None:
+            return None
+        fq = _switch_values(problem, A, q.z, q.lam)
+        frac = np.where(fq < -st.ctol, _crossing_fraction(f0, fq), np.inf)
+        frac[i] = np.inf
+        if not np.any(frac < 1.0 - st.group_tol):
+            if _norm(problem, q.z - p.z, q.lam - p.lam) > 3.0 * ds:
+                return None
+            at_q = np.abs(_crossing_fraction(f0, fq) - 1.0) <= st.group_tol
+            at_q[i] = False
+            return q, np.concatenate([[i], np.flatnonzero(at_q)])
+        i = int(np.argmin(frac))
+        t = float(frac[i])
+        guess = (p.z + t * (q.z - p.z), p.lam + t * (q.lam - p.lam))
+    return None
+
+
+def _corner_point(problem, p, q, flip, ds) -> ContinuationPoint | None:
+    """The corner point at q with the new piece's active set (``flip`` switched) and
+    its tangent, oriented so that the switched constraints become feasible."""
+    Bset = p.active.copy()
+    Bset[flip] = ~Bset[flip]
+    try:
+        tB = tangent(problem, q.z, q.lam, Bset, (p.tz, p.tlam))
+        tB, _ = _feasible_orientation(problem, q.z, q.lam, *tB, Bset, p.active)
+    except (StepFailure, np.linalg.LinAlgError):
+        return None
+    seg = _norm(problem, q.z - p.z, q.lam - p.lam)
+    return ContinuationPoint(
+        q.z, q.lam, tB[0], tB[1], Bset, "corner", p.s + seg, q.iterations,
+        q.residual_history[-1], ds, True,
+    )  # fmt: skip
+
+
+def _locate_corner(problem, p, c, ds, st: _Settings) -> ContinuationPoint | None:
+    """The first corner after p on p's piece, as a point on the new piece; None if it
+    cannot be located (the step is then taken as it is, with an estimated corner).
+
+    The candidate is the constraint switched in the step's result c whose value phi,
+    affine in (z, lam), reaches 0 first along p's tangent line; the corner is
+    located by :func:`_corner_on_piece` (one extended Newton solve with phi_j = 0 on
+    p's piece, checked against every other constraint). Failing that, the piece is
+    corrected one whole step first (:func:`_frozen_corner`).
+    """
+    A = p.active
+    f0 = _switch_values(problem, A, p.z, p.lam)
+    f_t = _switch_values(problem, A, p.z + p.tz, p.lam + p.tlam) - f0
+    cand = np.flatnonzero(c.active != A)
+    found = None
+    if cand.size:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s_hit = np.where(f_t[cand] < 0, np.maximum(f0[cand], 0.0) / -f_t[cand],
+                             np.inf)  # fmt: skip
+        j = int(np.argmin(s_hit))
+        if s_hit[j] <= 2.0 * ds:
+            s_j = float(s_hit[j])
+            guess = (p.z + s_j * p.tz, p.lam + s_j * p.tlam)
+            found = _corner_on_piece(problem, p, int(cand[j]), guess, f0, ds, st)
+    if found is None:
+        found = _frozen_corner(problem, p, ds, st)
+    if found is None:
+        return None
+    q, flip = found
+    return _corner_point(problem, p, q, flip, ds)
+
+
+def _solve_switch(problem, p, A, i, z_guess, l_guess, st: _Settings):
+    """The point of p's piece (active set A frozen) where constraint i switches,
+    phi_i = 0, by one extended Newton solve from (z_guess, l_guess); None if it
+    fails."""
+
+    def switching(z, lam):
+        return float(_switch_values(problem, A, z, lam)[i])
+
+    q = correct(problem, z_guess, l_guess, A, anchor=(p.z, p.lam),
+                normal=(p.tz, p.tlam), sigma=0.0, update_active=False, nudge=False,
+                equation=switching, **st.newton)  # fmt: skip
+    return q if q.converged else None
+
+
+def _cross_corner(problem, p, ds, cycle_sets, st: _Settings):
     """Step over a corner where the active set cycles (the nudge of SI sec. C, made
     explicit): follow p's smooth piece (active set fixed) to the first switching
-    constraint's boundary (gap or multiplier 0, one extended Newton solve), take the
+    constraint's boundary among the cycling ones (:func:`_frozen_corner`), take the
     tangent of the new piece there, oriented so that the switched constraint becomes
     feasible (its multiplier or gap grows), and correct from the corner along it.
 
     Returns (corner point, corrector result from it) or None.
     """
     A = p.active
-    cA = correct(
-        problem,
-        p.z + ds * p.tz,
-        p.lam + ds * p.tlam,
-        A,
-        anchor=(p.z, p.lam),
-        normal=(p.tz, p.tlam),
-        sigma=ds,
-        update_active=False,
-        nudge=False,
-        **opts,
-    )
-    if not cA.converged:
-        return None
     switched = np.zeros_like(A)
     for S in cycle_sets:
         switched |= S != A
     idx = np.flatnonzero(switched)
     if idx.size == 0:
         return None
-
-    def phi(z, lam):
-        g, m = (np.asarray(v, float) for v in problem.constraint_values(z, lam))
-        return np.where(A[idx], m[idx], g[idx])
-
-    f0, f1 = phi(p.z, p.lam), phi(cA.z, cA.lam)
-    crossing = f1 < 0
-    if not np.any(crossing):
+    found = _frozen_corner(problem, p, ds, st, only=idx)
+    if found is None:
         return None
-    frac = np.where(crossing, f0 / np.where(crossing, f0 - f1, 1.0), np.inf)
-    j = int(np.argmin(frac))
-    i = int(idx[j])
-    # The corner: where the switching constraint's gap (turning on) or multiplier
-    # (turning off) reaches 0 on the frozen piece, an affine equation in (z, lam),
-    # solved with the piece's equations as one extended Newton system, started from
-    # the chord's linear estimate.
-    t = float(frac[j])
-
-    def switching(z, lam, j=j):
-        return float(phi(z, lam)[j])
-
-    q = correct(
-        problem,
-        p.z + t * (cA.z - p.z),
-        p.lam + t * (cA.lam - p.lam),
-        A,
-        anchor=(p.z, p.lam),
-        normal=(p.tz, p.tlam),
-        sigma=0.0,
-        update_active=False,
-        nudge=False,
-        equation=switching,
-        **opts,
-    )
-    if not q.converged:
+    q, flip = found
+    corner_pt = _corner_point(problem, p, q, flip[:1], ds)
+    if corner_pt is None:
         return None
-    Bset = A.copy()
-    Bset[i] = ~Bset[i]
-    try:
-        tB = tangent(problem, q.z, q.lam, Bset, (p.tz, p.tlam))
-        tB, score = _feasible_orientation(problem, q.z, q.lam, *tB, Bset, A)
-    except (StepFailure, np.linalg.LinAlgError):
-        return None
-    seg = _norm(problem, q.z - p.z, q.lam - p.lam)
-    corner_pt = ContinuationPoint(
-        q.z,
-        q.lam,
-        tB[0],
-        tB[1],
-        Bset,
-        "corner",
-        p.s + seg,
-        q.iterations,
-        q.residual_history[-1],
-        ds,
-        True,
-    )
-    c = correct(
-        problem,
-        q.z + ds * tB[0],
-        q.lam + ds * tB[1],
-        Bset,
-        anchor=(q.z, q.lam),
-        normal=tB,
-        sigma=ds,
-        bound=divergence_factor * ds,
-        nudge=False,
-        **opts,
-    )
+    c = correct(problem, q.z + ds * corner_pt.tz, q.lam + ds * corner_pt.tlam,
+                corner_pt.active, anchor=(q.z, q.lam),
+                normal=(corner_pt.tz, corner_pt.tlam), sigma=ds,
+                bound=st.divergence_factor * ds, nudge=False,
+                **st.newton)  # fmt: skip
     if not c.converged:
         return None
     return corner_pt, c

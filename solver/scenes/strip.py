@@ -544,13 +544,37 @@ def _interp(x: np.ndarray, y: np.ndarray, xq: np.ndarray) -> np.ndarray:
     return np.interp(xq, x[o], y[o], left=np.nan, right=np.nan)
 
 
+def _fold_and_unloading(branch: Branch) -> tuple[int | None, int | None, list]:
+    """Point indices of the loading fold (the first fold) and of the unloading
+    event (largest Delta after it, once the branch has turned back), and the turning
+    events after the fold; None where absent."""
+    ev = getattr(branch, "events", [])
+    folds = [e for e in ev if e["kind"] == "fold"]
+    if not folds:
+        return None, None, []
+    iL = folds[0]["point_index"]
+    later = [
+        e
+        for e in ev
+        if e["point_index"] > iL and (e["kind"] == "fold" or e.get("reverses"))
+    ]
+    if not later:
+        return iL, None, []
+    d = branch.column("delta")
+    return iL, iL + int(np.argmax(d[iL:])), later
+
+
 def analyse_branch(branch: Branch, n_barrier: int = 5) -> dict[str, Any]:
     """Fold/corner bookkeeping of one S-curve (see :class:`StripResult`).
 
-    The loading fold is the first fold met while Delta decreases from the start; the
-    unloading event is the next point where dDelta/ds turns from + to - (a reversing
-    corner where self-contact sets in, or a fold). Top branch: points before the
-    loading fold; middle: between it and the unloading event.
+    The loading fold is the first fold met while Delta decreases from the start. The
+    unloading event (the T point) is the point of largest Delta on the branch after
+    it: the end of the self-contacting branch traced upward in Delta. Corners are
+    located one contact node at a time, so near it the discrete branch can be a
+    sawtooth of reversing corners and folds; ``first_reversal_Delta`` and
+    ``n_reversals`` (events where dDelta/ds turns from + to - after the loading fold)
+    describe it. Top branch: points before the loading fold; middle: between it and
+    the unloading event.
     """
     ev = getattr(branch, "events", [])
     pts = branch.points
@@ -561,21 +585,16 @@ def analyse_branch(branch: Branch, n_barrier: int = 5) -> dict[str, Any]:
         "unloading": None,
         "energy_barrier": None,
     }
-    folds = [e for e in ev if e["kind"] == "fold"]
-    if not folds:
+    iL, iU, later = _fold_and_unloading(branch)
+    if iL is None:
         return out
-    iL = folds[0]["point_index"]
     pL = pts[iL]
     out["loading_fold"] = {"Delta": pL.delta, "h": pL.h, "strain_X0": pL.strain_x0}
-    later = [
-        e
-        for e in ev
-        if e["point_index"] > iL and (e["kind"] == "fold" or e.get("reverses"))
-    ]
-    if not later:
+    if iU is None:
         return out
-    iU = later[0]["point_index"]
     pU = pts[iU]
+    at_U = [e for e in ev if e["point_index"] == iU]
+    kind_U = at_U[0]["kind"] if at_U else pU.label
     top = slice(0, iL + 1)
     mid = slice(iL, iU + 1)
     dt, et = d[top], branch.column("energy")[top]
@@ -585,8 +604,10 @@ def analyse_branch(branch: Branch, n_barrier: int = 5) -> dict[str, Any]:
     else:
         s_top = _interp(dt, branch.column("strain_x0")[top], np.array([pU.delta]))[0]
     out["unloading"] = {
-        "kind": later[0]["kind"],
+        "kind": kind_U,
         "Delta": pU.delta,
+        "first_reversal_Delta": float(d[later[0]["point_index"]]),
+        "n_reversals": len(later),
         "h": pU.h,
         "strain_X0": pU.strain_x0,
         "strain_X0_smooth": float(s_top),
@@ -624,13 +645,7 @@ def sample_branches(
     an = analyse_branch(branch)
     if an["unloading"] is None:
         return None
-    ev = branch.events
-    iL = [e for e in ev if e["kind"] == "fold"][0]["point_index"]
-    iU = [
-        e
-        for e in ev
-        if e["point_index"] > iL and (e["kind"] == "fold" or e.get("reverses"))
-    ][0]["point_index"]
+    iL, iU, _ = _fold_and_unloading(branch)
     d = branch.column("delta")
     dL, dU = d[iL], d[iU]
     fr = np.linspace(0.0, 1.0, n_barrier)
@@ -902,6 +917,8 @@ def trace_strip(
     seen_before: dict[str, float | None] | None = None,
     linear_solver: str | None = None,
     stop_at_fold: bool = False,
+    stop_past_unloading: float | None = None,
+    corners: str = "locate",
 ) -> StripBranch:
     """One S-curve for skin stiffness B (loading path of the module docstring).
 
@@ -915,6 +932,10 @@ def trace_strip(
     "failed" with the reason otherwise. Every computed point is kept.
     ``stop_at_fold``: stop at the located loading fold (status "stopped", message
     "loading fold reached"; for convergence studies of the fold alone).
+    ``stop_past_unloading``: stop (status "stopped", "past the unloading event") once
+    Delta has fallen this far below the largest Delta met after the turn (for studies
+    of the T point alone). ``corners``: see :func:`pseudo_arclength` ("locate": one
+    contact node at a time).
     """
     if not (np.isfinite(B) and 0 < B < 1e-2):
         raise SolverInputError(f"B: expected a skin stiffness in (0, 1e-2), got {B!r}")
@@ -946,7 +967,7 @@ def trace_strip(
             branch.status, branch.message = "failed", str(exc)
             branch.wall_time_s = time.perf_counter() - t0
             return branch
-    seen = {"fold": None, "unload": None, "prev_tl": None}
+    seen = {"fold": None, "unload": None, "prev_tl": None, "top": -math.inf}
     if seen_before:
         seen.update(seen_before)
 
@@ -986,6 +1007,12 @@ def trace_strip(
             seen["unload"] = p.lam
         seen["prev_tl"] = p.tlam
         if seen["unload"] is not None:
+            seen["top"] = max(seen["top"], p.lam)
+            if (
+                stop_past_unloading is not None
+                and p.lam < seen["top"] - stop_past_unloading
+            ):
+                return "past the unloading event"
             width = seen["unload"] - seen["fold"]
             if p.lam < seen["fold"] - overshoot * abs(width):
                 return "done"
@@ -1005,6 +1032,7 @@ def trace_strip(
         tol=1e-9,
         max_iter=15,
         callback=on_point,
+        corners=corners,
     )
     branch.samples = None
     _finish(

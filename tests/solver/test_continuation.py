@@ -328,3 +328,93 @@ def test_tangent_is_unit_and_oriented():
 def test_bad_step_bounds_are_rejected_with_the_values():
     with pytest.raises(SolverInputError, match="ds_min <= ds <= ds_max"):
         pseudo_arclength(SCurve(), np.ones(1), 0.0, ds=1.0, ds_max=0.1)
+
+
+class Comb:
+    """n decoupled contacts on a curved path: rows x_i - a_i lam^2 + c pi_i = 0 and
+    (active) 1 - x_i = 0 or (inactive) pi_i = 0; gap 1 - x_i >= 0. Contact i closes
+    exactly at lam_i = 1/sqrt(a_i) (c > 0: the branch goes on, no reversal)."""
+
+    def __init__(self, a, c=0.5):
+        self.a, self.c, self.n = np.asarray(a, float), c, len(a)
+
+    def split(self, z):
+        return z[: self.n], z[self.n :]
+
+    def residual(self, z, lam, active):
+        x, p = self.split(z)
+        r1 = np.where(active, 1.0 - x, p)
+        return np.concatenate([x - self.a * lam**2 + self.c * p, r1])
+
+    def jacobian_solve(self, z, lam, active, rhs):
+        n = self.n
+        J = np.zeros((2 * n, 2 * n))
+        i = np.arange(n)
+        J[i, i], J[i, n + i] = 1.0, self.c
+        J[n + i, i] = np.where(active, -1.0, 0.0)
+        J[n + i, n + i] = np.where(active, 0.0, 1.0)
+        return np.linalg.solve(J, rhs)
+
+    def dres_dparam(self, z, lam, active):
+        return np.concatenate([-2.0 * self.a * lam, np.zeros(self.n)])
+
+    def inner(self, a, b):
+        return float(np.dot(a, b))
+
+    def constraint_values(self, z, lam):
+        x, p = self.split(z)
+        return 1.0 - x, p
+
+
+COMB_LAM = np.array([0.5, 0.5004, 0.6, 0.60001, 0.8])  # two pairs close together
+
+
+@pytest.mark.parametrize("ds_max", [0.3, 0.03, 0.003])
+def test_located_corners_are_exact_and_one_per_contact_whatever_the_step(ds_max):
+    prob = Comb(1.0 / COMB_LAM**2)
+    n = COMB_LAM.size
+    res = pseudo_arclength(
+        prob, np.zeros(2 * n), 0.0, active0=np.zeros(n, bool), direction=1.0,
+        ds=min(0.1, ds_max), ds_max=ds_max, lam_max=1.0, tol=1e-12, max_steps=5000,
+    )  # fmt: skip
+    assert res.status == "complete", res.message
+    lam_c = np.array([e.lam for e in res.corners])
+    np.testing.assert_allclose(lam_c, COMB_LAM, rtol=0, atol=1e-9)
+    switched = [e.detail.split("]")[0] for e in res.corners]
+    assert switched == [f"switch [{i}" for i in range(n)]
+
+
+def test_estimated_corners_merge_close_contacts_at_long_steps():
+    """The former bookkeeping (corners="estimate") takes the step that changes the
+    active set as it is: contacts closing within one step are one event, so the
+    event list depends on the step sizes (the failure the located corners fix)."""
+    prob = Comb(1.0 / COMB_LAM**2)
+    n = COMB_LAM.size
+    counts = []
+    for ds_max in (0.3, 0.003):
+        res = pseudo_arclength(
+            prob, np.zeros(2 * n), 0.0, active0=np.zeros(n, bool), direction=1.0,
+            ds=min(0.1, ds_max), ds_max=ds_max, lam_max=1.0, tol=1e-12,
+            max_steps=5000, corners="estimate",
+        )  # fmt: skip
+        counts.append(len(res.corners))
+    assert counts[0] < n and counts[0] != counts[1], counts
+
+
+def test_group_tol_switches_simultaneous_contacts_together():
+    lam = np.array([0.5, 0.5, 0.7])  # two contacts close at exactly the same lam
+    prob = Comb(1.0 / lam**2)
+    res = pseudo_arclength(
+        prob, np.zeros(6), 0.0, active0=np.zeros(3, bool), direction=1.0,
+        ds=0.05, ds_max=0.05, lam_max=1.0, tol=1e-12,
+    )  # fmt: skip
+    assert [e.detail.split("]")[0] for e in res.corners] == [
+        "switch [0, 1",
+        "switch [2",
+    ]
+    np.testing.assert_allclose([e.lam for e in res.corners], [0.5, 0.7], atol=1e-9)
+
+
+def test_corners_option_is_checked():
+    with pytest.raises(SolverInputError, match="corners"):
+        pseudo_arclength(SCurve(), np.ones(1), 0.0, corners="guess")

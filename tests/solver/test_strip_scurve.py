@@ -173,11 +173,19 @@ def test_plate_force_slope_from_the_tangent_matches_the_branch(scurve):
     F = scurve.column("plate_force")
     S = scurve.column("plate_force_slope")
     regular = np.array([p.label == "regular" for p in scurve.points])
+    folds = np.array([e["Delta"] for e in scurve.events if e["kind"] == "fold"])
     n = 0
     for j in range(1, len(d) - 1):
         if not regular[j - 1 : j + 2].all():
             continue
         h1, h2 = d[j] - d[j - 1], d[j + 1] - d[j]
+        # F(Delta) has a square-root singularity at a fold (dF/dDelta ~
+        # |Delta - Delta_f|^(-1/2)): the difference quotient is only accurate where
+        # the spacing is small against the distance to it
+        if folds.size and np.abs(d[j - 1 : j + 2, None] - folds).min() < abs(h1) + abs(
+            h2
+        ):
+            continue
         # three-point derivative on an uneven grid (exact for quadratics)
         fd = (F[j + 1] * h1**2 - F[j - 1] * h2**2 + F[j] * (h2**2 - h1**2)) / (
             h1 * h2 * (h1 + h2)
