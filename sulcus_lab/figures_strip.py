@@ -36,11 +36,15 @@ BIOT = 0.456311
 T_POINT = 0.354
 
 
-def colour(B: float) -> tuple[float, float, float, float]:
-    """Yellow for B = 1e-7 to magenta for B = 1e-12 (the paper's palette)."""
-    f = (math.log10(B) + 12.0) / 5.0
-    # stop short of pure yellow, which is invisible on white
-    return plt.cm.spring(0.85 * float(np.clip(f, 0.0, 1.0)))
+# six B apart at a glance, yellow (1e-7) to magenta (1e-12) as in the paper
+_PALETTE = ("#c99a00", "#ee7d00", "#e4521b", "#d0306a", "#b0209e", "#7a1fc2")
+
+
+def colour(B: float) -> str:
+    """The colour of skin stiffness B: the nearest of six steps from yellow-orange
+    (B = 1e-7) to magenta (B = 1e-12)."""
+    k = int(np.clip(round(-math.log10(B)) - 7, 0, len(_PALETTE) - 1))
+    return _PALETTE[k]
 
 
 def _runs(mask: np.ndarray) -> list[slice]:
@@ -52,6 +56,42 @@ def _runs(mask: np.ndarray) -> list[slice]:
             out.append(slice(max(start - 1, 0), i))
             start = i
     return out
+
+
+def _fold_and_unloading(b: Branch) -> tuple[int | None, int | None]:
+    """Point indices of the loading fold (first fold) and the T point (largest Delta
+    after it, once the branch has turned back)."""
+    ev = getattr(b, "events", [])
+    folds = [e["point_index"] for e in ev if e["kind"] == "fold"]
+    if not folds:
+        return None, None
+    iL = folds[0]
+    turned = any(
+        e["point_index"] > iL and (e["kind"] == "fold" or e.get("reverses")) for e in ev
+    )
+    if not turned:
+        return iL, None
+    return iL, iL + int(np.argmax(b.column("delta")[iL:]))
+
+
+def draw_asymptote(ax, branches: list[Branch]) -> None:
+    """The T-shaped limit (thick grey): the smallest B's top (smooth) branch down to
+    its loading fold, labelled Biot point, and its bottom (self-contacting) branch
+    from its T point (largest Delta after the turn)."""
+    done = [b for b in branches if None not in _fold_and_unloading(b)]
+    if not done:
+        return
+    b = min(done, key=lambda br: br.B)
+    iL, iU = _fold_and_unloading(b)
+    d, h = b.column("delta"), b.column("h")
+    grey = {"color": "0.6", "lw": 6, "alpha": 0.45, "solid_capstyle": "round"}
+    ax.plot(d[: iL + 1], h[: iL + 1], zorder=0, **grey)
+    ax.plot(d[iU:], h[iU:], zorder=0, label=f"T-shaped limit (B = {b.B:.0e})", **grey)
+    for i, name, dy in ((iL, "Biot point", 12), (iU, "T point", -16)):
+        ax.annotate(f"{name}\nΔ = {d[i]:.4f}", (d[i], h[i]), xytext=(0, dy),
+                    textcoords="offset points", ha="center", fontsize=7,
+                    va="bottom" if dy > 0 else "top",
+                    arrowprops={"arrowstyle": "-", "color": "0.4"})  # fmt: skip
 
 
 def draw_h_delta(ax, branches: list[Branch]) -> None:
@@ -68,20 +108,133 @@ def draw_h_delta(ax, branches: list[Branch]) -> None:
         for ev in getattr(b, "events", []):
             if ev["kind"] == "fold" or ev.get("reverses"):
                 p = b.points[ev["point_index"]]
-                ax.plot(
-                    p.delta,
-                    p.h,
-                    "o" if ev["kind"] == "fold" else "s",
-                    color=c,
-                    ms=4,
-                    mec="k",
-                    mew=0.5,
-                )
-    ax.invert_xaxis()
+                ax.plot(p.delta, p.h, "o" if ev["kind"] == "fold" else "s", color=c,
+                        ms=4, mec="k", mew=0.5)  # fmt: skip
+    draw_asymptote(ax, branches)
+    for fmt, label in (("o", "fold"), ("s", "reversing corner (self-contact)")):
+        ax.plot([], [], fmt, color="w", mec="k", mew=0.7, ms=4, label=label)
+    ax.plot([], [], "-", color="k", lw=1, label="stable")
+    ax.plot([], [], ":", color="k", lw=1, label="unstable")
+    _interesting_range(ax, branches)
     ax.set_xlabel("plate separation Δ (L_s)  — compression →")
     ax.set_ylabel("minimum height h (L_s)")
     ax.set_title("(a) bifurcation diagrams: solid stable, dotted unstable")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=6, ncol=2)
+
+
+def _interesting_range(ax, branches: list[Branch]) -> None:
+    """Delta from beyond the largest T point to the smallest Delta traced (the plate
+    contact corners at large Delta are left out); inverted: compression grows to
+    the right."""
+    lo, hi = [], []
+    for b in branches:
+        iL, iU = _fold_and_unloading(b)
+        d = b.column("delta")
+        if d.size == 0:
+            continue
+        lo.append(d.min())
+        hi.append(d[iU] if iU is not None else d.max())
+    if lo:
+        span = max(hi) - min(lo)
+        ax.set_xlim(max(hi) + 0.35 * span, min(lo) - 0.03 * span)
+        pts = [(p.delta, p.h) for b in branches for p in b.points]
+        x0, x1 = sorted(ax.get_xlim())
+        hv = [hh for dd, hh in pts if x0 <= dd <= x1]
+        if hv:
+            pad = 0.05 * (max(hv) - min(hv) + 1e-12)
+            ax.set_ylim(min(hv) - pad, max(hv) + 3 * pad)
+    else:
+        ax.invert_xaxis()
+
+
+def _problem_from_restart(B: float, restart: dict[str, Any]):
+    """The strip problem a stored branch was computed on (its restart record)."""
+    from solver.scenes import strip
+
+    h_max = float(restart.get("h_max", math.nan))
+    mesh = strip.strip_mesh(
+        B, W=float(restart.get("W", strip.W_DEFAULT)),
+        h_min_factor=float(restart["h_min_factor"]), alpha=float(restart["alpha"]),
+        h_max=None if not math.isfinite(h_max) else h_max,
+    )  # fmt: skip
+    return strip.StripProblem(mesh, B, element=str(restart["element"]),
+                              kappa=float(restart["kappa"]))  # fmt: skip
+
+
+def inset_states(b: Branch) -> list[tuple[str, int]]:
+    """(label, point index) of a top-, a middle- and a bottom-branch state of ``b``
+    at the Delta halfway between its loading fold and its T point."""
+    iL, iU = _fold_and_unloading(b)
+    if iL is None or iU is None or iL == 0:
+        return []
+    d = b.column("delta")
+    mid = 0.5 * (d[iL] + d[iU])
+    out = []
+    parts = (("top", 0, iL), ("middle", iL + 1, iU), ("bottom", iU + 1, d.size))
+    for name, lo, hi in parts:
+        if hi > lo:
+            out.append((name, lo + int(np.argmin(np.abs(d[lo:hi] - mid)))))
+    return out
+
+
+def draw_inset(ax, prob, w: np.ndarray, B: float, title: str) -> None:
+    """The mirrored strip near X = 0 coloured by strain-energy density, in a window
+    of half-width 6 l_r (l_r = B^(1/3)) or 1.5 times the self-contact depth,
+    whichever is larger, so every inset has the same size on the page; colour from
+    0 (black) to the window's 99th percentile of W (light)."""
+    from matplotlib.tri import Triangulation
+
+    from solver.scenes.strip_fields import state_picture
+
+    pic = state_picture(prob, w)
+    z = prob.full_z(w)
+    top = prob.mp.positions(z, "upper")  # ordered by X1: [0] is X = 0
+    on_plane = top[np.abs(top[:, 0]) < 1e-9 * max(1.0, abs(top[0, 1]))]
+    depth = float(np.ptp(on_plane[:, 1])) if on_plane.shape[0] > 1 else 0.0
+    half = max(6.0 * B ** (1.0 / 3.0), 1.5 * depth)
+    cx, cy = 0.0, float(top[0, 1] + 0.5 * depth)
+    x, tri, e = pic["x"], pic["tri"], pic["energy_density"]
+    cen = x[tri].mean(axis=1)
+    keep = np.all(np.abs(cen - [cx, cy]) < 1.6 * half, axis=1)
+    tr = Triangulation(x[:, 0], x[:, 1], tri[keep])
+    vmax = float(np.percentile(e[keep], 99)) if np.any(keep) else 1.0
+    ax.tripcolor(tr, facecolors=e[keep], cmap="magma", vmin=0.0, vmax=vmax,
+                 edgecolors="none")  # fmt: skip
+    ax.set_xlim(cx - half, cx + half)
+    ax.set_ylim(cy - half, cy + half)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.set_title(title, fontsize=7)
+    ax.text(0.02, 0.02, f"W ≤ {vmax:.2g} μ0, window {2 * half:.2g} L_s",
+            transform=ax.transAxes, fontsize=5, color="w")  # fmt: skip
+
+
+def fig2a(branches: list[Branch], path: Path) -> None:
+    """Fig. 2(a) with the insets (when a branch carries its states)."""
+    with_states = [b for b in branches if getattr(b, "restart", None)
+                   and inset_states(b)]  # fmt: skip
+    if not with_states:
+        fig, ax = plt.subplots(figsize=(6, 4.5))
+        draw_h_delta(ax, branches)
+        fig.tight_layout()
+        _save(fig, path)
+        return
+    fig = plt.figure(figsize=(8.5, 4.5))
+    gs = fig.add_gridspec(3, 2, width_ratios=(3.2, 1.0))
+    ax = fig.add_subplot(gs[:, 0])
+    draw_h_delta(ax, branches)
+    b = min(with_states, key=lambda br: br.B)
+    prob = _problem_from_restart(b.B, b.restart)
+    for k, (name, i) in enumerate(inset_states(b)):
+        axi = fig.add_subplot(gs[k, 1])
+        p = b.points[i]
+        draw_inset(axi, prob, np.asarray(b.restart["w"][i], float), b.B,
+                   f"{'abc'[k]}: {name}, B = {b.B:.0e}, Δ = {p.delta:.4f}")  # fmt: skip
+        ax.annotate("abc"[k], (p.delta, p.h), xytext=(4, 4), textcoords="offset points",
+                    fontsize=8, weight="bold")  # fmt: skip
+    fig.tight_layout()
+    _save(fig, path)
 
 
 def draw_strains(ax, summary: dict[str, Any]) -> None:
@@ -114,6 +267,27 @@ def draw_strains(ax, summary: dict[str, Any]) -> None:
     ax.set_ylabel("compressive strain 1 − λx")
     ax.set_title("(b) critical strains")
     ax.legend(fontsize=6)
+    draw_residuals(ax, summary)
+
+
+def draw_residuals(ax, summary: dict[str, Any]) -> None:
+    """The extrapolation fits' residuals (data − model, s0 + c l_r^q with q
+    estimated) in a strip under panel (b), so a reader sees whether the fitted law
+    describes the data or a plateau was reported instead."""
+    fits = [(k, summary.get(k) or {}) for k in ("biot_limit", "t_point_limit")]
+    fits = [(k, r) for k, r in fits if r.get("residuals") and r.get("B_used")]
+    if not fits:
+        return
+    axr = ax.inset_axes((0.08, 0.06, 0.4, 0.22))
+    for (k, r), col in zip(fits, ("k", "grey"), strict=False):
+        axr.plot(r["B_used"], r["residuals"], "o-", color=col, ms=2.5, lw=0.7,
+                 label=f"{k.split('_')[0]} ({r.get('method', 'fit')})")  # fmt: skip
+    axr.axhline(0.0, color="0.7", lw=0.5)
+    axr.set_xscale("log")
+    axr.invert_xaxis()
+    axr.tick_params(labelsize=5)
+    axr.set_title("fit residuals (data − model)", fontsize=5)
+    axr.legend(fontsize=4)
 
 
 def draw_barrier(ax, summary: dict[str, Any]) -> None:
@@ -188,9 +362,9 @@ def figures(folder: str | os.PathLike[str]) -> list[Path]:
     branches = read_branches(h5)
     summary = json.loads(sj.read_text())
     summary = summary.get("summary", summary)
-    out = []
+    fig2a(branches, folder / "fig2a_h_delta.png")
+    out = [folder / "fig2a_h_delta.png"]
     for name, draw, data in (
-        ("fig2a_h_delta.png", draw_h_delta, branches),
         ("fig2b_strains.png", draw_strains, summary),
         ("fig2c_barrier.png", draw_barrier, summary),
         ("strip_force.png", draw_force, branches),
