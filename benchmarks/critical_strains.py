@@ -352,26 +352,32 @@ def main(argv: list[str] | None = None) -> int:
         _chart(record, args.out / f"{name}.png")
         return record
 
-    for B in Bs:
-        for c in cells_for(B, kinds, args.quick):
-            if key(c) in done:
-                print("  recorded:", key(c), flush=True)
-                continue
-            print("  running:", key(c), flush=True)
-            p = subprocess.run([sys.executable, __file__, "--cell", json.dumps(c)],
-                               capture_output=True, text=True)  # fmt: skip
-            if p.returncode == 0:
-                r = json.loads(p.stdout.strip().splitlines()[-1])
-            else:
-                r = {**c, "status": "error", "message": p.stderr[-1500:]}
-            r["command"] = commands[-1]
-            r["load_average"] = list(os.getloadavg())
-            done[key(c)] = r
-            print(f"    {r.get('status')}: fold strain {r.get('fold_strain')} "
-                  f"Delta {r.get('fold_Delta')} Delta_T {r.get('Delta_T')} "
-                  f"({r.get('wall_s', 0):.0f} s, {r.get('unknowns')} unknowns)",
-                  flush=True)  # fmt: skip
-            write()
+    todo = [c for B in Bs for c in cells_for(B, kinds, args.quick)]
+    if kinds == ["tpoint"]:
+        # rung by rung over all B (Delta_T(B) first, then the density ladder, then
+        # the step ladder), so a study cut short still has every B on its rungs
+        rungs = [(0.3, 10.0), (0.3, 20.0), (0.3, 40.0), (1.0, 10.0), (0.1, 10.0),
+                 (0.03, 10.0)]  # fmt: skip
+        todo.sort(key=lambda c: rungs.index((c["ds_max"], c["h_min_factor"])))
+    for c in todo:
+        if key(c) in done:
+            print("  recorded:", key(c), flush=True)
+            continue
+        print("  running:", key(c), flush=True)
+        p = subprocess.run([sys.executable, __file__, "--cell", json.dumps(c)],
+                           capture_output=True, text=True)  # fmt: skip
+        if p.returncode == 0:
+            r = json.loads(p.stdout.strip().splitlines()[-1])
+        else:
+            r = {**c, "status": "error", "message": p.stderr[-1500:]}
+        r["command"] = commands[-1]
+        r["load_average"] = list(os.getloadavg())
+        done[key(c)] = r
+        print(f"    {r.get('status')}: fold strain {r.get('fold_strain')} "
+              f"Delta {r.get('fold_Delta')} Delta_T {r.get('Delta_T')} "
+              f"({r.get('wall_s', 0):.0f} s, {r.get('unknowns')} unknowns)",
+              flush=True)  # fmt: skip
+        write()
     rec = write()
     for an in rec["analysis"]:
         print(json.dumps(an, default=float))
