@@ -250,7 +250,9 @@ def draw_strains(ax, summary: dict[str, Any]) -> None:
         ax.plot(B[o], y[o], fmt, label=label, ms=4)
     ax.axhline(BIOT, ls="--", color="k", lw=0.8, label="Biot 0.456")
     ax.axhline(T_POINT, ls="--", color="grey", lw=0.8, label="T point 0.354")
-    for key, col in (("biot_limit", "k"), ("t_point_limit", "grey")):
+    limits = (("biot_limit", "k"), ("t_point_limit", "grey"),
+              ("t_point_smooth_strain_limit", "tab:blue"))  # fmt: skip
+    for key, col in limits:
         rec = summary.get(key, {}) or {}
         lim = rec.get("limit")
         if lim is not None:
@@ -274,14 +276,19 @@ def draw_residuals(ax, summary: dict[str, Any]) -> None:
     """The extrapolation fits' residuals (data − model, s0 + c l_r^q with q
     estimated) in a strip under panel (b), so a reader sees whether the fitted law
     describes the data or a plateau was reported instead."""
-    fits = [(k, summary.get(k) or {}) for k in ("biot_limit", "t_point_limit")]
+    keys = ("biot_limit", "t_point_limit", "t_point_smooth_strain_limit")
+    fits = [(k, summary.get(k) or {}) for k in keys]
     fits = [(k, r) for k, r in fits if r.get("residuals") and r.get("B_used")]
     if not fits:
         return
     axr = ax.inset_axes((0.08, 0.06, 0.4, 0.22))
-    for (k, r), col in zip(fits, ("k", "grey"), strict=False):
-        axr.plot(r["B_used"], r["residuals"], "o-", color=col, ms=2.5, lw=0.7,
-                 label=f"{k.split('_')[0]} ({r.get('method', 'fit')})")  # fmt: skip
+    names = {"biot_limit": "loading fold", "t_point_limit": "max free, T",
+             "t_point_smooth_strain_limit": "smooth at T"}  # fmt: skip
+    colours = {"biot_limit": "k", "t_point_limit": "grey",
+               "t_point_smooth_strain_limit": "tab:blue"}  # fmt: skip
+    for k, r in fits:
+        axr.plot(r["B_used"], r["residuals"], "o-", color=colours[k], ms=2.5, lw=0.7,
+                 label=f"{names[k]} ({r.get('method', 'fit')})")  # fmt: skip
     axr.axhline(0.0, color="0.7", lw=0.5)
     axr.set_xscale("log")
     axr.invert_xaxis()

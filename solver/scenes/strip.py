@@ -824,6 +824,13 @@ class StripResult:
                     "index": p.index,
                 }
                 if e["kind"] == "fold":
+                    # the index on each side (at the fold itself the Hessian is
+                    # singular: the count there is not the branch's)
+                    i = e["point_index"]
+                    rec["index_sides"] = [
+                        b.points[j].index if 0 <= j < len(b.points) else None
+                        for j in (i - 1, i + 1)
+                    ]
                     folds.append(rec)
                 else:
                     rec.update(
@@ -847,11 +854,20 @@ class StripResult:
             a["unloading"]["strain_X0_smooth"] if a["unloading"] else math.nan
             for a in an
         ]
+        dT = [a["unloading"]["Delta"] if a["unloading"] else math.nan for a in an]
         # fit the asymptotic range only: for B >= 1e-8 the unloading corner starts
         # on several nodes at once and the strains are far from the trend
         biot = extrapolate_B(Bs, lf, B_max=FIT_B_MAX)
         tpt = extrapolate_B(Bs, uf, B_max=FIT_B_MAX)
-        for rec, target in ((biot, BIOT_STRAIN), (tpt, T_POINT_STRAIN)):
+        # the T point read as the paper's middle curve: the smooth branch's strain
+        # at X = 0 at Delta_T, and Delta_T itself (largest Delta after the turn)
+        t_smooth = extrapolate_B(Bs, us, B_max=FIT_B_MAX)
+        t_delta = extrapolate_B(Bs, dT, B_max=FIT_B_MAX)
+        for rec, target in (
+            (biot, BIOT_STRAIN),
+            (tpt, T_POINT_STRAIN),
+            (t_smooth, T_POINT_STRAIN),
+        ):
             rec["target"] = target
             rec["error"] = None if rec["limit"] is None else rec["limit"] - target
         return {
@@ -865,6 +881,20 @@ class StripResult:
             "unloading_strain_X0_smooth": us,
             "biot_limit": biot,
             "t_point_limit": tpt,
+            "t_point": [
+                {
+                    "B": a["B"],
+                    "Delta_T": a["unloading"]["Delta"],
+                    "kind": a["unloading"]["kind"],
+                    "first_reversal_Delta": a["unloading"]["first_reversal_Delta"],
+                    "n_reversals": a["unloading"]["n_reversals"],
+                    "strain_X0_smooth": a["unloading"]["strain_X0_smooth"],
+                }
+                for a in an
+                if a["unloading"]
+            ],
+            "t_point_smooth_strain_limit": t_smooth,
+            "t_point_Delta_limit": t_delta,
             "status": [b.status for b in self.branches],
             "messages": [b.message for b in self.branches],
             "wall_time_s": self.wall_time_s,
