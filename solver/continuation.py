@@ -34,8 +34,23 @@ step        accepted: ds <- ds * clip(sqrt(kappa_target / kappa), 1/2, 2) with k
             with status "failed", keeping every point computed.
 folds       sign change of dlam/ds between two points with the same active set,
             located by Brent's method on the arclength (to 1e-8 of the step).
-corners     active-set change between two points; lam of the corner estimated by
-            linear interpolation of the switching gaps/multipliers.
+corners     ``corners="locate"`` (default): when a step's corrector changes the active
+            set, the corner is located on the old piece (active set frozen): the
+            candidate constraint is the one whose value phi (gap turning on,
+            multiplier turning off; affine in (z, lam)) reaches 0 first along the
+            tangent, the corner q solves the piece's equations with phi_j = 0 in
+            place of the arclength equation (one extended Newton solve), and q is
+            accepted only if no other constraint is violated there (else the
+            earliest violated one is located instead). The run goes on from q on
+            the new piece (j switched, together with constraints that reach their
+            bound within ``group_tol`` of the way), keeping the step's point when
+            it lies on that piece. Each switch is then its own event at its own
+            lam, independent of the step sizes (node by node through a contact
+            zone); the cost is about four extra factorizations per corner.
+            ``corners="estimate"``: the step is accepted as it is and the corner's
+            lam estimated by linear interpolation of the switching constraints
+            along the tangent (cheaper; contacts closing within one step merge
+            into one event, so the event list depends on the step sizes).
 """
 
 from __future__ import annotations
