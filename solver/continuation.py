@@ -767,6 +767,10 @@ class _Run:
         if crossed is not None:
             self._accept_corner(p, crossed, "crossed (nudge along the new piece)")
             p = crossed
+            if self.st.corners == "locate" and _changed(crossed, c):
+                # more switches after the crossed corner: each is located from it
+                self.res.steps.append((ds, True, "over the corner"))
+                return crossed, None, True, True
         elif self._locating(p, c):
             q = _locate_corner(self.problem, p, c, ds, self.st)
             if q is not None and _key(q.active) not in self.run_sets:
@@ -876,6 +880,8 @@ class _Run:
             lam_c, detail = _corner_lam(problem, p, c.z, c.lam, c.active)
             if c.nudged:
                 detail += ", nudged"
+            if st.corners == "locate":
+                detail += ", estimated (not located)"
             self.event("corner", lam_c, len(self.res.points), detail, reverses)
         self.accept(new)
         return new, lam_out
