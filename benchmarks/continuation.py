@@ -28,9 +28,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from solver.scenes import strip  # noqa: E402
-from sulcus_lab.atomic import atomic_file, atomic_path  # noqa: E402
-from sulcus_lab.branch_io import write_branches  # noqa: E402
-from sulcus_lab.provenance import machine, provenance, versions  # noqa: E402
+from sulcus_lab.io.atomic import atomic_file, atomic_path  # noqa: E402
+from sulcus_lab.io.branches import write_branches  # noqa: E402
+from sulcus_lab.io.provenance import machine, provenance, versions  # noqa: E402
 
 FAMILY = (1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12)
 
@@ -291,7 +291,7 @@ def row_of(br) -> dict:
 def resume(folder: Path, max_wall: float) -> None:
     """Resume every branch of folder/branches.h5 that did not complete, from its
     last stored point, and rewrite the folder."""
-    from sulcus_lab.branch_io import read_branches
+    from sulcus_lab.io.branches import read_branches
 
     branches = read_branches(folder / "branches.h5")
     out = []
@@ -340,7 +340,7 @@ def resample(br) -> None:
 def merge(args) -> int:
     """Combine the --out folders of several tagged runs (rows recomputed from the
     stored branches, so resumed branches count whole)."""
-    from sulcus_lab.branch_io import read_branches
+    from sulcus_lab.io.branches import read_branches
 
     res_dir = ROOT / "benchmarks" / "results"
     branches, nat, hmf = [], None, None

@@ -180,8 +180,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.cell:
         print(json.dumps(run_cell(json.loads(args.cell)), default=float))
         return 0
-    from sulcus_lab.atomic import atomic_file
-    from sulcus_lab.provenance import machine, versions
+    from sulcus_lab.io.atomic import atomic_file
+    from sulcus_lab.io.provenance import machine, versions
 
     Bs = args.B or ([1e-8] if args.quick else [1e-10, 1e-12])
     kinds = args.cells or ["alpha", "kappa", "element"]

@@ -33,12 +33,12 @@ HERE = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
 sys.path.insert(0, str(HERE.parent))
 
-from sulcus_lab.atomic import atomic_file, atomic_path  # noqa: E402
-from sulcus_lab.branch_io import read_branches  # noqa: E402
-from sulcus_lab.compare import branch_data, pick_branch  # noqa: E402
-from sulcus_lab.force_model import branch_force_model  # noqa: E402
-from sulcus_lab.mapping import SMOOTH, SULCUS, BranchData  # noqa: E402
-from sulcus_lab.provenance import machine, versions  # noqa: E402
+from sulcus_lab.compare.comparison import branch_data, pick_branch  # noqa: E402
+from sulcus_lab.compare.force_model import branch_force_model  # noqa: E402
+from sulcus_lab.compare.mapping import SMOOTH, SULCUS, BranchData  # noqa: E402
+from sulcus_lab.io.atomic import atomic_file, atomic_path  # noqa: E402
+from sulcus_lab.io.branches import read_branches  # noqa: E402
+from sulcus_lab.io.provenance import machine, versions  # noqa: E402
 
 BUNDLED = HERE.parent / "sulcus_lab" / "data" / "strip-1e-11" / "branches.h5"
 RESULTS = HERE / "results"
@@ -189,8 +189,8 @@ def plot(path: Path, bd: BranchData, record: dict, length_mm: float) -> None:
 def fits(path: Path, exp_dir: Path, length_mm: float) -> dict:
     """``fit_force`` of the folder's compression branch with the linear and the
     Hermite model of the diagram's stable smooth branch."""
-    from sulcus_lab.commands.fit_force import model_from_h5, slopes_from_h5
-    from sulcus_lab.forcefit import fit_force, measured_force
+    from sulcus_lab.cli.commands.fit_force import model_from_h5, slopes_from_h5
+    from sulcus_lab.compare.forcefit import fit_force, measured_force
 
     g, f, _, _ = model_from_h5(path, length_mm)
     slopes = slopes_from_h5(path, length_mm)
@@ -211,7 +211,7 @@ def fits(path: Path, exp_dir: Path, length_mm: float) -> dict:
 
 def _made_by(path: Path) -> dict:
     """Command line, commit and time of the diagram (from its provenance)."""
-    from sulcus_lab.h5io import read_h5
+    from sulcus_lab.io.hdf5 import read_h5
 
     prov = read_h5(path)["attrs"].get("provenance")
     prov = json.loads(prov) if isinstance(prov, str) else (prov or {})

@@ -26,8 +26,8 @@ sys.path.insert(0, str(ROOT))  # run against this checkout, not an installed cop
 import numpy as np  # noqa: E402
 
 from solver.scenes.halfspace import QUICK, _three_point, crease_root, solve  # noqa: E402
-from sulcus_lab.atomic import atomic_file, atomic_path  # noqa: E402
-from sulcus_lab.provenance import machine, versions  # noqa: E402
+from sulcus_lab.io.atomic import atomic_file, atomic_path  # noqa: E402
+from sulcus_lab.io.provenance import machine, versions  # noqa: E402
 
 FULL = {
     "blocks": (8.0, 16.0, 32.0, 64.0),

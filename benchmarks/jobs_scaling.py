@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from sulcus_lab.provenance import machine, versions  # noqa: E402
+from sulcus_lab.io.provenance import machine, versions  # noqa: E402
 
 DEFAULT_B = (1e-4, 1e-5, 1e-6, 1e-7)
 

@@ -505,7 +505,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {p}", file=sys.stderr)
         return 2
     sys.path.insert(0, str(ROOT))
-    from sulcus_lab.atomic import atomic_file
+    from sulcus_lab.io.atomic import atomic_file
 
     with atomic_file(args.out) as fh:
         fh.write(text)

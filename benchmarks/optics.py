@@ -34,7 +34,7 @@ from optics.geometry import circle_polygon  # noqa: E402
 from optics.render import render_history, render_raster  # noqa: E402
 from optics.shapes import horseshoe_half  # noqa: E402
 from optics.source import read_profile  # noqa: E402
-from sulcus_lab.provenance import machine, versions  # noqa: E402
+from sulcus_lab.io.provenance import machine, versions  # noqa: E402
 
 PROFILE = HERE.parent / "sulcus_lab" / "data" / "sample-a" / "laser_profile.csv"
 
@@ -122,7 +122,7 @@ def loading_cycle(n_states):
 def figures(states, sc, hist, out):
     """The SI-style ray figure of the deepest state and the raster history."""
     from optics.render import ray_paths
-    from sulcus_lab.figures_optics import plot_history, plot_rays
+    from sulcus_lab.figures.optics import plot_history, plot_rays
 
     x, i = sc["profile"]
     k = len(states) // 2 - 1

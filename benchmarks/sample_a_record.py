@@ -171,8 +171,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     args = ap.parse_args(argv)
-    from sulcus_lab.atomic import atomic_file
-    from sulcus_lab.provenance import machine, versions
+    from sulcus_lab.io.atomic import atomic_file
+    from sulcus_lab.io.provenance import machine, versions
 
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:

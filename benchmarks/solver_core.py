@@ -33,7 +33,7 @@ from solver import rivlin  # noqa: E402
 from solver.mesh import graded_rect  # noqa: E402
 from solver.mixed import MixedProblem  # noqa: E402
 from solver.scenes import biot  # noqa: E402
-from sulcus_lab.provenance import machine, versions  # noqa: E402
+from sulcus_lab.io.provenance import machine, versions  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "results"
 

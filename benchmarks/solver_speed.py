@@ -149,8 +149,8 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(run_case(float(B), solver, mesh), default=float))
         return 0
     from solver.linsolve import available_backends
-    from sulcus_lab.atomic import atomic_file
-    from sulcus_lab.provenance import machine, versions
+    from sulcus_lab.io.atomic import atomic_file
+    from sulcus_lab.io.provenance import machine, versions
 
     solvers = [s for s in SOLVERS if s in available_backends()]
     if args.quick:

@@ -38,8 +38,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2, help="parallel diagrams")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     args = ap.parse_args(argv)
-    from sulcus_lab.atomic import atomic_file
-    from sulcus_lab.provenance import machine, versions
+    from sulcus_lab.io.atomic import atomic_file
+    from sulcus_lab.io.provenance import machine, versions
 
     Bs = FAMILY[:2] if args.quick else FAMILY
     suffix = "_quick" if args.quick else ""

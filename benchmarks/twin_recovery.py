@@ -49,19 +49,19 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from analysis.errors import ExperimentError  # noqa: E402
-from sulcus_lab import stages_video  # noqa: E402
-from sulcus_lab.compare import measured_force_from_results  # noqa: E402
+from sulcus_lab.compare.comparison import measured_force_from_results  # noqa: E402
+from sulcus_lab.compare.forcefit import fit_force  # noqa: E402
 from sulcus_lab.errors import PipelineInputError  # noqa: E402
-from sulcus_lab.forcefit import fit_force  # noqa: E402
-from sulcus_lab.h5io import read_h5  # noqa: E402
-from sulcus_lab.process import (  # noqa: E402
+from sulcus_lab.io.hdf5 import read_h5  # noqa: E402
+from sulcus_lab.io.provenance import machine, versions  # noqa: E402
+from sulcus_lab.pipeline import stages_video  # noqa: E402
+from sulcus_lab.pipeline.process import (  # noqa: E402
     BUILTIN_STAGES,
     Stage,
     StageOutput,
     process_folder,
 )
-from sulcus_lab.provenance import machine, versions  # noqa: E402
-from sulcus_lab.synth import make_twin  # noqa: E402
+from sulcus_lab.synth.twin import make_twin  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
 NAME = "twin_recovery"

@@ -38,7 +38,7 @@ from synthetic_video import (  # noqa: E402
 
 from analysis.caustic import shadow_table  # noqa: E402
 from analysis.raster import extract_raster  # noqa: E402
-from sulcus_lab.provenance import machine, versions  # noqa: E402
+from sulcus_lab.io.provenance import machine, versions  # noqa: E402
 
 SAMPLE = Path("/work/shared/experiments/sample-a/caustic.avi")
 if not SAMPLE.exists():

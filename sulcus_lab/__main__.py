@@ -1,3 +1,3 @@
-from sulcus_lab.cli import main
+from sulcus_lab.cli.app import main
 
 raise SystemExit(main())

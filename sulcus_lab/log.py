@@ -15,7 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 
-from sulcus_lab.atomic import atomic_file
+from sulcus_lab.io.atomic import atomic_file
 
 LOGGER_NAME = "sulcus_lab"
 _HANDLER_NAME = "sulcus-lab-cli"

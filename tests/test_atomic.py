@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from sulcus_lab.atomic import atomic_dir, atomic_file
+from sulcus_lab.io.atomic import atomic_dir, atomic_file
 
 
 def test_atomic_dir_replaces_whole(tmp_path):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sulcus_lab.commands import bench
+from sulcus_lab.cli.commands import bench
 
 
 def test_quick_outputs_go_aside_and_recorded_files_come_back(tmp_path):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from sulcus_lab import __version__
-from sulcus_lab.cli import COMMANDS, build_parser, main
+from sulcus_lab.cli.app import COMMANDS, build_parser, main
 
 
 def test_version(capsys):

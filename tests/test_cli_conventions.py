@@ -18,7 +18,7 @@ import pandas as pd
 import pytest
 
 import sulcus_lab
-from sulcus_lab.cli import COMMANDS, EXAMPLES, build_parser, main
+from sulcus_lab.cli.app import COMMANDS, EXAMPLES, build_parser, main
 from sulcus_lab.progress import bars_wanted
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -18,9 +18,9 @@ distributed = pytest.importorskip("distributed")
 import dying_jobs  # noqa: E402
 from dying_jobs import always_kill_own_worker, kill_own_worker_once  # noqa: E402
 
-from sulcus_lab.branch_io import SCALARS, read_branches  # noqa: E402
-from sulcus_lab.cli import main  # noqa: E402
-from sulcus_lab.executor import ExecutorSpec, run_jobs  # noqa: E402
+from sulcus_lab.cli.app import main  # noqa: E402
+from sulcus_lab.io.branches import SCALARS, read_branches  # noqa: E402
+from sulcus_lab.jobs.executor import ExecutorSpec, run_jobs  # noqa: E402
 
 pytestmark = pytest.mark.slow
 

@@ -10,7 +10,7 @@ import pytest
 from dying_jobs import always_kill_own_worker, kill_own_worker_once
 
 from sulcus_lab.errors import PipelineInputError
-from sulcus_lab.executor import (
+from sulcus_lab.jobs.executor import (
     ExecutorSpec,
     InProcessExecutor,
     RestartingProcessPool,
@@ -84,7 +84,7 @@ def test_bad_executor_options(kwargs, match):
 def test_dask_flags_without_dask_say_how_to_install_it(
     argv, monkeypatch, capsys, tmp_path
 ):
-    from sulcus_lab.cli import main
+    from sulcus_lab.cli.app import main
 
     for name in ("distributed", "dask_jobqueue"):
         monkeypatch.setitem(sys.modules, name, None)  # import raises ImportError
@@ -100,8 +100,9 @@ def test_importing_the_package_does_not_import_dask():
     import subprocess
 
     code = (
-        "import sys, sulcus_lab.cli, sulcus_lab.executor, sulcus_lab.strip_sweep\n"
-        "from sulcus_lab.cli import build_parser\n"
+        "import sys, sulcus_lab.cli.app, sulcus_lab.jobs.executor\n"
+        "import sulcus_lab.jobs.strip_sweep\n"
+        "from sulcus_lab.cli.app import build_parser\n"
         "build_parser()\n"
         "print([m for m in ('dask', 'distributed') if m in sys.modules])"
     )
@@ -147,7 +148,7 @@ def test_bad_slurm_config_names_the_file_and_the_problem(tmp_path, text, match):
 
 def test_slurm_without_sbatch_is_one_line_not_a_hang(tmp_path, monkeypatch, capsys):
     pytest.importorskip("dask_jobqueue")
-    from sulcus_lab.cli import main
+    from sulcus_lab.cli.app import main
 
     monkeypatch.setenv("PATH", str(tmp_path))  # no sbatch here
     argv = ["process", str(tmp_path / "a"), str(tmp_path / "b"), "--cluster", "slurm"]

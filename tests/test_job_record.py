@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from sulcus_lab.job_record import RECORD, plan_job, read_record, write_record
+from sulcus_lab.io.job_record import RECORD, plan_job, read_record, write_record
 
 KEY = {"scene": "strip", "B": 1e-7, "quick": True, "element": None}
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sulcus_lab.jsonable import jsonable
+from sulcus_lab.io.jsonable import jsonable
 
 
 def test_numpy_nan_and_paths_become_strict_json():

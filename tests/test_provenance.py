@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import hashlib
 
-from sulcus_lab.provenance import file_sha256, provenance
+from sulcus_lab.io.provenance import file_sha256, provenance
 
 
 def test_file_hash_is_sha256_of_its_bytes(tmp_path):
@@ -29,7 +29,7 @@ def test_folder_hash_sees_names_and_bytes(tmp_path):
 
 
 def test_command_line_and_commit_are_recorded(monkeypatch):
-    from sulcus_lab import provenance as prov
+    from sulcus_lab.io import provenance as prov
 
     monkeypatch.setattr(prov, "_COMMAND_LINE", [])
     prov.set_command_line(["process", "a dir", "-v"])
@@ -40,7 +40,7 @@ def test_command_line_and_commit_are_recorded(monkeypatch):
 
 
 def test_no_git_gives_no_commit_and_no_error(monkeypatch):
-    from sulcus_lab import provenance as prov
+    from sulcus_lab.io import provenance as prov
 
     monkeypatch.setenv("PATH", "")  # git cannot be found
     prov.git_commit.cache_clear()

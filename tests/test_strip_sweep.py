@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sulcus_lab.branch_io import read_branches, write_branches
-from sulcus_lab.cli import main
-from sulcus_lab.job_record import read_record, write_record
-from sulcus_lab.provenance import file_sha256
+from sulcus_lab.cli.app import main
+from sulcus_lab.io.branches import read_branches, write_branches
+from sulcus_lab.io.job_record import read_record, write_record
+from sulcus_lab.io.provenance import file_sha256
 
 pytestmark = pytest.mark.slow
 
@@ -99,7 +99,7 @@ def test_a_capped_sweep_stops_and_its_rerun_finishes_only_what_is_missing(tmp_pa
 def test_a_failed_diagram_loses_only_itself_and_is_retried(
     tmp_path, monkeypatch, capsys
 ):
-    from sulcus_lab import strip_sweep
+    from sulcus_lab.jobs import strip_sweep
 
     real = strip_sweep._fresh
 

@@ -35,7 +35,7 @@ from analysis.caustic import (  # noqa: E402
 from analysis.highspeed import analyse_highspeed  # noqa: E402
 from analysis.raster import extract_raster  # noqa: E402
 from analysis.video import frame_times  # noqa: E402
-from sulcus_lab.figures_video import (  # noqa: E402
+from sulcus_lab.figures.video import (  # noqa: E402
     beads_figure,
     raster_history_figure,
     shadow_outlines_figure,

@@ -11,7 +11,7 @@ from synthetic_video import caustic_profile, steps_table
 from analysis.beads import ScarProfile
 from analysis.caustic import assign_frames, caustic_events, raster_history
 from analysis.highspeed import analyse_frames
-from sulcus_lab.figures_video import (
+from sulcus_lab.figures.video import (
     beads_figure,
     raster_history_figure,
     shadow_outlines_figure,

@@ -9,8 +9,8 @@ import pytest
 
 from optics.horseshoe import full_section
 from optics.shapes import horseshoe_half
-from sulcus_lab.cli import main
-from sulcus_lab.h5io import read_h5
+from sulcus_lab.cli.app import main
+from sulcus_lab.io.hdf5 import read_h5
 
 
 def write_csv(path, header, rows):
@@ -89,7 +89,7 @@ def test_single_geometry_writes_raster_summary_h5_and_figure(inputs):
 def _branches_file(path, outlines):
     """A branches file (the solver's format) whose states have these outlines."""
     from solver.branch import Branch, StatePoint
-    from sulcus_lab.branch_io import write_branches
+    from sulcus_lab.io.branches import write_branches
 
     pts = [
         StatePoint(

@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 
 from solver.branch import Branch, StatePoint
-from sulcus_lab.branch_io import (
+from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.io.branches import (
     SCALARS,
     read_branches,
     read_provenance,
     write_branches,
 )
-from sulcus_lab.errors import PipelineInputError
 
 
 def _point(rng: np.random.Generator, k: int, m: int, label: str) -> StatePoint:
@@ -131,7 +131,7 @@ def test_reading_a_foreign_file_names_the_problem(tmp_path):
 def test_figures_are_drawn_from_a_solve_folder(tmp_path, saved_figures, png_size):
     import json
 
-    from sulcus_lab.figures_strip import figures
+    from sulcus_lab.figures.strip import figures
 
     branches = _branches()
     write_branches(tmp_path / "branches.h5", branches)

@@ -7,14 +7,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from sulcus_lab.caustic_compare import (
+from sulcus_lab.compare.caustics import (
     compare_caustics,
     ncc_per_step,
     resample,
     shadow_events,
 )
 from sulcus_lab.errors import PipelineInputError
-from sulcus_lab.synth_caustic import CausticModel
+from sulcus_lab.synth.caustic import CausticModel
 
 MODEL = CausticModel()
 X = np.linspace(-4.0, 4.0, 161)
@@ -130,8 +130,8 @@ def test_events_read_from_a_twin_video_match_its_truth(tmp_path):
     """End to end: sample the twin's caustic record along its raster line."""
     import cv2
 
-    from sulcus_lab.synth import SynthParams, make_twin
-    from sulcus_lab.synth_video import Camera
+    from sulcus_lab.synth.twin import SynthParams, make_twin
+    from sulcus_lab.synth.video import Camera
 
     cam = Camera(
         width_px=160,
@@ -165,7 +165,7 @@ def test_events_read_from_a_twin_video_match_its_truth(tmp_path):
 
 
 def test_comparison_figure_is_written(tmp_path):
-    from sulcus_lab.figures_compare import plot_caustic_comparison
+    from sulcus_lab.figures.compare import plot_caustic_comparison
 
     gaps, ws, _ = _protocol()
     h = _history(ws)
@@ -217,7 +217,7 @@ def test_shadow_flags_of_randomized_labs_match_their_truth(tmp_path, seed):
 
     import cv2
 
-    from sulcus_lab.synth import SynthParams, make_twin
+    from sulcus_lab.synth.twin import SynthParams, make_twin
 
     p = SynthParams.random(np.random.default_rng(seed), quick=True)
     p = dataclasses.replace(p, n_cycles=1, write_beads=False, write_highspeed=False)
@@ -246,7 +246,7 @@ def test_shadow_flags_of_randomized_labs_match_their_truth(tmp_path, seed):
 
 # ------------------------------------------------------------------ Fig. 4 record
 def test_mapped_events_follow_the_mapping_per_cycle():
-    from sulcus_lab.caustic_compare import mapped_events
+    from sulcus_lab.compare.caustics import mapped_events
 
     gap = np.r_[np.linspace(15, 12, 7), np.linspace(12.5, 15, 6)]
     gap = np.r_[gap, gap]
@@ -263,7 +263,7 @@ def test_mapped_events_follow_the_mapping_per_cycle():
 
 
 def test_ncc_by_phase_splits_at_the_measured_events():
-    from sulcus_lab.caustic_compare import CausticEvents, ncc_by_phase, step_phases
+    from sulcus_lab.compare.caustics import CausticEvents, ncc_by_phase, step_phases
 
     cycle = np.repeat([0, 1], 6)
     events = [
@@ -289,7 +289,7 @@ def test_ncc_by_phase_splits_at_the_measured_events():
 def test_shadow_extent_and_out_of_field_on_a_wide_screen():
     """The analytic caustic on a wide screen: the flank separation grows with the
     shadow; cropped to a narrow field, the same steps are flagged beyond it."""
-    from sulcus_lab.caustic_compare import shadow_history
+    from sulcus_lab.compare.caustics import shadow_history
 
     x = np.linspace(-12.0, 12.0, 481)
     gaps, ws, _ = _protocol()
@@ -305,7 +305,7 @@ def test_shadow_extent_and_out_of_field_on_a_wide_screen():
 
 
 def test_sheet_normalized_puts_both_histories_on_one_scale():
-    from sulcus_lab.caustic_compare import sheet_normalized
+    from sulcus_lab.compare.caustics import sheet_normalized
 
     gaps, ws, _ = _protocol()
     h = _history(ws)
@@ -320,7 +320,7 @@ def test_sheet_normalized_puts_both_histories_on_one_scale():
 def test_simulated_events_replaced_by_the_mapping():
     """A simulated shadow wider than the field: the in-field detector misses it, the
     mapping's events replace it and the gap differences follow."""
-    from sulcus_lab.caustic_compare import CausticEvents, with_simulated_events
+    from sulcus_lab.compare.caustics import CausticEvents, with_simulated_events
 
     gaps, ws, _ = _protocol()
     m = _history(ws)

@@ -8,10 +8,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sulcus_lab.process import process_folder
-from sulcus_lab.synth import SynthParams, make_twin
-from sulcus_lab.synth_caustic import CausticModel
-from sulcus_lab.synth_video import Camera
+from sulcus_lab.pipeline.process import process_folder
+from sulcus_lab.synth.caustic import CausticModel
+from sulcus_lab.synth.twin import SynthParams, make_twin
+from sulcus_lab.synth.video import Camera
 
 
 def _camera(bit_depth: int = 8, **changes: float) -> Camera:

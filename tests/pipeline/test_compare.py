@@ -12,12 +12,12 @@ import pytest
 from test_synth import tiny_params
 
 from optics.horseshoe import close_tip_cavity
-from sulcus_lab.cli import main
-from sulcus_lab.commands.synth import _sim_from_h5
-from sulcus_lab.compare import compare_folder
-from sulcus_lab.h5io import read_h5
-from sulcus_lab.process import process_folder
-from sulcus_lab.synth import make_twin
+from sulcus_lab.cli.app import main
+from sulcus_lab.cli.commands.synth import _sim_from_h5
+from sulcus_lab.compare.comparison import compare_folder
+from sulcus_lab.io.hdf5 import read_h5
+from sulcus_lab.pipeline.process import process_folder
+from sulcus_lab.synth.twin import make_twin
 
 BRANCHES = (
     Path(__file__).resolve().parents[2] / "sulcus_lab/data/strip-demo/branches.h5"

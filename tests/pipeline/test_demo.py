@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from sulcus_lab.cli import main
+from sulcus_lab.cli.app import main
 
 ROOT = Path(__file__).resolve().parents[2]
 CONTINUATION = ROOT / "benchmarks" / "results" / "continuation.json"

@@ -1,5 +1,5 @@
-"""The Hermite force model (sulcus_lab.force_model): fourth-order accuracy between
-computed points (observed order from a ladder), one-sided slopes at corners, the
+"""The Hermite force model (sulcus_lab.compare.force_model): fourth-order accuracy
+between computed points (observed order from a ladder), one-sided slopes at corners, the
 linear fallback for NaN slopes, and its use by ``fit_force`` / ``fit-force``."""
 
 from __future__ import annotations
@@ -13,10 +13,10 @@ import pytest
 from toy_branches import _point
 
 from solver.branch import Branch
-from sulcus_lab.branch_io import write_branches
-from sulcus_lab.compare import branch_data, smooth_force_model
-from sulcus_lab.force_model import branch_force_model, force_model
-from sulcus_lab.forcefit import fit_force
+from sulcus_lab.compare.comparison import branch_data, smooth_force_model
+from sulcus_lab.compare.force_model import branch_force_model, force_model
+from sulcus_lab.compare.forcefit import fit_force
+from sulcus_lab.io.branches import write_branches
 
 BUNDLED = Path(__file__).resolve().parents[2] / "sulcus_lab" / "data" / "sample-a"
 
@@ -123,7 +123,7 @@ def test_a_twin_made_from_a_diagram_recovers_its_scale(tmp_path):
     """Forces made from the exact curve between the diagram's coarse points: the
     Hermite model recovers the scale within 2 standard errors with chi2_red near 1;
     linear interpolation of the same points is biased by many standard errors."""
-    from sulcus_lab.branch_io import read_branches
+    from sulcus_lab.io.branches import read_branches
 
     diagram_with_slopes(tmp_path / "b.h5", n=6)
     bd = branch_data(read_branches(tmp_path / "b.h5")[0])
@@ -154,7 +154,7 @@ def test_a_twin_made_from_a_diagram_recovers_its_scale(tmp_path):
 
 
 def test_fit_force_command_uses_the_hermite_model(tmp_path):
-    from sulcus_lab.cli import main
+    from sulcus_lab.cli.app import main
 
     exp = tmp_path / "sample-a"
     shutil.copytree(BUNDLED, exp)

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from sulcus_lab.errors import PipelineInputError
-from sulcus_lab.forcefit import (
+from sulcus_lab.compare.forcefit import (
     fit_force,
     measured_loading_curve,
     model_curve_from_branch_arrays,
     read_model_curve_csv,
 )
+from sulcus_lab.errors import PipelineInputError
 
 MODEL_GAP = np.linspace(11.0, 17.0, 121)
 # a smooth, curved model: a linear fit in gap alone could not imitate it
@@ -206,7 +206,7 @@ def test_measured_loading_curve_of_the_bundled_sample_stops_at_sulcification():
 
 
 def test_fit_force_command_writes_json_beside_other_outputs(tmp_path):
-    from sulcus_lab.cli import main
+    from sulcus_lab.cli.app import main
 
     exp = tmp_path / "sample-a"
     shutil.copytree(BUNDLED, exp)
@@ -242,7 +242,7 @@ def _branches_h5(path, length_mm=36.0):
 
 
 def test_fit_force_command_reads_a_branches_file(tmp_path):
-    from sulcus_lab.cli import main
+    from sulcus_lab.cli.app import main
 
     exp = tmp_path / "sample-a"
     shutil.copytree(BUNDLED, exp)
@@ -254,7 +254,7 @@ def test_fit_force_command_reads_a_branches_file(tmp_path):
 
 
 def test_model_from_h5_keeps_stable_smooth_and_sulcus_branches(tmp_path):
-    from sulcus_lab.commands.fit_force import model_from_h5
+    from sulcus_lab.cli.commands.fit_force import model_from_h5
 
     _branches_h5(tmp_path / "b.h5")
     g, f, gs, fs = model_from_h5(tmp_path / "b.h5", 36.0)

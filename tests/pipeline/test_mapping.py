@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sulcus_lab.errors import PipelineInputError
-from sulcus_lab.mapping import (
+from sulcus_lab.compare.mapping import (
     BranchData,
     delta_to_gap_mm,
     force_scale_N,
@@ -14,6 +13,7 @@ from sulcus_lab.mapping import (
     map_steps,
     plate_force_to_N,
 )
+from sulcus_lab.errors import PipelineInputError
 
 L_MM = 36.0
 FOLD = 0.355  # smallest delta of the stable smooth branch
@@ -121,7 +121,7 @@ def test_refuses_a_diagram_without_a_stable_sulcus_branch():
 
 
 def test_scene_parameters_apply_the_definition_of_B():
-    from sulcus_lab.mapping import scene_parameters
+    from sulcus_lab.compare.mapping import scene_parameters
 
     sc = scene_parameters(36.0, 4.0, B=1e-11)
     np.testing.assert_allclose(sc.aspect_ratio, 9.0)

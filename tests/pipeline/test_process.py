@@ -14,9 +14,9 @@ import h5py
 import numpy as np
 import pytest
 
-from sulcus_lab.cli import main
-from sulcus_lab.process import Stage, StageOutput, process_folder
-from sulcus_lab.provenance import file_sha256
+from sulcus_lab.cli.app import main
+from sulcus_lab.io.provenance import file_sha256
+from sulcus_lab.pipeline.process import Stage, StageOutput, process_folder
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / "sulcus_lab" / "data" / "sample-a"
@@ -376,7 +376,7 @@ def test_batch_prints_skipped_analyses_and_exits_nonzero(tmp_path, capsys):
 
 
 def test_many_folders_in_parallel_and_one_bad_one(tmp_path, capsys):
-    from sulcus_lab.cli import main
+    from sulcus_lab.cli.app import main
 
     (tmp_path / "a").mkdir()
     good, _ = synthetic_folder(tmp_path / "a")

@@ -1,6 +1,6 @@
-"""``process DIR`` with the camera stages of ``sulcus_lab.stages_video``: the bundled
-sample against its truth file (``tests/data/``) and its own invariants, the stored
-results against each other, a folder without the optional records, a cycle whose
+"""``process DIR`` with the camera stages of ``sulcus_lab.pipeline.stages_video``: the
+bundled sample against its truth file (``tests/data/``) and its own invariants, the
+stored results against each other, a folder without the optional records, a cycle whose
 record shows no shadow, and the CLI's answer to a truncated record and a raster line
 off the frame."""
 
@@ -19,10 +19,10 @@ import pandas as pd
 import pytest
 
 from analysis.errors import ExperimentError
-from sulcus_lab import stages_video
-from sulcus_lab.cli import main
-from sulcus_lab.process import Stage, StageOutput, process_folder
-from sulcus_lab.provenance import file_sha256
+from sulcus_lab.cli.app import main
+from sulcus_lab.io.provenance import file_sha256
+from sulcus_lab.pipeline import stages_video
+from sulcus_lab.pipeline.process import Stage, StageOutput, process_folder
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / "sulcus_lab" / "data" / "sample-a"
@@ -361,7 +361,7 @@ def test_cli_raster_line_outside_the_frame_exits_2(tmp_path, capsys):
 def test_a_bead_image_without_a_scar_is_a_result_not_an_error(tmp_path):
     import cv2
 
-    from sulcus_lab.process import process_folder
+    from sulcus_lab.pipeline.process import process_folder
 
     folder = tmp_path / "sample"
     shutil.copytree(SAMPLE, folder)

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from sulcus_lab.branch_io import read_branches
-from sulcus_lab.cli import main
-from sulcus_lab.demo import data_path
+from sulcus_lab.cli.app import main
+from sulcus_lab.io.branches import read_branches
+from sulcus_lab.pipeline.demo import data_path
 
 
 def _slab(tmp_path: Path, length: float, thickness: float, extra: str = "") -> Path:
@@ -43,7 +43,7 @@ def test_the_slab_aspect_ratio_and_B_come_from_the_experiment(tmp_path):
 
 
 def test_B_from_the_regularization_length(tmp_path):
-    from sulcus_lab.commands.solve import _slab_of
+    from sulcus_lab.cli.commands.solve import _slab_of
 
     exp = _slab(tmp_path, 40.0, 5.0, "\nregularization_length_mm = 0.4")
     Bs, W = _slab_of(exp, None)

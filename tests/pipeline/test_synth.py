@@ -15,9 +15,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sulcus_lab.forcefit import fit_force, measured_force, measured_loading_curve
-from sulcus_lab.synth import SynthParams, default_sim, make_twin
-from sulcus_lab.synth_video import Camera
+from sulcus_lab.compare.forcefit import (
+    fit_force,
+    measured_force,
+    measured_loading_curve,
+)
+from sulcus_lab.synth.twin import SynthParams, default_sim, make_twin
+from sulcus_lab.synth.video import Camera
 
 # keys of EXPERIMENT_FORMAT.md v1: required (True) or optional (False)
 FORMAT_KEYS = {
@@ -383,7 +387,7 @@ def test_bead_scar_width_matches_the_truth(twin):
 def test_synth_command_from_a_branches_file(tmp_path):
     from toy_branches import write_toy_branches
 
-    from sulcus_lab.cli import main
+    from sulcus_lab.cli.app import main
 
     g = np.round(np.arange(11.0, 17.0 + 1e-9, 0.05), 6)
     f = 0.0129781 - 0.00192187 * (g - 14) + 0.00015317 * (g - 14) ** 2
@@ -411,8 +415,8 @@ def test_synth_command_from_a_branches_file(tmp_path):
 
 
 def test_traced_rasters_are_rendered_when_given(tmp_path):
-    from sulcus_lab.caustic_compare import shadow_events
-    from sulcus_lab.synth import SimCurves
+    from sulcus_lab.compare.caustics import shadow_events
+    from sulcus_lab.synth.twin import SimCurves
 
     base = default_sim()
     x = np.linspace(-6, 6, 241)
@@ -482,7 +486,7 @@ def test_frames_during_moves_are_flagged_and_leave_the_summary_alone(tmp_path):
 
 
 def test_synth_command_writes_many_twins_in_parallel(tmp_path):
-    from sulcus_lab.cli import main
+    from sulcus_lab.cli.app import main
 
     argv = ["synth", "--out", str(tmp_path / "many"), "--quick", "--cycles", "1"]
     assert main([*argv, "--count", "2", "--jobs", "2", "--seed", "40"]) == 0

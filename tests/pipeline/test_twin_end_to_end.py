@@ -3,8 +3,9 @@ truth.
 
 Randomized labs (``make_twin(randomize=True, quick=True)``: other cameras, codecs, bit
 depths, channels, gammas, tilts, noise, force rates, dropped and garbled rows) are
-written into ``tmp_path``, processed with :func:`sulcus_lab.process.process_folder`
-and compared against their ``truth.json``:
+written into ``tmp_path``, processed with
+:func:`sulcus_lab.pipeline.process.process_folder` and compared against their
+``truth.json``:
 
 - per cycle the sulcus event: time within 1 s, and within 0.5 s where the force noise
   makes the jump a clear one (window-difference significance >= 10); gap within one
@@ -37,21 +38,21 @@ from analysis.beads import detect_beads
 from analysis.config import load_experiment
 from analysis.errors import ExperimentError
 from analysis.folder import inventory
-from sulcus_lab import stages_video
-from sulcus_lab.compare import measured_force_from_results
+from sulcus_lab.compare.comparison import measured_force_from_results
+from sulcus_lab.compare.forcefit import fit_force
 from sulcus_lab.errors import PipelineInputError
-from sulcus_lab.forcefit import fit_force
-from sulcus_lab.h5io import read_h5
-from sulcus_lab.process import (
+from sulcus_lab.io.hdf5 import read_h5
+from sulcus_lab.pipeline import stages_video
+from sulcus_lab.pipeline.process import (
     BUILTIN_STAGES,
     Stage,
     StageOutput,
     prepare,
     process_folder,
 )
-from sulcus_lab.synth import SynthParams, make_twin
-from sulcus_lab.synth_beads import BeadImage, render_beads
-from sulcus_lab.synth_video import Camera
+from sulcus_lab.synth.beads import BeadImage, render_beads
+from sulcus_lab.synth.twin import SynthParams, make_twin
+from sulcus_lab.synth.video import Camera
 
 #: Seeds of the randomized twins, fixed before any was run; together they cover FFV1
 #: and MJPG, luminance and green channels, gamma 1.0 and 1.8, steps of 0.1 and
@@ -191,9 +192,9 @@ def test_force_fit_recovers_scale_and_offset_within_two_standard_errors(twin):
 
 def test_fit_force_command_with_the_truths_model_curve(twin, tmp_path):
     # `sulcus-lab fit-force DIR --model curve.csv` (its own, temporary loading-branch
-    # reader, sulcus_lab.forcefit.measured_loading_curve): the same compression
+    # reader, sulcus_lab.compare.forcefit.measured_loading_curve): the same compression
     # steps as the processed folder, and the truth within two standard errors
-    from sulcus_lab.cli import main
+    from sulcus_lab.cli.app import main
 
     fm = twin["truth"]["force_model"]
     curve = tmp_path / "curve.csv"

@@ -1,5 +1,5 @@
 """A labelled two-branch strip diagram written with the real branches format
-(:func:`sulcus_lab.branch_io.write_branches`), for tests of the pipeline that need a
+(:func:`sulcus_lab.io.branches.write_branches`), for tests of the pipeline that need a
 simulation but not the solver: each point's plate force and stability are given."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from solver.branch import Branch, StatePoint
-from sulcus_lab.branch_io import write_branches
+from sulcus_lab.io.branches import write_branches
 
 
 def _point(

@@ -1,0 +1,93 @@
+"""``sulcus-lab compare DIR --sim branches.h5``: simulated against measured caustics
+and forces (see :mod:`sulcus_lab.compare.comparison`), written into
+``DIR/processed/compare/`` (which ``process`` leaves alone)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from sulcus_lab.cli.options import add_out_option
+from sulcus_lab.progress import progress_bar
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "dir", type=Path, help="an experiment folder processed by `sulcus-lab process`"
+    )
+    parser.add_argument(
+        "--sim",
+        type=Path,
+        required=True,
+        help="branches.h5 of `sulcus-lab solve strip`",
+    )
+    parser.add_argument(
+        "--B", type=float, default=None, help="which branch (default: smallest B)"
+    )
+    parser.add_argument("--n-rays", type=int, default=2048, help="rays per state")
+    parser.add_argument(
+        "--blur-mm",
+        type=float,
+        default=None,
+        help="camera blur, standard deviation in mm (default: one camera pixel)",
+    )
+    add_out_option(
+        parser,
+        "folder for comparison.h5, comparison.json and the figures "
+        "(default: DIR/processed/compare)",
+    )
+    parser.add_argument("--pdf", action="store_true", help="also write PDF figures")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from sulcus_lab.compare.comparison import compare_folder, default_out
+    from sulcus_lab.errors import PipelineInputError
+
+    if args.n_rays < 16:
+        raise PipelineInputError(f"--n-rays {args.n_rays}: expected at least 16")
+    with progress_bar("ray-tracing states", enabled=not args.no_progress) as bar:
+        result = compare_folder(
+            args.dir,
+            args.sim,
+            B=args.B,
+            n_rays=args.n_rays,
+            blur_mm=args.blur_mm,
+            out_dir=args.out,
+            pdf=args.pdf,
+            progress=lambda i, n: bar(i, n, ""),
+        )
+    s = result.summary
+    print(
+        json.dumps(
+            {
+                "force_fit": s["force_fit"],
+                **{
+                    k: s["caustic_match"][k]
+                    for k in (
+                        "ncc_mean",
+                        "formation_gap_diff_mm",
+                        "vanishing_gap_diff_mm",
+                    )
+                },
+                "ncc_mean_by_phase": s["caustic_history"]["ncc_mean_by_phase"],
+                "events_gap_mm": [
+                    {
+                        "cycle": c["cycle"],
+                        **{
+                            f"{side}_{ev}": (c[side] or {}).get(f"{ev}_gap_mm")
+                            for side in ("measured", "simulated_mapping")
+                            for ev in ("formation", "vanishing")
+                        },
+                    }
+                    for c in s["caustic_history"]["cycles"]
+                ],
+            },
+            indent=1,
+            default=float,
+        )
+    )
+    out = args.out or default_out(args.dir)
+    print(f"wrote {out / 'comparison.json'} in {result.elapsed_s:.1f} s")
+    return 0

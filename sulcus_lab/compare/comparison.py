@@ -1,0 +1,515 @@
+"""Simulated against measured: the caustic raster history (Fig. 4) and the force fit.
+
+The experiment folder must have been processed (``DIR/processed/results.h5``). The
+simulation is a branches file of the strip scene (:mod:`sulcus_lab.io.branches`); one
+branch (one B) is used. Steps:
+
+1. Map each measured step's plate gap to a computed state following the one-way
+   hysteresis (:func:`sulcus_lab.compare.mapping.map_steps`): the smooth branch until
+   the loading fold, the self-contacting (sulcus) branch back to where it ends.
+2. Ray-trace each mapped state's deformed cross-section (outline ×
+   ``sample.length_mm``) with the folder's measured laser profile, refractive index,
+   screen distance and camera pixels (:func:`optics.render.render_history`).
+3. Compare the two histories step by step (normalized cross-correlation,
+   :func:`sulcus_lab.compare.caustics.compare_caustics`); the simulated formation and
+   vanishing are the mapping's (the jump at the loading fold, the end of the sulcus
+   branch), never a detector that needs both flanks inside the camera field. The
+   simulated history is traced on the whole screen too (the shadow's true extent,
+   its width against the gap): the paper's Fig. 4 (``caustic_comparison.png``) and
+   its numbers (``comparison.json``'s ``caustic_history``).
+4. Fit ``force_N = scale · F_model(gap) + offset_N`` to the measured compression branch,
+   with ``F_model`` the simulated plate force of the stable smooth branch
+   (:func:`sulcus_lab.compare.forcefit.fit_force`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from optics.horseshoe import close_tip_cavity
+from solver.branch import Branch
+from sulcus_lab.compare.caustics import (
+    CausticMatch,
+    Fig4Data,
+    fig4_record,
+    mapped_events,
+    shadow_history,
+    sheet_normalized,
+    with_simulated_events,
+)
+from sulcus_lab.compare.force_model import ForceModel
+from sulcus_lab.compare.forcefit import MeasuredForce
+from sulcus_lab.compare.mapping import (
+    SMOOTH,
+    SULCUS,
+    BranchData,
+    check_aspect_ratio,
+    map_steps,
+)
+from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.io.atomic import atomic_file
+from sulcus_lab.io.hdf5 import Quantity, read_h5, write_h5
+from sulcus_lab.io.jsonable import jsonable
+from sulcus_lab.io.provenance import provenance
+
+
+@dataclass
+class Comparison:
+    """What :func:`compare_folder` computed (see ``comparison.json``)."""
+
+    summary: dict[str, Any]
+    measured: np.ndarray
+    measured_x_mm: np.ndarray
+    simulated: np.ndarray
+    simulated_x_mm: np.ndarray
+    step_gap_mm: np.ndarray
+    step_cycle: np.ndarray
+    state_branch: np.ndarray
+    state_point: np.ndarray
+    figures: list[Path]
+    elapsed_s: float
+
+
+def branch_labels(branch: Branch) -> np.ndarray:
+    """ "sulcus" for points with an active self-contact set, else "smooth" (the pendant
+    middle branch is unstable and never visited by the mapping)."""
+    return np.array(
+        [SULCUS if p.n_active_self > 0 else SMOOTH for p in branch.points], dtype=str
+    )
+
+
+def branch_data(branch: Branch) -> BranchData:
+    """The plain arrays :mod:`sulcus_lab.compare.mapping` works on."""
+    return BranchData.from_arrays(
+        branch.column("delta"),
+        branch.column("index"),
+        branch.column("h"),
+        branch.column("plate_force"),
+        branch_labels(branch),
+        plate_force_slope=branch.column("plate_force_slope"),
+        point_label=np.array([p.label for p in branch.points], dtype=str),
+    )
+
+
+def model_curves(
+    bd: BranchData, length_mm: float, source: str = "branch"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Force models ``(gap_mm, f, sulcus_gap_mm, sulcus_f)`` from the stable smooth
+    (compression) and sulcus (unloading) branches, sorted by gap; ``f`` in mu0 L_s."""
+    from sulcus_lab.compare.forcefit import validate_model_curve
+    from sulcus_lab.compare.mapping import delta_to_gap_mm
+
+    out = []
+    for label in (SMOOTH, SULCUS):
+        d, _, f, _ = bd.curve(label)
+        out += validate_model_curve(
+            delta_to_gap_mm(d, length_mm), f, source=f"{source}, {label} branch"
+        )
+    return tuple(out)
+
+
+def smooth_force_model(
+    bd: BranchData, length_mm: float, source: str = "branch"
+) -> ForceModel:
+    """The compression model of ``compare`` and ``fit-force``: the stable smooth
+    branch's force as a function of the gap (mm), cubic Hermite with the branch's
+    dF/dDelta where stored (:mod:`sulcus_lab.compare.force_model`); a note is logged
+    when some interval falls back to linear interpolation (no slope at either end)."""
+    from sulcus_lab.log import logger
+
+    model = bd.force_model(SMOOTH, length_mm, source)
+    if np.any(model.interval_method == "linear"):
+        logger("compare").info("force model: %s", model.note)
+    return model
+
+
+#: half-width of the full-screen trace in camera half-widths
+FULL_SCREEN_FACTOR = 4.0
+
+
+def full_screen_edges(
+    camera_edges_mm: np.ndarray, center_mm: float, factor: float
+) -> np.ndarray:
+    """Pixel edges of the whole screen: ``center_mm ± factor * h`` with ``h`` the
+    camera field's largest distance from ``center_mm`` (mm), pixels twice the
+    camera's pitch."""
+    pitch = 2.0 * float(np.median(np.diff(camera_edges_mm)))
+    half = factor * float(np.max(np.abs(camera_edges_mm - center_mm)))
+    n = max(int(np.ceil(2 * half / pitch)), 3)
+    return np.linspace(center_mm - half, center_mm + half, n + 1)
+
+
+def render_states(
+    geoms: list[np.ndarray],
+    order: list[int],
+    inverse: np.ndarray,
+    edges_mm: np.ndarray,
+    trace: dict[str, Any],
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[np.ndarray, np.ndarray, Any]:
+    """Ray-trace the distinct states in ``order`` (the first fixes the screen) onto
+    the pixels ``edges_mm`` and return one raster per step (``inverse`` maps steps
+    to states), the pixel centres (mm) and the :class:`optics.render.RasterHistory`.
+    ``trace`` holds the folder's ``profile``, ``n``, ``screen_distance_mm``,
+    ``n_rays``, ``blur_mm`` and ``center_mm``."""
+    from optics.render import render_history
+
+    rh = render_history(
+        [geoms[k] for k in order],
+        trace["profile"].x_mm,
+        trace["profile"].intensity,
+        n=trace["n"],
+        screen_distance_mm=trace["screen_distance_mm"],
+        x_edges_mm=edges_mm,
+        n_rays=trace["n_rays"],
+        blur_mm=trace["blur_mm"],
+        center_mm=trace["center_mm"],
+        half_section=True,
+        progress=progress,
+    )
+    rasters = np.empty_like(rh.irradiance)
+    rasters[order] = rh.irradiance
+    return rasters[inverse], rh.x_centers_mm, rh
+
+
+def fig4_data(
+    measured: np.ndarray,
+    simulated: np.ndarray,
+    x_mm: np.ndarray,
+    full: np.ndarray | None,
+    full_x_mm: np.ndarray | None,
+    gap_mm: np.ndarray,
+    cycle: np.ndarray,
+    match: CausticMatch,
+    bd: BranchData,
+    length_mm: float,
+) -> tuple[Fig4Data, dict]:
+    """The figure's data (histories on one scale, events measured / simulated (the
+    mapping's, see :func:`sulcus_lab.compare.caustics.with_simulated_events`) /
+    full-screen, out-of-field steps) and its record for ``comparison.json``."""
+    m_norm, _ = sheet_normalized(measured)
+    s_norm, s_peak = sheet_normalized(simulated)
+    m_shadow = shadow_history(x_mm, measured, gap_mm, cycle)
+    full_shadow = beyond = None
+    full_events: list = []
+    if full is not None and full_x_mm is not None:
+        full_shadow = shadow_history(full_x_mm, full, gap_mm, cycle)
+        full_events = full_shadow.events
+        beyond = full_shadow.beyond(float(x_mm[0]), float(x_mm[-1]))
+    fig = Fig4Data(
+        measured=m_norm,
+        simulated=s_norm,
+        x_mm=x_mm,
+        gap_mm=gap_mm,
+        cycle=cycle,
+        ncc=match.ncc,
+        full=None if full is None else full / s_peak,
+        full_x_mm=full_x_mm,
+        measured_events=match.measured_events,
+        mapped_events=match.simulated_events,
+        full_events=full_events,
+        beyond_field=beyond,
+        fold_gap_mm=bd.loading_fold_delta * length_mm,
+        sulcus_end_gap_mm=bd.vanishing_delta * length_mm,
+    )
+    return fig, fig4_record(fig, m_shadow, full_shadow)
+
+
+def pick_branch(branches: list[Branch], B: float | None, source: str) -> Branch:
+    """The branch with skin stiffness ``B`` (default: the smallest B in the file)."""
+    if not branches:
+        raise PipelineInputError(f"{source}: holds no branch")
+    if B is None:
+        return min(branches, key=lambda b: b.B)
+    for b in branches:
+        if np.isclose(b.B, B, rtol=1e-6, atol=0):
+            return b
+    raise PipelineInputError(
+        f"{source}: no branch with B = {B:g}; it holds B = "
+        f"{', '.join(f'{b.B:g}' for b in branches)}"
+    )
+
+
+def default_out(exp_dir: str | os.PathLike[str]) -> Path:
+    """Where ``compare`` and ``fit-force`` write: ``DIR/processed/compare`` (a re-run
+    of ``process`` keeps it)."""
+    from sulcus_lab.pipeline.process import COMPARE_DIR
+
+    return Path(exp_dir) / "processed" / COMPARE_DIR
+
+
+def measured_history(results_h5: Path) -> dict[str, np.ndarray]:
+    """The measured raster history of a processed folder (rows = steps)."""
+    if not results_h5.exists():
+        raise PipelineInputError(
+            f"{results_h5} does not exist: run `sulcus-lab process "
+            f"{results_h5.parent.parent}` first"
+        )
+    data = read_h5(results_h5)
+    try:
+        h = data["caustic"]["history"]
+        out = {k: np.asarray(h[k]) for k in ("image", "x_mm", "gap_mm", "cycle")}
+    except KeyError as exc:
+        raise PipelineInputError(
+            f"{results_h5}: no caustic raster history (caustic/history/{exc.args[0]}); "
+            "the folder needs a caustic record and a force log, see the skipped "
+            "stages in processed/summary.json"
+        ) from exc
+    return out
+
+
+def compare_folder(
+    exp_dir: str | os.PathLike[str],
+    sim: str | os.PathLike[str],
+    *,
+    B: float | None = None,
+    n_rays: int = 2048,
+    blur_mm: float | None = None,
+    out_dir: str | os.PathLike[str] | None = None,
+    pdf: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+    full_screen_factor: float = FULL_SCREEN_FACTOR,
+) -> Comparison:
+    """Compare an experiment folder with a simulation and write the comparison.
+
+    Writes ``comparison.h5``, ``comparison.json`` and the figures into ``out_dir``
+    (default ``exp_dir/processed/compare``, see :func:`default_out`), each file
+    atomically. ``blur_mm`` defaults to one
+    camera pixel (the measured raster's own resolution). The simulated history is
+    also traced on the whole screen, ``full_screen_factor`` times the camera field's
+    half-width about the sheet centre (pixels twice the camera's), so that the
+    shadow's true extent and the simulated events are read where both of its flanks
+    lie (``full_screen_factor = 0``: not traced).
+    """
+    from analysis.config import load_experiment
+    from optics.source import read_profile
+    from sulcus_lab.compare.caustics import compare_caustics
+    from sulcus_lab.compare.forcefit import fit_force
+    from sulcus_lab.figures.compare import (
+        plot_fig4,
+        plot_force_fit,
+        plot_shadow_width,
+    )
+    from sulcus_lab.io.branches import read_branches
+
+    t0 = time.perf_counter()
+    exp_dir = Path(exp_dir)
+    exp = load_experiment(exp_dir)
+    out = Path(out_dir) if out_dir is not None else default_out(exp_dir)
+    sim = Path(sim)
+    branch = pick_branch(read_branches(sim), B, str(sim))
+    check_aspect_ratio(
+        branch.aspect_ratio, exp.sample.length_mm, exp.sample.thickness_mm, str(sim)
+    )
+    bd = branch_data(branch)
+    L = exp.sample.length_mm
+
+    results_h5 = exp_dir / "processed" / "results.h5"
+    hist = measured_history(results_h5)
+    gap = hist["gap_mm"].astype(float)
+    cycle = hist["cycle"].astype(int)
+    smap = map_steps(gap, bd, L)
+
+    if exp.laser is None or exp.camera is None:
+        raise PipelineInputError(
+            f"{exp_dir / 'experiment.toml'}: [laser] and [camera] are needed to "
+            "ray-trace the simulated caustics"
+        )
+    profile = read_profile(exp_dir / exp.laser.profile_file)
+    x_m = hist["x_mm"].astype(float)
+    dx = float(np.median(np.diff(x_m)))
+    edges = np.r_[x_m - 0.5 * dx, x_m[-1] + 0.5 * dx]
+    unique_ids, inverse = np.unique(smap.point, return_inverse=True)
+    closed = [close_tip_cavity(branch.points[i].outline * L) for i in unique_ids]
+    geoms = [g for g, _ in closed]
+    widest_closed_mm = max(w for _, w in closed)
+    # the screen stays where the first (least compressed) state puts it, as measured
+    first = int(np.argmax([branch.points[i].delta for i in unique_ids]))
+    order = [first, *[k for k in range(len(geoms)) if k != first]]
+    trace = {
+        "profile": profile,
+        "n": exp.sample.refractive_index,
+        "screen_distance_mm": exp.camera.screen_distance_mm,
+        "n_rays": n_rays,
+        "blur_mm": dx if blur_mm is None else blur_mm,
+        "center_mm": exp.laser.center_mm,
+    }
+    simulated, _, rh = render_states(geoms, order, inverse, edges, trace, progress)
+    full = full_x = None
+    if full_screen_factor > 0:
+        full_edges = full_screen_edges(edges, exp.laser.center_mm, full_screen_factor)
+        full, full_x, _ = render_states(geoms, order, inverse, full_edges, trace)
+
+    match = compare_caustics(hist["image"], x_m, simulated, x_m, gap, cycle)
+    # the simulated events are the mapping's (the branch jump at the loading fold and
+    # the end of the sulcus branch): a detector in the camera field misses a shadow
+    # whose flanks lie outside it
+    match = with_simulated_events(
+        match,
+        mapped_events(smap.formation_steps, smap.vanishing_steps, gap, cycle),
+        "the mapping (jump at the loading fold, end of the sulcus branch)",
+    )
+    fig4, fig4_rec = fig4_data(
+        hist["image"], simulated, x_m, full, full_x, gap, cycle, match, bd, L
+    )
+    fig4 = replace(fig4, title=f"{exp.name} against B = {branch.B:g} ({sim.name})")
+
+    # force: the stable smooth branch as the compression model
+    _, _, unl_gap, unl_f = model_curves(bd, L, str(sim))
+    fmodel = smooth_force_model(bd, L, str(sim))
+    model_gap, model_f = fmodel.gap_mm, fmodel.f
+    measured = measured_force_from_results(read_h5(results_h5))
+    loops = measured.loops()
+    g_meas, f_meas, s_meas = measured.compression_branch()
+    inside = (g_meas >= model_gap.min()) & (g_meas <= model_gap.max())
+    fit = fit_force(
+        g_meas[inside],
+        f_meas[inside],
+        s_meas[inside],
+        model_gap,
+        model_f,
+        model_slope_per_mm=fmodel.slope_given,
+    )
+    dense_gap, dense_f = fmodel.dense()
+
+    out.mkdir(parents=True, exist_ok=True)
+    figures: list[Path] = []
+    figures += plot_fig4(out / "caustic_comparison.png", fig4, pdf=pdf)
+    figures += plot_shadow_width(out / "shadow_width.png", fig4_rec, pdf=pdf)
+    figures += plot_force_fit(
+        out / "force_fit_simulation.png",
+        loops,
+        fit.scale,
+        fit.offset_N,
+        dense_gap,
+        dense_f,
+        fitted_gap_mm=g_meas[inside],
+        unloading_gap_mm=unl_gap,
+        unloading_f=unl_f,
+        title=f"{exp.name}: fit of the simulated compression branch (B = {branch.B:g})",
+        pdf=pdf,
+    )
+
+    summary = {
+        "format": "sulcus-lab-comparison/1",
+        "experiment": exp.name,
+        "simulation": {"file": str(sim), "B": branch.B, "n_points": len(branch.points)},
+        "force_fit": {
+            k: v
+            for k, v in fit.as_dict().items()
+            if k
+            in (
+                "scale",
+                "scale_err",
+                "offset_N",
+                "offset_err_N",
+                "chi2_red",
+                "n_points",
+                "status",
+                "message",
+                "model_method",
+                "model_note",
+            )
+        },
+        "caustic_match": match.as_dict(),
+        "caustic_history": fig4_rec,
+        "mapping": {
+            "formation_steps": smap.formation_steps,
+            "vanishing_steps": smap.vanishing_steps,
+            "status": smap.status,
+            "message": smap.message,
+        },
+        "raytrace": {
+            "n_rays": n_rays,
+            "n_states": len(geoms),
+            "wall_time_s": rh.wall_time_s,
+            "widest_tip_cavity_closed_mm": widest_closed_mm,
+        },
+        "figures": [p.name for p in figures],
+    }
+    prov = provenance(
+        parameters={"B": branch.B, "n_rays": n_rays, "blur_mm": blur_mm},
+        inputs=[sim, exp_dir / "processed" / "results.h5"],
+    )
+    write_h5(
+        out / "comparison.h5",
+        {
+            "measured": {
+                "image": Quantity(hist["image"], "profile intensity"),
+                "x_mm": Quantity(x_m, "mm"),
+            },
+            "simulated": {
+                "image": Quantity(simulated, "laser intensity"),
+                "x_mm": Quantity(x_m, "mm"),
+                "state_point": Quantity(smap.point, "1"),
+                "state_branch": smap.branch,
+            },
+            "simulated_full_screen": {
+                "image": Quantity(
+                    full if full is not None else np.zeros((0, 0)), "laser intensity"
+                ),
+                "x_mm": Quantity(full_x if full_x is not None else np.zeros(0), "mm"),
+            },
+            "steps": {
+                "gap_mm": Quantity(gap, "mm"),
+                "cycle": Quantity(cycle, "1"),
+                "ncc": Quantity(match.ncc, "1"),
+            },
+            "force_fit": {
+                "residuals_N": Quantity(np.asarray(fit.residuals_N), "N"),
+                "gap_mm": Quantity(g_meas[inside], "mm"),
+                "model_gap_mm": Quantity(model_gap, "mm"),
+                "model_f": Quantity(model_f, "mu0 L_s"),
+            },
+        },
+        provenance=prov,
+    )
+    with atomic_file(out / "comparison.json") as fh:
+        json.dump(jsonable({**summary, "provenance": prov}), fh, indent=1)
+    return Comparison(
+        summary=summary,
+        measured=hist["image"],
+        measured_x_mm=x_m,
+        simulated=simulated,
+        simulated_x_mm=x_m,
+        step_gap_mm=gap,
+        step_cycle=cycle,
+        state_branch=smap.branch,
+        state_point=smap.point,
+        figures=figures,
+        elapsed_s=time.perf_counter() - t0,
+    )
+
+
+def measured_force_from_results(results: dict[str, Any]) -> MeasuredForce:
+    """The force-gap table and events that ``process`` stored in ``results.h5``."""
+    try:
+        force = results["force"]
+        tables = [
+            pd.DataFrame({k: v for k, v in force[name].items() if k != "attrs"})
+            for name in ("force_gap", "events")
+        ]
+    except KeyError as exc:
+        raise PipelineInputError(
+            f"processed/results.h5 has no force/{exc.args[0]} table: the folder "
+            "needs a force log"
+        ) from exc
+    for t in tables:
+        if "branch" in t:
+            t["branch"] = t["branch"].astype(str)
+    return MeasuredForce(*tables)
+
+
+def load_summary(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Read a ``comparison.json``."""
+    with open(path) as fh:
+        return json.load(fh)

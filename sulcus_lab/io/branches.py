@@ -1,0 +1,216 @@
+"""Computed branches (:class:`solver.branch.Branch`) to and from HDF5, with units.
+
+Layout of ``branches.h5`` (written atomically through :mod:`sulcus_lab.io.hdf5`)::
+
+    /attrs: provenance (JSON), format = "sulcus-lab branches 1", n_branches
+    /branch_000/attrs: B, aspect_ratio, status, message, wall_time_s, n_unknowns,
+        events (JSON list of {kind, Delta, point_index, ...} if the branch has them),
+        samples (JSON: the solver's fixed-Delta samples of the branches, if any)
+    /branch_000/delta, h, energy, ... (n_points,)  one dataset per StatePoint scalar
+    /branch_000/label (n_points,) strings
+    /branch_000/surface/offsets (n_points + 1,), X1, strain (concatenated samples)
+    /branch_000/outline/offsets (n_points + 1,), xy (sum m_i, 2)  deformed polylines
+    /branch_000/restart/...  optional: whatever arrays the solver attached as
+        ``branch.restart`` (states z, parameters, tangents, active sets, mesh
+        parameters) so a continuation can resume from any stored point.
+
+Lengths in L_s, energies in mu0 L_s^2 and forces in mu0 L_s per unit depth
+(dimensionless: the ``units`` attribute names the scale).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from solver.branch import Branch, StatePoint
+from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.io.hdf5 import Quantity, read_h5, write_h5
+
+FORMAT = "sulcus-lab branches 1"
+
+#: StatePoint scalar fields and their units.
+SCALARS: dict[str, str] = {
+    "delta": "L_s",
+    "h": "L_s",
+    "energy": "mu0 L_s^2",
+    "energy_bulk": "mu0 L_s^2",
+    "energy_skin": "mu0 L_s^2",
+    "plate_force": "mu0 L_s",
+    "index": "1",
+    "n_active_self": "1",
+    "n_active_plate": "1",
+    "strain_x0": "1",
+    "max_strain_free": "1",
+    "index_upper": "1",
+    "n_weak": "1",
+    "plate_force_slope": "mu0",
+}
+_INTS = {"index", "n_active_self", "n_active_plate", "index_upper", "n_weak"}
+#: fields added later: absent in older files, read as their defaults
+_OPTIONAL = {"index_upper": -1, "n_weak": 0, "plate_force_slope": float("nan")}
+
+
+def _ragged(arrays: Sequence[np.ndarray], width: int | None) -> tuple[np.ndarray, ...]:
+    lengths = [len(a) for a in arrays]
+    offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    shape = (0,) if width is None else (0, width)
+    data = (
+        np.concatenate([np.asarray(a, float) for a in arrays])
+        if arrays
+        else (np.zeros(shape))
+    )
+    return offsets, data
+
+
+def _restart_tree(restart: Mapping[str, Any]) -> dict[str, Any]:
+    tree: dict[str, Any] = {"attrs": {}}
+    for key, val in restart.items():
+        if isinstance(val, Quantity):
+            tree[key] = val
+        elif isinstance(val, Mapping):
+            tree[key] = _restart_tree(val)
+        elif isinstance(val, (str, int, float, bool)) or val is None:
+            tree["attrs"][key] = json.dumps(val)
+        else:
+            tree[key] = Quantity(np.asarray(val), "1")
+    return tree
+
+
+def branch_tree(branch: Branch) -> dict[str, Any]:
+    """One branch as an :func:`sulcus_lab.io.hdf5.write_h5` tree."""
+    pts = branch.points
+    tree: dict[str, Any] = {
+        "attrs": {
+            "B": float(branch.B),
+            "aspect_ratio": float(branch.aspect_ratio),
+            "status": branch.status,
+            "message": branch.message,
+            "wall_time_s": float(branch.wall_time_s),
+            "n_unknowns": int(branch.n_unknowns),
+            "n_points": len(pts),
+        }
+    }
+    for name, units in SCALARS.items():
+        dtype = np.int64 if name in _INTS else float
+        tree[name] = Quantity(
+            np.array([getattr(p, name) for p in pts], dtype=dtype), units
+        )
+    tree["label"] = np.array([p.label for p in pts], dtype=object)
+    off, x1 = _ragged([p.surface_X1 for p in pts], None)
+    _, strain = _ragged([p.surface_strain for p in pts], None)
+    tree["surface"] = {
+        "offsets": off,
+        "X1": Quantity(x1, "L_s"),
+        "strain": Quantity(strain, "1"),
+    }
+    off, xy = _ragged([np.asarray(p.outline, float).reshape(-1, 2) for p in pts], 2)
+    tree["outline"] = {"offsets": off, "xy": Quantity(xy.reshape(-1, 2), "L_s")}
+    events = getattr(branch, "events", None)
+    if events:
+        tree["attrs"]["events"] = json.dumps(list(events), default=float)
+    samples = getattr(branch, "samples", None)
+    if samples:
+        tree["attrs"]["samples"] = json.dumps(samples, default=float)
+    restart = getattr(branch, "restart", None)
+    if restart:
+        tree["restart"] = _restart_tree(restart)
+    return tree
+
+
+def write_branches(
+    path: str | os.PathLike[str],
+    branches: Sequence[Branch],
+    provenance: Mapping[str, Any] | None = None,
+) -> None:
+    """Write ``branches`` to ``path`` (atomically) with units and provenance.
+
+    A branch with a ``restart`` mapping attribute (states, tangents, active sets and
+    the scene parameters) has it stored under ``restart/`` for resuming.
+    """
+    tree: dict[str, Any] = {"attrs": {"format": FORMAT, "n_branches": len(branches)}}
+    for i, b in enumerate(branches):
+        tree[f"branch_{i:03d}"] = branch_tree(b)
+    write_h5(path, tree, provenance)
+
+
+def _untree_restart(node: Mapping[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, val in node.items():
+        if key == "attrs":
+            for ak, av in val.items():
+                if ak != "units":
+                    out[ak] = json.loads(av) if isinstance(av, str) else av
+        elif isinstance(val, Mapping):
+            out[key] = _untree_restart(val)
+        else:
+            out[key] = val
+    return out
+
+
+#: What a reader of a branches file expects (said when a file is something else).
+EXPECTED = "a branches .h5 file of `sulcus-lab solve strip`"
+
+
+def read_branches(path: str | os.PathLike[str]) -> list[Branch]:
+    """Read a file written by :func:`write_branches` back into ``Branch`` objects
+    (a stored restart mapping comes back as the ``restart`` attribute)."""
+    if not os.path.exists(path):
+        raise PipelineInputError(f"branches file {os.fspath(path)!r} does not exist")
+    data = read_h5(path, expected=EXPECTED)
+    fmt = data["attrs"].get("format")
+    if fmt != FORMAT:
+        raise PipelineInputError(
+            f"{os.fspath(path)!r}: attribute format={fmt!r}, expected {FORMAT!r} "
+            "(write it with sulcus_lab.io.branches.write_branches)"
+        )
+    out = []
+    for key in sorted(k for k in data if k.startswith("branch_")):
+        g = data[key]
+        a = g["attrs"]
+        n = int(a["n_points"])
+        s_off = g["surface"]["offsets"]
+        o_off = g["outline"]["offsets"]
+        xy = g["outline"]["xy"].reshape(-1, 2)
+        pts = []
+        for i in range(n):
+            kw: dict[str, Any] = {}
+            for name in SCALARS:
+                if name not in g and name in _OPTIONAL:
+                    kw[name] = _OPTIONAL[name]
+                    continue
+                v = g[name][i]
+                kw[name] = int(v) if name in _INTS else float(v)
+            lab = g["label"][i]
+            kw["label"] = lab.decode() if isinstance(lab, bytes) else str(lab)
+            kw["surface_X1"] = g["surface"]["X1"][s_off[i] : s_off[i + 1]]
+            kw["surface_strain"] = g["surface"]["strain"][s_off[i] : s_off[i + 1]]
+            kw["outline"] = xy[o_off[i] : o_off[i + 1]]
+            pts.append(StatePoint(**kw))
+        br = Branch(
+            B=float(a["B"]),
+            aspect_ratio=float(a["aspect_ratio"]),
+            points=pts,
+            status=str(a["status"]),
+            message=str(a["message"]),
+            wall_time_s=float(a["wall_time_s"]),
+            n_unknowns=int(a["n_unknowns"]),
+        )
+        if "events" in a:
+            br.events = json.loads(a["events"])  # type: ignore[attr-defined]
+        if "samples" in a:
+            br.samples = json.loads(a["samples"])  # type: ignore[attr-defined]
+        if "restart" in g:
+            br.restart = _untree_restart(g["restart"])  # type: ignore[attr-defined]
+        out.append(br)
+    return out
+
+
+def read_provenance(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The provenance record stored with a branches file."""
+    prov = read_h5(path, expected=EXPECTED)["attrs"].get("provenance")
+    return json.loads(prov) if prov else {}
