@@ -33,7 +33,7 @@ HERE = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
 sys.path.insert(0, str(HERE.parent))
 
-from sulcus_lab.compare.comparison import branch_data, pick_branch  # noqa: E402
+from sulcus_lab.compare.diagram import branch_data, pick_branch  # noqa: E402
 from sulcus_lab.compare.force_model import branch_force_model  # noqa: E402
 from sulcus_lab.compare.mapping import SMOOTH, SULCUS, BranchData  # noqa: E402
 from sulcus_lab.io.atomic import atomic_file, atomic_path  # noqa: E402
@@ -189,7 +189,7 @@ def plot(path: Path, bd: BranchData, record: dict, length_mm: float) -> None:
 def fits(path: Path, exp_dir: Path, length_mm: float) -> dict:
     """``fit_force`` of the folder's compression branch with the linear and the
     Hermite model of the diagram's stable smooth branch."""
-    from sulcus_lab.cli.commands.fit_force import model_from_h5, slopes_from_h5
+    from sulcus_lab.compare.diagram import model_from_h5, slopes_from_h5
     from sulcus_lab.compare.forcefit import fit_force, measured_force
 
     g, f, _, _ = model_from_h5(path, length_mm)

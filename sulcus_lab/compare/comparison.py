@@ -36,7 +36,6 @@ import numpy as np
 import pandas as pd
 
 from optics.horseshoe import close_tip_cavity
-from solver.branch import Branch
 from sulcus_lab.compare.caustics import (
     CausticMatch,
     Fig4Data,
@@ -46,15 +45,14 @@ from sulcus_lab.compare.caustics import (
     sheet_normalized,
     with_simulated_events,
 )
-from sulcus_lab.compare.force_model import ForceModel
-from sulcus_lab.compare.forcefit import MeasuredForce
-from sulcus_lab.compare.mapping import (
-    SMOOTH,
-    SULCUS,
-    BranchData,
-    check_aspect_ratio,
-    map_steps,
+from sulcus_lab.compare.diagram import (
+    branch_data,
+    check_slab,
+    model_curves,
+    smooth_force_model,
 )
+from sulcus_lab.compare.forcefit import MeasuredForce
+from sulcus_lab.compare.mapping import BranchData, map_steps
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.io.atomic import atomic_file
 from sulcus_lab.io.hdf5 import Quantity, read_h5, write_h5
@@ -77,59 +75,6 @@ class Comparison:
     state_point: np.ndarray
     figures: list[Path]
     elapsed_s: float
-
-
-def branch_labels(branch: Branch) -> np.ndarray:
-    """ "sulcus" for points with an active self-contact set, else "smooth" (the pendant
-    middle branch is unstable and never visited by the mapping)."""
-    return np.array(
-        [SULCUS if p.n_active_self > 0 else SMOOTH for p in branch.points], dtype=str
-    )
-
-
-def branch_data(branch: Branch) -> BranchData:
-    """The plain arrays :mod:`sulcus_lab.compare.mapping` works on."""
-    return BranchData.from_arrays(
-        branch.column("delta"),
-        branch.column("index"),
-        branch.column("h"),
-        branch.column("plate_force"),
-        branch_labels(branch),
-        plate_force_slope=branch.column("plate_force_slope"),
-        point_label=np.array([p.label for p in branch.points], dtype=str),
-    )
-
-
-def model_curves(
-    bd: BranchData, length_mm: float, source: str = "branch"
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Force models ``(gap_mm, f, sulcus_gap_mm, sulcus_f)`` from the stable smooth
-    (compression) and sulcus (unloading) branches, sorted by gap; ``f`` in mu0 L_s."""
-    from sulcus_lab.compare.forcefit import validate_model_curve
-    from sulcus_lab.compare.mapping import delta_to_gap_mm
-
-    out = []
-    for label in (SMOOTH, SULCUS):
-        d, _, f, _ = bd.curve(label)
-        out += validate_model_curve(
-            delta_to_gap_mm(d, length_mm), f, source=f"{source}, {label} branch"
-        )
-    return tuple(out)
-
-
-def smooth_force_model(
-    bd: BranchData, length_mm: float, source: str = "branch"
-) -> ForceModel:
-    """The compression model of ``compare`` and ``fit-force``: the stable smooth
-    branch's force as a function of the gap (mm), cubic Hermite with the branch's
-    dF/dDelta where stored (:mod:`sulcus_lab.compare.force_model`); a note is logged
-    when some interval falls back to linear interpolation (no slope at either end)."""
-    from sulcus_lab.log import logger
-
-    model = bd.force_model(SMOOTH, length_mm, source)
-    if np.any(model.interval_method == "linear"):
-        logger("compare").info("force model: %s", model.note)
-    return model
 
 
 #: half-width of the full-screen trace in camera half-widths
@@ -224,21 +169,6 @@ def fig4_data(
     return fig, fig4_record(fig, m_shadow, full_shadow)
 
 
-def pick_branch(branches: list[Branch], B: float | None, source: str) -> Branch:
-    """The branch with skin stiffness ``B`` (default: the smallest B in the file)."""
-    if not branches:
-        raise PipelineInputError(f"{source}: holds no branch")
-    if B is None:
-        return min(branches, key=lambda b: b.B)
-    for b in branches:
-        if np.isclose(b.B, B, rtol=1e-6, atol=0):
-            return b
-    raise PipelineInputError(
-        f"{source}: no branch with B = {B:g}; it holds B = "
-        f"{', '.join(f'{b.B:g}' for b in branches)}"
-    )
-
-
 def default_out(exp_dir: str | os.PathLike[str]) -> Path:
     """Where ``compare`` and ``fit-force`` write: ``DIR/processed/compare`` (a re-run
     of ``process`` keeps it)."""
@@ -299,17 +229,13 @@ def compare_folder(
         plot_force_fit,
         plot_shadow_width,
     )
-    from sulcus_lab.io.branches import read_branches
 
     t0 = time.perf_counter()
     exp_dir = Path(exp_dir)
     exp = load_experiment(exp_dir)
     out = Path(out_dir) if out_dir is not None else default_out(exp_dir)
     sim = Path(sim)
-    branch = pick_branch(read_branches(sim), B, str(sim))
-    check_aspect_ratio(
-        branch.aspect_ratio, exp.sample.length_mm, exp.sample.thickness_mm, str(sim)
-    )
+    branch = check_slab(sim, exp.sample.length_mm, exp.sample.thickness_mm, B)
     bd = branch_data(branch)
     L = exp.sample.length_mm
 
@@ -507,9 +433,3 @@ def measured_force_from_results(results: dict[str, Any]) -> MeasuredForce:
         if "branch" in t:
             t["branch"] = t["branch"].astype(str)
     return MeasuredForce(*tables)
-
-
-def load_summary(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """Read a ``comparison.json``."""
-    with open(path) as fh:
-        return json.load(fh)

@@ -22,6 +22,7 @@ it the sulcus has vanished and the slab is on the smooth branch again.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -392,3 +393,50 @@ def check_aspect_ratio(
             f"(L_s/W_s = {sample:.4g}); make a diagram for this slab with "
             "`sulcus-lab solve strip --experiment DIR --out SIM`"
         )
+
+
+#: aspect ratios L_s/W_s the strip scene is made for (mesh rules scale with W)
+ASPECT_RANGE = (4.0, 20.0)
+PAPER_B = 1e-11
+
+
+def strip_scene_of(
+    folder: Path, Bs: list[float] | None = None
+) -> tuple[list[float], float]:
+    """(B values, W = W_s/L_s) of the strip scene for the sample in
+    ``folder/experiment.toml``: ``Bs`` when given, else from the sample's
+    ``regularization_length_mm`` (B = (l_r/L_s)**3) or ``skin_B``, else
+    :data:`PAPER_B`; refused (one line) outside :data:`ASPECT_RANGE`."""
+    from analysis.config import parse_experiment
+
+    exp, problems = parse_experiment(folder)
+    if exp is None:
+        raise PipelineInputError(
+            f"--experiment {folder}: " + "; ".join(str(p) for p in problems[:3])
+        )
+    s = exp.sample
+    if s.skin_B is not None and s.regularization_length_mm is not None:
+        raise PipelineInputError(
+            f"{folder}/experiment.toml: [sample] gives both skin_B and "
+            "regularization_length_mm; give one"
+        )
+    if Bs:
+        B_list = [float(b) for b in Bs]
+    elif s.regularization_length_mm is not None:
+        B_list = [
+            scene_parameters(
+                s.length_mm, s.thickness_mm,
+                regularization_length_mm=s.regularization_length_mm,
+            ).B
+        ]  # fmt: skip
+    else:
+        B_list = [s.skin_B if s.skin_B is not None else PAPER_B]
+    aspect = scene_parameters(s.length_mm, s.thickness_mm, B=B_list[0]).aspect_ratio
+    lo, hi = ASPECT_RANGE
+    if not lo <= aspect <= hi:
+        raise PipelineInputError(
+            f"{folder}/experiment.toml: [sample] length_mm/thickness_mm = "
+            f"{s.length_mm:g}/{s.thickness_mm:g} = {aspect:.3g}; the strip scene "
+            f"takes aspect ratios {lo:g} … {hi:g}"
+        )
+    return B_list, 1.0 / aspect

@@ -41,6 +41,7 @@ from sulcus_lab.synth.force import (
     simulate_force,
     window_jump,
 )
+from sulcus_lab.synth.sim import SimCurves, default_sim
 from sulcus_lab.synth.video import (
     Camera,
     highspeed_irradiance,
@@ -48,72 +49,6 @@ from sulcus_lab.synth.video import (
 )
 
 TRUTH_FORMAT = "sample-truth/1"
-
-
-@dataclass(frozen=True)
-class SimCurves:
-    """A simulation as plain data, in experiment units (gaps in mm).
-
-    Attributes
-    ----------
-    gap_mm : gap grid of the curves (mm), increasing.
-    f : smooth-branch plate force per unit depth (mu0 L_s) at ``gap_mm``.
-    f_sulcus : sulcus-branch plate force at ``gap_mm`` (used below the vanishing gap).
-    fold_gap_mm : loading fold: on loading the slab sulcifies at the first step below.
-    vanishing_gap_mm : on unloading the sulcus vanishes above it.
-    rasters : optional ray-traced screen irradiance per state: a dict with ``x_mm``
-        (m,), ``gap_mm`` (k,), ``branch`` (k,) of "smooth"/"sulcus" and
-        ``irradiance`` (k, m); None uses the analytic model of
-        :mod:`sulcus_lab.synth.caustic`.
-    """
-
-    gap_mm: np.ndarray
-    f: np.ndarray
-    f_sulcus: np.ndarray
-    fold_gap_mm: float
-    vanishing_gap_mm: float
-    rasters: dict | None = None
-
-    def __post_init__(self) -> None:
-        g = np.asarray(self.gap_mm, float)
-        if g.ndim != 1 or g.size < 2 or np.any(np.diff(g) <= 0):
-            raise PipelineInputError(
-                "SimCurves: gap_mm must be a strictly increasing 1-D grid of at least "
-                "2 gaps."
-            )
-        for name in ("f", "f_sulcus"):
-            if np.shape(getattr(self, name)) != g.shape:
-                raise PipelineInputError(
-                    f"SimCurves: {name} has shape {np.shape(getattr(self, name))}, "
-                    f"expected {g.shape}."
-                )
-        if not (g[0] < self.fold_gap_mm < self.vanishing_gap_mm <= g[-1]):
-            raise PipelineInputError(
-                "SimCurves: need gap_mm[0] < fold_gap_mm < vanishing_gap_mm <= "
-                f"gap_mm[-1], got {g[0]:g} < {self.fold_gap_mm:g} < "
-                f"{self.vanishing_gap_mm:g} <= {g[-1]:g}."
-            )
-
-    def smooth(self, gap: np.ndarray) -> np.ndarray:
-        return np.interp(gap, self.gap_mm, self.f)
-
-    def depletion(self, gap: np.ndarray) -> np.ndarray:
-        """D(g) = f - f_sulcus below the vanishing gap, 0 above."""
-        d = self.smooth(gap) - np.interp(gap, self.gap_mm, self.f_sulcus)
-        return np.where(np.asarray(gap) < self.vanishing_gap_mm, d, 0.0)
-
-
-def default_sim() -> SimCurves:
-    """An analytic stand-in for a strip simulation at L_s/W_s = 9, shaped like the
-    bundled sample's model curves: ``f(g) = 0.0129781 - 0.00192187 (g - 14)
-    + 0.00015317 (g - 14)**2`` (a least-squares quadratic through sample-a's
-    ``force_model.f``, within 7.5e-5 of it on 11.6-16.4 mm) and
-    ``f - f_sulcus = 1.73e-4 (15.1 - g)**1.2`` below the vanishing gap 15.1 mm (matched
-    to sample-a at 12.8 and 14.0 mm); loading fold at 12.9 mm."""
-    g = np.round(np.arange(11.0, 17.0 + 1e-9, 0.05), 6)
-    f = 0.0129781 - 0.00192187 * (g - 14) + 0.00015317 * (g - 14) ** 2
-    d = 1.73e-4 * np.clip(15.1 - g, 0, None) ** 1.2
-    return SimCurves(g, f, f - d, fold_gap_mm=12.9, vanishing_gap_mm=15.1)
 
 
 @dataclass(frozen=True)
@@ -293,6 +228,27 @@ class SynthParams:
 
 
 #: Largest laser offset (screen mm) and raster-line tilt (degrees) of a misaligned lab.
+def protocol_around(sim: SimCurves, params: SynthParams, margin_steps: int = 3) -> dict:
+    """Start and lowest gaps of a twin's protocol bracketing a diagram's hysteresis.
+
+    The lab's protocol (``params``) is kept when it lies inside the diagram's gap
+    range and brackets its loading fold and vanishing gap; otherwise (another slab's
+    diagram has other gaps) it runs from ``margin_steps`` plate steps below the fold
+    to as many above the vanishing gap, inside the range."""
+    lo, hi = float(sim.gap_mm.min()), float(sim.gap_mm.max())
+    step_mm = params.step_mm
+    if (
+        lo <= params.min_gap_mm < sim.fold_gap_mm
+        and sim.vanishing_gap_mm < params.start_gap_mm <= hi
+    ):
+        return {}
+    top = min(hi, sim.vanishing_gap_mm + margin_steps * step_mm)
+    bottom = max(lo, sim.fold_gap_mm - margin_steps * step_mm)
+    n = int(np.floor((top - bottom) / step_mm + 1e-9))
+    return {"start_gap_mm": round(bottom + n * step_mm, 6),
+            "min_gap_mm": round(bottom, 6)}  # fmt: skip
+
+
 MAX_LASER_OFFSET_MM = 1.0
 MAX_LINE_TILT_DEG = 5.0
 

@@ -13,10 +13,10 @@ from test_synth import tiny_params
 
 from optics.horseshoe import close_tip_cavity
 from sulcus_lab.cli.app import main
-from sulcus_lab.cli.commands.synth import _sim_from_h5
 from sulcus_lab.compare.comparison import compare_folder
 from sulcus_lab.io.hdf5 import read_h5
 from sulcus_lab.pipeline.process import process_folder
+from sulcus_lab.synth.sim import sim_from_branches
 from sulcus_lab.synth.twin import make_twin
 
 BRANCHES = (
@@ -28,7 +28,7 @@ BRANCHES = (
 def compared(tmp_path_factory):
     root = tmp_path_factory.mktemp("cmp")
     exp = root / "twin"
-    sim = _sim_from_h5(BRANCHES, 36.0)
+    sim = sim_from_branches(BRANCHES, 36.0)
     truth = make_twin(exp, sim=sim, params=tiny_params(n_cycles=2), seed=11)
     process_folder(exp, progress=False, say=lambda m: None)
     result = compare_folder(exp, BRANCHES, n_rays=512)

@@ -13,7 +13,7 @@ import pytest
 from toy_branches import _point
 
 from solver.branch import Branch
-from sulcus_lab.compare.comparison import branch_data, smooth_force_model
+from sulcus_lab.compare.diagram import branch_data, smooth_force_model
 from sulcus_lab.compare.force_model import branch_force_model, force_model
 from sulcus_lab.compare.forcefit import fit_force
 from sulcus_lab.io.branches import write_branches

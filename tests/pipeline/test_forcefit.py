@@ -254,7 +254,7 @@ def test_fit_force_command_reads_a_branches_file(tmp_path):
 
 
 def test_model_from_h5_keeps_stable_smooth_and_sulcus_branches(tmp_path):
-    from sulcus_lab.cli.commands.fit_force import model_from_h5
+    from sulcus_lab.compare.diagram import model_from_h5
 
     _branches_h5(tmp_path / "b.h5")
     g, f, gs, fs = model_from_h5(tmp_path / "b.h5", 36.0)

@@ -43,13 +43,13 @@ def test_the_slab_aspect_ratio_and_B_come_from_the_experiment(tmp_path):
 
 
 def test_B_from_the_regularization_length(tmp_path):
-    from sulcus_lab.cli.commands.solve import _slab_of
+    from sulcus_lab.compare.mapping import strip_scene_of
 
     exp = _slab(tmp_path, 40.0, 5.0, "\nregularization_length_mm = 0.4")
-    Bs, W = _slab_of(exp, None)
+    Bs, W = strip_scene_of(exp, None)
     assert Bs == [pytest.approx((0.4 / 40.0) ** 3, rel=1e-12)]
     assert W == pytest.approx(5.0 / 40.0)
-    assert _slab_of(_slab(tmp_path, 36.0, 4.0), None)[0] == [1e-11]
+    assert strip_scene_of(_slab(tmp_path, 36.0, 4.0), None)[0] == [1e-11]
 
 
 @pytest.mark.parametrize(

@@ -20,7 +20,8 @@ from sulcus_lab.compare.forcefit import (
     measured_force,
     measured_loading_curve,
 )
-from sulcus_lab.synth.twin import SynthParams, default_sim, make_twin
+from sulcus_lab.synth.sim import default_sim
+from sulcus_lab.synth.twin import SynthParams, make_twin
 from sulcus_lab.synth.video import Camera
 
 # keys of EXPERIMENT_FORMAT.md v1: required (True) or optional (False)
@@ -416,7 +417,7 @@ def test_synth_command_from_a_branches_file(tmp_path):
 
 def test_traced_rasters_are_rendered_when_given(tmp_path):
     from sulcus_lab.compare.caustics import shadow_events
-    from sulcus_lab.synth.twin import SimCurves
+    from sulcus_lab.synth.sim import SimCurves
 
     base = default_sim()
     x = np.linspace(-6, 6, 241)

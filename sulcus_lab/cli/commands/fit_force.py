@@ -13,8 +13,6 @@ import argparse
 import json
 from pathlib import Path
 
-import numpy as np
-
 from sulcus_lab.cli.options import add_out_option
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.io.atomic import atomic_file
@@ -52,47 +50,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def model_from_h5(
-    path: Path, length_mm: float, B: float | None = None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
-    """Stable smooth and sulcus branches of a branches file of ``sulcus-lab solve
-    strip`` (the branch of skin stiffness ``B``, default the smallest), as
-    ``(gap_mm, f, sulcus_gap_mm, sulcus_f)``; ``f`` in units of mu0 L_s."""
-    from sulcus_lab.compare.comparison import branch_data, model_curves, pick_branch
-    from sulcus_lab.io.branches import read_branches
-
-    bd = branch_data(pick_branch(read_branches(path), B, str(path)))
-    return model_curves(bd, length_mm, str(path))
-
-
-def _check_slab(path: Path, sample, B: float | None = None) -> None:
-    """Refuse a diagram made for another slab shape (exit 2, both values named)."""
-    from sulcus_lab.compare.comparison import pick_branch
-    from sulcus_lab.compare.mapping import check_aspect_ratio
-    from sulcus_lab.io.branches import read_branches
-
-    branch = pick_branch(read_branches(path), B, str(path))
-    check_aspect_ratio(
-        branch.aspect_ratio, sample.length_mm, sample.thickness_mm, str(path)
-    )
-
-
-def slopes_from_h5(path: Path, length_mm: float, B: float | None = None) -> np.ndarray:
-    """End slopes dF/dgap (per mm, NaN where unknown) of each interval of the stable
-    smooth branch of :func:`model_from_h5`, for the Hermite force model."""
-    from sulcus_lab.compare.comparison import (
-        branch_data,
-        pick_branch,
-        smooth_force_model,
-    )
-    from sulcus_lab.io.branches import read_branches
-
-    bd = branch_data(pick_branch(read_branches(path), B, str(path)))
-    return smooth_force_model(bd, length_mm, str(path)).slope_given
-
-
 def run(args: argparse.Namespace) -> int:
     from analysis.config import load_experiment
+    from sulcus_lab.compare.diagram import check_slab, model_from_h5, slopes_from_h5
     from sulcus_lab.compare.forcefit import (
         fit_force,
         measured_force,
@@ -106,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
         raise PipelineInputError(f"--model {str(model)!r}: no such file.")
     unload_g = unload_f = slopes = None
     if model.suffix.lower() in (".h5", ".hdf5"):
-        _check_slab(model, exp.sample)
+        check_slab(model, exp.sample.length_mm, exp.sample.thickness_mm)
         mg, mf, unload_g, unload_f = model_from_h5(model, exp.sample.length_mm)
         slopes = slopes_from_h5(model, exp.sample.length_mm)
     elif model.suffix.lower() == ".csv":

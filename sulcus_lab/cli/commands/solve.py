@@ -149,51 +149,10 @@ def _params(args: argparse.Namespace) -> list[dict[str, Any]]:
         common["keep_restart"] = False
     Bs = args.B or [1e-7]
     if args.experiment is not None:
-        Bs, common["W"] = _slab_of(args.experiment, args.B)
+        from sulcus_lab.compare.mapping import strip_scene_of
+
+        Bs, common["W"] = strip_scene_of(args.experiment, args.B)
     return [{**common, "B": Bs, "quick": bool(args.quick)}]
-
-
-#: aspect ratios L_s/W_s the strip scene is made for (mesh rules scale with W)
-ASPECT_RANGE = (4.0, 20.0)
-PAPER_B = 1e-11
-
-
-def _slab_of(folder: Path, Bs: list[float] | None) -> tuple[list[float], float]:
-    """(B values, W = W_s/L_s) of the lab's sample in ``folder/experiment.toml``."""
-    from analysis.config import parse_experiment
-    from sulcus_lab.compare.mapping import scene_parameters
-
-    exp, problems = parse_experiment(folder)
-    if exp is None:
-        raise PipelineInputError(
-            f"--experiment {folder}: " + "; ".join(str(p) for p in problems[:3])
-        )
-    s = exp.sample
-    if s.skin_B is not None and s.regularization_length_mm is not None:
-        raise PipelineInputError(
-            f"{folder}/experiment.toml: [sample] gives both skin_B and "
-            "regularization_length_mm; give one"
-        )
-    if Bs:
-        B_list = [float(b) for b in Bs]
-    elif s.regularization_length_mm is not None:
-        B_list = [
-            scene_parameters(
-                s.length_mm, s.thickness_mm,
-                regularization_length_mm=s.regularization_length_mm,
-            ).B
-        ]  # fmt: skip
-    else:
-        B_list = [s.skin_B if s.skin_B is not None else PAPER_B]
-    aspect = scene_parameters(s.length_mm, s.thickness_mm, B=B_list[0]).aspect_ratio
-    lo, hi = ASPECT_RANGE
-    if not lo <= aspect <= hi:
-        raise PipelineInputError(
-            f"{folder}/experiment.toml: [sample] length_mm/thickness_mm = "
-            f"{s.length_mm:g}/{s.thickness_mm:g} = {aspect:.3g}; the strip scene "
-            f"takes aspect ratios {lo:g} … {hi:g}"
-        )
-    return B_list, 1.0 / aspect
 
 
 def _strip_only(args: argparse.Namespace) -> None:

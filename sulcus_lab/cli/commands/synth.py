@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
-import json
 from pathlib import Path
 
 import numpy as np
@@ -131,95 +130,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_executor_arguments(parser, what="twins of --count")
 
 
-def _sim_from_json(path: Path, fold: float | None, vanish: float | None):
-    from sulcus_lab.synth.twin import SimCurves
-
-    try:
-        doc = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise PipelineInputError(
-            f"--sim {str(path)!r}: cannot read JSON ({exc})."
-        ) from exc
-    fm = doc.get("force_model", doc)
-    for key in ("gap_mm", "f", "f_sulcus"):
-        if key not in fm:
-            raise PipelineInputError(
-                f"--sim {str(path)!r}: force_model has no {key!r}; expected gap_mm, f, "
-                "f_sulcus."
-            )
-    g = np.asarray(fm["gap_mm"], float)
-    f = np.asarray(fm["f"], float)
-    fs = np.asarray(fm["f_sulcus"], float)
-    if vanish is None:
-        vanish = fm.get("vanishing_gap_mm")
-    if vanish is None:
-        # the sulcus branch ends where it rejoins the smooth curve
-        differs = np.flatnonzero(np.abs(f - fs) > 1e-12 * np.abs(f).max())
-        if differs.size == 0:
-            raise PipelineInputError(f"--sim {path}: f_sulcus equals f everywhere.")
-        vanish = float(g[min(differs.max() + 1, g.size - 1)])
-    if fold is None:
-        fold = fm.get("fold_gap_mm")
-    if fold is None:
-        raise PipelineInputError(
-            f"--sim {str(path)!r}: no fold_gap_mm in force_model; give --fold-gap-mm."
-        )
-    return SimCurves(g, f, fs, float(fold), float(vanish))
-
-
-def _sim_from_h5(path: Path, length_mm: float):
-    from sulcus_lab.cli.commands.fit_force import model_from_h5
-    from sulcus_lab.synth.twin import SimCurves
-
-    g, f, gs, fs = model_from_h5(path, length_mm)
-    if gs is None:
-        raise PipelineInputError(
-            f"--sim {str(path)!r}: needs labelled 'smooth' and 'sulcus' branches."
-        )
-    # the slab jumps below the smooth branch's lowest stable gap and the sulcus
-    # vanishes above the sulcus branch's highest stable gap
-    fold, vanish = float(g.min()), float(gs.max())
-    grid = np.linspace(min(g.min(), gs.min()), g.max(), 400)
-    f_s = np.interp(grid, gs, fs)
-    f_g = np.interp(grid, g, f)
-    # below the fold only the sulcus branch exists: extend the smooth curve there by
-    # the sulcus one plus the fold's force gap (never visited on the smooth state)
-    below = grid < g.min()
-    f_g[below] = f_s[below] + (np.interp(g.min(), g, f) - np.interp(g.min(), gs, fs))
-    return SimCurves(grid, f_g, f_s, fold, vanish)
-
-
-def _protocol_around(sim, params, margin_steps: int = 3) -> dict:
-    """Start and lowest gaps of a twin's protocol bracketing a diagram's hysteresis.
-
-    The lab's protocol (``params``) is kept when it lies inside the diagram's gap
-    range and brackets its loading fold and vanishing gap; otherwise (another slab's
-    diagram has other gaps) it runs from ``margin_steps`` plate steps below the fold
-    to as many above the vanishing gap, inside the range."""
-    lo, hi = float(sim.gap_mm.min()), float(sim.gap_mm.max())
-    step_mm = params.step_mm
-    if (
-        lo <= params.min_gap_mm < sim.fold_gap_mm
-        and sim.vanishing_gap_mm < params.start_gap_mm <= hi
-    ):
-        return {}
-    top = min(hi, sim.vanishing_gap_mm + margin_steps * step_mm)
-    bottom = max(lo, sim.fold_gap_mm - margin_steps * step_mm)
-    n = int(np.floor((top - bottom) / step_mm + 1e-9))
-    return {"start_gap_mm": round(bottom + n * step_mm, 6),
-            "min_gap_mm": round(bottom, 6)}  # fmt: skip
-
-
-def _aspect_of(path: Path) -> float:
-    """L_s/W_s of the diagram in a branches file (its smallest B)."""
-    from sulcus_lab.compare.comparison import pick_branch
-    from sulcus_lab.io.branches import read_branches
-
-    return float(pick_branch(read_branches(path), None, str(path)).aspect_ratio)
-
-
 def _params(args: argparse.Namespace, seed: int):
-    from sulcus_lab.synth.twin import SynthParams
+    from sulcus_lab.synth.twin import SynthParams, protocol_around
 
     if args.randomize:
         params = SynthParams.random(
@@ -248,7 +160,7 @@ def _params(args: argparse.Namespace, seed: int):
     aspect = getattr(args, "sim_aspect_ratio", None)
     if aspect:  # a twin of the diagram's slab: L_s from --length-mm, W_s = L_s/aspect
         changes.update(length_mm=args.length_mm, thickness_mm=args.length_mm / aspect)
-        changes.update(_protocol_around(args.sim_curves, params))
+        changes.update(protocol_around(args.sim_curves, params))
     for opt, name in (
         ("cycles", "n_cycles"),
         ("rate_hz", "rate_hz"),
@@ -281,16 +193,19 @@ def _one(args: argparse.Namespace, sim, seed: int, out: Path, progress: bool) ->
 
 
 def run(args: argparse.Namespace) -> int:
+    from sulcus_lab.compare.diagram import read_diagram
+    from sulcus_lab.synth.sim import sim_from_branches, sim_from_json
+
     sim = None
     if args.sim is not None:
         if not args.sim.is_file():
             raise PipelineInputError(f"--sim {str(args.sim)!r}: no such file.")
         if args.sim.suffix.lower() in (".h5", ".hdf5"):
-            sim = _sim_from_h5(args.sim, args.length_mm)
-            args.sim_aspect_ratio = _aspect_of(args.sim)
+            sim = sim_from_branches(args.sim, args.length_mm)
+            args.sim_aspect_ratio = read_diagram(args.sim).aspect_ratio
             args.sim_curves = sim
         else:
-            sim = _sim_from_json(args.sim, args.fold_gap_mm, args.vanishing_gap_mm)
+            sim = sim_from_json(args.sim, args.fold_gap_mm, args.vanishing_gap_mm)
     if args.count < 1:
         raise PipelineInputError(f"--count {args.count}: expected >= 1")
     spec = spec_from_args(args)
