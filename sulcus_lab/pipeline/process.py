@@ -6,9 +6,9 @@ function ``(ctx) -> StageOutput``); it reads what it needs from the
 table, the events and the outputs of earlier stages) and returns an HDF5 subtree,
 per-cycle summary fields, top-level summary fields and the figure files it wrote
 into ``ctx.out_dir`` — or one line ``"skipped: <why>"``. Later stages (the caustic
-raster history, the high-speed record, the beads image) plug in by name, through
-``extra_stages`` or a module ``sulcus_lab.pipeline.stages_video`` that defines
-``STAGES``; a stage with the name of a built-in one replaces it.
+raster history, the high-speed record, the beads image) are those of
+:mod:`sulcus_lab.pipeline.stages_video` (:func:`default_stages`); ``extra_stages``
+adds stages by name, and one with the name of a default stage replaces it.
 
 A stage, for example (in ``sulcus_lab/pipeline/stages_video.py``)::
 
@@ -43,8 +43,6 @@ back as pandas objects.
 
 from __future__ import annotations
 
-import importlib
-import importlib.util
 import json
 import shutil
 import time
@@ -76,7 +74,6 @@ SUMMARY_FORMAT = "sulcus-lab-summary/1"
 #: Sub-folder of ``processed/`` owned by ``compare`` and ``fit-force``.
 COMPARE_DIR = "compare"
 LOG_NAME = "log.txt"
-PLUGIN_MODULES = ("sulcus_lab.pipeline.stages_video",)
 #: Seconds of raw force kept around each event (for its figure), each side.
 EVENT_TRACE_HALF_S = 30.0
 
@@ -304,35 +301,25 @@ def _force_missing_reason(ctx: Context) -> str:
     return "the force log could not be analysed"
 
 
-def _placeholder(name: str, what: str, attr: str) -> Stage:
-    def run(ctx: Context) -> StageOutput:
-        if getattr(ctx.inventory, attr) is None:
-            return StageOutput.skip(f"no {what} in {ctx.root}")
-        return StageOutput.skip(f"the {what} analysis is not available in this version")
-
-    return Stage(name, run, f"{what} analysis (placeholder)")
-
-
+#: The force stages; :func:`default_stages` adds the video stages after them.
 BUILTIN_STAGES: tuple[Stage, ...] = (
     Stage("force", force_stage, "force log: windows, steps, events, curves"),
     Stage("force_figures", force_figures_stage, "force figures"),
-    _placeholder("caustic", "caustic record", "caustic"),
-    _placeholder("highspeed", "high-speed record", "highspeed"),
-    _placeholder("beads", "beads image", "beads"),
 )
 
 
-def _plugin_stages() -> list[Stage]:
-    found: list[Stage] = []
-    for mod in PLUGIN_MODULES:
-        if importlib.util.find_spec(mod) is not None:
-            found.extend(importlib.import_module(mod).STAGES)
-    return found
+def default_stages() -> list[Stage]:
+    """The stages of ``process``: the force analysis, then the caustic, high-speed
+    and beads stages of :mod:`sulcus_lab.pipeline.stages_video` (imported here, as
+    it builds on this module's :class:`Stage` and :class:`Context`)."""
+    from sulcus_lab.pipeline import stages_video
+
+    return [*BUILTIN_STAGES, *stages_video.STAGES]
 
 
 def _stage_list(extra: Sequence[Stage]) -> list[Stage]:
-    stages = {s.name: s for s in BUILTIN_STAGES}
-    for s in [*_plugin_stages(), *extra]:
+    stages = {s.name: s for s in default_stages()}
+    for s in extra:
         stages[s.name] = s  # same name replaces, new names append in order
     return list(stages.values())
 

@@ -1,7 +1,7 @@
 """The camera records as stages of ``sulcus-lab process``: caustic, high-speed, beads.
 
-:mod:`sulcus_lab.pipeline.process` imports this module and its :data:`STAGES` replace
-the built-in placeholders of the same names. Each stage reads the
+:func:`sulcus_lab.pipeline.process.default_stages` runs its :data:`STAGES` after the
+force stages. Each stage reads the
 :class:`~sulcus_lab.pipeline.process.Context` and returns a
 :class:`~sulcus_lab.pipeline.process.StageOutput` (HDF5 subtree with units, summary
 fields, figures, the input files for their hashes), or one line saying why it was
