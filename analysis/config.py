@@ -473,10 +473,3 @@ def check_raster_line(camera: Camera, width: int, height: int) -> None:
     ]
     if bad:
         raise ExperimentError(f"{TOML_NAME}: " + "; ".join(bad))
-
-
-def with_overrides(exp: Experiment, **sections: Any) -> Experiment:
-    """A copy of ``exp`` with whole sections replaced (for tests and callers)."""
-    from dataclasses import replace
-
-    return replace(exp, **sections)

@@ -59,10 +59,6 @@ class ForceLog:
     def duration_s(self) -> float:
         return float(self.time_s[-1] - self.time_s[0])
 
-    @property
-    def median_dt_s(self) -> float:
-        return float(np.median(np.diff(self.time_s)))
-
 
 def _open_text(path: Path):
     raw = open(path, "rb")  # noqa: SIM115 - closed by the caller

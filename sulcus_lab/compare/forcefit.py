@@ -148,18 +148,6 @@ def validate_model_curve(
     return g, f
 
 
-def interpolate_model(
-    gap_mm: np.ndarray, model_gap_mm: np.ndarray, model_f: np.ndarray
-) -> np.ndarray:
-    """Linear interpolation of the model curve at ``gap_mm``; refuses extrapolation.
-
-    ``model_gap_mm`` must be sorted increasing (see :func:`validate_model_curve`).
-    """
-    from sulcus_lab.compare.force_model import force_model
-
-    return force_model(model_gap_mm, model_f)(gap_mm)
-
-
 def fit_force(
     gap_mm: object,
     force_N: object,
