@@ -29,7 +29,7 @@ from analysis.steps import DWELL_COLUMNS
 __all__ = [
     "EVENT_COLUMNS",
     "FEATURE_COLUMNS",
-    "RasterHistory",
+    "MeasuredHistory",
     "ShadowCriteria",
     "assign_frames",
     "caustic_events",
@@ -92,8 +92,10 @@ def assign_frames(
 
 
 @dataclass(frozen=True)
-class RasterHistory:
-    """Raster history image: one row per step in cycle order.
+class MeasuredHistory:
+    """The measured raster history: one row per plate step in cycle order (the
+    camera's frames of each step averaged; cf. :class:`optics.render.RasterHistory`,
+    the simulated one, a raster per computed state).
 
     Attributes
     ----------
@@ -116,7 +118,7 @@ def raster_history(
     x_mm: np.ndarray,
     frames: pd.DataFrame,
     steps: pd.DataFrame,
-) -> RasterHistory:
+) -> MeasuredHistory:
     """Average each step's frames into one row; rows ordered by (cycle, step).
 
     Parameters
@@ -153,7 +155,7 @@ def raster_history(
                 )
     table = order[["step", "cycle", "branch", "gap_mm"]].copy()
     table["n_frames"] = counts
-    return RasterHistory(image, np.asarray(x_mm, float), table)
+    return MeasuredHistory(image, np.asarray(x_mm, float), table)
 
 
 EVENT_COLUMNS = (

@@ -24,7 +24,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from analysis.beads import ScarProfile  # noqa: E402
-from analysis.caustic import RasterHistory  # noqa: E402
+from analysis.caustic import MeasuredHistory  # noqa: E402
 from analysis.highspeed import GrowthResult  # noqa: E402
 from sulcus_lab.io.atomic import atomic_path  # noqa: E402
 
@@ -42,7 +42,7 @@ def _save(fig, path: str | Path, formats: Sequence[str]) -> list[Path]:
 
 
 def raster_history_figure(
-    history: RasterHistory,
+    history: MeasuredHistory,
     events: pd.DataFrame,
     path: str | Path,
     *,
@@ -52,7 +52,7 @@ def raster_history_figure(
 
     Parameters
     ----------
-    history : RasterHistory
+    history : MeasuredHistory
         From :func:`analysis.caustic.raster_history`.
     events : pandas.DataFrame
         From :func:`analysis.caustic.caustic_events`.

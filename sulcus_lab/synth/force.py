@@ -1,7 +1,7 @@
 """Digital twin, force log: plate protocol, equilibrium force, relaxation, sensor.
 
-Protocol: a first rest at ``start_gap_mm``, then per cycle steps of ``step_mm`` down to
-``min_gap_mm`` and back up, each plate move a smooth ramp of ``move_s`` followed by a
+PlateMotion: a first rest at ``start_gap_mm``, then per cycle steps of ``step_mm`` down
+to ``min_gap_mm`` and back up, each plate move a smooth ramp of ``move_s`` followed by a
 dwell of ``dwell_s`` (end of one move to the start of the next).
 
 Force, compressive positive (N)::
@@ -30,7 +30,7 @@ from sulcus_lab.errors import PipelineInputError
 
 
 @dataclass(frozen=True)
-class Protocol:
+class PlateMotion:
     """Piecewise plate motion: dwell i at ``gaps[i]`` from ``t_start[i]`` to
     ``t_end[i]``; move i+1 from ``t_end[i]`` to ``t_start[i + 1]``."""
 
@@ -63,7 +63,7 @@ def make_protocol(
     dwell_s: float,
     move_s: float,
     first_rest_s: float,
-) -> Protocol:
+) -> PlateMotion:
     """Build the step-and-dwell protocol (see the module docstring)."""
     if step_mm <= 0 or min_gap_mm >= start_gap_mm:
         raise PipelineInputError(
@@ -97,7 +97,7 @@ def make_protocol(
         t_start[i] = t
         t += durations[i]
         t_end[i] = t
-    return Protocol(
+    return PlateMotion(
         gaps=gaps_a,
         t_start=t_start,
         t_end=t_end,
@@ -137,7 +137,7 @@ def sulcus_fraction(t: np.ndarray, events: list[SulcusEvent]) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class ForceLog:
+class SimulatedForceLog:
     """The written force log (rows kept after dropping) and its noiseless signal on
     every sample time (``time_clean_s``, ``force_clean_N``)."""
 
@@ -152,7 +152,7 @@ class ForceLog:
 
 
 def simulate_force(
-    protocol: Protocol,
+    protocol: PlateMotion,
     events: list[SulcusEvent],
     f_smooth,
     depletion,
@@ -167,7 +167,7 @@ def simulate_force(
     drop_fraction: float,
     garble_fraction: float,
     rng: np.random.Generator,
-) -> ForceLog:
+) -> SimulatedForceLog:
     """Sample the force log (see the module docstring); ``f_smooth(g)`` and
     ``depletion(g)`` = D(g) are callables on gaps in mm."""
     t_total = protocol.t_end[-1]
@@ -203,7 +203,7 @@ def simulate_force(
             parts[col] = kinds[int(rng.integers(len(kinds)))]
             lines[j] = ",".join(parts)
             garbled.append(int(j) + 2)  # 1-based file line, header is line 1
-    return ForceLog(
+    return SimulatedForceLog(
         time_s=t[idx],
         force_N=meas[idx],
         gap_mm=g_rep[idx],

@@ -43,7 +43,7 @@ from sulcus_lab.synth.force import (
 )
 from sulcus_lab.synth.sim import SimCurves, default_sim
 from sulcus_lab.synth.video import (
-    Camera,
+    CameraModel,
     highspeed_irradiance,
     write_record,
 )
@@ -84,10 +84,10 @@ class SynthParams:
     frame_lead_s: tuple[float, float] = (2.0, 4.0)
     moving_frames: int = 0
     screen_distance_mm: float = 150.0
-    camera: Camera = field(default_factory=Camera)
+    camera: CameraModel = field(default_factory=CameraModel)
     caustic: CausticModel = field(default_factory=CausticModel)
-    highspeed: Camera = field(
-        default_factory=lambda: Camera(
+    highspeed: CameraModel = field(
+        default_factory=lambda: CameraModel(
             width_px=200,
             height_px=180,
             mm_per_px=0.2,
@@ -135,7 +135,7 @@ class SynthParams:
         half_len = 0.42 * w_px
         bit16 = bool(rng.random() < 0.3)
         sat = int(rng.choice([4095, 65535])) if bit16 else 255
-        camera = Camera(
+        camera = CameraModel(
             width_px=w_px,
             height_px=h_px,
             mm_per_px=float(rng.uniform(0.08, 0.2)),
@@ -261,7 +261,7 @@ def misaligned(p: SynthParams, rng: np.random.Generator) -> SynthParams:
     at the bound the fold still gets 8 % (sheet_power 4) to 32 % (sheet_power 2) of
     the sheet's peak light (a sheet that misses the fold shows no shadow at all,
     whatever the truth says). The raster line is drawn up to ``+-5`` degrees off the
-    screen's x axis (:class:`~sulcus_lab.synth.video.Camera` ``line_tilt_deg``).
+    screen's x axis (:class:`~sulcus_lab.synth.video.CameraModel` ``line_tilt_deg``).
     """
     cm = p.caustic
     reach = min(MAX_LASER_OFFSET_MM, 1.5 * cm.sheet_half_width_mm * cm.magnification)

@@ -33,7 +33,7 @@ from sulcus_lab.errors import PipelineInputError
 
 
 @dataclass(frozen=True)
-class Camera:
+class CameraModel:
     """A camera looking at the screen (or, for the high-speed record, at the sample)."""
 
     width_px: int = 320
@@ -123,7 +123,7 @@ class Camera:
 
 
 def write_record(
-    frames: list[np.ndarray], path: Path, camera: Camera, fps: float
+    frames: list[np.ndarray], path: Path, camera: CameraModel, fps: float
 ) -> str:
     """Write frames as ``path`` (.avi, 8-bit) or as a folder ``path`` of PNGs (16-bit).
 

@@ -131,9 +131,9 @@ def test_events_read_from_a_twin_video_match_its_truth(tmp_path):
     import cv2
 
     from sulcus_lab.synth.twin import SynthParams, make_twin
-    from sulcus_lab.synth.video import Camera
+    from sulcus_lab.synth.video import CameraModel
 
-    cam = Camera(
+    cam = CameraModel(
         width_px=160,
         height_px=100,
         mm_per_px=0.1,

@@ -11,12 +11,12 @@ import pytest
 from sulcus_lab.pipeline.process import process_folder
 from sulcus_lab.synth.caustic import CausticModel
 from sulcus_lab.synth.twin import SynthParams, make_twin
-from sulcus_lab.synth.video import Camera
+from sulcus_lab.synth.video import CameraModel
 
 
-def _camera(bit_depth: int = 8, **changes: float) -> Camera:
+def _camera(bit_depth: int = 8, **changes: float) -> CameraModel:
     """A 240 x 120 px camera at 0.15 mm/px whose raster line spans 200 px."""
-    return Camera(
+    return CameraModel(
         width_px=240,
         height_px=120,
         axis_px=(120.0, 60.0),
@@ -27,7 +27,7 @@ def _camera(bit_depth: int = 8, **changes: float) -> Camera:
     )
 
 
-def _lab(camera: Camera, caustic: CausticModel) -> SynthParams:
+def _lab(camera: CameraModel, caustic: CausticModel) -> SynthParams:
     """Two quick cycles, no high-speed record or beads."""
     return SynthParams.quick(
         camera=camera, caustic=caustic, write_beads=False, write_highspeed=False

@@ -22,7 +22,7 @@ from sulcus_lab.compare.forcefit import (
 )
 from sulcus_lab.synth.sim import default_sim
 from sulcus_lab.synth.twin import SynthParams, make_twin
-from sulcus_lab.synth.video import Camera
+from sulcus_lab.synth.video import CameraModel
 
 # keys of EXPERIMENT_FORMAT.md v1: required (True) or optional (False)
 FORMAT_KEYS = {
@@ -139,14 +139,14 @@ def tiny_params(**changes) -> SynthParams:
         first_rest_s=8.0,
         rate_hz=20.0,
         tau_s=1.0,
-        camera=Camera(
+        camera=CameraModel(
             width_px=120,
             height_px=90,
             mm_per_px=0.3,
             axis_px=(60.0, 45.0),
             line_half_length_px=50.0,
         ),
-        highspeed=Camera(
+        highspeed=CameraModel(
             width_px=80,
             height_px=90,
             mm_per_px=0.4,
@@ -440,7 +440,7 @@ def test_traced_rasters_are_rendered_when_given(tmp_path):
         base.vanishing_gap_mm,
         rasters=rasters,
     )
-    cam = Camera(
+    cam = CameraModel(
         width_px=160,
         height_px=100,
         mm_per_px=0.1,

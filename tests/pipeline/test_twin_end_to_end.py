@@ -52,7 +52,7 @@ from sulcus_lab.pipeline.process import (
 )
 from sulcus_lab.synth.beads import BeadImage, render_beads
 from sulcus_lab.synth.twin import SynthParams, make_twin
-from sulcus_lab.synth.video import Camera
+from sulcus_lab.synth.video import CameraModel
 
 #: Seeds of the randomized twins, fixed before any was run; together they cover FFV1
 #: and MJPG, luminance and green channels, gamma 1.0 and 1.8, steps of 0.1 and
@@ -236,7 +236,7 @@ def test_force_fit_coverage_over_force_only_twins(tmp_path):
     # coverage over many twins. 20 a-priori seeds, only the force log analysed (the
     # same steps, events and force-gap curve that process computes): >= 16 hits of
     # 20 fails with probability ~1 % when the errors are right.
-    tiny = Camera(
+    tiny = CameraModel(
         width_px=40,
         height_px=30,
         mm_per_px=0.3,
@@ -276,7 +276,7 @@ def test_a_16_bit_png_folder_is_processed(tmp_path):
         n_cycles=1,
         write_beads=False,
         write_highspeed=False,
-        camera=Camera(
+        camera=CameraModel(
             width_px=120,
             height_px=90,
             mm_per_px=0.15,
