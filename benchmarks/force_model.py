@@ -190,7 +190,8 @@ def fits(path: Path, exp_dir: Path, length_mm: float) -> dict:
     """``fit_force`` of the folder's compression branch with the linear and the
     Hermite model of the diagram's stable smooth branch."""
     from sulcus_lab.compare.diagram import model_from_h5, slopes_from_h5
-    from sulcus_lab.compare.forcefit import fit_force, measured_force
+    from sulcus_lab.compare.forcefit import fit_force
+    from sulcus_lab.compare.measured import measured_force
 
     g, f, _, _ = model_from_h5(path, length_mm)
     slopes = slopes_from_h5(path, length_mm)

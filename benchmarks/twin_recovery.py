@@ -49,8 +49,8 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from analysis.errors import ExperimentError  # noqa: E402
-from sulcus_lab.compare.comparison import measured_force_from_results  # noqa: E402
 from sulcus_lab.compare.forcefit import fit_force  # noqa: E402
+from sulcus_lab.compare.measured import measured_force_from_results  # noqa: E402
 from sulcus_lab.errors import PipelineInputError  # noqa: E402
 from sulcus_lab.io.hdf5 import read_h5  # noqa: E402
 from sulcus_lab.io.provenance import machine, versions  # noqa: E402

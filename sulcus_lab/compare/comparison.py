@@ -33,9 +33,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from optics.horseshoe import close_tip_cavity
+from solver.branch import Branch
 from sulcus_lab.compare.caustics import (
     CausticMatch,
     Fig4Data,
@@ -51,8 +51,9 @@ from sulcus_lab.compare.diagram import (
     model_curves,
     smooth_force_model,
 )
-from sulcus_lab.compare.forcefit import MeasuredForce
+from sulcus_lab.compare.force_model import ForceModel
 from sulcus_lab.compare.mapping import BranchData, map_steps
+from sulcus_lab.compare.measured import measured_force_from_results
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.io.atomic import atomic_file
 from sulcus_lab.io.hdf5 import Quantity, read_h5, write_h5
@@ -178,7 +179,8 @@ def default_out(exp_dir: str | os.PathLike[str]) -> Path:
 
 
 def measured_history(results_h5: Path) -> dict[str, np.ndarray]:
-    """The measured raster history of a processed folder (rows = steps)."""
+    """The measured raster history of a processed folder (rows = steps): ``image``,
+    ``x_mm`` and ``gap_mm`` (float), ``cycle`` (int)."""
     if not results_h5.exists():
         raise PipelineInputError(
             f"{results_h5} does not exist: run `sulcus-lab process "
@@ -187,7 +189,12 @@ def measured_history(results_h5: Path) -> dict[str, np.ndarray]:
     data = read_h5(results_h5)
     try:
         h = data["caustic"]["history"]
-        out = {k: np.asarray(h[k]) for k in ("image", "x_mm", "gap_mm", "cycle")}
+        out = {
+            "image": np.asarray(h["image"]),
+            "x_mm": np.asarray(h["x_mm"]).astype(float),
+            "gap_mm": np.asarray(h["gap_mm"]).astype(float),
+            "cycle": np.asarray(h["cycle"]).astype(int),
+        }
     except KeyError as exc:
         raise PipelineInputError(
             f"{results_h5}: no caustic raster history (caustic/history/{exc.args[0]}); "
@@ -195,6 +202,273 @@ def measured_history(results_h5: Path) -> dict[str, np.ndarray]:
             "stages in processed/summary.json"
         ) from exc
     return out
+
+
+@dataclass(frozen=True)
+class TracedStates:
+    """The mapped states ray-traced onto the camera's pixels (``simulated``, one row
+    per step) and, unless not asked for, onto the whole screen (``full``,
+    ``full_x_mm``)."""
+
+    simulated: np.ndarray
+    x_mm: np.ndarray
+    full: np.ndarray | None
+    full_x_mm: np.ndarray | None
+    n_states: int
+    wall_time_s: float
+    widest_tip_cavity_closed_mm: float
+
+
+@dataclass(frozen=True)
+class ForceComparison:
+    """The simulated compression branch fitted to the measured one."""
+
+    fit: Any  # sulcus_lab.compare.forcefit.ForceFitResult
+    model: ForceModel
+    loops: list[dict]
+    fitted_gap_mm: np.ndarray
+    unloading_gap_mm: np.ndarray
+    unloading_f: np.ndarray
+
+
+#: the force-fit fields that ``comparison.json`` keeps
+SUMMARY_FIT_KEYS = (
+    "scale",
+    "scale_err",
+    "offset_N",
+    "offset_err_N",
+    "chi2_red",
+    "n_points",
+    "status",
+    "message",
+    "model_method",
+    "model_note",
+)
+
+
+def trace_mapped_states(
+    exp: Any,
+    exp_dir: Path,
+    branch: Branch,
+    point: np.ndarray,
+    x_mm: np.ndarray,
+    *,
+    n_rays: int,
+    blur_mm: float | None,
+    full_screen_factor: float,
+    progress: Callable[[int, int], None] | None = None,
+) -> TracedStates:
+    """Ray-trace each distinct mapped state (``point``: branch point per step) with
+    the folder's laser profile, refractive index and screen distance onto the
+    camera's pixels ``x_mm`` (blur default: one pixel), and onto the whole screen
+    (``full_screen_factor`` camera half-widths; 0: not traced)."""
+    from optics.source import read_profile
+
+    if exp.laser is None or exp.camera is None:
+        raise PipelineInputError(
+            f"{exp_dir / 'experiment.toml'}: [laser] and [camera] are needed to "
+            "ray-trace the simulated caustics"
+        )
+    L = exp.sample.length_mm
+    dx = float(np.median(np.diff(x_mm)))
+    edges = np.r_[x_mm - 0.5 * dx, x_mm[-1] + 0.5 * dx]
+    unique_ids, inverse = np.unique(point, return_inverse=True)
+    closed = [close_tip_cavity(branch.points[i].outline * L) for i in unique_ids]
+    geoms = [g for g, _ in closed]
+    # the screen stays where the first (least compressed) state puts it, as measured
+    first = int(np.argmax([branch.points[i].delta for i in unique_ids]))
+    order = [first, *[k for k in range(len(geoms)) if k != first]]
+    trace = {
+        "profile": read_profile(exp_dir / exp.laser.profile_file),
+        "n": exp.sample.refractive_index,
+        "screen_distance_mm": exp.camera.screen_distance_mm,
+        "n_rays": n_rays,
+        "blur_mm": dx if blur_mm is None else blur_mm,
+        "center_mm": exp.laser.center_mm,
+    }
+    simulated, _, rh = render_states(geoms, order, inverse, edges, trace, progress)
+    full = full_x = None
+    if full_screen_factor > 0:
+        full_edges = full_screen_edges(edges, exp.laser.center_mm, full_screen_factor)
+        full, full_x, _ = render_states(geoms, order, inverse, full_edges, trace)
+    return TracedStates(
+        simulated=simulated,
+        x_mm=x_mm,
+        full=full,
+        full_x_mm=full_x,
+        n_states=len(geoms),
+        wall_time_s=rh.wall_time_s,
+        widest_tip_cavity_closed_mm=max(w for _, w in closed),
+    )
+
+
+def match_histories(
+    hist: dict[str, np.ndarray],
+    traced: TracedStates,
+    smap: Any,
+    bd: BranchData,
+    length_mm: float,
+) -> tuple[CausticMatch, Fig4Data, dict]:
+    """Step-by-step NCC of the measured and simulated histories, with the simulated
+    events the mapping's (the branch jump at the loading fold and the end of the
+    sulcus branch: a detector in the camera field misses a shadow whose flanks lie
+    outside it), and the Fig. 4 data and record."""
+    from sulcus_lab.compare.caustics import compare_caustics
+
+    gap, cycle, x = hist["gap_mm"], hist["cycle"], traced.x_mm
+    match = compare_caustics(hist["image"], x, traced.simulated, x, gap, cycle)
+    match = with_simulated_events(
+        match,
+        mapped_events(smap.formation_steps, smap.vanishing_steps, gap, cycle),
+        "the mapping (jump at the loading fold, end of the sulcus branch)",
+    )
+    fig4, record = fig4_data(
+        hist["image"],
+        traced.simulated,
+        x,
+        traced.full,
+        traced.full_x_mm,
+        gap,
+        cycle,
+        match,
+        bd,
+        length_mm,
+    )
+    return match, fig4, record
+
+
+def fit_simulated_force(
+    bd: BranchData, length_mm: float, source: str, results: dict[str, Any]
+) -> ForceComparison:
+    """Fit the stable smooth branch's force (the compression model) to the measured
+    compression branch stored by ``process``, inside the model's gap range."""
+    from sulcus_lab.compare.forcefit import fit_force
+
+    _, _, unl_gap, unl_f = model_curves(bd, length_mm, source)
+    model = smooth_force_model(bd, length_mm, source)
+    measured = measured_force_from_results(results)
+    g, f, s = measured.compression_branch()
+    inside = (g >= model.gap_mm.min()) & (g <= model.gap_mm.max())
+    fit = fit_force(
+        g[inside],
+        f[inside],
+        s[inside],
+        model.gap_mm,
+        model.f,
+        model_slope_per_mm=model.slope_given,
+    )
+    return ForceComparison(fit, model, measured.loops(), g[inside], unl_gap, unl_f)
+
+
+def draw_comparison(
+    out: Path,
+    fig4: Fig4Data,
+    fig4_rec: dict,
+    force: ForceComparison,
+    title: str,
+    pdf: bool,
+) -> list[Path]:
+    """Fig. 4 (``caustic_comparison.png``), the shadow width against the gap and the
+    force fit of the simulated compression branch, into ``out``."""
+    from sulcus_lab.figures.compare import plot_fig4, plot_force_fit, plot_shadow_width
+
+    dense_gap, dense_f = force.model.dense()
+    out.mkdir(parents=True, exist_ok=True)
+    figures: list[Path] = []
+    figures += plot_fig4(out / "caustic_comparison.png", fig4, pdf=pdf)
+    figures += plot_shadow_width(out / "shadow_width.png", fig4_rec, pdf=pdf)
+    figures += plot_force_fit(
+        out / "force_fit_simulation.png",
+        force.loops,
+        force.fit.scale,
+        force.fit.offset_N,
+        dense_gap,
+        dense_f,
+        fitted_gap_mm=force.fitted_gap_mm,
+        unloading_gap_mm=force.unloading_gap_mm,
+        unloading_f=force.unloading_f,
+        title=title,
+        pdf=pdf,
+    )
+    return figures
+
+
+def comparison_summary(
+    exp_name: str,
+    sim: Path,
+    branch: Branch,
+    match: CausticMatch,
+    fig4_rec: dict,
+    smap: Any,
+    traced: TracedStates,
+    force: ForceComparison,
+    n_rays: int,
+    figures: list[Path],
+) -> dict[str, Any]:
+    """The fields of ``comparison.json`` (without its provenance)."""
+    fit = force.fit.as_dict()
+    return {
+        "format": "sulcus-lab-comparison/1",
+        "experiment": exp_name,
+        "simulation": {"file": str(sim), "B": branch.B, "n_points": len(branch.points)},
+        "force_fit": {k: fit[k] for k in SUMMARY_FIT_KEYS},
+        "caustic_match": match.as_dict(),
+        "caustic_history": fig4_rec,
+        "mapping": {
+            "formation_steps": smap.formation_steps,
+            "vanishing_steps": smap.vanishing_steps,
+            "status": smap.status,
+            "message": smap.message,
+        },
+        "raytrace": {
+            "n_rays": n_rays,
+            "n_states": traced.n_states,
+            "wall_time_s": traced.wall_time_s,
+            "widest_tip_cavity_closed_mm": traced.widest_tip_cavity_closed_mm,
+        },
+        "figures": [p.name for p in figures],
+    }
+
+
+def comparison_tree(
+    hist: dict[str, np.ndarray],
+    traced: TracedStates,
+    smap: Any,
+    match: CausticMatch,
+    force: ForceComparison,
+) -> dict[str, Any]:
+    """The groups of ``comparison.h5``: both histories, the full-screen trace (empty
+    when not traced), the steps with their NCC and the force fit."""
+    full = traced.full if traced.full is not None else np.zeros((0, 0))
+    full_x = traced.full_x_mm if traced.full_x_mm is not None else np.zeros(0)
+    x = traced.x_mm
+    return {
+        "measured": {
+            "image": Quantity(hist["image"], "profile intensity"),
+            "x_mm": Quantity(x, "mm"),
+        },
+        "simulated": {
+            "image": Quantity(traced.simulated, "laser intensity"),
+            "x_mm": Quantity(x, "mm"),
+            "state_point": Quantity(smap.point, "1"),
+            "state_branch": smap.branch,
+        },
+        "simulated_full_screen": {
+            "image": Quantity(full, "laser intensity"),
+            "x_mm": Quantity(full_x, "mm"),
+        },
+        "steps": {
+            "gap_mm": Quantity(hist["gap_mm"], "mm"),
+            "cycle": Quantity(hist["cycle"], "1"),
+            "ncc": Quantity(match.ncc, "1"),
+        },
+        "force_fit": {
+            "residuals_N": Quantity(np.asarray(force.fit.residuals_N), "N"),
+            "gap_mm": Quantity(force.fitted_gap_mm, "mm"),
+            "model_gap_mm": Quantity(force.model.gap_mm, "mm"),
+            "model_f": Quantity(force.model.f, "mu0 L_s"),
+        },
+    }
 
 
 def compare_folder(
@@ -221,182 +495,49 @@ def compare_folder(
     lie (``full_screen_factor = 0``: not traced).
     """
     from analysis.config import load_experiment
-    from optics.source import read_profile
-    from sulcus_lab.compare.caustics import compare_caustics
-    from sulcus_lab.compare.forcefit import fit_force
-    from sulcus_lab.figures.compare import (
-        plot_fig4,
-        plot_force_fit,
-        plot_shadow_width,
-    )
 
     t0 = time.perf_counter()
-    exp_dir = Path(exp_dir)
+    exp_dir, sim = Path(exp_dir), Path(sim)
     exp = load_experiment(exp_dir)
     out = Path(out_dir) if out_dir is not None else default_out(exp_dir)
-    sim = Path(sim)
-    branch = check_slab(sim, exp.sample.length_mm, exp.sample.thickness_mm, B)
-    bd = branch_data(branch)
     L = exp.sample.length_mm
-
+    branch = check_slab(sim, L, exp.sample.thickness_mm, B)
+    bd = branch_data(branch)
     results_h5 = exp_dir / "processed" / "results.h5"
     hist = measured_history(results_h5)
-    gap = hist["gap_mm"].astype(float)
-    cycle = hist["cycle"].astype(int)
-    smap = map_steps(gap, bd, L)
-
-    if exp.laser is None or exp.camera is None:
-        raise PipelineInputError(
-            f"{exp_dir / 'experiment.toml'}: [laser] and [camera] are needed to "
-            "ray-trace the simulated caustics"
-        )
-    profile = read_profile(exp_dir / exp.laser.profile_file)
-    x_m = hist["x_mm"].astype(float)
-    dx = float(np.median(np.diff(x_m)))
-    edges = np.r_[x_m - 0.5 * dx, x_m[-1] + 0.5 * dx]
-    unique_ids, inverse = np.unique(smap.point, return_inverse=True)
-    closed = [close_tip_cavity(branch.points[i].outline * L) for i in unique_ids]
-    geoms = [g for g, _ in closed]
-    widest_closed_mm = max(w for _, w in closed)
-    # the screen stays where the first (least compressed) state puts it, as measured
-    first = int(np.argmax([branch.points[i].delta for i in unique_ids]))
-    order = [first, *[k for k in range(len(geoms)) if k != first]]
-    trace = {
-        "profile": profile,
-        "n": exp.sample.refractive_index,
-        "screen_distance_mm": exp.camera.screen_distance_mm,
-        "n_rays": n_rays,
-        "blur_mm": dx if blur_mm is None else blur_mm,
-        "center_mm": exp.laser.center_mm,
-    }
-    simulated, _, rh = render_states(geoms, order, inverse, edges, trace, progress)
-    full = full_x = None
-    if full_screen_factor > 0:
-        full_edges = full_screen_edges(edges, exp.laser.center_mm, full_screen_factor)
-        full, full_x, _ = render_states(geoms, order, inverse, full_edges, trace)
-
-    match = compare_caustics(hist["image"], x_m, simulated, x_m, gap, cycle)
-    # the simulated events are the mapping's (the branch jump at the loading fold and
-    # the end of the sulcus branch): a detector in the camera field misses a shadow
-    # whose flanks lie outside it
-    match = with_simulated_events(
-        match,
-        mapped_events(smap.formation_steps, smap.vanishing_steps, gap, cycle),
-        "the mapping (jump at the loading fold, end of the sulcus branch)",
+    smap = map_steps(hist["gap_mm"], bd, L)
+    traced = trace_mapped_states(
+        exp,
+        exp_dir,
+        branch,
+        smap.point,
+        hist["x_mm"],
+        n_rays=n_rays,
+        blur_mm=blur_mm,
+        full_screen_factor=full_screen_factor,
+        progress=progress,
     )
-    fig4, fig4_rec = fig4_data(
-        hist["image"], simulated, x_m, full, full_x, gap, cycle, match, bd, L
-    )
+    match, fig4, fig4_rec = match_histories(hist, traced, smap, bd, L)
     fig4 = replace(fig4, title=f"{exp.name} against B = {branch.B:g} ({sim.name})")
-
-    # force: the stable smooth branch as the compression model
-    _, _, unl_gap, unl_f = model_curves(bd, L, str(sim))
-    fmodel = smooth_force_model(bd, L, str(sim))
-    model_gap, model_f = fmodel.gap_mm, fmodel.f
-    measured = measured_force_from_results(read_h5(results_h5))
-    loops = measured.loops()
-    g_meas, f_meas, s_meas = measured.compression_branch()
-    inside = (g_meas >= model_gap.min()) & (g_meas <= model_gap.max())
-    fit = fit_force(
-        g_meas[inside],
-        f_meas[inside],
-        s_meas[inside],
-        model_gap,
-        model_f,
-        model_slope_per_mm=fmodel.slope_given,
+    force = fit_simulated_force(bd, L, str(sim), read_h5(results_h5))
+    figures = draw_comparison(
+        out,
+        fig4,
+        fig4_rec,
+        force,
+        f"{exp.name}: fit of the simulated compression branch (B = {branch.B:g})",
+        pdf,
     )
-    dense_gap, dense_f = fmodel.dense()
-
-    out.mkdir(parents=True, exist_ok=True)
-    figures: list[Path] = []
-    figures += plot_fig4(out / "caustic_comparison.png", fig4, pdf=pdf)
-    figures += plot_shadow_width(out / "shadow_width.png", fig4_rec, pdf=pdf)
-    figures += plot_force_fit(
-        out / "force_fit_simulation.png",
-        loops,
-        fit.scale,
-        fit.offset_N,
-        dense_gap,
-        dense_f,
-        fitted_gap_mm=g_meas[inside],
-        unloading_gap_mm=unl_gap,
-        unloading_f=unl_f,
-        title=f"{exp.name}: fit of the simulated compression branch (B = {branch.B:g})",
-        pdf=pdf,
+    summary = comparison_summary(
+        exp.name, sim, branch, match, fig4_rec, smap, traced, force, n_rays, figures
     )
-
-    summary = {
-        "format": "sulcus-lab-comparison/1",
-        "experiment": exp.name,
-        "simulation": {"file": str(sim), "B": branch.B, "n_points": len(branch.points)},
-        "force_fit": {
-            k: v
-            for k, v in fit.as_dict().items()
-            if k
-            in (
-                "scale",
-                "scale_err",
-                "offset_N",
-                "offset_err_N",
-                "chi2_red",
-                "n_points",
-                "status",
-                "message",
-                "model_method",
-                "model_note",
-            )
-        },
-        "caustic_match": match.as_dict(),
-        "caustic_history": fig4_rec,
-        "mapping": {
-            "formation_steps": smap.formation_steps,
-            "vanishing_steps": smap.vanishing_steps,
-            "status": smap.status,
-            "message": smap.message,
-        },
-        "raytrace": {
-            "n_rays": n_rays,
-            "n_states": len(geoms),
-            "wall_time_s": rh.wall_time_s,
-            "widest_tip_cavity_closed_mm": widest_closed_mm,
-        },
-        "figures": [p.name for p in figures],
-    }
     prov = provenance(
         parameters={"B": branch.B, "n_rays": n_rays, "blur_mm": blur_mm},
-        inputs=[sim, exp_dir / "processed" / "results.h5"],
+        inputs=[sim, results_h5],
     )
     write_h5(
         out / "comparison.h5",
-        {
-            "measured": {
-                "image": Quantity(hist["image"], "profile intensity"),
-                "x_mm": Quantity(x_m, "mm"),
-            },
-            "simulated": {
-                "image": Quantity(simulated, "laser intensity"),
-                "x_mm": Quantity(x_m, "mm"),
-                "state_point": Quantity(smap.point, "1"),
-                "state_branch": smap.branch,
-            },
-            "simulated_full_screen": {
-                "image": Quantity(
-                    full if full is not None else np.zeros((0, 0)), "laser intensity"
-                ),
-                "x_mm": Quantity(full_x if full_x is not None else np.zeros(0), "mm"),
-            },
-            "steps": {
-                "gap_mm": Quantity(gap, "mm"),
-                "cycle": Quantity(cycle, "1"),
-                "ncc": Quantity(match.ncc, "1"),
-            },
-            "force_fit": {
-                "residuals_N": Quantity(np.asarray(fit.residuals_N), "N"),
-                "gap_mm": Quantity(g_meas[inside], "mm"),
-                "model_gap_mm": Quantity(model_gap, "mm"),
-                "model_f": Quantity(model_f, "mu0 L_s"),
-            },
-        },
+        comparison_tree(hist, traced, smap, match, force),
         provenance=prov,
     )
     with atomic_file(out / "comparison.json") as fh:
@@ -404,32 +545,13 @@ def compare_folder(
     return Comparison(
         summary=summary,
         measured=hist["image"],
-        measured_x_mm=x_m,
-        simulated=simulated,
-        simulated_x_mm=x_m,
-        step_gap_mm=gap,
-        step_cycle=cycle,
+        measured_x_mm=hist["x_mm"],
+        simulated=traced.simulated,
+        simulated_x_mm=hist["x_mm"],
+        step_gap_mm=hist["gap_mm"],
+        step_cycle=hist["cycle"],
         state_branch=smap.branch,
         state_point=smap.point,
         figures=figures,
         elapsed_s=time.perf_counter() - t0,
     )
-
-
-def measured_force_from_results(results: dict[str, Any]) -> MeasuredForce:
-    """The force-gap table and events that ``process`` stored in ``results.h5``."""
-    try:
-        force = results["force"]
-        tables = [
-            pd.DataFrame({k: v for k, v in force[name].items() if k != "attrs"})
-            for name in ("force_gap", "events")
-        ]
-    except KeyError as exc:
-        raise PipelineInputError(
-            f"processed/results.h5 has no force/{exc.args[0]} table: the folder "
-            "needs a force log"
-        ) from exc
-    for t in tables:
-        if "branch" in t:
-            t["branch"] = t["branch"].astype(str)
-    return MeasuredForce(*tables)

@@ -275,7 +275,6 @@ def read_model_curve_csv(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.n
     Returns ``(gap_mm, force)`` sorted by gap. The force may be in any unit (the fit's
     scale absorbs it).
     """
-    import pandas as pd
 
     path = Path(path)
     if not path.is_file():
@@ -342,91 +341,3 @@ def model_curve_from_branch_arrays(
 # --------------------------------------------------------------------------------------
 # Measured force–gap points (from the force-log analysis, analysis.curves / .events).
 # --------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class MeasuredForce:
-    """Equilibrated force of every dwell and the sulcification events of a folder.
-
-    ``curve`` has the columns of :data:`analysis.curves.CURVE_COLUMNS` (``cycle``,
-    ``step``, ``branch``, ``gap_mm``, ``force_N``, ``force_std_N``, ...); ``events``
-    those of :mod:`analysis.events` (``cycle``, ``step``, ``time_s``, ``gap_mm``, ...).
-    """
-
-    curve: pd.DataFrame
-    events: pd.DataFrame
-
-    def compression_branch(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(gap_mm, force_N, std_N)`` of each cycle's loading dwells before its first
-        sulcification event: the smooth (compression) branch that the model's loading
-        curve describes (the paper fits that section only)."""
-        c = self.curve
-        first = (
-            self.events.groupby("cycle")["step"].min().to_dict()
-            if len(self.events)
-            else {}
-        )
-        before = np.array(
-            [
-                int(s) < first.get(int(cy), np.iinfo(np.int64).max)
-                for cy, s in zip(c["cycle"], c["step"], strict=True)
-            ],
-            dtype=bool,
-        )
-        ok = np.isfinite(c["force_N"].to_numpy()) & np.isfinite(
-            c["force_std_N"].to_numpy()
-        )
-        m = ok & before & (c["branch"].astype(str).to_numpy() == "loading")
-        return (
-            c["gap_mm"].to_numpy(float)[m],
-            c["force_N"].to_numpy(float)[m],
-            c["force_std_N"].to_numpy(float)[m],
-        )
-
-    def loops(self) -> list[dict]:
-        """One dict per cycle (arrays ``gap_mm``, ``force_N``, ``std_N``, boolean
-        ``loading``) for :func:`sulcus_lab.figures.compare.plot_force_fit`."""
-        c = self.curve[np.isfinite(self.curve["force_N"].to_numpy(float))]
-        out = []
-        for _, g in c.groupby("cycle", sort=True):
-            out.append(
-                {
-                    "gap_mm": g["gap_mm"].to_numpy(float),
-                    "force_N": g["force_N"].to_numpy(float),
-                    "std_N": g["force_std_N"].to_numpy(float),
-                    "loading": g["branch"].astype(str).to_numpy() == "loading",
-                }
-            )
-        return out
-
-
-def measured_force(exp_dir: str | os.PathLike[str]) -> MeasuredForce:
-    """Run the force-log analysis of ``exp_dir`` in memory (nothing is written):
-    plate steps, sulcification events and the equilibrated force of every dwell."""
-    from analysis.config import load_experiment
-    from analysis.folder import inventory
-    from sulcus_lab.pipeline.process import prepare
-
-    root = Path(exp_dir)
-    exp = load_experiment(root)
-    inv = inventory(root, exp)
-    ctx = prepare(root, exp, inv, root / "processed", progress=False)
-    if ctx.curve is None or ctx.events is None:
-        raise PipelineInputError(
-            f"{root}: no force log to fit (expected force.csv or force.csv.gz)"
-        )
-    return MeasuredForce(ctx.curve, ctx.events)
-
-
-def measured_loading_curve(
-    exp_dir: str | os.PathLike[str],
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Measured compression branch of a folder: ``(gap_mm, force_N, std_N)`` (see
-    :meth:`MeasuredForce.compression_branch`)."""
-    gap, force, std = measured_force(exp_dir).compression_branch()
-    if gap.size == 0:
-        raise PipelineInputError(
-            f"{exp_dir}: the force log has no equilibrated loading step before a "
-            "sulcification."
-        )
-    return gap, force, std

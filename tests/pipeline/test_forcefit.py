@@ -12,10 +12,10 @@ from scipy import stats
 
 from sulcus_lab.compare.forcefit import (
     fit_force,
-    measured_loading_curve,
     model_curve_from_branch_arrays,
     read_model_curve_csv,
 )
+from sulcus_lab.compare.measured import measured_loading_curve
 from sulcus_lab.errors import PipelineInputError
 
 MODEL_GAP = np.linspace(11.0, 17.0, 121)

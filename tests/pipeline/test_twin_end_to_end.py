@@ -38,8 +38,8 @@ from analysis.beads import detect_beads
 from analysis.config import load_experiment
 from analysis.errors import ExperimentError
 from analysis.folder import inventory
-from sulcus_lab.compare.comparison import measured_force_from_results
 from sulcus_lab.compare.forcefit import fit_force
+from sulcus_lab.compare.measured import measured_force_from_results
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.io.hdf5 import read_h5
 from sulcus_lab.pipeline import stages_video
@@ -192,7 +192,7 @@ def test_force_fit_recovers_scale_and_offset_within_two_standard_errors(twin):
 
 def test_fit_force_command_with_the_truths_model_curve(twin, tmp_path):
     # `sulcus-lab fit-force DIR --model curve.csv` (its own, temporary loading-branch
-    # reader, sulcus_lab.compare.forcefit.measured_loading_curve): the same compression
+    # reader, sulcus_lab.compare.measured.measured_loading_curve): the same compression
     # steps as the processed folder, and the truth within two standard errors
     from sulcus_lab.cli.app import main
 

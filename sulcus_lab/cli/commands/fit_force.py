@@ -53,11 +53,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from analysis.config import load_experiment
     from sulcus_lab.compare.diagram import check_slab, model_from_h5, slopes_from_h5
-    from sulcus_lab.compare.forcefit import (
-        fit_force,
-        measured_force,
-        read_model_curve_csv,
-    )
+    from sulcus_lab.compare.forcefit import fit_force, read_model_curve_csv
+    from sulcus_lab.compare.measured import measured_force
 
     exp_dir: Path = args.dir
     exp = load_experiment(exp_dir)  # names the file and key of any problem
