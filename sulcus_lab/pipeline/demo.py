@@ -54,10 +54,6 @@ def run_demo(
 ) -> Path:
     """Run the demo into ``out`` and return the report's path; the step lines go to
     ``say`` (default: the ``sulcus_lab.demo`` logger)."""
-    from sulcus_lab.compare.comparison import compare_folder
-    from sulcus_lab.pipeline.process import process_folder
-    from sulcus_lab.progress import progress_bar
-
     if say is None:
         from sulcus_lab.log import logger
 
@@ -77,19 +73,42 @@ def run_demo(
     )
     timings: dict[str, float] = {}
 
-    # 1. the experiment
+    def timed(key: str, step: Callable[[], Any]) -> Any:
+        t0 = time.perf_counter()
+        value = step()
+        timings[key] = time.perf_counter() - t0
+        return value
+
     exp_dir = out / SAMPLE
-    if exp_dir.exists():
-        shutil.rmtree(exp_dir)
-    shutil.copytree(data_path(SAMPLE), exp_dir)
-    t0 = time.perf_counter()
     say(f"[1/6] processing the experiment folder {exp_dir}")
-    processed = process_folder(exp_dir, progress=progress)
-    timings["process_s"] = time.perf_counter() - t0
-    proc_dir = exp_dir / "processed"
-    cycles = processed.summary.get("cycles", [])
+    timed("process_s", lambda: _experiment(exp_dir, report, progress))
+    sim_dir = out / "strip"
+    if quick:
+        say(f"[2/6] loading the bundled strip diagram {BUNDLED_BRANCHES}")
+    else:
+        say(f"[2/6] solving the strip diagram for B = {DEMO_B:g} (coarse mesh)")
+    origin = timed("strip_s", lambda: _strip_diagram(sim_dir, quick, progress))
+    say("[3/6] drawing the bifurcation figures")
+    _strip_figures(sim_dir, origin, report)
+    _recorded_family_section(out, report)
+    say("[4/6] ray-tracing the visited states and comparing with the experiment")
+    timed("compare_s", lambda: _comparison(exp_dir, report, progress))
+    say("[5/6] rays through a sulcus state")
+    _rays_section(exp_dir, sim_dir, out, report)
+    say("[6/6] solver checks (Biot, half-space), coarse")
+    timed("solver_checks_s", lambda: _solver_checks_section(quick, report))
+    timings["total_s"] = time.perf_counter() - t_start
+    report.add("Timings (s)", "", [], {k: round(v, 2) for k, v in timings.items()})
+    path = report.write()
+    say(f"wrote {path} in {timings['total_s']:.1f} s")
+    return path
+
+
+def _experiment_numbers(summary: dict[str, Any]) -> dict[str, Any]:
+    """The report's numbers of a processed folder: each cycle's sulcus event and
+    caustic formation / vanishing, the high-speed nucleation, the bead scar width."""
     numbers: dict[str, Any] = {}
-    for c in cycles:
+    for c in summary.get("cycles", []):
         ev = c.get("sulcus_event") or {}
         ca = c.get("caustic") or {}
         numbers[f"cycle {c['index']}: sulcus event time (s), gap (mm), jump (N)"] = (
@@ -103,70 +122,78 @@ def run_demo(
             if ca
             else "none"
         )
-    hs = processed.summary.get("highspeed") or {}
+    hs = summary.get("highspeed") or {}
     if hs:
         numbers["high-speed nucleation frame, time (s)"] = (
             f"{hs.get('nucleation_frame')}, {hs.get('nucleation_time_s')}"
         )
-    bd = processed.summary.get("beads") or {}
+    bd = summary.get("beads") or {}
     if bd:
         numbers["bead scar width at its centre (mm)"] = bd.get("center_width_mm")
-    figs = sorted(proc_dir.glob("*.png"))
+    return numbers
+
+
+def _experiment(exp_dir: Path, report: Report, progress: bool) -> None:
+    """Step 1: process a fresh copy of the bundled sample into ``exp_dir``."""
+    from sulcus_lab.pipeline.process import process_folder
+
+    if exp_dir.exists():
+        shutil.rmtree(exp_dir)
+    shutil.copytree(data_path(SAMPLE), exp_dir)
+    processed = process_folder(exp_dir, progress=progress)
     report.add(
         "The experiment: force log, caustic record, high-speed record, beads",
         "Force–gap loops with error bars (window std), force around each "
         "sulcification event with plate moves marked, the measured raster history "
         "with formation and vanishing marked (Fig. 4 left), shadow outlines of the "
         "nucleating sulcus every 20 ms, and the bead scar's width along the sulcus.",
-        figs,
-        numbers,
+        sorted((exp_dir / "processed").glob("*.png")),
+        _experiment_numbers(processed.summary),
     )
     for m in processed.messages:
         if "skipped" in m:
             report.note(m)
 
-    # 2. the simulation
-    sim_dir = out / "strip"
-    t0 = time.perf_counter()
+
+def _strip_diagram(sim_dir: Path, quick: bool, progress: bool) -> str:
+    """Step 2: the strip diagram into ``sim_dir`` (bundled with ``quick``, else
+    solved now on the coarse mesh); returns where it came from."""
+    sim_dir.mkdir(exist_ok=True)
     if quick:
-        say(f"[2/6] loading the bundled strip diagram {BUNDLED_BRANCHES}")
-        sim_dir.mkdir(exist_ok=True)
         src = data_path(BUNDLED_BRANCHES)
         shutil.copy(src, sim_dir / "branches.h5")
         summ = src.with_name("summary.json")
         if summ.exists():
             shutil.copy(summ, sim_dir / "summary.json")
-        origin = (
+        return (
             "bundled (computed by `sulcus-lab solve strip --B 1e-7 --quick "
             "--ds-max 0.1`)"
         )
-    else:
-        say(f"[2/6] solving the strip diagram for B = {DEMO_B:g} (coarse mesh)")
-        from solver.scenes import strip
-        from sulcus_lab.io.branches import write_branches
-        from sulcus_lab.io.provenance import provenance
+    from solver.scenes import strip
+    from sulcus_lab.io.branches import write_branches
+    from sulcus_lab.io.provenance import provenance
+    from sulcus_lab.progress import progress_bar
 
-        with progress_bar("solve strip", enabled=progress) as bar:
-            res = strip.solve(B=[DEMO_B], quick=True, ds_max=DEMO_DS_MAX, progress=bar)
-        sim_dir.mkdir(exist_ok=True)
-        prov = provenance(
-            parameters={
-                "scene": "strip",
-                "B": [DEMO_B],
-                "quick": True,
-                "ds_max": DEMO_DS_MAX,
-            }
-        )
-        write_branches(sim_dir / "branches.h5", res.branches, provenance=prov)
-        with open(sim_dir / "summary.json", "w") as fh:
-            json.dump({"summary": res.summary(), "provenance": prov}, fh, default=float)
-        origin = "computed now"
-    timings["strip_s"] = time.perf_counter() - t0
+    with progress_bar("solve strip", enabled=progress) as bar:
+        res = strip.solve(B=[DEMO_B], quick=True, ds_max=DEMO_DS_MAX, progress=bar)
+    prov = provenance(
+        parameters={
+            "scene": "strip",
+            "B": [DEMO_B],
+            "quick": True,
+            "ds_max": DEMO_DS_MAX,
+        }
+    )
+    write_branches(sim_dir / "branches.h5", res.branches, provenance=prov)
+    with open(sim_dir / "summary.json", "w") as fh:
+        json.dump({"summary": res.summary(), "provenance": prov}, fh, default=float)
+    return "computed now"
 
-    # 3. Fig. 2
+
+def _strip_figures(sim_dir: Path, origin: str, report: Report) -> None:
+    """Step 3: Fig. 2 of the diagram and its headline numbers."""
     from sulcus_lab.figures.strip import figures as strip_figures
 
-    say("[3/6] drawing the bifurcation figures")
     strip_figs = [Path(p) for p in strip_figures(sim_dir)]
     sim_summary = {}
     if (sim_dir / "summary.json").exists():
@@ -194,6 +221,10 @@ def run_demo(
         snum,
     )
 
+
+def _recorded_family_section(out: Path, report: Report) -> None:
+    """The B family's figures as recorded by ``benchmarks/continuation.py`` (in a
+    source checkout; nothing otherwise)."""
     recorded = _recorded_family(out)
     if recorded:
         report.add(
@@ -206,36 +237,44 @@ def run_demo(
             recorded,
         )
 
-    # 4. comparison
-    say("[4/6] ray-tracing the visited states and comparing with the experiment")
-    t0 = time.perf_counter()
+
+#: What the comparison section says about Fig. 4 and the force fit.
+COMPARISON_TEXT = (
+    "The simulation is the bundled full-mesh diagram for B = 1e-11 (the paper's "
+    f"value) of this 36 × 4 mm sample, made by `{COMPARISON_COMMAND}`; for "
+    "another slab make its own with `sulcus-lab solve strip --experiment "
+    "EXPERIMENT_DIR --out DIR` and compare with `sulcus-lab compare "
+    "EXPERIMENT_DIR --sim DIR/branches.h5`. No parameter is fitted to the "
+    "caustics. "
+    "Fig. 4 panels, steps top to bottom: the plate gap (loading fold and end of "
+    "the sulcus branch marked); the measured raster history; the ray-traced one "
+    "in the camera field for the states the loading steps visit (one-way "
+    "hysteresis), with the folder's laser profile, screen distance, refractive "
+    "index and camera pixels; the same on the whole screen (the shadow's true "
+    "extent); the normalized cross-correlation per step with its mean before, "
+    "during and after the sulcus. All histories share one intensity scale. "
+    "Force: the simulated compression branch (cubic Hermite between computed "
+    "points) fitted to the measured one by weighted linear least squares "
+    "(scale and offset)."
+)
+
+
+def _comparison(exp_dir: Path, report: Report, progress: bool) -> None:
+    """Step 4: the processed sample against the bundled B = 1e-11 diagram."""
+    from sulcus_lab.compare.comparison import compare_folder
+    from sulcus_lab.progress import progress_bar
+
     with progress_bar("ray-tracing states", enabled=progress) as bar:
         comp = compare_folder(
             exp_dir,
             data_path(COMPARISON_BRANCHES),
             progress=lambda i, n: bar(i, n, ""),
         )
-    timings["compare_s"] = time.perf_counter() - t0
     ff = comp.summary["force_fit"]
     cm = comp.summary["caustic_match"]
     report.add(
         "Simulated against measured (Fig. 4 and the SI force figure)",
-        "The simulation is the bundled full-mesh diagram for B = 1e-11 (the paper's "
-        f"value) of this 36 × 4 mm sample, made by `{COMPARISON_COMMAND}`; for "
-        "another slab make its own with `sulcus-lab solve strip --experiment "
-        "EXPERIMENT_DIR --out DIR` and compare with `sulcus-lab compare "
-        "EXPERIMENT_DIR --sim DIR/branches.h5`. No parameter is fitted to the "
-        "caustics. "
-        "Fig. 4 panels, steps top to bottom: the plate gap (loading fold and end of "
-        "the sulcus branch marked); the measured raster history; the ray-traced one "
-        "in the camera field for the states the loading steps visit (one-way "
-        "hysteresis), with the folder's laser profile, screen distance, refractive "
-        "index and camera pixels; the same on the whole screen (the shadow's true "
-        "extent); the normalized cross-correlation per step with its mean before, "
-        "during and after the sulcus. All histories share one intensity scale. "
-        "Force: the simulated compression branch (cubic Hermite between computed "
-        "points) fitted to the measured one by weighted linear least squares "
-        "(scale and offset).",
+        COMPARISON_TEXT,
         comp.figures,
         {
             "force scale (N per unit of mu0 L_s)": (
@@ -250,8 +289,9 @@ def run_demo(
         },
     )
 
-    # 5. rays by family
-    say("[5/6] rays through a sulcus state")
+
+def _rays_section(exp_dir: Path, sim_dir: Path, out: Path, report: Report) -> None:
+    """Step 5: rays through the most compressed sulcus state, by path family."""
     rays_png = _rays_figure(exp_dir, sim_dir / "branches.h5", out / "rays.png")
     if rays_png is not None:
         report.add(
@@ -261,11 +301,9 @@ def run_demo(
             [rays_png],
         )
 
-    # 6. solver checks
-    say("[6/6] solver checks (Biot, half-space), coarse")
-    t0 = time.perf_counter()
-    checks = _solver_checks(quick)
-    timings["solver_checks_s"] = time.perf_counter() - t0
+
+def _solver_checks_section(quick: bool, report: Report) -> None:
+    """Step 6: Biot's critical stretch and the half-space crease strain (coarse)."""
     report.add(
         "Solver checks against exact and literature numbers (coarse)",
         "Biot's critical stretch of a compressed half-space (exact: λ = 0.5436890, "
@@ -273,14 +311,8 @@ def run_demo(
         "half-space problem (literature 0.354). The converged studies with their "
         "error-vs-time charts are in benchmarks/results.",
         [],
-        checks,
+        _solver_checks(quick),
     )
-
-    timings["total_s"] = time.perf_counter() - t_start
-    report.add("Timings (s)", "", [], {k: round(v, 2) for k, v in timings.items()})
-    path = report.write()
-    say(f"wrote {path} in {timings['total_s']:.1f} s")
-    return path
 
 
 def _ncc_by_phase(summary: dict[str, Any]) -> str:
