@@ -36,6 +36,8 @@ from sulcus_lab.io.atomic import atomic_dir, atomic_file
 from sulcus_lab.synth.beads import BeadImage, render_beads
 from sulcus_lab.synth.caustic import CausticModel, laser_profile_samples
 from sulcus_lab.synth.force import (
+    PlateMotion,
+    SimulatedForceLog,
     SulcusEvent,
     make_protocol,
     simulate_force,
@@ -411,12 +413,75 @@ def make_twin(
     half folder); an existing folder is replaced. Reproducible: the same (sim, params,
     seed, randomize, quick, misalign) give byte-identical force logs, frame tables and
     truth. ``misalign`` (with ``randomize``) draws a laser offset and a raster-line
-    tilt (:func:`misaligned`).
+    tilt (:func:`misaligned`). Every random draw comes from one generator, in the
+    order of the steps below.
     """
-    from tqdm import tqdm
-
     sim = sim or default_sim()
     rng = np.random.default_rng(seed)
+    p = _twin_params(params, rng, randomize, quick, misalign)
+    _check_protocol_inside(p, sim)
+    scale = force_scale_N(p.shear_modulus_kPa, p.length_mm, p.width_mm)
+    protocol = make_protocol(
+        p.start_gap_mm,
+        p.min_gap_mm,
+        p.step_mm,
+        p.n_cycles,
+        p.dwell_s,
+        p.move_s,
+        p.first_rest_s,
+    )
+    events = _events(p, sim, protocol, rng)
+    log = _force_log(p, sim, protocol, events, scale, rng)
+    schedule = _frame_schedule(p, protocol, rng)
+    out_dir = Path(out_dir)
+    with atomic_dir(out_dir) as tmp:
+        os.chmod(tmp, 0o755)  # mkdtemp makes it private; a lab folder is shared
+        frames_truth, cam_name = _write_caustic(
+            tmp, p, sim, events, schedule, rng, progress
+        )
+        force_name = _write_force_log(tmp, p, log)
+        _write_laser_profile(tmp, p, rng)
+        toml = _experiment_toml(p, cam_name, force_name)
+        hs_truth = beads_truth = None
+        if p.write_highspeed and events:
+            hs_truth = _write_highspeed(p, events[0], tmp, rng)
+            toml["highspeed"] = {
+                "file": "highspeed.avi",
+                "fps": p.highspeed_fps,
+                "start_time_s": hs_truth["start_time_s"],
+                "mm_per_px": p.highspeed.mm_per_px,
+            }
+        if p.write_beads:
+            beads_truth = _write_beads(tmp, p, rng)
+            toml["beads"] = {
+                "file": "beads.png",
+                "mm_per_px": p.beads.mm_per_px,
+                "scar_direction": "vertical",
+            }
+        (tmp / "experiment.toml").write_text(dumps_toml(toml))
+
+    truth = _truth(p, sim, scale, protocol, events, log, frames_truth)
+    truth["highspeed"] = hs_truth
+    truth["beads"] = beads_truth
+    truth["seed"] = int(seed)
+    truth["randomized"] = bool(randomize)
+    truth["params"] = json.loads(json.dumps(dataclasses.asdict(p), default=str))
+    truth_path = out_dir.with_name(out_dir.name + ".truth.json")
+    with atomic_file(truth_path) as fh:
+        json.dump(truth, fh, indent=1)
+    os.chmod(truth_path, 0o644)
+    return truth
+
+
+def _twin_params(
+    params: SynthParams | None,
+    rng: np.random.Generator,
+    randomize: bool,
+    quick: bool,
+    misalign: bool,
+) -> SynthParams:
+    """``params``, or the lab drawn from ``rng`` (``randomize``), or the lab's
+    defaults (quick ones with ``quick``); validated."""
     if params is None:
         params = (
             SynthParams.random(rng, quick=quick, misalign=misalign)
@@ -425,9 +490,13 @@ def make_twin(
         )
         if quick and not randomize:
             params = SynthParams.quick()
-    p = params
-    p.validate()
-    scale = force_scale_N(p.shear_modulus_kPa, p.length_mm, p.width_mm)
+    params.validate()
+    return params
+
+
+def _check_protocol_inside(p: SynthParams, sim: SimCurves) -> None:
+    """The protocol's gaps lie inside the simulated range and it starts above the
+    vanishing gap (so that each cycle's sulcus vanishes before the next forms)."""
     g_lo = min(p.min_gap_mm, p.start_gap_mm)
     if g_lo < sim.gap_mm[0] or p.start_gap_mm > sim.gap_mm[-1]:
         raise PipelineInputError(
@@ -441,17 +510,18 @@ def make_twin(
             f"{sim.vanishing_gap_mm:g} mm, or a sulcus would never vanish and the "
             "next cycle could not form one."
         )
-    protocol = make_protocol(
-        p.start_gap_mm,
-        p.min_gap_mm,
-        p.step_mm,
-        p.n_cycles,
-        p.dwell_s,
-        p.move_s,
-        p.first_rest_s,
-    )
-    events = _events(p, sim, protocol, rng)
-    log = simulate_force(
+
+
+def _force_log(
+    p: SynthParams,
+    sim: SimCurves,
+    protocol: PlateMotion,
+    events: list[SulcusEvent],
+    scale: float,
+    rng: np.random.Generator,
+) -> SimulatedForceLog:
+    """The force log of the protocol with the lab's sensor (:func:`simulate_force`)."""
+    return simulate_force(
         protocol,
         events,
         sim.smooth,
@@ -468,8 +538,24 @@ def make_twin(
         p.garble_fraction,
         rng,
     )
-    # caustic frames: one per dwell, shortly before its end, plus optional frames
-    # taken during plate moves (they belong to no step's equilibrated raster)
+
+
+@dataclass(frozen=True)
+class FrameSchedule:
+    """When the caustic camera takes its frames (before sorting by time): the gap,
+    the cycle and whether the plates were moving at each."""
+
+    times: list[float]
+    gaps: list[float]
+    cycles: list[int]
+    moving: list[bool]
+
+
+def _frame_schedule(
+    p: SynthParams, protocol: PlateMotion, rng: np.random.Generator
+) -> FrameSchedule:
+    """One caustic frame per dwell, shortly before its end, plus ``moving_frames``
+    taken during plate moves (they belong to no step's equilibrated raster)."""
     lead = rng.uniform(*p.frame_lead_s, protocol.gaps.size)
     times = list(np.round(protocol.t_end - lead, 3))
     gaps = [float(g) for g in protocol.gaps]
@@ -488,112 +574,114 @@ def make_twin(
             gaps.append(round(float(protocol.gap_at(np.array([tm]))[0]), 3))
             cycles.append(int(protocol.cycle[i]))
             moving.append(True)
-    order = np.argsort(times, kind="stable")
+    return FrameSchedule(times, gaps, cycles, moving)
+
+
+def _write_caustic(
+    tmp: Path,
+    p: SynthParams,
+    sim: SimCurves,
+    events: list[SulcusEvent],
+    schedule: FrameSchedule,
+    rng: np.random.Generator,
+    progress: bool,
+) -> tuple[list[dict], str]:
+    """Record the frames in time order (``caustic.avi``, or a PNG folder for 16
+    bits) and ``caustic_frames.csv``; returns each frame's truth and the record's
+    name."""
+    from tqdm import tqdm
+
     cam = p.camera
     x_pix, z_pix = cam.screen_coordinates()
-    out_dir = Path(out_dir)
-    truth_path = out_dir.with_name(out_dir.name + ".truth.json")
-    frames_truth = []
-    with atomic_dir(out_dir) as tmp:
-        os.chmod(tmp, 0o755)  # mkdtemp makes it private; a lab folder is shared
-        frames = []
-        for k, j in enumerate(tqdm(order, desc="caustic frames", disable=not progress)):
-            ev = _shadow_at(times[j], events)
-            img = _raster_image(p, sim, x_pix, z_pix, gaps[j], ev is not None)
-            frames.append(cam.record(img, rng))
-            entry = {
-                "frame": k,
-                "time_s": float(times[j]),
-                "gap_mm": gaps[j],
-                "cycle": cycles[j],
-                "shadow": ev is not None,
-            }
-            if p.moving_frames > 0:
-                entry["moving"] = moving[j]
-            frames_truth.append(entry)
-        frame_t = [f["time_s"] for f in frames_truth]
-        cam_name = "caustic" if cam.bit_depth == 16 else "caustic.avi"
-        write_record(frames, tmp / cam_name, cam, fps=1.0)
-        with open(tmp / "caustic_frames.csv", "w") as fh:
-            fh.write("frame,time_s\n")
-            fh.writelines(f"{k},{t:.3f}\n" for k, t in enumerate(frame_t))
-        # force log
-        body = "time_s,force_N,gap_mm\n" + "\n".join(log.lines) + "\n"
-        force_name = "force.csv.gz" if p.gzip_force else "force.csv"
-        if p.gzip_force:
-            # mtime=0: byte-identical output for one seed
-            with open(tmp / force_name, "wb") as raw:
-                with gzip.GzipFile(fileobj=raw, mode="wb", mtime=0) as gz:
-                    gz.write(body.encode())
-        else:
-            (tmp / force_name).write_text(body)
-        # laser profile
-        xl, il = laser_profile_samples(p.caustic, rng)
-        with open(tmp / "laser_profile.csv", "w") as fh:
-            fh.write("x_mm,intensity\n")
-            fh.writelines(f"{a:.4f},{b:.5g}\n" for a, b in zip(xl, il, strict=True))
-        toml = {
-            "name": p.name,
-            "clock": "s",
-            "sample": {
-                "length_mm": p.length_mm,
-                "width_mm": p.width_mm,
-                "thickness_mm": p.thickness_mm,
-                "material": "Sylgard 180 (digital twin)",
-                "refractive_index": p.refractive_index,
-                "shear_modulus_kPa": p.shear_modulus_kPa,
-            },
-            "protocol": {"step_mm": p.step_mm, "dwell_s": p.dwell_s},
-            "force": {"file": force_name, "window_s": p.window_s},
-            "laser": {
-                "profile_file": "laser_profile.csv",
-                "wavelength_nm": 532.0,
-                # the sheet's centre (the shadow stays at the fold, center_mm of the
-                # caustic model)
-                "center_mm": p.caustic.center_mm + p.caustic.laser_offset_mm,
-            },
-            "camera": {
-                "file": cam_name,
-                "frames_file": "caustic_frames.csv",
-                "channel": "luminance" if cam.channel == "luminance" else "green",
-                "gamma": cam.gamma,
-                "saturation_level": cam.saturation_level,
-                "mm_per_px": cam.mm_per_px,
-                "raster_line_px": cam.raster_line_px(),
-                "axis_px": [int(round(c)) for c in cam.axis_px],
-                "screen_distance_mm": p.screen_distance_mm,
-            },
+    order = np.argsort(schedule.times, kind="stable")
+    frames, frames_truth = [], []
+    for k, j in enumerate(tqdm(order, desc="caustic frames", disable=not progress)):
+        ev = _shadow_at(schedule.times[j], events)
+        img = _raster_image(p, sim, x_pix, z_pix, schedule.gaps[j], ev is not None)
+        frames.append(cam.record(img, rng))
+        entry = {
+            "frame": k,
+            "time_s": float(schedule.times[j]),
+            "gap_mm": schedule.gaps[j],
+            "cycle": schedule.cycles[j],
+            "shadow": ev is not None,
         }
-        hs_truth = None
-        if p.write_highspeed and events:
-            hs_truth = _write_highspeed(p, events[0], tmp, rng)
-            toml["highspeed"] = {
-                "file": "highspeed.avi",
-                "fps": p.highspeed_fps,
-                "start_time_s": hs_truth["start_time_s"],
-                "mm_per_px": p.highspeed.mm_per_px,
-            }
-        beads_truth = None
-        if p.write_beads:
-            img8, beads_truth = render_beads(p.beads, p.width_mm, rng)
-            cv2.imwrite(str(tmp / "beads.png"), img8)
-            toml["beads"] = {
-                "file": "beads.png",
-                "mm_per_px": p.beads.mm_per_px,
-                "scar_direction": "vertical",
-            }
-        (tmp / "experiment.toml").write_text(dumps_toml(toml))
+        if p.moving_frames > 0:
+            entry["moving"] = schedule.moving[j]
+        frames_truth.append(entry)
+    cam_name = "caustic" if cam.bit_depth == 16 else "caustic.avi"
+    write_record(frames, tmp / cam_name, cam, fps=1.0)
+    with open(tmp / "caustic_frames.csv", "w") as fh:
+        fh.write("frame,time_s\n")
+        fh.writelines(f"{f['frame']},{f['time_s']:.3f}\n" for f in frames_truth)
+    return frames_truth, cam_name
 
-    truth = _truth(p, sim, scale, protocol, events, log, frames_truth)
-    truth["highspeed"] = hs_truth
-    truth["beads"] = beads_truth
-    truth["seed"] = int(seed)
-    truth["randomized"] = bool(randomize)
-    truth["params"] = json.loads(json.dumps(dataclasses.asdict(p), default=str))
-    with atomic_file(truth_path) as fh:
-        json.dump(truth, fh, indent=1)
-    os.chmod(truth_path, 0o644)
-    return truth
+
+def _write_force_log(tmp: Path, p: SynthParams, log: SimulatedForceLog) -> str:
+    """``force.csv`` (or ``force.csv.gz``, byte-identical for one seed); its name."""
+    body = "time_s,force_N,gap_mm\n" + "\n".join(log.lines) + "\n"
+    force_name = "force.csv.gz" if p.gzip_force else "force.csv"
+    if p.gzip_force:
+        # mtime=0: byte-identical output for one seed
+        with open(tmp / force_name, "wb") as raw:
+            with gzip.GzipFile(fileobj=raw, mode="wb", mtime=0) as gz:
+                gz.write(body.encode())
+    else:
+        (tmp / force_name).write_text(body)
+    return force_name
+
+
+def _write_laser_profile(tmp: Path, p: SynthParams, rng: np.random.Generator) -> None:
+    """``laser_profile.csv``: the measured sheet profile (x_mm, intensity)."""
+    xl, il = laser_profile_samples(p.caustic, rng)
+    with open(tmp / "laser_profile.csv", "w") as fh:
+        fh.write("x_mm,intensity\n")
+        fh.writelines(f"{a:.4f},{b:.5g}\n" for a, b in zip(xl, il, strict=True))
+
+
+def _write_beads(tmp: Path, p: SynthParams, rng: np.random.Generator) -> dict:
+    """``beads.png`` and its truth."""
+    img8, beads_truth = render_beads(p.beads, p.width_mm, rng)
+    cv2.imwrite(str(tmp / "beads.png"), img8)
+    return beads_truth
+
+
+def _experiment_toml(p: SynthParams, cam_name: str, force_name: str) -> dict:
+    """``experiment.toml`` of the twin (sample, protocol, force, laser, camera; the
+    high-speed and beads sections are added when written)."""
+    cam = p.camera
+    return {
+        "name": p.name,
+        "clock": "s",
+        "sample": {
+            "length_mm": p.length_mm,
+            "width_mm": p.width_mm,
+            "thickness_mm": p.thickness_mm,
+            "material": "Sylgard 180 (digital twin)",
+            "refractive_index": p.refractive_index,
+            "shear_modulus_kPa": p.shear_modulus_kPa,
+        },
+        "protocol": {"step_mm": p.step_mm, "dwell_s": p.dwell_s},
+        "force": {"file": force_name, "window_s": p.window_s},
+        "laser": {
+            "profile_file": "laser_profile.csv",
+            "wavelength_nm": 532.0,
+            # the sheet's centre (the shadow stays at the fold, center_mm of the
+            # caustic model)
+            "center_mm": p.caustic.center_mm + p.caustic.laser_offset_mm,
+        },
+        "camera": {
+            "file": cam_name,
+            "frames_file": "caustic_frames.csv",
+            "channel": "luminance" if cam.channel == "luminance" else "green",
+            "gamma": cam.gamma,
+            "saturation_level": cam.saturation_level,
+            "mm_per_px": cam.mm_per_px,
+            "raster_line_px": cam.raster_line_px(),
+            "axis_px": [int(round(c)) for c in cam.axis_px],
+            "screen_distance_mm": p.screen_distance_mm,
+        },
+    }
 
 
 def _write_highspeed(
@@ -712,7 +800,7 @@ def _truth(p, sim, scale, protocol, events, log, frames_truth) -> dict:
         ],
         "caustic_frames": frames_truth,
         "note": (
-            "ground truth of this synthetic folder (sulcus_lab.synth.twin): what "
+            "ground truth of this synthetic folder (sulcus_lab.synth): what "
             "`sulcus-lab process`, `fit-force` and the video analysis should recover"
         ),
     }
