@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sulcus_lab.cli.commands import bench
+from sulcus_lab.jobs import bench
 
 
 def test_quick_outputs_go_aside_and_recorded_files_come_back(tmp_path):
@@ -18,7 +18,7 @@ def test_quick_outputs_go_aside_and_recorded_files_come_back(tmp_path):
     # what a quick run does: rewrite one file, add another, leave one alone
     (results / "a.json").write_text("quick")
     (results / "c.json").write_text("new quick")
-    bench._keep_recorded(Path(results), snapshot, quick)
+    bench.keep_recorded(Path(results), snapshot, quick)
     assert (results / "a.json").read_text() == "recorded"
     assert (results / "b.png").read_bytes() == b"recorded chart"
     assert not (results / "c.json").exists()

@@ -1,4 +1,5 @@
-"""``sulcus-lab bench``: run the speed-vs-accuracy benchmarks and collect their charts.
+"""``sulcus-lab bench``: run the speed-vs-accuracy benchmarks and collect their charts
+(:mod:`sulcus_lab.jobs.bench`).
 
 Each ``benchmarks/<name>.py`` writes ``benchmarks/results/<name>.json`` and
 ``<name>.png`` (error of its headline quantity against wall time, one point per
@@ -11,39 +12,8 @@ passes ``--quick`` to each and keeps the recorded full results: the quick output
 from __future__ import annotations
 
 import argparse
-import json
-import subprocess
-import sys
-import time
-from pathlib import Path
 
-from sulcus_lab.errors import PipelineInputError
-from sulcus_lab.io.atomic import atomic_file
-from sulcus_lab.io.provenance import machine, versions
-from sulcus_lab.log import logger
-
-BENCHMARKS = (
-    "solver_core",
-    "solver_speed",
-    "solver_speed_scenes",
-    "halfspace",
-    "continuation",
-    "critical_strains",
-    "optics",
-    "video",
-    "twin_recovery",
-)
-
-
-def benchmarks_dir() -> Path:
-    """The repository's ``benchmarks/`` folder (present in a source checkout)."""
-    here = Path(__file__).resolve().parents[3] / "benchmarks"
-    if not here.is_dir():
-        raise PipelineInputError(
-            f"benchmarks folder not found at {here}: `bench` runs from a source "
-            "checkout installed with `pip install -e .`"
-        )
-    return here
+from sulcus_lab.jobs.bench import BENCHMARKS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -62,59 +32,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    root = benchmarks_dir()
-    names = args.names or [n for n in BENCHMARKS if (root / f"{n}.py").exists()]
-    unknown = [n for n in names if not (root / f"{n}.py").exists()]
-    if unknown:
-        have = sorted(p.stem for p in root.glob("*.py"))
-        raise PipelineInputError(
-            f"unknown benchmark(s) {unknown}: expected one of {have}"
-        )
-    results = root / "results"
-    results.mkdir(exist_ok=True)
-    snapshot = {p: p.read_bytes() for p in results.glob("*") if p.is_file()}
-    report_dir = results / "quick" if args.quick else results
-    report_dir.mkdir(exist_ok=True)
-    lines = [
-        "# Speed against accuracy",
-        "",
-        f"Machine: `{json.dumps(machine())}`",
-        "",
-        f"Versions: `{json.dumps(versions())}`",
-        "",
-    ]
-    failed = []
-    for i, name in enumerate(names, 1):
-        cmd = [sys.executable, str(root / f"{name}.py")] + (
-            ["--quick"] if args.quick else []
-        )
-        logger("bench").info("[%d/%d] %s", i, len(names), " ".join(cmd))
-        t0 = time.perf_counter()
-        proc = subprocess.run(cmd, cwd=root.parent)
-        wall = time.perf_counter() - t0
-        status = "ok" if proc.returncode == 0 else f"failed (exit {proc.returncode})"
-        if proc.returncode:
-            failed.append(name)
-        if args.quick:
-            _keep_recorded(results, snapshot, report_dir)
-        lines += [f"## {name}", "", f"{status}, {wall:.1f} s", ""]
-        for png in sorted(report_dir.glob(f"{name}*.png")):
-            lines += [f"![{png.stem}]({png.name})", ""]
-        for js in sorted(report_dir.glob(f"{name}*.json")):
-            lines += [f"Numbers: [{js.name}]({js.name})", ""]
-    with atomic_file(report_dir / "report.md") as fh:
-        fh.write("\n".join(lines))
-    print(f"wrote {report_dir / 'report.md'}")
+    from sulcus_lab.jobs.bench import run_benchmarks
+
+    report, failed = run_benchmarks(args.names, quick=args.quick)
+    print(f"wrote {report}")
     return 1 if failed else 0
-
-
-def _keep_recorded(results: Path, snapshot: dict[Path, bytes], quick: Path) -> None:
-    """Move what a quick run wrote into ``quick`` and restore the recorded files."""
-    for p in results.glob("*"):
-        if not p.is_file() or p.name == "report.md":
-            continue
-        old = snapshot.get(p)
-        if old is None or p.read_bytes() != old:
-            p.replace(quick / p.name)
-            if old is not None:
-                p.write_bytes(old)

@@ -10,12 +10,9 @@ atomically).
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from sulcus_lab.cli.options import add_out_option
-from sulcus_lab.errors import PipelineInputError
-from sulcus_lab.io.atomic import atomic_file
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -51,86 +48,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from analysis.config import load_experiment
-    from sulcus_lab.compare.diagram import check_slab, model_from_h5, slopes_from_h5
-    from sulcus_lab.compare.forcefit import fit_force, read_model_curve_csv
-    from sulcus_lab.compare.measured import measured_force
+    from sulcus_lab.compare.fit_folder import fit_force_folder
 
-    exp_dir: Path = args.dir
-    exp = load_experiment(exp_dir)  # names the file and key of any problem
-    model: Path = args.model
-    if not model.is_file():
-        raise PipelineInputError(f"--model {str(model)!r}: no such file.")
-    unload_g = unload_f = slopes = None
-    if model.suffix.lower() in (".h5", ".hdf5"):
-        check_slab(model, exp.sample.length_mm, exp.sample.thickness_mm)
-        mg, mf, unload_g, unload_f = model_from_h5(model, exp.sample.length_mm)
-        slopes = slopes_from_h5(model, exp.sample.length_mm)
-    elif model.suffix.lower() == ".csv":
-        mg, mf = read_model_curve_csv(model)
-    else:
-        raise PipelineInputError(
-            f"--model {str(model)!r}: expected a .csv (gap_mm,force) or a .h5 branches "
-            "file."
-        )
-
-    if args.unloading_model is not None:
-        unload_g, unload_f = read_model_curve_csv(args.unloading_model)
-    measured = measured_force(exp_dir)
-    gap, force, std = measured.compression_branch()
-    if gap.size == 0:
-        raise PipelineInputError(
-            f"{exp_dir}: the force log has no equilibrated loading step before a "
-            "sulcification."
-        )
-    res = fit_force(
-        gap, force, std, mg, mf, errors=args.errors, model_slope_per_mm=slopes
-    )
-    force_files = [exp_dir / "experiment.toml"]
-    if exp.force is not None and (exp_dir / exp.force.file).is_file():
-        force_files.append(exp_dir / exp.force.file)
-
-    from sulcus_lab.compare.comparison import default_out
-
-    out_dir: Path = args.out or default_out(exp_dir)
-    from sulcus_lab.io.provenance import provenance
-
-    doc = {
-        "format": "sulcus-lab-force-fit/1",
-        "experiment": str(exp_dir),
-        "model": str(model),
-        "force_fit": res.as_dict(),
-        "measured": {
-            "gap_mm": gap.tolist(),
-            "force_N": force.tolist(),
-            "std_N": std.tolist(),
-            "source": "analysis.curves (equilibrated loading dwells before the "
-            "first sulcification event of each cycle)",
-        },
-        "provenance": provenance(
-            {"errors": args.errors},
-            [model, *force_files],
-        ),
-    }
-    out_dir.mkdir(parents=True, exist_ok=True)
-    with atomic_file(out_dir / "force_fit.json") as fh:
-        json.dump(doc, fh, indent=1, default=str)
-
-    from sulcus_lab.compare.force_model import force_model
-    from sulcus_lab.figures.compare import plot_force_fit
-
-    loops = measured.loops()
-    dense_g, dense_f = force_model(mg, mf, slopes).dense()
-    plot_force_fit(
-        out_dir / "force_fit.png",
-        loops,
-        res.scale,
-        res.offset_N,
-        dense_g,
-        dense_f,
-        fitted_gap_mm=gap,
-        unloading_gap_mm=unload_g,
-        unloading_f=unload_f,
+    res, json_path, png = fit_force_folder(
+        args.dir,
+        args.model,
+        errors=args.errors,
+        out_dir=args.out,
+        unloading_model=args.unloading_model,
         pdf=args.pdf,
     )
     print(
@@ -138,5 +63,5 @@ def run(args: argparse.Namespace) -> int:
         f"{res.offset_N:.5g} ± {res.offset_err_N:.3g} N, chi2_red = "
         f"{res.chi2_red:.3g}, n_points = {res.n_points} ({res.errors} errors)"
     )
-    print(f"wrote {out_dir / 'force_fit.json'} and {out_dir / 'force_fit.png'}")
+    print(f"wrote {json_path} and {png}")
     return 0
