@@ -186,51 +186,14 @@ def fit_force(
         raise PipelineInputError(
             f"`errors` must be 'scaled' or 'absolute', got {errors!r}."
         )
-    g = _as_1d("gap_mm", gap_mm)
-    y = _as_1d("force_N", force_N)
-    s = _as_1d("force_std_N", force_std_N)
-    if not (g.size == y.size == s.size):
-        raise PipelineInputError(
-            "gap_mm, force_N and force_std_N must have equal lengths, got "
-            f"{g.size}, {y.size} and {s.size}."
-        )
-    if g.size < N_PARAMETERS:
-        raise PipelineInputError(
-            f"the measured compression branch has {g.size} point(s), fewer than the "
-            f"{N_PARAMETERS} fitted parameters (scale, offset): record more loading "
-            "steps."
-        )
-    if np.any(s <= 0):
-        i = int(np.flatnonzero(s <= 0)[0])
-        raise PipelineInputError(
-            f"force_std_N[{i}] = {s[i]!r} at gap {g[i]:g} mm: a standard deviation "
-            "must be > 0 to weight the fit (a constant force window usually means a "
-            "clipped or quantized sensor)."
-        )
+    g, y, s = _measured_points(gap_mm, force_N, force_std_N)
     from sulcus_lab.compare.force_model import force_model
 
     model = force_model(model_gap_mm, model_f, model_slope_per_mm)
     fm = model(g)
-
+    p, cov, residuals, chi2 = _weighted_least_squares(fm, y, s, g)
     n = g.size
-    sw = 1.0 / s  # sqrt of the weights
-    a = np.column_stack([fm, np.ones(n)]) * sw[:, None]
-    b = y * sw
-    # QR-based solve: the normal matrix of a nearly constant model is ill-conditioned.
-    q, r = np.linalg.qr(a)
-    cond = np.linalg.cond(r)
-    if not np.isfinite(cond) or cond > 1e12:
-        raise PipelineInputError(
-            "the model curve is (nearly) constant over the measured gaps "
-            f"[{g.min():g}, {g.max():g}] mm (condition number {cond:.3g}): scale and "
-            "offset cannot be separated."
-        )
-    p = np.linalg.solve(r, q.T @ b)
-    rinv = np.linalg.inv(r)
-    cov = rinv @ rinv.T
-    residuals = y - (p[0] * fm + p[1])
     dof = n - N_PARAMETERS
-    chi2 = float(np.sum((residuals * sw) ** 2))
     status = 0
     if dof > 0:
         chi2_red = chi2 / dof
@@ -267,6 +230,59 @@ def fit_force(
         model_method=model.method,
         model_note=model.note,
     )
+
+
+def _measured_points(
+    gap_mm: object, force_N: object, force_std_N: object
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The measured points as finite 1-D arrays of equal length, at least
+    ``N_PARAMETERS`` of them, every std > 0."""
+    g = _as_1d("gap_mm", gap_mm)
+    y = _as_1d("force_N", force_N)
+    s = _as_1d("force_std_N", force_std_N)
+    if not (g.size == y.size == s.size):
+        raise PipelineInputError(
+            "gap_mm, force_N and force_std_N must have equal lengths, got "
+            f"{g.size}, {y.size} and {s.size}."
+        )
+    if g.size < N_PARAMETERS:
+        raise PipelineInputError(
+            f"the measured compression branch has {g.size} point(s), fewer than the "
+            f"{N_PARAMETERS} fitted parameters (scale, offset): record more loading "
+            "steps."
+        )
+    if np.any(s <= 0):
+        i = int(np.flatnonzero(s <= 0)[0])
+        raise PipelineInputError(
+            f"force_std_N[{i}] = {s[i]!r} at gap {g[i]:g} mm: a standard deviation "
+            "must be > 0 to weight the fit (a constant force window usually means a "
+            "clipped or quantized sensor)."
+        )
+    return g, y, s
+
+
+def _weighted_least_squares(
+    fm: np.ndarray, y: np.ndarray, s: np.ndarray, g: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """``p = (scale, offset)`` minimising ``sum(((y - scale fm - offset) / s)**2)``
+    by QR of the weighted design matrix, its unscaled covariance ``(A^T W A)^-1``,
+    the residuals (N) and chi2; refuses a model (nearly) constant over the gaps."""
+    sw = 1.0 / s  # sqrt of the weights
+    a = np.column_stack([fm, np.ones(g.size)]) * sw[:, None]
+    b = y * sw
+    # QR-based solve: the normal matrix of a nearly constant model is ill-conditioned.
+    q, r = np.linalg.qr(a)
+    cond = np.linalg.cond(r)
+    if not np.isfinite(cond) or cond > 1e12:
+        raise PipelineInputError(
+            "the model curve is (nearly) constant over the measured gaps "
+            f"[{g.min():g}, {g.max():g}] mm (condition number {cond:.3g}): scale and "
+            "offset cannot be separated."
+        )
+    p = np.linalg.solve(r, q.T @ b)
+    rinv = np.linalg.inv(r)
+    residuals = y - (p[0] * fm + p[1])
+    return p, rinv @ rinv.T, residuals, float(np.sum((residuals * sw) ** 2))
 
 
 def read_model_curve_csv(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:

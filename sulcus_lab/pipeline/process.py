@@ -171,27 +171,78 @@ def force_stage(ctx: Context) -> StageOutput:
     w = exp.force.window_s
     steps, search = ctx.step_detection.table, ctx.event_search
     events = search.events
-    windows = window_stats(log.time_s, log.force_N, w)
-    gap_w = window_stats(log.time_s, log.gap_mm, w)
-    windows["gap_mm"] = gap_w["mean"].to_numpy()
-    windows = windows.rename(
-        columns={"mean": "force_N", "std": "force_std_N", "count": "count"}
-    )
     curve = ctx.curve
     assert curve is not None  # made with the steps and events in prepare()
-    min_gaps = cycle_min_gaps(steps)
-    per_cycle = cycle_events(events)
     drops = loading_drops(curve)
     messages = [
         f"force: {len(log)} samples, {ctx.step_detection.message}, {search.message}"
     ]
+    cycles, notes = _force_cycles(steps, events, drops)
+    messages += notes
+    windows = _force_windows(log, w)
+    h5 = {
+        "attrs": {
+            "source": str(log.path.name),
+            "dropped_rows": log.dropped.count,
+            "first_dropped_line": log.dropped.first_line or 0,
+            "event_threshold_sigma": search.threshold_sigma,
+            "false_alarm_rate": search.false_alarm_rate,
+            "gap_noise_mm": ctx.step_detection.gap_noise_mm,
+        },
+        "windows": table_tree(windows, {**_auto_units(windows), "t_mid_s": "s"}),
+        "steps": table_tree(steps, _auto_units(steps)),
+        "events": table_tree(events, _auto_units(events)),
+        "dwell_scans": table_tree(search.scans, _auto_units(search.scans)),
+        "force_gap": table_tree(curve, _auto_units(curve)),
+        "loading_drops": table_tree(drops, _auto_units(drops)),
+        "event_traces": _event_traces(log, events),
+    }
+    if log.dropped.count:
+        messages.append("force: " + log.dropped.message(log.path))
+    return StageOutput(
+        h5=h5,
+        cycles=cycles,
+        summary={
+            "force": {
+                "file": log.path.name,
+                "n_samples": len(log),
+                "dropped_rows": log.dropped.count,
+                "first_dropped_line": log.dropped.first_line,
+                "window_s": w,
+                "n_steps": int(len(steps)),
+                "event_threshold_sigma": search.threshold_sigma,
+            }
+        },
+        inputs=[log.path],
+        parameters={"force": {"window_s": w, **search.parameters}},
+        messages=messages,
+    )
+
+
+def _force_windows(log: ForceLog, window_s: float) -> pd.DataFrame:
+    """Mean and std of the force, and the mean gap, in windows of ``window_s``."""
+    windows = window_stats(log.time_s, log.force_N, window_s)
+    gap_w = window_stats(log.time_s, log.gap_mm, window_s)
+    windows["gap_mm"] = gap_w["mean"].to_numpy()
+    return windows.rename(
+        columns={"mean": "force_N", "std": "force_std_N", "count": "count"}
+    )
+
+
+def _force_cycles(
+    steps: pd.DataFrame, events: pd.DataFrame, drops: pd.DataFrame
+) -> tuple[dict[int, dict[str, Any]], list[str]]:
+    """Each cycle's lowest gap, loading-curve drop and sulcus event for the summary,
+    and a note for each cycle whose sulcus shows as a drop but not as an event."""
+    per_cycle = cycle_events(events)
     cycles: dict[int, dict[str, Any]] = {}
-    for c, gmin in min_gaps.items():
+    notes: list[str] = []
+    for c, gmin in cycle_min_gaps(steps).items():
         ev = per_cycle.get(c)
         drop = drops[drops["cycle"] == c]
         if ev is None and len(drop):
             d = drop.iloc[0]
-            messages.append(
+            notes.append(
                 f"force: cycle {c}: no drop inside a dwell, but the equilibrated "
                 f"force falls {d.drop_N:.3g} N below its trend at step {int(d.step)} "
                 f"(gap {d.gap_mm:g} mm): the sulcus may have formed during or right "
@@ -219,6 +270,11 @@ def force_stage(ctx: Context) -> StageOutput:
                 "significance": ev["significance"],
             },
         }
+    return cycles, notes
+
+
+def _event_traces(log: ForceLog, events: pd.DataFrame) -> dict[str, Any]:
+    """The raw force and gap within ``EVENT_TRACE_HALF_S`` of each event."""
     traces: dict[str, Any] = {}
     for i, e in enumerate(events.itertuples(index=False)):
         i0, i1 = np.searchsorted(
@@ -231,43 +287,7 @@ def force_stage(ctx: Context) -> StageOutput:
             "gap_mm": Quantity(log.gap_mm[i0:i1], "mm"),
             "attrs": {"cycle": int(e.cycle), "step": int(e.step)},
         }
-    h5 = {
-        "attrs": {
-            "source": str(log.path.name),
-            "dropped_rows": log.dropped.count,
-            "first_dropped_line": log.dropped.first_line or 0,
-            "event_threshold_sigma": search.threshold_sigma,
-            "false_alarm_rate": search.false_alarm_rate,
-            "gap_noise_mm": ctx.step_detection.gap_noise_mm,
-        },
-        "windows": table_tree(windows, {**_auto_units(windows), "t_mid_s": "s"}),
-        "steps": table_tree(steps, _auto_units(steps)),
-        "events": table_tree(events, _auto_units(events)),
-        "dwell_scans": table_tree(search.scans, _auto_units(search.scans)),
-        "force_gap": table_tree(curve, _auto_units(curve)),
-        "loading_drops": table_tree(drops, _auto_units(drops)),
-        "event_traces": traces,
-    }
-    if log.dropped.count:
-        messages.append("force: " + log.dropped.message(log.path))
-    return StageOutput(
-        h5=h5,
-        cycles=cycles,
-        summary={
-            "force": {
-                "file": log.path.name,
-                "n_samples": len(log),
-                "dropped_rows": log.dropped.count,
-                "first_dropped_line": log.dropped.first_line,
-                "window_s": w,
-                "n_steps": int(len(steps)),
-                "event_threshold_sigma": search.threshold_sigma,
-            }
-        },
-        inputs=[log.path],
-        parameters={"force": {"window_s": w, **search.parameters}},
-        messages=messages,
-    )
+    return traces
 
 
 def force_figures_stage(ctx: Context) -> StageOutput:

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -141,20 +141,123 @@ def _frames_csv(ctx: Context) -> Path | None:
 # ------------------------------------------------------------------------- caustic
 def caustic_stage(ctx: Context) -> StageOutput:
     """Raster history, per-frame shadow and per-cycle formation/vanishing gaps."""
+    why = _caustic_missing(ctx)
+    if why is not None:
+        return StageOutput.skip(why)
+    cam, path = ctx.experiment.camera, ctx.inventory.caustic
+    frames_csv = _frames_csv(ctx)
+    rec = _read_caustic(ctx, path, frames_csv)
+    criteria = ShadowCriteria(level_max=rec.level_max, gamma=cam.gamma)
+    frames = assign_frames(rec.times, ctx.steps, settle_s=SETTLE_S)
+    # the unshadowed sheet: the frames of the first dwell, before the sulcus
+    with _about(path):
+        reference, ref_frames = reference_profile(rec.profiles, frames)
+    features = shadow_table(rec.profiles, rec.raster.x_mm, criteria, reference)
+    events = caustic_events(features["shows_shadow"].to_numpy(), frames)
+    history = raster_history(rec.profiles, rec.raster.x_mm, frames, ctx.steps)
+    cycles = _caustic_cycles(events)
+    messages = [*rec.messages, *_agreement(ctx, cycles)]
+    in_dwell = int((frames["step"] >= 0).sum())
+    h5 = {
+        "attrs": _caustic_attrs(cam, path, frames_csv, rec, in_dwell),
+        "raster": {
+            "x_mm": Quantity(rec.raster.x_mm, "mm"),
+            "time_s": Quantity(rec.times, "s"),
+            # linear intensity in [0, 1]; NaN where a pixel was saturated
+            "profiles": Quantity(rec.profiles, "1"),
+            "saturated_fraction": Quantity(rec.saturated, "1"),
+            # the unshadowed sheet profile each frame is compared with
+            "reference": Quantity(reference, "1"),
+            "reference_frames": Quantity(ref_frames.astype(np.int64), "1"),
+        },
+        "frames": _per_frame_tree(frames, features, rec.saturated),
+        "history": {
+            "image": Quantity(history.image, "1"),
+            "x_mm": Quantity(history.x_mm, "mm"),
+            **table_tree(history.steps.copy(), _units_of(history.steps)),
+        },
+        "events": table_tree(events, _units_of(events)),
+    }
+    from sulcus_lab.figures import (
+        video as figures_video,  # matplotlib only when drawing
+    )
+
+    figures = figures_video.raster_history_figure(
+        history, events, ctx.out_dir / "raster_history"
+    )
+    n_shadow = int(features["shows_shadow"].sum())
+    n_formed = sum(c["caustic"] is not None for c in cycles.values())
+    messages.insert(
+        0,
+        f"caustic: {rec.raster.n_frames} frames of {path.name}, {in_dwell} in dwells, "
+        f"shadow in {n_shadow}; formation seen in {n_formed} of {len(cycles)} "
+        "cycle(s)",
+    )
+    return StageOutput(
+        h5=h5,
+        cycles=cycles,
+        summary={
+            "caustic": {
+                "file": path.name,
+                "n_frames": rec.raster.n_frames,
+                "n_frames_in_dwells": in_dwell,
+                "n_frames_with_shadow": n_shadow,
+                "max_saturated_fraction": float(rec.saturated.max()),
+                "frames_with_saturation": int((rec.saturated > 0).sum()),
+            }
+        },
+        figures=list(figures),
+        inputs=[path, *([frames_csv] if frames_csv is not None else [])],
+        parameters={
+            "caustic": {
+                "n_lines": RASTER_LINES,
+                "spacing_px": RASTER_SPACING_PX,
+                "step_px": RASTER_STEP_PX,
+                "settle_s": SETTLE_S,
+                **asdict(criteria),
+            }
+        },
+        messages=messages,
+    )
+
+
+def _caustic_missing(ctx: Context) -> str | None:
+    """Why the caustic stage cannot run (no record, or no plate steps), or None."""
     cam, inv = ctx.experiment.camera, ctx.inventory
     if cam is None or inv.caustic is None:
         name = cam.file if cam is not None else "caustic.avi, caustic.mp4 or caustic/"
-        return StageOutput.skip(f"no caustic record ({name}) in {ctx.root}")
+        return f"no caustic record ({name}) in {ctx.root}"
     if ctx.steps is None:
         force = ctx.experiment.force
         name = force.file if force is not None else "force.csv"
-        return StageOutput.skip(
+        return (
             f"the caustic record needs the plate steps of the force log, and there "
             f"is no force log ({name}) in {ctx.root}"
         )
-    frames_csv = _frames_csv(ctx)
-    messages: list[str] = []
-    path = inv.caustic
+    return None
+
+
+@dataclass(frozen=True)
+class CausticRecord:
+    """The caustic record sampled along the raster line: ``raster`` (every decoded
+    frame), the frames' ``times`` (s) and the ``profiles`` and ``saturated``
+    fractions of the timed frames; ``level_max`` the largest recorded grey level
+    (None for float frames); ``messages`` what was noted while reading."""
+
+    raster: Any
+    times: np.ndarray
+    profiles: np.ndarray
+    saturated: np.ndarray
+    level_max: float | None
+    messages: list[str]
+
+
+def _read_caustic(ctx: Context, path: Path, frames_csv: Path | None) -> CausticRecord:
+    """Check the raster line against the frame size, sample every frame along it
+    (:func:`analysis.raster.sample_frames`) and time the frames
+    (:func:`analysis.video.frame_times`); untimed trailing frames are dropped, with
+    a note."""
+    cam = ctx.experiment.camera
     with _about(path):
         width, height = first_frame_size(path)
     try:
@@ -200,6 +303,7 @@ def caustic_stage(ctx: Context) -> StageOutput:
             source=path,
         )
     profiles, saturated = raster.profiles, raster.saturated_fraction
+    messages: list[str] = []
     if times.size < raster.n_frames:
         # More frames decoded than timed: the untimed tail has no gap; say so.
         assert frames_csv is not None  # fps times cover every decoded frame
@@ -217,15 +321,11 @@ def caustic_stage(ctx: Context) -> StageOutput:
         if dtype is not None and np.issubdtype(dtype, np.integer)
         else None
     )
-    criteria = ShadowCriteria(level_max=level_max, gamma=cam.gamma)
-    frames = assign_frames(times, ctx.steps, settle_s=SETTLE_S)
-    # the unshadowed sheet: the frames of the first dwell, before the sulcus
-    with _about(path):
-        reference, ref_frames = reference_profile(profiles, frames)
-    features = shadow_table(profiles, raster.x_mm, criteria, reference)
-    events = caustic_events(features["shows_shadow"].to_numpy(), frames)
-    history = raster_history(profiles, raster.x_mm, frames, ctx.steps)
+    return CausticRecord(raster, times, profiles, saturated, level_max, messages)
 
+
+def _caustic_cycles(events: pd.DataFrame) -> dict[int, dict[str, Any]]:
+    """The summary's ``caustic`` of each cycle (None where no shadow formed)."""
     cycles: dict[int, dict[str, Any]] = {}
     for ev in events.itertuples(index=False):
         formed = np.isfinite(ev.formation_gap_mm)
@@ -241,87 +341,38 @@ def caustic_stage(ctx: Context) -> StageOutput:
                 "vanishing_frame": _none_if_negative(int(ev.vanishing_frame)),
             }
         }
-    messages.extend(_agreement(ctx, cycles))
+    return cycles
 
+
+def _caustic_attrs(
+    cam: Any, path: Path, frames_csv: Path | None, rec: CausticRecord, in_dwell: int
+) -> dict[str, Any]:
+    """Attributes of ``caustic/``: the record, its frame counts and the camera."""
+    return {
+        "source": path.name,
+        "frames_file": frames_csv.name if frames_csv is not None else "",
+        "n_frames_decoded": rec.raster.n_frames,
+        "n_frames_timed": int(rec.times.size),
+        "n_frames_in_dwells": in_dwell,
+        "raster_line_px": [list(p) for p in cam.raster_line_px],
+        "axis_px": list(cam.axis_px),
+        "mm_per_px": cam.mm_per_px,
+        "channel": cam.channel,
+        "gamma": cam.gamma,
+    }
+
+
+def _per_frame_tree(
+    frames: pd.DataFrame, features: pd.DataFrame, saturated: np.ndarray
+) -> dict[str, Any]:
+    """``caustic/frames``: each frame's step, shadow features and saturation."""
     per_frame = pd.concat(
         [frames.drop(columns=["frame"]), features.reset_index(drop=True)], axis=1
     )
     per_frame.insert(0, "frame", np.arange(len(per_frame)))
     per_frame["saturated_fraction"] = saturated
     per_frame["branch"] = per_frame["branch"].fillna("")
-    rows = history.steps.copy()
-    in_dwell = int((frames["step"] >= 0).sum())
-    h5 = {
-        "attrs": {
-            "source": path.name,
-            "frames_file": frames_csv.name if frames_csv is not None else "",
-            "n_frames_decoded": raster.n_frames,
-            "n_frames_timed": int(times.size),
-            "n_frames_in_dwells": in_dwell,
-            "raster_line_px": [list(p) for p in cam.raster_line_px],
-            "axis_px": list(cam.axis_px),
-            "mm_per_px": cam.mm_per_px,
-            "channel": cam.channel,
-            "gamma": cam.gamma,
-        },
-        "raster": {
-            "x_mm": Quantity(raster.x_mm, "mm"),
-            "time_s": Quantity(times, "s"),
-            # linear intensity in [0, 1]; NaN where a pixel was saturated
-            "profiles": Quantity(profiles, "1"),
-            "saturated_fraction": Quantity(saturated, "1"),
-            # the unshadowed sheet profile each frame is compared with
-            "reference": Quantity(reference, "1"),
-            "reference_frames": Quantity(ref_frames.astype(np.int64), "1"),
-        },
-        "frames": table_tree(per_frame, _units_of(per_frame)),
-        "history": {
-            "image": Quantity(history.image, "1"),
-            "x_mm": Quantity(history.x_mm, "mm"),
-            **table_tree(rows, _units_of(rows)),
-        },
-        "events": table_tree(events, _units_of(events)),
-    }
-    from sulcus_lab.figures import (
-        video as figures_video,  # matplotlib only when drawing
-    )
-
-    figures = figures_video.raster_history_figure(
-        history, events, ctx.out_dir / "raster_history"
-    )
-    n_formed = sum(c["caustic"] is not None for c in cycles.values())
-    messages.insert(
-        0,
-        f"caustic: {raster.n_frames} frames of {path.name}, {in_dwell} in dwells, "
-        f"shadow in {int(features['shows_shadow'].sum())}; formation seen in "
-        f"{n_formed} of {len(cycles)} cycle(s)",
-    )
-    return StageOutput(
-        h5=h5,
-        cycles=cycles,
-        summary={
-            "caustic": {
-                "file": path.name,
-                "n_frames": raster.n_frames,
-                "n_frames_in_dwells": in_dwell,
-                "n_frames_with_shadow": int(features["shows_shadow"].sum()),
-                "max_saturated_fraction": float(saturated.max()),
-                "frames_with_saturation": int((saturated > 0).sum()),
-            }
-        },
-        figures=list(figures),
-        inputs=[path, *([frames_csv] if frames_csv is not None else [])],
-        parameters={
-            "caustic": {
-                "n_lines": RASTER_LINES,
-                "spacing_px": RASTER_SPACING_PX,
-                "step_px": RASTER_STEP_PX,
-                "settle_s": SETTLE_S,
-                **asdict(criteria),
-            }
-        },
-        messages=messages,
-    )
+    return table_tree(per_frame, _units_of(per_frame))
 
 
 def _agreement(ctx: Context, cycles: dict[int, dict[str, Any]]) -> list[str]:
