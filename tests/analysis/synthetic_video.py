@@ -13,6 +13,8 @@ import cv2
 import numpy as np
 import pandas as pd
 
+from analysis.steps import DWELL_COLUMNS
+
 HALF_MAX = np.sqrt(
     2.0 * np.log(2.0)
 )  # half width at half maximum / sigma of a Gaussian
@@ -166,14 +168,4 @@ def steps_from_gap_log(time_s: np.ndarray, gap_mm: np.ndarray) -> pd.DataFrame:
     table["branch"] = np.where(d < 0, "loading", "unloading")
     table["step"] = np.arange(len(table))
     table["gap_mm"] = table["gap_mm"].round(6)
-    return table[
-        [
-            "step",
-            "cycle",
-            "branch",
-            "move_start_s",
-            "move_end_s",
-            "dwell_end_s",
-            "gap_mm",
-        ]
-    ]
+    return table[list(DWELL_COLUMNS)]
