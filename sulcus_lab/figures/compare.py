@@ -278,7 +278,6 @@ def plot_fig4(path: str | os.PathLike[str], fig4, pdf: bool = False) -> list[Pat
     simulated shadow reaches past the camera field.
     """
     from matplotlib.colors import Normalize
-    from matplotlib.lines import Line2D
 
     from sulcus_lab.compare.caustics import NCC_MEANING
 
@@ -299,25 +298,10 @@ def plot_fig4(path: str | os.PathLike[str], fig4, pdf: bool = False) -> list[Pat
     _history_panel(axes[2], fig4.simulated, x, n, norm, "simulated (camera field)")
     _event_lines(axes[2], fig4.mapped_events, "mapping", x[0], fig4.gap_mm)
     if fig4.beyond_field is not None:
-        rows = np.flatnonzero(fig4.beyond_field)
-        for xe, mk in ((x[0], 5), (x[-1], 4)):  # caret markers at the edges
-            axes[2].plot(
-                np.full(rows.size, xe),
-                rows,
-                marker=mk,
-                ls="none",
-                color="red",
-                ms=6,
-                clip_on=False,
-            )
+        _beyond_field_marks(axes[2], fig4.beyond_field, x)
     k = 3
     if has_full:
-        xf = fig4.full_x_mm
-        _history_panel(axes[k], fig4.full, xf, n, norm, "simulated, whole screen")
-        for xe in (x[0], x[-1]):
-            axes[k].axvline(xe, color="white", lw=0.8, ls=(0, (4, 3)))
-        _event_lines(axes[k], fig4.mapped_events, "mapping", None, fig4.gap_mm)
-        _event_lines(axes[k], fig4.full_events, "full", xf[-1], fig4.gap_mm, "right")
+        _full_screen_panel(axes[k], fig4, n, norm)
         k += 1
     if has_ncc:
         _ncc_panel(axes[k], fig4)
@@ -326,7 +310,53 @@ def plot_fig4(path: str | os.PathLike[str], fig4, pdf: bool = False) -> list[Pat
     axes[0].set_ylim(n - 0.5, -0.5)
     cb = fig.colorbar(im, cax=cax, extend="max")
     cb.set_label("intensity / peak of the unshadowed sheet (step 0)", fontsize=8)
-    handles = [
+    fig.legend(
+        handles=_fig4_legend_handles(),
+        loc="lower center",
+        ncol=4,
+        fontsize=7,
+        frameon=False,
+        bbox_to_anchor=(0.5, -0.1),
+    )
+    fig.text(0.5, -0.12, NCC_MEANING + ".", ha="center", fontsize=7)
+    if fig4.title:
+        fig.suptitle(fig4.title, fontsize=10)
+    return _save(fig, Path(path), pdf)
+
+
+def _beyond_field_marks(ax, beyond: np.ndarray, x: np.ndarray) -> None:
+    """Red carets at both edges of the camera panel on the steps whose simulated
+    shadow reaches past the camera field."""
+    rows = np.flatnonzero(beyond)
+    for xe, mk in ((x[0], 5), (x[-1], 4)):  # caret markers at the edges
+        ax.plot(
+            np.full(rows.size, xe),
+            rows,
+            marker=mk,
+            ls="none",
+            color="red",
+            ms=6,
+            clip_on=False,
+        )
+
+
+def _full_screen_panel(ax, fig4, n: int, norm) -> None:
+    """The simulated history on the whole screen, the camera field dashed, with the
+    mapping's events and those read on the whole screen."""
+    x, xf = fig4.x_mm, fig4.full_x_mm
+    _history_panel(ax, fig4.full, xf, n, norm, "simulated, whole screen")
+    for xe in (x[0], x[-1]):
+        ax.axvline(xe, color="white", lw=0.8, ls=(0, (4, 3)))
+    _event_lines(ax, fig4.mapped_events, "mapping", None, fig4.gap_mm)
+    _event_lines(ax, fig4.full_events, "full", xf[-1], fig4.gap_mm, "right")
+
+
+def _fig4_legend_handles() -> list:
+    """The legend of Fig. 4: event line styles and colours, the red carets, the
+    camera field."""
+    from matplotlib.lines import Line2D
+
+    return [
         Line2D([], [], color="0.3", ls=_STYLE["measured"], label="measured event"),
         Line2D(
             [],
@@ -348,18 +378,6 @@ def plot_fig4(path: str | os.PathLike[str], fig4, pdf: bool = False) -> list[Pat
         ),
         Line2D([], [], color="0.5", ls=(0, (4, 3)), label="camera field"),
     ]
-    fig.legend(
-        handles=handles,
-        loc="lower center",
-        ncol=4,
-        fontsize=7,
-        frameon=False,
-        bbox_to_anchor=(0.5, -0.1),
-    )
-    fig.text(0.5, -0.12, NCC_MEANING + ".", ha="center", fontsize=7)
-    if fig4.title:
-        fig.suptitle(fig4.title, fontsize=10)
-    return _save(fig, Path(path), pdf)
 
 
 def plot_shadow_width(

@@ -461,33 +461,10 @@ def process_folder(
         ctx = prepare(root, exp, inv, tmp, progress)
         runlog.debug(f"prepare: {time.perf_counter() - t_start:.2f} s")
         for stage in stages:
-            t_stage = time.perf_counter()
-            result = stage.run(ctx)
-            ctx.outputs[stage.name] = result
-            if result.skipped is not None:
-                note(f"{stage.name}: skipped: {result.skipped}")
-            for m in result.messages:
-                note(m)
-            runlog.debug(f"{stage.name}: {time.perf_counter() - t_stage:.2f} s")
+            _run_stage(stage, ctx, note, runlog)
         summary = _summary(exp, ctx)
-        inputs = [root / TOML_NAME]
-        params: dict[str, Any] = {"protocol_step_mm": exp.protocol.step_mm}
-        for o in ctx.outputs.values():
-            inputs.extend(p for p in o.inputs if p not in inputs)
-            params.update(o.parameters)
-        prov = provenance(params, inputs)
-        stage_trees = {
-            name: o.h5 for name, o in ctx.outputs.items() if o.skipped is None and o.h5
-        }
-        toml_text = (root / TOML_NAME).read_text(encoding="utf-8")
-        write_h5(tmp / "results.h5", results_tree(stage_trees, prov, toml_text), prov)
-        summary["provenance"] = {
-            "inputs": prov["inputs"],
-            "versions": prov["versions"],
-        }
-        with atomic_file(tmp / "summary.json") as fh:
-            json.dump(jsonable(summary), fh, indent=1)
-            fh.write("\n")
+        prov = _provenance_of(root, exp, ctx)
+        _write_results(tmp, root, ctx, summary, prov)
         _carry_over_compare(final, tmp)
         runlog.debug(f"total: {time.perf_counter() - t_start:.2f} s")
         runlog.write(tmp / LOG_NAME)
@@ -499,6 +476,51 @@ def process_folder(
         stages=ctx.outputs,
         elapsed_s=elapsed,
     )
+
+
+def _run_stage(
+    stage: Stage, ctx: Context, note: Callable[[str], None], runlog: RunLog
+) -> None:
+    """Run one stage into ``ctx.outputs``; its skip and its lines go to ``note``, its
+    time to the debug log."""
+    t_stage = time.perf_counter()
+    result = stage.run(ctx)
+    ctx.outputs[stage.name] = result
+    if result.skipped is not None:
+        note(f"{stage.name}: skipped: {result.skipped}")
+    for m in result.messages:
+        note(m)
+    runlog.debug(f"{stage.name}: {time.perf_counter() - t_stage:.2f} s")
+
+
+def _provenance_of(root: Path, exp: Experiment, ctx: Context) -> dict[str, Any]:
+    """The run's provenance: ``experiment.toml`` and every stage's input files
+    (hashed), the stages' parameters."""
+    inputs = [root / TOML_NAME]
+    params: dict[str, Any] = {"protocol_step_mm": exp.protocol.step_mm}
+    for o in ctx.outputs.values():
+        inputs.extend(p for p in o.inputs if p not in inputs)
+        params.update(o.parameters)
+    return provenance(params, inputs)
+
+
+def _write_results(
+    tmp: Path, root: Path, ctx: Context, summary: dict[str, Any], prov: dict[str, Any]
+) -> None:
+    """``results.h5`` (every stage's tree, NeXus-style, with a copy of
+    ``experiment.toml``) and ``summary.json`` (with the inputs and versions)."""
+    stage_trees = {
+        name: o.h5 for name, o in ctx.outputs.items() if o.skipped is None and o.h5
+    }
+    toml_text = (root / TOML_NAME).read_text(encoding="utf-8")
+    write_h5(tmp / "results.h5", results_tree(stage_trees, prov, toml_text), prov)
+    summary["provenance"] = {
+        "inputs": prov["inputs"],
+        "versions": prov["versions"],
+    }
+    with atomic_file(tmp / "summary.json") as fh:
+        json.dump(jsonable(summary), fh, indent=1)
+        fh.write("\n")
 
 
 def _carry_over_compare(final: Path, tmp: Path) -> None:

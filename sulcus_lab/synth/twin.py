@@ -131,54 +131,11 @@ class SynthParams:
         laser sheet off the slab's axis (one caustic flank bright, one dim) and the
         raster line off the screen's axis. They are drawn after everything else, so
         the same seed gives the same lab otherwise."""
-        w_px = int(rng.integers(240, 400))
-        h_px = int(rng.integers(160, 300))
-        tilt = float(rng.uniform(-8, 8))
-        half_len = 0.42 * w_px
-        bit16 = bool(rng.random() < 0.3)
-        sat = int(rng.choice([4095, 65535])) if bit16 else 255
-        camera = CameraModel(
-            width_px=w_px,
-            height_px=h_px,
-            mm_per_px=float(rng.uniform(0.08, 0.2)),
-            axis_px=(
-                float(round(w_px / 2 + rng.uniform(-10, 10))),
-                float(round(h_px / 2 + rng.uniform(-10, 10))),
-            ),
-            tilt_deg=tilt,
-            line_half_length_px=half_len,
-            exposure=float(rng.uniform(0.5, 1.1)),
-            dark=float(rng.uniform(0.02, 0.1)),
-            blur_px=float(rng.uniform(0.5, 2.0)),
-            read_noise=float(rng.uniform(0.004, 0.02)),
-            shot_noise=float(rng.uniform(0.005, 0.03)),
-            gamma=float(rng.choice([1.0, 1.0, 2.2, 1.8])),
-            bit_depth=16 if bit16 else 8,
-            saturation_level=sat,
-            codec=str(rng.choice(["MJPG", "FFV1"])),
-            channel=str(rng.choice(["luminance", "green"])),
-        )
-        caustic = CausticModel(
-            sheet_half_width_mm=float(rng.uniform(0.3, 0.7)),
-            sheet_power=float(rng.uniform(2.0, 4.0)),
-            magnification=float(rng.uniform(1.6, 3.0)),
-            center_mm=float(rng.uniform(-0.5, 0.5)),
-            w_formation_mm=float(rng.uniform(0.8, 1.8)),
-            # resolvable to the end: a few pixels plus the blur
-            w_min_mm=max(0.45, (2.0 + camera.blur_px) * camera.mm_per_px),
-        )
+        camera = _random_camera(rng)
+        caustic = _random_caustic(rng, camera)
         step = float(rng.choice([0.1, 0.2, 0.25]))
         width = float(rng.uniform(18.0, 30.0))
-        bead_mpp = float(rng.uniform(0.02, 0.03))
-        beads = BeadImage(
-            width_px=int(rng.integers(300, 520)),
-            height_px=int(np.ceil(width / bead_mpp)) + int(rng.integers(20, 100)),
-            mm_per_px=bead_mpp,
-            bead_radius_px=float(rng.uniform(1.5, 3.0)),
-            density_per_px2=float(rng.uniform(0.006, 0.015)),
-            max_width_mm=float(rng.uniform(0.5, 1.4)),
-            slope=float(rng.uniform(-0.03, 0.03)),
-        )
+        beads = _random_beads(rng, width)
         lab = cls(
             name=f"synthetic twin (random lab {int(rng.integers(1 << 30))})",
             width_mm=width,
@@ -249,6 +206,66 @@ def protocol_around(sim: SimCurves, params: SynthParams, margin_steps: int = 3) 
     n = int(np.floor((top - bottom) / step_mm + 1e-9))
     return {"start_gap_mm": round(bottom + n * step_mm, 6),
             "min_gap_mm": round(bottom, 6)}  # fmt: skip
+
+
+def _random_camera(rng: np.random.Generator) -> CameraModel:
+    """A caustic camera drawn from ``rng`` (size, scale, axis, tilt, noise, blur,
+    gamma, bit depth, codec, channel; see :meth:`SynthParams.random`)."""
+    w_px = int(rng.integers(240, 400))
+    h_px = int(rng.integers(160, 300))
+    tilt = float(rng.uniform(-8, 8))
+    half_len = 0.42 * w_px
+    bit16 = bool(rng.random() < 0.3)
+    sat = int(rng.choice([4095, 65535])) if bit16 else 255
+    return CameraModel(
+        width_px=w_px,
+        height_px=h_px,
+        mm_per_px=float(rng.uniform(0.08, 0.2)),
+        axis_px=(
+            float(round(w_px / 2 + rng.uniform(-10, 10))),
+            float(round(h_px / 2 + rng.uniform(-10, 10))),
+        ),
+        tilt_deg=tilt,
+        line_half_length_px=half_len,
+        exposure=float(rng.uniform(0.5, 1.1)),
+        dark=float(rng.uniform(0.02, 0.1)),
+        blur_px=float(rng.uniform(0.5, 2.0)),
+        read_noise=float(rng.uniform(0.004, 0.02)),
+        shot_noise=float(rng.uniform(0.005, 0.03)),
+        gamma=float(rng.choice([1.0, 1.0, 2.2, 1.8])),
+        bit_depth=16 if bit16 else 8,
+        saturation_level=sat,
+        codec=str(rng.choice(["MJPG", "FFV1"])),
+        channel=str(rng.choice(["luminance", "green"])),
+    )
+
+
+def _random_caustic(rng: np.random.Generator, camera: CameraModel) -> CausticModel:
+    """A laser sheet and caustic drawn from ``rng``, its narrowest shadow
+    resolvable by ``camera``."""
+    return CausticModel(
+        sheet_half_width_mm=float(rng.uniform(0.3, 0.7)),
+        sheet_power=float(rng.uniform(2.0, 4.0)),
+        magnification=float(rng.uniform(1.6, 3.0)),
+        center_mm=float(rng.uniform(-0.5, 0.5)),
+        w_formation_mm=float(rng.uniform(0.8, 1.8)),
+        # resolvable to the end: a few pixels plus the blur
+        w_min_mm=max(0.45, (2.0 + camera.blur_px) * camera.mm_per_px),
+    )
+
+
+def _random_beads(rng: np.random.Generator, width_mm: float) -> BeadImage:
+    """A bead image drawn from ``rng`` covering a slab ``width_mm`` wide."""
+    bead_mpp = float(rng.uniform(0.02, 0.03))
+    return BeadImage(
+        width_px=int(rng.integers(300, 520)),
+        height_px=int(np.ceil(width_mm / bead_mpp)) + int(rng.integers(20, 100)),
+        mm_per_px=bead_mpp,
+        bead_radius_px=float(rng.uniform(1.5, 3.0)),
+        density_per_px2=float(rng.uniform(0.006, 0.015)),
+        max_width_mm=float(rng.uniform(0.5, 1.4)),
+        slope=float(rng.uniform(-0.03, 0.03)),
+    )
 
 
 MAX_LASER_OFFSET_MM = 1.0
