@@ -6,13 +6,13 @@ from __future__ import annotations
 import hashlib
 import json
 import shutil
-import sys
 from dataclasses import replace
 from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
+from synthetic_force import Spec, make_log, write_csv
 
 from sulcus_lab.cli.app import main
 from sulcus_lab.io.provenance import file_sha256
@@ -22,8 +22,6 @@ ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / "sulcus_lab" / "data" / "sample-a"
 TRUTH = ROOT / "tests" / "data" / "sample-a.truth.json"  # copy of the lab's truth
 
-sys.path.insert(0, str(ROOT / "tests" / "analysis"))
-from synthetic_force import Spec, make_log, write_csv  # noqa: E402
 
 TOML = """\
 name = "synthetic"

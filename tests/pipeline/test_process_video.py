@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -17,6 +16,7 @@ import h5py
 import numpy as np
 import pandas as pd
 import pytest
+from synthetic_video import write_pngs, write_video
 
 from analysis.errors import ExperimentError
 from sulcus_lab.cli.app import main
@@ -30,9 +30,6 @@ TRUTH = ROOT / "tests" / "data" / "sample-a.truth.json"  # copy of the lab's tru
 STEP_MM = 0.2  # protocol.step_mm of sample-a
 # sample-a's [camera]: raster line [[20, 120], [300, 120]], axis [160, 120], 0.15 mm/px
 X_MM = (np.arange(281) - 140) * 0.15
-
-sys.path.insert(0, str(ROOT / "tests" / "analysis"))
-from synthetic_video import write_pngs, write_video  # noqa: E402
 
 
 def truth() -> dict:
