@@ -540,9 +540,32 @@ def fig4_record(
     shadow's width against the gap (measured in the camera field, simulated on the
     full screen)."""
     phase = step_phases(fig.measured_events, fig.cycle)
-    cycles = []
+    return {
+        "intensity_scale": INTENSITY_SCALE,
+        "ncc_meaning": NCC_MEANING,
+        "ncc_mean_by_phase": ncc_by_phase(
+            fig.ncc if fig.ncc is not None else np.full(phase.size, np.nan), phase
+        ),
+        "phase_definition": "per cycle, from the measured events: before = steps "
+        "before the measured formation, during = formation <= step < vanishing, "
+        "after = from the vanishing step on",
+        "camera_field_mm": [float(fig.x_mm[0]), float(fig.x_mm[-1])],
+        "full_screen_mm": None
+        if fig.full_x_mm is None
+        else [float(fig.full_x_mm[0]), float(fig.full_x_mm[-1])],
+        "fold_jump_gap_mm": fig.fold_gap_mm,
+        "sulcus_end_gap_mm": fig.sulcus_end_gap_mm,
+        "cycles": _cycle_events_record(fig),
+        "shadow_width": _shadow_width_record(fig, phase, measured_shadow, full_shadow),
+    }
+
+
+def _cycle_events_record(fig: Fig4Data) -> list[dict]:
+    """Per measured cycle: its events, the mapping's and the full-screen trace's,
+    and the measured − mapped formation and vanishing gaps (mm)."""
     by_cycle = {e.cycle: e for e in fig.mapped_events}
     full_by_cycle = {e.cycle: e for e in fig.full_events}
+    cycles = []
     for m in fig.measured_events:
         s = by_cycle.get(m.cycle)
         fs = full_by_cycle.get(m.cycle)
@@ -560,54 +583,44 @@ def fig4_record(
                 ),
             }
         )
+    return cycles
+
+
+def _shadow_width_record(
+    fig: Fig4Data,
+    phase: np.ndarray,
+    measured_shadow: ShadowHistory,
+    full_shadow: ShadowHistory | None,
+) -> dict:
+    """The shadow's width per step (flank separation and dark band, mm), measured
+    in the camera field and simulated on the whole screen, and their median ratio."""
     nan = np.full(fig.gap_mm.size, np.nan)
     w_m = measured_shadow.flank_separation_mm
     w_s = full_shadow.flank_separation_mm if full_shadow is not None else nan
     b_m = measured_shadow.width_mm
     b_s = full_shadow.width_mm if full_shadow is not None else nan
     both = np.isfinite(w_m) & np.isfinite(w_s)
-    field_mm = [float(fig.x_mm[0]), float(fig.x_mm[-1])]
-    rec = {
-        "intensity_scale": INTENSITY_SCALE,
-        "ncc_meaning": NCC_MEANING,
-        "ncc_mean_by_phase": ncc_by_phase(
-            fig.ncc if fig.ncc is not None else np.full(phase.size, np.nan), phase
-        ),
-        "phase_definition": "per cycle, from the measured events: before = steps "
-        "before the measured formation, during = formation <= step < vanishing, "
-        "after = from the vanishing step on",
-        "camera_field_mm": field_mm,
-        "full_screen_mm": None
-        if fig.full_x_mm is None
-        else [float(fig.full_x_mm[0]), float(fig.full_x_mm[-1])],
-        "fold_jump_gap_mm": fig.fold_gap_mm,
-        "sulcus_end_gap_mm": fig.sulcus_end_gap_mm,
-        "cycles": cycles,
-        "shadow_width": {
-            "step": list(range(w_m.size)),
-            "gap_mm": [float(g) for g in fig.gap_mm],
-            "cycle": [int(c) for c in fig.cycle],
-            "phase": phase.tolist(),
-            "measured_mm": _nan_to_none(w_m),
-            "simulated_full_screen_mm": _nan_to_none(w_s),
-            "measured_band_mm": _nan_to_none(b_m),
-            "simulated_full_screen_band_mm": _nan_to_none(b_s),
-            "simulated_beyond_camera_field": None
-            if fig.beyond_field is None
-            else [bool(b) for b in fig.beyond_field],
-            "n_steps_both": int(both.sum()),
-            "median_ratio_simulated_over_measured": float(
-                np.median(w_s[both] / w_m[both])
-            )
-            if both.any()
-            else None,
-            "n_steps_simulated_beyond_field": None
-            if fig.beyond_field is None
-            else int(np.sum(fig.beyond_field)),
-            "note": "*_mm: the shadow's extent between its two bright caustic flanks "
-            "(analysis.shadow flank peaks; null unless both flanks count, e.g. a "
-            "flank outside the camera field); *_band_mm: the width of the part of "
-            "the unshadowed sheet that went dark (never wider than the sheet)",
-        },
+    return {
+        "step": list(range(w_m.size)),
+        "gap_mm": [float(g) for g in fig.gap_mm],
+        "cycle": [int(c) for c in fig.cycle],
+        "phase": phase.tolist(),
+        "measured_mm": _nan_to_none(w_m),
+        "simulated_full_screen_mm": _nan_to_none(w_s),
+        "measured_band_mm": _nan_to_none(b_m),
+        "simulated_full_screen_band_mm": _nan_to_none(b_s),
+        "simulated_beyond_camera_field": None
+        if fig.beyond_field is None
+        else [bool(b) for b in fig.beyond_field],
+        "n_steps_both": int(both.sum()),
+        "median_ratio_simulated_over_measured": float(np.median(w_s[both] / w_m[both]))
+        if both.any()
+        else None,
+        "n_steps_simulated_beyond_field": None
+        if fig.beyond_field is None
+        else int(np.sum(fig.beyond_field)),
+        "note": "*_mm: the shadow's extent between its two bright caustic flanks "
+        "(analysis.shadow flank peaks; null unless both flanks count, e.g. a "
+        "flank outside the camera field); *_band_mm: the width of the part of "
+        "the unshadowed sheet that went dark (never wider than the sheet)",
     }
-    return rec

@@ -740,43 +740,54 @@ def _write_highspeed(
     }
 
 
-def _truth(p, sim, scale, protocol, events, log, frames_truth) -> dict:
-    cycles = []
-    for c in range(p.n_cycles):
-        in_c = protocol.cycle == c
-        ev = next((e for e in events if e.cycle == c), None)
-        entry = {
-            "index": c,
-            "min_gap_mm": float(protocol.gaps[in_c].min()),
-            "sulcus_event": None,
-            "caustic": None,
+def _cycle_truth(
+    c: int,
+    p: SynthParams,
+    protocol: PlateMotion,
+    events: list[SulcusEvent],
+    log: SimulatedForceLog,
+    frames_truth: list[dict],
+) -> dict:
+    """Cycle ``c`` of the truth's summary: its lowest gap, its sulcus event (time,
+    gap, force jump of the noiseless signal) and the caustic formation / vanishing
+    gaps of its dwell frames."""
+    in_c = protocol.cycle == c
+    ev = next((e for e in events if e.cycle == c), None)
+    entry = {
+        "index": c,
+        "min_gap_mm": float(protocol.gaps[in_c].min()),
+        "sulcus_event": None,
+        "caustic": None,
+    }
+    if ev is None:
+        return entry
+    t_half = ev.time_s
+    gap_then = float(protocol.gap_at(np.array([t_half]))[0])
+    entry["sulcus_event"] = {
+        "time_s": round(t_half, 4),
+        "gap_mm": gap_then,
+        "force_jump_N": round(
+            window_jump(log.time_clean_s, log.force_clean_N, t_half, p.window_s), 6
+        ),
+    }
+    fr = [f for f in frames_truth if f["cycle"] == c and not f.get("moving", False)]
+    first = next((i for i, f in enumerate(fr) if f["shadow"]), None)
+    if first is not None:
+        van = next((f for f in fr[first:] if not f["shadow"]), None)
+        entry["caustic"] = {
+            "formation_gap_mm": fr[first]["gap_mm"],
+            "vanishing_gap_mm": None if van is None else van["gap_mm"],
         }
-        if ev is not None:
-            t_half = ev.time_s
-            gap_then = float(protocol.gap_at(np.array([t_half]))[0])
-            entry["sulcus_event"] = {
-                "time_s": round(t_half, 4),
-                "gap_mm": gap_then,
-                "force_jump_N": round(
-                    window_jump(
-                        log.time_clean_s, log.force_clean_N, t_half, p.window_s
-                    ),
-                    6,
-                ),
-            }
-            fr = [
-                f
-                for f in frames_truth
-                if f["cycle"] == c and not f.get("moving", False)
-            ]
-            first = next((i for i, f in enumerate(fr) if f["shadow"]), None)
-            if first is not None:
-                van = next((f for f in fr[first:] if not f["shadow"]), None)
-                entry["caustic"] = {
-                    "formation_gap_mm": fr[first]["gap_mm"],
-                    "vanishing_gap_mm": None if van is None else van["gap_mm"],
-                }
-        cycles.append(entry)
+    return entry
+
+
+def _truth(p, sim, scale, protocol, events, log, frames_truth) -> dict:
+    """``DIR.truth.json``: per cycle what ``process`` should find, the force model,
+    the force log's defects, the dwells and every caustic frame."""
+    cycles = [
+        _cycle_truth(c, p, protocol, events, log, frames_truth)
+        for c in range(p.n_cycles)
+    ]
     gm = sim.gap_mm
     return {
         "case": p.name,
