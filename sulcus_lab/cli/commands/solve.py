@@ -15,19 +15,13 @@ complete diagrams and continues stopped ones (``--force``: all again).
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
 from sulcus_lab.errors import PipelineInputError
-from sulcus_lab.io.atomic import atomic_file
-from sulcus_lab.io.hdf5 import Quantity, write_h5
-from sulcus_lab.io.provenance import provenance
 from sulcus_lab.jobs.executor import add_executor_arguments, spec_from_args
-from sulcus_lab.progress import progress_bar
 
 SCENES = ("biot", "halfspace", "strip")
 
@@ -98,15 +92,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--no-progress", action="store_true", help="do not draw progress bars"
     )
     add_executor_arguments(parser, what="strip diagrams (one per B)")
-
-
-def _to_tree(arrays: Any) -> Any:
-    """Scene ``arrays()`` output (nested dicts of (value, units) tuples) → h5io tree."""
-    if isinstance(arrays, dict):
-        return {k: _to_tree(v) for k, v in arrays.items()}
-    if isinstance(arrays, tuple) and len(arrays) == 2 and isinstance(arrays[1], str):
-        return Quantity(arrays[0], arrays[1])
-    return arrays
 
 
 def _params(args: argparse.Namespace) -> list[dict[str, Any]]:
@@ -240,28 +225,8 @@ def run(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     if args.scene == "strip":
         return _run_strip(args, runs[0])
-    module = importlib.import_module(f"solver.scenes.{args.scene}")
-    out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    results = []
-    for k, params in enumerate(runs):
-        label = f"solve {args.scene}" + (
-            f" ({k + 1}/{len(runs)})" if len(runs) > 1 else ""
-        )
-        with progress_bar(label, enabled=not args.no_progress) as bar:
-            results.append(module.solve(**params, progress=bar))
-    wall = time.perf_counter() - t0
-    summaries = [dict(r.summary()) for r in results]
-    summary = dict(summaries[-1])
-    if len(summaries) > 1:
-        summary["ladder"] = summaries
-    summary.setdefault("wall_time_s", wall)
-    summary["scene"] = args.scene
-    prov = provenance(parameters={"scene": args.scene, "runs": runs})
-    tree = {f"run_{k}": _to_tree(r.arrays()) for k, r in enumerate(results)}
-    write_h5(out / "states.h5", tree if len(results) > 1 else tree["run_0"], prov)
-    with atomic_file(out / "summary.json") as fh:
-        json.dump({"summary": summary, "provenance": prov}, fh, indent=1, default=float)
+    from sulcus_lab.pipeline.solve import solve_scene
+
+    summary = solve_scene(args.scene, runs, args.out, progress=not args.no_progress)
     print(json.dumps(summary, indent=1, default=float))
     return 0
