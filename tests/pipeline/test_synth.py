@@ -518,3 +518,34 @@ def test_refuses_a_protocol_that_never_unloads_past_the_vanishing_gap(tmp_path):
     with pytest.raises(PipelineInputError, match="start_gap_mm"):
         make_twin(tmp_path / "exp", params=tiny_params(start_gap_mm=15.0), seed=0)
     assert not (tmp_path / "exp").exists()
+
+
+def test_a_json_force_model_reads_back_as_the_curves_it_was_written_from(tmp_path):
+    """sim_from_json on a truth-style force_model: the same grid and curves, the
+    stored gaps, or (without vanishing_gap_mm) the first grid gap where f_sulcus
+    has rejoined f; a missing key or fold is one line naming the file."""
+    from sulcus_lab.errors import PipelineInputError
+    from sulcus_lab.synth.sim import sim_from_json
+
+    sim = default_sim()
+    fs = np.where(sim.gap_mm < sim.vanishing_gap_mm, sim.f_sulcus, sim.f)
+    fm = {"gap_mm": sim.gap_mm.tolist(), "f": sim.f.tolist(), "f_sulcus": fs.tolist()}
+    path = tmp_path / "t.json"
+    gaps = {"fold_gap_mm": 12.9, "vanishing_gap_mm": 15.1}
+    path.write_text(json.dumps({"force_model": {**fm, **gaps}}))
+    got = sim_from_json(path)
+    np.testing.assert_array_equal(got.gap_mm, sim.gap_mm)
+    np.testing.assert_array_equal(got.f_sulcus, fs)
+    assert (got.fold_gap_mm, got.vanishing_gap_mm) == (12.9, 15.1)
+    assert sim_from_json(path, fold=12.5, vanish=15.0).fold_gap_mm == 12.5
+
+    path.write_text(json.dumps({"force_model": {**fm, "fold_gap_mm": 12.9}}))
+    # default_sim's f_sulcus meets f at 15.1 mm, a gap of its grid
+    assert sim_from_json(path).vanishing_gap_mm == 15.1
+
+    path.write_text(json.dumps(fm))  # no fold anywhere
+    with pytest.raises(PipelineInputError, match="fold_gap_mm"):
+        sim_from_json(path)
+    path.write_text(json.dumps({"gap_mm": [1.0, 2.0], "f": [0.0, 1.0]}))
+    with pytest.raises(PipelineInputError, match="'f_sulcus'"):
+        sim_from_json(path)
