@@ -310,8 +310,8 @@ def main(argv: list[str] | None = None) -> int:
         run = run_tpoint_cell if c.get("kind") == "tpoint" else run_cell
         print(json.dumps(run(c), default=float))
         return 0
-    from sulcus_lab.atomic import atomic_file
-    from sulcus_lab.provenance import machine, versions
+    from sulcus_lab.io.atomic import atomic_file
+    from sulcus_lab.io.provenance import machine, versions
 
     kinds = args.cells or ["alpha", "kappa", "element"]
     if "tpoint" in kinds and len(kinds) > 1:

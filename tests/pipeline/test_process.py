@@ -6,24 +6,22 @@ from __future__ import annotations
 import hashlib
 import json
 import shutil
-import sys
 from dataclasses import replace
 from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
+from synthetic_force import Spec, make_log, write_csv
 
-from sulcus_lab.cli import main
-from sulcus_lab.process import Stage, StageOutput, process_folder
-from sulcus_lab.provenance import file_sha256
+from sulcus_lab.cli.app import main
+from sulcus_lab.io.provenance import file_sha256
+from sulcus_lab.pipeline.process import Stage, StageOutput, process_folder
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / "sulcus_lab" / "data" / "sample-a"
 TRUTH = ROOT / "tests" / "data" / "sample-a.truth.json"  # copy of the lab's truth
 
-sys.path.insert(0, str(ROOT / "tests" / "analysis"))
-from synthetic_force import Spec, make_log, write_csv  # noqa: E402
 
 TOML = """\
 name = "synthetic"
@@ -376,7 +374,7 @@ def test_batch_prints_skipped_analyses_and_exits_nonzero(tmp_path, capsys):
 
 
 def test_many_folders_in_parallel_and_one_bad_one(tmp_path, capsys):
-    from sulcus_lab.cli import main
+    from sulcus_lab.cli.app import main
 
     (tmp_path / "a").mkdir()
     good, _ = synthetic_folder(tmp_path / "a")

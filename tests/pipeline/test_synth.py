@@ -15,9 +15,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sulcus_lab.forcefit import fit_force, measured_force, measured_loading_curve
-from sulcus_lab.synth import SynthParams, default_sim, make_twin
-from sulcus_lab.synth_video import Camera
+from sulcus_lab.compare.forcefit import fit_force
+from sulcus_lab.compare.measured import measured_force, measured_loading_curve
+from sulcus_lab.synth.sim import default_sim
+from sulcus_lab.synth.twin import SynthParams, make_twin
+from sulcus_lab.synth.video import CameraModel
 
 # keys of EXPERIMENT_FORMAT.md v1: required (True) or optional (False)
 FORMAT_KEYS = {
@@ -134,14 +136,14 @@ def tiny_params(**changes) -> SynthParams:
         first_rest_s=8.0,
         rate_hz=20.0,
         tau_s=1.0,
-        camera=Camera(
+        camera=CameraModel(
             width_px=120,
             height_px=90,
             mm_per_px=0.3,
             axis_px=(60.0, 45.0),
             line_half_length_px=50.0,
         ),
-        highspeed=Camera(
+        highspeed=CameraModel(
             width_px=80,
             height_px=90,
             mm_per_px=0.4,
@@ -383,7 +385,7 @@ def test_bead_scar_width_matches_the_truth(twin):
 def test_synth_command_from_a_branches_file(tmp_path):
     from toy_branches import write_toy_branches
 
-    from sulcus_lab.cli import main
+    from sulcus_lab.cli.app import main
 
     g = np.round(np.arange(11.0, 17.0 + 1e-9, 0.05), 6)
     f = 0.0129781 - 0.00192187 * (g - 14) + 0.00015317 * (g - 14) ** 2
@@ -411,8 +413,8 @@ def test_synth_command_from_a_branches_file(tmp_path):
 
 
 def test_traced_rasters_are_rendered_when_given(tmp_path):
-    from sulcus_lab.caustic_compare import shadow_events
-    from sulcus_lab.synth import SimCurves
+    from sulcus_lab.compare.caustics import shadow_events
+    from sulcus_lab.synth.sim import SimCurves
 
     base = default_sim()
     x = np.linspace(-6, 6, 241)
@@ -435,7 +437,7 @@ def test_traced_rasters_are_rendered_when_given(tmp_path):
         base.vanishing_gap_mm,
         rasters=rasters,
     )
-    cam = Camera(
+    cam = CameraModel(
         width_px=160,
         height_px=100,
         mm_per_px=0.1,
@@ -482,7 +484,7 @@ def test_frames_during_moves_are_flagged_and_leave_the_summary_alone(tmp_path):
 
 
 def test_synth_command_writes_many_twins_in_parallel(tmp_path):
-    from sulcus_lab.cli import main
+    from sulcus_lab.cli.app import main
 
     argv = ["synth", "--out", str(tmp_path / "many"), "--quick", "--cycles", "1"]
     assert main([*argv, "--count", "2", "--jobs", "2", "--seed", "40"]) == 0
@@ -516,3 +518,34 @@ def test_refuses_a_protocol_that_never_unloads_past_the_vanishing_gap(tmp_path):
     with pytest.raises(PipelineInputError, match="start_gap_mm"):
         make_twin(tmp_path / "exp", params=tiny_params(start_gap_mm=15.0), seed=0)
     assert not (tmp_path / "exp").exists()
+
+
+def test_a_json_force_model_reads_back_as_the_curves_it_was_written_from(tmp_path):
+    """sim_from_json on a truth-style force_model: the same grid and curves, the
+    stored gaps, or (without vanishing_gap_mm) the first grid gap where f_sulcus
+    has rejoined f; a missing key or fold is one line naming the file."""
+    from sulcus_lab.errors import PipelineInputError
+    from sulcus_lab.synth.sim import sim_from_json
+
+    sim = default_sim()
+    fs = np.where(sim.gap_mm < sim.vanishing_gap_mm, sim.f_sulcus, sim.f)
+    fm = {"gap_mm": sim.gap_mm.tolist(), "f": sim.f.tolist(), "f_sulcus": fs.tolist()}
+    path = tmp_path / "t.json"
+    gaps = {"fold_gap_mm": 12.9, "vanishing_gap_mm": 15.1}
+    path.write_text(json.dumps({"force_model": {**fm, **gaps}}))
+    got = sim_from_json(path)
+    np.testing.assert_array_equal(got.gap_mm, sim.gap_mm)
+    np.testing.assert_array_equal(got.f_sulcus, fs)
+    assert (got.fold_gap_mm, got.vanishing_gap_mm) == (12.9, 15.1)
+    assert sim_from_json(path, fold=12.5, vanish=15.0).fold_gap_mm == 12.5
+
+    path.write_text(json.dumps({"force_model": {**fm, "fold_gap_mm": 12.9}}))
+    # default_sim's f_sulcus meets f at 15.1 mm, a gap of its grid
+    assert sim_from_json(path).vanishing_gap_mm == 15.1
+
+    path.write_text(json.dumps(fm))  # no fold anywhere
+    with pytest.raises(PipelineInputError, match="fold_gap_mm"):
+        sim_from_json(path)
+    path.write_text(json.dumps({"gap_mm": [1.0, 2.0], "f": [0.0, 1.0]}))
+    with pytest.raises(PipelineInputError, match="'f_sulcus'"):
+        sim_from_json(path)
