@@ -15,19 +15,13 @@ Usage: ``python benchmarks/halfspace.py [--quick]`` from the repository root.
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))  # run against this checkout, not an installed copy
+import numpy as np
+from _record import RESULTS, Run, save_figure
 
-import numpy as np  # noqa: E402
-
-from solver.scenes.halfspace import QUICK, _three_point, crease_root, solve  # noqa: E402
-from sulcus_lab.atomic import atomic_file, atomic_path  # noqa: E402
-from sulcus_lab.provenance import machine, versions  # noqa: E402
+from solver.scenes.halfspace import QUICK, _three_point, crease_root, solve
 
 FULL = {
     "blocks": (8.0, 16.0, 32.0, 64.0),
@@ -85,9 +79,7 @@ def _chart(summary: dict, path: Path) -> None:
     )
     ax.legend(fontsize=8)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 def _crosscheck(block: float, cfg: dict, summary: dict) -> dict:
@@ -127,9 +119,7 @@ def _crosscheck(block: float, cfg: dict, summary: dict) -> dict:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small ladder (~1 minute)")
-    ap.add_argument(
-        "--out", type=Path, default=ROOT / "benchmarks" / "results", help="folder"
-    )
+    ap.add_argument("--out", type=Path, default=RESULTS, help="records folder")
     ap.add_argument(
         "--crosscheck-block",
         type=float,
@@ -138,6 +128,7 @@ def main(argv: list[str] | None = None) -> int:
         "correction between blocks is added to the error bar",
     )
     args = ap.parse_args(argv)
+    run = Run.start(__file__, argv)
     cfg = QUICK if args.quick else FULL
     t0 = time.perf_counter()
     res = solve(**cfg, progress=_progress)
@@ -159,13 +150,9 @@ def main(argv: list[str] | None = None) -> int:
             "wall time is itself a sum of many iterations); times on a shared "
             "2-core machine"
         ),
-        "machine": machine(),
-        "versions": versions(),
     }
     name = "halfspace_quick" if args.quick else "halfspace"
-    args.out.mkdir(parents=True, exist_ok=True)
-    with atomic_file(args.out / f"{name}.json") as fh:
-        json.dump(record, fh, indent=2, default=float)
+    run.write_json(args.out / f"{name}.json", record, indent=2)
     _chart(summary, args.out / f"{name}.png")
     print(
         f"crease strain {summary['crease_strain']:.5f} ± "

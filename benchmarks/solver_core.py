@@ -18,24 +18,17 @@ Run: python benchmarks/solver_core.py [--quick]
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import scipy.sparse.linalg as sla
+from _record import RESULTS, Run, save_figure
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from solver import rivlin  # noqa: E402
-from solver.mesh import graded_rect  # noqa: E402
-from solver.mixed import MixedProblem  # noqa: E402
-from solver.scenes import biot  # noqa: E402
-from sulcus_lab.provenance import machine, versions  # noqa: E402
-
-OUT = ROOT / "benchmarks" / "results"
+from solver import rivlin
+from solver.mesh import graded_rect
+from solver.mixed import MixedProblem
+from solver.scenes import biot
 
 
 def biot_ladder(quick: bool) -> list[dict]:
@@ -255,19 +248,20 @@ def chart(
     ax3.set_title("Rivlin pure bending (alpha = 0.6)")
     ax3.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smaller ladders")
+    ap.add_argument("--out", type=Path, default=RESULTS, help="records folder")
     args = ap.parse_args(argv)
+    run = Run.start(__file__, argv)
     t0 = time.perf_counter()
     newton_rows = newton_cost(args.quick)
     skfem_row = skfem_comparison()
     rivlin_rows = rivlin_ladder(args.quick)
     biot_rows = biot_ladder(args.quick)
-    OUT.mkdir(parents=True, exist_ok=True)
     result = {
         "benchmark": "solver_core",
         "quick": args.quick,
@@ -277,15 +271,11 @@ def main(argv: list[str] | None = None) -> int:
         "assembly_vs_skfem_forms": skfem_row,
         "rivlin": rivlin_rows,
         "total_wall_time_s": time.perf_counter() - t0,
-        "machine": machine(),
-        "versions": versions(),
     }
-    tmp = OUT / "solver_core.json.tmp"
-    tmp.write_text(json.dumps(result, indent=1))
-    tmp.replace(OUT / "solver_core.json")
-    chart(biot_rows, newton_rows, rivlin_rows, OUT / "solver_core.png")
+    path = run.write_json(args.out / "solver_core.json", result)
+    chart(biot_rows, newton_rows, rivlin_rows, args.out / "solver_core.png")
     wall = result["total_wall_time_s"]
-    print(f"wrote {OUT / 'solver_core.json'} and .png in {wall:.0f} s")
+    print(f"wrote {path} and .png in {wall:.0f} s")
     return 0
 
 

@@ -7,36 +7,32 @@ raster (setup + trace + deposition), for pair deposition and for the hit histogr
 plus rays per second, ray-boundary interactions per second, the smallest fan that
 reaches 1e-4 and the time of a 60-state raster history at that fan.
 
-    python benchmarks/optics.py [--quick]
+    python benchmarks/optics_speed.py [--quick] [--out DIR]
 
-writes benchmarks/results/optics.json and benchmarks/results/optics.png.
+writes benchmarks/results/optics_speed.json and optics_speed.png (error against wall
+time and rays), optics_speed_rays.png and optics_speed_history.png (the ray figure of
+one state and the raster history). (Named ``optics_speed`` so that, run as a script,
+it does not shadow the ``optics`` package it measures.)
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from _record import RESULTS, ROOT, Run, save_figure
 
-HERE = Path(__file__).resolve().parent
-# this script is named like the package it measures: put the worktree, not this
-# folder, first on sys.path
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
-sys.path.insert(0, str(HERE.parent))
+from optics.geometry import circle_polygon
+from optics.render import render_history, render_raster
+from optics.shapes import horseshoe_half
+from optics.source import read_profile
 
-from optics.geometry import circle_polygon  # noqa: E402
-from optics.render import render_history, render_raster  # noqa: E402
-from optics.shapes import horseshoe_half  # noqa: E402
-from optics.source import read_profile  # noqa: E402
-from sulcus_lab.provenance import machine, versions  # noqa: E402
-
-PROFILE = HERE.parent / "sulcus_lab" / "data" / "sample-a" / "laser_profile.csv"
+PROFILE = ROOT / "sulcus_lab" / "data" / "sample-a" / "laser_profile.csv"
+NAME = "optics_speed"
 
 
 def scenes():
@@ -132,14 +128,14 @@ def figures(states, sc, hist, out):
         sec,
         scene,
         res,
-        out / "optics_rays.png",
+        out / f"{NAME}_rays.png",
         raster=hist.results[k],
         title=f"loading-cycle state {k}: rays by path family",
     )
     plot_history(
         hist.x_edges_mm,
         np.asarray(hist),
-        out / "optics_history.png",
+        out / f"{NAME}_history.png",
         title="ray-traced caustic history of a synthetic loading cycle",
     )
 
@@ -153,18 +149,18 @@ def timed(fn, repeats):
     return statistics.median(walls), out
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer resolutions")
-    args = ap.parse_args()
+    ap.add_argument("--out", type=Path, default=RESULTS, help="records folder")
+    args = ap.parse_args(argv)
+    run = Run.start(__file__, argv)
     ns = [2**k for k in range(8, 14 if args.quick else 16)]
     n_ref = 2**16 if args.quick else 2**18
     repeats = 3
     record = {
-        "machine": machine(),
-        "versions": versions(),
+        "benchmark": NAME,
         "quick": args.quick,
-        "load_average_start": os.getloadavg(),
         "n_ref": n_ref,
         "scenes": {},
     }
@@ -258,16 +254,17 @@ def main() -> None:
         "fan_trials": trials,
     }
     print(f"history: {len(states)} states x {n_hist} rays in {wall:.2f} s")
-    figures(states, sc, hist, HERE / "results")
+    figures(states, sc, hist, args.out)
     record["throughput"] = throughput()
-    record["load_average_end"] = os.getloadavg()
-    out = HERE / "results"
-    out.mkdir(exist_ok=True)
-    (out / "optics.json").write_text(json.dumps(record, indent=2))
-    plot(record, out / "optics.png")
+    run.write_json(args.out / f"{NAME}.json", record, indent=2)
+    plot(record, run.load_start[0], args.out / f"{NAME}.png")
+    return 0
 
 
-def plot(record, path):
+def plot(record, load, path):
+    """Raster error against wall time and rays (``load``: the 1-minute load average
+    at the start, for the title)."""
+
     import matplotlib
 
     matplotlib.use("Agg")
@@ -294,15 +291,13 @@ def plot(record, path):
     axes[0].set_xlabel("wall time per raster (s, median of 3)")
     axes[1].set_xlabel("rays launched")
     axes[0].legend(fontsize=7)
-    m = record["machine"]
     fig.suptitle(
-        f"optics: raster error vs cost ({m['cpu_count']} cpus, load "
-        f"{record['load_average_start'][0]:.1f})",
+        f"optics: raster error vs cost ({os.cpu_count()} cores, load {load:.1f})",
         fontsize=10,
     )
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

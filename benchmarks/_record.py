@@ -1,0 +1,158 @@
+"""What every benchmark record says about how it was made, and how it is written.
+
+A benchmark script starts a :class:`Run` first thing in ``main``, then writes its
+record with :meth:`Run.write_json` and its charts with :func:`save_figure`::
+
+    run = Run.start(__file__, argv)          # argv: main's argument list, or None
+    ...
+    run.write_json(out / "name.json", {"benchmark": "name", ...})
+    save_figure(fig, out / "name.png", dpi=120)
+
+Every record then carries (fields added after the script's own ones):
+
+* ``command`` — the command line that reproduces it from the repository root,
+  ``python benchmarks/<script>.py ARGS`` (shell-quoted), and ``argv`` / ``cwd``, the
+  exact ``sys.argv`` (or the list given to ``main``) and working folder of the run;
+* ``git_commit`` — the source commit (``+dirty`` with uncommitted changes), or null;
+* ``created_utc``, ``wall_s_total`` (s, from :meth:`Run.start` to the write);
+* ``machine`` — platform, CPU model, logical cores, memory (GB);
+* ``versions`` — Python, sulcus-lab and the numerical packages;
+* ``load_average_start`` / ``load_average_end`` — the 1, 5 and 15 minute load
+  averages when the run started and when the record was written (the machine is
+  shared: wall times are only comparable at similar load).
+
+Files are written atomically (a temporary sibling renamed into place): an interrupted
+run leaves the previous record, never half of one.
+
+Run the scripts as ``python benchmarks/<script>.py``: Python puts this folder first
+on ``sys.path``, so ``from _record import Run`` needs no path edit; the packages come
+from the installed project (``pip install -e .``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shlex
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from sulcus_lab.atomic import atomic_file, atomic_path
+from sulcus_lab.provenance import git_commit, machine, versions
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+
+
+def _cpu_model() -> str | None:
+    """The ``model name`` of the first CPU in ``/proc/cpuinfo`` (None elsewhere)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, value = line.partition(":")
+            if key.strip() == "model name":
+                return value.strip()
+    except OSError:
+        pass
+    return None
+
+
+def _memory_gb() -> float | None:
+    """Physical memory in GB (10^9 bytes), from ``sysconf`` (None if unavailable)."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 1e9
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def machine_info() -> dict[str, Any]:
+    """The machine: :func:`sulcus_lab.provenance.machine` plus CPU model, logical
+    cores (``os.cpu_count``, an int) and memory (GB)."""
+    return {
+        **machine(),
+        "cpu_model": _cpu_model(),
+        "cores": os.cpu_count(),
+        "memory_GB": _memory_gb(),
+    }
+
+
+def load_average() -> list[float]:
+    """The 1, 5 and 15 minute load averages (``os.getloadavg``)."""
+    return [float(x) for x in os.getloadavg()]
+
+
+def command_for(script: str | os.PathLike[str], args: Sequence[str]) -> str:
+    """``python benchmarks/<script>.py ARGS``: the script relative to the repository
+    root when it lies inside it (else as given), the arguments shell-quoted."""
+    path = Path(script).resolve()
+    try:
+        shown = path.relative_to(ROOT).as_posix()
+    except ValueError:
+        shown = str(script)
+    return shlex.join(["python", shown, *args])
+
+
+@dataclass
+class Run:
+    """One run of a benchmark script: its command line, start time and load."""
+
+    command: str
+    argv: list[str]
+    cwd: str
+    t0: float = field(default_factory=time.perf_counter)
+    load_start: list[float] = field(default_factory=load_average)
+
+    @classmethod
+    def start(cls, script: str | os.PathLike[str], argv: Sequence[str] | None) -> Run:
+        """The run of ``script`` with ``main(argv)``'s arguments (None: this
+        process's command line, ``sys.argv[1:]``)."""
+        args = list(sys.argv[1:] if argv is None else argv)
+        exact = list(sys.argv) if argv is None else [str(script), *args]
+        return cls(command_for(script, args), exact, os.getcwd())
+
+    def provenance(self) -> dict[str, Any]:
+        """The fields every record carries (see the module docstring)."""
+        return {
+            "command": self.command,
+            "argv": self.argv,
+            "cwd": self.cwd,
+            "git_commit": git_commit(),
+            "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+            "wall_s_total": time.perf_counter() - self.t0,
+            "machine": machine_info(),
+            "versions": versions(),
+            "load_average_start": self.load_start,
+            "load_average_end": load_average(),
+        }
+
+    def write_json(
+        self, path: str | os.PathLike[str], record: dict[str, Any], indent: int = 1
+    ) -> Path:
+        """Write ``record`` plus :meth:`provenance` as JSON to ``path`` atomically
+        (numpy scalars via ``float``); returns the path."""
+        return write_json(path, {**record, **self.provenance()}, indent=indent)
+
+
+def write_json(path: str | os.PathLike[str], data: Any, indent: int = 1) -> Path:
+    """Write ``data`` as JSON (and a final newline) to ``path`` atomically."""
+    path = Path(path)
+    with atomic_file(path) as fh:
+        json.dump(data, fh, indent=indent, default=float)
+        fh.write("\n")
+    return path
+
+
+def save_figure(fig: Any, path: str | os.PathLike[str], **savefig: Any) -> Path:
+    """Save a matplotlib figure to ``path`` atomically (format from the suffix),
+    then close it; returns the path."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format=path.suffix.lstrip(".") or "png", **savefig)
+    plt.close(fig)
+    return path
