@@ -1,38 +1,31 @@
-"""Benchmark: one full loading-unloading S-curve of the bent strip per B, and the
-family; errors of the two critical strains against Biot (0.456311) and the T point
-(0.354), against wall time.
+"""Benchmark: the continuation method on the bent strip, two studies that the family
+(``benchmarks/strip_family.py``) does not make.
 
-    python benchmarks/continuation.py [--quick] [--B 1e-7 --B 1e-8 ...] [--out DIR]
+1. Natural-parameter Newton in Delta against pseudo-arclength on a coarse strip mesh
+   (B = 1e-7): natural stepping must stop at the loading fold, where the arclength
+   branch turns.
+2. The loading-fold strain at X = 0 at B = 1e-10 for h_min = l_r/5, /10, /20
+   (l_r = B^(1/3); continuation stopped at the fold): how much refining the mesh at
+   the skin moves it.
 
-``--quick``: h_min = l_r/3 and B in {1e-7, 1e-8}; default h_min = l_r/10 and
-B in {1e-7, ..., 1e-12}. Writes benchmarks/results/continuation.json and .png (one
-point per B: a single run each, the runs being minutes long); with ``--out`` also
-DIR/branches.h5 and DIR/summary.json as ``sulcus-lab solve strip`` does, so that
-``sulcus-lab figures DIR`` draws Fig. 2.
+    python benchmarks/continuation.py [--quick] [--out DIR]
+
+Writes ``continuation.json`` (both studies, each row with unknowns and wall time) and
+``continuation.png`` (the fold strain against h_min). ``--quick``: the natural-vs-
+arclength comparison only, into ``continuation_quick.json``. The six-B family, its
+B -> 0 limits and Fig. 2 are recorded by ``benchmarks/strip_family.py``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from _record import RESULTS, Run, save_figure
 
-import matplotlib  # noqa: E402
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from solver.scenes import strip  # noqa: E402
-from sulcus_lab.atomic import atomic_file, atomic_path  # noqa: E402
-from sulcus_lab.branch_io import write_branches  # noqa: E402
-from sulcus_lab.provenance import machine, provenance, versions  # noqa: E402
-
-FAMILY = (1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12)
+from solver.scenes import strip
 
 
 def natural_vs_arclength(B: float = 1e-7) -> dict:
@@ -132,315 +125,47 @@ def mesh_ladder(B: float = 1e-10, factors=(5.0, 10.0, 20.0)) -> dict:
             }
         )
         print(json.dumps(rows[-1], default=float), flush=True)
-    return {"B": B, "rows": rows, "machine": machine(), "versions": versions()}
+    return {"B": B, "rows": rows}
+
+
+def chart(ladder: dict, path: Path) -> None:
+    """Loading-fold strain at X = 0 against h_min (log axis), one point per mesh."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [r for r in ladder["rows"] if "strain_X0" in r]
+    fig, ax = plt.subplots(figsize=(5, 4))
+    ax.semilogx([r["h_min"] for r in rows], [r["strain_X0"] for r in rows], "o-")
+    for r in rows:
+        ax.annotate(f"l_r/{r['h_min_factor']:g}", (r["h_min"], r["strain_X0"]),
+                    fontsize=7, textcoords="offset points", xytext=(4, 4))  # fmt: skip
+    ax.set_xlabel("h_min (slab thickness units)")
+    ax.set_ylabel("strain at X = 0 at the loading fold")
+    ax.set_title(f"strip, B = {ladder['B']:.0e}: mesh refinement at the skin")
+    ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    save_figure(fig, path, dpi=120)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--B", type=float, action="append")
-    ap.add_argument("--out", type=Path, default=None)
-    ap.add_argument("--max-wall", type=float, default=600.0, help="s per B")
-    ap.add_argument(
-        "--natural-only",
-        action="store_true",
-        help="only the natural-parameter vs arclength comparison",
-    )
-    ap.add_argument("--no-natural", action="store_true")
-    ap.add_argument("--tag", default="", help="suffix of the results files")
-    ap.add_argument(
-        "--merge",
-        type=Path,
-        nargs="+",
-        default=None,
-        help="merge the --out folders of earlier --tag runs (folder name = tag)",
-    )
-    ap.add_argument(
-        "--resume",
-        action="store_true",
-        help="with --merge: first resume the branches that did not complete",
-    )
-    ap.add_argument(
-        "--resample",
-        action="store_true",
-        help="with --merge: recompute the barrier samples from the stored states",
-    )
-    ap.add_argument(
-        "--mesh-ladder",
-        action="store_true",
-        help="only the loading-fold strain at B=1e-10 for h_min = l_r/5, /10, /20",
-    )
+    ap.add_argument("--quick", action="store_true", help="natural vs arclength only")
+    ap.add_argument("--out", type=Path, default=RESULTS, help="records folder")
     args = ap.parse_args(argv)
-    if args.mesh_ladder:
-        rec = mesh_ladder()
-        with atomic_file(
-            ROOT / "benchmarks" / "results" / "continuation_mesh.json"
-        ) as fh:
-            json.dump(rec, fh, indent=1, default=float)
-        return 0
-    if args.merge:
-        return merge(args)
-    nat = None if args.no_natural else natural_vs_arclength()
+    run = Run.start(__file__, argv)
+    nat = natural_vs_arclength()
     print(json.dumps(nat, default=float), flush=True)
-    if args.natural_only:
-        return 0
-    Bs = args.B or ([1e-7, 1e-8] if args.quick else list(FAMILY))
-    h_min_factor = 3.0 if args.quick else 10.0
-    rows = []
-    branches = []
-    t_all = time.perf_counter()
-    for B in Bs:
-        t0 = time.perf_counter()
-
-        def progress(done, total, msg, B=B):
-            print(f"  [{B:.0e}] {done:4d} {msg}", file=sys.stderr, flush=True)
-
-        res = strip.solve(
-            B=B,
-            h_min_factor=h_min_factor,
-            max_wall_s=args.max_wall,
-            progress=progress,
-        )
-        wall = time.perf_counter() - t0
-        br = res.branches[0]
-        branches.append(br)
-        s = res.summary()
-        lf = s["loading_fold_strain"][0]
-        uf = s["unloading_max_strain_free"][0]
-        us = s["unloading_strain_X0_smooth"][0]
-        rows.append(
-            {
-                "B": B,
-                "h_min": B ** (1 / 3) / h_min_factor,
-                "unknowns": br.n_unknowns,
-                "points": len(br.points),
-                "status": br.status,
-                "message": br.message,
-                "wall_time_s": wall,
-                "loading_fold_strain": lf,
-                "loading_fold_error": None if lf != lf else lf - strip.BIOT_STRAIN,
-                "unloading_max_strain_free": uf,
-                "unloading_error": None if uf != uf else uf - strip.T_POINT_STRAIN,
-                "unloading_strain_X0_smooth": us,
-                "energy_barrier": s["energy_barrier"],
-            }
-        )
-        print(json.dumps(rows[-1], default=float), flush=True)
-    family = strip.StripResult(branches, {"B": Bs, "h_min_factor": h_min_factor})
-    family.wall_time_s = time.perf_counter() - t_all
-    summ = family.summary()
-    out = {
-        "benchmark": "continuation",
-        "quick": args.quick,
-        "h_min_factor": h_min_factor,
-        "rows": rows,
-        "family_wall_time_s": family.wall_time_s,
-        "biot_limit": summ["biot_limit"],
-        "t_point_limit": summ["t_point_limit"],
-        "natural_vs_arclength": nat,
-        "machine": machine(),
-        "versions": versions(),
-    }
-    res_dir = ROOT / "benchmarks" / "results"
-    name = "continuation" + (f"_{args.tag}" if args.tag else "")
-    with atomic_file(res_dir / f"{name}.json") as fh:
-        json.dump(out, fh, indent=1, default=float)
-    chart(rows, h_min_factor, res_dir / f"{name}.png")
-    if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        prov = provenance(
-            parameters={"scene": "strip", "B": Bs, "h_min_factor": h_min_factor}
-        )
-        write_branches(args.out / "branches.h5", branches, provenance=prov)
-        with atomic_file(args.out / "summary.json") as fh:
-            json.dump(
-                {"summary": summ, "provenance": prov}, fh, indent=1, default=float
-            )
-    print(
-        json.dumps(
-            {k: out[k] for k in ("biot_limit", "t_point_limit", "family_wall_time_s")},
-            default=float,
-        )
-    )
+    record = {"benchmark": "continuation", "quick": args.quick,
+              "natural_vs_arclength": nat}  # fmt: skip
+    if not args.quick:
+        record["mesh_ladder"] = mesh_ladder()
+    name = "continuation_quick" if args.quick else "continuation"
+    run.write_json(args.out / f"{name}.json", record)
+    if not args.quick:
+        chart(record["mesh_ladder"], args.out / f"{name}.png")
     return 0
-
-
-def row_of(br) -> dict:
-    """The benchmark row of one branch (from its own analysis)."""
-    s = strip.StripResult([br], {}).summary()
-    lf = s["loading_fold_strain"][0]
-    uf = s["unloading_max_strain_free"][0]
-    hmf = (getattr(br, "restart", None) or {}).get("h_min_factor", float("nan"))
-    return {
-        "B": br.B,
-        "h_min": br.B ** (1 / 3) / float(hmf),
-        "unknowns": br.n_unknowns,
-        "points": len(br.points),
-        "status": br.status,
-        "message": br.message,
-        "wall_time_s": br.wall_time_s,
-        "loading_fold_strain": lf,
-        "loading_fold_error": None if lf != lf else lf - strip.BIOT_STRAIN,
-        "unloading_max_strain_free": uf,
-        "unloading_error": None if uf != uf else uf - strip.T_POINT_STRAIN,
-        "unloading_strain_X0_smooth": s["unloading_strain_X0_smooth"][0],
-        "energy_barrier": s["energy_barrier"],
-    }
-
-
-def resume(folder: Path, max_wall: float) -> None:
-    """Resume every branch of folder/branches.h5 that did not complete, from its
-    last stored point, and rewrite the folder."""
-    from sulcus_lab.branch_io import read_branches
-
-    branches = read_branches(folder / "branches.h5")
-    out = []
-    for br in branches:
-        if br.status != "complete" and getattr(br, "restart", None) is not None:
-            print(
-                f"resuming B={br.B:g} from Delta={br.points[-1].delta:.5f}",
-                file=sys.stderr,
-                flush=True,
-            )
-            br = strip.resume_strip(br.restart, -1, prior=br, max_wall_s=max_wall)
-        out.append(br)
-    prov = provenance(
-        parameters={"scene": "strip", "B": [b.B for b in out], "resumed": True}
-    )
-    write_branches(folder / "branches.h5", out, provenance=prov)
-
-
-def resample(br) -> None:
-    """Recompute the fixed-Delta barrier samples of a stored branch."""
-    r = br.restart
-    prob = strip.StripProblem(
-        strip.strip_mesh(
-            br.B,
-            W=float(r.get("W", strip.W_DEFAULT)),
-            h_min_factor=float(r["h_min_factor"]),
-            alpha=float(r["alpha"]),
-        ),
-        br.B,
-        element=str(r["element"]),
-        kappa=float(r["kappa"]),
-    )
-    states = list(
-        zip(
-            r["w"],
-            r["delta"],
-            r["tangent_w"],
-            r["tangent_delta"],
-            r["active"],
-            strict=True,
-        )
-    )
-    br.samples = strip.sample_branches(prob, br, states)
-
-
-def merge(args) -> int:
-    """Combine the --out folders of several tagged runs (rows recomputed from the
-    stored branches, so resumed branches count whole)."""
-    from sulcus_lab.branch_io import read_branches
-
-    res_dir = ROOT / "benchmarks" / "results"
-    branches, nat, hmf = [], None, None
-    for folder in args.merge:
-        if args.resume:
-            resume(folder, args.max_wall)
-        branches += read_branches(folder / "branches.h5")
-        rec_path = res_dir / f"continuation_{folder.name}.json"
-        if rec_path.exists():
-            rec = json.loads(rec_path.read_text())
-            nat = nat or rec.get("natural_vs_arclength")
-            hmf = rec["h_min_factor"]
-    branches.sort(key=lambda b: -b.B)
-    if hmf is None and getattr(branches[0], "restart", None) is not None:
-        hmf = float(branches[0].restart["h_min_factor"])
-    old = res_dir / "continuation.json"
-    if nat is None and old.exists():  # keep the comparison of an earlier record
-        nat = json.loads(old.read_text()).get("natural_vs_arclength")
-    if args.resample:
-        for b in branches:
-            print(f"resampling B={b.B:g}", file=sys.stderr, flush=True)
-            resample(b)
-    rows = [row_of(b) for b in branches]
-    family = strip.StripResult(
-        branches, {"B": [b.B for b in branches], "h_min_factor": hmf}
-    )
-    family.wall_time_s = sum(r["wall_time_s"] for r in rows)
-    summ = family.summary()
-    out = {
-        "benchmark": "continuation",
-        "quick": False,
-        "h_min_factor": hmf,
-        "rows": rows,
-        "family_wall_time_s": family.wall_time_s,
-        "family_wall_time_note": "sum of the per-B runs (two parallel processes)",
-        "biot_limit": summ["biot_limit"],
-        "t_point_limit": summ["t_point_limit"],
-        "unloading_strain_X0_smooth_limit": strip.extrapolate_B(
-            summ["B"], summ["unloading_strain_X0_smooth"], B_max=strip.FIT_B_MAX
-        ),
-        "natural_vs_arclength": nat,
-        "machine": machine(),
-        "versions": versions(),
-    }
-    with atomic_file(res_dir / "continuation.json") as fh:
-        json.dump(out, fh, indent=1, default=float)
-    chart(rows, hmf, res_dir / "continuation.png")
-    if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        prov = provenance(
-            parameters={
-                "scene": "strip",
-                "B": [b.B for b in branches],
-                "h_min_factor": hmf,
-            }
-        )
-        write_branches(args.out / "branches.h5", branches, provenance=prov)
-        with atomic_file(args.out / "summary.json") as fh:
-            json.dump(
-                {"summary": summ, "provenance": prov}, fh, indent=1, default=float
-            )
-    print(
-        json.dumps(
-            {
-                k: out[k]
-                for k in (
-                    "biot_limit",
-                    "t_point_limit",
-                    "unloading_strain_X0_smooth_limit",
-                    "family_wall_time_s",
-                )
-            },
-            default=float,
-        )
-    )
-    return 0
-
-
-def chart(rows, h_min_factor, path: Path) -> None:
-    fig, ax = plt.subplots(figsize=(6, 4.5))
-    for key, mk, lab in (
-        ("loading_fold_error", "o", "|loading-fold strain − 0.456|"),
-        ("unloading_error", "s", "|unloading max free strain − 0.354|"),
-    ):
-        t = [r["wall_time_s"] for r in rows if r[key] is not None]
-        e = [abs(r[key]) for r in rows if r[key] is not None]
-        ax.loglog(t, e, mk + "-", label=lab)
-        for r in rows:
-            if r[key] is not None:
-                ax.annotate(
-                    f"{r['B']:.0e}", (r["wall_time_s"], abs(r[key])), fontsize=6
-                )
-    ax.set_xlabel("wall time of one S-curve (s)")
-    ax.set_ylabel("strain error")
-    ax.set_title(f"strip continuation, h_min = l_r/{h_min_factor:g}")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
 
 
 if __name__ == "__main__":

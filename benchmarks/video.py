@@ -1,14 +1,22 @@
 """Raster extraction speed against the bare decode rate, and width error against time.
 
 1. Rate: frames/s of :func:`analysis.raster.extract_raster` (decode + sample the raster
-   line + linearize) against a bare ``cv2.VideoCapture.read`` loop over the same file in
-   the same run (medians of repeats). Goal: ratio >= 0.8. Files: sample-a's caustic.avi
-   (8-bit MJPG, 320x240) and a synthetic 16-bit FFV1 record (320x240).
-2. Speed against accuracy: on a synthetic noisy record with a known shadow width, the
-   RMS width error against the wall time of extraction + features, one point per
-   number of averaged parallel lines (the method's resolution knob).
+   line + linearize) against a bare decode loop over the same record in the same run
+   (medians of repeats; ``cv2.VideoCapture.read`` for a video file, ``cv2.imread`` per
+   frame for a PNG folder). Goal: ratio >= 0.8. Records: sample-a's caustic.avi (8-bit
+   MJPG, 320x240, bundled in ``sulcus_lab/data``) and a synthetic 16-bit PNG sequence
+   (320x240, the digital twin's 16-bit format).
+2. Speed against accuracy: on a synthetic noisy 8-bit FFV1 record of one sulcus state,
+   the RMS shadow-width error against the wall time of extraction + features, one
+   point per number of averaged parallel lines (the method's resolution knob). The
+   true width is that of the noise-free, unblurred irradiance sampled every 1 um.
 
-    python benchmarks/video.py [--quick]
+The synthetic records come from the digital twin's generator: the analytic caustic
+(:class:`sulcus_lab.synth_caustic.CausticModel`) seen through its camera model
+(:class:`sulcus_lab.synth_video.Camera`: exposure, dark level, blur, read and shot
+noise, bit depth) and written by :func:`sulcus_lab.synth_video.write_record`.
+
+    python benchmarks/video.py [--quick] [--out DIR]
 
 Writes benchmarks/results/video.json and video.png.
 """
@@ -16,52 +24,34 @@ Writes benchmarks/results/video.json and video.png.
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
+from _record import RESULTS, ROOT, Run, save_figure
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tests" / "analysis"))
+from analysis.caustic import shadow_table
+from analysis.raster import extract_raster
+from sulcus_lab.synth_caustic import CausticModel
+from sulcus_lab.synth_video import Camera, write_record
 
-from synthetic_video import (  # noqa: E402
-    caustic_profile,
-    frame_from_profile,
-    shadow_width_mm,
-    write_video,
-)
-
-from analysis.caustic import shadow_table  # noqa: E402
-from analysis.raster import extract_raster  # noqa: E402
-from sulcus_lab.provenance import machine, versions  # noqa: E402
-
-SAMPLE = Path("/work/shared/experiments/sample-a/caustic.avi")
-if not SAMPLE.exists():
-    SAMPLE = ROOT / "sulcus_lab" / "data" / "sample-a" / "caustic.avi"
+SAMPLE = ROOT / "sulcus_lab" / "data" / "sample-a" / "caustic.avi"
+MODEL = CausticModel()
+SHADOW_HALF_WIDTH_MM = 1.2  # w of the accuracy study's state (the model's formation w)
 
 
 def bare_decode(path: Path) -> int:
-    """Frames read by the plain OpenCV loop (default conversion)."""
+    """Frames decoded by the plain OpenCV loop: ``VideoCapture.read`` (default
+    conversion) for a file, ``imread(IMREAD_UNCHANGED)`` of every PNG of a folder."""
+    if path.is_dir():
+        n = 0
+        for f in sorted(path.glob("*.png")):
+            if cv2.imread(str(f), cv2.IMREAD_UNCHANGED) is not None:
+                n += 1
+        return n
     cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
-    n = 0
-    while True:
-        ok, _ = cap.read()
-        if not ok:
-            break
-        n += 1
-    cap.release()
-    return n
-
-
-def bare_decode_16(path: Path) -> int:
-    """Plain loop with conversion off, as a 16-bit record must be read."""
-    cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
-    cap.set(cv2.CAP_PROP_CONVERT_RGB, 0)
     n = 0
     while True:
         ok, _ = cap.read()
@@ -81,21 +71,21 @@ def median_rate(fn, repeats: int) -> tuple[float, int]:
     return n / float(np.median(times)), n
 
 
-def rates(path: Path, line, axis, mm_per_px, repeats: int, sixteen: bool) -> dict:
+def rates(path: Path, line, axis, mm_per_px, repeats: int, **camera) -> dict:
     """Decode and raster rates, interleaved so that load drifts hit both alike; the
-    ratio is the median of the per-pair ratios."""
-    decode = bare_decode_16 if sixteen else bare_decode
+    ratio is the median of the per-pair ratios (``camera``: extract_raster's
+    linearization keywords)."""
     dec, ras = [], []
     for _ in range(repeats):
         t = time.perf_counter()
-        n = decode(path)
+        n = bare_decode(path)
         dec.append(n / (time.perf_counter() - t))
         t = time.perf_counter()
-        m = extract_raster(path, line, axis, mm_per_px).n_frames
+        m = extract_raster(path, line, axis, mm_per_px, **camera).n_frames
         ras.append(m / (time.perf_counter() - t))
     dec, ras = np.array(dec), np.array(ras)
     return {
-        "file": str(path),
+        "file": str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else path.name,
         "frames": int(n),
         "decode_fps": float(np.median(dec)),
         "raster_fps": float(np.median(ras)),
@@ -105,43 +95,44 @@ def rates(path: Path, line, axis, mm_per_px, repeats: int, sixteen: bool) -> dic
     }
 
 
-def synthetic_16bit(folder: Path, n: int) -> Path:
-    rng = np.random.default_rng(5)
-    shape, axis = (240, 320), (160.0, 120.0)
-
-    def prof(x):
-        return caustic_profile(x, shadow=True, peak_mm=1.0, peak_sigma_mm=0.15)
-
-    base = frame_from_profile(prof, shape, axis, 0.02, dtype=np.uint16)
-    frames = [
-        np.clip(base + rng.normal(0, 300, shape), 0, 65535).astype(np.uint16)
-        for _ in range(n)
-    ]
-    return write_video(folder / "caustic16.avi", frames, "FFV1")
+def record_frames(camera: Camera, w_mm: float, n: int, rng) -> list[np.ndarray]:
+    """``n`` recorded frames of the analytic caustic with shadow half-width ``w_mm``
+    (the same state, fresh noise in each), scaled so the smooth state's peak is 1."""
+    x, _ = camera.screen_coordinates()
+    irradiance = MODEL.irradiance(x, w_mm) / MODEL.peak_smooth()
+    return [camera.record(irradiance, rng) for _ in range(n)]
 
 
-def accuracy(folder: Path, n_frames: int, repeats: int) -> list[dict]:
-    rng = np.random.default_rng(6)
-    shape, axis, mm_per_px = (120, 320), (160.0, 60.0), 0.05
-    peak, sigma = 1.2, 0.15
-    want = shadow_width_mm(peak, sigma)
+def synthetic_16bit(folder: Path, n: int) -> tuple[Path, Camera]:
+    """A 16-bit PNG sequence of ``n`` frames (320x240) with a shadow."""
+    cam = Camera(mm_per_px=0.02, bit_depth=16, saturation_level=65535)
+    frames = record_frames(cam, 1.0, n, np.random.default_rng(5))
+    return folder / write_record(frames, folder / "caustic16", cam, 10.0), cam
 
-    def prof(x):
-        return caustic_profile(x, shadow=True, peak_mm=peak, peak_sigma_mm=sigma)
 
-    frames = [
-        frame_from_profile(prof, shape, axis, mm_per_px, rng=rng, noise=0.06)
-        for _ in range(n_frames)
-    ]
-    path = write_video(folder / "noisy.avi", frames, "FFV1")
+def true_width_mm(w_mm: float) -> float:
+    """Width the feature extractor gives on the noise-free, unblurred irradiance of
+    shadow half-width ``w_mm``, sampled every 1 um over +-8 mm."""
+    x = np.arange(-8.0, 8.0 + 5e-4, 1e-3)
+    profile = MODEL.irradiance(x, w_mm) / MODEL.peak_smooth()
+    return float(shadow_table(profile, x)["width_mm"].iloc[0])
+
+
+def accuracy(folder: Path, n_frames: int, repeats: int) -> tuple[list[dict], float]:
+    """(rows, true width): RMS width error and wall time per number of lines."""
+    cam = Camera(width_px=320, height_px=120, mm_per_px=0.05, axis_px=(160.0, 60.0),
+                 line_half_length_px=155.0, codec="FFV1")  # fmt: skip
+    want = true_width_mm(SHADOW_HALF_WIDTH_MM)
+    frames = record_frames(cam, SHADOW_HALF_WIDTH_MM, n_frames,
+                           np.random.default_rng(6))  # fmt: skip
+    path = folder / write_record(frames, folder / "noisy.avi", cam, 10.0)
     rows = []
     for n_lines in (1, 2, 4, 8, 16, 32):
         times = []
         for _ in range(repeats):
             t = time.perf_counter()
-            r = extract_raster(
-                path, [[2, 60], [317, 60]], axis, mm_per_px, n_lines=n_lines
-            )
+            r = extract_raster(path, cam.raster_line_px(), cam.axis_px, cam.mm_per_px,
+                               n_lines=n_lines)  # fmt: skip
             tab = shadow_table(r.profiles, r.x_mm)
             times.append(time.perf_counter() - t)
         err = tab["width_mm"].to_numpy() - want
@@ -154,7 +145,7 @@ def accuracy(folder: Path, n_frames: int, repeats: int) -> list[dict]:
                 "detected_fraction": float(tab["shows_shadow"].mean()),
             }
         )
-    return rows
+    return rows, want
 
 
 def chart(rows: list[dict], path: Path) -> None:
@@ -179,43 +170,33 @@ def chart(rows: list[dict], path: Path) -> None:
     ax.set_ylabel("RMS shadow-width error (mm)")
     ax.set_title("raster line averaging: accuracy vs time")
     ax.grid(alpha=0.3, which="both")
-    fig.savefig(path, dpi=150, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, path, dpi=150, bbox_inches="tight")
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repeats and frames")
+    ap.add_argument("--out", type=Path, default=RESULTS, help="records folder")
     args = ap.parse_args(argv)
+    run = Run.start(__file__, argv)
     repeats = 3 if args.quick else 15
-    out = ROOT / "benchmarks" / "results"
-    out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        sample = rates(
-            SAMPLE,
-            [[20, 120], [300, 120]],
-            [160, 120],
-            0.15,
-            3 * repeats,
-            sixteen=False,
-        )
-        big = synthetic_16bit(tmp, 20 if args.quick else 40)
-        sixteen = rates(
-            big, [[10, 120], [310, 120]], [160, 120], 0.02, repeats, sixteen=True
-        )
-        acc = accuracy(tmp, 20 if args.quick else 60, 3 if args.quick else 5)
+        sample = rates(SAMPLE, [[20, 120], [300, 120]], [160, 120], 0.15, 3 * repeats)
+        big, cam = synthetic_16bit(tmp, 20 if args.quick else 40)
+        sixteen = rates(big, cam.raster_line_px(), cam.axis_px, cam.mm_per_px,
+                        repeats, saturation_level=cam.saturation_level)  # fmt: skip
+        acc, want = accuracy(tmp, 20 if args.quick else 60, 3 if args.quick else 5)
     result = {
         "benchmark": "video",
         "quick": args.quick,
         "goal": "raster_fps / decode_fps >= 0.8",
-        "rate": {"sample_a_mjpg_8bit": sample, "synthetic_ffv1_16bit": sixteen},
+        "rate": {"sample_a_mjpg_8bit": sample, "synthetic_png_16bit": sixteen},
+        "true_width_mm": want,
         "accuracy_vs_time": acc,
-        "machine": machine(),
-        "versions": versions(),
     }
-    (out / "video.json").write_text(json.dumps(result, indent=1))
-    chart(acc, out / "video.png")
+    run.write_json(args.out / "video.json", result)
+    chart(acc, args.out / "video.png")
     for name, r in result["rate"].items():
         print(
             f"{name}: decode {r['decode_fps']:.0f} fps, raster {r['raster_fps']:.0f}"
