@@ -36,7 +36,7 @@ import os
 import shlex
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -130,18 +130,29 @@ class Run:
         }
 
     def write_json(
-        self, path: str | os.PathLike[str], record: dict[str, Any], indent: int = 1
+        self,
+        path: str | os.PathLike[str],
+        record: dict[str, Any],
+        indent: int = 1,
+        default: Callable[[Any], Any] = float,
     ) -> Path:
         """Write ``record`` plus :meth:`provenance` as JSON to ``path`` atomically
-        (numpy scalars via ``float``); returns the path."""
-        return write_json(path, {**record, **self.provenance()}, indent=indent)
+        (objects JSON cannot hold through ``default``); returns the path."""
+        data = {**record, **self.provenance()}
+        return write_json(path, data, indent=indent, default=default)
 
 
-def write_json(path: str | os.PathLike[str], data: Any, indent: int = 1) -> Path:
-    """Write ``data`` as JSON (and a final newline) to ``path`` atomically."""
+def write_json(
+    path: str | os.PathLike[str],
+    data: Any,
+    indent: int = 1,
+    default: Callable[[Any], Any] = float,
+) -> Path:
+    """Write ``data`` as JSON (and a final newline) to ``path`` atomically; objects
+    JSON cannot hold go through ``default`` (numpy scalars: ``float``)."""
     path = Path(path)
     with atomic_file(path) as fh:
-        json.dump(data, fh, indent=indent, default=float)
+        json.dump(data, fh, indent=indent, default=default)
         fh.write("\n")
     return path
 

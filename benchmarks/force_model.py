@@ -22,26 +22,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from _record import RESULTS, ROOT, Run, save_figure
 
-HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
-sys.path.insert(0, str(HERE.parent))
+from sulcus_lab.branch_io import read_branches
+from sulcus_lab.compare import branch_data, pick_branch
+from sulcus_lab.force_model import branch_force_model
+from sulcus_lab.mapping import SMOOTH, SULCUS, BranchData
 
-from sulcus_lab.atomic import atomic_file, atomic_path  # noqa: E402
-from sulcus_lab.branch_io import read_branches  # noqa: E402
-from sulcus_lab.compare import branch_data, pick_branch  # noqa: E402
-from sulcus_lab.force_model import branch_force_model  # noqa: E402
-from sulcus_lab.mapping import SMOOTH, SULCUS, BranchData  # noqa: E402
-from sulcus_lab.provenance import machine, versions  # noqa: E402
-
-BUNDLED = HERE.parent / "sulcus_lab" / "data" / "strip-1e-11" / "branches.h5"
-RESULTS = HERE / "results"
+BUNDLED = ROOT / "sulcus_lab" / "data" / "strip-1e-11" / "branches.h5"
 
 
 def held_out(labels: np.ndarray) -> np.ndarray:
@@ -181,9 +174,7 @@ def plot(path: Path, bd: BranchData, record: dict, length_mm: float) -> None:
     ax2.set_ylabel("|F_model - F| at held-out points")
     ax2.legend(fontsize=6, ncol=2)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=150, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=150)
 
 
 def fits(path: Path, exp_dir: Path, length_mm: float) -> dict:
@@ -265,6 +256,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=RESULTS)
     ap.add_argument("--experiment", type=Path, default=None)
     args = ap.parse_args(argv)
+    run = Run.start(__file__, argv)
     paths = args.branches or [BUNDLED]
     for path in paths:
         if not path.is_file():
@@ -288,15 +280,7 @@ def main(argv: list[str] | None = None) -> int:
         else ("undecided")
     )
     record = {
-        "command": shlex.join(
-            [
-                "python",
-                "benchmarks/force_model.py",
-                *(sys.argv[1:] if argv is None else argv),
-            ]
-        ),
-        "machine": machine(),
-        "versions": versions(),
+        "benchmark": "force_model",
         "diagrams": diagrams,
         "choice": choice,
         "why": "hermite when its held-out max and RMS errors on the smooth branch "
@@ -304,9 +288,7 @@ def main(argv: list[str] | None = None) -> int:
         "diagram; it needs no extra solves",
         "wall_time_s": time.perf_counter() - t0,
     }
-    args.out.mkdir(parents=True, exist_ok=True)
-    with atomic_file(args.out / "force_model.json") as fh:
-        json.dump(record, fh, indent=1)
+    run.write_json(args.out / "force_model.json", record)
     plot(args.out / "force_model.png", first_bd, diagrams[0], args.length_mm)
     print(
         json.dumps(

@@ -29,11 +29,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from sulcus_lab.provenance import machine, versions  # noqa: E402
+from _record import RESULTS, Run
 
 DEFAULT_B = (1e-4, 1e-5, 1e-6, 1e-7)
 
@@ -93,12 +89,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--B", type=float, action="append", default=None)
     ap.add_argument("--max-steps", type=int, default=12)
     ap.add_argument("--repeats", type=int, default=2)
-    ap.add_argument(
-        "--out", type=Path, default=ROOT / "benchmarks/results/jobs_scaling.json"
-    )
+    ap.add_argument("--out", type=Path, default=RESULTS / "jobs_scaling.json")
     args = ap.parse_args(argv)
+    run = Run.start(__file__, argv)
     Bs = list(args.B or DEFAULT_B)
-    load_before = os.getloadavg()
     rounds = []
     with tempfile.TemporaryDirectory(prefix="jobs-scaling-") as tmp:
         for r in range(args.repeats):
@@ -106,9 +100,10 @@ def main(argv: list[str] | None = None) -> int:
             for jobs in (1, 2):
                 out = Path(tmp) / f"round{r}-jobs{jobs}"
                 cmd = solve_command(Bs, args.max_steps, jobs, out)
-                row[f"jobs_{jobs}"] = run = timed_run(cmd, out)
+                row[f"jobs_{jobs}"] = timed = timed_run(cmd, out)
                 print(
-                    f"round {r} --jobs {jobs}: {run['wall_time_s']:.1f} s", flush=True
+                    f"round {r} --jobs {jobs}: {timed['wall_time_s']:.1f} s",
+                    flush=True,
                 )
             same = row["jobs_1"].pop("numbers") == row["jobs_2"].pop("numbers")
             row["same_numbers"] = same
@@ -120,22 +115,14 @@ def main(argv: list[str] | None = None) -> int:
     doc = {
         "benchmark": "jobs_scaling",
         "what": "wall time of one strip family, --jobs 1 vs --jobs 2 (same work)",
-        "command": " ".join([sys.executable, *sys.argv])
-        if argv is None
-        else " ".join([sys.executable, __file__, *argv]),
         "solve_command": " ".join(solve_command(Bs, args.max_steps, 2, Path("DIR"))),
         "B": Bs,
         "max_steps": args.max_steps,
         "rounds": rounds,
         "ratio_median": statistics.median(ratios),
         "same_numbers": all(r["same_numbers"] for r in rounds),
-        "load_average_before": load_before,
-        "load_average_after": os.getloadavg(),
-        "machine": machine(),
-        "versions": versions(),
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(doc, indent=1) + "\n")
+    run.write_json(args.out, doc)
     print(
         f"median ratio t(--jobs 1) / t(--jobs 2) = {doc['ratio_median']:.2f} "
         f"over {len(ratios)} round(s); same numbers: {doc['same_numbers']}; "

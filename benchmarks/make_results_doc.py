@@ -481,6 +481,14 @@ def check(doc_path: Path, template_path: Path, results: Path) -> list[str]:
     return mismatches(doc, expected)
 
 
+def write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically (a temporary sibling renamed)."""
+    from sulcus_lab.atomic import atomic_file
+
+    with atomic_file(path) as fh:
+        fh.write(text)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Write the doc atomically, or with ``--check`` report its mismatches."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -504,11 +512,7 @@ def main(argv: list[str] | None = None) -> int:
         for p in exc.problems:
             print(f"  {p}", file=sys.stderr)
         return 2
-    sys.path.insert(0, str(ROOT))
-    from sulcus_lab.atomic import atomic_file
-
-    with atomic_file(args.out) as fh:
-        fh.write(text)
+    write_text(args.out, text)
     print(f"wrote {args.out}")
     return 0
 

@@ -32,8 +32,8 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
+from _record import RESULTS, ROOT, Run
 
-ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "sulcus_lab" / "data" / "sample-a"
 DIAGRAM = ROOT / "sulcus_lab" / "data" / "strip-1e-11" / "branches.h5"
 TRUTH = ROOT / "tests" / "data" / "sample-a.truth.json"
@@ -169,26 +169,19 @@ def run(work: Path) -> dict:
 def main(argv: list[str] | None = None) -> int:
     """Run the sample and write ``sample_a.json`` atomically."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
+    ap.add_argument("--out", type=Path, default=RESULTS, help="records folder")
     args = ap.parse_args(argv)
-    from sulcus_lab.atomic import atomic_file
-    from sulcus_lab.provenance import machine, versions
-
+    recording = Run.start(__file__, argv)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         body = run(Path(tmp))
     record = {
         "benchmark": "sample_a",
-        "command": " ".join([Path(sys.executable).name, *sys.argv]),
         **body,
         "total_wall_s": time.perf_counter() - t0,
         "note": "one run of each command on a shared 2-core machine",
-        "machine": machine(),
-        "versions": versions(),
     }
-    path = args.out / "sample_a.json"
-    with atomic_file(path) as fh:
-        json.dump(record, fh, indent=1, default=float)
+    path = recording.write_json(args.out / "sample_a.json", record)
     print(f"wrote {path} in {record['total_wall_s']:.1f} s")
     return 0
 

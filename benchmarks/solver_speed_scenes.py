@@ -23,7 +23,8 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from _record import RESULTS, Run
+
 SOLVERS = ("superlu-colamd", "pardiso")
 
 
@@ -37,8 +38,7 @@ def run_scene(scene: str, quick: bool) -> dict:
         out = {"critical_stretch": r.critical_stretch, "error": r.error,
                "unknowns": r.n_unknowns}  # fmt: skip
     else:
-        sys.path.insert(0, str(ROOT / "benchmarks"))
-        from halfspace import FULL, QUICK
+        from halfspace import FULL, QUICK  # the sibling benchmark's ladders
 
         from solver.scenes import halfspace
 
@@ -52,15 +52,14 @@ def run_scene(scene: str, quick: bool) -> dict:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="Biot nx = 8, quick ladder")
-    ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
+    ap.add_argument("--out", type=Path, default=RESULTS, help="records folder")
     ap.add_argument("--scene", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.scene:
         print(json.dumps(run_scene(args.scene, args.quick), default=float))
         return 0
+    run = Run.start(__file__, argv)
     from solver.linsolve import available_backends
-    from sulcus_lab.atomic import atomic_file
-    from sulcus_lab.provenance import machine, versions
 
     rows = []
     for scene in ("biot", "halfspace"):
@@ -86,18 +85,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{scene}: {json.dumps(res, default=float)} speed-up {ratio}")
     record = {
         "benchmark": "solver_speed_scenes",
-        "command": " ".join([Path(sys.executable).name, *sys.argv]),
         "mode": "quick" if args.quick else "full",
         "rows": rows,
         "note": "one run each, in one session, on a shared 2-core machine",
-        "load_average_at_end": list(os.getloadavg()),
-        "machine": machine(),
-        "versions": versions(),
     }
     name = "solver_speed_scenes_quick" if args.quick else "solver_speed_scenes"
-    args.out.mkdir(parents=True, exist_ok=True)
-    with atomic_file(args.out / f"{name}.json") as fh:
-        json.dump(record, fh, indent=2, default=float)
+    run.write_json(args.out / f"{name}.json", record, indent=2)
     return 0
 
 

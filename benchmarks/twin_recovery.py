@@ -34,7 +34,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 import tempfile
 import time
 import traceback
@@ -43,27 +42,22 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _record import RESULTS, Run, save_figure
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from analysis.errors import ExperimentError  # noqa: E402
-from sulcus_lab import stages_video  # noqa: E402
-from sulcus_lab.compare import measured_force_from_results  # noqa: E402
-from sulcus_lab.errors import PipelineInputError  # noqa: E402
-from sulcus_lab.forcefit import fit_force  # noqa: E402
-from sulcus_lab.h5io import read_h5  # noqa: E402
-from sulcus_lab.process import (  # noqa: E402
+from analysis.errors import ExperimentError
+from sulcus_lab import stages_video
+from sulcus_lab.compare import measured_force_from_results
+from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.forcefit import fit_force
+from sulcus_lab.h5io import read_h5
+from sulcus_lab.process import (
     BUILTIN_STAGES,
     Stage,
     StageOutput,
     process_folder,
 )
-from sulcus_lab.provenance import machine, versions  # noqa: E402
-from sulcus_lab.synth import make_twin  # noqa: E402
+from sulcus_lab.synth import make_twin
 
-RESULTS = ROOT / "benchmarks" / "results"
 NAME = "twin_recovery"
 
 #: Tolerances of issue 7 and brief H, in the units of each error.
@@ -368,8 +362,7 @@ def chart(records: list[dict], path: Path) -> None:
     ax1.set_ylabel("worst |error| / tolerance of the twin")
     ax1.set_title("per twin: worst error vs processing time")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def _finite_json(x: Any) -> Any:
@@ -416,6 +409,7 @@ def main(argv: list[str] | None = None) -> int:
         "--replot", action="store_true", help="redraw the chart from the results json"
     )
     args = ap.parse_args(argv)
+    run = Run.start(__file__, argv)
     if args.replot:
         doc = json.loads(
             (args.out / f"{NAME}.json").read_text(),
@@ -453,8 +447,6 @@ def main(argv: list[str] | None = None) -> int:
     proc = np.array([r["process_s"] for r in records])
     doc = {
         "benchmark": NAME,
-        "command": "python benchmarks/twin_recovery.py "
-        + " ".join(sys.argv[1:] if argv is None else argv),
         "n_twins": len(records),
         "seeds": seeds,
         "misalign": args.misalign,
@@ -470,13 +462,8 @@ def main(argv: list[str] | None = None) -> int:
         },
         "wall_s": wall,
         "twins": records,
-        "machine": machine(),
-        "versions": versions(),
     }
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / f"{NAME}.json").write_text(
-        json.dumps(_finite_json(doc), indent=1, default=str) + "\n"
-    )
+    run.write_json(args.out / f"{NAME}.json", _finite_json(doc), default=str)
     chart(records, args.out / f"{NAME}.png")
     for key, v in summary.items():
         print(f"{key}: {v}")

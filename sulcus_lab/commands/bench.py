@@ -29,7 +29,7 @@ BENCHMARKS = (
     "halfspace",
     "continuation",
     "critical_strains",
-    "optics",
+    "optics_speed",
     "video",
     "twin_recovery",
 )
