@@ -164,6 +164,199 @@ def _check_index(value: float, what: str) -> float:
     return v
 
 
+def _facet_normals(e: np.ndarray) -> np.ndarray:
+    """Unit normals (e_y, -e_x) / |e| of segment vectors ``e`` (outward for a
+    counter-clockwise polygon)."""
+    h = np.hypot(e[:, 0], e[:, 1])
+    return np.column_stack([e[:, 1] / h, -e[:, 0] / h])
+
+
+@dataclass
+class _Segments:
+    """Segments gathered part by part before stacking (the columns of
+    :class:`CompiledScene`), with the next free smooth-piece code, the circles, the
+    polygon of each body (None for a circle or an opaque part), each body's index
+    and every part's points (for the bounds)."""
+
+    columns: dict[str, list] = field(
+        default_factory=lambda: {k: [] for k in SEGMENT_COLUMNS}
+    )
+    next_piece: int = 0
+    circ: dict[str, list] = field(
+        default_factory=lambda: {"c": [], "r": [], "b": [], "p": [], "l": []}
+    )
+    polys: list = field(default_factory=list)
+    n_body: list = field(default_factory=list)
+    all_pts: list = field(default_factory=list)
+
+    def add(self, **cols: np.ndarray) -> None:
+        """Append one part's segments (every column of :data:`SEGMENT_COLUMNS`)."""
+        for k in SEGMENT_COLUMNS:
+            self.columns[k].append(cols[k])
+
+    def add_straight(self, A, e, f, kind: int, body: int, label: int) -> None:
+        """Append straight segments (facet normal ``f`` at both ends, no curvature)
+        of one smooth piece."""
+        m = len(e)
+        zero = np.zeros(len(f))
+        piece = np.full(m, self.next_piece)
+        self.add(A=A, E=e, N0=f, N1=f, G0=zero, G1=zero.copy(), F=f,
+                 kind=np.full(m, kind), body=np.full(m, body), piece=piece,
+                 label=np.full(m, label))  # fmt: skip
+        self.next_piece += 1
+
+
+SEGMENT_COLUMNS = ("A", "E", "N0", "N1", "G0", "G1", "F", "kind", "body", "piece",
+                   "label")  # fmt: skip
+
+
+def _add_circle(seg: _Segments, ib: int, b: CircleBody, what: str) -> None:
+    """An exact circle body: no segments, one smooth piece."""
+    r = float(b.radius)
+    c = np.asarray(b.center, dtype=float)
+    if not (np.isfinite(r) and r > 0) or c.shape != (2,):
+        raise OpticsInputError(
+            f"{what}: radius must be positive and center an (x, y) pair, got "
+            f"radius={b.radius!r}, center={b.center!r}"
+        )
+    seg.circ["c"].append(c)
+    seg.circ["r"].append(r)
+    seg.circ["b"].append(ib)
+    seg.circ["p"].append(seg.next_piece)
+    seg.circ["l"].append(int(b.labels) | LABEL_BODY)
+    seg.next_piece += 1
+    seg.polys.append(None)
+    seg.all_pts.append(np.array([c - r, c + r]))
+
+
+def _add_polygon(
+    seg: _Segments, ib: int, b: PolygonBody, what: str, validate: bool
+) -> None:
+    """A refracting polygon, made counter-clockwise (its per-segment labels
+    re-ordered to match), with the smoothed end normals and slopes of
+    :func:`optics.geometry.smooth_boundary`."""
+    p = as_polygon(b.points, what)
+    flip = not np.array_equal(oriented_ccw(p), p)
+    p = oriented_ccw(p)
+    if validate:
+        validate_simple(p, what)
+    sb = smooth_boundary(p, b.corner_deg, b.smooth)
+    m = len(p)
+    seg_e = np.roll(p, -1, axis=0) - p
+    lab = np.zeros(m, dtype=np.int64)
+    if b.labels is not None:
+        lab = np.asarray(b.labels, dtype=np.int64)
+        if lab.shape != (m,):
+            raise OpticsInputError(
+                f"{what}: labels must have one entry per segment ({m}), got "
+                f"shape {lab.shape}"
+            )
+        if flip:  # segment j of the reversed polygon is old segment m-2-j
+            lab = np.roll(lab[::-1], -1)
+    seg.add(A=p, E=seg_e, N0=sb.normal_start, N1=sb.normal_end, G0=sb.slope_start,
+            G1=sb.slope_end, F=_facet_normals(seg_e), kind=np.full(m, REFRACT),
+            body=np.full(m, ib), piece=sb.piece + seg.next_piece,
+            label=lab | LABEL_BODY)  # fmt: skip
+    seg.next_piece += int(sb.piece.max()) + 1
+    seg.polys.append(p)
+    seg.all_pts.append(p)
+
+
+def _add_slit(seg: _Segments, k: int, s: Slit, n_bodies: int) -> None:
+    """A slit: an open polyline inside a polygon body, one smooth piece."""
+    what = f"slit {k} ({s.name})"
+    q = np.asarray(s.points, dtype=float)
+    if q.ndim != 2 or q.shape[1] != 2 or len(q) < 2 or not np.all(np.isfinite(q)):
+        raise OpticsInputError(f"{what}: expected a finite (k >= 2, 2) polyline")
+    if not (0 <= s.body < n_bodies) or seg.polys[s.body] is None:
+        raise OpticsInputError(
+            f"{what}: body index {s.body} is not a polygon body of the scene"
+        )
+    e = np.diff(q, axis=0)
+    h = np.hypot(e[:, 0], e[:, 1])
+    if np.any(h == 0):
+        raise OpticsInputError(f"{what}: repeated points")
+    seg.add_straight(q[:-1], e, _facet_normals(e), SLIT, s.body,
+                     LABEL_SLIT | LABEL_SULCUS)  # fmt: skip
+    seg.all_pts.append(q)
+
+
+def _add_opaque(seg: _Segments, k: int, o: OpaqueBody) -> None:
+    """An opaque polygon (counter-clockwise), one smooth piece, body -1."""
+    p = oriented_ccw(as_polygon(o.points, f"opaque {k} ({o.name})"))
+    e = np.roll(p, -1, axis=0) - p
+    seg.add_straight(p, e, _facet_normals(e), OPAQUE, -1, LABEL_OPAQUE)
+    seg.polys.append(None)
+    seg.all_pts.append(p)
+
+
+def _stack(lst: list, shape_tail=(2,), dtype=float) -> np.ndarray:
+    """Concatenate the parts' arrays of one column (empty: shape (0, *tail))."""
+    if not lst:
+        return np.zeros((0, *shape_tail), dtype=dtype)
+    return np.concatenate(lst).astype(dtype)
+
+
+def _stacked_columns(seg: _Segments) -> dict[str, np.ndarray]:
+    """The segment columns as arrays, with the end-normal angles θ0 = atan2(N0)
+    and Δθ = atan2(N1) - θ0 wrapped into [-π, π)."""
+    c = seg.columns
+    out = {k: _stack(c[k]) for k in ("A", "E", "N0", "N1", "F")}
+    out |= {k: _stack(c[k], (), float) for k in ("G0", "G1")}
+    out |= {k: _stack(c[k], (), np.int64) for k in ("kind", "body", "piece", "label")}
+    N0, N1 = out["N0"], out["N1"]
+    out["TH0"] = np.arctan2(N0[:, 1], N0[:, 0])
+    out["DTH"] = (np.arctan2(N1[:, 1], N1[:, 0]) - out["TH0"] + np.pi) % (
+        2 * np.pi
+    ) - np.pi
+    return out
+
+
+def _check_screen(scene: Scene, ymin: float) -> None:
+    """The screen, if any, lies strictly below every part (rays travel toward -y)."""
+    if scene.screen_y is not None:
+        ys = float(scene.screen_y)
+        if not np.isfinite(ys) or ys >= ymin:
+            raise OpticsInputError(
+                f"scene.screen_y = {scene.screen_y!r} must lie below every part of the "
+                f"scene (lowest point y = {ymin:.6g}); rays travel toward -y"
+            )
+
+
+def _chunks(
+    A: np.ndarray, E: np.ndarray, chunk: int | None
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """(table, boxes, chunk): consecutive segments in chunks of ``chunk`` (default
+    ``2^round(log2(sqrt(M) / 2))`` within [8, 64]; the table padded with the dummy
+    index M) and each chunk's bounding box (xmin, ymin, xmax, ymax)."""
+    M = len(A)
+    if chunk is None:
+        chunk = int(np.clip(2 ** round(np.log2(max(np.sqrt(M), 1.0) / 2)), 8, 64))
+    chunk = int(chunk)
+    if chunk < 1:
+        raise OpticsInputError(f"chunk must be >= 1, got {chunk}")
+    K = max(1, -(-M // chunk))
+    table = np.full((K, chunk), M, dtype=np.int64)
+    idx = np.arange(M)
+    table.ravel()[:M] = idx
+    A_pad = np.vstack([A, np.zeros((1, 2))])
+    B_pad = np.vstack([A + E, np.zeros((1, 2))])
+    if not M:
+        return np.zeros((0, chunk), dtype=np.int64), np.zeros((0, 4)), chunk
+    ends = np.concatenate([A_pad[table], B_pad[table]], axis=1)  # (K, 2C, 2)
+    valid = np.concatenate([table < M, table < M], axis=1)
+    big = np.where(valid[..., None], ends, np.nan)
+    box = np.column_stack(
+        [
+            np.nanmin(big[..., 0], axis=1),
+            np.nanmin(big[..., 1], axis=1),
+            np.nanmax(big[..., 0], axis=1),
+            np.nanmax(big[..., 1], axis=1),
+        ]
+    )
+    return table, box, chunk
+
+
 def compile_scene(
     scene: Scene, chunk: int | None = None, validate: bool = True
 ) -> CompiledScene:
@@ -178,187 +371,34 @@ def compile_scene(
     that is not below every part of the scene.
     """
     n_amb = _check_index(scene.n_ambient, "scene.n_ambient")
-    A, E, N0, N1, F, kind, body, piece, label = ([] for _ in range(9))
-    G0: list[np.ndarray] = []
-    G1: list[np.ndarray] = []
-    polys: list[np.ndarray | None] = []
-    n_body = []
-    circ = {"c": [], "r": [], "b": [], "p": [], "l": []}
-    next_piece = 0
-    all_pts = []
+    seg = _Segments()
     for ib, b in enumerate(scene.bodies):
         what = f"body {ib} ({b.name})"
-        n_body.append(_check_index(b.n, what))
+        seg.n_body.append(_check_index(b.n, what))
         if isinstance(b, CircleBody):
-            r = float(b.radius)
-            c = np.asarray(b.center, dtype=float)
-            if not (np.isfinite(r) and r > 0) or c.shape != (2,):
-                raise OpticsInputError(
-                    f"{what}: radius must be positive and center an (x, y) pair, got "
-                    f"radius={b.radius!r}, center={b.center!r}"
-                )
-            circ["c"].append(c)
-            circ["r"].append(r)
-            circ["b"].append(ib)
-            circ["p"].append(next_piece)
-            circ["l"].append(int(b.labels) | LABEL_BODY)
-            next_piece += 1
-            polys.append(None)
-            all_pts.append(np.array([c - r, c + r]))
-            continue
-        p = as_polygon(b.points, what)
-        flip = not np.array_equal(oriented_ccw(p), p)
-        p = oriented_ccw(p)
-        if validate:
-            validate_simple(p, what)
-        sb = smooth_boundary(p, b.corner_deg, b.smooth)
-        m = len(p)
-        seg_e = np.roll(p, -1, axis=0) - p
-        lab = np.zeros(m, dtype=np.int64)
-        if b.labels is not None:
-            lab = np.asarray(b.labels, dtype=np.int64)
-            if lab.shape != (m,):
-                raise OpticsInputError(
-                    f"{what}: labels must have one entry per segment ({m}), got "
-                    f"shape {lab.shape}"
-                )
-            if flip:  # segment j of the reversed polygon is old segment m-2-j
-                lab = np.roll(lab[::-1], -1)
-        A.append(p)
-        E.append(seg_e)
-        N0.append(sb.normal_start)
-        N1.append(sb.normal_end)
-        G0.append(sb.slope_start)
-        G1.append(sb.slope_end)
-        h = np.hypot(seg_e[:, 0], seg_e[:, 1])
-        F.append(np.column_stack([seg_e[:, 1] / h, -seg_e[:, 0] / h]))
-        kind.append(np.full(m, REFRACT))
-        body.append(np.full(m, ib))
-        piece.append(sb.piece + next_piece)
-        next_piece += int(sb.piece.max()) + 1
-        label.append(lab | LABEL_BODY)
-        polys.append(p)
-        all_pts.append(p)
+            _add_circle(seg, ib, b, what)
+        else:
+            _add_polygon(seg, ib, b, what, validate)
     for k, s in enumerate(scene.slits):
-        what = f"slit {k} ({s.name})"
-        q = np.asarray(s.points, dtype=float)
-        if q.ndim != 2 or q.shape[1] != 2 or len(q) < 2 or not np.all(np.isfinite(q)):
-            raise OpticsInputError(f"{what}: expected a finite (k >= 2, 2) polyline")
-        if not (0 <= s.body < len(scene.bodies)) or polys[s.body] is None:
-            raise OpticsInputError(
-                f"{what}: body index {s.body} is not a polygon body of the scene"
-            )
-        e = np.diff(q, axis=0)
-        h = np.hypot(e[:, 0], e[:, 1])
-        if np.any(h == 0):
-            raise OpticsInputError(f"{what}: repeated points")
-        f = np.column_stack([e[:, 1] / h, -e[:, 0] / h])
-        A.append(q[:-1])
-        E.append(e)
-        N0.append(f)
-        N1.append(f)
-        G0.append(np.zeros(len(f)))
-        G1.append(np.zeros(len(f)))
-        F.append(f)
-        kind.append(np.full(len(e), SLIT))
-        body.append(np.full(len(e), s.body))
-        piece.append(np.full(len(e), next_piece))
-        next_piece += 1
-        label.append(np.full(len(e), LABEL_SLIT | LABEL_SULCUS))
-        all_pts.append(q)
+        _add_slit(seg, k, s, len(scene.bodies))
     for k, o in enumerate(scene.opaque):
-        what = f"opaque {k} ({o.name})"
-        p = oriented_ccw(as_polygon(o.points, what))
-        e = np.roll(p, -1, axis=0) - p
-        h = np.hypot(e[:, 0], e[:, 1])
-        f = np.column_stack([e[:, 1] / h, -e[:, 0] / h])
-        A.append(p)
-        E.append(e)
-        N0.append(f)
-        N1.append(f)
-        G0.append(np.zeros(len(f)))
-        G1.append(np.zeros(len(f)))
-        F.append(f)
-        kind.append(np.full(len(p), OPAQUE))
-        body.append(np.full(len(p), -1))
-        piece.append(np.full(len(p), next_piece))
-        next_piece += 1
-        label.append(np.full(len(p), LABEL_OPAQUE))
-        polys.append(None)
-        all_pts.append(p)
-    if not all_pts:
+        _add_opaque(seg, k, o)
+    if not seg.all_pts:
         raise OpticsInputError("scene: no bodies, slits or opaque parts")
-    cat = np.vstack(all_pts)
+    cat = np.vstack(seg.all_pts)
     xmin, ymin = cat.min(axis=0)
     xmax, ymax = cat.max(axis=0)
-    scale = float(max(xmax - xmin, ymax - ymin))
-
-    def stack(lst, shape_tail=(2,), dtype=float):
-        if not lst:
-            return np.zeros((0, *shape_tail), dtype=dtype)
-        return np.concatenate(lst).astype(dtype)
-
-    A_, E_ = stack(A), stack(E)
-    N0_, N1_, F_ = stack(N0), stack(N1), stack(F)
-    G0_, G1_ = stack(G0, (), float), stack(G1, (), float)
-    TH0_ = np.arctan2(N0_[:, 1], N0_[:, 0])
-    DTH_ = (np.arctan2(N1_[:, 1], N1_[:, 0]) - TH0_ + np.pi) % (2 * np.pi) - np.pi
-    kind_ = stack(kind, (), np.int64)
-    body_ = stack(body, (), np.int64)
-    piece_ = stack(piece, (), np.int64)
-    label_ = stack(label, (), np.int64)
-
+    col = _stacked_columns(seg)
     if validate:
-        _validate_overlaps(scene, polys, A_, E_, kind_, body_)
-    if scene.screen_y is not None:
-        ys = float(scene.screen_y)
-        if not np.isfinite(ys) or ys >= ymin:
-            raise OpticsInputError(
-                f"scene.screen_y = {scene.screen_y!r} must lie below every part of the "
-                f"scene (lowest point y = {ymin:.6g}); rays travel toward -y"
-            )
-    # chunks of consecutive segments with bounding boxes (plus a never-hit dummy)
-    M = len(kind_)
-    if chunk is None:
-        chunk = int(np.clip(2 ** round(np.log2(max(np.sqrt(M), 1.0) / 2)), 8, 64))
-    chunk = int(chunk)
-    if chunk < 1:
-        raise OpticsInputError(f"chunk must be >= 1, got {chunk}")
-    K = max(1, -(-M // chunk))
-    table = np.full((K, chunk), M, dtype=np.int64)
-    idx = np.arange(M)
-    table.ravel()[:M] = idx
-    A_pad = np.vstack([A_, np.zeros((1, 2))])
-    B_pad = np.vstack([A_ + E_, np.zeros((1, 2))])
-    if M:
-        ends = np.concatenate([A_pad[table], B_pad[table]], axis=1)  # (K, 2C, 2)
-        valid = np.concatenate([table < M, table < M], axis=1)
-        big = np.where(valid[..., None], ends, np.nan)
-        box = np.column_stack(
-            [
-                np.nanmin(big[..., 0], axis=1),
-                np.nanmin(big[..., 1], axis=1),
-                np.nanmax(big[..., 0], axis=1),
-                np.nanmax(big[..., 1], axis=1),
-            ]
+        _validate_overlaps(
+            scene, seg.polys, col["A"], col["E"], col["kind"], col["body"]
         )
-    else:
-        box = np.zeros((0, 4))
-        table = np.zeros((0, chunk), dtype=np.int64)
+    _check_screen(scene, ymin)
+    table, box, _ = _chunks(col["A"], col["E"], chunk)
+    circ = seg.circ
+    A_, E_ = col["A"], col["E"]
     return CompiledScene(
-        A=A_,
-        E=E_,
-        N0=N0_,
-        N1=N1_,
-        TH0=TH0_,
-        DTH=DTH_,
-        G0=G0_,
-        G1=G1_,
-        F=F_,
-        kind=kind_,
-        body=body_,
-        piece=piece_,
-        label=label_,
+        **{k: col[k] for k in (*SEGMENT_COLUMNS, "TH0", "DTH")},
         chunk_table=table,
         chunk_box=box,
         circ_center=np.array(circ["c"], dtype=float).reshape(-1, 2),
@@ -366,13 +406,13 @@ def compile_scene(
         circ_body=np.array(circ["b"], dtype=np.int64),
         circ_piece=np.array(circ["p"], dtype=np.int64),
         circ_label=np.array(circ["l"], dtype=np.int64),
-        n_body=np.array(n_body, dtype=float),
+        n_body=np.array(seg.n_body, dtype=float),
         n_ambient=n_amb,
         screen_y=None if scene.screen_y is None else float(scene.screen_y),
         screen_x=scene.screen_x,
-        body_polygons=tuple(polys),
+        body_polygons=tuple(seg.polys),
         bounds=(float(xmin), float(ymin), float(xmax), float(ymax)),
-        scale=scale,
+        scale=float(max(xmax - xmin, ymax - ymin)),
         chunk_cols=tuple(
             np.ascontiguousarray(np.r_[v, 0.0][table])
             for v in (A_[:, 0], A_[:, 1], E_[:, 0], E_[:, 1])
