@@ -372,6 +372,54 @@ def scar_width_profile(
     ScarProfile
         Width table, outside density and the beads.
     """
+    _check_scar_arguments(scar_direction, mm_per_px, window_mm, step_mm, kernel_px)
+    img = np.asarray(image, dtype=float)
+    if beads is None:
+        beads = detect_beads(img, **detect_kw)
+    fr = _scar_frame(beads, img.shape, center_px, scar_direction)
+    if len(beads) < 10:
+        raise ExperimentError(f"only {len(beads)} beads detected; cannot find the scar")
+    c0, w0, rho = _locate_stripe(fr, kernel_px)
+    z_centres = _window_centres(fr, mm_per_px, step_mm)
+    zc_px = z_centres / mm_per_px
+    geometry = (zc_px, window_mm / mm_per_px, fr.lo_along, fr.hi_along, fr.n_across,
+                rho, n_spacing, depleted_fraction, min_score)  # fmt: skip
+    slope, offset = _scar_line(fr.across, fr.along, c0, w0, max_tilt_deg)
+    slope, offset = _refine_line(fr, geometry, slope, offset, w0)
+    cos = 1.0 / np.hypot(1.0, slope)
+    straight = (fr.across - offset - slope * fr.along) * cos
+    table = _window_edges(straight, fr.along, *geometry)
+    radius = _radius_px(img, beads, bead_radius_px)
+    out = _width_table(table, radius, offset + slope * zc_px, cos, z_centres,
+                       mm_per_px)  # fmt: skip
+    tilt = float(np.degrees(np.arctan(slope)))
+    found = int((out["width_mm"] > 0).sum())
+    message = (
+        f"{len(beads)} beads of radius {radius:.2f} px,"
+        f" {rho / mm_per_px**2:.2f} per mm^2 outside the scar;"
+        f" scar tilted {tilt:.2f} deg; a significant band in {found} of"
+        f" {int(out['width_mm'].notna().sum())} windows on the sample"
+    )
+    return ScarProfile(
+        out,
+        rho / mm_per_px**2,
+        beads,
+        scar_direction,
+        offset * mm_per_px,
+        tilt,
+        message,
+    )
+
+
+def _check_scar_arguments(
+    scar_direction: str,
+    mm_per_px: float,
+    window_mm: float,
+    step_mm: float,
+    kernel_px: float,
+) -> None:
+    """A known scar direction, a positive finite scale and positive window, step
+    and smoothing (else :class:`ExperimentError` naming the value)."""
     if scar_direction not in DIRECTIONS:
         raise ExperimentError(
             f"scar_direction {scar_direction!r} is not one of {', '.join(DIRECTIONS)}"
@@ -383,26 +431,58 @@ def scar_width_profile(
             f"window_mm, step_mm and kernel_px must be positive, got {window_mm},"
             f" {step_mm}, {kernel_px}"
         )
-    img = np.asarray(image, dtype=float)
-    if beads is None:
-        beads = detect_beads(img, **detect_kw)
-    h, w = img.shape
+
+
+@dataclass(frozen=True)
+class _Frame:
+    """Bead centres in scar coordinates (px from ``center_px``): ``across`` and
+    ``along`` the scar; the image spans ``n_across`` pixel columns across it from
+    ``lo_across``, and ``lo_along`` .. ``hi_along`` (pixel centres) along it."""
+
+    across: np.ndarray
+    along: np.ndarray
+    n_across: int
+    lo_across: float
+    lo_along: float
+    hi_along: float
+
+
+def _scar_frame(
+    beads: pd.DataFrame,
+    shape: tuple[int, int],
+    center_px: tuple[float, float] | None,
+    scar_direction: str,
+) -> _Frame:
+    """The beads in scar coordinates: "vertical" (the scar along image rows):
+    across = u - c_u, along = v - c_v; "horizontal": the other way round; (c_u, c_v)
+    = ``center_px``, default the image centre ((w - 1) / 2, (h - 1) / 2)."""
+    h, w = shape
     cu, cv = ((w - 1) / 2, (h - 1) / 2) if center_px is None else center_px
+    u, v = beads["u_px"].to_numpy(), beads["v_px"].to_numpy()
     if scar_direction == "vertical":
-        across, along = beads["u_px"].to_numpy() - cu, beads["v_px"].to_numpy() - cv
-        n_across, lo_along, hi_along = w, -cv, h - 1 - cv
-        lo_across = -cu
-    else:
-        across, along = beads["v_px"].to_numpy() - cv, beads["u_px"].to_numpy() - cu
-        n_across, lo_along, hi_along = h, -cu, w - 1 - cu
-        lo_across = -cv
-    if len(beads) < 10:
-        raise ExperimentError(f"only {len(beads)} beads detected; cannot find the scar")
-    grid = lo_across + np.arange(n_across)  # across-scar pixel centres
-    length = hi_along - lo_along + 1
-    # Whole-image density across the scar locates it and gives the outside density.
+        return _Frame(u - cu, v - cv, w, -cu, -cv, h - 1 - cv)
+    return _Frame(v - cv, u - cu, h, -cv, -cu, w - 1 - cu)
+
+
+def _locate_stripe(fr: _Frame, kernel_px: float) -> tuple[float, float, float]:
+    """(centre c0 (px), width w0 (px), outside density rho (beads / px^2)) of the
+    whole-image bead-depleted stripe.
+
+    The column counts of bead centres across the scar, per unit length along it and
+    smoothed with a Gaussian of 3 ``kernel_px``, locate it: the contiguous run around
+    their minimum (5 % margins excluded) below half depth, (min + median) / 2. A
+    lens-shaped scar is narrow over much of its length, so the whole-image density
+    need not fall to half of its median. The dip must stand out of the Poisson noise
+    of the smoothed counts, sigma = sqrt(rho L / (2 sqrt(pi) s)) / L (L the image
+    length along the scar, s the smoothing), by :data:`MIN_DIP_SIGMA` (else
+    :class:`NoScarFound`). rho is the mean density farther than 1.5 w0 + 4
+    ``kernel_px`` from the stripe (the median density if nothing is that far).
+    """
+    n_across = fr.n_across
+    grid = fr.lo_across + np.arange(n_across)  # across-scar pixel centres
+    length = fr.hi_along - fr.lo_along + 1
     counts = np.bincount(
-        np.clip(np.round(across - lo_across).astype(int), 0, n_across - 1),
+        np.clip(np.round(fr.across - fr.lo_across).astype(int), 0, n_across - 1),
         minlength=n_across,
     )
     prof = gaussian_filter1d(counts / length, 3 * kernel_px, mode="nearest")
@@ -410,12 +490,6 @@ def scar_width_profile(
     inner = prof[margin:-margin] if n_across > 2 * margin + 2 else prof
     k_c = margin + int(np.argmin(inner)) if inner is not prof else int(np.argmin(prof))
     rho_all = float(np.median(prof))
-    # The scar's whole-image band: the contiguous run around the minimum below half
-    # depth, (min + median) / 2. A lens-shaped scar is narrow over much of its length,
-    # so the whole-image density need not fall to half of its median. The dip must
-    # stand out of the Poisson noise of the smoothed column counts,
-    # sigma = sqrt(rho L / (2 sqrt(pi) s)) / L (L the image length along the scar,
-    # s the smoothing).
     depth = rho_all - float(prof[k_c])
     noise = np.sqrt(rho_all * length / (2 * np.sqrt(np.pi) * 3 * kernel_px)) / length
     half = rho_all - 0.5 * depth
@@ -435,55 +509,69 @@ def scar_width_profile(
     c0 = grid[k_c]
     far = np.abs(grid - c0) > 1.5 * w0 + 4 * kernel_px
     rho = float(prof[far].mean()) if far.any() else rho_all  # beads / px^2
-    h_px = window_mm / mm_per_px
-    z_lo, z_hi = lo_along * mm_per_px, hi_along * mm_per_px
-    z_centres = (
-        np.arange(np.ceil(z_lo / step_mm), np.floor(z_hi / step_mm) + 1) * step_mm
-    )
-    zc_px = z_centres / mm_per_px
-    slope, offset = _scar_line(across, along, c0, w0, max_tilt_deg)
-    geometry = (
-        zc_px,
-        h_px,
-        lo_along,
-        hi_along,
-        n_across,
-        rho,
-        n_spacing,
-        depleted_fraction,
-        min_score,
-    )
-    # Refine the centre line by a straight-line fit to the band midpoints.
+    return c0, w0, rho
+
+
+def _window_centres(fr: _Frame, mm_per_px: float, step_mm: float) -> np.ndarray:
+    """Window centres z = k ``step_mm`` (mm) within the image along the scar."""
+    z_lo, z_hi = fr.lo_along * mm_per_px, fr.hi_along * mm_per_px
+    return np.arange(np.ceil(z_lo / step_mm), np.floor(z_hi / step_mm) + 1) * step_mm
+
+
+def _refine_line(
+    fr: _Frame, geometry: tuple, slope: float, offset: float, w0: float
+) -> tuple[float, float]:
+    """The centre line ``offset + slope * along`` (px) refined twice by a straight-line
+    fit to the band midpoints of the windows whose band is wider than w0 / 2 (stops
+    early when fewer than three windows have one)."""
+    zc_px = geometry[0]
     for _ in range(2):
         cos = 1.0 / np.hypot(1.0, slope)
-        table = _window_edges((across - offset - slope * along) * cos, along, *geometry)
+        table = _window_edges(
+            (fr.across - offset - slope * fr.along) * cos, fr.along, *geometry
+        )
         mid = 0.5 * (table["right"] - table["left"]).to_numpy()
         good = np.isfinite(mid) & (table["width"].to_numpy() > 0.5 * w0)
         if good.sum() < 3:
             break
         d_slope, d_offset = np.polyfit(zc_px[good], mid[good] / cos, 1)
         slope, offset = slope + d_slope, offset + d_offset
-    cos = 1.0 / np.hypot(1.0, slope)
-    straight = (across - offset - slope * along) * cos
-    table = _window_edges(straight, along, *geometry)
-    # Second pass: follow each edge's local slope inside a window, so that a band whose
-    # width changes along the window is not measured at its narrowest.
-    line = offset + slope * zc_px
-    # The band is free of bead centres; the scar (free of beads) ends one bead radius
-    # inside each of its edges.
+    return slope, offset
+
+
+def _radius_px(
+    img: np.ndarray, beads: pd.DataFrame, bead_radius_px: float | None
+) -> float:
+    """The bead radius R (px) given, or measured (:func:`bead_radius`); an error if
+    it is not a finite R >= 0."""
     radius = bead_radius(img, beads) if bead_radius_px is None else bead_radius_px
     if not (np.isfinite(radius) and radius >= 0):
         raise ExperimentError(
             f"bead radius {radius!r} px: cannot be measured from the image (no bead"
             " with a resolved peak); pass bead_radius_px"
         )
+    return radius
+
+
+def _width_table(
+    table: pd.DataFrame,
+    radius: float,
+    line: np.ndarray,
+    cos: float,
+    z_centres: np.ndarray,
+    mm_per_px: float,
+) -> pd.DataFrame:
+    """The scar per window (mm): the band of bead centres is free of centres, the
+    scar (free of beads) ends one bead radius R inside each edge, so width =
+    max(left + right - 2R, 0) where a band was found (0 where none, NaN off the
+    sample); edges at ``line`` -/+ (edge - R) / cos across the tilted centre line."""
     left_px = table["left"].to_numpy() - radius
     right_px = table["right"].to_numpy() - radius
     width_px = np.where(
         table["width"].to_numpy() > 0, np.maximum(left_px + right_px, 0.0), 0.0
     )
     width_px = np.where(np.isfinite(table["width"].to_numpy()), width_px, np.nan)
-    out = pd.DataFrame(
+    return pd.DataFrame(
         {
             "z_mm": z_centres,
             "width_mm": width_px * mm_per_px,
@@ -492,23 +580,6 @@ def scar_width_profile(
             "score": table["score"].to_numpy(),
             "n_beads": table["n_beads"].to_numpy(),
         }
-    )
-    tilt = float(np.degrees(np.arctan(slope)))
-    found = int((out["width_mm"] > 0).sum())
-    message = (
-        f"{len(beads)} beads of radius {radius:.2f} px,"
-        f" {rho / mm_per_px**2:.2f} per mm^2 outside the scar;"
-        f" scar tilted {tilt:.2f} deg; a significant band in {found} of"
-        f" {int(out['width_mm'].notna().sum())} windows on the sample"
-    )
-    return ScarProfile(
-        out,
-        rho / mm_per_px**2,
-        beads,
-        scar_direction,
-        offset * mm_per_px,
-        tilt,
-        message,
     )
 
 
