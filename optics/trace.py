@@ -481,6 +481,8 @@ def _children(rays: _Rays, X: np.ndarray, surf: _Surface, opt: _Interface,
         PATH = np.concatenate(new_path)
     # (plain tracing: usually one non-empty part covering every ray)
     live_parts = [pt for pt in parts if np.any(pt[0])]
+    if not live_parts:  # every ray ended here (absorbed)
+        return rays.take(np.zeros(len(X), dtype=bool))
     if len(live_parts) == 1 and np.all(live_parts[0][0]):
         _, D, W, MED, KEY = live_parts[0]
         return _Rays(X, D, W, MED, rays.LAUNCH, KEY, rays.LAB, rays.NINT, rays.LAST,
