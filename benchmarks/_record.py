@@ -13,7 +13,8 @@ Every record then carries (fields added after the script's own ones):
 * ``command`` — the command line that reproduces it from the repository root,
   ``python benchmarks/<script>.py ARGS`` (shell-quoted), and ``argv`` / ``cwd``, the
   exact ``sys.argv`` (or the list given to ``main``) and working folder of the run;
-* ``git_commit`` — the source commit (``+dirty`` with uncommitted changes), or null;
+* ``git_commit`` — the source commit when the run started (``+dirty`` with uncommitted
+  changes), or null;
 * ``created_utc``, ``wall_s_total`` (s, from :meth:`Run.start` to the write);
 * ``machine`` — platform, CPU model, logical cores, memory (GB);
 * ``versions`` — Python, sulcus-lab and the numerical packages;
@@ -105,6 +106,7 @@ class Run:
     cwd: str
     t0: float = field(default_factory=time.perf_counter)
     load_start: list[float] = field(default_factory=load_average)
+    commit: str | None = field(default_factory=git_commit)  # the code that ran
 
     @classmethod
     def start(cls, script: str | os.PathLike[str], argv: Sequence[str] | None) -> Run:
@@ -120,7 +122,7 @@ class Run:
             "command": self.command,
             "argv": self.argv,
             "cwd": self.cwd,
-            "git_commit": git_commit(),
+            "git_commit": self.commit,
             "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
             "wall_s_total": time.perf_counter() - self.t0,
             "machine": machine_info(),
