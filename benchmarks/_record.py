@@ -14,7 +14,7 @@ Every record then carries (fields added after the script's own ones):
   ``python benchmarks/<script>.py ARGS`` (shell-quoted), and ``argv`` / ``cwd``, the
   exact ``sys.argv`` (or the list given to ``main``) and working folder of the run;
 * ``git_commit`` — the source commit when the run started (``+dirty`` with uncommitted
-  changes), or null;
+  changes outside ``benchmarks/results/`` and ``docs/``), or null;
 * ``created_utc``, ``wall_s_total`` (s, from :meth:`Run.start` to the write);
 * ``machine`` — platform, CPU model, logical cores, memory (GB);
 * ``versions`` — Python, sulcus-lab and the numerical packages;
@@ -35,6 +35,7 @@ from __future__ import annotations
 import json
 import os
 import shlex
+import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -86,6 +87,24 @@ def load_average() -> list[float]:
     return [float(x) for x in os.getloadavg()]
 
 
+def code_commit() -> str | None:
+    """:func:`sulcus_lab.provenance.git_commit`, with ``+dirty`` only when tracked
+    files other than the records and the docs (``benchmarks/results/``, ``docs/``)
+    differ from it: a record's own outputs do not make the code that wrote it dirty."""
+    commit = git_commit()
+    if commit is None or not commit.endswith("+dirty"):
+        return commit
+    try:
+        changed = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+             ":(exclude)benchmarks/results", ":(exclude)docs"],
+            cwd=ROOT, capture_output=True, text=True, timeout=5, check=True,
+        ).stdout.strip()  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return commit
+    return commit if changed else commit.removesuffix("+dirty")
+
+
 def command_for(script: str | os.PathLike[str], args: Sequence[str]) -> str:
     """``python benchmarks/<script>.py ARGS``: the script relative to the repository
     root when it lies inside it (else as given), the arguments shell-quoted."""
@@ -106,7 +125,7 @@ class Run:
     cwd: str
     t0: float = field(default_factory=time.perf_counter)
     load_start: list[float] = field(default_factory=load_average)
-    commit: str | None = field(default_factory=git_commit)  # the code that ran
+    commit: str | None = field(default_factory=code_commit)  # the code that ran
 
     @classmethod
     def start(cls, script: str | os.PathLike[str], argv: Sequence[str] | None) -> Run:
