@@ -197,11 +197,11 @@ def run_demo(
     recorded = _recorded_family(out)
     if recorded:
         report.add(
-            "The B family, B = 1e-7 … 1e-12 (recorded by benchmarks/continuation.py)",
-            "Not recomputed by the demo (the six diagrams take about an hour on 2 "
-            "cores): the figures recorded in benchmarks/results by `python "
-            "benchmarks/continuation.py` (its provenance and numbers are in "
-            "continuation.json and strip_family_summary.json there)."
+            "The B family, B = 1e-7 … 1e-12 (recorded by benchmarks/strip_family.py)",
+            "Not recomputed by the demo (the six diagrams take minutes to an hour on "
+            "2 cores): the figures recorded in benchmarks/results by `python "
+            "benchmarks/strip_family.py --jobs 2` (its provenance and numbers are in "
+            "strip_family.json and strip_family_summary.json there)."
             + _family_limits_sentence(),
             recorded,
         )
@@ -296,12 +296,12 @@ def _benchmark_results() -> Path:
 
 
 def _family_limits_sentence() -> str:
-    """The B → 0 limits as recorded in ``continuation.json`` (the limit ± its
+    """The B → 0 limits as recorded in ``strip_family_summary.json`` (the limit ± its
     standard error and the target), or nothing when the record is absent."""
-    path = _benchmark_results() / "continuation.json"
+    path = _benchmark_results() / "strip_family_summary.json"
     if not path.is_file():
         return ""
-    rec = json.loads(path.read_text())
+    rec = json.loads(path.read_text())["summary"]
     parts = []
     for key, what, target in (
         ("biot_limit", "Loading-fold strain", "Biot"),

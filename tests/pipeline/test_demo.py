@@ -12,7 +12,7 @@ import pytest
 from sulcus_lab.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
-CONTINUATION = ROOT / "benchmarks" / "results" / "continuation.json"
+FAMILY = ROOT / "benchmarks" / "results" / "strip_family_summary.json"
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +71,7 @@ def test_the_report_quotes_the_comparison_it_wrote(demo):
 
 def test_the_family_limits_come_from_the_recorded_benchmark(demo):
     _, report = demo
-    rec = json.loads(CONTINUATION.read_text())
+    rec = json.loads(FAMILY.read_text())["summary"]
     biot, tpoint = rec["biot_limit"], rec["t_point_limit"]
     assert f"Loading-fold strain → {biot['limit']:.4f} ± {biot['stderr']:.4f}" in report
     assert (
