@@ -211,6 +211,7 @@ DERIVED: dict[str, Callable[..., Any]] = {
     "zscore": lambda x, truth, err: (x - truth) / err,
     "min": min,
     "max": max,
+    "spread": lambda xs: max(xs) - min(xs),
     "len": len,
     "count_nonfinite": count_nonfinite,
     "loglog_slope": loglog_slope,
