@@ -142,9 +142,8 @@ def _code(path: Path) -> str:
 def test_every_benchmark_writes_through_record_and_edits_no_path(script):
     code = _code(BENCH / script)
     assert "sys.path" not in code
-    assert "tests" not in re.findall(r"['\"/]?(tests)['\"/]", code) or (
-        script == "sample_a_record.py"  # reads the truth file the tests ship
-    )
+    if script != "sample_a_record.py":  # that one reads the truth the tests ship
+        assert not re.search(r"""["'/]tests["'/]""", code)  # nothing from tests/
     assert "/work/" not in code
     if script not in NOT_YET:
         assert "from _record import" in code

@@ -246,3 +246,34 @@ def test_solver_sections_fill_from_records_shaped_like_the_scripts(tmp_path):
     assert "| halfspace | — | — | —× |" in text
     assert "| 1e-10 | 0.45280 / 0.45300 / 0.45310 | 1.00 | 0.45320 | 0.00060 |" in text
     assert "| 1e-12 | 0.45120 / — / — | — | — | — | — | — / — / — | — |" in text
+
+
+def test_every_record_names_the_command_that_wrote_it_and_the_script_exists():
+    records = gen.load_records(gen.RESULTS)
+    assert gen.without_command(records) == []
+    for name, rec in records.items():
+        commands = rec.get("commands") or [
+            rec.get("command") or rec["provenance"]["command_line"]
+        ]
+        for command in commands:
+            if command.startswith("python benchmarks/"):
+                assert (ROOT / command.split()[1]).is_file(), (name, command)
+
+
+def test_every_record_the_doc_requires_is_present_with_its_writer():
+    required = [
+        pair
+        for line in gen.TEMPLATE.read_text().splitlines()
+        for pair in gen.requirements(line)
+    ]
+    assert required
+    for name, command in required:
+        words = command.split()
+        assert words[0] == "python" and (ROOT / words[1]).is_file(), command
+        assert (gen.RESULTS / name).is_file(), f"{name}: run `{command}`"
+    assert "Not recorded yet" not in gen.DOC.read_text()
+
+
+def test_spread_is_the_range_of_a_list():
+    records = {"r.json": {"rows": [{"x": 3.0}, {"x": 1.0}, {"x": 2.5}]}}
+    assert gen.derived("spread(r.json:rows[*].x)", records, {}) == 2.0
