@@ -44,7 +44,14 @@ lam - 1) = 0, Biot's surface instability lam_B = 0.5436890 (strain 0.4563110), f
 both families; k h -> 0 in the flexural family gives the plane-strain Euler strain
 eps = (k H)^2 / 12 (E' = 4 mu, I = H^3 / 12, load lam^2 - lam^-2 ~ -4 eps), for
 these ends the guided-guided column (end rotation prevented, lateral sliding free):
-effective length L for n = 1, mode u2 ~ cos(pi X1 / L). The flexural critical
+effective length L for n = 1, mode u2 ~ cos(pi X1 / L). The finite-thickness
+correction follows from the series of the flexural relation in x = k h with
+b = 1 + a1 x^2 + a2 x^4: the x^5 coefficient 4 a1 (3 a1 - 2) / 3 gives a1 = 2/3, the
+x^7 one a2 = 16/45 (series by sympy), so
+
+    eps = 1 - b^(-1/2) = (k H)^2 / 12 * [1 + (k H)^2 / 120 + O((k H)^4)]
+
+(tested against the roots). The flexural critical
 strains increase with k H toward the Biot strain from below (the accumulation of
 the sub-critical buckling modes, SI sec. E), the necking ones decrease toward it
 from above. b = 1 is a trivial root of both relations (the two exponents merge);
@@ -128,10 +135,12 @@ def critical_strain(kH: float, family: str = "flexural", B: float = 0.0,
     return 1.0 - r[0] if r else math.nan
 
 
-def euler_strain(kH: float) -> float:
+def euler_strain(kH: float, corrected: bool = False) -> float:
     """Plane-strain incompressible Euler strain (k H)^2 / 12 of the slender limit
-    (E' = 4 mu0; k = n pi / L for these guided ends)."""
-    return kH**2 / 12.0
+    (E' = 4 mu0; k = n pi / L for these guided ends); ``corrected``: times the
+    finite-thickness factor 1 + (k H)^2 / 120 (module docstring)."""
+    e = kH**2 / 12.0
+    return e * (1.0 + kH**2 / 120.0) if corrected else e
 
 
 def beam_thresholds(aspect: float, n_modes: int, B: float = 0.0,
