@@ -29,7 +29,7 @@ from sulcus_lab.h5io import Quantity, write_h5
 from sulcus_lab.progress import progress_bar
 from sulcus_lab.provenance import provenance
 
-SCENES = ("biot", "halfspace", "strip")
+SCENES = ("biot", "halfspace", "strip", "beam")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -98,6 +98,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--no-progress", action="store_true", help="do not draw progress bars"
     )
     add_executor_arguments(parser, what="strip diagrams (one per B)")
+    importlib.import_module("sulcus_lab.beam_cli").add_arguments(parser)
 
 
 def _to_tree(arrays: Any) -> Any:
@@ -276,6 +277,8 @@ def _run_strip(args: argparse.Namespace, params: dict[str, Any]) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.scene == "beam":  # issue 16: its own module
+        return importlib.import_module("sulcus_lab.beam_cli").run(args)
     _strip_only(args)
     runs = _params(args)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -67,18 +67,34 @@ def _graded_faces(ny: int, growth: float) -> np.ndarray:
     return y / y[-1]
 
 
+def _graded_ends(L: float, h_max: float, h_end: float, growth: float) -> np.ndarray:
+    """X1 coordinates on [0, L]: columns of h_end at both plates growing by
+    ``growth`` toward midspan up to h_max (the middle filled uniformly)."""
+    widths = [h_end]
+    while widths[-1] * growth < h_max and 2 * sum(widths) < 0.5 * L:
+        widths.append(widths[-1] * growth)
+    edge = np.concatenate([[0.0], np.cumsum(widths)])
+    mid = L - 2 * edge[-1]
+    n_mid = max(1, int(math.ceil(mid / h_max)))
+    inner = edge[-1] + np.linspace(0.0, mid, n_mid + 1)
+    return np.concatenate([edge[:-1], inner, L - edge[:-1][::-1]])
+
+
 def beam_mesh(
     aspect: float,
     nx: int,
     ny: int,
     growth: float = 1.25,
     imperfection: float = 0.0,
+    end_h: float | None = None,
+    end_growth: float = 1.2,
 ) -> skfem.MeshTri:
     """Tensor triangle mesh of [0, L] x [0, 1], L = ``aspect``: ``nx`` uniform
     columns, ``ny`` rows graded toward both faces (``growth`` per row toward the
     middle: the surface modes decay like exp(-k X2 / lam^2)), boundaries named
     plate0 (X1 = 0), plate1 (X1 = L), lower, upper; ``imperfection`` as in the
-    module docstring."""
+    module docstring. ``end_h``: columns of that width at both plates (where the
+    sulcus forms) growing by ``end_growth`` up to L / nx (else uniform)."""
     lo, hi = ASPECT_RANGE
     if not (np.isfinite(aspect) and lo <= aspect <= hi):
         raise SolverInputError(
@@ -93,9 +109,15 @@ def beam_mesh(
             f"imperfection: expected an amplitude |a| < 0.1 H, got {imperfection!r}"
         )
     L = float(aspect)
-    mesh = skfem.MeshTri.init_tensor(
-        np.linspace(0.0, L, int(nx) + 1), _graded_faces(int(ny), growth)
-    )
+    if end_h is None:
+        x = np.linspace(0.0, L, int(nx) + 1)
+    else:
+        if not (np.isfinite(end_h) and 0 < end_h <= L / nx):
+            raise SolverInputError(
+                f"end_h: expected a width in (0, L/nx = {L / nx:g}], got {end_h!r}"
+            )
+        x = _graded_ends(L, L / nx, float(end_h), float(end_growth))
+    mesh = skfem.MeshTri.init_tensor(x, _graded_faces(int(ny), growth))
     mesh = tag_rect(mesh, L, 1.0, BEAM_NAMES)
     if imperfection:
         p = mesh.p.copy()
@@ -366,8 +388,11 @@ class BeamProblem:
         return self.kkt.solve(np.asarray(active, dtype=bool), rhs)
 
     def inner(self, a, b):
+        """Arclength inner product: the MEAN over the free u dofs (so |w| is an RMS
+        displacement in H, mesh-independent); pressures and multipliers carry no
+        length."""
         nu = self._n_free_u
-        return float(np.einsum("i,i->", a[:nu], b[:nu]))
+        return float(np.einsum("i,i->", a[:nu], b[:nu])) / nu
 
     def norm2_r(self, f):
         with np.errstate(over="ignore", invalid="ignore"):
@@ -450,3 +475,21 @@ def quick_beam_mesh_rule(aspect: float, n_modes: int = 6) -> dict[str, float]:
     face; returns nx, ny, growth."""
     nx = max(int(math.ceil(6 * n_modes / 2.0)), int(math.ceil(3 * aspect)), 4)
     return {"nx": nx, "ny": 8, "growth": 1.3}
+
+
+def state_fields(prob: BeamProblem, w: np.ndarray, delta: float) -> dict[str, Any]:
+    """Deformed mesh vertices x (2, n_vertices), triangles t (3, n_elements) and
+    the element-mean stored energy density 1/2 (|F|^2 - 2) (mu0), for plots."""
+    z = prob.full_z(w, delta)
+    u, _ = prob.mp.split(z)
+    vd = prob.mp.ubasis.nodal_dofs[0]
+    mesh = prob.mp.mesh
+    x = mesh.p + u[vd].T
+    F = prob.mp.quadrature_fields(z)["F"]
+    dens = 0.5 * (np.sum(F**2, axis=(-2, -1)) - 2.0)
+    wq = prob.mp.quadrature_fields(z)["dx"]
+    return {
+        "x": x,
+        "t": mesh.t,
+        "energy_density": np.sum(dens * wq, axis=1) / np.sum(wq, axis=1),
+    }

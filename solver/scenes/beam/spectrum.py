@@ -97,6 +97,48 @@ def critical_mode(prob: BeamProblem, strain: float, k: int = 1) -> np.ndarray:
     return e.vectors[:, k - 1]
 
 
+def slice_thresholds(
+    prob: BeamProblem,
+    strain_max: float,
+    *,
+    n_scan: int = 46,
+    tol: float = 1e-6,
+    max_thresholds: int | None = None,
+) -> tuple[list[Threshold], np.ndarray, list[int]]:
+    """Spectrum slicing on ``prob``'s straight branch (module docstring): the
+    thresholds below ``strain_max`` (sorted), the scan grid and its counts."""
+    grid = np.linspace(0.0, strain_max, n_scan)[1:]
+    counts: list[int] = []
+    found: list[Threshold] = []
+    lo, clo = 0.0, 0
+
+    def split(a: float, ca: int, b: float, cb: int) -> None:
+        if cb == ca:
+            return
+        if b - a <= tol:
+            found.append(Threshold(a, b, ca, cb - ca))
+            return
+        mid = 0.5 * (a + b)
+        cm = straight_index(prob, mid)
+        split(a, ca, mid, cm)
+        split(mid, cm, b, cb)
+
+    for s in grid:
+        c = straight_index(prob, s)
+        counts.append(c)
+        if c < clo:
+            raise SolverInputError(
+                f"aspect {prob.L}: the index decreased from {clo} to {c} at strain "
+                f"{s:.4f} along the straight branch"
+            )
+        split(lo, clo, s, c)
+        lo, clo = s, c
+        if max_thresholds is not None and clo >= max_thresholds:
+            break
+    found.sort(key=lambda t: t.lo)
+    return found, grid, counts
+
+
 def straight_spectrum(
     aspect: float,
     *,
@@ -120,35 +162,9 @@ def straight_spectrum(
         raise SolverInputError(f"strain_max: expected (0, 1), got {strain_max}")
     prob = BeamProblem(beam_mesh(aspect, nx, ny, growth), B, element, kappa)
     n0 = prob.kkt.fact.n_factorizations
-    grid = np.linspace(0.0, strain_max, n_scan)[1:]
-    counts = []
-    found: list[Threshold] = []
-    lo, clo = 0.0, 0
-
-    def split(a: float, ca: int, b: float, cb: int) -> None:
-        if cb == ca:
-            return
-        if b - a <= tol:
-            found.append(Threshold(a, b, ca, cb - ca))
-            return
-        mid = 0.5 * (a + b)
-        cm = straight_index(prob, mid)
-        split(a, ca, mid, cm)
-        split(mid, cm, b, cb)
-
-    for s in grid:
-        c = straight_index(prob, s)
-        counts.append(c)
-        if c < clo:
-            raise SolverInputError(
-                f"aspect {aspect}: the index decreased from {clo} to {c} at strain "
-                f"{s:.4f} along the straight branch"
-            )
-        split(lo, clo, s, c)
-        lo, clo = s, c
-        if max_thresholds is not None and clo >= max_thresholds:
-            break
-    found.sort(key=lambda t: t.lo)
+    found, grid, counts = slice_thresholds(
+        prob, strain_max, n_scan=n_scan, tol=tol, max_thresholds=max_thresholds
+    )
     if identify:
         for t in found:
             if t.multiplicity == 1:

@@ -1,0 +1,272 @@
+"""The compressed free beam (issue 16): straight-beam spectrum against aspect ratio
+and the crossover aspect ratio where quasiconvexity loss and buckling swap order.
+
+    python benchmarks/beam.py [--aspects 2 4 8 12 20] [--modes 8] [--levels 3]
+        [--part spectrum crossover branches] [--out benchmarks/results]
+
+Spectrum: for each aspect L/H, the first ``--modes`` linear instabilities of the
+straight beam (critical end strains, mode number n, family) from the inertia of the
+constrained Hessian (:mod:`solver.scenes.beam.spectrum`) on ``--levels`` meshes of
+one uniformly refined family (level l: nx0 2^l columns, ny0 2^l rows, row growth
+g0^(1/2^l) toward each face, so every element splits in four), against the exact
+roots of the layer's dispersion relation (:mod:`solver.scenes.beam.dispersion`),
+with the observed order per threshold. Accumulation: the exact thresholds
+eps_n -> Biot 0.456311 with the fitted rate of eps_B - eps_n ~ C exp(-r n)
+(against r = pi H / L), and the FE ones on the finest mesh.
+
+Crossover: the aspect ratio a* where the first buckling strain equals the strain at
+which quasiconvexity is lost, the T-point 0.354 (SI; ``solver.scenes.strip.
+T_POINT_STRAIN``): exact (Brent on the dispersion root) and FE (bisection on the
+aspect with the FE first threshold on the two finest levels; error = bracket +
+the change between the levels).
+
+Writes ``benchmarks/results/beam.json`` (the command line, machine, versions, load
+average before and after) and ``beam_spectrum.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
+sys.path.insert(0, str(HERE.parent))
+
+import scipy.optimize as so  # noqa: E402
+
+from solver.scenes.beam import dispersion as dsp  # noqa: E402
+from solver.scenes.beam.spectrum import straight_spectrum  # noqa: E402
+from solver.scenes.strip import T_POINT_STRAIN  # noqa: E402
+from sulcus_lab.atomic import atomic_file, atomic_path  # noqa: E402
+from sulcus_lab.provenance import machine, versions  # noqa: E402
+
+RESULTS = HERE / "results"
+
+
+def mesh_level(aspect: float, n_modes: int, level: int) -> dict:
+    """Level ``level`` of the refinement family (module docstring): nx0 =
+    max(12, aspect n_modes / 4) columns, ny0 = 6 rows, growth g0 = 1.6."""
+    nx0 = max(12, int(math.ceil(aspect * n_modes / 4.0)))
+    f = 2**level
+    return {"nx": nx0 * f, "ny": 6 * f, "growth": 1.6 ** (1.0 / f)}
+
+
+def exact_flexural(aspect: float, n: int) -> float:
+    return dsp.critical_strain(n * math.pi / aspect, "flexural")
+
+
+def spectrum_record(aspect: float, n_modes: int, levels: int) -> dict:
+    exact = dsp.beam_thresholds(aspect, 4 * n_modes, strain_max=dsp.BIOT_STRAIN)
+    exact = exact[:n_modes]
+    smax = min(exact[-1]["strain"] + 0.5 * (dsp.BIOT_STRAIN - exact[-1]["strain"]),
+               dsp.BIOT_STRAIN - 1e-5)
+    runs = []
+    for lev in range(levels):
+        m = mesh_level(aspect, n_modes, lev)
+        s = straight_spectrum(aspect, strain_max=smax, tol=1e-9, n_scan=40,
+                              identify=(lev == levels - 1), **m)
+        runs.append({
+            "level": lev, **m, "unknowns": s.n_unknowns,
+            "strains": s.strains()[:n_modes],
+            "modes": [[t.n, t.family] for t in s.thresholds][:n_modes],
+            "multiplicities": [t.multiplicity for t in s.thresholds][:n_modes],
+            "factorizations": s.n_factorizations, "wall_time_s": s.wall_time_s,
+        })  # fmt: skip
+        print(f"aspect {aspect:g} level {lev}: {len(s.strains())} thresholds, "
+              f"{s.wall_time_s:.1f} s", file=sys.stderr)
+    ex = np.array([e["strain"] for e in exact])
+    errors = []
+    for r in runs:
+        fe = np.full(n_modes, np.nan)
+        fe[: len(r["strains"])] = r["strains"]
+        errors.append(fe - ex)
+    errors = np.array(errors)
+    orders = None
+    if levels >= 2:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            orders = np.log2(np.abs(errors[:-1] / errors[1:])).tolist()
+    return {
+        "aspect": aspect,
+        "strain_max": smax,
+        "exact": exact,
+        "exact_euler": [dsp.euler_strain(e["n"] * math.pi / aspect)
+                        for e in exact],
+        "exact_euler_corrected": [
+            dsp.euler_strain(e["n"] * math.pi / aspect, corrected=True)
+            for e in exact],
+        "fe": runs,
+        "errors": errors.tolist(),
+        "observed_orders": orders,
+    }  # fmt: skip
+
+
+def accumulation(aspect: float, n_max: int = 16) -> dict:
+    """Exact flexural thresholds n = 1 .. n_max and the fitted rate."""
+    eps = np.array([exact_flexural(aspect, n) for n in range(1, n_max + 1)])
+    gap = dsp.BIOT_STRAIN - eps
+    n = np.arange(1, n_max + 1)
+    use = n >= 3
+    slope, icpt = np.polyfit(n[use], np.log(gap[use]), 1)
+    return {
+        "aspect": aspect,
+        "n": n.tolist(),
+        "strain": eps.tolist(),
+        "gap_to_biot": gap.tolist(),
+        "fit": "log(eps_B - eps_n) = log C - r n over n >= 3",
+        "rate_fitted": float(-slope),
+        "rate_expected": math.pi / aspect,
+        "C": float(math.exp(icpt)),
+    }
+
+
+def crossover(levels: list[int], n_modes: int) -> dict:
+    target = T_POINT_STRAIN
+
+    def f_exact(a: float) -> float:
+        return exact_flexural(a, 1) - target
+
+    a_exact = so.brentq(f_exact, 1.0, 3.0, xtol=1e-12)
+    out = {"criterion": "first buckling strain = T-point strain 0.354 "
+           "(quasiconvexity loss)", "target_strain": target,
+           "aspect_exact": a_exact, "fe": []}  # fmt: skip
+    for lev in levels:
+        lo, hi = 1.0, 3.0
+        n_eval = 0
+
+        def eps1(a: float, lev=lev) -> float:
+            m = mesh_level(a, n_modes, lev)
+            s = straight_spectrum(a, strain_max=0.45, tol=1e-9, n_scan=10,
+                                  max_thresholds=1, **m)
+            return s.thresholds[0].strain
+
+        e_lo, e_hi = eps1(lo), eps1(hi)
+        n_eval += 2
+        if not e_lo > target > e_hi:
+            out["fe"].append({"level": lev, "status": "not bracketed",
+                              "eps_lo": e_lo, "eps_hi": e_hi})  # fmt: skip
+            continue
+        while hi - lo > 1e-4:
+            mid = 0.5 * (lo + hi)
+            if eps1(mid) > target:
+                lo = mid
+            else:
+                hi = mid
+            n_eval += 1
+        out["fe"].append({"level": lev, **mesh_level(lo, n_modes, lev),
+                          "bracket": [lo, hi], "aspect": 0.5 * (lo + hi),
+                          "evaluations": n_eval})  # fmt: skip
+        print(f"crossover level {lev}: [{lo:.5f}, {hi:.5f}]", file=sys.stderr)
+    fe = [r for r in out["fe"] if "aspect" in r]
+    if fe:
+        best = fe[-1]
+        change = abs(fe[-1]["aspect"] - fe[-2]["aspect"]) if len(fe) > 1 else None
+        half = 0.5 * (best["bracket"][1] - best["bracket"][0])
+        out["aspect_fe"] = best["aspect"]
+        out["aspect_fe_error"] = half + (change or 0.0)
+        out["aspect_fe_error_parts"] = {"bracket_half_width": half,
+                                        "change_between_levels": change}
+        out["fe_minus_exact"] = best["aspect"] - a_exact
+    return out
+
+
+def plot(path: Path, record: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 4.5))
+    a = np.geomspace(1.0, 20.0, 200)
+    n_curves = max(len(r["exact"]) for r in record["spectrum"])
+    for n in range(1, n_curves + 1):
+        ax.plot(a, [exact_flexural(x, n) for x in a], "-", lw=0.8,
+                color=plt.cm.viridis(n / (n_curves + 1)),
+                label="exact, n = 1 .. %d" % n_curves if n == 1 else None)
+    for r in record["spectrum"]:
+        fe = r["fe"][-1]
+        ax.plot([r["aspect"]] * len(fe["strains"]), fe["strains"], "x", color="r",
+                ms=6, label="FE (inertia), finest" if r is record["spectrum"][0]
+                else None)
+    ax.axhline(dsp.BIOT_STRAIN, color="k", ls="--", lw=0.8, label="Biot 0.4563")
+    ax.axhline(T_POINT_STRAIN, color="0.5", ls=":", lw=1, label="T-point 0.354")
+    c = record.get("crossover")
+    if c:
+        ax.axvline(c["aspect_exact"], color="0.5", ls="-.", lw=0.8,
+                   label=f"crossover L/H = {c['aspect_exact']:.3f}")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("aspect ratio L/H")
+    ax.set_ylabel("critical end strain Δ/L")
+    ax.set_title("straight beam: flexural linear instabilities")
+    ax.legend(fontsize=7, loc="lower left")
+    for acc in record["accumulation"]:
+        ax2.semilogy(acc["n"], acc["gap_to_biot"], "o-", ms=3,
+                     label=f"L/H = {acc['aspect']:g}: rate {acc['rate_fitted']:.4f}"
+                     f" (π H/L = {acc['rate_expected']:.4f})")
+    for r in record["spectrum"]:
+        if r["aspect"] in [acc["aspect"] for acc in record["accumulation"]]:
+            fe = r["fe"][-1]
+            gap = dsp.BIOT_STRAIN - np.array(fe["strains"])
+            ok = gap > 0
+            ax2.semilogy(np.arange(1, len(gap) + 1)[ok], gap[ok], "x", color="r")
+    ax2.set_xlabel("mode number n")
+    ax2.set_ylabel("ε_Biot − ε_n")
+    ax2.set_title("accumulation at the Biot strain (x: FE)")
+    ax2.legend(fontsize=7)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--aspects", type=float, nargs="+", default=[2, 4, 8, 12, 20])
+    ap.add_argument("--modes", type=int, default=8)
+    ap.add_argument("--levels", type=int, default=3)
+    ap.add_argument("--part", nargs="+", default=["spectrum", "crossover"],
+                    choices=["spectrum", "crossover"])
+    ap.add_argument("--out", type=Path, default=RESULTS)
+    args = ap.parse_args(argv)
+    if args.modes < 1 or args.levels < 1:
+        print(f"--modes/--levels: expected >= 1, got {args.modes}/{args.levels}",
+              file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    record = {
+        "command": shlex.join(["python", "benchmarks/beam.py",
+                               *(sys.argv[1:] if argv is None else argv)]),
+        "machine": machine(),
+        "versions": versions(),
+        "load_average_before": list(os.getloadavg()),
+    }  # fmt: skip
+    if "spectrum" in args.part:
+        record["spectrum"] = [spectrum_record(a, args.modes, args.levels)
+                              for a in args.aspects]
+        record["accumulation"] = [accumulation(a) for a in (2.0, 4.0, 8.0)]
+    if "crossover" in args.part:
+        lv = list(range(max(0, args.levels - 2), args.levels))
+        record["crossover"] = crossover(lv, 1)
+    record["load_average_after"] = list(os.getloadavg())
+    record["wall_time_s"] = time.perf_counter() - t0
+    args.out.mkdir(parents=True, exist_ok=True)
+    with atomic_file(args.out / "beam.json") as fh:
+        json.dump(record, fh, indent=1)
+    if "spectrum" in args.part:
+        plot(args.out / "beam_spectrum.png", record)
+    print(json.dumps({k: record[k] for k in ("crossover", "wall_time_s")
+                      if k in record}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
