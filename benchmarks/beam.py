@@ -20,8 +20,16 @@ T_POINT_STRAIN``): exact (Brent on the dispersion root) and FE (bisection on the
 aspect with the FE first threshold on the two finest levels; error = bracket +
 the change between the levels).
 
-Writes ``benchmarks/results/beam.json`` (the command line, machine, versions, load
-average before and after) and ``beam_spectrum.png``.
+Branches (``--part branches``, its own record): for a ladder of aspect ratios
+(``--ladder``) and one skin B (``--B``), the buckled branch from the first
+bifurcation (:func:`solver.scenes.beam.branches.trace_beam`, default mesh and
+steps) and the sulcus nucleating on it (first fold or contact corner): its end
+strain and inner-face strain at the plate, against the buckling strain.
+
+Writes ``benchmarks/results/beam.json`` (spectrum, crossover) or
+``beam_branches.json`` (branches), each with the command line, machine, versions,
+load average before and after, and ``beam_spectrum.png`` /
+``beam_branches.png``.
 """
 
 from __future__ import annotations
@@ -67,13 +75,21 @@ def exact_flexural(aspect: float, n: int) -> float:
 def spectrum_record(aspect: float, n_modes: int, levels: int) -> dict:
     exact = dsp.beam_thresholds(aspect, 4 * n_modes, strain_max=dsp.BIOT_STRAIN)
     exact = exact[:n_modes]
-    smax = min(exact[-1]["strain"] + 0.5 * (dsp.BIOT_STRAIN - exact[-1]["strain"]),
-               dsp.BIOT_STRAIN - 1e-5)
+    smax = min(
+        exact[-1]["strain"] + 0.5 * (dsp.BIOT_STRAIN - exact[-1]["strain"]),
+        dsp.BIOT_STRAIN - 1e-5,
+    )
     runs = []
     for lev in range(levels):
         m = mesh_level(aspect, n_modes, lev)
-        s = straight_spectrum(aspect, strain_max=smax, tol=1e-9, n_scan=40,
-                              identify=(lev == levels - 1), **m)
+        s = straight_spectrum(
+            aspect,
+            strain_max=smax,
+            tol=1e-9,
+            n_scan=40,
+            identify=(lev == levels - 1),
+            **m,
+        )
         runs.append({
             "level": lev, **m, "unknowns": s.n_unknowns,
             "strains": s.strains()[:n_modes],
@@ -81,8 +97,11 @@ def spectrum_record(aspect: float, n_modes: int, levels: int) -> dict:
             "multiplicities": [t.multiplicity for t in s.thresholds][:n_modes],
             "factorizations": s.n_factorizations, "wall_time_s": s.wall_time_s,
         })  # fmt: skip
-        print(f"aspect {aspect:g} level {lev}: {len(s.strains())} thresholds, "
-              f"{s.wall_time_s:.1f} s", file=sys.stderr)
+        print(
+            f"aspect {aspect:g} level {lev}: {len(s.strains())} thresholds, "
+            f"{s.wall_time_s:.1f} s",
+            file=sys.stderr,
+        )
     ex = np.array([e["strain"] for e in exact])
     errors = []
     for r in runs:
@@ -144,8 +163,9 @@ def crossover(levels: list[int], n_modes: int) -> dict:
 
         def eps1(a: float, lev=lev) -> float:
             m = mesh_level(a, n_modes, lev)
-            s = straight_spectrum(a, strain_max=0.45, tol=1e-9, n_scan=10,
-                                  max_thresholds=1, **m)
+            s = straight_spectrum(
+                a, strain_max=0.45, tol=1e-9, n_scan=10, max_thresholds=1, **m
+            )
             return s.thresholds[0].strain
 
         e_lo, e_hi = eps1(lo), eps1(hi)
@@ -172,10 +192,78 @@ def crossover(levels: list[int], n_modes: int) -> dict:
         half = 0.5 * (best["bracket"][1] - best["bracket"][0])
         out["aspect_fe"] = best["aspect"]
         out["aspect_fe_error"] = half + (change or 0.0)
-        out["aspect_fe_error_parts"] = {"bracket_half_width": half,
-                                        "change_between_levels": change}
+        out["aspect_fe_error_parts"] = {
+            "bracket_half_width": half,
+            "change_between_levels": change,
+        }
         out["fe_minus_exact"] = best["aspect"] - a_exact
     return out
+
+
+def branches_record(ladder: list[float], B: float) -> list[dict]:
+    from solver.scenes.beam.branches import trace_beam
+
+    out = []
+    for a in ladder:
+        t0 = time.perf_counter()
+        d = trace_beam(a, B)
+        s = d.summary()
+        rows = d.buckled.rows
+        out.append({
+            "aspect": a, "B": B,
+            "buckling_strain_fe": s["buckling_strain"],
+            "buckling_strain_exact": exact_flexural(a, 1),
+            "nucleation": s["nucleation"], "order": s["sulcus_order"],
+            "status": s["buckled_status"], "message": s["buckled_message"],
+            "switch": s["switch"], "unknowns": s["parameters"]["unknowns"],
+            "mesh": {k: s["parameters"][k] for k in ("nx", "ny", "growth",
+                                                     "end_h")},
+            "curve": {k: [r[k] for r in rows] for k in
+                      ("strain", "inner_strain", "end_force", "index", "sway")},
+            "wall_time_s": time.perf_counter() - t0,
+        })  # fmt: skip
+        print(f"branches L/H={a:g}: {s['nucleation']}", file=sys.stderr)
+    return out
+
+
+def plot_branches(path: Path, runs: list[dict]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 4.5))
+    for i, r in enumerate(runs):
+        c = plt.cm.plasma(i / max(len(runs), 1))
+        x, y = np.array(r["curve"]["strain"]), np.array(r["curve"]["inner_strain"])
+        idx = np.array(r["curve"]["index"])
+        ax.plot(x[idx == 0], y[idx == 0], ".", ms=2, color=c)
+        ax.plot(x[idx != 0], y[idx != 0], "x", ms=2, color=c)
+        ax.plot(x, y, "-", lw=0.6, color=c, label=f"L/H = {r['aspect']:g}")
+        n = r["nucleation"]
+        if n:
+            ax.plot(n["strain"], n["inner_strain"], "o", mfc="none", color=c, ms=8)
+    ax.axhline(dsp.BIOT_STRAIN, color="k", ls="--", lw=0.8, label="Biot")
+    ax.axhline(T_POINT_STRAIN, color="0.5", ls=":", label="T-point")
+    ax.set_xlabel("end strain Δ/L")
+    ax.set_ylabel("inner-face strain at the plate")
+    ax.set_title("buckled branches (· stable, x unstable, o sulcus)", fontsize=9)
+    ax.legend(fontsize=7)
+    a = np.geomspace(1.0, 20.0, 100)
+    ax2.plot(a, [exact_flexural(x, 1) for x in a], "k-", label="buckling (exact)")
+    ax2.axhline(T_POINT_STRAIN, color="0.5", ls=":", label="T-point 0.354")
+    for r in runs:
+        if r["nucleation"]:
+            ax2.plot(r["aspect"], r["nucleation"]["strain"], "o", color="m")
+    ax2.plot([], [], "o", color="m", label="sulcus nucleation (FE, end strain)")
+    ax2.set_xscale("log")
+    ax2.set_xlabel("aspect ratio L/H")
+    ax2.set_ylabel("end strain Δ/L")
+    ax2.legend(fontsize=7)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
 
 
 def plot(path: Path, record: dict) -> None:
@@ -188,20 +276,35 @@ def plot(path: Path, record: dict) -> None:
     a = np.geomspace(1.0, 20.0, 200)
     n_curves = max(len(r["exact"]) for r in record["spectrum"])
     for n in range(1, n_curves + 1):
-        ax.plot(a, [exact_flexural(x, n) for x in a], "-", lw=0.8,
-                color=plt.cm.viridis(n / (n_curves + 1)),
-                label="exact, n = 1 .. %d" % n_curves if n == 1 else None)
+        ax.plot(
+            a,
+            [exact_flexural(x, n) for x in a],
+            "-",
+            lw=0.8,
+            color=plt.cm.viridis(n / (n_curves + 1)),
+            label=f"exact, n = 1 .. {n_curves}" if n == 1 else None,
+        )
     for r in record["spectrum"]:
         fe = r["fe"][-1]
-        ax.plot([r["aspect"]] * len(fe["strains"]), fe["strains"], "x", color="r",
-                ms=6, label="FE (inertia), finest" if r is record["spectrum"][0]
-                else None)
+        ax.plot(
+            [r["aspect"]] * len(fe["strains"]),
+            fe["strains"],
+            "x",
+            color="r",
+            ms=6,
+            label="FE (inertia), finest" if r is record["spectrum"][0] else None,
+        )
     ax.axhline(dsp.BIOT_STRAIN, color="k", ls="--", lw=0.8, label="Biot 0.4563")
     ax.axhline(T_POINT_STRAIN, color="0.5", ls=":", lw=1, label="T-point 0.354")
     c = record.get("crossover")
     if c:
-        ax.axvline(c["aspect_exact"], color="0.5", ls="-.", lw=0.8,
-                   label=f"crossover L/H = {c['aspect_exact']:.3f}")
+        ax.axvline(
+            c["aspect_exact"],
+            color="0.5",
+            ls="-.",
+            lw=0.8,
+            label=f"crossover L/H = {c['aspect_exact']:.3f}",
+        )
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("aspect ratio L/H")
@@ -209,9 +312,14 @@ def plot(path: Path, record: dict) -> None:
     ax.set_title("straight beam: flexural linear instabilities")
     ax.legend(fontsize=7, loc="lower left")
     for acc in record["accumulation"]:
-        ax2.semilogy(acc["n"], acc["gap_to_biot"], "o-", ms=3,
-                     label=f"L/H = {acc['aspect']:g}: rate {acc['rate_fitted']:.4f}"
-                     f" (π H/L = {acc['rate_expected']:.4f})")
+        ax2.semilogy(
+            acc["n"],
+            acc["gap_to_biot"],
+            "o-",
+            ms=3,
+            label=f"L/H = {acc['aspect']:g}: rate {acc['rate_fitted']:.4f}"
+            f" (π H/L = {acc['rate_expected']:.4f})",
+        )
     for r in record["spectrum"]:
         if r["aspect"] in [acc["aspect"] for acc in record["accumulation"]]:
             fe = r["fe"][-1]
@@ -233,13 +341,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--aspects", type=float, nargs="+", default=[2, 4, 8, 12, 20])
     ap.add_argument("--modes", type=int, default=8)
     ap.add_argument("--levels", type=int, default=3)
-    ap.add_argument("--part", nargs="+", default=["spectrum", "crossover"],
-                    choices=["spectrum", "crossover"])
+    ap.add_argument(
+        "--part",
+        nargs="+",
+        default=["spectrum", "crossover"],
+        choices=["spectrum", "crossover", "branches"],
+    )
+    ap.add_argument(
+        "--ladder", type=float, nargs="+", default=[1.2, 1.5, 2.0, 3.0, 4.0, 6.0]
+    )
+    ap.add_argument("--B", type=float, default=1e-4)
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args(argv)
     if args.modes < 1 or args.levels < 1:
-        print(f"--modes/--levels: expected >= 1, got {args.modes}/{args.levels}",
-              file=sys.stderr)
+        print(
+            f"--modes/--levels: expected >= 1, got {args.modes}/{args.levels}",
+            file=sys.stderr,
+        )
         return 2
     t0 = time.perf_counter()
     record = {
@@ -249,9 +367,24 @@ def main(argv: list[str] | None = None) -> int:
         "versions": versions(),
         "load_average_before": list(os.getloadavg()),
     }  # fmt: skip
+    if "branches" in args.part:
+        if len(args.part) > 1:
+            print(
+                "--part branches: run it on its own (its own record)", file=sys.stderr
+            )
+            return 2
+        record["branches"] = branches_record(args.ladder, args.B)
+        record["load_average_after"] = list(os.getloadavg())
+        record["wall_time_s"] = time.perf_counter() - t0
+        args.out.mkdir(parents=True, exist_ok=True)
+        with atomic_file(args.out / "beam_branches.json") as fh:
+            json.dump(record, fh, indent=1, default=float)
+        plot_branches(args.out / "beam_branches.png", record["branches"])
+        return 0
     if "spectrum" in args.part:
-        record["spectrum"] = [spectrum_record(a, args.modes, args.levels)
-                              for a in args.aspects]
+        record["spectrum"] = [
+            spectrum_record(a, args.modes, args.levels) for a in args.aspects
+        ]
         record["accumulation"] = [accumulation(a) for a in (2.0, 4.0, 8.0)]
     if "crossover" in args.part:
         lv = list(range(max(0, args.levels - 2), args.levels))
@@ -263,8 +396,12 @@ def main(argv: list[str] | None = None) -> int:
         json.dump(record, fh, indent=1)
     if "spectrum" in args.part:
         plot(args.out / "beam_spectrum.png", record)
-    print(json.dumps({k: record[k] for k in ("crossover", "wall_time_s")
-                      if k in record}, indent=1))
+    print(
+        json.dumps(
+            {k: record[k] for k in ("crossover", "wall_time_s") if k in record},
+            indent=1,
+        )
+    )
     return 0
 
 

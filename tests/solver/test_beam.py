@@ -120,8 +120,9 @@ def test_fe_spectrum_converges_to_the_exact_roots():
     exact = [t["strain"] for t in dsp.beam_thresholds(aspect, 4, strain_max=0.2)]
     errs = []
     for nx, ny in ((8, 2), (16, 4)):
-        sp_ = straight_spectrum(aspect, nx=nx, ny=ny, strain_max=0.13, tol=1e-8,
-                                n_scan=14, identify=True)
+        sp_ = straight_spectrum(
+            aspect, nx=nx, ny=ny, strain_max=0.13, tol=1e-8, n_scan=14, identify=True
+        )
         fe = sp_.strains()
         assert len(fe) == 3
         assert [t.n for t in sp_.thresholds] == [1, 2, 3]
@@ -142,8 +143,16 @@ def test_slender_buckling_strain_is_euler_within_the_thickness_correction():
     e_exact = dsp.critical_strain(kH)
     fe = []
     for nx, ny in ((8, 2), (16, 4), (32, 8)):  # uniform refinement
-        s = straight_spectrum(aspect, nx=nx, ny=ny, growth=1.0, strain_max=0.006,
-                              n_scan=4, tol=1e-10, max_thresholds=1)
+        s = straight_spectrum(
+            aspect,
+            nx=nx,
+            ny=ny,
+            growth=1.0,
+            strain_max=0.006,
+            n_scan=4,
+            tol=1e-10,
+            max_thresholds=1,
+        )
         fe.append(s.thresholds[0].strain)
     fe = np.array(fe)
     assert abs(fe[-1] - e_euler) / e_euler < 2e-3  # stated tolerance: 0.2 %
@@ -163,3 +172,32 @@ def test_straight_index_counts_the_instabilities_passed():
     probes = 0.5 * (exact[:-1] + exact[1:])[:5]
     for s in probes:
         assert straight_index(prob, s) == int(np.count_nonzero(exact < s))
+
+
+# ------------------------------------------------------------ branch switching
+
+
+def test_buckled_branch_leaves_the_straight_one_along_the_mode():
+    from solver.scenes.beam.branches import switch_point
+    from solver.scenes.beam.spectrum import slice_thresholds
+
+    prob = BeamProblem(beam_mesh(8.0, 16, 4), B=1e-4)
+    th, _, _ = slice_thresholds(prob, 0.02, n_scan=4, tol=1e-10, max_thresholds=1)
+    eps_c = th[0].hi
+    dc = eps_c * prob.L
+    act = np.zeros(prob.m, dtype=bool)
+    out, phi = [], None
+    for a in (0.02, 0.01, 0.005):
+        w, d, phi, c = switch_point(prob, eps_c, a, phi)
+        assert c.converged
+        # offset from the straight state at the same Delta, along the mode
+        off = w - prob.straight(d)
+        cos = prob.inner(off, phi) / math.sqrt(prob.inner(off, off))
+        out.append((a, d - dc, 1.0 - cos))
+        assert prob.stability_index(w, d, act) == 0  # supercritical: stable
+    assert straight_index(prob, 1.01 * eps_c) == 1
+    a, dd, mis = np.array(out).T
+    # pitchfork: Delta - Delta_c ~ c a^2 (c > 0), the offset turns into the mode
+    assert np.all(dd > 0)
+    assert np.all(np.abs(np.log2(dd[:-1] / dd[1:]) - 2.0) < 0.1)
+    assert np.all(np.diff(mis) < 0) and mis[-1] < 1e-4

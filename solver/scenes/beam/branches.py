@@ -119,9 +119,7 @@ def state_point(prob: BeamProblem, w, lam, active, row: dict[str, Any]) -> State
     )  # fmt: skip
 
 
-def straight_branch(
-    prob: BeamProblem, strain_max: float, n: int = 60
-) -> BeamBranch:
+def straight_branch(prob: BeamProblem, strain_max: float, n: int = 60) -> BeamBranch:
     """Homogeneous states at n end strains in [0, strain_max] (with their index)."""
     br = BeamBranch(B=prob.B, aspect_ratio=prob.L, kind="straight",
                     n_unknowns=prob.size, status="complete",
@@ -149,6 +147,35 @@ def nucleation_event(branch: BeamBranch, after_delta: float) -> dict[str, Any] |
                 "detail": e["detail"],
             }
     return None
+
+
+def switch_point(
+    prob: BeamProblem, strain_c: float, amplitude: float, t_w: np.ndarray | None = None
+) -> tuple[np.ndarray, float, np.ndarray, Any]:
+    """First point of the buckled branch: f = 0 on <phi, w - w_c> = amplitude
+    (phi the critical mode at end strain ``strain_c``, unit in ``prob.inner``;
+    ``t_w`` a previously returned phi to reuse). Returns (w, Delta, phi as a
+    state vector, corrector result)."""
+    dc = strain_c * prob.L
+    if t_w is None:
+        phi = critical_mode(prob, strain_c, k=1)
+        t_w = prob.state_from_z(phi)
+        t_w[prob.n_free :] = 0.0
+        t_w /= math.sqrt(prob.inner(t_w, t_w))
+    wc = prob.straight(dc)
+    act0 = np.zeros(prob.m, dtype=bool)
+    c = correct(
+        prob,
+        wc + amplitude * t_w,
+        dc,
+        act0,
+        anchor=(wc, dc),
+        normal=(t_w, 0.0),
+        sigma=amplitude,
+        tol=1e-10,
+        max_iter=30,
+    )
+    return c.z, float(c.lam), t_w, c
 
 
 def trace_beam(
@@ -220,20 +247,20 @@ def trace_beam(
         w0, d0, direction = prob.straight(0.0), 0.0, 1.0
     else:
         dc = th[0].hi * prob.L
-        phi = critical_mode(prob, th[0].hi, k=1)
-        t_w = prob.state_from_z(phi)
-        t_w[prob.n_free :] = 0.0
-        t_w /= math.sqrt(prob.inner(t_w, t_w))
         wc = prob.straight(dc)
-        c = correct(prob, wc + amplitude * t_w, dc, act0, anchor=(wc, dc),
-                    normal=(t_w, 0.0), sigma=amplitude, tol=1e-9, max_iter=30)
+        _, _, _, c = switch_point(prob, th[0].hi, amplitude)
         if not c.converged:
             raise SolverInputError(f"branch switching failed: {c.message}")
         w0, d0 = c.z, c.lam
         chord = (c.z - wc, c.lam - dc)
         direction = chord
-        switch.update(Delta_c=dc, strain_c=th[0].hi, amplitude=amplitude,
-                      Delta_first=float(c.lam), mode_tangent=True)
+        switch.update(
+            Delta_c=dc,
+            strain_c=th[0].hi,
+            amplitude=amplitude,
+            Delta_first=float(c.lam),
+            mode_tangent=True,
+        )
     buck = BeamBranch(B=B, aspect_ratio=prob.L, kind="buckled", n_unknowns=prob.size)
     states: list[tuple[np.ndarray, float]] = []
     seen = {"nuc": None}

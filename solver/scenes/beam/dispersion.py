@@ -93,8 +93,9 @@ def _matrix(lam: float, kh: float, family: str, Bk3: float) -> np.ndarray:
     return out
 
 
-def dispersion(lam: float, kH: float, family: str = "flexural", B: float = 0.0,
-               H: float = 1.0) -> float:
+def dispersion(
+    lam: float, kH: float, family: str = "flexural", B: float = 0.0, H: float = 1.0
+) -> float:
     """Determinant of the boundary matrix (columns scaled by 1 / cosh) divided by
     (b - 1): zero at a critical stretch ``lam`` of wavenumber k
     (``kH`` = k H). ``B`` in mu0 H^3 (with ``H`` the thickness in the same unit)."""
@@ -107,8 +108,13 @@ def dispersion(lam: float, kH: float, family: str = "flexural", B: float = 0.0,
     return float(np.linalg.det(M) / (b - 1.0))
 
 
-def critical_stretches(kH: float, family: str = "flexural", B: float = 0.0,
-                       H: float = 1.0, n_scan: int = 400) -> list[float]:
+def critical_stretches(
+    kH: float,
+    family: str = "flexural",
+    B: float = 0.0,
+    H: float = 1.0,
+    n_scan: int = 400,
+) -> list[float]:
     """All critical stretches in (LAM_MIN, 1) of wavenumber k H, descending (from
     lam = 1 down): sign changes of :func:`dispersion` on a scan of n_scan points
     (geometric in 1 - lam, so that the Euler root near lam = 1 is bracketed), refined
@@ -121,14 +127,20 @@ def critical_stretches(kH: float, family: str = "flexural", B: float = 0.0,
     roots = []
     for i in np.flatnonzero(np.sign(vals[:-1]) * np.sign(vals[1:]) < 0):
         roots.append(
-            so.brentq(lambda x: dispersion(x, kH, family, B, H), lams[i + 1],
-                      lams[i], xtol=1e-14, rtol=1e-14)
+            so.brentq(
+                lambda x: dispersion(x, kH, family, B, H),
+                lams[i + 1],
+                lams[i],
+                xtol=1e-14,
+                rtol=1e-14,
+            )
         )
     return roots
 
 
-def critical_strain(kH: float, family: str = "flexural", B: float = 0.0,
-                    H: float = 1.0) -> float:
+def critical_strain(
+    kH: float, family: str = "flexural", B: float = 0.0, H: float = 1.0
+) -> float:
     """Smallest critical strain 1 - lam of wavenumber k H (nan if none in the
     scanned range)."""
     r = critical_stretches(kH, family, B, H)
@@ -143,8 +155,9 @@ def euler_strain(kH: float, corrected: bool = False) -> float:
     return e * (1.0 + kH**2 / 120.0) if corrected else e
 
 
-def beam_thresholds(aspect: float, n_modes: int, B: float = 0.0,
-                    strain_max: float = 1.0 - LAM_MIN) -> list[dict]:
+def beam_thresholds(
+    aspect: float, n_modes: int, B: float = 0.0, strain_max: float = 1.0 - LAM_MIN
+) -> list[dict]:
     """Critical strains of the straight beam of aspect L/H = ``aspect`` (H = 1):
     every root of both families for mode numbers n = 1 .. n_modes (k = n pi / L),
     sorted by strain, below ``strain_max``. Each entry: strain, n, family."""

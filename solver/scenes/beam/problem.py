@@ -60,8 +60,8 @@ def _graded_faces(ny: int, growth: float) -> np.ndarray:
     ``growth`` times the previous toward the middle."""
     half = (ny + 1) // 2
     w = growth ** np.arange(half)
-    rows = np.concatenate([w, w[::-1]]) if ny % 2 == 0 else np.concatenate(
-        [w, w[-2::-1]]
+    rows = (
+        np.concatenate([w, w[::-1]]) if ny % 2 == 0 else np.concatenate([w, w[-2::-1]])
     )
     y = np.concatenate([[0.0], np.cumsum(rows)])
     return y / y[-1]
@@ -365,7 +365,8 @@ class BeamProblem:
 
     def dres_dparam(self, w, lam, active):
         indptr, indices = self.mp.hessian_pattern
-        Hm = sp.csr_matrix((self._hdata(w, lam), indices, indptr), shape=(self.mp.n,) * 2)
+        n = self.mp.n
+        Hm = sp.csr_matrix((self._hdata(w, lam), indices, indptr), shape=(n, n))
         dg = Hm @ self.g + self._H_skin @ self.g + self._dskin
         out = np.zeros(self.size)
         out[: self.n_free] = dg[self.free]
@@ -428,8 +429,11 @@ class BeamProblem:
         deflection; the midspan deflection of this mode vanishes)."""
         z = self.full_z(w, lam)
         ss = self.surface_strains(w, lam)
-        ends = {f"strain_{f}_{e}": float(ss[f][1][i])
-                for f in FACES for e, i in (("0", 0), ("L", -1))}
+        ends = {
+            f"strain_{f}_{e}": float(ss[f][1][i])
+            for f in FACES
+            for e, i in (("0", 0), ("L", -1))
+        }
         inner = max(ends.values())
         u = z[: self.mp.n_u]
         sway = []
@@ -478,8 +482,10 @@ def quick_beam_mesh_rule(aspect: float, n_modes: int = 6) -> dict[str, float]:
 
 
 def state_fields(prob: BeamProblem, w: np.ndarray, delta: float) -> dict[str, Any]:
-    """Deformed mesh vertices x (2, n_vertices), triangles t (3, n_elements) and
-    the element-mean stored energy density 1/2 (|F|^2 - 2) (mu0), for plots."""
+    """Deformed mesh vertices x (2, n_vertices), triangles t (3, n_elements), the
+    element-mean stored energy density 1/2 (|F|^2 - 2) (mu0) and ``focus``, the
+    deformed inner corner at the plate X1 = 0 (the face with the larger strain
+    there), for plots."""
     z = prob.full_z(w, delta)
     u, _ = prob.mp.split(z)
     vd = prob.mp.ubasis.nodal_dofs[0]
@@ -488,7 +494,11 @@ def state_fields(prob: BeamProblem, w: np.ndarray, delta: float) -> dict[str, An
     F = prob.mp.quadrature_fields(z)["F"]
     dens = 0.5 * (np.sum(F**2, axis=(-2, -1)) - 2.0)
     wq = prob.mp.quadrature_fields(z)["dx"]
+    ss = prob.surface_strains(w, delta)
+    inner = max(FACES, key=lambda f: ss[f][1][0])
+    corner = prob.mp.positions(z, inner)[0]
     return {
+        "focus": corner,
         "x": x,
         "t": mesh.t,
         "energy_density": np.sum(dens * wq, axis=1) / np.sum(wq, axis=1),

@@ -92,8 +92,9 @@ def critical_mode(prob: BeamProblem, strain: float, k: int = 1) -> np.ndarray:
     d = strain * prob.L
     z = prob.full_z(prob.straight(d), d)
     H = sp.csr_matrix(prob.mp.hessian(z) + prob._H_skin)
-    e = lowest_eigs(H, prob.mp.mass_u(), dirichlet_rows(prob), k=k,
-                    n_pressure=prob.mp.n_p)
+    e = lowest_eigs(
+        H, prob.mp.mass_u(), dirichlet_rows(prob), k=k, n_pressure=prob.mp.n_p
+    )
     return e.vectors[:, k - 1]
 
 
