@@ -201,3 +201,24 @@ def test_buckled_branch_leaves_the_straight_one_along_the_mode():
     assert np.all(dd > 0)
     assert np.all(np.abs(np.log2(dd[:-1] / dd[1:]) - 2.0) < 0.1)
     assert np.all(np.diff(mis) < 0) and mis[-1] < 1e-4
+
+
+def test_imperfection_bows_the_reference_along_the_first_mode():
+    a = 0.01
+    m0, m1 = beam_mesh(4.0, 8, 4), beam_mesh(4.0, 8, 4, imperfection=a)
+    dy = m1.p[1] - m0.p[1]
+    assert np.allclose(dy, a * np.cos(np.pi * m0.p[0] / 4.0))
+    assert set(m1.boundaries) == {"plate0", "plate1", "lower", "upper"}
+    # the perfect beam's straight state is no longer an equilibrium
+    prob = BeamProblem(m1, B=0.0)
+    r = prob.residual(prob.straight(0.4), 0.4, np.zeros(prob.m, dtype=bool))
+    assert np.max(np.abs(r)) > 1e-4
+
+
+def test_cli_rejects_an_aspect_out_of_range(tmp_path, capsys):
+    from sulcus_lab.cli import main
+
+    rc = main(["solve", "beam", "--aspect", "40", "--out", str(tmp_path)])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "--aspect" in err and "[1, 20]" in err

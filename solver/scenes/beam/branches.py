@@ -31,6 +31,7 @@ import numpy as np
 from solver.branch import Branch, StatePoint
 from solver.continuation import ContinuationPoint, correct, pseudo_arclength
 from solver.errors import SolverInputError
+from solver.scenes.strip import T_POINT_STRAIN  # quasiconvexity loss, 0.354
 
 from .problem import BeamProblem, beam_mesh
 from .spectrum import critical_mode, slice_thresholds
@@ -67,11 +68,20 @@ class BeamDiagram:
     problem: BeamProblem | None = field(default=None, repr=False)
 
     def summary(self) -> dict[str, Any]:
+        """Headline numbers. ``pitchfork``: "supercritical" if the buckled branch
+        leaves the bifurcation toward larger Delta, "subcritical" if toward smaller
+        (from the first switched point). ``sulcus_order``: "after buckling" if the
+        sulcus nucleates at an end strain above the buckling strain, "before
+        buckling" if below it (possible only on a subcritical buckled branch).
+        ``quasiconvexity_order``: whether the straight beam reaches the T-point
+        strain 0.354 before it buckles."""
         eps_b = self.thresholds[0]["strain"] if self.thresholds else math.nan
         nuc = self.nucleation
         order = None
         if nuc is not None:
             order = "after buckling" if nuc["strain"] >= eps_b else "before buckling"
+        dd = self.switch.get("Delta_first_minus_c")
+        pitch = None if dd is None else ("supercritical" if dd > 0 else "subcritical")
         return {
             "scene": "beam",
             "aspect": self.aspect,
@@ -79,8 +89,14 @@ class BeamDiagram:
             "buckling_strain": eps_b,
             "thresholds": self.thresholds,
             "switch": self.switch,
+            "pitchfork": pitch,
             "nucleation": nuc,
             "sulcus_order": order,
+            "quasiconvexity_order": (
+                "T-point before buckling"
+                if eps_b > T_POINT_STRAIN
+                else "buckling before the T-point"
+            ),
             "buckled_status": self.buckled.status,
             "buckled_message": self.buckled.message,
             "n_points": len(self.buckled.rows),
