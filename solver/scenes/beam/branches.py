@@ -91,6 +91,10 @@ class BeamDiagram:
             "switch": self.switch,
             "pitchfork": pitch,
             "nucleation": nuc,
+            "first_fold": next(
+                (e for e in self.buckled.events if e["kind"] == "fold"), None
+            ),
+            "events": self.buckled.events,
             "sulcus_order": order,
             "quasiconvexity_order": (
                 "T-point before buckling"
@@ -150,19 +154,26 @@ def straight_branch(prob: BeamProblem, strain_max: float, n: int = 60) -> BeamBr
 
 
 def nucleation_event(branch: BeamBranch, after_delta: float) -> dict[str, Any] | None:
-    """First fold or contact corner on ``branch`` beyond Delta = after_delta."""
-    for e in branch.events:
-        if e["kind"] in ("fold", "corner") and e["Delta"] >= after_delta - 1e-12:
-            r = branch.rows[min(e["point_index"], len(branch.rows) - 1)]
-            return {
-                "kind": e["kind"],
-                "Delta": e["Delta"],
-                "strain": e["Delta"] / branch.aspect_ratio,
-                "inner_strain": r["inner_strain"],
-                "point_index": e["point_index"],
-                "detail": e["detail"],
-            }
-    return None
+    """The sulcus on ``branch``: its first contact corner (a face node touching
+    the plate: the crease closed onto the mirror) beyond Delta = after_delta, or,
+    if the run saw none, its first fold (``kind`` says which)."""
+    ev = [e for e in branch.events if e["Delta"] >= after_delta - 1e-12]
+    hits = [e for e in ev if e["kind"] == "corner" and e.get("n_active_self", 0)]
+    hits = hits or [e for e in ev if e["kind"] == "fold"]
+    return dict(hits[0]) if hits else None
+
+
+def _event_rows(branch: BeamBranch, events) -> list[dict[str, Any]]:
+    out = []
+    for e in events:
+        r = branch.rows[min(e.point_index, len(branch.rows) - 1)]
+        out.append({
+            "kind": e.kind, "Delta": e.lam, "strain": e.lam / branch.aspect_ratio,
+            "point_index": e.point_index, "detail": e.detail,
+            "reverses": e.reverses, "inner_strain": r["inner_strain"],
+            "index": r["index"], "n_active_self": r["n_active_self"],
+        })  # fmt: skip
+    return out
 
 
 def switch_point(
@@ -222,8 +233,8 @@ def trace_beam(
     strip's quick rule l_r / 1.5, at most L / nx) at the plates. ``amplitude``:
     the branch-switching offset a along the mode (in the arclength norm, H).
     ``strain_stop``: end strain at which the run stops (default 0.6);
-    ``after_nucleation``: points kept past the first
-    nucleation event.
+    ``after_nucleation``: points kept once a face touches the
+    plate (the sulcus closed).
     """
     t0 = time.perf_counter()
     if not (np.isfinite(B) and B >= 0):
@@ -289,8 +300,8 @@ def trace_beam(
             progress(len(buck.rows), None,
                      f"L/H={aspect:g} strain={p.lam / prob.L:.4f} "
                      f"inner={buck.rows[-1]['inner_strain']:.3f}")  # fmt: skip
-        if p.label in ("fold", "corner") and seen["nuc"] is None:
-            seen["nuc"] = len(buck.rows)
+        if buck.rows[-1]["n_active_self"] and seen["nuc"] is None:
+            seen["nuc"] = len(buck.rows)  # the crease closed onto the plate
         if seen["nuc"] is not None and len(buck.rows) - seen["nuc"] >= after_nucleation:
             return "past nucleation"
         if time.perf_counter() - t0 > max_wall_s:
@@ -303,11 +314,7 @@ def trace_beam(
         max_steps=max_steps, tol=1e-9, max_iter=15, callback=on_point,
     )  # fmt: skip
     buck.status, buck.message = res.status, res.message
-    buck.events = [
-        {"kind": e.kind, "Delta": e.lam, "point_index": e.point_index,
-         "detail": e.detail, "reverses": e.reverses}
-        for e in res.events
-    ]  # fmt: skip
+    buck.events = _event_rows(buck, res.events)
     if not imperfection and buck.rows:
         # tangent check: the first point's offset from the straight state
         r0 = buck.rows[0]
