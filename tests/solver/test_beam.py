@@ -222,3 +222,18 @@ def test_cli_rejects_an_aspect_out_of_range(tmp_path, capsys):
     assert rc == 2
     err = capsys.readouterr().err
     assert "--aspect" in err and "[1, 20]" in err
+
+
+def test_fe_skin_shifts_the_threshold_as_the_dispersion_relation_says():
+    # the mirror skin (B k^4 in the traction conditions) raises eps_1 of L/H = 4
+    # by 3.5e-3 at B = 1e-2; the FE follows to < 1 % of that shift, converging
+    aspect, B = 4.0, 1e-2
+    kH = math.pi / aspect
+    e0, eB = dsp.critical_strain(kH), dsp.critical_strain(kH, B=B)
+    errs = []
+    for nx, ny in ((16, 4), (32, 8)):
+        s = straight_spectrum(aspect, B=B, nx=nx, ny=ny, strain_max=0.1, tol=1e-10,
+                              n_scan=4, max_thresholds=1)  # fmt: skip
+        errs.append(s.thresholds[0].strain - eB)
+    assert abs(errs[1]) < 0.01 * (eB - e0)
+    assert abs(errs[1]) < abs(errs[0]) / 4
