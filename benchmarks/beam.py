@@ -26,10 +26,14 @@ bifurcation (:func:`solver.scenes.beam.branches.trace_beam`, default mesh and
 steps) and the sulcus nucleating on it (first fold or contact corner): its end
 strain and inner-face strain at the plate, against the buckling strain.
 
-Writes ``benchmarks/results/beam.json`` (spectrum, crossover) or
-``beam_branches.json`` (branches), each with the command line, machine, versions,
-load average before and after, and ``beam_spectrum.png`` /
-``beam_branches.png``.
+Order (``--part order``, its own record): bisection on the aspect ratio in [2, 3]
+(to 1/128) for the swap of the computed order, the sulcus at an end strain below
+the buckling strain (thick beams, on a subcritical buckled branch) or above it.
+
+Writes ``benchmarks/results/beam.json`` (spectrum, crossover),
+``beam_branches.json`` (branches) or ``beam_order.json`` (order), each with the
+command line, machine, versions, load average before and after, and
+``beam_spectrum.png`` / ``beam_branches.png``.
 """
 
 from __future__ import annotations
@@ -229,6 +233,48 @@ def branches_record(ladder: list[float], B: float) -> list[dict]:
     return out
 
 
+def order_crossover(lo: float, hi: float, B: float, tol: float) -> dict:
+    """Bisection on the aspect ratio for the swap of the computed order: the
+    sulcus (first contact corner on the buckled branch) at an end strain below
+    the buckling strain ("before buckling", thick beams) or above it ("after").
+    Each evaluation is a full branch trace stopped at the contact."""
+    from solver.scenes.beam.branches import trace_beam
+
+    evals = []
+
+    def before(a: float) -> bool:
+        t0 = time.perf_counter()
+        s = trace_beam(a, B, after_nucleation=1).summary()
+        nuc = s["nucleation"]
+        if nuc is None or nuc["kind"] != "corner":
+            raise RuntimeError(f"L/H = {a}: no contact corner ({s['buckled_message']})")
+        evals.append({
+            "aspect": a, "buckling_strain": s["buckling_strain"],
+            "sulcus_strain": nuc["strain"], "order": s["sulcus_order"],
+            "pitchfork": s["pitchfork"],
+            "wall_time_s": time.perf_counter() - t0,
+        })  # fmt: skip
+        print(f"order L/H={a:.5f}: {s['sulcus_order']}", file=sys.stderr)
+        return s["sulcus_order"] == "before buckling"
+
+    out: dict = {"criterion": "sulcus (first contact corner on the buckled "
+                 "branch) at an end strain below the buckling strain", "B": B,
+                 "evaluations": evals}  # fmt: skip
+    b_lo, b_hi = before(lo), before(hi)
+    if not (b_lo and not b_hi):
+        out["status"] = "not bracketed"
+        return out
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if before(mid):
+            lo = mid
+        else:
+            hi = mid
+    out.update(status="bracketed", bracket=[lo, hi], aspect=0.5 * (lo + hi),
+               bracket_half_width=0.5 * (hi - lo))  # fmt: skip
+    return out
+
+
 def plot_branches(path: Path, runs: list[dict]) -> None:
     import matplotlib
 
@@ -370,6 +416,18 @@ def main(argv: list[str] | None = None) -> int:
         "versions": versions(),
         "load_average_before": list(os.getloadavg()),
     }  # fmt: skip
+    if "order" in args.part:
+        if len(args.part) > 1:
+            print("--part order: run it on its own (its own record)", file=sys.stderr)
+            return 2
+        record["order"] = order_crossover(2.0, 3.0, args.B, 1.0 / 128)
+        record["load_average_after"] = list(os.getloadavg())
+        record["wall_time_s"] = time.perf_counter() - t0
+        args.out.mkdir(parents=True, exist_ok=True)
+        with atomic_file(args.out / "beam_order.json") as fh:
+            json.dump(record, fh, indent=1, default=float)
+        print(json.dumps(record["order"], indent=1, default=float))
+        return 0
     if "branches" in args.part:
         if len(args.part) > 1:
             print(
