@@ -394,7 +394,7 @@ def main(argv: list[str] | None = None) -> int:
         "--part",
         nargs="+",
         default=["spectrum", "crossover"],
-        choices=["spectrum", "crossover", "branches"],
+        choices=["spectrum", "crossover", "branches", "order"],
     )
     ap.add_argument(
         "--ladder", type=float, nargs="+", default=[1.2, 1.5, 2.0, 3.0, 4.0, 6.0]
