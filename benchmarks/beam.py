@@ -30,8 +30,13 @@ Order (``--part order``, its own record): bisection on the aspect ratio in [2, 3
 (to 1/128) for the swap of the computed order, the sulcus at an end strain below
 the buckling strain (thick beams, on a subcritical buckled branch) or above it.
 
+Accumulation (``--part accumulation``, its own record): the FE thresholds of
+each ``--aspects`` on the finest level up to strain 0.458 (past Biot), each
+identified (n, family) against the exact root of its n and family.
+
 Writes ``benchmarks/results/beam.json`` (spectrum, crossover),
-``beam_branches.json`` (branches) or ``beam_order.json`` (order), each with the
+``beam_branches.json`` (branches), ``beam_order.json`` (order) or
+``beam_accumulation.json`` (accumulation), each with the
 command line, machine, versions, load average before and after, and
 ``beam_spectrum.png`` / ``beam_branches.png``.
 """
@@ -233,6 +238,27 @@ def branches_record(ladder: list[float], B: float) -> list[dict]:
     return out
 
 
+def accumulation_fe(aspect: float, n_modes: int, level: int, strain_max: float) -> dict:
+    """FE thresholds up to ``strain_max`` (above Biot, so that the FE's stiffer
+    near-Biot flexural thresholds and the first necking ones are counted), each
+    identified (n, family) and compared with the exact root of that n and family."""
+    m = mesh_level(aspect, n_modes, level)
+    s = straight_spectrum(aspect, strain_max=strain_max, tol=1e-9, n_scan=60,
+                          identify=True, **m)  # fmt: skip
+    rows = []
+    for t in s.thresholds:
+        ex = None
+        if t.n > 0:
+            r = dsp.critical_stretches(t.n * math.pi / aspect, t.family)
+            ex = 1.0 - r[0] if r else None
+        rows.append({"strain": t.strain, "multiplicity": t.multiplicity, "n": t.n,
+                     "family": t.family, "exact": ex,
+                     "error": None if ex is None else t.strain - ex})  # fmt: skip
+    return {"aspect": aspect, "level": level, **m, "strain_max": strain_max,
+            "unknowns": s.n_unknowns, "thresholds": rows,
+            "wall_time_s": s.wall_time_s}  # fmt: skip
+
+
 def order_crossover(lo: float, hi: float, B: float, tol: float) -> dict:
     """Bisection on the aspect ratio for the swap of the computed order: the
     sulcus (first contact corner on the buckled branch) at an end strain below
@@ -394,7 +420,7 @@ def main(argv: list[str] | None = None) -> int:
         "--part",
         nargs="+",
         default=["spectrum", "crossover"],
-        choices=["spectrum", "crossover", "branches", "order"],
+        choices=["spectrum", "crossover", "branches", "order", "accumulation"],
     )
     ap.add_argument(
         "--ladder", type=float, nargs="+", default=[1.2, 1.5, 2.0, 3.0, 4.0, 6.0]
@@ -416,6 +442,22 @@ def main(argv: list[str] | None = None) -> int:
         "versions": versions(),
         "load_average_before": list(os.getloadavg()),
     }  # fmt: skip
+    if "accumulation" in args.part:
+        if len(args.part) > 1:
+            print(
+                "--part accumulation: run it on its own (its own record)",
+                file=sys.stderr,
+            )
+            return 2
+        record["accumulation_fe"] = [
+            accumulation_fe(a, args.modes, args.levels - 1, 0.458) for a in args.aspects
+        ]
+        record["load_average_after"] = list(os.getloadavg())
+        record["wall_time_s"] = time.perf_counter() - t0
+        args.out.mkdir(parents=True, exist_ok=True)
+        with atomic_file(args.out / "beam_accumulation.json") as fh:
+            json.dump(record, fh, indent=1, default=float)
+        return 0
     if "order" in args.part:
         if len(args.part) > 1:
             print("--part order: run it on its own (its own record)", file=sys.stderr)

@@ -473,14 +473,6 @@ def mode_numbers(prob: BeamProblem, v: np.ndarray) -> tuple[int, str]:
     return k, "flexural" if same else "necking"
 
 
-def quick_beam_mesh_rule(aspect: float, n_modes: int = 6) -> dict[str, float]:
-    """Documented modest mesh: at least 6 P2 elements per wavelength 2 L / n of
-    the highest mode wanted (and >= 3 per H), 8 rows graded by 1.3 toward each
-    face; returns nx, ny, growth."""
-    nx = max(int(math.ceil(6 * n_modes / 2.0)), int(math.ceil(3 * aspect)), 4)
-    return {"nx": nx, "ny": 8, "growth": 1.3}
-
-
 def state_fields(prob: BeamProblem, w: np.ndarray, delta: float) -> dict[str, Any]:
     """Deformed mesh vertices x (2, n_vertices), triangles t (3, n_elements), the
     element-mean stored energy density 1/2 (|F|^2 - 2) (mu0) and ``focus``, the

@@ -46,6 +46,9 @@ class Threshold:
 
 @dataclass
 class Spectrum:
+    """Outcome of :func:`straight_spectrum`: the thresholds (ascending), the scan
+    (strain grid, index at each), mesh parameters and cost."""
+
     aspect: float
     B: float
     mesh: dict[str, Any]
