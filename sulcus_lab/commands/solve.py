@@ -2,7 +2,9 @@
 
 Scenes: ``biot`` (linearized spectrum of a compressed block: the critical stretch),
 ``halfspace`` (zero-energy crease strain of the scale-free auxiliary problem) and
-``strip`` (the bent strip's bifurcation diagrams for one or more skin stiffnesses B).
+``strip`` (the bent strip's bifurcation diagrams for one or more skin stiffnesses B);
+``beam`` (the compressed free beam, ``--aspect``, one ``--B``;
+:mod:`sulcus_lab.beam_cli`).
 Writes ``OUT/summary.json`` (headline numbers) and ``OUT/states.h5`` (biot, halfspace)
 or ``OUT/branches.h5`` (strip), each atomically.
 
