@@ -2,7 +2,9 @@
 
 Scenes: ``biot`` (linearized spectrum of a compressed block: the critical stretch),
 ``halfspace`` (zero-energy crease strain of the scale-free auxiliary problem) and
-``strip`` (the bent strip's bifurcation diagrams for one or more skin stiffnesses B).
+``strip`` (the bent strip's bifurcation diagrams for one or more skin stiffnesses B);
+``beam`` (the compressed free beam, ``--aspect``, one ``--B``;
+:mod:`sulcus_lab.pipeline.beam`).
 Writes ``OUT/summary.json`` (headline numbers) and ``OUT/states.h5`` (biot, halfspace)
 or ``OUT/branches.h5`` (strip), each atomically.
 
@@ -23,7 +25,7 @@ from typing import Any
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.jobs.executor import add_executor_arguments, spec_from_args
 
-SCENES = ("biot", "halfspace", "strip")
+SCENES = ("biot", "halfspace", "strip", "beam")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -92,6 +94,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--no-progress", action="store_true", help="do not draw progress bars"
     )
     add_executor_arguments(parser, what="strip diagrams (one per B)")
+    from sulcus_lab.pipeline.beam import add_arguments as add_beam_arguments
+
+    add_beam_arguments(parser)
 
 
 def _params(args: argparse.Namespace) -> list[dict[str, Any]]:
@@ -220,6 +225,10 @@ def _run_strip(args: argparse.Namespace, params: dict[str, Any]) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.scene == "beam":
+        from sulcus_lab.pipeline.beam import run as run_beam
+
+        return run_beam(args)
     _strip_only(args)
     runs = _params(args)
     args.out.mkdir(parents=True, exist_ok=True)
