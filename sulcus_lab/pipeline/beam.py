@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
     from solver.scenes.beam import dispersion as dsp
     from solver.scenes.beam.branches import trace_beam
     from solver.scenes.beam.problem import ASPECT_RANGE, state_fields
-    from sulcus_lab import figures_beam
+    from sulcus_lab.figures import beam as figures_beam
     from sulcus_lab.io.branches import write_branches
 
     aspect = 4.0 if args.aspect is None else float(args.aspect)
