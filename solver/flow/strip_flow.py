@@ -1,0 +1,405 @@
+"""The strip's gradient flow: problem, starting states past the loading fold and the
+unloading corner, the sulcus size along the flow, and the endpoint check.
+
+Starts (SI sec. E; ``Delta`` fixed during a flow):
+
+- loading: the continuation's located loading fold (Δ*, x_s(Δ*)); the flow starts at
+  Δ = Δ* − ``d_delta`` (past the fold: no smooth equilibrium there) from
+  x_s(Δ*) + ε t, with t the continuation tangent at the fold (its critical mode:
+  dΔ/ds = 0 there, so t is the Jacobian's null vector; unit in the continuation's
+  arclength norm, Euclidean on the free displacements, L_s) oriented as the branch
+  runs (towards the pendant branch, i.e. the sulcus side). It should end on the
+  self-contacting (bottom) branch at that Δ.
+- unloading: the reversing corner of the sulcus branch (Δ_U, the T point of the
+  discrete diagram); the flow starts at Δ = Δ_U + ``d_delta`` (past the end of the
+  sulcus branch) from the corner state (plus ε along its tangent, which points along
+  the sulcus branch, so ε > 0 pushes towards the vanishing side when given). The
+  sulcus shrinks to a point and the flow ends on the smooth (top) branch.
+
+The reference endpoint is the continuation's state on the target branch, the stored
+point nearest in Δ solved at exactly Δ by the same Newton/active-set solve with the
+metric off (:func:`reference_state`).
+
+Sulcus size (lengths in L_s):
+
+- ``depth`` = h_s − h(t): how far the lowest point of the upper surface (the sulcus
+  tip at X1 = 0) has sunk below its height h_s on the fold state x_s(Δ*) — continuous
+  in time, the l(t) of the √t law;
+- ``contact_length``: the largest reference X1 of an active self-contact node (the
+  self-contact region's half-length along Γ in the reference state; piecewise constant
+  in time, a node at a time);
+- ``contact_depth``: x2 of that node's deformed position minus h (depth of the
+  self-contact region).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from solver.continuation import solve_at
+from solver.errors import SolverInputError
+from solver.flow.integrator import (
+    FlowResult,
+    gradient_flow,
+    project_admissible,
+    values_on_pattern,
+)
+from solver.protocol import StepFailure
+from solver.scenes.strip import W_DEFAULT, StripProblem, strip_mesh
+
+__all__ = [
+    "FlowStart",
+    "StripFlowProblem",
+    "flow_problem_from_restart",
+    "loading_start",
+    "reference_state",
+    "run_strip_flow",
+    "sulcus_size",
+    "unloading_start",
+]
+
+
+class StripFlowProblem(StripProblem):
+    """:class:`solver.scenes.strip.StripProblem` plus the backward-Euler metric term.
+
+    With ``shift`` = 1/Δt and ``anchor`` = w_n (:meth:`set_flow`), the residual's
+    displacement rows gain M (z_f − z_{n,f})/Δt and the KKT matrix M/Δt (M: the
+    consistent P2 mass matrix on the free displacement dofs; nothing on pressures or
+    multipliers). ``shift = 0`` is the plain strip problem (equilibria, index).
+    Energies are per half slab internally; :meth:`lyapunov` and :meth:`metric_norm2`
+    return whole-slab values (× 2, as :meth:`StripProblem.measures`).
+    """
+
+    def __init__(self, mesh, B: float, **kwargs: Any):
+        super().__init__(mesh, B, **kwargs)
+        mp = self.mp
+        Mu = sp.csr_matrix(mp.mass_u())
+        M_full = sp.block_diag([Mu, sp.csr_matrix((mp.n_p, mp.n_p))], format="csr")
+        self._m_data = values_on_pattern(*mp.hessian_pattern, M_full)
+        fu = self.free[self.free < mp.n_u]
+        self.M_free = sp.csr_matrix(Mu[fu][:, fu])  # (n_free_u, n_free_u)
+        self.shift = 0.0
+        self._anchor_u: np.ndarray | None = None
+
+    def set_flow(self, shift: float, anchor: np.ndarray | None) -> None:
+        """Metric term on: shift = 1/Δt (≥ 0), anchor = the previous state w_n."""
+        if not (shift >= 0.0 and math.isfinite(shift)):
+            raise SolverInputError(f"shift: expected 1/dt >= 0, got {shift!r}")
+        self.shift = float(shift)
+        self._anchor_u = (
+            None if anchor is None else np.array(anchor[: self.n_free_u], copy=True)
+        )
+
+    def residual(self, w, lam, active):
+        r = super().residual(w, lam, active)
+        if self.shift and self._anchor_u is not None:
+            nu = self.n_free_u
+            r[:nu] += self.shift * (self.M_free @ (w[:nu] - self._anchor_u))
+        return r
+
+    def factorize_at(self, w, lam, active) -> None:
+        """As :meth:`StripProblem.factorize_at`, with shift · M in the Hessian (the
+        shift is part of the reuse key)."""
+        act = np.asarray(active, dtype=bool)
+        key = (act.tobytes(), (self.spring_k, self.shift), w, float(lam))
+        if self.kkt.is_current(key):
+            return
+        z = self.full_z(w)
+        h = self.mp.hessian_data(z)
+        if self.shift:
+            h = h + self.shift * self._m_data
+        try:
+            self.kkt.factor(self.kkt.data(h, act, self.spring_k))
+        except Exception as exc:  # FactorizationError: exactly singular
+            raise StepFailure(f"singular Jacobian: {exc}") from exc
+        self.kkt.remember(key)
+
+    def lyapunov(self, w: np.ndarray) -> float:
+        """Whole-slab L(u, p) + skin (μ0 L_s²): the energy the flow decreases."""
+        z = self.full_z(w)
+        return 2.0 * (self.mp.energy(z) + self.skin.energy(z))
+
+    def metric_norm2(self, dw: np.ndarray) -> float:
+        """Whole-slab ‖dx‖²_M = 2 dzᵀ M dz on the free displacements (L_s⁴)."""
+        du = dw[: self.n_free_u]
+        return 2.0 * float(du @ (self.M_free @ du))
+
+
+# ---------------------------------------------------------------- set-up
+
+
+def flow_problem_from_restart(restart: dict[str, Any]) -> StripFlowProblem:
+    """The flow problem on the mesh and element of a stored strip branch
+    (``StripBranch.restart``, :mod:`solver.scenes.strip`)."""
+    h_max = float(restart.get("h_max", math.nan))
+    B = float(restart["B"])
+    mesh = strip_mesh(
+        B,
+        W=float(restart.get("W", W_DEFAULT)),
+        h_min_factor=float(restart["h_min_factor"]),
+        alpha=float(restart["alpha"]),
+        h_max=h_max if math.isfinite(h_max) else None,
+    )
+    prob = StripFlowProblem(
+        mesh, B, element=str(restart["element"]), kappa=float(restart["kappa"])
+    )
+    if prob.size != int(restart["n_unknowns"]):
+        raise SolverInputError(
+            f"restart: {restart['n_unknowns']} unknowns stored, the rebuilt mesh has "
+            f"{prob.size}"
+        )
+    return prob
+
+
+@dataclass
+class FlowStart:
+    """Where a flow starts and where the continuation says it should end.
+
+    ``kind``: "loading" or "unloading"; ``delta``: the fixed plate gap of the flow;
+    ``delta_event``: Δ of the fold / corner passed; ``w0, active0``: the initial
+    state; ``w_s``: the fold state x_s(Δ*) (reference of the sulcus size; for
+    unloading the smooth state at the corner's Δ is not stored, so the fold state is
+    used as well); ``target_points``: indices of the branch points on the branch the
+    flow should reach (top for unloading, bottom for loading).
+    """
+
+    kind: str
+    delta: float
+    delta_event: float
+    w0: np.ndarray
+    active0: np.ndarray
+    w_s: np.ndarray
+    target_points: np.ndarray
+    eps: float
+    d_delta: float
+
+
+def _events(events: list[dict[str, Any]]) -> tuple[int, int]:
+    folds = [e for e in events if e["kind"] == "fold"]
+    if not folds:
+        raise SolverInputError("branch: no loading fold among its events")
+    iL = int(folds[0]["point_index"])
+    later = [
+        e
+        for e in events
+        if e["point_index"] > iL and (e["kind"] == "fold" or e.get("reverses"))
+    ]
+    if not later:
+        raise SolverInputError("branch: no unloading event after the loading fold")
+    return iL, int(later[0]["point_index"])
+
+
+def loading_start(
+    restart: dict[str, Any],
+    events: list[dict[str, Any]],
+    *,
+    d_delta: float = 2e-3,
+    eps: float = 1e-3,
+) -> FlowStart:
+    """Start just past the loading fold (module docstring)."""
+    iL, iU = _events(events)
+    w_f = np.asarray(restart["w"][iL], float)
+    t = np.asarray(restart["tangent_w"][iL], float)
+    d_f = float(restart["delta"][iL])
+    return FlowStart(
+        kind="loading",
+        delta=d_f - d_delta,
+        delta_event=d_f,
+        w0=w_f + eps * t,
+        active0=np.asarray(restart["active"][iL], bool),
+        w_s=w_f,
+        target_points=np.arange(iU, len(restart["delta"])),
+        eps=eps,
+        d_delta=d_delta,
+    )
+
+
+def unloading_start(
+    restart: dict[str, Any],
+    events: list[dict[str, Any]],
+    *,
+    d_delta: float = 2e-3,
+    eps: float = 0.0,
+) -> FlowStart:
+    """Start just past the unloading corner (module docstring)."""
+    iL, iU = _events(events)
+    w_u = np.asarray(restart["w"][iU], float)
+    t = np.asarray(restart["tangent_w"][iU], float)
+    d_u = float(restart["delta"][iU])
+    return FlowStart(
+        kind="unloading",
+        delta=d_u + d_delta,
+        delta_event=d_u,
+        w0=w_u - eps * t,
+        active0=np.asarray(restart["active"][iU], bool),
+        w_s=np.asarray(restart["w"][iL], float),
+        target_points=np.arange(0, iL),
+        eps=eps,
+        d_delta=d_delta,
+    )
+
+
+def reference_state(
+    prob: StripFlowProblem, restart: dict[str, Any], start: FlowStart
+) -> tuple[np.ndarray, np.ndarray]:
+    """The continuation's state on the target branch at ``start.delta``: Newton at
+    that Δ (metric off) from the stored target-branch point nearest in Δ."""
+    d = np.asarray(restart["delta"], float)[start.target_points]
+    j = int(start.target_points[int(np.argmin(np.abs(d - start.delta)))])
+    prob.set_flow(0.0, None)
+    c = solve_at(
+        prob,
+        np.asarray(restart["w"][j], float),
+        start.delta,
+        np.asarray(restart["active"][j], bool),
+        tol=1e-10,
+        max_iter=30,
+    )
+    if not c.converged:
+        raise StepFailure(f"reference state at Delta={start.delta:.6g}: {c.message}")
+    return np.asarray(c.z, float), np.asarray(c.active, bool)
+
+
+# ---------------------------------------------------------------- observables
+
+
+def sulcus_size(
+    prob: StripProblem, w: np.ndarray, active: np.ndarray, h_s: float
+) -> dict[str, float]:
+    """depth, contact_length, contact_depth and h (module docstring; L_s)."""
+    z = prob.full_z(w)
+    xu = prob.mp.positions(z, "upper")
+    h = float(np.min(xu[:, 1]))
+    act = np.asarray(active, bool)
+    self_act = act[prob.is_self]
+    c_len, c_depth = 0.0, 0.0
+    if np.any(self_act):
+        X1 = prob.self_X1[self_act]
+        c_len = float(np.max(X1))
+        k = int(np.argmin(np.abs(prob.upper_X1 - c_len)))
+        c_depth = float(xu[k, 1] - h)
+    return {
+        "h": h,
+        "depth": h_s - h,
+        "contact_length": c_len,
+        "contact_depth": c_depth,
+    }
+
+
+def upper_profile(prob: StripProblem, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(X1, x) of the upper surface Γ sorted by X1: reference abscissa and deformed
+    positions (n, 2) (L_s)."""
+    z = prob.full_z(w)
+    xu = prob.mp.positions(z, "upper")
+    o = np.argsort(prob.upper_X1)
+    return prob.upper_X1[o], xu[o]
+
+
+# ---------------------------------------------------------------- a trajectory
+
+
+@dataclass
+class StripFlow:
+    """A strip trajectory and its observables at every step (index 0: the start).
+
+    ``size[name]``: arrays over steps of :func:`sulcus_size`; ``measures``: plate
+    force, whole-slab stored energy and the number of active self-contact rows per
+    step; ``profiles``: upper-surface positions (n_steps+1, n_Γ, 2) with
+    ``profile_X1`` their reference abscissae; ``reference``: the target-branch
+    equilibrium's observables; ``endpoint``: differences of the final state from it.
+    """
+
+    start: FlowStart
+    flow: FlowResult
+    times: np.ndarray
+    size: dict[str, np.ndarray]
+    measures: dict[str, np.ndarray]
+    profile_X1: np.ndarray
+    profiles: np.ndarray
+    profile_s: np.ndarray
+    reference: dict[str, float]
+    endpoint: dict[str, float]
+    B: float
+    l_r: float
+    n_unknowns: int
+
+
+def _observe(prob, w, act, lam, h_s):
+    s = sulcus_size(prob, w, act, h_s)
+    m = prob.measures(w, lam, act)
+    s.update(
+        plate_force=m["plate_force"],
+        energy_stored=m["energy"],
+        n_active_self=float(m["n_active_self"]),
+    )
+    return s
+
+
+def run_strip_flow(
+    prob: StripFlowProblem,
+    restart: dict[str, Any],
+    start: FlowStart,
+    **flow_options: Any,
+) -> StripFlow:
+    """Flow from ``start`` at fixed Δ with :func:`gradient_flow` (``flow_options``
+    pass through), observe every step, and compare the end with the continuation's
+    target-branch state (``endpoint``: |Δh|, |ΔE| relative, |Δ plate force| and the
+    max-norm state difference on the free displacements)."""
+    h_s = sulcus_size(prob, start.w_s, start.active0, 0.0)["h"]
+    X1, _ = upper_profile(prob, start.w_s)
+    _, x_s = upper_profile(prob, start.w_s)
+    rows: list[dict[str, float]] = []
+    profs: list[np.ndarray] = []
+
+    def observe(w, act):
+        rows.append(_observe(prob, w, act, start.delta, h_s))
+        profs.append(upper_profile(prob, w)[1])
+
+    w0, act0, proj = project_admissible(prob, start.w0, start.delta, start.active0)
+    observe(w0, act0)
+    user_cb = flow_options.pop("callback", None)
+
+    def cb(n, step, w, act):
+        observe(w, act)
+        return user_cb(n, step, w, act) if user_cb is not None else None
+
+    res = gradient_flow(prob, w0, start.delta, act0, callback=cb, **flow_options)
+    keys = rows[0].keys()
+    table = {k: np.array([r[k] for r in rows]) for k in keys}
+    size = {k: table[k] for k in ("h", "depth", "contact_length", "contact_depth")}
+    meas = {k: table[k] for k in ("plate_force", "energy_stored", "n_active_self")}
+    ref_w, ref_act = reference_state(prob, restart, start)
+    ref = _observe(prob, ref_w, ref_act, start.delta, h_s)
+    ref["energy"] = prob.lyapunov(ref_w)
+    ref["index"] = float(prob.stability_index(ref_w, start.delta, ref_act))
+    wf = res.final_state
+    nu = prob.n_free_u
+    endpoint = {
+        "projection_distance": proj,
+        "h": abs(rows[-1]["h"] - ref["h"]),
+        "energy_rel": abs(res.energies[-1] - ref["energy"]) / abs(ref["energy"]),
+        "plate_force_rel": abs(rows[-1]["plate_force"] - ref["plate_force"])
+        / max(abs(ref["plate_force"]), 1e-300),
+        "u_max": float(np.max(np.abs(wf[:nu] - ref_w[:nu]))),
+        "same_active_set": float(np.array_equal(res.final_active, ref_act)),
+    }
+    return StripFlow(
+        start=start,
+        flow=res,
+        times=res.times,
+        size=size,
+        measures=meas,
+        profile_X1=X1,
+        profiles=np.array(profs),
+        profile_s=x_s,
+        reference=ref,
+        endpoint=endpoint,
+        B=prob.B,
+        l_r=prob.B ** (1.0 / 3.0),
+        n_unknowns=prob.size,
+    )
