@@ -179,7 +179,11 @@ class FlowStart:
     d_delta: float
 
 
-def _events(events: list[dict[str, Any]]) -> tuple[int, int]:
+def _events(
+    events: list[dict[str, Any]], need_unloading: bool = True
+) -> tuple[int, int | None]:
+    """(loading fold, unloading event) point indices; the second None when the
+    branch stops before it and ``need_unloading`` is False."""
     folds = [e for e in events if e["kind"] == "fold"]
     if not folds:
         raise SolverInputError("branch: no loading fold among its events")
@@ -190,6 +194,8 @@ def _events(events: list[dict[str, Any]]) -> tuple[int, int]:
         if e["point_index"] > iL and (e["kind"] == "fold" or e.get("reverses"))
     ]
     if not later:
+        if not need_unloading:
+            return iL, None
         raise SolverInputError("branch: no unloading event after the loading fold")
     return iL, int(later[0]["point_index"])
 
@@ -201,8 +207,10 @@ def loading_start(
     d_delta: float = 2e-3,
     eps: float = 1e-3,
 ) -> FlowStart:
-    """Start just past the loading fold (module docstring)."""
-    iL, iU = _events(events)
+    """Start just past the loading fold (module docstring). A branch stopped at the
+    fold (``trace_strip(stop_at_fold=True)``) has no bottom branch: ``target_points``
+    is then empty and the flow's end is checked only for stability."""
+    iL, iU = _events(events, need_unloading=False)
     w_f = np.asarray(restart["w"][iL], float)
     t = np.asarray(restart["tangent_w"][iL], float)
     d_f = float(restart["delta"][iL])
@@ -213,7 +221,11 @@ def loading_start(
         w0=w_f + eps * t,
         active0=np.asarray(restart["active"][iL], bool),
         w_s=w_f,
-        target_points=np.arange(iU, len(restart["delta"])),
+        target_points=(
+            np.zeros(0, dtype=int)
+            if iU is None
+            else np.arange(iU, len(restart["delta"]))
+        ),
         eps=eps,
         d_delta=d_delta,
     )
@@ -249,6 +261,8 @@ def reference_state(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The continuation's state on the target branch at ``start.delta``: Newton at
     that Δ (metric off) from the stored target-branch point nearest in Δ."""
+    if start.target_points.size == 0:
+        raise SolverInputError("start: the branch has no target-branch points")
     d = np.asarray(restart["delta"], float)[start.target_points]
     j = int(start.target_points[int(np.argmin(np.abs(d - start.delta)))])
     prob.set_flow(0.0, None)
@@ -323,7 +337,7 @@ class StripFlow:
     profiles: np.ndarray
     profile_s: np.ndarray
     reference: dict[str, float]
-    endpoint: dict[str, float]
+    endpoint: dict[str, Any]
     B: float
     l_r: float
     n_unknowns: int
@@ -373,13 +387,23 @@ def run_strip_flow(
     table = {k: np.array([r[k] for r in rows]) for k in keys}
     size = {k: table[k] for k in ("h", "depth", "contact_length", "contact_depth")}
     meas = {k: table[k] for k in ("plate_force", "energy_stored", "n_active_self")}
-    ref_w, ref_act = reference_state(prob, restart, start)
+    wf = res.final_state
+    if start.target_points.size:
+        ref_w, ref_act = reference_state(prob, restart, start)
+        ref_source = "continuation"
+    else:  # no stored target branch: the equilibrium the flow ends at, polished
+        prob.set_flow(0.0, None)
+        c = solve_at(prob, wf, start.delta, res.final_active, tol=1e-10, max_iter=30)
+        if not c.converged:
+            raise StepFailure(f"polishing the flow's end failed: {c.message}")
+        ref_w, ref_act = np.asarray(c.z, float), np.asarray(c.active, bool)
+        ref_source = "flow end, Newton-polished (no stored target branch)"
     ref = _observe(prob, ref_w, ref_act, start.delta, h_s)
     ref["energy"] = prob.lyapunov(ref_w)
     ref["index"] = float(prob.stability_index(ref_w, start.delta, ref_act))
-    wf = res.final_state
     nu = prob.n_free_u
     endpoint = {
+        "reference": ref_source,
         "projection_distance": proj,
         "h": abs(rows[-1]["h"] - ref["h"]),
         "energy_rel": abs(res.energies[-1] - ref["energy"]) / abs(ref["energy"]),
