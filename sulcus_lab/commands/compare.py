@@ -19,8 +19,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--sim",
         type=Path,
-        required=True,
-        help="branches.h5 of `sulcus-lab solve strip`",
+        default=None,
+        help="branches.h5 of `sulcus-lab solve strip` (required unless --dynamics)",
+    )
+    parser.add_argument(
+        "--dynamics",
+        type=Path,
+        default=None,
+        metavar="TRAJ",
+        help="instead: traj.h5 of `sulcus-lab solve dynamics`, compared with the "
+        "high-speed record (sulcus_lab.dynamics.compare_dynamics)",
     )
     parser.add_argument(
         "--B", type=float, default=None, help="which branch (default: smallest B)"
@@ -47,6 +55,12 @@ def run(args: argparse.Namespace) -> int:
 
     if args.n_rays < 16:
         raise PipelineInputError(f"--n-rays {args.n_rays}: expected at least 16")
+    if args.dynamics is not None:
+        from sulcus_lab.dynamics_cli import run_compare
+
+        return run_compare(args)
+    if args.sim is None:
+        raise PipelineInputError("compare: give --sim branches.h5 (or --dynamics)")
     with progress_bar("ray-tracing states", enabled=not args.no_progress) as bar:
         result = compare_folder(
             args.dir,

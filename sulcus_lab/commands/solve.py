@@ -2,7 +2,9 @@
 
 Scenes: ``biot`` (linearized spectrum of a compressed block: the critical stretch),
 ``halfspace`` (zero-energy crease strain of the scale-free auxiliary problem) and
-``strip`` (the bent strip's bifurcation diagrams for one or more skin stiffnesses B).
+``strip`` (the bent strip's bifurcation diagrams for one or more skin stiffnesses B)
+and ``dynamics`` (the strip's gradient flow past the loading fold and the unloading
+corner, :mod:`sulcus_lab.dynamics_cli`: ``OUT/traj.h5``).
 Writes ``OUT/summary.json`` (headline numbers) and ``OUT/states.h5`` (biot, halfspace)
 or ``OUT/branches.h5`` (strip), each atomically.
 
@@ -29,7 +31,7 @@ from sulcus_lab.h5io import Quantity, write_h5
 from sulcus_lab.progress import progress_bar
 from sulcus_lab.provenance import provenance
 
-SCENES = ("biot", "halfspace", "strip")
+SCENES = ("biot", "halfspace", "strip", "dynamics")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -98,6 +100,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--no-progress", action="store_true", help="do not draw progress bars"
     )
     add_executor_arguments(parser, what="strip diagrams (one per B)")
+    from sulcus_lab import dynamics_cli
+
+    dynamics_cli.add_arguments(parser)
 
 
 def _to_tree(arrays: Any) -> Any:
@@ -276,6 +281,10 @@ def _run_strip(args: argparse.Namespace, params: dict[str, Any]) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.scene == "dynamics":
+        from sulcus_lab import dynamics_cli
+
+        return dynamics_cli.run(args, _slab_of)
     _strip_only(args)
     runs = _params(args)
     args.out.mkdir(parents=True, exist_ok=True)

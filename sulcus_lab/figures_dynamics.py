@@ -1,0 +1,231 @@
+"""Figures of the sulcus dynamics (leaf module: matplotlib lives here).
+
+- :func:`plot_growth`: the sulcus depth l(t − t0) on log–log axes with the fitted
+  power law over its window and a √t line through the window's middle, the
+  transient marked; a second panel the energy above its final value and the
+  dissipated work (the energy inequality at every step).
+- :func:`plot_collapse`: the rescaled upper-surface profiles (x − x_s)/l against
+  X1/l over the growth window (the self-similar form's v*), unscaled beside them.
+- :func:`plot_growth_family`: l against t − t0 for several B, each scaled by l_r,
+  with the transient time against B.
+- :func:`plot_dynamics_comparison`: simulated against measured shadow width in time
+  after the fitted time scale, and the residuals.
+
+Each writes PNG (and PDF when asked) atomically and returns the paths written.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from sulcus_lab.atomic import atomic_path  # noqa: E402
+
+
+def _save(fig, path: Path, pdf: bool) -> list[Path]:
+    out = []
+    for suffix in (".png", ".pdf") if pdf else (".png",):
+        final = path.with_suffix(suffix)
+        with atomic_path(final) as tmp:
+            fig.savefig(tmp, dpi=150, bbox_inches="tight", format=suffix[1:])
+        out.append(final)
+    plt.close(fig)
+    return out
+
+
+def _growth_axes(ax, t, l, fit, l_r, label, colour="k"):
+    t0 = fit["t0"] if fit.get("ok") else 0.0
+    tau = np.asarray(t, float) - t0
+    m = (tau > 0) & (np.asarray(l) > 0)
+    ax.loglog(tau[m], np.asarray(l)[m], ".-", color=colour, ms=3, lw=0.8, label=label)
+    if fit.get("ok"):
+        a, b = fit["window"]
+        tw = tau[a : b + 1]
+        ax.loglog(
+            tw, fit["a"] * tw ** fit["beta"], "-", color="tab:red", lw=2, alpha=0.7,
+            label=f"fit: β = {fit['beta']:.3f} ± {fit['beta_stderr']:.3f}",
+        )  # fmt: skip
+        mid = tw[len(tw) // 2]
+        lm = fit["a"] * mid ** fit["beta"]
+        tl = np.geomspace(tau[m].min(), tau[m].max(), 20)
+        ax.loglog(tl, lm * np.sqrt(tl / mid), "--", color="tab:blue", lw=1,
+                  label="√t line")  # fmt: skip
+    ax.axhline(l_r, color="0.6", ls=":", lw=0.8, label="l_r = B^(1/3)")
+
+
+def plot_growth(
+    path: str | os.PathLike[str],
+    t: np.ndarray,
+    depth: np.ndarray,
+    energy: np.ndarray,
+    dissipation_cum: np.ndarray,
+    fit: dict[str, Any],
+    l_r: float,
+    title: str,
+    pdf: bool = False,
+) -> list[Path]:
+    """Depth against t − t0 (log–log) and the energy budget (module docstring)."""
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 4.0))
+    _growth_axes(ax, t, depth, fit, l_r, "sulcus depth")
+    ax.set_xlabel("t − t0 (η L_s²/μ0)")
+    ax.set_ylabel("depth l (L_s)")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7)
+    e = np.asarray(energy, float)
+    de = e - e[-1]
+    tt = np.asarray(t, float)
+    m = (tt > 0) & (de > 0)
+    ax2.loglog(tt[m], de[m], "k-", lw=1, label="E(t) − E(end)")
+    dc = np.asarray(dissipation_cum, float)
+    rem = dc[-1] - dc
+    m2 = (tt > 0) & (rem > 0)
+    ax2.loglog(tt[m2], rem[m2], "--", color="tab:green", lw=1,
+               label="dissipation still to come")  # fmt: skip
+    ax2.set_xlabel("t (η L_s²/μ0)")
+    ax2.set_ylabel("energy (μ0 L_s²)")
+    ax2.set_title("energy decreases at every step", fontsize=9)
+    ax2.legend(fontsize=7)
+    return _save(fig, Path(path), pdf)
+
+
+def plot_collapse(
+    path: str | os.PathLike[str],
+    xi: np.ndarray,
+    v: np.ndarray,
+    X1: np.ndarray,
+    profiles: np.ndarray,
+    x_s: np.ndarray,
+    l: np.ndarray,
+    spread: dict[str, list[float]],
+    title: str,
+    pdf: bool = False,
+) -> list[Path]:
+    """Rescaled profiles (the collapse) beside the unscaled ones (module docstring)."""
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(10, 4.0))
+    cmap = plt.get_cmap("viridis")
+    k = len(l)
+    for i in range(k):
+        c = cmap(i / max(k - 1, 1))
+        d = profiles[i] - x_s
+        ax0.plot(X1, d[:, 1], color=c, lw=0.8)
+        ax1.plot(xi, v[i, :, 1], color=c, lw=0.8)
+        ax1.plot(xi, v[i, :, 0], color=c, lw=0.8, ls="--")
+    ax0.set_xlim(0, min(float(X1.max()), 4 * float(np.max(l)) if k else 0.5))
+    ax0.set_xlabel("X1 (L_s)")
+    ax0.set_ylabel("x2 − x_s,2 (L_s)")
+    ax0.set_title(f"upper surface, {k} times in the growth window", fontsize=9)
+    s_sc, s_un = spread["scaled"], spread["unscaled"]
+    ax1.set_xlabel("ξ = X1 / l")
+    ax1.set_ylabel("(x − x_s) / l   (solid: x2, dashed: x1)")
+    ax1.set_title(
+        f"{title}\nspread scaled {s_sc[1]:.3f} (x2), {s_sc[0]:.3f} (x1); "
+        f"unscaled {s_un[1]:.3f}, {s_un[0]:.3f}",
+        fontsize=8,
+    )
+    return _save(fig, Path(path), pdf)
+
+
+def plot_growth_family(
+    path: str | os.PathLike[str], runs: list[dict[str, Any]], pdf: bool = False
+) -> list[Path]:
+    """``runs``: dicts with B, t, depth, fit, l_r, transient_time (module
+    docstring)."""
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 4.0))
+    cmap = plt.get_cmap("plasma")
+    for i, r in enumerate(runs):
+        c = cmap(i / max(len(runs) - 1, 1))
+        fit = r["fit"]
+        t0 = fit["t0"] if fit.get("ok") else 0.0
+        tau = np.asarray(r["t"]) - t0
+        l = np.asarray(r["depth"]) / r["l_r"]
+        m = (tau > 0) & (l > 0)
+        beta = (
+            f", β = {fit['beta']:.3f}±{fit['beta_stderr']:.3f}" if fit.get("ok") else ""
+        )
+        ax.loglog(tau[m], l[m], "-", color=c, lw=1, label=f"B = {r['B']:.0e}{beta}")
+        if fit.get("ok"):
+            a, b = fit["window"]
+            ax.loglog(tau[a : b + 1], l[a : b + 1], "-", color=c, lw=3, alpha=0.5)
+    ax.set_xlabel("t − t0 (η L_s²/μ0)")
+    ax.set_ylabel("depth / l_r")
+    ax.set_title("sulcus depth (thick: fit window)", fontsize=9)
+    ax.legend(fontsize=7)
+    B = np.array([r["B"] for r in runs])
+    tt = np.array([r["transient_time"] for r in runs], dtype=float)
+    ax2.loglog(B, tt, "o-k")
+    ax2.set_xlabel("B (μ0 L_s³)")
+    ax2.set_ylabel("transient: time to depth 3 l_r (η L_s²/μ0)")
+    ax2.set_title("transient against B (same dΔ, ε)", fontsize=9)
+    return _save(fig, Path(path), pdf)
+
+
+def plot_dynamics_comparison(
+    path: str | os.PathLike[str], summary: dict[str, Any], pdf: bool = False
+) -> list[Path]:
+    """Measured shadow width against time after onset, the simulated width at the
+    fitted time scale, residuals below (module docstring)."""
+    f = summary["time_scale_fit"]
+    meas = summary["measured"]
+    sim = summary["simulated"]
+    fig, (ax, ax2) = plt.subplots(
+        2, 1, figsize=(6.0, 5.6), sharex=True, gridspec_kw={"height_ratios": [3, 1]}
+    )
+    t = np.asarray(meas["time_s"], float) - meas["onset_s"]
+    w = np.array([np.nan if v is None else v for v in meas["width_mm"]], float)
+    ax.plot(t, w, "ko", ms=4, label="measured (high-speed), extent along x")
+    wm = np.array([np.nan if v is None else v for v in meas["mean_width_mm"]], float)
+    ax.plot(t, wm, "s", color="0.6", ms=3, label="measured, area / length")
+    if f.get("ok"):
+        tau = f["tau_s"]
+        ts = (np.asarray(sim["t_model"], float) - sim["t_model_nucleation"]) * tau
+        ws = np.array([np.nan if v is None else v for v in sim["width_mm"]], float)
+        keep = ts >= 0
+        lab = f"simulated (2D), τ = {tau:.3g} ± {f['tau_stderr_s']:.2g} s"
+        ax.plot(ts[keep], np.nan_to_num(ws[keep]), "-", color="tab:red", lw=1.5,
+                label=lab)  # fmt: skip
+        ax2.plot(f["t_s"], f["residual_mm"], "ko", ms=3)
+        ax2.axhline(0, color="0.5", lw=0.8)
+        ax2.set_title(f"residual rms {f['rms_residual_mm']:.3g} mm", fontsize=8)
+    ax.set_xlim(-0.05, max(float(np.nanmax(t)), 0.1))
+    ax.set_ylabel("shadow width (mm)")
+    ax.set_title(
+        f"{summary['experiment']}: shadow growth against the gradient flow "
+        f"(B = {summary['trajectory']['B']:.0e})",
+        fontsize=9,
+    )
+    ax.legend(fontsize=7)
+    ax2.set_xlabel("t − measured onset (s)")
+    ax2.set_ylabel("residual (mm)")
+    return _save(fig, Path(path), pdf)
+
+
+def plot_shrink(
+    path: str | os.PathLike[str],
+    t: np.ndarray,
+    depth_above_end: np.ndarray,
+    n_active_self: np.ndarray,
+    title: str,
+    pdf: bool = False,
+) -> list[Path]:
+    """The unloading flow: the sulcus depth above the final smooth state against t
+    and the number of self-contact nodes (the sulcus vanishes in finite time)."""
+    fig, ax = plt.subplots(figsize=(5.6, 4.0))
+    tt = np.asarray(t, float)
+    d = np.asarray(depth_above_end, float)
+    m = tt > 0
+    ax.semilogx(tt[m], d[m], "k.-", ms=3, lw=0.8, label="depth above the end state")
+    ax.set_xlabel("t (η L_s²/μ0)")
+    ax.set_ylabel("h(end) − h(t) (L_s)")
+    ax2 = ax.twinx()
+    ax2.semilogx(tt[m], np.asarray(n_active_self)[m], "-", color="tab:red", lw=1)
+    ax2.set_ylabel("self-contact nodes", color="tab:red")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7)
+    return _save(fig, Path(path), pdf)
