@@ -21,7 +21,9 @@ with the folder's laser, refractive index and screen (:func:`sulcus_lab.compare.
 render_states`, whole screen), the shadow width per state, and the one time scale τ
 (seconds per model time unit, τ = η L_s²/μ0) fitted so that the simulated width at
 model time t0_sim + (t − t_onset)/τ matches the measured shadow width (its extent
-along the raster line in each high-speed frame) after the measured onset. 2D against
+along the raster line in each high-speed frame) after the measured onset, each width
+divided by its own plateau (the fit is of the growth's time course; the two plateau
+widths are reported beside it, their ratio is not fitted). 2D against
 3D: the model is the mid-length cross-section of a sulcus infinitely long in z; the
 record's sulcus nucleates at a point and spreads along its length, so the measured
 width at a section grows while the sulcus is still lengthening — only the width (not
@@ -98,7 +100,8 @@ def analyse_flow(
     Loading: the depth, contact depth and contact length fitted to a (t − t0)^β on
     the range l_lo = ``l_lo_factor`` l_r ≤ l ≤ ``l_hi_fraction`` l_final (each
     quantity its own final value); the transient (first time the depth reaches
-    l_lo); the collapse of the upper-surface profiles over the depth's window.
+    l_lo); the nucleation time (fastest depth growth); the collapse of the
+    upper-surface profiles over the depth's window.
     Unloading: the time the self-contact vanishes (the sulcus shrinks to a point)
     and the depth left above the final smooth state then.
     """
@@ -140,6 +143,10 @@ def analyse_flow(
             fits[name] = power_law_fit(t, y, l_lo, l_hi_fraction * float(y[-1]))
         out["fits"] = fits
         out["transient_time"] = transient_time(t, depth, l_lo)
+        # the fastest growth of the depth: the nucleation when no window is fitted
+        rate = np.diff(depth) / np.maximum(np.diff(t), 1e-300)
+        k = int(np.argmax(rate))
+        out["nucleation_time"] = float(0.5 * (t[k] + t[k + 1]))
         idx = growth_window(depth, l_lo, l_hi_fraction * float(depth[-1]))
         c = collapse(fl.profile_X1, fl.profiles[idx], fl.profile_s, depth[idx])
         out["collapse"] = {
@@ -427,6 +434,7 @@ def summary_of(run: DynamicsRun) -> dict[str, Any]:
             rec["fit_depth"] = {k: v for k, v in f.items() if k != "model"}
             rec["beta_contact_depth"] = an["fits"]["contact_depth"].get("beta")
             rec["transient_time"] = an["transient_time"]
+            rec["nucleation_time"] = an["nucleation_time"]
             rec["collapse_spread_scaled"] = an["collapse"]["spread_scaled"]
             rec["collapse_spread_unscaled"] = an["collapse"]["spread_unscaled"]
         else:
@@ -481,7 +489,8 @@ def fit_time_scale(
     w_model: np.ndarray,
 ) -> dict[str, Any]:
     """The time scale τ (s per model time unit) minimising
-    S(τ) = Σ (w_meas,i − w_model(t_i / τ))², t_i the measured times after the onset
+    S(τ) = Σ (w_meas,i − w_model(t_i / τ))² (widths in any one unit; compare_dynamics
+    passes each over its plateau), t_i the measured times after the onset
     and t_model the model times after its nucleation (w_model linear in between,
     0 before its first shadow, its last value after its end). A 1-D fit: a log grid
     over τ then a bounded Brent refinement; the standard error from the curvature,
@@ -624,15 +633,44 @@ def compare_dynamics(
     t_sim = np.asarray(st["t"], float)
     fit_depth = an["fits"]["depth"]
     t0_sim = (
-        float(fit_depth["t0"]) if fit_depth.get("ok") else float(an["transient_time"])
+        float(fit_depth["t0"]) if fit_depth.get("ok") else float(an["nucleation_time"])
     )
-    keep = t_sim >= t0_sim
+    # after the nucleation; a state where the detector misses the shadow between
+    # two that show it is dropped (not read as width 0)
+    seen = np.isfinite(w_sim)
+    first = int(np.argmax(seen)) if seen.any() else w_sim.size
+    keep = (t_sim >= t0_sim) & (seen | (np.arange(w_sim.size) < first))
     t_rel_sim = np.r_[0.0, t_sim[keep] - t0_sim]
     w_rel_sim = np.r_[0.0, np.nan_to_num(w_sim[keep], nan=0.0)]
     t_rel_meas = meas["time_s"] - meas["onset_s"]
-    fits = {}
+    # the growth's time course, not its amplitude: each width over its plateau (the
+    # 2D section and the 3D record's widths need not agree, see "limits"; the
+    # plateaus are reported). Measured plateau: median over the last third of the
+    # frames with a shadow; simulated: the last stored state's width.
+    sim_plateau = float(w_rel_sim[-1]) if w_rel_sim[-1] > 0 else math.nan
+    fits, plateaus = {}, {"simulated_mm": sim_plateau}
     for name in ("width_mm", "mean_width_mm"):
-        fits[name] = fit_time_scale(t_rel_meas, meas[name], t_rel_sim, w_rel_sim)
+        wm = np.asarray(meas[name], float)
+        seen = np.flatnonzero(np.isfinite(wm))
+        plateau = (
+            float(np.median(wm[seen[-max(len(seen) // 3, 1) :]]))
+            if seen.size
+            else math.nan
+        )
+        plateaus[f"measured_{name}"] = plateau
+        f_n = fit_time_scale(
+            t_rel_meas, wm / plateau, t_rel_sim, w_rel_sim / sim_plateau
+        )
+        if f_n.get("ok"):
+            f_n["rms_residual_mm"] = f_n.pop("rms_residual_mm") * plateau
+            f_n["rms_residual_relative"] = f_n["rms_residual_mm"] / plateau
+            for key in ("measured_mm", "fitted_mm", "residual_mm"):
+                f_n[key] = (np.asarray(f_n[key]) * plateau).tolist()
+        f_n["normalized_by_plateaus"] = True
+        f_n["n_growth_frames"] = int(
+            np.count_nonzero((t_rel_meas >= 0) & (wm > 0) & (wm < 0.9 * plateau))
+        )
+        fits[name] = f_n
     f = fits["width_mm"]
     lam_model = fit_depth.get("lam_at_half")
     lam = None
@@ -656,6 +694,7 @@ def compare_dynamics(
             k: v for k, v in fits["mean_width_mm"].items() if not k.startswith("grid")
         },
         "lambda": lam,
+        "plateau_widths": plateaus,
         "beta_depth": fit_depth.get("beta"),
         "beta_depth_stderr": fit_depth.get("beta_stderr"),
         "simulated": {

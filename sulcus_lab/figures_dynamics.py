@@ -177,24 +177,33 @@ def plot_dynamics_comparison(
     fig, (ax, ax2) = plt.subplots(
         2, 1, figsize=(6.0, 5.6), sharex=True, gridspec_kw={"height_ratios": [3, 1]}
     )
+    pl = summary["plateau_widths"]
     t = np.asarray(meas["time_s"], float) - meas["onset_s"]
     w = np.array([np.nan if v is None else v for v in meas["width_mm"]], float)
-    ax.plot(t, w, "ko", ms=4, label="measured (high-speed), extent along x")
+    p_w, p_m, p_s = (
+        pl["measured_width_mm"],
+        pl["measured_mean_width_mm"],
+        pl["simulated_mm"],
+    )
+    ax.plot(t, w / p_w, "ko", ms=4,
+            label=f"measured (high-speed), extent along x / {p_w:.3g} mm")  # fmt: skip
     wm = np.array([np.nan if v is None else v for v in meas["mean_width_mm"]], float)
-    ax.plot(t, wm, "s", color="0.6", ms=3, label="measured, area / length")
+    ax.plot(t, wm / p_m, "s", color="0.6", ms=3,
+            label=f"measured, area / length / {p_m:.3g} mm")  # fmt: skip
     if f.get("ok"):
         tau = f["tau_s"]
         ts = (np.asarray(sim["t_model"], float) - sim["t_model_nucleation"]) * tau
         ws = np.array([np.nan if v is None else v for v in sim["width_mm"]], float)
-        keep = ts >= 0
-        lab = f"simulated (2D), τ = {tau:.3g} ± {f['tau_stderr_s']:.2g} s"
-        ax.plot(ts[keep], np.nan_to_num(ws[keep]), "-", color="tab:red", lw=1.5,
-                label=lab)  # fmt: skip
+        keep = (ts >= 0) & np.isfinite(ws)
+        lab = (
+            f"simulated (2D) / {p_s:.3g} mm, τ = {tau:.3g} ± {f['tau_stderr_s']:.2g} s"
+        )
+        ax.plot(ts[keep], ws[keep] / p_s, "-", color="tab:red", lw=1.5, label=lab)
         ax2.plot(f["t_s"], f["residual_mm"], "ko", ms=3)
         ax2.axhline(0, color="0.5", lw=0.8)
         ax2.set_title(f"residual rms {f['rms_residual_mm']:.3g} mm", fontsize=8)
     ax.set_xlim(-0.05, max(float(np.nanmax(t)), 0.1))
-    ax.set_ylabel("shadow width (mm)")
+    ax.set_ylabel("shadow width / its plateau")
     ax.set_title(
         f"{summary['experiment']}: shadow growth against the gradient flow "
         f"(B = {summary['trajectory']['B']:.0e})",
