@@ -186,7 +186,8 @@ def solve_dynamics(
     """The flows of :func:`analyse_flow` for skin stiffness ``B`` (module docstring).
 
     Without ``restart``/``events`` (a stored strip branch) the S-curve is traced
-    first (``quick``: :func:`solver.scenes.strip.quick_mesh`, else the full mesh).
+    first (``quick``: :func:`solver.scenes.strip.quick_mesh`, else the full mesh),
+    only up to the loading fold when ``kinds`` is ("loading",).
     """
     from solver.flow.strip_flow import (
         flow_problem_from_restart,
@@ -204,7 +205,12 @@ def solve_dynamics(
     branch_info: dict[str, Any] = {"source": "stored branch"}
     if restart is None:
         mesh = strip.quick_mesh(W) if quick else {}
-        br = strip.trace_strip(B, W=W, progress=progress, **mesh)
+        # loading only: the branch up to its fold is all the flow needs (its end is
+        # then checked by polishing, not against the bottom branch)
+        only_loading = tuple(kinds) == ("loading",)
+        br = strip.trace_strip(
+            B, W=W, progress=progress, stop_at_fold=only_loading, **mesh
+        )
         if br.restart is None or not br.events:
             raise PipelineInputError(
                 f"--B {B:g}: the S-curve failed before its loading fold ({br.message})"
@@ -226,11 +232,13 @@ def solve_dynamics(
     run = DynamicsRun(B=float(restart["B"]), W=float(restart.get("W", W)),
                       scene=scene, branch=branch_info)  # fmt: skip
     prob = flow_problem_from_restart(restart)
+    folds = [e["point_index"] for e in events if e["kind"] == "fold"]
+    if not folds:
+        raise PipelineInputError(f"B = {run.B:g}: the branch has no loading fold")
     has_unloading = any(
         e.get("reverses") or e["kind"] == "fold"
         for e in events
-        if e["point_index"]
-        > next(f["point_index"] for f in events if f["kind"] == "fold")
+        if e["point_index"] > folds[0]
     )
     for kind in kinds:
         if kind == "unloading" and not has_unloading:
