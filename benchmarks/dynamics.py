@@ -16,8 +16,14 @@ max |l(t) − l_ref(t)| over the reference's times from t0 to saturation, over l
 and |β − β_ref|; cost = wall time, steps, Newton iterations. Writes
 ``results/dynamics_speed.json`` and ``results/dynamics_speed.png``.
 
+High-speed comparison (``--part sample-a``): ``compare_dynamics`` of a processed
+copy of the bundled sample-a (``--folder``, processed by ``sulcus-lab process``)
+against ``--traj`` (a traj.h5 of ``sulcus-lab solve dynamics``): τ, λ, residual.
+Writes ``results/dynamics_sample_a.json``.
+
     python benchmarks/dynamics.py --part family [--B 1e-8 1e-9 1e-10 1e-11]
     python benchmarks/dynamics.py --part speed [--speed-B 1e-8]
+    python benchmarks/dynamics.py --part sample-a --traj T.h5 --folder DIR
 """
 
 from __future__ import annotations
@@ -164,6 +170,26 @@ def speed(args) -> dict:
     }
 
 
+def sample_a(args) -> dict:
+    from sulcus_lab.dynamics import compare_dynamics
+
+    if args.traj is None or args.folder is None:
+        raise SystemExit("--part sample-a needs --traj and --folder")
+    s = compare_dynamics(args.folder, args.traj, n_rays=args.n_rays)
+    keep = (
+        "experiment",
+        "trajectory",
+        "time_scale_fit",
+        "time_scale_fit_mean_width",
+        "lambda",
+        "plateau_widths",
+        "beta_depth",
+        "beta_depth_stderr",
+        "limits",
+    )
+    return {k: s[k] for k in keep}
+
+
 def plot_family(path: Path, rec: dict) -> None:
     from sulcus_lab.figures_dynamics import plot_growth_family
 
@@ -217,7 +243,10 @@ def plot_speed(path: Path, rec: dict) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--part", choices=("family", "speed"), required=True)
+    ap.add_argument("--part", choices=("family", "speed", "sample-a"), required=True)
+    ap.add_argument("--traj", type=Path, default=None)
+    ap.add_argument("--folder", type=Path, default=None)
+    ap.add_argument("--n-rays", type=int, default=2048)
     ap.add_argument("--B", type=float, nargs="+", default=[1e-8, 1e-9, 1e-10, 1e-11])
     ap.add_argument("--speed-B", type=float, default=1e-8)
     ap.add_argument("--rate-tols", type=float, nargs="+", default=[0.4, 0.2, 0.1])
@@ -230,7 +259,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     load0 = list(os.getloadavg())
-    body = family(args) if args.part == "family" else speed(args)
+    body = {"family": family, "speed": speed, "sample-a": sample_a}[args.part](args)
     record = {
         "command": shlex.join(
             [
@@ -256,12 +285,14 @@ def main(argv: list[str] | None = None) -> int:
         "wall_time_s": time.perf_counter() - t0,
     }
     args.out.mkdir(parents=True, exist_ok=True)
-    name = "dynamics" if args.part == "family" else "dynamics_speed"
+    name = {"family": "dynamics", "speed": "dynamics_speed"}.get(
+        args.part, "dynamics_sample_a"
+    )
     with atomic_file(args.out / f"{name}.json") as fh:
         json.dump(jsonable(record), fh, indent=1)
     if args.part == "family":
         plot_family(args.out / "dynamics.png", record)
-    else:
+    elif args.part == "speed":
         plot_speed(args.out / "dynamics_speed.png", record)
     print(f"wrote {args.out / (name + '.json')} in {record['wall_time_s']:.0f} s")
     return 0

@@ -129,7 +129,7 @@ def analyse_flow(
         "max_defect": float(d.max()) if d.size else 0.0,
         "defect_tol": r.defect_tol,
         "energy_drop": float(r.energies[0] - r.energies[-1]),
-        "dissipated": float(np.sum(r.column("dissipation") * r.column("dt"))),
+        "dissipated": float(np.sum(r.column("dissipation"))),
         "endpoint": dict(fl.endpoint),
         "reference": dict(fl.reference),
         "l_r": fl.l_r,

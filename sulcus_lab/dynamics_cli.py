@@ -169,7 +169,7 @@ def run(
     if "loading" in run_.flows:
         fl, an = run_.flows["loading"], run_.analyses["loading"]
         r = fl.flow
-        diss = np.r_[0.0, np.cumsum(r.column("dissipation") * r.column("dt"))]
+        diss = np.r_[0.0, np.cumsum(r.column("dissipation"))]
         figures += plot_growth(
             out / "growth.png", fl.times, fl.size["depth"], r.energies, diss,
             an["fits"]["depth"], fl.l_r, title,
