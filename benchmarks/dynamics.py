@@ -210,35 +210,9 @@ def plot_family(path: Path, rec: dict) -> None:
 
 
 def plot_speed(path: Path, rec: dict) -> None:
-    import matplotlib
+    from sulcus_lab.figures_dynamics import plot_speed_accuracy
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from sulcus_lab.atomic import atomic_path
-
-    fig, ax = plt.subplots(figsize=(5.6, 4.0))
-    p = rec["points"]
-    w = [q["wall_time_s"] for q in p]
-    e = [q["depth_error_rel"] for q in p]
-    ax.loglog(w, e, "o-k", label="max |l − l_ref| / l_final")
-    for q in p:
-        ax.annotate(f"rate_tol {q['rate_tol']:g}\n{q['n_steps']} steps",
-                    (q["wall_time_s"], q["depth_error_rel"]), fontsize=7)  # fmt: skip
-    be = [q["beta_error"] for q in p]
-    if all(b is not None for b in be):
-        ax.loglog(w, be, "s--", color="tab:red", label="|β − β_ref|")
-    ax.set_xlabel("wall time per trajectory (s)")
-    ax.set_ylabel("error against the reference run")
-    ax.set_title(
-        f"backward Euler, adaptive Δt: B = {rec['B']:.0e}, reference rate_tol "
-        f"{rec['reference']['rate_tol']:g} ({rec['reference']['n_steps']} steps)",
-        fontsize=8,
-    )
-    ax.legend(fontsize=7)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=150, bbox_inches="tight", format="png")
-    plt.close(fig)
+    plot_speed_accuracy(path, rec)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -10,6 +10,8 @@
   with the transient time against B.
 - :func:`plot_dynamics_comparison`: simulated against measured shadow width in time
   after the fitted time scale, and the residuals.
+- :func:`plot_speed_accuracy`: a trajectory's error against its wall time per
+  step-control tolerance.
 
 Each writes PNG (and PDF when asked) atomically and returns the paths written.
 """
@@ -236,5 +238,32 @@ def plot_shrink(
     ax2.semilogx(tt[m], np.asarray(n_active_self)[m], "-", color="tab:red", lw=1)
     ax2.set_ylabel("self-contact nodes", color="tab:red")
     ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7)
+    return _save(fig, Path(path), pdf)
+
+
+def plot_speed_accuracy(
+    path: str | os.PathLike[str], rec: dict[str, Any], pdf: bool = False
+) -> list[Path]:
+    """Error of a trajectory against the reference run versus its wall time, one
+    point per step-control tolerance (``benchmarks/dynamics.py --part speed``)."""
+    fig, ax = plt.subplots(figsize=(5.6, 4.0))
+    p = rec["points"]
+    w = [q["wall_time_s"] for q in p]
+    ax.loglog(w, [q["depth_error_rel"] for q in p], "o-k",
+              label="max |l − l_ref| / l_final")  # fmt: skip
+    for q in p:
+        ax.annotate(f"rate_tol {q['rate_tol']:g}\n{q['n_steps']} steps",
+                    (q["wall_time_s"], q["depth_error_rel"]), fontsize=7)  # fmt: skip
+    be = [q["beta_error"] for q in p]
+    if all(b is not None for b in be):
+        ax.loglog(w, be, "s--", color="tab:red", label="|β − β_ref|")
+    ax.set_xlabel("wall time per trajectory (s)")
+    ax.set_ylabel("error against the reference run")
+    ax.set_title(
+        f"backward Euler, adaptive Δt: B = {rec['B']:.0e}, reference rate_tol "
+        f"{rec['reference']['rate_tol']:g} ({rec['reference']['n_steps']} steps)",
+        fontsize=8,
+    )
     ax.legend(fontsize=7)
     return _save(fig, Path(path), pdf)

@@ -49,6 +49,7 @@ from solver.flow.integrator import (
     project_admissible,
     values_on_pattern,
 )
+from solver.kkt import FactorizationError
 from solver.protocol import StepFailure
 from solver.scenes.strip import W_DEFAULT, StripProblem, strip_mesh
 
@@ -115,7 +116,7 @@ class StripFlowProblem(StripProblem):
             h = h + self.shift * self._m_data
         try:
             self.kkt.factor(self.kkt.data(h, act, self.spring_k))
-        except Exception as exc:  # FactorizationError: exactly singular
+        except FactorizationError as exc:  # exactly singular
             raise StepFailure(f"singular Jacobian: {exc}") from exc
         self.kkt.remember(key)
 
@@ -354,6 +355,23 @@ def _observe(prob, w, act, lam, h_s):
     return s
 
 
+def _project_ramped(prob: StripFlowProblem, start: FlowStart):
+    """The start made admissible at ``start.delta`` (:func:`project_admissible`);
+    when one projection fails (a plate moved far), the plate gap is ramped from
+    the event's Δ in 4, 16, 64 projections. Returns (w, active, M-distance)."""
+    last: StepFailure | None = None
+    for n in (1, 4, 16, 64):
+        w, act = start.w0, start.active0
+        try:
+            for lam in np.linspace(start.delta_event, start.delta, n + 1)[1:]:
+                w, act, _ = project_admissible(prob, w, float(lam), act)
+        except StepFailure as exc:
+            last = exc
+            continue
+        return w, act, math.sqrt(max(prob.metric_norm2(w - start.w0), 0.0))
+    raise StepFailure(f"start not made admissible at Delta={start.delta:.6g}: {last}")
+
+
 def run_strip_flow(
     prob: StripFlowProblem,
     restart: dict[str, Any],
@@ -374,7 +392,7 @@ def run_strip_flow(
         rows.append(_observe(prob, w, act, start.delta, h_s))
         profs.append(upper_profile(prob, w)[1])
 
-    w0, act0, proj = project_admissible(prob, start.w0, start.delta, start.active0)
+    w0, act0, proj = _project_ramped(prob, start)
     observe(w0, act0)
     user_cb = flow_options.pop("callback", None)
 
