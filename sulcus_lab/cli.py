@@ -30,7 +30,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ),
     ("validate", "validate", "check an experiment folder and report every problem"),
     ("process", "process", "analyse an experiment folder into DIR/processed/"),
-    ("solve", "solve", "solve a mechanics scene (biot, halfspace, strip)"),
+    ("solve", "solve", "solve a mechanics scene (biot, halfspace, strip, dynamics)"),
     ("figures", "figures", "draw the bifurcation figures of a solve output folder"),
     ("trace", "trace", "ray-trace shapes with a laser profile into caustic rasters"),
     ("compare", "compare", "compare simulated and measured caustics and forces"),
@@ -50,6 +50,7 @@ EXAMPLES: dict[str, tuple[str, ...]] = {
     "solve": (
         "sulcus-lab solve strip --B 1e-7 --quick --ds-max 0.1 --out strip-out",
         "sulcus-lab solve biot --refine 1 --refine 2 --out biot-out",
+        "sulcus-lab solve dynamics --B 1e-9 --quick --out dyn-out",
     ),
     "figures": ("sulcus-lab figures strip-out",),
     "trace": (
@@ -57,7 +58,10 @@ EXAMPLES: dict[str, tuple[str, ...]] = {
         "--profile experiments/sample-a/laser_profile.csv --screen-distance-mm 150 "
         "--out trace-out",
     ),
-    "compare": ("sulcus-lab compare experiments/sample-a --sim strip-out/branches.h5",),
+    "compare": (
+        "sulcus-lab compare experiments/sample-a --sim strip-out/branches.h5",
+        "sulcus-lab compare experiments/sample-a --dynamics dyn-out/traj.h5",
+    ),
     "fit-force": (
         "sulcus-lab fit-force experiments/sample-a --model strip-out/branches.h5",
         "sulcus-lab fit-force experiments/sample-a --model curve.csv --errors absolute",
