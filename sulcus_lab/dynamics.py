@@ -177,6 +177,7 @@ def solve_dynamics(
     eps: float = 1e-3,
     dt0: float = 1e-6,
     rate_tol: float = 0.1,
+    v_stop: float = 1e-7,
     max_steps: int = 2000,
     n_states: int = 40,
     restart: dict[str, Any] | None = None,
@@ -258,7 +259,7 @@ def solve_dynamics(
 
         fl = run_strip_flow(
             prob, restart, start, dt0=dt0, rate_tol=rate_tol, max_steps=max_steps,
-            callback=cb,
+            v_stop=v_stop, callback=cb,
         )  # fmt: skip
         run.flows[kind] = fl
         run.analyses[kind] = analyse_flow(fl)

@@ -60,6 +60,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="dynamics: relative velocity change per step the step control allows",
     )
     g.add_argument(
+        "--v-stop",
+        type=float,
+        default=1e-7,
+        help="dynamics: the flow ends when the velocity |v|_M falls below this "
+        "(an equilibrium)",
+    )
+    g.add_argument(
         "--n-states",
         type=int,
         default=40,
@@ -92,6 +99,8 @@ def _check(args: argparse.Namespace) -> None:
         raise PipelineInputError(f"--dt0 {args.dt0!r}: expected a time step > 0")
     if not 0 < args.rate_tol < 1:
         raise PipelineInputError(f"--rate-tol {args.rate_tol!r}: expected in (0, 1)")
+    if not args.v_stop > 0:
+        raise PipelineInputError(f"--v-stop {args.v_stop!r}: expected > 0")
     if args.n_states < 2:
         raise PipelineInputError(f"--n-states {args.n_states}: expected >= 2")
 
@@ -146,6 +155,7 @@ def run(
             d_delta=args.d_delta,
             dt0=args.dt0,
             rate_tol=args.rate_tol,
+            v_stop=args.v_stop,
             n_states=args.n_states,
             restart=restart,
             events=events,
@@ -160,6 +170,7 @@ def run(
         "d_delta": args.d_delta,
         "dt0": args.dt0,
         "rate_tol": args.rate_tol,
+        "v_stop": args.v_stop,
         "n_states": args.n_states,
     }
     prov = provenance(parameters=params, inputs=inputs)

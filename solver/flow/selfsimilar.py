@@ -129,6 +129,14 @@ def power_law_fit(
         rms_log_residual=float(np.sqrt(np.mean(resid**2))),
         lam_at_half=float(np.median(lw**2 / (tw - p[2]))),
     )
+    # the local exponent d log l / d log(t - t0) (central differences over two
+    # samples each side), its range on the window: a window that reaches saturation
+    # lowers the fitted beta below the steepest local slope
+    lt = np.log(tw - p[2])
+    k = 2
+    if tw.size > 2 * k:
+        local = (y[2 * k :] - y[: -2 * k]) / (lt[2 * k :] - lt[: -2 * k])
+        out.update(beta_local_max=float(local.max()), beta_local_min=float(local.min()))
     return out
 
 

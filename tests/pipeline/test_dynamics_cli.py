@@ -2,9 +2,10 @@
 end to end: the trajectory file (units, provenance, what it must hold), the
 figures, the high-speed comparison on the bundled sample, and one-line input errors.
 
-The flows start from the bundled B = 1e-7 diagram (``--branches``, no S-curve to
-trace) with a loose step control (``--rate-tol 0.4``): the checks here are of the
-pipeline; the dynamics' accuracy is tested in ``tests/solver/test_dynamics.py``.
+The loading flow starts from the bundled B = 1e-7 diagram (``--branches``, no
+S-curve to trace) with a loose step control (``--rate-tol 0.5``) and stops early
+(``--v-stop 1e-4``): the checks here are of the pipeline; the dynamics' accuracy,
+the unloading flow and the endpoints are tested in ``tests/solver/test_dynamics.py``.
 """
 
 from __future__ import annotations
@@ -28,8 +29,9 @@ SAMPLE = ROOT / "sulcus_lab" / "data" / "sample-a"
 @pytest.fixture(scope="module")
 def solved(tmp_path_factory):
     out = tmp_path_factory.mktemp("dyn") / "out"
-    argv = ["-q", "solve", "dynamics", "--branches", str(DEMO), "--rate-tol", "0.4",
-            "--n-states", "12", "--out", str(out), "--no-progress"]  # fmt: skip
+    argv = ["-q", "solve", "dynamics", "--branches", str(DEMO), "--start", "loading",
+            "--rate-tol", "0.5", "--v-stop", "1e-4", "--n-states", "12",
+            "--out", str(out), "--no-progress"]  # fmt: skip
     assert main(argv) == 0
     return out
 
@@ -42,7 +44,8 @@ def test_solve_dynamics_writes_the_trajectory_with_units_and_provenance(solved):
         prov = json.loads(fh.attrs["provenance"])
         assert "solve dynamics" in prov["command_line"]
         assert str(DEMO) in prov["inputs"]
-        for kind in ("loading", "unloading"):
+        assert "unloading" not in fh  # --start loading
+        for kind in ("loading",):
             g = fh[kind]
             assert g["steps/t"].attrs["units"] == "eta L_s^2/mu0"
             assert g["steps/energy"].attrs["units"] == "mu0 L_s^2"
@@ -53,16 +56,18 @@ def test_solve_dynamics_writes_the_trajectory_with_units_and_provenance(solved):
             assert g["states/outline"].shape[2] == 2
     data = read_trajectory(traj)
     an = data["loading"]["analysis"]
-    assert an["energy_inequality_ok"] and an["endpoint"]["same_active_set"] == 1.0
-    assert data["unloading"]["analysis"]["vanishing_time"] > 0
+    assert an["energy_inequality_ok"] and an["status"] == "equilibrium"
+    assert an["endpoint"]["reference"] == "continuation"
 
 
 def test_solve_dynamics_summary_and_figures(solved, png_size):
     s = json.loads((solved / "summary.json").read_text())["summary"]
     assert s["B"] == 1e-7
-    assert s["loading"]["endpoint"]["reference"] == "continuation"
-    assert s["loading"]["endpoint"]["energy_rel"] < 1e-8
-    for name in ("growth.png", "collapse.png", "shrink.png"):
+    # stopped at |v| < 1e-4: near, not at, the continuation's sulcus state
+    assert s["loading"]["endpoint"]["same_active_set"] == 1.0
+    assert s["loading"]["endpoint"]["energy_rel"] < 1e-4
+    assert not (solved / "shrink.png").exists()
+    for name in ("growth.png", "collapse.png"):
         w, h = png_size(solved / name)
         assert w > 300 and h > 200
 
