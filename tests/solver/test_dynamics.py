@@ -106,6 +106,8 @@ def test_power_law_fit_recovers_a_known_exponent_and_onset():
     assert f["beta"] == pytest.approx(0.5, abs=1e-6)
     assert f["t0"] == pytest.approx(0.3, abs=1e-6)
     assert f["lam_at_half"] == pytest.approx(0.02**2, rel=1e-5)
+    assert f["beta_local_max"] == pytest.approx(0.5, abs=1e-6)
+    assert f["beta_local_min"] == pytest.approx(0.5, abs=1e-6)
     w = growth_window(l_sat, 1e-4, 0.01)
     assert np.all(l_sat[w] <= 0.01) and l_sat[w[-1] + 1] > 0.01
 
