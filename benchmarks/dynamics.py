@@ -11,10 +11,12 @@ t0, the transient (time to depth 3 l_r), the collapse spread, the energy checks,
 wall time. Writes ``results/dynamics.json`` and ``results/dynamics.png``.
 
 Speed against accuracy (``--part speed``): one B, the same flow with the step control
-``rate_tol`` ∈ ``--rate-tols`` against a reference run at ``--ref-rate-tol``; error =
-max |l(t) − l_ref(t)| over the reference's times from t0 to saturation, over l_final,
-and |β − β_ref|; cost = wall time, steps, Newton iterations. Writes
-``results/dynamics_speed.json`` and ``results/dynamics_speed.png``.
+``rate_tol`` ∈ ``--rate-tols`` against a reference run at ``--ref-rate-tol``; errors:
+max |l(t) − l_ref(t)| over the reference's times from half the nucleation time to
+saturation, over l_final (dominated by the nucleation time: the rise is steep), the
+same with each run's own nucleation time as origin (the growth law), the nucleation
+time's relative error, and |β − β_ref|; cost = wall time, steps, Newton iterations.
+Writes ``results/dynamics_speed.json`` and ``results/dynamics_speed.png``.
 
 High-speed comparison (``--part sample-a``): ``compare_dynamics`` of a processed
 copy of the bundled sample-a (``--folder``, processed by ``sulcus-lab process``)
@@ -138,6 +140,12 @@ def speed(args) -> dict:
         an = analyse_flow(fl)
         l_i = np.interp(t_r[m], fl.times, fl.size["depth"])
         err = float(np.max(np.abs(l_i - l_r[m])) / lf)
+        # the growth after nucleation, each run's own nucleation time as origin
+        tn, tn_ref = an["nucleation_time"], an_ref["nucleation_time"]
+        s_ref = t_r[m] - tn_ref
+        ok = s_ref >= 0
+        l_al = np.interp(tn + s_ref[ok], fl.times, fl.size["depth"])
+        err_al = float(np.max(np.abs(l_al - l_r[m][ok])) / lf)
         b = an["fits"]["depth"].get("beta")
         pts.append({
             "rate_tol": rt,
@@ -146,6 +154,8 @@ def speed(args) -> dict:
             "n_newton": an["n_newton"],
             "n_rejected": an["n_rejected"],
             "depth_error_rel": err,
+            "aligned_depth_error_rel": err_al,
+            "nucleation_time_error_rel": abs(tn - tn_ref) / tn_ref,
             "beta": b,
             "beta_error": None if b is None or f_ref.get("beta") is None
             else abs(b - f_ref["beta"]),
@@ -166,7 +176,9 @@ def speed(args) -> dict:
         },
         "points": pts,
         "error": "max |l(t) - l_ref(t)| / l_final over the reference's times from half "
-        "the nucleation time to 99 % saturation (l = sulcus depth)",
+        "the nucleation time to 99 % saturation (l = sulcus depth); aligned: the same "
+        "with each run's own nucleation time (fastest depth growth) as time origin; "
+        "nucleation time error relative to the reference's",
     }
 
 
@@ -223,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n-rays", type=int, default=2048)
     ap.add_argument("--B", type=float, nargs="+", default=[1e-8, 1e-9, 1e-10, 1e-11])
     ap.add_argument("--speed-B", type=float, default=1e-8)
-    ap.add_argument("--rate-tols", type=float, nargs="+", default=[0.4, 0.2, 0.1])
+    ap.add_argument("--rate-tols", type=float, nargs="+", default=[0.4, 0.2, 0.1, 0.05])
     ap.add_argument("--ref-rate-tol", type=float, default=0.025)
     ap.add_argument("--rate-tol", type=float, default=0.1)
     ap.add_argument("--d-delta", type=float, default=2e-3)

@@ -255,6 +255,11 @@ def plot_speed_accuracy(
     for q in p:
         ax.annotate(f"rate_tol {q['rate_tol']:g}\n{q['n_steps']} steps",
                     (q["wall_time_s"], q["depth_error_rel"]), fontsize=7)  # fmt: skip
+    if all("aligned_depth_error_rel" in q for q in p):
+        ax.loglog(w, [q["aligned_depth_error_rel"] for q in p], "^-", color="tab:blue",
+                  label="same, aligned at each run's nucleation")  # fmt: skip
+        ax.loglog(w, [q["nucleation_time_error_rel"] for q in p], "v:",
+                  color="tab:green", label="nucleation time, relative")  # fmt: skip
     be = [q["beta_error"] for q in p]
     if all(b is not None for b in be):
         ax.loglog(w, be, "s--", color="tab:red", label="|β − β_ref|")
