@@ -9,7 +9,8 @@ J = 1 and the contact inequalities this is the L² gradient flow
 
 of the energy on the constraint set, in the reference area Ω. Units: lengths in L_s,
 energies in μ0 L_s², and time in η L_s²/μ0 with η the drag coefficient of the law
-η ∂x/∂t = ∇·S (a viscosity per unit area, Pa·s/m²) — so a growth law l = √(λ t) has
+η ∂x/∂t = ∇·S (Pa·s/m²; written as a viscosity η_v over L_s², η = η_v/L_s², the time
+unit is η_v/μ0, a viscosity over the shear modulus) — so a growth law l = √(λ t) has
 λ in L_s² per time unit, and the experiment fits the one dimensional time scale.
 
 Discrete metric. The displacement field is P2; the metric is its CONSISTENT L² mass
