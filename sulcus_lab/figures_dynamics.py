@@ -245,16 +245,21 @@ def plot_shrink(
 def plot_speed_accuracy(
     path: str | os.PathLike[str], rec: dict[str, Any], pdf: bool = False
 ) -> list[Path]:
-    """Error of a trajectory against the reference run versus its wall time, one
-    point per step-control tolerance (``benchmarks/dynamics.py --part speed``)."""
+    """Error of a trajectory against the reference run versus its cost, one point per
+    step-control tolerance (``benchmarks/dynamics.py --part speed``). The cost axis
+    is the number of Newton iterations (each one KKT factorization, the bulk of the
+    time); the wall times, which the shared machine's load blurs, are annotated."""
     fig, ax = plt.subplots(figsize=(5.6, 4.0))
     p = rec["points"]
-    w = [q["wall_time_s"] for q in p]
+    w = [q["n_newton"] for q in p]
     ax.loglog(w, [q["depth_error_rel"] for q in p], "o-k",
               label="max |l − l_ref| / l_final")  # fmt: skip
     for q in p:
-        ax.annotate(f"rate_tol {q['rate_tol']:g}\n{q['n_steps']} steps",
-                    (q["wall_time_s"], q["depth_error_rel"]), fontsize=7)  # fmt: skip
+        ax.annotate(
+            f"rate_tol {q['rate_tol']:g}: {q['n_steps']} steps, "
+            f"{q['wall_time_s']:.0f} s",
+            (q["n_newton"], q["depth_error_rel"]), fontsize=6,
+        )  # fmt: skip
     if all("aligned_depth_error_rel" in q for q in p):
         ax.loglog(w, [q["aligned_depth_error_rel"] for q in p], "^-", color="tab:blue",
                   label="same, aligned at each run's nucleation")  # fmt: skip
@@ -263,7 +268,7 @@ def plot_speed_accuracy(
     be = [q["beta_error"] for q in p]
     if all(b is not None for b in be):
         ax.loglog(w, be, "s--", color="tab:red", label="|β − β_ref|")
-    ax.set_xlabel("wall time per trajectory (s)")
+    ax.set_xlabel("Newton iterations (KKT factorizations) per trajectory")
     ax.set_ylabel("error against the reference run")
     ax.set_title(
         f"backward Euler, adaptive Δt: B = {rec['B']:.0e}, reference rate_tol "
