@@ -115,6 +115,11 @@ def family(args) -> dict:
             "series": {"t": fl.times, "depth": fl.size["depth"]},
         }
         runs.append(rec)
+        # a partial record after every B (a long family survives an interruption)
+        partial = args.out / "dynamics.partial.json"
+        args.out.mkdir(parents=True, exist_ok=True)
+        with atomic_file(partial) as fh:
+            json.dump(jsonable({"complete": False, "runs": runs}), fh)
         print(
             f"B={B:.0e}: beta={rec['beta_depth']} ± {rec['beta_depth_stderr']}, "
             f"n={fits['depth']['n']}, transient={rec['transient_time']}, "
@@ -276,6 +281,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     with atomic_file(args.out / f"{name}.json") as fh:
         json.dump(jsonable(record), fh, indent=1)
+    (args.out / "dynamics.partial.json").unlink(missing_ok=True)
     if args.part == "family":
         plot_family(args.out / "dynamics.png", record)
     elif args.part == "speed":
