@@ -2,9 +2,11 @@
 
 Scenes: ``biot`` (linearized spectrum of a compressed block: the critical stretch),
 ``halfspace`` (zero-energy crease strain of the scale-free auxiliary problem) and
-``strip`` (the bent strip's bifurcation diagrams for one or more skin stiffnesses B);
+``strip`` (the bent strip's bifurcation diagrams for one or more skin stiffnesses B),
 ``beam`` (the compressed free beam, ``--aspect``, one ``--B``;
-:mod:`sulcus_lab.pipeline.beam`).
+:mod:`sulcus_lab.pipeline.beam`) and ``dynamics`` (the strip's gradient flow past the
+loading fold and the unloading corner, :mod:`sulcus_lab.pipeline.dynamics`:
+``OUT/traj.h5``).
 Writes ``OUT/summary.json`` (headline numbers) and ``OUT/states.h5`` (biot, halfspace)
 or ``OUT/branches.h5`` (strip), each atomically.
 
@@ -25,7 +27,7 @@ from typing import Any
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.jobs.executor import add_executor_arguments, spec_from_args
 
-SCENES = ("biot", "halfspace", "strip", "beam")
+SCENES = ("biot", "halfspace", "strip", "beam", "dynamics")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -94,7 +96,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--no-progress", action="store_true", help="do not draw progress bars"
     )
     add_executor_arguments(parser, what="strip diagrams (one per B)")
+    from sulcus_lab.cli.commands import dynamics as dynamics_command
     from sulcus_lab.pipeline.beam import add_arguments as add_beam_arguments
+
+    dynamics_command.add_arguments(parser)
 
     add_beam_arguments(parser)
 
@@ -229,6 +234,11 @@ def run(args: argparse.Namespace) -> int:
         from sulcus_lab.pipeline.beam import run as run_beam
 
         return run_beam(args)
+    if args.scene == "dynamics":
+        from sulcus_lab.cli.commands import dynamics as dynamics_command
+        from sulcus_lab.compare.mapping import strip_scene_of
+
+        return dynamics_command.run(args, strip_scene_of)
     _strip_only(args)
     runs = _params(args)
     args.out.mkdir(parents=True, exist_ok=True)
