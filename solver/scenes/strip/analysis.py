@@ -1,0 +1,163 @@
+"""Fold/corner bookkeeping of one S-curve and the fixed-Delta samples of its top
+and middle branches (energies in mu0 L_s^2, Delta in L_s)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from solver.branch import Branch
+from solver.continuation import solve_at
+
+from .problem import StripProblem
+
+
+def _interp(x: np.ndarray, y: np.ndarray, xq: np.ndarray) -> np.ndarray:
+    o = np.argsort(x)
+    return np.interp(xq, x[o], y[o], left=np.nan, right=np.nan)
+
+
+def analyse_branch(branch: Branch, n_barrier: int = 5) -> dict[str, Any]:
+    """Fold/corner bookkeeping of one S-curve (see :class:`StripResult`).
+
+    The loading fold is the first fold met while Delta decreases from the start; the
+    unloading event is the next point where dDelta/ds turns from + to - (a reversing
+    corner where self-contact sets in, or a fold). Top branch: points before the
+    loading fold; middle: between it and the unloading event.
+    """
+    ev = getattr(branch, "events", [])
+    pts = branch.points
+    d = branch.column("delta")
+    out: dict[str, Any] = {
+        "B": branch.B,
+        "loading_fold": None,
+        "unloading": None,
+        "energy_barrier": None,
+    }
+    folds = [e for e in ev if e["kind"] == "fold"]
+    if not folds:
+        return out
+    iL = folds[0]["point_index"]
+    pL = pts[iL]
+    out["loading_fold"] = {"Delta": pL.delta, "h": pL.h, "strain_X0": pL.strain_x0}
+    later = [
+        e
+        for e in ev
+        if e["point_index"] > iL and (e["kind"] == "fold" or e.get("reverses"))
+    ]
+    if not later:
+        return out
+    iU = later[0]["point_index"]
+    pU = pts[iU]
+    top = slice(0, iL + 1)
+    mid = slice(iL, iU + 1)
+    dt, et = d[top], branch.column("energy")[top]
+    samples = getattr(branch, "samples", None) or {}
+    if samples.get("strain_X0_top_at_unloading") is not None:
+        s_top = samples["strain_X0_top_at_unloading"]
+    else:
+        s_top = _interp(dt, branch.column("strain_x0")[top], np.array([pU.delta]))[0]
+    out["unloading"] = {
+        "kind": later[0]["kind"],
+        "Delta": pU.delta,
+        "h": pU.h,
+        "strain_X0": pU.strain_x0,
+        "strain_X0_smooth": float(s_top),
+        "max_strain_free": pU.max_strain_free,
+    }
+    if samples.get("dE") is not None:
+        out["energy_barrier"] = {
+            "fractions": list(samples["fractions"]),
+            "Delta": list(samples["Delta"]),
+            "dE": list(samples["dE"]),
+            "method": "fixed-Delta Newton on both branches",
+        }
+        return out
+    fr = np.linspace(0.0, 1.0, n_barrier)
+    dq = pL.delta + fr * (pU.delta - pL.delta)
+    e_top = _interp(dt, et, dq)
+    e_mid = _interp(d[mid], branch.column("energy")[mid], dq)
+    out["energy_barrier"] = {
+        "fractions": fr.tolist(),
+        "Delta": dq.tolist(),
+        "dE": (e_mid - e_top).tolist(),
+        "method": "linear interpolation along the branches",
+    }
+    return out
+
+
+def sample_branches(
+    prob: StripProblem, branch: Branch, states: list[tuple], n_barrier: int = 5
+) -> dict[str, Any] | None:
+    """Energies of the top (smooth, stable) and middle (pendant) branches at Delta
+    evenly between the loading fold and the unloading event, each by Newton at fixed
+    Delta from the branch's nearest stored state (so no interpolation error), and
+    the strain at X = 0 on the top branch at the unloading Delta. The barrier is
+    E_mid - E_top (0 at the fold by definition)."""
+    an = analyse_branch(branch)
+    if an["unloading"] is None:
+        return None
+    ev = branch.events
+    iL = [e for e in ev if e["kind"] == "fold"][0]["point_index"]
+    iU = [
+        e
+        for e in ev
+        if e["point_index"] > iL and (e["kind"] == "fold" or e.get("reverses"))
+    ][0]["point_index"]
+    d = branch.column("delta")
+    dL, dU = d[iL], d[iU]
+    fr = np.linspace(0.0, 1.0, n_barrier)
+    dq = dL + fr * (dU - dL)
+
+    def at(delta: float, lo: int, hi: int, stable: bool):
+        """Newton at fixed Delta from the nearest state of points lo..hi; None if it
+        fails or lands on the other branch (index 0 wanted on the top branch, > 0
+        on the middle one: for small B the two are close and Newton can slide)."""
+        j = lo + int(np.argmin(np.abs(d[lo : hi + 1] - delta)))
+        w, _, _, _, act = states[j]
+        c = solve_at(prob, w, delta, act, tol=1e-9, max_iter=25)
+        if not c.converged:
+            return None
+        idx = prob.stability_index(c.z, c.lam, c.active)
+        if (idx == 0) != stable:
+            return None
+        return prob.measures(c.z, c.lam, c.active)
+
+    e_mid_branch = branch.column("energy")[iL : iU + 1]
+    d_mid_branch = d[iL : iU + 1]
+    e_top, e_mid, dE, how = [], [], [], []
+    s_top_U = None
+    for f, dv in zip(fr, dq, strict=True):
+        if f == 0.0:
+            e = branch.points[iL].energy
+            e_top.append(e)
+            e_mid.append(e)
+            dE.append(0.0)
+            how.append("fold")
+            continue
+        mt = at(dv, 0, iL - 1, stable=True)
+        if f == 1.0:
+            em, h = branch.points[iU].energy, "corner point"
+        else:
+            r = at(dv, iL + 1, iU, stable=False)
+            em, h = (None, "") if r is None else (r["energy"], "newton")
+            if em is None:  # the middle branch is densely sampled: interpolate
+                em = float(_interp(d_mid_branch, e_mid_branch, np.array([dv]))[0])
+                h = "interpolated"
+        et = None if mt is None else mt["energy"]
+        e_top.append(et)
+        e_mid.append(em)
+        dE.append(None if et is None or em is None or em != em else em - et)
+        how.append(h)
+        if f == 1.0 and mt is not None:
+            s_top_U = mt["strain_x0"]
+    return {
+        "fractions": fr.tolist(),
+        "Delta": dq.tolist(),
+        "E_top": e_top,
+        "E_mid": e_mid,
+        "dE": dE,
+        "E_mid_method": how,
+        "strain_X0_top_at_unloading": s_top_U,
+    }

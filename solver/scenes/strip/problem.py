@@ -1,0 +1,353 @@
+"""The strip as a continuation problem in Delta: :class:`StripProblem`.
+
+See :mod:`solver.scenes.strip` for the energy, the constraints, the continuation
+state w = [z_free, pi] and the residual; lengths in L_s, energies in mu0 L_s^2.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from solver.contact import plate_contact, self_contact
+from solver.kkt import FactorizationError, FixedKKT
+from solver.linsolve import Inertia
+from solver.mixed import MixedProblem
+from solver.protocol import StepFailure
+from solver.skin import SkinEnergy
+from solver.stability import constrained_index
+
+
+class StripProblem:
+    """The strip as a continuation problem in Delta (see :mod:`solver.scenes.strip`).
+
+    Parameters
+    ----------
+    mesh : strip mesh with boundaries "symmetry", "upper", "outer", "end".
+    B : skin stiffness (mu0 L_s^3).
+    element, kappa : mixed pair and augmentation (:class:`MixedProblem`).
+    """
+
+    def __init__(
+        self,
+        mesh,
+        B: float,
+        element: str = "p2p1-aug",
+        kappa: float = 10.0,
+        linear_solver: str | None = None,
+    ):
+        self.mp = mp = MixedProblem(mesh, element=element, kappa=kappa)
+        self.B = float(B)
+        n = mp.n
+        d1u = mp.boundary_dofs("upper", 0)
+        d2u = mp.boundary_dofs("upper", 1)
+        Xu = mp.node_X(d1u)
+        self.upper_X1 = Xu[:, 0]
+        self.skin = SkinEnergy(Xu[:, 0], B, symmetric_at_zero=True).on_state(
+            d1u, d2u, Xu, n
+        )
+        self._H_skin = self.skin.hessian()
+        sym = mp.boundary_dofs("symmetry", 0)
+        d2s = mp.boundary_dofs("symmetry", 1)
+        anchor = d2s[np.argmin(mp.node_X(d2s)[:, 1])]
+        fixed = np.union1d(sym, [anchor])
+        self.free = np.setdiff1d(np.arange(n), fixed)
+        self.n_free = self.free.size
+        keep_u = Xu[:, 0] > 1e-14
+        sc = self_contact(d1u[keep_u], Xu[keep_u, 0], n)
+        d1o = mp.boundary_dofs("outer", 0)
+        Xo = mp.node_X(d1o)
+        keep_o = Xo[:, 0] > 1e-14
+        pc = plate_contact(d1o[keep_o], Xo[keep_o, 0], n)
+        self.ineq = sc.stack(pc)
+        self.C = sp.csr_matrix(self.ineq.rows[:, self.free])
+        self.m = self.ineq.m
+        self.is_plate = np.asarray(self.ineq.kinds) == "plate"
+        self.is_self = ~self.is_plate
+        self.self_X1 = Xu[keep_u, 0]
+        # end-face springs (loading path)
+        self.end_dofs = np.concatenate(
+            [mp.boundary_dofs("end", 0), mp.boundary_dofs("end", 1)]
+        )
+        self.spring_k = 0.0
+        self.spring_target = np.zeros(self.end_dofs.size)  # target u values
+        self.kkt = FixedKKT(
+            *mp.hessian_pattern,
+            self.free,
+            sp.csr_matrix(self.ineq.rows),
+            const=self._H_skin,
+            diag_dofs=self.end_dofs,
+            n_pressure=mp.n_p,
+            solver=linear_solver,
+        )
+        self._n_free_u = int(np.count_nonzero(self.free < mp.n_u))
+        self.last_stability: dict[str, Any] | None = None
+        self.index_counts = {"inertia": 0, "penalty": 0, "undecided": 0}
+
+    # --------------------------------------------------------------- state maps
+    @property
+    def size(self) -> int:
+        return self.n_free + self.m
+
+    def full_z(self, w: np.ndarray) -> np.ndarray:
+        z = np.zeros(self.mp.n)
+        z[self.free] = w[: self.n_free]
+        return z
+
+    def state_from_z(self, z: np.ndarray, pi: np.ndarray | None = None) -> np.ndarray:
+        pi = np.zeros(self.m) if pi is None else pi
+        return np.concatenate([z[self.free], pi])
+
+    # --------------------------------------------------------------- protocol
+    def _grad_full(self, z: np.ndarray) -> np.ndarray:
+        g = self.mp.gradient(z) + self.skin.gradient(z)
+        if self.spring_k:
+            g[self.end_dofs] += self.spring_k * (z[self.end_dofs] - self.spring_target)
+        return g
+
+    def constraint_values(self, w, lam):
+        zf, pi = w[: self.n_free], w[self.n_free :]
+        gap = self.ineq.rhs_at(lam) - self.C @ zf
+        return gap, pi
+
+    def residual(self, w, lam, active):
+        z = self.full_z(w)
+        pi = w[self.n_free :]
+        ru = self._grad_full(z)[self.free] + self.C.T @ pi
+        gap = self.ineq.rhs_at(lam) - self.C @ w[: self.n_free]
+        rc = np.where(active, gap, pi)
+        return np.concatenate([ru, rc])
+
+    def dres_dparam(self, w, lam, active):
+        out = np.zeros(self.size)
+        out[self.n_free :] = np.where(active, self.ineq.drhs_dparam, 0.0)
+        return out
+
+    def hessian_free(self, z: np.ndarray) -> sp.csr_matrix:
+        H = self.mp.hessian(z) + self._H_skin
+        if self.spring_k:
+            d = np.zeros(self.mp.n)
+            d[self.end_dofs] = self.spring_k
+            H = H + sp.diags(d)
+        H = sp.csr_matrix(H)
+        return H[self.free][:, self.free]
+
+    @property
+    def n_factorizations(self) -> int:
+        return self.kkt.fact.n_factorizations
+
+    @property
+    def linear_solver(self) -> str:
+        return self.kkt.solver
+
+    def _kkt_values(self, w, active) -> np.ndarray:
+        z = self.full_z(w)
+        return self.kkt.data(self.mp.hessian_data(z), active, self.spring_k)
+
+    def jacobian(self, w, lam, active) -> sp.csc_matrix:
+        """The continuation Jacobian [[H_f, C^T], [-C_A; I_I]] (assembled for tests
+        and diagnostics; the solver factorizes its symmetric form,
+        :mod:`solver.kkt`)."""
+        z = self.full_z(w)
+        Hf = self.hessian_free(z)
+        act = np.asarray(active, dtype=bool)
+        Ca = sp.diags(np.where(act, -1.0, 0.0)) @ self.C
+        Ii = sp.diags(np.where(act, 0.0, 1.0))
+        return sp.bmat([[Hf, self.C.T], [Ca, Ii]], format="csc")
+
+    def factorize_at(self, w, lam, active) -> None:
+        """Factorize the symmetric KKT matrix at (w, lam, active) unless the stored
+        factorization is of the same active set and spring, with a state within
+        ``kkt.reuse_tol`` (max-norm, relative): the tangent at a converged point then
+        reuses the factorization made there for the stability index, and vice versa."""
+        act = np.asarray(active, dtype=bool)
+        key = (act.tobytes(), self.spring_k, w, float(lam))
+        if self.kkt.is_current(key):
+            return
+        try:
+            self.kkt.factor(self._kkt_values(w, act))
+        except FactorizationError as exc:  # exactly singular
+            raise StepFailure(f"singular Jacobian: {exc}") from exc
+        self.kkt.remember(key)
+
+    def jacobian_solve(self, w, lam, active, rhs):
+        """Solve with the Jacobian at (w, lam, active) through the symmetric KKT
+        factorization (:class:`solver.kkt.FixedKKT`)."""
+        self.factorize_at(w, lam, active)
+        return self.kkt.solve(np.asarray(active, dtype=bool), rhs)
+
+    def inner(self, a, b):
+        # arclength on the displacements only (Euclidean on the free u dofs): the
+        # step control acts on the state, so the near-vertical h-Delta curve at the
+        # Biot point is resolved; pressures and multipliers carry no length.
+        nu = self._n_free_u
+        # einsum, not np.dot: a BLAS ddot of 10^4 entries may start threads, which
+        # took 8 ms a call instead of 7 us on the shared 2-core machine (measured;
+        # 26 % of a diagram's time)
+        return float(np.einsum("i,i->", a[:nu], b[:nu]))
+
+    def norm2_r(self, f):
+        with np.errstate(over="ignore", invalid="ignore"):
+            return float(np.einsum("i,i->", f, f))  # inf if diverged: rejected
+
+    @property
+    def n_free_u(self) -> int:
+        return self._n_free_u
+
+    # --------------------------------------------------------------- outputs
+    def measures(self, w, lam, active) -> dict[str, Any]:
+        """Per-point observables (whole-slab energies, :mod:`solver.scenes.strip`)."""
+        z = self.full_z(w)
+        pi = w[self.n_free :]
+        mp = self.mp
+        xu = mp.positions(z, "upper")
+        X1, lx = mp.surface_stretch(z, "upper")
+        strain = 1.0 - lx
+        act = np.asarray(active, dtype=bool)
+        self_act = act & self.is_self
+        in_contact = np.zeros(X1.size, dtype=bool)
+        if np.any(self_act):
+            x1_contact = self.self_X1[self_act[self.is_self]]
+            in_contact = X1 <= x1_contact.max() + 1e-14
+        free_strain = strain[~in_contact] if np.any(~in_contact) else strain
+        e_bulk = 2.0 * mp.stored_energy(z)
+        e_skin = 2.0 * self.skin.energy(z)
+        return {
+            "delta": float(lam),
+            "h": float(np.min(xu[:, 1])),
+            "energy": e_bulk + e_skin,
+            "energy_bulk": e_bulk,
+            "energy_skin": e_skin,
+            "plate_force": float(np.sum(pi[self.is_plate])),
+            "n_active_self": int(np.count_nonzero(self_act)),
+            "n_active_plate": int(np.count_nonzero(act & self.is_plate)),
+            "strain_x0": float(strain[0]),
+            "max_strain_free": float(np.max(free_strain)),
+            "surface_X1": X1,
+            "surface_strain": strain,
+            "outline": mp.outline(z),
+        }
+
+    def stability_index(self, w, lam, active) -> int:
+        """Constrained index of the state from the inertia of the same symmetric KKT
+        factorization that solves the Newton and tangent systems (Sylvester:
+        n_negative - n_p - |A|, :mod:`solver.kkt`); when that inertia is undecided
+        (a perturbed or off-diagonal pivot) the penalty count
+        (:meth:`stability_index_penalty`); -1 if neither decides (e.g. exactly at a
+        fold, where an eigenvalue vanishes). ``last_stability`` records which."""
+        try:
+            self.factorize_at(w, lam, active)
+        except StepFailure as exc:
+            idx, inn = -1, Inertia(0, 0, 0, False, str(exc))
+        else:
+            idx, inn = self.kkt.index(np.asarray(active, dtype=bool))
+        if idx >= 0:
+            self.index_counts["inertia"] += 1
+            self.last_stability = {"method": "inertia", "index": idx, "inertia": inn}
+            return idx
+        pen = self.stability_index_penalty(w, lam, active)
+        self.index_counts["penalty" if pen >= 0 else "undecided"] += 1
+        self.last_stability = {"method": "penalty", "index": pen, "inertia": inn}
+        return pen
+
+    def plate_force_slope(self, tz: np.ndarray, tlam: float) -> float:
+        """dF/dDelta of the plate force F = sum of the plate multipliers along the
+        branch, from the unit tangent (t_w, t_Delta): sum of t_pi over the plate rows
+        / t_Delta (mu0 L_s per L_s); inf at a fold (t_Delta = 0)."""
+        t_pi = np.asarray(tz[self.n_free :])
+        num = float(np.sum(t_pi[self.is_plate]))
+        if tlam == 0.0:
+            return math.copysign(math.inf, num) if num else math.nan
+        return num / float(tlam)
+
+    def index_upper_bound(
+        self, w, lam, active, index: int, mu_tol: float = 1e-8
+    ) -> tuple[int, int]:
+        """(upper bound of the index, number of weakly active rows).
+
+        The index counts every active contact row as an equality; that is exact
+        only under strict complementarity. Rows whose multiplier is below
+        ``mu_tol`` times the largest (at least ``mu_tol``) are weakly active (a
+        corner, the sulcus mouth): releasing them enlarges the constraint null
+        space, so the index with them released (one more factorization, only at
+        such points) is an upper bound and ``index`` the lower one. Returns
+        (index, 0) when no row is weak, (-1, n_weak) when the bound is undecided.
+        """
+        act = np.asarray(active, dtype=bool)
+        pi = np.asarray(w[self.n_free :])
+        scale = max(float(np.max(np.abs(pi[act]), initial=0.0)), 1.0)
+        weak = act & (pi <= mu_tol * scale)
+        n_weak = int(np.count_nonzero(weak))
+        if n_weak == 0 or index < 0:
+            return index, n_weak
+        released = act & ~weak
+        try:
+            self.factorize_at(w, lam, released)
+        except StepFailure:
+            return -1, n_weak
+        upper, _ = self.kkt.index(released)
+        return upper, n_weak
+
+    def stability_index_penalty(self, w, lam, active, rho: float = 1e4) -> int:
+        """Negative directions of the Hessian of the Lagrangian (bulk + skin) in u on
+        the null space of the linearized incompressibility, the eliminated
+        symmetry/anchor dofs and the active contact rows; -1 if undecided.
+
+        Method (penalty + Sylvester, fast enough for every point): the count of
+        negative pivots of a diagonal-pivoting (symmetric-mode SuperLU, so
+        P A P^T = L D L^T) factorization of A = K + rho s (B^T D^-1 B + C_A^T C_A),
+        K the u-u block, B the u-p coupling, D the lumped pressure mass scaled to
+        unit mean (any SPD weight has the same null space), s = max|diag K|. For rho
+        large the negative eigenvalues of A are those of K on the null space. A
+        factorization that pivoted off the diagonal or has a pivot below 1e-13 of the
+        largest is reported as -1. :func:`solver.stability.constrained_index` (exact
+        KKT inertia) is the reference; see the tests.
+        """
+        z = self.full_z(w)
+        nu = self.mp.n_u
+        H = sp.csr_matrix(self.mp.hessian(z) + self._H_skin)
+        fu = self.free[self.free < nu]
+        K = H[fu][:, fu]
+        Bc = H[nu:, :][:, fu]
+        dl = np.asarray(self.mp.mass_p().sum(axis=1)).ravel()
+        act = np.asarray(active, dtype=bool)
+        Ca = self.C[np.flatnonzero(act)][:, : fu.size]
+        s = abs(K.diagonal()).max()
+        A = K + (rho * s) * (Bc.T @ sp.diags(dl.mean() / dl) @ Bc + Ca.T @ Ca)
+        try:
+            lu = spla.splu(
+                sp.csc_matrix(A),
+                permc_spec="MMD_AT_PLUS_A",
+                diag_pivot_thresh=0.0,
+                options={"SymmetricMode": True},
+            )
+        except RuntimeError:
+            return -1
+        if not np.array_equal(lu.perm_r, lu.perm_c):
+            return -1
+        d = lu.U.diagonal()
+        if np.min(np.abs(d)) < 1e-13 * np.max(np.abs(d)):
+            return -1
+        return int(np.count_nonzero(d < 0))
+
+    def stability_index_kkt(self, w, lam, active):
+        """The same index from CORE's exact KKT inertia
+        (:func:`solver.stability.constrained_index`), a StabilityResult."""
+        z = self.full_z(w)
+        H = sp.csr_matrix(self.mp.hessian(z) + self._H_skin)
+        n = self.mp.n
+        fixed = np.setdiff1d(np.arange(self.mp.n_u), self.free)
+        rows = [
+            sp.csr_matrix(
+                (np.ones(fixed.size), (np.arange(fixed.size), fixed)),
+                shape=(fixed.size, n),
+            )
+        ]
+        act = np.asarray(active, dtype=bool)
+        if np.any(act):
+            rows.append(sp.csr_matrix(self.ineq.rows[np.flatnonzero(act)]))
+        return constrained_index(H, sp.vstack(rows).tocsr(), n_pressure=self.mp.n_p)

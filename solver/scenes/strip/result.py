@@ -1,0 +1,115 @@
+"""The summary of a family of strip diagrams: :class:`StripResult`."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .analysis import analyse_branch
+from .branch import StripBranch
+from .extrapolation import extrapolate_B
+
+BIOT_STRAIN = 1.0 - 0.5436890127  # 0.456311
+T_POINT_STRAIN = 0.354
+FIT_B_MAX = 1e-9  # the B <= FIT_B_MAX values enter the B -> 0 extrapolations
+
+
+@dataclass
+class StripResult:
+    """Branches for each B and their analysis.
+
+    ``summary()``: per B the folds and corners (Delta, h, strain at X = 0), the
+    loading fold and unloading corner strains, the energy barrier at Delta evenly
+    between them; over B the extrapolated limits of the loading-fold strain
+    (``biot_limit``, target 0.456) and of the largest free-surface strain at the
+    unloading corner (``t_point_limit``, target 0.354).
+    """
+
+    branches: list[StripBranch]
+    parameters: dict[str, Any]
+    wall_time_s: float = 0.0
+
+    def analyses(self) -> list[dict[str, Any]]:
+        return [analyse_branch(b) for b in self.branches]
+
+    def summary(self) -> dict[str, Any]:
+        an = self.analyses()
+        folds, corners, barrier = [], [], []
+        for b, a in zip(self.branches, an, strict=True):
+            for e in b.events:
+                p = b.points[e["point_index"]]
+                rec = {
+                    "B": b.B,
+                    "kind": e["kind"],
+                    "Delta": p.delta,
+                    "h": p.h,
+                    "strain_X0": p.strain_x0,
+                    "index": p.index,
+                }
+                if e["kind"] == "fold":
+                    folds.append(rec)
+                else:
+                    rec.update(
+                        reverses=bool(e.get("reverses")),
+                        max_strain_free=p.max_strain_free,
+                        detail=e.get("detail", ""),
+                    )
+                    corners.append(rec)
+            if a["energy_barrier"] is not None:
+                barrier.append({"B": b.B, **a["energy_barrier"]})
+        Bs = [a["B"] for a in an]
+        lf = [
+            a["loading_fold"]["strain_X0"] if a["loading_fold"] else math.nan
+            for a in an
+        ]
+        uf = [
+            a["unloading"]["max_strain_free"] if a["unloading"] else math.nan
+            for a in an
+        ]
+        us = [
+            a["unloading"]["strain_X0_smooth"] if a["unloading"] else math.nan
+            for a in an
+        ]
+        # fit the asymptotic range only: for B >= 1e-8 the unloading corner starts
+        # on several nodes at once and the strains are far from the trend
+        biot = extrapolate_B(Bs, lf, B_max=FIT_B_MAX)
+        tpt = extrapolate_B(Bs, uf, B_max=FIT_B_MAX)
+        for rec, target in ((biot, BIOT_STRAIN), (tpt, T_POINT_STRAIN)):
+            rec["target"] = target
+            rec["error"] = None if rec["limit"] is None else rec["limit"] - target
+        return {
+            "B": Bs,
+            "folds": folds,
+            "corners": [c for c in corners if c["reverses"]],
+            "n_corners": len(corners),
+            "energy_barrier": barrier,
+            "loading_fold_strain": lf,
+            "unloading_max_strain_free": uf,
+            "unloading_strain_X0_smooth": us,
+            "biot_limit": biot,
+            "t_point_limit": tpt,
+            "status": [b.status for b in self.branches],
+            "messages": [b.message for b in self.branches],
+            "wall_time_s": self.wall_time_s,
+            "wall_time_per_B_s": [b.wall_time_s for b in self.branches],
+            "unknowns": [b.n_unknowns for b in self.branches],
+            "parameters": self.parameters,
+        }
+
+    def arrays(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for i, b in enumerate(self.branches):
+            out[f"B_{i}"] = {
+                "B": (np.float64(b.B), "mu0 L_s^3"),
+                "delta": (b.column("delta"), "L_s"),
+                "h": (b.column("h"), "L_s"),
+                "energy": (b.column("energy"), "mu0 L_s^2"),
+                "plate_force": (b.column("plate_force"), "mu0 L_s"),
+                "index": (b.column("index"), "1"),
+                "strain_x0": (b.column("strain_x0"), "1"),
+                "max_strain_free": (b.column("max_strain_free"), "1"),
+            }
+        return out
