@@ -270,7 +270,7 @@ def row_of(br) -> dict:
     s = strip.StripResult([br], {}).summary()
     lf = s["loading_fold_strain"][0]
     uf = s["unloading_max_strain_free"][0]
-    hmf = (getattr(br, "restart", None) or {}).get("h_min_factor", float("nan"))
+    hmf = float("nan") if br.restart is None else br.restart.params.h_min_factor
     return {
         "B": br.B,
         "h_min": br.B ** (1 / 3) / float(hmf),
@@ -296,13 +296,13 @@ def resume(folder: Path, max_wall: float) -> None:
     branches = read_branches(folder / "branches.h5")
     out = []
     for br in branches:
-        if br.status != "complete" and getattr(br, "restart", None) is not None:
+        if br.status != "complete" and br.restart is not None:
             print(
                 f"resuming B={br.B:g} from Delta={br.points[-1].delta:.5f}",
                 file=sys.stderr,
                 flush=True,
             )
-            br = strip.resume_strip(br.restart, -1, prior=br, max_wall_s=max_wall)
+            br = strip.resume_strip(br, -1, prior=br, max_wall_s=max_wall)
         out.append(br)
     prov = provenance(
         parameters={"scene": "strip", "B": [b.B for b in out], "resumed": True}
@@ -312,29 +312,7 @@ def resume(folder: Path, max_wall: float) -> None:
 
 def resample(br) -> None:
     """Recompute the fixed-Delta barrier samples of a stored branch."""
-    r = br.restart
-    prob = strip.StripProblem(
-        strip.strip_mesh(
-            br.B,
-            W=float(r.get("W", strip.W_DEFAULT)),
-            h_min_factor=float(r["h_min_factor"]),
-            alpha=float(r["alpha"]),
-        ),
-        br.B,
-        element=str(r["element"]),
-        kappa=float(r["kappa"]),
-    )
-    states = list(
-        zip(
-            r["w"],
-            r["delta"],
-            r["tangent_w"],
-            r["tangent_delta"],
-            r["active"],
-            strict=True,
-        )
-    )
-    br.samples = strip.sample_branches(prob, br, states)
+    br.samples = strip.resample_branch(br)
 
 
 def merge(args) -> int:
@@ -354,8 +332,8 @@ def merge(args) -> int:
             nat = nat or rec.get("natural_vs_arclength")
             hmf = rec["h_min_factor"]
     branches.sort(key=lambda b: -b.B)
-    if hmf is None and getattr(branches[0], "restart", None) is not None:
-        hmf = float(branches[0].restart["h_min_factor"])
+    if hmf is None and branches[0].restart is not None:
+        hmf = branches[0].restart.params.h_min_factor
     old = res_dir / "continuation.json"
     if nat is None and old.exists():  # keep the comparison of an earlier record
         nat = json.loads(old.read_text()).get("natural_vs_arclength")

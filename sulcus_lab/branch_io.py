@@ -10,9 +10,15 @@ Layout of ``branches.h5`` (written atomically through :mod:`sulcus_lab.h5io`)::
     /branch_000/label (n_points,) strings
     /branch_000/surface/offsets (n_points + 1,), X1, strain (concatenated samples)
     /branch_000/outline/offsets (n_points + 1,), xy (sum m_i, 2)  deformed polylines
-    /branch_000/restart/...  optional: whatever arrays the solver attached as
-        ``branch.restart`` (states z, parameters, tangents, active sets, mesh
-        parameters) so a continuation can resume from any stored point.
+    /branch_000/restart/...  optional: the branch's restart record
+        (:class:`solver.scenes.strip.StripRestart`: states w, Delta, tangents and
+        active sets of every point as datasets, the scene parameters
+        :class:`~solver.scenes.strip.StripParams` as JSON attributes), so the diagram
+        resumes from this file alone; parameters missing from an older file take
+        their defaults.
+
+Branches are read back as :class:`solver.scenes.strip.StripBranch` (events
+``[]``, samples and restart None where the file has none).
 
 Lengths in L_s, energies in mu0 L_s^2 and forces in mu0 L_s per unit depth
 (dimensionless: the ``units`` attribute names the scale).
@@ -28,6 +34,8 @@ from typing import Any
 import numpy as np
 
 from solver.branch import Branch, StatePoint
+from solver.errors import SolverInputError
+from solver.scenes.strip import StripBranch, StripRestart
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.h5io import Quantity, read_h5, write_h5
 
@@ -110,15 +118,13 @@ def branch_tree(branch: Branch) -> dict[str, Any]:
     }
     off, xy = _ragged([np.asarray(p.outline, float).reshape(-1, 2) for p in pts], 2)
     tree["outline"] = {"offsets": off, "xy": Quantity(xy.reshape(-1, 2), "L_s")}
-    events = getattr(branch, "events", None)
-    if events:
-        tree["attrs"]["events"] = json.dumps(list(events), default=float)
-    samples = getattr(branch, "samples", None)
-    if samples:
-        tree["attrs"]["samples"] = json.dumps(samples, default=float)
-    restart = getattr(branch, "restart", None)
-    if restart:
-        tree["restart"] = _restart_tree(restart)
+    if isinstance(branch, StripBranch):
+        if branch.events:
+            tree["attrs"]["events"] = json.dumps(list(branch.events), default=float)
+        if branch.samples:
+            tree["attrs"]["samples"] = json.dumps(branch.samples, default=float)
+        if branch.restart is not None:
+            tree["restart"] = _restart_tree(branch.restart.to_dict())
     return tree
 
 
@@ -129,8 +135,9 @@ def write_branches(
 ) -> None:
     """Write ``branches`` to ``path`` (atomically) with units and provenance.
 
-    A branch with a ``restart`` mapping attribute (states, tangents, active sets and
-    the scene parameters) has it stored under ``restart/`` for resuming.
+    A :class:`~solver.scenes.strip.StripBranch` keeps its events, samples and
+    restart record (states, tangents, active sets and the scene parameters, stored
+    under ``restart/`` for resuming).
     """
     tree: dict[str, Any] = {"attrs": {"format": FORMAT, "n_branches": len(branches)}}
     for i, b in enumerate(branches):
@@ -156,9 +163,19 @@ def _untree_restart(node: Mapping[str, Any]) -> dict[str, Any]:
 EXPECTED = "a branches .h5 file of `sulcus-lab solve strip`"
 
 
-def read_branches(path: str | os.PathLike[str]) -> list[Branch]:
-    """Read a file written by :func:`write_branches` back into ``Branch`` objects
-    (a stored restart mapping comes back as the ``restart`` attribute)."""
+def _restart(path: str | os.PathLike[str], key: str, node: Mapping) -> StripRestart:
+    """The typed restart record of ``/key/restart`` (one-line error if it is not a
+    strip restart record)."""
+    try:
+        return StripRestart.from_dict(_untree_restart(node))
+    except (SolverInputError, TypeError, ValueError) as exc:
+        raise PipelineInputError(f"{os.fspath(path)!r}: /{key}/restart: {exc}") from exc
+
+
+def read_branches(path: str | os.PathLike[str]) -> list[StripBranch]:
+    """Read a file written by :func:`write_branches` back into
+    :class:`~solver.scenes.strip.StripBranch` objects (a stored restart record comes
+    back typed as ``restart``, None if the file has none)."""
     if not os.path.exists(path):
         raise PipelineInputError(f"branches file {os.fspath(path)!r} does not exist")
     data = read_h5(path, expected=EXPECTED)
@@ -191,7 +208,7 @@ def read_branches(path: str | os.PathLike[str]) -> list[Branch]:
             kw["surface_strain"] = g["surface"]["strain"][s_off[i] : s_off[i + 1]]
             kw["outline"] = xy[o_off[i] : o_off[i + 1]]
             pts.append(StatePoint(**kw))
-        br = Branch(
+        br = StripBranch(
             B=float(a["B"]),
             aspect_ratio=float(a["aspect_ratio"]),
             points=pts,
@@ -199,13 +216,10 @@ def read_branches(path: str | os.PathLike[str]) -> list[Branch]:
             message=str(a["message"]),
             wall_time_s=float(a["wall_time_s"]),
             n_unknowns=int(a["n_unknowns"]),
+            events=json.loads(a["events"]) if "events" in a else [],
+            samples=json.loads(a["samples"]) if "samples" in a else None,
+            restart=_restart(path, key, g["restart"]) if "restart" in g else None,
         )
-        if "events" in a:
-            br.events = json.loads(a["events"])  # type: ignore[attr-defined]
-        if "samples" in a:
-            br.samples = json.loads(a["samples"])  # type: ignore[attr-defined]
-        if "restart" in g:
-            br.restart = _untree_restart(g["restart"])  # type: ignore[attr-defined]
         out.append(br)
     return out
 

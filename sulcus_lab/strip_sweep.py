@@ -92,12 +92,12 @@ def _resume(job: StripJob, progress) -> tuple[Any, dict[str, Any]]:
     from solver.scenes.strip import resume_strip
 
     prior = read_branches(Path(job.job_dir) / BRANCHES)[0]
-    if getattr(prior, "restart", None) is None:
+    if prior.restart is None:
         progress(0, None, "no restart data stored: computing the diagram again")
         return _fresh(job, progress)
     opts = {"ds_max": job.options["ds_max"]} if job.options.get("ds_max") else {}
     branch = resume_strip(
-        prior.restart,  # type: ignore[attr-defined]
+        prior,
         -1,
         prior=prior,
         progress=progress,
@@ -218,24 +218,6 @@ def run_sweep(
     return SweepReport(entries, time.perf_counter() - t0)
 
 
-def _strip_branch(branch):
-    """A read-back branch as the solver's StripBranch (its analysis needs events)."""
-    from solver.scenes.strip import StripBranch
-
-    return StripBranch(
-        B=branch.B,
-        aspect_ratio=branch.aspect_ratio,
-        points=branch.points,
-        status=branch.status,
-        message=branch.message,
-        wall_time_s=branch.wall_time_s,
-        n_unknowns=branch.n_unknowns,
-        restart=getattr(branch, "restart", None),
-        events=list(getattr(branch, "events", [])),
-        samples=getattr(branch, "samples", None),
-    )
-
-
 def write_index(
     out: Path, report: SweepReport, run_params: dict[str, Any]
 ) -> dict[str, Any] | None:
@@ -259,9 +241,7 @@ def write_index(
     have = [e for e in report.entries if e["action"] != "failed"]
     if not have:
         return None
-    branches = [
-        _strip_branch(read_branches(out / e["dir"] / BRANCHES)[0]) for e in have
-    ]
+    branches = [read_branches(out / e["dir"] / BRANCHES)[0] for e in have]
     records = [read_record(out / e["dir"]) or {} for e in have]
     params = dict(records[0].get("solver_parameters", {}))
     params["B"] = [b.B for b in branches]

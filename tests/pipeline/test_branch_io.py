@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from solver.branch import Branch, StatePoint
+from solver.scenes.strip import StripBranch, StripParams, StripRestart
 from sulcus_lab.branch_io import (
     SCALARS,
     read_branches,
@@ -40,7 +41,15 @@ def _branches() -> list[Branch]:
     rng = np.random.default_rng(7)
     labels = ["start", "regular", "fold", "corner", "end"]
     pts = [_point(rng, 5 + i, 10 + 3 * i, labels[i]) for i in range(5)]
-    b1 = Branch(
+    restart = StripRestart(
+        StripParams(B=1e-9, h_min_factor=3.0, h_max=0.05, linear_solver="superlu"),
+        w=rng.normal(size=(5, 7)),
+        delta=rng.uniform(size=5),
+        tangent_w=rng.normal(size=(5, 7)).astype(np.float32),
+        tangent_delta=rng.normal(size=5),
+        active=rng.uniform(size=(5, 4)) > 0.5,
+    )
+    b1 = StripBranch(
         B=1e-9,
         aspect_ratio=9.0,
         points=pts,
@@ -48,15 +57,9 @@ def _branches() -> list[Branch]:
         message="reached Delta=0.3",
         wall_time_s=12.5,
         n_unknowns=5031,
+        restart=restart,
+        events=[{"kind": "fold", "Delta": 0.34, "point_index": 2}],
     )
-    b1.restart = {  # type: ignore[attr-defined]
-        "z": rng.normal(size=(5, 7)),
-        "lam": rng.uniform(size=5),
-        "active": rng.uniform(size=(5, 4)) > 0.5,
-        "mesh": {"h_min": 1e-4, "alpha": 0.25},
-        "scene": "strip",
-    }
-    b1.events = [{"kind": "fold", "Delta": 0.34, "point_index": 2}]  # type: ignore
     b2 = Branch(
         B=1e-7,
         aspect_ratio=9.0,
@@ -91,13 +94,47 @@ def test_round_trip_keeps_every_field(tmp_path):
             np.testing.assert_array_equal(p.surface_X1, q.surface_X1)
             np.testing.assert_array_equal(p.surface_strain, q.surface_strain)
             np.testing.assert_array_equal(p.outline, q.outline)
-    r = back[0].restart
-    np.testing.assert_array_equal(r["z"], branches[0].restart["z"])
-    np.testing.assert_array_equal(r["active"], branches[0].restart["active"])
-    assert r["scene"] == "strip" and r["mesh"]["h_min"] == 1e-4
-    assert not hasattr(back[1], "restart")
+    r, r0 = back[0].restart, branches[0].restart
+    for key in ("w", "delta", "tangent_w", "tangent_delta", "active"):
+        np.testing.assert_array_equal(getattr(r, key), getattr(r0, key), key)
+        assert getattr(r, key).dtype == getattr(r0, key).dtype, key
+    assert r.params == r0.params
+    assert back[1].restart is None and back[1].events == [] and not back[1].samples
     assert back[0].events == [{"kind": "fold", "Delta": 0.34, "point_index": 2}]
     assert read_provenance(path)["parameters"] == {"B": [1e-9, 1e-7]}
+
+
+def test_an_older_file_resumes_from_its_restart_record_alone():
+    """The bundled demo diagram was written before the restart record carried h_max,
+    ds, ds_max, overshoot and linear_solver: they read as the defaults, and the
+    stored mesh rule rebuilds a problem of the stored size, so a point resumed from
+    the file alone is the stored one (same Delta, energy and index)."""
+    from sulcus_lab.demo import BUNDLED_BRANCHES, data_path
+
+    (b,) = read_branches(data_path(BUNDLED_BRANCHES))
+    p = b.restart.params
+    assert (p.B, p.h_min_factor, p.alpha, p.element) == (1e-7, 3.0, 0.3, "p2p1-aug")
+    defaults = StripParams(B=1e-7)
+    for key in ("h_max", "ds", "ds_max", "overshoot", "linear_solver"):
+        assert getattr(p, key) == getattr(defaults, key), key
+    assert b.restart.n_unknowns == b.n_unknowns
+    from solver.scenes import strip
+
+    k = 40
+    again = strip.resume_strip(b, k, max_steps=1)
+    assert again.n_unknowns == b.n_unknowns
+    assert again.points[0].delta == b.points[k].delta
+    np.testing.assert_allclose(again.points[0].energy, b.points[k].energy, rtol=1e-9)
+    assert again.points[0].index == b.points[k].index
+
+
+def test_a_restart_record_of_another_layout_is_named(tmp_path):
+    path = tmp_path / "branches.h5"
+    write_branches(path, _branches())
+    with h5py.File(path, "a") as fh:
+        del fh["branch_000/restart/tangent_w"]
+    with pytest.raises(PipelineInputError, match="branch_000/restart.*tangent_w"):
+        read_branches(path)
 
 
 def test_every_dataset_has_units(tmp_path):

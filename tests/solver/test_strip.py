@@ -186,7 +186,7 @@ def test_a_stored_point_resumes_the_branch_where_it_was():
     first = strip.trace_strip(1e-4, h_min_factor=0.5, max_steps=3)
     assert first.status == "stopped" and "max_steps" in first.message
     r = first.restart
-    assert r["w"].shape == (len(first.points), first.n_unknowns)
+    assert r.w.shape == (len(first.points), first.n_unknowns)
     again = strip.resume_strip(r, 2, max_steps=2)
     np.testing.assert_allclose(again.points[0].delta, first.points[2].delta)
     np.testing.assert_allclose(
@@ -204,6 +204,39 @@ def test_resuming_with_the_prior_branch_joins_points_events_and_states():
     n1 = len(first.points)
     assert len(whole.points) > n1
     np.testing.assert_allclose(whole.points[n1 - 1].delta, first.points[-1].delta)
-    assert whole.restart["w"].shape[0] == len(whole.points)
+    assert whole.restart.w.shape[0] == len(whole.points)
     d = whole.column("delta")
     assert np.all(np.diff(d) < 0)  # one continuous branch, no duplicated start
+
+
+def test_scene_parameters_round_trip_and_older_records_take_defaults():
+    p = strip.StripParams(B=1e-8, h_min_factor=4.0, h_max=0.02, ds_max=0.1)
+    assert strip.StripParams.from_dict(p.to_dict()) == p
+    # h_max None is stored as NaN (an HDF5 attribute) and read back as None
+    q = strip.StripParams(B=1e-8)
+    assert math.isnan(q.to_dict()["h_max"])
+    assert strip.StripParams.from_dict(q.to_dict()) == q
+    # a record written before ds, ds_max, overshoot, linear_solver and h_max were
+    # stored; "scene" and "n_unknowns" are the record's, not parameters
+    old = {"scene": "strip", "B": 1e-7, "W": W, "element": "p2p1-aug",
+           "kappa": 10.0, "h_min_factor": 3.0, "alpha": 0.3,
+           "theta_end": 0.45 * math.pi, "n_unknowns": 6370}  # fmt: skip
+    assert strip.StripParams.from_dict(old) == strip.StripParams(
+        B=1e-7, h_min_factor=3.0
+    )
+    assert strip.StripParams.of(p, alpha=0.4) == strip.StripParams(
+        B=1e-8, h_min_factor=4.0, h_max=0.02, ds_max=0.1, alpha=0.4
+    )
+    with pytest.raises(SolverInputError, match="h_min"):
+        strip.StripParams.of(1e-7, h_min=0.1)
+    with pytest.raises(SolverInputError, match="B"):
+        strip.StripParams.from_dict({"W": W})
+    with pytest.raises(SolverInputError, match="B"):
+        strip.StripParams(B=0.1)
+
+
+def test_a_branch_without_a_restart_record_says_so():
+    first = strip.trace_strip(1e-4, h_min_factor=0.5, max_steps=1, keep_restart=False)
+    assert first.restart is None
+    with pytest.raises(SolverInputError, match="restart"):
+        strip.resume_strip(first, -1)

@@ -73,7 +73,7 @@ def test_plate_force_is_minus_dE_dDelta_along_the_branch(scurve):
     F = scurve.column("plate_force")
     E = np.array([
         2.0 * (prob.mp.energy(z) + prob.skin.energy(z))
-        for z in (prob.full_z(w) for w in scurve.restart["w"])
+        for z in (prob.full_z(w) for w in scurve.restart.w)
     ])  # fmt: skip
     regular = np.array([p.label == "regular" for p in scurve.points])
     checked = 0
@@ -117,10 +117,10 @@ def test_inertia_index_agrees_with_the_penalty_count_on_the_branch_states(scurve
     prob = strip.StripProblem(strip.strip_mesh(B, **COARSE), B)
     states = scurve.restart
     n_both, seen = 0, set()
-    for k in range(len(states["delta"])):
+    for k in range(states.n_points):
         if scurve.points[k].label == "fold":
             continue
-        w, lam, act = states["w"][k], states["delta"][k], states["active"][k]
+        w, lam, act = states.w[k], states.delta[k], states.active[k]
         c = solve_at(prob, w, lam, act, tol=1e-10, max_iter=5)
         assert c.converged, c.message
         inertia = prob.stability_index(c.z, c.lam, c.active)

@@ -44,8 +44,8 @@ barrier samples), :mod:`.extrapolation` (B -> 0 limits), :mod:`.result` (summary
 
 from __future__ import annotations
 
-from .analysis import analyse_branch, sample_branches
-from .branch import StripBranch
+from .analysis import analyse_branch, resample_branch, sample_branches
+from .branch import StripBranch, StripRestart
 from .extrapolation import extrapolate_B
 from .horseshoe import bend_into_horseshoe
 from .mesh import (
@@ -54,6 +54,7 @@ from .mesh import (
     quick_mesh,
     strip_mesh,
 )
+from .params import StripParams
 from .problem import StripProblem
 from .result import (
     BIOT_STRAIN,
@@ -74,7 +75,9 @@ __all__ = [
     "FIT_B_MAX",
     "QUICK_MESH",
     "StripBranch",
+    "StripParams",
     "StripProblem",
+    "StripRestart",
     "StripResult",
     "T_POINT_STRAIN",
     "W_DEFAULT",
@@ -83,6 +86,7 @@ __all__ = [
     "extrapolate_B",
     "join_branches",
     "quick_mesh",
+    "resample_branch",
     "resume_strip",
     "rivlin_fields",
     "rivlin_radii",

@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from solver.branch import Branch
 from solver.continuation import solve_at
 
+from .branch import StripBranch
 from .problem import StripProblem
 
 
@@ -18,7 +18,7 @@ def _interp(x: np.ndarray, y: np.ndarray, xq: np.ndarray) -> np.ndarray:
     return np.interp(xq, x[o], y[o], left=np.nan, right=np.nan)
 
 
-def analyse_branch(branch: Branch, n_barrier: int = 5) -> dict[str, Any]:
+def analyse_branch(branch: StripBranch, n_barrier: int = 5) -> dict[str, Any]:
     """Fold/corner bookkeeping of one S-curve (see :class:`StripResult`).
 
     The loading fold is the first fold met while Delta decreases from the start; the
@@ -26,7 +26,7 @@ def analyse_branch(branch: Branch, n_barrier: int = 5) -> dict[str, Any]:
     corner where self-contact sets in, or a fold). Top branch: points before the
     loading fold; middle: between it and the unloading event.
     """
-    ev = getattr(branch, "events", [])
+    ev = branch.events
     pts = branch.points
     d = branch.column("delta")
     out: dict[str, Any] = {
@@ -53,7 +53,7 @@ def analyse_branch(branch: Branch, n_barrier: int = 5) -> dict[str, Any]:
     top = slice(0, iL + 1)
     mid = slice(iL, iU + 1)
     dt, et = d[top], branch.column("energy")[top]
-    samples = getattr(branch, "samples", None) or {}
+    samples = branch.samples or {}
     if samples.get("strain_X0_top_at_unloading") is not None:
         s_top = samples["strain_X0_top_at_unloading"]
     else:
@@ -88,7 +88,7 @@ def analyse_branch(branch: Branch, n_barrier: int = 5) -> dict[str, Any]:
 
 
 def sample_branches(
-    prob: StripProblem, branch: Branch, states: list[tuple], n_barrier: int = 5
+    prob: StripProblem, branch: StripBranch, states: list[tuple], n_barrier: int = 5
 ) -> dict[str, Any] | None:
     """Energies of the top (smooth, stable) and middle (pendant) branches at Delta
     evenly between the loading fold and the unloading event, each by Newton at fixed
@@ -161,3 +161,12 @@ def sample_branches(
         "E_mid_method": how,
         "strain_X0_top_at_unloading": s_top_U,
     }
+
+
+def resample_branch(branch: StripBranch, n_barrier: int = 5) -> dict[str, Any] | None:
+    """:func:`sample_branches` of a stored branch, on the problem its restart record
+    defines and from its stored states (e.g. after joining a resumed run)."""
+    if branch.restart is None:
+        raise ValueError(f"B={branch.B:g}: no restart record to sample from")
+    prob = branch.restart.params.problem()
+    return sample_branches(prob, branch, branch.restart.states(), n_barrier)

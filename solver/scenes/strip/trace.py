@@ -1,55 +1,52 @@
-"""Tracing one S-curve (:func:`trace_strip`), resuming and joining stored branches,
-and the family driver :func:`solve`."""
+"""Tracing one S-curve (:func:`trace_strip`, step 3 of the loading path of
+:mod:`solver.scenes.strip`), resuming and joining stored branches, and the family
+driver :func:`solve`."""
 
 from __future__ import annotations
 
-import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from solver.branch import Branch, StatePoint
+from solver.branch import StatePoint
 from solver.continuation import ContinuationPoint, ContinuationResult, pseudo_arclength
 from solver.errors import SolverInputError
 from solver.protocol import StepFailure
 
-from .analysis import analyse_branch, sample_branches
-from .branch import StripBranch
+from .analysis import analyse_branch, resample_branch, sample_branches
+from .branch import Start, StripBranch, StripRestart
 from .horseshoe import bend_into_horseshoe
-from .mesh import W_DEFAULT, quick_mesh, strip_mesh
+from .mesh import W_DEFAULT, quick_mesh
+from .params import StripParams
 from .problem import StripProblem
 from .result import StripResult
 
+Progress = Callable[[int, "int | None", str], None]
 
-def _label(p: ContinuationPoint) -> str:
-    return p.label if p.label in ("fold", "corner") else "regular"
+COMPLETE = (
+    "traversed the S-curve: loading fold, unloading event, back below the loading fold"
+)
 
 
 def trace_strip(
-    B: float,
+    params: StripParams | float,
     *,
-    W: float = W_DEFAULT,
-    element: str = "p2p1-aug",
-    kappa: float = 10.0,
-    h_min_factor: float = 10.0,
-    alpha: float = 0.3,
-    h_max: float | None = None,
-    theta_end: float = 0.45 * math.pi,
-    ds: float = 0.05,
-    ds_max: float = 1.0,
     max_steps: int = 600,
     max_wall_s: float = 1800.0,
-    overshoot: float = 0.5,
     keep_restart: bool = True,
-    progress: Callable[[int, int | None, str], None] | None = None,
-    start: tuple[np.ndarray, float, np.ndarray, tuple[np.ndarray, float]] | None = None,
-    seen_before: dict[str, float | None] | None = None,
-    linear_solver: str | None = None,
+    progress: Progress | None = None,
+    start: Start | None = None,
+    seen_before: Mapping[str, float | None] | None = None,
     stop_at_fold: bool = False,
+    **scene: Any,
 ) -> StripBranch:
-    """One S-curve for skin stiffness B (loading path of :mod:`solver.scenes.strip`).
+    """One S-curve for the scene ``params`` (a :class:`StripParams`, or a skin
+    stiffness B with the scene parameters as keywords ``scene``, e.g.
+    ``trace_strip(1e-7, **quick_mesh())``), along the loading path of
+    :mod:`solver.scenes.strip`.
 
     ``start = (w, Delta, active, (t_w, t_Delta))`` resumes from a stored point
     instead of bending the flat strip (see :func:`resume_strip`); ``seen_before``
@@ -61,42 +58,88 @@ def trace_strip(
     "failed" with the reason otherwise. Every computed point is kept.
     ``stop_at_fold``: stop at the located loading fold (status "stopped", message
     "loading fold reached"; for convergence studies of the fold alone).
+    ``keep_restart``: attach the :class:`StripRestart` record (states of every
+    point and ``params``) so the branch can be resumed from its file alone.
     """
-    if not (np.isfinite(B) and 0 < B < 1e-2):
-        raise SolverInputError(f"B: expected a skin stiffness in (0, 1e-2), got {B!r}")
+    params = StripParams.of(params, **scene)
     t0 = time.perf_counter()
-    prob = StripProblem(
-        strip_mesh(B, W=W, h_min_factor=h_min_factor, alpha=alpha, h_max=h_max),
-        B,
-        element=element,
-        kappa=kappa,
-        linear_solver=linear_solver,
-    )
-    branch = StripBranch(B=B, aspect_ratio=1.0 / W, n_unknowns=prob.size)
+    prob = params.problem()
+    branch = StripBranch(B=params.B, aspect_ratio=1.0 / params.W, n_unknowns=prob.size)
+    try:
+        w, delta0, act, direction = _starting_point(prob, params, start)
+    except StepFailure as exc:
+        branch.status, branch.message = "failed", str(exc)
+        branch.wall_time_s = time.perf_counter() - t0
+        return branch
     states: list[tuple] = []
-    direction: float | tuple[np.ndarray, float] = -1.0
-    if start is not None:
-        w, delta0, act, direction = start
-        w = np.asarray(w, dtype=float)
-        if w.shape != (prob.size,):
-            raise SolverInputError(
-                f"start: state of shape {w.shape} does not fit this mesh "
-                f"({prob.size} unknowns); resume with the stored scene parameters"
-            )
-        act = np.asarray(act, dtype=bool)
-        direction = (np.asarray(direction[0], float), float(direction[1]))
-    else:
-        try:
-            w, delta0, act, _ = bend_into_horseshoe(prob, theta_end=theta_end)
-        except StepFailure as exc:
-            branch.status, branch.message = "failed", str(exc)
-            branch.wall_time_s = time.perf_counter() - t0
-            return branch
-    seen = {"fold": None, "unload": None, "prev_tl": None}
-    if seen_before:
-        seen.update(seen_before)
+    record = _recorder(prob, branch, states, progress)
+    stop = _StopRule(
+        params.overshoot, stop_at_fold, max_wall_s, t0, **(seen_before or {})
+    )
 
     def on_point(p: ContinuationPoint) -> str | None:
+        record(p)
+        return stop(p)
+
+    res = pseudo_arclength(
+        prob,
+        w,
+        delta0,
+        active0=act,
+        direction=direction,
+        ds=params.ds,
+        ds_min=1e-7,
+        ds_max=params.ds_max,
+        lam_min=0.02,
+        max_steps=max_steps,
+        tol=1e-9,
+        max_iter=15,
+        callback=on_point,
+    )
+    _finish(branch, res, states, params if keep_restart else None)
+    try:
+        branch.samples = sample_branches(prob, branch, states)
+    except (StepFailure, IndexError, ValueError) as exc:
+        branch.message += f"; barrier sampling failed: {exc}"
+    branch.wall_time_s = time.perf_counter() - t0
+    branch.stats = _run_stats(prob, res, len(branch.points))
+    return branch
+
+
+def _starting_point(
+    prob: StripProblem, params: StripParams, start: Start | None
+) -> tuple[np.ndarray, float, np.ndarray, float | tuple[np.ndarray, float]]:
+    """(w, Delta, active, direction) to continue from: ``start`` (checked against
+    the mesh) or the horseshoe of steps 1-2, continued toward smaller Delta."""
+    if start is None:
+        w, delta0, act, _ = bend_into_horseshoe(prob, theta_end=params.theta_end)
+        return w, delta0, act, -1.0
+    w, delta0, act, (t_w, t_delta) = start
+    w = np.asarray(w, dtype=float)
+    if w.shape != (prob.size,):
+        raise SolverInputError(
+            f"start: state of shape {w.shape} does not fit this mesh "
+            f"({prob.size} unknowns); resume with the stored scene parameters"
+        )
+    direction = (np.asarray(t_w, float), float(t_delta))
+    return w, delta0, np.asarray(act, dtype=bool), direction
+
+
+def _label(p: ContinuationPoint) -> str:
+    return p.label if p.label in ("fold", "corner") else "regular"
+
+
+def _recorder(
+    prob: StripProblem,
+    branch: StripBranch,
+    states: list[tuple],
+    progress: Progress | None,
+) -> Callable[[ContinuationPoint], None]:
+    """A callback appending each continuation point to ``branch`` (observables,
+    stability index and its upper bound, plate-force slope) and its state
+    (w, Delta, t_w, t_Delta, active) to ``states``."""
+
+    def record(p: ContinuationPoint) -> None:
         m = prob.measures(p.z, p.lam, p.active)
         idx = prob.stability_index(p.z, p.lam, p.active)
         upper, n_weak = prob.index_upper_bound(p.z, p.lam, p.active, idx)
@@ -115,99 +158,60 @@ def trace_strip(
             progress(
                 len(branch.points),
                 None,
-                f"B={B:.0e} Delta={p.lam:.5f} strain0={m['strain_x0']:.3f}",
+                f"B={branch.B:.0e} Delta={p.lam:.5f} strain0={m['strain_x0']:.3f}",
             )
-        if time.perf_counter() - t0 > max_wall_s:
-            return f"max_wall_s={max_wall_s:g} reached at Delta={p.lam:.6g}"
-        if seen["fold"] is None and p.label == "fold":
-            seen["fold"] = p.lam
-            if stop_at_fold:
+
+    return record
+
+
+@dataclass
+class _StopRule:
+    """When a run ends (checked after every point): the wall-time cap; the loading
+    fold with ``stop_at_fold``; or, once the unloading event (dDelta/ds turning from
+    + to - after the loading fold) has been passed, Delta below the loading fold by
+    ``overshoot`` times the hysteresis width. ``fold``, ``unload`` and ``prev_tl``
+    (the last t_Delta) carry over from a resumed branch."""
+
+    overshoot: float
+    stop_at_fold: bool
+    max_wall_s: float
+    t0: float
+    fold: float | None = None
+    unload: float | None = None
+    prev_tl: float | None = None
+
+    def __call__(self, p: ContinuationPoint) -> str | None:
+        if time.perf_counter() - self.t0 > self.max_wall_s:
+            return f"max_wall_s={self.max_wall_s:g} reached at Delta={p.lam:.6g}"
+        if self.fold is None and p.label == "fold":
+            self.fold = p.lam
+            if self.stop_at_fold:
                 return "loading fold reached"
         if (
-            seen["fold"] is not None
-            and seen["unload"] is None
-            and seen["prev_tl"] is not None
-            and seen["prev_tl"] > 0 > p.tlam
+            self.fold is not None
+            and self.unload is None
+            and self.prev_tl is not None
+            and self.prev_tl > 0 > p.tlam
         ):
-            seen["unload"] = p.lam
-        seen["prev_tl"] = p.tlam
-        if seen["unload"] is not None:
-            width = seen["unload"] - seen["fold"]
-            if p.lam < seen["fold"] - overshoot * abs(width):
+            self.unload = p.lam
+        self.prev_tl = p.tlam
+        if self.unload is not None:
+            width = self.unload - self.fold
+            if p.lam < self.fold - self.overshoot * abs(width):
                 return "done"
         return None
 
-    res = pseudo_arclength(
-        prob,
-        w,
-        delta0,
-        active0=act,
-        direction=direction,
-        ds=ds,
-        ds_min=1e-7,
-        ds_max=ds_max,
-        lam_min=0.02,
-        max_steps=max_steps,
-        tol=1e-9,
-        max_iter=15,
-        callback=on_point,
-    )
-    branch.samples = None
-    _finish(
-        branch,
-        res,
-        states,
-        prob,
-        B,
-        W,
-        element,
-        kappa,
-        h_min_factor,
-        alpha,
-        h_max,
-        theta_end,
-        keep_restart,
-    )
-    try:
-        branch.samples = sample_branches(prob, branch, states)
-    except (StepFailure, IndexError, ValueError) as exc:
-        branch.message += f"; barrier sampling failed: {exc}"
-    branch.wall_time_s = time.perf_counter() - t0
-    branch.stats = {
-        "linear_solver": prob.linear_solver,
-        "n_factorizations": prob.n_factorizations,
-        "n_analyses": prob.kkt.fact.n_analyses,
-        "n_points": len(branch.points),
-        "n_steps": len(res.steps),
-        "n_rejected": res.n_rejected,
-        "index_from": dict(prob.index_counts),
-    }
-    return branch
-
 
 def _finish(
-    branch,
+    branch: StripBranch,
     res: ContinuationResult,
-    states,
-    prob,
-    B,
-    W,
-    element,
-    kappa,
-    h_min_factor,
-    alpha,
-    h_max,
-    theta_end,
-    keep_restart,
+    states: list[tuple],
+    restart_params: StripParams | None,
 ) -> None:
+    """Status, message and events of ``branch`` from the continuation result, and
+    its restart record when ``restart_params`` is given."""
     if res.status == "stopped" and res.message == "done":
-        branch.status, branch.message = (
-            "complete",
-            (
-                "traversed the S-curve: loading fold, unloading event, back below the "
-                "loading fold"
-            ),
-        )
+        branch.status, branch.message = "complete", COMPLETE
     else:
         branch.status = "failed" if res.status == "failed" else "stopped"
         branch.message = res.message
@@ -221,33 +225,24 @@ def _finish(
         }
         for e in res.events
     ]
-    if keep_restart and states:
-        branch.restart = {
-            "w": np.array([s[0] for s in states]),
-            "delta": np.array([s[1] for s in states]),
-            "tangent_w": np.array([s[2] for s in states], dtype=np.float32),
-            "tangent_delta": np.array([s[3] for s in states]),
-            "active": np.array([s[4] for s in states]),
-            "scene": "strip",
-            "B": B,
-            "W": W,
-            "element": element,
-            "kappa": kappa,
-            "h_min_factor": h_min_factor,
-            "alpha": alpha,
-            "h_max": math.nan if h_max is None else float(h_max),
-            "theta_end": theta_end,
-            "n_unknowns": prob.size,
-        }
+    if restart_params is not None and states:
+        branch.restart = StripRestart.from_states(restart_params, states)
 
 
-def _stored_h_max(restart: dict[str, Any]) -> float | None:
-    """The restart record's h_max (NaN or absent: the default rule)."""
-    h = float(restart.get("h_max", math.nan))
-    return h if math.isfinite(h) else None
+def _run_stats(prob: StripProblem, res: ContinuationResult, n_points: int) -> dict:
+    """Linear-solver and step counts of one run (``StripBranch.stats``)."""
+    return {
+        "linear_solver": prob.linear_solver,
+        "n_factorizations": prob.n_factorizations,
+        "n_analyses": prob.kkt.fact.n_analyses,
+        "n_points": n_points,
+        "n_steps": len(res.steps),
+        "n_rejected": res.n_rejected,
+        "index_from": dict(prob.index_counts),
+    }
 
 
-def _seen(branch: Branch) -> dict[str, float | None]:
+def _seen(branch: StripBranch) -> dict[str, float | None]:
     """Loading fold / unloading Delta already passed on ``branch`` (stop rule)."""
     an = analyse_branch(branch)
     out: dict[str, float | None] = {"fold": None, "unload": None, "prev_tl": None}
@@ -255,62 +250,67 @@ def _seen(branch: Branch) -> dict[str, float | None]:
         out["fold"] = an["loading_fold"]["Delta"]
     if an["unloading"]:
         out["unload"] = an["unloading"]["Delta"]
-    r = getattr(branch, "restart", None)
-    if r is not None and len(r["tangent_delta"]):
-        out["prev_tl"] = float(r["tangent_delta"][-1])
+    if branch.restart is not None and branch.restart.n_points:
+        out["prev_tl"] = float(branch.restart.tangent_delta[-1])
     return out
 
 
+def _restart_of(source: StripBranch | StripRestart | Mapping[str, Any]) -> StripRestart:
+    """The restart record of a branch, a record, or a record's plain dict."""
+    if isinstance(source, StripRestart):
+        return source
+    if isinstance(source, StripBranch):
+        if source.restart is None:
+            raise SolverInputError(
+                f"restart: the branch B={source.B:g} has no restart record (it was "
+                "computed with keep_restart=False); compute it again"
+            )
+        return source.restart
+    return StripRestart.from_dict(source)
+
+
 def resume_strip(
-    restart: dict[str, Any],
+    source: StripBranch | StripRestart | Mapping[str, Any],
     index: int,
     *,
     reverse: bool = False,
-    prior: Branch | None = None,
+    prior: StripBranch | None = None,
     **options: Any,
 ) -> StripBranch:
-    """Continue a stored branch from its point ``index`` (``branch.restart`` as
-    written by :mod:`sulcus_lab.branch_io`), along the stored tangent (or against
-    it with ``reverse``), with the stored scene parameters.
+    """Continue a stored branch from its point ``index``, along the stored tangent
+    (or against it with ``reverse``), with the scene parameters of its restart
+    record: ``source`` is the branch as read by :mod:`sulcus_lab.branch_io`, or its
+    :class:`StripRestart` (or that record's plain dict). ``options``: run caps of
+    :func:`trace_strip`, or scene parameters that override the stored ones.
 
     With ``prior`` (the stored branch itself, resumed from its last point) the
     result is the whole branch: prior points, then the new ones (events, restart
     arrays and wall time joined), and the stop rule knows the folds already passed.
     """
-    n = len(restart["delta"])
-    if not -n <= index < n:
-        raise SolverInputError(
-            f"index: expected a point index in [0, {n}), got {index}"
-        )
-    sign = -1.0 if reverse else 1.0
-    start = (
-        restart["w"][index],
-        float(restart["delta"][index]),
-        restart["active"][index],
-        (
-            sign * np.asarray(restart["tangent_w"][index], float),
-            sign * float(restart["tangent_delta"][index]),
-        ),
-    )
-    params = {
-        k: restart[k]
-        for k in ("W", "element", "kappa", "h_min_factor", "alpha", "theta_end")
-        if k in restart
-    }
-    if _stored_h_max(restart) is not None:
-        params["h_max"] = _stored_h_max(restart)
-    params.update(options)
+    restart = _restart_of(source)
+    start = restart.start(index, reverse)
     if prior is not None:
-        params.setdefault("seen_before", _seen(prior))
-    more = trace_strip(float(restart["B"]), start=start, **params)
+        options.setdefault("seen_before", _seen(prior))
+    more = trace_strip(restart.params, start=start, **options)
     if prior is None:
         return more
     return join_branches(prior, more, index)
 
 
-def join_branches(first: Branch, more: StripBranch, index: int) -> StripBranch:
+def _joined_events(first: list[dict], more: list[dict], k: int) -> list[dict]:
+    """Events of the first ``k`` points, then ``more``'s after its first point
+    (renumbered to follow them)."""
+    ev = [e for e in first if e["point_index"] < k]
+    for e in more:
+        if e["point_index"] >= 1:
+            ev.append({**e, "point_index": e["point_index"] - 1 + k})
+    return ev
+
+
+def join_branches(first: StripBranch, more: StripBranch, index: int) -> StripBranch:
     """``first`` up to its point ``index`` followed by ``more`` (which starts at that
-    point, so its first point is dropped)."""
+    point, so its first point is dropped). Without samples from ``more``, the joined
+    branch's are computed again from its joined states."""
     k = (index % len(first.points)) + 1
     out = StripBranch(
         B=first.B,
@@ -320,45 +320,14 @@ def join_branches(first: Branch, more: StripBranch, index: int) -> StripBranch:
         message=more.message + " (resumed)",
         wall_time_s=first.wall_time_s + more.wall_time_s,
         n_unknowns=more.n_unknowns,
+        events=_joined_events(first.events, more.events, k),
+        samples=more.samples,
     )
-    ev = [e for e in getattr(first, "events", []) if e["point_index"] < k]
-    for e in more.events:
-        if e["point_index"] >= 1:
-            ev.append({**e, "point_index": e["point_index"] - 1 + k})
-    out.events = ev
-    r1, r2 = getattr(first, "restart", None), more.restart
-    if r1 is not None and r2 is not None:
-        out.restart = dict(r2)
-        for key in ("w", "delta", "tangent_w", "tangent_delta", "active"):
-            out.restart[key] = np.concatenate(
-                [np.asarray(r1[key])[:k], np.asarray(r2[key])[1:]]
-            )
-    out.samples = more.samples
-    if out.samples is None and r1 is not None and out.restart is not None:
-        prob = StripProblem(
-            strip_mesh(
-                out.B,
-                W=float(out.restart.get("W", W_DEFAULT)),
-                h_min_factor=float(out.restart["h_min_factor"]),
-                alpha=float(out.restart["alpha"]),
-                h_max=_stored_h_max(out.restart),
-            ),
-            out.B,
-            element=str(out.restart["element"]),
-            kappa=float(out.restart["kappa"]),
-        )
-        states = list(
-            zip(
-                out.restart["w"],
-                out.restart["delta"],
-                out.restart["tangent_w"],
-                out.restart["tangent_delta"],
-                out.restart["active"],
-                strict=True,
-            )
-        )
+    if first.restart is not None and more.restart is not None:
+        out.restart = first.restart.joined(more.restart, k)
+    if out.samples is None and out.restart is not None:
         try:
-            out.samples = sample_branches(prob, out, states)
+            out.samples = resample_branch(out)
         except (StepFailure, IndexError, ValueError):
             out.samples = None
     return out
