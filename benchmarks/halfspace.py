@@ -25,7 +25,8 @@ sys.path.insert(0, str(ROOT))  # run against this checkout, not an installed cop
 
 import numpy as np  # noqa: E402
 
-from solver.scenes.halfspace import QUICK, _three_point, crease_root, solve  # noqa: E402
+from solver.extrapolation import three_point_limit  # noqa: E402
+from solver.scenes.halfspace import QUICK, crease_root, solve  # noqa: E402
 from sulcus_lab.atomic import atomic_file, atomic_path  # noqa: E402
 from sulcus_lab.provenance import machine, versions  # noqa: E402
 
@@ -98,7 +99,7 @@ def _crosscheck(block: float, cfg: dict, summary: dict) -> dict:
         levels.append(crease_root(block, cfg["h_tip"] * f, cfg["alpha"] * f))
     levels.sort(key=lambda r: -r.h_tip)
     v = np.array([r.strain_c for r in levels])
-    lim, q = _three_point(np.array([1.0 / r.h_tip for r in levels[-3:]]), v[-3:])
+    lim, q = three_point_limit(np.array([1.0 / r.h_tip for r in levels[-3:]]), v[-3:])
     ref = next(r for r in levels if r.h_tip == cfg["h_tip"])
     corr = lim - ref.strain_c
     dcorr = abs(corr - summary["mesh_correction"])

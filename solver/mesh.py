@@ -1,8 +1,8 @@
 """Conforming triangle meshes of rectangles with named boundaries (lengths in L_s).
 
-``graded_rect`` grades the element size toward a point,
+``graded_rect`` grades the element size toward one or more points,
 
-    h(X) ~ clip(alpha * r(X), h_min, h_max),    r = |X - focus|,
+    h(X) ~ clip(alpha * r(X), h_min, h_max),    r = min |X - focus|,
 
 by conforming red-green-blue refinement (scikit-fem's ``MeshTri.refined(marked)``) of
 a structured start mesh; ``layered_rect`` grades geometrically toward the upper side
@@ -21,6 +21,7 @@ from collections.abc import Mapping
 
 import numpy as np
 import skfem
+from numpy.typing import ArrayLike
 
 from .errors import SolverInputError
 
@@ -70,32 +71,56 @@ def _diameters(mesh: skfem.MeshTri) -> tuple[np.ndarray, np.ndarray]:
     return diam, p[:, t].mean(axis=1)
 
 
+DISTANCES = ("element", "centroid")
+
+
+def _foci(focus: ArrayLike, width: float, height: float) -> np.ndarray:
+    """The grading points as a (k, 2) array, each inside or on the rectangle."""
+    foci = np.atleast_2d(np.asarray(focus, dtype=float))
+    if foci.ndim != 2 or foci.shape[1] != 2 or foci.shape[0] == 0:
+        raise SolverInputError(
+            f"focus: expected a point (X1, X2) or a list of points, got {focus!r}"
+        )
+    tol = 1e-12
+    inside = (foci >= -tol) & (foci <= np.array([width, height]) + tol)
+    if not inside.all():
+        raise SolverInputError(
+            f"focus: {focus} is outside the rectangle [0, {width}] x [0, {height}]"
+        )
+    return foci
+
+
 def graded_rect(
     width: float,
     height: float,
     *,
-    focus: tuple[float, float],
+    focus: ArrayLike,
     h_min: float,
     alpha: float,
     h_max: float,
     names: Mapping[str, str] = STRIP_NAMES,
+    distance: str = "element",
     max_rounds: int = 60,
 ) -> skfem.MeshTri:
     """Conforming mesh of [0, width] x [0, height] graded toward ``focus``.
 
     Elements are refined until their longest edge is at most
-    clip(alpha * r, h_min, h_max), with r the distance from the focus to the element
-    (centroid distance minus its diameter), so the smallest elements, at the focus,
-    have edges between h_min / 2 and h_min.
+    clip(alpha * r, h_min, h_max), with r the distance from the nearest focus to the
+    element: with ``distance`` "element" the centroid's distance minus the element's
+    diameter (a lower bound, so the smallest elements, at the focus, have edges
+    between h_min / 2 and h_min); with "centroid" the centroid's distance itself
+    (the half-space blocks' rule: an element straddling a focus may keep an edge up
+    to alpha times its centroid distance).
 
     Parameters
     ----------
     width, height : rectangle sides (L_s).
-    focus : grading point (X1, X2), inside or on the rectangle.
+    focus : grading point (X1, X2), or a list of them, inside or on the rectangle.
     h_min : smallest element size (L_s), 0 < h_min <= min(width, height).
     alpha : grading slope (> 0): size grows as alpha * distance.
     h_max : largest element size (L_s), >= h_min.
     names : side -> boundary name (see the module docstring).
+    distance : "element" or "centroid", see above.
     """
     width = _positive("width", width)
     height = _positive("height", height)
@@ -110,21 +135,18 @@ def graded_rect(
         )
     if h_max < h_min:
         raise SolverInputError(f"h_max: expected h_max >= h_min = {h_min}, got {h_max}")
-    fx, fy = (float(v) for v in focus)
-    if not (-1e-12 <= fx <= width + 1e-12 and -1e-12 <= fy <= height + 1e-12):
+    if distance not in DISTANCES:
         raise SolverInputError(
-            f"focus: {focus} is outside the rectangle [0, {width}] x [0, {height}]"
+            f"distance: expected one of {', '.join(DISTANCES)}, got {distance!r}"
         )
+    foci = _foci(focus, width, height)
     nx = max(1, int(np.ceil(width / h_max)))
     ny = max(1, int(np.ceil(height / h_max)))
     mesh = skfem.MeshTri.init_tensor(
         np.linspace(0.0, width, nx + 1), np.linspace(0.0, height, ny + 1)
     )
     for _ in range(max_rounds):
-        diam, c = _diameters(mesh)
-        r = np.maximum(np.hypot(c[0] - fx, c[1] - fy) - diam, 0.0)
-        target = np.clip(alpha * r, h_min, h_max)
-        marked = np.flatnonzero(diam > target * (1 + 1e-9))
+        marked = _too_large(mesh, foci, h_min, alpha, h_max, distance)
         if marked.size == 0:
             break
         mesh = mesh.refined(marked)
@@ -134,6 +156,23 @@ def graded_rect(
             f"(h_min {h_min}, alpha {alpha}); increase h_min or alpha"
         )
     return tag_rect(mesh, width, height, names)
+
+
+def _too_large(
+    mesh: skfem.MeshTri,
+    foci: np.ndarray,
+    h_min: float,
+    alpha: float,
+    h_max: float,
+    distance: str,
+) -> np.ndarray:
+    """Elements whose longest edge exceeds clip(alpha * r, h_min, h_max)."""
+    diam, c = _diameters(mesh)
+    r = np.min(np.hypot(c[0][:, None] - foci[:, 0], c[1][:, None] - foci[:, 1]), 1)
+    if distance == "element":
+        r = np.maximum(r - diam, 0.0)
+    target = np.clip(alpha * r, h_min, h_max)
+    return np.flatnonzero(diam > target * (1 + 1e-9))
 
 
 def layered_rect(

@@ -41,12 +41,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-import skfem
 from scipy.optimize import brentq
 
 from solver.contact import LinearEqualities, LinearInequalities, self_contact
 from solver.errors import SolverInputError
+from solver.extrapolation import three_point_limit
 from solver.linsolve import make_factorization
+from solver.mesh import BLOCK_NAMES, graded_rect
 from solver.mixed import MixedProblem
 from solver.newton import NewtonResult, solve_kkt
 
@@ -56,76 +57,10 @@ __all__ = [
     "HalfspaceResult",
     "crease_root",
     "extrapolate_block",
-    "graded_block",
     "solve",
 ]
 
 Progress = Callable[[int, "int | None", str], None]
-
-
-def graded_block(
-    width: float,
-    height: float,
-    foci: np.ndarray,
-    *,
-    h_min: float,
-    alpha: float,
-    h_max: float,
-) -> skfem.MeshTri:
-    """Conforming triangle mesh of [0, width] × [0, height] graded toward points.
-
-    Element diameters are refined until h_e ≤ clip(alpha · r_e, h_min, h_max), r_e
-    the distance of the element's centroid to the nearest focus (skfem's conforming
-    ``refined(marked)``). Boundaries: "symmetry" (X1 = 0), "upper" (X2 = height),
-    "bottom" (X2 = 0), "side" (X1 = width), tagged after the last refinement.
-    """
-    if not (width > 0 and height > 0):
-        raise SolverInputError(
-            f"graded_block: width and height must be > 0, got {width}, {height}."
-        )
-    if not (0 < h_min <= h_max) or not (alpha > 0):
-        raise SolverInputError(
-            f"graded_block: need 0 < h_min <= h_max and alpha > 0, got h_min={h_min}, "
-            f"h_max={h_max}, alpha={alpha}."
-        )
-    if h_min > min(width, height):
-        raise SolverInputError(
-            f"graded_block: h_min = {h_min} is larger than the block "
-            f"({width} x {height})."
-        )
-    foci = np.atleast_2d(np.asarray(foci, dtype=float))
-    nx = max(1, int(np.ceil(width / h_max)))
-    ny = max(1, int(np.ceil(height / h_max)))
-    mesh = skfem.MeshTri.init_tensor(
-        np.linspace(0.0, width, nx + 1), np.linspace(0.0, height, ny + 1)
-    )
-    for _ in range(60):
-        p, t = mesh.p, mesh.t
-        c = p[:, t].mean(axis=1)
-        r = np.min(np.linalg.norm(c.T[:, None, :] - foci[None, :, :], axis=2), axis=1)
-        e = np.stack(
-            [
-                np.linalg.norm(p[:, t[i]] - p[:, t[(i + 1) % 3]], axis=0)
-                for i in range(3)
-            ]
-        )
-        diam = e.max(axis=0)
-        target = np.clip(alpha * r, h_min, h_max)
-        marked = np.flatnonzero(diam > 1.0001 * target)
-        if marked.size == 0:
-            break
-        mesh = mesh.refined(marked)
-    else:
-        raise SolverInputError("graded_block: grading did not terminate in 60 passes.")
-    tol = 1e-9 * max(width, height)
-    return mesh.with_boundaries(
-        {
-            "symmetry": lambda x: np.abs(x[0]) < tol,
-            "upper": lambda x: np.abs(x[1] - height) < tol,
-            "bottom": lambda x: np.abs(x[1]) < tol,
-            "side": lambda x: np.abs(x[0] - width) < tol,
-        }
-    )
 
 
 class CreasedBlock:
@@ -168,8 +103,15 @@ class CreasedBlock:
         self.h_tip, self.alpha = float(h_tip), float(alpha)
         h_max = self.block / 4 if h_max is None else float(h_max)
         foci = np.array([[0.0, self.block], [1.0, self.block]])
-        self.mesh = graded_block(
-            self.block, self.block, foci, h_min=self.h_tip, alpha=alpha, h_max=h_max
+        self.mesh = graded_rect(
+            self.block,
+            self.block,
+            focus=foci,
+            h_min=self.h_tip,
+            alpha=alpha,
+            h_max=h_max,
+            names=BLOCK_NAMES,
+            distance="centroid",
         )
         self.problem = MixedProblem(self.mesh, element=element, kappa=kappa)
         self._fact = None  # the KKT factorization kept across solves
@@ -313,6 +255,40 @@ class CreaseRoot:
         return 1.0 - self.lam_c
 
 
+class _Failed(Exception):
+    """A root search that cannot go on, with the CreaseRoot status and message."""
+
+    def __init__(self, status: str, message: str) -> None:
+        super().__init__(message)
+        self.status, self.message = status, message
+
+
+@dataclass
+class _Search:
+    """The evaluations of ΔE(λ) of one root search: every converged creased state
+    by λ (the restart points), the (λ, ΔE) samples and the Newton iterations."""
+
+    cb: CreasedBlock
+    states: dict[float, np.ndarray] = field(default_factory=dict)
+    results: dict[float, NewtonResult] = field(default_factory=dict)
+    samples: list[tuple[float, float]] = field(default_factory=list)
+    its: int = 0
+
+    def record(self, lam: float, res: NewtonResult) -> float:
+        """Keep the converged state at λ; return ΔE(λ)."""
+        f = self.cb.delta_energy(lam, res.z)
+        self.samples.append((lam, f))
+        self.states[lam] = res.z
+        self.results[lam] = res
+        return f
+
+    def slope(self, lam: float, res: NewtonResult) -> float:
+        """dΔE/dλ = −νᵀ ∂rhs/∂λ − dE_flat/dλ from the equality multipliers ν
+        (envelope theorem)."""
+        dE = -res.eq_multipliers @ self.cb.equalities().drhs_dparam
+        return float(dE - self.cb.block**2 * (lam - lam**-3))
+
+
 def _reach(
     cb: CreasedBlock, states: dict, lam: float, max_halvings: int = 3
 ) -> tuple[NewtonResult, int]:
@@ -359,8 +335,9 @@ def crease_root(
     the critical strain the creased branch of large blocks ends at a turning point
     a little past the root (the crease wants to grow), so ΔE < 0 states are only
     visited by the small Newton overshoot; a bracket found that way is refined by
-    the Illinois method. Every solve restarts from the converged state nearest in
-    λ (a failure is retried in 2, 4, 8 substeps).
+    Brent's method (``scipy.optimize.brentq``, to ``xtol`` in λ). Every solve
+    restarts from the converged state nearest in λ (a failure is retried in 2, 4, 8
+    substeps).
     """
     t0 = time.perf_counter()
     cb = CreasedBlock(
@@ -371,143 +348,136 @@ def crease_root(
         kappa=kappa,
         contact_beyond_fold=contact_beyond_fold,
     )
-    its = 0
-    samples: list[tuple[float, float]] = []
-
-    def fail(status: str, message: str) -> CreaseRoot:
-        return CreaseRoot(
-            block,
-            h_tip,
-            alpha,
-            cb.n,
-            cb.n_elements,
-            float("nan"),
-            samples,
-            its,
-            time.perf_counter() - t0,
-            status,
-            message,
-        )
-
-    def slope(lam: float, res: NewtonResult) -> float:
-        dE = -res.eq_multipliers @ cb.equalities().drhs_dparam
-        return float(dE - cb.block**2 * (lam - lam**-3))
-
+    search = _Search(cb)
+    ident = (block, h_tip, alpha, cb.n, cb.n_elements)
     try:
-        z, its = cb.build_fold(lam_build)
-    except RuntimeError as exc:
-        return fail("failed", str(exc))
-    res = cb.solve_state(lam_build, z)
-    its += res.iterations
-    if not res.success:
-        return fail("failed", f"creased state at λ = {lam_build}: {res.message}")
-    states = {lam_build: res.z}
-    f = cb.delta_energy(lam_build, res.z)
-    samples.append((lam_build, f))
-    if f <= 0:
-        return fail(
-            "no_bracket",
-            f"ΔE(λ = {lam_build}) = {f:.3e} <= 0: build the fold at a milder strain.",
-        )
-    b, fb, res_b = lam_build, f, res
-    a = fa = None
-    cap = dlam
-    final = res_b
-    # One-sided Newton on ΔE(λ) from ΔE > 0.
-    for _ in range(60):
-        d = slope(b, res_b)
-        if d <= 0:
-            return fail("failed", f"dΔE/dλ = {d:.3e} <= 0 at λ = {b}: no root ahead.")
-        step = fb / d
-        if step < xtol:
-            final = res_b
-            break
-        # Damped (0.7): ΔE is concave here and its slope grows toward the turning
-        # point, so the full tangent step overshoots past the root.
-        target = b - min(0.7 * step, cap)
-        if target < lam_min:
-            return fail("no_bracket", f"ΔE > 0 down to λ = {b} (lam_min {lam_min}).")
-        res = cb.solve_state(target, cb.predict(res_b.z, b, target))
-        its += res.iterations
-        if not res.success:
-            cap = 0.5 * min(step, cap)
-            if cap < xtol:
-                return fail("failed", f"Newton failed at λ = {target}: {res.message}")
-            continue
-        f = cb.delta_energy(target, res.z)
-        samples.append((target, f))
-        states[target] = res.z
-        if f > 0:
-            b, fb, res_b = target, f, res
-        else:
-            a, fa, final = target, f, res
-            break
-    else:
-        return fail("failed", "no convergence of the Newton iteration on ΔE(λ).")
-    if a is not None:
-        # Illinois regula falsi on [a, b] (ΔE(a) <= 0 < ΔE(b)).
-        side, c, fc = 0, a, fa
-        for _ in range(40):
-            if abs(b - a) < xtol or fc == 0:
-                break
-            c = b - fb * (b - a) / (fb - fa)
-            res, n_it = _reach(cb, states, c)
-            its += n_it
-            if not res.success:
-                return fail("failed", f"Newton failed at λ = {c}: {res.message}")
-            fc = cb.delta_energy(c, res.z)
-            samples.append((c, fc))
-            states[c] = res.z
-            final = res
-            if fc < 0:
-                a, fa = c, fc
-                if side == -1:
-                    fb *= 0.5
-                side = -1
-            else:
-                b, fb = c, fc
-                if side == 1:
-                    fa *= 0.5
-                side = 1
-        lam_c = c
-    else:
-        lam_c = b - fb / slope(b, res_b)
-    # Contact force on the fold nodes = −(equality multiplier); the tip node also
-    # carries the symmetry line's reaction, so it is left out.
-    mu = -final.eq_multipliers[-cb.fold_dofs.size :]
-    mu_fold = float(np.min(mu[cb.fold_X1 > 0]))
+        lam_c, final, note = _find_root(search, lam_build, dlam, lam_min, xtol)
+    except _Failed as exc:
+        return CreaseRoot(
+            *ident, float("nan"), search.samples, search.its,
+            time.perf_counter() - t0, exc.status, exc.message,
+        )  # fmt: skip
     return CreaseRoot(
-        block,
-        h_tip,
-        alpha,
-        cb.n,
-        cb.n_elements,
+        *ident,
         float(lam_c),
-        samples,
-        its,
+        search.samples,
+        search.its,
         time.perf_counter() - t0,
         "converged",
-        f"{len(samples)} evaluations of ΔE, last {samples[-1][1]:.2e}"
-        + ("" if a is None else f", bracket width {abs(b - a):.1e}"),
-        mu_fold,
+        f"{len(search.samples)} evaluations of ΔE, last {search.samples[-1][1]:.2e}"
+        + note,
+        _fold_multiplier(cb, final),
         cb.min_gap(final.z),
     )
 
 
-def _three_point(N: np.ndarray, v: np.ndarray) -> tuple[float, float]:
-    """v∞ and order q of v = v∞ + a N^(−q) through three points (N ascending)."""
-    d1, d2 = v[0] - v[1], v[1] - v[2]
-    if d1 == 0 or d2 == 0 or np.sign(d1) != np.sign(d2):
-        raise ValueError("non-monotone")
+def _find_root(
+    search: _Search, lam_build: float, dlam: float, lam_min: float, xtol: float
+) -> tuple[float, NewtonResult, str]:
+    """(λ_c, the creased state there, a note for the message): the creased state at
+    ``lam_build``, one-sided Newton on ΔE toward the root, and Brent's method on the
+    bracket if Newton overshot it."""
+    res_b, fb = _creased_start(search, lam_build)
+    b, fb, res_b, over = _newton_on_dE(
+        search, lam_build, fb, res_b, dlam, lam_min, xtol
+    )
+    if over is None:
+        return b - fb / search.slope(b, res_b), res_b, ""
+    a, fa = over
+    return _refine_bracket(search, a, fa, b, fb, xtol)
 
-    def ratio(q: float) -> float:
-        t = N ** (-q)
-        return (t[0] - t[1]) / (t[1] - t[2]) - d1 / d2
 
-    q = brentq(ratio, 0.05, 8.0)
-    t = N ** (-q)
-    a = d2 / (t[1] - t[2])
-    return float(v[2] - a * t[2]), float(q)
+def _creased_start(search: _Search, lam_build: float) -> tuple[NewtonResult, float]:
+    """The fold closed at ``lam_build`` and the creased equilibrium there, with
+    ΔE > 0 (else no root lies ahead)."""
+    cb = search.cb
+    try:
+        z, search.its = cb.build_fold(lam_build)
+    except RuntimeError as exc:
+        raise _Failed("failed", str(exc)) from exc
+    res = cb.solve_state(lam_build, z)
+    search.its += res.iterations
+    if not res.success:
+        raise _Failed("failed", f"creased state at λ = {lam_build}: {res.message}")
+    f = search.record(lam_build, res)
+    if f <= 0:
+        raise _Failed(
+            "no_bracket",
+            f"ΔE(λ = {lam_build}) = {f:.3e} <= 0: build the fold at a milder strain.",
+        )
+    return res, f
+
+
+def _newton_on_dE(
+    search: _Search,
+    b: float,
+    fb: float,
+    res_b: NewtonResult,
+    dlam: float,
+    lam_min: float,
+    xtol: float,
+) -> tuple[float, float, NewtonResult, tuple[float, float] | None]:
+    """One-sided damped Newton on ΔE(λ) from ΔE(b) = fb > 0 toward smaller λ.
+
+    Returns (b, ΔE(b), state at b, None) once the Newton step is below ``xtol``, or
+    (b, ΔE(b), state at b, (a, ΔE(a))) when a step lands on ΔE(a) <= 0 (a bracket
+    [a, b]). A failed solve halves the step cap and retries.
+    """
+    cb = search.cb
+    cap = dlam
+    for _ in range(60):
+        d = search.slope(b, res_b)
+        if d <= 0:
+            raise _Failed("failed", f"dΔE/dλ = {d:.3e} <= 0 at λ = {b}: no root ahead.")
+        step = fb / d
+        if step < xtol:
+            return b, fb, res_b, None
+        # Damped (0.7): ΔE is concave here and its slope grows toward the turning
+        # point, so the full tangent step overshoots past the root.
+        target = b - min(0.7 * step, cap)
+        if target < lam_min:
+            raise _Failed("no_bracket", f"ΔE > 0 down to λ = {b} (lam_min {lam_min}).")
+        res = cb.solve_state(target, cb.predict(res_b.z, b, target))
+        search.its += res.iterations
+        if not res.success:
+            cap = 0.5 * min(step, cap)
+            if cap < xtol:
+                raise _Failed("failed", f"Newton failed at λ = {target}: {res.message}")
+            continue
+        f = search.record(target, res)
+        if f > 0:
+            b, fb, res_b = target, f, res
+        else:
+            return b, fb, res_b, (target, f)
+    raise _Failed("failed", "no convergence of the Newton iteration on ΔE(λ).")
+
+
+def _refine_bracket(
+    search: _Search, a: float, fa: float, b: float, fb: float, xtol: float
+) -> tuple[float, NewtonResult, str]:
+    """The root of ΔE on [a, b] (ΔE(a) <= 0 < ΔE(b)) by Brent's method, each
+    evaluation a creased solve from the nearest converged state (:func:`_reach`)."""
+    known = {a: fa, b: fb}
+
+    def dE(lam: float) -> float:
+        if lam not in known:
+            res, n_it = _reach(search.cb, search.states, lam)
+            search.its += n_it
+            if not res.success:
+                raise _Failed("failed", f"Newton failed at λ = {lam}: {res.message}")
+            known[lam] = search.record(lam, res)
+        return known[lam]
+
+    lam_c, info = brentq(dE, a, b, xtol=xtol, maxiter=40, full_output=True, disp=False)
+    note = f", bracketed, Brent to {xtol:.0e} in {info.iterations} iterations"
+    return lam_c, search.results[lam_c], note
+
+
+def _fold_multiplier(cb: CreasedBlock, final: NewtonResult) -> float:
+    """Smallest contact force on the fold nodes, −(equality multiplier); the tip
+    node also carries the symmetry line's reaction, so it is left out."""
+    mu = -final.eq_multipliers[-cb.fold_dofs.size :]
+    return float(np.min(mu[cb.fold_X1 > 0]))
 
 
 def extrapolate_block(
@@ -537,14 +507,14 @@ def extrapolate_block(
             f"extrapolate_block: need at least three distinct block sizes, got {N}."
         )
     try:
-        v_inf, q = _three_point(N[-3:], v[-3:])
+        v_inf, q = three_point_limit(N[-3:], v[-3:])
     except ValueError:
         # Non-monotone: no asymptotic range; report the spread honestly.
         return float(v[-1]), float(np.ptp(v[-3:])), float("nan")
     err = 0.25 * abs(v[-1] - v_inf)
     if N.size >= 4:
         try:
-            v_prev, _ = _three_point(N[-4:-1], v[-4:-1])
+            v_prev, _ = three_point_limit(N[-4:-1], v[-4:-1])
             err = max(err, abs(v_inf - v_prev))
         except ValueError:
             err = max(err, float(np.ptp(v[-4:])))
@@ -723,7 +693,7 @@ def solve(
         if len(levels) >= 3:
             # v(h) = v0 + a h^p through the three finest meshes (N = 1/h_tip).
             try:
-                mesh_limit, mesh_order = _three_point(
+                mesh_limit, mesh_order = three_point_limit(
                     np.array([1.0 / r.h_tip for r in levels[-3:]]),
                     np.array([r.strain_c for r in levels[-3:]]),
                 )

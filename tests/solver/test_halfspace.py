@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from solver.errors import SolverInputError
+from solver.mesh import BLOCK_NAMES, graded_rect
 from solver.newton import solve_kkt
 from solver.scenes import halfspace
 from solver.scenes.halfspace import (
     CreasedBlock,
     crease_root,
     extrapolate_block,
-    graded_block,
     solve,
 )
 
@@ -84,6 +84,31 @@ def test_crease_root_zeroes_the_energy(root, coarse: CreasedBlock) -> None:
     assert 0.30 < root.strain_c < 0.456, root.strain_c
 
 
+def test_a_bracket_is_refined_to_the_newton_root(root, coarse: CreasedBlock) -> None:
+    """The bracket path of the root search (taken when a Newton step on ΔE(λ)
+    overshoots the root): Brent's method on [λ_c - 0.01, λ_c + 0.01], each ΔE a
+    creased solve from the nearest converged state, lands on the root the one-sided
+    Newton iteration found (to its step tolerance 1e-7) with |ΔE| at round-off of
+    the sampled energies, and every state it solved is kept."""
+    search = halfspace._Search(coarse)
+    z, _ = coarse.build_fold(0.8)
+    lam = 0.8
+    ends = {}
+    for q in (*np.linspace(0.8, root.lam_c + 0.01, 5)[1:], root.lam_c - 0.01):
+        r = coarse.solve_state(q, coarse.predict(z, lam, q))
+        assert r.success, r.message
+        z, lam = r.z, q
+        ends[q] = search.record(q, r)
+    a, b = root.lam_c - 0.01, root.lam_c + 0.01
+    assert ends[a] < 0 < ends[b]
+    n0 = len(search.samples)
+    lam_c, final, note = halfspace._refine_bracket(search, a, ends[a], b, ends[b], 1e-9)
+    assert abs(lam_c - root.lam_c) < 1e-6, (lam_c, root.lam_c)
+    scale = np.abs(np.array(root.samples)[:, 1]).max()
+    assert abs(coarse.delta_energy(lam_c, final.z)) < 1e-6 * scale
+    assert len(search.samples) > n0 and "Brent" in note
+
+
 def test_fold_geometry_and_contact(coarse: CreasedBlock) -> None:
     z, _ = coarse.build_fold(0.8)
     r = coarse.solve_state(0.65, z)
@@ -120,9 +145,16 @@ def test_block_extrapolation_input() -> None:
         extrapolate_block([8.0, 16.0], [0.36, 0.355])
 
 
+def _block_mesh(side: float, foci: np.ndarray, **kw):
+    """The half-space block's mesh rule (as in ``CreasedBlock``)."""
+    return graded_rect(
+        side, side, focus=foci, names=BLOCK_NAMES, distance="centroid", **kw
+    )
+
+
 def test_graded_block_sizes_and_boundaries() -> None:
     foci = np.array([[0.0, 4.0], [1.0, 4.0]])
-    m = graded_block(4.0, 4.0, foci, h_min=0.1, alpha=0.4, h_max=1.0)
+    m = _block_mesh(4.0, foci, h_min=0.1, alpha=0.4, h_max=1.0)
     assert set(m.boundaries) == {"symmetry", "upper", "bottom", "side"}
     p, t = m.p, m.t
     c = p[:, t].mean(axis=1)
@@ -135,8 +167,10 @@ def test_graded_block_sizes_and_boundaries() -> None:
     # conforming: every boundary facet lies on one of the four named sides
     nb = sum(v.size for v in m.boundaries.values())
     assert nb == m.boundary_facets().size
-    with pytest.raises(SolverInputError, match="larger than the block"):
-        graded_block(1.0, 1.0, foci, h_min=2.0, alpha=0.4, h_max=3.0)
+    cb = CreasedBlock(4.0, 0.1, 0.4, h_max=1.0)  # the scene meshes by this rule
+    assert np.array_equal(cb.mesh.p, m.p) and np.array_equal(cb.mesh.t, m.t)
+    with pytest.raises(SolverInputError, match="h_min.*larger than the domain"):
+        _block_mesh(1.0, foci, h_min=2.0, alpha=0.4, h_max=3.0)
 
 
 def test_solve_combines_block_and_mesh_ladders(tmp_path, monkeypatch) -> None:

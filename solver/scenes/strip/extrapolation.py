@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from solver.extrapolation import power_law_fit
+
 
 def extrapolate_B(
     B: Sequence[float], values: Sequence[float], B_max: float = math.inf
@@ -17,26 +19,18 @@ def extrapolate_B(
     range; all of them if fewer than two qualify).
 
     Model s(B) = s0 + c l^q with l = B^(1/3) the regularization length (L_s units),
-    fitted by least squares with q free (``scipy.optimize.curve_fit``; standard
-    errors from its covariance, scaled by the residual variance) when at least four
-    values qualify; with three the model is solved exactly (no error known); with
-    two only a plateau is reported. The fit is used (``method`` "power law") when
-    the data are monotone in B, it converges with 0.1 <= q <= 10 and its limit lies
-    within 3 last changes of the smallest-B value; else ``method`` is "plateau"
-    (e.g. data that level off and turn up): the limit is the value at the
+    fitted by least squares with q free (:func:`solver.extrapolation.power_law_fit`;
+    standard errors from its covariance, scaled by the residual variance) when at
+    least four values qualify; with three the model is solved exactly (no error
+    known); with two only a plateau is reported. The fit is used (``method`` "power
+    law") when the data are monotone in B, it converges with 0.1 <= q <= 10 and its
+    limit lies within 3 last changes of the smallest-B value; else ``method`` is
+    "plateau" (e.g. data that level off and turn up): the limit is the value at the
     smallest B and its error the last change between the two smallest B (the data
     have not shown a convergence order). ``residuals`` (data - model) are returned
     for the charts.
     """
-    from scipy.optimize import curve_fit
-
-    Ba = np.asarray(B, float)
-    y_all = np.asarray(values, float)
-    ok = np.isfinite(y_all)
-    if np.count_nonzero(ok & (Ba <= B_max)) >= 2:
-        ok &= Ba <= B_max
-    order = np.argsort(Ba[ok])[::-1]
-    Bu, y = Ba[ok][order], y_all[ok][order]
+    Bu, y = _asymptotic_range(B, values, B_max)
     out: dict[str, Any] = {
         "fit": "s0 + c l_r^q, q estimated",
         "n": int(Bu.size),
@@ -52,20 +46,8 @@ def extrapolate_B(
     out.update(plateau=plateau, last_change=last_change)
     fit = None
     if Bu.size >= 3:
-
-        def model(x, s0, c, q):
-            return s0 + c * x**q
-
         try:
-            p, cov = curve_fit(
-                model, l, y, p0=(plateau, (y[0] - plateau) / l[0], 1.0),
-                maxfev=20000,
-            )  # fmt: skip
-            resid = y - model(l, *p)
-            err = None
-            if Bu.size >= 4 and np.all(np.isfinite(cov)):
-                err = np.sqrt(np.diag(cov))
-            fit = (p, err, resid)
+            fit = power_law_fit(l, y, p0=(plateau, (y[0] - plateau) / l[0], 1.0))
         except (RuntimeError, ValueError):
             fit = None
     if fit is not None:
@@ -78,14 +60,7 @@ def extrapolate_B(
             },
             residuals=resid.tolist(),
         )  # fmt: skip
-        steps = np.diff(y)
-        monotone = bool(np.all(steps > 0) or np.all(steps < 0))
-        good = (
-            monotone
-            and 0.1 <= q <= 10.0
-            and abs(s0 - plateau) <= 3.0 * max(last_change, 1e-12)
-        )
-        if good:
+        if _converging(y, s0, q, plateau, last_change):
             out.update(
                 method="power law", limit=float(s0), slope=float(c),
                 exponent_in_l_r=float(q),
@@ -94,3 +69,31 @@ def extrapolate_B(
             return out
     out.update(method="plateau", limit=plateau, stderr=last_change)
     return out
+
+
+def _asymptotic_range(
+    B: Sequence[float], values: Sequence[float], B_max: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The finite values with B <= B_max (all finite ones if fewer than two
+    qualify), in descending B."""
+    Ba = np.asarray(B, float)
+    y_all = np.asarray(values, float)
+    ok = np.isfinite(y_all)
+    if np.count_nonzero(ok & (Ba <= B_max)) >= 2:
+        ok &= Ba <= B_max
+    order = np.argsort(Ba[ok])[::-1]
+    return Ba[ok][order], y_all[ok][order]
+
+
+def _converging(
+    y: np.ndarray, s0: float, q: float, plateau: float, last_change: float
+) -> bool:
+    """Whether a fitted power law describes the data: monotone in B, 0.1 <= q <= 10,
+    and its limit within 3 last changes of the smallest-B value."""
+    steps = np.diff(y)
+    monotone = bool(np.all(steps > 0) or np.all(steps < 0))
+    return (
+        monotone
+        and 0.1 <= q <= 10.0
+        and abs(s0 - plateau) <= 3.0 * max(last_change, 1e-12)
+    )
