@@ -220,12 +220,39 @@ def solve_kkt(
     ``status``/``message`` and is never labelled converged.
     """
     z = np.array(z0, dtype=float).reshape(-1)
-    n = z.size
     fact = (
         make_factorization(linear_solver)
         if linear_solver is None or isinstance(linear_solver, str)
         else linear_solver
     )
+    eq, ineq, W = _checked_inputs(z, eq, ineq, active0, tol, maxit)
+    opts = _Options(
+        tol=tol,
+        maxit=maxit,
+        line_search=line_search,
+        max_changes=max_changes,
+        feas_tol=max(100 * tol, 1e-12) if feas_tol is None else feas_tol,
+        mu_tol=100 * tol if mu_tol is None else mu_tol,
+        alpha_min=alpha_min,
+        alpha_stall=alpha_stall,
+        max_step=max_step,
+        step_dofs=step_dofs,
+        callback=callback,
+    )
+    return _ActiveSetNewton(problem, z, eq, ineq, param, W, fact, opts).run()
+
+
+def _checked_inputs(
+    z: np.ndarray,
+    eq: LinearEqualities | None,
+    ineq: LinearInequalities | None,
+    active0: Sequence[int] | None,
+    tol: float,
+    maxit: int,
+) -> tuple[LinearEqualities, LinearInequalities, list[int]]:
+    """The constraints (empty if None) and the sorted initial working set, after
+    checking that they fit z and that tol and maxit are usable."""
+    n = z.size
     if not np.all(np.isfinite(z)):
         raise SolverInputError("solve_kkt: z0 contains non-finite values.")
     eq = LinearEqualities.empty(n) if eq is None else eq
@@ -239,210 +266,336 @@ def solve_kkt(
         raise SolverInputError(
             f"solve_kkt: need tol > 0 and maxit >= 1, got tol={tol}, maxit={maxit}."
         )
-    feas_tol = max(100 * tol, 1e-12) if feas_tol is None else feas_tol
-    mu_tol = 100 * tol if mu_tol is None else mu_tol
     W = sorted({int(i) for i in (active0 if active0 is not None else [])})
     if W and (W[0] < 0 or W[-1] >= ineq.m):
         raise SolverInputError(
             f"solve_kkt: active0 indices must lie in [0, {ineq.m}), got "
             f"{W[0]}..{W[-1]}."
         )
-    d_eq = eq.rhs_at(param)
-    d_in = ineq.rhs_at(param)
-    m_eq = eq.m
+    return eq, ineq, W
 
-    z_scale = float(np.abs(z).max()) if n else 0.0
-    history: list[float] = []
-    steps: list[float] = []
-    sets: list[tuple[int, ...]] = [tuple(W)]
-    it = 0
 
-    def finish(status: str, message: str, nu: np.ndarray) -> NewtonResult:
-        mu = np.zeros(ineq.m)
-        mu[W] = nu[m_eq:]
+@dataclass(frozen=True)
+class _Options:
+    """The iteration controls of :func:`solve_kkt` (defaults resolved)."""
+
+    tol: float
+    maxit: int
+    line_search: bool
+    max_changes: int | None
+    feas_tol: float
+    mu_tol: float
+    alpha_min: float
+    alpha_stall: float
+    max_step: float | None
+    step_dofs: np.ndarray | slice | None
+    callback: Callable[[int, float, float], None] | None
+
+
+@dataclass
+class _Iterate:
+    """A primal-dual point (z, ν) of the current working set with its gradient g,
+    KKT residual r, merit φ = ½‖r‖² and ‖r‖_∞."""
+
+    z: np.ndarray
+    nu: np.ndarray
+    g: np.ndarray
+    r: np.ndarray
+    phi: float
+    res_inf: float
+
+
+class _Done(Exception):
+    """The solve has its result (raised from any step)."""
+
+    def __init__(self, result: NewtonResult) -> None:
+        super().__init__(result.status)
+        self.result = result
+
+
+def _merit(r: np.ndarray) -> float:
+    return 0.5 * float(np.einsum("i,i->", r, r))  # not BLAS: see StripProblem.inner
+
+
+class _ActiveSetNewton:
+    """One :func:`solve_kkt` run: Newton on each working set (assemble, factor,
+    step, line search), then the active-set update, until a KKT point, a failure
+    or a recurring working set (see the module docstring)."""
+
+    def __init__(
+        self,
+        problem: KKTProblem,
+        z: np.ndarray,
+        eq: LinearEqualities,
+        ineq: LinearInequalities,
+        param: float,
+        W: list[int],
+        fact: SymmetricFactorization,
+        opts: _Options,
+    ) -> None:
+        self.problem, self.eq, self.ineq, self.param = problem, eq, ineq, param
+        self.fact, self.opts = fact, opts
+        self.n = z.size
+        self.z0 = z
+        self.W = W
+        self.d_eq = eq.rhs_at(param)
+        self.d_in = ineq.rhs_at(param)
+        self.m_eq = eq.m
+        self.z_scale = float(np.abs(z).max()) if self.n else 0.0
+        self.history: list[float] = []
+        self.steps: list[float] = []
+        self.sets: list[tuple[int, ...]] = [tuple(W)]
+        self.it = 0
+
+    def run(self) -> NewtonResult:
+        z = self.z0
+        try:
+            while True:
+                x = self._start_working_set(z)
+                x = self._newton_on_working_set(x)
+                self._update_active_set(x)
+                z = x.z
+        except _Done as done:
+            return done.result
+
+    # ------------------------------------------------------------ outcomes
+    def _result(
+        self,
+        x: _Iterate,
+        status: str,
+        message: str,
+        active_history: list[tuple[int, ...]] | None = None,
+    ) -> NewtonResult:
+        mu = np.zeros(self.ineq.m)
+        mu[self.W] = x.nu[self.m_eq :]
         return NewtonResult(
-            z=z,
+            z=x.z,
             multipliers=mu,
-            eq_multipliers=nu[:m_eq].copy(),
-            active=np.asarray(W, dtype=np.int64),
+            eq_multipliers=x.nu[: self.m_eq].copy(),
+            active=np.asarray(self.W, dtype=np.int64),
             status=status,
             message=message,
-            iterations=it,
-            residual_history=history,
-            step_history=steps,
-            active_history=sets,
+            iterations=self.it,
+            residual_history=self.history,
+            step_history=self.steps,
+            active_history=self.sets if active_history is None else active_history,
         )
 
-    while True:
-        C = sp.vstack([eq.rows, ineq.rows[W]]).tocsr()
-        d = np.r_[d_eq, d_in[W]]
-        g = np.asarray(problem.gradient(z), dtype=float)
-        if g.shape != (n,):
+    def _stop(self, x: _Iterate, status: str, message: str) -> _Done:
+        return _Done(self._result(x, status, message))
+
+    # ------------------------------------------------------------ one working set
+    def _start_working_set(self, z: np.ndarray) -> _Iterate:
+        """The working set's constraint rows C = [C_e; C_W] and right-hand side d,
+        the least-squares multipliers at z, and the residual there."""
+        self.C = sp.vstack([self.eq.rows, self.ineq.rows[self.W]]).tocsr()
+        self.d = np.r_[self.d_eq, self.d_in[self.W]]
+        g = self._gradient(z)
+        nu = _multiplier_estimate(g, self.C)
+        x = self._iterate(z, nu, g)
+        self.r0 = x.res_inf
+        self.history.append(x.res_inf)
+        return x
+
+    def _gradient(self, z: np.ndarray) -> np.ndarray:
+        g = np.asarray(self.problem.gradient(z), dtype=float)
+        if g.shape != (self.n,):
             raise SolverInputError(
                 f"solve_kkt: problem.gradient returned shape {g.shape}, "
-                f"expected ({n},)."
+                f"expected ({self.n},)."
             )
-        nu = _multiplier_estimate(g, C)
+        return g
 
-        def resid(zz, nn, gg, C=C, d=d):
-            return np.r_[gg + C.T @ nn, C @ zz - d]
-
-        r = resid(z, nu, g)
-        phi = 0.5 * float(np.einsum("i,i->", r, r))  # not BLAS: see strip.inner
+    def _iterate(self, z: np.ndarray, nu: np.ndarray, g: np.ndarray) -> _Iterate:
+        r = np.r_[g + self.C.T @ nu, self.C @ z - self.d]
         res_inf = float(np.abs(r).max()) if r.size else 0.0
-        r0 = res_inf
-        history.append(res_inf)
-        # Newton on the current working set.
-        while res_inf > tol:
-            if it >= maxit:
-                return finish(
+        return _Iterate(z, nu, g, r, _merit(r), res_inf)
+
+    def _newton_on_working_set(self, x: _Iterate) -> _Iterate:
+        """Damped Newton steps until the working-set problem has converged, or it
+        stalls on a wrong working set (the active set is updated next)."""
+        o = self.opts
+        while x.res_inf > o.tol:
+            if self.it >= o.maxit:
+                raise self._stop(
+                    x,
                     "maxit",
-                    f"no convergence in {maxit} Newton steps: KKT residual "
-                    f"{res_inf:.3e} > tol {tol:.1e} (active set of {len(W)} rows).",
-                    nu,
+                    f"no convergence in {o.maxit} Newton steps: KKT residual "
+                    f"{x.res_inf:.3e} > tol {o.tol:.1e} (active set of "
+                    f"{len(self.W)} rows).",
                 )
-            H = problem.hessian(z)
-            if H.shape != (n, n):
-                raise SolverInputError(
-                    f"solve_kkt: problem.hessian returned shape {H.shape}, "
-                    f"expected ({n}, {n})."
-                )
-            K = _kkt_matrix(sp.csr_matrix(H), C)
-            try:
-                sol = _kkt_solve(fact, K, np.r_[-g, d - C @ z], tuple(W))
-            except (RuntimeError, FactorizationError) as exc:
-                return finish(
-                    "singular",
-                    f"KKT matrix singular at Newton step {it} ({exc}); the "
-                    f"constraints may be dependent or the Hessian degenerate on "
-                    f"their null space.",
-                    nu,
-                )
-            if not np.all(np.isfinite(sol)):
-                return finish("singular", f"non-finite Newton step at step {it}.", nu)
-            dz, dnu = sol[:n], sol[n:] - nu
-            alpha = 1.0
-            stalled = False
-            if max_step is not None:
-                sel = dz if step_dofs is None else dz[step_dofs]
-                big = float(np.abs(sel).max()) if sel.size else 0.0
-                if big > max_step:
-                    alpha = max_step / big
-            while True:
-                z_t = z + alpha * dz
-                nu_t = nu + alpha * dnu
-                g_t = np.asarray(problem.gradient(z_t), dtype=float)
-                r_t = resid(z_t, nu_t, g_t)
-                phi_t = 0.5 * float(np.einsum("i,i->", r_t, r_t))
-                ok = np.isfinite(phi_t) and phi_t <= (1 - 2e-4 * alpha) * phi
-                if not line_search and not np.isfinite(phi_t):
-                    ok = False
-                if ok or not line_search:
-                    break
-                alpha *= 0.5
-                if alpha < alpha_min and _violated(ineq, z, param, W, feas_tol).size:
-                    stalled = True
-                    break
-                if alpha < alpha_min:
-                    return finish(
-                        "line_search_failed",
-                        f"line search failed at Newton step {it}: no step length "
-                        f">= {alpha_min:.1e} decreases the KKT residual "
-                        f"{res_inf:.3e} (a stationary point of the residual norm "
-                        f"that is not a solution, or an inconsistent Hessian).",
-                        nu,
-                    )
-            if stalled:
+            dz, dnu = self._newton_direction(x)
+            accepted = self._line_search(x, dz, dnu)
+            if accepted is None:
+                break  # stalled with inactive rows violated: update the set
+            alpha, x = accepted
+            self._record_step(x, alpha)
+            if self._running_off(x) or self._stalled(x, alpha):
                 break
-            it += 1
-            z, nu, g, r, phi = z_t, nu_t, g_t, r_t, phi_t
-            res_inf = float(np.abs(r).max()) if r.size else 0.0
-            history.append(res_inf)
-            steps.append(alpha)
-            if callback is not None:
-                callback(it, res_inf, alpha)
-            z_big = float(np.abs(z).max()) > 1e10 * max(1.0, z_scale)
-            if not np.isfinite(res_inf) or res_inf > 1e12 * max(r0, 1.0) or z_big:
-                if (
-                    np.all(np.isfinite(z))
-                    and _violated(ineq, z, param, W, feas_tol).size
-                ):
-                    break  # running off through inactive constraints: add them
-                return finish(
-                    "diverged",
-                    f"Newton diverged at step {it}: KKT residual {res_inf:.3e} from "
-                    f"{r0:.3e}, max |z| {np.abs(z).max():.3e} from {z_scale:.3e}"
-                    + ("" if line_search else " (no line search)")
-                    + ".",
-                    nu,
+        return x
+
+    def _newton_direction(self, x: _Iterate) -> tuple[np.ndarray, np.ndarray]:
+        """(δz, δν) from the KKT system of the working set at x (assembled and
+        factorized here)."""
+        H = self.problem.hessian(x.z)
+        if H.shape != (self.n, self.n):
+            raise SolverInputError(
+                f"solve_kkt: problem.hessian returned shape {H.shape}, "
+                f"expected ({self.n}, {self.n})."
+            )
+        K = _kkt_matrix(sp.csr_matrix(H), self.C)
+        rhs = np.r_[-x.g, self.d - self.C @ x.z]
+        try:
+            sol = _kkt_solve(self.fact, K, rhs, tuple(self.W))
+        except (RuntimeError, FactorizationError) as exc:
+            raise self._stop(
+                x,
+                "singular",
+                f"KKT matrix singular at Newton step {self.it} ({exc}); the "
+                f"constraints may be dependent or the Hessian degenerate on "
+                f"their null space.",
+            ) from exc
+        if not np.all(np.isfinite(sol)):
+            raise self._stop(
+                x, "singular", f"non-finite Newton step at step {self.it}."
+            )
+        return sol[: self.n], sol[self.n :] - x.nu
+
+    def _first_step_length(self, dz: np.ndarray) -> float:
+        """1, or less so that the step on ``step_dofs`` is at most ``max_step``."""
+        o = self.opts
+        if o.max_step is None:
+            return 1.0
+        sel = dz if o.step_dofs is None else dz[o.step_dofs]
+        big = float(np.abs(sel).max()) if sel.size else 0.0
+        return o.max_step / big if big > o.max_step else 1.0
+
+    def _line_search(
+        self, x: _Iterate, dz: np.ndarray, dnu: np.ndarray
+    ) -> tuple[float, _Iterate] | None:
+        """Backtracking (halving) on φ with the Armijo condition
+        φ(α) <= (1 - 2e-4 α) φ(0): (α, the accepted iterate), or None when α fell
+        below ``alpha_min`` while inactive rows are violated (a wrong working set)."""
+        o = self.opts
+        alpha = self._first_step_length(dz)
+        while True:
+            z_t = x.z + alpha * dz
+            trial = self._iterate(
+                z_t, x.nu + alpha * dnu, self._gradient_unchecked(z_t)
+            )
+            ok = np.isfinite(trial.phi) and trial.phi <= (1 - 2e-4 * alpha) * x.phi
+            if not o.line_search and not np.isfinite(trial.phi):
+                ok = False
+            if ok or not o.line_search:
+                return alpha, trial
+            alpha *= 0.5
+            if alpha < o.alpha_min and self._violated(x.z).size:
+                return None
+            if alpha < o.alpha_min:
+                raise self._stop(
+                    x,
+                    "line_search_failed",
+                    f"line search failed at Newton step {self.it}: no step length "
+                    f">= {o.alpha_min:.1e} decreases the KKT residual "
+                    f"{x.res_inf:.3e} (a stationary point of the residual norm "
+                    f"that is not a solution, or an inconsistent Hessian).",
                 )
-            # Tiny accepted steps while inactive rows are violated: the working
-            # set is wrong (e.g. a contact zone that should zip further), so
-            # update it now instead of grinding the line search down.
-            if alpha < alpha_stall and _violated(ineq, z, param, W, feas_tol).size:
-                break
-        # Working-set problem solved (or stalled on a wrong working set): update
-        # the active set.
-        mu_W = nu[m_eq:]
-        # Multipliers of an unconverged (stalled) iterate are not trusted: add only.
+
+    def _gradient_unchecked(self, z: np.ndarray) -> np.ndarray:
+        return np.asarray(self.problem.gradient(z), dtype=float)
+
+    def _record_step(self, x: _Iterate, alpha: float) -> None:
+        self.it += 1
+        self.history.append(x.res_inf)
+        self.steps.append(alpha)
+        if self.opts.callback is not None:
+            self.opts.callback(self.it, x.res_inf, alpha)
+
+    def _running_off(self, x: _Iterate) -> bool:
+        """True if the iterate runs off through inactive constraints (add them);
+        raises "diverged" if it runs off otherwise."""
+        z_big = float(np.abs(x.z).max()) > 1e10 * max(1.0, self.z_scale)
+        blown = x.res_inf > 1e12 * max(self.r0, 1.0)
+        if np.isfinite(x.res_inf) and not blown and not z_big:
+            return False
+        if np.all(np.isfinite(x.z)) and self._violated(x.z).size:
+            return True
+        raise self._stop(
+            x,
+            "diverged",
+            f"Newton diverged at step {self.it}: KKT residual {x.res_inf:.3e} from "
+            f"{self.r0:.3e}, max |z| {np.abs(x.z).max():.3e} from {self.z_scale:.3e}"
+            + ("" if self.opts.line_search else " (no line search)")
+            + ".",
+        )
+
+    def _stalled(self, x: _Iterate, alpha: float) -> bool:
+        """Tiny accepted steps while inactive rows are violated: the working set is
+        wrong (e.g. a contact zone that should zip further), so update it now
+        instead of grinding the line search down."""
+        return alpha < self.opts.alpha_stall and self._violated(x.z).size > 0
+
+    def _violated(self, z: np.ndarray) -> np.ndarray:
+        return _violated(self.ineq, z, self.param, self.W, self.opts.feas_tol)
+
+    # ------------------------------------------------------------ active set
+    def _changes(self, x: _Iterate) -> list[tuple[str, int]]:
+        """Rows to drop (negative multipliers, only from a converged working-set
+        problem: those of a stalled iterate are not trusted) and to add (violated
+        inactive rows), most negative / most violated first, at most
+        ``max_changes``."""
+        o = self.opts
+        mu_W = x.nu[self.m_eq :]
         drop = [
-            (mu_W[j], W[j])
-            for j in range(len(W))
-            if mu_W[j] < -mu_tol and res_inf <= tol
+            (mu_W[j], self.W[j])
+            for j in range(len(self.W))
+            if mu_W[j] < -o.mu_tol and x.res_inf <= o.tol
         ]
-        viol = ineq.residual(z, param)
-        inactive = np.setdiff1d(np.arange(ineq.m), W)
-        add = [(-viol[i], int(i)) for i in inactive if viol[i] > feas_tol]
+        viol = self.ineq.residual(x.z, self.param)
+        inactive = np.setdiff1d(np.arange(self.ineq.m), self.W)
+        add = [(-viol[i], int(i)) for i in inactive if viol[i] > o.feas_tol]
         drop.sort()
         add.sort()
         changes = [("drop", i) for _, i in drop] + [("add", i) for _, i in add]
-        if max_changes is not None:
-            changes = changes[:max_changes]
-        if not changes and res_inf > tol:
-            return finish(
+        return changes if o.max_changes is None else changes[: o.max_changes]
+
+    def _update_active_set(self, x: _Iterate) -> None:
+        """Apply the changes; raise the result when there are none (converged, or
+        stalled with nothing to change) or when the new working set recurs."""
+        changes = self._changes(x)
+        if not changes and x.res_inf > self.opts.tol:
+            raise self._stop(
+                x,
                 "line_search_failed",
-                f"Newton stalled at step {it} (KKT residual {res_inf:.3e}) and the "
-                f"active set has nothing to change.",
-                nu,
+                f"Newton stalled at step {self.it} (KKT residual {x.res_inf:.3e}) and "
+                f"the active set has nothing to change.",
             )
         if not changes:
-            return finish(
+            raise self._stop(
+                x,
                 "converged",
-                f"converged in {it} Newton steps, KKT residual {res_inf:.3e}, "
-                f"{len(W)} active inequality rows.",
-                nu,
+                f"converged in {self.it} Newton steps, KKT residual "
+                f"{x.res_inf:.3e}, {len(self.W)} active inequality rows.",
             )
-        Wset = set(W)
+        Wset = set(self.W)
         for kind, i in changes:
             if kind == "drop":
                 Wset.discard(i)
             else:
                 Wset.add(i)
         W_new = tuple(sorted(Wset))
-        if W_new in sets:
-            first = sets.index(W_new)
-            loop = sets[first:]
-            W_prev = W
-            W = list(W_new)
-            mu = np.zeros(ineq.m)
-            mu[W_prev] = mu_W
-            res = NewtonResult(
-                z=z,
-                multipliers=mu,
-                eq_multipliers=nu[:m_eq].copy(),
-                active=np.asarray(W_prev, dtype=np.int64),
-                status="cycling",
-                message=(
-                    f"active set cycling after {it} Newton steps: the working sets "
-                    f"{[list(s) for s in loop]} recur (iterates stay bounded: each "
-                    f"is a KKT point of its working set); nudge the state or the "
-                    f"load, or limit max_changes."
-                ),
-                iterations=it,
-                residual_history=history,
-                step_history=steps,
-                active_history=sets + [W_new],
+        if W_new in self.sets:
+            loop = self.sets[self.sets.index(W_new) :]
+            raise _Done(
+                self._result(
+                    x,
+                    "cycling",
+                    f"active set cycling after {self.it} Newton steps: the working "
+                    f"sets {[list(s) for s in loop]} recur (iterates stay bounded: "
+                    f"each is a KKT point of its working set); nudge the state or "
+                    f"the load, or limit max_changes.",
+                    active_history=self.sets + [W_new],
+                )
             )
-            return res
-        W = list(W_new)
-        sets.append(W_new)
+        self.W = list(W_new)
+        self.sets.append(W_new)
