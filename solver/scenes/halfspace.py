@@ -652,59 +652,15 @@ def solve(
         )
     mesh_block = max(blocks) if mesh_block is None else float(mesh_block)
     t0 = time.perf_counter()
-    total = len(blocks) + len(mesh_factors)
-    done = 0
-
-    def tick(msg: str) -> None:
-        if progress is not None:
-            progress(done, total, msg)
-
-    block_roots = []
-    for N in blocks:
-        tick(f"block/L = {N:g}, h_tip = {h_tip:g}")
-        block_roots.append(crease_root(N, h_tip, alpha, element=element, kappa=kappa))
-        done += 1
-    mesh_roots = []
-    for f in mesh_factors:
-        tick(f"block/L = {mesh_block:g}, h_tip = {h_tip * f:g}")
-        mesh_roots.append(
-            crease_root(mesh_block, h_tip * f, alpha * f, element=element, kappa=kappa)
-        )
-        done += 1
-    tick("done")
-    notes = [
-        f"N={r.block:g} h={r.h_tip:g}: {r.status}: {r.message}"
-        for r in block_roots + mesh_roots
-    ]
-    good = [r for r in block_roots if r.status == "converged"]
-    v_inf = err = q = float("nan")
-    if len(good) >= 3:
-        v_inf, err, q = extrapolate_block(
-            np.array([r.block for r in good]), np.array([r.strain_c for r in good])
-        )
-    else:
-        notes.append("fewer than three converged block sizes: no extrapolation")
-    ref = [r for r in block_roots if r.block == mesh_block and r.status == "converged"]
-    fine = [r for r in mesh_roots if r.status == "converged"]
-    corr = err_mesh = mesh_limit = mesh_order = float("nan")
-    if ref:
-        levels = sorted(ref[:1] + fine, key=lambda r: -r.h_tip)  # coarse → fine
-        finest = levels[-1]
-        if len(levels) >= 3:
-            # v(h) = v0 + a h^p through the three finest meshes (N = 1/h_tip).
-            try:
-                mesh_limit, mesh_order = three_point_limit(
-                    np.array([1.0 / r.h_tip for r in levels[-3:]]),
-                    np.array([r.strain_c for r in levels[-3:]]),
-                )
-                err_mesh = abs(finest.strain_c - mesh_limit)
-            except ValueError:
-                notes.append("mesh ladder not monotone: no mesh extrapolation")
-        if not np.isfinite(mesh_limit) and finest is not ref[0]:
-            mesh_limit = finest.strain_c
-            err_mesh = abs(finest.strain_c - ref[0].strain_c)
-        if np.isfinite(mesh_limit):
-            corr = mesh_limit - ref[0].strain_c
+    cases = [(N, h_tip, alpha) for N in blocks]
+    cases += [(mesh_block, h_tip * f, alpha * f) for f in mesh_factors]
+    roots = _ladder(cases, element, kappa, progress)
+    block_roots, mesh_roots = roots[: len(blocks)], roots[len(blocks) :]
+    notes = [f"N={r.block:g} h={r.h_tip:g}: {r.status}: {r.message}" for r in roots]
+    v_inf, err, q = _block_limit(block_roots, notes)
+    mesh_limit, mesh_order, err_mesh, corr = _mesh_correction(
+        [r for r in block_roots if r.block == mesh_block], mesh_roots, notes
+    )
     if np.isfinite(corr):
         strain, strain_err = v_inf + corr, err + err_mesh
     else:
@@ -725,3 +681,67 @@ def solve(
         mesh_error=float(err_mesh),
         notes=notes,
     )
+
+
+def _ladder(
+    cases: list[tuple[float, float, float]],
+    element: str,
+    kappa: float,
+    progress: Progress | None,
+) -> list[CreaseRoot]:
+    """:func:`crease_root` for each (block, h_tip, alpha), with progress ticks."""
+    roots = []
+    for done, (N, h, a) in enumerate(cases):
+        if progress is not None:
+            progress(done, len(cases), f"block/L = {N:g}, h_tip = {h:g}")
+        roots.append(crease_root(N, h, a, element=element, kappa=kappa))
+    if progress is not None:
+        progress(len(cases), len(cases), "done")
+    return roots
+
+
+def _block_limit(
+    block_roots: list[CreaseRoot], notes: list[str]
+) -> tuple[float, float, float]:
+    """(strain, error bar, order) extrapolated to an infinite block from the
+    converged roots (NaN, with a note, if fewer than three converged)."""
+    good = [r for r in block_roots if r.status == "converged"]
+    if len(good) < 3:
+        notes.append("fewer than three converged block sizes: no extrapolation")
+        nan = float("nan")
+        return nan, nan, nan
+    return extrapolate_block(
+        np.array([r.block for r in good]), np.array([r.strain_c for r in good])
+    )
+
+
+def _mesh_correction(
+    at_block: list[CreaseRoot], mesh_roots: list[CreaseRoot], notes: list[str]
+) -> tuple[float, float, float, float]:
+    """(mesh limit, mesh order, mesh error, correction) at the mesh study's block:
+    the limit is the observed-order extrapolation v(h) = v0 + a h^p through the
+    three finest converged meshes (resolution 1/h_tip), or the finest mesh itself
+    with fewer levels; the correction is the limit minus the ladder mesh's value
+    (the first root in ``at_block``). NaN where not known."""
+    nan = float("nan")
+    ref = [r for r in at_block if r.status == "converged"]
+    if not ref:
+        return nan, nan, nan, nan
+    fine = [r for r in mesh_roots if r.status == "converged"]
+    levels = sorted(ref[:1] + fine, key=lambda r: -r.h_tip)  # coarse → fine
+    finest = levels[-1]
+    mesh_limit = mesh_order = err_mesh = nan
+    if len(levels) >= 3:
+        try:
+            mesh_limit, mesh_order = three_point_limit(
+                np.array([1.0 / r.h_tip for r in levels[-3:]]),
+                np.array([r.strain_c for r in levels[-3:]]),
+            )
+            err_mesh = abs(finest.strain_c - mesh_limit)
+        except ValueError:
+            notes.append("mesh ladder not monotone: no mesh extrapolation")
+    if not np.isfinite(mesh_limit) and finest is not ref[0]:
+        mesh_limit = finest.strain_c
+        err_mesh = abs(finest.strain_c - ref[0].strain_c)
+    corr = mesh_limit - ref[0].strain_c if np.isfinite(mesh_limit) else nan
+    return mesh_limit, mesh_order, err_mesh, corr
