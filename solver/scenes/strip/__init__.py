@@ -44,7 +44,12 @@ barrier samples), :mod:`.extrapolation` (B -> 0 limits), :mod:`.result` (summary
 
 from __future__ import annotations
 
-from .analysis import analyse_branch, resample_branch, sample_branches
+from .analysis import (
+    analyse_branch,
+    loading_and_unloading,
+    resample_branch,
+    sample_branches,
+)
 from .branch import StripBranch, StripRestart
 from .extrapolation import extrapolate_B
 from .horseshoe import bend_into_horseshoe
@@ -85,6 +90,7 @@ __all__ = [
     "bend_into_horseshoe",
     "extrapolate_B",
     "join_branches",
+    "loading_and_unloading",
     "quick_mesh",
     "resample_branch",
     "resume_strip",

@@ -18,6 +18,23 @@ def _interp(x: np.ndarray, y: np.ndarray, xq: np.ndarray) -> np.ndarray:
     return np.interp(xq, x[o], y[o], left=np.nan, right=np.nan)
 
 
+def loading_and_unloading(
+    events: list[dict[str, Any]],
+) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
+    """The loading fold (the first fold event) and the unloading event (the next
+    fold or reversing corner after it) among a branch's events; None where absent."""
+    folds = [e for e in events if e["kind"] == "fold"]
+    if not folds:
+        return None, None
+    iL = folds[0]["point_index"]
+    later = [
+        e
+        for e in events
+        if e["point_index"] > iL and (e["kind"] == "fold" or e.get("reverses"))
+    ]
+    return folds[0], (later[0] if later else None)
+
+
 def analyse_branch(branch: StripBranch, n_barrier: int = 5) -> dict[str, Any]:
     """Fold/corner bookkeeping of one S-curve (see :class:`StripResult`).
 
@@ -35,20 +52,15 @@ def analyse_branch(branch: StripBranch, n_barrier: int = 5) -> dict[str, Any]:
         "unloading": None,
         "energy_barrier": None,
     }
-    folds = [e for e in ev if e["kind"] == "fold"]
-    if not folds:
+    e_fold, e_unload = loading_and_unloading(ev)
+    if e_fold is None:
         return out
-    iL = folds[0]["point_index"]
+    iL = e_fold["point_index"]
     pL = pts[iL]
     out["loading_fold"] = {"Delta": pL.delta, "h": pL.h, "strain_X0": pL.strain_x0}
-    later = [
-        e
-        for e in ev
-        if e["point_index"] > iL and (e["kind"] == "fold" or e.get("reverses"))
-    ]
-    if not later:
+    if e_unload is None:
         return out
-    iU = later[0]["point_index"]
+    iU = e_unload["point_index"]
     pU = pts[iU]
     top = slice(0, iL + 1)
     mid = slice(iL, iU + 1)
@@ -59,7 +71,7 @@ def analyse_branch(branch: StripBranch, n_barrier: int = 5) -> dict[str, Any]:
     else:
         s_top = _interp(dt, branch.column("strain_x0")[top], np.array([pU.delta]))[0]
     out["unloading"] = {
-        "kind": later[0]["kind"],
+        "kind": e_unload["kind"],
         "Delta": pU.delta,
         "h": pU.h,
         "strain_X0": pU.strain_x0,
@@ -95,63 +107,31 @@ def sample_branches(
     Delta from the branch's nearest stored state (so no interpolation error), and
     the strain at X = 0 on the top branch at the unloading Delta. The barrier is
     E_mid - E_top (0 at the fold by definition)."""
-    an = analyse_branch(branch)
-    if an["unloading"] is None:
+    if analyse_branch(branch)["unloading"] is None:
         return None
-    ev = branch.events
-    iL = [e for e in ev if e["kind"] == "fold"][0]["point_index"]
-    iU = [
-        e
-        for e in ev
-        if e["point_index"] > iL and (e["kind"] == "fold" or e.get("reverses"))
-    ][0]["point_index"]
+    e_fold, e_unload = loading_and_unloading(branch.events)
+    iL, iU = e_fold["point_index"], e_unload["point_index"]
     d = branch.column("delta")
-    dL, dU = d[iL], d[iU]
     fr = np.linspace(0.0, 1.0, n_barrier)
-    dq = dL + fr * (dU - dL)
-
-    def at(delta: float, lo: int, hi: int, stable: bool):
-        """Newton at fixed Delta from the nearest state of points lo..hi; None if it
-        fails or lands on the other branch (index 0 wanted on the top branch, > 0
-        on the middle one: for small B the two are close and Newton can slide)."""
-        j = lo + int(np.argmin(np.abs(d[lo : hi + 1] - delta)))
-        w, _, _, _, act = states[j]
-        c = solve_at(prob, w, delta, act, tol=1e-9, max_iter=25)
-        if not c.converged:
-            return None
-        idx = prob.stability_index(c.z, c.lam, c.active)
-        if (idx == 0) != stable:
-            return None
-        return prob.measures(c.z, c.lam, c.active)
-
-    e_mid_branch = branch.column("energy")[iL : iU + 1]
-    d_mid_branch = d[iL : iU + 1]
-    e_top, e_mid, dE, how = [], [], [], []
-    s_top_U = None
+    dq = d[iL] + fr * (d[iU] - d[iL])
+    at = _FixedDelta(prob, states, d)
+    mid = (d[iL : iU + 1], branch.column("energy")[iL : iU + 1])
+    rows = []
     for f, dv in zip(fr, dq, strict=True):
         if f == 0.0:
             e = branch.points[iL].energy
-            e_top.append(e)
-            e_mid.append(e)
-            dE.append(0.0)
-            how.append("fold")
+            rows.append((e, e, 0.0, "fold", None))
             continue
-        mt = at(dv, 0, iL - 1, stable=True)
+        top = at.measures(dv, 0, iL - 1, stable=True)
         if f == 1.0:
-            em, h = branch.points[iU].energy, "corner point"
+            em, how = branch.points[iU].energy, "corner point"
         else:
-            r = at(dv, iL + 1, iU, stable=False)
-            em, h = (None, "") if r is None else (r["energy"], "newton")
-            if em is None:  # the middle branch is densely sampled: interpolate
-                em = float(_interp(d_mid_branch, e_mid_branch, np.array([dv]))[0])
-                h = "interpolated"
-        et = None if mt is None else mt["energy"]
-        e_top.append(et)
-        e_mid.append(em)
-        dE.append(None if et is None or em is None or em != em else em - et)
-        how.append(h)
-        if f == 1.0 and mt is not None:
-            s_top_U = mt["strain_x0"]
+            em, how = _mid_energy(at, dv, iL, iU, *mid)
+        et = None if top is None else top["energy"]
+        dE = None if et is None or em is None or em != em else em - et
+        s_top = top["strain_x0"] if f == 1.0 and top is not None else None
+        rows.append((et, em, dE, how, s_top))
+    e_top, e_mid, dE, how, s_top = (list(c) for c in zip(*rows, strict=True))
     return {
         "fractions": fr.tolist(),
         "Delta": dq.tolist(),
@@ -159,8 +139,48 @@ def sample_branches(
         "E_mid": e_mid,
         "dE": dE,
         "E_mid_method": how,
-        "strain_X0_top_at_unloading": s_top_U,
+        "strain_X0_top_at_unloading": s_top[-1],
     }
+
+
+class _FixedDelta:
+    """Equilibria at a fixed Delta from a branch's nearest stored state."""
+
+    def __init__(self, prob: StripProblem, states: list[tuple], d: np.ndarray):
+        self.prob, self.states, self.d = prob, states, d
+
+    def measures(
+        self, delta: float, lo: int, hi: int, stable: bool
+    ) -> dict[str, Any] | None:
+        """Newton at fixed Delta from the nearest state of points lo..hi; its
+        measures, or None if it fails or lands on the other branch (index 0 wanted
+        on the top branch, > 0 on the middle one: for small B the two are close and
+        Newton can slide)."""
+        j = lo + int(np.argmin(np.abs(self.d[lo : hi + 1] - delta)))
+        w, _, _, _, act = self.states[j]
+        c = solve_at(self.prob, w, delta, act, tol=1e-9, max_iter=25)
+        if not c.converged:
+            return None
+        idx = self.prob.stability_index(c.z, c.lam, c.active)
+        if (idx == 0) != stable:
+            return None
+        return self.prob.measures(c.z, c.lam, c.active)
+
+
+def _mid_energy(
+    at: _FixedDelta,
+    delta: float,
+    iL: int,
+    iU: int,
+    d_mid: np.ndarray,
+    e_mid: np.ndarray,
+) -> tuple[float, str]:
+    """The middle branch's energy at ``delta`` and how it was found: by Newton, or
+    (where that fails; the middle branch is densely sampled) interpolated."""
+    r = at.measures(delta, iL + 1, iU, stable=False)
+    if r is not None:
+        return r["energy"], "newton"
+    return float(_interp(d_mid, e_mid, np.array([delta]))[0]), "interpolated"
 
 
 def resample_branch(branch: StripBranch, n_barrier: int = 5) -> dict[str, Any] | None:
