@@ -27,8 +27,8 @@ import numpy as np  # noqa: E402
 
 from solver.extrapolation import three_point_limit  # noqa: E402
 from solver.scenes.halfspace import QUICK, crease_root, solve  # noqa: E402
-from sulcus_lab.atomic import atomic_file, atomic_path  # noqa: E402
-from sulcus_lab.provenance import machine, versions  # noqa: E402
+from sulcus_lab.io.atomic import atomic_file, atomic_path  # noqa: E402
+from sulcus_lab.io.provenance import machine, versions  # noqa: E402
 
 FULL = {
     "blocks": (8.0, 16.0, 32.0, 64.0),

@@ -8,13 +8,13 @@ import pytest
 
 from solver.branch import Branch, StatePoint
 from solver.scenes.strip import StripBranch, StripParams, StripRestart
-from sulcus_lab.branch_io import (
+from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.io.branches import (
     SCALARS,
     read_branches,
     read_provenance,
     write_branches,
 )
-from sulcus_lab.errors import PipelineInputError
 
 
 def _point(rng: np.random.Generator, k: int, m: int, label: str) -> StatePoint:
@@ -109,7 +109,7 @@ def test_an_older_file_resumes_from_its_restart_record_alone():
     ds, ds_max, overshoot and linear_solver: they read as the defaults, and the
     stored mesh rule rebuilds a problem of the stored size, so a point resumed from
     the file alone is the stored one (same Delta, energy and index)."""
-    from sulcus_lab.demo import BUNDLED_BRANCHES, data_path
+    from sulcus_lab.pipeline.demo import BUNDLED_BRANCHES, data_path
 
     (b,) = read_branches(data_path(BUNDLED_BRANCHES))
     p = b.restart.params
@@ -168,7 +168,7 @@ def test_reading_a_foreign_file_names_the_problem(tmp_path):
 def test_figures_are_drawn_from_a_solve_folder(tmp_path, saved_figures, png_size):
     import json
 
-    from sulcus_lab.figures_strip import figures
+    from sulcus_lab.figures.strip import figures
 
     branches = _branches()
     write_branches(tmp_path / "branches.h5", branches)

@@ -46,7 +46,7 @@ from __future__ import annotations
 
 from .analysis import (
     analyse_branch,
-    loading_and_unloading,
+    fold_and_unloading,
     resample_branch,
     sample_branches,
 )
@@ -89,8 +89,8 @@ __all__ = [
     "analyse_branch",
     "bend_into_horseshoe",
     "extrapolate_B",
+    "fold_and_unloading",
     "join_branches",
-    "loading_and_unloading",
     "quick_mesh",
     "resample_branch",
     "resume_strip",

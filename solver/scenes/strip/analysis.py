@@ -18,30 +18,37 @@ def _interp(x: np.ndarray, y: np.ndarray, xq: np.ndarray) -> np.ndarray:
     return np.interp(xq, x[o], y[o], left=np.nan, right=np.nan)
 
 
-def loading_and_unloading(
-    events: list[dict[str, Any]],
-) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
-    """The loading fold (the first fold event) and the unloading event (the next
-    fold or reversing corner after it) among a branch's events; None where absent."""
-    folds = [e for e in events if e["kind"] == "fold"]
+def fold_and_unloading(branch: StripBranch) -> tuple[int | None, int | None, list]:
+    """Point indices of the loading fold (the first fold) and of the unloading
+    event (largest Delta after it, once the branch has turned back), and the turning
+    events after the fold (folds and reversing corners); None where absent."""
+    ev = branch.events
+    folds = [e for e in ev if e["kind"] == "fold"]
     if not folds:
-        return None, None
+        return None, None, []
     iL = folds[0]["point_index"]
     later = [
         e
-        for e in events
+        for e in ev
         if e["point_index"] > iL and (e["kind"] == "fold" or e.get("reverses"))
     ]
-    return folds[0], (later[0] if later else None)
+    if not later:
+        return iL, None, []
+    d = branch.column("delta")
+    return iL, iL + int(np.argmax(d[iL:])), later
 
 
 def analyse_branch(branch: StripBranch, n_barrier: int = 5) -> dict[str, Any]:
     """Fold/corner bookkeeping of one S-curve (see :class:`StripResult`).
 
-    The loading fold is the first fold met while Delta decreases from the start; the
-    unloading event is the next point where dDelta/ds turns from + to - (a reversing
-    corner where self-contact sets in, or a fold). Top branch: points before the
-    loading fold; middle: between it and the unloading event.
+    The loading fold is the first fold met while Delta decreases from the start. The
+    unloading event (the T point) is the point of largest Delta on the branch after
+    it: the end of the self-contacting branch traced upward in Delta. Corners are
+    located one contact node at a time, so near it the discrete branch can be a
+    sawtooth of reversing corners and folds; ``first_reversal_Delta`` and
+    ``n_reversals`` (events where dDelta/ds turns from + to - after the loading fold)
+    describe it. Top branch: points before the loading fold; middle: between it and
+    the unloading event.
     """
     ev = branch.events
     pts = branch.points
@@ -52,16 +59,16 @@ def analyse_branch(branch: StripBranch, n_barrier: int = 5) -> dict[str, Any]:
         "unloading": None,
         "energy_barrier": None,
     }
-    e_fold, e_unload = loading_and_unloading(ev)
-    if e_fold is None:
+    iL, iU, later = fold_and_unloading(branch)
+    if iL is None:
         return out
-    iL = e_fold["point_index"]
     pL = pts[iL]
     out["loading_fold"] = {"Delta": pL.delta, "h": pL.h, "strain_X0": pL.strain_x0}
-    if e_unload is None:
+    if iU is None:
         return out
-    iU = e_unload["point_index"]
     pU = pts[iU]
+    at_U = [e for e in ev if e["point_index"] == iU]
+    kind_U = at_U[0]["kind"] if at_U else pU.label
     top = slice(0, iL + 1)
     mid = slice(iL, iU + 1)
     dt, et = d[top], branch.column("energy")[top]
@@ -71,8 +78,10 @@ def analyse_branch(branch: StripBranch, n_barrier: int = 5) -> dict[str, Any]:
     else:
         s_top = _interp(dt, branch.column("strain_x0")[top], np.array([pU.delta]))[0]
     out["unloading"] = {
-        "kind": e_unload["kind"],
+        "kind": kind_U,
         "Delta": pU.delta,
+        "first_reversal_Delta": float(d[later[0]["point_index"]]),
+        "n_reversals": len(later),
         "h": pU.h,
         "strain_X0": pU.strain_x0,
         "strain_X0_smooth": float(s_top),
@@ -109,8 +118,7 @@ def sample_branches(
     E_mid - E_top (0 at the fold by definition)."""
     if analyse_branch(branch)["unloading"] is None:
         return None
-    e_fold, e_unload = loading_and_unloading(branch.events)
-    iL, iU = e_fold["point_index"], e_unload["point_index"]
+    iL, iU, _ = fold_and_unloading(branch)
     d = branch.column("delta")
     fr = np.linspace(0.0, 1.0, n_barrier)
     dq = d[iL] + fr * (d[iU] - d[iL])

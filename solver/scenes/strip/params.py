@@ -44,6 +44,9 @@ class StripParams:
     overshoot : the run stops once Delta is below the loading fold by this fraction
         of the hysteresis width (after the unloading event).
     linear_solver : backend of :mod:`solver.linsolve` (None: the default).
+    corners : how the continuation places active-set changes
+        (:func:`solver.continuation.pseudo_arclength`; "locate": one contact node at
+        a time).
     """
 
     B: float
@@ -58,6 +61,7 @@ class StripParams:
     ds_max: float = 1.0
     overshoot: float = 0.5
     linear_solver: str | None = None
+    corners: str = "locate"
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.B) and 0 < self.B < 1e-2):
@@ -122,7 +126,7 @@ class StripParams:
                 v = None if v is None or not math.isfinite(float(v)) else float(v)
             elif f.name in _STR_OR_NONE:
                 v = None if v is None else str(v)
-            elif f.name == "element":
+            elif f.name in ("element", "corners"):
                 v = str(v)
             else:
                 v = float(v)

@@ -4,6 +4,7 @@ driver :func:`solve`."""
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -41,6 +42,7 @@ def trace_strip(
     start: Start | None = None,
     seen_before: Mapping[str, float | None] | None = None,
     stop_at_fold: bool = False,
+    stop_past_unloading: float | None = None,
     **scene: Any,
 ) -> StripBranch:
     """One S-curve for the scene ``params`` (a :class:`StripParams`, or a skin
@@ -58,6 +60,9 @@ def trace_strip(
     "failed" with the reason otherwise. Every computed point is kept.
     ``stop_at_fold``: stop at the located loading fold (status "stopped", message
     "loading fold reached"; for convergence studies of the fold alone).
+    ``stop_past_unloading``: stop (status "stopped", "past the unloading event") once
+    Delta has fallen this far below the largest Delta met after the turn (for studies
+    of the T point alone).
     ``keep_restart``: attach the :class:`StripRestart` record (states of every
     point and ``params``) so the branch can be resumed from its file alone.
     """
@@ -74,7 +79,12 @@ def trace_strip(
     states: list[tuple] = []
     record = _recorder(prob, branch, states, progress)
     stop = _StopRule(
-        params.overshoot, stop_at_fold, max_wall_s, t0, **(seen_before or {})
+        params.overshoot,
+        stop_at_fold,
+        stop_past_unloading,
+        max_wall_s,
+        t0,
+        **(seen_before or {}),
     )
 
     def on_point(p: ContinuationPoint) -> str | None:
@@ -95,6 +105,7 @@ def trace_strip(
         tol=1e-9,
         max_iter=15,
         callback=on_point,
+        corners=params.corners,
     )
     _finish(branch, res, states, params if keep_restart else None)
     try:
@@ -169,16 +180,20 @@ class _StopRule:
     """When a run ends (checked after every point): the wall-time cap; the loading
     fold with ``stop_at_fold``; or, once the unloading event (dDelta/ds turning from
     + to - after the loading fold) has been passed, Delta below the loading fold by
-    ``overshoot`` times the hysteresis width. ``fold``, ``unload`` and ``prev_tl``
-    (the last t_Delta) carry over from a resumed branch."""
+    ``overshoot`` times the hysteresis width; with ``stop_past_unloading``, Delta
+    that far below the largest Delta since the unloading event. ``fold``,
+    ``unload`` and ``prev_tl`` (the last t_Delta) carry over from a resumed
+    branch."""
 
     overshoot: float
     stop_at_fold: bool
+    stop_past_unloading: float | None
     max_wall_s: float
     t0: float
     fold: float | None = None
     unload: float | None = None
     prev_tl: float | None = None
+    top: float = -math.inf
 
     def __call__(self, p: ContinuationPoint) -> str | None:
         if time.perf_counter() - self.t0 > self.max_wall_s:
@@ -196,6 +211,12 @@ class _StopRule:
             self.unload = p.lam
         self.prev_tl = p.tlam
         if self.unload is not None:
+            self.top = max(self.top, p.lam)
+            if (
+                self.stop_past_unloading is not None
+                and p.lam < self.top - self.stop_past_unloading
+            ):
+                return "past the unloading event"
             width = self.unload - self.fold
             if p.lam < self.fold - self.overshoot * abs(width):
                 return "done"
@@ -279,7 +300,7 @@ def resume_strip(
 ) -> StripBranch:
     """Continue a stored branch from its point ``index``, along the stored tangent
     (or against it with ``reverse``), with the scene parameters of its restart
-    record: ``source`` is the branch as read by :mod:`sulcus_lab.branch_io`, or its
+    record: ``source`` is the branch as read by :mod:`sulcus_lab.io.branches`, or its
     :class:`StripRestart` (or that record's plain dict). ``options``: run caps of
     :func:`trace_strip`, or scene parameters that override the stored ones.
 
