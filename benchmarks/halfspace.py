@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 from _record import RESULTS, Run, save_figure
 
-from solver.scenes.halfspace import QUICK, _three_point, crease_root, solve
+from solver.extrapolation import three_point_limit
+from solver.scenes.halfspace import QUICK, crease_root, solve
 
 FULL = {
     "blocks": (8.0, 16.0, 32.0, 64.0),
@@ -90,7 +91,7 @@ def _crosscheck(block: float, cfg: dict, summary: dict) -> dict:
         levels.append(crease_root(block, cfg["h_tip"] * f, cfg["alpha"] * f))
     levels.sort(key=lambda r: -r.h_tip)
     v = np.array([r.strain_c for r in levels])
-    lim, q = _three_point(np.array([1.0 / r.h_tip for r in levels[-3:]]), v[-3:])
+    lim, q = three_point_limit(np.array([1.0 / r.h_tip for r in levels[-3:]]), v[-3:])
     ref = next(r for r in levels if r.h_tip == cfg["h_tip"])
     corr = lim - ref.strain_c
     dcorr = abs(corr - summary["mesh_correction"])

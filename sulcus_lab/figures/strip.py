@@ -147,20 +147,6 @@ def _interesting_range(ax, branches: list[Branch]) -> None:
         ax.invert_xaxis()
 
 
-def _problem_from_restart(B: float, restart: dict[str, Any]):
-    """The strip problem a stored branch was computed on (its restart record)."""
-    from solver.scenes import strip
-
-    h_max = float(restart.get("h_max", math.nan))
-    mesh = strip.strip_mesh(
-        B, W=float(restart.get("W", strip.W_DEFAULT)),
-        h_min_factor=float(restart["h_min_factor"]), alpha=float(restart["alpha"]),
-        h_max=None if not math.isfinite(h_max) else h_max,
-    )  # fmt: skip
-    return strip.StripProblem(mesh, B, element=str(restart["element"]),
-                              kappa=float(restart["kappa"]))  # fmt: skip
-
-
 def inset_states(b: Branch) -> list[tuple[str, int]]:
     """(label, point index) of a top-, a middle- and a bottom-branch state of ``b``
     at the Delta halfway between its loading fold and its T point."""
@@ -212,8 +198,7 @@ def draw_inset(ax, prob, w: np.ndarray, B: float, title: str) -> None:
 
 def fig2a(branches: list[Branch], path: Path) -> None:
     """Fig. 2(a) with the insets (when a branch carries its states)."""
-    with_states = [b for b in branches if getattr(b, "restart", None)
-                   and inset_states(b)]  # fmt: skip
+    with_states = [b for b in branches if b.restart is not None and inset_states(b)]
     if not with_states:
         fig, ax = plt.subplots(figsize=(6, 4.5))
         draw_h_delta(ax, branches)
@@ -225,11 +210,11 @@ def fig2a(branches: list[Branch], path: Path) -> None:
     ax = fig.add_subplot(gs[:, 0])
     draw_h_delta(ax, branches)
     b = min(with_states, key=lambda br: br.B)
-    prob = _problem_from_restart(b.B, b.restart)
+    prob = b.restart.params.problem()  # the problem the branch was computed on
     for k, (name, i) in enumerate(inset_states(b)):
         axi = fig.add_subplot(gs[k, 1])
         p = b.points[i]
-        draw_inset(axi, prob, np.asarray(b.restart["w"][i], float), b.B,
+        draw_inset(axi, prob, np.asarray(b.restart.w[i], float), b.B,
                    f"{'abc'[k]}: {name}, B = {b.B:.0e}, Δ = {p.delta:.4f}")  # fmt: skip
         ax.annotate("abc"[k], (p.delta, p.h), xytext=(4, 4), textcoords="offset points",
                     fontsize=8, weight="bold")  # fmt: skip

@@ -1,0 +1,200 @@
+"""Fold/corner bookkeeping of one S-curve and the fixed-Delta samples of its top
+and middle branches (energies in mu0 L_s^2, Delta in L_s)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from solver.continuation import solve_at
+
+from .branch import StripBranch
+from .problem import StripProblem
+
+
+def _interp(x: np.ndarray, y: np.ndarray, xq: np.ndarray) -> np.ndarray:
+    o = np.argsort(x)
+    return np.interp(xq, x[o], y[o], left=np.nan, right=np.nan)
+
+
+def fold_and_unloading(branch: StripBranch) -> tuple[int | None, int | None, list]:
+    """Point indices of the loading fold (the first fold) and of the unloading
+    event (largest Delta after it, once the branch has turned back), and the turning
+    events after the fold (folds and reversing corners); None where absent."""
+    ev = branch.events
+    folds = [e for e in ev if e["kind"] == "fold"]
+    if not folds:
+        return None, None, []
+    iL = folds[0]["point_index"]
+    later = [
+        e
+        for e in ev
+        if e["point_index"] > iL and (e["kind"] == "fold" or e.get("reverses"))
+    ]
+    if not later:
+        return iL, None, []
+    d = branch.column("delta")
+    return iL, iL + int(np.argmax(d[iL:])), later
+
+
+def analyse_branch(branch: StripBranch, n_barrier: int = 5) -> dict[str, Any]:
+    """Fold/corner bookkeeping of one S-curve (see :class:`StripResult`).
+
+    The loading fold is the first fold met while Delta decreases from the start. The
+    unloading event (the T point) is the point of largest Delta on the branch after
+    it: the end of the self-contacting branch traced upward in Delta. Corners are
+    located one contact node at a time, so near it the discrete branch can be a
+    sawtooth of reversing corners and folds; ``first_reversal_Delta`` and
+    ``n_reversals`` (events where dDelta/ds turns from + to - after the loading fold)
+    describe it. Top branch: points before the loading fold; middle: between it and
+    the unloading event.
+    """
+    ev = branch.events
+    pts = branch.points
+    d = branch.column("delta")
+    out: dict[str, Any] = {
+        "B": branch.B,
+        "loading_fold": None,
+        "unloading": None,
+        "energy_barrier": None,
+    }
+    iL, iU, later = fold_and_unloading(branch)
+    if iL is None:
+        return out
+    pL = pts[iL]
+    out["loading_fold"] = {"Delta": pL.delta, "h": pL.h, "strain_X0": pL.strain_x0}
+    if iU is None:
+        return out
+    pU = pts[iU]
+    at_U = [e for e in ev if e["point_index"] == iU]
+    kind_U = at_U[0]["kind"] if at_U else pU.label
+    top = slice(0, iL + 1)
+    mid = slice(iL, iU + 1)
+    dt, et = d[top], branch.column("energy")[top]
+    samples = branch.samples or {}
+    if samples.get("strain_X0_top_at_unloading") is not None:
+        s_top = samples["strain_X0_top_at_unloading"]
+    else:
+        s_top = _interp(dt, branch.column("strain_x0")[top], np.array([pU.delta]))[0]
+    out["unloading"] = {
+        "kind": kind_U,
+        "Delta": pU.delta,
+        "first_reversal_Delta": float(d[later[0]["point_index"]]),
+        "n_reversals": len(later),
+        "h": pU.h,
+        "strain_X0": pU.strain_x0,
+        "strain_X0_smooth": float(s_top),
+        "max_strain_free": pU.max_strain_free,
+    }
+    if samples.get("dE") is not None:
+        out["energy_barrier"] = {
+            "fractions": list(samples["fractions"]),
+            "Delta": list(samples["Delta"]),
+            "dE": list(samples["dE"]),
+            "method": "fixed-Delta Newton on both branches",
+        }
+        return out
+    fr = np.linspace(0.0, 1.0, n_barrier)
+    dq = pL.delta + fr * (pU.delta - pL.delta)
+    e_top = _interp(dt, et, dq)
+    e_mid = _interp(d[mid], branch.column("energy")[mid], dq)
+    out["energy_barrier"] = {
+        "fractions": fr.tolist(),
+        "Delta": dq.tolist(),
+        "dE": (e_mid - e_top).tolist(),
+        "method": "linear interpolation along the branches",
+    }
+    return out
+
+
+def sample_branches(
+    prob: StripProblem, branch: StripBranch, states: list[tuple], n_barrier: int = 5
+) -> dict[str, Any] | None:
+    """Energies of the top (smooth, stable) and middle (pendant) branches at Delta
+    evenly between the loading fold and the unloading event, each by Newton at fixed
+    Delta from the branch's nearest stored state (so no interpolation error), and
+    the strain at X = 0 on the top branch at the unloading Delta. The barrier is
+    E_mid - E_top (0 at the fold by definition)."""
+    if analyse_branch(branch)["unloading"] is None:
+        return None
+    iL, iU, _ = fold_and_unloading(branch)
+    d = branch.column("delta")
+    fr = np.linspace(0.0, 1.0, n_barrier)
+    dq = d[iL] + fr * (d[iU] - d[iL])
+    at = _FixedDelta(prob, states, d)
+    mid = (d[iL : iU + 1], branch.column("energy")[iL : iU + 1])
+    rows = []
+    for f, dv in zip(fr, dq, strict=True):
+        if f == 0.0:
+            e = branch.points[iL].energy
+            rows.append((e, e, 0.0, "fold", None))
+            continue
+        top = at.measures(dv, 0, iL - 1, stable=True)
+        if f == 1.0:
+            em, how = branch.points[iU].energy, "corner point"
+        else:
+            em, how = _mid_energy(at, dv, iL, iU, *mid)
+        et = None if top is None else top["energy"]
+        dE = None if et is None or em is None or em != em else em - et
+        s_top = top["strain_x0"] if f == 1.0 and top is not None else None
+        rows.append((et, em, dE, how, s_top))
+    e_top, e_mid, dE, how, s_top = (list(c) for c in zip(*rows, strict=True))
+    return {
+        "fractions": fr.tolist(),
+        "Delta": dq.tolist(),
+        "E_top": e_top,
+        "E_mid": e_mid,
+        "dE": dE,
+        "E_mid_method": how,
+        "strain_X0_top_at_unloading": s_top[-1],
+    }
+
+
+class _FixedDelta:
+    """Equilibria at a fixed Delta from a branch's nearest stored state."""
+
+    def __init__(self, prob: StripProblem, states: list[tuple], d: np.ndarray):
+        self.prob, self.states, self.d = prob, states, d
+
+    def measures(
+        self, delta: float, lo: int, hi: int, stable: bool
+    ) -> dict[str, Any] | None:
+        """Newton at fixed Delta from the nearest state of points lo..hi; its
+        measures, or None if it fails or lands on the other branch (index 0 wanted
+        on the top branch, > 0 on the middle one: for small B the two are close and
+        Newton can slide)."""
+        j = lo + int(np.argmin(np.abs(self.d[lo : hi + 1] - delta)))
+        w, _, _, _, act = self.states[j]
+        c = solve_at(self.prob, w, delta, act, tol=1e-9, max_iter=25)
+        if not c.converged:
+            return None
+        idx = self.prob.stability_index(c.z, c.lam, c.active)
+        if (idx == 0) != stable:
+            return None
+        return self.prob.measures(c.z, c.lam, c.active)
+
+
+def _mid_energy(
+    at: _FixedDelta,
+    delta: float,
+    iL: int,
+    iU: int,
+    d_mid: np.ndarray,
+    e_mid: np.ndarray,
+) -> tuple[float, str]:
+    """The middle branch's energy at ``delta`` and how it was found: by Newton, or
+    (where that fails; the middle branch is densely sampled) interpolated."""
+    r = at.measures(delta, iL + 1, iU, stable=False)
+    if r is not None:
+        return r["energy"], "newton"
+    return float(_interp(d_mid, e_mid, np.array([delta]))[0]), "interpolated"
+
+
+def resample_branch(branch: StripBranch, n_barrier: int = 5) -> dict[str, Any] | None:
+    """:func:`sample_branches` of a stored branch, on the problem its restart record
+    defines and from its stored states (e.g. after joining a resumed run)."""
+    if branch.restart is None:
+        raise ValueError(f"B={branch.B:g}: no restart record to sample from")
+    prob = branch.restart.params.problem()
+    return sample_branches(prob, branch, branch.restart.states(), n_barrier)
