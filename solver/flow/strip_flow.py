@@ -51,7 +51,7 @@ from solver.flow.integrator import (
 )
 from solver.kkt import FactorizationError
 from solver.protocol import StepFailure
-from solver.scenes.strip import W_DEFAULT, StripProblem, strip_mesh
+from solver.scenes.strip import StripProblem, StripRestart
 
 __all__ = [
     "FlowStart",
@@ -134,24 +134,14 @@ class StripFlowProblem(StripProblem):
 # ---------------------------------------------------------------- set-up
 
 
-def flow_problem_from_restart(restart: dict[str, Any]) -> StripFlowProblem:
+def flow_problem_from_restart(restart: StripRestart) -> StripFlowProblem:
     """The flow problem on the mesh and element of a stored strip branch
     (``StripBranch.restart``, :mod:`solver.scenes.strip`)."""
-    h_max = float(restart.get("h_max", math.nan))
-    B = float(restart["B"])
-    mesh = strip_mesh(
-        B,
-        W=float(restart.get("W", W_DEFAULT)),
-        h_min_factor=float(restart["h_min_factor"]),
-        alpha=float(restart["alpha"]),
-        h_max=h_max if math.isfinite(h_max) else None,
-    )
-    prob = StripFlowProblem(
-        mesh, B, element=str(restart["element"]), kappa=float(restart["kappa"])
-    )
-    if prob.size != int(restart["n_unknowns"]):
+    par = restart.params
+    prob = StripFlowProblem(par.mesh(), par.B, element=par.element, kappa=par.kappa)
+    if prob.size != restart.n_unknowns:
         raise SolverInputError(
-            f"restart: {restart['n_unknowns']} unknowns stored, the rebuilt mesh has "
+            f"restart: {restart.n_unknowns} unknowns stored, the rebuilt mesh has "
             f"{prob.size}"
         )
     return prob
@@ -202,7 +192,7 @@ def _events(
 
 
 def loading_start(
-    restart: dict[str, Any],
+    restart: StripRestart,
     events: list[dict[str, Any]],
     *,
     d_delta: float = 2e-3,
@@ -212,20 +202,18 @@ def loading_start(
     fold (``trace_strip(stop_at_fold=True)``) has no bottom branch: ``target_points``
     is then empty and the flow's end is checked only for stability."""
     iL, iU = _events(events, need_unloading=False)
-    w_f = np.asarray(restart["w"][iL], float)
-    t = np.asarray(restart["tangent_w"][iL], float)
-    d_f = float(restart["delta"][iL])
+    w_f = np.asarray(restart.w[iL], float)
+    t = np.asarray(restart.tangent_w[iL], float)
+    d_f = float(restart.delta[iL])
     return FlowStart(
         kind="loading",
         delta=d_f - d_delta,
         delta_event=d_f,
         w0=w_f + eps * t,
-        active0=np.asarray(restart["active"][iL], bool),
+        active0=np.asarray(restart.active[iL], bool),
         w_s=w_f,
         target_points=(
-            np.zeros(0, dtype=int)
-            if iU is None
-            else np.arange(iU, len(restart["delta"]))
+            np.zeros(0, dtype=int) if iU is None else np.arange(iU, len(restart.delta))
         ),
         eps=eps,
         d_delta=d_delta,
@@ -233,7 +221,7 @@ def loading_start(
 
 
 def unloading_start(
-    restart: dict[str, Any],
+    restart: StripRestart,
     events: list[dict[str, Any]],
     *,
     d_delta: float = 2e-3,
@@ -241,16 +229,16 @@ def unloading_start(
 ) -> FlowStart:
     """Start just past the unloading corner (module docstring)."""
     iL, iU = _events(events)
-    w_u = np.asarray(restart["w"][iU], float)
-    t = np.asarray(restart["tangent_w"][iU], float)
-    d_u = float(restart["delta"][iU])
+    w_u = np.asarray(restart.w[iU], float)
+    t = np.asarray(restart.tangent_w[iU], float)
+    d_u = float(restart.delta[iU])
     return FlowStart(
         kind="unloading",
         delta=d_u + d_delta,
         delta_event=d_u,
         w0=w_u - eps * t,
-        active0=np.asarray(restart["active"][iU], bool),
-        w_s=np.asarray(restart["w"][iL], float),
+        active0=np.asarray(restart.active[iU], bool),
+        w_s=np.asarray(restart.w[iL], float),
         target_points=np.arange(0, iL),
         eps=eps,
         d_delta=d_delta,
@@ -258,20 +246,20 @@ def unloading_start(
 
 
 def reference_state(
-    prob: StripFlowProblem, restart: dict[str, Any], start: FlowStart
+    prob: StripFlowProblem, restart: StripRestart, start: FlowStart
 ) -> tuple[np.ndarray, np.ndarray]:
     """The continuation's state on the target branch at ``start.delta``: Newton at
     that Δ (metric off) from the stored target-branch point nearest in Δ."""
     if start.target_points.size == 0:
         raise SolverInputError("start: the branch has no target-branch points")
-    d = np.asarray(restart["delta"], float)[start.target_points]
+    d = np.asarray(restart.delta, float)[start.target_points]
     j = int(start.target_points[int(np.argmin(np.abs(d - start.delta)))])
     prob.set_flow(0.0, None)
     c = solve_at(
         prob,
-        np.asarray(restart["w"][j], float),
+        np.asarray(restart.w[j], float),
         start.delta,
-        np.asarray(restart["active"][j], bool),
+        np.asarray(restart.active[j], bool),
         tol=1e-10,
         max_iter=30,
     )
@@ -374,7 +362,7 @@ def _project_ramped(prob: StripFlowProblem, start: FlowStart):
 
 def run_strip_flow(
     prob: StripFlowProblem,
-    restart: dict[str, Any],
+    restart: StripRestart,
     start: FlowStart,
     **flow_options: Any,
 ) -> StripFlow:

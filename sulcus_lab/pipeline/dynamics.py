@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from solver.scenes.strip import StripRestart
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.io.hdf5 import Quantity, read_h5, write_h5
 
@@ -180,7 +181,7 @@ def solve_dynamics(
     v_stop: float = 1e-7,
     max_steps: int = 2000,
     n_states: int = 40,
-    restart: dict[str, Any] | None = None,
+    restart: StripRestart | None = None,
     events: list[dict[str, Any]] | None = None,
     progress: Callable[[int, int | None, str], None] | None = None,
 ) -> DynamicsRun:
@@ -225,13 +226,9 @@ def solve_dynamics(
             "wall_time_s": br.wall_time_s,
         }
     assert events is not None
-    scene = {
-        k: (v.item() if hasattr(v, "item") else v)
-        for k, v in restart.items()
-        if np.isscalar(v) or (hasattr(v, "ndim") and v.ndim == 0)
-    }
-    run = DynamicsRun(B=float(restart["B"]), W=float(restart.get("W", W)),
-                      scene=scene, branch=branch_info)  # fmt: skip
+    scene = restart.params.to_dict()
+    run = DynamicsRun(B=restart.params.B, W=restart.params.W, scene=scene,
+                      branch=branch_info)  # fmt: skip
     prob = flow_problem_from_restart(restart)
     folds = [e["point_index"] for e in events if e["kind"] == "fold"]
     if not folds:

@@ -106,7 +106,7 @@ def _check(args: argparse.Namespace) -> None:
         raise PipelineInputError(f"--n-states {args.n_states}: expected >= 2")
 
 
-def _stored_branch(path: Path, B: float | None) -> tuple[dict, list]:
+def _stored_branch(path: Path, B: float | None) -> tuple[Any, list]:
     from sulcus_lab.compare.diagram import pick_branch
     from sulcus_lab.io.branches import read_branches
 
