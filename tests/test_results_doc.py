@@ -29,6 +29,16 @@ def _load() -> ModuleType:
 gen = _load()
 
 
+def _load_script(name: str) -> ModuleType:
+    """A benchmark script as a module (to build records the way it does)."""
+    path = SCRIPT.parent / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"bench_{name}", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def test_committed_doc_matches_its_records():
     problems = gen.check(gen.DOC, gen.TEMPLATE, gen.RESULTS)
     assert not problems, (
@@ -229,8 +239,19 @@ def _solver_records(folder: Path) -> None:
         {"B": 1e-12, "alpha_ladder": [0.4512, None, None],
          "kappa_ladder": [None, None, None], "p2b_p1dg": None},
     ]  # fmt: skip
+    cs = _load_script("critical_strains")
+    tcells = [
+        {"B": B, "kind": "tpoint", "ds_max": ds, "h_min_factor": f,
+         "Delta_T": d, "strain_smooth_at_T": e}
+        for B, ds, f, d, e in [
+            (1e-8, 1.0, 10.0, 0.40120, 0.3711), (1e-8, 0.3, 10.0, 0.40120, 0.3711),
+            (1e-8, 0.3, 20.0, 0.40160, 0.3705), (1e-8, 0.3, 40.0, 0.40170, 0.3703),
+            (1e-9, 0.3, 10.0, 0.41357, 0.3589),
+        ]
+    ]  # fmt: skip
     _write(folder, "critical_strains.json",
-           {"analysis": analysis, "biot_strain": 0.4563109873})  # fmt: skip
+           {"analysis": analysis, "biot_strain": 0.4563109873,
+            "tpoint": cs.tpoint_analysis(tcells)})  # fmt: skip
 
 
 def test_solver_sections_fill_from_records_shaped_like_the_scripts(tmp_path):
@@ -246,6 +267,13 @@ def test_solver_sections_fill_from_records_shaped_like_the_scripts(tmp_path):
     assert "| halfspace | — | — | —× |" in text
     assert "| 1e-10 | 0.45280 / 0.45300 / 0.45310 | 1.00 | 0.45320 | 0.00060 |" in text
     assert "| 1e-12 | 0.45120 / — / — | — | — | — | — | — / — / — | — |" in text
+    # the T point: Delta_T 0.40120, 0.40160, 0.40170 for h_min = l_r/10, /20, /40:
+    # changes 4e-4 then 1e-4, order 2, limit 0.40170 + 1e-4/3
+    assert (
+        "| 1e-8 | 0.40120 / 0.40120 / — / — | 0.0e0 | 0.40120 / 0.40160 / 0.40170 "
+        "| 2.00 | 0.40173 |"
+    ) in text
+    assert "| 1e-9 | — / 0.41357 / — / — | — | 0.41357 / — / — | — |" in text
 
 
 def test_every_record_names_the_command_that_wrote_it_and_the_script_exists():
