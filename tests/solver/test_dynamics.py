@@ -141,9 +141,9 @@ def prob(scurve):
 
 def test_strip_flow_problem_without_metric_is_the_strip_problem(scurve, prob):
     base = strip.StripProblem(strip.strip_mesh(B, **strip.quick_mesh()), B)
-    w = scurve.restart["w"][5]
-    act = scurve.restart["active"][5]
-    d = scurve.restart["delta"][5]
+    w = scurve.restart.w[5]
+    act = scurve.restart.active[5]
+    d = scurve.restart.delta[5]
     np.testing.assert_allclose(prob.residual(w, d, act), base.residual(w, d, act))
     # with the metric on, the residual gains M (z - z_n)/dt on the free u dofs only
     anchor = w.copy()

@@ -143,7 +143,7 @@ def run(
     if args.branches is not None:
         restart, events = _stored_branch(args.branches, B)
         inputs.append(args.branches)
-        B = float(restart["B"])
+        B = restart.params.B
     B = 1e-7 if B is None else B
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
