@@ -162,8 +162,20 @@ def tpoint_analysis(cells: list[dict]) -> dict:
                 "h_min_ladder": h_vals,
                 **{f"h_min_{k}": v for k, v in _richardson(h_vals).items()},
             }
+            h_known = [v for v in h_vals if v is not None]
+            if "h_min_error" not in row[what] and len(h_known) >= 2:
+                # two rungs: the last change stands for the error (no order known)
+                row[what]["h_min_error"] = abs(h_known[-1] - h_known[-2])
             budget = [row[what]["ds_spread"] or 0.0, row[what].get("h_min_error", 0.0)]
-            row[what]["error_budget"] = math.sqrt(sum(b * b for b in budget))
+            row[what]["error_budget"] = (
+                math.sqrt(sum(b * b for b in budget))
+                if len(known) > 1 or len(h_known) > 1
+                else None  # no ladder measured at this B
+            )
+            row[what]["ladders_measured"] = {
+                "ds_max": len(known),
+                "h_min": len(h_known),
+            }
             finest = next((v for v in h_vals[::-1] if v is not None), None)
             row[what]["best"] = row[what].get("h_min_limit", finest)
         per_B.append(row)
@@ -173,7 +185,7 @@ def tpoint_analysis(cells: list[dict]) -> dict:
         vals = [r[what]["best"] for r in per_B if r[what]["best"] is not None]
         if len(Bs) >= 2:
             ex = strip.extrapolate_B(Bs, vals)
-            worst = max(r[what]["error_budget"] for r in per_B)
+            worst = max((r[what]["error_budget"] or 0.0) for r in per_B)
             ex["discretization_budget"] = worst
             ex["total_error"] = math.hypot(ex.get("stderr") or 0.0, worst)
             out[f"{what}_limit"] = ex
@@ -304,6 +316,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     ap.add_argument("--cell", help=argparse.SUPPRESS)
+    ap.add_argument(
+        "--analyse-only",
+        action="store_true",
+        help="rewrite the record's analysis from the recorded cells, run none",
+    )
     args = ap.parse_args(argv)
     if args.cell:
         c = json.loads(args.cell)
@@ -359,6 +376,8 @@ def main(argv: list[str] | None = None) -> int:
         rungs = [(0.3, 10.0), (0.3, 20.0), (0.3, 40.0), (1.0, 10.0), (0.1, 10.0),
                  (0.03, 10.0)]  # fmt: skip
         todo.sort(key=lambda c: rungs.index((c["ds_max"], c["h_min_factor"])))
+    if args.analyse_only:
+        todo = []
     for c in todo:
         if key(c) in done:
             print("  recorded:", key(c), flush=True)
