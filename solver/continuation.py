@@ -542,6 +542,11 @@ def _initial_active(problem, z0, lam0, active0):
     return a.copy()
 
 
+#: located corners in a row without a regular point before a step is taken as it
+#: is (a corner sequence that does not advance the branch ends)
+MAX_CORNER_RUN = 64
+
+
 @dataclass(frozen=True)
 class _Settings:
     """The knobs of one :func:`pseudo_arclength` run that its steps share."""
@@ -767,15 +772,18 @@ class _Run:
         if crossed is not None:
             self._accept_corner(p, crossed, "crossed (nudge along the new piece)")
             p = crossed
-            if self.st.corners == "locate" and _changed(crossed, c):
+            if (
+                self.st.corners == "locate"
+                and _changed(crossed, c)
+                and self._new_in_run(crossed.active)
+            ):
                 # more switches after the crossed corner: each is located from it
                 self.res.steps.append((ds, True, "over the corner"))
                 return crossed, None, True, True
         elif self._locating(p, c):
             q = _locate_corner(self.problem, p, c, ds, self.st)
-            if q is not None and _key(q.active) not in self.run_sets:
+            if q is not None and self._new_in_run(q.active):
                 self._accept_corner(p, q, "located")
-                self.run_sets.add(_key(q.active))
                 self.res.steps.append((ds, True, "to the corner"))
                 if _continues(self.problem, q, c):
                     return q, c, True, False  # the step's end is on the new piece
@@ -788,6 +796,16 @@ class _Run:
         if not self.run_sets and p.active is not None:
             self.run_sets.add(_key(p.active))
         return self.st.corners == "locate" and _changed(p, c) and not c.nudged
+
+    def _new_in_run(self, active) -> bool:
+        """Whether a corner onto ``active`` may be taken: not an active set met
+        before in this run of corners (a cycle), and the run shorter than
+        ``MAX_CORNER_RUN`` (then the next step is taken as it is); records it."""
+        k = _key(active)
+        if k in self.run_sets or len(self.run_sets) >= MAX_CORNER_RUN:
+            return False
+        self.run_sets.add(k)
+        return True
 
     def _predict_correct(self, p, ds):
         """The corrector from the predictor p + ds t on the hyperplane through it;

@@ -418,3 +418,19 @@ def test_group_tol_switches_simultaneous_contacts_together():
 def test_corners_option_is_checked():
     with pytest.raises(SolverInputError, match="corners"):
         pseudo_arclength(SCurve(), np.ones(1), 0.0, corners="guess")
+
+
+def test_a_run_of_corners_is_capped_and_the_step_then_taken_as_it_is(monkeypatch):
+    """A sequence of located corners that does not reach a regular point ends after
+    MAX_CORNER_RUN corners: the step is then accepted with an estimated corner."""
+    import solver.continuation as cont
+
+    monkeypatch.setattr(cont, "MAX_CORNER_RUN", 1)  # only the start's own set
+    prob = Comb(1.0 / COMB_LAM**2)
+    n = COMB_LAM.size
+    res = pseudo_arclength(
+        prob, np.zeros(2 * n), 0.0, active0=np.zeros(n, bool), direction=1.0,
+        ds=0.1, ds_max=0.3, lam_max=1.0, tol=1e-12,
+    )  # fmt: skip
+    assert res.status == "complete", res.message
+    assert res.corners and all("estimated" in e.detail for e in res.corners)
