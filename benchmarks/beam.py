@@ -53,19 +53,15 @@ import time
 from pathlib import Path
 
 import numpy as np
+import scipy.optimize as so
+
+from solver.scenes.beam import dispersion as dsp
+from solver.scenes.beam.spectrum import straight_spectrum
+from solver.scenes.strip import T_POINT_STRAIN
+from sulcus_lab.io.atomic import atomic_file, atomic_path
+from sulcus_lab.io.provenance import machine, versions
 
 HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
-sys.path.insert(0, str(HERE.parent))
-
-import scipy.optimize as so  # noqa: E402
-
-from solver.scenes.beam import dispersion as dsp  # noqa: E402
-from solver.scenes.beam.spectrum import straight_spectrum  # noqa: E402
-from solver.scenes.strip import T_POINT_STRAIN  # noqa: E402
-from sulcus_lab.io.atomic import atomic_file, atomic_path  # noqa: E402
-from sulcus_lab.io.provenance import machine, versions  # noqa: E402
-
 RESULTS = HERE / "results"
 
 

@@ -40,21 +40,18 @@ from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
-sys.path.insert(0, str(HERE.parent))
-
-from solver.flow.strip_flow import (  # noqa: E402
+from solver.flow.strip_flow import (
     flow_problem_from_restart,
     loading_start,
     run_strip_flow,
 )
-from solver.scenes import strip  # noqa: E402
-from sulcus_lab.io.atomic import atomic_file  # noqa: E402
-from sulcus_lab.io.jsonable import jsonable  # noqa: E402
-from sulcus_lab.io.provenance import machine, versions  # noqa: E402
-from sulcus_lab.pipeline.dynamics import analyse_flow  # noqa: E402
+from solver.scenes import strip
+from sulcus_lab.io.atomic import atomic_file
+from sulcus_lab.io.jsonable import jsonable
+from sulcus_lab.io.provenance import machine, versions
+from sulcus_lab.pipeline.dynamics import analyse_flow
 
+HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
 
 

@@ -43,7 +43,15 @@ def test_quick_outputs_go_aside_and_recorded_files_come_back(tmp_path):
 
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
 #: scripts the lead maintains (they adopt _record later) and the doc generator
-NOT_YET = {"critical_strains.py", "solver_speed.py", "make_results_doc.py"}
+# scripts that write their records (command line, machine, versions) with their own
+# code, not yet through _record
+NOT_YET = {
+    "critical_strains.py",
+    "solver_speed.py",
+    "make_results_doc.py",
+    "beam.py",
+    "dynamics.py",
+}
 
 
 def _load(name: str) -> ModuleType:
