@@ -170,6 +170,28 @@ def fig4_data(
     return fig, fig4_record(fig, m_shadow, full_shadow)
 
 
+def pixel_edges(x_mm: np.ndarray) -> tuple[np.ndarray, float]:
+    """Bin edges (mm) of a raster's pixel centres ``x_mm`` and the pixel pitch."""
+    dx = float(np.median(np.diff(x_mm)))
+    return np.r_[x_mm - 0.5 * dx, x_mm[-1] + 0.5 * dx], dx
+
+
+def trace_settings(exp, exp_dir: Path, n_rays: int, blur_mm: float) -> dict:
+    """The ray tracer's settings for an experiment: its laser profile, the sample's
+    refractive index, the screen distance, rays per state, camera blur (mm), beam
+    centre (mm)."""
+    from optics.source import read_profile
+
+    return {
+        "profile": read_profile(Path(exp_dir) / exp.laser.profile_file),
+        "n": exp.sample.refractive_index,
+        "screen_distance_mm": exp.camera.screen_distance_mm,
+        "n_rays": n_rays,
+        "blur_mm": blur_mm,
+        "center_mm": exp.laser.center_mm,
+    }
+
+
 def default_out(exp_dir: str | os.PathLike[str]) -> Path:
     """Where ``compare`` and ``fit-force`` write: ``DIR/processed/compare`` (a re-run
     of ``process`` keeps it)."""
@@ -262,7 +284,6 @@ def trace_mapped_states(
     the folder's laser profile, refractive index and screen distance onto the
     camera's pixels ``x_mm`` (blur default: one pixel), and onto the whole screen
     (``full_screen_factor`` camera half-widths; 0: not traced)."""
-    from optics.source import read_profile
 
     if exp.laser is None or exp.camera is None:
         raise PipelineInputError(
@@ -270,22 +291,14 @@ def trace_mapped_states(
             "ray-trace the simulated caustics"
         )
     L = exp.sample.length_mm
-    dx = float(np.median(np.diff(x_mm)))
-    edges = np.r_[x_mm - 0.5 * dx, x_mm[-1] + 0.5 * dx]
+    edges, dx = pixel_edges(x_mm)
     unique_ids, inverse = np.unique(point, return_inverse=True)
     closed = [close_tip_cavity(branch.points[i].outline * L) for i in unique_ids]
     geoms = [g for g, _ in closed]
     # the screen stays where the first (least compressed) state puts it, as measured
     first = int(np.argmax([branch.points[i].delta for i in unique_ids]))
     order = [first, *[k for k in range(len(geoms)) if k != first]]
-    trace = {
-        "profile": read_profile(exp_dir / exp.laser.profile_file),
-        "n": exp.sample.refractive_index,
-        "screen_distance_mm": exp.camera.screen_distance_mm,
-        "n_rays": n_rays,
-        "blur_mm": dx if blur_mm is None else blur_mm,
-        "center_mm": exp.laser.center_mm,
-    }
+    trace = trace_settings(exp, exp_dir, n_rays, dx if blur_mm is None else blur_mm)
     simulated, _, rh = render_states(geoms, order, inverse, edges, trace, progress)
     full = full_x = None
     if full_screen_factor > 0:

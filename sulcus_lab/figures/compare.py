@@ -25,7 +25,9 @@ import numpy as np  # noqa: E402
 from sulcus_lab.io.atomic import atomic_path  # noqa: E402
 
 
-def _save(fig, path: Path, pdf: bool) -> list[Path]:
+def save_figure(fig, path: Path, pdf: bool) -> list[Path]:
+    """Write ``fig`` as PNG (and PDF when ``pdf``) next to ``path``, atomically;
+    close it; return the paths written."""
     out = []
     for suffix in (".png", ".pdf") if pdf else (".png",):
         final = path.with_suffix(suffix)
@@ -114,7 +116,7 @@ def plot_force_fit(
     ax.set_ylabel("plate force (N)")
     ax.set_title(title or f"force fit: scale {scale:.4g}, offset {offset_N:.3g} N")
     ax.legend(fontsize=7)
-    return _save(fig, Path(path), pdf)
+    return save_figure(fig, Path(path), pdf)
 
 
 def plot_caustic_comparison(
@@ -321,7 +323,7 @@ def plot_fig4(path: str | os.PathLike[str], fig4, pdf: bool = False) -> list[Pat
     fig.text(0.5, -0.12, NCC_MEANING + ".", ha="center", fontsize=7)
     if fig4.title:
         fig.suptitle(fig4.title, fontsize=10)
-    return _save(fig, Path(path), pdf)
+    return save_figure(fig, Path(path), pdf)
 
 
 def _beyond_field_marks(ax, beyond: np.ndarray, x: np.ndarray) -> None:
@@ -422,4 +424,4 @@ def plot_shadow_width(
     ax.set_ylabel("shadow extent between its caustic flanks (mm)")
     ax.set_title("shadow width against gap", fontsize=9)
     ax.legend(fontsize=7)
-    return _save(fig, Path(path), pdf)
+    return save_figure(fig, Path(path), pdf)

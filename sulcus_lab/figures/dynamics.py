@@ -28,18 +28,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from sulcus_lab.io.atomic import atomic_path  # noqa: E402
-
-
-def _save(fig, path: Path, pdf: bool) -> list[Path]:
-    out = []
-    for suffix in (".png", ".pdf") if pdf else (".png",):
-        final = path.with_suffix(suffix)
-        with atomic_path(final) as tmp:
-            fig.savefig(tmp, dpi=150, bbox_inches="tight", format=suffix[1:])
-        out.append(final)
-    plt.close(fig)
-    return out
+from sulcus_lab.figures.compare import save_figure  # noqa: E402
 
 
 def _growth_axes(ax, t, l, fit, l_r, label, colour="k"):
@@ -94,7 +83,7 @@ def plot_growth(
     ax2.set_ylabel("energy (μ0 L_s²)")
     ax2.set_title("energy decreases at every step", fontsize=9)
     ax2.legend(fontsize=7)
-    return _save(fig, Path(path), pdf)
+    return save_figure(fig, Path(path), pdf)
 
 
 def plot_collapse(
@@ -131,7 +120,7 @@ def plot_collapse(
         f"unscaled {s_un[1]:.3f}, {s_un[0]:.3f}",
         fontsize=8,
     )
-    return _save(fig, Path(path), pdf)
+    return save_figure(fig, Path(path), pdf)
 
 
 def plot_growth_family(
@@ -165,7 +154,7 @@ def plot_growth_family(
     ax2.set_xlabel("B (μ0 L_s³)")
     ax2.set_ylabel("transient: time to depth 3 l_r (η L_s²/μ0)")
     ax2.set_title("transient against B (same dΔ, ε)", fontsize=9)
-    return _save(fig, Path(path), pdf)
+    return save_figure(fig, Path(path), pdf)
 
 
 def plot_dynamics_comparison(
@@ -214,7 +203,7 @@ def plot_dynamics_comparison(
     ax.legend(fontsize=7)
     ax2.set_xlabel("t − measured onset (s)")
     ax2.set_ylabel("residual (mm)")
-    return _save(fig, Path(path), pdf)
+    return save_figure(fig, Path(path), pdf)
 
 
 def plot_shrink(
@@ -239,7 +228,7 @@ def plot_shrink(
     ax2.set_ylabel("self-contact nodes", color="tab:red")
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=7)
-    return _save(fig, Path(path), pdf)
+    return save_figure(fig, Path(path), pdf)
 
 
 def plot_speed_accuracy(
@@ -276,4 +265,4 @@ def plot_speed_accuracy(
         fontsize=8,
     )
     ax.legend(fontsize=7)
-    return _save(fig, Path(path), pdf)
+    return save_figure(fig, Path(path), pdf)

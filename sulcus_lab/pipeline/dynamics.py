@@ -576,13 +576,14 @@ def compare_dynamics(
     atomically and returns the summary."""
     from analysis.config import load_experiment
     from optics.horseshoe import close_tip_cavity
-    from optics.source import read_profile
     from sulcus_lab.compare.caustics import shadow_history
     from sulcus_lab.compare.comparison import (
         default_out,
         full_screen_edges,
         measured_history,
+        pixel_edges,
         render_states,
+        trace_settings,
     )
     from sulcus_lab.compare.mapping import check_aspect_ratio
     from sulcus_lab.figures.dynamics import plot_dynamics_comparison
@@ -617,18 +618,9 @@ def compare_dynamics(
         for o, n in zip(st["outline"], st["outline_n"], strict=True)
     ]
     geoms = [close_tip_cavity(o)[0] for o in outlines]
-    x_m = np.asarray(hist["x_mm"], float)
-    dx = float(np.median(np.diff(x_m)))
-    edges = np.r_[x_m - 0.5 * dx, x_m[-1] + 0.5 * dx]
+    edges, dx = pixel_edges(np.asarray(hist["x_mm"], float))
     full_edges = full_screen_edges(edges, exp.laser.center_mm, full_screen_factor)
-    trace = {
-        "profile": read_profile(exp_dir / exp.laser.profile_file),
-        "n": exp.sample.refractive_index,
-        "screen_distance_mm": exp.camera.screen_distance_mm,
-        "n_rays": n_rays,
-        "blur_mm": dx if blur_mm is None else blur_mm,
-        "center_mm": exp.laser.center_mm,
-    }
+    trace = trace_settings(exp, exp_dir, n_rays, dx if blur_mm is None else blur_mm)
     order = list(range(len(geoms)))
     rasters, x_full, _ = render_states(
         geoms, order, np.arange(len(geoms)), full_edges, trace, progress
