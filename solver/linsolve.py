@@ -283,18 +283,30 @@ class PardisoLDLT:
         pattern_key: object = None,
     ) -> None:  # fmt: skip
         """Factor from the upper triangle (CSR, diagonal stored, int32 indices)."""
-        n = indptr.size - 1
-        new_pattern = pattern_key is None or pattern_key != self._key or n != self._n
-        if new_pattern:
-            if self._n:
-                self.release()
-            self._n = n
-            self._call(11, data, indptr, indices)
-            self.n_analyses += 1
-            self._key = pattern_key
+        if not self.analysed(pattern_key, indptr.size - 1):
+            self.analyse_upper(data, indptr, indices, pattern_key)
         self._call(22, data, indptr, indices)
         self._A = (data, indptr, indices)
         self.n_factorizations += 1
+
+    def analysed(self, pattern_key: object, n: int) -> bool:
+        """Whether the symbolic analysis of pattern ``pattern_key`` (size n) is the
+        stored one (``pattern_key=None`` never is)."""
+        return pattern_key is not None and pattern_key == self._key and n == self._n
+
+    def analyse_upper(
+        self, data: np.ndarray, indptr: np.ndarray, indices: np.ndarray,
+        pattern_key: object = None,
+    ) -> None:  # fmt: skip
+        """Symbolic analysis (phase 11: METIS ordering, and the weighted matching
+        and scaling computed from ``data``'s values) of the upper triangle, kept for
+        every factorization of pattern ``pattern_key`` until another is analysed."""
+        if self._n:
+            self.release()
+        self._n = indptr.size - 1
+        self._call(11, data, indptr, indices)
+        self.n_analyses += 1
+        self._key = pattern_key
 
     def factor(self, A: sp.csr_matrix, pattern_key: object = None) -> None:
         self.factor_upper(*self._upper(sp.csr_matrix(A)), pattern_key=pattern_key)

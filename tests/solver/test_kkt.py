@@ -1,0 +1,93 @@
+"""The fixed-pattern KKT matrix (solver.kkt): solves of the nonsymmetric Jacobian and
+the inertia of its symmetric form against dense linear algebra, for many active sets
+on one symbolic analysis."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from solver.kkt import FixedKKT
+from solver.linsolve import available_backends
+
+N_U, N_P, M = 40, 12, 10
+
+
+def _saddle(seed: int):
+    """A mixed problem's Hessian H = [[K, Bᵀ], [B, 0]] (K symmetric, indefinite, u
+    dofs 0..N_U-1; pressures after) and M contact rows on single u dofs."""
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((N_U, N_U))
+    K = A + A.T + np.diag(np.linspace(-2.0, 12.0, N_U))
+    K[np.abs(K) < 1.0] = 0.0  # sparse-ish
+    Bc = np.zeros((N_P, N_U))
+    for i in range(N_P):
+        cols = rng.choice(N_U, 4, replace=False)
+        Bc[i, cols] = rng.standard_normal(4)
+    H = np.zeros((N_U + N_P, N_U + N_P))
+    H[:N_U, :N_U] = K
+    H[:N_U, N_U:] = Bc.T
+    H[N_U:, :N_U] = Bc
+    rows = rng.choice(N_U, M, replace=False)
+    C = sp.csr_matrix((rng.choice([-1.0, 1.0], M), (np.arange(M), rows)),
+                      shape=(M, N_U + N_P))  # fmt: skip
+    return sp.csr_matrix(H), C
+
+
+def _dense_S(H: np.ndarray, C: np.ndarray, act: np.ndarray) -> np.ndarray:
+    n, m = H.shape[0], C.shape[0]
+    S = np.zeros((n + m, n + m))
+    S[:n, :n] = H
+    Ca = C * act[:, None]
+    S[:n, n:] = Ca.T
+    S[n:, :n] = Ca
+    S[n:, n:] = np.diag(np.where(act, 0.0, 1.0))
+    return S
+
+
+@pytest.mark.parametrize("solver", [s for s in available_backends()
+                                    if s != "superlu-colamd"])  # fmt: skip
+def test_inertia_and_solves_for_every_active_set_on_one_analysis(solver):
+    H, C = _saddle(3)
+    n = H.shape[0]
+    kkt = FixedKKT(H.indptr, H.indices, np.arange(n), C, n_pressure=N_P,
+                   solver=solver)  # fmt: skip
+    rng = np.random.default_rng(7)
+    Hd, Cd = H.toarray(), C.toarray()
+    decided = 0
+    for trial in range(25):
+        act = rng.random(M) < (trial % 5) / 4.0
+        kkt.factor(kkt.data(H.data, act))
+        S = _dense_S(Hd, Cd, act)
+        # the nonsymmetric Jacobian J = [[H, Cᵀ], [-C_A; I_I]] solved through S
+        J = np.zeros_like(S)
+        J[:n, :n], J[:n, n:] = Hd, Cd.T
+        J[n:, :n] = -Cd * act[:, None]
+        J[n:, n:] = np.diag(np.where(act, 0.0, 1.0))
+        r = rng.standard_normal(n + M)
+        x = kkt.solve(act, r)
+        assert np.linalg.norm(J @ x - r) <= 1e-9 * np.linalg.norm(r)
+        inn = kkt.inertia()
+        if inn.decided:
+            decided += 1
+            ev = np.linalg.eigvalsh(S)
+            assert inn.n_negative == int(np.sum(ev < 0))
+            assert inn.n_positive == int(np.sum(ev > 0))
+    if solver == "pardiso":
+        # one symbolic analysis (of the all-active matrix) serves every active set,
+        # and the inertia is decided for all of them
+        assert kkt.fact.n_analyses == 1
+        assert decided == 25
+
+
+def test_all_active_values_store_every_row_and_no_unit_diagonal():
+    H, C = _saddle(5)
+    n = H.shape[0]
+    kkt = FixedKKT(H.indptr, H.indices, np.arange(n), C, n_pressure=N_P,
+                   solver="superlu")  # fmt: skip
+    act = np.zeros(M, dtype=bool)
+    act[::3] = True
+    every = kkt.matrix(kkt.all_active(kkt.data(H.data, act))).toarray()
+    ref = _dense_S(H.toarray(), C.toarray(), np.ones(M, dtype=bool))
+    assert np.array_equal(every, ref)
