@@ -3,7 +3,7 @@ the far-field grading alpha, in the augmentation kappa and in the element pair, 
 several B; each cell a continuation to the loading fold only.
 
     python benchmarks/critical_strains.py [--quick] [--B 1e-10 --B 1e-12]
-        [--cells alpha|kappa|element ...] [--out DIR]
+        [--cells alpha|kappa|element ...] [--jobs 2] [--redo] [--out DIR]
 
 The mesh is graded toward X = (0, W): element size max(h_min, alpha r), h_min =
 l_r/10 (l_r = B^(1/3)). The fold mode lives at 3-14 l_r (an independent review), where
@@ -30,7 +30,9 @@ a property of the branch, not of the step), and contact-node density h_min = l_r
 the B -> 0 limits of the finest cells by ``strip.extrapolate_B`` (exponent estimated).
 
 Every cell is recorded as soon as it ends (a re-run skips recorded cells: the study is
-hours long on 2 cores), with its wall time, unknowns and the command. ``--quick``:
+hours long on 2 cores; ``--redo`` runs the selected cells again), with its wall time,
+unknowns, the command and the code's commit; ``--jobs N`` runs N cells at once (each
+in its own process). ``--quick``:
 B = 1e-8, alpha 0.3 and 0.15 only (a few minutes), to ``critical_strains_quick.json``.
 """
 
@@ -39,11 +41,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import subprocess
 import sys
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+
+from _record import Run, load_average, save_figure
 
 ROOT = Path(__file__).resolve().parents[1]
 BIOT = 1.0 - 0.5436890127
@@ -303,8 +308,7 @@ def _chart(record: dict, path: Path) -> None:
     a2.set_ylabel("|change from the finest alpha| (floored 1e-8)")
     a2.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -315,6 +319,9 @@ def main(argv: list[str] | None = None) -> int:
         "--cells", action="append", choices=("alpha", "kappa", "element", "tpoint")
     )
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
+    ap.add_argument("--jobs", type=int, default=1, help="cells run at once")
+    ap.add_argument("--redo", action="store_true",
+                    help="run the selected cells again even if recorded")  # fmt: skip
     ap.add_argument("--cell", help=argparse.SUPPRESS)
     ap.add_argument(
         "--analyse-only",
@@ -327,9 +334,7 @@ def main(argv: list[str] | None = None) -> int:
         run = run_tpoint_cell if c.get("kind") == "tpoint" else run_cell
         print(json.dumps(run(c), default=float))
         return 0
-    from sulcus_lab.io.atomic import atomic_file
-    from sulcus_lab.io.provenance import machine, versions
-
+    run = Run.start(__file__, argv)
     kinds = args.cells or ["alpha", "kappa", "element"]
     if "tpoint" in kinds and len(kinds) > 1:
         ap.error("--cells tpoint runs alone (its B default differs)")
@@ -344,8 +349,9 @@ def main(argv: list[str] | None = None) -> int:
         if c.get("Delta_T" if c.get("kind") == "tpoint" else "fold_strain")
     }
     commands = old.get("commands", [])
-    commands.append(" ".join([Path(sys.executable).name, *sys.argv]))
+    commands.append(run.command)
     args.out.mkdir(parents=True, exist_ok=True)
+    lock = threading.Lock()
 
     def write():
         cells = list(done.values())
@@ -361,11 +367,8 @@ def main(argv: list[str] | None = None) -> int:
             ],  # fmt: skip
             "tpoint": tpoint_analysis(cells),
             "biot_strain": BIOT,
-            "machine": machine(),
-            "versions": versions(),
         }
-        with atomic_file(path) as fh:
-            json.dump(record, fh, indent=2, default=float)
+        run.write_json(path, record, indent=2)
         _chart(record, args.out / f"{name}.png")
         return record
 
@@ -378,10 +381,12 @@ def main(argv: list[str] | None = None) -> int:
         todo.sort(key=lambda c: rungs.index((c["ds_max"], c["h_min_factor"])))
     if args.analyse_only:
         todo = []
-    for c in todo:
-        if key(c) in done:
+    if not args.redo:
+        for c in [c for c in todo if key(c) in done]:
             print("  recorded:", key(c), flush=True)
-            continue
+        todo = [c for c in todo if key(c) not in done]
+
+    def one(c: dict) -> None:
         print("  running:", key(c), flush=True)
         p = subprocess.run([sys.executable, __file__, "--cell", json.dumps(c)],
                            capture_output=True, text=True)  # fmt: skip
@@ -389,14 +394,18 @@ def main(argv: list[str] | None = None) -> int:
             r = json.loads(p.stdout.strip().splitlines()[-1])
         else:
             r = {**c, "status": "error", "message": p.stderr[-1500:]}
-        r["command"] = commands[-1]
-        r["load_average"] = list(os.getloadavg())
-        done[key(c)] = r
-        print(f"    {r.get('status')}: fold strain {r.get('fold_strain')} "
+        r.update(command=run.command, git_commit=run.commit,
+                 load_average=load_average(), jobs=args.jobs)  # fmt: skip
+        with lock:
+            done[key(c)] = r
+            write()
+        print(f"    {key(c)} {r.get('status')}: fold strain {r.get('fold_strain')} "
               f"Delta {r.get('fold_Delta')} Delta_T {r.get('Delta_T')} "
               f"({r.get('wall_s', 0):.0f} s, {r.get('unknowns')} unknowns)",
               flush=True)  # fmt: skip
-        write()
+
+    with ThreadPoolExecutor(max_workers=max(args.jobs, 1)) as pool:
+        list(pool.map(one, todo))
     rec = write()
     for an in rec["analysis"]:
         print(json.dumps(an, default=float))

@@ -34,19 +34,25 @@ step        accepted: ds <- ds * clip(sqrt(kappa_target / kappa), 1/2, 2) with k
             with status "failed", keeping every point computed.
 folds       sign change of dlam/ds between two points with the same active set,
             located by Brent's method on the arclength (to 1e-8 of the step).
-corners     ``corners="locate"`` (default): when a step's corrector changes the active
-            set, the corner is located on the old piece (active set frozen): the
-            candidate constraint is the one whose value phi (gap turning on,
-            multiplier turning off; affine in (z, lam)) reaches 0 first along the
-            tangent, the corner q solves the piece's equations with phi_j = 0 in
-            place of the arclength equation (one extended Newton solve), and q is
-            accepted only if no other constraint is violated there (else the
-            earliest violated one is located instead). The run goes on from q on
-            the new piece (j switched, together with constraints that reach their
-            bound within ``group_tol`` of the way), keeping the step's point when
-            it lies on that piece. Each switch is then its own event at its own
-            lam, independent of the step sizes (node by node through a contact
-            zone); the cost is about four extra factorizations per corner.
+corners     ``corners="locate"`` (default): a corner is located on the old piece
+            (active set frozen) before the step when a constraint's value phi (gap
+            turning on, multiplier turning off; affine in (z, lam)) reaches 0 along
+            the tangent line within the step, else when the step's corrector
+            changes the active set (the candidate is then the switched constraint
+            that reaches 0 first along the tangent). The corner q solves the
+            piece's equations with phi_j = 0 in place of the arclength equation
+            (one extended Newton solve) and is accepted only if no other
+            constraint is violated there (else the earliest violated one is
+            located instead). Both pieces' tangents are taken at q: where the old
+            one's dlam/ds has the other sign than at the point before, a fold lies
+            on the old piece before the corner and is located first; the corner
+            reverses when the two tangents point to opposite sides in lam. The
+            run goes on from q on the new piece (j switched, together with
+            constraints that reach their bound within ``group_tol`` of the way),
+            keeping the step's point when it lies on that piece. Each switch is
+            then its own event at its own lam, independent of the step sizes (node
+            by node through a contact zone); the cost is about three
+            factorizations per corner (the extended solve and the two tangents).
             ``corners="estimate"``: the step is accepted as it is and the corner's
             lam estimated by linear interpolation of the switching constraints
             along the tangent (cheaper; contacts closing within one step merge
@@ -545,6 +551,11 @@ def _initial_active(problem, z0, lam0, active0):
 #: located corners in a row without a regular point before a step is taken as it
 #: is (a corner sequence that does not advance the branch ends)
 MAX_CORNER_RUN = 64
+# a located corner farther than RUN_SPAN times the last step from the point before
+# it starts a new run of corners (see _Run._new_in_run)
+RUN_SPAN = 1e-3
+# a corner predicted within the step is taken when located within AHEAD_REACH steps
+AHEAD_REACH = 1.5
 
 
 @dataclass(frozen=True)
@@ -613,8 +624,9 @@ def pseudo_arclength(
     tol : corrector tolerance on sqrt(|f|^2 + g^2) (problem norm).
     corners : "locate" (default): every active-set change is crossed at its located
         corner, one switching constraint at a time (constraints that switch within
-        ``group_tol`` of the step's arclength of the first switch together), so the
-        corner list is a property of the branch, not of the step sizes; "estimate":
+        ``group_tol`` of the step's arclength of the first switch together), and a
+        fold between a point and the corner after it is located too, so the event
+        list is a property of the branch, not of the step sizes; "estimate":
         the step that changes the active set is accepted as it is and the corner's
         lam is estimated from the switching constraints (the former behaviour).
     callback : called with every accepted point; a returned string stops the run with
@@ -763,6 +775,10 @@ class _Run:
         located corner p'), kinked whether the step met a corner or a nudge (the
         next step is not longer) and crossed whether p' is a corner stepped over
         where the active set cycled."""
+        if self.st.corners == "locate" and p.active is not None:
+            ahead = self._corner_ahead(p, ds)
+            if ahead is not None:
+                return ahead, None, True, False
         c, base, crossed = self._predict_correct(p, ds)
         if c.converged:
             self._tangent_into(c, base)
@@ -770,20 +786,22 @@ class _Run:
             self.res.steps.append((ds, False, c.message))
             return None
         if crossed is not None:
-            self._accept_corner(p, crossed, "crossed (nudge along the new piece)")
-            p = crossed
+            q, t_old = crossed
+            self._accept_corner(p, q, t_old, "crossed (nudge along the new piece)")
+            p = crossed = q
             if (
                 self.st.corners == "locate"
-                and _changed(crossed, c)
-                and self._new_in_run(crossed.active)
+                and _changed(q, c)
+                and self._new_in_run(q, q)
             ):
                 # more switches after the crossed corner: each is located from it
                 self.res.steps.append((ds, True, "over the corner"))
-                return crossed, None, True, True
+                return q, None, True, True
         elif self._locating(p, c):
-            q = _locate_corner(self.problem, p, c, ds, self.st)
-            if q is not None and self._new_in_run(q.active):
-                self._accept_corner(p, q, "located")
+            found = _locate_corner(self.problem, p, c, ds, self.st)
+            if found is not None and self._new_in_run(p, found[0]):
+                q, t_old = found
+                self._accept_corner(p, q, t_old, "located")
                 self.res.steps.append((ds, True, "to the corner"))
                 if _continues(self.problem, q, c):
                     return q, c, True, False  # the step's end is on the new piece
@@ -797,15 +815,56 @@ class _Run:
             self.run_sets.add(_key(p.active))
         return self.st.corners == "locate" and _changed(p, c) and not c.nudged
 
-    def _new_in_run(self, active) -> bool:
-        """Whether a corner onto ``active`` may be taken: not an active set met
-        before in this run of corners (a cycle), and the run shorter than
-        ``MAX_CORNER_RUN`` (then the next step is taken as it is); records it."""
-        k = _key(active)
+    def _new_in_run(self, p, q) -> bool:
+        """Whether the corner q (reached from p) may be taken: not onto an active
+        set met before in this run of corners (a cycle), and the run shorter than
+        ``MAX_CORNER_RUN`` (then the next step is taken as it is); records it. A
+        run is the corners met at one place: one farther than ``RUN_SPAN`` times
+        the last step from p starts a new run (a contact zone closing node by
+        node is a long sequence of corners, each a distinct place)."""
+        if _norm(self.problem, q.z - p.z, q.lam - p.lam) > RUN_SPAN * max(
+            p.step, 1e-300
+        ):
+            self.run_sets = {_key(p.active)}
+        k = _key(q.active)
         if k in self.run_sets or len(self.run_sets) >= MAX_CORNER_RUN:
             return False
         self.run_sets.add(k)
         return True
+
+    def _corner_ahead(self, p, ds):
+        """The corner on p's piece within the step ds, located before stepping: the
+        constraint whose value phi (affine in (z, lam)) reaches 0 first along p's
+        tangent line within ds is located (:func:`_corner_on_piece`, which checks
+        every other constraint) and taken when it lies within ``AHEAD_REACH`` ds of
+        p; saves the step's corrector that would have crossed it. Returns the
+        corner point (accepted, with its events) or None (no corner predicted, or
+        not located there: the step is taken)."""
+        problem, st = self.problem, self.st
+        A = p.active
+        if not self.run_sets:
+            self.run_sets.add(_key(A))
+        f0 = _switch_values(problem, A, p.z, p.lam)
+        f_t = _switch_values(problem, A, p.z + p.tz, p.lam + p.tlam) - f0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s_hit = np.where(f_t < 0, np.maximum(f0, 0.0) / -f_t, np.inf)
+        j = int(np.argmin(s_hit))
+        if not s_hit[j] <= ds:
+            return None
+        s_j = float(s_hit[j])
+        guess = (p.z + s_j * p.tz, p.lam + s_j * p.tlam)
+        found = _corner_on_piece(problem, p, j, guess, f0, ds, st)
+        if found is None:
+            return None
+        q, flip = found
+        if _norm(problem, q.z - p.z, q.lam - p.lam) > AHEAD_REACH * ds:
+            return None
+        corner = _corner_point(problem, p, q, flip, ds)
+        if corner is None or not self._new_in_run(p, corner[0]):
+            return None
+        self._accept_corner(p, *corner, "located ahead")
+        self.res.steps.append((ds, True, "to the corner ahead"))
+        return corner[0]
 
     def _predict_correct(self, p, ds):
         """The corrector from the predictor p + ds t on the hyperplane through it;
@@ -823,8 +882,8 @@ class _Run:
             return c, p, None
         crossed = _cross_corner(problem, p, ds, c.cycle_sets, st)
         if crossed is not None:
-            corner_pt, c = crossed
-            return c, corner_pt, corner_pt
+            corner, c = crossed
+            return c, corner[0], corner
         if c.message.startswith("active set cycles"):
             # SI sec. C as written: nudge inside the corrector along a chord guess
             # (only after a detected cycle: without one the nudging corrector
@@ -856,11 +915,34 @@ class _Run:
             return
         c.tangent = tang
 
-    def _accept_corner(self, p, q, how: str) -> None:
+    def _accept_corner(self, p, q, t_old, how: str) -> None:
+        """Accept the corner q reached from p along p's piece, whose tangent at q is
+        ``t_old``: a fold on that piece between p and q (dlam/ds changes sign) is
+        located and recorded first; the corner reverses when the two pieces'
+        tangents at q point to opposite sides in lam."""
+        if t_old[1] * p.tlam < 0:
+            self._fold_before_corner(p, q, t_old)
         i_sw = np.flatnonzero(q.active != p.active)
         self.event("corner", q.lam, len(self.res.points),
-                   f"switch {i_sw.tolist()}, {how}", q.tlam * p.tlam < 0)  # fmt: skip
+                   f"switch {i_sw.tolist()}, {how}", q.tlam * t_old[1] < 0)  # fmt: skip
         self.accept(q)
+
+    def _fold_before_corner(self, p, q, t_old) -> None:
+        st = self.st
+        s_q = self.problem.inner(p.tz, q.z - p.z) + p.tlam * (q.lam - p.lam)
+        fold = None
+        if st.locate_folds and s_q > 0:
+            q_old = ContinuationPoint(q.z, q.lam, t_old[0], t_old[1], p.active,
+                                      "corner", q.s, step=s_q)  # fmt: skip
+            fold = _locate_fold(self.problem, p, q_old, s_q, st.tol, st.max_iter,
+                                st.ctol, st.fold_tol)  # fmt: skip
+        if fold is not None and fold.label == "fold":
+            self.accept(fold)
+            self.event("fold", fold.lam, len(self.res.points) - 1,
+                       "located (on the piece before a corner)")  # fmt: skip
+        else:
+            self.event("fold", 0.5 * (p.lam + q.lam), len(self.res.points),
+                       "not located (on the piece before a corner)", True)  # fmt: skip
 
     # ------------------------------------------------------------ the new point
     def finish(self, p, c, ds, crossed, lam_min, lam_max):
@@ -997,26 +1079,31 @@ def _corner_on_piece(problem, p, i, guess, f0, ds, st: _Settings, tries: int = 4
     return None
 
 
-def _corner_point(problem, p, q, flip, ds) -> ContinuationPoint | None:
+def _corner_point(problem, p, q, flip, ds):
     """The corner point at q with the new piece's active set (``flip`` switched) and
-    its tangent, oriented so that the switched constraints become feasible."""
+    its tangent, oriented so that the switched constraints become feasible, with
+    the old piece's tangent at q (oriented along p's): (point, (t_z, t_lam)) or
+    None. (Both pieces are factorized at q: the index on each side is known.)"""
     Bset = p.active.copy()
     Bset[flip] = ~Bset[flip]
     try:
-        tB = tangent(problem, q.z, q.lam, Bset, (p.tz, p.tlam))
+        t_old = tangent(problem, q.z, q.lam, p.active, (p.tz, p.tlam))
+        tB = tangent(problem, q.z, q.lam, Bset, t_old)
         tB, _ = _feasible_orientation(problem, q.z, q.lam, *tB, Bset, p.active)
     except (StepFailure, np.linalg.LinAlgError):
         return None
     seg = _norm(problem, q.z - p.z, q.lam - p.lam)
-    return ContinuationPoint(
+    pt = ContinuationPoint(
         q.z, q.lam, tB[0], tB[1], Bset, "corner", p.s + seg, q.iterations,
         q.residual_history[-1], ds, True,
     )  # fmt: skip
+    return pt, t_old
 
 
-def _locate_corner(problem, p, c, ds, st: _Settings) -> ContinuationPoint | None:
-    """The first corner after p on p's piece, as a point on the new piece; None if it
-    cannot be located (the step is then taken as it is, with an estimated corner).
+def _locate_corner(problem, p, c, ds, st: _Settings):
+    """The first corner after p on p's piece, as a point on the new piece with the
+    old piece's tangent there (:func:`_corner_point`); None if it cannot be located
+    (the step is then taken as it is, with an estimated corner).
 
     The candidate is the constraint switched in the step's result c whose value phi,
     affine in (z, lam), reaches 0 first along p's tangent line; the corner is
@@ -1067,7 +1154,8 @@ def _cross_corner(problem, p, ds, cycle_sets, st: _Settings):
     tangent of the new piece there, oriented so that the switched constraint becomes
     feasible (its multiplier or gap grows), and correct from the corner along it.
 
-    Returns (corner point, corrector result from it) or None.
+    Returns ((corner point, old piece's tangent there), corrector result from the
+    corner) or None.
     """
     A = p.active
     switched = np.zeros_like(A)
@@ -1080,9 +1168,10 @@ def _cross_corner(problem, p, ds, cycle_sets, st: _Settings):
     if found is None:
         return None
     q, flip = found
-    corner_pt = _corner_point(problem, p, q, flip[:1], ds)
-    if corner_pt is None:
+    corner = _corner_point(problem, p, q, flip[:1], ds)
+    if corner is None:
         return None
+    corner_pt = corner[0]
     c = correct(problem, q.z + ds * corner_pt.tz, q.lam + ds * corner_pt.tlam,
                 corner_pt.active, anchor=(q.z, q.lam),
                 normal=(corner_pt.tz, corner_pt.tlam), sigma=ds,
@@ -1090,7 +1179,7 @@ def _cross_corner(problem, p, ds, cycle_sets, st: _Settings):
                 **st.newton)  # fmt: skip
     if not c.converged:
         return None
-    return corner_pt, c
+    return corner, c
 
 
 class _Stop(Exception):

@@ -60,6 +60,8 @@ class FixedKKT:
     solver : backend name of :mod:`solver.linsolve`.
     """
 
+    INERTIA_MEMO = 4
+
     def __init__(
         self,
         h_indptr: np.ndarray,
@@ -125,6 +127,7 @@ class FixedKKT:
         self._key: tuple | None = None
         self.reuse_tol = 1e-7
         self.n_reanalyses = 0
+        self._inertia_memo: list[tuple[tuple, Inertia]] = []
 
     @property
     def solver(self) -> str:
@@ -191,10 +194,7 @@ class FixedKKT:
         else:
             self.fact.factor(self.matrix(values), pattern_key="S")
 
-    def is_current(self, key: tuple) -> bool:
-        """Whether the stored factorization is that of ``key = (active bytes, extra,
-        w, lam)``: same active set and extra, w and lam within ``reuse_tol``."""
-        k = self._key
+    def _same(self, k: tuple | None, key: tuple) -> bool:
         if k is None or k[0] != key[0] or k[1] != key[1]:
             return False
         tol = self.reuse_tol
@@ -203,8 +203,27 @@ class FixedKKT:
             np.abs(w - k[2])
         ) <= tol * (1.0 + np.max(np.abs(w)))
 
+    def is_current(self, key: tuple) -> bool:
+        """Whether the stored factorization is that of ``key = (active bytes, extra,
+        w, lam)``: same active set and extra, w and lam within ``reuse_tol``."""
+        return self._same(self._key, key)
+
     def remember(self, key: tuple) -> None:
+        """Record ``key`` as the current factorization's, with its inertia (kept for
+        the last ``INERTIA_MEMO`` factorizations, :meth:`recall_inertia`)."""
         self._key = (key[0], key[1], np.array(key[2], copy=True), float(key[3]))
+        self._inertia_memo.append((self._key, self.fact.inertia()))
+        del self._inertia_memo[: -self.INERTIA_MEMO]
+
+    def recall_inertia(self, key: tuple) -> Inertia | None:
+        """The inertia of a recent factorization of ``key`` (as :meth:`is_current`
+        compares keys), or None: a corner's two pieces are factorized at the same
+        state (the tangents on both), so the index with a weakly active row released
+        is often known without another factorization."""
+        for k, inn in reversed(self._inertia_memo):
+            if self._same(k, key):
+                return inn
+        return None
 
     def solve(self, active: np.ndarray, rhs: np.ndarray) -> np.ndarray:
         """Solve J x = rhs (the nonsymmetric Jacobian of the module docstring) with
@@ -223,6 +242,13 @@ class FixedKKT:
     def inertia(self) -> Inertia:
         return self.fact.inertia()
 
+    def index_of(self, inn: Inertia, active: np.ndarray) -> int:
+        """Constrained index n_negative - n_p - |A| of a decided inertia, else -1."""
+        if not inn.decided:
+            return -1
+        idx = inn.n_negative - self.n_pressure - int(np.count_nonzero(active))
+        return idx if idx >= 0 else -1
+
     def index(self, active: np.ndarray) -> tuple[int, Inertia]:
         """Constrained index from the current factorization's inertia, or -1 when
         the inertia is undecided (see :class:`solver.linsolve.Inertia`)."""
@@ -240,7 +266,6 @@ class FixedKKT:
             self.fact.reanalyse()
             self.n_reanalyses += 1
             inn = self.fact.inertia()
-        if not inn.decided:
-            return -1, inn
-        idx = inn.n_negative - self.n_pressure - int(np.count_nonzero(active))
-        return (idx if idx >= 0 else -1), inn
+            if self._inertia_memo and self._key is not None:
+                self._inertia_memo[-1] = (self._key, inn)
+        return self.index_of(inn, active), inn

@@ -97,6 +97,34 @@ class Corner:
         return np.array([1.0 - z[0]]), np.array([z[1]])
 
 
+class FoldThenCorner:
+    """State (x, pi); row 0: F(x) - lam + pi = 0 with F(x) = 3x - x^3 (a fold at
+    x = 1, lam = 2); gap X_C - x >= 0 with X_C = 1.1, just past the fold: the free
+    piece lam = F(x) rises to the fold and falls to the corner at lam = F(X_C), where
+    the contact piece x = X_C, lam = F(X_C) + pi rises again (a reversing corner)."""
+
+    X_C = 1.1
+
+    def residual(self, z, lam, active):
+        x, p = z
+        r1 = (self.X_C - x) if active[0] else p
+        return np.array([3.0 * x - x**3 - lam + p, r1])
+
+    def jacobian_solve(self, z, lam, active, rhs):
+        J = np.array([[3.0 - 3.0 * z[0] ** 2, 1.0],
+                      [-1.0, 0.0] if active[0] else [0.0, 1.0]])  # fmt: skip
+        return np.linalg.solve(J, rhs)
+
+    def dres_dparam(self, z, lam, active):
+        return np.array([-1.0, 0.0])
+
+    def inner(self, a, b):
+        return float(np.dot(a, b))
+
+    def constraint_values(self, z, lam):
+        return np.array([self.X_C - z[0]]), np.array([z[1]])
+
+
 class Breaks:
     """f = z - lam, but the problem cannot be evaluated beyond lam = 1/2."""
 
@@ -233,8 +261,12 @@ def test_resuming_from_a_stored_point_continues_the_branch():
     assert len(res2.folds) == 2
 
 
-@pytest.mark.parametrize("nudge", [False, True], ids=["plain-active-set", "nudge"])
-def test_reversing_contact_corner_needs_the_nudge(nudge):
+@pytest.mark.parametrize(
+    "corners, nudge",
+    [("estimate", False), ("estimate", True), ("locate", False)],
+    ids=["plain-active-set", "nudge", "located-ahead"],
+)
+def test_reversing_contact_corner_needs_the_nudge_or_its_location(corners, nudge):
     prob = Corner(c=-1.0)  # contact piece lam = 1 - pi: the curve turns back
     res = pseudo_arclength(
         prob,
@@ -247,14 +279,17 @@ def test_reversing_contact_corner_needs_the_nudge(nudge):
         lam_min=-0.5,
         max_steps=40,
         nudge=nudge,
+        corners=corners,
     )
-    if not nudge:
+    if corners == "estimate" and not nudge:
+        # the plain active-set corrector cycles at a reversing corner (SI sec. C)
         assert res.status == "failed"
         assert "cycles" in res.message
         assert all(p.active is not None and not p.active[0] for p in res.points)
         return
     assert res.status == "complete", res.message
     assert len(res.corners) == 1
+    assert not res.folds
     corner = res.corners[0]
     assert corner.reverses
     np.testing.assert_allclose(corner.lam, 1.0, atol=1e-12)
@@ -266,6 +301,21 @@ def test_reversing_contact_corner_needs_the_nudge(nudge):
         np.testing.assert_allclose(p.lam, 1.0 - p.z[1], atol=1e-12)
         assert p.z[1] >= 0
     np.testing.assert_allclose(res.points[-1].lam, -0.5, atol=1e-12)
+
+
+@pytest.mark.parametrize("ds_max", [0.5, 0.3, 0.1, 0.02])
+def test_a_fold_just_before_a_corner_is_found_whatever_the_step(ds_max):
+    prob = FoldThenCorner()
+    res = pseudo_arclength(prob, np.array([0.5, 0.0]), 1.375, direction=+1.0,
+                           ds=ds_max, ds_max=ds_max, lam_max=2.5)  # fmt: skip
+    assert res.status == "complete", res.message
+    kinds = [e.kind for e in res.events]
+    assert kinds == ["fold", "corner"], res.events
+    fold, corner = res.events
+    np.testing.assert_allclose(fold.lam, 2.0, atol=1e-9)
+    x_c = FoldThenCorner.X_C
+    np.testing.assert_allclose(corner.lam, 3.0 * x_c - x_c**3, atol=1e-12)
+    assert corner.reverses  # falling on the free piece, rising on the contact one
 
 
 def test_non_reversing_corner_passes_without_nudge():

@@ -274,7 +274,9 @@ class StripProblem:
         ``mu_tol`` times the largest (at least ``mu_tol``) are weakly active (a
         corner, the sulcus mouth): releasing them enlarges the constraint null
         space, so the index with them released (one more factorization, only at
-        such points) is an upper bound and ``index`` the lower one. Returns
+        such points; none where the released set was factorized at this state
+        just before, as at a located corner) is an upper bound and ``index`` the
+        lower one. Returns
         (index, 0) when no row is weak, (-1, n_weak) when the bound is undecided.
         """
         act = np.asarray(active, dtype=bool)
@@ -285,6 +287,9 @@ class StripProblem:
         if n_weak == 0 or index < 0:
             return index, n_weak
         released = act & ~weak
+        known = self.kkt.recall_inertia((released.tobytes(), self.spring_k, w, lam))
+        if known is not None and known.decided:
+            return self.kkt.index_of(known, released), n_weak
         try:
             self.factorize_at(w, lam, released)
         except StepFailure:
