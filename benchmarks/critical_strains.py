@@ -29,11 +29,11 @@ a property of the branch, not of the step), and contact-node density h_min = l_r
 /20, /40 at ds_max 0.3 (observed order and Richardson limit in h_min as for alpha);
 the B -> 0 limits of the finest cells by ``strip.extrapolate_B`` (exponent estimated).
 
-Every cell is recorded as soon as it ends (a re-run skips recorded cells: the study is
-hours long on 2 cores; ``--redo`` runs the selected cells again), with its wall time,
-unknowns, the command and the code's commit; ``--jobs N`` runs N cells at once (each
-in its own process). ``--quick``:
-B = 1e-8, alpha 0.3 and 0.15 only (a few minutes), to ``critical_strains_quick.json``.
+Every cell is recorded as soon as it ends, with its wall time, unknowns, the command
+and the code's commit. A re-run skips recorded cells (the study is hours long on 2
+cores); ``--redo`` runs again the selected cells that another commit's code recorded.
+``--jobs N`` runs N cells at once (each in its own process). ``--quick``: B = 1e-8,
+alpha 0.3 and 0.15 only (a few minutes), to ``critical_strains_quick.json``.
 """
 
 from __future__ import annotations
@@ -321,7 +321,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     ap.add_argument("--jobs", type=int, default=1, help="cells run at once")
     ap.add_argument("--redo", action="store_true",
-                    help="run the selected cells again even if recorded")  # fmt: skip
+                    help="run the selected cells again unless recorded by this "
+                    "commit's code")  # fmt: skip
     ap.add_argument("--cell", help=argparse.SUPPRESS)
     ap.add_argument(
         "--analyse-only",
@@ -381,10 +382,14 @@ def main(argv: list[str] | None = None) -> int:
         todo.sort(key=lambda c: rungs.index((c["ds_max"], c["h_min_factor"])))
     if args.analyse_only:
         todo = []
-    if not args.redo:
-        for c in [c for c in todo if key(c) in done]:
-            print("  recorded:", key(c), flush=True)
-        todo = [c for c in todo if key(c) not in done]
+
+    def recorded(c: dict) -> bool:
+        r = done.get(key(c))
+        return r is not None and (not args.redo or r.get("git_commit") == run.commit)
+
+    for c in [c for c in todo if recorded(c)]:
+        print("  recorded:", key(c), flush=True)
+    todo = [c for c in todo if not recorded(c)]
 
     def one(c: dict) -> None:
         print("  running:", key(c), flush=True)

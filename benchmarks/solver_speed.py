@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import resource
 import subprocess
 import sys
@@ -33,10 +32,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _record import Run, load_average, save_figure
 
 ROOT = Path(__file__).resolve().parents[1]
 SOLVERS = ("superlu-colamd", "pardiso", "superlu")
 BASELINE = "superlu-colamd"
+EVENT_TOL = 1e-6  # events are the same: kinds, reversal flags, Delta within this
 
 
 def run_case(B: float, solver: str, mesh: str) -> dict:
@@ -68,6 +69,10 @@ def run_case(B: float, solver: str, mesh: str) -> dict:
         "index_from": idx,
         "index_decided_by_inertia": idx["inertia"] / n_idx,
         "peak_rss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "load_average_at_end": load_average(),
+        "estimated_corners": sum(
+            "estimated" in str(e.get("detail", "")) for e in br.events
+        ),
         "loading_fold": an["loading_fold"],
         "unloading": an["unloading"],
         "events": [
@@ -90,7 +95,9 @@ def diagram_difference(a: dict, b: dict) -> dict:
     """Differences of case b from case a: fold Δ and strain, events."""
     fa, fb = a.get("loading_fold"), b.get("loading_fold")
     ea, eb = a.get("events", []), b.get("events", [])
-    same_kinds = [e["kind"] for e in ea] == [e["kind"] for e in eb]
+    same_kinds = [(e["kind"], e["reverses"]) for e in ea] == [
+        (e["kind"], e["reverses"]) for e in eb
+    ]
     d_ev = (
         max((abs(x["Delta"] - y["Delta"]) for x, y in zip(ea, eb, strict=True)),
             default=0.0)
@@ -102,6 +109,7 @@ def diagram_difference(a: dict, b: dict) -> dict:
         "fold_Delta": None if not (fa and fb) else fb["Delta"] - fa["Delta"],
         "fold_strain": None if not (fa and fb) else fb["strain_X0"] - fa["strain_X0"],
         "same_event_kinds": same_kinds,
+        "same_events": bool(same_kinds and d_ev is not None and d_ev <= EVENT_TOL),
         "n_events": [len(ea), len(eb)],
         "max_event_Delta_difference": d_ev,
         "unloading_Delta": (None if not (ua and ub) else ub["Delta"] - ua["Delta"]),
@@ -133,8 +141,7 @@ def _chart(record: dict, path: Path) -> None:
     ax.legend(title="linear solver (label: mesh)")
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -149,9 +156,8 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(run_case(float(B), solver, mesh), default=float))
         return 0
     from solver.linsolve import available_backends
-    from sulcus_lab.io.atomic import atomic_file
-    from sulcus_lab.io.provenance import machine, versions
 
+    run = Run.start(__file__, argv)
     solvers = [s for s in SOLVERS if s in available_backends()]
     if args.quick:
         comparisons = [(1e-7, "3")]
@@ -159,7 +165,6 @@ def main(argv: list[str] | None = None) -> int:
     else:
         comparisons = [(1e-7, "10"), (1e-11, "10")]
         chart_B, meshes, ref_mesh = 1e-11, ["quick", "3", "5", "10", "20"], "20"
-    t0 = time.perf_counter()
     cases: dict[tuple, dict] = {}
 
     def case(B, solver, mesh):
@@ -197,7 +202,6 @@ def main(argv: list[str] | None = None) -> int:
     ref = (ref_case.get("loading_fold") or {}).get("strain_X0", np.nan)
     record = {
         "benchmark": "solver_speed",
-        "command": " ".join([Path(sys.executable).name, *sys.argv]),
         "mode": "quick" if args.quick else "full",
         "baseline": BASELINE,
         "comparison": comparison,
@@ -206,26 +210,21 @@ def main(argv: list[str] | None = None) -> int:
         "reference": ref,
         "ladder": ladder,
         "cases": list(cases.values()),
-        "total_wall_s": time.perf_counter() - t0,
         "note": (
             "one run per case on a shared 2-core machine; ratios are measured in "
             "this run (the baseline and the new solver on the same meshes)"
         ),
-        "load_average_at_end": list(os.getloadavg()),
-        "machine": machine(),
-        "versions": versions(),
     }
     name = "solver_speed_quick" if args.quick else "solver_speed"
     args.out.mkdir(parents=True, exist_ok=True)
-    with atomic_file(args.out / f"{name}.json") as fh:
-        json.dump(record, fh, indent=2, default=float)
+    run.write_json(args.out / f"{name}.json", record, indent=2)
     _chart(record, args.out / f"{name}.png")
     for c in comparison:
         d = c["difference_from_baseline"]
         print(
             f"B={c['B']:g} {c['solver']:>15}: wall {c['wall_s']:.1f} s, "
             f"speed-up {c['speedup_vs_baseline']:.2f}x, fold dDelta {d['fold_Delta']}, "
-            f"d strain {d['fold_strain']}, same events {d['same_event_kinds']}"
+            f"d strain {d['fold_strain']}, same events {d['same_events']}"
         )
     return 0
 

@@ -46,7 +46,6 @@ BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
 # scripts that write their records (command line, machine, versions) with their own
 # code, not yet through _record
 NOT_YET = {
-    "solver_speed.py",
     "make_results_doc.py",
     "beam.py",
     "dynamics.py",
