@@ -556,6 +556,8 @@ MAX_CORNER_RUN = 64
 RUN_SPAN = 1e-3
 # a corner predicted within the step is taken when located within AHEAD_REACH steps
 AHEAD_REACH = 1.5
+# a step whose corner is not located is retried shorter while ds > LOCATE_RETRY ds_min
+LOCATE_RETRY = 1e3
 
 
 @dataclass(frozen=True)
@@ -574,6 +576,7 @@ class _Settings:
     corners: str
     group_tol: float
     kappa_target: float
+    ds_min: float = 0.0
 
     @property
     def newton(self) -> dict[str, Any]:
@@ -646,7 +649,7 @@ def pseudo_arclength(
         )
     st = _Settings(
         tol, max_iter, ctol, divergence_factor, cycle_repeats, nudge, nudge_fraction,
-        locate_folds, fold_tol, corners, group_tol, kappa_target,
+        locate_folds, fold_tol, corners, group_tol, kappa_target, ds_min,
     )  # fmt: skip
     res = ContinuationResult()
     try:
@@ -806,6 +809,13 @@ class _Run:
                 if _continues(self.problem, q, c):
                     return q, c, True, False  # the step's end is on the new piece
                 return q, None, True, False
+            if found is None and ds > LOCATE_RETRY * self.st.ds_min:
+                # a step that jumped several switches at once whose first corner is
+                # not found on the old piece: a shorter step is tried (the corner is
+                # then seen ahead or met one switch at a time) before the step is
+                # taken as it is with an estimated corner
+                self.res.steps.append((ds, False, "corner not located: shorter step"))
+                return None
         self.res.steps.append((ds, True, "nudged" if c.nudged else c.message))
         kinked = crossed is not None or c.nudged or _changed(p, c)
         return p, c, bool(kinked), crossed is not None

@@ -240,3 +240,23 @@ def test_a_branch_without_a_restart_record_says_so():
     assert first.restart is None
     with pytest.raises(SolverInputError, match="restart"):
         strip.resume_strip(first, -1)
+
+
+def test_newton_tolerance_sits_above_the_skin_force_round_off_floor():
+    """On h_min = l_r/40 the skin force K_s x cancels to ~eps |K_s||X| (B/h³ = 40³):
+    Newton stalled there at 5e-9 > 1e-9 (the former fixed tolerance). The tolerance
+    is the fixed one on l_r/10 and above the floor on l_r/40, where the start now
+    converges."""
+    from solver.scenes.strip import StripParams
+    from solver.scenes.strip.horseshoe import bend_into_horseshoe
+
+    coarse = StripParams.of(1e-9, h_min_factor=10.0).problem()
+    fine = StripParams.of(1e-9, h_min_factor=40.0).problem()
+    assert coarse.newton_tol() == coarse.NEWTON_TOL
+    ratio = fine.newton_tol() / coarse.newton_tol()
+    assert ratio > 1.0
+    w, delta0, act, log = bend_into_horseshoe(fine)
+    assert all(step["converged"] for step in log)
+    # the converged state's residual, evaluated in floating point, is below it
+    r = fine.residual(w, delta0, act)
+    assert float(np.linalg.norm(r)) <= fine.newton_tol()

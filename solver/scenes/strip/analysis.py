@@ -166,7 +166,8 @@ class _FixedDelta:
         Newton can slide)."""
         j = lo + int(np.argmin(np.abs(self.d[lo : hi + 1] - delta)))
         w, _, _, _, act = self.states[j]
-        c = solve_at(self.prob, w, delta, act, tol=1e-9, max_iter=25)
+        c = solve_at(self.prob, w, delta, act, tol=self.prob.newton_tol(),
+                     max_iter=25)  # fmt: skip
         if not c.converged:
             return None
         idx = self.prob.stability_index(c.z, c.lam, c.active)

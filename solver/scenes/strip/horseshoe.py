@@ -21,15 +21,16 @@ def bend_into_horseshoe(
     theta_end: float = 0.45 * math.pi,
     k0: float = 100.0,
     decades: float = 10.0,
-    tol: float = 1e-9,
+    tol: float | None = None,
 ) -> tuple[np.ndarray, float, np.ndarray, list[dict[str, Any]]]:
     """Steps 1-2 of the loading path (:mod:`solver.scenes.strip`): Rivlin's bent
     state with half angle ``theta_end``, plates touching the outer surface's largest
     x1, end springs released from k0 over ``decades`` decades (two steps per decade)
-    to 0.
+    to 0; Newton to ``tol`` (default :meth:`StripProblem.newton_tol`).
 
     Returns (w, Delta_0, active, log) with log one dict per spring step.
     """
+    tol = prob.newton_tol() if tol is None else tol
     W = float(np.ptp(prob.mp.mesh.p[1]))
     alpha = 2.0 * theta_end
     u_fun, p_fun = rivlin_fields(alpha, W)

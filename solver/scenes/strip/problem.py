@@ -51,6 +51,7 @@ class StripProblem:
             d1u, d2u, Xu, n
         )
         self._H_skin = self.skin.hessian()
+        self._tol: float | None = None
         sym = mp.boundary_dofs("symmetry", 0)
         d2s = mp.boundary_dofs("symmetry", 1)
         anchor = d2s[np.argmin(mp.node_X(d2s)[:, 1])]
@@ -135,6 +136,26 @@ class StripProblem:
             H = H + sp.diags(d)
         H = sp.csr_matrix(H)
         return H[self.free][:, self.free]
+
+    NEWTON_TOL = 1e-9  # residual norm (mu0 L_s per L_s) accepted by the correctors
+
+    def newton_tol(self) -> float:
+        """The correctors' residual tolerance: ``NEWTON_TOL``, or twice the
+        residual's round-off floor where that is larger.
+
+        The skin force K_s x (K_s the constant skin Hessian, entries ~ B/h³ on
+        elements of size h, x the positions) cancels in floating point to within
+        about eps ‖|K_s| |X|‖₂ (X the reference positions, a fixed scale): with
+        h_min = l_r/f, B/h³ = f³ whatever B, so the floor grows as f³ (measured:
+        Newton stalls at 7e-10 ... 5e-9 on h_min = l_r/40, where this estimate is
+        3.6e-9 ... 1.2e-8 for B = 1e-8 ... 1e-12; it is 6e-11 ... 2e-10 on l_r/10).
+        """
+        if self._tol is None:
+            xref = np.abs(self.skin._P.T @ self.skin._X)
+            cancel = float(np.linalg.norm(abs(self._H_skin) @ xref))
+            floor = np.finfo(float).eps * cancel
+            self._tol = max(self.NEWTON_TOL, 2.0 * floor)
+        return self._tol
 
     @property
     def n_factorizations(self) -> int:

@@ -102,7 +102,7 @@ def trace_strip(
         ds_max=params.ds_max,
         lam_min=0.02,
         max_steps=max_steps,
-        tol=1e-9,
+        tol=prob.newton_tol(),
         max_iter=15,
         callback=on_point,
         corners=params.corners,
