@@ -12,9 +12,11 @@ the size is alpha r, so alpha — not h_min — sets its resolution. Cells:
 * alpha ladder 0.3, 0.15, 0.075 (p2p1-aug, kappa = 10): observed order
   p = log2(|s(0.3) - s(0.15)| / |s(0.15) - s(0.075)|) and the Richardson limit
   s(0.075) + (s(0.075) - s(0.15)) / (2^p - 1), with the last difference as its error;
-* kappa ladder 10, 30, 100 (alpha = 0.3): the augmentation is consistent only in the
-  limit (J = 1 holds weakly on P2/P1), so its effect is part of the budget;
-* element p2b-p1dg (P2 + bubble / discontinuous P1, no augmentation) at alpha = 0.3:
+* kappa ladder 10, 30, 100 at alpha = 0.3, 0.15, 0.075: the augmentation is
+  consistent only in the limit (J = 1 holds weakly on P2/P1), so its effect — the
+  spread on the finest grading where it was measured — is part of the budget;
+* element p2b-p1dg (P2 + bubble / discontinuous P1, no augmentation) at alpha = 0.3
+  and 0.15:
   it enters the budget only if it folds near the others (a fold more than 10 times
   the other budget terms away is a spurious discrete instability of that pair; it is
   reported as ``element_spurious``).
@@ -55,6 +57,8 @@ BIOT = 1.0 - 0.5436890127
 HALF_SPACE_EPS_C = 0.35247  # the project's half-space value (+- 0.0002)
 
 
+KAPPA_ALPHAS = (0.3, 0.15, 0.075)  # the kappa ladder at each far-field grading
+ELEMENT_ALPHAS = (0.3, 0.15)  # the unaugmented pair at these gradings
 TPOINT_B = (1e-8, 1e-9, 1e-10, 1e-11, 1e-12)
 TPOINT_DS = (1.0, 0.3, 0.1, 0.03)
 TPOINT_H = (10.0, 20.0, 40.0)
@@ -78,10 +82,12 @@ def cells_for(B: float, kinds: list[str], quick: bool) -> list[dict]:
         out += [{"B": B, "alpha": a, "kappa": 10.0, "element": "p2p1-aug"}
                 for a in alphas]  # fmt: skip
     if "kappa" in kinds and not quick:
-        out += [{"B": B, "alpha": 0.3, "kappa": k, "element": "p2p1-aug"}
-                for k in (10.0, 30.0, 100.0)]  # fmt: skip
+        # kappa = 10 is the alpha ladder's own cell
+        out += [{"B": B, "alpha": a, "kappa": k, "element": "p2p1-aug"}
+                for a in KAPPA_ALPHAS for k in (30.0, 100.0)]  # fmt: skip
     if "element" in kinds and not quick:
-        out.append({"B": B, "alpha": 0.3, "kappa": 0.0, "element": "p2b-p1dg"})
+        out += [{"B": B, "alpha": a, "kappa": 0.0, "element": "p2b-p1dg"}
+                for a in ELEMENT_ALPHAS]  # fmt: skip
     return out
 
 
@@ -255,9 +261,21 @@ def ladder_analysis(cells: list[dict], B: float) -> dict:
             )
     ks = [get(0.3, k) for k in (10.0, 30.0, 100.0)]
     out["kappa_ladder"] = ks
-    if all(v is not None for v in ks):
-        out["kappa_spread"] = max(ks) - min(ks)
-    e = get(0.3, 0.0, "p2b-p1dg")
+    spreads = {}
+    for a in KAPPA_ALPHAS:
+        ka = [get(a, k) for k in (10.0, 30.0, 100.0)]
+        if all(v is not None for v in ka):
+            spreads[a] = max(ka) - min(ka)
+    out["kappa_spread_by_alpha"] = [spreads.get(a) for a in KAPPA_ALPHAS]
+    if spreads:
+        # the augmentation's effect vanishes with the mesh (J = 1 weakly on P2/P1):
+        # its budget term is the spread on the finest grading where it was measured
+        a_fine = min(spreads)
+        out["kappa_spread"] = spreads[a_fine]
+        out["kappa_spread_alpha"] = a_fine
+    es = [get(a, 0.0, "p2b-p1dg") for a in ELEMENT_ALPHAS]
+    out["p2b_p1dg_by_alpha"] = es
+    e = es[0]
     out["p2b_p1dg"] = e
     if e is not None and s[0] is not None:
         out["element_difference"] = e - s[0]
