@@ -53,7 +53,7 @@ from sulcus_lab.compare.diagram import (
 )
 from sulcus_lab.compare.force_model import ForceModel
 from sulcus_lab.compare.mapping import BranchData, map_steps
-from sulcus_lab.compare.measured import measured_force_from_results
+from sulcus_lab.compare.measured import measured_force
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.io.atomic import atomic_file
 from sulcus_lab.io.hdf5 import Quantity, read_h5, write_h5
@@ -359,7 +359,7 @@ def fit_simulated_force(
 
     _, _, unl_gap, unl_f = model_curves(bd, length_mm, source)
     model = smooth_force_model(bd, length_mm, source)
-    measured = measured_force_from_results(results)
+    measured = measured_force(results=results)
     g, f, s = measured.compression_branch()
     inside = (g >= model.gap_mm.min()) & (g <= model.gap_mm.max())
     fit = fit_force(

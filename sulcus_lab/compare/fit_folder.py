@@ -65,7 +65,7 @@ def fit_force_folder(
     from analysis.config import load_experiment
     from sulcus_lab.compare.comparison import default_out
     from sulcus_lab.compare.forcefit import fit_force
-    from sulcus_lab.compare.measured import measured_force
+    from sulcus_lab.compare.measured import compression_points, measured_force
 
     exp_dir, model_path = Path(exp_dir), Path(model_path)
     exp = load_experiment(exp_dir)  # names the file and key of any problem
@@ -73,13 +73,8 @@ def fit_force_folder(
     if unloading_model is not None:
         ug, uf = read_model_curve_csv(Path(unloading_model))
         model = ModelCurve(model.gap_mm, model.f, model.slopes, ug, uf)
-    measured = measured_force(exp_dir)
-    gap, force, std = measured.compression_branch()
-    if gap.size == 0:
-        raise PipelineInputError(
-            f"{exp_dir}: the force log has no equilibrated loading step before a "
-            "sulcification."
-        )
+    measured = measured_force(exp_dir)  # processed/results.h5, else the processing
+    gap, force, std = compression_points(measured, exp_dir)
     res = fit_force(
         gap, force, std, model.gap_mm, model.f, errors=errors,
         model_slope_per_mm=model.slopes,

@@ -2,16 +2,16 @@
 plate dwell and the sulcification events (:class:`MeasuredForce`).
 
 It has one producer, the force stage of ``process`` (:mod:`analysis.curves`,
-:mod:`analysis.events` through :func:`sulcus_lab.pipeline.process.prepare`), and two
-ways in: the tables ``process`` stored in ``processed/results.h5``
-(:func:`measured_force_from_results`, what ``compare`` fits) or the same analysis run
-in memory on a folder that was not processed (:func:`measured_force`, what
-``fit-force`` fits).
+:mod:`analysis.events` through :func:`sulcus_lab.pipeline.process.prepare`), and one
+way in, :func:`measured_force` (what ``compare`` and ``fit-force`` fit): the tables
+``process`` stored in ``processed/results.h5`` when the folder was processed, the
+same analysis run in memory on a folder that was not, through one conversion.
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -78,23 +78,57 @@ class MeasuredForce:
         return out
 
 
-def measured_force(exp_dir: str | os.PathLike[str]) -> MeasuredForce:
-    """The force-log analysis of an unprocessed folder, run in memory by the code of
-    ``process`` (:func:`sulcus_lab.pipeline.process.prepare`; nothing is written):
-    plate steps, sulcification events and the equilibrated force of every dwell."""
-    from analysis.config import load_experiment
-    from analysis.folder import inventory
-    from sulcus_lab.pipeline.process import prepare
+def measured_force(
+    exp_dir: str | os.PathLike[str] | None = None,
+    *,
+    results: Mapping[str, Any] | None = None,
+) -> MeasuredForce:
+    """The measured force of a folder, from one source of truth, in this order:
 
-    root = Path(exp_dir)
-    exp = load_experiment(root)
-    inv = inventory(root, exp)
-    ctx = prepare(root, exp, inv, root / "processed", progress=False)
-    if ctx.curve is None or ctx.events is None:
+    1. ``results`` (the tree of ``processed/results.h5`` already read, as
+       :func:`sulcus_lab.io.hdf5.read_h5` returns it);
+    2. ``exp_dir/processed/results.h5`` when the folder was processed (the tables
+       ``force/force_gap`` and ``force/events`` that ``process`` stored);
+    3. otherwise the force-log analysis of ``process``
+       (:func:`sulcus_lab.pipeline.process.prepare`) run in memory on ``exp_dir``
+       (nothing is written).
+
+    Both sources are the same analysis (:mod:`analysis.curves`,
+    :mod:`analysis.events`) and pass through one conversion (:func:`_measured`), so
+    the tables are equal to the last bit whichever is read (gaps in mm, forces in N).
+    """
+    if results is None and exp_dir is not None:
+        stored = Path(exp_dir) / "processed" / "results.h5"
+        if stored.is_file():
+            from sulcus_lab.io.hdf5 import read_h5
+            from sulcus_lab.pipeline.results import EXPECTED
+
+            results = read_h5(stored, EXPECTED)
+    if results is not None:
+        return _measured(*_stored_tables(results))
+    if exp_dir is None:
+        raise TypeError("measured_force() needs an experiment folder or results")
+    return _measured(*_processed_tables(Path(exp_dir)))
+
+
+def measured_force_from_results(results: Mapping[str, Any]) -> MeasuredForce:
+    """:func:`measured_force` of a ``results.h5`` tree already read (kept for its
+    callers: ``measured_force(results=results)``)."""
+    return measured_force(results=results)
+
+
+def compression_points(
+    measured: MeasuredForce, where: str | os.PathLike[str]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(gap_mm, force_N, std_N)`` of :meth:`MeasuredForce.compression_branch`;
+    raises naming ``where`` (the folder) when the branch is empty."""
+    gap, force, std = measured.compression_branch()
+    if gap.size == 0:
         raise PipelineInputError(
-            f"{root}: no force log to fit (expected force.csv or force.csv.gz)"
+            f"{where}: the force log has no equilibrated loading step before a "
+            "sulcification."
         )
-    return MeasuredForce(ctx.curve, ctx.events)
+    return gap, force, std
 
 
 def measured_loading_curve(
@@ -102,29 +136,54 @@ def measured_loading_curve(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Measured compression branch of a folder: ``(gap_mm, force_N, std_N)`` (see
     :meth:`MeasuredForce.compression_branch`)."""
-    gap, force, std = measured_force(exp_dir).compression_branch()
-    if gap.size == 0:
-        raise PipelineInputError(
-            f"{exp_dir}: the force log has no equilibrated loading step before a "
-            "sulcification."
-        )
-    return gap, force, std
+    return compression_points(measured_force(exp_dir), exp_dir)
 
 
-def measured_force_from_results(results: dict[str, Any]) -> MeasuredForce:
-    """The force-gap table and events that ``process`` stored in ``results.h5``."""
+def _stored_tables(results: Mapping[str, Any]) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """``force/force_gap`` and ``force/events`` of a ``results.h5`` tree."""
     try:
         force = results["force"]
-        tables = [
+        curve, events = (
             pd.DataFrame({k: v for k, v in force[name].items() if k != "attrs"})
             for name in ("force_gap", "events")
-        ]
+        )
     except KeyError as exc:
         raise PipelineInputError(
             f"processed/results.h5 has no force/{exc.args[0]} table: the folder "
             "needs a force log"
         ) from exc
-    for t in tables:
+    return curve, events
+
+
+def _processed_tables(root: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The force-gap curve and events of ``prepare()`` run in memory on ``root``."""
+    from analysis.config import load_experiment
+    from analysis.folder import inventory
+    from sulcus_lab.pipeline.process import prepare
+
+    exp = load_experiment(root)
+    inv = inventory(root, exp)
+    ctx = prepare(root, exp, inv, root / "processed", progress=False)
+    if ctx.curve is None or ctx.events is None:
+        raise PipelineInputError(
+            f"{root}: no force log to fit (expected force.csv or force.csv.gz)"
+        )
+    return ctx.curve, ctx.events
+
+
+def _measured(curve: pd.DataFrame, events: pd.DataFrame) -> MeasuredForce:
+    """The one conversion of both sources: columns in the order of
+    :data:`analysis.curves.CURVE_COLUMNS` and :data:`analysis.events.EVENT_COLUMNS`
+    (``results.h5`` stores them by name), other columns after them, ``branch`` as
+    text."""
+    from analysis.curves import CURVE_COLUMNS
+    from analysis.events import EVENT_COLUMNS
+
+    tables = []
+    for table, order in ((curve, CURVE_COLUMNS), (events, EVENT_COLUMNS)):
+        first = [c for c in order if c in table.columns]
+        t = table[first + [c for c in table.columns if c not in first]].copy()
         if "branch" in t:
             t["branch"] = t["branch"].astype(str)
+        tables.append(t)
     return MeasuredForce(*tables)
