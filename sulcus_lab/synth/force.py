@@ -18,6 +18,12 @@ vanishing gap, where D = 0 (the sulcus vanishes continuously, no jump). The rela
 overshoot follows every change of F_eq, decays with ``tau_s`` and is negligible at the
 end of a dwell (``tau_s`` <= dwell_s / 8 is enforced). Times carry jitter; rows may be
 dropped or garbled (reported in the truth).
+
+The test helper ``tests/analysis/synthetic_force.py`` builds its protocol with
+:func:`step_schedule`, :func:`plate_motion` and :func:`raised_cosine` but keeps a
+force model of its own (constant jump, per-step exponential relaxation, random-walk
+drift, dwells of random length): the detectors are tested on a signal whose events are
+known, not on this twin's model curve.
 """
 
 from __future__ import annotations
@@ -49,10 +55,57 @@ class PlateMotion:
             a, b = self.t_end[i - 1], self.t_start[i]
             g0, g1 = self.gaps[i - 1], self.gaps[i]
             m = (t > a) & (t < b)
-            u = (t[m] - a) / (b - a)
-            g[m] = g0 + (g1 - g0) * 0.5 * (1 - np.cos(np.pi * u))
+            g[m] = g0 + (g1 - g0) * raised_cosine((t[m] - a) / (b - a))
             g[t >= b] = g1
         return g
+
+
+def raised_cosine(u: np.ndarray) -> np.ndarray:
+    """Smooth step from 0 to 1 on ``u`` in [0, 1] (dimensionless), constant outside:
+    ``r(u) = (1 - cos(pi * clip(u, 0, 1))) / 2``. The shape of every plate move and
+    of the rise of s(t) at a sulcification."""
+    return 0.5 * (1 - np.cos(np.pi * np.clip(u, 0.0, 1.0)))
+
+
+def step_schedule(
+    start_gap_mm: float, step_mm: float, n_down: int, n_cycles: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The held gaps of the protocol (mm), with each dwell's cycle and loading flag:
+    the first rest at ``start_gap_mm``, then per cycle ``n_down`` dwells stepping down
+    by ``step_mm`` and ``n_down`` stepping back up to ``start_gap_mm``
+    (``g = start_gap_mm - i * step_mm``, rounded to 1e-9 mm)."""
+    down = start_gap_mm - step_mm * np.arange(1, n_down + 1)
+    up = down[-2::-1]
+    gaps, cycles, loading = [start_gap_mm], [0], [True]
+    for c in range(n_cycles):
+        gaps += list(down) + list(up) + [start_gap_mm]
+        cycles += [c] * (2 * n_down)
+        loading += [True] * n_down + [False] * n_down
+    return np.round(np.array(gaps), 9), np.array(cycles), np.array(loading)
+
+
+def plate_motion(
+    gaps: np.ndarray,
+    cycle: np.ndarray,
+    loading: np.ndarray,
+    durations_s: np.ndarray,
+    move_s: float,
+) -> PlateMotion:
+    """The timeline of held ``gaps`` (mm): dwell i lasts ``durations_s[i]`` (s), each
+    move between two dwells ``move_s`` (s), dwell 0 starts at t = 0."""
+    n = gaps.size
+    t_start = np.zeros(n)
+    t_end = np.zeros(n)
+    t = 0.0
+    for i in range(n):
+        if i > 0:
+            t += move_s
+        t_start[i] = t
+        t += durations_s[i]
+        t_end[i] = t
+    return PlateMotion(
+        gaps=gaps, t_start=t_start, t_end=t_end, cycle=cycle, loading=loading
+    )
 
 
 def make_protocol(
@@ -77,33 +130,10 @@ def make_protocol(
             f"protocol: only {n_down} step(s) between {start_gap_mm} and "
             f"{min_gap_mm} mm; need at least 2."
         )
-    down = start_gap_mm - step_mm * np.arange(1, n_down + 1)
-    up = down[-2::-1]
-    gaps, cycles, loading = [start_gap_mm], [0], [True]
-    for c in range(n_cycles):
-        gaps += list(down) + list(up) + [start_gap_mm]
-        cycles += [c] * (2 * n_down)
-        loading += [True] * n_down + [False] * n_down
-    gaps_a = np.round(np.array(gaps), 9)
-    n = gaps_a.size
-    durations = np.full(n, dwell_s)
+    gaps, cycle, loading = step_schedule(start_gap_mm, step_mm, n_down, n_cycles)
+    durations = np.full(gaps.size, dwell_s)
     durations[0] = first_rest_s
-    t_start = np.zeros(n)
-    t_end = np.zeros(n)
-    t = 0.0
-    for i in range(n):
-        if i > 0:
-            t += move_s
-        t_start[i] = t
-        t += durations[i]
-        t_end[i] = t
-    return PlateMotion(
-        gaps=gaps_a,
-        t_start=t_start,
-        t_end=t_end,
-        cycle=np.array(cycles),
-        loading=np.array(loading),
-    )
+    return plate_motion(gaps, cycle, loading, durations, move_s)
 
 
 @dataclass(frozen=True)
@@ -130,8 +160,7 @@ def sulcus_fraction(t: np.ndarray, events: list[SulcusEvent]) -> np.ndarray:
     t = np.asarray(t, dtype=float)
     s = np.zeros(t.shape)
     for ev in events:
-        u = np.clip((t - ev.t_nucleation_s) / (ev.t_span_s - ev.t_nucleation_s), 0, 1)
-        on = 0.5 * (1 - np.cos(np.pi * u))
+        on = raised_cosine((t - ev.t_nucleation_s) / (ev.t_span_s - ev.t_nucleation_s))
         s = np.where((t >= ev.t_nucleation_s) & (t < ev.t_vanish_s), on, s)
     return s
 

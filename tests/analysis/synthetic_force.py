@@ -14,6 +14,14 @@ time (the half-way time) and returns to 0 during the unloading move that reaches
 ``vanish_gap_mm`` (no second jump, as in the paper). Sampling: ``rate_hz`` with
 uniform jitter, optional missing stretches. The gap is reported quantised to
 ``gap_quantum_mm`` with optional reading noise.
+
+The plate protocol and the raised-cosine ramps are those of the digital twin,
+:mod:`sulcus_lab.synth.force` (``step_schedule``, ``plate_motion``,
+``PlateMotion.gap_at``, ``raised_cosine``); the force model is not, on purpose: this
+helper tests the detectors against a constant jump ``J``, a per-step exponential
+relaxation and a random-walk drift, with dwells of random length and missing
+stretches, while the twin's force is ``scale * [f(g) - s D(g)]`` of a model curve
+with a viscoelastic overshoot ODE, a linear drift and dropped or garbled rows.
 """
 
 from __future__ import annotations
@@ -24,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from sulcus_lab.synth.force import plate_motion, raised_cosine, step_schedule
 
 
 @dataclass(frozen=True)
@@ -68,30 +78,24 @@ class Synthetic:
     events: list[dict] = field(default_factory=list)  # true events
 
 
-def _ramp(x: np.ndarray) -> np.ndarray:
-    """Smooth 0 -> 1 on [0, 1] (half cosine)."""
-    x = np.clip(x, 0.0, 1.0)
-    return 0.5 - 0.5 * np.cos(np.pi * x)
-
-
 def make_log(spec: Spec) -> Synthetic:
+    """The log of ``spec`` (see the module docstring) with its true steps and events;
+    the protocol is :func:`sulcus_lab.synth.force.step_schedule` with random dwells
+    (``dwell_s`` times U(0.9, 1.1)) timed by
+    :func:`~sulcus_lab.synth.force.plate_motion`,
+    the gap its :meth:`~sulcus_lab.synth.force.PlateMotion.gap_at`."""
     rng = np.random.default_rng(spec.seed)
     # Schedule of held gaps: rest, then n_down down and n_down up per cycle.
-    levels = [spec.gap0_mm]
-    for _ in range(spec.n_cycles):
-        for i in range(1, spec.n_down + 1):
-            levels.append(spec.gap0_mm - i * spec.step_mm)
-        for i in range(spec.n_down - 1, -1, -1):
-            levels.append(spec.gap0_mm - i * spec.step_mm)
-    levels_a = np.round(np.array(levels), 9)
+    levels_a, cycles, loading = step_schedule(
+        spec.gap0_mm, spec.step_mm, spec.n_down, spec.n_cycles
+    )
     n_moves = levels_a.size - 1
     dwells = spec.dwell_s * rng.uniform(0.9, 1.1, n_moves)
-    move_start = np.empty(n_moves)
-    t = spec.rest_s
-    for j in range(n_moves):
-        move_start[j] = t
-        t += spec.move_s + dwells[j]
-    t_end = t
+    plates = plate_motion(
+        levels_a, cycles, loading, np.r_[spec.rest_s, dwells], spec.move_s
+    )
+    move_start, move_end = plates.t_end[:-1], plates.t_start[1:]
+    t_end = plates.t_end[-1]
     dt = 1.0 / spec.rate_hz
     time = np.arange(0.0, t_end, dt)
     if spec.jitter:
@@ -103,14 +107,11 @@ def make_log(spec: Spec) -> Synthetic:
         keep &= ~((time >= a) & (time < a + rng.uniform(0.5, 2.0)))
     time = np.round(time[keep], 6)
 
-    gap = np.full(time.size, levels_a[0])
+    gap = plates.gap_at(time)
     relax = np.zeros(time.size)
     for j in range(n_moves):
-        a = move_start[j]
-        b = a + spec.move_s
+        b = move_end[j]
         d = levels_a[j + 1] - levels_a[j]
-        after = time >= a
-        gap[after] = levels_a[j] + d * _ramp((time[after] - a) / spec.move_s)
         relax_j = np.where(
             time >= b,
             spec.relax_N
@@ -122,27 +123,14 @@ def make_log(spec: Spec) -> Synthetic:
         relax += np.where(time < nxt, relax_j, 0.0)
 
     # Steps truth (step 0 the rest).
-    cycles, branches, cyc, prev_dec, seen = [], [], 0, False, False
-    for j in range(levels_a.size):
-        dec = j > 0 and levels_a[j] < levels_a[j - 1]
-        if dec and not prev_dec:
-            if seen:
-                cyc += 1
-            seen = True
-        prev_dec = dec
-        cycles.append(cyc)
-        branches.append("loading" if j == 0 or dec else "unloading")
-    ms = np.r_[np.nan, move_start]
-    me = np.r_[0.0, move_start + spec.move_s]
-    de = np.r_[move_start, time[-1]]
     steps = pd.DataFrame(
         {
             "step": np.arange(levels_a.size),
             "cycle": cycles,
-            "branch": branches,
-            "move_start_s": ms,
-            "move_end_s": me,
-            "dwell_end_s": de,
+            "branch": np.where(loading, "loading", "unloading").tolist(),
+            "move_start_s": np.r_[np.nan, move_start],
+            "move_end_s": np.r_[0.0, move_end],
+            "dwell_end_s": np.r_[move_start, time[-1]],
             "gap_mm": levels_a,
             "gap_before_mm": np.r_[np.nan, levels_a[:-1]],
         }
@@ -170,10 +158,10 @@ def make_log(spec: Spec) -> Synthetic:
             & (steps["branch"] == "unloading")
             & (steps["gap_mm"] >= spec.vanish_gap_mm - 1e-9)
         ]
-        s_on = _ramp((time - te) / spec.event_s + 0.5)
+        s_on = raised_cosine((time - te) / spec.event_s + 0.5)
         if len(unl):
             u = unl.iloc[0]
-            s_off = 1.0 - _ramp((time - u.move_start_s) / spec.move_s)
+            s_off = 1.0 - raised_cosine((time - u.move_start_s) / spec.move_s)
         else:
             s_off = np.ones(time.size)
         sulcus += s_on * s_off
