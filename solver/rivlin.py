@@ -30,6 +30,7 @@ reported with status "unstable", not as a solution.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,6 +44,19 @@ from .mixed import MixedProblem
 from .stability import constrained_index
 
 RIVLIN_NAMES = {"left": "inner", "right": "outer", "bottom": "symmetry", "top": "end"}
+
+
+def rivlin_radii(alpha: float, a: float) -> tuple[float, float]:
+    """Outer and inner radii (r_o, r_i) (L) of Rivlin's pure bending of a block of
+    thickness ``a`` (L) to curvature angle ``alpha`` (1/L) per unit reference length:
+
+        r_o^2 = a / alpha + sqrt(a^2 / alpha^2 + 1 / alpha^4),   r_i = 1 / (alpha^2 r_o)
+
+    (incompressibility r_o^2 - r_i^2 = 2 a / alpha; traction-free curved faces
+    lambda_o lambda_i = 1 with lambda = alpha r the hoop stretch).
+    """
+    r_o = math.sqrt(a / alpha + math.sqrt((a / alpha) ** 2 + 1.0 / alpha**4))
+    return r_o, 1.0 / (alpha**2 * r_o)
 
 
 @dataclass(frozen=True)
@@ -61,15 +75,23 @@ class RivlinBending:
 
     @property
     def r_o(self) -> float:
-        aa = self.a * self.alpha
-        return float(np.sqrt(aa + np.sqrt(aa * aa + 1.0)) / self.alpha)
+        """Outer (convex) radius (L), :func:`rivlin_radii`."""
+        return rivlin_radii(self.alpha, self.a)[0]
 
     @property
     def r_i(self) -> float:
-        return float(1.0 / (self.alpha**2 * self.r_o))
+        """Inner (concave) radius (L), :func:`rivlin_radii`."""
+        return rivlin_radii(self.alpha, self.a)[1]
 
     def radius(self, X: np.ndarray) -> np.ndarray:
-        return np.sqrt(self.r_i**2 + 2.0 * np.asarray(X) / self.alpha)
+        """r(X) (L) of the material line at X (L) from the inner face,
+        :meth:`radius_at_depth` of ``a - X``."""
+        return self.radius_at_depth(self.a - np.asarray(X))
+
+    def radius_at_depth(self, d: np.ndarray) -> np.ndarray:
+        """r = sqrt(r_o^2 - 2 d / alpha) (L) of the material line at depth d (L)
+        below the outer face (incompressibility, r r' alpha = 1)."""
+        return np.sqrt(self.r_o**2 - 2.0 * np.asarray(d) / self.alpha)
 
     def positions(self, X: np.ndarray) -> np.ndarray:
         """Deformed positions (2, ...) of reference points X = (X, Y) (2, ...)."""
@@ -82,17 +104,25 @@ class RivlinBending:
         return np.array([-self.r_i, 0.0])
 
     def _C(self) -> float:
-        s = (self.alpha * self.r_i) ** 2
-        return 0.5 * (s + 1.0 / s)
+        """C = (lambda_o^2 + lambda_o^-2) / 2, lambda_o = alpha r_o (sigma_rr(r_o) =
+        0; equal to its value at r_i since lambda_i = 1 / lambda_o)."""
+        lam_o = self.alpha * self.r_o
+        return 0.5 * (lam_o**2 + lam_o**-2)
 
     def sigma_rr(self, r: np.ndarray) -> np.ndarray:
-        s = (self.alpha * np.asarray(r)) ** 2
-        return 0.5 * (s + 1.0 / s) - self._C()
+        """sigma_rr = (lambda^2 + lambda^-2) / 2 - C (mu0), lambda = alpha r the hoop
+        stretch at radius r (L)."""
+        lam = self.alpha * np.asarray(r)
+        return 0.5 * (lam**2 + lam**-2) - self._C()
+
+    def pressure_at_radius(self, r: np.ndarray) -> np.ndarray:
+        """The FE pressure p = lambda_r^2 - sigma_rr (mu0) at radius r (L), with
+        lambda_r = 1 / (alpha r)."""
+        return (self.alpha * np.asarray(r)) ** -2 - self.sigma_rr(r)
 
     def pressure(self, X: np.ndarray) -> np.ndarray:
         """The FE pressure p = lambda_r^2 - sigma_rr at reference points (2, ...)."""
-        r = self.radius(X[0])
-        return 1.0 / (self.alpha * r) ** 2 - self.sigma_rr(r)
+        return self.pressure_at_radius(self.radius(X[0]))
 
     @property
     def moment(self) -> float:

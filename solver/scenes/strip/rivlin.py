@@ -1,47 +1,41 @@
 """Rivlin's exact pure bending of the strip (neo-Hookean, incompressible): the
 radii and the (u, p) fields that start the loading path into the horseshoe.
 
+The closed form is :mod:`solver.rivlin` (:func:`~solver.rivlin.rivlin_radii`,
+:class:`~solver.rivlin.RivlinBending`); this module places it in the strip's frame.
 Lengths in L_s, pressure in mu0.
 """
 
 from __future__ import annotations
 
-import math
+from collections.abc import Callable
 
 import numpy as np
 
+from solver.rivlin import RivlinBending, rivlin_radii
 
-def rivlin_radii(alpha: float, W: float) -> tuple[float, float]:
-    """Outer and inner radii of Rivlin's pure bending of a neo-Hookean strip of
-    thickness W to curvature angle alpha per unit reference length.
+__all__ = ["rivlin_fields", "rivlin_radii"]
 
-    Incompressibility: r^2 = r_o^2 - 2 X2/alpha; traction-free curved surfaces:
-    lambda_o lambda_i = 1 with lambda = alpha r (hoop stretch).
+
+def rivlin_fields(
+    alpha: float, W: float
+) -> tuple[Callable[[np.ndarray], np.ndarray], Callable[[np.ndarray], np.ndarray]]:
+    """(u_fun, p_fun) of Rivlin's state of the strip of thickness W bent to curvature
+    angle alpha per unit length, X1 along the strip, X2 the depth below the outer
+    face: x1 = r sin(alpha X1), x2 = r_o - r cos(alpha X1), r(X2) = sqrt(r_o^2 -
+    2 X2/alpha); p = lambda_r^2 - sigma_rr from the radial equilibrium
+    d sigma_rr/dr = (sigma_tt - sigma_rr)/r, sigma = F F^T - p I, sigma_rr(r_o) = 0
+    (:meth:`RivlinBending.radius_at_depth`, :meth:`RivlinBending.pressure_at_radius`).
     """
-    a = W / alpha + math.sqrt((W / alpha) ** 2 + 1.0 / alpha**4)
-    r_o = math.sqrt(a)
-    r_i = math.sqrt(a - 2.0 * W / alpha)
-    return r_o, r_i
-
-
-def rivlin_fields(alpha: float, W: float):
-    """(u_fun, p_fun) of Rivlin's state: x1 = r sin(alpha X1), x2 = r_o - r cos(alpha
-    X1), r(X2) = sqrt(r_o^2 - 2 X2/alpha); p from the radial equilibrium
-    d sigma_rr/dr = (sigma_tt - sigma_rr)/r, sigma = F F^T - p I, sigma_rr(r_o) = 0."""
-    r_o, _ = rivlin_radii(alpha, W)
-
-    def radius(X2):
-        return np.sqrt(r_o**2 - 2.0 * X2 / alpha)
+    bent = RivlinBending(alpha, W)
+    r_o = bent.r_o
 
     def u_fun(X):
-        r = radius(X[1])
+        r = bent.radius_at_depth(X[1])
         th = alpha * X[0]
         return np.array([r * np.sin(th) - X[0], r_o - r * np.cos(th) - X[1]])
 
     def p_fun(X):
-        lam = alpha * radius(X[1])
-        lam_o = alpha * r_o
-        srr = 0.5 * (lam**2 + lam**-2) - 0.5 * (lam_o**2 + lam_o**-2)
-        return lam**-2 - srr
+        return bent.pressure_at_radius(bent.radius_at_depth(X[1]))
 
     return u_fun, p_fun
