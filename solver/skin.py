@@ -43,7 +43,21 @@ import scipy.sparse as sp
 
 from solver.errors import SolverInputError
 
-__all__ = ["SkinEnergy", "SkinOnState"]
+__all__ = ["SkinEnergy", "SkinOnState", "second_difference_stencil"]
+
+
+def second_difference_stencil(hl: float, hr: float) -> tuple[float, float, float]:
+    """Weights (a_-, a_0, a_+) (1/L²) of the non-uniform three-point second
+    difference x''(S_i) ≈ a_- x_{i-1} + a_0 x_i + a_+ x_{i+1}, with the spacings
+    hl = S_i − S_{i-1} and hr = S_{i+1} − S_i (L):
+
+        a_- = c / hl,   a_0 = −c (1/hl + 1/hr),   a_+ = c / hr,   c = 2 / (hl + hr).
+
+    The stencil of :class:`SkinEnergy` and of the beam's mirrored skin
+    (:class:`solver.scenes.beam.problem.BeamSkin`).
+    """
+    c = 2.0 / (hl + hr)
+    return c / hl, -c * (1.0 / hl + 1.0 / hr), c / hr
 
 
 def _second_difference(S: np.ndarray, symmetric_at_zero: bool) -> tuple:
@@ -68,8 +82,7 @@ def _second_difference(S: np.ndarray, symmetric_at_zero: bool) -> tuple:
         q += 1
     for i in range(1, k - 1):
         hl, hr = h[i - 1], h[i]
-        c = 2.0 / (hl + hr)
-        coef = [c / hl, -c * (1.0 / hl + 1.0 / hr), c / hr]
+        coef = list(second_difference_stencil(hl, hr))
         rows += [q, q, q]
         cols += [i - 1, i, i + 1]
         vals_even += coef

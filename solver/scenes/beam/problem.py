@@ -49,6 +49,7 @@ from solver.linsolve import Inertia
 from solver.mesh import tag_rect
 from solver.mixed import MixedProblem
 from solver.protocol import StepFailure
+from solver.skin import second_difference_stencil
 
 BEAM_NAMES = {"left": "plate0", "right": "plate1", "bottom": "lower", "top": "upper"}
 ASPECT_RANGE = (1.0, 20.0)
@@ -135,6 +136,12 @@ class BeamSkin:
     x2(S_{k-2})) (mirror in the plates x1 = 0 and x1 = L - Delta), weights the dual
     cells within [0, L]. E = (B/2) sum_i w_i |D_i x + c_i(Delta)|^2 with c the
     ghost's constant part: a constant Hessian, a gradient affine in Delta.
+
+    The energy and the stencil (:func:`solver.skin.second_difference_stencil`) are
+    those of :class:`solver.skin.SkinEnergy`; the ends are not: SkinEnergy has a fixed
+    mirror at S = 0 at most and a free far end, this skin a mirror at each plate, the
+    far one moving with Delta (hence the constant c_i(Delta) that SkinEnergy's pure
+    quadratic form cannot hold).
     """
 
     def __init__(self, S: np.ndarray, B: float, L: float):
@@ -151,9 +158,7 @@ class BeamSkin:
         self.c_slope = np.zeros(k)  # d c_i / d Delta (x1 component only)
         c0 = np.zeros(k)
         for i in range(k):
-            hl, hr = h[i], h[i + 1]
-            c = 2.0 / (hl + hr)
-            coef = (c / hl, -c * (1 / hl + 1 / hr), c / hr)
+            coef = second_difference_stencil(h[i], h[i + 1])
             for j, a in zip((i - 1, i, i + 1), coef, strict=True):
                 if j == -1:  # left ghost: x1 -> -x1(S_1), x2 -> x2(S_1)
                     rows.append(i), cols1.append(1), v1.append(-a)
