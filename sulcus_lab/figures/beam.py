@@ -26,16 +26,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.tri import Triangulation  # noqa: E402
 
-from sulcus_lab.io.atomic import atomic_path  # noqa: E402
+from sulcus_lab.figures.save import write_figure  # noqa: E402
 
 BIOT = 0.456311
 T_POINT = 0.354
 
 
 def _save(fig, path: Path) -> None:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    write_figure(fig, path, dpi=110, fmt="png")
 
 
 def _stability_lines(

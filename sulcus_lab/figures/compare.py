@@ -22,20 +22,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from sulcus_lab.io.atomic import atomic_path  # noqa: E402
-
-
-def save_figure(fig, path: Path, pdf: bool) -> list[Path]:
-    """Write ``fig`` as PNG (and PDF when ``pdf``) next to ``path``, atomically;
-    close it; return the paths written."""
-    out = []
-    for suffix in (".png", ".pdf") if pdf else (".png",):
-        final = path.with_suffix(suffix)
-        with atomic_path(final) as tmp:
-            fig.savefig(tmp, dpi=150, bbox_inches="tight", format=suffix[1:])
-        out.append(final)
-    plt.close(fig)
-    return out
+from sulcus_lab.figures.save import save_figure  # noqa: E402
 
 
 def plot_force_fit(

@@ -28,7 +28,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from sulcus_lab.figures.compare import save_figure  # noqa: E402
+from sulcus_lab.figures.save import save_figure  # noqa: E402
 
 
 def _growth_axes(ax, t, l, fit, l_r, label, colour="k"):

@@ -21,6 +21,7 @@ import pandas as pd  # noqa: E402
 
 from analysis.forcelog import ForceLog  # noqa: E402
 from analysis.windows import window_stats  # noqa: E402
+from sulcus_lab.figures.save import write_figure  # noqa: E402
 
 #: Seconds shown each side of an event.
 EVENT_SPAN_S = 75.0
@@ -56,8 +57,7 @@ def force_gap_loops(curve: pd.DataFrame, path: Path) -> Path:
     ax.set_title("equilibrated force at the end of each dwell")
     ax.invert_xaxis()  # loading (decreasing gap) reads left to right
     ax.legend(fontsize=7)
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
+    write_figure(fig, path, dpi=150)
     return path
 
 
@@ -118,6 +118,5 @@ def event_traces(
         )
         ax.legend(fontsize=7, loc="best")
     axes[-1, 0].set_xlabel("time (s)")
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
+    write_figure(fig, path, dpi=150)
     return path

@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from optics.trace import FAMILY_NAMES  # noqa: E402
-from sulcus_lab.io.atomic import atomic_path  # noqa: E402
+from sulcus_lab.figures.save import write_figure  # noqa: E402
 
 FAMILY_COLOURS = {
     "direct": "0.6",
@@ -77,9 +77,7 @@ def plot_rays(
         ax2.set_title(f"screen {scene.screen_y:.1f} mm, {raster.n_rays} rays")
         ax2.legend(fontsize=7)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=130, format=os.path.splitext(str(path))[1][1:] or "png")
-    plt.close(fig)
+    write_figure(fig, path, dpi=130)
 
 
 def plot_history(
@@ -107,6 +105,4 @@ def plot_history(
     ax.set_title(title or "ray-traced caustic history")
     fig.colorbar(im, ax=ax, label="irradiance (profile intensity units, gamma 0.4)")
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=130, format="png")
-    plt.close(fig)
+    write_figure(fig, path, dpi=130, fmt="png")

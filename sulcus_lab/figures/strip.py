@@ -29,7 +29,7 @@ import numpy as np  # noqa: E402
 
 from solver.branch import Branch  # noqa: E402
 from sulcus_lab.errors import PipelineInputError  # noqa: E402
-from sulcus_lab.io.atomic import atomic_path  # noqa: E402
+from sulcus_lab.figures.save import write_figure  # noqa: E402
 from sulcus_lab.io.branches import read_branches  # noqa: E402
 
 BIOT = 0.456311
@@ -334,9 +334,7 @@ def draw_force(ax, branches: list[Branch]) -> None:
 
 
 def _save(fig, path: Path) -> None:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=150, format=path.suffix.lstrip("."))
-    plt.close(fig)
+    write_figure(fig, path, dpi=150)
 
 
 def figures(folder: str | os.PathLike[str]) -> list[Path]:

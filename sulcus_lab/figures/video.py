@@ -26,19 +26,11 @@ import pandas as pd  # noqa: E402
 from analysis.beads import ScarProfile  # noqa: E402
 from analysis.caustic import MeasuredHistory  # noqa: E402
 from analysis.highspeed import GrowthResult  # noqa: E402
-from sulcus_lab.io.atomic import atomic_path  # noqa: E402
+from sulcus_lab.figures.save import save_figure  # noqa: E402
 
 
 def _save(fig, path: str | Path, formats: Sequence[str]) -> list[Path]:
-    path = Path(path)
-    out = []
-    for fmt in formats:
-        final = path.with_suffix("." + fmt)
-        with atomic_path(final) as tmp:
-            fig.savefig(tmp, format=fmt, dpi=150, bbox_inches="tight")
-        out.append(final)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, formats=formats)
 
 
 def raster_history_figure(
