@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from sulcus_lab.cli.options import add_out_option
 from sulcus_lab.progress import progress_bar
@@ -50,7 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from sulcus_lab.compare.comparison import compare_folder, default_out
+    from sulcus_lab.compare.comparison import compare_folder
     from sulcus_lab.errors import PipelineInputError
 
     if args.n_rays < 16:
@@ -61,17 +63,9 @@ def run(args: argparse.Namespace) -> int:
         return run_compare(args)
     if args.sim is None:
         raise PipelineInputError("compare: give --sim branches.h5 (or --dynamics)")
-    with progress_bar("ray-tracing states", enabled=not args.no_progress) as bar:
-        result = compare_folder(
-            args.dir,
-            args.sim,
-            B=args.B,
-            n_rays=args.n_rays,
-            blur_mm=args.blur_mm,
-            out_dir=args.out,
-            pdf=args.pdf,
-            progress=lambda i, n: bar(i, n, ""),
-        )
+    result = traced_comparison(
+        args, "ray-tracing states", compare_folder, args.sim, B=args.B
+    )
     s = result.summary
     print(
         json.dumps(
@@ -102,6 +96,37 @@ def run(args: argparse.Namespace) -> int:
             default=float,
         )
     )
-    out = args.out or default_out(args.dir)
-    print(f"wrote {out / 'comparison.json'} in {result.elapsed_s:.1f} s")
+    print_written(args, "comparison.json", result.elapsed_s)
     return 0
+
+
+def traced_comparison(
+    args: argparse.Namespace,
+    label: str,
+    compare: Callable[..., Any],
+    source: Path,
+    **options: Any,
+) -> Any:
+    """``compare(DIR, source, ...)`` with the options both comparisons take
+    (``--n-rays``, ``--blur-mm`` in mm, ``--out``, ``--pdf``) and ``options``, under a
+    progress bar named ``label`` (none with ``--no-progress``)."""
+    with progress_bar(label, enabled=not args.no_progress) as bar:
+        return compare(
+            args.dir,
+            source,
+            n_rays=args.n_rays,
+            blur_mm=args.blur_mm,
+            out_dir=args.out,
+            pdf=args.pdf,
+            progress=lambda i, n: bar(i, n, ""),
+            **options,
+        )
+
+
+def print_written(args: argparse.Namespace, name: str, elapsed_s: float) -> None:
+    """The last line of a comparison: the file ``name`` written in its output folder
+    (``--out``, else ``DIR/processed/compare``) and the wall time (s)."""
+    from sulcus_lab.compare.comparison import default_out
+
+    out = args.out or default_out(args.dir)
+    print(f"wrote {out / name} in {elapsed_s:.1f} s")

@@ -212,22 +212,12 @@ def run(
 def run_compare(args: argparse.Namespace) -> int:
     """``compare DIR --dynamics traj.h5`` (:func:`sulcus_lab.pipeline.dynamics.
     compare_dynamics`): prints the fitted time scale, λ and the residual."""
-    from sulcus_lab.compare.comparison import default_out
+    from sulcus_lab.cli.commands.compare import print_written, traced_comparison
     from sulcus_lab.pipeline.dynamics import compare_dynamics
-    from sulcus_lab.progress import progress_bar
 
     if args.sim is not None:
         raise PipelineInputError("compare: give --sim or --dynamics, not both")
-    with progress_bar("ray-tracing the flow", enabled=not args.no_progress) as bar:
-        s = compare_dynamics(
-            args.dir,
-            args.dynamics,
-            n_rays=args.n_rays,
-            blur_mm=args.blur_mm,
-            out_dir=args.out,
-            pdf=args.pdf,
-            progress=lambda i, n: bar(i, n, ""),
-        )
+    s = traced_comparison(args, "ray-tracing the flow", compare_dynamics, args.dynamics)
     f = s["time_scale_fit"]
     head = {
         "tau_s": f.get("tau_s"),
@@ -239,6 +229,5 @@ def run_compare(args: argparse.Namespace) -> int:
         "beta_depth_stderr": s["beta_depth_stderr"],
     }
     print(json.dumps(head, indent=1, default=float))
-    out = args.out or default_out(args.dir)
-    print(f"wrote {out / 'dynamics_comparison.json'} in {s['elapsed_s']:.1f} s")
+    print_written(args, "dynamics_comparison.json", s["elapsed_s"])
     return 0
