@@ -191,9 +191,10 @@ def test_force_fit_recovers_scale_and_offset_within_two_standard_errors(twin):
 
 
 def test_fit_force_command_with_the_truths_model_curve(twin, tmp_path):
-    # `sulcus-lab fit-force DIR --model curve.csv` (its own, temporary loading-branch
-    # reader, sulcus_lab.compare.measured.measured_loading_curve): the same compression
-    # steps as the processed folder, and the truth within two standard errors
+    # `sulcus-lab fit-force DIR --model curve.csv` (the measured force of
+    # sulcus_lab.compare.measured.measured_force, here the processed results.h5): the
+    # same compression steps as the processed folder, and the truth within two
+    # standard errors
     from sulcus_lab.cli.app import main
 
     fm = twin["truth"]["force_model"]
