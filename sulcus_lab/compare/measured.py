@@ -10,6 +10,7 @@ same analysis run in memory on a folder that was not, through one conversion.
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -87,8 +88,10 @@ def measured_force(
 
     1. ``results`` (the tree of ``processed/results.h5`` already read, as
        :func:`sulcus_lab.io.hdf5.read_h5` returns it);
-    2. ``exp_dir/processed/results.h5`` when the folder was processed (the tables
-       ``force/force_gap`` and ``force/events`` that ``process`` stored);
+    2. ``exp_dir/processed/results.h5`` when the folder was processed from its
+       present ``experiment.toml`` and force log (their SHA-256 in the file's
+       provenance; :func:`_made_from`): the tables ``force/force_gap`` and
+       ``force/events`` that ``process`` stored;
     3. otherwise the force-log analysis of ``process``
        (:func:`sulcus_lab.pipeline.process.prepare`) run in memory on ``exp_dir``
        (nothing is written).
@@ -103,7 +106,9 @@ def measured_force(
             from sulcus_lab.io.hdf5 import read_h5
             from sulcus_lab.pipeline.results import EXPECTED
 
-            results = read_h5(stored, EXPECTED)
+            tree = read_h5(stored, EXPECTED)
+            if _made_from(tree, Path(exp_dir)):
+                results = tree
     if results is not None:
         return _measured(*_stored_tables(results))
     if exp_dir is None:
@@ -137,6 +142,24 @@ def measured_loading_curve(
     """Measured compression branch of a folder: ``(gap_mm, force_N, std_N)`` (see
     :meth:`MeasuredForce.compression_branch`)."""
     return compression_points(measured_force(exp_dir), exp_dir)
+
+
+def _made_from(results: Mapping[str, Any], root: Path) -> bool:
+    """Whether the provenance of ``results`` records the present ``experiment.toml``
+    and force log of ``root`` (same file names, same SHA-256): an older
+    ``results.h5`` is not read, the folder's force log is analysed instead."""
+    from analysis.config import load_experiment
+    from analysis.folder import inventory
+    from sulcus_lab.io.provenance import file_sha256
+
+    prov = json.loads(results.get("attrs", {}).get("provenance", "{}"))
+    recorded = {Path(k).name: v for k, v in prov.get("inputs", {}).items()}
+    toml = root / "experiment.toml"
+    log = inventory(root, load_experiment(root)).force
+    return all(
+        f is not None and f.is_file() and recorded.get(f.name) == file_sha256(f)
+        for f in (toml, log)
+    )
 
 
 def _stored_tables(results: Mapping[str, Any]) -> tuple[pd.DataFrame, pd.DataFrame]:
