@@ -133,6 +133,36 @@ def test_synthetic_folder_with_a_cycle_without_event(tmp_path):
     assert c0["min_gap_mm"] == pytest.approx(SPEC.gap0_mm - 4 * 0.2)
 
 
+def test_measured_force_reads_the_processed_tables_only_when_made_from_the_folder(
+    tmp_path, monkeypatch
+):
+    # one reader of the measured force (compare, fit-force): the in-memory analysis
+    # of an unprocessed folder and the tables `process` stored are the same to the
+    # last bit; an edited folder is analysed again, not read from its results.h5
+    import pandas as pd
+
+    from sulcus_lab.compare import measured
+
+    folder, syn = synthetic_folder(tmp_path)
+    runs = []
+    analyse = measured._processed_tables
+    monkeypatch.setattr(
+        measured, "_processed_tables", lambda root: runs.append(root) or analyse(root)
+    )
+    before = measured.measured_force(folder)
+    assert len(runs) == 1
+    assert before.events["step"].tolist() == [syn.events[0]["step"]]
+    process_folder(folder, progress=False, say=lambda m: None)
+    stored = measured.measured_force(folder)
+    assert len(runs) == 1  # read from processed/results.h5
+    pd.testing.assert_frame_equal(stored.curve, before.curve, check_exact=True)
+    pd.testing.assert_frame_equal(stored.events, before.events, check_exact=True)
+    toml = folder / "experiment.toml"
+    toml.write_text(toml.read_text() + "# edited after processing\n")
+    measured.measured_force(folder)
+    assert len(runs) == 2
+
+
 def test_skipped_force_analysis_without_a_log(tmp_path):
     # no log and no [force] section: the analysis is skipped (a named but absent
     # log is an error, see test_named_but_absent_force_log_*)
