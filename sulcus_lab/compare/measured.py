@@ -88,10 +88,10 @@ def measured_force(
 
     1. ``results`` (the tree of ``processed/results.h5`` already read, as
        :func:`sulcus_lab.io.hdf5.read_h5` returns it);
-    2. ``exp_dir/processed/results.h5`` when the folder was processed from its
-       present ``experiment.toml`` and force log (their SHA-256 in the file's
-       provenance; :func:`_made_from`): the tables ``force/force_gap`` and
-       ``force/events`` that ``process`` stored;
+    2. ``exp_dir/processed/results.h5`` when it can be read and the folder was
+       processed from its present ``experiment.toml`` and force log (their SHA-256
+       in the file's provenance; :func:`_made_from`): the tables
+       ``force/force_gap`` and ``force/events`` that ``process`` stored;
     3. otherwise the force-log analysis of ``process``
        (:func:`sulcus_lab.pipeline.process.prepare`) run in memory on ``exp_dir``
        (nothing is written).
@@ -101,14 +101,7 @@ def measured_force(
     the tables are equal to the last bit whichever is read (gaps in mm, forces in N).
     """
     if results is None and exp_dir is not None:
-        stored = Path(exp_dir) / "processed" / "results.h5"
-        if stored.is_file():
-            from sulcus_lab.io.hdf5 import read_h5
-            from sulcus_lab.pipeline.results import EXPECTED
-
-            tree = read_h5(stored, EXPECTED)
-            if _made_from(tree, Path(exp_dir)):
-                results = tree
+        results = _current_results(Path(exp_dir))
     if results is not None:
         return _measured(*_stored_tables(results))
     if exp_dir is None:
@@ -142,6 +135,22 @@ def measured_loading_curve(
     """Measured compression branch of a folder: ``(gap_mm, force_N, std_N)`` (see
     :meth:`MeasuredForce.compression_branch`)."""
     return compression_points(measured_force(exp_dir), exp_dir)
+
+
+def _current_results(root: Path) -> dict[str, Any] | None:
+    """The tree of ``root/processed/results.h5`` when it can be read and was made
+    from the folder's present inputs (:func:`_made_from`), else None."""
+    stored = root / "processed" / "results.h5"
+    if not stored.is_file():
+        return None
+    from sulcus_lab.io.hdf5 import read_h5
+    from sulcus_lab.pipeline.results import EXPECTED
+
+    try:
+        tree = read_h5(stored, EXPECTED)
+    except PipelineInputError:  # unreadable: the force log is analysed instead
+        return None
+    return tree if _made_from(tree, root) else None
 
 
 def _made_from(results: Mapping[str, Any], root: Path) -> bool:
