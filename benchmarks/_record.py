@@ -44,7 +44,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from sulcus_lab.io.atomic import atomic_file, atomic_path
+from sulcus_lab.io.atomic import atomic_file
 from sulcus_lab.io.provenance import git_commit, machine, versions
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -180,11 +180,11 @@ def write_json(
 
 def save_figure(fig: Any, path: str | os.PathLike[str], **savefig: Any) -> Path:
     """Save a matplotlib figure to ``path`` atomically (format from the suffix),
-    then close it; returns the path."""
-    import matplotlib.pyplot as plt
+    then close it; returns the path (:func:`sulcus_lab.figures.save.write_figure`;
+    ``bbox_inches="tight"`` crops to the drawing)."""
+    from sulcus_lab.figures.save import write_figure
 
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format=path.suffix.lstrip(".") or "png", **savefig)
-    plt.close(fig)
-    return path
+    tight = savefig.pop("bbox_inches", None) == "tight"
+    if savefig.keys() - {"dpi"}:
+        raise TypeError(f"save_figure: unexpected options {sorted(savefig)}")
+    return write_figure(fig, path, dpi=savefig.get("dpi", 150), tight=tight)
