@@ -36,8 +36,8 @@ identified (n, family) against the exact root of its n and family.
 
 Writes ``benchmarks/results/beam.json`` (spectrum, crossover),
 ``beam_branches.json`` (branches), ``beam_order.json`` (order) or
-``beam_accumulation.json`` (accumulation), each with the
-command line, machine, versions, load average before and after, and
+``beam_accumulation.json`` (accumulation), each with the provenance of
+``benchmarks/_record.py`` (command line, commit, machine, versions, load average), and
 ``beam_spectrum.png`` / ``beam_branches.png``.
 """
 
@@ -46,20 +46,17 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import shlex
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import scipy.optimize as so
+from _record import Run, save_figure
 
 from solver.scenes.beam import dispersion as dsp
 from solver.scenes.beam.spectrum import straight_spectrum
 from solver.scenes.strip import T_POINT_STRAIN
-from sulcus_lab.io.atomic import atomic_file, atomic_path
-from sulcus_lab.io.provenance import machine, versions
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
@@ -332,9 +329,7 @@ def plot_branches(path: Path, runs: list[dict]) -> None:
     ax2.set_ylabel("end strain Δ/L")
     ax2.legend(fontsize=7)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def plot(path: Path, record: dict) -> None:
@@ -402,9 +397,7 @@ def plot(path: Path, record: dict) -> None:
     ax2.set_title("accumulation at the Biot strain (x: FE)")
     ax2.legend(fontsize=7)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -430,56 +423,32 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    t0 = time.perf_counter()
-    record = {
-        "command": shlex.join(["python", "benchmarks/beam.py",
-                               *(sys.argv[1:] if argv is None else argv)]),
-        "machine": machine(),
-        "versions": versions(),
-        "load_average_before": list(os.getloadavg()),
+    run = Run.start(__file__, argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    # parts with a record of their own: (record key, file, compute, chart)
+    alone = {
+        "accumulation": ("accumulation_fe", "beam_accumulation", lambda: [
+            accumulation_fe(a, args.modes, args.levels - 1, 0.458)
+            for a in args.aspects], None),
+        "order": ("order", "beam_order",
+                  lambda: order_crossover(2.0, 3.0, args.B, 1.0 / 128), None),
+        "branches": ("branches", "beam_branches",
+                     lambda: branches_record(args.ladder, args.B), plot_branches),
     }  # fmt: skip
-    if "accumulation" in args.part:
+    for part, (field, name, compute, chart) in alone.items():
+        if part not in args.part:
+            continue
         if len(args.part) > 1:
-            print(
-                "--part accumulation: run it on its own (its own record)",
-                file=sys.stderr,
-            )
+            print(f"--part {part}: run it on its own (its own record)",
+                  file=sys.stderr)  # fmt: skip
             return 2
-        record["accumulation_fe"] = [
-            accumulation_fe(a, args.modes, args.levels - 1, 0.458) for a in args.aspects
-        ]
-        record["load_average_after"] = list(os.getloadavg())
-        record["wall_time_s"] = time.perf_counter() - t0
-        args.out.mkdir(parents=True, exist_ok=True)
-        with atomic_file(args.out / "beam_accumulation.json") as fh:
-            json.dump(record, fh, indent=1, default=float)
+        record = {field: compute()}
+        run.write_json(args.out / f"{name}.json", record)
+        if chart is not None:
+            chart(args.out / f"{name}.png", record[field])
+        print(json.dumps(record[field], indent=1, default=float)[:2000])
         return 0
-    if "order" in args.part:
-        if len(args.part) > 1:
-            print("--part order: run it on its own (its own record)", file=sys.stderr)
-            return 2
-        record["order"] = order_crossover(2.0, 3.0, args.B, 1.0 / 128)
-        record["load_average_after"] = list(os.getloadavg())
-        record["wall_time_s"] = time.perf_counter() - t0
-        args.out.mkdir(parents=True, exist_ok=True)
-        with atomic_file(args.out / "beam_order.json") as fh:
-            json.dump(record, fh, indent=1, default=float)
-        print(json.dumps(record["order"], indent=1, default=float))
-        return 0
-    if "branches" in args.part:
-        if len(args.part) > 1:
-            print(
-                "--part branches: run it on its own (its own record)", file=sys.stderr
-            )
-            return 2
-        record["branches"] = branches_record(args.ladder, args.B)
-        record["load_average_after"] = list(os.getloadavg())
-        record["wall_time_s"] = time.perf_counter() - t0
-        args.out.mkdir(parents=True, exist_ok=True)
-        with atomic_file(args.out / "beam_branches.json") as fh:
-            json.dump(record, fh, indent=1, default=float)
-        plot_branches(args.out / "beam_branches.png", record["branches"])
-        return 0
+    record: dict = {}
     if "spectrum" in args.part:
         record["spectrum"] = [
             spectrum_record(a, args.modes, args.levels) for a in args.aspects
@@ -488,19 +457,10 @@ def main(argv: list[str] | None = None) -> int:
     if "crossover" in args.part:
         lv = list(range(max(0, args.levels - 2), args.levels))
         record["crossover"] = crossover(lv, 1)
-    record["load_average_after"] = list(os.getloadavg())
-    record["wall_time_s"] = time.perf_counter() - t0
-    args.out.mkdir(parents=True, exist_ok=True)
-    with atomic_file(args.out / "beam.json") as fh:
-        json.dump(record, fh, indent=1)
+    run.write_json(args.out / "beam.json", record)
     if "spectrum" in args.part:
         plot(args.out / "beam_spectrum.png", record)
-    print(
-        json.dumps(
-            {k: record[k] for k in ("crossover", "wall_time_s") if k in record},
-            indent=1,
-        )
-    )
+    print(json.dumps(record.get("crossover"), indent=1, default=float))
     return 0
 
 

@@ -33,12 +33,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shlex
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from _record import Run
 
 from solver.flow.strip_flow import (
     flow_problem_from_restart,
@@ -48,7 +47,6 @@ from solver.flow.strip_flow import (
 from solver.scenes import strip
 from sulcus_lab.io.atomic import atomic_file
 from sulcus_lab.io.jsonable import jsonable
-from sulcus_lab.io.provenance import machine, versions
 from sulcus_lab.pipeline.dynamics import analyse_flow
 
 HERE = Path(__file__).resolve().parent
@@ -245,21 +243,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dt0", type=float, default=1e-6)
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args(argv)
-    t0 = time.perf_counter()
-    load0 = list(os.getloadavg())
+    run = Run.start(__file__, argv)
     body = {"family": family, "speed": speed, "sample-a": sample_a}[args.part](args)
     record = {
-        "command": shlex.join(
-            [
-                "python",
-                "benchmarks/dynamics.py",
-                *(sys.argv[1:] if argv is None else argv),
-            ]
-        ),
-        "machine": machine(),
-        "versions": versions(),
-        "load_average_before": load0,
-        "load_average_after": list(os.getloadavg()),
         "mesh": "quick (strip.quick_mesh)",
         "flow": {
             "d_delta": args.d_delta,
@@ -270,20 +256,18 @@ def main(argv: list[str] | None = None) -> int:
             "time_unit": "eta L_s^2/mu0",
         },  # fmt: skip
         **body,
-        "wall_time_s": time.perf_counter() - t0,
     }
     args.out.mkdir(parents=True, exist_ok=True)
     name = {"family": "dynamics", "speed": "dynamics_speed"}.get(
         args.part, "dynamics_sample_a"
     )
-    with atomic_file(args.out / f"{name}.json") as fh:
-        json.dump(jsonable(record), fh, indent=1)
+    run.write_json(args.out / f"{name}.json", jsonable(record))
     (args.out / "dynamics.partial.json").unlink(missing_ok=True)
     if args.part == "family":
         plot_family(args.out / "dynamics.png", record)
     elif args.part == "speed":
         plot_speed(args.out / "dynamics_speed.png", record)
-    print(f"wrote {args.out / (name + '.json')} in {record['wall_time_s']:.0f} s")
+    print(f"wrote {args.out / (name + '.json')}")
     return 0
 
 

@@ -42,13 +42,10 @@ def test_quick_outputs_go_aside_and_recorded_files_come_back(tmp_path):
 # --- the benchmarks' record writer (benchmarks/_record.py) ----------------------------
 
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
-#: scripts the lead maintains (they adopt _record later) and the doc generator
-# scripts that write their records (command line, machine, versions) with their own
-# code, not yet through _record
+#: the doc generator: it writes docs/results.md from the records (its own --check),
+# not a record of its own
 NOT_YET = {
     "make_results_doc.py",
-    "beam.py",
-    "dynamics.py",
 }
 
 
