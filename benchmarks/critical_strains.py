@@ -15,6 +15,9 @@ the size is alpha r, so alpha — not h_min — sets its resolution. Cells:
 * kappa ladder 10, 30, 100 at alpha = 0.3, 0.15, 0.075: the augmentation is
   consistent only in the limit (J = 1 holds weakly on P2/P1), so its effect — the
   spread on the finest grading where it was measured — is part of the budget;
+* h_min l_r/10, /20, /40 (the strain is read at X = 0, where the elements are h_min):
+  the fold strains of the T-point cells below (alpha 0.3, kappa 10, ds_max 0.3),
+  observed order and Richardson limit, the error in the budget;
 * element p2b-p1dg (P2 + bubble / discontinuous P1, no augmentation) at alpha = 0.3
   and 0.15:
   it enters the budget only if it folds near the others (a fold more than 10 times
@@ -279,12 +282,28 @@ def ladder_analysis(cells: list[dict], B: float) -> dict:
     out["p2b_p1dg"] = e
     if e is not None and s[0] is not None:
         out["element_difference"] = e - s[0]
+    # the near field: the strain is read at X = 0, where the mesh is h_min; the
+    # T-point cells (alpha 0.3, kappa 10, ds_max 0.3) give its h_min ladder
+    hs = [
+        next((c["fold_strain"] for c in cells if c.get("kind") == "tpoint"
+              and c["B"] == B and c["ds_max"] == 0.3 and c["h_min_factor"] == f
+              and c.get("fold_strain") is not None), None)
+        for f in TPOINT_H
+    ]  # fmt: skip
+    out["h_min_ladder"] = hs
+    rich = _richardson(hs)
+    h_known = [v for v in hs if v is not None]
+    if rich:
+        out["h_min_order"], out["h_min_error"] = rich["order"], rich["error"]
+    elif len(h_known) >= 2:
+        out["h_min_error"] = abs(h_known[-1] - h_known[-2])
     if "limit" in out:
-        # the budget: far-field (alpha) discretization and the augmentation's
-        # effect; the unaugmented element enters only if its fold is the same
-        # branch point (a fold far away is a spurious discrete instability of the
-        # pair, not an error bar: reported, excluded)
-        budget = [out["mesh_error"], out.get("kappa_spread", 0.0)]
+        # the budget: far-field (alpha) and near-field (h_min) discretization and
+        # the augmentation's effect; the unaugmented element enters only if its
+        # fold is the same branch point (a fold far away is a spurious discrete
+        # instability of the pair, not an error bar: reported, excluded)
+        budget = [out["mesh_error"], out.get("kappa_spread", 0.0),
+                  out.get("h_min_error", 0.0)]  # fmt: skip
         ed = out.get("element_difference")
         spurious = ed is not None and abs(ed) > 10 * max(budget)
         out["element_spurious"] = bool(spurious)
