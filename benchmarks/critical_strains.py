@@ -102,13 +102,16 @@ def key(c: dict) -> str:
 
 
 def run_tpoint_cell(c: dict) -> dict:
-    """One continuation through the loading fold to just past the T point."""
+    """One continuation through the loading fold to just past the T point (the
+    first step the scene's, or ds_max where that is smaller)."""
     from solver.scenes import strip
+    from solver.scenes.strip import StripParams
 
     t0 = time.perf_counter()
     br = strip.trace_strip(
         c["B"], alpha=c["alpha"], kappa=c["kappa"], element=c["element"],
-        ds_max=c["ds_max"], h_min_factor=c["h_min_factor"],
+        ds=min(StripParams.ds, c["ds_max"]), ds_max=c["ds_max"],
+        h_min_factor=c["h_min_factor"],
         stop_past_unloading=TPOINT_MARGIN, keep_restart=False,
         max_wall_s=4 * 3600.0, max_steps=5000,
     )  # fmt: skip
