@@ -32,7 +32,9 @@ eps_s(Delta_T) the smooth (top) branch's strain at X = 0 there (fixed-Delta Newt
 Ladders: ds_max 1, 0.3, 0.1, 0.03 at h_min = l_r/10 (the located corners make Delta_T
 a property of the branch, not of the step), and contact-node density h_min = l_r/10,
 /20, /40 at ds_max 0.3 (observed order and Richardson limit in h_min as for alpha);
-the B -> 0 limits of the finest cells by ``strip.extrapolate_B`` (exponent estimated).
+the B -> 0 limits of the finest cells by ``strip.extrapolate_B`` (exponent estimated),
+read a second way by the geometric (Aitken) limit of the last three decades; their
+difference enters the total error as the extrapolation's model error.
 
 Every cell is recorded as soon as it ends, with its wall time, unknowns, the command
 and the code's commit. A re-run skips recorded cells (the study is hours long on 2
@@ -149,6 +151,15 @@ def _richardson(v: list) -> dict:
             "note": "not converging monotonically: error = sum of changes"}  # fmt: skip
 
 
+def _aitken(v: list[float]) -> float | None:
+    """The limit of v0, v1, v2 with a constant ratio of successive changes:
+    v2 - (v2 - v1)^2 / ((v2 - v1) - (v1 - v0)); None if the changes do not shrink."""
+    d1, d2 = v[1] - v[0], v[2] - v[1]
+    if d1 == d2 or abs(d2) >= abs(d1) or d1 * d2 <= 0:
+        return None
+    return v[2] - d2 * d2 / (d2 - d1)
+
+
 def tpoint_analysis(cells: list[dict]) -> dict:
     """Per B: the step-size spread of Delta_T and of eps_s(Delta_T), the h_min
     ladder's order and limit; over B: the limits B -> 0 (exponent estimated)."""
@@ -204,7 +215,25 @@ def tpoint_analysis(cells: list[dict]) -> dict:
             ex = strip.extrapolate_B(Bs, vals)
             worst = max((r[what]["error_budget"] or 0.0) for r in per_B)
             ex["discretization_budget"] = worst
-            ex["total_error"] = math.hypot(ex.get("stderr") or 0.0, worst)
+            # a second reading of the same data: the geometric (Aitken) limit of
+            # the last three decades, which assumes only a constant ratio of
+            # successive changes there; the two readings' difference is the
+            # extrapolation's model error
+            order = sorted(zip(Bs, vals, strict=True), reverse=True)
+            geo = _aitken([v for _, v in order[-3:]]) if len(order) >= 3 else None
+            ex["geometric_last3"] = geo
+            v_ord = [v for _, v in order]
+            ex["change_ratios"] = [
+                abs((v_ord[i + 1] - v_ord[i]) / (v_ord[i + 2] - v_ord[i + 1]))
+                for i in range(len(v_ord) - 2)
+                if v_ord[i + 2] != v_ord[i + 1]
+            ]
+            ex["model_spread"] = (
+                abs(geo - ex["limit"]) if geo is not None and ex.get("limit") else 0.0
+            )
+            ex["total_error"] = math.sqrt(
+                (ex.get("stderr") or 0.0) ** 2 + worst**2 + ex["model_spread"] ** 2
+            )
             out[f"{what}_limit"] = ex
     out["half_space_strain"] = HALF_SPACE_EPS_C
     out["literature_strain"] = 0.354
