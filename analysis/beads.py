@@ -394,8 +394,14 @@ def scar_width_profile(
                        mm_per_px)  # fmt: skip
     tilt = float(np.degrees(np.arctan(slope)))
     found = int((out["width_mm"] > 0).sum())
+    if bead_radius_px is None:
+        size = f"of radius {radius:.2f} px (measured)"
+    elif radius == 0:
+        size = "(width between bead centres, no radius subtracted)"
+    else:
+        size = f"of radius {radius:.2f} px (given)"
     message = (
-        f"{len(beads)} beads of radius {radius:.2f} px,"
+        f"{len(beads)} beads {size},"
         f" {rho / mm_per_px**2:.2f} per mm^2 outside the scar;"
         f" scar tilted {tilt:.2f} deg; a significant band in {found} of"
         f" {int(out['width_mm'].notna().sum())} windows on the sample"
