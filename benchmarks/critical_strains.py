@@ -19,10 +19,12 @@ the size is alpha r, so alpha — not h_min — sets its resolution. Cells:
   the fold strains of the T-point cells below (alpha 0.3, kappa 10, ds_max 0.3),
   observed order and Richardson limit, the error in the budget;
 * element p2b-p1dg (P2 + bubble / discontinuous P1, no augmentation) at alpha = 0.3
-  and 0.15:
-  it enters the budget only if it folds near the others (a fold more than 10 times
-  the other budget terms away is a spurious discrete instability of that pair; it is
-  reported as ``element_spurious``).
+  and 0.15, compared with p2p1-aug on the finest grading where both ran: it enters
+  the budget only if it folds near the others there (a fold more than 10 times the
+  other budget terms away is a spurious discrete instability of that pair; it is
+  reported as ``element_spurious``). Measured: at alpha = 0.3 it folds far too early
+  (strain 0.42 at B = 1e-10), at alpha = 0.15 next to p2p1-aug — the far field of
+  alpha = 0.3 is too coarse for the unaugmented pair, not the pair itself unstable.
 
 The T point (``--cells tpoint``, at B = 1e-8 ... 1e-12): the S-curve traced through
 the loading fold and up the self-contacting branch with every corner located one
@@ -310,10 +312,15 @@ def ladder_analysis(cells: list[dict], B: float) -> dict:
         out["kappa_spread_alpha"] = a_fine
     es = [get(a, 0.0, "p2b-p1dg") for a in ELEMENT_ALPHAS]
     out["p2b_p1dg_by_alpha"] = es
-    e = es[0]
-    out["p2b_p1dg"] = e
-    if e is not None and s[0] is not None:
-        out["element_difference"] = e - s[0]
+    out["p2b_p1dg"] = es[0]
+    # the element pair's difference on the finest grading where both were computed
+    # (p2p1-aug at kappa = 10 from the alpha ladder)
+    pairs = [(a, e, get(a)) for a, e in zip(ELEMENT_ALPHAS, es, strict=True)
+             if e is not None and get(a) is not None]  # fmt: skip
+    if pairs:
+        a_e, e, ref = min(pairs)
+        out["element_difference"] = e - ref
+        out["element_alpha"] = a_e
     # the near field: the strain is read at X = 0, where the mesh is h_min; the
     # T-point cells (alpha 0.3, kappa 10, ds_max 0.3) give its h_min ladder
     hs = [
