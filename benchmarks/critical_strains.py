@@ -23,8 +23,8 @@ the size is alpha r, so alpha — not h_min — sets its resolution. Cells:
   the budget only if it folds near the others there (a fold more than 10 times the
   other budget terms away is a spurious discrete instability of that pair; it is
   reported as ``element_spurious``). Measured: at alpha = 0.3 it folds far too early
-  (strain 0.42 at B = 1e-10), at alpha = 0.15 next to p2p1-aug — the far field of
-  alpha = 0.3 is too coarse for the unaugmented pair, not the pair itself unstable.
+  at B = 1e-10 and 1e-12; at alpha = 0.15 next to p2p1-aug at B = 1e-10 but still far
+  too early at 1e-12: the unaugmented pair needs a finer far field the smaller B.
 
 The T point (``--cells tpoint``, at B = 1e-8 ... 1e-12): the S-curve traced through
 the loading fold and up the self-contacting branch with every corner located one
