@@ -366,7 +366,8 @@ def _chart(record: dict, path: Path) -> None:
     for an in record["analysis"]:
         B = an["B"]
         rows = [c for c in record["cells"] if c["B"] == B and c["kappa"] == 10.0
-                and c["element"] == "p2p1-aug" and c.get("fold_strain")]  # fmt: skip
+                and c["element"] == "p2p1-aug" and c.get("fold_strain")
+                and c.get("kind") != "tpoint"]  # fmt: skip
         rows.sort(key=lambda c: -c["alpha"])
         a1.plot([c["alpha"] for c in rows], [c["fold_strain"] for c in rows], "o-",
                 label=f"B = {B:g}")  # fmt: skip
