@@ -57,8 +57,6 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from _record import Run, load_average, save_figure
-
 ROOT = Path(__file__).resolve().parents[1]
 BIOT = 1.0 - 0.5436890127
 HALF_SPACE_EPS_C = 0.35247  # the project's half-space value (+- 0.0002)
@@ -358,6 +356,7 @@ def ladder_analysis(cells: list[dict], B: float) -> dict:
 
 def _chart(record: dict, path: Path) -> None:
     import matplotlib
+    from _record import save_figure
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -412,6 +411,10 @@ def main(argv: list[str] | None = None) -> int:
         run = run_tpoint_cell if c.get("kind") == "tpoint" else run_cell
         print(json.dumps(run(c), default=float))
         return 0
+    # (imported here: the analysis functions above load without benchmarks/ on
+    # sys.path, e.g. in tests)
+    from _record import Run, load_average
+
     run = Run.start(__file__, argv)
     kinds = args.cells or ["alpha", "kappa", "element"]
     if "tpoint" in kinds and len(kinds) > 1:

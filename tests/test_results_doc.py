@@ -203,7 +203,8 @@ def test_format_value(value, spec, shown):
 def _solver_records(folder: Path) -> None:
     """Records shaped like benchmarks/solver_speed.py, solver_speed_scenes.py and
     critical_strains.py write them (one failed case, one incomplete ladder)."""
-    diff = {"fold_Delta": 0.0, "fold_strain": 0.0, "same_event_kinds": True}
+    diff = {"fold_Delta": 0.0, "fold_strain": 0.0, "same_event_kinds": True,
+            "same_events": True}
     cases = [
         {"B": 1e-7, "solver": "superlu-colamd", "mesh": "10", "unknowns": 7291,
          "wall_s": 300.0, "factorizations_per_point": 3.5,
@@ -219,11 +220,13 @@ def _solver_records(folder: Path) -> None:
         {"B": 1e-7, "mesh": "10", "solver": "pardiso", "wall_s": 100.0,
          "speedup_vs_baseline": 3.0,
          "difference_from_baseline": {"fold_Delta": 2e-9, "fold_strain": -3e-8,
-                                      "same_event_kinds": True}},
+                                      "same_event_kinds": True,
+                                      "same_events": True}},
         {"B": 1e-7, "mesh": "10", "solver": "superlu", "wall_s": None,
          "speedup_vs_baseline": None,
          "difference_from_baseline": {"fold_Delta": None, "fold_strain": None,
-                                      "same_event_kinds": False}},
+                                      "same_event_kinds": False,
+                                      "same_events": False}},
     ]  # fmt: skip
     speed = {"baseline": "superlu-colamd", "comparison": comparison, "cases": cases}
     _write(folder, "solver_speed.json", speed)
@@ -266,7 +269,10 @@ def test_solver_sections_fill_from_records_shaped_like_the_scripts(tmp_path):
     assert "| biot | 9.0 | 3.0 | 3.00× |" in text
     assert "| halfspace | — | — | —× |" in text
     assert "| 1e-10 | 0.45280 / 0.45300 / 0.45310 | 1.00 | 0.45320 | 0.00060 |" in text
-    assert "| 1e-12 | 0.45120 / — / — | — | — | — | — | — / — / — | — |" in text
+    assert (
+        "| 1e-12 | 0.45120 / — / — | — | — | — | — | — / — / — | — / — / — "
+        "| — / — / — (—) | — / — |"
+    ) in text
     # the T point: Delta_T 0.40120, 0.40160, 0.40170 for h_min = l_r/10, /20, /40:
     # changes 4e-4 then 1e-4, order 2, limit 0.40170 + 1e-4/3
     assert (
