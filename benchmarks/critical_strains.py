@@ -57,6 +57,8 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from solver.extrapolation import three_point_limit
+
 ROOT = Path(__file__).resolve().parents[1]
 BIOT = 1.0 - 0.5436890127
 HALF_SPACE_EPS_C = 0.35247  # the project's half-space value (+- 0.0002)
@@ -139,25 +141,18 @@ def run_tpoint_cell(c: dict) -> dict:
 
 
 def _richardson(v: list) -> dict:
-    """Observed order, limit and error of a ladder v(h), v(h/2), v(h/4)."""
+    """Observed order, limit and error of a ladder v(h), v(h/2), v(h/4)
+    (:func:`solver.extrapolation.three_point_limit`); where the changes do not shrink
+    monotonically, the finest value with the sum of the changes as its error."""
     if any(x is None for x in v):
         return {}
-    d1, d2 = v[0] - v[1], v[1] - v[2]
-    if d2 != 0 and d1 / d2 > 1.0:
-        p = math.log2(d1 / d2)
-        lim = v[2] + (v[2] - v[1]) / (2**p - 1)
-        return {"order": p, "limit": lim, "error": abs(lim - v[2])}
-    return {"order": None, "limit": v[2], "error": abs(d1) + abs(d2),
-            "note": "not converging monotonically: error = sum of changes"}  # fmt: skip
-
-
-def _aitken(v: list[float]) -> float | None:
-    """The limit of v0, v1, v2 with a constant ratio of successive changes:
-    v2 - (v2 - v1)^2 / ((v2 - v1) - (v1 - v0)); None if the changes do not shrink."""
-    d1, d2 = v[1] - v[0], v[2] - v[1]
-    if d1 == d2 or abs(d2) >= abs(d1) or d1 * d2 <= 0:
-        return None
-    return v[2] - d2 * d2 / (d2 - d1)
+    try:
+        lim, p = three_point_limit([1.0, 2.0, 4.0], v)
+    except ValueError:
+        note = "not converging monotonically: error = sum of changes"
+        error = abs(v[0] - v[1]) + abs(v[1] - v[2])
+        return {"order": None, "limit": v[2], "error": error, "note": note}
+    return {"order": p, "limit": lim, "error": abs(lim - v[2])}
 
 
 def tpoint_analysis(cells: list[dict]) -> dict:
@@ -220,7 +215,13 @@ def tpoint_analysis(cells: list[dict]) -> dict:
             # successive changes there; the two readings' difference is the
             # extrapolation's model error
             order = sorted(zip(Bs, vals, strict=True), reverse=True)
-            geo = _aitken([v for _, v in order[-3:]]) if len(order) >= 3 else None
+            geo = None
+            if len(order) >= 3:
+                try:  # x = 1/l_r = B^(-1/3), geometric: Aitken's delta-squared
+                    geo, _ = three_point_limit([b ** (-1 / 3) for b, _ in order[-3:]],
+                                               [v for _, v in order[-3:]])  # fmt: skip
+                except ValueError:
+                    geo = None
             ex["geometric_last3"] = geo
             v_ord = [v for _, v in order]
             ex["change_ratios"] = [
@@ -281,19 +282,11 @@ def ladder_analysis(cells: list[dict], B: float) -> dict:
 
     s = [get(a) for a in (0.3, 0.15, 0.075)]
     out: dict = {"B": B, "alpha_ladder": s}
-    if all(v is not None for v in s):
-        d1, d2 = s[0] - s[1], s[1] - s[2]
-        if d2 != 0 and d1 / d2 > 0:
-            p = math.log2(abs(d1 / d2))
-            lim = s[2] + (s[2] - s[1]) / (2**p - 1)
-            out.update(order=p, limit=lim, mesh_error=abs(lim - s[2]))
-        else:
-            out.update(
-                order=None,
-                limit=s[2],
-                mesh_error=abs(d2) + abs(d1),
-                note="non-monotone alpha ladder: error = sum of changes",
-            )
+    rich = _richardson(s)
+    if rich:
+        out.update(order=rich["order"], limit=rich["limit"], mesh_error=rich["error"])
+        if "note" in rich:
+            out["note"] = "non-monotone alpha ladder: error = sum of changes"
     ks = [get(0.3, k) for k in (10.0, 30.0, 100.0)]
     out["kappa_ladder"] = ks
     spreads = {}

@@ -851,17 +851,12 @@ class _Run:
         corner point (accepted, with its events) or None (no corner predicted, or
         not located there: the step is taken)."""
         problem, st = self.problem, self.st
-        A = p.active
         if not self.run_sets:
-            self.run_sets.add(_key(A))
-        f0 = _switch_values(problem, A, p.z, p.lam)
-        f_t = _switch_values(problem, A, p.z + p.tz, p.lam + p.tlam) - f0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s_hit = np.where(f_t < 0, np.maximum(f0, 0.0) / -f_t, np.inf)
-        j = int(np.argmin(s_hit))
-        if not s_hit[j] <= ds:
+            self.run_sets.add(_key(p.active))
+        hit = _first_hit(problem, p)
+        if hit is None or not hit[1] <= ds:
             return None
-        s_j = float(s_hit[j])
+        j, s_j, f0 = hit
         guess = (p.z + s_j * p.tz, p.lam + s_j * p.tlam)
         found = _corner_on_piece(problem, p, j, guess, f0, ds, st)
         if found is None:
@@ -938,21 +933,12 @@ class _Run:
         self.accept(q)
 
     def _fold_before_corner(self, p, q, t_old) -> None:
-        st = self.st
+        """The fold on p's piece before its corner q: q as a point of that piece
+        (its tangent ``t_old``) at its arclength along p's tangent."""
         s_q = self.problem.inner(p.tz, q.z - p.z) + p.tlam * (q.lam - p.lam)
-        fold = None
-        if st.locate_folds and s_q > 0:
-            q_old = ContinuationPoint(q.z, q.lam, t_old[0], t_old[1], p.active,
-                                      "corner", q.s, step=s_q)  # fmt: skip
-            fold = _locate_fold(self.problem, p, q_old, s_q, st.tol, st.max_iter,
-                                st.ctol, st.fold_tol)  # fmt: skip
-        if fold is not None and fold.label == "fold":
-            self.accept(fold)
-            self.event("fold", fold.lam, len(self.res.points) - 1,
-                       "located (on the piece before a corner)")  # fmt: skip
-        else:
-            self.event("fold", 0.5 * (p.lam + q.lam), len(self.res.points),
-                       "not located (on the piece before a corner)", True)  # fmt: skip
+        q_old = ContinuationPoint(q.z, q.lam, t_old[0], t_old[1], p.active, "corner",
+                                  q.s, step=s_q)  # fmt: skip
+        self._fold(p, q_old, s_q, " (on the piece before a corner)")
 
     # ------------------------------------------------------------ the new point
     def finish(self, p, c, ds, crossed, lam_min, lam_max):
@@ -980,11 +966,7 @@ class _Run:
             c.residual_history[-1], ds, c.nudged or crossed,
         )  # fmt: skip
         if reverses and not corner and not c.nudged:
-            if st.locate_folds:
-                self._fold(p, new, seg)
-            else:
-                self.event("fold", 0.5 * (p.lam + new.lam), len(self.res.points),
-                           "not located", True)  # fmt: skip
+            self._fold(p, new, seg)
         self.run_sets.clear()
         if corner:
             lam_c, detail = _corner_lam(problem, p, c.z, c.lam, c.active)
@@ -996,17 +978,22 @@ class _Run:
         self.accept(new)
         return new, lam_out
 
-    def _fold(self, p, new, seg) -> None:
+    def _fold(self, p, q, s: float, where: str = "") -> None:
+        """Record the fold between p and q (q at arclength s along p's tangent, its
+        t_lam of the other sign): located by :func:`_locate_fold` when
+        ``locate_folds`` (the fold point accepted), else at the mid lam, "not
+        located"; ``where`` is added to the detail."""
         st = self.st
-        fold = _locate_fold(self.problem, p, new, seg, st.tol, st.max_iter, st.ctol,
-                            st.fold_tol)  # fmt: skip
+        fold = None
+        if st.locate_folds and s > 0:
+            fold = _locate_fold(self.problem, p, q, s, st.tol, st.max_iter, st.ctol,
+                                st.fold_tol)  # fmt: skip
         if fold is not None:
             self.accept(fold)
-            self.event("fold", fold.lam, len(self.res.points) - 1,
-                       "located" if fold.label == "fold" else "")  # fmt: skip
+            self.event("fold", fold.lam, len(self.res.points) - 1, "located" + where)
         else:
-            self.event("fold", 0.5 * (p.lam + new.lam), len(self.res.points),
-                       "not located", True)  # fmt: skip
+            self.event("fold", 0.5 * (p.lam + q.lam), len(self.res.points),
+                       "not located" + where, True)  # fmt: skip
 
 
 def _changed(p, c) -> bool:
@@ -1110,6 +1097,24 @@ def _corner_point(problem, p, q, flip, ds):
     return pt, t_old
 
 
+def _first_hit(problem, p, only=None):
+    """The constraint (among ``only``, default all) whose value phi (affine in
+    (z, lam)) reaches 0 first along p's tangent line, and where: (index, s, the
+    values phi at p), or None when none decreases."""
+    A = p.active
+    f0 = _switch_values(problem, A, p.z, p.lam)
+    f_t = _switch_values(problem, A, p.z + p.tz, p.lam + p.tlam) - f0
+    idx = np.arange(A.size) if only is None else np.asarray(only)
+    if idx.size == 0:
+        return None
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s_hit = np.where(f_t[idx] < 0, np.maximum(f0[idx], 0.0) / -f_t[idx], np.inf)
+    j = int(np.argmin(s_hit))
+    if not np.isfinite(s_hit[j]):
+        return None
+    return int(idx[j]), float(s_hit[j]), f0
+
+
 def _locate_corner(problem, p, c, ds, st: _Settings):
     """The first corner after p on p's piece, as a point on the new piece with the
     old piece's tangent there (:func:`_corner_point`); None if it cannot be located
@@ -1121,20 +1126,12 @@ def _locate_corner(problem, p, c, ds, st: _Settings):
     p's piece, checked against every other constraint). Failing that, the piece is
     corrected one whole step first (:func:`_frozen_corner`).
     """
-    A = p.active
-    f0 = _switch_values(problem, A, p.z, p.lam)
-    f_t = _switch_values(problem, A, p.z + p.tz, p.lam + p.tlam) - f0
-    cand = np.flatnonzero(c.active != A)
+    hit = _first_hit(problem, p, np.flatnonzero(c.active != p.active))
     found = None
-    if cand.size:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s_hit = np.where(f_t[cand] < 0, np.maximum(f0[cand], 0.0) / -f_t[cand],
-                             np.inf)  # fmt: skip
-        j = int(np.argmin(s_hit))
-        if s_hit[j] <= 2.0 * ds:
-            s_j = float(s_hit[j])
-            guess = (p.z + s_j * p.tz, p.lam + s_j * p.tlam)
-            found = _corner_on_piece(problem, p, int(cand[j]), guess, f0, ds, st)
+    if hit is not None and hit[1] <= 2.0 * ds:
+        j, s_j, f0 = hit
+        guess = (p.z + s_j * p.tz, p.lam + s_j * p.tlam)
+        found = _corner_on_piece(problem, p, j, guess, f0, ds, st)
     if found is None:
         found = _frozen_corner(problem, p, ds, st)
     if found is None:

@@ -209,11 +209,15 @@ class FixedKKT:
         return self._same(self._key, key)
 
     def remember(self, key: tuple) -> None:
-        """Record ``key`` as the current factorization's, with its inertia (kept for
-        the last ``INERTIA_MEMO`` factorizations, :meth:`recall_inertia`)."""
+        """Record ``key`` as the current factorization's, with its inertia where the
+        backend reads it for free (kept for the last ``INERTIA_MEMO``
+        factorizations, :meth:`recall_inertia`)."""
         self._key = (key[0], key[1], np.array(key[2], copy=True), float(key[3]))
-        self._inertia_memo.append((self._key, self.fact.inertia()))
-        del self._inertia_memo[: -self.INERTIA_MEMO]
+        if getattr(self.fact, "cheap_inertia", False):
+            # only where reading it costs nothing (PARDISO's iparm): SuperLU's
+            # would build U at every factorization
+            self._inertia_memo.append((self._key, self.fact.inertia()))
+            del self._inertia_memo[: -self.INERTIA_MEMO]
 
     def recall_inertia(self, key: tuple) -> Inertia | None:
         """The inertia of a recent factorization of ``key`` (as :meth:`is_current`
@@ -266,6 +270,6 @@ class FixedKKT:
             self.fact.reanalyse()
             self.n_reanalyses += 1
             inn = self.fact.inertia()
-            if self._inertia_memo and self._key is not None:
+            if self._inertia_memo and self._same(self._inertia_memo[-1][0], self._key):
                 self._inertia_memo[-1] = (self._key, inn)
         return self.index_of(inn, active), inn

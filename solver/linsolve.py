@@ -211,6 +211,7 @@ class PardisoLDLT:
 
     name = "pardiso"
     MTYPE = -2
+    cheap_inertia = True  # read from iparm after every factorization
 
     def __init__(self):
         fn = _pardiso_fn()

@@ -255,6 +255,13 @@ class SkinOnState:
         self._X = X.ravel()
         self._H = sp.csr_matrix(self._P.T @ self.skin._K @ self._P)
 
+    def force_round_off(self) -> float:
+        """The floating-point floor of the skin force K x in the 2-norm (mu0 L_s per
+        L_s): eps ‖|K| |X|‖₂ with X the reference positions (a fixed scale of x).
+        K's entries grow as B/h³ on elements of size h, so the floor does too."""
+        xref = np.abs(self._P.T @ self._X)
+        return np.finfo(float).eps * float(np.linalg.norm(abs(self._H) @ xref))
+
     def positions(self, z: np.ndarray) -> np.ndarray:
         """Deformed positions x = X + u of Γ's nodes, (k, 2)."""
         return (self._X + self._P @ z).reshape(-1, 2)

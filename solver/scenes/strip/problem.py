@@ -145,16 +145,13 @@ class StripProblem:
 
         The skin force K_s x (K_s the constant skin Hessian, entries ~ B/h³ on
         elements of size h, x the positions) cancels in floating point to within
-        about eps ‖|K_s| |X|‖₂ (X the reference positions, a fixed scale): with
+        about eps ‖|K_s| |X|‖₂ (:meth:`SkinOnState.force_round_off`): with
         h_min = l_r/f, B/h³ = f³ whatever B, so the floor grows as f³ (measured:
         Newton stalls at 7e-10 ... 5e-9 on h_min = l_r/40, where this estimate is
         3.6e-9 ... 1.2e-8 for B = 1e-8 ... 1e-12; it is 6e-11 ... 2e-10 on l_r/10).
         """
         if self._tol is None:
-            xref = np.abs(self.skin._P.T @ self.skin._X)
-            cancel = float(np.linalg.norm(abs(self._H_skin) @ xref))
-            floor = np.finfo(float).eps * cancel
-            self._tol = max(self.NEWTON_TOL, 2.0 * floor)
+            self._tol = max(self.NEWTON_TOL, 2.0 * self.skin.force_round_off())
         return self._tol
 
     @property
