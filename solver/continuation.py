@@ -203,6 +203,19 @@ def _solve2(problem, z, lam, active, f, flam):
     return sol[:, 0], sol[:, 1]
 
 
+def _solve2_recent(problem, z, lam, active, f, flam):
+    """As :func:`_solve2` with the problem's last factorization, made at another
+    state (a chord step; the problem's optional ``solve_recent``), or None when it
+    has none for ``active``."""
+    sol = problem.solve_recent(z, lam, active, np.column_stack([-f, flam]))
+    if sol is None:
+        return None
+    sol = np.asarray(sol, dtype=float).reshape(z.size, 2)
+    if not np.all(np.isfinite(sol)):
+        return None
+    return sol[:, 0], sol[:, 1]
+
+
 def tangent(
     problem: ContinuationProblem,
     z: np.ndarray,
@@ -279,6 +292,8 @@ def correct(
     update_active: bool = True,
     equation: Callable[[np.ndarray, float], float] | None = None,
     stall_factor: float | None = 0.5,
+    chord: bool = False,
+    polish: int = 0,
 ) -> CorrectorResult:
     """Newton/active-set corrector on f = 0 and <normal, w - anchor> = sigma.
 
@@ -291,6 +306,25 @@ def correct(
     Newton steps have not reduced the residual below ``stall_factor`` times its
     value before them: Newton contracts quadratically near a solution, so this is a
     corrector that will not converge (it would run all ``max_iter``).
+
+    ``chord``: where the problem has ``solve_recent`` (solves with its last
+    factorized Jacobian, made at another state), a step is first taken with that
+    one (a chord, or modified Newton, step: no factorization) and kept when it
+    reduces the residual to at most ``CHORD_RATE`` times its value; one that
+    reduces it less is kept but the next step factorizes, and one that does not
+    reduce it is undone and the step redone with the Jacobian at the iterate (as
+    without ``chord``). After every such factorization chord steps are tried again.
+    The converged point satisfies the same tolerance either way; only the work to
+    reach it changes (the contraction estimate then mixes chord and Newton steps:
+    use it where it does not steer a step size).
+
+    ``polish``: after converging, up to this many more iterations, each kept while
+    it lowers the residual (the best iterate is returned): toward the round-off
+    floor, where the point must be known better than the tolerance says (the fold
+    search, whose t_lam, and so the fold's place along the branch, moves with the
+    state's error ~ |J^-1| tol; measured: the strain at the loading fold moved by
+    1.6e-5 between two runs that differed only in how equally exact linear algebra
+    reached tol).
 
     A fixed-parameter Newton solve is ``normal = (0, 1)``, ``sigma = 0``.
     ``bound`` is the largest allowed |w - anchor| (divergence guard). ``ref_active`` and
@@ -317,6 +351,11 @@ def correct(
     if equation is not None:
         nudge = False
     last_change = -1
+    can_chord = chord and callable(getattr(problem, "solve_recent", None))
+    chord_ok = can_chord
+    best: tuple | None = None  # (z, lam, act, rn) of the best converged iterate
+    n_polish = 0
+    chord_from: tuple | None = None  # (z, lam, f, g, rn) before a chord step
 
     def eq_value(zz, ll):
         if equation is not None:
@@ -396,9 +435,22 @@ def correct(
                 )
             g = eq_value(z, lam)
             rn = math.sqrt(max(_norm2_r(problem, f), 0.0) + g * g)
+            redo = False
+            if chord_from is not None:
+                rn0 = chord_from[4]
+                if last_change == it:  # judged against another active set: kept
+                    pass
+                elif not rn < rn0:  # includes a non-finite residual: undone
+                    z, lam, f, g, rn = chord_from
+                    steps.pop()
+                    chord_ok, redo = False, True
+                elif rn > CHORD_RATE * rn0:
+                    chord_ok = False
+                chord_from = None
             if not math.isfinite(rn):
                 return fail(f"non-finite residual at lam={lam:.10g}", it)
-            hist.append(rn)
+            if not redo:
+                hist.append(rn)
             if (
                 stall_factor is not None
                 and it >= 5
@@ -411,17 +463,28 @@ def correct(
                     f"{hist[-3]:.3e}) at lam={lam:.10g}",
                     it,
                 )
-            if rn <= tol:
-                kappa = 0.0
-                if len(steps) >= 2 and steps[0] > 0:
-                    kappa = steps[1] / steps[0]
-                return CorrectorResult(
-                    True, z, lam, act, it, hist, kappa, nudging, "converged", n_changes
-                )
+            if rn <= tol or best is not None:
+                improved = best is None or rn < best[3]
+                if improved:
+                    best = (z, lam, act, rn)
+                if not (improved and n_polish < polish and it < max_iter):
+                    kappa = 0.0
+                    if len(steps) >= 2 and steps[0] > 0:
+                        kappa = steps[1] / steps[0]
+                    z, lam, act = best[0], best[1], best[2]
+                    return CorrectorResult(True, z, lam, act, it, hist, kappa,
+                                           nudging, "converged", n_changes)  # fmt: skip
+                n_polish += 1
             if it == max_iter:
                 break
             flam = np.asarray(problem.dres_dparam(z, lam, act), dtype=float)
-            a, b = _solve2(problem, z, lam, act, f, flam)
+            sol = _solve2_recent(problem, z, lam, act, f, flam) if chord_ok else None
+            if sol is None:
+                a, b = _solve2(problem, z, lam, act, f, flam)
+                chord_ok = can_chord  # chord steps with this factorization next
+            else:
+                a, b = sol
+                chord_from = (z, lam, f, g, rn)
             den = eq_lin(np.zeros_like(z), 1.0) - eq_lin(b, 0.0)
             if den == 0.0 or not math.isfinite(den):
                 return fail("singular bordered system", it)
@@ -435,6 +498,11 @@ def correct(
         z = z + dz
         lam = lam + dl
         if _norm(problem, z - za, lam - la) > bound:
+            if chord_from is not None:  # a chord step out of bounds: undone
+                z, lam = chord_from[0], chord_from[1]
+                steps.pop()
+                chord_ok, chord_from = False, None
+                continue
             return fail(
                 f"corrector diverged (|w - w_k| > {bound:.3g}) at lam={lam:.10g}", it
             )
@@ -558,6 +626,13 @@ RUN_SPAN = 1e-3
 AHEAD_REACH = 1.5
 # a step whose corner is not located is retried shorter while ds > LOCATE_RETRY ds_min
 LOCATE_RETRY = 1e3
+# a chord step (correct(chord=True)) is kept as one when it reduces the residual to
+# at most this fraction (Newton's own steps contract quadratically; a chord that
+# contracts less is no cheaper than a factorization)
+CHORD_RATE = 0.1
+# the fold search's correctors go on, after converging, for up to POLISH_ITER
+# more iterations toward the residual's round-off floor (correct(polish=...))
+POLISH_ITER = 2
 
 
 @dataclass(frozen=True)
@@ -1026,7 +1101,8 @@ def _frozen_corner(problem, p, ds, st: _Settings, only=None):
     A = p.active
     cA = correct(problem, p.z + ds * p.tz, p.lam + ds * p.tlam, A,
                  anchor=(p.z, p.lam), normal=(p.tz, p.tlam), sigma=ds,
-                 update_active=False, nudge=False, **st.newton)  # fmt: skip
+                 update_active=False, nudge=False, chord=True,
+                 **st.newton)  # fmt: skip
     if not cA.converged:
         return None
     idx = np.arange(A.size) if only is None else np.asarray(only)
@@ -1142,15 +1218,16 @@ def _locate_corner(problem, p, c, ds, st: _Settings):
 
 def _solve_switch(problem, p, A, i, z_guess, l_guess, st: _Settings):
     """The point of p's piece (active set A frozen) where constraint i switches,
-    phi_i = 0, by one extended Newton solve from (z_guess, l_guess); None if it
-    fails."""
+    phi_i = 0, by one extended Newton solve from (z_guess, l_guess), with chord
+    steps on the last factorization (corners come in runs, each close to the one
+    before); None if it fails."""
 
     def switching(z, lam):
         return float(_switch_values(problem, A, z, lam)[i])
 
     q = correct(problem, z_guess, l_guess, A, anchor=(p.z, p.lam),
                 normal=(p.tz, p.tlam), sigma=0.0, update_active=False, nudge=False,
-                equation=switching, **st.newton)  # fmt: skip
+                equation=switching, chord=True, **st.newton)  # fmt: skip
     return q if q.converged else None
 
 
@@ -1230,6 +1307,8 @@ def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol, s_tol=1e-8):
             max_iter=max_iter,
             ctol=ctol,
             nudge=False,
+            chord=True,
+            polish=POLISH_ITER,
         )
         if not c.converged or not np.array_equal(c.active, p.active):
             raise _Stop

@@ -22,9 +22,31 @@ Inertia (Sylvester): S has n_neg(S) = index + n_p + |A| negative eigenvalues, wh
 index is the number of negative directions of the Hessian of the Lagrangian on the
 null space of the linearized incompressibility (n_p pressure rows) and the active
 contact rows — the stability index of the state.
+
+Another active set from the same factorization (low-rank update). Switching contact
+row j (multiplier row r = n_f + j, constraint row c_j = [C_j, 0]) changes S by
+
+    S' − S = ±U_j E U_jᵀ,   U_j = [e_r, c_j],   E = [[−1, 1], [1, 0]]
+
+(+ for an activation: the unit diagonal replaced by the row c_j). For k switched
+rows, S' = S + U D Uᵀ (U: N × 2k, D block diagonal), and with W = S⁻¹U and the
+2k × 2k capacitance matrix Q = D⁻¹ + UᵀW,
+
+    S'⁻¹ b = y − W Q⁻¹ Uᵀ y,   y = S⁻¹ b          (Sherman–Morrison–Woodbury),
+    In(S') = In(S) + In(−Q) − In(−D⁻¹),  In(−D⁻¹) = (k, k, 0)   (Haynsworth),
+
+since M = [[S, U], [Uᵀ, −D⁻¹]] has the Schur complements −Q (of S) and S' (of
+−D⁻¹), and each 2 × 2 block of −D⁻¹ = ∓[[0, 1], [1, 1]] has one eigenvalue of each
+sign. A corner's two pieces at one state, a weakly active row released for the
+index bound, and a chord (modified Newton) step with the last factorization on an
+active set one corner away then cost 2k solves instead of a factorization. The
+inertia is undecided when an eigenvalue of Q is below ``LOW_RANK_ZERO`` of the
+largest (the caller then factorizes S' itself).
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -36,6 +58,7 @@ from solver.linsolve import (
     SymmetricFactorization,
     make_factorization,
 )
+from solver.protocol import StepFailure
 
 __all__ = ["FactorizationError", "FixedKKT"]
 
@@ -60,7 +83,8 @@ class FixedKKT:
     solver : backend name of :mod:`solver.linsolve`.
     """
 
-    INERTIA_MEMO = 4
+    MAX_LOW_RANK = 8  # switched rows served by a low-rank update (else refactorize)
+    LOW_RANK_ZERO = 1e-12  # |eig Q| below this of the largest: inertia undecided
 
     def __init__(
         self,
@@ -125,9 +149,11 @@ class FixedKKT:
         self.C = sp.csr_matrix(C)[:, free] if C.shape[0] else sp.csr_matrix((0, nf))
         self.fact: SymmetricFactorization = make_factorization(solver)
         self._key: tuple | None = None
+        self._base_act: np.ndarray | None = None  # active set of the factorization
+        self._lr: _LowRank | None = None  # update to another active set, or None
         self.reuse_tol = 1e-7
         self.n_reanalyses = 0
-        self._inertia_memo: list[tuple[tuple, Inertia]] = []
+        self.n_low_rank = 0
 
     @property
     def solver(self) -> str:
@@ -184,7 +210,9 @@ class FixedKKT:
         )
 
     def factor(self, values: np.ndarray) -> None:
-        """Numeric factorization of S (symbolic analysis reused: fixed pattern)."""
+        """Numeric factorization of S (symbolic analysis reused: fixed pattern).
+        Call :meth:`remember` with its key after it."""
+        self._key, self._lr, self._base_act = None, None, None
         if isinstance(self.fact, PardisoLDLT):
             if not self.fact.analysed("S", self.N):
                 every = np.ascontiguousarray(self.all_active(values)[self._upper])
@@ -194,8 +222,27 @@ class FixedKKT:
         else:
             self.fact.factor(self.matrix(values), pattern_key="S")
 
-    def _same(self, k: tuple | None, key: tuple) -> bool:
-        if k is None or k[0] != key[0] or k[1] != key[1]:
+    def factor_for(self, key: tuple, values: Callable[[], np.ndarray]) -> None:
+        """Make the stored factorization serve ``key = (active bytes, extra, w,
+        lam)`` (:meth:`serves`), else factorize ``values()`` (S's entries at that
+        key, :meth:`data`) and remember the key. Raises StepFailure when S is
+        exactly singular."""
+        if self.serves(key):
+            return
+        try:
+            self.factor(values())
+        except FactorizationError as exc:
+            raise StepFailure(f"singular Jacobian: {exc}") from exc
+        self.remember(key)
+
+    def remember(self, key: tuple) -> None:
+        """Record ``key = (active bytes, extra, w, lam)`` as the factorization's."""
+        self._key = (key[0], key[1], np.array(key[2], copy=True), float(key[3]))
+        self._base_act = np.frombuffer(key[0], dtype=bool).copy()
+
+    def _same_state(self, key: tuple) -> bool:
+        k = self._key
+        if k is None or k[1] != key[1]:
             return False
         tol = self.reuse_tol
         w, lam = key[2], key[3]
@@ -203,35 +250,44 @@ class FixedKKT:
             np.abs(w - k[2])
         ) <= tol * (1.0 + np.max(np.abs(w)))
 
-    def is_current(self, key: tuple) -> bool:
-        """Whether the stored factorization is that of ``key = (active bytes, extra,
-        w, lam)``: same active set and extra, w and lam within ``reuse_tol``."""
-        return self._same(self._key, key)
+    def serves(self, key: tuple) -> bool:
+        """Whether the stored factorization serves ``key = (active bytes, extra, w,
+        lam)``: same extra, w and lam within ``reuse_tol`` (max-norm, relative),
+        and the same active set or one at most ``MAX_LOW_RANK`` rows away (then
+        solves and inertia go through the low-rank update of the module
+        docstring, set up here). False when it does not (factorize)."""
+        return self._same_state(key) and self._serve_active(key[0])
 
-    def remember(self, key: tuple) -> None:
-        """Record ``key`` as the current factorization's, with its inertia where the
-        backend reads it for free (kept for the last ``INERTIA_MEMO``
-        factorizations, :meth:`recall_inertia`)."""
-        self._key = (key[0], key[1], np.array(key[2], copy=True), float(key[3]))
-        if getattr(self.fact, "cheap_inertia", False):
-            # only where reading it costs nothing (PARDISO's iparm): SuperLU's
-            # would build U at every factorization
-            self._inertia_memo.append((self._key, self.fact.inertia()))
-            del self._inertia_memo[: -self.INERTIA_MEMO]
+    def serves_stale(self, active: np.ndarray, extra: object) -> bool:
+        """As :meth:`serves`, whatever state the factorization was made at: for a
+        chord (modified Newton) step, whose acceptance the caller decides by the
+        residual's contraction."""
+        k = self._key
+        if k is None or k[1] != extra:
+            return False
+        return self._serve_active(np.asarray(active, dtype=bool).tobytes())
 
-    def recall_inertia(self, key: tuple) -> Inertia | None:
-        """The inertia of a recent factorization of ``key`` (as :meth:`is_current`
-        compares keys), or None: a corner's two pieces are factorized at the same
-        state (the tangents on both), so the index with a weakly active row released
-        is often known without another factorization."""
-        for k, inn in reversed(self._inertia_memo):
-            if self._same(k, key):
-                return inn
-        return None
+    def _serve_active(self, act_bytes: bytes) -> bool:
+        if act_bytes == self._key[0]:
+            self._lr = None
+            return True
+        if self._lr is not None and self._lr.act_bytes == act_bytes:
+            return True
+        act = np.frombuffer(act_bytes, dtype=bool)
+        rows = np.flatnonzero(act != self._base_act)
+        if rows.size > self.MAX_LOW_RANK:
+            return False
+        lr = _LowRank.build(self, act, rows)
+        if lr is None:
+            return False
+        self._lr = lr
+        self.n_low_rank += 1
+        return True
 
     def solve(self, active: np.ndarray, rhs: np.ndarray) -> np.ndarray:
         """Solve J x = rhs (the nonsymmetric Jacobian of the module docstring) with
-        the current factorization of S; rhs of shape (N,) or (N, k)."""
+        the current factorization of S (and its low-rank update, when
+        :meth:`serves` set one up for ``active``); rhs of shape (N,) or (N, k)."""
         act = np.asarray(active, dtype=bool)
         r = np.asarray(rhs, dtype=float)
         one = r.ndim == 1
@@ -240,11 +296,25 @@ class FixedKKT:
         rz, rc = R[:nf], R[nf:]
         inact = (~act).astype(float)[:, None]
         b = np.vstack([rz - self.C.T @ (rc * inact), np.where(act[:, None], -rc, rc)])
-        x = np.asarray(self.fact.solve(b), dtype=float).reshape(self.N, -1)
+        x = self._solve_S(act, b)
         return x.ravel() if one else x
 
+    def _solve_S(self, act: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """S_A x = b for the active set of the factorization or of its update."""
+        x = np.asarray(self.fact.solve(b), dtype=float).reshape(self.N, -1)
+        lr = self._lr
+        if lr is None:
+            if self._base_act is not None and not np.array_equal(act, self._base_act):
+                raise FactorizationError("KKT solve for an active set not factorized")
+            return x
+        if not np.array_equal(act, lr.act):
+            raise FactorizationError("KKT solve for an active set not factorized")
+        return x - lr.W @ lr.Q_solve(lr.Ut @ x)
+
     def inertia(self) -> Inertia:
-        return self.fact.inertia()
+        """Inertia of S for the current active set (with the low-rank update's)."""
+        inn = self.fact.inertia()
+        return inn if self._lr is None else self._lr.inertia(inn)
 
     def index_of(self, inn: Inertia, active: np.ndarray) -> int:
         """Constrained index n_negative - n_p - |A| of a decided inertia, else -1."""
@@ -256,7 +326,7 @@ class FixedKKT:
     def index(self, active: np.ndarray) -> tuple[int, Inertia]:
         """Constrained index from the current factorization's inertia, or -1 when
         the inertia is undecided (see :class:`solver.linsolve.Inertia`)."""
-        inn = self.fact.inertia()
+        inn = self.inertia()
         if (
             not inn.decided
             and isinstance(self.fact, PardisoLDLT)
@@ -269,7 +339,81 @@ class FixedKKT:
             # the all-active matrix again)
             self.fact.reanalyse()
             self.n_reanalyses += 1
-            inn = self.fact.inertia()
-            if self._inertia_memo and self._same(self._inertia_memo[-1][0], self._key):
-                self._inertia_memo[-1] = (self._key, inn)
+            if self._lr is not None:
+                self._lr = _LowRank.build(self, self._lr.act, self._lr.rows)
+            inn = self.inertia()
         return self.index_of(inn, active), inn
+
+
+class _LowRank:
+    """The low-rank update of a factorized S to another active set (see the module
+    docstring): U (as Uᵀ, 2k × N sparse), W = S⁻¹U, the capacitance matrix Q."""
+
+    def __init__(self, act, rows, Ut, W, Q, zero_tol):
+        self.act = act
+        self.act_bytes = act.tobytes()
+        self.rows = rows
+        self.Ut, self.W, self.Q = Ut, W, Q
+        eig = np.linalg.eigvalsh(-0.5 * (Q + Q.T)) if Q.size else np.zeros(0)
+        big = float(np.max(np.abs(eig), initial=0.0))
+        self.n_pos = int(np.count_nonzero(eig > zero_tol * big))
+        self.n_neg = int(np.count_nonzero(eig < -zero_tol * big))
+        self.n_zero = eig.size - self.n_pos - self.n_neg
+        self.k = rows.size
+
+    @classmethod
+    def build(cls, kkt: FixedKKT, act: np.ndarray, rows: np.ndarray) -> _LowRank | None:
+        """The update of ``kkt``'s factorization to active set ``act`` (``rows`` the
+        switched ones), or None when Q is singular (S' singular: factorize it)."""
+        nf, N, k = kkt.n_free, kkt.N, rows.size
+        base = kkt._base_act
+        Cr = kkt.C[rows]  # (k, nf)
+        # Ut rows 2i, 2i+1: e_r and c_j of switched row j = rows[i]
+        r_e = nf + rows
+        indptr = [0]
+        indices: list[np.ndarray] = []
+        data: list[np.ndarray] = []
+        for i in range(k):
+            indices.append(np.array([r_e[i]]))
+            data.append(np.array([1.0]))
+            indptr.append(indptr[-1] + 1)
+            lo, hi = Cr.indptr[i], Cr.indptr[i + 1]
+            indices.append(Cr.indices[lo:hi])
+            data.append(Cr.data[lo:hi])
+            indptr.append(indptr[-1] + hi - lo)
+        Ut = sp.csr_matrix(
+            (np.concatenate(data), np.concatenate(indices), np.array(indptr)),
+            shape=(2 * k, N),
+        )
+        try:
+            W = np.asarray(kkt.fact.solve(Ut.T.toarray()), dtype=float).reshape(N, -1)
+        except FactorizationError:
+            return None
+        # D^-1: per row, +-[[0, 1], [1, 1]] (+ for an activation)
+        Dinv = np.zeros((2 * k, 2 * k))
+        for i, j in enumerate(rows):
+            sgn = 1.0 if act[j] and not base[j] else -1.0
+            Dinv[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] = sgn * np.array(
+                [[0.0, 1.0], [1.0, 1.0]]
+            )
+        Q = Dinv + np.asarray(Ut @ W)
+        if not np.all(np.isfinite(Q)):
+            return None
+        lr = cls(act.copy(), rows, Ut, W, Q, kkt.LOW_RANK_ZERO)
+        if lr.n_zero:
+            return None
+        return lr
+
+    def Q_solve(self, y: np.ndarray) -> np.ndarray:
+        return np.linalg.solve(self.Q, y)
+
+    def inertia(self, base: Inertia) -> Inertia:
+        """In(S') = In(S) + In(−Q) − (k, k, 0)."""
+        if not base.decided:
+            return base
+        return Inertia(
+            base.n_positive + self.n_pos - self.k,
+            base.n_negative + self.n_neg - self.k,
+            0,
+            True,
+        )

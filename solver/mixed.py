@@ -118,13 +118,35 @@ class MixedProblem:
         cols = np.concatenate([c_uu.ravel(), c_up.ravel(), r_up.ravel()])
         self._pattern = _Pattern(rows, cols, self.n)
         self._gdofs = np.concatenate([eu.ravel(), ep.ravel()])
-        # G[e, q, 2 i + l, 2 a + i] = dphi_a,l (see _local_hessian)
-        G = np.zeros(self._dphi.shape[:2] + (4, nu_l))
-        for i in range(2):
-            for ll in range(2):
-                G[:, :, 2 * i + ll, i::2] = self._dphi[:, :, :, ll]
-        self._G = G
-        self._GT = np.ascontiguousarray(G.transpose(0, 1, 3, 2))
+        # constant parts of the element Hessian (see _local_hessian):
+        # Lap[e, a, b] = sum_q w dphi_a . dphi_b,
+        # X[e, q, a, b] = dphi_a x dphi_b = dphi_a,1 dphi_b,2 - dphi_a,2 dphi_b,1
+        d = self._dphi
+        self._lap = np.einsum("eq,eqal,eqbl->eab", self._w, d, d)
+        X = (d[..., :, None, 0] * d[..., None, :, 1]
+             - d[..., :, None, 1] * d[..., None, :, 0])  # fmt: skip
+        self._cross = np.ascontiguousarray(X.reshape(X.shape[0], X.shape[1], -1))
+        # slot maps of hessian_data: its values are [T, T's K_up columns for the
+        # transposed block, Xs at (2a, 2b+1), -Xs at (2a+1, 2b)] plus the constant
+        ne = ed.shape[0]
+        inv = self._pattern.inverse
+        s_uu = inv[: ne * nu_l * nu_l].reshape(ne, nu_l, nu_l)
+        s_up = inv[ne * nu_l * nu_l : ne * nu_l * (nu_l + npl)].reshape(ne, nu_l, npl)
+        s_pu = inv[ne * nu_l * (nu_l + npl) :].reshape(ne, nu_l, npl)
+        s_T = np.concatenate([s_uu, s_up], axis=2) if self.kappa else s_up
+        self._h_slots = np.concatenate([
+            s_T.ravel(), s_pu.ravel(),
+            s_uu[:, 0::2, 1::2].ravel(), s_uu[:, 1::2, 0::2].ravel(),
+        ])  # fmt: skip
+        self._h_const = np.bincount(
+            np.concatenate([s_uu[:, 0::2, 0::2].ravel(), s_uu[:, 1::2, 1::2].ravel()]),
+            weights=np.concatenate([self._lap.ravel(), self._lap.ravel()]),
+            minlength=self._pattern.nnz,
+        )
+        # (nel, nloc, 2 nq) with column 2 q + l: dphi_a,l at point q (gradient)
+        self._dphi_r = np.ascontiguousarray(
+            d.transpose(0, 2, 1, 3).reshape(d.shape[0], nloc, -1)
+        )
         # reference positions of the scalar displacement dofs (nan for bubbles)
         self._X = ub.doflocs.T.copy()
         self._nodal = ~np.isnan(self._X[:, 0])
@@ -229,37 +251,40 @@ class MixedProblem:
         """dL/dz, shape (n,): [int P : grad v, -int q (J - 1)]."""
         F, p = self._fields(z)
         P, dp = nh.first_derivatives(F, p, self.kappa)
-        wP = P * self._w[:, :, None, None]
-        # ru[e, a, i] = sum_q dphi[a, j] P[i, j] w
-        ru = np.matmul(self._dphi, wP.transpose(0, 1, 3, 2)).sum(axis=1)
+        ne, nq = p.shape
+        wP = P * self._w[:, :, None, None]  # (ne, nq, i, l)
+        # ru[e, a, i] = sum_(q, l) dphi[e, q, a, l] wP[e, q, i, l]: one (nloc, 2 nq)
+        # by (2 nq, 2) product per element
+        ru = np.matmul(self._dphi_r, wP.transpose(0, 1, 3, 2).reshape(ne, 2 * nq, 2))
         rp = np.matmul((self._w * dp)[:, None, :], self._psi)[:, 0]
         return np.bincount(
             self._gdofs, weights=np.concatenate([ru.ravel(), rp.ravel()]),
             minlength=self.n,
         )  # fmt: skip
 
-    def _local_hessian(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Element matrices K_uu (nel, 2 nloc, 2 nloc) and K_up (nel, 2 nloc, npl).
-
-        With G the (4, 2 nloc) map from local u dofs to grad u entries (i, l) at a
-        quadrature point, G[(i, l), (a, k)] = delta_ik dphi_a,l, the element matrices
-        are K_uu = sum_q w G^T A G and K_up = sum_q w (G^T c) psi^T (A = d2w/dF2,
-        c = d2w/dF dp): one batched matrix product each, contracting over (q, i, l).
-        """
+    def _hessian_pieces(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The state-dependent parts of the element Hessians (see :meth:`hessian_data`):
+        T = sum_q w g [kappa g, -psi] of shape (nel, 2 nloc, 2 nloc + npl) (only its
+        K_up columns, (nel, 2 nloc, npl), when kappa = 0) and the cross-product term
+        Xs[e, a, b] = sum_q w s (dphi_a x dphi_b), (nel, nloc * nloc)."""
         F, p = self._fields(z)
-        A, C = nh.second_derivatives(F, p, self.kappa)
-        ne, nq = F.shape[:2]
-        G = self._G  # (ne, nq, 4, 2 nloc)
-        AG = np.matmul(A * self._w[:, :, None, None], G)  # (ne, nq, 4, 2 nloc)
-        nl2 = 2 * self._nloc
-        Kuu = np.matmul(
-            G.reshape(ne, nq * 4, nl2).transpose(0, 2, 1), AG.reshape(ne, nq * 4, nl2)
-        )
-        Gc = np.matmul(
-            self._GT, (C * self._w[:, :, None])[..., None]
-        )  # (ne,nq,2nloc,1)
-        Kup = np.matmul(Gc[..., 0].transpose(0, 2, 1), self._psi)  # (ne, 2nloc, npl)
-        return Kuu, Kup
+        ne, nq = p.shape
+        nl = self._nloc
+        s = self.kappa * (nh.det(F) - 1.0) - p
+        C = nh.cofactor(F)  # (ne, nq, k, l)
+        d = self._dphi  # (ne, nq, a, l)
+        # g[e, q, a, k] = sum_l C[k, l] dphi_a,l, flattened to local index 2 a + k
+        g = (d[..., 0, None] * C[:, :, None, :, 0]
+             + d[..., 1, None] * C[:, :, None, :, 1])  # fmt: skip
+        g = g.reshape(ne, nq, 2 * nl)
+        wg = (g * self._w[:, :, None]).transpose(0, 2, 1)  # (ne, 2 nl, nq)
+        if self.kappa:
+            R = np.concatenate([self.kappa * g, -self._psi], axis=2)
+        else:
+            R = -self._psi
+        T = np.matmul(wg, R)
+        Xs = np.matmul((self._w * s)[:, None, :], self._cross)[:, 0]
+        return T, Xs
 
     @property
     def hessian_pattern(self) -> tuple[np.ndarray, np.ndarray]:
@@ -267,11 +292,27 @@ class MixedProblem:
         return self._pattern.indptr, self._pattern.indices
 
     def hessian_data(self, z: np.ndarray) -> np.ndarray:
-        """Values of d2L/dz2 on :attr:`hessian_pattern` (one ``np.bincount``)."""
-        Kuu, Kup = self._local_hessian(z)
-        vals = np.concatenate([Kuu.ravel(), Kup.ravel(), Kup.ravel()])
-        return np.bincount(
-            self._pattern.inverse, weights=vals, minlength=self._pattern.nnz
+        """Values of d2L/dz2 on :attr:`hessian_pattern` (one ``np.bincount``).
+
+        With d2w/dF2 = I + s D2J + kappa c c^T (s = kappa (J - 1) - p, c = cof F,
+        :func:`solver.neohookean.second_derivatives`) and grad v = e_k dphi_a^T for
+        the local dof (a, k) (local index 2 a + k), the element matrices are, summed
+        over the quadrature points with weights w,
+
+            K_uu[(a, k), (b, m)] = delta_km Lap_ab + eps_km sum_q w s (dphi_a x dphi_b)
+                                   + kappa sum_q w g_ak g_bm,
+            K_up[(a, k), b]      = -sum_q w g_ak psi_b,     g_ak = (C dphi_a)_k,
+
+        since D2J : (e_k dphi_a^T) (x) (e_m dphi_b^T) = eps_km dphi_a x dphi_b
+        (eps_12 = 1 = -eps_21). Lap_ab = sum_q w dphi_a . dphi_b is assembled once;
+        the other terms are scattered straight from their element arrays
+        (:meth:`_hessian_pieces`) to the pattern's slots by precomputed maps.
+        """
+        T, Xs = self._hessian_pieces(z)
+        vals = np.concatenate([T.ravel(), T[:, :, T.shape[2] - self._npl :].ravel(),
+                               Xs.ravel(), -Xs.ravel()])  # fmt: skip
+        return self._h_const + np.bincount(
+            self._h_slots, weights=vals, minlength=self._pattern.nnz
         )
 
     def hessian(self, z: np.ndarray) -> sp.csr_matrix:

@@ -49,7 +49,6 @@ from solver.flow.integrator import (
     project_admissible,
     values_on_pattern,
 )
-from solver.kkt import FactorizationError
 from solver.protocol import StepFailure
 from solver.scenes.strip import StripProblem, StripRestart
 
@@ -103,22 +102,15 @@ class StripFlowProblem(StripProblem):
             r[:nu] += self.shift * (self.M_free @ (w[:nu] - self._anchor_u))
         return r
 
-    def factorize_at(self, w, lam, active) -> None:
-        """As :meth:`StripProblem.factorize_at`, with shift · M in the Hessian (the
-        shift is part of the reuse key)."""
-        act = np.asarray(active, dtype=bool)
-        key = (act.tobytes(), (self.spring_k, self.shift), w, float(lam))
-        if self.kkt.is_current(key):
-            return
-        z = self.full_z(w)
-        h = self.mp.hessian_data(z)
+    def _reuse_extra(self) -> object:
+        return (self.spring_k, self.shift)
+
+    def _kkt_values(self, w, active) -> np.ndarray:
+        """As :meth:`StripProblem._kkt_values`, with shift · M in the Hessian."""
+        h = self.mp.hessian_data(self.full_z(w))
         if self.shift:
             h = h + self.shift * self._m_data
-        try:
-            self.kkt.factor(self.kkt.data(h, act, self.spring_k))
-        except FactorizationError as exc:  # exactly singular
-            raise StepFailure(f"singular Jacobian: {exc}") from exc
-        self.kkt.remember(key)
+        return self.kkt.data(h, active, self.spring_k)
 
     def lyapunov(self, w: np.ndarray) -> float:
         """Whole-slab L(u, p) + skin (μ0 L_s²): the energy the flow decreases."""

@@ -484,3 +484,72 @@ def test_a_run_of_corners_is_capped_and_the_step_then_taken_as_it_is(monkeypatch
     )  # fmt: skip
     assert res.status == "complete", res.message
     assert res.corners and all("estimated" in e.detail for e in res.corners)
+
+
+class TwoDofCached(TwoDof):
+    """TwoDof that keeps its last factorized Jacobian (``solve_recent``: chord
+    steps) and counts the factorizations."""
+
+    def __init__(self):
+        super().__init__()
+        self.J = None
+        self.n_fact = 0
+
+    def jacobian_solve(self, z, lam, active, rhs):
+        self.J = self.jac(z)
+        self.n_fact += 1
+        return np.linalg.solve(self.J, rhs)
+
+    def solve_recent(self, z, lam, active, rhs):
+        return None if self.J is None else np.linalg.solve(self.J, rhs)
+
+
+def _on_two_dof(prob, lam):
+    """The TwoDof equilibrium on the upper branch at lam (x^3 - x + (1+a) lam = 0)."""
+    x = _upper_root(lam * (1 + prob.a))
+    return np.array([x, prob.a * x - lam / prob.k])
+
+
+@pytest.mark.parametrize("stale_at", [None, [0.9, 0.4], [-3.0, 6.0]])
+def test_chord_steps_reach_the_same_point_with_fewer_factorizations(stale_at):
+    """A chord corrector from a near guess converges to the Newton corrector's point
+    (to the tolerance) and factorizes less; a stale Jacobian from far away
+    (chord steps that do not contract) is dropped and the point still reached."""
+    from solver.continuation import solve_at
+
+    lam = -0.3
+    exact = _on_two_dof(TwoDof(), lam)
+    guess = exact + np.array([2e-3, -1e-3])
+    plain, chord = TwoDofCached(), TwoDofCached()
+    if stale_at is not None:
+        chord.J = chord.jac(np.array(stale_at))
+    a = solve_at(plain, guess, lam, None, tol=1e-12)
+    b = solve_at(chord, guess, lam, None, tol=1e-12, chord=True)
+    assert a.converged and b.converged, (a.message, b.message)
+    np.testing.assert_allclose(b.z, exact, atol=1e-11)
+    np.testing.assert_allclose(a.z, exact, atol=1e-11)
+    if stale_at is None:
+        assert chord.n_fact < plain.n_fact
+    else:
+        assert chord.n_fact <= plain.n_fact + 1
+
+
+def _upper_fold_x(res):
+    return [res.points[f.point_index].z[0] for f in res.folds]
+
+
+def test_the_fold_search_polishes_below_the_run_tolerance():
+    """With a loose tolerance (1e-5) the located folds are still the folds to 1e-9 in
+    place along the branch (x) and lam: their correctors go on toward round-off."""
+    prob = TwoDof(k=2.0, a=0.5)
+    lam_fold = LAM_FOLD / (1 + prob.a)
+    z0 = _on_two_dof(prob, -1.0)
+    res = pseudo_arclength(prob, z0, -1.0, direction=+1.0, ds=0.05, ds_max=0.1,
+                           lam_max=1.0, tol=1e-5)  # fmt: skip
+    assert res.status == "complete", res.message
+    np.testing.assert_allclose([f.lam for f in res.folds], [lam_fold, -lam_fold],
+                               atol=1e-12)  # fmt: skip
+    x_fold = 1.0 / math.sqrt(3.0)
+    np.testing.assert_allclose(_upper_fold_x(res), [x_fold, -x_fold], atol=1e-8)
+    for f in res.folds:
+        assert res.points[f.point_index].residual_norm < 1e-12

@@ -91,3 +91,59 @@ def test_all_active_values_store_every_row_and_no_unit_diagonal():
     every = kkt.matrix(kkt.all_active(kkt.data(H.data, act))).toarray()
     ref = _dense_S(H.toarray(), C.toarray(), np.ones(M, dtype=bool))
     assert np.array_equal(every, ref)
+
+
+@pytest.mark.parametrize("solver", [s for s in available_backends()
+                                    if s != "superlu-colamd"])  # fmt: skip
+def test_low_rank_update_solves_and_counts_like_a_factorization_of_the_new_set(solver):
+    """Another active set from the same factorization (Woodbury solves, Haynsworth
+    inertia): against dense solves and eigenvalues for 1..6 switched rows, on and
+    off; beyond MAX_LOW_RANK rows it declines (the caller factorizes)."""
+    H, C = _saddle(11)
+    n = H.shape[0]
+    kkt = FixedKKT(H.indptr, H.indices, np.arange(n), C, n_pressure=N_P,
+                   solver=solver)  # fmt: skip
+    Hd, Cd = H.toarray(), C.toarray()
+    rng = np.random.default_rng(2)
+    w, lam = rng.standard_normal(5), 0.3
+    checked = 0
+    for trial in range(20):
+        base = rng.random(M) < 0.5
+        kkt.factor(kkt.data(H.data, base))
+        kkt.remember((base.tobytes(), 0.0, w, lam))
+        k = 1 + trial % 6
+        act = base.copy()
+        flip = rng.choice(M, k, replace=False)
+        act[flip] = ~act[flip]
+        assert kkt.serves((act.tobytes(), 0.0, w, lam))
+        assert kkt.n_low_rank == trial + 1
+        S = _dense_S(Hd, Cd, act)
+        J = np.zeros_like(S)  # the nonsymmetric Jacobian, as above
+        J[:n, :n], J[:n, n:] = Hd, Cd.T
+        J[n:, :n] = -Cd * act[:, None]
+        J[n:, n:] = np.diag(np.where(act, 0.0, 1.0))
+        r = rng.standard_normal((n + M, 2))
+        x = kkt.solve(act, r)
+        assert np.linalg.norm(J @ x - r) <= 1e-9 * np.linalg.norm(r)
+        inn = kkt.inertia()
+        base_inn = kkt.fact.inertia()
+        if base_inn.decided:
+            ev = np.linalg.eigvalsh(S)
+            assert inn.decided
+            assert inn.n_negative == int(np.sum(ev < 0))
+            assert inn.n_positive == int(np.sum(ev > 0))
+            checked += 1
+        # the update does not serve the factorized set's solves, nor another state
+        with pytest.raises(Exception, match="not factorized"):
+            kkt.solve(base, r)
+        assert not kkt.serves((act.tobytes(), 0.0, w + 1.0, lam))
+        assert kkt.serves_stale(act, 0.0)
+        assert not kkt.serves_stale(act, 1.0)
+    if solver == "pardiso":
+        assert checked == 20  # PARDISO's inertia is decided on every base
+    base = np.zeros(M, dtype=bool)
+    kkt.factor(kkt.data(H.data, base))
+    kkt.remember((base.tobytes(), 0.0, w, lam))
+    many = np.zeros(M, dtype=bool)
+    many[: FixedKKT.MAX_LOW_RANK + 1] = True
+    assert not kkt.serves((many.tobytes(), 0.0, w, lam))

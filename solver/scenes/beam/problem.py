@@ -44,7 +44,7 @@ import skfem
 
 from solver.contact import LinearInequalities
 from solver.errors import SolverInputError
-from solver.kkt import FactorizationError, FixedKKT
+from solver.kkt import FixedKKT
 from solver.linsolve import Inertia
 from solver.mesh import tag_rect
 from solver.mixed import MixedProblem
@@ -381,13 +381,7 @@ class BeamProblem:
     def factorize_at(self, w, lam, active) -> None:
         act = np.asarray(active, dtype=bool)
         key = (act.tobytes(), 0.0, w, float(lam))
-        if self.kkt.is_current(key):
-            return
-        try:
-            self.kkt.factor(self.kkt.data(self._hdata(w, lam), act))
-        except FactorizationError as exc:
-            raise StepFailure(f"singular Jacobian: {exc}") from exc
-        self.kkt.remember(key)
+        self.kkt.factor_for(key, lambda: self.kkt.data(self._hdata(w, lam), act))
 
     def jacobian_solve(self, w, lam, active, rhs):
         self.factorize_at(w, lam, active)

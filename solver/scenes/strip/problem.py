@@ -14,7 +14,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from solver.contact import plate_contact, self_contact
-from solver.kkt import FactorizationError, FixedKKT
+from solver.kkt import FixedKKT
 from solver.linsolve import Inertia
 from solver.mixed import MixedProblem
 from solver.protocol import StepFailure
@@ -177,26 +177,35 @@ class StripProblem:
         Ii = sp.diags(np.where(act, 0.0, 1.0))
         return sp.bmat([[Hf, self.C.T], [Ca, Ii]], format="csc")
 
+    def _reuse_extra(self) -> object:
+        """What besides the state and the active set the Jacobian depends on."""
+        return self.spring_k
+
     def factorize_at(self, w, lam, active) -> None:
         """Factorize the symmetric KKT matrix at (w, lam, active) unless the stored
-        factorization is of the same active set and spring, with a state within
-        ``kkt.reuse_tol`` (max-norm, relative): the tangent at a converged point then
-        reuses the factorization made there for the stability index, and vice versa."""
+        factorization serves it (:meth:`solver.kkt.FixedKKT.serves`: the same
+        spring, a state within ``kkt.reuse_tol`` and the same active set or one a
+        low-rank update reaches): the tangent at a converged point then reuses the
+        factorization made there for the stability index, and a corner's two
+        pieces share one."""
         act = np.asarray(active, dtype=bool)
-        key = (act.tobytes(), self.spring_k, w, float(lam))
-        if self.kkt.is_current(key):
-            return
-        try:
-            self.kkt.factor(self._kkt_values(w, act))
-        except FactorizationError as exc:  # exactly singular
-            raise StepFailure(f"singular Jacobian: {exc}") from exc
-        self.kkt.remember(key)
+        key = (act.tobytes(), self._reuse_extra(), w, float(lam))
+        self.kkt.factor_for(key, lambda: self._kkt_values(w, act))
 
     def jacobian_solve(self, w, lam, active, rhs):
         """Solve with the Jacobian at (w, lam, active) through the symmetric KKT
         factorization (:class:`solver.kkt.FixedKKT`)."""
         self.factorize_at(w, lam, active)
         return self.kkt.solve(np.asarray(active, dtype=bool), rhs)
+
+    def solve_recent(self, w, lam, active, rhs) -> np.ndarray | None:
+        """Solve with the last factorized Jacobian, made at another state, when it
+        is of ``active`` (or a low-rank update away) and the same spring: a chord
+        step (:func:`solver.continuation.correct`); None when there is none."""
+        act = np.asarray(active, dtype=bool)
+        if not self.kkt.serves_stale(act, self._reuse_extra()):
+            return None
+        return self.kkt.solve(act, rhs)
 
     def inner(self, a, b):
         # arclength on the displacements only (Euclidean on the free u dofs): the
@@ -291,9 +300,9 @@ class StripProblem:
         only under strict complementarity. Rows whose multiplier is below
         ``mu_tol`` times the largest (at least ``mu_tol``) are weakly active (a
         corner, the sulcus mouth): releasing them enlarges the constraint null
-        space, so the index with them released (one more factorization, only at
-        such points; none where the released set was factorized at this state
-        just before, as at a located corner) is an upper bound and ``index`` the
+        space, so the index with them released (a low-rank update of this
+        state's factorization, :mod:`solver.kkt`, or for many weak rows one more
+        factorization) is an upper bound and ``index`` the
         lower one. Returns
         (index, 0) when no row is weak, (-1, n_weak) when the bound is undecided.
         """
@@ -305,9 +314,6 @@ class StripProblem:
         if n_weak == 0 or index < 0:
             return index, n_weak
         released = act & ~weak
-        known = self.kkt.recall_inertia((released.tobytes(), self.spring_k, w, lam))
-        if known is not None and known.decided:
-            return self.kkt.index_of(known, released), n_weak
         try:
             self.factorize_at(w, lam, released)
         except StepFailure:
