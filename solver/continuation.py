@@ -293,6 +293,7 @@ def correct(
     equation: Callable[[np.ndarray, float], float] | None = None,
     stall_factor: float | None = 0.5,
     chord: bool = False,
+    chord_after: int = 0,
     polish: int = 0,
 ) -> CorrectorResult:
     """Newton/active-set corrector on f = 0 and <normal, w - anchor> = sigma.
@@ -315,8 +316,11 @@ def correct(
     reduce it is undone and the step redone with the Jacobian at the iterate (as
     without ``chord``). After every such factorization chord steps are tried again.
     The converged point satisfies the same tolerance either way; only the work to
-    reach it changes (the contraction estimate then mixes chord and Newton steps:
-    use it where it does not steer a step size).
+    reach it changes. ``chord_after``: chord steps from that iteration on; with 1
+    the first step is Newton's, at the predictor, and the second one a chord step
+    on that Jacobian, which equals Newton's to first order in the first step, so
+    the contraction estimate (second step / first) that steers the step size is
+    Newton's.
 
     ``polish``: after converging, up to this many more iterations, each kept while
     it lowers the residual (the best iterate is returned): toward the round-off
@@ -478,7 +482,9 @@ def correct(
             if it == max_iter:
                 break
             flam = np.asarray(problem.dres_dparam(z, lam, act), dtype=float)
-            sol = _solve2_recent(problem, z, lam, act, f, flam) if chord_ok else None
+            sol = None
+            if chord_ok and it >= chord_after:
+                sol = _solve2_recent(problem, z, lam, act, f, flam)
             if sol is None:
                 a, b = _solve2(problem, z, lam, act, f, flam)
                 chord_ok = can_chord  # chord steps with this factorization next
@@ -633,6 +639,9 @@ CHORD_RATE = 0.1
 # the fold search's correctors go on, after converging, for up to POLISH_ITER
 # more iterations toward the residual's round-off floor (correct(polish=...))
 POLISH_ITER = 2
+# the fold search stops where |t_lam| is this fraction of its bracket's ends
+# (_locate_fold): below, t_lam is the state's round-off, not the fold's
+FOLD_REL = 1e-4
 
 
 @dataclass(frozen=True)
@@ -957,7 +966,8 @@ class _Run:
         )  # fmt: skip
         pred = (p.z + ds * p.tz, p.lam + ds * p.tlam)
         c = correct(problem, *pred, p.active, nudge=False,
-                    cycle_repeats=st.cycle_repeats, **kw)  # fmt: skip
+                    cycle_repeats=st.cycle_repeats, chord=True, chord_after=1,
+                    **kw)  # fmt: skip
         if c.converged or not c.cycle_sets or not st.nudge:
             return c, p, None
         crossed = _cross_corner(problem, p, ds, c.cycle_sets, st)
@@ -1270,13 +1280,19 @@ class _Stop(Exception):
     """Ends a root search from inside its function (found, or cannot continue)."""
 
 
-def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol, s_tol=1e-8):
+def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol, s_tol=1e-6):
     """The fold between p and q: the root of phi(s) = t_lam of the corrected point at
     arclength s along p's tangent (phi(0) = p.tlam, phi(ds) ~ q.tlam, opposite
     signs), by Brent's method (``scipy.optimize.brentq``) to ``s_tol * ds`` in s or
-    |t_lam| <= ``fold_tol``. Near the fold Delta(s) is quadratic, so the s error
-    enters Delta squared. Each evaluation warm-starts its corrector from the last
-    corrected point moved along its own tangent onto the new hyperplane.
+    |t_lam| <= max(``fold_tol``, ``FOLD_REL`` max(|p.tlam|, |q.tlam|)). Near the
+    fold Delta(s) is quadratic, so the s error enters Delta squared. t_lam itself
+    is known only as well as the state's round-off floor allows: near a fold it
+    is ~1/|Df^-1 df/dlam|, steep in the state (measured on the strip: +-1e-5
+    between evaluations at one s with residuals at the floor, slopes dt_lam/ds
+    ~ 70, so s is known to ~1e-7); a tighter stop only feeds Brent noise (15-26
+    evaluations a fold with s_tol = 1e-8 and the absolute fold_tol alone, 5-7
+    now). Each evaluation warm-starts its corrector from the last corrected point
+    moved along its own tangent onto the new hyperplane.
 
     Returns the last corrected point (labelled "fold"), or None if the first
     evaluation fails (the corrector or the tangent fails, or the active set changes).
@@ -1285,46 +1301,45 @@ def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol, s_tol=1e-8):
 
     found: dict[str, Any] = {"best": None}
     last = {"z": p.z, "lam": p.lam, "tz": p.tz, "tl": p.tlam, "s": 0.0}
+    stop_tl = max(fold_tol, FOLD_REL * max(abs(p.tlam), abs(q.tlam)))
+
+    def point_at(s: float, base: dict) -> CorrectorResult | None:
+        """The corrected point on the plane <p.t, w - p.w> = s, predicted from
+        ``base`` (a corrected point with its tangent) along its tangent."""
+        along = problem.inner(p.tz, base["tz"]) + p.tlam * base["tl"]
+        step = (s - base["s"]) / along if abs(along) > 1e-3 else (s - base["s"])
+        c = correct(problem, base["z"] + step * base["tz"],
+                    base["lam"] + step * base["tl"], p.active, anchor=(p.z, p.lam),
+                    normal=(p.tz, p.tlam), sigma=s, tol=tol, max_iter=max_iter,
+                    ctol=ctol, nudge=False, chord=True,
+                    polish=POLISH_ITER)  # fmt: skip
+        if not c.converged or not np.array_equal(c.active, p.active):
+            return None
+        return c
+
+    def fold_point(c: CorrectorResult, s: float) -> ContinuationPoint:
+        tz, tl = tangent(problem, c.z, c.lam, c.active, (p.tz, p.tlam))
+        seg = _norm(problem, c.z - p.z, c.lam - p.lam)
+        return ContinuationPoint(c.z, c.lam, tz, tl, c.active, "fold", p.s + seg,
+                                 c.iterations, c.residual_history[-1],
+                                 s)  # fmt: skip
 
     def phi(s: float) -> float:
         if s == 0.0:
             return p.tlam
         if s == ds:
             return q.tlam
-        # predictor: from the last corrected point along its tangent to the plane
-        # <p.t, w - p.w> = s
-        along = problem.inner(p.tz, last["tz"]) + p.tlam * last["tl"]
-        step = (s - last["s"]) / along if abs(along) > 1e-3 else (s - last["s"])
-        c = correct(
-            problem,
-            last["z"] + step * last["tz"],
-            last["lam"] + step * last["tl"],
-            p.active,
-            anchor=(p.z, p.lam),
-            normal=(p.tz, p.tlam),
-            sigma=s,
-            tol=tol,
-            max_iter=max_iter,
-            ctol=ctol,
-            nudge=False,
-            chord=True,
-            polish=POLISH_ITER,
-        )
-        if not c.converged or not np.array_equal(c.active, p.active):
+        c = point_at(s, last)
+        if c is None:
             raise _Stop
         try:
-            tz, tl = tangent(problem, c.z, c.lam, c.active, (p.tz, p.tlam))
+            found["best"] = f = fold_point(c, s)
         except (StepFailure, np.linalg.LinAlgError) as exc:
             raise _Stop from exc
-        seg = _norm(problem, c.z - p.z, c.lam - p.lam)
-        found["best"] = ContinuationPoint(
-            c.z, c.lam, tz, tl, c.active, "fold", p.s + seg, c.iterations,
-            c.residual_history[-1], s,
-        )  # fmt: skip
-        last.update(z=c.z, lam=c.lam, tz=tz, tl=tl, s=s)
-        if abs(tl) <= fold_tol:
+        last.update(z=f.z, lam=f.lam, tz=f.tz, tl=f.tlam, s=s)
+        if abs(f.tlam) <= stop_tl:
             raise _Stop
-        return tl
+        return f.tlam
 
     try:
         brentq(phi, 0.0, ds, xtol=s_tol * ds, maxiter=40)

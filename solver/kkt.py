@@ -151,7 +151,13 @@ class FixedKKT:
         self._key: tuple | None = None
         self._base_act: np.ndarray | None = None  # active set of the factorization
         self._lr: _LowRank | None = None  # update to another active set, or None
-        self.reuse_tol = 1e-7
+        # a factorization serves only its own state (to round-off): a tangent from
+        # a Jacobian 1e-7 away (the former tolerance: the last Newton iterate's)
+        # has t_lam off by ~ |dt_lam/dz| 1e-7, measured ~1e-5 near a fold, which
+        # is the fold search's function (Brent took 15-26 evaluations a fold and
+        # the fold's strain moved by 1e-5); reuse at other states is the chord
+        # steps', which the corrector accepts by the residual's contraction
+        self.reuse_tol = 1e-14
         self.n_reanalyses = 0
         self.n_low_rank = 0
 

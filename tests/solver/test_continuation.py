@@ -539,8 +539,10 @@ def _upper_fold_x(res):
 
 
 def test_the_fold_search_polishes_below_the_run_tolerance():
-    """With a loose tolerance (1e-5) the located folds are still the folds to 1e-9 in
-    place along the branch (x) and lam: their correctors go on toward round-off."""
+    """With a loose tolerance (1e-5) the located folds are still the folds to 1e-12 in
+    lam, with residuals below 1e-12: their correctors go on toward round-off. (Their
+    place along the branch, x, is the fold search's stop: |t_lam| at 1e-4 of its
+    bracket's ends.)"""
     prob = TwoDof(k=2.0, a=0.5)
     lam_fold = LAM_FOLD / (1 + prob.a)
     z0 = _on_two_dof(prob, -1.0)
@@ -550,6 +552,6 @@ def test_the_fold_search_polishes_below_the_run_tolerance():
     np.testing.assert_allclose([f.lam for f in res.folds], [lam_fold, -lam_fold],
                                atol=1e-12)  # fmt: skip
     x_fold = 1.0 / math.sqrt(3.0)
-    np.testing.assert_allclose(_upper_fold_x(res), [x_fold, -x_fold], atol=1e-8)
+    np.testing.assert_allclose(_upper_fold_x(res), [x_fold, -x_fold], atol=1e-5)
     for f in res.folds:
         assert res.points[f.point_index].residual_norm < 1e-12
