@@ -87,6 +87,29 @@ def load_average() -> list[float]:
     return [float(x) for x in os.getloadavg()]
 
 
+def machine_speed_ms(reps: int = 7, n: int = 120) -> float:
+    """Median wall time (ms) of a fixed workload: SciPy's SuperLU factorization and
+    solve of the 5-point Poisson matrix on an n x n grid (no project code). The
+    machine is shared and its speed drifts (the same solver diagram took 58 s and
+    182 s within one hour): a wall time recorded beside this figure, taken just
+    before and after it, can be read against the machine's speed at the time."""
+    import numpy as np
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    one = sp.diags([-1.0, 2.0, -1.0], [-1, 0, 1], shape=(n, n))
+    eye = sp.identity(n)
+    A = sp.csc_matrix(sp.kron(one, eye) + sp.kron(eye, one))
+    b = np.ones(A.shape[0])
+    spla.splu(A).solve(b)  # warm-up: first calls page in the library and memory
+    times = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        spla.splu(A).solve(b)
+        times.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(times))
+
+
 def code_commit() -> str | None:
     """:func:`sulcus_lab.provenance.git_commit`, with ``+dirty`` only when tracked
     files other than the records and the docs (``benchmarks/results/``, ``docs/``)

@@ -15,7 +15,10 @@ One run measures, on the same meshes and with the same continuation code:
   mesh against wall time per diagram, one point per mesh (quick, l_r/3, l_r/5,
   l_r/10, l_r/20) and per linear solver, at B = 1e-11.
 
-Each case runs in its own subprocess (its peak resident memory is its own).
+Each case runs in its own subprocess (its peak resident memory is its own), with
+the machine's speed measured just before and after it (``machine_speed_ms``: a fixed
+SciPy workload; the shared machine's speed drifts by up to 3x within an hour), and
+the comparison gives the speed-up both as measured and at equal machine speed.
 ``--quick``: B = 1e-7 only, quick mesh and l_r/3, all three solvers (a few minutes);
 written to ``solver_speed_quick.json``/``.png``. Results record the exact command
 line, machine and versions.
@@ -32,7 +35,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _record import Run, load_average, save_figure
+from _record import Run, load_average, machine_speed_ms, save_figure
 
 ROOT = Path(__file__).resolve().parents[1]
 SOLVERS = ("superlu-colamd", "pardiso", "superlu")
@@ -42,12 +45,16 @@ EVENT_TOL = 1e-6  # events are the same: kinds, reversal flags, Delta within thi
 
 def run_case(B: float, solver: str, mesh: str) -> dict:
     """One diagram (in this process): timings, counts and answers."""
+    from solver.allocator import keep_freed_memory
     from solver.scenes import strip
 
+    keep_freed_memory()  # as the run will: the speed workload sees the same heap
     opts = strip.quick_mesh() if mesh == "quick" else {"h_min_factor": float(mesh)}
+    speed_before = machine_speed_ms()
     t0, c0 = time.perf_counter(), time.process_time()
     br = strip.trace_strip(B, linear_solver=solver, keep_restart=False, **opts)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    speed_after = machine_speed_ms()
     an = strip.analyse_branch(br)
     st = br.stats
     idx = st["index_from"]
@@ -61,6 +68,7 @@ def run_case(B: float, solver: str, mesh: str) -> dict:
         "message": br.message,
         "wall_s": wall,
         "cpu_s": cpu,
+        "machine_speed_ms": [speed_before, speed_after],
         "points": len(br.points),
         "factorizations": st["n_factorizations"],
         "factorizations_per_point": st["n_factorizations"] / max(len(br.points), 1),
@@ -89,6 +97,17 @@ def _subprocess_case(B: float, solver: str, mesh: str) -> dict:
     if out.returncode != 0:
         return {"B": B, "solver": solver, "mesh": mesh, "error": out.stderr[-2000:]}
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _speed_normalized(base: dict, r: dict) -> float | None:
+    """The wall-time ratio base / r with each time divided by the machine-speed
+    workload's time around it (``machine_speed_ms``, mean of before and after)."""
+    try:
+        sb = float(np.mean(base["machine_speed_ms"]))
+        sr = float(np.mean(r["machine_speed_ms"]))
+        return (base["wall_s"] / sb) / (r["wall_s"] / sr)
+    except (KeyError, TypeError, ZeroDivisionError):
+        return None
 
 
 def diagram_difference(a: dict, b: dict) -> dict:
@@ -190,6 +209,7 @@ def main(argv: list[str] | None = None) -> int:
                     "cpu_ratio_vs_baseline": (
                         base["cpu_s"] / r["cpu_s"] if "cpu_s" in r else None
                     ),
+                    "speedup_at_equal_machine_speed": _speed_normalized(base, r),
                     "difference_from_baseline": diagram_difference(base, r),
                 }
             )

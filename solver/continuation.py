@@ -69,6 +69,7 @@ from typing import Any
 
 import numpy as np
 
+from solver.allocator import keep_freed_memory
 from solver.errors import SolverInputError
 from solver.protocol import ContinuationProblem, StepFailure, has_constraints
 
@@ -725,6 +726,7 @@ def pseudo_arclength(
     ContinuationResult; never raises for numerical failure (status "failed").
     """
     t_start = time.perf_counter()
+    keep_freed_memory()
     z0 = _check_start(problem, z0)
     _check_steps(ds, ds_min, ds_max)
     if corners not in ("locate", "estimate"):

@@ -151,6 +151,7 @@ class FixedKKT:
         self._key: tuple | None = None
         self._base_act: np.ndarray | None = None  # active set of the factorization
         self._lr: _LowRank | None = None  # update to another active set, or None
+        self._lr_cache: dict[bytes, _LowRank] = {}  # this factorization's updates
         # a factorization serves only its own state (to round-off): a tangent from
         # a Jacobian 1e-7 away (the former tolerance: the last Newton iterate's)
         # has t_lam off by ~ |dt_lam/dz| 1e-7, measured ~1e-5 near a fold, which
@@ -219,6 +220,7 @@ class FixedKKT:
         """Numeric factorization of S (symbolic analysis reused: fixed pattern).
         Call :meth:`remember` with its key after it."""
         self._key, self._lr, self._base_act = None, None, None
+        self._lr_cache = {}
         if isinstance(self.fact, PardisoLDLT):
             if not self.fact.analysed("S", self.N):
                 every = np.ascontiguousarray(self.all_active(values)[self._upper])
@@ -264,12 +266,11 @@ class FixedKKT:
         docstring, set up here). False when it does not (factorize)."""
         return self._same_state(key) and self._serve_active(key[0])
 
-    def serves_stale(self, active: np.ndarray, extra: object) -> bool:
-        """As :meth:`serves`, whatever state the factorization was made at: for a
-        chord (modified Newton) step, whose acceptance the caller decides by the
-        residual's contraction."""
-        k = self._key
-        if k is None or k[1] != extra:
+    def serves_stale(self, active: np.ndarray) -> bool:
+        """As :meth:`serves`, whatever state (and extra) the factorization was made
+        at: for a chord (modified Newton) step, whose acceptance the caller decides
+        by the residual's contraction."""
+        if self._key is None:
             return False
         return self._serve_active(np.asarray(active, dtype=bool).tobytes())
 
@@ -277,7 +278,8 @@ class FixedKKT:
         if act_bytes == self._key[0]:
             self._lr = None
             return True
-        if self._lr is not None and self._lr.act_bytes == act_bytes:
+        if act_bytes in self._lr_cache:  # a corner's pieces are served in turns
+            self._lr = self._lr_cache[act_bytes]
             return True
         act = np.frombuffer(act_bytes, dtype=bool)
         rows = np.flatnonzero(act != self._base_act)
@@ -286,7 +288,7 @@ class FixedKKT:
         lr = _LowRank.build(self, act, rows)
         if lr is None:
             return False
-        self._lr = lr
+        self._lr = self._lr_cache[act_bytes] = lr
         self.n_low_rank += 1
         return True
 
@@ -345,8 +347,11 @@ class FixedKKT:
             # the all-active matrix again)
             self.fact.reanalyse()
             self.n_reanalyses += 1
+            self._lr_cache = {}
             if self._lr is not None:
                 self._lr = _LowRank.build(self, self._lr.act, self._lr.rows)
+                if self._lr is not None:
+                    self._lr_cache[self._lr.act_bytes] = self._lr
             inn = self.inertia()
         return self.index_of(inn, active), inn
 
@@ -373,6 +378,8 @@ class _LowRank:
         switched ones), or None when Q is singular (S' singular: factorize it)."""
         nf, N, k = kkt.n_free, kkt.N, rows.size
         base = kkt._base_act
+        if isinstance(kkt.fact, PardisoLDLT) and kkt.fact.iparm[13]:
+            return None  # perturbed pivots: its solves are not S's to round-off
         Cr = kkt.C[rows]  # (k, nf)
         # Ut rows 2i, 2i+1: e_r and c_j of switched row j = rows[i]
         r_e = nf + rows

@@ -215,3 +215,14 @@ def test_strip_family_refuses_a_folder_without_its_figures(tmp_path):
     assert not (tmp_path / "results").exists() or not any(
         (tmp_path / "results").iterdir()
     )
+
+
+def test_solver_speed_normalizes_the_ratio_by_the_machine_speed_around_each_case():
+    ss = _load("solver_speed")
+    base = {"wall_s": 300.0, "machine_speed_ms": [40.0, 60.0]}  # slow machine: 50 ms
+    new = {"wall_s": 30.0, "machine_speed_ms": [25.0, 25.0]}  # fast machine: 25 ms
+    # measured 10x; the baseline ran on a machine twice as slow: 5x at equal speed
+    assert ss._speed_normalized(base, new) == pytest.approx(5.0)
+    assert ss._speed_normalized(base, {"wall_s": 30.0}) is None
+    rec = _load("_record")
+    assert rec.machine_speed_ms(reps=1, n=20) > 0.0

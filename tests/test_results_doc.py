@@ -203,8 +203,12 @@ def test_format_value(value, spec, shown):
 def _solver_records(folder: Path) -> None:
     """Records shaped like benchmarks/solver_speed.py, solver_speed_scenes.py and
     critical_strains.py write them (one failed case, one incomplete ladder)."""
-    diff = {"fold_Delta": 0.0, "fold_strain": 0.0, "same_event_kinds": True,
-            "same_events": True}
+    diff = {
+        "fold_Delta": 0.0,
+        "fold_strain": 0.0,
+        "same_event_kinds": True,
+        "same_events": True,
+    }
     cases = [
         {"B": 1e-7, "solver": "superlu-colamd", "mesh": "10", "unknowns": 7291,
          "wall_s": 300.0, "factorizations_per_point": 3.5,

@@ -106,7 +106,7 @@ def test_low_rank_update_solves_and_counts_like_a_factorization_of_the_new_set(s
     Hd, Cd = H.toarray(), C.toarray()
     rng = np.random.default_rng(2)
     w, lam = rng.standard_normal(5), 0.3
-    checked = 0
+    checked = served = 0
     for trial in range(20):
         base = rng.random(M) < 0.5
         kkt.factor(kkt.data(H.data, base))
@@ -115,8 +115,14 @@ def test_low_rank_update_solves_and_counts_like_a_factorization_of_the_new_set(s
         act = base.copy()
         flip = rng.choice(M, k, replace=False)
         act[flip] = ~act[flip]
-        assert kkt.serves((act.tobytes(), 0.0, w, lam))
-        assert kkt.n_low_rank == trial + 1
+        n_before = kkt.n_low_rank
+        if not kkt.serves((act.tobytes(), 0.0, w, lam)):
+            # declined only where PARDISO perturbed a pivot of the base (its solves
+            # are then not S's to round-off): the caller factorizes
+            assert solver == "pardiso" and kkt.fact.iparm[13] > 0
+            continue
+        assert kkt.n_low_rank == n_before + 1
+        served += 1
         S = _dense_S(Hd, Cd, act)
         J = np.zeros_like(S)  # the nonsymmetric Jacobian, as above
         J[:n, :n], J[:n, n:] = Hd, Cd.T
@@ -137,13 +143,28 @@ def test_low_rank_update_solves_and_counts_like_a_factorization_of_the_new_set(s
         with pytest.raises(Exception, match="not factorized"):
             kkt.solve(base, r)
         assert not kkt.serves((act.tobytes(), 0.0, w + 1.0, lam))
-        assert kkt.serves_stale(act, 0.0)
-        assert not kkt.serves_stale(act, 1.0)
+        assert kkt.serves_stale(act)
+    assert served >= 12
     if solver == "pardiso":
-        assert checked == 20  # PARDISO's inertia is decided on every base
+        assert checked == served  # decided wherever served
     base = np.zeros(M, dtype=bool)
     kkt.factor(kkt.data(H.data, base))
     kkt.remember((base.tobytes(), 0.0, w, lam))
     many = np.zeros(M, dtype=bool)
     many[: FixedKKT.MAX_LOW_RANK + 1] = True
     assert not kkt.serves((many.tobytes(), 0.0, w, lam))
+
+
+def test_the_allocator_setting_is_applied_once_and_can_be_refused(monkeypatch):
+    import sys
+
+    from solver import allocator
+
+    monkeypatch.setattr(allocator, "_done", None)
+    monkeypatch.setenv("SULCUS_KEEP_MALLOC", "0")
+    assert allocator.keep_freed_memory() is False
+    monkeypatch.setattr(allocator, "_done", None)
+    monkeypatch.delenv("SULCUS_KEEP_MALLOC")
+    expect = sys.platform.startswith("linux")
+    assert allocator.keep_freed_memory() is expect  # glibc's mallopt accepted both
+    assert allocator.keep_freed_memory() is expect  # once: the answer is kept

@@ -43,7 +43,7 @@ def bend_into_horseshoe(
     log = []
     for k in ks:
         prob.spring_k = k
-        c = solve_at(prob, w, delta0, act, tol=tol, max_iter=30)
+        c = solve_at(prob, w, delta0, act, tol=tol, max_iter=30, chord=True)
         log.append(
             {
                 "k": k,

@@ -199,11 +199,11 @@ class StripProblem:
         return self.kkt.solve(np.asarray(active, dtype=bool), rhs)
 
     def solve_recent(self, w, lam, active, rhs) -> np.ndarray | None:
-        """Solve with the last factorized Jacobian, made at another state, when it
-        is of ``active`` (or a low-rank update away) and the same spring: a chord
-        step (:func:`solver.continuation.correct`); None when there is none."""
+        """Solve with the last factorized Jacobian, made at another state (or
+        spring), when it is of ``active`` or a low-rank update away: a chord step
+        (:func:`solver.continuation.correct`); None when there is none."""
         act = np.asarray(active, dtype=bool)
-        if not self.kkt.serves_stale(act, self._reuse_extra()):
+        if not self.kkt.serves_stale(act):
             return None
         return self.kkt.solve(act, rhs)
 
