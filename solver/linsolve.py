@@ -301,7 +301,7 @@ class PardisoLDLT:
         self, data: np.ndarray, indptr: np.ndarray, indices: np.ndarray,
         pattern_key: object = None,
     ) -> None:  # fmt: skip
-        """Symbolic analysis (phase 11: METIS ordering, and the weighted matching
+        """Symbolic analysis (phase 11: the ordering, and the weighted matching
         and scaling computed from ``data``'s values) of the upper triangle, kept for
         every factorization of pattern ``pattern_key`` until another is analysed."""
         if self._n:
