@@ -222,7 +222,7 @@ def _solver_records(folder: Path) -> None:
         {"B": 1e-7, "mesh": "10", "solver": "superlu-colamd", "wall_s": 300.0,
          "speedup_vs_baseline": 1.0, "difference_from_baseline": diff},
         {"B": 1e-7, "mesh": "10", "solver": "pardiso", "wall_s": 100.0,
-         "speedup_vs_baseline": 3.0,
+         "speedup_vs_baseline": 3.0, "speedup_at_equal_machine_speed": 2.5,
          "difference_from_baseline": {"fold_Delta": 2e-9, "fold_strain": -3e-8,
                                       "same_event_kinds": True,
                                       "same_events": True}},
@@ -267,9 +267,10 @@ def test_solver_sections_fill_from_records_shaped_like_the_scripts(tmp_path):
     _solver_records(results)
     text = gen.render(gen.TEMPLATE.read_text(), gen.load_records(results))
     assert "Not recorded yet: run `python benchmarks/solver_speed.py`" not in text
-    assert "| 1e-7 | pardiso | 10 | 7 291 | 100 | 3.00× | 1.25 | 50% | 380 |" in text
+    row = "| 1e-7 | pardiso | 10 | 7 291 | 100 | 3.00× | 2.50× | 1.25 | 50% | 380 |"
+    assert row in text
     assert "| +2.0e-9 | −3.0e-8 | yes |" in text
-    assert "| 1e-7 | superlu | 10 | — | — | —× | — | — | — | — | — | no |" in text
+    assert "| 1e-7 | superlu | 10 | — | — | —× | —× | — | — | — | — | — | no |" in text
     assert "| biot | 9.0 | 3.0 | 3.00× |" in text
     assert "| halfspace | — | — | —× |" in text
     assert "| 1e-10 | 0.45280 / 0.45300 / 0.45310 | 1.00 | 0.45320 | 0.00060 |" in text

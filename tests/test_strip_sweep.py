@@ -35,7 +35,8 @@ def _catalog(out: Path) -> dict[str, dict]:
 
 def _mark_complete(job: Path) -> None:
     """Make a stopped diagram look complete, as its job writes a complete one (a
-    quick diagram takes minutes to complete; the re-run's decision is the test)."""
+    quick diagram takes longer than the 1 s cap; the re-run's decision is the
+    test)."""
     (branch,) = read_branches(job / "branches.h5")
     branch.status, branch.message = "complete", "traversed the S-curve (test)"
     write_branches(job / "branches.h5", [branch])
@@ -82,10 +83,11 @@ def test_a_capped_sweep_stops_and_its_rerun_finishes_only_what_is_missing(tmp_pa
         len(resumed.points)
     ]
     summary = json.loads((out / "summary.json").read_text())["summary"]
-    assert summary["B"] == [1e-5, 1e-6] and summary["status"] == [
-        "complete",
-        "stopped",
-    ]
+    # the resumed diagram ran another second: stopped again, or (the solver being
+    # fast enough) complete; the summary says which, as its branch does
+    assert resumed.status in ("stopped", "complete")
+    assert summary["B"] == [1e-5, 1e-6]
+    assert summary["status"] == ["complete", resumed.status]
 
     # a missing diagram is run, the others untouched; --force runs all
     shutil.rmtree(out / "B=1e-06")
