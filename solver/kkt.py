@@ -151,7 +151,7 @@ class FixedKKT:
         self._key: tuple | None = None
         self._base_act: np.ndarray | None = None  # active set of the factorization
         self._lr: _LowRank | None = None  # update to another active set, or None
-        self._lr_cache: dict[bytes, _LowRank] = {}  # this factorization's updates
+        self._lr_cache: dict[bytes, _LowRank | None] = {}  # this factorization's
         # a factorization serves only its own state (to round-off): a tangent from
         # a Jacobian 1e-7 away (the former tolerance: the last Newton iterate's)
         # has t_lam off by ~ |dt_lam/dz| 1e-7, measured ~1e-5 near a fold, which
@@ -279,16 +279,20 @@ class FixedKKT:
             self._lr = None
             return True
         if act_bytes in self._lr_cache:  # a corner's pieces are served in turns
-            self._lr = self._lr_cache[act_bytes]
+            lr = self._lr_cache[act_bytes]
+            if lr is None:
+                return False
+            self._lr = lr
             return True
         act = np.frombuffer(act_bytes, dtype=bool)
         rows = np.flatnonzero(act != self._base_act)
         if rows.size > self.MAX_LOW_RANK:
             return False
         lr = _LowRank.build(self, act, rows)
+        self._lr_cache[act_bytes] = lr  # a declined update is not tried again
         if lr is None:
             return False
-        self._lr = self._lr_cache[act_bytes] = lr
+        self._lr = lr
         self.n_low_rank += 1
         return True
 
