@@ -152,12 +152,10 @@ class FixedKKT:
         self._base_act: np.ndarray | None = None  # active set of the factorization
         self._lr: _LowRank | None = None  # update to another active set, or None
         self._lr_cache: dict[bytes, _LowRank | None] = {}  # this factorization's
-        # a factorization serves only its own state (to round-off): a tangent from
-        # a Jacobian 1e-7 away (the former tolerance: the last Newton iterate's)
-        # has t_lam off by ~ |dt_lam/dz| 1e-7, measured ~1e-5 near a fold, which
-        # is the fold search's function (Brent took 15-26 evaluations a fold and
-        # the fold's strain moved by 1e-5); reuse at other states is the chord
-        # steps', which the corrector accepts by the residual's contraction
+        # a factorization serves only its own state (to round-off): with the former
+        # 1e-7 a tangent or an index could come from a Jacobian up to 1e-7 away
+        # (the last Newton iterate's); reuse at other states is the chord steps',
+        # which the corrector accepts by the residual's contraction
         self.reuse_tol = 1e-14
         self.n_reanalyses = 0
         self.n_low_rank = 0
