@@ -1305,43 +1305,35 @@ def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol, s_tol=1e-6):
     last = {"z": p.z, "lam": p.lam, "tz": p.tz, "tl": p.tlam, "s": 0.0}
     stop_tl = max(fold_tol, FOLD_REL * max(abs(p.tlam), abs(q.tlam)))
 
-    def point_at(s: float, base: dict) -> CorrectorResult | None:
-        """The corrected point on the plane <p.t, w - p.w> = s, predicted from
-        ``base`` (a corrected point with its tangent) along its tangent."""
-        along = problem.inner(p.tz, base["tz"]) + p.tlam * base["tl"]
-        step = (s - base["s"]) / along if abs(along) > 1e-3 else (s - base["s"])
-        c = correct(problem, base["z"] + step * base["tz"],
-                    base["lam"] + step * base["tl"], p.active, anchor=(p.z, p.lam),
-                    normal=(p.tz, p.tlam), sigma=s, tol=tol, max_iter=max_iter,
-                    ctol=ctol, nudge=False, chord=True,
-                    polish=POLISH_ITER)  # fmt: skip
-        if not c.converged or not np.array_equal(c.active, p.active):
-            return None
-        return c
-
-    def fold_point(c: CorrectorResult, s: float) -> ContinuationPoint:
-        tz, tl = tangent(problem, c.z, c.lam, c.active, (p.tz, p.tlam))
-        seg = _norm(problem, c.z - p.z, c.lam - p.lam)
-        return ContinuationPoint(c.z, c.lam, tz, tl, c.active, "fold", p.s + seg,
-                                 c.iterations, c.residual_history[-1],
-                                 s)  # fmt: skip
-
     def phi(s: float) -> float:
         if s == 0.0:
             return p.tlam
         if s == ds:
             return q.tlam
-        c = point_at(s, last)
-        if c is None:
+        # predictor: from the last corrected point along its tangent to the plane
+        # <p.t, w - p.w> = s
+        along = problem.inner(p.tz, last["tz"]) + p.tlam * last["tl"]
+        step = (s - last["s"]) / along if abs(along) > 1e-3 else (s - last["s"])
+        c = correct(problem, last["z"] + step * last["tz"],
+                    last["lam"] + step * last["tl"], p.active, anchor=(p.z, p.lam),
+                    normal=(p.tz, p.tlam), sigma=s, tol=tol, max_iter=max_iter,
+                    ctol=ctol, nudge=False, chord=True,
+                    polish=POLISH_ITER)  # fmt: skip
+        if not c.converged or not np.array_equal(c.active, p.active):
             raise _Stop
         try:
-            found["best"] = f = fold_point(c, s)
+            tz, tl = tangent(problem, c.z, c.lam, c.active, (p.tz, p.tlam))
         except (StepFailure, np.linalg.LinAlgError) as exc:
             raise _Stop from exc
-        last.update(z=f.z, lam=f.lam, tz=f.tz, tl=f.tlam, s=s)
-        if abs(f.tlam) <= stop_tl:
+        seg = _norm(problem, c.z - p.z, c.lam - p.lam)
+        found["best"] = ContinuationPoint(
+            c.z, c.lam, tz, tl, c.active, "fold", p.s + seg, c.iterations,
+            c.residual_history[-1], s,
+        )  # fmt: skip
+        last.update(z=c.z, lam=c.lam, tz=tz, tl=tl, s=s)
+        if abs(tl) <= stop_tl:
             raise _Stop
-        return f.tlam
+        return tl
 
     try:
         brentq(phi, 0.0, ds, xtol=s_tol * ds, maxiter=40)

@@ -382,35 +382,17 @@ class _LowRank:
         base = kkt._base_act
         if isinstance(kkt.fact, PardisoLDLT) and kkt.fact.iparm[13]:
             return None  # perturbed pivots: its solves are not S's to round-off
-        Cr = kkt.C[rows]  # (k, nf)
-        # Ut rows 2i, 2i+1: e_r and c_j of switched row j = rows[i]
-        r_e = nf + rows
-        indptr = [0]
-        indices: list[np.ndarray] = []
-        data: list[np.ndarray] = []
-        for i in range(k):
-            indices.append(np.array([r_e[i]]))
-            data.append(np.array([1.0]))
-            indptr.append(indptr[-1] + 1)
-            lo, hi = Cr.indptr[i], Cr.indptr[i + 1]
-            indices.append(Cr.indices[lo:hi])
-            data.append(Cr.data[lo:hi])
-            indptr.append(indptr[-1] + hi - lo)
-        Ut = sp.csr_matrix(
-            (np.concatenate(data), np.concatenate(indices), np.array(indptr)),
-            shape=(2 * k, N),
-        )
+        # Uᵀ: rows e_r (r = n_f + j) for the switched rows j, then their c_j
+        E = sp.csr_matrix((np.ones(k), (np.arange(k), nf + rows)), shape=(k, N))
+        Cz = sp.hstack([kkt.C[rows], sp.csr_matrix((k, N - nf))])
+        Ut = sp.vstack([E, Cz], format="csr")
         try:
             W = np.asarray(kkt.fact.solve(Ut.T.toarray()), dtype=float).reshape(N, -1)
         except FactorizationError:
             return None
-        # D^-1: per row, +-[[0, 1], [1, 1]] (+ for an activation)
-        Dinv = np.zeros((2 * k, 2 * k))
-        for i, j in enumerate(rows):
-            sgn = 1.0 if act[j] and not base[j] else -1.0
-            Dinv[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] = sgn * np.array(
-                [[0.0, 1.0], [1.0, 1.0]]
-            )
+        # D^-1: per row, +-[[0, 1], [1, 1]] on (e_r, c_j) (+ for an activation)
+        sgn = np.diag(np.where(act[rows] & ~base[rows], 1.0, -1.0))
+        Dinv = np.block([[np.zeros((k, k)), sgn], [sgn, sgn]])
         Q = Dinv + np.asarray(Ut @ W)
         if not np.all(np.isfinite(Q)):
             return None

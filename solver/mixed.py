@@ -118,7 +118,7 @@ class MixedProblem:
         cols = np.concatenate([c_uu.ravel(), c_up.ravel(), r_up.ravel()])
         self._pattern = _Pattern(rows, cols, self.n)
         self._gdofs = np.concatenate([eu.ravel(), ep.ravel()])
-        # constant parts of the element Hessian (see _local_hessian):
+        # constant parts of the element Hessian (see hessian_data):
         # Lap[e, a, b] = sum_q w dphi_a . dphi_b,
         # X[e, q, a, b] = dphi_a x dphi_b = dphi_a,1 dphi_b,2 - dphi_a,2 dphi_b,1
         d = self._dphi
@@ -270,8 +270,7 @@ class MixedProblem:
         F, p = self._fields(z)
         ne, nq = p.shape
         nl = self._nloc
-        s = self.kappa * (nh.det(F) - 1.0) - p
-        C = nh.cofactor(F)  # (ne, nq, k, l)
+        s, C = nh.second_derivative_terms(F, p, self.kappa)  # C: (ne, nq, k, l)
         d = self._dphi  # (ne, nq, a, l)
         # g[e, q, a, k] = sum_l C[k, l] dphi_a,l, flattened to local index 2 a + k
         g = (d[..., 0, None] * C[:, :, None, :, 0]
@@ -295,7 +294,7 @@ class MixedProblem:
         """Values of d2L/dz2 on :attr:`hessian_pattern` (one ``np.bincount``).
 
         With d2w/dF2 = I + s D2J + kappa c c^T (s = kappa (J - 1) - p, c = cof F,
-        :func:`solver.neohookean.second_derivatives`) and grad v = e_k dphi_a^T for
+        :func:`solver.neohookean.second_derivative_terms`) and grad v = e_k dphi_a^T for
         the local dof (a, k) (local index 2 a + k), the element matrices are, summed
         over the quadrature points with weights w,
 

@@ -70,6 +70,15 @@ def first_derivatives(
     return P, -g
 
 
+def second_derivative_terms(
+    F: np.ndarray, p: np.ndarray, kappa: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """(s, cof F) with d2w/dF2 = I + s D2J + kappa cof (x) cof and d2w/dF dp =
+    -cof F: s = kappa (J - 1) - p, shape (...), and cof F, shape (..., 2, 2) — the
+    terms an assembly that knows D2J's structure needs (:mod:`solver.mixed`)."""
+    return kappa * (det(F) - 1.0) - p, cofactor(F)
+
+
 def second_derivatives(
     F: np.ndarray, p: np.ndarray, kappa: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -78,10 +87,8 @@ def second_derivatives(
     d2w/dF2 = I + (kappa (J-1) - p) D2J + kappa cof (x) cof; d2w/dF dp = -cof F;
     d2w/dp2 = 0.
     """
-    g = det(F) - 1.0
-    c = cofactor(F).reshape(F.shape[:-2] + (4,))
-    A = (kappa * g - p)[..., None, None] * D2J + kappa * c[..., :, None] * c[
-        ..., None, :
-    ]
+    s, C = second_derivative_terms(F, p, kappa)
+    c = C.reshape(F.shape[:-2] + (4,))
+    A = s[..., None, None] * D2J + kappa * c[..., :, None] * c[..., None, :]
     A = A + np.eye(4)
     return A, -c
