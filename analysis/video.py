@@ -1,6 +1,9 @@
 """Reading camera records: AVI/MP4 video or a folder of PNG files, 8 or 16 bit.
 
-Every frame is decoded (a container's frame count is never trusted). 16-bit depth is
+Every frame is decoded (a container's frame count is never trusted, but it is
+checked: a video that decodes to another number of frames than its header announces
+is truncated or corrupt, and :func:`iter_raw_frames` logs a warning with both numbers
+through the ``analysis.video`` logger when it reaches the end). 16-bit depth is
 kept: OpenCV reduces frames to 8-bit BGR unless ``CAP_PROP_CONVERT_RGB`` is off, so a
 record is first opened with conversion off; if that yields 8-bit frames (for YUV codecs
 OpenCV then returns only the luma plane), it is reopened with conversion on to get the
@@ -22,6 +25,7 @@ saturated when its recorded value (in any plane that enters the channel) reaches
 
 from __future__ import annotations
 
+import logging
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -40,6 +44,8 @@ _LUMA_BGR = np.array([0.0722, 0.7152, 0.2126])
 VIDEO_SUFFIXES = (".avi", ".mp4")
 # 8-bit YUV codecs: decoded straight to B, G, R (conversion off would give only luma).
 _YUV8_CODECS = ("MJPG", "XVID", "MP4V", "DIVX", "FMP4", "H264", "AVC1")
+
+_log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -281,7 +287,35 @@ def _iter_video(path: Path) -> Iterator[np.ndarray]:
         cap.release()
 
 
-def iter_raw_frames(path: str | Path) -> Iterator[np.ndarray]:
+def container_frame_count(path: str | Path) -> int | None:
+    """Frames a video's container announces (its header), or None for a folder of
+    PNG frames or a container that does not say."""
+    path = Path(path)
+    if path.is_dir() or path.suffix.lower() not in VIDEO_SUFFIXES:
+        return None
+    cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
+    try:
+        n = cap.get(cv2.CAP_PROP_FRAME_COUNT) if cap.isOpened() else 0.0
+    finally:
+        cap.release()
+    return int(n) if np.isfinite(n) and n > 0 else None
+
+
+def frame_count_mismatch(path: str | Path, decoded: int) -> str | None:
+    """The line for a video that decodes to another number of frames than its
+    container announces (None when they agree or the container does not say)."""
+    announced = container_frame_count(path)
+    if announced is None or announced == decoded:
+        return None
+    return (
+        f"{path}: decoded {decoded} frames but the container announces {announced};"
+        " the record is truncated or corrupt (only the decoded frames are analysed)"
+    )
+
+
+def iter_raw_frames(
+    path: str | Path, *, check_count: bool = True
+) -> Iterator[np.ndarray]:
     """Decode every frame of a record as recorded (no linearization).
 
     Parameters
@@ -289,6 +323,9 @@ def iter_raw_frames(path: str | Path) -> Iterator[np.ndarray]:
     path : str or Path
         An .avi or .mp4 file, or a folder of .png files (ordered by the number in
         their names, :func:`numbered_pngs`).
+    check_count : bool
+        At the end of a video, compare the decoded frames with the container's
+        count and log a warning when they differ (:func:`frame_count_mismatch`).
 
     Yields
     ------
@@ -323,6 +360,10 @@ def iter_raw_frames(path: str | Path) -> Iterator[np.ndarray]:
                 " type"
             )
         yield img
+    if check_count and not path.is_dir():
+        line = frame_count_mismatch(path, 0 if shape is None else k + 1)
+        if line is not None:
+            _log.warning(line)
 
 
 def _describe(shape: tuple[int, ...], dtype: np.dtype) -> str:
@@ -363,8 +404,9 @@ def read_frames(
 
 
 def count_frames(path: str | Path) -> int:
-    """Number of frames by decoding them all (the container's count is not used)."""
-    return sum(1 for _ in iter_raw_frames(path))
+    """Number of frames by decoding them all (the container's count is not used;
+    :func:`frame_count_mismatch` compares them)."""
+    return sum(1 for _ in iter_raw_frames(path, check_count=False))
 
 
 def frame_times(

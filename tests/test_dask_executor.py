@@ -101,7 +101,8 @@ def test_a_process_batch_on_dask_equals_the_local_pool(tmp_path, scheduler):
         assert main(["process", *dirs, *opts, "--no-progress"]) == 0
         runs[backend] = [_summary(Path(d) / "processed" / "summary.json") for d in dirs]
         for d in dirs:
-            assert "wrote" in (Path(d) / "processed.log").read_text()
+            assert " INFO force: " in (Path(d) / "processed" / "log.txt").read_text()
+            assert not (Path(d) / "processed.log").exists()  # raw folder untouched
     assert runs["local"] == runs["dask"]
     assert runs["dask"][0]["cycles"], "no cycles found: the comparison is empty"
 

@@ -9,15 +9,20 @@ The conventions every subcommand follows:
 - Progress bars are drawn only when stderr is a terminal.
 - Bad input (any of the packages' input-error types, or a file that cannot be read)
   is printed as one line and the process exits with status 2, without a traceback.
+- Numbers out of their range are usage errors at parse time (status 2, the valid
+  range in the message): ``type=`` checks of :mod:`sulcus_lab.cli.options`, and a
+  subcommand's optional ``check_arguments(args) -> str | None`` for ranges that
+  depend on another argument (run right after parsing, before anything else).
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import importlib.util
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from sulcus_lab import __version__
 
@@ -160,8 +165,23 @@ def build_parser() -> argparse.ArgumentParser:
         _add_log_options(p, top=False)
         module = importlib.import_module(f"sulcus_lab.cli.commands.{mod}")
         module.add_arguments(p)
-        p.set_defaults(_run=module.run)
+        check = getattr(module, "check_arguments", None)
+        p.set_defaults(
+            _run=module.run,
+            _check=None if check is None else functools.partial(_check_with, p, check),
+        )
     return parser
+
+
+def _check_with(
+    parser: argparse.ArgumentParser,
+    check: Callable[[argparse.Namespace], str | None],
+    args: argparse.Namespace,
+) -> None:
+    """A subcommand's ``check_arguments``: its message is a usage error (exit 2)."""
+    message = check(args)
+    if message is not None:
+        parser.error(message)
 
 
 def os_error_line(exc: OSError) -> str:
@@ -190,6 +210,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if getattr(args, "_run", None) is None:
         parser.print_help()
         return 2
+    check = vars(args).pop("_check", None)
+    if check is not None:
+        check(args)
     _setup(args, argv)
     try:
         return int(args._run(args) or 0)

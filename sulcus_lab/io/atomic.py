@@ -1,6 +1,9 @@
 """Outputs that are never half-written: write into a temporary sibling, then rename.
 
-An interrupted run leaves the previous good output, or none, never a mixture.
+An interrupted run leaves the previous good output, or none, never a mixture. A
+folder written by :func:`atomic_dir` carries the project's output marker
+(:mod:`sulcus_lab.io.output_path`), and an existing folder is replaced only if it
+carries it (or is empty): nothing the project did not write is ever removed.
 """
 
 from __future__ import annotations
@@ -20,15 +23,29 @@ def _umask() -> int:
 
 
 @contextlib.contextmanager
-def atomic_dir(final: str | os.PathLike[str]) -> Iterator[Path]:
+def atomic_dir(
+    final: str | os.PathLike[str], *, command: str | None = None
+) -> Iterator[Path]:
     """Yield a fresh temporary folder beside ``final``; on success it replaces ``final``
-    whole (an existing ``final`` is removed only after the new one is complete)."""
+    whole (an existing ``final`` is removed only after the new one is complete).
+
+    The new folder gets the output marker (with ``command``, default the recorded
+    command line). An existing ``final`` that is neither empty nor marked is refused
+    before anything is written
+    (:func:`~sulcus_lab.io.output_path.check_replaceable`,
+    :class:`~sulcus_lab.errors.PipelineInputError`).
+    """
+    from sulcus_lab.io.output_path import check_replaceable, write_marker
+
     final = Path(final)
+    check_replaceable(final)
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.tmp-", dir=final.parent))
     os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes it private (0700)
     try:
         yield tmp
+        write_marker(tmp, command)
+        check_replaceable(final)  # still ours (nothing else appeared meanwhile)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -168,8 +168,55 @@ def _restart(path: str | os.PathLike[str], key: str, node: Mapping) -> StripRest
     strip restart record)."""
     try:
         return StripRestart.from_dict(_untree_restart(node))
-    except (SolverInputError, TypeError, ValueError) as exc:
+    except (SolverInputError, TypeError, ValueError, KeyError) as exc:
         raise PipelineInputError(f"{os.fspath(path)!r}: /{key}/restart: {exc}") from exc
+
+
+#: Attributes every ``/branch_NNN`` group carries.
+BRANCH_ATTRS = ("B", "aspect_ratio", "status", "message", "wall_time_s", "n_unknowns")
+#: Ragged groups: their datasets, with offsets of length n_points + 1.
+RAGGED = {"surface": ("offsets", "X1", "strain"), "outline": ("offsets", "xy")}
+
+
+def check_layout(g: Mapping[str, Any], key: str, path: str | os.PathLike[str]) -> None:
+    """Raise :class:`PipelineInputError` naming the first missing attribute or
+    dataset of the group ``/key`` (or one of the wrong length), so that a reader
+    never fails with a ``KeyError``."""
+    where = f"{os.fspath(path)!r}: /{key}"
+
+    def bad(what: str) -> PipelineInputError:
+        return PipelineInputError(f"{where}{what}; expected {EXPECTED}")
+
+    attrs = g.get("attrs", {})
+    for name in ("n_points", *BRANCH_ATTRS):
+        if name not in attrs:
+            raise bad(f": missing attribute {name}")
+    n = int(attrs["n_points"])
+    for name in (*SCALARS, "label"):
+        if name not in g:
+            if name in _OPTIONAL:
+                continue
+            raise bad(f"/{name}: missing dataset")
+        if isinstance(g[name], Mapping) or len(g[name]) != n:
+            raise bad(f"/{name}: {_size(g[name])}, expected {n} values (n_points)")
+    for group, names in RAGGED.items():
+        node = g.get(group)
+        if not isinstance(node, Mapping):
+            raise bad(f"/{group}: missing group")
+        for name in names:
+            if name not in node or isinstance(node[name], Mapping):
+                raise bad(f"/{group}/{name}: missing dataset")
+        off = np.asarray(node["offsets"])
+        total = len(node[names[-1]])
+        if off.shape != (n + 1,) or off[0] != 0 or off[-1] != total:
+            raise bad(
+                f"/{group}/offsets: {_size(off)}, expected {n + 1} offsets from 0 to "
+                f"{total}"
+            )
+
+
+def _size(v: Any) -> str:
+    return "a group" if isinstance(v, Mapping) else f"{len(v)} values"
 
 
 def read_branches(path: str | os.PathLike[str]) -> list[StripBranch]:
@@ -188,6 +235,7 @@ def read_branches(path: str | os.PathLike[str]) -> list[StripBranch]:
     out = []
     for key in sorted(k for k in data if k.startswith("branch_")):
         g = data[key]
+        check_layout(g, key, path)
         a = g["attrs"]
         n = int(a["n_points"])
         s_off = g["surface"]["offsets"]

@@ -32,11 +32,17 @@ Everything is written into a temporary folder and renamed into place
 (:func:`sulcus_lab.io.atomic.atomic_dir`): an interrupted run leaves the last good
 output or none. The experiment folder itself is never modified, and neither is
 ``processed/compare/`` (the outputs of ``compare`` and ``fit-force``): a re-run
-carries it over into the new ``processed/``.
+carries it over into the new ``processed/``. An output path that is, contains or
+lies inside an input, or an existing folder that is not a previous output (it lacks
+the marker of :mod:`sulcus_lab.io.output_path`), is refused before anything is
+read.
 
 Every line a stage reports (skipped analyses included) goes through the
 ``sulcus_lab.process`` logger and, with timestamps and stage timings, into
-``processed/log.txt``. ``results.h5`` is laid out NeXus-style
+``processed/log.txt``. A stage's ``warnings`` (data quality: dropped rows,
+disagreeing records, ignored frames) are logged at WARNING level, and every WARNING
+record of the packages' loggers during the run (:meth:`sulcus_lab.log.RunLog.capture`)
+is listed in ``summary.json`` under ``warnings``. ``results.h5`` is laid out NeXus-style
 (:mod:`sulcus_lab.io.nexus`); :func:`sulcus_lab.pipeline.results.open_results` reads it
 back as pandas objects.
 """
@@ -44,6 +50,7 @@ back as pandas objects.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -67,6 +74,7 @@ from sulcus_lab.io.atomic import atomic_dir, atomic_file
 from sulcus_lab.io.hdf5 import Quantity, write_h5
 from sulcus_lab.io.jsonable import jsonable
 from sulcus_lab.io.nexus import results_tree
+from sulcus_lab.io.output_path import check_not_input, check_replaceable
 from sulcus_lab.io.provenance import provenance
 from sulcus_lab.log import RunLog
 
@@ -89,6 +97,8 @@ class StageOutput:
     inputs: list[Path] = field(default_factory=list)
     parameters: dict[str, Any] = field(default_factory=dict)
     messages: list[str] = field(default_factory=list)
+    #: data-quality lines: logged as warnings, listed in the summary's ``warnings``
+    warnings: list[str] = field(default_factory=list)
     skipped: str | None = None  # "<why>": the stage did nothing
 
     @classmethod
@@ -134,6 +144,7 @@ class ProcessResult:
     messages: list[str]
     stages: dict[str, StageOutput]
     elapsed_s: float
+    warnings: list[str] = field(default_factory=list)
 
 
 # ------------------------------------------------------------------ table helpers
@@ -177,8 +188,7 @@ def force_stage(ctx: Context) -> StageOutput:
     messages = [
         f"force: {len(log)} samples, {ctx.step_detection.message}, {search.message}"
     ]
-    cycles, notes = _force_cycles(steps, events, drops)
-    messages += notes
+    cycles, warnings = _force_cycles(steps, events, drops)
     windows = _force_windows(log, w)
     h5 = {
         "attrs": {
@@ -198,7 +208,7 @@ def force_stage(ctx: Context) -> StageOutput:
         "event_traces": _event_traces(log, events),
     }
     if log.dropped.count:
-        messages.append("force: " + log.dropped.message(log.path))
+        warnings.append("force: " + log.dropped.message(log.path))
     return StageOutput(
         h5=h5,
         cycles=cycles,
@@ -216,6 +226,7 @@ def force_stage(ctx: Context) -> StageOutput:
         inputs=[log.path],
         parameters={"force": {"window_s": w, **search.parameters}},
         messages=messages,
+        warnings=warnings,
     )
 
 
@@ -446,26 +457,32 @@ def process_folder(
     check_named_files(root, exp)  # a named but absent file is an error, not a skip
     inv = inventory(root, exp)
     final = Path(out) if out is not None else root / "processed"
-    _check_writable(final)
+    check_output_path(final, root, inv)
+    target = Path(os.path.realpath(final))  # what was checked ("a/../b" is b)
+    _check_writable(target)
 
     messages: list[str] = []
     runlog = RunLog("process", say=say)
 
-    def note(msg: str) -> None:
+    def note(msg: str, warning: bool = False) -> None:
         messages.append(msg)
-        runlog.info(msg)
+        if warning:
+            runlog.warning(msg)
+        else:
+            runlog.info(msg)
 
     runlog.debug(f"processing {root} into {final}")
     stages = _stage_list(extra_stages)
-    with atomic_dir(final) as tmp:
+    with runlog.capture() as warnings, atomic_dir(target) as tmp:
         ctx = prepare(root, exp, inv, tmp, progress)
         runlog.debug(f"prepare: {time.perf_counter() - t_start:.2f} s")
         for stage in stages:
             _run_stage(stage, ctx, note, runlog)
         summary = _summary(exp, ctx)
+        summary["warnings"] = list(warnings)
         prov = _provenance_of(root, exp, ctx)
         _write_results(tmp, root, ctx, summary, prov)
-        _carry_over_compare(final, tmp)
+        _carry_over_compare(target, tmp)
         runlog.debug(f"total: {time.perf_counter() - t_start:.2f} s")
         runlog.write(tmp / LOG_NAME)
     elapsed = time.perf_counter() - t_start
@@ -475,14 +492,29 @@ def process_folder(
         messages=messages,
         stages=ctx.outputs,
         elapsed_s=elapsed,
+        warnings=list(summary["warnings"]),
     )
 
 
+def input_paths(root: Path, inv: Inventory) -> list[Path]:
+    """The inputs of a run: ``experiment.toml`` and every record the folder holds."""
+    return [Path(p) for p in inv.present().values()]
+
+
+def check_output_path(final: Path, root: Path, inv: Inventory) -> None:
+    """Refuse an output folder that is, contains or lies inside an input (the
+    experiment folder itself included; a new folder inside it is fine), or an
+    existing folder that is not a previous output of the project."""
+    option = "--out" if final != root / "processed" else "output folder"
+    check_not_input(final, input_paths(root, inv), container=root, option=option)
+    check_replaceable(final, option=option)
+
+
 def _run_stage(
-    stage: Stage, ctx: Context, note: Callable[[str], None], runlog: RunLog
+    stage: Stage, ctx: Context, note: Callable[..., None], runlog: RunLog
 ) -> None:
-    """Run one stage into ``ctx.outputs``; its skip and its lines go to ``note``, its
-    time to the debug log."""
+    """Run one stage into ``ctx.outputs``; its skip and its lines go to ``note`` (its
+    warnings as warnings), its time to the debug log."""
     t_stage = time.perf_counter()
     result = stage.run(ctx)
     ctx.outputs[stage.name] = result
@@ -490,6 +522,8 @@ def _run_stage(
         note(f"{stage.name}: skipped: {result.skipped}")
     for m in result.messages:
         note(m)
+    for m in result.warnings:
+        note(m, warning=True)
     runlog.debug(f"{stage.name}: {time.perf_counter() - t_stage:.2f} s")
 
 

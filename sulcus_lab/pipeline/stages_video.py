@@ -50,7 +50,7 @@ from analysis.caustic import (
 )
 from analysis.config import TOML_NAME, check_raster_line
 from analysis.errors import ExperimentError
-from analysis.folder import first_frame_size
+from analysis.folder import first_frame_size, frame_coverage
 from analysis.highspeed import analyse_frames
 from analysis.raster import sample_frames
 from analysis.video import frame_times, iter_raw_frames, read_frames
@@ -156,7 +156,13 @@ def caustic_stage(ctx: Context) -> StageOutput:
     events = caustic_events(features["shows_shadow"].to_numpy(), frames)
     history = raster_history(rec.profiles, rec.raster.x_mm, frames, ctx.steps)
     cycles = _caustic_cycles(events)
-    messages = [*rec.messages, *_agreement(ctx, cycles)]
+    # data quality (what a result means): warnings, kept in the summary
+    warnings = [
+        *rec.messages,
+        *_coverage(ctx, rec.times, path),
+        *_agreement(ctx, cycles),
+    ]
+    messages: list[str] = []
     in_dwell = int((frames["step"] >= 0).sum())
     h5 = {
         "attrs": _caustic_attrs(cam, path, frames_csv, rec, in_dwell),
@@ -218,7 +224,16 @@ def caustic_stage(ctx: Context) -> StageOutput:
             }
         },
         messages=messages,
+        warnings=warnings,
     )
+
+
+def _coverage(ctx: Context, times: np.ndarray, path: Path) -> list[str]:
+    """A line when caustic frames lie before or after the force log (no gap)."""
+    if ctx.log is None or ctx.steps is None:
+        return []
+    _, note = frame_coverage(times, ctx.steps, ctx.log.time_s, path)
+    return [f"caustic: {note}"] if note is not None else []
 
 
 def _caustic_missing(ctx: Context) -> str | None:

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from sulcus_lab.cli.options import count, number, positive
 from sulcus_lab.errors import PipelineInputError
 
 STARTS = {
@@ -47,29 +48,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--d-delta",
-        type=float,
+        type=positive("a distance (L_s)"),
         default=2e-3,
         help="dynamics: how far past the fold / corner the plates are held (L_s)",
     )
     g.add_argument(
-        "--dt0", type=float, default=1e-6, help="dynamics: first time step (η L_s²/μ0)"
+        "--dt0",
+        type=positive("a time step"),
+        default=1e-6,
+        help="dynamics: first time step (η L_s²/μ0)",
     )
     g.add_argument(
         "--rate-tol",
-        type=float,
+        type=number(0, 1, lo_open=True, hi_open=True),
         default=0.1,
         help="dynamics: relative velocity change per step the step control allows",
     )
     g.add_argument(
         "--v-stop",
-        type=float,
+        type=positive(),
         default=1e-7,
         help="dynamics: the flow ends when the velocity |v|_M falls below this "
         "(an equilibrium)",
     )
     g.add_argument(
         "--n-states",
-        type=int,
+        type=count(2),
         default=40,
         help="dynamics: about this many states stored per flow in traj.h5",
     )

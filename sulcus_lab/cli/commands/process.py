@@ -1,8 +1,9 @@
 """``sulcus-lab process DIR [DIR ...]``: analyse experiment folders into
 ``DIR/processed/`` (several folders: independent jobs through
 :mod:`sulcus_lab.jobs.executor`, in this process, ``--jobs N`` processes or on Dask;
-each folder's output written atomically so a failure loses only that folder, and its
-messages written to ``DIR/processed.log``).
+each folder's output written atomically so a failure loses only that folder; its
+messages are in its ``processed/log.txt``). Nothing is written into an experiment
+folder but its ``processed/``: a folder that fails leaves no file behind.
 
 Batch mode prints, per folder, its results and one line per skipped analysis. Exit
 status: 2 when a folder failed (bad input), else 1 when an analysis was skipped in
@@ -15,9 +16,6 @@ from pathlib import Path
 
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.jobs.executor import add_executor_arguments, spec_from_args
-
-#: a batch job's messages, beside its ``processed/`` folder
-LOG = "processed.log"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -63,23 +61,18 @@ def _skipped(res) -> list[str]:
 
 
 def process_job(folder: Path) -> tuple[list[str], list[str]]:
-    """One folder of a batch (runs on a worker): its messages go to
-    ``DIR/processed.log`` and the log; returns (report lines, skipped lines)."""
+    """One folder of a batch (runs on a worker): its messages go to the log, with
+    the folder's name, and into its ``processed/log.txt`` (the experiment folder
+    itself is never written); returns (report lines, skipped lines)."""
     from sulcus_lab.log import logger
     from sulcus_lab.pipeline.process import process_folder
 
-    with open(Path(folder) / LOG, "w") as log:
+    def say(message: str) -> None:
+        logger("process").info("%s: %s", folder, message)
 
-        def say(message: str) -> None:
-            log.write(message + "\n")
-            log.flush()
-            logger("process").info("%s: %s", folder, message)
-
-        res = process_folder(folder, progress=False, say=say)
-        skipped = _skipped(res)
-        lines = skipped + _report(res)
-        log.write("\n".join(lines) + "\n")
-    return lines, skipped
+    res = process_folder(folder, progress=False, say=say)
+    skipped = _skipped(res)
+    return skipped + _report(res), skipped
 
 
 def run(args: argparse.Namespace) -> int:

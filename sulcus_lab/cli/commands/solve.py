@@ -24,6 +24,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from sulcus_lab.cli.options import B_MAX, count, positive, strip_B
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.jobs.executor import add_executor_arguments, spec_from_args
 
@@ -35,16 +36,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, type=Path, help="output folder")
     parser.add_argument(
         "--refine",
-        type=int,
+        type=count(0, "a level"),
         action="append",
         help="refinement level(s) of the mesh (biot, halfspace); repeat for a ladder",
     )
     parser.add_argument(
         "--B",
         dest="B",
-        type=float,
+        type=strip_B,
         action="append",
-        help="skin stiffness B (strip); repeat for a family, e.g. --B 1e-8 --B 1e-9",
+        help="skin stiffness B in (0, 1e-2) (strip: [0, 1e-2), 0 = skinless); repeat "
+        "for a family, e.g. --B 1e-8 --B 1e-9",
     )
     parser.add_argument(
         "--element",
@@ -54,20 +56,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="a coarse, fast version")
     parser.add_argument(
         "--ds-max",
-        type=float,
+        type=positive("a step"),
         default=None,
         help="strip: largest continuation step (e.g. 0.1 for branches dense enough "
         "to serve as force models for compare/fit-force)",
     )
     parser.add_argument(
         "--max-wall-s",
-        type=float,
+        type=positive("seconds"),
         default=None,
         help="strip: stop each diagram after this many seconds (a re-run continues it)",
     )
     parser.add_argument(
         "--max-steps",
-        type=int,
+        type=count(1),
         default=None,
         help="strip: stop each diagram after this many continuation steps (a re-run "
         "continues it)",
@@ -102,6 +104,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     dynamics_command.add_arguments(parser)
 
     add_beam_arguments(parser)
+
+
+def check_arguments(args: argparse.Namespace) -> str | None:
+    """The range of ``--B`` that depends on the scene (run at parse time): B = 0
+    (skinless) is for the strip scene only."""
+    if args.B and args.scene != "strip" and any(b == 0 for b in args.B):
+        return (
+            f"argument --B: 0 is for the strip scene (skinless); the {args.scene} "
+            f"scene expects B in (0, {B_MAX:g})"
+        )
+    return None
 
 
 def _params(args: argparse.Namespace) -> list[dict[str, Any]]:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sulcus_lab.cli.options import count, number, positive
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.jobs.executor import add_executor_arguments, spec_from_args
 
@@ -28,7 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "force_model {gap_mm, f, f_sulcus[, fold_gap_mm, vanishing_gap_mm]}, e.g. a "
         "truth file",
     )
-    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument(
+        "--seed", type=count(0, "a seed"), default=0, help="random seed (default 0)"
+    )
     parser.add_argument(
         "--randomize",
         action="store_true",
@@ -40,25 +43,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--fold-gap-mm",
-        type=float,
+        type=positive("a gap (mm)"),
         default=None,
         help="plate gap (mm) of the loading fold, where the sulcus forms (default: "
         "the JSON's force_model.fold_gap_mm; required for a JSON without it)",
     )
     parser.add_argument(
         "--vanishing-gap-mm",
-        type=float,
+        type=positive("a gap (mm)"),
         default=None,
         help="plate gap (mm) where the sulcus vanishes on unloading (default: the "
         "JSON's value, else where f_sulcus rejoins f)",
     )
     parser.add_argument(
         "--length-mm",
-        type=float,
+        type=positive("a length (mm)"),
         default=36.0,
         help="slab length L_s in mm, the scale of a branches .h5 simulation",
     )
-    parser.add_argument("--cycles", type=int, default=None, help="number of cycles")
+    parser.add_argument(
+        "--cycles", type=count(1), default=None, help="number of cycles"
+    )
     parser.add_argument(
         "--codec",
         choices=("MJPG", "FFV1"),
@@ -74,14 +79,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--laser-offset-mm",
-        type=float,
+        type=number(what="an offset (mm)"),
         default=None,
         help="laser sheet centre minus the fold's shadow centre on the screen (mm; "
         "one caustic flank bright, one dim); default 0, or drawn with --misalign",
     )
     parser.add_argument(
         "--line-tilt-deg",
-        type=float,
+        type=number(-90, 90, lo_open=True, hi_open=True, what="an angle (deg)"),
         default=None,
         help="raster line drawn this far off the screen's x axis (degrees); default "
         "0, or drawn with --misalign",
@@ -94,35 +99,38 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--tilt-deg",
-        type=float,
+        type=number(-90, 90, lo_open=True, hi_open=True, what="an angle (deg)"),
         default=None,
         help="camera tilt in degrees (default: the lab's)",
     )
     parser.add_argument(
         "--rate-hz",
-        type=float,
+        type=positive("a rate (Hz)"),
         default=None,
         help="force log sampling rate in Hz (default: the lab's)",
     )
     parser.add_argument(
         "--drop-fraction",
-        type=float,
+        type=number(0, 1, hi_open=True, what="a fraction"),
         default=None,
         help="fraction of force-log rows dropped, as a flaky logger does (default: "
         "the lab's)",
     )
     parser.add_argument(
         "--garble-fraction",
-        type=float,
+        type=number(0, 1, hi_open=True, what="a fraction"),
         default=None,
         help="fraction of force-log rows garbled (unparseable) (default: the lab's)",
     )
     parser.add_argument(
-        "--moving-frames", type=int, default=None, help="caustic frames during moves"
+        "--moving-frames",
+        type=count(0),
+        default=None,
+        help="caustic frames during moves",
     )
     parser.add_argument(
         "--count",
-        type=int,
+        type=count(1),
         default=1,
         help="write COUNT twins OUT/twin_000 ... with seeds SEED, SEED+1, ... "
         "(each written atomically; a failed one loses only itself)",

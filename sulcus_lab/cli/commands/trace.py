@@ -14,6 +14,8 @@ import argparse
 import time
 from pathlib import Path
 
+from sulcus_lab.cli.options import count, number, positive
+
 DEFAULT_RAYS = 4096
 
 
@@ -33,12 +35,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--screen-distance-mm",
         required=True,
-        type=float,
+        type=positive("a distance (mm)"),
         help="screen distance below the lowest point of the geometry on the sheet axis",
     )
     parser.add_argument(
         "--n",
-        type=float,
+        type=number(1, None, what="a refractive index"),
         default=1.41,
         help="refractive index of the sample (default 1.41)",
     )
@@ -51,13 +53,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--n-rays",
-        type=int,
+        type=count(1),
         default=DEFAULT_RAYS,
         help=f"rays in the fan (default {DEFAULT_RAYS})",
     )
     parser.add_argument(
         "--x-range",
-        type=float,
+        type=number(what="a screen x (mm)"),
         nargs=2,
         metavar=("XMIN", "XMAX"),
         default=None,
@@ -65,18 +67,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--pixels",
-        type=int,
+        type=count(1),
         default=512,
         help="camera pixels across the range (default 512)",
     )
     parser.add_argument(
         "--blur-mm",
-        type=float,
+        type=number(0, None, what="a blur (mm)"),
         default=0.0,
         help="Gaussian blur of the raster, standard deviation (mm)",
     )
     parser.add_argument(
-        "--center-mm", type=float, default=0.0, help="sheet centre x (mm, default 0)"
+        "--center-mm",
+        type=number(what="a sheet centre (mm)"),
+        default=0.0,
+        help="sheet centre x (mm, default 0)",
     )
     parser.add_argument(
         "--half-section",
@@ -91,7 +96,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--length-mm",
-        type=float,
+        type=positive("a length (mm)"),
         default=None,
         help="L_s in mm: scale of branches.h5 outlines (required for .h5 input)",
     )
@@ -103,7 +108,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--max-interactions",
-        type=int,
+        type=count(1),
         default=64,
         help="bounce cap per ray (default 64)",
     )
