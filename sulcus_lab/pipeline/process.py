@@ -449,7 +449,9 @@ def process_folder(
         bad input in the folder, a file that ``experiment.toml`` names and the
         folder lacks included.
     PipelineInputError
-        the output folder cannot be written.
+        the output folder cannot be written, or is refused: it is, contains or lies
+        inside an input, or it exists and is not a previous output of the project
+        (:func:`check_output_path`), checked before anything is read.
     """
     t_start = time.perf_counter()
     root = Path(folder)

@@ -352,8 +352,11 @@ def test_event_near_or_during_a_move(tmp_path, offset_s, found):
         assert abs(c0["sulcus_event"]["time_s"] - truth["time_s"]) < 0.5
     else:
         assert c0["sulcus_event"] is None
-        note = [m for m in said if "cycle 0: no drop inside a dwell" in m]
+        # a warning (it changes what "no event" means): in the summary, not said
+        note = [m for m in res.warnings if "cycle 0: no drop inside a dwell" in m]
         assert len(note) == 1 and f"at step {truth['step']} (gap 15.2 mm)" in note[0]
+        assert res.summary["warnings"] == res.warnings
+        assert not [m for m in said if "no drop inside a dwell" in m]
 
 
 def _gz_beside_a_named_csv(tmp_path):

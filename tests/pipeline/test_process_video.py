@@ -226,7 +226,7 @@ def test_cycle_without_shadow_has_caustic_null(sample_run, tmp_path):
     )
     assert (
         "caustic: cycle 1: the force log shows a sulcus but the caustic record "
-        "does not" in out.messages
+        "does not" in out.warnings
     )
 
 
@@ -259,7 +259,7 @@ def test_more_frames_than_listed_are_ignored_with_a_note(sample_run, tmp_path):
     )
     assert (
         f"caustic: {tmp_path / 'caustic.avi'} decodes to 73 frames but frames.csv "
-        "lists 40; the last 33 frame(s) are ignored" in out.messages
+        "lists 40; the last 33 frame(s) are ignored" in out.warnings
     )
     assert out.h5["raster"]["profiles"].value.shape == (40, X_MM.size)
 

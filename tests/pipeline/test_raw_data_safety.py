@@ -284,6 +284,8 @@ def test_compare_with_an_incomplete_branches_file_names_what_is_missing(
         (["solve", "strip", "--max-steps", "0"], "expected an integer >= 1"),
         (["solve", "strip", "--ds-max", "nan"], "expected a step in (0, inf)"),
         (["solve", "dynamics", "--rate-tol", "1"], "expected a number in (0, 1)"),
+        (["solve", "dynamics", "--n-states", "1"], "expected an integer >= 2"),
+        (["solve", "beam", "--aspect", "0"], "--aspect: 0.0: expected L/H in [1, 20]"),
         (["synth", "--count", "0"], "argument --count: '0': expected an integer >= 1"),
         (["synth", "--drop-fraction", "1.5"], "expected a fraction in [0, 1)"),
         (

@@ -107,13 +107,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def check_arguments(args: argparse.Namespace) -> str | None:
-    """The range of ``--B`` that depends on the scene (run at parse time): B = 0
-    (skinless) is for the strip scene only."""
+    """Ranges checked at parse time that ``type=`` cannot check: B = 0 (skinless)
+    is for the strip scene only; the beam's ``--aspect`` (its option is the beam
+    module's) lies in the beam scene's ``ASPECT_RANGE``."""
     if args.B and args.scene != "strip" and any(b == 0 for b in args.B):
         return (
             f"argument --B: 0 is for the strip scene (skinless); the {args.scene} "
             f"scene expects B in (0, {B_MAX:g})"
         )
+    aspect = getattr(args, "aspect", None)
+    if aspect is not None:
+        from solver.scenes.beam.problem import ASPECT_RANGE
+
+        lo, hi = ASPECT_RANGE
+        if not lo <= aspect <= hi:
+            return f"argument --aspect: {aspect!r}: expected L/H in [{lo:g}, {hi:g}]"
     return None
 
 
