@@ -24,28 +24,31 @@ def _umask() -> int:
 
 @contextlib.contextmanager
 def atomic_dir(
-    final: str | os.PathLike[str], *, command: str | None = None
+    final: str | os.PathLike[str],
+    *,
+    command: str | None = None,
+    kind: str | None = None,
 ) -> Iterator[Path]:
     """Yield a fresh temporary folder beside ``final``; on success it replaces ``final``
     whole (an existing ``final`` is removed only after the new one is complete).
 
     The new folder gets the output marker (with ``command``, default the recorded
-    command line). An existing ``final`` that is neither empty nor marked is refused
-    before anything is written
+    command line, and ``kind``). An existing ``final`` that is neither empty nor
+    marked (of ``kind``, when given) is refused before anything is written
     (:func:`~sulcus_lab.io.output_path.check_replaceable`,
     :class:`~sulcus_lab.errors.PipelineInputError`).
     """
     from sulcus_lab.io.output_path import check_replaceable, write_marker
 
     final = Path(final)
-    check_replaceable(final)
+    check_replaceable(final, kind=kind)
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.tmp-", dir=final.parent))
     os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes it private (0700)
     try:
         yield tmp
-        write_marker(tmp, command)
-        check_replaceable(final)  # still ours (nothing else appeared meanwhile)
+        write_marker(tmp, command, kind)
+        check_replaceable(final, kind=kind)  # still ours (nothing appeared meanwhile)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -10,8 +10,10 @@ command line that wrote it). Two rules keep a lab's raw data safe:
    A new folder inside the experiment folder (its ``processed/``, the default) is
    allowed: it holds no input.
 2. :func:`check_replaceable`: an existing path is replaced only when it is an empty
-   folder or a folder that carries the marker (a previous output of the project);
-   a file, or a folder of anything else, is refused.
+   folder or a folder that carries the marker (a previous output of the project,
+   and of the same kind when one is asked for: ``process`` replaces only what
+   ``process`` wrote, never e.g. a synthetic experiment folder of ``synth``); a
+   file, or a folder of anything else, is refused.
 
 Both raise :class:`~sulcus_lab.errors.PipelineInputError` (exit status 2) naming the
 path, before anything is read or written. Paths are compared after resolving
@@ -84,52 +86,80 @@ def check_not_input(
         )
 
 
-def is_project_output(folder: str | os.PathLike[str]) -> bool:
-    """Whether ``folder`` carries the marker of a previous output of the project."""
+def is_project_output(folder: str | os.PathLike[str], kind: str | None = None) -> bool:
+    """Whether ``folder`` carries the marker of a previous output of the project
+    (of ``kind``, e.g. ``"process"``, when given)."""
     marker = Path(folder) / MARKER
     try:
         record = json.loads(marker.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return False
-    return isinstance(record, dict) and record.get("tool") == TOOL
+    return (
+        isinstance(record, dict)
+        and record.get("tool") == TOOL
+        and (kind is None or record.get("kind") == kind)
+    )
 
 
-def check_replaceable(final: str | os.PathLike[str], option: str = "--out") -> None:
+def check_replaceable(
+    final: str | os.PathLike[str],
+    option: str = "--out",
+    kind: str | None = None,
+    shown: str | os.PathLike[str] | None = None,
+) -> None:
     """Refuse to replace ``final`` unless it is absent, an empty folder or a
-    previous output of the project (:func:`is_project_output`)."""
+    previous output of the project (of ``kind`` when given,
+    :func:`is_project_output`); the message names ``shown`` (default ``final``)."""
     final = Path(final)
     if not os.path.lexists(final):
         return
     if final.is_symlink() or not final.is_dir():
-        kind = "a symbolic link" if final.is_symlink() else "a file"
-        why = f"is {kind}, not an output folder of {TOOL}"
-    elif not any(final.iterdir()) or is_project_output(final):
+        what = "a symbolic link" if final.is_symlink() else "a file"
+        why = f"is {what}, not an output folder of {TOOL}"
+    elif not any(final.iterdir()) or is_project_output(final, kind):
         return
+    elif is_project_output(final):
+        why = (
+            f"is an output of {TOOL} but not of {kind} (see its {MARKER}); it would "
+            "be replaced whole"
+        )
     else:
         why = (
             f"is a folder that {TOOL} did not write (no {MARKER} marker in it); it "
             "would be replaced whole"
         )
+    name = str(final) if shown is None or Path(shown) == final else f"{shown} ({final})"
     raise PipelineInputError(
-        f"{option} {final}: {why}; choose a new folder, or remove it yourself if "
+        f"{option} {name}: {why}; choose a new folder, or remove it yourself if "
         "nothing in it is needed"
     )
 
 
-def marker_record(command: str | None = None) -> dict[str, str]:
-    """The marker's content: tool, version and the command line."""
+def marker_record(
+    command: str | None = None, kind: str | None = None
+) -> dict[str, str]:
+    """The marker's content: tool, version, the command line and (when given) the
+    kind of output."""
     from sulcus_lab import __version__
     from sulcus_lab.io.provenance import command_line
 
-    return {
+    record = {
         "tool": TOOL,
         "version": __version__,
         "command": command if command is not None else command_line(),
     }
+    if kind is not None:
+        record["kind"] = kind
+    return record
 
 
-def write_marker(folder: str | os.PathLike[str], command: str | None = None) -> Path:
+def write_marker(
+    folder: str | os.PathLike[str],
+    command: str | None = None,
+    kind: str | None = None,
+) -> Path:
     """Write the marker into ``folder`` (which the caller is building)."""
     path = Path(folder) / MARKER
-    path.write_text(json.dumps(marker_record(command)) + "\n", encoding="utf-8")
+    record = marker_record(command, kind)
+    path.write_text(json.dumps(record) + "\n", encoding="utf-8")
     return path

@@ -82,6 +82,8 @@ SUMMARY_FORMAT = "sulcus-lab-summary/1"
 #: Sub-folder of ``processed/`` owned by ``compare`` and ``fit-force``.
 COMPARE_DIR = "compare"
 LOG_NAME = "log.txt"
+#: The kind of output in the folder's marker: ``process`` replaces only its own.
+OUTPUT_KIND = "process"
 #: Seconds of raw force kept around each event (for its figure), each side.
 EVENT_TRACE_HALF_S = 30.0
 
@@ -475,7 +477,7 @@ def process_folder(
 
     runlog.debug(f"processing {root} into {final}")
     stages = _stage_list(extra_stages)
-    with runlog.capture() as warnings, atomic_dir(target) as tmp:
+    with runlog.capture() as warnings, atomic_dir(target, kind=OUTPUT_KIND) as tmp:
         ctx = prepare(root, exp, inv, tmp, progress)
         runlog.debug(f"prepare: {time.perf_counter() - t_start:.2f} s")
         for stage in stages:
@@ -509,7 +511,8 @@ def check_output_path(final: Path, root: Path, inv: Inventory) -> None:
     existing folder that is not a previous output of the project."""
     option = "--out" if final != root / "processed" else "output folder"
     check_not_input(final, input_paths(root, inv), container=root, option=option)
-    check_replaceable(final, option=option)
+    real = Path(os.path.realpath(final))  # "a/missing/../b" is b to the system
+    check_replaceable(real, option=option, kind=OUTPUT_KIND, shown=final)
 
 
 def _run_stage(

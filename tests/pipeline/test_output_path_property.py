@@ -3,7 +3,8 @@ experiment folder, ``process`` leaves every raw file's bytes as they were.
 
 The paths are drawn from the names around a small experiment folder (its inputs, a
 PNG record folder, a raw sub-folder, a sibling folder, a symbolic link to it, a
-previous marked output, ``.`` and ``..``), up to five components deep, so that
+previous output of ``process``, a synthetic experiment folder of ``synth`` (marked,
+but not by ``process``), ``.`` and ``..``), up to five components deep, so that
 they land on, above, inside and beside the inputs. Each example starts from the same
 state (everything the previous one wrote is removed, the previous output put back)
 and either succeeds (exit 0, a marked output that is not an input and holds none)
@@ -70,6 +71,7 @@ PARTS = (
     "lab-book.txt",
     "link",
     "sibling",
+    "twin",
 )
 
 
@@ -104,6 +106,10 @@ def make_lab(lab: Path) -> Path:
     (lab / "sibling").mkdir()
     (lab / "sibling" / "data.bin").write_bytes(os.urandom(64))
     (lab / "link").symlink_to(exp)
+    # a synthetic experiment folder of `synth`: marked, but not process's to replace
+    (lab / "twin").mkdir()
+    (lab / "twin" / "force.csv").write_text("time_s,force_N,gap_mm\n0,0,15\n")
+    write_marker(lab / "twin", "sulcus-lab synth --out twin")
     return exp
 
 
@@ -137,7 +143,7 @@ def restore(lab: Path, raw: dict[str, str | None]) -> None:
     previous = lab / "exp" / "processed"
     previous.mkdir()
     (previous / "summary.json").write_text("{}\n")
-    write_marker(previous, "sulcus-lab process exp")
+    write_marker(previous, "sulcus-lab process exp", kind="process")
 
 
 def test_no_output_path_changes_a_raw_file(tmp_path, capsys):
@@ -168,7 +174,7 @@ def test_no_output_path_changes_a_raw_file(tmp_path, capsys):
         outcomes[code] += 1
         if code == 2:
             lines = [ln for ln in err.splitlines() if " error: " in ln]
-            assert len(lines) == 1 and f"{Path(out)}: " in lines[0], err
+            assert len(lines) == 1 and f"--out {Path(out)}" in lines[0], err
             return
         written = Path(os.path.realpath(out))
         assert is_project_output(written) and (written / "summary.json").is_file()

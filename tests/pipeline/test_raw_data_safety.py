@@ -90,7 +90,7 @@ def test_an_output_on_or_around_the_inputs_is_refused(tmp_path, capsys, out, why
     target = str(exp / out)
     code, _, err = run(capsys, ["process", str(exp), "--out", target])
     assert code == 2, err
-    assert f"--out {target}: " in err and why in err, err
+    assert f"--out {target}" in err and why in err, err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert digest(tmp_path / "x") == before
     assert sorted(p.name for p in (tmp_path / "x").iterdir()) == [
@@ -113,7 +113,8 @@ def test_a_marked_output_is_replaced_and_an_unmarked_one_is_not(tmp_path, capsys
     out = tmp_path / "out"
     assert run(capsys, ["process", str(exp), "--out", str(out)])[0] == 0
     marker = json.loads((out / MARKER).read_text())
-    assert marker["tool"] == "sulcus-lab" and "process" in marker["command"]
+    assert marker["tool"] == "sulcus-lab" and marker["kind"] == "process"
+    assert "process" in marker["command"]
     (out / "stale.txt").write_text("from an older run")
     assert run(capsys, ["process", str(exp), "--out", str(out)])[0] == 0
     assert not (out / "stale.txt").exists()  # a previous output: replaced whole
@@ -121,6 +122,20 @@ def test_a_marked_output_is_replaced_and_an_unmarked_one_is_not(tmp_path, capsys
     code, _, err = run(capsys, ["process", str(exp), "--out", str(out)])
     assert code == 2 and f"--out {out}: is a folder that sulcus-lab did not" in err
     assert (out / "summary.json").exists()  # left alone
+
+
+def test_process_does_not_replace_another_command_s_output(tmp_path, capsys):
+    # a synthetic experiment folder written by `synth` is raw data to `process`
+    from sulcus_lab.io.atomic import atomic_dir
+
+    exp = tiny_folder(tmp_path)
+    twin = tmp_path / "twin"
+    with atomic_dir(twin, command="sulcus-lab synth --out twin") as tmp:
+        (tmp / "force.csv").write_text("time_s,force_N,gap_mm\n")
+    before = digest(twin)
+    code, _, err = run(capsys, ["process", str(exp), "--out", str(twin)])
+    assert code == 2 and f"--out {twin}: is an output of sulcus-lab but not of " in err
+    assert digest(twin) == before
 
 
 def test_the_default_processed_folder_is_marked_and_replaced(tmp_path, capsys):
