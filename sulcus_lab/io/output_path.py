@@ -38,11 +38,6 @@ def _real(path: str | os.PathLike[str]) -> Path:
     return Path(os.path.realpath(os.path.abspath(path)))
 
 
-def _within(path: Path, folder: Path) -> bool:
-    """Whether ``path`` is ``folder`` or lies below it (both resolved)."""
-    return path == folder or folder in path.parents
-
-
 def check_not_input(
     out: str | os.PathLike[str],
     inputs: Iterable[str | os.PathLike[str]],

@@ -22,7 +22,7 @@ import struct
 import zlib
 from pathlib import Path
 
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from sulcus_lab.cli.app import main
@@ -172,6 +172,7 @@ def test_no_output_path_changes_a_raw_file(tmp_path, capsys):
         assert not changed, f"--out {out} changed the raw data: {changed}"
         assert code in outcomes, (out, code, err)
         outcomes[code] += 1
+        event("accepted" if code == 0 else "refused")  # --hypothesis-show-statistics
         if code == 2:
             lines = [ln for ln in err.splitlines() if " error: " in ln]
             assert len(lines) == 1 and f"--out {Path(out)}" in lines[0], err
