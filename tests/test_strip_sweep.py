@@ -132,8 +132,8 @@ def test_a_failed_diagram_loses_only_itself_and_is_retried(
     "argv, match",
     [
         (["--B", "1e-7", "--B", "1e-7"], "--B 1e-07 is given twice"),
-        (["--B", "1e-7", "--max-wall-s", "0"], "--max-wall-s 0.0: expected seconds"),
-        (["--B", "1e-7", "--max-steps", "0"], "--max-steps 0: expected >= 1"),
+        (["--B", "1e-7", "--max-wall-s", "0"], "--max-wall-s: '0': expected seconds"),
+        (["--B", "1e-7", "--max-steps", "0"], "'0': expected an integer >= 1"),
     ],
     ids=["twice", "wall", "steps"],
 )

@@ -12,7 +12,9 @@ The conventions every subcommand follows:
 - Numbers out of their range are usage errors at parse time (status 2, the valid
   range in the message): ``type=`` checks of :mod:`sulcus_lab.cli.options`, and a
   subcommand's optional ``check_arguments(args) -> str | None`` for ranges that
-  depend on another argument (run right after parsing, before anything else).
+  depend on another argument (run right after parsing, before anything else). A
+  usage error is one line too (``sulcus-lab solve: error: argument --B: 'inf':
+  expected B in [0, 0.01) (see sulcus-lab solve --help)``).
 """
 
 from __future__ import annotations
@@ -77,6 +79,14 @@ EXAMPLES: dict[str, tuple[str, ...]] = {
     ),
     "bench": ("sulcus-lab bench --quick optics",),
 }
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line (the error and where the
+    help is), exit status 2, like every other bad input."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 class HelpFormatter(
@@ -144,7 +154,7 @@ def epilog(name: str) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``sulcus-lab`` parser with every available subcommand."""
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="sulcus-lab",
         description="Sulcification in bent elastomer slabs: simulate, trace, measure, "
         "compare.",
@@ -206,13 +216,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``sulcus-lab`` with ``argv`` (default: the process's arguments)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+        check = vars(args).pop("_check", None)
+        if check is not None:
+            check(args)
+    except SystemExit as exc:
+        if exc.code == 2:
+            return 2  # a usage error, printed as one line
+        raise  # --help, --version
     if getattr(args, "_run", None) is None:
         parser.print_help()
         return 2
-    check = vars(args).pop("_check", None)
-    if check is not None:
-        check(args)
     _setup(args, argv)
     try:
         return int(args._run(args) or 0)

@@ -64,8 +64,10 @@ def number(
     label = what or kind
     if lo is None and hi is None:
         expected = f"{label} (finite)"
-    elif integer and hi is None and not lo_open:
-        expected = f"{label} >= {lo:g}"
+    elif hi is None:
+        expected = f"{label} {'>' if lo_open else '>='} {lo:g}"
+    elif lo is None:
+        expected = f"{label} {'<' if hi_open else '<='} {hi:g}"
     else:
         expected = f"{label} in {_interval(lo, hi, lo_open, hi_open)}"
 

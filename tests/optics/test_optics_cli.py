@@ -158,7 +158,7 @@ def test_branches_h5_gives_a_history(inputs):
 @pytest.mark.parametrize(
     ("args", "match"),
     [
-        (["--screen-distance-mm", "-5"], "screen_distance_mm"),
+        (["--screen-distance-mm", "-5"], "'-5': expected a distance (mm) > 0"),
         (["--n", "-1.4"], "refractive index"),
         (["--geometry-bad"], "x_mm,y_mm"),
         (["--profile-negative"], "intensity must be >= 0"),

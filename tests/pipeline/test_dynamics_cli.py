@@ -119,7 +119,7 @@ def test_bad_inputs_are_one_line_errors(tmp_path, capsys):
     _one_line(capsys, ["solve", "dynamics", "--B", "1e-7", "--B", "1e-8", "--out",
                        out], "takes one B")  # fmt: skip
     _one_line(capsys, ["solve", "dynamics", "--rate-tol", "2", "--out", out],
-              "--rate-tol 2.0")  # fmt: skip
+              "--rate-tol: '2': expected a number in (0, 1)")  # fmt: skip
     _one_line(capsys, ["solve", "dynamics", "--jobs", "2", "--out", out],
               "--jobs is not used by the dynamics scene")  # fmt: skip
     _one_line(capsys, ["compare", str(tmp_path), "--dynamics", str(DEMO)],

@@ -297,7 +297,7 @@ def test_compare_with_an_incomplete_branches_file_names_what_is_missing(
         (["solve", "strip", "--B=-1e-9"], "expected B in [0, 0.01)"),
         (["solve", "dynamics", "--B", "0"], "expects B in (0, 0.01)"),
         (["solve", "strip", "--max-steps", "0"], "expected an integer >= 1"),
-        (["solve", "strip", "--ds-max", "nan"], "expected a step in (0, inf)"),
+        (["solve", "strip", "--ds-max", "nan"], "'nan': expected a step > 0"),
         (["solve", "dynamics", "--rate-tol", "1"], "expected a number in (0, 1)"),
         (["solve", "dynamics", "--n-states", "1"], "expected an integer >= 2"),
         (["solve", "beam", "--aspect", "0"], "--aspect: 0.0: expected L/H in [1, 20]"),
@@ -305,17 +305,16 @@ def test_compare_with_an_incomplete_branches_file_names_what_is_missing(
         (["synth", "--drop-fraction", "1.5"], "expected a fraction in [0, 1)"),
         (
             ["trace", "--geometry", "g", "--profile", "p", "--screen-distance-mm", "0"],
-            "expected a distance (mm) in (0, inf)",
+            "expected a distance (mm) > 0",
         ),
     ],
 )
 def test_out_of_range_parameters_are_usage_errors(tmp_path, capsys, argv, message):
     out = tmp_path / "out"
-    with pytest.raises(SystemExit) as exc:
-        main([*argv, "--out", str(out)])
-    assert exc.value.code == 2
-    err = capsys.readouterr().err
+    code, _, err = run(capsys, [*argv, "--out", str(out)])
+    assert code == 2
     assert message in err, err
+    assert len(err.strip().splitlines()) == 1 and "--help)" in err  # one line
     assert not out.exists()  # refused before anything is written
 
 
