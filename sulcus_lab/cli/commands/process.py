@@ -27,7 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=Path,
         default=None,
         help="output folder (default: DIR/processed; one DIR only); replaced whole "
-        "except its compare/ (the outputs of compare and fit-force)",
+        "except its compare/ (the outputs of compare and fit-force), and only if it "
+        "is a previous output of process; never an input or a folder holding one",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     add_executor_arguments(parser, what="folders")

@@ -1,7 +1,9 @@
 """``sulcus-lab validate DIR``: report every problem of an experiment folder at once.
 
-Every frame of each record is decoded and counted (``--quick``: the first frame
-only). Exit status 0 when the folder can be processed (notes allowed), 2 otherwise.
+Every frame of each record is decoded and counted, against the container's count and
+the frames file (``--quick``: the first frame only). Every problem of every kind is
+listed, each once (the kinds: :data:`analysis.folder.PROBLEMS`). Exit status 0 when
+the folder can be processed (notes allowed), 2 otherwise.
 """
 
 from __future__ import annotations
