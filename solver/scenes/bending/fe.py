@@ -91,7 +91,10 @@ def block_mesh(eta: float, nx: int, ny: int, beta: float = 2.0) -> skfem.MeshTri
     yc = 0.5 * (y[1:] + y[:-1])
     XC, YC = np.meshgrid(xc, yc, indexing="ij")
     p = np.vstack(
-        [np.concatenate([X.ravel(), XC.ravel()]), np.concatenate([Y.ravel(), YC.ravel()])]
+        [
+            np.concatenate([X.ravel(), XC.ravel()]),
+            np.concatenate([Y.ravel(), YC.ravel()]),
+        ]
     )
     i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
     i, j = i.ravel(), j.ravel()
@@ -112,7 +115,8 @@ class BendingBlock:
         self.L = float(mesh.p[0].max())
         self.M = self.P.mass_u()
         self.ends = {
-            s: self.P.boundary_dofs(name, 0) for s, name in ((-1, "end_lo"), (1, "end_hi"))
+            s: self.P.boundary_dofs(name, 0)
+            for s, name in ((-1, "end_lo"), (1, "end_hi"))
         }
         self.inner = self.P.boundary_dofs("inner", 0)
 
@@ -288,7 +292,9 @@ def critical(
                     f"bracket {bracket}: index {scan_i[1]} at lo and {scan_i[0]} at "
                     "hi, expected > 0 and 0"
                 )
-        lam_c, info = so.brentq(lambda x: mu1(x)[0], lo, hi, xtol=xtol, full_output=True)
+        lam_c, info = so.brentq(
+            lambda x: mu1(x)[0], lo, hi, xtol=xtol, full_output=True
+        )
         _, e = mu1(lam_c)
         z, _ = at(lam_c)
         kmode = B.mode_k(lam_c, e.vectors[:, 0])

@@ -268,11 +268,20 @@ def dispersion(
     return Dispersion(val, int(sol.nfev), bool(sol.success), str(sol.message))
 
 
+def _scan_grid(lam_hi: float, lam_lo: float, dlam: float) -> np.ndarray:
+    """Descending stretches: steps of 0.05 from lam_hi down to 0.65 (the sector is
+    far from any root there), then ``dlam`` down to lam_lo (included)."""
+    coarse = np.arange(lam_hi, 0.6499, -0.05)
+    top = min(float(coarse[-1]) - dlam if coarse.size else lam_hi, lam_hi)
+    fine = np.arange(top, lam_lo, -dlam)
+    grid = np.concatenate([coarse, fine])
+    return np.append(grid[grid > lam_lo + 1e-12], lam_lo)
+
+
 def _first_root(f, lam_hi: float, lam_lo: float, dlam: float, xtol: float):
-    """First sign change of f from lam_hi downward on a grid of step dlam, refined
+    """First sign change of f from lam_hi downward on :func:`_scan_grid`, refined
     by Brent; (root, evaluations) or (nan, evaluations) if none."""
-    lams = np.arange(lam_hi, lam_lo, -dlam)
-    lams = np.append(lams[lams > lam_lo + 1e-12], lam_lo)
+    lams = _scan_grid(lam_hi, lam_lo, dlam)
     calls = 0
     f_prev = f(lams[0])
     calls += 1
@@ -295,13 +304,14 @@ def neutral_stretch(
     lam_lo: float = 0.3,
     dlam: float = 0.01,
     xtol: float = 1e-12,
+    steps: int = 400,
 ) -> float:
     """The largest lam_i < lam_hi with D(lam_i, n) = 0 (n > 1 fixed): the neutral
-    curve of the sector (nan if none above ``lam_lo``)."""
+    curve of the sector (nan if none above ``lam_lo``), on ``steps`` Magnus steps."""
     if not n > 1.0:
         raise SolverInputError(f"n: expected n > 1 (n = 1 is a rigid mode), got {n}")
     root, _ = _first_root(
-        lambda lam: dispersion(lam, n).value, lam_hi, lam_lo, dlam, xtol
+        lambda lam: dispersion(lam, n, steps=steps).value, lam_hi, lam_lo, dlam, xtol
     )
     return root
 
@@ -388,6 +398,4 @@ def block_critical_stretch(
             f"{eta}; expected a larger k_max"
         )
     angle = (lam**-2 - lam**2) / (2.0 * eta)
-    return BlockCritical(
-        eta, lam, kc, mode_number(lam, eta, kc), angle, per_k, calls
-    )
+    return BlockCritical(eta, lam, kc, mode_number(lam, eta, kc), angle, per_k, calls)
