@@ -1,7 +1,7 @@
 """First bifurcation of Rivlin's pure bending of a neo-Hookean block (issue 24,
 part 4): the 1D incremental solution against the FE constrained-Hessian inertia.
 
-    python benchmarks/bending_bifurcation.py [--etas 1 1.5 2.5 3.5 5 8]
+    python benchmarks/bending_bifurcation.py [--etas 1.2 1.5 2.2 2.5 3.5 6 10]
         [--levels 8 16 32] [--extra-level 64 --extra-eta 2.5] [--steps 400]
         [--max-wall-s 3600] [--out benchmarks/results]
 
@@ -13,7 +13,7 @@ For every eta = thickness / length of the block (sliding ends, free faces):
   25 .. 800 steps against 1600 (the root of the critical k by Brent);
 * (a) the FE (:func:`solver.scenes.bending.fe.critical`): the first zero of the
   lowest constrained eigenvalue on the meshes ny = ``--levels`` rows (nx =
-  max(round(ny L), ceil(ny / 5)) columns, L = 1 / eta), its difference from (b),
+  (ny / 8) max(1, round(8 / eta)) columns, ny a multiple of 8), its difference from (b),
   the observed order from the last three levels (against (b), and from the FE
   alone: log2 of the ratio of successive differences) and the mode k it finds.
 
@@ -57,7 +57,11 @@ BIOT_N = (25, 50, 100, 200, 400, 800)
 
 
 def fe_columns(eta: float, ny: int) -> int:
-    return max(round(ny / eta), math.ceil(ny / 5))
+    """nx = (ny / 8) max(1, round(8 / eta)): columns about as wide as the rows are
+    thick on average, in proportion to ny (ny a multiple of 8: one h-family)."""
+    if ny % 8:
+        raise ValueError(f"--levels: expected multiples of 8, got {ny}")
+    return (ny // 8) * max(1, round(8.0 / eta))
 
 
 def k_root(eta: float, k: int, guess: float, steps: int) -> tuple[float, float]:
@@ -240,7 +244,7 @@ def plot(path: Path, rec: dict) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--etas", type=float, nargs="+", default=[1, 1.5, 2.5, 3.5, 5, 8])
+    ap.add_argument("--etas", type=float, nargs="+", default=[1.2, 1.5, 2.2, 2.5, 3.5, 6, 10])
     ap.add_argument("--levels", type=int, nargs="+", default=[8, 16, 32])
     ap.add_argument("--extra-level", type=int, default=64)
     ap.add_argument("--extra-eta", type=float, nargs="*", default=[2.5])
@@ -250,6 +254,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     for name in ("etas", "levels"):
         bad = [v for v in getattr(args, name) if not v > 0]
+        if name == "levels":
+            bad += [v for v in args.levels + [args.extra_level] if v % 8]
         if bad:
             print(f"--{name.replace('_', '-')}: expected positive values, got {bad}",
                   file=sys.stderr)  # fmt: skip
