@@ -166,6 +166,20 @@ def neutral_maximum() -> dict:
     return {"n": float(res.x), "stretch": float(-res.fun), "evaluations": res.nfev}
 
 
+def strain_equivalent_n(strain: float) -> dict:
+    """The mode number n at which the sector's neutral curve (past its maximum,
+    toward Biot) reaches the inner-face strain ``strain``: the size of a bent-block
+    mode, pi r_i / n its half-wavelength, whose curvature offset from Biot equals
+    that of a strain below Biot's."""
+    lam = 1.0 - strain
+
+    def g(n):
+        return inc.neutral_stretch(n, lam_lo=0.5437, steps=max(400, int(8 * n))) - lam
+
+    n = so.brentq(g, 11.0, 1000.0, xtol=1e-3)
+    return {"strain": strain, "n": float(n), "half_wavelength_over_r_i": math.pi / n}
+
+
 def compound_check(eta: float, ode: dict) -> dict:
     """The critical root by the adaptive compound-matrix integration (DOP853)."""
 
@@ -244,11 +258,21 @@ def plot(path: Path, rec: dict) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--etas", type=float, nargs="+", default=[1.2, 1.5, 2.2, 2.5, 3.5, 6, 10])
+    ap.add_argument(
+        "--etas", type=float, nargs="+", default=[1.2, 1.5, 2.2, 2.5, 3.5, 6, 10]
+    )
     ap.add_argument("--levels", type=int, nargs="+", default=[8, 16, 32])
     ap.add_argument("--extra-level", type=int, default=64)
     ap.add_argument("--extra-eta", type=float, nargs="*", default=[2.5])
     ap.add_argument("--steps", type=int, default=400)
+    ap.add_argument(
+        "--strip-fold-strain",
+        type=float,
+        default=0.45098,
+        help="the skinless strip's fold strain to translate into a block mode "
+        "number (default: the review's limit quoted in issue 24; another helper "
+        "computes the strip's own)",
+    )
     ap.add_argument("--max-wall-s", type=float, default=math.inf)
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args(argv)
@@ -312,6 +336,10 @@ def main(argv: list[str] | None = None) -> int:
         biot = cached("biot_limit", biot_limit)
         nmax = cached("neutral_max", neutral_maximum)
         curve = cached("neutral_curve", neutral_curve)
+        strip = cached(
+            f"strip_equivalent/{args.strip_fold_strain}",
+            lambda: strain_equivalent_n(args.strip_fold_strain),
+        )
         check = cached(
             "compound_check", lambda: compound_check(args.etas[0], table[0]["ode"])
         )
@@ -340,11 +368,14 @@ def main(argv: list[str] | None = None) -> int:
             "biot_limit_rate_in_n": biot["rate_in_n"],
             "biot_limit_last_minus_biot": biot["rows"][-1]["minus_biot"],
             "biot_limit_last_n": biot["rows"][-1]["n"],
+            "strip_fold_strain_input": args.strip_fold_strain,
+            "strip_equivalent_n": strip["n"],
         },
         "biot_limit": biot,
         "neutral_max": nmax,
         "neutral_curve": curve,
         "compound_check": check,
+        "strip_equivalent": strip,
     }
     run.write_json(args.out / "bending_bifurcation.json", record)
     plot(args.out / "bending_bifurcation.png", record)
