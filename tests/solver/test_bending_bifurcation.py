@@ -4,6 +4,7 @@ state, and the FE constrained-Hessian inertia against the ODE."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -156,6 +157,8 @@ def test_fe_inertia_finds_the_ode_bifurcation():
         assert r.status == "converged", r.message
         assert r.k == ode.k
         res.append(r.critical_stretch - ode.critical_stretch)
+    json.dumps(r.summary()), json.dumps(ode.summary())  # serialisable
+    assert r.summary()["k"] == ode.summary()["k"] == 1
     order = math.log2(abs(res[0]) / abs(res[1]))
     assert order > 3.0, f"FE order {order:.2f} ({res}), expected 4"
     assert abs(res[1]) < 1e-3, res

@@ -217,6 +217,25 @@ class FECritical:
     def critical_strain(self) -> float:
         return 1.0 - self.critical_stretch
 
+    def summary(self) -> dict:
+        """JSON-serialisable headline numbers."""
+        return {
+            "scene": "bending",
+            "method": "fe",
+            "status": self.status,
+            "message": self.message,
+            "eta": float(self.eta),
+            "critical_stretch": float(self.critical_stretch),
+            "critical_strain": float(self.critical_strain),
+            "k": int(self.k),
+            "nx": self.nx,
+            "ny": self.ny,
+            "element": self.element,
+            "unknowns": int(self.n_unknowns),
+            "wall_time_s": float(self.wall_time_s),
+            **{k: float(v) for k, v in self.errors.items()},
+        }
+
 
 def critical(
     eta: float,

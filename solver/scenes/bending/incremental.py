@@ -346,6 +346,25 @@ class BlockCritical:
     def critical_strain(self) -> float:
         return 1.0 - self.critical_stretch
 
+    def summary(self) -> dict:
+        """JSON-serialisable headline numbers (a k without a root above the
+        critical one is None)."""
+        return {
+            "scene": "bending",
+            "method": "incremental",
+            "eta": float(self.eta),
+            "critical_stretch": float(self.critical_stretch),
+            "critical_strain": float(self.critical_strain),
+            "k": int(self.k),
+            "n": float(self.n),
+            "sector_angle_rad": float(self.sector_angle),
+            "per_k": {
+                str(k): (float(v) if np.isfinite(v) else None)
+                for k, v in self.per_k.items()
+            },
+            "evaluations": int(self.evaluations),
+        }
+
 
 def block_critical_stretch(
     eta: float,
