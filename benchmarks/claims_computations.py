@@ -46,7 +46,7 @@ import numpy as np
 from _record import RESULTS, Run, save_figure
 
 from solver.scenes.strip.analysis import fold_and_unloading
-from sulcus_lab.io.branches import read_branches
+from sulcus_lab.io.branches import read_branches, read_provenance
 
 FAMILY = (1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12)
 FRACTIONS = (0.03, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0)  # 0.03: just past the fold
@@ -307,9 +307,11 @@ def main(argv: list[str] | None = None) -> int:
                          "--no-progress", "--out", tmp]  # fmt: skip
             subprocess.run(solve_cmd, check=True)
             folder = Path(tmp)
-        per_B, surfaces = [], {}
+        per_B, surfaces, diagram_commands = [], {}, {}
         for b in Bs:
-            S = Surfaces(folder / f"B={b:g}" / "branches.h5")
+            path = folder / f"B={b:g}" / "branches.h5"
+            S = Surfaces(path)
+            diagram_commands[b] = read_provenance(path).get("command_line")
             surfaces[b] = S
             per_B.append({**pendant(S), **jumps_and_shape(S)})
             print(f"B={b:g}: pendant half-width / l_r at fold "
@@ -360,6 +362,7 @@ def main(argv: list[str] | None = None) -> int:
         "benchmark": "claims_computations",
         "solve_command": None if solve_cmd is None else " ".join(solve_cmd[1:]),
         "diagrams": None if args.diagrams is None else str(args.diagrams),
+        "diagram_commands": {f"{b:g}": diagram_commands.get(b) for b in Bs},
         "per_B": per_B,
         "shrinking": shrink,
         "summary": summary,

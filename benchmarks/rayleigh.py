@@ -41,7 +41,7 @@ from solver.scenes.strip_spectrum import (
     strip_pencil,
     surface_packet,
 )
-from sulcus_lab.io.branches import read_branches
+from sulcus_lab.io.branches import read_branches, read_provenance
 
 
 def exact_part() -> dict[str, Any]:
@@ -128,7 +128,9 @@ def analyse(path: Path, k_list: list[float], n_states: int, n_modes: int) -> dic
               + f" lowest omega2 {low.modes[0].omega2:.3g}", flush=True)  # fmt: skip
     fold = br.points[iL]
     out: dict[str, Any] = {
-        "B": br.B, "l_r": l_r, "diagram": str(path), "n_unknowns": br.n_unknowns,
+        "B": br.B, "l_r": l_r, "diagram": str(path),
+        "diagram_command": read_provenance(path).get("command_line"),
+        "n_unknowns": br.n_unknowns,
         "k_X": k_list, "n_modes": n_modes, "fold_point": iL,
         "fold_Delta": fold.delta, "fold_strain_x0": fold.strain_x0,
         "exact_speed_at_fold": rayleigh.neohookean_speed_from_strain(fold.strain_x0),
