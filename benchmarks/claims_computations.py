@@ -214,7 +214,12 @@ def shrinking(S: Surfaces, fit_min_lr: float) -> dict[str, Any]:
     # both sizes fitted on the same states: Delta in [Delta_fold, Delta_T) (where the
     # smooth state exists), sizes above fit_min_lr l_r; and again on the part nearest
     # the T point (the last quarter of the interval): the law near Delta_T
-    base = (dist > 0) & (d >= dL) & (Lc > fit_min_lr * S.l_r) & (depth > fit_min_lr * S.l_r)
+    base = (
+        (dist > 0)
+        & (d >= dL)
+        & (Lc > fit_min_lr * S.l_r)
+        & (depth > fit_min_lr * S.l_r)
+    )
     near = base & (dist <= 0.25 * (dT - dL))
 
     def fits(sel: np.ndarray) -> dict[str, Any] | None:
@@ -230,7 +235,11 @@ def shrinking(S: Surfaces, fit_min_lr: float) -> dict[str, Any]:
     # with Delta in the top branch's range and L_c > fit_min_lr l_r
     Y = np.linspace(0.0, 2.0, 81)
     cand = [r for r in rows if r[0] >= dL and r[1] > fit_min_lr * S.l_r]
-    picks = [cand[j] for j in np.unique(np.linspace(0, len(cand) - 1, 5).astype(int))] if cand else []
+    picks = (
+        [cand[j] for j in np.unique(np.linspace(0, len(cand) - 1, 5).astype(int))]
+        if cand
+        else []
+    )
     vs, profiles = [], []
     for dd, l, _, i in picks:
         x = S.x(i)
@@ -242,7 +251,8 @@ def shrinking(S: Surfaces, fit_min_lr: float) -> dict[str, Any]:
         keep = S.X1 <= 2.0 * l
         profiles.append({"Delta": dd, "l": l, "point": i,
                          "x1_over_l": ((x[keep, 0]) / l).tolist(),
-                         "x2_over_l": ((x[keep, 1] - xs[0, 1]) / l).tolist()})  # fmt: skip
+                         "x2_over_l": ((x[keep, 1] - xs[0, 1]) / l).tolist(),
+                         })  # fmt: skip
     if len(vs) >= 2:
         V = np.array(vs)
         spread = float(np.sqrt(np.mean((V - V.mean(axis=0)) ** 2)))
@@ -270,7 +280,8 @@ def shrinking(S: Surfaces, fit_min_lr: float) -> dict[str, Any]:
         "ratio_fold_to_T": at_L / at_T if at_T > 0 else None,
         "paper_scale_factor": PAPER_SCALE_FACTOR,
         "Delta_at_paper_scale_factor": d_65,
-        "fraction_at_paper_scale_factor": None if d_65 is None else (d_65 - dL) / (dT - dL),
+        "fraction_at_paper_scale_factor":
+            None if d_65 is None else (d_65 - dL) / (dT - dL),
     }  # fmt: skip
     return out
 
@@ -290,11 +301,19 @@ def l_r_um(B: float) -> float:
 def main(argv: list[str] | None = None) -> int:
     run = Run.start(__file__, argv)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--diagrams", type=Path, default=None,
-                    help="folder of B=<value>/branches.h5 with restart states")
+    ap.add_argument(
+        "--diagrams",
+        type=Path,
+        default=None,
+        help="folder of B=<value>/branches.h5 with restart states",
+    )
     ap.add_argument("--B", type=float, action="append", default=None)
-    ap.add_argument("--fit-min-lr", type=float, default=5.0,
-                    help="fit the bottom-branch law where the sulcus exceeds this many l_r")
+    ap.add_argument(
+        "--fit-min-lr",
+        type=float,
+        default=5.0,
+        help="fit the bottom-branch law where the sulcus exceeds this many l_r",
+    )
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args(argv)  # fmt: skip
     Bs = sorted(args.B or FAMILY, reverse=True)
@@ -303,7 +322,8 @@ def main(argv: list[str] | None = None) -> int:
         folder = args.diagrams
         if folder is None:
             exe = Path(sys.executable).with_name("sulcus-lab")
-            solve_cmd = [str(exe), "solve", "strip", *[a for b in Bs for a in ("--B", repr(b))],
+            solve_cmd = [str(exe), "solve", "strip",
+                         *[a for b in Bs for a in ("--B", repr(b))],
                          "--no-progress", "--out", tmp]  # fmt: skip
             subprocess.run(solve_cmd, check=True)
             folder = Path(tmp)
@@ -331,8 +351,10 @@ def main(argv: list[str] | None = None) -> int:
         "B": Bs,
         "fold_half_width_over_l_r": folds.tolist(),
         "mid_half_width_over_l_r": mids.tolist(),
-        "mid_half_width_min": float(mids.min()), "mid_half_width_max": float(mids.max()),
-        "fold_half_width_min": float(folds.min()), "fold_half_width_max": float(folds.max()),
+        "mid_half_width_min": float(mids.min()),
+        "mid_half_width_max": float(mids.max()),
+        "fold_half_width_min": float(folds.min()),
+        "fold_half_width_max": float(folds.max()),
         "cavity_depth_over_l_r": cav.tolist(),
         "cavity_depth_min": float(cav.min()), "cavity_depth_max": float(cav.max()),
         "cavity_depth_last3_spread": float(np.ptp(cav[-3:])),

@@ -49,7 +49,9 @@ def exact_part() -> dict[str, Any]:
     a, b, g = rayleigh.neohookean_moduli(1.0)
     return {
         "speed_zero_strain": rayleigh.neohookean_speed(1.0),
-        "speed_zero_strain_dowaikh_ogden": float(np.sqrt(rayleigh.squared_speed(a, b, g))),
+        "speed_zero_strain_dowaikh_ogden": float(
+            np.sqrt(rayleigh.squared_speed(a, b, g))
+        ),
         "eta_zero_strain": rayleigh.ETA_RAYLEIGH,
         "s_star": rayleigh.S_STAR,
         "stretch_zero_speed": rayleigh.LAMBDA_BIOT,
@@ -83,7 +85,8 @@ def zero_crossing(strain: np.ndarray, v2: np.ndarray) -> dict[str, float]:
     cov = s2 * np.linalg.inv(A.T @ A)
     x0 = -a / b
     g = np.array([-1.0 / b, a / b**2])
-    return {"strain": float(x0), "stderr": float(np.sqrt(g @ cov @ g)), "n": len(strain),
+    return {"strain": float(x0), "stderr": float(np.sqrt(g @ cov @ g)),
+            "n": len(strain),
             "slope": float(b)}  # fmt: skip
 
 
@@ -112,7 +115,8 @@ def analyse(path: Path, k_list: list[float], n_states: int, n_modes: int) -> dic
             packets.append({
                 "k_asked": k, "k_X": pk.k_X, "k_X_zero": pk.k_X_zero,
                 "k_l_r": pk.k_X / lam * l_r, "omega2": pk.omega2, "share": pk.share,
-                "phase_speed": pk.phase_speed, "phase_speed_error": pk.phase_speed_error,
+                "phase_speed": pk.phase_speed,
+                "phase_speed_error": pk.phase_speed_error,
                 "ratio_to_exact": pk.phase_speed / v_exact if v_exact > 0 else None,
                 "band": list(pk.band),
             })  # fmt: skip
@@ -164,7 +168,9 @@ def summary_of(exact: dict, fe: dict) -> dict[str, Any]:
         "exact_speed_at_fold": fe["exact_speed_at_fold"],
         "fe_ratio_median": float(np.median(ratios)),
         "fe_ratio_max_dev": float(np.max(np.abs(np.array(ratios) - 1.0))),
-        "fe_ratio_far_max_dev": float(np.max(np.abs(np.array(far) - 1.0))) if far else None,
+        "fe_ratio_far_max_dev": float(np.max(np.abs(np.array(far) - 1.0)))
+        if far
+        else None,
         "fe_zero_speed_strain": z["strain"],
         "fe_zero_speed_stderr": z["stderr"],
         "fe_zero_speed_k": z["k_asked"],
@@ -179,11 +185,20 @@ def summary_of(exact: dict, fe: dict) -> dict[str, Any]:
 def main(argv: list[str] | None = None) -> int:
     run = Run.start(__file__, argv)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--diagram", type=Path, default=None,
-                    help="branches.h5 with restart states (default: solve one)")
+    ap.add_argument(
+        "--diagram",
+        type=Path,
+        default=None,
+        help="branches.h5 with restart states (default: solve one)",
+    )
     ap.add_argument("--B", type=float, default=1e-11)
-    ap.add_argument("--k-X", type=float, action="append", default=None,
-                    help="reference wavenumbers of the packets (1/L_s)")
+    ap.add_argument(
+        "--k-X",
+        type=float,
+        action="append",
+        default=None,
+        help="reference wavenumbers of the packets (1/L_s)",
+    )
     ap.add_argument("--n-states", type=int, default=8)
     ap.add_argument("--n-modes", type=int, default=40)
     ap.add_argument("--out", type=Path, default=RESULTS)

@@ -29,8 +29,8 @@ axis, X1 <= a 2 pi / k_X, W - X2 <= b 2 pi / k_X,
     max_c  c^T V^T M_box V c  /  c^T c,      omega^2 = sum_j c_j^2 omega_j^2,
 
 and its wavenumber k_X is measured on its surface normal displacement u2(X1) in the
-box (the least-squares fit of A cos(k_X X1); the first zero, at pi / (2 k_X), gives a second
-estimate and their difference the error). Its phase speed in the current
+box (the least-squares fit of A cos(k_X X1); the first zero, at pi / (2 k_X), gives a
+second estimate and their difference the error). Its phase speed in the current
 configuration (k = k_X / lam_x(0)) is v = omega lam_x(0) / k_X, to compare with the
 Rayleigh speed of the homogeneously strained half-space at the local stretch
 lam_x(0) (:mod:`solver.rayleigh`). The shift only picks the frequency: a speed other
@@ -150,7 +150,9 @@ def describe_mode(
     k_max = np.pi / max(float(np.median(h_loc[near])), 1e-12)
     k_X = _cosine_peak(Xs, u2, k_max)
     du = np.gradient(u2, Xs)
-    k_rms = float(np.sqrt(np.trapezoid(du**2, Xs) / max(np.trapezoid(u2**2, Xs), 1e-300)))
+    k_rms = float(
+        np.sqrt(np.trapezoid(du**2, Xs) / max(np.trapezoid(u2**2, Xs), 1e-300))
+    )
     return Mode(float("nan"), r_rms, share, k_X, k_rms)
 
 
@@ -256,7 +258,13 @@ def modes_near(P: Pencil, sigma: float, n: int) -> tuple[np.ndarray, np.ndarray]
     lu = sla.splu((P.A - sigma * P.Mh).tocsc())
     op = sla.LinearOperator(P.A.shape, matvec=lu.solve, dtype=float)
     vals, vecs = sla.eigsh(
-        P.A, k=n, M=P.Mh, sigma=sigma, OPinv=op, which="LM", ncv=min(P.A.shape[0], 3 * n)
+        P.A,
+        k=n,
+        M=P.Mh,
+        sigma=sigma,
+        OPinv=op,
+        which="LM",
+        ncv=min(P.A.shape[0], 3 * n),
     )
     o = np.argsort(vals)
     return vals[o], vecs[: P.n_prim, o]
