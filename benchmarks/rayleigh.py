@@ -13,7 +13,7 @@ to the loading fold, the surface-localized packet at X = 0 of reference wavenumb
 k_X (a few values with k W >> 3 and k l_r << 1), its measured wavenumber and phase
 speed against v_R(lam_x(0)); the lowest eigenvalue omega^2 (which the fold brings to
 zero); the strain at which the FE speed extrapolates to zero (a straight line in
-v^2 against the strain through the last states) against Biot's strain and the fold's.
+v^2 against the strain through the last three states before the fold) against Biot's strain and the fold's.
 
 Without ``--diagram`` the diagram is computed first with
 ``sulcus-lab solve strip --B B --out TMP`` (restart states kept: they are the states
@@ -140,11 +140,13 @@ def analyse(path: Path, k_list: list[float], n_states: int, n_modes: int) -> dic
         "exact_speed_at_fold": rayleigh.neohookean_speed_from_strain(fold.strain_x0),
         "states": states,
     }  # fmt: skip
-    # where the FE speed vanishes: a line in v^2 through the last four states before
-    # the fold (excluding the fold point, whose dimple is the fold's own mode)
+    # where the FE speed vanishes: a line in v^2 through the last three states before
+    # the fold (excluding the fold point, whose dimple is the fold's own mode); v^2 is
+    # curved in the strain (exact: lam^2 - s_*^2/lam^2), so the line is drawn where
+    # the extrapolation is shortest (its curvature moves the zero by ~1e-4 there)
     zeros = []
     for j, k in enumerate(k_list):
-        pts = [s for s in states if s["point"] < iL][-4:]
+        pts = [s for s in states if s["point"] < iL][-3:]
         e = np.array([s["strain_x0"] for s in pts])
         v2 = np.array([s["packets"][j]["phase_speed"] ** 2 for s in pts])
         zeros.append({"k_asked": k, **zero_crossing(e, v2)})
