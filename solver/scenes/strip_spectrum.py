@@ -57,30 +57,18 @@ from .strip.problem import StripProblem
 
 @dataclass(frozen=True)
 class Mode:
-    """One eigenpair's description (no vector).
+    """One low eigenpair's description (no vector).
 
     Attributes
     ----------
     omega2 : eigenvalue omega^2 (negative: an unstable direction).
     r_rms : kinetic-energy-weighted rms distance of the mode from X = (0, W) (L_s).
-    surface_share : share of the kinetic energy within r_rms_max of (0, W).
-    k_X : wavenumber of u2 along the reference upper surface (1/L_s), cosine
-        transform peak (0: no oscillation, a single dimple).
-    k_rms : sqrt(int |du2/dX1|^2 / int |u2|^2) over the surface (1/L_s).
+    surface_share : share of the kinetic energy within ``r_box`` of (0, W).
     """
 
     omega2: float
     r_rms: float
     surface_share: float
-    k_X: float
-    k_rms: float
-
-    def phase_speed(self, stretch: float) -> float:
-        """omega / k in the current configuration (sqrt(mu0/rho)); nan if k_X = 0
-        or omega^2 < 0."""
-        if self.k_X <= 0 or self.omega2 < 0:
-            return float("nan")
-        return float(np.sqrt(self.omega2) * stretch / self.k_X)
 
 
 @dataclass
@@ -93,10 +81,6 @@ class StateSpectrum:
     complete: bool
     message: str
     vectors: np.ndarray | None = field(default=None, repr=False)
-
-    def localized(self, r_max: float) -> list[Mode]:
-        """The modes with r_rms <= r_max (surface-localized at X = 0)."""
-        return [m for m in self.modes if m.r_rms <= r_max]
 
 
 def constraint_rows(prob: StripProblem, active: np.ndarray) -> sp.csr_matrix:
@@ -115,21 +99,11 @@ def constraint_rows(prob: StripProblem, active: np.ndarray) -> sp.csr_matrix:
     return sp.vstack(rows).tocsr()
 
 
-def _cosine_peak(X: np.ndarray, u: np.ndarray, k_max: float, n: int = 4000) -> float:
-    """The k in [0, k_max] maximizing |int u(X) cos(k X) dX| (trapezoid on the
-    nonuniform nodes): the dominant wavenumber of an even function sampled on X >= 0."""
-    ks = np.linspace(0.0, k_max, n)
-    w = np.gradient(X)  # trapezoid-like weights on the nonuniform grid
-    F = np.abs(np.cos(np.outer(ks, X)) @ (u * w))
-    return float(ks[int(np.argmax(F))])
-
-
 def describe_mode(
-    prob: StripProblem, v: np.ndarray, M: sp.csr_matrix, r_box: float
+    mp: MixedProblem, omega2: float, v: np.ndarray, M: sp.csr_matrix, r_box: float
 ) -> Mode:
-    """:class:`Mode` of the eigenvector ``v`` (full numbering, mass-normalized)
-    with eigenvalue omega^2 left to the caller (set to nan here)."""
-    mp = prob.mp
+    """:class:`Mode` of the eigenvector ``v`` (full numbering) of eigenvalue
+    ``omega2``: where its kinetic energy lies relative to X = (0, W)."""
     nu = mp.n_u
     vu = v[:nu]
     e = vu * (M @ vu)  # per-dof kinetic-energy density (sums to v^T M v)
@@ -138,22 +112,7 @@ def describe_mode(
     r = np.hypot(X[:, 0], X[:, 1] - W)
     tot = float(np.sum(e))
     r_rms = float(np.sqrt(max(np.sum(e * r**2) / tot, 0.0)))
-    share = float(np.sum(e[r <= r_box]) / tot)
-    d2u = mp.boundary_dofs("upper", 1)
-    Xs = mp.node_X(d2u)[:, 0]
-    o = np.argsort(Xs)
-    Xs, u2 = Xs[o], vu[d2u][o]
-    h_loc = np.diff(Xs)
-    # the wavenumbers the nodes resolve near the mode: about pi over the local
-    # node spacing where the mode lives
-    near = Xs[1:] <= max(3.0 * r_rms, Xs[2])
-    k_max = np.pi / max(float(np.median(h_loc[near])), 1e-12)
-    k_X = _cosine_peak(Xs, u2, k_max)
-    du = np.gradient(u2, Xs)
-    k_rms = float(
-        np.sqrt(np.trapezoid(du**2, Xs) / max(np.trapezoid(u2**2, Xs), 1e-300))
-    )
-    return Mode(float("nan"), r_rms, share, k_X, k_rms)
+    return Mode(float(omega2), r_rms, float(np.sum(e[r <= r_box]) / tot))
 
 
 def state_spectrum(
@@ -176,10 +135,10 @@ def state_spectrum(
     eig = lowest_eigs(H, M, C, k=k, n_pressure=mp.n_p)
     W = float(mp.node_X(np.arange(mp.n_u))[:, 1].max())
     box = W / 4.0 if r_box is None else float(r_box)
-    modes = []
-    for j, om2 in enumerate(eig.eigenvalues):
-        m = describe_mode(prob, eig.vectors[:, j], M, box)
-        modes.append(Mode(float(om2), m.r_rms, m.surface_share, m.k_X, m.k_rms))
+    modes = [
+        describe_mode(mp, float(om2), eig.vectors[:, j], M, box)
+        for j, om2 in enumerate(eig.eigenvalues)
+    ]
     _, lx = mp.surface_stretch(z, "upper")
     return StateSpectrum(
         stretch_x0=float(lx[0]),
