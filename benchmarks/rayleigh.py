@@ -12,8 +12,10 @@ at zero strain and the stretch where it vanishes. FE part
 to the loading fold, the surface-localized packet at X = 0 of reference wavenumber
 k_X (a few values with k W >> 3 and k l_r << 1), its measured wavenumber and phase
 speed against v_R(lam_x(0)); the lowest eigenvalue omega^2 (which the fold brings to
-zero); the strain at which the FE speed extrapolates to zero (a straight line in
-v^2 against the strain through the last three states before the fold) against Biot's strain and the fold's.
+zero); the k -> 0 limit of the FE speed from the two wavenumbers (the skin adds
+c B k^3 to v^2: bulk energy ~ mu k, skin ~ B k^4 per wavelength); the strain at which
+that speed extrapolates to zero (a straight line in v^2 against the strain through the
+last three states before the fold) against Biot's strain and the fold's.
 
 Without ``--diagram`` the diagram is computed first with
 ``sulcus-lab solve strip --B B --out TMP`` (restart states kept: they are the states
@@ -120,10 +122,20 @@ def analyse(path: Path, k_list: list[float], n_states: int, n_modes: int) -> dic
                 "ratio_to_exact": pk.phase_speed / v_exact if v_exact > 0 else None,
                 "band": list(pk.band),
             })  # fmt: skip
+        # the skin stiffens short waves: v^2(k) = v^2(0) + c B k^3 (bulk energy ~ mu k
+        # per wavelength, skin ~ B k^4); two wavenumbers give the k -> 0 limit
+        v2_k0 = None
+        if len(packets) >= 2:
+            (p1, k1), (p2, k2) = [
+                (p["phase_speed"] ** 2, p["k_X"]) for p in packets[:2]
+            ]
+            v2_k0 = (p1 * k2**3 - p2 * k1**3) / (k2**3 - k1**3)
         low = state_spectrum(prob, w, act, k=2)
         states.append({
             "point": i, "Delta": float(rs.delta[i]), "strain_x0": 1.0 - lam,
-            "exact_speed": v_exact, "packets": packets,
+            "exact_speed": v_exact, "packets": packets, "speed2_k0": v2_k0,
+            "ratio_k0_to_exact": None if v2_k0 is None or v_exact == 0
+            else float(np.sign(v2_k0) * np.sqrt(abs(v2_k0)) / v_exact),
             "lowest_omega2": low.modes[0].omega2,
             "lowest_complete": low.complete, "wall_s": time.perf_counter() - t0,
         })  # fmt: skip
@@ -151,6 +163,15 @@ def analyse(path: Path, k_list: list[float], n_states: int, n_modes: int) -> dic
         v2 = np.array([s["packets"][j]["phase_speed"] ** 2 for s in pts])
         zeros.append({"k_asked": k, **zero_crossing(e, v2)})
     out["fe_zero_speed"] = zeros
+    pts = [s for s in states if s["point"] < iL and s["speed2_k0"] is not None][-3:]
+    out["fe_zero_speed_k0"] = (
+        None
+        if len(pts) < 2
+        else zero_crossing(
+            np.array([s["strain_x0"] for s in pts]),
+            np.array([s["speed2_k0"] for s in pts]),
+        )
+    )
     return out
 
 
@@ -160,8 +181,10 @@ def summary_of(exact: dict, fe: dict) -> dict[str, Any]:
               for p in s["packets"] if p["ratio_to_exact"] is not None]  # fmt: skip
     far = [p["ratio_to_exact"] for s in fe["states"] if s["strain_x0"] < 0.42
            for p in s["packets"] if p["ratio_to_exact"] is not None]  # fmt: skip
-    z = min(fe["fe_zero_speed"], key=lambda r: r["stderr"])
+    z = fe["fe_zero_speed_k0"] or min(fe["fe_zero_speed"], key=lambda r: r["stderr"])
     biot = exact["strain_zero_speed"]
+    k0 = [s["ratio_k0_to_exact"] for s in fe["states"] if s["point"] < fe["fold_point"]
+          and s["ratio_k0_to_exact"] is not None]  # fmt: skip
     return {
         "speed_zero_strain": exact["speed_zero_strain"],
         "strain_zero_speed": biot,
@@ -175,7 +198,11 @@ def summary_of(exact: dict, fe: dict) -> dict[str, Any]:
         else None,
         "fe_zero_speed_strain": z["strain"],
         "fe_zero_speed_stderr": z["stderr"],
-        "fe_zero_speed_k": z["k_asked"],
+        "fe_zero_speed_k": z.get("k_asked", 0.0),
+        "fe_ratio_k0_median": float(np.median(k0)) if k0 else None,
+        "fe_ratio_k0_max_dev": float(np.max(np.abs(np.array(k0) - 1.0)))
+        if k0
+        else None,
         "fe_zero_minus_biot": z["strain"] - biot,
         "fold_before_zero_speed": bool(fe["fold_strain_x0"] < z["strain"]),
         "fold_minus_biot": fe["fold_strain_x0"] - biot,
