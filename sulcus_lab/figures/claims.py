@@ -30,6 +30,14 @@ def rayleigh_figure(record: dict[str, Any]) -> Figure:
         dv = [st["packets"][j]["phase_speed_error"] for st in fe["states"]]
         a.errorbar(s, v, yerr=dv, fmt=marks[j % 4], ms=4, capsize=2,
                    label=f"FE strip, k_X = {k:g} / L_s")  # fmt: skip
+    k0 = [(st["strain_x0"], st["speed2_k0"]) for st in fe["states"]
+          if st.get("speed2_k0") is not None]  # fmt: skip
+    if k0:
+        a.plot([e for e, _ in k0], [np.sign(v) * np.sqrt(abs(v)) for _, v in k0],
+               "D", mfc="none", ms=6, label="FE, k → 0 (skin removed)")  # fmt: skip
+    z0 = fe.get("fe_zero_speed_k0")
+    if z0:
+        a.errorbar([z0["strain"]], [0.0], xerr=[z0["stderr"]], fmt="D", color="k")
     a.axvline(ex["strain_zero_speed"], color="C3", ls="--", label="Biot (v_R = 0)")
     a.axvline(fe["fold_strain_x0"], color="C2", ls=":", label="loading fold")
     for z in fe["fe_zero_speed"]:
