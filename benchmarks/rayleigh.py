@@ -15,7 +15,9 @@ speed against v_R(lam_x(0)); the lowest eigenvalue omega^2 (which the fold bring
 zero); the k -> 0 limit of the FE speed from the two wavenumbers (the skin adds
 c B k^3 to v^2: bulk energy ~ mu k, skin ~ B k^4 per wavelength); the strain at which
 that speed extrapolates to zero (a straight line in v^2 against the strain through the
-last three states before the fold) against Biot's strain and the fold's.
+last three states before the fold; its error adds the fit's and, as a systematic, the
+rms strain shift that the FE's departure from the exact speed at those states implies)
+against Biot's strain and the fold's.
 
 Without ``--diagram`` the diagram is computed first with
 ``sulcus-lab solve strip --B B --out TMP`` (restart states kept: they are the states
@@ -164,14 +166,21 @@ def analyse(path: Path, k_list: list[float], n_states: int, n_modes: int) -> dic
         zeros.append({"k_asked": k, **zero_crossing(e, v2)})
     out["fe_zero_speed"] = zeros
     pts = [s for s in states if s["point"] < iL and s["speed2_k0"] is not None][-3:]
-    out["fe_zero_speed_k0"] = (
-        None
-        if len(pts) < 2
-        else zero_crossing(
-            np.array([s["strain_x0"] for s in pts]),
-            np.array([s["speed2_k0"] for s in pts]),
-        )
-    )
+    z0 = None
+    if len(pts) >= 2:
+        e = np.array([s["strain_x0"] for s in pts])
+        v2 = np.array([s["speed2_k0"] for s in pts])
+        z0 = zero_crossing(e, v2)
+        # the packet does not sample the strain at X = 0 alone (it spreads along and
+        # into the surface, where the strain is lower): its speed differs from the
+        # exact one of the strain at X = 0 by a few per cent. Each fit state's
+        # difference, as a shift in strain along the line (dv^2/de = slope), is what
+        # that sampling can move the zero by: their rms is the zero's systematic error
+        v2_exact = np.array([s["exact_speed"] ** 2 for s in pts])
+        shifts = (v2 - v2_exact) / abs(z0["slope"])
+        z0["systematic"] = float(np.sqrt(np.mean(shifts**2)))
+        z0["total_error"] = float(np.hypot(z0["stderr"], z0["systematic"]))
+    out["fe_zero_speed_k0"] = z0
     return out
 
 
@@ -198,6 +207,8 @@ def summary_of(exact: dict, fe: dict) -> dict[str, Any]:
         else None,
         "fe_zero_speed_strain": z["strain"],
         "fe_zero_speed_stderr": z["stderr"],
+        "fe_zero_speed_systematic": z.get("systematic"),
+        "fe_zero_speed_total_error": z.get("total_error", z["stderr"]),
         "fe_zero_speed_k": z.get("k_asked", 0.0),
         "fe_ratio_k0_median": float(np.median(k0)) if k0 else None,
         "fe_ratio_k0_max_dev": float(np.max(np.abs(np.array(k0) - 1.0)))
