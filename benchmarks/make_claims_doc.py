@@ -273,8 +273,13 @@ def fill_claim(claim: Claim, records: dict[str, Any]) -> FilledClaim:
         if absent:
             why = f"record {', '.join(absent)} missing"
         else:
-            why = "the record lacks " + "; ".join(
-                p.split(": ", 2)[-1] for p in exc.problems[:2]
+            keys = sorted(
+                set(re.findall(r"no field '([^']+)'", " ".join(exc.problems)))
+            )
+            why = (
+                f"the record lacks {', '.join(repr(k) for k in keys)}"
+                if keys
+                else "the records cannot fill it: " + exc.problems[0].split(": ")[-1]
             )
         number = "—"
         verdict = f"not computed yet ({why}: run `{claim.raw['command'].strip('`')}`)"
