@@ -163,3 +163,46 @@ def test_main_writes_doc_and_readme_into_copies(tmp_path):
     out = tmp_path / "claims.md"
     assert gen.main(["--out", str(out), "--readme", str(readme)]) == 0
     assert gen.check(out, gen.TEMPLATE, gen.RESULTS, readme) == []
+
+
+def _script(name: str) -> ModuleType:
+    """A benchmark script as a module (benchmarks/ on sys.path for its imports)."""
+    sys.path.insert(0, str(SCRIPT.parent))
+    try:
+        spec = importlib.util.spec_from_file_location(
+            f"bench_{name}", SCRIPT.parent / f"{name}.py"
+        )
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+    finally:
+        sys.path.remove(str(SCRIPT.parent))
+
+
+def test_the_speeds_zero_crossing_is_exact_on_a_line_and_its_error_covers_noise():
+    import numpy as np
+
+    ray = _script("rayleigh")
+    e = np.array([0.37, 0.44, 0.45])
+    z = ray.zero_crossing(e, 2.1 * (0.4563 - e))
+    assert z["strain"] == pytest.approx(0.4563, abs=1e-12)
+    assert z["stderr"] < 1e-12
+    rng = np.random.default_rng(1)
+    hits = 0
+    for _ in range(200):
+        v2 = 2.1 * (0.4563 - e) + rng.normal(0, 2e-3, e.size)
+        z = ray.zero_crossing(e, v2)
+        hits += abs(z["strain"] - 0.4563) <= 2 * z["stderr"]
+    # one residual degree of freedom: the t distribution's 2-sigma coverage is ~70 %
+    assert 0.55 < hits / 200 < 0.9
+
+
+def test_the_shrinking_laws_fit_recovers_a_power_law():
+    import numpy as np
+
+    cc = _script("claims_computations")
+    x = np.geomspace(1e-3, 1e-1, 30)
+    fit = cc.loglog_fit(x, 0.09 * x**0.82)
+    assert fit["exponent"] == pytest.approx(0.82, abs=1e-12)
+    assert fit["prefactor"] == pytest.approx(0.09, rel=1e-10)

@@ -89,11 +89,15 @@ def shrink_figure(record: dict[str, Any]) -> Figure:
     d = np.asarray(br["distance_to_T"])
     for key, mk in (("depth", "o"), ("contact_length", "s")):
         a.loglog(d, np.asarray(br[key]) / record["l_r"], mk, ms=3, label=key)
-    fit = record.get("law")
-    if fit:
-        x = np.geomspace(max(d.min(), 1e-6), d.max(), 50)
-        a.loglog(x, fit["prefactor"] * x ** fit["exponent"] / record["l_r"], "k--",
-                 label=f"depth ∝ (Δ_T - Δ)^{fit['exponent']:.2f}")  # fmt: skip
+    near = record.get("law_near_T") or {}
+    sel = (d > 0) & (np.asarray(br["Delta"]) >= record["Delta_fold"])
+    sel &= d <= 0.25 * (record["Delta_T"] - record["Delta_fold"])
+    if near and np.any(sel):
+        x = np.geomspace(d[sel].min(), d[sel].max(), 20)
+        for key, ls in (("depth", "k--"), ("contact_length", "k:")):
+            f = near[key]
+            a.loglog(x, f["prefactor"] * x ** f["exponent"] / record["l_r"], ls,
+                     label=f"{key} ∝ (Δ_T - Δ)^{f['exponent']:.3f}")  # fmt: skip
     a.axhline(1.0, color="k", lw=0.5)
     a.set_xlabel("Δ_T - Δ")
     a.set_ylabel("sulcus size / l_r")
@@ -102,9 +106,9 @@ def shrink_figure(record: dict[str, Any]) -> Figure:
     for p in record["collapse"]["profiles"]:
         b.plot(p["x1_over_l"], p["x2_over_l"], lw=1, label=f"Δ = {p['Delta']:.4f}")
     b.set_aspect("equal")
-    b.set_xlabel("(x1 - x_s1) / l")
-    b.set_ylabel("(x2 - x_s2) / l")
-    b.set_title("shapes rescaled by l(Δ) (depth)")
+    b.set_xlabel("x1 / l")
+    b.set_ylabel("(x2 - x_s2(X = 0)) / l")
+    b.set_title("surface near X = 0 rescaled by l = contact length")
     b.legend(fontsize=6)
     fig.tight_layout()
     return fig
