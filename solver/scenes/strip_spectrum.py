@@ -50,6 +50,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
 from solver.mixed import MixedProblem
+
+# the house's KKT assembly of a Hessian on equality rows (also behind lowest_eigs)
 from solver.stability import _build_kkt, lowest_eigs
 
 from .strip.problem import StripProblem
@@ -200,7 +202,9 @@ class Pencil:
     n_prim: int
 
 
-def pencil(H, M, C_eq, n_pressure: int) -> Pencil:
+def pencil(
+    H: sp.spmatrix, M: sp.spmatrix, C_eq: sp.spmatrix, n_pressure: int
+) -> Pencil:
     """The constrained pencil of the Hessian ``H`` (full numbering, pressure last)
     with mass ``M`` (displacement dofs) on the rows ``C_eq``."""
     kkt = _build_kkt(H, C_eq, n_pressure)
@@ -249,9 +253,11 @@ def surface_packet(
     pu = P.prim < nu
     X = mp.node_X(P.prim[pu])
     top = float(X[:, 1].max())
-    lam_X = 2.0 * np.pi / k_X
+    wavelength = 2.0 * np.pi / k_X
     inbox = np.zeros(P.prim.size)
-    inbox[pu] = (X[:, 0] <= box[0] * lam_X) & (top - X[:, 1] <= box[1] * lam_X)
+    inbox[pu] = (X[:, 0] <= box[0] * wavelength) & (
+        top - X[:, 1] <= box[1] * wavelength
+    )
     D = sp.diags(inbox)
     G = V.T @ (D @ P.Mp @ D @ V)
     Gm = V.T @ (P.Mp @ V)
@@ -264,7 +270,7 @@ def surface_packet(
     Xs = mp.node_X(d2)[:, 0]
     o = np.argsort(Xs)
     Xs, u2 = Xs[o], full[d2][o]
-    sel = Xs <= box[0] * lam_X
+    sel = Xs <= box[0] * wavelength
     ks = np.linspace(0.2 * k_X, 3.0 * k_X, 4000)
     w = np.gradient(Xs)[sel]
     cos = np.cos(np.outer(ks, Xs[sel]))
