@@ -46,6 +46,7 @@ BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
 # not a record of its own
 NOT_YET = {
     "make_results_doc.py",
+    "make_claims_doc.py",  # a doc generator like make_results_doc, not a benchmark
 }
 
 
