@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from analysis.cine import CINE_SUFFIXES
 from analysis.config import (
     TOML_NAME,
     Experiment,
@@ -30,7 +31,10 @@ from analysis.config import (
 from analysis.errors import ExperimentError
 from analysis.forcelog import read_force_log
 from analysis.steps import find_steps
-from analysis.video import count_frames, numbered_pngs
+from analysis.tiff import TIFF_SUFFIXES, is_tiff_folder
+from analysis.video import count_frames, iter_raw_frames, numbered_pngs
+
+_OWN_FORMATS = TIFF_SUFFIXES + CINE_SUFFIXES
 
 #: The (section, key) pairs of experiment.toml that name a file of the folder.
 NAMED_FILES: tuple[tuple[str, str], ...] = (
@@ -258,6 +262,9 @@ def first_frame_size(path: Path) -> tuple[int, int]:
     """(width, height) of the first frame of a video, a PNG folder or an image."""
     import cv2  # OpenCV only where a record is actually opened
 
+    if path.suffix.lower() in _OWN_FORMATS or (path.is_dir() and is_tiff_folder(path)):
+        first = next(iter_raw_frames(path))  # TIFF and cine: their own readers
+        return int(first.shape[1]), int(first.shape[0])
     if path.is_dir():
         path = numbered_pngs(path)[0]
     if path.suffix.lower() == ".png":
@@ -357,6 +364,7 @@ def _check_force(report: ValidationReport, path: Path, exp: Experiment | None) -
         return
     if log.dropped.count:
         report.problems.append(Problem("note", log.dropped.message(path)))
+    report.problems.extend(Problem("note", n) for n in log.notes)
     if exp is None:
         return
     try:

@@ -51,6 +51,8 @@ class ForceLog:
     gap_mm: np.ndarray
     dropped: DroppedRows
     lines: np.ndarray  # 1-based file line of each kept sample
+    # how a testing-machine export was read (columns, unit conversions)
+    notes: tuple[str, ...] = ()
 
     def __len__(self) -> int:
         return int(self.time_s.size)
@@ -73,7 +75,8 @@ def _blank_lines(path: Path, candidates: np.ndarray) -> np.ndarray:
     want = set(int(c) for c in candidates)
     blank = set()
     with raw:
-        for i, line in enumerate(io.TextIOWrapper(src, encoding="utf-8"), start=1):
+        text = io.TextIOWrapper(src, encoding="utf-8", errors="replace")
+        for i, line in enumerate(text, start=1):
             if i in want and not line.strip():
                 blank.add(i)
     return np.isin(candidates, np.fromiter(blank, dtype=np.int64, count=len(blank)))
@@ -104,6 +107,11 @@ def read_force_log(
     path = Path(path)
     if not path.is_file():
         raise ExperimentError(f"{path}: no such force log")
+    from analysis.forcelog_formats import read_export
+
+    export = read_export(path)  # Instron-/Zwick-style header block and units row
+    if export is not None:
+        return _checked_log(path, *export)
     total = path.stat().st_size
     raw, src = _open_text(path)
     chunks = []
@@ -134,7 +142,14 @@ def read_force_log(
             f"found {', '.join(map(str, df.columns))}; expected time_s, force_N, "
             "gap_mm"
         )
-    lines = np.arange(2, len(df) + 2, dtype=np.int64)
+    return _checked_log(path, df, np.arange(2, len(df) + 2, dtype=np.int64), ())
+
+
+def _checked_log(
+    path: Path, df: pd.DataFrame, lines: np.ndarray, notes: tuple[str, ...]
+) -> ForceLog:
+    """The log's rows checked: bad rows counted and dropped, blank lines ignored,
+    ``time_s`` strictly increasing; ``lines`` are the rows' 1-based file lines."""
     cols = []
     for c in COLUMNS:
         s = df[c]
@@ -151,7 +166,7 @@ def read_force_log(
         cand = lines[empty & raw_empty]
         if cand.size:
             blank = np.zeros(len(df), dtype=bool)
-            blank[cand - 2] = _blank_lines(path, cand)
+            blank[np.searchsorted(lines, cand)] = _blank_lines(path, cand)
             good_or_blank = good | blank
         else:
             good_or_blank = good
@@ -176,5 +191,11 @@ def read_force_log(
             f"{float(t[i - 1])!r}); expected strictly increasing times"
         )
     return ForceLog(
-        path=path, time_s=t, force_N=f, gap_mm=g, dropped=dropped, lines=kept_lines
+        path=path,
+        time_s=t,
+        force_N=f,
+        gap_mm=g,
+        dropped=dropped,
+        lines=kept_lines,
+        notes=notes,
     )

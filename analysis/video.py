@@ -1,4 +1,5 @@
-"""Reading camera records: AVI/MP4 video or a folder of PNG files, 8 or 16 bit.
+"""Reading camera records: AVI/MP4 video or a folder of PNG files, 8 or 16 bit (TIFF
+stacks and folders: :mod:`analysis.tiff`; Phantom .cine: :mod:`analysis.cine`).
 
 Every frame is decoded (a container's frame count is never trusted). 16-bit depth is
 kept: OpenCV reduces frames to 8-bit BGR unless ``CAP_PROP_CONVERT_RGB`` is off, so a
@@ -179,8 +180,11 @@ def make_linearizer(
 _FRAME_NUMBER = re.compile(r"^(.*?)(\d+)(\D*)$")
 
 
-def numbered_pngs(folder: str | Path) -> list[Path]:
-    """The ``.png`` frames of a folder in the order of the number in their names.
+def numbered_pngs(
+    folder: str | Path, suffixes: tuple[str, ...] = (".png",)
+) -> list[Path]:
+    """The ``.png`` frames (or those with another of ``suffixes``: TIFF) of a folder
+    in the order of the number in their names.
 
     Every stem must read ``<prefix><number><suffix>`` with one prefix and suffix for
     all (the number is the last run of digits), and the numbers must be consecutive
@@ -196,24 +200,25 @@ def numbered_pngs(folder: str | Path) -> list[Path]:
         frame index of a file) would be a guess.
     """
     folder = Path(folder)
-    files = [p for p in folder.iterdir() if p.suffix.lower() == ".png"]
+    files = [p for p in folder.iterdir() if p.suffix.lower() in suffixes]
     if not files:
-        raise ExperimentError(f"{folder}: folder holds no .png frames")
+        raise ExperimentError(f"{folder}: folder holds no {suffixes[0]} frames")
+    ext = files[0].suffix
     parsed = {}
     for p in files:
         m = _FRAME_NUMBER.match(p.stem)
         if m is None:
             raise ExperimentError(
                 f"{folder}: frame {p.name} has no number in its name; expected names"
-                " like frame_0.png, frame_1.png, ... (ordered by that number)"
+                f" like frame_0{ext}, frame_1{ext}, ... (ordered by that number)"
             )
         parsed[p] = (m.group(1), int(m.group(2)), m.group(3))
     patterns = sorted({(a, c) for a, _, c in parsed.values()})
     if len(patterns) > 1:
-        shown = ", ".join(f"{a}<n>{c}.png" for a, c in patterns[:3])
+        shown = ", ".join(f"{a}<n>{c}{ext}" for a, c in patterns[:3])
         raise ExperimentError(
             f"{folder}: frame names follow {len(patterns)} patterns ({shown}); "
-            "expected one, e.g. frame_<n>.png, so that the order is unambiguous"
+            f"expected one, e.g. frame_<n>{ext}, so that the order is unambiguous"
         )
     by_number: dict[int, Path] = {}
     for p, (_, n, _) in parsed.items():
@@ -303,14 +308,21 @@ def iter_raw_frames(path: str | Path) -> Iterator[np.ndarray]:
     path = Path(path)
     if not path.exists():
         raise ExperimentError(f"{path}: file not found")
+    from analysis import cine, tiff  # a lab's own formats (TIFF, Phantom .cine)
+
     if path.is_dir():
-        frames = _iter_png(path)
+        tiffs = tiff.is_tiff_folder(path)
+        frames = tiff.iter_tiff_folder(path) if tiffs else _iter_png(path)
     elif path.suffix.lower() in VIDEO_SUFFIXES:
         frames = _iter_video(path)
+    elif path.suffix.lower() in tiff.TIFF_SUFFIXES:
+        frames = tiff.iter_tiff_stack(path)
+    elif path.suffix.lower() in cine.CINE_SUFFIXES:
+        frames = cine.iter_cine(path)
     else:
         raise ExperimentError(
-            f"{path}: unsupported record type {path.suffix!r} (expected .avi, .mp4 or a"
-            " folder of .png files)"
+            f"{path}: unsupported record type {path.suffix!r} (expected .avi, .mp4,"
+            " .tif, .tiff, .cine or a folder of .png or .tif files)"
         )
     shape = dtype = None
     for k, img in enumerate(frames):
@@ -432,6 +444,10 @@ def frame_times(
                 f"{source}: decoded only {n_frames} frames but {frames_csv.name} lists"
                 f" {len(times)}; the record is truncated or corrupt"
             )
+        if _has_time_stamps(source):
+            from analysis.cine import check_time_stamps
+
+            check_time_stamps(source, times, frames_csv)
         return times
     if fps is None or start_time_s is None:
         raise ExperimentError(
@@ -439,4 +455,16 @@ def frame_times(
         )
     if not (np.isfinite(fps) and fps > 0):
         raise ExperimentError(f"{source}: fps must be positive, got {fps!r}")
+    if _has_time_stamps(source):
+        # the record's own clock wins over a nominal rate
+        from analysis.cine import cine_time_stamps
+
+        return start_time_s + cine_time_stamps(source)[:n_frames]
     return start_time_s + np.arange(n_frames) / fps
+
+
+def _has_time_stamps(source: str | Path) -> bool:
+    """Whether a record carries its own frame time stamps (Phantom .cine)."""
+    from analysis.cine import CINE_SUFFIXES
+
+    return Path(source).suffix.lower() in CINE_SUFFIXES and Path(source).is_file()

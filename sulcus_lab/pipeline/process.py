@@ -199,6 +199,7 @@ def force_stage(ctx: Context) -> StageOutput:
     }
     if log.dropped.count:
         messages.append("force: " + log.dropped.message(log.path))
+    messages += [f"force: {n}" for n in log.notes]  # an export's unit conversions
     return StageOutput(
         h5=h5,
         cycles=cycles,

@@ -33,6 +33,7 @@ import numpy as np
 from sulcus_lab.compare.mapping import force_scale_N
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.io.atomic import atomic_dir, atomic_file
+from sulcus_lab.synth import formats
 from sulcus_lab.synth.beads import BeadImage, render_beads
 from sulcus_lab.synth.caustic import CausticModel, laser_profile_samples
 from sulcus_lab.synth.force import (
@@ -105,6 +106,9 @@ class SynthParams:
     beads: BeadImage = field(default_factory=BeadImage)
     write_highspeed: bool = True
     write_beads: bool = True
+    # a lab's own containers (sulcus_lab.synth.formats): the same frames and samples
+    video_format: str = "avi"  # "avi" (PNGs at 16 bit), "tiff", "tiff-folder", "cine"
+    force_format: str = "csv"  # "csv", "instron", "zwick"
 
     @classmethod
     def quick(cls, **changes: object) -> SynthParams:
@@ -436,6 +440,7 @@ def make_twin(
     sim = sim or default_sim()
     rng = np.random.default_rng(seed)
     p = _twin_params(params, rng, randomize, quick, misalign)
+    formats.check_formats(p.video_format, p.force_format)
     _check_protocol_inside(p, sim)
     scale = force_scale_N(p.shear_modulus_kPa, p.length_mm, p.width_mm)
     protocol = make_protocol(
@@ -463,7 +468,7 @@ def make_twin(
         if p.write_highspeed and events:
             hs_truth = _write_highspeed(p, events[0], tmp, rng)
             toml["highspeed"] = {
-                "file": "highspeed.avi",
+                "file": hs_truth["file"],
                 "fps": p.highspeed_fps,
                 "start_time_s": hs_truth["start_time_s"],
                 "mm_per_px": p.highspeed.mm_per_px,
@@ -627,7 +632,11 @@ def _write_caustic(
             entry["moving"] = schedule.moving[j]
         frames_truth.append(entry)
     cam_name = "caustic" if cam.bit_depth == 16 else "caustic.avi"
-    write_record(frames, tmp / cam_name, cam, fps=1.0)
+    if p.video_format != "avi":
+        times = [f["time_s"] for f in frames_truth]
+        cam_name = formats.write_video(frames, tmp / "caustic", p.video_format, times)
+    else:
+        write_record(frames, tmp / cam_name, cam, fps=1.0)
     with open(tmp / "caustic_frames.csv", "w") as fh:
         fh.write("frame,time_s\n")
         fh.writelines(f"{f['frame']},{f['time_s']:.3f}\n" for f in frames_truth)
@@ -637,6 +646,8 @@ def _write_caustic(
 def _write_force_log(tmp: Path, p: SynthParams, log: SimulatedForceLog) -> str:
     """``force.csv`` (or ``force.csv.gz``, byte-identical for one seed); its name."""
     body = "time_s,force_N,gap_mm\n" + "\n".join(log.lines) + "\n"
+    if p.force_format != "csv":
+        body = formats.force_export(log.lines, p.force_format)
     force_name = "force.csv.gz" if p.gzip_force else "force.csv"
     if p.gzip_force:
         # mtime=0: byte-identical output for one seed
@@ -722,10 +733,15 @@ def _write_highspeed(
             x, z, lengths[k], widths[k], 4.0, 0.55 * p.width_mm, 0.6
         )
         frames.append(cam.record(img, rng))
-    write_record(frames, tmp / "highspeed.avi", cam, fps=fps)
+    name = "highspeed.avi"
+    if p.video_format != "avi":
+        name = formats.write_video(frames, tmp / "highspeed", p.video_format, list(t))
+    else:
+        write_record(frames, tmp / name, cam, fps=fps)
     nuc_frame = int(np.flatnonzero(t > ev.t_nucleation_s)[0])
     span_frame = int(np.flatnonzero(t >= ev.t_span_s - 1e-9)[0])
     return {
+        "file": name,
         "fps": fps,
         "start_time_s": float(start),
         "nucleation_frame": nuc_frame,

@@ -121,6 +121,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--moving-frames", type=int, default=None, help="caustic frames during moves"
     )
     parser.add_argument(
+        "--video-format",
+        choices=("avi", "tiff", "tiff-folder", "cine"),
+        default="avi",
+        help="container of the caustic and high-speed records (default avi)",
+    )
+    parser.add_argument(
+        "--force-format",
+        choices=("csv", "instron", "zwick"),
+        default="csv",
+        help="force log as plain CSV or a testing-machine export (default csv)",
+    )
+    parser.add_argument(
         "--count",
         type=int,
         default=1,
@@ -152,7 +164,8 @@ def _params(args: argparse.Namespace, seed: int):
         cam = dataclasses.replace(cam, tilt_deg=args.tilt_deg)
     if args.line_tilt_deg is not None:
         cam = dataclasses.replace(cam, line_tilt_deg=args.line_tilt_deg)
-    changes: dict = {"camera": cam}
+    changes: dict = {"camera": cam, "video_format": args.video_format}
+    changes["force_format"] = args.force_format
     if args.laser_offset_mm is not None:
         changes["caustic"] = dataclasses.replace(
             params.caustic, laser_offset_mm=args.laser_offset_mm
