@@ -189,10 +189,9 @@ def read_export(
                 f" {accepted})"
             )
         factors[key] = UNITS[key][unit]
-        label = unit_cells[c].strip().strip('"')
         if factors[key] != 1.0:
             notes.append(
-                f"{path.name}: column {cells[c].strip()!r} in {label} converted to"
+                f"{path.name}: column {cells[c].strip()!r} in {unit} converted to"
                 f" {key} (x {factors[key]:.12g})"
             )
         else:

@@ -36,6 +36,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("compare", "compare", "compare simulated and measured caustics and forces"),
     ("fit-force", "fit_force", "fit a model force curve to a measured force log"),
     ("synth", "synth", "write a synthetic experiment folder from a simulation"),
+    ("report", "report", "write report.html of processed folders (and a batch index)"),
     ("bench", "bench", "run the speed-vs-accuracy benchmarks and draw the charts"),
 )
 
@@ -65,6 +66,10 @@ EXAMPLES: dict[str, tuple[str, ...]] = {
     "fit-force": (
         "sulcus-lab fit-force experiments/sample-a --model strip-out/branches.h5",
         "sulcus-lab fit-force experiments/sample-a --model curve.csv --errors absolute",
+    ),
+    "report": (
+        "sulcus-lab report experiments/sample-a",
+        "sulcus-lab report experiments --index experiments/index.html",
     ),
     "synth": (
         "sulcus-lab synth --out twin --seed 3 --randomize --quick",

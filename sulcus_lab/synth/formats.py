@@ -13,8 +13,9 @@ pims' ``SETUP_FIELDS`` and pycine's ctypes ``SETUP``):
 block                 bytes   content
 ====================  ======  =====================================================
 CINEFILEHEADER        44      "CI", header size 44, compression 0 (uncompressed;
-                              1 is JPEG, 2 raw Bayer), version 1, first movie image, total
-                              image count, first image no., image count, offsets of
+                              1 is JPEG, 2 raw Bayer), version 1, first movie
+                              image, total image count, first image no., image
+                              count, offsets of
                               the bitmap header (44), the setup (84) and the image
                               offsets, trigger time (TIME64)
 BITMAPINFOHEADER      40      size 40, width, height (> 0: rows bottom-up), planes 1,
@@ -270,15 +271,20 @@ def _fmt(v: float | str, scale: float, digits: int, comma: bool = False) -> str:
     return text.replace(".", ",") if comma else text
 
 
+def _minus(a: float, b: float | str) -> float | str:
+    return b if isinstance(b, str) else a - b
+
+
 def force_export(lines: Sequence[str], force_format: str) -> str:
     """The text of a testing-machine export of the twin's force-log lines
     (``time_s,force_N,gap_mm``, 4/4/3 decimals).
 
-    ``instron``: quoted, comma separated, a header block, ``Time,Load,Position`` in
-    s / kN / mm. ``zwick``: semicolon separated with decimal commas, a header block,
-    ``Prüfzeit;Standardkraft;Traversenweg absolut;Spalt`` in ms / lbf / mm / in (the
-    crosshead travel is a decoy: the gap is the column named so). The digits keep
-    every value of the CSV (kN to 1e-7, ms to 0.1, lbf and in to 1e-9).
+    ``instron``: quoted, comma separated, a header block, ``Time, Extension, Load,
+    Plate gap`` in s / mm / kN / mm. ``zwick``: semicolon separated with decimal
+    commas, a header block, ``Prüfzeit; Standardkraft; Traversenweg absolut; Spalt``
+    in ms / lbf / mm / in. The crosshead columns are decoys: the gap is the column
+    named so. The digits keep every value of the CSV (kN to 1e-7, ms to 0.1, lbf
+    and in to 1e-12).
     """
     rows = [_fields(line) for line in lines]
     if force_format == "instron":
@@ -288,15 +294,21 @@ def force_export(lines: Sequence[str], force_format: str) -> str:
             '"Test date","2010-03-04"',
             '"Sample rate","100 Hz"',
             "",
-            '"Time","Load","Position"',
-            '"(s)","(kN)","(mm)"',
+            '"Time","Extension","Load","Plate gap"',
+            '"(s)","(mm)","(kN)","(mm)"',
         ]
+        g0 = next((r[2] for r in rows if isinstance(r[2], float)), 0.0)
         body = (
             ",".join(
                 f'"{_fmt(v, sc, d)}"'
-                for v, sc, d in zip(r, (1.0, 1e-3, 1.0), (4, 7, 3), strict=True)
+                for v, sc, d in zip(
+                    (t, _minus(g0, g), f, g),
+                    (1.0, 1.0, 1e-3, 1.0),
+                    (4, 3, 7, 3),
+                    strict=True,
+                )
             )
-            for r in rows
+            for t, f, g in rows
         )
         return "\n".join(head) + "\n" + "\n".join(body) + "\n"
     if force_format == "zwick":
