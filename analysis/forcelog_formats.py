@@ -60,7 +60,7 @@ NAMES: dict[str, tuple[str, ...]] = {
 #: Accepted units of each quantity and their factor to the log's unit.
 UNITS: dict[str, dict[str, float]] = {
     "time_s": {"s": 1.0, "ms": 1e-3},
-    "force_N": {"n": 1.0, "kn": 1e3, "lbf": 4.4482216152605},
+    "force_N": {"N": 1.0, "kN": 1e3, "lbf": 4.4482216152605},
     "gap_mm": {"mm": 1.0, "in": 25.4},
 }
 _CANONICAL = ("time_s", "force_N", "gap_mm")
@@ -73,7 +73,8 @@ def _norm(cell: str) -> str:
 
 
 def _unit(cell: str) -> str:
-    return re.sub(r"^[\s\"'(\[]+|[\s\"')\]]+$", "", cell).strip().lower()
+    """A units cell without quotes, brackets and spaces (``"(kN)"`` -> ``kN``)."""
+    return re.sub(r"^[\s\"'(\[]+|[\s\"')\]]+$", "", cell).strip()
 
 
 def _head_lines(path: Path) -> tuple[list[str], str]:
@@ -180,7 +181,9 @@ def read_export(
     notes = []
     factors = {}
     for key, c in cols.items():
-        unit = _unit(unit_cells[c]) if c < len(unit_cells) else ""
+        cell = _unit(unit_cells[c]) if c < len(unit_cells) else ""
+        # case-blind (KN, Lbf), reported in the accepted spelling
+        unit = next((u for u in UNITS[key] if u.lower() == cell.lower()), cell)
         if unit not in UNITS[key]:
             accepted = ", ".join(UNITS[key])
             raise ExperimentError(

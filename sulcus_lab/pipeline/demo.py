@@ -100,7 +100,9 @@ def run_demo(
     timings["total_s"] = time.perf_counter() - t_start
     report.add("Timings (s)", "", [], {k: round(v, 2) for k, v in timings.items()})
     path = report.write()
-    say(f"wrote {path} in {timings['total_s']:.1f} s")
+    from sulcus_lab.report.html import write_reports
+
+    say(f"wrote {path} and {write_reports([exp_dir])[0]} in {timings['total_s']:.1f} s")
     return path
 
 

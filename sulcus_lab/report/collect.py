@@ -56,6 +56,7 @@ class Row:
     value: str
     error: str | None = None
     unit: str = ""
+    numeric: bool = True
 
 
 @dataclass
@@ -133,6 +134,10 @@ def rows_of(d: dict[str, Any], prefix: str = "") -> list[Row]:
         if isinstance(v, dict):
             rows += rows_of(v, f"{prefix}{key.replace('_', ' ')}: ")
             continue
+        if isinstance(v, list | tuple) and (
+            len(v) > 6 or any(isinstance(x, dict | list) for x in v)
+        ):
+            continue  # per-step arrays and tables: in the HDF5 and JSON files
         stem, suffix, unit = _split_unit(key)
         err = next(
             (
@@ -148,6 +153,7 @@ def rows_of(d: dict[str, Any], prefix: str = "") -> list[Row]:
                 _fmt(v),
                 None if err is None else _fmt(err, 2),
                 unit,
+                numeric=not isinstance(v, str),
             )
         )
     return rows
@@ -236,7 +242,7 @@ def collect(path: str | Path) -> FolderReport:
             " process`"
         )
     exp_dir = processed.parent
-    sections: list[tuple[str, list[Row]]] = []
+    stages: list[tuple[str, list[Row]]] = []
     for key, title in (
         ("force", "Force log"),
         ("caustic", "Caustic record"),
@@ -244,7 +250,8 @@ def collect(path: str | Path) -> FolderReport:
         ("beads", "Bead scar"),
     ):
         if isinstance(summary.get(key), dict):
-            sections.append((title, rows_of(summary[key])))
+            stages.append((title, rows_of(summary[key])))
+    sections: list[tuple[str, list[Row]]] = []
     compare = processed / "compare"
     provenance = []
     prov = _h5_provenance(processed / "results.h5") or summary.get("provenance")
@@ -261,6 +268,7 @@ def collect(path: str | Path) -> FolderReport:
         if isinstance(doc.get("provenance"), dict):
             provenance.append((name.removesuffix(".json"), doc.pop("provenance")))
         sections.append((title, rows_of(doc)))
+    sections += stages
     pngs = sorted(processed.glob("*.png")) + sorted(compare.glob("*.png"))
     figures = [_figure(p, processed) for p in pngs]
     by_name = {f.name: f for f in figures}

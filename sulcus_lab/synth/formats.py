@@ -284,7 +284,7 @@ def force_export(lines: Sequence[str], force_format: str) -> str:
     commas, a header block, ``Prüfzeit; Standardkraft; Traversenweg absolut; Spalt``
     in ms / lbf / mm / in. The crosshead columns are decoys: the gap is the column
     named so. The digits keep every value of the CSV (kN to 1e-7, ms to 0.1, lbf
-    and in to 1e-12).
+    and in to 1e-15).
     """
     rows = [_fields(line) for line in lines]
     if force_format == "instron":
@@ -324,9 +324,9 @@ def force_export(lines: Sequence[str], force_format: str) -> str:
             ";".join(
                 (
                     _fmt(t, 1e3, 1, True),
-                    _fmt(f, 1 / _LBF_N, 12, True),
+                    _fmt(f, 1 / _LBF_N, 15, True),
                     _fmt(g, -1.0, 3, True),
-                    _fmt(g, 1 / _IN_MM, 12, True),
+                    _fmt(g, 1 / _IN_MM, 15, True),
                 )
             )
             for t, f, g in rows

@@ -97,6 +97,10 @@ def run(args: argparse.Namespace) -> int:
         )
     )
     print_written(args, "comparison.json", result.elapsed_s)
+    if args.out is None:  # the folder's report.html shows the comparison too
+        from sulcus_lab.report.html import write_reports
+
+        write_reports([args.dir])
     return 0
 
 

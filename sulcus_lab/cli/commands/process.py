@@ -84,11 +84,13 @@ def process_job(folder: Path) -> tuple[list[str], list[str]]:
 
 def run(args: argparse.Namespace) -> int:
     from sulcus_lab.pipeline.process import process_folder
+    from sulcus_lab.report.html import write_reports
 
     spec = spec_from_args(args)
     if len(args.dirs) == 1 and not spec.uses_dask:
         res = process_folder(args.dirs[0], progress=not args.no_progress, out=args.out)
         print("\n".join(_report(res)))
+        write_reports([res.out_dir])  # processed/report.html
         return 0
     if args.out is not None:
         what = (
@@ -114,6 +116,7 @@ def run(args: argparse.Namespace) -> int:
     for o in outcomes:
         print(f"== {o.params}")
         print("\n".join(o.result[0]) if o.ok else f"failed: {o.params}: {o.error}")
+    write_reports([o.params for o in outcomes if o.ok])  # and the batch's index.html
     failed = [o for o in outcomes if not o.ok]
     partial = [o for o in outcomes if o.ok and o.result[1]]
     if failed:
