@@ -178,6 +178,8 @@ def read_export(
             " expected a row of units (s, ms; N, kN, lbf; mm, in)"
         )
     unit_cells = next(csv.reader([lines[units_row]], delimiter=delim))
+    if row == 0 and any(_is_number(c) for c in unit_cells):
+        return None  # names then data: a plain CSV (its own checks name the columns)
     notes = []
     factors = {}
     for key, c in cols.items():
@@ -233,6 +235,14 @@ def read_export(
         np.arange(data_start, data_start + len(frame), dtype=np.int64),
         tuple(notes),
     )
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell.strip().strip('"').replace(",", "."))
+    except ValueError:
+        return False
+    return True
 
 
 def _decimal_comma(df: pd.DataFrame) -> bool:
