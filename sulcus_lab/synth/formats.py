@@ -24,7 +24,9 @@ BITMAPINFOHEADER      40      size 40, width, height (> 0: rows bottom-up), plan
 SETUP                 13484   zeros but: Length (offset 142, uint16), ImWidth (737),
                               ImHeight (739), FrameRate (768, uint32), bEnableColor
                               (788), SoftwareVersion (800), CFA (808), RealBPP (896),
-                              ShutterNs (1568), Description (1596, 4096 chars)
+                              Decimation (1556) = 1, ShutterNs (1568), Description
+                              (1596, 4096 chars), BlackLevel (5732) = 0, WhiteLevel
+                              (5736) = 2**RealBPP - 1, fDecimation (13460) = 1.0
 tagged block 1002     8+8n    block size, type 1002, "more blocks" 1; TIME64 per
                               frame (seconds since 1970 << 32 | fraction * 2**32)
 tagged block 1003     8+4n    block size, type 1003, 0; exposure per frame (2**-32 s)
@@ -61,6 +63,10 @@ _SETUP_OFFSETS = {  # name: (byte offset in SETUP, struct format)
     "CFA": (808, "I"),
     "RealBPP": (896, "I"),
     "ShutterNs": (1568, "I"),
+    "Decimation": (1556, "I"),
+    "BlackLevel": (5732, "i"),
+    "WhiteLevel": (5736, "i"),
+    "fDecimation": (13460, "f"),
 }
 _DESCRIPTION_OFFSET = 1596
 _EPOCH_S = 1_267_660_800  # 2010-03-04 00:00 UTC: the twin's recording day
@@ -178,6 +184,10 @@ def write_cine(
         "CFA": 3 if colour else 0,  # interpolated colour (Bayer sensor) or grey
         "RealBPP": real_bpp or depth,
         "ShutterNs": int(round(exposure_s * 1e9)),
+        "Decimation": 1,  # every frame the sensor took
+        "BlackLevel": 0,  # recorded = sensor counts: no offset, full scale at
+        "WhiteLevel": 2 ** (real_bpp or depth) - 1,  # the sensor's depth
+        "fDecimation": 1.0,
     }
     for name, (off, fmt) in _SETUP_OFFSETS.items():
         struct.pack_into("<" + fmt, setup, off, values[name])
