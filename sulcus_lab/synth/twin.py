@@ -473,6 +473,8 @@ def make_twin(
                 "start_time_s": hs_truth["start_time_s"],
                 "mm_per_px": p.highspeed.mm_per_px,
             }
+            if p.video_format != "avi":  # its own channel: a grey TIFF/cine has one
+                toml["highspeed"]["channel"] = p.highspeed.channel
         if p.write_beads:
             beads_truth = _write_beads(tmp, p, rng)
             toml["beads"] = {
