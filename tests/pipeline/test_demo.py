@@ -78,3 +78,15 @@ def test_the_family_limits_come_from_the_recorded_benchmark(demo):
         f"unloading-corner strain → {tpoint['limit']:.4f} ± "
         f"{tpoint['stderr']:.4f}" in report
     )
+
+
+def test_demo_writes_the_html_report(demo):
+    from sulcus_lab.report.check import check_html
+
+    out, _ = demo
+    page = out / "sample-a" / "processed" / "report.html"
+    result = check_html(page.read_text(encoding="utf-8"))
+    assert result.ok, result.problems
+    assert "compare/caustic_comparison.png" in result.local_links  # Fig. 4
+    for link in result.local_links:
+        assert (page.parent / link).exists(), link

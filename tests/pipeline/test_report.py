@@ -162,3 +162,19 @@ def test_checker_needs_doctype_lang_charset_title():
     problems = check_html("<html><head></head><body></body></html>").problems
     for what in ("before <!DOCTYPE html>", "without lang", "charset", "<title>"):
         assert any(what in p for p in problems), what
+
+
+def test_process_of_a_batch_writes_the_reports_and_the_index(processed, tmp_path):
+    batch = tmp_path / "lab"
+    for name in ("exp-1", "exp-2"):
+        shutil.copytree(
+            processed, batch / name, ignore=shutil.ignore_patterns("processed")
+        )
+    assert (
+        main(["process", "--no-progress", str(batch / "exp-1"), str(batch / "exp-2")])
+        == 0
+    )
+    text = _page(batch / "index.html")
+    for name in ("exp-1", "exp-2"):
+        assert f'href="{name}/processed/report.html"' in text
+        _page(batch / name / "processed" / "report.html")
