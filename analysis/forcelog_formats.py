@@ -228,7 +228,10 @@ def read_export(
         s = df[cols[key]]
         if comma:
             s = s.str.replace(",", ".", regex=False)
-        out[key] = pd.to_numeric(s, errors="coerce").to_numpy(float) * factors[key]
+        values = pd.to_numeric(s, errors="coerce").to_numpy(float)
+        f = factors[key]
+        # ms -> s as a division by 1000 (exact decimal 0.001 is not a double)
+        out[key] = values / round(1 / f) if f < 1 else values * f
     frame = pd.DataFrame(out)
     return (
         frame,

@@ -274,10 +274,12 @@ def _fields(line: str) -> list[float | str]:
     return out
 
 
-def _fmt(v: float | str, scale: float, digits: int, comma: bool = False) -> str:
+def _fmt(v: float | str, scale: float, digits: int | None, comma: bool = False) -> str:
+    """``v * scale`` with ``digits`` decimals (None: the shortest text that reads
+    back as the same double)."""
     if isinstance(v, str):
         return v
-    text = f"{v * scale:.{digits}f}"
+    text = repr(v * scale) if digits is None else f"{v * scale:.{digits}f}"
     return text.replace(".", ",") if comma else text
 
 
@@ -294,7 +296,7 @@ def force_export(lines: Sequence[str], force_format: str) -> str:
     commas, a header block, ``Prüfzeit; Standardkraft; Traversenweg absolut; Spalt``
     in ms / lbf / mm / in. The crosshead columns are decoys: the gap is the column
     named so. The digits keep every value of the CSV (kN to 1e-7, ms to 0.1, lbf
-    and in to 1e-15).
+    and in as the shortest text of the double).
     """
     rows = [_fields(line) for line in lines]
     if force_format == "instron":
@@ -334,9 +336,9 @@ def force_export(lines: Sequence[str], force_format: str) -> str:
             ";".join(
                 (
                     _fmt(t, 1e3, 1, True),
-                    _fmt(f, 1 / _LBF_N, 15, True),
+                    _fmt(f, 1 / _LBF_N, None, True),
                     _fmt(g, -1.0, 3, True),
-                    _fmt(g, 1 / _IN_MM, 15, True),
+                    _fmt(g, 1 / _IN_MM, None, True),
                 )
             )
             for t, f, g in rows
