@@ -34,7 +34,7 @@ _OUTPUT_FILES = (
     "compare/*.csv",
 )
 #: Input files of the experiment folder linked from the page.
-_INPUT_SUFFIXES = (".csv", ".gz", ".toml")
+_INPUT_SUFFIXES = (".csv", ".gz", ".toml", ".txt")
 
 
 @dataclass(frozen=True)
@@ -281,7 +281,11 @@ def collect(path: str | Path) -> FolderReport:
                 files.append(
                     ("output", p.relative_to(processed).as_posix(), p.stat().st_size)
                 )
-    for p in sorted(exp_dir.iterdir()):
+    # the inputs, when the processed folder sits in its experiment folder (not --out)
+    inputs = (
+        sorted(exp_dir.iterdir()) if (exp_dir / "experiment.toml").is_file() else []
+    )
+    for p in inputs:
         if p.is_file() and any(p.name.endswith(s) for s in _INPUT_SUFFIXES):
             files.append(("input", f"../{p.name}", p.stat().st_size))
     warnings = [str(w) for w in summary.get("warnings") or []]
