@@ -12,8 +12,9 @@ effect on the results is measured too. Per twin and format:
 - ``same_as_avi_csv``: the summary's cycles (events, caustic gaps) equal to the
   AVI/CSV twin's, to 1e-9 relative;
 - ``events_as_truth``: each cycle's event gap and caustic formation / vanishing gaps
-  equal to the truth's (the plate gaps are discrete steps, so equality is the test),
-  and the event time within 3 of its standard errors.
+  equal to the truth's (the plate gaps are discrete steps, so equality is the test,
+  to 1e-6 mm: a gap read in inches and converted differs from the decimal millimetre
+  value in its last bits), and the event time within 3 of its standard errors.
 
     python benchmarks/formats_recovery.py [--seeds 0 1 2] [--max-wall-s 3000]
 
@@ -56,6 +57,12 @@ def _close(a, b) -> bool:
     return a == b
 
 
+def _same_gap(a: float | None, b: float | None) -> bool:
+    if a is None or b is None:
+        return a is b
+    return abs(a - b) <= 1e-6
+
+
 def _as_truth(cycles: list[dict], truth: dict) -> tuple[bool, list[str]]:
     notes = []
     want = truth["summary"]["cycles"]
@@ -67,7 +74,7 @@ def _as_truth(cycles: list[dict], truth: dict) -> tuple[bool, list[str]]:
             notes.append(f"cycle {c['index']}: event {ev is not None}, truth {tev}")
             continue
         if ev is not None:
-            if ev["gap_mm"] != tev["gap_mm"]:
+            if not _same_gap(ev["gap_mm"], tev["gap_mm"]):
                 notes.append(
                     f"cycle {c['index']}: gap {ev['gap_mm']} vs {tev['gap_mm']}"
                 )
@@ -76,7 +83,7 @@ def _as_truth(cycles: list[dict], truth: dict) -> tuple[bool, list[str]]:
                 notes.append(f"cycle {c['index']}: time off by {z:+.1f} sigma")
         ca, tca = c.get("caustic") or {}, t.get("caustic") or {}
         for k in ("formation_gap_mm", "vanishing_gap_mm"):
-            if ca.get(k) != tca.get(k):
+            if not _same_gap(ca.get(k), tca.get(k)):
                 notes.append(f"cycle {c['index']}: {k} {ca.get(k)} vs {tca.get(k)}")
     return not notes, notes
 
