@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -105,13 +106,18 @@ def _cases(rng: np.random.Generator) -> dict[str, dict]:
 
 def _run_reader(name: str, paths: list[str], cine: Path) -> dict:
     code = (
-        "import json, sys\nimport numpy as np\n"
-        f"sys.path[:0] = {paths!r}\nPATH = {str(cine)!r}\n"
-        + ADAPTERS[name]
-        + "\nprint(json.dumps(out))\n"
+        "import json\nimport numpy as np\n"
+        f"PATH = {str(cine)!r}\n" + ADAPTERS[name] + "\nprint(json.dumps(out))\n"
     )
+    # the candidate's folders first on the child's module path (PYTHONPATH comes
+    # before site-packages)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(paths)}
     proc = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
     )
     if proc.returncode != 0:
         last = (proc.stderr.strip().splitlines() or ["?"])[-1]
