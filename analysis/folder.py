@@ -28,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.caustic import assign_frames
+from analysis.cine import CINE_SUFFIXES
 from analysis.config import (
     TOML_NAME,
     Experiment,
@@ -37,7 +38,15 @@ from analysis.config import (
 from analysis.errors import ExperimentError
 from analysis.forcelog import ForceLog, read_force_log
 from analysis.steps import find_steps
-from analysis.video import container_frame_count, count_frames, numbered_pngs
+from analysis.tiff import TIFF_SUFFIXES, is_tiff_folder
+from analysis.video import (
+    container_frame_count,
+    count_frames,
+    iter_raw_frames,
+    numbered_pngs,
+)
+
+_OWN_FORMATS = TIFF_SUFFIXES + CINE_SUFFIXES
 
 #: The (section, key) pairs of experiment.toml that name a file of the folder.
 NAMED_FILES: tuple[tuple[str, str], ...] = (
@@ -91,6 +100,11 @@ PROBLEMS: dict[str, tuple[str, str]] = {
         "note",
         "force-log rows with a missing or non-numeric value are dropped (their "
         "count and the first line; process warns)",
+    ),
+    "force-units": (
+        "note",
+        "a testing-machine export's columns were converted to N, mm and s (one "
+        "line per converted column)",
     ),
     "force-dwells": ("error", "the gap record has no plate steps with dwells"),
     "protocol": (
@@ -365,6 +379,9 @@ def first_frame_size(path: Path) -> tuple[int, int]:
     """(width, height) of the first frame of a video, a PNG folder or an image."""
     import cv2  # OpenCV only where a record is actually opened
 
+    if path.suffix.lower() in _OWN_FORMATS or (path.is_dir() and is_tiff_folder(path)):
+        first = next(iter_raw_frames(path))  # TIFF and cine: their own readers
+        return int(first.shape[1]), int(first.shape[0])
     if path.is_dir():
         path = numbered_pngs(path)[0]
     if path.suffix.lower() == ".png":
@@ -571,6 +588,8 @@ def _check_force(
         return None, None
     if log.dropped.count:
         report.add("force-dropped-rows", log.dropped.message(path))
+    for note in log.notes:
+        report.add("force-units", note)
     if protocol is None:
         return None, log
     try:
