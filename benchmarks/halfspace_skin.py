@@ -6,8 +6,9 @@ end of its branch (the largest wall position Δ of the path, located one contact
 node at a time), for a ladder of l_r/N, and a mesh ladder (h_min = l_r/f, far-field
 grading α) at one l_r. Extrapolates the end strain to l_r/N → 0
 (``solver.scenes.halfspace.extrapolate_block``: ε(l_r) = ε0 + a (l_r/N)^q with the
-observed q; its error bar from shifting the triple) and adds the mesh error (the
-largest change of the end strain over the mesh ladder at the mesh-study l_r),
+observed q; its error bar from shifting the triple), adds the far-field mesh
+correction measured at the mesh-study l_r (observed-order limit in α) and the mesh
+error (that limit's error plus the largest change over the h_min levels),
 then sets the limit beside the strip's ε_s(Δ_T) limit
 (``benchmarks/results/critical_strains.json``) and the scale-free half-space
 crease's zero-energy strain (``benchmarks/results/halfspace.json``).
@@ -31,6 +32,7 @@ from pathlib import Path
 import numpy as np
 from _record import RESULTS, ROOT, Run, save_figure
 
+from solver.extrapolation import three_point_limit
 from solver.scenes.halfspace import extrapolate_block
 from solver.scenes.halfspace_skin import trace_crease_end
 from sulcus_lab.io.atomic import atomic_file
@@ -39,7 +41,7 @@ FULL = {
     "l_r": (0.04, 0.02, 0.01, 0.005, 0.0025, 0.00125, 0.000625),
     "mesh": (10.0, 0.3),
     "mesh_l_r": 0.005,
-    "mesh_ladder": ((5.0, 0.3), (20.0, 0.3), (10.0, 0.15)),
+    "mesh_ladder": ((5.0, 0.3), (20.0, 0.3), (10.0, 0.15), (10.0, 0.075)),
     "first_start_strain": 0.3676,
     "start_margin": 0.002,
 }
@@ -62,24 +64,32 @@ def _key(l_r: float, f: float, a: float) -> str:
 #: end, which lies above this rung's) plus the offset; an imposed crease has no
 #: solution past its own turning point (too small an L0 for the strain) and a start
 #: below the branch's end opens (too low a strain), so the next one is tried
-STARTS = ((0.002, 8.0), (0.0, 8.0), (0.002, 4.0), (0.004, 12.0), (0.0, 4.0))
+STARTS = ((0.0, 4.0), (0.002, 8.0), (0.0, 8.0), (0.002, 4.0), (0.004, 12.0))
 
 
 def _valid(s: dict) -> bool:
     """A traced end: the run went past it (it is neither the first nor the last
     point) and stopped for that reason."""
-    return (
+    return bool(
         np.isfinite(s["end_strain"])
         and 0 < s["end_index_in_path"] < s["n_points"] - 1
         and s["message"] in ("past the end", "contact open")
     )
 
 
-def _cell(l_r: float, f: float, a: float, ref: float, cap: float) -> dict:
+def _cell(
+    l_r: float, f: float, a: float, ref: float, cap: float, prev: dict | None
+) -> dict:
+    """One traced end; ``prev`` (a valid cell of a coarser rung or mesh) adds a
+    first start: its own starting strain and PHYSICAL crease length (the skin's
+    branch is block-limited there, so the same crease holds at the same strain)."""
     attempts = []
     s: dict = {}
-    for off, L0 in STARTS:
-        start = ref + off
+    starts = [(ref + off, L0) for off, L0 in STARTS]
+    if prev is not None:
+        L0p = prev["L0_over_l_r"] * prev["l_r"] / l_r
+        starts.insert(0, (prev["start_strain"], L0p))
+    for start, L0 in starts:
         print(
             f"[cell] l_r = {l_r:g}, h_min = l_r/{f:g}, alpha = {a:g}, start "
             f"{start:.5f}, L0 = {L0:g} l_r",
@@ -151,31 +161,68 @@ def _references() -> dict:
     return out
 
 
+def _mesh_terms(base: dict, mesh_cells: list[dict]) -> dict:
+    """The mesh's correction and error at the mesh-study l_r.
+
+    Far-field grading α (h_min fixed): with three levels the observed-order limit
+    in 1/α (``three_point_limit``) is the mesh limit, its error |finest − limit|;
+    with two, the finer one is the limit and the error the whole change. The
+    correction is the limit minus the ladder mesh's value. Contact-node density
+    h_min (α fixed): its largest change from the ladder mesh adds to the error.
+    """
+    ok = [c for c in mesh_cells if c.get("valid", True)]
+    a_lv = sorted(
+        [base] + [c for c in ok if c["h_min_factor"] == base["h_min_factor"]],
+        key=lambda c: -c["alpha"],
+    )
+    h_lv = [c for c in ok if c["alpha"] == base["alpha"]]
+    out: dict = {"alpha_levels": [c["alpha"] for c in a_lv]}
+    lim, order = a_lv[-1]["end_strain"], math.nan
+    err_a = abs(a_lv[-1]["end_strain"] - base["end_strain"])
+    if len(a_lv) >= 3:
+        try:
+            lim, order = three_point_limit(
+                np.array([1.0 / c["alpha"] for c in a_lv[-3:]]),
+                np.array([c["end_strain"] for c in a_lv[-3:]]),
+            )
+            err_a = abs(a_lv[-1]["end_strain"] - lim)
+        except ValueError:
+            err_a = float(np.ptp([c["end_strain"] for c in a_lv]))
+    err_h = max(
+        (abs(c["end_strain"] - base["end_strain"]) for c in h_lv), default=math.nan
+    )
+    out.update(
+        alpha_limit=float(lim),
+        alpha_order=float(order),
+        correction=float(lim - base["end_strain"]),
+        alpha_error=float(err_a),
+        h_min_error=float(err_h),
+        error=float(err_a + (err_h if np.isfinite(err_h) else 0.0)),
+    )
+    return out
+
+
 def _limit(ladder: list[dict], mesh_cells: list[dict], base: dict | None) -> dict:
+    """ε_end(l_r/N → 0) on the ladder mesh (``extrapolate_block`` over N/l_r) plus
+    the mesh correction at the mesh-study l_r (:func:`_mesh_terms`); error = the
+    extrapolation's + the mesh's."""
     good = [c for c in ladder if c.get("valid", True)]
     out: dict = {"n_used": len(good)}
-    if len(good) < 3:
+    if len(good) < 3 or base is None or not base.get("valid", True):
         out.update(limit=math.nan, error=math.nan, note="fewer than three rungs")
         return out
     N = np.array([1.0 / c["l_r_over_block"] for c in good])
     v = np.array([c["end_strain"] for c in good])
     v_inf, err_ext, q = extrapolate_block(N, v)
-    mesh_err = 0.0
-    if base is not None and np.isfinite(base["end_strain"]):
-        d = [
-            abs(c["end_strain"] - base["end_strain"])
-            for c in mesh_cells
-            if c.get("valid", True)
-        ]
-        mesh_err = max(d) if d else math.nan
-    else:
-        mesh_err = math.nan
+    mesh = _mesh_terms(base, mesh_cells)
     out.update(
-        limit=float(v_inf),
+        ladder_limit=float(v_inf),
+        limit=float(v_inf + mesh["correction"]),
         extrapolation_error=float(err_ext),
         order_in_l_r=float(q),
-        mesh_error=float(mesh_err),
-        error=float(err_ext + mesh_err),
+        mesh=mesh,
+        mesh_error=mesh["error"],
+        error=float(err_ext + mesh["error"]),
         last_rung=float(v[np.argmax(N)]),
     )
     return out
@@ -263,7 +310,7 @@ def main(argv: list[str] | None = None) -> int:
         cache = json.loads(args.cache.read_text())
     done_all = True
 
-    def cell(l_r, f, a, start):
+    def cell(l_r, f, a, start, prev=None):
         nonlocal done_all
         k = _key(l_r, f, a)
         if k in cache:
@@ -271,7 +318,7 @@ def main(argv: list[str] | None = None) -> int:
         if time.perf_counter() - t0 > args.max_wall_s:
             done_all = False
             return None
-        c = _cell(l_r, f, a, start, args.cell_wall_s)
+        c = _cell(l_r, f, a, start, args.cell_wall_s, prev)
         if not c["valid"]:
             return c  # not cached: a re-run tries again
         cache[k] = c
@@ -283,22 +330,25 @@ def main(argv: list[str] | None = None) -> int:
     f0, a0 = cfg["mesh"]
     ladder: list[dict] = []
     start = cfg["first_start_strain"]
+    prev = None
     for l_r in cfg["l_r"]:
-        c = cell(l_r, f0, a0, start)
+        c = cell(l_r, f0, a0, start, prev)
         if c is None:
             break
         ladder.append(c)
         if c["valid"]:
-            start = c["end_strain"]
+            start, prev = c["end_strain"], c
     base = next((c for c in ladder if c["l_r"] == cfg["mesh_l_r"]), None)
     mesh_cells: list[dict] = []
     if base is not None:
         s0 = base["end_strain"] + cfg["start_margin"]
         for f, a in cfg["mesh_ladder"]:
-            c = cell(cfg["mesh_l_r"], f, a, s0)
+            c = cell(cfg["mesh_l_r"], f, a, s0, base if base["valid"] else None)
             if c is None:
                 break
             mesh_cells.append(c)
+    for c in ladder + mesh_cells:
+        c["end_delta_energy_over_l_r2"] = c["end_delta_energy_half"] / c["l_r"] ** 2
     summary = {
         "ladder": ladder,
         "mesh_ladder": mesh_cells,
