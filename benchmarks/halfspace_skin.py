@@ -153,6 +153,7 @@ def _references() -> dict:
             "total_error": hs.get("crosscheck", {}).get(
                 "crease_strain_error_with_crosscheck", hs["crease_strain_error"]
             ),
+            "literature": hs.get("literature_crease_strain"),
             "source": "benchmarks/results/halfspace.json",
         }
     except (OSError, KeyError, TypeError, ValueError) as exc:
@@ -361,6 +362,9 @@ def main(argv: list[str] | None = None) -> int:
     for k in ("strip_tpoint", "halfspace_maxwell", "paper"):
         if "limit" in ref.get(k, {}) and np.isfinite(lim.get("limit", math.nan)):
             ref[k]["skin_crease_minus_this"] = lim["limit"] - ref[k]["limit"]
+    geo = ref.get("strip_tpoint", {}).get("geometric_limit")
+    if geo is not None and np.isfinite(lim.get("limit", math.nan)):
+        ref["strip_tpoint"]["skin_crease_minus_geometric"] = lim["limit"] - geo
     record = {
         "benchmark": "halfspace_skin",
         "mode": "quick" if args.quick else "full",
