@@ -42,6 +42,7 @@ FULL = {
     "mesh": (10.0, 0.3),
     "mesh_l_r": 0.005,
     "mesh_ladder": ((5.0, 0.3), (20.0, 0.3), (10.0, 0.15), (10.0, 0.075)),
+    "crosscheck": (0.00125, 10.0, 0.15),
     "first_start_strain": 0.3676,
     "start_margin": 0.002,
 }
@@ -203,10 +204,44 @@ def _mesh_terms(base: dict, mesh_cells: list[dict]) -> dict:
     return out
 
 
-def _limit(ladder: list[dict], mesh_cells: list[dict], base: dict | None) -> dict:
+def _crosscheck(cfg: dict, ladder: list[dict], mesh_cells: list[dict], cell):
+    """The far-field grading's effect at a second l_r: the change of
+    ε_end(α) − ε_end(ladder α) between the mesh-study l_r and ``cfg["crosscheck"]``
+    (the mesh correction is measured at one l_r and applied to the limit; this
+    says how much it depends on l_r). None when a cell is missing."""
+    if "crosscheck" not in cfg:
+        return None
+    l_r, f, a = cfg["crosscheck"]
+    f0, _ = cfg["mesh"]
+    b2 = next((c for c in ladder if c["l_r"] == l_r and c.get("valid", True)), None)
+    b1 = next((c for c in ladder if c["l_r"] == cfg["mesh_l_r"]), None)
+    m1 = next(
+        (c for c in mesh_cells if c["alpha"] == a and c["h_min_factor"] == f), None
+    )
+    if b2 is None or b1 is None or m1 is None:
+        return None
+    c2 = cell(l_r, f, a, b2["end_strain"] + cfg["start_margin"], b2)
+    if c2 is None or not c2.get("valid", True):
+        return None
+    d1 = m1["end_strain"] - b1["end_strain"]
+    d2 = c2["end_strain"] - b2["end_strain"]
+    return {
+        "cell": c2,
+        "l_r": l_r,
+        "alpha": a,
+        "effect_at_mesh_l_r": float(d1),
+        "effect_at_crosscheck_l_r": float(d2),
+        "change": float(abs(d2 - d1)),
+    }
+
+
+def _limit(
+    ladder: list[dict], mesh_cells: list[dict], base: dict | None, cross: dict | None
+) -> dict:
     """ε_end(l_r/N → 0) on the ladder mesh (``extrapolate_block`` over N/l_r) plus
     the mesh correction at the mesh-study l_r (:func:`_mesh_terms`); error = the
-    extrapolation's + the mesh's."""
+    extrapolation's + the mesh's + the change of the grading's effect between the
+    mesh-study l_r and the crosscheck's (:func:`_crosscheck`)."""
     good = [c for c in ladder if c.get("valid", True)]
     out: dict = {"n_used": len(good)}
     if len(good) < 3 or base is None or not base.get("valid", True):
@@ -216,6 +251,9 @@ def _limit(ladder: list[dict], mesh_cells: list[dict], base: dict | None) -> dic
     v = np.array([c["end_strain"] for c in good])
     v_inf, err_ext, q = extrapolate_block(N, v)
     mesh = _mesh_terms(base, mesh_cells)
+    if cross is not None:
+        mesh["crosscheck_change"] = cross["change"]
+        mesh["error"] = mesh["error"] + cross["change"]
     out.update(
         ladder_limit=float(v_inf),
         limit=float(v_inf + mesh["correction"]),
@@ -348,13 +386,15 @@ def main(argv: list[str] | None = None) -> int:
             if c is None:
                 break
             mesh_cells.append(c)
-    for c in ladder + mesh_cells:
+    cross = _crosscheck(cfg, ladder, mesh_cells, cell)
+    for c in ladder + mesh_cells + ([cross["cell"]] if cross else []):
         c["end_delta_energy_over_l_r2"] = c["end_delta_energy_half"] / c["l_r"] ** 2
     summary = {
         "ladder": ladder,
         "mesh_ladder": mesh_cells,
         "mesh_study_l_r": cfg["mesh_l_r"],
-        "limit": _limit(ladder, mesh_cells, base),
+        "limit": _limit(ladder, mesh_cells, base, cross),
+        "crosscheck": cross,
         "references": _references(),
         "complete": done_all,
     }
