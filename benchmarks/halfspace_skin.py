@@ -277,7 +277,9 @@ def _chart(record: dict, path: Path) -> None:
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2))
     lad = [c for c in s["ladder"] if np.isfinite(c["end_strain"])]
     x = [c["l_r_over_block"] for c in lad]
-    ax.semilogx(x, [c["end_strain"] for c in lad], "o-", label="end strain (ladder)")
+    ax.semilogx(
+        x, [c["end_strain"] for c in lad], "o-", label="end strain (ladder mesh)"
+    )
     for c in s["mesh_ladder"]:
         if np.isfinite(c["end_strain"]):
             ax.semilogx(
@@ -294,7 +296,7 @@ def _chart(record: dict, path: Path) -> None:
             lim["limit"] + lim["error"],
             color="C0",
             alpha=0.2,
-            label=f"l_r → 0: {lim['limit']:.4f} ± {lim['error']:.4f}",
+            label=f"l_r → 0, mesh-corrected: {lim['limit']:.6f} ± {lim['error']:.1e}",
         )
     ref = s["references"]
     for k, c, lab in (
