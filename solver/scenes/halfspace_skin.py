@@ -31,11 +31,11 @@ path, Δ_end (a contact-opening corner, located one contact node at a time by
 :func:`solver.continuation.pseudo_arclength`), with end strain ε_end = 1 − Δ_end/(2N).
 The scale-free limit is l_r/N → 0.
 
-Start (:func:`build_crease`): the homogeneous state at the starting strain, a
-crease of imposed length L0 closed in ``ramp`` steps (the self-contact rows with
-X1 ≤ L0 held active as equalities while their right-hand side is ramped from the
-homogeneous gap to zero), then the active-set Newton solve at fixed Δ that frees
-the crease's length.
+Start (:func:`build_crease`): a crease of imposed length L0 (the self-contact rows
+with X1 ≤ L0 held active as equalities) closed from the homogeneous state at a mild
+strain in ``ramp`` steps of their right-hand side, marched at fixed contact to the
+starting strain (:func:`close_crease`), then the active-set Newton solve at fixed Δ
+that frees the crease's length.
 """
 
 from __future__ import annotations
