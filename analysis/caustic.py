@@ -1,11 +1,28 @@
 """Caustic record against the plate steps: frames to steps, raster history, events.
 
-The shadow decision of one raster row is :mod:`analysis.shadow` (re-exported here).
-A frame at time t belongs to the step whose dwell holds it; the raster history
-averages each step's frames into one row; per cycle, formation is the first frame
-(in time, among frames in a dwell) that shows the shadow and vanishing the first
-later frame of the cycle without it. :func:`history_events` does the same for a
-raster history (one row per step, e.g. a simulated one).
+What one raster row's light does is :mod:`analysis.shadow` (re-exported here). A
+frame at time t belongs to the step whose dwell holds it; the raster history
+averages each step's frames into one row.
+
+Events by what the light does (:func:`light_events`, rows in time order per cycle):
+
+- *formation*: the first row whose sheet is gone from its core (the core's darkest
+  point keeps less than ``dark_transmission`` of its reference light: the field
+  going dark, or a shadow whose flanks leave the field) through an *abrupt* change
+  from the row before: the centre's light fell by at least ``abrupt_ratio`` in that
+  one step, or its dark centre widened by that factor, or the row before had no
+  dark centre at all. The smooth branch's *precursor*, a dark centre that grows
+  continuously over several steps, is no formation: its rows are counted and
+  reported (``n_precursor``, ``precursor_gap_mm``). A sheet that only faded away
+  continuously gives a formation of kind ``"gradual"`` at its first gone row;
+- *vanishing*: the first later row of the cycle whose centre is lit again (no dark
+  centre);
+- the formation row's shadow width, a lower bound when a flank lies outside the
+  field (``formation_width_lower_bound``).
+
+:func:`caustic_events` keeps the older rule (first frame flagged, first later frame
+not flagged) for flags decided elsewhere; :func:`history_events` applies
+:func:`light_events` to a raster history (one row per step, e.g. a simulated one).
 """
 
 from __future__ import annotations
@@ -18,7 +35,11 @@ import pandas as pd
 from analysis.errors import ExperimentError
 from analysis.shadow import (
     FEATURE_COLUMNS,
+    LIGHT_COLUMNS,
+    LightCriteria,
     ShadowCriteria,
+    light_features,
+    light_table,
     quantization_step,
     robust_noise,
     shadow_features,
@@ -29,11 +50,18 @@ from analysis.steps import DWELL_COLUMNS
 __all__ = [
     "EVENT_COLUMNS",
     "FEATURE_COLUMNS",
+    "LIGHT_COLUMNS",
+    "LIGHT_EVENT_COLUMNS",
+    "LightCriteria",
     "MeasuredHistory",
     "ShadowCriteria",
     "assign_frames",
     "caustic_events",
+    "frame_events",
     "history_events",
+    "light_events",
+    "light_features",
+    "light_table",
     "quantization_step",
     "raster_history",
     "reference_profile",
@@ -273,8 +301,10 @@ def history_events(
     gap_mm: np.ndarray,
     cycle: np.ndarray | None = None,
     criteria: ShadowCriteria | None = None,
+    light: LightCriteria | None = None,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Shadow features per row of a raster history and the events of each cycle.
+    """Light features per row of a raster history and the events of each cycle
+    (:func:`light_events`).
 
     The rows are steps in time order; the first row with a finite sample (the start
     of the protocol, before the sulcus) is the unshadowed reference of
@@ -313,17 +343,161 @@ def history_events(
     if not finite.any():
         raise ExperimentError("the raster history has no finite sample")
     reference = h[np.flatnonzero(finite)[0]]
+    columns = [*FEATURE_COLUMNS, *LIGHT_COLUMNS]
+    empty = dict.fromkeys(columns, np.nan) | {
+        "shows_shadow": False,
+        "dark_centre": False,
+        "sheet_gone": False,
+        "width_lower_bound": False,
+    }
     rows = [
-        shadow_features(row, x_mm, criteria, reference) if ok else None
+        light_features(row, x_mm, reference, criteria, light) if ok else empty
         for row, ok in zip(h, finite, strict=True)
     ]
-    empty = dict.fromkeys(FEATURE_COLUMNS, np.nan) | {"shows_shadow": False}
-    features = pd.DataFrame(
-        [r if r is not None else empty for r in rows], columns=list(FEATURE_COLUMNS)
-    )
+    features = pd.DataFrame(rows, columns=columns)
     k = np.arange(h.shape[0])
     frames = pd.DataFrame(
         {"frame": k, "time_s": k.astype(float), "step": k, "cycle": c, "gap_mm": g}
     )
-    events = caustic_events(features["shows_shadow"].to_numpy(bool), frames)
+    in_sulcus, events = light_events(features, frames, light)
+    features["shows_shadow"] = in_sulcus
+    return features, events
+
+
+#: :data:`EVENT_COLUMNS` and what :func:`light_events` adds.
+LIGHT_EVENT_COLUMNS = (
+    *EVENT_COLUMNS,
+    "formation_kind",  # "abrupt", "gradual" or "" (no formation)
+    "formation_width_mm",  # dark centre's width at formation (mm)
+    "formation_width_lower_bound",  # a flank outside the field at formation
+    "n_precursor",  # rows of a dark centre before formation (the precursor)
+    "precursor_gap_mm",  # gap of the first of them (mm)
+)
+
+
+def _abrupt(row: pd.Series, prev: pd.Series | None, ratio: float) -> bool:
+    """Whether ``row`` (a gone sheet) differs abruptly from the row before it."""
+    if prev is None or not bool(prev["dark_centre"]):
+        return True
+    t0, t1 = float(prev["centre_transmission"]), float(row["centre_transmission"])
+    if t1 * ratio <= t0:
+        return True
+    w0, w1 = float(prev["width_mm"]), float(row["width_mm"])
+    return bool(np.isfinite(w0) and np.isfinite(w1) and w1 >= ratio * w0)
+
+
+def _cycle_light_events(
+    group: pd.DataFrame, light: LightCriteria
+) -> tuple[dict, list[int]]:
+    """Events of one cycle's rows (time order) and the index labels in the sulcus."""
+    row_out: dict = dict.fromkeys(LIGHT_EVENT_COLUMNS, np.nan)
+    row_out.update(
+        formation_step=-1,
+        formation_frame=-1,
+        vanishing_step=-1,
+        vanishing_frame=-1,
+        formation_kind="",
+        formation_width_lower_bound=False,
+        n_precursor=0,
+    )
+    rows = list(group.iterrows())
+    start = None
+    for i, (_, row) in enumerate(rows):
+        prev = rows[i - 1][1] if i > 0 else None
+        if bool(row["sheet_gone"]) and _abrupt(row, prev, light.abrupt_ratio):
+            start, kind = i, "abrupt"
+            break
+    if start is None:
+        gone = [i for i, (_, r) in enumerate(rows) if bool(r["sheet_gone"])]
+        if gone:
+            start, kind = gone[0], "gradual"
+    before = rows if start is None else rows[:start]
+    precursor = [r for _, r in before if bool(r["dark_centre"])]
+    row_out["n_precursor"] = len(precursor)
+    if precursor:
+        row_out["precursor_gap_mm"] = float(precursor[0]["gap_mm"])
+    inside: list[int] = []
+    if start is None:
+        return row_out, inside
+    f = rows[start][1]
+    row_out.update(
+        formation_gap_mm=float(f["gap_mm"]),
+        formation_step=int(f["step"]),
+        formation_frame=int(f["frame"]),
+        formation_kind=kind,
+        formation_width_mm=float(f["width_mm"]),
+        formation_width_lower_bound=bool(f["width_lower_bound"]),
+    )
+    for label, row in rows[start:]:
+        if not bool(row["dark_centre"]):
+            row_out.update(
+                vanishing_gap_mm=float(row["gap_mm"]),
+                vanishing_step=int(row["step"]),
+                vanishing_frame=int(row["frame"]),
+            )
+            break
+        inside.append(label)
+    return row_out, inside
+
+
+def light_events(
+    features: pd.DataFrame,
+    frames: pd.DataFrame,
+    light: LightCriteria | None = None,
+) -> tuple[np.ndarray, pd.DataFrame]:
+    """Formation, vanishing and the precursor of each cycle by what the light does
+    (module docstring).
+
+    Parameters
+    ----------
+    features : pandas.DataFrame
+        One row per frame, :func:`light_table`.
+    frames : pandas.DataFrame
+        Output of :func:`assign_frames` (same rows).
+
+    Returns
+    -------
+    in_sulcus : numpy.ndarray
+        (n_frames,) bool: the frame lies between a formation and its vanishing.
+    events : pandas.DataFrame
+        One row per cycle with the :data:`LIGHT_EVENT_COLUMNS`.
+    """
+    lc = light or LightCriteria()
+    if len(features) != len(frames):
+        raise ExperimentError(
+            f"{len(features)} light feature rows but {len(frames)} frames"
+        )
+    table = pd.concat(
+        [
+            frames.reset_index(drop=True),
+            features.reset_index(drop=True).drop(columns=["frame"], errors="ignore"),
+        ],
+        axis=1,
+    )
+    # a row without light features (no finite sample) is no evidence either way
+    seen = (table["step"] >= 0) & np.isfinite(table["centre_transmission"].astype(float))
+    table = table[seen].sort_values("time_s", kind="stable")
+    in_sulcus = np.zeros(len(frames), dtype=bool)
+    rows = []
+    for cycle, group in table.groupby("cycle", sort=True):
+        ev, inside = _cycle_light_events(group, lc)
+        ev["cycle"] = int(cycle)
+        in_sulcus[inside] = True
+        rows.append(ev)
+    return in_sulcus, pd.DataFrame(rows, columns=list(LIGHT_EVENT_COLUMNS))
+
+
+def frame_events(
+    profiles: np.ndarray,
+    x_mm: np.ndarray,
+    frames: pd.DataFrame,
+    reference: np.ndarray,
+    criteria: ShadowCriteria | None = None,
+    light: LightCriteria | None = None,
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Light features of every frame (``shows_shadow``: the frame lies in a sulcus,
+    :func:`light_events`) and the events of each cycle."""
+    features = light_table(profiles, x_mm, reference, criteria, light)
+    in_sulcus, events = light_events(features, frames, light)
+    features["shows_shadow"] = in_sulcus
     return features, events

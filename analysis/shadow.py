@@ -494,3 +494,196 @@ def shadow_table(
     table = pd.DataFrame(rows, columns=list(FEATURE_COLUMNS))
     table.index.name = "frame"
     return table
+
+
+# ------------------------------------------------------------- what the light does
+#: Per-row columns of :func:`light_features` (besides :data:`FEATURE_COLUMNS`).
+LIGHT_COLUMNS = (
+    "dark_centre",  # bool: the sheet's core holds a dark centre (dip or sheet gone)
+    "sheet_gone",  # bool: the core's darkest point lost most of its reference light
+    "centre_mm",  # x of the core's darkest point (mm)
+    "centre_transmission",  # I^/R^ there, dimensionless
+    "centre_dip",  # I^ there over the smaller of the brightest light on each side
+    "field_light",  # sum I^ / sum R^ over the field, dimensionless
+    "width_lower_bound",  # bool: a band edge lies at the field's end (flank outside)
+)
+
+
+@dataclass(frozen=True)
+class LightCriteria:
+    """Thresholds of :func:`light_features` (module docstring, "What the light
+    does"); every one a ratio of the frame's and the reference's own light.
+
+    Attributes
+    ----------
+    dark_transmission : float
+        The sheet is gone from its core when the core's darkest point keeps less than
+        this fraction of its reference light.
+    dip_level : float
+        A dark centre: the darkest point holds less than this fraction of the
+        brightest light on each side of it (the half level of a band's edges).
+    core_level : float
+        The sheet's core: where the reference holds at least this fraction of its
+        peak (0.5: the full width at half maximum).
+    window_px : int
+        Half-width (samples) of the mean taken at the darkest point.
+    abrupt_ratio : float
+        A formation is abrupt: in one step the centre's light falls by at least this
+        factor, or the dark centre widens by at least this factor.
+    """
+
+    dark_transmission: float = 0.2
+    dip_level: float = 0.5
+    core_level: float = 0.5
+    window_px: int = 2
+    abrupt_ratio: float = 2.0
+
+
+def _side_edge(
+    img: np.ndarray, k: int, step: int, level: float
+) -> tuple[float, bool]:
+    """Fractional index where ``img`` first reaches ``level`` walking from ``k`` in
+    direction ``step``, and whether the walk ran off the field instead."""
+    j = k
+    while 0 <= j + step < img.size:
+        j += step
+        if img[j] >= level:
+            prev = j - step
+            den = img[j] - img[prev]
+            frac = (level - img[prev]) / den if den > 0 else 1.0
+            return prev + step * frac, False
+    return float(j), True
+
+
+def light_features(
+    profile: np.ndarray,
+    x_mm: np.ndarray,
+    reference: np.ndarray,
+    criteria: ShadowCriteria | None = None,
+    light: LightCriteria | None = None,
+) -> dict[str, float | bool]:
+    """What the light of one raster row does against the unshadowed sheet.
+
+    With ``I^ = I - b`` and ``R^ = R - b`` (smoothed by ``smooth_px``; ``b`` the 5th
+    percentile of R, the dark level), the sheet's *core* is where ``R^ >=
+    core_level max R^``; ``x_d`` the core's darkest point of I^ (mean over
+    ``2 window_px + 1`` samples). There
+
+    - ``t = I^(x_d) / R^(x_d)`` (``centre_transmission``): the sheet is *gone* from
+      its core when ``t < dark_transmission`` (a field gone dark, or a shadow
+      wider than the core);
+    - ``d = I^(x_d) / min(P_L, P_R)`` (``centre_dip``), ``P_L, P_R`` the brightest
+      light of the field on each side of ``x_d`` (a side without light above
+      ``min_significance`` sigma counts as dark): a *dark centre* when
+      ``d < dip_level`` with light on both sides, or when the sheet is gone;
+    - band edges: from ``x_d`` outward, where I^ reaches ``dip_level`` times that
+      side's brightest light; an edge that runs off the field (its flank outside
+      the camera's view) is the field's end, and the width is then a lower bound
+      (``width_lower_bound``); the flank maxima ``left/right_peak_mm`` (NaN when
+      outside); ``field_light = sum I^ / sum R^``.
+
+    ``shows_shadow`` is the dark centre of this row alone; whether it is a sulcus
+    or the smooth branch's precursor is decided over the rows
+    (:func:`analysis.caustic.light_events`).
+
+    Returns
+    -------
+    dict
+        :data:`FEATURE_COLUMNS` and :data:`LIGHT_COLUMNS`.
+    """
+    crit = criteria or ShadowCriteria()
+    lc = light or LightCriteria()
+    y, x = _checked(profile, x_mm)
+    r, _ = _checked(reference, x_mm, "reference")
+    level = max(float(np.nanmax(y)), float(np.nanmax(r)))
+    y, r = _saturated_as_bright(y, level), _saturated_as_bright(r, level)
+    ys, rs = _smooth(y, crit.smooth_px), _smooth(r, crit.smooth_px)
+    dark = float(np.percentile(rs, 5))
+    img, ref = ys - dark, rs - dark
+    out: dict[str, float | bool] = dict.fromkeys(
+        (*FEATURE_COLUMNS, *LIGHT_COLUMNS), float("nan")
+    )
+    noise = float(np.hypot(robust_noise(y), robust_noise(r)))
+    out.update(
+        shows_shadow=False,
+        dark_centre=False,
+        sheet_gone=False,
+        width_lower_bound=False,
+        n_flanks=0,
+        noise=noise,
+    )
+    r_max = float(ref.max())
+    if not r_max > 0:
+        return out
+    n = lc.window_px
+    kernel = np.ones(2 * n + 1) / (2 * n + 1)
+    img_w = np.convolve(np.pad(img, n, mode="edge"), kernel, mode="valid")
+    core = np.flatnonzero(ref >= lc.core_level * r_max)
+    k = int(core[np.argmin(img_w[core])])
+    centre_light = max(float(img_w[k]), 0.0)
+    t = centre_light / float(ref[k])
+    lit = crit.min_significance * noise
+    left = float(img[:k].max()) if k > 0 else 0.0
+    right = float(img[k + 1 :].max()) if k < img.size - 1 else 0.0
+    sides = [s if s >= lit else 0.0 for s in (left, right)]
+    both_lit = min(sides) > 0
+    dip = centre_light / min(sides) if both_lit else float("nan")
+    gone = t < lc.dark_transmission
+    dark_centre = bool(gone or (both_lit and dip < lc.dip_level))
+    dx = float(x[1] - x[0])
+    out.update(
+        centre_mm=float(x[k]),
+        centre_transmission=t,
+        centre_dip=dip,
+        field_light=float(np.clip(img, 0, None).sum() / np.clip(ref, 0, None).sum()),
+        sheet_gone=bool(gone),
+        dark_centre=dark_centre,
+        shows_shadow=dark_centre,
+        depth=float(ref[k] - centre_light),
+        contrast=float((ref[k] - centre_light) / r_max),
+        significance=float((ref[k] - centre_light) / noise) if noise > 0 else np.inf,
+    )
+    if not dark_centre:
+        return out
+    peaks, outside = [], []
+    for side, step in ((sides[0], -1), (sides[1], +1)):
+        if side > 0:
+            e, off = _side_edge(img, k, step, lc.dip_level * side)
+        else:
+            e, off = (0.0 if step < 0 else float(img.size - 1)), True
+        outside.append(off)
+        lo, hi = (0, int(np.floor(e)) + 1) if step < 0 else (int(np.ceil(e)), img.size)
+        if off or hi <= lo:
+            peaks.append(float("nan"))
+        else:
+            seg = img[lo:hi]
+            j = int(np.argmax(seg)) if step > 0 else int(np.argmax(seg))
+            peaks.append(float(x[lo + j]))
+        if step < 0:
+            x1 = x[0] + e * dx
+        else:
+            x2 = x[0] + e * dx
+    out.update(
+        width_mm=float(x2 - x1),
+        center_mm=float(0.5 * (x1 + x2)),
+        left_peak_mm=peaks[0],
+        right_peak_mm=peaks[1],
+        n_flanks=int(sum(np.isfinite(p) for p in peaks)),
+        width_lower_bound=bool(any(outside)),
+    )
+    return out
+
+
+def light_table(
+    profiles: np.ndarray,
+    x_mm: np.ndarray,
+    reference: np.ndarray,
+    criteria: ShadowCriteria | None = None,
+    light: LightCriteria | None = None,
+) -> pd.DataFrame:
+    """:func:`light_features` of every row (index ``frame``)."""
+    profiles = np.atleast_2d(profiles)
+    rows = [light_features(p, x_mm, reference, criteria, light) for p in profiles]
+    table = pd.DataFrame(rows, columns=[*FEATURE_COLUMNS, *LIGHT_COLUMNS])
+    table.index.name = "frame"
+    return table

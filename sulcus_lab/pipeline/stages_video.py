@@ -43,10 +43,9 @@ from analysis.beads import NoScarFound, read_image, scar_width_profile
 from analysis.caustic import (
     ShadowCriteria,
     assign_frames,
-    caustic_events,
+    frame_events,
     raster_history,
     reference_profile,
-    shadow_table,
 )
 from analysis.config import TOML_NAME, check_raster_line
 from analysis.errors import ExperimentError
@@ -152,8 +151,9 @@ def caustic_stage(ctx: Context) -> StageOutput:
     # the unshadowed sheet: the frames of the first dwell, before the sulcus
     with _about(path):
         reference, ref_frames = reference_profile(rec.profiles, frames)
-    features = shadow_table(rec.profiles, rec.raster.x_mm, criteria, reference)
-    events = caustic_events(features["shows_shadow"].to_numpy(), frames)
+    features, events = frame_events(
+        rec.profiles, rec.raster.x_mm, frames, reference, criteria
+    )
     history = raster_history(rec.profiles, rec.raster.x_mm, frames, ctx.steps)
     cycles = _caustic_cycles(events)
     messages = [*rec.messages, *_agreement(ctx, cycles)]
