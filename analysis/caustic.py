@@ -15,8 +15,9 @@ Events by what the light does (:func:`light_events`, rows in time order per cycl
   continuously over several steps, is no formation: its rows are counted and
   reported (``n_precursor``, ``precursor_gap_mm``). A sheet that only faded away
   continuously gives a formation of kind ``"gradual"`` at its first gone row;
-- *vanishing*: the first later row of the cycle whose centre is lit again (no dark
-  centre);
+- *vanishing*: the first later row of the cycle whose central sheet has returned:
+  no dark centre, and the core's darkest point holds at least
+  ``relit_transmission`` of its reference light;
 - the formation row's shadow width, a lower bound when a flank lies outside the
   field (``formation_width_lower_bound``).
 
@@ -429,7 +430,8 @@ def _cycle_light_events(
         formation_width_lower_bound=bool(f["width_lower_bound"]),
     )
     for label, row in rows[start:]:
-        if not bool(row["dark_centre"]):
+        relit = float(row["centre_transmission"]) >= light.relit_transmission
+        if relit and not bool(row["dark_centre"]):
             row_out.update(
                 vanishing_gap_mm=float(row["gap_mm"]),
                 vanishing_step=int(row["step"]),

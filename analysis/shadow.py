@@ -504,6 +504,7 @@ LIGHT_COLUMNS = (
     "centre_mm",  # x of the core's darkest point (mm)
     "centre_transmission",  # I^/R^ there, dimensionless
     "centre_dip",  # I^ there over the smaller of the brightest light on each side
+    "centre_dip_bright",  # I^ there over the larger of them
     "field_light",  # sum I^ / sum R^ over the field, dimensionless
     "width_lower_bound",  # bool: a band edge lies at the field's end (flank outside)
 )
@@ -530,9 +531,15 @@ class LightCriteria:
     abrupt_ratio : float
         A formation is abrupt: in one step the centre's light falls by at least this
         factor, or the dark centre widens by at least this factor.
+    relit_transmission : float
+        After a formation the central sheet has returned (a vanishing) when the
+        core's darkest point holds at least this fraction of its reference light
+        and no dark centre is left (a shadow narrower than the camera's blur, with
+        one dim flank, keeps the centre below it).
     """
 
     dark_transmission: float = 0.2
+    relit_transmission: float = 0.5
     dip_level: float = 0.5
     core_level: float = 0.5
     window_px: int = 2
@@ -628,6 +635,7 @@ def light_features(
     sides = [s if s >= lit else 0.0 for s in (left, right)]
     both_lit = min(sides) > 0
     dip = centre_light / min(sides) if both_lit else float("nan")
+    dip_bright = centre_light / max(sides) if max(sides) > 0 else float("nan")
     gone = t < lc.dark_transmission
     dark_centre = bool(gone or (both_lit and dip < lc.dip_level))
     dx = float(x[1] - x[0])
@@ -635,6 +643,7 @@ def light_features(
         centre_mm=float(x[k]),
         centre_transmission=t,
         centre_dip=dip,
+        centre_dip_bright=dip_bright,
         field_light=float(np.clip(img, 0, None).sum() / np.clip(ref, 0, None).sum()),
         sheet_gone=bool(gone),
         dark_centre=dark_centre,

@@ -29,6 +29,10 @@ class SimCurves:
         (m,), ``gap_mm`` (k,), ``branch`` (k,) of "smooth"/"sulcus" and
         ``irradiance`` (k, m); None uses the analytic model of
         :mod:`sulcus_lab.synth.caustic`.
+    branches_file : the branches file the curves were read from (None for other
+        sources); with it and no ``rasters`` a twin draws the light of its states as
+        the project's ray tracer computes it (:mod:`sulcus_lab.synth.traced`).
+    length_mm : L_s (mm) the branches file was scaled with.
     """
 
     gap_mm: np.ndarray
@@ -37,6 +41,8 @@ class SimCurves:
     fold_gap_mm: float
     vanishing_gap_mm: float
     rasters: dict | None = None
+    branches_file: str | None = None
+    length_mm: float | None = None
 
     def __post_init__(self) -> None:
         g = np.asarray(self.gap_mm, float)
@@ -141,4 +147,6 @@ def sim_from_branches(path: Path, length_mm: float) -> SimCurves:
     # the sulcus one plus the fold's force gap (never visited on the smooth state)
     below = grid < g.min()
     f_g[below] = f_s[below] + (np.interp(g.min(), g, f) - np.interp(g.min(), gs, fs))
-    return SimCurves(grid, f_g, f_s, fold, vanish)
+    return SimCurves(
+        grid, f_g, f_s, fold, vanish, branches_file=str(path), length_mm=length_mm
+    )

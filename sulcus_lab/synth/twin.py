@@ -367,6 +367,42 @@ def _events(p: SynthParams, sim: SimCurves, protocol, rng) -> list[SulcusEvent]:
     return events
 
 
+def _traced(
+    p: SynthParams, sim: SimCurves, events: list[SulcusEvent], schedule: FrameSchedule
+) -> dict:
+    """The model's light of every state the caustic frames visit
+    (:func:`sulcus_lab.synth.traced.traced_rasters`): the twin's laser sheet
+    (``I0`` of :class:`~sulcus_lab.synth.caustic.CausticModel`), sample and screen,
+    over the caustic camera's field, blurred by one camera pixel."""
+    from sulcus_lab.synth.traced import traced_rasters
+
+    length = sim.length_mm if sim.length_mm is not None else p.length_mm
+    if not np.isclose(length, p.length_mm):
+        raise PipelineInputError(
+            f"synth: the diagram {sim.branches_file} was scaled with L_s = {length} "
+            f"mm but the twin's slab is {p.length_mm} mm long."
+        )
+    cm, cam = p.caustic, p.camera
+    x_pix, _ = cam.screen_coordinates()
+    a = cm.sheet_half_width_mm
+    px = np.linspace(-3.5 * a, 3.5 * a, 241)
+    sulcus = [_shadow_at(t, events) is not None for t in schedule.times]
+    return traced_rasters(
+        sim.branches_file,
+        length,
+        np.asarray(schedule.gaps, float),
+        np.asarray(sulcus, bool),
+        profile_x_mm=px,
+        profile_intensity=cm.laser(px),
+        refractive_index=p.refractive_index,
+        screen_distance_mm=p.screen_distance_mm,
+        x_range_mm=(float(x_pix.min()) - 1.0, float(x_pix.max()) + 1.0),
+        pixel_mm=0.5 * cam.mm_per_px,
+        blur_mm=cam.mm_per_px,
+        center_mm=cm.center_mm + cm.laser_offset_mm,
+    )
+
+
 def _shadow_at(t: float, events: list[SulcusEvent]) -> SulcusEvent | None:
     for ev in events:
         if ev.t_span_s <= t < ev.t_vanish_s:
@@ -411,7 +447,9 @@ def _raster_image(
         # the traced raster holds at mid-width; towards the almond's tips blend back
         # to the smooth state
         img = taper * np.interp(x, xr, pick("sulcus")) + (1 - taper) * smooth
-    return sheet * img / max(float(irr.max()), 1e-300)
+    # the exposure is set on the unshadowed sheet: the caustic flanks may saturate
+    peak = irr[labels == "smooth"].max() if np.any(labels == "smooth") else irr.max()
+    return sheet * img / max(float(peak), 1e-300)
 
 
 def make_twin(
@@ -450,6 +488,8 @@ def make_twin(
     events = _events(p, sim, protocol, rng)
     log = _force_log(p, sim, protocol, events, scale, rng)
     schedule = _frame_schedule(p, protocol, rng)
+    if sim.rasters is None and sim.branches_file is not None:
+        sim = dataclasses.replace(sim, rasters=_traced(p, sim, events, schedule))
     out_dir = Path(out_dir)
     with atomic_dir(out_dir) as tmp:
         os.chmod(tmp, 0o755)  # mkdtemp makes it private; a lab folder is shared
