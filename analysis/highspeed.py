@@ -9,6 +9,9 @@ with the dark background, so the shadow is looked for only inside the bright cau
 2. the hole: pixels inside the outer boundary of the ring's largest contour that are not
    ring pixels (if the shadow has opened the ring, the convex hull of the contour),
    grown by ``margin_px`` (the ring's edge is blurred) but kept inside that boundary;
+   and the unloaded sheet itself (``I_0`` smoothed above Otsu's threshold of itself):
+   a shadow whose flanks leave the caustic, or the field, turns the lit sheet dark
+   without leaving a ring around it;
 3. the shadow: hole pixels that lost at least ``loss`` of their unloaded light and
    whose loss is significant, ``I_0 - I >= max(loss * I_0, k * sigma)`` (``sigma`` the
    robust noise of ``I - I_0``), largest connected component of at least
@@ -106,6 +109,11 @@ def _otsu(values: np.ndarray) -> float:
     return float(centres[int(np.argmax(between))])
 
 
+def _lit(background: np.ndarray) -> np.ndarray:
+    """The unloaded sheet: the background above Otsu's threshold of itself."""
+    return background > _otsu(background)
+
+
 def robust_sigma(values: np.ndarray) -> float:
     """``1.4826 * median|v - median v|`` (a normal distribution's sigma)."""
     v = values[np.isfinite(values)]
@@ -170,6 +178,10 @@ def segment_shadow(
     grow = 2 * int(np.ceil(margin_px)) + 1
     region = cv2.dilate(hole.astype(np.uint8), np.ones((grow, grow), np.uint8))
     region = region.astype(bool) & filled.astype(bool)
+    # A shadow wider than the caustic (its flanks beside or outside the field) opens
+    # the ring into the dark background: where the unloaded sheet was lit, a field
+    # gone dark is the shadow too.
+    region |= _lit(bg_smooth)
     dark = region & (-diff >= np.maximum(loss * bg_smooth, k_sigma * noise))
     n, labels, stats, _ = cv2.connectedComponentsWithStats(dark.astype(np.uint8), 8)
     if n <= 1:

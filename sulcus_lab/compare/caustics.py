@@ -12,22 +12,103 @@ Per-step agreement, the normalized cross-correlation (Pearson coefficient)::
 in [-1, 1], nan for a constant raster (no information).
 
 Shadow detection (per step) is the measurement's own detector,
-:func:`analysis.caustic.history_events`: a dark band against the first step's raster
-(the unshadowed sheet) bounded by one bright caustic flank or two. Formation: the
-first step of a cycle with a shadow; vanishing: the first later step of that cycle
-without one.
+:func:`analysis.caustic.history_events`, by what the light does against the first
+step's raster (the unshadowed sheet): formation where the sheet leaves its core
+through an abrupt change (the field going dark, or a shadow whose flanks leave it),
+vanishing where the central sheet returns; the smooth branch's precursor (a dark
+centre growing continuously) is reported, not taken for a formation.
+
+Cross-check (:func:`cross_check_cycle`): the caustic formation against the force
+log's sulcus event of the same cycle, both as plate steps. A difference of more
+than one step, a formation without a force event or one the other way round, or a
+vanishing not after its formation, is a disagreement: logged at WARNING by this
+module's logger, with both values, and kept in the cycle's entry.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import logging
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from analysis.caustic import history_events
 from analysis.shadow import ShadowCriteria
 from sulcus_lab.errors import PipelineInputError
+
+log = logging.getLogger(__name__)
+
+#: largest caustic-minus-force formation difference (plate steps) that agrees
+MAX_STEP_DIFFERENCE = 1
+
+
+def cross_check_cycle(
+    cycle: int, caustic: dict[str, Any] | None, force_event: dict[str, Any] | None
+) -> dict[str, Any]:
+    """The caustic formation of one cycle against its force-log event.
+
+    Parameters
+    ----------
+    cycle : the cycle's index.
+    caustic : the cycle's caustic entry (``formation_step``, ``formation_gap_mm``,
+        ``vanishing_step``, ``vanishing_gap_mm``, ``formation_frame``,
+        ``vanishing_frame``) or None when no formation was seen.
+    force_event : the force log's ``sulcus_event`` (``step``, ``gap_mm``) or None.
+
+    Returns
+    -------
+    dict
+        ``force_event_step``, ``force_event_gap_mm``, ``formation_minus_force_steps``
+        (None where one is missing), ``agrees`` and ``warnings`` (the sentences
+        logged at WARNING).
+    """
+    f_step = None if force_event is None else force_event.get("step")
+    f_gap = None if force_event is None else force_event.get("gap_mm")
+    c_step = None if caustic is None else caustic.get("formation_step")
+    c_gap = None if caustic is None else caustic.get("formation_gap_mm")
+    out: dict[str, Any] = {
+        "force_event_step": None if f_step is None else int(f_step),
+        "force_event_gap_mm": None if f_gap is None else float(f_gap),
+        "formation_minus_force_steps": None,
+    }
+    warnings = []
+    if c_step is not None and f_step is not None:
+        diff = int(c_step) - int(f_step)
+        out["formation_minus_force_steps"] = diff
+        if abs(diff) > MAX_STEP_DIFFERENCE:
+            warnings.append(
+                f"cycle {cycle}: the caustic shows the sulcus forming at step "
+                f"{c_step} (gap {c_gap:g} mm) but the force log at step {f_step} "
+                f"(gap {f_gap:g} mm): {abs(diff)} steps apart (more than "
+                f"{MAX_STEP_DIFFERENCE})"
+            )
+    elif (c_step is None) != (f_step is None):
+        seen = "force log" if c_step is None else "caustic record"
+        where = (
+            f"step {f_step} (gap {f_gap:g} mm)"
+            if c_step is None
+            else f"step {c_step} (gap {c_gap:g} mm)"
+        )
+        unseen = "caustic record" if c_step is None else "force log"
+        warnings.append(
+            f"cycle {cycle}: the {seen} shows a sulcus forming at {where} but the "
+            f"{unseen} does not"
+        )
+    if caustic is not None:
+        v_frame, f_frame = caustic.get("vanishing_frame"), caustic.get("formation_frame")
+        if v_frame is not None and f_frame is not None and v_frame <= f_frame:
+            warnings.append(
+                f"cycle {cycle}: the caustic shadow vanishes (frame {v_frame}, gap "
+                f"{caustic.get('vanishing_gap_mm')} mm) before it forms (frame "
+                f"{f_frame}, gap {c_gap} mm)"
+            )
+    for w in warnings:
+        log.warning("caustic: %s", w)
+    out["agrees"] = not warnings
+    out["warnings"] = warnings
+    return out
 
 
 def _history(name: str, value: object) -> np.ndarray:

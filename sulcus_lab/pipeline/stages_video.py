@@ -339,6 +339,15 @@ def _caustic_cycles(events: pd.DataFrame) -> dict[int, dict[str, Any]]:
                 "vanishing_step": _none_if_negative(int(ev.vanishing_step)),
                 "formation_frame": int(ev.formation_frame),
                 "vanishing_frame": _none_if_negative(int(ev.vanishing_frame)),
+                # what the light did: an abrupt formation (or a sheet that faded),
+                # the shadow's width there (a lower bound with a flank outside the
+                # field) and the smooth branch's precursor seen before it
+                "formation_kind": str(ev.formation_kind),
+                "formation_width_mm": _none_if_nan(ev.formation_width_mm),
+                "formation_width_lower_bound": bool(ev.formation_width_lower_bound),
+                "n_precursor_frames": int(ev.n_precursor),
+                "precursor_gap_mm": _none_if_nan(ev.precursor_gap_mm),
+                "seen": "sulcus and precursor" if ev.n_precursor else "sulcus",
             }
         }
     return cycles
@@ -376,26 +385,21 @@ def _per_frame_tree(
 
 
 def _agreement(ctx: Context, cycles: dict[int, dict[str, Any]]) -> list[str]:
-    """One line per cycle where the force log and the caustic record disagree on
-    whether a sulcus formed (both are kept: they are independent measurements)."""
+    """The caustic formation of each cycle against the force log's event
+    (:func:`sulcus_lab.compare.caustics.cross_check_cycle`: a disagreement is
+    logged at WARNING; both values go into the cycle's caustic entry). Both are
+    kept: they are independent measurements."""
+    from sulcus_lab.compare.caustics import cross_check_cycle
+
     force = ctx.outputs.get("force")
     if force is None or force.skipped is not None:
         return []
-    out = []
     for c, fields in sorted(cycles.items()):
-        has_force = force.cycles.get(c, {}).get("sulcus_event") is not None
-        has_caustic = fields["caustic"] is not None
-        if has_force != has_caustic:
-            seen, unseen = (
-                ("force log", "caustic record")
-                if has_force
-                else ("caustic record", "force log")
-            )
-            out.append(
-                f"caustic: cycle {c}: the {seen} shows a sulcus but the {unseen} "
-                "does not"
-            )
-    return out
+        event = force.cycles.get(c, {}).get("sulcus_event")
+        check = cross_check_cycle(c, fields["caustic"], event)
+        if fields["caustic"] is not None:
+            fields["caustic"]["force_check"] = check
+    return []
 
 
 # ----------------------------------------------------------------------- high-speed

@@ -387,16 +387,23 @@ def _traced(
     a = cm.sheet_half_width_mm
     px = np.linspace(-3.5 * a, 3.5 * a, 241)
     sulcus = [_shadow_at(t, events) is not None for t in schedule.times]
+    # the high-speed record of a nucleation shows both states at its gap
+    gaps = [*schedule.gaps, *[e.gap_mm for e in events], *[e.gap_mm for e in events]]
+    sulcus += [False] * len(events) + [True] * len(events)
+    hs = p.highspeed
+    x_hs, _ = hs.screen_coordinates() if p.write_highspeed else (x_pix, None)
+    lo = min(float(x_pix.min()), float(x_hs.min())) - 1.0
+    hi = max(float(x_pix.max()), float(x_hs.max())) + 1.0
     return traced_rasters(
         sim.branches_file,
         length,
-        np.asarray(schedule.gaps, float),
+        np.asarray(gaps, float),
         np.asarray(sulcus, bool),
         profile_x_mm=px,
         profile_intensity=cm.laser(px),
         refractive_index=p.refractive_index,
         screen_distance_mm=p.screen_distance_mm,
-        x_range_mm=(float(x_pix.min()) - 1.0, float(x_pix.max()) + 1.0),
+        x_range_mm=(lo, hi),
         pixel_mm=0.5 * cam.mm_per_px,
         blur_mm=cam.mm_per_px,
         center_mm=cm.center_mm + cm.laser_offset_mm,
@@ -426,30 +433,39 @@ def _raster_image(
         w = cm.shadow_half_width(gap, sim.fold_gap_mm, sim.vanishing_gap_mm)
         wz = w * taper if sulcus else 0.0
         return sheet * cm.irradiance(x, wz) / cm.peak_smooth()
-    r = sim.rasters
-    xr = np.asarray(r["x_mm"], float)
-    labels = np.asarray(r["branch"]).astype(str)
-    gaps = np.asarray(r["gap_mm"], float)
-    irr = np.asarray(r["irradiance"], float)
-
-    def pick(label: str) -> np.ndarray:
-        ids = np.flatnonzero(labels == label)
-        if ids.size == 0:
-            raise PipelineInputError(
-                f"synth: no ray-traced raster of branch {label!r}."
-            )
-        return irr[ids[np.argmin(np.abs(gaps[ids] - gap))]]
-
-    smooth = np.interp(x, xr, pick("smooth"))
+    smooth, sulcus_light, peak = _traced_pair(sim.rasters, x, gap)
     if not sulcus:
         img = smooth
     else:
         # the traced raster holds at mid-width; towards the almond's tips blend back
         # to the smooth state
-        img = taper * np.interp(x, xr, pick("sulcus")) + (1 - taper) * smooth
-    # the exposure is set on the unshadowed sheet: the caustic flanks may saturate
-    peak = irr[labels == "smooth"].max() if np.any(labels == "smooth") else irr.max()
-    return sheet * img / max(float(peak), 1e-300)
+        img = taper * sulcus_light + (1 - taper) * smooth
+    return sheet * img / peak
+
+
+def _traced_pair(
+    rasters: dict, x: np.ndarray, gap: float
+) -> tuple[np.ndarray, np.ndarray | None, float]:
+    """The traced smooth and sulcus light at gap ``gap`` (the states nearest to it;
+    None without a sulcus raster) on the screen positions ``x``, and the exposure's
+    scale: the brightest smooth light (the exposure is set on the unshadowed sheet,
+    the caustic flanks may saturate)."""
+    xr = np.asarray(rasters["x_mm"], float)
+    labels = np.asarray(rasters["branch"]).astype(str)
+    gaps = np.asarray(rasters["gap_mm"], float)
+    irr = np.asarray(rasters["irradiance"], float)
+
+    def pick(label: str) -> np.ndarray | None:
+        ids = np.flatnonzero(labels == label)
+        if ids.size == 0:
+            return None
+        return np.interp(x, xr, irr[ids[np.argmin(np.abs(gaps[ids] - gap))]])
+
+    smooth = pick("smooth")
+    if smooth is None:
+        raise PipelineInputError("synth: no ray-traced raster of branch 'smooth'.")
+    peak = irr[labels == "smooth"].max()
+    return smooth, pick("sulcus"), max(float(peak), 1e-300)
 
 
 def make_twin(
@@ -501,7 +517,7 @@ def make_twin(
         toml = _experiment_toml(p, cam_name, force_name)
         hs_truth = beads_truth = None
         if p.write_highspeed and events:
-            hs_truth = _write_highspeed(p, events[0], tmp, rng)
+            hs_truth = _write_highspeed(p, events[0], tmp, rng, sim)
             toml["highspeed"] = {
                 "file": "highspeed.avi",
                 "fps": p.highspeed_fps,
@@ -742,10 +758,18 @@ def _experiment_toml(p: SynthParams, cam_name: str, force_name: str) -> dict:
 
 
 def _write_highspeed(
-    p: SynthParams, ev: SulcusEvent, tmp: Path, rng: np.random.Generator
+    p: SynthParams,
+    ev: SulcusEvent,
+    tmp: Path,
+    rng: np.random.Generator,
+    sim: SimCurves | None = None,
 ) -> dict:
     """High-speed record of the first nucleation: the almond grows at constant speed
-    from length 0 at t_nucleation to the almond's full length at t_span."""
+    from length 0 at t_nucleation to the almond's full length at t_span. With traced
+    rasters (a twin of a diagram) every frame is the traced light at the nucleation's
+    gap: along z inside the almond the sulcus state's (tapered to its tips as in
+    the caustic frames), elsewhere the smooth state's; otherwise the analytic ring
+    and almond of :func:`~sulcus_lab.synth.video.highspeed_irradiance`."""
     cam = p.highspeed
     fps = p.highspeed_fps
     start = round(ev.t_nucleation_s - float(rng.uniform(*p.highspeed_lead_s)), 4)
@@ -756,11 +780,30 @@ def _write_highspeed(
     u = np.clip((t - ev.t_nucleation_s) / (ev.t_span_s - ev.t_nucleation_s), 0, 1)
     lengths = full_len * u
     widths = p.almond_max_width_mm * u
+    traced = None
+    if sim is not None and sim.rasters is not None:
+        xs = np.asarray(sim.rasters["x_mm"], float)
+        smooth, sulcus_light, peak = _traced_pair(sim.rasters, xs, ev.gap_mm)
+        if sulcus_light is None:
+            raise PipelineInputError("synth: no ray-traced raster of branch 'sulcus'.")
+        sheet = 1.0 / (1.0 + np.exp((np.abs(z) - p.width_mm / 2) / 0.3))
+        traced = (
+            sheet * np.interp(x, xs, smooth) / peak,
+            sheet * np.interp(x, xs, sulcus_light) / peak,
+        )
     frames = []
     for k in range(t.size):
-        img = highspeed_irradiance(
-            x, z, lengths[k], widths[k], 4.0, 0.55 * p.width_mm, 0.6
-        )
+        if traced is None:
+            img = highspeed_irradiance(
+                x, z, lengths[k], widths[k], 4.0, 0.55 * p.width_mm, 0.6
+            )
+        else:
+            u = (
+                np.sqrt(np.clip(1 - (2 * z / lengths[k]) ** 2, 0, None))
+                if lengths[k] > 0
+                else np.zeros_like(z)
+            )
+            img = u * traced[1] + (1 - u) * traced[0]
         frames.append(cam.record(img, rng))
     write_record(frames, tmp / "highspeed.avi", cam, fps=fps)
     nuc_frame = int(np.flatnonzero(t > ev.t_nucleation_s)[0])

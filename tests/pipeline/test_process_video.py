@@ -203,7 +203,7 @@ def test_sample_a_results_consistent_and_with_units(sample_run):
 
 
 # ------------------------------------------------------------ stage-level variations
-def test_cycle_without_shadow_has_caustic_null(sample_run, tmp_path):
+def test_cycle_without_shadow_has_caustic_null(sample_run, tmp_path, caplog):
     """The record with every cycle-1 frame replaced by the unloaded frame 0."""
     folder, _, _, ctx = sample_run
     with h5py.File(folder / "processed" / "results.h5") as fh:
@@ -219,15 +219,16 @@ def test_cycle_without_shadow_has_caustic_null(sample_run, tmp_path):
         inventory=replace(ctx.inventory, caustic=record),
         out_dir=tmp_path,
     )
-    out = stages_video.caustic_stage(ctx2)
+    with caplog.at_level("WARNING", logger="sulcus_lab"):
+        out = stages_video.caustic_stage(ctx2)
     assert out.cycles[1] == {"caustic": None}
     assert out.cycles[0]["caustic"]["formation_gap_mm"] == pytest.approx(
         ctx.outputs["caustic"].cycles[0]["caustic"]["formation_gap_mm"]
     )
-    assert (
-        "caustic: cycle 1: the force log shows a sulcus but the caustic record "
-        "does not" in out.messages
-    )
+    warned = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    assert len(warned) == 1
+    assert warned[0].startswith("caustic: cycle 1: the force log shows a sulcus ")
+    assert warned[0].endswith(" but the caustic record does not")
 
 
 def test_caustic_needs_the_force_log(sample_run, tmp_path):
