@@ -6,9 +6,9 @@ averages each step's frames into one row.
 
 Events by what the light does (:func:`light_events`, rows in time order per cycle):
 
-- *formation*: the first row whose sheet is gone from its core (the core's darkest
-  point keeps less than ``dark_transmission`` of its reference light: the field
-  going dark, or a shadow whose flanks leave the field) through an *abrupt* change
+- *formation*: the first row whose sheet is gone from its core (the field gone
+  dark, or the core's darkest point below ``dark_fraction`` of the light beside
+  it: flanks that took its light, in the field or leaving it) through an *abrupt* change
   from the row before: the centre's light fell by at least ``abrupt_ratio`` in that
   one step, or its dark centre widened by that factor, or the row before had no
   dark centre at all. The smooth branch's *precursor*, a dark centre that grows

@@ -500,7 +500,7 @@ def shadow_table(
 #: Per-row columns of :func:`light_features` (besides :data:`FEATURE_COLUMNS`).
 LIGHT_COLUMNS = (
     "dark_centre",  # bool: the sheet's core holds a dark centre (dip or sheet gone)
-    "sheet_gone",  # bool: the core's darkest point lost most of its reference light
+    "sheet_gone",  # bool: the field went dark, or the core's darkest point did
     "centre_mm",  # x of the core's darkest point (mm)
     "centre_transmission",  # I^/R^ there, dimensionless
     "centre_dip",  # I^ there over the smaller of the brightest light on each side
@@ -517,9 +517,11 @@ class LightCriteria:
 
     Attributes
     ----------
-    dark_transmission : float
-        The sheet is gone from its core when the core's darkest point keeps less than
-        this fraction of its reference light.
+    dark_fraction : float
+        The sheet is gone from its core when the field's brightest light is below
+        this fraction of the reference's peak (the field gone dark), or the core's
+        darkest point holds less than this fraction of the brightest light beside it
+        (the flanks took its light).
     dip_level : float
         A dark centre: the darkest point holds less than this fraction of the
         brightest light on each side of it (the half level of a band's edges).
@@ -538,7 +540,7 @@ class LightCriteria:
         one dim flank, keeps the centre below it).
     """
 
-    dark_transmission: float = 0.2
+    dark_fraction: float = 0.2
     relit_transmission: float = 0.5
     dip_level: float = 0.5
     core_level: float = 0.5
@@ -557,7 +559,7 @@ def _side_edge(
         if img[j] >= level:
             prev = j - step
             den = img[j] - img[prev]
-            frac = (level - img[prev]) / den if den > 0 else 1.0
+            frac = min(max((level - img[prev]) / den, 0.0), 1.0) if den > 0 else 1.0
             return prev + step * frac, False
     return float(j), True
 
@@ -576,13 +578,16 @@ def light_features(
     core_level max R^``; ``x_d`` the core's darkest point of I^ (mean over
     ``2 window_px + 1`` samples). There
 
-    - ``t = I^(x_d) / R^(x_d)`` (``centre_transmission``): the sheet is *gone* from
-      its core when ``t < dark_transmission`` (a field gone dark, or a shadow
-      wider than the core);
-    - ``d = I^(x_d) / min(P_L, P_R)`` (``centre_dip``), ``P_L, P_R`` the brightest
-      light of the field on each side of ``x_d`` (a side without light above
-      ``min_significance`` sigma counts as dark): a *dark centre* when
-      ``d < dip_level`` with light on both sides, or when the sheet is gone;
+    - ``t = I^(x_d) / R^(x_d)`` (``centre_transmission``), the light the centre
+      kept;
+    - ``P_L, P_R`` the brightest light (same mean) of the field on each side of
+      ``x_d`` (a side without light above ``min_significance`` sigma counts as
+      dark), ``d = I^(x_d) / min(P_L, P_R)`` (``centre_dip``) and ``d_b = I^(x_d) /
+      max(P_L, P_R)`` (``centre_dip_bright``);
+    - the sheet is *gone* from its core when the field went dark (its brightest
+      light below ``dark_fraction max R^``) or ``d_b < dark_fraction`` (the
+      centre is dark beside the light that left it); a *dark centre* when the
+      sheet is gone or ``d < dip_level`` with light on both sides;
     - band edges: from ``x_d`` outward, where I^ reaches ``dip_level`` times that
       side's brightest light; an edge that runs off the field (its flank outside
       the camera's view) is the field's end, and the width is then a lower bound
@@ -630,13 +635,14 @@ def light_features(
     centre_light = max(float(img_w[k]), 0.0)
     t = centre_light / float(ref[k])
     lit = crit.min_significance * noise
-    left = float(img[:k].max()) if k > 0 else 0.0
-    right = float(img[k + 1 :].max()) if k < img.size - 1 else 0.0
+    left = float(img_w[:k].max()) if k > 0 else 0.0
+    right = float(img_w[k + 1 :].max()) if k < img.size - 1 else 0.0
     sides = [s if s >= lit else 0.0 for s in (left, right)]
     both_lit = min(sides) > 0
     dip = centre_light / min(sides) if both_lit else float("nan")
     dip_bright = centre_light / max(sides) if max(sides) > 0 else float("nan")
-    gone = t < lc.dark_transmission
+    field_dark = float(img_w.max()) < lc.dark_fraction * r_max
+    gone = bool(field_dark or dip_bright < lc.dark_fraction)
     dark_centre = bool(gone or (both_lit and dip < lc.dip_level))
     dx = float(x[1] - x[0])
     out.update(
