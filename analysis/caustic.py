@@ -477,7 +477,9 @@ def light_events(
         axis=1,
     )
     # a row without light features (no finite sample) is no evidence either way
-    seen = (table["step"] >= 0) & np.isfinite(table["centre_transmission"].astype(float))
+    seen = (table["step"] >= 0) & np.isfinite(
+        table["centre_transmission"].astype(float)
+    )
     table = table[seen].sort_values("time_s", kind="stable")
     in_sulcus = np.zeros(len(frames), dtype=bool)
     rows = []

@@ -548,9 +548,7 @@ class LightCriteria:
     abrupt_ratio: float = 2.0
 
 
-def _side_edge(
-    img: np.ndarray, k: int, step: int, level: float
-) -> tuple[float, bool]:
+def _side_edge(img: np.ndarray, k: int, step: int, level: float) -> tuple[float, bool]:
     """Fractional index where ``img`` first reaches ``level`` walking from ``k`` in
     direction ``step``, and whether the walk ran off the field instead."""
     j = k

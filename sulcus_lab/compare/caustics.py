@@ -97,7 +97,10 @@ def cross_check_cycle(
             f"{unseen} does not"
         )
     if caustic is not None:
-        v_frame, f_frame = caustic.get("vanishing_frame"), caustic.get("formation_frame")
+        v_frame, f_frame = (
+            caustic.get("vanishing_frame"),
+            caustic.get("formation_frame"),
+        )
         if v_frame is not None and f_frame is not None and v_frame <= f_frame:
             warnings.append(
                 f"cycle {cycle}: the caustic shadow vanishes (frame {v_frame}, gap "
