@@ -34,6 +34,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("figures", "figures", "draw the bifurcation figures of a solve output folder"),
     ("trace", "trace", "ray-trace shapes with a laser profile into caustic rasters"),
     ("compare", "compare", "compare simulated and measured caustics and forces"),
+    ("plan", "plan", "predicted caustic against the camera field; screen distance"),
     ("fit-force", "fit_force", "fit a model force curve to a measured force log"),
     ("synth", "synth", "write a synthetic experiment folder from a simulation"),
     ("bench", "bench", "run the speed-vs-accuracy benchmarks and draw the charts"),
@@ -62,6 +63,7 @@ EXAMPLES: dict[str, tuple[str, ...]] = {
         "sulcus-lab compare experiments/sample-a --sim strip-out/branches.h5",
         "sulcus-lab compare experiments/sample-a --dynamics dyn-out/traj.h5",
     ),
+    "plan": ("sulcus-lab plan experiments/sample-b --sim strip-out/branches.h5",),
     "fit-force": (
         "sulcus-lab fit-force experiments/sample-a --model strip-out/branches.h5",
         "sulcus-lab fit-force experiments/sample-a --model curve.csv --errors absolute",

@@ -1,14 +1,17 @@
 """The whole pipeline on the bundled default, into one folder with a report.
 
-1. Process a copy of the bundled experiment folder (force log, caustic record,
-   high-speed record, bead image) — :func:`sulcus_lab.pipeline.process.process_folder`.
+1. Process copies of the bundled experiment folders (force log, caustic record,
+   high-speed record, bead image) — :func:`sulcus_lab.pipeline.process.process_folder`:
+   sample-b (three cycles, a camera field of +-41 mm, records that follow the
+   model's optics) and, as the second example, sample-a.
 2. Compute the bent strip's bifurcation diagram for one skin stiffness on a coarse mesh
    (:func:`solver.scenes.strip.solve`), or, with ``quick``, load the diagram bundled
    with the package (computed by the same solver; its provenance is in the file).
 3. Draw Fig. 2 (h–Δ diagram, strains, barrier, plate force).
-4. Ray-trace the states that the experiment's loading steps visit and compare them
+4. Ray-trace the states that each experiment's loading steps visit and compare them
    with the measured raster history; fit the simulated compression force curve to the
-   measured one (:func:`sulcus_lab.compare.comparison.compare_folder`).
+   measured one (:func:`sulcus_lab.compare.comparison.compare_folder`): Fig. 4 on
+   sample-b, then on sample-a.
 5. Rays through a sulcus state, coloured by path family (the SI ray-tracing figure).
 6. The solver checks with exact or literature answers: Biot's critical stretch and the
    half-space crease strain (coarse versions; the converged studies are benchmarks).
@@ -27,7 +30,10 @@ from typing import Any
 
 from sulcus_lab.pipeline.report import Report
 
-SAMPLE = "sample-a"
+#: Fig. 4's experiment, and the second example
+SAMPLE = "sample-b"
+SECOND_SAMPLE = "sample-a"
+SAMPLES = (SAMPLE, SECOND_SAMPLE)
 BUNDLED_BRANCHES = "strip-demo/branches.h5"
 #: The paper's comparison (Fig. 4) uses B = 1e-11: a full-mesh diagram of the
 #: 36 x 4 mm sample is bundled (its command and commit are in its provenance).
@@ -79,9 +85,13 @@ def run_demo(
         timings[key] = time.perf_counter() - t0
         return value
 
-    exp_dir = out / SAMPLE
-    say(f"[1/6] processing the experiment folder {exp_dir}")
-    timed("process_s", lambda: _experiment(exp_dir, report, progress))
+    exp_dirs = [out / name for name in SAMPLES]
+    exp_dir = exp_dirs[0]
+    say(f"[1/6] processing the experiment folders {', '.join(map(str, exp_dirs))}")
+    timed(
+        "process_s",
+        lambda: [_experiment(d, report, progress) for d in exp_dirs],
+    )
     sim_dir = out / "strip"
     if quick:
         say(f"[2/6] loading the bundled strip diagram {BUNDLED_BRANCHES}")
@@ -92,7 +102,10 @@ def run_demo(
     _strip_figures(sim_dir, origin, report)
     _recorded_family_section(out, report)
     say("[4/6] ray-tracing the visited states and comparing with the experiment")
-    timed("compare_s", lambda: _comparison(exp_dir, report, progress))
+    timed(
+        "compare_s",
+        lambda: [_comparison(d, report, progress) for d in exp_dirs],
+    )
     say("[5/6] rays through a sulcus state")
     _rays_section(exp_dir, sim_dir, out, report)
     say("[6/6] solver checks (Biot, half-space), coarse")
@@ -104,51 +117,62 @@ def run_demo(
     return path
 
 
-def _experiment_numbers(summary: dict[str, Any]) -> dict[str, Any]:
-    """The report's numbers of a processed folder: each cycle's sulcus event and
-    caustic formation / vanishing, the high-speed nucleation, the bead scar width."""
+def _experiment_numbers(summary: dict[str, Any], name: str) -> dict[str, Any]:
+    """The report's numbers of a processed folder ``name``: each cycle's sulcus event
+    and caustic formation / vanishing (and what the light showed: the sulcus, and
+    the precursor when seen), the high-speed nucleation, the bead scar width."""
     numbers: dict[str, Any] = {}
     for c in summary.get("cycles", []):
         ev = c.get("sulcus_event") or {}
         ca = c.get("caustic") or {}
-        numbers[f"cycle {c['index']}: sulcus event time (s), gap (mm), jump (N)"] = (
+        key = f"{name} cycle {c['index']}"
+        numbers[f"{key}: sulcus event time (s), gap (mm), jump (N)"] = (
             f"{ev.get('time_s', float('nan')):.3f}, {ev.get('gap_mm')}, "
             f"{ev.get('force_jump_N', float('nan')):.4f}"
             if ev
             else "none"
         )
-        numbers[f"cycle {c['index']}: caustic formation / vanishing gap (mm)"] = (
+        numbers[f"{key}: caustic formation / vanishing gap (mm)"] = (
             f"{ca.get('formation_gap_mm')} / {ca.get('vanishing_gap_mm')}"
             if ca
             else "none"
         )
+        if ca:
+            check = ca.get("force_check") or {}
+            numbers[f"{key}: caustic seen, formation − force event (steps)"] = (
+                f"{ca.get('seen')}, {check.get('formation_minus_force_steps')}"
+            )
     hs = summary.get("highspeed") or {}
     if hs:
-        numbers["high-speed nucleation frame, time (s)"] = (
+        numbers[f"{name} high-speed nucleation frame, time (s)"] = (
             f"{hs.get('nucleation_frame')}, {hs.get('nucleation_time_s')}"
         )
     bd = summary.get("beads") or {}
     if bd:
-        numbers["bead scar width at its centre (mm)"] = bd.get("center_width_mm")
+        numbers[f"{name} bead scar width at its centre (mm)"] = bd.get(
+            "center_width_mm"
+        )
     return numbers
 
 
 def _experiment(exp_dir: Path, report: Report, progress: bool) -> None:
-    """Step 1: process a fresh copy of the bundled sample into ``exp_dir``."""
+    """Step 1: process a fresh copy of the bundled sample ``exp_dir.name`` into
+    ``exp_dir``."""
     from sulcus_lab.pipeline.process import process_folder
 
+    name = exp_dir.name
     if exp_dir.exists():
         shutil.rmtree(exp_dir)
-    shutil.copytree(data_path(SAMPLE), exp_dir)
+    shutil.copytree(data_path(name), exp_dir)
     processed = process_folder(exp_dir, progress=progress)
     report.add(
-        "The experiment: force log, caustic record, high-speed record, beads",
+        f"The experiment {name}: force log, caustic record, high-speed record, beads",
         "Force–gap loops with error bars (window std), force around each "
         "sulcification event with plate moves marked, the measured raster history "
         "with formation and vanishing marked (Fig. 4 left), shadow outlines of the "
         "nucleating sulcus every 20 ms, and the bead scar's width along the sulcus.",
         sorted((exp_dir / "processed").glob("*.png")),
-        _experiment_numbers(processed.summary),
+        _experiment_numbers(processed.summary, name),
     )
     for m in processed.messages:
         if "skipped" in m:
@@ -260,7 +284,7 @@ COMPARISON_TEXT = (
 
 
 def _comparison(exp_dir: Path, report: Report, progress: bool) -> None:
-    """Step 4: the processed sample against the bundled B = 1e-11 diagram."""
+    """Step 4: a processed sample against the bundled B = 1e-11 diagram."""
     from sulcus_lab.compare.comparison import compare_folder
     from sulcus_lab.progress import progress_bar
 
@@ -272,20 +296,29 @@ def _comparison(exp_dir: Path, report: Report, progress: bool) -> None:
         )
     ff = comp.summary["force_fit"]
     cm = comp.summary["caustic_match"]
+    name = exp_dir.name
     report.add(
-        "Simulated against measured (Fig. 4 and the SI force figure)",
-        COMPARISON_TEXT,
+        f"Simulated against measured, {name} (Fig. 4 and the SI force figure)",
+        COMPARISON_TEXT if name == SAMPLE else "As above, on the second example.",
         comp.figures,
         {
-            "force scale (N per unit of mu0 L_s)": (
+            f"{name} force scale (N per unit of mu0 L_s)": (
                 f"{ff['scale']:.2f} ± {ff['scale_err']:.2f}"
             ),
-            "force offset (N)": f"{ff['offset_N']:.4f} ± {ff['offset_err_N']:.4f}",
-            "chi2_red, points": f"{ff['chi2_red']:.2f}, {ff['n_points']}",
-            "mean NCC": cm["ncc_mean"],
-            "NCC before / during / after the sulcus": _ncc_by_phase(comp.summary),
-            "formation gap, measured − simulated (mm)": cm["formation_gap_diff_mm"],
-            "vanishing gap, measured − simulated (mm)": cm["vanishing_gap_diff_mm"],
+            f"{name} force offset (N)": (
+                f"{ff['offset_N']:.4f} ± {ff['offset_err_N']:.4f}"
+            ),
+            f"{name} chi2_red, points": f"{ff['chi2_red']:.2f}, {ff['n_points']}",
+            f"{name} mean NCC": cm["ncc_mean"],
+            f"{name} NCC before / during / after the sulcus": _ncc_by_phase(
+                comp.summary
+            ),
+            f"{name} formation gap, measured − simulated (mm)": cm[
+                "formation_gap_diff_mm"
+            ],
+            f"{name} vanishing gap, measured − simulated (mm)": cm[
+                "vanishing_gap_diff_mm"
+            ],
         },
     )
 

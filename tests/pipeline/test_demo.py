@@ -38,35 +38,49 @@ def test_every_linked_figure_exists_and_is_a_png(demo, png_size):
         assert heading in report
 
 
-def test_the_report_quotes_the_processed_events(demo):
+@pytest.mark.parametrize(("name", "n_cycles"), [("sample-b", 3), ("sample-a", 2)])
+def test_the_report_quotes_the_processed_events(demo, name, n_cycles):
     out, report = demo
-    summary = json.loads((out / "sample-a" / "processed" / "summary.json").read_text())
+    summary = json.loads((out / name / "processed" / "summary.json").read_text())
     table = rows(report)
-    assert len(summary["cycles"]) == 2
+    assert len(summary["cycles"]) == n_cycles
     for c in summary["cycles"]:
         ev = c["sulcus_event"]
-        quoted = table[f"cycle {c['index']}: sulcus event time (s), gap (mm), jump (N)"]
+        key = f"{name} cycle {c['index']}"
+        quoted = table[f"{key}: sulcus event time (s), gap (mm), jump (N)"]
         assert quoted == (
             f"{ev['time_s']:.3f}, {ev['gap_mm']}, {ev['force_jump_N']:.4f}"
         )
         ca = c["caustic"]
-        assert table[f"cycle {c['index']}: caustic formation / vanishing gap (mm)"] == (
+        assert table[f"{key}: caustic formation / vanishing gap (mm)"] == (
             f"{ca['formation_gap_mm']} / {ca['vanishing_gap_mm']}"
         )
 
 
-def test_the_report_quotes_the_comparison_it_wrote(demo):
+def test_fig4_is_on_sample_b_first(demo):
+    _, report = demo
+    assert report.index("Simulated against measured, sample-b") < report.index(
+        "Simulated against measured, sample-a"
+    )
+
+
+@pytest.mark.parametrize("name", ["sample-b", "sample-a"])
+def test_the_report_quotes_the_comparison_it_wrote(demo, name):
     out, report = demo
-    compare = out / "sample-a" / "processed" / "compare"
+    compare = out / name / "processed" / "compare"
     doc = json.loads((compare / "comparison.json").read_text())
     ff, table = doc["force_fit"], rows(report)
-    assert table["force scale (N per unit of mu0 L_s)"] == (
+    assert table[f"{name} force scale (N per unit of mu0 L_s)"] == (
         f"{ff['scale']:.2f} ± {ff['scale_err']:.2f}"
     )
-    assert table["chi2_red, points"] == f"{ff['chi2_red']:.2f}, {ff['n_points']}"
-    assert float(table["mean NCC"]) == pytest.approx(doc["caustic_match"]["ncc_mean"])
-    for name in doc["figures"]:
-        assert (compare / name).is_file()
+    assert table[f"{name} chi2_red, points"] == (
+        f"{ff['chi2_red']:.2f}, {ff['n_points']}"
+    )
+    assert float(table[f"{name} mean NCC"]) == pytest.approx(
+        doc["caustic_match"]["ncc_mean"]
+    )
+    for fig in doc["figures"]:
+        assert (compare / fig).is_file()
 
 
 def test_the_family_limits_come_from_the_recorded_benchmark(demo):
