@@ -38,6 +38,10 @@ class StatePoint:
     surface_strain : 1 - lambda_x at those samples.
     outline : closed deformed half-section, (m, 2), counter-clockwise, starting on the
         symmetry axis x1 = 0 at the upper surface; first point not repeated.
+    outline_fine : optional, the same boundary with each element edge drawn as the
+        P2 field puts it (the quadratic through its two vertices and its midpoint,
+        :func:`solver.scenes.strip.branch.p2_outline`) at sub-points; None when not
+        computed.
     """
 
     delta: float
@@ -58,6 +62,7 @@ class StatePoint:
     index_upper: int = -1
     n_weak: int = 0
     plate_force_slope: float = float("nan")
+    outline_fine: np.ndarray | None = None
 
 
 @dataclass

@@ -141,6 +141,7 @@ def plan_camera(
     from sulcus_lab.compare.comparison import trace_settings
     from sulcus_lab.compare.diagram import branch_data, check_slab
     from sulcus_lab.compare.mapping import SMOOTH, SULCUS
+    from sulcus_lab.pipeline.trace import tracing_outline
 
     exp_dir = Path(exp_dir)
     exp = load_experiment(exp_dir)
@@ -176,7 +177,7 @@ def plan_camera(
     order = np.argsort(-np.asarray(gaps), kind="stable")  # least compressed first
     ids = [ids[k] for k in order]
     labels_a, gaps_a = np.asarray(labels)[order], np.asarray(gaps)[order]
-    geoms = [close_tip_cavity(branch.points[i].outline * L)[0] for i in ids]
+    geoms = [close_tip_cavity(tracing_outline(branch.points[i]) * L)[0] for i in ids]
     trace = trace_settings(exp, exp_dir, n_rays, 0.0)
     trace["pixel_mm"] = exp.camera.mm_per_px
     lo, hi = camera_field_mm(exp.camera)

@@ -10,6 +10,9 @@ Layout of ``branches.h5`` (written atomically through :mod:`sulcus_lab.io.hdf5`)
     /branch_000/label (n_points,) strings
     /branch_000/surface/offsets (n_points + 1,), X1, strain (concatenated samples)
     /branch_000/outline/offsets (n_points + 1,), xy (sum m_i, 2)  deformed polylines
+    /branch_000/outline_fine/offsets, xy  optional: the same boundaries with each
+        element edge drawn at sub-points of the P2 field
+        (:func:`solver.scenes.strip.branch.p2_outline`), when every point has one
     /branch_000/restart/...  optional: the branch's restart record
         (:class:`solver.scenes.strip.StripRestart`: states w, Delta, tangents and
         active sets of every point as datasets, the scene parameters
@@ -118,6 +121,9 @@ def branch_tree(branch: Branch) -> dict[str, Any]:
     }
     off, xy = _ragged([np.asarray(p.outline, float).reshape(-1, 2) for p in pts], 2)
     tree["outline"] = {"offsets": off, "xy": Quantity(xy.reshape(-1, 2), "L_s")}
+    if pts and all(getattr(p, "outline_fine", None) is not None for p in pts):
+        off, xy = _ragged([np.asarray(p.outline_fine).reshape(-1, 2) for p in pts], 2)
+        tree["outline_fine"] = {"offsets": off, "xy": Quantity(xy, "L_s")}
     if isinstance(branch, StripBranch):
         if branch.events:
             tree["attrs"]["events"] = json.dumps(list(branch.events), default=float)
@@ -193,6 +199,7 @@ def read_branches(path: str | os.PathLike[str]) -> list[StripBranch]:
         s_off = g["surface"]["offsets"]
         o_off = g["outline"]["offsets"]
         xy = g["outline"]["xy"].reshape(-1, 2)
+        fine = g.get("outline_fine")
         pts = []
         for i in range(n):
             kw: dict[str, Any] = {}
@@ -207,6 +214,9 @@ def read_branches(path: str | os.PathLike[str]) -> list[StripBranch]:
             kw["surface_X1"] = g["surface"]["X1"][s_off[i] : s_off[i + 1]]
             kw["surface_strain"] = g["surface"]["strain"][s_off[i] : s_off[i + 1]]
             kw["outline"] = xy[o_off[i] : o_off[i + 1]]
+            if fine is not None:
+                f_off = fine["offsets"]
+                kw["outline_fine"] = fine["xy"].reshape(-1, 2)[f_off[i] : f_off[i + 1]]
             pts.append(StatePoint(**kw))
         br = StripBranch(
             B=float(a["B"]),

@@ -65,12 +65,21 @@ def outlines_to_mm(outlines_ls: list[np.ndarray], length_mm: float) -> list[np.n
     ]
 
 
+def tracing_outline(point: Any) -> np.ndarray:
+    """The outline of a state the optics traces: its fine outline (each element edge
+    at sub-points of the P2 field) when the branches file stores one, else the
+    outline through the element nodes."""
+    fine = getattr(point, "outline_fine", None)
+    return point.outline if fine is None else fine
+
+
 def read_branch_outlines(path: Path) -> list[np.ndarray]:
     """Deformed half-section outlines (units of L_s) of every state of every branch
-    in a branches file of ``sulcus-lab solve strip``, in file order."""
+    in a branches file of ``sulcus-lab solve strip``, in file order (the fine P2
+    outlines where the file has them, :func:`tracing_outline`)."""
     from sulcus_lab.io.branches import read_branches
 
-    outlines = [p.outline for b in read_branches(path) for p in b.points]
+    outlines = [tracing_outline(p) for b in read_branches(path) for p in b.points]
     if not outlines:
         raise OpticsInputError(f"{path}: the branches file holds no state")
     return outlines

@@ -85,6 +85,7 @@ def traced_rasters(
     from optics.horseshoe import close_tip_cavity
     from optics.render import render_history
     from sulcus_lab.compare.diagram import branch_data, read_diagram
+    from sulcus_lab.pipeline.trace import tracing_outline
 
     branch = read_diagram(Path(branches_file))
     bd = branch_data(branch)
@@ -92,7 +93,10 @@ def traced_rasters(
     unique = np.unique(ids)
     # the least compressed state first: it fixes the screen (as `compare` does)
     unique = unique[np.argsort(-bd.delta[unique], kind="stable")]
-    geoms = [close_tip_cavity(branch.points[i].outline * length_mm)[0] for i in unique]
+    geoms = [
+        close_tip_cavity(tracing_outline(branch.points[i]) * length_mm)[0]
+        for i in unique
+    ]
     lo, hi = x_range_mm
     n_px = max(int(np.ceil((hi - lo) / pixel_mm)), 3)
     rh = render_history(

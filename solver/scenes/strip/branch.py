@@ -4,6 +4,7 @@ and its restart record :class:`StripRestart` (states in the units of
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -20,6 +21,52 @@ ARRAYS = ("w", "delta", "tangent_w", "tangent_delta", "active")
 
 #: where to start a continuation: (w, Delta, active set, (t_w, t_Delta))
 Start = tuple[np.ndarray, float, np.ndarray, tuple[np.ndarray, float]]
+
+#: sub-points per element edge of a fine outline (``p2_outline``): every piece of
+#: the stored outline (vertex to midpoint) in two
+FINE_SUBDIVISIONS = 4
+
+
+def p2_outline(outline: np.ndarray, n_sub: int = FINE_SUBDIVISIONS) -> np.ndarray:
+    """The deformed boundary of a P2 displacement field at ``n_sub`` points per edge.
+
+    A P2 outline (:meth:`solver.mixed.MixedProblem.outline`) alternates the element
+    edges' vertices and midpoints, ``v_0, m_0, v_1, m_1, ...`` (closed). On an edge the
+    deformed position is the P2 trace, the quadratic through ``v_j`` (t = 0), ``m_j``
+    (t = 1/2) and ``v_{j+1}`` (t = 1)::
+
+        x(t) = (1 - t)(1 - 2t) v_j + 4 t (1 - t) m_j + t (2t - 1) v_{j+1}
+
+    sampled at t = k / n_sub, k = 0 .. n_sub - 1 (an even ``n_sub`` keeps every
+    stored point). Returns the (n_edges n_sub, 2) closed polyline, same orientation
+    and start.
+    """
+    o = np.asarray(outline, float)
+    if o.ndim != 2 or o.shape[1] != 2 or o.shape[0] % 2 or o.shape[0] < 6:
+        raise SolverInputError(
+            f"p2_outline: expected an even number (>= 6) of (x, y) points alternating "
+            f"vertices and edge midpoints, got shape {o.shape}"
+        )
+    if n_sub < 1:
+        raise SolverInputError(f"p2_outline: n_sub must be >= 1, got {n_sub}")
+    v, m = o[0::2], o[1::2]
+    v1 = np.roll(v, -1, axis=0)
+    t = (np.arange(n_sub) / n_sub)[None, :, None]
+    x = (1 - t) * (1 - 2 * t) * v[:, None] + 4 * t * (1 - t) * m[:, None]
+    x = x + t * (2 * t - 1) * v1[:, None]
+    return x.reshape(-1, 2)
+
+
+def with_fine_outlines(branch: Branch, n_sub: int = FINE_SUBDIVISIONS) -> Branch:
+    """``branch`` with every point's ``outline_fine`` (:func:`p2_outline`) filled
+    where it is missing (a P2 displacement's outline)."""
+    branch.points = [
+        p
+        if p.outline_fine is not None
+        else dataclasses.replace(p, outline_fine=p2_outline(p.outline, n_sub))
+        for p in branch.points
+    ]
+    return branch
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from .analysis import analyse_branch
-from .branch import StripBranch
+from .branch import StripBranch, with_fine_outlines
 from .extrapolation import extrapolate_B
 
 BIOT_STRAIN = 1.0 - 0.5436890127  # 0.456311
@@ -31,6 +31,14 @@ class StripResult:
     branches: list[StripBranch]
     parameters: dict[str, Any]
     wall_time_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        # a P2 displacement (p2p1, p2b-p1dg and their augmented forms: the bubble
+        # vanishes on edges) bends each boundary edge into a quadratic: keep it at
+        # sub-points for the optics
+        if str(self.parameters.get("element", "")).startswith("p2"):
+            for b in self.branches:
+                with_fine_outlines(b)
 
     def analyses(self) -> list[dict[str, Any]]:
         return [analyse_branch(b) for b in self.branches]
