@@ -25,8 +25,18 @@ are the fractions within the tolerances of issue 7 (``TOLERANCES``). Results go 
 ``benchmarks/results/twin_recovery.png`` (error distributions, and each twin's worst
 normalised error against its processing time on log-log axes).
 
+With ``--traced`` the twins are made from the bundled B = 1e-11 diagram
+(``sulcus_lab/data/strip-1e-11``): every caustic and high-speed frame draws the light
+the project's tracer computes for the state of the slab (issue 23,
+:mod:`sulcus_lab.synth.traced`). Each seed's randomized lab is run with its own
+caustic camera and with sample-a's (+-21 mm) and sample-b's (+-41 mm), at screen
+distances of 110, 150 and 200 mm; results go to ``twin_recovery_traced.json`` and
+``.png``, with the recovery rates per camera and per screen distance and the number
+of cycles whose formation and vanishing came out of order.
+
 Usage: ``python benchmarks/twin_recovery.py [--quick] [--count N] [--jobs 2]
-[--seed S] [--misalign both|no|only]`` (default 30 seeds, ``--quick`` 6).
+[--seed S] [--misalign both|no|only] [--traced]`` (default 30 seeds, ``--quick`` 6;
+with ``--traced`` default 4 seeds, ``--quick`` 2).
 """
 
 from __future__ import annotations
@@ -59,6 +69,23 @@ from sulcus_lab.pipeline.process import (
 from sulcus_lab.synth.twin import make_twin
 
 NAME = "twin_recovery"
+NAME_TRACED = "twin_recovery_traced"
+DIAGRAM = (
+    Path(__file__).resolve().parents[1] / "sulcus_lab/data/strip-1e-11/branches.h5"
+)
+#: the caustic cameras of the traced twins: the lab's own (None) and the samples'
+TRACED_CAMERAS: dict[str, dict | None] = {
+    "lab": None,
+    "sample-a": {},  # CameraModel's defaults: 280 px of 0.15 mm (+-21 mm)
+    "sample-b": {
+        "width_px": 640,
+        "height_px": 240,
+        "mm_per_px": 0.13,
+        "axis_px": (320.0, 120.0),
+        "line_half_length_px": 310.0,
+    },
+}
+TRACED_SCREENS_MM = (110.0, 150.0, 200.0)
 
 #: Tolerances of issue 7 and brief H, in the units of each error.
 TOLERANCES: dict[str, float] = {
@@ -245,6 +272,58 @@ def run_twin(job: tuple[int, bool], workdir: str) -> dict:
         "sheet_half_width_screen_mm": p["caustic"]["sheet_half_width_mm"]
         * p["caustic"]["magnification"],
     }
+    return score(folder, truth, record, t1)
+
+
+def run_traced_twin(job: tuple[int, str, float], workdir: str) -> dict:
+    """Write, process and score one twin of the bundled diagram, ``job = (seed,
+    camera, screen_mm)``: the seed's randomized lab with ``camera`` (see
+    ``TRACED_CAMERAS``) and the screen at ``screen_mm``."""
+    import dataclasses
+
+    from sulcus_lab.synth.sim import sim_from_branches
+    from sulcus_lab.synth.twin import SynthParams
+    from sulcus_lab.synth.video import CameraModel
+
+    seed, camera, screen = job
+    folder = Path(workdir) / f"traced_{seed:05d}_{camera}_{screen:g}"
+    lab = SynthParams.random(np.random.default_rng(seed), quick=True)
+    spec = TRACED_CAMERAS[camera]
+    if spec is not None:
+        cam = CameraModel(**spec)
+        cam = dataclasses.replace(
+            cam, codec=lab.camera.codec, gamma=lab.camera.gamma, channel="luminance"
+        )
+        lab = dataclasses.replace(lab, camera=cam)
+    lab = dataclasses.replace(lab, screen_distance_mm=screen, write_beads=False)
+    t0 = time.perf_counter()
+    truth = make_twin(
+        folder, sim=sim_from_branches(DIAGRAM, 36.0), params=lab, seed=seed
+    )
+    t1 = time.perf_counter()
+    cam = truth["params"]["camera"]
+    record: dict[str, Any] = {
+        "seed": seed,
+        "misaligned": False,
+        "camera": camera,
+        "screen_distance_mm": screen,
+        "half_field_mm": cam["line_half_length_px"] * cam["mm_per_px"],
+        "lab": f"{lab_id(truth)}-{camera}-D{screen:g}",
+        "synth_s": t1 - t0,
+        "lab_params": {
+            "codec": cam["codec"],
+            "bit_depth": cam["bit_depth"],
+            "step_mm": truth["params"]["step_mm"],
+            "n_cycles": truth["params"]["n_cycles"],
+        },
+    }
+    return score(folder, truth, record, t1)
+
+
+def score(folder: Path, truth: dict, record: dict, t1: float) -> dict:
+    """Process ``folder`` with every stage guarded and add its errors to
+    ``record`` (and, for the caustic, the cycles whose vanishing is not after the
+    formation)."""
     # same names replace the stages: process runs exactly its own stages, guarded
     stages = [guarded(s) for s in (*BUILTIN_STAGES, *stages_video.STAGES)]
     try:
@@ -263,6 +342,16 @@ def run_twin(job: tuple[int, bool], workdir: str) -> dict:
     record["process_s"] = res.elapsed_s
     results = read_h5(res.out_dir / "results.h5")
     record["errors"] = recovery_errors(truth, res.summary, results)
+    out_of_order = 0
+    for c in res.summary.get("cycles", []):
+        ca = c.get("caustic") or {}
+        v, f = ca.get("vanishing_frame"), ca.get("formation_frame")
+        out_of_order += int(v is not None and f is not None and v <= f)
+    record["caustic_out_of_order"] = out_of_order
+    record["caustic_force_disagreements"] = sum(
+        not ((c.get("caustic") or {}).get("force_check") or {"agrees": True})["agrees"]
+        for c in res.summary.get("cycles", [])
+    )
     return record
 
 
@@ -408,8 +497,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--replot", action="store_true", help="redraw the chart from the results json"
     )
+    ap.add_argument(
+        "--traced",
+        action="store_true",
+        help="twins of the bundled B = 1e-11 diagram drawing the traced light (issue "
+        "23), over cameras and screen distances",
+    )
     args = ap.parse_args(argv)
     run = Run.start(__file__, argv)
+    if args.traced and not args.replot:
+        return main_traced(args, run)
     if args.replot:
         doc = json.loads(
             (args.out / f"{NAME}.json").read_text(),
@@ -474,6 +571,69 @@ def main(argv: list[str] | None = None) -> int:
         )
     print(
         f"{len(records)} twins in {wall:.0f} s; process median {np.median(proc):.1f} s"
+    )
+    return 0
+
+
+def main_traced(args: argparse.Namespace, run: Run) -> int:
+    """``--traced``: the twins of the bundled diagram (module docstring)."""
+    n = args.count if args.count is not None else (2 if args.quick else 4)
+    seeds = list(range(args.seed, args.seed + n))
+    jobs = [(s, c, d) for s in seeds for c in TRACED_CAMERAS for d in TRACED_SCREENS_MM]
+    t0 = time.perf_counter()
+    from tqdm import tqdm
+
+    with tempfile.TemporaryDirectory(prefix="twin_recovery_traced_") as work:
+        if args.jobs > 1:
+            with ProcessPoolExecutor(args.jobs) as pool:
+                futs = [pool.submit(run_traced_twin, j, work) for j in jobs]
+                records = [f.result() for f in tqdm(futs, desc="traced twins")]
+        else:
+            records = [run_traced_twin(j, work) for j in tqdm(jobs, desc="twins")]
+    wall = time.perf_counter() - t0
+
+    def grouped(key: str) -> dict:
+        groups: dict[str, list[dict]] = {}
+        for r in records:
+            groups.setdefault(str(r[key]), []).append(r)
+        return {k: rates(v) for k, v in sorted(groups.items())}
+
+    proc = np.array([r["process_s"] for r in records])
+    doc = {
+        "benchmark": NAME_TRACED,
+        "diagram": "sulcus_lab/data/strip-1e-11/branches.h5",
+        "n_twins": len(records),
+        "seeds": seeds,
+        "cameras": {k: v for k, v in TRACED_CAMERAS.items()},
+        "screen_distances_mm": list(TRACED_SCREENS_MM),
+        "jobs": args.jobs,
+        "tolerances": TOLERANCES,
+        "recovery": rates(records),
+        "recovery_by_camera": grouped("camera"),
+        "recovery_by_screen_mm": grouped("screen_distance_mm"),
+        "caustic_out_of_order": int(sum(r["caustic_out_of_order"] for r in records)),
+        "caustic_force_disagreements": int(
+            sum(r["caustic_force_disagreements"] for r in records)
+        ),
+        "half_field_mm": {
+            "min": float(min(r["half_field_mm"] for r in records)),
+            "max": float(max(r["half_field_mm"] for r in records)),
+        },
+        "process_s": {"median": float(np.median(proc)), "max": float(proc.max())},
+        "wall_s": wall,
+        "twins": records,
+    }
+    run.write_json(args.out / f"{NAME_TRACED}.json", _finite_json(doc), default=str)
+    chart(records, args.out / f"{NAME_TRACED}.png")
+    for key in ("formation_steps", "vanishing_steps", "nucleation_frames"):
+        print(key, doc["recovery"][key])
+    for group in ("recovery_by_camera", "recovery_by_screen_mm"):
+        for k, v in doc[group].items():
+            print(group, k, {q: v[q]["rate"] for q in ("formation_steps",
+                  "vanishing_steps", "nucleation_frames")})  # fmt: skip
+    print(
+        f"out of order {doc['caustic_out_of_order']}, force disagreements "
+        f"{doc['caustic_force_disagreements']}; {len(records)} twins in {wall:.0f} s"
     )
     return 0
 
