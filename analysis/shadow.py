@@ -589,8 +589,9 @@ def light_features(
     - band edges: from ``x_d`` outward, where I^ reaches ``dip_level`` times that
       side's brightest light; an edge that runs off the field (its flank outside
       the camera's view) is the field's end, and the width is then a lower bound
-      (``width_lower_bound``); the flank maxima ``left/right_peak_mm`` (NaN when
-      outside); ``field_light = sum I^ / sum R^``.
+      (``width_lower_bound``); the flank maxima ``left/right_peak_mm``, each the
+      first maximum of the windowed light outward from its edge (NaN when the
+      flank is outside); ``field_light = sum I^ / sum R^``.
 
     ``shows_shadow`` is the dark centre of this row alone; whether it is a sulcus
     or the smooth branch's precursor is decided over the rows
@@ -665,13 +666,16 @@ def light_features(
         else:
             e, off = (0.0 if step < 0 else float(img.size - 1)), True
         outside.append(off)
-        lo, hi = (0, int(np.floor(e)) + 1) if step < 0 else (int(np.ceil(e)), img.size)
-        if off or hi <= lo:
+        if off:
             peaks.append(float("nan"))
         else:
-            seg = img[lo:hi]
-            j = int(np.argmax(seg)) if step > 0 else int(np.argmax(seg))
-            peaks.append(float(x[lo + j]))
+            # the flank's first maximum outward from the edge (the caustic's inner
+            # peak, not the brightest speckle of a broad side)
+            j = int(np.floor(e)) if step < 0 else int(np.ceil(e))
+            j = min(max(j, 0), img.size - 1)
+            while 0 <= j + step < img.size and img_w[j + step] >= img_w[j]:
+                j += step
+            peaks.append(float(x[j]))
         if step < 0:
             x1 = x[0] + e * dx
         else:

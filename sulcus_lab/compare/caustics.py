@@ -191,9 +191,9 @@ class ShadowHistory:
     Attributes
     ----------
     shows : shadow flag per step.
-    width_mm, left_mm, right_mm : band width and edges (``centre -/+ width / 2``) per
-        step (mm; NaN without a shadow): where the unshadowed sheet went dark, so
-        never wider than the sheet itself.
+    width_mm, left_mm, right_mm : the dark centre's width and edges (``centre -/+
+        width / 2``) per step (mm; NaN without a shadow), between the half levels of
+        its flanks; a flank outside the field puts its edge at the field's end.
     left_peak_mm, right_peak_mm : the bright caustic flanks bounding the shadow (mm;
         NaN where a flank does not count).
     n_flanks : bright caustic flanks that count (0, 1 or 2) per step.
@@ -704,7 +704,7 @@ def _shadow_width_record(
         if fig.beyond_field is None
         else int(np.sum(fig.beyond_field)),
         "note": "*_mm: the shadow's extent between its two bright caustic flanks "
-        "(analysis.shadow flank peaks; null unless both flanks count, e.g. a "
-        "flank outside the camera field); *_band_mm: the width of the part of "
-        "the unshadowed sheet that went dark (never wider than the sheet)",
+        "(analysis.shadow.light_features flank maxima; null unless both flanks lie "
+        "in the field); *_band_mm: the dark centre's width between the flanks' half "
+        "levels (a lower bound where a flank lies outside the field)",
     }
