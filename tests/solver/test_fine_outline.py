@@ -44,6 +44,33 @@ def test_fine_outline_is_the_p2_field_on_the_edges(element, n_sub):
         np.testing.assert_array_equal(fine[:: n_sub // 2], P.outline(z))
 
 
+def test_half_section_outline_stays_on_its_side_of_the_symmetry_plane():
+    """Two nodes on x1 = 0 with the midpoint between them at x1 = 0 too, the edge's
+    neighbour bulging past it: the quadratic's dip below x1 = 0 is cut at the plane,
+    every other point kept."""
+    from solver.scenes.strip.branch import half_section_outline
+
+    # vertices and midpoints of a closed curve; the edge (v1, m1, v2) hugs x = 0
+    o = np.array(
+        [
+            [0.5, 1.0],
+            [0.2, 1.0],
+            [0.0, 1.0],
+            [0.0, 0.5],
+            [0.1, 0.0],
+            [-0.0, 0.5],
+            [0.6, 0.0],
+            [0.6, 0.5],
+        ]  # fmt: skip
+    )
+    o[5] = [0.01, 0.5]  # the midpoint of edge (v2, m2, v3): x = 0.01
+    raw = p2_outline(o, 8)
+    cut = half_section_outline(o, 8)
+    assert raw[:, 0].min() < 0  # the quadratic (0.1 -> 0.01 -> 0.6) dips below 0
+    np.testing.assert_array_equal(cut[:, 0], np.maximum(raw[:, 0], 0.0))
+    np.testing.assert_array_equal(cut[:, 1], raw[:, 1])
+
+
 def test_fine_outline_rejects_an_outline_without_midpoints():
     with pytest.raises(SolverInputError, match="alternating vertices"):
         p2_outline(np.zeros((7, 2)))

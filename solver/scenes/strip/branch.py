@@ -57,13 +57,23 @@ def p2_outline(outline: np.ndarray, n_sub: int = FINE_SUBDIVISIONS) -> np.ndarra
     return x.reshape(-1, 2)
 
 
+def half_section_outline(outline: np.ndarray, n_sub: int = FINE_SUBDIVISIONS):
+    """:func:`p2_outline` of a strip's half-section, its x1 kept >= 0: the symmetry
+    plane x1 = 0 is where the fold meets its mirror image (self-contact), imposed at
+    the nodes; between two nodes in contact the quadratic edge may dip past the
+    plane by O(h^2), where the two halves touch instead."""
+    fine = p2_outline(outline, n_sub)
+    fine[:, 0] = np.maximum(fine[:, 0], 0.0)
+    return fine
+
+
 def with_fine_outlines(branch: Branch, n_sub: int = FINE_SUBDIVISIONS) -> Branch:
-    """``branch`` with every point's ``outline_fine`` (:func:`p2_outline`) filled
-    where it is missing (a P2 displacement's outline)."""
+    """``branch`` with every point's ``outline_fine`` (:func:`half_section_outline`)
+    filled where it is missing (a P2 displacement's outline)."""
     branch.points = [
         p
         if p.outline_fine is not None
-        else dataclasses.replace(p, outline_fine=p2_outline(p.outline, n_sub))
+        else dataclasses.replace(p, outline_fine=half_section_outline(p.outline, n_sub))
         for p in branch.points
     ]
     return branch
