@@ -145,7 +145,8 @@ def _code(path: Path) -> str:
 def test_every_benchmark_writes_through_record_and_edits_no_path(script):
     code = _code(BENCH / script)
     assert "sys.path" not in code
-    if script != "sample_a_record.py":  # that one reads the truth the tests ship
+    # these read the truth the tests ship (tests/data/sample-*.truth.json)
+    if script not in ("sample_a_record.py", "sample_b_record.py"):
         assert not re.search(r"""["'/]tests["'/]""", code)  # nothing from tests/
     assert "/work/" not in code
     if script not in NOT_YET:
