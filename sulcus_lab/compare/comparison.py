@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from analysis.folder import inventory
 from optics.horseshoe import close_tip_cavity
 from solver.branch import Branch
 from sulcus_lab.compare.caustics import (
@@ -58,7 +59,10 @@ from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.io.atomic import atomic_file
 from sulcus_lab.io.hdf5 import Quantity, read_h5, write_h5
 from sulcus_lab.io.jsonable import jsonable
+from sulcus_lab.io.output_path import check_not_input
 from sulcus_lab.io.provenance import provenance
+from sulcus_lab.log import RunLog, logger
+from sulcus_lab.pipeline.trace import tracing_outline
 
 
 @dataclass
@@ -293,7 +297,9 @@ def trace_mapped_states(
     L = exp.sample.length_mm
     edges, dx = pixel_edges(x_mm)
     unique_ids, inverse = np.unique(point, return_inverse=True)
-    closed = [close_tip_cavity(branch.points[i].outline * L) for i in unique_ids]
+    closed = [
+        close_tip_cavity(tracing_outline(branch.points[i]) * L) for i in unique_ids
+    ]
     geoms = [g for g, _ in closed]
     # the screen stays where the first (least compressed) state puts it, as measured
     first = int(np.argmax([branch.points[i].delta for i in unique_ids]))
@@ -484,6 +490,36 @@ def comparison_tree(
     }
 
 
+#: Relative difference of the diagram's B from the sample's own above which
+#: ``compare`` warns (B enters through l_r = B^(1/3): 1 % in B is 0.3 % in l_r).
+SKIN_B_RTOL = 0.01
+
+
+def warn_skin_mismatch(exp: Any, diagram_B: float, sim: Path) -> str | None:
+    """Warn (WARNING, so it reaches the summary's ``warnings``) when the diagram was
+    computed for another skin stiffness than the sample's own ``[sample] skin_B`` or
+    ``regularization_length_mm`` (B = (l_r/L_s)^3, dimensionless); returns the line
+    (None when they agree or the sample gives neither)."""
+    s = exp.sample
+    if s.skin_B is not None:
+        own, source = float(s.skin_B), f"skin_B = {s.skin_B:g}"
+    elif s.regularization_length_mm is not None:
+        own = (s.regularization_length_mm / s.length_mm) ** 3
+        source = f"regularization_length_mm = {s.regularization_length_mm:g}"
+    else:
+        return None
+    if abs(diagram_B - own) <= SKIN_B_RTOL * max(abs(own), abs(diagram_B)):
+        return None
+    line = (
+        f"compare: {sim} was computed for B = {diagram_B:g} but the sample's [sample] "
+        f"{source} gives B = {own:g}: the simulated events and caustics are those "
+        "of another skin (solve the strip for this sample: sulcus-lab solve strip "
+        "--experiment DIR)"
+    )
+    logger("compare").warning(line)
+    return line
+
+
 def compare_folder(
     exp_dir: str | os.PathLike[str],
     sim: str | os.PathLike[str],
@@ -513,8 +549,34 @@ def compare_folder(
     exp_dir, sim = Path(exp_dir), Path(sim)
     exp = load_experiment(exp_dir)
     out = Path(out_dir) if out_dir is not None else default_out(exp_dir)
+    inputs = [*map(Path, inventory(exp_dir, exp).present().values()), sim]
+    check_not_input(out, inputs, container=exp_dir)
+    runlog = RunLog("compare")
+    with runlog.capture() as warnings:
+        return _compare(
+            exp, exp_dir, sim, out, B, n_rays, blur_mm, pdf, progress,
+            full_screen_factor, warnings, t0,
+        )  # fmt: skip
+
+
+def _compare(
+    exp: Any,
+    exp_dir: Path,
+    sim: Path,
+    out: Path,
+    B: float | None,
+    n_rays: int,
+    blur_mm: float | None,
+    pdf: bool,
+    progress: Callable[[int, int], None] | None,
+    full_screen_factor: float,
+    warnings: list[str],
+    t0: float,
+) -> Comparison:
+    """The body of :func:`compare_folder`, run while its warnings are collected."""
     L = exp.sample.length_mm
     branch = check_slab(sim, L, exp.sample.thickness_mm, B)
+    warn_skin_mismatch(exp, branch.B, sim)
     bd = branch_data(branch)
     results_h5 = exp_dir / "processed" / "results.h5"
     hist = measured_history(results_h5)
@@ -544,6 +606,7 @@ def compare_folder(
     summary = comparison_summary(
         exp.name, sim, branch, match, fig4_rec, smap, traced, force, n_rays, figures
     )
+    summary["warnings"] = list(warnings)
     prov = provenance(
         parameters={"B": branch.B, "n_rays": n_rays, "blur_mm": blur_mm},
         inputs=[sim, results_h5],
