@@ -18,12 +18,39 @@ same with each run's own nucleation time as origin (the growth law), the nucleat
 time's relative error, and |β − β_ref|; cost = wall time, steps, Newton iterations.
 Writes ``results/dynamics_speed.json`` and ``results/dynamics_speed.png``.
 
+The √t test (issue 25), each part its own record, resumable (a partial record after
+every flow; a re-run skips the flows it holds; ``--max-wall-s`` caps each flow, and a
+capped flow is recorded as such with what it reached):
+
+- ``--part review``: from the recorded quick family (``results/dynamics.json``, no
+  flow run): Λ = d(l²)/dt against u = l/l_f fitted to λ(1 − u)^p on the old window
+  3 l_r ≤ l ≤ 0.6 l_f, and the synthetic curve that is exactly √t at small l with
+  Λ = λ(1 − u)², fitted by ``power_law_fit`` on the same windows (what the window
+  alone does to β) → ``results/dynamics_review.json``.
+- ``--part full``: the family on the full-mesh rule (``--full-B``, default 1e-13 …
+  1e-17; each loading fold traced, located and verified by the index flip on the
+  continuation a few steps past it), the flow at Δ_fold − ``--full-d-delta``; the
+  growth analysis (:mod:`solver.flow.growth`) on 15 l_r ≤ l ≤ 0.1 l_f beside the
+  (t − t0)^β fit on the same window → ``results/dynamics_full.json`` and
+  ``results/dynamics_rates.png`` (with the control).
+- ``--part control``: the gradient-free control (:mod:`solver.flow.halfspace_flow`):
+  a seeded crease of length ``--seed-l0`` l_r in a block compressed to each
+  ``--control-strain`` (above the crease strain: growth; below: the shrinking
+  sulcus), B = ``--control-B`` → ``results/dynamics_control.json``.
+- ``--part unloading``: the strip's unloading flow just past the T point at
+  ``--unloading-B`` (full mesh; the whole S-curve traced) → ``results/
+  dynamics_unloading.json``.
+
 High-speed comparison (``--part sample-a``): ``compare_dynamics`` of a processed
 copy of the bundled sample-a (``--folder``, processed by ``sulcus-lab process``)
 against ``--traj`` (a traj.h5 of ``sulcus-lab solve dynamics``): τ, λ, residual.
 Writes ``results/dynamics_sample_a.json``.
 
     python benchmarks/dynamics.py --part family [--B 1e-8 1e-9 1e-10 1e-11]
+    python benchmarks/dynamics.py --part review
+    python benchmarks/dynamics.py --part full --full-B 1e-13 1e-14 --max-wall-s 1200
+    python benchmarks/dynamics.py --part control --max-wall-s 1200
+    python benchmarks/dynamics.py --part unloading --unloading-B 1e-11
     python benchmarks/dynamics.py --part speed [--speed-B 1e-8]
     python benchmarks/dynamics.py --part sample-a --traj T.h5 --folder DIR
 """
@@ -32,6 +59,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import time
 from pathlib import Path
@@ -85,8 +113,6 @@ def family(args) -> dict:
             "beta_depth": fits["depth"].get("beta"),
             "beta_depth_stderr": fits["depth"].get("beta_stderr"),
             "fit_depth": {k: v for k, v in fits["depth"].items() if k != "model"},
-            "beta_contact_depth": fits["contact_depth"].get("beta"),
-            "beta_contact_depth_stderr": fits["contact_depth"].get("beta_stderr"),
             "beta_contact_length": fits["contact_length"].get("beta"),
             "beta_contact_length_stderr": fits["contact_length"].get("beta_stderr"),
             "transient_time": an["transient_time"],
@@ -229,7 +255,29 @@ def plot_speed(path: Path, rec: dict) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--part", choices=("family", "speed", "sample-a"), required=True)
+    ap.add_argument(
+        "--part",
+        choices=(
+            "family",
+            "speed",
+            "sample-a",
+            "review",
+            "full",
+            "control",
+            "unloading",
+        ),
+        required=True,
+    )
+    ap.add_argument("--full-B", type=float, nargs="+",
+                    default=[1e-13, 1e-14, 1e-15, 1e-16, 1e-17])  # fmt: skip
+    ap.add_argument("--full-d-delta", type=float, default=5e-4)
+    ap.add_argument("--full-alpha", type=float, default=0.3)
+    ap.add_argument("--max-wall-s", type=float, default=1800.0)
+    ap.add_argument("--max-steps", type=int, default=4000)
+    ap.add_argument("--control-B", type=float, default=1e-9)
+    ap.add_argument("--control-strain", type=float, nargs="+", default=[0.42, 0.33])
+    ap.add_argument("--seed-l0", type=float, default=20.0)
+    ap.add_argument("--unloading-B", type=float, default=1e-11)
     ap.add_argument("--traj", type=Path, default=None)
     ap.add_argument("--folder", type=Path, default=None)
     ap.add_argument("--n-rays", type=int, default=2048)
@@ -244,6 +292,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args(argv)
     run = Run.start(__file__, argv)
+    if args.part in NEW_PARTS:
+        return new_part(run, args)
     body = {"family": family, "speed": speed, "sample-a": sample_a}[args.part](args)
     record = {
         "mesh": "quick (strip.quick_mesh)",
@@ -267,6 +317,451 @@ def main(argv: list[str] | None = None) -> int:
         plot_family(args.out / "dynamics.png", record)
     elif args.part == "speed":
         plot_speed(args.out / "dynamics_speed.png", record)
+    print(f"wrote {args.out / (name + '.json')}")
+    return 0
+
+
+# ---------------------------------------------------------------- the sqrt(t) test
+
+NEW_PARTS = ("review", "full", "control", "unloading")
+FULL_LO_FACTOR, FULL_HI_FRACTION = 15.0, 0.1
+
+
+def _synthetic(lam: float, l_f: float, l_start: float, p: float = 2.0, n: int = 400):
+    """l(t) with d(l²)/dt = lam (1 − l/l_f)^p from l_start (exact √t at small l),
+    sampled at n log-spaced times up to 99.5 % of l_f."""
+    from scipy.integrate import solve_ivp
+
+    def rhs(_t, y):
+        return [lam * max(1.0 - y[0] / l_f, 0.0) ** p / (2.0 * y[0])]
+
+    def full(_t, y):
+        return y[0] - 0.995 * l_f
+
+    full.terminal = True
+    t_end = 50.0 * l_f**2 / lam
+    sol = solve_ivp(
+        rhs,
+        [0.0, t_end],
+        [l_start],
+        events=full,
+        dense_output=True,
+        rtol=1e-10,
+        atol=1e-14 * l_f,
+    )
+    ts = np.geomspace(max(sol.t[1], 1e-12 * t_end), sol.t[-1], n)
+    return ts, sol.sol(ts)[0]
+
+
+def review(args) -> dict:
+    from solver.flow.growth import growth_rates, saturation_fit
+    from solver.flow.selfsimilar import power_law_fit
+
+    src = json.loads((args.out / "dynamics.json").read_text())
+    rows = []
+    for r in src["runs"]:
+        t = np.asarray(r["series"]["t"], float)
+        l = np.asarray(r["series"]["depth"], float)
+        lr, lf = r["l_r"], float(l[-1])
+        g = growth_rates(t, l)
+        sat = saturation_fit(g["l"], g["Lambda"], lf, 3.0 * lr, u_max=0.6)
+        lam = sat.get("lam", math.nan)
+        ts, ls = _synthetic(lam, lf, 1e-3 * lr)
+        syn = power_law_fit(ts, ls, 3.0 * lr, 0.6 * lf)
+        ts2, ls2 = _synthetic(lam, lf, 1e-6 * lf)
+        syn_best = power_law_fit(ts2, ls2, 1e-4 * lf, 0.6 * lf)
+        f = r["fit_depth"]
+        rows.append(
+            {
+                "B": r["B"],
+                "l_r": lr,
+                "l_f": lf,
+                "l_f_over_l_r": lf / lr,
+                "n_unknowns": r["n_unknowns"],
+                "end_n_active_self": r["end_n_active_self"],
+                "beta_measured": f.get("beta"),
+                "beta_t0_zero": f.get("beta_t0_zero"),
+                "n_window": f.get("n"),
+                "window_l_ratio": f["l_hi"] / f["l_lo"],
+                "t0": f.get("t0"),
+                "Lambda_law": {
+                    k: sat.get(k) for k in ("lam", "p", "rms_log_residual", "n")
+                },
+                "Lambda_max": float(np.nanmax(g["Lambda"])),
+                "beta_synthetic": syn.get("beta"),
+                "beta_synthetic_t0_zero": syn.get("beta_t0_zero"),
+                "beta_synthetic_from_1e-4_l_f": syn_best.get("beta"),
+                "beta_synthetic_from_1e-4_l_f_t0_zero": syn_best.get("beta_t0_zero"),
+            }
+        )
+        print(
+            f"B={r['B']:.0e}: measured {f.get('beta'):.3f}, synthetic "
+            f"{syn.get('beta'):.3f}, Lambda ~ {lam:.3f}(1-u)^{sat.get('p'):.2f}"
+        )
+    lf = np.array([x["l_f"] for x in rows])
+    typical = np.median(lf)
+    odd = [x["B"] for x in rows if x["l_f"] > 1.5 * typical]
+    return {
+        "source": "results/dynamics.json (quick mesh, recorded series)",
+        "window": "3 l_r <= l <= 0.6 l_f (the recorded fits' window)",
+        "synthetic": "d(l^2)/dt = lam (1 - l/l_f)^2, lam fitted per B, from 1e-3 l_r; "
+        "fitted by power_law_fit on the same window; beta_synthetic_from_1e-4_l_f: "
+        "the same curve on 1e-4 l_f <= l <= 0.6 l_f (the most a 0.6 l_f top allows)",
+        "runs": rows,
+        "off_family": odd,
+        "off_family_note": "runs whose final depth is > 1.5x the median l_f: another "
+        "end state on the quick mesh (fewer self-contact nodes, larger Lambda), not "
+        "a point of the growth law",
+    }
+
+
+def _verify_fold(br) -> dict:
+    """The loading fold located, index 0 up to it and 1 a few continuation steps
+    past it (:func:`strip.resume_strip` from the fold point)."""
+    folds = [e for e in br.events if e["kind"] == "fold"]
+    iL = int(folds[0]["point_index"])
+    before = [int(p.index) for p in br.points[: iL + 1]]
+    more = strip.resume_strip(br.restart, iL, max_steps=4, max_wall_s=600.0)
+    after = [int(p.index) for p in more.points[1:]]
+    return {
+        "point_index": iL,
+        "delta_fold": float(br.restart.delta[iL]),
+        "message": folds[0].get("message", ""),
+        "index_before_max": max(before) if before else None,
+        "index_after": after,
+        "flips": bool(before and max(before) == 0 and after and min(after) >= 1),
+    }
+
+
+def _growth_record(an: dict, fl) -> dict:
+    g = an["growth"]
+    keep = {k: v for k, v in g.items() if k not in ("series", "contact")}
+    keep["contact"] = {
+        k: v for k, v in g["contact"].items() if k != "contact_over_depth"
+    }
+    s = dict(g["series"])
+    s["contact_over_depth"] = g["contact"]["contact_over_depth"][1:]
+    return {"growth": keep, "series": s}
+
+
+def _partial(args, name: str, body: dict) -> None:
+    args.out.mkdir(parents=True, exist_ok=True)
+    with atomic_file(args.out / f"{name}.partial.json") as fh:
+        json.dump(jsonable({"complete": False, **body}), fh)
+
+
+def _resume(args, name: str) -> list[dict]:
+    """The runs recorded so far: the partial record of an interrupted run, else
+    the finished record (a re-run with more B or strains adds to it)."""
+    for p in (args.out / f"{name}.partial.json", args.out / f"{name}.json"):
+        if p.exists():
+            return json.loads(p.read_text()).get("runs", [])
+    return []
+
+
+def full_family(args) -> dict:
+    runs = _resume(args, "dynamics_full")
+    done = {r["B"] for r in runs}
+    for B in args.full_B:
+        if B in done:
+            continue
+        t0 = time.perf_counter()
+        br = strip.trace_strip(
+            B, stop_at_fold=True, alpha=args.full_alpha, max_wall_s=args.max_wall_s
+        )
+        t_trace = time.perf_counter() - t0
+        if not any(e["kind"] == "fold" for e in br.events):
+            runs.append(
+                {
+                    "B": B,
+                    "status": "no fold",
+                    "message": br.message,
+                    "wall_time_trace_s": t_trace,
+                }
+            )
+            _partial(args, "dynamics_full", {"runs": runs})
+            continue
+        ver = _verify_fold(br)
+        prob = flow_problem_from_restart(br.restart)
+        start = loading_start(
+            br.restart, br.events, d_delta=args.full_d_delta, eps=args.eps
+        )
+        t1 = time.perf_counter()
+        fl = run_strip_flow(
+            prob,
+            br.restart,
+            start,
+            dt0=args.dt0,
+            rate_tol=args.rate_tol,
+            max_steps=args.max_steps,
+            max_wall_s=args.max_wall_s,
+        )
+        t_flow = time.perf_counter() - t1
+        an = analyse_flow(fl, FULL_LO_FACTOR, FULL_HI_FRACTION)
+        f = an["fits"]["l"]
+        rec = {
+            "B": B,
+            "l_r": fl.l_r,
+            "n_unknowns": fl.n_unknowns,
+            "alpha": args.full_alpha,
+            "fold": ver,
+            "delta": fl.start.delta,
+            "d_delta": fl.start.d_delta,
+            "newton_tol": prob.newton_tol(),
+            "status": an["status"],
+            "message": an["message"],
+            "n_steps": an["n_steps"],
+            "n_rejected": an["n_rejected"],
+            "l_f": an["l_f"],
+            "l_f_over_l_r": an["l_f_over_l_r"],
+            "saturated": an["status"] == "equilibrium",
+            "fit_t0": {k: v for k, v in f.items() if k != "model"},
+            "collapse_spread_scaled": an["collapse"]["spread_scaled"],
+            "collapse_spread_unscaled": an["collapse"]["spread_unscaled"],
+            "energy_inequality_ok": an["energy_inequality_ok"],
+            "end_index": an["reference"]["index"],
+            "end_n_active_self": an["reference"]["n_active_self"],
+            "wall_time_trace_s": t_trace,
+            "wall_time_flow_s": t_flow,
+            "load_average": list(os.getloadavg()),
+            **_growth_record(an, fl),
+        }
+        runs.append(rec)
+        _partial(args, "dynamics_full", {"runs": runs})
+        w = rec["growth"]["window"]
+        print(
+            f"B={B:.0e}: {rec['status']}, l_f/l_r={rec['l_f_over_l_r']:.0f}, "
+            f"beta_Lambda median {w.get('median')}, window "
+            f"{w['covered_decades']:.2f} dec, verdict {rec['growth']['verdict']}, "
+            f"flow {t_flow:.0f} s",
+            flush=True,
+        )
+    return {
+        "window": f"{FULL_LO_FACTOR:g} l_r <= l <= {FULL_HI_FRACTION:g} l_f",
+        "mesh": "full-mesh rule (strip_mesh: h_min = l_r/10, alpha r)",
+        "runs": runs,
+    }
+
+
+def control(args) -> dict:
+    from solver.flow.growth import analyse_growth, contact_switching
+    from solver.flow.halfspace_flow import (
+        block_flow_problem,
+        run_block_flow,
+        seed_crease,
+    )
+    from solver.flow.selfsimilar import power_law_fit
+
+    runs = _resume(args, "dynamics_control")
+    done = {(r["B"], r["strain"]) for r in runs}
+    B = args.control_B
+    l_r = B ** (1.0 / 3.0)
+    L0 = args.seed_l0 * l_r
+    for eps in args.control_strain:
+        if (B, eps) in done:
+            continue
+        lam = 1.0 - eps
+        prob = block_flow_problem(B, seed_mouth=L0)
+        t0 = time.perf_counter()
+        w0, a0 = seed_crease(prob, lam, L0)
+        t_seed = time.perf_counter() - t0
+        fl = run_block_flow(
+            prob,
+            lam,
+            w0,
+            a0,
+            L0=L0,
+            l_stop=0.3,
+            dt0=args.dt0 * 0.1,
+            rate_tol=args.rate_tol,
+            max_steps=args.max_steps,
+            max_wall_s=args.max_wall_s,
+            v_stop=1e-9,
+        )
+        t_flow = time.perf_counter() - t0 - t_seed
+        r = fl.flow
+        l = fl.size["depth"]
+        shrinking = bool(l[-1] < l[0])
+        l_lo, l_hi = FULL_LO_FACTOR * l_r, 0.1 * fl.block
+        if shrinking:
+            l_lo, l_hi = 3.0 * l_r, float(l[0])
+        g = analyse_growth(
+            fl.times,
+            l,
+            l_lo=l_lo,
+            l_hi=l_hi,
+            energy=r.energies,
+            dissipation=r.column("dissipation"),
+            dt=r.column("dt"),
+            shrinking=shrinking,
+        )
+        g["contact"] = contact_switching(
+            fl.measures["n_active_self"], l, fl.size["contact_length"]
+        )
+        fit = None if shrinking else power_law_fit(fl.times, l, l_lo, l_hi)
+        rec = {
+            "B": B,
+            "strain": eps,
+            "stretch": lam,
+            "l_r": l_r,
+            "seed_L0": L0,
+            "block": fl.block,
+            "n_unknowns": fl.n_unknowns,
+            "shrinking": shrinking,
+            "status": r.status,
+            "message": r.message,
+            "n_steps": len(r.steps),
+            "n_rejected": r.n_rejected,
+            "l_start": float(l[0]),
+            "l_end": float(l[-1]),
+            "t_end": float(fl.times[-1]),
+            "energy_inequality_ok": r.energy_ok,
+            "fit_t0": None
+            if fit is None
+            else {k: v for k, v in fit.items() if k != "model"},
+            "wall_time_seed_s": t_seed,
+            "wall_time_flow_s": t_flow,
+            "load_average": list(os.getloadavg()),
+            **_growth_record({"growth": g}, fl),
+        }
+        runs.append(rec)
+        _partial(args, "dynamics_control", {"runs": runs})
+        w = g["window"]
+        print(
+            f"control eps={eps}: {r.status} ({r.message}), l {l[0]:.3g} -> "
+            f"{l[-1]:.3g}, beta_Lambda median {w.get('median')}, "
+            f"{w['covered_decades']:.2f} dec, {g['verdict']}, {t_flow:.0f} s",
+            flush=True,
+        )
+    return {
+        "scene": "block [0,1]^2 (lengths in the block side), uniform compression, "
+        "skin and self-contact, seeded crease (solver.flow.halfspace_flow)",
+        "runs": runs,
+    }
+
+
+def unloading(args) -> dict:
+    from solver.flow.growth import analyse_growth, contact_switching
+    from solver.flow.strip_flow import unloading_start
+
+    B = args.unloading_B
+    t0 = time.perf_counter()
+    br = strip.trace_strip(B, max_wall_s=args.max_wall_s, stop_past_unloading=0.002)
+    t_trace = time.perf_counter() - t0
+    prob = flow_problem_from_restart(br.restart)
+    start = unloading_start(br.restart, br.events, d_delta=args.full_d_delta)
+    t1 = time.perf_counter()
+    fl = run_strip_flow(
+        prob,
+        br.restart,
+        start,
+        dt0=args.dt0,
+        rate_tol=args.rate_tol,
+        max_steps=args.max_steps,
+        max_wall_s=args.max_wall_s,
+    )
+    t_flow = time.perf_counter() - t1
+    r = fl.flow
+    n_self = fl.measures["n_active_self"]
+    gone = np.flatnonzero(n_self == 0)
+    k = int(gone[0]) if gone.size else len(n_self)
+    # L = depth above the end state while the self-contact lasts
+    L = (fl.reference["h"] - fl.size["h"])[:k]
+    t = fl.times[:k]
+    l_r = fl.l_r
+    g = analyse_growth(
+        t,
+        L,
+        l_lo=3.0 * l_r,
+        l_hi=float(L[0]),
+        energy=r.energies[:k],
+        dissipation=r.column("dissipation")[: k - 1],
+        dt=r.column("dt")[: k - 1],
+        shrinking=True,
+    )
+    g["contact"] = contact_switching(n_self[:k], L, fl.size["contact_length"][:k])
+    t_v = float(fl.times[k]) if gone.size else math.nan
+    return {
+        "B": B,
+        "l_r": l_r,
+        "n_unknowns": fl.n_unknowns,
+        "delta_event": start.delta_event,
+        "delta": start.delta,
+        "status": r.status,
+        "message": r.message,
+        "n_steps": len(r.steps),
+        "vanishing_time": t_v,
+        "L_start": float(L[0]) if L.size else None,
+        "energy_inequality_ok": r.energy_ok,
+        "wall_time_trace_s": t_trace,
+        "wall_time_flow_s": t_flow,
+        "series_t0_minus_t": (t_v - t).tolist() if gone.size else None,
+        "series_L": L.tolist(),
+        **_growth_record({"growth": g}, fl),
+    }
+
+
+def rates_chart(args) -> None:
+    from sulcus_lab.figures.dynamics import plot_growth_rates
+
+    runs = []
+    for name, control_ in (("dynamics_full", False), ("dynamics_control", True)):
+        p = args.out / f"{name}.json"
+        if not p.exists():
+            p = args.out / f"{name}.partial.json"
+        if not p.exists():
+            continue
+        for r in json.loads(p.read_text()).get("runs", []):
+            if "series" not in r or r.get("shrinking"):
+                continue
+            g = r["growth"]
+            label = (
+                f"control ε={r['strain']:g}, B={r['B']:.0e}"
+                if control_
+                else f"B={r['B']:.0e}"
+            )
+            runs.append(
+                {
+                    "label": label,
+                    "l_r": r["l_r"],
+                    "l_f": None if control_ else r["l_f"],
+                    "Lambda_plateau": g.get("Lambda_plateau"),
+                    "l_lo": g["window"]["l_lo"],
+                    "l_hi": g["window"]["l_hi"],
+                    "series": r["series"],
+                    "control": control_,
+                }
+            )
+    if runs:
+        plot_growth_rates(args.out / "dynamics_rates.png", runs)
+
+
+def new_part(run, args) -> int:
+    body = {
+        "review": review,
+        "full": full_family,
+        "control": control,
+        "unloading": unloading,
+    }[args.part](args)
+    name = f"dynamics_{args.part}"
+    record = {
+        "benchmark": name,
+        "flow": {
+            "dt0": args.dt0,
+            "rate_tol": args.rate_tol,
+            "eps": args.eps,
+            "max_wall_s_per_flow": args.max_wall_s,
+            "max_steps": args.max_steps,
+            "scheme": "backward Euler, L2 metric (consistent P2 mass)",
+            "time_unit": "eta L_s^2/mu0",
+        },
+        **body,
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    run.write_json(args.out / f"{name}.json", jsonable(record))
+    (args.out / f"{name}.partial.json").unlink(missing_ok=True)
+    if args.part in ("full", "control"):
+        rates_chart(args)
     print(f"wrote {args.out / (name + '.json')}")
     return 0
 

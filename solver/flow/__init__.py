@@ -6,4 +6,8 @@
 - :mod:`solver.flow.strip_flow`: the strip's flow problem, starts past the loading
   fold and the unloading corner, the sulcus size l(t), the endpoint check.
 - :mod:`solver.flow.selfsimilar`: the l ∝ t^β fit and the data collapse.
+- :mod:`solver.flow.growth`: the growth rate Λ = d(l²)/dt, the local exponent β_Λ
+  (no t0), c_eff = −E′/2l, the friction D/(l² l̇²) and the √t verdict.
+- :mod:`solver.flow.halfspace_flow`: the gradient-free control, a uniformly
+  compressed block with skin and self-contact, from a seeded crease.
 """

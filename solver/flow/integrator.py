@@ -73,8 +73,11 @@ __all__ = [
     "FlowResult",
     "FlowStep",
     "QuadraticFlow",
+    "flow_tolerance",
+    "metric_floor",
     "gradient_flow",
     "project_admissible",
+    "step_tolerance",
     "values_on_pattern",
 ]
 
@@ -167,6 +170,43 @@ class QuadraticFlow:
 # ---------------------------------------------------------------- the integrator
 
 
+def flow_tolerance(problem: object, default: float = 1e-10) -> float:
+    """The problem's own Newton tolerance (``newton_tol()``: for the strip the larger
+    of 1e-9 and twice the skin force's round-off floor, which grows as
+    (l_r/h_min)³), or ``default`` for a problem without one."""
+    f = getattr(problem, "newton_tol", None)
+    return float(f()) if callable(f) else float(default)
+
+
+def step_tolerance(
+    problem: FlowProblem,
+    w: np.ndarray,
+    lam: float,
+    active: np.ndarray | None,
+    tol_abs: float,
+    tol_rel: float,
+) -> float:
+    """max(``tol_abs``, ``tol_rel`` ‖r(x_n)‖) with the metric off: a step's Newton
+    tolerance relative to the force that drives it (the residual at the step's
+    start is ∇E(x_n) plus the constraint terms, the flow's right-hand side)."""
+    if tol_rel <= 0.0:
+        return tol_abs
+    problem.set_flow(0.0, None)
+    r = np.asarray(problem.residual(w, lam, active), float)
+    norm2 = getattr(problem, "norm2_r", None)
+    r0 = math.sqrt(max(norm2(r), 0.0)) if callable(norm2) else float(np.linalg.norm(r))
+    return max(tol_abs, tol_rel * r0) if math.isfinite(r0) else tol_abs
+
+
+def metric_floor(problem: object, w: np.ndarray, factor: float = 4.0) -> float:
+    """``factor`` times the round-off floor of the metric term M (x − x_n)/Δt at
+    the problem's present shift (``problem.metric_round_off(w)``, 0 without one):
+    with 1/Δt = 1e7 and P2 masses up to 1e-2 it is ~1e-9, above the strip's
+    Newton tolerance (measured: a projection stalled at 9e-9 against 2e-9)."""
+    f = getattr(problem, "metric_round_off", None)
+    return factor * float(f(w)) if callable(f) else 0.0
+
+
 def project_admissible(
     problem: FlowProblem,
     w: np.ndarray,
@@ -175,7 +215,7 @@ def project_admissible(
     *,
     dt: float = 1e-9,
     gap_tol: float = 1e-12,
-    tol: float = 1e-10,
+    tol: float | None = None,
     max_iter: int = 25,
 ) -> tuple[np.ndarray, np.ndarray | None, float]:
     """The admissible state nearest to ``w`` in the metric, at parameter ``lam``:
@@ -191,7 +231,9 @@ def project_admissible(
     values = getattr(problem, "constraint_values", None)
     if values is None or float(np.min(values(w, lam)[0], initial=0.0)) >= -gap_tol:
         return np.array(w, float), active, 0.0
+    tol = flow_tolerance(problem) if tol is None else tol
     problem.set_flow(1.0 / dt, w)
+    tol = max(tol, metric_floor(problem, w))
     try:
         c = solve_at(problem, w, lam, active, tol=tol, max_iter=max_iter)
     finally:
@@ -287,7 +329,8 @@ def gradient_flow(
     de_rel: float = 1e-4,
     v_stop: float = 1e-7,
     max_steps: int = 2000,
-    tol: float = 1e-10,
+    tol: float | None = None,
+    tol_rel: float = 1e-6,
     max_iter: int = 25,
     defect_rtol: float = 1e-11,
     keep: Callable[[int, float], bool] | None = None,
@@ -303,6 +346,11 @@ def gradient_flow(
     ``callback(step, FlowStep, w, active)`` may return a message to stop ("stopped").
     ``defect_rtol``: the energy inequality's round-off allowance relative to
     max(|E|, 1) (the defect of every step is recorded either way).
+    ``tol``: Newton's residual tolerance; None takes the problem's own
+    (:func:`flow_tolerance`: ``problem.newton_tol()``, its round-off floor on refined
+    meshes, or 1e-10), raised per step to ``tol_rel`` times the norm of the residual
+    at the step's start (the driving force −∇E(x_n); a fixed absolute tolerance
+    stalls on fine meshes, where the residual's round-off exceeds it).
     """
     if not (dt0 > 0 and math.isfinite(dt0)):
         raise SolverInputError(f"dt0: expected a positive time step, got {dt0!r}")
@@ -312,6 +360,7 @@ def gradient_flow(
     w = np.array(w0, dtype=float)
     act = None if active0 is None else np.array(active0, dtype=bool)
     problem.set_flow(0.0, None)
+    tol_abs = flow_tolerance(problem) if tol is None else float(tol)
     E = problem.lyapunov(w)
     res = FlowResult(lam=float(lam), t0_energy=E)
     res.defect_tol = defect_rtol * max(abs(E), 1.0)
@@ -335,9 +384,11 @@ def gradient_flow(
                 break
             h = min(dt, t_end - t)
             retries = 0
+            tol_n = step_tolerance(problem, w, lam, act, tol_abs, tol_rel)
             while True:
                 problem.set_flow(1.0 / h, w)
-                c = solve_at(problem, w, lam, act, tol=tol, max_iter=max_iter)
+                tol_h = max(tol_n, metric_floor(problem, w))
+                c = solve_at(problem, w, lam, act, tol=tol_h, max_iter=max_iter)
                 res.n_newton += c.iterations
                 if c.converged:
                     break

@@ -25,6 +25,8 @@ Sulcus size (lengths in L_s):
 - ``depth`` = h_s − h(t): how far the lowest point of the upper surface (the sulcus
   tip at X1 = 0) has sunk below its height h_s on the fold state x_s(Δ*) — continuous
   in time, the l(t) of the √t law;
+- ``l`` = h(0) − h(t): the same measured from the flow's (projected) start state,
+  the size used by the growth analysis (:mod:`solver.flow.growth`);
 - ``contact_length``: the largest reference X1 of an active self-contact node (the
   self-contact region's half-length along Γ in the reference state; piecewise constant
   in time, a node at a time);
@@ -94,6 +96,17 @@ class StripFlowProblem(StripProblem):
         self._anchor_u = (
             None if anchor is None else np.array(anchor[: self.n_free_u], copy=True)
         )
+
+    def metric_round_off(self, w: np.ndarray) -> float:
+        """eps ‖ |M| |x_u| ‖₂ / Δt: the floating-point floor of the metric term's
+        residual rows at the present shift (x_u the free displacements; the
+        difference x − x_n is rounded relative to |x|), μ0 L_s per L_s."""
+        if not self.shift:
+            return 0.0
+        if getattr(self, "_absM", None) is None:
+            self._absM = abs(self.M_free)
+        u = np.abs(w[: self.n_free_u])
+        return float(np.finfo(float).eps * self.shift * np.linalg.norm(self._absM @ u))
 
     def residual(self, w, lam, active):
         r = super().residual(w, lam, active)
@@ -252,7 +265,7 @@ def reference_state(
         np.asarray(restart.w[j], float),
         start.delta,
         np.asarray(restart.active[j], bool),
-        tol=1e-10,
+        tol=prob.newton_tol(),
         max_iter=30,
     )
     if not c.converged:
@@ -384,6 +397,9 @@ def run_strip_flow(
     keys = rows[0].keys()
     table = {k: np.array([r[k] for r in rows]) for k in keys}
     size = {k: table[k] for k in ("h", "depth", "contact_length", "contact_depth")}
+    # l from the flow's own start: the depth below x_s(Delta*) carries the offset of
+    # the projected start (a few 1e-5 L_s), comparable to l_r below B = 1e-15
+    size["l"] = table["h"][0] - table["h"]
     meas = {k: table[k] for k in ("plate_force", "energy_stored", "n_active_self")}
     wf = res.final_state
     if start.target_points.size:
@@ -391,7 +407,9 @@ def run_strip_flow(
         ref_source = "continuation"
     else:  # no stored target branch: the equilibrium the flow ends at, polished
         prob.set_flow(0.0, None)
-        c = solve_at(prob, wf, start.delta, res.final_active, tol=1e-10, max_iter=30)
+        c = solve_at(
+            prob, wf, start.delta, res.final_active, tol=prob.newton_tol(), max_iter=30
+        )
         if not c.converged:
             raise StepFailure(f"polishing the flow's end failed: {c.message}")
         ref_w, ref_act = np.asarray(c.z, float), np.asarray(c.active, bool)

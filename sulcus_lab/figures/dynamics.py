@@ -266,3 +266,66 @@ def plot_speed_accuracy(
     )
     ax.legend(fontsize=7)
     return save_figure(fig, Path(path), pdf)
+
+
+def plot_growth_rates(
+    path: str | os.PathLike[str], runs: list[dict[str, Any]], pdf: bool = False
+) -> list[Path]:
+    """The growth-rate chart of the √t test (:mod:`solver.flow.growth`): per run
+    Λ/Λ_plateau against l/l_r and against l/l_f, β_Λ against l/l_r with the
+    0.47–0.53 band, c_eff and the friction D/(l² l̇²) against l. ``runs``: dicts
+    with label, l_r, l_f (None for a control without saturation), Lambda_plateau,
+    l_lo, l_hi and the series l, Lambda, beta_Lambda, c_eff, friction."""
+    fig, axes = plt.subplots(2, 3, figsize=(14, 8))
+    (a1, a2, a3), (a4, a5, a6) = axes
+    cmap = plt.get_cmap("viridis")
+    for i, r in enumerate(runs):
+        c = cmap(i / max(len(runs) - 1, 1))
+        ls = "--" if r.get("control") else "-"
+        s = r["series"]
+        l = np.asarray(s["l"], float)
+        L = np.asarray(s["Lambda"], float)
+        m = (l > 0) & (L > 0)
+        plateau = r.get("Lambda_plateau") or np.nan
+        lab = r["label"]
+        a1.loglog(l[m] / r["l_r"], L[m] / plateau, ls, color=c, lw=1.2, label=lab)
+        if r.get("l_f"):
+            a2.semilogx(l[m] / r["l_f"], L[m] / plateau, ls, color=c, lw=1.2, label=lab)
+        b = np.asarray(s["beta_Lambda"], float)
+        mb = m & np.isfinite(b)
+        a3.semilogx(l[mb] / r["l_r"], b[mb], ls, color=c, lw=1.2, label=lab)
+        for ax, key in ((a4, "c_eff"), (a5, "friction")):
+            v = np.asarray(s.get(key, np.full(l.size, np.nan)), float)
+            mv = m & np.isfinite(v) & (v > 0)
+            ax.loglog(l[mv], v[mv], ls, color=c, lw=1.2, label=lab)
+        lo, hi = r.get("l_lo"), r.get("l_hi")
+        if lo and hi and hi > lo:
+            a3.axvspan(lo / r["l_r"], hi / r["l_r"], color=c, alpha=0.06)
+        a6.semilogx(l / r["l_r"], np.asarray(s.get("contact_over_depth", l * np.nan)),
+                    ls, color=c, lw=1.0, label=lab)  # fmt: skip
+    a3.axhspan(0.47, 0.53, color="0.8", alpha=0.5, label="0.47–0.53")
+    a3.axhline(0.5, color="k", lw=0.6)
+    a3.set_ylim(0.0, 1.0)
+    a1.set_xlabel("l / l_r")
+    a1.set_ylabel("Λ / Λ_plateau   (Λ = d(l²)/dt)")
+    a1.set_title("growth rate against the skin length (√t: flat)", fontsize=9)
+    a2.set_xlabel("l / l_f")
+    a2.set_ylabel("Λ / Λ_plateau")
+    a2.set_title("against the equilibrium sulcus (strip only)", fontsize=9)
+    a3.set_xlabel("l / l_r")
+    a3.set_ylabel("β_Λ = 1/(2 − dlnΛ/dln l)")
+    a3.set_title("local exponent, no t0 (shaded: windows)", fontsize=9)
+    a4.set_xlabel("l")
+    a4.set_ylabel("c_eff = −E′(l)/2l (μ0)")
+    a4.set_title("driving", fontsize=9)
+    a5.set_xlabel("l")
+    a5.set_ylabel("D / (l² l̇²)")
+    a5.set_title("friction of the motion", fontsize=9)
+    a6.set_xlabel("l / l_r")
+    a6.set_ylabel("contact length / depth")
+    a6.set_title("self-contact against depth", fontsize=9)
+    for ax in axes.ravel():
+        ax.grid(True, which="both", alpha=0.3)
+    a1.legend(fontsize=7)
+    fig.tight_layout()
+    return save_figure(fig, Path(path), pdf)

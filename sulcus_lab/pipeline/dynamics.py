@@ -50,10 +50,13 @@ from sulcus_lab.io.hdf5 import Quantity, read_h5, write_h5
 FORMAT = "sulcus-lab-dynamics/1"
 TIME_UNIT = "eta L_s^2/mu0"
 KINDS = ("loading", "unloading")
-#: the intermediate range of the t^beta fit: l from L_LO_FACTOR * l_r (a few skin
-#: lengths: past the nucleation transient) to L_HI_FRACTION of the final size
-L_LO_FACTOR = 3.0
-L_HI_FRACTION = 0.6
+#: the growth window of beta_Lambda and of the t^beta fit: l from L_LO_FACTOR * l_r
+#: (past the skin transient: contact length / depth settles only by ~13 l_r) to
+#: L_HI_FRACTION of the final (equilibrium) size (before the saturation, where
+#: Lambda ~ (1 - l/l_f)^2 lowers any fitted exponent: with the top at 0.6 l_f even
+#: exact sqrt(t) fits beta <= 0.455)
+L_LO_FACTOR = 15.0
+L_HI_FRACTION = 0.1
 
 
 # ---------------------------------------------------------------- solve
@@ -98,11 +101,13 @@ def analyse_flow(
 ) -> dict[str, Any]:
     """Fits and checks of one strip flow (module docstring of :mod:`solver.flow`).
 
-    Loading: the depth, contact depth and contact length fitted to a (t − t0)^β on
-    the range l_lo = ``l_lo_factor`` l_r ≤ l ≤ ``l_hi_fraction`` l_final (each
-    quantity its own final value); the transient (first time the depth reaches
-    l_lo); the nucleation time (fastest depth growth); the collapse of the
-    upper-surface profiles over the depth's window.
+    Loading: on the window l_lo = ``l_lo_factor`` l_r ≤ l ≤ ``l_hi_fraction`` l_f
+    (l the depth from the flow's start, l_f its final value) the growth analysis
+    of :func:`solver.flow.growth.analyse_growth` (Λ = d(l²)/dt, β_Λ, c_eff, the
+    friction, the √t verdict, the saturation law) and the contact switching;
+    beside it the (t − t0)^β fit of l and of the contact length on the same window;
+    the transient (first time l reaches l_lo); the nucleation time (fastest
+    growth); the collapse of the upper-surface profiles over the window.
     Unloading: the time the self-contact vanishes (the sulcus shrinks to a point)
     and the depth left above the final smooth state then.
     """
@@ -136,20 +141,33 @@ def analyse_flow(
         "l_r": fl.l_r,
     }
     if fl.start.kind == "loading":
-        depth = fl.size["depth"]
-        l_lo = l_lo_factor * fl.l_r
+        from solver.flow.growth import analyse_growth, contact_switching
+
+        size = fl.size["l"] if "l" in fl.size else fl.size["depth"]
+        l_f = float(size[-1])
+        l_lo, l_hi = l_lo_factor * fl.l_r, l_hi_fraction * l_f
+        g = analyse_growth(
+            t, size, l_lo=l_lo, l_hi=l_hi, energy=r.energies,
+            dissipation=r.column("dissipation"), dt=r.column("dt"), l_f=l_f,
+        )  # fmt: skip
+        g["contact"] = contact_switching(
+            fl.measures["n_active_self"], size, fl.size["contact_length"]
+        )
+        out["growth"] = g
+        out["l_f"] = l_f
+        out["l_f_over_l_r"] = l_f / fl.l_r
         fits = {}
-        for name in ("depth", "contact_depth", "contact_length"):
-            y = fl.size[name]
+        for name, y in (("l", size), ("contact_length", fl.size["contact_length"])):
             fits[name] = power_law_fit(t, y, l_lo, l_hi_fraction * float(y[-1]))
+        fits["depth"] = fits["l"]  # the old key (depth from the flow's start)
         out["fits"] = fits
-        out["transient_time"] = transient_time(t, depth, l_lo)
+        out["transient_time"] = transient_time(t, size, l_lo)
         # the fastest growth of the depth: the nucleation when no window is fitted
-        rate = np.diff(depth) / np.maximum(np.diff(t), 1e-300)
+        rate = np.diff(size) / np.maximum(np.diff(t), 1e-300)
         k = int(np.argmax(rate))
         out["nucleation_time"] = float(0.5 * (t[k] + t[k + 1]))
-        idx = growth_window(depth, l_lo, l_hi_fraction * float(depth[-1]))
-        c = collapse(fl.profile_X1, fl.profiles[idx], fl.profile_s, depth[idx])
+        idx = growth_window(size, l_lo, l_hi)
+        c = collapse(fl.profile_X1, fl.profiles[idx], fl.profile_s, size[idx])
         out["collapse"] = {
             "steps": idx.tolist(),
             "xi": c["xi"],
@@ -296,7 +314,15 @@ def _kind_tree(run: DynamicsRun, kind: str) -> dict[str, Any]:
     pos = {s: i for i, s in enumerate(r.state_steps)}
     t = fl.times
     outline, n_out = _padded(run.outlines[kind])
-    scalars = {k: v for k, v in an.items() if k not in ("collapse",)}
+    scalars = {k: v for k, v in an.items() if k not in ("collapse", "growth")}
+    if "growth" in an:
+        scalars["growth"] = {
+            k: v for k, v in an["growth"].items() if k not in ("series", "contact")
+        }
+        scalars["growth"]["contact"] = {
+            k: v for k, v in an["growth"]["contact"].items()
+            if k != "contact_over_depth"
+        }  # fmt: skip
     tree: dict[str, Any] = {
         "attrs": {
             "NX_class": "NXentry",
@@ -351,6 +377,32 @@ def _kind_tree(run: DynamicsRun, kind: str) -> dict[str, Any]:
             "x_s": Quantity(fl.profile_s, "L_s", "fold state x_s(Delta*)"),
         },
     }  # fmt: skip
+    if "growth" in an:
+        g = an["growth"]["series"]
+        tree["growth"] = {
+            "attrs": {
+                "NX_class": "NXdata",
+                "signal": "Lambda",
+                "axes": ("l",),
+                "note": "per step n -> n+1 at l = (l_n + l_n+1)/2 "
+                "(solver.flow.growth)",
+            },
+            "l": Quantity(g["l"], "L_s", "sulcus depth from the flow's start"),
+            "t": Quantity(g["t"], TIME_UNIT),
+            "Lambda": Quantity(g["Lambda"], f"L_s^2 / ({TIME_UNIT})", "d(l^2)/dt"),
+            "beta_Lambda": Quantity(
+                g["beta_Lambda"], "1", "1 / (2 - dln Lambda / dln l)"
+            ),
+            "c_eff": Quantity(g["c_eff"], "mu0", "-E'(l) / (2 l)"),
+            "friction": Quantity(
+                g["friction"], f"mu0 ({TIME_UNIT})", "D / (l^2 ldot^2)"
+            ),
+            "contact_length": Quantity(fl.size["contact_length"], "L_s"),
+            "contact_over_depth": Quantity(
+                an["growth"]["contact"]["contact_over_depth"], "1",
+                "contact length / depth per step (index 0 = start)",
+            ),
+        }  # fmt: skip
     if "collapse" in an:
         c = an["collapse"]
         tree["collapse"] = {
@@ -434,11 +486,30 @@ def summary_of(run: DynamicsRun) -> dict[str, Any]:
         }
         rec["endpoint"] = an["endpoint"]
         if kind == "loading":
-            f = an["fits"]["depth"]
-            rec["beta_depth"] = f.get("beta")
-            rec["beta_depth_stderr"] = f.get("beta_stderr")
-            rec["fit_depth"] = {k: v for k, v in f.items() if k != "model"}
-            rec["beta_contact_depth"] = an["fits"]["contact_depth"].get("beta")
+            g = an["growth"]
+            w = g["window"]
+            rec["verdict"] = g["verdict"]
+            rec["beta_Lambda"] = {
+                k: w.get(k) for k in ("median", "min", "max", "p10", "p90")
+            }
+            rec["window"] = {
+                k: w.get(k)
+                for k in ("l_lo", "l_hi", "window_decades", "covered_decades",
+                          "band_run_decades", "n")
+            }  # fmt: skip
+            rec["Lambda_plateau"] = g.get("Lambda_plateau")
+            rec["c_eff_median"] = g.get("c_eff_median")
+            rec["friction_median"] = g.get("friction_median")
+            rec["saturation_law"] = g.get("saturation")
+            rec["l_f_over_l_r"] = an["l_f_over_l_r"]
+            f = an["fits"]["l"]
+            # the (t - t0)^beta fit on the same window, beside beta_Lambda
+            rec["beta_fit_t0"] = f.get("beta")
+            rec["beta_fit_t0_stderr"] = f.get("beta_stderr")
+            rec["fit_l"] = {k: v for k, v in f.items() if k != "model"}
+            rec["contact_switching"] = {
+                k: v for k, v in g["contact"].items() if k != "contact_over_depth"
+            }
             rec["transient_time"] = an["transient_time"]
             rec["nucleation_time"] = an["nucleation_time"]
             rec["collapse_spread_scaled"] = an["collapse"]["spread_scaled"]
@@ -630,6 +701,7 @@ def compare_dynamics(
     w_sim = np.asarray(sh.width_mm, float)
     t_sim = np.asarray(st["t"], float)
     fit_depth = an["fits"]["depth"]
+    growth = an.get("growth", {})
     t0_sim = (
         float(fit_depth["t0"]) if fit_depth.get("ok") else float(an["nucleation_time"])
     )
@@ -670,7 +742,7 @@ def compare_dynamics(
         )
         fits[name] = f_n
     f = fits["width_mm"]
-    lam_model = fit_depth.get("lam_at_half")
+    lam_model = growth.get("Lambda_plateau", fit_depth.get("lam_at_half"))
     lam = None
     if f.get("ok") and lam_model is not None:
         # l^2 = lambda_model (t - t0) in L_s^2 per model time unit; tau s per unit
@@ -679,8 +751,8 @@ def compare_dynamics(
             "lambda_stderr_mm2_per_s": lam_model * L**2 * f["tau_stderr_s"]
             / f["tau_s"] ** 2,
             "lambda_model": lam_model,
-            "note": "lambda = depth^2/(t - t0) on the fit window (meaningful as the "
-            "sqrt(lambda t) law's constant only where beta is near 1/2; see beta)",
+            "note": "lambda = the median of Lambda = d(l^2)/dt on the growth window "
+            "(the sqrt(lambda t) law's constant only where the verdict is sqrt(t))",
         }  # fmt: skip
     summary = {
         "format": "sulcus-lab-dynamics-comparison/1",
@@ -695,6 +767,7 @@ def compare_dynamics(
         "plateau_widths": plateaus,
         "beta_depth": fit_depth.get("beta"),
         "beta_depth_stderr": fit_depth.get("beta_stderr"),
+        "verdict": growth.get("verdict"),
         "simulated": {
             "t_model": t_sim.tolist(),
             "t_model_nucleation": t0_sim,

@@ -241,3 +241,199 @@ def test_sulcus_depth_converges_at_first_order_in_dt(scurve, prob):
     orders = np.log2(np.abs(diffs[:-1] / diffs[1:]))
     assert np.all(np.abs(orders - 1.0) < 0.25), (depth, orders)
     assert abs(orders[-1] - 1.0) <= abs(orders[0] - 1.0) + 0.02
+
+
+# ---------------------------------------------------------------- growth laws (no t0)
+from solver.flow.growth import (  # noqa: E402
+    analyse_growth,
+    beta_lambda,
+    growth_rates,
+    saturation_fit,
+    sqrt_verdict,
+    window_stats,
+)
+from solver.flow.integrator import flow_tolerance, step_tolerance  # noqa: E402
+
+
+def _power_law(beta: float, t0: float, decades: float, n: int = 300, seed: int = 1):
+    """l = 0.3 (t − t0)^β at uneven (jittered log-spaced) times over ``decades``
+    of l from l = 1e-4."""
+    rng = np.random.default_rng(seed)
+    s = np.sort(np.geomspace(1.0, 10 ** (decades / beta), n) * rng.uniform(0.9, 1.1, n))
+    tau = (1e-4 / 0.3) ** (1 / beta) * s
+    return tau + t0, 0.3 * tau**beta
+
+
+@pytest.mark.parametrize("beta", [0.5, 0.3, 0.8], ids=lambda b: f"beta={b}")
+@pytest.mark.parametrize("t0", [0.0, -2e-3, 5.0], ids=lambda t: f"t0={t:g}")
+def test_beta_lambda_recovers_the_exponent_without_t0(beta, t0):
+    t, l = _power_law(beta, t0, decades=2.0)
+    g = growth_rates(t, l)
+    b = beta_lambda(g["l"], g["Lambda"])
+    inner = (g["l"] > 2e-4) & (g["l"] < 5e-3)
+    np.testing.assert_allclose(b[inner], beta, rtol=2e-3)
+    st = window_stats(g["l"], b, 2e-4, 5e-3)
+    assert st["covered_decades"] > 1.3
+    assert sqrt_verdict(st) == ("sqrt(t)" if beta == 0.5 else "not sqrt(t)")
+
+
+def test_sqrt_verdict_needs_a_decade():
+    t, l = _power_law(0.5, 0.0, decades=0.6)
+    g = growth_rates(t, l)
+    st = window_stats(g["l"], beta_lambda(g["l"], g["Lambda"]), 1e-4, 1e-2)
+    assert st["band_run_decades"] > 0.4
+    assert sqrt_verdict(st).startswith("undecided")
+
+
+def test_c_eff_and_friction_from_a_synthetic_energy_budget():
+    """E = E0 − c l² and per-step dissipation ‖Δx‖² = κ l_m² Δl² (a self-similar
+    motion of friction κ): c_eff = c and D/(l² l̇²) = κ exactly; Λ = 4c/κ up to
+    the step's balance ratio."""
+    c, kappa = 0.7, 3.0
+    t = np.cumsum(np.r_[0.0, np.geomspace(1e-6, 1e-2, 80)])
+    l = np.sqrt(1e-6 + (4 * c / kappa) * t)
+    E = -c * l**2
+    lm, dl, dt = 0.5 * (l[1:] + l[:-1]), np.diff(l), np.diff(t)
+    g = growth_rates(t, l, E, kappa * lm**2 * dl**2 / dt, dt)
+    np.testing.assert_allclose(g["c_eff"], c, rtol=1e-10)
+    np.testing.assert_allclose(g["friction"], kappa, rtol=1e-10)
+    np.testing.assert_allclose(g["Lambda"], 4 * c / kappa, rtol=1e-10)
+    np.testing.assert_allclose(g["balance"], 1.0, rtol=1e-10)
+
+
+def test_saturation_law_is_recovered():
+    l_f, lam, p = 0.014, 0.42, 1.9
+    l = np.geomspace(1e-5, 0.95 * l_f, 200)
+    Lam = lam * (1 - l / l_f) ** p
+    f = saturation_fit(l, Lam, l_f, 1e-5)
+    assert f["ok"]
+    assert f["lam"] == pytest.approx(lam, rel=1e-10)
+    assert f["p"] == pytest.approx(p, rel=1e-10)
+
+
+def test_shrinking_sulcus_exponent_from_minus_lambda():
+    """l = (t_v − t)^0.5 · 0.2: −d(l²)/dt constant, β_Λ = 1/2 over the window."""
+    t = np.linspace(0.0, 0.999, 400)
+    l = 0.2 * np.sqrt(1.0 - t)
+    g = analyse_growth(t, l, l_lo=0.01, l_hi=0.19, shrinking=True)
+    assert g["verdict"] == "sqrt(t)"
+    assert g["Lambda_plateau"] == pytest.approx(0.04, rel=1e-9)
+
+
+class _TolProblem:
+    def __init__(self, tol):
+        self.tol = tol
+
+    def newton_tol(self):
+        return self.tol
+
+    def set_flow(self, shift, anchor):
+        pass
+
+    def residual(self, w, lam, active):
+        return np.asarray(w, float)
+
+
+def test_flow_tolerance_is_the_problems_own_and_relative_to_the_force():
+    q, _ = _quadratic()
+    assert flow_tolerance(q) == 1e-10  # no newton_tol: the default
+    p = _TolProblem(3e-8)
+    assert flow_tolerance(p) == 3e-8
+    w = np.full(4, 0.5)  # residual norm 1
+    assert step_tolerance(p, w, 0.0, None, 3e-8, 1e-6) == pytest.approx(1e-6)
+    assert step_tolerance(p, 1e-3 * w, 0.0, None, 3e-8, 1e-6) == 3e-8
+    assert step_tolerance(p, w, 0.0, None, 3e-8, 0.0) == 3e-8
+
+
+def test_metric_round_off_scales_with_the_shift(prob, scurve):
+    w = np.asarray(scurve.restart.w[0], float)
+    prob.set_flow(0.0, None)
+    assert prob.metric_round_off(w) == 0.0
+    try:
+        prob.set_flow(1e6, w)
+        a = prob.metric_round_off(w)
+        prob.set_flow(1e8, w)
+        assert prob.metric_round_off(w) == pytest.approx(100 * a, rel=1e-12)
+        assert 0 < a < 1e-6
+    finally:
+        prob.set_flow(0.0, None)
+
+
+def test_loading_flow_records_l_from_its_start_and_the_growth_observables(
+    loading_flow,
+):
+    fl = loading_flow
+    assert fl.size["l"][0] == 0.0
+    # the depth below x_s(Δ*) and l differ by the start's offset only
+    off = fl.size["depth"] - fl.size["l"]
+    np.testing.assert_allclose(off, off[0], atol=1e-14)
+    from sulcus_lab.pipeline.dynamics import analyse_flow
+
+    an = analyse_flow(fl)
+    g = an["growth"]
+    # B = 1e-7: l_f / l_r is a few, the window 15 l_r ... 0.1 l_f is empty
+    assert an["l_f_over_l_r"] < 150
+    assert g["window"]["n"] == 0 and g["verdict"].startswith("undecided")
+    s = g["series"]
+    assert s["Lambda"].size == len(fl.flow.steps)
+    # Λ = 4 c_eff / κ up to each step's balance ratio (an identity of the flow)
+    ok = np.isfinite(s["c_eff"]) & np.isfinite(s["friction"]) & (s["Lambda"] > 0)
+    np.testing.assert_allclose(
+        s["Lambda"][ok] * s["balance"][ok] ** 0,
+        4 * s["c_eff"][ok] / s["friction"][ok] / s["balance"][ok],
+        rtol=1e-8,
+    )
+    # the BE energy inequality bounds the balance ratio below by 1/2
+    assert np.all(s["balance"][ok] >= 0.5 - 1e-9)
+
+
+# ---------------------------------------------------------------- the control
+from solver.flow.halfspace_flow import (  # noqa: E402
+    block_flow_problem,
+    plate_delta,
+    push_forward,
+    run_block_flow,
+    seed_crease,
+)
+
+
+@pytest.fixture(scope="module")
+def block():
+    return block_flow_problem(1e-6, seed_mouth=0.1, h_max=0.25)
+
+
+def test_homogeneous_block_is_an_equilibrium_and_push_forward_is_exact(block):
+    mp = block.mp
+    z = push_forward(mp, mp.homogeneous(0.7), 0.6 / 0.7)
+    nu = mp.n_u
+    np.testing.assert_allclose(z[:nu], mp.homogeneous(0.6)[:nu], atol=1e-14)
+    w = block.state_from_z(mp.homogeneous(0.6))
+    d = plate_delta(0.6)
+    gap, _ = block.constraint_values(w, d)
+    act = np.abs(gap) <= 1e-12
+    assert np.all(act[block.is_plate]) and not np.any(act[block.is_self])
+    from solver.continuation import solve_at
+
+    c = solve_at(block, w, d, act, tol=block.newton_tol(), max_iter=5)
+    assert c.converged and c.iterations <= 3
+    nf = block.n_free
+    np.testing.assert_allclose(c.z[:nf], w[:nf], atol=1e-10)
+
+
+@pytest.mark.parametrize(
+    "strain, grows", [(0.42, True), (0.25, False)], ids=["above", "below"]
+)
+def test_seeded_crease_grows_above_and_shrinks_below_the_crease_strain(
+    block, strain, grows
+):
+    lam = 1.0 - strain
+    w0, a0 = seed_crease(block, lam, 0.1)
+    gap, _ = block.constraint_values(w0, plate_delta(lam))
+    assert gap.min() >= -1e-12  # admissible: the push-forward keeps x1 >= 0
+    fl = run_block_flow(
+        block, lam, w0, a0, L0=0.1, dt0=1e-6, rate_tol=0.3, max_steps=40, v_stop=0.0
+    )
+    assert fl.flow.energy_ok
+    assert np.all(np.diff(fl.flow.energies) <= fl.flow.defect_tol)
+    d = fl.size["depth"]
+    assert (d[-1] > 1.05 * d[0]) if grows else (d[-1] < 0.95 * d[0]), d[[0, -1]]

@@ -181,16 +181,17 @@ def run(
     if "loading" in run_.flows:
         fl, an = run_.flows["loading"], run_.analyses["loading"]
         r = fl.flow
+        size = fl.size.get("l", fl.size["depth"])
         diss = np.r_[0.0, np.cumsum(r.column("dissipation"))]
         figures += plot_growth(
-            out / "growth.png", fl.times, fl.size["depth"], r.energies, diss,
+            out / "growth.png", fl.times, size, r.energies, diss,
             an["fits"]["depth"], fl.l_r, title,
         )  # fmt: skip
         c = an["collapse"]
         idx = np.asarray(c["steps"], dtype=int)
         figures += plot_collapse(
             out / "collapse.png", c["xi"], c["v"], fl.profile_X1, fl.profiles[idx],
-            fl.profile_s, fl.size["depth"][idx],
+            fl.profile_s, size[idx],
             {"scaled": c["spread_scaled"], "unscaled": c["spread_unscaled"]}, title,
         )  # fmt: skip
     if "unloading" in run_.flows:
