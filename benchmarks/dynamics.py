@@ -444,6 +444,21 @@ def _growth_record(an: dict, fl) -> dict:
     return {"growth": keep, "series": s}
 
 
+def _raw(fl, l) -> dict:
+    """The flow's own series (kept in the partial record before the analysis, so
+    that a failed analysis loses no flow)."""
+    r = fl.flow
+    return {
+        "t": fl.times,
+        "l": l,
+        "energy": r.energies,
+        "dissipation": r.column("dissipation"),
+        "dt": r.column("dt"),
+        "contact_length": fl.size["contact_length"],
+        "n_active_self": fl.measures["n_active_self"],
+    }
+
+
 def _partial(args, name: str, body: dict) -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     with atomic_file(args.out / f"{name}.partial.json") as fh:
@@ -497,6 +512,7 @@ def full_family(args) -> dict:
             max_wall_s=args.max_wall_s,
         )
         t_flow = time.perf_counter() - t1
+        _partial(args, "dynamics_full", {"runs": runs, "raw": _raw(fl, fl.size["l"])})
         an = analyse_flow(fl, FULL_LO_FACTOR, FULL_HI_FRACTION)
         f = an["fits"]["l"]
         rec = {
@@ -585,6 +601,7 @@ def control(args) -> dict:
         l_lo, l_hi = FULL_LO_FACTOR * l_r, 0.1 * fl.block
         if shrinking:
             l_lo, l_hi = 3.0 * l_r, float(l[0])
+        _partial(args, "dynamics_control", {"runs": runs, "raw": _raw(fl, l)})
         g = analyse_growth(
             fl.times,
             l,
@@ -598,7 +615,8 @@ def control(args) -> dict:
         g["contact"] = contact_switching(
             fl.measures["n_active_self"], l, fl.size["contact_length"]
         )
-        fit = None if shrinking else power_law_fit(fl.times, l, l_lo, l_hi)
+        # the fit beside beta_Lambda, from the first step (the seed sits at t = 0)
+        fit = None if shrinking else power_law_fit(fl.times[1:], l[1:], l_lo, l_hi)
         rec = {
             "B": B,
             "strain": eps,

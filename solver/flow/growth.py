@@ -45,6 +45,7 @@ __all__ = [
     "analyse_growth",
     "beta_lambda",
     "contact_switching",
+    "friction_log_fit",
     "growth_rates",
     "saturation_fit",
     "sqrt_verdict",
@@ -67,8 +68,8 @@ def growth_rates(
 
     ``t, l, energy``: values at the start and after every step (n + 1);
     ``dissipation``: per step ‖Δx‖²_M / Δt (n), ``dt`` per step (default diff(t)).
-    Steps with Δl ≤ 0 (shrinking or stalled) give nan for c_eff and κ; rows are
-    kept index-aligned with the steps.
+    Steps with Δl = 0 (stalled) give nan for c_eff and κ; rows are kept
+    index-aligned with the steps (a shrinking sulcus: c_eff < 0, κ > 0).
     """
     ta, la = np.asarray(t, float), np.asarray(l, float)
     if ta.shape != la.shape or ta.ndim != 1:
@@ -85,7 +86,7 @@ def growth_rates(
             "Lambda": 2.0 * lm * dl / h,
             "ldot": dl / h,
         }
-        grow = dl > 0
+        grow = dl != 0
         if energy is not None:
             dE = np.diff(np.asarray(energy, float))
             out["c_eff"] = np.where(grow, -dE / (2.0 * lm * dl), np.nan)
@@ -159,7 +160,7 @@ def window_stats(
             j = i
             while j + 1 < bw.size and inside[j + 1]:
                 j += 1
-            best = max(best, math.log10(lw[j] / lw[i]))
+            best = max(best, abs(math.log10(lw[j] / lw[i])))
             i = j + 1
         else:
             i += 1
@@ -203,6 +204,36 @@ def saturation_fit(
         p=float(coef[1]),
         rms_log_residual=float(np.sqrt(np.mean(r**2))),
         u_range=[float(u[m].min()), float(u[m].max())],
+    )
+    return out
+
+
+def friction_log_fit(
+    l: np.ndarray, kappa: np.ndarray, l_lo: float, l_hi: float
+) -> dict[str, Any]:
+    """Least squares of κ = k ln(L*/l) (κ = a − k ln l, L* = exp(a/k)) over
+    l_lo ≤ l ≤ l_hi: a friction that grows logarithmically with the size, as for a
+    far-field velocity ~ Λ/r, whose dissipation ∫ v² dA ~ Λ² ln(L*/l) diverges in
+    2D up to the cut-off L* (the block, or the strip's thickness); then
+    Λ = 4 c_eff/κ falls as 1/ln(L*/l) and l² ln(L*/l) ~ t instead of l² ~ t.
+    Returns k, L*, the rms relative residual, and the same for a constant κ."""
+    la, K = np.asarray(l, float), np.asarray(kappa, float)
+    m = (la >= l_lo) & (la <= l_hi) & np.isfinite(K) & (K > 0)
+    out: dict[str, Any] = {"model": "kappa = k ln(L*/l)", "n": int(m.sum())}
+    if out["n"] < 3:
+        out["ok"] = False
+        return out
+    x, y = np.log(la[m]), K[m]
+    A = np.c_[np.ones_like(x), x]
+    (a, b), *_ = np.linalg.lstsq(A, y, rcond=None)
+    r = (y - (a + b * x)) / y
+    k = -b
+    out.update(
+        ok=True,
+        k=float(k),
+        L_star=float(math.exp(a / k)) if abs(a) < 700 * abs(k) else math.nan,
+        rms_rel_residual=float(np.sqrt(np.mean(r**2))),
+        constant_rms_rel_residual=float(np.sqrt(np.mean(((y - np.mean(y)) / y) ** 2))),
     )
     return out
 
@@ -270,6 +301,8 @@ def analyse_growth(
                     out[f"{k}_range"] = [float(v.min()), float(v.max())]
     if l_f is not None and l_f > 0:
         out["saturation"] = saturation_fit(g["l"], Lam, l_f, l_lo)
+    if "friction" in g:
+        out["friction_log"] = friction_log_fit(g["l"], g["friction"], l_lo, l_hi)
     series = {"l": g["l"], "t": g["t"], "Lambda": Lam, "beta_Lambda": beta}
     for k in ("c_eff", "friction", "balance"):
         if k in g:

@@ -91,8 +91,12 @@ def power_law_fit(
     def model(tt, loga, beta, t0):
         return loga + beta * np.log(np.maximum(tt - t0, 1e-300))
 
-    b0 = np.polyfit(np.log(tw), y, 1)
-    out["beta_t0_zero"] = float(b0[0])
+    pos = tw > 0  # the t0 = 0 fit needs t > 0 (a window may start at t = 0)
+    out["beta_t0_zero"] = (
+        float(np.polyfit(np.log(tw[pos]), y[pos], 1)[0])
+        if np.count_nonzero(pos) >= 2
+        else math.nan
+    )
     best = None
     # several onset guesses (the log makes the cost very uneven in t0); keep the best
     for frac in (1.0, 0.3, 0.1, 0.03, 0.01, 1e-3):

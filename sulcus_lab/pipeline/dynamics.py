@@ -5,9 +5,10 @@ Solve (:func:`solve_dynamics`): the strip's S-curve for one B (``--quick``'s mes
 default, or a stored branch), then the L² gradient flows of :mod:`solver.flow` at a
 fixed plate gap just past the loading fold (the sulcus nucleates and grows) and just
 past the unloading corner (it shrinks to a point), each analysed
-(:func:`analyse_flow`: the l ∝ t^β fit of the sulcus depth on the intermediate
-range, the transient, the data collapse, the energy inequality, the endpoint against
-the continuation's branch).
+(:func:`analyse_flow`: the growth rate Λ = d(l²)/dt and its local exponent β_Λ on
+15 l_r ≤ l ≤ 0.1 l_f with the √t verdict (:mod:`solver.flow.growth`), the l ∝ t^β
+fit on the same window beside it, the transient, the data collapse, the energy
+inequality, the endpoint against the continuation's branch).
 
 File (:func:`write_trajectory`, format ``sulcus-lab-dynamics/1``): per flow a group
 with the step table (t, Δt, energy, dissipation, energy-inequality defect, velocity),

@@ -54,6 +54,11 @@ def test_solve_dynamics_writes_the_trajectory_with_units_and_provenance(solved):
             assert np.all(np.diff(E) <= 1e-11 * max(abs(E[0]), 1.0))
             assert g["states/w"].shape[0] == g["states/t"].shape[0] >= 2
             assert g["states/outline"].shape[2] == 2
+            n_steps = g["steps/t"].shape[0] - 1
+            assert g["growth/Lambda"].shape == (n_steps,)
+            assert g["growth/Lambda"].attrs["units"] == "L_s^2 / (eta L_s^2/mu0)"
+            assert g["growth/beta_Lambda"].shape == (n_steps,)
+            assert g["size/l"][0] == 0.0  # l from the flow's own start
     data = read_trajectory(traj)
     an = data["loading"]["analysis"]
     assert an["energy_inequality_ok"] and an["status"] == "equilibrium"
@@ -67,6 +72,14 @@ def test_solve_dynamics_summary_and_figures(solved, png_size):
     assert s["loading"]["endpoint"]["same_active_set"] == 1.0
     assert s["loading"]["endpoint"]["energy_rel"] < 1e-4
     assert not (solved / "shrink.png").exists()
+    # the verdict and beta_Lambda's window, not one fitted beta: at B = 1e-7 the
+    # equilibrium sulcus is a few l_r, the window 15 l_r ... 0.1 l_f is empty
+    lo = s["loading"]
+    assert lo["l_f_over_l_r"] < 150
+    assert lo["window"]["window_decades"] == 0.0 and lo["window"]["n"] == 0
+    assert lo["verdict"].startswith("undecided")
+    assert set(lo["beta_Lambda"]) == {"median", "min", "max", "p10", "p90"}
+    assert lo["contact_switching"]["n_switch_steps"] >= 1
     for name in ("growth.png", "collapse.png"):
         w, h = png_size(solved / name)
         assert w > 300 and h > 200

@@ -437,3 +437,15 @@ def test_seeded_crease_grows_above_and_shrinks_below_the_crease_strain(
     assert np.all(np.diff(fl.flow.energies) <= fl.flow.defect_tol)
     d = fl.size["depth"]
     assert (d[-1] > 1.05 * d[0]) if grows else (d[-1] < 0.95 * d[0]), d[[0, -1]]
+
+
+def test_friction_log_law_is_recovered_and_told_from_a_constant():
+    from solver.flow.growth import friction_log_fit
+
+    l = np.geomspace(1e-4, 1e-1, 50)
+    f = friction_log_fit(l, 2.5 * np.log(0.7 / l), 1e-4, 1e-1)
+    assert f["k"] == pytest.approx(2.5, rel=1e-10)
+    assert f["L_star"] == pytest.approx(0.7, rel=1e-10)
+    assert f["rms_rel_residual"] < 1e-12 < f["constant_rms_rel_residual"]
+    c = friction_log_fit(l, np.full(l.size, 3.0), 1e-4, 1e-1)
+    assert abs(c["k"]) < 1e-12 and c["constant_rms_rel_residual"] < 1e-12
