@@ -6,8 +6,9 @@ Writes into ``--out``: ``traj.h5``
 ``summary.json`` (the √t verdict with β_Λ = 1/(2 − d ln Λ/d ln l), Λ = d(l²)/dt, its
 median and spread on the window 15 l_r ≤ l ≤ 0.1 l_f and the window in decades, the
 (t − t0)^β fit on the same window beside it, c_eff and the friction, the contact
-switching, the transient, the collapse spread, the energy checks, the endpoints), ``growth.png`` (l(t) log–log with the √t line and the energy
-budget), ``collapse.png`` (the rescaled profiles) and, for the unloading flow,
+switching, the transient, the collapse spread, the energy checks, the endpoints),
+``growth.png`` (l(t) log–log with the √t line and the energy budget),
+``collapse.png`` (the rescaled profiles) and, for the unloading flow,
 ``shrink.png`` (the vanishing sulcus' depth above the smooth state); each atomically.
 """
 
