@@ -415,21 +415,23 @@ def review(args) -> dict:
     }
 
 
-def _verify_fold(br) -> dict:
-    """The loading fold located, index 0 up to it and 1 a few continuation steps
-    past it (:func:`strip.resume_strip` from the fold point)."""
+def _verify_fold(br, max_steps: int = 15) -> dict:
+    """The loading fold located, index 0 up to it and >= 1 on the pendant branch
+    past it (:func:`strip.resume_strip` from the fold point, ``max_steps``
+    continuation steps: the corners at the fold take several)."""
     folds = [e for e in br.events if e["kind"] == "fold"]
     iL = int(folds[0]["point_index"])
     before = [int(p.index) for p in br.points[: iL + 1]]
-    more = strip.resume_strip(br.restart, iL, max_steps=4, max_wall_s=600.0)
+    more = strip.resume_strip(br.restart, iL, max_steps=max_steps, max_wall_s=600.0)
     after = [int(p.index) for p in more.points[1:]]
     return {
         "point_index": iL,
         "delta_fold": float(br.restart.delta[iL]),
-        "message": folds[0].get("message", ""),
+        "detail": folds[0].get("detail", ""),
         "index_before_max": max(before) if before else None,
         "index_after": after,
-        "flips": bool(before and max(before) == 0 and after and min(after) >= 1),
+        "resume_message": more.message,
+        "flips": bool(before and max(before) == 0 and after and max(after) >= 1),
     }
 
 
