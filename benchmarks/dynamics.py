@@ -72,6 +72,7 @@ from solver.flow.strip_flow import (
     loading_start,
     run_strip_flow,
 )
+from solver.protocol import StepFailure
 from solver.scenes import strip
 from sulcus_lab.io.atomic import atomic_file
 from sulcus_lab.io.jsonable import jsonable
@@ -504,15 +505,28 @@ def full_family(args) -> dict:
             br.restart, br.events, d_delta=args.full_d_delta, eps=args.eps
         )
         t1 = time.perf_counter()
-        fl = run_strip_flow(
-            prob,
-            br.restart,
-            start,
-            dt0=args.dt0,
-            rate_tol=args.rate_tol,
-            max_steps=args.max_steps,
-            max_wall_s=args.max_wall_s,
-        )
+        try:
+            fl = run_strip_flow(
+                prob,
+                br.restart,
+                start,
+                dt0=args.dt0,
+                rate_tol=args.rate_tol,
+                max_steps=args.max_steps,
+                max_wall_s=args.max_wall_s,
+            )
+        except StepFailure as exc:
+            runs.append(
+                {
+                    "B": B,
+                    "status": "failed",
+                    "message": str(exc),
+                    "fold": ver,
+                    "wall_time_trace_s": t_trace,
+                }
+            )
+            _partial(args, "dynamics_full", {"runs": runs})
+            continue
         t_flow = time.perf_counter() - t1
         _partial(args, "dynamics_full", {"runs": runs, "raw": _raw(fl, fl.size["l"])})
         an = analyse_flow(fl, FULL_LO_FACTOR, FULL_HI_FRACTION)

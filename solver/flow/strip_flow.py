@@ -402,6 +402,7 @@ def run_strip_flow(
     size["l"] = table["h"][0] - table["h"]
     meas = {k: table[k] for k in ("plate_force", "energy_stored", "n_active_self")}
     wf = res.final_state
+    ref_index = True
     if start.target_points.size:
         ref_w, ref_act = reference_state(prob, restart, start)
         ref_source = "continuation"
@@ -410,13 +411,22 @@ def run_strip_flow(
         c = solve_at(
             prob, wf, start.delta, res.final_active, tol=prob.newton_tol(), max_iter=30
         )
-        if not c.converged:
-            raise StepFailure(f"polishing the flow's end failed: {c.message}")
-        ref_w, ref_act = np.asarray(c.z, float), np.asarray(c.active, bool)
-        ref_source = "flow end, Newton-polished (no stored target branch)"
+        if c.converged:
+            ref_w, ref_act = np.asarray(c.z, float), np.asarray(c.active, bool)
+            ref_source = "flow end, Newton-polished (no stored target branch)"
+        else:
+            # a flow stopped before its equilibrium (a wall-time cap mid-growth)
+            # keeps its trajectory; the endpoint is then the last state, unchecked
+            ref_w, ref_act = wf, np.asarray(res.final_active, bool)
+            ref_source = f"none: polishing the flow's end failed ({c.message})"
+            ref_index = False
     ref = _observe(prob, ref_w, ref_act, start.delta, h_s)
     ref["energy"] = prob.lyapunov(ref_w)
-    ref["index"] = float(prob.stability_index(ref_w, start.delta, ref_act))
+    ref["index"] = (
+        float(prob.stability_index(ref_w, start.delta, ref_act))
+        if ref_index
+        else math.nan
+    )
     nu = prob.n_free_u
     endpoint = {
         "reference": ref_source,
