@@ -3,9 +3,12 @@
 
 Writes into ``--out``: ``traj.h5``
 (:func:`sulcus_lab.pipeline.dynamics.write_trajectory`),
-``summary.json`` (β with its error, the transient, the collapse spread, the energy
-checks, the endpoints), ``growth.png`` (l(t) log–log with the √t line and the energy
-budget), ``collapse.png`` (the rescaled profiles) and, for the unloading flow,
+``summary.json`` (the √t verdict with β_Λ = 1/(2 − d ln Λ/d ln l), Λ = d(l²)/dt, its
+median and spread on the window 15 l_r ≤ l ≤ 0.1 l_f and the window in decades, the
+(t − t0)^β fit on the same window beside it, c_eff and the friction, the contact
+switching, the transient, the collapse spread, the energy checks, the endpoints),
+``growth.png`` (l(t) log–log with the √t line and the energy budget),
+``collapse.png`` (the rescaled profiles) and, for the unloading flow,
 ``shrink.png`` (the vanishing sulcus' depth above the smooth state); each atomically.
 """
 
@@ -185,16 +188,17 @@ def run(
     if "loading" in run_.flows:
         fl, an = run_.flows["loading"], run_.analyses["loading"]
         r = fl.flow
+        size = fl.size.get("l", fl.size["depth"])
         diss = np.r_[0.0, np.cumsum(r.column("dissipation"))]
         figures += plot_growth(
-            out / "growth.png", fl.times, fl.size["depth"], r.energies, diss,
+            out / "growth.png", fl.times, size, r.energies, diss,
             an["fits"]["depth"], fl.l_r, title,
         )  # fmt: skip
         c = an["collapse"]
         idx = np.asarray(c["steps"], dtype=int)
         figures += plot_collapse(
             out / "collapse.png", c["xi"], c["v"], fl.profile_X1, fl.profiles[idx],
-            fl.profile_s, fl.size["depth"][idx],
+            fl.profile_s, size[idx],
             {"scaled": c["spread_scaled"], "unscaled": c["spread_unscaled"]}, title,
         )  # fmt: skip
     if "unloading" in run_.flows:
