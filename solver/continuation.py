@@ -33,7 +33,15 @@ step        accepted: ds <- ds * clip(sqrt(kappa_target / kappa), 1/2, 2) with k
             StepFailure, divergence): ds <- ds/2 and retry; below ds_min the run stops
             with status "failed", keeping every point computed.
 folds       sign change of dlam/ds between two points with the same active set,
-            located by Brent's method on the arclength (to 1e-8 of the step).
+            located by Brent's method on the arclength (``_locate_fold``). A fold
+            is reported (its point accepted, event ``located=True`` with its t_lam
+            and the stop tolerance) only when |t_lam| there is within the search's
+            stop tolerance and, for a problem with the optional method
+            ``stability_index(z, lam, active) -> int`` (the constrained index; < 0
+            when undecided), the index differs by one at the two points around it.
+            Otherwise the event says "fold not located" with the lam bracket the
+            search ended with and why (a corrector failed inside it, the active set
+            changed, ...): a missing fold, never a value.
 corners     ``corners="locate"`` (default): a corner is located on the old piece
             (active set frozen) before the step when a constraint's value phi (gap
             turning on, multiplier turning off; affine in (z, lam)) reaches 0 along
@@ -112,6 +120,13 @@ class Event:
     point_index: int
     detail: str = ""
     reverses: bool = False  # a corner where dlam/ds also changes sign
+    # folds: located or not; t_lam at the fold point and the search's stop
+    # tolerance on it; the lam bracket of the search; the index on its two sides
+    located: bool | None = None
+    t_lam: float | None = None
+    t_lam_tol: float | None = None
+    bracket: tuple[float, float] | None = None
+    index_sides: tuple[int, int] | None = None
 
 
 @dataclass
@@ -1068,19 +1083,38 @@ class _Run:
     def _fold(self, p, q, s: float, where: str = "") -> None:
         """Record the fold between p and q (q at arclength s along p's tangent, its
         t_lam of the other sign): located by :func:`_locate_fold` when
-        ``locate_folds`` (the fold point accepted), else at the mid lam, "not
-        located"; ``where`` is added to the detail."""
+        ``locate_folds`` (the fold point accepted, its |t_lam| within the search's
+        stop tolerance and, where the problem counts it, the stability index one
+        apart on the two sides), else "fold not located" at the mid lam of the
+        bracket the search ended with (the reason in the detail, no point
+        accepted); ``where`` is added to the detail."""
         st = self.st
-        fold = None
-        if st.locate_folds and s > 0:
-            fold = _locate_fold(self.problem, p, q, s, st.tol, st.max_iter, st.ctol,
-                                st.fold_tol)  # fmt: skip
-        if fold is not None:
-            self.accept(fold)
-            self.event("fold", fold.lam, len(self.res.points) - 1, "located" + where)
-        else:
-            self.event("fold", 0.5 * (p.lam + q.lam), len(self.res.points),
-                       "not located" + where, True)  # fmt: skip
+        if not (st.locate_folds and s > 0):
+            self.res.events.append(Event(
+                "fold", 0.5 * (p.lam + q.lam), len(self.res.points),
+                "fold not located (not searched)" + where, True, located=False,
+                bracket=(float(p.lam), float(q.lam)),
+            ))  # fmt: skip
+            return
+        f = _locate_fold(self.problem, p, q, s, st.tol, st.max_iter, st.ctol,
+                         st.fold_tol)  # fmt: skip
+        if f.point is not None:
+            self.accept(f.point)
+            self.res.events.append(Event(
+                "fold", float(f.point.lam), len(self.res.points) - 1,
+                "located" + where, False, located=True, t_lam=float(f.point.tlam),
+                t_lam_tol=f.tol, bracket=f.bracket, index_sides=f.index_sides,
+            ))  # fmt: skip
+            return
+        lo, hi = f.bracket
+        self.res.events.append(Event(
+            "fold", 0.5 * (lo + hi), len(self.res.points),
+            f"fold not located: between the points at lam = {lo:.10g} and "
+            f"{hi:.10g} (arclength {f.bracket_s[0]:.6g} to {f.bracket_s[1]:.6g} "
+            f"of the step; smallest |t_lam| {f.t_lam:.3g}, tolerance {f.tol:.3g}): "
+            f"{f.reason}" + where, True, located=False,
+            t_lam_tol=f.tol, bracket=f.bracket, index_sides=f.index_sides,
+        ))  # fmt: skip
 
 
 def _changed(p, c) -> bool:
@@ -1282,6 +1316,24 @@ class _Stop(Exception):
     """Ends a root search from inside its function (found, or cannot continue)."""
 
 
+@dataclass
+class _FoldSearch:
+    """Outcome of :func:`_locate_fold`: the fold point (None when not located), the
+    bracket (lam at its two ends, the last corrected points with p's sign of t_lam
+    and with q's: the fold lies between them along the branch, its lam beyond
+    both), their arclengths along the step, the smallest |t_lam| met, the stop
+    tolerance on it, the stability index on the two sides (None when the problem
+    has no ``stability_index``) and, when not located, why."""
+
+    point: ContinuationPoint | None
+    bracket: tuple[float, float]
+    bracket_s: tuple[float, float]
+    t_lam: float
+    tol: float
+    index_sides: tuple[int, int] | None = None
+    reason: str = ""
+
+
 def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol, s_tol=1e-6):
     """The fold between p and q: the root of phi(s) = t_lam of the corrected point at
     arclength s along p's tangent (phi(0) = p.tlam, phi(ds) ~ q.tlam, opposite
@@ -1296,14 +1348,24 @@ def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol, s_tol=1e-6):
     now). Each evaluation warm-starts its corrector from the last corrected point
     moved along its own tangent onto the new hyperplane.
 
-    Returns the last corrected point (labelled "fold"), or None if the first
-    evaluation fails (the corrector or the tangent fails, or the active set changes).
+    The fold is the evaluated point of smallest |t_lam|, and it is reported
+    (``point``) only when that |t_lam| is within the stop tolerance: a search
+    that ends otherwise (a corrector or tangent fails, the active set changes,
+    Brent runs out of evaluations or bracket) returns ``point=None`` with the
+    bracket it had narrowed to and the reason. Where the problem has the optional
+    ``stability_index(z, lam, active)``, the index on the two sides (at p and q)
+    must also differ by one (the lowest constrained eigenvalue through zero), else
+    the fold is not reported either.
     """
     from scipy.optimize import brentq
 
-    found: dict[str, Any] = {"best": None}
-    last = {"z": p.z, "lam": p.lam, "tz": p.tz, "tl": p.tlam, "s": 0.0}
     stop_tl = max(fold_tol, FOLD_REL * max(abs(p.tlam), abs(q.tlam)))
+    last = {"z": p.z, "lam": p.lam, "tz": p.tz, "tl": p.tlam, "s": 0.0}
+    # the bracket's ends: (s, lam) of the last points with p's sign of t_lam and
+    # with q's; the best point (smallest |t_lam|)
+    ends = {"lo": (0.0, p.lam), "hi": (ds, q.lam)}
+    best: dict[str, Any] = {"point": None, "tl": math.inf}
+    why = {"reason": ""}
 
     def phi(s: float) -> float:
         if s == 0.0:
@@ -1319,27 +1381,57 @@ def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol, s_tol=1e-6):
                     normal=(p.tz, p.tlam), sigma=s, tol=tol, max_iter=max_iter,
                     ctol=ctol, nudge=False, chord=True,
                     polish=POLISH_ITER)  # fmt: skip
-        if not c.converged or not np.array_equal(c.active, p.active):
+        if not c.converged:
+            why["reason"] = f"corrector failed at s = {s:.6g}: {c.message}"
+            raise _Stop
+        if not np.array_equal(c.active, p.active):
+            why["reason"] = f"active set changed at s = {s:.6g}"
             raise _Stop
         try:
             tz, tl = tangent(problem, c.z, c.lam, c.active, (p.tz, p.tlam))
         except (StepFailure, np.linalg.LinAlgError) as exc:
+            why["reason"] = f"tangent failed at s = {s:.6g}: {exc}"
             raise _Stop from exc
-        seg = _norm(problem, c.z - p.z, c.lam - p.lam)
-        found["best"] = ContinuationPoint(
-            c.z, c.lam, tz, tl, c.active, "fold", p.s + seg, c.iterations,
-            c.residual_history[-1], s,
-        )  # fmt: skip
         last.update(z=c.z, lam=c.lam, tz=tz, tl=tl, s=s)
+        ends["lo" if tl * p.tlam > 0 else "hi"] = (s, c.lam)
+        if abs(tl) < best["tl"]:
+            seg = _norm(problem, c.z - p.z, c.lam - p.lam)
+            best["tl"] = abs(tl)
+            best["point"] = ContinuationPoint(
+                c.z, c.lam, tz, tl, c.active, "fold", p.s + seg, c.iterations,
+                c.residual_history[-1], s,
+            )  # fmt: skip
         if abs(tl) <= stop_tl:
             raise _Stop
         return tl
 
     try:
         brentq(phi, 0.0, ds, xtol=s_tol * ds, maxiter=40)
-    except (_Stop, RuntimeError, ValueError):
+        why["reason"] = "Brent converged in s before |t_lam| met its tolerance"
+    except _Stop:
         pass
-    return found["best"]
+    except RuntimeError:
+        why["reason"] = "Brent ran out of evaluations"
+    except ValueError as exc:
+        why["reason"] = f"no sign change of t_lam over the step ({exc})"
+    bracket = (float(ends["lo"][1]), float(ends["hi"][1]))
+    bracket_s = (float(ends["lo"][0]), float(ends["hi"][0]))
+    out = _FoldSearch(None, bracket, bracket_s, float(best["tl"]), float(stop_tl))
+    if best["tl"] > stop_tl:
+        out.reason = why["reason"] or "no evaluation inside the step"
+        return out
+    index = getattr(problem, "stability_index", None)
+    if callable(index):
+        sides = (int(index(p.z, p.lam, p.active)), int(index(q.z, q.lam, p.active)))
+        out.index_sides = sides
+        if min(sides) < 0 or abs(sides[0] - sides[1]) != 1:
+            out.reason = (
+                f"stability index {sides[0]} -> {sides[1]} across it (not a simple "
+                "fold: an eigenvalue does not pass zero alone)"
+            )
+            return out
+    out.point = best["point"]
+    return out
 
 
 def natural_parameter(

@@ -555,3 +555,88 @@ def test_the_fold_search_polishes_below_the_run_tolerance():
     np.testing.assert_allclose(_upper_fold_x(res), [x_fold, -x_fold], atol=1e-5)
     for f in res.folds:
         assert res.points[f.point_index].residual_norm < 1e-12
+
+
+class SCurveBreaksNearFold(SCurve):
+    """The S-curve whose linear solves fail (StepFailure) for z in (lo, hi): a
+    window around the fold z = 1/sqrt(3) that the fold search's later evaluations
+    fall into, its first one (at z ~ 0.593 from p at z = 0.75, q at z = 0.4) not."""
+
+    def __init__(self, lo, hi):
+        self.lo, self.hi = lo, hi
+
+    def jacobian_solve(self, z, lam, active, rhs):
+        if self.lo < z[0] < self.hi:
+            raise StepFailure(f"no solve at z = {z[0]:.6f}")
+        return super().jacobian_solve(z, lam, active, rhs)
+
+
+def _on_s_curve(prob, x, ref):
+    from solver.continuation import ContinuationPoint
+
+    lam = x - x**3
+    tz, tl = tangent(prob, np.array([x]), lam, None, ref)
+    return ContinuationPoint(np.array([x]), lam, tz, tl, None)
+
+
+def _fold_search(prob):
+    from solver.continuation import _locate_fold
+
+    p = _on_s_curve(prob, 0.75, (np.array([-1.0]), 1.0))
+    q = _on_s_curve(prob, 0.40, (p.tz, p.tlam))
+    s = prob.inner(p.tz, q.z - p.z) + p.tlam * (q.lam - p.lam)
+    return p, q, s, _locate_fold(prob, p, q, s, 1e-12, 12, 1e-12, 1e-9)
+
+
+def test_a_fold_search_whose_corrector_fails_inside_the_bracket_reports_no_fold():
+    """Regression (issue 24): the search used to return its last corrected point as
+    the fold when a later corrector failed, here z = 0.593 with t_lam = 5e-2 (the
+    fold is at z = 0.577, t_lam = 0). Now the fold is not located: no point, the
+    bracket (s along the step, on either side of t_lam = 0) holds the true fold,
+    and the reason names the failure."""
+    zf = 1.0 / math.sqrt(3.0)
+    p, q, s, f = _fold_search(SCurveBreaksNearFold(zf - 0.004, zf + 0.004))
+    assert f.point is None
+    assert "corrector failed" in f.reason
+    assert f.t_lam > f.tol  # the one point it had is not a fold
+    # the true fold's arclength along p's tangent lies in the bracket
+    s_fold = p.tz[0] * (zf - p.z[0]) + p.tlam * (LAM_FOLD - p.lam)
+    lo, hi = f.bracket_s
+    assert lo < s_fold < hi
+    # without the window the same search locates it
+    p, q, s, g = _fold_search(SCurve())
+    assert g.point is not None and abs(g.point.tlam) <= g.tol
+    np.testing.assert_allclose(g.point.lam, LAM_FOLD, atol=1e-9)
+
+
+class SCurveIndexed(SCurve):
+    """The S-curve with its stability index (negative eigenvalues of the Jacobian
+    3z^2 - 1), or with a constant one (a fold that no eigenvalue crosses)."""
+
+    def __init__(self, constant=None):
+        self.constant = constant
+
+    def stability_index(self, z, lam, active):
+        if self.constant is not None:
+            return self.constant
+        return int(3 * z[0] ** 2 - 1 < 0)
+
+
+@pytest.mark.parametrize("constant", [None, 0], ids=["index-flips", "no-flip"])
+def test_a_fold_is_reported_only_where_the_index_changes_by_one(constant):
+    res = pseudo_arclength(SCurveIndexed(constant), np.array([_upper_root(-1.0)]),
+                           -1.0, direction=+1.0, ds=0.05, ds_max=0.1, lam_max=1.0,
+                           tol=1e-12)  # fmt: skip
+    assert res.status == "complete", res.message
+    assert len(res.folds) == 2
+    for f in res.folds:
+        if constant is None:
+            assert f.located and abs(f.t_lam) <= f.t_lam_tol
+            assert sorted(f.index_sides) == [0, 1]
+            assert res.points[f.point_index].label == "fold"
+        else:
+            assert not f.located and f.t_lam is None
+            assert f.detail.startswith("fold not located")
+            assert "stability index 0 -> 0" in f.detail
+    if constant is not None:
+        assert not any(p.label == "fold" for p in res.points)

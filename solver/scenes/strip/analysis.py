@@ -63,7 +63,25 @@ def analyse_branch(branch: StripBranch, n_barrier: int = 5) -> dict[str, Any]:
     if iL is None:
         return out
     pL = pts[iL]
-    out["loading_fold"] = {"Delta": pL.delta, "h": pL.h, "strain_X0": pL.strain_x0}
+    first = next(e for e in ev if e["kind"] == "fold")
+    if first.get("located") is False or str(first.get("detail", "")).startswith(
+        "fold not located"
+    ):
+        # the search ended without the fold: missing, not a value (the bracket and
+        # the reason are kept)
+        out["loading_fold_not_located"] = {
+            "bracket_Delta": first.get("bracket_Delta"),
+            "detail": first.get("detail", ""),
+        }
+    else:
+        out["loading_fold"] = {
+            "Delta": pL.delta,
+            "h": pL.h,
+            "strain_X0": pL.strain_x0,
+            "t_Delta": first.get("t_Delta"),
+            "t_Delta_tol": first.get("t_Delta_tol"),
+            "index_sides": first.get("index_sides"),
+        }
     if iU is None:
         return out
     pU = pts[iU]

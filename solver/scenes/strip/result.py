@@ -57,6 +57,14 @@ class StripResult:
                         b.points[j].index if 0 <= j < len(b.points) else None
                         for j in (i - 1, i + 1)
                     ]
+                    rec["located"] = e.get("located", True) is not False
+                    rec["t_Delta"] = e.get("t_Delta")
+                    rec["t_Delta_tol"] = e.get("t_Delta_tol")
+                    if not rec["located"]:
+                        # a missing fold: its bracket, no values
+                        rec.update(Delta=None, h=None, strain_X0=None, index=None,
+                                   bracket_Delta=e.get("bracket_Delta"),
+                                   detail=e.get("detail", ""))  # fmt: skip
                     folds.append(rec)
                 else:
                     rec.update(

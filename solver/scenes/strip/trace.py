@@ -202,6 +202,12 @@ class _StopRule:
             self.fold = p.lam
             if self.stop_at_fold:
                 return "loading fold reached"
+        if self.fold is None and self.prev_tl is not None and self.prev_tl < 0 < p.tlam:
+            # dDelta/ds turned without a located fold point ("fold not located"):
+            # the stop rule goes on from here, the analysis reports no fold
+            self.fold = p.lam
+            if self.stop_at_fold:
+                return "loading fold passed, not located"
         if (
             self.fold is not None
             and self.unload is None
@@ -243,6 +249,19 @@ def _finish(
             "point_index": e.point_index,
             "detail": e.detail,
             "reverses": e.reverses,
+            **(
+                {
+                    "located": e.located,
+                    "t_Delta": e.t_lam,
+                    "t_Delta_tol": e.t_lam_tol,
+                    "bracket_Delta": None if e.bracket is None else list(e.bracket),
+                    "index_sides": None
+                    if e.index_sides is None
+                    else list(e.index_sides),
+                }
+                if e.kind == "fold"
+                else {}
+            ),
         }
         for e in res.events
     ]
