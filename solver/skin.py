@@ -25,6 +25,21 @@ so ∫|s''|² = Mᵀ G M = xᵀ Rᵀ G⁻¹ R x, and lumping G → diag(w) gives
 while keeping the form sparse (pentadiagonal). It converges at second order on
 smoothly graded node sets.
 
+Evaluation without cancellation: the force dE/dx = K x (K = B Dᵀ W D, entries
+~ B/h³) is never formed as a matrix-vector product of the positions. With x of
+size |x| ~ 1 the rows of K x sum terms ~ B|x|/h³ that cancel to the force, so
+their round-off, eps B|x|/h³ (about 16 eps B |x|/h³ a row), grows as (l_r/h)³ and
+stalled the strip's correctors at 1.5-2.5e-9 on h_min = l_r/40. Instead D x is
+evaluated from the first differences: slopes s_i = (x_{i+1} − x_i)/h_i and
+D_i = c_i (s_i − s_{i-1}), and the force as Dᵀ(B w D) applied by the adjoint
+differences (a moment per node, its slope jumps, their differences), so every
+subtraction is of nearby O(1) slopes or of small moments. On a state
+(:class:`SkinOnState`) the positions X + u are not formed either: D x = D X + D u
+with D X of the reference line (exactly 0 for the straight Γ: slopes h/h = 1) and
+D u from the differences of u, whose floats subtract exactly. The round-off is
+then ~ eps B |x'|/h² per row instead of eps B |x|/h³. The Hessian is K (exact:
+the energy is quadratic); in exact arithmetic the force is K x to the last term.
+
 Ends: with ``symmetric_at_zero`` the node at S = 0 sees its mirror node S_{-1} =
 −S_1 with x1 odd and x2 even (symmetry about X1 = 0), weight h_0/2. The far end is
 free: it carries no second difference of its own (its natural conditions are
@@ -164,6 +179,62 @@ class SkinEnergy:
         self._D1 = D_odd if self.symmetric_at_zero else D_even
         self._D2 = D_even
         self._w = w
+        self._h = np.diff(S)
+        self._c = 2.0 / (self._h[:-1] + self._h[1:])  # interior rows 1..k-2
+
+    # ------------------------------------------- second differences, no cancellation
+    def second_differences(self, dv: np.ndarray, v0: float, odd: bool) -> np.ndarray:
+        """D v (q,) of one component from its first differences dv (k-1,) (and
+        v_0, used by the odd mirror row only): interior rows c_i (s_i − s_{i−1}),
+        s_i = dv_i / h_i; the symmetric end's row 2 s_0/h_0 (even) or −2 v_0/h_0²
+        (odd)."""
+        s = dv / self._h
+        inner = self._c * (s[1:] - s[:-1])
+        if not self.symmetric_at_zero:
+            return inner
+        h0 = self._h[0]
+        first = (-2.0 * float(v0) / h0**2) if odd else (2.0 * s[0] / h0)
+        return np.concatenate([[first], inner])
+
+    def adjoint(self, y: np.ndarray, odd: bool) -> np.ndarray:
+        """Dᵀ y (k,) for y (q,), by the adjoint differences: slope moments
+        sigma_j (the rows' weights c_i y_i on s_i and −c_i y_i on s_{i−1}), then
+        g_{j+1} += sigma_j/h_j, g_j −= sigma_j/h_j (and the odd mirror row's
+        −2 y_0/h_0² on v_0)."""
+        k = self.n_nodes
+        sigma = np.zeros(k - 1)
+        g = np.zeros(k)
+        yi = y[1:] if self.symmetric_at_zero else y
+        cy = self._c * yi
+        sigma[1:] += cy
+        sigma[:-1] -= cy
+        if self.symmetric_at_zero:
+            h0 = self._h[0]
+            if odd:
+                g[0] -= 2.0 * y[0] / h0**2
+            else:
+                sigma[0] += 2.0 * y[0] / h0
+        t = sigma / self._h
+        g[1:] += t
+        g[:-1] -= t
+        return g
+
+    def _curv_parts(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return (
+            self.second_differences(np.diff(x[:, 0]), x[0, 0], self.symmetric_at_zero),
+            self.second_differences(np.diff(x[:, 1]), x[0, 1], False),
+        )
+
+    def energy_of_curvature(self, D1: np.ndarray, D2: np.ndarray) -> float:
+        """(B/2) Σ w_i |D_i|² for the components' second differences D1, D2."""
+        return 0.5 * self.B * float(self._w @ (D1 * D1 + D2 * D2))
+
+    def force_of_curvature(self, D1: np.ndarray, D2: np.ndarray) -> np.ndarray:
+        """dE/dx (k, 2) = Dᵀ (B w D) for the second differences D1, D2."""
+        return np.column_stack([
+            self.adjoint(self.B * self._w * D1, self.symmetric_at_zero),
+            self.adjoint(self.B * self._w * D2, False),
+        ])  # fmt: skip
 
     @property
     def n_nodes(self) -> int:
@@ -179,19 +250,19 @@ class SkinEnergy:
         return x
 
     def curvature_vector(self, x: np.ndarray) -> np.ndarray:
-        """Discrete ∂²x/∂S² at the nodes carrying a second difference, (q, 2)."""
-        x = self._check(x)
-        return np.column_stack([self._D1 @ x[:, 0], self._D2 @ x[:, 1]])
+        """Discrete ∂²x/∂S² at the nodes carrying a second difference, (q, 2), from
+        the first differences of x."""
+        return np.column_stack(self._curv_parts(self._check(x)))
 
     def energy(self, x: np.ndarray) -> float:
-        """E_skin = ½ xᵀ K x (mu0 L_s²) for positions x (k, 2)."""
-        v = self._check(x).ravel()
-        return 0.5 * float(v @ (self._K @ v))
+        """E_skin = ½ xᵀ K x (mu0 L_s²) for positions x (k, 2), evaluated as
+        (B/2) Σ w |D x|² from the first differences."""
+        return self.energy_of_curvature(*self._curv_parts(self._check(x)))
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
-        """dE_skin/dx, shape (k, 2)."""
-        v = self._check(x).ravel()
-        return (self._K @ v).reshape(-1, 2)
+        """dE_skin/dx = K x, shape (k, 2), from the first differences (module
+        docstring: no B|x|/h³ cancellation)."""
+        return self.force_of_curvature(*self._curv_parts(self._check(x)))
 
     def hessian(self) -> sp.csr_matrix:
         """Constant Hessian K (2k, 2k) on ``x.ravel()``, symmetric semidefinite."""
@@ -254,23 +325,58 @@ class SkinOnState:
         )
         self._X = X.ravel()
         self._H = sp.csr_matrix(self._P.T @ self.skin._K @ self._P)
+        self._d1, self._d2 = d1, d2
+        # D X of the reference line, once (exactly 0 for a straight Γ whose X1
+        # are the skin's S: its slopes are h/h = 1)
+        sk = self.skin
+        self._DX = (
+            sk.second_differences(np.diff(X[:, 0]), X[0, 0], sk.symmetric_at_zero),
+            sk.second_differences(np.diff(X[:, 1]), X[0, 1], False),
+        )
 
-    def force_round_off(self) -> float:
-        """The floating-point floor of the skin force K x in the 2-norm (mu0 L_s per
-        L_s): eps ‖|K| |X|‖₂ with X the reference positions (a fixed scale of x).
-        K's entries grow as B/h³ on elements of size h, so the floor does too."""
-        xref = np.abs(self._P.T @ self._X)
-        return np.finfo(float).eps * float(np.linalg.norm(abs(self._H) @ xref))
+    def force_round_off(self, z: np.ndarray | None = None) -> float:
+        """The floating-point floor of the skin force in the 2-norm (mu0 L_s per
+        L_s) at the state z (None: the reference state): the force of the
+        rounding of the displacements themselves, eps ‖|K| |u|‖₂ with u = P z
+        (no evaluation can beat it: each u is stored to eps |u|), plus the
+        evaluation's own ~ eps ‖|K| |h s|‖₂ (s the slopes of x; the first
+        differences make it that of the differences, not of |x|)."""
+        eps = np.finfo(float).eps
+        u = np.zeros(self._X.size) if z is None else self._P @ z
+        xs = self.positions(np.zeros(self.n) if z is None else z)
+        dxs = np.abs(np.diff(xs, axis=0))
+        scale = np.zeros_like(xs)
+        scale[1:] += dxs
+        scale[:-1] += dxs
+        v = np.abs(u) + scale.ravel()
+        return eps * float(np.linalg.norm(abs(self.skin._K) @ v))
 
     def positions(self, z: np.ndarray) -> np.ndarray:
         """Deformed positions x = X + u of Γ's nodes, (k, 2)."""
         return (self._X + self._P @ z).reshape(-1, 2)
 
+    def _curvature(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """D x = D X + D u, D u from the first differences of u (x not formed)."""
+        sk = self.skin
+        u1, u2 = z[self._d1], z[self._d2]
+        D1 = self._DX[0] + sk.second_differences(np.diff(u1), u1[0],
+                                                 sk.symmetric_at_zero)  # fmt: skip
+        D2 = self._DX[1] + sk.second_differences(np.diff(u2), u2[0], False)
+        return D1, D2
+
+    def curvature_vector(self, z: np.ndarray) -> np.ndarray:
+        """Discrete ∂²x/∂S² of Γ at the state z, (q, 2)."""
+        return np.column_stack(self._curvature(z))
+
     def energy(self, z: np.ndarray) -> float:
-        return self.skin.energy(self.positions(z))
+        return self.skin.energy_of_curvature(*self._curvature(z))
 
     def gradient(self, z: np.ndarray) -> np.ndarray:
-        return self._P.T @ self.skin.gradient(self.positions(z)).ravel()
+        f = self.skin.force_of_curvature(*self._curvature(z))
+        g = np.zeros(self.n)
+        np.add.at(g, self._d1, f[:, 0])
+        np.add.at(g, self._d2, f[:, 1])
+        return g
 
     def hessian(self, z: np.ndarray | None = None) -> sp.csr_matrix:
         return self._H.copy()

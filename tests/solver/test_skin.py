@@ -159,3 +159,86 @@ def test_on_state_scatters_into_the_full_state() -> None:
 def test_bad_input_is_named(S: np.ndarray, Bv: float, match: str) -> None:
     with pytest.raises(SolverInputError, match=match):
         SkinEnergy(S, Bv)
+
+
+def _graded_line(h_min: float, n: int = 40) -> np.ndarray:
+    """Nodes on [0, 1/2] graded geometrically from h_min at S = 0 (a strip's Γ)."""
+    v = np.r_[0.0, h_min * np.cumsum(np.geomspace(1.0, 0.5 / (h_min * n), n))]
+    return v * (0.5 / v[-1])
+
+
+def _exact_force(S: np.ndarray, X: np.ndarray, u: np.ndarray, Bv: float) -> np.ndarray:
+    """K (X + u) in exact rational arithmetic of the stored floats (S, X, u, B): the
+    symmetric skin's energy (B/2) Σ w_i |D_i x|² differentiated by hand."""
+    from fractions import Fraction as Fr
+
+    k = S.size
+    s = [Fr(v) for v in S]
+    h = [s[i + 1] - s[i] for i in range(k - 1)]
+    x = [[Fr(X[i, c]) + Fr(u[i, c]) for c in (0, 1)] for i in range(k)]
+    rows = [(0, {0: -2 / h[0] ** 2}, {0: -2 / h[0] ** 2, 1: 2 / h[0] ** 2}, h[0] / 2)]
+    for i in range(1, k - 1):
+        c = 2 / (h[i - 1] + h[i])
+        st = {i - 1: c / h[i - 1], i: -c * (1 / h[i - 1] + 1 / h[i]), i + 1: c / h[i]}
+        w = h[i - 1] / 2 + (h[i] if i == k - 2 else h[i] / 2)
+        rows.append((i, st, st, w))
+    g = [[Fr(0), Fr(0)] for _ in range(k)]
+    for _, odd, even, w in rows:
+        for comp, st in ((0, odd), (1, even)):
+            D = sum(a * x[j][comp] for j, a in st.items())
+            for j, a in st.items():
+                g[j][comp] += Fr(Bv) * w * D * a
+    return np.array([[float(v) for v in r] for r in g])
+
+
+def test_the_force_on_a_state_does_not_cancel_the_positions_digits() -> None:
+    """A strip-like Γ (h_min = 1e-6 at S = 0, |x| ~ 0.5, B = 1e-12 so B/h³ ~ 1e6):
+    the force from the first differences of u matches the exact rational K(X + u)
+    of the same floats to within its stated floor (force_round_off at the state),
+    while the matrix product K x (the former evaluation) is off by orders of
+    magnitude more."""
+    Bv = 1e-12
+    S = _graded_line(1e-6)
+    k = S.size
+    X = np.column_stack([S, np.full(k, 1.0 / 9.0)])
+    # a bent, stretched skin: x1 = -0.45 S + ..., x2 = W - 0.3 S^2 ... (odd x1)
+    u = np.column_stack([-0.45 * S + 0.2 * S**3, 0.04 - 0.3 * S**2 + 0.1 * S**4])
+    u[0, 0] = 0.0  # the symmetry plane
+    n = 2 * k + 3
+    d1, d2 = np.arange(k) + 3, np.arange(k) + 3 + k
+    st = SkinEnergy(S, Bv).on_state(d1, d2, X, n)
+    z = np.zeros(n)
+    z[d1], z[d2] = u[:, 0], u[:, 1]
+    exact = _exact_force(S, X, u, Bv)
+    new = np.column_stack([st.gradient(z)[d1], st.gradient(z)[d2]])
+    x = X + u
+    old = (st.skin._K @ x.ravel()).reshape(-1, 2)
+    err_new = float(np.linalg.norm(new - exact))
+    err_old = float(np.linalg.norm(old - exact))
+    assert err_new <= st.force_round_off(z)
+    assert err_old > 1e3 * err_new, (err_old, err_new)
+
+
+def test_the_force_on_a_state_and_its_hessian_match_finite_differences() -> None:
+    S = _nodes("p2-graded", 8)
+    k = S.size
+    rng = np.random.default_rng(5)
+    X = np.column_stack([S, np.full(k, 0.2)])
+    n = 2 * k + 2
+    perm = rng.permutation(n)
+    d1, d2 = perm[:k], perm[k : 2 * k]
+    st = SkinEnergy(S, B).on_state(d1, d2, X, n)
+    z = 0.3 * rng.normal(size=n)
+    g, H = st.gradient(z), st.hessian(z).toarray()
+    eps = 1e-6
+    for j in range(n):
+        d = np.zeros(n)
+        d[j] = eps
+        fd = (st.energy(z + d) - st.energy(z - d)) / (2 * eps)
+        np.testing.assert_allclose(fd, g[j], rtol=1e-6, atol=1e-6 * np.abs(g).max())
+        col = (st.gradient(z + d) - st.gradient(z - d)) / (2 * eps)
+        np.testing.assert_allclose(col, H[:, j], rtol=1e-6, atol=1e-6 * np.abs(H).max())
+    # the energy is quadratic: the force is exactly linear, H its constant slope
+    dz = rng.normal(size=n)
+    np.testing.assert_allclose(st.gradient(z + dz) - st.gradient(z), H @ dz,
+                               atol=1e-9 * np.abs(H).max())  # fmt: skip

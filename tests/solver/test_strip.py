@@ -242,21 +242,27 @@ def test_a_branch_without_a_restart_record_says_so():
         strip.resume_strip(first, -1)
 
 
-def test_newton_tolerance_sits_above_the_skin_force_round_off_floor():
-    """On h_min = l_r/40 the skin force K_s x cancels to ~eps |K_s||X| (B/h³ = 40³):
-    Newton stalled there at 5e-9 > 1e-9 (the former fixed tolerance). The tolerance
-    is the fixed one on l_r/10 and above the floor on l_r/40, where the start now
-    converges."""
+def test_the_corrector_reaches_1e_10_on_the_finest_mesh_of_the_ladder():
+    """Issue 24: on h_min = l_r/40 the skin force K_s x, formed as a product, cancelled
+    (l_r/h)³ digits and the correctors stalled at 1.5-2.5e-9. From the first
+    differences of u (:mod:`solver.skin`) Newton at B = 1e-12 on l_r/40 reaches
+    below 1e-10 at the converged horseshoe, where the product K_s x evaluates the
+    residual of the same state more than ten times larger."""
+    from solver.continuation import solve_at
     from solver.scenes.strip import StripParams
     from solver.scenes.strip.horseshoe import bend_into_horseshoe
 
-    coarse = StripParams.of(1e-9, h_min_factor=10.0).problem()
-    fine = StripParams.of(1e-9, h_min_factor=40.0).problem()
-    assert coarse.newton_tol() == coarse.NEWTON_TOL
-    ratio = fine.newton_tol() / coarse.newton_tol()
-    assert ratio > 1.0
+    fine = StripParams.of(1e-12, h_min_factor=40.0).problem()
+    assert fine.newton_tol() == fine.NEWTON_TOL
     w, delta0, act, log = bend_into_horseshoe(fine)
     assert all(step["converged"] for step in log)
-    # the converged state's residual, evaluated in floating point, is below it
-    r = fine.residual(w, delta0, act)
-    assert float(np.linalg.norm(r)) <= fine.newton_tol()
+    c = solve_at(fine, w, delta0, act, tol=1e-10, max_iter=6, stall_factor=None)
+    assert c.converged and c.residual_history[-1] <= 1e-10, c.residual_history
+    r = fine.residual(c.z, delta0, c.active)
+    assert float(np.linalg.norm(r)) <= 1e-10
+    sk = fine.skin
+    z = fine.full_z(c.z)
+    product = sk._P.T @ (sk.skin._K @ sk.positions(z).ravel())
+    r_product = r.copy()
+    r_product[: fine.n_free] += (product - sk.gradient(z))[fine.free]
+    assert float(np.linalg.norm(r_product)) > 10 * float(np.linalg.norm(r))

@@ -143,12 +143,14 @@ class StripProblem:
         """The correctors' residual tolerance: ``NEWTON_TOL``, or twice the
         residual's round-off floor where that is larger.
 
-        The skin force K_s x (K_s the constant skin Hessian, entries ~ B/h³ on
-        elements of size h, x the positions) cancels in floating point to within
-        about eps ‖|K_s| |X|‖₂ (:meth:`SkinOnState.force_round_off`): with
-        h_min = l_r/f, B/h³ = f³ whatever B, so the floor grows as f³ (measured:
-        Newton stalls at 7e-10 ... 5e-9 on h_min = l_r/40, where this estimate is
-        3.6e-9 ... 1.2e-8 for B = 1e-8 ... 1e-12; it is 6e-11 ... 2e-10 on l_r/10).
+        The skin force is evaluated from the first differences of u
+        (:mod:`solver.skin`), so its floor is that of the differences (and of the
+        displacements' own rounding), not eps ‖|K_s| |X|‖₂ of the former product
+        K_s x, which grew as (l_r/h)³ (entries ~ B/h³). Measured at B = 1e-12,
+        h_min = l_r/40 (the converged horseshoe): Newton reaches 5e-12 (the K_s x
+        product gave 2.1e-9 at the same state, where the correctors had stalled at
+        1.5-2.5e-9); the floor estimate :meth:`SkinOnState.force_round_off` at the
+        reference state is far below NEWTON_TOL, so the tolerance is NEWTON_TOL.
         """
         if self._tol is None:
             self._tol = max(self.NEWTON_TOL, 2.0 * self.skin.force_round_off())
