@@ -124,6 +124,7 @@ def run_tpoint_cell(c: dict) -> dict:
     corners = [e for e in br.events if e["kind"] == "corner"]
     return {
         **c,
+        **fold_record(br),
         "unknowns": br.n_unknowns,
         "status": br.status,
         "message": br.message,
@@ -137,6 +138,24 @@ def run_tpoint_cell(c: dict) -> dict:
         "first_reversal_Delta": u.get("first_reversal_Delta"),
         "n_reversals": u.get("n_reversals"),
         "strain_smooth_at_T": u.get("strain_X0_smooth"),
+    }
+
+
+def fold_record(br) -> dict:
+    """The loading fold's search record: located or not (with the bracket and the
+    reason), t_Delta at the fold and the search's stop tolerance on it, the
+    stability index on its two sides; a fold not located gives no fold values
+    (``strip.analyse_branch`` reports it as missing)."""
+    folds = [e for e in br.events if e["kind"] == "fold"]
+    if not folds:
+        return {"fold_located": None}
+    e = folds[0]
+    return {
+        "fold_located": e.get("located"),
+        "fold_detail": e.get("detail"),
+        "t_Delta": e.get("t_Delta"),
+        "t_Delta_tol": e.get("t_Delta_tol"),
+        "index_sides": e.get("index_sides"),
     }
 
 
@@ -253,6 +272,7 @@ def run_cell(c: dict) -> dict:
     fold = strip.analyse_branch(br)["loading_fold"]
     return {
         **c,
+        **fold_record(br),
         "unknowns": br.n_unknowns,
         "status": br.status,
         "message": br.message,

@@ -1367,11 +1367,13 @@ def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol, s_tol=1e-6):
     best: dict[str, Any] = {"point": None, "tl": math.inf}
     why = {"reason": ""}
 
+    values: dict[float, float] = {}
+    states: dict[float, tuple[np.ndarray, float]] = {}
+    side = {"a": 0.0}
+
     def phi(s: float) -> float:
-        if s == 0.0:
-            return p.tlam
-        if s == ds:
-            return q.tlam
+        if s in values:
+            return values[s]
         # predictor: from the last corrected point along its tangent to the plane
         # <p.t, w - p.w> = s
         along = problem.inner(p.tz, last["tz"]) + p.tlam * last["tl"]
@@ -1393,6 +1395,7 @@ def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol, s_tol=1e-6):
             why["reason"] = f"tangent failed at s = {s:.6g}: {exc}"
             raise _Stop from exc
         last.update(z=c.z, lam=c.lam, tz=tz, tl=tl, s=s)
+        states[s] = (c.z, c.lam)
         ends["lo" if tl * p.tlam > 0 else "hi"] = (s, c.lam)
         if abs(tl) < best["tl"]:
             seg = _norm(problem, c.z - p.z, c.lam - p.lam)
@@ -1403,10 +1406,22 @@ def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol, s_tol=1e-6):
             )  # fmt: skip
         if abs(tl) <= stop_tl:
             raise _Stop
+        values[s] = tl
         return tl
 
     try:
-        brentq(phi, 0.0, ds, xtol=s_tol * ds, maxiter=40)
+        # the ends corrected again too (polished): near a fold a point accepted at
+        # the run's tolerance lies off the branch along the near-null direction
+        # by ~ tol/|mu_min|, enough to give its t_lam the wrong sign (measured on
+        # the skinless strip: p.tlam = -1.7e-4 where p polished has +6.5e-5 and
+        # lam 5.8e-8 higher); then the fold is behind p, searched on [-ds, 0]
+        a, b = 0.0, ds
+        if phi(0.0) * phi(ds) > 0:
+            a, b = -ds, 0.0
+            side["a"] = a
+            if phi(a) * phi(b) > 0:
+                raise ValueError("t_lam of one sign at -ds, 0 and ds")
+        brentq(phi, a, b, xtol=s_tol * ds, maxiter=40)
         why["reason"] = "Brent converged in s before |t_lam| met its tolerance"
     except _Stop:
         pass
@@ -1422,7 +1437,9 @@ def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol, s_tol=1e-6):
         return out
     index = getattr(problem, "stability_index", None)
     if callable(index):
-        sides = (int(index(p.z, p.lam, p.active)), int(index(q.z, q.lam, p.active)))
+        # before the fold: p, or the point at -ds when the fold was behind p
+        zb, lb = states.get(side["a"], (p.z, p.lam)) if side["a"] else (p.z, p.lam)
+        sides = (int(index(zb, lb, p.active)), int(index(q.z, q.lam, p.active)))
         out.index_sides = sides
         if min(sides) < 0 or abs(sides[0] - sides[1]) != 1:
             out.reason = (

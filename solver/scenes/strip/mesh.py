@@ -3,6 +3,7 @@ documented coarse mesh of ``--quick`` (lengths in L_s)."""
 
 from __future__ import annotations
 
+from solver.errors import SolverInputError
 from solver.mesh import graded_rect
 
 W_DEFAULT = 1.0 / 9.0
@@ -30,11 +31,15 @@ def strip_mesh(
     h_min_factor: float = 10.0,
     alpha: float = 0.3,
     h_max: float | None = None,
+    h_min: float | None = None,
 ):
     """Mesh of the right half-slab graded toward X = (0, W) with h_min = l_r /
-    h_min_factor, l_r = B^(1/3)."""
-    l_r = B ** (1.0 / 3.0)
-    h_max = max(W / 3.0, l_r / h_min_factor) if h_max is None else h_max
-    return graded_rect(
-        0.5, W, focus=(0.0, W), h_min=l_r / h_min_factor, alpha=alpha, h_max=h_max
-    )
+    h_min_factor, l_r = B^(1/3), or the ``h_min`` given (needed for B = 0: no l_r)."""
+    if h_min is None:
+        if B <= 0:
+            raise SolverInputError(
+                f"strip_mesh: B = {B!r} has no regularization length; give h_min"
+            )
+        h_min = B ** (1.0 / 3.0) / h_min_factor
+    h_max = max(W / 3.0, h_min) if h_max is None else h_max
+    return graded_rect(0.5, W, focus=(0.0, W), h_min=h_min, alpha=alpha, h_max=h_max)

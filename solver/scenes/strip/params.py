@@ -23,7 +23,11 @@ from .mesh import W_DEFAULT, strip_mesh
 from .problem import StripProblem
 
 _STR_OR_NONE = ("linear_solver",)
-_FLOAT_OR_NONE = ("h_max",)
+_FLOAT_OR_NONE = ("h_max", "h_min")
+
+#: the smallest element (L_s) of the skinless strip (B = 0) unless given: no l_r
+#: sets it there (the h_min rung of benchmarks/skinless_strip.py measures it)
+SKINLESS_H_MIN = 1e-5
 
 
 @dataclass(frozen=True)
@@ -33,12 +37,15 @@ class StripParams:
 
     Attributes
     ----------
-    B : skin stiffness (mu0 L_s^3), in (0, 1e-2).
+    B : skin stiffness (mu0 L_s^3), in [0, 1e-2); B = 0 is the skinless strip (no
+        skin term; its mesh needs ``h_min``, default ``SKINLESS_H_MIN``).
     W : slab thickness (L_s); the aspect ratio is 1/W.
     element, kappa : mixed pair and augmentation (:class:`solver.mixed.MixedProblem`).
     h_min_factor, alpha, h_max : mesh rule (:func:`strip_mesh`): h_min = B^(1/3) /
         h_min_factor, grading slope alpha, largest element h_max (None: the rule's
         default, max(W/3, h_min)).
+    h_min : the smallest element (L_s) given directly, instead of from l_r (None:
+        l_r/h_min_factor; for B = 0 ``SKINLESS_H_MIN``).
     theta_end : half angle of Rivlin's bent start (loading path step 1).
     ds, ds_max : first and largest arclength step of the continuation.
     overshoot : the run stops once Delta is below the loading fold by this fraction
@@ -56,6 +63,7 @@ class StripParams:
     h_min_factor: float = 10.0
     alpha: float = 0.3
     h_max: float | None = None
+    h_min: float | None = None
     theta_end: float = 0.45 * math.pi
     ds: float = 0.05
     ds_max: float = 1.0
@@ -64,9 +72,17 @@ class StripParams:
     corners: str = "locate"
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.B) and 0 < self.B < 1e-2):
+        if not (np.isfinite(self.B) and 0 <= self.B < 1e-2):
             raise SolverInputError(
-                f"B: expected a skin stiffness in (0, 1e-2), got {self.B!r}"
+                f"B: expected a skin stiffness in [0, 1e-2) (0: no skin), got "
+                f"{self.B!r}"
+            )
+        if self.h_min is not None and not (
+            np.isfinite(self.h_min) and 0 < self.h_min < self.W
+        ):
+            raise SolverInputError(
+                f"h_min: expected a smallest element in (0, W = {self.W:g}) L_s, got "
+                f"{self.h_min!r}"
             )
 
     @classmethod
@@ -85,12 +101,16 @@ class StripParams:
 
     def mesh(self) -> skfem.MeshTri:
         """The diagram's mesh (:func:`strip_mesh`)."""
+        h_min = self.h_min
+        if h_min is None and self.B == 0:
+            h_min = SKINLESS_H_MIN
         return strip_mesh(
             self.B,
             W=self.W,
             h_min_factor=self.h_min_factor,
             alpha=self.alpha,
             h_max=self.h_max,
+            h_min=h_min,
         )
 
     def problem(self) -> StripProblem:
@@ -104,9 +124,11 @@ class StripParams:
         )
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain scalars for HDF5 attributes (h_max None stored as NaN)."""
+        """Plain scalars for HDF5 attributes (h_max, h_min None stored as NaN)."""
         out = dataclasses.asdict(self)
-        out["h_max"] = math.nan if self.h_max is None else float(self.h_max)
+        for k in _FLOAT_OR_NONE:
+            v = getattr(self, k)
+            out[k] = math.nan if v is None else float(v)
         return out
 
     @classmethod

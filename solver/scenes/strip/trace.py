@@ -385,7 +385,8 @@ def solve(
 
     Parameters
     ----------
-    B : one value or a sequence (mu0 L_s^3), each in (0, 1e-2).
+    B : one value or a sequence (mu0 L_s^3), each in [0, 1e-2) (0: the skinless
+        strip, its mesh from ``h_min``, default ``params.SKINLESS_H_MIN``).
     quick : the coarse mesh of :func:`quick_mesh` (h_min = l_r/1.5) for a fast look.
     element : mixed pair (:mod:`solver.elements`).
     options : passed to :func:`trace_strip` (h_min_factor, alpha, theta_end, ...).
@@ -395,8 +396,8 @@ def solve(
     if not Bs:
         raise SolverInputError("B: give at least one skin stiffness, e.g. 1e-7")
     for b in Bs:
-        if not (np.isfinite(b) and 0 < b < 1e-2):
-            raise SolverInputError(f"B: expected values in (0, 1e-2), got {b!r}")
+        if not (np.isfinite(b) and 0 <= b < 1e-2):
+            raise SolverInputError(f"B: expected values in [0, 1e-2), got {b!r}")
     opts = dict(options)
     if quick:
         for k, v in quick_mesh(float(opts.get("W", W_DEFAULT))).items():

@@ -44,7 +44,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         dest="B",
         type=float,
         action="append",
-        help="skin stiffness B (strip); repeat for a family, e.g. --B 1e-8 --B 1e-9",
+        help="skin stiffness B (strip); repeat for a family, e.g. --B 1e-8 --B 1e-9; "
+        "0: the skinless strip (no skin term, mesh from --h-min)",
+    )
+    parser.add_argument(
+        "--h-min",
+        dest="h_min",
+        type=float,
+        default=None,
+        help="strip: the smallest element (L_s) instead of l_r/10 (default for "
+        "--B 0: 1e-5)",
     )
     parser.add_argument(
         "--element",
@@ -112,8 +121,12 @@ def _params(args: argparse.Namespace) -> list[dict[str, Any]]:
         raise PipelineInputError(f"--B is for the strip scene, not {args.scene!r}")
     if args.ds_max is not None and args.scene != "strip":
         raise PipelineInputError(f"--ds-max is for the strip scene, not {args.scene!r}")
-    if args.B and any(not b > 0 for b in args.B):
-        raise PipelineInputError(f"--B {args.B}: B must be positive, e.g. 1e-9")
+    if args.B and any(not b >= 0 for b in args.B):
+        raise PipelineInputError(f"--B {args.B}: B must be >= 0 (0: no skin)")
+    if args.h_min is not None and (args.scene != "strip" or not args.h_min > 0):
+        raise PipelineInputError(
+            f"--h-min {args.h_min}: the strip's smallest element, > 0 (L_s)"
+        )
     common: dict[str, Any] = {}
     if args.element:
         common["element"] = args.element
@@ -142,6 +155,8 @@ def _params(args: argparse.Namespace) -> list[dict[str, Any]]:
         common["ds_max"] = args.ds_max
     if args.no_restart:
         common["keep_restart"] = False
+    if args.h_min is not None:
+        common["h_min"] = args.h_min
     Bs = args.B or [1e-7]
     if args.experiment is not None:
         from sulcus_lab.compare.mapping import strip_scene_of
@@ -201,7 +216,8 @@ def _run_strip(args: argparse.Namespace, params: dict[str, Any]) -> int:
         "element": params.get("element"),
         "ds_max": params.get("ds_max"),
     }
-    for opt in ("W", "keep_restart"):  # absent: the solver's defaults (W = 1/9)
+    # absent: the solver's defaults (W = 1/9)
+    for opt in ("W", "keep_restart", "h_min"):
         if opt in params:
             options[opt] = params[opt]
     spec = spec_from_args(args)
