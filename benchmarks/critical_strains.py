@@ -159,6 +159,20 @@ def fold_record(br) -> dict:
     }
 
 
+def unverified_to_missing(c: dict) -> dict:
+    """A cell recorded before the fold search checked its fold (no ``t_Delta``):
+    its fold values are kept as ``*_unverified`` and count as missing (such a
+    search could return a point that is not the fold, issue 24); its T point stays.
+    A fold cell without them is run again."""
+    if c.get("fold_strain") is None or "t_Delta" in c:
+        return c
+    out = dict(c)
+    for k in ("fold_strain", "fold_Delta"):
+        out[f"{k}_unverified"] = out.pop(k)
+        out[k] = None
+    return out
+
+
 def _richardson(v: list) -> dict:
     """Observed order, limit and error of a ladder v(h), v(h/2), v(h/4)
     (:func:`solver.extrapolation.three_point_limit`); where the changes do not shrink
@@ -438,9 +452,10 @@ def main(argv: list[str] | None = None) -> int:
     path = args.out / f"{name}.json"
     old = json.loads(path.read_text()) if path.exists() else {}
     done = {
-        key(c): c
+        key(c): unverified_to_missing(c)
         for c in old.get("cells", [])
         if c.get("Delta_T" if c.get("kind") == "tpoint" else "fold_strain")
+        or c.get("fold_strain_unverified")
     }
     commands = old.get("commands", [])
     commands.append(run.command)
@@ -478,7 +493,11 @@ def main(argv: list[str] | None = None) -> int:
 
     def recorded(c: dict) -> bool:
         r = done.get(key(c))
-        return r is not None and (not args.redo or r.get("git_commit") == run.commit)
+        return (
+            r is not None
+            and "t_Delta" in r  # its fold checked (unverified_to_missing)
+            and (not args.redo or r.get("git_commit") == run.commit)
+        )
 
     for c in [c for c in todo if recorded(c)]:
         print("  recorded:", key(c), flush=True)
