@@ -209,12 +209,16 @@ def analysis(cells: list[dict]) -> dict:
         ka = [_get(cells, alpha=a, kappa=k) for k in KAPPAS]
         if all(v is not None for v in ka):
             spreads[a] = max(ka) - min(ka)
-    sk["kappa_spread_by_alpha"] = spreads
+    sk["kappa_ladders"] = [[_get(cells, alpha=a, kappa=k) for k in KAPPAS]
+                           for a in (0.3, 0.15)]  # fmt: skip
+    sk["kappa_spread_by_alpha"] = [spreads.get(a) for a in (0.3, 0.15)]
     sk["kappa_spread"] = spreads[min(spreads)] if spreads else None
     pairs = [(a, _get(cells, alpha=a, kappa=0.0, element="p2b-p1dg"),
               _get(cells, alpha=a)) for a in (0.15, 0.075)]  # fmt: skip
     pairs = [p for p in pairs if p[1] is not None and p[2] is not None]
-    sk["element_by_alpha"] = {a: e - r for a, e, r in pairs}
+    sk["p2b_p1dg_by_alpha"] = [
+        _get(cells, alpha=a, kappa=0.0, element="p2b-p1dg") for a in (0.15, 0.075)
+    ]
     if "alpha_limit" in sk:
         terms = [sk["alpha_error"], sk["kappa_spread"] or 0.0, sk["h_min_error"] or 0.0]
         ed = None
@@ -256,7 +260,7 @@ def analysis(cells: list[dict]) -> dict:
     # the B -> 0 fit of the family, checked against the skinless value
     from solver.scenes.strip import extrapolate_B
 
-    fits = {}
+    fits = []
     for a in (0.3, 0.15):
         rows = [r for r in bf if r["alpha"] == a and r["fold_strain"] is not None]
         ref = _get(cells, alpha=a)
@@ -266,7 +270,8 @@ def analysis(cells: list[dict]) -> dict:
             ex["fit_minus_skinless"] = (
                 None if ex.get("limit") is None or ref is None else ex["limit"] - ref
             )
-            fits[str(a)] = ex
+            ex["alpha"] = a
+            fits.append(ex)
     out["B_fit_vs_skinless"] = fits
     out["biot_strain"] = BIOT
     return out

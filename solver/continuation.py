@@ -1348,6 +1348,11 @@ def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol, s_tol=1e-6):
     now). Each evaluation warm-starts its corrector from the last corrected point
     moved along its own tangent onto the new hyperplane.
 
+    The bracket's ends are corrected again (polished) too, not taken from p and
+    q: near a fold a point accepted at the run's tolerance lies off the branch
+    along the near-null direction, enough to give its t_lam the wrong sign; where
+    polished p has q's sign the fold is behind p and is searched on [-ds, 0].
+
     The fold is the evaluated point of smallest |t_lam|, and it is reported
     (``point``) only when that |t_lam| is within the stop tolerance: a search
     that ends otherwise (a corrector or tangent fails, the active set changes,

@@ -43,6 +43,8 @@ _PALETTE = ("#c99a00", "#ee7d00", "#e4521b", "#d0306a", "#b0209e", "#7a1fc2")
 def colour(B: float) -> str:
     """The colour of skin stiffness B: the nearest of six steps from yellow-orange
     (B = 1e-7) to magenta (B = 1e-12)."""
+    if not B > 0:
+        return "k"  # the skinless strip (B = 0)
     k = int(np.clip(round(-math.log10(B)) - 7, 0, len(_PALETTE) - 1))
     return _PALETTE[k]
 
@@ -177,7 +179,9 @@ def draw_inset(ax, prob, w: np.ndarray, B: float, title: str) -> None:
     top = prob.mp.positions(z, "upper")  # ordered by X1: [0] is X = 0
     on_plane = top[np.abs(top[:, 0]) < 1e-9 * max(1.0, abs(top[0, 1]))]
     depth = float(np.ptp(on_plane[:, 1])) if on_plane.shape[0] > 1 else 0.0
-    half = max(6.0 * B ** (1.0 / 3.0), 1.5 * depth)
+    # the skinless strip (B = 0) has no l_r: its window is W/20 at least
+    l_r = B ** (1.0 / 3.0) if B > 0 else float(np.ptp(top[:, 1])) / 120.0
+    half = max(6.0 * l_r, 1.5 * depth, 1e-12)
     cx, cy = 0.0, float(top[0, 1] + 0.5 * depth)
     x, tri, e = pic["x"], pic["tri"], pic["energy_density"]
     cen = x[tri].mean(axis=1)
@@ -229,10 +233,15 @@ def draw_strains(ax, summary: dict[str, Any]) -> None:
         ("unloading_strain_X0_smooth", "s-", "at X = 0 (smooth branch), unloading"),
         ("unloading_max_strain_free", "^-", "max outside contact, unloading corner"),
     )
-    for key, fmt, label in series:
+    pos = B > 0  # B = 0 (the skinless strip) cannot sit on the log axis: a line
+    for (key, fmt, label), col in zip(series, ("C0", "C1", "C2"), strict=True):
         y = np.asarray(summary.get(key, [np.nan] * B.size), float)
-        o = np.argsort(B)
-        ax.plot(B[o], y[o], fmt, label=label, ms=4)
+        o = np.argsort(B[pos])
+        ax.plot(B[pos][o], y[pos][o], fmt, label=label, ms=4, color=col)
+        for y0 in y[~pos]:
+            if np.isfinite(y0):
+                ax.axhline(y0, color=col, lw=1.2, alpha=0.6,
+                           label=f"skinless B = 0: {y0:.5f}")  # fmt: skip
     ax.axhline(BIOT, ls="--", color="k", lw=0.8, label="Biot 0.456")
     ax.axhline(T_POINT, ls="--", color="grey", lw=0.8, label="T point 0.354")
     limits = (("biot_limit", "k"), ("t_point_limit", "grey"),

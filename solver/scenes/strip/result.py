@@ -91,12 +91,30 @@ class StripResult:
         dT = [a["unloading"]["Delta"] if a["unloading"] else math.nan for a in an]
         # fit the asymptotic range only: for B >= 1e-8 the unloading corner starts
         # on several nodes at once and the strains are far from the trend
-        biot = extrapolate_B(Bs, lf, B_max=FIT_B_MAX)
-        tpt = extrapolate_B(Bs, uf, B_max=FIT_B_MAX)
+        # the fits B -> 0 over the skins B > 0; a skinless diagram (B = 0) is the
+        # limit itself, set beside each fit (``skinless``, ``fit_minus_skinless``)
+        pos = [i for i, b in enumerate(Bs) if b > 0]
+        zero = [i for i, b in enumerate(Bs) if b == 0]
+
+        def fit(vals):
+            ex = extrapolate_B([Bs[i] for i in pos], [vals[i] for i in pos],
+                               B_max=FIT_B_MAX)  # fmt: skip
+            if zero:
+                v0 = vals[zero[0]]
+                ex["skinless"] = None if v0 != v0 else v0
+                ex["fit_minus_skinless"] = (
+                    None
+                    if ex.get("limit") is None or ex["skinless"] is None
+                    else ex["limit"] - ex["skinless"]
+                )
+            return ex
+
+        biot = fit(lf)
+        tpt = fit(uf)
         # the T point read as the paper's middle curve: the smooth branch's strain
         # at X = 0 at Delta_T, and Delta_T itself (largest Delta after the turn)
-        t_smooth = extrapolate_B(Bs, us, B_max=FIT_B_MAX)
-        t_delta = extrapolate_B(Bs, dT, B_max=FIT_B_MAX)
+        t_smooth = fit(us)
+        t_delta = fit(dT)
         for rec, target in (
             (biot, BIOT_STRAIN),
             (tpt, T_POINT_STRAIN),

@@ -1,0 +1,39 @@
+"""The fold strains the results doc reports are folds (issue 24): every fold value
+in the critical-strain records (``benchmarks/results/critical_strains.json``,
+``skinless_strip.json``) carries the fold search's t_Delta and stop tolerance, with
+|t_Delta| within it, and the stability index one apart on its two sides. A cell
+recorded before the search checked its fold holds its value as
+``fold_strain_unverified`` (not reported)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+RECORDS = ("critical_strains.json", "skinless_strip.json")
+
+
+def _fold_cells(name: str) -> list[dict]:
+    path = RESULTS / name
+    if not path.exists():
+        pytest.fail(f"{path} is missing: run the benchmark that writes it")
+    cells = json.loads(path.read_text())["cells"]
+    return [c for c in cells if c.get("fold_strain") is not None]
+
+
+@pytest.mark.parametrize("name", RECORDS)
+def test_every_recorded_fold_meets_its_stop_tolerance(name: str) -> None:
+    cells = _fold_cells(name)
+    assert cells, f"{name}: no fold value recorded"
+    for c in cells:
+        where = f"{name}: {c.get('command')} cell {c}"
+        assert c.get("fold_located") is True, where
+        t, tol = c.get("t_Delta"), c.get("t_Delta_tol")
+        assert t is not None and tol is not None, where
+        assert abs(t) <= tol, f"|t_Delta| = {abs(t):.3g} > {tol:.3g}: {where}"
+        sides = c.get("index_sides")
+        assert sides is not None and min(sides) >= 0, where
+        assert abs(sides[1] - sides[0]) == 1, where
