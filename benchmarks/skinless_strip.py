@@ -199,6 +199,8 @@ def analysis(cells: list[dict]) -> dict:
     for what in ("fold_Delta", "Delta_over_W", "ell_star", "ell_star_over_W",
                  "R_inner_over_W", "surface_strain_at_ell"):  # fmt: skip
         sk[f"{what}_ladder"] = [_get(cells, what, alpha=a) for a in ALPHAS]
+    sk["W_over_ell_ladder"] = [None if v is None else 1.0 / v
+                               for v in sk["ell_star_over_W_ladder"]]  # fmt: skip
     sk["index_sides"] = [_get(cells, "index_sides", alpha=a) for a in ALPHAS]
     hs = [_get(cells, h_min=h) for h in H_LADDER]
     sk["h_min_ladder"] = hs
@@ -243,6 +245,8 @@ def analysis(cells: list[dict]) -> dict:
                **{f"alpha_{k}": x for k, x in _richardson(v).items()}}  # fmt: skip
         for what in ("Delta_over_W", "ell_star_over_W", "R_inner_over_W"):
             row[what] = [_get(cells, what, aspect=r, alpha=a) for a in ALPHAS]
+        row["W_over_ell"] = [None if v is None else 1.0 / v
+                             for v in row["ell_star_over_W"]]  # fmt: skip
         fam.append(row)
     out["aspect_family"] = fam
     bf = []
