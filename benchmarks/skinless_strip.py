@@ -78,7 +78,8 @@ def cells_of(group: str) -> list[dict]:
     if group == "alpha":
         return [_cell(alpha=a) for a in ALPHAS]
     if group == "aspect":
-        return [_cell(aspect=r, alpha=a) for r in ASPECTS if r != 9.0 for a in ALPHAS]
+        # coarse gradings first: a study cut short has every ratio on them
+        return [_cell(aspect=r, alpha=a) for a in ALPHAS for r in ASPECTS if r != 9.0]
     if group == "hmin":
         return [_cell(h_min=h) for h in H_LADDER if h != H_MIN]
     if group == "kappa":

@@ -1345,8 +1345,11 @@ def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol, s_tol=1e-6):
     between evaluations at one s with residuals at the floor, slopes dt_lam/ds
     ~ 70, so s is known to ~1e-7); a tighter stop only feeds Brent noise (15-26
     evaluations a fold with s_tol = 1e-8 and the absolute fold_tol alone, 5-7
-    now). Each evaluation warm-starts its corrector from the last corrected point
-    moved along its own tangent onto the new hyperplane.
+    now). Each evaluation starts its corrector on the chord between the nearest
+    known states on either side of its s (p, q, the corrected points; a tangent
+    predictor from a point near the fold can overshoot: measured, a corrector that
+    diverged to lam = -4e28 on a sharp turn before a corner), within a divergence
+    bound; the step's ends are p and q at q's own arclength along p's tangent.
 
     The bracket's ends are corrected again (polished) too, not taken from p and
     q: near a fold a point accepted at the run's tolerance lies off the branch
@@ -1365,7 +1368,12 @@ def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol, s_tol=1e-6):
     from scipy.optimize import brentq
 
     stop_tl = max(fold_tol, FOLD_REL * max(abs(p.tlam), abs(q.tlam)))
-    last = {"z": p.z, "lam": p.lam, "tz": p.tz, "tl": p.tlam, "s": 0.0}
+    # q's own arclength along p's tangent (its plane; the caller's s may be the
+    # chord): the search's ends are p and q exactly
+    s_q = problem.inner(p.tz, q.z - p.z) + p.tlam * (q.lam - p.lam)
+    if s_q > 0:
+        ds = float(s_q)
+    known: dict[float, tuple[np.ndarray, float]] = {0.0: (p.z, p.lam), ds: (q.z, q.lam)}
     # the bracket's ends: (s, lam) of the last points with p's sign of t_lam and
     # with q's; the best point (smallest |t_lam|)
     ends = {"lo": (0.0, p.lam), "hi": (ds, q.lam)}
@@ -1376,18 +1384,29 @@ def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol, s_tol=1e-6):
     states: dict[float, tuple[np.ndarray, float]] = {}
     side = {"a": 0.0}
 
+    def guess(s: float) -> tuple[np.ndarray, float]:
+        """The corrector's start on the plane at s: the chord between the nearest
+        known states on either side (p, q and the corrected points), else p's
+        tangent line (exactly on the plane)."""
+        lo = [t for t in known if t <= s]
+        hi = [t for t in known if t >= s]
+        if lo and hi:
+            a, b = max(lo), min(hi)
+            if a == b:
+                return known[a]
+            f = (s - a) / (b - a)
+            (za, la), (zb, lb) = known[a], known[b]
+            return za + f * (zb - za), la + f * (lb - la)
+        return p.z + s * p.tz, p.lam + s * p.tlam
+
     def phi(s: float) -> float:
         if s in values:
             return values[s]
-        # predictor: from the last corrected point along its tangent to the plane
-        # <p.t, w - p.w> = s
-        along = problem.inner(p.tz, last["tz"]) + p.tlam * last["tl"]
-        step = (s - last["s"]) / along if abs(along) > 1e-3 else (s - last["s"])
-        c = correct(problem, last["z"] + step * last["tz"],
-                    last["lam"] + step * last["tl"], p.active, anchor=(p.z, p.lam),
+        z0, l0 = guess(s)
+        c = correct(problem, z0, l0, p.active, anchor=(p.z, p.lam),
                     normal=(p.tz, p.tlam), sigma=s, tol=tol, max_iter=max_iter,
-                    ctol=ctol, nudge=False, chord=True,
-                    polish=POLISH_ITER)  # fmt: skip
+                    ctol=ctol, nudge=False, chord=True, polish=POLISH_ITER,
+                    bound=10.0 * (ds + abs(s)))  # fmt: skip
         if not c.converged:
             why["reason"] = f"corrector failed at s = {s:.6g}: {c.message}"
             raise _Stop
@@ -1399,8 +1418,7 @@ def _locate_fold(problem, p, q, ds, tol, max_iter, ctol, fold_tol, s_tol=1e-6):
         except (StepFailure, np.linalg.LinAlgError) as exc:
             why["reason"] = f"tangent failed at s = {s:.6g}: {exc}"
             raise _Stop from exc
-        last.update(z=c.z, lam=c.lam, tz=tz, tl=tl, s=s)
-        states[s] = (c.z, c.lam)
+        states[s] = known[s] = (c.z, c.lam)
         ends["lo" if tl * p.tlam > 0 else "hi"] = (s, c.lam)
         if abs(tl) < best["tl"]:
             seg = _norm(problem, c.z - p.z, c.lam - p.lam)
