@@ -295,15 +295,22 @@ def _chart(record: dict, path: Path) -> None:
     an = record["analysis"]
     sk = an["skinless"]
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
+    coarse = {r["B"]: r["fold_strain"] for r in an["B_family"] if r["alpha"] == 0.3}
     for a, mk in ((0.3, "o-"), (0.15, "s-")):
         rows = [r for r in an["B_family"] if r["alpha"] == a and r["fold_strain"]]
         if rows:
-            a1.semilogx([r["B"] for r in rows], [r["fold_strain"] for r in rows], mk,
-                        label=f"skin family, alpha = {a:g} (l_r/10)")  # fmt: skip
+            # error bars on the finer grading: its change from the coarser one
+            err = [abs(r["fold_strain"] - coarse[r["B"]]) if a == 0.15
+                   and coarse.get(r["B"]) else 0.0 for r in rows]  # fmt: skip
+            lab = f"skin family, alpha = {a:g} (h_min = l_r/10)"
+            a1.errorbar([r["B"] for r in rows], [r["fold_strain"] for r in rows],
+                        yerr=err, fmt=mk, capsize=3, label=lab)  # fmt: skip
+            a1.set_xscale("log")
     if sk.get("alpha_limit") is not None:
         lim, err = sk["alpha_limit"], sk.get("error_budget") or 0.0
         a1.axhspan(lim - err, lim + err, color="C2", alpha=0.3)
-        a1.axhline(lim, color="C2", label=f"skinless B = 0: {lim:.5f} +- {err:.1e}")
+        lab = f"skinless B = 0: {lim:.6f} ± {err:.1e} (alpha -> 0)"
+        a1.axhline(lim, color="C2", label=lab)
     a1.axhline(BIOT, color="grey", ls="--", label=f"Biot {BIOT:.4f}")
     a1.set_xlabel("skin stiffness B (mu0 L_s^3)")
     a1.set_ylabel("strain at X = 0 at the loading fold")
