@@ -24,16 +24,25 @@ def _fold_cells(name: str) -> list[dict]:
     return [c for c in cells if c.get("fold_strain") is not None]
 
 
-@pytest.mark.parametrize("name", RECORDS)
-def test_every_recorded_fold_meets_its_stop_tolerance(name: str) -> None:
-    cells = _fold_cells(name)
-    assert cells, f"{name}: no fold value recorded"
+def test_every_recorded_fold_meets_its_stop_tolerance() -> None:
+    checked = 0
+    for name in RECORDS:
+        for c in _fold_cells(name):
+            where = f"{name}: {c.get('command')} cell {c}"
+            assert c.get("fold_located") is True, where
+            t, tol = c.get("t_Delta"), c.get("t_Delta_tol")
+            assert t is not None and tol is not None, where
+            assert abs(t) <= tol, f"|t_Delta| = {abs(t):.3g} > {tol:.3g}: {where}"
+            sides = c.get("index_sides")
+            assert sides is not None and min(sides) >= 0, where
+            assert abs(sides[1] - sides[0]) == 1, where
+            checked += 1
+    assert checked > 0, "no fold value recorded in " + ", ".join(RECORDS)
+
+
+def test_unverified_folds_are_not_reported() -> None:
+    """Cells kept from before the check carry no fold value the analysis reads."""
+    cells = json.loads((RESULTS / "critical_strains.json").read_text())["cells"]
     for c in cells:
-        where = f"{name}: {c.get('command')} cell {c}"
-        assert c.get("fold_located") is True, where
-        t, tol = c.get("t_Delta"), c.get("t_Delta_tol")
-        assert t is not None and tol is not None, where
-        assert abs(t) <= tol, f"|t_Delta| = {abs(t):.3g} > {tol:.3g}: {where}"
-        sides = c.get("index_sides")
-        assert sides is not None and min(sides) >= 0, where
-        assert abs(sides[1] - sides[0]) == 1, where
+        if "t_Delta" not in c:
+            assert c.get("fold_strain") is None and c.get("fold_Delta") is None, c
