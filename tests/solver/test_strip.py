@@ -176,7 +176,7 @@ def test_extrapolation_falls_back_to_a_plateau_when_the_data_show_no_order():
     assert len(fit["residuals"]) == 5  # of the rejected power law, for the chart
 
 
-@pytest.mark.parametrize("bad", [0.0, -1e-9, float("nan"), 1.0], ids=str)
+@pytest.mark.parametrize("bad", [-1e-9, float("nan"), 1.0], ids=str)
 def test_solve_rejects_bad_B(bad):
     with pytest.raises(SolverInputError, match="B"):
         strip.solve(B=bad)
@@ -227,8 +227,11 @@ def test_scene_parameters_round_trip_and_older_records_take_defaults():
     assert strip.StripParams.of(p, alpha=0.4) == strip.StripParams(
         B=1e-8, h_min_factor=4.0, h_max=0.02, ds_max=0.1, alpha=0.4
     )
-    with pytest.raises(SolverInputError, match="h_min"):
-        strip.StripParams.of(1e-7, h_min=0.1)
+    with pytest.raises(SolverInputError, match="h_minimum: not a strip scene"):
+        strip.StripParams.of(1e-7, h_minimum=0.1)
+    # h_min (the smallest element in L_s, B = 0's mesh) is a parameter, stored
+    r = strip.StripParams.of(0.0, h_min=2e-5)
+    assert strip.StripParams.from_dict(r.to_dict()) == r
     with pytest.raises(SolverInputError, match="B"):
         strip.StripParams.from_dict({"W": W})
     with pytest.raises(SolverInputError, match="B"):
