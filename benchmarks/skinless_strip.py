@@ -233,9 +233,14 @@ def analysis(cells: list[dict]) -> dict:
         sk["element_spurious"] = bool(spurious)
         if ed is not None and not spurious:
             terms.append(abs(ed))
+        # a term not measured (yet) is None, not 0: the budget is that of the
+        # measured terms
         e_term = None if ed is None or spurious else abs(ed)
-        sk["budget_terms"] = {"alpha": terms[0], "kappa": terms[1],
-                              "h_min": terms[2], "element": e_term}  # fmt: skip
+        kap, hmin = sk["kappa_spread"], sk["h_min_error"]
+        sk["budget_terms"] = {"alpha": terms[0], "kappa": kap, "h_min": hmin,
+                              "element": e_term}  # fmt: skip
+        sk["budget_unmeasured"] = [k for k, v in sk["budget_terms"].items()
+                                   if v is None]  # fmt: skip
         sk["error_budget"] = math.sqrt(sum(t * t for t in terms))
         sk["difference_from_biot"] = sk["alpha_limit"] - BIOT
     out["skinless"] = sk
