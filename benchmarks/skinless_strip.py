@@ -205,8 +205,12 @@ def analysis(cells: list[dict]) -> dict:
     sk["index_sides"] = [_get(cells, "index_sides", alpha=a) for a in ALPHAS]
     hs = [_get(cells, h_min=h) for h in H_LADDER]
     sk["h_min_ladder"] = hs
-    hk = [v for v in hs if v is not None]
-    sk["h_min_error"] = (max(hk) - min(hk)) if len(hk) > 1 else None
+    # the study's value is at H_MIN: its error is the change to the finer rung
+    i = H_LADDER.index(H_MIN)
+    finer = hs[i + 1] if i + 1 < len(hs) else None
+    sk["h_min_error"] = (
+        abs(finer - hs[i]) if finer is not None and hs[i] is not None else None
+    )
     spreads = {}
     for a in (0.3, 0.15):
         ka = [_get(cells, alpha=a, kappa=k) for k in KAPPAS]
