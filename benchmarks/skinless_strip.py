@@ -35,7 +35,7 @@ Groups (run in this order; a study cut short keeps what finished):
 
 The budget of the skinless fold strain (W = 1/9): the alpha Richardson error, the
 kappa spread on the finest grading where it was measured, the h_min ladder's
-largest change, and the element difference on the finest grading where both pairs
+change from the default 1e-5 to 2.5e-6, and the element difference on the finest grading where both pairs
 ran (excluded, and reported, when it is more than 10 times the other terms: a
 spurious discrete instability of the unaugmented pair). ``--max-wall-s`` starts no
 new cell after that many seconds; a re-run skips recorded cells (``--redo``: again
