@@ -35,11 +35,11 @@ Groups (run in this order; a study cut short keeps what finished):
 
 The budget of the skinless fold strain (W = 1/9): the alpha Richardson error, the
 kappa spread on the finest grading where it was measured, the h_min ladder's
-change from the default 1e-5 to 2.5e-6, and the element difference on the finest grading where both pairs
-ran (excluded, and reported, when it is more than 10 times the other terms: a
-spurious discrete instability of the unaugmented pair). ``--max-wall-s`` starts no
-new cell after that many seconds; a re-run skips recorded cells (``--redo``: again
-those recorded by another commit).
+change from the default 1e-5 to 2.5e-6, and the element difference on the finest
+grading where both pairs ran (excluded, and reported, when it is more than 10
+times the other terms: a spurious discrete instability of the unaugmented pair).
+``--max-wall-s`` starts no new cell after that many seconds; a re-run skips
+recorded cells (``--redo``: again those recorded by another commit).
 """
 
 from __future__ import annotations
@@ -243,8 +243,9 @@ def analysis(cells: list[dict]) -> dict:
         kap, hmin = sk["kappa_spread"], sk["h_min_error"]
         sk["budget_terms"] = {"alpha": terms[0], "kappa": kap, "h_min": hmin,
                               "element": e_term}  # fmt: skip
-        sk["budget_unmeasured"] = [k for k, v in sk["budget_terms"].items()
-                                   if v is None]  # fmt: skip
+        sk["budget_unmeasured"] = (
+            ", ".join(k for k, v in sk["budget_terms"].items() if v is None) or "none"
+        )
         sk["error_budget"] = math.sqrt(sum(t * t for t in terms))
         sk["difference_from_biot"] = sk["alpha_limit"] - BIOT
     out["skinless"] = sk
