@@ -124,6 +124,7 @@ def run_tpoint_cell(c: dict) -> dict:
     corners = [e for e in br.events if e["kind"] == "corner"]
     return {
         **c,
+        **fold_record(br),
         "unknowns": br.n_unknowns,
         "status": br.status,
         "message": br.message,
@@ -138,6 +139,38 @@ def run_tpoint_cell(c: dict) -> dict:
         "n_reversals": u.get("n_reversals"),
         "strain_smooth_at_T": u.get("strain_X0_smooth"),
     }
+
+
+def fold_record(br) -> dict:
+    """The loading fold's search record: located or not (with the bracket and the
+    reason), t_Delta at the fold and the search's stop tolerance on it, the
+    stability index on its two sides; a fold not located gives no fold values
+    (``strip.analyse_branch`` reports it as missing)."""
+    folds = [e for e in br.events if e["kind"] == "fold"]
+    if not folds:
+        return {"fold_located": None}
+    e = folds[0]
+    return {
+        "fold_located": e.get("located"),
+        "fold_detail": e.get("detail"),
+        "t_Delta": e.get("t_Delta"),
+        "t_Delta_tol": e.get("t_Delta_tol"),
+        "index_sides": e.get("index_sides"),
+    }
+
+
+def unverified_to_missing(c: dict) -> dict:
+    """A cell recorded before the fold search checked its fold (no ``t_Delta``):
+    its fold values are kept as ``*_unverified`` and count as missing (such a
+    search could return a point that is not the fold, issue 24); its T point stays.
+    A fold cell without them is run again."""
+    if c.get("fold_strain") is None or "t_Delta" in c:
+        return c
+    out = dict(c)
+    for k in ("fold_strain", "fold_Delta"):
+        out[f"{k}_unverified"] = out.pop(k)
+        out[k] = None
+    return out
 
 
 def _richardson(v: list) -> dict:
@@ -253,6 +286,7 @@ def run_cell(c: dict) -> dict:
     fold = strip.analyse_branch(br)["loading_fold"]
     return {
         **c,
+        **fold_record(br),
         "unknowns": br.n_unknowns,
         "status": br.status,
         "message": br.message,
@@ -418,9 +452,10 @@ def main(argv: list[str] | None = None) -> int:
     path = args.out / f"{name}.json"
     old = json.loads(path.read_text()) if path.exists() else {}
     done = {
-        key(c): c
+        key(c): unverified_to_missing(c)
         for c in old.get("cells", [])
         if c.get("Delta_T" if c.get("kind") == "tpoint" else "fold_strain")
+        or c.get("fold_strain_unverified")
     }
     commands = old.get("commands", [])
     commands.append(run.command)
@@ -458,7 +493,11 @@ def main(argv: list[str] | None = None) -> int:
 
     def recorded(c: dict) -> bool:
         r = done.get(key(c))
-        return r is not None and (not args.redo or r.get("git_commit") == run.commit)
+        return (
+            r is not None
+            and "t_Delta" in r  # its fold checked (unverified_to_missing)
+            and (not args.redo or r.get("git_commit") == run.commit)
+        )
 
     for c in [c for c in todo if recorded(c)]:
         print("  recorded:", key(c), flush=True)

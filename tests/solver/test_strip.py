@@ -176,7 +176,7 @@ def test_extrapolation_falls_back_to_a_plateau_when_the_data_show_no_order():
     assert len(fit["residuals"]) == 5  # of the rejected power law, for the chart
 
 
-@pytest.mark.parametrize("bad", [0.0, -1e-9, float("nan"), 1.0], ids=str)
+@pytest.mark.parametrize("bad", [-1e-9, float("nan"), 1.0], ids=str)
 def test_solve_rejects_bad_B(bad):
     with pytest.raises(SolverInputError, match="B"):
         strip.solve(B=bad)
@@ -227,8 +227,11 @@ def test_scene_parameters_round_trip_and_older_records_take_defaults():
     assert strip.StripParams.of(p, alpha=0.4) == strip.StripParams(
         B=1e-8, h_min_factor=4.0, h_max=0.02, ds_max=0.1, alpha=0.4
     )
-    with pytest.raises(SolverInputError, match="h_min"):
-        strip.StripParams.of(1e-7, h_min=0.1)
+    with pytest.raises(SolverInputError, match="h_minimum: not a strip scene"):
+        strip.StripParams.of(1e-7, h_minimum=0.1)
+    # h_min (the smallest element in L_s, B = 0's mesh) is a parameter, stored
+    r = strip.StripParams.of(0.0, h_min=2e-5)
+    assert strip.StripParams.from_dict(r.to_dict()) == r
     with pytest.raises(SolverInputError, match="B"):
         strip.StripParams.from_dict({"W": W})
     with pytest.raises(SolverInputError, match="B"):
@@ -242,21 +245,27 @@ def test_a_branch_without_a_restart_record_says_so():
         strip.resume_strip(first, -1)
 
 
-def test_newton_tolerance_sits_above_the_skin_force_round_off_floor():
-    """On h_min = l_r/40 the skin force K_s x cancels to ~eps |K_s||X| (B/h³ = 40³):
-    Newton stalled there at 5e-9 > 1e-9 (the former fixed tolerance). The tolerance
-    is the fixed one on l_r/10 and above the floor on l_r/40, where the start now
-    converges."""
+def test_the_corrector_reaches_1e_10_on_the_finest_mesh_of_the_ladder():
+    """Issue 24: on h_min = l_r/40 the skin force K_s x, formed as a product, cancelled
+    (l_r/h)³ digits and the correctors stalled at 1.5-2.5e-9. From the first
+    differences of u (:mod:`solver.skin`) Newton at B = 1e-12 on l_r/40 reaches
+    below 1e-10 at the converged horseshoe, where the product K_s x evaluates the
+    residual of the same state more than ten times larger."""
+    from solver.continuation import solve_at
     from solver.scenes.strip import StripParams
     from solver.scenes.strip.horseshoe import bend_into_horseshoe
 
-    coarse = StripParams.of(1e-9, h_min_factor=10.0).problem()
-    fine = StripParams.of(1e-9, h_min_factor=40.0).problem()
-    assert coarse.newton_tol() == coarse.NEWTON_TOL
-    ratio = fine.newton_tol() / coarse.newton_tol()
-    assert ratio > 1.0
+    fine = StripParams.of(1e-12, h_min_factor=40.0).problem()
+    assert fine.newton_tol() == fine.NEWTON_TOL
     w, delta0, act, log = bend_into_horseshoe(fine)
     assert all(step["converged"] for step in log)
-    # the converged state's residual, evaluated in floating point, is below it
-    r = fine.residual(w, delta0, act)
-    assert float(np.linalg.norm(r)) <= fine.newton_tol()
+    c = solve_at(fine, w, delta0, act, tol=1e-10, max_iter=6, stall_factor=None)
+    assert c.converged and c.residual_history[-1] <= 1e-10, c.residual_history
+    r = fine.residual(c.z, delta0, c.active)
+    assert float(np.linalg.norm(r)) <= 1e-10
+    sk = fine.skin
+    z = fine.full_z(c.z)
+    product = sk._P.T @ (sk.skin._K @ sk.positions(z).ravel())
+    r_product = r.copy()
+    r_product[: fine.n_free] += (product - sk.gradient(z))[fine.free]
+    assert float(np.linalg.norm(r_product)) > 10 * float(np.linalg.norm(r))

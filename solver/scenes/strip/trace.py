@@ -202,6 +202,12 @@ class _StopRule:
             self.fold = p.lam
             if self.stop_at_fold:
                 return "loading fold reached"
+        if self.fold is None and self.prev_tl is not None and self.prev_tl < 0 < p.tlam:
+            # dDelta/ds turned without a located fold point ("fold not located"):
+            # the stop rule goes on from here, the analysis reports no fold
+            self.fold = p.lam
+            if self.stop_at_fold:
+                return "loading fold passed, not located"
         if (
             self.fold is not None
             and self.unload is None
@@ -243,6 +249,19 @@ def _finish(
             "point_index": e.point_index,
             "detail": e.detail,
             "reverses": e.reverses,
+            **(
+                {
+                    "located": e.located,
+                    "t_Delta": e.t_lam,
+                    "t_Delta_tol": e.t_lam_tol,
+                    "bracket_Delta": None if e.bracket is None else list(e.bracket),
+                    "index_sides": None
+                    if e.index_sides is None
+                    else list(e.index_sides),
+                }
+                if e.kind == "fold"
+                else {}
+            ),
         }
         for e in res.events
     ]
@@ -366,7 +385,8 @@ def solve(
 
     Parameters
     ----------
-    B : one value or a sequence (mu0 L_s^3), each in (0, 1e-2).
+    B : one value or a sequence (mu0 L_s^3), each in [0, 1e-2) (0: the skinless
+        strip, its mesh from ``h_min``, default ``params.SKINLESS_H_MIN``).
     quick : the coarse mesh of :func:`quick_mesh` (h_min = l_r/1.5) for a fast look.
     element : mixed pair (:mod:`solver.elements`).
     options : passed to :func:`trace_strip` (h_min_factor, alpha, theta_end, ...).
@@ -376,8 +396,8 @@ def solve(
     if not Bs:
         raise SolverInputError("B: give at least one skin stiffness, e.g. 1e-7")
     for b in Bs:
-        if not (np.isfinite(b) and 0 < b < 1e-2):
-            raise SolverInputError(f"B: expected values in (0, 1e-2), got {b!r}")
+        if not (np.isfinite(b) and 0 <= b < 1e-2):
+            raise SolverInputError(f"B: expected values in [0, 1e-2), got {b!r}")
     opts = dict(options)
     if quick:
         for k, v in quick_mesh(float(opts.get("W", W_DEFAULT))).items():
