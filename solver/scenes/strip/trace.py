@@ -177,10 +177,12 @@ def _recorder(
 
 @dataclass
 class _StopRule:
-    """When a run ends (checked after every point): the wall-time cap; the loading
-    fold with ``stop_at_fold``; or, once the unloading event (dDelta/ds turning from
-    + to - after the loading fold) has been passed, Delta below the loading fold by
-    ``overshoot`` times the hysteresis width; with ``stop_past_unloading``, Delta
+    """When a run ends (checked after every point): the wall-time cap (not at the
+    run's first point, its start, so that every run, a resumed one too, adds at
+    least one point and re-runs of a capped job finish however slow its set-up);
+    the loading fold with ``stop_at_fold``; or, once the unloading event (dDelta/ds
+    turning from + to - after the loading fold) has been passed, Delta below the
+    loading fold by ``overshoot`` times the hysteresis width; with ``stop_past_unloading``, Delta
     that far below the largest Delta since the unloading event. ``fold``,
     ``unload`` and ``prev_tl`` (the last t_Delta) carry over from a resumed
     branch."""
@@ -194,9 +196,11 @@ class _StopRule:
     unload: float | None = None
     prev_tl: float | None = None
     top: float = -math.inf
+    n_points: int = 0
 
     def __call__(self, p: ContinuationPoint) -> str | None:
-        if time.perf_counter() - self.t0 > self.max_wall_s:
+        self.n_points += 1
+        if self.n_points > 1 and time.perf_counter() - self.t0 > self.max_wall_s:
             return f"max_wall_s={self.max_wall_s:g} reached at Delta={p.lam:.6g}"
         if self.fold is None and p.label == "fold":
             self.fold = p.lam
