@@ -28,7 +28,11 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from sulcus_lab.io.output_path import check_replaceable, write_marker
 from sulcus_lab.pipeline.report import Report
+
+#: The marker kind of a demo's output folder (the only kind ``demo`` replaces).
+DEMO_KIND = "demo"
 
 #: Fig. 4's experiment, and the second example
 SAMPLE = "sample-b"
@@ -66,7 +70,11 @@ def run_demo(
         say = logger("demo").info
     t_start = time.perf_counter()
     out = Path(out)
+    # the demo writes several folders into ``out`` and replaces its own copies of
+    # the samples: only into a new or empty folder or a previous demo's
+    check_replaceable(out, option="--out", kind=DEMO_KIND)
     out.mkdir(parents=True, exist_ok=True)
+    write_marker(out, kind=DEMO_KIND)
     report = Report(
         "sulcus-lab demo",
         out,
