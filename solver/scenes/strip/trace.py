@@ -182,8 +182,9 @@ class _StopRule:
     least one point and re-runs of a capped job finish however slow its set-up);
     the loading fold with ``stop_at_fold``; or, once the unloading event (dDelta/ds
     turning from + to - after the loading fold) has been passed, Delta below the
-    loading fold by ``overshoot`` times the hysteresis width; with ``stop_past_unloading``, Delta
-    that far below the largest Delta since the unloading event. ``fold``,
+    loading fold by ``overshoot`` times the hysteresis width; with
+    ``stop_past_unloading``, Delta that far below the largest Delta since the
+    unloading event. ``fold``,
     ``unload`` and ``prev_tl`` (the last t_Delta) carry over from a resumed
     branch."""
 
