@@ -123,7 +123,8 @@ def run_demo(
     path = report.write()
     from sulcus_lab.report.html import write_reports
 
-    say(f"wrote {path} and {write_reports([exp_dir])[0]} in {timings['total_s']:.1f} s")
+    pages = write_reports(exp_dirs)  # each sample's report.html and their index
+    say(f"wrote {path} and {pages[-1]} in {timings['total_s']:.1f} s")
     return path
 
 

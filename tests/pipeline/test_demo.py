@@ -98,9 +98,15 @@ def test_demo_writes_the_html_report(demo):
     from sulcus_lab.report.check import check_html
 
     out, _ = demo
-    page = out / "sample-a" / "processed" / "report.html"
-    result = check_html(page.read_text(encoding="utf-8"))
-    assert result.ok, result.problems
-    assert "compare/caustic_comparison.png" in result.local_links  # Fig. 4
-    for link in result.local_links:
-        assert (page.parent / link).exists(), link
+    for sample in ("sample-b", "sample-a"):  # every bundled sample has its page
+        page = out / sample / "processed" / "report.html"
+        result = check_html(page.read_text(encoding="utf-8"))
+        assert result.ok, result.problems
+        assert "compare/caustic_comparison.png" in result.local_links  # Fig. 4
+        for link in result.local_links:
+            assert (page.parent / link).exists(), link
+    index = check_html((out / "index.html").read_text(encoding="utf-8"))
+    assert index.ok, index.problems
+    assert {"sample-b/processed/report.html", "sample-a/processed/report.html"} <= set(
+        index.local_links
+    )
