@@ -57,7 +57,7 @@ def test_the_cli_takes_b_zero_and_h_min(tmp_path, capsys):
     (run,) = _params(args)
     assert run["B"] == [0.0] and run["h_min"] == 2e-5
     assert main(["solve", "strip", "--B=-1e-9", "--out", str(tmp_path)]) == 2
-    assert "B must be >= 0" in capsys.readouterr().err
+    assert "expected B in [0, 0.01)" in capsys.readouterr().err
     assert main(["solve", "strip", "--B", "0", "--h-min=-1",
                  "--out", str(tmp_path)]) == 2  # fmt: skip
     assert "--h-min" in capsys.readouterr().err

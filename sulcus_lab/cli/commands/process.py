@@ -12,6 +12,7 @@ some folder (its input is absent), else 0."""
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 from sulcus_lab.errors import PipelineInputError
@@ -84,7 +85,8 @@ def run(args: argparse.Namespace) -> int:
     if len(args.dirs) == 1 and not spec.uses_dask:
         res = process_folder(args.dirs[0], progress=not args.no_progress, out=args.out)
         print("\n".join(_report(res)))
-        write_reports([res.out_dir])  # processed/report.html
+        # processed/report.html, where the output went ("a/missing/../b" is b)
+        write_reports([os.path.realpath(res.out_dir)])
         return 0
     if args.out is not None:
         what = (
