@@ -29,7 +29,6 @@ import sys
 import tempfile
 import time
 import tomllib
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -167,37 +166,24 @@ def run(work: Path) -> dict:
     }
 
 
-def record_sample(
-    name: str,
-    run_in: Callable[[Path], dict],
-    argv: list[str] | None,
-    script: str,
-    doc: str,
-) -> int:
-    """The main of every bundled sample's record: parse ``--out``, run ``run_in``
-    in a temporary folder and write ``<name>.json`` atomically, recorded as a run
-    of ``script``."""
-    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+def main(argv: list[str] | None = None) -> int:
+    """Run the sample and write ``sample_a.json`` atomically."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=RESULTS, help="records folder")
     args = ap.parse_args(argv)
-    recording = Run.start(script, argv)
+    recording = Run.start(__file__, argv)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        body = run_in(Path(tmp))
+        body = run(Path(tmp))
     record = {
-        "benchmark": name,
+        "benchmark": "sample_a",
         **body,
         "total_wall_s": time.perf_counter() - t0,
         "note": "one run of each command on a shared 2-core machine",
     }
-    path = recording.write_json(args.out / f"{name}.json", record)
+    path = recording.write_json(args.out / "sample_a.json", record)
     print(f"wrote {path} in {record['total_wall_s']:.1f} s")
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Run the sample and write ``sample_a.json`` atomically."""
-    return record_sample("sample_a", run, argv, __file__, __doc__)
 
 
 if __name__ == "__main__":

@@ -15,11 +15,14 @@ Writes ``sample_b.json`` with the command line, machine and versions.
 
 from __future__ import annotations
 
+import argparse
 import json
+import tempfile
+import time
 from pathlib import Path
 
 import sample_a_record as base
-from _record import ROOT
+from _record import RESULTS, ROOT, Run
 
 SAMPLE = ROOT / "sulcus_lab" / "data" / "sample-b"
 TRUTH = ROOT / "tests" / "data" / "sample-b.truth.json"
@@ -41,7 +44,22 @@ def run(work: Path) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the sample and write ``sample_b.json`` atomically."""
-    return base.record_sample("sample_b", run, argv, __file__, __doc__)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=RESULTS, help="records folder")
+    args = ap.parse_args(argv)
+    recording = Run.start(__file__, argv)
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        body = run(Path(tmp))
+    record = {
+        "benchmark": "sample_b",
+        **body,
+        "total_wall_s": time.perf_counter() - t0,
+        "note": "one run of each command on a shared 2-core machine",
+    }
+    path = recording.write_json(args.out / "sample_b.json", record)
+    print(f"wrote {path} in {record['total_wall_s']:.1f} s")
+    return 0
 
 
 if __name__ == "__main__":
