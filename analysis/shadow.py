@@ -501,7 +501,7 @@ def shadow_table(
 LIGHT_COLUMNS = (
     "dark_centre",  # bool: the sheet's core holds a dark centre (dip or sheet gone)
     "sheet_gone",  # bool: the field went dark, or the core's darkest point did
-    "centre_mm",  # x of the core's darkest point (mm)
+    "centre_mm",  # x of the core's least-transmitting point (mm)
     "centre_transmission",  # I^/R^ there, dimensionless
     "centre_dip",  # I^ there over the smaller of the brightest light on each side
     "centre_dip_bright",  # I^ there over the larger of them
@@ -529,7 +529,9 @@ class LightCriteria:
         The sheet's core: where the reference holds at least this fraction of its
         peak (0.5: the full width at half maximum).
     window_px : int
-        Half-width (samples) of the mean taken at the darkest point.
+        Half-width (samples) of the mean taken at the darkest point. One: the
+        narrowest shadow a camera resolves is about three samples across, and a
+        wider mean fills it with the (often saturated) light of its flanks.
     abrupt_ratio : float
         A formation is abrupt: in one step the centre's light falls by at least this
         factor, or the dark centre widens by at least this factor.
@@ -544,7 +546,7 @@ class LightCriteria:
     relit_transmission: float = 0.5
     dip_level: float = 0.5
     core_level: float = 0.5
-    window_px: int = 2
+    window_px: int = 1
     abrupt_ratio: float = 2.0
 
 
@@ -573,8 +575,10 @@ def light_features(
 
     With ``I^ = I - b`` and ``R^ = R - b`` (smoothed by ``smooth_px``; ``b`` the 5th
     percentile of R, the dark level), the sheet's *core* is where ``R^ >=
-    core_level max R^``; ``x_d`` the core's darkest point of I^ (mean over
-    ``2 window_px + 1`` samples). There
+    core_level max R^``; ``x_d`` the core's darkest point relative to the sheet:
+    where ``I^ / R^`` is least (I^ the mean over ``2 window_px + 1`` samples; the
+    least absolute light would be the core's edge, where R^ is half its peak,
+    whenever the shadow is narrower than the mean's reach). There
 
     - ``t = I^(x_d) / R^(x_d)`` (``centre_transmission``), the light the centre
       kept;
@@ -630,7 +634,7 @@ def light_features(
     kernel = np.ones(2 * n + 1) / (2 * n + 1)
     img_w = np.convolve(np.pad(img, n, mode="edge"), kernel, mode="valid")
     core = np.flatnonzero(ref >= lc.core_level * r_max)
-    k = int(core[np.argmin(img_w[core])])
+    k = int(core[np.argmin(img_w[core] / ref[core])])
     centre_light = max(float(img_w[k]), 0.0)
     t = centre_light / float(ref[k])
     lit = crit.min_significance * noise

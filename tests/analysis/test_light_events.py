@@ -115,6 +115,29 @@ def test_flanks_in_the_field_give_the_shadow_width():
     assert f["right_peak_mm"] == pytest.approx(8.6, abs=0.15)
 
 
+@pytest.mark.parametrize("offset_px", [-3, 0, 2])
+def test_a_three_sample_shadow_in_a_saturated_core_is_a_dark_centre(offset_px):
+    """The narrowest shadow a camera resolves: three dark samples (10 % of the
+    light) between the saturated samples of a sheet whose core is wider than the
+    shadow (an 8-bit record of a vanishing sulcus). The core's edge, at half the
+    sheet's peak, holds less light than a wide mean over the shadow; the centre is
+    where the frame keeps the least of the sheet's light, and that is the shadow.
+    The same row without the shadow has no dark centre."""
+    x = np.arange(-12.0, 12.0, 0.16)
+    sheet = np.exp(-0.5 * (x / 2.0) ** 2)
+    level = 0.9  # the camera saturates above it: NaN
+    ref = np.where(sheet > level, np.nan, sheet)
+    row = ref.copy()
+    c = int(np.argmin(np.abs(x))) + offset_px
+    row[c - 1 : c + 2] = 0.1 * sheet[c - 1 : c + 2]
+    f = light_features(row, x, ref)
+    assert f["dark_centre"]
+    assert f["centre_mm"] == pytest.approx(x[c], abs=0.17)
+    assert f["centre_transmission"] < LightCriteria().relit_transmission
+    plain = light_features(ref, x, ref)
+    assert not plain["dark_centre"] and plain["centre_transmission"] > 0.9
+
+
 def test_field_going_dark_is_a_formation_and_the_return_a_vanishing():
     """All the light leaves a narrow field: the frames are the dark level alone."""
     rows = [band(X, 3.0)] * 3 + [np.zeros_like(X)] * 4 + [band(X, 3.0)] * 2
