@@ -34,7 +34,11 @@ def natural_vs_arclength(B: float = 1e-7) -> dict:
     stop at the loading fold (no convergence, or a jump to another branch)."""
     import numpy as np
 
-    from solver.continuation import natural_parameter, pseudo_arclength
+    from solver.continuation import (
+        ArclengthSettings,
+        natural_parameter,
+        pseudo_arclength,
+    )
 
     mesh = strip.strip_mesh(B, h_min_factor=1.5, alpha=0.6, h_max=strip.W_DEFAULT / 2)
     prob = strip.StripProblem(mesh, B)
@@ -52,12 +56,9 @@ def natural_vs_arclength(B: float = 1e-7) -> dict:
         prob,
         w,
         d0,
+        ArclengthSettings(ds=0.05, ds_max=0.5, lam_min=0.1, tol=1e-9),
         active0=act,
         direction=-1.0,
-        ds=0.05,
-        ds_max=0.5,
-        lam_min=0.1,
-        tol=1e-9,
         callback=stop,
     )
     t_arc = time.perf_counter() - t0
@@ -86,7 +87,7 @@ def natural_vs_arclength(B: float = 1e-7) -> dict:
 def mesh_ladder(B: float = 1e-10, factors=(5.0, 10.0, 20.0)) -> dict:
     """Loading-fold strain at X = 0 for h_min = l_r/f, f in ``factors`` (continuation
     stopped at the fold): is the gap to Biot's 0.456 a mesh effect?"""
-    from solver.continuation import pseudo_arclength
+    from solver.continuation import ArclengthSettings, pseudo_arclength
 
     rows = []
     for f in factors:
@@ -106,13 +107,9 @@ def mesh_ladder(B: float = 1e-10, factors=(5.0, 10.0, 20.0)) -> dict:
             prob,
             w,
             d0,
+            ArclengthSettings(ds=0.05, ds_max=1.0, lam_min=0.2, tol=1e-9, max_iter=15),
             active0=act,
             direction=-1.0,
-            ds=0.05,
-            ds_max=1.0,
-            lam_min=0.2,
-            tol=1e-9,
-            max_iter=15,
             callback=cb,
         )
         rows.append(

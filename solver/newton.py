@@ -1,5 +1,9 @@
-"""Damped Newton on the KKT system of an equality- and inequality-constrained
-stationarity problem, with an active set for the inequalities.
+"""The one fixed-parameter Newton solver of the project (:func:`newton`, one result
+type :class:`NewtonResult`), and its method for constrained stationarity problems
+(:class:`KKT`): damped Newton on the KKT system with an active set for the
+inequalities. The other methods: :class:`solver.dirichlet.Dirichlet` (prescribed
+dofs only: the exact-solution checks) and :class:`solver.continuation.FixedParameter`
+(the continuation protocol: strip, beam, skinned half-space, the gradient flows).
 
 We seek z and multipliers λ (equalities, free sign) and μ ≥ 0 (inequalities) with
 
@@ -34,9 +38,10 @@ Statuses: "converged", "maxit", "line_search_failed", "diverged", "singular",
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 import scipy.sparse as sp
@@ -50,44 +55,52 @@ from solver.linsolve import (
     make_factorization,
 )
 
-__all__ = ["KKTProblem", "NewtonResult", "solve_kkt"]
-
-
-class KKTProblem(Protocol):
-    """What solve_kkt needs: the Lagrangian's gradient and symmetric Hessian."""
-
-    def gradient(self, z: np.ndarray) -> np.ndarray: ...
-
-    def hessian(self, z: np.ndarray) -> sp.spmatrix: ...
+__all__ = ["KKT", "KKTProblem", "NewtonMethod", "NewtonResult", "newton"]
 
 
 @dataclass
 class NewtonResult:
-    """Outcome of solve_kkt.
+    """Outcome of a fixed-parameter Newton solve (:func:`newton`, whatever its
+    method) and of one continuation corrector.
 
     Attributes
     ----------
     z : last iterate (the solution only if ``success``).
-    multipliers : (m_ineq,) inequality multipliers μ (zero off the active set).
-    eq_multipliers : (m_eq,) equality multipliers λ.
-    active : sorted indices of the active inequality rows.
-    status, message : see the module docstring.
-    iterations : total Newton steps.
-    residual_history : ‖r‖_∞ of the KKT residual before every step and at the end.
-    step_history : accepted step lengths α.
-    active_history : the working sets visited, in order (tuples of row indices).
+    status, message : "converged" or why not (the method's statuses: see its
+        docstring); only "converged" has ``success`` True.
+    iterations : Newton steps taken.
+    residual_history : the method's residual norm before every step and at the end.
+    lam : the parameter of the solution (the load of the right-hand sides, or the
+        continuation parameter, which the corrector moves).
+    active : the active inequality constraints as one flag per constraint (None:
+        the problem has none).
+    multipliers, eq_multipliers : inequality multipliers (zero off the active set)
+        and equality multipliers, where the method carries them (KKT), else None.
+    step_history : accepted step lengths (line-search methods).
+    active_history : the working sets visited, in order (tuples of row indices; KKT).
+    contraction : |dw_2|/|dw_1| of the corrector's first two steps (0 when fewer),
+        NaN when not converged or not measured.
+    nudged, active_changes, cycle_sets : the corrector's nudge, number of active-set
+        changes, and the cycling sets met (a failed corrector).
+    tangent : the curve's tangent at z, set by continuation when it accepts a step.
     """
 
     z: np.ndarray
-    multipliers: np.ndarray
-    eq_multipliers: np.ndarray
-    active: np.ndarray
     status: str
     message: str
     iterations: int
     residual_history: list[float] = field(default_factory=list)
+    lam: float = 0.0
+    active: np.ndarray | None = None
+    multipliers: np.ndarray | None = None
+    eq_multipliers: np.ndarray | None = None
     step_history: list[float] = field(default_factory=list)
     active_history: list[tuple[int, ...]] = field(default_factory=list)
+    contraction: float = math.nan
+    nudged: bool = False
+    active_changes: int = 0
+    cycle_sets: list[np.ndarray] = field(default_factory=list)
+    tangent: tuple[np.ndarray, float] | None = None
 
     @property
     def success(self) -> bool:
@@ -96,6 +109,57 @@ class NewtonResult:
     @property
     def residual(self) -> float:
         return self.residual_history[-1] if self.residual_history else np.inf
+
+
+class NewtonMethod(Protocol):
+    """The problem-specific part of a fixed-parameter Newton solve: how the residual,
+    the step and the constraints are formed (:class:`KKT`,
+    :class:`solver.dirichlet.Dirichlet`,
+    :class:`solver.continuation.FixedParameter`)."""
+
+    #: the iteration cap when :func:`newton` is given none
+    default_max_iter: int
+
+    def run(
+        self, problem: Any, z0: np.ndarray, tol: float, max_iter: int
+    ) -> NewtonResult: ...
+
+
+def newton(
+    problem: Any,
+    z0: np.ndarray,
+    method: NewtonMethod,
+    *,
+    tol: float = 1e-10,
+    max_iter: int | None = None,
+) -> NewtonResult:
+    """Solve the problem's equations at a fixed parameter by Newton's method from z0.
+
+    ``method`` holds what is specific to the problem (its constraints, its linear
+    algebra, its line search): :class:`KKT` (gradient and Hessian of a Lagrangian,
+    linear equality and inequality rows with multipliers), :class:`Dirichlet
+    <solver.dirichlet.Dirichlet>` (prescribed dofs only) or :class:`FixedParameter
+    <solver.continuation.FixedParameter>` (the continuation protocol of
+    :mod:`solver.protocol`, its active set updated every step). ``tol`` is the
+    method's absolute residual tolerance, ``max_iter`` its cap on Newton steps
+    (default: the method's ``default_max_iter``). Never raises for a solve that
+    fails (``success`` False, ``message`` says why); raises SolverInputError for
+    inputs that do not fit.
+    """
+    if not (tol > 0):
+        raise SolverInputError(f"newton: need tol > 0, got tol={tol!r}")
+    n = method.default_max_iter if max_iter is None else int(max_iter)
+    if n < 1:
+        raise SolverInputError(f"newton: need max_iter >= 1, got {max_iter!r}")
+    return method.run(problem, z0, tol, n)
+
+
+class KKTProblem(Protocol):
+    """What :class:`KKT` needs: the Lagrangian's gradient and symmetric Hessian."""
+
+    def gradient(self, z: np.ndarray) -> np.ndarray: ...
+
+    def hessian(self, z: np.ndarray) -> sp.spmatrix: ...
 
 
 def _kkt_matrix(H: sp.spmatrix, C: sp.csr_matrix) -> sp.csc_matrix:
@@ -156,41 +220,22 @@ def _violated(
     return np.flatnonzero(v > feas_tol)
 
 
-def solve_kkt(
-    problem: KKTProblem,
-    z0: np.ndarray,
-    *,
-    eq: LinearEqualities | None = None,
-    ineq: LinearInequalities | None = None,
-    param: float = 0.0,
-    active0: Sequence[int] | None = None,
-    tol: float = 1e-10,
-    maxit: int = 50,
-    line_search: bool = True,
-    max_changes: int | None = None,
-    feas_tol: float | None = None,
-    mu_tol: float | None = None,
-    alpha_min: float = 2.0**-30,
-    alpha_stall: float = 1e-2,
-    max_step: float | None = None,
-    step_dofs: np.ndarray | slice | None = None,
-    callback: Callable[[int, float, float], None] | None = None,
-    linear_solver: str | SymmetricFactorization | None = None,
-) -> NewtonResult:
-    """Solve the constrained stationarity problem by damped active-set Newton.
+@dataclass(frozen=True)
+class KKT:
+    """The method of :func:`newton` for a constrained stationarity problem: damped
+    active-set Newton on the KKT system (module docstring), for a ``problem`` with
+    ``gradient(z) -> (n,)`` and ``hessian(z) -> sparse (n, n)`` (symmetric) of the
+    Lagrangian E(z). ``tol`` of :func:`newton` is the threshold on ‖r‖_∞ of the KKT
+    residual (absolute); statuses "converged", "maxit", "line_search_failed",
+    "diverged", "singular", "cycling".
 
-    Parameters
+    Attributes
     ----------
-    problem : object with ``gradient(z) -> (n,)`` and ``hessian(z) -> sparse (n, n)``
-        (symmetric) of the Lagrangian E(z).
-    z0 : (n,) starting state.
     eq : equality rows (Dirichlet, symmetry, imposed folds), enforced with
         multipliers; their right-hand side is evaluated at ``param``.
     ineq : inequality rows ``rows @ z <= rhs(param)``.
     param : load parameter of the right-hand sides (e.g. the plate gap Δ).
     active0 : initial working set (indices of ``ineq`` rows).
-    tol : convergence threshold on ‖r‖_∞ of the KKT residual (absolute).
-    maxit : maximum total number of Newton steps.
     line_search : backtrack on ½‖r‖² (False: full Newton steps, for comparison).
     max_changes : at most this many active-set changes per update (drops first,
         most negative multiplier first; then adds, most violated first); None = all.
@@ -213,33 +258,47 @@ def solve_kkt(
         systems (default :func:`solver.linsolve.default_backend`), or a
         factorization object to keep across calls on the same problem; the symbolic
         analysis is reused while the working set is unchanged.
-
-    Returns
-    -------
-    NewtonResult ; check ``result.success`` — a failed solve says why in
-    ``status``/``message`` and is never labelled converged.
     """
-    z = np.array(z0, dtype=float).reshape(-1)
-    fact = (
-        make_factorization(linear_solver)
-        if linear_solver is None or isinstance(linear_solver, str)
-        else linear_solver
-    )
-    eq, ineq, W = _checked_inputs(z, eq, ineq, active0, tol, maxit)
-    opts = _Options(
-        tol=tol,
-        maxit=maxit,
-        line_search=line_search,
-        max_changes=max_changes,
-        feas_tol=max(100 * tol, 1e-12) if feas_tol is None else feas_tol,
-        mu_tol=100 * tol if mu_tol is None else mu_tol,
-        alpha_min=alpha_min,
-        alpha_stall=alpha_stall,
-        max_step=max_step,
-        step_dofs=step_dofs,
-        callback=callback,
-    )
-    return _ActiveSetNewton(problem, z, eq, ineq, param, W, fact, opts).run()
+
+    default_max_iter: ClassVar[int] = 50
+
+    eq: LinearEqualities | None = None
+    ineq: LinearInequalities | None = None
+    param: float = 0.0
+    active0: Sequence[int] | None = None
+    line_search: bool = True
+    max_changes: int | None = None
+    feas_tol: float | None = None
+    mu_tol: float | None = None
+    alpha_min: float = 2.0**-30
+    alpha_stall: float = 1e-2
+    max_step: float | None = None
+    step_dofs: np.ndarray | slice | None = None
+    callback: Callable[[int, float, float], None] | None = None
+    linear_solver: str | SymmetricFactorization | None = None
+
+    def run(
+        self, problem: KKTProblem, z0: np.ndarray, tol: float, max_iter: int
+    ) -> NewtonResult:
+        """The damped active-set Newton solve from z0 (see :func:`newton`)."""
+        z = np.array(z0, dtype=float).reshape(-1)
+        ls = self.linear_solver
+        fact = make_factorization(ls) if ls is None or isinstance(ls, str) else ls
+        eq, ineq, W = _checked_inputs(z, self.eq, self.ineq, self.active0)
+        opts = _Options(
+            tol=tol,
+            maxit=max_iter,
+            line_search=self.line_search,
+            max_changes=self.max_changes,
+            feas_tol=max(100 * tol, 1e-12) if self.feas_tol is None else self.feas_tol,
+            mu_tol=100 * tol if self.mu_tol is None else self.mu_tol,
+            alpha_min=self.alpha_min,
+            alpha_stall=self.alpha_stall,
+            max_step=self.max_step,
+            step_dofs=self.step_dofs,
+            callback=self.callback,
+        )
+        return _ActiveSetNewton(problem, z, eq, ineq, self.param, W, fact, opts).run()
 
 
 def _checked_inputs(
@@ -247,29 +306,23 @@ def _checked_inputs(
     eq: LinearEqualities | None,
     ineq: LinearInequalities | None,
     active0: Sequence[int] | None,
-    tol: float,
-    maxit: int,
 ) -> tuple[LinearEqualities, LinearInequalities, list[int]]:
     """The constraints (empty if None) and the sorted initial working set, after
-    checking that they fit z and that tol and maxit are usable."""
+    checking that they fit z."""
     n = z.size
     if not np.all(np.isfinite(z)):
-        raise SolverInputError("solve_kkt: z0 contains non-finite values.")
+        raise SolverInputError("newton (KKT): z0 contains non-finite values.")
     eq = LinearEqualities.empty(n) if eq is None else eq
     ineq = LinearInequalities.empty(n) if ineq is None else ineq
     for name, c in (("eq", eq), ("ineq", ineq)):
         if c.n != n:
             raise SolverInputError(
-                f"solve_kkt: {name} constraints act on {c.n} unknowns, z0 has {n}."
+                f"newton (KKT): {name} constraints act on {c.n} unknowns, z0 has {n}."
             )
-    if tol <= 0 or maxit < 1:
-        raise SolverInputError(
-            f"solve_kkt: need tol > 0 and maxit >= 1, got tol={tol}, maxit={maxit}."
-        )
     W = sorted({int(i) for i in (active0 if active0 is not None else [])})
     if W and (W[0] < 0 or W[-1] >= ineq.m):
         raise SolverInputError(
-            f"solve_kkt: active0 indices must lie in [0, {ineq.m}), got "
+            f"newton (KKT): active0 indices must lie in [0, {ineq.m}), got "
             f"{W[0]}..{W[-1]}."
         )
     return eq, ineq, W
@@ -277,7 +330,7 @@ def _checked_inputs(
 
 @dataclass(frozen=True)
 class _Options:
-    """The iteration controls of :func:`solve_kkt` (defaults resolved)."""
+    """The iteration controls of one :class:`KKT` solve (defaults resolved)."""
 
     tol: float
     maxit: int
@@ -318,7 +371,7 @@ def _merit(r: np.ndarray) -> float:
 
 
 class _ActiveSetNewton:
-    """One :func:`solve_kkt` run: Newton on each working set (assemble, factor,
+    """One :class:`KKT` solve: Newton on each working set (assemble, factor,
     step, line search), then the active-set update, until a KKT point, a failure
     or a recurring working set (see the module docstring)."""
 
@@ -368,11 +421,14 @@ class _ActiveSetNewton:
     ) -> NewtonResult:
         mu = np.zeros(self.ineq.m)
         mu[self.W] = x.nu[self.m_eq :]
+        active = np.zeros(self.ineq.m, dtype=bool)
+        active[self.W] = True
         return NewtonResult(
             z=x.z,
+            lam=float(self.param),
             multipliers=mu,
             eq_multipliers=x.nu[: self.m_eq].copy(),
-            active=np.asarray(self.W, dtype=np.int64),
+            active=active,
             status=status,
             message=message,
             iterations=self.it,
@@ -401,7 +457,7 @@ class _ActiveSetNewton:
         g = np.asarray(self.problem.gradient(z), dtype=float)
         if g.shape != (self.n,):
             raise SolverInputError(
-                f"solve_kkt: problem.gradient returned shape {g.shape}, "
+                f"newton (KKT): problem.gradient returned shape {g.shape}, "
                 f"expected ({self.n},)."
             )
         return g
@@ -440,7 +496,7 @@ class _ActiveSetNewton:
         H = self.problem.hessian(x.z)
         if H.shape != (self.n, self.n):
             raise SolverInputError(
-                f"solve_kkt: problem.hessian returned shape {H.shape}, "
+                f"newton (KKT): problem.hessian returned shape {H.shape}, "
                 f"expected ({self.n}, {self.n})."
             )
         K = _kkt_matrix(sp.csr_matrix(H), self.C)

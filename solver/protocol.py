@@ -30,7 +30,7 @@ norm2_r(f) -> float   [optional]
 solve_recent(z, lam, active, rhs) -> (n,) or (n, k) or None   [optional]
     Solve with the last factorized Jacobian, made at another state, if there is one
     for ``active``; None otherwise. Lets the corrector take chord (modified Newton)
-    steps (:func:`solver.continuation.correct`, ``chord=True``), which it keeps only
+    steps (:class:`solver.continuation.Corrector`, ``chord=True``), which it keeps only
     while they contract the residual.
 constraint_values(z, lam) -> (gap (m,), multiplier (m,))   [optional]
     The inequality gaps g_i and multipliers pi_i, both to be >= 0. Both are affine in

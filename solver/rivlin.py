@@ -37,10 +37,11 @@ import numpy as np
 import scipy.sparse as sp
 import skfem
 
-from .dirichlet import solve_dirichlet
+from .dirichlet import Dirichlet
 from .errors import SolverInputError
 from .mesh import tag_rect
 from .mixed import MixedProblem
+from .newton import newton
 from .stability import constrained_index
 
 RIVLIN_NAMES = {"left": "inner", "right": "outer", "bottom": "symmetry", "top": "end"}
@@ -188,7 +189,7 @@ def solve(
         guess = z if z_prev is None else 2 * z - z_prev
         guess[fixed] = target[fixed]
         z_prev = z
-        res = solve_dirichlet(P, guess, fixed, tol=1e-10, maxit=40)
+        res = newton(P, guess, Dirichlet(fixed), tol=1e-10, max_iter=40)
         its += res.iterations
         if not res.success:
             return RivlinResult(

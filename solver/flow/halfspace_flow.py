@@ -21,7 +21,7 @@ h ≈ max(l_r / ``h_min_factor``, α r).
 Seed (:func:`seed_crease`): the creased equilibrium with the fold imposed
 (the half-space scene's Dirichlet fold x1 = 0 on Γ for X1 ≤ ``L0``, ramped closed
 from the homogeneous state, skin included), solved by
-:func:`solver.newton.solve_kkt` with the plate side, the symmetry line and the
+:class:`solver.newton.KKT` with the plate side, the symmetry line and the
 anchor as equalities. The flow then starts from it with the fold released to the
 self-contact inequality: above the crease strain (≈ 0.354) and past the nucleus
 size the crease grows; below it, it shrinks and vanishes.
@@ -45,7 +45,7 @@ from solver.errors import SolverInputError
 from solver.flow.integrator import FlowResult, gradient_flow, project_admissible
 from solver.flow.strip_flow import StripFlowProblem, _observe, upper_profile
 from solver.mesh import graded_rect
-from solver.newton import solve_kkt
+from solver.newton import KKT, newton
 from solver.protocol import StepFailure
 
 __all__ = [
@@ -114,7 +114,7 @@ def plate_delta(stretch: float, block: float = 1.0) -> float:
 
 
 class _WithSkin:
-    """Bulk Lagrangian + skin of a strip-type problem for :func:`solve_kkt`."""
+    """Bulk Lagrangian + skin of a strip-type problem for :class:`solver.newton.KKT`."""
 
     def __init__(self, prob: StripFlowProblem):
         self.p = prob
@@ -174,15 +174,12 @@ def seed_crease(
             np.zeros(anchor.size),
             (lam - 1.0) * fX * (1.0 - s) - fX * s,
         ]
-        res = solve_kkt(
-            target,
-            z,
+        method = KKT(
             eq=LinearEqualities(rows, rhs),
-            tol=tol,
-            maxit=60,
             max_step=0.25 * L0,
             step_dofs=slice(0, mp.n_u),
         )
+        res = newton(target, z, method, tol=tol, max_iter=60)
         if not res.success:
             raise StepFailure(f"seed crease, {what} (L0={L0:g}): {res.message}")
         return res.z

@@ -23,9 +23,9 @@ Time stepping. Backward Euler on the constrained problem is one minimisation per
     x_{n+1} = argmin  E(x) + (1/2Δt) ‖x − x_n‖²_M   s.t.  J = 1 (weakly), contact,
 
 at fixed plate gap Δ: the existing Newton/active-set KKT solve
-(:func:`solver.continuation.solve_at`) with M/Δt added to the Hessian and M(x − x_n)/Δt
-to the gradient (:class:`StripFlowProblem`). Comparing the minimiser with the
-admissible x_n gives the discrete energy inequality
+(:class:`solver.continuation.FixedParameter`) with M/Δt added to the Hessian and
+M(x − x_n)/Δt to the gradient (:class:`StripFlowProblem`). Comparing the minimiser
+with the admissible x_n gives the discrete energy inequality
 
     E(x_{n+1}) + ‖x_{n+1} − x_n‖²_M / (2Δt) ≤ E(x_n),
 
@@ -64,8 +64,9 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from solver.continuation import solve_at
+from solver.continuation import FixedParameter
 from solver.errors import SolverInputError
+from solver.newton import newton
 from solver.protocol import StepFailure
 
 __all__ = [
@@ -235,10 +236,10 @@ def project_admissible(
     problem.set_flow(1.0 / dt, w)
     tol = max(tol, metric_floor(problem, w))
     try:
-        c = solve_at(problem, w, lam, active, tol=tol, max_iter=max_iter)
+        c = newton(problem, w, FixedParameter(lam, active), tol=tol, max_iter=max_iter)
     finally:
         problem.set_flow(0.0, None)
-    if not c.converged:
+    if not c.success:
         raise StepFailure(f"projection onto the constraints failed: {c.message}")
     wp = np.asarray(c.z, float)
     return wp, c.active, math.sqrt(max(problem.metric_norm2(wp - w), 0.0))
@@ -388,9 +389,10 @@ def gradient_flow(
             while True:
                 problem.set_flow(1.0 / h, w)
                 tol_h = max(tol_n, metric_floor(problem, w))
-                c = solve_at(problem, w, lam, act, tol=tol_h, max_iter=max_iter)
+                c = newton(problem, w, FixedParameter(lam, act), tol=tol_h,
+                           max_iter=max_iter)  # fmt: skip
                 res.n_newton += c.iterations
-                if c.converged:
+                if c.success:
                     break
                 res.n_rejected += 1
                 retries += 1

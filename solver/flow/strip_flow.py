@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from solver.continuation import solve_at
+from solver.continuation import FixedParameter
 from solver.errors import SolverInputError
 from solver.flow.integrator import (
     FlowResult,
@@ -51,6 +51,7 @@ from solver.flow.integrator import (
     project_admissible,
     values_on_pattern,
 )
+from solver.newton import newton
 from solver.protocol import StepFailure
 from solver.scenes.strip import StripProblem, StripRestart
 
@@ -260,15 +261,14 @@ def reference_state(
     d = np.asarray(restart.delta, float)[start.target_points]
     j = int(start.target_points[int(np.argmin(np.abs(d - start.delta)))])
     prob.set_flow(0.0, None)
-    c = solve_at(
+    c = newton(
         prob,
         np.asarray(restart.w[j], float),
-        start.delta,
-        np.asarray(restart.active[j], bool),
+        FixedParameter(start.delta, np.asarray(restart.active[j], bool)),
         tol=prob.newton_tol(),
         max_iter=30,
     )
-    if not c.converged:
+    if not c.success:
         raise StepFailure(f"reference state at Delta={start.delta:.6g}: {c.message}")
     return np.asarray(c.z, float), np.asarray(c.active, bool)
 
@@ -408,10 +408,9 @@ def run_strip_flow(
         ref_source = "continuation"
     else:  # no stored target branch: the equilibrium the flow ends at, polished
         prob.set_flow(0.0, None)
-        c = solve_at(
-            prob, wf, start.delta, res.final_active, tol=prob.newton_tol(), max_iter=30
-        )
-        if c.converged:
+        c = newton(prob, wf, FixedParameter(start.delta, res.final_active),
+                   tol=prob.newton_tol(), max_iter=30)  # fmt: skip
+        if c.success:
             ref_w, ref_act = np.asarray(c.z, float), np.asarray(c.active, bool)
             ref_source = "flow end, Newton-polished (no stored target branch)"
         else:

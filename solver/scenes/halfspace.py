@@ -49,7 +49,7 @@ from solver.extrapolation import three_point_limit
 from solver.linsolve import make_factorization
 from solver.mesh import BLOCK_NAMES, graded_rect
 from solver.mixed import MixedProblem
-from solver.newton import NewtonResult, solve_kkt
+from solver.newton import KKT, NewtonResult, newton
 
 __all__ = [
     "CreasedBlock",
@@ -177,9 +177,10 @@ class CreasedBlock:
     def solve_state(
         self, lam: float, z0: np.ndarray, fold: float = 1.0, **kw
     ) -> NewtonResult:
-        """Creased (fold = 1) equilibrium at stretch λ from the guess z0."""
-        kw.setdefault("tol", 1e-9)
-        kw.setdefault("maxit", 60)
+        """Creased (fold = 1) equilibrium at stretch λ from the guess z0 (``kw``:
+        ``tol``, ``max_iter`` and the options of :class:`solver.newton.KKT`)."""
+        tol = kw.pop("tol", 1e-9)
+        max_iter = kw.pop("max_iter", 60)
         # A displacement step cap (L units) keeps far-from-solution steps from
         # inverting the tip elements; pressure steps are not capped.
         kw.setdefault("max_step", 0.25)
@@ -189,14 +190,8 @@ class CreasedBlock:
         if self._fact is None:
             self._fact = make_factorization()
         kw.setdefault("linear_solver", self._fact)
-        return solve_kkt(
-            self.problem,
-            z0,
-            eq=self.equalities(fold),
-            ineq=self.ineq,
-            param=lam,
-            **kw,
-        )
+        method = KKT(eq=self.equalities(fold), ineq=self.ineq, param=lam, **kw)
+        return newton(self.problem, z0, method, tol=tol, max_iter=max_iter)
 
     def predict(self, z: np.ndarray, lam_from: float, lam_to: float) -> np.ndarray:
         """Guess at λ_to from a state at λ_from: add the homogeneous increment (the

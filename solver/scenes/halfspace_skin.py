@@ -50,11 +50,17 @@ import numpy as np
 import scipy.sparse as sp
 
 from solver.contact import LinearInequalities, plate_contact, self_contact
-from solver.continuation import ContinuationPoint, pseudo_arclength, solve_at
+from solver.continuation import (
+    ArclengthSettings,
+    ContinuationPoint,
+    FixedParameter,
+    pseudo_arclength,
+)
 from solver.errors import SolverInputError
 from solver.kkt import FixedKKT
 from solver.mesh import BLOCK_NAMES, graded_rect
 from solver.mixed import MixedProblem
+from solver.newton import newton
 from solver.scenes.strip.problem import StripProblem
 from solver.skin import SkinEnergy
 
@@ -262,10 +268,9 @@ def close_crease(
     try:
         for s in np.linspace(0.0, 1.0, ramp + 1)[1:]:
             prob.ineq = _ramped(full, prob.is_self, lam, float(s))
-            r = solve_at(
-                prob, w, delta, act, tol=tol, max_iter=max_iter, update_active=False
-            )
-            if not r.converged:
+            r = newton(prob, w, FixedParameter(delta, act, update_active=False),
+                       tol=tol, max_iter=max_iter)  # fmt: skip
+            if not r.success:
                 raise RuntimeError(
                     f"closing the crease L0 = {L0:g} at strain {e0:g}: ramp "
                     f"{s:.3f} did not converge ({r.message})"
@@ -278,9 +283,9 @@ def close_crease(
         d = prob.delta(float(e))
         guess = w + prob.homogeneous_state(d) - prob.homogeneous_state(delta)
         guess[prob.n_free :] = w[prob.n_free :]
-        r = solve_at(prob, guess, d, act, tol=tol, max_iter=max_iter,
-                     update_active=False)  # fmt: skip
-        if not r.converged:
+        r = newton(prob, guess, FixedParameter(d, act, update_active=False),
+                   tol=tol, max_iter=max_iter)  # fmt: skip
+        if not r.success:
             raise RuntimeError(
                 f"the imposed crease L0 = {L0:g} at strain {e:g}: {r.message}"
             )
@@ -298,7 +303,7 @@ def build_crease(
     max_iter: int = 30,
 ) -> tuple[np.ndarray, float, np.ndarray, str]:
     """(w, Δ, active, message): :func:`close_crease`, then the crease's length freed
-    (active-set Newton at fixed Δ, :func:`solver.continuation.solve_at`).
+    (active-set Newton at fixed Δ, :class:`solver.continuation.FixedParameter`).
 
     Raises RuntimeError naming the step that did not converge.
     """
@@ -307,8 +312,8 @@ def build_crease(
         prob, strain, L0, ramp=ramp, tol=tol, max_iter=max_iter
     )
     n_imposed = int(np.count_nonzero(act & prob.is_self))
-    r = solve_at(prob, w, delta, act, tol=tol, max_iter=4 * max_iter)
-    if not r.converged:
+    r = newton(prob, w, FixedParameter(delta, act), tol=tol, max_iter=4 * max_iter)
+    if not r.success:
         raise RuntimeError(
             f"freeing the crease length at strain {strain:g} from L0 = {L0:g}: "
             f"{r.message}"
@@ -475,20 +480,17 @@ def trace_crease_end(
             return "contact open"
         return None
 
-    res = pseudo_arclength(
-        prob,
-        w,
-        delta,
-        active0=act,
-        direction=+1.0,
+    settings = ArclengthSettings(
         ds=ds,
         ds_min=1e-9,
         ds_max=ds_max,
         max_steps=max_steps,
         tol=prob.newton_tol(),
         max_iter=15,
-        callback=on_point,
         corners="locate",
+    )
+    res = pseudo_arclength(
+        prob, w, delta, settings, active0=act, direction=+1.0, callback=on_point
     )
     out.status = res.status
     out.message = res.message

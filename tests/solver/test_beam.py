@@ -189,7 +189,7 @@ def test_buckled_branch_leaves_the_straight_one_along_the_mode():
     out, phi = [], None
     for a in (0.02, 0.01, 0.005):
         w, d, phi, c = switch_point(prob, eps_c, a, phi)
-        assert c.converged
+        assert c.success
         # offset from the straight state at the same Delta, along the mode
         off = w - prob.straight(d)
         cos = prob.inner(off, phi) / math.sqrt(prob.inner(off, off))

@@ -17,8 +17,16 @@ import math
 import numpy as np
 import pytest
 
-from solver.continuation import natural_parameter, pseudo_arclength, tangent
+from solver.continuation import (
+    ArclengthSettings,
+    FixedParameter,
+    natural_parameter,
+    pseudo_arclength,
+    tangent,
+)
+from solver.continuation.folds import locate_fold
 from solver.errors import SolverInputError
+from solver.newton import newton
 from solver.protocol import ContinuationProblem, StepFailure
 
 LAM_FOLD = 2.0 / (3.0 * math.sqrt(3.0))
@@ -197,12 +205,10 @@ def test_arclength_passes_both_folds_of_the_s_curve():
         SCurve(),
         np.array([_upper_root(-1.0)]),
         -1.0,
+        ArclengthSettings(
+            ds=0.05, ds_max=0.1, lam_min=-1.0 - 1e-9, lam_max=1.0, tol=1e-12
+        ),
         direction=+1.0,
-        ds=0.05,
-        ds_max=0.1,
-        lam_min=-1.0 - 1e-9,
-        lam_max=1.0,
-        tol=1e-12,
     )
     assert res.status == "complete", res.message
     folds = res.folds
@@ -226,7 +232,11 @@ def test_arclength_locates_the_folds_of_a_coupled_two_dof_problem():
     x0 = _upper_root(-1.0 * (1 + prob.a))  # x^3 - x + (1 + a) lam = 0 at lam = -1
     z0 = np.array([x0, prob.a * x0 + 1.0 / prob.k])  # y - a x = -lam/k
     res = pseudo_arclength(
-        prob, z0, -1.0, direction=+1.0, ds=0.05, ds_max=0.1, lam_max=1.0, tol=1e-12
+        prob,
+        z0,
+        -1.0,
+        ArclengthSettings(ds=0.05, ds_max=0.1, lam_max=1.0, tol=1e-12),
+        direction=+1.0,
     )
     assert res.status == "complete", res.message
     np.testing.assert_allclose(
@@ -246,16 +256,17 @@ def test_resuming_from_a_stored_point_continues_the_branch():
         prob,
         np.array([_upper_root(-1.0)]),
         -1.0,
+        ArclengthSettings(ds=0.05, ds_max=0.1, lam_max=1.0, max_steps=12),
         direction=+1.0,
-        ds=0.05,
-        ds_max=0.1,
-        lam_max=1.0,
-        max_steps=12,
     )
     assert res.status == "stopped"
     p = res.points[-1]
     res2 = pseudo_arclength(
-        prob, p.z, p.lam, direction=(p.tz, p.tlam), ds=0.05, ds_max=0.1, lam_max=1.0
+        prob,
+        p.z,
+        p.lam,
+        ArclengthSettings(ds=0.05, ds_max=0.1, lam_max=1.0),
+        direction=(p.tz, p.tlam),
     )
     assert res2.status == "complete"
     assert len(res2.folds) == 2
@@ -272,14 +283,16 @@ def test_reversing_contact_corner_needs_the_nudge_or_its_location(corners, nudge
         prob,
         np.array([0.0, 0.0]),
         0.0,
+        ArclengthSettings(
+            ds=0.4,
+            ds_min=0.1,
+            ds_max=0.4,
+            lam_min=-0.5,
+            max_steps=40,
+            nudge=nudge,
+            corners=corners,
+        ),
         direction=+1.0,
-        ds=0.4,
-        ds_min=0.1,
-        ds_max=0.4,
-        lam_min=-0.5,
-        max_steps=40,
-        nudge=nudge,
-        corners=corners,
     )
     if corners == "estimate" and not nudge:
         # the plain active-set corrector cycles at a reversing corner (SI sec. C)
@@ -306,8 +319,13 @@ def test_reversing_contact_corner_needs_the_nudge_or_its_location(corners, nudge
 @pytest.mark.parametrize("ds_max", [0.5, 0.3, 0.1, 0.02])
 def test_a_fold_just_before_a_corner_is_found_whatever_the_step(ds_max):
     prob = FoldThenCorner()
-    res = pseudo_arclength(prob, np.array([0.5, 0.0]), 1.375, direction=+1.0,
-                           ds=ds_max, ds_max=ds_max, lam_max=2.5)  # fmt: skip
+    res = pseudo_arclength(
+        prob,
+        np.array([0.5, 0.0]),
+        1.375,
+        ArclengthSettings(ds=ds_max, ds_max=ds_max, lam_max=2.5),
+        direction=+1.0,
+    )
     assert res.status == "complete", res.message
     kinds = [e.kind for e in res.events]
     assert kinds == ["fold", "corner"], res.events
@@ -324,11 +342,8 @@ def test_non_reversing_corner_passes_without_nudge():
         prob,
         np.array([0.0, 0.0]),
         0.0,
+        ArclengthSettings(ds=0.3, ds_max=0.3, lam_max=2.0, nudge=False),
         direction=+1.0,
-        ds=0.3,
-        ds_max=0.3,
-        lam_max=2.0,
-        nudge=False,
     )
     assert res.status == "complete", res.message
     assert len(res.corners) == 1
@@ -344,12 +359,10 @@ def test_failing_step_is_retried_smaller_then_reported():
         Breaks(),
         np.zeros(1),
         0.0,
+        ArclengthSettings(
+            ds=0.1, ds_min=ds_min, ds_max=0.2, lam_max=1.0, max_steps=2000
+        ),
         direction=+1.0,
-        ds=0.1,
-        ds_min=ds_min,
-        ds_max=0.2,
-        lam_max=1.0,
-        max_steps=2000,
     )
     assert res.status == "failed"
     assert "ds_min" in res.message and "material model undefined" in res.message
@@ -377,7 +390,9 @@ def test_tangent_is_unit_and_oriented():
 
 def test_bad_step_bounds_are_rejected_with_the_values():
     with pytest.raises(SolverInputError, match="ds_min <= ds <= ds_max"):
-        pseudo_arclength(SCurve(), np.ones(1), 0.0, ds=1.0, ds_max=0.1)
+        pseudo_arclength(
+            SCurve(), np.ones(1), 0.0, ArclengthSettings(ds=1.0, ds_max=0.1)
+        )
 
 
 class Comb:
@@ -424,9 +439,15 @@ def test_located_corners_are_exact_and_one_per_contact_whatever_the_step(ds_max)
     prob = Comb(1.0 / COMB_LAM**2)
     n = COMB_LAM.size
     res = pseudo_arclength(
-        prob, np.zeros(2 * n), 0.0, active0=np.zeros(n, bool), direction=1.0,
-        ds=min(0.1, ds_max), ds_max=ds_max, lam_max=1.0, tol=1e-12, max_steps=5000,
-    )  # fmt: skip
+        prob,
+        np.zeros(2 * n),
+        0.0,
+        ArclengthSettings(
+            ds=min(0.1, ds_max), ds_max=ds_max, lam_max=1.0, tol=1e-12, max_steps=5000
+        ),
+        active0=np.zeros(n, bool),
+        direction=1.0,
+    )
     assert res.status == "complete", res.message
     lam_c = np.array([e.lam for e in res.corners])
     np.testing.assert_allclose(lam_c, COMB_LAM, rtol=0, atol=1e-9)
@@ -443,10 +464,20 @@ def test_estimated_corners_merge_close_contacts_at_long_steps():
     counts = []
     for ds_max in (0.3, 0.003):
         res = pseudo_arclength(
-            prob, np.zeros(2 * n), 0.0, active0=np.zeros(n, bool), direction=1.0,
-            ds=min(0.1, ds_max), ds_max=ds_max, lam_max=1.0, tol=1e-12,
-            max_steps=5000, corners="estimate",
-        )  # fmt: skip
+            prob,
+            np.zeros(2 * n),
+            0.0,
+            ArclengthSettings(
+                ds=min(0.1, ds_max),
+                ds_max=ds_max,
+                lam_max=1.0,
+                tol=1e-12,
+                max_steps=5000,
+                corners="estimate",
+            ),
+            active0=np.zeros(n, bool),
+            direction=1.0,
+        )
         counts.append(len(res.corners))
     assert counts[0] < n and counts[0] != counts[1], counts
 
@@ -455,9 +486,13 @@ def test_group_tol_switches_simultaneous_contacts_together():
     lam = np.array([0.5, 0.5, 0.7])  # two contacts close at exactly the same lam
     prob = Comb(1.0 / lam**2)
     res = pseudo_arclength(
-        prob, np.zeros(6), 0.0, active0=np.zeros(3, bool), direction=1.0,
-        ds=0.05, ds_max=0.05, lam_max=1.0, tol=1e-12,
-    )  # fmt: skip
+        prob,
+        np.zeros(6),
+        0.0,
+        ArclengthSettings(ds=0.05, ds_max=0.05, lam_max=1.0, tol=1e-12),
+        active0=np.zeros(3, bool),
+        direction=1.0,
+    )
     assert [e.detail.split("]")[0] for e in res.corners] == [
         "switch [0, 1",
         "switch [2",
@@ -467,21 +502,25 @@ def test_group_tol_switches_simultaneous_contacts_together():
 
 def test_corners_option_is_checked():
     with pytest.raises(SolverInputError, match="corners"):
-        pseudo_arclength(SCurve(), np.ones(1), 0.0, corners="guess")
+        pseudo_arclength(SCurve(), np.ones(1), 0.0, ArclengthSettings(corners="guess"))
 
 
 def test_a_run_of_corners_is_capped_and_the_step_then_taken_as_it_is(monkeypatch):
     """A sequence of located corners that does not reach a regular point ends after
     MAX_CORNER_RUN corners: the step is then accepted with an estimated corner."""
-    import solver.continuation as cont
+    import solver.continuation.arclength as cont
 
     monkeypatch.setattr(cont, "MAX_CORNER_RUN", 1)  # only the start's own set
     prob = Comb(1.0 / COMB_LAM**2)
     n = COMB_LAM.size
     res = pseudo_arclength(
-        prob, np.zeros(2 * n), 0.0, active0=np.zeros(n, bool), direction=1.0,
-        ds=0.1, ds_max=0.3, lam_max=1.0, tol=1e-12,
-    )  # fmt: skip
+        prob,
+        np.zeros(2 * n),
+        0.0,
+        ArclengthSettings(ds=0.1, ds_max=0.3, lam_max=1.0, tol=1e-12),
+        active0=np.zeros(n, bool),
+        direction=1.0,
+    )
     assert res.status == "complete", res.message
     assert res.corners and all("estimated" in e.detail for e in res.corners)
 
@@ -515,17 +554,15 @@ def test_chord_steps_reach_the_same_point_with_fewer_factorizations(stale_at):
     """A chord corrector from a near guess converges to the Newton corrector's point
     (to the tolerance) and factorizes less; a stale Jacobian from far away
     (chord steps that do not contract) is dropped and the point still reached."""
-    from solver.continuation import solve_at
-
     lam = -0.3
     exact = _on_two_dof(TwoDof(), lam)
     guess = exact + np.array([2e-3, -1e-3])
     plain, chord = TwoDofCached(), TwoDofCached()
     if stale_at is not None:
         chord.J = chord.jac(np.array(stale_at))
-    a = solve_at(plain, guess, lam, None, tol=1e-12)
-    b = solve_at(chord, guess, lam, None, tol=1e-12, chord=True)
-    assert a.converged and b.converged, (a.message, b.message)
+    a = newton(plain, guess, FixedParameter(lam, None), tol=1e-12)
+    b = newton(chord, guess, FixedParameter(lam, None, chord=True), tol=1e-12)
+    assert a.success and b.success, (a.message, b.message)
     np.testing.assert_allclose(b.z, exact, atol=1e-11)
     np.testing.assert_allclose(a.z, exact, atol=1e-11)
     if stale_at is None:
@@ -546,8 +583,13 @@ def test_the_fold_search_polishes_below_the_run_tolerance():
     prob = TwoDof(k=2.0, a=0.5)
     lam_fold = LAM_FOLD / (1 + prob.a)
     z0 = _on_two_dof(prob, -1.0)
-    res = pseudo_arclength(prob, z0, -1.0, direction=+1.0, ds=0.05, ds_max=0.1,
-                           lam_max=1.0, tol=1e-5)  # fmt: skip
+    res = pseudo_arclength(
+        prob,
+        z0,
+        -1.0,
+        ArclengthSettings(ds=0.05, ds_max=0.1, lam_max=1.0, tol=1e-5),
+        direction=+1.0,
+    )
     assert res.status == "complete", res.message
     np.testing.assert_allclose([f.lam for f in res.folds], [lam_fold, -lam_fold],
                                atol=1e-12)  # fmt: skip
@@ -580,12 +622,10 @@ def _on_s_curve(prob, x, ref):
 
 
 def _fold_search(prob):
-    from solver.continuation import _locate_fold
-
     p = _on_s_curve(prob, 0.75, (np.array([-1.0]), 1.0))
     q = _on_s_curve(prob, 0.40, (p.tz, p.tlam))
     s = prob.inner(p.tz, q.z - p.z) + p.tlam * (q.lam - p.lam)
-    return p, q, s, _locate_fold(prob, p, q, s, 1e-12, 12, 1e-12, 1e-9)
+    return p, q, s, locate_fold(prob, p, q, s, 1e-12, 12, 1e-12, 1e-9)
 
 
 def test_a_fold_search_whose_corrector_fails_inside_the_bracket_reports_no_fold():
@@ -624,9 +664,13 @@ class SCurveIndexed(SCurve):
 
 @pytest.mark.parametrize("constant", [None, 0], ids=["index-flips", "no-flip"])
 def test_a_fold_is_reported_only_where_the_index_changes_by_one(constant):
-    res = pseudo_arclength(SCurveIndexed(constant), np.array([_upper_root(-1.0)]),
-                           -1.0, direction=+1.0, ds=0.05, ds_max=0.1, lam_max=1.0,
-                           tol=1e-12)  # fmt: skip
+    res = pseudo_arclength(
+        SCurveIndexed(constant),
+        np.array([_upper_root(-1.0)]),
+        -1.0,
+        ArclengthSettings(ds=0.05, ds_max=0.1, lam_max=1.0, tol=1e-12),
+        direction=+1.0,
+    )
     assert res.status == "complete", res.message
     assert len(res.folds) == 2
     for f in res.folds:

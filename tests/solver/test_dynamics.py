@@ -412,10 +412,11 @@ def test_homogeneous_block_is_an_equilibrium_and_push_forward_is_exact(block):
     gap, _ = block.constraint_values(w, d)
     act = np.abs(gap) <= 1e-12
     assert np.all(act[block.is_plate]) and not np.any(act[block.is_self])
-    from solver.continuation import solve_at
+    from solver.continuation import FixedParameter
+    from solver.newton import newton
 
-    c = solve_at(block, w, d, act, tol=block.newton_tol(), max_iter=5)
-    assert c.converged and c.iterations <= 3
+    c = newton(block, w, FixedParameter(d, act), tol=block.newton_tol(), max_iter=5)
+    assert c.success and c.iterations <= 3
     nf = block.n_free
     # the exact equilibrium to Newton's tolerance over the softest mode at ε = 0.4
     # (a state off equilibrium would move by O(ε) = O(0.1))

@@ -10,7 +10,7 @@ import pytest
 
 from solver.errors import SolverInputError
 from solver.mesh import BLOCK_NAMES, graded_rect
-from solver.newton import solve_kkt
+from solver.newton import KKT, newton
 from solver.scenes import halfspace
 from solver.scenes.halfspace import (
     CreasedBlock,
@@ -30,8 +30,10 @@ def coarse() -> CreasedBlock:
 def test_flat_state_is_an_exact_discrete_equilibrium(coarse: CreasedBlock) -> None:
     lam = 0.7
     z = coarse.problem.homogeneous(lam)
-    res = solve_kkt(
-        coarse.problem, z, eq=coarse.equalities(fold=0.0), ineq=coarse.ineq, param=lam
+    res = newton(
+        coarse.problem,
+        z,
+        KKT(eq=coarse.equalities(fold=0.0), ineq=coarse.ineq, param=lam),
     )
     assert res.success and res.iterations == 0, res.message
     np.testing.assert_allclose(coarse.delta_energy(lam, z), 0.0, atol=1e-12)

@@ -8,8 +8,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from solver.continuation import solve_at
+from solver.continuation import FixedParameter
 from solver.errors import SolverInputError
+from solver.newton import newton
 from solver.scenes.halfspace import CreasedBlock
 from solver.scenes.halfspace_skin import (
     SkinnedBlock,
@@ -29,8 +30,8 @@ def test_flat_state_is_an_exact_equilibrium_with_zero_excess_energy() -> None:
     delta = prob.delta(0.3)
     w0 = prob.homogeneous_state(delta)
     act = prob.is_plate.copy()
-    r = solve_at(prob, w0, delta, act, tol=1e-10, update_active=False)
-    assert r.converged, r.message
+    r = newton(prob, w0, FixedParameter(delta, act, update_active=False), tol=1e-10)
+    assert r.success, r.message
     z = prob.full_z(r.z)
     np.testing.assert_allclose(z, prob.full_z(w0), atol=1e-11)
     # zero to round-off of the energies summed (E_flat ~ 0.2 here)

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 import skfem
 
-from solver.dirichlet import solve_dirichlet
+from solver.dirichlet import Dirichlet
 from solver.errors import SolverInputError
 from solver.mixed import MixedProblem
+from solver.newton import newton
 
 PAIRS = ["p2p1", "p2p1-aug", "p2b-p1dg", "p2b-p1dg-aug", "p1p0"]
 
@@ -108,7 +109,7 @@ def manufactured_errors(element: str, n: int) -> tuple[float, float]:
         [P.boundary_dofs(b, c) for b in P.mesh.boundaries for c in (0, 1)]
     )
     fixed = np.concatenate([bnd, [P.n_u]])  # one pressure dof pins the constant
-    res = solve_dirichlet(P, z0, fixed, load=P.load_vector(body_force), tol=1e-10)
+    res = newton(P, z0, Dirichlet(fixed, load=P.load_vector(body_force)), tol=1e-10)
     assert res.success, res.message
     q = P.quadrature_fields(res.z)
     X = q["X"]
@@ -137,7 +138,7 @@ def sheared_block_top_shift(element: str, n: int) -> float:
     P = MixedProblem(block(n, n), element, kappa=10.0)
     fixed = np.concatenate([P.boundary_dofs("bottom", 0), P.boundary_dofs("bottom", 1)])
     f = P.load_vector(lambda X: np.array([0.05 + 0 * X[0], 0 * X[0]]))
-    res = solve_dirichlet(P, np.zeros(P.n), fixed, load=f, tol=1e-11)
+    res = newton(P, np.zeros(P.n), Dirichlet(fixed, load=f), tol=1e-11)
     assert res.success, res.message
     d = P.boundary_dofs("upper", 0)
     return float(np.mean(res.z[d]))
@@ -166,7 +167,7 @@ def test_p1p0_is_singular_with_clamped_boundary():
     )
     z0 = P.state(lambda X: exact_x(X) - X, exact_p)
     fixed = np.concatenate([bnd, [P.n_u]])
-    res = solve_dirichlet(P, z0, fixed, load=P.load_vector(body_force))
+    res = newton(P, z0, Dirichlet(fixed, load=P.load_vector(body_force)))
     assert not res.success
     assert "singular" in res.message
 

@@ -11,7 +11,7 @@ import scipy.sparse as sp
 
 from solver.contact import LinearEqualities, LinearInequalities, dirichlet
 from solver.errors import SolverInputError
-from solver.newton import solve_kkt
+from solver.newton import KKT, newton
 
 
 class QP:
@@ -119,12 +119,12 @@ def test_projection_qp_exact_solution_and_multipliers(active0) -> None:
     prob = QP(np.eye(3), -A_PT)
     ineq = LinearInequalities(ROWS, np.array([1.0, 0.0, 0.0]))
     eq = dirichlet([2], 0.3, 3)
-    res = solve_kkt(prob, np.zeros(3), eq=eq, ineq=ineq, active0=active0)
+    res = newton(prob, np.zeros(3), KKT(eq=eq, ineq=ineq, active0=active0))
     assert res.success, res.message
     np.testing.assert_allclose(res.z, [1.0, 0.0, 0.3], atol=1e-12)
     np.testing.assert_allclose(res.multipliers, [1.0, 0.0, 0.5], atol=1e-12)
     np.testing.assert_allclose(res.eq_multipliers, [-0.3], atol=1e-12)
-    np.testing.assert_array_equal(res.active, [0, 2])
+    np.testing.assert_array_equal(np.flatnonzero(res.active), [0, 2])
     stat, feas, mu_min, comp = _kkt_errors(prob, res, eq, ineq)
     assert stat < 1e-10 and feas < 1e-12 and mu_min >= 0 and comp < 1e-12
 
@@ -150,14 +150,14 @@ def test_chain_on_a_floor_satisfies_kkt_and_parameter_sensitivity() -> None:
     z0 = z0.ravel()
 
     def solve(param):
-        r = solve_kkt(chain, z0, eq=eq, ineq=ineq, param=param, tol=1e-11)
+        r = newton(chain, z0, KKT(eq=eq, ineq=ineq, param=param), tol=1e-11)
         assert r.success, r.message
         return r
 
     res = solve(0.0)
     stat, feas, mu_min, comp = _kkt_errors(chain, res, eq, ineq)
     assert stat < 1e-10 and feas < 1e-10 and mu_min >= -1e-12 and comp < 1e-10
-    assert 0 < res.active.size < idx.size, "the test wants a partial contact set"
+    assert 0 < res.active.sum() < idx.size, "the test wants a partial contact set"
     eps = 1e-5
     dE = (chain.energy(solve(eps).z) - chain.energy(solve(-eps).z)) / (2 * eps)
     np.testing.assert_allclose(dE, -res.multipliers @ ineq.drhs_dparam, rtol=1e-6)
@@ -179,14 +179,13 @@ def test_saddle_point_pressure_problem_matches_eliminated_constraint() -> None:
     lower = -0.05 * np.ones(nu_)
     rows_u = sp.hstack([-sp.identity(nu_), sp.csr_matrix((nu_, npr))]).tocsr()
     ineq = LinearInequalities(rows_u, -lower)
-    res = solve_kkt(lag, np.zeros(n), ineq=ineq)
+    res = newton(lag, np.zeros(n), KKT(ineq=ineq))
     assert res.success, res.message
     ref_eq = LinearEqualities(sp.csr_matrix(Bm), np.zeros(npr))
-    ref = solve_kkt(
+    ref = newton(
         QP(A, -f),
         np.zeros(nu_),
-        eq=ref_eq,
-        ineq=LinearInequalities(-sp.identity(nu_), -lower),
+        KKT(eq=ref_eq, ineq=LinearInequalities(-sp.identity(nu_), -lower)),
     )
     assert ref.success, ref.message
     np.testing.assert_allclose(res.z[:nu_], ref.z, atol=1e-12)
@@ -201,9 +200,9 @@ def test_saddle_point_pressure_problem_matches_eliminated_constraint() -> None:
 )
 def test_far_start_damped_converges_where_undamped_diverges(z0, max_step) -> None:
     z0 = np.array(z0)
-    plain = solve_kkt(SqrtBowl(), z0, line_search=False, maxit=30)
+    plain = newton(SqrtBowl(), z0, KKT(line_search=False), max_iter=30)
     assert plain.status == "diverged" and not plain.success, plain.message
-    damped = solve_kkt(SqrtBowl(), z0, maxit=30, max_step=max_step)
+    damped = newton(SqrtBowl(), z0, KKT(max_step=max_step), max_iter=30)
     assert damped.success, damped.message
     np.testing.assert_allclose(damped.z, 0.0, atol=1e-10)
     assert min(damped.step_history) < 1.0, "the far start must need damping"
@@ -220,7 +219,7 @@ def test_far_start_damped_converges_where_undamped_diverges(z0, max_step) -> Non
     "then stalls. The max_step cap fixes it (test above).",
 )
 def test_far_start_2d_backtracking_without_step_cap() -> None:
-    damped = solve_kkt(SqrtBowl(), np.array([2.0, -3.0]), maxit=30)
+    damped = newton(SqrtBowl(), np.array([2.0, -3.0]), KKT(), max_iter=30)
     assert damped.success, damped.message
 
 
@@ -231,7 +230,7 @@ def test_far_start_spring_chain_needs_the_line_search() -> None:
     eq = dirichlet([0, 1, n - 2, n - 1], [0.0, 0.0, 3.0, 0.0], n)
     rng = np.random.default_rng(7)
     z0 = rng.normal(scale=1.5, size=n)
-    damped = solve_kkt(chain, z0, eq=eq, maxit=200)
+    damped = newton(chain, z0, KKT(eq=eq), max_iter=200)
     assert damped.success, damped.message
     x = damped.z.reshape(-1, 2)
     stat = np.abs(chain.gradient(damped.z) + eq.rows.T @ damped.eq_multipliers).max()
@@ -264,31 +263,31 @@ def _brute_force(H, c, R, b):
 def test_plain_active_set_cycling_is_detected_and_reported() -> None:
     prob = QP(H_CYC, C_CYC)
     ineq = LinearInequalities(sp.csr_matrix(R_CYC), B_CYC)
-    res = solve_kkt(prob, np.zeros(2), ineq=ineq)
+    res = newton(prob, np.zeros(2), KKT(ineq=ineq))
     assert res.status == "cycling" and not res.success
     assert res.active_history[-1] in res.active_history[:-1]
     assert "[[], [1, 2], [0, 2]]" in res.message, res.message
     # The QP has a KKT point, so cycling is the method's failure; one change per
     # update finds it.
     z_ref, S_ref, mu_ref = _brute_force(H_CYC, C_CYC, R_CYC, B_CYC)
-    one = solve_kkt(prob, np.zeros(2), ineq=ineq, max_changes=1)
+    one = newton(prob, np.zeros(2), KKT(ineq=ineq, max_changes=1))
     assert one.success, one.message
     np.testing.assert_allclose(one.z, z_ref, atol=1e-12)
-    np.testing.assert_array_equal(one.active, S_ref)
+    np.testing.assert_array_equal(np.flatnonzero(one.active), S_ref)
     np.testing.assert_allclose(one.multipliers[S_ref], mu_ref, atol=1e-12)
 
 
 def test_failures_are_never_labelled_converged() -> None:
-    short = solve_kkt(SqrtBowl(), np.array([2.0, -3.0]), maxit=2)
+    short = newton(SqrtBowl(), np.array([2.0, -3.0]), KKT(), max_iter=2)
     assert short.status == "maxit" and not short.success
     assert short.residual > 1e-10
     # g(z) = z² + 1 has no root: ½g² has a minimum at 0 that is not a solution.
     no_root = QPNoRoot()
-    r = solve_kkt(no_root, np.array([0.5]), maxit=100)
+    r = newton(no_root, np.array([0.5]), KKT(), max_iter=100)
     assert not r.success and r.status in ("line_search_failed", "singular"), r.message
     # Dependent equality rows make the KKT matrix singular.
     eq = LinearEqualities(sp.csr_matrix(np.array([[1.0, 0.0], [2.0, 0.0]])), [1.0, 2.0])
-    r = solve_kkt(QP(np.eye(2), np.zeros(2)), np.zeros(2), eq=eq)
+    r = newton(QP(np.eye(2), np.zeros(2)), np.zeros(2), KKT(eq=eq))
     assert r.status == "singular" and not r.success, r.message
 
 
@@ -307,11 +306,11 @@ def test_inactive_constraint_is_added_when_the_working_set_problem_runs_off() ->
     the violated row mid-way rather than report divergence: z* = 1 with
     μ = −E'(1) = 2 − 1/√2."""
     ineq = LinearInequalities(sp.csr_matrix(np.array([[1.0]])), np.array([1.0]))
-    res = solve_kkt(Runaway(), np.array([0.0]), ineq=ineq)
+    res = newton(Runaway(), np.array([0.0]), KKT(ineq=ineq))
     assert res.success, res.message
     np.testing.assert_allclose(res.z, [1.0], atol=1e-12)
     np.testing.assert_allclose(res.multipliers, [2 - 2**-0.5], rtol=1e-12)
-    unconstrained = solve_kkt(Runaway(), np.array([0.0]))
+    unconstrained = newton(Runaway(), np.array([0.0]), KKT())
     assert not unconstrained.success
     assert unconstrained.status in ("diverged", "line_search_failed")
 
@@ -326,11 +325,10 @@ class QPNoRoot:
 
 def test_misuse_raises() -> None:
     with pytest.raises(SolverInputError, match="act on 3 unknowns"):
-        solve_kkt(QP(np.eye(2), np.zeros(2)), np.zeros(2), eq=dirichlet([0], 0.0, 3))
+        newton(QP(np.eye(2), np.zeros(2)), np.zeros(2), KKT(eq=dirichlet([0], 0.0, 3)))
     with pytest.raises(SolverInputError, match="active0"):
-        solve_kkt(
+        newton(
             QP(np.eye(2), np.zeros(2)),
             np.zeros(2),
-            ineq=LinearInequalities(sp.identity(2), np.zeros(2)),
-            active0=[5],
+            KKT(ineq=LinearInequalities(sp.identity(2), np.zeros(2)), active0=[5]),
         )

@@ -12,9 +12,10 @@ import math
 import numpy as np
 import pytest
 
-from solver.continuation import solve_at
+from solver.continuation import FixedParameter
 from solver.errors import SolverInputError
 from solver.mesh import graded_rect
+from solver.newton import newton
 from solver.scenes import strip
 from solver.scenes.strip import (
     StripProblem,
@@ -33,7 +34,7 @@ def _coarse(B: float = 1e-4, h: float = W / 2) -> StripProblem:
 
 
 def _fixed_delta(prob, w, delta, act, tol=1e-10):
-    return solve_at(prob, w, delta, act, tol=tol, max_iter=30)
+    return newton(prob, w, FixedParameter(delta, act), tol=tol, max_iter=30)
 
 
 def test_rivlin_radii_satisfy_incompressibility_and_free_surfaces():
@@ -79,7 +80,7 @@ def _rivlin_error(h: float) -> float:
     w = prob.state_from_z(z)
     act = np.zeros(prob.m, dtype=bool)
     c = _fixed_delta(prob, w, 10.0, act, tol=1e-9)  # plates far away
-    assert c.converged, c.message
+    assert c.success, c.message
     q = prob.mp.quadrature_fields(prob.full_z(c.z))
     u_ex = u_fun(q["X"])
     return float(np.sqrt(np.sum(q["dx"] * np.sum((q["u"] - u_ex) ** 2, axis=0))))
@@ -118,7 +119,7 @@ def test_plate_force_equals_minus_dE_dDelta(released):
 
     def lagrangian(d):
         r = _fixed_delta(prob, w, d, act)
-        assert r.converged and np.array_equal(r.active, act)
+        assert r.success and np.array_equal(r.active, act)
         z = prob.full_z(r.z)
         return 2.0 * (prob.mp.energy(z) + prob.skin.energy(z))
 
@@ -251,7 +252,6 @@ def test_the_corrector_reaches_1e_10_on_the_finest_mesh_of_the_ladder():
     differences of u (:mod:`solver.skin`) Newton at B = 1e-12 on l_r/40 reaches
     below 1e-10 at the converged horseshoe, where the product K_s x evaluates the
     residual of the same state more than ten times larger."""
-    from solver.continuation import solve_at
     from solver.scenes.strip import StripParams
     from solver.scenes.strip.horseshoe import bend_into_horseshoe
 
@@ -259,8 +259,10 @@ def test_the_corrector_reaches_1e_10_on_the_finest_mesh_of_the_ladder():
     assert fine.newton_tol() == fine.NEWTON_TOL
     w, delta0, act, log = bend_into_horseshoe(fine)
     assert all(step["converged"] for step in log)
-    c = solve_at(fine, w, delta0, act, tol=1e-10, max_iter=6, stall_factor=None)
-    assert c.converged and c.residual_history[-1] <= 1e-10, c.residual_history
+    c = newton(
+        fine, w, FixedParameter(delta0, act, stall_factor=None), tol=1e-10, max_iter=6
+    )
+    assert c.success and c.residual_history[-1] <= 1e-10, c.residual_history
     r = fine.residual(c.z, delta0, c.active)
     assert float(np.linalg.norm(r)) <= 1e-10
     sk = fine.skin

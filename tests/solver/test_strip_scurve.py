@@ -14,8 +14,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from solver.continuation import solve_at
+from solver.continuation import FixedParameter
 from solver.linsolve import available_backends
+from solver.newton import newton
 from solver.scenes import strip
 
 B = 1e-7  # at B = 1e-6 the sulcus forms without a fold on this mesh (measured)
@@ -121,8 +122,8 @@ def test_inertia_index_agrees_with_the_penalty_count_on_the_branch_states(scurve
         if scurve.points[k].label == "fold":
             continue
         w, lam, act = states.w[k], states.delta[k], states.active[k]
-        c = solve_at(prob, w, lam, act, tol=1e-10, max_iter=5)
-        assert c.converged, c.message
+        c = newton(prob, w, FixedParameter(lam, act), tol=1e-10, max_iter=5)
+        assert c.success, c.message
         inertia = prob.stability_index(c.z, c.lam, c.active)
         assert prob.last_stability["method"] == "inertia"
         pen = prob.stability_index_penalty(c.z, c.lam, c.active)

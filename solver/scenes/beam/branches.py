@@ -7,7 +7,7 @@ Branch switching (perfect beam): at the first threshold Delta_c (spectrum slicin
 :mod:`.spectrum`) the critical mode phi (lowest constrained eigenvector just
 above it) gives the buckled branch's tangent (phi, 0) (a pitchfork: Delta is
 stationary along the new branch); its first point solves f = 0 on the hyperplane
-<phi, w - w_c> = a (one corrector, :func:`solver.continuation.correct`), then
+<phi, w - w_c> = a (one corrector, :class:`solver.continuation.Corrector`), then
 pseudo-arclength continues from there, oriented along the chord. With an
 imperfection (:func:`.problem.beam_mesh`) the run starts at Delta = 0 instead and
 follows the unfolded branch.
@@ -29,7 +29,12 @@ from typing import Any
 import numpy as np
 
 from solver.branch import Branch, StatePoint
-from solver.continuation import ContinuationPoint, correct, pseudo_arclength
+from solver.continuation import (
+    ArclengthSettings,
+    ContinuationPoint,
+    Corrector,
+    pseudo_arclength,
+)
 from solver.errors import SolverInputError
 from solver.scenes.strip import T_POINT_STRAIN  # quasiconvexity loss, 0.354
 
@@ -191,7 +196,7 @@ def switch_point(
         t_w /= math.sqrt(prob.inner(t_w, t_w))
     wc = prob.straight(dc)
     act0 = np.zeros(prob.m, dtype=bool)
-    c = correct(
+    c = Corrector(tol=1e-10, max_iter=30).solve(
         prob,
         wc + amplitude * t_w,
         dc,
@@ -199,8 +204,6 @@ def switch_point(
         anchor=(wc, dc),
         normal=(t_w, 0.0),
         sigma=amplitude,
-        tol=1e-10,
-        max_iter=30,
     )
     return c.z, float(c.lam), t_w, c
 
@@ -276,7 +279,7 @@ def trace_beam(
         dc = th[0].hi * prob.L
         wc = prob.straight(dc)
         _, _, _, c = switch_point(prob, th[0].hi, amplitude)
-        if not c.converged:
+        if not c.success:
             raise SolverInputError(f"branch switching failed: {c.message}")
         w0, d0 = c.z, c.lam
         chord = (c.z - wc, c.lam - dc)
@@ -308,11 +311,12 @@ def trace_beam(
             return f"max_wall_s={max_wall_s:g} reached"
         return None
 
-    res = pseudo_arclength(
-        prob, w0, d0, active0=act0, direction=direction, ds=ds, ds_min=1e-7,
-        ds_max=ds_max, lam_min=-1e-9, lam_max=strain_stop * prob.L,
-        max_steps=max_steps, tol=1e-9, max_iter=15, callback=on_point,
+    settings = ArclengthSettings(
+        ds=ds, ds_min=1e-7, ds_max=ds_max, lam_min=-1e-9,
+        lam_max=strain_stop * prob.L, max_steps=max_steps, tol=1e-9, max_iter=15,
     )  # fmt: skip
+    res = pseudo_arclength(prob, w0, d0, settings, active0=act0,
+                           direction=direction, callback=on_point)  # fmt: skip
     buck.status, buck.message = res.status, res.message
     buck.events = _event_rows(buck, res.events)
     if not imperfection and buck.rows:

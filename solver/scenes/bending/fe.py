@@ -13,7 +13,7 @@ alpha L / 2: for every node on an end, with n the plane's unit normal,
 
 Rivlin's exact state (:func:`solver.scenes.strip.rivlin.rivlin_fields`, placed with
 X1 -> X1 - L/2) satisfies them at the nodes, so it starts Newton
-(:func:`solver.newton.solve_kkt`, the rows as multiplier equalities) on the discrete
+(:class:`solver.newton.KKT`, the rows as multiplier equalities) on the discrete
 equilibrium; the inner and outer faces are free. The equilibrium's stability is the
 index of the Hessian of the Lagrangian of :class:`solver.mixed.MixedProblem` on
 {pressure rows, end rows} (:func:`solver.stability.kkt_inertia`), and its lowest
@@ -51,7 +51,7 @@ from solver.contact import LinearEqualities
 from solver.errors import SolverInputError
 from solver.mesh import tag_rect
 from solver.mixed import MixedProblem
-from solver.newton import solve_kkt
+from solver.newton import KKT, newton
 from solver.rivlin import RivlinBending
 from solver.scenes.strip.rivlin import rivlin_fields
 from solver.stability import kkt_inertia, lowest_eigs
@@ -164,7 +164,7 @@ class BendingBlock:
         _, u_fun, p_fun, _ = self.exact(lam_i)
         z0 = self.P.state(u_fun, p_fun)
         eq = self.end_rows(lam_i)
-        res = solve_kkt(self.P, z0, eq=eq, tol=tol, maxit=30)
+        res = newton(self.P, z0, KKT(eq=eq), tol=tol, max_iter=30)
         return res.z, eq, res
 
     def errors(self, lam_i: float, z: np.ndarray) -> dict[str, float]:

@@ -7,7 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from solver.continuation import solve_at
+from solver.continuation import FixedParameter
+from solver.newton import newton
 
 from .branch import StripBranch
 from .problem import StripProblem
@@ -184,9 +185,9 @@ class _FixedDelta:
         Newton can slide)."""
         j = lo + int(np.argmin(np.abs(self.d[lo : hi + 1] - delta)))
         w, _, _, _, act = self.states[j]
-        c = solve_at(self.prob, w, delta, act, tol=self.prob.newton_tol(),
-                     max_iter=25)  # fmt: skip
-        if not c.converged:
+        c = newton(self.prob, w, FixedParameter(delta, act),
+                   tol=self.prob.newton_tol(), max_iter=25)  # fmt: skip
+        if not c.success:
             return None
         idx = self.prob.stability_index(c.z, c.lam, c.active)
         if (idx == 0) != stable:

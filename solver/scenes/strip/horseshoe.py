@@ -8,7 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from solver.continuation import solve_at
+from solver.continuation import FixedParameter
+from solver.newton import newton
 from solver.protocol import StepFailure
 
 from .problem import StripProblem
@@ -43,16 +44,17 @@ def bend_into_horseshoe(
     log = []
     for k in ks:
         prob.spring_k = k
-        c = solve_at(prob, w, delta0, act, tol=tol, max_iter=30, chord=True)
+        c = newton(prob, w, FixedParameter(delta0, act, chord=True), tol=tol,
+                   max_iter=30)  # fmt: skip
         log.append(
             {
                 "k": k,
-                "converged": c.converged,
+                "converged": c.success,
                 "iterations": c.iterations,
                 "message": c.message,
             }
         )
-        if not c.converged:
+        if not c.success:
             prob.spring_k = 0.0
             raise StepFailure(f"spring release failed at k={k:g}: {c.message}")
         w, act = c.z, c.active

@@ -203,7 +203,7 @@ class StripProblem:
     def solve_recent(self, w, lam, active, rhs) -> np.ndarray | None:
         """Solve with the last factorized Jacobian, made at another state (or
         spring), when it is of ``active`` or a low-rank update away: a chord step
-        (:func:`solver.continuation.correct`); None when there is none."""
+        (:class:`solver.continuation.Corrector`); None when there is none."""
         act = np.asarray(active, dtype=bool)
         if not self.kkt.serves_stale(act):
             return None

@@ -13,7 +13,12 @@ from typing import Any
 import numpy as np
 
 from solver.branch import StatePoint
-from solver.continuation import ContinuationPoint, ContinuationResult, pseudo_arclength
+from solver.continuation import (
+    ArclengthSettings,
+    ContinuationPoint,
+    ContinuationResult,
+    pseudo_arclength,
+)
 from solver.errors import SolverInputError
 from solver.protocol import StepFailure
 
@@ -91,12 +96,7 @@ def trace_strip(
         record(p)
         return stop(p)
 
-    res = pseudo_arclength(
-        prob,
-        w,
-        delta0,
-        active0=act,
-        direction=direction,
+    settings = ArclengthSettings(
         ds=params.ds,
         ds_min=1e-7,
         ds_max=params.ds_max,
@@ -104,8 +104,10 @@ def trace_strip(
         max_steps=max_steps,
         tol=prob.newton_tol(),
         max_iter=15,
-        callback=on_point,
         corners=params.corners,
+    )
+    res = pseudo_arclength(
+        prob, w, delta0, settings, active0=act, direction=direction, callback=on_point
     )
     _finish(branch, res, states, params if keep_restart else None)
     try:
