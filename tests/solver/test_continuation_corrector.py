@@ -1,0 +1,242 @@
+"""The corrector class, the fixed-parameter Newton (one solver, one result type) and
+the checked settings of a continuation run, on problems with exact answers.
+
+* the S-curve f = z^3 - z + lam (folds at z = +-1/sqrt(3), lam = +-2/(3 sqrt 3)):
+  the corrector on a hyperplane across the fold lands on the curve, on the far side;
+  at fixed lam near the fold it reaches the root with its residual squaring;
+* the two-dof potential V = x^4/4 - x^2/2 + k/2 (y - a x)^2 + lam (x + y) at fixed lam:
+  its equilibrium (x^3 - x + (1 + a) lam = 0, y = a x - lam/k) reached by each method
+  of :func:`solver.newton.newton` (continuation protocol, KKT, Dirichlet).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from solver.continuation import (
+    ArclengthSettings,
+    Corrector,
+    FixedParameter,
+    pseudo_arclength,
+    tangent,
+)
+from solver.dirichlet import Dirichlet
+from solver.errors import SolverInputError
+from solver.newton import KKT, NewtonResult, newton
+
+Z_FOLD = 1.0 / math.sqrt(3.0)
+LAM_FOLD = 2.0 / (3.0 * math.sqrt(3.0))
+
+
+class SCurve:
+    """f(z, lam) = z^3 - z + lam: lam = z - z^3, the upper branch's fold at
+    (Z_FOLD, LAM_FOLD), the lower one's at (-Z_FOLD, -LAM_FOLD)."""
+
+    def residual(self, z, lam, active):
+        return z**3 - z + lam
+
+    def jacobian_solve(self, z, lam, active, rhs):
+        return rhs / (3 * z[0] ** 2 - 1)
+
+    def dres_dparam(self, z, lam, active):
+        return np.ones(1)
+
+    def inner(self, a, b):
+        return float(np.dot(a, b))
+
+
+class TwoDof:
+    """Gradient of V = x^4/4 - x^2/2 + k/2 (y - a x)^2 + lam (x + y), as the
+    continuation protocol at any lam and as a Lagrangian at ``lam_fixed``
+    (``gradient``/``hessian``: the KKT and Dirichlet methods)."""
+
+    def __init__(self, lam_fixed=0.0, k=2.0, a=0.5):
+        self.k, self.a, self.lam_fixed = k, a, lam_fixed
+
+    def residual(self, z, lam, active):
+        x, y = z
+        k, a = self.k, self.a
+        return np.array([x**3 - x - k * a * (y - a * x) + lam, k * (y - a * x) + lam])
+
+    def jac(self, z):
+        x = z[0]
+        k, a = self.k, self.a
+        return np.array([[3 * x**2 - 1 + k * a * a, -k * a], [-k * a, k]])
+
+    def jacobian_solve(self, z, lam, active, rhs):
+        return np.linalg.solve(self.jac(z), rhs)
+
+    def dres_dparam(self, z, lam, active):
+        return np.ones(2)
+
+    def inner(self, a, b):
+        return float(np.dot(a, b))
+
+    def gradient(self, z):
+        return self.residual(z, self.lam_fixed, None)
+
+    def hessian(self, z):
+        return sp.csr_matrix(self.jac(z))
+
+
+def _upper_root(lam):
+    """The largest real root of z^3 - z + lam = 0."""
+    roots = np.roots([1.0, 0.0, -1.0, lam])
+    return float(np.max(roots[np.abs(roots.imag) < 1e-12].real))
+
+
+# ---------------------------------------------------------------- the corrector
+
+
+def test_the_corrector_crosses_the_fold_onto_the_curve():
+    """From a point of the upper branch before its fold, toward smaller z (lam rising
+    to LAM_FOLD, then falling), a predictor that passes the fold: the corrected
+    point is on the curve and on the hyperplane, past the fold."""
+    prob = SCurve()
+    z0 = 0.62  # on the upper branch, just above the fold at Z_FOLD = 0.577
+    lam0 = z0 - z0**3
+    tz, tl = tangent(prob, np.array([z0]), lam0, None, (np.array([-1.0]), 0.0))
+    ds = 0.1  # the predictor passes the fold (z0 - Z_FOLD = 0.043)
+    c = Corrector(tol=1e-12).solve(
+        prob, np.array([z0]) + ds * tz, lam0 + ds * tl, None,
+        anchor=(np.array([z0]), lam0), normal=(tz, tl), sigma=ds,
+    )  # fmt: skip
+    assert isinstance(c, NewtonResult)
+    assert c.success and c.status == "converged", c.message
+    z = float(c.z[0])
+    # on the curve, on the hyperplane, and beyond the fold (z < Z_FOLD)
+    assert abs(z**3 - z + c.lam) <= 1e-12
+    assert abs(tz[0] * (z - z0) + tl * (c.lam - lam0) - ds) <= 1e-12
+    assert z < Z_FOLD < z0
+    # the contraction estimate of the step control: second step / first, < 1
+    assert 0.0 < c.contraction < 1.0
+
+
+def test_the_corrector_at_fixed_lam_near_the_fold_converges_quadratically():
+    """Hyperplane normal (0, 1): Newton in z on z^3 - z + lam1 = 0 with the root z1
+    = Z_FOLD + 0.05 (Df = 3 z1^2 - 1 = 0.18), from z1 + 0.1. The residual squares:
+    r_{k+1} <= C r_k^2 with C = max|f''| / (2 min|f'|^2) on [z1, z1 + 0.1]."""
+    prob = SCurve()
+    z1 = Z_FOLD + 0.05
+    lam1 = z1 - z1**3
+    c = Corrector(tol=1e-14, max_iter=20).solve(
+        prob, np.array([z1 + 0.1]), lam1, None, anchor=(np.array([z1 + 0.1]), lam1),
+        normal=(np.zeros(1), 1.0), sigma=0.0,
+    )  # fmt: skip
+    assert c.success, c.message
+    assert abs(c.z[0] - z1) <= 1e-13 and c.lam == lam1
+    h = np.array(c.residual_history)
+    C = 6 * (z1 + 0.1) / (2 * (3 * z1**2 - 1) ** 2)
+    big = h[h > 1e-12]
+    assert big.size >= 3, h
+    assert np.all(big[1:] <= C * big[:-1] ** 2), (h, C)
+
+
+def test_a_corrector_that_runs_out_of_iterations_fails_with_its_reason():
+    prob = SCurve()
+    c = Corrector(tol=1e-14, max_iter=2).solve(
+        prob, np.array([3.0]), 0.0, None, anchor=(np.array([3.0]), 0.0),
+        normal=(np.zeros(1), 1.0), sigma=0.0,
+    )  # fmt: skip
+    assert not c.success and c.status == "failed"
+    assert c.message.startswith("no convergence in 2 iterations")
+    assert math.isnan(c.contraction)
+    assert len(c.residual_history) == 3  # before each of the 2 steps and after
+
+
+def test_a_corrector_is_a_frozen_value():
+    c = Corrector(tol=1e-9)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        c.tol = 1e-3  # type: ignore[misc]
+
+
+# ---------------------------------------------------------------- one Newton
+
+
+@pytest.mark.parametrize("lam", [-0.3, 0.1])
+def test_every_newton_method_reaches_the_exact_equilibrium(lam):
+    """One solver, one result type: the two-dof equilibrium at fixed lam by the
+    continuation protocol (FixedParameter), by the KKT method (no constraints) and
+    by the Dirichlet method (nothing prescribed), each to its tolerance."""
+    prob = TwoDof(lam_fixed=lam)
+    x = _upper_root(lam * (1 + prob.a))
+    exact = np.array([x, prob.a * x - lam / prob.k])
+    z0 = exact + np.array([0.08, -0.05])
+    results = {
+        "fixed-parameter": newton(prob, z0, FixedParameter(lam), tol=1e-12),
+        "kkt": newton(prob, z0, KKT(), tol=1e-12),
+        "dirichlet": newton(prob, z0, Dirichlet(np.array([], dtype=int)), tol=1e-12),
+    }
+    for name, r in results.items():
+        assert isinstance(r, NewtonResult), name
+        assert r.success, (name, r.message)
+        np.testing.assert_allclose(r.z, exact, atol=1e-11, err_msg=name)
+        assert r.iterations == len(r.residual_history) - 1, name
+    assert results["fixed-parameter"].lam == lam
+
+
+def test_the_default_iteration_cap_is_the_methods_own():
+    """max_iter None: each method's default_max_iter (12, 50, 30) is the cap a far
+    start runs into."""
+    prob = SCurve()
+    far = newton(prob, np.array([50.0]), FixedParameter(0.0), tol=1e-15)
+    assert not far.success and f"in {FixedParameter.default_max_iter} it" in far.message
+
+
+@pytest.mark.parametrize("tol,max_iter", [(0.0, 5), (-1e-9, 5), (1e-10, 0)])
+def test_newton_rejects_a_tolerance_or_cap_it_cannot_use(tol, max_iter):
+    with pytest.raises(SolverInputError, match="newton: need"):
+        newton(SCurve(), np.array([1.0]), FixedParameter(0.0), tol=tol,
+               max_iter=max_iter)  # fmt: skip
+
+
+# ---------------------------------------------------------------- the settings
+
+
+@pytest.mark.parametrize(
+    "field,value",
+    [
+        ("ds", 0.0), ("ds", -1e-3), ("ds", math.nan), ("ds_max", math.inf),
+        ("ds_min", 1.0), ("corners", "guess"), ("lam_min", math.nan),
+        ("tol", 0.0), ("kappa_target", -0.1), ("nudge_fraction", 0.0),
+        ("divergence_factor", math.inf), ("ctol", -1e-12), ("fold_tol", math.nan),
+        ("group_tol", -1.0), ("max_iter", 0), ("max_iter", 2.5), ("max_steps", -1),
+        ("cycle_repeats", True),
+    ],
+)  # fmt: skip
+def test_settings_reject_a_bad_value_naming_it(field, value):
+    with pytest.raises(SolverInputError) as err:
+        ArclengthSettings(**{field: value})
+    assert field in str(err.value), err.value
+
+
+def test_settings_are_frozen_and_give_the_runs_corrector():
+    st = ArclengthSettings(tol=1e-9, max_iter=7, ctol=1e-11, ds=0.05)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        st.ds = 0.1  # type: ignore[misc]
+    c = st.corrector(chord=True)
+    assert (c.tol, c.max_iter, c.ctol, c.chord) == (1e-9, 7, 1e-11, True)
+    # a changed copy is checked again
+    with pytest.raises(SolverInputError, match="ds_min <= ds <= ds_max"):
+        dataclasses.replace(st, ds=1.0)
+
+
+def test_the_driver_takes_only_a_settings_object():
+    with pytest.raises(SolverInputError, match="ArclengthSettings"):
+        pseudo_arclength(SCurve(), np.ones(1), 0.0, {"ds": 0.1})  # type: ignore[arg-type]
+
+
+def test_the_settings_drive_the_run_to_both_folds():
+    """With its settings the run follows the S-curve through both folds to lam_max,
+    the folds at their exact lam."""
+    st = ArclengthSettings(ds=0.05, ds_max=0.1, lam_max=1.0, tol=1e-12)
+    res = pseudo_arclength(SCurve(), np.array([_upper_root(-1.0)]), -1.0, st,
+                           direction=+1.0)  # fmt: skip
+    assert res.status == "complete", res.message
+    np.testing.assert_allclose(sorted(f.lam for f in res.folds),
+                               [-LAM_FOLD, LAM_FOLD], atol=1e-9)  # fmt: skip
