@@ -323,7 +323,7 @@ def _scatter(res: dict[str, Any]) -> dict[str, Any]:
 # ---------------------------------------------------------------- main
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--ref", default="main", help="reference commit (default main)")
     ap.add_argument("--ref-outputs", type=Path, default=None,
@@ -335,7 +335,7 @@ def main(argv: list[str] | None = None) -> int:
         "--work",
         type=Path,
         default=None,
-        help="folder for the runs' outputs (default a temporary one)",
+        help="folder for the outputs (default: a temporary one)",
     )
     ap.add_argument("--keep", action="store_true", help="keep the --work folder")
     ap.add_argument("--scatter", action="append", choices=sorted(CASES), default=[],
@@ -345,13 +345,38 @@ def main(argv: list[str] | None = None) -> int:
                     help="give ARPACK (scipy eigsh) a fixed start vector on both "
                     "sides (its default start is random)")  # fmt: skip
     ap.add_argument("--out", type=Path, default=RESULTS / "outputs_identity.json")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def one_case(case: str, args, work: Path, ref_src: Path | None, pin) -> dict:
+    """Run one case on both sides (the reference from ``ref_src`` or
+    ``--ref-outputs``) and compare; with ``--scatter`` the reference twice."""
+    if ref_src is not None:
+        ref_out = work / "ref" / case
+        t_ref = run_case(case, ref_src, ref_out, work / f"ref-{case}.log", pin)
+    else:
+        ref_out, t_ref = args.ref_outputs / case, None
+    new_out = work / "new" / case
+    t_new = run_case(case, ROOT, new_out, work / f"new-{case}.log", pin)
+    res = compare_outputs(ref_out, new_out)
+    res.update(command=CASES[case], wall_s_ref=t_ref, wall_s_new=t_new)
+    if case in args.scatter and ref_src is not None:
+        again = work / "ref-again" / case
+        run_case(case, ref_src, again, work / f"ref-again-{case}.log", pin)
+        res["reference_scatter"] = _scatter(compare_outputs(ref_out, again))
+    print(f"{case:12s} identical={res['identical']!s:5s} "
+          f"values={res['values_compared']:>9d} "
+          f"max_abs={res['max_abs_diff']:.3g} max_rel={res['max_rel_diff']:.3g}"
+          f" differing={res['n_differing_items']}", flush=True)  # fmt: skip
+    return res
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
     run = Run.start(__file__, argv)
-    cases = args.case or list(CASES)
     work = args.work or Path(tempfile.mkdtemp(prefix="outputs-identity-"))
     work.mkdir(parents=True, exist_ok=True)
-    ref_src = None
-    ref_commit = None
+    ref_src = ref_commit = None
     if args.ref_outputs is None:
         ref_src = reference_tree(args.ref, work / "ref-src")
         ref_commit = subprocess.run(["git", "-C", str(ref_src), "rev-parse", "HEAD"],
@@ -362,27 +387,8 @@ def main(argv: list[str] | None = None) -> int:
         pin = work / "pin"
         pin.mkdir(exist_ok=True)
         (pin / "sitecustomize.py").write_text(PIN_EIGEN_START)
-    results: dict[str, Any] = {}
     try:
-        for case in cases:
-            if ref_src is not None:
-                ref_out = work / "ref" / case
-                t_ref = run_case(case, ref_src, ref_out, work / f"ref-{case}.log", pin)
-            else:
-                ref_out, t_ref = args.ref_outputs / case, None
-            new_out = work / "new" / case
-            t_new = run_case(case, ROOT, new_out, work / f"new-{case}.log", pin)
-            res = compare_outputs(ref_out, new_out)
-            res.update(command=CASES[case], wall_s_ref=t_ref, wall_s_new=t_new)
-            if case in args.scatter and ref_src is not None:
-                again = work / "ref-again" / case
-                run_case(case, ref_src, again, work / f"ref-again-{case}.log", pin)
-                res["reference_scatter"] = _scatter(compare_outputs(ref_out, again))
-            results[case] = res
-            print(f"{case:12s} identical={res['identical']!s:5s} "
-                  f"values={res['values_compared']:>9d} "
-                  f"max_abs={res['max_abs_diff']:.3g} max_rel={res['max_rel_diff']:.3g}"
-                  f" differing={res['n_differing_items']}", flush=True)  # fmt: skip
+        results = {c: one_case(c, args, work, ref_src, pin) for c in args.case or CASES}
     finally:
         if ref_src is not None:
             remove_tree(ref_src)
