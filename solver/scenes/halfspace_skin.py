@@ -47,16 +47,12 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 
-from solver.contact import LinearInequalities, plate_contact, self_contact
+from solver.contact import LinearInequalities
 from solver.continuation import ContinuationPoint, pseudo_arclength, solve_at
 from solver.errors import SolverInputError
-from solver.kkt import FixedKKT
 from solver.mesh import BLOCK_NAMES, graded_rect
-from solver.mixed import MixedProblem
 from solver.scenes.strip.problem import StripProblem
-from solver.skin import SkinEnergy
 
 __all__ = [
     "CreaseEnd",
@@ -101,9 +97,12 @@ class SkinnedBlock(StripProblem):
     """The block with skin and self-contact as a continuation problem in Δ.
 
     Everything but the boundary conditions is the strip's
-    (:class:`solver.scenes.strip.StripProblem`); here the eliminated dofs are u1 on
-    the symmetry line and u2 on the bottom (roller), the inequalities the
-    self-contact x1 ≥ 0 on Γ (X1 > 0) and the side wall x1 ≤ Δ/2 (the strip's
+    (:class:`solver.scenes.strip.StripProblem` on the contact-scene base
+    :class:`solver.scenes.contact_scene.ContactScene`); here the eliminated dofs are
+    u1 on the symmetry line and u2 on the bottom (``bottom="roller"``) or at its
+    node X = (0, 0) only (``bottom="anchor"``: the strip's anchor, a traction-free
+    bottom, as :mod:`solver.flow.halfspace_flow` loads the block), the inequalities
+    the self-contact x1 ≥ 0 on Γ (X1 > 0) and the side wall x1 ≤ Δ/2 (the strip's
     "plate" rows, on the side X1 = N), and there are no end springs.
 
     Parameters
@@ -111,7 +110,10 @@ class SkinnedBlock(StripProblem):
     mesh : block mesh with the boundaries of :data:`solver.mesh.BLOCK_NAMES`.
     B : skin stiffness (mu0 N³); B = 0 is the skinless block.
     element, kappa, linear_solver : as for the strip.
+    bottom : "roller" (u2 = 0 on the bottom) or "anchor" (u2 = 0 at X = (0, 0)).
     """
+
+    BOTTOMS = ("roller", "anchor")
 
     def __init__(
         self,
@@ -120,49 +122,28 @@ class SkinnedBlock(StripProblem):
         element: str = "p2p1-aug",
         kappa: float = 10.0,
         linear_solver: str | None = None,
+        bottom: str = "roller",
     ):
-        self.mp = mp = MixedProblem(mesh, element=element, kappa=kappa)
-        self.B = float(B)
+        if bottom not in self.BOTTOMS:
+            raise SolverInputError(
+                f"bottom: expected one of {self.BOTTOMS}, got {bottom!r}"
+            )
+        self.bottom = bottom
         self.block = float(mesh.p[0].max())
-        n = mp.n
-        d1u = mp.boundary_dofs("upper", 0)
-        d2u = mp.boundary_dofs("upper", 1)
-        Xu = mp.node_X(d1u)
-        self.upper_X1 = Xu[:, 0]
-        self.skin = SkinEnergy(Xu[:, 0], B, symmetric_at_zero=True).on_state(
-            d1u, d2u, Xu, n
-        )
-        self._H_skin = self.skin.hessian()
-        self._tol = None
-        fixed = np.union1d(
-            mp.boundary_dofs("symmetry", 0), mp.boundary_dofs("bottom", 1)
-        )
-        self.free = np.setdiff1d(np.arange(n), fixed)
-        self.n_free = self.free.size
-        keep_u = Xu[:, 0] > 1e-14
-        sc = self_contact(d1u[keep_u], Xu[keep_u, 0], n)
-        d1s = mp.boundary_dofs("side", 0)
-        self.ineq = sc.stack(plate_contact(d1s, mp.node_X(d1s)[:, 0], n))
-        self.C = sp.csr_matrix(self.ineq.rows[:, self.free])
-        self.m = self.ineq.m
-        self.is_plate = np.asarray(self.ineq.kinds) == "plate"
-        self.is_self = ~self.is_plate
-        self.self_X1 = Xu[keep_u, 0]
-        self.end_dofs = np.zeros(0, dtype=np.int64)
-        self.spring_k = 0.0
-        self.spring_target = np.zeros(0)
-        self.kkt = FixedKKT(
-            *mp.hessian_pattern,
-            self.free,
-            sp.csr_matrix(self.ineq.rows),
-            const=self._H_skin,
-            diag_dofs=self.end_dofs,
-            n_pressure=mp.n_p,
-            solver=linear_solver,
-        )
-        self._n_free_u = int(np.count_nonzero(self.free < mp.n_u))
-        self.last_stability = None
-        self.index_counts = {"inertia": 0, "penalty": 0, "undecided": 0}
+        super().__init__(mesh, B, element, kappa, linear_solver)
+
+    def fixed_dofs(self) -> np.ndarray:
+        mp = self.mp
+        d2b = mp.boundary_dofs("bottom", 1)
+        if self.bottom == "anchor":
+            d2b = d2b[np.argmin(mp.node_X(d2b)[:, 0])]
+        return np.union1d(mp.boundary_dofs("symmetry", 0), d2b)
+
+    def build_contact(self) -> LinearInequalities:
+        return self.surface_contact("upper", "side", plate_off_mirror=False)
+
+    def spring_dofs(self) -> np.ndarray:
+        return np.zeros(0, dtype=np.int64)
 
     # ------------------------------------------------------------ parameter maps
     def delta(self, strain: float) -> float:

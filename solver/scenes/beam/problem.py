@@ -44,11 +44,10 @@ import skfem
 
 from solver.contact import LinearInequalities
 from solver.errors import SolverInputError
-from solver.kkt import FixedKKT
 from solver.linsolve import Inertia
 from solver.mesh import tag_rect
-from solver.mixed import MixedProblem
 from solver.protocol import StepFailure
+from solver.scenes.contact_scene import ContactScene
 from solver.skin import second_difference_stencil
 
 BEAM_NAMES = {"left": "plate0", "right": "plate1", "bottom": "lower", "top": "upper"}
@@ -205,8 +204,12 @@ class BeamSkin:
         return self.B * float(np.sum(self.w * kv[:, 0] * self.c_slope))
 
 
-class BeamProblem:
-    """The beam as a continuation problem in Delta (see the module docstring).
+class BeamProblem(ContactScene):
+    """The beam as a continuation problem in Delta (see the module docstring): a
+    :class:`~solver.scenes.contact_scene.ContactScene` with a mirrored skin on
+    both faces (:class:`BeamSkin`), both plates' u1 and the anchor eliminated, the
+    far plate moving the state (z = E w + Delta g) and the sulcus rows at both
+    plates.
 
     Parameters
     ----------
@@ -225,21 +228,16 @@ class BeamProblem:
         contact_length: float = 1.0,
         linear_solver: str | None = None,
     ):
-        self.mp = mp = MixedProblem(mesh, element=element, kappa=kappa)
-        self.L = L = float(np.max(mesh.p[0]))
-        self.B = float(B)
-        n = mp.n
-        e0 = mp.boundary_dofs("plate0", 0)
-        e1 = mp.boundary_dofs("plate1", 0)
-        d2 = mp.boundary_dofs("plate0", 1)
-        self.anchor = int(d2[np.argmin(mp.node_X(d2)[:, 1])])
-        self.fixed = np.unique(np.concatenate([e0, e1, [self.anchor]]))
-        self.free = np.setdiff1d(np.arange(n), self.fixed)
-        self.n_free = self.free.size
-        self.g = np.zeros(n)
-        self.g[e1] = -1.0
-        self.end1 = e1
-        # skins on both faces
+        self.L = float(np.max(mesh.p[0]))
+        self.contact_length = float(contact_length)
+        super().__init__(mesh, B, element, kappa, linear_solver)
+        self._hcache: tuple | None = None
+
+    # --------------------------------------------------------------- scene hooks
+    def build_skin(self) -> sp.csr_matrix:
+        """A :class:`BeamSkin` on each face; also ``_dskin``, the skin's constant
+        d(grad)/dDelta in the full numbering."""
+        mp, n = self.mp, self.mp.n
         self.face_dofs = {}
         self.skins = {}
         H_skin = sp.csr_matrix((n, n))
@@ -248,7 +246,7 @@ class BeamProblem:
             d1, d2f = mp.boundary_dofs(face, 0), mp.boundary_dofs(face, 1)
             X = mp.node_X(d1)
             self.face_dofs[face] = (d1, d2f, X)
-            sk = BeamSkin(X[:, 0], B, L)
+            sk = BeamSkin(X[:, 0], self.B, self.L)
             self.skins[face] = sk
             k = X.shape[0]
             P1 = sp.csr_matrix((np.ones(k), (np.arange(k), d1)), shape=(k, n))
@@ -256,10 +254,28 @@ class BeamProblem:
             H_skin = H_skin + P1.T @ sk.K1 @ P1 + P2.T @ sk.K2 @ P2
             dg = sk.dgradient_ddelta()
             self._dskin[d1] += dg[:, 0]
-        self._H_skin = sp.csr_matrix(H_skin)
-        # sulcus contact rows at both plates
+        return sp.csr_matrix(H_skin)
+
+    def fixed_dofs(self) -> np.ndarray:
+        """u1 on both plates and u2 at X = (0, 0); sets the parameter direction g
+        (-1 on the u1 dofs of X1 = L)."""
+        mp = self.mp
+        e0 = mp.boundary_dofs("plate0", 0)
+        e1 = mp.boundary_dofs("plate1", 0)
+        d2 = mp.boundary_dofs("plate0", 1)
+        self.anchor = int(d2[np.argmin(mp.node_X(d2)[:, 1])])
+        self.fixed = np.unique(np.concatenate([e0, e1, [self.anchor]]))
+        self.g = np.zeros(mp.n)
+        self.g[e1] = -1.0
+        self.end1 = e1
+        return self.fixed
+
+    def build_contact(self) -> LinearInequalities:
+        """The sulcus rows: x1 >= 0 on face nodes with 0 < X1 < contact_length and
+        x1 <= L - Delta on those within contact_length of X1 = L."""
+        L, n = self.L, self.mp.n
         rows, rhs, drhs, names = [], [], [], []
-        cl = float(contact_length)
+        cl = self.contact_length
         for face in FACES:
             d1, _, X = self.face_dofs[face]
             for dof, x1 in zip(d1, X[:, 0], strict=True):
@@ -273,38 +289,11 @@ class BeamProblem:
         R = sp.csr_matrix(
             ([v for _, v in rows], (np.arange(m), [d for d, _ in rows])), shape=(m, n)
         )
-        self.ineq = LinearInequalities(
+        return LinearInequalities(
             R, np.array(rhs), np.array(drhs), tuple(names), kinds=tuple(["self"] * m)
         )
-        self.m = m
-        self.C = sp.csr_matrix(R[:, self.free])
-        self.kkt = FixedKKT(
-            *mp.hessian_pattern,
-            self.free,
-            sp.csr_matrix(R),
-            const=self._H_skin,
-            n_pressure=mp.n_p,
-            solver=linear_solver,
-        )
-        self._n_free_u = int(np.count_nonzero(self.free < mp.n_u))
-        self._hcache: tuple | None = None
-        self.last_stability: dict[str, Any] | None = None
 
     # --------------------------------------------------------------- state maps
-    @property
-    def size(self) -> int:
-        return self.n_free + self.m
-
-    def full_z(self, w: np.ndarray, delta: float) -> np.ndarray:
-        """The full state z (u with the end dofs, p) of continuation state w."""
-        z = delta * self.g
-        z[self.free] += w[: self.n_free]
-        return z
-
-    def state_from_z(self, z: np.ndarray, pi: np.ndarray | None = None) -> np.ndarray:
-        pi = np.zeros(self.m) if pi is None else pi
-        return np.concatenate([z[self.free], pi])
-
     def straight(self, delta: float) -> np.ndarray:
         """Continuation state of the exact homogeneous compression at Delta."""
         lam = 1.0 - delta / self.L
@@ -356,17 +345,8 @@ class BeamProblem:
         self._hcache = (np.array(w, copy=True), float(delta), hd)
         return hd
 
-    def constraint_values(self, w, lam):
-        gap = self.ineq.rhs_at(lam) - self.C @ w[: self.n_free]
-        return gap, w[self.n_free :]
-
-    def residual(self, w, lam, active):
-        z = self.full_z(w, lam)
-        pi = w[self.n_free :]
-        g = self.mp.gradient(z) + self._skin_grad(z, lam)
-        ru = g[self.free] + self.C.T @ pi
-        gap = self.ineq.rhs_at(lam) - self.C @ w[: self.n_free]
-        return np.concatenate([ru, np.where(active, gap, pi)])
+    def _grad_full(self, z: np.ndarray, lam: float) -> np.ndarray:
+        return self.mp.gradient(z) + self._skin_grad(z, lam)
 
     def dres_dparam(self, w, lam, active):
         indptr, indices = self.mp.hessian_pattern
@@ -378,14 +358,8 @@ class BeamProblem:
         out[self.n_free :] = np.where(active, self.ineq.drhs_dparam, 0.0)
         return out
 
-    def factorize_at(self, w, lam, active) -> None:
-        act = np.asarray(active, dtype=bool)
-        key = (act.tobytes(), 0.0, w, float(lam))
-        self.kkt.factor_for(key, lambda: self.kkt.data(self._hdata(w, lam), act))
-
-    def jacobian_solve(self, w, lam, active, rhs):
-        self.factorize_at(w, lam, active)
-        return self.kkt.solve(np.asarray(active, dtype=bool), rhs)
+    def kkt_values(self, w, lam, active) -> np.ndarray:
+        return self.kkt.data(self._hdata(w, lam), active, self.spring_k)
 
     def inner(self, a, b):
         """Arclength inner product: the MEAN over the free u dofs (so |w| is an RMS
@@ -393,10 +367,6 @@ class BeamProblem:
         length."""
         nu = self._n_free_u
         return float(np.einsum("i,i->", a[:nu], b[:nu])) / nu
-
-    def norm2_r(self, f):
-        with np.errstate(over="ignore", invalid="ignore"):
-            return float(np.einsum("i,i->", f, f))
 
     def stability_index(self, w, lam, active) -> int:
         """Constrained index from the inertia of the symmetric KKT factorization

@@ -1,7 +1,9 @@
 """The strip as a continuation problem in Delta: :class:`StripProblem`.
 
 See :mod:`solver.scenes.strip` for the energy, the constraints, the continuation
-state w = [z_free, pi] and the residual; lengths in L_s, energies in mu0 L_s^2.
+state w = [z_free, pi] and the residual; lengths in L_s, energies in mu0 L_s^2. The
+wiring (mixed problem, skin, contact rows, KKT) is the contact-scene base's
+(:mod:`solver.scenes.contact_scene`).
 """
 
 from __future__ import annotations
@@ -13,17 +15,19 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from solver.contact import plate_contact, self_contact
-from solver.kkt import FixedKKT
+from solver.contact import LinearInequalities
 from solver.linsolve import Inertia
-from solver.mixed import MixedProblem
 from solver.protocol import StepFailure
-from solver.skin import SkinEnergy
+from solver.scenes.contact_scene import ContactScene
 from solver.stability import constrained_index
 
 
-class StripProblem:
-    """The strip as a continuation problem in Delta (see :mod:`solver.scenes.strip`).
+class StripProblem(ContactScene):
+    """The strip as a continuation problem in Delta (see :mod:`solver.scenes.strip`):
+    a :class:`~solver.scenes.contact_scene.ContactScene` with the skin on "upper"
+    (mirrored at X1 = 0), u1 = 0 on "symmetry" and u2 = 0 at its lowest node (the
+    anchor) eliminated, self-contact on "upper" and the plates on "outer", and
+    springs on the "end" face (the loading path).
 
     Parameters
     ----------
@@ -40,93 +44,37 @@ class StripProblem:
         kappa: float = 10.0,
         linear_solver: str | None = None,
     ):
-        self.mp = mp = MixedProblem(mesh, element=element, kappa=kappa)
-        self.B = float(B)
-        n = mp.n
-        d1u = mp.boundary_dofs("upper", 0)
-        d2u = mp.boundary_dofs("upper", 1)
-        Xu = mp.node_X(d1u)
-        self.upper_X1 = Xu[:, 0]
-        self.skin = SkinEnergy(Xu[:, 0], B, symmetric_at_zero=True).on_state(
-            d1u, d2u, Xu, n
-        )
-        self._H_skin = self.skin.hessian()
         self._tol: float | None = None
+        super().__init__(mesh, B, element, kappa, linear_solver)
+        self.index_counts = {"inertia": 0, "penalty": 0, "undecided": 0}
+
+    # --------------------------------------------------------------- scene hooks
+    def build_skin(self) -> sp.spmatrix:
+        self.skin = self.mirrored_skin("upper")
+        return self.skin.hessian()
+
+    def fixed_dofs(self) -> np.ndarray:
+        """u1 on the symmetry line and u2 at its lowest node (the anchor)."""
+        mp = self.mp
         sym = mp.boundary_dofs("symmetry", 0)
         d2s = mp.boundary_dofs("symmetry", 1)
         anchor = d2s[np.argmin(mp.node_X(d2s)[:, 1])]
-        fixed = np.union1d(sym, [anchor])
-        self.free = np.setdiff1d(np.arange(n), fixed)
-        self.n_free = self.free.size
-        keep_u = Xu[:, 0] > 1e-14
-        sc = self_contact(d1u[keep_u], Xu[keep_u, 0], n)
-        d1o = mp.boundary_dofs("outer", 0)
-        Xo = mp.node_X(d1o)
-        keep_o = Xo[:, 0] > 1e-14
-        pc = plate_contact(d1o[keep_o], Xo[keep_o, 0], n)
-        self.ineq = sc.stack(pc)
-        self.C = sp.csr_matrix(self.ineq.rows[:, self.free])
-        self.m = self.ineq.m
-        self.is_plate = np.asarray(self.ineq.kinds) == "plate"
-        self.is_self = ~self.is_plate
-        self.self_X1 = Xu[keep_u, 0]
-        # end-face springs (loading path)
-        self.end_dofs = np.concatenate(
-            [mp.boundary_dofs("end", 0), mp.boundary_dofs("end", 1)]
-        )
-        self.spring_k = 0.0
-        self.spring_target = np.zeros(self.end_dofs.size)  # target u values
-        self.kkt = FixedKKT(
-            *mp.hessian_pattern,
-            self.free,
-            sp.csr_matrix(self.ineq.rows),
-            const=self._H_skin,
-            diag_dofs=self.end_dofs,
-            n_pressure=mp.n_p,
-            solver=linear_solver,
-        )
-        self._n_free_u = int(np.count_nonzero(self.free < mp.n_u))
-        self.last_stability: dict[str, Any] | None = None
-        self.index_counts = {"inertia": 0, "penalty": 0, "undecided": 0}
+        return np.union1d(sym, [anchor])
 
-    # --------------------------------------------------------------- state maps
-    @property
-    def size(self) -> int:
-        return self.n_free + self.m
+    def build_contact(self) -> LinearInequalities:
+        return self.surface_contact("upper", "outer")
 
-    def full_z(self, w: np.ndarray) -> np.ndarray:
-        z = np.zeros(self.mp.n)
-        z[self.free] = w[: self.n_free]
-        return z
-
-    def state_from_z(self, z: np.ndarray, pi: np.ndarray | None = None) -> np.ndarray:
-        pi = np.zeros(self.m) if pi is None else pi
-        return np.concatenate([z[self.free], pi])
+    def spring_dofs(self) -> np.ndarray:
+        """The end face's u dofs: springs of the loading path."""
+        mp = self.mp
+        return np.concatenate([mp.boundary_dofs("end", 0), mp.boundary_dofs("end", 1)])
 
     # --------------------------------------------------------------- protocol
-    def _grad_full(self, z: np.ndarray) -> np.ndarray:
+    def _grad_full(self, z: np.ndarray, lam: float = 0.0) -> np.ndarray:
         g = self.mp.gradient(z) + self.skin.gradient(z)
         if self.spring_k:
             g[self.end_dofs] += self.spring_k * (z[self.end_dofs] - self.spring_target)
         return g
-
-    def constraint_values(self, w, lam):
-        zf, pi = w[: self.n_free], w[self.n_free :]
-        gap = self.ineq.rhs_at(lam) - self.C @ zf
-        return gap, pi
-
-    def residual(self, w, lam, active):
-        z = self.full_z(w)
-        pi = w[self.n_free :]
-        ru = self._grad_full(z)[self.free] + self.C.T @ pi
-        gap = self.ineq.rhs_at(lam) - self.C @ w[: self.n_free]
-        rc = np.where(active, gap, pi)
-        return np.concatenate([ru, rc])
-
-    def dres_dparam(self, w, lam, active):
-        out = np.zeros(self.size)
-        out[self.n_free :] = np.where(active, self.ineq.drhs_dparam, 0.0)
-        return out
 
     def hessian_free(self, z: np.ndarray) -> sp.csr_matrix:
         H = self.mp.hessian(z) + self._H_skin
@@ -156,17 +104,14 @@ class StripProblem:
             self._tol = max(self.NEWTON_TOL, 2.0 * self.skin.force_round_off())
         return self._tol
 
-    @property
-    def n_factorizations(self) -> int:
-        return self.kkt.fact.n_factorizations
-
-    @property
-    def linear_solver(self) -> str:
-        return self.kkt.solver
-
     def _kkt_values(self, w, active) -> np.ndarray:
+        """The KKT entries at (w, active): the hook :mod:`solver.flow.strip_flow`
+        overrides (its metric term); the strip's parameter is not in them."""
         z = self.full_z(w)
         return self.kkt.data(self.mp.hessian_data(z), active, self.spring_k)
+
+    def kkt_values(self, w, lam, active) -> np.ndarray:
+        return self._kkt_values(w, active)
 
     def jacobian(self, w, lam, active) -> sp.csc_matrix:
         """The continuation Jacobian [[H_f, C^T], [-C_A; I_I]] (assembled for tests
@@ -179,27 +124,6 @@ class StripProblem:
         Ii = sp.diags(np.where(act, 0.0, 1.0))
         return sp.bmat([[Hf, self.C.T], [Ca, Ii]], format="csc")
 
-    def _reuse_extra(self) -> object:
-        """What besides the state and the active set the Jacobian depends on."""
-        return self.spring_k
-
-    def factorize_at(self, w, lam, active) -> None:
-        """Factorize the symmetric KKT matrix at (w, lam, active) unless the stored
-        factorization serves it (:meth:`solver.kkt.FixedKKT.serves`: the same
-        spring, a state within ``kkt.reuse_tol`` and the same active set or one a
-        low-rank update reaches): the tangent at a converged point then reuses the
-        factorization made there for the stability index, and a corner's two
-        pieces share one."""
-        act = np.asarray(active, dtype=bool)
-        key = (act.tobytes(), self._reuse_extra(), w, float(lam))
-        self.kkt.factor_for(key, lambda: self._kkt_values(w, act))
-
-    def jacobian_solve(self, w, lam, active, rhs):
-        """Solve with the Jacobian at (w, lam, active) through the symmetric KKT
-        factorization (:class:`solver.kkt.FixedKKT`)."""
-        self.factorize_at(w, lam, active)
-        return self.kkt.solve(np.asarray(active, dtype=bool), rhs)
-
     def solve_recent(self, w, lam, active, rhs) -> np.ndarray | None:
         """Solve with the last factorized Jacobian, made at another state (or
         spring), when it is of ``active`` or a low-rank update away: a chord step
@@ -208,24 +132,6 @@ class StripProblem:
         if not self.kkt.serves_stale(act):
             return None
         return self.kkt.solve(act, rhs)
-
-    def inner(self, a, b):
-        # arclength on the displacements only (Euclidean on the free u dofs): the
-        # step control acts on the state, so the near-vertical h-Delta curve at the
-        # Biot point is resolved; pressures and multipliers carry no length.
-        nu = self._n_free_u
-        # einsum, not np.dot: a BLAS ddot of 10^4 entries may start threads, which
-        # took 8 ms a call instead of 7 us on the shared 2-core machine (measured;
-        # 26 % of a diagram's time)
-        return float(np.einsum("i,i->", a[:nu], b[:nu]))
-
-    def norm2_r(self, f):
-        with np.errstate(over="ignore", invalid="ignore"):
-            return float(np.einsum("i,i->", f, f))  # inf if diverged: rejected
-
-    @property
-    def n_free_u(self) -> int:
-        return self._n_free_u
 
     # --------------------------------------------------------------- outputs
     def measures(self, w, lam, active) -> dict[str, Any]:
