@@ -210,7 +210,7 @@ def branches_record(ladder: list[float], B: float) -> list[dict]:
         t0 = time.perf_counter()
         d = trace_beam(a, B)
         s = d.summary()
-        rows = d.buckled.rows
+        pts = d.buckled.points  # solver.scenes.beam.record.BeamPoint
         out.append({
             "aspect": a, "B": B,
             "buckling_strain_fe": s["buckling_strain"],
@@ -223,7 +223,7 @@ def branches_record(ladder: list[float], B: float) -> list[dict]:
             "switch": s["switch"], "unknowns": s["parameters"]["unknowns"],
             "mesh": {k: s["parameters"][k] for k in ("nx", "ny", "growth",
                                                      "end_h")},
-            "curve": {k: [r[k] for r in rows] for k in
+            "curve": {k: [getattr(p, k) for p in pts] for k in
                       ("strain", "inner_strain", "end_force", "index", "sway")},
             "wall_time_s": time.perf_counter() - t0,
         })  # fmt: skip

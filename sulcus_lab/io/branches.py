@@ -66,7 +66,7 @@ _INTS = {"index", "n_active_self", "n_active_plate", "index_upper", "n_weak"}
 _OPTIONAL = {"index_upper": -1, "n_weak": 0, "plate_force_slope": float("nan")}
 
 
-def _ragged(arrays: Sequence[np.ndarray], width: int | None) -> tuple[np.ndarray, ...]:
+def ragged(arrays: Sequence[np.ndarray], width: int | None) -> tuple[np.ndarray, ...]:
     lengths = [len(a) for a in arrays]
     offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
     shape = (0,) if width is None else (0, width)
@@ -112,17 +112,17 @@ def branch_tree(branch: Branch) -> dict[str, Any]:
             np.array([getattr(p, name) for p in pts], dtype=dtype), units
         )
     tree["label"] = np.array([p.label for p in pts], dtype=object)
-    off, x1 = _ragged([p.surface_X1 for p in pts], None)
-    _, strain = _ragged([p.surface_strain for p in pts], None)
+    off, x1 = ragged([p.surface_X1 for p in pts], None)
+    _, strain = ragged([p.surface_strain for p in pts], None)
     tree["surface"] = {
         "offsets": off,
         "X1": Quantity(x1, "L_s"),
         "strain": Quantity(strain, "1"),
     }
-    off, xy = _ragged([np.asarray(p.outline, float).reshape(-1, 2) for p in pts], 2)
+    off, xy = ragged([np.asarray(p.outline, float).reshape(-1, 2) for p in pts], 2)
     tree["outline"] = {"offsets": off, "xy": Quantity(xy.reshape(-1, 2), "L_s")}
     if pts and all(getattr(p, "outline_fine", None) is not None for p in pts):
-        off, xy = _ragged([np.asarray(p.outline_fine).reshape(-1, 2) for p in pts], 2)
+        off, xy = ragged([np.asarray(p.outline_fine).reshape(-1, 2) for p in pts], 2)
         tree["outline_fine"] = {"offsets": off, "xy": Quantity(xy, "L_s")}
     if isinstance(branch, StripBranch):
         if branch.events:

@@ -49,12 +49,12 @@ def test_bad_skinless_parameters_are_named(kw, match):
 
 
 def test_the_cli_takes_b_zero_and_h_min(tmp_path, capsys):
-    from sulcus_lab.cli.commands.solve import _params
+    from sulcus_lab.cli.scenes import scene
 
     args = build_parser().parse_args(
         ["solve", "strip", "--B", "0", "--h-min", "2e-5", "--out", str(tmp_path)]
     )
-    (run,) = _params(args)
+    (run,) = scene("strip").params(args)
     assert run["B"] == [0.0] and run["h_min"] == 2e-5
     assert main(["solve", "strip", "--B=-1e-9", "--out", str(tmp_path)]) == 2
     assert "expected B in [0, 0.01)" in capsys.readouterr().err

@@ -23,118 +23,41 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from solver.branch import Branch, StatePoint
 from solver.continuation import ContinuationPoint, correct, pseudo_arclength
 from solver.errors import SolverInputError
-from solver.scenes.strip import T_POINT_STRAIN  # quasiconvexity loss, 0.354
 
 from .problem import BeamProblem, beam_mesh
+from .record import BeamBranch, BeamDiagram, BeamPoint
 from .spectrum import critical_mode, slice_thresholds
 
 Progress = Callable[[int, int | None, str], None]
 
 
-@dataclass
-class BeamBranch(Branch):
-    """One computed branch of the beam ("straight" or "buckled") with its points
-    as dicts of :meth:`BeamProblem.measures` plus index and label."""
-
-    kind: str = ""
-    rows: list[dict[str, Any]] = field(default_factory=list)
-    events: list[dict[str, Any]] = field(default_factory=list)
-    restart: dict[str, Any] | None = None
-
-    def col(self, name: str) -> np.ndarray:
-        return np.array([r[name] for r in self.rows], dtype=float)
-
-
-@dataclass
-class BeamDiagram:
-    aspect: float
-    B: float
-    parameters: dict[str, Any]
-    thresholds: list[dict[str, Any]]
-    straight: BeamBranch
-    buckled: BeamBranch
-    nucleation: dict[str, Any] | None
-    switch: dict[str, Any]
-    wall_time_s: float = 0.0
-    states: list[tuple[np.ndarray, float]] = field(default_factory=list, repr=False)
-    problem: BeamProblem | None = field(default=None, repr=False)
-
-    def summary(self) -> dict[str, Any]:
-        """Headline numbers. ``pitchfork``: "supercritical" if the buckled branch
-        leaves the bifurcation toward larger Delta, "subcritical" if toward smaller
-        (from the first switched point). ``sulcus_order``: "after buckling" if the
-        sulcus nucleates at an end strain above the buckling strain, "before
-        buckling" if below it (possible only on a subcritical buckled branch).
-        ``quasiconvexity_order``: whether the straight beam reaches the T-point
-        strain 0.354 before it buckles."""
-        eps_b = self.thresholds[0]["strain"] if self.thresholds else math.nan
-        nuc = self.nucleation
-        order = None
-        if nuc is not None:
-            order = "after buckling" if nuc["strain"] >= eps_b else "before buckling"
-        dd = self.switch.get("Delta_first_minus_c")
-        pitch = None if dd is None else ("supercritical" if dd > 0 else "subcritical")
-        return {
-            "scene": "beam",
-            "aspect": self.aspect,
-            "B": self.B,
-            "buckling_strain": eps_b,
-            "thresholds": self.thresholds,
-            "switch": self.switch,
-            "pitchfork": pitch,
-            "nucleation": nuc,
-            "first_fold": next(
-                (e for e in self.buckled.events if e["kind"] == "fold"), None
-            ),
-            "events": self.buckled.events,
-            "sulcus_order": order,
-            "quasiconvexity_order": (
-                "T-point before buckling"
-                if eps_b > T_POINT_STRAIN
-                else "buckling before the T-point"
-            ),
-            "buckled_status": self.buckled.status,
-            "buckled_message": self.buckled.message,
-            "n_points": len(self.buckled.rows),
-            "parameters": self.parameters,
-            "wall_time_s": self.wall_time_s,
-        }
-
-
-def _row(prob: BeamProblem, w, lam, active, label: str) -> dict[str, Any]:
+def beam_point(prob: BeamProblem, w, lam, active, label: str) -> BeamPoint:
+    """The record of a beam point (:class:`.record.BeamPoint`, lengths in H): the
+    measures of :meth:`BeamProblem.measures`, the index, ``max_face_strain`` the
+    largest strain on either face, ``surface_*`` the face with the larger strain
+    at X1 = 0, ``outline`` the whole deformed boundary."""
     m = prob.measures(w, lam, active)
-    m["index"] = prob.stability_index(w, lam, active)
-    m["label"] = label
-    return m
-
-
-def state_point(prob: BeamProblem, w, lam, active, row: dict[str, Any]) -> StatePoint:
-    """The strip's record layout (:class:`solver.branch.StatePoint`) for a beam
-    point, lengths in H: ``h`` holds the end-to-end sway, ``plate_force`` the
-    compressive end force dE/dDelta, ``strain_x0`` the inner-face strain at the
-    plate, ``max_strain_free`` the largest strain on either face outside contact,
-    ``surface_*`` the face with the larger strain at X1 = 0, ``outline`` the whole
-    deformed boundary."""
+    index = prob.stability_index(w, lam, active)
     ss = prob.surface_strains(w, lam)
     face = max(ss, key=lambda f: ss[f][1][0])
     X1, strain = ss[face]
     z = prob.full_z(w, lam)
-    return StatePoint(
-        delta=float(lam), h=row["sway"], energy=row["energy"],
-        energy_bulk=row["energy_bulk"], energy_skin=row["energy_skin"],
-        plate_force=row["end_force"], index=int(row["index"]),
-        n_active_self=row["n_active_self"], n_active_plate=0,
-        strain_x0=row["inner_strain"],
-        max_strain_free=float(max(np.max(v[1]) for v in ss.values())),
-        label=row["label"] if row["label"] in ("fold", "corner") else "regular",
+    return BeamPoint(
+        delta=float(lam), strain=m["strain"], sway=m["sway"],
+        end_force=m["end_force"], inner_strain=m["inner_strain"],
+        strain_upper_0=m["strain_upper_0"], strain_upper_L=m["strain_upper_L"],
+        strain_lower_0=m["strain_lower_0"], strain_lower_L=m["strain_lower_L"],
+        max_face_strain=float(max(np.max(v[1]) for v in ss.values())),
+        energy=m["energy"], energy_bulk=m["energy_bulk"],
+        energy_skin=m["energy_skin"], index=int(index),
+        n_active_self=m["n_active_self"],
+        label=label if label in ("fold", "corner") else "regular",
         surface_X1=X1, surface_strain=strain, outline=prob.mp.outline(z),
     )  # fmt: skip
 
@@ -147,9 +70,7 @@ def straight_branch(prob: BeamProblem, strain_max: float, n: int = 60) -> BeamBr
     act = np.zeros(prob.m, dtype=bool)
     for s in np.linspace(0.0, strain_max, n):
         d = float(s * prob.L)
-        w = prob.straight(d)
-        br.rows.append(_row(prob, w, d, act, "regular"))
-        br.points.append(state_point(prob, w, d, act, br.rows[-1]))
+        br.points.append(beam_point(prob, prob.straight(d), d, act, "regular"))
     return br
 
 
@@ -166,12 +87,12 @@ def nucleation_event(branch: BeamBranch, after_delta: float) -> dict[str, Any] |
 def _event_rows(branch: BeamBranch, events) -> list[dict[str, Any]]:
     out = []
     for e in events:
-        r = branch.rows[min(e.point_index, len(branch.rows) - 1)]
+        r = branch.points[min(e.point_index, len(branch.points) - 1)]
         out.append({
             "kind": e.kind, "Delta": e.lam, "strain": e.lam / branch.aspect_ratio,
             "point_index": e.point_index, "detail": e.detail,
-            "reverses": e.reverses, "inner_strain": r["inner_strain"],
-            "index": r["index"], "n_active_self": r["n_active_self"],
+            "reverses": e.reverses, "inner_strain": r.inner_strain,
+            "index": r.index, "n_active_self": r.n_active_self,
         })  # fmt: skip
     return out
 
@@ -293,16 +214,16 @@ def trace_beam(
     seen = {"nuc": None}
 
     def on_point(p: ContinuationPoint) -> str | None:
-        buck.rows.append(_row(prob, p.z, p.lam, p.active, p.label))
-        buck.points.append(state_point(prob, p.z, p.lam, p.active, buck.rows[-1]))
+        pt = beam_point(prob, p.z, p.lam, p.active, p.label)
+        buck.points.append(pt)
         states.append((np.array(p.z), float(p.lam)))
+        n = len(buck.points)
         if progress is not None:
-            progress(len(buck.rows), None,
-                     f"L/H={aspect:g} strain={p.lam / prob.L:.4f} "
-                     f"inner={buck.rows[-1]['inner_strain']:.3f}")  # fmt: skip
-        if buck.rows[-1]["n_active_self"] and seen["nuc"] is None:
-            seen["nuc"] = len(buck.rows)  # the crease closed onto the plate
-        if seen["nuc"] is not None and len(buck.rows) - seen["nuc"] >= after_nucleation:
+            progress(n, None, f"L/H={aspect:g} strain={p.lam / prob.L:.4f} "
+                     f"inner={pt.inner_strain:.3f}")  # fmt: skip
+        if pt.n_active_self and seen["nuc"] is None:
+            seen["nuc"] = n  # the crease closed onto the plate
+        if seen["nuc"] is not None and n - seen["nuc"] >= after_nucleation:
             return "past nucleation"
         if time.perf_counter() - t0 > max_wall_s:
             return f"max_wall_s={max_wall_s:g} reached"
@@ -315,10 +236,9 @@ def trace_beam(
     )  # fmt: skip
     buck.status, buck.message = res.status, res.message
     buck.events = _event_rows(buck, res.events)
-    if not imperfection and buck.rows:
+    if not imperfection and buck.points:
         # tangent check: the first point's offset from the straight state
-        r0 = buck.rows[0]
-        switch["Delta_first_minus_c"] = r0["delta"] - switch["Delta_c"]
+        switch["Delta_first_minus_c"] = buck.points[0].delta - switch["Delta_c"]
     nuc = nucleation_event(buck, 0.0)
     return BeamDiagram(
         aspect=float(aspect), B=float(B), parameters=params, thresholds=thresholds,
