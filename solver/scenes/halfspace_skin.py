@@ -457,20 +457,10 @@ def trace_crease_end(
         return None
 
     res = pseudo_arclength(
-        prob,
-        w,
-        delta,
-        active0=act,
-        direction=+1.0,
-        ds=ds,
-        ds_min=1e-9,
-        ds_max=ds_max,
-        max_steps=max_steps,
-        tol=prob.newton_tol(),
-        max_iter=15,
-        callback=on_point,
-        corners="locate",
-    )
+        prob, w, delta, active0=act, direction=+1.0, ds=ds, ds_min=1e-9,
+        ds_max=ds_max, max_steps=max_steps, tol=prob.newton_tol(), max_iter=15,
+        callback=on_point, corners="locate",
+    )  # fmt: skip
     out.status = res.status
     out.message = res.message
     out.wall_s = time.perf_counter() - t0

@@ -37,7 +37,7 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
     ),
     ("validate", "validate", "check an experiment folder and report every problem"),
     ("process", "process", "analyse an experiment folder into DIR/processed/"),
-    ("solve", "solve", "solve a mechanics scene (biot, halfspace, strip, beam, dynamics)"),
+    ("solve", "solve", "solve a scene (biot, halfspace, strip, beam, dynamics)"),
     ("figures", "figures", "draw the bifurcation figures of a solve output folder"),
     ("trace", "trace", "ray-trace shapes with a laser profile into caustic rasters"),
     ("compare", "compare", "compare simulated and measured caustics and forces"),

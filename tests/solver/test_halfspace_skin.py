@@ -125,3 +125,31 @@ def test_a_coarse_trace_passes_the_end_of_the_branch() -> None:
 def test_block_mesh_rejects_a_skin_length_outside_the_block() -> None:
     with pytest.raises(SolverInputError, match="l_r"):
         block_mesh(2.0)
+
+
+def test_the_anchored_block_is_the_flows_block_problem() -> None:
+    """``SkinnedBlock(bottom="anchor")`` on the scene's mesh is the problem that
+    :func:`solver.flow.halfspace_flow.block_flow_problem` builds on the same block
+    (its sides named for the strip's rules): the same eliminated dofs, contact rows
+    and, at a perturbed state, the same residual and Newton step."""
+    from solver.flow.halfspace_flow import block_flow_problem
+
+    B = 0.2**3
+    flow = block_flow_problem(B, h_min_factor=2.0, alpha=0.6)
+    prob = SkinnedBlock(block_mesh(0.2, h_min_factor=2.0, alpha=0.6), B,
+                        bottom="anchor")  # fmt: skip
+    assert np.array_equal(prob.mp.mesh.p, flow.mp.mesh.p)
+    assert np.array_equal(prob.free, flow.free)
+    assert (prob.ineq.rows != flow.ineq.rows).nnz == 0
+    assert prob.ineq.kinds == flow.ineq.kinds
+    delta = prob.delta(0.3)
+    w = prob.homogeneous_state(delta)
+    w[: prob.n_free] += 1e-3 * np.random.default_rng(5).standard_normal(prob.n_free)
+    act = np.zeros(prob.m, dtype=bool)
+    act[prob.is_plate] = True
+    r = prob.residual(w, delta, act)
+    np.testing.assert_allclose(r, flow.residual(w, delta, act), rtol=0, atol=1e-13)
+    step, step_flow = (p.jacobian_solve(w, delta, act, r) for p in (prob, flow))
+    np.testing.assert_allclose(step, step_flow, rtol=1e-9, atol=1e-12)
+    with pytest.raises(SolverInputError, match="bottom"):
+        SkinnedBlock(block_mesh(0.2, h_min_factor=2.0, alpha=0.6), B, bottom="free")

@@ -126,6 +126,92 @@ def switch_point(
     return c.z, float(c.lam), t_w, c
 
 
+def _first_thresholds(perfect: BeamProblem, aspect: float) -> tuple[list, list]:
+    """The first two thresholds of the (perfect) straight beam on this mesh by
+    spectrum slicing, and their records (strain, bracket, multiplicity)."""
+    eps_guess = min(0.45, 3.0 * (math.pi / aspect) ** 2 / 12.0 + 0.01)
+    th, _, _ = slice_thresholds(perfect, min(0.455, eps_guess), n_scan=8,
+                                tol=1e-9, max_thresholds=2)  # fmt: skip
+    thresholds = [{"strain": t.strain, "bracket": [t.lo, t.hi],
+                   "multiplicity": t.multiplicity} for t in th]  # fmt: skip
+    if not th:
+        raise SolverInputError(
+            f"aspect {aspect}: no instability of the straight beam below strain "
+            f"{eps_guess:.3f}"
+        )
+    return th, thresholds
+
+
+def _branch_start(
+    prob: BeamProblem, first, amplitude: float, imperfection: float
+) -> tuple[np.ndarray, float, Any, dict[str, Any]]:
+    """(w0, Delta0, direction, switch record) of the buckled branch's first point:
+    the switched point off the first threshold ``first`` (perfect beam) or the
+    unloaded state (imperfect beam)."""
+    switch: dict[str, Any] = {"method": "imperfection" if imperfection else "mode"}
+    if imperfection:
+        return prob.straight(0.0), 0.0, 1.0, switch
+    dc = first.hi * prob.L
+    wc = prob.straight(dc)
+    _, _, _, c = switch_point(prob, first.hi, amplitude)
+    if not c.converged:
+        raise SolverInputError(f"branch switching failed: {c.message}")
+    switch.update(
+        Delta_c=dc,
+        strain_c=first.hi,
+        amplitude=amplitude,
+        Delta_first=float(c.lam),
+        mode_tangent=True,
+    )
+    return c.z, c.lam, (c.z - wc, c.lam - dc), switch
+
+
+def _follow_buckled(
+    prob: BeamProblem,
+    w0,
+    d0,
+    direction,
+    *,
+    ds: float,
+    ds_max: float,
+    lam_max: float,
+    max_steps: int,
+    after_nucleation: int,
+    stop: Callable[[int], str | None],
+    progress: Progress | None,
+) -> tuple[BeamBranch, list[tuple[np.ndarray, float]]]:
+    """Pseudo-arclength continuation of the buckled branch from (w0, Delta0) up to
+    Delta = ``lam_max``, stopped ``after_nucleation`` points after a face first
+    touches a plate or when ``stop`` says so; the branch and its states."""
+    buck = BeamBranch(B=prob.B, aspect_ratio=prob.L, kind="buckled",
+                      n_unknowns=prob.size)  # fmt: skip
+    states: list[tuple[np.ndarray, float]] = []
+    seen = {"nuc": None}
+
+    def on_point(p: ContinuationPoint) -> str | None:
+        pt = beam_point(prob, p.z, p.lam, p.active, p.label)
+        buck.points.append(pt)
+        states.append((np.array(p.z), float(p.lam)))
+        n = len(buck.points)
+        if progress is not None:
+            progress(n, None, f"L/H={prob.L:g} strain={p.lam / prob.L:.4f} "
+                     f"inner={pt.inner_strain:.3f}")  # fmt: skip
+        if pt.n_active_self and seen["nuc"] is None:
+            seen["nuc"] = n  # the crease closed onto the plate
+        if seen["nuc"] is not None and n - seen["nuc"] >= after_nucleation:
+            return "past nucleation"
+        return stop(n)
+
+    res = pseudo_arclength(
+        prob, w0, d0, active0=np.zeros(prob.m, dtype=bool), direction=direction,
+        ds=ds, ds_min=1e-7, ds_max=ds_max, lam_min=-1e-9, lam_max=lam_max,
+        max_steps=max_steps, tol=1e-9, max_iter=15, callback=on_point,
+    )  # fmt: skip
+    buck.status, buck.message = res.status, res.message
+    buck.events = _event_rows(buck, res.events)
+    return buck, states
+
+
 def trace_beam(
     aspect: float,
     B: float = 1e-4,
@@ -171,71 +257,26 @@ def trace_beam(
         "kappa": kappa, "contact_length": contact_length, "amplitude": amplitude,
         "ds": ds, "ds_max": ds_max, "unknowns": prob.size,
     }  # fmt: skip
-    # first threshold of the (perfect) straight beam on this mesh
-    eps_guess = min(0.45, 3.0 * (math.pi / aspect) ** 2 / 12.0 + 0.01)
     perfect = prob if not imperfection else BeamProblem(
         beam_mesh(aspect, nx, ny, growth, end_h=end_h), B, element, kappa,
         contact_length=contact_length)  # fmt: skip
-    th, _, _ = slice_thresholds(perfect, min(0.455, eps_guess), n_scan=8,
-                                tol=1e-9, max_thresholds=2)  # fmt: skip
-    thresholds = [{"strain": t.strain, "bracket": [t.lo, t.hi],
-                   "multiplicity": t.multiplicity} for t in th]  # fmt: skip
-    if not th:
-        raise SolverInputError(
-            f"aspect {aspect}: no instability of the straight beam below strain "
-            f"{eps_guess:.3f}"
-        )
+    th, thresholds = _first_thresholds(perfect, aspect)
     eps_c = th[0].strain
     if strain_stop is None:
         strain_stop = 0.6
     straight = straight_branch(perfect, min(0.6, max(strain_stop, 1.5 * eps_c)))
-    act0 = np.zeros(prob.m, dtype=bool)
-    switch: dict[str, Any] = {"method": "imperfection" if imperfection else "mode"}
-    if imperfection:
-        w0, d0, direction = prob.straight(0.0), 0.0, 1.0
-    else:
-        dc = th[0].hi * prob.L
-        wc = prob.straight(dc)
-        _, _, _, c = switch_point(prob, th[0].hi, amplitude)
-        if not c.converged:
-            raise SolverInputError(f"branch switching failed: {c.message}")
-        w0, d0 = c.z, c.lam
-        chord = (c.z - wc, c.lam - dc)
-        direction = chord
-        switch.update(
-            Delta_c=dc,
-            strain_c=th[0].hi,
-            amplitude=amplitude,
-            Delta_first=float(c.lam),
-            mode_tangent=True,
-        )
-    buck = BeamBranch(B=B, aspect_ratio=prob.L, kind="buckled", n_unknowns=prob.size)
-    states: list[tuple[np.ndarray, float]] = []
-    seen = {"nuc": None}
+    w0, d0, direction, switch = _branch_start(prob, th[0], amplitude, imperfection)
 
-    def on_point(p: ContinuationPoint) -> str | None:
-        pt = beam_point(prob, p.z, p.lam, p.active, p.label)
-        buck.points.append(pt)
-        states.append((np.array(p.z), float(p.lam)))
-        n = len(buck.points)
-        if progress is not None:
-            progress(n, None, f"L/H={aspect:g} strain={p.lam / prob.L:.4f} "
-                     f"inner={pt.inner_strain:.3f}")  # fmt: skip
-        if pt.n_active_self and seen["nuc"] is None:
-            seen["nuc"] = n  # the crease closed onto the plate
-        if seen["nuc"] is not None and n - seen["nuc"] >= after_nucleation:
-            return "past nucleation"
+    def stop(n_points: int) -> str | None:
         if time.perf_counter() - t0 > max_wall_s:
             return f"max_wall_s={max_wall_s:g} reached"
         return None
 
-    res = pseudo_arclength(
-        prob, w0, d0, active0=act0, direction=direction, ds=ds, ds_min=1e-7,
-        ds_max=ds_max, lam_min=-1e-9, lam_max=strain_stop * prob.L,
-        max_steps=max_steps, tol=1e-9, max_iter=15, callback=on_point,
+    buck, states = _follow_buckled(
+        prob, w0, d0, direction, ds=ds, ds_max=ds_max, lam_max=strain_stop * prob.L,
+        max_steps=max_steps, after_nucleation=after_nucleation, stop=stop,
+        progress=progress,
     )  # fmt: skip
-    buck.status, buck.message = res.status, res.message
-    buck.events = _event_rows(buck, res.events)
     if not imperfection and buck.points:
         # tangent check: the first point's offset from the straight state
         switch["Delta_first_minus_c"] = buck.points[0].delta - switch["Delta_c"]

@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from sulcus_lab.cli import strip_scene
 from sulcus_lab.cli.options import B_MAX, count, positive, strip_B
 from sulcus_lab.cli.scenes import SCENES, scene
 from sulcus_lab.jobs.executor import add_executor_arguments
@@ -64,46 +65,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="mixed element pair (default: the solver's default)",
     )
     parser.add_argument("--quick", action="store_true", help="a coarse, fast version")
-    parser.add_argument(
-        "--ds-max",
-        type=positive("a step"),
-        default=None,
-        help="strip: largest continuation step (e.g. 0.1 for branches dense enough "
-        "to serve as force models for compare/fit-force)",
-    )
-    parser.add_argument(
-        "--max-wall-s",
-        type=positive("seconds"),
-        default=None,
-        help="strip: stop each diagram after this many seconds (a re-run continues it)",
-    )
-    parser.add_argument(
-        "--max-steps",
-        type=count(1),
-        default=None,
-        help="strip: stop each diagram after this many continuation steps (a re-run "
-        "continues it)",
-    )
-    parser.add_argument(
-        "--force",
-        action="store_true",
-        help="strip: compute every diagram again, even complete ones",
-    )
-    parser.add_argument(
-        "--experiment",
-        type=Path,
-        default=None,
-        metavar="DIR",
-        help="strip: the lab's slab is the scene: L_s/W_s from DIR/experiment.toml "
-        "[sample] length_mm/thickness_mm, B from --B, else [sample] skin_B or "
-        "regularization_length_mm, else the paper's B = 1e-11",
-    )
-    parser.add_argument(
-        "--no-restart",
-        action="store_true",
-        help="strip: do not store the continuation states (a small file, e.g. to "
-        "bundle; such a diagram cannot be resumed)",
-    )
+    strip_scene.add_arguments(parser)
     parser.add_argument(
         "--no-progress", action="store_true", help="do not draw progress bars"
     )
