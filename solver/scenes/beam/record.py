@@ -100,6 +100,7 @@ class BeamBranch(Branch):
     """One computed branch of the beam, ``kind`` "straight" or "buckled", its
     points :class:`BeamPoint` and its events (folds, corners: dicts)."""
 
+    points: list[BeamPoint] = field(default_factory=list)  # type: ignore[assignment]
     kind: str = ""
     events: list[dict[str, Any]] = field(default_factory=list)
 
