@@ -4,7 +4,8 @@ An entry names the scene, says in one line what it computes, and gives two
 functions: ``params(args)``, the keyword arguments of the scene's ``solve`` (one
 dict per run of a ladder; options that are not the scene's raise a one-line
 :class:`~sulcus_lab.errors.PipelineInputError`), and ``run(args, runs)``, which
-solves and writes ``args.out`` and returns the exit status. ``module`` is the
+solves and writes ``args.out`` and returns the exit status; ``add_arguments``
+declares the scene's own options, if it has any. ``module`` is the
 :mod:`solver.scenes` module whose ``solve(**params, progress=None)`` returns a
 result with ``summary()`` and ``arrays()`` (the scene contract); None for
 ``dynamics``, a run of the strip's gradient flow rather than a scene.
@@ -24,11 +25,13 @@ from dataclasses import dataclass
 from typing import Any
 
 from sulcus_lab.cli import strip_scene
+from sulcus_lab.cli.commands import dynamics as dynamics_command
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.pipeline import beam as beam_pipeline
 
 Params = Callable[[argparse.Namespace], list[dict[str, Any]]]
 Run = Callable[[argparse.Namespace, list[dict[str, Any]]], int]
+AddArguments = Callable[[argparse.ArgumentParser], None]
 
 
 @dataclass(frozen=True)
@@ -40,6 +43,8 @@ class Scene:
     params: Params
     run: Run
     module: str | None
+    #: the scene's own options of ``sulcus-lab solve`` (None: only the shared ones)
+    add_arguments: AddArguments | None = None
 
 
 def run_states(args: argparse.Namespace, runs: list[dict[str, Any]]) -> int:
@@ -75,7 +80,6 @@ def _halfspace_params(args: argparse.Namespace) -> list[dict[str, Any]]:
 
 
 def _dynamics_run(args: argparse.Namespace, runs: list[dict[str, Any]]) -> int:
-    from sulcus_lab.cli.commands import dynamics as dynamics_command
     from sulcus_lab.compare.mapping import strip_scene_of
 
     return dynamics_command.run(args, strip_scene_of)
@@ -93,9 +97,10 @@ SCENES: dict[str, Scene] = {
               "solver.scenes.strip"),
         Scene("beam", "the compressed free beam (--aspect, one --B): buckling "
               "against the sulcus", beam_pipeline.params, beam_pipeline.run,
-              "solver.scenes.beam"),
+              "solver.scenes.beam", beam_pipeline.add_arguments),
         Scene("dynamics", "the strip's gradient flow past the loading fold and the "
-              "unloading corner", lambda args: [], _dynamics_run, None),
+              "unloading corner", lambda args: [], _dynamics_run, None,
+              dynamics_command.add_arguments),
     )
 }  # fmt: skip
 

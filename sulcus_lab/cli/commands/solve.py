@@ -70,12 +70,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--no-progress", action="store_true", help="do not draw progress bars"
     )
     add_executor_arguments(parser, what="strip diagrams (one per B)")
-    from sulcus_lab.cli.commands import dynamics as dynamics_command
-    from sulcus_lab.pipeline.beam import add_arguments as add_beam_arguments
-
-    dynamics_command.add_arguments(parser)
-
-    add_beam_arguments(parser)
+    for entry in SCENES.values():  # each scene's own options
+        if entry.add_arguments is not None:
+            entry.add_arguments(parser)
 
 
 def check_arguments(args: argparse.Namespace) -> str | None:
