@@ -23,12 +23,10 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from solver.branch import Branch, StatePoint
 from solver.continuation import (
     ArclengthSettings,
     ContinuationPoint,
@@ -36,110 +34,35 @@ from solver.continuation import (
     pseudo_arclength,
 )
 from solver.errors import SolverInputError
-from solver.scenes.strip import T_POINT_STRAIN  # quasiconvexity loss, 0.354
 
 from .problem import BeamProblem, beam_mesh
+from .record import BeamBranch, BeamDiagram, BeamPoint
 from .spectrum import critical_mode, slice_thresholds
 
 Progress = Callable[[int, int | None, str], None]
 
 
-@dataclass
-class BeamBranch(Branch):
-    """One computed branch of the beam ("straight" or "buckled") with its points
-    as dicts of :meth:`BeamProblem.measures` plus index and label."""
-
-    kind: str = ""
-    rows: list[dict[str, Any]] = field(default_factory=list)
-    events: list[dict[str, Any]] = field(default_factory=list)
-    restart: dict[str, Any] | None = None
-
-    def col(self, name: str) -> np.ndarray:
-        return np.array([r[name] for r in self.rows], dtype=float)
-
-
-@dataclass
-class BeamDiagram:
-    aspect: float
-    B: float
-    parameters: dict[str, Any]
-    thresholds: list[dict[str, Any]]
-    straight: BeamBranch
-    buckled: BeamBranch
-    nucleation: dict[str, Any] | None
-    switch: dict[str, Any]
-    wall_time_s: float = 0.0
-    states: list[tuple[np.ndarray, float]] = field(default_factory=list, repr=False)
-    problem: BeamProblem | None = field(default=None, repr=False)
-
-    def summary(self) -> dict[str, Any]:
-        """Headline numbers. ``pitchfork``: "supercritical" if the buckled branch
-        leaves the bifurcation toward larger Delta, "subcritical" if toward smaller
-        (from the first switched point). ``sulcus_order``: "after buckling" if the
-        sulcus nucleates at an end strain above the buckling strain, "before
-        buckling" if below it (possible only on a subcritical buckled branch).
-        ``quasiconvexity_order``: whether the straight beam reaches the T-point
-        strain 0.354 before it buckles."""
-        eps_b = self.thresholds[0]["strain"] if self.thresholds else math.nan
-        nuc = self.nucleation
-        order = None
-        if nuc is not None:
-            order = "after buckling" if nuc["strain"] >= eps_b else "before buckling"
-        dd = self.switch.get("Delta_first_minus_c")
-        pitch = None if dd is None else ("supercritical" if dd > 0 else "subcritical")
-        return {
-            "scene": "beam",
-            "aspect": self.aspect,
-            "B": self.B,
-            "buckling_strain": eps_b,
-            "thresholds": self.thresholds,
-            "switch": self.switch,
-            "pitchfork": pitch,
-            "nucleation": nuc,
-            "first_fold": next(
-                (e for e in self.buckled.events if e["kind"] == "fold"), None
-            ),
-            "events": self.buckled.events,
-            "sulcus_order": order,
-            "quasiconvexity_order": (
-                "T-point before buckling"
-                if eps_b > T_POINT_STRAIN
-                else "buckling before the T-point"
-            ),
-            "buckled_status": self.buckled.status,
-            "buckled_message": self.buckled.message,
-            "n_points": len(self.buckled.rows),
-            "parameters": self.parameters,
-            "wall_time_s": self.wall_time_s,
-        }
-
-
-def _row(prob: BeamProblem, w, lam, active, label: str) -> dict[str, Any]:
+def beam_point(prob: BeamProblem, w, lam, active, label: str) -> BeamPoint:
+    """The record of a beam point (:class:`.record.BeamPoint`, lengths in H): the
+    measures of :meth:`BeamProblem.measures`, the index, ``max_face_strain`` the
+    largest strain on either face, ``surface_*`` the face with the larger strain
+    at X1 = 0, ``outline`` the whole deformed boundary."""
     m = prob.measures(w, lam, active)
-    m["index"] = prob.stability_index(w, lam, active)
-    m["label"] = label
-    return m
-
-
-def state_point(prob: BeamProblem, w, lam, active, row: dict[str, Any]) -> StatePoint:
-    """The strip's record layout (:class:`solver.branch.StatePoint`) for a beam
-    point, lengths in H: ``h`` holds the end-to-end sway, ``plate_force`` the
-    compressive end force dE/dDelta, ``strain_x0`` the inner-face strain at the
-    plate, ``max_strain_free`` the largest strain on either face outside contact,
-    ``surface_*`` the face with the larger strain at X1 = 0, ``outline`` the whole
-    deformed boundary."""
+    index = prob.stability_index(w, lam, active)
     ss = prob.surface_strains(w, lam)
     face = max(ss, key=lambda f: ss[f][1][0])
     X1, strain = ss[face]
     z = prob.full_z(w, lam)
-    return StatePoint(
-        delta=float(lam), h=row["sway"], energy=row["energy"],
-        energy_bulk=row["energy_bulk"], energy_skin=row["energy_skin"],
-        plate_force=row["end_force"], index=int(row["index"]),
-        n_active_self=row["n_active_self"], n_active_plate=0,
-        strain_x0=row["inner_strain"],
-        max_strain_free=float(max(np.max(v[1]) for v in ss.values())),
-        label=row["label"] if row["label"] in ("fold", "corner") else "regular",
+    return BeamPoint(
+        delta=float(lam), strain=m["strain"], sway=m["sway"],
+        end_force=m["end_force"], inner_strain=m["inner_strain"],
+        strain_upper_0=m["strain_upper_0"], strain_upper_L=m["strain_upper_L"],
+        strain_lower_0=m["strain_lower_0"], strain_lower_L=m["strain_lower_L"],
+        max_face_strain=float(max(np.max(v[1]) for v in ss.values())),
+        energy=m["energy"], energy_bulk=m["energy_bulk"],
+        energy_skin=m["energy_skin"], index=int(index),
+        n_active_self=m["n_active_self"],
+        label=label if label in ("fold", "corner") else "regular",
         surface_X1=X1, surface_strain=strain, outline=prob.mp.outline(z),
     )  # fmt: skip
 
@@ -152,9 +75,7 @@ def straight_branch(prob: BeamProblem, strain_max: float, n: int = 60) -> BeamBr
     act = np.zeros(prob.m, dtype=bool)
     for s in np.linspace(0.0, strain_max, n):
         d = float(s * prob.L)
-        w = prob.straight(d)
-        br.rows.append(_row(prob, w, d, act, "regular"))
-        br.points.append(state_point(prob, w, d, act, br.rows[-1]))
+        br.points.append(beam_point(prob, prob.straight(d), d, act, "regular"))
     return br
 
 
@@ -171,12 +92,12 @@ def nucleation_event(branch: BeamBranch, after_delta: float) -> dict[str, Any] |
 def _event_rows(branch: BeamBranch, events) -> list[dict[str, Any]]:
     out = []
     for e in events:
-        r = branch.rows[min(e.point_index, len(branch.rows) - 1)]
+        r = branch.points[min(e.point_index, len(branch.points) - 1)]
         out.append({
             "kind": e.kind, "Delta": e.lam, "strain": e.lam / branch.aspect_ratio,
             "point_index": e.point_index, "detail": e.detail,
-            "reverses": e.reverses, "inner_strain": r["inner_strain"],
-            "index": r["index"], "n_active_self": r["n_active_self"],
+            "reverses": e.reverses, "inner_strain": r.inner_strain,
+            "index": r.index, "n_active_self": r.n_active_self,
         })  # fmt: skip
     return out
 
@@ -206,6 +127,94 @@ def switch_point(
         sigma=amplitude,
     )
     return c.z, float(c.lam), t_w, c
+
+
+def _first_thresholds(perfect: BeamProblem, aspect: float) -> tuple[list, list]:
+    """The first two thresholds of the (perfect) straight beam on this mesh by
+    spectrum slicing, and their records (strain, bracket, multiplicity)."""
+    eps_guess = min(0.45, 3.0 * (math.pi / aspect) ** 2 / 12.0 + 0.01)
+    th, _, _ = slice_thresholds(perfect, min(0.455, eps_guess), n_scan=8,
+                                tol=1e-9, max_thresholds=2)  # fmt: skip
+    thresholds = [{"strain": t.strain, "bracket": [t.lo, t.hi],
+                   "multiplicity": t.multiplicity} for t in th]  # fmt: skip
+    if not th:
+        raise SolverInputError(
+            f"aspect {aspect}: no instability of the straight beam below strain "
+            f"{eps_guess:.3f}"
+        )
+    return th, thresholds
+
+
+def _branch_start(
+    prob: BeamProblem, first, amplitude: float, imperfection: float
+) -> tuple[np.ndarray, float, Any, dict[str, Any]]:
+    """(w0, Delta0, direction, switch record) of the buckled branch's first point:
+    the switched point off the first threshold ``first`` (perfect beam) or the
+    unloaded state (imperfect beam)."""
+    switch: dict[str, Any] = {"method": "imperfection" if imperfection else "mode"}
+    if imperfection:
+        return prob.straight(0.0), 0.0, 1.0, switch
+    dc = first.hi * prob.L
+    wc = prob.straight(dc)
+    _, _, _, c = switch_point(prob, first.hi, amplitude)
+    if not c.success:
+        raise SolverInputError(f"branch switching failed: {c.message}")
+    switch.update(
+        Delta_c=dc,
+        strain_c=first.hi,
+        amplitude=amplitude,
+        Delta_first=float(c.lam),
+        mode_tangent=True,
+    )
+    return c.z, c.lam, (c.z - wc, c.lam - dc), switch
+
+
+def _follow_buckled(
+    prob: BeamProblem,
+    w0,
+    d0,
+    direction,
+    *,
+    ds: float,
+    ds_max: float,
+    lam_max: float,
+    max_steps: int,
+    after_nucleation: int,
+    stop: Callable[[int], str | None],
+    progress: Progress | None,
+) -> tuple[BeamBranch, list[tuple[np.ndarray, float]]]:
+    """Pseudo-arclength continuation of the buckled branch from (w0, Delta0) up to
+    Delta = ``lam_max``, stopped ``after_nucleation`` points after a face first
+    touches a plate or when ``stop`` says so; the branch and its states."""
+    buck = BeamBranch(B=prob.B, aspect_ratio=prob.L, kind="buckled",
+                      n_unknowns=prob.size)  # fmt: skip
+    states: list[tuple[np.ndarray, float]] = []
+    seen = {"nuc": None}
+
+    def on_point(p: ContinuationPoint) -> str | None:
+        pt = beam_point(prob, p.z, p.lam, p.active, p.label)
+        buck.points.append(pt)
+        states.append((np.array(p.z), float(p.lam)))
+        n = len(buck.points)
+        if progress is not None:
+            progress(n, None, f"L/H={prob.L:g} strain={p.lam / prob.L:.4f} "
+                     f"inner={pt.inner_strain:.3f}")  # fmt: skip
+        if pt.n_active_self and seen["nuc"] is None:
+            seen["nuc"] = n  # the crease closed onto the plate
+        if seen["nuc"] is not None and n - seen["nuc"] >= after_nucleation:
+            return "past nucleation"
+        return stop(n)
+
+    settings = ArclengthSettings(
+        ds=ds, ds_min=1e-7, ds_max=ds_max, lam_min=-1e-9, lam_max=lam_max,
+        max_steps=max_steps, tol=1e-9, max_iter=15,
+    )  # fmt: skip
+    res = pseudo_arclength(prob, w0, d0, settings,
+                           active0=np.zeros(prob.m, dtype=bool),
+                           direction=direction, callback=on_point)  # fmt: skip
+    buck.status, buck.message = res.status, res.message
+    buck.events = _event_rows(buck, res.events)
+    return buck, states
 
 
 def trace_beam(
@@ -253,76 +262,29 @@ def trace_beam(
         "kappa": kappa, "contact_length": contact_length, "amplitude": amplitude,
         "ds": ds, "ds_max": ds_max, "unknowns": prob.size,
     }  # fmt: skip
-    # first threshold of the (perfect) straight beam on this mesh
-    eps_guess = min(0.45, 3.0 * (math.pi / aspect) ** 2 / 12.0 + 0.01)
     perfect = prob if not imperfection else BeamProblem(
         beam_mesh(aspect, nx, ny, growth, end_h=end_h), B, element, kappa,
         contact_length=contact_length)  # fmt: skip
-    th, _, _ = slice_thresholds(perfect, min(0.455, eps_guess), n_scan=8,
-                                tol=1e-9, max_thresholds=2)  # fmt: skip
-    thresholds = [{"strain": t.strain, "bracket": [t.lo, t.hi],
-                   "multiplicity": t.multiplicity} for t in th]  # fmt: skip
-    if not th:
-        raise SolverInputError(
-            f"aspect {aspect}: no instability of the straight beam below strain "
-            f"{eps_guess:.3f}"
-        )
+    th, thresholds = _first_thresholds(perfect, aspect)
     eps_c = th[0].strain
     if strain_stop is None:
         strain_stop = 0.6
     straight = straight_branch(perfect, min(0.6, max(strain_stop, 1.5 * eps_c)))
-    act0 = np.zeros(prob.m, dtype=bool)
-    switch: dict[str, Any] = {"method": "imperfection" if imperfection else "mode"}
-    if imperfection:
-        w0, d0, direction = prob.straight(0.0), 0.0, 1.0
-    else:
-        dc = th[0].hi * prob.L
-        wc = prob.straight(dc)
-        _, _, _, c = switch_point(prob, th[0].hi, amplitude)
-        if not c.success:
-            raise SolverInputError(f"branch switching failed: {c.message}")
-        w0, d0 = c.z, c.lam
-        chord = (c.z - wc, c.lam - dc)
-        direction = chord
-        switch.update(
-            Delta_c=dc,
-            strain_c=th[0].hi,
-            amplitude=amplitude,
-            Delta_first=float(c.lam),
-            mode_tangent=True,
-        )
-    buck = BeamBranch(B=B, aspect_ratio=prob.L, kind="buckled", n_unknowns=prob.size)
-    states: list[tuple[np.ndarray, float]] = []
-    seen = {"nuc": None}
+    w0, d0, direction, switch = _branch_start(prob, th[0], amplitude, imperfection)
 
-    def on_point(p: ContinuationPoint) -> str | None:
-        buck.rows.append(_row(prob, p.z, p.lam, p.active, p.label))
-        buck.points.append(state_point(prob, p.z, p.lam, p.active, buck.rows[-1]))
-        states.append((np.array(p.z), float(p.lam)))
-        if progress is not None:
-            progress(len(buck.rows), None,
-                     f"L/H={aspect:g} strain={p.lam / prob.L:.4f} "
-                     f"inner={buck.rows[-1]['inner_strain']:.3f}")  # fmt: skip
-        if buck.rows[-1]["n_active_self"] and seen["nuc"] is None:
-            seen["nuc"] = len(buck.rows)  # the crease closed onto the plate
-        if seen["nuc"] is not None and len(buck.rows) - seen["nuc"] >= after_nucleation:
-            return "past nucleation"
+    def stop(n_points: int) -> str | None:
         if time.perf_counter() - t0 > max_wall_s:
             return f"max_wall_s={max_wall_s:g} reached"
         return None
 
-    settings = ArclengthSettings(
-        ds=ds, ds_min=1e-7, ds_max=ds_max, lam_min=-1e-9,
-        lam_max=strain_stop * prob.L, max_steps=max_steps, tol=1e-9, max_iter=15,
+    buck, states = _follow_buckled(
+        prob, w0, d0, direction, ds=ds, ds_max=ds_max, lam_max=strain_stop * prob.L,
+        max_steps=max_steps, after_nucleation=after_nucleation, stop=stop,
+        progress=progress,
     )  # fmt: skip
-    res = pseudo_arclength(prob, w0, d0, settings, active0=act0,
-                           direction=direction, callback=on_point)  # fmt: skip
-    buck.status, buck.message = res.status, res.message
-    buck.events = _event_rows(buck, res.events)
-    if not imperfection and buck.rows:
+    if not imperfection and buck.points:
         # tangent check: the first point's offset from the straight state
-        r0 = buck.rows[0]
-        switch["Delta_first_minus_c"] = r0["delta"] - switch["Delta_c"]
+        switch["Delta_first_minus_c"] = buck.points[0].delta - switch["Delta_c"]
     nuc = nucleation_event(buck, 0.0)
     return BeamDiagram(
         aspect=float(aspect), B=float(B), parameters=params, thresholds=thresholds,
