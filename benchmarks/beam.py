@@ -57,6 +57,7 @@ from _record import Run, save_figure
 from solver.scenes.beam import dispersion as dsp
 from solver.scenes.beam.spectrum import straight_spectrum
 from solver.scenes.strip import T_POINT_STRAIN
+from solver.stability import is_stable
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
@@ -304,9 +305,9 @@ def plot_branches(path: Path, runs: list[dict]) -> None:
     for i, r in enumerate(runs):
         c = plt.cm.plasma(i / max(len(runs), 1))
         x, y = np.array(r["curve"]["strain"]), np.array(r["curve"]["inner_strain"])
-        idx = np.array(r["curve"]["index"])
-        ax.plot(x[idx == 0], y[idx == 0], ".", ms=2, color=c)
-        ax.plot(x[idx != 0], y[idx != 0], "x", ms=2, color=c)
+        stable = is_stable(np.array(r["curve"]["index"]))
+        ax.plot(x[stable], y[stable], ".", ms=2, color=c)
+        ax.plot(x[~stable], y[~stable], "x", ms=2, color=c)
         ax.plot(x, y, "-", lw=0.6, color=c, label=f"L/H = {r['aspect']:g}")
         n = r["nucleation"]
         if n:

@@ -59,6 +59,7 @@ from solver.linsolve import (
     make_factorization,
 )
 from solver.protocol import StepFailure
+from solver.stability import StabilityResult, index_from_inertia
 
 __all__ = ["FactorizationError", "FixedKKT"]
 
@@ -326,16 +327,11 @@ class FixedKKT:
         inn = self.fact.inertia()
         return inn if self._lr is None else self._lr.inertia(inn)
 
-    def index_of(self, inn: Inertia, active: np.ndarray) -> int:
-        """Constrained index n_negative - n_p - |A| of a decided inertia, else -1."""
-        if not inn.decided:
-            return -1
-        idx = inn.n_negative - self.n_pressure - int(np.count_nonzero(active))
-        return idx if idx >= 0 else -1
-
-    def index(self, active: np.ndarray) -> tuple[int, Inertia]:
-        """Constrained index from the current factorization's inertia, or -1 when
-        the inertia is undecided (see :class:`solver.linsolve.Inertia`)."""
+    def stability(self, active: np.ndarray) -> StabilityResult:
+        """The constrained index n_negative - n_p - |A| of the current
+        factorization's inertia (:func:`solver.stability.index_from_inertia`);
+        index -1 when the inertia is undecided (see
+        :class:`solver.linsolve.Inertia`)."""
         inn = self.inertia()
         if (
             not inn.decided
@@ -355,7 +351,10 @@ class FixedKKT:
                 if self._lr is not None:
                     self._lr_cache[self._lr.act_bytes] = self._lr
             inn = self.inertia()
-        return self.index_of(inn, active), inn
+        n_mult = self.n_pressure + int(np.count_nonzero(active))
+        method = self.fact.name + ("" if self._lr is None else "+low-rank")
+        return index_from_inertia(inn, n_mult, method=method,
+                                  n_fixed=self.n - self.n_free)  # fmt: skip
 
 
 class _LowRank:

@@ -1,36 +1,58 @@
-"""Stability of equilibria from the constrained Hessian (index = number of negative
-directions of the Hessian on the constraint null space).
+"""Stability of equilibria: the index of a constrained Hessian, its bounds, and the
+one rule that calls a state stable (:func:`is_stable`).
 
 For a state z = [u, p] of a mixed problem, the Hessian of the Lagrangian is
 H = [[K, B^T], [B, 0]]: the pressure dofs p are multipliers of the incompressibility
-constraint B du = 0. Together with equality rows C (Dirichlet/symmetry, active contacts)
-the KKT matrix is
+constraint B du = 0. Together with equality rows C (Dirichlet/symmetry, active
+contacts) the KKT matrix is
 
     A = [[H_ff, C_f^T], [C_f, 0]],
 
-where rows of C with a single entry (a fixed dof) are eliminated by restriction to the
-free dofs f and the others are kept as multiplier rows. By Sylvester's law of inertia,
-if all constraint rows (pressure and C) are independent,
+where rows of C with a single entry (a fixed dof) are eliminated by restriction to
+the free dofs f and the others are kept as multiplier rows. By Sylvester's law of
+inertia, if all constraint rows (pressure and C) are independent,
 
     index = n_negative(A) - n_multipliers,
 
-the number of negative eigenvalues of K on {B du = 0, C du = 0}. Pressure rows are
-recognised as the rows of H with an exactly zero diagonal whose mutual block is zero
-(this is how :class:`solver.mixed.MixedProblem` builds H), or given as
-``n_pressure`` trailing rows.
+the number of negative eigenvalues of K on {B du = 0, C du = 0} (dimensionless: a
+count). :func:`index_from_inertia` is the only place that applies this formula;
+every factorization reaches it through an inertia (:class:`solver.linsolve.Inertia`):
 
-Inertia is computed without guessing from one eigenvalue near a shift:
+* a scene's own KKT factorization (:meth:`solver.kkt.FixedKKT.stability`: PARDISO's
+  LDL^T inertia from iparm, SuperLU's pivots, or a low-rank update of either);
+* :func:`constrained_index` from H and C: ``ldlt`` (PARDISO), ``sparse`` (SuperLU
+  pivots of a congruence-augmented KKT matrix, below), ``dense`` (Bunch-Kaufman);
+* :func:`penalty_index`, the fallback count of a penalized u-u block (below).
 
-* ``dense`` (small systems): Bunch-Kaufman LDL^T (``scipy.linalg.ldl``) and the signs
-  of the eigenvalues of its 1x1 and 2x2 pivot blocks;
-* ``sparse``: the congruence A -> T A T^T with T = [[I, (rho/2) B^T W], [0, I]] turns
-  K into K + rho B^T W B (W diagonal, positive), which does not change the inertia and
-  makes the displacement block positive definite on stable states (Finsler), so a
-  sparse LU with the displacement dofs in reverse Cuthill-McKee order, each
-  multiplier placed right after the last displacement dof it couples to, and
-  *diagonal* pivoting only is an LDL^T factorization; its pivots U_ii give the
-  inertia. If SuperLU had to pivot off the diagonal (the factor
-  would not be symmetric) the method falls back to ``dense`` or reports failure.
+An inertia with a pivot counted as zero (a zero eigenvalue, e.g. exactly at a
+bifurcation, or dependent constraints), a perturbed or off-diagonal pivot, or fewer
+negative pivots than multipliers leaves the index undecided: ``index = -1``.
+
+Bounds. Every active contact row is counted as an equality; that is exact under
+strict complementarity. Where some rows are weakly active (multiplier ~ 0, e.g. at a
+corner), releasing them enlarges the null space, so by Cauchy interlacing the index
+with them released, ``index_upper``, bounds the index from above:
+0 <= index <= index_upper (:func:`weak_rows`, :func:`with_upper_bound`).
+
+The rule (:func:`is_stable`): a state is stable when its index is 0; where the index
+is undecided, an upper bound of 0 decides it (index <= index_upper = 0). Anything
+else (index > 0, or undecided without a zero upper bound) is not stable.
+
+``sparse`` method: the congruence A -> T A T^T with T = [[I, (rho/2) B^T W], [0, I]]
+turns K into K + rho B^T W B (W diagonal, positive), which does not change the
+inertia and makes the displacement block positive definite on stable states
+(Finsler), so a sparse LU with the displacement dofs in reverse Cuthill-McKee order,
+each multiplier placed right after the last displacement dof it couples to, and
+*diagonal* pivoting only is an LDL^T factorization; its pivots U_ii give the inertia
+(:mod:`solver.inertia`). If SuperLU had to pivot off the diagonal the method falls
+back to ``dense`` or reports failure.
+
+Penalty count (:func:`penalty_index`): the negative pivots of K + rho s P, P >= 0
+with null space the constraint null space, s = max|diag K|. For rho -> infinity these
+are K's negative directions on the null space; for finite rho a direction with
+v^T K v < -rho s v^T P v (a strongly negative K across a weakly weighted constraint
+row) is counted too: the count is then too large. The KKT inertia has no such
+parameter (scaling a constraint row is a congruence); the penalty is only a fallback.
 
 ``lowest_eigs`` solves the constrained generalized eigenproblem K v = mu M v on the
 same null space by shift-invert Lanczos on the KKT pencil, and checks with the
@@ -40,16 +62,44 @@ was missed.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 
 import numpy as np
-import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from .errors import SolverInputError
-from .linsolve import FactorizationError, default_backend, make_factorization
+from .inertia import bunch_kaufman_pivots, pivot_counts, superlu_ldlt
+from .linsolve import FactorizationError, Inertia, default_backend, make_factorization
+from .protocol import StepFailure
+
+__all__ = [
+    "EigResult",
+    "StabilityResult",
+    "constrained_index",
+    "counted",
+    "index_from_inertia",
+    "index_or_fallback",
+    "is_stable",
+    "lowest_eigs",
+    "penalty_index",
+    "undecided",
+    "weak_rows",
+    "with_upper_bound",
+]
+
+
+def is_stable(index, index_upper=None):
+    """The stability rule, the only one (see the module docstring): True where the
+    index is 0, or where it is undecided (< 0) and the upper bound ``index_upper``
+    is 0. Scalars give a bool, arrays a boolean array (elementwise)."""
+    idx = np.asarray(index)
+    stable = idx == 0
+    if index_upper is not None:
+        stable = stable | ((idx < 0) & (np.asarray(index_upper) == 0))
+    return bool(stable) if stable.ndim == 0 else stable
 
 
 @dataclass(frozen=True)
@@ -58,15 +108,22 @@ class StabilityResult:
 
     Attributes
     ----------
-    index : negative directions on the constraint null space (0 = stable); -1 if
-        status is not "ok".
+    index : negative directions on the null space of every constraint row (each
+        active contact row an equality; 0 = stable); -1 if status is not "ok".
     n_negative, n_zero, n_positive : inertia of the KKT matrix.
     n_multipliers : pressure + constraint rows counted as multipliers.
     n_fixed : dofs eliminated by single-entry constraint rows.
     status : "ok", "singular" (a near-zero pivot: a zero eigenvalue, e.g. exactly at
         a bifurcation, or dependent constraints) or "failed".
-    method : "dense" or "sparse".
+    method : what decided it: "dense", "sparse", "ldlt" (:func:`constrained_index`),
+        a :mod:`solver.linsolve` backend name ("pardiso", "superlu", with
+        "+low-rank" for an update of its factorization), "penalty", or
+        "factorization" when the matrix could not be factorized.
     min_abs_pivot : smallest |pivot| / largest |pivot|.
+    index_upper : the index with the weakly active rows released (an upper bound,
+        :func:`with_upper_bound`); equal to ``index`` when no row is weak; -1 if
+        undecided.
+    n_weak : number of weakly active rows released for ``index_upper``.
     """
 
     index: int
@@ -79,10 +136,141 @@ class StabilityResult:
     message: str
     method: str
     min_abs_pivot: float
+    index_upper: int | None = None
+    n_weak: int = 0
+
+    def __post_init__(self) -> None:
+        if self.index_upper is None:
+            object.__setattr__(self, "index_upper", self.index)
+
+    @property
+    def decided(self) -> bool:
+        return self.status == "ok"
 
     @property
     def stable(self) -> bool:
-        return self.status == "ok" and self.index == 0
+        return is_stable(self.index, self.index_upper)
+
+
+def undecided(message: str, method: str, *, n_multipliers: int = 0,
+              n_fixed: int = 0) -> StabilityResult:  # fmt: skip
+    """A result with no inertia (the matrix was not factorized, or the backend
+    gives none): index -1, status "failed"."""
+    return StabilityResult(-1, 0, 0, 0, n_multipliers, n_fixed, "failed", message,
+                           method, 0.0)  # fmt: skip
+
+
+def counted(index: int, method: str) -> StabilityResult:
+    """A result known only by its count (an index method that returns an int, e.g.
+    :meth:`solver.scenes.strip.StripProblem.stability_index_penalty`): status "ok"
+    for index >= 0, else "failed"."""
+    ok = index >= 0
+    return StabilityResult(index if ok else -1, 0, 0, 0, 0, 0,
+                           "ok" if ok else "failed",
+                           f"index {index} counted by {method}" if ok
+                           else f"{method}: undecided", method, 0.0)  # fmt: skip
+
+
+def index_from_inertia(
+    inertia: Inertia,
+    n_multipliers: int,
+    *,
+    method: str,
+    n_fixed: int = 0,
+    min_abs_pivot: float = 1.0,
+) -> StabilityResult:
+    """The constrained index n_negative - n_multipliers of a KKT matrix's inertia
+    (Sylvester, see the module docstring), or -1 when the inertia is undecided or
+    has fewer negative eigenvalues than multipliers (dependent constraints)."""
+    inn = inertia
+    counts = (inn.n_negative, inn.n_zero, inn.n_positive, n_multipliers, n_fixed)
+    if not inn.decided:
+        status = "singular" if inn.n_zero else "failed"
+        return StabilityResult(-1, *counts, status, inn.reason, method,
+                               min_abs_pivot)  # fmt: skip
+    index = inn.n_negative - n_multipliers
+    if index < 0:
+        return StabilityResult(
+            -1, *counts, "failed",
+            f"fewer negative pivots ({inn.n_negative}) than multipliers "
+            f"({n_multipliers}): the constraints are dependent",
+            method, min_abs_pivot,
+        )  # fmt: skip
+    N = inn.n_negative + inn.n_zero + inn.n_positive
+    return StabilityResult(
+        index, *counts, "ok",
+        f"index {index} from the {method} inertia of a {N}-row KKT matrix",
+        method, min_abs_pivot,
+    )  # fmt: skip
+
+
+def _pivot_inertia(pivots: np.ndarray, zero_tol: float) -> tuple[Inertia, float]:
+    """The inertia of a matrix from its LDL^T pivots (undecided if one is zero)."""
+    c = pivot_counts(pivots, zero_tol)
+    if c.n_zero:
+        reason = (
+            f"{c.n_zero} near-zero pivots (relative {c.min_rel:.2g}): a zero "
+            "eigenvalue or dependent constraints"
+        )
+        return Inertia(c.n_positive, c.n_negative, c.n_zero, False, reason), c.min_rel
+    return Inertia(c.n_positive, c.n_negative, 0, True), c.min_rel
+
+
+def index_or_fallback(
+    factorized: Callable[[], StabilityResult],
+    fallback: Callable[[], StabilityResult] | None = None,
+) -> StabilityResult:
+    """The index from a scene's own factorization (``factorized()``, which
+    factorizes and returns :meth:`solver.kkt.FixedKKT.stability`; a
+    :class:`StepFailure` there is an undecided index); where that is undecided,
+    ``fallback()`` (e.g. :func:`penalty_index`) if given."""
+    try:
+        res = factorized()
+    except StepFailure as exc:
+        res = undecided(str(exc), "factorization")
+    if res.decided or fallback is None:
+        return res
+    return fallback()
+
+
+def penalty_index(K: sp.spmatrix, P: sp.spmatrix, rho: float = 1e4,
+                  zero_tol: float = 1e-13) -> StabilityResult:  # fmt: skip
+    """Negative directions of K on the null space of the positive semidefinite P,
+    counted as the negative pivots of a diagonal-pivoting symmetric SuperLU
+    factorization of K + rho s P, s = max|diag K| (see the module docstring for
+    when this count is too large); -1 if SuperLU pivoted off the diagonal or a
+    pivot is at most ``zero_tol`` of the largest."""
+    s = abs(K.diagonal()).max()
+    piv = superlu_ldlt(K + (rho * s) * P, "MMD_AT_PLUS_A")
+    if piv is None:
+        return undecided("penalty: SuperLU pivoted off the diagonal", "penalty")
+    inn, min_rel = _pivot_inertia(piv, zero_tol)
+    return index_from_inertia(inn, 0, method="penalty", min_abs_pivot=min_rel)
+
+
+def weak_rows(pi: np.ndarray, active: np.ndarray, mu_tol: float = 1e-8) -> np.ndarray:
+    """Mask of the weakly active rows: active, with multiplier at most ``mu_tol``
+    times the largest active multiplier (and at most ``mu_tol`` when all are
+    below 1)."""
+    act = np.asarray(active, dtype=bool)
+    pi = np.asarray(pi)
+    scale = max(float(np.max(np.abs(pi[act]), initial=0.0)), 1.0)
+    return act & (pi <= mu_tol * scale)
+
+
+def with_upper_bound(
+    res: StabilityResult,
+    weak: np.ndarray,
+    released: Callable[[], StabilityResult],
+) -> StabilityResult:
+    """``res`` with ``index_upper``: ``released()``'s index (the same state with
+    the ``weak`` rows released), or ``res.index`` when no row is weak. Computed
+    also where ``res`` is undecided: there a bound of 0 decides stability
+    (:func:`is_stable`)."""
+    n_weak = int(np.count_nonzero(weak))
+    if n_weak == 0:
+        return replace(res, index_upper=res.index, n_weak=0)
+    return replace(res, index_upper=released().index, n_weak=n_weak)
 
 
 @dataclass(frozen=True)
@@ -159,23 +347,6 @@ def _build_kkt(H, C_eq, n_pressure: int | None) -> _KKT:
     return _KKT(A, free, prim.size, mult.size + Cf.shape[0], fixed.size)
 
 
-def _inertia_dense(A: np.ndarray) -> tuple[np.ndarray, float]:
-    """Eigenvalues of the pivot blocks of a Bunch-Kaufman factorization."""
-    _, D, _ = la.ldl(A, lower=True)
-    n = D.shape[0]
-    off = np.abs(np.diag(D, -1)) > 0
-    vals = []
-    i = 0
-    while i < n:
-        if i + 1 < n and off[i]:
-            vals.extend(np.linalg.eigvalsh(D[i : i + 2, i : i + 2]))
-            i += 2
-        else:
-            vals.append(D[i, i])
-            i += 1
-    return np.array(vals), 0.0
-
-
 def _inertia_sparse(kkt: _KKT, rho: float) -> np.ndarray | None:
     """Pivots of a diagonal-pivoting LU of the congruence-augmented KKT matrix, or
     None if SuperLU pivoted off the diagonal."""
@@ -204,43 +375,28 @@ def _inertia_sparse(kkt: _KKT, rho: float) -> np.ndarray | None:
         last[nonempty] = red
     perm = np.argsort(np.concatenate([rank, last + 0.5]), kind="stable")
     Ar = sp.bmat([[Kr, Bt], [Bt.T, None]], format="csr")[perm][:, perm].tocsc()
-    try:
-        lu = sla.splu(
-            Ar,
-            permc_spec="NATURAL",
-            diag_pivot_thresh=0.0,
-            options={"SymmetricMode": True},
-        )
-    except RuntimeError:
-        return None
-    if not np.array_equal(lu.perm_r, np.arange(Ar.shape[0])):
-        return None
-    return lu.U.diagonal()
+    return superlu_ldlt(Ar, "NATURAL")
 
 
-def _inertia_ldlt(kkt: _KKT) -> StabilityResult | None:
-    """Inertia from PARDISO's symmetric-indefinite LDL^T (weighted matching and
-    scaling: the pivots are decided on graded meshes where the unscaled relative
-    pivot test of the ``sparse`` method is not); None if undecided."""
+def _index_ldlt(kkt: _KKT) -> StabilityResult | None:
+    """The index from PARDISO's symmetric-indefinite LDL^T inertia (weighted
+    matching and scaling: the pivots are decided on graded meshes where the
+    unscaled relative pivot test of the ``sparse`` method is not); None if
+    undecided."""
     fact = make_factorization("pardiso")
     try:
         fact.factor(kkt.A.tocsr())
     except FactorizationError:
         return None
-    inn = fact.inertia()
-    if not inn.decided:
-        return None
-    index = inn.n_negative - kkt.n_mult
-    if index < 0:
-        return None
-    return StabilityResult(
-        index, inn.n_negative, 0, inn.n_positive, kkt.n_mult, kkt.n_fixed, "ok",
-        f"index {index} from the LDL^T inertia of a {kkt.A.shape[0]}-row KKT matrix",
-        "ldlt", 1.0,
-    )  # fmt: skip
+    res = index_from_inertia(fact.inertia(), kkt.n_mult, method="ldlt",
+                             n_fixed=kkt.n_fixed)  # fmt: skip
+    return res if res.decided else None
 
 
-def kkt_inertia(
+_METHODS = ("auto", "ldlt", "dense", "sparse")
+
+
+def constrained_index(
     H,
     C_eq=None,
     *,
@@ -250,7 +406,8 @@ def kkt_inertia(
     rho: float = 10.0,
     zero_tol: float = 1e-14,
 ) -> StabilityResult:
-    """Inertia of the KKT matrix and the constrained index (see the module docstring).
+    """Index of the Hessian H on the null space of the constraints (pressure rows of
+    H and the rows C_eq) from the inertia of the KKT matrix (module docstring).
 
     Parameters
     ----------
@@ -266,89 +423,41 @@ def kkt_inertia(
         same inertia in exact arithmetic; larger is more stable, worse conditioned).
     zero_tol : relative pivot size counted as zero.
     """
-    if method not in ("auto", "ldlt", "dense", "sparse"):
+    if method not in _METHODS:
         raise SolverInputError(
             f"method: expected 'auto', 'ldlt', 'dense' or 'sparse', got {method!r}"
         )
     kkt = _build_kkt(H, C_eq, n_pressure)
     N = kkt.A.shape[0]
+    counts = {"n_multipliers": kkt.n_mult, "n_fixed": kkt.n_fixed}
     if method == "ldlt" or (
         method == "auto" and N > dense_max and default_backend() == "pardiso"
     ):
-        res = _inertia_ldlt(kkt)
+        res = _index_ldlt(kkt)
         if res is not None or method == "ldlt":
-            return res or StabilityResult(
-                -1, 0, 0, 0, kkt.n_mult, kkt.n_fixed, "failed",
-                "the LDL^T inertia is undecided (perturbed pivots)", "ldlt", 0.0,
-            )  # fmt: skip
+            return res or undecided(
+                "the LDL^T inertia is undecided (perturbed pivots)", "ldlt", **counts
+            )
     piv, used = None, method
     if method == "sparse" or (method == "auto" and N > dense_max):
         piv = _inertia_sparse(kkt, rho)
         used = "sparse"
         if piv is None and method == "sparse":
-            return StabilityResult(
-                -1, 0, 0, 0, kkt.n_mult, kkt.n_fixed, "failed",
+            return undecided(
                 "sparse LDL^T needed off-diagonal pivoting; use method='dense'",
-                "sparse", 0.0,
+                "sparse", **counts,
             )  # fmt: skip
     if piv is None:
         if N > 4 * dense_max and method == "auto":
-            return StabilityResult(
-                -1, 0, 0, 0, kkt.n_mult, kkt.n_fixed, "failed",
+            return undecided(
                 f"sparse LDL^T failed and the system ({N} rows) is too large for the "
-                "dense fallback",
-                "sparse", 0.0,
+                "dense fallback", "sparse", **counts,
             )  # fmt: skip
-        piv, _ = _inertia_dense(kkt.A.toarray())
+        piv = bunch_kaufman_pivots(kkt.A.toarray())
         used = "dense"
-    amax = np.max(np.abs(piv)) if piv.size else 1.0
-    rel = np.abs(piv) / amax
-    n_zero = int(np.sum(rel <= zero_tol))
-    n_neg = int(np.sum((piv < 0) & (rel > zero_tol)))
-    n_pos = int(piv.size - n_neg - n_zero)
-    min_piv = float(rel.min()) if piv.size else 1.0
-    if n_zero:
-        return StabilityResult(
-            -1, n_neg, n_zero, n_pos, kkt.n_mult, kkt.n_fixed, "singular",
-            f"{n_zero} near-zero pivots (relative {min_piv:.2g}): a zero eigenvalue "
-            "or dependent constraints",
-            used, min_piv,
-        )  # fmt: skip
-    index = n_neg - kkt.n_mult
-    if index < 0:
-        return StabilityResult(
-            -1, n_neg, n_zero, n_pos, kkt.n_mult, kkt.n_fixed, "failed",
-            f"fewer negative pivots ({n_neg}) than multipliers ({kkt.n_mult}): "
-            "the constraints are dependent",
-            used, min_piv,
-        )  # fmt: skip
-    return StabilityResult(
-        index, n_neg, n_zero, n_pos, kkt.n_mult, kkt.n_fixed, "ok",
-        f"index {index} from the inertia of a {N}-row KKT matrix",
-        used, min_piv,
-    )  # fmt: skip
-
-
-def constrained_index(
-    H,
-    C_eq=None,
-    n_neg_max: int | None = None,
-    *,
-    n_pressure: int | None = None,
-    method: str = "auto",
-    dense_max: int = 400,
-) -> StabilityResult:
-    """Index of the Hessian H on the null space of the constraints (pressure rows of
-    H and the rows C_eq), from the KKT inertia (see :func:`kkt_inertia`).
-
-    ``n_neg_max`` is accepted for API compatibility: the inertia counts every negative
-    direction, so no cap is needed (if given, a larger index is still reported
-    exactly).
-    """
-    del n_neg_max
-    return kkt_inertia(
-        H, C_eq, n_pressure=n_pressure, method=method, dense_max=dense_max
-    )
+    inn, min_rel = _pivot_inertia(piv, zero_tol)
+    return index_from_inertia(inn, kkt.n_mult, method=used, n_fixed=kkt.n_fixed,
+                              min_abs_pivot=min_rel)  # fmt: skip
 
 
 def lowest_eigs(
@@ -409,7 +518,7 @@ def lowest_eigs(
         delta = 1e-5 * max(abs(top), 1e-3 * abs(top - vals[0]), 1e-12)
         for _ in range(4):
             s = top + delta
-            check = kkt_inertia(A - s * Mh, None, n_pressure=N - kkt.n_prim)
+            check = constrained_index(A - s * Mh, None, n_pressure=N - kkt.n_prim)
             if check.status != "singular":
                 break
             delta *= 100.0
@@ -423,8 +532,8 @@ def lowest_eigs(
         step = max(abs(sigma), abs(top - vals[0]), 1.0)
         s_low = min(sigma, float(vals[0])) - step
         for _ in range(60):
-            c = kkt_inertia(A - s_low * Mh, None, n_pressure=N - kkt.n_prim)
-            if c.status == "ok" and c.index == 0:
+            c = constrained_index(A - s_low * Mh, None, n_pressure=N - kkt.n_prim)
+            if is_stable(c.index):
                 break
             step *= 4.0
             s_low = min(sigma, float(vals[0])) - step

@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from solver.stability import is_stable
 from sulcus_lab.errors import PipelineInputError
 
 N_PARAMETERS = 2
@@ -349,7 +350,7 @@ def model_curve_from_branch_arrays(
             raise PipelineInputError(
                 f"index and delta differ in length: {idx.size} and {d.size}."
             )
-        keep = idx == 0
+        keep = is_stable(idx)
         d, f = d[keep], f[keep]
     return validate_model_curve(d * length_mm, f, source="branch model curve")
 

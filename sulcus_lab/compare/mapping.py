@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from solver.stability import is_stable
 from sulcus_lab.errors import PipelineInputError
 
 if TYPE_CHECKING:
@@ -182,7 +183,7 @@ class BranchData:
 
     def stable(self, label: str) -> np.ndarray:
         """Mask of the stable points of the branch ``label``."""
-        return (self.branch == label) & (self.index == 0)
+        return (self.branch == label) & is_stable(self.index)
 
     @property
     def loading_fold_delta(self) -> float:

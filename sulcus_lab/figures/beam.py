@@ -26,6 +26,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.tri import Triangulation  # noqa: E402
 
+from solver.stability import is_stable  # noqa: E402
 from sulcus_lab.figures.save import write_figure  # noqa: E402
 
 BIOT = 0.456311
@@ -39,7 +40,7 @@ def _save(fig, path: Path) -> None:
 def _stability_lines(
     ax, x: np.ndarray, y: np.ndarray, idx: np.ndarray, colour, label: str
 ) -> None:
-    stable = idx == 0
+    stable = is_stable(idx)
     first = True
     for i in range(1, x.size):
         ls = "-" if stable[i] and stable[i - 1] else ":"

@@ -28,6 +28,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from solver.branch import Branch  # noqa: E402
+from solver.stability import is_stable  # noqa: E402
 from sulcus_lab.errors import PipelineInputError  # noqa: E402
 from sulcus_lab.figures.save import write_figure  # noqa: E402
 from sulcus_lab.io.branches import read_branches  # noqa: E402
@@ -101,7 +102,7 @@ def draw_h_delta(ax, branches: list[Branch]) -> None:
         d, h, idx = b.column("delta"), b.column("h"), b.column("index")
         if d.size == 0:
             continue
-        stable = idx == 0
+        stable = is_stable(idx, b.column("index_upper"))
         c = colour(b.B)
         for sl in _runs(stable):
             ls = "-" if stable[sl.stop - 1] else ":"
@@ -331,7 +332,7 @@ def draw_force(ax, branches: list[Branch]) -> None:
         d, f, idx = b.column("delta"), b.column("plate_force"), b.column("index")
         if d.size == 0:
             continue
-        stable = idx == 0
+        stable = is_stable(idx, b.column("index_upper"))
         for sl in _runs(stable):
             ls = "-" if stable[sl.stop - 1] else ":"
             ax.plot(d[sl], f[sl], ls, color=colour(b.B))

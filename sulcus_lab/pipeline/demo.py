@@ -28,6 +28,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from solver.stability import is_stable
 from sulcus_lab.io.output_path import check_replaceable, write_marker
 from sulcus_lab.pipeline.report import Report
 
@@ -420,7 +421,10 @@ def _rays_figure(exp_dir: Path, branches_h5: Path, path: Path) -> Path | None:
 
     exp = load_experiment(exp_dir)
     branch = min(read_branches(branches_h5), key=lambda b: b.B)
-    sulcus = [p for p in branch.points if p.n_active_self > 0 and p.index == 0]
+    sulcus = [
+        p for p in branch.points
+        if p.n_active_self > 0 and is_stable(p.index, p.index_upper)
+    ]  # fmt: skip
     if not sulcus:
         return None
     state = min(sulcus, key=lambda p: p.delta)

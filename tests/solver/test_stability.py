@@ -8,7 +8,7 @@ import scipy.linalg as la
 import scipy.sparse as sp
 
 from solver.errors import SolverInputError
-from solver.stability import constrained_index, kkt_inertia, lowest_eigs
+from solver.stability import constrained_index, lowest_eigs
 
 
 def random_kkt(n_u: int, n_p: int, n_fix: int, n_gen: int, shift: float, seed: int):
@@ -65,7 +65,7 @@ def test_negative_eigenvalues_far_from_a_shift_are_counted():
 def test_zero_eigenvalue_is_reported_singular():
     H = sp.diags([1.0, 2.0, 0.0, 3.0]).tocsr()
     H = H + sp.csr_matrix(([1e-300], ([0], [0])), shape=(4, 4))
-    r = kkt_inertia(H, None, n_pressure=0)
+    r = constrained_index(H, None, n_pressure=0)
     assert r.status == "singular" and r.index == -1
 
 

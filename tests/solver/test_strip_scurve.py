@@ -124,7 +124,7 @@ def test_inertia_index_agrees_with_the_penalty_count_on_the_branch_states(scurve
         c = solve_at(prob, w, lam, act, tol=1e-10, max_iter=5)
         assert c.converged, c.message
         inertia = prob.stability_index(c.z, c.lam, c.active)
-        assert prob.last_stability["method"] == "inertia"
+        assert prob.last_stability.decided and prob.last_stability.method != "penalty"
         pen = prob.stability_index_penalty(c.z, c.lam, c.active)
         if pen >= 0:
             assert inertia == pen, (k, inertia, pen)

@@ -45,11 +45,10 @@ import skfem
 from solver.contact import LinearInequalities
 from solver.errors import SolverInputError
 from solver.kkt import FixedKKT
-from solver.linsolve import Inertia
 from solver.mesh import tag_rect
 from solver.mixed import MixedProblem
-from solver.protocol import StepFailure
 from solver.skin import second_difference_stencil
+from solver.stability import StabilityResult, index_or_fallback
 
 BEAM_NAMES = {"left": "plate0", "right": "plate1", "bottom": "lower", "top": "upper"}
 ASPECT_RANGE = (1.0, 20.0)
@@ -400,15 +399,17 @@ class BeamProblem:
 
     def stability_index(self, w, lam, active) -> int:
         """Constrained index from the inertia of the symmetric KKT factorization
-        (Sylvester: n_negative - n_p - |A|); -1 if undecided."""
-        try:
-            self.factorize_at(w, lam, active)
-        except StepFailure as exc:
-            self.last_stability = {"inertia": Inertia(0, 0, 0, False, str(exc))}
-            return -1
-        idx, inn = self.kkt.index(np.asarray(active, dtype=bool))
-        self.last_stability = {"index": idx, "inertia": inn}
-        return idx
+        (Sylvester: n_negative - n_p - |A|, :mod:`solver.stability`); -1 if
+        undecided. ``last_stability``: the
+        :class:`solver.stability.StabilityResult`."""
+        act = np.asarray(active, dtype=bool)
+
+        def factorized() -> StabilityResult:
+            self.factorize_at(w, lam, act)
+            return self.kkt.stability(act)
+
+        self.last_stability = index_or_fallback(factorized)
+        return self.last_stability.index
 
     # --------------------------------------------------------------- outputs
     def surface_strains(self, w, lam) -> dict[str, tuple[np.ndarray, np.ndarray]]:

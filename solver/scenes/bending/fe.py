@@ -16,7 +16,7 @@ X1 -> X1 - L/2) satisfies them at the nodes, so it starts Newton
 (:func:`solver.newton.solve_kkt`, the rows as multiplier equalities) on the discrete
 equilibrium; the inner and outer faces are free. The equilibrium's stability is the
 index of the Hessian of the Lagrangian of :class:`solver.mixed.MixedProblem` on
-{pressure rows, end rows} (:func:`solver.stability.kkt_inertia`), and its lowest
+{pressure rows, end rows} (:func:`solver.stability.constrained_index`), and its lowest
 constrained eigenvalue mu_1 (:func:`solver.stability.lowest_eigs`, mass-weighted)
 passes through zero at the bifurcation: an inertia scan in lam_i brackets the first
 zero from lam_i = 1 downward, Brent's method on mu_1 refines it.
@@ -54,7 +54,7 @@ from solver.mixed import MixedProblem
 from solver.newton import solve_kkt
 from solver.rivlin import RivlinBending
 from solver.scenes.strip.rivlin import rivlin_fields
-from solver.stability import kkt_inertia, lowest_eigs
+from solver.stability import constrained_index, lowest_eigs
 
 BLOCK_NAMES = {"left": "end_lo", "right": "end_hi", "bottom": "outer", "top": "inner"}
 
@@ -268,7 +268,7 @@ def critical(
 
     def index(lam):
         z, eq = at(lam)
-        r = kkt_inertia(B.P.hessian(z), eq.rows)
+        r = constrained_index(B.P.hessian(z), eq.rows)
         if r.status != "ok":
             raise _Failed(f"inertia at lam_i = {lam:.6f}: {r.message}")
         return r.index

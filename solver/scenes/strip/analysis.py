@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from solver.continuation import solve_at
+from solver.stability import is_stable
 
 from .branch import StripBranch
 from .problem import StripProblem
@@ -189,7 +190,7 @@ class _FixedDelta:
         if not c.converged:
             return None
         idx = self.prob.stability_index(c.z, c.lam, c.active)
-        if (idx == 0) != stable:
+        if is_stable(idx) != stable:
             return None
         return self.prob.measures(c.z, c.lam, c.active)
 

@@ -11,15 +11,20 @@ from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from solver.contact import plate_contact, self_contact
 from solver.kkt import FixedKKT
-from solver.linsolve import Inertia
 from solver.mixed import MixedProblem
-from solver.protocol import StepFailure
 from solver.skin import SkinEnergy
-from solver.stability import constrained_index
+from solver.stability import (
+    StabilityResult,
+    constrained_index,
+    counted,
+    index_or_fallback,
+    penalty_index,
+    weak_rows,
+    with_upper_bound,
+)
 
 
 class StripProblem:
@@ -267,21 +272,24 @@ class StripProblem:
         n_negative - n_p - |A|, :mod:`solver.kkt`); when that inertia is undecided
         (a perturbed or off-diagonal pivot) the penalty count
         (:meth:`stability_index_penalty`); -1 if neither decides (e.g. exactly at a
-        fold, where an eigenvalue vanishes). ``last_stability`` records which."""
-        try:
-            self.factorize_at(w, lam, active)
-        except StepFailure as exc:
-            idx, inn = -1, Inertia(0, 0, 0, False, str(exc))
-        else:
-            idx, inn = self.kkt.index(np.asarray(active, dtype=bool))
-        if idx >= 0:
-            self.index_counts["inertia"] += 1
-            self.last_stability = {"method": "inertia", "index": idx, "inertia": inn}
-            return idx
-        pen = self.stability_index_penalty(w, lam, active)
-        self.index_counts["penalty" if pen >= 0 else "undecided"] += 1
-        self.last_stability = {"method": "penalty", "index": pen, "inertia": inn}
-        return pen
+        fold, where an eigenvalue vanishes). ``last_stability`` records which (a
+        :class:`solver.stability.StabilityResult`); :mod:`solver.stability`
+        decides."""
+        act = np.asarray(active, dtype=bool)
+
+        def factorized() -> StabilityResult:
+            self.factorize_at(w, lam, act)
+            return self.kkt.stability(act)
+
+        def penalty() -> StabilityResult:
+            return counted(self.stability_index_penalty(w, lam, act), "penalty")
+
+        res = index_or_fallback(factorized, penalty)
+        used = res.method == "penalty"
+        key = "undecided" if not res.decided else "penalty" if used else "inertia"
+        self.index_counts[key] += 1
+        self.last_stability = res
+        return res.index
 
     def plate_force_slope(self, tz: np.ndarray, tlam: float) -> float:
         """dF/dDelta of the plate force F = sum of the plate multipliers along the
@@ -304,24 +312,21 @@ class StripProblem:
         corner, the sulcus mouth): releasing them enlarges the constraint null
         space, so the index with them released (a low-rank update of this
         state's factorization, :mod:`solver.kkt`, or for many weak rows one more
-        factorization) is an upper bound and ``index`` the
-        lower one. Returns
-        (index, 0) when no row is weak, (-1, n_weak) when the bound is undecided.
+        factorization) is an upper bound and ``index`` the lower one
+        (:func:`solver.stability.with_upper_bound`). Returns (index, 0) when no
+        row is weak, (-1, n_weak) when the bound is undecided.
         """
         act = np.asarray(active, dtype=bool)
-        pi = np.asarray(w[self.n_free :])
-        scale = max(float(np.max(np.abs(pi[act]), initial=0.0)), 1.0)
-        weak = act & (pi <= mu_tol * scale)
-        n_weak = int(np.count_nonzero(weak))
-        if n_weak == 0 or index < 0:
-            return index, n_weak
+        weak = weak_rows(w[self.n_free :], act, mu_tol)
         released = act & ~weak
-        try:
+
+        def upper() -> StabilityResult:
             self.factorize_at(w, lam, released)
-        except StepFailure:
-            return -1, n_weak
-        upper, _ = self.kkt.index(released)
-        return upper, n_weak
+            return self.kkt.stability(released)
+
+        res = with_upper_bound(counted(index, "inertia"), weak,
+                               lambda: index_or_fallback(upper))  # fmt: skip
+        return res.index_upper, res.n_weak
 
     def stability_index_penalty(self, w, lam, active, rho: float = 1e4) -> int:
         """Negative directions of the Hessian of the Lagrangian (bulk + skin) in u on
@@ -347,23 +352,8 @@ class StripProblem:
         dl = np.asarray(self.mp.mass_p().sum(axis=1)).ravel()
         act = np.asarray(active, dtype=bool)
         Ca = self.C[np.flatnonzero(act)][:, : fu.size]
-        s = abs(K.diagonal()).max()
-        A = K + (rho * s) * (Bc.T @ sp.diags(dl.mean() / dl) @ Bc + Ca.T @ Ca)
-        try:
-            lu = spla.splu(
-                sp.csc_matrix(A),
-                permc_spec="MMD_AT_PLUS_A",
-                diag_pivot_thresh=0.0,
-                options={"SymmetricMode": True},
-            )
-        except RuntimeError:
-            return -1
-        if not np.array_equal(lu.perm_r, lu.perm_c):
-            return -1
-        d = lu.U.diagonal()
-        if np.min(np.abs(d)) < 1e-13 * np.max(np.abs(d)):
-            return -1
-        return int(np.count_nonzero(d < 0))
+        P = Bc.T @ sp.diags(dl.mean() / dl) @ Bc + Ca.T @ Ca
+        return penalty_index(K, P, rho).index
 
     def stability_index_kkt(self, w, lam, active):
         """The same index from CORE's exact KKT inertia
