@@ -22,7 +22,8 @@ class StatePoint:
     h : minimum height x2 of the upper (inner) surface (L_s).
     energy, energy_bulk, energy_skin : total, bulk neo-Hookean and skin energies.
     plate_force : sum of the plate-contact multipliers (= -dE/dDelta), mu0 L_s.
-    index : number of negative directions of the constrained Hessian (0 = stable),
+    index : number of negative directions of the constrained Hessian (stable by
+        :func:`solver.stability.is_stable` with ``index_upper``),
         every active contact row counted as an equality (a lower bound).
     index_upper : the index with the weakly active rows (multiplier ~ 0) released,
         an upper bound (= index when no row is weak; -1 undecided or not computed).

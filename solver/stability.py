@@ -460,6 +460,35 @@ def constrained_index(
                               min_abs_pivot=min_rel)  # fmt: skip
 
 
+def _count_below(A, Mh, n_mult: int, vals: np.ndarray) -> tuple[int, float]:
+    """(number of eigenvalues of the pencil below s, s) for a check point s just
+    above the top eigenvalue found (at it the pencil is singular: moved further
+    while the inertia reports a zero pivot); -1 if undecided."""
+    top = vals[-1]
+    delta = 1e-5 * max(abs(top), 1e-3 * abs(top - vals[0]), 1e-12)
+    for _ in range(4):
+        s = top + delta
+        check = constrained_index(A - s * Mh, None, n_pressure=n_mult)
+        if check.status != "singular":
+            break
+        delta *= 100.0
+    return (check.index if check.status == "ok" else -1), s
+
+
+def _shift_below_spectrum(A, Mh, n_mult: int, sigma: float, vals: np.ndarray) -> float:
+    """A shift below the whole constrained spectrum, found by inertia (eigenvalues
+    were missed far below ``sigma``: from there the nearest are the lowest)."""
+    step = max(abs(sigma), abs(vals[-1] - vals[0]), 1.0)
+    s_low = min(sigma, float(vals[0])) - step
+    for _ in range(60):
+        c = constrained_index(A - s_low * Mh, None, n_pressure=n_mult)
+        if c.index == 0:  # no eigenvalue below s_low (a count, not a stability)
+            break
+        step *= 4.0
+        s_low = min(sigma, float(vals[0])) - step
+    return s_low
+
+
 def lowest_eigs(
     H,
     M,
@@ -512,32 +541,12 @@ def lowest_eigs(
         )
         order = np.argsort(vals)
         vals, vecs = vals[order], vecs[:, order]
-        top = vals[-1]
-        # a check point just above the top eigenvalue (at it the pencil is singular:
-        # move further if the inertia reports a zero pivot)
-        delta = 1e-5 * max(abs(top), 1e-3 * abs(top - vals[0]), 1e-12)
-        for _ in range(4):
-            s = top + delta
-            check = constrained_index(A - s * Mh, None, n_pressure=N - kkt.n_prim)
-            if check.status != "singular":
-                break
-            delta *= 100.0
-        below = check.index if check.status == "ok" else -1
+        below, s = _count_below(A, Mh, N - kkt.n_prim, vals)
         complete = below == vals.size
         if complete:
             msg = f"{vals.size} eigenvalues, none missing below {s:.4g} (inertia)"
             break
-        # eigenvalues were missed (far below the shift): find, by inertia, a shift
-        # below the whole constrained spectrum, so the nearest are the lowest
-        step = max(abs(sigma), abs(top - vals[0]), 1.0)
-        s_low = min(sigma, float(vals[0])) - step
-        for _ in range(60):
-            c = constrained_index(A - s_low * Mh, None, n_pressure=N - kkt.n_prim)
-            if is_stable(c.index):
-                break
-            step *= 4.0
-            s_low = min(sigma, float(vals[0])) - step
-        sigma = s_low
+        sigma = _shift_below_spectrum(A, Mh, N - kkt.n_prim, sigma, vals)
         kk = min(max(kk, k), k_max, kkt.n_prim - 2)
         msg = (
             f"inertia finds {below} eigenvalues below {s:.4g} but only "

@@ -35,7 +35,7 @@ import scipy.sparse as sp
 from ..errors import SolverInputError
 from ..mesh import BLOCK_NAMES, layered_rect
 from ..mixed import MixedProblem
-from ..stability import constrained_index, lowest_eigs
+from ..stability import constrained_index, is_stable, lowest_eigs
 
 
 def biot_critical_stretch() -> float:
@@ -250,7 +250,7 @@ def solve(
         idx.append(k)
         if progress is not None:
             progress(i + 1, total, f"biot scan lam={lam:.3f} index={k}")
-        if k > 0:
+        if not is_stable(k):
             hi, lo = float(lams[i - 1]) if i else None, float(lam)
             break
     common = {

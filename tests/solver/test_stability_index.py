@@ -211,15 +211,17 @@ def test_the_upper_bound_decides_an_undecided_index_from_h_and_c(method):
 
 def test_the_upper_bound_bounds_the_index_from_above():
     """Releasing a row enlarges the null space: index <= index_upper, both exact."""
+    uppers = []
     for seed in range(6):
         H, C, free = chosen_problem(null_eigs(1, seed), seed, coupling=4.0)
         with_row = constrained_index(H, C, method="dense")
         released = constrained_index(H, sp.csr_matrix(C.toarray()[:-1]),
                                      method="dense")  # fmt: skip
         res = with_upper_bound(with_row, np.array([True]), lambda r=released: r)
-        assert res.index == 1 <= res.index_upper == dense_index(
-            H, sp.csr_matrix(C.toarray()[:-1])
-        )
+        exact_upper = dense_index(H, sp.csr_matrix(C.toarray()[:-1]))
+        assert res.index == 1 and res.index_upper == exact_upper >= 1
+        uppers.append(res.index_upper)
+    assert max(uppers) > 1, uppers  # the bound is not always the index itself
 
 
 def penalty_parts(H, C, free):
@@ -238,11 +240,11 @@ def test_penalty_count_agrees_on_well_scaled_rows(n_neg):
 
 
 def test_penalty_overcounts_across_a_weakly_weighted_row():
-    """The penalty's known failure: K strongly negative (-5) in a direction held only
-    by a constraint row of norm 1e-3: rho s |c|^2 = 1e4 s 1e-6 <= 0.2 < 5 (s = max|diag K|
-    <= 20) leaves
-    that direction negative, so the count is one too large. The KKT inertia does not
-    see the row's scale (a congruence) and stays exact."""
+    """The penalty's known failure: K strongly negative (-5) in a direction held
+    only by a constraint row of norm 1e-3: rho s |c|^2 = 1e4 s 1e-6 <= 0.2 < 5
+    (s = max|diag K| <= 20) leaves that direction negative, so the count is one too
+    large. The KKT inertia does not see the row's scale (a congruence) and stays
+    exact."""
     rng = np.random.default_rng(11)
     n = 12
     Q, _ = np.linalg.qr(rng.standard_normal((n, n)))

@@ -54,7 +54,7 @@ from solver.mixed import MixedProblem
 from solver.newton import solve_kkt
 from solver.rivlin import RivlinBending
 from solver.scenes.strip.rivlin import rivlin_fields
-from solver.stability import constrained_index, lowest_eigs
+from solver.stability import constrained_index, is_stable, lowest_eigs
 
 BLOCK_NAMES = {"left": "end_lo", "right": "end_hi", "bottom": "outer", "top": "inner"}
 
@@ -294,7 +294,7 @@ def critical(
                 k = index(float(lam))
                 scan_l.append(float(lam))
                 scan_i.append(int(k))
-                if k > 0:
+                if not is_stable(k):
                     if len(scan_l) == 1:
                         raise _Failed(f"already unstable at lam_i = {lam:.4f}")
                     lo, hi = float(lam), scan_l[-2]
@@ -306,7 +306,7 @@ def critical(
             for lam in (hi, lo):
                 scan_l.append(float(lam))
                 scan_i.append(int(index(lam)))
-            if not (scan_i[0] == 0 and scan_i[1] > 0):
+            if not (is_stable(scan_i[0]) and not is_stable(scan_i[1])):
                 raise _Failed(
                     f"bracket {bracket}: index {scan_i[1]} at lo and {scan_i[0]} at "
                     "hi, expected > 0 and 0"
