@@ -530,6 +530,12 @@ def lowest_eigs(
         sigma = -1e-6 * float(np.median(dK / dM))
     msg = ""
     kk = min(k, kkt.n_prim - 2)
+    # ARPACK's start vector drawn as SciPy does (uniform in [-1, 1]) but seeded:
+    # unseeded (SciPy >= 1.15 draws it from an unseeded generator) the eigenvector's
+    # sign changed from run to run, and with it the beam's buckled branch (measured
+    # on the starting commit of issue 26: two `solve beam` runs, 85 and 63 points,
+    # nucleation strain 0.400 and 0.344)
+    v0 = np.random.default_rng(0).uniform(-1.0, 1.0, N)
     for _attempt in range(12):
         lu = sla.splu((A - sigma * Mh).tocsc())
         op = sla.LinearOperator(A.shape, matvec=lu.solve, dtype=float)
@@ -537,7 +543,15 @@ def lowest_eigs(
         # restarts on these pencils (measured)
         ncv = min(N, max(4 * kk, 24))
         vals, vecs = sla.eigsh(
-            A, k=kk, M=Mh, sigma=sigma, OPinv=op, which="LM", mode="normal", ncv=ncv
+            A,
+            k=kk,
+            M=Mh,
+            sigma=sigma,
+            OPinv=op,
+            which="LM",
+            mode="normal",
+            ncv=ncv,
+            v0=v0,
         )
         order = np.argsort(vals)
         vals, vecs = vals[order], vecs[:, order]
