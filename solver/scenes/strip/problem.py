@@ -314,7 +314,9 @@ class StripProblem:
         state's factorization, :mod:`solver.kkt`, or for many weak rows one more
         factorization) is an upper bound and ``index`` the lower one
         (:func:`solver.stability.with_upper_bound`). Returns (index, 0) when no
-        row is weak, (-1, n_weak) when the bound is undecided.
+        row is weak, (-1, n_weak) when the bound is undecided. Computed also where
+        ``index`` is undecided (-1): there a bound of 0 decides stability
+        (:func:`solver.stability.is_stable`).
         """
         act = np.asarray(active, dtype=bool)
         weak = weak_rows(w[self.n_free :], act, mu_tol)
