@@ -16,7 +16,7 @@ X1 -> X1 - L/2) satisfies them at the nodes, so it starts Newton
 (:class:`solver.newton.KKT`, the rows as multiplier equalities) on the discrete
 equilibrium; the inner and outer faces are free. The equilibrium's stability is the
 index of the Hessian of the Lagrangian of :class:`solver.mixed.MixedProblem` on
-{pressure rows, end rows} (:func:`solver.stability.kkt_inertia`), and its lowest
+{pressure rows, end rows} (:func:`solver.stability.constrained_index`), and its lowest
 constrained eigenvalue mu_1 (:func:`solver.stability.lowest_eigs`, mass-weighted)
 passes through zero at the bifurcation: an inertia scan in lam_i brackets the first
 zero from lam_i = 1 downward, Brent's method on mu_1 refines it.
@@ -54,7 +54,7 @@ from solver.mixed import MixedProblem
 from solver.newton import KKT, newton
 from solver.rivlin import RivlinBending
 from solver.scenes.strip.rivlin import rivlin_fields
-from solver.stability import kkt_inertia, lowest_eigs
+from solver.stability import constrained_index, is_stable, lowest_eigs
 
 BLOCK_NAMES = {"left": "end_lo", "right": "end_hi", "bottom": "outer", "top": "inner"}
 
@@ -268,7 +268,7 @@ def critical(
 
     def index(lam):
         z, eq = at(lam)
-        r = kkt_inertia(B.P.hessian(z), eq.rows)
+        r = constrained_index(B.P.hessian(z), eq.rows)
         if r.status != "ok":
             raise _Failed(f"inertia at lam_i = {lam:.6f}: {r.message}")
         return r.index
@@ -294,7 +294,7 @@ def critical(
                 k = index(float(lam))
                 scan_l.append(float(lam))
                 scan_i.append(int(k))
-                if k > 0:
+                if not is_stable(k):
                     if len(scan_l) == 1:
                         raise _Failed(f"already unstable at lam_i = {lam:.4f}")
                     lo, hi = float(lam), scan_l[-2]
@@ -306,7 +306,7 @@ def critical(
             for lam in (hi, lo):
                 scan_l.append(float(lam))
                 scan_i.append(int(index(lam)))
-            if not (scan_i[0] == 0 and scan_i[1] > 0):
+            if not (is_stable(scan_i[0]) and not is_stable(scan_i[1])):
                 raise _Failed(
                     f"bracket {bracket}: index {scan_i[1]} at lo and {scan_i[0]} at "
                     "hi, expected > 0 and 0"

@@ -9,6 +9,7 @@ import numpy as np
 
 from solver.continuation import FixedParameter
 from solver.newton import newton
+from solver.stability import is_stable
 
 from .branch import StripBranch
 from .problem import StripProblem
@@ -190,7 +191,7 @@ class _FixedDelta:
         if not c.success:
             return None
         idx = self.prob.stability_index(c.z, c.lam, c.active)
-        if (idx == 0) != stable:
+        if is_stable(idx) != stable:
             return None
         return self.prob.measures(c.z, c.lam, c.active)
 
