@@ -22,6 +22,15 @@ the comparison gives the speed-up both as measured and at equal machine speed.
 ``--quick``: B = 1e-7 only, quick mesh and l_r/3, all three solvers (a few minutes);
 written to ``solver_speed_quick.json``/``.png``. Results record the exact command
 line, machine and versions.
+
+``--part profile [--ref-commit C] [--repeats N]``: the B = 1e-11 full-mesh PARDISO
+diagram's wall time by phase (:class:`PhaseTimer`: PARDISO analysis, factorization
+and solves, the bulk/skin/KKT assembly, low-rank updates, and on whose behalf —
+step corrector, tangent, corner and fold location, recording a point), written to
+``solver_speed_profile.json``/``.png``; with ``--ref-commit`` the solver of commit C
+(extracted by ``git archive`` into a temporary folder, first on PYTHONPATH) runs
+alternately with this tree's, and the record compares the two: speed-up as
+measured and at equal machine speed, and the diagram difference (fold Δ, events).
 """
 
 from __future__ import annotations
@@ -163,17 +172,330 @@ def _chart(record: dict, path: Path) -> None:
     save_figure(fig, path, dpi=120)
 
 
+# ------------------------------------------------------------ profile by phase
+
+#: (module prefix, attribute path, phase, kind). Leaves are where the time is
+#: spent (PARDISO, assembly); contexts say on whose behalf (the outermost context
+#: on the call stack owns a leaf's time). Names missing from a tree (another
+#: commit) are skipped.
+PHASES = (
+    ("solver.linsolve", "PardisoLDLT.analyse_upper", "symbolic analysis", "leaf"),
+    ("solver.linsolve", "PardisoLDLT.factor_upper", "factorization", "leaf"),
+    ("solver.linsolve", "PardisoLDLT.solve", "solves", "leaf"),
+    ("solver.mixed", "MixedProblem.gradient", "assembly: bulk gradient", "leaf"),
+    ("solver.mixed", "MixedProblem.hessian_data", "assembly: bulk Hessian", "leaf"),
+    ("solver.skin", "SkinOnState.gradient", "assembly: skin gradient", "leaf"),
+    ("solver.kkt", "FixedKKT.data", "assembly: KKT values", "leaf"),
+    ("solver.kkt", "_LowRank.build", "low-rank updates", "leaf"),
+    ("solver.continuation", "_Run._corner_ahead", "corner location", "context"),
+    ("solver.continuation", "_locate_corner", "corner location", "context"),
+    ("solver.continuation", "_cross_corner", "corner location", "context"),
+    ("solver.continuation", "_Run._accept_corner", "corner location", "context"),
+    ("solver.continuation", "_Run._fold", "fold location", "context"),
+    ("solver.continuation", "_Run._fold_before_corner", "fold location", "context"),
+    ("solver.continuation", "_Run._predict_correct", "step corrector", "context"),
+    ("solver.continuation", "_Run._tangent_into", "step tangent", "context"),
+    ("solver.continuation", "_Run.accept", "record point (measures, index)",
+     "context"),
+)  # fmt: skip
+OTHER = "continuation and Python overhead"
+
+
+class PhaseTimer:
+    """Wall time by (context, leaf) phase from wrappers around the functions of
+    :data:`PHASES`: a leaf's time excludes the wrapped calls inside it; the
+    context is the outermost one on the stack ("top level" when none)."""
+
+    def __init__(self) -> None:
+        self.table: dict[tuple[str, str], float] = {}
+        self.calls: dict[str, int] = {}
+        self._stack: list[list] = []  # [name, kind, child_time]
+
+    def wrap(self, fn, name: str, kind: str):
+        import functools
+
+        @functools.wraps(fn)
+        def timed(*a, **k):
+            frame = [name, kind, 0.0]
+            self._stack.append(frame)
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                dt = time.perf_counter() - t0
+                self._stack.pop()
+                ctx = next((f[0] for f in self._stack + [frame]
+                            if f[1] == "context"), "top level")  # fmt: skip
+                leaf = name if kind == "leaf" else "own Python"
+                key = (ctx, leaf)
+                self.table[key] = self.table.get(key, 0.0) + dt - frame[2]
+                self.calls[name] = self.calls.get(name, 0) + 1
+                if self._stack:
+                    self._stack[-1][2] += dt
+
+        return timed
+
+    def install(self) -> list[str]:
+        """Wrap every function of :data:`PHASES` found in the loaded modules
+        (each class or module attribute once); returns the ones not found."""
+        missing = []
+        for prefix, path, name, kind in PHASES:
+            head, _, meth = path.rpartition(".")
+            found = False
+            seen: set[int] = set()
+            for mname, mod in list(sys.modules.items()):
+                if mod is None or not (
+                    mname == prefix or mname.startswith(prefix + ".")
+                ):
+                    continue
+                owner = getattr(mod, head, None) if head else mod
+                if owner is None or id(owner) in seen:
+                    continue
+                fn = getattr(owner, meth, None)
+                if fn is None or getattr(fn, "_phase_wrapped", False):
+                    found = found or fn is not None
+                    continue
+                seen.add(id(owner))
+                w = self.wrap(fn, name, kind)
+                w._phase_wrapped = True
+                setattr(owner, meth, w)
+                found = True
+            if not found:
+                missing.append(path)
+        return missing
+
+    def summary(self, total: float) -> dict:
+        by_leaf: dict[str, float] = {}
+        by_ctx: dict[str, float] = {}
+        for (ctx, leaf), t in self.table.items():
+            by_leaf[leaf] = by_leaf.get(leaf, 0.0) + t
+            by_ctx[ctx] = by_ctx.get(ctx, 0.0) + t
+        rest = total - sum(self.table.values())
+        by_leaf[OTHER] = by_leaf.pop("own Python", 0.0) + rest
+        by_ctx["top level"] = by_ctx.get("top level", 0.0) + rest
+        return {
+            "wall_s": total,
+            "by_phase_s": dict(sorted(by_leaf.items(), key=lambda kv: -kv[1])),
+            "by_context_s": dict(sorted(by_ctx.items(), key=lambda kv: -kv[1])),
+            "by_context_and_phase_s": [
+                {"context": c, "phase": p, "s": t}
+                for (c, p), t in sorted(self.table.items(), key=lambda kv: -kv[1])
+            ],
+            "calls": self.calls,
+        }
+
+
+def run_profile_case(B: float, mesh: str) -> dict:
+    """The diagram of :func:`run_case` (PARDISO) with :class:`PhaseTimer`'s
+    wrappers: the same answers, plus the wall time by phase."""
+    import solver.continuation  # noqa: F401  (load the modules to wrap)
+    import solver.kkt  # noqa: F401
+    import solver.linsolve  # noqa: F401
+    import solver.mixed  # noqa: F401
+    import solver.skin  # noqa: F401
+    from solver.allocator import keep_freed_memory
+    from solver.scenes import strip
+
+    keep_freed_memory()
+    timer = PhaseTimer()
+    missing = timer.install()
+    opts = strip.quick_mesh() if mesh == "quick" else {"h_min_factor": float(mesh)}
+    speed_before = machine_speed_ms()
+    load_before = load_average()
+    t0, c0 = time.perf_counter(), time.process_time()
+    br = strip.trace_strip(B, linear_solver="pardiso", keep_restart=False, **opts)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    speed_after = machine_speed_ms()
+    an = strip.analyse_branch(br)
+    st = br.stats
+    return {
+        "B": B,
+        "solver": "pardiso",
+        "mesh": mesh,
+        "unknowns": br.n_unknowns,
+        "status": br.status,
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "machine_speed_ms": [speed_before, speed_after],
+        "load_average": [load_before, load_average()],
+        "points": len(br.points),
+        "factorizations": st["n_factorizations"],
+        "analyses": st["n_analyses"],
+        "profile": timer.summary(wall),
+        "not_wrapped": missing,
+        "loading_fold": an["loading_fold"],
+        "unloading": an["unloading"],
+        "events": [
+            {"kind": e["kind"], "Delta": e["Delta"], "reverses": bool(e["reverses"])}
+            for e in br.events
+        ],
+    }
+
+
+def _ref_tree(commit: str, into: Path) -> Path:
+    """The ``solver`` package of ``commit`` extracted (``git archive``) into
+    ``into``, for a before/after in one run (the tree's own files untouched)."""
+    full = subprocess.run(
+        ["git", "rev-parse", "--verify", commit + "^{commit}"],
+        cwd=ROOT, capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    sha = full.stdout.strip()
+    arch = subprocess.run(["git", "archive", sha, "solver"], cwd=ROOT,
+                          capture_output=True, check=True)  # fmt: skip
+    subprocess.run(["tar", "-x", "-C", str(into)], input=arch.stdout, check=True)
+    return into
+
+
+def _profile_subprocess(B: float, mesh: str, code: Path | None) -> dict:
+    """:func:`run_profile_case` in a subprocess, with the solver of ``code`` (a
+    folder holding a ``solver`` package, first on PYTHONPATH) or this tree's."""
+    import os
+
+    env = dict(os.environ)
+    if code is not None:
+        env["PYTHONPATH"] = os.pathsep.join(
+            [str(code)] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else [])
+        )
+    cmd = [sys.executable, __file__, "--profile-case", repr(B), mesh]
+    print("  profiling", mesh, "with", code or "this tree", flush=True)
+    out = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
+    if out.returncode != 0:
+        return {"B": B, "mesh": mesh, "error": out.stderr[-2000:]}
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _mean_phases(rows: list[dict]) -> dict[str, float]:
+    keys = {k for r in rows for k in r["profile"]["by_phase_s"]}
+    return {
+        k: float(np.mean([r["profile"]["by_phase_s"].get(k, 0.0) for r in rows]))
+        for k in sorted(keys)
+    }
+
+
+def _profile_chart(record: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    groups = [(g, record["phases_mean_s"][g]) for g in ("ref", "new")
+              if g in record["phases_mean_s"]]  # fmt: skip
+    phases = list(groups[-1][1])
+    fig, ax = plt.subplots(figsize=(7.0, 1.2 + 0.9 * len(groups)))
+    for row, (_g, ph) in enumerate(groups):
+        left = 0.0
+        for i, k in enumerate(phases):
+            v = ph.get(k, 0.0)
+            ax.barh(row, v, left=left, color=plt.cm.tab20(i % 20),
+                    label=k if row == len(groups) - 1 else None)  # fmt: skip
+            left += v
+    labels = {"ref": f"before ({record.get('ref_commit', '')[:8]})", "new": "after"}
+    ax.set_yticks(range(len(groups)), [labels[g] for g, _ in groups])
+    ax.set_xlabel("wall time (s, mean of the runs, shared machine)")
+    ax.set_title(f"strip B = {record['B']:g}, h_min = l_r/{record['mesh']}: by phase")
+    ax.legend(fontsize=6, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.35))
+    fig.tight_layout()
+    save_figure(fig, path, dpi=120, bbox_inches="tight")
+
+
+def profile_main(args, run: Run) -> int:
+    """``--part profile``: the B = 1e-11 full-mesh diagram by phase (this tree,
+    and ``--ref-commit``'s solver alternating with it), its answers compared."""
+    import tempfile
+
+    B, mesh = 1e-11, "10"
+    runs: dict[str, list[dict]] = {"new": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        ref = None
+        if args.ref_commit:
+            ref = _ref_tree(args.ref_commit, Path(tmp))
+            runs["ref"] = []
+        for _ in range(max(args.repeats, 1)):
+            if ref is not None:
+                runs["ref"].append(_profile_subprocess(B, mesh, ref))
+            runs["new"].append(_profile_subprocess(B, mesh, None))
+    bad = [r for rr in runs.values() for r in rr if "error" in r]
+    if bad:
+        print(bad[0]["error"], file=sys.stderr)
+        return 1
+    record = {
+        "benchmark": "solver_speed_profile",
+        "B": B,
+        "mesh": mesh,
+        "ref_commit": args.ref_commit,
+        "runs": runs,
+        "wall_s": {g: [r["wall_s"] for r in rr] for g, rr in runs.items()},
+        "phases_mean_s": {g: _mean_phases(rr) for g, rr in runs.items()},
+        "note": (
+            "wall time by phase from wrappers (PhaseTimer); leaves exclude the "
+            "wrapped calls inside them; one process on a shared 2-core machine"
+        ),
+    }
+    if "ref" in runs:
+        a, b = runs["ref"], runs["new"]
+        record["comparison"] = {
+            "speedup_measured": float(np.mean([r["wall_s"] for r in a])
+                                      / np.mean([r["wall_s"] for r in b])),
+            "speedup_at_equal_machine_speed": float(np.mean(
+                [_speed_normalized(x, y) for x in a for y in b])),
+            "difference_from_ref": [diagram_difference(x, y) for x, y in
+                                    zip(a, b, strict=True)],
+            "new_wall_s_at_ref_machine_speed": [
+                y["wall_s"] * float(np.mean(x["machine_speed_ms"]))
+                / float(np.mean(y["machine_speed_ms"]))
+                for x, y in zip(a, b, strict=True)
+            ],
+        }  # fmt: skip
+    args.out.mkdir(parents=True, exist_ok=True)
+    run.write_json(args.out / "solver_speed_profile.json", record, indent=1)
+    _profile_chart(record, args.out / "solver_speed_profile.png")
+    for g, ph in record["phases_mean_s"].items():
+        print(g, "wall", record["wall_s"][g])
+        for k, v in sorted(ph.items(), key=lambda kv: -kv[1]):
+            print(f"   {k:40s} {v:7.2f} s")
+    if "comparison" in record:
+        c = record["comparison"]
+        print("speed-up", c["speedup_measured"], "at equal machine speed",
+              c["speedup_at_equal_machine_speed"])  # fmt: skip
+        for d in c["difference_from_ref"]:
+            print("  fold dDelta", d["fold_Delta"], "same events", d["same_events"],
+                  "max event dDelta", d["max_event_Delta_difference"])  # fmt: skip
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="B = 1e-7, coarse meshes")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
+    ap.add_argument("--part", choices=("all", "profile"), default="all",
+                    help="all: solvers and meshes (default); profile: the B = 1e-11 "
+                    "full-mesh diagram's wall time by phase")  # fmt: skip
+    ap.add_argument(
+        "--ref-commit",
+        help="profile: also run this commit's solver "
+        "(the before of a before/after), alternating with this tree's",
+    )
+    ap.add_argument(
+        "--repeats",
+        type=int,
+        default=1,
+        help="profile: runs of each code (alternating)",
+    )
     ap.add_argument("--case", nargs=3, metavar=("B", "SOLVER", "MESH"),
+                    help=argparse.SUPPRESS)  # fmt: skip
+    ap.add_argument("--profile-case", nargs=2, metavar=("B", "MESH"),
                     help=argparse.SUPPRESS)  # fmt: skip
     args = ap.parse_args(argv)
     if args.case:
         B, solver, mesh = args.case
         print(json.dumps(run_case(float(B), solver, mesh), default=float))
         return 0
+    if args.profile_case:
+        B, mesh = args.profile_case
+        print(json.dumps(run_profile_case(float(B), mesh), default=float))
+        return 0
+    if args.part == "profile":
+        return profile_main(args, Run.start(__file__, argv))
     from solver.linsolve import available_backends
 
     run = Run.start(__file__, argv)
