@@ -389,7 +389,7 @@ def _profile_chart(record: dict, path: Path) -> None:
             ax.barh(row, v, left=left, color=plt.cm.tab20(i % 20),
                     label=k if row == len(groups) - 1 else None)  # fmt: skip
             left += v
-    labels = {"ref": f"before ({record.get('ref_commit', '')[:8]})", "new": "after"}
+    labels = {"ref": f"before ({(record.get('ref_commit') or '')[:8]})", "new": "after"}
     ax.set_yticks(range(len(groups)), [labels[g] for g, _ in groups])
     ax.set_xlabel("wall time (s, mean of the runs, shared machine)")
     ax.set_title(f"strip B = {record['B']:g}, h_min = l_r/{record['mesh']}: by phase")
