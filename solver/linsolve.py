@@ -163,6 +163,52 @@ class SuperLUColamd(SuperLUSymmetric):
         return Inertia(0, 0, 0, False, "superlu-colamd pivots are not an LDLᵀ")
 
 
+# ------------------------------------------------------------- BLAS threads
+
+_BLAS_SET: bool | None = None
+
+
+def single_threaded_blas() -> bool:
+    """Limit the OpenBLAS that NumPy loaded to one thread, unless the environment
+    asks otherwise (``OPENBLAS_NUM_THREADS`` or ``OMP_NUM_THREADS`` set); once
+    per process, True when a limit was set.
+
+    The element kernels (:mod:`solver.mixed`) are matrix products of about 10^7
+    flops; OpenBLAS splits them over both cores, and on the shared 2-core machine
+    a second thread waiting for a busy core made them 5-60x slower (measured
+    under load 6: a (10^4 x 24) by (24 x 36) product 17 ms with 2 threads, 5 ms
+    with one; the Hessian's cross-term product 11.6 ms against 0.17 ms). Found
+    through the process's loaded libraries (``/proc/self/maps``, Linux; elsewhere
+    nothing is changed)."""
+    global _BLAS_SET
+    if _BLAS_SET is not None:
+        return _BLAS_SET
+    _BLAS_SET = False
+    if os.environ.get("OPENBLAS_NUM_THREADS") or os.environ.get("OMP_NUM_THREADS"):
+        return False
+    try:
+        with open("/proc/self/maps") as fh:
+            paths = {ln.split()[-1] for ln in fh if "openblas" in ln.lower()}
+    except OSError:
+        return False
+    names = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
+             "openblas_set_num_threads64_", "openblas_set_num_threads")  # fmt: skip
+    for path in sorted(paths):
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for name in names:
+            fn = getattr(lib, name, None)
+            if fn is not None:
+                fn.argtypes = [ctypes.c_int]
+                fn.restype = None
+                fn(1)
+                _BLAS_SET = True
+                break
+    return _BLAS_SET
+
+
 # ---------------------------------------------------------------- PARDISO
 
 

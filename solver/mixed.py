@@ -16,7 +16,10 @@ component, ``u[2 j + c]`` = component c (0 = x1, 1 = x2) of scalar dof j of the
 displacement element. The Hessian has the u-u block, the u-p coupling and a zero p-p
 block (no perturbed Lagrangian is used): it is the KKT matrix of the incompressibility
 constraint. Assembly is vectorized numpy over elements and quadrature points on a
-sparsity pattern computed once (scikit-fem provides bases, dofs and quadrature).
+sparsity pattern computed once (scikit-fem provides bases, dofs and quadrature). On
+affine triangles (every MeshTri1) the element sums are dense matrix products over
+all elements with the reference shape functions (:class:`_AffineKernels`), and the
+fields F, p of a state are computed once for its gradient and Hessian.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ import skfem
 from . import neohookean as nh
 from .elements import get_pair
 from .errors import SolverInputError
+from .linsolve import single_threaded_blas
 
 
 class _Pattern:
@@ -42,6 +46,183 @@ class _Pattern:
         self.indptr = np.searchsorted(r, np.arange(n + 1)).astype(np.int32)
         self.nnz = ukey.size
         self.n = n
+
+
+class _State:
+    """The fields of one state at the quadrature points, each (nq, nel) (point
+    index first: the kernels' products run over elements): the deformation
+    gradient's entries ``F[i][l]`` = F_il, the pressure ``p`` and J = det F
+    (computed once per state, shared by the gradient and the Hessian)."""
+
+    __slots__ = ("F", "p", "J")
+
+    def __init__(self, F, p: np.ndarray):
+        self.F = F
+        self.p = p
+        self.J = F[0][0] * F[1][1] - F[0][1] * F[1][0]
+
+    def matrix(self) -> np.ndarray:
+        """F as one (nel, nq, 2, 2) array."""
+        F = self.F
+        return np.stack(
+            [
+                np.stack([F[0][0].T, F[0][1].T], -1),
+                np.stack([F[1][0].T, F[1][1].T], -1),
+            ],
+            -2,
+        )
+
+
+class _AffineKernels:
+    """Element kernels for affine triangles as dense matrix products over all
+    elements at once.
+
+    On an affine triangle the shape-function gradients are the reference ones
+    mapped by the element's constant inverse Jacobian G_e (2x2):
+    dphi[e, q, a, l] = sum_r dhat[q, a, r] G_e[r, l], with dhat the same for every
+    element, and the pressure functions psi[q, b] are the reference ones. So
+
+    * the reference displacement gradient Y[q, r, i, e] = sum_a dhat[q, a, r]
+      u[e, a, i] is one (2 nq, nloc) x (nloc, 2 nel) product, F = I + Y G_e;
+    * the gradient's u part ru[a, i, e] = sum_(q, r) dhat[q, a, r] Pt[q, r, i, e]
+      with Pt = G_e (w P)^T, one (nloc, 2 nq) x (2 nq, 2 nel) product;
+    * with Ct = G_e cof(F)^T (g_ak = sum_r dhat[q, a, r] Ct[r, k]), the Hessian's
+      kappa sum_q w g_ak g_bm = sum_(q, r, s) (dhat[q, a, r] dhat[q, b, s])
+      (kappa w Ct[r, k] Ct[s, m]), a (nloc^2, 4 nq) x (4 nq, 4 nel) product;
+      -sum_q w g_ak psi_b likewise with (nloc npl, 2 nq) x (2 nq, 2 nel); and
+      sum_q w s (dphi_a x dphi_b) = det G_e sum_q w s (dhat_a x dhat_b), since the
+      cross product of two vectors mapped by G_e scales by det G_e.
+
+    Every pointwise array is (nq, ..., nel), elements last, so the products are
+    single matrix products with a long dimension and the pointwise algebra runs
+    over long contiguous rows. The element values go straight to the fixed CSR
+    pattern's slots (one ``np.bincount``). Equal to the general kernels of
+    :class:`MixedProblem` to round-off (tests/solver/test_mixed.py); used when
+    the mesh's elements are affine, which :meth:`build` checks on the basis.
+    """
+
+    def __init__(self, mp: MixedProblem, dhat, G, psi, s_uu, s_up, s_pu):
+        ne, nq = mp._w.shape
+        nl, npl = mp._nloc, mp._npl
+        self.ne, self.nq, self.nl, self.npl = ne, nq, nl, npl
+        self.w = np.ascontiguousarray(mp._w.T)  # (nq, nel)
+        self.kappa = mp.kappa
+        self.G = [
+            [np.ascontiguousarray(G[:, r, c]) for c in range(2)] for r in range(2)
+        ]
+        self.detG = G[:, 0, 0] * G[:, 1, 1] - G[:, 0, 1] * G[:, 1, 0]
+        # DhT[2 q + r, a] = dhat[q, a, r]
+        self.DhT = np.ascontiguousarray(dhat.transpose(0, 2, 1).reshape(2 * nq, nl))
+        self.Dh = np.ascontiguousarray(self.DhT.T)
+        self.psi = np.ascontiguousarray(psi)  # (nq, npl)
+        self.psiT = np.ascontiguousarray(psi.T)
+        # DDT[nl a + b, 4 q + 2 r + s] = dhat[q, a, r] dhat[q, b, s]
+        DD = np.einsum("qar,qbs->abqrs", dhat, dhat)
+        self.DDT = np.ascontiguousarray(DD.reshape(nl * nl, 4 * nq))
+        # DPT[npl a + b, 2 q + r] = dhat[q, a, r] psi[q, b]
+        DP = np.einsum("qar,qb->abqr", dhat, psi)
+        self.DPT = np.ascontiguousarray(DP.reshape(nl * npl, 2 * nq))
+        # XhT[nl a + b, q] = dhat_a x dhat_b
+        Xh = (dhat[:, :, None, 0] * dhat[:, None, :, 1]
+              - dhat[:, :, None, 1] * dhat[:, None, :, 0])  # fmt: skip
+        self.XhT = np.ascontiguousarray(Xh.reshape(nq, nl * nl).T)
+        # gathers: uT[a, i, e] = u dof of component i of local node a of element e
+        self.uT = np.ascontiguousarray(mp._edu.reshape(ne, nl, 2).transpose(1, 2, 0))
+        self.pT = np.ascontiguousarray(mp._edp.T)  # (npl, nel)
+        self.g_slots = np.concatenate([self.uT.ravel(), self.pT.ravel()])
+        self.n, self.nnz = mp.n, mp._pattern.nnz
+        # Hessian slots in the kernels' value order: uu (a, b, k, m, e) at
+        # (2a + k, 2b + m), up and pu (a, b, k, e) at (2a + k, b)
+        suu = s_uu.reshape(ne, nl, 2, nl, 2).transpose(1, 3, 2, 4, 0)
+        sup = s_up.reshape(ne, nl, 2, npl).transpose(1, 3, 2, 0)
+        spu = s_pu.reshape(ne, nl, 2, npl).transpose(1, 3, 2, 0)
+        if self.kappa:
+            self.h_slots = np.concatenate([suu.ravel(), sup.ravel(), spu.ravel()])
+        else:
+            self.h_slots = np.concatenate([
+                sup.ravel(), spu.ravel(), suu[:, :, 0, 1].ravel(),
+                suu[:, :, 1, 0].ravel(),
+            ])  # fmt: skip
+
+    @classmethod
+    def build(cls, mp: MixedProblem, s_uu, s_up, s_pu) -> _AffineKernels | None:
+        """The kernels of ``mp``, or None when its basis is not that of affine
+        triangles (gradients not dhat G_e, or pressure functions differing between
+        elements, beyond 1e-10 relative)."""
+        mesh = mp.mesh
+        p, t = mesh.p, mesh.t
+        if t.shape[0] != 3 or mesh.doflocs.shape != p.shape:
+            return None
+        Jm = np.stack([(p[:, t[1]] - p[:, t[0]]).T, (p[:, t[2]] - p[:, t[0]]).T], -1)
+        G = np.linalg.inv(Jm)  # (nel, r, l): d xi_r / d x_l
+        dphi = mp._dphi  # (nel, nq, a, l)
+        dhat = dphi[0] @ Jm[0]  # (nq, a, r)
+        scale = float(np.max(np.abs(dphi)))
+        again = np.einsum("qar,erl->eqal", dhat, G)
+        psi = mp._psi
+        if np.max(np.abs(again - dphi)) > 1e-10 * scale or np.max(
+            np.abs(psi - psi[0])
+        ) > 1e-10 * max(float(np.max(np.abs(psi))), 1.0):
+            return None
+        single_threaded_blas()
+        return cls(mp, dhat, G, psi[0], s_uu, s_up, s_pu)
+
+    def fields(self, z: np.ndarray) -> _State:
+        nq, ne, G = self.nq, self.ne, self.G
+        ue = z[self.uT].reshape(self.nl, 2 * ne)
+        Y = (self.DhT @ ue).reshape(nq, 2, 2, ne)  # (q, r, i, e)
+        F = [[Y[:, 0, i] * G[0][c] + Y[:, 1, i] * G[1][c] for c in range(2)]
+             for i in range(2)]  # fmt: skip
+        F[0][0] += 1.0
+        F[1][1] += 1.0
+        return _State(F, self.psi @ z[self.pT])
+
+    def gradient(self, st: _State) -> np.ndarray:
+        F, G, w = st.F, self.G, self.w
+        g = st.J - 1.0
+        c = self.kappa * g - st.p
+        # P = F + c cof F, then w P
+        wc = w * c
+        wP = [[w * F[0][0] + wc * F[1][1], w * F[0][1] - wc * F[1][0]],
+              [w * F[1][0] - wc * F[0][1], w * F[1][1] + wc * F[0][0]]]  # fmt: skip
+        Pt = np.empty((self.nq, 2, 2, self.ne))  # (q, r, i, e)
+        for r in range(2):
+            for i in range(2):
+                Pt[:, r, i] = G[r][0] * wP[i][0] + G[r][1] * wP[i][1]
+        ru = self.Dh @ Pt.reshape(2 * self.nq, 2 * self.ne)  # (a, (i, e))
+        rp = self.psiT @ (-w * g)  # (b, e)
+        return np.bincount(
+            self.g_slots, weights=np.concatenate([ru.ravel(), rp.ravel()]),
+            minlength=self.n,
+        )  # fmt: skip
+
+    def hessian_values(self, st: _State) -> np.ndarray:
+        """The state-dependent Hessian entries on the pattern (the constant
+        Laplacian part not included)."""
+        F, G, w = st.F, self.G, self.w
+        ne, nq, nl = self.ne, self.nq, self.nl
+        kappa = self.kappa
+        s = kappa * (st.J - 1.0) - st.p
+        C = [[F[1][1], -F[1][0]], [-F[0][1], F[0][0]]]  # cof F
+        Ct = np.empty((nq, 2, 2, ne))  # Ct[q, r, k, e] = (G cof(F)^T)[r, k]
+        for r in range(2):
+            for k in range(2):
+                Ct[:, r, k] = G[r][0] * C[k][0] + G[r][1] * C[k][1]
+        Tup = (self.DPT @ (-w[:, None, None] * Ct).reshape(2 * nq, 2 * ne)).ravel()
+        Xs = self.XhT @ (w * s * self.detG)  # (nl^2, ne)
+        if not kappa:
+            vals = np.concatenate([Tup, Tup, Xs.ravel(), -Xs.ravel()])
+            return np.bincount(self.h_slots, weights=vals, minlength=self.nnz)
+        kCt = (kappa * w)[:, None, None] * Ct
+        E = kCt[:, :, None, :, None] * Ct[:, None, :, None, :]  # (q, r, s, k, m, e)
+        Tuu = (self.DDT @ E.reshape(4 * nq, 4 * ne)).reshape(nl * nl, 2, 2, ne)
+        Tuu[:, 0, 1] += Xs
+        Tuu[:, 1, 0] -= Xs
+        return np.bincount(
+            self.h_slots,
+            weights=np.concatenate([Tuu.ravel(), Tup, Tup]),
+            minlength=self.nnz,
+        )
 
 
 class MixedProblem:
@@ -150,6 +331,9 @@ class MixedProblem:
         # reference positions of the scalar displacement dofs (nan for bubbles)
         self._X = ub.doflocs.T.copy()
         self._nodal = ~np.isnan(self._X[:, 0])
+        self._affine = _AffineKernels.build(self, s_uu, s_up, s_pu)
+        self._state: tuple[np.ndarray, _State] | None = None  # the last state's fields
+        self._loop: np.ndarray | None = None  # outer boundary loop (outline)
 
     # ------------------------------------------------------------------ checks
     @staticmethod
@@ -217,7 +401,24 @@ class MixedProblem:
         z = self._check_z(z)
         return z[: self.n_u].reshape(-1, 2), z[self.n_u :]
 
+    def _state_of(self, z: np.ndarray) -> _State:
+        """The fields of state z (affine kernels), reused while z is unchanged."""
+        z = self._check_z(z)
+        last = self._state
+        if last is not None and np.array_equal(last[0], z):
+            return last[1]
+        st = self._affine.fields(z)
+        self._state = (z.copy(), st)
+        return st
+
     def _fields(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(F, p) at the quadrature points: (nel, nq, 2, 2) and (nel, nq)."""
+        if self._affine is not None:
+            st = self._state_of(z)
+            return st.matrix(), st.p.T.copy()
+        return self._fields_general(z)
+
+    def _fields_general(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         z = self._check_z(z)
         ue = z[self._edu].reshape(-1, self._nloc, 2)
         F = np.matmul(ue.transpose(0, 2, 1)[:, None], self._dphi)  # (nel, nq, 2, 2)
@@ -228,6 +429,8 @@ class MixedProblem:
 
     def jacobian_det(self, z: np.ndarray) -> np.ndarray:
         """J = det F at every quadrature point, shape (n_elements, n_quadrature)."""
+        if self._affine is not None:
+            return self._state_of(z).J.T.copy()
         F, _ = self._fields(z)
         return nh.det(F)
 
@@ -249,7 +452,13 @@ class MixedProblem:
 
     def gradient(self, z: np.ndarray) -> np.ndarray:
         """dL/dz, shape (n,): [int P : grad v, -int q (J - 1)]."""
-        F, p = self._fields(z)
+        if self._affine is not None:
+            return self._affine.gradient(self._state_of(z))
+        return self._gradient_general(z)
+
+    def _gradient_general(self, z: np.ndarray) -> np.ndarray:
+        """:meth:`gradient` by per-element products (any element geometry)."""
+        F, p = self._fields_general(z)
         P, dp = nh.first_derivatives(F, p, self.kappa)
         ne, nq = p.shape
         wP = P * self._w[:, :, None, None]  # (ne, nq, i, l)
@@ -267,7 +476,7 @@ class MixedProblem:
         T = sum_q w g [kappa g, -psi] of shape (nel, 2 nloc, 2 nloc + npl) (only its
         K_up columns, (nel, 2 nloc, npl), when kappa = 0) and the cross-product term
         Xs[e, a, b] = sum_q w s (dphi_a x dphi_b), (nel, nloc * nloc)."""
-        F, p = self._fields(z)
+        F, p = self._fields_general(z)
         ne, nq = p.shape
         nl = self._nloc
         s, C = nh.second_derivative_terms(F, p, self.kappa)  # C: (ne, nq, k, l)
@@ -305,8 +514,16 @@ class MixedProblem:
         since D2J : (e_k dphi_a^T) (x) (e_m dphi_b^T) = eps_km dphi_a x dphi_b
         (eps_12 = 1 = -eps_21). Lap_ab = sum_q w dphi_a . dphi_b is assembled once;
         the other terms are scattered straight from their element arrays
-        (:meth:`_hessian_pieces`) to the pattern's slots by precomputed maps.
+        (:meth:`_hessian_pieces`) to the pattern's slots by precomputed maps. On
+        affine triangles the same sums are dense products over all elements
+        (:class:`_AffineKernels`).
         """
+        if self._affine is not None:
+            return self._h_const + self._affine.hessian_values(self._state_of(z))
+        return self._hessian_data_general(z)
+
+    def _hessian_data_general(self, z: np.ndarray) -> np.ndarray:
+        """:meth:`hessian_data` by per-element products (any element geometry)."""
         T, Xs = self._hessian_pieces(z)
         vals = np.concatenate([T.ravel(), T[:, :, T.shape[2] - self._npl :].ravel(),
                                Xs.ravel(), -Xs.ravel()])  # fmt: skip
@@ -472,7 +689,9 @@ class MixedProblem:
         nearest the reference corner (min X1, max X2) (X = (0, W) for the strip);
         the first point is not repeated."""
         u, _ = self.split(z)
-        loop = self._boundary_loop()
+        if self._loop is None:  # the mesh's: walked once (a Python loop of facets)
+            self._loop = self._boundary_loop()
+        loop = self._loop
         return self._X[loop] + u[loop]
 
     # ------------------------------------------------------------- states

@@ -224,3 +224,70 @@ def test_inverted_elements_are_rejected():
     z[0 : P.n_u : 2] = -2.0 * P.node_X(np.arange(0, P.n_u, 2))[:, 0]  # mirror x1
     with pytest.raises(SolverInputError, match="inverts"):
         P.check_state(z)
+
+
+def distorted_block() -> skfem.MeshTri:
+    """A 4 x 3 block with its interior vertices moved (elements of different
+    shapes and orientations, still valid)."""
+    m = block(4, 3, 1.0, 0.8)
+    rng = np.random.default_rng(7)
+    p = m.p.copy()
+    inner = (p[0] > 1e-9) & (p[0] < 1 - 1e-9) & (p[1] > 1e-9) & (p[1] < 0.8 - 1e-9)
+    p[:, inner] += 0.06 * rng.uniform(-1, 1, (2, int(inner.sum())))
+    return skfem.MeshTri(p, m.t).with_boundaries({})
+
+
+@pytest.mark.parametrize("element", PAIRS)
+def test_affine_kernels_equal_the_per_element_kernels(element):
+    """The matrix-product kernels on affine triangles (used whenever they apply)
+    give the per-element products' gradient, Hessian and fields to round-off."""
+    P = MixedProblem(distorted_block(), element, kappa=4.0)
+    assert P._affine is not None
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        z = P.homogeneous(0.75) + 0.05 * rng.standard_normal(P.n)
+        g, g0 = P.gradient(z), P._gradient_general(z)
+        np.testing.assert_allclose(g, g0, rtol=0, atol=1e-13 * np.abs(g0).max())
+        h, h0 = P.hessian_data(z), P._hessian_data_general(z)
+        np.testing.assert_allclose(h, h0, rtol=0, atol=1e-13 * np.abs(h0).max())
+        F, p = P._fields(z)
+        F0, p0 = P._fields_general(z)
+        np.testing.assert_allclose(F, F0, rtol=0, atol=1e-14 * np.abs(F0).max())
+        np.testing.assert_allclose(p, p0, rtol=0, atol=1e-14 * np.abs(p0).max())
+
+
+def test_fields_are_recomputed_when_the_state_changes():
+    """The fields shared by gradient and Hessian belong to one state: a state
+    changed in place, or another state between two calls, gets its own."""
+    P = MixedProblem(distorted_block(), "p2p1-aug", kappa=10.0)
+    rng = np.random.default_rng(5)
+    z1 = P.homogeneous(0.8) + 0.03 * rng.standard_normal(P.n)
+    z2 = P.homogeneous(0.9) + 0.03 * rng.standard_normal(P.n)
+    g1 = P.gradient(z1)
+    np.testing.assert_array_equal(P.hessian_data(z1), P.hessian_data(z1.copy()))
+    h2 = P.hessian_data(z2)
+    np.testing.assert_array_equal(P.gradient(z1), g1)
+    z1[3] += 1e-3  # in place
+    np.testing.assert_allclose(
+        P.gradient(z1), P._gradient_general(z1), rtol=0, atol=1e-13
+    )
+    assert np.max(np.abs(P.gradient(z1) - g1)) > 1e-6
+    np.testing.assert_array_equal(P.hessian_data(z2), h2)
+
+
+def test_curved_elements_use_the_per_element_kernels():
+    """Quadratic (curved) triangles are not affine: the general kernels are
+    used, and their derivatives still match finite differences."""
+    m = skfem.MeshTri2.init_circle(1)
+    P = MixedProblem(m, "p2p1-aug", kappa=4.0)
+    assert P._affine is None
+    rng = np.random.default_rng(2)
+    z = P.homogeneous(0.8) + 0.02 * rng.standard_normal(P.n)
+    d = rng.standard_normal(P.n)
+    e = 1e-6
+    fd = (P.energy(z + e * d) - P.energy(z - e * d)) / (2 * e)
+    np.testing.assert_allclose(P.gradient(z) @ d, fd, rtol=1e-7)
+    fdH = (P.gradient(z + e * d) - P.gradient(z - e * d)) / (2 * e)
+    np.testing.assert_allclose(
+        P.hessian(z) @ d, fdH, rtol=1e-6, atol=1e-7 * np.abs(fdH).max()
+    )
