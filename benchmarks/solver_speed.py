@@ -372,6 +372,14 @@ def _mean_phases(rows: list[dict]) -> dict[str, float]:
     }
 
 
+def _mean_contexts(rows: list[dict]) -> dict[str, float]:
+    keys = {k for r in rows for k in r["profile"]["by_context_s"]}
+    return {
+        k: float(np.mean([r["profile"]["by_context_s"].get(k, 0.0) for r in rows]))
+        for k in sorted(keys)
+    }
+
+
 def _profile_chart(record: dict, path: Path) -> None:
     import matplotlib
 
@@ -431,15 +439,39 @@ def profile_main(args, run: Run) -> int:
             "wrapped calls inside them; one process on a shared 2-core machine"
         ),
     }
+    ph = record["phases_mean_s"]
+    ctx = {g: _mean_contexts(rr) for g, rr in runs.items()}
+    record["contexts_mean_s"] = ctx
+    record["phase_table"] = [
+        {"phase": k, "new_s": ph["new"].get(k, 0.0),
+         "ref_s": ph["ref"].get(k) if "ref" in ph else None}
+        for k in sorted(ph["new"], key=lambda k: -ph["new"][k])
+    ]  # fmt: skip
+    record["context_table"] = [
+        {"context": k, "new_s": ctx["new"].get(k, 0.0),
+         "ref_s": ctx["ref"].get(k) if "ref" in ctx else None}
+        for k in sorted(ctx["new"], key=lambda k: -ctx["new"][k])
+    ]  # fmt: skip
     if "ref" in runs:
         a, b = runs["ref"], runs["new"]
+        diffs = [diagram_difference(x, y) for x, y in zip(a, b, strict=True)]
         record["comparison"] = {
             "speedup_measured": float(np.mean([r["wall_s"] for r in a])
                                       / np.mean([r["wall_s"] for r in b])),
             "speedup_at_equal_machine_speed": float(np.mean(
                 [_speed_normalized(x, y) for x in a for y in b])),
-            "difference_from_ref": [diagram_difference(x, y) for x, y in
-                                    zip(a, b, strict=True)],
+            "difference_from_ref": diffs,
+            "wall_s_mean": {g: float(np.mean([r["wall_s"] for r in rr]))
+                            for g, rr in runs.items()},
+            "machine_speed_ms_mean": {
+                g: float(np.mean([r["machine_speed_ms"] for r in rr]))
+                for g, rr in runs.items()
+            },
+            "same_events_all": all(d["same_events"] for d in diffs),
+            "max_abs_fold_Delta_difference": max(abs(d["fold_Delta"]) for d in diffs),
+            "max_event_Delta_difference": max(
+                d["max_event_Delta_difference"] for d in diffs
+            ),
             "new_wall_s_at_ref_machine_speed": [
                 y["wall_s"] * float(np.mean(x["machine_speed_ms"]))
                 / float(np.mean(y["machine_speed_ms"]))
@@ -463,13 +495,98 @@ def profile_main(args, run: Run) -> int:
     return 0
 
 
+# ------------------------------------------------------- PARDISO thread count
+
+
+def run_threads_case(rounds: int, reps: int) -> dict:
+    """PARDISO numeric factorizations and solves of the strip's full-mesh KKT
+    matrix (B = 1e-11, at the horseshoe start state), with oneMKL set to 1 and to
+    2 threads in alternation (``rounds`` rounds of ``reps`` calls each): ms per
+    factorization and per solve, with the load average around each round."""
+    from solver.allocator import keep_freed_memory
+    from solver.linsolve import _pardiso_fn
+    from solver.scenes.strip import StripParams
+    from solver.scenes.strip.horseshoe import bend_into_horseshoe
+
+    keep_freed_memory()
+    prob = StripParams(B=1e-11, linear_solver="pardiso").problem()
+    w, lam, act, _ = bend_into_horseshoe(prob)
+    prob.factorize_at(w, lam, act)  # the analysis, once
+    from pypardiso.pardiso_wrapper import PyPardisoSolver
+
+    mkl = PyPardisoSolver().libmkl
+    values = prob._kkt_values(w, np.asarray(act, dtype=bool))
+    rhs = np.random.default_rng(0).standard_normal(prob.size)
+    out: dict[str, list] = {"1": [], "2": []}
+    assert _pardiso_fn() is not None
+    for _ in range(rounds):
+        for nt in (1, 2):
+            mkl.MKL_Set_Num_Threads(nt)
+            load0 = load_average()[0]
+            tf, ts = [], []
+            for _ in range(reps):
+                t0 = time.perf_counter()
+                prob.kkt.factor(values)
+                tf.append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                prob.kkt.solve(act, rhs)
+                ts.append(time.perf_counter() - t0)
+            out[str(nt)].append({
+                "factor_ms_median": 1e3 * float(np.median(tf)),
+                "factor_ms_min": 1e3 * float(np.min(tf)),
+                "solve_ms_median": 1e3 * float(np.median(ts)),
+                "solve_ms_min": 1e3 * float(np.min(ts)),
+                "load_1min": [load0, load_average()[0]],
+            })  # fmt: skip
+    mkl.MKL_Set_Num_Threads(1)
+    return {"unknowns": prob.size, "rounds": rounds, "reps": reps, "threads": out}
+
+
+def threads_main(args, run: Run) -> int:
+    """``--part threads``: :func:`run_threads_case` in a subprocess, recorded."""
+    cmd = [sys.executable, __file__, "--threads-case", "6", "20"]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if out.returncode != 0:
+        print(out.stderr[-2000:], file=sys.stderr)
+        return 1
+    case = json.loads(out.stdout.strip().splitlines()[-1])
+    summary = {
+        nt: {
+            k: float(np.median([r[k] for r in rows]))
+            for k in ("factor_ms_median", "solve_ms_median")
+        }
+        for nt, rows in case["threads"].items()
+    }
+    record = {
+        "benchmark": "solver_speed_threads",
+        "B": 1e-11,
+        "mesh": "10",
+        "case": case,
+        "median_over_rounds": summary,
+        "factor_ratio_2_over_1": summary["2"]["factor_ms_median"]
+        / summary["1"]["factor_ms_median"],
+        "solve_ratio_2_over_1": summary["2"]["solve_ms_median"]
+        / summary["1"]["solve_ms_median"],
+        "note": (
+            "oneMKL PARDISO with 1 and 2 OpenMP threads in alternation in one "
+            "process on the shared 2-core machine; the default stays 1 thread "
+            "unless MKL_NUM_THREADS is set"
+        ),
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    run.write_json(args.out / "solver_speed_threads.json", record, indent=1)
+    print(json.dumps(summary), "factor 2/1:", record["factor_ratio_2_over_1"])
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="B = 1e-7, coarse meshes")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
-    ap.add_argument("--part", choices=("all", "profile"), default="all",
+    ap.add_argument("--part", choices=("all", "profile", "threads"), default="all",
                     help="all: solvers and meshes (default); profile: the B = 1e-11 "
-                    "full-mesh diagram's wall time by phase")  # fmt: skip
+                    "full-mesh diagram's wall time by phase; threads: PARDISO with "
+                    "1 and 2 MKL threads")  # fmt: skip
     ap.add_argument(
         "--ref-commit",
         help="profile: also run this commit's solver "
@@ -483,6 +600,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--case", nargs=3, metavar=("B", "SOLVER", "MESH"),
                     help=argparse.SUPPRESS)  # fmt: skip
+    ap.add_argument("--threads-case", nargs=2, type=int, help=argparse.SUPPRESS)
     ap.add_argument("--profile-case", nargs=2, metavar=("B", "MESH"),
                     help=argparse.SUPPRESS)  # fmt: skip
     args = ap.parse_args(argv)
@@ -494,6 +612,11 @@ def main(argv: list[str] | None = None) -> int:
         B, mesh = args.profile_case
         print(json.dumps(run_profile_case(float(B), mesh), default=float))
         return 0
+    if args.threads_case:
+        print(json.dumps(run_threads_case(*args.threads_case), default=float))
+        return 0
+    if args.part == "threads":
+        return threads_main(args, Run.start(__file__, argv))
     if args.part == "profile":
         return profile_main(args, Run.start(__file__, argv))
     from solver.linsolve import available_backends

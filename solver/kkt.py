@@ -147,6 +147,7 @@ class FixedKKT:
         self.u_indices = self.indices[upper]
         self.u_indptr = np.searchsorted(ur, np.arange(N + 1)).astype(np.int32)
         self.C = sp.csr_matrix(C)[:, free] if C.shape[0] else sp.csr_matrix((0, nf))
+        self._CT: sp.csr_matrix | None = None  # Cᵀ for the solves (first solve)
         self.fact: SymmetricFactorization = make_factorization(solver)
         self._key: tuple | None = None
         self._base_act: np.ndarray | None = None  # active set of the factorization
@@ -174,9 +175,10 @@ class FixedKKT:
         pattern), active set ``active`` (m,) and the diagonal term ``diag_values``
         on ``diag_dofs``."""
         act = np.asarray(active, dtype=bool)
-        v = self._const + np.bincount(
-            self._h_slot, weights=h_data[self._h_keep], minlength=self.nnz
-        )
+        v = self._const.astype(float)  # a copy (an empty const counts as int)
+        # each kept H entry has its own slot of S (the free-dof map is injective),
+        # so a buffered indexed add is the scatter (no np.bincount over S)
+        v[self._h_slot] += h_data[self._h_keep]
         if np.any(diag_values):
             dv = np.broadcast_to(
                 np.asarray(diag_values, float), (self._diag_keep.size,)
@@ -305,7 +307,9 @@ class FixedKKT:
         nf = self.n_free
         rz, rc = R[:nf], R[nf:]
         inact = (~act).astype(float)[:, None]
-        b = np.vstack([rz - self.C.T @ (rc * inact), np.where(act[:, None], -rc, rc)])
+        if self._CT is None:  # Cᵀ as its own csr, once (C.T is a new csc per call)
+            self._CT = sp.csr_matrix(self.C.T)
+        b = np.vstack([rz - self._CT @ (rc * inact), np.where(act[:, None], -rc, rc)])
         x = self._solve_S(act, b)
         return x.ravel() if one else x
 

@@ -325,6 +325,11 @@ class SkinOnState:
         )
         self._X = X.ravel()
         self._H = sp.csr_matrix(self._P.T @ self.skin._K @ self._P)
+        if np.unique(np.concatenate([d1, d2])).size != 2 * k:
+            raise SolverInputError(
+                "SkinEnergy.on_state: the dofs of Γ's nodes must be distinct (one x1 "
+                "and one x2 dof per node)."
+            )
         self._d1, self._d2 = d1, d2
         # D X of the reference line, once (exactly 0 for a straight Γ whose X1
         # are the skin's S: its slopes are h/h = 1)
@@ -374,8 +379,8 @@ class SkinOnState:
     def gradient(self, z: np.ndarray) -> np.ndarray:
         f = self.skin.force_of_curvature(*self._curvature(z))
         g = np.zeros(self.n)
-        np.add.at(g, self._d1, f[:, 0])
-        np.add.at(g, self._d2, f[:, 1])
+        g[self._d1] += f[:, 0]  # Γ's nodes are distinct dofs: a plain scatter
+        g[self._d2] += f[:, 1]
         return g
 
     def hessian(self, z: np.ndarray | None = None) -> sp.csr_matrix:
