@@ -140,6 +140,7 @@ class FixedKKT:
         self._c_row = np.concatenate([row_of_c, row_of_c])
         self._c_slot = np.concatenate([sl[3], sl[4]])
         self._c_val = np.concatenate([Cc.data[c_keep], Cc.data[c_keep]])
+        self._c_unique = np.unique(self._c_slot).size == self._c_slot.size
         self._mdiag_slot = sl[5][nf:]
         upper = r <= (ukey % N)
         self._upper = np.flatnonzero(upper)
@@ -148,6 +149,8 @@ class FixedKKT:
         self.u_indptr = np.searchsorted(ur, np.arange(N + 1)).astype(np.int32)
         self.C = sp.csr_matrix(C)[:, free] if C.shape[0] else sp.csr_matrix((0, nf))
         self._CT: sp.csr_matrix | None = None  # Cᵀ for the solves (first solve)
+        self._parts_key: tuple | None = None  # data_parts' maps (first use)
+        self._parts: tuple = ()
         self.fact: SymmetricFactorization = make_factorization(solver)
         self._key: tuple | None = None
         self._base_act: np.ndarray | None = None  # active set of the factorization
@@ -179,15 +182,54 @@ class FixedKKT:
         # each kept H entry has its own slot of S (the free-dof map is injective),
         # so a buffered indexed add is the scatter (no np.bincount over S)
         v[self._h_slot] += h_data[self._h_keep]
+        return self._rest(v, act, diag_values)
+
+    def _rest(
+        self, v: np.ndarray, act: np.ndarray, diag_values: np.ndarray | float
+    ) -> np.ndarray:
+        """Add the diagonal term, the active rows' C entries and the inactive
+        rows' unit diagonal to the H and constant entries ``v`` (in place)."""
         if np.any(diag_values):
             dv = np.broadcast_to(
                 np.asarray(diag_values, float), (self._diag_keep.size,)
             )
             v += np.bincount(self._diag_slot, weights=dv, minlength=self.nnz)
         cw = np.where(act[self._c_row], self._c_val, 0.0)
-        v += np.bincount(self._c_slot, weights=cw, minlength=self.nnz)
+        if self._c_unique:  # one slot per C entry: an indexed add
+            v[self._c_slot] += cw
+        else:
+            v += np.bincount(self._c_slot, weights=cw, minlength=self.nnz)
         v[self._mdiag_slot] += np.where(act, 0.0, 1.0)
         return v
+
+    def data_parts(
+        self,
+        h_const: np.ndarray,
+        h_slots: np.ndarray,
+        h_values: np.ndarray,
+        active: np.ndarray,
+        diag_values: np.ndarray | float = 0.0,
+    ) -> np.ndarray:
+        """:meth:`data` for H given as parts (``MixedProblem.hessian_parts``):
+        H's data = h_const + bincount(h_slots, h_values). The element entries are
+        scattered straight into S (one ``np.bincount`` instead of one into H and
+        one from H into S); the maps of a ``(h_const, h_slots)`` pair (the same
+        arrays at every call) are made at its first use. Equal to :meth:`data`
+        of the assembled H to round-off (the sums are taken in another order)."""
+        key = (id(h_const), id(h_slots))
+        if self._parts_key != key:
+            # H slot -> S slot, dropped (fixed dofs) entries to a spare slot nnz
+            to_s = np.full(h_const.size, self.nnz, dtype=np.int64)
+            to_s[self._h_keep] = self._h_slot
+            const = self._const.astype(float)
+            const[self._h_slot] += h_const[self._h_keep]
+            self._parts = (h_const, h_slots, to_s[h_slots], const)
+            self._parts_key = key
+        comp, const = self._parts[2], self._parts[3]
+        act = np.asarray(active, dtype=bool)
+        v = np.bincount(comp, weights=h_values, minlength=self.nnz + 1)[: self.nnz]
+        v += const
+        return self._rest(v, act, diag_values)
 
     def all_active(self, values: np.ndarray) -> np.ndarray:
         """The entries of S with every contact row active (its C entries stored, its

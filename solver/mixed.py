@@ -199,6 +199,12 @@ class _AffineKernels:
     def hessian_values(self, st: _State) -> np.ndarray:
         """The state-dependent Hessian entries on the pattern (the constant
         Laplacian part not included)."""
+        vals = self.element_values(st)
+        return np.bincount(self.h_slots, weights=vals, minlength=self.nnz)
+
+    def element_values(self, st: _State) -> np.ndarray:
+        """The state-dependent element Hessian entries, one per :attr:`h_slots`
+        entry (their pattern slots; the sum per slot is the Hessian's)."""
         F, G, w = st.F, self.G, self.w
         ne, nq, nl = self.ne, self.nq, self.nl
         kappa = self.kappa
@@ -211,18 +217,13 @@ class _AffineKernels:
         Tup = (self.DPT @ (-w[:, None, None] * Ct).reshape(2 * nq, 2 * ne)).ravel()
         Xs = self.XhT @ (w * s * self.detG)  # (nl^2, ne)
         if not kappa:
-            vals = np.concatenate([Tup, Tup, Xs.ravel(), -Xs.ravel()])
-            return np.bincount(self.h_slots, weights=vals, minlength=self.nnz)
+            return np.concatenate([Tup, Tup, Xs.ravel(), -Xs.ravel()])
         kCt = (kappa * w)[:, None, None] * Ct
         E = kCt[:, :, None, :, None] * Ct[:, None, :, None, :]  # (q, r, s, k, m, e)
         Tuu = (self.DDT @ E.reshape(4 * nq, 4 * ne)).reshape(nl * nl, 2, 2, ne)
         Tuu[:, 0, 1] += Xs
         Tuu[:, 1, 0] -= Xs
-        return np.bincount(
-            self.h_slots,
-            weights=np.concatenate([Tuu.ravel(), Tup, Tup]),
-            minlength=self.nnz,
-        )
+        return np.concatenate([Tuu.ravel(), Tup, Tup])
 
 
 class MixedProblem:
@@ -524,12 +525,27 @@ class MixedProblem:
 
     def _hessian_data_general(self, z: np.ndarray) -> np.ndarray:
         """:meth:`hessian_data` by per-element products (any element geometry)."""
-        T, Xs = self._hessian_pieces(z)
-        vals = np.concatenate([T.ravel(), T[:, :, T.shape[2] - self._npl :].ravel(),
-                               Xs.ravel(), -Xs.ravel()])  # fmt: skip
         return self._h_const + np.bincount(
-            self._h_slots, weights=vals, minlength=self._pattern.nnz
-        )
+            self._h_slots, weights=self._element_values_general(z),
+            minlength=self._pattern.nnz,
+        )  # fmt: skip
+
+    def _element_values_general(self, z: np.ndarray) -> np.ndarray:
+        T, Xs = self._hessian_pieces(z)
+        return np.concatenate([T.ravel(), T[:, :, T.shape[2] - self._npl :].ravel(),
+                               Xs.ravel(), -Xs.ravel()])  # fmt: skip
+
+    def hessian_parts(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(const, slots, values) with :meth:`hessian_data` = const +
+        ``np.bincount(slots, weights=values, minlength=nnz)``: the constant part
+        on the pattern, and the element entries with their pattern slots (``const``
+        and ``slots`` are the same arrays at every call), for a caller that
+        scatters the element entries straight into a larger matrix
+        (:meth:`solver.kkt.FixedKKT.data_parts`)."""
+        if self._affine is not None:
+            vals = self._affine.element_values(self._state_of(z))
+            return self._h_const, self._affine.h_slots, vals
+        return self._h_const, self._h_slots, self._element_values_general(z)
 
     def hessian(self, z: np.ndarray) -> sp.csr_matrix:
         """d2L/dz2, symmetric csr (n, n): [[K_uu, K_up], [K_up^T, 0]]."""

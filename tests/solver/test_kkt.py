@@ -168,3 +168,34 @@ def test_the_allocator_setting_is_applied_once_and_can_be_refused(monkeypatch):
     expect = sys.platform.startswith("linux")
     assert allocator.keep_freed_memory() is expect  # glibc's mallopt accepted both
     assert allocator.keep_freed_memory() is expect  # once: the answer is kept
+
+
+@pytest.mark.parametrize("element", ["p2p1-aug", "p2p1", "p1p0"])
+def test_values_from_hessian_parts_equal_those_of_the_assembled_hessian(element):
+    """S's entries from the element entries scattered straight into S
+    (:meth:`FixedKKT.data_parts`) equal those through the assembled H, with a
+    constant matrix, springs, fixed dofs and contact rows, to round-off; both
+    element paths (matrix products on affine triangles, per-element products)."""
+    import skfem
+
+    from solver.mixed import MixedProblem
+
+    m = skfem.MeshTri.init_tensor(np.linspace(0, 1, 5), np.linspace(0, 0.5, 4))
+    mp = MixedProblem(m.with_boundaries({}), element, kappa=5.0)
+    rng = np.random.default_rng(11)
+    n = mp.n
+    free = np.sort(rng.choice(n, n - 6, replace=False))
+    rows = rng.choice(mp.n_u, 5, replace=False)
+    C = sp.csr_matrix((rng.standard_normal(5), (np.arange(5), rows)), shape=(5, n))
+    K0 = sp.random(n, n, density=0.01, random_state=3)
+    kkt = FixedKKT(*mp.hessian_pattern, free, C, const=K0 + K0.T,
+                   diag_dofs=np.arange(0, mp.n_u, 7), n_pressure=mp.n_p)  # fmt: skip
+    for general in (False, True):
+        if general:
+            mp._affine = None
+        for _ in range(2):
+            z = mp.homogeneous(0.8) + 0.05 * rng.standard_normal(n)
+            act = rng.random(5) < 0.5
+            a = kkt.data(mp.hessian_data(z), act, 0.3)
+            b = kkt.data_parts(*mp.hessian_parts(z), act, 0.3)
+            np.testing.assert_allclose(b, a, rtol=0, atol=1e-14 * np.abs(a).max())

@@ -166,7 +166,7 @@ class StripProblem:
 
     def _kkt_values(self, w, active) -> np.ndarray:
         z = self.full_z(w)
-        return self.kkt.data(self.mp.hessian_data(z), active, self.spring_k)
+        return self.kkt.data_parts(*self.mp.hessian_parts(z), active, self.spring_k)
 
     def jacobian(self, w, lam, active) -> sp.csc_matrix:
         """The continuation Jacobian [[H_f, C^T], [-C_A; I_I]] (assembled for tests
