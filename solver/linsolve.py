@@ -219,7 +219,12 @@ def _mkl_pardiso():
     except ImportError:
         return None
     try:
-        lib = PyPardisoSolver().libmkl
+        # the package's own solver (made on import) has the library: a second
+        # PyPardisoSolver would search sys.prefix for it again (a recursive glob
+        # of every installed file, 0.3 s; 5.7 s under load 12)
+        from pypardiso import ps
+
+        lib = getattr(ps, "libmkl", None) or PyPardisoSolver().libmkl
     except Exception:  # no usable mkl_rt: the backend is unavailable
         return None
     if not os.environ.get("MKL_NUM_THREADS"):
