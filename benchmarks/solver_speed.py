@@ -23,6 +23,12 @@ the comparison gives the speed-up both as measured and at equal machine speed.
 written to ``solver_speed_quick.json``/``.png``. Results record the exact command
 line, machine and versions.
 
+``--part ladder [--ref-commit C]``: the B = 1e-11 PARDISO diagram on every mesh
+(quick, l_r/3, 5, 10, 20), this tree's and commit C's alternating, and their
+speed-against-accuracy chart (``solver_speed_ladder.json``/``.png``). ``--part
+threads``: PARDISO factorizations and solves of the full-mesh KKT matrix with 1
+and 2 MKL threads in alternation (``solver_speed_threads.json``).
+
 ``--part profile [--ref-commit C] [--repeats N]``: the B = 1e-11 full-mesh PARDISO
 diagram's wall time by phase (:class:`PhaseTimer`: PARDISO analysis, factorization
 and solves, the bulk/skin/KKT assembly, low-rank updates, and on whose behalf —
@@ -99,10 +105,27 @@ def run_case(B: float, solver: str, mesh: str) -> dict:
     }
 
 
-def _subprocess_case(B: float, solver: str, mesh: str) -> dict:
+def _code_env(code: Path | None) -> dict[str, str]:
+    """This process's environment, with the folder ``code`` (holding another
+    commit's ``solver`` package) first on PYTHONPATH when given."""
+    import os
+
+    env = dict(os.environ)
+    if code is not None:
+        env["PYTHONPATH"] = os.pathsep.join(
+            [str(code)] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else [])
+        )
+    return env
+
+
+def _subprocess_case(
+    B: float, solver: str, mesh: str, code: Path | None = None
+) -> dict:
     cmd = [sys.executable, __file__, "--case", repr(B), solver, mesh]
-    print("  running", " ".join(cmd[2:]), flush=True)
-    out = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    print("  running", " ".join(cmd[2:]), "with", code or "this tree", flush=True)
+    out = subprocess.run(
+        cmd, capture_output=True, text=True, check=False, env=_code_env(code)
+    )
     if out.returncode != 0:
         return {"B": B, "solver": solver, "mesh": mesh, "error": out.stderr[-2000:]}
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -349,13 +372,7 @@ def _ref_tree(commit: str, into: Path) -> Path:
 def _profile_subprocess(B: float, mesh: str, code: Path | None) -> dict:
     """:func:`run_profile_case` in a subprocess, with the solver of ``code`` (a
     folder holding a ``solver`` package, first on PYTHONPATH) or this tree's."""
-    import os
-
-    env = dict(os.environ)
-    if code is not None:
-        env["PYTHONPATH"] = os.pathsep.join(
-            [str(code)] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else [])
-        )
+    env = _code_env(code)
     cmd = [sys.executable, __file__, "--profile-case", repr(B), mesh]
     print("  profiling", mesh, "with", code or "this tree", flush=True)
     out = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
@@ -579,14 +596,128 @@ def threads_main(args, run: Run) -> int:
     return 0
 
 
+# ------------------------------------------------- speed against accuracy, PARDISO
+
+LADDER_MESHES = ("quick", "3", "5", "10", "20")
+
+
+def _ladder_chart(record: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    styles = {"ref": ("^", f"before ({(record.get('ref_commit') or '')[:8]})"),
+              "new": ("o", "after (this tree)")}  # fmt: skip
+    for g, rows in record["ladder"].items():
+        ref = record["reference"][g]
+        rr = [r for r in rows if r.get("loading_fold")]
+        err = [max(abs(r["loading_fold"]["strain_X0"] - ref), 1e-9) for r in rr]
+        t = [r["wall_s_at_first_machine_speed"] for r in rr]
+        ax.loglog(t, err, styles[g][0], label=styles[g][1])
+        for r, x, e in zip(rr, t, err, strict=True):
+            ax.annotate(str(r["mesh"]), (x, e), fontsize=7, xytext=(3, 3),
+                        textcoords="offset points")  # fmt: skip
+    ax.set_xlabel("wall time per diagram (s, at the run's first machine speed)")
+    ax.set_ylabel("|fold strain − finest mesh| (floored at 1e-9)")
+    ax.set_title(f"strip, B = {record['B']:g}, PARDISO: speed against accuracy")
+    ax.legend(title="code (label: mesh l_r/…)")
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    save_figure(fig, path, dpi=120)
+
+
+def ladder_main(args, run: Run) -> int:
+    """``--part ladder``: the B = 1e-11 PARDISO diagram on every mesh of
+    :data:`LADDER_MESHES`, this tree's (and ``--ref-commit``'s, alternating), the
+    speed-against-accuracy chart of the two redrawn; wall times are also given at
+    equal machine speed (scaled to the first case's ``machine_speed_ms``)."""
+    import tempfile
+
+    B = 1e-11
+    groups = {"new": None}
+    ladder: dict[str, list[dict]] = {"new": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        if args.ref_commit:
+            groups = {"ref": _ref_tree(args.ref_commit, Path(tmp)), "new": None}
+            ladder = {"ref": [], "new": []}
+        for mesh in LADDER_MESHES:
+            for g, code in groups.items():
+                ladder[g].append(_subprocess_case(B, "pardiso", mesh, code))
+    bad = [r for rr in ladder.values() for r in rr if "error" in r]
+    if bad:
+        print(bad[0]["error"], file=sys.stderr)
+        return 1
+    s0 = float(np.mean(next(iter(ladder.values()))[0]["machine_speed_ms"]))
+    for rr in ladder.values():
+        for r in rr:
+            r["wall_s_at_first_machine_speed"] = (
+                r["wall_s"] * s0 / float(np.mean(r["machine_speed_ms"]))
+            )
+    reference = {
+        g: next(r for r in rr if r["mesh"] == LADDER_MESHES[-1])["loading_fold"][
+            "strain_X0"
+        ]
+        for g, rr in ladder.items()
+    }
+    rows = []
+    for i, mesh in enumerate(LADDER_MESHES):
+        new = ladder["new"][i]
+        row = {
+            "mesh": mesh,
+            "unknowns": new["unknowns"],
+            "new_wall_s": new["wall_s"],
+            "new_points": new["points"],
+            "new_factorizations": new["factorizations"],
+            "new_fold_strain_error": new["loading_fold"]["strain_X0"]
+            - reference["new"],
+        }
+        if "ref" in ladder:
+            old = ladder["ref"][i]
+            d = diagram_difference(old, new)
+            row.update({
+                "ref_wall_s": old["wall_s"],
+                "speedup_measured": old["wall_s"] / new["wall_s"],
+                "speedup_at_equal_machine_speed": _speed_normalized(old, new),
+                "fold_Delta_difference": d["fold_Delta"],
+                "max_event_Delta_difference": d["max_event_Delta_difference"],
+                "same_events": d["same_events"],
+            })  # fmt: skip
+        rows.append(row)
+    record = {
+        "benchmark": "solver_speed_ladder",
+        "B": B,
+        "solver": "pardiso",
+        "ref_commit": args.ref_commit,
+        "reference_mesh": LADDER_MESHES[-1],
+        "reference": reference,
+        "rows": rows,
+        "ladder": ladder,
+        "note": (
+            "one run per case and code, alternating, one process on a shared 2-core "
+            "machine; wall_s_at_first_machine_speed scales each wall time by the "
+            "machine_speed_ms around it"
+        ),
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    run.write_json(args.out / "solver_speed_ladder.json", record, indent=1)
+    _ladder_chart(record, args.out / "solver_speed_ladder.png")
+    for r in rows:
+        print(json.dumps(r, default=float))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="B = 1e-7, coarse meshes")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
-    ap.add_argument("--part", choices=("all", "profile", "threads"), default="all",
+    ap.add_argument("--part", default="all",
+                    choices=("all", "profile", "threads", "ladder"),
                     help="all: solvers and meshes (default); profile: the B = 1e-11 "
                     "full-mesh diagram's wall time by phase; threads: PARDISO with "
-                    "1 and 2 MKL threads")  # fmt: skip
+                    "1 and 2 MKL threads; ladder: PARDISO speed against accuracy "
+                    "over the meshes")  # fmt: skip
     ap.add_argument(
         "--ref-commit",
         help="profile: also run this commit's solver "
@@ -615,6 +746,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.threads_case:
         print(json.dumps(run_threads_case(*args.threads_case), default=float))
         return 0
+    if args.part == "ladder":
+        return ladder_main(args, Run.start(__file__, argv))
     if args.part == "threads":
         return threads_main(args, Run.start(__file__, argv))
     if args.part == "profile":
