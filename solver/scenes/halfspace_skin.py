@@ -47,16 +47,18 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 
-from solver.contact import LinearInequalities, plate_contact, self_contact
-from solver.continuation import ContinuationPoint, pseudo_arclength, solve_at
+from solver.contact import LinearInequalities
+from solver.continuation import (
+    ArclengthSettings,
+    ContinuationPoint,
+    FixedParameter,
+    pseudo_arclength,
+)
 from solver.errors import SolverInputError
-from solver.kkt import FixedKKT
 from solver.mesh import BLOCK_NAMES, graded_rect
-from solver.mixed import MixedProblem
+from solver.newton import newton
 from solver.scenes.strip.problem import StripProblem
-from solver.skin import SkinEnergy
 
 __all__ = [
     "CreaseEnd",
@@ -101,9 +103,12 @@ class SkinnedBlock(StripProblem):
     """The block with skin and self-contact as a continuation problem in Δ.
 
     Everything but the boundary conditions is the strip's
-    (:class:`solver.scenes.strip.StripProblem`); here the eliminated dofs are u1 on
-    the symmetry line and u2 on the bottom (roller), the inequalities the
-    self-contact x1 ≥ 0 on Γ (X1 > 0) and the side wall x1 ≤ Δ/2 (the strip's
+    (:class:`solver.scenes.strip.StripProblem` on the contact-scene base
+    :class:`solver.scenes.contact_scene.ContactScene`); here the eliminated dofs are
+    u1 on the symmetry line and u2 on the bottom (``bottom="roller"``) or at its
+    node X = (0, 0) only (``bottom="anchor"``: the strip's anchor, a traction-free
+    bottom, as :mod:`solver.flow.halfspace_flow` loads the block), the inequalities
+    the self-contact x1 ≥ 0 on Γ (X1 > 0) and the side wall x1 ≤ Δ/2 (the strip's
     "plate" rows, on the side X1 = N), and there are no end springs.
 
     Parameters
@@ -111,7 +116,10 @@ class SkinnedBlock(StripProblem):
     mesh : block mesh with the boundaries of :data:`solver.mesh.BLOCK_NAMES`.
     B : skin stiffness (mu0 N³); B = 0 is the skinless block.
     element, kappa, linear_solver : as for the strip.
+    bottom : "roller" (u2 = 0 on the bottom) or "anchor" (u2 = 0 at X = (0, 0)).
     """
+
+    BOTTOMS = ("roller", "anchor")
 
     def __init__(
         self,
@@ -120,49 +128,28 @@ class SkinnedBlock(StripProblem):
         element: str = "p2p1-aug",
         kappa: float = 10.0,
         linear_solver: str | None = None,
+        bottom: str = "roller",
     ):
-        self.mp = mp = MixedProblem(mesh, element=element, kappa=kappa)
-        self.B = float(B)
+        if bottom not in self.BOTTOMS:
+            raise SolverInputError(
+                f"bottom: expected one of {self.BOTTOMS}, got {bottom!r}"
+            )
+        self.bottom = bottom
         self.block = float(mesh.p[0].max())
-        n = mp.n
-        d1u = mp.boundary_dofs("upper", 0)
-        d2u = mp.boundary_dofs("upper", 1)
-        Xu = mp.node_X(d1u)
-        self.upper_X1 = Xu[:, 0]
-        self.skin = SkinEnergy(Xu[:, 0], B, symmetric_at_zero=True).on_state(
-            d1u, d2u, Xu, n
-        )
-        self._H_skin = self.skin.hessian()
-        self._tol = None
-        fixed = np.union1d(
-            mp.boundary_dofs("symmetry", 0), mp.boundary_dofs("bottom", 1)
-        )
-        self.free = np.setdiff1d(np.arange(n), fixed)
-        self.n_free = self.free.size
-        keep_u = Xu[:, 0] > 1e-14
-        sc = self_contact(d1u[keep_u], Xu[keep_u, 0], n)
-        d1s = mp.boundary_dofs("side", 0)
-        self.ineq = sc.stack(plate_contact(d1s, mp.node_X(d1s)[:, 0], n))
-        self.C = sp.csr_matrix(self.ineq.rows[:, self.free])
-        self.m = self.ineq.m
-        self.is_plate = np.asarray(self.ineq.kinds) == "plate"
-        self.is_self = ~self.is_plate
-        self.self_X1 = Xu[keep_u, 0]
-        self.end_dofs = np.zeros(0, dtype=np.int64)
-        self.spring_k = 0.0
-        self.spring_target = np.zeros(0)
-        self.kkt = FixedKKT(
-            *mp.hessian_pattern,
-            self.free,
-            sp.csr_matrix(self.ineq.rows),
-            const=self._H_skin,
-            diag_dofs=self.end_dofs,
-            n_pressure=mp.n_p,
-            solver=linear_solver,
-        )
-        self._n_free_u = int(np.count_nonzero(self.free < mp.n_u))
-        self.last_stability = None
-        self.index_counts = {"inertia": 0, "penalty": 0, "undecided": 0}
+        super().__init__(mesh, B, element, kappa, linear_solver)
+
+    def fixed_dofs(self) -> np.ndarray:
+        mp = self.mp
+        d2b = mp.boundary_dofs("bottom", 1)
+        if self.bottom == "anchor":
+            d2b = d2b[np.argmin(mp.node_X(d2b)[:, 0])]
+        return np.union1d(mp.boundary_dofs("symmetry", 0), d2b)
+
+    def build_contact(self) -> LinearInequalities:
+        return self.surface_contact("upper", "side", plate_off_mirror=False)
+
+    def spring_dofs(self) -> np.ndarray:
+        return np.zeros(0, dtype=np.int64)
 
     # ------------------------------------------------------------ parameter maps
     def delta(self, strain: float) -> float:
@@ -262,10 +249,9 @@ def close_crease(
     try:
         for s in np.linspace(0.0, 1.0, ramp + 1)[1:]:
             prob.ineq = _ramped(full, prob.is_self, lam, float(s))
-            r = solve_at(
-                prob, w, delta, act, tol=tol, max_iter=max_iter, update_active=False
-            )
-            if not r.converged:
+            r = newton(prob, w, FixedParameter(delta, act, update_active=False),
+                       tol=tol, max_iter=max_iter)  # fmt: skip
+            if not r.success:
                 raise RuntimeError(
                     f"closing the crease L0 = {L0:g} at strain {e0:g}: ramp "
                     f"{s:.3f} did not converge ({r.message})"
@@ -278,9 +264,9 @@ def close_crease(
         d = prob.delta(float(e))
         guess = w + prob.homogeneous_state(d) - prob.homogeneous_state(delta)
         guess[prob.n_free :] = w[prob.n_free :]
-        r = solve_at(prob, guess, d, act, tol=tol, max_iter=max_iter,
-                     update_active=False)  # fmt: skip
-        if not r.converged:
+        r = newton(prob, guess, FixedParameter(d, act, update_active=False),
+                   tol=tol, max_iter=max_iter)  # fmt: skip
+        if not r.success:
             raise RuntimeError(
                 f"the imposed crease L0 = {L0:g} at strain {e:g}: {r.message}"
             )
@@ -298,7 +284,7 @@ def build_crease(
     max_iter: int = 30,
 ) -> tuple[np.ndarray, float, np.ndarray, str]:
     """(w, Δ, active, message): :func:`close_crease`, then the crease's length freed
-    (active-set Newton at fixed Δ, :func:`solver.continuation.solve_at`).
+    (active-set Newton at fixed Δ, :class:`solver.continuation.FixedParameter`).
 
     Raises RuntimeError naming the step that did not converge.
     """
@@ -307,8 +293,8 @@ def build_crease(
         prob, strain, L0, ramp=ramp, tol=tol, max_iter=max_iter
     )
     n_imposed = int(np.count_nonzero(act & prob.is_self))
-    r = solve_at(prob, w, delta, act, tol=tol, max_iter=4 * max_iter)
-    if not r.converged:
+    r = newton(prob, w, FixedParameter(delta, act), tol=tol, max_iter=4 * max_iter)
+    if not r.success:
         raise RuntimeError(
             f"freeing the crease length at strain {strain:g} from L0 = {L0:g}: "
             f"{r.message}"
@@ -475,20 +461,12 @@ def trace_crease_end(
             return "contact open"
         return None
 
+    settings = ArclengthSettings(
+        ds=ds, ds_min=1e-9, ds_max=ds_max, max_steps=max_steps,
+        tol=prob.newton_tol(), max_iter=15, corners="locate",
+    )  # fmt: skip
     res = pseudo_arclength(
-        prob,
-        w,
-        delta,
-        active0=act,
-        direction=+1.0,
-        ds=ds,
-        ds_min=1e-9,
-        ds_max=ds_max,
-        max_steps=max_steps,
-        tol=prob.newton_tol(),
-        max_iter=15,
-        callback=on_point,
-        corners="locate",
+        prob, w, delta, settings, active0=act, direction=+1.0, callback=on_point
     )
     out.status = res.status
     out.message = res.message
