@@ -200,7 +200,7 @@ def _chart(record: dict, path: Path) -> None:
 #: (module prefix, attribute path, phase, kind). Leaves are where the time is
 #: spent (PARDISO, assembly); contexts say on whose behalf (the outermost context
 #: on the call stack owns a leaf's time). Names missing from a tree (another
-#: commit) are skipped.
+#: commit: before and after the continuation package) are skipped.
 PHASES = (
     ("solver.linsolve", "PardisoLDLT.analyse_upper", "symbolic analysis", "leaf"),
     ("solver.linsolve", "PardisoLDLT.factor_upper", "factorization", "leaf"),
@@ -215,6 +215,8 @@ PHASES = (
     ("solver.continuation", "_Run._corner_ahead", "corner location", "context"),
     ("solver.continuation", "_locate_corner", "corner location", "context"),
     ("solver.continuation", "_cross_corner", "corner location", "context"),
+    ("solver.continuation", "locate_corner", "corner location", "context"),
+    ("solver.continuation", "cross_corner", "corner location", "context"),
     ("solver.continuation", "_Run._accept_corner", "corner location", "context"),
     ("solver.continuation", "_Run._fold", "fold location", "context"),
     ("solver.continuation", "_Run._fold_before_corner", "fold location", "context"),
