@@ -113,7 +113,7 @@ class StripProblem(ContactScene):
         """The KKT entries at (w, active): the hook :mod:`solver.flow.strip_flow`
         overrides (its metric term); the strip's parameter is not in them."""
         z = self.full_z(w)
-        return self.kkt.data(self.mp.hessian_data(z), active, self.spring_k)
+        return self.kkt.data_parts(*self.mp.hessian_parts(z), active, self.spring_k)
 
     def kkt_values(self, w, lam, active) -> np.ndarray:
         return self._kkt_values(w, active)
