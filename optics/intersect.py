@@ -10,9 +10,15 @@ The segment (or circle) a ray last interacted with is excluded: a straight segme
 cannot be met twice in a row, and a chord from a point on a circle has the exact length
 ``-2 b``.
 
-Acceleration: segments are grouped in chunks of consecutive edges with bounding boxes;
-a slab test of every ray against every box selects the few chunks a ray can meet, and
-only their segments are tested (numpy only, no compiled code).
+Two accelerations, numpy only (no compiled code), both with the brute-force answer
+(same nearest segment, same t and s to the last bit, ties to the lowest index):
+
+* ``"lines"`` (:func:`intersect_lines`, the default): one look-up per ray in the
+  scene's line-space table (:mod:`optics.linespace`) gives the few segments its line
+  can meet; all rays' candidate pairs are tested in one flat batch.
+* ``"chunks"`` (:func:`intersect`, the former default, kept as a reference):
+  segments grouped in chunks of consecutive edges with bounding boxes; a separating
+  axis test of every ray against every box selects the chunks a ray can meet.
 """
 
 from __future__ import annotations
@@ -21,12 +27,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from optics.linespace import S_TOL as LINE_S_TOL
+from optics.linespace import line_cells
 from optics.scene import CompiledScene
 
 NO_HIT = -1
 # a ray through a vertex must meet one of its two segments despite rounding: accept
-# hits slightly beyond the ends (the tracer clips s to [0, 1] for the normal)
-S_TOL = 1e-9
+# hits slightly beyond the ends (the tracer clips s to [0, 1] for the normal); the
+# line-space table widens its cells by the same tolerance
+S_TOL = LINE_S_TOL
 
 
 @dataclass(frozen=True)
@@ -234,3 +243,84 @@ def _circles(cs, p, d, exclude, tmin, t_best, j_best, s_best) -> None:
         t_best[better] = t[better]
         j_best[better] = M + q
         s_best[better] = 0.0
+
+
+def _away(cs: CompiledScene, p: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Rays outside the scene's bounding box and moving away from it."""
+    x0, y0, x1, y1 = cs.bounds
+    return (
+        ((p[:, 0] < x0) & (d[:, 0] <= 0))
+        | ((p[:, 0] > x1) & (d[:, 0] >= 0))
+        | ((p[:, 1] < y0) & (d[:, 1] <= 0))
+        | ((p[:, 1] > y1) & (d[:, 1] >= 0))
+    )
+
+
+def intersect_lines(
+    cs: CompiledScene, p: np.ndarray, d: np.ndarray, exclude: np.ndarray, tmin: float
+) -> Hits:
+    """Nearest hit of each ray through the scene's line-space table (same answer
+    as :func:`intersect_brute`): the candidate segments of every ray's line cell,
+    tested as flat batches of (ray, segment) pairs (blocks of rays small enough to
+    keep the pair arrays in cache); the nearest per ray, ties to the lowest segment
+    index (a cell lists its segments in ascending order)."""
+    n, M = len(p), cs.n_segments
+    t_best = np.full(n, np.inf)
+    j_best = np.full(n, NO_HIT, dtype=np.int64)
+    s_best = np.zeros(n)
+    tests = 0
+    if M and n:
+        table = cs.line_table
+        cell = line_cells(table, p, d)
+        live = cell >= 0
+        cq = np.where(live, cell, 0)
+        start = table.offsets[cq]
+        cnt = np.where(live, table.offsets[cq + 1] - start, 0)
+        rays = np.flatnonzero(cnt)
+        tests += int(cnt.sum())
+        for a in range(0, len(rays), LINE_BLOCK):
+            _pairs_block(cs, table, p, d, exclude, tmin, rays[a : a + LINE_BLOCK],
+                         start, cnt, t_best, j_best, s_best)  # fmt: skip
+    _circles(cs, p, d, exclude, tmin, t_best, j_best, s_best)
+    tests += n * len(cs.circ_radius)
+    return Hits(t_best, j_best, s_best, tests)
+
+
+# rays per batch of intersect_lines: ~8 pairs a ray keep a batch's arrays in cache
+LINE_BLOCK = 4096
+
+
+def _pairs_block(cs, table, p, d, exclude, tmin, rays, start, cnt, t_best, j_best,
+                 s_best) -> None:  # fmt: skip
+    """Test the candidate pairs of ``rays`` (each with cnt > 0 candidates from
+    ``start`` in the table) and write each ray's nearest hit."""
+    c_r = cnt[rays]
+    total = int(c_r.sum())
+    first = np.cumsum(c_r) - c_r
+    pos = np.arange(total) + np.repeat(start[rays] - first, c_r)
+    j = table.segments[pos]
+    rr = np.repeat(np.arange(len(rays)), c_r)
+    px, py = p[rays, 0][rr], p[rays, 1][rr]
+    dx, dy = d[rays, 0][rr], d[rays, 1][rr]
+    ex, ey = table.ex[j], table.ey[j]
+    wx = table.ax[j] - px
+    wy = table.ay[j] - py
+    den = dx * ey - dy * ex
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / den
+        t = (wx * ey - wy * ex) * inv
+        s = (wx * dy - wy * dx) * inv
+    ok = (t > tmin) & (s >= -S_TOL) & (s <= 1.0 + S_TOL)
+    ok &= np.abs(den) > table.par[j]  # not parallel
+    ok &= j != exclude[rays][rr]
+    t = np.where(ok, t, np.inf)
+    t_r = np.minimum.reduceat(t, first)
+    win = np.flatnonzero(ok & (t == np.repeat(t_r, c_r)))
+    if len(win):
+        rw = rr[win]
+        head = np.r_[True, rw[1:] != rw[:-1]]
+        pick = win[head]
+        ray_f = rays[rw[head]]
+        t_best[ray_f] = t[pick]
+        j_best[ray_f] = j[pick]
+        s_best[ray_f] = s[pick]

@@ -11,10 +11,12 @@ the pipeline); indices are dimensionless and must be positive.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from optics.errors import OpticsInputError
+from optics.linespace import LineTable, build_line_table
 from optics.geometry import (
     as_polygon,
     find_crossings,
@@ -148,6 +150,12 @@ class CompiledScene:
     @property
     def n_segments(self) -> int:
         return len(self.kind)
+
+    @cached_property
+    def line_table(self) -> LineTable:
+        """The segments' line-space table (:mod:`optics.linespace`), built on first
+        use by the default intersection search."""
+        return build_line_table(self.A, self.E)
 
 
 def _check_index(value: float, what: str) -> float:

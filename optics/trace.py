@@ -30,7 +30,7 @@ import numpy as np
 
 from optics.errors import OpticsInputError
 from optics.fresnel import check_polarisation, reflectance, thin_gap_reflectance
-from optics.intersect import intersect, intersect_brute
+from optics.intersect import intersect, intersect_brute, intersect_lines
 from optics.scene import (
     LABEL_BODY,
     LABEL_LEG_END,
@@ -57,6 +57,7 @@ FAM_DIRECT, FAM_LENS, FAM_SULCUS, FAM_ENDS, FAM_TRAPPED = range(5)
 FAMILY_NAMES = ("direct", "lens", "sulcus", "ends", "trapped")
 
 _MULT = np.uint64(0x9E3779B97F4A7C15)
+SEARCHES = {"lines": intersect_lines, "chunks": intersect, "brute": intersect_brute}
 
 
 @dataclass
@@ -577,6 +578,7 @@ def trace(
     record_paths: bool = False,
     brute_force: bool = False,
     check_media: bool = True,
+    method: str = "lines",
 ) -> TraceResult:
     """Trace rays through a scene until each ends (see module docstring).
 
@@ -595,7 +597,11 @@ def trace(
     record : log every interface event (n1, n2, incident and outgoing directions,
         normal used, kind) in ``result.interactions``.
     record_paths : keep the polyline of every leaf (for figures; costs memory).
-    brute_force : test every segment (reference for the accelerated search).
+    brute_force : test every segment (reference for the accelerated search); the
+        same as ``method="brute"``.
+    method : nearest-hit search (:mod:`optics.intersect`), all with the same answer:
+        "lines" (line-space table, the default), "chunks" (bounding boxes of chunks
+        of segments, the former default, kept as a reference) or "brute".
 
     Each pass moves every live ray to its next boundary: rays that meet none end
     (:func:`_end_unhit`); at the others the surface (:func:`_surface_at`) and the
@@ -616,7 +622,11 @@ def trace(
     log: dict[str, list] | None = {k: [] for k in LOG_FIELDS} if record else None
     paths = [[rays.P[i].copy()] for i in range(n)] if record_paths else None
     counts = {"events": 0, "grazing": 0, "tests": 0, "passes": 0}
-    search = intersect_brute if brute_force else intersect
+    if method not in SEARCHES:
+        raise OpticsInputError(
+            f"method must be one of {tuple(SEARCHES)}, got {method!r}"
+        )
+    search = intersect_brute if brute_force else SEARCHES[method]
     while len(rays.P):
         counts["passes"] += 1
         hits = search(cs, rays.P, rays.D, rays.LAST, tmin)

@@ -1,0 +1,155 @@
+"""A line-space table of a scene's segments: for every cell of (direction, offset)
+line space, the segments that some line of the cell can meet.
+
+A line with unit direction d at angle φ has normal n(φ) = (-sin φ, cos φ) and offset
+ρ = n(φ)·(p - c) from the scene centre c for any of its points p; the line and its
+reverse are one line (φ + π, -ρ), so d is folded to d_y ≥ 0, φ ∈ [0, π]. Direction
+bins are uniform in the pseudo-angle q = d_x / (|d_x| + d_y) ∈ [-1, 1] (monotone in φ,
+no arctangent per ray: φ = atan2(1 - q, q) for q ≥ 0, atan2(1 + q, q) for q < 0). The
+line meets the segment [a, b] iff ρ lies between n(φ)·(a - c) and n(φ)·(b - c).
+Since |d/dφ n(φ)·x| = |x|, over a direction bin of half width h around φ_k that
+interval stays within
+
+    [min(ρ_a, ρ_b) - h r, max(ρ_a, ρ_b) + h r],   ρ_a = n(φ_k)·(a - c),
+                                                  r = max(|a - c|, |b - c|),
+
+widened by the search's end tolerance and a rounding pad. Every cell of offset width
+δ that this interval touches lists the segment. Likewise the segment's extent along
+the line, τ = u(φ)·(x - c) with u = (cos φ, sin φ), stays within
+[min(τ_a, τ_b) - h r, max(τ_a, τ_b) + h r]; a cell keeps the range of τ over its
+segments, and a ray already past all of them (τ of its start beyond the range in its
+direction of travel) meets nothing. A ray then needs one look-up
+(its line's cell) and the exact test of that cell's few segments
+(:mod:`optics.intersect`): the answer is the brute-force one, at a cost per ray that
+does not grow with the number of segments. Lengths in the scene's unit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# the search accepts hits this far (in segment parameter) beyond a segment's ends
+S_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class LineTable:
+    """Cells ``k * n_rho + i`` (direction bin k of ``n_phi`` over [0, π], offset bin
+    i of ``n_rho`` over [-radius, radius] about ``center``); the segments of cell q are
+    ``segments[offsets[q]:offsets[q + 1]]`` (ascending)."""
+
+    center: tuple[float, float]
+    radius: float
+    n_phi: int
+    n_rho: int
+    offsets: np.ndarray  # (n_phi * n_rho + 1,) int64
+    segments: np.ndarray  # (entries,) int64
+    # per segment, contiguous: start, vector and the search's parallel threshold
+    # 1e-12 (|E_x| + |E_y|)
+    ax: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    ay: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    ex: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    ey: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    par: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    # per cell: range of τ over its segments (-inf / inf when empty)
+    tau_min: np.ndarray = field(default_factory=lambda: np.full(1, np.inf))
+    tau_max: np.ndarray = field(default_factory=lambda: np.full(1, -np.inf))
+
+    @property
+    def delta(self) -> float:
+        """Offset width of a cell."""
+        return 2.0 * self.radius / self.n_rho
+
+
+def build_line_table(
+    A: np.ndarray, E: np.ndarray, cell_scale: float = 1.0
+) -> LineTable:
+    """The table of segments ``A + s E`` (s in [0, 1]). Bins sized from the median
+    segment length ℓ: offset width δ ≈ ℓ·cell_scale and direction half width
+    h ≈ ℓ·cell_scale / (2 R), so that a cell lists about three segments where its
+    lines cross the boundary (clipped to 8..512 direction and 8..2048 offset bins)."""
+    A = np.asarray(A, dtype=float).reshape(-1, 2)
+    E = np.asarray(E, dtype=float).reshape(-1, 2)
+    M = len(A)
+    if M == 0:
+        return LineTable((0.0, 0.0), 1.0, 1, 1, np.zeros(2, np.int64),
+                         np.zeros(0, np.int64))  # fmt: skip
+    B = A + E
+    lo_xy = np.minimum(A.min(axis=0), B.min(axis=0))
+    hi_xy = np.maximum(A.max(axis=0), B.max(axis=0))
+    c = 0.5 * (lo_xy + hi_xy)
+    a = A - c
+    b = B - c
+    r = np.maximum(np.hypot(a[:, 0], a[:, 1]), np.hypot(b[:, 0], b[:, 1]))
+    length = np.hypot(E[:, 0], E[:, 1])
+    scale = float(max(hi_xy[0] - lo_xy[0], hi_xy[1] - lo_xy[1], 1e-300))
+    pad = 1e-9 * scale + 2 * S_TOL * length  # rounding and the end tolerance
+    radius = float(r.max() + 1e-6 * scale)
+    ell = float(max(np.median(length), 1e-12 * scale)) * float(cell_scale)
+    n_phi = int(np.clip(np.ceil(np.pi * radius / ell), 8, 512))
+    n_rho = int(np.clip(np.ceil(2 * radius / ell), 8, 2048))
+    delta = 2.0 * radius / n_rho
+    q = 1.0 - 2.0 * np.arange(n_phi + 1) / n_phi  # bin edges in pseudo-angle
+    edges = np.where(q >= 0, np.arctan2(1 - q, q), np.arctan2(1 + q, q))
+    edges[0], edges[-1] = 0.0, np.pi
+    h = (0.5 * np.diff(edges))[:, None]
+    phi = 0.5 * (edges[1:] + edges[:-1])
+    nx, ny = -np.sin(phi)[:, None], np.cos(phi)[:, None]
+    ra = nx * a[:, 0] + ny * a[:, 1]  # (n_phi, M)
+    rb = nx * b[:, 0] + ny * b[:, 1]
+    wid = h * (r + S_TOL * length) + pad
+    lo = np.floor((np.minimum(ra, rb) - wid + radius) * (1.0 / delta))
+    hi = np.floor((np.maximum(ra, rb) + wid + radius) * (1.0 / delta))
+    ilo = np.clip(lo, 0, n_rho - 1).astype(np.int64)
+    ihi = np.clip(hi, 0, n_rho - 1).astype(np.int64)
+    cnt = (ihi - ilo + 1).ravel()
+    total = int(cnt.sum())
+    first = np.cumsum(cnt) - cnt
+    base = (np.arange(n_phi)[:, None] * n_rho + ilo).ravel()
+    cell = np.repeat(base - first, cnt) + np.arange(total)
+    seg = np.repeat(np.tile(np.arange(M), n_phi), cnt)
+    # entries come ordered by (bin, segment): a stable sort by cell keeps each
+    # cell's segments ascending
+    order = np.argsort(cell, kind="stable")
+    n_cells = n_phi * n_rho
+    counts = np.bincount(cell, minlength=n_cells)
+    offsets = np.zeros(n_cells + 1, dtype=np.int64)
+    np.cumsum(counts, out=offsets[1:])
+    ux, uy = ny, -nx
+    ta = ux * a[:, 0] + uy * a[:, 1]
+    tb = ux * b[:, 0] + uy * b[:, 1]
+    wid_t = wid + S_TOL * length
+    t_lo = np.repeat((np.minimum(ta, tb) - wid_t).ravel(), cnt)[order]
+    t_hi = np.repeat((np.maximum(ta, tb) + wid_t).ravel(), cnt)[order]
+    full = np.flatnonzero(counts)
+    tau_min = np.full(n_cells, np.inf)
+    tau_max = np.full(n_cells, -np.inf)
+    tau_min[full] = np.minimum.reduceat(t_lo, offsets[full])
+    tau_max[full] = np.maximum.reduceat(t_hi, offsets[full])
+    return LineTable(
+        (float(c[0]), float(c[1])), radius, n_phi, n_rho, offsets, seg[order],
+        *(np.ascontiguousarray(v) for v in (A[:, 0], A[:, 1], E[:, 0], E[:, 1])),
+        1e-12 * (np.abs(E[:, 0]) + np.abs(E[:, 1])), tau_min, tau_max,
+    )  # fmt: skip
+
+
+def line_cells(table: LineTable, p: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Cell of the line through each ray (start ``p``, unit direction ``d``, (n, 2)),
+    -1 where the line passes outside every segment's reach or the ray has passed
+    all of its cell's segments."""
+    flip = d[:, 1] < 0
+    fx = np.where(flip, -d[:, 0], d[:, 0])
+    fy = np.abs(d[:, 1])
+    q = fx / (np.abs(fx) + fy)
+    k = np.minimum(((1.0 - q) * (0.5 * table.n_phi)).astype(np.int64),
+                   table.n_phi - 1)  # fmt: skip
+    rho = fx * (p[:, 1] - table.center[1]) - fy * (p[:, 0] - table.center[0])
+    i = np.floor((rho + table.radius) * (1.0 / table.delta))
+    inside = (i >= 0) & (i < table.n_rho)
+    cell = k * table.n_rho + np.where(inside, i, 0).astype(np.int64)
+    tau = fx * (p[:, 0] - table.center[0]) + fy * (p[:, 1] - table.center[1])
+    past = np.where(flip, tau < table.tau_min[cell], tau > table.tau_max[cell])
+    cell[~inside | past] = -1
+    return cell
