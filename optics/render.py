@@ -292,6 +292,7 @@ def render_raster(
     corner_rays: bool = True,
     screen_y_mm: float | None = None,
     keep_trace: bool = False,
+    search: str = "lines",
 ) -> RasterResult:
     """Ray-trace one cross-section into a screen raster.
 
@@ -321,6 +322,8 @@ def render_raster(
     corner_rays : add a ray just left and just right of every corner vertex under the
         sheet, so the path boundaries of directly lit corners fall between two rays
         a hair apart (the bisection refinement handles the hidden ones).
+    search : the tracer's nearest-hit search ("lines", "chunks" or "brute"; same
+        rasters, see :func:`optics.trace.trace`).
     """
     t0 = time.perf_counter()
     # validate the cheap options before any tracing
@@ -358,6 +361,7 @@ def render_raster(
             max_interactions=max_interactions,
             min_weight=min_weight,
             check_media=False,  # the launch line lies above every part of the scene
+            search=search,
         )
 
     res = run(fan)

@@ -16,7 +16,6 @@ from functools import cached_property
 import numpy as np
 
 from optics.errors import OpticsInputError
-from optics.linespace import LineTable, build_line_table
 from optics.geometry import (
     as_polygon,
     find_crossings,
@@ -25,6 +24,7 @@ from optics.geometry import (
     smooth_boundary,
     validate_simple,
 )
+from optics.linespace import LineTable, build_line_table
 
 # segment kinds
 REFRACT = 0

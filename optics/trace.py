@@ -312,6 +312,20 @@ def _surface_at(
     interpolation, θ(s) = θ0 + (3s² - 2s³) Δθ + (s³ - 2s² + s) g0 + (s³ - s²) g1
     (continuous normal and curvature); a circle's normal is radial."""
     M = cs.n_segments
+    if M and not len(cs.circ_radius):  # polygons only: no circle branches
+        s2 = s * s
+        s3 = s2 * s
+        th = (
+            cs.TH0[j]
+            + (-2 * s3 + 3 * s2) * cs.DTH[j]
+            + (s3 - 2 * s2 + s) * cs.G0[j]
+            + (s3 - s2) * cs.G1[j]
+        )
+        nx, ny = np.cos(th), np.sin(th)
+        h = np.hypot(nx, ny)
+        Nint = np.column_stack([nx / h, ny / h])
+        return _Surface(cs.kind[j], cs.body[j], cs.label[j], cs.piece[j], Nint,
+                        cs.F[j])  # fmt: skip
     is_circ = j >= M
     jseg = np.where(is_circ, 0, j)
     qc = np.where(is_circ, j - M, 0)
@@ -359,61 +373,94 @@ def _interface(
 ) -> _Interface:
     """Refraction and reflection at the hits (module docstring): which side each
     ray meets, the indices, the normal, Snell's directions (facet normal where the
-    smoothed one would send a ray to the wrong side) and the reflectance."""
-    D, MED, n_amb = rays.D, rays.MED, cs.n_ambient
-    kind, body, Nint, Fac = surf.kind, surf.body, surf.Nint, surf.Fac
+    smoothed one would send a ray to the wrong side) and the reflectance.
+
+    Written per component (x, y) on contiguous arrays, with the slit and opaque
+    branches only where such segments were met: the same operations in the same
+    order as the vector form, so the same bits, at about half the cost."""
+    MED, n_amb = rays.MED, cs.n_ambient
+    kind, body = surf.kind, surf.body
+    Dx, Dy = np.ascontiguousarray(rays.D.T)
+    Fx, Fy = np.ascontiguousarray(surf.Fac.T)
     absorbed = kind == OPAQUE
     slit = kind == SLIT
-    refr = ~absorbed & ~slit
-    entering = refr & (_dot(D, Fac) < 0)
+    any_slit = bool(slit.any())
+    any_abs = bool(absorbed.any())
+    front = Dx * Fx + Dy * Fy < 0
+    refr = ~absorbed & ~slit if any_slit or any_abs else np.ones(len(kind), bool)
+    entering = refr & front
     nb = cs.n_body[np.clip(body, 0, None)]
-    expected = np.where(entering | slit, np.where(slit, body, -1), body)
+    if any_slit:
+        expected = np.where(entering | slit, np.where(slit, body, -1), body)
+    else:
+        expected = np.where(entering, -1, body)
     # met from the wrong side: a tangential touch at a vertex (a ray running
     # along a boundary); it passes on undeviated
-    bad = ~absorbed & (MED != expected)
-    go = ~absorbed & ~bad
+    bad = MED != expected
+    if any_abs:
+        bad &= ~absorbed
+    go = ~absorbed & ~bad if any_abs else ~bad
     n1 = np.where(entering, n_amb, nb)
     n2 = np.where(refr & ~entering, n_amb, nb)
     # normal pointing back into the incident medium
-    sgn = np.where(_dot(D, Fac) < 0, 1.0, -1.0)[:, None]
-    Nn = np.where(slit[:, None], Fac, Nint) * sgn
-    Fn = Fac * sgn
-    cos_i = -_dot(D, Nn)
+    Fnx = np.where(front, Fx, -Fx)
+    Fny = np.where(front, Fy, -Fy)
+    Nix, Niy = surf.Nint[:, 0], surf.Nint[:, 1]
+    if any_slit:
+        Nix, Niy = np.where(slit, Fx, Nix), np.where(slit, Fy, Niy)
+    Nnx = np.where(front, Nix, -Nix)
+    Nny = np.where(front, Niy, -Niy)
+    cos_i = -(Dx * Nnx + Dy * Nny)
     use_f = cos_i <= 0
-    Nn[use_f] = Fn[use_f]
-    cos_i = -_dot(D, Nn)
+    if use_f.any():
+        Nnx[use_f] = Fnx[use_f]
+        Nny[use_f] = Fny[use_f]
+        cos_i[use_f] = -(Dx[use_f] * Nnx[use_f] + Dy[use_f] * Nny[use_f])
     # critical angle test: body index against the gap index for slits
-    eta = np.where(slit, nb / n_amb, n1 / n2)
+    n12 = n1 / n2
+    eta = np.where(slit, nb / n_amb, n12) if any_slit else n12
     sin2_t = eta**2 * (1.0 - cos_i**2)
     tir = sin2_t >= 1.0
     cos_t = np.sqrt(np.clip(1.0 - sin2_t, 0.0, None))
-    e_r = np.where(slit, 1.0, n1 / n2)
-    c_r = np.where(slit, cos_i, cos_t)
-    d_t = e_r[:, None] * D + (e_r * cos_i - c_r)[:, None] * Nn
-    d_r = D + 2 * cos_i[:, None] * Nn
+    e_r = np.where(slit, 1.0, n12) if any_slit else n12
+    c_r = np.where(slit, cos_i, cos_t) if any_slit else cos_t
+    k_t = e_r * cos_i - c_r
+    dtx = e_r * Dx + k_t * Nnx
+    dty = e_r * Dy + k_t * Nny
+    c2 = 2 * cos_i
+    drx = Dx + c2 * Nnx
+    dry = Dy + c2 * Nny
     # the smoothed normal sent a ray to the wrong side of the facet: use the
     # facet normal there
-    wrong = go & ~slit & ~tir & (_dot(d_t, Fn) > 0)
-    wrong |= go & (_dot(d_r, Fn) < 0)
+    wrong = go & ~slit & ~tir & (dtx * Fnx + dty * Fny > 0)
+    wrong |= go & (drx * Fnx + dry * Fny < 0)
     if np.any(wrong):
-        Nw = Fn[wrong]
-        ci = -_dot(D[wrong], Nw)
+        wx, wy = Fnx[wrong], Fny[wrong]
+        dx, dy = Dx[wrong], Dy[wrong]
+        ci = -(dx * wx + dy * wy)
         s2 = eta[wrong] ** 2 * (1.0 - ci**2)
         ct = np.sqrt(np.clip(1.0 - s2, 0.0, None))
         er = e_r[wrong]
         cr = np.where(slit[wrong], ci, ct)
-        d_t[wrong] = er[:, None] * D[wrong] + (er * ci - cr)[:, None] * Nw
-        d_r[wrong] = D[wrong] + 2 * ci[:, None] * Nw
-        Nn[wrong] = Nw
+        kt = er * ci - cr
+        dtx[wrong] = er * dx + kt * wx
+        dty[wrong] = er * dy + kt * wy
+        cc = 2 * ci
+        drx[wrong] = dx + cc * wx
+        dry[wrong] = dy + cc * wy
+        Nnx[wrong] = wx
+        Nny[wrong] = wy
         cos_i[wrong] = ci
         tir[wrong] = s2 >= 1.0
     R = _reflectance(slit, tir, nb, n_amb, n1, n2, cos_i, pol)
-    d_t /= np.hypot(d_t[:, 0], d_t[:, 1])[:, None]
-    d_r /= np.hypot(d_r[:, 0], d_r[:, 1])[:, None]
+    ht = np.hypot(dtx, dty)
+    hr = np.hypot(drx, dry)
+    d_t = np.column_stack([dtx / ht, dty / ht])
+    d_r = np.column_stack([drx / hr, dry / hr])
     t_mask = go & ~tir & (R < 1.0)
     r_mask = go & (R > 0.0)
-    return _Interface(slit, entering, bad, n1, n2, Nn, cos_i, tir, d_t, d_r, R,
-                      t_mask, r_mask)  # fmt: skip
+    return _Interface(slit, entering, bad, n1, n2, np.column_stack([Nnx, Nny]), cos_i,
+                      tir, d_t, d_r, R, t_mask, r_mask)  # fmt: skip
 
 
 def _reflectance(slit, tir, nb, n_amb, n1, n2, cos_i, pol: str | None) -> np.ndarray:
@@ -578,7 +625,7 @@ def trace(
     record_paths: bool = False,
     brute_force: bool = False,
     check_media: bool = True,
-    method: str = "lines",
+    search: str = "lines",
 ) -> TraceResult:
     """Trace rays through a scene until each ends (see module docstring).
 
@@ -598,8 +645,8 @@ def trace(
         normal used, kind) in ``result.interactions``.
     record_paths : keep the polyline of every leaf (for figures; costs memory).
     brute_force : test every segment (reference for the accelerated search); the
-        same as ``method="brute"``.
-    method : nearest-hit search (:mod:`optics.intersect`), all with the same answer:
+        same as ``search="brute"``.
+    search : nearest-hit search (:mod:`optics.intersect`), all with the same answer:
         "lines" (line-space table, the default), "chunks" (bounding boxes of chunks
         of segments, the former default, kept as a reference) or "brute".
 
@@ -622,14 +669,14 @@ def trace(
     log: dict[str, list] | None = {k: [] for k in LOG_FIELDS} if record else None
     paths = [[rays.P[i].copy()] for i in range(n)] if record_paths else None
     counts = {"events": 0, "grazing": 0, "tests": 0, "passes": 0}
-    if method not in SEARCHES:
+    if search not in SEARCHES:
         raise OpticsInputError(
-            f"method must be one of {tuple(SEARCHES)}, got {method!r}"
+            f"search must be one of {tuple(SEARCHES)}, got {search!r}"
         )
-    search = intersect_brute if brute_force else SEARCHES[method]
+    nearest = intersect_brute if brute_force else SEARCHES[search]
     while len(rays.P):
         counts["passes"] += 1
-        hits = search(cs, rays.P, rays.D, rays.LAST, tmin)
+        hits = nearest(cs, rays.P, rays.D, rays.LAST, tmin)
         counts["tests"] += hits.tests
         nohit = hits.seg < 0
         if np.any(nohit):
