@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from optics.linespace import S_TOL as LINE_S_TOL
-from optics.linespace import line_cells
+from optics.linespace import LineTable, line_cells
 from optics.scene import CompiledScene
 
 NO_HIT = -1
@@ -257,20 +257,27 @@ def _away(cs: CompiledScene, p: np.ndarray, d: np.ndarray) -> np.ndarray:
 
 
 def intersect_lines(
-    cs: CompiledScene, p: np.ndarray, d: np.ndarray, exclude: np.ndarray, tmin: float
+    cs: CompiledScene,
+    p: np.ndarray,
+    d: np.ndarray,
+    exclude: np.ndarray,
+    tmin: float,
+    table: LineTable | None = None,
 ) -> Hits:
     """Nearest hit of each ray through the scene's line-space table (same answer
     as :func:`intersect_brute`): the candidate segments of every ray's line cell,
     tested as flat batches of (ray, segment) pairs (blocks of rays small enough to
     keep the pair arrays in cache); the nearest per ray, ties to the lowest segment
-    index (a cell lists its segments in ascending order)."""
+    index (a cell lists its segments in ascending order). ``table``: the scene's
+    table to use (default: :meth:`CompiledScene.line_table_for` these rays)."""
     n, M = len(p), cs.n_segments
     t_best = np.full(n, np.inf)
     j_best = np.full(n, NO_HIT, dtype=np.int64)
     s_best = np.zeros(n)
     tests = 0
     if M and n:
-        table = cs.line_table
+        if table is None:
+            table = cs.line_table_for(n)
         cell = line_cells(table, p, d)
         live = cell >= 0
         cq = np.where(live, cell, 0)
@@ -279,18 +286,19 @@ def intersect_lines(
         rays = np.flatnonzero(cnt)
         tests += int(cnt.sum())
         for a in range(0, len(rays), LINE_BLOCK):
-            _pairs_block(cs, table, p, d, exclude, tmin, rays[a : a + LINE_BLOCK],
+            _pairs_block(table, p, d, exclude, tmin, rays[a : a + LINE_BLOCK],
                          start, cnt, t_best, j_best, s_best)  # fmt: skip
     _circles(cs, p, d, exclude, tmin, t_best, j_best, s_best)
     tests += n * len(cs.circ_radius)
     return Hits(t_best, j_best, s_best, tests)
 
 
-# rays per batch of intersect_lines: ~8 pairs a ray keep a batch's arrays in cache
+# rays per batch of intersect_lines: ~6 pairs a ray keep a batch's arrays in cache
+# (measured faster than (rays, k) arrays of each ray's first k candidates)
 LINE_BLOCK = 4096
 
 
-def _pairs_block(cs, table, p, d, exclude, tmin, rays, start, cnt, t_best, j_best,
+def _pairs_block(table, p, d, exclude, tmin, rays, start, cnt, t_best, j_best,
                  s_best) -> None:  # fmt: skip
     """Test the candidate pairs of ``rays`` (each with cnt > 0 candidates from
     ``start`` in the table) and write each ray's nearest hit."""

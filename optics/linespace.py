@@ -63,6 +63,32 @@ class LineTable:
         return 2.0 * self.radius / self.n_rho
 
 
+def _median_length(length: np.ndarray, scale: float) -> float:
+    return float(max(np.median(length), 1e-12 * scale))
+
+
+def cell_scale_for(A: np.ndarray, E: np.ndarray, n_rays: int) -> float:
+    """The ``cell_scale`` (a power of 2 in [1, 64]) that balances building the table
+    against searching it for ``n_rays`` rays. Building costs ~ M n_phi (M segments,
+    n_phi = π R / ℓ direction bins at scale 1) divided by the scale; a ray's search
+    grows with it (more candidates a cell): the sum is least near
+    ``sqrt(0.64 M n_phi / n_rays)`` (the factor measured on this code: ~180 ns per
+    segment and bin to build, ~280 ns a ray per unit of scale to search)."""
+    A = np.asarray(A, dtype=float).reshape(-1, 2)
+    E = np.asarray(E, dtype=float).reshape(-1, 2)
+    if len(A) == 0:
+        return 1.0
+    B = A + E
+    span = np.maximum(A.max(axis=0), B.max(axis=0)) - np.minimum(
+        A.min(axis=0), B.min(axis=0)
+    )
+    scale = float(max(span.max(), 1e-300))
+    ell = _median_length(np.hypot(E[:, 0], E[:, 1]), scale)
+    n_phi = np.clip(np.pi * 0.5 * float(np.hypot(*span)) / ell, 8, 512)
+    s_opt = np.sqrt(0.64 * len(A) * n_phi / max(int(n_rays), 1))
+    return float(2.0 ** np.clip(np.round(np.log2(max(s_opt, 1e-12))), 0, 6))
+
+
 def build_line_table(
     A: np.ndarray, E: np.ndarray, cell_scale: float = 1.0
 ) -> LineTable:
@@ -87,7 +113,7 @@ def build_line_table(
     scale = float(max(hi_xy[0] - lo_xy[0], hi_xy[1] - lo_xy[1], 1e-300))
     pad = 1e-9 * scale + 2 * S_TOL * length  # rounding and the end tolerance
     radius = float(r.max() + 1e-6 * scale)
-    ell = float(max(np.median(length), 1e-12 * scale)) * float(cell_scale)
+    ell = _median_length(length, scale) * float(cell_scale)
     n_phi = int(np.clip(np.ceil(np.pi * radius / ell), 8, 512))
     n_rho = int(np.clip(np.ceil(2 * radius / ell), 8, 2048))
     delta = 2.0 * radius / n_rho

@@ -24,7 +24,7 @@ from optics.geometry import (
     smooth_boundary,
     validate_simple,
 )
-from optics.linespace import LineTable, build_line_table
+from optics.linespace import LineTable, build_line_table, cell_scale_for
 
 # segment kinds
 REFRACT = 0
@@ -152,10 +152,25 @@ class CompiledScene:
         return len(self.kind)
 
     @cached_property
+    def _line_tables(self) -> dict:
+        return {}
+
+    def line_table_for(self, n_rays: int) -> LineTable:
+        """The segments' line-space table (:mod:`optics.linespace`) sized for a trace
+        of ``n_rays`` rays (:func:`optics.linespace.cell_scale_for`), built on first
+        use and kept; a finer table already built serves too."""
+        want = cell_scale_for(self.A, self.E, n_rays)
+        tables = self._line_tables
+        have = [s for s in tables if s <= want]
+        if have:
+            return tables[min(have)]
+        tables[want] = build_line_table(self.A, self.E, want)
+        return tables[want]
+
+    @property
     def line_table(self) -> LineTable:
-        """The segments' line-space table (:mod:`optics.linespace`), built on first
-        use by the default intersection search."""
-        return build_line_table(self.A, self.E)
+        """The finest line-space table (cell scale 1)."""
+        return self.line_table_for(1 << 62)
 
 
 def _check_index(value: float, what: str) -> float:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -674,6 +675,8 @@ def trace(
             f"search must be one of {tuple(SEARCHES)}, got {search!r}"
         )
     nearest = intersect_brute if brute_force else SEARCHES[search]
+    if nearest is intersect_lines:  # one table for every pass, sized for this fan
+        nearest = partial(intersect_lines, table=cs.line_table_for(n))
     while len(rays.P):
         counts["passes"] += 1
         hits = nearest(cs, rays.P, rays.D, rays.LAST, tmin)
