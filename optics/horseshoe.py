@@ -240,7 +240,8 @@ def label_section(
         # the shoulder ends at its maximum, if that exceeds min_turn_deg
         verts = [(k + 1) % m if direction > 0 else k for k in inner]
         # (neither the axis vertex nor the leg-end corner that closes the walk)
-        verts = [vv for vv in verts[:-1] if not np.isclose(p[vv, 0], axis_x)]
+        on_axis = np.isclose(p[np.array(verts[:-1], dtype=np.int64), 0], axis_x)
+        verts = [vv for vv, on in zip(verts[:-1], on_axis, strict=True) if not on]
         last_convex = None
         if verts:
             cum = np.cumsum(turn[np.array(verts)])

@@ -71,9 +71,9 @@ def cell_scale_for(A: np.ndarray, E: np.ndarray, n_rays: int) -> float:
     """The ``cell_scale`` (a power of 2 in [1, 64]) that balances building the table
     against searching it for ``n_rays`` rays. Building costs ~ M n_phi (M segments,
     n_phi = π R / ℓ direction bins at scale 1) divided by the scale; a ray's search
-    grows with it (more candidates a cell): the sum is least near
-    ``sqrt(0.64 M n_phi / n_rays)`` (the factor measured on this code: ~180 ns per
-    segment and bin to build, ~280 ns a ray per unit of scale to search)."""
+    grows with it (about 6 s candidates a ray and pass at scale s): the sum is least
+    near ``sqrt(0.2 M n_phi / n_rays)`` (the factor measured on this code: ~190 ns
+    per segment and bin to build, ~50 ns a candidate, ~3 passes a ray)."""
     A = np.asarray(A, dtype=float).reshape(-1, 2)
     E = np.asarray(E, dtype=float).reshape(-1, 2)
     if len(A) == 0:
@@ -85,7 +85,7 @@ def cell_scale_for(A: np.ndarray, E: np.ndarray, n_rays: int) -> float:
     scale = float(max(span.max(), 1e-300))
     ell = _median_length(np.hypot(E[:, 0], E[:, 1]), scale)
     n_phi = np.clip(np.pi * 0.5 * float(np.hypot(*span)) / ell, 8, 512)
-    s_opt = np.sqrt(0.64 * len(A) * n_phi / max(int(n_rays), 1))
+    s_opt = np.sqrt(0.2 * len(A) * n_phi / max(int(n_rays), 1))
     return float(2.0 ** np.clip(np.round(np.log2(max(s_opt, 1e-12))), 0, 6))
 
 
