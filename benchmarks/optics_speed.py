@@ -5,7 +5,12 @@ raster error ``Σ|I - I_ref| / Σ|I_ref|`` against a converged reference (pair
 deposition with many more rays) versus the number of rays and the wall time of one
 raster (setup + trace + deposition), for pair deposition and for the hit histogram;
 plus rays per second, ray-boundary interactions per second, the smallest fan that
-reaches 1e-4 and the time of a 60-state raster history at that fan.
+reaches 1e-4 and the time of a 60-state raster history at that fan. Every timing is
+taken for both nearest-hit searches of the tracer in one run: ``chunks`` (bounding
+boxes of chunks of segments, the search before issue 29) and ``lines`` (the
+line-space table, the default since), with their rasters and leaves compared (they
+are the same to the last bit) and the machine's speed (``machine_speed_ms``) before
+and after.
 
     python benchmarks/optics_speed.py [--quick] [--out DIR]
 
@@ -24,7 +29,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _record import RESULTS, ROOT, Run, save_figure
+from _record import RESULTS, ROOT, Run, load_average, machine_speed_ms, save_figure
 
 from optics.geometry import circle_polygon
 from optics.render import render_history, render_raster
@@ -33,6 +38,9 @@ from optics.source import read_profile
 
 PROFILE = ROOT / "sulcus_lab" / "data" / "sample-a" / "laser_profile.csv"
 NAME = "optics_speed"
+SEARCHES = ("chunks", "lines")  # before, after
+LEAF_FIELDS = ("launch", "key", "weight", "outcome", "x_screen", "end_point",
+               "end_dir", "n_interactions")  # fmt: skip
 
 
 def scenes():
@@ -57,9 +65,17 @@ def scenes():
     }
 
 
-def throughput(n_rays=2**16, repeats=3):
-    """Raw tracing speed on one large fan (no refinement): rays and ray-boundary
-    interactions per second of wall and of CPU time."""
+def same(a, b) -> bool:
+    """Equal to the last bit (nan equal to nan)."""
+    a, b = np.asarray(a), np.asarray(b)
+    return bool(np.array_equal(a, b, equal_nan=a.dtype.kind == "f"))
+
+
+def throughput(n_rays=2**16, repeats=5):
+    """Raw tracing speed on one large fan of vertical rays (no refinement) for each
+    search, the searches alternating within each repeat so that a drift of the
+    shared machine's load affects both: medians of wall and CPU time, rays and
+    ray-boundary interactions per second, and whether the leaves are identical."""
     from optics.render import build_section, make_scene
     from optics.scene import compile_scene
     from optics.trace import trace
@@ -73,28 +89,50 @@ def throughput(n_rays=2**16, repeats=3):
         x = np.linspace(-2.4, 2.4, n_rays)
         o = np.column_stack([x, np.full(n_rays, cs.bounds[3] + 1.0)])
         d = np.tile([0.0, -1.0], (n_rays, 1))
-        walls, cpus = [], []
+        walls = {s: [] for s in SEARCHES}
+        cpus = {s: [] for s in SEARCHES}
+        res = {}
+        t_build = time.perf_counter()
+        table = cs.line_table_for(n_rays)  # built once per compiled scene: timed apart
+        t_build = time.perf_counter() - t_build
         for _ in range(repeats):
-            w0, c0 = time.perf_counter(), time.process_time()
-            r = trace(cs, o, d, check_media=False)
-            walls.append(time.perf_counter() - w0)
-            cpus.append(time.process_time() - c0)
-        w, c = statistics.median(walls), statistics.median(cpus)
-        out[name] = {
-            "n_rays": n_rays,
-            "segments": cs.n_segments,
-            "interactions": r.n_events,
-            "wall_s": w,
-            "cpu_s": c,
-            "rays_per_s_wall": n_rays / w,
-            "interactions_per_s_wall": r.n_events / w,
-            "interactions_per_s_cpu": r.n_events / c,
-            "segment_tests_per_s_wall": r.n_tests / w,
-        }
-        print(
-            f"throughput {name}: {n_rays / w:.3g} rays/s, "
-            f"{r.n_events / w:.3g} interactions/s wall ({r.n_events / c:.3g} cpu)"
+            for search in SEARCHES:
+                w0, c0 = time.perf_counter(), time.process_time()
+                res[search] = trace(cs, o, d, check_media=False, search=search)
+                walls[search].append(time.perf_counter() - w0)
+                cpus[search].append(time.process_time() - c0)
+        row = {"n_rays": n_rays, "segments": cs.n_segments,
+               "line_table_build_s": t_build,
+               "line_table_entries": len(table.segments),
+               "line_table_cells": [table.n_phi, table.n_rho]}  # fmt: skip
+        for search in SEARCHES:
+            r = res[search]
+            w, c = statistics.median(walls[search]), statistics.median(cpus[search])
+            row[search] = {
+                "interactions": r.n_events,
+                "wall_s": w,
+                "cpu_s": c,
+                "walls_s": walls[search],
+                "rays_per_s_wall": n_rays / w,
+                "interactions_per_s_wall": r.n_events / w,
+                "interactions_per_s_cpu": r.n_events / c,
+                "segment_tests_per_ray": r.n_tests / n_rays,
+            }
+            print(
+                f"throughput {name} {search}: {n_rays / w:.3g} rays/s, "
+                f"{r.n_events / w:.3g} interactions/s wall ({r.n_events / c:.3g} cpu)"
+            )
+        # the table is built once per compiled scene; with its build in the time:
+        row["lines"]["interactions_per_s_wall_with_build"] = res["lines"].n_events / (
+            row["lines"]["wall_s"] + t_build
         )
+        row["speedup_wall"] = row["chunks"]["wall_s"] / row["lines"]["wall_s"]
+        row["speedup_cpu"] = row["chunks"]["cpu_s"] / row["lines"]["cpu_s"]
+        row["identical_leaves"] = all(
+            same(getattr(res["lines"], f), getattr(res["chunks"], f))
+            for f in LEAF_FIELDS
+        )
+        out[name] = row
     return out
 
 
@@ -149,39 +187,35 @@ def timed(fn, repeats):
     return statistics.median(walls), out
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer resolutions")
-    ap.add_argument("--out", type=Path, default=RESULTS, help="records folder")
-    args = ap.parse_args(argv)
-    run = Run.start(__file__, argv)
-    ns = [2**k for k in range(8, 14 if args.quick else 16)]
-    n_ref = 2**16 if args.quick else 2**18
-    repeats = 3
-    record = {
-        "benchmark": NAME,
-        "quick": args.quick,
-        "n_ref": n_ref,
-        "scenes": {},
+def sweep(sc, ns, n_ref, repeats):
+    """Raster error against cost for one scene: every fan size, deposition method
+    and search (median wall time of ``repeats``), the error against a converged
+    reference, and the largest difference between the two searches' rasters."""
+    x, i = sc["profile"]
+    ref = {
+        s: render_raster(sc["geometry"], x, i, n_rays=n_ref, search=s, **sc["kw"])
+        for s in SEARCHES
     }
-    for name, sc in scenes().items():
-        x, i = sc["profile"]
-        ref = render_raster(sc["geometry"], x, i, n_rays=n_ref, **sc["kw"])
-        rows = []
-        for method in ("pairs", "histogram"):
-            for n in ns:
+    ref_i = ref["lines"].irradiance
+    rows = []
+    for method in ("pairs", "histogram"):
+        for n in ns:
+            out = {}
+            for search in SEARCHES:
                 wall, r = timed(
-                    lambda n=n, method=method, sc=sc, x=x, i=i: render_raster(
-                        sc["geometry"], x, i, n_rays=n, method=method, **sc["kw"]
+                    lambda n=n, method=method, search=search: render_raster(
+                        sc["geometry"], x, i, n_rays=n, method=method,
+                        search=search, **sc["kw"],
                     ),
                     repeats,
-                )
+                )  # fmt: skip
+                out[search] = r
                 err = float(
-                    np.sum(np.abs(r.irradiance - ref.irradiance))
-                    / np.sum(np.abs(ref.irradiance))
+                    np.sum(np.abs(r.irradiance - ref_i)) / np.sum(np.abs(ref_i))
                 )
                 rows.append(
                     {
+                        "search": search,
                         "method": method,
                         "n_rays": n,
                         "rel_l1_error": err,
@@ -194,29 +228,44 @@ def main(argv: list[str] | None = None) -> int:
                     }
                 )
                 print(
-                    f"{name:17s} {method:9s} N={n:6d} err={err:.3e} "
+                    f"{method:9s} {search:6s} N={n:6d} err={err:.3e} "
                     f"wall={wall * 1e3:7.1f} ms  "
                     f"{rows[-1]['interactions_per_s_trace']:.3g} interactions/s"
                 )
-        pairs = [r for r in rows if r["method"] == "pairs"]
-        e = np.array([r["rel_l1_error"] for r in pairs])
-        nn = np.array([r["n_rays"] for r in pairs])
-        rate = float(-np.polyfit(np.log(nn), np.log(e), 1)[0])
-        hist = [r for r in rows if r["method"] == "histogram"]
-        rate_h = float(
-            -np.polyfit(np.log(nn), np.log([r["rel_l1_error"] for r in hist]), 1)[0]
-        )
-        ok = [r for r in pairs if r["rel_l1_error"] < 1e-4]
-        record["scenes"][name] = {
-            "rows": rows,
-            "pair_rate": rate,
-            "histogram_rate": rate_h,
-            "first_below_1e-4": ok[0] if ok else None,
-            "reference_timings": ref.timings,
-        }
-    # 60-state history of a synthetic loading cycle (bending tightens, a fold opens
-    # and deepens, then the cycle runs back): the smallest fan whose rows reach 1e-4
-    # on every 10th state against a 2^18-ray reference, then all 60 states timed
+            diff = float(
+                np.max(np.abs(out["lines"].irradiance - out["chunks"].irradiance))
+            )
+            for row in rows[-2:]:
+                row["max_abs_diff_between_searches"] = diff
+    fit = {}
+    for method in ("pairs", "histogram"):
+        sel = [r for r in rows if r["method"] == method and r["search"] == "lines"]
+        e = np.array([r["rel_l1_error"] for r in sel])
+        nn = np.array([r["n_rays"] for r in sel])
+        fit[method] = float(-np.polyfit(np.log(nn), np.log(e), 1)[0])
+    lines_pairs = [r for r in rows if r["method"] == "pairs" and r["search"] == "lines"]
+    ok = [r for r in lines_pairs if r["rel_l1_error"] < 1e-4]
+    before = {r["n_rays"]: r for r in rows
+              if r["method"] == "pairs" and r["search"] == "chunks"}  # fmt: skip
+    return {
+        "rows": rows,
+        "pair_rate": fit["pairs"],
+        "histogram_rate": fit["histogram"],
+        "first_below_1e-4": ok[0] if ok else None,
+        "first_below_1e-4_chunks": before[ok[0]["n_rays"]] if ok else None,
+        "reference_timings": {s: ref[s].timings for s in SEARCHES},
+        "references_identical": same(ref["lines"].irradiance, ref["chunks"].irradiance),
+        "max_abs_diff_between_searches": max(
+            r["max_abs_diff_between_searches"] for r in rows
+        ),
+    }
+
+
+def history(n_ref, out):
+    """The 60-state history of a synthetic loading cycle (bending tightens, a fold
+    opens and deepens, then the cycle runs back): the smallest fan whose rows reach
+    1e-4 on every 10th state against an ``n_ref``-ray reference, then all 60 states
+    timed with each search (and their rasters compared)."""
     states = loading_cycle(60)
     sc = scenes()["horseshoe_sulcus"]
     x, i = sc["profile"]
@@ -242,28 +291,57 @@ def main(argv: list[str] | None = None) -> int:
             n_hist = n
             break
     n_hist = n_hist or trials[-1]["n_rays"]
-    wall, hist = timed(
-        lambda: render_history(states, x, i, n_rays=n_hist, **sc["kw"]), 1
-    )
-    record["history"] = {
-        "n_states": len(states),
-        "n_rays": n_hist,
-        "wall_s": wall,
-        "shape": list(np.asarray(hist).shape),
-        "checked_states": pick,
-        "fan_trials": trials,
+    rec = {"n_states": len(states), "n_rays": n_hist, "checked_states": pick,
+           "fan_trials": trials}  # fmt: skip
+    hists = {}
+    for search in SEARCHES:
+        wall, hists[search] = timed(
+            lambda search=search: render_history(
+                states, x, i, n_rays=n_hist, search=search, **sc["kw"]
+            ),
+            1,
+        )
+        rec[search] = {"wall_s": wall, "load_average_after": load_average()}
+        print(f"history {search}: {len(states)} states x {n_hist} rays in {wall:.2f} s")
+    hist = hists["lines"]
+    rec["wall_s"] = rec["lines"]["wall_s"]
+    rec["speedup"] = rec["chunks"]["wall_s"] / rec["lines"]["wall_s"]
+    rec["shape"] = list(np.asarray(hist).shape)
+    rec["identical_rasters"] = same(np.asarray(hist), np.asarray(hists["chunks"]))
+    figures(states, sc, hist, out)
+    return rec
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer resolutions")
+    ap.add_argument("--out", type=Path, default=RESULTS, help="records folder")
+    args = ap.parse_args(argv)
+    run = Run.start(__file__, argv)
+    speed_before = machine_speed_ms()
+    ns = [2**k for k in range(8, 14 if args.quick else 16)]
+    n_ref = 2**16 if args.quick else 2**18
+    record = {
+        "benchmark": NAME,
+        "quick": args.quick,
+        "n_ref": n_ref,
+        "searches": {"before": "chunks", "after": "lines"},
     }
-    print(f"history: {len(states)} states x {n_hist} rays in {wall:.2f} s")
-    figures(states, sc, hist, args.out)
     record["throughput"] = throughput()
+    record["scenes"] = {}
+    for name, sc in scenes().items():
+        print(name)
+        record["scenes"][name] = sweep(sc, ns, n_ref, repeats=3)
+    record["history"] = history(n_ref, args.out)
+    record["machine_speed_ms"] = [speed_before, machine_speed_ms()]
     run.write_json(args.out / f"{NAME}.json", record, indent=2)
     plot(record, run.load_start[0], args.out / f"{NAME}.png")
     return 0
 
 
 def plot(record, load, path):
-    """Raster error against wall time and rays (``load``: the 1-minute load average
-    at the start, for the title)."""
+    """Raster error against wall time and rays for both searches (``load``: the
+    1-minute load average at the start, for the title)."""
 
     import matplotlib
 
@@ -271,29 +349,42 @@ def plot(record, load, path):
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
-    style = {"pairs": "o-", "histogram": "s--"}
+    style = {"pairs": "o", "histogram": "s"}
+    line = {"lines": "-", "chunks": ":"}
     colour = {"cylinder": "tab:blue", "horseshoe_sulcus": "tab:green"}
     for name, sc in record["scenes"].items():
         for method in ("pairs", "histogram"):
-            rows = [r for r in sc["rows"] if r["method"] == method]
-            w = [r["wall_s"] for r in rows]
-            e = [r["rel_l1_error"] for r in rows]
-            nn = [r["n_rays"] for r in rows]
-            rate = sc["pair_rate"] if method == "pairs" else sc["histogram_rate"]
-            lab = f"{name}, {method} (N^-{rate:.2f})"
-            axes[0].loglog(w, e, style[method], color=colour[name], label=lab)
-            axes[1].loglog(nn, e, style[method], color=colour[name], label=lab)
+            for search in SEARCHES:
+                rows = [r for r in sc["rows"]
+                        if r["method"] == method and r["search"] == search]  # fmt: skip
+                w = [r["wall_s"] for r in rows]
+                e = [r["rel_l1_error"] for r in rows]
+                nn = [r["n_rays"] for r in rows]
+                rate = sc["pair_rate"] if method == "pairs" else sc["histogram_rate"]
+                lab = f"{name}, {method} (N^-{rate:.2f}), {search}"
+                fmt = style[method] + line[search]
+                alpha = 1.0 if search == "lines" else 0.5
+                axes[0].loglog(w, e, fmt, color=colour[name], label=lab, alpha=alpha,
+                               mfc="none" if search == "chunks" else None)  # fmt: skip
+                if search == "lines":
+                    axes[1].loglog(nn, e, fmt, color=colour[name],
+                                   label=f"{name}, {method}")  # fmt: skip
     for ax in axes:
         ax.axhline(1e-4, color="0.5", lw=0.8, ls=":")
         ax.set_ylabel("relative L1 raster error")
         ax.grid(True, which="both", lw=0.3)
     axes[0].axvline(0.2, color="0.5", lw=0.8, ls=":")
     axes[0].set_xlabel("wall time per raster (s, median of 3)")
-    axes[1].set_xlabel("rays launched")
-    axes[0].legend(fontsize=7)
+    axes[1].set_xlabel("rays launched (both searches: the same rasters)")
+    axes[0].legend(fontsize=6)
+    axes[1].legend(fontsize=7)
+    tp = record["throughput"]["horseshoe_sulcus"]
     fig.suptitle(
-        f"optics: raster error vs cost ({os.cpu_count()} cores, load {load:.1f})",
-        fontsize=10,
+        f"optics: raster error vs cost, search 'lines' (solid) against 'chunks' "
+        f"(dotted); horseshoe {tp['lines']['interactions_per_s_wall']:.2g} vs "
+        f"{tp['chunks']['interactions_per_s_wall']:.2g} interactions/s wall "
+        f"({os.cpu_count()} cores, load {load:.1f})",
+        fontsize=9,
     )
     fig.tight_layout()
     save_figure(fig, path, dpi=120)

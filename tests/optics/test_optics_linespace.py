@@ -180,3 +180,24 @@ def test_chunk_search_is_kept_as_a_reference():
     d = np.array([[0.0, -1.0], [0.0, -1.0]])
     h = intersect(cs, p, d, np.full(2, -1), 1e-9)
     np.testing.assert_allclose(h.t, [2.0, 2.5], rtol=1e-15)
+
+
+@pytest.mark.parametrize("cell_scale", [1.0, 4.0, 64.0])
+def test_every_table_resolution_gives_the_brute_force_hits(cell_scale):
+    # coarse tables (small fans) and fine ones (large fans) list different
+    # candidates; the nearest hit must not depend on it
+    rng = np.random.default_rng(int(cell_scale))
+    cs = compile_scene(Scene(bodies=[PolygonBody(star_polygon(rng, 400), 1.5)]))
+    table = build_line_table(cs.A, cs.E, cell_scale)
+    n = 2000
+    p = rng.uniform(-25, 25, (n, 2))
+    a = rng.uniform(0, 2 * np.pi, n)
+    d = np.column_stack([np.cos(a), np.sin(a)])
+    k = rng.integers(0, cs.n_segments, 500)
+    p[:500] = cs.A[k] - rng.uniform(0.1, 5.0, (500, 1)) * d[:500]  # at vertices
+    ex = np.full(n, -1)
+    h = intersect_lines(cs, p, d, ex, 1e-9, table=table)
+    h_ref = intersect_brute(cs, p, d, ex, 1e-9)
+    np.testing.assert_array_equal(h.seg, h_ref.seg)
+    np.testing.assert_array_equal(h.t, h_ref.t)
+    assert (h_ref.seg >= 0).sum() > 500
