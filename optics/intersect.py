@@ -279,6 +279,7 @@ def intersect_lines(
         if table is None:
             table = cs.line_table_for(n)
         cell = line_cells(table, p, d)
+        cell[_away(cs, p, d)] = -1
         live = cell >= 0
         cq = np.where(live, cell, 0)
         start = table.offsets[cq]

@@ -14,11 +14,7 @@ interval stays within
                                                   r = max(|a - c|, |b - c|),
 
 widened by the search's end tolerance and a rounding pad. Every cell of offset width
-δ that this interval touches lists the segment. Likewise the segment's extent along
-the line, τ = u(φ)·(x - c) with u = (cos φ, sin φ), stays within
-[min(τ_a, τ_b) - h r, max(τ_a, τ_b) + h r]; a cell keeps the range of τ over its
-segments, and a ray already past all of them (τ of its start beyond the range in its
-direction of travel) meets nothing. A ray then needs one look-up
+δ that this interval touches lists the segment. A ray then needs one look-up
 (its line's cell) and the exact test of that cell's few segments
 (:mod:`optics.intersect`): the answer is the brute-force one, at a cost per ray that
 does not grow with the number of segments. Lengths in the scene's unit.
@@ -53,9 +49,6 @@ class LineTable:
     ex: np.ndarray = field(default_factory=lambda: np.zeros(0))
     ey: np.ndarray = field(default_factory=lambda: np.zeros(0))
     par: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    # per cell: range of τ over its segments (-inf / inf when empty)
-    tau_min: np.ndarray = field(default_factory=lambda: np.full(1, np.inf))
-    tau_max: np.ndarray = field(default_factory=lambda: np.full(1, -np.inf))
 
     @property
     def delta(self) -> float:
@@ -73,7 +66,8 @@ def cell_scale_for(A: np.ndarray, E: np.ndarray, n_rays: int) -> float:
     n_phi = π R / ℓ direction bins at scale 1) divided by the scale; a ray's search
     grows with it (about 6 s candidates a ray and pass at scale s): the sum is least
     near ``sqrt(0.2 M n_phi / n_rays)`` (the factor measured on this code: ~190 ns
-    per segment and bin to build, ~50 ns a candidate, ~3 passes a ray)."""
+    per segment and bin to build, ~50 ns a candidate, ~3 passes a ray), and no finer
+    than ~4e6 (segment, bin) pairs."""
     A = np.asarray(A, dtype=float).reshape(-1, 2)
     E = np.asarray(E, dtype=float).reshape(-1, 2)
     if len(A) == 0:
@@ -86,6 +80,8 @@ def cell_scale_for(A: np.ndarray, E: np.ndarray, n_rays: int) -> float:
     ell = _median_length(np.hypot(E[:, 0], E[:, 1]), scale)
     n_phi = np.clip(np.pi * 0.5 * float(np.hypot(*span)) / ell, 8, 512)
     s_opt = np.sqrt(0.2 * len(A) * n_phi / max(int(n_rays), 1))
+    # and at most ~4e6 (segment, bin) pairs to build (memory), even for huge fans
+    s_opt = max(s_opt, len(A) * n_phi / 4e6)
     return float(2.0 ** np.clip(np.round(np.log2(max(s_opt, 1e-12))), 0, 6))
 
 
@@ -143,28 +139,16 @@ def build_line_table(
     counts = np.bincount(cell, minlength=n_cells)
     offsets = np.zeros(n_cells + 1, dtype=np.int64)
     np.cumsum(counts, out=offsets[1:])
-    ux, uy = ny, -nx
-    ta = ux * a[:, 0] + uy * a[:, 1]
-    tb = ux * b[:, 0] + uy * b[:, 1]
-    wid_t = wid + S_TOL * length
-    t_lo = np.repeat((np.minimum(ta, tb) - wid_t).ravel(), cnt)[order]
-    t_hi = np.repeat((np.maximum(ta, tb) + wid_t).ravel(), cnt)[order]
-    full = np.flatnonzero(counts)
-    tau_min = np.full(n_cells, np.inf)
-    tau_max = np.full(n_cells, -np.inf)
-    tau_min[full] = np.minimum.reduceat(t_lo, offsets[full])
-    tau_max[full] = np.maximum.reduceat(t_hi, offsets[full])
     return LineTable(
         (float(c[0]), float(c[1])), radius, n_phi, n_rho, offsets, seg[order],
         *(np.ascontiguousarray(v) for v in (A[:, 0], A[:, 1], E[:, 0], E[:, 1])),
-        1e-12 * (np.abs(E[:, 0]) + np.abs(E[:, 1])), tau_min, tau_max,
+        1e-12 * (np.abs(E[:, 0]) + np.abs(E[:, 1])),
     )  # fmt: skip
 
 
 def line_cells(table: LineTable, p: np.ndarray, d: np.ndarray) -> np.ndarray:
     """Cell of the line through each ray (start ``p``, unit direction ``d``, (n, 2)),
-    -1 where the line passes outside every segment's reach or the ray has passed
-    all of its cell's segments."""
+    -1 where the line passes outside every segment's reach."""
     flip = d[:, 1] < 0
     fx = np.where(flip, -d[:, 0], d[:, 0])
     fy = np.abs(d[:, 1])
@@ -175,7 +159,5 @@ def line_cells(table: LineTable, p: np.ndarray, d: np.ndarray) -> np.ndarray:
     i = np.floor((rho + table.radius) * (1.0 / table.delta))
     inside = (i >= 0) & (i < table.n_rho)
     cell = k * table.n_rho + np.where(inside, i, 0).astype(np.int64)
-    tau = fx * (p[:, 0] - table.center[0]) + fy * (p[:, 1] - table.center[1])
-    past = np.where(flip, tau < table.tau_min[cell], tau > table.tau_max[cell])
-    cell[~inside | past] = -1
+    cell[~inside] = -1
     return cell
