@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from optics.linespace import S_TOL as LINE_S_TOL
-from optics.linespace import LineTable, line_cells
+from optics.linespace import LineTable, line_ranges
 from optics.scene import CompiledScene
 
 NO_HIT = -1
@@ -268,7 +268,7 @@ def intersect_lines(
     as :func:`intersect_brute`): the candidate segments of every ray's line cell,
     tested as flat batches of (ray, segment) pairs (blocks of rays small enough to
     keep the pair arrays in cache); the nearest per ray, ties to the lowest segment
-    index (a cell lists its segments in ascending order). ``table``: the scene's
+    index. ``table``: the scene's
     table to use (default: :meth:`CompiledScene.line_table_for` these rays)."""
     n, M = len(p), cs.n_segments
     t_best = np.full(n, np.inf)
@@ -278,12 +278,8 @@ def intersect_lines(
     if M and n:
         if table is None:
             table = cs.line_table_for(n)
-        cell = line_cells(table, p, d)
-        cell[_away(cs, p, d)] = -1
-        live = cell >= 0
-        cq = np.where(live, cell, 0)
-        start = table.offsets[cq]
-        cnt = np.where(live, table.offsets[cq + 1] - start, 0)
+        start, cnt = line_ranges(table, p, d)
+        cnt[_away(cs, p, d)] = 0
         rays = np.flatnonzero(cnt)
         tests += int(cnt.sum())
         for a in range(0, len(rays), LINE_BLOCK):
@@ -326,8 +322,17 @@ def _pairs_block(table, p, d, exclude, tmin, rays, start, cnt, t_best, j_best,
     t_r = np.minimum.reduceat(t, first)
     win = np.flatnonzero(ok & (t == np.repeat(t_r, c_r)))
     if len(win):
+        # a ray's candidates are ascending within each τ bin only: of equally near
+        # hits (a vertex) keep the lowest segment index, as brute force does
         rw = rr[win]
         head = np.r_[True, rw[1:] != rw[:-1]]
+        if not np.all(head):
+            g = np.flatnonzero(head)
+            jw = j[win]
+            j_min = np.minimum.reduceat(jw, g)
+            win = win[jw == np.repeat(j_min, np.diff(np.r_[g, len(win)]))]
+            rw = rr[win]
+            head = np.ones(len(win), dtype=bool)
         pick = win[head]
         ray_f = rays[rw[head]]
         t_best[ray_f] = t[pick]

@@ -14,7 +14,13 @@ interval stays within
                                                   r = max(|a - c|, |b - c|),
 
 widened by the search's end tolerance and a rounding pad. Every cell of offset width
-δ that this interval touches lists the segment. A ray then needs one look-up
+δ that this interval touches lists the segment. Within a cell the segments are kept
+in bins of their reach along the line, τ = u(φ)·(x - c) with u = (cos φ, sin φ):
+by the same bound a segment's points have τ ≤ τ_hi = max(τ_a, τ_b) + h r (and
+τ_hi - τ_lo ≤ L for every segment and bin), so a ray from p travelling along +u
+meets only segments with τ_hi ≥ τ(p) (a suffix of the cell's bins), one travelling
+along -u only those with τ_hi ≤ τ(p) + L (a prefix): the entries behind a ray, such
+as the boundary it has just left, are mostly skipped. A ray then needs one look-up
 (its line's cell) and the exact test of that cell's few segments
 (:mod:`optics.intersect`): the answer is the brute-force one, at a cost per ray that
 does not grow with the number of segments. Lengths in the scene's unit.
@@ -33,15 +39,19 @@ S_TOL = 1e-9
 @dataclass(frozen=True)
 class LineTable:
     """Cells ``k * n_rho + i`` (direction bin k of ``n_phi`` over [0, π], offset bin
-    i of ``n_rho`` over [-radius, radius] about ``center``); the segments of cell q are
-    ``segments[offsets[q]:offsets[q + 1]]`` (ascending)."""
+    i of ``n_rho`` over [-radius, radius] about ``center``), each in ``n_tau`` bins
+    b of τ_hi over [-radius, radius]: the segments of cell q with τ_hi in bin b are
+    ``segments[offsets[q * n_tau + b]:offsets[q * n_tau + b + 1]]`` (ascending);
+    ``reach`` bounds τ_hi - τ_lo."""
 
     center: tuple[float, float]
     radius: float
     n_phi: int
     n_rho: int
-    offsets: np.ndarray  # (n_phi * n_rho + 1,) int64
+    offsets: np.ndarray  # (n_phi * n_rho * n_tau + 1,) int64
     segments: np.ndarray  # (entries,) int64
+    n_tau: int = 1
+    reach: float = np.inf
     # per segment, contiguous: start, vector and the search's parallel threshold
     # 1e-12 (|E_x| + |E_y|)
     ax: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -132,15 +142,25 @@ def build_line_table(
     base = (np.arange(n_phi)[:, None] * n_rho + ilo).ravel()
     cell = np.repeat(base - first, cnt) + np.arange(total)
     seg = np.repeat(np.tile(np.arange(M), n_phi), cnt)
-    # entries come ordered by (bin, segment): a stable sort by cell keeps each
-    # cell's segments ascending
-    order = np.argsort(cell, kind="stable")
+    # reach along the line: τ_hi per (bin, segment), binned; L bounds τ_hi - τ_lo
     n_cells = n_phi * n_rho
-    counts = np.bincount(cell, minlength=n_cells)
-    offsets = np.zeros(n_cells + 1, dtype=np.int64)
+    n_tau = int(np.clip(2_000_000 // n_cells, 1, 16))
+    ta = ny * a[:, 0] - nx * a[:, 1]  # u = (cos φ, sin φ) = (n_y, -n_x)
+    tb = ny * b[:, 0] - nx * b[:, 1]
+    wid_t = wid + S_TOL * length
+    t_hi = np.maximum(ta, tb) + wid_t
+    reach = float(np.max(np.abs(ta - tb) + 2 * wid_t) + 2e-9 * scale)
+    b_hi = np.clip(np.floor((t_hi + radius) * (n_tau / (2 * radius))), 0, n_tau - 1)
+    key = cell * n_tau + np.repeat(b_hi.astype(np.int64).ravel(), cnt)
+    # entries come ordered by (bin, segment): a stable sort by cell and τ bin
+    # keeps the segments of each ascending
+    order = np.argsort(key, kind="stable")
+    counts = np.bincount(key, minlength=n_cells * n_tau)
+    offsets = np.zeros(n_cells * n_tau + 1, dtype=np.int64)
     np.cumsum(counts, out=offsets[1:])
     return LineTable(
         (float(c[0]), float(c[1])), radius, n_phi, n_rho, offsets, seg[order],
+        n_tau, reach,
         *(np.ascontiguousarray(v) for v in (A[:, 0], A[:, 1], E[:, 0], E[:, 1])),
         1e-12 * (np.abs(E[:, 0]) + np.abs(E[:, 1])),
     )  # fmt: skip
@@ -161,3 +181,25 @@ def line_cells(table: LineTable, p: np.ndarray, d: np.ndarray) -> np.ndarray:
     cell = k * table.n_rho + np.where(inside, i, 0).astype(np.int64)
     cell[~inside] = -1
     return cell
+
+
+def line_ranges(
+    table: LineTable, p: np.ndarray, d: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(start, count) in ``table.segments`` of the candidates of each ray: its line's
+    cell, less the τ bins behind it (count 0 where the line meets nothing)."""
+    cell = line_cells(table, p, d)
+    live = cell >= 0
+    T = table.n_tau
+    base = np.where(live, cell, 0) * T
+    flip = d[:, 1] < 0
+    fx = np.where(flip, -d[:, 0], d[:, 0])
+    fy = np.abs(d[:, 1])
+    tau = fx * (p[:, 0] - table.center[0]) + fy * (p[:, 1] - table.center[1])
+    inv = T / (2 * table.radius)
+    b_fwd = np.clip(np.floor((tau + table.radius) * inv), 0, T - 1).astype(np.int64)
+    b_bwd = np.clip(np.floor((tau + table.reach + table.radius) * inv), 0, T - 1)
+    off = table.offsets
+    lo = np.where(flip, off[base], off[base + b_fwd])
+    hi = np.where(flip, off[base + b_bwd.astype(np.int64) + 1], off[base + T])
+    return lo, np.where(live, hi - lo, 0)

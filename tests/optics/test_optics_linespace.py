@@ -201,3 +201,23 @@ def test_every_table_resolution_gives_the_brute_force_hits(cell_scale):
     np.testing.assert_array_equal(h.seg, h_ref.seg)
     np.testing.assert_array_equal(h.t, h_ref.t)
     assert (h_ref.seg >= 0).sum() > 500
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_exact_ties_at_vertices_go_to_the_lowest_index_like_brute_force(seed):
+    # integer vertices and axis-parallel rays through them: both segments at a
+    # vertex give exactly the same t; candidates of a ray are ordered by their reach
+    # along its line first, so the tie must be resolved by index explicitly
+    rng = np.random.default_rng(seed)
+    poly = np.round(star_polygon(rng, 60) * 3)
+    keep = np.r_[True, np.any(np.diff(poly, axis=0) != 0, axis=1)]
+    poly = poly[keep]
+    if len(poly) < 3 or np.all(poly[0] == poly[-1]):
+        return
+    cs = compile_scene(Scene(bodies=[PolygonBody(poly, 1.5)]), validate=False)
+    dirs = np.array([[0.0, -1.0], [0.0, 1.0], [1.0, 0.0], [-1.0, 0.0]])
+    p = np.repeat(poly, 4, axis=0) - 200.0 * np.tile(dirs, (len(poly), 1))
+    d = np.tile(dirs, (len(poly), 1))
+    h, h_ref = assert_same_hits(cs, p, d, np.full(len(p), -1))
+    assert np.all(h_ref.seg >= 0)
