@@ -10,7 +10,6 @@ increase is an error naming its line.
 
 from __future__ import annotations
 
-import gzip
 import io
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -20,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.errors import ExperimentError
+from analysis.forcelog_formats import open_text, read_export
 
 COLUMNS = ("time_s", "force_N", "gap_mm")
 _CHUNK_ROWS = 1 << 17
@@ -62,16 +62,9 @@ class ForceLog:
         return float(self.time_s[-1] - self.time_s[0])
 
 
-def _open_text(path: Path):
-    raw = open(path, "rb")  # noqa: SIM115 - closed by the caller
-    if path.suffix == ".gz":
-        return raw, gzip.GzipFile(fileobj=raw, mode="rb")
-    return raw, raw
-
-
 def _blank_lines(path: Path, candidates: np.ndarray) -> np.ndarray:
     """Which candidate line numbers are truly blank (not ",,")."""
-    raw, src = _open_text(path)
+    raw, src = open_text(path)
     want = set(int(c) for c in candidates)
     blank = set()
     with raw:
@@ -107,13 +100,11 @@ def read_force_log(
     path = Path(path)
     if not path.is_file():
         raise ExperimentError(f"{path}: no such force log")
-    from analysis.forcelog_formats import read_export
-
     export = read_export(path)  # Instron-/Zwick-style header block and units row
     if export is not None:
         return _checked_log(path, *export)
     total = path.stat().st_size
-    raw, src = _open_text(path)
+    raw, src = open_text(path)
     chunks = []
     try:
         with raw:

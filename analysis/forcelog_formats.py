@@ -26,9 +26,11 @@ with the file's own line numbers.
 from __future__ import annotations
 
 import csv
+import gzip
 import io
 import re
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 import pandas as pd
@@ -68,6 +70,16 @@ _DELIMITERS = (",", ";", "\t")
 _SCAN_LINES = 200
 
 
+def open_text(path: Path) -> tuple[BinaryIO, BinaryIO]:
+    """``(file, stream)``: the file opened for binary reading and the stream of its
+    text (the same file, or a gzip stream over it for ``.gz``); the caller closes
+    ``file``."""
+    raw = open(path, "rb")  # noqa: SIM115 - closed by the caller
+    if path.suffix == ".gz":
+        return raw, gzip.GzipFile(fileobj=raw, mode="rb")
+    return raw, raw
+
+
 def _norm(cell: str) -> str:
     return " ".join(cell.strip().strip('"').lower().split())
 
@@ -79,9 +91,7 @@ def _unit(cell: str) -> str:
 
 def _head_lines(path: Path) -> tuple[list[str], str]:
     """The first lines of the (possibly gzipped) file and its text encoding."""
-    from analysis.forcelog import _open_text
-
-    raw, src = _open_text(path)
+    raw, src = open_text(path)
     with raw:
         data = src.read(1 << 16)
     for enc in ("utf-8", "cp1252"):
@@ -202,9 +212,7 @@ def read_export(
         else:
             notes.append(f"{path.name}: column {cells[c].strip()!r} read as {key}")
     data_start = units_row + 2  # 1-based file line of the first data row
-    from analysis.forcelog import _open_text
-
-    raw, src = _open_text(path)
+    raw, src = open_text(path)
     try:
         with raw:
             df = pd.read_csv(

@@ -8,8 +8,8 @@ linear intensity ``recorded / 65535`` is then a constant factor 4095 / 65535 of 
 full-scale one, which no analysis of the pipeline depends on). Colour pages (RGB, or
 RGBA with the alpha dropped) are returned as B, G, R planes, the order of
 :mod:`analysis.video`. Frame k of a stack is its k-th page; frame k of a folder is its
-k-th file in the order of the number in the names (:func:`analysis.video.numbered_pngs`
-with the TIFF suffixes).
+k-th file in the order of the number in the names
+(:func:`analysis.frame_names.numbered_pngs` with the TIFF suffixes).
 
 TIFF carries no standard sub-second time stamp (``DateTime`` has a resolution of one
 second), so frame times come from the frames file or ``fps`` + ``start_time_s``.
@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from analysis.errors import ExperimentError
+from analysis.frame_names import numbered_pngs
 
 TIFF_SUFFIXES = (".tif", ".tiff")
 
@@ -85,8 +86,6 @@ def is_tiff_folder(folder: str | Path) -> bool:
 
 def iter_tiff_folder(folder: str | Path) -> Iterator[np.ndarray]:
     """The frames of a folder of numbered single-page TIFF files, in number order."""
-    from analysis.video import numbered_pngs
-
     for file in numbered_pngs(folder, suffixes=TIFF_SUFFIXES):
         pages = _pages(file)
         yield next(pages)

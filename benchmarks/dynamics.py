@@ -210,7 +210,7 @@ def speed(args) -> dict:
 
 
 def sample_a(args) -> dict:
-    from sulcus_lab.pipeline.dynamics import compare_dynamics
+    from sulcus_lab.compare.dynamics import compare_dynamics
 
     if args.traj is None or args.folder is None:
         raise SystemExit("--part sample-a needs --traj and --folder")

@@ -182,7 +182,7 @@ def fits(path: Path, exp_dir: Path, length_mm: float) -> dict:
     Hermite model of the diagram's stable smooth branch."""
     from sulcus_lab.compare.diagram import model_from_h5, slopes_from_h5
     from sulcus_lab.compare.forcefit import fit_force
-    from sulcus_lab.compare.measured import measured_force
+    from sulcus_lab.measured.force import measured_force
 
     g, f, _, _ = model_from_h5(path, length_mm)
     slopes = slopes_from_h5(path, length_mm)

@@ -14,7 +14,7 @@ benchmark records the error of every recovered quantity against ``truth.json``:
 - the high-speed nucleation frame (frames);
 - the bead scar width at the centre, ``w_measured / w_true - 1``;
 - the force fit ``force_N = scale * f(gap) + offset_N`` of the processed compression
-  branch (``sulcus_lab.compare.measured_force_from_results``) against the truth's model
+  branch (``sulcus_lab.measured.force.measured_force``) against the truth's model
   curve: ``(scale - scale_true) / scale_err`` and the same for the offset;
 - the processing wall time (s).
 
@@ -56,16 +56,12 @@ from _record import RESULTS, Run, save_figure
 
 from analysis.errors import ExperimentError
 from sulcus_lab.compare.forcefit import fit_force
-from sulcus_lab.compare.measured import measured_force_from_results
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.io.hdf5 import read_h5
-from sulcus_lab.pipeline import stages_video
-from sulcus_lab.pipeline.process import (
-    BUILTIN_STAGES,
-    Stage,
-    StageOutput,
-    process_folder,
-)
+from sulcus_lab.measured.force import measured_force
+from sulcus_lab.pipeline.process import process_folder
+from sulcus_lab.pipeline.stage import Stage, StageOutput
+from sulcus_lab.pipeline.stages import STAGES
 from sulcus_lab.synth.twin import make_twin
 
 NAME = "twin_recovery"
@@ -102,7 +98,7 @@ TOLERANCES: dict[str, float] = {
 
 def _compression(results: dict) -> dict:
     """The processed compression branch (loading dwells before each cycle's event)."""
-    gap, force, std = measured_force_from_results(results).compression_branch()
+    gap, force, std = measured_force(results=results).compression_branch()
     return {"gap_mm": gap, "force_N": force, "std_N": std}
 
 
@@ -325,7 +321,7 @@ def score(folder: Path, truth: dict, record: dict, t1: float) -> dict:
     ``record`` (and, for the caustic, the cycles whose vanishing is not after the
     formation)."""
     # same names replace the stages: process runs exactly its own stages, guarded
-    stages = [guarded(s) for s in (*BUILTIN_STAGES, *stages_video.STAGES)]
+    stages = [guarded(s) for s in STAGES]
     try:
         res = process_folder(
             folder, progress=False, say=lambda m: None, extra_stages=stages

@@ -26,7 +26,7 @@ import importlib.util
 import sys
 from collections.abc import Callable, Sequence
 
-from sulcus_lab import __version__
+from sulcus_lab.version import __version__
 
 # (subcommand, module in sulcus_lab.cli.commands, one-line help)
 COMMANDS: tuple[tuple[str, str, str], ...] = (

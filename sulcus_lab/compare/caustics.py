@@ -594,6 +594,59 @@ class Fig4Data:
     fold_gap_mm: float | None = None
     sulcus_end_gap_mm: float | None = None
     title: str = ""
+    #: what the per-step NCC means (:data:`NCC_MEANING`), stated in the figure
+    ncc_meaning: str = NCC_MEANING
+
+    def phases(self) -> np.ndarray:
+        """Each step "before", "during" or "after" the measured sulcus
+        (:func:`step_phases`)."""
+        return step_phases(self.measured_events, self.cycle)
+
+    def ncc_by_phase(self) -> dict[str, float | None]:
+        """The mean NCC before, during and after the measured sulcus
+        (:func:`ncc_by_phase`)."""
+        return ncc_by_phase(np.asarray(self.ncc, float), self.phases())
+
+
+def fig4_from_arrays(
+    measured: np.ndarray,
+    measured_x_mm: np.ndarray,
+    simulated: np.ndarray,
+    simulated_x_mm: np.ndarray,
+    step_gap_mm: np.ndarray,
+    measured_events: tuple[int | None, int | None] = (None, None),
+    simulated_events: tuple[int | None, int | None] = (None, None),
+    ncc: np.ndarray | None = None,
+) -> Fig4Data:
+    """Fig. 4 of one cycle from plain arrays (for
+    :func:`sulcus_lab.figures.compare.plot_fig4`): ``*_events`` are (formation step,
+    vanishing step); the simulated history is resampled onto the measured grid."""
+    gap = np.asarray(step_gap_mm, dtype=float)
+
+    def events(ev: tuple[int | None, int | None]) -> list[CausticEvents]:
+        f, v = ev
+        return [
+            CausticEvents(
+                0,
+                f,
+                v,
+                None if f is None else float(gap[f]),
+                None if v is None else float(gap[v]),
+            )
+        ]
+
+    x = np.asarray(measured_x_mm, dtype=float)
+    sim = resample(np.asarray(simulated_x_mm, float), np.asarray(simulated, float), x)
+    return Fig4Data(
+        measured=sheet_normalized(measured)[0],
+        simulated=sheet_normalized(sim)[0],
+        x_mm=x,
+        gap_mm=gap,
+        cycle=np.zeros(gap.size, dtype=int),
+        ncc=ncc,
+        measured_events=events(measured_events),
+        mapped_events=events(simulated_events),
+    )
 
 
 def _event_dict(e: CausticEvents | None) -> dict | None:

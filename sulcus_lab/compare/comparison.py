@@ -54,15 +54,16 @@ from sulcus_lab.compare.diagram import (
 )
 from sulcus_lab.compare.force_model import ForceModel
 from sulcus_lab.compare.mapping import BranchData, map_steps
-from sulcus_lab.compare.measured import measured_force
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.io.atomic import atomic_file
+from sulcus_lab.io.branches import tracing_outline
 from sulcus_lab.io.hdf5 import Quantity, read_h5, write_h5
 from sulcus_lab.io.jsonable import jsonable
 from sulcus_lab.io.output_path import check_not_input
 from sulcus_lab.io.provenance import provenance
 from sulcus_lab.log import RunLog, logger
-from sulcus_lab.pipeline.trace import tracing_outline
+from sulcus_lab.measured.force import measured_force
+from sulcus_lab.measured.layout import COMPARE_DIR, PROCESSED_DIR
 
 
 @dataclass
@@ -199,9 +200,7 @@ def trace_settings(exp, exp_dir: Path, n_rays: int, blur_mm: float) -> dict:
 def default_out(exp_dir: str | os.PathLike[str]) -> Path:
     """Where ``compare`` and ``fit-force`` write: ``DIR/processed/compare`` (a re-run
     of ``process`` keeps it)."""
-    from sulcus_lab.pipeline.process import COMPARE_DIR
-
-    return Path(exp_dir) / "processed" / COMPARE_DIR
+    return Path(exp_dir) / PROCESSED_DIR / COMPARE_DIR
 
 
 def measured_history(results_h5: Path) -> dict[str, np.ndarray]:

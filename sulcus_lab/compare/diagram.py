@@ -62,7 +62,7 @@ def model_curves(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Force models ``(gap_mm, f, sulcus_gap_mm, sulcus_f)`` from the stable smooth
     (compression) and sulcus (unloading) branches, sorted by gap; ``f`` in mu0 L_s."""
-    from sulcus_lab.compare.forcefit import validate_model_curve
+    from sulcus_lab.compare.force_model import validate_model_curve
     from sulcus_lab.compare.mapping import delta_to_gap_mm
 
     out = []

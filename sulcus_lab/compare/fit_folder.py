@@ -65,7 +65,7 @@ def fit_force_folder(
     from analysis.config import load_experiment
     from sulcus_lab.compare.comparison import default_out
     from sulcus_lab.compare.forcefit import fit_force
-    from sulcus_lab.compare.measured import compression_points, measured_force
+    from sulcus_lab.measured.force import compression_points, measured_force
 
     exp_dir, model_path = Path(exp_dir), Path(model_path)
     exp = load_experiment(exp_dir)  # names the file and key of any problem

@@ -43,6 +43,53 @@ LINEAR = "linear"
 _GAP_TOL_MM = 1e-9
 
 
+def finite_1d(name: str, value: object) -> np.ndarray:
+    """``value`` as a 1-D float array; raises naming ``name`` unless it is
+    one-dimensional and finite."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim != 1:
+        raise PipelineInputError(
+            f"`{name}` must be one-dimensional: expected shape (n,), "
+            f"actual {arr.shape}."
+        )
+    if not np.all(np.isfinite(arr)):
+        i = int(np.flatnonzero(~np.isfinite(arr))[0])
+        raise PipelineInputError(
+            f"`{name}` has a non-finite value at index {i}: {arr[i]!r}; expected "
+            "finite numbers."
+        )
+    return arr
+
+
+def validate_model_curve(
+    model_gap_mm: object, model_f: object, source: str = "model curve"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Check a model curve and return it sorted by gap.
+
+    Raises :class:`PipelineInputError` for fewer than two points, mismatched lengths,
+    non-finite values or repeated gaps (an interpolation would be ambiguous).
+    """
+    g = finite_1d(f"{source}: gap_mm", model_gap_mm)
+    f = finite_1d(f"{source}: force", model_f)
+    if g.shape != f.shape:
+        raise PipelineInputError(
+            f"{source}: gap_mm and force differ in length: {g.size} and {f.size}."
+        )
+    if g.size < 2:
+        raise PipelineInputError(
+            f"{source}: needs at least 2 points to interpolate, found {g.size}."
+        )
+    order = np.argsort(g, kind="stable")
+    g, f = g[order], f[order]
+    dup = np.flatnonzero(np.diff(g) <= 0)
+    if dup.size:
+        raise PipelineInputError(
+            f"{source}: gap_mm = {g[dup[0]]!r} appears more than once; expected one "
+            "force per gap (a single branch)."
+        )
+    return g, f
+
+
 @dataclass(frozen=True)
 class ForceModel:
     """A piecewise force curve ``F(gap)`` (see the module docstring).
@@ -151,8 +198,6 @@ def force_model(
         (``(n - 1, 2)``: slope at the left and at the right end, NaN where unknown),
         which lets a corner carry a different slope on each side. ``None``: linear.
     """
-    from sulcus_lab.compare.forcefit import validate_model_curve
-
     g_raw = np.asarray(gap_mm, dtype=float)
     g, ff = validate_model_curve(g_raw, f, source=source)
     n = g.size

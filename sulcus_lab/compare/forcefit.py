@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from sulcus_lab.compare.force_model import finite_1d, force_model, validate_model_curve
 from sulcus_lab.errors import PipelineInputError
 
 N_PARAMETERS = 2
@@ -103,51 +104,6 @@ class ForceFitResult:
         }
 
 
-def _as_1d(name: str, value: object) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim != 1:
-        raise PipelineInputError(
-            f"`{name}` must be one-dimensional: expected shape (n,), "
-            f"actual {arr.shape}."
-        )
-    if not np.all(np.isfinite(arr)):
-        i = int(np.flatnonzero(~np.isfinite(arr))[0])
-        raise PipelineInputError(
-            f"`{name}` has a non-finite value at index {i}: {arr[i]!r}; expected "
-            "finite numbers."
-        )
-    return arr
-
-
-def validate_model_curve(
-    model_gap_mm: object, model_f: object, source: str = "model curve"
-) -> tuple[np.ndarray, np.ndarray]:
-    """Check a model curve and return it sorted by gap.
-
-    Raises :class:`PipelineInputError` for fewer than two points, mismatched lengths,
-    non-finite values or repeated gaps (an interpolation would be ambiguous).
-    """
-    g = _as_1d(f"{source}: gap_mm", model_gap_mm)
-    f = _as_1d(f"{source}: force", model_f)
-    if g.shape != f.shape:
-        raise PipelineInputError(
-            f"{source}: gap_mm and force differ in length: {g.size} and {f.size}."
-        )
-    if g.size < 2:
-        raise PipelineInputError(
-            f"{source}: needs at least 2 points to interpolate, found {g.size}."
-        )
-    order = np.argsort(g, kind="stable")
-    g, f = g[order], f[order]
-    dup = np.flatnonzero(np.diff(g) <= 0)
-    if dup.size:
-        raise PipelineInputError(
-            f"{source}: gap_mm = {g[dup[0]]!r} appears more than once; expected one "
-            "force per gap (a single branch)."
-        )
-    return g, f
-
-
 def fit_force(
     gap_mm: object,
     force_N: object,
@@ -187,8 +143,6 @@ def fit_force(
             f"`errors` must be 'scaled' or 'absolute', got {errors!r}."
         )
     g, y, s = _measured_points(gap_mm, force_N, force_std_N)
-    from sulcus_lab.compare.force_model import force_model
-
     model = force_model(model_gap_mm, model_f, model_slope_per_mm)
     fm = model(g)
     p, cov, residuals, chi2 = _weighted_least_squares(fm, y, s, g)
@@ -237,9 +191,9 @@ def _measured_points(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The measured points as finite 1-D arrays of equal length, at least
     ``N_PARAMETERS`` of them, every std > 0."""
-    g = _as_1d("gap_mm", gap_mm)
-    y = _as_1d("force_N", force_N)
-    s = _as_1d("force_std_N", force_std_N)
+    g = finite_1d("gap_mm", gap_mm)
+    y = finite_1d("force_N", force_N)
+    s = finite_1d("force_std_N", force_std_N)
     if not (g.size == y.size == s.size):
         raise PipelineInputError(
             "gap_mm, force_N and force_std_N must have equal lengths, got "
@@ -335,8 +289,8 @@ def model_curve_from_branch_arrays(
     scale estimates ``mu0 * L_s * width`` in N. With ``index`` given, only its stable
     points (index 0) are kept, so a curve through a fold keeps its stable part only.
     """
-    d = _as_1d("delta", delta)
-    f = _as_1d("plate_force", plate_force)
+    d = finite_1d("delta", delta)
+    f = finite_1d("plate_force", plate_force)
     if d.shape != f.shape:
         raise PipelineInputError(
             f"delta and plate_force differ in length: {d.size} and {f.size}."

@@ -141,7 +141,7 @@ def plan_camera(
     from sulcus_lab.compare.comparison import trace_settings
     from sulcus_lab.compare.diagram import branch_data, check_slab
     from sulcus_lab.compare.mapping import SMOOTH, SULCUS
-    from sulcus_lab.pipeline.trace import tracing_outline
+    from sulcus_lab.io.branches import tracing_outline
 
     exp_dir = Path(exp_dir)
     exp = load_experiment(exp_dir)

@@ -106,57 +106,6 @@ def plot_force_fit(
     return save_figure(fig, Path(path), pdf)
 
 
-def plot_caustic_comparison(
-    path: str | os.PathLike[str],
-    measured: np.ndarray,
-    measured_x_mm: np.ndarray,
-    simulated: np.ndarray,
-    simulated_x_mm: np.ndarray,
-    step_gap_mm: np.ndarray,
-    measured_events: tuple[int | None, int | None] = (None, None),
-    simulated_events: tuple[int | None, int | None] = (None, None),
-    ncc: np.ndarray | None = None,
-    pdf: bool = False,
-) -> list[Path]:
-    """Fig. 4 of one cycle from plain arrays (see :func:`plot_fig4`): ``*_events``
-    are (formation step, vanishing step); the simulated history is resampled onto
-    the measured grid."""
-    from sulcus_lab.compare.caustics import (
-        CausticEvents,
-        Fig4Data,
-        resample,
-        sheet_normalized,
-    )
-
-    gap = np.asarray(step_gap_mm, dtype=float)
-
-    def events(ev: tuple[int | None, int | None]) -> list[CausticEvents]:
-        f, v = ev
-        return [
-            CausticEvents(
-                0,
-                f,
-                v,
-                None if f is None else float(gap[f]),
-                None if v is None else float(gap[v]),
-            )
-        ]
-
-    x = np.asarray(measured_x_mm, dtype=float)
-    sim = resample(np.asarray(simulated_x_mm, float), np.asarray(simulated, float), x)
-    fig = Fig4Data(
-        measured=sheet_normalized(measured)[0],
-        simulated=sheet_normalized(sim)[0],
-        x_mm=x,
-        gap_mm=gap,
-        cycle=np.zeros(gap.size, dtype=int),
-        ncc=ncc,
-        measured_events=events(measured_events),
-        mapped_events=events(simulated_events),
-    )
-    return plot_fig4(path, fig, pdf=pdf)
-
-
 _FORM, _VAN = "tab:orange", "deepskyblue"
 _STYLE = {"measured": "-", "mapping": "--", "full": ":"}
 
@@ -234,15 +183,13 @@ def _gap_panel(ax, fig4):
 
 
 def _ncc_panel(ax, fig4):
-    from sulcus_lab.compare.caustics import ncc_by_phase, step_phases
-
     steps = np.arange(fig4.gap_mm.size)
-    phase = step_phases(fig4.measured_events, fig4.cycle)
+    phase = fig4.phases()
     for k in np.flatnonzero(phase == "during"):
         ax.axhspan(k - 0.5, k + 0.5, color="0.88", lw=0)
     ax.axvline(0.0, color="0.6", lw=0.6)
     ax.plot(fig4.ncc, steps, "k.-", ms=3, lw=0.8)
-    means = ncc_by_phase(np.asarray(fig4.ncc, float), phase)
+    means = fig4.ncc_by_phase()
     txt = "\n".join(
         f"{k.split('_')[0]} {'—' if v is None else f'{v:.2f}'}"
         for k, v in means.items()
@@ -267,8 +214,6 @@ def plot_fig4(path: str | os.PathLike[str], fig4, pdf: bool = False) -> list[Pat
     simulated shadow reaches past the camera field.
     """
     from matplotlib.colors import Normalize
-
-    from sulcus_lab.compare.caustics import NCC_MEANING
 
     n = fig4.gap_mm.size
     has_full = fig4.full is not None
@@ -307,7 +252,7 @@ def plot_fig4(path: str | os.PathLike[str], fig4, pdf: bool = False) -> list[Pat
         frameon=False,
         bbox_to_anchor=(0.5, -0.1),
     )
-    fig.text(0.5, -0.12, NCC_MEANING + ".", ha="center", fontsize=7)
+    fig.text(0.5, -0.12, fig4.ncc_meaning + ".", ha="center", fontsize=7)
     if fig4.title:
         fig.suptitle(fig4.title, fontsize=10)
     return save_figure(fig, Path(path), pdf)

@@ -282,6 +282,14 @@ def read_branches(path: str | os.PathLike[str]) -> list[StripBranch]:
     return out
 
 
+def tracing_outline(point: Any) -> np.ndarray:
+    """The outline of a state the optics traces: its fine outline (each element edge
+    at sub-points of the P2 field) when the branches file stores one, else the
+    outline through the element nodes."""
+    fine = getattr(point, "outline_fine", None)
+    return point.outline if fine is None else fine
+
+
 def read_provenance(path: str | os.PathLike[str]) -> dict[str, Any]:
     """The provenance record stored with a branches file."""
     prov = read_h5(path, expected=EXPECTED)["attrs"].get("provenance")

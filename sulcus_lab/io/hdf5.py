@@ -26,9 +26,9 @@ from typing import Any
 import h5py
 import numpy as np
 
-from sulcus_lab import __version__
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.io.atomic import atomic_path
+from sulcus_lab.version import __version__
 
 #: gzip level of array datasets (a good size/speed balance for float images).
 GZIP_LEVEL = 4

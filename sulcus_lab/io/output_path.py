@@ -135,8 +135,8 @@ def marker_record(
 ) -> dict[str, str]:
     """The marker's content: tool, version, the command line and (when given) the
     kind of output."""
-    from sulcus_lab import __version__
     from sulcus_lab.io.provenance import command_line
+    from sulcus_lab.version import __version__
 
     record = {
         "tool": TOOL,

@@ -16,7 +16,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from sulcus_lab import __version__
+from sulcus_lab.version import __version__
 
 _PACKAGES = (
     "numpy",

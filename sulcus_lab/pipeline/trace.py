@@ -20,6 +20,7 @@ import numpy as np
 
 from optics.errors import OpticsInputError
 from sulcus_lab.io.atomic import atomic_file
+from sulcus_lab.io.branches import read_branches, tracing_outline
 
 
 def read_geometry_csv(path: Path) -> np.ndarray:
@@ -65,19 +66,11 @@ def outlines_to_mm(outlines_ls: list[np.ndarray], length_mm: float) -> list[np.n
     ]
 
 
-def tracing_outline(point: Any) -> np.ndarray:
-    """The outline of a state the optics traces: its fine outline (each element edge
-    at sub-points of the P2 field) when the branches file stores one, else the
-    outline through the element nodes."""
-    fine = getattr(point, "outline_fine", None)
-    return point.outline if fine is None else fine
-
-
 def read_branch_outlines(path: Path) -> list[np.ndarray]:
     """Deformed half-section outlines (units of L_s) of every state of every branch
     in a branches file of ``sulcus-lab solve strip``, in file order (the fine P2
-    outlines where the file has them, :func:`tracing_outline`)."""
-    from sulcus_lab.io.branches import read_branches
+    outlines where the file has them,
+    :func:`sulcus_lab.io.branches.tracing_outline`)."""
 
     outlines = [tracing_outline(p) for b in read_branches(path) for p in b.points]
     if not outlines:

@@ -13,9 +13,9 @@ from collections.abc import Iterable, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 
-from sulcus_lab import __version__
 from sulcus_lab.io.atomic import atomic_file
 from sulcus_lab.report.collect import FolderReport, collect, processed_folder
+from sulcus_lab.version import __version__
 
 REPORT_NAME = "report.html"
 INDEX_NAME = "index.html"

@@ -85,7 +85,7 @@ def traced_rasters(
     from optics.horseshoe import close_tip_cavity
     from optics.render import render_history
     from sulcus_lab.compare.diagram import branch_data, read_diagram
-    from sulcus_lab.pipeline.trace import tracing_outline
+    from sulcus_lab.io.branches import tracing_outline
 
     branch = read_diagram(Path(branches_file))
     bd = branch_data(branch)

@@ -165,14 +165,14 @@ def test_events_read_from_a_twin_video_match_its_truth(tmp_path):
 
 
 def test_comparison_figure_is_written(tmp_path):
-    from sulcus_lab.figures.compare import plot_caustic_comparison
+    from sulcus_lab.compare.caustics import fig4_from_arrays
+    from sulcus_lab.figures.compare import plot_fig4
 
     gaps, ws, _ = _protocol()
     h = _history(ws)
     res = compare_caustics(h, X, h, X, gaps)
     ev = res.measured_events[0]
-    paths = plot_caustic_comparison(
-        tmp_path / "fig4",
+    fig4 = fig4_from_arrays(
         h,
         X,
         res.simulated_resampled,
@@ -181,8 +181,8 @@ def test_comparison_figure_is_written(tmp_path):
         measured_events=(ev.formation_step, ev.vanishing_step),
         simulated_events=(ev.formation_step, ev.vanishing_step),
         ncc=res.ncc,
-        pdf=True,
     )
+    paths = plot_fig4(tmp_path / "fig4", fig4, pdf=True)
     assert [q.suffix for q in paths] == [".png", ".pdf"]
     assert all(q.stat().st_size > 1000 for q in paths)
 

@@ -19,7 +19,8 @@ import numpy as np
 import pytest
 
 from sulcus_lab.cli import main
-from sulcus_lab.pipeline.dynamics import FORMAT, fit_time_scale, read_trajectory
+from sulcus_lab.compare.dynamics import fit_time_scale
+from sulcus_lab.io.trajectory import FORMAT, read_trajectory
 
 ROOT = Path(__file__).resolve().parents[2]
 DEMO = ROOT / "sulcus_lab" / "data" / "strip-demo" / "branches.h5"

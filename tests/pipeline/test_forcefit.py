@@ -15,8 +15,8 @@ from sulcus_lab.compare.forcefit import (
     model_curve_from_branch_arrays,
     read_model_curve_csv,
 )
-from sulcus_lab.compare.measured import measured_loading_curve
 from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.measured.force import measured_loading_curve
 
 MODEL_GAP = np.linspace(11.0, 17.0, 121)
 # a smooth, curved model: a linear fit in gap alone could not imitate it

@@ -16,7 +16,8 @@ from synthetic_force import Spec, make_log, write_csv
 
 from sulcus_lab.cli.app import main
 from sulcus_lab.io.provenance import file_sha256
-from sulcus_lab.pipeline.process import Stage, StageOutput, process_folder
+from sulcus_lab.pipeline.process import process_folder
+from sulcus_lab.pipeline.stage import Stage, StageOutput
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / "sulcus_lab" / "data" / "sample-a"
@@ -141,7 +142,7 @@ def test_measured_force_reads_the_processed_tables_only_when_made_from_the_folde
     # last bit; an edited folder is analysed again, not read from its results.h5
     import pandas as pd
 
-    from sulcus_lab.compare import measured
+    from sulcus_lab.measured import force as measured
 
     folder, syn = synthetic_folder(tmp_path)
     runs = []

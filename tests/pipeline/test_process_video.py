@@ -1,4 +1,4 @@
-"""``process DIR`` with the camera stages of ``sulcus_lab.pipeline.stages_video``: the
+"""``process DIR`` with the camera stages of ``sulcus_lab.pipeline.stages``: the
 bundled sample against its truth file (``tests/data/``) and its own invariants, the
 stored results against each other, a folder without the optional records, a cycle whose
 record shows no shadow, and the CLI's answer to a truncated record and a raster line
@@ -21,8 +21,10 @@ from synthetic_video import write_pngs, write_video
 from analysis.errors import ExperimentError
 from sulcus_lab.cli.app import main
 from sulcus_lab.io.provenance import file_sha256
-from sulcus_lab.pipeline import stages_video
-from sulcus_lab.pipeline.process import Stage, StageOutput, process_folder
+from sulcus_lab.pipeline.process import process_folder
+from sulcus_lab.pipeline.stage import Stage, StageOutput
+from sulcus_lab.pipeline.stages import beads as beads_stages
+from sulcus_lab.pipeline.stages import caustic as caustic_stages
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / "sulcus_lab" / "data" / "sample-a"
@@ -190,7 +192,7 @@ def test_sample_a_results_consistent_and_with_units(sample_run):
         prov = json.loads(fh.attrs["provenance"])
     for name in ("caustic.avi", "caustic_frames.csv", "highspeed.avi", "beads.png"):
         assert prov["inputs"][str(folder / name)] == file_sha256(folder / name)
-    assert prov["parameters"]["caustic"]["n_lines"] == stages_video.RASTER_LINES
+    assert prov["parameters"]["caustic"]["n_lines"] == caustic_stages.RASTER_LINES
     for name in ("raster_history.png", "shadow_outlines.png", "beads_scar.png"):
         assert (out / name).stat().st_size > 0
         assert name in result.summary["figures"]
@@ -220,7 +222,7 @@ def test_cycle_without_shadow_has_caustic_null(sample_run, tmp_path, caplog):
         out_dir=tmp_path,
     )
     with caplog.at_level("WARNING", logger="sulcus_lab"):
-        out = stages_video.caustic_stage(ctx2)
+        out = caustic_stages.caustic_stage(ctx2)
     assert out.cycles[1] == {"caustic": None}
     assert out.cycles[0]["caustic"]["formation_gap_mm"] == pytest.approx(
         ctx.outputs["caustic"].cycles[0]["caustic"]["formation_gap_mm"]
@@ -233,7 +235,7 @@ def test_cycle_without_shadow_has_caustic_null(sample_run, tmp_path, caplog):
 
 def test_caustic_needs_the_force_log(sample_run, tmp_path):
     _, _, _, ctx = sample_run
-    out = stages_video.caustic_stage(
+    out = caustic_stages.caustic_stage(
         replace(ctx, step_detection=None, out_dir=tmp_path)
     )
     assert out.skipped.startswith("the caustic record needs the plate steps")
@@ -253,7 +255,7 @@ def test_more_frames_than_listed_are_ignored_with_a_note(sample_run, tmp_path):
         out_dir=tmp_path,
     )
     shutil.copy(folder / "caustic.avi", tmp_path / "caustic.avi")
-    out = stages_video.caustic_stage(
+    out = caustic_stages.caustic_stage(
         replace(
             ctx2, inventory=replace(ctx.inventory, caustic=tmp_path / "caustic.avi")
         )
@@ -270,7 +272,7 @@ def test_bead_image_without_beads_names_the_file(sample_run, tmp_path):
     blank = tmp_path / "beads.png"
     cv2.imwrite(str(blank), np.full((100, 100), 20, np.uint8))
     with pytest.raises(ExperimentError, match=r"beads\.png: only 0 beads detected"):
-        stages_video.beads_stage(
+        beads_stages.beads_stage(
             replace(
                 ctx, inventory=replace(ctx.inventory, beads=blank), out_dir=tmp_path
             )

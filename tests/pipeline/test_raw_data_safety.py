@@ -320,7 +320,7 @@ def test_out_of_range_parameters_are_usage_errors(tmp_path, capsys, argv, messag
 
 # ------------------------------------------------- case 6: warnings survive -q
 def test_a_warning_of_any_package_logger_reaches_the_summary_and_q(tmp_path, capsys):
-    from sulcus_lab.pipeline.process import Stage, StageOutput
+    from sulcus_lab.pipeline.stage import Stage, StageOutput
 
     exp = tiny_folder(tmp_path)
 

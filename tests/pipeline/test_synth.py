@@ -16,7 +16,7 @@ import pandas as pd
 import pytest
 
 from sulcus_lab.compare.forcefit import fit_force
-from sulcus_lab.compare.measured import measured_force, measured_loading_curve
+from sulcus_lab.measured.force import measured_force, measured_loading_curve
 from sulcus_lab.synth.sim import default_sim
 from sulcus_lab.synth.twin import SynthParams, make_twin
 from sulcus_lab.synth.video import CameraModel

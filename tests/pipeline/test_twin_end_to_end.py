@@ -39,17 +39,12 @@ from analysis.config import load_experiment
 from analysis.errors import ExperimentError
 from analysis.folder import inventory
 from sulcus_lab.compare.forcefit import fit_force
-from sulcus_lab.compare.measured import measured_force_from_results
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.io.hdf5 import read_h5
-from sulcus_lab.pipeline import stages_video
-from sulcus_lab.pipeline.process import (
-    BUILTIN_STAGES,
-    Stage,
-    StageOutput,
-    prepare,
-    process_folder,
-)
+from sulcus_lab.measured.force import measured_force
+from sulcus_lab.pipeline.process import prepare, process_folder
+from sulcus_lab.pipeline.stage import Stage, StageOutput
+from sulcus_lab.pipeline.stages import STAGES
 from sulcus_lab.synth.beads import BeadImage, render_beads
 from sulcus_lab.synth.twin import SynthParams, make_twin
 from sulcus_lab.synth.video import CameraModel
@@ -83,7 +78,7 @@ def guarded(stage: Stage) -> Stage:
 
 def process(folder: Path):
     """process_folder with every stage guarded (same names replace the stages)."""
-    stages = [guarded(s) for s in (*BUILTIN_STAGES, *stages_video.STAGES)]
+    stages = [guarded(s) for s in STAGES]
     said: list[str] = []
     res = process_folder(folder, progress=False, say=said.append, extra_stages=stages)
     return res, read_h5(res.out_dir / "results.h5")
@@ -168,7 +163,7 @@ def test_bead_scar_width_at_the_centre_within_10_percent(twin):
 
 def _compression(results: dict) -> dict:
     """The processed compression branch (loading dwells before each cycle's event)."""
-    gap, force, std = measured_force_from_results(results).compression_branch()
+    gap, force, std = measured_force(results=results).compression_branch()
     return {"gap_mm": gap, "force_N": force, "std_N": std}
 
 
@@ -192,7 +187,7 @@ def test_force_fit_recovers_scale_and_offset_within_two_standard_errors(twin):
 
 def test_fit_force_command_with_the_truths_model_curve(twin, tmp_path):
     # `sulcus-lab fit-force DIR --model curve.csv` (the measured force of
-    # sulcus_lab.compare.measured.measured_force, here the processed results.h5): the
+    # sulcus_lab.measured.force.measured_force, here the processed results.h5): the
     # same compression steps as the processed folder, and the truth within two
     # standard errors
     from sulcus_lab.cli.app import main

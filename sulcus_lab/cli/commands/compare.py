@@ -30,7 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="TRAJ",
         help="instead: traj.h5 of `sulcus-lab solve dynamics`, compared with the "
-        "high-speed record (sulcus_lab.pipeline.dynamics.compare_dynamics)",
+        "high-speed record (sulcus_lab.compare.dynamics.compare_dynamics)",
     )
     parser.add_argument(
         "--B", type=float, default=None, help="which branch (default: smallest B)"
@@ -58,9 +58,7 @@ def run(args: argparse.Namespace) -> int:
     if args.n_rays < 16:
         raise PipelineInputError(f"--n-rays {args.n_rays}: expected at least 16")
     if args.dynamics is not None:
-        from sulcus_lab.cli.commands.dynamics import run_compare
-
-        return run_compare(args)
+        return run_dynamics(args)
     if args.sim is None:
         raise PipelineInputError("compare: give --sim branches.h5 (or --dynamics)")
     result = traced_comparison(
@@ -134,3 +132,28 @@ def print_written(args: argparse.Namespace, name: str, elapsed_s: float) -> None
 
     out = args.out or default_out(args.dir)
     print(f"wrote {out / name} in {elapsed_s:.1f} s")
+
+
+def run_dynamics(args: argparse.Namespace) -> int:
+    """``compare DIR --dynamics traj.h5``
+    (:func:`sulcus_lab.compare.dynamics.compare_dynamics`): prints the fitted time
+    scale, λ and the residual."""
+    from sulcus_lab.compare.dynamics import compare_dynamics
+    from sulcus_lab.errors import PipelineInputError
+
+    if args.sim is not None:
+        raise PipelineInputError("compare: give --sim or --dynamics, not both")
+    s = traced_comparison(args, "ray-tracing the flow", compare_dynamics, args.dynamics)
+    f = s["time_scale_fit"]
+    head = {
+        "tau_s": f.get("tau_s"),
+        "tau_stderr_s": f.get("tau_stderr_s"),
+        "rms_residual_mm": f.get("rms_residual_mm"),
+        "n_frames": f.get("n"),
+        "lambda": s["lambda"],
+        "beta_depth": s["beta_depth"],
+        "beta_depth_stderr": s["beta_depth_stderr"],
+    }
+    print(json.dumps(head, indent=1, default=float))
+    print_written(args, "dynamics_comparison.json", s["elapsed_s"])
+    return 0

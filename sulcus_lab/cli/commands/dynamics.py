@@ -2,7 +2,7 @@
 :mod:`sulcus_lab.cli.commands.solve`, the work is :mod:`sulcus_lab.pipeline.dynamics`).
 
 Writes into ``--out``: ``traj.h5``
-(:func:`sulcus_lab.pipeline.dynamics.write_trajectory`),
+(:func:`sulcus_lab.io.trajectory.write_trajectory`),
 ``summary.json`` (the √t verdict with β_Λ = 1/(2 − d ln Λ/d ln l), Λ = d(l²)/dt, its
 median and spread on the window 15 l_r ≤ l ≤ 0.1 l_f and the window in decades, the
 (t − t0)^β fit on the same window beside it, c_eff and the friction, the contact
@@ -136,7 +136,8 @@ def run(
     from sulcus_lab.figures.dynamics import plot_collapse, plot_growth, plot_shrink
     from sulcus_lab.io.atomic import atomic_file
     from sulcus_lab.io.provenance import provenance
-    from sulcus_lab.pipeline import dynamics as dyn
+    from sulcus_lab.io.trajectory import write_trajectory
+    from sulcus_lab.pipeline.dynamics import solve_dynamics, summary_of
     from sulcus_lab.progress import progress_bar
 
     _check(args)
@@ -155,7 +156,7 @@ def run(
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     with progress_bar("solve dynamics", enabled=not args.no_progress) as bar:
-        run_ = dyn.solve_dynamics(
+        run_ = solve_dynamics(
             B,
             W=W,
             quick=bool(args.quick),
@@ -182,7 +183,7 @@ def run(
         "n_states": args.n_states,
     }
     prov = provenance(parameters=params, inputs=inputs)
-    dyn.write_trajectory(out / "traj.h5", run_, prov)
+    write_trajectory(out / "traj.h5", run_, prov)
     figures: list[Path] = []
     title = f"B = {run_.B:.0e}, Δ = Δ_fold − {args.d_delta:g}"
     if "loading" in run_.flows:
@@ -208,34 +209,10 @@ def run(
             fl.measures["n_active_self"],
             f"B = {run_.B:.0e}, Δ = Δ_corner + {args.d_delta:g}",
         )  # fmt: skip
-    summary = dyn.summary_of(run_)
+    summary = summary_of(run_)
     summary["figures"] = [str(p) for p in figures]
     with atomic_file(out / "summary.json") as fh:
         json.dump({"summary": summary, "provenance": prov}, fh, indent=1)
     print(json.dumps(summary, indent=1))
     print(f"wrote {out / 'traj.h5'}")
-    return 0
-
-
-def run_compare(args: argparse.Namespace) -> int:
-    """``compare DIR --dynamics traj.h5`` (:func:`sulcus_lab.pipeline.dynamics.
-    compare_dynamics`): prints the fitted time scale, λ and the residual."""
-    from sulcus_lab.cli.commands.compare import print_written, traced_comparison
-    from sulcus_lab.pipeline.dynamics import compare_dynamics
-
-    if args.sim is not None:
-        raise PipelineInputError("compare: give --sim or --dynamics, not both")
-    s = traced_comparison(args, "ray-tracing the flow", compare_dynamics, args.dynamics)
-    f = s["time_scale_fit"]
-    head = {
-        "tau_s": f.get("tau_s"),
-        "tau_stderr_s": f.get("tau_stderr_s"),
-        "rms_residual_mm": f.get("rms_residual_mm"),
-        "n_frames": f.get("n"),
-        "lambda": s["lambda"],
-        "beta_depth": s["beta_depth"],
-        "beta_depth_stderr": s["beta_depth_stderr"],
-    }
-    print(json.dumps(head, indent=1, default=float))
-    print_written(args, "dynamics_comparison.json", s["elapsed_s"])
     return 0

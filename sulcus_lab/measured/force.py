@@ -1,11 +1,12 @@
-"""The measured force of an experiment folder: the equilibrated force of every
-plate dwell and the sulcification events (:class:`MeasuredForce`).
+"""The measured force of an experiment folder: the force-log analysis
+(:func:`analyse_force_log`: plate steps, sulcification events, the equilibrated force
+of every dwell) and its result as a :class:`MeasuredForce`.
 
-It has one producer, the force stage of ``process`` (:mod:`analysis.curves`,
-:mod:`analysis.events` through :func:`sulcus_lab.pipeline.process.prepare`), and one
-way in, :func:`measured_force` (what ``compare`` and ``fit-force`` fit): the tables
-``process`` stored in ``processed/results.h5`` when the folder was processed, the
-same analysis run in memory on a folder that was not, through one conversion.
+The analysis is run once per ``process`` (its force stage stores the tables in
+``processed/results.h5``) and is the one way in for ``compare`` and ``fit-force``,
+:func:`measured_force`: the stored tables when the folder was processed from its
+present inputs, else the same analysis run in memory (nothing written), both through
+one conversion. Gaps in mm, forces in N, times in s.
 """
 
 from __future__ import annotations
@@ -20,7 +21,74 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from analysis.config import Experiment, load_experiment
+from analysis.curves import CURVE_COLUMNS, force_gap_curve
+from analysis.errors import ExperimentError
+from analysis.events import EVENT_COLUMNS, EventSearch, find_events
+from analysis.folder import Inventory, inventory
+from analysis.forcelog import ForceLog, read_force_log
+from analysis.steps import StepDetection, find_steps
 from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.io.hdf5 import read_h5
+from sulcus_lab.io.provenance import file_sha256
+from sulcus_lab.measured.layout import EXPECTED, PROCESSED_DIR, RESULTS_NAME
+from sulcus_lab.progress import bars_wanted, new_bar
+
+
+@dataclass(frozen=True)
+class ForceAnalysis:
+    """The force log of a folder and what :func:`analyse_force_log` found in it:
+    the plate steps, the sulcification events and the equilibrated force per dwell
+    (``curve``, the columns of :data:`analysis.curves.CURVE_COLUMNS`)."""
+
+    log: ForceLog
+    step_detection: StepDetection
+    event_search: EventSearch
+    curve: pd.DataFrame
+
+
+def analyse_force_log(
+    inv: Inventory, exp: Experiment, progress: bool = False
+) -> ForceAnalysis | None:
+    """Read the folder's force log and find its steps, events and force–gap curve
+    (:mod:`analysis.steps`, :mod:`analysis.events`, :mod:`analysis.curves`); None
+    when the folder has no force log or ``experiment.toml`` no ``[force]``."""
+    if inv.force is None or exp.force is None:
+        return None
+    log = _read_log(inv.force, progress)
+    try:
+        steps = find_steps(log.time_s, log.gap_mm, exp.protocol.step_mm)
+    except ExperimentError as exc:
+        raise ExperimentError(f"{inv.force}: {exc}") from None
+    search = find_events(
+        log.time_s, log.force_N, steps.table, window_s=exp.force.window_s
+    )
+    curve = force_gap_curve(
+        log.time_s,
+        log.force_N,
+        steps.table,
+        window_s=exp.force.window_s,
+        events=search.events,
+    )
+    return ForceAnalysis(log, steps, search, curve)
+
+
+def _read_log(path: Path, progress: bool) -> ForceLog:
+    """:func:`analysis.forcelog.read_force_log`, under a progress bar in bytes."""
+    if not bars_wanted(progress):
+        return read_force_log(path)
+    with new_bar(
+        f"reading {path.name}",
+        total=path.stat().st_size,
+        unit="B",
+        unit_scale=True,
+        leave=False,
+    ) as bar:
+
+        def update(done: int, total: int) -> None:
+            bar.update(done - bar.n)
+
+        return read_force_log(path, progress=update)
 
 
 @dataclass(frozen=True)
@@ -93,7 +161,7 @@ def measured_force(
        in the file's provenance; :func:`_made_from`): the tables
        ``force/force_gap`` and ``force/events`` that ``process`` stored;
     3. otherwise the force-log analysis of ``process``
-       (:func:`sulcus_lab.pipeline.process.prepare`) run in memory on ``exp_dir``
+       (:func:`analyse_force_log`) run in memory on ``exp_dir``
        (nothing is written).
 
     Both sources are the same analysis (:mod:`analysis.curves`,
@@ -107,12 +175,6 @@ def measured_force(
     if exp_dir is None:
         raise TypeError("measured_force() needs an experiment folder or results")
     return _measured(*_processed_tables(Path(exp_dir)))
-
-
-def measured_force_from_results(results: Mapping[str, Any]) -> MeasuredForce:
-    """:func:`measured_force` of a ``results.h5`` tree already read (kept for its
-    callers: ``measured_force(results=results)``)."""
-    return measured_force(results=results)
 
 
 def compression_points(
@@ -140,11 +202,9 @@ def measured_loading_curve(
 def _current_results(root: Path) -> dict[str, Any] | None:
     """The tree of ``root/processed/results.h5`` when it can be read and was made
     from the folder's present inputs (:func:`_made_from`), else None."""
-    stored = root / "processed" / "results.h5"
+    stored = root / PROCESSED_DIR / RESULTS_NAME
     if not stored.is_file():
         return None
-    from sulcus_lab.io.hdf5 import read_h5
-    from sulcus_lab.pipeline.results import EXPECTED
 
     try:
         tree = read_h5(stored, EXPECTED)
@@ -157,9 +217,6 @@ def _made_from(results: Mapping[str, Any], root: Path) -> bool:
     """Whether the provenance of ``results`` records the present ``experiment.toml``
     and force log of ``root`` (same file names, same SHA-256): an older
     ``results.h5`` is not read, the folder's force log is analysed instead."""
-    from analysis.config import load_experiment
-    from analysis.folder import inventory
-    from sulcus_lab.io.provenance import file_sha256
 
     prov = json.loads(results.get("attrs", {}).get("provenance", "{}"))
     recorded = {Path(k).name: v for k, v in prov.get("inputs", {}).items()}
@@ -188,19 +245,15 @@ def _stored_tables(results: Mapping[str, Any]) -> tuple[pd.DataFrame, pd.DataFra
 
 
 def _processed_tables(root: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The force-gap curve and events of ``prepare()`` run in memory on ``root``."""
-    from analysis.config import load_experiment
-    from analysis.folder import inventory
-    from sulcus_lab.pipeline.process import prepare
+    """The force-gap curve and events of :func:`analyse_force_log` on ``root``."""
 
     exp = load_experiment(root)
-    inv = inventory(root, exp)
-    ctx = prepare(root, exp, inv, root / "processed", progress=False)
-    if ctx.curve is None or ctx.events is None:
+    found = analyse_force_log(inventory(root, exp), exp)
+    if found is None:
         raise PipelineInputError(
             f"{root}: no force log to fit (expected force.csv or force.csv.gz)"
         )
-    return ctx.curve, ctx.events
+    return found.curve, found.event_search.events
 
 
 def _measured(curve: pd.DataFrame, events: pd.DataFrame) -> MeasuredForce:
@@ -208,8 +261,6 @@ def _measured(curve: pd.DataFrame, events: pd.DataFrame) -> MeasuredForce:
     :data:`analysis.curves.CURVE_COLUMNS` and :data:`analysis.events.EVENT_COLUMNS`
     (``results.h5`` stores them by name), other columns after them, ``branch`` as
     text."""
-    from analysis.curves import CURVE_COLUMNS
-    from analysis.events import EVENT_COLUMNS
 
     tables = []
     for table, order in ((curve, CURVE_COLUMNS), (events, EVENT_COLUMNS)):

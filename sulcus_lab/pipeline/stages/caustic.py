@@ -1,47 +1,32 @@
-"""The camera records as stages of ``sulcus-lab process``: caustic, high-speed, beads.
+"""The ``caustic`` stage of ``sulcus-lab process``: the caustic record's raster
+history and, per cycle, the gaps at which the shadow forms and vanishes.
 
-:func:`sulcus_lab.pipeline.process.default_stages` runs its :data:`STAGES` after the
-force stages. Each stage reads the
-:class:`~sulcus_lab.pipeline.process.Context` and returns a
-:class:`~sulcus_lab.pipeline.process.StageOutput` (HDF5 subtree with units, summary
-fields, figures, the input files for their hashes), or one line saying why it was
-skipped.
-
-- ``caustic``: the caustic record sampled along ``camera.raster_line_px``
-  (:func:`analysis.raster.sample_frames`), each frame timed (``caustic_frames.csv``
-  or ``fps`` + ``start_time_s``) and mapped to the force log's plate steps
-  (:func:`analysis.caustic.assign_frames`), the shadow decided per frame against
-  the unshadowed sheet profile of the first dwell's frames
-  (:func:`analysis.caustic.reference_profile`, :func:`analysis.shadow.shadow_table`:
-  one bright flank or two, anywhere in the field), the raster history (rows = steps
-  in cycle order, columns = screen x in mm) and, per cycle, the gap of the first
-  frame with the shadow (``formation_gap_mm``) and of the first later frame without it
-  (``vanishing_gap_mm``). Needs the force log: without plate steps a frame has no gap.
-- ``highspeed``: shadow area (mm^2), length along z (mm) and centroid (mm) of every
-  frame, the nucleation frame and the growth speed (mm/s)
-  (:func:`analysis.highspeed.analyse_frames`), oriented like the caustic record.
-- ``beads``: detected beads and the width (mm) of the bead-free scar along it
-  (:func:`analysis.beads.scar_width_profile`).
-
-Errors in a record are :class:`~analysis.errors.ExperimentError` whose message names
-the file. Figures are drawn by :mod:`sulcus_lab.figures.video` (matplotlib is
-imported only when a stage has something to draw).
+The record is sampled along ``camera.raster_line_px``
+(:func:`analysis.raster.sample_frames`), each frame timed (``caustic_frames.csv`` or
+``fps`` + ``start_time_s``) and mapped to the force log's plate steps
+(:func:`analysis.caustic.assign_frames`), the shadow decided per frame against the
+unshadowed sheet profile of the first dwell's frames
+(:func:`analysis.caustic.reference_profile`, :func:`analysis.shadow.shadow_table`: one
+bright flank or two, anywhere in the field), the raster history (rows = steps in cycle
+order, columns = screen x in mm) and, per cycle, the gap of the first frame with the
+shadow (``formation_gap_mm``) and of the first later frame without it
+(``vanishing_gap_mm``), each cross-checked against the force log's event
+(:func:`sulcus_lab.compare.caustics.cross_check_cycle`). Needs the force log: without
+plate steps a frame has no gap. Errors in the record are
+:class:`~analysis.errors.ExperimentError` naming the file; the figure is drawn by
+:mod:`sulcus_lab.figures.video`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from analysis.beads import NoScarFound, read_image, scar_width_profile
 from analysis.caustic import (
-    ShadowCriteria,
     assign_frames,
     frame_events,
     raster_history,
@@ -50,11 +35,18 @@ from analysis.caustic import (
 from analysis.config import TOML_NAME, check_raster_line
 from analysis.errors import ExperimentError
 from analysis.folder import first_frame_size, frame_coverage
-from analysis.highspeed import analyse_frames
 from analysis.raster import sample_frames
-from analysis.video import frame_times, iter_raw_frames, read_frames
+from analysis.shadow import ShadowCriteria
+from analysis.video import frame_times, iter_raw_frames
+from sulcus_lab.compare.caustics import cross_check_cycle
 from sulcus_lab.io.hdf5 import Quantity
-from sulcus_lab.pipeline.process import Context, Stage, StageOutput, table_tree
+from sulcus_lab.pipeline.stage import Context, StageOutput, table_tree, units_of
+from sulcus_lab.pipeline.stages.records import (
+    about,
+    frames_bar,
+    none_if_nan,
+    none_if_negative,
+)
 
 #: Raster sampling: parallel lines averaged, their spacing and the step along the
 #: line (px). Five lines one pixel apart halve the pixel noise at no cost in x.
@@ -63,59 +55,6 @@ RASTER_SPACING_PX = 1.0
 RASTER_STEP_PX = 1.0
 #: Seconds after a plate move's end before a frame counts as equilibrated.
 SETTLE_S = 0.0
-#: Spacing of the high-speed outlines in the growth figure (s): the paper's 20 ms.
-OUTLINE_EVERY_S = 0.02
-
-_T = TypeVar("_T")
-
-
-@contextmanager
-def _about(path: Path) -> Iterator[None]:
-    """Re-raise an ExperimentError with ``path`` in front unless it names it."""
-    try:
-        yield
-    except ExperimentError as exc:
-        msg = str(exc)
-        if str(path) in msg:
-            raise
-        # A message that starts with the bare file name gets the full path instead.
-        msg = msg.removeprefix(f"{path.name}: ")
-        raise type(exc)(f"{path}: {msg}") from None
-
-
-def _progress(
-    items: Iterable[_T], desc: str, enabled: bool, total: int | None = None
-) -> Iterable[_T]:
-    from sulcus_lab.progress import iter_bar
-
-    return iter_bar(items, desc, enabled, total=total, unit="frame", leave=False)
-
-
-def _none_if_nan(x: float) -> float | None:
-    return None if x is None or not np.isfinite(x) else float(x)
-
-
-def _none_if_negative(k: int) -> int | None:
-    return None if k < 0 else int(k)
-
-
-def _units_of(df: pd.DataFrame, extra: dict[str, str] | None = None) -> dict[str, str]:
-    units: dict[str, str] = {}
-    for c in map(str, df.columns):
-        if c.endswith("_mm2"):
-            units[c] = "mm^2"
-        elif c.endswith("_mm_s"):
-            units[c] = "mm/s"
-        elif c.endswith("_mm"):
-            units[c] = "mm"
-        elif c.endswith("_s"):
-            units[c] = "s"
-        elif c.endswith("_px"):
-            units[c] = "px"
-        else:
-            units[c] = "1"
-    units.update(extra or {})
-    return units
 
 
 def _frames_csv(ctx: Context) -> Path | None:
@@ -149,7 +88,7 @@ def caustic_stage(ctx: Context) -> StageOutput:
     criteria = ShadowCriteria(level_max=rec.level_max, gamma=cam.gamma)
     frames = assign_frames(rec.times, ctx.steps, settle_s=SETTLE_S)
     # the unshadowed sheet: the frames of the first dwell, before the sulcus
-    with _about(path):
+    with about(path):
         reference, ref_frames = reference_profile(rec.profiles, frames)
     features, events = frame_events(
         rec.profiles, rec.raster.x_mm, frames, reference, criteria
@@ -180,9 +119,9 @@ def caustic_stage(ctx: Context) -> StageOutput:
         "history": {
             "image": Quantity(history.image, "1"),
             "x_mm": Quantity(history.x_mm, "mm"),
-            **table_tree(history.steps.copy(), _units_of(history.steps)),
+            **table_tree(history.steps.copy(), units_of(history.steps)),
         },
-        "events": table_tree(events, _units_of(events)),
+        "events": table_tree(events, units_of(events)),
     }
     from sulcus_lab.figures import (
         video as figures_video,  # matplotlib only when drawing
@@ -273,7 +212,7 @@ def _read_caustic(ctx: Context, path: Path, frames_csv: Path | None) -> CausticR
     (:func:`analysis.video.frame_times`); untimed trailing frames are dropped, with
     a note."""
     cam = ctx.experiment.camera
-    with _about(path):
+    with about(path):
         width, height = first_frame_size(path)
     try:
         check_raster_line(cam, width, height)
@@ -291,9 +230,9 @@ def _read_caustic(ctx: Context, path: Path, frames_csv: Path | None) -> CausticR
             seen.setdefault("dtype", f.dtype)
             yield f
 
-    with _about(path):
+    with about(path):
         raster = sample_frames(
-            _progress(
+            frames_bar(
                 remember_dtype(iter_raw_frames(path)),
                 f"reading {path.name}",
                 ctx.progress,
@@ -349,19 +288,19 @@ def _caustic_cycles(events: pd.DataFrame) -> dict[int, dict[str, Any]]:
             if not formed
             else {
                 "formation_gap_mm": float(ev.formation_gap_mm),
-                "vanishing_gap_mm": _none_if_nan(ev.vanishing_gap_mm),
+                "vanishing_gap_mm": none_if_nan(ev.vanishing_gap_mm),
                 "formation_step": int(ev.formation_step),
-                "vanishing_step": _none_if_negative(int(ev.vanishing_step)),
+                "vanishing_step": none_if_negative(int(ev.vanishing_step)),
                 "formation_frame": int(ev.formation_frame),
-                "vanishing_frame": _none_if_negative(int(ev.vanishing_frame)),
+                "vanishing_frame": none_if_negative(int(ev.vanishing_frame)),
                 # what the light did: an abrupt formation (or a sheet that faded),
                 # the shadow's width there (a lower bound with a flank outside the
                 # field) and the smooth branch's precursor seen before it
                 "formation_kind": str(ev.formation_kind),
-                "formation_width_mm": _none_if_nan(ev.formation_width_mm),
+                "formation_width_mm": none_if_nan(ev.formation_width_mm),
                 "formation_width_lower_bound": bool(ev.formation_width_lower_bound),
                 "n_precursor_frames": int(ev.n_precursor),
-                "precursor_gap_mm": _none_if_nan(ev.precursor_gap_mm),
+                "precursor_gap_mm": none_if_nan(ev.precursor_gap_mm),
                 "seen": "sulcus and precursor" if ev.n_precursor else "sulcus",
             }
         }
@@ -396,7 +335,7 @@ def _per_frame_tree(
     per_frame.insert(0, "frame", np.arange(len(per_frame)))
     per_frame["saturated_fraction"] = saturated
     per_frame["branch"] = per_frame["branch"].fillna("")
-    return table_tree(per_frame, _units_of(per_frame))
+    return table_tree(per_frame, units_of(per_frame))
 
 
 def _agreement(ctx: Context, cycles: dict[int, dict[str, Any]]) -> list[str]:
@@ -404,8 +343,6 @@ def _agreement(ctx: Context, cycles: dict[int, dict[str, Any]]) -> list[str]:
     (:func:`sulcus_lab.compare.caustics.cross_check_cycle`: a disagreement is
     logged at WARNING; both values go into the cycle's caustic entry). Both are
     kept: they are independent measurements."""
-    from sulcus_lab.compare.caustics import cross_check_cycle
-
     force = ctx.outputs.get("force")
     if force is None or force.skipped is not None:
         return []
@@ -415,165 +352,3 @@ def _agreement(ctx: Context, cycles: dict[int, dict[str, Any]]) -> list[str]:
         if fields["caustic"] is not None:
             fields["caustic"]["force_check"] = check
     return []
-
-
-# ----------------------------------------------------------------------- high-speed
-def highspeed_stage(ctx: Context) -> StageOutput:
-    """Shadow area, length, centroid, nucleation and growth of the high-speed record."""
-    hs, inv = ctx.experiment.highspeed, ctx.inventory
-    if hs is None or inv.highspeed is None:
-        name = hs.file if hs is not None else "highspeed.avi or highspeed.mp4"
-        return StageOutput.skip(f"no high-speed record ({name}) in {ctx.root}")
-    path = inv.highspeed
-    cam = ctx.experiment.camera
-    # "Same orientation as the caustic record": z is perpendicular to its raster line.
-    line_px = cam.raster_line_px if cam is not None else None
-    with _about(path):
-        frames = [
-            f.intensity
-            for f in _progress(
-                read_frames(path, hs.channel), f"reading {path.name}", ctx.progress
-            )
-        ]
-        growth = analyse_frames(
-            frames,
-            mm_per_px=hs.mm_per_px,
-            fps=hs.fps,
-            start_time_s=hs.start_time_s,
-            line_px=line_px,
-        )
-    table = growth.table
-    outlines = {
-        f"frame_{k:05d}": {
-            "attrs": {"frame": k, "time_s": float(table["time_s"].iloc[k])},
-            "outline_mm": Quantity(c, "mm"),
-        }
-        for k, c in growth.outlines_mm.items()
-    }
-    h5 = {
-        "attrs": {
-            "source": path.name,
-            "n_frames": len(frames),
-            "fps": hs.fps,
-            "start_time_s": hs.start_time_s,
-            "mm_per_px": hs.mm_per_px,
-            "status": growth.status,
-            "message": growth.message,
-        },
-        "frames": table_tree(table, _units_of(table)),
-        "nucleation_frame": Quantity(np.int64(growth.nucleation_frame), "1"),
-        "nucleation_time_s": Quantity(growth.nucleation_time_s, "s"),
-        "growth_speed_mm_s": Quantity(growth.growth_speed_mm_per_s, "mm/s"),
-        "outlines": outlines,
-    }
-    figures: list[Path] = []
-    if growth.outlines_mm:
-        from sulcus_lab.figures import (
-            video as figures_video,  # matplotlib only when drawing
-        )
-
-        figures = list(
-            figures_video.shadow_outlines_figure(
-                growth, ctx.out_dir / "shadow_outlines", every_s=OUTLINE_EVERY_S
-            )
-        )
-    return StageOutput(
-        h5=h5,
-        summary={
-            "highspeed": {
-                "file": path.name,
-                "n_frames": len(frames),
-                "status": growth.status,
-                "message": growth.message,
-                "nucleation_frame": _none_if_negative(growth.nucleation_frame),
-                "nucleation_time_s": _none_if_nan(growth.nucleation_time_s),
-                "growth_speed_mm_s": _none_if_nan(growth.growth_speed_mm_per_s),
-                "max_area_mm2": float(table["area_mm2"].max()),
-                "max_length_mm": float(table["length_mm"].max()),
-            }
-        },
-        figures=figures,
-        inputs=[path],
-        parameters={"highspeed": {"outline_every_s": OUTLINE_EVERY_S}},
-        messages=[f"highspeed: {len(frames)} frames of {path.name}: {growth.message}"],
-    )
-
-
-# ---------------------------------------------------------------------------- beads
-def beads_stage(ctx: Context) -> StageOutput:
-    """Beads and the width of the bead-free scar along the sulcus."""
-    bd, inv = ctx.experiment.beads, ctx.inventory
-    if bd is None or inv.beads is None:
-        name = bd.file if bd is not None else "beads.png"
-        return StageOutput.skip(f"no beads image ({name}) in {ctx.root}")
-    path = inv.beads
-    try:
-        with _about(path):
-            image = read_image(path)
-            # the width between the innermost bead centres (the reference sample's
-            # convention, docs/experiment-format.md); the bare band is one bead
-            # diameter narrower
-            scar = scar_width_profile(
-                image,
-                bd.mm_per_px,
-                scar_direction=bd.scar_direction,
-                bead_radius_px=0.0,
-            )
-    except NoScarFound as exc:  # a result (no measurable scar), not bad input
-        line = f"beads: {path.name}: {exc}"
-        return StageOutput(
-            summary={"beads": {"scar_found": False, "message": str(exc)}},
-            inputs=[path],
-            messages=[line],
-        )
-    tab = scar.table
-    on_sample = tab[tab["width_mm"].notna()]
-    centre = None
-    if len(on_sample):
-        centre = float(on_sample["width_mm"].iloc[np.argmin(on_sample["z_mm"].abs())])
-    max_width = float(on_sample["width_mm"].max()) if len(on_sample) else None
-    h5 = {
-        "attrs": {
-            "source": path.name,
-            "mm_per_px": bd.mm_per_px,
-            "scar_direction": scar.scar_direction,
-            "tilt_deg": scar.tilt_deg,
-            "message": scar.message,
-        },
-        "profile": table_tree(tab, _units_of(tab)),
-        "detected": table_tree(scar.beads, _units_of(scar.beads)),
-        "density_per_mm2": Quantity(scar.density_per_mm2, "1/mm^2"),
-        "center_mm": Quantity(scar.center_mm, "mm"),
-    }
-    from sulcus_lab.figures import (
-        video as figures_video,  # matplotlib only when drawing
-    )
-
-    figures = figures_video.beads_figure(
-        image, scar, bd.mm_per_px, ctx.out_dir / "beads_scar"
-    )
-    return StageOutput(
-        h5=h5,
-        summary={
-            "beads": {
-                "file": path.name,
-                "n_beads": len(scar.beads),
-                "density_per_mm2": scar.density_per_mm2,
-                "tilt_deg": scar.tilt_deg,
-                "center_mm": scar.center_mm,
-                "max_width_mm": max_width,
-                "scar_found": True,
-                "center_width_mm": centre,
-            }
-        },
-        figures=list(figures),
-        inputs=[path],
-        messages=[f"beads: {path.name}: {scar.message}"],
-    )
-
-
-STAGES: list[Stage] = [
-    Stage("caustic", caustic_stage, "caustic record: raster history, formation"),
-    Stage("highspeed", highspeed_stage, "high-speed record: nucleation and growth"),
-    Stage("beads", beads_stage, "beads image: scar width along the sulcus"),
-]

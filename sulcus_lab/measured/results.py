@@ -1,4 +1,4 @@
-"""Read a processed experiment folder back as pandas objects (leaf module).
+"""Read a processed experiment folder back as pandas objects.
 
 >>> r = open_results("experiments/sample-a")           # or .../processed
 >>> r.events[["cycle", "time_s", "gap_mm", "force_jump_N"]]
@@ -23,8 +23,7 @@ import pandas as pd
 
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.io.hdf5 import open_h5
-
-EXPECTED = "processed/results.h5 written by `sulcus-lab process`"
+from sulcus_lab.measured.layout import EXPECTED, PROCESSED_DIR, RESULTS_NAME
 
 
 @dataclass(frozen=True)
@@ -96,7 +95,7 @@ def _history(group: h5py.Group | None) -> pd.DataFrame | None:
 def results_path(folder: str | os.PathLike[str]) -> Path:
     """``results.h5`` of an experiment folder or of its ``processed/`` folder."""
     root = Path(folder)
-    for candidate in (root / "results.h5", root / "processed" / "results.h5"):
+    for candidate in (root / RESULTS_NAME, root / PROCESSED_DIR / RESULTS_NAME):
         if candidate.is_file():
             return candidate
     raise PipelineInputError(
