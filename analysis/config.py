@@ -9,6 +9,13 @@ message names the file, the key, the value found and what was expected.
 
 :func:`parse_experiment` collects every problem of the file at once (for
 ``sulcus-lab validate``); :func:`load_experiment` raises them.
+
+The schema is declared once, in the section dataclasses: each field is a key, its
+:func:`key` says how the value is checked, its default makes it optional, and a
+``"file"`` key carries the folder's default file names and its input name. The key
+schema of the parser, :data:`SECTION_FILES` (default files that make a section
+required) and :data:`INPUT_FILES` (what :func:`analysis.folder.inventory` looks for,
+what ``validate`` checks is named, what the stages say is missing) are read from them.
 """
 
 from __future__ import annotations
@@ -17,7 +24,7 @@ import difflib
 import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -28,80 +35,143 @@ TOML_NAME = "experiment.toml"
 #: Channels a colour record may be reduced to.
 CHANNELS = ("luminance", "red", "green", "blue")
 SCAR_DIRECTIONS = ("vertical", "horizontal")
-
-#: Default file names whose presence makes a section required.
-SECTION_FILES: dict[str, tuple[str, ...]] = {
-    "force": ("force.csv", "force.csv.gz"),
-    "laser": ("laser_profile.csv",),
-    "camera": ("caustic.avi", "caustic.mp4", "caustic"),
-    "highspeed": ("highspeed.avi", "highspeed.mp4"),
-    "beads": ("beads.png",),
+#: What a value of each kind of key must be (the messages say it).
+EXPECTED = {
+    "str": "a string",
+    "float": "a number",
+    "pos": "a positive number",
+    "index": "a number >= 1 (refractive index)",
+    "choice": "one of {choices}",
+    "point": "a [u, v] pair of numbers",
+    "line": "two [u, v] end points, [[u1, v1], [u2, v2]], that differ",
+    "clock": 'the string "s" (all times in seconds on one clock)',
 }
 
 
-# --------------------------------------------------------------------------- sections
+# ---------------------------------------------------------------------- the schema
 @dataclass(frozen=True)
+class Key:
+    """How a key of ``experiment.toml`` is checked: its ``kind`` (a key of
+    :data:`EXPECTED`), the ``choices`` of a ``"choice"``; for a ``"file"`` key the
+    folder's default ``files`` (used when the key is left out; a default-named file
+    in the folder makes the section of a required file key required), the name of
+    the input in :class:`analysis.folder.Inventory` (``input``) and how a message
+    names what it is (``what``); ``inherit``: a key left out takes the value of the
+    same key of that section (``highspeed.channel`` that of ``camera``)."""
+
+    kind: str  # a key of EXPECTED, or "file" (checked as "str")
+    choices: tuple[str, ...] = ()
+    files: tuple[str, ...] = ()
+    input: str | None = None
+    what: str = ""
+    inherit: str | None = None
+
+
+def key(kind: str, *, default: Any = MISSING, **spec: Any) -> Any:
+    """A field of a section dataclass with its :class:`Key` (``spec``); a field with
+    a ``default`` is optional in the file."""
+    meta = {"key": Key(kind, **spec)}
+    if default is MISSING:
+        return field(metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+# --------------------------------------------------------------------------- sections
+# Each section of experiment.toml is a frozen dataclass whose fields are its keys in
+# the order the format lists them; the field's Key says how its value is checked and
+# its default (if any) makes it optional. Everything else (the key schema, the files
+# that make a section required, the inputs of Inventory) is read from these.
+@dataclass(frozen=True, kw_only=True)
 class Sample:
-    length_mm: float
-    width_mm: float
-    thickness_mm: float
-    refractive_index: float
-    material: str | None = None
-    shear_modulus_kPa: float | None = None
+    length_mm: float = key("pos")
+    width_mm: float = key("pos")
+    thickness_mm: float = key("pos")
+    material: str | None = key("str", default=None)
+    refractive_index: float = key("index")
+    shear_modulus_kPa: float | None = key("pos", default=None)
     #: the model's skin stiffness B = (l_r / L_s)^3, or its regularization length
     #: l_r; at most one (``solve strip --experiment`` defaults to B = 1e-11)
-    skin_B: float | None = None
-    regularization_length_mm: float | None = None
+    skin_B: float | None = key("pos", default=None)
+    regularization_length_mm: float | None = key("pos", default=None)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Protocol:
-    step_mm: float
-    dwell_s: float
+    step_mm: float = key("pos")
+    dwell_s: float = key("pos")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Force:
-    file: str
-    window_s: float = 1.0
+    file: str = key(
+        "file", files=("force.csv", "force.csv.gz"), input="force", what="force log"
+    )
+    window_s: float = key("pos", default=1.0)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Laser:
-    profile_file: str
-    wavelength_nm: float | None = None
-    center_mm: float = 0.0
+    profile_file: str = key(
+        "file", files=("laser_profile.csv",), input="laser_profile",
+        what="laser profile",
+    )  # fmt: skip
+    wavelength_nm: float | None = key("pos", default=None)
+    center_mm: float = key("float", default=0.0)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Camera:
-    file: str
-    mm_per_px: float
-    raster_line_px: tuple[tuple[float, float], tuple[float, float]]
-    axis_px: tuple[float, float]
-    screen_distance_mm: float
-    frames_file: str | None = None
-    fps: float | None = None
-    start_time_s: float | None = None
-    channel: str = "luminance"
-    gamma: float = 1.0
-    saturation_level: float | None = None
+    file: str = key(
+        "file", files=("caustic.avi", "caustic.mp4", "caustic"), input="caustic",
+        what="caustic record",
+    )  # fmt: skip
+    frames_file: str | None = key(
+        "file", default=None, files=("caustic_frames.csv",), input="frames",
+        what="frame-times file",
+    )  # fmt: skip
+    fps: float | None = key("pos", default=None)
+    start_time_s: float | None = key("float", default=None)
+    channel: str = key("choice", default="luminance", choices=CHANNELS)
+    gamma: float = key("pos", default=1.0)
+    saturation_level: float | None = key("pos", default=None)
+    mm_per_px: float = key("pos")
+    raster_line_px: tuple[tuple[float, float], tuple[float, float]] = key("line")
+    axis_px: tuple[float, float] = key("point")
+    screen_distance_mm: float = key("pos")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Highspeed:
-    file: str
-    fps: float
-    start_time_s: float
-    mm_per_px: float
-    channel: str = "luminance"
+    file: str = key(
+        "file", files=("highspeed.avi", "highspeed.mp4"), input="highspeed",
+        what="high-speed record",
+    )  # fmt: skip
+    fps: float = key("pos")
+    start_time_s: float = key("float")
+    mm_per_px: float = key("pos")
+    channel: str = key(
+        "choice", default="luminance", choices=CHANNELS, inherit="camera"
+    )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Beads:
-    file: str
-    mm_per_px: float
-    scar_direction: str = "vertical"
+    file: str = key("file", files=("beads.png",), input="beads", what="beads image")
+    mm_per_px: float = key("pos")
+    scar_direction: str = key("choice", default="vertical", choices=SCAR_DIRECTIONS)
+
+
+#: The sections of experiment.toml in order; the first two are always required.
+SECTIONS: dict[str, type] = {
+    "sample": Sample,
+    "protocol": Protocol,
+    "force": Force,
+    "laser": Laser,
+    "camera": Camera,
+    "highspeed": Highspeed,
+    "beads": Beads,
+}
+_ALWAYS_REQUIRED = ("sample", "protocol")
 
 
 @dataclass(frozen=True)
@@ -124,87 +194,69 @@ class Experiment:
         return self.root / relative
 
 
-# ------------------------------------------------------------------------ key schema
 @dataclass(frozen=True)
 class _Key:
-    kind: str  # "str", "float", "pos", "choice", "point", "line", "clock"
+    """A key as :func:`_parse_table` checks it (from a field and its :class:`Key`)."""
+
+    kind: str
     required: bool = True
     default: Any = None
     choices: tuple[str, ...] = ()
 
 
-_SCHEMA: dict[str, dict[str, _Key]] = {
-    "sample": {
-        "length_mm": _Key("pos"),
-        "width_mm": _Key("pos"),
-        "thickness_mm": _Key("pos"),
-        "material": _Key("str", required=False),
-        "refractive_index": _Key("index"),
-        "shear_modulus_kPa": _Key("pos", required=False),
-        "skin_B": _Key("pos", required=False),
-        "regularization_length_mm": _Key("pos", required=False),
-    },
-    "protocol": {"step_mm": _Key("pos"), "dwell_s": _Key("pos")},
-    "force": {
-        "file": _Key("str"),
-        "window_s": _Key("pos", required=False, default=1.0),
-    },
-    "laser": {
-        "profile_file": _Key("str"),
-        "wavelength_nm": _Key("pos", required=False),
-        "center_mm": _Key("float", required=False, default=0.0),
-    },
-    "camera": {
-        "file": _Key("str"),
-        "frames_file": _Key("str", required=False),
-        "fps": _Key("pos", required=False),
-        "start_time_s": _Key("float", required=False),
-        "channel": _Key(
-            "choice", required=False, default="luminance", choices=CHANNELS
-        ),
-        "gamma": _Key("pos", required=False, default=1.0),
-        "saturation_level": _Key("pos", required=False),
-        "mm_per_px": _Key("pos"),
-        "raster_line_px": _Key("line"),
-        "axis_px": _Key("point"),
-        "screen_distance_mm": _Key("pos"),
-    },
-    "highspeed": {
-        "file": _Key("str"),
-        "fps": _Key("pos"),
-        "start_time_s": _Key("float"),
-        "mm_per_px": _Key("pos"),
-        "channel": _Key("choice", required=False, choices=CHANNELS),
-    },
-    "beads": {
-        "file": _Key("str"),
-        "mm_per_px": _Key("pos"),
-        "scar_direction": _Key(
-            "choice", required=False, default="vertical", choices=SCAR_DIRECTIONS
-        ),
-    },
-}
+def _schema_of(cls: type) -> dict[str, _Key]:
+    out = {}
+    for f in fields(cls):
+        k: Key = f.metadata["key"]
+        required = f.default is MISSING
+        # an inherited key is parsed as None and filled in after all sections
+        default = None if required or k.inherit else f.default
+        out[f.name] = _Key("str" if k.kind == "file" else k.kind, required, default,
+                           k.choices)  # fmt: skip
+    return out
+
+
+_SCHEMA: dict[str, dict[str, _Key]] = {n: _schema_of(c) for n, c in SECTIONS.items()}
 _TOP = {"name": _Key("str"), "clock": _Key("clock")}
-_ALWAYS_REQUIRED = ("sample", "protocol")
-_CLASSES: dict[str, type] = {
-    "sample": Sample,
-    "protocol": Protocol,
-    "force": Force,
-    "laser": Laser,
-    "camera": Camera,
-    "highspeed": Highspeed,
-    "beads": Beads,
+
+
+@dataclass(frozen=True)
+class InputFile:
+    """A file of the folder that a ``"file"`` key of ``section`` names: its name in
+    :class:`analysis.folder.Inventory` (``input``), the key, its default names and
+    what it is (for messages); ``required``: the key is required in its section."""
+
+    input: str
+    section: str
+    key: str
+    files: tuple[str, ...]
+    what: str
+    required: bool
+
+
+#: Every input file of the format, in the order of the sections and keys.
+INPUT_FILES: tuple[InputFile, ...] = tuple(
+    InputFile(k.input, name, f.name, k.files, k.what, f.default is MISSING)
+    for name, cls in SECTIONS.items()
+    for f in fields(cls)
+    if (k := f.metadata["key"]).kind == "file" and k.input is not None
+)
+#: Default file names whose presence makes a section required.
+SECTION_FILES: dict[str, tuple[str, ...]] = {
+    i.section: i.files for i in INPUT_FILES if i.required
 }
-_EXPECTED = {
-    "str": "a string",
-    "float": "a number",
-    "pos": "a positive number",
-    "index": "a number >= 1 (refractive index)",
-    "choice": "one of {choices}",
-    "point": "a [u, v] pair of numbers",
-    "line": "two [u, v] end points, [[u1, v1], [u2, v2]], that differ",
-    "clock": 'the string "s" (all times in seconds on one clock)',
-}
+
+
+def input_file(name: str) -> InputFile:
+    """The :class:`InputFile` whose ``input`` is ``name`` (``"force"``, ...)."""
+    return next(i for i in INPUT_FILES if i.input == name)
+
+
+def default_names(name: str) -> str:
+    """The default names of input ``name`` as a message says them (``caustic.avi,
+    caustic.mp4 or caustic/``; a name without a suffix is a folder of frames)."""
+    names = [n if "." in n else f"{n}/" for n in input_file(name).files]
+    return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} or {names[-1]}"
 
 
 def _is_number(v: Any) -> bool:
@@ -298,7 +350,7 @@ def _parse_table(
         good, conv = _convert(spec.kind, val, spec.choices)
         if not good:
             ok = False
-            expected = _EXPECTED[spec.kind].format(
+            expected = EXPECTED[spec.kind].format(
                 choices=", ".join(f'"{c}"' for c in spec.choices)
             )
             col.add(f"{prefix}{key} = {_fmt(val)}: expected {expected}")
@@ -311,7 +363,7 @@ def _parse_table(
             ok = False
             col.add(
                 f"missing required key {prefix}{key} "
-                f"(expected {_EXPECTED[spec.kind].format(choices=spec.choices)})"
+                f"(expected {EXPECTED[spec.kind].format(choices=spec.choices)})"
             )
         else:
             out[key] = spec.default
@@ -417,18 +469,28 @@ def parse_sections(
                 "(the time of frame 0 on the experiment clock)"
             )
             sections["camera"] = False
-    hs = sections.get("highspeed")
-    if hs and hs["channel"] is None:
-        hs["channel"] = cam["channel"] if cam else "luminance"
-
+    _inherit(sections)
     built = {
-        name: (_CLASSES[name](**vals) if vals else None)
+        name: (SECTIONS[name](**vals) if vals else None)
         for name, vals in sections.items()
     }
     if col.problems or top is None:
         return None, col.problems, built
     exp = Experiment(name=top["name"], clock=top["clock"], root=root.resolve(), **built)
     return exp, [], built
+
+
+def _inherit(sections: dict[str, Any]) -> None:
+    """Fill each inherited key left out (None) from its section's source, or with
+    the field's default when that section is absent or had problems."""
+    for name, cls in SECTIONS.items():
+        values = sections.get(name)
+        for f in fields(cls):
+            src = f.metadata["key"].inherit
+            if not values or src is None or values[f.name] is not None:
+                continue
+            other = sections.get(src)
+            values[f.name] = other[f.name] if other else f.default
 
 
 def load_experiment(folder: str | Path) -> Experiment:

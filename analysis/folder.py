@@ -1,25 +1,27 @@
 """An experiment folder as a whole: which files are present, and every problem in it.
 
 :func:`inventory` says which of the format's inputs exist (by the names that
-``experiment.toml`` gives, or the default names). :func:`validate_folder` checks
-everything and collects every problem at once, each once: the TOML (every key), the
-files it names (also while other keys have problems), the force log (and that its
-gap record has dwells), the laser profile, the caustic frame times (and that they
-fall in the force log's dwells, as ``process`` needs), every frame of each record
-(decoded and counted against the container's count and the frames file; the first
-frame only with ``quick``) and the first frame's size against the raster line. A
-file that ``experiment.toml`` names but the folder lacks is an error naming the key
-and any near match (``force.csv.gz`` for ``force.csv``). Problems are *errors* (the
-folder cannot be processed as it is, or would give a wrong answer) or *notes* (rows
-were dropped, the protocol disagrees with the record); each has a code of
-:data:`PROBLEMS` (the table of ``docs/experiment-format.md``, made by
-:func:`problem_table`). Nothing in the folder is modified.
+``experiment.toml`` gives, or the default names; both, like the fields of
+:class:`Inventory`, from the schema of :mod:`analysis.config`).
+:func:`validate_folder` checks everything and collects every problem at once, each
+once: the TOML (every key), the files it names (also while other keys have
+problems), the force log (and that its gap record has dwells), the laser profile,
+the caustic frame times (and that they fall in the force log's dwells, as
+``process`` needs), every frame of each record (decoded and counted against the
+container's count and the frames file; the first frame only with ``quick``) and the
+first frame's size against the raster line. A file that ``experiment.toml`` names
+but the folder lacks is an error naming the key and any near match (``force.csv.gz``
+for ``force.csv``). Problems are *errors* (the folder cannot be processed as it is,
+or would give a wrong answer) or *notes* (rows were dropped, the protocol disagrees
+with the record); each has a code of :data:`PROBLEMS` (the table of
+``docs/experiment-format.md``, made by :func:`problem_table`). Nothing in the folder
+is modified.
 """
 
 from __future__ import annotations
 
 import difflib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, make_dataclass
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -30,6 +32,7 @@ import pandas as pd
 from analysis.caustic import assign_frames
 from analysis.cine import CINE_SUFFIXES
 from analysis.config import (
+    INPUT_FILES,
     TOML_NAME,
     Experiment,
     check_raster_line,
@@ -49,33 +52,29 @@ from analysis.video import (
 _OWN_FORMATS = TIFF_SUFFIXES + CINE_SUFFIXES
 
 #: The (section, key) pairs of experiment.toml that name a file of the folder.
-NAMED_FILES: tuple[tuple[str, str], ...] = (
-    ("force", "file"),
-    ("laser", "profile_file"),
-    ("camera", "file"),
-    ("camera", "frames_file"),
-    ("highspeed", "file"),
-    ("beads", "file"),
+NAMED_FILES: tuple[tuple[str, str], ...] = tuple(
+    (i.section, i.key) for i in INPUT_FILES
 )
 
 
-@dataclass(frozen=True)
-class Inventory:
-    """Input files present in a folder (``None`` when absent)."""
+def _present(self: Any) -> dict[str, str]:
+    return {
+        k: str(v) for k, v in self.__dict__.items() if k != "root" and v is not None
+    }
 
-    root: Path
-    toml: Path | None
-    force: Path | None
-    caustic: Path | None
-    frames: Path | None
-    laser_profile: Path | None
-    highspeed: Path | None
-    beads: Path | None
 
-    def present(self) -> dict[str, str]:
-        return {
-            k: str(v) for k, v in self.__dict__.items() if k != "root" and v is not None
-        }
+#: Input files present in a folder (``None`` when absent): ``root``, ``toml`` and
+#: one field per input of :data:`analysis.config.INPUT_FILES` (``force``,
+#: ``laser_profile``, ``caustic``, ``frames``, ``highspeed``, ``beads``), made from
+#: the schema so that a new input needs no edit here; ``present()`` maps the
+#: present ones to their paths.
+Inventory = make_dataclass(
+    "Inventory",
+    [("root", Path), ("toml", "Path | None")]
+    + [(i.input, "Path | None") for i in INPUT_FILES],
+    frozen=True,
+    namespace={"present": _present, "__module__": __name__},
+)
 
 
 #: Every kind of problem ``validate`` reports: code -> (severity, when). The table
@@ -210,28 +209,18 @@ def _first(root: Path, names: tuple[str, ...]) -> Path | None:
 
 def inventory(folder: str | Path, exp: Experiment | Any = None) -> Inventory:
     """Which inputs are present; file names from ``exp`` when given (an
-    :class:`Experiment`, or any object with its section attributes)."""
+    :class:`Experiment`, or any object with its section attributes), else the
+    defaults of :data:`analysis.config.INPUT_FILES`."""
     root = Path(folder)
-
-    def named(section, key: str, defaults: tuple[str, ...]) -> Path | None:
-        if section is not None and getattr(section, key, None):
-            p = root / getattr(section, key)
-            return p if p.exists() else None
-        return _first(root, defaults)
-
-    e = exp
-    return Inventory(
-        root=root,
-        toml=_first(root, (TOML_NAME,)),
-        force=named(e and e.force, "file", ("force.csv", "force.csv.gz")),
-        caustic=named(
-            e and e.camera, "file", ("caustic.avi", "caustic.mp4", "caustic")
-        ),
-        frames=named(e and e.camera, "frames_file", ("caustic_frames.csv",)),
-        laser_profile=named(e and e.laser, "profile_file", ("laser_profile.csv",)),
-        highspeed=named(e and e.highspeed, "file", ("highspeed.avi", "highspeed.mp4")),
-        beads=named(e and e.beads, "file", ("beads.png",)),
-    )
+    found = {}
+    for i in INPUT_FILES:
+        section = getattr(exp, i.section, None) if exp is not None else None
+        name = getattr(section, i.key, None) if section is not None else None
+        if name:
+            found[i.input] = root / name if (root / name).exists() else None
+        else:
+            found[i.input] = _first(root, i.files)
+    return Inventory(root=root, toml=_first(root, (TOML_NAME,)), **found)
 
 
 def near_matches(root: Path, name: str, limit: int = 3) -> list[str]:
@@ -511,8 +500,8 @@ def validate_folder(folder: str | Path, *, quick: bool = False) -> ValidationRep
 
 
 def _all_sections(sections: dict[str, Any]) -> dict[str, Any]:
-    names = ("force", "laser", "camera", "highspeed", "beads")
-    return {n: sections.get(n) for n in names}
+    """The sections that name input files, by name (None when absent or bad)."""
+    return {i.section: sections.get(i.section) for i in INPUT_FILES}
 
 
 def _check_record(report: ValidationReport, path: Path, quick: bool) -> int | None:

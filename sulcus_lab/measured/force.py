@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from analysis.config import Experiment, load_experiment
+from analysis.config import Experiment, default_names, load_experiment
 from analysis.curves import CURVE_COLUMNS, force_gap_curve
 from analysis.errors import ExperimentError
 from analysis.events import EVENT_COLUMNS, EventSearch, find_events
@@ -251,7 +251,7 @@ def _processed_tables(root: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
     found = analyse_force_log(inventory(root, exp), exp)
     if found is None:
         raise PipelineInputError(
-            f"{root}: no force log to fit (expected force.csv or force.csv.gz)"
+            f"{root}: no force log to fit (expected {default_names('force')})"
         )
     return found.curve, found.event_search.events
 

@@ -172,7 +172,8 @@ def test_skipped_force_analysis_without_a_log(tmp_path):
     said: list[str] = []
     res = process_folder(folder, progress=False, say=said.append)
     assert res.summary["cycles"] == []
-    assert any(m.startswith("force: skipped: no force log (force.csv)") for m in said)
+    skipped = "force: skipped: no force log (force.csv or force.csv.gz)"
+    assert any(m.startswith(skipped) for m in said)
 
 
 def test_extra_stage_plugs_in_and_replaces_a_builtin(tmp_path):

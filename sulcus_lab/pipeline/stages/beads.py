@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from analysis.beads import NoScarFound, read_image, scar_width_profile
+from analysis.config import default_names
 from sulcus_lab.io.hdf5 import Quantity
 from sulcus_lab.pipeline.stage import Context, StageOutput, table_tree, units_of
 from sulcus_lab.pipeline.stages.records import about
@@ -18,7 +19,7 @@ def beads_stage(ctx: Context) -> StageOutput:
     """Beads and the width of the bead-free scar along the sulcus."""
     bd, inv = ctx.experiment.beads, ctx.inventory
     if bd is None or inv.beads is None:
-        name = bd.file if bd is not None else "beads.png"
+        name = bd.file if bd is not None else default_names("beads")
         return StageOutput.skip(f"no beads image ({name}) in {ctx.root}")
     path = inv.beads
     try:

@@ -32,7 +32,7 @@ from analysis.caustic import (
     raster_history,
     reference_profile,
 )
-from analysis.config import TOML_NAME, check_raster_line
+from analysis.config import TOML_NAME, check_raster_line, default_names
 from analysis.errors import ExperimentError
 from analysis.folder import first_frame_size, frame_coverage
 from analysis.raster import sample_frames
@@ -179,11 +179,11 @@ def _caustic_missing(ctx: Context) -> str | None:
     """Why the caustic stage cannot run (no record, or no plate steps), or None."""
     cam, inv = ctx.experiment.camera, ctx.inventory
     if cam is None or inv.caustic is None:
-        name = cam.file if cam is not None else "caustic.avi, caustic.mp4 or caustic/"
+        name = cam.file if cam is not None else default_names("caustic")
         return f"no caustic record ({name}) in {ctx.root}"
     if ctx.steps is None:
         force = ctx.experiment.force
-        name = force.file if force is not None else "force.csv"
+        name = force.file if force is not None else default_names("force")
         return (
             f"the caustic record needs the plate steps of the force log, and there "
             f"is no force log ({name}) in {ctx.root}"

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from analysis.config import default_names
 from analysis.curves import loading_drops
 from analysis.events import cycle_events
 from analysis.forcelog import ForceLog
@@ -183,7 +184,8 @@ def force_figures_stage(ctx: Context) -> StageOutput:
 
 def _force_missing_reason(ctx: Context) -> str:
     if ctx.inventory.force is None:
-        name = ctx.experiment.force.file if ctx.experiment.force else "force.csv"
+        force = ctx.experiment.force
+        name = force.file if force is not None else default_names("force")
         return f"no force log ({name}) in {ctx.root}"
     return "the force log could not be analysed"
 

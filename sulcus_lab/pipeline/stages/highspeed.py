@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.config import default_names
 from analysis.highspeed import analyse_frames
 from analysis.video import read_frames
 from sulcus_lab.io.hdf5 import Quantity
@@ -30,7 +31,7 @@ def highspeed_stage(ctx: Context) -> StageOutput:
     """Shadow area, length, centroid, nucleation and growth of the high-speed record."""
     hs, inv = ctx.experiment.highspeed, ctx.inventory
     if hs is None or inv.highspeed is None:
-        name = hs.file if hs is not None else "highspeed.avi or highspeed.mp4"
+        name = hs.file if hs is not None else default_names("highspeed")
         return StageOutput.skip(f"no high-speed record ({name}) in {ctx.root}")
     path = inv.highspeed
     cam = ctx.experiment.camera
