@@ -33,7 +33,7 @@ STAMP_TOLERANCE_S = 1e-3
 
 
 def _open(path: Path):
-    import pims
+    import pims  # pims (slow to import) only when a .cine record is opened
 
     if not path.is_file():
         raise ExperimentError(f"{path}: file not found")

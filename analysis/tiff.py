@@ -21,6 +21,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
+import tifffile
 
 from analysis.errors import ExperimentError
 from analysis.frame_names import numbered_pngs
@@ -48,8 +49,6 @@ def _as_frame(img: np.ndarray, source: Path, photometric: str) -> np.ndarray:
 
 
 def _pages(path: Path) -> Iterator[np.ndarray]:
-    import tifffile
-
     try:
         tif = tifffile.TiffFile(path)
     except (tifffile.TiffFileError, OSError, ValueError) as exc:

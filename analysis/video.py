@@ -35,6 +35,8 @@ import cv2
 import numpy as np
 import pandas as pd
 
+from analysis import cine, tiff  # a lab's own formats (TIFF, Phantom .cine)
+from analysis.cine import CINE_SUFFIXES, check_time_stamps, cine_time_stamps
 from analysis.errors import ExperimentError
 from analysis.frame_names import numbered_pngs
 
@@ -281,8 +283,6 @@ def iter_raw_frames(
     path = Path(path)
     if not path.exists():
         raise ExperimentError(f"{path}: file not found")
-    from analysis import cine, tiff  # a lab's own formats (TIFF, Phantom .cine)
-
     if path.is_dir():
         tiffs = tiff.is_tiff_folder(path)
         frames = tiff.iter_tiff_folder(path) if tiffs else _iter_png(path)
@@ -423,8 +423,6 @@ def frame_times(
                 f" {len(times)}; the record is truncated or corrupt"
             )
         if _has_time_stamps(source):
-            from analysis.cine import check_time_stamps
-
             check_time_stamps(source, times, frames_csv)
         return times
     if fps is None or start_time_s is None:
@@ -435,7 +433,6 @@ def frame_times(
         raise ExperimentError(f"{source}: fps must be positive, got {fps!r}")
     if _has_time_stamps(source):
         # the record's own clock wins over a nominal rate
-        from analysis.cine import cine_time_stamps
 
         return start_time_s + cine_time_stamps(source)[:n_frames]
     return start_time_s + np.arange(n_frames) / fps
@@ -443,6 +440,4 @@ def frame_times(
 
 def _has_time_stamps(source: str | Path) -> bool:
     """Whether a record carries its own frame time stamps (Phantom .cine)."""
-    from analysis.cine import CINE_SUFFIXES
-
     return Path(source).suffix.lower() in CINE_SUFFIXES and Path(source).is_file()

@@ -34,12 +34,16 @@ from typing import Any
 
 import numpy as np
 
+from analysis.config import load_experiment
 from analysis.folder import inventory
 from optics.horseshoe import close_tip_cavity
+from optics.render import render_history
+from optics.source import read_profile
 from solver.branch import Branch
 from sulcus_lab.compare.caustics import (
     CausticMatch,
     Fig4Data,
+    compare_caustics,
     fig4_record,
     mapped_events,
     shadow_history,
@@ -53,6 +57,7 @@ from sulcus_lab.compare.diagram import (
     smooth_force_model,
 )
 from sulcus_lab.compare.force_model import ForceModel
+from sulcus_lab.compare.forcefit import fit_force
 from sulcus_lab.compare.mapping import BranchData, map_steps
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.io.atomic import atomic_file
@@ -112,8 +117,6 @@ def render_states(
     to states), the pixel centres (mm) and the :class:`optics.render.RasterHistory`.
     ``trace`` holds the folder's ``profile``, ``n``, ``screen_distance_mm``,
     ``n_rays``, ``blur_mm`` and ``center_mm``."""
-    from optics.render import render_history
-
     rh = render_history(
         [geoms[k] for k in order],
         trace["profile"].x_mm,
@@ -185,8 +188,6 @@ def trace_settings(exp, exp_dir: Path, n_rays: int, blur_mm: float) -> dict:
     """The ray tracer's settings for an experiment: its laser profile, the sample's
     refractive index, the screen distance, rays per state, camera blur (mm), beam
     centre (mm)."""
-    from optics.source import read_profile
-
     return {
         "profile": read_profile(Path(exp_dir) / exp.laser.profile_file),
         "n": exp.sample.refractive_index,
@@ -331,8 +332,6 @@ def match_histories(
     events the mapping's (the branch jump at the loading fold and the end of the
     sulcus branch: a detector in the camera field misses a shadow whose flanks lie
     outside it), and the Fig. 4 data and record."""
-    from sulcus_lab.compare.caustics import compare_caustics
-
     gap, cycle, x = hist["gap_mm"], hist["cycle"], traced.x_mm
     match = compare_caustics(hist["image"], x, traced.simulated, x, gap, cycle)
     match = with_simulated_events(
@@ -360,8 +359,6 @@ def fit_simulated_force(
 ) -> ForceComparison:
     """Fit the stable smooth branch's force (the compression model) to the measured
     compression branch stored by ``process``, inside the model's gap range."""
-    from sulcus_lab.compare.forcefit import fit_force
-
     _, _, unl_gap, unl_f = model_curves(bd, length_mm, source)
     model = smooth_force_model(bd, length_mm, source)
     measured = measured_force(results=results)
@@ -388,7 +385,11 @@ def draw_comparison(
 ) -> list[Path]:
     """Fig. 4 (``caustic_comparison.png``), the shadow width against the gap and the
     force fit of the simulated compression branch, into ``out``."""
-    from sulcus_lab.figures.compare import plot_fig4, plot_force_fit, plot_shadow_width
+    from sulcus_lab.figures.compare import (  # matplotlib only when drawing
+        plot_fig4,
+        plot_force_fit,
+        plot_shadow_width,
+    )
 
     dense_gap, dense_f = force.model.dense()
     out.mkdir(parents=True, exist_ok=True)
@@ -542,8 +543,6 @@ def compare_folder(
     shadow's true extent and the simulated events are read where both of its flanks
     lie (``full_screen_factor = 0``: not traced).
     """
-    from analysis.config import load_experiment
-
     t0 = time.perf_counter()
     exp_dir, sim = Path(exp_dir), Path(sim)
     exp = load_experiment(exp_dir)

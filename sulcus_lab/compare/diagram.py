@@ -16,9 +16,17 @@ import os
 import numpy as np
 
 from solver.branch import Branch
-from sulcus_lab.compare.force_model import ForceModel
-from sulcus_lab.compare.mapping import SMOOTH, SULCUS, BranchData, check_aspect_ratio
+from sulcus_lab.compare.force_model import ForceModel, validate_model_curve
+from sulcus_lab.compare.mapping import (
+    SMOOTH,
+    SULCUS,
+    BranchData,
+    check_aspect_ratio,
+    delta_to_gap_mm,
+)
 from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.io.branches import read_branches
+from sulcus_lab.log import logger
 
 
 def pick_branch(branches: list[Branch], B: float | None, source: str) -> Branch:
@@ -62,9 +70,6 @@ def model_curves(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Force models ``(gap_mm, f, sulcus_gap_mm, sulcus_f)`` from the stable smooth
     (compression) and sulcus (unloading) branches, sorted by gap; ``f`` in mu0 L_s."""
-    from sulcus_lab.compare.force_model import validate_model_curve
-    from sulcus_lab.compare.mapping import delta_to_gap_mm
-
     out = []
     for label in (SMOOTH, SULCUS):
         d, _, f, _ = bd.curve(label)
@@ -81,8 +86,6 @@ def smooth_force_model(
     branch's force as a function of the gap (mm), cubic Hermite with the branch's
     dF/dDelta where stored (:mod:`sulcus_lab.compare.force_model`); a note is logged
     when some interval falls back to linear interpolation (no slope at either end)."""
-    from sulcus_lab.log import logger
-
     model = bd.force_model(SMOOTH, length_mm, source)
     if np.any(model.interval_method == "linear"):
         logger("compare").info("force model: %s", model.note)
@@ -91,8 +94,6 @@ def smooth_force_model(
 
 def read_diagram(path: str | os.PathLike[str], B: float | None = None) -> Branch:
     """The branch of skin stiffness ``B`` (default: the smallest) of a branches file."""
-    from sulcus_lab.io.branches import read_branches
-
     return pick_branch(read_branches(path), B, str(path))
 
 

@@ -169,7 +169,9 @@ def compare_dynamics(
     (module docstring). Writes ``dynamics_comparison.json`` and
     ``dynamics_comparison.png`` into ``out_dir`` (default ``DIR/processed/compare``)
     atomically and returns the summary."""
-    from sulcus_lab.figures.dynamics import plot_dynamics_comparison
+    from sulcus_lab.figures.dynamics import (
+        plot_dynamics_comparison,  # matplotlib only when drawing
+    )
 
     t_start = time.perf_counter()
     exp_dir = Path(exp_dir)

@@ -12,9 +12,15 @@ from pathlib import Path
 
 import numpy as np
 
-from sulcus_lab.compare.forcefit import ForceFitResult, read_model_curve_csv
+from analysis.config import load_experiment
+from sulcus_lab.compare.comparison import default_out
+from sulcus_lab.compare.diagram import check_slab, model_from_h5, slopes_from_h5
+from sulcus_lab.compare.force_model import force_model
+from sulcus_lab.compare.forcefit import ForceFitResult, fit_force, read_model_curve_csv
 from sulcus_lab.errors import PipelineInputError
 from sulcus_lab.io.atomic import atomic_file
+from sulcus_lab.io.provenance import provenance
+from sulcus_lab.measured.force import compression_points, measured_force
 
 FORCE_FIT_FORMAT = "sulcus-lab-force-fit/1"
 
@@ -34,8 +40,6 @@ class ModelCurve:
 def read_model(path: Path, length_mm: float, thickness_mm: float) -> ModelCurve:
     """A ``curve.csv`` (gap_mm,force) or the stable smooth branch of a branches file
     made for this slab (delta scaled by ``length_mm``)."""
-    from sulcus_lab.compare.diagram import check_slab, model_from_h5, slopes_from_h5
-
     if not path.is_file():
         raise PipelineInputError(f"--model {str(path)!r}: no such file.")
     suffix = path.suffix.lower()
@@ -62,11 +66,6 @@ def fit_force_folder(
     """Fit the model to the folder's measured compression branch and write
     ``force_fit.json`` and ``force_fit.png`` (default into ``DIR/processed/compare``);
     returns the fit and the two paths."""
-    from analysis.config import load_experiment
-    from sulcus_lab.compare.comparison import default_out
-    from sulcus_lab.compare.forcefit import fit_force
-    from sulcus_lab.measured.force import compression_points, measured_force
-
     exp_dir, model_path = Path(exp_dir), Path(model_path)
     exp = load_experiment(exp_dir)  # names the file and key of any problem
     model = read_model(model_path, exp.sample.length_mm, exp.sample.thickness_mm)
@@ -111,8 +110,6 @@ def _write_force_fit_json(
     inputs: list[Path],
 ) -> Path:
     """``force_fit.json``: the fit, the measured points it used, the provenance."""
-    from sulcus_lab.io.provenance import provenance
-
     doc = {
         "format": FORCE_FIT_FORMAT,
         "experiment": str(exp_dir),
@@ -141,8 +138,9 @@ def _draw_force_fit(
     pdf: bool,
 ) -> Path:
     """``force_fit.png``: the measured loops with the fitted model drawn on them."""
-    from sulcus_lab.compare.force_model import force_model
-    from sulcus_lab.figures.compare import plot_force_fit
+    from sulcus_lab.figures.compare import (
+        plot_force_fit,  # matplotlib only when drawing
+    )
 
     dense_g, dense_f = force_model(model.gap_mm, model.f, model.slopes).dense()
     plot_force_fit(

@@ -27,6 +27,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from analysis.config import parse_experiment
+from sulcus_lab.compare.force_model import branch_force_model
 from sulcus_lab.errors import PipelineInputError
 
 if TYPE_CHECKING:
@@ -213,8 +215,6 @@ class BranchData:
         """The stable part of branch ``label`` as a Hermite
         :class:`sulcus_lab.compare.force_model.ForceModel` of the gap (mm); the smooth
         branch ends at the loading fold (its square-root zone takes no slope)."""
-        from sulcus_lab.compare.force_model import branch_force_model
-
         d, _, f, ids = self.curve(label)
         return branch_force_model(
             d,
@@ -407,8 +407,6 @@ def strip_scene_of(
     ``folder/experiment.toml``: ``Bs`` when given, else from the sample's
     ``regularization_length_mm`` (B = (l_r/L_s)**3) or ``skin_B``, else
     :data:`PAPER_B`; refused (one line) outside :data:`ASPECT_RANGE`."""
-    from analysis.config import parse_experiment
-
     exp, problems = parse_experiment(folder)
     if exp is None:
         raise PipelineInputError(

@@ -33,7 +33,16 @@ from typing import Any
 
 import numpy as np
 
+from analysis.config import load_experiment
+from analysis.shadow import light_features
+from optics.horseshoe import close_tip_cavity
+from optics.render import render_history
+from sulcus_lab.compare.comparison import trace_settings
+from sulcus_lab.compare.diagram import branch_data, check_slab
+from sulcus_lab.compare.mapping import SMOOTH, SULCUS
 from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.io.branches import tracing_outline
+from sulcus_lab.io.hdf5 import read_h5
 
 #: fraction of a smooth state's power its extent holds (2 sigma of a Gaussian band)
 COVERAGE = 0.95
@@ -90,9 +99,6 @@ def trace_extents(
 ) -> PatternExtent:
     """Trace ``geoms`` (least compressed first) at one screen distance over
     ``centre +- half_screen_mm`` and measure every state's light."""
-    from analysis.shadow import light_features
-    from optics.render import render_history
-
     c = float(trace["center_mm"])
     n_px = max(int(np.ceil(2 * half_screen_mm / trace["pixel_mm"])), 16)
     rh = render_history(
@@ -136,13 +142,6 @@ def plan_camera(
     ``min_gap_mm``: the lowest gap the protocol reaches (default: the processed
     steps' lowest gap, else the loading fold: the shadow just after it).
     """
-    from analysis.config import load_experiment
-    from optics.horseshoe import close_tip_cavity
-    from sulcus_lab.compare.comparison import trace_settings
-    from sulcus_lab.compare.diagram import branch_data, check_slab
-    from sulcus_lab.compare.mapping import SMOOTH, SULCUS
-    from sulcus_lab.io.branches import tracing_outline
-
     exp_dir = Path(exp_dir)
     exp = load_experiment(exp_dir)
     if exp.camera is None or exp.laser is None:
@@ -251,8 +250,6 @@ def _lowest_gap(exp_dir: Path, fold_mm: float) -> float:
     """The processed steps' lowest gap, else the loading fold's gap."""
     results = exp_dir / "processed" / "results.h5"
     if results.is_file():
-        from sulcus_lab.io.hdf5 import read_h5
-
         try:
             return float(np.min(read_h5(results)["force"]["steps"]["gap_mm"]))
         except (KeyError, ValueError):

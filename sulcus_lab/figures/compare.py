@@ -21,6 +21,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.colors import Normalize  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.ticker import LogLocator, ScalarFormatter  # noqa: E402
 
 from sulcus_lab.figures.save import save_figure  # noqa: E402
 
@@ -213,8 +216,6 @@ def plot_fig4(path: str | os.PathLike[str], fig4, pdf: bool = False) -> list[Pat
     full-screen trace, dotted. Red ticks at the camera panel's edges: steps whose
     simulated shadow reaches past the camera field.
     """
-    from matplotlib.colors import Normalize
-
     n = fig4.gap_mm.size
     has_full = fig4.full is not None
     has_ncc = fig4.ncc is not None
@@ -288,8 +289,6 @@ def _full_screen_panel(ax, fig4, n: int, norm) -> None:
 def _fig4_legend_handles() -> list:
     """The legend of Fig. 4: event line styles and colours, the red carets, the
     camera field."""
-    from matplotlib.lines import Line2D
-
     return [
         Line2D([], [], color="0.3", ls=_STYLE["measured"], label="measured event"),
         Line2D(
@@ -346,8 +345,6 @@ def plot_shadow_width(
             )
     lo, hi = record["camera_field_mm"]
     ax.axhline(hi - lo, color="0.5", ls="--", lw=0.8, label="camera field width")
-    from matplotlib.ticker import LogLocator, ScalarFormatter
-
     ax.set_yscale("log")
     ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
     ax.yaxis.set_major_formatter(ScalarFormatter())

@@ -26,8 +26,10 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.tri import Triangulation  # noqa: E402
 
 from solver.branch import Branch  # noqa: E402
+from solver.scenes.strip_fields import state_picture  # noqa: E402
 from sulcus_lab.errors import PipelineInputError  # noqa: E402
 from sulcus_lab.figures.save import write_figure  # noqa: E402
 from sulcus_lab.io.branches import read_branches  # noqa: E402
@@ -170,10 +172,6 @@ def draw_inset(ax, prob, w: np.ndarray, B: float, title: str) -> None:
     of half-width 6 l_r (l_r = B^(1/3)) or 1.5 times the self-contact depth,
     whichever is larger, so every inset has the same size on the page; colour from
     0 (black) to the window's 99th percentile of W (light)."""
-    from matplotlib.tri import Triangulation
-
-    from solver.scenes.strip_fields import state_picture
-
     pic = state_picture(prob, w)
     z = prob.full_z(w)
     top = prob.mp.positions(z, "upper")  # ordered by X1: [0] is X = 0

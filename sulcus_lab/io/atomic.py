@@ -15,6 +15,8 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from sulcus_lab.io.output_path import check_replaceable, write_marker
+
 
 def _umask() -> int:
     mask = os.umask(0)
@@ -38,8 +40,6 @@ def atomic_dir(
     (:func:`~sulcus_lab.io.output_path.check_replaceable`,
     :class:`~sulcus_lab.errors.PipelineInputError`).
     """
-    from sulcus_lab.io.output_path import check_replaceable, write_marker
-
     final = Path(final)
     check_replaceable(final, kind=kind)
     final.parent.mkdir(parents=True, exist_ok=True)

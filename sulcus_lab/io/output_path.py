@@ -28,6 +28,8 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.io.provenance import command_line
+from sulcus_lab.version import __version__
 
 #: The marker file of every folder the project writes (and may later replace).
 MARKER = ".sulcus-lab-output"
@@ -135,9 +137,6 @@ def marker_record(
 ) -> dict[str, str]:
     """The marker's content: tool, version, the command line and (when given) the
     kind of output."""
-    from sulcus_lab.io.provenance import command_line
-    from sulcus_lab.version import __version__
-
     record = {
         "tool": TOOL,
         "version": __version__,

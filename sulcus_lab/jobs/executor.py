@@ -278,7 +278,7 @@ class Backend:
 def _import_distributed(option: str):
     """``distributed``, or the one-line error saying how to install it."""
     try:
-        import distributed
+        import distributed  # optional: the [dask] extra
     except ImportError as exc:
         raise PipelineInputError(
             f"{option} needs dask.distributed, which is not installed: {_INSTALL}"
@@ -318,7 +318,7 @@ def _slurm_backend(spec: ExecutorSpec) -> Iterator[Backend]:
     """A SLURMCluster scaled as configured, and a client of it; both closed after."""
     distributed = _import_distributed("--cluster slurm")
     try:
-        from dask_jobqueue import SLURMCluster
+        from dask_jobqueue import SLURMCluster  # optional: the [dask] extra
     except ImportError as exc:
         raise PipelineInputError(
             f"--cluster slurm needs dask-jobqueue, which is not installed: {_INSTALL}"

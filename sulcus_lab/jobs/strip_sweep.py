@@ -32,6 +32,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, TextIO
 
+from solver.scenes import strip
+from solver.scenes.strip import StripResult, resume_strip
 from sulcus_lab.io.atomic import atomic_file
 from sulcus_lab.io.branches import read_branches, write_branches
 from sulcus_lab.io.job_record import plan_job, read_record, write_record
@@ -80,8 +82,6 @@ def _log_progress(log: TextIO) -> Callable[[int, int | None, str], None]:
 
 def _fresh(job: StripJob, progress) -> tuple[Any, dict[str, Any]]:
     """A new diagram (the solver's own ``solve`` for one B); with its parameters."""
-    from solver.scenes import strip
-
     opts = {k: v for k, v in job.options.items() if v is not None}
     res = strip.solve(B=job.B, progress=progress, **opts, **job.controls)
     return res.branches[0], res.parameters
@@ -89,8 +89,6 @@ def _fresh(job: StripJob, progress) -> tuple[Any, dict[str, Any]]:
 
 def _resume(job: StripJob, progress) -> tuple[Any, dict[str, Any]]:
     """The stored diagram continued from its last point, joined to it."""
-    from solver.scenes.strip import resume_strip
-
     prior = read_branches(Path(job.job_dir) / BRANCHES)[0]
     if prior.restart is None:
         progress(0, None, "no restart data stored: computing the diagram again")
@@ -223,8 +221,6 @@ def write_index(
 ) -> dict[str, Any] | None:
     """The driver's outputs: ``catalog.json`` always; ``branches.h5`` and
     ``summary.json`` from every diagram that has one (None if none has)."""
-    from solver.scenes.strip import StripResult
-
     with atomic_file(out / CATALOG) as fh:
         json.dump(
             {

@@ -28,8 +28,20 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from analysis.config import load_experiment
+from optics.horseshoe import close_tip_cavity
+from optics.render import ray_paths, render_raster
+from optics.source import read_profile
+from solver.scenes import biot, halfspace, strip
+from sulcus_lab.compare.comparison import compare_folder
+from sulcus_lab.io.branches import read_branches, write_branches
 from sulcus_lab.io.output_path import check_replaceable, write_marker
+from sulcus_lab.io.provenance import provenance
+from sulcus_lab.log import logger
+from sulcus_lab.pipeline.process import process_folder
 from sulcus_lab.pipeline.report import Report
+from sulcus_lab.progress import progress_bar
+from sulcus_lab.report.html import write_reports
 
 #: The marker kind of a demo's output folder (the only kind ``demo`` replaces).
 DEMO_KIND = "demo"
@@ -65,8 +77,6 @@ def run_demo(
     """Run the demo into ``out`` and return the report's path; the step lines go to
     ``say`` (default: the ``sulcus_lab.demo`` logger)."""
     if say is None:
-        from sulcus_lab.log import logger
-
         say = logger("demo").info
     t_start = time.perf_counter()
     out = Path(out)
@@ -121,7 +131,6 @@ def run_demo(
     timings["total_s"] = time.perf_counter() - t_start
     report.add("Timings (s)", "", [], {k: round(v, 2) for k, v in timings.items()})
     path = report.write()
-    from sulcus_lab.report.html import write_reports
 
     pages = write_reports(exp_dirs)  # each sample's report.html and their index
     say(f"wrote {path} and {pages[-1]} in {timings['total_s']:.1f} s")
@@ -169,8 +178,6 @@ def _experiment_numbers(summary: dict[str, Any], name: str) -> dict[str, Any]:
 def _experiment(exp_dir: Path, report: Report, progress: bool) -> None:
     """Step 1: process a fresh copy of the bundled sample ``exp_dir.name`` into
     ``exp_dir``."""
-    from sulcus_lab.pipeline.process import process_folder
-
     name = exp_dir.name
     if exp_dir.exists():
         shutil.rmtree(exp_dir)
@@ -204,11 +211,6 @@ def _strip_diagram(sim_dir: Path, quick: bool, progress: bool) -> str:
             "bundled (computed by `sulcus-lab solve strip --B 1e-7 --quick "
             "--ds-max 0.1`)"
         )
-    from solver.scenes import strip
-    from sulcus_lab.io.branches import write_branches
-    from sulcus_lab.io.provenance import provenance
-    from sulcus_lab.progress import progress_bar
-
     with progress_bar("solve strip", enabled=progress) as bar:
         res = strip.solve(B=[DEMO_B], quick=True, ds_max=DEMO_DS_MAX, progress=bar)
     prov = provenance(
@@ -227,7 +229,9 @@ def _strip_diagram(sim_dir: Path, quick: bool, progress: bool) -> str:
 
 def _strip_figures(sim_dir: Path, origin: str, report: Report) -> None:
     """Step 3: Fig. 2 of the diagram and its headline numbers."""
-    from sulcus_lab.figures.strip import figures as strip_figures
+    from sulcus_lab.figures.strip import (
+        figures as strip_figures,  # matplotlib only when drawing
+    )
 
     strip_figs = [Path(p) for p in strip_figures(sim_dir)]
     sim_summary = {}
@@ -296,9 +300,6 @@ COMPARISON_TEXT = (
 
 def _comparison(exp_dir: Path, report: Report, progress: bool) -> None:
     """Step 4: a processed sample against the bundled B = 1e-11 diagram."""
-    from sulcus_lab.compare.comparison import compare_folder
-    from sulcus_lab.progress import progress_bar
-
     with progress_bar("ray-tracing states", enabled=progress) as bar:
         comp = compare_folder(
             exp_dir,
@@ -411,12 +412,7 @@ def _recorded_family(out: Path) -> list[Path]:
 
 
 def _rays_figure(exp_dir: Path, branches_h5: Path, path: Path) -> Path | None:
-    from analysis.config import load_experiment
-    from optics.horseshoe import close_tip_cavity
-    from optics.render import ray_paths, render_raster
-    from optics.source import read_profile
-    from sulcus_lab.figures.optics import plot_rays
-    from sulcus_lab.io.branches import read_branches
+    from sulcus_lab.figures.optics import plot_rays  # matplotlib only when drawing
 
     exp = load_experiment(exp_dir)
     branch = min(read_branches(branches_h5), key=lambda b: b.B)
@@ -448,8 +444,6 @@ def _rays_figure(exp_dir: Path, branches_h5: Path, path: Path) -> Path | None:
 
 
 def _solver_checks(quick: bool) -> dict[str, Any]:
-    from solver.scenes import biot, halfspace
-
     out: dict[str, Any] = {}
     b = biot.solve(refine=2).summary()
     out["Biot critical stretch (coarse)"] = b.get("critical_stretch")

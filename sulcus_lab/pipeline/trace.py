@@ -19,8 +19,12 @@ from typing import Any
 import numpy as np
 
 from optics.errors import OpticsInputError
+from optics.horseshoe import close_tip_cavity
+from optics.render import ray_paths, render_raster
 from sulcus_lab.io.atomic import atomic_file
 from sulcus_lab.io.branches import read_branches, tracing_outline
+from sulcus_lab.io.hdf5 import Quantity
+from sulcus_lab.progress import iter_bar
 
 
 def read_geometry_csv(path: Path) -> np.ndarray:
@@ -57,7 +61,6 @@ def outlines_to_mm(outlines_ls: list[np.ndarray], length_mm: float) -> list[np.n
             f"--length-mm must be a positive length (L_s in mm) to scale solver "
             f"outlines, got {length_mm!r}"
         )
-    from optics.horseshoe import close_tip_cavity
 
     # a self-contact fold is bonded: close the sub-wavelength cavity at its tip
     return [
@@ -99,9 +102,6 @@ def trace_states(
     """One :class:`optics.render.RasterResult` per geometry on ``pixels`` pixels over
     ``x_range`` (mm; default: the first state's automatic range), all on the first
     state's pixels and screen; returns the results and the pixel edges (mm)."""
-    from optics.render import render_raster
-    from sulcus_lab.progress import iter_bar
-
     if pixels < 1:
         raise OpticsInputError(f"--pixels must be >= 1, got {pixels}")
     xr = None if x_range is None else (x_range[0], x_range[1], pixels)
@@ -127,8 +127,6 @@ def trace_states(
 def rasters_tree(results: list[Any], edges: np.ndarray, method: str) -> dict:
     """The ``rasters.h5`` tree: irradiance per state and pixel, screen positions,
     flux ledgers and the irradiance of each ray family."""
-    from sulcus_lab.io.hdf5 import Quantity
-
     ledger_keys = list(results[0].ledger.as_dict())
     return {
         "attrs": {
@@ -193,8 +191,10 @@ def draw_trace_figures(
     """``rays.png`` (80 rays through the last state, by family) and, for several
     states, ``raster_history.png``; ``kw`` are the trace's optics (n,
     screen_distance_mm, fresnel, center_mm, half_section, fold)."""
-    from optics.render import ray_paths
-    from sulcus_lab.figures.optics import plot_history, plot_rays
+    from sulcus_lab.figures.optics import (  # matplotlib only when drawing
+        plot_history,
+        plot_rays,
+    )
 
     pick = len(geometries) - 1
     sec, scene, paths = ray_paths(

@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import h5py
+
 from sulcus_lab.errors import PipelineInputError
 
 #: Figures of the paper's Fig. 4: the simulated-against-measured history and the
@@ -191,7 +193,6 @@ def _figure(path: Path, processed: Path) -> Figure:
 def _h5_provenance(path: Path) -> dict[str, Any] | None:
     if not path.is_file():
         return None
-    import h5py
 
     try:
         with h5py.File(path, "r") as f:

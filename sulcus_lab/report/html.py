@@ -22,7 +22,7 @@ INDEX_NAME = "index.html"
 
 
 def _environment():
-    import jinja2
+    import jinja2  # Jinja2 only when a report is written
 
     env = jinja2.Environment(
         loader=jinja2.PackageLoader("sulcus_lab.report", "templates"),

@@ -46,6 +46,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+import tifffile
 
 from sulcus_lab.errors import PipelineInputError
 
@@ -99,8 +100,6 @@ def _grey_or_rgb(frame: np.ndarray) -> tuple[np.ndarray, bool]:
 def write_tiff_stack(frames: Sequence[np.ndarray], path: Path) -> str:
     """One multi-page TIFF, a page per frame (grey pages when the planes are equal,
     else RGB); returns the file name."""
-    import tifffile
-
     with tifffile.TiffWriter(path) as tw:
         for fr in frames:
             img, rgb = _grey_or_rgb(fr)
@@ -115,8 +114,6 @@ def write_tiff_stack(frames: Sequence[np.ndarray], path: Path) -> str:
 
 def write_tiff_folder(frames: Sequence[np.ndarray], folder: Path) -> str:
     """A folder of ``frame_00000.tif``, ... (one page each); returns its name."""
-    import tifffile
-
     folder.mkdir(parents=True, exist_ok=False)
     for k, fr in enumerate(frames):
         img, rgb = _grey_or_rgb(fr)

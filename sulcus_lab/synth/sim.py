@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sulcus_lab.compare.diagram import model_from_h5
 from sulcus_lab.errors import PipelineInputError
 
 
@@ -130,8 +131,6 @@ def sim_from_branches(path: Path, length_mm: float) -> SimCurves:
     """The curves of a branches file (its smallest B) in mm for a slab of length
     ``length_mm``: the loading fold at the smooth branch's lowest stable gap, the
     vanishing gap at the sulcus branch's highest, on one grid of 400 gaps."""
-    from sulcus_lab.compare.diagram import model_from_h5
-
     g, f, gs, fs = model_from_h5(path, length_mm)
     if gs is None:
         raise PipelineInputError(

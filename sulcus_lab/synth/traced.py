@@ -24,7 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
+from optics.horseshoe import close_tip_cavity
+from optics.render import render_history
+from sulcus_lab.compare.diagram import branch_data, read_diagram
 from sulcus_lab.compare.mapping import SMOOTH, SULCUS, gap_mm_to_delta
+from sulcus_lab.io.branches import tracing_outline
 
 #: rays per traced state (as ``compare``'s default)
 N_RAYS = 2048
@@ -82,11 +86,6 @@ def traced_rasters(
         ``irradiance`` (k, m) and ``state`` (k,) ids, one row per distinct state;
         the form :class:`sulcus_lab.synth.sim.SimCurves` ``rasters`` takes.
     """
-    from optics.horseshoe import close_tip_cavity
-    from optics.render import render_history
-    from sulcus_lab.compare.diagram import branch_data, read_diagram
-    from sulcus_lab.io.branches import tracing_outline
-
     branch = read_diagram(Path(branches_file))
     bd = branch_data(branch)
     ids = state_ids(gap_mm, sulcus, bd, length_mm)

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from tqdm import tqdm
 
 from sulcus_lab.compare.mapping import force_scale_N
 from sulcus_lab.errors import PipelineInputError
@@ -45,6 +46,7 @@ from sulcus_lab.synth.force import (
     window_jump,
 )
 from sulcus_lab.synth.sim import SimCurves, default_sim
+from sulcus_lab.synth.traced import traced_rasters
 from sulcus_lab.synth.video import (
     CameraModel,
     highspeed_irradiance,
@@ -378,8 +380,6 @@ def _traced(
     (:func:`sulcus_lab.synth.traced.traced_rasters`): the twin's laser sheet
     (``I0`` of :class:`~sulcus_lab.synth.caustic.CausticModel`), sample and screen,
     over the caustic camera's field, blurred by one camera pixel."""
-    from sulcus_lab.synth.traced import traced_rasters
-
     length = sim.length_mm if sim.length_mm is not None else p.length_mm
     if not np.isclose(length, p.length_mm):
         raise PipelineInputError(
@@ -669,8 +669,6 @@ def _write_caustic(
     """Record the frames in time order (``caustic.avi``, or a PNG folder for 16
     bits) and ``caustic_frames.csv``; returns each frame's truth and the record's
     name."""
-    from tqdm import tqdm
-
     cam = p.camera
     x_pix, z_pix = cam.screen_coordinates()
     order = np.argsort(schedule.times, kind="stable")
