@@ -451,24 +451,7 @@ def parse_sections(
             continue
         sections[name] = values
 
-    cam = sections.get("camera")
-    if cam:
-        if cam["frames_file"] is None and cam["fps"] is None:
-            col.add(
-                "[camera] needs frame times: give frames_file (a frame,time_s "
-                "CSV) or fps with start_time_s"
-            )
-            sections["camera"] = False
-        elif (
-            cam["frames_file"] is None
-            and cam["fps"] is not None
-            and cam["start_time_s"] is None
-        ):
-            col.add(
-                f"[camera] fps = {cam['fps']!r} needs start_time_s "
-                "(the time of frame 0 on the experiment clock)"
-            )
-            sections["camera"] = False
+    _check_frame_times(sections, col)
     _inherit(sections)
     built = {
         name: (SECTIONS[name](**vals) if vals else None)
@@ -478,6 +461,30 @@ def parse_sections(
         return None, col.problems, built
     exp = Experiment(name=top["name"], clock=top["clock"], root=root.resolve(), **built)
     return exp, [], built
+
+
+def _check_frame_times(sections: dict[str, Any], col: _Collector) -> None:
+    """A parsed [camera] needs frame times: ``frames_file``, or ``fps`` with
+    ``start_time_s``; without them the section counts as bad (False)."""
+    cam = sections.get("camera")
+    if not cam:
+        return
+    if cam["frames_file"] is None and cam["fps"] is None:
+        col.add(
+            "[camera] needs frame times: give frames_file (a frame,time_s "
+            "CSV) or fps with start_time_s"
+        )
+        sections["camera"] = False
+    elif (
+        cam["frames_file"] is None
+        and cam["fps"] is not None
+        and cam["start_time_s"] is None
+    ):
+        col.add(
+            f"[camera] fps = {cam['fps']!r} needs start_time_s "
+            "(the time of frame 0 on the experiment clock)"
+        )
+        sections["camera"] = False
 
 
 def _inherit(sections: dict[str, Any]) -> None:

@@ -47,6 +47,7 @@ from sulcus_lab.io.hdf5 import read_h5
 from sulcus_lab.io.jsonable import jsonable
 from sulcus_lab.io.provenance import provenance
 from sulcus_lab.io.trajectory import TIME_UNIT, read_trajectory
+from sulcus_lab.measured.layout import PROCESSED_DIR, RESULTS_NAME
 
 
 def measured_widths(results: dict[str, Any], source: str) -> dict[str, Any]:
@@ -174,28 +175,60 @@ def compare_dynamics(
     )
 
     t_start = time.perf_counter()
-    exp_dir = Path(exp_dir)
-    traj = Path(traj)
+    exp_dir, traj = Path(exp_dir), Path(traj)
     data = read_trajectory(traj)
     if "loading" not in data:
         raise PipelineInputError(f"{traj}: no loading flow (group 'loading')")
     exp = load_experiment(exp_dir)
-    L = exp.sample.length_mm
     check_aspect_ratio(
-        float(data["attrs"]["aspect_ratio"]), L, exp.sample.thickness_mm, str(traj)
+        float(data["attrs"]["aspect_ratio"]),
+        exp.sample.length_mm,
+        exp.sample.thickness_mm,
+        str(traj),
     )
     if exp.laser is None or exp.camera is None:
         raise PipelineInputError(
             f"{exp_dir / 'experiment.toml'}: [laser] and [camera] are needed to "
             "ray-trace the simulated shadow"
         )
-    results_h5 = exp_dir / "processed" / "results.h5"
-    hist = measured_history(results_h5)
+    results_h5 = exp_dir / PROCESSED_DIR / RESULTS_NAME
     meas = measured_widths(read_h5(results_h5), str(results_h5))
+    sim = _simulated_widths(
+        data["loading"], exp, exp_dir, measured_history(results_h5),
+        n_rays, blur_mm, full_screen_factor, progress,
+    )  # fmt: skip
+    fits, plateaus = _plateau_fits(meas, sim)
+    summary = _summary(exp, traj, data, sim, meas, fits, plateaus)
+    out = Path(out_dir) if out_dir is not None else default_out(exp_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    figs = plot_dynamics_comparison(out / "dynamics_comparison.png", summary, pdf=pdf)
+    summary["figures"] = [str(p) for p in figs]
+    summary["elapsed_s"] = time.perf_counter() - t_start
+    prov = provenance(
+        parameters={"n_rays": n_rays, "blur_mm": blur_mm},
+        inputs=[traj, results_h5],
+    )
+    with atomic_file(out / "dynamics_comparison.json") as fh:
+        json.dump(jsonable({"summary": summary, "provenance": prov}), fh, indent=1)
+    return summary
 
-    g = data["loading"]
-    an = g["analysis"]
-    st = g["states"]
+
+def _simulated_widths(
+    g: dict[str, Any],
+    exp: Any,
+    exp_dir: Path,
+    hist: dict[str, np.ndarray],
+    n_rays: int,
+    blur_mm: float | None,
+    full_screen_factor: float,
+    progress: Callable[[int, int], None] | None,
+) -> dict[str, Any]:
+    """The loading flow's stored states ray-traced on the whole screen: model times
+    ``t`` and shadow widths ``w`` (mm) per state, the times and widths after the
+    nucleation (``t_rel``, ``w_rel``, starting at (0, 0)), the nucleation time
+    ``t0``, the screen ``edges`` (mm) and ``n_rays``."""
+    L = exp.sample.length_mm
+    st, an = g["states"], g["analysis"]
     outlines = [
         np.asarray(o[:n], float) * L
         for o, n in zip(st["outline"], st["outline_n"], strict=True)
@@ -209,11 +242,9 @@ def compare_dynamics(
         geoms, order, np.arange(len(geoms)), full_edges, trace, progress
     )
     gap = np.full(len(geoms), float(g["attrs"]["delta"]) * L)
-    sh = shadow_history(x_full, rasters, gap)
-    w_sim = np.asarray(sh.width_mm, float)
+    w_sim = np.asarray(shadow_history(x_full, rasters, gap).width_mm, float)
     t_sim = np.asarray(st["t"], float)
     fit_depth = an["fits"]["depth"]
-    growth = an.get("growth", {})
     t0_sim = (
         float(fit_depth["t0"]) if fit_depth.get("ok") else float(an["nucleation_time"])
     )
@@ -222,9 +253,27 @@ def compare_dynamics(
     seen = np.isfinite(w_sim)
     first = int(np.argmax(seen)) if seen.any() else w_sim.size
     keep = (t_sim >= t0_sim) & (seen | (np.arange(w_sim.size) < first))
-    t_rel_sim = np.r_[0.0, t_sim[keep] - t0_sim]
-    w_rel_sim = np.r_[0.0, np.nan_to_num(w_sim[keep], nan=0.0)]
+    return {
+        "t": t_sim,
+        "w": w_sim,
+        "t0": t0_sim,
+        "t_rel": np.r_[0.0, t_sim[keep] - t0_sim],
+        "w_rel": np.r_[0.0, np.nan_to_num(w_sim[keep], nan=0.0)],
+        "edges": full_edges,
+        "n_rays": n_rays,
+        "depth": np.asarray(st["depth"], float),
+        "analysis": an,
+        "L": L,
+    }
+
+
+def _plateau_fits(
+    meas: dict[str, Any], sim: dict[str, Any]
+) -> tuple[dict[str, Any], dict[str, float]]:
+    """:func:`fit_time_scale` of the measured width and mean width, each over its
+    plateau, against the simulated width over its own; and the plateaus (mm)."""
     t_rel_meas = meas["time_s"] - meas["onset_s"]
+    w_rel_sim = sim["w_rel"]
     # the growth's time course, not its amplitude: each width over its plateau (the
     # 2D section and the 3D record's widths need not agree, see "limits"; the
     # plateaus are reported). Measured plateau: median over the last third of the
@@ -241,7 +290,7 @@ def compare_dynamics(
         )
         plateaus[f"measured_{name}"] = plateau
         f_n = fit_time_scale(
-            t_rel_meas, wm / plateau, t_rel_sim, w_rel_sim / sim_plateau
+            t_rel_meas, wm / plateau, sim["t_rel"], w_rel_sim / sim_plateau
         )
         if f_n.get("ok"):
             f_n["rms_residual_mm"] = f_n.pop("rms_residual_mm") * plateau
@@ -253,20 +302,46 @@ def compare_dynamics(
             np.count_nonzero((t_rel_meas >= 0) & (wm > 0) & (wm < 0.9 * plateau))
         )
         fits[name] = f_n
-    f = fits["width_mm"]
+    return fits, plateaus
+
+
+def _growth_constant(
+    f: dict[str, Any], an: dict[str, Any], L: float
+) -> dict[str, Any] | None:
+    """λ (mm²/s) of l² = λ t from the model's Λ plateau and the fitted τ, or None."""
+    fit_depth, growth = an["fits"]["depth"], an.get("growth", {})
     lam_model = growth.get("Lambda_plateau", fit_depth.get("lam_at_half"))
-    lam = None
-    if f.get("ok") and lam_model is not None:
-        # l^2 = lambda_model (t - t0) in L_s^2 per model time unit; tau s per unit
-        lam = {
-            "lambda_mm2_per_s": lam_model * L**2 / f["tau_s"],
-            "lambda_stderr_mm2_per_s": lam_model * L**2 * f["tau_stderr_s"]
-            / f["tau_s"] ** 2,
-            "lambda_model": lam_model,
-            "note": "lambda = the median of Lambda = d(l^2)/dt on the growth window "
-            "(the sqrt(lambda t) law's constant only where the verdict is sqrt(t))",
-        }  # fmt: skip
-    summary = {
+    if not (f.get("ok") and lam_model is not None):
+        return None
+    # l^2 = lambda_model (t - t0) in L_s^2 per model time unit; tau s per unit
+    return {
+        "lambda_mm2_per_s": lam_model * L**2 / f["tau_s"],
+        "lambda_stderr_mm2_per_s": lam_model * L**2 * f["tau_stderr_s"]
+        / f["tau_s"] ** 2,
+        "lambda_model": lam_model,
+        "note": "lambda = the median of Lambda = d(l^2)/dt on the growth window "
+        "(the sqrt(lambda t) law's constant only where the verdict is sqrt(t))",
+    }  # fmt: skip
+
+
+def _finite_or_none(values: Any) -> list[float | None]:
+    return [None if not np.isfinite(v) else float(v) for v in values]
+
+
+def _summary(
+    exp: Any,
+    traj: Path,
+    data: dict[str, Any],
+    sim: dict[str, Any],
+    meas: dict[str, Any],
+    fits: dict[str, Any],
+    plateaus: dict[str, float],
+) -> dict[str, Any]:
+    """The summary of ``dynamics_comparison.json`` (without figures and time)."""
+    an = sim["analysis"]
+    fit_depth = an["fits"]["depth"]
+    f = fits["width_mm"]
+    return {
         "format": "sulcus-lab-dynamics-comparison/1",
         "experiment": exp.name,
         "trajectory": {"file": str(traj), "B": float(data["attrs"]["B"])},
@@ -275,30 +350,26 @@ def compare_dynamics(
         "time_scale_fit_mean_width": {
             k: v for k, v in fits["mean_width_mm"].items() if not k.startswith("grid")
         },
-        "lambda": lam,
+        "lambda": _growth_constant(f, an, sim["L"]),
         "plateau_widths": plateaus,
         "beta_depth": fit_depth.get("beta"),
         "beta_depth_stderr": fit_depth.get("beta_stderr"),
-        "verdict": growth.get("verdict"),
+        "verdict": an.get("growth", {}).get("verdict"),
         "simulated": {
-            "t_model": t_sim.tolist(),
-            "t_model_nucleation": t0_sim,
-            "width_mm": [None if not np.isfinite(v) else float(v) for v in w_sim],
-            "depth_L_s": np.asarray(st["depth"], float).tolist(),
-            "n_rays": n_rays,
-            "screen_mm": [float(full_edges[0]), float(full_edges[-1])],
+            "t_model": sim["t"].tolist(),
+            "t_model_nucleation": sim["t0"],
+            "width_mm": _finite_or_none(sim["w"]),
+            "depth_L_s": sim["depth"].tolist(),
+            "n_rays": sim["n_rays"],
+            "screen_mm": [float(sim["edges"][0]), float(sim["edges"][-1])],
         },
         "measured": {
             "time_s": meas["time_s"].tolist(),
             "onset_s": meas["onset_s"],
-            "width_mm": [
-                None if not np.isfinite(v) else float(v) for v in meas["width_mm"]
-            ],
-            "mean_width_mm": [
-                None if not np.isfinite(v) else float(v) for v in meas["mean_width_mm"]
-            ],
+            "width_mm": _finite_or_none(meas["width_mm"]),
+            "mean_width_mm": _finite_or_none(meas["mean_width_mm"]),
             "mm_per_px": meas["mm_per_px"],
-        },  # fmt: skip
+        },
         "limits": (
             "2D plane-strain cross-section against a 3D record: the model's sulcus is "
             "infinitely long and grows in depth only; the recorded one nucleates at a "
@@ -307,15 +378,3 @@ def compare_dynamics(
             "pixels, so few frames constrain tau"
         ),
     }
-    out = Path(out_dir) if out_dir is not None else default_out(exp_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    figs = plot_dynamics_comparison(out / "dynamics_comparison.png", summary, pdf=pdf)
-    summary["figures"] = [str(p) for p in figs]
-    summary["elapsed_s"] = time.perf_counter() - t_start
-    prov = provenance(
-        parameters={"n_rays": n_rays, "blur_mm": blur_mm},
-        inputs=[traj, results_h5],
-    )
-    with atomic_file(out / "dynamics_comparison.json") as fh:
-        json.dump(jsonable({"summary": summary, "provenance": prov}), fh, indent=1)
-    return summary

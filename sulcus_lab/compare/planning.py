@@ -154,28 +154,7 @@ def plan_camera(
     bd = branch_data(branch)
     fold, vanish = bd.loading_fold_delta * L, bd.vanishing_delta * L
     lowest = min_gap_mm if min_gap_mm is not None else _lowest_gap(exp_dir, fold)
-    ids, labels, gaps = [], [], []
-    for label in (SMOOTH, SULCUS):
-        d, _, _, pts = bd.curve(label)
-        g = d * L
-        keep = (g >= min(lowest, fold) - 1e-9) & (g <= vanish + 0.5)
-        if label == SULCUS:
-            keep &= g >= lowest - 1e-9
-        if not keep.any():  # the state nearest to the lowest gap
-            keep = np.abs(g - lowest) == np.abs(g - lowest).min()
-        idx = np.flatnonzero(keep)
-        if label == SULCUS:  # one state per gap bin (the lowest of each)
-            bins = np.floor((g[idx] - g[idx].min()) / GAP_BIN_MM + 1e-9)
-            idx = idx[np.unique(bins, return_index=True)[1]]
-        else:  # the least compressed (the reference) and the fold's
-            idx = np.unique([idx[np.argmin(g[idx])], idx[np.argmax(g[idx])]])
-        keep = np.isin(np.arange(g.size), idx)
-        ids += list(pts[keep])
-        labels += [label] * int(keep.sum())
-        gaps += list(g[keep])
-    order = np.argsort(-np.asarray(gaps), kind="stable")  # least compressed first
-    ids = [ids[k] for k in order]
-    labels_a, gaps_a = np.asarray(labels)[order], np.asarray(gaps)[order]
+    ids, labels_a, gaps_a = _planned_states(bd, L, lowest, fold, vanish)
     geoms = [close_tip_cavity(tracing_outline(branch.points[i]) * L)[0] for i in ids]
     trace = trace_settings(exp, exp_dir, n_rays, 0.0)
     trace["pixel_mm"] = exp.camera.mm_per_px
@@ -227,6 +206,37 @@ def plan_camera(
         "widest_extent_at_that_distance_mm": float(np.nanmax(check.extent_mm)),
         "coverage": COVERAGE,
     }
+
+
+def _planned_states(
+    bd: Any, L: float, lowest: float, fold: float, vanish: float
+) -> tuple[list[int], np.ndarray, np.ndarray]:
+    """The states to trace, least compressed first: the smooth branch's reference
+    and fold states, and one sulcus state per :data:`GAP_BIN_MM` between the lowest
+    gap and the vanishing (gaps in mm); their point ids, branch labels and gaps."""
+    ids, labels, gaps = [], [], []
+    for label in (SMOOTH, SULCUS):
+        d, _, _, pts = bd.curve(label)
+        g = d * L
+        keep = (g >= min(lowest, fold) - 1e-9) & (g <= vanish + 0.5)
+        if label == SULCUS:
+            keep &= g >= lowest - 1e-9
+        if not keep.any():  # the state nearest to the lowest gap
+            keep = np.abs(g - lowest) == np.abs(g - lowest).min()
+        idx = np.flatnonzero(keep)
+        if label == SULCUS:  # one state per gap bin (the lowest of each)
+            bins = np.floor((g[idx] - g[idx].min()) / GAP_BIN_MM + 1e-9)
+            idx = idx[np.unique(bins, return_index=True)[1]]
+        else:  # the least compressed (the reference) and the fold's
+            idx = np.unique([idx[np.argmin(g[idx])], idx[np.argmax(g[idx])]])
+        keep = np.isin(np.arange(g.size), idx)
+        ids += list(pts[keep])
+        labels += [label] * int(keep.sum())
+        gaps += list(g[keep])
+    order = np.argsort(-np.asarray(gaps), kind="stable")  # least compressed first
+    ids = [ids[k] for k in order]
+    labels_a, gaps_a = np.asarray(labels)[order], np.asarray(gaps)[order]
+    return ids, labels_a, gaps_a
 
 
 def _none(v: float) -> float | None:

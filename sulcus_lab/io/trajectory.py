@@ -57,6 +57,8 @@ def _padded(arrays: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _kind_tree(run: DynamicsRun, kind: str) -> dict[str, Any]:
+    """The group of one flow in ``traj.h5`` (over 80 lines: the file's layout written
+    out as one literal tree, every dataset with its unit)."""
     fl = run.flows[kind]
     an = run.analyses[kind]
     r = fl.flow

@@ -178,25 +178,7 @@ def solve_dynamics(
     W = strip.W_DEFAULT if W is None else float(W)
     branch_info: dict[str, Any] = {"source": "stored branch"}
     if restart is None:
-        mesh = strip.quick_mesh(W) if quick else {}
-        # loading only: the branch up to its fold is all the flow needs (its end is
-        # then checked by polishing, not against the bottom branch)
-        only_loading = tuple(kinds) == ("loading",)
-        br = strip.trace_strip(
-            B, W=W, progress=progress, stop_at_fold=only_loading, **mesh
-        )
-        if br.restart is None or not br.events:
-            raise PipelineInputError(
-                f"--B {B:g}: the S-curve failed before its loading fold ({br.message})"
-            )
-        restart, events = br.restart, br.events
-        branch_info = {
-            "source": "traced",
-            "status": br.status,
-            "message": br.message,
-            "n_points": len(br.points),
-            "wall_time_s": br.wall_time_s,
-        }
+        restart, events, branch_info = _s_curve(B, W, quick, kinds, progress)
     assert events is not None
     scene = restart.params.to_dict()
     run = DynamicsRun(B=restart.params.B, W=restart.params.W, scene=scene,
@@ -214,21 +196,14 @@ def solve_dynamics(
         if kind == "unloading" and not has_unloading:
             run.branch["unloading_skipped"] = "the branch has no unloading event"
             continue
-        make = loading_start if kind == "loading" else unloading_start
         start = (
-            make(restart, events, d_delta=d_delta, eps=eps)
+            loading_start(restart, events, d_delta=d_delta, eps=eps)
             if kind == "loading"
-            else make(restart, events, d_delta=d_delta)
+            else unloading_start(restart, events, d_delta=d_delta)
         )
-
-        def cb(n, step, w, act, kind=kind):
-            if progress is not None:
-                progress(n, None, f"{kind} t={step.t:.3e} dt={step.dt:.1e}")
-            return None
-
         fl = run_strip_flow(
             prob, restart, start, dt0=dt0, rate_tol=rate_tol, max_steps=max_steps,
-            v_stop=v_stop, callback=cb,
+            v_stop=v_stop, callback=_flow_progress(kind, progress),
         )  # fmt: skip
         run.flows[kind] = fl
         run.analyses[kind] = analyse_flow(fl)
@@ -241,6 +216,47 @@ def solve_dynamics(
         ]
     run.wall_time_s = time.perf_counter() - t0
     return run
+
+
+def _s_curve(
+    B: float,
+    W: float,
+    quick: bool,
+    kinds: tuple[str, ...],
+    progress: Callable[[int, int | None, str], None] | None,
+) -> tuple[StripRestart, list[dict[str, Any]], dict[str, Any]]:
+    """The strip's S-curve for ``B``: its restart states, events and a record of it
+    (``quick``: :func:`solver.scenes.strip.quick_mesh`, else the full mesh)."""
+    mesh = strip.quick_mesh(W) if quick else {}
+    # loading only: the branch up to its fold is all the flow needs (its end is
+    # then checked by polishing, not against the bottom branch)
+    only_loading = tuple(kinds) == ("loading",)
+    br = strip.trace_strip(B, W=W, progress=progress, stop_at_fold=only_loading, **mesh)
+    if br.restart is None or not br.events:
+        raise PipelineInputError(
+            f"--B {B:g}: the S-curve failed before its loading fold ({br.message})"
+        )
+    info = {
+        "source": "traced",
+        "status": br.status,
+        "message": br.message,
+        "n_points": len(br.points),
+        "wall_time_s": br.wall_time_s,
+    }
+    return br.restart, br.events, info
+
+
+def _flow_progress(
+    kind: str, progress: Callable[[int, int | None, str], None] | None
+) -> Callable[..., None]:
+    """The flow's step callback: one progress line per time step."""
+
+    def cb(n, step, w, act):
+        if progress is not None:
+            progress(n, None, f"{kind} t={step.t:.3e} dt={step.dt:.1e}")
+        return None
+
+    return cb
 
 
 def summary_of(run: DynamicsRun) -> dict[str, Any]:

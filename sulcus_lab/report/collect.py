@@ -234,7 +234,8 @@ def processed_folder(path: str | Path) -> Path:
 
 
 def collect(path: str | Path) -> FolderReport:
-    """Everything one report page shows, from the processed folder of ``path``."""
+    """Everything one report page shows, from the processed folder of ``path`` (over
+    80 lines: the sections read in the order the page shows them)."""
     processed = processed_folder(path)
     summary = _json(processed / "summary.json")
     if summary is None:

@@ -146,7 +146,9 @@ def write_cine(
 ) -> str:
     """Write frames (h, w) grey or (h, w, 3) B, G, R, uint8 or uint16) as an
     uncompressed Phantom cine file with per-frame time stamps ``times_s`` (s on the
-    experiment clock; stored as 2010-03-04 + t). Returns the file name.
+    experiment clock; stored as 2010-03-04 + t). Returns the file name. (Over 80
+    lines: the cine header, setup and time-stamp blocks packed field by field in the
+    file's order.)
 
     ``real_bpp`` is the sensor's depth (12 for a 12-bit camera in 16-bit words);
     ``annotation`` is stored before each frame's pixels (Phantom cameras may write

@@ -133,7 +133,6 @@ def run(
 ) -> int:
     """``solve dynamics`` (module docstring); ``slab_of`` reads (B, W) of a lab
     folder (``--experiment``)."""
-    from sulcus_lab.figures.dynamics import plot_collapse, plot_growth, plot_shrink
     from sulcus_lab.io.atomic import atomic_file
     from sulcus_lab.io.provenance import provenance
     from sulcus_lab.io.trajectory import write_trajectory
@@ -184,8 +183,27 @@ def run(
     }
     prov = provenance(parameters=params, inputs=inputs)
     write_trajectory(out / "traj.h5", run_, prov)
+    figures = _draw(out, run_, args.d_delta)
+    summary = summary_of(run_)
+    summary["figures"] = [str(p) for p in figures]
+    with atomic_file(out / "summary.json") as fh:
+        json.dump({"summary": summary, "provenance": prov}, fh, indent=1)
+    print(json.dumps(summary, indent=1))
+    print(f"wrote {out / 'traj.h5'}")
+    return 0
+
+
+def _draw(out: Path, run_: Any, d_delta: float) -> list[Path]:
+    """``growth.png`` and ``collapse.png`` of the loading flow, ``shrink.png`` of the
+    unloading flow (those the run has)."""
+    from sulcus_lab.figures.dynamics import (  # matplotlib only when drawing
+        plot_collapse,
+        plot_growth,
+        plot_shrink,
+    )
+
     figures: list[Path] = []
-    title = f"B = {run_.B:.0e}, Δ = Δ_fold − {args.d_delta:g}"
+    title = f"B = {run_.B:.0e}, Δ = Δ_fold − {d_delta:g}"
     if "loading" in run_.flows:
         fl, an = run_.flows["loading"], run_.analyses["loading"]
         r = fl.flow
@@ -207,12 +225,6 @@ def run(
         figures += plot_shrink(
             out / "shrink.png", fl.times, fl.reference["h"] - fl.size["h"],
             fl.measures["n_active_self"],
-            f"B = {run_.B:.0e}, Δ = Δ_corner + {args.d_delta:g}",
+            f"B = {run_.B:.0e}, Δ = Δ_corner + {d_delta:g}",
         )  # fmt: skip
-    summary = summary_of(run_)
-    summary["figures"] = [str(p) for p in figures]
-    with atomic_file(out / "summary.json") as fh:
-        json.dump({"summary": summary, "provenance": prov}, fh, indent=1)
-    print(json.dumps(summary, indent=1))
-    print(f"wrote {out / 'traj.h5'}")
-    return 0
+    return figures

@@ -20,6 +20,7 @@ from sulcus_lab.jobs.executor import add_executor_arguments, spec_from_args
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``synth`` (over 80 lines: one ``add_argument`` per option)."""
     parser.add_argument("--out", type=Path, required=True, help="folder to write")
     parser.add_argument(
         "--sim",

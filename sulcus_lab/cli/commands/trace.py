@@ -20,6 +20,7 @@ DEFAULT_RAYS = 4096
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``trace`` (over 80 lines: one ``add_argument`` per option)."""
     parser.add_argument(
         "--geometry",
         required=True,

@@ -105,16 +105,7 @@ def caustic_stage(ctx: Context) -> StageOutput:
     in_dwell = int((frames["step"] >= 0).sum())
     h5 = {
         "attrs": _caustic_attrs(cam, path, frames_csv, rec, in_dwell),
-        "raster": {
-            "x_mm": Quantity(rec.raster.x_mm, "mm"),
-            "time_s": Quantity(rec.times, "s"),
-            # linear intensity in [0, 1]; NaN where a pixel was saturated
-            "profiles": Quantity(rec.profiles, "1"),
-            "saturated_fraction": Quantity(rec.saturated, "1"),
-            # the unshadowed sheet profile each frame is compared with
-            "reference": Quantity(reference, "1"),
-            "reference_frames": Quantity(ref_frames.astype(np.int64), "1"),
-        },
+        "raster": _raster_tree(rec, reference, ref_frames),
         "frames": _per_frame_tree(frames, features, rec.saturated),
         "history": {
             "image": Quantity(history.image, "1"),
@@ -153,18 +144,39 @@ def caustic_stage(ctx: Context) -> StageOutput:
         },
         figures=list(figures),
         inputs=[path, *([frames_csv] if frames_csv is not None else [])],
-        parameters={
-            "caustic": {
-                "n_lines": RASTER_LINES,
-                "spacing_px": RASTER_SPACING_PX,
-                "step_px": RASTER_STEP_PX,
-                "settle_s": SETTLE_S,
-                **asdict(criteria),
-            }
-        },
+        parameters={"caustic": _parameters(criteria)},
         messages=messages,
         warnings=warnings,
     )
+
+
+def _raster_tree(
+    rec: CausticRecord, reference: np.ndarray, ref_frames: np.ndarray
+) -> dict[str, Any]:
+    """``caustic/raster``: the sampled profiles of every timed frame and the
+    unshadowed sheet profile they are compared with."""
+    return {
+        "x_mm": Quantity(rec.raster.x_mm, "mm"),
+        "time_s": Quantity(rec.times, "s"),
+        # linear intensity in [0, 1]; NaN where a pixel was saturated
+        "profiles": Quantity(rec.profiles, "1"),
+        "saturated_fraction": Quantity(rec.saturated, "1"),
+        # the unshadowed sheet profile each frame is compared with
+        "reference": Quantity(reference, "1"),
+        "reference_frames": Quantity(ref_frames.astype(np.int64), "1"),
+    }
+
+
+def _parameters(criteria: ShadowCriteria) -> dict[str, Any]:
+    """The stage's settings for the provenance: raster sampling, settling time and
+    the shadow criteria."""
+    return {
+        "n_lines": RASTER_LINES,
+        "spacing_px": RASTER_SPACING_PX,
+        "step_px": RASTER_STEP_PX,
+        "settle_s": SETTLE_S,
+        **asdict(criteria),
+    }
 
 
 def _coverage(ctx: Context, times: np.ndarray, path: Path) -> list[str]:
