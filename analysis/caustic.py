@@ -41,34 +41,20 @@ from analysis.shadow import (
     ShadowCriteria,
     light_features,
     light_table,
-    quantization_step,
-    robust_noise,
-    shadow_features,
-    shadow_table,
 )
 from analysis.steps import DWELL_COLUMNS
 
 __all__ = [
     "EVENT_COLUMNS",
-    "FEATURE_COLUMNS",
-    "LIGHT_COLUMNS",
     "LIGHT_EVENT_COLUMNS",
-    "LightCriteria",
     "MeasuredHistory",
-    "ShadowCriteria",
     "assign_frames",
     "caustic_events",
     "frame_events",
     "history_events",
     "light_events",
-    "light_features",
-    "light_table",
-    "quantization_step",
     "raster_history",
     "reference_profile",
-    "robust_noise",
-    "shadow_features",
-    "shadow_table",
 ]
 
 

@@ -32,8 +32,8 @@ import cv2
 import numpy as np
 from _record import RESULTS, ROOT, Run, save_figure
 
-from analysis.caustic import shadow_table
 from analysis.raster import extract_raster
+from analysis.shadow import shadow_table
 from sulcus_lab.synth.caustic import CausticModel
 from sulcus_lab.synth.video import CameraModel as Camera
 from sulcus_lab.synth.video import write_record

@@ -1,4 +1,5 @@
 """Files: HDF5 with units (:mod:`.hdf5`) laid out NeXus-style (:mod:`.nexus`),
-branch files (:mod:`.branches`), atomic writes (:mod:`.atomic`), provenance
-(:mod:`.provenance`), JSON-ready values (:mod:`.jsonable`) and job records
-(:mod:`.job_record`)."""
+branch files (:mod:`.branches`), ``traj.h5`` of ``solve dynamics``
+(:mod:`.trajectory`), atomic writes (:mod:`.atomic`), output-folder markers
+(:mod:`.output_path`), provenance (:mod:`.provenance`), JSON-ready values
+(:mod:`.jsonable`) and job records (:mod:`.job_record`)."""

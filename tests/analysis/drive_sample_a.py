@@ -26,14 +26,10 @@ sys.path.insert(0, str(HERE.parents[1]))
 from synthetic_video import steps_from_gap_log  # noqa: E402
 
 from analysis.beads import analyse_beads, read_image  # noqa: E402
-from analysis.caustic import (  # noqa: E402
-    assign_frames,
-    caustic_events,
-    raster_history,
-    shadow_table,
-)
+from analysis.caustic import assign_frames, caustic_events, raster_history  # noqa: E402
 from analysis.highspeed import analyse_highspeed  # noqa: E402
 from analysis.raster import extract_raster  # noqa: E402
+from analysis.shadow import shadow_table  # noqa: E402
 from analysis.video import frame_times  # noqa: E402
 from sulcus_lab.figures.video import (  # noqa: E402
     beads_figure,

@@ -15,17 +15,19 @@ from synthetic_video import (
 )
 
 from analysis.caustic import (
-    ShadowCriteria,
     assign_frames,
     caustic_events,
-    quantization_step,
     raster_history,
     reference_profile,
-    shadow_features,
-    shadow_table,
 )
 from analysis.errors import ExperimentError
 from analysis.raster import extract_raster
+from analysis.shadow import (
+    ShadowCriteria,
+    quantization_step,
+    shadow_features,
+    shadow_table,
+)
 
 
 @pytest.mark.parametrize(

@@ -9,8 +9,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis.caustic import history_events, light_events, light_table
-from analysis.shadow import LightCriteria, light_features
+from analysis.caustic import history_events, light_events
+from analysis.shadow import LightCriteria, light_features, light_table
 
 X = np.arange(-21.0, 21.0, 0.15)  # sample-a's field: +-21 mm, 0.15 mm pixels
 
