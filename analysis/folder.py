@@ -73,7 +73,12 @@ Inventory = make_dataclass(
     [("root", Path), ("toml", "Path | None")]
     + [(i.input, "Path | None") for i in INPUT_FILES],
     frozen=True,
-    namespace={"present": _present, "__module__": __name__},
+    namespace={
+        "present": _present,
+        "__module__": __name__,
+        "__doc__": "Input files present in a folder (None when absent), one field "
+        "per input of analysis.config.INPUT_FILES.",
+    },
 )
 
 
