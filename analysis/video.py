@@ -27,7 +27,6 @@ saturated when its recorded value (in any plane that enters the channel) reaches
 from __future__ import annotations
 
 import logging
-import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,7 +35,10 @@ import cv2
 import numpy as np
 import pandas as pd
 
+from analysis import cine, tiff  # a lab's own formats (TIFF, Phantom .cine)
+from analysis.cine import CINE_SUFFIXES, check_time_stamps, cine_time_stamps
 from analysis.errors import ExperimentError
+from analysis.frame_names import numbered_pngs
 
 CHANNELS = ("luminance", "red", "green", "blue")
 # OpenCV stores colour planes as B, G, R.
@@ -183,70 +185,6 @@ def make_linearizer(
     return Linearizer(lut, _PLANE[channel], None, float(saturation_level))
 
 
-_FRAME_NUMBER = re.compile(r"^(.*?)(\d+)(\D*)$")
-
-
-def numbered_pngs(
-    folder: str | Path, suffixes: tuple[str, ...] = (".png",)
-) -> list[Path]:
-    """The ``.png`` frames (or those with another of ``suffixes``: TIFF) of a folder
-    in the order of the number in their names.
-
-    Every stem must read ``<prefix><number><suffix>`` with one prefix and suffix for
-    all (the number is the last run of digits), and the numbers must be consecutive
-    (any start): ``frame_0 ... frame_72`` come out 0, 1, ..., 72, whether padded or
-    not. Frame k of the record is then the k-th file, as ``caustic_frames.csv``
-    counts them.
-
-    Raises
-    ------
-    ExperimentError
-        No frames, a name without a number, several name patterns, a number used
-        twice (``frame_1`` and ``frame_01``) or a missing number: the order (or the
-        frame index of a file) would be a guess.
-    """
-    folder = Path(folder)
-    files = [p for p in folder.iterdir() if p.suffix.lower() in suffixes]
-    if not files:
-        raise ExperimentError(f"{folder}: folder holds no {suffixes[0]} frames")
-    ext = files[0].suffix
-    parsed = {}
-    for p in files:
-        m = _FRAME_NUMBER.match(p.stem)
-        if m is None:
-            raise ExperimentError(
-                f"{folder}: frame {p.name} has no number in its name; expected names"
-                f" like frame_0{ext}, frame_1{ext}, ... (ordered by that number)"
-            )
-        parsed[p] = (m.group(1), int(m.group(2)), m.group(3))
-    patterns = sorted({(a, c) for a, _, c in parsed.values()})
-    if len(patterns) > 1:
-        shown = ", ".join(f"{a}<n>{c}{ext}" for a, c in patterns[:3])
-        raise ExperimentError(
-            f"{folder}: frame names follow {len(patterns)} patterns ({shown}); "
-            f"expected one, e.g. frame_<n>{ext}, so that the order is unambiguous"
-        )
-    by_number: dict[int, Path] = {}
-    for p, (_, n, _) in parsed.items():
-        if n in by_number:
-            a, b = sorted((by_number[n].name, p.name))
-            raise ExperimentError(
-                f"{folder}: frames {a} and {b} have the same number {n}; expected"
-                " one file per frame number"
-            )
-        by_number[n] = p
-    numbers = sorted(by_number)
-    gaps = np.flatnonzero(np.diff(numbers) != 1)
-    if gaps.size:
-        k = numbers[gaps[0]] + 1
-        raise ExperimentError(
-            f"{folder}: frame number {k} is missing (frames {numbers[0]} to"
-            f" {numbers[-1]}); expected consecutive numbers, or the frames after it"
-            " would get the wrong frame times"
-        )
-    return [by_number[n] for n in numbers]
-
-
 def _drop_alpha(img: np.ndarray) -> np.ndarray:
     return img[..., :3] if img.ndim == 3 and img.shape[2] == 4 else img
 
@@ -345,8 +283,6 @@ def iter_raw_frames(
     path = Path(path)
     if not path.exists():
         raise ExperimentError(f"{path}: file not found")
-    from analysis import cine, tiff  # a lab's own formats (TIFF, Phantom .cine)
-
     if path.is_dir():
         tiffs = tiff.is_tiff_folder(path)
         frames = tiff.iter_tiff_folder(path) if tiffs else _iter_png(path)
@@ -487,8 +423,6 @@ def frame_times(
                 f" {len(times)}; the record is truncated or corrupt"
             )
         if _has_time_stamps(source):
-            from analysis.cine import check_time_stamps
-
             check_time_stamps(source, times, frames_csv)
         return times
     if fps is None or start_time_s is None:
@@ -499,7 +433,6 @@ def frame_times(
         raise ExperimentError(f"{source}: fps must be positive, got {fps!r}")
     if _has_time_stamps(source):
         # the record's own clock wins over a nominal rate
-        from analysis.cine import cine_time_stamps
 
         return start_time_s + cine_time_stamps(source)[:n_frames]
     return start_time_s + np.arange(n_frames) / fps
@@ -507,6 +440,4 @@ def frame_times(
 
 def _has_time_stamps(source: str | Path) -> bool:
     """Whether a record carries its own frame time stamps (Phantom .cine)."""
-    from analysis.cine import CINE_SUFFIXES
-
     return Path(source).suffix.lower() in CINE_SUFFIXES and Path(source).is_file()

@@ -33,7 +33,16 @@ from typing import Any
 
 import numpy as np
 
+from analysis.config import load_experiment
+from analysis.shadow import light_features
+from optics.horseshoe import close_tip_cavity
+from optics.render import render_history
+from sulcus_lab.compare.comparison import trace_settings
+from sulcus_lab.compare.diagram import branch_data, check_slab
+from sulcus_lab.compare.mapping import SMOOTH, SULCUS
 from sulcus_lab.errors import PipelineInputError
+from sulcus_lab.io.branches import tracing_outline
+from sulcus_lab.io.hdf5 import read_h5
 
 #: fraction of a smooth state's power its extent holds (2 sigma of a Gaussian band)
 COVERAGE = 0.95
@@ -90,9 +99,6 @@ def trace_extents(
 ) -> PatternExtent:
     """Trace ``geoms`` (least compressed first) at one screen distance over
     ``centre +- half_screen_mm`` and measure every state's light."""
-    from analysis.shadow import light_features
-    from optics.render import render_history
-
     c = float(trace["center_mm"])
     n_px = max(int(np.ceil(2 * half_screen_mm / trace["pixel_mm"])), 16)
     rh = render_history(
@@ -136,13 +142,6 @@ def plan_camera(
     ``min_gap_mm``: the lowest gap the protocol reaches (default: the processed
     steps' lowest gap, else the loading fold: the shadow just after it).
     """
-    from analysis.config import load_experiment
-    from optics.horseshoe import close_tip_cavity
-    from sulcus_lab.compare.comparison import trace_settings
-    from sulcus_lab.compare.diagram import branch_data, check_slab
-    from sulcus_lab.compare.mapping import SMOOTH, SULCUS
-    from sulcus_lab.pipeline.trace import tracing_outline
-
     exp_dir = Path(exp_dir)
     exp = load_experiment(exp_dir)
     if exp.camera is None or exp.laser is None:
@@ -155,28 +154,7 @@ def plan_camera(
     bd = branch_data(branch)
     fold, vanish = bd.loading_fold_delta * L, bd.vanishing_delta * L
     lowest = min_gap_mm if min_gap_mm is not None else _lowest_gap(exp_dir, fold)
-    ids, labels, gaps = [], [], []
-    for label in (SMOOTH, SULCUS):
-        d, _, _, pts = bd.curve(label)
-        g = d * L
-        keep = (g >= min(lowest, fold) - 1e-9) & (g <= vanish + 0.5)
-        if label == SULCUS:
-            keep &= g >= lowest - 1e-9
-        if not keep.any():  # the state nearest to the lowest gap
-            keep = np.abs(g - lowest) == np.abs(g - lowest).min()
-        idx = np.flatnonzero(keep)
-        if label == SULCUS:  # one state per gap bin (the lowest of each)
-            bins = np.floor((g[idx] - g[idx].min()) / GAP_BIN_MM + 1e-9)
-            idx = idx[np.unique(bins, return_index=True)[1]]
-        else:  # the least compressed (the reference) and the fold's
-            idx = np.unique([idx[np.argmin(g[idx])], idx[np.argmax(g[idx])]])
-        keep = np.isin(np.arange(g.size), idx)
-        ids += list(pts[keep])
-        labels += [label] * int(keep.sum())
-        gaps += list(g[keep])
-    order = np.argsort(-np.asarray(gaps), kind="stable")  # least compressed first
-    ids = [ids[k] for k in order]
-    labels_a, gaps_a = np.asarray(labels)[order], np.asarray(gaps)[order]
+    ids, labels_a, gaps_a = _planned_states(bd, L, lowest, fold, vanish)
     geoms = [close_tip_cavity(tracing_outline(branch.points[i]) * L)[0] for i in ids]
     trace = trace_settings(exp, exp_dir, n_rays, 0.0)
     trace["pixel_mm"] = exp.camera.mm_per_px
@@ -230,6 +208,37 @@ def plan_camera(
     }
 
 
+def _planned_states(
+    bd: Any, L: float, lowest: float, fold: float, vanish: float
+) -> tuple[list[int], np.ndarray, np.ndarray]:
+    """The states to trace, least compressed first: the smooth branch's reference
+    and fold states, and one sulcus state per :data:`GAP_BIN_MM` between the lowest
+    gap and the vanishing (gaps in mm); their point ids, branch labels and gaps."""
+    ids, labels, gaps = [], [], []
+    for label in (SMOOTH, SULCUS):
+        d, _, _, pts = bd.curve(label)
+        g = d * L
+        keep = (g >= min(lowest, fold) - 1e-9) & (g <= vanish + 0.5)
+        if label == SULCUS:
+            keep &= g >= lowest - 1e-9
+        if not keep.any():  # the state nearest to the lowest gap
+            keep = np.abs(g - lowest) == np.abs(g - lowest).min()
+        idx = np.flatnonzero(keep)
+        if label == SULCUS:  # one state per gap bin (the lowest of each)
+            bins = np.floor((g[idx] - g[idx].min()) / GAP_BIN_MM + 1e-9)
+            idx = idx[np.unique(bins, return_index=True)[1]]
+        else:  # the least compressed (the reference) and the fold's
+            idx = np.unique([idx[np.argmin(g[idx])], idx[np.argmax(g[idx])]])
+        keep = np.isin(np.arange(g.size), idx)
+        ids += list(pts[keep])
+        labels += [label] * int(keep.sum())
+        gaps += list(g[keep])
+    order = np.argsort(-np.asarray(gaps), kind="stable")  # least compressed first
+    ids = [ids[k] for k in order]
+    labels_a, gaps_a = np.asarray(labels)[order], np.asarray(gaps)[order]
+    return ids, labels_a, gaps_a
+
+
 def _none(v: float) -> float | None:
     return None if not np.isfinite(v) else float(v)
 
@@ -251,8 +260,6 @@ def _lowest_gap(exp_dir: Path, fold_mm: float) -> float:
     """The processed steps' lowest gap, else the loading fold's gap."""
     results = exp_dir / "processed" / "results.h5"
     if results.is_file():
-        from sulcus_lab.io.hdf5 import read_h5
-
         try:
             return float(np.min(read_h5(results)["force"]["steps"]["gap_mm"]))
         except (KeyError, ValueError):

@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import h5py
+
 from sulcus_lab.errors import PipelineInputError
 
 #: Figures of the paper's Fig. 4: the simulated-against-measured history and the
@@ -191,7 +193,6 @@ def _figure(path: Path, processed: Path) -> Figure:
 def _h5_provenance(path: Path) -> dict[str, Any] | None:
     if not path.is_file():
         return None
-    import h5py
 
     try:
         with h5py.File(path, "r") as f:
@@ -233,7 +234,8 @@ def processed_folder(path: str | Path) -> Path:
 
 
 def collect(path: str | Path) -> FolderReport:
-    """Everything one report page shows, from the processed folder of ``path``."""
+    """Everything one report page shows, from the processed folder of ``path`` (over
+    80 lines: the sections read in the order the page shows them)."""
     processed = processed_folder(path)
     summary = _json(processed / "summary.json")
     if summary is None:

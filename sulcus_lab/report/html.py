@@ -13,16 +13,16 @@ from collections.abc import Iterable, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 
-from sulcus_lab import __version__
 from sulcus_lab.io.atomic import atomic_file
 from sulcus_lab.report.collect import FolderReport, collect, processed_folder
+from sulcus_lab.version import __version__
 
 REPORT_NAME = "report.html"
 INDEX_NAME = "index.html"
 
 
 def _environment():
-    import jinja2
+    import jinja2  # Jinja2 only when a report is written
 
     env = jinja2.Environment(
         loader=jinja2.PackageLoader("sulcus_lab.report", "templates"),

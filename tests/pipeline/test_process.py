@@ -16,7 +16,8 @@ from synthetic_force import Spec, make_log, write_csv
 
 from sulcus_lab.cli.app import main
 from sulcus_lab.io.provenance import file_sha256
-from sulcus_lab.pipeline.process import Stage, StageOutput, process_folder
+from sulcus_lab.pipeline.process import process_folder
+from sulcus_lab.pipeline.stage import Stage, StageOutput
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / "sulcus_lab" / "data" / "sample-a"
@@ -141,7 +142,7 @@ def test_measured_force_reads_the_processed_tables_only_when_made_from_the_folde
     # last bit; an edited folder is analysed again, not read from its results.h5
     import pandas as pd
 
-    from sulcus_lab.compare import measured
+    from sulcus_lab.measured import force as measured
 
     folder, syn = synthetic_folder(tmp_path)
     runs = []
@@ -171,7 +172,8 @@ def test_skipped_force_analysis_without_a_log(tmp_path):
     said: list[str] = []
     res = process_folder(folder, progress=False, say=said.append)
     assert res.summary["cycles"] == []
-    assert any(m.startswith("force: skipped: no force log (force.csv)") for m in said)
+    skipped = "force: skipped: no force log (force.csv or force.csv.gz)"
+    assert any(m.startswith(skipped) for m in said)
 
 
 def test_extra_stage_plugs_in_and_replaces_a_builtin(tmp_path):
