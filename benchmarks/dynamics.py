@@ -34,9 +34,10 @@ capped flow is recorded as such with what it reached):
   (t − t0)^β fit on the same window → ``results/dynamics_full.json`` and
   ``results/dynamics_rates.png`` (with the control).
 - ``--part control``: the gradient-free control (:mod:`solver.flow.halfspace_flow`):
-  a seeded crease of length ``--seed-l0`` l_r in a block compressed to each
-  ``--control-strain`` (above the crease strain: growth; below: the shrinking
-  sulcus), B = ``--control-B`` → ``results/dynamics_control.json``.
+  a seeded crease of length ``--seed-l0`` l_r (one value, or one per strain) in a
+  block compressed to each ``--control-strain`` (above the crease strain: growth,
+  stopped at depth ``--control-l-stop``; below: the shrinking sulcus), B =
+  ``--control-B``, first step ``--control-dt0`` → ``results/dynamics_control.json``.
 - ``--part unloading``: the strip's unloading flow just past the T point at
   ``--unloading-B`` (full mesh; the whole S-curve traced) → ``results/
   dynamics_unloading.json``.
@@ -277,7 +278,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-steps", type=int, default=4000)
     ap.add_argument("--control-B", type=float, default=1e-9)
     ap.add_argument("--control-strain", type=float, nargs="+", default=[0.42, 0.33])
-    ap.add_argument("--seed-l0", type=float, default=20.0)
+    ap.add_argument("--seed-l0", type=float, nargs="+", default=[20.0])
+    ap.add_argument("--control-l-stop", type=float, default=0.3)
+    ap.add_argument("--control-dt0", type=float, default=1e-7)
     ap.add_argument("--unloading-B", type=float, default=1e-11)
     ap.add_argument("--traj", type=Path, default=None)
     ap.add_argument("--folder", type=Path, default=None)
@@ -292,6 +295,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dt0", type=float, default=1e-6)
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args(argv)
+    if len(args.seed_l0) not in (1, len(args.control_strain)):
+        ap.error(
+            f"--seed-l0: expected 1 or {len(args.control_strain)} values (one per "
+            f"--control-strain), got {len(args.seed_l0)}"
+        )
     run = Run.start(__file__, argv)
     if args.part in NEW_PARTS:
         return new_part(run, args)
@@ -584,14 +592,18 @@ def control(args) -> dict:
     )
     from solver.flow.selfsimilar import power_law_fit
 
-    runs = _resume(args, "dynamics_control")
+    # a failed flow is run again (the code may have changed since); the rest kept
+    runs = [r for r in _resume(args, "dynamics_control") if r["status"] != "failed"]
     done = {(r["B"], r["strain"]) for r in runs}
     B = args.control_B
     l_r = B ** (1.0 / 3.0)
-    L0 = args.seed_l0 * l_r
-    for eps in args.control_strain:
+    seeds = list(args.seed_l0)
+    if len(seeds) == 1:
+        seeds = seeds * len(args.control_strain)
+    for eps, seed in zip(args.control_strain, seeds, strict=True):
         if (B, eps) in done:
             continue
+        L0 = seed * l_r
         lam = 1.0 - eps
         prob = block_flow_problem(B, seed_mouth=L0)
         t0 = time.perf_counter()
@@ -603,8 +615,8 @@ def control(args) -> dict:
             w0,
             a0,
             L0=L0,
-            l_stop=0.3,
-            dt0=args.dt0 * 0.1,
+            l_stop=args.control_l_stop,
+            dt0=args.control_dt0,
             rate_tol=args.rate_tol,
             max_steps=args.max_steps,
             max_wall_s=args.max_wall_s,

@@ -51,6 +51,7 @@ from solver.flow.integrator import (
     project_admissible,
     values_on_pattern,
 )
+from solver.kkt import FixedKKT
 from solver.protocol import StepFailure
 from solver.scenes.strip import StripProblem, StripRestart
 
@@ -87,6 +88,8 @@ class StripFlowProblem(StripProblem):
         self.M_free = sp.csr_matrix(Mu[fu][:, fu])  # (n_free_u, n_free_u)
         self.shift = 0.0
         self._anchor_u: np.ndarray | None = None
+        self._M_full = M_full
+        self._scaled: _ScaledFlowKKT | None = None  # built at the first flow solve
 
     def set_flow(self, shift: float, anchor: np.ndarray | None) -> None:
         """Metric term on: shift = 1/Δt (≥ 0), anchor = the previous state w_n."""
@@ -125,6 +128,30 @@ class StripFlowProblem(StripProblem):
             h = h + self.shift * self._m_data
         return self.kkt.data(h, active, self.spring_k)
 
+    # the metric's Jacobian, solved in the time step's own units (_ScaledFlowKKT)
+    def _flow_kkt(self) -> _ScaledFlowKKT:
+        if self._scaled is None:
+            self._scaled = _ScaledFlowKKT(self)
+        return self._scaled
+
+    def factorize_at(self, w, lam, active) -> None:
+        if not self.shift:
+            return super().factorize_at(w, lam, active)
+        self._flow_kkt().factorize_at(w, lam, active)
+        return None
+
+    def jacobian_solve(self, w, lam, active, rhs):
+        """As :meth:`StripProblem.jacobian_solve`; with the metric on, through the
+        time-step-scaled system of :class:`_ScaledFlowKKT` (the same solution)."""
+        if not self.shift:
+            return super().jacobian_solve(w, lam, active, rhs)
+        return self._flow_kkt().solve(w, lam, active, rhs)
+
+    def solve_recent(self, w, lam, active, rhs) -> np.ndarray | None:
+        if not self.shift:
+            return super().solve_recent(w, lam, active, rhs)
+        return self._flow_kkt().solve_recent(active, rhs)
+
     def lyapunov(self, w: np.ndarray) -> float:
         """Whole-slab L(u, p) + skin (μ0 L_s²): the energy the flow decreases."""
         z = self.full_z(w)
@@ -134,6 +161,108 @@ class StripFlowProblem(StripProblem):
         """Whole-slab ‖dx‖²_M = 2 dzᵀ M dz on the free displacements (L_s⁴)."""
         du = dw[: self.n_free_u]
         return 2.0 * float(du @ (self.M_free @ du))
+
+
+class _ScaledFlowKKT:
+    """The flow step's Jacobian J = [[H_f + M/Δt, Cᵀ], [−C_A; I_I]], factorized in
+    the time step's units.
+
+    Unscaled, the displacement block carries M/Δt while the pressure coupling G
+    and the contact rows stay O(h_e) and O(1): on the graded block (P2 masses
+    ~1e-10 at h_min = 1e-5 up to ~1e-2) at Δt ~ 1e-12 the entries span 3e-24 …
+    1.6e9 and the pressures' Schur complement is O(Δt). The B = 1e-12 control
+    (seed 15 l_r, ε = 0.42) failed so in its first steps ("jacobian_solve returned
+    non-finite values"): at the start of its fourth step (Δt = 1.7e-12) PARDISO
+    reported one perturbed pivot and returned NaN in every entry (reproduced on
+    the stored state, ``tests/solver/data/block_flow_step_B1e-12.npz``; SuperLU
+    on the same J: relative residual 2e-12). The scaled system below: no
+    perturbed pivot, inertia n_p + |A| (index 0), residual 1.5e-12.
+
+    The same system, J x = r, is solved as (L J R) y = L r, x = R y with
+    R = diag(D, I_π/Δt), L = diag(Δt D, I_A, Δt I_I), D = 1 on displacements and
+    1/Δt on pressures (the contact rows act on displacements only): L J R is the
+    Jacobian of the same form with the Hessian Δt D (H + M/Δt) D, i.e. the blocks
+    Δt K + M, G and 0 — O(1) whatever Δt — and C unchanged. It is factorized on
+    its own :class:`solver.kkt.FixedKKT` (pattern: the mixed Hessian's and the
+    skin's; the skin enters the uu block as Δt · K_skin), so its analysis and
+    pivoting see the scaled values."""
+
+    def __init__(self, prob: StripFlowProblem):
+        mp = prob.mp
+        n, nu = mp.n, mp.n_u
+        ip, ix = mp.hessian_pattern
+        nh = ix.size
+        Hp = sp.csr_matrix((np.ones(nh), ix, ip), shape=(n, n))
+        skin = sp.csr_matrix(prob._H_skin)
+        U = (Hp + abs(skin) + abs(prob._M_full)).tocsr()
+        U.sum_duplicates()
+        U.sort_indices()
+        self.indptr, self.indices = U.indptr, U.indices
+        ids = sp.csr_matrix((np.arange(1.0, nh + 1.0), ix, ip), shape=(n, n))
+        hid = np.rint(values_on_pattern(self.indptr, self.indices, ids)).astype(
+            np.int64
+        )
+        self._h_slot = np.flatnonzero(hid > 0)
+        self._h_src = hid[self._h_slot] - 1
+        self._skin = values_on_pattern(self.indptr, self.indices, skin)
+        self._mass = values_on_pattern(self.indptr, self.indices, prob._M_full)
+        rows = np.repeat(np.arange(n), np.diff(self.indptr))
+        self._n_p = (rows >= nu).astype(np.int8) + (self.indices >= nu)
+        self.kkt = FixedKKT(
+            self.indptr,
+            self.indices,
+            prob.free,
+            sp.csr_matrix(prob.ineq.rows),
+            diag_dofs=prob.end_dofs,
+            n_pressure=mp.n_p,
+            solver=prob.kkt.solver,
+        )
+        self.prob = prob
+        self.nnz = self.indices.size
+        self._is_p = prob.free >= nu  # pressure rows among the free dofs
+        self._dt_of_factor: float | None = None
+
+    def values(self, w: np.ndarray, active: np.ndarray, dt: float) -> np.ndarray:
+        """Entries of the scaled S (class docstring) at w for the step dt."""
+        p = self.prob
+        h = np.zeros(self.nnz)
+        h[self._h_slot] = p.mp.hessian_data(p.full_z(w))[self._h_src]
+        v = np.where(
+            self._n_p == 0,
+            dt * (h + self._skin) + self._mass,
+            np.where(self._n_p == 1, h, h / dt),
+        )
+        return self.kkt.data(v, active, dt * p.spring_k)
+
+    def factorize_at(self, w, lam, active) -> None:
+        p = self.prob
+        act = np.asarray(active, dtype=bool)
+        dt = 1.0 / p.shift
+        key = (act.tobytes(), p._reuse_extra(), w, float(lam))
+        if not self.kkt.serves(key):
+            self.kkt.factor_for(key, lambda: self.values(w, act, dt))
+            self._dt_of_factor = dt
+
+    def _solve(self, act: np.ndarray, rhs: np.ndarray, dt: float) -> np.ndarray:
+        r = np.array(rhs, dtype=float, copy=True)
+        nf = self.kkt.n_free
+        r2 = r.reshape(r.shape[0], -1)
+        r2[:nf][~self._is_p] *= dt  # L: dt on the displacement rows
+        r2[nf:][~act] *= dt  # and on the inactive multipliers
+        y = np.asarray(self.kkt.solve(act, r2), float).reshape(r2.shape)
+        y[:nf][self._is_p] /= dt  # R: pressures and multipliers / dt
+        y[nf:] /= dt
+        return y.reshape(r.shape)
+
+    def solve(self, w, lam, active, rhs) -> np.ndarray:
+        self.factorize_at(w, lam, active)
+        return self._solve(np.asarray(active, dtype=bool), rhs, self._dt_of_factor)
+
+    def solve_recent(self, active, rhs) -> np.ndarray | None:
+        act = np.asarray(active, dtype=bool)
+        if self._dt_of_factor is None or not self.kkt.serves_stale(act):
+            return None
+        return self._solve(act, rhs, self._dt_of_factor)
 
 
 # ---------------------------------------------------------------- set-up

@@ -449,3 +449,39 @@ def test_friction_log_law_is_recovered_and_told_from_a_constant():
     assert f["rms_rel_residual"] < 1e-12 < f["constant_rms_rel_residual"]
     c = friction_log_fit(l, np.full(l.size, 3.0), 1e-4, 1e-1)
     assert abs(c["k"]) < 1e-12 and c["constant_rms_rel_residual"] < 1e-12
+
+
+@pytest.mark.slow
+def test_flow_step_jacobian_is_solved_at_a_tiny_time_step():
+    """Regression: the control at B = 1e-12 (seed 15 l_r, ε = 0.42) failed in its
+    first steps with "jacobian_solve returned non-finite values". The stored
+    state is the start of its fourth step (Δt = 1.7e-12): there the unscaled KKT
+    matrix (entries 3e-24 ... 1.6e9) got a perturbed pivot from PARDISO and a
+    solve that was NaN in every entry. The time-step-scaled system
+    (strip_flow._ScaledFlowKKT) must give the solution of J x = r: finite, its
+    residual at round-off, and the flow step's inertia (index 0: the metric makes
+    the step's energy convex, so n_negative = n_p + |A|)."""
+    from pathlib import Path
+
+    data = np.load(Path(__file__).parent / "data" / "block_flow_step_B1e-12.npz")
+    B = 1e-12
+    prob = block_flow_problem(B, seed_mouth=15.0 * B ** (1.0 / 3.0))
+    w, act = data["w"], data["active"]
+    assert prob.size == w.size
+    delta, shift = float(data["delta"]), float(data["shift"])
+    prob.set_flow(shift, w)
+    r = prob.residual(w, delta, act)
+    rhs = np.column_stack([-r, prob.dres_dparam(w, delta, act)])
+    x = prob.jacobian_solve(w, delta, act, rhs)
+    assert np.all(np.isfinite(x))
+    # J x against rhs, J assembled from the unscaled KKT entries
+    nf = prob.n_free
+    S = prob.kkt.matrix(prob._kkt_values(w, act))
+    C = prob.kkt.C
+    A = sp.diags(act.astype(float))
+    J = sp.bmat([[S[:nf, :nf], C.T], [-(A @ C), sp.diags((~act).astype(float))]])
+    res = np.linalg.norm(J @ x[:, 0] - rhs[:, 0]) / np.linalg.norm(rhs[:, 0])
+    assert res < 1e-10, res
+    inn = prob._flow_kkt().kkt.fact.inertia()
+    assert inn.decided, inn.reason
+    assert inn.n_negative == prob.mp.n_p + int(np.count_nonzero(act))
