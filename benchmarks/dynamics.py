@@ -33,6 +33,8 @@ capped flow is recorded as such with what it reached):
   growth analysis (:mod:`solver.flow.growth`) on 15 l_r ≤ l ≤ 0.1 l_f beside the
   (t − t0)^β fit on the same window → ``results/dynamics_full.json`` and
   ``results/dynamics_rates.png`` (with the control).
+- ``--part folds``: the loading folds of ``--full-B`` alone (traced and verified as
+  in ``--part full``, no flow) → ``results/dynamics_folds.json``.
 - ``--part control``: the gradient-free control (:mod:`solver.flow.halfspace_flow`):
   a seeded crease of length ``--seed-l0`` l_r (one value, or one per strain) in a
   block compressed to each ``--control-strain`` (above the crease strain: growth,
@@ -50,6 +52,7 @@ Writes ``results/dynamics_sample_a.json``.
     python benchmarks/dynamics.py --part family [--B 1e-8 1e-9 1e-10 1e-11]
     python benchmarks/dynamics.py --part review
     python benchmarks/dynamics.py --part full --full-B 1e-13 1e-14 --max-wall-s 1200
+    python benchmarks/dynamics.py --part folds --full-B 1e-13 1e-14
     python benchmarks/dynamics.py --part control --max-wall-s 1200
     python benchmarks/dynamics.py --part unloading --unloading-B 1e-11
     python benchmarks/dynamics.py --part speed [--speed-B 1e-8]
@@ -265,6 +268,7 @@ def main(argv: list[str] | None = None) -> int:
             "sample-a",
             "review",
             "full",
+            "folds",
             "control",
             "unloading",
         ),
@@ -332,7 +336,7 @@ def main(argv: list[str] | None = None) -> int:
 
 # ---------------------------------------------------------------- the sqrt(t) test
 
-NEW_PARTS = ("review", "full", "control", "unloading")
+NEW_PARTS = ("review", "full", "folds", "control", "unloading")
 FULL_LO_FACTOR, FULL_HI_FRACTION = 15.0, 0.1
 
 
@@ -583,6 +587,44 @@ def full_family(args) -> dict:
     }
 
 
+def folds(args) -> dict:
+    """The loading fold of each ``--full-B`` on the full-mesh rule, traced as the
+    full family traces it and verified by the index flip (:func:`_verify_fold`),
+    without the flow (the full record's folds at B = 1e-13 and 1e-14 were recorded
+    before the verification resumed the continuation past the fold)."""
+    runs = _resume(args, "dynamics_folds")
+    done = {r["B"] for r in runs}
+    for B in args.full_B:
+        if B in done:
+            continue
+        t0 = time.perf_counter()
+        br = strip.trace_strip(
+            B, stop_at_fold=True, alpha=args.full_alpha, max_wall_s=args.max_wall_s
+        )
+        t_trace = time.perf_counter() - t0
+        rec = {"B": B, "n_unknowns": br.n_unknowns, "wall_time_trace_s": t_trace}
+        if not any(e["kind"] == "fold" for e in br.events):
+            rec.update(status="no fold", message=br.message)
+        else:
+            t1 = time.perf_counter()
+            rec.update(status="fold", fold=_verify_fold(br))
+            rec["wall_time_verify_s"] = time.perf_counter() - t1
+        rec["load_average"] = list(os.getloadavg())
+        runs.append(rec)
+        _partial(args, "dynamics_folds", {"runs": runs})
+        f = rec.get("fold", {})
+        print(
+            f"B={B:.0e}: {rec['status']}, index before {f.get('index_before_max')}, "
+            f"after {f.get('index_after')}, flips {f.get('flips')}",
+            flush=True,
+        )
+    return {
+        "mesh": "full-mesh rule (strip_mesh: h_min = l_r/10, alpha r)",
+        "alpha": args.full_alpha,
+        "runs": runs,
+    }
+
+
 def control(args) -> dict:
     from solver.flow.growth import analyse_growth, contact_switching
     from solver.flow.halfspace_flow import (
@@ -786,6 +828,7 @@ def new_part(run, args) -> int:
     body = {
         "review": review,
         "full": full_family,
+        "folds": folds,
         "control": control,
         "unloading": unloading,
     }[args.part](args)
