@@ -38,8 +38,8 @@ capped flow is recorded as such with what it reached):
 - ``--part control``: the gradient-free control (:mod:`solver.flow.halfspace_flow`):
   a seeded crease of length ``--seed-l0`` l_r (one value, or one per strain) in a
   block compressed to each ``--control-strain`` (above the crease strain: growth,
-  stopped at depth ``--control-l-stop``; below: the shrinking sulcus), B =
-  ``--control-B``, first step ``--control-dt0`` → ``results/dynamics_control.json``.
+  stopped at depth ``--control-l-stop``; below: the shrinking sulcus), for each B
+  of ``--control-B``, first step ``--control-dt0`` → ``results/dynamics_control.json``.
 - ``--part unloading``: the strip's unloading flow just past the T point at
   ``--unloading-B`` (full mesh; the whole S-curve traced) → ``results/
   dynamics_unloading.json``.
@@ -280,7 +280,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--full-alpha", type=float, default=0.3)
     ap.add_argument("--max-wall-s", type=float, default=1800.0)
     ap.add_argument("--max-steps", type=int, default=4000)
-    ap.add_argument("--control-B", type=float, default=1e-9)
+    ap.add_argument("--control-B", type=float, nargs="+", default=[1e-9])
     ap.add_argument("--control-strain", type=float, nargs="+", default=[0.42, 0.33])
     ap.add_argument("--seed-l0", type=float, nargs="+", default=[20.0])
     ap.add_argument("--control-l-stop", type=float, default=0.3)
@@ -637,14 +637,18 @@ def control(args) -> dict:
     # a failed flow is run again (the code may have changed since); the rest kept
     runs = [r for r in _resume(args, "dynamics_control") if r["status"] != "failed"]
     done = {(r["B"], r["strain"]) for r in runs}
-    B = args.control_B
-    l_r = B ** (1.0 / 3.0)
     seeds = list(args.seed_l0)
     if len(seeds) == 1:
         seeds = seeds * len(args.control_strain)
-    for eps, seed in zip(args.control_strain, seeds, strict=True):
+    cases = [
+        (B, eps, seed)
+        for B in args.control_B
+        for eps, seed in zip(args.control_strain, seeds, strict=True)
+    ]
+    for B, eps, seed in cases:
         if (B, eps) in done:
             continue
+        l_r = B ** (1.0 / 3.0)
         L0 = seed * l_r
         lam = 1.0 - eps
         prob = block_flow_problem(B, seed_mouth=L0)

@@ -128,10 +128,17 @@ def window_stats(
     l_lo: float,
     l_hi: float,
     band: tuple[float, float] = SQRT_BAND,
+    n_log: int = 200,
 ) -> dict[str, Any]:
     """β_Λ on the window l_lo ≤ l ≤ l_hi: its length in decades (of the steps
     there), median, spread (min, max, 10–90 % range) and the longest run of
-    consecutive steps inside ``band`` (decades of l)."""
+    consecutive steps inside ``band`` (decades of l).
+
+    The step statistics weigh every step alike, so a stretch where l barely moves
+    in many small steps (a seed relaxing, the start of a flow) dominates them;
+    ``by_l`` holds the same median and 10–90 % range per decade of l instead
+    (β_Λ interpolated, in the order of the steps' l, on ``n_log`` points evenly
+    spaced in log l over the steps' range)."""
     la, b = np.asarray(l, float), np.asarray(beta, float)
     m = (la >= l_lo) & (la <= l_hi) & np.isfinite(b)
     out: dict[str, Any] = {
@@ -153,6 +160,22 @@ def window_stats(
         p10=float(np.percentile(bw, 10)),
         p90=float(np.percentile(bw, 90)),
     )
+    order = np.argsort(lw, kind="stable")
+    xl, bl = np.log10(lw[order]), bw[order]
+    if xl[-1] > xl[0]:
+        grid = np.linspace(xl[0], xl[-1], n_log)
+        keep = np.r_[True, np.diff(xl) > 0]  # one value per distinct l
+        bg = np.interp(grid, xl[keep], bl[keep])
+        out["by_l"] = {
+            "median": float(np.median(bg)),
+            "p10": float(np.percentile(bg, 10)),
+            "p90": float(np.percentile(bg, 90)),
+            "in_band_decades": float(
+                np.count_nonzero((bg >= band[0]) & (bg <= band[1]))
+                / n_log
+                * (xl[-1] - xl[0])
+            ),
+        }
     inside = (bw >= band[0]) & (bw <= band[1])
     best, i = 0.0, 0
     while i < bw.size:

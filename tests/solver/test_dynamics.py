@@ -277,6 +277,21 @@ def test_beta_lambda_recovers_the_exponent_without_t0(beta, t0):
     assert sqrt_verdict(st) == ("sqrt(t)" if beta == 0.5 else "not sqrt(t)")
 
 
+def test_window_stats_by_l_are_not_swamped_by_many_small_steps():
+    """A flow that lingers: 150 steps over the first 0.05 decade where β_Λ = 0.1,
+    then 50 steps over 1.95 decades at β_Λ = 0.5. The step median is 0.1; per
+    decade of l the median is 0.5, and the band holds from where the linear
+    interpolation across the gap (−3.95 … −3.9 in log l) passes 0.47, 92.5 % of
+    the way, to the end: 2 − 3.90375 = 1.904 decades."""
+    l = np.r_[np.geomspace(1e-4, 10**-3.95, 150), np.geomspace(10**-3.9, 1e-2, 50)]
+    b = np.where(l < 10**-3.93, 0.1, 0.5)
+    st = window_stats(l, b, 1e-4, 1e-2, n_log=2000)
+    assert st["median"] == pytest.approx(0.1)
+    assert st["by_l"]["median"] == pytest.approx(0.5)
+    assert st["by_l"]["p10"] == pytest.approx(0.5)
+    assert st["by_l"]["in_band_decades"] == pytest.approx(1.904, abs=2e-3)
+
+
 def test_sqrt_verdict_needs_a_decade():
     t, l = _power_law(0.5, 0.0, decades=0.6)
     g = growth_rates(t, l)
