@@ -284,6 +284,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--control-strain", type=float, nargs="+", default=[0.42, 0.33])
     ap.add_argument("--seed-l0", type=float, nargs="+", default=[20.0])
     ap.add_argument("--control-l-stop", type=float, default=0.3)
+    ap.add_argument("--seed-ramp-steps", type=int, default=4)
     ap.add_argument("--control-dt0", type=float, default=1e-7)
     ap.add_argument("--unloading-B", type=float, default=1e-11)
     ap.add_argument("--traj", type=Path, default=None)
@@ -642,8 +643,8 @@ def control(args) -> dict:
         seeds = seeds * len(args.control_strain)
     cases = [
         (B, eps, seed)
-        for B in args.control_B
         for eps, seed in zip(args.control_strain, seeds, strict=True)
+        for B in args.control_B
     ]
     for B, eps, seed in cases:
         if (B, eps) in done:
@@ -653,7 +654,14 @@ def control(args) -> dict:
         lam = 1.0 - eps
         prob = block_flow_problem(B, seed_mouth=L0)
         t0 = time.perf_counter()
-        w0, a0 = seed_crease(prob, lam, L0)
+        try:
+            w0, a0 = seed_crease(prob, lam, L0, ramp_steps=args.seed_ramp_steps)
+        except StepFailure as exc:
+            runs.append({"B": B, "strain": eps, "seed_L0": L0, "status": "failed",
+                         "message": str(exc), "n_unknowns": prob.size})  # fmt: skip
+            _partial(args, "dynamics_control", {"runs": runs})
+            print(f"control eps={eps}, B={B:.0e}: seed failed: {exc}", flush=True)
+            continue
         t_seed = time.perf_counter() - t0
         fl = run_block_flow(
             prob,
