@@ -825,7 +825,8 @@ def rates_chart(args) -> None:
                     "label": label,
                     "l_r": r["l_r"],
                     "l_f": None if control_ else r["l_f"],
-                    "Lambda_plateau": g.get("Lambda_plateau"),
+                    "Lambda_plateau": g.get("Lambda_plateau_by_l")
+                    or g.get("Lambda_plateau"),
                     "l_lo": g["window"]["l_lo"],
                     "l_hi": g["window"]["l_hi"],
                     "series": r["series"],

@@ -191,6 +191,19 @@ def window_stats(
     return out
 
 
+def _median_by_l(l: np.ndarray, v: np.ndarray, n_log: int = 200) -> float:
+    """Median of v per decade of l (v interpolated in the order of l on ``n_log``
+    points evenly spaced in log l; :func:`window_stats`), or the step median
+    when l does not vary."""
+    order = np.argsort(l, kind="stable")
+    xl, vl = np.log10(l[order]), v[order]
+    if not xl[-1] > xl[0]:
+        return float(np.median(v))
+    keep = np.r_[True, np.diff(xl) > 0]
+    grid = np.linspace(xl[0], xl[-1], n_log)
+    return float(np.median(np.interp(grid, xl[keep], vl[keep])))
+
+
 def sqrt_verdict(stats: dict[str, Any], min_decades: float = MIN_DECADES) -> str:
     """ "sqrt(t)" (β_Λ in the band over ≥ ``min_decades``), "not sqrt(t)" or
     "undecided (window < N decades)" from :func:`window_stats`."""
@@ -298,8 +311,9 @@ def analyse_growth(
     """Everything of the module docstring for one trajectory on the window
     l_lo ≤ l ≤ l_hi: the per-step series (``series``: l, t, Λ, β_Λ, c_eff, κ,
     balance), β_Λ's statistics and the verdict, Λ's plateau (median on the
-    window) and spread, the medians of c_eff and κ there, and, given ``l_f``, the
-    saturation law's fit. ``shrinking``: a vanishing sulcus (l ∝ (t0 − t)^β), whose
+    window, by step and per decade of l: ``Lambda_plateau_by_l``) and spread,
+    the medians of c_eff and κ there, and, given ``l_f``, the saturation law's
+    fit. ``shrinking``: a vanishing sulcus (l ∝ (t0 − t)^β), whose
     Λ is negative: −Λ is analysed."""
     g = growth_rates(t, l, energy, dissipation, dt)
     Lam = -g["Lambda"] if shrinking else g["Lambda"]
@@ -315,13 +329,15 @@ def analyse_growth(
         Lw = Lam[m]
         out["Lambda_plateau"] = float(np.median(Lw))
         out["Lambda_range"] = [float(Lw.min()), float(Lw.max())]
+        out["Lambda_plateau_by_l"] = _median_by_l(g["l"][m], Lw)
         for k in ("c_eff", "friction", "balance"):
             if k in g:
                 v = g[k][m]
-                v = v[np.isfinite(v)]
-                if v.size:
-                    out[f"{k}_median"] = float(np.median(v))
-                    out[f"{k}_range"] = [float(v.min()), float(v.max())]
+                ok = np.isfinite(v)
+                if np.any(ok):
+                    out[f"{k}_median"] = float(np.median(v[ok]))
+                    out[f"{k}_median_by_l"] = _median_by_l(g["l"][m][ok], v[ok])
+                    out[f"{k}_range"] = [float(v[ok].min()), float(v[ok].max())]
     if l_f is not None and l_f > 0:
         out["saturation"] = saturation_fit(g["l"], Lam, l_f, l_lo)
     if "friction" in g:

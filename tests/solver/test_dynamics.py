@@ -290,6 +290,10 @@ def test_window_stats_by_l_are_not_swamped_by_many_small_steps():
     assert st["by_l"]["median"] == pytest.approx(0.5)
     assert st["by_l"]["p10"] == pytest.approx(0.5)
     assert st["by_l"]["in_band_decades"] == pytest.approx(1.904, abs=2e-3)
+    # the same for the rate's plateau: Λ = 5 on the lingering steps, 1 after
+    from solver.flow.growth import _median_by_l
+
+    assert _median_by_l(l, np.where(b < 0.3, 5.0, 1.0)) == pytest.approx(1.0)
 
 
 def test_sqrt_verdict_needs_a_decade():
