@@ -430,12 +430,16 @@ def review(args) -> dict:
 
 
 def _verify_fold(br, max_steps: int = 15) -> dict:
-    """The loading fold located, index 0 up to it and >= 1 on the pendant branch
-    past it (:func:`strip.resume_strip` from the fold point, ``max_steps``
-    continuation steps: the corners at the fold take several)."""
+    """The loading fold located, index 0 on the branch before it and >= 1 on the
+    pendant branch past it (:func:`strip.resume_strip` from the fold point,
+    ``max_steps`` continuation steps: the corners at the fold take several). The
+    located fold point is one end of the search's bracket, on either side of the
+    fold (its index and the event's ``index_sides`` are recorded), so it is not
+    counted among the points before it: at B = 1e-14 it is the end past the fold,
+    index 1, which made "index up to it" 1 and the flip unverified."""
     folds = [e for e in br.events if e["kind"] == "fold"]
     iL = int(folds[0]["point_index"])
-    before = [int(p.index) for p in br.points[: iL + 1]]
+    before = [int(p.index) for p in br.points[:iL]]
     more = strip.resume_strip(br.restart, iL, max_steps=max_steps, max_wall_s=600.0)
     after = [int(p.index) for p in more.points[1:]]
     return {
@@ -443,6 +447,8 @@ def _verify_fold(br, max_steps: int = 15) -> dict:
         "delta_fold": float(br.restart.delta[iL]),
         "detail": folds[0].get("detail", ""),
         "index_before_max": max(before) if before else None,
+        "index_at_fold_point": int(br.points[iL].index),
+        "index_sides": folds[0].get("index_sides"),
         "index_after": after,
         "resume_message": more.message,
         "flips": bool(before and max(before) == 0 and after and max(after) >= 1),
