@@ -39,7 +39,9 @@ capped flow is recorded as such with what it reached):
   a seeded crease of length ``--seed-l0`` l_r (one value, or one per strain) in a
   block compressed to each ``--control-strain`` (above the crease strain: growth,
   stopped at depth ``--control-l-stop``; below: the shrinking sulcus), for each B
-  of ``--control-B``, first step ``--control-dt0`` → ``results/dynamics_control.json``.
+  of ``--control-B``, first step ``--control-dt0`` → ``results/dynamics_control.json``
+  (a mesh repeat with ``--control-alpha`` other than the rule's 0.3: ``results/
+  dynamics_control_alpha<a>.json``).
 - ``--part unloading``: the strip's unloading flow just past the T point at
   ``--unloading-B`` (full mesh; the whole S-curve traced) → ``results/
   dynamics_unloading.json``.
@@ -285,6 +287,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed-l0", type=float, nargs="+", default=[20.0])
     ap.add_argument("--control-l-stop", type=float, default=0.3)
     ap.add_argument("--seed-ramp-steps", type=int, default=4)
+    ap.add_argument("--control-alpha", type=float, default=0.3)
     ap.add_argument("--control-dt0", type=float, default=1e-7)
     ap.add_argument("--unloading-B", type=float, default=1e-11)
     ap.add_argument("--traj", type=Path, default=None)
@@ -632,6 +635,14 @@ def folds(args) -> dict:
     }
 
 
+def _control_name(args) -> str:
+    """The control's record: ``dynamics_control``, or with ``--control-alpha``
+    other than the rule's 0.3 a mesh repeat of its own,
+    ``dynamics_control_alpha<a>``."""
+    a = args.control_alpha
+    return "dynamics_control" if a == 0.3 else f"dynamics_control_alpha{a:g}"
+
+
 def control(args) -> dict:
     from solver.flow.growth import analyse_growth, contact_switching
     from solver.flow.halfspace_flow import (
@@ -642,7 +653,7 @@ def control(args) -> dict:
     from solver.flow.selfsimilar import power_law_fit
 
     # a failed flow is run again (the code may have changed since); the rest kept
-    runs = [r for r in _resume(args, "dynamics_control") if r["status"] != "failed"]
+    runs = [r for r in _resume(args, _control_name(args)) if r["status"] != "failed"]
     done = {(r["B"], r["strain"]) for r in runs}
     seeds = list(args.seed_l0)
     if len(seeds) == 1:
@@ -658,14 +669,14 @@ def control(args) -> dict:
         l_r = B ** (1.0 / 3.0)
         L0 = seed * l_r
         lam = 1.0 - eps
-        prob = block_flow_problem(B, seed_mouth=L0)
+        prob = block_flow_problem(B, seed_mouth=L0, alpha=args.control_alpha)
         t0 = time.perf_counter()
         try:
             w0, a0 = seed_crease(prob, lam, L0, ramp_steps=args.seed_ramp_steps)
         except StepFailure as exc:
             runs.append({"B": B, "strain": eps, "seed_L0": L0, "status": "failed",
                          "message": str(exc), "n_unknowns": prob.size})  # fmt: skip
-            _partial(args, "dynamics_control", {"runs": runs})
+            _partial(args, _control_name(args), {"runs": runs})
             print(f"control eps={eps}, B={B:.0e}: seed failed: {exc}", flush=True)
             continue
         t_seed = time.perf_counter() - t0
@@ -689,7 +700,7 @@ def control(args) -> dict:
         l_lo, l_hi = FULL_LO_FACTOR * l_r, 0.1 * fl.block
         if shrinking:
             l_lo, l_hi = 3.0 * l_r, float(l[0])
-        _partial(args, "dynamics_control", {"runs": runs, "raw": _raw(fl, l)})
+        _partial(args, _control_name(args), {"runs": runs, "raw": _raw(fl, l)})
         g = analyse_growth(
             fl.times,
             l,
@@ -731,7 +742,7 @@ def control(args) -> dict:
             **_growth_record({"growth": g}, fl),
         }
         runs.append(rec)
-        _partial(args, "dynamics_control", {"runs": runs})
+        _partial(args, _control_name(args), {"runs": runs})
         w = g["window"]
         print(
             f"control eps={eps}: {r.status} ({r.message}), l {l[0]:.3g} -> "
@@ -742,6 +753,7 @@ def control(args) -> dict:
     return {
         "scene": "block [0,1]^2 (lengths in the block side), uniform compression, "
         "skin and self-contact, seeded crease (solver.flow.halfspace_flow)",
+        "mesh_alpha": args.control_alpha,
         "runs": runs,
     }
 
@@ -851,7 +863,7 @@ def new_part(run, args) -> int:
         "control": control,
         "unloading": unloading,
     }[args.part](args)
-    name = f"dynamics_{args.part}"
+    name = _control_name(args) if args.part == "control" else f"dynamics_{args.part}"
     record = {
         "benchmark": name,
         "flow": {
