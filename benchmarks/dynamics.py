@@ -33,10 +33,15 @@ capped flow is recorded as such with what it reached):
   growth analysis (:mod:`solver.flow.growth`) on 15 l_r ≤ l ≤ 0.1 l_f beside the
   (t − t0)^β fit on the same window → ``results/dynamics_full.json`` and
   ``results/dynamics_rates.png`` (with the control).
+- ``--part folds``: the loading folds of ``--full-B`` alone (traced and verified as
+  in ``--part full``, no flow) → ``results/dynamics_folds.json``.
 - ``--part control``: the gradient-free control (:mod:`solver.flow.halfspace_flow`):
-  a seeded crease of length ``--seed-l0`` l_r in a block compressed to each
-  ``--control-strain`` (above the crease strain: growth; below: the shrinking
-  sulcus), B = ``--control-B`` → ``results/dynamics_control.json``.
+  a seeded crease of length ``--seed-l0`` l_r (one value, or one per strain) in a
+  block compressed to each ``--control-strain`` (above the crease strain: growth,
+  stopped at depth ``--control-l-stop``; below: the shrinking sulcus), for each B
+  of ``--control-B``, first step ``--control-dt0`` → ``results/dynamics_control.json``
+  (a mesh repeat with ``--control-alpha`` other than the rule's 0.3: ``results/
+  dynamics_control_alpha<a>.json``).
 - ``--part unloading``: the strip's unloading flow just past the T point at
   ``--unloading-B`` (full mesh; the whole S-curve traced) → ``results/
   dynamics_unloading.json``.
@@ -49,6 +54,7 @@ Writes ``results/dynamics_sample_a.json``.
     python benchmarks/dynamics.py --part family [--B 1e-8 1e-9 1e-10 1e-11]
     python benchmarks/dynamics.py --part review
     python benchmarks/dynamics.py --part full --full-B 1e-13 1e-14 --max-wall-s 1200
+    python benchmarks/dynamics.py --part folds --full-B 1e-13 1e-14
     python benchmarks/dynamics.py --part control --max-wall-s 1200
     python benchmarks/dynamics.py --part unloading --unloading-B 1e-11
     python benchmarks/dynamics.py --part speed [--speed-B 1e-8]
@@ -264,6 +270,7 @@ def main(argv: list[str] | None = None) -> int:
             "sample-a",
             "review",
             "full",
+            "folds",
             "control",
             "unloading",
         ),
@@ -275,9 +282,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--full-alpha", type=float, default=0.3)
     ap.add_argument("--max-wall-s", type=float, default=1800.0)
     ap.add_argument("--max-steps", type=int, default=4000)
-    ap.add_argument("--control-B", type=float, default=1e-9)
+    ap.add_argument("--control-B", type=float, nargs="+", default=[1e-9])
     ap.add_argument("--control-strain", type=float, nargs="+", default=[0.42, 0.33])
-    ap.add_argument("--seed-l0", type=float, default=20.0)
+    ap.add_argument("--seed-l0", type=float, nargs="+", default=[20.0])
+    ap.add_argument("--control-l-stop", type=float, default=0.3)
+    ap.add_argument("--seed-ramp-steps", type=int, default=4)
+    ap.add_argument("--control-alpha", type=float, default=0.3)
+    ap.add_argument("--control-dt0", type=float, default=1e-7)
     ap.add_argument("--unloading-B", type=float, default=1e-11)
     ap.add_argument("--traj", type=Path, default=None)
     ap.add_argument("--folder", type=Path, default=None)
@@ -292,6 +303,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dt0", type=float, default=1e-6)
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args(argv)
+    if len(args.seed_l0) not in (1, len(args.control_strain)):
+        ap.error(
+            f"--seed-l0: expected 1 or {len(args.control_strain)} values (one per "
+            f"--control-strain), got {len(args.seed_l0)}"
+        )
     run = Run.start(__file__, argv)
     if args.part in NEW_PARTS:
         return new_part(run, args)
@@ -324,7 +340,7 @@ def main(argv: list[str] | None = None) -> int:
 
 # ---------------------------------------------------------------- the sqrt(t) test
 
-NEW_PARTS = ("review", "full", "control", "unloading")
+NEW_PARTS = ("review", "full", "folds", "control", "unloading")
 FULL_LO_FACTOR, FULL_HI_FRACTION = 15.0, 0.1
 
 
@@ -417,12 +433,16 @@ def review(args) -> dict:
 
 
 def _verify_fold(br, max_steps: int = 15) -> dict:
-    """The loading fold located, index 0 up to it and >= 1 on the pendant branch
-    past it (:func:`strip.resume_strip` from the fold point, ``max_steps``
-    continuation steps: the corners at the fold take several)."""
+    """The loading fold located, index 0 on the branch before it and >= 1 on the
+    pendant branch past it (:func:`strip.resume_strip` from the fold point,
+    ``max_steps`` continuation steps: the corners at the fold take several). The
+    located fold point is one end of the search's bracket, on either side of the
+    fold (its index and the event's ``index_sides`` are recorded), so it is not
+    counted among the points before it: at B = 1e-14 it is the end past the fold,
+    index 1, which made "index up to it" 1 and the flip unverified."""
     folds = [e for e in br.events if e["kind"] == "fold"]
     iL = int(folds[0]["point_index"])
-    before = [int(p.index) for p in br.points[: iL + 1]]
+    before = [int(p.index) for p in br.points[:iL]]
     more = strip.resume_strip(br.restart, iL, max_steps=max_steps, max_wall_s=600.0)
     after = [int(p.index) for p in more.points[1:]]
     return {
@@ -430,6 +450,8 @@ def _verify_fold(br, max_steps: int = 15) -> dict:
         "delta_fold": float(br.restart.delta[iL]),
         "detail": folds[0].get("detail", ""),
         "index_before_max": max(before) if before else None,
+        "index_at_fold_point": int(br.points[iL].index),
+        "index_sides": folds[0].get("index_sides"),
         "index_after": after,
         "resume_message": more.message,
         "flips": bool(before and max(before) == 0 and after and max(after) >= 1),
@@ -575,6 +597,52 @@ def full_family(args) -> dict:
     }
 
 
+def folds(args) -> dict:
+    """The loading fold of each ``--full-B`` on the full-mesh rule, traced as the
+    full family traces it and verified by the index flip (:func:`_verify_fold`),
+    without the flow (the full record's folds at B = 1e-13 and 1e-14 were recorded
+    before the verification resumed the continuation past the fold)."""
+    runs = _resume(args, "dynamics_folds")
+    done = {r["B"] for r in runs}
+    for B in args.full_B:
+        if B in done:
+            continue
+        t0 = time.perf_counter()
+        br = strip.trace_strip(
+            B, stop_at_fold=True, alpha=args.full_alpha, max_wall_s=args.max_wall_s
+        )
+        t_trace = time.perf_counter() - t0
+        rec = {"B": B, "n_unknowns": br.n_unknowns, "wall_time_trace_s": t_trace}
+        if not any(e["kind"] == "fold" for e in br.events):
+            rec.update(status="no fold", message=br.message)
+        else:
+            t1 = time.perf_counter()
+            rec.update(status="fold", fold=_verify_fold(br))
+            rec["wall_time_verify_s"] = time.perf_counter() - t1
+        rec["load_average"] = list(os.getloadavg())
+        runs.append(rec)
+        _partial(args, "dynamics_folds", {"runs": runs})
+        f = rec.get("fold", {})
+        print(
+            f"B={B:.0e}: {rec['status']}, index before {f.get('index_before_max')}, "
+            f"after {f.get('index_after')}, flips {f.get('flips')}",
+            flush=True,
+        )
+    return {
+        "mesh": "full-mesh rule (strip_mesh: h_min = l_r/10, alpha r)",
+        "alpha": args.full_alpha,
+        "runs": runs,
+    }
+
+
+def _control_name(args) -> str:
+    """The control's record: ``dynamics_control``, or with ``--control-alpha``
+    other than the rule's 0.3 a mesh repeat of its own,
+    ``dynamics_control_alpha<a>``."""
+    a = args.control_alpha
+    return "dynamics_control" if a == 0.3 else f"dynamics_control_alpha{a:g}"
+
+
 def control(args) -> dict:
     from solver.flow.growth import analyse_growth, contact_switching
     from solver.flow.halfspace_flow import (
@@ -584,18 +652,33 @@ def control(args) -> dict:
     )
     from solver.flow.selfsimilar import power_law_fit
 
-    runs = _resume(args, "dynamics_control")
+    # a failed flow is run again (the code may have changed since); the rest kept
+    runs = [r for r in _resume(args, _control_name(args)) if r["status"] != "failed"]
     done = {(r["B"], r["strain"]) for r in runs}
-    B = args.control_B
-    l_r = B ** (1.0 / 3.0)
-    L0 = args.seed_l0 * l_r
-    for eps in args.control_strain:
+    seeds = list(args.seed_l0)
+    if len(seeds) == 1:
+        seeds = seeds * len(args.control_strain)
+    cases = [
+        (B, eps, seed)
+        for eps, seed in zip(args.control_strain, seeds, strict=True)
+        for B in args.control_B
+    ]
+    for B, eps, seed in cases:
         if (B, eps) in done:
             continue
+        l_r = B ** (1.0 / 3.0)
+        L0 = seed * l_r
         lam = 1.0 - eps
-        prob = block_flow_problem(B, seed_mouth=L0)
+        prob = block_flow_problem(B, seed_mouth=L0, alpha=args.control_alpha)
         t0 = time.perf_counter()
-        w0, a0 = seed_crease(prob, lam, L0)
+        try:
+            w0, a0 = seed_crease(prob, lam, L0, ramp_steps=args.seed_ramp_steps)
+        except StepFailure as exc:
+            runs.append({"B": B, "strain": eps, "seed_L0": L0, "status": "failed",
+                         "message": str(exc), "n_unknowns": prob.size})  # fmt: skip
+            _partial(args, _control_name(args), {"runs": runs})
+            print(f"control eps={eps}, B={B:.0e}: seed failed: {exc}", flush=True)
+            continue
         t_seed = time.perf_counter() - t0
         fl = run_block_flow(
             prob,
@@ -603,8 +686,8 @@ def control(args) -> dict:
             w0,
             a0,
             L0=L0,
-            l_stop=0.3,
-            dt0=args.dt0 * 0.1,
+            l_stop=args.control_l_stop,
+            dt0=args.control_dt0,
             rate_tol=args.rate_tol,
             max_steps=args.max_steps,
             max_wall_s=args.max_wall_s,
@@ -617,7 +700,7 @@ def control(args) -> dict:
         l_lo, l_hi = FULL_LO_FACTOR * l_r, 0.1 * fl.block
         if shrinking:
             l_lo, l_hi = 3.0 * l_r, float(l[0])
-        _partial(args, "dynamics_control", {"runs": runs, "raw": _raw(fl, l)})
+        _partial(args, _control_name(args), {"runs": runs, "raw": _raw(fl, l)})
         g = analyse_growth(
             fl.times,
             l,
@@ -659,7 +742,7 @@ def control(args) -> dict:
             **_growth_record({"growth": g}, fl),
         }
         runs.append(rec)
-        _partial(args, "dynamics_control", {"runs": runs})
+        _partial(args, _control_name(args), {"runs": runs})
         w = g["window"]
         print(
             f"control eps={eps}: {r.status} ({r.message}), l {l[0]:.3g} -> "
@@ -670,6 +753,7 @@ def control(args) -> dict:
     return {
         "scene": "block [0,1]^2 (lengths in the block side), uniform compression, "
         "skin and self-contact, seeded crease (solver.flow.halfspace_flow)",
+        "mesh_alpha": args.control_alpha,
         "runs": runs,
     }
 
@@ -759,7 +843,8 @@ def rates_chart(args) -> None:
                     "label": label,
                     "l_r": r["l_r"],
                     "l_f": None if control_ else r["l_f"],
-                    "Lambda_plateau": g.get("Lambda_plateau"),
+                    "Lambda_plateau": g.get("Lambda_plateau_by_l")
+                    or g.get("Lambda_plateau"),
                     "l_lo": g["window"]["l_lo"],
                     "l_hi": g["window"]["l_hi"],
                     "series": r["series"],
@@ -774,10 +859,11 @@ def new_part(run, args) -> int:
     body = {
         "review": review,
         "full": full_family,
+        "folds": folds,
         "control": control,
         "unloading": unloading,
     }[args.part](args)
-    name = f"dynamics_{args.part}"
+    name = _control_name(args) if args.part == "control" else f"dynamics_{args.part}"
     record = {
         "benchmark": name,
         "flow": {

@@ -128,10 +128,17 @@ def window_stats(
     l_lo: float,
     l_hi: float,
     band: tuple[float, float] = SQRT_BAND,
+    n_log: int = 200,
 ) -> dict[str, Any]:
     """β_Λ on the window l_lo ≤ l ≤ l_hi: its length in decades (of the steps
     there), median, spread (min, max, 10–90 % range) and the longest run of
-    consecutive steps inside ``band`` (decades of l)."""
+    consecutive steps inside ``band`` (decades of l).
+
+    The step statistics weigh every step alike, so a stretch where l barely moves
+    in many small steps (a seed relaxing, the start of a flow) dominates them;
+    ``by_l`` holds the same median and 10–90 % range per decade of l instead
+    (β_Λ interpolated, in the order of the steps' l, on ``n_log`` points evenly
+    spaced in log l over the steps' range)."""
     la, b = np.asarray(l, float), np.asarray(beta, float)
     m = (la >= l_lo) & (la <= l_hi) & np.isfinite(b)
     out: dict[str, Any] = {
@@ -153,6 +160,22 @@ def window_stats(
         p10=float(np.percentile(bw, 10)),
         p90=float(np.percentile(bw, 90)),
     )
+    order = np.argsort(lw, kind="stable")
+    xl, bl = np.log10(lw[order]), bw[order]
+    if xl[-1] > xl[0]:
+        grid = np.linspace(xl[0], xl[-1], n_log)
+        keep = np.r_[True, np.diff(xl) > 0]  # one value per distinct l
+        bg = np.interp(grid, xl[keep], bl[keep])
+        out["by_l"] = {
+            "median": float(np.median(bg)),
+            "p10": float(np.percentile(bg, 10)),
+            "p90": float(np.percentile(bg, 90)),
+            "in_band_decades": float(
+                np.count_nonzero((bg >= band[0]) & (bg <= band[1]))
+                / n_log
+                * (xl[-1] - xl[0])
+            ),
+        }
     inside = (bw >= band[0]) & (bw <= band[1])
     best, i = 0.0, 0
     while i < bw.size:
@@ -166,6 +189,19 @@ def window_stats(
             i += 1
     out["band_run_decades"] = float(best)
     return out
+
+
+def _median_by_l(l: np.ndarray, v: np.ndarray, n_log: int = 200) -> float:
+    """Median of v per decade of l (v interpolated in the order of l on ``n_log``
+    points evenly spaced in log l; :func:`window_stats`), or the step median
+    when l does not vary."""
+    order = np.argsort(l, kind="stable")
+    xl, vl = np.log10(l[order]), v[order]
+    if not xl[-1] > xl[0]:
+        return float(np.median(v))
+    keep = np.r_[True, np.diff(xl) > 0]
+    grid = np.linspace(xl[0], xl[-1], n_log)
+    return float(np.median(np.interp(grid, xl[keep], vl[keep])))
 
 
 def sqrt_verdict(stats: dict[str, Any], min_decades: float = MIN_DECADES) -> str:
@@ -275,8 +311,9 @@ def analyse_growth(
     """Everything of the module docstring for one trajectory on the window
     l_lo ≤ l ≤ l_hi: the per-step series (``series``: l, t, Λ, β_Λ, c_eff, κ,
     balance), β_Λ's statistics and the verdict, Λ's plateau (median on the
-    window) and spread, the medians of c_eff and κ there, and, given ``l_f``, the
-    saturation law's fit. ``shrinking``: a vanishing sulcus (l ∝ (t0 − t)^β), whose
+    window, by step and per decade of l: ``Lambda_plateau_by_l``) and spread,
+    the medians of c_eff and κ there, and, given ``l_f``, the saturation law's
+    fit. ``shrinking``: a vanishing sulcus (l ∝ (t0 − t)^β), whose
     Λ is negative: −Λ is analysed."""
     g = growth_rates(t, l, energy, dissipation, dt)
     Lam = -g["Lambda"] if shrinking else g["Lambda"]
@@ -292,13 +329,15 @@ def analyse_growth(
         Lw = Lam[m]
         out["Lambda_plateau"] = float(np.median(Lw))
         out["Lambda_range"] = [float(Lw.min()), float(Lw.max())]
+        out["Lambda_plateau_by_l"] = _median_by_l(g["l"][m], Lw)
         for k in ("c_eff", "friction", "balance"):
             if k in g:
                 v = g[k][m]
-                v = v[np.isfinite(v)]
-                if v.size:
-                    out[f"{k}_median"] = float(np.median(v))
-                    out[f"{k}_range"] = [float(v.min()), float(v.max())]
+                ok = np.isfinite(v)
+                if np.any(ok):
+                    out[f"{k}_median"] = float(np.median(v[ok]))
+                    out[f"{k}_median_by_l"] = _median_by_l(g["l"][m][ok], v[ok])
+                    out[f"{k}_range"] = [float(v[ok].min()), float(v[ok].max())]
     if l_f is not None and l_f > 0:
         out["saturation"] = saturation_fit(g["l"], Lam, l_f, l_lo)
     if "friction" in g:
