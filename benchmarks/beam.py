@@ -22,7 +22,7 @@ the change between the levels).
 
 Branches (``--part branches``, its own record): for a ladder of aspect ratios
 (``--ladder``) and one skin B (``--B``), the buckled branch from the first
-bifurcation (:func:`solver.scenes.beam.branches.trace_beam`, default mesh and
+bifurcation (:func:`solver.scenes.beam.branches.follow_beam`, default mesh and
 steps) and the sulcus nucleating on it (first fold or contact corner): its end
 strain and inner-face strain at the plate, against the buckling strain.
 
@@ -204,12 +204,12 @@ def crossover(levels: list[int], n_modes: int) -> dict:
 
 
 def branches_record(ladder: list[float], B: float) -> list[dict]:
-    from solver.scenes.beam.branches import trace_beam
+    from solver.scenes.beam.branches import follow_beam
 
     out = []
     for a in ladder:
         t0 = time.perf_counter()
-        d = trace_beam(a, B)
+        d = follow_beam(a, B)
         s = d.summary()
         pts = d.buckled.points  # solver.scenes.beam.record.BeamPoint
         out.append({
@@ -257,14 +257,14 @@ def order_crossover(lo: float, hi: float, B: float, tol: float) -> dict:
     """Bisection on the aspect ratio for the swap of the computed order: the
     sulcus (first contact corner on the buckled branch) at an end strain below
     the buckling strain ("before buckling", thick beams) or above it ("after").
-    Each evaluation is a full branch trace stopped at the contact."""
-    from solver.scenes.beam.branches import trace_beam
+    Each evaluation is a full branch continuation stopped at the contact."""
+    from solver.scenes.beam.branches import follow_beam
 
     evals = []
 
     def before(a: float) -> bool:
         t0 = time.perf_counter()
-        s = trace_beam(a, B, after_nucleation=1).summary()
+        s = follow_beam(a, B, after_nucleation=1).summary()
         nuc = s["nucleation"]
         if nuc is None or nuc["kind"] != "corner":
             raise RuntimeError(f"L/H = {a}: no contact corner ({s['buckled_message']})")

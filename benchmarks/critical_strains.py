@@ -26,10 +26,10 @@ the size is alpha r, so alpha — not h_min — sets its resolution. Cells:
   at B = 1e-10 and 1e-12; at alpha = 0.15 next to p2p1-aug at B = 1e-10 but still far
   too early at 1e-12: the unaugmented pair needs a finer far field the smaller B.
 
-The T point (``--cells tpoint``, at B = 1e-8 ... 1e-12): the S-curve traced through
+The T point (``--cells tpoint``, at B = 1e-8 ... 1e-12): the S-curve followed through
 the loading fold and up the self-contacting branch with every corner located one
 contact node at a time, until Delta has fallen 0.01 below the largest Delta after the
-turn; Delta_T is that largest Delta (the end of the bottom branch traced upward) and
+turn; Delta_T is that largest Delta (the end of the bottom branch followed upward) and
 eps_s(Delta_T) the smooth (top) branch's strain at X = 0 there (fixed-Delta Newton).
 Ladders: ds_max 1, 0.3, 0.1, 0.03 at h_min = l_r/10 (the located corners make Delta_T
 a property of the branch, not of the step), and contact-node density h_min = l_r/10,
@@ -112,7 +112,7 @@ def run_tpoint_cell(c: dict) -> dict:
     from solver.scenes.strip import StripParams
 
     t0 = time.perf_counter()
-    br = strip.trace_strip(
+    br = strip.follow_strip(
         c["B"], alpha=c["alpha"], kappa=c["kappa"], element=c["element"],
         ds=min(StripParams.ds, c["ds_max"]), ds_max=c["ds_max"],
         h_min_factor=c["h_min_factor"],
@@ -279,7 +279,7 @@ def run_cell(c: dict) -> dict:
     from solver.scenes import strip
 
     t0 = time.perf_counter()
-    br = strip.trace_strip(
+    br = strip.follow_strip(
         c["B"], alpha=c["alpha"], kappa=c["kappa"], element=c["element"],
         stop_at_fold=True, keep_restart=False, max_wall_s=4 * 3600.0,
     )  # fmt: skip

@@ -2,7 +2,7 @@
 and the cost of a trajectory against its accuracy in Δt (chart).
 
 Family (``--part family``): for each B the loading fold on ``--quick``'s mesh
-(``trace_strip(stop_at_fold=True)``: the quick-mesh continuation beyond the fold
+(``follow_strip(stop_at_fold=True)``: the quick-mesh continuation beyond the fold
 wanders at B ≤ 1e-10, measured), then the flow at Δ = Δ_fold − dΔ from the fold state
 perturbed along its tangent (:mod:`solver.flow.strip_flow`), its end polished to an
 equilibrium and its stability index; recorded per B: β of the depth (and of the
@@ -28,7 +28,7 @@ capped flow is recorded as such with what it reached):
   Λ = λ(1 − u)², fitted by ``power_law_fit`` on the same windows (what the window
   alone does to β) → ``results/dynamics_review.json``.
 - ``--part full``: the family on the full-mesh rule (``--full-B``, default 1e-13 …
-  1e-17; each loading fold traced, located and verified by the index flip on the
+  1e-17; each loading fold followed, located and verified by the index flip on the
   continuation a few steps past it), the flow at Δ_fold − ``--full-d-delta``; the
   growth analysis (:mod:`solver.flow.growth`) on 15 l_r ≤ l ≤ 0.1 l_f beside the
   (t − t0)^β fit on the same window → ``results/dynamics_full.json`` and
@@ -43,7 +43,7 @@ capped flow is recorded as such with what it reached):
   (a mesh repeat with ``--control-alpha`` other than the rule's 0.3: ``results/
   dynamics_control_alpha<a>.json``).
 - ``--part unloading``: the strip's unloading flow just past the T point at
-  ``--unloading-B`` (full mesh; the whole S-curve traced) → ``results/
+  ``--unloading-B`` (full mesh; the whole S-curve followed) → ``results/
   dynamics_unloading.json``.
 
 High-speed comparison (``--part sample-a``): ``compare_dynamics`` of a processed
@@ -90,7 +90,7 @@ RESULTS = HERE / "results"
 
 def fold_branch(B: float):
     t0 = time.perf_counter()
-    br = strip.trace_strip(B, stop_at_fold=True, **strip.quick_mesh())
+    br = strip.follow_strip(B, stop_at_fold=True, **strip.quick_mesh())
     if not any(e["kind"] == "fold" for e in br.events):
         raise RuntimeError(f"B={B:g}: no loading fold ({br.message})")
     return br, time.perf_counter() - t0
@@ -506,7 +506,7 @@ def full_family(args) -> dict:
         if B in done:
             continue
         t0 = time.perf_counter()
-        br = strip.trace_strip(
+        br = strip.follow_strip(
             B, stop_at_fold=True, alpha=args.full_alpha, max_wall_s=args.max_wall_s
         )
         t_trace = time.perf_counter() - t0
@@ -608,7 +608,7 @@ def folds(args) -> dict:
         if B in done:
             continue
         t0 = time.perf_counter()
-        br = strip.trace_strip(
+        br = strip.follow_strip(
             B, stop_at_fold=True, alpha=args.full_alpha, max_wall_s=args.max_wall_s
         )
         t_trace = time.perf_counter() - t0
@@ -764,7 +764,7 @@ def unloading(args) -> dict:
 
     B = args.unloading_B
     t0 = time.perf_counter()
-    br = strip.trace_strip(B, max_wall_s=args.max_wall_s, stop_past_unloading=0.002)
+    br = strip.follow_strip(B, max_wall_s=args.max_wall_s, stop_past_unloading=0.002)
     t_trace = time.perf_counter() - t0
     prob = flow_problem_from_restart(br.restart)
     start = unloading_start(br.restart, br.events, d_delta=args.full_d_delta)

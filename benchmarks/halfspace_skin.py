@@ -34,7 +34,7 @@ from _record import RESULTS, ROOT, Run, save_figure
 
 from solver.extrapolation import three_point_limit
 from solver.scenes.halfspace import extrapolate_block
-from solver.scenes.halfspace_skin import trace_crease_end
+from solver.scenes.halfspace_skin import follow_crease_end
 from sulcus_lab.io.atomic import atomic_file
 
 FULL = {
@@ -96,7 +96,7 @@ def _cell(
             f"{start:.5f}, L0 = {L0:g} l_r",
             flush=True,
         )
-        r = trace_crease_end(
+        r = follow_crease_end(
             l_r, start, h_min_factor=f, alpha=a, L0_over_l_r=L0, max_wall_s=cap
         )
         s = r.summary()

@@ -124,7 +124,7 @@ def run_cell(c: dict) -> dict:
           "element": c["element"]}  # fmt: skip
     if c["h_min"] is not None:
         kw["h_min"] = c["h_min"]
-    br = strip.trace_strip(c["B"], stop_at_fold=True, keep_restart=True,
+    br = strip.follow_strip(c["B"], stop_at_fold=True, keep_restart=True,
                            max_wall_s=3 * 3600.0, **kw)  # fmt: skip
     an = strip.analyse_branch(br)
     out = {**c, "unknowns": br.n_unknowns, "status": br.status,

@@ -67,7 +67,7 @@ def run_case(B: float, solver: str, mesh: str) -> dict:
     opts = strip.quick_mesh() if mesh == "quick" else {"h_min_factor": float(mesh)}
     speed_before = machine_speed_ms()
     t0, c0 = time.perf_counter(), time.process_time()
-    br = strip.trace_strip(B, linear_solver=solver, keep_restart=False, **opts)
+    br = strip.follow_strip(B, linear_solver=solver, keep_restart=False, **opts)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     speed_after = machine_speed_ms()
     an = strip.analyse_branch(br)
@@ -330,7 +330,7 @@ def run_profile_case(B: float, mesh: str) -> dict:
     speed_before = machine_speed_ms()
     load_before = load_average()
     t0, c0 = time.perf_counter(), time.process_time()
-    br = strip.trace_strip(B, linear_solver="pardiso", keep_restart=False, **opts)
+    br = strip.follow_strip(B, linear_solver="pardiso", keep_restart=False, **opts)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     speed_after = machine_speed_ms()
     an = strip.analyse_branch(br)

@@ -334,7 +334,7 @@ def loading_start(
     eps: float = 1e-3,
 ) -> FlowStart:
     """Start just past the loading fold (module docstring). A branch stopped at the
-    fold (``trace_strip(stop_at_fold=True)``) has no bottom branch: ``target_points``
+    fold (``follow_strip(stop_at_fold=True)``) has no bottom branch: ``target_points``
     is then empty and the flow's end is checked only for stability."""
     iL, iU = _events(events, need_unloading=False)
     w_f = np.asarray(restart.w[iL], float)

@@ -1,4 +1,4 @@
-"""The half-space crease with the bending skin, traced to its end at contact opening.
+"""The half-space crease with the bending skin, followed to its end at contact opening.
 
 The block of :mod:`solver.scenes.halfspace` (right half X1 ∈ [0, N], X2 ∈ [0, N] of
 an incompressible neo-Hookean material, mu0 = 1, mirror symmetric about X1 = 0,
@@ -26,7 +26,7 @@ the imposed-length roots of :mod:`solver.scenes.halfspace` are ε = 0.3646, 0.35
 0.3538, 0.3530 for N/L = 8, 16, 32, 64, → 0.35247): this is the stable crease
 branch, the analogue of the strip's bottom branch. Traced toward smaller strain
 (larger Δ) it shrinks; where L is a few l_r the skin takes over, and the branch
-ends where continuing it needs the contact to open: the largest Δ along the traced
+ends where continuing it needs the contact to open: the largest Δ along the followed
 path, Δ_end (a contact-opening corner, located one contact node at a time by
 :func:`solver.continuation.pseudo_arclength`), with end strain ε_end = 1 − Δ_end/(2N).
 The scale-free limit is l_r/N → 0.
@@ -66,7 +66,7 @@ __all__ = [
     "block_mesh",
     "build_crease",
     "close_crease",
-    "trace_crease_end",
+    "follow_crease_end",
 ]
 
 Progress = Callable[[int, "int | None", str], None]
@@ -309,7 +309,7 @@ def build_crease(
 
 @dataclass
 class CreaseEnd:
-    """The traced crease branch and its end (largest Δ of the path).
+    """The followed crease branch and its end (largest Δ of the path).
 
     ``points``: per continuation point the observables of
     :meth:`SkinnedBlock.measures` (less the field arrays), its label and index.
@@ -397,7 +397,7 @@ _SCALARS = (
 )
 
 
-def trace_crease_end(
+def follow_crease_end(
     l_r: float,
     start_strain: float,
     *,

@@ -130,7 +130,7 @@ def check_sweep_options(args: argparse.Namespace) -> None:
 
 
 def _controls(args: argparse.Namespace) -> dict[str, Any]:
-    """The caps of this run (``trace_strip``'s max_wall_s, max_steps)."""
+    """The caps of this run (``follow_strip``'s max_wall_s, max_steps)."""
     out: dict[str, Any] = {}
     if args.max_wall_s is not None:
         if not args.max_wall_s > 0:

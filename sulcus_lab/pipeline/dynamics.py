@@ -231,7 +231,9 @@ def _s_curve(
     # loading only: the branch up to its fold is all the flow needs (its end is
     # then checked by polishing, not against the bottom branch)
     only_loading = tuple(kinds) == ("loading",)
-    br = strip.trace_strip(B, W=W, progress=progress, stop_at_fold=only_loading, **mesh)
+    br = strip.follow_strip(
+        B, W=W, progress=progress, stop_at_fold=only_loading, **mesh
+    )
     if br.restart is None or not br.events:
         raise PipelineInputError(
             f"--B {B:g}: the S-curve failed before its loading fold ({br.message})"

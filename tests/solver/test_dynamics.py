@@ -129,7 +129,7 @@ def test_collapse_of_an_exactly_self_similar_family():
 # ---------------------------------------------------------------- the strip
 @pytest.fixture(scope="module")
 def scurve():
-    br = strip.trace_strip(B, **strip.quick_mesh())
+    br = strip.follow_strip(B, **strip.quick_mesh())
     assert br.status == "complete", br.message
     return br
 

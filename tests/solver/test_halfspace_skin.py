@@ -16,7 +16,7 @@ from solver.scenes.halfspace_skin import (
     SkinnedBlock,
     block_mesh,
     close_crease,
-    trace_crease_end,
+    follow_crease_end,
 )
 
 
@@ -113,7 +113,7 @@ def test_a_coarse_trace_passes_the_end_of_the_branch() -> None:
     """On a coarse mesh the crease branch traced toward smaller strain has a point
     of smallest strain strictly inside the traced path (the end has been passed),
     where the contact still holds and the crease is within a few l_r."""
-    r = trace_crease_end(0.04, 0.3676, h_min_factor=3.0, alpha=0.5, max_wall_s=300.0)
+    r = follow_crease_end(0.04, 0.3676, h_min_factor=3.0, alpha=0.5, max_wall_s=300.0)
     s = r.summary()
     assert r.status == "stopped", r.message
     assert 0 < r.end_index < len(r.points) - 1

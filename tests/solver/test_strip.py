@@ -184,7 +184,7 @@ def test_solve_rejects_bad_B(bad):
 
 
 def test_a_stored_point_resumes_the_branch_where_it_was():
-    first = strip.trace_strip(1e-4, h_min_factor=0.5, max_steps=3)
+    first = strip.follow_strip(1e-4, h_min_factor=0.5, max_steps=3)
     assert first.status == "stopped" and "max_steps" in first.message
     r = first.restart
     assert r.w.shape == (len(first.points), first.n_unknowns)
@@ -200,7 +200,7 @@ def test_a_stored_point_resumes_the_branch_where_it_was():
 
 
 def test_resuming_with_the_prior_branch_joins_points_events_and_states():
-    first = strip.trace_strip(1e-4, h_min_factor=0.5, max_steps=3)
+    first = strip.follow_strip(1e-4, h_min_factor=0.5, max_steps=3)
     whole = strip.resume_strip(first.restart, -1, prior=first, max_steps=2)
     n1 = len(first.points)
     assert len(whole.points) > n1
@@ -240,7 +240,7 @@ def test_scene_parameters_round_trip_and_older_records_take_defaults():
 
 
 def test_a_branch_without_a_restart_record_says_so():
-    first = strip.trace_strip(1e-4, h_min_factor=0.5, max_steps=1, keep_restart=False)
+    first = strip.follow_strip(1e-4, h_min_factor=0.5, max_steps=1, keep_restart=False)
     assert first.restart is None
     with pytest.raises(SolverInputError, match="restart"):
         strip.resume_strip(first, -1)

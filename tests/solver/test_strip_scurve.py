@@ -26,7 +26,7 @@ SOLVERS = [s for s in ("pardiso", "superlu") if s in available_backends()]
 
 @pytest.fixture(scope="module", params=SOLVERS[:1])
 def scurve(request):
-    br = strip.trace_strip(B, linear_solver=request.param, **COARSE)
+    br = strip.follow_strip(B, linear_solver=request.param, **COARSE)
     assert br.status == "complete", br.message
     return br
 

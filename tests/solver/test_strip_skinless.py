@@ -67,7 +67,7 @@ def test_the_skinless_fold_is_located_with_the_index_flip():
     """Coarse mesh (h_min = 1e-3 L_s, ~4k unknowns): the continuation stops at the
     located loading fold, whose t_Delta is within the search's tolerance and whose
     index goes 0 -> 1 (the points before it are stable, the one after not)."""
-    br = strip.trace_strip(0.0, h_min=1e-3, h_max=0.5 / 9, stop_at_fold=True,
+    br = strip.follow_strip(0.0, h_min=1e-3, h_max=0.5 / 9, stop_at_fold=True,
                            keep_restart=False)  # fmt: skip
     assert br.message == "loading fold reached", br.message
     (fold,) = [e for e in br.events if e["kind"] == "fold"]

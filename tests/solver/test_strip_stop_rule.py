@@ -7,7 +7,7 @@ from __future__ import annotations
 import time
 from types import SimpleNamespace
 
-from solver.scenes.strip.trace import _StopRule
+from solver.scenes.strip.follow import _StopRule
 
 
 def _point(lam: float, tlam: float = -1.0, label: str = "regular"):

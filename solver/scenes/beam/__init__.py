@@ -30,10 +30,10 @@ def solve(
     progress: Callable[[int, int | None, str], None] | None = None,
     **options: Any,
 ) -> BeamDiagram:
-    """The beam's bifurcation diagram (:func:`.branches.trace_beam`) for aspect
+    """The beam's bifurcation diagram (:func:`.branches.follow_beam`) for aspect
     L/H and skin B; ``quick``: :data:`QUICK` (options given win); ``options`` pass
-    to :func:`~.branches.trace_beam` (nx, ny, max_steps, max_wall_s, element, ...)."""
-    from .branches import trace_beam
+    to :func:`~.branches.follow_beam` (nx, ny, max_steps, max_wall_s, element, ...)."""
+    from .branches import follow_beam
 
     opts = {**(QUICK if quick else {}), **options}
-    return trace_beam(aspect, B, progress=progress, **opts)
+    return follow_beam(aspect, B, progress=progress, **opts)

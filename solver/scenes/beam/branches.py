@@ -217,7 +217,7 @@ def _follow_buckled(
     return buck, states
 
 
-def trace_beam(
+def follow_beam(
     aspect: float,
     B: float = 1e-4,
     *,

@@ -37,7 +37,7 @@ Energies and plate force reported for the WHOLE (mirror-symmetric) slab, E = 2 E
 so that plate_force = sum of plate multipliers = -dE/dDelta.
 
 Modules: :mod:`.rivlin` (the exact bent state), :mod:`.problem` (the FE problem),
-:mod:`.mesh` (mesh rules), :mod:`.horseshoe` (loading path steps 1-2), :mod:`.trace`
+:mod:`.mesh` (mesh rules), :mod:`.horseshoe` (loading path steps 1-2), :mod:`.follow`
 (step 3, resume and join, the family driver), :mod:`.analysis` (folds, corners,
 barrier samples), :mod:`.extrapolation` (B -> 0 limits), :mod:`.result` (summary).
 """
@@ -52,6 +52,12 @@ from .analysis import (
 )
 from .branch import StripBranch, StripRestart
 from .extrapolation import extrapolate_B
+from .follow import (
+    follow_strip,
+    join_branches,
+    resume_strip,
+    solve,
+)
 from .horseshoe import bend_into_horseshoe
 from .mesh import (
     QUICK_MESH,
@@ -68,12 +74,6 @@ from .result import (
     StripResult,
 )
 from .rivlin import rivlin_fields, rivlin_radii
-from .trace import (
-    join_branches,
-    resume_strip,
-    solve,
-    trace_strip,
-)
 
 __all__ = [
     "BIOT_STRAIN",
@@ -99,5 +99,5 @@ __all__ = [
     "sample_branches",
     "solve",
     "strip_mesh",
-    "trace_strip",
+    "follow_strip",
 ]

@@ -45,7 +45,7 @@ def analyse_branch(branch: StripBranch, n_barrier: int = 5) -> dict[str, Any]:
 
     The loading fold is the first fold met while Delta decreases from the start. The
     unloading event (the T point) is the point of largest Delta on the branch after
-    it: the end of the self-contacting branch traced upward in Delta. Corners are
+    it: the end of the self-contacting branch followed upward in Delta. Corners are
     located one contact node at a time, so near it the discrete branch can be a
     sawtooth of reversing corners and folds; ``first_reversal_Delta`` and
     ``n_reversals`` (events where dDelta/ds turns from + to - after the loading fold)

@@ -1,6 +1,6 @@
 """The parameters that define one strip diagram: :class:`StripParams`.
 
-One frozen record of what ``trace_strip`` used to take as loose keywords (skin
+One frozen record of what ``follow_strip`` used to take as loose keywords (skin
 stiffness, slab thickness, mesh rule, element, loading path, step control, linear
 solver), so a stored diagram carries it in its restart record and resumes from its
 file alone. Lengths in L_s, B in mu0 L_s^3, angles in radians.
@@ -33,7 +33,7 @@ SKINLESS_H_MIN = 1e-5
 @dataclass(frozen=True)
 class StripParams:
     """What defines a strip diagram (the caps of one run, such as ``max_steps``, do
-    not: they are arguments of :func:`trace_strip`).
+    not: they are arguments of :func:`follow_strip`).
 
     Attributes
     ----------

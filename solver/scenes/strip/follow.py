@@ -1,4 +1,4 @@
-"""Tracing one S-curve (:func:`trace_strip`, step 3 of the loading path of
+"""Tracing one S-curve (:func:`follow_strip`, step 3 of the loading path of
 :mod:`solver.scenes.strip`), resuming and joining stored branches, and the family
 driver :func:`solve`."""
 
@@ -37,7 +37,7 @@ COMPLETE = (
 )
 
 
-def trace_strip(
+def follow_strip(
     params: StripParams | float,
     *,
     max_steps: int = 600,
@@ -52,7 +52,7 @@ def trace_strip(
 ) -> StripBranch:
     """One S-curve for the scene ``params`` (a :class:`StripParams`, or a skin
     stiffness B with the scene parameters as keywords ``scene``, e.g.
-    ``trace_strip(1e-7, **quick_mesh())``), along the loading path of
+    ``follow_strip(1e-7, **quick_mesh())``), along the loading path of
     :mod:`solver.scenes.strip`.
 
     ``start = (w, Delta, active, (t_w, t_Delta))`` resumes from a stored point
@@ -328,7 +328,7 @@ def resume_strip(
     (or against it with ``reverse``), with the scene parameters of its restart
     record: ``source`` is the branch as read by :mod:`sulcus_lab.io.branches`, or its
     :class:`StripRestart` (or that record's plain dict). ``options``: run caps of
-    :func:`trace_strip`, or scene parameters that override the stored ones.
+    :func:`follow_strip`, or scene parameters that override the stored ones.
 
     With ``prior`` (the stored branch itself, resumed from its last point) the
     result is the whole branch: prior points, then the new ones (events, restart
@@ -338,7 +338,7 @@ def resume_strip(
     start = restart.start(index, reverse)
     if prior is not None:
         options.setdefault("seen_before", _seen(prior))
-    more = trace_strip(restart.params, start=start, **options)
+    more = follow_strip(restart.params, start=start, **options)
     if prior is None:
         return more
     return join_branches(prior, more, index)
@@ -396,7 +396,7 @@ def solve(
         strip, its mesh from ``h_min``, default ``params.SKINLESS_H_MIN``).
     quick : the coarse mesh of :func:`quick_mesh` (h_min = l_r/1.5) for a fast look.
     element : mixed pair (:mod:`solver.elements`).
-    options : passed to :func:`trace_strip` (h_min_factor, alpha, theta_end, ...).
+    options : passed to :func:`follow_strip` (h_min_factor, alpha, theta_end, ...).
     progress : ``(done, total, message)`` callback.
     """
     Bs = [float(B)] if np.isscalar(B) else [float(b) for b in B]
@@ -411,7 +411,7 @@ def solve(
             opts.setdefault(k, v)
     t0 = time.perf_counter()
     branches = [
-        trace_strip(b, element=element, progress=progress, **opts)
+        follow_strip(b, element=element, progress=progress, **opts)
         for b in sorted(Bs, reverse=True)
     ]
     params = {
