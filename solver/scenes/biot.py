@@ -180,6 +180,134 @@ def mode_number(problem: MixedProblem, v: np.ndarray) -> int:
     return int(np.argmax(np.abs(c)))
 
 
+def _checked_nx(
+    refine: int | None, nx: int, lam_max: float, lam_min: float, dlam: float
+) -> int:
+    """The scan's inputs checked (SolverInputError naming the bad one) and nx, set
+    by ``refine`` if given."""
+    if refine is not None:
+        if int(refine) != refine or not 0 <= refine <= 6:
+            raise SolverInputError(
+                f"refine: expected an integer in [0, 6], got {refine!r}"
+            )
+        nx = 2 ** (int(refine) + 1)
+    for name, val in (("lam_max", lam_max), ("lam_min", lam_min), ("dlam", dlam)):
+        if not (np.isfinite(val) and val > 0):
+            raise SolverInputError(f"{name}: expected a positive number, got {val}")
+    if not lam_min < lam_max <= 1.0:
+        raise SolverInputError(
+            f"lam_min, lam_max: expected 0 < lam_min < lam_max <= 1, got {lam_min}, "
+            f"{lam_max}"
+        )
+    return nx
+
+
+def _inertia_scan(
+    P: MixedProblem,
+    C: sp.csr_matrix,
+    lams: np.ndarray,
+    progress: Progress | None,
+) -> tuple[list[int], float | None, float | None, str]:
+    """The index at each stretch of ``lams`` (descending) up to the first unstable
+    one: (indices, lo, hi, failure), [lo, hi] the bracket of the first zero (None
+    where the scan found no change of stability), failure the message of an
+    undecided stability ("" if none)."""
+    total = lams.size
+    idx = []
+    lo = hi = None
+
+    def index_at(lam: float):
+        r = constrained_index(P.hessian(P.homogeneous(lam)), C)
+        if r.status == "singular":
+            # exactly singular at a scan point: nudge (a zero eigenvalue there)
+            r = constrained_index(P.hessian(P.homogeneous(lam * (1 + 1e-7))), C)
+        return r
+
+    failure = ""
+    for i, lam in enumerate(lams):
+        r = index_at(float(lam))
+        if r.status != "ok":
+            failure = f"stability at lam = {lam:.4f} not decided: {r.message}"
+            break
+        k = r.index
+        idx.append(k)
+        if progress is not None:
+            progress(i + 1, total, f"biot scan lam={lam:.3f} index={k}")
+        if not is_stable(k):
+            hi, lo = float(lams[i - 1]) if i else None, float(lam)
+            break
+    return idx, lo, hi, failure
+
+
+def _failed(message: str, iterations: int, t0: float, common: dict) -> BiotResult:
+    """A failed result: no critical stretch, the scan and mesh in ``common``."""
+    return BiotResult(
+        critical_stretch=np.nan, critical_strain=np.nan, error=np.nan,
+        mode_number=-1, spurious=False, status="failed", message=message,
+        iterations=iterations, wall_time_s=time.perf_counter() - t0, **common,
+    )  # fmt: skip
+
+
+def _refined_critical(
+    P: MixedProblem,
+    M: sp.spmatrix,
+    C: sp.csr_matrix,
+    lo: float,
+    hi: float,
+    xtol: float,
+    n_scan: int,
+    total: int,
+    t0: float,
+    progress: Progress | None,
+    common: dict,
+) -> BiotResult:
+    """Brent's method on the lowest constrained eigenvalue mu_1 in the inertia
+    bracket [lo, hi] (after checking mu_1 changes sign there), and the critical
+    mode's number m and surface displacement u2."""
+    history: list[float] = []
+
+    def mu1(lam: float) -> float:
+        e = lowest_eigs(P.hessian(P.homogeneous(lam)), M, C, k=2)
+        history.append(float(e.eigenvalues[0]))
+        return float(e.eigenvalues[0])
+
+    f_hi, f_lo = mu1(hi), mu1(lo)
+    if not (f_hi > 0 > f_lo):
+        return _failed(
+            f"inertia brackets [{lo}, {hi}] but the lowest eigenvalue does not "
+            f"change sign there ({f_lo:.3g}, {f_hi:.3g})",
+            n_scan, t0, common,
+        )  # fmt: skip
+    lam_c, info = so.brentq(mu1, lo, hi, xtol=xtol, full_output=True)
+    e = lowest_eigs(P.hessian(P.homogeneous(lam_c)), M, C, k=1)
+    v = e.vectors[:, 0]
+    m = mode_number(P, v)
+    d = P.boundary_dofs("upper", 1)
+    u2 = v[d] / np.max(np.abs(v[d]))
+    spurious = bool(m > 1)
+    msg = (
+        f"first zero at lam = {lam_c:.7f} (error {lam_c - LAMBDA_BIOT:+.2e}), mode "
+        f"m = {m}" + (" (mesh-scale: spurious)" if spurious else " (Biot mode)")
+    )
+    if progress is not None:
+        progress(total, total, msg)
+    return BiotResult(
+        critical_stretch=float(lam_c),
+        critical_strain=float(1.0 - lam_c),
+        error=float(lam_c - LAMBDA_BIOT),
+        mode_number=m,
+        spurious=spurious,
+        status="converged" if info.converged else "failed",
+        message=msg if info.converged else f"Brent did not converge: {info.flag}",
+        iterations=n_scan + info.function_calls,
+        wall_time_s=time.perf_counter() - t0,
+        residual_history=history,
+        mode_X1=P.node_X(d)[:, 0],
+        mode_u2=u2,
+        **common,
+    )
+
+
 def solve(
     element: str = "p2p1-aug",
     kappa: float = 10.0,
@@ -211,48 +339,12 @@ def solve(
     progress : optional callback (done, total, message).
     """
     t0 = time.perf_counter()
-    if refine is not None:
-        if int(refine) != refine or not 0 <= refine <= 6:
-            raise SolverInputError(
-                f"refine: expected an integer in [0, 6], got {refine!r}"
-            )
-        nx = 2 ** (int(refine) + 1)
-    for name, val in (("lam_max", lam_max), ("lam_min", lam_min), ("dlam", dlam)):
-        if not (np.isfinite(val) and val > 0):
-            raise SolverInputError(f"{name}: expected a positive number, got {val}")
-    if not lam_min < lam_max <= 1.0:
-        raise SolverInputError(
-            f"lam_min, lam_max: expected 0 < lam_min < lam_max <= 1, got {lam_min}, "
-            f"{lam_max}"
-        )
+    nx = _checked_nx(refine, nx, lam_max, lam_min, dlam)
     P = build_problem(element, kappa, nx, depth, growth, top_refinement)
     C = dirichlet_rows(P)
     M = P.mass_u()
     lams = np.arange(lam_max, lam_min - 1e-12, -dlam)
-    total = lams.size
-    idx = []
-    lo = hi = None
-
-    def index_at(lam: float):
-        r = constrained_index(P.hessian(P.homogeneous(lam)), C)
-        if r.status == "singular":
-            # exactly singular at a scan point: nudge (a zero eigenvalue there)
-            r = constrained_index(P.hessian(P.homogeneous(lam * (1 + 1e-7))), C)
-        return r
-
-    failure = ""
-    for i, lam in enumerate(lams):
-        r = index_at(float(lam))
-        if r.status != "ok":
-            failure = f"stability at lam = {lam:.4f} not decided: {r.message}"
-            break
-        k = r.index
-        idx.append(k)
-        if progress is not None:
-            progress(i + 1, total, f"biot scan lam={lam:.3f} index={k}")
-        if not is_stable(k):
-            hi, lo = float(lams[i - 1]) if i else None, float(lam)
-            break
+    idx, lo, hi, failure = _inertia_scan(P, C, lams, progress)
     common = {
         "element": element,
         "kappa": P.kappa,
@@ -270,54 +362,7 @@ def solve(
             if lo is None
             else f"already unstable at lam_max = {lam_max} (index {idx[0]})"
         )
-        return BiotResult(
-            critical_stretch=np.nan, critical_strain=np.nan, error=np.nan,
-            mode_number=-1, spurious=False, status="failed", message=msg,
-            iterations=len(idx), wall_time_s=time.perf_counter() - t0, **common,
-        )  # fmt: skip
-    history: list[float] = []
-
-    def mu1(lam: float) -> float:
-        e = lowest_eigs(P.hessian(P.homogeneous(lam)), M, C, k=2)
-        history.append(float(e.eigenvalues[0]))
-        return float(e.eigenvalues[0])
-
-    f_hi, f_lo = mu1(hi), mu1(lo)
-    if not (f_hi > 0 > f_lo):
-        return BiotResult(
-            critical_stretch=np.nan, critical_strain=np.nan, error=np.nan,
-            mode_number=-1, spurious=False, status="failed",
-            message=(
-                f"inertia brackets [{lo}, {hi}] but the lowest eigenvalue does not "
-                f"change sign there ({f_lo:.3g}, {f_hi:.3g})"
-            ),
-            iterations=len(idx), wall_time_s=time.perf_counter() - t0, **common,
-        )  # fmt: skip
-    lam_c, info = so.brentq(mu1, lo, hi, xtol=xtol, full_output=True)
-    e = lowest_eigs(P.hessian(P.homogeneous(lam_c)), M, C, k=1)
-    v = e.vectors[:, 0]
-    m = mode_number(P, v)
-    d = P.boundary_dofs("upper", 1)
-    u2 = v[d] / np.max(np.abs(v[d]))
-    spurious = bool(m > 1)
-    msg = (
-        f"first zero at lam = {lam_c:.7f} (error {lam_c - LAMBDA_BIOT:+.2e}), mode "
-        f"m = {m}" + (" (mesh-scale: spurious)" if spurious else " (Biot mode)")
-    )
-    if progress is not None:
-        progress(total, total, msg)
-    return BiotResult(
-        critical_stretch=float(lam_c),
-        critical_strain=float(1.0 - lam_c),
-        error=float(lam_c - LAMBDA_BIOT),
-        mode_number=m,
-        spurious=spurious,
-        status="converged" if info.converged else "failed",
-        message=msg if info.converged else f"Brent did not converge: {info.flag}",
-        iterations=len(idx) + info.function_calls,
-        wall_time_s=time.perf_counter() - t0,
-        residual_history=history,
-        mode_X1=P.node_X(d)[:, 0],
-        mode_u2=u2,
-        **common,
+        return _failed(msg, len(idx), t0, common)
+    return _refined_critical(
+        P, M, C, lo, hi, xtol, len(idx), lams.size, t0, progress, common
     )
