@@ -45,44 +45,7 @@ class StripResult:
 
     def summary(self) -> dict[str, Any]:
         an = self.analyses()
-        folds, corners, barrier = [], [], []
-        for b, a in zip(self.branches, an, strict=True):
-            for e in b.events:
-                p = b.points[e["point_index"]]
-                rec = {
-                    "B": b.B,
-                    "kind": e["kind"],
-                    "Delta": p.delta,
-                    "h": p.h,
-                    "strain_X0": p.strain_x0,
-                    "index": p.index,
-                }
-                if e["kind"] == "fold":
-                    # the index on each side (at the fold itself the Hessian is
-                    # singular: the count there is not the branch's)
-                    i = e["point_index"]
-                    rec["index_sides"] = [
-                        b.points[j].index if 0 <= j < len(b.points) else None
-                        for j in (i - 1, i + 1)
-                    ]
-                    rec["located"] = e.get("located", True) is not False
-                    rec["t_Delta"] = e.get("t_Delta")
-                    rec["t_Delta_tol"] = e.get("t_Delta_tol")
-                    if not rec["located"]:
-                        # a missing fold: its bracket, no values
-                        rec.update(Delta=None, h=None, strain_X0=None, index=None,
-                                   bracket_Delta=e.get("bracket_Delta"),
-                                   detail=e.get("detail", ""))  # fmt: skip
-                    folds.append(rec)
-                else:
-                    rec.update(
-                        reverses=bool(e.get("reverses")),
-                        max_strain_free=p.max_strain_free,
-                        detail=e.get("detail", ""),
-                    )
-                    corners.append(rec)
-            if a["energy_barrier"] is not None:
-                barrier.append({"B": b.B, **a["energy_barrier"]})
+        folds, corners, barrier = _events_and_barriers(self.branches, an)
         Bs = [a["B"] for a in an]
         lf = [
             a["loading_fold"]["strain_X0"] if a["loading_fold"] else math.nan
@@ -97,39 +60,7 @@ class StripResult:
             for a in an
         ]
         dT = [a["unloading"]["Delta"] if a["unloading"] else math.nan for a in an]
-        # fit the asymptotic range only: for B >= 1e-8 the unloading corner starts
-        # on several nodes at once and the strains are far from the trend
-        # the fits B -> 0 over the skins B > 0; a skinless diagram (B = 0) is the
-        # limit itself, set beside each fit (``skinless``, ``fit_minus_skinless``)
-        pos = [i for i, b in enumerate(Bs) if b > 0]
-        zero = [i for i, b in enumerate(Bs) if b == 0]
-
-        def fit(vals):
-            ex = extrapolate_B([Bs[i] for i in pos], [vals[i] for i in pos],
-                               B_max=FIT_B_MAX)  # fmt: skip
-            if zero:
-                v0 = vals[zero[0]]
-                ex["skinless"] = None if v0 != v0 else v0
-                ex["fit_minus_skinless"] = (
-                    None
-                    if ex.get("limit") is None or ex["skinless"] is None
-                    else ex["limit"] - ex["skinless"]
-                )
-            return ex
-
-        biot = fit(lf)
-        tpt = fit(uf)
-        # the T point read as the paper's middle curve: the smooth branch's strain
-        # at X = 0 at Delta_T, and Delta_T itself (largest Delta after the turn)
-        t_smooth = fit(us)
-        t_delta = fit(dT)
-        for rec, target in (
-            (biot, BIOT_STRAIN),
-            (tpt, T_POINT_STRAIN),
-            (t_smooth, T_POINT_STRAIN),
-        ):
-            rec["target"] = target
-            rec["error"] = None if rec["limit"] is None else rec["limit"] - target
+        biot, tpt, t_smooth, t_delta = _limits(Bs, lf, uf, us, dT)
         return {
             "B": Bs,
             "folds": folds,
@@ -141,18 +72,7 @@ class StripResult:
             "unloading_strain_X0_smooth": us,
             "biot_limit": biot,
             "t_point_limit": tpt,
-            "t_point": [
-                {
-                    "B": a["B"],
-                    "Delta_T": a["unloading"]["Delta"],
-                    "kind": a["unloading"]["kind"],
-                    "first_reversal_Delta": a["unloading"]["first_reversal_Delta"],
-                    "n_reversals": a["unloading"]["n_reversals"],
-                    "strain_X0_smooth": a["unloading"]["strain_X0_smooth"],
-                }
-                for a in an
-                if a["unloading"]
-            ],
+            "t_point": _t_point_rows(an),
             "t_point_smooth_strain_limit": t_smooth,
             "t_point_Delta_limit": t_delta,
             "status": [b.status for b in self.branches],
@@ -177,3 +97,121 @@ class StripResult:
                 "max_strain_free": (b.column("max_strain_free"), "1"),
             }
         return out
+
+
+def _event_record(b: StripBranch, e: dict[str, Any]) -> dict[str, Any]:
+    """One fold or corner of branch ``b``: B, kind, Delta, h, strain at X = 0 and
+    index there; a fold adds the index on each side and its location (a fold not
+    located keeps its bracket and no values), a corner whether it reverses, the
+    largest free-surface strain and its detail."""
+    p = b.points[e["point_index"]]
+    rec = {
+        "B": b.B,
+        "kind": e["kind"],
+        "Delta": p.delta,
+        "h": p.h,
+        "strain_X0": p.strain_x0,
+        "index": p.index,
+    }
+    if e["kind"] == "fold":
+        # the index on each side (at the fold itself the Hessian is
+        # singular: the count there is not the branch's)
+        i = e["point_index"]
+        rec["index_sides"] = [
+            b.points[j].index if 0 <= j < len(b.points) else None
+            for j in (i - 1, i + 1)
+        ]
+        rec["located"] = e.get("located", True) is not False
+        rec["t_Delta"] = e.get("t_Delta")
+        rec["t_Delta_tol"] = e.get("t_Delta_tol")
+        if not rec["located"]:
+            # a missing fold: its bracket, no values
+            rec.update(Delta=None, h=None, strain_X0=None, index=None,
+                       bracket_Delta=e.get("bracket_Delta"),
+                       detail=e.get("detail", ""))  # fmt: skip
+    else:
+        rec.update(
+            reverses=bool(e.get("reverses")),
+            max_strain_free=p.max_strain_free,
+            detail=e.get("detail", ""),
+        )
+    return rec
+
+
+def _events_and_barriers(
+    branches: list[StripBranch], analyses: list[dict[str, Any]]
+) -> tuple[list[dict], list[dict], list[dict]]:
+    """Over all branches: the fold records, the corner records (reversing or not)
+    and the energy barriers (with their B)."""
+    folds, corners, barrier = [], [], []
+    for b, a in zip(branches, analyses, strict=True):
+        for e in b.events:
+            rec = _event_record(b, e)
+            (folds if e["kind"] == "fold" else corners).append(rec)
+        if a["energy_barrier"] is not None:
+            barrier.append({"B": b.B, **a["energy_barrier"]})
+    return folds, corners, barrier
+
+
+def _limits(
+    Bs: list[float],
+    lf: list[float],
+    uf: list[float],
+    us: list[float],
+    dT: list[float],
+) -> tuple[dict, dict, dict, dict]:
+    """The B -> 0 limits of the loading-fold strain ``lf`` (Biot, with target and
+    error), of the unloading corner's largest free-surface strain ``uf`` (the T
+    point, with target and error), of its smooth-branch strain at X = 0 ``us``
+    (with target and error) and of its Delta ``dT``."""
+    # fit the asymptotic range only: for B >= 1e-8 the unloading corner starts
+    # on several nodes at once and the strains are far from the trend
+    # the fits B -> 0 over the skins B > 0; a skinless diagram (B = 0) is the
+    # limit itself, set beside each fit (``skinless``, ``fit_minus_skinless``)
+    pos = [i for i, b in enumerate(Bs) if b > 0]
+    zero = [i for i, b in enumerate(Bs) if b == 0]
+
+    def fit(vals):
+        ex = extrapolate_B([Bs[i] for i in pos], [vals[i] for i in pos],
+                           B_max=FIT_B_MAX)  # fmt: skip
+        if zero:
+            v0 = vals[zero[0]]
+            ex["skinless"] = None if v0 != v0 else v0
+            ex["fit_minus_skinless"] = (
+                None
+                if ex.get("limit") is None or ex["skinless"] is None
+                else ex["limit"] - ex["skinless"]
+            )
+        return ex
+
+    biot = fit(lf)
+    tpt = fit(uf)
+    # the T point read as the paper's middle curve: the smooth branch's strain
+    # at X = 0 at Delta_T, and Delta_T itself (largest Delta after the turn)
+    t_smooth = fit(us)
+    t_delta = fit(dT)
+    for rec, target in (
+        (biot, BIOT_STRAIN),
+        (tpt, T_POINT_STRAIN),
+        (t_smooth, T_POINT_STRAIN),
+    ):
+        rec["target"] = target
+        rec["error"] = None if rec["limit"] is None else rec["limit"] - target
+    return biot, tpt, t_smooth, t_delta
+
+
+def _t_point_rows(analyses: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per branch with an unloading event: its B, Delta_T, kind, first reversal,
+    number of reversals and smooth-branch strain at X = 0."""
+    return [
+        {
+            "B": a["B"],
+            "Delta_T": a["unloading"]["Delta"],
+            "kind": a["unloading"]["kind"],
+            "first_reversal_Delta": a["unloading"]["first_reversal_Delta"],
+            "n_reversals": a["unloading"]["n_reversals"],
+            "strain_X0_smooth": a["unloading"]["strain_X0_smooth"],
+        }
+        for a in analyses
+        if a["unloading"]
+    ]
