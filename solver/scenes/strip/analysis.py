@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from solver.branch import StatePoint
 from solver.continuation import FixedParameter
 from solver.newton import newton
 from solver.stability import is_stable
@@ -66,38 +67,62 @@ def analyse_branch(branch: StripBranch, n_barrier: int = 5) -> dict[str, Any]:
         return out
     pL = pts[iL]
     first = next(e for e in ev if e["kind"] == "fold")
+    key, value = _loading_fold(first, pL)
+    out[key] = value
+    if iU is None:
+        return out
+    pU = pts[iU]
+    top = slice(0, iL + 1)
+    mid = slice(iL, iU + 1)
+    dt, et = d[top], branch.column("energy")[top]
+    out["unloading"] = _unloading(branch, iU, later, d, top, dt)
+    out["energy_barrier"] = _energy_barrier(branch, pL, pU, d, mid, dt, et, n_barrier)
+    return out
+
+
+def _loading_fold(first: dict[str, Any], pL: StatePoint) -> tuple[str, dict[str, Any]]:
+    """The loading fold's entry of :func:`analyse_branch`: ("loading_fold", its
+    Delta, h, strain at X = 0 and location), or ("loading_fold_not_located", the
+    bracket and the reason) when the search ended without it."""
     if first.get("located") is False or str(first.get("detail", "")).startswith(
         "fold not located"
     ):
         # the search ended without the fold: missing, not a value (the bracket and
         # the reason are kept)
-        out["loading_fold_not_located"] = {
+        return "loading_fold_not_located", {
             "bracket_Delta": first.get("bracket_Delta"),
             "detail": first.get("detail", ""),
         }
-    else:
-        out["loading_fold"] = {
-            "Delta": pL.delta,
-            "h": pL.h,
-            "strain_X0": pL.strain_x0,
-            "t_Delta": first.get("t_Delta"),
-            "t_Delta_tol": first.get("t_Delta_tol"),
-            "index_sides": first.get("index_sides"),
-        }
-    if iU is None:
-        return out
-    pU = pts[iU]
-    at_U = [e for e in ev if e["point_index"] == iU]
+    return "loading_fold", {
+        "Delta": pL.delta,
+        "h": pL.h,
+        "strain_X0": pL.strain_x0,
+        "t_Delta": first.get("t_Delta"),
+        "t_Delta_tol": first.get("t_Delta_tol"),
+        "index_sides": first.get("index_sides"),
+    }
+
+
+def _unloading(
+    branch: StripBranch,
+    iU: int,
+    later: list,
+    d: np.ndarray,
+    top: slice,
+    dt: np.ndarray,
+) -> dict[str, Any]:
+    """The unloading event (point ``iU``): its kind, Delta, the first reversal and
+    the number of turning events ``later``, h, strains, and the top branch's strain
+    at X = 0 at its Delta (the stored sample, else interpolated along ``top``)."""
+    pU = branch.points[iU]
+    at_U = [e for e in branch.events if e["point_index"] == iU]
     kind_U = at_U[0]["kind"] if at_U else pU.label
-    top = slice(0, iL + 1)
-    mid = slice(iL, iU + 1)
-    dt, et = d[top], branch.column("energy")[top]
     samples = branch.samples or {}
     if samples.get("strain_X0_top_at_unloading") is not None:
         s_top = samples["strain_X0_top_at_unloading"]
     else:
         s_top = _interp(dt, branch.column("strain_x0")[top], np.array([pU.delta]))[0]
-    out["unloading"] = {
+    return {
         "kind": kind_U,
         "Delta": pU.delta,
         "first_reversal_Delta": float(d[later[0]["point_index"]]),
@@ -107,25 +132,40 @@ def analyse_branch(branch: StripBranch, n_barrier: int = 5) -> dict[str, Any]:
         "strain_X0_smooth": float(s_top),
         "max_strain_free": pU.max_strain_free,
     }
+
+
+def _energy_barrier(
+    branch: StripBranch,
+    pL: StatePoint,
+    pU: StatePoint,
+    d: np.ndarray,
+    mid: slice,
+    dt: np.ndarray,
+    et: np.ndarray,
+    n_barrier: int,
+) -> dict[str, Any]:
+    """E_mid - E_top at Delta evenly from the loading fold ``pL`` to the unloading
+    event ``pU``: the branch's fixed-Delta Newton samples if stored, else
+    ``n_barrier`` linear interpolations along the top (``dt``, ``et``) and middle
+    (``mid``) branches."""
+    samples = branch.samples or {}
     if samples.get("dE") is not None:
-        out["energy_barrier"] = {
+        return {
             "fractions": list(samples["fractions"]),
             "Delta": list(samples["Delta"]),
             "dE": list(samples["dE"]),
             "method": "fixed-Delta Newton on both branches",
         }
-        return out
     fr = np.linspace(0.0, 1.0, n_barrier)
     dq = pL.delta + fr * (pU.delta - pL.delta)
     e_top = _interp(dt, et, dq)
     e_mid = _interp(d[mid], branch.column("energy")[mid], dq)
-    out["energy_barrier"] = {
+    return {
         "fractions": fr.tolist(),
         "Delta": dq.tolist(),
         "dE": (e_mid - e_top).tolist(),
         "method": "linear interpolation along the branches",
     }
-    return out
 
 
 def sample_branches(
