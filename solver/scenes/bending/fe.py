@@ -256,81 +256,115 @@ def critical(
     inertia (index > 0 at lo, 0 at hi)."""
     t0 = time.perf_counter()
     B = BendingBlock(block_mesh(eta, nx, ny, beta), element, kappa)
-    its = 0
-
-    def at(lam):
-        nonlocal its
-        z, eq, res = B.equilibrium(lam)
-        its += res.iterations
-        if not res.success:
-            raise _Failed(f"Newton at lam_i = {lam:.6f}: {res.message}")
-        return z, eq
-
-    def index(lam):
-        z, eq = at(lam)
-        r = constrained_index(B.P.hessian(z), eq.rows)
-        if r.status != "ok":
-            raise _Failed(f"inertia at lam_i = {lam:.6f}: {r.message}")
-        return r.index
-
-    def mu1(lam):
-        z, eq = at(lam)
-        e = lowest_eigs(B.P.hessian(z), B.M, eq.rows, k=2)
-        return float(e.eigenvalues[0]), e
-
+    probe = _Probe(B)
     common = dict(
         eta=eta, nx=int(nx), ny=int(ny), beta=beta, element=element,
         n_unknowns=B.P.n,
     )  # fmt: skip
-    scan_l, scan_i = [], []
+    scan_l: list[float] = []
+    scan_i: list[int] = []
     try:
         if bracket is None:
-            lo = hi = None
-            if scan is None:
-                scan = np.concatenate(
-                    [np.arange(0.95, 0.62, -0.05), np.arange(0.60, 0.4499, -0.01)]
-                )
-            for lam in scan:
-                k = index(float(lam))
-                scan_l.append(float(lam))
-                scan_i.append(int(k))
-                if not is_stable(k):
-                    if len(scan_l) == 1:
-                        raise _Failed(f"already unstable at lam_i = {lam:.4f}")
-                    lo, hi = float(lam), scan_l[-2]
-                    break
-            if lo is None:
-                raise _Failed(f"index 0 down to lam_i = {scan[-1]:.4f}")
+            lo, hi = _scan_bracket(probe, scan, scan_l, scan_i)
         else:
-            lo, hi = bracket
-            for lam in (hi, lo):
-                scan_l.append(float(lam))
-                scan_i.append(int(index(lam)))
-            if not (is_stable(scan_i[0]) and not is_stable(scan_i[1])):
-                raise _Failed(
-                    f"bracket {bracket}: index {scan_i[1]} at lo and {scan_i[0]} at "
-                    "hi, expected > 0 and 0"
-                )
+            lo, hi = _checked_bracket(probe, bracket, scan_l, scan_i)
         lam_c, info = so.brentq(
-            lambda x: mu1(x)[0], lo, hi, xtol=xtol, full_output=True
+            lambda x: probe.mu1(x)[0], lo, hi, xtol=xtol, full_output=True
         )
-        _, e = mu1(lam_c)
-        z, _ = at(lam_c)
+        _, e = probe.mu1(lam_c)
+        z, _ = probe.at(lam_c)
         kmode = B.mode_k(lam_c, e.vectors[:, 0])
         errs = B.errors(lam_c, z)
     except _Failed as exc:
         return FECritical(
             critical_stretch=math.nan, k=-1, status="failed", message=str(exc),
-            newton_iterations=its, wall_time_s=time.perf_counter() - t0,
+            newton_iterations=probe.iterations,
+            wall_time_s=time.perf_counter() - t0,
             scan_stretch=scan_l, scan_index=scan_i, **common,
         )  # fmt: skip
     return FECritical(
         critical_stretch=float(lam_c), k=kmode,
         status="converged" if info.converged else "failed",
         message=f"first zero of mu_1 at lam_i = {lam_c:.8f}, mode k = {kmode}",
-        newton_iterations=its, wall_time_s=time.perf_counter() - t0, errors=errs,
-        scan_stretch=scan_l, scan_index=scan_i, **common,
+        newton_iterations=probe.iterations, wall_time_s=time.perf_counter() - t0,
+        errors=errs, scan_stretch=scan_l, scan_index=scan_i, **common,
     )  # fmt: skip
+
+
+class _Probe:
+    """The block's discrete equilibrium at an inner-face stretch and, there, the
+    constrained index and lowest eigenpairs; counts the Newton iterations."""
+
+    def __init__(self, B: BendingBlock) -> None:
+        self.B = B
+        self.iterations = 0
+
+    def at(self, lam):
+        z, eq, res = self.B.equilibrium(lam)
+        self.iterations += res.iterations
+        if not res.success:
+            raise _Failed(f"Newton at lam_i = {lam:.6f}: {res.message}")
+        return z, eq
+
+    def index(self, lam):
+        z, eq = self.at(lam)
+        r = constrained_index(self.B.P.hessian(z), eq.rows)
+        if r.status != "ok":
+            raise _Failed(f"inertia at lam_i = {lam:.6f}: {r.message}")
+        return r.index
+
+    def mu1(self, lam):
+        z, eq = self.at(lam)
+        e = lowest_eigs(self.B.P.hessian(z), self.B.M, eq.rows, k=2)
+        return float(e.eigenvalues[0]), e
+
+
+def _scan_bracket(
+    probe: _Probe,
+    scan: np.ndarray | None,
+    scan_l: list[float],
+    scan_i: list[int],
+) -> tuple[float, float]:
+    """The inertia scan down ``scan`` (default 0.95 to 0.65 by 0.05, then 0.60 to
+    0.45 by 0.01) to the first unstable stretch: the bracket (lo, hi) of the first
+    zero; the stretches and indices met are appended to ``scan_l``, ``scan_i``."""
+    lo = hi = None
+    if scan is None:
+        scan = np.concatenate(
+            [np.arange(0.95, 0.62, -0.05), np.arange(0.60, 0.4499, -0.01)]
+        )
+    for lam in scan:
+        k = probe.index(float(lam))
+        scan_l.append(float(lam))
+        scan_i.append(int(k))
+        if not is_stable(k):
+            if len(scan_l) == 1:
+                raise _Failed(f"already unstable at lam_i = {lam:.4f}")
+            lo, hi = float(lam), scan_l[-2]
+            break
+    if lo is None:
+        raise _Failed(f"index 0 down to lam_i = {scan[-1]:.4f}")
+    return lo, hi
+
+
+def _checked_bracket(
+    probe: _Probe,
+    bracket: tuple[float, float],
+    scan_l: list[float],
+    scan_i: list[int],
+) -> tuple[float, float]:
+    """A given bracket (lo, hi) checked by inertia (index > 0 at lo, 0 at hi); the
+    stretches hi, lo and their indices are appended to ``scan_l``, ``scan_i``."""
+    lo, hi = bracket
+    for lam in (hi, lo):
+        scan_l.append(float(lam))
+        scan_i.append(int(probe.index(lam)))
+    if not (is_stable(scan_i[0]) and not is_stable(scan_i[1])):
+        raise _Failed(
+            f"bracket {bracket}: index {scan_i[1]} at lo and {scan_i[0]} at "
+            "hi, expected > 0 and 0"
+        )
+    return lo, hi
 
 
 class _Failed(Exception):
