@@ -57,6 +57,86 @@ def transient_time(t: np.ndarray, l: np.ndarray, l_lo: float) -> float:
     return float(ta[i - 1] + f * (ta[i] - ta[i - 1]))
 
 
+def _log_power_model(tt, loga, beta, t0):
+    """log l of l = a (t − t0)^β, parameters (log a, β, t0); t − t0 >= 1e-300."""
+    return loga + beta * np.log(np.maximum(tt - t0, 1e-300))
+
+
+def _beta_t0_zero(tw: np.ndarray, y: np.ndarray) -> float:
+    """The exponent of the two-parameter fit with t0 = 0 (a line in log t, on the
+    window's t > 0: a window may start at t = 0); nan with fewer than 2 such samples."""
+    pos = tw > 0
+    return (
+        float(np.polyfit(np.log(tw[pos]), y[pos], 1)[0])
+        if np.count_nonzero(pos) >= 2
+        else math.nan
+    )
+
+
+def _best_onset_fit(
+    tw: np.ndarray, y: np.ndarray
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Least-squares (log a, β, t0) and covariance of :func:`_log_power_model` on the
+    window, best of several onset guesses (the log makes the cost very uneven in
+    t0); None when the fit fails from every guess."""
+    from scipy.optimize import curve_fit
+
+    span = tw[-1] - tw[0]
+    best = None
+    for frac in (1.0, 0.3, 0.1, 0.03, 0.01, 1e-3):
+        t0g = tw[0] - frac * span
+        bg = np.polyfit(np.log(tw - t0g), y, 1)
+        p0 = (bg[1], float(np.clip(bg[0], 0.05, 4.9)), t0g)
+        try:
+            p, cov = curve_fit(
+                _log_power_model,
+                tw,
+                y,
+                p0=p0,
+                bounds=([-np.inf, 0.0, -np.inf], [np.inf, 5.0, tw[0] - 1e-9 * span]),
+                maxfev=20000,
+            )
+        except (RuntimeError, ValueError):
+            continue
+        cost = float(np.sum((y - _log_power_model(tw, *p)) ** 2))
+        if best is None or cost < best[0]:
+            best = (cost, p, cov)
+    return None if best is None else (best[1], best[2])
+
+
+def _fit_summary(
+    tw: np.ndarray, lw: np.ndarray, y: np.ndarray, p: np.ndarray, cov: np.ndarray
+) -> dict[str, Any]:
+    """β, t0 and their standard errors, a, the rms log residual and the median of
+    l²/(t − t0) of the fit (p, cov) on the window (tw, lw), y = log lw."""
+    resid = y - _log_power_model(tw, *p)
+    err = np.sqrt(np.diag(cov)) if np.all(np.isfinite(cov)) else [math.nan] * 3
+    return dict(
+        ok=True,
+        beta=float(p[1]),
+        beta_stderr=float(err[1]),
+        t0=float(p[2]),
+        t0_stderr=float(err[2]),
+        a=float(math.exp(p[0])),
+        rms_log_residual=float(np.sqrt(np.mean(resid**2))),
+        lam_at_half=float(np.median(lw**2 / (tw - p[2]))),
+    )
+
+
+def _local_exponent_range(tw: np.ndarray, y: np.ndarray, t0: float) -> dict[str, Any]:
+    """Range of the local exponent d log l / d log(t − t0) on the window (central
+    differences over two samples each side; empty for a window of <= 4 samples): a
+    window that reaches saturation lowers the fitted β below the steepest slope."""
+    lt = np.log(tw - t0)
+    k = 2
+    if tw.size > 2 * k:
+        local = (y[2 * k :] - y[: -2 * k]) / (lt[2 * k :] - lt[: -2 * k])
+        return dict(
+            beta_local_max=float(local.max()), beta_local_min=float(local.min())
+        )
+    return {}
+
+
 def power_law_fit(
     t: np.ndarray, l: np.ndarray, l_lo: float, l_hi: float, *, min_points: int = 5
 ) -> dict[str, Any]:
@@ -67,8 +147,6 @@ def power_law_fit(
     two-parameter fit with t0 = 0 (``beta_t0_zero``); ``ok`` False with a ``note``
     when the window has fewer than ``min_points`` samples or the fit fails.
     """
-    from scipy.optimize import curve_fit
-
     ta, la = np.asarray(t, float), np.asarray(l, float)
     idx = growth_window(la, l_lo, l_hi)
     out: dict[str, Any] = {
@@ -86,61 +164,14 @@ def power_law_fit(
         window=[int(idx[0]), int(idx[-1])], t_range=[float(tw[0]), float(tw[-1])]
     )
     y = np.log(lw)
-    span = tw[-1] - tw[0]
-
-    def model(tt, loga, beta, t0):
-        return loga + beta * np.log(np.maximum(tt - t0, 1e-300))
-
-    pos = tw > 0  # the t0 = 0 fit needs t > 0 (a window may start at t = 0)
-    out["beta_t0_zero"] = (
-        float(np.polyfit(np.log(tw[pos]), y[pos], 1)[0])
-        if np.count_nonzero(pos) >= 2
-        else math.nan
-    )
-    best = None
-    # several onset guesses (the log makes the cost very uneven in t0); keep the best
-    for frac in (1.0, 0.3, 0.1, 0.03, 0.01, 1e-3):
-        t0g = tw[0] - frac * span
-        bg = np.polyfit(np.log(tw - t0g), y, 1)
-        p0 = (bg[1], float(np.clip(bg[0], 0.05, 4.9)), t0g)
-        try:
-            p, cov = curve_fit(
-                model,
-                tw,
-                y,
-                p0=p0,
-                bounds=([-np.inf, 0.0, -np.inf], [np.inf, 5.0, tw[0] - 1e-9 * span]),
-                maxfev=20000,
-            )
-        except (RuntimeError, ValueError):
-            continue
-        cost = float(np.sum((y - model(tw, *p)) ** 2))
-        if best is None or cost < best[0]:
-            best = (cost, p, cov)
-    if best is None:
+    out["beta_t0_zero"] = _beta_t0_zero(tw, y)
+    fit = _best_onset_fit(tw, y)
+    if fit is None:
         out["note"] = "fit failed from every onset guess"
         return out
-    _, p, cov = best
-    resid = y - model(tw, *p)
-    err = np.sqrt(np.diag(cov)) if np.all(np.isfinite(cov)) else [math.nan] * 3
-    out.update(
-        ok=True,
-        beta=float(p[1]),
-        beta_stderr=float(err[1]),
-        t0=float(p[2]),
-        t0_stderr=float(err[2]),
-        a=float(math.exp(p[0])),
-        rms_log_residual=float(np.sqrt(np.mean(resid**2))),
-        lam_at_half=float(np.median(lw**2 / (tw - p[2]))),
-    )
-    # the local exponent d log l / d log(t - t0) (central differences over two
-    # samples each side), its range on the window: a window that reaches saturation
-    # lowers the fitted beta below the steepest local slope
-    lt = np.log(tw - p[2])
-    k = 2
-    if tw.size > 2 * k:
-        local = (y[2 * k :] - y[: -2 * k]) / (lt[2 * k :] - lt[: -2 * k])
-        out.update(beta_local_max=float(local.max()), beta_local_min=float(local.min()))
+    p, cov = fit
+    out.update(_fit_summary(tw, lw, y, p, cov))
+    out.update(_local_exponent_range(tw, y, p[2]))
     return out
 
 
