@@ -310,6 +310,151 @@ class FlowResult:
         return self.actives[-1]
 
 
+@dataclass
+class _StepControl:
+    """The time step's bounds and rules (:func:`gradient_flow`'s options): a failed
+    Newton solve's retry and the adaptive Δt after an accepted step."""
+
+    dt_min: float
+    dt_max: float
+    grow: float
+    shrink: float
+    fail_factor: float
+    fast_iter: int
+    slow_iter: int
+    rate_tol: float
+    de_rel: float
+    max_iter: int
+
+    def solve(self, problem, w, lam, act, h, tol_n, res, t):
+        """The backward-Euler step from ``w`` with Δt = ``h``, retried with Δt ×
+        ``fail_factor`` while Newton fails (counted in ``res``); StepFailure below
+        ``dt_min``. Returns (Newton's converged result, the Δt taken, retries)."""
+        retries = 0
+        while True:
+            problem.set_flow(1.0 / h, w)
+            tol_h = max(tol_n, metric_floor(problem, w))
+            c = newton(problem, w, FixedParameter(lam, act), tol=tol_h,
+                       max_iter=self.max_iter)  # fmt: skip
+            res.n_newton += c.iterations
+            if c.success:
+                return c, h, retries
+            res.n_rejected += 1
+            retries += 1
+            h *= self.fail_factor
+            if h < self.dt_min:
+                raise StepFailure(
+                    f"time step below dt_min={self.dt_min:g} at t={t:.6g}: {c.message}"
+                )
+
+    def next_dt(self, step: FlowStep, E_old: float, E0: float) -> float:
+        """Δt after the accepted ``step`` (module docstring: grow when Newton was fast
+        and the step's rate or its energy drop, against E0 − E, is small; shrink when
+        Newton was slow or the rate above 2 ``rate_tol``; else keep)."""
+        h, rate, E = step.dt, step.rate, step.energy
+        drop = E_old - E
+        small = (math.isnan(rate) or rate < self.rate_tol) or (
+            drop < self.de_rel * (E0 - E)
+        )
+        if step.n_retries == 0 and step.iterations <= self.fast_iter and small:
+            return min(h * self.grow, self.dt_max)
+        if step.iterations >= self.slow_iter or (
+            not math.isnan(rate) and rate > 2.0 * self.rate_tol
+        ):
+            return max(h * self.shrink, self.dt_min)
+        return h
+
+
+class _FlowRun:
+    """One run's state (time, w, active set, energy, last velocity, step count) and
+    its :class:`FlowResult`: the accepted steps, the stored states and the stop."""
+
+    def __init__(self, problem, w0, lam, active0, tol, defect_rtol) -> None:
+        self.t_start = time.perf_counter()
+        self.problem, self.lam = problem, lam
+        self.w = np.array(w0, dtype=float)
+        self.act = None if active0 is None else np.array(active0, dtype=bool)
+        problem.set_flow(0.0, None)
+        self.tol_abs = flow_tolerance(problem) if tol is None else float(tol)
+        self.E = problem.lyapunov(self.w)
+        self.res = FlowResult(lam=float(lam), t0_energy=self.E)
+        self.res.defect_tol = defect_rtol * max(abs(self.E), 1.0)
+        self.t, self.n = 0.0, 0
+        self.v_prev: np.ndarray | None = None
+        self.record()
+
+    def record(self) -> None:
+        """Store the present state as that after step ``n``."""
+        self.res.states.append(self.w.copy())
+        act = self.act
+        self.res.actives.append(None if act is None else np.array(act, bool))
+        self.res.state_steps.append(self.n)
+
+    def stop(self, status: str, message: str) -> None:
+        self.res.status, self.res.message = status, message
+
+    def limit_reached(self, t_end: float, max_steps: int, max_wall_s: float) -> bool:
+        """Stop ("t_end"/"max_steps") at ``t_end``, ``max_steps`` or the wall time."""
+        if self.t >= t_end * (1.0 - 1e-14):
+            self.stop("t_end", f"reached t_end={t_end:g}")
+        elif self.n >= max_steps:
+            self.stop("max_steps", f"max_steps={max_steps} reached")
+        elif time.perf_counter() - self.t_start > max_wall_s:
+            self.stop(
+                "max_steps", f"max_wall_s={max_wall_s:g} reached at t={self.t:.6g}"
+            )
+        else:
+            return False
+        return True
+
+    def advance(self, h: float, ctl: _StepControl, tol_rel: float) -> FlowStep:
+        """Take one accepted step of Δt ``h`` (shorter after failures), measure it
+        (energy, dissipation, the energy inequality's defect, velocity and its
+        relative change) and move the state to its end."""
+        problem, w, E, v_prev = self.problem, self.w, self.E, self.v_prev
+        tol_n = step_tolerance(problem, w, self.lam, self.act, self.tol_abs, tol_rel)
+        c, h, retries = ctl.solve(problem, w, self.lam, self.act, h, tol_n, self.res,
+                                  self.t)  # fmt: skip
+        w_new, act_new = np.asarray(c.z, float), c.active
+        problem.set_flow(0.0, None)
+        E_new = problem.lyapunov(w_new)
+        dw = w_new - w
+        d2 = problem.metric_norm2(dw)
+        v = dw / h
+        vn = math.sqrt(max(d2, 0.0)) / h
+        rate = math.nan
+        if v_prev is not None and vn > 0:
+            rate = math.sqrt(max(problem.metric_norm2(v - v_prev), 0.0)) / vn
+        step = FlowStep(
+            t=self.t + h,
+            dt=h,
+            energy=E_new,
+            dissipation=d2 / h,
+            defect=E_new + 0.5 * d2 / h - E,
+            velocity=vn,
+            rate=rate,
+            iterations=c.iterations,
+            n_retries=retries,
+        )
+        self.n += 1
+        self.res.steps.append(step)
+        self.t, self.w, self.act, self.E, self.v_prev = (
+            self.t + h,
+            w_new,
+            act_new,
+            E_new,
+            v,
+        )
+        return step
+
+    def finish(self) -> FlowResult:
+        """The result, with the final state stored and the wall time."""
+        if self.res.state_steps[-1] != self.n:
+            self.record()
+        self.res.wall_time_s = time.perf_counter() - self.t_start
+        return self.res
+
+
 def gradient_flow(
     problem: FlowProblem,
     w0: np.ndarray,
@@ -357,108 +502,32 @@ def gradient_flow(
         raise SolverInputError(f"dt0: expected a positive time step, got {dt0!r}")
     if not t_end > 0:
         raise SolverInputError(f"t_end: expected a positive end time, got {t_end!r}")
-    t_start = time.perf_counter()
-    w = np.array(w0, dtype=float)
-    act = None if active0 is None else np.array(active0, dtype=bool)
-    problem.set_flow(0.0, None)
-    tol_abs = flow_tolerance(problem) if tol is None else float(tol)
-    E = problem.lyapunov(w)
-    res = FlowResult(lam=float(lam), t0_energy=E)
-    res.defect_tol = defect_rtol * max(abs(E), 1.0)
-    res.states.append(w.copy())
-    res.actives.append(None if act is None else act.copy())
-    res.state_steps.append(0)
-    t, dt = 0.0, float(dt0)
-    v_prev: np.ndarray | None = None
-    n = 0
+    ctl = _StepControl(dt_min, dt_max, grow, shrink, fail_factor, fast_iter,
+                       slow_iter, rate_tol, de_rel, max_iter)  # fmt: skip
+    run = _FlowRun(problem, w0, lam, active0, tol, defect_rtol)
+    dt = float(dt0)
     try:
-        while True:
-            if t >= t_end * (1.0 - 1e-14):
-                res.status, res.message = "t_end", f"reached t_end={t_end:g}"
-                break
-            if n >= max_steps:
-                res.status, res.message = "max_steps", f"max_steps={max_steps} reached"
-                break
-            if time.perf_counter() - t_start > max_wall_s:
-                res.status = "max_steps"
-                res.message = f"max_wall_s={max_wall_s:g} reached at t={t:.6g}"
-                break
-            h = min(dt, t_end - t)
-            retries = 0
-            tol_n = step_tolerance(problem, w, lam, act, tol_abs, tol_rel)
-            while True:
-                problem.set_flow(1.0 / h, w)
-                tol_h = max(tol_n, metric_floor(problem, w))
-                c = newton(problem, w, FixedParameter(lam, act), tol=tol_h,
-                           max_iter=max_iter)  # fmt: skip
-                res.n_newton += c.iterations
-                if c.success:
-                    break
-                res.n_rejected += 1
-                retries += 1
-                h *= fail_factor
-                if h < dt_min:
-                    raise StepFailure(
-                        f"time step below dt_min={dt_min:g} at t={t:.6g}: {c.message}"
-                    )
-            w_new, act_new = np.asarray(c.z, float), c.active
-            problem.set_flow(0.0, None)
-            E_new = problem.lyapunov(w_new)
-            dw = w_new - w
-            d2 = problem.metric_norm2(dw)
-            v = dw / h
-            vn = math.sqrt(max(d2, 0.0)) / h
-            rate = math.nan
-            if v_prev is not None and vn > 0:
-                rate = math.sqrt(max(problem.metric_norm2(v - v_prev), 0.0)) / vn
-            step = FlowStep(
-                t=t + h,
-                dt=h,
-                energy=E_new,
-                dissipation=d2 / h,
-                defect=E_new + 0.5 * d2 / h - E,
-                velocity=vn,
-                rate=rate,
-                iterations=c.iterations,
-                n_retries=retries,
-            )
-            n += 1
-            res.steps.append(step)
-            E_old = E
-            t, w, act, E, v_prev = t + h, w_new, act_new, E_new, v
+        while not run.limit_reached(t_end, max_steps, max_wall_s):
+            E_old = run.E
+            step = run.advance(min(dt, t_end - run.t), ctl, tol_rel)
+            n, t, w, act = run.n, run.t, run.w, run.act
             stop_msg = callback(n, step, w, act) if callback is not None else None
-            done = vn < v_stop
+            done = step.velocity < v_stop
             if keep is None or keep(n, t) or done or stop_msg:
-                res.states.append(w.copy())
-                res.actives.append(None if act is None else np.array(act, bool))
-                res.state_steps.append(n)
+                run.record()
             if done:
-                res.status = "equilibrium"
-                res.message = f"velocity {vn:.3e} < v_stop={v_stop:g} at t={t:.6g}"
+                run.stop(
+                    "equilibrium",
+                    f"velocity {step.velocity:.3e} < v_stop={v_stop:g} at t={t:.6g}",
+                )
                 break
             if stop_msg:
-                res.status, res.message = "stopped", str(stop_msg)
+                run.stop("stopped", str(stop_msg))
                 break
             if adaptive:
-                drop = E_old - E
-                small = (math.isnan(rate) or rate < rate_tol) or (
-                    drop < de_rel * (res.t0_energy - E)
-                )
-                if retries == 0 and c.iterations <= fast_iter and small:
-                    dt = min(h * grow, dt_max)
-                elif c.iterations >= slow_iter or (
-                    not math.isnan(rate) and rate > 2.0 * rate_tol
-                ):
-                    dt = max(h * shrink, dt_min)
-                else:
-                    dt = h
+                dt = ctl.next_dt(step, E_old, run.res.t0_energy)
     except StepFailure as exc:
-        res.status, res.message = "failed", str(exc)
+        run.stop("failed", str(exc))
     finally:
         problem.set_flow(0.0, None)
-    if res.state_steps[-1] != n:
-        res.states.append(w.copy())
-        res.actives.append(None if act is None else np.array(act, bool))
-        res.state_steps.append(n)
-    res.wall_time_s = time.perf_counter() - t_start
-    return res
+    return run.finish()
