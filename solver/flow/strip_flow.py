@@ -494,6 +494,76 @@ def _project_ramped(prob: StripFlowProblem, start: FlowStart):
     raise StepFailure(f"start not made admissible at Delta={start.delta:.6g}: {last}")
 
 
+def _flow_tables(
+    rows: list[dict[str, float]],
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The observed rows as columns: the sulcus size (h, depth, contact, and l from
+    the flow's start) and the measures (plate force, stored energy, self contacts)."""
+    keys = rows[0].keys()
+    table = {k: np.array([r[k] for r in rows]) for k in keys}
+    size = {k: table[k] for k in ("h", "depth", "contact_length", "contact_depth")}
+    # l from the flow's own start: the depth below x_s(Delta*) carries the offset of
+    # the projected start (a few 1e-5 L_s), comparable to l_r below B = 1e-15
+    size["l"] = table["h"][0] - table["h"]
+    meas = {k: table[k] for k in ("plate_force", "energy_stored", "n_active_self")}
+    return size, meas
+
+
+def _reference_end(
+    prob: StripFlowProblem, restart: StripRestart, start: FlowStart, res: FlowResult
+) -> tuple[np.ndarray, np.ndarray, str, bool]:
+    """The state the flow's end is compared with: the continuation's target-branch
+    state, else the flow's end Newton-polished, else (polishing failed) the end
+    itself, unchecked. Returns (w, active, its source, whether it is checked)."""
+    wf = res.final_state
+    if start.target_points.size:
+        ref_w, ref_act = reference_state(prob, restart, start)
+        return ref_w, ref_act, "continuation", True
+    # no stored target branch: the equilibrium the flow ends at, polished
+    prob.set_flow(0.0, None)
+    c = newton(prob, wf, FixedParameter(start.delta, res.final_active),
+               tol=prob.newton_tol(), max_iter=30)  # fmt: skip
+    if c.success:
+        ref_w, ref_act = np.asarray(c.z, float), np.asarray(c.active, bool)
+        return (
+            ref_w,
+            ref_act,
+            "flow end, Newton-polished (no stored target branch)",
+            True,
+        )
+    # a flow stopped before its equilibrium (a wall-time cap mid-growth)
+    # keeps its trajectory; the endpoint is then the last state, unchecked
+    ref_w, ref_act = wf, np.asarray(res.final_active, bool)
+    return ref_w, ref_act, f"none: polishing the flow's end failed ({c.message})", False
+
+
+def _endpoint(
+    prob: StripFlowProblem,
+    res: FlowResult,
+    last: dict[str, float],
+    ref: dict[str, float],
+    ref_w: np.ndarray,
+    ref_act: np.ndarray,
+    ref_source: str,
+    proj: float,
+) -> dict[str, Any]:
+    """The flow's end (last observed row ``last``) against the reference: |Δh|, |ΔE|
+    relative, |Δ plate force| relative, the max-norm difference on the free
+    displacements and whether the active sets agree."""
+    wf = res.final_state
+    nu = prob.n_free_u
+    return {
+        "reference": ref_source,
+        "projection_distance": proj,
+        "h": abs(last["h"] - ref["h"]),
+        "energy_rel": abs(res.energies[-1] - ref["energy"]) / abs(ref["energy"]),
+        "plate_force_rel": abs(last["plate_force"] - ref["plate_force"])
+        / max(abs(ref["plate_force"]), 1e-300),
+        "u_max": float(np.max(np.abs(wf[:nu] - ref_w[:nu]))),
+        "same_active_set": float(np.array_equal(res.final_active, ref_act)),
+    }
+
+
 def run_strip_flow(
     prob: StripFlowProblem,
     restart: StripRestart,
@@ -523,31 +593,8 @@ def run_strip_flow(
         return user_cb(n, step, w, act) if user_cb is not None else None
 
     res = gradient_flow(prob, w0, start.delta, act0, callback=cb, **flow_options)
-    keys = rows[0].keys()
-    table = {k: np.array([r[k] for r in rows]) for k in keys}
-    size = {k: table[k] for k in ("h", "depth", "contact_length", "contact_depth")}
-    # l from the flow's own start: the depth below x_s(Delta*) carries the offset of
-    # the projected start (a few 1e-5 L_s), comparable to l_r below B = 1e-15
-    size["l"] = table["h"][0] - table["h"]
-    meas = {k: table[k] for k in ("plate_force", "energy_stored", "n_active_self")}
-    wf = res.final_state
-    ref_index = True
-    if start.target_points.size:
-        ref_w, ref_act = reference_state(prob, restart, start)
-        ref_source = "continuation"
-    else:  # no stored target branch: the equilibrium the flow ends at, polished
-        prob.set_flow(0.0, None)
-        c = newton(prob, wf, FixedParameter(start.delta, res.final_active),
-                   tol=prob.newton_tol(), max_iter=30)  # fmt: skip
-        if c.success:
-            ref_w, ref_act = np.asarray(c.z, float), np.asarray(c.active, bool)
-            ref_source = "flow end, Newton-polished (no stored target branch)"
-        else:
-            # a flow stopped before its equilibrium (a wall-time cap mid-growth)
-            # keeps its trajectory; the endpoint is then the last state, unchecked
-            ref_w, ref_act = wf, np.asarray(res.final_active, bool)
-            ref_source = f"none: polishing the flow's end failed ({c.message})"
-            ref_index = False
+    size, meas = _flow_tables(rows)
+    ref_w, ref_act, ref_source, ref_index = _reference_end(prob, restart, start, res)
     ref = _observe(prob, ref_w, ref_act, start.delta, h_s)
     ref["energy"] = prob.lyapunov(ref_w)
     ref["index"] = (
@@ -555,17 +602,7 @@ def run_strip_flow(
         if ref_index
         else math.nan
     )
-    nu = prob.n_free_u
-    endpoint = {
-        "reference": ref_source,
-        "projection_distance": proj,
-        "h": abs(rows[-1]["h"] - ref["h"]),
-        "energy_rel": abs(res.energies[-1] - ref["energy"]) / abs(ref["energy"]),
-        "plate_force_rel": abs(rows[-1]["plate_force"] - ref["plate_force"])
-        / max(abs(ref["plate_force"]), 1e-300),
-        "u_max": float(np.max(np.abs(wf[:nu] - ref_w[:nu]))),
-        "same_active_set": float(np.array_equal(res.final_active, ref_act)),
-    }
+    endpoint = _endpoint(prob, res, rows[-1], ref, ref_w, ref_act, ref_source, proj)
     return StripFlow(
         start=start,
         flow=res,
