@@ -266,16 +266,35 @@ class MixedProblem:
         self.pair = pair
         self.element = element
         self.kappa = float(kappa) if pair.augmented else 0.0
-        order = pair.intorder if intorder is None else int(intorder)
-        self.ubasis = skfem.CellBasis(mesh, pair.displacement(), intorder=order)
+        self._build_bases(pair.intorder if intorder is None else int(intorder))
+        self._build_shape_values()
+        self._build_dof_maps()
+        s_uu, s_up, s_pu = self._build_hessian_constants()
+        # reference positions of the scalar displacement dofs (nan for bubbles)
+        self._X = self.ubasis.doflocs.T.copy()
+        self._nodal = ~np.isnan(self._X[:, 0])
+        self._affine = _AffineKernels.build(self, s_uu, s_up, s_pu)
+        self._state: tuple[np.ndarray, _State] | None = None  # the last state's fields
+        self._loop: np.ndarray | None = None  # outer boundary loop (outline)
+
+    # ------------------------------------------------------------------ setup
+    def _build_bases(self, order: int) -> None:
+        """The displacement and pressure bases (sharing the quadrature) and the
+        unknowns' counts: z = (u interleaved per scalar dof, p)."""
+        pair = self.pair
+        self.ubasis = skfem.CellBasis(self.mesh, pair.displacement(), intorder=order)
         self.pbasis = skfem.CellBasis(
-            mesh, pair.pressure(), quadrature=self.ubasis.quadrature
+            self.mesh, pair.pressure(), quadrature=self.ubasis.quadrature
         )
         ub, pb = self.ubasis, self.pbasis
         self.n_scalar = int(ub.N)
         self.n_u = int(2 * ub.N)
         self.n_p = int(pb.N)
         self.n = self.n_u + self.n_p
+
+    def _build_shape_values(self) -> None:
+        """Shape functions, their gradients and the quadrature weights per element."""
+        ub, pb = self.ubasis, self.pbasis
         nloc = ub.element_dofs.shape[0]
         # (nel, nq, nloc, 2): gradients of the scalar displacement shape functions
         self._dphi = np.stack([ub.basis[a][0].grad for a in range(nloc)], axis=0)
@@ -284,13 +303,16 @@ class MixedProblem:
         npl = pb.element_dofs.shape[0]
         self._psi = np.stack([np.asarray(pb.basis[b][0]) for b in range(npl)], axis=-1)
         self._w = ub.dx  # (nel, nq)
-        ed = ub.element_dofs.T  # (nel, nloc)
+        self._nloc, self._npl = nloc, npl
+
+    def _build_dof_maps(self) -> None:
+        """Element dof maps and the sparsity pattern of the (u, p) Hessian."""
+        ed = self.ubasis.element_dofs.T  # (nel, nloc)
         self._edu = (2 * ed[:, :, None] + np.arange(2)[None, None, :]).reshape(
             ed.shape[0], -1
         )  # (nel, 2 nloc), local index 2 a + c
-        self._edp = pb.element_dofs.T + self.n_u  # (nel, npl)
-        self._nloc, self._npl = nloc, npl
-        eu, ep = self._edu, self._edp
+        self._edp = self.pbasis.element_dofs.T + self.n_u  # (nel, npl)
+        eu, ep, npl = self._edu, self._edp, self._npl
         nu_l = eu.shape[1]
         r_uu = np.broadcast_to(eu[:, :, None], (eu.shape[0], nu_l, nu_l))
         c_uu = np.broadcast_to(eu[:, None, :], (eu.shape[0], nu_l, nu_l))
@@ -300,17 +322,20 @@ class MixedProblem:
         cols = np.concatenate([c_uu.ravel(), c_up.ravel(), r_up.ravel()])
         self._pattern = _Pattern(rows, cols, self.n)
         self._gdofs = np.concatenate([eu.ravel(), ep.ravel()])
-        # constant parts of the element Hessian (see hessian_data):
+
+    def _build_hessian_constants(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The element Hessian's constant parts and the slot maps of hessian_data;
+        returns the pattern slots of the uu, up and pu element blocks."""
         # Lap[e, a, b] = sum_q w dphi_a . dphi_b,
         # X[e, q, a, b] = dphi_a x dphi_b = dphi_a,1 dphi_b,2 - dphi_a,2 dphi_b,1
-        d = self._dphi
+        d, nloc, npl = self._dphi, self._nloc, self._npl
         self._lap = np.einsum("eq,eqal,eqbl->eab", self._w, d, d)
         X = (d[..., :, None, 0] * d[..., None, :, 1]
              - d[..., :, None, 1] * d[..., None, :, 0])  # fmt: skip
         self._cross = np.ascontiguousarray(X.reshape(X.shape[0], X.shape[1], -1))
         # slot maps of hessian_data: its values are [T, T's K_up columns for the
         # transposed block, Xs at (2a, 2b+1), -Xs at (2a+1, 2b)] plus the constant
-        ne = ed.shape[0]
+        ne, nu_l = self._edu.shape
         inv = self._pattern.inverse
         s_uu = inv[: ne * nu_l * nu_l].reshape(ne, nu_l, nu_l)
         s_up = inv[ne * nu_l * nu_l : ne * nu_l * (nu_l + npl)].reshape(ne, nu_l, npl)
@@ -329,12 +354,7 @@ class MixedProblem:
         self._dphi_r = np.ascontiguousarray(
             d.transpose(0, 2, 1, 3).reshape(d.shape[0], nloc, -1)
         )
-        # reference positions of the scalar displacement dofs (nan for bubbles)
-        self._X = ub.doflocs.T.copy()
-        self._nodal = ~np.isnan(self._X[:, 0])
-        self._affine = _AffineKernels.build(self, s_uu, s_up, s_pu)
-        self._state: tuple[np.ndarray, _State] | None = None  # the last state's fields
-        self._loop: np.ndarray | None = None  # outer boundary loop (outline)
+        return s_uu, s_up, s_pu
 
     # ------------------------------------------------------------------ checks
     @staticmethod
