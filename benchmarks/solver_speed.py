@@ -58,6 +58,13 @@ BASELINE = "superlu-colamd"
 EVENT_TOL = 1e-6  # events are the same: kinds, reversal flags, Delta within this
 
 
+def _follow(strip_module):
+    """The strip's diagram function of the solver being timed: ``follow_strip``,
+    or ``trace_strip`` in a --ref-commit older than the rename (issue 26)."""
+    fn = getattr(strip_module, "follow_strip", None)
+    return fn if fn is not None else strip_module.trace_strip
+
+
 def run_case(B: float, solver: str, mesh: str) -> dict:
     """One diagram (in this process): timings, counts and answers."""
     from solver.allocator import keep_freed_memory
@@ -67,7 +74,7 @@ def run_case(B: float, solver: str, mesh: str) -> dict:
     opts = strip.quick_mesh() if mesh == "quick" else {"h_min_factor": float(mesh)}
     speed_before = machine_speed_ms()
     t0, c0 = time.perf_counter(), time.process_time()
-    br = strip.follow_strip(B, linear_solver=solver, keep_restart=False, **opts)
+    br = _follow(strip)(B, linear_solver=solver, keep_restart=False, **opts)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     speed_after = machine_speed_ms()
     an = strip.analyse_branch(br)
@@ -330,7 +337,7 @@ def run_profile_case(B: float, mesh: str) -> dict:
     speed_before = machine_speed_ms()
     load_before = load_average()
     t0, c0 = time.perf_counter(), time.process_time()
-    br = strip.follow_strip(B, linear_solver="pardiso", keep_restart=False, **opts)
+    br = _follow(strip)(B, linear_solver="pardiso", keep_restart=False, **opts)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     speed_after = machine_speed_ms()
     an = strip.analyse_branch(br)
