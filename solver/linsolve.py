@@ -47,6 +47,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from solver.errors import SolverInputError
+from solver.inertia import pivot_counts, superlu_ldlt_pivots
 
 __all__ = [
     "BACKENDS",
@@ -128,21 +129,19 @@ class SuperLUSymmetric:
         return self._lu.solve(np.asarray(rhs, dtype=float))
 
     def inertia(self) -> Inertia:
+        """The pivots' signs (:mod:`solver.inertia`) when the factor is an LDLᵀ."""
         lu = self._lu
-        d = lu.U.diagonal()
-        n = d.size
-        if not np.array_equal(lu.perm_r, lu.perm_c):
+        d = superlu_ldlt_pivots(lu)
+        if d is None:
             k = int(np.count_nonzero(lu.perm_r != lu.perm_c))
             return Inertia(0, 0, 0, False, f"{k} off-diagonal pivots (not LDLᵀ)")
-        amax = float(np.max(np.abs(d))) if n else 1.0
-        small = np.abs(d) <= self.zero_tol * amax
-        if np.any(small):
+        c = pivot_counts(d, self.zero_tol)
+        if c.n_zero:
             return Inertia(
-                0, 0, int(small.sum()), False,
-                f"{int(small.sum())} pivots below {self.zero_tol:g} of the largest",
+                0, 0, c.n_zero, False,
+                f"{c.n_zero} pivots below {self.zero_tol:g} of the largest",
             )  # fmt: skip
-        neg = int(np.count_nonzero(d < 0))
-        return Inertia(n - neg, neg, 0, True)
+        return Inertia(c.n_positive, c.n_negative, 0, True)
 
 
 class SuperLUColamd(SuperLUSymmetric):
