@@ -16,6 +16,8 @@ import math
 
 import numpy as np
 import pytest
+from exact_problems import LAM_FOLD, SCurve, TwoDof
+from exact_problems import upper_root as _upper_root
 
 from solver.continuation import (
     ArclengthSettings,
@@ -28,50 +30,6 @@ from solver.continuation.folds import locate_fold
 from solver.errors import SolverInputError
 from solver.newton import newton
 from solver.protocol import ContinuationProblem, StepFailure
-
-LAM_FOLD = 2.0 / (3.0 * math.sqrt(3.0))
-
-
-class SCurve:
-    """f(z, lam) = z^3 - z + lam (gradient of z^4/4 - z^2/2 + lam z)."""
-
-    def residual(self, z, lam, active):
-        return z**3 - z + lam
-
-    def jacobian_solve(self, z, lam, active, rhs):
-        return rhs / (3 * z[0] ** 2 - 1)
-
-    def dres_dparam(self, z, lam, active):
-        return np.ones(1)
-
-    def inner(self, a, b):
-        return float(np.dot(a, b))
-
-
-class TwoDof:
-    """Gradient of V = x^4/4 - x^2/2 + k/2 (y - a x)^2 + lam (x + y)."""
-
-    def __init__(self, k=2.0, a=0.5):
-        self.k, self.a = k, a
-
-    def residual(self, z, lam, active):
-        x, y = z
-        k, a = self.k, self.a
-        return np.array([x**3 - x - k * a * (y - a * x) + lam, k * (y - a * x) + lam])
-
-    def jac(self, z):
-        x = z[0]
-        k, a = self.k, self.a
-        return np.array([[3 * x**2 - 1 + k * a * a, -k * a], [-k * a, k]])
-
-    def jacobian_solve(self, z, lam, active, rhs):
-        return np.linalg.solve(self.jac(z), rhs)
-
-    def dres_dparam(self, z, lam, active):
-        return np.ones(2)
-
-    def inner(self, a, b):
-        return float(np.dot(a, b))
 
 
 class Corner:
@@ -180,11 +138,6 @@ def test_toy_jacobians_match_finite_differences(prob, z):
         2 * eps
     )
     np.testing.assert_allclose(dl, prob.dres_dparam(z, lam, None), atol=1e-8)
-
-
-def _upper_root(lam):
-    roots = np.roots([1.0, 0.0, -1.0, lam])
-    return float(np.max(roots[np.abs(roots.imag) < 1e-12].real))
 
 
 def test_natural_parameter_fails_at_the_s_curve_fold():
