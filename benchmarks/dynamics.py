@@ -499,17 +499,22 @@ def _resume(args, name: str) -> list[dict]:
     return []
 
 
+def _full_mesh_fold_branch(args, B: float):
+    """The full-mesh branch up to its loading fold at ``B`` and its wall time (s)."""
+    t0 = time.perf_counter()
+    br = strip.follow_strip(
+        B, stop_at_fold=True, alpha=args.full_alpha, max_wall_s=args.max_wall_s
+    )
+    return br, time.perf_counter() - t0
+
+
 def full_family(args) -> dict:
     runs = _resume(args, "dynamics_full")
     done = {r["B"] for r in runs}
     for B in args.full_B:
         if B in done:
             continue
-        t0 = time.perf_counter()
-        br = strip.follow_strip(
-            B, stop_at_fold=True, alpha=args.full_alpha, max_wall_s=args.max_wall_s
-        )
-        t_trace = time.perf_counter() - t0
+        br, t_trace = _full_mesh_fold_branch(args, B)
         if not any(e["kind"] == "fold" for e in br.events):
             runs.append(
                 {
@@ -607,11 +612,7 @@ def folds(args) -> dict:
     for B in args.full_B:
         if B in done:
             continue
-        t0 = time.perf_counter()
-        br = strip.follow_strip(
-            B, stop_at_fold=True, alpha=args.full_alpha, max_wall_s=args.max_wall_s
-        )
-        t_trace = time.perf_counter() - t0
+        br, t_trace = _full_mesh_fold_branch(args, B)
         rec = {"B": B, "n_unknowns": br.n_unknowns, "wall_time_trace_s": t_trace}
         if not any(e["kind"] == "fold" for e in br.events):
             rec.update(status="no fold", message=br.message)
