@@ -306,24 +306,20 @@ def plot_growth_rates(
     a3.axhspan(0.47, 0.53, color="0.8", alpha=0.5, label="0.47–0.53")
     a3.axhline(0.5, color="k", lw=0.6)
     a3.set_ylim(0.0, 1.0)
-    a1.set_xlabel("l / l_r")
-    a1.set_ylabel("Λ / Λ_plateau   (Λ = d(l²)/dt)")
-    a1.set_title("growth rate against the skin length (√t: flat)", fontsize=9)
-    a2.set_xlabel("l / l_f")
-    a2.set_ylabel("Λ / Λ_plateau")
-    a2.set_title("against the equilibrium sulcus (strip only)", fontsize=9)
-    a3.set_xlabel("l / l_r")
-    a3.set_ylabel("β_Λ = 1/(2 − dlnΛ/dln l)")
-    a3.set_title("local exponent, no t0 (shaded: windows)", fontsize=9)
-    a4.set_xlabel("l")
-    a4.set_ylabel("c_eff = −E′(l)/2l (μ0)")
-    a4.set_title("driving", fontsize=9)
-    a5.set_xlabel("l")
-    a5.set_ylabel("D / (l² l̇²)")
-    a5.set_title("friction of the motion", fontsize=9)
-    a6.set_xlabel("l / l_r")
-    a6.set_ylabel("contact length / depth")
-    a6.set_title("self-contact against depth", fontsize=9)
+    labels = (
+        (a1, "l / l_r", "Λ / Λ_plateau   (Λ = d(l²)/dt)",
+         "growth rate against the skin length (√t: flat)"),
+        (a2, "l / l_f", "Λ / Λ_plateau", "against the equilibrium sulcus (strip only)"),
+        (a3, "l / l_r", "β_Λ = 1/(2 − dlnΛ/dln l)",
+         "local exponent, no t0 (shaded: windows)"),
+        (a4, "l", "c_eff = −E′(l)/2l (μ0)", "driving"),
+        (a5, "l", "D / (l² l̇²)", "friction of the motion"),
+        (a6, "l / l_r", "contact length / depth", "self-contact against depth"),
+    )  # fmt: skip
+    for ax, xlabel, ylabel, title in labels:
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.set_title(title, fontsize=9)
     for ax in axes.ravel():
         ax.grid(True, which="both", alpha=0.3)
     a1.legend(fontsize=7)
