@@ -28,8 +28,6 @@ parameter derivative, factorization reuse, solves, inner product) is here.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import scipy.sparse as sp
 
@@ -37,6 +35,7 @@ from solver.contact import LinearInequalities, plate_contact, self_contact
 from solver.kkt import FixedKKT
 from solver.mixed import MixedProblem
 from solver.skin import SkinEnergy, SkinOnState
+from solver.stability import StabilityResult
 
 __all__ = ["ContactScene"]
 
@@ -95,7 +94,7 @@ class ContactScene:
             solver=linear_solver,
         )
         self._n_free_u = int(np.count_nonzero(self.free < mp.n_u))
-        self.last_stability: dict[str, Any] | None = None
+        self.last_stability: StabilityResult | None = None
 
     # --------------------------------------------------------------- hooks
     def build_skin(self) -> sp.spmatrix:
