@@ -280,6 +280,8 @@ def main(argv: list[str] | None = None) -> int:
                     default=[1e-13, 1e-14, 1e-15, 1e-16, 1e-17])  # fmt: skip
     ap.add_argument("--full-d-delta", type=float, default=5e-4)
     ap.add_argument("--full-alpha", type=float, default=0.3)
+    ap.add_argument("--redo-B", type=float, nargs="+", default=None,
+                    help="full: run these B again even where recorded")  # fmt: skip
     ap.add_argument("--max-wall-s", type=float, default=1800.0)
     ap.add_argument("--max-steps", type=int, default=4000)
     ap.add_argument("--control-B", type=float, nargs="+", default=[1e-9])
@@ -508,8 +510,17 @@ def _full_mesh_fold_branch(args, B: float):
     return br, time.perf_counter() - t0
 
 
+def _full_name(args) -> str:
+    """The full family's record: ``dynamics_full`` on the full-mesh rule's α = 0.3,
+    else a mesh of its own, ``dynamics_full_alpha<a>``."""
+    a = args.full_alpha
+    return "dynamics_full" if a == 0.3 else f"dynamics_full_alpha{a:g}"
+
+
 def full_family(args) -> dict:
-    runs = _resume(args, "dynamics_full")
+    name = _full_name(args)
+    redo = set(args.redo_B or [])
+    runs = [r for r in _resume(args, name) if r["B"] not in redo]
     done = {r["B"] for r in runs}
     for B in args.full_B:
         if B in done:
@@ -524,7 +535,7 @@ def full_family(args) -> dict:
                     "wall_time_trace_s": t_trace,
                 }
             )
-            _partial(args, "dynamics_full", {"runs": runs})
+            _partial(args, name, {"runs": runs})
             continue
         ver = _verify_fold(br)
         prob = flow_problem_from_restart(br.restart)
@@ -552,10 +563,10 @@ def full_family(args) -> dict:
                     "wall_time_trace_s": t_trace,
                 }
             )
-            _partial(args, "dynamics_full", {"runs": runs})
+            _partial(args, name, {"runs": runs})
             continue
         t_flow = time.perf_counter() - t1
-        _partial(args, "dynamics_full", {"runs": runs, "raw": _raw(fl, fl.size["l"])})
+        _partial(args, name, {"runs": runs, "raw": _raw(fl, fl.size["l"])})
         an = analyse_flow(fl, FULL_LO_FACTOR, FULL_HI_FRACTION)
         f = an["fits"]["l"]
         rec = {
@@ -580,13 +591,15 @@ def full_family(args) -> dict:
             "energy_inequality_ok": an["energy_inequality_ok"],
             "end_index": an["reference"]["index"],
             "end_n_active_self": an["reference"]["n_active_self"],
+            "overlap": an["overlap"],
+            "deepest_X1_max": an["deepest_X1_max"],
             "wall_time_trace_s": t_trace,
             "wall_time_flow_s": t_flow,
             "load_average": list(os.getloadavg()),
             **_growth_record(an, fl),
         }
         runs.append(rec)
-        _partial(args, "dynamics_full", {"runs": runs})
+        _partial(args, name, {"runs": runs})
         w = rec["growth"]["window"]
         print(
             f"B={B:.0e}: {rec['status']}, l_f/l_r={rec['l_f_over_l_r']:.0f}, "
@@ -824,7 +837,11 @@ def rates_chart(args) -> None:
     from sulcus_lab.figures.dynamics import plot_growth_rates
 
     runs = []
-    for name, control_ in (("dynamics_full", False), ("dynamics_control", True)):
+    names = [("dynamics_full", False, "")]
+    for a in (0.15,):
+        names.append((f"dynamics_full_alpha{a:g}", False, f", α={a:g}"))
+    names.append(("dynamics_control", True, ""))
+    for name, control_, mesh in names:
         p = args.out / f"{name}.json"
         if not p.exists():
             p = args.out / f"{name}.partial.json"
@@ -833,11 +850,13 @@ def rates_chart(args) -> None:
         for r in json.loads(p.read_text()).get("runs", []):
             if "series" not in r or r.get("shrinking"):
                 continue
+            if r.get("status") == "left the model":  # not a data point
+                continue
             g = r["growth"]
             label = (
                 f"control ε={r['strain']:g}, B={r['B']:.0e}"
                 if control_
-                else f"B={r['B']:.0e}"
+                else f"B={r['B']:.0e}{mesh}"
             )
             runs.append(
                 {
@@ -864,7 +883,9 @@ def new_part(run, args) -> int:
         "control": control,
         "unloading": unloading,
     }[args.part](args)
-    name = _control_name(args) if args.part == "control" else f"dynamics_{args.part}"
+    name = {"control": _control_name, "full": _full_name}.get(
+        args.part, lambda a: f"dynamics_{a.part}"
+    )(args)
     record = {
         "benchmark": name,
         "flow": {

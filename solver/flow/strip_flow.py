@@ -37,7 +37,7 @@ Sulcus size (lengths in L_s):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -51,6 +51,7 @@ from solver.flow.integrator import (
     project_admissible,
     values_on_pattern,
 )
+from solver.flow.surface_overlap import deepest_abscissa, polyline_crossings
 from solver.kkt import FixedKKT
 from solver.newton import newton
 from solver.protocol import StepFailure
@@ -448,7 +449,11 @@ class StripFlow:
     force, whole-slab stored energy and the number of active self-contact rows per
     step; ``profiles``: upper-surface positions (n_steps+1, n_Γ, 2) with
     ``profile_X1`` their reference abscissae; ``reference``: the target-branch
-    equilibrium's observables; ``endpoint``: differences of the final state from it.
+    equilibrium's observables; ``endpoint``: differences of the final state from it;
+    ``overlap``: whether Γ crossed itself (:mod:`solver.flow.surface_overlap`: the
+    flow left the model there and was stopped), the first such step, its time and
+    l, and the crossing segments' reference abscissae; ``deepest_X1``: the reference
+    abscissa of Γ's lowest node at every step (0: the sulcus at the symmetry line).
     """
 
     start: FlowStart
@@ -464,6 +469,21 @@ class StripFlow:
     B: float
     l_r: float
     n_unknowns: int
+    overlap: dict[str, Any] = field(default_factory=dict)
+    deepest_X1: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+def overlap_message(n: int, X1: np.ndarray, x: np.ndarray) -> str | None:
+    """The stop message of a flow whose upper surface ``x`` (positions sorted by the
+    reference abscissae ``X1``) crosses itself at step ``n``, else None."""
+    i, j = polyline_crossings(x)
+    if i.size == 0:
+        return None
+    return (
+        f"left the model at step {n}: the upper surface crosses itself (segments at "
+        f"X1 = {X1[i[0]]:.4g} and {X1[j[0]]:.4g} L_s), a fold off the symmetry line "
+        "whose faces the mirror-only self-contact does not keep apart"
+    )
 
 
 def _observe(prob, w, act, lam, h_s):
@@ -579,6 +599,7 @@ def run_strip_flow(
     _, x_s = upper_profile(prob, start.w_s)
     rows: list[dict[str, float]] = []
     profs: list[np.ndarray] = []
+    overlap: dict[str, Any] = {"crossed": False}
 
     def observe(w, act):
         rows.append(_observe(prob, w, act, start.delta, h_s))
@@ -587,13 +608,24 @@ def run_strip_flow(
     w0, act0, proj = _project_ramped(prob, start)
     observe(w0, act0)
     user_cb = flow_options.pop("callback", None)
+    stop_on_overlap = bool(flow_options.pop("stop_on_overlap", True))
 
     def cb(n, step, w, act):
         observe(w, act)
+        msg = None if overlap["crossed"] else overlap_message(n, X1, profs[-1])
+        if msg is not None:
+            i, j = polyline_crossings(profs[-1])
+            overlap.update(crossed=True, step=n, row=len(profs) - 1,
+                           t=float(step.t), message=msg,
+                           X1_segments=[float(X1[i[0]]), float(X1[j[0]])])  # fmt: skip
+            if stop_on_overlap:
+                return msg
         return user_cb(n, step, w, act) if user_cb is not None else None
 
     res = gradient_flow(prob, w0, start.delta, act0, callback=cb, **flow_options)
     size, meas = _flow_tables(rows)
+    if overlap["crossed"]:
+        overlap["l"] = float(size["l"][overlap["row"]])
     ref_w, ref_act, ref_source, ref_index = _reference_end(prob, restart, start, res)
     ref = _observe(prob, ref_w, ref_act, start.delta, h_s)
     ref["energy"] = prob.lyapunov(ref_w)
@@ -617,4 +649,6 @@ def run_strip_flow(
         B=prob.B,
         l_r=prob.B ** (1.0 / 3.0),
         n_unknowns=prob.size,
+        overlap=overlap,
+        deepest_X1=np.array([deepest_abscissa(X1, x) for x in profs]),
     )

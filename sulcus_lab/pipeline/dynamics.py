@@ -103,6 +103,8 @@ def analyse_flow(
         "endpoint": dict(fl.endpoint),
         "reference": dict(fl.reference),
         "l_r": fl.l_r,
+        "overlap": dict(fl.overlap),
+        "deepest_X1_max": float(np.max(fl.deepest_X1)),
     }
     if fl.start.kind == "loading":
         size = fl.size["l"] if "l" in fl.size else fl.size["depth"]
@@ -137,6 +139,10 @@ def analyse_flow(
             "spread_scaled": c["spread_scaled"],
             "spread_unscaled": c["spread_unscaled"],
         }
+        if fl.overlap.get("crossed"):
+            # the surface crossed itself: the flow left the model (stopped there)
+            out["status"] = "left the model"
+            g["verdict"] = f"not a data point: {fl.overlap['message']}"
     else:
         n_self = fl.measures["n_active_self"]
         gone = np.flatnonzero(n_self == 0)
