@@ -588,6 +588,16 @@ def full_family(args) -> dict:
             "fit_t0": {k: v for k, v in f.items() if k != "model"},
             "collapse_spread_scaled": an["collapse"]["spread_scaled"],
             "collapse_spread_unscaled": an["collapse"]["spread_unscaled"],
+            "collapse_spread_scaled_law": an["collapse"].get("spread_scaled_law"),
+            "collapse_l_law_over_l": an["collapse"].get("l_law_over_l"),
+            # the window's mean collapsed profile (v1, v2 against ξ = X1/l), for the
+            # collapse across B
+            "collapse_mean": {
+                "xi": an["collapse"]["xi"],
+                "v": np.mean(an["collapse"]["v"], axis=0)
+                if len(an["collapse"]["v"])
+                else [],
+            },
             "energy_inequality_ok": an["energy_inequality_ok"],
             "end_index": an["reference"]["index"],
             "end_n_active_self": an["reference"]["n_active_self"],

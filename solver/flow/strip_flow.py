@@ -450,9 +450,9 @@ class StripFlow:
     step; ``profiles``: upper-surface positions (n_steps+1, n_Γ, 2) with
     ``profile_X1`` their reference abscissae; ``reference``: the target-branch
     equilibrium's observables; ``endpoint``: differences of the final state from it;
-    ``overlap``: whether Γ crossed itself (:mod:`solver.flow.surface_overlap`: the
-    flow left the model there and was stopped), the first such step, its time and
-    l, and the crossing segments' reference abscissae; ``deepest_X1``: the reference
+    ``overlap``: the steps at which Γ crossed itself and whether that stopped the
+    flow (:class:`_OverlapWatch`, :mod:`solver.flow.surface_overlap`: the flow left
+    the model there); ``deepest_X1``: the reference
     abscissa of Γ's lowest node at every step (0: the sulcus at the symmetry line).
     """
 
@@ -484,6 +484,44 @@ def overlap_message(n: int, X1: np.ndarray, x: np.ndarray) -> str | None:
         f"X1 = {X1[i[0]]:.4g} and {X1[j[0]]:.4g} L_s), a fold off the symmetry line "
         "whose faces the mirror-only self-contact does not keep apart"
     )
+
+
+class _OverlapWatch:
+    """The steps at which Γ crosses itself (:mod:`solver.flow.surface_overlap`).
+
+    A crossing while the sulcus is small is recorded and the flow goes on: an
+    off-axis fold of the start that the growing sulcus at the axis absorbs leaves a
+    state of the model again, from which the flow is the model's (Λ = d(l²)/dt and
+    β_Λ need no time origin). A crossing at l ≥ ``l_factor`` l_r (the growth
+    window's bottom, l_r = B^(1/3)) stops the flow: its window would be of another
+    model. ``record``: "crossed" (ever), the first and last crossing step with their
+    time and l, "n_steps" crossing, the first crossing's segments and, when it
+    stopped the flow, "stopped" and the message.
+    """
+
+    def __init__(self, prob: StripProblem, X1: np.ndarray, l_factor: float | None):
+        self.X1 = X1
+        self.l_stop = (
+            math.inf if l_factor is None else float(l_factor) * prob.B ** (1.0 / 3.0)
+        )
+        self.record: dict[str, Any] = {"crossed": False, "stopped": False}
+
+    def check(self, n: int, t: float, rows: list, x: np.ndarray) -> str | None:
+        msg = overlap_message(n, self.X1, x)
+        if msg is None:
+            return None
+        rec = self.record
+        l_now = float(rows[0]["h"] - rows[-1]["h"])
+        if not rec["crossed"]:
+            i, j = polyline_crossings(x)
+            rec.update(crossed=True, first_step=n, first_t=t, first_l=l_now,
+                       X1_segments=[float(self.X1[i[0]]), float(self.X1[j[0]])],
+                       n_steps=0)  # fmt: skip
+        rec.update(last_step=n, last_t=t, last_l=l_now, n_steps=rec["n_steps"] + 1)
+        if l_now >= self.l_stop:
+            rec.update(stopped=True, message=msg)
+            return msg
+        return None
 
 
 def _observe(prob, w, act, lam, h_s):
@@ -593,13 +631,16 @@ def run_strip_flow(
     """Flow from ``start`` at fixed Δ with :func:`gradient_flow` (``flow_options``
     pass through), observe every step, and compare the end with the continuation's
     target-branch state (``endpoint``: |Δh|, |ΔE| relative, |Δ plate force| and the
-    max-norm state difference on the free displacements)."""
+    max-norm state difference on the free displacements). ``overlap_l_factor``
+    (default 15; None: never): the flow stops where Γ crosses itself at
+    l ≥ ``overlap_l_factor`` l_r (:class:`_OverlapWatch`; earlier crossings are
+    recorded in ``overlap``)."""
     h_s = sulcus_size(prob, start.w_s, start.active0, 0.0)["h"]
     X1, _ = upper_profile(prob, start.w_s)
     _, x_s = upper_profile(prob, start.w_s)
     rows: list[dict[str, float]] = []
     profs: list[np.ndarray] = []
-    overlap: dict[str, Any] = {"crossed": False}
+    overlap = _OverlapWatch(prob, X1, flow_options.pop("overlap_l_factor", 15.0))
 
     def observe(w, act):
         rows.append(_observe(prob, w, act, start.delta, h_s))
@@ -608,24 +649,16 @@ def run_strip_flow(
     w0, act0, proj = _project_ramped(prob, start)
     observe(w0, act0)
     user_cb = flow_options.pop("callback", None)
-    stop_on_overlap = bool(flow_options.pop("stop_on_overlap", True))
 
     def cb(n, step, w, act):
         observe(w, act)
-        msg = None if overlap["crossed"] else overlap_message(n, X1, profs[-1])
+        msg = overlap.check(n, float(step.t), rows, profs[-1])
         if msg is not None:
-            i, j = polyline_crossings(profs[-1])
-            overlap.update(crossed=True, step=n, row=len(profs) - 1,
-                           t=float(step.t), message=msg,
-                           X1_segments=[float(X1[i[0]]), float(X1[j[0]])])  # fmt: skip
-            if stop_on_overlap:
-                return msg
+            return msg
         return user_cb(n, step, w, act) if user_cb is not None else None
 
     res = gradient_flow(prob, w0, start.delta, act0, callback=cb, **flow_options)
     size, meas = _flow_tables(rows)
-    if overlap["crossed"]:
-        overlap["l"] = float(size["l"][overlap["row"]])
     ref_w, ref_act, ref_source, ref_index = _reference_end(prob, restart, start, res)
     ref = _observe(prob, ref_w, ref_act, start.delta, h_s)
     ref["energy"] = prob.lyapunov(ref_w)
@@ -649,6 +682,6 @@ def run_strip_flow(
         B=prob.B,
         l_r=prob.B ** (1.0 / 3.0),
         n_unknowns=prob.size,
-        overlap=overlap,
+        overlap=overlap.record,
         deepest_X1=np.array([deepest_abscissa(X1, x) for x in profs]),
     )

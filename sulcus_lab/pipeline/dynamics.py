@@ -139,10 +139,26 @@ def analyse_flow(
             "spread_scaled": c["spread_scaled"],
             "spread_unscaled": c["spread_unscaled"],
         }
-        if fl.overlap.get("crossed"):
-            # the surface crossed itself: the flow left the model (stopped there)
+        lam = g.get("Lambda_plateau", math.nan)
+        if idx.size >= 2 and np.isfinite(lam) and lam > 0:
+            # the collapse's timing: l(t) from the window's growth law, l² = l_a² +
+            # Λ_plateau (t − t_a), in place of the measured l
+            t_w = t[idx]
+            l_law = np.sqrt(size[idx[0]] ** 2 + lam * (t_w - t_w[0]))
+            cl = collapse(fl.profile_X1, fl.profiles[idx], fl.profile_s, l_law)
+            out["collapse"]["spread_scaled_law"] = cl["spread_scaled"]
+            out["collapse"]["l_law_over_l"] = [
+                float(np.min(l_law / size[idx])),
+                float(np.max(l_law / size[idx])),
+            ]
+        ov = fl.overlap
+        if ov.get("stopped") or (ov.get("crossed") and ov["last_l"] >= l_lo):
+            # the surface crossed itself in the window: the flow left the model
             out["status"] = "left the model"
-            g["verdict"] = f"not a data point: {fl.overlap['message']}"
+            g["verdict"] = f"not a data point: {ov.get('message', 'overlap')}"
+        elif ov.get("crossed"):
+            # a crossing of the start's off-axis fold, absorbed before the window
+            g["overlap_before_window"] = True
     else:
         n_self = fl.measures["n_active_self"]
         gone = np.flatnonzero(n_self == 0)

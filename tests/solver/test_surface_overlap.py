@@ -67,3 +67,25 @@ def test_deepest_abscissa_and_the_stop_message():
     assert deepest_abscissa(X1, crossed) in (0.0, 2.0)
     msg = overlap_message(7, X1, crossed)
     assert msg.startswith("left the model at step 7") and "X1 = 0 and 2" in msg
+
+
+def test_the_watch_records_an_early_crossing_and_stops_one_in_the_window():
+    from types import SimpleNamespace
+
+    from solver.flow.strip_flow import _OverlapWatch
+
+    X1 = np.array([0.0, 1.0, 2.0, 3.0])
+    crossed = np.array([[0.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.0, 1.0]])
+    smooth = np.array([[0.0, -1.0], [1.0, -0.5], [2.0, 0.0], [3.0, 0.5]])
+    watch = _OverlapWatch(SimpleNamespace(B=1e-3), X1, 15.0)  # l_stop = 1.5
+    rows = [{"h": 10.0}]
+    for n, (h, x) in enumerate([(9.5, crossed), (9.0, smooth), (8.4, crossed)], 1):
+        rows.append({"h": h})
+        msg = watch.check(n, 0.1 * n, rows, x)
+        assert (msg is not None) == (n == 3)
+    rec = watch.record
+    assert rec["crossed"] and rec["stopped"] and rec["n_steps"] == 2
+    assert rec["first_step"] == 1 and rec["first_l"] == pytest.approx(0.5)
+    assert rec["last_step"] == 3 and rec["last_l"] == pytest.approx(1.6)
+    never = _OverlapWatch(SimpleNamespace(B=1e-3), X1, None)
+    assert never.check(1, 0.1, [{"h": 10.0}, {"h": 0.0}], crossed) is None
