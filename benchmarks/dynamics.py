@@ -273,6 +273,7 @@ def main(argv: list[str] | None = None) -> int:
             "folds",
             "control",
             "unloading",
+            "collapse",
         ),
         required=True,
     )
@@ -342,7 +343,7 @@ def main(argv: list[str] | None = None) -> int:
 
 # ---------------------------------------------------------------- the sqrt(t) test
 
-NEW_PARTS = ("review", "full", "folds", "control", "unloading")
+NEW_PARTS = ("review", "full", "folds", "control", "unloading", "collapse")
 FULL_LO_FACTOR, FULL_HI_FRACTION = 15.0, 0.1
 
 
@@ -843,6 +844,63 @@ def unloading(args) -> dict:
     }
 
 
+def collapse_across_B(args) -> dict:
+    """The collapse across B: each valid full-family run's window-mean collapsed
+    profile v(ξ) = (x − x_s)/l against ξ = X1/l (``collapse_mean`` of
+    ``dynamics_full*.json``; runs that left the model are not data points), their
+    spread across B per component (the RMS deviation from the mean over B, over
+    the max |mean|: the within-B ``collapse_spread_scaled``'s definition) and the
+    largest pairwise difference; chart ``dynamics_collapse.png``."""
+    from sulcus_lab.figures.dynamics import plot_collapse_across_B
+
+    curves, xi = [], None
+    for name, mesh in (
+        ("dynamics_full", "α=0.3"),
+        ("dynamics_full_alpha0.15", "α=0.15"),
+    ):
+        p = args.out / f"{name}.json"
+        if not p.exists():
+            continue
+        for r in json.loads(p.read_text()).get("runs", []):
+            cm = r.get("collapse_mean")
+            if r.get("status") == "left the model" or not cm or not len(cm["v"]):
+                continue
+            xi = np.asarray(cm["xi"], float)
+            curves.append(
+                {
+                    "label": f"B={r['B']:.0e}, {mesh}",
+                    "B": r["B"],
+                    "mesh": mesh,
+                    "source": f"{name}.json",
+                    "v": np.asarray(cm["v"], float),
+                    "within_B_spread_scaled": r.get("collapse_spread_scaled"),
+                    "within_B_spread_scaled_law": r.get("collapse_spread_scaled_law"),
+                }
+            )
+    if len(curves) < 2:
+        raise SystemExit("collapse: fewer than two valid full-family runs recorded")
+    V = np.stack([c["v"] for c in curves])  # (k, n_grid, 2)
+    mean = V.mean(axis=0)
+    spread, pair_max = [], []
+    for c in range(2):
+        s = float(np.max(np.abs(mean[:, c])))
+        spread.append(float(np.sqrt(np.mean((V[:, :, c] - mean[:, c]) ** 2)) / s))
+        d = np.abs(V[:, None, :, c] - V[None, :, :, c]).max(axis=2)
+        pair_max.append(float(d.max() / s))
+    plot_collapse_across_B(args.out / "dynamics_collapse.png", xi, curves, spread)
+    return {
+        "definition": "v = (x - x_s)/l against xi = X1/l, mean over each run's growth "
+        "window; spread = RMS over B and xi of v - mean_B(v) over max|mean_B(v)| per "
+        "component (x1, x2); pair_max = the largest |v_a - v_b| over max|mean|",
+        "xi": xi,
+        "runs": [
+            {k: v for k, v in c.items() if k != "v"} | {"v": c["v"]} for c in curves
+        ],
+        "spread_across_B": spread,
+        "pair_max_across_B": pair_max,
+    }
+
+
 def rates_chart(args) -> None:
     from sulcus_lab.figures.dynamics import plot_growth_rates
 
@@ -892,6 +950,7 @@ def new_part(run, args) -> int:
         "folds": folds,
         "control": control,
         "unloading": unloading,
+        "collapse": collapse_across_B,
     }[args.part](args)
     name = {"control": _control_name, "full": _full_name}.get(
         args.part, lambda a: f"dynamics_{a.part}"

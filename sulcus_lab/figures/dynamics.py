@@ -325,3 +325,31 @@ def plot_growth_rates(
     a1.legend(fontsize=7)
     fig.tight_layout()
     return save_figure(fig, Path(path), pdf)
+
+
+def plot_collapse_across_B(
+    path: str | os.PathLike[str],
+    xi: np.ndarray,
+    curves: list[dict[str, Any]],
+    spread: list[float],
+    pdf: bool = False,
+) -> list[Path]:
+    """Each B's window-mean collapsed profile v = (x − x_s)/l against ξ = X1/l
+    (solid: v2, dashed: v1), with the spread across B (``spread``: x1, x2) in the
+    title; ``curves``: dicts with "label" and "v" (n_grid, 2)."""
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    cmap = plt.get_cmap("viridis")
+    for i, c in enumerate(curves):
+        col = cmap(i / max(len(curves) - 1, 1))
+        v = np.asarray(c["v"], float)
+        ax.plot(xi, v[:, 1], color=col, lw=1.2, label=c["label"])
+        ax.plot(xi, v[:, 0], color=col, lw=1.0, ls="--")
+    ax.set_xlabel("ξ = X1 / l")
+    ax.set_ylabel("(x − x_s) / l   (solid: x2, dashed: x1)")
+    ax.set_title(
+        "the growth window's mean collapsed profile per B\n"
+        f"spread across B: {spread[1]:.3f} (x2), {spread[0]:.3f} (x1)",
+        fontsize=9,
+    )
+    ax.legend(fontsize=7)
+    return save_figure(fig, Path(path), pdf)

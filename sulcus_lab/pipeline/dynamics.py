@@ -301,6 +301,8 @@ def summary_of(run: DynamicsRun) -> dict[str, Any]:
             )
         }
         rec["endpoint"] = an["endpoint"]
+        # where the upper surface crossed itself (a fold off the symmetry line)
+        rec["overlap"] = an["overlap"]
         if kind == "loading":
             g = an["growth"]
             w = g["window"]
