@@ -600,6 +600,8 @@ def full_family(args) -> dict:
                 else [],
             },
             "energy_inequality_ok": an["energy_inequality_ok"],
+            "energy_inequality_ok_in_window": an.get("energy_inequality_ok_in_window"),
+            "energy_violations": an["energy_violations"],
             "end_index": an["reference"]["index"],
             "end_n_active_self": an["reference"]["n_active_self"],
             "overlap": an["overlap"],
@@ -844,6 +846,16 @@ def unloading(args) -> dict:
     }
 
 
+def _full_mesh_records(args) -> list[tuple[str, float]]:
+    """(record name, α) of the full family's mesh repeats, ``dynamics_full_alpha<a>``
+    (finished or partial), finest last."""
+    found = {}
+    for p in args.out.glob("dynamics_full_alpha*.json"):
+        name = p.name.removesuffix(".json").removesuffix(".partial")
+        found[name] = float(name.removeprefix("dynamics_full_alpha"))
+    return sorted(found.items(), key=lambda kv: -kv[1])
+
+
 def collapse_across_B(args) -> dict:
     """The collapse across B: each valid full-family run's window-mean collapsed
     profile v(ξ) = (x − x_s)/l against ξ = X1/l (``collapse_mean`` of
@@ -854,10 +866,8 @@ def collapse_across_B(args) -> dict:
     from sulcus_lab.figures.dynamics import plot_collapse_across_B
 
     curves, xi = [], None
-    for name, mesh in (
-        ("dynamics_full", "α=0.3"),
-        ("dynamics_full_alpha0.15", "α=0.15"),
-    ):
+    meshes = [("dynamics_full", 0.3), *_full_mesh_records(args)]
+    for name, mesh in ((n, f"α={a:g}") for n, a in meshes):
         p = args.out / f"{name}.json"
         if not p.exists():
             continue
@@ -906,8 +916,8 @@ def rates_chart(args) -> None:
 
     runs = []
     names = [("dynamics_full", False, "")]
-    for a in (0.15,):
-        names.append((f"dynamics_full_alpha{a:g}", False, f", α={a:g}"))
+    for name, a in _full_mesh_records(args):
+        names.append((name, False, f", α={a:g}"))
     names.append(("dynamics_control", True, ""))
     for name, control_, mesh in names:
         p = args.out / f"{name}.json"

@@ -67,6 +67,22 @@ def chosen_steps(t: np.ndarray, l: np.ndarray, n: int) -> np.ndarray:
     return np.array(sorted(k), dtype=int)
 
 
+def _violations(d: np.ndarray, tol: float, fl: Any) -> dict[str, Any]:
+    """The steps whose energy-inequality defect exceeds ``tol``: their number, the
+    first ten (step index, defect, Δt, the size l after the step) and the largest
+    such l (L_s), to tell a start transient from a defect in the growth window."""
+    bad = np.flatnonzero(d > tol)
+    size = fl.size["l"] if "l" in fl.size else fl.size["depth"]
+    dt = fl.flow.column("dt")
+    rows = [
+        {"step": int(i), "defect": float(d[i]), "dt": float(dt[i]),
+         "l": float(size[i + 1]) if i + 1 < len(size) else math.nan}
+        for i in bad[:10]
+    ]  # fmt: skip
+    ls = [float(size[i + 1]) for i in bad if i + 1 < len(size)]
+    return {"n": int(bad.size), "first": rows, "l_max": max(ls) if ls else None}
+
+
 def analyse_flow(
     fl: Any, l_lo_factor: float = L_LO_FACTOR, l_hi_fraction: float = L_HI_FRACTION
 ) -> dict[str, Any]:
@@ -98,6 +114,7 @@ def analyse_flow(
         "energy_inequality_ok": r.energy_ok,
         "max_defect": float(d.max()) if d.size else 0.0,
         "defect_tol": r.defect_tol,
+        "energy_violations": _violations(d, r.defect_tol, fl),
         "energy_drop": float(r.energies[0] - r.energies[-1]),
         "dissipated": float(np.sum(r.column("dissipation"))),
         "endpoint": dict(fl.endpoint),
@@ -151,6 +168,11 @@ def analyse_flow(
                 float(np.min(l_law / size[idx])),
                 float(np.max(l_law / size[idx])),
             ]
+        ev = out["energy_violations"]
+        lv = [v["l"] for v in ev["first"]]
+        out["energy_inequality_ok_in_window"] = ev["n"] == 0 or (
+            ev["n"] == len(lv) and all(not (l_lo <= x <= l_hi) for x in lv)
+        )
         ov = fl.overlap
         if ov.get("stopped") or (ov.get("crossed") and ov["last_l"] >= l_lo):
             # the surface crossed itself in the window: the flow left the model
