@@ -862,7 +862,8 @@ def collapse_across_B(args) -> dict:
     ``dynamics_full*.json``; runs that left the model are not data points), their
     spread across B per component (the RMS deviation from the mean over B, over
     the max |mean|: the within-B ``collapse_spread_scaled``'s definition) and the
-    largest pairwise difference; chart ``dynamics_collapse.png``."""
+    largest pairwise difference; chart ``dynamics_collapse.png`` (and the growth-rate
+    chart ``dynamics_rates.png`` redrawn from the same records)."""
     from sulcus_lab.figures.dynamics import plot_collapse_across_B
 
     curves, xi = [], None
@@ -873,7 +874,11 @@ def collapse_across_B(args) -> dict:
             continue
         for r in json.loads(p.read_text()).get("runs", []):
             cm = r.get("collapse_mean")
-            if r.get("status") == "left the model" or not cm or not len(cm["v"]):
+            if (
+                r.get("status") in ("left the model", "failed")
+                or not cm
+                or not len(cm["v"])
+            ):
                 continue
             xi = np.asarray(cm["xi"], float)
             curves.append(
@@ -928,7 +933,7 @@ def rates_chart(args) -> None:
         for r in json.loads(p.read_text()).get("runs", []):
             if "series" not in r or r.get("shrinking"):
                 continue
-            if r.get("status") == "left the model":  # not a data point
+            if r.get("status") in ("left the model", "failed"):  # not data points
                 continue
             g = r["growth"]
             label = (
@@ -981,7 +986,7 @@ def new_part(run, args) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     run.write_json(args.out / f"{name}.json", jsonable(record))
     (args.out / f"{name}.partial.json").unlink(missing_ok=True)
-    if args.part in ("full", "control"):
+    if args.part in ("full", "control", "collapse"):
         rates_chart(args)
     print(f"wrote {args.out / (name + '.json')}")
     return 0

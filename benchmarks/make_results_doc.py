@@ -15,7 +15,8 @@ placeholder filled from a record, so no number in the doc is typed by hand:
   "—" instead of an error; a null field always renders as "—".
 * ``{{=name(arg, ...):fmt}}`` — a derived quantity computed by one of the named
   functions in ``DERIVED`` (no eval); an argument with a ``:`` is a reference as
-  above, any other is a literal (a number, or a field path for ``loglog_slope``).
+  above, any other is a literal (a number, or a field path for ``loglog_slope``); an
+  optional reference (``?``) that is missing makes the quantity missing ("—").
 * ``{{for c in REF}}`` ... ``{{end}}`` (each on its own line) — repeat the lines for
   every item of a list; inside, ``{{c:path:fmt}}`` reads the item.
 * ``{{requires A.json=COMMAND; B.json=COMMAND}}`` on the line after a heading — when a
@@ -227,7 +228,10 @@ def derived(expr: str, records: Records, scope: Scope) -> Any:
     for arg in split_top(m.group(2), ","):
         arg = arg.strip()
         if ":" in arg.split("[")[0]:
-            args.append(resolve(arg, records, scope))
+            value = resolve(arg, records, scope)
+            if value is None and arg.endswith("?"):
+                return None  # a quantity of a missing optional field is missing
+            args.append(value)
         else:
             try:
                 args.append(float(arg))

@@ -316,3 +316,14 @@ def test_every_record_the_doc_requires_is_present_with_its_writer():
 def test_spread_is_the_range_of_a_list():
     records = {"r.json": {"rows": [{"x": 3.0}, {"x": 1.0}, {"x": 2.5}]}}
     assert gen.derived("spread(r.json:rows[*].x)", records, {}) == 2.0
+
+
+def test_a_derived_quantity_of_a_missing_optional_field_is_missing():
+    records = {"r.json": {"a": 3.0, "b": None}}
+    assert gen.derived("div(r.json:a, 2)", records, {}) == 1.5
+    assert gen.derived("div(r.json:c?, 2)", records, {}) is None
+    assert gen.fill("=div(r.json:c?, 2):.2f", records, {}) == gen.MISSING
+    with pytest.raises(KeyError):
+        gen.derived("div(r.json:c, 2)", records, {})  # not optional: an error
+    with pytest.raises(TypeError):
+        gen.derived("div(r.json:b, 2)", records, {})  # a null, not optional
