@@ -281,6 +281,9 @@ def main(argv: list[str] | None = None) -> int:
                     default=[1e-13, 1e-14, 1e-15, 1e-16, 1e-17])  # fmt: skip
     ap.add_argument("--full-d-delta", type=float, default=5e-4)
     ap.add_argument("--full-alpha", type=float, default=0.3)
+    ap.add_argument("--flow-tol-rel", type=float, default=FLOW_TOL_REL,
+                    help="full: each step's Newton tolerance relative to its "
+                    "driving force (a record of its own when not the default)")  # fmt: skip
     ap.add_argument("--redo-B", type=float, nargs="+", default=None,
                     help="full: run these B again even where recorded")  # fmt: skip
     ap.add_argument("--max-wall-s", type=float, default=1800.0)
@@ -343,6 +346,7 @@ def main(argv: list[str] | None = None) -> int:
 
 # ---------------------------------------------------------------- the sqrt(t) test
 
+FLOW_TOL_REL = 1e-6  # gradient_flow's default: the step tolerance / driving force
 NEW_PARTS = ("review", "full", "folds", "control", "unloading", "collapse")
 FULL_LO_FACTOR, FULL_HI_FRACTION = 15.0, 0.1
 
@@ -514,8 +518,9 @@ def _full_mesh_fold_branch(args, B: float):
 def _full_name(args) -> str:
     """The full family's record: ``dynamics_full`` on the full-mesh rule's α = 0.3,
     else a mesh of its own, ``dynamics_full_alpha<a>``."""
-    a = args.full_alpha
-    return "dynamics_full" if a == 0.3 else f"dynamics_full_alpha{a:g}"
+    a, tr = args.full_alpha, args.flow_tol_rel
+    name = "dynamics_full" if a == 0.3 else f"dynamics_full_alpha{a:g}"
+    return name if tr == FLOW_TOL_REL else f"{name}_tolrel{tr:g}"
 
 
 def full_family(args) -> dict:
@@ -553,6 +558,7 @@ def full_family(args) -> dict:
                 rate_tol=args.rate_tol,
                 max_steps=args.max_steps,
                 max_wall_s=args.max_wall_s,
+                tol_rel=args.flow_tol_rel,
             )
         except StepFailure as exc:
             runs.append(
@@ -852,6 +858,8 @@ def _full_mesh_records(args) -> list[tuple[str, float]]:
     found = {}
     for p in args.out.glob("dynamics_full_alpha*.json"):
         name = p.name.removesuffix(".json").removesuffix(".partial")
+        if "_tolrel" in name:  # a tolerance repeat, not a mesh repeat
+            continue
         found[name] = float(name.removeprefix("dynamics_full_alpha"))
     return sorted(found.items(), key=lambda kv: -kv[1])
 
