@@ -283,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--full-alpha", type=float, default=0.3)
     ap.add_argument("--flow-tol-rel", type=float, default=FLOW_TOL_REL,
                     help="full: each step's Newton tolerance relative to its "
-                    "driving force (a record of its own when not the default)")  # fmt: skip
+                    "driving force (not the default: a record of its own)")  # fmt: skip
     ap.add_argument("--redo-B", type=float, nargs="+", default=None,
                     help="full: run these B again even where recorded")  # fmt: skip
     ap.add_argument("--max-wall-s", type=float, default=1800.0)
