@@ -452,8 +452,8 @@ class StripFlow:
     equilibrium's observables; ``endpoint``: differences of the final state from it;
     ``overlap``: the steps at which Γ crossed itself and whether that stopped the
     flow (:class:`_OverlapWatch`, :mod:`solver.flow.surface_overlap`: the flow left
-    the model there); ``deepest_X1``: the reference
-    abscissa of Γ's lowest node at every step (0: the sulcus at the symmetry line).
+    the model there); ``deepest_X1``: the reference abscissa of Γ's lowest node at
+    every step (0: the sulcus at the symmetry line).
     """
 
     start: FlowStart
