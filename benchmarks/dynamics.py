@@ -305,7 +305,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ref-rate-tol", type=float, default=0.025)
     ap.add_argument("--rate-tol", type=float, default=0.1)
     ap.add_argument("--d-delta", type=float, default=2e-3)
-    ap.add_argument("--eps", type=float, default=1e-3)
+    ap.add_argument("--eps", type=float, default=EPS_DEFAULT)
     ap.add_argument("--dt0", type=float, default=1e-6)
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args(argv)
@@ -347,6 +347,7 @@ def main(argv: list[str] | None = None) -> int:
 # ---------------------------------------------------------------- the sqrt(t) test
 
 FLOW_TOL_REL = 1e-6  # gradient_flow's default: the step tolerance / driving force
+EPS_DEFAULT = 1e-3  # the start's kick along the fold's critical mode (--eps)
 NEW_PARTS = ("review", "full", "folds", "control", "unloading", "collapse")
 FULL_LO_FACTOR, FULL_HI_FRACTION = 15.0, 0.1
 
@@ -520,7 +521,14 @@ def _full_name(args) -> str:
     else a mesh of its own, ``dynamics_full_alpha<a>``."""
     a, tr = args.full_alpha, args.flow_tol_rel
     name = "dynamics_full" if a == 0.3 else f"dynamics_full_alpha{a:g}"
-    return name if tr == FLOW_TOL_REL else f"{name}_tolrel{tr:g}"
+    name = name if tr == FLOW_TOL_REL else f"{name}_tolrel{tr:g}"
+    return name + _eps_suffix(args)
+
+
+def _eps_suffix(args) -> str:
+    """The records of a start kicked by another ε along the fold's critical mode
+    (``--eps``, default 1e-3) carry ``_eps<ε>``."""
+    return "" if args.eps == EPS_DEFAULT else f"_eps{args.eps:g}"
 
 
 def full_family(args) -> dict:
@@ -853,14 +861,18 @@ def unloading(args) -> dict:
 
 
 def _full_mesh_records(args) -> list[tuple[str, float]]:
-    """(record name, α) of the full family's mesh repeats, ``dynamics_full_alpha<a>``
-    (finished or partial), finest last."""
-    found = {}
+    """(record name, α) of the full family's records at this ``--eps``: the rule's
+    ``dynamics_full`` (α = 0.3) first, then its mesh repeats
+    ``dynamics_full_alpha<a>`` (finished or partial), finest last."""
+    sfx = _eps_suffix(args)
+    found = {f"dynamics_full{sfx}": 0.3}
     for p in args.out.glob("dynamics_full_alpha*.json"):
         name = p.name.removesuffix(".json").removesuffix(".partial")
         if "_tolrel" in name:  # a tolerance repeat, not a mesh repeat
             continue
-        found[name] = float(name.removeprefix("dynamics_full_alpha"))
+        if sfx and not name.endswith(sfx) or not sfx and "_eps" in name:
+            continue  # another start
+        found[name] = float(name.removesuffix(sfx).removeprefix("dynamics_full_alpha"))
     return sorted(found.items(), key=lambda kv: -kv[1])
 
 
@@ -875,7 +887,7 @@ def collapse_across_B(args) -> dict:
     from sulcus_lab.figures.dynamics import plot_collapse_across_B
 
     curves, xi = [], None
-    meshes = [("dynamics_full", 0.3), *_full_mesh_records(args)]
+    meshes = _full_mesh_records(args)
     for name, mesh in ((n, f"α={a:g}") for n, a in meshes):
         p = args.out / f"{name}.json"
         if not p.exists():
@@ -910,7 +922,9 @@ def collapse_across_B(args) -> dict:
         spread.append(float(np.sqrt(np.mean((V[:, :, c] - mean[:, c]) ** 2)) / s))
         d = np.abs(V[:, None, :, c] - V[None, :, :, c]).max(axis=2)
         pair_max.append(float(d.max() / s))
-    plot_collapse_across_B(args.out / "dynamics_collapse.png", xi, curves, spread)
+    plot_collapse_across_B(
+        args.out / f"dynamics_collapse{_eps_suffix(args)}.png", xi, curves, spread
+    )
     return {
         "definition": "v = (x - x_s)/l against xi = X1/l, mean over each run's growth "
         "window; spread = RMS over B and xi of v - mean_B(v) over max|mean_B(v)| per "
@@ -928,9 +942,9 @@ def rates_chart(args) -> None:
     from sulcus_lab.figures.dynamics import plot_growth_rates
 
     runs = []
-    names = [("dynamics_full", False, "")]
+    names = []
     for name, a in _full_mesh_records(args):
-        names.append((name, False, f", α={a:g}"))
+        names.append((name, False, "" if a == 0.3 else f", α={a:g}"))
     names.append(("dynamics_control", True, ""))
     for name, control_, mesh in names:
         p = args.out / f"{name}.json"
@@ -975,9 +989,11 @@ def new_part(run, args) -> int:
         "unloading": unloading,
         "collapse": collapse_across_B,
     }[args.part](args)
-    name = {"control": _control_name, "full": _full_name}.get(
-        args.part, lambda a: f"dynamics_{a.part}"
-    )(args)
+    name = {
+        "control": _control_name,
+        "full": _full_name,
+        "collapse": lambda a: f"dynamics_collapse{_eps_suffix(a)}",
+    }.get(args.part, lambda a: f"dynamics_{a.part}")(args)
     record = {
         "benchmark": name,
         "flow": {
