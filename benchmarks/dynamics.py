@@ -977,7 +977,7 @@ def rates_chart(args) -> None:
                 }
             )
     if runs:
-        plot_growth_rates(args.out / "dynamics_rates.png", runs)
+        plot_growth_rates(args.out / f"dynamics_rates{_eps_suffix(args)}.png", runs)
 
 
 def new_part(run, args) -> int:
