@@ -346,6 +346,7 @@ def main(argv: list[str] | None = None) -> int:
 
 # ---------------------------------------------------------------- the sqrt(t) test
 
+NOT_DATA = ("left the model", "failed")  # run statuses that are no data points
 FLOW_TOL_REL = 1e-6  # gradient_flow's default: the step tolerance / driving force
 EPS_DEFAULT = 1e-3  # the start's kick along the fold's critical mode (--eps)
 NEW_PARTS = ("review", "full", "folds", "control", "unloading", "collapse")
@@ -894,11 +895,7 @@ def collapse_across_B(args) -> dict:
             continue
         for r in json.loads(p.read_text()).get("runs", []):
             cm = r.get("collapse_mean")
-            if (
-                r.get("status") in ("left the model", "failed")
-                or not cm
-                or not len(cm["v"])
-            ):
+            if r.get("status") in NOT_DATA or not cm or not len(cm["v"]):
                 continue
             xi = np.asarray(cm["xi"], float)
             curves.append(
@@ -955,7 +952,7 @@ def rates_chart(args) -> None:
         for r in json.loads(p.read_text()).get("runs", []):
             if "series" not in r or r.get("shrinking"):
                 continue
-            if r.get("status") in ("left the model", "failed"):  # not data points
+            if r.get("status") in NOT_DATA:
                 continue
             g = r["growth"]
             label = (

@@ -477,11 +477,13 @@ def overlap_message(n: int, X1: np.ndarray, x: np.ndarray) -> str | None:
     """The stop message of a flow whose upper surface ``x`` (positions sorted by the
     reference abscissae ``X1``) crosses itself at step ``n``, else None."""
     i, j = polyline_crossings(x)
-    if i.size == 0:
-        return None
+    return _crossing_message(n, X1[i[0]], X1[j[0]]) if i.size else None
+
+
+def _crossing_message(n: int, X1_a: float, X1_b: float) -> str:
     return (
         f"left the model at step {n}: the upper surface crosses itself (segments at "
-        f"X1 = {X1[i[0]]:.4g} and {X1[j[0]]:.4g} L_s), a fold off the symmetry line "
+        f"X1 = {X1_a:.4g} and {X1_b:.4g} L_s), a fold off the symmetry line "
         "whose faces the mirror-only self-contact does not keep apart"
     )
 
@@ -507,21 +509,23 @@ class _OverlapWatch:
         self.record: dict[str, Any] = {"crossed": False, "stopped": False}
 
     def check(self, n: int, t: float, rows: list, x: np.ndarray) -> str | None:
-        msg = overlap_message(n, self.X1, x)
-        if msg is None:
+        """Record step ``n`` (time ``t``, observed ``rows``, Γ's positions ``x``);
+        the stop message when it crosses at l ≥ the stop size, else None."""
+        i, j = polyline_crossings(x)
+        if i.size == 0:
             return None
+        X1_a, X1_b = float(self.X1[i[0]]), float(self.X1[j[0]])
         rec = self.record
         l_now = float(rows[0]["h"] - rows[-1]["h"])
         if not rec["crossed"]:
-            i, j = polyline_crossings(x)
             rec.update(crossed=True, first_step=n, first_t=t, first_l=l_now,
-                       X1_segments=[float(self.X1[i[0]]), float(self.X1[j[0]])],
-                       n_steps=0)  # fmt: skip
+                       X1_segments=[X1_a, X1_b], n_steps=0)  # fmt: skip
         rec.update(last_step=n, last_t=t, last_l=l_now, n_steps=rec["n_steps"] + 1)
-        if l_now >= self.l_stop:
-            rec.update(stopped=True, message=msg)
-            return msg
-        return None
+        if l_now < self.l_stop:
+            return None
+        msg = _crossing_message(n, X1_a, X1_b)
+        rec.update(stopped=True, message=msg)
+        return msg
 
 
 def _observe(prob, w, act, lam, h_s):

@@ -67,20 +67,27 @@ def chosen_steps(t: np.ndarray, l: np.ndarray, n: int) -> np.ndarray:
     return np.array(sorted(k), dtype=int)
 
 
-def _violations(d: np.ndarray, tol: float, fl: Any) -> dict[str, Any]:
-    """The steps whose energy-inequality defect exceeds ``tol``: their number, the
-    first ten (step index, defect, Δt, the size l after the step) and the largest
-    such l (L_s), to tell a start transient from a defect in the growth window."""
+def _size(fl: Any) -> np.ndarray:
+    """The sulcus size per step: l from the flow's start, else the depth (L_s)."""
+    return fl.size["l"] if "l" in fl.size else fl.size["depth"]
+
+
+def _violations(d: np.ndarray, tol: float, dt: np.ndarray, size: np.ndarray
+                ) -> tuple[dict[str, Any], np.ndarray]:  # fmt: skip
+    """The steps whose energy-inequality defect ``d`` exceeds ``tol``: their number,
+    the first ten (step index, defect, Δt, the size l after the step) and the largest
+    such l (L_s), to tell a start transient from a defect in the growth window; and
+    the sizes after every such step."""
     bad = np.flatnonzero(d > tol)
-    size = fl.size["l"] if "l" in fl.size else fl.size["depth"]
-    dt = fl.flow.column("dt")
+    after = np.array([size[i + 1] if i + 1 < len(size) else math.nan for i in bad])
     rows = [
-        {"step": int(i), "defect": float(d[i]), "dt": float(dt[i]),
-         "l": float(size[i + 1]) if i + 1 < len(size) else math.nan}
-        for i in bad[:10]
-    ]  # fmt: skip
-    ls = [float(size[i + 1]) for i in bad if i + 1 < len(size)]
-    return {"n": int(bad.size), "first": rows, "l_max": max(ls) if ls else None}
+        {"step": int(i), "defect": float(d[i]), "dt": float(dt[i]), "l": float(a)}
+        for i, a in zip(bad[:10], after[:10], strict=True)
+    ]
+    fin = after[np.isfinite(after)]
+    rec = {"n": int(bad.size), "first": rows,
+           "l_max": float(fin.max()) if fin.size else None}  # fmt: skip
+    return rec, after
 
 
 def analyse_flow(
@@ -101,6 +108,7 @@ def analyse_flow(
     r = fl.flow
     t = fl.times
     d = r.column("defect")
+    violations, l_violated = _violations(d, r.defect_tol, r.column("dt"), _size(fl))
     out: dict[str, Any] = {
         "kind": fl.start.kind,
         "status": r.status,
@@ -114,7 +122,7 @@ def analyse_flow(
         "energy_inequality_ok": r.energy_ok,
         "max_defect": float(d.max()) if d.size else 0.0,
         "defect_tol": r.defect_tol,
-        "energy_violations": _violations(d, r.defect_tol, fl),
+        "energy_violations": violations,
         "energy_drop": float(r.energies[0] - r.energies[-1]),
         "dissipated": float(np.sum(r.column("dissipation"))),
         "endpoint": dict(fl.endpoint),
@@ -124,7 +132,7 @@ def analyse_flow(
         "deepest_X1_max": float(np.max(fl.deepest_X1)),
     }
     if fl.start.kind == "loading":
-        size = fl.size["l"] if "l" in fl.size else fl.size["depth"]
+        size = _size(fl)
         l_f = float(size[-1])
         l_lo, l_hi = l_lo_factor * fl.l_r, l_hi_fraction * l_f
         g = analyse_growth(
@@ -168,10 +176,8 @@ def analyse_flow(
                 float(np.min(l_law / size[idx])),
                 float(np.max(l_law / size[idx])),
             ]
-        ev = out["energy_violations"]
-        lv = [v["l"] for v in ev["first"]]
-        out["energy_inequality_ok_in_window"] = ev["n"] == 0 or (
-            ev["n"] == len(lv) and all(not (l_lo <= x <= l_hi) for x in lv)
+        out["energy_inequality_ok_in_window"] = not bool(
+            np.any((l_violated >= l_lo) & (l_violated <= l_hi))
         )
         ov = fl.overlap
         if ov.get("stopped") or (ov.get("crossed") and ov["last_l"] >= l_lo):
