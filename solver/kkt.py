@@ -148,6 +148,7 @@ class FixedKKT:
         ur = r[upper]
         self.u_indices = self.indices[upper]
         self.u_indptr = np.searchsorted(ur, np.arange(N + 1)).astype(np.int32)
+        self._build_upper_maps(ukey, upper)
         self.C = sp.csr_matrix(C)[:, free] if C.shape[0] else sp.csr_matrix((0, nf))
         self._CT: sp.csr_matrix | None = None  # Cᵀ for the solves (first solve)
         self._parts_key: tuple | None = None  # data_parts' maps (first use)
@@ -165,6 +166,29 @@ class FixedKKT:
         self.reuse_tol = 1e-14
         self.n_reanalyses = 0
         self.n_low_rank = 0
+
+    def _build_upper_maps(self, ukey: np.ndarray, upper: np.ndarray) -> None:
+        """The slot maps of :meth:`data_parts_upper`: every slot of S to the
+        position of its upper-triangle counterpart (itself, or its mirror) in the
+        upper triangle's entries (``_upper``), with the spare slot nnz to a spare
+        position; the diagonal, C and multiplier-diagonal slots there."""
+        N, nnz = self.N, self.nnz
+        nu = self._upper.size
+        r, c = ukey // N, ukey % N
+        pos_u = np.full(nnz, -1, dtype=np.int64)
+        pos_u[self._upper] = np.arange(nu)
+        mirror = np.searchsorted(ukey, c * N + r)  # the pattern is symmetric
+        to_u = np.where(upper, pos_u, pos_u[mirror])
+        self._to_upper = np.append(to_u, nu)  # spare slot nnz -> spare nu
+        self.nnz_upper = nu
+        nc = self._c_slot.size // 2  # (cr, cc) lower entries, then (cc, cr) upper
+        self._cu_slot = to_u[self._c_slot[nc:]]
+        self._cu_row = self._c_row[nc:]
+        self._cu_val = self._c_val[nc:]
+        self._du_slot = to_u[self._diag_slot]
+        self._mdu_slot = to_u[self._mdiag_slot]
+        self._parts_up_key: tuple | None = None
+        self._parts_up: tuple = ()
 
     @property
     def solver(self) -> str:
@@ -233,6 +257,51 @@ class FixedKKT:
         v += const
         return self._rest(v, act, diag_values)
 
+    def data_parts_upper(
+        self,
+        h_const: np.ndarray,
+        h_slots_half: np.ndarray,
+        h_values_half: np.ndarray,
+        active: np.ndarray,
+        diag_values: np.ndarray | float = 0.0,
+    ) -> np.ndarray:
+        """The upper triangle of :meth:`data_parts` (the entries ``_upper``, in
+        the order PARDISO is given them) from the element entries of one of each
+        symmetric pair (``MixedProblem.hessian_half_parts``): half the element
+        entries scattered, into half the slots, and no gather of the upper
+        triangle before the factorization. Equal to ``data_parts(...)[_upper]``
+        to round-off."""
+        key = (id(h_const), id(h_slots_half))
+        if self._parts_up_key != key:
+            to_s = np.full(h_const.size, self.nnz, dtype=np.int64)
+            to_s[self._h_keep] = self._h_slot
+            const = self._const.astype(float)
+            const[self._h_slot] += h_const[self._h_keep]
+            comp = self._to_upper[to_s[h_slots_half]]
+            self._parts_up = (h_const, h_slots_half, comp, const[self._upper])
+            self._parts_up_key = key
+        comp, const = self._parts_up[2], self._parts_up[3]
+        nu = self.nnz_upper
+        v = np.bincount(comp, weights=h_values_half, minlength=nu + 1)[:nu]
+        v += const
+        act = np.asarray(active, dtype=bool)
+        if np.any(diag_values):
+            dv = np.broadcast_to(
+                np.asarray(diag_values, float), (self._diag_keep.size,)
+            )
+            v += np.bincount(self._du_slot, weights=dv, minlength=nu)
+        cw = np.where(act[self._cu_row], self._cu_val, 0.0)
+        if self._c_unique:
+            v[self._cu_slot] += cw
+        else:
+            v += np.bincount(self._cu_slot, weights=cw, minlength=nu)
+        v[self._mdu_slot] += np.where(act, 0.0, 1.0)
+        return v
+
+    def upper(self, values: np.ndarray) -> np.ndarray:
+        """The upper triangle's entries (``_upper``) of :meth:`data`'s values."""
+        return np.ascontiguousarray(values[self._upper])
+
     def all_active(self, values: np.ndarray) -> np.ndarray:
         """The entries of S with every contact row active (its C entries stored, its
         diagonal zero), the rest as in ``values`` (from :meth:`data`, where an
@@ -260,30 +329,54 @@ class FixedKKT:
             (values, self.indices.copy(), self.indptr.copy()), shape=(self.N, self.N)
         )
 
-    def factor(self, values: np.ndarray) -> None:
-        """Numeric factorization of S (symbolic analysis reused: fixed pattern).
-        Call :meth:`remember` with its key after it."""
+    def _all_active_upper(self, vu: np.ndarray) -> np.ndarray:
+        """:meth:`all_active` on the upper triangle's entries."""
+        out = np.array(vu, dtype=float, copy=True)
+        inactive = out[self._mdu_slot] != 0.0
+        out[self._mdu_slot] = 0.0
+        cw = np.where(inactive[self._cu_row], self._cu_val, 0.0)
+        out += np.bincount(self._cu_slot, weights=cw, minlength=self.nnz_upper)
+        return out
+
+    def factor(self, values: np.ndarray, upper: bool = False) -> None:
+        """Numeric factorization of S (symbolic analysis reused: fixed pattern)
+        from its entries (:meth:`data`), or from those of its upper triangle
+        (``upper``, :meth:`data_parts_upper`; PARDISO only, which is given no
+        more). Call :meth:`remember` with its key after it."""
         self._key, self._lr, self._base_act = None, None, None
         self._lr_cache = {}
         self._last = None
         if isinstance(self.fact, PardisoLDLT):
+            up = values if upper else self.upper(values)
+            up = np.ascontiguousarray(up, dtype=np.float64)
             if not self.fact.analysed("S", self.N):
-                every = np.ascontiguousarray(self.all_active(values)[self._upper])
+                every = self._all_active_upper(up)
                 self.fact.analyse_upper(every, self.u_indptr, self.u_indices, "S")
-            up = np.ascontiguousarray(values[self._upper])
             self.fact.factor_upper(up, self.u_indptr, self.u_indices, pattern_key="S")
         else:
+            if upper:
+                raise FactorizationError(
+                    f"{self.fact.name}: factor from the upper triangle is PARDISO's"
+                )
             self.fact.factor(self.matrix(values), pattern_key="S")
 
-    def factor_for(self, key: tuple, values: Callable[[], np.ndarray]) -> None:
+    @property
+    def takes_upper(self) -> bool:
+        """Whether :meth:`factor` takes the upper triangle alone (PARDISO)."""
+        return isinstance(self.fact, PardisoLDLT)
+
+    def factor_for(
+        self, key: tuple, values: Callable[[], np.ndarray], upper: bool = False
+    ) -> None:
         """Make the stored factorization serve ``key = (active bytes, extra, w,
         lam)`` (:meth:`serves`), else factorize ``values()`` (S's entries at that
-        key, :meth:`data`) and remember the key. Raises StepFailure when S is
-        exactly singular."""
+        key, :meth:`data`, or with ``upper`` its upper triangle's,
+        :meth:`data_parts_upper`) and remember the key. Raises StepFailure when S
+        is exactly singular."""
         if self.serves(key):
             return
         try:
-            self.factor(values())
+            self.factor(values(), upper=upper)
         except FactorizationError as exc:
             raise StepFailure(f"singular Jacobian: {exc}") from exc
         self.remember(key)

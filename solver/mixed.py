@@ -143,6 +143,41 @@ class _AffineKernels:
                 sup.ravel(), spu.ravel(), suu[:, :, 0, 1].ravel(),
                 suu[:, :, 1, 0].ravel(),
             ])  # fmt: skip
+        self._build_half(mp._edu, suu, sup)
+
+    def _build_half(self, edu: np.ndarray, suu: np.ndarray, sup: np.ndarray) -> None:
+        """The maps of :meth:`half_element_values`: one entry of each symmetric
+        pair of the element matrix, the local uu pairs (a, k) <= (b, m) (index
+        2a + k <= 2b + m: node pairs a < b with every (k, m), then a = b with
+        (k, m) = (0, 0), (0, 1), (1, 1); with kappa = 0 only the eps_km terms
+        vary, and they vanish for a = b) and the up block, each at the pattern
+        slot of (min(I, J), max(I, J)) for its global dofs I, J: a caller that
+        wants the upper triangle of a matrix that contains H gets it without the
+        mirrored entries."""
+        nl, ne = self.nl, self.ne
+        ia, ib = np.triu_indices(nl, 1)  # node pairs a < b
+        self.DDT_off = np.ascontiguousarray(self.DDT[nl * ia + ib])
+        self.XhT_off = np.ascontiguousarray(self.XhT[nl * ia + ib])
+        ic = np.arange(nl)
+        self.DDT_diag = np.ascontiguousarray(self.DDT[nl * ic + ic])
+        dofs = edu.reshape(ne, nl, 2)  # global dof of (e, a, k)
+
+        def slots(pa, pb, pk, pm):  # (entries, ne), the upper of the two slots
+            I, J = dofs[:, pa, pk].T, dofs[:, pb, pm].T
+            return np.where(I <= J, suu[pa, pb, pk, pm], suu[pb, pa, pm, pk])
+
+        k4, m4 = np.divmod(np.arange(4), 2)
+        if self.kappa:
+            off = slots(np.repeat(ia, 4), np.repeat(ib, 4), np.tile(k4, ia.size),
+                        np.tile(m4, ia.size))  # (pair, k, m)  # fmt: skip
+            k3, m3 = np.array([0, 0, 1]), np.array([0, 1, 1])
+            diag = slots(np.repeat(ic, 3), np.repeat(ic, 3), np.tile(k3, nl),
+                         np.tile(m3, nl))  # (a, (k, m) of 00 01 11)  # fmt: skip
+            uu = [off.ravel(), diag.ravel()]
+        else:  # (0, 1) then (1, 0) of the pairs a < b
+            uu = [slots(ia, ib, 0 * ia, 0 * ia + 1).ravel(),
+                  slots(ia, ib, 0 * ia + 1, 0 * ia).ravel()]  # fmt: skip
+        self.h_slots_half = np.concatenate(uu + [sup.ravel()])
 
     @classmethod
     def build(cls, mp: MixedProblem, s_uu, s_up, s_pu) -> _AffineKernels | None:
@@ -201,6 +236,34 @@ class _AffineKernels:
         Laplacian part not included)."""
         vals = self.element_values(st)
         return np.bincount(self.h_slots, weights=vals, minlength=self.nnz)
+
+    def half_element_values(self, st: _State) -> np.ndarray:
+        """The state-dependent element Hessian entries of one of each symmetric
+        pair (the up block once), one per :attr:`h_slots_half` entry: on the
+        upper triangle the same sums as :meth:`element_values` (the mirrored
+        entries are equal, so they are not computed; nor the eps_km term of
+        a = b, dphi_a x dphi_a = 0)."""
+        F, G, w = st.F, self.G, self.w
+        ne, nq = self.ne, self.nq
+        kappa = self.kappa
+        s = kappa * (st.J - 1.0) - st.p
+        C = [[F[1][1], -F[1][0]], [-F[0][1], F[0][0]]]  # cof F
+        Ct = np.empty((nq, 2, 2, ne))  # Ct[q, r, k, e] = (G cof(F)^T)[r, k]
+        for r in range(2):
+            for k in range(2):
+                Ct[:, r, k] = G[r][0] * C[k][0] + G[r][1] * C[k][1]
+        Tup = (self.DPT @ (-w[:, None, None] * Ct).reshape(2 * nq, 2 * ne)).ravel()
+        Xs = self.XhT_off @ (w * s * self.detG)  # (pairs a < b, ne)
+        if not kappa:
+            return np.concatenate([Xs.ravel(), -Xs.ravel(), Tup])
+        kCt = (kappa * w)[:, None, None] * Ct
+        E = (kCt[:, :, None, :, None] * Ct[:, None, :, None, :]).reshape(4 * nq, 4, ne)
+        Toff = (self.DDT_off @ E.reshape(4 * nq, 4 * ne)).reshape(-1, 2, 2, ne)
+        Toff[:, 0, 1] += Xs
+        Toff[:, 1, 0] -= Xs
+        E3 = E[:, [0, 1, 3]]  # (k, m) = (0, 0), (0, 1), (1, 1)
+        Tdiag = self.DDT_diag @ E3.reshape(4 * nq, 3 * ne)
+        return np.concatenate([Toff.ravel(), Tdiag.ravel(), Tup])
 
     def element_values(self, st: _State) -> np.ndarray:
         """The state-dependent element Hessian entries, one per :attr:`h_slots`
@@ -566,6 +629,19 @@ class MixedProblem:
             vals = self._affine.element_values(self._state_of(z))
             return self._h_const, self._affine.h_slots, vals
         return self._h_const, self._h_slots, self._element_values_general(z)
+
+    def hessian_half_parts(
+        self, z: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """As :meth:`hessian_parts` with one entry of each symmetric pair of the
+        element matrices (at the slot of its upper-triangle position, the up
+        block once): a caller that scatters into an upper triangle
+        (:meth:`solver.kkt.FixedKKT.data_parts_upper`) needs no more. ``const``
+        is the full pattern's. None where the kernels are not the affine ones."""
+        if self._affine is None:
+            return None
+        vals = self._affine.half_element_values(self._state_of(z))
+        return self._h_const, self._affine.h_slots_half, vals
 
     def hessian(self, z: np.ndarray) -> sp.csr_matrix:
         """d2L/dz2, symmetric csr (n, n): [[K_uu, K_up], [K_up^T, 0]]."""

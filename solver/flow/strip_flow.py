@@ -130,6 +130,9 @@ class StripFlowProblem(StripProblem):
             h = h + self.shift * self._m_data
         return self.kkt.data(h, active, self.spring_k)
 
+    def _kkt_upper(self, w, active) -> np.ndarray:
+        return self.kkt.upper(self._kkt_values(w, active))
+
     # the metric's Jacobian, solved in the time step's own units (_ScaledFlowKKT)
     def _flow_kkt(self) -> _ScaledFlowKKT:
         if self._scaled is None:

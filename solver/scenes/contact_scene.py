@@ -218,7 +218,18 @@ class ContactScene:
         pieces share one."""
         act = np.asarray(active, dtype=bool)
         key = (act.tobytes(), self._reuse_extra(), w, float(lam))
-        self.kkt.factor_for(key, lambda: self.kkt_values(w, lam, act))
+        if self.kkt.takes_upper:
+            up = self.kkt_upper_values
+            self.kkt.factor_for(key, lambda: up(w, lam, act), upper=True)
+        else:
+            self.kkt.factor_for(key, lambda: self.kkt_values(w, lam, act))
+
+    def kkt_upper_values(self, w, lam, active) -> np.ndarray:
+        """The upper triangle's entries of :meth:`kkt_values` (what PARDISO is
+        given): gathered here; a problem whose Hessian comes in halves
+        (:meth:`solver.mixed.MixedProblem.hessian_half_parts`) assembles them
+        directly."""
+        return self.kkt.upper(self.kkt_values(w, lam, active))
 
     def jacobian_solve(self, w, lam, active, rhs):
         """Solve with the Jacobian at (w, lam, active) through the symmetric KKT

@@ -201,6 +201,60 @@ def test_values_from_hessian_parts_equal_those_of_the_assembled_hessian(element)
             np.testing.assert_allclose(b, a, rtol=0, atol=1e-14 * np.abs(a).max())
 
 
+@pytest.mark.parametrize("element,kappa", [("p2p1-aug", 5.0), ("p2p1", 0.0),
+                                           ("p2b-p1dg-aug", 5.0)])  # fmt: skip
+def test_upper_triangle_from_the_hessians_halves_equals_the_full_entries(
+    element, kappa
+):
+    """The upper triangle of S from one entry of each symmetric pair of the
+    element matrices (:meth:`FixedKKT.data_parts_upper` of
+    ``MixedProblem.hessian_half_parts``) equals the upper triangle of the full
+    entries (:meth:`FixedKKT.data`), with a constant matrix, springs, fixed dofs
+    and contact rows, to round-off; a PARDISO factorization from either gives the
+    same solution and inertia. The half element entries sit on the upper
+    triangle of H: scattered alone they leave its strictly lower part zero."""
+    import skfem
+
+    from solver.mixed import MixedProblem
+
+    m = skfem.MeshTri.init_tensor(np.linspace(0, 1, 5), np.linspace(0, 0.5, 4))
+    mp = MixedProblem(m.with_boundaries({}), element, kappa=kappa)
+    rng = np.random.default_rng(12)
+    n = mp.n
+    free = np.sort(rng.choice(n, n - 6, replace=False))
+    rows = rng.choice(mp.n_u, 5, replace=False)
+    C = sp.csr_matrix((rng.standard_normal(5), (np.arange(5), rows)), shape=(5, n))
+    K0 = sp.random(n, n, density=0.01, random_state=4)
+    kkt = FixedKKT(*mp.hessian_pattern, free, C, const=K0 + K0.T,
+                   diag_dofs=np.arange(0, mp.n_u, 7), n_pressure=mp.n_p)  # fmt: skip
+    indptr, indices = mp.hessian_pattern
+    r = np.repeat(np.arange(n), np.diff(indptr))
+    for _ in range(2):
+        z = mp.homogeneous(0.8) + 0.05 * rng.standard_normal(n)
+        act = rng.random(5) < 0.5
+        full = kkt.data(mp.hessian_data(z), act, 0.3)
+        half = mp.hessian_half_parts(z)
+        up = kkt.data_parts_upper(*half, act, 0.3)
+        np.testing.assert_allclose(up, kkt.upper(full), rtol=0,
+                                   atol=1e-14 * np.abs(full).max())  # fmt: skip
+        h_half = np.bincount(half[1], weights=half[2], minlength=indices.size)
+        assert np.all(h_half[r > indices] == 0.0)
+        h_var = mp.hessian_data(z) - half[0]  # the state-dependent entries
+        on_upper = r <= indices
+        np.testing.assert_allclose(h_half[on_upper], h_var[on_upper], rtol=0,
+                                   atol=1e-14 * np.abs(h_var).max())  # fmt: skip
+        if "pardiso" in available_backends():
+            b = rng.standard_normal(kkt.N)
+            kkt.factor(full)
+            x_full, in_full = kkt.fact.solve(b), kkt.fact.inertia()
+            kkt.factor(up, upper=True)
+            np.testing.assert_allclose(kkt.fact.solve(b), x_full, rtol=1e-10,
+                                       atol=1e-12 * np.abs(x_full).max())  # fmt: skip
+            assert kkt.fact.inertia() == in_full
+    mp._affine = None  # per-element kernels: no halves
+    assert mp.hessian_half_parts(z) is None
+
+
 @pytest.mark.parametrize("solver", [s for s in available_backends()
                                     if s != "superlu-colamd"])  # fmt: skip
 def test_a_solve_is_reused_for_the_same_rhs_and_for_the_other_piece(solver):

@@ -118,6 +118,20 @@ class StripProblem(ContactScene):
     def kkt_values(self, w, lam, active) -> np.ndarray:
         return self._kkt_values(w, active)
 
+    def _kkt_upper(self, w, active) -> np.ndarray:
+        """The upper triangle of :meth:`_kkt_values` from the Hessian's halves
+        (:meth:`solver.mixed.MixedProblem.hessian_half_parts`; gathered from the
+        full entries where the mesh's kernels are not the affine ones): the hook
+        :mod:`solver.flow.strip_flow` overrides with :meth:`_kkt_values`'s."""
+        z = self.full_z(w)
+        half = self.mp.hessian_half_parts(z)
+        if half is None:
+            return self.kkt.upper(self._kkt_values(w, active))
+        return self.kkt.data_parts_upper(*half, active, self.spring_k)
+
+    def kkt_upper_values(self, w, lam, active) -> np.ndarray:
+        return self._kkt_upper(w, active)
+
     def jacobian(self, w, lam, active) -> sp.csc_matrix:
         """The continuation Jacobian [[H_f, C^T], [-C_A; I_I]] (assembled for tests
         and diagnostics; the solver factorizes its symmetric form,
