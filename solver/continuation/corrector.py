@@ -51,6 +51,9 @@ CHORD_RATE = 0.1
 # with m slow modes after m + 2 steps): the mixing removes the slow modes that made
 # it slow, at a solve each, where a factorization costs 5-10 solves
 ANDERSON_RATE = 0.7
+# Corrector(basin_growth=...) applies to Newton steps from a residual below this
+# many times the tolerance: there Newton converges quadratically if it converges
+BASIN_TOL_FACTOR = 1e5
 
 
 @dataclass(frozen=True)
@@ -97,6 +100,16 @@ class Corrector:
     basin only grow it (measured on the strip: none of 300 correctors that did
     this converged). None: no such test.
 
+    ``basin_growth``: the same, with this (smaller) factor, for a Newton step
+    from a residual within ``BASIN_TOL_FACTOR`` times ``tol`` (above ``tol``):
+    so close to a solution Newton contracts quadratically where it converges, and
+    one that raises the residual there has no solution near it on the hyperplane
+    (a step too long for the branch's curvature: measured on the full-mesh B =
+    1e-11 strip diagram, 12 correctors whose Newton step raised a residual of
+    1e-7 to 6e-5 by 1.1-60 times all failed, 9 of them 2-4 iterations later as
+    stalled or diverging; the one that converged after a rise started at 1.6e-2).
+    None: no such test.
+
     ``polish``: after converging, up to this many more iterations, each kept while
     it lowers the residual (the best iterate is returned): toward the round-off
     floor, where the point must be known better than the tolerance says (the fold
@@ -126,6 +139,7 @@ class Corrector:
     polish: int = 0
     anderson: int = 0
     max_residual_growth: float | None = None
+    basin_growth: float | None = None
 
     def solve(
         self,
@@ -384,11 +398,19 @@ class _Iteration:
         raised the residual ``max_residual_growth``-fold: outside Newton's basin, a
         rejected step (the further iterations only grow it)."""
         c = self.c
+        r0 = self.newton_rn
+        limit = c.max_residual_growth
         if (
-            c.max_residual_growth is not None
-            and self.newton_rn is not None
+            c.basin_growth is not None
+            and r0 is not None
+            and c.tol < r0 <= BASIN_TOL_FACTOR * c.tol
+        ):
+            limit = c.basin_growth if limit is None else min(limit, c.basin_growth)
+        if (
+            limit is not None
+            and r0 is not None
             and self.last_change != it
-            and rn > c.max_residual_growth * self.newton_rn
+            and rn > limit * r0
         ):
             raise self.fail(
                 f"corrector diverging at iteration {it} (a Newton step raised the "

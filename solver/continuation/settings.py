@@ -42,6 +42,9 @@ class ArclengthSettings:
         chord steps; :class:`~solver.continuation.Corrector`).
     max_residual_growth : a corrector's Newton step that raises the residual this many
         times fails the step (None: never).
+    basin_growth : the same factor for a Newton step from a residual within
+        ``BASIN_TOL_FACTOR`` tol, where Newton converges quadratically if at all
+        (:class:`~solver.continuation.Corrector`; None: that test off).
     corners : "locate" (default): every active-set change is crossed at its located
         corner, one switching constraint at a time (constraints that switch within
         ``group_tol`` of the step's arclength of the first switch together), and a
@@ -72,6 +75,7 @@ class ArclengthSettings:
     group_tol: float = 1e-6
     anderson: int = 2
     max_residual_growth: float | None = 10.0
+    basin_growth: float | None = 1.0
 
     def __post_init__(self) -> None:
         for name in ("ds", "ds_min", "ds_max"):
@@ -100,13 +104,16 @@ class ArclengthSettings:
             val = getattr(self, name)
             if not (val >= 0 and math.isfinite(val)):
                 raise SolverInputError(f"{name} must be a number >= 0, got {val!r}")
-        if self.max_residual_growth is not None and not (
-            self.max_residual_growth > 1 and math.isfinite(self.max_residual_growth)
-        ):
-            raise SolverInputError(
-                "max_residual_growth must be None or a number > 1, got "
-                f"{self.max_residual_growth!r}"
-            )
+        # a growth factor: any rise fails at basin_growth = 1, near the solution
+        for name, strict in (("max_residual_growth", True), ("basin_growth", False)):
+            val = getattr(self, name)
+            if val is not None and not (
+                (val > 1 if strict else val >= 1) and math.isfinite(val)
+            ):
+                raise SolverInputError(
+                    f"{name} must be None or a number {'>' if strict else '>='} 1, "
+                    f"got {val!r}"
+                )
         for name, low in (("max_iter", 1), ("max_steps", 0), ("cycle_repeats", 1),
                           ("anderson", 0)):  # fmt: skip
             val = getattr(self, name)
@@ -117,6 +124,7 @@ class ArclengthSettings:
 
     def corrector(self, **options: Any) -> Corrector:
         """The corrector with the run's tolerances (``options``: the step's own)."""
-        kw = dict(anderson=self.anderson, max_residual_growth=self.max_residual_growth)
+        kw = dict(anderson=self.anderson, max_residual_growth=self.max_residual_growth,
+                  basin_growth=self.basin_growth)  # fmt: skip
         kw.update(options)
         return Corrector(tol=self.tol, max_iter=self.max_iter, ctol=self.ctol, **kw)

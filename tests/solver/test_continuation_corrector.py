@@ -364,6 +364,55 @@ def test_a_newton_step_that_raises_the_residual_tenfold_fails_at_once():
     assert ok.success and abs(ok.z[0]) < 1e-12
 
 
+class NoRoot:
+    """f(z) = z^2 + c: no root, the residual's floor c at z = 0; Newton from
+    near 0 first lowers the residual, then jumps (z -> z/2 - c/(2z))."""
+
+    def __init__(self, c=1e-8):
+        self.c, self.n_fact = c, 0
+
+    def residual(self, z, lam, active):
+        return z * z + self.c
+
+    def jacobian_solve(self, z, lam, active, rhs):
+        self.n_fact += 1
+        return rhs / (2.0 * z)[:, None]
+
+    def dres_dparam(self, z, lam, active):
+        return np.zeros(1)
+
+    def inner(self, u, v):
+        return float(np.dot(u, v))
+
+
+def test_a_newton_step_that_raises_a_small_residual_fails_at_once():
+    """basin_growth: within BASIN_TOL_FACTOR tol a Newton step that raises the
+    residual ends the corrector (no solution near: z^2 + c has no root), where
+    without the test it runs on until max_iter; a converging start is
+    unaffected."""
+    from solver.continuation.corrector import BASIN_TOL_FACTOR
+
+    z0 = np.array([2e-4])
+    kw = dict(anchor=(z0, 0.0), normal=(np.zeros(1), 1.0), sigma=0.0)
+    tol = 1e-12
+    assert NoRoot().residual(z0, 0.0, None)[0] < BASIN_TOL_FACTOR * tol
+    quick = NoRoot()
+    r = Corrector(tol=tol, nudge=False, basin_growth=1.0, stall_factor=None).solve(
+        quick, z0, 0.0, None, **kw)  # fmt: skip
+    assert not r.success and "diverging" in r.message
+    assert r.residual_history[-1] > r.residual_history[-2]
+    slow = NoRoot()
+    s = Corrector(tol=tol, nudge=False, stall_factor=None).solve(
+        slow, z0, 0.0, None, **kw)  # fmt: skip
+    assert not s.success and "no convergence" in s.message
+    assert quick.n_fact < slow.n_fact
+    ok = Corrector(tol=tol, nudge=False, basin_growth=1.0).solve(
+        Exponential(), np.array([1e-3]), 0.0, None,
+        anchor=(np.array([1e-3]), 0.0), normal=(np.zeros(1), 1.0), sigma=0.0,
+    )  # fmt: skip
+    assert ok.success and abs(ok.z[0]) < 1e-12
+
+
 def test_the_settings_carry_the_mixing_and_the_divergence_test():
     st = ArclengthSettings(anderson=3, max_residual_growth=5.0)
     c = st.corrector(chord=True)
@@ -373,13 +422,16 @@ def test_the_settings_carry_the_mixing_and_the_divergence_test():
     assert off.max_residual_growth is None
     d = ArclengthSettings()
     assert (d.anderson, d.max_residual_growth) == (2, 10.0)
+    assert d.corrector().basin_growth == 1.0
+    assert ArclengthSettings(basin_growth=None).corrector().basin_growth is None
 
 
 @pytest.mark.parametrize(
     "field,value",
     [("anderson", -1), ("anderson", 1.5), ("anderson", True),
      ("max_residual_growth", 1.0), ("max_residual_growth", 0.5),
-     ("max_residual_growth", math.inf), ("max_residual_growth", math.nan)],
+     ("max_residual_growth", math.inf), ("max_residual_growth", math.nan),
+     ("basin_growth", 0.5), ("basin_growth", math.inf), ("basin_growth", math.nan)],
 )  # fmt: skip
 def test_settings_reject_a_bad_mixing_depth_or_divergence_factor(field, value):
     with pytest.raises(SolverInputError) as err:
