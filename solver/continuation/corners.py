@@ -209,7 +209,12 @@ def _solve_switch(problem, p, A, i, z_guess, l_guess, st: ArclengthSettings):
     steps on the last factorization (corners come in runs, each close to the one
     before); None if it fails."""
 
+    one = getattr(problem, "constraint_value", None)
+
     def switching(z, lam):
+        if one is not None:  # the row alone (the problem's own, when it has one)
+            gap, mult = one(z, lam, i)
+            return mult if A[i] else gap
         return float(switch_values(problem, A, z, lam)[i])
 
     q = st.corrector(update_active=False, nudge=False, chord=True,

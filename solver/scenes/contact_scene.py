@@ -77,6 +77,8 @@ class ContactScene:
         self.n_free = self.free.size
         self.ineq = self.build_contact()
         self.C = sp.csr_matrix(self.ineq.rows[:, self.free])
+        self._CT = sp.csr_matrix(self.C.T)  # Cᵀ once (C.T is a new matrix per call)
+        self._C_rows: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.m = self.ineq.m
         self.is_plate = np.asarray(self.ineq.kinds) == "plate"
         self.is_self = ~self.is_plate
@@ -178,10 +180,23 @@ class ContactScene:
         gap = self.ineq.rhs_at(lam) - self.C @ w[: self.n_free]
         return gap, w[self.n_free :]
 
+    def constraint_value(self, w, lam, i: int) -> tuple[float, float]:
+        """Row i of :meth:`constraint_values` (gap, multiplier), from that row of
+        C alone: a corner's switch equation evaluates one constraint."""
+        row = self._C_rows.get(i)
+        if row is None:
+            lo, hi = self.C.indptr[i], self.C.indptr[i + 1]
+            row = (self.C.indices[lo:hi].copy(), self.C.data[lo:hi].copy())
+            self._C_rows[i] = row
+        idx, val = row
+        ineq = self.ineq
+        gap = ineq.rhs[i] + float(lam) * ineq.drhs_dparam[i] - float(val @ w[idx])
+        return float(gap), float(w[self.n_free + i])
+
     def residual(self, w, lam, active):
         z = self.full_z(w, lam)
         pi = w[self.n_free :]
-        ru = self._grad_full(z, lam)[self.free] + self.C.T @ pi
+        ru = self._grad_full(z, lam)[self.free] + self._CT @ pi
         gap = self.ineq.rhs_at(lam) - self.C @ w[: self.n_free]
         rc = np.where(active, gap, pi)
         return np.concatenate([ru, rc])

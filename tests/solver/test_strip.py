@@ -66,6 +66,12 @@ def test_residual_jacobian_and_dparam_match_finite_differences():
     np.testing.assert_allclose(prob.dres_dparam(w, delta, act), fl, atol=1e-9)
     sol = prob.jacobian_solve(w, delta, act, np.column_stack([v, 2 * v]))
     np.testing.assert_allclose(J @ sol[:, 0], v, atol=1e-8)
+    # one constraint's values (a corner's switch equation) are those rows
+    gap, pi = prob.constraint_values(w, delta)
+    for i in range(prob.m):
+        g_i, m_i = prob.constraint_value(w, delta, i)
+        assert abs(g_i - gap[i]) <= 1e-14 * max(1.0, np.abs(gap).max())
+        assert m_i == pi[i]
 
 
 def _rivlin_error(h: float) -> float:
