@@ -51,6 +51,11 @@ CHORD_RATE = 0.1
 # with m slow modes after m + 2 steps): the mixing removes the slow modes that made
 # it slow, at a solve each, where a factorization costs 5-10 solves
 ANDERSON_RATE = 0.7
+# a mixed chord step longer than this many times the raw one is not taken (the raw
+# step is): measured on the full-mesh B = 1e-11 strip diagram, 16 of the 22 mixed
+# steps that long raised the residual (and were undone for a factorization),
+# against 19 of the 363 shorter ones
+ANDERSON_MAX_STRETCH = 2.0
 # Corrector(basin_growth=...) applies to Newton steps from a residual below this
 # many times the tolerance: there Newton converges quadratically if it converges
 BASIN_TOL_FACTOR = 1e5
@@ -86,13 +91,14 @@ class Corrector:
     map x -> x + d(x); with ``anderson = m`` > 0 each is mixed with the m before
     it (Anderson acceleration, type II: the step d - (ΔX + ΔD) γ with γ the
     least-squares fit of d by the differences ΔD of the earlier steps, ΔX those
-    of the iterates, in the problem's norm). The chord iteration's slow modes —
-    the few directions in which the Jacobian changed since it was factorized —
-    are what the mixing removes; up to m + 1 chord steps that contract by less
-    than ``CHORD_RATE`` but to ``ANDERSON_RATE`` are then kept before a
-    factorization. Measured on the full-mesh B = 1e-11 strip diagram: a corner's
-    switch solve went from two chord steps and a factorization (158 of them) to
-    three or four mixed chord steps (63 factorizations left).
+    of the iterates, in the problem's norm; a mixed step longer than
+    ``ANDERSON_MAX_STRETCH`` times d is replaced by d). The chord iteration's
+    slow modes — the few directions in which the Jacobian changed since it was
+    factorized — are what the mixing removes; up to m + 1 chord steps that
+    contract by less than ``CHORD_RATE`` but to ``ANDERSON_RATE`` are then kept
+    before a factorization. Measured on the full-mesh B = 1e-11 strip diagram:
+    a corner's switch solve went from two chord steps and a factorization (158
+    of them) to three or four mixed chord steps (63 factorizations left).
 
     ``max_residual_growth``: a Newton step (on the Jacobian at its iterate, no
     active-set change) that raised the residual this many times fails the
@@ -524,6 +530,9 @@ class _Iteration:
         for i in range(k):
             mz = mz - gam[i] * (dX[i][0] + dD[i][0])
             ml = ml - gam[i] * (dX[i][1] + dD[i][1])
+        p = self.problem
+        if state_norm(p, mz, ml) > ANDERSON_MAX_STRETCH * state_norm(p, dz, dl):
+            return dz, dl  # an extrapolation that far is not trusted
         return mz, float(ml)
 
     def advance(self, dz, dl, bound: float, it: int) -> None:

@@ -268,6 +268,30 @@ def test_anderson_mixing_removes_the_chord_steps_slow_modes():
     assert (one.n_fact, r1.iterations) > (mixed.n_fact, r2.iterations)
 
 
+@pytest.mark.parametrize("rate", [0.3, -0.5, 0.9, 0.6])
+def test_a_mixed_step_is_the_secant_extrapolation_unless_it_stretches_far(rate):
+    """One slow mode of rate rho (d1 = rho d0): depth-1 mixing is the secant
+    step d1 / (1 - rho), taken when it is at most ANDERSON_MAX_STRETCH times d1
+    (rho = 0.3, -0.5: it lands on the fixed point), else the raw chord step d1
+    (rho = 0.9: ten times d1; rho = 0.6: 2.5 times)."""
+    from solver.continuation.corrector import ANDERSON_MAX_STRETCH, _Iteration
+
+    prob = StaleDiagonal(np.ones(1), np.zeros(1), np.ones(1))
+    z0, d0 = np.array([1.0]), np.array([-0.4])
+    run = _Iteration(Corrector(anderson=1, chord=True, nudge=False), prob, z0, 0.0,
+                     None, (z0, 0.0), (np.zeros(1), 1.0), 0.0, None, None,
+                     None)  # fmt: skip
+    assert run.mixed(z0, 0.0, d0, 0.0)[0] is d0  # nothing to mix with yet
+    d1 = rate * d0
+    step, _ = run.mixed(z0 + d0, 0.0, d1, 0.0)
+    stretch = 1.0 / (1.0 - rate)
+    if abs(stretch) <= ANDERSON_MAX_STRETCH:
+        np.testing.assert_allclose(step, d1 * stretch, rtol=1e-12)
+        np.testing.assert_allclose(z0 + d0 + step, z0 + d0 / (1.0 - rate))
+    else:
+        np.testing.assert_array_equal(step, d1)
+
+
 def test_anderson_mixing_on_a_nonlinear_problem_reaches_the_same_root():
     """Cubic springs with a Jacobian factorized at another state: the mixed chord
     steps reach the exact roots (to the tolerance) with fewer factorizations than
