@@ -100,6 +100,24 @@ def test_the_barrier_between_fold_and_unloading_is_positive(scurve):
     assert inner and all(x > 0 for x in inner), dE
 
 
+def test_the_barrier_samples_do_not_depend_on_where_newton_starts(scurve, monkeypatch):
+    """The samples' Newton from the nearest state's tangent line (the Euler
+    start) reaches the equilibria that Newton from the state itself reaches."""
+    from solver.scenes.strip import analysis as an
+
+    euler = an.resample_branch(scurve)
+    monkeypatch.setattr(an, "EULER_MIN_TLAM", np.inf)  # from the states alone
+    plain = an.resample_branch(scurve)
+    assert euler["E_mid_method"] == plain["E_mid_method"]
+    assert euler["E_mid_method"].count("newton") >= 1
+    # the same equilibria to Newton's tolerance: energies to 1e-8 of their size
+    # (measured 4e-9), the barrier (their difference, ~1e-3 of them) to 1e-4
+    for key in ("E_top", "E_mid"):
+        np.testing.assert_allclose(euler[key], plain[key], rtol=1e-8)
+    dE_e, dE_p = (np.array(x["dE"][1:-1], float) for x in (euler, plain))
+    np.testing.assert_allclose(dE_e, dE_p, rtol=1e-4)
+
+
 def test_loading_fold_strain_is_above_the_unloading_smooth_strain(scurve):
     an = strip.analyse_branch(scurve)
     assert an["loading_fold"]["strain_X0"] > an["unloading"]["strain_X0_smooth"]

@@ -211,6 +211,15 @@ def sample_branches(
     }
 
 
+#: a sample's Newton starts on the nearest state's tangent line (an Euler
+#: predictor, w + (Delta - Delta_j) / t_Delta t_w) where |t_Delta| is at least this
+#: (away from a fold, where the line runs off), else, or when that start fails or
+#: lands on the other branch, at the state itself (measured on the full-mesh
+#: B = 1e-11 strip diagram: the seven samples' Newton from the states took 24
+#: factorizations)
+EULER_MIN_TLAM = 1e-2
+
+
 class _FixedDelta:
     """Equilibria at a fixed Delta from a branch's nearest stored state."""
 
@@ -220,20 +229,25 @@ class _FixedDelta:
     def measures(
         self, delta: float, lo: int, hi: int, stable: bool
     ) -> dict[str, Any] | None:
-        """Newton at fixed Delta from the nearest state of points lo..hi; its
-        measures, or None if it fails or lands on the other branch (index 0 wanted
+        """Newton at fixed Delta from the nearest state of points lo..hi (from its
+        tangent line first, :data:`EULER_MIN_TLAM`); its measures, or None if it
+        fails or lands on the other branch (index 0 wanted
         on the top branch, > 0 on the middle one: for small B the two are close and
         Newton can slide)."""
         j = lo + int(np.argmin(np.abs(self.d[lo : hi + 1] - delta)))
-        w, _, _, _, act = self.states[j]
-        c = newton(self.prob, w, FixedParameter(delta, act),
-                   tol=self.prob.newton_tol(), max_iter=25)  # fmt: skip
-        if not c.success:
-            return None
-        idx = self.prob.stability_index(c.z, c.lam, c.active)
-        if is_stable(idx) != stable:
-            return None
-        return self.prob.measures(c.z, c.lam, c.active)
+        w, lam_j, tz, tl, act = self.states[j]
+        starts = [w]
+        if abs(tl) >= EULER_MIN_TLAM:  # the state's tangent line to Delta first
+            starts.insert(0, w + ((delta - lam_j) / tl) * tz)
+        for w0 in starts:
+            c = newton(self.prob, w0, FixedParameter(delta, act),
+                       tol=self.prob.newton_tol(), max_iter=25)  # fmt: skip
+            if not c.success:
+                continue
+            idx = self.prob.stability_index(c.z, c.lam, c.active)
+            if is_stable(idx) == stable:
+                return self.prob.measures(c.z, c.lam, c.active)
+        return None
 
 
 def _mid_energy(
