@@ -185,9 +185,10 @@ class FixedParameter:
     protocol (:mod:`solver.protocol`): the Newton/active-set corrector at the fixed
     parameter ``lam`` (hyperplane normal (0, 1), sigma = 0, no nudge) from the
     active set ``active``; ``tol`` there bounds sqrt(|f|^2 + (lam - lam0)^2) in the
-    problem's norm. ``ctol``, ``update_active``, ``chord`` and ``polish`` are those
-    of :class:`Corrector`; no stall test by default (``stall_factor`` None: a
-    fixed-parameter solve may start far). Statuses "converged", "failed"."""
+    problem's norm. ``ctol``, ``update_active``, ``chord``, ``polish`` and
+    ``anderson`` are those of :class:`Corrector`; no stall test by default
+    (``stall_factor`` None: a fixed-parameter solve may start far). Statuses
+    "converged", "failed"."""
 
     default_max_iter: ClassVar[int] = 12
 
@@ -198,6 +199,7 @@ class FixedParameter:
     stall_factor: float | None = None
     chord: bool = False
     polish: int = 0
+    anderson: int = 0
 
     def run(
         self, problem: ContinuationProblem, z0: np.ndarray, tol: float, max_iter: int
@@ -206,7 +208,7 @@ class FixedParameter:
         c = Corrector(tol=tol, max_iter=max_iter, ctol=self.ctol, nudge=False,
                       update_active=self.update_active,
                       stall_factor=self.stall_factor, chord=self.chord,
-                      polish=self.polish)  # fmt: skip
+                      polish=self.polish, anderson=self.anderson)  # fmt: skip
         return c.solve(problem, z0, self.lam, self.active, anchor=(z0, self.lam),
                        normal=(np.zeros_like(z0), 1.0), sigma=0.0)  # fmt: skip
 

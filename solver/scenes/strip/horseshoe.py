@@ -44,8 +44,11 @@ def bend_into_horseshoe(
     log = []
     for k in ks:
         prob.spring_k = k
-        c = newton(prob, w, FixedParameter(delta0, act, chord=True), tol=tol,
-                   max_iter=30)  # fmt: skip
+        # chord steps on the last spring step's factorization, Anderson-mixed
+        # (measured, full-mesh B = 1e-11: 10 factorizations for the 22 steps, 15
+        # with plain chord steps)
+        c = newton(prob, w, FixedParameter(delta0, act, chord=True, anderson=2),
+                   tol=tol, max_iter=30)  # fmt: skip
         log.append(
             {
                 "k": k,
