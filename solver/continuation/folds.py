@@ -122,6 +122,10 @@ class _Search:
         self.reason = ""
         self.values: dict[float, float] = {}
         self.states: dict[float, tuple[np.ndarray, float]] = {}
+        # the stability index of the corrected ends (s = 0, ds, -ds), read from the
+        # factorization made there for their tangent (the index on the fold's
+        # sides, without factorizing p and q again)
+        self.indices: dict[float, int] = {}
         self.side_a = 0.0
 
     def guess(self, s: float) -> tuple[np.ndarray, float]:
@@ -192,6 +196,9 @@ class _Search:
             raise _Stop from exc
         self.states[s] = self.known[s] = (c.z, c.lam)
         self.tangents[s] = (tz, tl)
+        index = getattr(problem, "stability_index", None)
+        if callable(index) and s in (0.0, self.ds, -self.ds):
+            self.indices[s] = int(index(c.z, c.lam, c.active))
         self.ends["lo" if tl * p.tlam > 0 else "hi"] = (s, c.lam)
         if abs(tl) < self.best_tl:
             seg = state_norm(problem, c.z - p.z, c.lam - p.lam)
@@ -243,10 +250,18 @@ class _Search:
             return out
         index = getattr(self.problem, "stability_index", None)
         if callable(index):
-            # before the fold: p, or the point at -ds when the fold was behind p
+            # before the fold: p, or the point at -ds when the fold was behind p;
+            # after it q: each as corrected by the search (its index read where
+            # its tangent was factorized), else as given
             a = self.side_a
-            zb, lb = self.states.get(a, (p.z, p.lam)) if a else (p.z, p.lam)
-            sides = (int(index(zb, lb, p.active)), int(index(q.z, q.lam, p.active)))
+            before = self.indices.get(a)
+            if before is None:
+                zb, lb = self.states.get(a, (p.z, p.lam)) if a else (p.z, p.lam)
+                before = int(index(zb, lb, p.active))
+            after = self.indices.get(self.ds)
+            if after is None:
+                after = int(index(q.z, q.lam, p.active))
+            sides = (before, after)
             out.index_sides = sides
             if min(sides) < 0 or abs(sides[0] - sides[1]) != 1:
                 out.reason = (
