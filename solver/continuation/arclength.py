@@ -233,6 +233,20 @@ def _next_step(ds, kappa, kinked, kappa_target, ds_min, ds_max) -> float:
     return min(max(ds * factor, ds_min), ds_max)
 
 
+def _rejected_step_factor(history, kappa_target) -> float:
+    """The factor of a step whose corrector failed: clip(sqrt(kappa_target /
+    kappa), 1/8, 1/2) with kappa the first iteration's residual ratio, the step
+    control's rule (:func:`_next_step`) on the rejected step, so a corrector that
+    ran off at once (measured on the full-mesh B = 1e-11 strip: residual ratios
+    of 60-200 in the first iteration, four halvings in a row before a step
+    converged) is cut by 8, one that stalled (ratio 0.5) by 3; 1/2 where the
+    history has no ratio."""
+    if len(history) < 2 or not history[0] > 0 or not math.isfinite(history[1]):
+        return 0.5
+    kappa = history[1] / history[0]
+    return min(max(math.sqrt(kappa_target / kappa), 0.125), 0.5) if kappa > 0 else 0.5
+
+
 class _Run:
     """The steps of one continuation run: predict and correct, cross or locate the
     corners, orient the tangents, detect and locate the folds, record the events."""
@@ -247,6 +261,7 @@ class _Run:
         self.run_sets: set[bytes] = set()
         # (point, switch solves that failed from it): see corners.corner_on_piece
         self._failed: tuple[object, set] = (None, set())
+        self.cut = 0.5  # the factor of a rejected step (set where it is rejected)
 
     def failed_from(self, p: ContinuationPoint) -> set:
         """The (constraint, guess) switch solves that failed from p (a new set when
@@ -276,9 +291,10 @@ class _Run:
                 res.message = f"max_steps={st.max_steps} reached at lam={p.lam:.10g}"
                 return
             n_steps += 1
+            self.cut = 0.5
             step = self.step(p, ds)
-            if step is None:  # rejected: halve
-                ds *= 0.5
+            if step is None:  # rejected: shorter (_rejected_step_factor)
+                ds *= self.cut
                 if ds < st.ds_min:
                     res.status = "failed"
                     res.message = (
@@ -328,6 +344,7 @@ class _Run:
             self._tangent_into(c, base)
         if not c.success:
             self.res.steps.append((ds, False, c.message))
+            self.cut = _rejected_step_factor(c.residual_history, self.st.kappa_target)
             return None
         if crossed is not None:
             q, t_old = crossed

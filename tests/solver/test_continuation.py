@@ -692,3 +692,17 @@ def test_a_failed_switch_solve_is_not_retried_from_the_same_point(monkeypatch):
     # without the set every call solves
     corners.corner_on_piece(None, p, 1, guess, f0, 0.1, st)
     assert len(calls) == 4
+
+
+@pytest.mark.parametrize(
+    "history,factor",
+    [([1.0, 200.0], 0.125), ([1.0, 0.5], math.sqrt(0.1)), ([1e-4, 1e-6], 0.5),
+     ([1.0], 0.5), ([], 0.5), ([1.0, math.nan], 0.5), ([0.0, 1.0], 0.5),
+     ([1.0, 0.0], 0.5)],
+)  # fmt: skip
+def test_a_rejected_step_is_cut_by_the_step_controls_rule(history, factor):
+    """clip(sqrt(kappa_target / kappa), 1/8, 1/2) with kappa the failed
+    corrector's first residual ratio (kappa_target 0.05); 1/2 without one."""
+    from solver.continuation.arclength import _rejected_step_factor
+
+    assert _rejected_step_factor(history, 0.05) == pytest.approx(factor, rel=1e-12)
