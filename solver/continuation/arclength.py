@@ -359,6 +359,7 @@ class _Run:
                 self.res.steps.append((ds, True, "over the corner"))
                 return q, None, True, True
         elif self._locating(p, c):
+            self._index_now(c)  # c's factorization is gone once the corner is found
             found = locate_corner(self.problem, p, c, ds, self.st,
                                   failed=self.failed_from(p))  # fmt: skip
             if found is not None and self._new_in_run(p, found[0]):
@@ -486,11 +487,26 @@ class _Run:
         located and recorded first; the corner reverses when the two pieces'
         tangents at q point to opposite sides in lam."""
         if t_old[1] * p.tlam < 0:
+            self._index_now(q)
             self._fold_before_corner(p, q, t_old)
         i_sw = np.flatnonzero(q.active != p.active)
         self.event("corner", q.lam, len(self.res.points),
                    f"switch {i_sw.tolist()}, {how}", q.tlam * t_old[1] < 0)  # fmt: skip
         self.accept(q)
+
+    def _index_now(self, q) -> None:
+        """Ask for q's stability index and its upper bound (where the problem
+        counts them) while the factorization made at q for its tangent is the
+        current one: a fold search or a corner's location comes before q (a point,
+        or a corrected step's end) is accepted, and a problem that keeps its last
+        answers (the strip's) then gives them to its record without factorizing q
+        again."""
+        index = getattr(self.problem, "stability_index", None)
+        if callable(index):
+            idx = index(q.z, q.lam, q.active)
+            upper = getattr(self.problem, "index_upper_bound", None)
+            if callable(upper):
+                upper(q.z, q.lam, q.active, idx)
 
     def _fold_before_corner(self, p, q, t_old) -> None:
         """The fold on p's piece before its corner q: q as a point of that piece
@@ -527,6 +543,7 @@ class _Run:
             c.residual_history[-1], ds, c.nudged or crossed,
         )  # fmt: skip
         if reverses and not corner and not c.nudged:
+            self._index_now(new)
             self._fold(p, new, seg)
         self.run_sets.clear()
         if corner:

@@ -118,6 +118,28 @@ def test_spring_release_ends_free_with_the_plates_carrying_the_load(released):
     assert np.all(gap >= -1e-12) and np.all(pi >= -1e-12)
 
 
+def test_an_index_asked_for_again_is_not_factorized_again(released):
+    """The strip keeps its last answers of stability_index and
+    index_upper_bound: the same state again costs no factorization (the
+    continuation asks before a fold search, the record after it); another
+    state is factorized."""
+    prob, w, delta0, act, _ = released
+    prob.factorize_at(w + 1e-9, delta0, act)  # the factorization elsewhere
+    n0 = prob.n_factorizations
+    idx = prob.stability_index(w, delta0, act)
+    up = prob.index_upper_bound(w, delta0, act, idx)
+    n1 = prob.n_factorizations
+    assert n1 > n0
+    assert prob.stability_index(w, delta0, act) == idx
+    assert prob.index_upper_bound(w, delta0, act, idx) == up
+    prob.factorize_at(w + 1e-9, delta0, act)
+    n2 = prob.n_factorizations
+    assert prob.stability_index(w, delta0, act) == idx  # from the kept answer
+    assert prob.n_factorizations == n2
+    assert prob.stability_index(w + 2e-9, delta0, act) == idx
+    assert prob.n_factorizations == n2 + 1  # another state: factorized
+
+
 def test_plate_force_equals_minus_dE_dDelta(released):
     prob, w, delta, act, _ = released
     force = prob.measures(w, delta, act)["plate_force"]

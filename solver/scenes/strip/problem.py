@@ -52,6 +52,11 @@ class StripProblem(ContactScene):
         self._tol: float | None = None
         super().__init__(mesh, B, element, kappa, linear_solver)
         self.index_counts = {"inertia": 0, "penalty": 0, "undecided": 0}
+        # the last few (w, lam, active, StabilityResult) of stability_index: the
+        # continuation asks for a point's index while its factorization is the
+        # current one (before a fold search), its record asks again later
+        self._index_memo: list[tuple] = []
+        self._upper_memo: list[tuple] = []  # the same for index_upper_bound
 
     # --------------------------------------------------------------- scene hooks
     def build_skin(self) -> sp.spmatrix:
@@ -196,6 +201,10 @@ class StripProblem(ContactScene):
         :class:`solver.stability.StabilityResult`); :mod:`solver.stability`
         decides."""
         act = np.asarray(active, dtype=bool)
+        for w0, lam0, act0, res in self._index_memo:  # asked for before
+            if lam0 == lam and np.array_equal(act0, act) and np.array_equal(w0, w):
+                self.last_stability = res
+                return res.index
 
         def factorized() -> StabilityResult:
             self.factorize_at(w, lam, act)
@@ -209,6 +218,8 @@ class StripProblem(ContactScene):
         key = "undecided" if not res.decided else "penalty" if used else "inertia"
         self.index_counts[key] += 1
         self.last_stability = res
+        self._index_memo = [(np.array(w, copy=True), float(lam), act.copy(), res),
+                            *self._index_memo[:3]]  # fmt: skip
         return res.index
 
     def plate_force_slope(self, tz: np.ndarray, tlam: float) -> float:
@@ -239,6 +250,13 @@ class StripProblem(ContactScene):
         (:func:`solver.stability.is_stable`).
         """
         act = np.asarray(active, dtype=bool)
+        for w0, lam0, act0, key, out in self._upper_memo:  # asked for before
+            if (
+                (lam0, key) == (lam, (index, mu_tol))
+                and np.array_equal(act0, act)
+                and np.array_equal(w0, w)
+            ):
+                return out
         weak = weak_rows(w[self.n_free :], act, mu_tol)
         released = act & ~weak
 
@@ -248,7 +266,10 @@ class StripProblem(ContactScene):
 
         res = with_upper_bound(counted(index, "inertia"), weak,
                                lambda: index_or_fallback(upper))  # fmt: skip
-        return res.index_upper, res.n_weak
+        out = (res.index_upper, res.n_weak)
+        self._upper_memo = [(np.array(w, copy=True), float(lam), act.copy(),
+                             (index, mu_tol), out), *self._upper_memo[:3]]  # fmt: skip
+        return out
 
     def stability_index_penalty(self, w, lam, active, rho: float = 1e4) -> int:
         """Negative directions of the Hessian of the Lagrangian (bulk + skin) in u on
