@@ -138,6 +138,12 @@ def test_an_index_asked_for_again_is_not_factorized_again(released):
     assert prob.n_factorizations == n2
     assert prob.stability_index(w + 2e-9, delta0, act) == idx
     assert prob.n_factorizations == n2 + 1  # another state: factorized
+    prob.spring_k = 1e-3  # another Jacobian at the same state: factorized
+    try:
+        prob.stability_index(w, delta0, act)
+        assert prob.n_factorizations == n2 + 2
+    finally:
+        prob.spring_k = 0.0
 
 
 def test_plate_force_equals_minus_dE_dDelta(released):

@@ -201,8 +201,10 @@ class StripProblem(ContactScene):
         :class:`solver.stability.StabilityResult`); :mod:`solver.stability`
         decides."""
         act = np.asarray(active, dtype=bool)
-        for w0, lam0, act0, res in self._index_memo:  # asked for before
-            if lam0 == lam and np.array_equal(act0, act) and np.array_equal(w0, w):
+        extra = self._reuse_extra()  # what else the Jacobian depends on
+        for w0, lam0, act0, ex0, res in self._index_memo:  # asked for before
+            if (lam0 == lam and ex0 == extra and np.array_equal(act0, act)
+                    and np.array_equal(w0, w)):  # fmt: skip
                 self.last_stability = res
                 return res.index
 
@@ -218,8 +220,8 @@ class StripProblem(ContactScene):
         key = "undecided" if not res.decided else "penalty" if used else "inertia"
         self.index_counts[key] += 1
         self.last_stability = res
-        self._index_memo = [(np.array(w, copy=True), float(lam), act.copy(), res),
-                            *self._index_memo[:3]]  # fmt: skip
+        self._index_memo = [(np.array(w, copy=True), float(lam), act.copy(), extra,
+                             res), *self._index_memo[:3]]  # fmt: skip
         return res.index
 
     def plate_force_slope(self, tz: np.ndarray, tlam: float) -> float:
@@ -250,12 +252,10 @@ class StripProblem(ContactScene):
         (:func:`solver.stability.is_stable`).
         """
         act = np.asarray(active, dtype=bool)
-        for w0, lam0, act0, key, out in self._upper_memo:  # asked for before
-            if (
-                (lam0, key) == (lam, (index, mu_tol))
-                and np.array_equal(act0, act)
-                and np.array_equal(w0, w)
-            ):
+        key = (index, mu_tol, self._reuse_extra())
+        for w0, lam0, act0, key0, out in self._upper_memo:  # asked for before
+            if (lam0 == lam and key0 == key and np.array_equal(act0, act)
+                    and np.array_equal(w0, w)):  # fmt: skip
                 return out
         weak = weak_rows(w[self.n_free :], act, mu_tol)
         released = act & ~weak
@@ -267,8 +267,8 @@ class StripProblem(ContactScene):
         res = with_upper_bound(counted(index, "inertia"), weak,
                                lambda: index_or_fallback(upper))  # fmt: skip
         out = (res.index_upper, res.n_weak)
-        self._upper_memo = [(np.array(w, copy=True), float(lam), act.copy(),
-                             (index, mu_tol), out), *self._upper_memo[:3]]  # fmt: skip
+        self._upper_memo = [(np.array(w, copy=True), float(lam), act.copy(), key,
+                             out), *self._upper_memo[:3]]  # fmt: skip
         return out
 
     def stability_index_penalty(self, w, lam, active, rho: float = 1e4) -> int:
