@@ -85,6 +85,7 @@ class FixedKKT:
     """
 
     MAX_LOW_RANK = 8  # switched rows served by a low-rank update (else refactorize)
+    KEEP_SOLVES = 4  # the last base solves' columns kept (see _solve_S)
     LOW_RANK_ZERO = 1e-12  # |eig Q| below this of the largest: inertia undecided
 
     def __init__(
@@ -158,7 +159,8 @@ class FixedKKT:
         self._base_act: np.ndarray | None = None  # active set of the factorization
         self._lr: _LowRank | None = None  # update to another active set, or None
         self._lr_cache: dict[bytes, _LowRank | None] = {}  # this factorization's
-        self._last: tuple | None = None  # (b, S^-1 b) of the last base solve
+        # (hash, b, S^-1 b) of the last base solves' columns, newest first
+        self._last: list[tuple[int, np.ndarray, np.ndarray]] = []
         # a factorization serves only its own state (to round-off): with the former
         # 1e-7 a tangent or an index could come from a Jacobian up to 1e-7 away
         # (the last Newton iterate's); reuse at other states is the chord steps',
@@ -345,7 +347,7 @@ class FixedKKT:
         more). Call :meth:`remember` with its key after it."""
         self._key, self._lr, self._base_act = None, None, None
         self._lr_cache = {}
-        self._last = None
+        self._last = []
         if isinstance(self.fact, PardisoLDLT):
             up = values if upper else self.upper(values)
             up = np.ascontiguousarray(up, dtype=np.float64)
@@ -454,11 +456,13 @@ class FixedKKT:
     def _solve_S(self, act: np.ndarray, b: np.ndarray) -> np.ndarray:
         """S_A x = b for the active set of the factorization or of its update.
 
-        The last solve on the factorization itself is kept, (b0, y0 = S⁻¹b0): a
-        right-hand side equal to b0 is not solved again, and one that differs from
-        it only in the multiplier rows e_r of the update's switched rows (a
-        tangent's df/dlam on the other piece of a corner: it changes only there)
-        is y = y0 + W_e (b − b0)_r, W_e = S⁻¹[e_r] the update's first columns."""
+        The last solves' columns on the factorization itself are kept, (b0, y0 =
+        S⁻¹b0), ``KEEP_SOLVES`` of them: a column of b equal to a kept b0 is not
+        solved again, and one that differs from it only in the multiplier rows
+        e_r of the update's switched rows (a tangent's df/dlam on the other piece
+        of a corner: it changes only there) is y = y0 + W_e (b − b0)_r, W_e =
+        S⁻¹[e_r] the update's first columns; only the other columns are solved (a
+        chord step's [−f, df/dlam] after the tangent's df/dlam: one column)."""
         lr = self._lr
         if lr is None:
             if self._base_act is not None and not np.array_equal(act, self._base_act):
@@ -466,30 +470,43 @@ class FixedKKT:
         elif not np.array_equal(act, lr.act):
             raise FactorizationError("KKT solve for an active set not factorized")
         b = b.reshape(self.N, -1)
-        y = self._known_solution(b, lr)
-        if y is None:
-            y = np.asarray(self.fact.solve(b), dtype=float).reshape(self.N, -1)
-            self._last = (b.copy(), y)
+        y = np.empty_like(b)
+        todo = []
+        keys = [hash(b[: self.n_free, j].tobytes()) for j in range(b.shape[1])]
+        for j in range(b.shape[1]):
+            yj = self._known_solution(b[:, j], keys[j], lr)
+            if yj is None:
+                todo.append(j)
+            else:
+                y[:, j] = yj
+        if todo:
+            bt = b[:, todo]
+            yt = np.asarray(self.fact.solve(bt), dtype=float).reshape(self.N, -1)
+            y[:, todo] = yt
+            new = [(keys[j], bt[:, i].copy(), yt[:, i].copy())
+                   for i, j in enumerate(todo)]  # fmt: skip
+            self._last = (new[::-1] + self._last)[: self.KEEP_SOLVES]
         if lr is None:
             return y
         return y - lr.W @ lr.Q_solve(lr.Ut @ y)
 
-    def _known_solution(self, b: np.ndarray, lr: _LowRank | None) -> np.ndarray | None:
-        """S⁻¹b from the last solve on this factorization (see :meth:`_solve_S`),
-        or None."""
-        if self._last is None or self._last[0].shape != b.shape:
-            return None
-        b0, y0 = self._last
-        d = b - b0
-        rows = np.flatnonzero(np.any(d != 0.0, axis=1))
-        if rows.size == 0:
-            return y0.copy()
-        if lr is None:
-            return None
-        er = self.n_free + lr.rows
-        if not np.all(np.isin(rows, er)):
-            return None
-        return y0 + lr.W[:, : lr.k] @ d[er]
+    def _known_solution(
+        self, bj: np.ndarray, key: int, lr: _LowRank | None
+    ) -> np.ndarray | None:
+        """S⁻¹bj for one column from the kept solves (see :meth:`_solve_S`), or
+        None. ``key``: the hash of bj's displacement-pressure rows, which a kept
+        column must share (only multiplier rows may differ)."""
+        er = None if lr is None else self.n_free + lr.rows
+        for k0, b0, y0 in self._last:
+            if k0 != key:
+                continue
+            d = bj - b0
+            rows = np.flatnonzero(d)
+            if rows.size == 0:
+                return y0.copy()
+            if er is not None and np.all(np.isin(rows, er)):
+                return y0 + lr.W[:, : lr.k] @ d[er]
+        return None
 
     def inertia(self) -> Inertia:
         """Inertia of S for the current active set (with the low-rank update's)."""
@@ -515,7 +532,7 @@ class FixedKKT:
             self.fact.reanalyse()
             self.n_reanalyses += 1
             self._lr_cache = {}
-            self._last = None
+            self._last = []
             if self._lr is not None:
                 self._lr = _LowRank.build(self, self._lr.act, self._lr.rows)
                 if self._lr is not None:

@@ -704,6 +704,11 @@ class MixedProblem:
 
     # ------------------------------------------------------------ boundaries
     def _boundary_scalar_dofs(self, name: str) -> np.ndarray:
+        """The nodal scalar dofs of boundary ``name``, sorted along it (found once
+        per name: the per-point measures ask for them at every point)."""
+        cache = self.__dict__.setdefault("_bnd_dofs", {})
+        if name in cache:
+            return cache[name].copy()
         bnd = self.mesh.boundaries or {}
         if name not in bnd:
             raise SolverInputError(
@@ -713,7 +718,8 @@ class MixedProblem:
         d = d[self._nodal[d]]
         X = self._X[d]
         axis = int(np.ptp(X[:, 0]) < np.ptp(X[:, 1]))
-        return d[np.argsort(X[:, axis], kind="stable")]
+        cache[name] = d[np.argsort(X[:, axis], kind="stable")]
+        return cache[name].copy()
 
     def boundary_dofs(self, name: str, component: int) -> np.ndarray:
         """u dof indices of component ``component`` (0 = x1, 1 = x2) of the nodes on

@@ -309,6 +309,21 @@ def test_a_solve_is_reused_for_the_same_rhs_and_for_the_other_piece(solver):
         x2 = kkt.solve(act, g)
         assert calls["n"] == n1 + 1
         np.testing.assert_allclose(J @ x2, g, atol=1e-9 * np.linalg.norm(g))
+        # a chord step's [-f, df/dlam]: the kept column comes from the kept solve,
+        # only the new one is solved (one column)
+        cols = []
+
+        def by_columns(b, cols=cols):
+            cols.append(b.reshape(n + M, -1).shape[1])
+            return solve(b)
+
+        kkt.fact.solve = by_columns
+        h = rng.standard_normal(n + M)
+        X = kkt.solve(act, np.column_stack([h, f_act]))
+        kkt.fact.solve = counted
+        assert cols == [1]
+        np.testing.assert_allclose(J @ X, np.column_stack([h, f_act]),
+                                   atol=1e-9 * np.linalg.norm(h))  # fmt: skip
     kkt.factor(kkt.data(H.data, base))  # a new factorization: nothing kept
     n2 = calls["n"]
     kkt.solve(base, f_base)
