@@ -21,13 +21,16 @@ from .settings import ArclengthSettings
 from .tangent import feasible_orientation, state_norm, switch_values, tangent
 
 # a corner's switch solve goes on, after converging, for up to this many more
-# iterations toward the round-off floor (Corrector(polish=...)): a corner point is
+# iterations toward the round-off floor (Corrector(polish=...)). A corner point is
 # the start of the next pieces and of fold searches, which correct it again with its
-# weakly active constraints free to switch; a Newton step's quadratic overshoot
-# used to give that accuracy, the mixed chord steps stop near the tolerance
-# (measured: without the polish a fold search from a corner point of the l_r/20
-# strip diagram at B = 1e-11 stopped at once on an active-set flip)
-SWITCH_POLISH = 1
+# weakly active constraints free to switch; with 1 (issue 29's first round) a fold
+# search from a corner point of the l_r/20 strip diagram at B = 1e-11 no longer
+# stopped on an active-set flip. Since the fold search starts an evaluation again
+# from a tangent line where its chord start fails, 0 locates the same folds and gives
+# the same events (Delta within 4e-7, fold Delta within 1.2e-10) on the l_r/3, 5,
+# 10, 20 and quick meshes at B = 1e-11 and on the full mesh at 1e-9 and 1e-10, with
+# one solve and one residual less per corner (measured: 196 solves of 1844)
+SWITCH_POLISH = 0
 
 __all__ = [
     "corner_on_piece",
