@@ -70,6 +70,18 @@ def _unique_slots(rows: np.ndarray, cols: np.ndarray, N: int):
     return ukey, inv
 
 
+def _every_row_active(values, mdiag_slot, c_row, c_val, c_slot) -> np.ndarray:
+    """``values`` (S's entries, or its upper triangle's, where an inactive row is
+    exactly the unit diagonal) with every contact row active: the multiplier
+    diagonal zero and the inactive rows' C entries (at ``c_slot``) stored."""
+    out = np.array(values, dtype=float, copy=True)
+    inactive = out[mdiag_slot] != 0.0
+    out[mdiag_slot] = 0.0
+    cw = np.where(inactive[c_row], c_val, 0.0)
+    out += np.bincount(c_slot, weights=cw, minlength=out.size)
+    return out
+
+
 class FixedKKT:
     """The symmetric matrix S of the module docstring on a fixed pattern.
 
@@ -230,6 +242,15 @@ class FixedKKT:
         v[self._mdiag_slot] += np.where(act, 0.0, 1.0)
         return v
 
+    def _h_maps(self, h_const: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(H slot -> S slot, the dropped (fixed-dof) entries to the spare slot
+        nnz; S's constant entries with H's constant part ``h_const`` added)."""
+        to_s = np.full(h_const.size, self.nnz, dtype=np.int64)
+        to_s[self._h_keep] = self._h_slot
+        const = self._const.astype(float)
+        const[self._h_slot] += h_const[self._h_keep]
+        return to_s, const
+
     def data_parts(
         self,
         h_const: np.ndarray,
@@ -246,11 +267,7 @@ class FixedKKT:
         of the assembled H to round-off (the sums are taken in another order)."""
         key = (id(h_const), id(h_slots))
         if self._parts_key != key:
-            # H slot -> S slot, dropped (fixed dofs) entries to a spare slot nnz
-            to_s = np.full(h_const.size, self.nnz, dtype=np.int64)
-            to_s[self._h_keep] = self._h_slot
-            const = self._const.astype(float)
-            const[self._h_slot] += h_const[self._h_keep]
+            to_s, const = self._h_maps(h_const)
             self._parts = (h_const, h_slots, to_s[h_slots], const)
             self._parts_key = key
         comp, const = self._parts[2], self._parts[3]
@@ -275,10 +292,7 @@ class FixedKKT:
         to round-off."""
         key = (id(h_const), id(h_slots_half))
         if self._parts_up_key != key:
-            to_s = np.full(h_const.size, self.nnz, dtype=np.int64)
-            to_s[self._h_keep] = self._h_slot
-            const = self._const.astype(float)
-            const[self._h_slot] += h_const[self._h_keep]
+            to_s, const = self._h_maps(h_const)
             comp = self._to_upper[to_s[h_slots_half]]
             self._parts_up = (h_const, h_slots_half, comp, const[self._upper])
             self._parts_up_key = key
@@ -318,12 +332,8 @@ class FixedKKT:
         perturbed factorizations and 311 analyses when the analysis was of the
         first active set and redone where the inertia was needed.
         """
-        out = np.array(values, dtype=float, copy=True)
-        inactive = out[self._mdiag_slot] != 0.0
-        out[self._mdiag_slot] = 0.0
-        cw = np.where(inactive[self._c_row], self._c_val, 0.0)
-        out += np.bincount(self._c_slot, weights=cw, minlength=self.nnz)
-        return out
+        return _every_row_active(values, self._mdiag_slot, self._c_row,
+                                 self._c_val, self._c_slot)  # fmt: skip
 
     def matrix(self, values: np.ndarray) -> sp.csr_matrix:
         """S as a full symmetric csr matrix from :meth:`data`'s values."""
@@ -333,12 +343,8 @@ class FixedKKT:
 
     def _all_active_upper(self, vu: np.ndarray) -> np.ndarray:
         """:meth:`all_active` on the upper triangle's entries."""
-        out = np.array(vu, dtype=float, copy=True)
-        inactive = out[self._mdu_slot] != 0.0
-        out[self._mdu_slot] = 0.0
-        cw = np.where(inactive[self._cu_row], self._cu_val, 0.0)
-        out += np.bincount(self._cu_slot, weights=cw, minlength=self.nnz_upper)
-        return out
+        return _every_row_active(vu, self._mdu_slot, self._cu_row, self._cu_val,
+                                 self._cu_slot)  # fmt: skip
 
     def factor(self, values: np.ndarray, upper: bool = False) -> None:
         """Numeric factorization of S (symbolic analysis reused: fixed pattern)

@@ -237,22 +237,28 @@ class _AffineKernels:
         vals = self.element_values(st)
         return np.bincount(self.h_slots, weights=vals, minlength=self.nnz)
 
+    def _cofactor_terms(self, st: _State):
+        """(s, Ct, Tup) of a state: s = kappa (J - 1) - p, Ct[q, r, k, e] =
+        (G cof(F)^T)[r, k] and the up block's element entries Tup (a, b, k, e)."""
+        F, G, w = st.F, self.G, self.w
+        ne, nq = self.ne, self.nq
+        s = self.kappa * (st.J - 1.0) - st.p
+        C = [[F[1][1], -F[1][0]], [-F[0][1], F[0][0]]]  # cof F
+        Ct = np.empty((nq, 2, 2, ne))
+        for r in range(2):
+            for k in range(2):
+                Ct[:, r, k] = G[r][0] * C[k][0] + G[r][1] * C[k][1]
+        Tup = (self.DPT @ (-w[:, None, None] * Ct).reshape(2 * nq, 2 * ne)).ravel()
+        return s, Ct, Tup
+
     def half_element_values(self, st: _State) -> np.ndarray:
         """The state-dependent element Hessian entries of one of each symmetric
         pair (the up block once), one per :attr:`h_slots_half` entry: on the
         upper triangle the same sums as :meth:`element_values` (the mirrored
         entries are equal, so they are not computed; nor the eps_km term of
         a = b, dphi_a x dphi_a = 0)."""
-        F, G, w = st.F, self.G, self.w
-        ne, nq = self.ne, self.nq
-        kappa = self.kappa
-        s = kappa * (st.J - 1.0) - st.p
-        C = [[F[1][1], -F[1][0]], [-F[0][1], F[0][0]]]  # cof F
-        Ct = np.empty((nq, 2, 2, ne))  # Ct[q, r, k, e] = (G cof(F)^T)[r, k]
-        for r in range(2):
-            for k in range(2):
-                Ct[:, r, k] = G[r][0] * C[k][0] + G[r][1] * C[k][1]
-        Tup = (self.DPT @ (-w[:, None, None] * Ct).reshape(2 * nq, 2 * ne)).ravel()
+        w, ne, nq, kappa = self.w, self.ne, self.nq, self.kappa
+        s, Ct, Tup = self._cofactor_terms(st)
         Xs = self.XhT_off @ (w * s * self.detG)  # (pairs a < b, ne)
         if not kappa:
             return np.concatenate([Xs.ravel(), -Xs.ravel(), Tup])
@@ -268,16 +274,8 @@ class _AffineKernels:
     def element_values(self, st: _State) -> np.ndarray:
         """The state-dependent element Hessian entries, one per :attr:`h_slots`
         entry (their pattern slots; the sum per slot is the Hessian's)."""
-        F, G, w = st.F, self.G, self.w
-        ne, nq, nl = self.ne, self.nq, self.nl
-        kappa = self.kappa
-        s = kappa * (st.J - 1.0) - st.p
-        C = [[F[1][1], -F[1][0]], [-F[0][1], F[0][0]]]  # cof F
-        Ct = np.empty((nq, 2, 2, ne))  # Ct[q, r, k, e] = (G cof(F)^T)[r, k]
-        for r in range(2):
-            for k in range(2):
-                Ct[:, r, k] = G[r][0] * C[k][0] + G[r][1] * C[k][1]
-        Tup = (self.DPT @ (-w[:, None, None] * Ct).reshape(2 * nq, 2 * ne)).ravel()
+        w, ne, nq, nl, kappa = self.w, self.ne, self.nq, self.nl, self.kappa
+        s, Ct, Tup = self._cofactor_terms(st)
         Xs = self.XhT @ (w * s * self.detG)  # (nl^2, ne)
         if not kappa:
             return np.concatenate([Tup, Tup, Xs.ravel(), -Xs.ravel()])

@@ -170,26 +170,34 @@ def test_the_allocator_setting_is_applied_once_and_can_be_refused(monkeypatch):
     assert allocator.keep_freed_memory() is expect  # once: the answer is kept
 
 
+def _mixed_kkt(element: str, kappa: float, seed: int, k_seed: int):
+    """A small mixed problem and its FixedKKT with a constant matrix, springs,
+    6 fixed dofs and 5 contact rows: (mp, kkt, rng)."""
+    import skfem
+
+    from solver.mixed import MixedProblem
+
+    m = skfem.MeshTri.init_tensor(np.linspace(0, 1, 5), np.linspace(0, 0.5, 4))
+    mp = MixedProblem(m.with_boundaries({}), element, kappa=kappa)
+    rng = np.random.default_rng(seed)
+    n = mp.n
+    free = np.sort(rng.choice(n, n - 6, replace=False))
+    rows = rng.choice(mp.n_u, 5, replace=False)
+    C = sp.csr_matrix((rng.standard_normal(5), (np.arange(5), rows)), shape=(5, n))
+    K0 = sp.random(n, n, density=0.01, random_state=k_seed)
+    kkt = FixedKKT(*mp.hessian_pattern, free, C, const=K0 + K0.T,
+                   diag_dofs=np.arange(0, mp.n_u, 7), n_pressure=mp.n_p)  # fmt: skip
+    return mp, kkt, rng
+
+
 @pytest.mark.parametrize("element", ["p2p1-aug", "p2p1", "p1p0"])
 def test_values_from_hessian_parts_equal_those_of_the_assembled_hessian(element):
     """S's entries from the element entries scattered straight into S
     (:meth:`FixedKKT.data_parts`) equal those through the assembled H, with a
     constant matrix, springs, fixed dofs and contact rows, to round-off; both
     element paths (matrix products on affine triangles, per-element products)."""
-    import skfem
-
-    from solver.mixed import MixedProblem
-
-    m = skfem.MeshTri.init_tensor(np.linspace(0, 1, 5), np.linspace(0, 0.5, 4))
-    mp = MixedProblem(m.with_boundaries({}), element, kappa=5.0)
-    rng = np.random.default_rng(11)
+    mp, kkt, rng = _mixed_kkt(element, 5.0, seed=11, k_seed=3)
     n = mp.n
-    free = np.sort(rng.choice(n, n - 6, replace=False))
-    rows = rng.choice(mp.n_u, 5, replace=False)
-    C = sp.csr_matrix((rng.standard_normal(5), (np.arange(5), rows)), shape=(5, n))
-    K0 = sp.random(n, n, density=0.01, random_state=3)
-    kkt = FixedKKT(*mp.hessian_pattern, free, C, const=K0 + K0.T,
-                   diag_dofs=np.arange(0, mp.n_u, 7), n_pressure=mp.n_p)  # fmt: skip
     for general in (False, True):
         if general:
             mp._affine = None
@@ -213,20 +221,8 @@ def test_upper_triangle_from_the_hessians_halves_equals_the_full_entries(
     and contact rows, to round-off; a PARDISO factorization from either gives the
     same solution and inertia. The half element entries sit on the upper
     triangle of H: scattered alone they leave its strictly lower part zero."""
-    import skfem
-
-    from solver.mixed import MixedProblem
-
-    m = skfem.MeshTri.init_tensor(np.linspace(0, 1, 5), np.linspace(0, 0.5, 4))
-    mp = MixedProblem(m.with_boundaries({}), element, kappa=kappa)
-    rng = np.random.default_rng(12)
+    mp, kkt, rng = _mixed_kkt(element, kappa, seed=12, k_seed=4)
     n = mp.n
-    free = np.sort(rng.choice(n, n - 6, replace=False))
-    rows = rng.choice(mp.n_u, 5, replace=False)
-    C = sp.csr_matrix((rng.standard_normal(5), (np.arange(5), rows)), shape=(5, n))
-    K0 = sp.random(n, n, density=0.01, random_state=4)
-    kkt = FixedKKT(*mp.hessian_pattern, free, C, const=K0 + K0.T,
-                   diag_dofs=np.arange(0, mp.n_u, 7), n_pressure=mp.n_p)  # fmt: skip
     indptr, indices = mp.hessian_pattern
     r = np.repeat(np.arange(n), np.diff(indptr))
     for _ in range(2):
