@@ -337,6 +337,7 @@ class MixedProblem:
         self._affine = _AffineKernels.build(self, s_uu, s_up, s_pu)
         self._state: tuple[np.ndarray, _State] | None = None  # the last state's fields
         self._loop: np.ndarray | None = None  # outer boundary loop (outline)
+        self._bnd_dofs: dict[str, np.ndarray] = {}  # _boundary_scalar_dofs's
 
     # ------------------------------------------------------------------ setup
     def _build_bases(self, order: int) -> None:
@@ -704,7 +705,7 @@ class MixedProblem:
     def _boundary_scalar_dofs(self, name: str) -> np.ndarray:
         """The nodal scalar dofs of boundary ``name``, sorted along it (found once
         per name: the per-point measures ask for them at every point)."""
-        cache = self.__dict__.setdefault("_bnd_dofs", {})
+        cache = self._bnd_dofs
         if name in cache:
             return cache[name].copy()
         bnd = self.mesh.boundaries or {}

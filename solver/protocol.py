@@ -36,6 +36,15 @@ constraint_values(z, lam) -> (gap (m,), multiplier (m,))   [optional]
     The inequality gaps g_i and multipliers pi_i, both to be >= 0. Both are affine in
     (z, lam) (linear inequality constraints, SI sec. C). Omit for problems without
     inequalities.
+constraint_value(z, lam, i) -> (gap, multiplier)   [optional]
+    Row i of ``constraint_values`` alone (a corner's switch equation evaluates one).
+stability_index(z, lam, active) -> int   [optional]
+    The constrained stability index of the state (-1: undecided); the fold search
+    requires it to change by one across a fold, and the continuation asks for a
+    point's index while the point's factorization is current.
+index_upper_bound(z, lam, active, index) -> (int, int)   [optional]
+    The index with the weakly active rows released and their number; asked for
+    with ``stability_index`` (a problem may keep both answers for its record).
 """
 
 from __future__ import annotations

@@ -27,6 +27,26 @@ from solver.stability import (
 )
 
 
+class _KeptAnswers:
+    """The last ``size`` answers of a function of a state (w, lam, active) and a
+    key (what else it depends on), compared exactly; the states are copied."""
+
+    def __init__(self, size: int = 4):
+        self.size, self.rows = size, []
+
+    def get(self, w, lam, active, key) -> Any:
+        for w0, lam0, act0, key0, value in self.rows:
+            if (lam0 == lam and key0 == key and np.array_equal(act0, active)
+                    and np.array_equal(w0, w)):  # fmt: skip
+                return value
+        return None
+
+    def put(self, w, lam, active, key, value) -> None:
+        row = (np.array(w, copy=True), float(lam), np.array(active, copy=True), key,
+               value)  # fmt: skip
+        self.rows = [row, *self.rows[: self.size - 1]]
+
+
 class StripProblem(ContactScene):
     """The strip as a continuation problem in Delta (see :mod:`solver.scenes.strip`):
     a :class:`~solver.scenes.contact_scene.ContactScene` with the skin on "upper"
@@ -52,11 +72,11 @@ class StripProblem(ContactScene):
         self._tol: float | None = None
         super().__init__(mesh, B, element, kappa, linear_solver)
         self.index_counts = {"inertia": 0, "penalty": 0, "undecided": 0}
-        # the last few (w, lam, active, StabilityResult) of stability_index: the
+        # the last answers of stability_index and index_upper_bound: the
         # continuation asks for a point's index while its factorization is the
         # current one (before a fold search), its record asks again later
-        self._index_memo: list[tuple] = []
-        self._upper_memo: list[tuple] = []  # the same for index_upper_bound
+        self._index_memo = _KeptAnswers()
+        self._upper_memo = _KeptAnswers()
 
     # --------------------------------------------------------------- scene hooks
     def build_skin(self) -> sp.spmatrix:
@@ -202,11 +222,10 @@ class StripProblem(ContactScene):
         decides."""
         act = np.asarray(active, dtype=bool)
         extra = self._reuse_extra()  # what else the Jacobian depends on
-        for w0, lam0, act0, ex0, res in self._index_memo:  # asked for before
-            if (lam0 == lam and ex0 == extra and np.array_equal(act0, act)
-                    and np.array_equal(w0, w)):  # fmt: skip
-                self.last_stability = res
-                return res.index
+        res = self._index_memo.get(w, lam, act, extra)
+        if res is not None:  # asked for before
+            self.last_stability = res
+            return res.index
 
         def factorized() -> StabilityResult:
             self.factorize_at(w, lam, act)
@@ -220,8 +239,7 @@ class StripProblem(ContactScene):
         key = "undecided" if not res.decided else "penalty" if used else "inertia"
         self.index_counts[key] += 1
         self.last_stability = res
-        self._index_memo = [(np.array(w, copy=True), float(lam), act.copy(), extra,
-                             res), *self._index_memo[:3]]  # fmt: skip
+        self._index_memo.put(w, lam, act, extra, res)
         return res.index
 
     def plate_force_slope(self, tz: np.ndarray, tlam: float) -> float:
@@ -253,10 +271,9 @@ class StripProblem(ContactScene):
         """
         act = np.asarray(active, dtype=bool)
         key = (index, mu_tol, self._reuse_extra())
-        for w0, lam0, act0, key0, out in self._upper_memo:  # asked for before
-            if (lam0 == lam and key0 == key and np.array_equal(act0, act)
-                    and np.array_equal(w0, w)):  # fmt: skip
-                return out
+        out = self._upper_memo.get(w, lam, act, key)
+        if out is not None:  # asked for before
+            return out
         weak = weak_rows(w[self.n_free :], act, mu_tol)
         released = act & ~weak
 
@@ -267,8 +284,7 @@ class StripProblem(ContactScene):
         res = with_upper_bound(counted(index, "inertia"), weak,
                                lambda: index_or_fallback(upper))  # fmt: skip
         out = (res.index_upper, res.n_weak)
-        self._upper_memo = [(np.array(w, copy=True), float(lam), act.copy(), key,
-                             out), *self._upper_memo[:3]]  # fmt: skip
+        self._upper_memo.put(w, lam, act, key, out)
         return out
 
     def stability_index_penalty(self, w, lam, active, rho: float = 1e4) -> int:
